@@ -1,0 +1,60 @@
+"""Typed errors of veloce-mj.
+
+Every error a user can cause (bad pose, bad scenario, bad parameter) is a
+:class:`VeloceError`, itself a :class:`ValueError`, so the CLI turns it into a
+one-line message and exit code 2. A simulation that diverges raises
+:class:`DivergenceError` (exit code 3); its outputs are kept.
+"""
+
+from __future__ import annotations
+
+
+class VeloceError(ValueError):
+    """Base class of every user-facing veloce-mj error (exit code 2)."""
+
+
+class UnreachablePoseError(VeloceError):
+    """A Cartesian pose X = [x, y, z, s] that one kinematic chain cannot reach."""
+
+    def __init__(self, message: str, chain: int | None = None, pose=None):
+        super().__init__(message)
+        self.chain = chain
+        self.pose = pose
+
+
+class ConvergenceError(VeloceError):
+    """An iterative solver (e.g. forward kinematics) did not converge."""
+
+
+class ParameterError(VeloceError):
+    """A physical or controller parameter outside its valid range."""
+
+
+class ScenarioError(VeloceError):
+    """A scenario file that is missing, malformed or has an invalid value."""
+
+
+class FractionalError(VeloceError):
+    """Invalid fractional-order approximation or filter settings."""
+
+
+class ModelError(VeloceError):
+    """The MJCF model is missing, inconsistent with params, or fails a check."""
+
+
+class OutputError(VeloceError):
+    """An output location that cannot be written."""
+
+
+class DivergenceError(RuntimeError):
+    """The simulation diverged (NaN, loop gap above tolerance, MuJoCo warning).
+
+    Attributes:
+        time: simulation time at detection, s.
+        cause: short description of the cause.
+    """
+
+    def __init__(self, time: float, cause: str):
+        super().__init__(f"simulation diverged at t = {time:.4f} s: {cause}")
+        self.time = time
+        self.cause = cause

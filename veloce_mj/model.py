@@ -1,0 +1,159 @@
+"""Loading ``models/veloce.xml`` in MuJoCo and Pinocchio, with names resolved once.
+
+:class:`VeloceModel` holds the ``mujoco.MjModel`` and the integer ids/addresses of every
+element the engine touches (actuated joints, actuators, sites, plate bodies, loop
+equalities), resolved by name (:mod:`veloce_mj.names`) when it is built. Per-step code uses
+these ids, never bare indices.
+
+Quaternions: MuJoCo stores the plate's ball joint as (w, x, y, z), Pinocchio as
+(x, y, z, w); :func:`mujoco_to_pinocchio_qpos` converts. Both engines order the joints the
+same way (depth-first over the one root body), which ``tests/test_model.py`` checks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from veloce_mj import MODEL_PATH, names
+from veloce_mj.errors import ModelError
+from veloce_mj.kinematics import configuration
+from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
+
+
+@dataclass(frozen=True)
+class ModelIds:
+    """Ids and addresses resolved by name in one ``MjModel``."""
+
+    qpos_q: np.ndarray  # (4,) qpos addresses of q1..q4
+    dof_q: np.ndarray  # (4,) dof addresses of q1..q4
+    actuators: np.ndarray  # (4,) actuator ids of motor1..4
+    end_effector_site: int
+    lower_plate_body: int
+    upper_plate_body: int
+    screw_body: int
+    qpos_s: int
+    qpos_alpha: int
+    qpos_ball: int
+    loop_site_pairs: np.ndarray  # (8, 2) site ids (rod end, plate) of each connect
+    helical_eq: int
+    loop_eqs: np.ndarray  # (8,) equality ids
+
+
+def resolve_ids(model) -> ModelIds:
+    """Resolve every named element the package uses; raises ModelError naming a missing one."""
+    import mujoco
+
+    def one(kind, name):
+        idx = mujoco.mj_name2id(model, kind, name)
+        if idx < 0:
+            raise ModelError(f"model has no {kind.name.removeprefix('mjOBJ_').lower()} '{name}'")
+        return idx
+
+    J, S, B = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_BODY
+    E, A = mujoco.mjtObj.mjOBJ_EQUALITY, mujoco.mjtObj.mjOBJ_ACTUATOR
+    jq = [one(J, n) for n in names.ACTUATED_JOINTS]
+    pairs = [(one(S, names.rod_end_site(i, k)), one(S, names.plate_site(i, k)))
+             for i in names.CHAINS for k in names.RODS]
+    return ModelIds(
+        qpos_q=np.array([model.jnt_qposadr[j] for j in jq]),
+        dof_q=np.array([model.jnt_dofadr[j] for j in jq]),
+        actuators=np.array([one(A, n) for n in names.ACTUATORS]),
+        end_effector_site=one(S, names.END_EFFECTOR_SITE),
+        lower_plate_body=one(B, names.LOWER_PLATE),
+        upper_plate_body=one(B, names.UPPER_PLATE),
+        screw_body=one(B, names.SCREW),
+        qpos_s=int(model.jnt_qposadr[one(J, names.SCREW_SLIDE)]),
+        qpos_alpha=int(model.jnt_qposadr[one(J, names.SCREW_HINGE)]),
+        qpos_ball=int(model.jnt_qposadr[one(J, names.PLATE_BALL)]),
+        loop_site_pairs=np.array(pairs),
+        helical_eq=one(E, names.HELICAL_EQUALITY),
+        loop_eqs=np.array([one(E, n) for n in names.LOOP_EQUALITIES]),
+    )
+
+
+class VeloceModel:
+    """The MuJoCo model of VELOCE with names resolved once.
+
+    Args:
+        path: MJCF file (default: the shipped ``models/veloce.xml``).
+        params: parameters the file was generated from (used by the kinematics).
+        xml: MJCF text instead of a path (e.g. a generated variant).
+    """
+
+    def __init__(self, path: str | Path | None = None, params: VeloceParams = DEFAULT_PARAMS,
+                 xml: str | None = None):
+        import mujoco
+
+        self.path = Path(path) if path is not None else MODEL_PATH
+        self.params = params
+        try:
+            if xml is not None:
+                self.mj = mujoco.MjModel.from_xml_string(xml)
+            else:
+                if not self.path.is_file():
+                    raise ModelError(f"model file not found: {self.path}")
+                self.mj = mujoco.MjModel.from_xml_path(str(self.path))
+        except ValueError as exc:  # mujoco reports XML errors as ValueError
+            if isinstance(exc, ModelError):
+                raise
+            raise ModelError(f"cannot load model {self.path}: {exc}") from None
+        self.ids = resolve_ids(self.mj)
+
+    def configuration(self, X: np.ndarray) -> np.ndarray:
+        """qpos (nq,) with all loops closed at pose X = [x, y, z, s] (m)."""
+        return configuration(self.mj, X, self.params)
+
+    def make_data(self, X: np.ndarray | None = None):
+        """A new ``MjData`` at pose X (default: the ``home`` keyframe), forward-evaluated."""
+        import mujoco
+
+        data = mujoco.MjData(self.mj)
+        if X is None:
+            mujoco.mj_resetDataKeyframe(self.mj, data, self.mj.key("home").id)
+        else:
+            data.qpos[:] = self.configuration(X)
+        mujoco.mj_forward(self.mj, data)
+        return data
+
+    def loop_gap(self, data) -> float:
+        """Largest distance between the two sites of any loop ``connect``, m."""
+        xp = data.site_xpos
+        pairs = self.ids.loop_site_pairs
+        return float(np.max(np.linalg.norm(xp[pairs[:, 0]] - xp[pairs[:, 1]], axis=1)))
+
+    def helical_error(self, data) -> float:
+        """|alpha - (pi/p) s|, rad."""
+        q = data.qpos
+        return abs(q[self.ids.qpos_alpha] - self.params.screw_ratio * q[self.ids.qpos_s])
+
+    def plate_tilt(self, data) -> float:
+        """Tilt of the lower plate (angle of its z axis from vertical), rad."""
+        zz = data.xmat[self.ids.lower_plate_body][8]
+        return float(np.arccos(np.clip(zz, -1.0, 1.0)))
+
+    def pose(self, data) -> np.ndarray:
+        """Measured pose X = [x, y, z, s] (4,), m: end-effector site and screw travel."""
+        X = np.empty(4)
+        X[:3] = data.site_xpos[self.ids.end_effector_site]
+        X[3] = data.qpos[self.ids.qpos_s]
+        return X
+
+    @cached_property
+    def pinocchio(self):
+        """(pin.Model, constraint models) parsed from the same file (loops as 3D contacts)."""
+        import pinocchio as pin
+
+        model, cmodels = pin.buildModelAndLegacyConstraintsFromMJCF(str(self.path))
+        return model, cmodels
+
+
+def mujoco_to_pinocchio_qpos(qpos: np.ndarray, qpos_ball: int) -> np.ndarray:
+    """Convert a MuJoCo qpos (w, x, y, z ball quaternion) to Pinocchio's (x, y, z, w)."""
+    q = np.array(qpos, dtype=float)
+    w, x, y, z = q[qpos_ball:qpos_ball + 4].copy()
+    q[qpos_ball:qpos_ball + 4] = (x, y, z, w)
+    return q

@@ -226,6 +226,11 @@ def singularity_measures(X, q=None, params: VeloceParams = DEFAULT_PARAMS) -> di
     forearm vectors. Here d_i is the plate-side bar of parallelogram i (unit v_i, the
     direction joining its two rod ends) and l_i the unit vector B_i -> C_i, so that d_i x l_i
     is the axis of the moment parallelogram i can transmit; the value is dimensionless.
+    The chains are paired by plate part, (1, 3) on the lower and (2, 4) on the upper part:
+    m_1 x m_3 is the axis about which the lower part's own chains leave it free, m_2 x m_4 the
+    upper part's, and the plate is locked unless the two coincide (the printed pairing (1, 2),
+    (3, 4) follows a numbering where chains 1 and 2 share a part; with the thesis' chain
+    angles it vanishes identically at every centred pose, which is not singular).
     """
     Xb, single = _batch(X)
     qb = ik(Xb, params) if q is None else _batch(q)[0]
@@ -234,7 +239,7 @@ def singularity_measures(X, q=None, params: VeloceParams = DEFAULT_PARAMS) -> di
     BC = points_C(Xb, params) - points_B(qb, params)
     lu = BC / np.linalg.norm(BC, axis=-1, keepdims=True)
     m = np.cross(V[None], lu)  # (n, 4, 3)
-    internal = np.cross(np.cross(m[:, 0], m[:, 1]), np.cross(m[:, 2], m[:, 3]))[:, 2]
+    internal = np.cross(np.cross(m[:, 0], m[:, 2]), np.cross(m[:, 1], m[:, 3]))[:, 2]
     out = {
         "det_Jx": np.linalg.det(Jx),
         "det_Jq": np.linalg.det(Jq),

@@ -1,0 +1,133 @@
+"""Errors and argument checks of the fractional-order toolkit.
+
+Every invalid setting raises a subclass of :class:`~veloce_mj.errors.FractionalError` (itself a
+:class:`~veloce_mj.errors.VeloceError`, so the CLI reports it in one line with exit code 2). The
+message names the offending value and the valid range.
+
+Ranges (thesis chapter 4):
+
+* order ``beta`` of the approximations: the open interval (0, 1) (eqs 4.3, 4.10, 4.12, 6.14);
+* approximation error ``y_db``: strictly positive, in dB (eq 4.7);
+* frequencies (band edges, corners, ``omega_n``) in rad/s: finite and strictly positive, and a
+  band needs ``omega_max > omega_min``;
+* sampling period ``dt``: finite, strictly positive, in s; see
+  :func:`check_sampling` for the rule that rejects a ``dt`` too coarse for the band.
+"""
+
+from __future__ import annotations
+
+import math
+
+from veloce_mj.errors import FractionalError
+
+__all__ = [
+    "BandError",
+    "FractionalOrderError",
+    "SystemParameterError",
+    "SamplingError",
+    "ToleranceError",
+    "check_band",
+    "check_order",
+    "check_positive",
+    "check_sampling",
+    "check_tolerance",
+]
+
+
+class FractionalOrderError(FractionalError):
+    """A fractional order ``beta`` outside (0, 1), or an invalid approximation order."""
+
+
+class ToleranceError(FractionalError):
+    """An approximation error ``y_db`` that is not a finite, strictly positive number of dB."""
+
+
+class BandError(FractionalError):
+    """A frequency that is not finite and positive, or a band with ``omega_max <= omega_min``."""
+
+
+class SystemParameterError(FractionalError):
+    """A parameter of the approximated system (e.g. the damping ratio xi) out of its range."""
+
+
+class SamplingError(FractionalError):
+    """A sampling period ``dt`` that is not positive, or too coarse for the approximation band."""
+
+
+def _as_float(value, name: str, error: type[FractionalError]) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise error(f"{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(out):
+        raise error(f"{name} must be finite, got {out!r}")
+    return out
+
+
+def check_order(beta) -> float:
+    """Return ``beta`` as a float, or raise :class:`FractionalOrderError` unless 0 < beta < 1."""
+    b = _as_float(beta, "beta", FractionalOrderError)
+    if not 0.0 < b < 1.0:
+        raise FractionalOrderError(f"fractional order beta = {b!r} is outside the open interval (0, 1)")
+    return b
+
+
+def check_tolerance(y_db) -> float:
+    """Return ``y_db`` as a float, or raise :class:`ToleranceError` unless it is > 0 dB."""
+    y = _as_float(y_db, "y_db", ToleranceError)
+    if y <= 0.0:
+        raise ToleranceError(f"approximation error y_db = {y!r} dB must be > 0")
+    return y
+
+
+def check_positive(value, name: str, error: type[FractionalError] = BandError) -> float:
+    """Return a frequency (rad/s) or other positive quantity, or raise ``error`` (BandError)."""
+    v = _as_float(value, name, error)
+    if v <= 0.0:
+        raise error(f"{name} = {v!r} must be > 0")
+    return v
+
+
+def check_band(omega_min, omega_max, *, low_name: str = "omega_min",
+               high_name: str = "omega_max") -> tuple[float, float]:
+    """Return a band (rad/s) or raise :class:`BandError` unless 0 < omega_min < omega_max."""
+    lo = check_positive(omega_min, low_name)
+    hi = check_positive(omega_max, high_name)
+    if hi <= lo:
+        raise BandError(f"band is empty: {high_name} = {hi!r} rad/s must be > {low_name} = {lo!r} rad/s")
+    return lo, hi
+
+
+def check_sampling(dt, omega_max: float) -> float:
+    """Check a sampling period against the approximation band.
+
+    The rule: the band's upper design frequency ``omega_max`` (rad/s) must not exceed the
+    Nyquist frequency ``pi / dt``. The zero-order-hold discretization itself stays exact and
+    stable for any ``dt`` (a section with ``p dt >> 1`` becomes ``exp(p dt) ~ 0``: a static gain
+    delayed by one sample), but a sampled signal carries no frequency above ``pi / dt``: the
+    sections the approximation placed there to shape the fractional slope collapse to delayed
+    static gains, so the designed fractional behaviour between ``pi / dt`` and ``omega_max`` is
+    lost, and in a feedback loop these delayed gains destabilize (engine notes: FO adaptation
+    at dt = 1e-3 with poles above Nyquist). Only the closing pole, which the singularity method
+    always puts just above ``omega_max``, may lie above Nyquist.
+
+    Args:
+        dt: sampling period, s.
+        omega_max: upper design frequency of the approximation, rad/s.
+
+    Returns:
+        ``dt`` as a float.
+
+    Raises:
+        SamplingError: ``dt`` not finite and positive, or ``omega_max > pi / dt``.
+    """
+    h = _as_float(dt, "dt", SamplingError)
+    if h <= 0.0:
+        raise SamplingError(f"sampling period dt = {h!r} s must be > 0")
+    nyquist = math.pi / h
+    if omega_max > nyquist:
+        raise SamplingError(
+            f"dt = {h:g} s is too coarse for the band: omega_max = {omega_max:g} rad/s exceeds "
+            f"the Nyquist frequency pi/dt = {nyquist:g} rad/s; use dt <= pi/omega_max = "
+            f"{math.pi / omega_max:g} s or an approximation with omega_max <= {nyquist:g} rad/s")
+    return h

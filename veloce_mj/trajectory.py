@@ -1,0 +1,181 @@
+"""Point-to-point quintic trajectories in Cartesian space, mapped to joint space.
+
+Each move from point X_k to X_{k+1} takes the period T (thesis section 2.9):
+
+    X_d(t)      = X_k + (X_{k+1} - X_k) r(tau),      tau = (t - t_k) / T in [0, 1]
+    X_dot_d(t)  = (X_{k+1} - X_k) r'(tau) / T        (eq. 2.24, corrected)
+    X_ddot_d(t) = (X_{k+1} - X_k) r''(tau) / T^2     (eq. 2.24, corrected)
+    r(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5           (eq. 2.25, corrected: the thesis prints
+                                                      10, -6, 15, which gives r(1) = 19)
+
+Joint space (analytically, not by finite differences): q_d = IK(X_d),
+q_dot_d = J^-1 X_dot_d, q_ddot_d = J^-1 (X_ddot_d - J_dot q_dot_d) (eqs. 2.8, 2.11).
+
+Units: s, m, rad. The Appendix 6 sequence ships as :data:`APPENDIX6_POINTS` (m) with its
+anomalies handled: X0 = (0, 0, 0, 0) lies in the base plane and is unreachable, so the
+trajectory starts at X1 and holds it for one period (keeping the thesis' time axis: moves
+happen when the thesis' do, a 21-move run lasts 10.5 s at T = 0.5 s); X10 = X11 is a
+zero-length move, kept as printed (a dwell of one period) in ``"appendix6"`` and replaced by
+the likely intended (-150, 150, -650, -20) mm in ``"appendix6_corrected"``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from veloce_mj import kinematics
+from veloce_mj.errors import UnreachablePoseError, VeloceError
+from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
+
+_MM = 1e-3
+#: Appendix 6 (Table 0.4), X0..X21, converted to m. X0 is unreachable (see module docstring).
+APPENDIX6_POINTS = _MM * np.array([
+    [0, 0, 0, 0], [150, 150, -650, -20], [-150, 150, -650, -20], [-150, -150, -650, -20],
+    [150, -150, -650, -20], [150, 150, -650, -20], [-150, 150, -650, -20],
+    [-150, -150, -650, -20], [150, -150, -650, -20], [150, 150, -650, -20],
+    [-150, -150, -650, -20], [-150, -150, -650, -20], [150, -150, -650, -20],
+    [0, 0, -650, 0], [0, 0, -600, 0], [0, 0, -700, 0], [0, 0, -600, 0], [0, 0, -700, 0],
+    [0, 0, -650, 0], [0, 0, -650, 20], [0, 0, -650, -20], [0, 0, -650, 20],
+], dtype=float)
+
+
+def _appendix6(corrected: bool) -> np.ndarray:
+    pts = APPENDIX6_POINTS[1:].copy()
+    if corrected:
+        pts[9] = _MM * np.array([-150, 150, -650, -20])  # X10 (index 9 once X0 is dropped)
+    return np.vstack([pts[:1], pts])  # hold X1 for one period in place of the X0 -> X1 move
+
+
+#: Named point sequences (m). Each is a list of waypoints visited one period apart.
+NAMED_POINTS = {
+    "appendix6": lambda: _appendix6(corrected=False),
+    "appendix6_corrected": lambda: _appendix6(corrected=True),
+    "single_move": lambda: _MM * np.array([[0, 0, -650, 0], [100, 100, -620, 10]], dtype=float),
+}
+
+
+def quintic(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """r, dr/dtau, d2r/dtau2 of the rest-to-rest quintic (corrected eq. 2.25), tau clipped."""
+    tau = np.clip(tau, 0.0, 1.0)
+    r = tau**3 * (10 - 15 * tau + 6 * tau**2)
+    dr = 30 * tau**2 * (1 - tau) ** 2
+    ddr = 60 * tau * (1 - tau) * (1 - 2 * tau)
+    return r, dr, ddr
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A desired trajectory sampled on a uniform grid.
+
+    Attributes:
+        t: (n,) sample times, s.
+        X, X_dot, X_ddot: (n, 4) Cartesian pose [x, y, z, s] and derivatives, m, m/s, m/s^2.
+        q, q_dot, q_ddot: (n, 4) joint angles and derivatives, rad, rad/s, rad/s^2.
+        points: (m, 4) waypoints, m.
+        period: time per move T, s.
+    """
+
+    t: np.ndarray
+    X: np.ndarray
+    X_dot: np.ndarray
+    X_ddot: np.ndarray
+    q: np.ndarray
+    q_dot: np.ndarray
+    q_ddot: np.ndarray
+    points: np.ndarray
+    period: float
+
+    @property
+    def dt(self) -> float:
+        return float(self.t[1] - self.t[0]) if len(self.t) > 1 else 0.0
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+
+def cartesian_profile(points: np.ndarray, period: float, t: np.ndarray):
+    """X_d, X_dot_d, X_ddot_d (n, 4) at times t (s) through ``points`` (m, 4), one per period.
+
+    After the last point the pose is held.
+    """
+    points = np.asarray(points, dtype=float)
+    k = np.clip(np.floor(t / period).astype(int), 0, len(points) - 2)
+    tau = t / period - k
+    r, dr, ddr = quintic(tau)
+    done = t >= period * (len(points) - 1)
+    dr[done] = ddr[done] = 0.0
+    r[done] = 1.0
+    delta = points[k + 1] - points[k]
+    return (points[k] + delta * r[:, None], delta * dr[:, None] / period,
+            delta * ddr[:, None] / period**2)
+
+
+def check_points(points: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> None:
+    """Raise :class:`UnreachablePoseError` naming the first unreachable waypoint."""
+    for idx, X in enumerate(np.asarray(points, dtype=float)):
+        try:
+            kinematics.ik(X, params)
+        except UnreachablePoseError as exc:
+            raise UnreachablePoseError(
+                f"trajectory point {idx} X = {np.round(X * 1e3, 3).tolist()} mm is unreachable "
+                f"by chain {exc.chain}", chain=exc.chain, pose=X) from None
+
+
+def point_to_point(points: np.ndarray, period: float, dt: float, duration: float | None = None,
+                   params: VeloceParams = DEFAULT_PARAMS,
+                   min_det_jx: float = 1e-3) -> Trajectory:
+    """Quintic rest-to-rest trajectory through ``points``, sampled every ``dt``.
+
+    Args:
+        points: (m, 4) waypoints [x, y, z, s], m (m >= 2).
+        period: duration T of each move, s.
+        dt: sample period, s.
+        duration: total duration, s (default: (m - 1) T).
+        min_det_jx: smallest |det J_x| (m^4) allowed along the path; the workspace centre has
+            about 0.04, a parallel singularity 0.
+
+    Raises:
+        UnreachablePoseError: a waypoint or an intermediate sample cannot be reached.
+        VeloceError: invalid arguments, or the path comes too close to a singularity.
+    """
+    points = np.asarray(points, dtype=float)
+    if points.ndim != 2 or points.shape[1] != 4 or len(points) < 2:
+        raise VeloceError(f"trajectory points must have shape (m >= 2, 4), got {points.shape}")
+    if not (period > 0 and dt > 0):
+        raise VeloceError(f"trajectory period and dt must be > 0 (got {period}, {dt})")
+    check_points(points, params)
+    duration = period * (len(points) - 1) if duration is None else duration
+    t = np.arange(int(round(duration / dt)) + 1) * dt
+    X, Xd, Xdd = cartesian_profile(points, period, t)
+    try:
+        q = kinematics.ik(X, params)
+    except UnreachablePoseError as exc:
+        n = int(np.argmin(np.abs(X - exc.pose).sum(axis=1)))
+        raise UnreachablePoseError(
+            f"trajectory leaves the workspace at t = {t[n]:.4f} s (chain {exc.chain}, "
+            f"X = {np.round(exc.pose * 1e3, 3).tolist()} mm)", chain=exc.chain, pose=exc.pose
+        ) from None
+    det = singularity_margin(X, q, params)
+    if det.min() < min_det_jx:
+        n = int(np.argmin(det))
+        raise VeloceError(f"trajectory passes within |det J_x| = {det[n]:.2e} m^4 of a "
+                          f"singularity at t = {t[n]:.4f} s (limit {min_det_jx:.1e})")
+    q_dot, q_ddot = kinematics.joint_rates(X, q, Xd, Xdd, params)
+    return Trajectory(t, X, Xd, Xdd, q, q_dot, q_ddot, points, float(period))
+
+
+def singularity_margin(X, q, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarray:
+    """|det J_x| (n,) along a path, m^4 (0 at a parallel singularity)."""
+    Jx, _ = kinematics.jacobians(X, q, params)
+    return np.abs(np.linalg.det(Jx))
+
+
+def named_trajectory(name: str, period: float, dt: float, duration: float | None = None,
+                     params: VeloceParams = DEFAULT_PARAMS) -> Trajectory:
+    """A shipped trajectory by name (see :data:`NAMED_POINTS`)."""
+    if name not in NAMED_POINTS:
+        raise VeloceError(f"unknown trajectory '{name}' (known: {', '.join(NAMED_POINTS)})")
+    return point_to_point(NAMED_POINTS[name](), period, dt, duration, params)

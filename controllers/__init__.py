@@ -1,5 +1,8 @@
 """Controller implementations of the thesis, registered by name on import.
 
 Importing this package registers every controller with
-:data:`veloce_mj.controller.REGISTRY`; the core never imports it (the CLI does).
+:data:`veloce_mj.controller.REGISTRY` (the ``veloce_mj.controllers`` entry point points
+here); the core never imports it.
 """
+
+from controllers import pd_ff  # noqa: F401

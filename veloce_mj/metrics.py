@@ -103,7 +103,7 @@ def _integrate(t: np.ndarray, f: np.ndarray, t1: float, t2: float) -> float:
     inner = (t > t1) & (t < t2)
     tw = np.concatenate(([t1], t[inner], [t2]))
     fw = np.concatenate(([np.interp(t1, t, f)], f[inner], [np.interp(t2, t, f)]))
-    return float(np.trapezoid(fw, tw))
+    return float(np.sum((fw[1:] + fw[:-1]) * np.diff(tw)) / 2.0)  # trapezoidal rule
 
 
 def _norm(a: np.ndarray) -> np.ndarray:

@@ -77,7 +77,7 @@ class L1Result:
     satisfied: bool
 
     def to_dict(self) -> dict:
-        """JSON-ready dict with exactly the fields ``l1_norm``, ``L``, ``product``, ``satisfied``."""
+        """JSON-ready dict with exactly the fields l1_norm, L, product, satisfied."""
         return {
             "l1_norm": float(self.l1_norm),
             "L": float(self.L),

@@ -1,0 +1,67 @@
+"""PD with model-based feed-forward (thesis section 2.10, eqs. 2.26-2.28, Table 2.2).
+
+    Gamma    = Gamma_PD + Gamma_FF                                  (2.26)
+    Gamma_PD = K_p e + K_d e_dot,   e = q_d - q                      (2.27)
+    Gamma_FF = M(q_d) q_ddot_d + C(q_d, q_dot_d) q_dot_d + G(q_d)    (2.28)
+
+K_p (N m/rad) and K_d (N m s/rad) are diagonal; the feed-forward comes precomputed along the
+trajectory from the nominal dynamics model named in the scenario (Pinocchio by default), so
+the per-step work is two multiply-adds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from veloce_mj.controller import ControlContext, Controller, register
+from veloce_mj.errors import ParameterError
+
+
+def gain_vector(value, name: str) -> np.ndarray:
+    """A diagonal gain as a (4,) array from a scalar or 4 values; must be >= 0 and finite."""
+    g = np.broadcast_to(np.asarray(value, dtype=float), (4,)).copy()
+    if not np.all(np.isfinite(g)) or np.any(g < 0):
+        raise ParameterError(f"{name} must be finite and >= 0, got {value!r}")
+    return g
+
+
+@register("pd_ff")
+class PDFeedForward(Controller):
+    """PD-FF controller.
+
+    Args:
+        kp: proportional gain, scalar or (4,), N m/rad (Table 2.2: 600).
+        kd: derivative gain, scalar or (4,), N m s/rad (Table 2.2: 4).
+        feedforward: include Gamma_FF (False gives a plain PD, for comparison).
+    """
+
+    PARAMETERS = {"kp": 600.0, "kd": 4.0, "feedforward": True}
+    needs_feedforward = True
+
+    def __init__(self, kp=600.0, kd=4.0, feedforward: bool = True):
+        self.kp = gain_vector(kp, "kp")
+        self.kd = gain_vector(kd, "kd")
+        if not isinstance(feedforward, bool):
+            raise ParameterError(f"feedforward must be true or false, got {feedforward!r}")
+        self.use_ff = feedforward
+        self._tau_pd = np.zeros(4)
+        self._tau_ff = np.zeros(4)
+        self._tau = np.zeros(4)
+
+    def reset(self, context: ControlContext) -> None:
+        self.ctx = context
+        traj = context.trajectory
+        self._q_d, self._qd_d = traj.q, traj.q_dot
+        ff = context.feedforward if self.use_ff else None
+        self._ff = np.zeros_like(traj.q) if ff is None else ff
+
+    def __call__(self, t, q, q_dot):
+        k = self.ctx.tick(t)
+        np.multiply(self.kp, self._q_d[k] - q, out=self._tau_pd)
+        self._tau_pd += self.kd * (self._qd_d[k] - q_dot)
+        self._tau_ff[:] = self._ff[k]
+        np.add(self._tau_pd, self._tau_ff, out=self._tau)
+        return self._tau
+
+    def signals(self):
+        return {"tau_pd": self._tau_pd, "tau_ff": self._tau_ff}

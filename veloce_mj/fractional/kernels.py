@@ -1,0 +1,120 @@
+"""Streaming kernels of the modal ZOH filter: pure numpy default, optional numba fast path.
+
+One step for ``n_ch`` channels sharing the same ``m`` modes (see :mod:`.discretize`)::
+
+    y[ch]    = Re( sum_i c[i] x[ch, i] ) + d u[ch]
+    x[ch, i] = ad[i] x[ch, i] + bd[i] u[ch]
+
+Arrays (all C-contiguous, preallocated by the caller, nothing is allocated per step by the
+numba kernels): ``x`` complex128 (n_ch, m) state, updated in place; ``ad``, ``bd``, ``c``
+complex128 (m,); ``d`` float; ``u`` float64 (n_ch,) input; ``y`` float64 (n_ch,) output,
+written in place.
+
+* :func:`step_loops` is the reference written as plain loops. It is what numba compiles, and a
+  controller's own ``@numba.njit`` kernel can call :data:`step_kernel` (the compiled dispatcher,
+  when numba is importable) on the arrays of a
+  :class:`~veloce_mj.fractional.filter.FractionalFilter` (``filter.kernel_args()``).
+* :func:`step_numpy` does the same with whole-array numpy operations and preallocated work
+  buffers (the default without numba).
+* :func:`run_loops` / :func:`run_numpy` filter a whole input sequence (n_steps, n_ch).
+
+numba is optional (``pip install veloce-mj[fast]``): :data:`HAVE_NUMBA` says whether it was
+importable; setting the environment variable ``VELOCE_NO_NUMBA=1`` disables it. Both paths give
+the same results to rounding (tested).
+
+Why written by hand: scipy has no streaming, multi-channel, allocation-free state-space step
+(``dlsim`` and ``lfilter`` work on whole sequences; :func:`run_numpy` does use ``lfilter``).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+from scipy.signal import lfilter
+
+__all__ = ["HAVE_NUMBA", "run_kernel", "run_loops", "run_numpy", "step_kernel", "step_loops",
+           "step_numpy"]
+
+
+def step_loops(x, ad, bd, c, d, u, y):
+    """One filter step written as loops (numba-compilable reference, see module docstring)."""
+    n_ch, m = x.shape
+    for ch in range(n_ch):
+        uc = u[ch]
+        acc = 0.0
+        for i in range(m):
+            xi = x[ch, i]
+            acc += c[i].real * xi.real - c[i].imag * xi.imag
+            x[ch, i] = ad[i] * xi + bd[i] * uc
+        y[ch] = acc + d * uc
+
+
+def run_loops(x, ad, bd, c, d, u_seq, y_seq):
+    """Filter a sequence: ``u_seq``, ``y_seq`` float64 (n_steps, n_ch); state ``x`` advances."""
+    n_steps = u_seq.shape[0]
+    n_ch, m = x.shape
+    for k in range(n_steps):
+        for ch in range(n_ch):
+            uc = u_seq[k, ch]
+            acc = 0.0
+            for i in range(m):
+                xi = x[ch, i]
+                acc += c[i].real * xi.real - c[i].imag * xi.imag
+                x[ch, i] = ad[i] * xi + bd[i] * uc
+            y_seq[k, ch] = acc + d * uc
+
+
+def step_numpy(x, ad, bd, c, d, u, y, work):
+    """One filter step with numpy operations on preallocated buffers.
+
+    Args:
+        x, ad, bd, c, d, u, y: as in the module docstring.
+        work: complex128 (n_ch, m) scratch buffer.
+    """
+    np.dot(x, c, out=work[:, 0])  # work column 0 as a complex (n_ch,) accumulator
+    np.add(work[:, 0].real, d * u, out=y)
+    np.multiply(x, ad, out=x)
+    np.multiply(u[:, None], bd[None, :], out=work)
+    np.add(x, work, out=x)
+
+
+def run_numpy(x, ad, bd, c, d, u_seq, y_seq):
+    """Filter a sequence with :func:`scipy.signal.lfilter`, one call per mode (all channels).
+
+    Each mode is the first-order recursion ``x[n+1] = ad x[n] + bd u[n]``, i.e. the filter
+    ``bd z^-1 / (1 - ad z^-1)`` with initial condition from the current state.
+    """
+    n_steps = u_seq.shape[0]
+    acc = np.zeros(u_seq.shape, dtype=complex)
+    for i in range(ad.size):
+        # states x[n] for n = 0..n_steps: x[0] given, then the recursion
+        zi = (ad[i] * x[:, i])[None, :]
+        xs_next, _ = lfilter([bd[i]], [1.0, -ad[i]], u_seq.astype(complex), axis=0, zi=zi)
+        xs = np.empty_like(xs_next)
+        xs[0] = x[:, i]
+        xs[1:] = xs_next[:-1]
+        acc += c[i] * xs
+        x[:, i] = xs_next[-1] if n_steps else x[:, i]
+    np.add(acc.real, d * u_seq, out=y_seq)
+
+
+_disabled = os.environ.get("VELOCE_NO_NUMBA", "").strip() not in ("", "0")
+try:
+    if _disabled:
+        raise ImportError("disabled by VELOCE_NO_NUMBA")
+    import numba
+except ImportError:
+    numba = None
+
+#: True when the numba fast path is available.
+HAVE_NUMBA = numba is not None
+
+if HAVE_NUMBA:
+    #: numba-compiled :func:`step_loops` (callable from Python and from other njit code).
+    step_kernel = numba.njit(cache=True, nogil=True)(step_loops)
+    #: numba-compiled :func:`run_loops`.
+    run_kernel = numba.njit(cache=True, nogil=True)(run_loops)
+else:  # pragma: no cover - exercised in a subprocess test
+    step_kernel = None
+    run_kernel = None

@@ -1,0 +1,129 @@
+"""Plant effects the controller does not model: payload, friction, sensors, actuator limits.
+
+All are off by default (scenario ``[plant]`` keys, see ``scenarios/README.md``).
+
+* Payload: a point mass m_pl (kg) at the end-effector E, added to the lower plate body by
+  changing its mass, centre of mass and inertia (parallel-axis theorem) in the running model,
+  then ``mj_setConst`` refreshes the derived constants. Momentum convention: qvel is kept,
+  i.e. the payload instantly moves with the plate (like a mass grasped by a gripper that
+  already moves with it); the shipped schedules change the payload at move boundaries, where
+  the plate is at rest, so the convention does not act there.
+* Friction on the actuated joints: viscous b (N m s/rad, MuJoCo's implicit joint damping)
+  and dry f_c (N m, MuJoCo's ``frictionloss``, a constraint, exact stiction); the screw
+  joints are left alone (``frictionloss`` on a joint in a joint equality breaks the coupling,
+  mujoco issue 2430).
+* Encoder: positions quantized to 2 pi / ppr (no quadrature interpolation, the coarse case);
+  velocities come from the drive's estimator, modelled as exact plus optional noise.
+* Measurement noise: Gaussian, std in rad and rad/s, from the scenario's seeded generator.
+* Actuators: torque saturated at +-limit (N m); optional speed limit (rpm): a joint above it
+  gets no torque pushing it faster (the drive's speed clamp).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PlantOptions:
+    """Plant effects (SI units; 0 disables an effect)."""
+
+    torque_limit: float = 127.0
+    speed_limit: float = 0.0  # rad/s
+    viscous_friction: float = 0.0
+    dry_friction: float = 0.0
+    encoder_ppr: int = 0
+    position_noise: float = 0.0
+    velocity_noise: float = 0.0
+    mass_scale: float = 1.0
+
+    @classmethod
+    def from_scenario(cls, plant: dict) -> PlantOptions:
+        return cls(
+            torque_limit=plant["torque_limit"],
+            speed_limit=plant["speed_limit_rpm"] * 2 * math.pi / 60,
+            viscous_friction=plant["viscous_friction"],
+            dry_friction=plant["dry_friction"],
+            encoder_ppr=plant["encoder_ppr"],
+            position_noise=plant["position_noise"],
+            velocity_noise=plant["velocity_noise"],
+            mass_scale=plant["mass_scale"],
+        )
+
+
+def apply_model_effects(model, ids, options: PlantOptions) -> None:
+    """Write friction and mass scaling into a (run-private) ``MjModel``."""
+    import mujoco
+
+    model.dof_damping[ids.dof_q] = options.viscous_friction
+    model.dof_frictionloss[ids.dof_q] = options.dry_friction
+    if options.mass_scale != 1.0:
+        model.body_mass[:] *= options.mass_scale
+        model.body_inertia[:] *= options.mass_scale
+    d = mujoco.MjData(model)
+    mujoco.mj_setConst(model, d)
+
+
+class Payload:
+    """Point-mass payload at the end-effector, merged into the lower plate body."""
+
+    def __init__(self, model, body: int):
+        self.model, self.body = model, body
+        self.mass0 = float(model.body_mass[body])
+        self.ipos0 = model.body_ipos[body].copy()
+        self.inertia0 = model.body_inertia[body].copy()
+        self.mass = 0.0
+
+    def set(self, mass: float) -> None:
+        """Set the payload to ``mass`` kg (0 removes it) and refresh derived constants."""
+        import mujoco
+
+        m0, c0 = self.mass0, self.ipos0
+        total = m0 + mass
+        c = m0 * c0 / total  # payload at the body origin (the end-effector point E)
+        d0, d1 = c0 - c, -c  # offsets of the plate's and the payload's centres of mass
+        par = lambda d: np.array([d[1]**2 + d[2]**2, d[0]**2 + d[2]**2, d[0]**2 + d[1]**2])  # noqa: E731
+        self.model.body_mass[self.body] = total
+        self.model.body_ipos[self.body] = c
+        self.model.body_inertia[self.body] = self.inertia0 + m0 * par(d0) + mass * par(d1)
+        mujoco.mj_setConst(self.model, mujoco.MjData(self.model))  # scratch data: qpos0 pass
+        self.mass = mass
+
+
+class Sensors:
+    """Encoder quantization and measurement noise, writing into preallocated outputs."""
+
+    def __init__(self, options: PlantOptions, rng: np.random.Generator):
+        self.res = 2 * math.pi / options.encoder_ppr if options.encoder_ppr else 0.0
+        self.sp, self.sv = options.position_noise, options.velocity_noise
+        self.rng = rng
+        self.active = bool(self.res or self.sp or self.sv)
+        self.q = np.zeros(4)
+        self.q_dot = np.zeros(4)
+
+    def measure(self, q: np.ndarray, q_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if not self.active:
+            return q, q_dot
+        self.q[:] = q
+        self.q_dot[:] = q_dot
+        if self.sp:
+            self.q += self.rng.normal(0.0, self.sp, 4)
+        if self.sv:
+            self.q_dot += self.rng.normal(0.0, self.sv, 4)
+        if self.res:
+            np.round(self.q / self.res, out=self.q)
+            self.q *= self.res
+        return self.q, self.q_dot
+
+
+def limit_torque(tau: np.ndarray, q_dot: np.ndarray, options: PlantOptions,
+                 out: np.ndarray) -> np.ndarray:
+    """Saturate at the torque limit and apply the drive's speed clamp; writes ``out``."""
+    np.clip(tau, -options.torque_limit, options.torque_limit, out=out)
+    if options.speed_limit:
+        over = (np.abs(q_dot) > options.speed_limit) & (out * q_dot > 0)
+        out[over] = 0.0
+    return out

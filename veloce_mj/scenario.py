@@ -1,0 +1,265 @@
+"""Scenario files (TOML): parsing and validation into a frozen :class:`Scenario`.
+
+Parsed with the standard library's ``tomllib``. Every problem (missing file, TOML syntax,
+unknown key, wrong type, out-of-range value) raises :class:`~veloce_mj.errors.ScenarioError`
+with one line naming the file and the dotted key and what was expected; the CLI turns it
+into exit code 2. Every key, with its unit, is documented in ``scenarios/README.md``.
+All values are SI (s, m, kg, rad, N m) except where the key name says otherwise.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from veloce_mj.errors import ScenarioError
+
+_NUM = (int, float)
+
+
+@dataclass(frozen=True)
+class Key:
+    """Schema of one scalar key: accepted types, default, range, and choices."""
+
+    types: tuple
+    default: Any
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    choices: tuple | None = None
+    doc: str = ""
+
+
+def _num(default, lo=None, hi=None, lo_open=False, doc=""):
+    return Key(_NUM, default, lo, hi, lo_open, doc=doc)
+
+
+SCHEMA: dict[str, Any] = {
+    "name": Key((str,), None, doc="scenario name"),
+    "description": Key((str,), ""),
+    "seed": Key((int,), 0, lo=0, doc="random seed (noise, sensor models)"),
+    "duration": _num(None, 0, None, True, "s; default: the trajectory's duration"),
+    "controller": {
+        "name": Key((str,), None),
+        "params": "free",  # validated by the controller itself
+        "feedforward_model": Key((str,), "pinocchio",
+                                 choices=("pinocchio", "analytical", "analytical_thesis",
+                                          "mujoco")),
+    },
+    "trajectory": {
+        "name": Key((str,), None),
+        "points": "points",  # list of [x, y, z, s] in m
+        "period": _num(0.5, 0, None, True, "s per move"),
+    },
+    "simulation": {
+        "timestep": _num(None, 0, 0.01, True, "s; default: the model's 0.5 ms"),
+        "control_period": _num(1e-3, 0, 0.1, True, "s; a multiple of the timestep"),
+        "record_every": Key((int,), 1, lo=1, doc="record every n-th control tick"),
+        "loop_gap_tolerance": _num(1e-3, 0, None, True, "m; above it the run diverged"),
+        "stop_on_warning": Key((bool,), True),
+    },
+    "plant": {
+        "torque_limit": _num(127.0, 0, None, True, "N m"),
+        "speed_limit_rpm": _num(0.0, 0, None, doc="rpm; 0 = off (thesis motor: 550)"),
+        "viscous_friction": _num(0.0, 0, None, doc="N m s/rad on each actuated joint"),
+        "dry_friction": _num(0.0, 0, None, doc="N m on each actuated joint"),
+        "encoder_ppr": Key((int,), 0, lo=0, doc="pulses/rev; 0 = exact positions"),
+        "position_noise": _num(0.0, 0, None, doc="rad, std of Gaussian noise on q"),
+        "velocity_noise": _num(0.0, 0, None, doc="rad/s, std of Gaussian noise on q_dot"),
+        "payload": {
+            "mass": _num(0.0, 0, 10.0, doc="kg, added at the end-effector"),
+            "start": _num(0.0, 0, None, doc="s, first change"),
+            "toggle_period": _num(0.0, 0, None, doc="s between on/off changes; 0 = stays"),
+            "schedule": "schedule",  # list of [time s, mass kg]
+        },
+        "mass_scale": _num(1.0, 0, None, True, "multiplies every link mass of the plant"),
+    },
+    "output": {
+        "dir": Key((str,), ""),
+        "mcap": Key((bool,), True),
+        "plots": Key((bool,), True),
+        "log_every": Key((int,), 0, lo=0, doc="MCAP: log every n-th record; 0 = auto"),
+        "plot_window": "window",  # [t1, t2] s
+        "metrics_window": "window",
+    },
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: nested plain dicts, defaults filled (see :data:`SCHEMA`).
+
+    Attributes:
+        data: the validated values, e.g. ``data["plant"]["torque_limit"]``.
+        path: the file it came from (None for an in-memory scenario).
+        text: the file's text (kept for the run's log metadata).
+    """
+
+    data: Mapping[str, Any]
+    path: Path | None = None
+    text: str = ""
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+
+    def __getitem__(self, key):
+        return self.data[key]
+
+    @property
+    def name(self) -> str:
+        return self.data["name"]
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
+        """A new scenario with dotted-key overrides (``{"plant.payload.mass": 2.0}``) applied
+        and validated again."""
+        raw = copy.deepcopy(dict(self.data))
+        for dotted, value in overrides.items():
+            node = raw
+            *head, last = dotted.split(".")
+            for part in head:
+                node = node.setdefault(part, {})
+            node[last] = value
+        src = str(self.path) if self.path else "<scenario>"
+        out = validate(raw, src)
+        return replace(out, path=self.path, text=self.text,
+                       overrides={**self.overrides, **overrides})
+
+
+def _fail(src: str, key: str, msg: str):
+    raise ScenarioError(f"{src}: {key}: {msg}")
+
+
+def _check_scalar(src, key, spec: Key, value):
+    ok_type = isinstance(value, spec.types) and not (
+        isinstance(value, bool) and bool not in spec.types)
+    if not ok_type:
+        names = "/".join(t.__name__ for t in spec.types)
+        _fail(src, key, f"expected {names}, got {type(value).__name__} {value!r}")
+    if isinstance(value, float) and not math.isfinite(value):
+        _fail(src, key, f"expected a finite number, got {value!r}")
+    if spec.choices and value not in spec.choices:
+        _fail(src, key, f"expected one of {', '.join(spec.choices)}, got {value!r}")
+    if spec.lo is not None and (value < spec.lo or (spec.lo_open and value == spec.lo)):
+        _fail(src, key, f"expected {'>' if spec.lo_open else '>='} {spec.lo}, got {value!r}")
+    if spec.hi is not None and value > spec.hi:
+        _fail(src, key, f"expected <= {spec.hi}, got {value!r}")
+    return float(value) if float in spec.types and not isinstance(value, bool) else value
+
+
+def _check_rows(src, key, value, width, what):
+    if not isinstance(value, list) or not value or not all(
+            isinstance(r, list) and len(r) == width and all(
+                isinstance(v, _NUM) and not isinstance(v, bool) and math.isfinite(v) for v in r)
+            for r in value):
+        _fail(src, key, f"expected a non-empty list of [{what}] rows of {width} numbers")
+    return [[float(v) for v in r] for r in value]
+
+
+def _special(src, key, kind, value):
+    if kind == "free":
+        if not isinstance(value, dict):
+            _fail(src, key, f"expected a table, got {type(value).__name__}")
+        return dict(value)
+    if kind == "points":
+        rows = _check_rows(src, key, value, 4, "x, y, z, s (m)")
+        if len(rows) < 2:
+            _fail(src, key, "expected at least 2 points")
+        return rows
+    if kind == "schedule":
+        rows = _check_rows(src, key, value, 2, "time (s), mass (kg)")
+        times = [r[0] for r in rows]
+        if any(b <= a for a, b in zip(times, times[1:], strict=False)) or times[0] < 0:
+            _fail(src, key, "expected strictly increasing times >= 0")
+        if any(not 0 <= r[1] <= 10 for r in rows):
+            _fail(src, key, "expected masses in [0, 10] kg (the robot's rated payload)")
+        return rows
+    if kind == "window":
+        if not (isinstance(value, list) and len(value) == 2 and all(
+                isinstance(v, _NUM) and not isinstance(v, bool) for v in value)
+                and 0 <= value[0] < value[1]):
+            _fail(src, key, "expected [t1, t2] in s with 0 <= t1 < t2")
+        return [float(v) for v in value]
+    raise AssertionError(kind)
+
+
+def _validate_table(src, prefix, schema, raw) -> dict:
+    if not isinstance(raw, dict):
+        _fail(src, prefix or "<root>", f"expected a table, got {type(raw).__name__}")
+    unknown = sorted(set(raw) - set(schema))
+    if unknown:
+        _fail(src, f"{prefix}{unknown[0]}",
+              f"unknown key (expected one of: {', '.join(schema)})")
+    out = {}
+    for key, spec in schema.items():
+        dotted = prefix + key
+        if isinstance(spec, dict):
+            out[key] = _validate_table(src, dotted + ".", spec, raw.get(key, {}))
+        elif key not in raw:
+            if isinstance(spec, Key) and spec.default is None and key == "name" and not prefix:
+                _fail(src, dotted, "missing (expected a string)")
+            out[key] = spec.default if isinstance(spec, Key) else None
+        elif isinstance(spec, str):
+            out[key] = _special(src, dotted, spec, raw[key])
+        else:
+            out[key] = _check_scalar(src, dotted, spec, raw[key])
+    return out
+
+
+def validate(raw: Mapping[str, Any], src: str = "<scenario>") -> Scenario:
+    """Validate a parsed scenario mapping; returns a :class:`Scenario` with defaults filled."""
+    data = _validate_table(src, "", SCHEMA, dict(raw))
+    if data["controller"]["name"] is None:
+        _fail(src, "controller.name", "missing (expected a registered controller name)")
+    traj = data["trajectory"]
+    if (traj["name"] is None) == (traj["points"] is None):
+        _fail(src, "trajectory", "expected exactly one of 'name' or 'points'")
+    pay = data["plant"]["payload"]
+    if pay["schedule"] is not None and (pay["mass"] or pay["toggle_period"]):
+        _fail(src, "plant.payload", "give either 'schedule' or 'mass'/'toggle_period'")
+    sim = data["simulation"]
+    if sim["timestep"] is not None:
+        ratio = sim["control_period"] / sim["timestep"]
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            _fail(src, "simulation.control_period",
+                  f"expected a multiple of simulation.timestep ({sim['timestep']} s), "
+                  f"got {sim['control_period']} s")
+    return Scenario(data=data)
+
+
+def load(path: str | Path) -> Scenario:
+    """Read and validate a scenario file.
+
+    Raises:
+        ScenarioError: missing/unreadable file, TOML syntax error, or invalid content.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: scenario file not found") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read scenario file ({exc.strerror})") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: TOML syntax error: {exc}") from None
+    return replace(validate(raw, str(path)), path=path, text=text)
+
+
+def payload_schedule(scenario: Scenario, duration: float) -> list[tuple[float, float]]:
+    """The payload mass (kg) as a list of (time s, mass kg) changes within the run."""
+    pay = scenario["plant"]["payload"]
+    if pay["schedule"] is not None:
+        return [tuple(r) for r in pay["schedule"] if r[0] <= duration]
+    if pay["mass"] == 0:
+        return []
+    if pay["toggle_period"] == 0:
+        return [(pay["start"], pay["mass"])]
+    out, t, on = [], pay["start"], True
+    while t <= duration + 1e-12:
+        out.append((t, pay["mass"] if on else 0.0))
+        t, on = t + pay["toggle_period"], not on
+    return out

@@ -1,0 +1,333 @@
+"""The simulation engine: a scenario in, a closed-loop MuJoCo run out.
+
+Data flow (``shared/architecture.md``): scenario -> trajectory at the control period ->
+feed-forward precomputed once from the nominal dynamics -> MuJoCo with the controller in the
+``mjcb_control`` step callback -> :class:`SimulationResult` (arrays in memory), which the
+metrics, plots and logs consume.
+
+Timing: the physics advances by ``timestep`` (default 0.5 ms, the model's); the controller
+runs every ``control_period`` (a multiple of it) and its torque is held in between
+(zero-order hold, as on real hardware). The callback decides from ``data.time`` whether a
+control tick is due, so a ``mj_forward`` outside stepping (a payload change) cannot
+double-count a tick. The callback is installed only for the duration of a run and the
+previous one restored afterwards, also on error (:func:`control_callback`).
+
+Divergence: a NaN in the state, a loop gap above ``loop_gap_tolerance`` (m), or any MuJoCo
+warning stops the run with :class:`~veloce_mj.errors.DivergenceError` (time and cause);
+the result recorded so far is kept (status ``"diverged"``). Ctrl-C gives status
+``"interrupted"`` with the partial result; any other exception carries the partial result
+as ``exc.result``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time as _time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from veloce_mj import controller as ctl
+from veloce_mj.errors import DivergenceError
+from veloce_mj.model import VeloceModel
+from veloce_mj.plant import Payload, PlantOptions, Sensors, apply_model_effects, limit_torque
+from veloce_mj.scenario import Scenario, payload_schedule
+from veloce_mj.trajectory import Trajectory, named_trajectory, point_to_point
+
+#: Feed-forward is evaluated on a grid no finer than this (s) and interpolated (cubic) onto
+#: finer control grids: the quintic-derived torque is smooth, so the interpolation error is
+#: far below the model errors, and the precompute stays within its time budget.
+FEEDFORWARD_GRID = 1e-3
+WARNING_CHECK_PERIOD = 0.01  # s of simulated time between checks of MuJoCo's warnings
+
+
+@contextlib.contextmanager
+def control_callback(callback):
+    """Install ``callback`` as MuJoCo's control callback; restore the previous one on exit."""
+    import mujoco
+
+    previous = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(callback)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_control(previous)
+
+
+@dataclass
+class SimulationResult:
+    """Recorded signals of a run (one row per recorded control tick).
+
+    Attributes:
+        t: (n,) s. q, q_dot: (n, 4) true joint state, rad, rad/s. q_meas: (n, 4) what the
+        controller saw, rad. q_d, q_dot_d: (n, 4) desired. X, X_d: (n, 4) measured and
+        desired pose [x, y, z, s], m. torque: (n, 4) applied (saturated) torque, N m.
+        torque_cmd: (n, 4) the controller's output, N m. loop_gap: (n,) m. payload: (n,) kg.
+        signals: controller internals, name -> (n, k).
+        status: "completed", "diverged", "interrupted" or "error"; message: why.
+    """
+
+    scenario: Scenario
+    t: np.ndarray
+    q: np.ndarray
+    q_dot: np.ndarray
+    q_meas: np.ndarray
+    q_d: np.ndarray
+    q_dot_d: np.ndarray
+    X: np.ndarray
+    X_d: np.ndarray
+    torque: np.ndarray
+    torque_cmd: np.ndarray
+    loop_gap: np.ndarray
+    payload: np.ndarray
+    signals: dict[str, np.ndarray]
+    status: str = "completed"
+    message: str = ""
+    stop_time: float | None = None
+    wall_time_s: float = 0.0
+    physics_steps: int = 0
+    timestep: float = 0.0
+    control_period: float = 0.0
+    torque_limit: float = 127.0
+    payload_events: list = field(default_factory=list)
+    joint_names: tuple = ()
+
+    ARRAYS = ("t", "q", "q_dot", "q_meas", "q_d", "q_dot_d", "X", "X_d", "torque",
+              "torque_cmd", "loop_gap", "payload")
+
+    def truncated(self, n: int) -> SimulationResult:
+        """The first n rows (used when a run stops early)."""
+        cut = {k: getattr(self, k)[:n] for k in self.ARRAYS}
+        return _replace(self, **cut, signals={k: v[:n] for k, v in self.signals.items()})
+
+    def metrics(self, window: Sequence[float] | None = None) -> dict[str, Any]:
+        """Tracking metrics (``veloce_mj.metrics``) plus run facts, units in the names."""
+        from veloce_mj import metrics
+
+        out = metrics.tracking_metrics(self.t, self.q, self.q_d, self.X, self.X_d,
+                                       self.torque, window=window)
+        out["saturation_time_s"] = metrics.saturation_time(self.t, self.torque_cmd,
+                                                           self.torque_limit)
+        out["max_loop_gap_m"] = float(np.max(self.loop_gap)) if len(self.t) else 0.0
+        out["status"] = self.status
+        out["duration_s"] = float(self.t[-1]) if len(self.t) else 0.0
+        if self.stop_time is not None:
+            out["stop_time_s"] = self.stop_time
+        return out
+
+
+def _replace(obj, **changes):
+    from dataclasses import replace
+
+    return replace(obj, **changes)
+
+
+def build_trajectory(scenario: Scenario, dt: float) -> Trajectory:
+    """The scenario's trajectory sampled every ``dt`` (s) over the scenario duration."""
+    tr = scenario["trajectory"]
+    duration = scenario["duration"]
+    if tr["name"] is not None:
+        return named_trajectory(tr["name"], tr["period"], dt, duration)
+    return point_to_point(np.asarray(tr["points"]), tr["period"], dt, duration)
+
+
+def nominal_dynamics(name: str, params):
+    """The nominal dynamics model a controller's feed-forward comes from."""
+    from veloce_mj import dynamics
+
+    if name == "pinocchio":
+        return dynamics.PinocchioDynamics(params=params)
+    if name == "mujoco":
+        return dynamics.MujocoDynamics(params=params)
+    variant = "thesis" if name == "analytical_thesis" else "corrected"
+    return dynamics.AnalyticalDynamics(variant=variant, params=params)
+
+
+def feedforward_along(dyn, traj: Trajectory) -> np.ndarray:
+    """M q_ddot_d + C q_dot_d + G along ``traj`` (n, 4) N m, computed on a grid no finer than
+    :data:`FEEDFORWARD_GRID` and interpolated (cubic spline) onto the trajectory's grid."""
+    if traj.dt >= FEEDFORWARD_GRID - 1e-12 or len(traj.t) < 8:
+        return dyn.inverse_batch(traj.q, traj.q_dot, traj.q_ddot)
+    from scipy.interpolate import CubicSpline
+
+    stride = int(round(FEEDFORWARD_GRID / traj.dt))
+    idx = np.r_[np.arange(0, len(traj.t), stride), len(traj.t) - 1]
+    idx = np.unique(idx)
+    coarse = dyn.inverse_batch(traj.q[idx], traj.q_dot[idx], traj.q_ddot[idx])
+    return CubicSpline(traj.t[idx], coarse, axis=0)(traj.t)
+
+
+class _Recorder:
+    """Preallocated arrays filled at every ``every``-th control tick."""
+
+    def __init__(self, n: int, signals: dict[str, np.ndarray]):
+        self.n = 0
+        self.cols = {k: np.zeros((n, 4)) for k in ("q", "q_dot", "q_meas", "q_d", "q_dot_d",
+                                                   "X", "X_d", "torque", "torque_cmd")}
+        self.cols.update({k: np.zeros(n) for k in ("t", "loop_gap", "payload")})
+        self.signals = {k: np.zeros((n, np.size(v))) for k, v in signals.items()}
+
+
+class _ControlLoop:
+    """The ``mjcb_control`` callback: runs the controller at control ticks, holds otherwise."""
+
+    def __init__(self, vm: VeloceModel, controller, traj: Trajectory, plant: PlantOptions,
+                 sensors: Sensors, recorder: _Recorder, record_every: int, payload: Payload):
+        self.vm, self.ids = vm, vm.ids
+        self.controller, self.traj, self.plant = controller, traj, plant
+        self.sensors, self.rec, self.every = sensors, recorder, record_every
+        self.payload = payload
+        self.observer = None
+        self.dt = traj.dt
+        self.last_tick = -1
+        self.tau = np.zeros(4)
+        self.tau_cmd = np.zeros(4)
+
+    def __call__(self, m, d) -> None:
+        k = int(d.time / self.dt + 1e-6)  # tick due at the first substep after k dt
+        if k == self.last_tick or k >= len(self.traj.t):
+            return
+        self.last_tick = k
+        ids = self.ids
+        q, q_dot = d.qpos[ids.qpos_q], d.qvel[ids.dof_q]
+        qm, qdm = self.sensors.measure(q, q_dot)
+        self.tau_cmd[:] = self.controller(k * self.dt, qm, qdm)
+        limit_torque(self.tau_cmd, q_dot, self.plant, self.tau)
+        d.ctrl[ids.actuators] = self.tau
+        if k % self.every == 0:
+            self._record(d, k, q, q_dot, qm)
+
+    def _record(self, d, k, q, q_dot, qm) -> None:
+        r = self.rec
+        i, c = r.n, r.cols
+        c["t"][i] = k * self.dt
+        c["q"][i], c["q_dot"][i], c["q_meas"][i] = q, q_dot, qm
+        c["q_d"][i], c["q_dot_d"][i] = self.traj.q[k], self.traj.q_dot[k]
+        c["X"][i] = self.vm.pose(d)
+        c["X_d"][i] = self.traj.X[k]
+        c["torque"][i], c["torque_cmd"][i] = self.tau, self.tau_cmd
+        c["loop_gap"][i] = self.vm.loop_gap(d)
+        c["payload"][i] = self.payload.mass
+        for name, value in self.controller.signals().items():
+            r.signals[name][i] = value
+        r.n += 1
+        if self.observer is not None:
+            self.observer.on_record(r.cols, r.signals, i)
+
+
+def _warnings(d) -> str:
+    import mujoco
+
+    hits = [f"{mujoco.mjtWarning(i).name} x{d.warning[i].number}"
+            for i in range(len(d.warning)) if d.warning[i].number]
+    return ", ".join(hits)
+
+
+def simulate(scenario: Scenario, *, model_path: str | Path | None = None,
+             progress: Callable[[float], None] | None = None,
+             controller=None, observer=None) -> SimulationResult:
+    """Run a scenario headless.
+
+    Args:
+        scenario: a validated scenario.
+        model_path: MJCF file (default: the shipped model).
+        progress: called with the completed fraction (0..1) about 100 times per run.
+        controller: an already-built controller to use instead of the scenario's (tests).
+        observer: optional live consumer with ``on_record(columns, signals, i)``, called after
+            row i of the recorder's preallocated arrays (name -> array) is filled (e.g. the
+            live Foxglove server); it must be fast and must not modify the arrays.
+
+    Returns:
+        The result; ``status`` says whether the run completed, diverged or was interrupted.
+    """
+    import mujoco
+
+    start_wall = _time.perf_counter()
+    vm = VeloceModel(model_path)
+    m = vm.mj
+    sim = scenario["simulation"]
+    if sim["timestep"] is not None:
+        m.opt.timestep = sim["timestep"]
+    dt_phys, dt_c = m.opt.timestep, sim["control_period"]
+    n_sub = int(round(dt_c / dt_phys))
+    dt_c = n_sub * dt_phys
+    plant = PlantOptions.from_scenario(scenario["plant"])
+    apply_model_effects(m, vm.ids, plant)
+    traj = build_trajectory(scenario, dt_c)
+    cname = scenario["controller"]["name"]
+    if controller is None:
+        controller = ctl.create(cname, scenario["controller"]["params"])
+    ff, dyn = None, None
+    if controller.needs_feedforward:
+        dyn = nominal_dynamics(scenario["controller"]["feedforward_model"], vm.params)
+        ff = feedforward_along(dyn, traj)
+    ctx = ctl.ControlContext(trajectory=traj, dt=dt_c, feedforward=ff, params=vm.params,
+                             torque_limit=plant.torque_limit, dynamics=dyn)
+    controller.reset(ctx)
+    d = vm.make_data(traj.X[0])
+    n_ticks = len(traj.t)
+    every = sim["record_every"]
+    recorder = _Recorder((n_ticks - 1) // every + 1, controller.signals())
+    sensors = Sensors(plant, np.random.default_rng(scenario["seed"]))
+    payload = Payload(m, vm.ids.lower_plate_body)
+    events = payload_schedule(scenario, traj.duration)
+    loop = _ControlLoop(vm, controller, traj, plant, sensors, recorder, every, payload)
+    loop.observer = observer
+    status, message, stop_time = "completed", "", None
+    tol = sim["loop_gap_tolerance"]
+    warn_every = max(1, int(round(WARNING_CHECK_PERIOD / dt_c)))
+    progress_every = max(1, n_ticks // 100)
+    next_event = 0
+    ids = vm.ids
+    try:
+        with control_callback(loop):
+            for k in range(n_ticks - 1):
+                while next_event < len(events) and events[next_event][0] <= k * dt_c + 1e-12:
+                    with control_callback(None):  # mj_setConst runs a forward pass
+                        payload.set(events[next_event][1])
+                    next_event += 1
+                mujoco.mj_step(m, d, nstep=n_sub)
+                if not (np.isfinite(d.qacc[ids.dof_q]).all() and np.isfinite(d.qpos).all()):
+                    raise DivergenceError(d.time, "NaN in the state")
+                if k % warn_every == 0:
+                    gap = vm.loop_gap(d)
+                    if gap > tol:
+                        raise DivergenceError(d.time, f"loop gap {gap:.3e} m above tolerance "
+                                                      f"{tol:.1e} m")
+                    if sim["stop_on_warning"] and (w := _warnings(d)):
+                        raise DivergenceError(d.time, f"MuJoCo warning: {w}")
+                if progress and k % progress_every == 0:
+                    progress(k / (n_ticks - 1))
+            # Record the final state at the last tick (the callback runs it on a forward).
+            mujoco.mj_forward(m, d)
+    except DivergenceError as exc:
+        status, message, stop_time = "diverged", str(exc), exc.time
+    except KeyboardInterrupt:
+        status, message, stop_time = "interrupted", "interrupted by the user (Ctrl-C)", d.time
+    except Exception as exc:
+        exc.result = _result(scenario, recorder, "error", f"{type(exc).__name__}: {exc}",
+                             d.time, start_wall, loop, dt_phys, dt_c, plant, events)
+        raise
+    if progress:
+        progress(1.0)
+    return _result(scenario, recorder, status, message, stop_time, start_wall, loop, dt_phys,
+                   dt_c, plant, events)
+
+
+def _result(scenario, recorder, status, message, stop_time, start_wall, loop, dt_phys, dt_c,
+            plant, events) -> SimulationResult:
+    from veloce_mj import names
+
+    n = recorder.n
+    cols = {k: v[:n] for k, v in recorder.cols.items()}
+    return SimulationResult(
+        scenario=scenario, **cols, signals={k: v[:n] for k, v in recorder.signals.items()},
+        status=status, message=message, stop_time=stop_time,
+        wall_time_s=_time.perf_counter() - start_wall,
+        physics_steps=int(round(loop.last_tick * dt_c / dt_phys)) if loop.last_tick > 0 else 0,
+        timestep=dt_phys, control_period=dt_c, torque_limit=plant.torque_limit,
+        payload_events=list(events), joint_names=names.ACTUATED_JOINTS,
+    )

@@ -125,6 +125,7 @@ def test_saturation_time_zero_order_hold():
     assert metrics.saturation_time(t, tau, 127.0, window=(0.35, 1.0)) == pytest.approx(
         0.35, abs=1e-12)
     assert metrics.saturation_time(t, tau, 200.0) == 0.0
+    assert metrics.saturation_time(t, tau, math.inf) == 0.0
     with pytest.raises(ParameterError):
         metrics.saturation_time(t, tau, 0.0)
 

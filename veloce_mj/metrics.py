@@ -197,15 +197,17 @@ def saturation_time(time, torque, limit: float, window=None, rtol: float = 1e-9)
     Args:
         time: sample times, shape (n,), s.
         torque: torques, shape (n,) or (n, k), N m.
-        limit: saturation level, N m, > 0 (127 N m for VELOCE's motors).
+        limit: saturation level, N m, > 0 (127 N m for VELOCE's motors; inf: none).
         window: (t1, t2) in s, or None.
     """
     t = _as_time(time)
     a = _as_signal(torque, t.size, "torque")
     limit = float(limit)
-    if not (math.isfinite(limit) and limit > 0.0):
+    if not limit > 0.0:  # also rejects NaN
         raise ParameterError(f"torque limit must be a positive number, got {limit}")
     t1, t2 = _window(t, window)
+    if math.isinf(limit):  # no limit: never saturated
+        return 0.0
     sat = np.any(np.abs(a) >= limit * (1.0 - rtol), axis=1)[:-1]
     lo = np.clip(t[:-1], t1, t2)
     hi = np.clip(t[1:], t1, t2)

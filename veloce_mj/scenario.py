@@ -197,8 +197,8 @@ def _validate_table(src, prefix, schema, raw) -> dict:
         dotted = prefix + key
         if isinstance(spec, dict):
             out[key] = _validate_table(src, dotted + ".", spec, raw.get(key, {}))
-        elif key not in raw:
-            if isinstance(spec, Key) and spec.default is None and key == "name" and not prefix:
+        elif raw.get(key) is None:  # absent (None: a default filled by an earlier pass)
+            if key == "name" and not prefix:
                 _fail(src, dotted, "missing (expected a string)")
             out[key] = spec.default if isinstance(spec, Key) else None
         elif isinstance(spec, str):

@@ -243,6 +243,11 @@ def simulate(scenario: Scenario, *, model_path: str | Path | None = None,
     Returns:
         The result; ``status`` says whether the run completed, diverged or was interrupted.
     """
+    with control_callback(None):  # a user's callback must not run inside model compilation
+        return _simulate(scenario, model_path, progress, controller, observer)
+
+
+def _simulate(scenario, model_path, progress, controller, observer) -> SimulationResult:
     import mujoco
 
     start_wall = _time.perf_counter()

@@ -18,7 +18,7 @@ import traceback
 from veloce_mj.errors import DivergenceError, VeloceError
 
 #: Sub-command modules, in help order.
-COMMAND_MODULES = ["kinematics"]
+COMMAND_MODULES = ["kinematics", "run", "l1"]
 
 
 def build_parser() -> argparse.ArgumentParser:

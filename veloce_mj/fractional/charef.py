@@ -206,7 +206,7 @@ def _check_n_rule(n_rule: str) -> str:
     return n_rule
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class CharefIntegrator(ZPKApproximation):
     """Charef approximation of the fractional integrator ``1/s^beta`` (thesis eqs 4.3-4.9).
 
@@ -235,7 +235,7 @@ class CharefIntegrator(ZPKApproximation):
         return self.k_i * (1.0 + 1j * w / self.omega_c) ** (-self.beta)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class CharefFirstOrder(ZPKApproximation):
     """Charef approximation of ``1 / (1 + s/p_t)^beta`` (thesis eqs 4.10-4.11).
 
@@ -255,7 +255,7 @@ class CharefFirstOrder(ZPKApproximation):
         return (1.0 + 1j * w / self.p_t) ** (-self.beta)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class CharefSecondOrder(ZPKApproximation):
     """Charef approximation of ``1 / ((s/omega_n)^2 + 2 xi s/omega_n + 1)^beta`` (eq 4.12).
 

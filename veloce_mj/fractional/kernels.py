@@ -65,17 +65,19 @@ def run_loops(x, ad, bd, c, d, u_seq, y_seq):
             y_seq[k, ch] = acc + d * uc
 
 
-def step_numpy(x, ad, bd, c, d, u, y, work):
+def step_numpy(x, ad, bd, c, d, u, y, work, acc):
     """One filter step with numpy operations on preallocated buffers.
 
     Args:
         x, ad, bd, c, d, u, y: as in the module docstring.
         work: complex128 (n_ch, m) scratch buffer.
+        acc: complex128 (n_ch,) scratch buffer.
     """
-    np.dot(x, c, out=work[:, 0])  # work column 0 as a complex (n_ch,) accumulator
-    np.add(work[:, 0].real, d * u, out=y)
+    np.dot(x, c, out=acc)
+    np.multiply(u, d, out=y)
+    np.add(y, acc.real, out=y)
     np.multiply(x, ad, out=x)
-    np.multiply(u[:, None], bd[None, :], out=work)
+    np.multiply(u[:, None], bd, out=work)
     np.add(x, work, out=x)
 
 

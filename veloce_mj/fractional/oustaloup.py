@@ -43,7 +43,7 @@ __all__ = ["OustaloupIntegrator", "oustaloup"]
 EDGE_DECADES = 1.0
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class OustaloupIntegrator(ZPKApproximation):
     """Oustaloup approximation of ``1/s^beta`` (module docstring).
 

@@ -1,0 +1,5 @@
+import sys
+
+from veloce_mj.cli import main
+
+sys.exit(main())

@@ -1,0 +1,104 @@
+"""``veloce fractional``: Bode figures of thesis chapter 4 and the integrator step check.
+
+Sub-commands:
+
+* ``bode --out DIR``: thesis Figs 4.2-4.4 (Table 4.1) and Fig 6.8 as PNG files, exact fractional
+  response (dashed) over the Charef approximation, magnitude and phase; prints each file with the
+  worst magnitude/phase error of each curve over its design band.
+* ``step --out DIR [--beta 0.8 --dt 1e-3 1e-4 ...]``: unit step through the ZOH-discretized
+  Charef integrator against ``t^beta/Gamma(1+beta)``; PNG plus the max relative error.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from veloce_mj.errors import OutputError
+
+__all__ = ["register"]
+
+
+def _out_dir(path: str) -> Path:
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create output directory {out}: {exc.strerror}") from None
+    if not out.is_dir():
+        raise OutputError(f"output path {out} is not a directory")
+    return out
+
+
+def _band_errors(approx) -> tuple[float, float]:
+    lo, hi = approx.band
+    lo = lo if lo > 0 else hi * 1e-6
+    w = np.logspace(np.log10(lo), np.log10(hi), 2000)
+    return float(np.max(np.abs(approx.error_db(w)))), float(np.max(np.abs(approx.error_deg(w))))
+
+
+def _cmd_bode(args: argparse.Namespace) -> int:
+    from veloce_mj.fractional.plots import save_bode_case
+    from veloce_mj.fractional.studies import thesis_bode_cases
+
+    out = _out_dir(args.out)
+    for case in thesis_bode_cases():
+        path = save_bode_case(case, out)
+        print(f"{path}  ({case.title})")
+        for curve in case.curves:
+            mag, phase = _band_errors(curve.approximation)
+            lo, hi = curve.approximation.band
+            print(f"    {curve.label:32s} {curve.approximation.n_sections:3d} poles  band "
+                  f"[{lo:g}, {hi:g}] rad/s: |error| <= {mag:.3f} dB, {phase:.2f} deg")
+    print("phase errors of the integrator are against 1/s^beta and include the corner's "
+          "beta*atan(omega_c/omega) near omega_min")
+    return 0
+
+
+def _cmd_step(args: argparse.Namespace) -> int:
+    from veloce_mj.fractional.plots import save_step_figure
+    from veloce_mj.fractional.studies import integrator_step_study
+
+    out = _out_dir(args.out)
+    studies = [integrator_step_study(args.beta, args.y_db, args.omega_min, args.omega_max, dt,
+                                     t_end=args.t_end, t_min=args.t_min)
+               for dt in args.dt]
+    path = save_step_figure(studies, args.beta,
+                            out / f"integrator_step_beta{args.beta:g}.png")
+    print(f"1/s^{args.beta:g}, y = {args.y_db:g} dB, band [{args.omega_min:g}, "
+          f"{args.omega_max:g}] rad/s, {studies[0].n_sections} poles")
+    for st in studies:
+        print(f"  dt = {st.dt:g} s: max relative error vs t^beta/Gamma(1+beta) over "
+              f"[{st.t_min:g}, {args.t_end:g}] s = {100.0 * st.max_rel_error:.4f} % "
+              f"(at t = {st.t_at_max:.4g} s)")
+    print(path)
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add the ``fractional`` command group (``bode``, ``step``) to ``subparsers``."""
+    parser = subparsers.add_parser(
+        "fractional", help="fractional-order approximations: Bode figures, step check",
+        description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="fractional_command", required=True)
+
+    bode = sub.add_parser("bode", help="thesis Figs 4.2-4.4 and 6.8 as PNG files")
+    bode.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    bode.set_defaults(handler=_cmd_bode)
+
+    step = sub.add_parser("step", help="discretized integrator step vs t^beta/Gamma(1+beta)")
+    step.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    step.add_argument("--beta", type=float, default=0.8, help="order (default 0.8)")
+    step.add_argument("--y-db", type=float, default=1.0, help="Charef error y, dB (default 1)")
+    step.add_argument("--omega-min", type=float, default=1e-3,
+                      help="lower band edge, rad/s (default 1e-3: a 10 s run)")
+    step.add_argument("--omega-max", type=float, default=3000.0,
+                      help="upper design frequency, rad/s, <= pi/dt (default 3000)")
+    step.add_argument("--dt", type=float, nargs="+", default=[1e-3, 1e-4],
+                      help="sampling periods, s (default 1e-3 1e-4)")
+    step.add_argument("--t-end", type=float, default=10.0, help="run length, s (default 10)")
+    step.add_argument("--t-min", type=float, default=0.01,
+                      help="start of the error window, s (default 0.01)")
+    step.set_defaults(handler=_cmd_step)

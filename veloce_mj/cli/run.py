@@ -1,0 +1,144 @@
+"""`veloce run SCENARIO`: simulate a scenario and write metrics, plots and the MCAP log.
+
+Outputs (in ``--out``, default ``runs/<scenario name>``): ``metrics.json`` (units in the
+field names), ``results.npz`` (every recorded array), PNG plots and ``run.mcap``. They are
+written whatever the outcome: completed (exit 0), diverged (exit 3), interrupted (exit 130)
+or failed (exit 1); the output folder is checked for writability before the run starts.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from veloce_mj.errors import DivergenceError, OutputError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("run", help="simulate a scenario (metrics, plots, MCAP log)")
+    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("--out", default=None, help="output folder (default runs/<name>)")
+    p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    p.add_argument("--duration", type=float, default=None, help="override the duration (s)")
+    p.add_argument("--control-period", type=float, default=None, help="override (s)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--no-mcap", action="store_true", help="skip the MCAP log")
+    p.add_argument("--live", action="store_true", help="serve the run on a Foxglove WebSocket")
+    p.add_argument("--host", default="127.0.0.1", help="live server address")
+    p.add_argument("--port", type=int, default=8765, help="live server port")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(handler=run_command)
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr."""
+
+    def __init__(self, label: str, enabled: bool = True):
+        self.label, self.enabled = label, enabled and sys.stderr.isatty()
+        self.enabled = enabled
+        self._last = -1
+
+    def __call__(self, fraction: float) -> None:
+        pct = int(100 * fraction)
+        if not self.enabled or pct == self._last:
+            return
+        self._last = pct
+        bar = "#" * (pct // 4) + "-" * (25 - pct // 4)
+        end = "\n" if pct >= 100 else ""
+        print(f"\r{self.label} [{bar}] {pct:3d} %", end=end, file=sys.stderr, flush=True)
+
+
+def ensure_writable(out: Path) -> None:
+    """Create ``out`` and check a file can be written there, before the run starts."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".veloce_write_test"
+        probe.write_bytes(b"0" * 4096)
+        probe.unlink()
+    except OSError as exc:
+        raise OutputError(f"cannot write to output folder {out}: {exc.strerror or exc}") from None
+
+
+def load_scenario(args):
+    """The scenario with the command-line overrides applied."""
+    from veloce_mj import scenario as sc
+
+    s = sc.load(args.scenario)
+    overrides = {}
+    if args.seed is not None:
+        overrides["seed"] = args.seed
+    if args.duration is not None:
+        overrides["duration"] = args.duration
+    if args.control_period is not None:
+        overrides["simulation.control_period"] = args.control_period
+    return s.with_overrides(overrides) if overrides else s
+
+
+def write_outputs(result, out: Path, plots: bool, mcap: bool) -> dict:
+    """Write metrics.json, results.npz, plots and the MCAP for a (possibly partial) result."""
+    metrics = result.metrics(result.scenario["output"]["metrics_window"])
+    metrics["message"] = result.message
+    metrics["wall_time_s"] = result.wall_time_s
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    arrays = {k: getattr(result, k) for k in result.ARRAYS}
+    arrays.update({f"signal_{k}": v for k, v in result.signals.items()})
+    np.savez_compressed(out / "results.npz", **arrays)
+    if mcap:
+        from veloce_mj.logging import write_mcap
+
+        write_mcap(result, out / "run.mcap", log_every=result.scenario["output"]["log_every"]
+                   or None)
+    if plots and len(result.t) > 1:
+        from veloce_mj.plots import save_run_plots
+
+        save_run_plots(result, out, window=result.scenario["output"]["plot_window"],
+                       title=result.scenario.name)
+    return metrics
+
+
+def run_command(args) -> int:
+    import controllers  # noqa: F401  registers the shipped controllers (the CLI's job)
+    from veloce_mj.simulation import simulate
+
+    scenario = load_scenario(args)
+    out = Path(args.out or scenario["output"]["dir"] or Path("runs") / scenario.name)
+    ensure_writable(out)
+    plots = scenario["output"]["plots"] and not args.no_plots
+    mcap = scenario["output"]["mcap"] and not args.no_mcap
+    if mcap:
+        from veloce_mj.logging import check_writable
+
+        check_writable(out / "run.mcap")
+    observer = None
+    if args.live:
+        from veloce_mj.logging import LiveServer
+
+        observer = LiveServer(host=args.host, port=args.port)
+        print(f"live view: connect Foxglove to ws://{args.host}:{observer.port}", file=sys.stderr)
+    try:
+        result = simulate(scenario, progress=ProgressBar(scenario.name, not args.quiet),
+                          observer=observer)
+    except Exception as exc:
+        partial = getattr(exc, "result", None)
+        if partial is not None:
+            write_outputs(partial, out, plots=False, mcap=mcap)
+            print(f"partial outputs kept in {out}", file=sys.stderr)
+        raise
+    finally:
+        if observer is not None:
+            observer.close()
+    metrics = write_outputs(result, out, plots, mcap)
+    print(f"{scenario.name}: {result.status}; RMSE {metrics['rmse_cartesian_mm']:.4f} mm "
+          f"(Cartesian), {metrics['rmse_joint_deg']:.5f} deg (joint); max torque "
+          f"{metrics['max_torque_nm']:.2f} N m; saturated {metrics['saturation_time_s']:.3f} s;"
+          f" wall {result.wall_time_s:.2f} s -> {out}")
+    if result.status == "diverged":
+        raise DivergenceError(result.stop_time or 0.0, result.message.split(": ", 1)[-1])
+    if result.status == "interrupted":
+        print(f"veloce: interrupted at t = {result.stop_time:.3f} s; outputs kept in {out}",
+              file=sys.stderr)
+        return 130
+    return 0

@@ -1,0 +1,277 @@
+"""The common interface of the three dynamic models, and the closed-loop projection they share.
+
+Every model gives the joint-space dynamics of VELOCE in the thesis' form (eq. 2.20)
+
+    M(q) q_ddot + C(q, q_dot) q_dot + G(q) = Gamma
+
+for the actuated joint angles q (4,), rad, q_dot in rad/s, q_ddot in rad/s^2, torques Gamma in
+N m: M is (4, 4) in kg m^2, C (4, 4) in kg m^2/s, G (4,) in N m. Every function exists for one
+sample (shape (4,)) and for a batch over a trajectory (shape (n, 4)); the batched forms are
+what the engine calls once per run to precompute the feed-forward (``feedforward``); per-step
+control code only reads the precomputed array.
+
+Multibody projection (used by :mod:`~veloce_mj.dynamics.pinocchio_dynamics` and
+:mod:`~veloce_mj.dynamics.mujoco_dynamics`). The tree of ``models/veloce.xml`` has nv = 28
+velocities v, of which the actuated ones are v_a = q_dot; the 8 rod-end ``connect`` points and
+the helical coupling alpha_dot = (pi/p) s_dot (eq. 2.1) give the constraint Jacobian
+J_c (25, 28), rank 24 (the parallelograms lock the plate's yaw twice). Its passive part
+J_p (25, 24) has full column rank away from singularities, so
+
+    J_c v = J_a q_dot + J_p v_p = 0   =>   v = Phi(q) q_dot,   Phi = [I; -J_p^+ J_a]  (28, 4)
+
+(Phi is the map the issue calls G; here G is the gravity). The least-squares pseudo-inverse
+J_p^+ = R^-1 Q^T (thin QR) is exact because the redundant row is consistent. Differentiating
+the constraint J_c v = 0 in time,
+
+    J_c v_dot + J_c_dot v = 0   =>   v_dot = Phi q_ddot + Phi_dot q_dot,
+    Phi_dot q_dot = [0; -J_p^+ gamma],  gamma = J_c_dot v  (the constraint drift, m/s^2).
+
+The tree dynamics M_f v_dot + h(q, v) = S^T Gamma + J_c^T lambda projected with Phi^T
+(Phi^T J_c^T = 0, Phi^T S^T = I) give the reduced model:
+
+    M = Phi^T M_f Phi,   C q_dot = Phi^T (h - g_f + M_f Phi_dot q_dot),   G = Phi^T g_f.
+
+Units throughout: m, rad, s, kg, N m.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from veloce_mj import kinematics, names
+from veloce_mj.errors import ParameterError
+from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
+
+
+def as_batch(a, name: str, n: int | None = None) -> tuple[np.ndarray, bool]:
+    """(n, 4) float array from a (4,) or (n, 4) input; the flag says the input was one sample.
+
+    Raises:
+        ParameterError: wrong shape, a row count other than ``n``, or non-finite values.
+    """
+    arr = np.asarray(a, dtype=float)
+    if arr.ndim not in (1, 2) or arr.shape[-1] != 4:
+        raise ParameterError(f"{name} must have shape (4,) or (n, 4), got {arr.shape}")
+    single = arr.ndim == 1
+    arr = np.atleast_2d(arr)
+    if n is not None and len(arr) != n:
+        raise ParameterError(f"{name} has {len(arr)} rows, expected {n}")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{name} contains non-finite values")
+    return arr, single
+
+
+class Dynamics(ABC):
+    """Joint-space dynamics of VELOCE (eq. 2.20), one sample or a batch.
+
+    Subclasses implement the four batched primitives; the single-sample methods and the
+    inverse dynamics follow. Poses X = [x, y, z, s] (m) may be passed along with q to skip the
+    forward kinematics (``feedforward`` passes the trajectory's own X).
+
+    Attributes:
+        name: short model name used in reports (``thesis``, ``corrected``, ``pinocchio``,
+            ``mujoco``).
+        params: the robot parameters the model was built from.
+    """
+
+    name = "dynamics"
+
+    def __init__(self, params: VeloceParams = DEFAULT_PARAMS):
+        if not isinstance(params, VeloceParams):
+            raise ParameterError(f"params must be a VeloceParams, got {type(params).__name__}")
+        self.params = params
+
+    # -- batched primitives -------------------------------------------------------------
+    @abstractmethod
+    def mass_batch(self, q, X=None) -> np.ndarray:
+        """M(q) for q (n, 4) rad: (n, 4, 4), kg m^2 (symmetric positive definite)."""
+
+    @abstractmethod
+    def gravity_batch(self, q, X=None) -> np.ndarray:
+        """G(q) for q (n, 4) rad: (n, 4), N m (the static holding torque)."""
+
+    @abstractmethod
+    def coriolis_batch(self, q, q_dot, X=None) -> np.ndarray:
+        """C(q, q_dot) q_dot for q (n, 4) rad, q_dot (n, 4) rad/s: (n, 4), N m."""
+
+    @abstractmethod
+    def coriolis_matrix_batch(self, q, q_dot, X=None) -> np.ndarray:
+        """C(q, q_dot) (n, 4, 4), kg m^2/s, with C q_dot = :meth:`coriolis_batch`."""
+
+    def inverse_batch(self, q, q_dot, q_ddot, X=None) -> np.ndarray:
+        """Inverse dynamics Gamma = M q_ddot + C q_dot + G (eq. 2.20, Gamma_d = 0).
+
+        Args:
+            q, q_dot, q_ddot: (n, 4) joint angles (rad), rates (rad/s), accelerations (rad/s^2).
+            X: optional (n, 4) poses matching q (m); computed by forward kinematics if None.
+
+        Returns:
+            (n, 4) joint torques, N m.
+        """
+        qb, _ = as_batch(q, "q")
+        qd, _ = as_batch(q_dot, "q_dot", len(qb))
+        qdd, _ = as_batch(q_ddot, "q_ddot", len(qb))
+        X = self.poses(qb, X)
+        M = self.mass_batch(qb, X)
+        return (np.einsum("nij,nj->ni", M, qdd) + self.coriolis_batch(qb, qd, X)
+                + self.gravity_batch(qb, X))
+
+    def feedforward(self, trajectory) -> np.ndarray:
+        """Feed-forward torque (n, 4), N m, along a :class:`~veloce_mj.trajectory.Trajectory`.
+
+        Uses the trajectory's q, q_dot, q_ddot (n, 4) and its poses X (no forward
+        kinematics). Precompute this once per run; per-step code indexes the result.
+        """
+        return self.inverse_batch(trajectory.q, trajectory.q_dot, trajectory.q_ddot,
+                                  X=trajectory.X)
+
+    # -- single sample ------------------------------------------------------------------
+    def M(self, q) -> np.ndarray:
+        """Mass matrix (4, 4), kg m^2, at joint angles q (4,), rad."""
+        return self._one(self.mass_batch, q)
+
+    def C(self, q, q_dot) -> np.ndarray:
+        """Coriolis/centrifugal matrix (4, 4), kg m^2/s: C(q, q_dot) q_dot is the torque."""
+        return self._one(self.coriolis_matrix_batch, q, q_dot)
+
+    def G(self, q) -> np.ndarray:
+        """Gravity torque (4,), N m, at q (4,), rad."""
+        return self._one(self.gravity_batch, q)
+
+    def coriolis(self, q, q_dot) -> np.ndarray:
+        """C(q, q_dot) q_dot (4,), N m."""
+        return self._one(self.coriolis_batch, q, q_dot)
+
+    def inverse(self, q, q_dot, q_ddot) -> np.ndarray:
+        """Torque (4,), N m, for q (rad), q_dot (rad/s), q_ddot (rad/s^2), each (4,)."""
+        return self._one(self.inverse_batch, q, q_dot, q_ddot)
+
+    def _one(self, func, *arrays):
+        rows = []
+        for k, a in enumerate(arrays):
+            arr, single = as_batch(a, ("q", "q_dot", "q_ddot")[k])
+            if not single or len(arr) != 1:
+                raise ParameterError(f"expected one sample of shape (4,), got {np.shape(a)}")
+            rows.append(arr)
+        return func(*rows)[0]
+
+    # -- helpers ------------------------------------------------------------------------
+    def poses(self, q: np.ndarray, X=None) -> np.ndarray:
+        """Poses X (n, 4), m, for joint angles q (n, 4): ``X`` if given, else FK(q).
+
+        Raises:
+            ConvergenceError: the forward kinematics failed (q outside the workspace).
+        """
+        if X is not None:
+            Xb, _ = as_batch(X, "X", len(q))
+            return Xb
+        return np.atleast_2d(kinematics.fk(q, params=self.params))
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r})"
+
+
+# ----------------------------------------------------------------------------- multibody
+
+
+class JointLayout:
+    """Addresses of every joint of ``models/veloce.xml`` in qpos/qvel, resolved by name.
+
+    MuJoCo and Pinocchio order the joints identically (``tests/test_model.py``); only the
+    ball quaternion differs (w, x, y, z in MuJoCo, x, y, z, w in Pinocchio).
+
+    Args:
+        mj_model: a ``mujoco.MjModel`` of the file (read by name only).
+    """
+
+    def __init__(self, mj_model):
+        m = mj_model
+        self.nq, self.nv = int(m.nq), int(m.nv)
+        jq = lambda n: int(m.joint(n).qposadr[0])  # noqa: E731
+        jd = lambda n: int(m.joint(n).dofadr[0])  # noqa: E731
+        self.q_adr = np.array([jq(n) for n in names.ACTUATED_JOINTS])
+        self.dof_a = np.array([jd(n) for n in names.ACTUATED_JOINTS])
+        self.dof_p = np.array([i for i in range(self.nv) if i not in set(self.dof_a.tolist())])
+        self.rod_adr = np.array([[[jq(j) for j in names.rod_joints(i, k)] for k in names.RODS]
+                                 for i in names.CHAINS])  # (4, 2, 2): chain, rod, (u, v)
+        self.slide_adr = np.array([jq(n) for n in names.PLATE_SLIDES])
+        self.ball_adr = jq(names.PLATE_BALL)
+        self.s_adr = jq(names.SCREW_SLIDE)
+        self.alpha_adr = jq(names.SCREW_HINGE)
+        self.s_dof = jd(names.SCREW_SLIDE)
+        self.alpha_dof = jd(names.SCREW_HINGE)
+        self.qpos0 = np.array(m.qpos0, dtype=float)
+
+    def configurations(self, X: np.ndarray, params: VeloceParams,
+                       quaternion: str = "wxyz") -> np.ndarray:
+        """Full configurations (n, nq) with every loop closed at poses X (n, 4), m.
+
+        The batched equivalent of :func:`veloce_mj.kinematics.configuration` (same joint
+        values: IK angles, rod universal-joint angles, plate slides, s, alpha = (pi/p) s,
+        identity ball); ``quaternion`` is ``"wxyz"`` (MuJoCo) or ``"xyzw"`` (Pinocchio).
+        """
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        q = kinematics.ik(X, params)
+        ab = kinematics.rod_angles(X, q, params)  # (n, 4, 2)
+        Q = np.tile(self.qpos0, (len(X), 1))
+        Q[:, self.q_adr] = q
+        for c in range(4):
+            for r in range(2):
+                Q[:, self.rod_adr[c, r]] = ab[:, c, :]
+        Q[:, self.slide_adr] = X[:, :3]
+        Q[:, self.s_adr] = X[:, 3]
+        Q[:, self.alpha_adr] = X[:, 3] * params.screw_ratio
+        quat = (1.0, 0.0, 0.0, 0.0) if quaternion == "wxyz" else (0.0, 0.0, 0.0, 1.0)
+        Q[:, self.ball_adr:self.ball_adr + 4] = quat
+        return Q
+
+    def helical_row(self, params: VeloceParams) -> np.ndarray:
+        """Constraint row (nv,) of alpha_dot - (pi/p) s_dot = 0 (eq. 2.1), 1 and -pi/p (1/m)."""
+        row = np.zeros(self.nv)
+        row[self.alpha_dof] = 1.0
+        row[self.s_dof] = -params.screw_ratio
+        return row
+
+
+def velocity_map(Jc: np.ndarray, layout: JointLayout, rcond: float = 1e-9):
+    """Phi (n, nv, 4) and the passive pseudo-inverse J_p^+ (n, nv - 4, m) from J_c (n, m, nv).
+
+    Phi maps q_dot (rad/s) to the full tree velocity v; J_p^+ = R^-1 Q^T from the thin QR of
+    the passive columns J_p (exact for the consistent, rank-deficient row set).
+
+    Raises:
+        ParameterError: J_p is (numerically) rank deficient: the pose is singular.
+    """
+    Ja = Jc[:, :, layout.dof_a]
+    Jp = Jc[:, :, layout.dof_p]
+    Qm, R = np.linalg.qr(Jp)
+    diag = np.abs(np.diagonal(R, axis1=1, axis2=2))
+    if np.any(diag.min(axis=1) < rcond * diag.max(axis=1)):
+        k = int(np.argmin(diag.min(axis=1) / diag.max(axis=1)))
+        raise ParameterError(f"passive constraint Jacobian is singular at sample {k}: the pose "
+                             "is at a singularity of the closed chains")
+    P = np.linalg.solve(R, np.swapaxes(Qm, 1, 2))  # (n, nv-4, m)
+    Phi = np.zeros((len(Jc), layout.nv, 4))
+    Phi[:, layout.dof_a, :] = np.eye(4)
+    Phi[:, layout.dof_p, :] = -P @ Ja
+    return Phi, P
+
+
+def passive_acceleration(P: np.ndarray, gamma: np.ndarray, layout: JointLayout) -> np.ndarray:
+    """Phi_dot q_dot (n, nv): the tree acceleration at q_ddot = 0, from the drift gamma (n, m)."""
+    a0 = np.zeros((len(P), layout.nv))
+    a0[:, layout.dof_p] = -np.einsum("nij,nj->ni", P, gamma)
+    return a0
+
+
+def project(Phi: np.ndarray, Mf: np.ndarray) -> np.ndarray:
+    """Phi^T M_f Phi (n, 4, 4), symmetrized."""
+    M = np.swapaxes(Phi, 1, 2) @ Mf @ Phi
+    return 0.5 * (M + np.swapaxes(M, 1, 2))
+
+
+def project_force(Phi: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Phi^T f (n, 4) for generalized forces f (n, nv)."""
+    return np.einsum("nvi,nv->ni", Phi, f)

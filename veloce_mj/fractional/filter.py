@@ -1,0 +1,202 @@
+"""Streaming, multi-channel fractional-order filter (exact ZOH of a rational approximation).
+
+``FractionalFilter(approximation, dt, channels)`` applies the same approximation (Charef,
+Oustaloup, ...) to a vector of ``channels`` signals sampled every ``dt`` seconds, e.g. the 4
+joints x 2 adaptive parameters of the fractional adaptation laws (thesis eqs 5.6-5.7, 6.12-6.13,
+``D^-alpha`` = :func:`~veloce_mj.fractional.charef.charef_integrator`) or the fractional
+low-pass filter of eq 6.14 (:func:`~veloce_mj.fractional.charef.charef_first_order`).
+
+Discretization: exact zero-order hold of the whole transfer function in parallel (modal) form,
+see :mod:`.discretize` (no Euler: Charef's poles reach 1e5-1e7 rad/s). Sampling rule: the
+approximation's ``omega_max`` must not exceed the Nyquist frequency ``pi/dt``
+(:func:`~veloce_mj.fractional.validation.check_sampling`, raises
+:class:`~veloce_mj.fractional.validation.SamplingError`).
+
+``step(u)`` returns ``y(t_n)`` for the input ``u(t_n)`` held over ``[t_n, t_n + dt)`` and advances
+the state to ``t_{n+1}`` (the :func:`scipy.signal.dlsim` convention; a strictly proper filter's
+first output is 0).
+
+Cost: the per-step work is ``O(channels x modes)`` complex multiply-adds on preallocated arrays.
+With numba the step is one compiled call; without it, five numpy ufunc calls. Measured numbers
+are printed by ``benchmarks/bench_fractional.py`` (notes/issue4.md).
+"""
+
+from __future__ import annotations
+
+import operator
+
+import numpy as np
+
+from veloce_mj.fractional import kernels
+from veloce_mj.fractional.approximation import ZPKApproximation
+from veloce_mj.fractional.discretize import ModalZOH, zoh_modal
+from veloce_mj.fractional.validation import FractionalError
+
+__all__ = ["BACKENDS", "ChannelError", "FractionalFilter"]
+
+#: Backend names accepted by :class:`FractionalFilter`.
+BACKENDS = ("auto", "numba", "numpy")
+
+
+class ChannelError(FractionalError):
+    """A channel count that is not a positive integer, or an input of the wrong shape."""
+
+
+class FractionalFilter:
+    """Streaming filter: the exact ZOH equivalent of ``approximation`` on ``channels`` signals.
+
+    Args:
+        approximation: a :class:`~veloce_mj.fractional.approximation.ZPKApproximation`.
+        dt: sampling period, s (``approximation.omega_max <= pi/dt``).
+        channels: number of independent signals filtered in parallel (>= 1).
+        backend: ``"auto"`` (numba when importable, else numpy), ``"numba"`` or ``"numpy"``.
+
+    Attributes:
+        approximation: the continuous approximation.
+        dt: sampling period, s.
+        channels: number of channels.
+        discrete: the :class:`~veloce_mj.fractional.discretize.ModalZOH` coefficients
+            (``ad``, ``bd``, ``c``, ``d``), read-only.
+        backend: the backend in use, ``"numba"`` or ``"numpy"``.
+
+    Raises:
+        SamplingError: dt not positive or too coarse for the band.
+        ChannelError: channels not a positive integer.
+        FractionalError: numba requested but not importable, or unknown backend.
+    """
+
+    def __init__(self, approximation: ZPKApproximation, dt: float, channels: int = 1, *,
+                 backend: str = "auto"):
+        if not isinstance(approximation, ZPKApproximation):
+            raise FractionalError(f"approximation must be a ZPKApproximation, got "
+                                  f"{type(approximation).__name__}")
+        try:
+            n_ch = operator.index(channels)
+        except TypeError:
+            raise ChannelError(f"channels must be an integer >= 1, got {channels!r}") from None
+        if n_ch < 1:
+            raise ChannelError(f"channels must be an integer >= 1, got {n_ch}")
+        if backend not in BACKENDS:
+            raise FractionalError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        if backend == "numba" and not kernels.HAVE_NUMBA:
+            raise FractionalError("backend 'numba' requested but numba is not importable "
+                                  "(pip install veloce-mj[fast])")
+        if backend == "auto":
+            backend = "numba" if kernels.HAVE_NUMBA else "numpy"
+        self.approximation = approximation
+        self.discrete: ModalZOH = zoh_modal(approximation, dt)
+        self.dt = self.discrete.dt
+        self.channels = n_ch
+        self.backend = backend
+        m = self.discrete.n_modes
+        self._x = np.zeros((n_ch, m), dtype=np.complex128)
+        self._u = np.zeros(n_ch)
+        self._y = np.zeros(n_ch)
+        self._work = np.zeros((n_ch, m), dtype=np.complex128)
+        self._acc = np.zeros(n_ch, dtype=np.complex128)
+        self._y_view = self._y.view()
+        self._y_view.flags.writeable = False
+        self._x_view = self._x.view()
+        self._x_view.flags.writeable = False
+        self._args = (self._x, self.discrete.ad, self.discrete.bd, self.discrete.c,
+                      self.discrete.d)
+        if backend == "numba":
+            self._step = kernels.step_kernel
+            self._run = kernels.run_kernel
+        else:
+            self._step = None
+            self._run = kernels.run_numpy
+
+    # -- state ----------------------------------------------------------------------------
+    @property
+    def state(self) -> np.ndarray:
+        """Modal state, complex (channels, n_modes), read-only view (live)."""
+        return self._x_view
+
+    @property
+    def n_modes(self) -> int:
+        """Modal states per channel (real poles + conjugate pairs)."""
+        return self.discrete.n_modes
+
+    def output(self) -> np.ndarray:
+        """Output the state would give now for a zero input, float (channels,) (a new array)."""
+        return (self._x @ self.discrete.c).real
+
+    def reset(self) -> None:
+        """Zero the state (zero initial conditions, as the Laplace-domain design assumes)."""
+        self._x[...] = 0.0
+
+    def kernel_args(self) -> tuple:
+        """``(x, ad, bd, c, d)`` for :func:`~veloce_mj.fractional.kernels.step_kernel`.
+
+        ``x`` is the live, writable state: a controller's njit kernel may call
+        ``step_kernel(x, ad, bd, c, d, u, y)`` on it directly.
+        """
+        return self._args
+
+    # -- stepping -------------------------------------------------------------------------
+    def step(self, u, out: np.ndarray | None = None) -> np.ndarray:
+        """Advance one sample.
+
+        Args:
+            u: input at t_n, shape (channels,) (a scalar when channels == 1).
+            out: optional float64 (channels,) array to receive y; default the filter's own
+                buffer.
+
+        Returns:
+            y(t_n), float (channels,). Without ``out`` this is a read-only view of a buffer that
+            the next call overwrites: copy it to keep it.
+
+        Raises:
+            ChannelError: ``u`` of the wrong shape.
+        """
+        uu = self._u
+        if not (type(u) is np.ndarray and u.shape == uu.shape):
+            shape = np.shape(u)
+            if not (shape == uu.shape or (shape == () and self.channels == 1)):
+                raise ChannelError(f"input must have shape ({self.channels},), got {shape}")
+        uu[...] = u
+        if out is None:
+            y = self._y
+        else:
+            if not (type(out) is np.ndarray and out.shape == uu.shape
+                    and out.dtype == np.float64 and out.flags.c_contiguous):
+                raise ChannelError(f"out must be a contiguous float64 array of shape "
+                                   f"({self.channels},)")
+            y = out
+        if self._step is not None:
+            self._step(self._x, self.discrete.ad, self.discrete.bd, self.discrete.c,
+                       self.discrete.d, uu, y)
+        else:
+            kernels.step_numpy(self._x, self.discrete.ad, self.discrete.bd, self.discrete.c,
+                               self.discrete.d, uu, y, self._work, self._acc)
+        return self._y_view if out is None else out
+
+    def run(self, u_seq) -> np.ndarray:
+        """Filter a whole sequence from the current state (the state advances).
+
+        Args:
+            u_seq: inputs, shape (n_steps, channels), or (n_steps,) when channels == 1.
+
+        Returns:
+            Outputs of the same shape, float.
+        """
+        u = np.asarray(u_seq, dtype=float)
+        squeeze = u.ndim == 1
+        if squeeze:
+            if self.channels != 1:
+                raise ChannelError(f"a 1-D input needs channels == 1, the filter has "
+                                   f"{self.channels}")
+            u = u[:, None]
+        if u.ndim != 2 or u.shape[1] != self.channels:
+            raise ChannelError(f"input must have shape (n_steps, {self.channels}), got "
+                               f"{np.shape(u_seq)}")
+        u = np.ascontiguousarray(u)
+        y = np.empty_like(u)
+        self._run(self._x, self.discrete.ad, self.discrete.bd, self.discrete.c,
+                  self.discrete.d, u, y)
+        return y[:, 0] if squeeze else y
+
+    def __repr__(self) -> str:
+        return (f"FractionalFilter({self.approximation!r}, dt={self.dt:g}, "
+                f"channels={self.channels}, backend={self.backend!r})")

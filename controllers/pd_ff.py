@@ -65,3 +65,25 @@ class PDFeedForward(Controller):
 
     def signals(self):
         return {"tau_pd": self._tau_pd, "tau_ff": self._tau_ff}
+
+    def kernel(self):
+        """Compiled fast path (:mod:`veloce_mj.fastpath`): same arithmetic as ``__call__``."""
+        from veloce_mj.fastpath import HAVE_NUMBA, Kernel, njit_cached
+
+        if not HAVE_NUMBA:
+            return None
+        table = np.ascontiguousarray(np.hstack([self._q_d, self._qd_d, self._ff]))
+        return Kernel(njit_cached(pd_ff_step), np.zeros(1), np.concatenate([self.kp, self.kd]),
+                      table, n_signals=8)
+
+
+def pd_ff_step(k, t, q, q_dot, tau, state, params, table, sig):
+    """Kernel form of :meth:`PDFeedForward.__call__` (params = [kp, kd], table = [q_d,
+    q_dot_d, ff] per tick, sig = [tau_pd, tau_ff])."""
+    for j in range(4):
+        pd = params[j] * (table[k, j] - q[j])
+        pd += params[4 + j] * (table[k, 4 + j] - q_dot[j])
+        ff = table[k, 8 + j]
+        sig[j] = pd
+        sig[4 + j] = ff
+        tau[j] = pd + ff

@@ -94,25 +94,29 @@ class Payload:
 
 
 class Sensors:
-    """Encoder quantization and measurement noise, writing into preallocated outputs."""
+    """Encoder quantization and measurement noise, writing into preallocated outputs.
 
-    def __init__(self, options: PlantOptions, rng: np.random.Generator):
+    The noise of the whole run is drawn up front from the scenario's seeded generator
+    (``noise[k] = [q noise (4), q_dot noise (4)]`` for control tick k), so the reference and
+    the compiled control paths see the same samples and a run is reproducible.
+    """
+
+    def __init__(self, options: PlantOptions, rng: np.random.Generator, n_ticks: int):
         self.res = 2 * math.pi / options.encoder_ppr if options.encoder_ppr else 0.0
-        self.sp, self.sv = options.position_noise, options.velocity_noise
-        self.rng = rng
-        self.active = bool(self.res or self.sp or self.sv)
+        self.noise = np.zeros((n_ticks, 8))
+        if options.position_noise or options.velocity_noise:
+            std = np.repeat([options.position_noise, options.velocity_noise], 4)
+            self.noise[:] = rng.normal(0.0, 1.0, (n_ticks, 8)) * std
+        self.active = bool(self.res or options.position_noise or options.velocity_noise)
         self.q = np.zeros(4)
         self.q_dot = np.zeros(4)
 
-    def measure(self, q: np.ndarray, q_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def measure(self, k: int, q: np.ndarray, q_dot: np.ndarray):
+        """Measured (q, q_dot) at control tick k (rad, rad/s)."""
         if not self.active:
             return q, q_dot
-        self.q[:] = q
-        self.q_dot[:] = q_dot
-        if self.sp:
-            self.q += self.rng.normal(0.0, self.sp, 4)
-        if self.sv:
-            self.q_dot += self.rng.normal(0.0, self.sv, 4)
+        np.add(q, self.noise[k, :4], out=self.q)
+        np.add(q_dot, self.noise[k, 4:], out=self.q_dot)
         if self.res:
             np.round(self.q / self.res, out=self.q)
             self.q *= self.res

@@ -62,6 +62,7 @@ SCHEMA: dict[str, Any] = {
         "record_every": Key((int,), 1, lo=1, doc="record every n-th control tick"),
         "loop_gap_tolerance": _num(1e-3, 0, None, True, "m; above it the run diverged"),
         "stop_on_warning": Key((bool,), True),
+        "fast_path": Key((bool,), True, doc="use the compiled control path when available"),
     },
     "plant": {
         "torque_limit": _num(127.0, 0, None, True, "N m"),

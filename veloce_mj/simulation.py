@@ -160,27 +160,45 @@ def feedforward_along(dyn, traj: Trajectory) -> np.ndarray:
     return CubicSpline(traj.t[idx], coarse, axis=0)(traj.t)
 
 
-class _Recorder:
-    """Preallocated arrays filled at every ``every``-th control tick."""
+#: Engine columns of the record array, (name, width), in order; controller signals follow.
+RECORD_LAYOUT = (("t", 1), ("q", 4), ("q_dot", 4), ("q_meas", 4), ("q_d", 4), ("q_dot_d", 4),
+                 ("X", 4), ("X_d", 4), ("torque", 4), ("torque_cmd", 4), ("loop_gap", 1),
+                 ("payload", 1))
+
+
+class Recorder:
+    """One preallocated (n, columns) float array filled at every ``every``-th control tick.
+
+    Columns follow :data:`RECORD_LAYOUT`, then the controller's signals in the order of
+    ``controller.signals()``; ``cols`` and ``signals`` are named views into ``data``. The
+    compiled path writes the same array through its address.
+    """
 
     def __init__(self, n: int, signals: dict[str, np.ndarray]):
+        layout = list(RECORD_LAYOUT) + [(k, int(np.size(v))) for k, v in signals.items()]
+        self.width = sum(w for _, w in layout)
+        self.data = np.zeros((n, self.width))
         self.n = 0
-        self.cols = {k: np.zeros((n, 4)) for k in ("q", "q_dot", "q_meas", "q_d", "q_dot_d",
-                                                   "X", "X_d", "torque", "torque_cmd")}
-        self.cols.update({k: np.zeros(n) for k in ("t", "loop_gap", "payload")})
-        self.signals = {k: np.zeros((n, np.size(v))) for k, v in signals.items()}
+        views, c = {}, 0
+        for name, w in layout:
+            views[name] = self.data[:, c] if (w == 1 and name in ("t", "loop_gap", "payload")) \
+                else self.data[:, c:c + w]
+            c += w
+        self.cols = {k: views[k] for k, _ in RECORD_LAYOUT}
+        self.signals = {k: views[k] for k in signals}
+        self.signal_offset = sum(w for _, w in RECORD_LAYOUT)
 
 
 class _ControlLoop:
-    """The ``mjcb_control`` callback: runs the controller at control ticks, holds otherwise."""
+    """The reference ``mjcb_control`` callback (Python): runs the controller at control
+    ticks and holds its torque in between (zero-order hold)."""
 
     def __init__(self, vm: VeloceModel, controller, traj: Trajectory, plant: PlantOptions,
-                 sensors: Sensors, recorder: _Recorder, record_every: int, payload: Payload):
+                 sensors: Sensors, recorder: Recorder, record_every: int, payload: Payload):
         self.vm, self.ids = vm, vm.ids
         self.controller, self.traj, self.plant = controller, traj, plant
         self.sensors, self.rec, self.every = sensors, recorder, record_every
         self.payload = payload
-        self.observer = None
         self.dt = traj.dt
         self.last_tick = -1
         self.tau = np.zeros(4)
@@ -193,7 +211,7 @@ class _ControlLoop:
         self.last_tick = k
         ids = self.ids
         q, q_dot = d.qpos[ids.qpos_q], d.qvel[ids.dof_q]
-        qm, qdm = self.sensors.measure(q, q_dot)
+        qm, qdm = self.sensors.measure(k, q, q_dot)
         self.tau_cmd[:] = self.controller(k * self.dt, qm, qdm)
         limit_torque(self.tau_cmd, q_dot, self.plant, self.tau)
         d.ctrl[ids.actuators] = self.tau
@@ -214,8 +232,15 @@ class _ControlLoop:
         for name, value in self.controller.signals().items():
             r.signals[name][i] = value
         r.n += 1
-        if self.observer is not None:
-            self.observer.on_record(r.cols, r.signals, i)
+
+    def ticks_done(self) -> int:
+        return self.last_tick + 1
+
+    def sync(self) -> None:
+        """Nothing to copy back on the reference path (the compiled path overrides it)."""
+
+    def set_payload(self, mass: float) -> None:
+        self.payload.set(mass)
 
 
 def _warnings(d) -> str:
@@ -275,51 +300,67 @@ def _simulate(scenario, model_path, progress, controller, observer) -> Simulatio
     d = vm.make_data(traj.X[0])
     n_ticks = len(traj.t)
     every = sim["record_every"]
-    recorder = _Recorder((n_ticks - 1) // every + 1, controller.signals())
-    sensors = Sensors(plant, np.random.default_rng(scenario["seed"]))
+    recorder = Recorder((n_ticks - 1) // every + 1, controller.signals())
+    sensors = Sensors(plant, np.random.default_rng(scenario["seed"]), n_ticks)
     payload = Payload(m, vm.ids.lower_plate_body)
     events = payload_schedule(scenario, traj.duration)
     loop = _ControlLoop(vm, controller, traj, plant, sensors, recorder, every, payload)
-    loop.observer = observer
+    if sim["fast_path"]:
+        from veloce_mj import fastpath
+
+        loop = fastpath.compiled_loop(loop, d) or loop
     status, message, stop_time = "completed", "", None
-    tol = sim["loop_gap_tolerance"]
-    warn_every = max(1, int(round(WARNING_CHECK_PERIOD / dt_c)))
-    progress_every = max(1, n_ticks // 100)
-    next_event = 0
-    ids = vm.ids
     try:
-        with control_callback(loop):
-            for k in range(n_ticks - 1):
-                while next_event < len(events) and events[next_event][0] <= k * dt_c + 1e-12:
-                    with control_callback(None):  # mj_setConst runs a forward pass
-                        payload.set(events[next_event][1])
-                    next_event += 1
-                mujoco.mj_step(m, d, nstep=n_sub)
-                if not (np.isfinite(d.qacc[ids.dof_q]).all() and np.isfinite(d.qpos).all()):
-                    raise DivergenceError(d.time, "NaN in the state")
-                if k % warn_every == 0:
-                    gap = vm.loop_gap(d)
-                    if gap > tol:
-                        raise DivergenceError(d.time, f"loop gap {gap:.3e} m above tolerance "
-                                                      f"{tol:.1e} m")
-                    if sim["stop_on_warning"] and (w := _warnings(d)):
-                        raise DivergenceError(d.time, f"MuJoCo warning: {w}")
-                if progress and k % progress_every == 0:
-                    progress(k / (n_ticks - 1))
-            # Record the final state at the last tick (the callback runs it on a forward).
-            mujoco.mj_forward(m, d)
+        with control_callback(loop.callback if hasattr(loop, "callback") else loop):
+            _advance(m, d, vm, loop, events, n_ticks, n_sub, sim, progress, observer, recorder)
     except DivergenceError as exc:
         status, message, stop_time = "diverged", str(exc), exc.time
     except KeyboardInterrupt:
         status, message, stop_time = "interrupted", "interrupted by the user (Ctrl-C)", d.time
     except Exception as exc:
+        loop.sync()
         exc.result = _result(scenario, recorder, "error", f"{type(exc).__name__}: {exc}",
                              d.time, start_wall, loop, dt_phys, dt_c, plant, events)
         raise
+    loop.sync()
     if progress:
         progress(1.0)
     return _result(scenario, recorder, status, message, stop_time, start_wall, loop, dt_phys,
                    dt_c, plant, events)
+
+
+def _advance(m, d, vm, loop, events, n_ticks, n_sub, sim, progress, observer, recorder):
+    """Step the physics in chunks of about :data:`WARNING_CHECK_PERIOD`, cut at payload
+    events, checking for divergence and feeding the observer after each chunk."""
+    import mujoco
+
+    dt_c = n_sub * m.opt.timestep
+    chunk = max(1, int(round(WARNING_CHECK_PERIOD / dt_c)))
+    event_ticks = [(int(round(t / dt_c)), mass) for t, mass in events]
+    tol, k, fed = sim["loop_gap_tolerance"], 0, 0
+    while k < n_ticks - 1:
+        while event_ticks and event_ticks[0][0] <= k:
+            with control_callback(None):  # mj_setConst runs a forward pass
+                loop.set_payload(event_ticks.pop(0)[1])
+        stop = min(n_ticks - 1, k + chunk, event_ticks[0][0] if event_ticks else n_ticks)
+        mujoco.mj_step(m, d, nstep=(stop - k) * n_sub)
+        k = stop
+        if k == n_ticks - 1:
+            mujoco.mj_forward(m, d)  # the callback runs (and records) the last tick
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            raise DivergenceError(d.time, "NaN in the state")
+        gap = vm.loop_gap(d)
+        if gap > tol:
+            raise DivergenceError(d.time, f"loop gap {gap:.3e} m above tolerance {tol:.1e} m")
+        if sim["stop_on_warning"] and (w := _warnings(d)):
+            raise DivergenceError(d.time, f"MuJoCo warning: {w}")
+        if observer is not None:
+            loop.sync()
+            for i in range(fed, recorder.n):
+                observer.on_record(recorder.cols, recorder.signals, i)
+            fed = recorder.n
+        if progress:
+            progress(k / (n_ticks - 1))
 
 
 def _result(scenario, recorder, status, message, stop_time, start_wall, loop, dt_phys, dt_c,
@@ -332,7 +373,7 @@ def _result(scenario, recorder, status, message, stop_time, start_wall, loop, dt
         scenario=scenario, **cols, signals={k: v[:n] for k, v in recorder.signals.items()},
         status=status, message=message, stop_time=stop_time,
         wall_time_s=_time.perf_counter() - start_wall,
-        physics_steps=int(round(loop.last_tick * dt_c / dt_phys)) if loop.last_tick > 0 else 0,
+        physics_steps=int(round(max(loop.ticks_done() - 1, 0) * dt_c / dt_phys)),
         timestep=dt_phys, control_period=dt_c, torque_limit=plant.torque_limit,
         payload_events=list(events), joint_names=names.ACTUATED_JOINTS,
     )

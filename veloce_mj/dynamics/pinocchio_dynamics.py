@@ -13,27 +13,40 @@ Jacobian rows are
 
 which spans the same constraint as ``pin.getConstraintsJacobian`` (that one is expressed in
 the contact frame 1, J_local = R1^T J_c[k]; ``tests/test_dynamics.py`` checks the identity).
-The drift gamma = J_c_dot v (m/s^2) uses ``getFrameJacobianTimeVariation`` of the same frames
-(no finite differences); the helical row is linear with constant coefficients, so its drift
-is zero.
+The drift gamma = J_c_dot v (m/s^2) is the difference of the classical accelerations of the
+two anchor points at zero tree acceleration (``forwardKinematics(q, v, 0)``,
+``getFrameClassicalAcceleration``): analytic, no finite differences. The helical row is
+linear with constant coefficients, so its drift is zero.
 
-Reduced model (see :mod:`veloce_mj.dynamics.base` for the derivation), with Phi (28, 4) the
-map from q_dot to the tree velocity:
+Reduced model (derivation in :mod:`veloce_mj.dynamics.base`), with Phi (28, 4) the map from
+q_dot to the tree velocity, v = Phi q_dot and Phi_dot q_dot = [0; -J_p^+ gamma]:
 
-    M = Phi^T M_f Phi                          (M_f from pin.crba, kg m^2)
-    G = Phi^T g_f                              (g_f from pin.computeGeneralizedGravity, N m)
-    C = Phi^T (C_f Phi + M_f Phi_dot)          (C_f from pin.computeCoriolisMatrix)
-    Phi_dot = [0; -J_p^+ J_c_dot Phi]          (from d/dt (J_c Phi) = 0)
-    Gamma = Phi^T rnea(q, v, Phi q_ddot + Phi_dot q_dot),   v = Phi q_dot.
+    M = Phi^T M_f Phi                                   (M_f from pin.crba, kg m^2)
+    G = Phi^T g_f                                       (pin.computeGeneralizedGravity, N m)
+    C q_dot = Phi^T (rnea(q, v, Phi_dot q_dot) - g_f)   (N m)
+    Gamma = Phi^T rnea(q, v, Phi q_ddot + Phi_dot q_dot)
 
-Skew symmetry. Pinocchio's C_f satisfies M_f_dot = C_f + C_f^T. With M = Phi^T M_f Phi,
-M_dot - 2C = (Phi_dot^T M_f Phi - Phi^T M_f Phi_dot) + Phi^T (M_f_dot - 2 C_f) Phi: both terms
-are skew, so M_dot - 2C is skew-symmetric for this C (tested). The inverse dynamics takes a
-different path (one rnea per sample) from M, C, G, so their consistency is a real check.
+C matrix: the Christoffel matrix of the reduced M. At fixed q, c(u) = C(q, u) u is exactly
+quadratic in u, c(u) = B(u, u) with B_i(u, w) = sum_jk Gamma_ijk u_j w_k (Christoffel symbols
+of the first kind of M, symmetric in j, k); the polarization identity gives it exactly:
 
-Performance: per sample, 3 passes (Jacobians; Jacobian time variation; rnea) of ~10 us of
-Pinocchio each plus batched numpy for the QR solves; the trajectory is processed in chunks
-of :data:`CHUNK` samples to bound memory.
+    C[:, j] = B(e_j, q_dot) = (c(q_dot + e_j) - c(q_dot - e_j)) / 4.
+
+For the Christoffel C, M_dot - 2C is skew-symmetric (tested, and C is tested against a
+finite-difference Christoffel reference of the reduced M). The projection
+Phi^T (C_f Phi + M_f Phi_dot) with Pinocchio's own C_f would be skew too, but
+``computeCoriolisMatrix`` and ``getFrameJacobianTimeVariation`` are wrong for the composite
+joints the MJCF parser creates (universal joints; plate slides + ball) in Pinocchio 4.1:
+C_f v + g_f differs from ``nonLinearEffects`` by up to 1.7 N and the Jacobian time variation
+from a finite difference by up to 2.7 1/s on this model (cf. pinocchio issues #2053, #2519),
+while ``rnea``/``crba``/``forwardKinematics`` agree with MuJoCo to 1e-13. Only those are used.
+
+The inverse dynamics takes a different path (one rnea per sample) from M and G, so their
+consistency is a real check.
+
+Performance: per sample, 2 passes (Jacobians ~9 us; forward kinematics + 16 classical
+accelerations + rnea ~15 us) plus batched numpy for the QR solves; the trajectory is
+processed in chunks of :data:`CHUNK` samples to bound memory.
 """
 
 from __future__ import annotations
@@ -46,7 +59,6 @@ from veloce_mj.dynamics.base import (
     Dynamics,
     JointLayout,
     as_batch,
-    passive_acceleration,
     project,
     project_force,
     velocity_map,
@@ -131,22 +143,45 @@ class PinocchioDynamics(Dynamics):
             Mf = np.triu(Mf) + np.swapaxes(np.triu(Mf, 1), 1, 2)
         return Jc, Mf, gf
 
-    def jacobian_derivatives(self, Q: np.ndarray, V: np.ndarray, coriolis: bool = False):
-        """J_c_dot (n, 25, 28), 1/s, at (Q, V); optionally Pinocchio's C_f (n, 28, 28)."""
+    def drift_terms(self, Q: np.ndarray, Phi: np.ndarray, P: np.ndarray, U: np.ndarray,
+                    A: np.ndarray | None = None, gravity: np.ndarray | None = None):
+        """Per sample: tree velocity, constraint drift and one rnea, for joint rates U (n, 4).
+
+        With v = Phi u: gamma = J_c_dot v from the classical accelerations of the anchor
+        points at zero tree acceleration (``forwardKinematics(q, v, 0)`` then
+        ``getFrameClassicalAcceleration``, m/s^2), a0 = Phi_dot u = [0; -J_p^+ gamma], and
+
+            tau_f = rnea(q, v, a0 + A)      (A: extra tree acceleration (n, 28), default 0)
+
+        minus ``gravity`` (n, 28) if given. Returns Phi^T tau_f (n, 4), N m.
+
+        (``getFrameJacobianTimeVariation`` and ``computeCoriolisMatrix`` are not used: with
+        the composite joints the MJCF parser makes (universal joints, plate slides + ball)
+        they disagree with ``rnea``/``forwardKinematics`` in Pinocchio 4.1, by up to 4 m/s^2
+        and 1.7 N here, cf. pinocchio issues #2519 and #2053.)
+        """
         pin, m, d = self._pin, self.pin_model, self.pin_data
         LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        n = len(Q)
-        dJ = np.zeros((n, self.n_rows, m.nv))  # helical row: constant, derivative 0
-        Cf = np.empty((n, m.nv, m.nv)) if coriolis else None
-        for k in range(n):
-            pin.computeJointJacobiansTimeVariation(m, d, Q[k], V[k])
+        zero = np.zeros(m.nv)
+        V = np.einsum("nvi,ni->nv", Phi, U)
+        gamma = np.zeros(self.n_rows)  # helical row: constant coefficients, drift 0
+        dof_p = self.layout.dof_p
+        out = np.empty((len(Q), 4))
+        for k in range(len(Q)):
+            qk, vk = Q[k], V[k]
+            pin.forwardKinematics(m, d, qk, vk, zero)
             pin.updateFramePlacements(m, d)
             for c, (f1, f2) in enumerate(self.frames):
-                dJ[k, 3 * c:3 * c + 3] = (pin.getFrameJacobianTimeVariation(m, d, f1, LWA)[:3]
-                                          - pin.getFrameJacobianTimeVariation(m, d, f2, LWA)[:3])
-            if coriolis:
-                Cf[k] = pin.computeCoriolisMatrix(m, d, Q[k], V[k])
-        return dJ, Cf
+                gamma[3 * c:3 * c + 3] = (
+                    pin.getFrameClassicalAcceleration(m, d, f1, LWA).linear
+                    - pin.getFrameClassicalAcceleration(m, d, f2, LWA).linear)
+            a = zero.copy() if A is None else A[k].copy()
+            a[dof_p] -= P[k] @ gamma
+            tau_f = pin.rnea(m, d, qk, vk, a)
+            if gravity is not None:
+                tau_f = tau_f - gravity[k]
+            out[k] = Phi[k].T @ tau_f
+        return out
 
     # -- reduced model ------------------------------------------------------------------
     def _chunks(self, n: int):
@@ -179,29 +214,43 @@ class PinocchioDynamics(Dynamics):
         return out
 
     def coriolis_matrix_batch(self, q, q_dot, X=None) -> np.ndarray:
+        """Christoffel matrix of the reduced M (n, 4, 4), kg m^2/s, by polarization.
+
+        c(u) = Phi^T (rnea(q, Phi u, Phi_dot u) - g_f) is exactly quadratic in u at fixed q,
+        c(u) = B(u, u) with B the Christoffel form of M, so
+        C[:, j] = B(e_j, q_dot) = (c(q_dot + e_j) - c(q_dot - e_j)) / 4 exactly.
+        """
         qb, _ = as_batch(q, "q")
         qd, _ = as_batch(q_dot, "q_dot", len(qb))
         X = self.poses(qb, X)
         out = np.empty((len(qb), 4, 4))
         for sl in self._chunks(len(qb)):
             Q = self.configurations(X[sl])
-            Jc, Mf, _ = self.constraint_jacobians(Q, mass=True)
+            Jc, _, gf = self.constraint_jacobians(Q, gravity=True)
             Phi, P = velocity_map(Jc, self.layout)
-            V = np.einsum("nvi,ni->nv", Phi, qd[sl])
-            dJ, Cf = self.jacobian_derivatives(Q, V, coriolis=True)
-            Phi_dot = np.zeros_like(Phi)
-            Phi_dot[:, self.layout.dof_p] = -P @ (dJ @ Phi)
-            out[sl] = np.swapaxes(Phi, 1, 2) @ (Cf @ Phi + Mf @ Phi_dot)
+            for j in range(4):
+                e = np.zeros(4)
+                e[j] = 1.0
+                plus = self.drift_terms(Q, Phi, P, qd[sl] + e, gravity=gf)
+                minus = self.drift_terms(Q, Phi, P, qd[sl] - e, gravity=gf)
+                out[sl, :, j] = (plus - minus) / 4.0
         return out
 
     def coriolis_batch(self, q, q_dot, X=None) -> np.ndarray:
+        """C q_dot = Phi^T (rnea(q, v, Phi_dot q_dot) - g_f) (n, 4), N m."""
         qb, _ = as_batch(q, "q")
         qd, _ = as_batch(q_dot, "q_dot", len(qb))
-        return np.einsum("nij,nj->ni", self.coriolis_matrix_batch(qb, qd, X), qd)
+        X = self.poses(qb, X)
+        out = np.empty((len(qb), 4))
+        for sl in self._chunks(len(qb)):
+            Q = self.configurations(X[sl])
+            Jc, _, gf = self.constraint_jacobians(Q, gravity=True)
+            Phi, P = velocity_map(Jc, self.layout)
+            out[sl] = self.drift_terms(Q, Phi, P, qd[sl], gravity=gf)
+        return out
 
     def inverse_batch(self, q, q_dot, q_ddot, X=None) -> np.ndarray:
         """Gamma = Phi^T rnea(q, v, Phi q_ddot + Phi_dot q_dot) (n, 4), N m (see module doc)."""
-        pin, m, d = self._pin, self.pin_model, self.pin_data
         qb, _ = as_batch(q, "q")
         qd, _ = as_batch(q_dot, "q_dot", len(qb))
         qdd, _ = as_batch(q_ddot, "q_ddot", len(qb))
@@ -211,13 +260,6 @@ class PinocchioDynamics(Dynamics):
             Q = self.configurations(X[sl])
             Jc, _, _ = self.constraint_jacobians(Q)
             Phi, P = velocity_map(Jc, self.layout)
-            V = np.einsum("nvi,ni->nv", Phi, qd[sl])
-            dJ, _ = self.jacobian_derivatives(Q, V)
-            gamma = np.einsum("nrv,nv->nr", dJ, V)
-            A = np.einsum("nvi,ni->nv", Phi, qdd[sl]) + passive_acceleration(P, gamma,
-                                                                             self.layout)
-            tau_f = np.empty_like(V)
-            for k in range(len(Q)):
-                tau_f[k] = pin.rnea(m, d, Q[k], V[k], A[k])
-            out[sl] = project_force(Phi, tau_f)
+            A = np.einsum("nvi,ni->nv", Phi, qdd[sl])
+            out[sl] = self.drift_terms(Q, Phi, P, qd[sl], A=A)
         return out

@@ -11,9 +11,11 @@ law's ``D^-alpha`` is ``beta = -alpha``) truncated at the step ``dt`` is
 The approximation is first order in ``dt``: for a unit step it gives
 ``dt^-beta Gamma(n + 1 - beta) / (Gamma(1 - beta) Gamma(n + 1))``, whose relative error against
 ``t^-beta / Gamma(1 - beta)`` is about ``|beta (beta - 1)| dt / (2 t)`` (0.72 % at t = 100 dt
-for beta = -0.8); use a step 100-1000 times smaller than the times of interest. It uses no rational approximation, so it is an
-independent check of the Charef and Oustaloup filters. The convolution is done with
-:func:`scipy.signal.fftconvolve` (O(n log n)); only the weight recursion is written here.
+for beta = -0.8); use a step 100-1000 times smaller than the times of interest. It uses no
+rational approximation, so it is an independent check of the Charef and Oustaloup filters.
+The convolution is done with :func:`scipy.signal.fftconvolve` (O(n log n); its rounding error
+is absolute, about 1e-15 of the signal's peak times the weights' sum); only the weight
+recursion is written here.
 Units: if ``f`` has unit U, the result has unit U s^-beta.
 """
 

@@ -8,7 +8,8 @@ form used by Xue and Chen (FOMCON's ``oustapp``). For ``s^gamma`` on ``[omega_b,
 
     G(s) = K prod_{k=1}^{N} (s + omega'_k) / (s + omega_k),      K = omega_h^gamma
     omega'_k = omega_b omega_u^((2k - 1 - gamma) / N)          (zeros)
-    omega_k  = omega_b omega_u^((2k - 1 + gamma) / N)          (poles),  omega_u = sqrt(omega_h / omega_b)
+    omega_k  = omega_b omega_u^((2k - 1 + gamma) / N)          (poles)
+    omega_u  = sqrt(omega_h / omega_b)
 
 Here ``gamma = -beta``: the approximation of ``1/s^beta``. All corners lie inside the band
 (geometric, ``(omega_h/omega_b)^(1/N)`` apart), the function is biproper (direct feedthrough

@@ -68,7 +68,8 @@ def check_order(beta) -> float:
     """Return ``beta`` as a float, or raise :class:`FractionalOrderError` unless 0 < beta < 1."""
     b = _as_float(beta, "beta", FractionalOrderError)
     if not 0.0 < b < 1.0:
-        raise FractionalOrderError(f"fractional order beta = {b!r} is outside the open interval (0, 1)")
+        raise FractionalOrderError(
+            f"fractional order beta = {b!r} is outside the open interval (0, 1)")
     return b
 
 
@@ -94,7 +95,8 @@ def check_band(omega_min, omega_max, *, low_name: str = "omega_min",
     lo = check_positive(omega_min, low_name)
     hi = check_positive(omega_max, high_name)
     if hi <= lo:
-        raise BandError(f"band is empty: {high_name} = {hi!r} rad/s must be > {low_name} = {lo!r} rad/s")
+        raise BandError(
+            f"band is empty: {high_name} = {hi!r} rad/s must be > {low_name} = {lo!r} rad/s")
     return lo, hi
 
 

@@ -1,0 +1,123 @@
+"""Exact discretizations shared by the adaptive controllers (computed once, in ``reset``).
+
+* :func:`zoh_foh` -- exact zero-order-hold and first-order-hold matrices of ``x' = A x + B u``
+  over one sample ``h`` from one matrix exponential of the augmented system
+  ``d/dt [x, u, v] = [[A, B, 0], [0, 0, 1], [0, 0, 0]] [x, u, v]``::
+
+      x[k+1] = Phi x[k] + Gamma0 u[k] + Gamma1 (u[k+1] - u[k]) / h
+
+  (``Gamma1 = 0`` term dropped: ZOH). Exact for a piecewise-constant (ZOH) or piecewise-linear
+  (FOH) input, for any stiffness ``|lambda h|`` (no Euler anywhere).
+* :func:`first_order_zoh` -- the scalar case ``x' = a x + b u``: ``exp(a h)`` and
+  ``expm1(a h)/a`` (accurate for |a h| from 1e-12 to 1e3).
+* :class:`RationalFilter` -- a strictly proper SISO transfer function (numerator/denominator
+  polynomials) on several channels, as a controllable-canonical state space, exact ZOH; the
+  L1 low-pass filter ``C(s)`` when it is given as a general rational function.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.linalg import expm
+
+from veloce_mj.errors import ParameterError
+
+
+def zoh_foh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(Phi, Gamma0, Gamma1)`` of ``x' = A x + B u`` over one sample ``h`` (module docstring).
+
+    Args:
+        A: (n, n) state matrix, 1/s.
+        B: (n,) or (n, m) input matrix.
+        h: sample period, s.
+    """
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    B = np.asarray(B, dtype=float).reshape(A.shape[0], -1)
+    n, m = B.shape
+    M = np.zeros((n + 2 * m, n + 2 * m))
+    M[:n, :n] = A
+    M[:n, n:n + m] = B
+    M[n:n + m, n + m:] = np.eye(m)
+    E = expm(M * h)
+    return E[:n, :n], E[:n, n:n + m], E[:n, n + m:]
+
+
+def first_order_zoh(a: float, h: float) -> tuple[float, float]:
+    """``(exp(a h), (exp(a h) - 1)/a)`` of ``x' = a x + u`` (``(1, h)`` for a = 0)."""
+    if a == 0.0:
+        return 1.0, h
+    return math.exp(a * h), math.expm1(a * h) / a
+
+
+class RationalFilter:
+    """``C(s) = num(s)/den(s)`` (strictly proper, Hurwitz) on ``channels`` signals, exact ZOH.
+
+    ``step(u)`` returns ``y(t_k)`` (from the state only: the filter is strictly proper) and
+    advances the state with ``u`` held over the sample, like
+    :class:`veloce_mj.fractional.FractionalFilter`.
+
+    Args:
+        num, den: polynomial coefficients, highest power first (``den[0] != 0``).
+        dt: sample period, s.
+        channels: number of independent channels.
+
+    Raises:
+        ParameterError: not strictly proper, or ``den`` not Hurwitz.
+    """
+
+    def __init__(self, num, den, dt: float, channels: int):
+        num, den = check_rational(num, den, "filter")
+        n = len(den) - 1
+        # controllable canonical form of num/den (den monic)
+        A = np.zeros((n, n))
+        A[:-1, 1:] = np.eye(n - 1)
+        A[-1, :] = -den[1:][::-1]
+        B = np.zeros(n)
+        B[-1] = 1.0
+        C = np.zeros(n)
+        C[: len(num)] = num[::-1]
+        Phi, G0, _ = zoh_foh(A, B, dt)
+        self.phi_t = np.ascontiguousarray(Phi.T)
+        self.g0 = G0[:, 0].copy()
+        self.c = C
+        self.x = np.zeros((channels, n))
+        self.y = np.zeros(channels)
+        self._tmp = np.zeros((channels, n))
+
+    def reset(self) -> None:
+        self.x[...] = 0.0
+
+    def step(self, u: np.ndarray) -> np.ndarray:
+        np.dot(self.x, self.c, out=self.y)
+        np.dot(self.x, self.phi_t, out=self._tmp)
+        np.multiply(u[:, None], self.g0, out=self.x)
+        self.x += self._tmp
+        return self.y
+
+
+def check_rational(num, den, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Validate a strictly proper, Hurwitz ``num/den``; returns them normalized (den monic)."""
+    try:
+        num = np.atleast_1d(np.asarray(num, dtype=float))
+        den = np.atleast_1d(np.asarray(den, dtype=float))
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name}: numerator/denominator must be lists of numbers") from None
+    if num.ndim != 1 or den.ndim != 1 or not (np.all(np.isfinite(num))
+                                              and np.all(np.isfinite(den))):
+        raise ParameterError(f"{name}: numerator/denominator must be finite 1-D coefficient lists")
+    den = np.trim_zeros(den, "f")
+    num = np.trim_zeros(num, "f")
+    if den.size < 2 or num.size == 0:
+        raise ParameterError(f"{name}: need a denominator of degree >= 1 and a non-zero "
+                             f"numerator")
+    if num.size >= den.size:
+        raise ParameterError(f"{name}: must be strictly proper (numerator degree "
+                             f"{num.size - 1} >= denominator degree {den.size - 1})")
+    num, den = num / den[0], den / den[0]
+    roots = np.roots(den)
+    if np.any(roots.real >= 0):
+        raise ParameterError(f"{name}: denominator {den.tolist()} is not Hurwitz (poles "
+                             f"{np.round(roots, 6).tolist()})")
+    return num, den

@@ -1,0 +1,33 @@
+"""Joint-space dynamics of VELOCE three ways (thesis model, Pinocchio, MuJoCo).
+
+All implement :class:`~veloce_mj.dynamics.base.Dynamics`: ``M(q)``, ``C(q, q_dot)``, ``G(q)``,
+``inverse(q, q_dot, q_ddot)`` for one sample (shape (4,)), their batched forms over (n, 4)
+arrays, and ``feedforward(trajectory)``.
+"""
+
+from veloce_mj.dynamics.analytical import AnalyticalDynamics
+from veloce_mj.dynamics.base import Dynamics
+from veloce_mj.dynamics.mujoco_dynamics import MujocoDynamics
+from veloce_mj.dynamics.pinocchio_dynamics import PinocchioDynamics
+
+#: Model names accepted by :func:`make_dynamics`.
+MODEL_NAMES = ("thesis", "corrected", "pinocchio", "mujoco")
+
+
+def make_dynamics(name: str, model_path=None, params=None) -> Dynamics:
+    """A dynamics model by name (``thesis``, ``corrected``, ``pinocchio``, ``mujoco``)."""
+    from veloce_mj.errors import ParameterError
+    from veloce_mj.params import DEFAULT_PARAMS
+
+    params = DEFAULT_PARAMS if params is None else params
+    if name in ("thesis", "corrected"):
+        return AnalyticalDynamics(variant=name, params=params)
+    if name == "pinocchio":
+        return PinocchioDynamics(model_path, params)
+    if name == "mujoco":
+        return MujocoDynamics(model_path, params)
+    raise ParameterError(f"unknown dynamics model '{name}' (known: {', '.join(MODEL_NAMES)})")
+
+
+__all__ = ["AnalyticalDynamics", "Dynamics", "MODEL_NAMES", "MujocoDynamics",
+           "PinocchioDynamics", "make_dynamics"]

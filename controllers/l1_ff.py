@@ -1,1 +1,385 @@
+r"""L1 adaptive controller with model-based feed-forward (thesis chapter 6, eqs 6.2-6.14).
 
+Per joint (all matrices of Table 6.1 are diagonal, so the joints decouple except through the
+norm ``||r_t||``):
+
+    filtered error (6.2)   r = (q_dot - q_dot_d) + Lambda (q - q_d)
+    control law (6.3)      Gamma = Gamma_m + Gamma_ad + Gamma_FF,   Gamma_m = A_m r
+                           Gamma_FF = M(q_d) q_ddot_d + C(q_d, q_dot_d) q_dot_d + G(q_d)
+    predictor (6.8)        r_hat' = A_m r_hat + Gamma_ad - (theta_hat ||r_t|| + sigma_hat)
+                                    - K r_tilde,            r_tilde = r_hat - r,  r_hat(0) = r(0)
+    adaptation (6.11)      theta_hat' = gamma Proj(theta_hat, P r_tilde ||r_t||)
+                           sigma_hat' = gamma Proj(sigma_hat, P r_tilde)
+    FO adaptation (6.12-13) theta_hat = D^-alpha(gamma Proj(...)), sigma_hat likewise
+    filter (6.10, 6.14)    Gamma_ad = C(s) eta_hat,  eta_hat = theta_hat ||r_t|| + sigma_hat
+                           C(s) = omega_c/(s + omega_c)   or   1/(1 + s/omega_c)^beta (FO)
+
+with ``A_m^T P + P A_m = -Q`` (diagonal: P = Q / (-2 A_m); Table 6.1: P = 1/16) and the
+projection operator of appendix 4 (:mod:`controllers.projection`) with bounds theta_max and
+sigma_max on the Euclidean norms of the 4-vectors theta_hat and sigma_hat.
+
+Signs: with (6.4) ``r' = A_m r + Gamma_ad - eta``, the error dynamics (6.9) are
+``r_tilde' = (A_m - K) r_tilde - (theta_tilde ||r_t|| + sigma_tilde)`` and the Lyapunov
+function ``r_tilde^T P r_tilde + (theta_tilde^2 + sigma_tilde^2)/gamma`` decreases with the
+``+gamma P r_tilde`` laws above (one consistent convention, errata: appendix 3 uses the other).
+
+Readings (the thesis is silent):
+
+* ``||r_t||_{L_inf}`` is the truncated L-infinity norm of eq 6.7, i.e. the running maximum over
+  [0, t] of ``max_i |r_i|`` (``norm = "truncated"``, default); ``norm = "instantaneous"`` uses
+  ``max_i |r_i(t)|`` instead.
+* Units are as printed: the torque enters the r-dynamics with an implicit unit input gain
+  (A_m in N m s/rad as a torque gain, 1/s in the predictor); eta absorbs the true M^-1.
+* The projection tolerance eps_theta (appendix 4) is not given: 0.1 (estimates stay within
+  theta_max sqrt(1.1)).
+* FO integrator: Charef 1/s^alpha on [1e-4, 1e3] rad/s (band far below 1/(run length), top
+  below the Nyquist frequency of a 1 ms control period). FO filter: Charef
+  1/(1 + s/omega_c)^beta up to 1e3 rad/s (unit DC gain by construction).
+
+Discretization (stable at every control period; K = 3000 and gamma = 1e6 make the predictor
+stiff: (K - A_m) h = 3 at h = 1 ms, beyond explicit Euler's limit of 2):
+
+* the predictor is advanced with its exact zero-order-hold solution over the sample,
+  ``r_hat[k+1] = a r_hat[k] + b (Gamma_ad[k] - eta_hat[k] + K r[k])`` with
+  ``a = exp((A_m - K) h)``, ``b = (1 - a)/(K - A_m)`` (inputs held, as the sampled
+  measurements are);
+* the integer adaptation is the exact ZOH of 1/s with the projected rate held over the sample
+  (``theta[k+1] = theta[k] + h gamma Proj(theta[k], y[k])``), then clipped back onto
+  ``Omega_1`` if the sample stepped over the boundary (:meth:`ProjectionSet.project_step`);
+  the FO adaptation is the exact ZOH of Charef's rational approximation
+  (:class:`veloce_mj.fractional.FractionalFilter`) with the same projected input, its output
+  clipped to ``Omega_1``;
+* C(s) is the exact ZOH of the first-order filter, of a general rational ``filter_num /
+  filter_den``, or of Charef's FO filter.
+
+With the stiff pole treated exactly, the sampled predictor/adaptation loop
+``(z - a)(z - 1) + h gamma P b = 0`` is stable for ``h < (K - A_m)/(gamma P)`` (48 ms with
+Table 6.1), far beyond the 1 ms period offered (notes/issue6.md).
+
+Signals: ``tau_pd`` (Gamma_m = A_m r, the linear feedback), ``tau_ff``, ``tau_adaptive``
+(Gamma_ad), ``theta_hat``, ``sigma_hat``, ``eta_hat`` (filter input), ``r``, ``r_hat``,
+``r_tilde`` (predictor error), ``r_norm``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controllers.discrete import RationalFilter, check_rational, first_order_zoh
+from controllers.mrac_pd import check_order, fractional_integrator
+from controllers.projection import ProjectionSet
+from veloce_mj.controller import ControlContext, Controller, register
+from veloce_mj.errors import FractionalError, ParameterError
+
+_NORMS = ("truncated", "instantaneous")
+
+
+def _diag(value, name: str, *, sign: int = 1, allow_zero: bool = False) -> np.ndarray:
+    """A diagonal matrix parameter as its (4,) diagonal (scalar, 4 values or 4x4 diagonal)."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a number, 4 numbers or a 4x4 diagonal matrix, "
+                             f"got {value!r}") from None
+    if a.shape == (4, 4):
+        if np.any(a - np.diag(np.diag(a))):
+            raise ParameterError(f"{name} must be diagonal (the controller treats the joints "
+                                 f"separately), got {value!r}")
+        a = np.diag(a)
+    try:
+        d = np.broadcast_to(a, (4,)).astype(float)
+    except ValueError:
+        raise ParameterError(f"{name} must be a number, 4 numbers or a 4x4 diagonal matrix, "
+                             f"got {value!r}") from None
+    if not np.all(np.isfinite(d)):
+        raise ParameterError(f"{name} must be finite, got {value!r}")
+    return d
+
+
+class L1Core:
+    """Predictor, projection-based adaptation and low-pass filter of L1-FF (eqs 6.8-6.14).
+
+    Works on the filtered error r (4,) only, so that it can be tested on a linear plant
+    ``r' = A_m r + Gamma_ad - eta`` (tests). All arguments are (4,) diagonals or scalars as
+    validated by :class:`L1FeedForward`.
+    """
+
+    def __init__(self, a_m, k_gain, gamma, p_diag, theta_set: ProjectionSet,
+                 sigma_set: ProjectionSet, dt: float, adaptation_approx=None,
+                 filter_kind: str = "first_order", filter_cutoff: float = 50.0,
+                 filter_approx=None, filter_num=None, filter_den=None, norm: str = "truncated"):
+        self.a_m, self.K, self.gamma, self.P = a_m, k_gain, gamma, p_diag
+        self.theta_set, self.sigma_set = theta_set, sigma_set
+        self.dt = dt
+        self.norm_kind = norm
+        ao = a_m - k_gain
+        self._a = np.exp(ao * dt)
+        self._b = np.where(ao != 0, np.expm1(ao * dt) / np.where(ao != 0, ao, 1.0), dt)
+        z4 = np.zeros(4)
+        self.r_hat, self.r_tilde = z4.copy(), z4.copy()
+        self.theta, self.sigma, self.eta = z4.copy(), z4.copy(), z4.copy()
+        self.tau_ad = z4.copy()
+        self.theta_k, self.sigma_k, self.r_hat_k = z4.copy(), z4.copy(), z4.copy()
+        self.norm = 0.0
+        self._y, self._u, self._tmp = z4.copy(), z4.copy(), z4.copy()
+        self._u8 = np.zeros(8)
+        # adaptation integrator
+        self._fo = None
+        if adaptation_approx is not None:
+            from veloce_mj.fractional import FractionalFilter
+
+            self._fo = FractionalFilter(adaptation_approx, dt, channels=8)
+            if self._fo.discrete.d != 0.0:
+                raise ParameterError("fractional adaptation integrator must be strictly proper")
+            self._fo_c = np.asarray(self._fo.discrete.c)
+            self._fo_acc = np.zeros(8, dtype=complex)
+            self._fo_y = np.zeros(8)
+        # low-pass filter C(s)
+        self.filter_kind = filter_kind
+        if filter_kind == "first_order":
+            self._fa, fb = first_order_zoh(-filter_cutoff, dt)
+            self._fb = fb * filter_cutoff
+            self._fx = z4.copy()
+        elif filter_kind == "rational":
+            self._rf = RationalFilter(filter_num, filter_den, dt, channels=4)
+        elif filter_kind == "fractional":
+            from veloce_mj.fractional import FractionalFilter
+
+            self._ff = FractionalFilter(filter_approx, dt, channels=4)
+            self._ff_out = z4.copy()
+        else:
+            raise ParameterError(f"unknown filter kind {filter_kind!r}")
+
+    def reset(self, r0: np.ndarray) -> None:
+        """Zero estimates and filters; predictor at r(0) = r0."""
+        self.r_hat[:] = r0
+        self.r_tilde[:] = 0.0
+        for a in (self.theta, self.sigma, self.eta, self.theta_k, self.sigma_k):
+            a[:] = 0.0
+        self.r_hat_k[:] = r0
+        self.tau_ad[:] = 0.0
+        self.norm = 0.0
+        if self._fo is not None:
+            self._fo.reset()
+        if self.filter_kind == "first_order":
+            self._fx[:] = 0.0
+        elif self.filter_kind == "rational":
+            self._rf.reset()
+        else:
+            self._ff.reset()
+
+    def step(self, r: np.ndarray) -> np.ndarray:
+        """One control tick with the measured filtered error r(t_k); returns Gamma_ad(t_k)."""
+        n_inst = float(np.max(np.abs(r)))
+        if self.norm_kind == "truncated":
+            if n_inst > self.norm:
+                self.norm = n_inst
+        else:
+            self.norm = n_inst
+        n = self.norm
+        theta, sigma = self.theta, self.sigma
+        if self._fo is not None:  # estimates at t_k = FO-filter output from past inputs
+            np.dot(self._fo.state, self._fo_c, out=self._fo_acc)
+            self._fo_y[:] = self._fo_acc.real
+            theta[:] = self._fo_y[:4]
+            sigma[:] = self._fo_y[4:]
+            self.theta_set.clip(theta)
+            self.sigma_set.clip(sigma)
+        np.subtract(self.r_hat, r, out=self.r_tilde)
+        self.theta_k[:] = theta
+        self.sigma_k[:] = sigma
+        self.r_hat_k[:] = self.r_hat
+        eta = self.eta
+        np.multiply(theta, n, out=eta)
+        eta += sigma
+        # Gamma_ad(t_k) = C(s) eta_hat: output from the filter state, then advance
+        tau = self.tau_ad
+        if self.filter_kind == "first_order":
+            tau[:] = self._fx
+            self._fx *= self._fa
+            self._fx += self._fb * eta
+        elif self.filter_kind == "rational":
+            tau[:] = self._rf.step(eta)
+        else:
+            self._ff.step(eta, out=self._ff_out)
+            tau[:] = self._ff_out
+        # adaptation rates y = P r_tilde (sigma), P r_tilde ||r_t|| (theta)
+        y = self._y
+        np.multiply(self.P, self.r_tilde, out=y)
+        u = self._u
+        if self._fo is None:
+            np.multiply(y, self.gamma * self.dt * n, out=u)
+            self.theta_set.project_step(theta, u)
+            np.multiply(y, self.gamma * self.dt, out=u)
+            self.sigma_set.project_step(sigma, u)
+        else:
+            u8 = self._u8
+            np.multiply(y, self.gamma * n, out=u)
+            self.theta_set.proj(theta, u, out=u)
+            u8[:4] = u
+            np.multiply(y, self.gamma, out=u)
+            self.sigma_set.proj(sigma, u, out=u)
+            u8[4:] = u
+            self._fo.step(u8)
+        # predictor, exact ZOH with inputs held (eq 6.8)
+        tmp = self._tmp
+        np.multiply(self.K, r, out=tmp)
+        tmp += tau
+        tmp -= eta
+        tmp *= self._b
+        self.r_hat *= self._a
+        self.r_hat += tmp
+        return tau
+
+
+@register("l1_ff")
+class L1FeedForward(Controller):
+    """L1-FF controller (thesis chapter 6, Table 6.1; module docstring for the equations).
+
+    Args:
+        lam: Lambda, position weight of r, 1/s (Table 6.1: 40).
+        a_m: A_m, Hurwitz diagonal (Table 6.1: -8).
+        gamma: adaptation gain (Table 6.1: 1e6).
+        q: Q of the Lyapunov equation, positive diagonal (Table 6.1: 1).
+        k: K, loop-shaping gain of the predictor, >= 0 (Table 6.1: 3000).
+        theta_max, sigma_max: projection bounds on |theta_hat|, |sigma_hat| (Table 6.1: 30).
+        eps_theta: projection tolerance of appendix 4, in (0, 1) (thesis silent: 0.1).
+        adaptation_order: order alpha of the adaptation integrator, (0, 1] (1: integer; thesis
+            FO case: 0.75).
+        filter_cutoff: omega_c of C(s), rad/s (Table 6.1: 50; FO filter case: 37).
+        filter_order: beta of C(s) = 1/(1 + s/omega_c)^beta, (0, 1] (1: 50/(s + 50); FO: 0.55).
+        filter_num, filter_den: a general strictly proper C(s) (coefficients, highest power
+            first) instead of cutoff/order; must have C(0) = 1.
+        y_db, omega_min, omega_max: Charef approximations (dB, rad/s, rad/s).
+        norm: "truncated" (||r_t||_L_inf of eq 6.7, default) or "instantaneous".
+        feedforward: include Gamma_FF.
+    """
+
+    PARAMETERS = {
+        "lam": 40.0, "a_m": -8.0, "gamma": 1e6, "q": 1.0, "k": 3000.0, "theta_max": 30.0,
+        "sigma_max": 30.0, "eps_theta": 0.1, "adaptation_order": 1.0, "filter_cutoff": 50.0,
+        "filter_order": 1.0, "filter_num": None, "filter_den": None, "y_db": 1.0,
+        "omega_min": 1e-4, "omega_max": 1e3, "norm": "truncated", "feedforward": True,
+    }
+    needs_feedforward = True
+
+    def __init__(self, lam=40.0, a_m=-8.0, gamma=1e6, q=1.0, k=3000.0, theta_max=30.0,
+                 sigma_max=30.0, eps_theta=0.1, adaptation_order=1.0, filter_cutoff=50.0,
+                 filter_order=1.0, filter_num=None, filter_den=None, y_db=1.0,
+                 omega_min=1e-4, omega_max=1e3, norm="truncated", feedforward=True):
+        self.lam = _diag(lam, "lam (Lambda)")
+        if np.any(self.lam <= 0):
+            raise ParameterError(f"lam (Lambda) must be positive definite (all > 0), got {lam!r}")
+        self.a_m = _diag(a_m, "a_m (A_m)")
+        if np.any(self.a_m >= 0):
+            raise ParameterError(f"a_m (A_m) must be Hurwitz (every diagonal entry < 0), got "
+                                 f"{a_m!r}")
+        self.q = _diag(q, "q (Q)")
+        if np.any(self.q <= 0):
+            raise ParameterError(f"q (Q) must be positive definite (all > 0), got {q!r}")
+        self.k = _diag(k, "k (K)")
+        if np.any(self.k < 0):
+            raise ParameterError(f"k (K) must be >= 0, got {k!r}")
+        self.gamma = _scalar(gamma, "gamma")
+        self.p = self.q / (-2.0 * self.a_m)  # A_m^T P + P A_m = -Q, diagonal
+        self.theta_set = ProjectionSet(_scalar(theta_max, "theta_max"), eps_theta)
+        self.sigma_set = ProjectionSet(_scalar(sigma_max, "sigma_max"), eps_theta)
+        self.adaptation_order = check_order(adaptation_order, "adaptation_order")
+        self.y_db = _scalar(y_db, "y_db")
+        self.omega_min = _scalar(omega_min, "omega_min")
+        self.omega_max = _scalar(omega_max, "omega_max")
+        self._adapt_approx = fractional_integrator(self.adaptation_order, self.y_db,
+                                                   self.omega_min, self.omega_max)
+        self.filter_cutoff = _scalar(filter_cutoff, "filter_cutoff")
+        self.filter_order = check_order(filter_order, "filter_order")
+        self._filter_approx = None
+        self.filter_num = self.filter_den = None
+        if (filter_num is None) != (filter_den is None):
+            raise ParameterError("give both filter_num and filter_den, or neither")
+        if filter_num is not None:
+            num, den = check_rational(filter_num, filter_den, "filter C(s)")
+            c0 = num[-1] / den[-1]
+            if not math.isclose(c0, 1.0, rel_tol=1e-9):
+                raise ParameterError(f"filter C(s) must have unit DC gain C(0) = 1 (L1 "
+                                     f"condition, eq 3.29), got C(0) = {c0:g}")
+            self.filter_num, self.filter_den = num, den
+            self.filter_kind = "rational"
+        elif self.filter_order < 1.0:
+            from veloce_mj.fractional import charef_first_order
+
+            try:
+                self._filter_approx = charef_first_order(self.filter_order, self.filter_cutoff,
+                                                         self.y_db, self.omega_max)
+            except FractionalError as exc:
+                raise ParameterError(f"fractional filter: {exc}") from None
+            self.filter_kind = "fractional"
+        else:
+            self.filter_kind = "first_order"
+        if norm not in _NORMS:
+            raise ParameterError(f"norm must be one of {', '.join(_NORMS)}, got {norm!r}")
+        self.norm = norm
+        if not isinstance(feedforward, bool):
+            raise ParameterError(f"feedforward must be true or false, got {feedforward!r}")
+        self.use_ff = feedforward
+        z4 = np.zeros(4)
+        self._r, self._tau, self._tau_m, self._tau_ff = z4.copy(), z4.copy(), z4.copy(), z4.copy()
+        self._tmp = z4.copy()
+        self._norm_out = np.zeros(1)
+        self.core = None
+
+    def make_core(self, dt: float) -> L1Core:
+        """The predictor/adaptation/filter core at control period dt (s)."""
+        try:
+            return L1Core(self.a_m, self.k, self.gamma, self.p, self.theta_set, self.sigma_set,
+                          dt, adaptation_approx=self._adapt_approx, filter_kind=self.filter_kind,
+                          filter_cutoff=self.filter_cutoff, filter_approx=self._filter_approx,
+                          filter_num=self.filter_num, filter_den=self.filter_den,
+                          norm=self.norm)
+        except FractionalError as exc:
+            raise ParameterError(f"l1_ff at control period {dt:g} s: {exc}") from None
+
+    def reset(self, context: ControlContext) -> None:
+        self.ctx = context
+        traj = context.trajectory
+        self._q_d, self._qd_d = traj.q, traj.q_dot
+        ff = context.feedforward if self.use_ff else None
+        self._ff = np.zeros_like(traj.q) if ff is None else ff
+        self.core = self.make_core(context.dt)
+        self.core.reset(np.zeros(4))  # the run starts at rest on the trajectory: r(0) = 0
+        self._started = False
+
+    def __call__(self, t, q, q_dot):
+        k = self.ctx.tick(t)
+        r, tmp = self._r, self._tmp
+        np.subtract(q, self._q_d[k], out=tmp)
+        tmp *= self.lam
+        np.subtract(q_dot, self._qd_d[k], out=r)
+        r += tmp
+        if not self._started:  # r_hat(0) = r(0)
+            self.core.r_hat[:] = r
+            self._started = True
+        tau_ad = self.core.step(r)
+        np.multiply(self.a_m, r, out=self._tau_m)
+        self._tau_ff[:] = self._ff[k]
+        np.add(self._tau_m, tau_ad, out=self._tau)
+        self._tau += self._tau_ff
+        self._norm_out[0] = self.core.norm
+        return self._tau
+
+    def signals(self):
+        c = self.core
+        return {"tau_pd": self._tau_m, "tau_ff": self._tau_ff, "tau_adaptive": c.tau_ad,
+                "theta_hat": c.theta_k, "sigma_hat": c.sigma_k, "eta_hat": c.eta,
+                "r": self._r, "r_hat": c.r_hat_k, "r_tilde": c.r_tilde, "r_norm": self._norm_out}
+
+
+def _scalar(value, name: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a number, got {value!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise ParameterError(f"{name} must be finite and > 0, got {value!r}")
+    return v

@@ -198,6 +198,22 @@ def test_second_order_cases_and_beta_half():
     np.testing.assert_allclose(one.frequency_response(w), one.exact_response(w), rtol=1e-12)
 
 
+@pytest.mark.parametrize("xi", [0.3, 0.5, 2.0])
+@pytest.mark.parametrize("beta", BETAS)
+def test_second_order_away_from_xi_one_within_y_plus_split_error(beta, xi):
+    a = charef_second_order(beta, 100.0, xi, Y_DB, 1e6)
+    w = _band_grid(a)
+    assert 0.1 < a.split_error_db < 1.0
+    assert np.max(np.abs(a.error_db(w))) <= Y_DB + a.split_error_db
+
+
+def test_second_order_split_error_is_the_limit_for_light_damping():
+    # xi = 0.1: the thesis' split alone is 2.4 dB off near omega_n (beta = 0.5, no sections)
+    a = charef_second_order(0.5, 100.0, 0.1, Y_DB, 1e6)
+    assert a.n_pairs == 0 and a.split_error_db == pytest.approx(2.40, abs=0.01)
+    assert np.max(np.abs(a.error_db(_band_grid(a)))) == pytest.approx(a.split_error_db, abs=0.01)
+
+
 @pytest.mark.parametrize("beta", BETAS)
 def test_oustaloup_accuracy_and_agreement_with_charef(beta):
     ous = oustaloup(beta, 1e-3, 1e5, 12)
@@ -470,6 +486,28 @@ def test_numba_and_numpy_paths_give_the_same_output():
     f_nb.reset()
     assert np.max(np.abs(f_np.run(u) - y_np)) <= 1e-12 * scale
     assert np.max(np.abs(f_nb.run(u) - y_np)) <= 1e-13 * scale
+
+
+@needs_numba
+def test_step_kernel_is_callable_from_a_controllers_njit_code():
+    import numba
+
+    @numba.njit
+    def controller(x, ad, bd, c, d, u, y, n):  # e.g. an adaptation law stepping its filter
+        for _ in range(n):
+            kernels.step_kernel(x, ad, bd, c, d, u, y)
+        return y[0]
+
+    a = charef_integrator(0.8, 1.0, 1e-3, 3000.0)
+    f = FractionalFilter(a, 1e-3, 2)
+    ref = FractionalFilter(a, 1e-3, 2, backend="numpy")
+    u = np.array([1.0, -0.5])
+    y = np.zeros(2)
+    controller(*f.kernel_args(), u, y, 25)
+    for _ in range(25):
+        y_ref = ref.step(u)
+    np.testing.assert_allclose(y, y_ref, rtol=1e-13)
+    np.testing.assert_allclose(f.state, ref.state, rtol=1e-13)
 
 
 def test_numpy_default_when_numba_is_not_importable():

@@ -6,7 +6,7 @@ import pytest
 
 from veloce_mj import kinematics as k
 from veloce_mj.errors import UnreachablePoseError, VeloceError
-from veloce_mj.trajectory import (APPENDIX6_POINTS, named_trajectory, point_to_point, quintic)
+from veloce_mj.trajectory import APPENDIX6_POINTS, named_trajectory, point_to_point, quintic
 
 
 def test_quintic_rest_to_rest_closed_form():
@@ -46,7 +46,8 @@ def test_appendix6_anomalies_handled():
 
 def test_unreachable_point_fails_up_front_naming_index_and_chain():
     pts = np.array([[0, 0, -0.65, 0], [0, 0, -0.3, 0], [0, 0, -0.65, 0]])
-    with pytest.raises(UnreachablePoseError, match=r"point 1 X = \[0.0, 0.0, -300.0, 0.0\] mm.*chain"):
+    msg = r"point 1 X = \[0.0, 0.0, -300.0, 0.0\] mm.*chain"
+    with pytest.raises(UnreachablePoseError, match=msg):
         point_to_point(pts, 0.5, 1e-3)
 
 

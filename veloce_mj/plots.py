@@ -88,8 +88,9 @@ def save_run_plots(result, out_dir: str | Path, window=None, title: str = "") ->
     ]
     signals = getattr(result, "signals", {}) or {}
     if "tau_adaptive" in signals:
-        plots.append(("adaptive_torques.png", {"adaptive": np.asarray(signals["tau_adaptive"])[sel]},
-                      "N m", "adaptive torques", ("tau1", "tau2", "tau3", "tau4")))
+        adaptive = {"adaptive": np.asarray(signals["tau_adaptive"])[sel]}
+        plots.append(("adaptive_torques.png", adaptive, "N m", "adaptive torques",
+                      ("tau1", "tau2", "tau3", "tau4")))
     for fname, series, unit, what, labels in plots:
         written.append(out / fname)
         _grid(plt, t, series, unit, prefix + what, written[-1], labels)

@@ -94,6 +94,9 @@ class SimulationResult:
     torque_limit: float = 127.0
     payload_events: list = field(default_factory=list)
     joint_names: tuple = ()
+    setup_time_s: float = 0.0
+    loop_time_s: float = 0.0
+    compiled: bool = False
 
     ARRAYS = ("t", "q", "q_dot", "q_meas", "q_d", "q_dot_d", "X", "X_d", "torque",
               "torque_cmd", "loop_gap", "payload")
@@ -150,14 +153,41 @@ def feedforward_along(dyn, traj: Trajectory) -> np.ndarray:
     """M q_ddot_d + C q_dot_d + G along ``traj`` (n, 4) N m, computed on a grid no finer than
     :data:`FEEDFORWARD_GRID` and interpolated (cubic spline) onto the trajectory's grid."""
     if traj.dt >= FEEDFORWARD_GRID - 1e-12 or len(traj.t) < 8:
-        return dyn.inverse_batch(traj.q, traj.q_dot, traj.q_ddot)
+        return dyn.inverse_batch(traj.q, traj.q_dot, traj.q_ddot, X=traj.X)
     from scipy.interpolate import CubicSpline
 
     stride = int(round(FEEDFORWARD_GRID / traj.dt))
-    idx = np.r_[np.arange(0, len(traj.t), stride), len(traj.t) - 1]
-    idx = np.unique(idx)
-    coarse = dyn.inverse_batch(traj.q[idx], traj.q_dot[idx], traj.q_ddot[idx])
+    idx = np.unique(np.r_[np.arange(0, len(traj.t), stride), len(traj.t) - 1])
+    coarse = dyn.inverse_batch(traj.q[idx], traj.q_dot[idx], traj.q_ddot[idx], X=traj.X[idx])
     return CubicSpline(traj.t[idx], coarse, axis=0)(traj.t)
+
+
+_FF_CACHE: dict = {}
+_FF_CACHE_SIZE = 8
+
+
+def cached_feedforward(model_name: str, params, traj: Trajectory):
+    """(dynamics, feed-forward) for a trajectory, memoized per process.
+
+    Repeated runs of one scenario (PSO, sweeps over gains or plant effects) share the same
+    desired trajectory and nominal model, so the precompute (~1 s with Pinocchio for 10.5 s
+    at 1 kHz) is done once per process. The key is the model name, the parameters and the
+    trajectory's bytes; entries are read-only arrays.
+    """
+    import hashlib
+
+    h = hashlib.sha1()
+    for a in (traj.t, traj.q, traj.q_dot, traj.q_ddot):
+        h.update(np.ascontiguousarray(a).tobytes())
+    key = (model_name, params, h.hexdigest())
+    if key not in _FF_CACHE:
+        dyn = nominal_dynamics(model_name, params)
+        ff = feedforward_along(dyn, traj)
+        ff.flags.writeable = False
+        if len(_FF_CACHE) >= _FF_CACHE_SIZE:
+            _FF_CACHE.pop(next(iter(_FF_CACHE)))
+        _FF_CACHE[key] = (dyn, ff)
+    return _FF_CACHE[key]
 
 
 #: Engine columns of the record array, (name, width), in order; controller signals follow.
@@ -273,9 +303,8 @@ def simulate(scenario: Scenario, *, model_path: str | Path | None = None,
 
 
 def _simulate(scenario, model_path, progress, controller, observer) -> SimulationResult:
-    import mujoco
-
     start_wall = _time.perf_counter()
+    timing = {"setup": 0.0, "loop": 0.0}
     vm = VeloceModel(model_path)
     m = vm.mj
     sim = scenario["simulation"]
@@ -292,8 +321,8 @@ def _simulate(scenario, model_path, progress, controller, observer) -> Simulatio
         controller = ctl.create(cname, scenario["controller"]["params"])
     ff, dyn = None, None
     if controller.needs_feedforward:
-        dyn = nominal_dynamics(scenario["controller"]["feedforward_model"], vm.params)
-        ff = feedforward_along(dyn, traj)
+        dyn, ff = cached_feedforward(scenario["controller"]["feedforward_model"], vm.params,
+                                     traj)
     ctx = ctl.ControlContext(trajectory=traj, dt=dt_c, feedforward=ff, params=vm.params,
                              torque_limit=plant.torque_limit, dynamics=dyn)
     controller.reset(ctx)
@@ -310,6 +339,7 @@ def _simulate(scenario, model_path, progress, controller, observer) -> Simulatio
 
         loop = fastpath.compiled_loop(loop, d) or loop
     status, message, stop_time = "completed", "", None
+    timing["setup"] = _time.perf_counter() - start_wall
     try:
         with control_callback(loop.callback if hasattr(loop, "callback") else loop):
             _advance(m, d, vm, loop, events, n_ticks, n_sub, sim, progress, observer, recorder)
@@ -323,10 +353,14 @@ def _simulate(scenario, model_path, progress, controller, observer) -> Simulatio
                              d.time, start_wall, loop, dt_phys, dt_c, plant, events)
         raise
     loop.sync()
+    timing["loop"] = _time.perf_counter() - start_wall - timing["setup"]
     if progress:
         progress(1.0)
-    return _result(scenario, recorder, status, message, stop_time, start_wall, loop, dt_phys,
-                   dt_c, plant, events)
+    result = _result(scenario, recorder, status, message, stop_time, start_wall, loop, dt_phys,
+                     dt_c, plant, events)
+    result.setup_time_s, result.loop_time_s = timing["setup"], timing["loop"]
+    result.compiled = loop is not None and not isinstance(loop, _ControlLoop)
+    return result
 
 
 def _advance(m, d, vm, loop, events, n_ticks, n_sub, sim, progress, observer, recorder):

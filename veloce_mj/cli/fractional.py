@@ -33,10 +33,14 @@ def _out_dir(path: str) -> Path:
 
 
 def _band_errors(approx) -> tuple[float, float]:
+    """Worst magnitude error (dB, vs the exact target) and phase error (deg, vs the fractional
+    function the rational one fits: for the integrator K_I/(1 + s/omega_c)^beta) over band."""
     lo, hi = approx.band
     lo = lo if lo > 0 else hi * 1e-6
     w = np.logspace(np.log10(lo), np.log10(hi), 2000)
-    return float(np.max(np.abs(approx.error_db(w)))), float(np.max(np.abs(approx.error_deg(w))))
+    fit = getattr(approx, "fractional_response", approx.exact_response)(w)
+    phase = np.degrees(np.angle(approx.frequency_response(w) / fit))
+    return float(np.max(np.abs(approx.error_db(w)))), float(np.max(np.abs(phase)))
 
 
 def _cmd_bode(args: argparse.Namespace) -> int:
@@ -52,8 +56,8 @@ def _cmd_bode(args: argparse.Namespace) -> int:
             lo, hi = curve.approximation.band
             print(f"    {curve.label:32s} {curve.approximation.n_sections:3d} poles  band "
                   f"[{lo:g}, {hi:g}] rad/s: |error| <= {mag:.3f} dB, {phase:.2f} deg")
-    print("phase errors of the integrator are against 1/s^beta and include the corner's "
-          "beta*atan(omega_c/omega) near omega_min")
+    print("integrator: magnitude error against omega^-beta (the corner's y dB at omega_min), "
+          "phase error against K_I/(1+s/omega_c)^beta (add beta*atan(omega_c/omega) for 1/s^beta)")
     return 0
 
 

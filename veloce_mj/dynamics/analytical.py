@@ -126,7 +126,7 @@ class AnalyticalDynamics(Dynamics):
         J = kinematics.jacobian(X, qb, self.params)
         X_dot = np.einsum("nij,nj->ni", J, qd)
         J_dot = kinematics.jacobian_dot(X, qb, X_dot, self.params)
-        return np.swapaxes(J, 1, 2) @ self.M_p @ np.atleast_3d(J_dot).reshape(-1, 4, 4)
+        return np.swapaxes(J, 1, 2) @ self.M_p @ J_dot
 
     def coriolis_batch(self, q, q_dot, X=None) -> np.ndarray:
         qb, _ = as_batch(q, "q")
@@ -145,7 +145,7 @@ class AnalyticalDynamics(Dynamics):
         X = self.poses(qb, X)
         J = kinematics.jacobian(X, qb, self.params)
         X_dot = np.einsum("nij,nj->ni", J, qd)
-        J_dot = kinematics.jacobian_dot(X, qb, X_dot, self.params).reshape(-1, 4, 4)
+        J_dot = kinematics.jacobian_dot(X, qb, X_dot, self.params)
         X_ddot = np.einsum("nij,nj->ni", J, qdd) + np.einsum("nij,nj->ni", J_dot, qd)
         Gamma_p = np.einsum("nji,nj->ni", J, np.einsum("ij,nj->ni", self.M_p, X_ddot))
         G = np.einsum("nji,j->ni", J, self._gz) + self.Ml_Ga * self.params.g * np.cos(qb)

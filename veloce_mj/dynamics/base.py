@@ -118,6 +118,17 @@ class Dynamics(ABC):
         return (np.einsum("nij,nj->ni", M, qdd) + self.coriolis_batch(qb, qd, X)
                 + self.gravity_batch(qb, X))
 
+    def terms_batch(self, q, q_dot, q_ddot, X=None):
+        """(M (n, 4, 4), G (n, 4), Gamma (n, 4)) together, for comparisons along a trajectory.
+
+        Subclasses override it to share the per-sample work; the default calls
+        :meth:`mass_batch`, :meth:`gravity_batch` and :meth:`inverse_batch`.
+        """
+        qb, _ = as_batch(q, "q")
+        X = self.poses(qb, X)
+        return (self.mass_batch(qb, X), self.gravity_batch(qb, X),
+                self.inverse_batch(qb, q_dot, q_ddot, X))
+
     def feedforward(self, trajectory) -> np.ndarray:
         """Feed-forward torque (n, 4), N m, along a :class:`~veloce_mj.trajectory.Trajectory`.
 
@@ -197,7 +208,9 @@ class JointLayout:
         self.rod_adr = np.array([[[jq(j) for j in names.rod_joints(i, k)] for k in names.RODS]
                                  for i in names.CHAINS])  # (4, 2, 2): chain, rod, (u, v)
         self.slide_adr = np.array([jq(n) for n in names.PLATE_SLIDES])
+        self.slide_dof = np.array([jd(n) for n in names.PLATE_SLIDES])
         self.ball_adr = jq(names.PLATE_BALL)
+        self.ball_dof = jd(names.PLATE_BALL)
         self.s_adr = jq(names.SCREW_SLIDE)
         self.alpha_adr = jq(names.SCREW_HINGE)
         self.s_dof = jd(names.SCREW_SLIDE)
@@ -228,10 +241,14 @@ class JointLayout:
         return Q
 
     def helical_row(self, params: VeloceParams) -> np.ndarray:
-        """Constraint row (nv,) of alpha_dot - (pi/p) s_dot = 0 (eq. 2.1), 1 and -pi/p (1/m)."""
+        """Constraint row (nv,) of the helical coupling alpha = (pi/p) s (eq. 2.1).
+
+        Written as (p/pi) alpha_dot - s_dot = 0 (coefficients p/pi m/rad and -1), a velocity
+        in m/s like the loop rows, which keeps J_c well scaled.
+        """
         row = np.zeros(self.nv)
-        row[self.alpha_dof] = 1.0
-        row[self.s_dof] = -params.screw_ratio
+        row[self.alpha_dof] = 1.0 / params.screw_ratio
+        row[self.s_dof] = -1.0
         return row
 
 

@@ -167,9 +167,8 @@ def compare(trajectory: str = "appendix6", period: float = 0.5, duration: float 
     for name in MODELS:
         dyn = models[name]
         start = time.perf_counter()
-        result.M[name] = dyn.mass_batch(traj.q, traj.X)
-        result.G[name] = dyn.gravity_batch(traj.q, traj.X)
-        result.torque[name] = dyn.feedforward(traj)
+        result.M[name], result.G[name], result.torque[name] = dyn.terms_batch(
+            traj.q, traj.q_dot, traj.q_ddot, traj.X)
         timing[name] = time.perf_counter() - start
     pairs = {}
     for a, b in PAIRS:
@@ -210,8 +209,9 @@ def markdown(summary: dict) -> str:
                      f"{v['torque_rel_rms']:.3e} |")
     if summary["forward"]:
         g = summary["gains"]
-        lines += ["", f"Forward check: MuJoCo driven by feed-forward + PD (Kp {g['kp_Nm_per_rad']:g},"
-                  f" Kd {g['kd_Nms_per_rad']:g}), one update per physics step.", "",
+        lines += ["", "Forward check: MuJoCo driven by feed-forward + PD "
+                  f"(Kp {g['kp_Nm_per_rad']:g}, Kd {g['kd_Nms_per_rad']:g}), one update per "
+                  "physics step.", "",
                   "| feed-forward | Cartesian RMSE (mm) | max Cartesian error (mm) | "
                   "joint RMSE (deg) | max torque (N m) |", "|---|---|---|---|---|"]
         for name, v in summary["forward"].items():

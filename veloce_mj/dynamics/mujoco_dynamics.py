@@ -45,12 +45,15 @@ from veloce_mj.dynamics.base import (
     Dynamics,
     JointLayout,
     as_batch,
-    passive_acceleration,
     project,
+    project_force,
     velocity_map,
 )
 from veloce_mj.errors import ModelError
 from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
+
+#: Samples per batch of the QR solves.
+CHUNK = 1024
 
 
 class MujocoDynamics(Dynamics):
@@ -119,30 +122,47 @@ class MujocoDynamics(Dynamics):
         return np.array(d.qfrc_bias), gamma
 
     def _evaluate(self, q, X, q_dots=(), q_ddot=None):
-        """Per sample: M, G, Coriolis vectors for each q_dot in ``q_dots``, inverse dynamics.
+        """M, G, Coriolis vectors for each q_dot in ``q_dots``, and the inverse dynamics.
+
+        Pass 1 per sample (positions: J_c, M_f, g_f), batched QR solve for Phi, then pass 2
+        per sample (velocities: bias and drift for each q_dot). The inverse dynamics uses the
+        first q_dot entry.
 
         Returns (M (n,4,4), G (n,4), list of c (n,4) per q_dots entry, tau (n,4) or None).
         """
         qb, _ = as_batch(q, "q")
         X = self.poses(qb, X)
-        Q = self.layout.configurations(X, self.params, quaternion="wxyz")
         n = len(qb)
         M = np.empty((n, 4, 4))
         G = np.empty((n, 4))
         cs = [np.empty((n, 4)) for _ in q_dots]
         tau = np.empty((n, 4)) if q_ddot is not None else None
-        for k in range(n):
-            Jc, Mf, gf = self._position(Q[k])
-            Phi, P = velocity_map(Jc[None], self.layout)
-            M[k] = project(Phi, Mf[None])[0]
-            G[k] = Phi[0].T @ gf
-            for c, qd in zip(cs, q_dots, strict=True):
-                v = Phi[0] @ qd[k]
-                bias, gamma = self._velocity(v)
-                a0 = passive_acceleration(P, gamma[None], self.layout)[0]
-                c[k] = Phi[0].T @ (bias - gf + Mf @ a0)
-                if tau is not None and qd is q_dots[0]:
-                    tau[k] = Phi[0].T @ (Mf @ (Phi[0] @ q_ddot[k] + a0) + bias)
+        dof_p = self.layout.dof_p
+        for start in range(0, n, CHUNK):
+            sl = slice(start, min(start + CHUNK, n))
+            Q = self.layout.configurations(X[sl], self.params, quaternion="wxyz")
+            m_ = len(Q)
+            Jc = np.empty((m_, 25, self.layout.nv))
+            Mf = np.empty((m_, self.layout.nv, self.layout.nv))
+            gf = np.empty((m_, self.layout.nv))
+            for k in range(m_):
+                Jc[k], Mf[k], gf[k] = self._position(Q[k])
+            Phi, P = velocity_map(Jc, self.layout)
+            M[sl] = project(Phi, Mf)
+            G[sl] = project_force(Phi, gf)
+            if not q_dots:
+                continue
+            for k in range(m_):
+                self._position(Q[k])
+                i = start + k
+                for j, (c, qd) in enumerate(zip(cs, q_dots, strict=True)):
+                    v = Phi[k] @ qd[i]
+                    bias, gamma = self._velocity(v)
+                    a0 = np.zeros(self.layout.nv)
+                    a0[dof_p] = -P[k] @ gamma
+                    c[i] = Phi[k].T @ (bias - gf[k] + Mf[k] @ a0)
+                    if tau is not None and j == 0:
+                        tau[i] = Phi[k].T @ (Mf[k] @ (Phi[k] @ q_ddot[i] + a0) + bias)
         return M, G, cs, tau
 
     # -- Dynamics interface -------------------------------------------------------------
@@ -168,3 +188,11 @@ class MujocoDynamics(Dynamics):
         qd, _ = as_batch(q_dot, "q_dot", len(qb))
         qdd, _ = as_batch(q_ddot, "q_ddot", len(qb))
         return self._evaluate(qb, X, (qd,), qdd)[3]
+
+    def terms_batch(self, q, q_dot, q_ddot, X=None):
+        """(M, G, Gamma) in one pass; see :meth:`Dynamics.terms_batch`."""
+        qb, _ = as_batch(q, "q")
+        qd, _ = as_batch(q_dot, "q_dot", len(qb))
+        qdd, _ = as_batch(q_ddot, "q_ddot", len(qb))
+        M, G, _, tau = self._evaluate(qb, X, (qd,), qdd)
+        return M, G, tau

@@ -3,7 +3,7 @@
 Built from ``models/veloce.xml`` (:attr:`veloce_mj.model.VeloceModel.pinocchio`): the tree
 (nq 29, nv 28) and the 8 parsed rod-end point constraints (``CONTACT_3D``). Pinocchio's MJCF
 parser ignores the ``<equality><joint>`` helical coupling, so its row
-alpha_dot - (pi/p) s_dot = 0 (eq. 2.1) is added by hand.
+(p/pi) alpha_dot - s_dot = 0 (eq. 2.1, scaled to m/s like the loop rows) is added by hand.
 
 Constraint Jacobian and drift. For each parsed constraint k (joint1, placement1 on the rod;
 joint2, placement2 on the plate) two frames are added at the two anchor points; the world
@@ -37,8 +37,9 @@ finite-difference Christoffel reference of the reduced M). The projection
 Phi^T (C_f Phi + M_f Phi_dot) with Pinocchio's own C_f would be skew too, but
 ``computeCoriolisMatrix`` and ``getFrameJacobianTimeVariation`` are wrong for the composite
 joints the MJCF parser creates (universal joints; plate slides + ball) in Pinocchio 4.1:
-C_f v + g_f differs from ``nonLinearEffects`` by up to 1.7 N and the Jacobian time variation
-from a finite difference by up to 2.7 1/s on this model (cf. pinocchio issues #2053, #2519),
+for a random tree velocity, C_f v + g_f differs from ``nonLinearEffects`` by up to 1.7 N and
+the Jacobian time variation from a finite difference by up to 2.7 1/s on this model (cf.
+pinocchio issues #2053, #2519; ``tests/test_dynamics.py`` keeps a canary of it),
 while ``rnea``/``crba``/``forwardKinematics`` agree with MuJoCo to 1e-13. Only those are used.
 
 The inverse dynamics takes a different path (one rnea per sample) from M and G, so their
@@ -172,9 +173,9 @@ class PinocchioDynamics(Dynamics):
             pin.forwardKinematics(m, d, qk, vk, zero)
             pin.updateFramePlacements(m, d)
             for c, (f1, f2) in enumerate(self.frames):
-                gamma[3 * c:3 * c + 3] = (
-                    pin.getFrameClassicalAcceleration(m, d, f1, LWA).linear
-                    - pin.getFrameClassicalAcceleration(m, d, f2, LWA).linear)
+                gamma[3 * c:3 * c + 3] = (pin.getFrameClassicalAcceleration(m, d, f1, LWA)
+                                          - pin.getFrameClassicalAcceleration(m, d, f2, LWA)
+                                          ).linear
             a = zero.copy() if A is None else A[k].copy()
             a[dof_p] -= P[k] @ gamma
             tau_f = pin.rnea(m, d, qk, vk, a)
@@ -263,3 +264,21 @@ class PinocchioDynamics(Dynamics):
             A = np.einsum("nvi,ni->nv", Phi, qdd[sl])
             out[sl] = self.drift_terms(Q, Phi, P, qd[sl], A=A)
         return out
+
+    def terms_batch(self, q, q_dot, q_ddot, X=None):
+        """(M, G, Gamma) sharing one Jacobian pass; see :meth:`Dynamics.terms_batch`."""
+        qb, _ = as_batch(q, "q")
+        qd, _ = as_batch(q_dot, "q_dot", len(qb))
+        qdd, _ = as_batch(q_ddot, "q_ddot", len(qb))
+        X = self.poses(qb, X)
+        n = len(qb)
+        M, G, tau = np.empty((n, 4, 4)), np.empty((n, 4)), np.empty((n, 4))
+        for sl in self._chunks(n):
+            Q = self.configurations(X[sl])
+            Jc, Mf, gf = self.constraint_jacobians(Q, mass=True, gravity=True)
+            Phi, P = velocity_map(Jc, self.layout)
+            M[sl] = project(Phi, Mf)
+            G[sl] = project_force(Phi, gf)
+            A = np.einsum("nvi,ni->nv", Phi, qdd[sl])
+            tau[sl] = self.drift_terms(Q, Phi, P, qd[sl], A=A)
+        return M, G, tau

@@ -20,9 +20,9 @@ fractional slope -20 beta dB/dec. The number of pairs is **Charef's original**
 (also FOMCON's ``chapp.m``): every pole below ``omega_max`` gets its zero and the sequence closes
 with the first pole above ``omega_max``. The thesis prints ``N = ceil(1 + ln(omega_max/p_0) /
 ln(ab))``, which is one pair more (except when the ratio is an integer). Why Charef's: the thesis'
-own rule places the band of interest two decades below ``omega_max`` (eq 4.9 discussion) and
+own rule places the band of interest two decades below ``omega_max`` (text after eq 4.5) and
 with Charef's N the magnitude error is already within ``y`` over ``[0, omega_max / 10]`` and
-the phase error below 0.5 deg up to ``omega_max / 100`` (tests, notes/issue4.md); the extra pair
+the phase error below 1.5 deg up to ``omega_max / 100`` (tests, notes/issue4.md); the extra pair
 only moves the roll-off above ``omega_max``, i.e. it costs one more state for frequencies outside
 the design band, and in a sampled filter it is one more pole above Nyquist. The thesis' count
 stays available with ``n_rule="thesis"`` for comparison.
@@ -45,6 +45,14 @@ neither a frequency nor ``beta`` in it). The approximation therefore has a finit
 within 0.5 % of ``t^beta / Gamma(1 + beta)``). The phase reaches ``-beta 90 deg`` only for
 ``omega >> omega_c``: its error against ``1/s^beta`` is ``beta atan(omega_c/omega)`` (the
 corner's, 24 deg at ``omega_min`` for beta = 0.8, y = 1 dB) plus the rational ripple.
+As beta -> 1 the fractional target tends to ``1/(s + omega_c)``, but the rational function
+tends to ``10^(y/20) / s`` inside the band (within y, not exact): its first pole sits y dB above
+the asymptote and ``a -> inf`` leaves no zero in the band to bring the zigzag back (tested;
+Oustaloup's approximation tends to 1/s exactly).
+
+Corners more than 6 decades above ``omega_max`` are dropped with all that follow (a pair, or the
+closing pole, that far up is 1 within y on the design range); this only happens for an order
+within ~0.02 of 0 or 1, where those corners would otherwise overflow.
 
 Fractional second-order system (thesis eqs 4.12-4.17)
 -----------------------------------------------------
@@ -77,18 +85,25 @@ DC gain, the same high-frequency asymptote ``(s/omega_n)^(-2 beta)`` and the sam
   2 sqrt(xi) s/omega_n + 1)``, the continuous limit of both cases; near 0.5 the cases produce
   few or no sections for the same reason.
 
-The split itself is an approximation independent of ``y``: it is exact at DC, at ``omega_n`` and
-asymptotically, and its error elsewhere grows as ``xi`` decreases (about 0.01 dB for the thesis'
-``xi = 0.9``, over 1 dB near the resonance for ``xi = 0.1``; notes/issue4.md). The accuracy claims
-below are stated and tested for Table 4.1's ``xi = 0.9``; for ``xi = 1`` the quadratic's double
-root cancels against the ``(1 + s/omega_n)`` zero.
+The split itself is an approximation independent of ``y``: it is exact at DC, at ``omega_n``,
+asymptotically and for ``xi = 1``, and its error elsewhere grows as ``xi`` moves away from 1.
+Its own worst error over frequency (for beta in {0.25, ..., 0.8}) is 0.006 dB / 0.02 deg for
+the thesis' ``xi = 0.9``, 0.26 dB / 0.8 deg for ``xi = 0.5`` or 2, 0.74 dB / 2.5 deg for
+``xi = 0.3`` and 2.4 dB / 7.8 deg for ``xi = 0.1``. It is computed for every design and
+stored as :attr:`CharefSecondOrder.split_error_db`: the magnitude claim is ``y +
+split_error_db``. For ``xi = 1`` the quadratic's double root cancels against the
+``(1 + s/omega_n)`` zero.
 
-Accuracy (y = 1 dB, Table 4.1 systems and the integrator; tested for beta in {0.25, 0.5, 0.55,
-0.75, 0.8})
------------------------------------------------------------------------------------------------
-Magnitude within ``y`` dB of :meth:`exact_response` over ``band``; phase within 2 deg of the
-fractional target over ``band`` (for the integrator: of ``K_I / (1 + s/omega_c)^beta``, and
-within ``beta atan(omega_c/omega) + 2 deg`` of ``1/s^beta``).
+Accuracy (tested for beta in {0.25, 0.5, 0.55, 0.75, 0.8})
+---------------------------------------------------------
+* Magnitude within ``y`` dB of :meth:`exact_response` over ``band`` (the integrator from
+  ``omega_min``, the systems from DC, both up to ``omega_max / 10``), for y in {0.5, 1, 2} dB
+  and any ``omega_max`` (the second-order system: within ``y + split_error_db``). At
+  ``omega_min`` the integrator's error is the corner's ``y`` less the ripple.
+* Phase, y = 1 dB, against the fractional target (for the integrator
+  ``K_I / (1 + s/omega_c)^beta``; against ``1/s^beta`` add ``beta atan(omega_c/omega)``):
+  within 5 deg over ``band`` (the largest errors sit in its top decade: 2.8 deg for the Table
+  4.1 systems) and within 1.5 deg up to ``omega_max / 100``, the thesis' band of interest.
 
 Only the pole-zero formulas are written by hand (no library implements Charef's method); the
 ZPK evaluation is in :mod:`.approximation`, the discretization in :mod:`.discretize`.
@@ -267,6 +282,9 @@ class CharefSecondOrder(ZPKApproximation):
         case: 1 (beta < 0.5, fractional zero), 2 (beta > 0.5, fractional pole) or 0 (beta = 0.5).
         alpha: xi^beta, damping of the integer quadratic.
         n_pairs: N of the fractional factor.
+        split_error_db: worst magnitude error (dB) of the thesis' split of eq 4.12 into a
+            quadratic and a fractional first-order factor, before any rational approximation
+            (module docstring); 0 for xi = 1.
     """
 
     omega_n: float
@@ -276,6 +294,7 @@ class CharefSecondOrder(ZPKApproximation):
     case: int
     alpha: float
     n_pairs: int
+    split_error_db: float
 
     def exact_response(self, omega) -> np.ndarray:
         """``1 / ((j omega/omega_n)^2 + 2 xi j omega/omega_n + 1)^beta`` (principal branch).
@@ -402,4 +421,18 @@ def charef_second_order(beta: float, omega_n: float, xi: float, y_db: float, ome
     return CharefSecondOrder(
         zeros=zeros_arr, poles=poles_arr, gain=gain_for_dc(zeros_arr, poles_arr, 1.0), beta=b,
         omega_max=hi, band=(0.0, hi * BAND_TOP_FRACTION), omega_n=wn, xi=z, y_db=y, eta=eta,
-        case=case, alpha=alpha, n_pairs=zero_f.size)
+        case=case, alpha=alpha, n_pairs=zero_f.size,
+        split_error_db=_split_error_db(b, z, alpha, case, eta))
+
+
+def _split_error_db(beta: float, xi: float, alpha: float, case: int, eta: float) -> float:
+    """Worst |dB| error of the split (eqs 4.13/4.17) against eq 4.12, on x = omega/omega_n in
+    [1e-3, 1e3] (outside, both sides agree asymptotically)."""
+    s = 1j * np.logspace(-3.0, 3.0, 4001)
+    exact = (1.0 + 2.0 * xi * s + s * s) ** (-beta)
+    quad = 1.0 + 2.0 * alpha * s + s * s
+    if case == 1:
+        split = (1.0 + s) ** (1.0 + eta) / quad
+    else:
+        split = (1.0 + s) ** (1.0 - eta) / quad
+    return float(np.max(np.abs(20.0 * np.log10(np.abs(split / exact)))))

@@ -17,7 +17,8 @@ the state to ``t_{n+1}`` (the :func:`scipy.signal.dlsim` convention; a strictly 
 first output is 0).
 
 Cost: the per-step work is ``O(channels x modes)`` complex multiply-adds on preallocated arrays.
-With numba the step is one compiled call; without it, five numpy ufunc calls. Measured numbers
+With numba the step is one compiled call; without it, six numpy ufunc calls on preallocated
+buffers. Measured numbers
 are printed by ``benchmarks/bench_fractional.py`` (notes/issue4.md).
 """
 

@@ -88,6 +88,8 @@ def run_numpy(x, ad, bd, c, d, u_seq, y_seq):
     ``bd z^-1 / (1 - ad z^-1)`` with initial condition from the current state.
     """
     n_steps = u_seq.shape[0]
+    if n_steps == 0:
+        return
     acc = np.zeros(u_seq.shape, dtype=complex)
     for i in range(ad.size):
         # states x[n] for n = 0..n_steps: x[0] given, then the recursion
@@ -97,7 +99,7 @@ def run_numpy(x, ad, bd, c, d, u_seq, y_seq):
         xs[0] = x[:, i]
         xs[1:] = xs_next[:-1]
         acc += c[i] * xs
-        x[:, i] = xs_next[-1] if n_steps else x[:, i]
+        x[:, i] = xs_next[-1]
     np.add(acc.real, d * u_seq, out=y_seq)
 
 

@@ -1,0 +1,90 @@
+"""``veloce sweep SPEC.toml``: run a campaign of scenario variations, one CSV row per run.
+
+The spec format is documented in :mod:`veloce_mj.design.sweep` (example:
+``scenarios/sweeps/payload_sweep.toml``). Rows stream to ``OUT/runs.csv`` as runs finish;
+running the same command again after an interruption skips the runs already there. The
+default backend is a local process pool; ``--backend ray`` runs the same tasks on Ray
+(``pip install 'veloce-mj[ray]'``; a local instance, or ``--ray-address`` a cluster).
+Exit 0 once the campaign has run, whether or not every run completed (diverged and failed
+runs are rows of the table, with their status and message: robustness data, not an error);
+2 on a bad spec; 130 on Ctrl-C (what finished is in the table; run again to resume).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+
+def register(sub) -> None:
+    p = sub.add_parser("sweep", help="run a campaign (grid / random overrides) to a CSV",
+                       description="Run a scenario over a grid or random sample of overrides "
+                                   "(payloads, parameter errors, noise, controller variants), "
+                                   "streaming one CSV row of metrics per run.")
+    p.add_argument("spec", help="campaign spec TOML file")
+    p.add_argument("--backend", choices=("process", "ray"), default="process",
+                   help="process pool on this machine, or Ray [%(default)s]")
+    p.add_argument("--workers", type=int, default=None, help="parallel runs [all cores]")
+    p.add_argument("--out", default=None, help="output folder [runs/<campaign name>]")
+    p.add_argument("--ray-address", default=None,
+                   help="connect to this Ray cluster instead of starting a local instance")
+    p.add_argument("--dry-run", action="store_true",
+                   help="validate the spec and print the number of runs, run nothing")
+    p.add_argument("--no-plots", action="store_true", help="skip summary.png")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.set_defaults(handler=sweep_command)
+
+
+class RunProgress:
+    """Progress line on stderr: runs done/total, failures, elapsed and remaining time."""
+
+    def __init__(self, enabled: bool = True, stream=None):
+        self.enabled = enabled
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = getattr(self.stream, "isatty", lambda: False)()
+        self.t0 = time.perf_counter()
+        self.first: int | None = None
+        self.failed = 0
+
+    def __call__(self, done: int, total: int, row: dict) -> None:
+        if row.get("status") != "completed":
+            self.failed += 1
+        if not self.enabled:
+            return
+        if self.first is None:
+            self.first = done - 1
+        elapsed = time.perf_counter() - self.t0
+        here = done - self.first
+        eta = elapsed / here * (total - done) if here else 0.0
+        fill = int(25 * done / total) if total else 25
+        line = (f"sweep [{'#' * fill}{'-' * (25 - fill)}] {done}/{total} runs, "
+                f"{self.failed} not completed, {elapsed:.0f} s elapsed, ~{eta:.0f} s left")
+        if self.tty:
+            print(f"\r{line}", end="\n" if done >= total else "", file=self.stream, flush=True)
+        elif done == total or here % max(1, total // 50) == 0:
+            print(line, file=self.stream, flush=True)
+
+
+def sweep_command(args) -> int:
+    from veloce_mj.design import sweep
+    from veloce_mj.errors import ParameterError
+
+    if args.workers is not None and args.workers < 1:
+        raise ParameterError(f"--workers must be >= 1, got {args.workers}")
+    spec = sweep.load_spec(args.spec)
+    if args.dry_run:
+        runs = spec.runs()
+        print(f"{spec.name}: {len(runs)} runs ({len(spec.variants)} variants x "
+              f"{max(1, len(runs) // max(1, len(spec.variants) * len(spec.seeds) * spec.samples))}"
+              f" points x {spec.samples} samples x {len(spec.seeds)} seeds); swept: "
+              f"{', '.join(spec.swept_keys()) or 'nothing'}")
+        return 0
+    result = sweep.run_campaign(spec, args.out, backend=args.backend, workers=args.workers,
+                                progress=RunProgress(not args.quiet),
+                                ray_address=args.ray_address, plots=not args.no_plots)
+    counts = ", ".join(f"{v} {k}" for k, v in sorted(result.status_counts.items()))
+    print(f"{spec.name}: {result.n_runs} runs ({result.n_skipped} already done, "
+          f"{result.n_done} run now in {result.wall_time_s:.1f} s); {counts}\n"
+          f"table: {result.csv_path}\nsummary: {result.summary_path}"
+          + (f"\nplot: {result.plot_path}" if result.plot_path else ""))
+    return 0

@@ -1,0 +1,47 @@
+"""MCAP logs of runs, Foxglove replay and a live Foxglove view.
+
+The log is the record of a run: it carries the robot (``/scene``, ``/tf``), every signal
+(decimated per-row topics for Foxglove's plots, and ``/record`` with every recorded row),
+and the scenario, versions, status and final metrics as metadata. See
+:mod:`veloce_mj.logging.writer` for the topics, schemas and the time epoch.
+
+Public API:
+
+- :func:`write_mcap` (result -> file; finalized whatever happens),
+- :func:`check_writable` (before a run: fails early with :class:`~veloce_mj.errors.OutputError`),
+- :func:`read` (file -> numpy arrays per topic and field, with the ``mcap`` reader only),
+- :func:`result_from_log` (file -> :class:`~veloce_mj.simulation.SimulationResult`),
+- :class:`LiveServer` (observer for ``simulate``: the same channels on a Foxglove WebSocket),
+- :func:`load_layout` / :data:`LAYOUT_PATH` (the shipped Foxglove layout).
+
+The package is named ``veloce_mj.logging``; inside it, the standard library's ``logging`` is
+not needed (absolute imports keep ``import logging`` elsewhere unaffected).
+"""
+
+from __future__ import annotations
+
+from veloce_mj.logging.layout import LAYOUT_PATH, build_layout, load_layout
+from veloce_mj.logging.live import LiveServer
+from veloce_mj.logging.reader import LogError, read, result_from_log
+from veloce_mj.logging.writer import (
+    DEFAULT_LOG_RATE_HZ,
+    EPOCH_NS,
+    SCHEMAS,
+    check_writable,
+    write_mcap,
+)
+
+__all__ = [
+    "DEFAULT_LOG_RATE_HZ",
+    "EPOCH_NS",
+    "LAYOUT_PATH",
+    "SCHEMAS",
+    "LiveServer",
+    "LogError",
+    "build_layout",
+    "check_writable",
+    "load_layout",
+    "read",
+    "result_from_log",
+    "write_mcap",
+]

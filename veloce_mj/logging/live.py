@@ -1,0 +1,183 @@
+"""``veloce run --live``: the run's channels served on a local Foxglove WebSocket server.
+
+:class:`LiveServer` is an observer for :func:`veloce_mj.simulation.simulate`: the engine calls
+:meth:`LiveServer.on_record` after each recorded row, and every row due at
+``rate_hz`` (of simulated time) is published on the same topics and schemas as the MCAP file
+(:mod:`veloce_mj.logging.writer`; not ``/record``) through foxglove-sdk's own server, bound to
+127.0.0.1 by default. The server also broadcasts simulation time (``Capability.Time``) so the
+Foxglove timeline follows the run. ``speed`` paces the run to a multiple of real time (None:
+as fast as the engine goes). The scene is sent when the run starts, on every payload change,
+and again whenever a client subscribes to ``/scene`` (so a late client still sees the robot).
+
+An error inside the observer never stops the run: publishing stops, and the error is kept in
+:attr:`LiveServer.error`.
+"""
+
+from __future__ import annotations
+
+import threading
+import time as _time
+from pathlib import Path
+
+import numpy as np
+
+from veloce_mj import names
+from veloce_mj.errors import OutputError
+from veloce_mj.logging.writer import DEFAULT_LOG_RATE_HZ, EPOCH_NS, RunChannels
+
+_COLUMNS = ("q", "q_dot", "q_meas", "q_d", "q_dot_d", "X", "X_d", "torque", "torque_cmd",
+            "loop_gap", "payload")
+
+
+class _Listener:
+    """foxglove ``ServerListener``: tracks subscriptions (called on server threads)."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.subscriptions: set[tuple[int, str]] = set()
+        self.scene_wanted = threading.Event()
+
+    def on_subscribe(self, client, channel) -> None:
+        with self.lock:
+            self.subscriptions.add((client.id, channel.topic))
+        if channel.topic == "/scene":
+            self.scene_wanted.set()
+
+    def on_unsubscribe(self, client, channel) -> None:
+        with self.lock:
+            self.subscriptions.discard((client.id, channel.topic))
+
+    def topics(self) -> set[str]:
+        with self.lock:
+            return {topic for _, topic in self.subscriptions}
+
+
+class LiveServer:
+    """A Foxglove WebSocket server fed live by ``simulate(..., observer=server)``.
+
+    Args:
+        host: address to bind (default loopback only).
+        port: TCP port (0: any free port; the bound one is :attr:`port`).
+        rate_hz: published rows per simulated second.
+        speed: pace the run at this multiple of real time (None: no pacing).
+        model_path: the MJCF the run uses (default: the shipped model).
+        name: the server name shown by Foxglove.
+
+    Raises:
+        OutputError: the server cannot bind (port in use, bad address).
+    """
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 8765,
+                 rate_hz: float = DEFAULT_LOG_RATE_HZ, speed: float | None = None,
+                 model_path: str | Path | None = None, name: str = "veloce-mj"):
+        import foxglove
+        from foxglove.websocket import Capability
+
+        from veloce_mj.logging.scene import BodyPoses, RobotGeometry
+        from veloce_mj.model import VeloceModel
+
+        if not rate_hz > 0:
+            raise OutputError(f"live rate must be > 0 Hz, got {rate_hz!r}")
+        vm = VeloceModel(model_path)
+        self.poses = BodyPoses(vm)
+        self.geometry = RobotGeometry(vm.mj)
+        self.context = foxglove.Context()
+        self.listener = _Listener()
+        try:
+            self.server = foxglove.start_server(
+                name=name, host=host, port=port, context=self.context,
+                server_listener=self.listener, capabilities=[Capability.Time])
+        except Exception as exc:  # the SDK raises RuntimeError on bind failures
+            raise OutputError(f"cannot start the live Foxglove server on {host}:{port}: "
+                              f"{exc}") from None
+        self.host, self.port = host, int(self.server.port)
+        self.channels = RunChannels(self.context, self.poses.frames, names.ACTUATED_JOINTS,
+                                    None, screw_ratio=vm.params.screw_ratio)
+        self.period = 1.0 / rate_hz
+        self.speed = speed
+        self.error: BaseException | None = None
+        self.published = 0
+        self._next_t = -np.inf
+        self._mass: float | None = None
+        self._started = False
+        self._wall0 = 0.0
+        self._closed = False
+
+    # ------------------------------------------------------------------ observer hook
+
+    def on_record(self, columns: dict[str, np.ndarray], signals: dict[str, np.ndarray],
+                  i: int) -> None:
+        """Publish row i if it is due (called by the engine after the row is filled)."""
+        if self.error is not None or self._closed:
+            return
+        try:
+            self._on_record(columns, signals, i)
+        except Exception as exc:  # never stop the run for the live view
+            self.error = exc
+
+    def _on_record(self, columns, signals, i: int) -> None:
+        t = float(columns["t"][i])
+        t_ns = EPOCH_NS + int(round(t * 1e9))
+        if not self._started:
+            self._started = True
+            self._wall0 = _time.perf_counter() - (t / self.speed if self.speed else 0.0)
+            self.channels.set_signals({k: int(np.size(v[i])) for k, v in signals.items()})
+        mass = float(columns["payload"][i])
+        if mass != self._mass or self.listener.scene_wanted.is_set():
+            self.listener.scene_wanted.clear()
+            if self._mass is not None and mass != self._mass:
+                self.channels.log_payload(mass, t, t_ns)
+            self._mass = mass
+            self.channels.log_scene(self.geometry.scene_update(mass, t_ns), t_ns)
+        if t + 1e-12 < self._next_t:
+            return
+        self._next_t = t + self.period
+        if self.speed:
+            delay = self._wall0 + t / self.speed - _time.perf_counter()
+            if delay > 0:
+                _time.sleep(delay)
+        sl = slice(i, i + 1)
+        cols = {k: columns[k][sl] for k in _COLUMNS}
+        pos, quat = self.poses.poses(cols["X"], cols["q"])
+        prep = self.channels.prepare(np.array([t_ns]), cols,
+                                     {k: v[sl] for k, v in signals.items()}, pos, quat)
+        self.server.broadcast_time(t_ns)
+        self.channels.log_row(prep, 0)
+        self.published += 1
+
+    # ------------------------------------------------------------------ helpers
+
+    def subscribed_topics(self) -> set[str]:
+        """Topics at least one client is subscribed to."""
+        return self.listener.topics()
+
+    def wait_for_subscribers(self, topics: int | set[str] = 1, timeout: float = 5.0) -> bool:
+        """Wait until clients subscribed to ``topics`` (a set, or a count of topics).
+
+        Returns:
+            True if they did within ``timeout`` seconds.
+        """
+        end = _time.monotonic() + timeout
+        while _time.monotonic() < end:
+            subs = self.subscribed_topics()
+            if (isinstance(topics, int) and len(subs) >= topics) or (
+                    isinstance(topics, set) and topics <= subs):
+                return True
+            _time.sleep(0.01)
+        return False
+
+    def close(self) -> None:
+        """Unadvertise the channels and stop the server (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self.channels.close()
+        finally:
+            self.server.stop()
+
+    def __enter__(self) -> LiveServer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

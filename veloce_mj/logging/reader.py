@@ -1,0 +1,357 @@
+"""Reading a run's MCAP back as numpy arrays, independently of the writer.
+
+Uses only the ``mcap`` reader and the schemas stored in the file: JSON channels are parsed
+with :mod:`json`, protobuf channels (Foxglove's typed schemas and ``/record``) with the
+``protobuf`` runtime through ``mcap-protobuf-support``'s decoder factory, which builds the
+message classes from each channel's ``FileDescriptorSet``. Nothing here imports foxglove.
+
+:func:`read` returns ``{topic: {field: array}}`` plus ``"metadata"`` (record name ->
+string map), ``"schemas"`` (topic -> schema name) and ``"message_counts"`` (topic -> int).
+Every topic has ``log_time_ns`` (int64, one per message) and ``t`` (s, from
+:data:`~.writer.EPOCH_NS`); ``/record`` is per recorded row (its ``t`` is the engine's time
+column), ``log_time_ns`` there is per block.
+:func:`result_from_log` rebuilds a :class:`~veloce_mj.simulation.SimulationResult` from
+``/record`` (every recorded row), or from the decimated topics of a log without it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from veloce_mj.errors import VeloceError
+from veloce_mj.logging import record as rec
+
+EPOCH_NS = 0  # the writer's epoch (veloce_mj.logging.writer.EPOCH_NS), restated: no import
+
+
+class LogError(VeloceError):
+    """An MCAP file that is missing, unreadable or not a veloce-mj run log."""
+
+
+def _nan(v: Any) -> float:
+    return float("nan") if v is None else float(v)
+
+
+def _flatten(obj: Any, prefix: str, out: dict[str, Any]) -> None:
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            _flatten(v, f"{prefix}{k}.", out)
+    else:
+        out[prefix[:-1]] = obj
+
+
+def _stack_json(msgs: list[dict]) -> dict[str, np.ndarray]:
+    """Per-field arrays of JSON messages: nested keys dotted, lists as (m, k)."""
+    rows = []
+    for msg in msgs:
+        flat: dict[str, Any] = {}
+        _flatten(msg, "", flat)
+        rows.append(flat)
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    out = {}
+    for k in keys:
+        vals = [r.get(k) for r in rows]
+        if all(isinstance(v, list) for v in vals if v is not None):
+            width = max((len(v) for v in vals if v is not None), default=0)
+            out[k] = np.array([[_nan(x) for x in v] if v is not None else [math.nan] * width
+                               for v in vals], dtype=float).reshape(len(vals), width)
+        elif all(v is None or isinstance(v, int | float) for v in vals):
+            out[k] = np.array([_nan(v) for v in vals], dtype=float)
+        else:
+            out[k] = np.array(vals, dtype=object)
+    return out
+
+
+def _ts(msg) -> int:
+    return int(msg.seconds) * 1_000_000_000 + int(msg.nanos)
+
+
+def _frame_transforms(msgs: list) -> dict[str, np.ndarray]:
+    frames = list(dict.fromkeys(tr.child_frame_id for m in msgs for tr in m.transforms))
+    col = {f: i for i, f in enumerate(frames)}
+    m, k = len(msgs), len(frames)
+    trans, rot = np.full((m, k, 3), np.nan), np.full((m, k, 4), np.nan)
+    stamp = np.zeros((m, k), dtype=np.int64)
+    parent = [""] * k
+    for i, msg in enumerate(msgs):
+        for tr in msg.transforms:
+            j = col[tr.child_frame_id]
+            v, q = tr.translation, tr.rotation
+            trans[i, j] = (v.x, v.y, v.z)
+            rot[i, j] = (q.x, q.y, q.z, q.w)
+            stamp[i, j] = _ts(tr.timestamp)
+            parent[j] = tr.parent_frame_id
+    return {"child_frame_id": np.array(frames), "parent_frame_id": np.array(parent),
+            "translation": trans, "rotation": rot, "timestamp_ns": stamp}
+
+
+def _joint_states(msgs: list) -> dict[str, np.ndarray]:
+    joints = list(dict.fromkeys(j.name for m in msgs for j in m.joints))
+    col = {n: i for i, n in enumerate(joints)}
+    shape = (len(msgs), len(joints))
+    out = {f: np.full(shape, np.nan) for f in ("position", "velocity", "acceleration", "effort")}
+    for i, msg in enumerate(msgs):
+        for js in msg.joints:
+            j = col[js.name]
+            for f in out:
+                if js.HasField(f):
+                    out[f][i, j] = getattr(js, f)
+    out = {k: v for k, v in out.items() if not np.isnan(v).all() or k == "position"}
+    out["name"] = np.array(joints)
+    out["timestamp_ns"] = np.array([_ts(m.timestamp) for m in msgs], dtype=np.int64)
+    return out
+
+
+def _pose_in_frame(msgs: list) -> dict[str, np.ndarray]:
+    return {
+        "frame_id": np.array([m.frame_id for m in msgs]),
+        "position": np.array([(m.pose.position.x, m.pose.position.y, m.pose.position.z)
+                              for m in msgs], dtype=float).reshape(-1, 3),
+        "orientation": np.array([(m.pose.orientation.x, m.pose.orientation.y,
+                                  m.pose.orientation.z, m.pose.orientation.w)
+                                 for m in msgs], dtype=float).reshape(-1, 4),
+        "timestamp_ns": np.array([_ts(m.timestamp) for m in msgs], dtype=np.int64),
+    }
+
+
+def _scene_updates(msgs: list) -> dict[str, Any]:
+    from google.protobuf.json_format import MessageToDict
+
+    ids, payload, dicts = [], [], []
+    for m in msgs:
+        ids.append([e.id for e in m.entities])
+        mass = math.nan
+        for e in m.entities:
+            for kv in e.metadata:
+                if kv.key == "mass_kg":
+                    mass = float(kv.value)
+        if any(d.id == "payload" for d in m.deletions):
+            mass = 0.0 if math.isnan(mass) else mass
+        payload.append(mass)
+        dicts.append(MessageToDict(m, preserving_proto_field_name=True))
+    return {"entity_ids": np.array(ids, dtype=object), "payload_kg": np.array(payload),
+            "messages": np.array(dicts, dtype=object)}
+
+
+def _protobuf(schema_name: str, msgs: list) -> dict[str, Any]:
+    if schema_name == "foxglove.FrameTransforms":
+        return _frame_transforms(msgs)
+    if schema_name == "foxglove.JointStates":
+        return _joint_states(msgs)
+    if schema_name == "foxglove.PoseInFrame":
+        return _pose_in_frame(msgs)
+    if schema_name == "foxglove.SceneUpdate":
+        return _scene_updates(msgs)
+    if schema_name == rec.SCHEMA_NAME:
+        return rec.decode_blocks(msgs)
+    from google.protobuf.json_format import MessageToDict
+
+    return _stack_json([MessageToDict(m, preserving_proto_field_name=True) for m in msgs])
+
+
+def read(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, Any]:
+    """Read a run's MCAP into numpy arrays per topic and field.
+
+    Args:
+        path: the ``.mcap`` file.
+        topics: only these topics (default: all).
+
+    Returns:
+        ``{topic: {field: array}}`` with, per topic, ``log_time_ns`` and ``t`` (s), plus
+        the keys ``"metadata"`` ({record name: {key: str}}), ``"schemas"`` ({topic: schema
+        name}), ``"message_counts"`` ({topic: n}, from the summary) and ``"finalized"``
+        (whether the file has a summary section).
+
+    Raises:
+        LogError: the file is missing or is not a readable MCAP.
+    """
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    path = Path(path)
+    if not path.is_file():
+        raise LogError(f"{path}: MCAP file not found")
+    wanted = None if topics is None else list(topics)
+    factory = DecoderFactory()
+    decoders: dict[int, Any] = {}
+    raw: dict[str, list] = {}
+    times: dict[str, list[int]] = {}
+    schema_of: dict[str, str] = {}
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+            for schema, channel, message in reader.iter_messages(topics=wanted,
+                                                                 log_time_order=True):
+                topic = channel.topic
+                if channel.id not in decoders:
+                    if channel.message_encoding == "json":
+                        decoders[channel.id] = json.loads
+                    else:
+                        decoders[channel.id] = factory.decoder_for(channel.message_encoding,
+                                                                   schema)
+                    schema_of[topic] = schema.name if schema is not None else ""
+                dec = decoders[channel.id]
+                raw.setdefault(topic, []).append(dec(message.data) if dec else message.data)
+                times.setdefault(topic, []).append(message.log_time)
+    except (McapError, OSError, ValueError, EOFError) as exc:
+        raise LogError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})") from None
+    out: dict[str, Any] = {}
+    for topic, msgs in raw.items():
+        name = schema_of.get(topic, "")
+        if msgs and isinstance(msgs[0], dict):
+            fields = _stack_json(msgs)
+        elif msgs and isinstance(msgs[0], bytes | bytearray | memoryview):
+            fields = {"data": np.array(msgs, dtype=object)}
+        else:
+            fields = _protobuf(name, msgs)
+        lt = np.array(times[topic], dtype=np.int64)
+        fields["log_time_ns"] = lt
+        if "t" not in fields:  # /record has its own per-row "t" column
+            fields["t"] = (lt - EPOCH_NS) / 1e9
+        out[topic] = fields
+    counts: dict[str, int] = {}
+    if summary is not None:
+        if summary.statistics is not None:
+            by_id = summary.statistics.channel_message_counts
+            counts = {ch.topic: int(by_id.get(cid, 0)) for cid, ch in summary.channels.items()}
+        for ch in summary.channels.values():
+            if ch.topic not in schema_of and ch.schema_id in summary.schemas:
+                schema_of[ch.topic] = summary.schemas[ch.schema_id].name
+    out["metadata"] = metadata
+    out["schemas"] = schema_of
+    out["message_counts"] = counts or {k: len(v) for k, v in raw.items()}
+    out["finalized"] = summary is not None
+    return out
+
+
+# --------------------------------------------------------------------------- replay
+
+
+def _json_field(record: dict[str, str], key: str, default: Any = None) -> Any:
+    try:
+        return json.loads(record[key])
+    except (KeyError, ValueError, TypeError):
+        return default
+
+
+def _scenario_from(meta: dict[str, dict[str, str]]):
+    from veloce_mj import scenario as sc
+
+    params = meta.get("parameters", {})
+    info = meta.get("scenario", {})
+    raw = _json_field(params, "scenario_json", {}) or {}
+    path = info.get("path") or None
+
+    def strip(d):
+        return {k: strip(v) for k, v in d.items() if v is not None} if isinstance(d, dict) else d
+
+    try:
+        s = sc.validate(strip(raw), path or "<log>")
+    except VeloceError:
+        s = sc.Scenario(data=raw)
+    return sc.Scenario(data=s.data, path=Path(path) if path else None,
+                       text=info.get("text", ""),
+                       overrides=_json_field(info, "overrides", {}) or {})
+
+
+def result_from_log(path: str | Path):
+    """Rebuild what metrics and plots need from a run's MCAP alone.
+
+    Uses ``/record`` (every recorded row, exact) when present and complete, else the
+    decimated per-row topics (``/joint_states``, ``/cartesian``, ...).
+
+    Returns:
+        A :class:`~veloce_mj.simulation.SimulationResult` with the logged scenario, status,
+        message, stop time and run facts; ``.metrics()`` gives the live run's metrics.
+
+    Raises:
+        LogError: unreadable file, or a log without the run's signals.
+    """
+    from veloce_mj.simulation import SimulationResult
+
+    data = read(path, topics=["/record"])
+    meta = data["metadata"]
+    if "run" not in meta:
+        raise LogError(f"{path}: not a veloce-mj run log (no 'run' metadata record)")
+    run = meta["run"]
+    cols = _columns_from_record(data.get("/record"))
+    if cols is None and not _json_field(run, "rows", 1):
+        cols = _empty_columns(_json_field(run, "signals", {}) or {})
+    if cols is None:
+        cols = _columns_from_topics(read(path))
+    arrays = {k: cols[k] for k in SimulationResult.ARRAYS}
+    signals = {k[len(rec.SIGNAL_PREFIX):]: v.reshape(len(v), -1)
+               for k, v in cols.items() if k.startswith(rec.SIGNAL_PREFIX)}
+    events = [tuple(e) for e in _json_field(run, "payload_events", []) or []]
+    return SimulationResult(
+        scenario=_scenario_from(meta), **arrays, signals=signals,
+        status=run.get("status", "completed"), message=run.get("message", ""),
+        stop_time=_json_field(run, "stop_time_s"),
+        wall_time_s=_json_field(run, "wall_time_s", 0.0) or 0.0,
+        physics_steps=_json_field(run, "physics_steps", 0) or 0,
+        timestep=_json_field(run, "timestep_s", 0.0) or 0.0,
+        control_period=_json_field(run, "control_period_s", 0.0) or 0.0,
+        torque_limit=_json_field(run, "torque_limit_nm", 127.0),
+        payload_events=events,
+        joint_names=tuple(_json_field(run, "joint_names", []) or ()),
+    )
+
+
+_VECTOR_ARRAYS = ("q", "q_dot", "q_meas", "q_d", "q_dot_d", "X", "X_d", "torque", "torque_cmd")
+
+
+def _columns_from_record(block: dict | None) -> dict[str, np.ndarray] | None:
+    if not block or "t" not in block:
+        return None
+    out = {k: v for k, v in block.items() if k != "log_time_ns"}
+    for k in _VECTOR_ARRAYS:
+        if k in out and out[k].ndim == 1:
+            out[k] = out[k][:, None]
+    return out
+
+
+def _empty_columns(signal_widths: dict[str, int]) -> dict[str, np.ndarray]:
+    out = {k: np.zeros((0, 4)) for k in _VECTOR_ARRAYS}
+    out.update({k: np.zeros(0) for k in ("t", "loop_gap", "payload")})
+    out.update({rec.SIGNAL_PREFIX + k: np.zeros((0, int(w))) for k, w in signal_widths.items()})
+    return out
+
+
+def _columns_from_topics(data: dict[str, Any]) -> dict[str, np.ndarray]:
+    try:
+        js, jd = data["/joint_states"], data["/joint_states/desired"]
+        cart, tq, ctrl, health = (data["/cartesian"], data["/torques"], data["/controller"],
+                                  data["/health"])
+    except KeyError as exc:
+        raise LogError(f"log has neither /record nor the per-row topic {exc}") from None
+    axes = ("x", "y", "z", "s")
+    names = list(js["name"])
+
+    def by_joint(fields, group):
+        return np.column_stack([fields[f"{group}.{n}"] for n in names])
+
+    out = {
+        "t": js["t"], "q": js["position"], "q_dot": js["velocity"], "torque": js["effort"],
+        "q_d": jd["position"], "q_dot_d": jd["velocity"],
+        "X": np.column_stack([cart[f"actual.{a}"] for a in axes]),
+        "X_d": np.column_stack([cart[f"desired.{a}"] for a in axes]),
+        "torque_cmd": by_joint(tq, "commanded"), "q_meas": by_joint(ctrl, "q_meas"),
+        "loop_gap": health["loop_gap_m"], "payload": health["payload_kg"],
+    }
+    groups = {k.split(".")[0] for k in tq if k.startswith("tau_")}
+    for g in sorted(groups):
+        out[rec.SIGNAL_PREFIX + g] = by_joint(tq, g)
+    for k, v in ctrl.items():
+        if k in ("log_time_ns", "t") or k.startswith("q_meas."):
+            continue
+        out[rec.SIGNAL_PREFIX + k] = np.asarray(v, dtype=float)
+    return out

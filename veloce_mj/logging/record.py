@@ -1,0 +1,130 @@
+"""The ``/record`` topic: every recorded row of the run, at full resolution, in blocks.
+
+The Foxglove topics are decimated (``log_every``); ``/record`` keeps the engine's arrays
+exactly, so that ``veloce replay`` recomputes the live run's metrics from the log alone.
+Each message is one ``veloce.RecordBlock`` (protobuf, schema stored in the file as a
+``FileDescriptorSet`` like any protobuf channel, so any MCAP/protobuf reader decodes it)::
+
+    syntax = "proto3";
+    package veloce;
+    message Column { string name = 1; uint32 width = 2; repeated double values = 3; }
+    message RecordBlock { uint64 first_row = 1; uint32 rows = 2; repeated Column columns = 3; }
+
+``values`` holds ``rows x width`` doubles, row-major; column names are the
+:class:`~veloce_mj.simulation.SimulationResult` array names and ``signals/<name>`` for the
+controller's signals. Encoding is done here by hand (a packed repeated double is its raw
+little-endian bytes), which costs microseconds per block; decoding uses the ``protobuf``
+runtime through ``mcap-protobuf-support`` (:mod:`veloce_mj.logging.reader`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+SCHEMA_NAME = "veloce.RecordBlock"
+SIGNAL_PREFIX = "signals/"
+
+# protobuf wire types and descriptor enums (google/protobuf/descriptor.proto)
+_VARINT, _LEN = 0, 2
+_OPTIONAL, _REPEATED = 1, 3
+_DOUBLE, _UINT64, _STRING, _MESSAGE, _UINT32 = 1, 4, 9, 11, 13
+
+
+def varint(value: int) -> bytes:
+    """Protobuf base-128 varint of a non-negative integer."""
+    out = bytearray()
+    while value >= 0x80:
+        out.append((value & 0x7F) | 0x80)
+        value >>= 7
+    out.append(value)
+    return bytes(out)
+
+
+def _key(number: int, wire: int) -> bytes:
+    return varint((number << 3) | wire)
+
+
+def _len_field(number: int, payload: bytes) -> bytes:
+    return _key(number, _LEN) + varint(len(payload)) + payload
+
+
+def _int_field(number: int, value: int) -> bytes:
+    return _key(number, _VARINT) + varint(value)
+
+
+def _field_descriptor(name: str, number: int, label: int, ftype: int,
+                      type_name: str = "") -> bytes:
+    out = _len_field(1, name.encode()) + _int_field(3, number) + _int_field(4, label)
+    out += _int_field(5, ftype)
+    if type_name:
+        out += _len_field(6, type_name.encode())
+    return out + _len_field(10, name.encode())  # json_name
+
+
+def _message_descriptor(name: str, fields: list[bytes]) -> bytes:
+    return _len_field(1, name.encode()) + b"".join(_len_field(2, f) for f in fields)
+
+
+def schema_data() -> bytes:
+    """The serialized ``FileDescriptorSet`` of ``veloce/record.proto``."""
+    column = _message_descriptor("Column", [
+        _field_descriptor("name", 1, _OPTIONAL, _STRING),
+        _field_descriptor("width", 2, _OPTIONAL, _UINT32),
+        _field_descriptor("values", 3, _REPEATED, _DOUBLE),
+    ])
+    block = _message_descriptor("RecordBlock", [
+        _field_descriptor("first_row", 1, _OPTIONAL, _UINT64),
+        _field_descriptor("rows", 2, _OPTIONAL, _UINT32),
+        _field_descriptor("columns", 3, _REPEATED, _MESSAGE, ".veloce.Column"),
+    ])
+    fdp = (_len_field(1, b"veloce/record.proto") + _len_field(2, b"veloce")
+           + _len_field(4, column) + _len_field(4, block) + _len_field(12, b"proto3"))
+    return _len_field(1, fdp)
+
+
+def columns_of(result, n: int) -> dict[str, np.ndarray]:
+    """The result's arrays (first n rows) as 2-D float64 columns, by record column name."""
+    cols: dict[str, np.ndarray] = {}
+    for name in result.ARRAYS:
+        cols[name] = np.asarray(getattr(result, name), dtype=float)[:n]
+    for name, value in result.signals.items():
+        cols[SIGNAL_PREFIX + name] = np.asarray(value, dtype=float)[:n]
+    return {k: v[:, None] if v.ndim == 1 else v.reshape(v.shape[0], int(np.prod(v.shape[1:])))
+            for k, v in cols.items()}
+
+
+def encode_block(columns: dict[str, np.ndarray], start: int, stop: int) -> bytes:
+    """One ``RecordBlock`` with rows [start, stop) of every column."""
+    parts = [_int_field(1, start), _int_field(2, stop - start)]
+    for name, arr in columns.items():
+        width = arr.shape[1] if arr.ndim == 2 else 1
+        raw = np.ascontiguousarray(arr[start:stop], dtype="<f8").tobytes()
+        col = _len_field(1, name.encode()) + _int_field(2, width) + _len_field(3, raw)
+        parts.append(_len_field(3, col))
+    return b"".join(parts)
+
+
+def decode_blocks(blocks: list) -> dict[str, np.ndarray]:
+    """Concatenate decoded ``RecordBlock`` messages (protobuf objects) into arrays.
+
+    Columns of width 1 come back 1-D (n,), the others (n, width); blocks are ordered by
+    ``first_row`` and must be contiguous (a gap raises ``ValueError``).
+    """
+    blocks = sorted(blocks, key=lambda b: b.first_row)
+    parts: dict[str, list[np.ndarray]] = {}
+    widths: dict[str, int] = {}
+    expected = 0
+    for b in blocks:
+        if b.first_row != expected:
+            raise ValueError(f"/record: rows {expected}..{b.first_row} missing")
+        expected = b.first_row + b.rows
+        for c in b.columns:
+            w = max(int(c.width), 1)
+            widths[c.name] = w
+            parts.setdefault(c.name, []).append(
+                np.asarray(c.values, dtype=float).reshape(b.rows, w))
+    out = {}
+    for name, chunks in parts.items():
+        arr = np.concatenate(chunks) if chunks else np.zeros((0, widths[name]))
+        out[name] = arr[:, 0] if widths[name] == 1 else arr
+    return out

@@ -1,0 +1,690 @@
+"""Writing a run to MCAP with foxglove-sdk's writer and its typed Foxglove schemas.
+
+Topics (schema; what), all in the ``base`` frame, SI units unless the field says otherwise:
+
+==========================  =========================  =========================================
+``/tf``                     ``foxglove.FrameTransforms``  every body but the base, parent ``base``
+``/scene``                  ``foxglove.SceneUpdate``   robot geometry, one frame-locked entity per
+                                                       body; rewritten at each payload change
+``/joint_states``           ``foxglove.JointStates``   q (rad), q_dot (rad/s), applied torque (N m)
+``/joint_states/desired``   ``foxglove.JointStates``   q_d, q_dot_d
+``/pose/actual``            ``foxglove.PoseInFrame``   end-effector X (orientation: screw angle)
+``/pose/desired``           ``foxglove.PoseInFrame``   X_d
+``/cartesian``              JSON ``veloce.Cartesian``  desired/actual x, y, z, s (m); error_mm
+``/torques``                JSON ``veloce.Torques``    applied, commanded, and each ``tau_*`` term
+``/controller``             JSON ``veloce.Controller`` every other controller signal, q_meas
+``/health``                 JSON ``veloce.Health``     loop gap (m), payload (kg)
+``/payload``                JSON ``veloce.PayloadEvent``  payload changes (mass, kg)
+``/record``                 protobuf ``veloce.RecordBlock``  every recorded row, full resolution
+==========================  =========================  =========================================
+
+Time: log time (and every message timestamp) is simulation time in nanoseconds from
+:data:`EPOCH_NS` = 0, i.e. ``log_time = round(t * 1e9)``: a run always starts at
+1970-01-01T00:00:00 in Foxglove's clock, and the timeline reads as seconds of simulation.
+The wall-clock date of the run is in the ``run`` metadata record. Messages are written in
+log-time order.
+
+Rate: the per-row topics carry every ``log_every``-th recorded row (default: about
+:data:`DEFAULT_LOG_RATE_HZ` of simulated time, from ``output.log_every`` when set); ``/record``
+carries every row, in blocks of :data:`RECORD_BLOCK_S` of simulated time, so replayed
+metrics equal the live ones whatever the decimation.
+
+Robustness: the file is always finalized (summary written) when writing ends, also on an
+exception or Ctrl-C in the middle of writing (the exception is re-raised afterwards, and the
+``log_end`` metadata record says ``complete: false``); a truncated result (a run that
+diverged, failed or was interrupted) is written as far as it goes, its ``run`` metadata
+carries the status.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import platform
+import signal
+import threading
+import time as _time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from veloce_mj import names
+from veloce_mj.errors import OutputError, ParameterError
+from veloce_mj.logging import record as rec
+
+#: Log time of simulation time t = 0, ns (log_time = EPOCH_NS + round(t * 1e9)).
+EPOCH_NS = 0
+#: Default rate of the per-row topics, Hz of simulated time.
+DEFAULT_LOG_RATE_HZ = 100.0
+#: Simulated time covered by one ``/record`` message, s.
+RECORD_BLOCK_S = 0.1
+#: Free space asked of the output location beyond the expected log size, bytes.
+SPACE_MARGIN = 8 * 2**20
+
+TORQUE_PREFIX = "tau_"
+AXES = ("x", "y", "z", "s")
+
+SCHEMAS = {
+    "/tf": "foxglove.FrameTransforms",
+    "/scene": "foxglove.SceneUpdate",
+    "/joint_states": "foxglove.JointStates",
+    "/joint_states/desired": "foxglove.JointStates",
+    "/pose/actual": "foxglove.PoseInFrame",
+    "/pose/desired": "foxglove.PoseInFrame",
+    "/cartesian": "veloce.Cartesian",
+    "/torques": "veloce.Torques",
+    "/controller": "veloce.Controller",
+    "/health": "veloce.Health",
+    "/payload": "veloce.PayloadEvent",
+    "/record": rec.SCHEMA_NAME,
+}
+#: Topics with one message per logged row.
+ROW_TOPICS = ("/tf", "/joint_states", "/joint_states/desired", "/pose/actual", "/pose/desired",
+              "/cartesian", "/torques", "/controller", "/health")
+
+
+def log_times_ns(t: np.ndarray) -> np.ndarray:
+    """Log times (int64 ns) of simulation times t (s)."""
+    return EPOCH_NS + np.rint(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
+
+
+def auto_log_every(record_period: float, rate_hz: float = DEFAULT_LOG_RATE_HZ) -> int:
+    """Decimation giving about ``rate_hz`` logged rows per simulated second."""
+    if not record_period > 0:
+        return 1
+    return max(1, int(round(1.0 / (rate_hz * record_period))))
+
+
+def record_period(result) -> float:
+    """Simulated time between two recorded rows, s."""
+    try:
+        every = int(result.scenario["simulation"]["record_every"])
+    except (KeyError, TypeError):
+        every = 1
+    if result.control_period > 0:
+        return result.control_period * every
+    t = np.asarray(result.t)
+    return float(t[1] - t[0]) if len(t) > 1 else 0.0
+
+
+def resolve_log_every(result, log_every: int | None) -> int:
+    """The decimation to use: ``log_every`` if given (> 0), else the scenario's
+    ``output.log_every`` if > 0, else :func:`auto_log_every`."""
+    if log_every is None:
+        try:
+            log_every = int(result.scenario["output"]["log_every"]) or None
+        except (KeyError, TypeError):
+            log_every = None
+    if log_every is None or log_every == 0:
+        return auto_log_every(record_period(result))
+    if int(log_every) != log_every or log_every < 0:
+        raise ParameterError(f"log_every must be a positive integer, got {log_every!r}")
+    return int(log_every)
+
+
+# --------------------------------------------------------------------------- JSON messages
+
+
+class JsonMessage:
+    """A JSON message of fixed shape, formatted from a flat list of floats.
+
+    ``spec`` maps each top-level key to a list of sub-keys (an object of numbers), an int
+    k > 1 (a list of k numbers) or None/1 (one number). Formatting uses a precomputed
+    ``%``-template (a few microseconds a message); non-finite values become ``null``.
+
+    Args:
+        title: schema name (e.g. ``veloce.Cartesian``).
+        spec: the message layout, in value order.
+        descriptions: optional description per top-level key (units).
+    """
+
+    def __init__(self, title: str, spec: dict[str, Any], descriptions: dict[str, str] | None = None):
+        self.title, self.spec = title, spec
+        parts, props, self.width = [], {}, 0
+        descriptions = descriptions or {}
+        for key, sub in spec.items():
+            if isinstance(sub, list | tuple):
+                inner = ",".join(f'"{k}":%s' for k in sub)
+                parts.append(f'"{key}":{{{inner}}}')
+                props[key] = {"type": "object", "properties": {k: {"type": "number"} for k in sub}}
+                self.width += len(sub)
+            elif isinstance(sub, int) and sub > 1:
+                parts.append(f'"{key}":[' + ",".join(["%s"] * sub) + "]")
+                props[key] = {"type": "array", "items": {"type": "number"},
+                              "minItems": sub, "maxItems": sub}
+                self.width += sub
+            else:
+                parts.append(f'"{key}":%s')
+                props[key] = {"type": "number"}
+                self.width += 1
+            if key in descriptions:
+                props[key]["description"] = descriptions[key]
+        self.template = "{" + ",".join(parts) + "}"
+        self.schema = {"title": title, "type": "object", "properties": props}
+
+    def format(self, values: Sequence[float]) -> str:
+        """The JSON text for ``values`` (length :attr:`width`)."""
+        text = self.template % tuple(values)
+        if "nan" in text or "inf" in text:  # rare: non-finite values (or a key with "inf")
+            text = self.template % tuple(
+                repr(float(v)) if math.isfinite(v) else "null" for v in values)
+        return text
+
+
+def as_2d(a) -> np.ndarray:
+    """``a`` as a float array (n, k): 1-D becomes one column, extra axes are flattened."""
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 1:
+        return a[:, None]
+    return a.reshape(a.shape[0], int(np.prod(a.shape[1:])))
+
+
+def _fjson(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
+# --------------------------------------------------------------------------- channels
+
+
+@dataclass
+class Prepared:
+    """Per-topic values of m logged rows, as Python lists (ready to format)."""
+
+    t_ns: list[int]
+    pos: list  # (m, k, 3)
+    quat: list  # (m, k, 4)
+    q: list
+    q_dot: list
+    torque: list
+    q_d: list
+    q_dot_d: list
+    X: list
+    X_d: list
+    alpha: list  # (m,) screw angle, rad
+    alpha_d: list
+    cartesian: list
+    torques: list
+    controller: list
+    health: list
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+
+class RunChannels:
+    """The run's Foxglove channels in one ``foxglove.Context`` (an MCAP file or a server).
+
+    Args:
+        context: the foxglove context the channels log to.
+        frames: child frame ids of ``/tf`` (body names), in order.
+        joint_names: names of the actuated joints.
+        signal_widths: controller signal name -> width; ``tau_*`` signals as wide as the
+            joints go to ``/torques``, the others to ``/controller``. None: not known yet
+            (live), generic schemas, call :meth:`set_signals` before logging rows.
+        root: the parent frame of every transform.
+        screw_ratio: alpha / s (rad/m), for the orientation of the poses.
+        record: also create the ``/record`` channel (files only).
+    """
+
+    def __init__(self, context, frames: Sequence[str], joint_names: Sequence[str],
+                 signal_widths: dict[str, int] | None, root: str = names.BASE,
+                 screw_ratio: float = 0.0, record: bool = False):
+        import foxglove
+        from foxglove import channels as fc
+
+        self.frames, self.root = list(frames), root
+        self.joint_names = list(joint_names)
+        self.screw_ratio = float(screw_ratio)
+        self.cartesian = JsonMessage("veloce.Cartesian", {
+            "desired": list(AXES), "actual": list(AXES),
+            "error_mm": [*AXES, "norm"]}, {
+            "desired": "X_d = [x, y, z, s], m", "actual": "X, m",
+            "error_mm": "X_d - X, mm; norm: Euclidean norm of the 4 components"})
+        self.health = JsonMessage("veloce.Health", {"loop_gap_m": None, "payload_kg": None}, {
+            "loop_gap_m": "largest loop-closure gap, m", "payload_kg": "payload mass, kg"})
+        self.set_signals(signal_widths or {})
+        generic = signal_widths is None  # live: signals known only once the run starts
+        payload_schema = {"title": "veloce.PayloadEvent", "type": "object", "properties": {
+            "mass_kg": {"type": "number", "description": "payload from now on, kg"},
+            "t_s": {"type": "number", "description": "simulation time, s"}}}
+        ctx = context
+        self.ch_tf = fc.FrameTransformsChannel("/tf", context=ctx)
+        self.ch_scene = fc.SceneUpdateChannel("/scene", context=ctx)
+        self.ch_joints = fc.JointStatesChannel("/joint_states", context=ctx)
+        self.ch_joints_d = fc.JointStatesChannel("/joint_states/desired", context=ctx)
+        self.ch_pose = fc.PoseInFrameChannel("/pose/actual", context=ctx)
+        self.ch_pose_d = fc.PoseInFrameChannel("/pose/desired", context=ctx)
+        self.ch_cart = foxglove.Channel("/cartesian", schema=self.cartesian.schema, context=ctx)
+        tschema, cschema = self.torques.schema, self.controller.schema
+        if generic:
+            tschema = {"title": "veloce.Torques", "type": "object",
+                       "description": "applied, commanded and each tau_* term, N m by joint"}
+            cschema = {"title": "veloce.Controller", "type": "object",
+                       "description": "controller signals and q_meas (rad)"}
+        self.ch_torques = foxglove.Channel("/torques", schema=tschema, context=ctx)
+        self.ch_ctrl = foxglove.Channel("/controller", schema=cschema, context=ctx)
+        self.ch_health = foxglove.Channel("/health", schema=self.health.schema, context=ctx)
+        self.ch_payload = foxglove.Channel("/payload", schema=payload_schema, context=ctx)
+        self.ch_record = None
+        if record:
+            self.ch_record = foxglove.Channel(
+                "/record", message_encoding="protobuf", context=ctx,
+                schema=foxglove.Schema(name=rec.SCHEMA_NAME, encoding="protobuf",
+                                       data=rec.schema_data()))
+
+    def set_signals(self, signal_widths: dict[str, int]) -> None:
+        """Lay out ``/torques`` and ``/controller`` for these controller signals."""
+        jn = self.joint_names
+        nj = len(jn)
+        self.torque_terms = [k for k, w in signal_widths.items()
+                             if k.startswith(TORQUE_PREFIX) and w == nj]
+        self.other_signals = {k: int(w) for k, w in signal_widths.items()
+                              if k not in self.torque_terms}
+        tspec: dict[str, Any] = {"applied": jn, "commanded": jn}
+        tspec.update({k: jn for k in self.torque_terms})
+        self.torques = JsonMessage("veloce.Torques", tspec, {k: "N m" for k in tspec})
+        cspec: dict[str, Any] = {k: (w if w > 1 else None) for k, w in self.other_signals.items()}
+        cspec["q_meas"] = jn
+        self.controller = JsonMessage("veloce.Controller", cspec,
+                                      {"q_meas": "joint angles the controller saw, rad"})
+
+    def channels(self) -> list:
+        """Every channel, for closing."""
+        out = [self.ch_tf, self.ch_scene, self.ch_joints, self.ch_joints_d, self.ch_pose,
+               self.ch_pose_d, self.ch_cart, self.ch_torques, self.ch_ctrl, self.ch_health,
+               self.ch_payload]
+        return out + ([self.ch_record] if self.ch_record is not None else [])
+
+    def close(self) -> None:
+        """Close every channel (unadvertises them from a live server)."""
+        for ch in self.channels():
+            ch.close()
+
+    # ------------------------------------------------------------------ preparing rows
+
+    def prepare(self, t_ns: np.ndarray, cols: dict[str, np.ndarray],
+                signals: dict[str, np.ndarray], pos: np.ndarray, quat: np.ndarray) -> Prepared:
+        """Vectorized per-topic values of m rows.
+
+        Args:
+            t_ns: (m,) log times, ns.
+            cols: the result's arrays for these rows (``q``, ``X``, ``loop_gap``, ...).
+            signals: controller signals for these rows, name -> (m, k).
+            pos, quat: body poses for these rows from :class:`~.scene.BodyPoses`.
+        """
+        m = len(t_ns)
+        X, Xd = np.asarray(cols["X"], float), np.asarray(cols["X_d"], float)
+        err = (Xd - X) * 1e3
+        norm = np.sqrt(np.sum(err * err, axis=1, keepdims=True))
+        sig = {k: as_2d(v) for k, v in signals.items()}
+        torques = np.hstack([cols["torque"], cols["torque_cmd"]]
+                            + [sig[k] for k in self.torque_terms])
+        ctrl = np.hstack([sig[k] for k in self.other_signals] + [cols["q_meas"]])
+        health = np.column_stack([cols["loop_gap"], cols["payload"]])
+        return Prepared(
+            t_ns=[int(v) for v in t_ns], pos=pos.tolist(), quat=quat.tolist(),
+            q=np.asarray(cols["q"]).tolist(), q_dot=np.asarray(cols["q_dot"]).tolist(),
+            torque=np.asarray(cols["torque"]).tolist(), q_d=np.asarray(cols["q_d"]).tolist(),
+            q_dot_d=np.asarray(cols["q_dot_d"]).tolist(), X=X.tolist(), X_d=Xd.tolist(),
+            alpha=(X[:, 3] * self.screw_ratio).tolist(),
+            alpha_d=(Xd[:, 3] * self.screw_ratio).tolist(),
+            cartesian=np.hstack([Xd, X, err, norm]).tolist(), torques=torques.tolist(),
+            controller=ctrl.tolist(), health=health.tolist())
+
+    # ------------------------------------------------------------------ logging
+
+    def log_row(self, p: Prepared, j: int) -> None:
+        """Log row j of ``p`` on every per-row topic."""
+        from foxglove import messages as fm
+
+        t = p.t_ns[j]
+        ts = fm.Timestamp(sec=t // 1_000_000_000, nsec=t % 1_000_000_000)
+        Vector3, Quaternion, FrameTransform = fm.Vector3, fm.Quaternion, fm.FrameTransform
+        root = self.root
+        self.ch_tf.log(fm.FrameTransforms(transforms=[
+            FrameTransform(timestamp=ts, parent_frame_id=root, child_frame_id=name,
+                           translation=Vector3(x=pp[0], y=pp[1], z=pp[2]),
+                           rotation=Quaternion(x=qq[0], y=qq[1], z=qq[2], w=qq[3]))
+            for name, pp, qq in zip(self.frames, p.pos[j], p.quat[j], strict=True)]),
+            log_time=t)
+        JointState = fm.JointState
+        self.ch_joints.log(fm.JointStates(timestamp=ts, joints=[
+            JointState(name=nm, position=a, velocity=b, effort=c)
+            for nm, a, b, c in zip(self.joint_names, p.q[j], p.q_dot[j], p.torque[j],
+                                   strict=True)]), log_time=t)
+        self.ch_joints_d.log(fm.JointStates(timestamp=ts, joints=[
+            JointState(name=nm, position=a, velocity=b)
+            for nm, a, b in zip(self.joint_names, p.q_d[j], p.q_dot_d[j], strict=True)]),
+            log_time=t)
+        for ch, X, a in ((self.ch_pose, p.X[j], p.alpha[j]), (self.ch_pose_d, p.X_d[j],
+                                                               p.alpha_d[j])):
+            ch.log(fm.PoseInFrame(timestamp=ts, frame_id=root, pose=fm.Pose(
+                position=Vector3(x=X[0], y=X[1], z=X[2]),
+                orientation=Quaternion(z=math.sin(a / 2), w=math.cos(a / 2)))), log_time=t)
+        self.ch_cart.log(self.cartesian.format(p.cartesian[j]), log_time=t)
+        self.ch_torques.log(self.torques.format(p.torques[j]), log_time=t)
+        self.ch_ctrl.log(self.controller.format(p.controller[j]), log_time=t)
+        self.ch_health.log(self.health.format(p.health[j]), log_time=t)
+
+    def log_scene(self, update, t_ns: int) -> None:
+        """Log a ``SceneUpdate`` at ``t_ns``."""
+        self.ch_scene.log(update, log_time=int(t_ns))
+
+    def log_payload(self, mass: float, t: float, t_ns: int) -> None:
+        """Log a payload change (kg) at simulation time t (s)."""
+        self.ch_payload.log(json.dumps({"mass_kg": _fjson(mass), "t_s": _fjson(t)}),
+                            log_time=int(t_ns))
+
+    def log_record(self, block: bytes, t_ns: int) -> None:
+        """Log one encoded ``/record`` block."""
+        self.ch_record.log(block, log_time=int(t_ns))
+
+
+# --------------------------------------------------------------------------- metadata
+
+
+def versions() -> dict[str, str]:
+    """Versions of the packages and engines that made the log."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for key, dist in (("veloce-mj", "veloce-mj"), ("mujoco", "mujoco"), ("pinocchio", "pin"),
+                      ("foxglove-sdk", "foxglove-sdk"), ("mcap", "mcap"), ("numpy", "numpy"),
+                      ("scipy", "scipy")):
+        try:
+            out[key] = version(dist)
+        except PackageNotFoundError:
+            out[key] = "not installed"
+    out["python"] = platform.python_version()
+    out["platform"] = platform.platform()
+    return out
+
+
+def _flatten(data: Any, prefix: str = "") -> dict[str, str]:
+    out: dict[str, str] = {}
+    if isinstance(data, dict):
+        for k, v in data.items():
+            out.update(_flatten(v, f"{prefix}{k}."))
+        return out
+    out[prefix.rstrip(".")] = json.dumps(_jsonable(data))
+    return out
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, Path):
+        return str(v)
+    return v
+
+
+def _metrics_of(result) -> dict[str, Any]:
+    try:
+        window = result.scenario["output"]["metrics_window"]
+    except (KeyError, TypeError):
+        window = None
+    try:
+        out = result.metrics(window)
+    except Exception as exc:  # an empty or degenerate result has no metrics
+        return {"error": f"{type(exc).__name__}: {exc}", "status": result.status}
+    out["message"] = result.message
+    out["wall_time_s"] = result.wall_time_s
+    return out
+
+
+def metadata_records(result, n: int, log_every: int, block_rows: int,
+                     frames: Sequence[str]) -> dict[str, dict[str, str]]:
+    """The metadata records written before the messages (name -> string map)."""
+    sc = result.scenario
+    data = _jsonable(dict(sc.data))
+    widths = {k: as_2d(v).shape[1] for k, v in result.signals.items()}
+    rp = record_period(result)
+    metrics = _metrics_of(result)
+    return {
+        "scenario": {"name": str(sc.data.get("name") or ""), "path": str(sc.path or ""),
+                     "text": sc.text or "", "description": str(sc.data.get("description", "")),
+                     "overrides": json.dumps(_jsonable(dict(sc.overrides)))},
+        "parameters": {"scenario_json": json.dumps(data), **_flatten(data)},
+        "run": {
+            "status": result.status, "message": result.message,
+            "interrupted": json.dumps(result.status == "interrupted"),
+            "stop_time_s": json.dumps(_jsonable(result.stop_time)),
+            "seed": json.dumps(_jsonable(sc.data.get("seed"))),
+            "wall_time_s": json.dumps(_jsonable(result.wall_time_s)),
+            "physics_steps": json.dumps(int(result.physics_steps)),
+            "timestep_s": json.dumps(_jsonable(result.timestep)),
+            "control_period_s": json.dumps(_jsonable(result.control_period)),
+            "record_period_s": json.dumps(_jsonable(rp)),
+            "torque_limit_nm": json.dumps(_jsonable(result.torque_limit)),
+            "joint_names": json.dumps(list(result.joint_names)),
+            "payload_events": json.dumps(_jsonable([list(e) for e in result.payload_events])),
+            "signals": json.dumps(widths),
+            "rows": json.dumps(n),
+            "written_at": _time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        },
+        "versions": versions(),
+        "metrics": {"json": json.dumps(_jsonable(metrics)),
+                    **{k: json.dumps(_jsonable(v)) for k, v in metrics.items()}},
+        "log": {
+            "epoch_ns": str(EPOCH_NS),
+            "time": "log_time = epoch_ns + round(simulation time [s] * 1e9)",
+            "log_every": str(log_every),
+            "log_rate_hz": json.dumps(_jsonable(1.0 / (rp * log_every)) if rp > 0 else None),
+            "record_block_rows": str(block_rows),
+            "root_frame": names.BASE,
+            "frames": json.dumps(list(frames)),
+            "topics": json.dumps(SCHEMAS),
+        },
+    }
+
+
+# --------------------------------------------------------------------------- checks
+
+
+def estimated_size(result=None, duration: float | None = None) -> int:
+    """A generous estimate of the log size, bytes (for the free-space check)."""
+    if duration is None:
+        duration = float(result.t[-1]) if result is not None and len(result.t) else 10.0
+    return int(2 * 2**20 * max(duration, 1.0))  # measured ~0.4 MB/s at the default rate
+
+
+def check_writable(path: str | Path, expected_bytes: int | None = None) -> Path:
+    """Check, before a simulation starts, that the MCAP can be written at ``path``.
+
+    Creates the parent folder if needed, writes and removes a probe file next to ``path``,
+    and checks the free space (``expected_bytes`` plus a margin).
+
+    Raises:
+        OutputError: the location is not a writable folder, ``path`` is a folder, or the
+            disk is (nearly) full; the message names the path and the cause.
+    """
+    import shutil
+
+    path = Path(path)
+    parent = path.parent
+    if path.is_dir():
+        raise OutputError(f"cannot write the MCAP log to {path}: it is a folder")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create the folder {parent} for the MCAP log: "
+                          f"{exc.strerror or exc}") from None
+    probe = parent / f".{path.name}.{os.getpid()}.probe"
+    try:
+        with open(probe, "wb") as f:
+            f.write(b"\0" * 65536)
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as exc:
+        raise OutputError(f"cannot write the MCAP log to {path}: {exc.strerror or exc}") from None
+    finally:
+        with contextlib.suppress(OSError):
+            probe.unlink()
+    need = (expected_bytes if expected_bytes is not None else estimated_size()) + SPACE_MARGIN
+    try:
+        free = shutil.disk_usage(parent).free
+    except OSError:
+        free = None
+    if free is not None and free < need:
+        raise OutputError(f"not enough free space for the MCAP log in {parent}: "
+                          f"{free / 2**20:.1f} MiB free, {need / 2**20:.1f} MiB needed")
+    return path
+
+
+@contextlib.contextmanager
+def _sigint_deferred() -> Iterator[None]:
+    """Hold Ctrl-C while the file is finalized (main thread only); re-raise it after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got: list[int] = []
+    try:
+        previous = signal.signal(signal.SIGINT, lambda s, f: got.append(s))
+    except ValueError:  # not the main interpreter
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if got:
+            raise KeyboardInterrupt
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def _array_len(result) -> int:
+    lens = [len(getattr(result, k)) for k in result.ARRAYS]
+    lens += [len(v) for v in result.signals.values()]
+    return min(lens) if lens else 0
+
+
+def write_mcap(result, path: str | Path, log_every: int | None = None, *,
+               model_path: str | Path | None = None) -> Path:
+    """Write a (possibly partial) simulation result to an MCAP file.
+
+    Args:
+        result: a :class:`~veloce_mj.simulation.SimulationResult` (any status, any length:
+            a truncated result is written as far as it goes).
+        path: the ``.mcap`` file to write (replaced if it exists).
+        log_every: log every n-th recorded row on the per-row topics (None: the scenario's
+            ``output.log_every``, or about :data:`DEFAULT_LOG_RATE_HZ`).
+        model_path: the MJCF the run used (default: the shipped model).
+
+    Returns:
+        The path written.
+
+    Raises:
+        OutputError: the file cannot be created or finalized.
+        ParameterError: an invalid ``log_every``.
+        KeyboardInterrupt: re-raised after the file is finalized, if it came mid-write.
+    """
+    import foxglove
+
+    from veloce_mj.logging.scene import BodyPoses, RobotGeometry
+    from veloce_mj.model import VeloceModel
+
+    path = Path(path)
+    every = resolve_log_every(result, log_every)
+    n = _array_len(result)
+    vm = VeloceModel(model_path)
+    poses = BodyPoses(vm)
+    geometry = RobotGeometry(vm.mj)
+    idx = np.arange(0, n, every)
+    t = np.asarray(result.t, dtype=float)[:n]
+    t_ns = log_times_ns(t)
+    cols = {k: np.asarray(getattr(result, k))[:n] for k in result.ARRAYS}
+    signals = {k: as_2d(v)[:n] for k, v in result.signals.items()}
+    rp = record_period(result)
+    block_rows = max(1, int(round(RECORD_BLOCK_S / rp))) if rp > 0 else 100
+    meta = metadata_records(result, n, every, block_rows, poses.frames)
+
+    ctx = foxglove.Context()
+    try:
+        writer = foxglove.open_mcap(path, allow_overwrite=True, context=ctx)
+    except Exception as exc:
+        raise OutputError(f"cannot create the MCAP log {path}: {exc}") from None
+    chans = RunChannels(ctx, poses.frames, result.joint_names or names.ACTUATED_JOINTS,
+                        {k: v.shape[1] for k, v in signals.items()},
+                        screw_ratio=vm.params.screw_ratio, record=True)
+    written, complete, reason = 0, False, ""
+    try:
+        for name, record in meta.items():
+            writer.write_metadata(name, record)
+        pos, quat = poses.poses(cols["X"][idx], cols["q"][idx])
+        prep = chans.prepare(t_ns[idx], {k: v[idx] for k, v in cols.items()},
+                             {k: v[idx] for k, v in signals.items()}, pos, quat)
+        record_cols = rec.columns_of(result, n)
+        for kind, arg in _schedule(result, t, t_ns, idx, block_rows):
+            if kind == "row":
+                chans.log_row(prep, arg)
+            elif kind == "scene":
+                mass, tns = arg
+                chans.log_scene(geometry.scene_update(mass, tns), tns)
+            elif kind == "payload":
+                te, mass, tns = arg
+                chans.log_payload(mass, te, tns)
+            else:
+                start, stop = arg
+                chans.log_record(rec.encode_block(record_cols, start, stop), t_ns[stop - 1])
+            written += 1
+        complete = True
+    except BaseException as exc:
+        reason = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        raise
+    finally:
+        try:
+            with _sigint_deferred():
+                writer.write_metadata("log_end", {
+                    "complete": json.dumps(complete), "reason": reason,
+                    "messages": str(written)})
+                chans.close()
+                writer.close()
+        except KeyboardInterrupt:
+            raise
+        except Exception as exc:
+            raise OutputError(f"cannot finalize the MCAP log {path}: {exc}") from None
+    return path
+
+
+def _schedule(result, t: np.ndarray, t_ns: np.ndarray, idx: np.ndarray,
+              block_rows: int) -> list[tuple[str, Any]]:
+    """Every message to write, in log-time order (scene, payload, rows, record blocks)."""
+    n = len(t)
+    end = float(t[-1]) if n else 0.0
+    events = [(float(te), float(mass)) for te, mass in result.payload_events
+              if te <= end + 1e-12]
+    mass0 = 0.0
+    later = []
+    for te, mass in events:
+        if te <= 1e-12:
+            mass0 = mass
+        else:
+            later.append((te, mass))
+    items: list[tuple[int, int, str, Any]] = [(EPOCH_NS, 0, "scene", (mass0, EPOCH_NS))]
+    for te, mass in events:
+        tns = int(log_times_ns(te)) if te > 1e-12 else EPOCH_NS
+        items.append((tns, 1, "payload", (te, mass, tns)))
+    for te, mass in later:
+        tns = int(log_times_ns(te))
+        items.append((tns, 0, "scene", (mass, tns)))
+    items.extend((int(t_ns[i]), 2, "row", j) for j, i in enumerate(idx))
+    for start in range(0, n, block_rows):
+        stop = min(start + block_rows, n)
+        items.append((int(t_ns[stop - 1]), 3, "record", (start, stop)))
+    items.sort(key=lambda it: (it[0], it[1]))
+    return [(kind, arg) for _, _, kind, arg in items]

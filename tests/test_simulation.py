@@ -121,7 +121,6 @@ def test_friction_slows_the_robot():
 
 
 def test_pinocchio_feedforward_pd_tracks_appendix6_sub_millimetre():
-    pytest.importorskip("veloce_mj.dynamics")
     import controllers  # noqa: F401
 
     r = simulate(sc.load("scenarios/pd_ff.toml"))

@@ -90,6 +90,15 @@ class MujocoDynamics(Dynamics):
                 raise ModelError(f"connect {names.LOOP_EQUALITIES[k]} does not join the sites "
                                  f"{names.rod_end_site(k // 2 + 1, names.RODS[k % 2])} and "
                                  f"{names.plate_site(k // 2 + 1, names.RODS[k % 2])}")
+        # Rows of efc_J: 3 per connect in loop_eqs order, then the helical row (the drift
+        # below is assembled in that order).
+        d = self.data
+        d.qpos[:] = self.vm.configuration(np.array([0.0, 0.0, -0.65, 0.0]))
+        mujoco.mj_fwdPosition(m, d)
+        expected = np.r_[np.repeat(ids.loop_eqs, 3), ids.helical_eq]
+        if d.nefc != 25 or not np.array_equal(d.efc_id[:d.nefc], expected):
+            raise ModelError("MuJoCo constraint rows are not 8 connects (3 rows each) followed "
+                             "by the helical joint equality")
         self._jacp = np.zeros((3, m.nv))
         self._jacp2 = np.zeros((3, m.nv))
         self._Mf = np.zeros((m.nv, m.nv))

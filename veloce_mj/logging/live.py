@@ -125,7 +125,7 @@ class LiveServer:
         mass = float(columns["payload"][i])
         if mass != self._mass or self.listener.scene_wanted.is_set():
             self.listener.scene_wanted.clear()
-            if self._mass is not None and mass != self._mass:
+            if mass != self._mass and not (self._mass is None and mass == 0.0):
                 self.channels.log_payload(mass, t, t_ns)
             self._mass = mass
             self.channels.log_scene(self.geometry.scene_update(mass, t_ns), t_ns)

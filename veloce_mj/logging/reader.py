@@ -189,8 +189,9 @@ def read(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, Any
             reader = make_reader(f)
             summary = reader.get_summary()
             metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-            for schema, channel, message in reader.iter_messages(topics=wanted,
-                                                                 log_time_order=True):
+            messages = iter(()) if wanted == [] else reader.iter_messages(
+                topics=wanted, log_time_order=True)
+            for schema, channel, message in messages:
                 topic = channel.topic
                 if channel.id not in decoders:
                     if channel.message_encoding == "json":
@@ -231,6 +232,15 @@ def read(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, Any
     out["message_counts"] = counts or {k: len(v) for k, v in raw.items()}
     out["finalized"] = summary is not None
     return out
+
+
+def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
+    """Only the metadata records of a log ({record name: {key: str}}).
+
+    Raises:
+        LogError: the file is missing or is not a readable MCAP.
+    """
+    return read(path, topics=[])["metadata"]
 
 
 # --------------------------------------------------------------------------- replay

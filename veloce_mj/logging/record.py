@@ -93,15 +93,32 @@ def columns_of(result, n: int) -> dict[str, np.ndarray]:
             for k, v in cols.items()}
 
 
+class BlockEncoder:
+    """Encodes ``RecordBlock`` messages of fixed columns (headers computed once).
+
+    Args:
+        columns: column name -> (n, width) float64 array (all rows of the run).
+    """
+
+    def __init__(self, columns: dict[str, np.ndarray]):
+        self.columns = {k: np.ascontiguousarray(v, dtype="<f8") for k, v in columns.items()}
+        self._heads = {k: _len_field(1, k.encode()) + _int_field(2, v.shape[1])
+                       for k, v in self.columns.items()}
+
+    def encode(self, start: int, stop: int) -> bytes:
+        """One ``RecordBlock`` with rows [start, stop) of every column."""
+        parts = [_int_field(1, start), _int_field(2, stop - start)]
+        for name, arr in self.columns.items():
+            raw = arr[start:stop].tobytes()
+            head = self._heads[name]
+            body_len = len(head) + 1 + len(varint(len(raw))) + len(raw)
+            parts += [b"\x1a", varint(body_len), head, b"\x1a", varint(len(raw)), raw]
+        return b"".join(parts)
+
+
 def encode_block(columns: dict[str, np.ndarray], start: int, stop: int) -> bytes:
-    """One ``RecordBlock`` with rows [start, stop) of every column."""
-    parts = [_int_field(1, start), _int_field(2, stop - start)]
-    for name, arr in columns.items():
-        width = arr.shape[1] if arr.ndim == 2 else 1
-        raw = np.ascontiguousarray(arr[start:stop], dtype="<f8").tobytes()
-        col = _len_field(1, name.encode()) + _int_field(2, width) + _len_field(3, raw)
-        parts.append(_len_field(3, col))
-    return b"".join(parts)
+    """One ``RecordBlock`` with rows [start, stop) of every column (see :class:`BlockEncoder`)."""
+    return BlockEncoder(columns).encode(start, stop)
 
 
 def decode_blocks(blocks: list) -> dict[str, np.ndarray]:

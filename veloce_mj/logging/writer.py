@@ -39,6 +39,7 @@ carries the status.
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import math
 import os
@@ -60,7 +61,7 @@ from veloce_mj.logging import record as rec
 #: Log time of simulation time t = 0, ns (log_time = EPOCH_NS + round(t * 1e9)).
 EPOCH_NS = 0
 #: Default rate of the per-row topics, Hz of simulated time.
-DEFAULT_LOG_RATE_HZ = 100.0
+DEFAULT_LOG_RATE_HZ = 50.0
 #: Simulated time covered by one ``/record`` message, s.
 RECORD_BLOCK_S = 0.1
 #: Free space asked of the output location beyond the expected log size, bytes.
@@ -143,7 +144,8 @@ class JsonMessage:
         descriptions: optional description per top-level key (units).
     """
 
-    def __init__(self, title: str, spec: dict[str, Any], descriptions: dict[str, str] | None = None):
+    def __init__(self, title: str, spec: dict[str, Any],
+                 descriptions: dict[str, str] | None = None):
         self.title, self.spec = title, spec
         parts, props, self.width = [], {}, 0
         descriptions = descriptions or {}
@@ -317,7 +319,6 @@ class RunChannels:
             signals: controller signals for these rows, name -> (m, k).
             pos, quat: body poses for these rows from :class:`~.scene.BodyPoses`.
         """
-        m = len(t_ns)
         X, Xd = np.asarray(cols["X"], float), np.asarray(cols["X_d"], float)
         err = (Xd - X) * 1e3
         norm = np.sqrt(np.sum(err * err, axis=1, keepdims=True))
@@ -388,8 +389,8 @@ class RunChannels:
 # --------------------------------------------------------------------------- metadata
 
 
-def versions() -> dict[str, str]:
-    """Versions of the packages and engines that made the log."""
+@functools.lru_cache(maxsize=1)
+def _versions() -> tuple[tuple[str, str], ...]:
     from importlib.metadata import PackageNotFoundError, version
 
     out = {}
@@ -402,7 +403,12 @@ def versions() -> dict[str, str]:
             out[key] = "not installed"
     out["python"] = platform.python_version()
     out["platform"] = platform.platform()
-    return out
+    return tuple(out.items())
+
+
+def versions() -> dict[str, str]:
+    """Versions of the packages and engines that made the log (looked up once)."""
+    return dict(_versions())
 
 
 def _flatten(data: Any, prefix: str = "") -> dict[str, str]:
@@ -628,7 +634,7 @@ def write_mcap(result, path: str | Path, log_every: int | None = None, *,
         pos, quat = poses.poses(cols["X"][idx], cols["q"][idx])
         prep = chans.prepare(t_ns[idx], {k: v[idx] for k, v in cols.items()},
                              {k: v[idx] for k, v in signals.items()}, pos, quat)
-        record_cols = rec.columns_of(result, n)
+        blocks = rec.BlockEncoder(rec.columns_of(result, n))
         for kind, arg in _schedule(result, t, t_ns, idx, block_rows):
             if kind == "row":
                 chans.log_row(prep, arg)
@@ -640,7 +646,7 @@ def write_mcap(result, path: str | Path, log_every: int | None = None, *,
                 chans.log_payload(mass, te, tns)
             else:
                 start, stop = arg
-                chans.log_record(rec.encode_block(record_cols, start, stop), t_ns[stop - 1])
+                chans.log_record(blocks.encode(start, stop), t_ns[stop - 1])
             written += 1
         complete = True
     except BaseException as exc:

@@ -1,0 +1,79 @@
+"""`veloce replay RUN.mcap [--out DIR]`: metrics and plots regenerated from a run's log alone.
+
+Reads the log with :func:`veloce_mj.logging.result_from_log` (the full-resolution
+``/record`` topic, the scenario and run facts from the metadata) and feeds the same
+consumers as ``veloce run``: ``metrics.json`` (same keys and values as the live run's) and
+the PNG plots. Default output folder: ``replay/`` next to the log.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from veloce_mj.errors import OutputError
+
+
+def register(sub) -> None:
+    """Add ``replay`` to the ``veloce`` sub-commands."""
+    p = sub.add_parser("replay", help="recompute metrics and plots from a run's MCAP log")
+    p.add_argument("log", help="MCAP log written by `veloce run` (run.mcap)")
+    p.add_argument("--out", default=None, help="output folder (default: <log folder>/replay)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.set_defaults(handler=replay_command)
+
+
+def replay(log: str | Path, out: str | Path, plots: bool = True) -> dict:
+    """Write ``metrics.json`` (and plots) in ``out`` from the log alone; returns the metrics.
+
+    Raises:
+        LogError: the log is missing, unreadable or not a run log.
+        OutputError: ``out`` cannot be written.
+    """
+    from veloce_mj.logging import result_from_log
+
+    result = result_from_log(log)
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create output folder {out}: {exc.strerror or exc}") from None
+    window = result.scenario["output"]["metrics_window"] if "output" in result.scenario.data \
+        else None
+    metrics = result.metrics(window)
+    metrics["message"] = result.message
+    metrics["wall_time_s"] = result.wall_time_s
+    try:
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    except OSError as exc:
+        raise OutputError(f"cannot write {out / 'metrics.json'}: {exc.strerror or exc}") from None
+    if plots and len(result.t) > 1:
+        from veloce_mj.plots import save_run_plots
+
+        output = result.scenario.data.get("output", {})
+        save_run_plots(result, out, window=output.get("plot_window"),
+                       title=result.scenario.data.get("name") or "")
+    return metrics
+
+
+def replay_command(args) -> int:
+    """Handler of ``veloce replay``."""
+    from veloce_mj.logging.reader import read_metadata
+
+    log = Path(args.log)
+    out = Path(args.out) if args.out else log.parent / "replay"
+    metrics = replay(log, out, plots=not args.no_plots)
+    end = read_metadata(log).get("log_end", {})
+    if end.get("complete") == "false":
+        print(f"veloce: note: the log was cut short while it was written "
+              f"({end.get('reason', 'unknown')}); replayed what it holds", file=sys.stderr)
+    if args.json:
+        print(json.dumps(metrics, indent=2))
+    else:
+        nan = float("nan")
+        print(f"{log}: {metrics['status']}; RMSE {metrics.get('rmse_cartesian_mm', nan):.4f} mm"
+              f" (Cartesian), {metrics.get('rmse_joint_deg', nan):.5f} deg (joint); max torque"
+              f" {metrics.get('max_torque_nm', nan):.2f} N m -> {out}")
+    return 0

@@ -1,0 +1,440 @@
+"""Workspace and singularity maps (thesis section 2.8, eqs 2.22-2.23) and trajectory checks.
+
+A Cartesian grid of poses X = [x, y, z, s] (m) is classified and measured:
+
+* **reachable**: :func:`veloce_mj.kinematics.ik` (elbow-out branch) finds joint angles for the
+  pose, i.e. every chain's elbow circle meets its forearm sphere. This is the geometric
+  workspace: joint ranges and collisions are not modelled (the thesis gives none). The
+  grid is classified in one vectorised pass by the closed-form IK's solvability test, then
+  ``ik`` is run on every pose found reachable (and must solve it); see :func:`reachable`.
+* at reachable poses, from :func:`veloce_mj.kinematics.singularity_measures`:
+  ``det_Jx`` (m^4; 0 at a parallel singularity, eq 2.22), ``det_Jq`` (m^8/rad^4; 0 at a
+  serial singularity), ``cond_J`` (2-norm condition number
+  of J = J_x^-1 J_q, mixed m/rad units: compare between poses only) and ``internal`` (eq 2.23,
+  dimensionless, 0 at an internal singularity of the two-part plate). Unreachable poses hold
+  NaN.
+
+"Distance to singularity" along a trajectory (:func:`check_trajectory`) is reported, for each
+measure, as its worst value along the path (min |det J_x|, min |det J_q|, max cond J,
+min |internal|), the time it occurs and its ratio to the value at the workspace centre
+``HOME`` (0, 0, -0.65, 0) m, where the robot is well conditioned. The engine's trajectory
+builder refuses paths with |det J_x| below 1e-3 m^4 (:func:`veloce_mj.trajectory.
+point_to_point`); the centre has about 0.056.
+
+Plots (:func:`plot_workspace`): for each measure one PNG of slices: x-y maps at several
+heights z (s = the slice value closest to 0) and the x-z map at y = 0, unreachable poses
+grey; a checked trajectory is overlaid (its x-y and x-z projections).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from veloce_mj import kinematics
+from veloce_mj.errors import ParameterError, UnreachablePoseError
+from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
+
+#: Workspace centre used as the reference of the relative margins, m.
+HOME = np.array([0.0, 0.0, -0.65, 0.0])
+#: Default grid: x, y, z ranges (m) and step, and the s values (m).
+DEFAULT_X = (-0.55, 0.55)
+DEFAULT_Y = (-0.55, 0.55)
+DEFAULT_Z = (-0.90, 0.0)
+DEFAULT_STEP = 0.025
+DEFAULT_S = (-0.02, 0.0, 0.02)
+MEASURES = ("det_Jx", "det_Jq", "cond_J", "internal")
+UNITS = {"det_Jx": "m^4", "det_Jq": "m^8 rad^-4", "cond_J": "-", "internal": "-"}
+
+
+def _ik_ratio(Xb: np.ndarray, params: VeloceParams) -> np.ndarray:
+    """|K / rho| per pose and chain (n, 4): the closed-form IK's solvability ratio (<= 1).
+
+    The same quantity :func:`veloce_mj.kinematics.ik` tests (kinematics module docstring:
+    c_u cos q + c_z sin q = K has a solution iff |K| <= rho = sqrt(c_u^2 + c_z^2)).
+    """
+    c = kinematics.points_C(Xb, params) - params.R * kinematics.U
+    cu = np.einsum("nik,ik->ni", c, kinematics.U)
+    rho = np.hypot(cu, c[..., 2])
+    K = (params.L**2 + np.einsum("nik,nik->ni", c, c) - params.l**2) / (2 * params.L)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(rho > 0, np.abs(K) / rho, np.inf)
+
+
+def _bisect(Xb: np.ndarray, idx: np.ndarray, ok: np.ndarray, params: VeloceParams) -> None:
+    """Classify poses by calling ik on halves until each batch solves or is one pose."""
+    if idx.size == 0:
+        return
+    try:
+        kinematics.ik(Xb[idx], params)
+    except UnreachablePoseError:
+        if idx.size > 1:
+            half = idx.size // 2
+            _bisect(Xb, idx[:half], ok, params)
+            _bisect(Xb, idx[half:], ok, params)
+        return
+    ok[idx] = True
+
+
+def reachable(X: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarray:
+    """Which poses :func:`~veloce_mj.kinematics.ik` can solve.
+
+    Fast path: the IK solvability ratio |K/rho| <= 1 for every chain, evaluated in one
+    vectorised pass; then ``ik`` itself is run on all the poses found reachable, and must
+    solve them. Should it not (an ``ik`` with further limits than the closed form), every
+    pose is settled by ``ik`` alone, bisecting the batch.
+
+    Args:
+        X: poses, shape (n, 4) (or (4,)), m.
+        params: robot parameters.
+
+    Returns:
+        Boolean array, shape (n,) (a bool for one pose).
+    """
+    Xa = np.asarray(X, dtype=float)
+    single = Xa.ndim == 1
+    Xb = np.atleast_2d(Xa)
+    if Xb.ndim != 2 or Xb.shape[1] != 4:
+        raise ParameterError(f"poses must have shape (n, 4), got {Xa.shape}")
+    finite = np.all(np.isfinite(Xb), axis=1)
+    ok = np.zeros(len(Xb), dtype=bool)
+    ok[finite] = np.all(_ik_ratio(Xb[finite], params) <= 1.0, axis=1)
+    try:
+        if ok.any():
+            kinematics.ik(Xb[ok], params)
+    except UnreachablePoseError:
+        ok[:] = False
+        live = np.flatnonzero(finite)
+        for start in range(0, live.size, 4096):
+            _bisect(Xb, live[start:start + 4096], ok, params)
+    return bool(ok[0]) if single else ok
+
+
+def measures(X: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> dict[str, np.ndarray]:
+    """Reachability and the singularity measures at poses X (n, 4) m; NaN where unreachable.
+
+    Returns:
+        ``reachable`` (n,) bool and ``det_Jx``, ``det_Jq``, ``cond_J``, ``internal`` (n,).
+    """
+    Xb = np.atleast_2d(np.asarray(X, dtype=float))
+    ok = reachable(Xb, params)
+    out: dict[str, np.ndarray] = {"reachable": ok}
+    for m in MEASURES:
+        out[m] = np.full(len(Xb), np.nan)
+    if ok.any():
+        with np.errstate(all="ignore"):
+            sm = kinematics.singularity_measures(Xb[ok], params=params)
+        for m in MEASURES:
+            out[m][ok] = np.asarray(sm[m], dtype=float)
+    return out
+
+
+@dataclass(frozen=True)
+class WorkspaceMap:
+    """Measures on a grid of poses.
+
+    Attributes:
+        x, y, z, s: the grid axes, m.
+        reachable: bool, shape (nx, ny, nz, ns).
+        det_Jx, det_Jq, cond_J, internal: same shape, NaN where unreachable (units in
+            :data:`UNITS`).
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+    s: np.ndarray
+    reachable: np.ndarray
+    det_Jx: np.ndarray
+    det_Jq: np.ndarray
+    cond_J: np.ndarray
+    internal: np.ndarray
+
+    @property
+    def shape(self) -> tuple[int, int, int, int]:
+        return self.reachable.shape
+
+    def poses(self) -> np.ndarray:
+        """All grid poses, shape (nx, ny, nz, ns, 4), m."""
+        return np.stack(np.meshgrid(self.x, self.y, self.z, self.s, indexing="ij"), axis=-1)
+
+    def at(self, X) -> dict:
+        """The values at the grid pose nearest to X (m)."""
+        X = np.asarray(X, dtype=float)
+        idx = tuple(int(np.argmin(np.abs(ax - v))) for ax, v in
+                    zip((self.x, self.y, self.z, self.s), X, strict=True))
+        out = {"X_m": [float(a[i]) for a, i in zip((self.x, self.y, self.z, self.s), idx,
+                                                   strict=True)],
+               "reachable": bool(self.reachable[idx])}
+        out.update({m: float(getattr(self, m)[idx]) for m in MEASURES})
+        return out
+
+    def summary(self, near_singular: float = 0.05) -> dict:
+        """Counts, the reachable bounding box and the measures' ranges over reachable poses.
+
+        Args:
+            near_singular: a pose counts as near a singularity where a |det| or |internal|
+                is below this fraction of its value at :data:`HOME`.
+        """
+        ok = self.reachable
+        n_ok = int(ok.sum())
+        out: dict = {"grid_points": int(ok.size), "reachable": n_ok,
+                     "reachable_fraction": n_ok / ok.size if ok.size else 0.0,
+                     "shape": list(ok.shape)}
+        if n_ok:
+            P = self.poses()[ok]
+            out["reachable_box_m"] = {a: [float(P[:, i].min()), float(P[:, i].max())]
+                                      for i, a in enumerate("xyzs")}
+        home = measures(HOME[None])
+        for m in MEASURES:
+            v = getattr(self, m)[ok]
+            if not v.size:
+                continue
+            entry = {"min": float(np.min(v)), "max": float(np.max(v)),
+                     "min_abs": float(np.min(np.abs(v))), "unit": UNITS[m]}
+            if m != "cond_J" and home["reachable"][0]:
+                ref = abs(float(home[m][0]))
+                entry["home"] = float(home[m][0])
+                entry["near_singular_points"] = int(np.sum(np.abs(v) < near_singular * ref))
+            else:
+                entry["home"] = float(home[m][0])
+            out[m] = entry
+        return out
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write every array to a ``.npz`` file."""
+        path = Path(path)
+        np.savez_compressed(path, **{k: getattr(self, k) for k in
+                                     ("x", "y", "z", "s", "reachable", *MEASURES)})
+        return path
+
+
+def _axis(lo_hi: Sequence[float], step: float, name: str) -> np.ndarray:
+    lo, hi = (float(v) for v in lo_hi)
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+        raise ParameterError(f"{name} range must satisfy lo <= hi, got {lo_hi}")
+    n = int(math.floor((hi - lo) / step + 1e-9)) + 1
+    return lo + step * np.arange(n)
+
+
+def map_workspace(x: Sequence[float] = DEFAULT_X, y: Sequence[float] = DEFAULT_Y,
+                  z: Sequence[float] = DEFAULT_Z, s: Sequence[float] = DEFAULT_S,
+                  step: float = DEFAULT_STEP,
+                  params: VeloceParams = DEFAULT_PARAMS) -> WorkspaceMap:
+    """Grid the workspace and compute reachability and the singularity measures.
+
+    Args:
+        x, y, z: (lo, hi) ranges, m, sampled every ``step`` from lo (hi included when on the
+            grid).
+        s: the screw-travel values to map, m.
+        step: grid step, m (> 0).
+        params: robot parameters.
+
+    Returns:
+        :class:`WorkspaceMap` with arrays of shape (nx, ny, nz, ns).
+    """
+    if not (math.isfinite(step) and step > 0):
+        raise ParameterError(f"step must be > 0, got {step}")
+    ax = [_axis(x, step, "x"), _axis(y, step, "y"), _axis(z, step, "z")]
+    s_ax = np.asarray(sorted(float(v) for v in s), dtype=float)
+    if s_ax.size == 0:
+        raise ParameterError("at least one s value is needed")
+    n = ax[0].size * ax[1].size * ax[2].size * s_ax.size
+    if n > 2_000_000:
+        raise ParameterError(f"{n} grid points: too many (use a coarser step)")
+    P = np.stack(np.meshgrid(*ax, s_ax, indexing="ij"), axis=-1)
+    shape = P.shape[:-1]
+    m = measures(P.reshape(-1, 4), params)
+    return WorkspaceMap(x=ax[0], y=ax[1], z=ax[2], s=s_ax,
+                        reachable=m["reachable"].reshape(shape),
+                        **{k: m[k].reshape(shape) for k in MEASURES})
+
+
+# --------------------------------------------------------------------------- trajectories
+
+
+@dataclass(frozen=True)
+class TrajectoryCheck:
+    """Singularity margins along a trajectory.
+
+    Attributes:
+        reachable: every sample reachable.
+        first_unreachable_time: time of the first unreachable sample, s (None if none).
+        min_abs_det_Jx, t_min_abs_det_Jx: smallest |det J_x| (m^4) and when (s).
+        min_abs_det_Jq, t_min_abs_det_Jq: smallest |det J_q| and when.
+        max_cond_J, t_max_cond_J: largest condition number of J and when.
+        min_abs_internal, t_min_abs_internal: smallest |eq 2.23 value| and when.
+        margins: each worst value relative to its value at :data:`HOME` (1 = as well
+            conditioned as the centre; for cond J the ratio cond(HOME) / max cond).
+        samples: number of samples checked.
+    """
+
+    reachable: bool
+    first_unreachable_time: float | None
+    min_abs_det_Jx: float
+    t_min_abs_det_Jx: float
+    min_abs_det_Jq: float
+    t_min_abs_det_Jq: float
+    max_cond_J: float
+    t_max_cond_J: float
+    min_abs_internal: float
+    t_min_abs_internal: float
+    margins: dict
+    samples: int
+
+    def to_dict(self) -> dict:
+        from dataclasses import asdict
+
+        return asdict(self)
+
+
+def check_trajectory(traj, params: VeloceParams = DEFAULT_PARAMS,
+                     t: np.ndarray | None = None) -> TrajectoryCheck:
+    """Minimum distance to singularity along a path.
+
+    Args:
+        traj: a :class:`~veloce_mj.trajectory.Trajectory` (its ``t`` and ``X``), or an
+            array of poses (n, 4) m (then ``t`` gives the times, default the sample index).
+        params: robot parameters.
+        t: sample times, s, when ``traj`` is an array.
+
+    Returns:
+        :class:`TrajectoryCheck` (worst values over the reachable samples; NaN if none).
+    """
+    if hasattr(traj, "X"):
+        X = np.asarray(traj.X, dtype=float)
+        times = np.asarray(traj.t, dtype=float)
+    else:
+        X = np.atleast_2d(np.asarray(traj, dtype=float))
+        times = np.arange(len(X), dtype=float) if t is None else np.asarray(t, dtype=float)
+    if X.ndim != 2 or X.shape[1] != 4 or len(times) != len(X) or len(X) == 0:
+        raise ParameterError(f"expected poses (n, 4) with n times, got {X.shape}, "
+                             f"{np.shape(times)}")
+    m = measures(X, params)
+    ok = m["reachable"]
+    home = measures(HOME[None], params)
+
+    def worst(name: str, largest: bool = False) -> tuple[float, float]:
+        v = m[name]
+        if name != "cond_J":
+            v = np.abs(v)
+        if not ok.any():
+            return math.nan, math.nan
+        i = int(np.nanargmax(v) if largest else np.nanargmin(v))
+        return float(v[i]), float(times[i])
+
+    dx, tdx = worst("det_Jx")
+    dq, tdq = worst("det_Jq")
+    cj, tcj = worst("cond_J", largest=True)
+    it, tit = worst("internal")
+    margins = {
+        "det_Jx": dx / abs(float(home["det_Jx"][0])),
+        "det_Jq": dq / abs(float(home["det_Jq"][0])),
+        "cond_J": float(home["cond_J"][0]) / cj if cj else math.nan,
+        "internal": it / abs(float(home["internal"][0])),
+    }
+    bad = np.flatnonzero(~ok)
+    return TrajectoryCheck(
+        reachable=bool(ok.all()),
+        first_unreachable_time=float(times[bad[0]]) if bad.size else None,
+        min_abs_det_Jx=dx, t_min_abs_det_Jx=tdx, min_abs_det_Jq=dq, t_min_abs_det_Jq=tdq,
+        max_cond_J=cj, t_max_cond_J=tcj, min_abs_internal=it, t_min_abs_internal=tit,
+        margins=margins, samples=int(len(X)))
+
+
+# --------------------------------------------------------------------------- plots
+
+
+def _slice_heights(z: np.ndarray, reach_xy: np.ndarray, n: int = 4) -> list[int]:
+    """Indices of up to n heights spread over those where >= 10 % of the largest reachable
+    x-y area is reachable."""
+    count = reach_xy.sum(axis=(0, 1))
+    live = np.flatnonzero(count >= 0.1 * count.max()) if count.max() else np.array([], int)
+    if live.size == 0:
+        live = np.arange(z.size)
+    pick = np.unique(np.round(np.linspace(0, live.size - 1, min(n, live.size))).astype(int))
+    return [int(live[i]) for i in pick]
+
+
+def plot_workspace(wmap: WorkspaceMap, out_dir: str | os.PathLike, *,
+                   trajectory_X: np.ndarray | None = None, n_heights: int = 4) -> list[Path]:
+    """One PNG per quantity (reachability, det J_x, det J_q, cond J, internal), as slices.
+
+    Args:
+        wmap: the map.
+        out_dir: folder for ``workspace_<quantity>.png``.
+        trajectory_X: poses (n, 4) m of a trajectory to overlay, or None.
+        n_heights: number of x-y slices.
+
+    Returns:
+        The PNG paths.
+    """
+    from veloce_mj.plots import _plt
+
+    plt = _plt()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    k_s = int(np.argmin(np.abs(wmap.s)))
+    j_y = int(np.argmin(np.abs(wmap.y)))
+    heights = _slice_heights(wmap.z, wmap.reachable[:, :, :, k_s], n_heights)
+    mm = 1e3
+    ext_xy = [wmap.x[0] * mm, wmap.x[-1] * mm, wmap.y[0] * mm, wmap.y[-1] * mm]
+    ext_xz = [wmap.x[0] * mm, wmap.x[-1] * mm, wmap.z[0] * mm, wmap.z[-1] * mm]
+    quantities = [("reachability", None), ("det_Jx", "det_Jx"), ("det_Jq", "det_Jq"),
+                  ("cond_J", "cond_J"), ("internal", "internal")]
+    paths = []
+    for label, key in quantities:
+        if key is None:
+            data = wmap.reachable.astype(float)
+            cmap, norm_kw, title = "Greens", {"vmin": 0, "vmax": 1}, "reachable (ik)"
+        else:
+            data = getattr(wmap, key)
+            title = f"{key} [{UNITS[key]}]"
+            cmap = "viridis"
+            norm_kw = {}
+            if key == "cond_J":
+                data = np.log10(data)
+                title = "log10 cond J"
+                cmap = "magma_r"
+            finite = data[np.isfinite(data)]
+            if finite.size and key != "cond_J":
+                lim = float(np.max(np.abs(finite)))
+                if np.min(finite) < 0 < np.max(finite):
+                    cmap, norm_kw = "RdBu_r", {"vmin": -lim, "vmax": lim}
+        ncol = len(heights) + 1
+        fig, axes = plt.subplots(1, ncol, figsize=(3.3 * ncol, 3.4), squeeze=False)
+        axes = axes[0]
+        im = None
+        for a, kz in zip(axes[:-1], heights, strict=False):
+            im = a.imshow(data[:, :, kz, k_s].T, origin="lower", extent=ext_xy, cmap=cmap,
+                          aspect="equal", interpolation="nearest", **norm_kw)
+            a.set_title(f"z = {wmap.z[kz] * mm:.0f} mm, s = {wmap.s[k_s] * mm:.0f} mm",
+                        fontsize=8)
+            a.set_xlabel("x [mm]")
+            a.set_facecolor("0.85")
+            if kz == heights[0]:
+                a.set_ylabel("y [mm]")
+            if trajectory_X is not None:
+                a.plot(trajectory_X[:, 0] * mm, trajectory_X[:, 1] * mm, "k-", lw=0.8)
+        a = axes[-1]
+        im = a.imshow(data[:, j_y, :, k_s].T, origin="lower", extent=ext_xz, cmap=cmap,
+                      aspect="equal", interpolation="nearest", **norm_kw)
+        a.set_title(f"y = {wmap.y[j_y] * mm:.0f} mm, s = {wmap.s[k_s] * mm:.0f} mm", fontsize=8)
+        a.set_xlabel("x [mm]")
+        a.set_ylabel("z [mm]")
+        a.set_facecolor("0.85")
+        if trajectory_X is not None:
+            a.plot(trajectory_X[:, 0] * mm, trajectory_X[:, 2] * mm, "k-", lw=0.8)
+        if im is not None:
+            fig.colorbar(im, ax=list(axes), shrink=0.8, label=title)
+        fig.suptitle(f"VELOCE workspace: {title}", fontsize=10)
+        path = out_dir / f"workspace_{label.lower()}.png"
+        fig.savefig(path, dpi=100, bbox_inches="tight")
+        plt.close(fig)
+        paths.append(path)
+    return paths

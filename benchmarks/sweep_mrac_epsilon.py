@@ -26,6 +26,8 @@ from veloce_mj import report  # noqa: E402
 
 SCENARIOS = ("mrac_pd_io", "mrac_pd_fo", "mrac_pd_io_payload")
 PERIODS = (1e-3, 1e-4)
+MAX_TORQUE = 20.0  # N m: "bounded" (nominal peaks 1.4-7 N m; limit 127)
+MAX_RMSE = 5.0  # mm, RMSE_c against q_m
 
 
 def epsilons(quick: bool) -> list[float]:
@@ -71,10 +73,13 @@ def main(argv=None) -> int:
             for eps in epsilons(args.quick):
                 r = results[f"{stem}|{p:g}|{eps:g}"]
                 m, mq = r.get("metrics"), r.get("metrics_qm")
-                ok = r.get("status") == "completed"
+                done = r.get("status") == "completed"
+                ok = bool(done and m and mq and m["max_torque"] < MAX_TORQUE
+                          and mq["rmse_c"] < MAX_RMSE)
                 data.setdefault((stem, p), []).append(
                     (eps, ok, mq["rmse_c"] if (mq and ok) else np.nan))
-                st = "ok" if ok else f"{r.get('status')} at {r.get('stop_time') or 0:.2f} s"
+                st = ("ok" if ok else "completed, **unbounded**") if done else \
+                    f"**{r.get('status')}** at {r.get('stop_time') or 0:.2f} s"
                 lines.append(
                     f"| {stem} | {p * 1e3:g} | {eps:g} | {st} | "
                     f"{report._fmt(m['rmse_c']) if m else '-'} | "
@@ -82,12 +87,20 @@ def main(argv=None) -> int:
                     f"{report._fmt(mq['rmse_j']) if mq else '-'} | "
                     f"{report._fmt(m['iue']) if m else '-'} | "
                     f"{report._fmt(m['max_torque']) if m else '-'} |")
-    lines += ["", "Stable window (completed runs) per scenario and period:", ""]
+    lines += ["", f"Stable window per scenario and period (completed, peak torque < "
+              f"{MAX_TORQUE:g} N m, RMSE_c vs q_m < {MAX_RMSE:g} mm; nominal peaks are "
+              "1.4-7 N m):", ""]
     for (stem, p), rows in data.items():
         ok = [e for e, good, _ in rows if good]
         lines.append(f"- {stem} @ {p * 1e3:g} ms: "
                      + (f"epsilon in [{min(ok):g}, {max(ok):g}] (of the values tried)"
                         if ok else "none"))
+    common = [e for e in epsilons(args.quick)
+              if all(any(r[0] == e and r[1] for r in rows) for rows in data.values())]
+    lines += ["", f"Common window: epsilon >= {min(common):g}" if common else "no common window",
+              f"; default used: {report._epsilon():g}. Larger epsilon is always stable but "
+              "turns the normalized law into a slow unnormalized one (epsilon -> inf: no "
+              "adaptation, RMSE vs q_m -> the PD-only value)."]
     text = "\n".join(lines) + "\n"
     (out / "sweep_mrac_epsilon.md").write_text(text)
     print(text)

@@ -39,10 +39,19 @@ Readings (the thesis is silent):
 Discretization (stable at every control period; K = 3000 and gamma = 1e6 make the predictor
 stiff: (K - A_m) h = 3 at h = 1 ms, beyond explicit Euler's limit of 2):
 
-* the predictor is advanced with its exact zero-order-hold solution over the sample,
-  ``r_hat[k+1] = a r_hat[k] + b (Gamma_ad[k] - eta_hat[k] + K r[k])`` with
-  ``a = exp((A_m - K) h)``, ``b = (1 - a)/(K - A_m)`` (inputs held, as the sampled
-  measurements are);
+* the predictor is advanced over each sample with the exact solution of its linear ODE, the
+  held inputs (Gamma_ad, eta_hat: zero-order hold, as applied) and the measured r
+  interpolated linearly between the two ticks (first-order hold, both ends are known when
+  the step is taken at the next tick)::
+
+      r_hat[k] = a r_hat[k-1] + b (Gamma_ad[k-1] - eta_hat[k-1] + K r[k-1])
+                 + g K (r[k] - r[k-1]),      a = exp((A_m - K) h),  b = (1 - a)/(K - A_m)
+
+  A zero-order hold on r would make the predictor lag the measurement by one sample; with
+  1/K = 0.33 ms that lag is 3x the predictor's time constant at h = 1 ms and made the
+  adaptation ~3x faster than the continuous law (and the FO variants limit-cycle at 1 ms);
+  with the first-order hold the sampled loop matches the continuous one within 1 % already
+  at 1 ms on a linear plant (notes/issue6.md);
 * the integer adaptation is the exact ZOH of 1/s with the projected rate held over the sample
   (``theta[k+1] = theta[k] + h gamma Proj(theta[k], y[k])``), then clipped back onto
   ``Omega_1`` if the sample stepped over the boundary (:meth:`ProjectionSet.project_step`);
@@ -54,7 +63,7 @@ stiff: (K - A_m) h = 3 at h = 1 ms, beyond explicit Euler's limit of 2):
 
 With the stiff pole treated exactly, the sampled predictor/adaptation loop
 ``(z - a)(z - 1) + h gamma P b = 0`` is stable for ``h < (K - A_m)/(gamma P)`` (48 ms with
-Table 6.1), far beyond the 1 ms period offered (notes/issue6.md).
+Table 6.1), far beyond the 1 ms period offered.
 
 Signals: ``tau_pd`` (Gamma_m = A_m r, the linear feedback), ``tau_ff``, ``tau_adaptive``
 (Gamma_ad), ``theta_hat``, ``sigma_hat``, ``eta_hat`` (filter input), ``r``, ``r_hat``,
@@ -67,7 +76,7 @@ import math
 
 import numpy as np
 
-from controllers.discrete import RationalFilter, check_rational, first_order_zoh
+from controllers.discrete import RationalFilter, check_rational, first_order_zoh, zoh_foh
 from controllers.mrac_pd import check_order, fractional_integrator
 from controllers.projection import ProjectionSet
 from veloce_mj.controller import ControlContext, Controller, register
@@ -76,7 +85,7 @@ from veloce_mj.errors import FractionalError, ParameterError
 _NORMS = ("truncated", "instantaneous")
 
 
-def _diag(value, name: str, *, sign: int = 1, allow_zero: bool = False) -> np.ndarray:
+def _diag(value, name: str) -> np.ndarray:
     """A diagonal matrix parameter as its (4,) diagonal (scalar, 4 values or 4x4 diagonal)."""
     try:
         a = np.asarray(value, dtype=float)
@@ -115,8 +124,16 @@ class L1Core:
         self.dt = dt
         self.norm_kind = norm
         ao = a_m - k_gain
-        self._a = np.exp(ao * dt)
-        self._b = np.where(ao != 0, np.expm1(ao * dt) / np.where(ao != 0, ao, 1.0), dt)
+        # exact sampled predictor: ZOH on the held inputs, FOH on the measured r (K r term)
+        self._a = np.empty(4)
+        self._b = np.empty(4)
+        self._g = np.empty(4)
+        for i in range(4):
+            phi, g0, g1 = zoh_foh(np.array([[ao[i]]]), np.array([1.0]), dt)
+            self._a[i], self._b[i], self._g[i] = phi[0, 0], g0[0, 0], g1[0, 0] / dt
+        self._g *= k_gain
+        self._r_prev = np.zeros(4)
+        self._started = False
         z4 = np.zeros(4)
         self.r_hat, self.r_tilde = z4.copy(), z4.copy()
         self.theta, self.sigma, self.eta = z4.copy(), z4.copy(), z4.copy()
@@ -159,6 +176,8 @@ class L1Core:
         for a in (self.theta, self.sigma, self.eta, self.theta_k, self.sigma_k):
             a[:] = 0.0
         self.r_hat_k[:] = r0
+        self._r_prev[:] = r0
+        self._started = False
         self.tau_ad[:] = 0.0
         self.norm = 0.0
         if self._fo is not None:
@@ -172,6 +191,23 @@ class L1Core:
 
     def step(self, r: np.ndarray) -> np.ndarray:
         """One control tick with the measured filtered error r(t_k); returns Gamma_ad(t_k)."""
+        tmp = self._tmp
+        if self._started:
+            # predictor (eq 6.8) from t_{k-1} to t_k: Gamma_ad and eta_hat were held, r is
+            # known at both ends (first-order hold), exact solution of the linear ODE
+            np.subtract(r, self._r_prev, out=tmp)
+            tmp *= self._g
+            self.r_hat *= self._a
+            self.r_hat += tmp
+            np.multiply(self.K, self._r_prev, out=tmp)
+            tmp += self.tau_ad
+            tmp -= self.eta
+            tmp *= self._b
+            self.r_hat += tmp
+        else:
+            self.r_hat[:] = r  # r_hat(0) = r(0)
+            self._started = True
+        self._r_prev[:] = r
         n_inst = float(np.max(np.abs(r)))
         if self.norm_kind == "truncated":
             if n_inst > self.norm:
@@ -223,14 +259,6 @@ class L1Core:
             self.sigma_set.proj(sigma, u, out=u)
             u8[4:] = u
             self._fo.step(u8)
-        # predictor, exact ZOH with inputs held (eq 6.8)
-        tmp = self._tmp
-        np.multiply(self.K, r, out=tmp)
-        tmp += tau
-        tmp -= eta
-        tmp *= self._b
-        self.r_hat *= self._a
-        self.r_hat += tmp
         return tau
 
 
@@ -347,8 +375,7 @@ class L1FeedForward(Controller):
         ff = context.feedforward if self.use_ff else None
         self._ff = np.zeros_like(traj.q) if ff is None else ff
         self.core = self.make_core(context.dt)
-        self.core.reset(np.zeros(4))  # the run starts at rest on the trajectory: r(0) = 0
-        self._started = False
+        self.core.reset(np.zeros(4))  # r_hat(0) = r(0) is set at the first tick
 
     def __call__(self, t, q, q_dot):
         k = self.ctx.tick(t)
@@ -357,9 +384,6 @@ class L1FeedForward(Controller):
         tmp *= self.lam
         np.subtract(q_dot, self._qd_d[k], out=r)
         r += tmp
-        if not self._started:  # r_hat(0) = r(0)
-            self.core.r_hat[:] = r
-            self._started = True
         tau_ad = self.core.step(r)
         np.multiply(self.a_m, r, out=self._tau_m)
         self._tau_ff[:] = self._ff[k]

@@ -63,6 +63,8 @@ from veloce_mj.errors import FractionalError, ParameterError
 
 #: Chosen from the epsilon sweep (benchmarks/sweep_mrac_epsilon.py, notes/issue6.md).
 DEFAULT_EPSILON = 1e-4
+#: Reference-model damping (errata: 1/sqrt(2) gives the stated 7.6 ms rise, 4.32 % overshoot).
+DEFAULT_DELTA = 1.0 / math.sqrt(2.0)
 
 
 def _positive(value, name: str) -> float:
@@ -116,14 +118,14 @@ class MracPD(Controller):
 
     PARAMETERS = {
         "kp": 490.0, "kd": 16.0, "gamma1": 12e3, "gamma2": 8e3, "omega0": 282.84,
-        "delta": 1.0 / math.sqrt(2.0), "epsilon": DEFAULT_EPSILON, "command_gain": 1.0,
+        "delta": DEFAULT_DELTA, "epsilon": DEFAULT_EPSILON, "command_gain": 1.0,
         "order": 1.0, "y_db": 1.0, "omega_min": 1e-4, "omega_max": 1e3,
         "theta1_0": 0.0, "theta2_0": 0.0,
     }
     needs_feedforward = False
 
     def __init__(self, kp=490.0, kd=16.0, gamma1=12e3, gamma2=8e3, omega0=282.84,
-                 delta=1.0 / math.sqrt(2.0), epsilon=DEFAULT_EPSILON, command_gain=1.0,
+                 delta=DEFAULT_DELTA, epsilon=DEFAULT_EPSILON, command_gain=1.0,
                  order=1.0, y_db=1.0, omega_min=1e-4, omega_max=1e3, theta1_0=0.0,
                  theta2_0=0.0):
         self.kp = gain_vector(kp, "kp")

@@ -402,7 +402,7 @@ def comparison_table(table: Table, results: dict) -> list[str]:
     rows = _table_rows(table, results, COMPARISON_PERIOD)
     head = "| case | error vs | " + " | ".join(
         f"{METRIC_LABELS[k]} ours | thesis" for k in METRIC_KEYS) + " | max torque N m | status |"
-    sep = "|" + "---|" * (3 + 2 * len(METRIC_KEYS))
+    sep = "|" + "---|" * (4 + 2 * len(METRIC_KEYS))
     lines = [head, sep]
     refs = [("q_d", "m")] + ([("q_m", "m_qm")] if table.mrac else [])
     for ref, which in refs:
@@ -535,7 +535,7 @@ def _fig615(results: dict, path: Path) -> list[str]:
         cells = [_fmt(p) for p in (peaks + [None, None])[:2]]
         lines.append(f"| {beta:g} | {cells[0]} | {cells[1]} | "
                      f"{_fmt(m['rmse_c']) if m else '-'} | {_status(res)} |")
-    for ax, (t1, t2), what in zip(axes, windows, ("payload added during a move",
+    for ax, (t1, _t2), what in zip(axes, windows, ("payload added during a move",
                                                    "payload removed in a dwell"), strict=True):
         ax.axvline(t1 + 0.2, color="k", lw=0.6, ls=":")
         ax.set_xlabel("time [s]")
@@ -623,6 +623,10 @@ def write_report(results: dict, out_dir: Path, quick: bool, wall_s: float) -> Pa
     L += discussion(results)
     path = out_dir / "report.md"
     path.write_text("\n".join(L) + "\n")
+    import json
+
+    slim = {k: {kk: vv for kk, vv in v.items() if kk != "arrays"} for k, v in results.items()}
+    (out_dir / "results.json").write_text(json.dumps(slim, indent=1, sort_keys=True))
     return path
 
 
@@ -635,9 +639,26 @@ def discussion(results: dict) -> list[str]:
     io_qd, io_qm = rm("mrac_pd_io"), rm("mrac_pd_io", "metrics_qm")
     l1 = rm("l1_ff_io")
     pd_l1 = rm("l1_ff_io", extra="+pd_ff")
-    stat_1ms = {f.removesuffix(".toml"): results.get(_key(f.removesuffix(".toml"), 1e-3), {})
-                for t in TABLES for _, f in t.rows}
-    bad_1ms = [k for k, r in stat_1ms.items() if _m(r) and _m(r)["max_torque"] > 10.0]
+    def iue(stem):
+        m = _m(results.get(_key(stem, COMPARISON_PERIOD), {}))
+        return m["iue"] if m else None
+
+    fo_lines = []
+    for t in TABLES:
+        io_stem = t.rows[0][1].removesuffix(".toml")
+        which = "metrics_qm" if t.mrac else "metrics"
+        for label, f in t.rows[1:]:
+            a, b = rm(f.removesuffix(".toml"), which), rm(io_stem, which)
+            th = THESIS[t.number][label][4] / THESIS[t.number][t.io_label][4]
+            fo_lines.append(f"Table {t.number} {label}{' (vs q_m)' if t.mrac else ''}: "
+                            f"{_ratio(a, b)} vs {th:.2f}")
+    moved = []  # cases whose RMSE_c moves by more than 10 % between 1 ms and 0.1 ms
+    for t in TABLES:
+        for _, f in t.rows:
+            stem = f.removesuffix(".toml")
+            a, b = rm(stem, p=PERIODS[0]), rm(stem)
+            if a is not None and b and abs(a - b) / b > 0.1:
+                moved.append(f"{stem} {_fmt(a)} -> {_fmt(b)} mm")
     return [
         "- **Plant.** Ours is a multibody MuJoCo model with closed kinematic loops (soft "
         "equality constraints), not the thesis' simplified Simulink model; the feed-forward "
@@ -652,29 +673,40 @@ def discussion(results: dict) -> list[str]:
         f"lag (RMSE_c {_fmt(io_qd)} mm) and only against q_m is it of the thesis' order "
         f"({_fmt(io_qm)} mm vs 0.3984 mm). We report both and do not claim which one the "
         "thesis used.",
+        "- **Baselines.** PD-FF (Table 2.2 with the Pinocchio feed-forward) on the same "
+        f"scenarios: Appendix 6 T = 0.5 s {_fmt(rm('mrac_pd_io', extra='+pd_ff'))} mm, with "
+        f"the 2 s payload {_fmt(rm('mrac_pd_io_payload', extra='+pd_ff'))} mm, T = 0.2 s "
+        f"{_fmt(pd_l1)} mm, designed payload trajectory "
+        f"{_fmt(rm('l1_ff_io_payload', extra='+pd_ff'))} mm (RMSE_c vs q_d). As the thesis "
+        "notes (chapter 5 conclusion) PD-FF tracks better than MRAC-PD; L1-FF (IO) does "
+        f"{_fmt(l1)} mm nominal and {_fmt(rm('l1_ff_io_payload'))} mm with the payload.",
         "- **MRAC-PD units and epsilon.** Eq 5.5 adds q_c (rad) to torques; we read it with an "
         "explicit k_c = 1 N m/rad (the law as printed) and b_m = omega_0^2. epsilon is not "
         "given: below about 1e-6 the normalized rate explodes and the run diverges "
         "(benchmarks/sweep_mrac_epsilon.py); the value used sits inside the stable window. "
         "Other readings would change the numbers; the thesis gives no way to decide.",
-        "- **IUE.** Our torque integrals are lower than the thesis' (e.g. about 16 vs 26 N m s "
-        "for MRAC-PD): our model's holding torques are those of the multibody model "
-        "(Table 2.1 masses plus assumptions: r_g, mass split), which the thesis' model gets "
-        "wrong by up to 30 %, and the thesis' run length and start (X0 unreachable) are "
-        "unknown; every run here starts at rest at X1.",
+        "- **IUE.** "
+        + (f"Ours vs the thesis: MRAC-PD nominal {_fmt(iue('mrac_pd_io'))} vs 26.27 N m s, "
+           f"payload {_fmt(iue('mrac_pd_io_payload'))} vs 99.79; L1-FF nominal "
+           f"{_fmt(iue('l1_ff_io'))} vs 28.40, payload {_fmt(iue('l1_ff_io_payload'))} vs "
+           "34.61 (a different trajectory). ")
+        + "The torque integral is dominated by the holding torques, those of our multibody "
+        "model (Table 2.1 masses plus assumptions: r_g, mass split), which the thesis' model "
+        "gets wrong by up to 30 %; the thesis' run length and start pose (X0 is unreachable) "
+        "are unknown, every run here starts at rest at X1.",
         "- **Run length and window.** The thesis' IAE/RMSE ratios imply runs longer than ours "
         "(e.g. 14.8 s for MRAC IO) or a different window; its settings are unknown. Our "
         "indices integrate the whole run (10.5 s for Appendix 6 at T = 0.5 s, 4.2 s at "
         "T = 0.2 s, 12 s for the designed payload trajectory).",
-        "- **Control period.** The thesis' results are effectively continuous-time. At 1 ms "
-        + ("several cases change markedly or oscillate (" + ", ".join(bad_1ms) + ": torque "
-           "peaks above 10 N m): L1-FF's effective adaptation bandwidth is the filter's "
-           "omega_c times the true input gain M^-1 (50-160), i.e. thousands of rad/s, close to "
-           "the Nyquist frequency of a 1 ms loop, and the fractional filter/integrator add high-"
-           "frequency gain. The stiff parts (K = 3000, gamma = 1e6) are discretized exactly "
-           "and are not the cause." if bad_1ms else
-           "the indices move (zero-order-hold delay) but every case stays stable.")
-        + " The comparison uses 0.1 ms.",
+        "- **Control period.** The thesis' results are effectively continuous-time. Between "
+        "1 ms and 0.1 ms "
+        + ("these cases move by more than 10 % (RMSE_c): " + "; ".join(moved) + "."
+           if moved else "no case moves by more than 10 % in RMSE_c.")
+        + " The stiff parts of L1-FF (K = 3000, gamma = 1e6) are discretized exactly; the "
+        "predictor also integrates the measured r with a first-order hold (a zero-order hold "
+        "lags the predictor one sample behind the measurement, which at 1 ms is 3x its "
+        "1/K = 0.33 ms time constant and made the adaptation about 3x too fast and the FO "
+        "variants oscillate; notes/issue6.md). The comparison uses 0.1 ms.",
         "- **Physics step.** At a fixed control period the errors of the feed-forward "
         "controllers still shrink with the MuJoCo step (table above): at these tiny errors "
         "(hundredths of a mm) the integrator's discretization error of the plant is part of "
@@ -682,15 +714,24 @@ def discussion(results: dict) -> list[str]:
         "- **Payload trajectory (Table 6.3).** The thesis' trajectory is unspecified; ours "
         "(`scenarios/l1_ff_*_payload.toml`) alternates 0.5 s moves and 1 s dwells so that the "
         "2.8 s toggles fall alternately in a move and a dwell. Numbers depend on this choice.",
-        "- **Fractional variants.** Their effect is measured against the integer-order twin on "
-        "the same plant and seed (ratio rows). Where a ratio is near 1 or above, the fractional "
-        "variant does not help on our plant; we report that rather than retune.",
+        "- **Fractional variants** (ratio FO/IO of RMSE_c, ours vs thesis): "
+        + "; ".join(fo_lines) + ". Each is measured against its integer-order twin on the "
+        "same plant and seed. Where our ratio is close to 1 the fractional variant does not "
+        "help on our plant (in the nominal L1-FF case the feed-forward leaves almost nothing "
+        "to adapt: the adaptive torque stays in the hundredths of a N m); we report that "
+        "rather than retune.",
     ]
 
 
 def run_report(out_dir: str | Path, quick: bool = False, jobs: int | None = None,
-               progress: Callable[[int, int, dict], None] | None = None) -> Path:
-    """Run every task and write the report; returns the path of ``report.md``."""
+               progress: Callable[[int, int, dict], None] | None = None
+               ) -> tuple[Path, dict[str, dict]]:
+    """Run every task and write the report.
+
+    Returns:
+        The path of ``report.md`` and the results of every task (key -> dict with
+        ``status`` "completed", "diverged", "interrupted" or "error").
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if jobs is None:
@@ -698,4 +739,4 @@ def run_report(out_dir: str | Path, quick: bool = False, jobs: int | None = None
     t0 = time.perf_counter()
     tasks = build_tasks(out, quick)
     results = run_tasks(tasks, jobs=jobs, progress=progress)
-    return write_report(results, out, quick, time.perf_counter() - t0)
+    return write_report(results, out, quick, time.perf_counter() - t0), results

@@ -65,10 +65,13 @@ def replay_command(args) -> int:
     log = Path(args.log)
     out = Path(args.out) if args.out else log.parent / "replay"
     metrics = replay(log, out, plots=not args.no_plots)
-    end = read_metadata(log).get("log_end", {})
-    if end.get("complete") == "false":
-        print(f"veloce: note: the log was cut short while it was written "
-              f"({end.get('reason', 'unknown')}); replayed what it holds", file=sys.stderr)
+    end = read_metadata(log).get("log_end")
+    if end is None:
+        print("veloce: note: the log was not finalized (the writer was killed); replayed "
+              "the part before the cut", file=sys.stderr)
+    elif end.get("complete") == "false":
+        print(f"veloce: note: writing the log was interrupted ({end.get('reason', 'unknown')})"
+              "; replayed what it holds", file=sys.stderr)
     if args.json:
         print(json.dumps(metrics, indent=2))
     else:

@@ -29,26 +29,31 @@ def register(sub) -> None:
     p.add_argument("--live", action="store_true", help="serve the run on a Foxglove WebSocket")
     p.add_argument("--host", default="127.0.0.1", help="live server address")
     p.add_argument("--port", type=int, default=8765, help="live server port")
+    p.add_argument("--live-speed", type=float, default=1.0,
+                   help="pace the live run at this multiple of real time (0: as fast as possible)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(handler=run_command)
 
 
 class ProgressBar:
-    """A one-line progress bar on stderr."""
+    """Progress on stderr: a live bar on a terminal, a line every 25 % otherwise (CI logs)."""
 
     def __init__(self, label: str, enabled: bool = True):
-        self.label, self.enabled = label, enabled and sys.stderr.isatty()
-        self.enabled = enabled
+        self.label, self.enabled, self.tty = label, enabled, sys.stderr.isatty()
         self._last = -1
 
     def __call__(self, fraction: float) -> None:
         pct = int(100 * fraction)
-        if not self.enabled or pct == self._last:
+        step = 1 if self.tty else 25
+        if not self.enabled or pct // step == self._last // step:
             return
         self._last = pct
         bar = "#" * (pct // 4) + "-" * (25 - pct // 4)
-        end = "\n" if pct >= 100 else ""
-        print(f"\r{self.label} [{bar}] {pct:3d} %", end=end, file=sys.stderr, flush=True)
+        if self.tty:
+            end = "\n" if pct >= 100 else ""
+            print(f"\r{self.label} [{bar}] {pct:3d} %", end=end, file=sys.stderr, flush=True)
+        else:
+            print(f"{self.label} [{bar}] {pct:3d} %", file=sys.stderr, flush=True)
 
 
 def ensure_writable(out: Path) -> None:
@@ -111,12 +116,12 @@ def run_command(args) -> int:
     if mcap:
         from veloce_mj.logging import check_writable
 
-        check_writable(out / "run.mcap")
+        check_writable(out / "run.mcap", scenario=scenario)
     observer = None
     if args.live:
         from veloce_mj.logging import LiveServer
 
-        observer = LiveServer(host=args.host, port=args.port)
+        observer = LiveServer(host=args.host, port=args.port, speed=args.live_speed or None)
         print(f"live view: connect Foxglove to ws://{args.host}:{observer.port}", file=sys.stderr)
     try:
         result = simulate(scenario, progress=ProgressBar(scenario.name, not args.quiet),

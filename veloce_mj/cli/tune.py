@@ -2,14 +2,18 @@
 
 Example (thesis Table 5.1 settings are the defaults)::
 
-    veloce tune scenarios/mrac_pd.toml --params kp,kd,gamma1,gamma2 \\
-        --bounds 100:1000,1:40,1000:20000,1000:20000 --seed 0 --workers 2
+    veloce tune scenarios/mrac_pd_io.toml --params kp,kd,gamma1,gamma2 \\
+        --bounds 100:1000,1:40,1000:30000,1000:30000 --seed 0 --workers 2 \\
+        --set simulation.control_period=1e-3 --set simulation.timestep=5e-4
 
 Each particle is one closed-loop run of the scenario with ``controller.params.<name>`` set
 (``--duration`` shortens it). Writes, in ``--out`` (default ``runs/<name>_tune``):
 ``<name>_tuned.toml`` (a valid scenario: the original with the tuned parameters),
 ``convergence.png``, ``evaluations.csv``, ``tune.json`` and the checkpoint (rewritten after
-each iteration). ``--resume`` continues an interrupted search from the checkpoint with the
+each iteration). ``--set KEY=VALUE`` changes the scenario for the evaluations only (above: a
+1 ms control period, about 10x faster than the shipped 0.1 ms); the tuned file keeps the
+scenario's own settings and, unless ``--no-verify``, one final run of the file as written
+gives its J. ``--resume`` continues an interrupted search from the checkpoint with the
 same seed, parameters and bounds (read from the checkpoint's ``.meta.json`` if omitted).
 A progress line on stderr shows the iteration and the best J. ``--method cma`` runs CMA-ES
 (``pip install 'veloce-mj[cma]'``) with the same budget and outputs.
@@ -50,6 +54,12 @@ def register(sub) -> None:
                    help="worker processes [all cores]; 1 = evaluate in this process")
     p.add_argument("--duration", type=float, default=None,
                    help="simulated time per evaluation, s [the scenario's]")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="scenario override for the evaluations only (TOML value), e.g. "
+                        "--set simulation.control_period=1e-3 --set simulation.timestep=5e-4; "
+                        "repeatable")
+    p.add_argument("--no-verify", action="store_true",
+                   help="skip the final run of the written tuned scenario as it is")
     p.add_argument("--method", choices=("pso", "cma"), default="pso",
                    help="search method [%(default)s]; cma needs veloce-mj[cma]")
     p.add_argument("--alpha1", type=float, default=1.0, help="eq 5.8 error weight [1]")
@@ -84,13 +94,33 @@ class IterationProgress:
         width = 25
         fill = int(width * iteration / self.total) if self.total else width
         bar = "#" * fill + "-" * (width - fill)
-        line = (f"tune [{bar}] iteration {iteration}/{self.total}  best J = {best:.6g}  "
+        line = (f"tune [{bar}] iteration {iteration}/{self.total}  best J = {best:.9g}  "
                 f"{elapsed:.0f} s elapsed, ~{eta:.0f} s left")
         if self.tty:
             end = "\n" if iteration >= self.total else ""
             print(f"\r{line}", end=end, file=self.stream, flush=True)
         else:
             print(line, file=self.stream, flush=True)
+
+
+def parse_overrides(items) -> dict:
+    """``["a.b=1e-3", "c=true"]`` -> ``{"a.b": 0.001, "c": True}`` (values read as TOML,
+    else kept as strings)."""
+    import tomllib
+
+    from veloce_mj.errors import ParameterError
+
+    out = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ParameterError(f"--set: expected KEY=VALUE, got {item!r}")
+        try:
+            out[key] = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            out[key] = text.strip()
+    return out
 
 
 def tune_command(args) -> int:
@@ -141,6 +171,8 @@ def tune_command(args) -> int:
         args.scenario, params, bounds, config=config, seed=args.seed,
         checkpoint=args.checkpoint, workers=args.workers, progress=bar, out=out,
         duration=args.duration, resume=args.resume,
+        overrides=parse_overrides(args.overrides) if args.overrides else None,
+        verify=not args.no_verify,
         n_iterations=args.iterations if args.resume else None, method=args.method,
         alpha1=args.alpha1, alpha2=args.alpha2)
     if args.json:
@@ -148,9 +180,11 @@ def tune_command(args) -> int:
         return 0
     values = ", ".join(f"{k} = {v:.6g}" for k, v in result.best.items())
     start = ", ".join(f"{k} = {v:.6g}" for k, v in result.initial.items())
-    print(f"best J = {result.best_cost:.6g} ({values}) after {result.n_iterations} iterations, "
-          f"{result.n_evaluations} evaluations; scenario's own J = {result.initial_cost:.6g} "
+    print(f"best J = {result.best_cost:.9g} ({values}) after {result.n_iterations} iterations, "
+          f"{result.n_evaluations} evaluations; scenario's own J = {result.initial_cost:.9g} "
           f"({start}); {result.wall_time_s:.1f} s")
+    if result.verified_cost is not None:
+        print(f"tuned scenario run as written: J = {result.verified_cost:.6g}")
     if not result.best_cost < result.initial_cost:
         print("note: the search did not beat the scenario's own values within the bounds",
               file=sys.stderr)

@@ -162,6 +162,8 @@ def simulate_cached(scenario: Scenario, cache_feedforward: bool = True):
         return simulate(scenario)
     c = scenario["controller"]
     inner = ctl.create(c["name"], c["params"])
+    if not inner.needs_feedforward:  # nothing to cache: no wrapper call per tick
+        return simulate(scenario, controller=inner)
     return simulate(scenario, controller=CachedFeedforward(inner, c["feedforward_model"]))
 
 
@@ -238,6 +240,8 @@ class ScenarioCost:
         scenario: a :class:`~veloce_mj.scenario.Scenario` or a path to its TOML file.
         params: controller parameter names, one per component of x (e.g. kp, kd).
         duration: simulated time, s (None: the scenario's).
+        overrides: further scenario overrides for the evaluations (dotted keys), e.g.
+            ``{"simulation.control_period": 1e-3}`` to tune at a coarser control period.
         alpha1, alpha2: eq 5.8 weights (thesis: 1, 0.02).
         penalty: base of the divergence penalty (see the module docstring).
         window: (t1, t2) s of the integral, or None for the whole run.
@@ -245,11 +249,15 @@ class ScenarioCost:
     """
 
     def __init__(self, scenario: Scenario | str | os.PathLike, params: Sequence[str], *,
-                 duration: float | None = None, alpha1: float = ALPHA1, alpha2: float = ALPHA2,
+                 duration: float | None = None, overrides: Mapping[str, Any] | None = None,
+                 alpha1: float = ALPHA1, alpha2: float = ALPHA2,
                  penalty: float = DIVERGED_PENALTY, window=None, cache_feedforward: bool = True):
         base = scenario if isinstance(scenario, Scenario) else load(scenario)
+        ov = dict(overrides or {})
         if duration is not None:
-            base = base.with_overrides({"duration": float(duration)})
+            ov["duration"] = float(duration)
+        if ov:
+            base = base.with_overrides(ov)
         self.scenario = base
         self.params = tuple(params)
         if not self.params:
@@ -597,28 +605,36 @@ def plot_convergence(history: Sequence[float], path: str | os.PathLike, *,
         initial: J with the scenario's own gains (dashed line), or None.
         title: figure title.
     """
+    from matplotlib.ticker import MaxNLocator
+
     from veloce_mj.plots import _plt
 
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     ev = [(i, c) for i, c in evaluations if math.isfinite(c) and c < DIVERGED_PENALTY]
+    n_div = sum(1 for _, c in evaluations if not (math.isfinite(c) and c < DIVERGED_PENALTY))
     if ev:
         it, c = zip(*ev, strict=True)
-        ax.plot(it, c, ".", color="0.65", ms=3, label="evaluations")
+        ax.plot(it, c, ".", color="0.6", ms=4,
+                label="evaluations" + (f" ({n_div} diverged, not shown)" if n_div else ""))
     h = np.asarray(history, dtype=float)
-    if h.size:
-        ax.step(np.arange(1, h.size + 1), h, where="post", color="C0", lw=1.8, label="best J")
-    if initial is not None and math.isfinite(initial):
-        ax.axhline(initial, color="C3", ls="--", lw=1, label="scenario's gains")
+    iters = np.arange(1, h.size + 1)
+    for a in (ax, bx):
+        if h.size:
+            a.plot(iters, h, "-o", color="C0", lw=1.8, ms=3, label="best J")
+        if initial is not None and math.isfinite(initial):
+            a.axhline(initial, color="C3", ls="--", lw=1, label="scenario's own values")
+        a.grid(True, alpha=0.3)
+        a.xaxis.set_major_locator(MaxNLocator(integer=True))
     finite = [v for v in list(h) + [c for _, c in ev] + ([initial] if initial else [])
               if math.isfinite(v) and v > 0]
     if finite and max(finite) / min(finite) > 20:
         ax.set_yscale("log")
-    ax.set_xlabel("iteration")
     ax.set_ylabel("J (eq 5.8)")
+    bx.set_ylabel("best J (zoom)")
+    bx.set_xlabel("iteration")
     ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper right")
+    ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)
@@ -647,6 +663,8 @@ class TuneResult:
         checkpoint: the checkpoint file.
         wall_time_s: wall time of this call, s.
         method: "pso" or "cma".
+        verified_cost: J of the written tuned scenario run as it is (``verify=True``), else
+            None.
     """
 
     best: dict[str, float]
@@ -661,6 +679,7 @@ class TuneResult:
     checkpoint: Path
     wall_time_s: float
     method: str
+    verified_cost: float | None = None
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -729,6 +748,7 @@ def tune(scenario_path: str | os.PathLike, params: Sequence[str] | None = None,
          workers: int | None = None, progress: Progress | None = None, *,
          out: str | os.PathLike | None = None, duration: float | None = None,
          resume: bool = False, n_iterations: int | None = None, method: str = "pso",
+         overrides: Mapping[str, Any] | None = None, verify: bool = False,
          alpha1: float = ALPHA1, alpha2: float = ALPHA2,
          penalty: float = DIVERGED_PENALTY) -> TuneResult:
     """Tune controller parameters of a scenario by minimising J (eq 5.8).
@@ -750,10 +770,14 @@ def tune(scenario_path: str | os.PathLike, params: Sequence[str] | None = None,
         out: output folder (default ``runs/<scenario name>_tune``).
         duration: simulated time per evaluation, s (None: the scenario's). The tuned file
             keeps the scenario's own duration.
+        overrides: scenario overrides for the evaluations only (dotted keys), e.g. a coarser
+            ``simulation.control_period``; the tuned file keeps the scenario's own settings.
         resume: continue from ``checkpoint`` instead of starting afresh.
         n_iterations: on resume, the total number of iterations to reach (default: the
             checkpoint's configuration).
         method: "pso" (thesis appendix 5) or "cma" (CMA-ES, needs ``veloce-mj[cma]``).
+        verify: after the search, simulate the written tuned scenario as it is (its own
+            duration and settings) and report its J as ``verified_cost``.
         alpha1, alpha2: eq 5.8 weights.
         penalty: base of the divergence penalty.
 
@@ -790,10 +814,13 @@ def tune(scenario_path: str | os.PathLike, params: Sequence[str] | None = None,
             bounds = [tuple(b) for b in meta["bounds"]]
         if duration is None:
             duration = meta["duration"]
+        if overrides is None:
+            overrides = meta.get("overrides", {})
         mismatch = [k for k, mine in (("params", list(params)),
                                       ("bounds", [list(map(float, b)) for b in bounds]),
-                                      ("duration", duration), ("alpha1", alpha1),
-                                      ("alpha2", alpha2)) if meta.get(k) != mine]
+                                      ("duration", duration), ("overrides", dict(overrides)),
+                                      ("alpha1", alpha1), ("alpha2", alpha2))
+                    if meta.get(k, {} if k == "overrides" else None) != mine]
         if mismatch:
             raise ParameterError(f"--resume: {', '.join(mismatch)} differ from the checkpoint's "
                                  f"({meta_file})")
@@ -805,8 +832,9 @@ def tune(scenario_path: str | os.PathLike, params: Sequence[str] | None = None,
         raise ParameterError(f"{len(params)} parameters ({', '.join(params)}) but "
                              f"{len(bounds)} bounds")
     lower, upper = pso._bounds(bounds)
-    cost = ScenarioCost(base, params, duration=duration, alpha1=alpha1, alpha2=alpha2,
-                        penalty=penalty)
+    overrides = dict(overrides or {})
+    cost = ScenarioCost(base, params, duration=duration, overrides=overrides, alpha1=alpha1,
+                        alpha2=alpha2, penalty=penalty)
     for x in (lower, upper, 0.5 * (lower + upper)):  # fail fast on names and values
         cost.check(x)
     initial = _starting_values(cost.scenario, params)
@@ -823,8 +851,8 @@ def tune(scenario_path: str | os.PathLike, params: Sequence[str] | None = None,
         eval_csv.unlink(missing_ok=True)
         meta = {"method": method, "scenario": str(Path(scenario_path).resolve()),
                 "params": params, "bounds": [list(b) for b in bounds], "duration": duration,
-                "alpha1": alpha1, "alpha2": alpha2, "seed": seed, "initial": initial,
-                "initial_cost": initial_cost}
+                "overrides": overrides, "alpha1": alpha1, "alpha2": alpha2, "seed": seed,
+                "initial": initial, "initial_cost": initial_cost}
         ckpt.parent.mkdir(parents=True, exist_ok=True)
         meta_file.write_text(json.dumps(meta, indent=2) + "\n")
     done = 0
@@ -854,16 +882,23 @@ def tune(scenario_path: str | os.PathLike, params: Sequence[str] | None = None,
             evaluator.close()
     best_values, best_cost = cost.values(result.best_position), float(result.best_cost)
     dur = scenario_duration(cost.scenario)
+    settings = "".join(f", {k} = {v}" for k, v in overrides.items())
     header = (f"Tuned by `veloce tune` ({method.upper()}, {result.n_evaluations} evaluations, "
-              f"seed {meta.get('seed')}) from {Path(scenario_path).name}"
-              f"\nJ (eq 5.8, alpha1 = {alpha1:g}, alpha2 = {alpha2:g}, over "
-              f"{dur:g} s) = {best_cost:.6g}; with the "
-              f"original parameters J = {initial_cost:.6g}\n"
-              + ", ".join(f"{k} = {v:.6g}" for k, v in best_values.items()))
+              f"seed {meta.get('seed')}) from {Path(scenario_path).name}\n"
+              f"J (eq 5.8, alpha1 = {alpha1:g}, alpha2 = {alpha2:g}; evaluated over {dur:g} s"
+              f"{settings}) = {best_cost:.6g}\n(with the original parameters J = "
+              f"{initial_cost:.6g}): " + ", ".join(f"{k} = {v:.6g}" for k, v in
+                                                  best_values.items()))
     text = tuned_scenario_text(base.text, best_values, header=header)
     scen_path = out_dir / f"{base.name}_tuned.toml"
-    scen_path.write_text(text)
-    load(scen_path)  # the tuned file must be a valid scenario
+    try:
+        scen_path.write_text(text)
+    except OSError as exc:
+        raise OutputError(f"cannot write {scen_path}: {exc}") from None
+    tuned = load(scen_path)  # the tuned file must be a valid scenario
+    verified = None
+    if verify:
+        verified = run_cost(simulate_cached(tuned), alpha1, alpha2, penalty)
     plot = plot_convergence(result.history, out_dir / "convergence.png",
                             evaluations=_read_evaluations(eval_csv), initial=initial_cost,
                             title=f"{base.name}: {method.upper()} on {', '.join(params)}")
@@ -871,17 +906,18 @@ def tune(scenario_path: str | os.PathLike, params: Sequence[str] | None = None,
                      initial=initial, history=[float(h) for h in result.history],
                      n_iterations=result.n_iterations, n_evaluations=result.n_evaluations,
                      scenario_path=scen_path, plot_path=plot, checkpoint=ckpt,
-                     wall_time_s=time.perf_counter() - start, method=method)
+                     wall_time_s=time.perf_counter() - start, method=method,
+                     verified_cost=verified)
     (out_dir / "tune.json").write_text(json.dumps(
         {**res.to_dict(), "params": params, "bounds": [list(b) for b in bounds],
-         "duration_s": dur, "alpha1": alpha1, "alpha2": alpha2, "seed": meta.get("seed"),
-         "improved": best_cost < initial_cost}, indent=2) + "\n")
+         "duration_s": dur, "overrides": overrides, "alpha1": alpha1, "alpha2": alpha2,
+         "seed": meta.get("seed"), "improved": best_cost < initial_cost}, indent=2) + "\n")
     return res
 
 
 __all__ = [
     "ALPHA1", "ALPHA2", "DIVERGED_PENALTY", "CachedFeedforward", "Evaluation", "ScenarioCost",
     "TuneResult", "cma_minimize", "cma_resume", "dump_toml", "parse_bounds", "parse_params",
-    "plot_convergence", "register_controllers", "run_cost", "scenario_duration", "simulate_cached", "tune",
-    "tuned_scenario_text",
+    "plot_convergence", "register_controllers", "run_cost", "scenario_duration",
+    "simulate_cached", "tune", "tuned_scenario_text",
 ]

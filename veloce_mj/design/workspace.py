@@ -219,7 +219,7 @@ def _axis(lo_hi: Sequence[float], step: float, name: str) -> np.ndarray:
     if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
         raise ParameterError(f"{name} range must satisfy lo <= hi, got {lo_hi}")
     n = int(math.floor((hi - lo) / step + 1e-9)) + 1
-    return lo + step * np.arange(n)
+    return np.round(lo + step * np.arange(n), 12)  # no 1e-16 residue at 0
 
 
 def map_workspace(x: Sequence[float] = DEFAULT_X, y: Sequence[float] = DEFAULT_Y,

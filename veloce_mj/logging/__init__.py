@@ -8,8 +8,10 @@ and the scenario, versions, status and final metrics as metadata. See
 Public API:
 
 - :func:`write_mcap` (result -> file; finalized whatever happens),
-- :func:`check_writable` (before a run: fails early with :class:`~veloce_mj.errors.OutputError`),
+- :func:`check_writable` (before a run: fails early with :class:`~veloce_mj.errors.OutputError`;
+  :func:`estimated_size` sizes the free-space check),
 - :func:`read` (file -> numpy arrays per topic and field, with the ``mcap`` reader only),
+  :func:`read_metadata`,
 - :func:`result_from_log` (file -> :class:`~veloce_mj.simulation.SimulationResult`),
 - :class:`LiveServer` (observer for ``simulate``: the same channels on a Foxglove WebSocket),
 - :func:`load_layout` / :data:`LAYOUT_PATH` (the shipped Foxglove layout).
@@ -22,12 +24,13 @@ from __future__ import annotations
 
 from veloce_mj.logging.layout import LAYOUT_PATH, build_layout, load_layout
 from veloce_mj.logging.live import LiveServer
-from veloce_mj.logging.reader import LogError, read, result_from_log
+from veloce_mj.logging.reader import LogError, read, read_metadata, result_from_log
 from veloce_mj.logging.writer import (
     DEFAULT_LOG_RATE_HZ,
     EPOCH_NS,
     SCHEMAS,
     check_writable,
+    estimated_size,
     write_mcap,
 )
 
@@ -40,8 +43,10 @@ __all__ = [
     "LogError",
     "build_layout",
     "check_writable",
+    "estimated_size",
     "load_layout",
     "read",
+    "read_metadata",
     "result_from_log",
     "write_mcap",
 ]

@@ -4,7 +4,8 @@
 :meth:`LiveServer.on_record` after each recorded row, and every row due at
 ``rate_hz`` (of simulated time) is published on the same topics and schemas as the MCAP file
 (:mod:`veloce_mj.logging.writer`; not ``/record``) through foxglove-sdk's own server, bound to
-127.0.0.1 by default. The server also broadcasts simulation time (``Capability.Time``) so the
+127.0.0.1 by default, and at most ``max_wall_hz`` rows per wall-clock second. The server also
+broadcasts simulation time (``Capability.Time``) so the
 Foxglove timeline follows the run. ``speed`` paces the run to a multiple of real time (None:
 as fast as the engine goes). The scene is sent when the run starts, on every payload change,
 and again whenever a client subscribes to ``/scene`` (so a late client still sees the robot).
@@ -60,6 +61,9 @@ class LiveServer:
         port: TCP port (0: any free port; the bound one is :attr:`port`).
         rate_hz: published rows per simulated second.
         speed: pace the run at this multiple of real time (None: no pacing).
+        max_wall_hz: at most this many published rows per wall-clock second (None: no cap),
+            which bounds the cost of the live view when the run is much faster than real
+            time (about 0.4 ms per published row).
         model_path: the MJCF the run uses (default: the shipped model).
         name: the server name shown by Foxglove.
 
@@ -69,7 +73,8 @@ class LiveServer:
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8765,
                  rate_hz: float = DEFAULT_LOG_RATE_HZ, speed: float | None = None,
-                 model_path: str | Path | None = None, name: str = "veloce-mj"):
+                 max_wall_hz: float | None = 60.0, model_path: str | Path | None = None,
+                 name: str = "veloce-mj"):
         import foxglove
         from foxglove.websocket import Capability
 
@@ -95,6 +100,8 @@ class LiveServer:
                                     None, screw_ratio=vm.params.screw_ratio)
         self.period = 1.0 / rate_hz
         self.speed = speed
+        self.min_wall_gap = 1.0 / max_wall_hz if max_wall_hz else 0.0
+        self._last_wall = -np.inf
         self.error: BaseException | None = None
         self.published = 0
         self._next_t = -np.inf
@@ -110,6 +117,10 @@ class LiveServer:
         """Publish row i if it is due (called by the engine after the row is filled)."""
         if self.error is not None or self._closed:
             return
+        if (i and columns["t"][i] + 1e-12 < self._next_t  # the common case: nothing to do
+                and columns["payload"][i] == self._mass
+                and not self.listener.scene_wanted.is_set()):
+            return
         try:
             self._on_record(columns, signals, i)
         except Exception as exc:  # never stop the run for the live view
@@ -118,6 +129,8 @@ class LiveServer:
     def _on_record(self, columns, signals, i: int) -> None:
         t = float(columns["t"][i])
         t_ns = EPOCH_NS + int(round(t * 1e9))
+        if i == 0:  # a new run (one server may watch several)
+            self._started, self._next_t, self._mass = False, -np.inf, None
         if not self._started:
             self._started = True
             self._wall0 = _time.perf_counter() - (t / self.speed if self.speed else 0.0)
@@ -125,17 +138,21 @@ class LiveServer:
         mass = float(columns["payload"][i])
         if mass != self._mass or self.listener.scene_wanted.is_set():
             self.listener.scene_wanted.clear()
-            if mass != self._mass and not (self._mass is None and mass == 0.0):
+            if mass != self._mass:
                 self.channels.log_payload(mass, t, t_ns)
             self._mass = mass
             self.channels.log_scene(self.geometry.scene_update(mass, t_ns), t_ns)
         if t + 1e-12 < self._next_t:
             return
-        self._next_t = t + self.period
         if self.speed:
             delay = self._wall0 + t / self.speed - _time.perf_counter()
             if delay > 0:
                 _time.sleep(delay)
+        self._next_t = t + self.period
+        now = _time.perf_counter()
+        if now - self._last_wall < self.min_wall_gap:
+            return  # due, but the viewer had a row very recently: skip this one
+        self._last_wall = now
         sl = slice(i, i + 1)
         cols = {k: columns[k][sl] for k in _COLUMNS}
         pos, quat = self.poses.poses(cols["X"], cols["q"])

@@ -165,46 +165,44 @@ def read(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, Any
     Returns:
         ``{topic: {field: array}}`` with, per topic, ``log_time_ns`` and ``t`` (s), plus
         the keys ``"metadata"`` ({record name: {key: str}}), ``"schemas"`` ({topic: schema
-        name}), ``"message_counts"`` ({topic: n}, from the summary) and ``"finalized"``
-        (whether the file has a summary section).
+        name}), ``"message_counts"`` ({topic: n}, from the summary), ``"finalized"``
+        (whether the file has a summary section) and ``"truncated"`` (the file was cut
+        short, e.g. the process was killed: what precedes the cut is returned).
 
     Raises:
         LogError: the file is missing or is not a readable MCAP.
     """
+    import struct
+
     from mcap.exceptions import McapError
-    from mcap.reader import make_reader
     from mcap_protobuf.decoder import DecoderFactory
 
+    read_errors = (McapError, OSError, ValueError, EOFError, KeyError, struct.error)
     path = Path(path)
     if not path.is_file():
         raise LogError(f"{path}: MCAP file not found")
     wanted = None if topics is None else list(topics)
+    try:
+        summary, metadata, messages = _indexed(path, wanted)
+        truncated = False
+    except read_errors as exc:  # no valid summary/footer: the file was cut short
+        summary, metadata, messages, truncated = _scan(path, wanted, exc)
     factory = DecoderFactory()
     decoders: dict[int, Any] = {}
     raw: dict[str, list] = {}
     times: dict[str, list[int]] = {}
     schema_of: dict[str, str] = {}
-    try:
-        with open(path, "rb") as f:
-            reader = make_reader(f)
-            summary = reader.get_summary()
-            metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-            messages = iter(()) if wanted == [] else reader.iter_messages(
-                topics=wanted, log_time_order=True)
-            for schema, channel, message in messages:
-                topic = channel.topic
-                if channel.id not in decoders:
-                    if channel.message_encoding == "json":
-                        decoders[channel.id] = json.loads
-                    else:
-                        decoders[channel.id] = factory.decoder_for(channel.message_encoding,
-                                                                   schema)
-                    schema_of[topic] = schema.name if schema is not None else ""
-                dec = decoders[channel.id]
-                raw.setdefault(topic, []).append(dec(message.data) if dec else message.data)
-                times.setdefault(topic, []).append(message.log_time)
-    except (McapError, OSError, ValueError, EOFError) as exc:
-        raise LogError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})") from None
+    for schema, channel, message in messages:
+        topic = channel.topic
+        if channel.id not in decoders:
+            if channel.message_encoding == "json":
+                decoders[channel.id] = json.loads
+            else:
+                decoders[channel.id] = factory.decoder_for(channel.message_encoding, schema)
+            schema_of[topic] = schema.name if schema is not None else ""
+        dec = decoders[channel.id]
+        raw.setdefault(topic, []).append(dec(message.data) if dec else message.data)
+        times.setdefault(topic, []).append(message.log_time)
     out: dict[str, Any] = {}
     for topic, msgs in raw.items():
         name = schema_of.get(topic, "")
@@ -231,7 +229,60 @@ def read(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, Any
     out["schemas"] = schema_of
     out["message_counts"] = counts or {k: len(v) for k, v in raw.items()}
     out["finalized"] = summary is not None
+    out["truncated"] = truncated
     return out
+
+
+def _indexed(path: Path, wanted: list[str] | None):
+    """Read through the summary and chunk indexes (a finalized file)."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        messages = [] if wanted == [] else list(reader.iter_messages(topics=wanted,
+                                                                     log_time_order=True))
+    return summary, metadata, messages
+
+
+def _scan(path: Path, wanted: list[str] | None, first_error: BaseException):
+    """Read a file without a usable summary record by record, up to where it breaks.
+
+    Raises:
+        LogError: not even the header is readable (not an MCAP file).
+    """
+    from mcap.records import Channel, Message, Metadata, Schema
+    from mcap.stream_reader import StreamReader
+
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    metadata: dict[str, dict[str, str]] = {}
+    messages = []
+    n_records = 0
+    with open(path, "rb") as f:
+        try:
+            for record in StreamReader(f).records:
+                n_records += 1
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Metadata):
+                    metadata[record.name] = dict(record.metadata)
+                elif isinstance(record, Message):
+                    ch = channels.get(record.channel_id)
+                    if ch is not None and (wanted is None or ch.topic in wanted):
+                        messages.append((schemas.get(ch.schema_id), ch, record))
+        except Exception as exc:  # the cut: keep what came before it
+            if n_records == 0:
+                raise LogError(f"{path}: not a readable MCAP file ({type(exc).__name__}: "
+                               f"{exc})") from None
+    if n_records == 0:
+        raise LogError(f"{path}: not a readable MCAP file ({type(first_error).__name__}: "
+                       f"{first_error})")
+    messages.sort(key=lambda m: m[2].log_time)
+    return None, metadata, messages, True
 
 
 def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
@@ -299,21 +350,34 @@ def result_from_log(path: str | Path):
     if cols is None:
         cols = _columns_from_topics(read(path))
     arrays = {k: cols[k] for k in SimulationResult.ARRAYS}
-    signals = {k[len(rec.SIGNAL_PREFIX):]: v.reshape(len(v), -1)
+    signals = {k[len(rec.SIGNAL_PREFIX):]: (v[:, None] if v.ndim == 1 else v)
                for k, v in cols.items() if k.startswith(rec.SIGNAL_PREFIX)}
-    events = [tuple(e) for e in _json_field(run, "payload_events", []) or []]
-    return SimulationResult(
-        scenario=_scenario_from(meta), **arrays, signals=signals,
-        status=run.get("status", "completed"), message=run.get("message", ""),
-        stop_time=_json_field(run, "stop_time_s"),
-        wall_time_s=_json_field(run, "wall_time_s", 0.0) or 0.0,
-        physics_steps=_json_field(run, "physics_steps", 0) or 0,
-        timestep=_json_field(run, "timestep_s", 0.0) or 0.0,
-        control_period=_json_field(run, "control_period_s", 0.0) or 0.0,
-        torque_limit=_json_field(run, "torque_limit_nm", 127.0),
-        payload_events=events,
-        joint_names=tuple(_json_field(run, "joint_names", []) or ()),
-    )
+    facts = _result_facts(meta)
+    facts["payload_events"] = [tuple(e) for e in facts.get("payload_events", [])]
+    facts["joint_names"] = tuple(facts.get("joint_names", ()))
+    return SimulationResult(scenario=_scenario_from(meta), **arrays, signals=signals, **facts)
+
+
+def _result_facts(meta: dict[str, dict[str, str]]) -> dict[str, Any]:
+    """The result's scalar fields from the ``result`` record (or the older ``run`` one)."""
+    import dataclasses
+
+    from veloce_mj.simulation import SimulationResult
+
+    names_ = {f.name for f in dataclasses.fields(SimulationResult)} - set(
+        SimulationResult.ARRAYS) - {"scenario", "signals"}
+    record = meta.get("result")
+    if record:
+        return {k: _json_field(record, k) for k in record if k in names_}
+    run = meta.get("run", {})
+    mapping = {"stop_time": "stop_time_s", "wall_time_s": "wall_time_s",
+               "physics_steps": "physics_steps", "timestep": "timestep_s",
+               "control_period": "control_period_s", "torque_limit": "torque_limit_nm",
+               "payload_events": "payload_events", "joint_names": "joint_names"}
+    out: dict[str, Any] = {"status": run.get("status", "completed"),
+                           "message": run.get("message", "")}
+    out.update({k: _json_field(run, v) for k, v in mapping.items() if v in run})
+    return out
 
 
 _VECTOR_ARRAYS = ("q", "q_dot", "q_meas", "q_d", "q_dot_d", "X", "X_d", "torque", "torque_cmd")

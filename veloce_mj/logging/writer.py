@@ -1,22 +1,29 @@
 """Writing a run to MCAP with foxglove-sdk's writer and its typed Foxglove schemas.
 
-Topics (schema; what), all in the ``base`` frame, SI units unless the field says otherwise:
+Topics (schema: content), poses in the ``base`` frame, SI units unless a field says otherwise:
 
-==========================  =========================  =========================================
-``/tf``                     ``foxglove.FrameTransforms``  every body but the base, parent ``base``
-``/scene``                  ``foxglove.SceneUpdate``   robot geometry, one frame-locked entity per
-                                                       body; rewritten at each payload change
-``/joint_states``           ``foxglove.JointStates``   q (rad), q_dot (rad/s), applied torque (N m)
-``/joint_states/desired``   ``foxglove.JointStates``   q_d, q_dot_d
-``/pose/actual``            ``foxglove.PoseInFrame``   end-effector X (orientation: screw angle)
-``/pose/desired``           ``foxglove.PoseInFrame``   X_d
-``/cartesian``              JSON ``veloce.Cartesian``  desired/actual x, y, z, s (m); error_mm
-``/torques``                JSON ``veloce.Torques``    applied, commanded, and each ``tau_*`` term
-``/controller``             JSON ``veloce.Controller`` every other controller signal, q_meas
-``/health``                 JSON ``veloce.Health``     loop gap (m), payload (kg)
-``/payload``                JSON ``veloce.PayloadEvent``  payload changes (mass, kg)
-``/record``                 protobuf ``veloce.RecordBlock``  every recorded row, full resolution
-==========================  =========================  =========================================
+- ``/tf`` (``foxglove.FrameTransforms``): every body but the base, parent ``base``
+  (reconstructed from the recorded X, :class:`~veloce_mj.logging.scene.BodyPoses`);
+- ``/scene`` (``foxglove.SceneUpdate``): the robot's geoms, one frame-locked entity per body,
+  written at t = 0 and again at each payload change (payload sphere);
+- ``/joint_states`` (``foxglove.JointStates``): q (rad), q_dot (rad/s), applied torque (N m);
+- ``/joint_states/desired`` (``foxglove.JointStates``): q_d, q_dot_d;
+- ``/pose/actual``, ``/pose/desired`` (``foxglove.PoseInFrame``): X and X_d (orientation: the
+  screw angle about z);
+- ``/cartesian`` (JSON ``veloce.Cartesian``): ``desired``/``actual`` x, y, z, s (m),
+  ``error_mm`` x, y, z, s, norm (X_d - X, mm);
+- ``/torques`` (JSON ``veloce.Torques``): ``applied``, ``commanded`` and each ``tau_*`` signal
+  of the controller (tau_pd, tau_ff, tau_adaptive, ...), N m by joint name;
+- ``/controller`` (JSON ``veloce.Controller``): every other controller signal (numbers or
+  arrays) and ``q_meas`` (what the controller saw, rad);
+- ``/health`` (JSON ``veloce.Health``): ``loop_gap_m``, ``payload_kg``;
+- ``/payload`` (JSON ``veloce.PayloadEvent``): the payload at t = 0 and at each change;
+- ``/record`` (protobuf ``veloce.RecordBlock``, :mod:`~veloce_mj.logging.record`): every
+  recorded row of every array, full resolution.
+
+The protobuf per-row messages are encoded for all rows at once
+(:mod:`~veloce_mj.logging.encode`) against the SDK's schemas; the scene uses the SDK's message
+classes. Channels, schemas and the MCAP writer are foxglove-sdk's.
 
 Time: log time (and every message timestamp) is simulation time in nanoseconds from
 :data:`EPOCH_NS` = 0, i.e. ``log_time = round(t * 1e9)``: a run always starts at
@@ -56,6 +63,7 @@ import numpy as np
 
 from veloce_mj import names
 from veloce_mj.errors import OutputError, ParameterError
+from veloce_mj.logging import encode as enc
 from veloce_mj.logging import record as rec
 
 #: Log time of simulation time t = 0, ns (log_time = EPOCH_NS + round(t * 1e9)).
@@ -64,6 +72,9 @@ EPOCH_NS = 0
 DEFAULT_LOG_RATE_HZ = 50.0
 #: Simulated time covered by one ``/record`` message, s.
 RECORD_BLOCK_S = 0.1
+#: Chunk compression: "lz4" (default: 3.3 MB and ~45 ms for a 10 s run at 1 kHz, where
+#: zstd gives 2.5 MB but compresses inside the log calls for ~20 ms more), "zstd" or "none".
+COMPRESSION = "lz4"
 #: Free space asked of the output location beyond the expected log size, bytes.
 SPACE_MARGIN = 8 * 2**20
 
@@ -149,31 +160,51 @@ class JsonMessage:
         self.title, self.spec = title, spec
         parts, props, self.width = [], {}, 0
         descriptions = descriptions or {}
+
+        def q(k) -> str:  # a JSON-quoted key, safe inside a %-template
+            return json.dumps(str(k)).replace("%", "%%")
+
         for key, sub in spec.items():
             if isinstance(sub, list | tuple):
-                inner = ",".join(f'"{k}":%s' for k in sub)
-                parts.append(f'"{key}":{{{inner}}}')
+                inner = ",".join(f"{q(k)}:%s" for k in sub)
+                parts.append(f"{q(key)}:{{{inner}}}")
                 props[key] = {"type": "object", "properties": {k: {"type": "number"} for k in sub}}
                 self.width += len(sub)
             elif isinstance(sub, int) and sub > 1:
-                parts.append(f'"{key}":[' + ",".join(["%s"] * sub) + "]")
+                parts.append(f"{q(key)}:[" + ",".join(["%s"] * sub) + "]")
                 props[key] = {"type": "array", "items": {"type": "number"},
                               "minItems": sub, "maxItems": sub}
                 self.width += sub
             else:
-                parts.append(f'"{key}":%s')
+                parts.append(f"{q(key)}:%s")
                 props[key] = {"type": "number"}
                 self.width += 1
             if key in descriptions:
                 props[key]["description"] = descriptions[key]
-        self.template = "{" + ",".join(parts) + "}"
+        self._str_template = "{" + ",".join(parts) + "}"
+        # %.17g round-trips every double exactly and formats faster than repr
+        self.template = self._str_template.replace("%s", "%.17g")
         self.schema = {"title": title, "type": "object", "properties": props}
+
+    def format_rows(self, values: np.ndarray) -> list[str]:
+        """The JSON texts of every row of ``values`` (m, :attr:`width`), in one pass."""
+        values = np.asarray(values, dtype=float).reshape(len(values), self.width)
+        m = len(values)
+        if m == 0:
+            return []
+        finite = np.isfinite(values).all(axis=1)
+        good = values[finite]
+        sep = "\x1e"  # cannot occur in JSON made of numbers and our keys
+        texts = iter((sep.join([self.template] * len(good)) % tuple(good.ravel().tolist()))
+                     .split(sep) if len(good) else [])
+        return [next(texts) if ok else self.format(row) for ok, row in
+                zip(finite.tolist(), values.tolist(), strict=True)]
 
     def format(self, values: Sequence[float]) -> str:
         """The JSON text for ``values`` (length :attr:`width`)."""
         text = self.template % tuple(values)
         if "nan" in text or "inf" in text:  # rare: non-finite values (or a key with "inf")
-            text = self.template % tuple(
+            text = self._str_template % tuple(
                 repr(float(v)) if math.isfinite(v) else "null" for v in values)
         return text
 
@@ -195,24 +226,10 @@ def _fjson(v: float) -> float | None:
 
 @dataclass
 class Prepared:
-    """Per-topic values of m logged rows, as Python lists (ready to format)."""
+    """The encoded messages of m logged rows: topic -> m payloads, and their log times."""
 
     t_ns: list[int]
-    pos: list  # (m, k, 3)
-    quat: list  # (m, k, 4)
-    q: list
-    q_dot: list
-    torque: list
-    q_d: list
-    q_dot_d: list
-    X: list
-    X_d: list
-    alpha: list  # (m,) screw angle, rad
-    alpha_d: list
-    cartesian: list
-    torques: list
-    controller: list
-    health: list
+    payloads: dict[str, list]
 
     def __len__(self) -> int:
         return len(self.t_ns)
@@ -238,6 +255,7 @@ class RunChannels:
                  screw_ratio: float = 0.0, record: bool = False):
         import foxglove
         from foxglove import channels as fc
+        from foxglove import messages as fm
 
         self.frames, self.root = list(frames), root
         self.joint_names = list(joint_names)
@@ -255,12 +273,20 @@ class RunChannels:
             "mass_kg": {"type": "number", "description": "payload from now on, kg"},
             "t_s": {"type": "number", "description": "simulation time, s"}}}
         ctx = context
-        self.ch_tf = fc.FrameTransformsChannel("/tf", context=ctx)
+        def typed(topic, cls):  # SDK schema; messages encoded by veloce_mj.logging.encode
+            return foxglove.Channel(topic, schema=cls.get_schema(), message_encoding="protobuf",
+                                    context=ctx)
+
+        self.ch_tf = typed("/tf", fm.FrameTransforms)
         self.ch_scene = fc.SceneUpdateChannel("/scene", context=ctx)
-        self.ch_joints = fc.JointStatesChannel("/joint_states", context=ctx)
-        self.ch_joints_d = fc.JointStatesChannel("/joint_states/desired", context=ctx)
-        self.ch_pose = fc.PoseInFrameChannel("/pose/actual", context=ctx)
-        self.ch_pose_d = fc.PoseInFrameChannel("/pose/desired", context=ctx)
+        self.ch_joints = typed("/joint_states", fm.JointStates)
+        self.ch_joints_d = typed("/joint_states/desired", fm.JointStates)
+        self.ch_pose = typed("/pose/actual", fm.PoseInFrame)
+        self.ch_pose_d = typed("/pose/desired", fm.PoseInFrame)
+        self._tf_layout = enc.frame_transforms(root, self.frames)
+        self._js_layout = enc.joint_states(self.joint_names, (2, 3, 5))
+        self._jsd_layout = enc.joint_states(self.joint_names, (2, 3))
+        self._pose_layout = enc.pose_in_frame(root)
         self.ch_cart = foxglove.Channel("/cartesian", schema=self.cartesian.schema, context=ctx)
         tschema, cschema = self.torques.schema, self.controller.schema
         if generic:
@@ -272,6 +298,7 @@ class RunChannels:
         self.ch_ctrl = foxglove.Channel("/controller", schema=cschema, context=ctx)
         self.ch_health = foxglove.Channel("/health", schema=self.health.schema, context=ctx)
         self.ch_payload = foxglove.Channel("/payload", schema=payload_schema, context=ctx)
+        self._rows = self._row_channels()
         self.ch_record = None
         if record:
             self.ch_record = foxglove.Channel(
@@ -311,14 +338,19 @@ class RunChannels:
 
     def prepare(self, t_ns: np.ndarray, cols: dict[str, np.ndarray],
                 signals: dict[str, np.ndarray], pos: np.ndarray, quat: np.ndarray) -> Prepared:
-        """Vectorized per-topic values of m rows.
+        """Encode the per-row messages of m rows, vectorized.
 
         Args:
             t_ns: (m,) log times, ns.
             cols: the result's arrays for these rows (``q``, ``X``, ``loop_gap``, ...).
             signals: controller signals for these rows, name -> (m, k).
-            pos, quat: body poses for these rows from :class:`~.scene.BodyPoses`.
+            pos, quat: body poses (m, k, 3) and (m, k, 4) x, y, z, w from
+                :class:`~.scene.BodyPoses`.
         """
+        t_ns = np.asarray(t_ns, dtype=np.int64)
+        m = len(t_ns)
+        if m == 0:
+            return Prepared(t_ns=[], payloads={topic: [] for topic, _ in self._rows})
         X, Xd = np.asarray(cols["X"], float), np.asarray(cols["X_d"], float)
         err = (Xd - X) * 1e3
         norm = np.sqrt(np.sum(err * err, axis=1, keepdims=True))
@@ -327,50 +359,42 @@ class RunChannels:
                             + [sig[k] for k in self.torque_terms])
         ctrl = np.hstack([sig[k] for k in self.other_signals] + [cols["q_meas"]])
         health = np.column_stack([cols["loop_gap"], cols["payload"]])
-        return Prepared(
-            t_ns=[int(v) for v in t_ns], pos=pos.tolist(), quat=quat.tolist(),
-            q=np.asarray(cols["q"]).tolist(), q_dot=np.asarray(cols["q_dot"]).tolist(),
-            torque=np.asarray(cols["torque"]).tolist(), q_d=np.asarray(cols["q_d"]).tolist(),
-            q_dot_d=np.asarray(cols["q_dot_d"]).tolist(), X=X.tolist(), X_d=Xd.tolist(),
-            alpha=(X[:, 3] * self.screw_ratio).tolist(),
-            alpha_d=(Xd[:, 3] * self.screw_ratio).tolist(),
-            cartesian=np.hstack([Xd, X, err, norm]).tolist(), torques=torques.tolist(),
-            controller=ctrl.tolist(), health=health.tolist())
+        tf = np.concatenate([pos, quat], axis=2).reshape(m, -1)
+        js = np.stack([cols["q"], cols["q_dot"], cols["torque"]], axis=2).reshape(m, -1)
+        jsd = np.stack([cols["q_d"], cols["q_dot_d"]], axis=2).reshape(m, -1)
+
+        def pose(Xa):
+            half = 0.5 * self.screw_ratio * Xa[:, 3]  # orientation: the screw angle about z
+            z = np.zeros(m)
+            return np.column_stack([Xa[:, :3], z, z, np.sin(half), np.cos(half)])
+
+        payloads = {
+            "/tf": enc.encode_rows(self._tf_layout, tf, t_ns),
+            "/joint_states": enc.encode_rows(self._js_layout, js, t_ns),
+            "/joint_states/desired": enc.encode_rows(self._jsd_layout, jsd, t_ns),
+            "/pose/actual": enc.encode_rows(self._pose_layout, pose(X), t_ns),
+            "/pose/desired": enc.encode_rows(self._pose_layout, pose(Xd), t_ns),
+            "/cartesian": self.cartesian.format_rows(np.hstack([Xd, X, err, norm])),
+            "/torques": self.torques.format_rows(torques),
+            "/controller": self.controller.format_rows(ctrl),
+            "/health": self.health.format_rows(health),
+        }
+        return Prepared(t_ns=t_ns.tolist(), payloads=payloads)
 
     # ------------------------------------------------------------------ logging
 
+    def _row_channels(self) -> list[tuple[str, Any]]:
+        return [("/tf", self.ch_tf), ("/joint_states", self.ch_joints),
+                ("/joint_states/desired", self.ch_joints_d), ("/pose/actual", self.ch_pose),
+                ("/pose/desired", self.ch_pose_d), ("/cartesian", self.ch_cart),
+                ("/torques", self.ch_torques), ("/controller", self.ch_ctrl),
+                ("/health", self.ch_health)]
+
     def log_row(self, p: Prepared, j: int) -> None:
         """Log row j of ``p`` on every per-row topic."""
-        from foxglove import messages as fm
-
         t = p.t_ns[j]
-        ts = fm.Timestamp(sec=t // 1_000_000_000, nsec=t % 1_000_000_000)
-        Vector3, Quaternion, FrameTransform = fm.Vector3, fm.Quaternion, fm.FrameTransform
-        root = self.root
-        self.ch_tf.log(fm.FrameTransforms(transforms=[
-            FrameTransform(timestamp=ts, parent_frame_id=root, child_frame_id=name,
-                           translation=Vector3(x=pp[0], y=pp[1], z=pp[2]),
-                           rotation=Quaternion(x=qq[0], y=qq[1], z=qq[2], w=qq[3]))
-            for name, pp, qq in zip(self.frames, p.pos[j], p.quat[j], strict=True)]),
-            log_time=t)
-        JointState = fm.JointState
-        self.ch_joints.log(fm.JointStates(timestamp=ts, joints=[
-            JointState(name=nm, position=a, velocity=b, effort=c)
-            for nm, a, b, c in zip(self.joint_names, p.q[j], p.q_dot[j], p.torque[j],
-                                   strict=True)]), log_time=t)
-        self.ch_joints_d.log(fm.JointStates(timestamp=ts, joints=[
-            JointState(name=nm, position=a, velocity=b)
-            for nm, a, b in zip(self.joint_names, p.q_d[j], p.q_dot_d[j], strict=True)]),
-            log_time=t)
-        for ch, X, a in ((self.ch_pose, p.X[j], p.alpha[j]), (self.ch_pose_d, p.X_d[j],
-                                                               p.alpha_d[j])):
-            ch.log(fm.PoseInFrame(timestamp=ts, frame_id=root, pose=fm.Pose(
-                position=Vector3(x=X[0], y=X[1], z=X[2]),
-                orientation=Quaternion(z=math.sin(a / 2), w=math.cos(a / 2)))), log_time=t)
-        self.ch_cart.log(self.cartesian.format(p.cartesian[j]), log_time=t)
-        self.ch_torques.log(self.torques.format(p.torques[j]), log_time=t)
-        self.ch_ctrl.log(self.controller.format(p.controller[j]), log_time=t)
-        self.ch_health.log(self.health.format(p.health[j]), log_time=t)
+        for topic, ch in self._rows:
+            ch.log(p.payloads[topic][j], log_time=t)
 
     def log_scene(self, update, t_ns: int) -> None:
         """Log a ``SceneUpdate`` at ``t_ns``."""
@@ -451,6 +475,22 @@ def _metrics_of(result) -> dict[str, Any]:
     return out
 
 
+def _result_fields(result) -> dict[str, str]:
+    """Every scalar field of the result (status, times, counts...), JSON-encoded by name, so a
+    reader can rebuild the result; arrays travel on ``/record``."""
+    import dataclasses
+
+    out = {}
+    if dataclasses.is_dataclass(result):
+        for f in dataclasses.fields(result):
+            v = getattr(result, f.name)
+            if f.name in ("payload_events", "joint_names"):
+                out[f.name] = json.dumps(_jsonable(list(v)))
+            elif v is None or isinstance(v, bool | int | float | str | np.generic):
+                out[f.name] = json.dumps(_jsonable(v))
+    return out
+
+
 def metadata_records(result, n: int, log_every: int, block_rows: int,
                      frames: Sequence[str]) -> dict[str, dict[str, str]]:
     """The metadata records written before the messages (name -> string map)."""
@@ -481,6 +521,7 @@ def metadata_records(result, n: int, log_every: int, block_rows: int,
             "rows": json.dumps(n),
             "written_at": _time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         },
+        "result": _result_fields(result),
         "versions": versions(),
         "metrics": {"json": json.dumps(_jsonable(metrics)),
                     **{k: json.dumps(_jsonable(v)) for k, v in metrics.items()}},
@@ -500,18 +541,38 @@ def metadata_records(result, n: int, log_every: int, block_rows: int,
 # --------------------------------------------------------------------------- checks
 
 
-def estimated_size(result=None, duration: float | None = None) -> int:
-    """A generous estimate of the log size, bytes (for the free-space check)."""
-    if duration is None:
-        duration = float(result.t[-1]) if result is not None and len(result.t) else 10.0
-    return int(2 * 2**20 * max(duration, 1.0))  # measured ~0.4 MB/s at the default rate
+def estimated_size(scenario=None, duration: float | None = None,
+                   record_period_s: float = 1e-3, columns: int = 64) -> int:
+    """A generous estimate of a run's log size, bytes (for the free-space check).
+
+    ``/record`` takes 8 bytes per column per recorded row, the per-row topics about 4 kB per
+    logged row at the default rate; compression is ignored (the estimate is an upper bound:
+    a 10 s run at 1 kHz estimates 8 MB and writes 3.3 MB).
+
+    Args:
+        scenario: the run's scenario (duration, control period, record_every), if known.
+        duration: simulated time, s (default: the scenario's, else 20 s).
+        record_period_s: time between recorded rows, s (overridden by the scenario).
+        columns: recorded values per row.
+    """
+    if scenario is not None:
+        sim = scenario["simulation"]
+        record_period_s = sim["control_period"] * sim["record_every"]
+        if duration is None:
+            duration = scenario["duration"]
+    duration = 20.0 if duration is None else max(float(duration), 0.1)
+    rows = duration / record_period_s
+    logged = duration * min(DEFAULT_LOG_RATE_HZ, 1.0 / record_period_s)
+    return int(rows * columns * 8 + logged * 4096 + 2**20)
 
 
-def check_writable(path: str | Path, expected_bytes: int | None = None) -> Path:
+def check_writable(path: str | Path, expected_bytes: int | None = None,
+                   scenario=None) -> Path:
     """Check, before a simulation starts, that the MCAP can be written at ``path``.
 
-    Creates the parent folder if needed, writes and removes a probe file next to ``path``,
-    and checks the free space (``expected_bytes`` plus a margin).
+    Creates the parent folder if needed, writes, syncs and removes a probe file next to
+    ``path``, and checks the free space: ``expected_bytes`` (default:
+    :func:`estimated_size` of ``scenario``, or of a 20 s run) plus :data:`SPACE_MARGIN`.
 
     Raises:
         OutputError: the location is not a writable folder, ``path`` is a folder, or the
@@ -539,7 +600,9 @@ def check_writable(path: str | Path, expected_bytes: int | None = None) -> Path:
     finally:
         with contextlib.suppress(OSError):
             probe.unlink()
-    need = (expected_bytes if expected_bytes is not None else estimated_size()) + SPACE_MARGIN
+    if expected_bytes is None:
+        expected_bytes = estimated_size(scenario)
+    need = expected_bytes + SPACE_MARGIN
     try:
         free = shutil.disk_usage(parent).free
     except OSError:
@@ -573,6 +636,17 @@ def _sigint_deferred() -> Iterator[None]:
 # --------------------------------------------------------------------------- writing
 
 
+def _write_options(compression: str):
+    """MCAP writer options: chunked, indexed, with summary, compressed with ``compression``."""
+    from foxglove.mcap import MCAPCompression, MCAPWriteOptions
+
+    codecs = {"zstd": MCAPCompression.Zstd, "lz4": MCAPCompression.Lz4, "none": None}
+    if compression not in codecs:
+        raise ParameterError(f"MCAP compression must be one of {', '.join(codecs)}, "
+                             f"got {compression!r}")
+    return MCAPWriteOptions(compression=codecs[compression])
+
+
 def _array_len(result) -> int:
     lens = [len(getattr(result, k)) for k in result.ARRAYS]
     lens += [len(v) for v in result.signals.values()]
@@ -580,7 +654,7 @@ def _array_len(result) -> int:
 
 
 def write_mcap(result, path: str | Path, log_every: int | None = None, *,
-               model_path: str | Path | None = None) -> Path:
+               model_path: str | Path | None = None, compression: str = COMPRESSION) -> Path:
     """Write a (possibly partial) simulation result to an MCAP file.
 
     Args:
@@ -590,13 +664,14 @@ def write_mcap(result, path: str | Path, log_every: int | None = None, *,
         log_every: log every n-th recorded row on the per-row topics (None: the scenario's
             ``output.log_every``, or about :data:`DEFAULT_LOG_RATE_HZ`).
         model_path: the MJCF the run used (default: the shipped model).
+        compression: chunk compression, "lz4", "zstd" or "none" (see :data:`COMPRESSION`).
 
     Returns:
         The path written.
 
     Raises:
         OutputError: the file cannot be created or finalized.
-        ParameterError: an invalid ``log_every``.
+        ParameterError: an invalid ``log_every`` or ``compression``.
         KeyboardInterrupt: re-raised after the file is finalized, if it came mid-write.
     """
     import foxglove
@@ -619,16 +694,18 @@ def write_mcap(result, path: str | Path, log_every: int | None = None, *,
     block_rows = max(1, int(round(RECORD_BLOCK_S / rp))) if rp > 0 else 100
     meta = metadata_records(result, n, every, block_rows, poses.frames)
 
+    options = _write_options(compression)
     ctx = foxglove.Context()
     try:
-        writer = foxglove.open_mcap(path, allow_overwrite=True, context=ctx)
+        writer = foxglove.open_mcap(path, allow_overwrite=True, context=ctx,
+                                    writer_options=options)
     except Exception as exc:
         raise OutputError(f"cannot create the MCAP log {path}: {exc}") from None
-    chans = RunChannels(ctx, poses.frames, result.joint_names or names.ACTUATED_JOINTS,
-                        {k: v.shape[1] for k, v in signals.items()},
-                        screw_ratio=vm.params.screw_ratio, record=True)
-    written, complete, reason = 0, False, ""
+    written, complete, reason, chans = 0, False, "", None
     try:
+        chans = RunChannels(ctx, poses.frames, result.joint_names or names.ACTUATED_JOINTS,
+                            {k: v.shape[1] for k, v in signals.items()},
+                            screw_ratio=vm.params.screw_ratio, record=True)
         for name, record in meta.items():
             writer.write_metadata(name, record)
         pos, quat = poses.poses(cols["X"][idx], cols["q"][idx])
@@ -658,7 +735,8 @@ def write_mcap(result, path: str | Path, log_every: int | None = None, *,
                 writer.write_metadata("log_end", {
                     "complete": json.dumps(complete), "reason": reason,
                     "messages": str(written)})
-                chans.close()
+                if chans is not None:
+                    chans.close()
                 writer.close()
         except KeyboardInterrupt:
             raise
@@ -681,13 +759,12 @@ def _schedule(result, t: np.ndarray, t_ns: np.ndarray, idx: np.ndarray,
             mass0 = mass
         else:
             later.append((te, mass))
-    items: list[tuple[int, int, str, Any]] = [(EPOCH_NS, 0, "scene", (mass0, EPOCH_NS))]
-    for te, mass in events:
-        tns = int(log_times_ns(te)) if te > 1e-12 else EPOCH_NS
-        items.append((tns, 1, "payload", (te, mass, tns)))
+    items: list[tuple[int, int, str, Any]] = [(EPOCH_NS, 0, "scene", (mass0, EPOCH_NS)),
+                                              (EPOCH_NS, 1, "payload", (0.0, mass0, EPOCH_NS))]
     for te, mass in later:
         tns = int(log_times_ns(te))
         items.append((tns, 0, "scene", (mass, tns)))
+        items.append((tns, 1, "payload", (te, mass, tns)))
     items.extend((int(t_ns[i]), 2, "row", j) for j, i in enumerate(idx))
     for start in range(0, n, block_rows):
         stop = min(start + block_rows, n)

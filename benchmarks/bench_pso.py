@@ -12,14 +12,18 @@ when MRAC-PD is absent):
   (the model's own step), the setting ``veloce tune`` can search at.
 
 Every timed run uses the thesis gains (Table 5.2) and completes the full 10.5 s: an upper
-bound, since a diverging particle stops early. Where the time goes: one serial run is
-profiled (cProfile, which inflates the Python parts somewhat) and split into physics
-(``mj_step``'s own time, C), controller (its ``__call__``), engine per-tick Python (the
-control callback less the controller), and set-up (model, trajectory, feed-forward, the
-rest).
+bound, since a diverging particle stops early. Two extrapolations of the 960 runs: from the
+measured parallel wall time (``extrapolated_960_runs_s``: includes whatever else the
+machine was doing; ``cores_obtained`` says how much of the cores the workers got) and from
+the CPU time of one serial run shared over the cores (``dedicated_cores_960_runs_s``: the
+figure for an otherwise idle machine, independent runs scaling perfectly). Where the time
+goes: one serial run is profiled (cProfile, which inflates the Python parts somewhat) and
+split into physics (``mj_step``'s own time, C), controller (its ``__call__``), engine
+per-tick Python (the control callback less the controller), and set-up (model, trajectory,
+feed-forward, the rest).
 
 Run: ``python benchmarks/bench_pso.py [--quick] [--json]`` (full: about 3 minutes on
-2 cores; quick: about 40 s). ``bench_pso(quick=False) -> dict`` is the entry point for a
+2 cores; quick: about 1 minute). ``bench_pso(quick=False) -> dict`` is the entry point for a
 ``veloce bench``.
 """
 
@@ -28,6 +32,7 @@ from __future__ import annotations
 import argparse
 import cProfile
 import json
+import math
 import os
 import pstats
 import time
@@ -80,13 +85,15 @@ def _measure(path: Path, params, x, overrides: dict, n_runs: int, workers: int) 
     from veloce_mj.design.tuning import ScenarioCost
 
     cost = ScenarioCost(path, params, overrides=overrides)
-    t0 = time.perf_counter()
-    J = cost(x)
-    serial = time.perf_counter() - t0  # (first run in this process: includes imports/caches)
-    t0 = time.perf_counter()
-    cost(x)
-    serial = min(serial, time.perf_counter() - t0)
+    J = cost(x)  # first run in this process: imports and caches
+    serial = cpu = math.inf
+    for _ in range(2):
+        t0, c0 = time.perf_counter(), time.process_time()
+        cost(x)
+        serial = min(serial, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
     breakdown = _breakdown(cost, x)
+    before = os.times()
     with pso.ProcessPoolEvaluator(cost, workers) as ev:
         t0 = time.perf_counter()
         ev(np.tile(x, (workers, 1)))  # start the pool, warm each worker
@@ -94,16 +101,24 @@ def _measure(path: Path, params, x, overrides: dict, n_runs: int, workers: int) 
         t0 = time.perf_counter()
         costs = ev(np.tile(x, (n_runs, 1)))
         elapsed = time.perf_counter() - t0
+    after = os.times()  # the workers have exited: their CPU time is counted now
+    worker_cpu = (after.children_user + after.children_system
+                  - before.children_user - before.children_system)
     per_min = 60.0 * n_runs / elapsed
     extrapolated = FULL_PSO_RUNS * elapsed / n_runs + warm
+    dedicated = FULL_PSO_RUNS * cpu / workers + warm
     return {
         "overrides": overrides, "J_table_5_2": J, "all_equal": bool(np.all(costs == J)),
-        "serial_run_s": serial, "timed_runs": n_runs, "workers": workers,
-        "parallel_elapsed_s": elapsed, "runs_per_minute": per_min,
+        "serial_run_s": serial, "serial_run_cpu_s": cpu, "timed_runs": n_runs,
+        "workers": workers, "parallel_elapsed_s": elapsed, "runs_per_minute": per_min,
         "parallel_speedup": serial * n_runs / elapsed, "pool_start_s": warm,
+        "cores_obtained": worker_cpu / (warm + elapsed),
         "extrapolated_960_runs_s": extrapolated,
         "extrapolated_960_runs_min": extrapolated / 60.0,
-        "meets_10_min_goal": extrapolated < GOAL_S, "where_time_goes": breakdown,
+        "meets_10_min_goal": extrapolated < GOAL_S,
+        "dedicated_cores_960_runs_s": dedicated,
+        "dedicated_cores_960_runs_min": dedicated / 60.0,
+        "where_time_goes": breakdown,
     }
 
 
@@ -149,9 +164,11 @@ def main() -> None:
     for name, r in res["configs"].items():
         sh = r["where_time_goes"]["shares"]
         print(f"  {name:12s} {r['runs_per_minute']:6.1f} runs/min (serial run "
-              f"{r['serial_run_s']:.2f} s, speed-up x{r['parallel_speedup']:.2f}); 960 runs "
-              f"~ {r['extrapolated_960_runs_min']:.1f} min "
-              f"({'meets' if r['meets_10_min_goal'] else 'misses'} the 10 min goal); time: "
+              f"{r['serial_run_s']:.2f} s, speed-up x{r['parallel_speedup']:.2f}, "
+              f"{r['cores_obtained']:.2f} cores obtained); 960 runs ~ "
+              f"{r['extrapolated_960_runs_min']:.1f} min measured "
+              f"({'meets' if r['meets_10_min_goal'] else 'misses'} the 10 min goal), "
+              f"{r['dedicated_cores_960_runs_min']:.1f} min on idle cores; time: "
               + ", ".join(f"{k} {100 * v:.0f} %" for k, v in sh.items()))
 
 

@@ -97,10 +97,11 @@ def main(argv=None) -> int:
                         if ok else "none"))
     common = [e for e in epsilons(args.quick)
               if all(any(r[0] == e and r[1] for r in rows) for rows in data.values())]
-    lines += ["", f"Common window: epsilon >= {min(common):g}" if common else "no common window",
-              f"; default used: {report._epsilon():g}. Larger epsilon is always stable but "
-              "turns the normalized law into a slow unnormalized one (epsilon -> inf: no "
-              "adaptation, RMSE vs q_m -> the PD-only value)."]
+    lines += ["", (f"Common window: epsilon >= {min(common):g}" if common else
+                   "No common window") + f"; default used: {report._epsilon():g}. Larger "
+              "epsilon is always stable but turns the normalized law into a slow "
+              "unnormalized one (epsilon -> inf: no adaptation, RMSE vs q_m -> the PD-only "
+              "value)."]
     text = "\n".join(lines) + "\n"
     (out / "sweep_mrac_epsilon.md").write_text(text)
     print(text)

@@ -25,10 +25,13 @@ Corrections and readings (thesis silent or inconsistent; ``shared/seed-errata.md
   the printed G_m(s) states. A model-matching reading (k_c = J b_m with theta initialized at
   the matched values) turns Gamma_AD into a stiff PD of its own (Kp ~ 1600 N m/rad) and is not
   what Table 5.2's gains were tuned for; ``theta1_0``/``theta2_0``/``command_gain`` allow it.
-* **epsilon** is not given by the thesis and decides stability (the sensitivity filter's DC
-  gain is 1/a2m = 1.25e-5 s^2, so the normalized rate phi/(eps + phi^2) reaches 1/(2 sqrt eps)
-  when phi passes sqrt(eps)). The default was chosen with ``benchmarks/sweep_mrac_epsilon.py``
-  (notes/issue6.md: stable window and choice).
+* **epsilon** is not given by the thesis and decides stability: the sensitivity filter's DC
+  gain is 1/a2m = 1.25e-5 s^2, so |phi| ~ 1e-5 and phi^2 ~ 1e-11 << eps for any eps of
+  interest; the normalized law then acts as the plain MIT rule with gain gamma/eps, i.e.
+  epsilon sets the adaptation speed, and a too small eps makes it too fast (divergence for
+  eps <= 3e-6 with Table 5.2's gammas). The
+  default was chosen with ``benchmarks/sweep_mrac_epsilon.py`` (stable window eps >= 3.2e-5 in
+  every thesis case at 1 and 0.1 ms; 1e-4 is half a decade inside; notes/issue6.md).
 * **delta**: Table 5.2 prints 0.70; the stated rise time 7.6 ms and overshoot 4.32 % hold for
   delta = 1/sqrt(2), the default here.
 * **Fractional integrator**: Charef's approximation of 1/s^beta (``charef_integrator``) on

@@ -190,9 +190,9 @@ def test_fo_variant_differs_and_tends_to_io(name, key, beta):
 
     Charef's approximation keeps a ripple of +-y dB around the fractional operator whatever
     beta, so with the scenarios' y = 1 dB the FO variant tends to its twin only down to that
-    ripple (about 10 % of the beta = 0.8 effect); a finer y = 0.02 dB shows the limit itself.
+    ripple (about 10-20 % of the beta = 0.8 effect); a finer y = 0.1 dB shows the limit itself.
     """
-    d = _deviation(name, key, [beta, 0.97, 0.995], y_db=0.02)
+    d = _deviation(name, key, [beta, 0.97, 0.995], y_db=0.1)
     assert d[0] > 1e-7  # differs (MRAC ~2e-4 rad, L1 ~4e-6 rad: the adaptation does little)
     assert d[1] < 0.5 * d[0]
     assert d[2] < 0.5 * d[1]

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import numpy as np
 import pytest
@@ -367,18 +366,13 @@ def test_corrected_parameters_are_the_documented_corrections():
 # ----------------------------------------------------------------------------- trajectory
 
 
-def test_feedforward_pinocchio_precompute_under_2_s_and_matches_inverse(pin_dyn, mj_dyn):
-    """Feed-forward for Appendix 6 (10.5 s at 1 kHz, 10501 samples) in < 2 s (best of 2);
-    it equals inverse_batch without the poses (FK path) and MuJoCo's at every 500th sample
-    (1e-9 N m)."""
+def test_feedforward_pinocchio_matches_inverse(pin_dyn, mj_dyn):
+    """Feed-forward for Appendix 6 (10.5 s at 1 kHz, 10501 samples) equals inverse_batch
+    without the poses (FK path) and MuJoCo's at every 500th sample (1e-9 N m). Its speed
+    (< 2 s) is measured by benchmarks/bench_feedforward.py, not asserted here."""
     traj = named_trajectory("appendix6", 0.5, 1e-3)
     assert len(traj.t) == 10501
-    best = np.inf
-    for _ in range(2):
-        start = time.perf_counter()
-        tau = pin_dyn.feedforward(traj)
-        best = min(best, time.perf_counter() - start)
-    assert best < 2.0, f"precompute took {best:.2f} s"
+    tau = pin_dyn.feedforward(traj)
     assert tau.shape == (10501, 4) and np.all(np.isfinite(tau))
     idx = np.arange(0, 10501, 500)
     via_fk = pin_dyn.inverse_batch(traj.q[idx], traj.q_dot[idx], traj.q_ddot[idx])

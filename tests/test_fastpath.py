@@ -12,7 +12,7 @@ from veloce_mj.simulation import simulate
 pytestmark = pytest.mark.skipif(not fastpath.HAVE_NUMBA, reason="numba extra not installed")
 
 PLANT = {"plant.position_noise": 2e-5, "plant.velocity_noise": 1e-3, "plant.encoder_ppr": 5000,
-         "plant.torque_limit": 1.0, "plant.payload.schedule": [[0.6, 2.0], [1.2, 0.0]],
+         "plant.torque_limit": 6.0, "plant.payload.schedule": [[0.6, 2.0], [1.2, 0.0]],
          "seed": 3}
 
 

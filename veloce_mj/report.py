@@ -505,7 +505,8 @@ def _fig53(results: dict, path: Path) -> None:
     ax.set_title("Fig 5.3 regenerated: MRAC-PD (IO), single moves to several targets "
                  "(dashed: desired)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, ncol=3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8, ncol=3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -542,7 +543,10 @@ def _fig615(results: dict, path: Path) -> list[str]:
         ax.set_ylabel("x - x_d [mm]")
         ax.set_title(what, fontsize=10)
         ax.grid(True, alpha=0.3)
-    axes[0].legend(fontsize=8)
+    for ax in axes:
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+            break
     fig.suptitle("Fig 6.15 regenerated: L1-FF FO adaptation, payload disturbance on x")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -652,6 +656,7 @@ def discussion(results: dict) -> list[str]:
             th = THESIS[t.number][label][4] / THESIS[t.number][t.io_label][4]
             fo_lines.append(f"Table {t.number} {label}{' (vs q_m)' if t.mrac else ''}: "
                             f"{_ratio(a, b)} vs {th:.2f}")
+    pd_l1_1ms = rm("l1_ff_io", p=PERIODS[0], extra="+pd_ff")
     moved = []  # cases whose RMSE_c moves by more than 10 % between 1 ms and 0.1 ms
     for t in TABLES:
         for _, f in t.rows:
@@ -682,9 +687,13 @@ def discussion(results: dict) -> list[str]:
         f"{_fmt(l1)} mm nominal and {_fmt(rm('l1_ff_io_payload'))} mm with the payload.",
         "- **MRAC-PD units and epsilon.** Eq 5.5 adds q_c (rad) to torques; we read it with an "
         "explicit k_c = 1 N m/rad (the law as printed) and b_m = omega_0^2. epsilon is not "
-        "given: below about 1e-6 the normalized rate explodes and the run diverges "
-        "(benchmarks/sweep_mrac_epsilon.py); the value used sits inside the stable window. "
-        "Other readings would change the numbers; the thesis gives no way to decide.",
+        "given: the sweep (benchmarks/sweep_mrac_epsilon.py, 1e-8..1 at 1 and 0.1 ms, nominal "
+        "and payload) finds runs diverging or running away for epsilon <= 3e-6, 77 N m spikes "
+        "at the payload toggles at 1e-5, and a window common to all cases from 3.2e-5 up "
+        "(large epsilon is always stable but switches the adaptation off); the value used, "
+        f"{_epsilon():g}, sits half a decade inside it. It was not chosen to match the thesis "
+        "(smaller values give smaller errors vs q_m, down to the stability edge). Other "
+        "readings of the law would change the numbers; the thesis gives no way to decide.",
         "- **IUE.** "
         + (f"Ours vs the thesis: MRAC-PD nominal {_fmt(iue('mrac_pd_io'))} vs 26.27 N m s, "
            f"payload {_fmt(iue('mrac_pd_io_payload'))} vs 99.79; L1-FF nominal "
@@ -702,6 +711,8 @@ def discussion(results: dict) -> list[str]:
         "1 ms and 0.1 ms "
         + ("these cases move by more than 10 % (RMSE_c): " + "; ".join(moved) + "."
            if moved else "no case moves by more than 10 % in RMSE_c.")
+        + f" (PD-FF on the T = 0.2 s trajectory: {_fmt(pd_l1_1ms)} -> {_fmt(pd_l1)} mm;"
+        " at errors of hundredths of a mm the zero-order-hold delay of the feedback shows.)"
         + " The stiff parts of L1-FF (K = 3000, gamma = 1e6) are discretized exactly; the "
         "predictor also integrates the measured r with a first-order hold (a zero-order hold "
         "lags the predictor one sample behind the measurement, which at 1 ms is 3x its "

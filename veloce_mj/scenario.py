@@ -61,6 +61,8 @@ SCHEMA: dict[str, Any] = {
         "control_period": _num(1e-3, 0, 0.1, True, "s; a multiple of the timestep"),
         "record_every": Key((int,), 1, lo=1, doc="record every n-th control tick"),
         "loop_gap_tolerance": _num(1e-3, 0, None, True, "m; above it the run diverged"),
+        "max_tracking_error": _num(0.05, 0, None, True,
+                                   "m; a Cartesian error above it stops the run (runaway)"),
         "stop_on_warning": Key((bool,), True),
         "fast_path": Key((bool,), True, doc="use the compiled control path when available"),
     },

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from veloce_mj import controller as ctl
-from veloce_mj.errors import DivergenceError
+from veloce_mj.errors import DivergenceError, ScenarioError
 from veloce_mj.model import VeloceModel
 from veloce_mj.plant import Payload, PlantOptions, Sensors, apply_model_effects, limit_torque
 from veloce_mj.scenario import Scenario, payload_schedule
@@ -312,6 +312,9 @@ def _simulate(scenario, model_path, progress, controller, observer) -> Simulatio
         m.opt.timestep = sim["timestep"]
     dt_phys, dt_c = m.opt.timestep, sim["control_period"]
     n_sub = int(round(dt_c / dt_phys))
+    if n_sub < 1 or abs(dt_c / dt_phys - n_sub) > 1e-6:
+        raise ScenarioError(f"simulation.control_period: expected a multiple of the physics "
+                            f"timestep {dt_phys:g} s, got {dt_c:g} s")
     dt_c = n_sub * dt_phys
     plant = PlantOptions.from_scenario(scenario["plant"])
     apply_model_effects(m, vm.ids, plant)
@@ -388,8 +391,14 @@ def _advance(m, d, vm, loop, events, n_ticks, n_sub, sim, progress, observer, re
             raise DivergenceError(d.time, f"loop gap {gap:.3e} m above tolerance {tol:.1e} m")
         if sim["stop_on_warning"] and (w := _warnings(d)):
             raise DivergenceError(d.time, f"MuJoCo warning: {w}")
+        loop.sync()
+        if recorder.n:
+            err = float(np.linalg.norm(recorder.cols["X"][recorder.n - 1]
+                                       - recorder.cols["X_d"][recorder.n - 1]))
+            if err > sim["max_tracking_error"]:
+                raise DivergenceError(d.time, f"Cartesian tracking error {1e3 * err:.1f} mm "
+                                              f"above {1e3 * sim['max_tracking_error']:.0f} mm")
         if observer is not None:
-            loop.sync()
             for i in range(fed, recorder.n):
                 observer.on_record(recorder.cols, recorder.signals, i)
             fed = recorder.n

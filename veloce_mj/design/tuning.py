@@ -708,6 +708,19 @@ class _Logged:
         return costs
 
 
+def _truncate_evaluations(path: Path, iterations: int) -> None:
+    """Drop logged evaluations past the checkpoint (an iteration interrupted after its runs
+    but before its checkpoint is evaluated again on resume)."""
+    if not path.exists():
+        return
+    with path.open(newline="") as f:
+        rows = list(csv.reader(f))
+    keep = rows[:1] + [r for r in rows[1:] if r and r[0].isdigit() and int(r[0]) <= iterations]
+    if len(keep) != len(rows):
+        with path.open("w", newline="") as f:
+            csv.writer(f).writerows(keep)
+
+
 def _read_evaluations(path: Path) -> list[tuple[int, float]]:
     if not path.exists():
         return []
@@ -859,6 +872,7 @@ def tune(scenario_path: str | os.PathLike, params: Sequence[str] | None = None,
     if resume:
         done = (pso.load_checkpoint(ckpt).n_iterations if method == "pso"
                 else pickle.loads(ckpt.read_bytes())["iteration"])
+        _truncate_evaluations(eval_csv, done)
     catch = (DivergenceError, FloatingPointError, ParameterError)
     if workers == 1:
         evaluator = pso.SerialEvaluator(cost, catch=catch)

@@ -128,3 +128,15 @@ def test_pinocchio_feedforward_pd_tracks_appendix6_sub_millimetre():
     assert r.status == "completed"
     assert m["rmse_cartesian_mm"] < 0.1  # sub-millimetre (engine notes: ~0.04 mm)
     assert m["max_torque_nm"] < 127
+
+
+def test_runaway_stops_as_diverged():
+    r = simulate(make(duration=1.5), controller=PD(kp=1.0, kd=0.1))  # too weak: the robot falls
+    assert r.status == "diverged" and "tracking error" in r.message
+
+
+def test_control_period_below_physics_step_rejected():
+    from veloce_mj.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match="multiple of the physics timestep"):
+        simulate(make(duration=0.1, **{"simulation.control_period": 2e-4}), controller=PD())

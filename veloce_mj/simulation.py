@@ -115,11 +115,30 @@ class SimulationResult:
         out["saturation_time_s"] = metrics.saturation_time(self.t, self.torque_cmd,
                                                            self.torque_limit)
         out["max_loop_gap_m"] = float(np.max(self.loop_gap)) if len(self.t) else 0.0
+        if "q_m" in self.signals and len(self.t):
+            out.update(self._reference_model_metrics(window))
         out["status"] = self.status
         out["duration_s"] = float(self.t[-1]) if len(self.t) else 0.0
         if self.stop_time is not None:
             out["stop_time_s"] = self.stop_time
         return out
+
+
+    def _reference_model_metrics(self, window) -> dict[str, float]:
+        """Errors against the reference-model output q_m (MRAC: the thesis' tables match these;
+        keys ``*_vs_qm_*``), Cartesian through the forward kinematics of q_m."""
+        from veloce_mj import kinematics, metrics
+
+        q_m = self.signals["q_m"]
+        try:
+            X_m = kinematics.fk(q_m, guess=self.X_d)
+        except Exception:  # noqa: BLE001 - a diverged q_m has no pose: report joints only
+            X_m = np.full_like(self.X, np.nan)
+        m = metrics.tracking_metrics(self.t, self.q, q_m, self.X, X_m, self.torque, window=window)
+        keys = ("iae_joint_deg_s", "itae_joint_deg_s2", "rmse_joint_deg", "iae_cartesian_mm_s",
+                "itae_cartesian_mm_s2", "rmse_cartesian_mm")
+        return {k.replace("_joint_", "_joint_vs_qm_").replace("_cartesian_", "_cartesian_vs_qm_"):
+                m[k] for k in keys}
 
 
 def _replace(obj, **changes):
@@ -164,6 +183,11 @@ def feedforward_along(dyn, traj: Trajectory) -> np.ndarray:
 
 _FF_CACHE: dict = {}
 _FF_CACHE_SIZE = 8
+
+
+def clear_feedforward_cache() -> None:
+    """Forget every memoized feed-forward (see :func:`cached_feedforward`)."""
+    _FF_CACHE.clear()
 
 
 def cached_feedforward(model_name: str, params, traj: Trajectory):

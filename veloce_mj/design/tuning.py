@@ -26,9 +26,9 @@ overridden (``controller.params.<name> = value``) and, optionally, a shorter dur
   controllers themselves (:func:`register_controllers`).
 * **Feed-forward cache.** Model-based feed-forward (``needs_feedforward`` controllers, e.g.
   PD-FF) is the same for every particle: same trajectory, same nominal model. A run spends
-  about half its time computing it (0.86 of 1.6 s for the 10.5 s PD-FF run), so each worker
-  process computes it once per (nominal model, parameters, trajectory) and reuses it
-  (:class:`CachedFeedforward`); the result is bitwise the same as an uncached run (tested).
+  about half its time computing it (0.86 of 1.6 s for the 10.5 s PD-FF run); the engine
+  memoizes it per process (:func:`veloce_mj.simulation.cached_feedforward`), so each worker
+  computes it once; the result is bitwise the same as an uncached run (tested).
 
 Search: ``method="pso"`` is the global-best PSO of thesis appendix 5 (:mod:`veloce_mj.design.
 pso`, Table 5.1 defaults: 12 particles, 80 iterations, inertia 0.8, c1 1.6, c2 1.4), seeded
@@ -50,7 +50,6 @@ from __future__ import annotations
 
 import copy
 import csv
-import hashlib
 import json
 import math
 import os
@@ -59,7 +58,7 @@ import re
 import time
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -80,62 +79,6 @@ METHODS = ("pso", "cma")
 Progress = Callable[[int, float], None]
 
 
-# --------------------------------------------------------------------------- feed-forward cache
-
-_FF_CACHE: dict[tuple, tuple[Any, np.ndarray]] = {}
-_FF_CACHE_SIZE = 4
-
-
-def _trajectory_key(traj) -> str:
-    h = hashlib.sha1()
-    for a in (traj.t, traj.q, traj.q_dot, traj.q_ddot):
-        h.update(np.ascontiguousarray(a).tobytes())
-    return h.hexdigest()
-
-
-class CachedFeedforward(ctl.Controller):
-    """Wraps a controller so the engine's feed-forward precompute is done once per process.
-
-    The engine computes the feed-forward only for controllers with ``needs_feedforward``;
-    this wrapper says it needs none, and in :meth:`reset` fills the context's
-    ``feedforward`` and ``dynamics`` itself, from a per-process cache keyed by (nominal
-    model name, nominal parameters, trajectory contents), with the engine's own functions
-    (:func:`veloce_mj.simulation.nominal_dynamics`, :func:`~veloce_mj.simulation.
-    feedforward_along`), so the run is bitwise the one the engine would make.
-
-    Args:
-        inner: the controller to run.
-        feedforward_model: the scenario's ``controller.feedforward_model``.
-    """
-
-    needs_feedforward = False
-
-    def __init__(self, inner: ctl.Controller, feedforward_model: str):
-        self.inner = inner
-        self.feedforward_model = feedforward_model
-
-    def reset(self, context: ctl.ControlContext) -> None:
-        if self.inner.needs_feedforward:
-            from veloce_mj.simulation import feedforward_along, nominal_dynamics
-
-            key = (self.feedforward_model, context.params, _trajectory_key(context.trajectory))
-            hit = _FF_CACHE.get(key)
-            if hit is None:
-                dyn = nominal_dynamics(self.feedforward_model, context.params)
-                hit = (dyn, feedforward_along(dyn, context.trajectory))
-                while len(_FF_CACHE) >= _FF_CACHE_SIZE:
-                    _FF_CACHE.pop(next(iter(_FF_CACHE)))
-                _FF_CACHE[key] = hit
-            context = replace(context, dynamics=hit[0], feedforward=hit[1])
-        self.inner.reset(context)
-
-    def __call__(self, t, q, q_dot):
-        return self.inner(t, q, q_dot)
-
-    def signals(self):
-        return self.inner.signals()
-
-
 def register_controllers() -> None:
     """Register the controllers in this process (worker processes need it too).
 
@@ -150,21 +93,21 @@ def register_controllers() -> None:
 
 
 def simulate_cached(scenario: Scenario, cache_feedforward: bool = True):
-    """:func:`veloce_mj.simulation.simulate` with the per-process feed-forward cache.
+    """:func:`veloce_mj.simulation.simulate` in a worker: registers the controllers first.
+
+    The engine memoizes the feed-forward per process
+    (:func:`veloce_mj.simulation.cached_feedforward`); ``cache_feedforward=False`` empties
+    that cache first, to check that caching changes nothing.
 
     Returns:
         The :class:`~veloce_mj.simulation.SimulationResult`.
     """
-    from veloce_mj.simulation import simulate
+    from veloce_mj.simulation import clear_feedforward_cache, simulate
 
     register_controllers()
     if not cache_feedforward:
-        return simulate(scenario)
-    c = scenario["controller"]
-    inner = ctl.create(c["name"], c["params"])
-    if not inner.needs_feedforward:  # nothing to cache: no wrapper call per tick
-        return simulate(scenario, controller=inner)
-    return simulate(scenario, controller=CachedFeedforward(inner, c["feedforward_model"]))
+        clear_feedforward_cache()
+    return simulate(scenario)
 
 
 # --------------------------------------------------------------------------- cost
@@ -930,7 +873,7 @@ def tune(scenario_path: str | os.PathLike, params: Sequence[str] | None = None,
 
 
 __all__ = [
-    "ALPHA1", "ALPHA2", "DIVERGED_PENALTY", "CachedFeedforward", "Evaluation", "ScenarioCost",
+    "ALPHA1", "ALPHA2", "DIVERGED_PENALTY", "Evaluation", "ScenarioCost",
     "TuneResult", "cma_minimize", "cma_resume", "dump_toml", "parse_bounds", "parse_params",
     "plot_convergence", "register_controllers", "run_cost", "scenario_duration",
     "simulate_cached", "tune", "tuned_scenario_text",

@@ -287,3 +287,123 @@ class MracPD(Controller):
                 "theta1": self._theta_k[:4], "theta2": self._theta_k[4:],
                 "phi1": self._phi[:4], "phi2": self._phi[4:], "q_m": self._qm_k,
                 "q_m_dot": self._vm_k, "e_m": self._e}
+
+    # ------------------------------------------------------------------ compiled path
+    def kernel(self):
+        """Compiled fast path (:mod:`veloce_mj.fastpath`): :func:`mrac_pd_step` on a copy of
+        the state set by :meth:`reset` (a compiled run does not update the attributes)."""
+        from veloce_mj.fastpath import HAVE_NUMBA, Kernel, njit_cached
+
+        if not HAVE_NUMBA:
+            return None
+        fo = self._fo
+        m = 0 if fo is None else fo.n_modes
+        params = [self.kp, self.kd, self.command_gain, self._gam, self._eps, self.theta0,
+                  self._P.reshape(-1), self._PT.reshape(-1), self._g0, self._g1, self._s0,
+                  [self.ctx.dt, float(fo is not None), m, 0.0 if fo is None else fo.discrete.d]]
+        state = np.zeros(_MS_X + 16 * m)
+        state[_MS_XM:_MS_XM + 4], state[_MS_XM + 4:_MS_XM + 8] = self._qm, self._vm
+        state[_MS_ZF:_MS_ZF + 16] = self._zf.reshape(-1)
+        state[_MS_THETA:_MS_THETA + 8] = self._theta
+        if fo is not None:
+            x, ad, bd, c, _ = fo.kernel_args()
+            state[_MS_X:] = x.reshape(-1).view(np.float64)
+            params += [np.ascontiguousarray(a).view(np.float64) for a in (ad, bd, c)]
+        params = np.concatenate(params)
+        assert len(params) == _MP_FO + 6 * m
+        table = np.ascontiguousarray(self._q_c, dtype=np.float64)
+        return Kernel(njit_cached(mrac_pd_step), state, params, table, n_signals=40)
+
+
+# Layout of the compiled path (mrac_pd_step), offsets into the float64 arrays.
+# params: kp, kd, command_gain (4,) each; gamma, epsilon, theta_0 (8,) each, stacked
+# [theta_1 x4, theta_2 x4]; P and P^T (2x2 row-major: the exact discretization of the
+# reference model / sensitivity filters), g0, g1 (reference model, FOH input) and s0
+# (sensitivity filters, ZOH input), (2,) each; the scalars dt, fo (1.0: fractional
+# adaptation), m (modes of the FO integrator), d (its feed-through); then, FO only, the modal
+# coefficients ad, bd, c, (m,) complex each as (re, im) pairs (float64 views of complex128).
+_MP_KP, _MP_KD, _MP_KC, _MP_GAM, _MP_EPS, _MP_TH0 = 0, 4, 8, 12, 20, 28
+_MP_P, _MP_PT, _MP_G0, _MP_G1, _MP_S0 = 36, 40, 44, 46, 48
+_MP_DT, _MP_ISFO, _MP_M, _MP_D, _MP_FO = 50, 51, 52, 53, 54
+# state: x_m = (q_m, q_m_dot) as (2, 4) row-major (reference model); the sensitivity filters
+# (phi, phi_dot) as (8, 2) row-major, channels [q_dot x4, q x4]; theta (8,); scratch: rates
+# (8,), FO output (8,), x_m[k+1] (2, 4), filter product (8, 2); then, FO only, the modal state
+# (8, m) complex as (re, im) pairs.
+_MS_XM, _MS_ZF, _MS_THETA, _MS_RATE, _MS_FOY, _MS_XMN, _MS_ZT, _MS_X = \
+    0, 8, 24, 32, 40, 48, 56, 72
+
+
+def mrac_pd_step(k, t, q, q_dot, tau, state, params, table, sig):
+    """Kernel form of :meth:`MracPD.__call__`, operation for operation (layouts above).
+
+    table: q_c = q_d per tick (n_ticks, 4). sig (40,): tau_pd, tau_ff, tau_adaptive, theta1,
+    theta2, phi1, phi2, q_m, q_m_dot, e_m (the order of :meth:`MracPD.signals`).
+    The two matrix products call ``np.dot`` like the numpy code (numba calls BLAS through
+    scipy): the same BLAS kernel rounds the same way (it uses FMAs, which a plain
+    ``a * b + c * d`` does not reproduce). The FO modal step is the arithmetic of
+    :func:`veloce_mj.fractional.kernels.step_loops` (the reference's numba backend).
+    """
+    xm = state[_MS_XM:_MS_XM + 8].reshape((2, 4))
+    zf = state[_MS_ZF:_MS_ZF + 16].reshape((8, 2))
+    theta = state[_MS_THETA:_MS_THETA + 8]
+    rate = state[_MS_RATE:_MS_RATE + 8]
+    e = sig[36:40]
+    # outputs at t_k (they depend on past inputs only)
+    for j in range(4):
+        sig[28 + j] = xm[0, j]
+        sig[32 + j] = xm[1, j]
+        e[j] = q[j] - xm[0, j]
+    # normalized MIT rates (eqs 3.20-3.21), channels [theta_1 x4, theta_2 x4]
+    for c in range(8):
+        phi = zf[c, 0]
+        sig[20 + c] = phi
+        rate[c] = phi / (phi * phi + params[_MP_EPS + c]) * e[c % 4] * params[_MP_GAM + c]
+    fo = params[_MP_ISFO] != 0.0
+    if fo:  # theta(t_k) = D^-beta(rate) from past rates, + theta_0
+        m = int(params[_MP_M])
+        d = params[_MP_D]
+        x = state[_MS_X:_MS_X + 16 * m].view(np.complex128).reshape((8, m))
+        ad = params[_MP_FO:_MP_FO + 2 * m].view(np.complex128)
+        bd = params[_MP_FO + 2 * m:_MP_FO + 4 * m].view(np.complex128)
+        cc = params[_MP_FO + 4 * m:_MP_FO + 6 * m].view(np.complex128)
+        for ch in range(8):
+            uc = rate[ch]
+            acc = 0.0
+            for i in range(m):
+                xi = x[ch, i]
+                acc += cc[i].real * xi.real - cc[i].imag * xi.imag
+                x[ch, i] = ad[i] * xi + bd[i] * uc
+            state[_MS_FOY + ch] = acc + d * uc
+        for c in range(8):
+            theta[c] = state[_MS_FOY + c] + params[_MP_TH0 + c]
+    for c in range(8):
+        sig[12 + c] = theta[c]
+    # control law (5.5)
+    for j in range(4):
+        tau_ad = params[_MP_KC + j] * table[k, j]
+        tau_ad -= theta[j] * q_dot[j]
+        tau_ad -= theta[4 + j] * q[j]
+        tau_pd = -(params[_MP_KP + j] * e[j] + (q_dot[j] - xm[1, j]) * params[_MP_KD + j])
+        sig[j] = tau_pd
+        sig[4 + j] = 0.0
+        sig[8 + j] = tau_ad
+        tau[j] = tau_ad + tau_pd
+    # advance the states to t_{k+1}
+    if not fo:  # exact ZOH of 1/s
+        dt = params[_MP_DT]
+        for c in range(8):
+            theta[c] += rate[c] * dt
+    xm_new = state[_MS_XMN:_MS_XMN + 8].reshape((2, 4))
+    np.dot(params[_MP_P:_MP_P + 4].reshape((2, 2)), xm, xm_new)
+    kn = k + 1 if k + 1 < table.shape[0] else k
+    for j in range(4):
+        qc = table[k, j]
+        dq = table[kn, j] - qc
+        for r in range(2):
+            xm[r, j] = xm_new[r, j] + params[_MP_G0 + r] * qc + params[_MP_G1 + r] * dq
+    ztmp = state[_MS_ZT:_MS_ZT + 16].reshape((8, 2))
+    np.dot(zf, params[_MP_PT:_MP_PT + 4].reshape((2, 2)), ztmp)
+    for c in range(8):  # sensitivity filters, ZOH input [q_dot, q]
+        zin = q_dot[c] if c < 4 else q[c - 4]
+        for r in range(2):
+            zf[c, r] = zin * params[_MP_S0 + r] + ztmp[c, r]

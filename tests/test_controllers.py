@@ -295,4 +295,7 @@ def test_every_thesis_scenario_loads():
     for n in names:
         s = scenario.load(SCEN / f"{n}.toml")
         ctl.create(s["controller"]["name"], s["controller"]["params"])
-        assert s["simulation"]["control_period"] == 1e-4
+        # MRAC-PD at 1 kHz on the 0.5 ms physics step (converged); L1-FF at 0.1 ms / 0.1 ms
+        # (its metrics still move with the physics step), see scenarios/README.md.
+        expected = (1e-3, None) if n.startswith(("mrac", "single")) else (1e-4, 1e-4)
+        assert (s["simulation"]["control_period"], s["simulation"]["timestep"]) == expected

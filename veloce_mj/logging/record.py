@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from veloce_mj.logging.encode import key, varint
+
 SCHEMA_NAME = "veloce.RecordBlock"
 SIGNAL_PREFIX = "signals/"
 
@@ -30,26 +32,13 @@ _OPTIONAL, _REPEATED = 1, 3
 _DOUBLE, _UINT64, _STRING, _MESSAGE, _UINT32 = 1, 4, 9, 11, 13
 
 
-def varint(value: int) -> bytes:
-    """Protobuf base-128 varint of a non-negative integer."""
-    out = bytearray()
-    while value >= 0x80:
-        out.append((value & 0x7F) | 0x80)
-        value >>= 7
-    out.append(value)
-    return bytes(out)
-
-
-def _key(number: int, wire: int) -> bytes:
-    return varint((number << 3) | wire)
-
 
 def _len_field(number: int, payload: bytes) -> bytes:
-    return _key(number, _LEN) + varint(len(payload)) + payload
+    return key(number, _LEN) + varint(len(payload)) + payload
 
 
 def _int_field(number: int, value: int) -> bytes:
-    return _key(number, _VARINT) + varint(value)
+    return key(number, _VARINT) + varint(value)
 
 
 def _field_descriptor(name: str, number: int, label: int, ftype: int,

@@ -79,6 +79,7 @@ import numpy as np
 from controllers.discrete import RationalFilter, check_rational, first_order_zoh, zoh_foh
 from controllers.mrac_pd import check_order, fractional_integrator
 from controllers.projection import ProjectionSet
+from controllers.validation import positive
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import FractionalError, ParameterError
 
@@ -310,17 +311,17 @@ class L1FeedForward(Controller):
         self.k = _diag(k, "k (K)")
         if np.any(self.k < 0):
             raise ParameterError(f"k (K) must be >= 0, got {k!r}")
-        self.gamma = _scalar(gamma, "gamma")
+        self.gamma = positive(gamma, "gamma")
         self.p = self.q / (-2.0 * self.a_m)  # A_m^T P + P A_m = -Q, diagonal
-        self.theta_set = ProjectionSet(_scalar(theta_max, "theta_max"), eps_theta)
-        self.sigma_set = ProjectionSet(_scalar(sigma_max, "sigma_max"), eps_theta)
+        self.theta_set = ProjectionSet(positive(theta_max, "theta_max"), eps_theta)
+        self.sigma_set = ProjectionSet(positive(sigma_max, "sigma_max"), eps_theta)
         self.adaptation_order = check_order(adaptation_order, "adaptation_order")
-        self.y_db = _scalar(y_db, "y_db")
-        self.omega_min = _scalar(omega_min, "omega_min")
-        self.omega_max = _scalar(omega_max, "omega_max")
+        self.y_db = positive(y_db, "y_db")
+        self.omega_min = positive(omega_min, "omega_min")
+        self.omega_max = positive(omega_max, "omega_max")
         self._adapt_approx = fractional_integrator(self.adaptation_order, self.y_db,
                                                    self.omega_min, self.omega_max)
-        self.filter_cutoff = _scalar(filter_cutoff, "filter_cutoff")
+        self.filter_cutoff = positive(filter_cutoff, "filter_cutoff")
         self.filter_order = check_order(filter_order, "filter_order")
         self._filter_approx = None
         self.filter_num = self.filter_den = None
@@ -398,12 +399,214 @@ class L1FeedForward(Controller):
                 "theta_hat": c.theta_k, "sigma_hat": c.sigma_k, "eta_hat": c.eta,
                 "r": self._r, "r_hat": c.r_hat_k, "r_tilde": c.r_tilde, "r_norm": self._norm_out}
 
+    def kernel(self):
+        """Compiled fast path (:mod:`veloce_mj.fastpath`): :func:`l1_ff_step` on a copy of
+        the state set by :meth:`reset` (a compiled run does not update the attributes)."""
+        from veloce_mj.fastpath import HAVE_NUMBA, Kernel, njit_cached
 
-def _scalar(value, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ParameterError(f"{name} must be finite and > 0, got {value!r}")
-    return v
+        if not HAVE_NUMBA:
+            return None
+        c = self.core
+
+        def c64(z):  # complex array as (re, im) float pairs
+            return np.ascontiguousarray(z, dtype=np.complex128).view(np.float64)
+
+        sets = [[st.theta_max ** 2, st._scale, st._r2, st.radius]
+                for st in (c.theta_set, c.sigma_set)]
+        kind = _FILTER_KINDS.index(c.filter_kind)
+        m_a = 0 if c._fo is None else c._fo.n_modes
+        n_f, d_f, fa, fb = 0, 0.0, 0.0, 0.0
+        state_f, params_f = [], []
+        if c.filter_kind == "first_order":
+            fa, fb = c._fa, c._fb
+            state_f = [c._fx]
+        elif c.filter_kind == "rational":
+            rf = c._rf
+            n_f = rf.x.shape[1]
+            state_f = [rf.x.reshape(-1), np.zeros(4 * n_f)]
+            params_f = [rf.phi_t.reshape(-1), rf.g0, rf.c]
+        else:
+            x, ad, bd, cf, d_f = c._ff.kernel_args()
+            n_f = c._ff.n_modes
+            state_f = [c64(x).reshape(-1)]
+            params_f = [c64(ad), c64(bd), c64(cf)]
+        params = [self.lam, self.a_m, c.K, c._a, c._b, c._g, c.P,
+                  [c.gamma * c.dt, c.gamma, float(c.norm_kind == "truncated"), *sets[0],
+                   *sets[1], kind, fa, fb, m_a, n_f, d_f, 0.0]]
+        state = [c.r_hat, c._r_prev, c.theta, c.sigma, c.eta, c.tau_ad,
+                 [float(c._started), c.norm], np.zeros(4 + 8 + 16)]
+        assert sum(np.size(a) for a in params) == _LP_VAR
+        assert sum(np.size(a) for a in state) == _LS_VAR
+        if m_a:
+            x, ad, bd, _, _ = c._fo.kernel_args()
+            params += [c64(ad), c64(bd), c64(c._fo_c)]
+            state += [c64(x).reshape(-1)]
+        params = np.concatenate(params + params_f)
+        state = np.concatenate(state + state_f)
+        table = np.ascontiguousarray(np.hstack([self._q_d, self._qd_d, self._ff]))
+        return Kernel(njit_cached(l1_ff_step), state, params, table, n_signals=37)
+
+
+_FILTER_KINDS = ("first_order", "rational", "fractional")
+# Layout of the compiled path (l1_ff_step), offsets into the float64 arrays.
+# params: Lambda, A_m, K, the predictor's a, b, g (g includes K) and P, (4,) each; the scalars
+# gamma dt, gamma, truncated (1.0: ||r_t|| is the running maximum), the two projection sets
+# (theta, sigma) as (theta_max^2, 1/(eps theta_max^2), radius^2, radius) each, the filter kind
+# (index in _FILTER_KINDS), the first-order filter's a and b, m_a (modes of the FO
+# adaptation integrator, 0: integer order), n_f (order of the rational filter or modes of the
+# FO filter), d_f (the FO filter's feed-through), padding; then (variable part) the FO
+# adaptation coefficients ad, bd, c (m_a,) complex each, then the filter's: rational phi^T
+# (n_f, n_f) row-major, g0 (n_f,), c (n_f,); FO ad, bd, c (n_f,) complex each. Complex arrays
+# are (re, im) pairs (float64 views of complex128).
+_LP_LAM, _LP_AM, _LP_K, _LP_A, _LP_B, _LP_G, _LP_P = 0, 4, 8, 12, 16, 20, 24
+_LP_GDT, _LP_GAMMA, _LP_TRUNC, _LP_SETS = 28, 29, 30, 31  # sets: 31-34 theta, 35-38 sigma
+_LP_KIND, _LP_FA, _LP_FB, _LP_MA, _LP_NF, _LP_DF, _LP_VAR = 39, 40, 41, 42, 43, 44, 46
+# state: r_hat, r_prev, (theta_hat, sigma_hat) (2, 4), eta_hat, Gamma_ad, (4,) each; started,
+# ||r_t||; scratch: y (4,), projected rates (2, 4), FO-adaptation output (8,) complex; then
+# (variable part) the FO adaptation's modal state (8, m_a) complex; then the filter's: first
+# order x (4,); rational x (4, n_f) and a product (4, n_f); FO modal state (4, n_f) complex.
+_LS_RHAT, _LS_RPREV, _LS_EST, _LS_ETA, _LS_TAU, _LS_STARTED, _LS_NORM = 0, 4, 8, 16, 20, 24, 25
+_LS_Y, _LS_U, _LS_ACC, _LS_VAR = 26, 30, 38, 54
+
+
+def l1_ff_step(k, t, q, q_dot, tau, state, params, table, sig):
+    """Kernel form of :meth:`L1FeedForward.__call__` and :meth:`L1Core.step`, operation for
+    operation (layouts above).
+
+    table: q_d, q_dot_d, Gamma_FF per tick (n_ticks, 12). sig (37,): tau_pd, tau_ff,
+    tau_adaptive, theta_hat, sigma_hat, eta_hat, r, r_hat, r_tilde, r_norm (the order of
+    :meth:`L1FeedForward.signals`). Where the numpy code calls ``np.dot`` (the projection's
+    inner products, the FO adaptation's output, the rational filter) so does this one (numba
+    calls BLAS through scipy), so that the same BLAS kernel rounds the same way; the modal
+    steps are the arithmetic of :func:`veloce_mj.fractional.kernels.step_loops`.
+    """
+    r = sig[24:28]
+    for j in range(4):
+        r[j] = (q_dot[j] - table[k, 4 + j]) + (q[j] - table[k, j]) * params[_LP_LAM + j]
+    # ---- L1Core.step
+    r_hat = state[_LS_RHAT:_LS_RHAT + 4]
+    r_prev = state[_LS_RPREV:_LS_RPREV + 4]
+    eta = state[_LS_ETA:_LS_ETA + 4]
+    tau_ad = state[_LS_TAU:_LS_TAU + 4]
+    if state[_LS_STARTED] != 0.0:  # predictor (6.8) from t_{k-1} to t_k, exact (FOH on r)
+        for j in range(4):
+            rh = r_hat[j] * params[_LP_A + j]
+            rh += (r[j] - r_prev[j]) * params[_LP_G + j]
+            rh += ((params[_LP_K + j] * r_prev[j] + tau_ad[j]) - eta[j]) * params[_LP_B + j]
+            r_hat[j] = rh
+    else:
+        r_hat[:] = r  # r_hat(0) = r(0)
+        state[_LS_STARTED] = 1.0
+    r_prev[:] = r
+    n_inst = abs(r[0])  # max |r_i| (NaN propagates, as np.max)
+    for j in range(1, 4):
+        a = abs(r[j])
+        if a > n_inst or a != a:
+            n_inst = a
+    n = state[_LS_NORM]
+    if params[_LP_TRUNC] == 0.0 or n_inst > n:
+        n = n_inst
+    state[_LS_NORM] = n
+    sig[36] = n
+    m_a = int(params[_LP_MA])
+    if m_a:  # estimates at t_k = FO-integrator output from past inputs, clipped to Omega_1
+        x_a = state[_LS_VAR:_LS_VAR + 16 * m_a].view(np.complex128).reshape((8, m_a))
+        c_a = params[_LP_VAR + 4 * m_a:_LP_VAR + 6 * m_a].view(np.complex128)
+        acc = state[_LS_ACC:_LS_ACC + 16].view(np.complex128)
+        np.dot(x_a, c_a, acc)
+        for c in range(8):
+            state[_LS_EST + c] = acc[c].real
+        for s in range(2):
+            est = state[_LS_EST + 4 * s:_LS_EST + 4 * s + 4]
+            tt = np.dot(est, est)
+            if tt > params[_LP_SETS + 4 * s + 2]:
+                f = params[_LP_SETS + 4 * s + 3] / math.sqrt(tt)
+                for j in range(4):
+                    est[j] *= f
+    for j in range(4):
+        theta, sigma = state[_LS_EST + j], state[_LS_EST + 4 + j]
+        sig[32 + j] = r_hat[j] - r[j]  # r_tilde
+        sig[12 + j] = theta
+        sig[16 + j] = sigma
+        sig[28 + j] = r_hat[j]
+        eta[j] = theta * n + sigma
+        sig[20 + j] = eta[j]
+    # Gamma_ad(t_k) = C(s) eta_hat: output from the filter state, then advance
+    kind = int(params[_LP_KIND])
+    n_f = int(params[_LP_NF])
+    pf = _LP_VAR + 6 * m_a
+    sf = _LS_VAR + 16 * m_a
+    if kind == 0:  # first order
+        fa, fb = params[_LP_FA], params[_LP_FB]
+        for j in range(4):
+            fx = state[sf + j]
+            tau_ad[j] = fx
+            state[sf + j] = fx * fa + fb * eta[j]
+    elif kind == 1:  # rational, controllable canonical form (RationalFilter.step)
+        x_f = state[sf:sf + 4 * n_f].reshape((4, n_f))
+        tmp = state[sf + 4 * n_f:sf + 8 * n_f].reshape((4, n_f))
+        phi_t = params[pf:pf + n_f * n_f].reshape((n_f, n_f))
+        g0 = params[pf + n_f * n_f:pf + n_f * n_f + n_f]
+        np.dot(x_f, params[pf + n_f * n_f + n_f:pf + n_f * n_f + 2 * n_f], tau_ad)
+        np.dot(x_f, phi_t, tmp)
+        for ch in range(4):
+            for i in range(n_f):
+                x_f[ch, i] = eta[ch] * g0[i] + tmp[ch, i]
+    else:  # fractional (FractionalFilter.step)
+        x_f = state[sf:sf + 8 * n_f].view(np.complex128).reshape((4, n_f))
+        ad = params[pf:pf + 2 * n_f].view(np.complex128)
+        bd = params[pf + 2 * n_f:pf + 4 * n_f].view(np.complex128)
+        cf = params[pf + 4 * n_f:pf + 6 * n_f].view(np.complex128)
+        d = params[_LP_DF]
+        for ch in range(4):
+            uc = eta[ch]
+            acc_f = 0.0
+            for i in range(n_f):
+                xi = x_f[ch, i]
+                acc_f += cf[i].real * xi.real - cf[i].imag * xi.imag
+                x_f[ch, i] = ad[i] * xi + bd[i] * uc
+            tau_ad[ch] = acc_f + d * uc
+    # adaptation rates y = P r_tilde (sigma), P r_tilde ||r_t|| (theta), projected
+    y = state[_LS_Y:_LS_Y + 4]
+    for j in range(4):
+        y[j] = params[_LP_P + j] * sig[32 + j]
+    gain = params[_LP_GDT] if m_a == 0 else params[_LP_GAMMA]
+    for s in range(2):  # s = 0: theta_hat, 1: sigma_hat
+        est = state[_LS_EST + 4 * s:_LS_EST + 4 * s + 4]
+        u = state[_LS_U + 4 * s:_LS_U + 4 * s + 4]
+        g = gain * n if s == 0 else gain
+        for j in range(4):
+            u[j] = y[j] * g
+        # Proj(est, u) (ProjectionSet.proj), in place
+        tt = np.dot(est, est)
+        ff = (tt - params[_LP_SETS + 4 * s]) * params[_LP_SETS + 4 * s + 1]
+        if not ff < 0.0 and tt != 0.0:
+            ty = np.dot(est, u)
+            if not ty <= 0.0:
+                f = ff * ty / tt
+                for j in range(4):
+                    u[j] -= f * est[j]
+        if m_a == 0:  # exact ZOH of 1/s, then clip onto Omega_1 (ProjectionSet.project_step)
+            for j in range(4):
+                est[j] += u[j]
+            tt = np.dot(est, est)
+            if tt > params[_LP_SETS + 4 * s + 2]:
+                f = params[_LP_SETS + 4 * s + 3] / math.sqrt(tt)
+                for j in range(4):
+                    est[j] *= f
+    if m_a:  # advance the FO integrator with the projected rates (its output is read above)
+        x_a = state[_LS_VAR:_LS_VAR + 16 * m_a].view(np.complex128).reshape((8, m_a))
+        ad = params[_LP_VAR:_LP_VAR + 2 * m_a].view(np.complex128)
+        bd = params[_LP_VAR + 2 * m_a:_LP_VAR + 4 * m_a].view(np.complex128)
+        for ch in range(8):
+            uc = state[_LS_U + ch]
+            for i in range(m_a):
+                x_a[ch, i] = ad[i] * x_a[ch, i] + bd[i] * uc
+    # ---- control law (6.3)
+    for j in range(4):
+        tau_m = params[_LP_AM + j] * r[j]
+        tau_ff = table[k, 8 + j]
+        sig[j] = tau_m
+        sig[4 + j] = tau_ff
+        sig[8 + j] = tau_ad[j]
+        tau[j] = tau_m + tau_ad[j] + tau_ff

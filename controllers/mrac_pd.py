@@ -60,7 +60,7 @@ import math
 import numpy as np
 
 from controllers.discrete import zoh_foh
-from controllers.pd_ff import gain_vector
+from controllers.validation import gain_vector, positive
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import FractionalError, ParameterError
 
@@ -68,16 +68,6 @@ from veloce_mj.errors import FractionalError, ParameterError
 DEFAULT_EPSILON = 1e-4
 #: Reference-model damping (errata: 1/sqrt(2) gives the stated 7.6 ms rise, 4.32 % overshoot).
 DEFAULT_DELTA = 1.0 / math.sqrt(2.0)
-
-
-def _positive(value, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ParameterError(f"{name} must be finite and > 0, got {value!r}")
-    return v
 
 
 def fractional_integrator(beta: float, y_db: float, omega_min: float, omega_max: float):
@@ -93,7 +83,7 @@ def fractional_integrator(beta: float, y_db: float, omega_min: float, omega_max:
 
 
 def check_order(beta, name: str = "order") -> float:
-    b = _positive(beta, name)
+    b = positive(beta, name)
     if b > 1.0:
         raise ParameterError(f"{name} must be in (0, 1] (1 = integer order), got {beta!r}")
     return b
@@ -135,7 +125,7 @@ class MracPD(Controller):
         self.kd = gain_vector(kd, "kd")
         self.gamma1 = gain_vector(gamma1, "gamma1")
         self.gamma2 = gain_vector(gamma2, "gamma2")
-        self.omega0 = _positive(omega0, "omega0 (reference model natural frequency)")
+        self.omega0 = positive(omega0, "omega0 (reference model natural frequency)")
         try:
             self.delta = float(delta)
         except (TypeError, ValueError):
@@ -150,9 +140,9 @@ class MracPD(Controller):
         self.epsilon = eps.copy()
         self.command_gain = gain_vector(command_gain, "command_gain")
         self.order = check_order(order)
-        self.y_db = _positive(y_db, "y_db")
-        self.omega_min = _positive(omega_min, "omega_min")
-        self.omega_max = _positive(omega_max, "omega_max")
+        self.y_db = positive(y_db, "y_db")
+        self.omega_min = positive(omega_min, "omega_min")
+        self.omega_max = positive(omega_max, "omega_max")
         self._approx = fractional_integrator(self.order, self.y_db, self.omega_min,
                                              self.omega_max)
         self.theta0 = np.concatenate([np.broadcast_to(np.asarray(theta1_0, float), (4,)),
@@ -201,6 +191,7 @@ class MracPD(Controller):
         self._zf[4:, 0] = q0 / self.a2m
         self._zin = np.zeros(8)
         self._ztmp = np.zeros((8, 2))
+        self._ztmp2 = np.zeros((8, 2))
         self._theta[:] = self.theta0
         if self._approx is not None:
             from veloce_mj.fractional import FractionalFilter
@@ -268,7 +259,10 @@ class MracPD(Controller):
         xm = self._xm
         xm[0] = qm
         xm[1] = vm
-        np.dot(P, xm, out=self._xm_new)
+        # P @ x_m written out (two products and a sum per element, no BLAS, whose fused
+        # multiply-adds the compiled kernel could not reproduce portably)
+        np.multiply(P[:, :1], xm[0], out=self._xm_new)
+        self._xm_new += np.multiply(P[:, 1:], xm[1], out=self._outer)
         self._xm_new += np.multiply.outer(g0, qc, out=self._outer)
         self._xm_new += np.multiply.outer(g1, dq, out=self._outer)
         qm[:] = self._xm_new[0]
@@ -277,7 +271,8 @@ class MracPD(Controller):
         zin[:4] = q_dot
         zin[4:] = q
         zf = self._zf
-        np.dot(zf, self._PT, out=self._ztmp)
+        np.multiply(zf[:, :1], self._PT[0], out=self._ztmp)  # z_f @ P^T written out, as above
+        self._ztmp += np.multiply(zf[:, 1:], self._PT[1], out=self._ztmp2)
         np.multiply(zin[:, None], self._s0, out=zf)
         zf += self._ztmp
         return self._tau
@@ -299,11 +294,11 @@ class MracPD(Controller):
         fo = self._fo
         m = 0 if fo is None else fo.n_modes
         params = [self.kp, self.kd, self.command_gain, self._gam, self._eps, self.theta0,
-                  self._P.reshape(-1), self._PT.reshape(-1), self._g0, self._g1, self._s0,
+                  self._PT.reshape(-1), self._g0, self._g1, self._s0,
                   [self.ctx.dt, float(fo is not None), m, 0.0 if fo is None else fo.discrete.d]]
+        z = np.vstack([np.column_stack([self._qm, self._vm]), self._zf])
         state = np.zeros(_MS_X + 16 * m)
-        state[_MS_XM:_MS_XM + 4], state[_MS_XM + 4:_MS_XM + 8] = self._qm, self._vm
-        state[_MS_ZF:_MS_ZF + 16] = self._zf.reshape(-1)
+        state[_MS_Z:_MS_Z + 24] = z.reshape(-1)
         state[_MS_THETA:_MS_THETA + 8] = self._theta
         if fo is not None:
             x, ad, bd, c, _ = fo.kernel_args()
@@ -317,20 +312,19 @@ class MracPD(Controller):
 
 # Layout of the compiled path (mrac_pd_step), offsets into the float64 arrays.
 # params: kp, kd, command_gain (4,) each; gamma, epsilon, theta_0 (8,) each, stacked
-# [theta_1 x4, theta_2 x4]; P and P^T (2x2 row-major: the exact discretization of the
-# reference model / sensitivity filters), g0, g1 (reference model, FOH input) and s0
+# [theta_1 x4, theta_2 x4]; P^T (2x2 row-major, P the exact transition matrix shared by the
+# reference model and the sensitivity filters); g0, g1 (reference model, FOH input) and s0
 # (sensitivity filters, ZOH input), (2,) each; the scalars dt, fo (1.0: fractional
 # adaptation), m (modes of the FO integrator), d (its feed-through); then, FO only, the modal
 # coefficients ad, bd, c, (m,) complex each as (re, im) pairs (float64 views of complex128).
 _MP_KP, _MP_KD, _MP_KC, _MP_GAM, _MP_EPS, _MP_TH0 = 0, 4, 8, 12, 20, 28
-_MP_P, _MP_PT, _MP_G0, _MP_G1, _MP_S0 = 36, 40, 44, 46, 48
-_MP_DT, _MP_ISFO, _MP_M, _MP_D, _MP_FO = 50, 51, 52, 53, 54
-# state: x_m = (q_m, q_m_dot) as (2, 4) row-major (reference model); the sensitivity filters
-# (phi, phi_dot) as (8, 2) row-major, channels [q_dot x4, q x4]; theta (8,); scratch: rates
-# (8,), FO output (8,), x_m[k+1] (2, 4), filter product (8, 2); then, FO only, the modal state
-# (8, m) complex as (re, im) pairs.
-_MS_XM, _MS_ZF, _MS_THETA, _MS_RATE, _MS_FOY, _MS_XMN, _MS_ZT, _MS_X = \
-    0, 8, 24, 32, 40, 48, 56, 72
+_MP_PT, _MP_G0, _MP_G1, _MP_S0 = 36, 40, 42, 44
+_MP_DT, _MP_ISFO, _MP_M, _MP_D, _MP_FO = 46, 47, 48, 49, 50
+# state: z (12, 2) row-major, the second-order states that P advances: rows 0-3 (q_m, q_m_dot)
+# per joint (reference model), rows 4-11 (phi, phi_dot) per sensitivity filter, channels
+# [q_dot x4, q x4]; theta (8,); scratch: rates (8,), FO output (8,), z P^T (12, 2); then, FO
+# only, the modal state (8, m) complex as (re, im) pairs.
+_MS_Z, _MS_THETA, _MS_RATE, _MS_FOY, _MS_ZP, _MS_X = 0, 24, 32, 40, 48, 72
 
 
 def mrac_pd_step(k, t, q, q_dot, tau, state, params, table, sig):
@@ -338,24 +332,26 @@ def mrac_pd_step(k, t, q, q_dot, tau, state, params, table, sig):
 
     table: q_c = q_d per tick (n_ticks, 4). sig (40,): tau_pd, tau_ff, tau_adaptive, theta1,
     theta2, phi1, phi2, q_m, q_m_dot, e_m (the order of :meth:`MracPD.signals`).
-    The two matrix products call ``np.dot`` like the numpy code (numba calls BLAS through
-    scipy): the same BLAS kernel rounds the same way (it uses FMAs, which a plain
-    ``a * b + c * d`` does not reproduce). The FO modal step is the arithmetic of
-    :func:`veloce_mj.fractional.kernels.step_loops` (the reference's numba backend).
+
+    Rounding: the 2x2 products ``P @ x_m`` and ``z_f @ P^T`` are written out as two products
+    and a sum per element in both paths (no BLAS: its fused multiply-adds are not
+    reproducible by plain code and cost ~1.5 us per call right after ``mj_step``), so the
+    two paths agree bit for bit.
+    The FO modal step is the arithmetic of :func:`veloce_mj.fractional.kernels.step_loops`
+    (the numpy path's numba backend).
     """
-    xm = state[_MS_XM:_MS_XM + 8].reshape((2, 4))
-    zf = state[_MS_ZF:_MS_ZF + 16].reshape((8, 2))
+    z = state[_MS_Z:_MS_Z + 24].reshape((12, 2))
     theta = state[_MS_THETA:_MS_THETA + 8]
     rate = state[_MS_RATE:_MS_RATE + 8]
     e = sig[36:40]
     # outputs at t_k (they depend on past inputs only)
     for j in range(4):
-        sig[28 + j] = xm[0, j]
-        sig[32 + j] = xm[1, j]
-        e[j] = q[j] - xm[0, j]
+        sig[28 + j] = z[j, 0]
+        sig[32 + j] = z[j, 1]
+        e[j] = q[j] - z[j, 0]
     # normalized MIT rates (eqs 3.20-3.21), channels [theta_1 x4, theta_2 x4]
     for c in range(8):
-        phi = zf[c, 0]
+        phi = z[4 + c, 0]
         sig[20 + c] = phi
         rate[c] = phi / (phi * phi + params[_MP_EPS + c]) * e[c % 4] * params[_MP_GAM + c]
     fo = params[_MP_ISFO] != 0.0
@@ -383,7 +379,7 @@ def mrac_pd_step(k, t, q, q_dot, tau, state, params, table, sig):
         tau_ad = params[_MP_KC + j] * table[k, j]
         tau_ad -= theta[j] * q_dot[j]
         tau_ad -= theta[4 + j] * q[j]
-        tau_pd = -(params[_MP_KP + j] * e[j] + (q_dot[j] - xm[1, j]) * params[_MP_KD + j])
+        tau_pd = -(params[_MP_KP + j] * e[j] + (q_dot[j] - z[j, 1]) * params[_MP_KD + j])
         sig[j] = tau_pd
         sig[4 + j] = 0.0
         sig[8 + j] = tau_ad
@@ -393,17 +389,19 @@ def mrac_pd_step(k, t, q, q_dot, tau, state, params, table, sig):
         dt = params[_MP_DT]
         for c in range(8):
             theta[c] += rate[c] * dt
-    xm_new = state[_MS_XMN:_MS_XMN + 8].reshape((2, 4))
-    np.dot(params[_MP_P:_MP_P + 4].reshape((2, 2)), xm, xm_new)
+    zp = state[_MS_ZP:_MS_ZP + 24].reshape((12, 2))
+    pt = params[_MP_PT:_MP_PT + 4].reshape((2, 2))
+    for i in range(12):
+        for r in range(2):
+            a = z[i, 0] * pt[0, r]
+            zp[i, r] = a + z[i, 1] * pt[1, r]
     kn = k + 1 if k + 1 < table.shape[0] else k
-    for j in range(4):
+    for j in range(4):  # reference model, FOH on q_c
         qc = table[k, j]
         dq = table[kn, j] - qc
         for r in range(2):
-            xm[r, j] = xm_new[r, j] + params[_MP_G0 + r] * qc + params[_MP_G1 + r] * dq
-    ztmp = state[_MS_ZT:_MS_ZT + 16].reshape((8, 2))
-    np.dot(zf, params[_MP_PT:_MP_PT + 4].reshape((2, 2)), ztmp)
-    for c in range(8):  # sensitivity filters, ZOH input [q_dot, q]
+            z[j, r] = zp[j, r] + params[_MP_G0 + r] * qc + params[_MP_G1 + r] * dq
+    for c in range(8):  # sensitivity filters, ZOH on [q_dot, q]
         zin = q_dot[c] if c < 4 else q[c - 4]
         for r in range(2):
-            zf[c, r] = zin * params[_MP_S0 + r] + ztmp[c, r]
+            z[4 + c, r] = zin * params[_MP_S0 + r] + zp[4 + c, r]

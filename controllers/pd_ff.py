@@ -13,16 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from controllers.validation import gain_vector
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import ParameterError
-
-
-def gain_vector(value, name: str) -> np.ndarray:
-    """A diagonal gain as a (4,) array from a scalar or 4 values; must be >= 0 and finite."""
-    g = np.broadcast_to(np.asarray(value, dtype=float), (4,)).copy()
-    if not np.all(np.isfinite(g)) or np.any(g < 0):
-        raise ParameterError(f"{name} must be finite and >= 0, got {value!r}")
-    return g
 
 
 @register("pd_ff")

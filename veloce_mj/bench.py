@@ -75,9 +75,10 @@ def bench_scenario(path: Path, quick: bool = False, repeats: int = 3) -> dict:
     for _ in range(repeats):
         result = simulate(s)
         best_loop = min(best_loop, result.loop_time_s)
+        metrics = result.metrics()  # a consumer like the plots; `veloce run` computes it once
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
-            _write_log(result, Path(tmp) / "run.mcap")
+            _write_log(result, Path(tmp) / "run.mcap", metrics)
             best_log = min(best_log, time.perf_counter() - t0)
     steps = result.physics_steps
     chunk = max(1, int(round(WARNING_CHECK_PERIOD / result.control_period))) * int(
@@ -102,12 +103,10 @@ def bench_scenario(path: Path, quick: bool = False, repeats: int = 3) -> dict:
     }
 
 
-def _write_log(result, path: Path) -> None:
-    try:
-        from veloce_mj.logging import write_mcap
-    except ImportError:
-        return
-    write_mcap(result, path)
+def _write_log(result, path: Path, metrics: dict) -> None:
+    from veloce_mj.logging import write_mcap
+
+    write_mcap(result, path, metrics=metrics)
 
 
 def peak_memory_mb(path: Path, quick: bool) -> float:

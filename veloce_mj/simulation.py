@@ -41,7 +41,7 @@ from veloce_mj.trajectory import Trajectory, named_trajectory, point_to_point
 #: finer control grids: the quintic-derived torque is smooth, so the interpolation error is
 #: far below the model errors, and the precompute stays within its time budget.
 FEEDFORWARD_GRID = 1e-3
-WARNING_CHECK_PERIOD = 0.01  # s of simulated time between checks of MuJoCo's warnings
+WARNING_CHECK_PERIOD = 0.05  # s of simulated time between divergence checks (see _advance)
 
 
 @contextlib.contextmanager

@@ -94,8 +94,8 @@ def write_outputs(result, out: Path, plots: bool, mcap: bool) -> dict:
     if mcap:
         from veloce_mj.logging import write_mcap
 
-        write_mcap(result, out / "run.mcap", log_every=result.scenario["output"]["log_every"]
-                   or None)
+        write_mcap(result, out / "run.mcap", metrics=metrics,
+                   log_every=result.scenario["output"]["log_every"] or None)
     if plots and len(result.t) > 1:
         from veloce_mj.plots import save_run_plots
 

@@ -492,13 +492,15 @@ def _result_fields(result) -> dict[str, str]:
 
 
 def metadata_records(result, n: int, log_every: int, block_rows: int,
-                     frames: Sequence[str]) -> dict[str, dict[str, str]]:
-    """The metadata records written before the messages (name -> string map)."""
+                     frames: Sequence[str], metrics: dict | None = None
+                     ) -> dict[str, dict[str, str]]:
+    """The metadata records written before the messages (name -> string map); ``metrics``
+    are the run's final metrics when the caller already has them (else computed here)."""
     sc = result.scenario
     data = _jsonable(dict(sc.data))
     widths = {k: as_2d(v).shape[1] for k, v in result.signals.items()}
     rp = record_period(result)
-    metrics = _metrics_of(result)
+    metrics = _metrics_of(result) if metrics is None else metrics
     return {
         "scenario": {"name": str(sc.data.get("name") or ""), "path": str(sc.path or ""),
                      "text": sc.text or "", "description": str(sc.data.get("description", "")),
@@ -654,7 +656,8 @@ def _array_len(result) -> int:
 
 
 def write_mcap(result, path: str | Path, log_every: int | None = None, *,
-               model_path: str | Path | None = None, compression: str = COMPRESSION) -> Path:
+               model_path: str | Path | None = None, compression: str = COMPRESSION,
+               metrics: dict | None = None) -> Path:
     """Write a (possibly partial) simulation result to an MCAP file.
 
     Args:
@@ -665,6 +668,8 @@ def write_mcap(result, path: str | Path, log_every: int | None = None, *,
             ``output.log_every``, or about :data:`DEFAULT_LOG_RATE_HZ`).
         model_path: the MJCF the run used (default: the shipped model).
         compression: chunk compression, "lz4", "zstd" or "none" (see :data:`COMPRESSION`).
+        metrics: the run's final metrics if already computed (``veloce run`` writes them to
+            metrics.json too), so they are not computed twice.
 
     Returns:
         The path written.
@@ -692,7 +697,7 @@ def write_mcap(result, path: str | Path, log_every: int | None = None, *,
     signals = {k: as_2d(v)[:n] for k, v in result.signals.items()}
     rp = record_period(result)
     block_rows = max(1, int(round(RECORD_BLOCK_S / rp))) if rp > 0 else 100
-    meta = metadata_records(result, n, every, block_rows, poses.frames)
+    meta = metadata_records(result, n, every, block_rows, poses.frames, metrics)
 
     options = _write_options(compression)
     ctx = foxglove.Context()

@@ -1,0 +1,28 @@
+"""Validation of controller parameters (one clear ParameterError per bad value)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from veloce_mj.errors import ParameterError
+
+
+def gain_vector(value, name: str) -> np.ndarray:
+    """A diagonal gain as a (4,) array from a scalar or 4 values; must be >= 0 and finite."""
+    g = np.broadcast_to(np.asarray(value, dtype=float), (4,)).copy()
+    if not np.all(np.isfinite(g)) or np.any(g < 0):
+        raise ParameterError(f"{name} must be finite and >= 0, got {value!r}")
+    return g
+
+
+def positive(value, name: str) -> float:
+    """A finite scalar > 0."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a number, got {value!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise ParameterError(f"{name} must be finite and > 0, got {value!r}")
+    return v

@@ -1,0 +1,99 @@
+"""The compiled MRAC-PD and L1-FF kernels equal their numpy reference (issue 9: speed).
+
+Every shipped MRAC and L1 scenario, shortened to 1 s, with and without plant effects (sensor
+noise, encoder rounding, a payload step), run on the reference path (the controller's numpy
+``__call__``) and on the compiled path (``kernel()``), must give the same recorded arrays and
+signals to rtol 1e-12. The kernels repeat the numpy operations in the same order and call
+``np.dot`` where the numpy code does (numba goes to BLAS through scipy), so on this machine the
+two paths agree bit for bit; the tolerance only leaves room for a scipy BLAS that rounds its
+tiny products differently from numpy's.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import controllers  # noqa: F401
+from veloce_mj import fastpath
+from veloce_mj import scenario as sc
+from veloce_mj.simulation import simulate
+
+pytestmark = pytest.mark.skipif(not fastpath.HAVE_NUMBA, reason="numba extra not installed")
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+# plant effects; the payload table is replaced whole (the payload scenarios' own mass/toggle
+# settings cannot be combined with a schedule), i.e. "plant.payload.schedule" = [[0.4, 2.0]]
+PLANT = {"plant.position_noise": 2e-5, "plant.velocity_noise": 1e-3, "plant.encoder_ppr": 5000,
+         "plant.payload": {"schedule": [[0.4, 2.0]]}, "seed": 3}
+
+
+def _adaptive_scenarios():
+    out = []
+    for path in sorted(SCENARIOS.glob("*.toml")):
+        if sc.load(path)["controller"]["name"] in ("mrac_pd", "l1_ff"):
+            out.append(path)
+    return out
+
+
+ADAPTIVE = _adaptive_scenarios()
+
+
+def assert_same_run(s):
+    ref = simulate(s.with_overrides({"simulation.fast_path": False}))
+    fast = simulate(s.with_overrides({"simulation.fast_path": True}))
+    assert not ref.compiled and fast.compiled
+    assert ref.status == fast.status == "completed"
+    assert ref.physics_steps == fast.physics_steps
+    for name in ref.ARRAYS:
+        a, b = getattr(ref, name), getattr(fast, name)
+        assert a.shape == b.shape, name
+        np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-15, err_msg=name)
+    assert list(fast.signals) == list(ref.signals)
+    for name in ref.signals:
+        np.testing.assert_allclose(fast.signals[name], ref.signals[name], rtol=1e-12,
+                                   atol=1e-15, err_msg=name)
+    return ref, fast
+
+
+def test_every_adaptive_scenario_is_covered():
+    names = {p.stem for p in ADAPTIVE}
+    assert {"mrac_pd_io", "mrac_pd_fo", "l1_ff_io", "l1_ff_fo_adaptation",
+            "l1_ff_fo_filter"} <= names
+    assert len(ADAPTIVE) >= 11
+
+
+@pytest.mark.parametrize("extra", [{}, PLANT], ids=["ideal", "plant"])
+@pytest.mark.parametrize("path", ADAPTIVE, ids=lambda p: p.stem)
+def test_kernel_equals_reference(path, extra):
+    assert_same_run(sc.load(path).with_overrides({"duration": 1.0, **extra}))
+
+
+@pytest.mark.parametrize("overrides", [
+    # MRAC at another control period, with a model-matching reading (k_c, theta_0 != 0)
+    {"simulation.control_period": 5e-4, "controller.params.command_gain": 2.0,
+     "controller.params.theta1_0": 0.5, "controller.params.theta2_0": 3.0},
+    {"simulation.control_period": 5e-4, "controller.params.order": 0.6,
+     "controller.params.epsilon": [2e-4, 5e-5]},
+], ids=["io-0.5ms", "fo-0.5ms"])
+def test_mrac_kernel_other_settings(overrides):
+    s = sc.load(SCENARIOS / "mrac_pd_io.toml")
+    assert_same_run(s.with_overrides({"duration": 0.6, **PLANT, **overrides}))
+
+
+@pytest.mark.parametrize("overrides", [
+    # a general rational C(s) (second order, unit DC gain)
+    {"controller.params.filter_num": [2500.0], "controller.params.filter_den": [1.0, 70.0, 2500.0]},
+    {"controller.params.norm": "instantaneous"},
+    # FO adaptation and FO filter together, tight projection bounds (projection active)
+    {"controller.params.adaptation_order": 0.8, "controller.params.filter_order": 0.6,
+     "controller.params.theta_max": 0.05, "controller.params.sigma_max": 0.5},
+    {"controller.params.theta_max": 0.05, "controller.params.sigma_max": 0.5},
+], ids=["rational", "instantaneous", "fo-both-projected", "io-projected"])
+def test_l1_kernel_other_settings(overrides):
+    s = sc.load(SCENARIOS / "l1_ff_io.toml")
+    ref, _ = assert_same_run(s.with_overrides({"duration": 0.4, **PLANT, **overrides}))
+    if "controller.params.theta_max" in overrides:  # the bounds were reached
+        radius = 0.05 * np.sqrt(1.1)
+        norms = np.linalg.norm(ref.signals["theta_hat"], axis=1)
+        assert norms.max() > 0.9 * radius

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -110,11 +111,16 @@ def _write_log(result, path: Path, metrics: dict) -> None:
 
 
 def peak_memory_mb(path: Path, quick: bool) -> float:
-    """Peak resident memory (MB) of a fresh process running the scenario once."""
-    code = ("import resource, sys, controllers; from veloce_mj import scenario as sc; "
+    """Peak resident memory (MB) of a fresh process running the scenario once.
+
+    Read from ``VmHWM`` in /proc (the high-water mark of this process image): ``ru_maxrss``
+    would be wrong here, Linux carries it over from the parent across fork and exec.
+    """
+    code = ("import sys, controllers; from veloce_mj import scenario as sc; "
             "from veloce_mj.simulation import simulate; s = sc.load(sys.argv[1]); "
             f"s = s.with_overrides({{'duration': 1.0}}) if {quick} else s; simulate(s); "
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+            "print([ln.split()[1] for ln in open('/proc/self/status') "
+            "if ln.startswith('VmHWM')][0])")
     out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True,
                          text=True, check=True)
     return int(out.stdout.strip().splitlines()[-1]) / 1024.0
@@ -170,6 +176,7 @@ def run_suite(quick: bool = False, repeats: int | None = None, progress=None) ->
         "scenarios": rows,
         "extra": extra_benchmarks(quick),
         "peak_rss_mb_this_process": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "machine_load_average": list(os.getloadavg()),
     }
 
 

@@ -71,7 +71,10 @@ class Payload:
     """Point-mass payload at the end-effector, merged into the lower plate body."""
 
     def __init__(self, model, body: int):
+        import mujoco
+
         self.model, self.body = model, body
+        self._scratch = mujoco.MjData(model)  # for mj_setConst's qpos0 pass, allocated once
         self.mass0 = float(model.body_mass[body])
         self.ipos0 = model.body_ipos[body].copy()
         self.inertia0 = model.body_inertia[body].copy()
@@ -89,7 +92,7 @@ class Payload:
         self.model.body_mass[self.body] = total
         self.model.body_ipos[self.body] = c
         self.model.body_inertia[self.body] = self.inertia0 + m0 * par(d0) + mass * par(d1)
-        mujoco.mj_setConst(self.model, mujoco.MjData(self.model))  # scratch data: qpos0 pass
+        mujoco.mj_setConst(self.model, self._scratch)
         self.mass = mass
 
 

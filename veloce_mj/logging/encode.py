@@ -20,6 +20,7 @@ velocity=3, acceleration=4, effort=5}``, ``JointStates{timestamp=1, joints=2}``,
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -223,7 +224,8 @@ def encode_row(layout: Message, values: np.ndarray, t_ns: int) -> bytes:
 # --------------------------------------------------------------------------- layouts
 
 
-def frame_transforms(parent: str, children: Sequence[str]) -> Message:
+@functools.lru_cache(maxsize=16)
+def _frame_transforms(parent: str, children: tuple) -> Message:
     """``foxglove.FrameTransforms``; values per row: for child j, columns 7j..7j+6 =
     translation x, y, z and rotation x, y, z, w."""
     items = []
@@ -234,7 +236,8 @@ def frame_transforms(parent: str, children: Sequence[str]) -> Message:
     return Message(*items)
 
 
-def joint_states(names: Sequence[str], fields: Sequence[int]) -> Message:
+@functools.lru_cache(maxsize=16)
+def _joint_states(names: tuple, fields: tuple) -> Message:
     """``foxglove.JointStates``; ``fields`` are JointState field numbers (2 position,
     3 velocity, 4 acceleration, 5 effort); values per row: joint j, field f at column
     ``len(fields) * j + f_index``."""
@@ -248,7 +251,18 @@ def joint_states(names: Sequence[str], fields: Sequence[int]) -> Message:
     return Message(*items)
 
 
+@functools.lru_cache(maxsize=16)
 def pose_in_frame(frame_id: str) -> Message:
     """``foxglove.PoseInFrame``; values per row: position x, y, z, orientation x, y, z, w."""
     return Message(timestamp(1), string(2, frame_id),
                    (3, Message(vector3(1, 0), quaternion(2, 3))))
+
+
+def frame_transforms(parent: str, children: Sequence[str]) -> Message:
+    """Layout of a ``foxglove.FrameTransforms`` (memoized with its byte plans per process)."""
+    return _frame_transforms(parent, tuple(children))
+
+
+def joint_states(names: Sequence[str], fields: Sequence[int]) -> Message:
+    """Layout of a ``foxglove.JointStates`` (memoized with its byte plans per process)."""
+    return _joint_states(tuple(names), tuple(fields))

@@ -681,15 +681,11 @@ def write_mcap(result, path: str | Path, log_every: int | None = None, *,
     """
     import foxglove
 
-    from veloce_mj.logging.scene import BodyPoses, RobotGeometry
-    from veloce_mj.model import VeloceModel
 
     path = Path(path)
     every = resolve_log_every(result, log_every)
     n = _array_len(result)
-    vm = VeloceModel(model_path)
-    poses = BodyPoses(vm)
-    geometry = RobotGeometry(vm.mj)
+    vm, poses, geometry = _robot(model_path)
     idx = np.arange(0, n, every)
     t = np.asarray(result.t, dtype=float)[:n]
     t_ns = log_times_ns(t)
@@ -748,6 +744,25 @@ def write_mcap(result, path: str | Path, log_every: int | None = None, *,
         except Exception as exc:
             raise OutputError(f"cannot finalize the MCAP log {path}: {exc}") from None
     return path
+
+
+def _robot(model_path):
+    """(VeloceModel, BodyPoses, RobotGeometry) of a model file, memoized per process (keyed
+    by path and modification time): the geometry and the pose solver depend only on the file.
+    """
+    from veloce_mj import MODEL_PATH
+
+    p = Path(model_path) if model_path is not None else MODEL_PATH
+    return _robot_cached(str(p.resolve()), p.stat().st_mtime_ns if p.exists() else 0)
+
+
+@functools.lru_cache(maxsize=4)
+def _robot_cached(path: str, mtime_ns: int):
+    from veloce_mj.logging.scene import BodyPoses, RobotGeometry
+    from veloce_mj.model import VeloceModel
+
+    vm = VeloceModel(path)
+    return vm, BodyPoses(vm), RobotGeometry(vm.mj)
 
 
 def _schedule(result, t: np.ndarray, t_ns: np.ndarray, idx: np.ndarray,

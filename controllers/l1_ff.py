@@ -82,6 +82,7 @@ from controllers.projection import ProjectionSet
 from controllers.validation import positive
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import FractionalError, ParameterError
+from veloce_mj.fractional.kernels import step_kernel as fractional_step  # numba, or None
 
 _NORMS = ("truncated", "instantaneous")
 
@@ -477,8 +478,8 @@ def l1_ff_step(k, t, q, q_dot, tau, state, params, table, sig):
     tau_adaptive, theta_hat, sigma_hat, eta_hat, r, r_hat, r_tilde, r_norm (the order of
     :meth:`L1FeedForward.signals`). Where the numpy code calls ``np.dot`` (the projection's
     inner products, the FO adaptation's output, the rational filter) so does this one (numba
-    calls BLAS through scipy), so that the same BLAS kernel rounds the same way; the modal
-    steps are the arithmetic of :func:`veloce_mj.fractional.kernels.step_loops`.
+    calls BLAS through scipy), so that the same BLAS kernel rounds the same way; the FO
+    filter step calls the compiled :func:`veloce_mj.fractional.kernels.step_loops`.
     """
     r = sig[24:28]
     for j in range(4):
@@ -557,15 +558,7 @@ def l1_ff_step(k, t, q, q_dot, tau, state, params, table, sig):
         ad = params[pf:pf + 2 * n_f].view(np.complex128)
         bd = params[pf + 2 * n_f:pf + 4 * n_f].view(np.complex128)
         cf = params[pf + 4 * n_f:pf + 6 * n_f].view(np.complex128)
-        d = params[_LP_DF]
-        for ch in range(4):
-            uc = eta[ch]
-            acc_f = 0.0
-            for i in range(n_f):
-                xi = x_f[ch, i]
-                acc_f += cf[i].real * xi.real - cf[i].imag * xi.imag
-                x_f[ch, i] = ad[i] * xi + bd[i] * uc
-            tau_ad[ch] = acc_f + d * uc
+        fractional_step(x_f, ad, bd, cf, params[_LP_DF], eta, tau_ad)
     # adaptation rates y = P r_tilde (sigma), P r_tilde ||r_t|| (theta), projected
     y = state[_LS_Y:_LS_Y + 4]
     for j in range(4):

@@ -63,6 +63,7 @@ from controllers.discrete import zoh_foh
 from controllers.validation import gain_vector, positive
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import FractionalError, ParameterError
+from veloce_mj.fractional.kernels import step_kernel as fractional_step  # numba, or None
 
 #: Chosen from the epsilon sweep (benchmarks/sweep_mrac_epsilon.py, notes/issue6.md).
 DEFAULT_EPSILON = 1e-4
@@ -337,8 +338,8 @@ def mrac_pd_step(k, t, q, q_dot, tau, state, params, table, sig):
     and a sum per element in both paths (no BLAS: its fused multiply-adds are not
     reproducible by plain code and cost ~1.5 us per call right after ``mj_step``), so the
     two paths agree bit for bit.
-    The FO modal step is the arithmetic of :func:`veloce_mj.fractional.kernels.step_loops`
-    (the numpy path's numba backend).
+    The FO modal step calls the compiled :func:`veloce_mj.fractional.kernels.step_loops`,
+    the numpy path's own numba backend.
     """
     z = state[_MS_Z:_MS_Z + 24].reshape((12, 2))
     theta = state[_MS_THETA:_MS_THETA + 8]
@@ -362,14 +363,7 @@ def mrac_pd_step(k, t, q, q_dot, tau, state, params, table, sig):
         ad = params[_MP_FO:_MP_FO + 2 * m].view(np.complex128)
         bd = params[_MP_FO + 2 * m:_MP_FO + 4 * m].view(np.complex128)
         cc = params[_MP_FO + 4 * m:_MP_FO + 6 * m].view(np.complex128)
-        for ch in range(8):
-            uc = rate[ch]
-            acc = 0.0
-            for i in range(m):
-                xi = x[ch, i]
-                acc += cc[i].real * xi.real - cc[i].imag * xi.imag
-                x[ch, i] = ad[i] * xi + bd[i] * uc
-            state[_MS_FOY + ch] = acc + d * uc
+        fractional_step(x, ad, bd, cc, d, rate, state[_MS_FOY:_MS_FOY + 8])
         for c in range(8):
             theta[c] = state[_MS_FOY + c] + params[_MP_TH0 + c]
     for c in range(8):

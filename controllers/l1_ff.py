@@ -78,6 +78,7 @@ import numpy as np
 
 from controllers.discrete import RationalFilter, check_rational, first_order_zoh, zoh_foh
 from controllers.mrac_pd import check_order, fractional_integrator
+from controllers.pd_ff import desired_and_feedforward
 from controllers.projection import ProjectionSet
 from controllers.validation import positive
 from veloce_mj.controller import ControlContext, Controller, register
@@ -372,10 +373,7 @@ class L1FeedForward(Controller):
 
     def reset(self, context: ControlContext) -> None:
         self.ctx = context
-        traj = context.trajectory
-        self._q_d, self._qd_d = traj.q, traj.q_dot
-        ff = context.feedforward if self.use_ff else None
-        self._ff = np.zeros_like(traj.q) if ff is None else ff
+        self._q_d, self._qd_d, self._ff = desired_and_feedforward(context, self.use_ff)
         self.core = self.make_core(context.dt)
         self.core.reset(np.zeros(4))  # r_hat(0) = r(0) is set at the first tick
 

@@ -18,6 +18,14 @@ from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import ParameterError
 
 
+def desired_and_feedforward(context: ControlContext, use_ff: bool):
+    """(q_d, q_dot_d, Gamma_FF) per control tick, each (n, 4); zeros for Gamma_FF when the
+    feed-forward is off or absent."""
+    traj = context.trajectory
+    ff = context.feedforward if use_ff else None
+    return traj.q, traj.q_dot, (np.zeros_like(traj.q) if ff is None else ff)
+
+
 @register("pd_ff")
 class PDFeedForward(Controller):
     """PD-FF controller.
@@ -43,10 +51,7 @@ class PDFeedForward(Controller):
 
     def reset(self, context: ControlContext) -> None:
         self.ctx = context
-        traj = context.trajectory
-        self._q_d, self._qd_d = traj.q, traj.q_dot
-        ff = context.feedforward if self.use_ff else None
-        self._ff = np.zeros_like(traj.q) if ff is None else ff
+        self._q_d, self._qd_d, self._ff = desired_and_feedforward(context, self.use_ff)
 
     def __call__(self, t, q, q_dot):
         k = self.ctx.tick(t)

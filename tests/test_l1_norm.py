@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib
 import json
 import math
 import sys
@@ -187,10 +186,6 @@ def test_cli_bad_input_exit_2(veloce, capsys):
 
 
 def test_cli_fractional_filter(veloce, capsys):
-    try:
-        importlib.import_module("veloce_mj.fractional").charef_first_order  # noqa: B018
-    except (ImportError, AttributeError):
-        pytest.skip("veloce_mj.fractional.charef_first_order not available yet")
     assert veloce("l1", "check", "--fo-omega", "37", "--fo-beta", "0.55", "--json") == 0
     out = json.loads(capsys.readouterr().out)
     assert 3.0 < out["l1_norm"] < 3.5  # 3.243 with y = 1 dB, omega_max = 1e4 rad/s

@@ -6,7 +6,6 @@ import pytest
 
 from veloce_mj import scenario as sc
 from veloce_mj.controller import ControlContext, Controller
-from veloce_mj.errors import DivergenceError
 from veloce_mj.simulation import simulate
 
 BASE = {
@@ -86,9 +85,7 @@ def test_divergence_detected_on_unstable_gains():
     r = simulate(make(duration=1.0), controller=PD(kp=-600.0, kd=0.0))
     assert r.status == "diverged"
     assert r.stop_time < 1.0 and r.message
-    assert len(r.t) > 0  # outputs kept
-    with pytest.raises(DivergenceError):
-        raise DivergenceError(r.stop_time, r.message)
+    assert len(r.t) > 0 and r.t[-1] <= r.stop_time  # outputs kept up to the stop
 
 
 def test_saturation_reported():

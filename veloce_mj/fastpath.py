@@ -38,7 +38,6 @@ try:
         raise ImportError("disabled by VELOCE_NO_NUMBA")
     import numba
     from numba import carray, types
-    from numba.core import cgutils  # noqa: F401
     from numba.extending import intrinsic
 
     HAVE_NUMBA = True
@@ -97,25 +96,24 @@ def time_address(data) -> int:
     return data._address + _TIME_ADDRESS_OFFSET
 
 
+def _pointer_cast(dtype):
+    """A numba intrinsic turning an int64 address into a ``dtype*`` (for ``carray``)."""
+
+    @intrinsic
+    def cast(typingctx, addr):
+        ptr = types.CPointer(dtype)
+
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(ptr))
+
+        return ptr(addr), codegen
+
+    return cast
+
+
 if HAVE_NUMBA:
-
-    @intrinsic
-    def _fptr(typingctx, addr):
-        sig = types.CPointer(types.float64)(addr)
-
-        def codegen(context, builder, signature, args):
-            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
-
-        return sig, codegen
-
-    @intrinsic
-    def _iptr(typingctx, addr):
-        sig = types.CPointer(types.int64)(addr)
-
-        def codegen(context, builder, signature, args):
-            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int64)))
-
-        return sig, codegen
+    _fptr = _pointer_cast(types.float64)
+    _iptr = _pointer_cast(types.int64)
 
 
 def _build_callback(step):

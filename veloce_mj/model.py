@@ -88,7 +88,8 @@ class VeloceModel:
                  xml: str | None = None):
         import mujoco
 
-        self.path = Path(path) if path is not None else MODEL_PATH
+        # An in-memory variant has no file: Pinocchio (which parses files) is then unavailable.
+        self.path = None if xml is not None else (Path(path) if path is not None else MODEL_PATH)
         self.params = params
         try:
             if xml is not None:
@@ -100,7 +101,7 @@ class VeloceModel:
         except ValueError as exc:  # mujoco reports XML errors as ValueError
             if isinstance(exc, ModelError):
                 raise
-            raise ModelError(f"cannot load model {self.path}: {exc}") from None
+            raise ModelError(f"cannot load model {self.path or '<xml>'}: {exc}") from None
         self.ids = resolve_ids(self.mj)
 
     def configuration(self, X: np.ndarray) -> np.ndarray:
@@ -147,6 +148,8 @@ class VeloceModel:
         """(pin.Model, constraint models) parsed from the same file (loops as 3D contacts)."""
         import pinocchio as pin
 
+        if self.path is None:
+            raise ModelError("Pinocchio needs the model as a file, not an in-memory MJCF")
         model, cmodels = pin.buildModelAndLegacyConstraintsFromMJCF(str(self.path))
         return model, cmodels
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 import contextlib
 import time as _time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -104,7 +104,7 @@ class SimulationResult:
     def truncated(self, n: int) -> SimulationResult:
         """The first n rows (used when a run stops early)."""
         cut = {k: getattr(self, k)[:n] for k in self.ARRAYS}
-        return _replace(self, **cut, signals={k: v[:n] for k, v in self.signals.items()})
+        return replace(self, **cut, signals={k: v[:n] for k, v in self.signals.items()})
 
     def metrics(self, window: Sequence[float] | None = None) -> dict[str, Any]:
         """Tracking metrics (``veloce_mj.metrics``) plus run facts, units in the names."""
@@ -141,12 +141,6 @@ class SimulationResult:
                 m[k] for k in keys}
 
 
-def _replace(obj, **changes):
-    from dataclasses import replace
-
-    return replace(obj, **changes)
-
-
 def build_trajectory(scenario: Scenario, dt: float) -> Trajectory:
     """The scenario's trajectory sampled every ``dt`` (s) over the scenario duration."""
     tr = scenario["trajectory"]
@@ -156,16 +150,16 @@ def build_trajectory(scenario: Scenario, dt: float) -> Trajectory:
     return point_to_point(np.asarray(tr["points"]), tr["period"], dt, duration)
 
 
+#: Scenario ``controller.feedforward_model`` -> :func:`veloce_mj.dynamics.make_dynamics` name.
+FEEDFORWARD_MODELS = {"pinocchio": "pinocchio", "mujoco": "mujoco", "analytical": "corrected",
+                      "analytical_thesis": "thesis"}
+
+
 def nominal_dynamics(name: str, params):
     """The nominal dynamics model a controller's feed-forward comes from."""
-    from veloce_mj import dynamics
+    from veloce_mj.dynamics import make_dynamics
 
-    if name == "pinocchio":
-        return dynamics.PinocchioDynamics(params=params)
-    if name == "mujoco":
-        return dynamics.MujocoDynamics(params=params)
-    variant = "thesis" if name == "analytical_thesis" else "corrected"
-    return dynamics.AnalyticalDynamics(variant=variant, params=params)
+    return make_dynamics(FEEDFORWARD_MODELS[name], params=params)
 
 
 def feedforward_along(dyn, traj: Trajectory) -> np.ndarray:

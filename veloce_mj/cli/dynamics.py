@@ -67,12 +67,7 @@ def _compare(args) -> int:
     result = cmp.compare(args.trajectory, args.period, args.duration,
                          forward=not args.no_forward, model_path=args.model)
     files = cmp.write_report(result, args.out)
-    if args.json:
-        print(json.dumps(dict(result.summary, files=files), indent=2))
-    else:
-        print(cmp.markdown(result.summary), end="")
-        print(f"\nwrote {', '.join(files.values())}")
-    return 0
+    return _emit(args, result.summary, files, cmp.markdown)
 
 
 def _bound(args) -> int:
@@ -83,9 +78,14 @@ def _bound(args) -> int:
         raise ParameterError(f"--grid must be >= 2, got {args.grid}")
     result = bnd.bound(n_xy=args.grid, model_path=args.model)
     files = bnd.write_report(result, args.out)
+    return _emit(args, result.summary, files, bnd.markdown)
+
+
+def _emit(args, summary: dict, files: dict, markdown) -> int:
+    """Print a study's summary (JSON, or Markdown and the files written)."""
     if args.json:
-        print(json.dumps(dict(result.summary, files=files), indent=2))
+        print(json.dumps(dict(summary, files=files), indent=2))
     else:
-        print(bnd.markdown(result.summary), end="")
+        print(markdown(summary), end="")
         print(f"\nwrote {', '.join(files.values())}")
     return 0

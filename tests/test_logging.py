@@ -262,6 +262,38 @@ def test_vectorized_encoding_matches_the_sdk_messages():
         assert dec_pose(pgot[i]) == dec_pose(pref.encode())
 
 
+def test_numeric_messages_are_bytes_equal_to_the_protobuf_runtime():
+    """The vectorized encoding of a ``veloce.*`` numeric message equals, byte for byte, what
+    the protobuf runtime serializes from the same values with the message's own schema
+    (nested doubles, packed repeated doubles, scalars; zeros, NaN and infinities kept)."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    from veloce_mj.logging.numeric_message import NumericMessage, field_name
+
+    spec = {"actual": ["x", "y"], "theta": 3, "gain": None, "bad name": None, "9lives": ["q1"]}
+    msg = NumericMessage("veloce.Probe", spec)
+    assert msg.fields == ["actual", "theta", "gain", "bad_name", "_9lives"]
+    assert field_name("a.b-c") == "a_b_c" and msg.width == 2 + 3 + 1 + 1 + 1
+    pool = descriptor_pool.DescriptorPool()
+    for f in descriptor_pb2.FileDescriptorSet.FromString(msg.schema_data).file:
+        pool.Add(f)
+    cls = message_factory.GetMessageClass(pool.FindMessageTypeByName("veloce.Probe"))
+    rows = np.random.default_rng(3).standard_normal((6, msg.width))
+    rows[1, :] = 0.0
+    rows[2, [0, 3, 6]] = [np.nan, np.inf, -np.inf]
+    got = msg.encode_rows(rows)
+    for r, data in zip(rows, got, strict=True):
+        ref = cls()
+        ref.actual.x, ref.actual.y = r[0], r[1]
+        ref.theta.extend(r[2:5])
+        ref.gain, ref.bad_name, getattr(ref, "_9lives").q1 = r[5], r[6], r[7]
+        back = cls.FromString(data)
+        np.testing.assert_array_equal(
+            [back.actual.x, back.actual.y, *back.theta, back.gain, back.bad_name,
+             getattr(back, "_9lives").q1], r)
+        if np.all(r != 0):  # proto3 omits zeros the runtime holds; ours writes them
+            assert data == ref.SerializeToString()
+
 # --------------------------------------------------------------------------- geometry
 
 
@@ -424,7 +456,10 @@ def test_a_log_cut_short_still_reads_up_to_the_cut(run, tmp_path):
     assert data["metadata"]["run"]["status"] == "completed"
     n = len(data["/tf"]["log_time_ns"])
     assert 0 < n < len(run.t)
-    np.testing.assert_array_equal(data["/joint_states"]["position"], run.q[:n])
+    # a row's messages may straddle the cut: each topic holds a prefix of the rows
+    n_js = len(data["/joint_states"]["log_time_ns"])
+    assert n - 1 <= n_js <= n
+    np.testing.assert_array_equal(data["/joint_states"]["position"], run.q[:n_js])
     back = result_from_log(cut)
     assert 0 < len(back.t) < len(run.t)
     np.testing.assert_array_equal(back.X, run.X[:len(back.t)])
@@ -500,7 +535,9 @@ def test_live_server_publishes_on_loopback():
         with websockets.connect(f"ws://127.0.0.1:{server.port}", open_timeout=5,
                                 subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"]) as ws:
             channels = {}
-            while set(channels) < set(writer_mod.ROW_TOPICS) | {"/scene"}:
+            # /torques and /controller are advertised once the run gives its signals
+            before_run = set(writer_mod.ROW_TOPICS) - {"/torques", "/controller"}
+            while set(channels) < before_run | {"/scene"}:
                 msg = json.loads(ws.recv(timeout=5))
                 if msg["op"] == "advertise":
                     channels.update({c["topic"]: c for c in msg["channels"]})
@@ -524,6 +561,11 @@ def test_live_server_publishes_on_loopback():
             r = simulate(make_scenario(0.3), controller=TestPD(), observer=server)
             rx.join(timeout=8)
         assert server.error is None and server.published > 5
+        for m in got:
+            if isinstance(m, str) and json.loads(m)["op"] == "advertise":
+                channels.update({c["topic"]: c for c in json.loads(m)["channels"]})
+        assert channels["/torques"]["schemaName"] == "veloce.Torques"
+        assert channels["/controller"]["schemaName"] == "veloce.Controller"
         by_sub: dict[int, list[tuple[int, bytes]]] = {}
         for m in got:
             if isinstance(m, bytes) and m[0] == 0x01:
@@ -533,11 +575,27 @@ def test_live_server_publishes_on_loopback():
         assert len(cart) == server.published
         stamp, payload = cart[-1]
         row = int(np.argmin(np.abs(r.t - stamp / 1e9)))
-        assert json.loads(payload)["actual"]["x"] == r.X[row, 0]
+        assert channels["/cartesian"]["encoding"] == "protobuf"
+        assert _protobuf_decoder(channels["/cartesian"])(payload).actual.x == r.X[row, 0]
         assert len(by_sub[wanted.index("/tf")]) == server.published
         assert len(by_sub[wanted.index("/scene")]) >= 1
     finally:
         server.close()
+
+
+def _protobuf_decoder(channel: dict):
+    """Decoder of an advertised protobuf channel, from its schema alone (base64
+    ``FileDescriptorSet``, as Foxglove receives it)."""
+    import base64
+
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    files = descriptor_pb2.FileDescriptorSet.FromString(base64.b64decode(channel["schema"]))
+    pool = descriptor_pool.DescriptorPool()
+    for f in files.file:
+        pool.Add(f)
+    return message_factory.GetMessageClass(
+        pool.FindMessageTypeByName(channel["schemaName"])).FromString
 
 
 # --------------------------------------------------------------------------- benchmark

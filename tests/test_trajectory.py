@@ -56,3 +56,15 @@ def test_bad_arguments():
         point_to_point(APPENDIX6_POINTS[1:3], 0.0, 1e-3)
     with pytest.raises(VeloceError, match="unknown trajectory"):
         named_trajectory("nope", 0.5, 1e-3)
+
+
+def test_blocked_kinematics_equal_one_block(monkeypatch):
+    """The per-sample kinematics run in blocks (bounded memory): any block size gives the
+    same samples, bit for bit."""
+    from veloce_mj import trajectory
+
+    one = point_to_point(APPENDIX6_POINTS[1:4], period=0.5, dt=1e-3)
+    monkeypatch.setattr(trajectory, "KINEMATICS_BLOCK", 7)  # 1001 samples: 143 blocks
+    blocked = point_to_point(APPENDIX6_POINTS[1:4], period=0.5, dt=1e-3)
+    for name in ("X", "q", "q_dot", "q_ddot"):
+        np.testing.assert_array_equal(getattr(blocked, name), getattr(one, name), err_msg=name)

@@ -294,8 +294,10 @@ class _ControlLoop:
 def _warnings(d) -> str:
     import mujoco
 
-    hits = [f"{mujoco.mjtWarning(i).name} x{d.warning[i].number}"
-            for i in range(len(d.warning)) if d.warning[i].number]
+    counts = d.warning.number  # one array read; most checks find no warning
+    if not counts.any():
+        return ""
+    hits = [f"{mujoco.mjtWarning(i).name} x{int(c)}" for i, c in enumerate(counts) if c]
     return ", ".join(hits)
 
 

@@ -124,6 +124,12 @@ def check_points(points: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> N
                 f"by chain {exc.chain}", chain=exc.chain, pose=X) from None
 
 
+#: Samples per vectorized kinematics call along a trajectory: bounds the temporaries (the
+#: Jacobians and their products take ~1.6 kB a sample; 120 000 samples at once peaked at
+#: ~200 MB) at no cost in speed. Per-sample results do not depend on the blocking.
+KINEMATICS_BLOCK = 8192
+
+
 def point_to_point(points: np.ndarray, period: float, dt: float, duration: float | None = None,
                    params: VeloceParams = DEFAULT_PARAMS,
                    min_det_jx: float = 1e-3) -> Trajectory:
@@ -150,20 +156,24 @@ def point_to_point(points: np.ndarray, period: float, dt: float, duration: float
     duration = period * (len(points) - 1) if duration is None else duration
     t = np.arange(int(round(duration / dt)) + 1) * dt
     X, Xd, Xdd = cartesian_profile(points, period, t)
-    try:
-        q = kinematics.ik(X, params)
-    except UnreachablePoseError as exc:
-        n = int(np.argmin(np.abs(X - exc.pose).sum(axis=1)))
-        raise UnreachablePoseError(
-            f"trajectory leaves the workspace at t = {t[n]:.4f} s (chain {exc.chain}, "
-            f"X = {np.round(exc.pose * 1e3, 3).tolist()} mm)", chain=exc.chain, pose=exc.pose
-        ) from None
-    det = singularity_margin(X, q, params)
+    q, q_dot, q_ddot = np.empty_like(X), np.empty_like(X), np.empty_like(X)
+    det = np.empty(len(t))
+    for a in range(0, len(t), KINEMATICS_BLOCK):
+        b = slice(a, a + KINEMATICS_BLOCK)
+        try:
+            q[b] = kinematics.ik(X[b], params)
+        except UnreachablePoseError as exc:
+            n = a + int(np.argmin(np.abs(X[b] - exc.pose).sum(axis=1)))
+            raise UnreachablePoseError(
+                f"trajectory leaves the workspace at t = {t[n]:.4f} s (chain {exc.chain}, "
+                f"X = {np.round(exc.pose * 1e3, 3).tolist()} mm)", chain=exc.chain,
+                pose=exc.pose) from None
+        det[b] = singularity_margin(X[b], q[b], params)
+        q_dot[b], q_ddot[b] = kinematics.joint_rates(X[b], q[b], Xd[b], Xdd[b], params)
     if det.min() < min_det_jx:
         n = int(np.argmin(det))
         raise VeloceError(f"trajectory passes within |det J_x| = {det[n]:.2e} m^4 of a "
                           f"singularity at t = {t[n]:.4f} s (limit {min_det_jx:.1e})")
-    q_dot, q_ddot = kinematics.joint_rates(X, q, Xd, Xdd, params)
     return Trajectory(t, X, Xd, Xdd, q, q_dot, q_ddot, points, float(period))
 
 

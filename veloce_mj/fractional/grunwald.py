@@ -24,7 +24,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.signal import fftconvolve
 
 from veloce_mj.fractional.validation import FractionalOrderError, check_sampling
 
@@ -67,6 +66,8 @@ def grunwald_letnikov(signal, beta: float, dt: float) -> np.ndarray:
     f = np.asarray(signal, dtype=float)
     if f.ndim not in (1, 2):
         raise FractionalOrderError(f"signal must be 1-D or 2-D (time first), got shape {f.shape}")
+    from scipy.signal import fftconvolve  # here: scipy.signal costs ~25 MB to import
+
     n = f.shape[0]
     w = gl_weights(b, n)
     if f.ndim == 2:

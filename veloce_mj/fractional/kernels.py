@@ -31,7 +31,6 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from scipy.signal import lfilter
 
 __all__ = ["HAVE_NUMBA", "run_kernel", "run_loops", "run_numpy", "step_kernel", "step_loops",
            "step_numpy"]
@@ -87,6 +86,8 @@ def run_numpy(x, ad, bd, c, d, u_seq, y_seq):
     Each mode is the first-order recursion ``x[n+1] = ad x[n] + bd u[n]``, i.e. the filter
     ``bd z^-1 / (1 - ad z^-1)`` with initial condition from the current state.
     """
+    from scipy.signal import lfilter  # here: scipy.signal costs ~25 MB to import
+
     n_steps = u_seq.shape[0]
     if n_steps == 0:
         return

@@ -117,6 +117,11 @@ def double(number: int, col: int) -> list:
     return [key(number, _I64), Double(col)]
 
 
+def packed_doubles(number: int, col: int, count: int) -> list:
+    """Items of a packed ``repeated double`` field of ``count`` values from column ``col``."""
+    return [key(number, _LEN) + varint(8 * count), *(Double(col + i) for i in range(count))]
+
+
 def string(number: int, text: str) -> bytes:
     """A constant ``string`` field."""
     raw = text.encode()
@@ -185,6 +190,8 @@ def encode_rows(layout: Message, values: np.ndarray, t_ns: np.ndarray) -> list[b
     if m <= 4:  # the live server's rows: less numpy overhead
         return [encode_row(layout, values[i], int(t_ns[i])) for i in range(m)]
     raw = values.view(np.uint8).reshape(m, -1) if m else np.zeros((0, 0), np.uint8)
+    if not layout.plan(0).stamps:  # no timestamp: one byte plan for every row
+        return _fill(layout.plan(0), raw)
     sec_b, sec_n = varints(t_ns // 1_000_000_000)
     ns_b, ns_n = varints(t_ns % 1_000_000_000)
     out: list[bytes] = [b""] * m
@@ -199,13 +206,21 @@ def encode_rows(layout: Message, values: np.ndarray, t_ns: np.ndarray) -> list[b
         stamp[:, 1 + a] = 0x10
         stamp[:, 2 + a:] = ns_b[rows, :b]
         plan = layout.plan(slen)
-        buf = np.repeat(plan.template[None], len(rows), axis=0)
-        buf[:, plan.dst] = raw[rows][:, plan.src]
-        for off in plan.stamps:
-            buf[:, off:off + slen] = stamp
-        for r, i in enumerate(rows):
-            out[i] = buf[r].tobytes()
+        for i, payload in zip(rows.tolist(), _fill(plan, raw[rows], stamp), strict=True):
+            out[i] = payload
     return out
+
+
+def _fill(plan: Plan, raw: np.ndarray, stamp: np.ndarray | None = None) -> list[bytes]:
+    """The messages of rows of value bytes ``raw`` (m, 8k) on one byte plan, with the
+    encoded timestamps ``stamp`` (m, stamp_len) when the plan has any."""
+    buf = np.repeat(plan.template[None], len(raw), axis=0)
+    buf[:, plan.dst] = raw[:, plan.src]
+    for off in plan.stamps:
+        buf[:, off:off + plan.stamp_len] = stamp
+    data = buf.tobytes()
+    size = buf.shape[1]
+    return [data[i:i + size] for i in range(0, len(data), size)] if size else [b""] * len(raw)
 
 
 def encode_row(layout: Message, values: np.ndarray, t_ns: int) -> bytes:

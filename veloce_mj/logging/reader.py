@@ -1,7 +1,8 @@
 """Reading a run's MCAP back as numpy arrays, independently of the writer.
 
 Uses only the ``mcap`` reader and the schemas stored in the file: JSON channels are parsed
-with :mod:`json`, protobuf channels (Foxglove's typed schemas and ``/record``) with the
+with :mod:`json`, protobuf channels (Foxglove's typed schemas, the numeric ``veloce.*``
+topics and ``/record``; earlier logs carried the numeric topics as JSON, still read) with the
 ``protobuf`` runtime through ``mcap-protobuf-support``'s decoder factory, which builds the
 message classes from each channel's ``FileDescriptorSet``. Nothing here imports foxglove.
 
@@ -150,9 +151,38 @@ def _protobuf(schema_name: str, msgs: list) -> dict[str, Any]:
         return _scene_updates(msgs)
     if schema_name == rec.SCHEMA_NAME:
         return rec.decode_blocks(msgs)
-    from google.protobuf.json_format import MessageToDict
+    out: dict[str, Any] = {}
+    _stack_fields(msgs, msgs[0].DESCRIPTOR, lambda m: m, "", out)
+    return out
 
-    return _stack_json([MessageToDict(m, preserving_proto_field_name=True) for m in msgs])
+
+def _is_repeated(field) -> bool:
+    flag = getattr(field, "is_repeated", None)  # protobuf >= 6; older ones have .label
+    return bool(flag) if flag is not None else field.label == field.LABEL_REPEATED
+
+
+def _stack_fields(msgs: list, desc, get, prefix: str, out: dict[str, Any]) -> None:
+    """Per-field arrays of protobuf messages (the numeric ``veloce.*`` topics): nested
+    messages dotted (``error_mm.norm``), numbers as floats (m,), repeated numbers (m, k)
+    (NaN-padded when rows differ in length), anything else as an object array."""
+    numeric = {desc.fields[0].TYPE_DOUBLE, desc.fields[0].TYPE_FLOAT} if desc.fields else set()
+    for f in desc.fields:
+        name = prefix + f.name
+
+        def value(m, f=f, get=get):
+            return getattr(get(m), f.name)
+
+        if f.message_type is not None and not _is_repeated(f):
+            _stack_fields(msgs, f.message_type, value, name + ".", out)
+        elif f.type in numeric and _is_repeated(f):
+            rows = [list(value(m)) for m in msgs]
+            width = max((len(r) for r in rows), default=0)
+            out[name] = np.array([r + [math.nan] * (width - len(r)) for r in rows],
+                                 dtype=float).reshape(len(rows), width)
+        elif f.type in numeric:
+            out[name] = np.array([value(m) for m in msgs], dtype=float)
+        else:
+            out[name] = np.array([value(m) for m in msgs], dtype=object)
 
 
 def read(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, Any]:

@@ -90,7 +90,8 @@ class BlockEncoder:
     """
 
     def __init__(self, columns: dict[str, np.ndarray]):
-        self.columns = {k: np.ascontiguousarray(v, dtype="<f8") for k, v in columns.items()}
+        # no copy here: each block's rows are copied once, by tobytes (C order)
+        self.columns = {k: np.asarray(v, dtype="<f8") for k, v in columns.items()}
         self._heads = {k: _len_field(1, k.encode()) + _int_field(2, v.shape[1])
                        for k, v in self.columns.items()}
 

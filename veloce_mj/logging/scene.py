@@ -261,13 +261,14 @@ class BodyPoses:
 
         qpos = self.qpos(X, q)
         m, d, ids = self.model, self.data, self.body_ids
-        n, k = len(qpos), len(ids)
-        pos, quat = np.empty((n, k, 3)), np.empty((n, k, 4))
-        for i in range(n):
+        n = len(qpos)
+        pos, quat = np.empty((n, m.nbody, 3)), np.empty((n, m.nbody, 4))
+        for i in range(n):  # whole-array copies in the loop, one selection after it
             d.qpos[:] = qpos[i]
             mujoco.mj_kinematics(m, d)
-            pos[i] = d.xpos[ids]
-            quat[i] = d.xquat[ids]
+            pos[i] = d.xpos
+            quat[i] = d.xquat
+        pos, quat = pos[:, ids], quat[:, ids]
         if not self._root_identity:
             pos, quat = self._relative(pos, quat)
         return pos, quat[..., [1, 2, 3, 0]]

@@ -10,20 +10,23 @@ Topics (schema: content), poses in the ``base`` frame, SI units unless a field s
 - ``/joint_states/desired`` (``foxglove.JointStates``): q_d, q_dot_d;
 - ``/pose/actual``, ``/pose/desired`` (``foxglove.PoseInFrame``): X and X_d (orientation: the
   screw angle about z);
-- ``/cartesian`` (JSON ``veloce.Cartesian``): ``desired``/``actual`` x, y, z, s (m),
+- ``/cartesian`` (protobuf ``veloce.Cartesian``): ``desired``/``actual`` x, y, z, s (m),
   ``error_mm`` x, y, z, s, norm (X_d - X, mm);
-- ``/torques`` (JSON ``veloce.Torques``): ``applied``, ``commanded`` and each ``tau_*`` signal
-  of the controller (tau_pd, tau_ff, tau_adaptive, ...), N m by joint name;
-- ``/controller`` (JSON ``veloce.Controller``): every other controller signal (numbers or
-  arrays) and ``q_meas`` (what the controller saw, rad);
-- ``/health`` (JSON ``veloce.Health``): ``loop_gap_m``, ``payload_kg``;
+- ``/torques`` (protobuf ``veloce.Torques``): ``applied``, ``commanded`` and each ``tau_*``
+  signal of the controller (tau_pd, tau_ff, tau_adaptive, ...), N m by joint name;
+- ``/controller`` (protobuf ``veloce.Controller``): every other controller signal (a double,
+  or a repeated double for a vector) and ``q_meas`` (what the controller saw, rad);
+- ``/health`` (protobuf ``veloce.Health``): ``loop_gap_m``, ``payload_kg``;
 - ``/payload`` (JSON ``veloce.PayloadEvent``): the payload at t = 0 and at each change;
 - ``/record`` (protobuf ``veloce.RecordBlock``, :mod:`~veloce_mj.logging.record`): every
   recorded row of every array, full resolution.
 
-The protobuf per-row messages are encoded for all rows at once
-(:mod:`~veloce_mj.logging.encode`) against the SDK's schemas; the scene uses the SDK's message
-classes. Channels, schemas and the MCAP writer are foxglove-sdk's.
+The per-row messages are encoded for all rows at once (:mod:`~veloce_mj.logging.encode`)
+against the SDK's schemas and the numeric ``veloce.*`` schemas
+(:mod:`~veloce_mj.logging.numeric_message`, exact doubles: about 1.5 us a message where the
+same numbers as JSON text took 20-30 us); the scene uses the SDK's message classes. Channels,
+schemas and the MCAP writer are foxglove-sdk's. The ``log`` metadata record's ``units`` maps
+the message paths whose names do not carry their unit to it.
 
 Time: log time (and every message timestamp) is simulation time in nanoseconds from
 :data:`EPOCH_NS` = 0, i.e. ``log_time = round(t * 1e9)``: a run always starts at
@@ -65,6 +68,7 @@ from veloce_mj import names
 from veloce_mj.errors import OutputError, ParameterError
 from veloce_mj.logging import encode as enc
 from veloce_mj.logging import record as rec
+from veloce_mj.logging.numeric_message import NumericMessage, numeric_message
 
 #: Log time of simulation time t = 0, ns (log_time = EPOCH_NS + round(t * 1e9)).
 EPOCH_NS = 0
@@ -139,76 +143,6 @@ def resolve_log_every(result, log_every: int | None) -> int:
     return int(log_every)
 
 
-# --------------------------------------------------------------------------- JSON messages
-
-
-class JsonMessage:
-    """A JSON message of fixed shape, formatted from a flat list of floats.
-
-    ``spec`` maps each top-level key to a list of sub-keys (an object of numbers), an int
-    k > 1 (a list of k numbers) or None/1 (one number). Formatting uses a precomputed
-    ``%``-template (a few microseconds a message); non-finite values become ``null``.
-
-    Args:
-        title: schema name (e.g. ``veloce.Cartesian``).
-        spec: the message layout, in value order.
-        descriptions: optional description per top-level key (units).
-    """
-
-    def __init__(self, title: str, spec: dict[str, Any],
-                 descriptions: dict[str, str] | None = None):
-        self.title, self.spec = title, spec
-        parts, props, self.width = [], {}, 0
-        descriptions = descriptions or {}
-
-        def q(k) -> str:  # a JSON-quoted key, safe inside a %-template
-            return json.dumps(str(k)).replace("%", "%%")
-
-        for key, sub in spec.items():
-            if isinstance(sub, list | tuple):
-                inner = ",".join(f"{q(k)}:%s" for k in sub)
-                parts.append(f"{q(key)}:{{{inner}}}")
-                props[key] = {"type": "object", "properties": {k: {"type": "number"} for k in sub}}
-                self.width += len(sub)
-            elif isinstance(sub, int) and sub > 1:
-                parts.append(f"{q(key)}:[" + ",".join(["%s"] * sub) + "]")
-                props[key] = {"type": "array", "items": {"type": "number"},
-                              "minItems": sub, "maxItems": sub}
-                self.width += sub
-            else:
-                parts.append(f"{q(key)}:%s")
-                props[key] = {"type": "number"}
-                self.width += 1
-            if key in descriptions:
-                props[key]["description"] = descriptions[key]
-        self._str_template = "{" + ",".join(parts) + "}"
-        # %.17g round-trips every double exactly and formats faster than repr
-        self.template = self._str_template.replace("%s", "%.17g")
-        self.schema = {"title": title, "type": "object", "properties": props}
-
-    def format_rows(self, values: np.ndarray) -> list[str]:
-        """The JSON texts of every row of ``values`` (m, :attr:`width`), in one pass."""
-        values = np.asarray(values, dtype=float).reshape(len(values), self.width)
-        m = len(values)
-        if m == 0:
-            return []
-        finite = np.isfinite(values).all(axis=1)
-        good = values[finite]
-        sep = "\x1e"  # cannot occur in JSON made of numbers and our keys
-        texts = iter((sep.join([self.template] * len(good)) % tuple(good.ravel().tolist()))
-                     .split(sep) if len(good) else [])
-        return [next(texts) if ok else self.format(row) for ok, row in
-                zip(finite.tolist(), values.tolist(), strict=True)]
-
-    def format(self, values: Sequence[float]) -> str:
-        """The JSON text for ``values`` (length :attr:`width`)."""
-        text = self.template % tuple(values)
-        if "nan" in text or "inf" in text:  # rare: non-finite values (or a key with "inf")
-            text = self._str_template % tuple(
-                repr(float(v)) if math.isfinite(v) else "null" for v in values)
-        return text
-
-
 def as_2d(a) -> np.ndarray:
     """``a`` as a float array (n, k): 1-D becomes one column, extra axes are flattened."""
     a = np.asarray(a, dtype=float)
@@ -244,7 +178,8 @@ class RunChannels:
         joint_names: names of the actuated joints.
         signal_widths: controller signal name -> width; ``tau_*`` signals as wide as the
             joints go to ``/torques``, the others to ``/controller``. None: not known yet
-            (live), generic schemas, call :meth:`set_signals` before logging rows.
+            (live): those two channels are created by :meth:`set_signals`, to be called
+            before logging rows.
         root: the parent frame of every transform.
         screw_ratio: alpha / s (rad/m), for the orientation of the poses.
         record: also create the ``/record`` channel (files only).
@@ -257,28 +192,23 @@ class RunChannels:
         from foxglove import channels as fc
         from foxglove import messages as fm
 
+        self.context = context
         self.frames, self.root = list(frames), root
         self.joint_names = list(joint_names)
         self.screw_ratio = float(screw_ratio)
-        self.cartesian = JsonMessage("veloce.Cartesian", {
-            "desired": list(AXES), "actual": list(AXES),
-            "error_mm": [*AXES, "norm"]}, {
-            "desired": "X_d = [x, y, z, s], m", "actual": "X, m",
-            "error_mm": "X_d - X, mm; norm: Euclidean norm of the 4 components"})
-        self.health = JsonMessage("veloce.Health", {"loop_gap_m": None, "payload_kg": None}, {
-            "loop_gap_m": "largest loop-closure gap, m", "payload_kg": "payload mass, kg"})
-        self.set_signals(signal_widths or {})
-        generic = signal_widths is None  # live: signals known only once the run starts
+        self.cartesian = numeric_message("veloce.Cartesian", {
+            "desired": list(AXES), "actual": list(AXES), "error_mm": [*AXES, "norm"]})
+        self.health = numeric_message("veloce.Health", {"loop_gap_m": None, "payload_kg": None})
         payload_schema = {"title": "veloce.PayloadEvent", "type": "object", "properties": {
             "mass_kg": {"type": "number", "description": "payload from now on, kg"},
             "t_s": {"type": "number", "description": "simulation time, s"}}}
-        ctx = context
+
         def typed(topic, cls):  # SDK schema; messages encoded by veloce_mj.logging.encode
             return foxglove.Channel(topic, schema=cls.get_schema(), message_encoding="protobuf",
-                                    context=ctx)
+                                    context=context)
 
         self.ch_tf = typed("/tf", fm.FrameTransforms)
-        self.ch_scene = fc.SceneUpdateChannel("/scene", context=ctx)
+        self.ch_scene = fc.SceneUpdateChannel("/scene", context=context)
         self.ch_joints = typed("/joint_states", fm.JointStates)
         self.ch_joints_d = typed("/joint_states/desired", fm.JointStates)
         self.ch_pose = typed("/pose/actual", fm.PoseInFrame)
@@ -287,47 +217,65 @@ class RunChannels:
         self._js_layout = enc.joint_states(self.joint_names, (2, 3, 5))
         self._jsd_layout = enc.joint_states(self.joint_names, (2, 3))
         self._pose_layout = enc.pose_in_frame(root)
-        self.ch_cart = foxglove.Channel("/cartesian", schema=self.cartesian.schema, context=ctx)
-        tschema, cschema = self.torques.schema, self.controller.schema
-        if generic:
-            tschema = {"title": "veloce.Torques", "type": "object",
-                       "description": "applied, commanded and each tau_* term, N m by joint"}
-            cschema = {"title": "veloce.Controller", "type": "object",
-                       "description": "controller signals and q_meas (rad)"}
-        self.ch_torques = foxglove.Channel("/torques", schema=tschema, context=ctx)
-        self.ch_ctrl = foxglove.Channel("/controller", schema=cschema, context=ctx)
-        self.ch_health = foxglove.Channel("/health", schema=self.health.schema, context=ctx)
-        self.ch_payload = foxglove.Channel("/payload", schema=payload_schema, context=ctx)
-        self._rows = self._row_channels()
+        self.ch_cart = self._numeric_channel("/cartesian", self.cartesian)
+        self.ch_health = self._numeric_channel("/health", self.health)
+        self.ch_payload = foxglove.Channel("/payload", schema=payload_schema, context=context)
+        self.ch_torques = self.ch_ctrl = None
+        self.signal_widths: dict[str, int] | None = None
+        if signal_widths is not None:  # live: signals known only once the run starts
+            self.set_signals(signal_widths)
         self.ch_record = None
         if record:
             self.ch_record = foxglove.Channel(
-                "/record", message_encoding="protobuf", context=ctx,
+                "/record", message_encoding="protobuf", context=context,
                 schema=foxglove.Schema(name=rec.SCHEMA_NAME, encoding="protobuf",
                                        data=rec.schema_data()))
 
+    def _numeric_channel(self, topic: str, message: NumericMessage):
+        import foxglove
+
+        return foxglove.Channel(topic, schema=message.schema(), message_encoding="protobuf",
+                                context=self.context)
+
     def set_signals(self, signal_widths: dict[str, int]) -> None:
-        """Lay out ``/torques`` and ``/controller`` for these controller signals."""
+        """Lay out ``/torques`` and ``/controller`` for these controller signals (their
+        channels are created here, and created anew when the signals change)."""
+        signal_widths = {k: int(w) for k, w in signal_widths.items()}
+        if signal_widths == self.signal_widths:
+            return
         jn = self.joint_names
-        nj = len(jn)
         self.torque_terms = [k for k, w in signal_widths.items()
-                             if k.startswith(TORQUE_PREFIX) and w == nj]
-        self.other_signals = {k: int(w) for k, w in signal_widths.items()
+                             if k.startswith(TORQUE_PREFIX) and w == len(jn)]
+        self.other_signals = {k: w for k, w in signal_widths.items()
                               if k not in self.torque_terms}
         tspec: dict[str, Any] = {"applied": jn, "commanded": jn}
         tspec.update({k: jn for k in self.torque_terms})
-        self.torques = JsonMessage("veloce.Torques", tspec, {k: "N m" for k in tspec})
+        self.torques = numeric_message("veloce.Torques", tspec)
         cspec: dict[str, Any] = {k: (w if w > 1 else None) for k, w in self.other_signals.items()}
         cspec["q_meas"] = jn
-        self.controller = JsonMessage("veloce.Controller", cspec,
-                                      {"q_meas": "joint angles the controller saw, rad"})
+        self.controller = numeric_message("veloce.Controller", cspec)
+        for ch in (self.ch_torques, self.ch_ctrl):
+            if ch is not None:
+                ch.close()
+        self.ch_torques = self._numeric_channel("/torques", self.torques)
+        self.ch_ctrl = self._numeric_channel("/controller", self.controller)
+        self.signal_widths = signal_widths
+        self._rows = self._row_channels()
+
+    def units(self) -> dict[str, str]:
+        """Unit of each per-row field whose name does not carry it (message path -> unit)."""
+        out = {f"/cartesian.{g}": "m" for g in ("desired", "actual")}
+        out["/cartesian.error_mm.norm"] = "mm, Euclidean norm of the 4 components"
+        out.update({f"/torques.{f}": "N m" for f in self.torques.fields})
+        out["/controller.q_meas"] = "rad, joint angles the controller saw"
+        return out
 
     def channels(self) -> list:
         """Every channel, for closing."""
         out = [self.ch_tf, self.ch_scene, self.ch_joints, self.ch_joints_d, self.ch_pose,
                self.ch_pose_d, self.ch_cart, self.ch_torques, self.ch_ctrl, self.ch_health,
-               self.ch_payload]
-        return out + ([self.ch_record] if self.ch_record is not None else [])
+               self.ch_payload, self.ch_record]
+        return [ch for ch in out if ch is not None]
 
     def close(self) -> None:
         """Close every channel (unadvertises them from a live server)."""
@@ -374,10 +322,10 @@ class RunChannels:
             "/joint_states/desired": enc.encode_rows(self._jsd_layout, jsd, t_ns),
             "/pose/actual": enc.encode_rows(self._pose_layout, pose(X), t_ns),
             "/pose/desired": enc.encode_rows(self._pose_layout, pose(Xd), t_ns),
-            "/cartesian": self.cartesian.format_rows(np.hstack([Xd, X, err, norm])),
-            "/torques": self.torques.format_rows(torques),
-            "/controller": self.controller.format_rows(ctrl),
-            "/health": self.health.format_rows(health),
+            "/cartesian": self.cartesian.encode_rows(np.hstack([Xd, X, err, norm])),
+            "/torques": self.torques.encode_rows(torques),
+            "/controller": self.controller.encode_rows(ctrl),
+            "/health": self.health.encode_rows(health),
         }
         return Prepared(t_ns=t_ns.tolist(), payloads=payloads)
 
@@ -707,6 +655,7 @@ def write_mcap(result, path: str | Path, log_every: int | None = None, *,
         chans = RunChannels(ctx, poses.frames, result.joint_names or names.ACTUATED_JOINTS,
                             {k: v.shape[1] for k, v in signals.items()},
                             screw_ratio=vm.params.screw_ratio, record=True)
+        meta["log"]["units"] = json.dumps(chans.units())
         for name, record in meta.items():
             writer.write_metadata(name, record)
         pos, quat = poses.poses(cols["X"][idx], cols["q"][idx])

@@ -640,3 +640,28 @@ def test_live_server_port_in_use_is_a_clear_error():
     with LiveServer(port=0) as first:
         with pytest.raises(OutputError, match="cannot start the live Foxglove server"):
             LiveServer(port=first.port)
+
+
+def test_compression_follows_the_scenario_and_reads_back_alike(run, tmp_path):
+    """``output.mcap_compression`` picks the chunk codec (checked in the chunk records); the
+    messages read back identical whatever the codec."""
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    def codecs(path):
+        with open(path, "rb") as f:
+            return {r.compression for r in StreamReader(f, emit_chunks=True).records
+                    if isinstance(r, Chunk)}
+
+    ref = read(write_mcap(run, tmp_path / "lz4.mcap"))
+    assert codecs(tmp_path / "lz4.mcap") == {"lz4"}
+    for codec, tag in (("none", ""), ("zstd", "zstd")):
+        r = replace(run, scenario=run.scenario.with_overrides({"output.mcap_compression": codec}))
+        path = write_mcap(r, tmp_path / f"{codec}.mcap")
+        assert codecs(path) == {tag}, codec
+        data = read(path)
+        np.testing.assert_array_equal(data["/cartesian"]["error_mm.norm"],
+                                      ref["/cartesian"]["error_mm.norm"])
+        np.testing.assert_array_equal(data["/record"]["torque"], ref["/record"]["torque"])
+    with pytest.raises(scenario.ScenarioError, match="mcap_compression"):
+        run.scenario.with_overrides({"output.mcap_compression": "gzip"})

@@ -87,6 +87,8 @@ SCHEMA: dict[str, Any] = {
         "mcap": Key((bool,), True),
         "plots": Key((bool,), True),
         "log_every": Key((int,), 0, lo=0, doc="MCAP: log every n-th record; 0 = auto"),
+        "mcap_compression": Key((str,), "lz4", choices=("lz4", "zstd", "none"),
+                                doc="MCAP chunk compression"),
         "plot_window": "window",  # [t1, t2] s
         "metrics_window": "window",
     },

@@ -12,8 +12,9 @@ control tick is due, so a ``mj_forward`` outside stepping (a payload change) can
 double-count a tick. The callback is installed only for the duration of a run and the
 previous one restored afterwards, also on error (:func:`control_callback`).
 
-Divergence: a NaN in the state, a loop gap above ``loop_gap_tolerance`` (m), or any MuJoCo
-warning stops the run with :class:`~veloce_mj.errors.DivergenceError` (time and cause);
+Divergence: a NaN in the state, a loop gap above ``loop_gap_tolerance`` (m) in any recorded
+row, any MuJoCo warning, or a Cartesian tracking error above ``max_tracking_error`` (m),
+checked every :data:`WARNING_CHECK_PERIOD` of simulated time, stops the run with :class:`~veloce_mj.errors.DivergenceError` (time and cause);
 the result recorded so far is kept (status ``"diverged"``). Ctrl-C gives status
 ``"interrupted"`` with the partial result; any other exception carries the partial result
 as ``exc.result``.
@@ -394,7 +395,7 @@ def _advance(m, d, vm, loop, events, n_ticks, n_sub, sim, progress, observer, re
     dt_c = n_sub * m.opt.timestep
     chunk = max(1, int(round(WARNING_CHECK_PERIOD / dt_c)))
     event_ticks = [(int(round(t / dt_c)), mass) for t, mass in events]
-    tol, k, fed = sim["loop_gap_tolerance"], 0, 0
+    k, fed, checked = 0, 0, 0
     while k < n_ticks - 1:
         while event_ticks and event_ticks[0][0] <= k:
             with control_callback(None):  # mj_setConst runs a forward pass
@@ -404,26 +405,34 @@ def _advance(m, d, vm, loop, events, n_ticks, n_sub, sim, progress, observer, re
         k = stop
         if k == n_ticks - 1:
             mujoco.mj_forward(m, d)  # the callback runs (and records) the last tick
-        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
-            raise DivergenceError(d.time, "NaN in the state")
-        gap = vm.loop_gap(d)
-        if gap > tol:
-            raise DivergenceError(d.time, f"loop gap {gap:.3e} m above tolerance {tol:.1e} m")
-        if sim["stop_on_warning"] and (w := _warnings(d)):
-            raise DivergenceError(d.time, f"MuJoCo warning: {w}")
         loop.sync()
-        if recorder.n:
-            err = float(np.linalg.norm(recorder.cols["X"][recorder.n - 1]
-                                       - recorder.cols["X_d"][recorder.n - 1]))
-            if err > sim["max_tracking_error"]:
-                raise DivergenceError(d.time, f"Cartesian tracking error {1e3 * err:.1f} mm "
-                                              f"above {1e3 * sim['max_tracking_error']:.0f} mm")
+        _check_chunk(d, vm, recorder, checked, sim)
+        checked = recorder.n
         if observer is not None:
             for i in range(fed, recorder.n):
                 observer.on_record(recorder.cols, recorder.signals, i)
             fed = recorder.n
         if progress:
             progress(k / (n_ticks - 1))
+
+
+def _check_chunk(d, vm, recorder, first: int, sim) -> None:
+    """Raise :class:`DivergenceError` (at the chunk's end time) on a NaN in the state, a loop
+    gap above tolerance in any row recorded since row ``first`` (or now, if none was), a
+    MuJoCo warning, or a runaway Cartesian tracking error at the last recorded row."""
+    if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+        raise DivergenceError(d.time, "NaN in the state")
+    n, tol = recorder.n, sim["loop_gap_tolerance"]
+    gap = float(np.max(recorder.cols["loop_gap"][first:n])) if n > first else vm.loop_gap(d)
+    if gap > tol:
+        raise DivergenceError(d.time, f"loop gap {gap:.3e} m above tolerance {tol:.1e} m")
+    if sim["stop_on_warning"] and (w := _warnings(d)):
+        raise DivergenceError(d.time, f"MuJoCo warning: {w}")
+    if n:
+        err = float(np.linalg.norm(recorder.cols["X"][n - 1] - recorder.cols["X_d"][n - 1]))
+        if err > sim["max_tracking_error"]:
+            raise DivergenceError(d.time, f"Cartesian tracking error {1e3 * err:.1f} mm "
+                                          f"above {1e3 * sim['max_tracking_error']:.0f} mm")
 
 
 def _result(scenario, recorder, status, message, stop_time, start_wall, loop, dt_phys, dt_c,

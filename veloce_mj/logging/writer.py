@@ -76,8 +76,9 @@ EPOCH_NS = 0
 DEFAULT_LOG_RATE_HZ = 50.0
 #: Simulated time covered by one ``/record`` message, s.
 RECORD_BLOCK_S = 0.1
-#: Chunk compression: "lz4" (default: 3.3 MB and ~45 ms for a 10 s run at 1 kHz, where
-#: zstd gives 2.5 MB but compresses inside the log calls for ~20 ms more), "zstd" or "none".
+#: Default chunk compression (scenario key ``output.mcap_compression``): "lz4" (10 s PD-FF
+#: run at 1 kHz: 3.2 MB in 23 ms; "none": 5.4 MB in 17 ms; "zstd": 2.4 MB in 39 ms, it
+#: compresses inside the log calls).
 COMPRESSION = "lz4"
 #: Free space asked of the output location beyond the expected log size, bytes.
 SPACE_MARGIN = 8 * 2**20
@@ -604,7 +605,7 @@ def _array_len(result) -> int:
 
 
 def write_mcap(result, path: str | Path, log_every: int | None = None, *,
-               model_path: str | Path | None = None, compression: str = COMPRESSION,
+               model_path: str | Path | None = None, compression: str | None = None,
                metrics: dict | None = None) -> Path:
     """Write a (possibly partial) simulation result to an MCAP file.
 
@@ -615,7 +616,8 @@ def write_mcap(result, path: str | Path, log_every: int | None = None, *,
         log_every: log every n-th recorded row on the per-row topics (None: the scenario's
             ``output.log_every``, or about :data:`DEFAULT_LOG_RATE_HZ`).
         model_path: the MJCF the run used (default: the shipped model).
-        compression: chunk compression, "lz4", "zstd" or "none" (see :data:`COMPRESSION`).
+        compression: chunk compression, "lz4", "zstd" or "none" (None: the scenario's
+            ``output.mcap_compression``, else :data:`COMPRESSION`).
         metrics: the run's final metrics if already computed (``veloce run`` writes them to
             metrics.json too), so they are not computed twice.
 
@@ -643,6 +645,11 @@ def write_mcap(result, path: str | Path, log_every: int | None = None, *,
     block_rows = max(1, int(round(RECORD_BLOCK_S / rp))) if rp > 0 else 100
     meta = metadata_records(result, n, every, block_rows, poses.frames, metrics)
 
+    if compression is None:
+        try:
+            compression = result.scenario["output"]["mcap_compression"]
+        except (KeyError, TypeError):
+            compression = COMPRESSION
     options = _write_options(compression)
     ctx = foxglove.Context()
     try:

@@ -191,6 +191,9 @@ def test_metadata_records(run, log):
     assert logged["rmse_cartesian_mm"] == live["rmse_cartesian_mm"]
     assert meta["log"]["epoch_ns"] == "0" and meta["log"]["log_every"] == str(EVERY)
     assert meta["log_end"]["complete"] == "true"
+    units = json.loads(meta["log"]["units"])  # fields whose names do not carry their unit
+    assert units["/torques.applied"] == units["/torques.tau_adaptive"] == "N m"
+    assert units["/cartesian.actual"] == "m" and units["/controller.q_meas"].startswith("rad")
 
 
 def test_scene_has_every_body_and_the_payload(log):
@@ -286,11 +289,11 @@ def test_numeric_messages_are_bytes_equal_to_the_protobuf_runtime():
         ref = cls()
         ref.actual.x, ref.actual.y = r[0], r[1]
         ref.theta.extend(r[2:5])
-        ref.gain, ref.bad_name, getattr(ref, "_9lives").q1 = r[5], r[6], r[7]
+        ref.gain, ref.bad_name, ref._9lives.q1 = r[5], r[6], r[7]
         back = cls.FromString(data)
         np.testing.assert_array_equal(
             [back.actual.x, back.actual.y, *back.theta, back.gain, back.bad_name,
-             getattr(back, "_9lives").q1], r)
+             back._9lives.q1], r)
         if np.all(r != 0):  # proto3 omits zeros the runtime holds; ours writes them
             assert data == ref.SerializeToString()
 

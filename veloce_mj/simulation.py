@@ -14,10 +14,10 @@ previous one restored afterwards, also on error (:func:`control_callback`).
 
 Divergence: a NaN in the state, a loop gap above ``loop_gap_tolerance`` (m) in any recorded
 row, any MuJoCo warning, or a Cartesian tracking error above ``max_tracking_error`` (m),
-checked every :data:`WARNING_CHECK_PERIOD` of simulated time, stops the run with :class:`~veloce_mj.errors.DivergenceError` (time and cause);
-the result recorded so far is kept (status ``"diverged"``). Ctrl-C gives status
-``"interrupted"`` with the partial result; any other exception carries the partial result
-as ``exc.result``.
+checked every :data:`WARNING_CHECK_PERIOD` of simulated time, stops the run with
+:class:`~veloce_mj.errors.DivergenceError` (time and cause); the result recorded so far is
+kept (status ``"diverged"``). Ctrl-C gives status ``"interrupted"`` with the partial result;
+any other exception carries the partial result as ``exc.result``.
 """
 
 from __future__ import annotations

@@ -276,6 +276,9 @@ def test_numeric_messages_are_bytes_equal_to_the_protobuf_runtime():
     spec = {"actual": ["x", "y"], "theta": 3, "gain": None, "bad name": None, "9lives": ["q1"]}
     msg = NumericMessage("veloce.Probe", spec)
     assert msg.fields == ["actual", "theta", "gain", "bad_name", "_9lives"]
+    clash = NumericMessage("veloce.Clash", {"error_mm": ["x"], "errorMm": ["x"], "x": ["x"]})
+    descriptor_pool.DescriptorPool().Add(  # nested type names kept unique: a valid schema
+        descriptor_pb2.FileDescriptorSet.FromString(clash.schema_data).file[0])
     assert field_name("a.b-c") == "a_b_c" and msg.width == 2 + 3 + 1 + 1 + 1
     pool = descriptor_pool.DescriptorPool()
     for f in descriptor_pb2.FileDescriptorSet.FromString(msg.schema_data).file:

@@ -80,14 +80,18 @@ class NumericMessage:
         items: list = []
         col = 0
         self.fields = _unique([field_name(k) for k in spec])
+        type_names = _unique([_type_name(f) for f in self.fields])
         for number, (fname, sub) in enumerate(zip(self.fields, spec.values(), strict=True), 1):
-            f = msg.field.add(name=fname, number=number, label=fd.LABEL_OPTIONAL)
+            # json_name = the field name: JSON views keep the names, and distinct names whose
+            # camelCase forms would coincide (error_mm, errorMm) stay valid
+            f = msg.field.add(name=fname, json_name=fname, number=number,
+                              label=fd.LABEL_OPTIONAL)
             if isinstance(sub, list | tuple):
-                nested = msg.nested_type.add(name=_type_name(fname))
+                nested = msg.nested_type.add(name=type_names[number - 1])
                 inner = []
                 for i, sname in enumerate(_unique([field_name(s) for s in sub]), 1):
-                    nested.field.add(name=sname, number=i, type=fd.TYPE_DOUBLE,
-                                     label=fd.LABEL_OPTIONAL)
+                    nested.field.add(name=sname, json_name=sname, number=i,
+                                     type=fd.TYPE_DOUBLE, label=fd.LABEL_OPTIONAL)
                     inner += enc.double(i, col + i - 1)
                 f.type = fd.TYPE_MESSAGE
                 f.type_name = f".{title}.{nested.name}"

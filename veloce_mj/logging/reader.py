@@ -165,7 +165,9 @@ def _stack_fields(msgs: list, desc, get, prefix: str, out: dict[str, Any]) -> No
     """Per-field arrays of protobuf messages (the numeric ``veloce.*`` topics): nested
     messages dotted (``error_mm.norm``), numbers as floats (m,), repeated numbers (m, k)
     (NaN-padded when rows differ in length), anything else as an object array."""
-    numeric = {desc.fields[0].TYPE_DOUBLE, desc.fields[0].TYPE_FLOAT} if desc.fields else set()
+    from google.protobuf.descriptor import FieldDescriptor as FD
+
+    numeric = {FD.TYPE_DOUBLE, FD.TYPE_FLOAT}
     for f in desc.fields:
         name = prefix + f.name
 

@@ -316,6 +316,9 @@ def test_dt_rule_nyquist_and_nonpositive_dt():
         FractionalFilter(a, 1e-3, 0)
     with pytest.raises(SamplingError):
         grunwald_letnikov(np.ones(4), 0.5, 0.0)
+    for beta in ("x", float("nan")):  # any real order is allowed there, but not these
+        with pytest.raises(FractionalOrderError, match="beta"):
+            grunwald_letnikov(np.ones(4), beta, 1e-3)
 
 
 def test_repeated_poles_are_rejected_by_the_parallel_form():

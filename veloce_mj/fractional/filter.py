@@ -24,14 +24,12 @@ are printed by ``benchmarks/bench_fractional.py`` (notes/issue4.md).
 
 from __future__ import annotations
 
-import operator
-
 import numpy as np
 
 from veloce_mj.fractional import kernels
 from veloce_mj.fractional.approximation import ZPKApproximation
 from veloce_mj.fractional.discretize import ModalZOH, zoh_modal
-from veloce_mj.fractional.validation import FractionalError
+from veloce_mj.fractional.validation import FractionalError, check_count
 
 __all__ = ["BACKENDS", "ChannelError", "FractionalFilter"]
 
@@ -71,12 +69,7 @@ class FractionalFilter:
         if not isinstance(approximation, ZPKApproximation):
             raise FractionalError(f"approximation must be a ZPKApproximation, got "
                                   f"{type(approximation).__name__}")
-        try:
-            n_ch = operator.index(channels)
-        except TypeError:
-            raise ChannelError(f"channels must be an integer >= 1, got {channels!r}") from None
-        if n_ch < 1:
-            raise ChannelError(f"channels must be an integer >= 1, got {n_ch}")
+        n_ch = check_count(channels, "channels", ChannelError)
         if backend not in BACKENDS:
             raise FractionalError(f"backend must be one of {BACKENDS}, got {backend!r}")
         if backend == "numba" and not kernels.HAVE_NUMBA:

@@ -21,11 +21,9 @@ Units: if ``f`` has unit U, the result has unit U s^-beta.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from veloce_mj.fractional.validation import FractionalOrderError, check_sampling
+from veloce_mj.fractional.validation import FractionalOrderError, check_real, check_sampling
 
 __all__ = ["grunwald_letnikov", "gl_weights"]
 
@@ -56,12 +54,7 @@ def grunwald_letnikov(signal, beta: float, dt: float) -> np.ndarray:
         FractionalOrderError: beta not a finite real number.
         SamplingError: dt not positive.
     """
-    try:
-        b = float(beta)
-    except (TypeError, ValueError):
-        raise FractionalOrderError(f"beta must be a real number, got {beta!r}") from None
-    if not math.isfinite(b):
-        raise FractionalOrderError(f"beta must be finite, got {b!r}")
+    b = check_real(beta, "beta", FractionalOrderError)
     h = check_sampling(dt, 0.0)
     f = np.asarray(signal, dtype=float)
     if f.ndim not in (1, 2):

@@ -25,7 +25,6 @@ reuse :mod:`.approximation` and :mod:`.discretize`.
 from __future__ import annotations
 
 import math
-import operator
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +34,7 @@ from veloce_mj.fractional.validation import (
     BandError,
     FractionalOrderError,
     check_band,
+    check_count,
     check_order,
 )
 
@@ -82,12 +82,7 @@ def oustaloup(beta: float, omega_min: float, omega_max: float, order: int) -> Ou
     """
     b = check_order(beta)
     lo, hi = check_band(omega_min, omega_max)
-    try:
-        n = operator.index(order)
-    except TypeError:
-        raise FractionalOrderError(f"order must be an integer >= 1, got {order!r}") from None
-    if n < 1:
-        raise FractionalOrderError(f"order must be an integer >= 1, got {n}")
+    n = check_count(order, "order", FractionalOrderError)
     edge = 10.0**EDGE_DECADES
     if hi <= lo * edge * edge:
         raise BandError(f"band too narrow for Oustaloup: omega_max = {hi:g} rad/s must be > "

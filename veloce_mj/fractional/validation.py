@@ -17,6 +17,7 @@ Ranges (thesis chapter 4):
 from __future__ import annotations
 
 import math
+import operator
 
 from veloce_mj.errors import FractionalError
 
@@ -27,8 +28,10 @@ __all__ = [
     "SamplingError",
     "ToleranceError",
     "check_band",
+    "check_count",
     "check_order",
     "check_positive",
+    "check_real",
     "check_sampling",
     "check_tolerance",
 ]
@@ -54,7 +57,8 @@ class SamplingError(FractionalError):
     """A sampling period ``dt`` that is not positive, or too coarse for the approximation band."""
 
 
-def _as_float(value, name: str, error: type[FractionalError]) -> float:
+def check_real(value, name: str, error: type[FractionalError]) -> float:
+    """Return ``value`` as a finite float, or raise ``error`` naming ``name``."""
     try:
         out = float(value)
     except (TypeError, ValueError):
@@ -64,9 +68,20 @@ def _as_float(value, name: str, error: type[FractionalError]) -> float:
     return out
 
 
+def check_count(value, name: str, error: type[FractionalError]) -> int:
+    """Return ``value`` as an int >= 1 (an order, a channel count), or raise ``error``."""
+    try:
+        n = operator.index(value)
+    except TypeError:
+        raise error(f"{name} must be an integer >= 1, got {value!r}") from None
+    if n < 1:
+        raise error(f"{name} must be an integer >= 1, got {n}")
+    return n
+
+
 def check_order(beta) -> float:
     """Return ``beta`` as a float, or raise :class:`FractionalOrderError` unless 0 < beta < 1."""
-    b = _as_float(beta, "beta", FractionalOrderError)
+    b = check_real(beta, "beta", FractionalOrderError)
     if not 0.0 < b < 1.0:
         raise FractionalOrderError(
             f"fractional order beta = {b!r} is outside the open interval (0, 1)")
@@ -75,7 +90,7 @@ def check_order(beta) -> float:
 
 def check_tolerance(y_db) -> float:
     """Return ``y_db`` as a float, or raise :class:`ToleranceError` unless it is > 0 dB."""
-    y = _as_float(y_db, "y_db", ToleranceError)
+    y = check_real(y_db, "y_db", ToleranceError)
     if y <= 0.0:
         raise ToleranceError(f"approximation error y_db = {y!r} dB must be > 0")
     return y
@@ -83,7 +98,7 @@ def check_tolerance(y_db) -> float:
 
 def check_positive(value, name: str, error: type[FractionalError] = BandError) -> float:
     """Return a frequency (rad/s) or other positive quantity, or raise ``error`` (BandError)."""
-    v = _as_float(value, name, error)
+    v = check_real(value, name, error)
     if v <= 0.0:
         raise error(f"{name} = {v!r} must be > 0")
     return v
@@ -123,7 +138,7 @@ def check_sampling(dt, omega_max: float) -> float:
     Raises:
         SamplingError: ``dt`` not finite and positive, or ``omega_max > pi / dt``.
     """
-    h = _as_float(dt, "dt", SamplingError)
+    h = check_real(dt, "dt", SamplingError)
     if h <= 0.0:
         raise SamplingError(f"sampling period dt = {h!r} s must be > 0")
     nyquist = math.pi / h

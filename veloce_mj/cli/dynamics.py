@@ -19,6 +19,15 @@ DEFAULT_COMPARE_OUT = "out/dynamics-compare"
 DEFAULT_BOUND_OUT = "out/dynamics-bound"
 
 
+def _model_out_json(parser, out_default: str) -> None:
+    """The options both subcommands share: the model file, the output folder, JSON only."""
+    parser.add_argument("--model", default=None, metavar="PATH",
+                        help="MJCF file [default: models/veloce.xml]")
+    parser.add_argument("--out", default=out_default, metavar="DIR",
+                        help="output directory [default %(default)s]")
+    parser.add_argument("--json", action="store_true", help="print only the JSON summary")
+
+
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "dynamics", help="dynamic models: thesis vs multibody comparison, input-gain bound",
@@ -37,11 +46,7 @@ def register(subparsers) -> None:
     c.add_argument("--duration", type=float, default=None, metavar="S",
                    help="total duration, s [default: the whole sequence]")
     c.add_argument("--no-forward", action="store_true", help="skip the MuJoCo forward check")
-    c.add_argument("--model", default=None, metavar="PATH",
-                   help="MJCF file [default: models/veloce.xml]")
-    c.add_argument("--out", default=DEFAULT_COMPARE_OUT, metavar="DIR",
-                   help="output directory [default %(default)s]")
-    c.add_argument("--json", action="store_true", help="print only the JSON summary")
+    _model_out_json(c, DEFAULT_COMPARE_OUT)
     c.set_defaults(handler=_compare)
 
     b = sub.add_parser(
@@ -50,11 +55,7 @@ def register(subparsers) -> None:
                     "(thesis b = 160, Fig 6.2).")
     b.add_argument("--grid", type=int, default=13, metavar="N",
                    help="grid points along x and y (z and s: 5 each) [default %(default)s]")
-    b.add_argument("--model", default=None, metavar="PATH",
-                   help="MJCF file [default: models/veloce.xml]")
-    b.add_argument("--out", default=DEFAULT_BOUND_OUT, metavar="DIR",
-                   help="output directory [default %(default)s]")
-    b.add_argument("--json", action="store_true", help="print only the JSON summary")
+    _model_out_json(b, DEFAULT_BOUND_OUT)
     b.set_defaults(handler=_bound)
 
 

@@ -72,7 +72,7 @@ class NumericMessage:
         from google.protobuf import descriptor_pb2 as dp
 
         package, _, name = title.rpartition(".")
-        self.title, self.spec = title, spec
+        self.title = title
         fdp = dp.FileDescriptorProto(name=f"{package}/{name}.proto", package=package,
                                      syntax="proto3")
         msg = fdp.message_type.add(name=name)

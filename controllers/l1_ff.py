@@ -77,13 +77,15 @@ import math
 import numpy as np
 
 from controllers.discrete import RationalFilter, check_rational, first_order_zoh, zoh_foh
-from controllers.mrac_pd import check_order, fractional_integrator
-from controllers.pd_ff import desired_and_feedforward
-from controllers.projection import ProjectionSet
+from controllers.mrac_pd import check_order, fractional_integrator, fractional_mode_values
+from controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
+from controllers.projection import ProjectionSet, clip_to_set, project_rate
 from controllers.validation import positive
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import FractionalError, ParameterError
-from veloce_mj.fractional.kernels import step_kernel as fractional_step  # numba, or None
+from veloce_mj.fractional.kernels import step_loops
+from veloce_mj.kernel import kernel
+from veloce_mj.layout import Field, Layout, scalar, vector
 
 _NORMS = ("truncated", "instantaneous")
 
@@ -108,161 +110,6 @@ def _diag(value, name: str) -> np.ndarray:
     if not np.all(np.isfinite(d)):
         raise ParameterError(f"{name} must be finite, got {value!r}")
     return d
-
-
-class L1Core:
-    """Predictor, projection-based adaptation and low-pass filter of L1-FF (eqs 6.8-6.14).
-
-    Works on the filtered error r (4,) only, so that it can be tested on a linear plant
-    ``r' = A_m r + Gamma_ad - eta`` (tests). All arguments are (4,) diagonals or scalars as
-    validated by :class:`L1FeedForward`.
-    """
-
-    def __init__(self, a_m, k_gain, gamma, p_diag, theta_set: ProjectionSet,
-                 sigma_set: ProjectionSet, dt: float, adaptation_approx=None,
-                 filter_kind: str = "first_order", filter_cutoff: float = 50.0,
-                 filter_approx=None, filter_num=None, filter_den=None, norm: str = "truncated"):
-        self.a_m, self.K, self.gamma, self.P = a_m, k_gain, gamma, p_diag
-        self.theta_set, self.sigma_set = theta_set, sigma_set
-        self.dt = dt
-        self.norm_kind = norm
-        ao = a_m - k_gain
-        # exact sampled predictor: ZOH on the held inputs, FOH on the measured r (K r term)
-        self._a = np.empty(4)
-        self._b = np.empty(4)
-        self._g = np.empty(4)
-        for i in range(4):
-            phi, g0, g1 = zoh_foh(np.array([[ao[i]]]), np.array([1.0]), dt)
-            self._a[i], self._b[i], self._g[i] = phi[0, 0], g0[0, 0], g1[0, 0] / dt
-        self._g *= k_gain
-        self._r_prev = np.zeros(4)
-        self._started = False
-        z4 = np.zeros(4)
-        self.r_hat, self.r_tilde = z4.copy(), z4.copy()
-        self.theta, self.sigma, self.eta = z4.copy(), z4.copy(), z4.copy()
-        self.tau_ad = z4.copy()
-        self.theta_k, self.sigma_k, self.r_hat_k = z4.copy(), z4.copy(), z4.copy()
-        self.norm = 0.0
-        self._y, self._u, self._tmp = z4.copy(), z4.copy(), z4.copy()
-        self._u8 = np.zeros(8)
-        # adaptation integrator
-        self._fo = None
-        if adaptation_approx is not None:
-            from veloce_mj.fractional import FractionalFilter
-
-            self._fo = FractionalFilter(adaptation_approx, dt, channels=8)
-            if self._fo.discrete.d != 0.0:
-                raise ParameterError("fractional adaptation integrator must be strictly proper")
-            self._fo_c = np.asarray(self._fo.discrete.c)
-            self._fo_acc = np.zeros(8, dtype=complex)
-            self._fo_y = np.zeros(8)
-        # low-pass filter C(s)
-        self.filter_kind = filter_kind
-        if filter_kind == "first_order":
-            self._fa, fb = first_order_zoh(-filter_cutoff, dt)
-            self._fb = fb * filter_cutoff
-            self._fx = z4.copy()
-        elif filter_kind == "rational":
-            self._rf = RationalFilter(filter_num, filter_den, dt, channels=4)
-        elif filter_kind == "fractional":
-            from veloce_mj.fractional import FractionalFilter
-
-            self._ff = FractionalFilter(filter_approx, dt, channels=4)
-            self._ff_out = z4.copy()
-        else:
-            raise ParameterError(f"unknown filter kind {filter_kind!r}")
-
-    def reset(self, r0: np.ndarray) -> None:
-        """Zero estimates and filters; predictor at r(0) = r0."""
-        self.r_hat[:] = r0
-        self.r_tilde[:] = 0.0
-        for a in (self.theta, self.sigma, self.eta, self.theta_k, self.sigma_k):
-            a[:] = 0.0
-        self.r_hat_k[:] = r0
-        self._r_prev[:] = r0
-        self._started = False
-        self.tau_ad[:] = 0.0
-        self.norm = 0.0
-        if self._fo is not None:
-            self._fo.reset()
-        if self.filter_kind == "first_order":
-            self._fx[:] = 0.0
-        elif self.filter_kind == "rational":
-            self._rf.reset()
-        else:
-            self._ff.reset()
-
-    def step(self, r: np.ndarray) -> np.ndarray:
-        """One control tick with the measured filtered error r(t_k); returns Gamma_ad(t_k)."""
-        tmp = self._tmp
-        if self._started:
-            # predictor (eq 6.8) from t_{k-1} to t_k: Gamma_ad and eta_hat were held, r is
-            # known at both ends (first-order hold), exact solution of the linear ODE
-            np.subtract(r, self._r_prev, out=tmp)
-            tmp *= self._g
-            self.r_hat *= self._a
-            self.r_hat += tmp
-            np.multiply(self.K, self._r_prev, out=tmp)
-            tmp += self.tau_ad
-            tmp -= self.eta
-            tmp *= self._b
-            self.r_hat += tmp
-        else:
-            self.r_hat[:] = r  # r_hat(0) = r(0)
-            self._started = True
-        self._r_prev[:] = r
-        n_inst = float(np.max(np.abs(r)))
-        if self.norm_kind == "truncated":
-            if n_inst > self.norm:
-                self.norm = n_inst
-        else:
-            self.norm = n_inst
-        n = self.norm
-        theta, sigma = self.theta, self.sigma
-        if self._fo is not None:  # estimates at t_k = FO-filter output from past inputs
-            np.dot(self._fo.state, self._fo_c, out=self._fo_acc)
-            self._fo_y[:] = self._fo_acc.real
-            theta[:] = self._fo_y[:4]
-            sigma[:] = self._fo_y[4:]
-            self.theta_set.clip(theta)
-            self.sigma_set.clip(sigma)
-        np.subtract(self.r_hat, r, out=self.r_tilde)
-        self.theta_k[:] = theta
-        self.sigma_k[:] = sigma
-        self.r_hat_k[:] = self.r_hat
-        eta = self.eta
-        np.multiply(theta, n, out=eta)
-        eta += sigma
-        # Gamma_ad(t_k) = C(s) eta_hat: output from the filter state, then advance
-        tau = self.tau_ad
-        if self.filter_kind == "first_order":
-            tau[:] = self._fx
-            self._fx *= self._fa
-            self._fx += self._fb * eta
-        elif self.filter_kind == "rational":
-            tau[:] = self._rf.step(eta)
-        else:
-            self._ff.step(eta, out=self._ff_out)
-            tau[:] = self._ff_out
-        # adaptation rates y = P r_tilde (sigma), P r_tilde ||r_t|| (theta)
-        y = self._y
-        np.multiply(self.P, self.r_tilde, out=y)
-        u = self._u
-        if self._fo is None:
-            np.multiply(y, self.gamma * self.dt * n, out=u)
-            self.theta_set.project_step(theta, u)
-            np.multiply(y, self.gamma * self.dt, out=u)
-            self.sigma_set.project_step(sigma, u)
-        else:
-            u8 = self._u8
-            np.multiply(y, self.gamma * n, out=u)
-            self.theta_set.proj(theta, u, out=u)
-            u8[:4] = u
-            np.multiply(y, self.gamma, out=u)
-            self.sigma_set.proj(sigma, u, out=u)
-            u8[4:] = u
-            self._fo.step(u8)
-        return tau
 
 
 @register("l1_ff")
@@ -354,250 +201,195 @@ class L1FeedForward(Controller):
         if not isinstance(feedforward, bool):
             raise ParameterError(f"feedforward must be true or false, got {feedforward!r}")
         self.use_ff = feedforward
-        z4 = np.zeros(4)
-        self._r, self._tau, self._tau_m, self._tau_ff = z4.copy(), z4.copy(), z4.copy(), z4.copy()
-        self._tmp = z4.copy()
-        self._norm_out = np.zeros(1)
-        self.core = None
 
-    def make_core(self, dt: float) -> L1Core:
-        """The predictor/adaptation/filter core at control period dt (s)."""
-        try:
-            return L1Core(self.a_m, self.k, self.gamma, self.p, self.theta_set, self.sigma_set,
-                          dt, adaptation_approx=self._adapt_approx, filter_kind=self.filter_kind,
-                          filter_cutoff=self.filter_cutoff, filter_approx=self._filter_approx,
-                          filter_num=self.filter_num, filter_den=self.filter_den,
-                          norm=self.norm)
-        except FractionalError as exc:
-            raise ParameterError(f"l1_ff at control period {dt:g} s: {exc}") from None
+    # ------------------------------------------------------------------ layout
+    layout = Layout(
+        params=(
+            vector("lam", "1/s", doc="Lambda (eq 6.2)"), vector("a_m", "N m s/rad", doc="A_m"),
+            vector("k_gain", "1/s", doc="K, predictor loop-shaping gain"),
+            vector("pred_a", "1", doc="predictor: exp((A_m - K) h)"),
+            vector("pred_b", "s", doc="predictor: ZOH input column of the held inputs"),
+            vector("pred_g", "1", doc="predictor: FOH column of the measured r, times K"),
+            vector("p_diag", "s", doc="P of A_m^T P + P A_m = -Q (diagonal)"),
+            scalar("gamma", "1", "adaptation gain"),
+            scalar("gamma_dt", "s", "gamma x control period (integer-order step)"),
+            scalar("truncated", "1", "1: ||r_t|| is the running maximum (eq 6.7)"),
+            vector("theta_set", "", 4, "Omega_1 of theta_hat (ProjectionSet.constants)"),
+            vector("sigma_set", "", 4, "Omega_1 of sigma_hat (ProjectionSet.constants)"),
+            scalar("lp_a", "1", "first-order C(s): exp(-omega_c h)"),
+            scalar("lp_b", "1", "first-order C(s): ZOH input gain"),
+            Field("rf_phi_t", ("rf_order", "rf_order"), doc="rational C(s): Phi^T"),
+            vector("rf_g0", "s", "rf_order", "rational C(s): ZOH input column"),
+            vector("rf_c", "", "rf_order", "rational C(s): output row"),
+            vector("ff_ad", "1", "ff_modes", "FO C(s) modal ZOH: exp(p_i h)", "complex"),
+            vector("ff_bd", "s", "ff_modes", "FO C(s) modal ZOH input", "complex"),
+            vector("ff_c", "", "ff_modes", "FO C(s) output weights", "complex"),
+            scalar("ff_d", "1", "FO C(s) feed-through"),
+            vector("fa_ad", "1", "fa_modes", "FO adaptation modal ZOH: exp(p_i h)", "complex"),
+            vector("fa_bd", "s", "fa_modes", "FO adaptation modal ZOH input", "complex"),
+            vector("fa_c", "", "fa_modes", "FO adaptation output weights", "complex"),
+        ),
+        state=(
+            vector("predictor", "rad/s", doc="predictor state r_hat"),
+            vector("r_prev", "rad/s", doc="r at the previous tick"),
+            Field("estimates", (2, 4), doc="[theta_hat; sigma_hat]"),
+            vector("eta", "N m", doc="eta_hat = theta_hat ||r_t|| + sigma_hat"),
+            vector("tau_ad", "N m", doc="Gamma_ad held over the sample"),
+            scalar("started", "1", "0 before the first tick"),
+            scalar("norm", "rad/s", "||r_t||"),
+            vector("y", "", doc="scratch: P r_tilde"),
+            Field("rates", (2, 4), doc="scratch: projected adaptation rates"),
+            vector("fa_out", "", 8, "scratch: FO adaptation output", "complex"),
+            vector("lp_x", "N m", doc="first-order C(s) state"),
+            Field("rf_x", (4, "rf_order"), doc="rational C(s) state"),
+            Field("rf_tmp", (4, "rf_order"), doc="scratch: rf_x Phi^T"),
+            Field("ff_x", (4, "ff_modes"), dtype="complex", doc="FO C(s) modal state"),
+            Field("fa_x", (8, "fa_modes"), dtype="complex", doc="FO adaptation modal state"),
+        ),
+        table=DESIRED_AND_FEEDFORWARD,
+        signals=(
+            vector("tau_pd", "N m", doc="Gamma_m = A_m r"), vector("tau_ff", "N m"),
+            vector("tau_adaptive", "N m", doc="Gamma_ad"), vector("theta_hat", ""),
+            vector("sigma_hat", ""), vector("eta_hat", "N m"), vector("r", "rad/s"),
+            vector("r_hat", "rad/s"), vector("r_tilde", "rad/s"), vector("r_norm", "rad/s", 1),
+        ),
+    )
 
-    def reset(self, context: ControlContext) -> None:
-        self.ctx = context
-        self._q_d, self._qd_d, self._ff = desired_and_feedforward(context, self.use_ff)
-        self.core = self.make_core(context.dt)
-        self.core.reset(np.zeros(4))  # r_hat(0) = r(0) is set at the first tick
+    def setup(self, context: ControlContext) -> dict:
+        """Exact discretizations at the control period (module docstring)."""
+        return {**self.core_values(context.dt),
+                **desired_and_feedforward(context, self.use_ff)}
 
-    def __call__(self, t, q, q_dot):
-        k = self.ctx.tick(t)
-        r, tmp = self._r, self._tmp
-        np.subtract(q, self._q_d[k], out=tmp)
-        tmp *= self.lam
-        np.subtract(q_dot, self._qd_d[k], out=r)
-        r += tmp
-        tau_ad = self.core.step(r)
-        np.multiply(self.a_m, r, out=self._tau_m)
-        self._tau_ff[:] = self._ff[k]
-        np.add(self._tau_m, tau_ad, out=self._tau)
-        self._tau += self._tau_ff
-        self._norm_out[0] = self.core.norm
-        return self._tau
-
-    def signals(self):
-        c = self.core
-        return {"tau_pd": self._tau_m, "tau_ff": self._tau_ff, "tau_adaptive": c.tau_ad,
-                "theta_hat": c.theta_k, "sigma_hat": c.sigma_k, "eta_hat": c.eta,
-                "r": self._r, "r_hat": c.r_hat_k, "r_tilde": c.r_tilde, "r_norm": self._norm_out}
-
-    def kernel(self):
-        """Compiled fast path (:mod:`veloce_mj.fastpath`): :func:`l1_ff_step` on a copy of
-        the state set by :meth:`reset` (a compiled run does not update the attributes)."""
-        from veloce_mj.fastpath import HAVE_NUMBA, Kernel, njit_cached
-
-        if not HAVE_NUMBA:
-            return None
-        c = self.core
-
-        def c64(z):  # complex array as (re, im) float pairs
-            return np.ascontiguousarray(z, dtype=np.complex128).view(np.float64)
-
-        sets = [[st.theta_max ** 2, st._scale, st._r2, st.radius]
-                for st in (c.theta_set, c.sigma_set)]
-        kind = _FILTER_KINDS.index(c.filter_kind)
-        m_a = 0 if c._fo is None else c._fo.n_modes
-        n_f, d_f, fa, fb = 0, 0.0, 0.0, 0.0
-        state_f, params_f = [], []
-        if c.filter_kind == "first_order":
-            fa, fb = c._fa, c._fb
-            state_f = [c._fx]
-        elif c.filter_kind == "rational":
-            rf = c._rf
-            n_f = rf.x.shape[1]
-            state_f = [rf.x.reshape(-1), np.zeros(4 * n_f)]
-            params_f = [rf.phi_t.reshape(-1), rf.g0, rf.c]
+    def core_values(self, dt: float) -> dict:
+        """Layout values of the predictor, adaptation and filter at control period dt (s)."""
+        ao = self.a_m - self.k
+        pred = [zoh_foh(np.array([[a]]), np.array([1.0]), dt) for a in ao]
+        v = {"lam": self.lam, "a_m": self.a_m, "k_gain": self.k, "p_diag": self.p,
+             "pred_a": [phi[0, 0] for phi, _, _ in pred],
+             "pred_b": [g0[0, 0] for _, g0, _ in pred],
+             "pred_g": np.array([g1[0, 0] / dt for _, _, g1 in pred]) * self.k,
+             "gamma": self.gamma, "gamma_dt": self.gamma * dt,
+             "truncated": float(self.norm == "truncated"),
+             "theta_set": self.theta_set.constants(), "sigma_set": self.sigma_set.constants(),
+             "rf_order": 0, "ff_modes": 0, "fa_modes": 0}
+        if self._adapt_approx is not None:
+            fo = fractional_mode_values(self._adapt_approx, dt, "fa", 8)
+            if fo["fa_d"] != 0.0:
+                raise ParameterError("fractional adaptation integrator must be strictly proper")
+            v.update({k: fo[k] for k in ("fa_ad", "fa_bd", "fa_c", "fa_x")},
+                     fa_modes=fo["modes"])
+        if self.filter_kind == "first_order":
+            v["lp_a"], lp_b = first_order_zoh(-self.filter_cutoff, dt)
+            v["lp_b"] = lp_b * self.filter_cutoff
+        elif self.filter_kind == "rational":
+            rf = RationalFilter(self.filter_num, self.filter_den, dt, channels=4)
+            v.update(rf_phi_t=rf.phi_t, rf_g0=rf.g0, rf_c=rf.c, rf_order=rf.g0.shape[0])
         else:
-            x, ad, bd, cf, d_f = c._ff.kernel_args()
-            n_f = c._ff.n_modes
-            state_f = [c64(x).reshape(-1)]
-            params_f = [c64(ad), c64(bd), c64(cf)]
-        params = [self.lam, self.a_m, c.K, c._a, c._b, c._g, c.P,
-                  [c.gamma * c.dt, c.gamma, float(c.norm_kind == "truncated"), *sets[0],
-                   *sets[1], kind, fa, fb, m_a, n_f, d_f, 0.0]]
-        state = [c.r_hat, c._r_prev, c.theta, c.sigma, c.eta, c.tau_ad,
-                 [float(c._started), c.norm], np.zeros(4 + 8 + 16)]
-        assert sum(np.size(a) for a in params) == _LP_VAR
-        assert sum(np.size(a) for a in state) == _LS_VAR
-        if m_a:
-            x, ad, bd, _, _ = c._fo.kernel_args()
-            params += [c64(ad), c64(bd), c64(c._fo_c)]
-            state += [c64(x).reshape(-1)]
-        params = np.concatenate(params + params_f)
-        state = np.concatenate(state + state_f)
-        table = np.ascontiguousarray(np.hstack([self._q_d, self._qd_d, self._ff]))
-        return Kernel(njit_cached(l1_ff_step), state, params, table, n_signals=37)
+            fo = fractional_mode_values(self._filter_approx, dt, "ff", 4)
+            v.update({k: fo[k] for k in ("ff_ad", "ff_bd", "ff_c", "ff_d", "ff_x")},
+                     ff_modes=fo["modes"])
+        return v
 
-
-_FILTER_KINDS = ("first_order", "rational", "fractional")
-# Layout of the compiled path (l1_ff_step), offsets into the float64 arrays.
-# params: Lambda, A_m, K, the predictor's a, b, g (g includes K) and P, (4,) each; the scalars
-# gamma dt, gamma, truncated (1.0: ||r_t|| is the running maximum), the two projection sets
-# (theta, sigma) as (theta_max^2, 1/(eps theta_max^2), radius^2, radius) each, the filter kind
-# (index in _FILTER_KINDS), the first-order filter's a and b, m_a (modes of the FO
-# adaptation integrator, 0: integer order), n_f (order of the rational filter or modes of the
-# FO filter), d_f (the FO filter's feed-through), padding; then (variable part) the FO
-# adaptation coefficients ad, bd, c (m_a,) complex each, then the filter's: rational phi^T
-# (n_f, n_f) row-major, g0 (n_f,), c (n_f,); FO ad, bd, c (n_f,) complex each. Complex arrays
-# are (re, im) pairs (float64 views of complex128).
-_LP_LAM, _LP_AM, _LP_K, _LP_A, _LP_B, _LP_G, _LP_P = 0, 4, 8, 12, 16, 20, 24
-_LP_GDT, _LP_GAMMA, _LP_TRUNC, _LP_SETS = 28, 29, 30, 31  # sets: 31-34 theta, 35-38 sigma
-_LP_KIND, _LP_FA, _LP_FB, _LP_MA, _LP_NF, _LP_DF, _LP_VAR = 39, 40, 41, 42, 43, 44, 46
-# state: r_hat, r_prev, (theta_hat, sigma_hat) (2, 4), eta_hat, Gamma_ad, (4,) each; started,
-# ||r_t||; scratch: y (4,), projected rates (2, 4), FO-adaptation output (8,) complex; then
-# (variable part) the FO adaptation's modal state (8, m_a) complex; then the filter's: first
-# order x (4,); rational x (4, n_f) and a product (4, n_f); FO modal state (4, n_f) complex.
-_LS_RHAT, _LS_RPREV, _LS_EST, _LS_ETA, _LS_TAU, _LS_STARTED, _LS_NORM = 0, 4, 8, 16, 20, 24, 25
-_LS_Y, _LS_U, _LS_ACC, _LS_VAR = 26, 30, 38, 54
-
-
-def l1_ff_step(k, t, q, q_dot, tau, state, params, table, sig):
-    """Kernel form of :meth:`L1FeedForward.__call__` and :meth:`L1Core.step`, operation for
-    operation (layouts above).
-
-    table: q_d, q_dot_d, Gamma_FF per tick (n_ticks, 12). sig (37,): tau_pd, tau_ff,
-    tau_adaptive, theta_hat, sigma_hat, eta_hat, r, r_hat, r_tilde, r_norm (the order of
-    :meth:`L1FeedForward.signals`). Where the numpy code calls ``np.dot`` (the projection's
-    inner products, the FO adaptation's output, the rational filter) so does this one (numba
-    calls BLAS through scipy), so that the same BLAS kernel rounds the same way; the FO
-    filter step calls the compiled :func:`veloce_mj.fractional.kernels.step_loops`.
-    """
-    r = sig[24:28]
-    for j in range(4):
-        r[j] = (q_dot[j] - table[k, 4 + j]) + (q[j] - table[k, j]) * params[_LP_LAM + j]
-    # ---- L1Core.step
-    r_hat = state[_LS_RHAT:_LS_RHAT + 4]
-    r_prev = state[_LS_RPREV:_LS_RPREV + 4]
-    eta = state[_LS_ETA:_LS_ETA + 4]
-    tau_ad = state[_LS_TAU:_LS_TAU + 4]
-    if state[_LS_STARTED] != 0.0:  # predictor (6.8) from t_{k-1} to t_k, exact (FOH on r)
+    @staticmethod
+    def law(k, t, q, q_dot, tau, p, s, tab, sig):
+        """Eqs 6.2-6.14 for tick k (module docstring)."""
+        r = sig.r
         for j in range(4):
-            rh = r_hat[j] * params[_LP_A + j]
-            rh += (r[j] - r_prev[j]) * params[_LP_G + j]
-            rh += ((params[_LP_K + j] * r_prev[j] + tau_ad[j]) - eta[j]) * params[_LP_B + j]
+            r[j] = (q_dot[j] - tab.q_dot_d[k, j]) + (q[j] - tab.q_d[k, j]) * p.lam[j]
+        l1_core_step(r, p, s, sig)
+        for j in range(4):  # control law (6.3)
+            tau_m = p.a_m[j] * r[j]
+            sig.tau_pd[j] = tau_m
+            sig.tau_ff[j] = tab.ff[k, j]
+            tau[j] = tau_m + sig.tau_adaptive[j] + tab.ff[k, j]
+
+    def core_step(self, r: np.ndarray) -> np.ndarray:
+        """One tick of :func:`l1_core_step` on the measured r (4,) rad/s, interpreted (tests:
+        the core on a linear plant); returns Gamma_ad(t_k) (4,) N m, a live view."""
+        self.sig.r[:] = r
+        l1_core_step(self.sig.r, self.p, self.s, self.sig)
+        return self.sig.tau_adaptive
+
+
+@kernel
+def l1_core_step(r, p, s, sig):
+    """Predictor (6.8), adaptation with projection (6.11-6.13) and C(s) (6.10, 6.14) for one
+    tick with the measured filtered error r (4,); writes Gamma_ad(t_k) to
+    ``sig.tau_adaptive`` and the core's signals, and advances the states to t_{k+1}."""
+    r_hat, eta, tau_ad = s.predictor, s.eta, s.tau_ad
+    if s.started[0] != 0.0:  # predictor from t_{k-1} to t_k, exact (FOH on r, ZOH inputs)
+        for j in range(4):
+            rh = r_hat[j] * p.pred_a[j]
+            rh += (r[j] - s.r_prev[j]) * p.pred_g[j]
+            rh += ((p.k_gain[j] * s.r_prev[j] + tau_ad[j]) - eta[j]) * p.pred_b[j]
             r_hat[j] = rh
     else:
-        r_hat[:] = r  # r_hat(0) = r(0)
-        state[_LS_STARTED] = 1.0
-    r_prev[:] = r
-    n_inst = abs(r[0])  # max |r_i| (NaN propagates, as np.max)
-    for j in range(1, 4):
+        for j in range(4):
+            r_hat[j] = r[j]  # r_hat(0) = r(0)
+        s.started[0] = 1.0
+    n_inst = abs(r[0])  # max_i |r_i|, NaN propagating (as np.max)
+    for j in range(4):
+        s.r_prev[j] = r[j]
         a = abs(r[j])
         if a > n_inst or a != a:
             n_inst = a
-    n = state[_LS_NORM]
-    if params[_LP_TRUNC] == 0.0 or n_inst > n:
-        n = n_inst
-    state[_LS_NORM] = n
-    sig[36] = n
-    m_a = int(params[_LP_MA])
-    if m_a:  # estimates at t_k = FO-integrator output from past inputs, clipped to Omega_1
-        x_a = state[_LS_VAR:_LS_VAR + 16 * m_a].view(np.complex128).reshape((8, m_a))
-        c_a = params[_LP_VAR + 4 * m_a:_LP_VAR + 6 * m_a].view(np.complex128)
-        acc = state[_LS_ACC:_LS_ACC + 16].view(np.complex128)
-        np.dot(x_a, c_a, acc)
+    if p.truncated[0] == 0.0 or n_inst > s.norm[0]:
+        s.norm[0] = n_inst
+    n = s.norm[0]
+    sig.r_norm[0] = n
+    est = s.estimates
+    adapt_modes = p.fa_ad.shape[0]
+    if adapt_modes:  # estimates at t_k = FO-integrator output from past inputs, in Omega_1
+        np.dot(s.fa_x, p.fa_c, s.fa_out)
         for c in range(8):
-            state[_LS_EST + c] = acc[c].real
-        for s in range(2):
-            est = state[_LS_EST + 4 * s:_LS_EST + 4 * s + 4]
-            tt = np.dot(est, est)
-            if tt > params[_LP_SETS + 4 * s + 2]:
-                f = params[_LP_SETS + 4 * s + 3] / math.sqrt(tt)
-                for j in range(4):
-                    est[j] *= f
+            est[c // 4, c % 4] = s.fa_out[c].real
+        clip_to_set(est[0], p.theta_set)
+        clip_to_set(est[1], p.sigma_set)
     for j in range(4):
-        theta, sigma = state[_LS_EST + j], state[_LS_EST + 4 + j]
-        sig[32 + j] = r_hat[j] - r[j]  # r_tilde
-        sig[12 + j] = theta
-        sig[16 + j] = sigma
-        sig[28 + j] = r_hat[j]
-        eta[j] = theta * n + sigma
-        sig[20 + j] = eta[j]
-    # Gamma_ad(t_k) = C(s) eta_hat: output from the filter state, then advance
-    kind = int(params[_LP_KIND])
-    n_f = int(params[_LP_NF])
-    pf = _LP_VAR + 6 * m_a
-    sf = _LS_VAR + 16 * m_a
-    if kind == 0:  # first order
-        fa, fb = params[_LP_FA], params[_LP_FB]
-        for j in range(4):
-            fx = state[sf + j]
-            tau_ad[j] = fx
-            state[sf + j] = fx * fa + fb * eta[j]
-    elif kind == 1:  # rational, controllable canonical form (RationalFilter.step)
-        x_f = state[sf:sf + 4 * n_f].reshape((4, n_f))
-        tmp = state[sf + 4 * n_f:sf + 8 * n_f].reshape((4, n_f))
-        phi_t = params[pf:pf + n_f * n_f].reshape((n_f, n_f))
-        g0 = params[pf + n_f * n_f:pf + n_f * n_f + n_f]
-        np.dot(x_f, params[pf + n_f * n_f + n_f:pf + n_f * n_f + 2 * n_f], tau_ad)
-        np.dot(x_f, phi_t, tmp)
-        for ch in range(4):
-            for i in range(n_f):
-                x_f[ch, i] = eta[ch] * g0[i] + tmp[ch, i]
-    else:  # fractional (FractionalFilter.step)
-        x_f = state[sf:sf + 8 * n_f].view(np.complex128).reshape((4, n_f))
-        ad = params[pf:pf + 2 * n_f].view(np.complex128)
-        bd = params[pf + 2 * n_f:pf + 4 * n_f].view(np.complex128)
-        cf = params[pf + 4 * n_f:pf + 6 * n_f].view(np.complex128)
-        fractional_step(x_f, ad, bd, cf, params[_LP_DF], eta, tau_ad)
-    # adaptation rates y = P r_tilde (sigma), P r_tilde ||r_t|| (theta), projected
-    y = state[_LS_Y:_LS_Y + 4]
+        sig.r_tilde[j] = r_hat[j] - r[j]
+        sig.theta_hat[j] = est[0, j]
+        sig.sigma_hat[j] = est[1, j]
+        sig.r_hat[j] = r_hat[j]
+        eta[j] = est[0, j] * n + est[1, j]
+        sig.eta_hat[j] = eta[j]
+    low_pass_step(eta, tau_ad, p, s)
     for j in range(4):
-        y[j] = params[_LP_P + j] * sig[32 + j]
-    gain = params[_LP_GDT] if m_a == 0 else params[_LP_GAMMA]
-    for s in range(2):  # s = 0: theta_hat, 1: sigma_hat
-        est = state[_LS_EST + 4 * s:_LS_EST + 4 * s + 4]
-        u = state[_LS_U + 4 * s:_LS_U + 4 * s + 4]
-        g = gain * n if s == 0 else gain
+        sig.tau_adaptive[j] = tau_ad[j]
+    # adaptation rates: P r_tilde ||r_t|| (theta_hat), P r_tilde (sigma_hat), projected
+    for j in range(4):
+        s.y[j] = p.p_diag[j] * sig.r_tilde[j]
+    gain = p.gamma_dt[0] if adapt_modes == 0 else p.gamma[0]
+    for e in range(2):
+        u = s.rates[e]
+        g = gain * n if e == 0 else gain
         for j in range(4):
-            u[j] = y[j] * g
-        # Proj(est, u) (ProjectionSet.proj), in place
-        tt = np.dot(est, est)
-        ff = (tt - params[_LP_SETS + 4 * s]) * params[_LP_SETS + 4 * s + 1]
-        if not ff < 0.0 and tt != 0.0:
-            ty = np.dot(est, u)
-            if not ty <= 0.0:
-                f = ff * ty / tt
-                for j in range(4):
-                    u[j] -= f * est[j]
-        if m_a == 0:  # exact ZOH of 1/s, then clip onto Omega_1 (ProjectionSet.project_step)
+            u[j] = s.y[j] * g
+        constants = p.theta_set if e == 0 else p.sigma_set
+        project_rate(est[e], u, constants)
+        if adapt_modes == 0:  # exact ZOH of 1/s, then back onto Omega_1 (a sampled step)
             for j in range(4):
-                est[j] += u[j]
-            tt = np.dot(est, est)
-            if tt > params[_LP_SETS + 4 * s + 2]:
-                f = params[_LP_SETS + 4 * s + 3] / math.sqrt(tt)
-                for j in range(4):
-                    est[j] *= f
-    if m_a:  # advance the FO integrator with the projected rates (its output is read above)
-        x_a = state[_LS_VAR:_LS_VAR + 16 * m_a].view(np.complex128).reshape((8, m_a))
-        ad = params[_LP_VAR:_LP_VAR + 2 * m_a].view(np.complex128)
-        bd = params[_LP_VAR + 2 * m_a:_LP_VAR + 4 * m_a].view(np.complex128)
-        for ch in range(8):
-            uc = state[_LS_U + ch]
-            for i in range(m_a):
-                x_a[ch, i] = ad[i] * x_a[ch, i] + bd[i] * uc
-    # ---- control law (6.3)
-    for j in range(4):
-        tau_m = params[_LP_AM + j] * r[j]
-        tau_ff = table[k, 8 + j]
-        sig[j] = tau_m
-        sig[4 + j] = tau_ff
-        sig[8 + j] = tau_ad[j]
-        tau[j] = tau_m + tau_ad[j] + tau_ff
+                est[e, j] += u[j]
+            clip_to_set(est[e], constants)
+    if adapt_modes:  # advance the FO integrator with the projected rates
+        for c in range(8):
+            uc = s.rates[c // 4, c % 4]
+            for i in range(adapt_modes):
+                s.fa_x[c, i] = p.fa_ad[i] * s.fa_x[c, i] + p.fa_bd[i] * uc
+
+
+@kernel
+def low_pass_step(eta, out, p, s):
+    """Gamma_ad(t_k) = C(s) eta_hat: the output from the filter's state into ``out`` (4,),
+    then the state advanced with eta_hat held (first-order, rational or FO C(s))."""
+    if p.rf_g0.shape[0] > 0:  # rational, controllable canonical form
+        np.dot(s.rf_x, p.rf_c, out)
+        np.dot(s.rf_x, p.rf_phi_t, s.rf_tmp)
+        for ch in range(4):
+            for i in range(p.rf_g0.shape[0]):
+                s.rf_x[ch, i] = eta[ch] * p.rf_g0[i] + s.rf_tmp[ch, i]
+    elif p.ff_ad.shape[0] > 0:  # fractional (Charef), exact modal ZOH
+        step_loops(s.ff_x, p.ff_ad, p.ff_bd, p.ff_c, p.ff_d[0], eta, out)
+    else:  # first order omega_c/(s + omega_c), exact ZOH
+        for j in range(4):
+            out[j] = s.lp_x[j]
+            s.lp_x[j] = s.lp_x[j] * p.lp_a[0] + p.lp_b[0] * eta[j]

@@ -63,7 +63,8 @@ from controllers.discrete import zoh_foh
 from controllers.validation import gain_vector, positive
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import FractionalError, ParameterError
-from veloce_mj.fractional.kernels import step_kernel as fractional_step  # numba, or None
+from veloce_mj.fractional.kernels import step_loops
+from veloce_mj.layout import Field, Layout, scalar, vector
 
 #: Chosen from the epsilon sweep (benchmarks/sweep_mrac_epsilon.py, notes/issue6.md).
 DEFAULT_EPSILON = 1e-4
@@ -81,6 +82,22 @@ def fractional_integrator(beta: float, y_db: float, omega_min: float, omega_max:
         return charef_integrator(beta, y_db, omega_min, omega_max)
     except FractionalError as exc:
         raise ParameterError(f"fractional adaptation: {exc}") from None
+
+
+def fractional_mode_values(approximation, h: float, prefix: str, channels: int) -> dict:
+    """Layout values of a Charef approximation's exact modal ZOH at period h (s): the
+    fields ``{prefix}_ad``, ``_bd``, ``_c`` (modes,), ``_d``, ``_x`` (channels, modes) and
+    the size ``modes``; ParameterError if the band does not fit the period."""
+    from veloce_mj.fractional import FractionalFilter
+
+    try:
+        f = FractionalFilter(approximation, h, channels=channels, backend="numpy")
+    except FractionalError as exc:
+        raise ParameterError(f"fractional element at control period {h:g} s: {exc}") from None
+    dz = f.discrete
+    return {f"{prefix}_ad": dz.ad, f"{prefix}_bd": dz.bd, f"{prefix}_c": dz.c,
+            f"{prefix}_d": dz.d, f"{prefix}_x": np.zeros((channels, dz.n_modes), complex),
+            "modes": dz.n_modes}
 
 
 def check_order(beta, name: str = "order") -> float:
@@ -150,252 +167,118 @@ class MracPD(Controller):
                                       np.broadcast_to(np.asarray(theta2_0, float), (4,))])
         if not np.all(np.isfinite(self.theta0)):
             raise ParameterError("theta1_0/theta2_0 must be finite")
-        # stacked per-channel constants: channels 0-3 theta_1, 4-7 theta_2
-        self._gam = np.concatenate([self.gamma1, self.gamma2])
-        self._eps = np.repeat(self.epsilon, 4)
-        z4 = np.zeros(4)
-        self._tau = z4.copy()
-        self._tau_pd, self._tau_ad, self._tau_ff = z4.copy(), z4.copy(), z4.copy()
-        self._theta = self.theta0.copy()
-        self._phi = np.zeros(8)
-        self._qm, self._vm, self._e = z4.copy(), z4.copy(), z4.copy()
-        self._rate = np.zeros(8)
-        self._tmp8 = np.zeros(8)
-        self._tmp4 = np.zeros(4)
-        self._qm_k, self._vm_k, self._theta_k = z4.copy(), z4.copy(), np.zeros(8)
-        self._fo = None
 
-    # ------------------------------------------------------------------ setup
-    def reset(self, context: ControlContext) -> None:
-        self.ctx = context
+    # ------------------------------------------------------------------ layout
+    layout = Layout(
+        params=(
+            vector("kp", "N m/rad"), vector("kd", "N m s/rad"),
+            vector("command_gain", "N m/rad", doc="k_c of Gamma_AD (eq 5.5 reading)"),
+            vector("gamma", "N m s/rad", 8, "adaptation gains [gamma_1 x4, gamma_2 x4]"),
+            vector("epsilon", "rad^2 s^2 | rad^2 s^4", 8, "normalization [eps_1 x4, eps_2 x4]"),
+            vector("theta0", "N m s/rad | N m/rad", 8, "initial [theta_1 x4, theta_2 x4]"),
+            Field("transition_t", (2, 2), "1, s, 1/s", doc="P^T, P = exp(A h) of G_m and G_s"),
+            vector("g0", "s^2 | s", 2, "reference model ZOH input column x b_m"),
+            vector("g1", "s^2 | s", 2, "reference model FOH input column x b_m / h"),
+            vector("s0", "s^2 | s", 2, "sensitivity filter ZOH input column"),
+            scalar("dt", "s", "control period"),
+            vector("fo_ad", "1", "modes", "FO integrator modal ZOH: exp(p_i h)", "complex"),
+            vector("fo_bd", "s", "modes", "FO integrator modal ZOH: (exp(p_i h) - 1)/p_i",
+                   "complex"),
+            vector("fo_c", "1/s^(beta-1)", "modes", "FO integrator output weights", "complex"),
+            scalar("fo_d", "", "FO integrator feed-through"),
+        ),
+        state=(
+            Field("z", (12, 2), "rad, rad/s | rad s^2, rad s", doc="rows 0-3 (q_m, q_m_dot); "
+                  "rows 4-11 (phi, phi_dot) of the sensitivity filters on [q_dot x4, q x4]"),
+            vector("theta", "N m s/rad | N m/rad", 8, "[theta_1 x4, theta_2 x4]"),
+            vector("rate", "N m s/rad / s", 8, "normalized MIT rates (eqs 3.20-3.21)"),
+            vector("fo_y", "N m s/rad | N m/rad", 8, "FO integrator output"),
+            Field("z_next", (12, 2), doc="scratch: z P^T"),
+            Field("fo_x", (8, "modes"), dtype="complex", doc="FO integrator modal state"),
+        ),
+        table=(vector("q_c", "rad", doc="command q_c = q_d"),),
+        signals=(
+            vector("tau_pd", "N m", doc="Gamma_PD (eq 5.4)"),
+            vector("tau_ff", "N m", doc="zero (no feed-forward)"),
+            vector("tau_adaptive", "N m", doc="Gamma_AD (eq 5.5)"),
+            vector("theta1", "N m s/rad"), vector("theta2", "N m/rad"),
+            vector("phi1", "rad s"), vector("phi2", "rad s^2"),
+            vector("q_m", "rad", doc="reference-model output"), vector("q_m_dot", "rad/s"),
+            vector("e_m", "rad", doc="e = q - q_m"),
+        ),
+    )
+
+    def setup(self, context: ControlContext) -> dict:
+        """Exact discretizations at the control period and the initial states."""
         h = context.dt
         traj = context.trajectory
-        self._q_c = traj.q
-        self._n = len(traj.t)
         w0, d = self.omega0, self.delta
-        self.a1m, self.a2m = 2.0 * d * w0, w0 * w0
-        self.b_m = self.a2m
-        A = np.array([[0.0, 1.0], [-self.a2m, -self.a1m]])
+        a1m, a2m = 2.0 * d * w0, w0 * w0
+        b_m = a2m
+        A = np.array([[0.0, 1.0], [-a2m, -a1m]])
         Phi, G0, G1 = zoh_foh(A, np.array([0.0, 1.0]), h)
-        # reference model (input b_m q_c, first-order hold on q_c)
-        self._P = Phi
-        self._g0 = G0[:, 0] * self.b_m
-        self._g1 = G1[:, 0] * self.b_m / h
-        # sensitivity filters G_s = 1/(s^2 + a1m s + a2m), ZOH input
-        self._s0 = G0[:, 0].copy()
-        # states: reference model (q_m, q_m_dot) per joint; filters (phi, phi_dot) x 8
-        self._qm[:] = traj.q[0]
-        self._vm[:] = traj.q_dot[0]
-        q0 = traj.q[0]
-        # filters start at their steady state for the initial (resting) measurement
-        self._zf = np.zeros((8, 2))
-        self._zf[4:, 0] = q0 / self.a2m
-        self._zin = np.zeros(8)
-        self._ztmp = np.zeros((8, 2))
-        self._ztmp2 = np.zeros((8, 2))
-        self._theta[:] = self.theta0
+        z = np.zeros((12, 2))
+        z[:4, 0], z[:4, 1] = traj.q[0], traj.q_dot[0]
+        # the filters start at their steady state for the initial (resting) measurement
+        z[8:, 0] = traj.q[0] / a2m
+        values = {
+            "kp": self.kp, "kd": self.kd, "command_gain": self.command_gain,
+            "gamma": np.concatenate([self.gamma1, self.gamma2]),
+            "epsilon": np.repeat(self.epsilon, 4), "theta0": self.theta0,
+            "transition_t": Phi.T, "g0": G0[:, 0] * b_m, "g1": G1[:, 0] * b_m / h,
+            "s0": G0[:, 0], "dt": h, "z": z, "theta": self.theta0, "q_c": traj.q, "modes": 0,
+        }
         if self._approx is not None:
-            from veloce_mj.fractional import FractionalFilter
+            values.update(fractional_mode_values(self._approx, h, "fo", 8))
+        return values
 
-            try:
-                self._fo = FractionalFilter(self._approx, h, channels=8)
-            except FractionalError as exc:
-                raise ParameterError(f"fractional adaptation at control period {h:g} s: "
-                                     f"{exc}") from None
-            self._fo_out = np.zeros(8)
-        else:
-            self._fo = None
-        self._PT = np.ascontiguousarray(Phi.T)
-        self._xm = np.zeros((2, 4))
-        self._xm_new = np.zeros((2, 4))
-        self._outer = np.zeros((2, 4))
-        self._phi[:] = self._zf[:, 0]
-        self._qm_k[:] = self._qm
-        self._vm_k[:] = self._vm
-        self._theta_k[:] = self._theta
-
-    # ------------------------------------------------------------------ step
-    def __call__(self, t, q, q_dot):
-        k = self.ctx.tick(t)
-        qm, vm, e = self._qm, self._vm, self._e
+    @staticmethod
+    def law(k, t, q, q_dot, tau, p, s, tab, sig):
+        """Eqs 5.1-5.7 for tick k (module docstring); states advanced to t_{k+1}."""
+        z, theta, rate, e = s.z, s.theta, s.rate, sig.e_m
         # outputs at t_k (they depend on past inputs only)
-        self._qm_k[:] = qm
-        self._vm_k[:] = vm
-        self._phi[:] = self._zf[:, 0]
-        np.subtract(q, qm, out=e)
+        for j in range(4):
+            sig.q_m[j] = z[j, 0]
+            sig.q_m_dot[j] = z[j, 1]
+            e[j] = q[j] - z[j, 0]
+            sig.phi1[j] = z[4 + j, 0]
+            sig.phi2[j] = z[8 + j, 0]
         # normalized MIT rates (eqs 3.20-3.21), channels [theta_1 x4, theta_2 x4]
-        phi, rate, tmp = self._phi, self._rate, self._tmp8
-        np.multiply(phi, phi, out=tmp)
-        tmp += self._eps
-        np.divide(phi, tmp, out=rate)
-        rate[:4] *= e
-        rate[4:] *= e
-        rate *= self._gam
-        theta = self._theta
-        if self._fo is not None:  # theta(t_k) = D^-beta(rate) from past rates, + theta_0
-            self._fo.step(rate, out=self._fo_out)
-            np.add(self._fo_out, self.theta0, out=theta)
-        self._theta_k[:] = theta
-        # control law (5.5)
-        qc = self._q_c[k]
-        np.multiply(self.command_gain, qc, out=self._tau_ad)
-        np.multiply(theta[:4], q_dot, out=self._tmp4)
-        self._tau_ad -= self._tmp4
-        np.multiply(theta[4:], q, out=self._tmp4)
-        self._tau_ad -= self._tmp4
-        np.subtract(q_dot, vm, out=self._tmp4)
-        self._tmp4 *= self.kd
-        np.multiply(self.kp, e, out=self._tau_pd)
-        self._tau_pd += self._tmp4
-        np.negative(self._tau_pd, out=self._tau_pd)
-        np.add(self._tau_ad, self._tau_pd, out=self._tau)
+        for c in range(8):
+            phi = z[4 + c, 0]
+            rate[c] = phi / (phi * phi + p.epsilon[c]) * e[c % 4] * p.gamma[c]
+        fractional = p.fo_ad.shape[0] > 0
+        if fractional:  # theta(t_k) = D^-beta(rate) from past rates, + theta_0
+            step_loops(s.fo_x, p.fo_ad, p.fo_bd, p.fo_c, p.fo_d[0], rate, s.fo_y)
+            for c in range(8):
+                theta[c] = s.fo_y[c] + p.theta0[c]
+        # control law (5.1, 5.3-5.5)
+        for j in range(4):
+            sig.theta1[j] = theta[j]
+            sig.theta2[j] = theta[4 + j]
+            tau_ad = p.command_gain[j] * tab.q_c[k, j]
+            tau_ad -= theta[j] * q_dot[j]
+            tau_ad -= theta[4 + j] * q[j]
+            tau_pd = -(p.kp[j] * e[j] + (q_dot[j] - z[j, 1]) * p.kd[j])
+            sig.tau_pd[j] = tau_pd
+            sig.tau_ff[j] = 0.0
+            sig.tau_adaptive[j] = tau_ad
+            tau[j] = tau_ad + tau_pd
         # advance the states to t_{k+1}
-        if self._fo is None:  # exact ZOH of 1/s
-            rate *= self.ctx.dt
-            theta += rate
-        P, g0, g1 = self._P, self._g0, self._g1
-        qc_next = self._q_c[k + 1] if k + 1 < self._n else qc
-        dq = self._tmp4
-        np.subtract(qc_next, qc, out=dq)
-        xm = self._xm
-        xm[0] = qm
-        xm[1] = vm
-        # P @ x_m written out (two products and a sum per element, no BLAS, whose fused
-        # multiply-adds the compiled kernel could not reproduce portably)
-        np.multiply(P[:, :1], xm[0], out=self._xm_new)
-        self._xm_new += np.multiply(P[:, 1:], xm[1], out=self._outer)
-        self._xm_new += np.multiply.outer(g0, qc, out=self._outer)
-        self._xm_new += np.multiply.outer(g1, dq, out=self._outer)
-        qm[:] = self._xm_new[0]
-        vm[:] = self._xm_new[1]
-        zin = self._zin
-        zin[:4] = q_dot
-        zin[4:] = q
-        zf = self._zf
-        np.multiply(zf[:, :1], self._PT[0], out=self._ztmp)  # z_f @ P^T written out, as above
-        self._ztmp += np.multiply(zf[:, 1:], self._PT[1], out=self._ztmp2)
-        np.multiply(zin[:, None], self._s0, out=zf)
-        zf += self._ztmp
-        return self._tau
-
-    def signals(self):
-        return {"tau_pd": self._tau_pd, "tau_ff": self._tau_ff, "tau_adaptive": self._tau_ad,
-                "theta1": self._theta_k[:4], "theta2": self._theta_k[4:],
-                "phi1": self._phi[:4], "phi2": self._phi[4:], "q_m": self._qm_k,
-                "q_m_dot": self._vm_k, "e_m": self._e}
-
-    # ------------------------------------------------------------------ compiled path
-    def kernel(self):
-        """Compiled fast path (:mod:`veloce_mj.fastpath`): :func:`mrac_pd_step` on a copy of
-        the state set by :meth:`reset` (a compiled run does not update the attributes)."""
-        from veloce_mj.fastpath import HAVE_NUMBA, Kernel, njit_cached
-
-        if not HAVE_NUMBA:
-            return None
-        fo = self._fo
-        m = 0 if fo is None else fo.n_modes
-        params = [self.kp, self.kd, self.command_gain, self._gam, self._eps, self.theta0,
-                  self._PT.reshape(-1), self._g0, self._g1, self._s0,
-                  [self.ctx.dt, float(fo is not None), m, 0.0 if fo is None else fo.discrete.d]]
-        z = np.vstack([np.column_stack([self._qm, self._vm]), self._zf])
-        state = np.zeros(_MS_X + 16 * m)
-        state[_MS_Z:_MS_Z + 24] = z.reshape(-1)
-        state[_MS_THETA:_MS_THETA + 8] = self._theta
-        if fo is not None:
-            x, ad, bd, c, _ = fo.kernel_args()
-            state[_MS_X:] = x.reshape(-1).view(np.float64)
-            params += [np.ascontiguousarray(a).view(np.float64) for a in (ad, bd, c)]
-        params = np.concatenate(params)
-        assert len(params) == _MP_FO + 6 * m
-        table = np.ascontiguousarray(self._q_c, dtype=np.float64)
-        return Kernel(njit_cached(mrac_pd_step), state, params, table, n_signals=40)
-
-
-# Layout of the compiled path (mrac_pd_step), offsets into the float64 arrays.
-# params: kp, kd, command_gain (4,) each; gamma, epsilon, theta_0 (8,) each, stacked
-# [theta_1 x4, theta_2 x4]; P^T (2x2 row-major, P the exact transition matrix shared by the
-# reference model and the sensitivity filters); g0, g1 (reference model, FOH input) and s0
-# (sensitivity filters, ZOH input), (2,) each; the scalars dt, fo (1.0: fractional
-# adaptation), m (modes of the FO integrator), d (its feed-through); then, FO only, the modal
-# coefficients ad, bd, c, (m,) complex each as (re, im) pairs (float64 views of complex128).
-_MP_KP, _MP_KD, _MP_KC, _MP_GAM, _MP_EPS, _MP_TH0 = 0, 4, 8, 12, 20, 28
-_MP_PT, _MP_G0, _MP_G1, _MP_S0 = 36, 40, 42, 44
-_MP_DT, _MP_ISFO, _MP_M, _MP_D, _MP_FO = 46, 47, 48, 49, 50
-# state: z (12, 2) row-major, the second-order states that P advances: rows 0-3 (q_m, q_m_dot)
-# per joint (reference model), rows 4-11 (phi, phi_dot) per sensitivity filter, channels
-# [q_dot x4, q x4]; theta (8,); scratch: rates (8,), FO output (8,), z P^T (12, 2); then, FO
-# only, the modal state (8, m) complex as (re, im) pairs.
-_MS_Z, _MS_THETA, _MS_RATE, _MS_FOY, _MS_ZP, _MS_X = 0, 24, 32, 40, 48, 72
-
-
-def mrac_pd_step(k, t, q, q_dot, tau, state, params, table, sig):
-    """Kernel form of :meth:`MracPD.__call__`, operation for operation (layouts above).
-
-    table: q_c = q_d per tick (n_ticks, 4). sig (40,): tau_pd, tau_ff, tau_adaptive, theta1,
-    theta2, phi1, phi2, q_m, q_m_dot, e_m (the order of :meth:`MracPD.signals`).
-
-    Rounding: the 2x2 products ``P @ x_m`` and ``z_f @ P^T`` are written out as two products
-    and a sum per element in both paths (no BLAS: its fused multiply-adds are not
-    reproducible by plain code and cost ~1.5 us per call right after ``mj_step``), so the
-    two paths agree bit for bit.
-    The FO modal step calls the compiled :func:`veloce_mj.fractional.kernels.step_loops`,
-    the numpy path's own numba backend.
-    """
-    z = state[_MS_Z:_MS_Z + 24].reshape((12, 2))
-    theta = state[_MS_THETA:_MS_THETA + 8]
-    rate = state[_MS_RATE:_MS_RATE + 8]
-    e = sig[36:40]
-    # outputs at t_k (they depend on past inputs only)
-    for j in range(4):
-        sig[28 + j] = z[j, 0]
-        sig[32 + j] = z[j, 1]
-        e[j] = q[j] - z[j, 0]
-    # normalized MIT rates (eqs 3.20-3.21), channels [theta_1 x4, theta_2 x4]
-    for c in range(8):
-        phi = z[4 + c, 0]
-        sig[20 + c] = phi
-        rate[c] = phi / (phi * phi + params[_MP_EPS + c]) * e[c % 4] * params[_MP_GAM + c]
-    fo = params[_MP_ISFO] != 0.0
-    if fo:  # theta(t_k) = D^-beta(rate) from past rates, + theta_0
-        m = int(params[_MP_M])
-        d = params[_MP_D]
-        x = state[_MS_X:_MS_X + 16 * m].view(np.complex128).reshape((8, m))
-        ad = params[_MP_FO:_MP_FO + 2 * m].view(np.complex128)
-        bd = params[_MP_FO + 2 * m:_MP_FO + 4 * m].view(np.complex128)
-        cc = params[_MP_FO + 4 * m:_MP_FO + 6 * m].view(np.complex128)
-        fractional_step(x, ad, bd, cc, d, rate, state[_MS_FOY:_MS_FOY + 8])
-        for c in range(8):
-            theta[c] = state[_MS_FOY + c] + params[_MP_TH0 + c]
-    for c in range(8):
-        sig[12 + c] = theta[c]
-    # control law (5.5)
-    for j in range(4):
-        tau_ad = params[_MP_KC + j] * table[k, j]
-        tau_ad -= theta[j] * q_dot[j]
-        tau_ad -= theta[4 + j] * q[j]
-        tau_pd = -(params[_MP_KP + j] * e[j] + (q_dot[j] - z[j, 1]) * params[_MP_KD + j])
-        sig[j] = tau_pd
-        sig[4 + j] = 0.0
-        sig[8 + j] = tau_ad
-        tau[j] = tau_ad + tau_pd
-    # advance the states to t_{k+1}
-    if not fo:  # exact ZOH of 1/s
-        dt = params[_MP_DT]
-        for c in range(8):
-            theta[c] += rate[c] * dt
-    zp = state[_MS_ZP:_MS_ZP + 24].reshape((12, 2))
-    pt = params[_MP_PT:_MP_PT + 4].reshape((2, 2))
-    for i in range(12):
-        for r in range(2):
-            a = z[i, 0] * pt[0, r]
-            zp[i, r] = a + z[i, 1] * pt[1, r]
-    kn = k + 1 if k + 1 < table.shape[0] else k
-    for j in range(4):  # reference model, FOH on q_c
-        qc = table[k, j]
-        dq = table[kn, j] - qc
-        for r in range(2):
-            z[j, r] = zp[j, r] + params[_MP_G0 + r] * qc + params[_MP_G1 + r] * dq
-    for c in range(8):  # sensitivity filters, ZOH on [q_dot, q]
-        zin = q_dot[c] if c < 4 else q[c - 4]
-        for r in range(2):
-            z[4 + c, r] = zin * params[_MP_S0 + r] + zp[4 + c, r]
+        if not fractional:  # exact ZOH of 1/s
+            for c in range(8):
+                theta[c] += rate[c] * p.dt[0]
+        pt, zn = p.transition_t, s.z_next
+        for i in range(12):  # z P^T, two products and a sum per element (no BLAS, no FMA)
+            for r in range(2):
+                zn[i, r] = z[i, 0] * pt[0, r] + z[i, 1] * pt[1, r]
+        kn = k + 1 if k + 1 < tab.q_c.shape[0] else k
+        for j in range(4):  # reference model, first-order hold on q_c
+            qc = tab.q_c[k, j]
+            dq = tab.q_c[kn, j] - qc
+            for r in range(2):
+                z[j, r] = zn[j, r] + p.g0[r] * qc + p.g1[r] * dq
+        for c in range(8):  # sensitivity filters, zero-order hold on [q_dot, q]
+            zin = q_dot[c] if c < 4 else q[c - 4]
+            for r in range(2):
+                z[4 + c, r] = zin * p.s0[r] + zn[4 + c, r]

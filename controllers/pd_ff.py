@@ -6,7 +6,9 @@
 
 K_p (N m/rad) and K_d (N m s/rad) are diagonal; the feed-forward comes precomputed along the
 trajectory from the nominal dynamics model named in the scenario (Pinocchio by default), so
-the per-step work is two multiply-adds.
+the per-step work is two multiply-adds per joint. The law is written once
+(:meth:`PDFeedForward.law`): interpreted it is the reference, compiled it runs in the engine's
+stepping loop.
 """
 
 from __future__ import annotations
@@ -16,14 +18,23 @@ import numpy as np
 from controllers.validation import gain_vector
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import ParameterError
+from veloce_mj.layout import Layout, vector
 
 
-def desired_and_feedforward(context: ControlContext, use_ff: bool):
-    """(q_d, q_dot_d, Gamma_FF) per control tick, each (n, 4); zeros for Gamma_FF when the
-    feed-forward is off or absent."""
+def desired_and_feedforward(context: ControlContext, use_ff: bool) -> dict[str, np.ndarray]:
+    """Table columns ``q_d``, ``q_dot_d`` and ``ff`` (Gamma_FF) per control tick, (n, 4) each;
+    zeros for Gamma_FF when the feed-forward is off or absent."""
     traj = context.trajectory
     ff = context.feedforward if use_ff else None
-    return traj.q, traj.q_dot, (np.zeros_like(traj.q) if ff is None else ff)
+    return {"q_d": traj.q, "q_dot_d": traj.q_dot, "ff": 0.0 if ff is None else ff}
+
+
+#: Table fields of the desired trajectory and the feed-forward (PD-FF, L1-FF).
+DESIRED_AND_FEEDFORWARD = (
+    vector("q_d", "rad", doc="desired joint positions"),
+    vector("q_dot_d", "rad/s", doc="desired joint velocities"),
+    vector("ff", "N m", doc="feed-forward Gamma_FF (eq 2.28)"),
+)
 
 
 @register("pd_ff")
@@ -38,6 +49,12 @@ class PDFeedForward(Controller):
 
     PARAMETERS = {"kp": 600.0, "kd": 4.0, "feedforward": True}
     needs_feedforward = True
+    layout = Layout(
+        params=(vector("kp", "N m/rad"), vector("kd", "N m s/rad")),
+        table=DESIRED_AND_FEEDFORWARD,
+        signals=(vector("tau_pd", "N m", doc="Gamma_PD (eq 2.27)"),
+                 vector("tau_ff", "N m", doc="Gamma_FF (eq 2.28)")),
+    )
 
     def __init__(self, kp=600.0, kd=4.0, feedforward: bool = True):
         self.kp = gain_vector(kp, "kp")
@@ -45,43 +62,16 @@ class PDFeedForward(Controller):
         if not isinstance(feedforward, bool):
             raise ParameterError(f"feedforward must be true or false, got {feedforward!r}")
         self.use_ff = feedforward
-        self._tau_pd = np.zeros(4)
-        self._tau_ff = np.zeros(4)
-        self._tau = np.zeros(4)
 
-    def reset(self, context: ControlContext) -> None:
-        self.ctx = context
-        self._q_d, self._qd_d, self._ff = desired_and_feedforward(context, self.use_ff)
+    def setup(self, context: ControlContext) -> dict:
+        return {"kp": self.kp, "kd": self.kd, **desired_and_feedforward(context, self.use_ff)}
 
-    def __call__(self, t, q, q_dot):
-        k = self.ctx.tick(t)
-        np.multiply(self.kp, self._q_d[k] - q, out=self._tau_pd)
-        self._tau_pd += self.kd * (self._qd_d[k] - q_dot)
-        self._tau_ff[:] = self._ff[k]
-        np.add(self._tau_pd, self._tau_ff, out=self._tau)
-        return self._tau
-
-    def signals(self):
-        return {"tau_pd": self._tau_pd, "tau_ff": self._tau_ff}
-
-    def kernel(self):
-        """Compiled fast path (:mod:`veloce_mj.fastpath`): same arithmetic as ``__call__``."""
-        from veloce_mj.fastpath import HAVE_NUMBA, Kernel, njit_cached
-
-        if not HAVE_NUMBA:
-            return None
-        table = np.ascontiguousarray(np.hstack([self._q_d, self._qd_d, self._ff]))
-        return Kernel(njit_cached(pd_ff_step), np.zeros(1), np.concatenate([self.kp, self.kd]),
-                      table, n_signals=8)
-
-
-def pd_ff_step(k, t, q, q_dot, tau, state, params, table, sig):
-    """Kernel form of :meth:`PDFeedForward.__call__` (params = [kp, kd], table = [q_d,
-    q_dot_d, ff] per tick, sig = [tau_pd, tau_ff])."""
-    for j in range(4):
-        pd = params[j] * (table[k, j] - q[j])
-        pd += params[4 + j] * (table[k, 4 + j] - q_dot[j])
-        ff = table[k, 8 + j]
-        sig[j] = pd
-        sig[4 + j] = ff
-        tau[j] = pd + ff
+    @staticmethod
+    def law(k, t, q, q_dot, tau, p, s, tab, sig):
+        """Eqs 2.26-2.28 per joint."""
+        for j in range(4):
+            pd = p.kp[j] * (tab.q_d[k, j] - q[j])
+            pd += p.kd[j] * (tab.q_dot_d[k, j] - q_dot[j])
+            sig.tau_pd[j] = pd
+            sig.tau_ff[j] = tab.ff[k, j]
+            tau[j] = pd + tab.ff[k, j]

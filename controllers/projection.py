@@ -25,8 +25,9 @@ moved radially back onto ``f = 1`` (the closest point of the ball ``Omega_1``). 
 estimates never leave ``Omega_1`` whatever the step size (tested).
 
 Vectors here are the 4-vectors of the L1-FF estimates (one component per joint); the norm is
-the Euclidean norm of the whole vector, as in eq 19. Pure numpy, no allocation in the
-``out=`` forms used per step.
+the Euclidean norm of the whole vector, as in eq 19. The operator and the safeguard are
+written once, as kernels (:func:`project_rate`, :func:`clip_to_set`) over a set's constants
+:meth:`ProjectionSet.constants`; the class and the L1 law both call them.
 """
 
 from __future__ import annotations
@@ -36,8 +37,36 @@ import math
 import numpy as np
 
 from veloce_mj.errors import ParameterError
+from veloce_mj.kernel import kernel
 
-__all__ = ["ProjectionSet", "bound_radius", "proj"]
+__all__ = ["ProjectionSet", "bound_radius", "clip_to_set", "proj", "project_rate"]
+
+
+@kernel
+def project_rate(theta, y, constants):
+    """``y <- Proj(theta, y)`` in place (appendix 4). ``constants`` (4,): theta_max^2,
+    1/(eps_theta theta_max^2), radius^2, radius (:meth:`ProjectionSet.constants`)."""
+    tt = np.dot(theta, theta)
+    ff = (tt - constants[0]) * constants[1]
+    if ff < 0.0 or tt == 0.0:  # inside Omega_0 (or at the origin): y unchanged
+        return
+    ty = np.dot(theta, y)
+    if ty <= 0.0:  # pointing inwards: y unchanged
+        return
+    # grad f is parallel to theta: the projection removes f times the radial component
+    f = ff * ty / tt
+    for j in range(y.shape[0]):
+        y[j] -= f * theta[j]
+
+
+@kernel
+def clip_to_set(theta, constants):
+    """Move ``theta`` (in place) radially onto ``f = 1`` if it lies outside ``Omega_1``."""
+    tt = np.dot(theta, theta)
+    if tt > constants[2]:
+        f = constants[3] / math.sqrt(tt)
+        for j in range(theta.shape[0]):
+            theta[j] *= f
 
 
 def bound_radius(theta_max: float, eps_theta: float) -> float:
@@ -78,22 +107,17 @@ class ProjectionSet:
         """``grad f = 2 theta / (eps_theta theta_max^2)``."""
         return 2.0 * self._scale * np.asarray(theta, dtype=float)
 
+    def constants(self) -> np.ndarray:
+        """(4,) theta_max^2, 1/(eps_theta theta_max^2), radius^2, radius: the set as the
+        kernels :func:`project_rate` and :func:`clip_to_set` take it."""
+        return np.array([self.theta_max ** 2, self._scale, self._r2, self.radius])
+
     def proj(self, theta: np.ndarray, y: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """``Proj(theta, y)`` (appendix 4). ``out`` may alias ``y``."""
         out = np.array(y, dtype=float) if out is None else out
         if out is not y:
             out[...] = y
-        ff = self.f(theta)
-        if ff < 0.0:
-            return out
-        # grad f is parallel to theta: the projection removes f times the radial component.
-        tt = float(np.dot(theta, theta))
-        if tt == 0.0:
-            return out
-        ty = float(np.dot(theta, out))
-        if ty <= 0.0:
-            return out
-        out -= (ff * ty / tt) * theta
+        project_rate(np.asarray(theta, dtype=float), out, self.constants())
         return out
 
     def contains(self, theta: np.ndarray, tol: float = 1e-12) -> bool:
@@ -102,9 +126,7 @@ class ProjectionSet:
 
     def clip(self, theta: np.ndarray) -> np.ndarray:
         """Move ``theta`` (in place) radially onto ``f = 1`` if it lies outside ``Omega_1``."""
-        tt = float(np.dot(theta, theta))
-        if tt > self._r2:
-            theta *= self.radius / math.sqrt(tt)
+        clip_to_set(theta, self.constants())
         return theta
 
     def project_step(self, theta: np.ndarray, increment: np.ndarray) -> np.ndarray:

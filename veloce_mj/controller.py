@@ -13,14 +13,14 @@ entry-point group (:func:`load_plugins`), never by importing ``controllers`` its
 
 from __future__ import annotations
 
-import abc
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
-from veloce_mj.errors import ParameterError, ScenarioError
+from veloce_mj.errors import ControllerDefinitionError, ParameterError, ScenarioError
+from veloce_mj.layout import Layout
 from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
 from veloce_mj.trajectory import Trajectory
 
@@ -51,32 +51,70 @@ class ControlContext:
         return min(int(t / self.dt + 0.5), len(self.trajectory.t) - 1)
 
 
-class Controller(abc.ABC):
-    """Base class of every controller.
+class Controller:
+    """Base class of every controller: a declared :class:`~veloce_mj.layout.Layout` and one
+    control law written once (docs/controllers.md).
 
-    Subclasses declare ``PARAMETERS`` (name -> default) and validate in ``__init__``;
-    unknown parameter names are rejected by :func:`create`. ``needs_feedforward`` asks the
-    engine to precompute :attr:`ControlContext.feedforward`. ``signals()`` returns the
-    internal signals to record/log (name -> 1-D array), e.g. ``tau_pd``, ``tau_ff``,
-    ``tau_adaptive``, adaptive parameters; the engine preallocates one column per entry
-    after :meth:`reset`.
+    Subclasses declare
+
+    * ``PARAMETERS`` (name -> default): the scenario's ``[controller] params``; the default
+      ``__init__`` stores each as an attribute (override it to validate, raising
+      :class:`~veloce_mj.errors.ParameterError`); unknown names are rejected by :func:`create`;
+    * ``layout``: the params, state, per-tick table and signals the law uses (names, shapes,
+      units);
+    * ``setup(context)``: the values of the layout's fields for a run (gains, discretized
+      matrices, initial states, table columns), as a dict name -> array;
+    * ``law(k, t, q, q_dot, tau, p, s, tab, sig)``: a ``staticmethod`` in the numba-compilable
+      subset of Python: tick k, time t (s), measured q (4,) rad and q_dot (4,) rad/s; it writes
+      the torque into tau (4,) N m and its signals into sig, reads p and tab and updates s
+      (named tuples of the declared arrays). Helpers it calls are marked with
+      :func:`veloce_mj.kernel.kernel`.
+
+    The engine runs the law compiled inside its stepping loop (or interpreted, the reference:
+    ``[simulation] fast_path = false`` or ``VELOCE_NO_NUMBA=1``); ``controller(t, q, q_dot)``
+    runs one tick from Python (tests, analysis). ``needs_feedforward`` asks the engine to
+    precompute :attr:`ControlContext.feedforward`.
     """
 
     name: ClassVar[str] = ""
     PARAMETERS: ClassVar[Mapping[str, Any]] = {}
     needs_feedforward: ClassVar[bool] = False
+    layout: ClassVar[Layout] = Layout()
 
-    @abc.abstractmethod
+    def __init__(self, **params):
+        for key, value in {**self.PARAMETERS, **params}.items():
+            setattr(self, key, value)
+
+    def setup(self, context: ControlContext) -> dict[str, Any]:
+        """Values of the layout's fields for a run (name -> array; size name -> int)."""
+        return {}
+
+    @staticmethod
+    def law(k, t, q, q_dot, tau, p, s, tab, sig):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ run time
     def reset(self, context: ControlContext) -> None:
-        """Prepare for a run (allocate buffers, reset states)."""
+        """Allocate the declared arrays from :meth:`setup` (call before a run)."""
+        self.ctx = context
+        built = self.layout.build(type(self), self.setup(context), len(context.trajectory.t),
+                                  self.name or type(self).__name__)
+        self.p, self.s, self.tab, self.sig = (built[g] for g in ("params", "state", "table",
+                                                                 "signals"))
+        self.signal_buffer = built["signal_buffer"]
+        self._tau = np.zeros(4)
 
-    @abc.abstractmethod
     def __call__(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
-        """Torque (4,) N m for time t (s), measured q (4,) rad and q_dot (4,) rad/s."""
+        """Torque (4,) N m for time t (s), measured q (4,) rad and q_dot (4,) rad/s: one tick
+        of the law, interpreted (the reference)."""
+        k = self.ctx.tick(t)
+        self.law(k, k * self.ctx.dt, np.asarray(q, float), np.asarray(q_dot, float), self._tau,
+                 self.p, self.s, self.tab, self.sig)
+        return self._tau
 
     def signals(self) -> dict[str, np.ndarray]:
-        """Current internal signals (name -> 1-D float array); read after every call."""
-        return {}
+        """The law's signals after the last tick (name -> 1-D view, declaration order)."""
+        return dict(self.sig._asdict())
 
 
 REGISTRY: dict[str, type[Controller]] = {}
@@ -84,9 +122,29 @@ ENTRY_POINT_GROUP = "veloce_mj.controllers"
 
 
 def register(name: str) -> Callable[[type[Controller]], type[Controller]]:
-    """Class decorator registering a controller under ``name``."""
+    """Class decorator registering a controller under ``name``.
+
+    Raises:
+        ControllerDefinitionError: an inconsistent layout or a law reading an undeclared
+            field (:meth:`veloce_mj.layout.Layout.check`), or a name already registered by
+            another class.
+    """
 
     def deco(cls: type[Controller]) -> type[Controller]:
+        if not (isinstance(cls, type) and issubclass(cls, Controller)):
+            raise ControllerDefinitionError(f"controller '{name}': {cls!r} is not a "
+                                            f"Controller subclass")
+        law = cls.__dict__.get("law", cls.law)
+        if isinstance(law, staticmethod):
+            law = law.__func__
+        if law is Controller.law:
+            raise ControllerDefinitionError(f"controller '{name}': defines no law")
+        old = REGISTRY.get(name)
+        if old is not None and (old.__module__, old.__qualname__) != (cls.__module__,
+                                                                      cls.__qualname__):
+            raise ControllerDefinitionError(f"controller '{name}': name already registered by "
+                                            f"{old.__module__}.{old.__qualname__}")
+        cls.layout.check(name, law)
         cls.name = name
         REGISTRY[name] = cls
         return cls

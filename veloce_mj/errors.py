@@ -38,6 +38,10 @@ class FractionalError(VeloceError):
     """Invalid fractional-order approximation or filter settings."""
 
 
+class ControllerDefinitionError(VeloceError):
+    """A controller whose declared layout or law is inconsistent (refused at registration)."""
+
+
 class ModelError(VeloceError):
     """The MJCF model is missing, inconsistent with params, or fails a check."""
 

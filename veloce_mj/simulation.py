@@ -1,16 +1,17 @@
 """The simulation engine: a scenario in, a closed-loop MuJoCo run out.
 
-Data flow (``shared/architecture.md``): scenario -> trajectory at the control period ->
-feed-forward precomputed once from the nominal dynamics -> MuJoCo with the controller in the
-``mjcb_control`` step callback -> :class:`SimulationResult` (arrays in memory), which the
-metrics, plots and logs consume.
+Data flow (``docs/architecture.md``): scenario -> trajectory at the control period ->
+feed-forward precomputed once from the nominal dynamics -> MuJoCo with the controller run
+at MuJoCo's control point of every control tick (between ``mj_step1`` and ``mj_step2``, where
+``mjcb_control`` would run; :mod:`veloce_mj.control_loop`) -> :class:`SimulationResult`
+(arrays in memory), which the metrics, plots and logs consume.
 
 Timing: the physics advances by ``timestep`` (default 0.5 ms, the model's); the controller
 runs every ``control_period`` (a multiple of it) and its torque is held in between
-(zero-order hold, as on real hardware). The callback decides from ``data.time`` whether a
-control tick is due, so a ``mj_forward`` outside stepping (a payload change) cannot
-double-count a tick. The callback is installed only for the duration of a run and the
-previous one restored afterwards, also on error (:func:`control_callback`).
+(zero-order hold, as on real hardware). The loop counts ticks itself; after every chunk the
+engine checks that ``data.time`` agrees with that clock. No control callback is installed
+during a run (any user callback is suspended and restored afterwards, also on error:
+:func:`control_callback`).
 
 Divergence: a NaN in the state, a loop gap above ``loop_gap_tolerance`` (m) in any recorded
 row, any MuJoCo warning, or a Cartesian tracking error above ``max_tracking_error`` (m),
@@ -34,7 +35,9 @@ import numpy as np
 from veloce_mj import controller as ctl
 from veloce_mj.errors import DivergenceError, ScenarioError
 from veloce_mj.model import VeloceModel
-from veloce_mj.plant import Payload, PlantOptions, Sensors, apply_model_effects, limit_torque
+from veloce_mj.control_loop import ControlLoop
+from veloce_mj.plant import Payload, PlantOptions, Sensors, apply_model_effects
+from veloce_mj.recorder import RECORD_LAYOUT, Recorder  # noqa: F401 - re-exported
 from veloce_mj.scenario import Scenario, payload_schedule
 from veloce_mj.trajectory import Trajectory, named_trajectory, point_to_point
 
@@ -209,89 +212,6 @@ def cached_feedforward(model_name: str, params, traj: Trajectory):
     return _FF_CACHE[key]
 
 
-#: Engine columns of the record array, (name, width), in order; controller signals follow.
-RECORD_LAYOUT = (("t", 1), ("q", 4), ("q_dot", 4), ("q_meas", 4), ("q_d", 4), ("q_dot_d", 4),
-                 ("X", 4), ("X_d", 4), ("torque", 4), ("torque_cmd", 4), ("loop_gap", 1),
-                 ("payload", 1))
-
-
-class Recorder:
-    """One preallocated (n, columns) float array filled at every ``every``-th control tick.
-
-    Columns follow :data:`RECORD_LAYOUT`, then the controller's signals in the order of
-    ``controller.signals()``; ``cols`` and ``signals`` are named views into ``data``. The
-    compiled path writes the same array through its address.
-    """
-
-    def __init__(self, n: int, signals: dict[str, np.ndarray]):
-        layout = list(RECORD_LAYOUT) + [(k, int(np.size(v))) for k, v in signals.items()]
-        self.width = sum(w for _, w in layout)
-        self.data = np.zeros((n, self.width))
-        self.n = 0
-        views, c = {}, 0
-        for name, w in layout:
-            views[name] = self.data[:, c] if (w == 1 and name in ("t", "loop_gap", "payload")) \
-                else self.data[:, c:c + w]
-            c += w
-        self.cols = {k: views[k] for k, _ in RECORD_LAYOUT}
-        self.signals = {k: views[k] for k in signals}
-        self.signal_offset = sum(w for _, w in RECORD_LAYOUT)
-
-
-class _ControlLoop:
-    """The reference ``mjcb_control`` callback (Python): runs the controller at control
-    ticks and holds its torque in between (zero-order hold)."""
-
-    def __init__(self, vm: VeloceModel, controller, traj: Trajectory, plant: PlantOptions,
-                 sensors: Sensors, recorder: Recorder, record_every: int, payload: Payload):
-        self.vm, self.ids = vm, vm.ids
-        self.controller, self.traj, self.plant = controller, traj, plant
-        self.sensors, self.rec, self.every = sensors, recorder, record_every
-        self.payload = payload
-        self.dt = traj.dt
-        self.last_tick = -1
-        self.tau = np.zeros(4)
-        self.tau_cmd = np.zeros(4)
-
-    def __call__(self, m, d) -> None:
-        k = int(d.time / self.dt + 1e-6)  # tick due at the first substep after k dt
-        if k == self.last_tick or k >= len(self.traj.t):
-            return
-        self.last_tick = k
-        ids = self.ids
-        q, q_dot = d.qpos[ids.qpos_q], d.qvel[ids.dof_q]
-        qm, qdm = self.sensors.measure(k, q, q_dot)
-        self.tau_cmd[:] = self.controller(k * self.dt, qm, qdm)
-        limit_torque(self.tau_cmd, q_dot, self.plant, self.tau)
-        d.ctrl[ids.actuators] = self.tau
-        if k % self.every == 0:
-            self._record(d, k, q, q_dot, qm)
-
-    def _record(self, d, k, q, q_dot, qm) -> None:
-        r = self.rec
-        i, c = r.n, r.cols
-        c["t"][i] = k * self.dt
-        c["q"][i], c["q_dot"][i], c["q_meas"][i] = q, q_dot, qm
-        c["q_d"][i], c["q_dot_d"][i] = self.traj.q[k], self.traj.q_dot[k]
-        c["X"][i] = self.vm.pose(d)
-        c["X_d"][i] = self.traj.X[k]
-        c["torque"][i], c["torque_cmd"][i] = self.tau, self.tau_cmd
-        c["loop_gap"][i] = self.vm.loop_gap(d)
-        c["payload"][i] = self.payload.mass
-        for name, value in self.controller.signals().items():
-            r.signals[name][i] = value
-        r.n += 1
-
-    def ticks_done(self) -> int:
-        return self.last_tick + 1
-
-    def sync(self) -> None:
-        """Nothing to copy back on the reference path (the compiled path overrides it)."""
-
-    def set_payload(self, mass: float) -> None:
-        self.payload.set(mass)
-
-
 def _warnings(d) -> str:
     import mujoco
 
@@ -357,33 +277,28 @@ def _simulate(scenario, model_path, progress, controller, observer) -> Simulatio
     sensors = Sensors(plant, np.random.default_rng(scenario["seed"]), n_ticks)
     payload = Payload(m, vm.ids.lower_plate_body)
     events = payload_schedule(scenario, traj.duration)
-    loop = _ControlLoop(vm, controller, traj, plant, sensors, recorder, every, payload)
-    if sim["fast_path"]:
-        from veloce_mj import fastpath
-
-        loop = fastpath.compiled_loop(loop, d) or loop
+    loop = ControlLoop(vm, d, controller, traj, plant, sensors, recorder, every, payload, n_sub,
+                       fast=sim["fast_path"])
     status, message, stop_time = "completed", "", None
     timing["setup"] = _time.perf_counter() - start_wall
     try:
-        with control_callback(loop.callback if hasattr(loop, "callback") else loop):
+        with control_callback(None):  # the loop runs the controller between mj_step1/2
             _advance(m, d, vm, loop, events, n_ticks, n_sub, sim, progress, observer, recorder)
     except DivergenceError as exc:
         status, message, stop_time = "diverged", str(exc), exc.time
     except KeyboardInterrupt:
         status, message, stop_time = "interrupted", "interrupted by the user (Ctrl-C)", d.time
     except Exception as exc:
-        loop.sync()
         exc.result = _result(scenario, recorder, "error", f"{type(exc).__name__}: {exc}",
                              d.time, start_wall, loop, dt_phys, dt_c, plant, events)
         raise
-    loop.sync()
     timing["loop"] = _time.perf_counter() - start_wall - timing["setup"]
     if progress:
         progress(1.0)
     result = _result(scenario, recorder, status, message, stop_time, start_wall, loop, dt_phys,
                      dt_c, plant, events)
     result.setup_time_s, result.loop_time_s = timing["setup"], timing["loop"]
-    result.compiled = loop is not None and not isinstance(loop, _ControlLoop)
+    result.compiled = loop.compiled
     return result
 
 
@@ -401,12 +316,12 @@ def _advance(m, d, vm, loop, events, n_ticks, n_sub, sim, progress, observer, re
             with control_callback(None):  # mj_setConst runs a forward pass
                 loop.set_payload(event_ticks.pop(0)[1])
         stop = min(n_ticks - 1, k + chunk, event_ticks[0][0] if event_ticks else n_ticks)
-        mujoco.mj_step(m, d, nstep=(stop - k) * n_sub)
+        loop.advance(k, stop)
         k = stop
         if k == n_ticks - 1:
-            mujoco.mj_forward(m, d)  # the callback runs (and records) the last tick
-        loop.sync()
-        _check_chunk(d, vm, recorder, checked, sim)
+            loop.advance(k, n_ticks)  # the last tick: control and record, no integration
+            mujoco.mj_forward(m, d)
+        _check_chunk(d, vm, recorder, checked, sim, k * dt_c, 0.5 * m.opt.timestep)
         checked = recorder.n
         if observer is not None:
             for i in range(fed, recorder.n):
@@ -416,10 +331,15 @@ def _advance(m, d, vm, loop, events, n_ticks, n_sub, sim, progress, observer, re
             progress(k / (n_ticks - 1))
 
 
-def _check_chunk(d, vm, recorder, first: int, sim) -> None:
-    """Raise :class:`DivergenceError` (at the chunk's end time) on a NaN in the state, a loop
-    gap above tolerance in any row recorded since row ``first`` (or now, if none was), a
-    MuJoCo warning, or a runaway Cartesian tracking error at the last recorded row."""
+def _check_chunk(d, vm, recorder, first: int, sim, clock: float, tolerance: float) -> None:
+    """Raise :class:`DivergenceError` (at the chunk's end time) on a NaN in the state, a
+    simulation time that disagrees with the engine's tick clock ``clock`` (s; MuJoCo resets
+    the state after a NaN/Inf in its accelerations), a loop gap above tolerance in any row
+    recorded since row ``first`` (or now, if none was), a MuJoCo warning, or a runaway
+    Cartesian tracking error at the last recorded row."""
+    if abs(d.time - clock) > tolerance:
+        raise DivergenceError(clock, f"MuJoCo reset the simulation (its time is {d.time:.4f} s"
+                                     f"; {_warnings(d) or 'no warning'})")
     if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
         raise DivergenceError(d.time, "NaN in the state")
     n, tol = recorder.n, sim["loop_gap_tolerance"]

@@ -1,4 +1,4 @@
-"""Streaming kernels of the modal ZOH filter: pure numpy default, optional numba fast path.
+"""Streaming kernels of the modal ZOH filter: one loop that is the reference and compiled.
 
 One step for ``n_ch`` channels sharing the same ``m`` modes (see :mod:`.discretize`)::
 
@@ -10,17 +10,17 @@ numba kernels): ``x`` complex128 (n_ch, m) state, updated in place; ``ad``, ``bd
 complex128 (m,); ``d`` float; ``u`` float64 (n_ch,) input; ``y`` float64 (n_ch,) output,
 written in place.
 
-* :func:`step_loops` is the reference written as plain loops. It is what numba compiles, and a
-  controller's own ``@numba.njit`` kernel can call :data:`step_kernel` (the compiled dispatcher,
-  when numba is importable) on the arrays of a
-  :class:`~veloce_mj.fractional.filter.FractionalFilter` (``filter.kernel_args()``).
+* :func:`step_loops` is the reference written as plain loops, a kernel
+  (:mod:`veloce_mj.kernel`): a controller's law calls it by name, interpreted or compiled
+  with the law; :data:`step_kernel` is its compiled dispatcher (callable from Python), e.g.
+  on the arrays of a :class:`~veloce_mj.fractional.filter.FractionalFilter`
+  (``filter.kernel_args()``).
 * :func:`step_numpy` does the same with whole-array numpy operations and preallocated work
   buffers (the default without numba).
 * :func:`run_loops` / :func:`run_numpy` filter a whole input sequence (n_steps, n_ch).
 
-numba is optional (``pip install veloce-mj[fast]``): :data:`HAVE_NUMBA` says whether it was
-importable; setting the environment variable ``VELOCE_NO_NUMBA=1`` disables it. Both paths give
-the same results to rounding (tested).
+:data:`HAVE_NUMBA` says whether kernels are compiled (``VELOCE_NO_NUMBA=1`` disables numba).
+All paths give the same results to rounding (tested).
 
 Why written by hand: scipy has no streaming, multi-channel, allocation-free state-space step
 (``dlsim`` and ``lfilter`` work on whole sequences; :func:`run_numpy` does use ``lfilter``).
@@ -28,14 +28,15 @@ Why written by hand: scipy has no streaming, multi-channel, allocation-free stat
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
+
+from veloce_mj.kernel import HAVE_NUMBA, compiled, kernel
 
 __all__ = ["HAVE_NUMBA", "run_kernel", "run_loops", "run_numpy", "step_kernel", "step_loops",
            "step_numpy"]
 
 
+@kernel
 def step_loops(x, ad, bd, c, d, u, y):
     """One filter step written as loops (numba-compilable reference, see module docstring)."""
     n_ch, m = x.shape
@@ -49,6 +50,7 @@ def step_loops(x, ad, bd, c, d, u, y):
         y[ch] = acc + d * uc
 
 
+@kernel
 def run_loops(x, ad, bd, c, d, u_seq, y_seq):
     """Filter a sequence: ``u_seq``, ``y_seq`` float64 (n_steps, n_ch); state ``x`` advances."""
     n_steps = u_seq.shape[0]
@@ -104,22 +106,11 @@ def run_numpy(x, ad, bd, c, d, u_seq, y_seq):
     np.add(acc.real, d * u_seq, out=y_seq)
 
 
-_disabled = os.environ.get("VELOCE_NO_NUMBA", "").strip() not in ("", "0")
-try:
-    if _disabled:
-        raise ImportError("disabled by VELOCE_NO_NUMBA")
-    import numba
-except ImportError:
-    numba = None
-
-#: True when the numba fast path is available.
-HAVE_NUMBA = numba is not None
-
 if HAVE_NUMBA:
-    #: numba-compiled :func:`step_loops` (callable from Python and from other njit code).
-    step_kernel = numba.njit(cache=True, nogil=True)(step_loops)
+    #: numba-compiled :func:`step_loops` (callable from Python).
+    step_kernel = compiled(step_loops)
     #: numba-compiled :func:`run_loops`.
-    run_kernel = numba.njit(cache=True, nogil=True)(run_loops)
+    run_kernel = compiled(run_loops)
 else:  # pragma: no cover - exercised in a subprocess test
     step_kernel = None
     run_kernel = None

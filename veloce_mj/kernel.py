@@ -1,0 +1,168 @@
+"""Kernels: plain-Python functions that are the reference when interpreted and what numba compiles.
+
+A *kernel* is a function written in the subset of Python that numba compiles (loops, scalar
+maths, ``numpy`` array indexing, ``math``) over arrays and named tuples of arrays. It is
+marked with :func:`kernel` and otherwise left alone: called directly it is the interpreted
+reference (debuggable, steppable, the specification); :func:`compiled` turns it into a
+``numba.njit`` dispatcher. Only one source of every law exists.
+
+How :func:`compiled` builds the compiled form: it copies the function with its global names
+rebound (every global that is itself a kernel is replaced by its compiled form, recursively,
+and ``bindings`` bind further names, e.g. the engine loop's ``law``), names the copy after the
+function plus a digest of its own source and of every kernel it reaches, and hands it to
+``numba.njit(cache=True)``. The digest makes numba's on-disk cache safe for edits: numba
+keys cache entries on the function's file and name only, so a changed callee would otherwise
+keep the stale compiled caller; here any change in the call tree gives a new name.
+
+Nothing process-specific enters a kernel (no addresses, no captured arrays): every array is
+an argument, so the on-disk cache serves later processes. The cache lives in a user cache
+folder (:func:`cache_dir`): ``$VELOCE_CACHE_DIR``, else ``$XDG_CACHE_HOME/veloce-mj/numba``,
+else ``~/.cache/veloce-mj/numba`` (``NUMBA_CACHE_DIR``, when set, wins); a read-only install
+needs no write access to its own folder.
+
+``VELOCE_NO_NUMBA=1`` makes :data:`HAVE_NUMBA` false: everything then runs interpreted (the
+reference path, used by tests and for debugging).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import os
+import tempfile
+import types
+from collections.abc import Callable
+from pathlib import Path
+
+__all__ = ["HAVE_NUMBA", "cache_dir", "compiled", "is_kernel", "kernel", "specialize"]
+
+
+def cache_dir() -> Path:
+    """The folder of numba's on-disk cache for veloce-mj's kernels."""
+    if os.environ.get("VELOCE_CACHE_DIR"):
+        return Path(os.environ["VELOCE_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "veloce-mj" / "numba"
+
+
+def _writable(path: Path) -> bool:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = tempfile.NamedTemporaryFile(dir=path, prefix=".probe", delete=True)
+        probe.close()
+        return True
+    except OSError:
+        return False
+
+
+def _configure_numba():
+    if os.environ.get("VELOCE_NO_NUMBA", "").strip() not in ("", "0"):
+        return None
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a core dependency
+        return None
+    if not os.environ.get("NUMBA_CACHE_DIR"):
+        # Set before any cached dispatcher is created: numba picks the cache locator then.
+        folder = cache_dir()
+        if not _writable(folder):  # e.g. a read-only home: a private temporary cache
+            folder = Path(tempfile.gettempdir()) / f"veloce-mj-numba-{os.getuid()}"
+            folder.mkdir(parents=True, exist_ok=True)
+        numba.config.CACHE_DIR = str(folder)
+    return numba
+
+
+_numba = _configure_numba()
+#: True when kernels are compiled (numba importable and not disabled by VELOCE_NO_NUMBA).
+HAVE_NUMBA = _numba is not None
+
+
+def kernel(func: Callable) -> Callable:
+    """Mark ``func`` as a kernel (returned unchanged: calling it runs the reference)."""
+    func.__veloce_kernel__ = True
+    return func
+
+
+def is_kernel(obj) -> bool:
+    return isinstance(obj, types.FunctionType) and getattr(obj, "__veloce_kernel__", False)
+
+
+def _global_names(code: types.CodeType) -> set[str]:
+    names = set(code.co_names)
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            names |= _global_names(const)
+    return names
+
+
+def _source(func) -> str:
+    try:
+        return inspect.getsource(func)
+    except (OSError, TypeError):  # no source file: the bytecode stands in for it
+        return repr(func.__code__.co_code) + repr(func.__code__.co_consts)
+
+
+def _kernel_callees(func) -> dict[str, Callable]:
+    g = func.__globals__
+    return {n: g[n] for n in _global_names(func.__code__) if n in g and is_kernel(g[n])}
+
+
+def _digest(func, bindings: dict, seen: set | None = None) -> str:
+    """Digest of ``func``'s source and of every kernel it reaches (and of ``bindings``)."""
+    seen = set() if seen is None else seen
+    h = hashlib.sha1(_source(func).encode())
+    for name in sorted(bindings):
+        h.update(name.encode())
+        if isinstance(bindings[name], types.FunctionType):
+            h.update(_digest(bindings[name], {}, seen).encode())
+    for name, callee in sorted(_kernel_callees(func).items()):
+        if callee not in seen:
+            seen.add(callee)
+            h.update(name.encode() + _digest(callee, {}, seen).encode())
+    return h.hexdigest()[:16]
+
+
+def specialize(func: Callable, **bindings) -> Callable:
+    """A copy of the plain function ``func`` with the global names ``bindings`` rebound
+    (interpreted; the engine loop gets its controller's law this way)."""
+    if not bindings:
+        return func
+    g = dict(func.__globals__)
+    g.update(bindings)
+    copy = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__,
+                              func.__closure__)
+    copy.__qualname__ = func.__qualname__
+    copy.__module__ = func.__module__
+    copy.__doc__ = func.__doc__
+    return copy
+
+
+_COMPILED: dict = {}
+
+
+def compiled(func: Callable, **bindings) -> Callable:
+    """The numba-compiled form of kernel ``func`` with ``bindings`` (memoized per process).
+
+    Raises:
+        RuntimeError: numba is unavailable or disabled (check :data:`HAVE_NUMBA` first).
+    """
+    if not HAVE_NUMBA:
+        raise RuntimeError("numba is unavailable or disabled (VELOCE_NO_NUMBA)")
+    key = (func, tuple(sorted((k, id(v)) for k, v in bindings.items())))
+    if key in _COMPILED:
+        return _COMPILED[key]
+    if func.__closure__:
+        raise TypeError(f"kernel {func.__qualname__} must not be a closure (pass arrays as "
+                        f"arguments)")
+    g = dict(func.__globals__)
+    for name, callee in _kernel_callees(func).items():
+        g[name] = compiled(callee)
+    for name, value in bindings.items():
+        g[name] = compiled(value) if isinstance(value, types.FunctionType) else value
+    copy = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__)
+    copy.__qualname__ = f"{func.__qualname__.replace('.', '_')}__{_digest(func, bindings)}"
+    copy.__module__ = func.__module__
+    copy.__doc__ = func.__doc__
+    dispatcher = _numba.njit(cache=True, nogil=True)(copy)
+    _COMPILED[key] = dispatcher
+    return dispatcher

@@ -1,0 +1,252 @@
+"""A controller's declared data: parameters, state, per-tick table and signals, by name.
+
+A control law (:meth:`veloce_mj.controller.Controller.law`) reads and writes four groups of
+arrays, each declared once as a tuple of :class:`Field` (name, shape, unit, dtype):
+
+* ``params``: constants of the run (gains, discretized matrices), read-only;
+* ``state``: what the law carries from one tick to the next (and its scratch space);
+* ``table``: per-tick data known before the run (desired trajectory, feed-forward); a field
+  of row shape ``(4,)`` is an ``(n_ticks, 4)`` array, indexed ``tab.q_d[k, j]``;
+* ``signals``: what the law reports at every tick (recorded and logged under these names,
+  in this order); 1-D only.
+
+Every layout is derived from the declaration: :meth:`Layout.build` allocates the arrays from
+the values a controller's ``setup`` gives and returns them as named tuples, whose attributes
+are the same in interpreted Python and in numba-compiled code (a named tuple of arrays is
+one numba type whatever the array sizes, so one compiled law serves every size and the
+on-disk cache serves every run). The signals are views into one contiguous buffer, which the
+engine copies into the record row in one loop.
+
+Shapes are tuples of ints or of size names (``("channels", "modes")``): a named size is
+fixed when ``setup`` gives a value of that shape, or the size itself under its name.
+
+:meth:`Layout.check` refuses, when the controller is registered, what would otherwise fail
+late or silently: a name used twice, a field without a shape or with a bad dtype, a
+non-1-D signal, and a law that reads a field its layout does not declare
+(:class:`~veloce_mj.errors.ControllerDefinitionError`, one line naming the controller and
+the field).
+"""
+
+from __future__ import annotations
+
+import ast
+import inspect
+import sys
+import textwrap
+from collections import namedtuple
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from veloce_mj.errors import ControllerDefinitionError
+
+__all__ = ["Field", "Layout", "scalar", "vector"]
+
+GROUPS = ("params", "state", "table", "signals")
+_DTYPES = {"float": np.float64, "complex": np.complex128}
+
+
+@dataclass(frozen=True)
+class Field:
+    """One declared array.
+
+    Attributes:
+        name: attribute name in the law (a Python identifier).
+        shape: tuple of ints or size names (for a table field, the shape of one tick's row).
+        unit: SI unit, for the reader and the logs ("N m", "rad/s", "1" for dimensionless).
+        dtype: "float" (float64) or "complex" (complex128).
+        doc: one line saying what it is.
+    """
+
+    name: str
+    shape: tuple = (4,)
+    unit: str = ""
+    dtype: str = "float"
+    doc: str = ""
+
+    @property
+    def size(self) -> int | None:
+        """Number of elements, or None while a dimension is a size name."""
+        if any(isinstance(d, str) for d in self.shape):
+            return None
+        return int(np.prod(self.shape, dtype=int))
+
+
+def vector(name: str, unit: str = "", n: int | str = 4, doc: str = "",
+           dtype: str = "float") -> Field:
+    """A 1-D field of ``n`` elements (default: one per actuated joint)."""
+    return Field(name, (n,), unit, dtype, doc)
+
+
+def scalar(name: str, unit: str = "", doc: str = "") -> Field:
+    """A one-element field (read ``x[0]`` in the law: arrays, so that the law can write it)."""
+    return Field(name, (1,), unit, "float", doc)
+
+
+def _law_arguments(law: Callable) -> list[str]:
+    return list(inspect.signature(law).parameters)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """The four declared groups of a controller (module docstring)."""
+
+    params: tuple[Field, ...] = ()
+    state: tuple[Field, ...] = ()
+    table: tuple[Field, ...] = ()
+    signals: tuple[Field, ...] = ()
+
+    def fields(self):
+        for group in GROUPS:
+            for f in getattr(self, group):
+                yield group, f
+
+    # ------------------------------------------------------------------ registration
+    def check(self, controller: str, law: Callable | None) -> None:
+        """Refuse an inconsistent declaration (module docstring).
+
+        Raises:
+            ControllerDefinitionError: naming ``controller`` and the field.
+        """
+        seen: dict[str, str] = {}
+        for group, f in self.fields():
+            where = f"controller '{controller}': {group} field {f.name!r}"
+            if not isinstance(f, Field):
+                raise ControllerDefinitionError(f"controller '{controller}': {group} entries "
+                                                f"must be Field, got {f!r}")
+            if not f.name.isidentifier() or f.name.startswith("_"):
+                raise ControllerDefinitionError(f"{where}: not a valid name")
+            if f.name in seen:
+                raise ControllerDefinitionError(f"{where}: name already used in {seen[f.name]}")
+            seen[f.name] = group
+            if not isinstance(f.shape, tuple) or not f.shape:
+                raise ControllerDefinitionError(f"{where}: needs a shape (a non-empty tuple of "
+                                                f"sizes), got {f.shape!r}")
+            for d in f.shape:
+                if not (isinstance(d, str) and d.isidentifier()) and not (
+                        isinstance(d, int) and not isinstance(d, bool) and d >= 0):
+                    raise ControllerDefinitionError(f"{where}: bad size {d!r} in shape "
+                                                    f"{f.shape!r}")
+            if f.dtype not in _DTYPES:
+                raise ControllerDefinitionError(f"{where}: dtype must be one of "
+                                                f"{', '.join(_DTYPES)}, got {f.dtype!r}")
+            if group == "signals" and (len(f.shape) != 1 or f.dtype != "float"):
+                raise ControllerDefinitionError(f"{where}: signals are 1-D float arrays, got "
+                                                f"shape {f.shape!r} {f.dtype}")
+        if law is not None:
+            self._check_law(controller, law)
+
+    def _check_law(self, controller: str, law: Callable) -> None:
+        """Every ``p.x``, ``s.x``, ``tab.x``, ``sig.x`` the law reads must be declared."""
+        args = _law_arguments(law)
+        if len(args) != 9:
+            raise ControllerDefinitionError(
+                f"controller '{controller}': law must take (k, t, q, q_dot, tau, p, s, tab, "
+                f"sig), got ({', '.join(args)})")
+        groups = dict(zip(args[5:], GROUPS, strict=True))
+        try:
+            tree = ast.parse(textwrap.dedent(inspect.getsource(law)))
+        except (OSError, TypeError, SyntaxError):
+            return  # no source to read (e.g. built at run time): numba reports at compile
+        declared = {g: {f.name for f in getattr(self, g)} for g in GROUPS}
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                    and node.value.id in groups):
+                group = groups[node.value.id]
+                if node.attr not in declared[group] and not node.attr.startswith("_"):
+                    raise ControllerDefinitionError(
+                        f"controller '{controller}': law reads {node.value.id}.{node.attr}, "
+                        f"but {group} declares no field {node.attr!r}")
+
+    # ------------------------------------------------------------------ run time
+    def tuple_types(self, owner: type) -> dict[str, type]:
+        """One named-tuple class per group, created once and reachable by name from
+        ``owner``'s module (numba's cache pickles the types by reference)."""
+        cached = owner.__dict__.get("_layout_types")
+        if cached is not None:
+            return cached
+        module = sys.modules[owner.__module__]
+        out = {}
+        for group in GROUPS:
+            tname = f"{owner.__name__}_{group}"
+            T = namedtuple(tname, [f.name for f in getattr(self, group)], module=owner.__module__)
+            setattr(module, tname, T)
+            out[group] = T
+        owner._layout_types = out
+        return out
+
+    def build(self, owner: type, values: Mapping[str, object], n_ticks: int,
+              controller: str) -> dict[str, tuple]:
+        """Arrays of every group from ``setup``'s ``values`` (name -> array or scalar; size
+        name -> int), as named tuples; undeclared keys and bad shapes are refused.
+
+        Raises:
+            ControllerDefinitionError: an unknown name, a missing value whose shape is not
+                fixed, a shape or dtype that disagrees with the declaration.
+        """
+        names = {f.name for _, f in self.fields()}
+        sizes = {k: int(v) for k, v in values.items() if k not in names}
+        size_names = {d for _, f in self.fields() for d in f.shape if isinstance(d, str)}
+        unknown = sorted(set(sizes) - size_names)
+        if unknown:
+            raise ControllerDefinitionError(f"controller '{controller}': setup gave "
+                                            f"{', '.join(unknown)}, which its layout does "
+                                            f"not declare")
+        types_ = self.tuple_types(owner)
+        out = {}
+        for group in GROUPS:
+            arrays = []
+            fields = getattr(self, group)
+            if group == "signals":
+                buf = np.zeros(sum(self._resolve(f, sizes, values, controller)[0]
+                                   for f in fields))
+            c = 0
+            for f in fields:
+                shape = self._resolve(f, sizes, values, controller)
+                lead = (n_ticks,) if group == "table" else ()
+                dtype = _DTYPES[f.dtype]
+                if group == "signals":
+                    a = buf[c:c + shape[0]]
+                    c += shape[0]
+                else:
+                    a = np.zeros(lead + shape, dtype=dtype)
+                if f.name in values:
+                    v = np.asarray(values[f.name])
+                    if np.iscomplexobj(v) and f.dtype == "float":
+                        raise ControllerDefinitionError(f"controller '{controller}': {group} "
+                                                        f"field {f.name!r} is float, got "
+                                                        f"complex values")
+                    try:
+                        a[...] = np.broadcast_to(v, a.shape)
+                    except ValueError:
+                        raise ControllerDefinitionError(
+                            f"controller '{controller}': {group} field {f.name!r} has shape "
+                            f"{lead + shape}, got a value of shape {v.shape}") from None
+                if group == "params":
+                    a.flags.writeable = False
+                arrays.append(a)
+            out[group] = types_[group](*arrays)
+            if group == "signals":
+                out["signal_buffer"] = buf
+        return out
+
+    def _resolve(self, f: Field, sizes: dict, values: Mapping, controller: str) -> tuple:
+        """The concrete shape of ``f``: named sizes from ``sizes`` or from its value."""
+        table = any(f is g for g in self.table)
+        if f.name in values and any(isinstance(d, str) for d in f.shape):
+            shape = np.shape(values[f.name])[1 if table else 0:]
+            if len(shape) == len(f.shape):
+                for d, n in zip(f.shape, shape, strict=True):
+                    if isinstance(d, str):
+                        sizes.setdefault(d, n)
+        out = []
+        for d in f.shape:
+            if isinstance(d, str):
+                if d not in sizes:
+                    raise ControllerDefinitionError(
+                        f"controller '{controller}': size {d!r} of field {f.name!r} is not "
+                        f"given (setup must return a value for {f.name!r} or {d!r})")
+                d = sizes[d]
+            out.append(int(d))
+        return tuple(out)

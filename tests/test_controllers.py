@@ -12,12 +12,13 @@ import numpy as np
 import pytest
 
 import controllers  # noqa: F401  (registration)
-from controllers.l1_ff import L1Core, L1FeedForward
+from controllers.l1_ff import L1FeedForward
 from controllers.mrac_pd import MracPD
 from controllers.projection import ProjectionSet, proj
 from veloce_mj import controller as ctl
 from veloce_mj import report, scenario, simulation
 from veloce_mj.errors import ParameterError, ScenarioError
+from veloce_mj.trajectory import Trajectory
 
 SCEN = report.scenario_dir()
 
@@ -74,24 +75,32 @@ def test_projection_parameters_validated():
 # --------------------------------------------------------------------------- L1 core
 
 
+def l1_on_zero_trajectory(dt: float, **params) -> L1FeedForward:
+    """An L1-FF controller reset on a resting trajectory at control period dt (s)."""
+    c = L1FeedForward(**params)
+    z = np.zeros((2, 4))
+    traj = Trajectory(np.arange(2) * dt, z, z, z, z, z, z, z, 1.0)
+    c.reset(ctl.ControlContext(trajectory=traj, dt=dt))
+    return c
+
+
 def _linear_run(gamma, theta_true, sigma_true, dt=1e-4, n=20000, theta_max=2.0, sigma_max=2.0,
-                r0=(0.5, -0.3, 0.2, 0.1), adaptation_approx=None):
+                r0=(0.5, -0.3, 0.2, 0.1), adaptation_order=1.0):
     """L1 core on the linear plant r' = A_m r + Gamma_ad - (theta ||r_t|| + sigma)."""
     a_m = np.full(4, -8.0)
-    P = 1.0 / 16.0 * np.ones(4)
-    core = L1Core(a_m, np.full(4, 3000.0), gamma, P, ProjectionSet(theta_max, 0.1),
-                  ProjectionSet(sigma_max, 0.1), dt, adaptation_approx=adaptation_approx)
+    core = l1_on_zero_trajectory(dt, a_m=-8.0, k=3000.0, gamma=gamma, theta_max=theta_max,
+                                 sigma_max=sigma_max, adaptation_order=adaptation_order)
     r = np.array(r0, dtype=float)
-    core.reset(r)
     ea = np.exp(a_m * dt)
     eb = np.expm1(a_m * dt) / a_m
     worst, th_norm, sg_norm = 0.0, 0.0, 0.0
+    sig = core.sig
     for _ in range(n):
-        tau = core.step(r).copy()
-        worst = max(worst, float(np.linalg.norm(core.r_tilde)))
-        th_norm = max(th_norm, float(np.linalg.norm(core.theta_k)))
-        sg_norm = max(sg_norm, float(np.linalg.norm(core.sigma_k)))
-        eta = theta_true * core.norm + sigma_true
+        tau = core.core_step(r).copy()
+        worst = max(worst, float(np.linalg.norm(sig.r_tilde)))
+        th_norm = max(th_norm, float(np.linalg.norm(sig.theta_hat)))
+        sg_norm = max(sg_norm, float(np.linalg.norm(sig.sigma_hat)))
+        eta = theta_true * sig.r_norm[0] + sigma_true
         r = ea * r + eb * (tau - eta)
     return worst, th_norm, sg_norm, core
 
@@ -112,12 +121,10 @@ def test_l1_predictor_error_bound_eq_3_33(gamma):
 
 
 def test_l1_core_estimates_stay_in_the_set_when_projection_acts():
-    from controllers.mrac_pd import fractional_integrator
-
     theta = np.full(4, 3.0)  # far outside the bound 0.5: projection must act
-    for approx in (None, fractional_integrator(0.75, 1.0, 1e-4, 1e3)):
+    for order in (1.0, 0.75):
         _, th, sg, core = _linear_run(1e6, theta, theta, n=5000, theta_max=0.5, sigma_max=0.5,
-                                      adaptation_approx=approx)
+                                      adaptation_order=order)
         assert th <= core.theta_set.radius * (1 + 1e-12)
         assert sg <= core.sigma_set.radius * (1 + 1e-12)
         assert sg > 0.9 * core.sigma_set.radius  # it did press against the boundary
@@ -277,15 +284,12 @@ def test_scenario_with_bad_controller_parameters_is_rejected(tmp_path):
 
 def test_general_filter_equals_first_order():
     """C(s) given as num/den = the default 50/(s + 50)."""
-    a = L1FeedForward()
-    b = L1FeedForward(filter_num=[50.0], filter_den=[1.0, 50.0])
-    ca, cb = a.make_core(1e-3), b.make_core(1e-3)
+    ca = l1_on_zero_trajectory(1e-3)
+    cb = l1_on_zero_trajectory(1e-3, filter_num=[50.0], filter_den=[1.0, 50.0])
     rng = np.random.default_rng(1)
-    ca.reset(np.zeros(4))
-    cb.reset(np.zeros(4))
     for _ in range(500):
         r = rng.normal(size=4) * 1e-2
-        assert np.allclose(ca.step(r), cb.step(r), rtol=1e-9, atol=1e-12)
+        assert np.allclose(ca.core_step(r), cb.core_step(r), rtol=1e-9, atol=1e-12)
 
 
 def test_every_thesis_scenario_loads():

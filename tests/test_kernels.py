@@ -1,12 +1,11 @@
-"""The compiled MRAC-PD and L1-FF kernels equal their numpy reference (issue 9: speed).
+"""The compiled law equals the interpreted one (the same source, two executions).
 
 Every shipped MRAC and L1 scenario, shortened to 1 s, with and without plant effects (sensor
-noise, encoder rounding, a payload step), run on the reference path (the controller's numpy
-``__call__``) and on the compiled path (``kernel()``), must give the same recorded arrays and
-signals to rtol 1e-12. The kernels repeat the numpy operations in the same order and call
-``np.dot`` where the numpy code does (numba goes to BLAS through scipy), so on this machine the
-two paths agree bit for bit; the tolerance only leaves room for a scipy BLAS that rounds its
-tiny products differently from numpy's.
+noise, encoder rounding, a payload step), run interpreted (``fast_path = false``: the law and
+the stepping loop as plain Python, the reference) and compiled (numba), must give the same
+recorded arrays and signals to rtol 1e-12. Where the law calls ``np.dot`` numba calls BLAS
+through scipy and the interpreter through numpy; on this machine the two agree bit for bit,
+the tolerance only leaves room for a BLAS that rounds its tiny products differently.
 """
 
 from pathlib import Path
@@ -15,11 +14,11 @@ import numpy as np
 import pytest
 
 import controllers  # noqa: F401
-from veloce_mj import fastpath
+from veloce_mj.kernel import HAVE_NUMBA
 from veloce_mj import scenario as sc
 from veloce_mj.simulation import simulate
 
-pytestmark = pytest.mark.skipif(not fastpath.HAVE_NUMBA, reason="numba extra not installed")
+pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="numba disabled (VELOCE_NO_NUMBA)")
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 # plant effects; the payload table is replaced whole (the payload scenarios' own mass/toggle
@@ -65,7 +64,7 @@ def test_every_adaptive_scenario_is_covered():
 
 @pytest.mark.parametrize("extra", [{}, PLANT], ids=["ideal", "plant"])
 @pytest.mark.parametrize("path", ADAPTIVE, ids=lambda p: p.stem)
-def test_kernel_equals_reference(path, extra):
+def test_compiled_equals_interpreted(path, extra):
     assert_same_run(sc.load(path).with_overrides({"duration": 1.0, **extra}))
 
 

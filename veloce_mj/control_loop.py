@@ -186,6 +186,36 @@ def _compiled_steps():
     return _STEP_FUNCTIONS
 
 
+_EMPTY = namedtuple("Empty", [])()
+
+
+def python_law(controller):
+    """A law for a controller written as a Python ``__call__`` (no declared law): it runs
+    interpreted only, calling the controller and copying its ``signals()`` every tick."""
+    names = list(controller.signals())
+    buffer = np.zeros(sum(np.size(v) for v in controller.signals().values()))
+    slices, c = [], 0
+    for name in names:
+        n = int(np.size(controller.signals()[name]))
+        slices.append((name, slice(c, c + n)))
+        c += n
+
+    def law(k, t, q, q_dot, tau, p, s, tab, sig):
+        tau[:] = controller(t, q, q_dot)
+        values = controller.signals()
+        for name, where in slices:
+            buffer[where] = values[name]
+
+    return law, buffer
+
+
+def has_law(controller) -> bool:
+    """True when the controller declares a law (it can run compiled)."""
+    from veloce_mj.controller import Controller
+
+    return type(controller).law is not Controller.law
+
+
 def loop_function(law_function, fast: bool):
     """:func:`run_ticks` bound to ``law_function``: compiled when ``fast`` and numba is on."""
     if fast and HAVE_NUMBA:
@@ -225,8 +255,16 @@ class ControlLoop:
                             float(sensors.res), bool(sensors.active))
         z = lambda: np.zeros(4)  # noqa: E731
         self.sc = Scratch(z(), z(), z(), z(), z(), z(), np.zeros(2, dtype=np.int64))
-        self.compiled = bool(fast and HAVE_NUMBA)
-        self._run = loop_function(type(controller).law, fast)
+        if has_law(controller):
+            self.compiled = bool(fast and HAVE_NUMBA)
+            self._run = loop_function(type(controller).law, fast)
+            c = controller
+            self._law_args = (c.p, c.s, c.tab, c.sig, c.signal_buffer)
+        else:
+            self.compiled = False
+            law_function, buffer = python_law(controller)
+            self._run = specialize(run_ticks, law=law_function)
+            self._law_args = (_EMPTY, _EMPTY, _EMPTY, _EMPTY, buffer)
         if self.compiled:
             step1, step2 = _compiled_steps()
             self._engine = (step1, step2, vm.mj._address, data._address)
@@ -238,10 +276,9 @@ class ControlLoop:
     def advance(self, k_start: int, k_stop: int) -> None:
         """Run control ticks ``k_start .. k_stop - 1`` (the run's last tick integrates
         nothing after its control), then update the recorder's row count."""
-        c = self.controller
         self._run(*self._engine, k_start, k_stop, self.n_ticks - 1, self.io, self.cfg, self.sc,
-                  self.recorder.columns, self.recorder.data, c.p, c.s, c.tab, c.sig,
-                  c.signal_buffer, float(self.payload.mass))
+                  self.recorder.columns, self.recorder.data, *self._law_args,
+                  float(self.payload.mass))
         self.recorder.n = int(self.sc.counters[0])
 
     def ticks_done(self) -> int:

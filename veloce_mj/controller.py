@@ -74,6 +74,10 @@ class Controller:
     ``[simulation] fast_path = false`` or ``VELOCE_NO_NUMBA=1``); ``controller(t, q, q_dot)``
     runs one tick from Python (tests, analysis). ``needs_feedforward`` asks the engine to
     precompute :attr:`ControlContext.feedforward`.
+
+    Escape hatch: a controller that defines no law but overrides ``reset``, ``__call__`` and
+    ``signals`` (any Python: a learned policy, an external library) runs too, interpreted
+    only, at Python speed.
     """
 
     name: ClassVar[str] = ""
@@ -137,8 +141,11 @@ def register(name: str) -> Callable[[type[Controller]], type[Controller]]:
         law = cls.__dict__.get("law", cls.law)
         if isinstance(law, staticmethod):
             law = law.__func__
+        if law is Controller.law and cls.__call__ is Controller.__call__:
+            raise ControllerDefinitionError(f"controller '{name}': defines no law (nor a "
+                                            f"Python __call__)")
         if law is Controller.law:
-            raise ControllerDefinitionError(f"controller '{name}': defines no law")
+            law = None  # a plain-Python controller: runs interpreted only
         old = REGISTRY.get(name)
         if old is not None and (old.__module__, old.__qualname__) != (cls.__module__,
                                                                       cls.__qualname__):

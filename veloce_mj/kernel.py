@@ -163,6 +163,9 @@ def compiled(func: Callable, **bindings) -> Callable:
     copy.__qualname__ = f"{func.__qualname__.replace('.', '_')}__{_digest(func, bindings)}"
     copy.__module__ = func.__module__
     copy.__doc__ = func.__doc__
-    dispatcher = _numba.njit(cache=True, nogil=True)(copy)
+    try:
+        dispatcher = _numba.njit(cache=True, nogil=True)(copy)
+    except RuntimeError:  # no file to key a cache on (python -c, exec): compile per process
+        dispatcher = _numba.njit(cache=False, nogil=True)(copy)
     _COMPILED[key] = dispatcher
     return dispatcher

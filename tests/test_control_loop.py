@@ -1,0 +1,172 @@
+"""The stepping loop (veloce_mj.control_loop): MuJoCo's split step, the tick clock, memory
+safety and the on-disk cache of the compiled code."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+import controllers  # noqa: F401
+from veloce_mj import scenario as sc
+from veloce_mj.kernel import HAVE_NUMBA
+from veloce_mj.simulation import simulate
+
+ROOT = Path(__file__).resolve().parent.parent
+needs_numba = pytest.mark.skipif(not HAVE_NUMBA, reason="numba disabled (VELOCE_NO_NUMBA)")
+PLANT = {"plant.position_noise": 2e-5, "plant.velocity_noise": 1e-3, "plant.encoder_ppr": 5000,
+         "plant.torque_limit": 6.0, "plant.payload.schedule": [[0.6, 2.0], [1.2, 0.0]],
+         "seed": 3}
+
+
+def run_both(s):
+    ref = simulate(s.with_overrides({"simulation.fast_path": False}))
+    fast = simulate(s.with_overrides({"simulation.fast_path": True}))
+    return ref, fast
+
+
+@needs_numba
+@pytest.mark.parametrize("extra", [{}, PLANT, {"simulation.control_period": 5e-4}])
+def test_pd_ff_compiled_equals_interpreted(extra):
+    s = sc.load(ROOT / "scenarios/pd_ff.toml").with_overrides({"duration": 1.5, **extra})
+    ref, fast = run_both(s)
+    assert not ref.compiled and fast.compiled
+    assert ref.status == fast.status == "completed"
+    for name in ref.ARRAYS:
+        np.testing.assert_array_equal(getattr(fast, name), getattr(ref, name), err_msg=name)
+    for name in ref.signals:
+        np.testing.assert_array_equal(fast.signals[name], ref.signals[name], err_msg=name)
+    assert ref.physics_steps == fast.physics_steps == 3000  # 1.5 s of 0.5 ms steps
+
+
+def test_split_step_equals_mj_step_with_a_callback(vm):
+    """mj_step1 + control + mj_step2 is mj_step with mjcb_control, bit for bit (the loop's
+    foundation), here with a PD on the actuated joints for 400 steps."""
+    ids = vm.ids
+
+    def pd(m, d):
+        d.ctrl[ids.actuators] = -20.0 * (d.qpos[ids.qpos_q] - 0.1) - 0.5 * d.qvel[ids.dof_q]
+
+    d1, d2 = vm.make_data(), vm.make_data()
+    for _ in range(400):
+        mujoco.mj_step1(vm.mj, d1)
+        pd(vm.mj, d1)
+        mujoco.mj_step2(vm.mj, d1)
+    mujoco.set_mjcb_control(pd)
+    try:
+        mujoco.mj_step(vm.mj, d2, nstep=400)
+    finally:
+        mujoco.set_mjcb_control(None)
+    np.testing.assert_array_equal(d1.qpos, d2.qpos)
+    np.testing.assert_array_equal(d1.qvel, d2.qvel)
+    assert d1.time == d2.time
+    assert np.abs(d1.qpos[ids.qpos_q] - vm.make_data().qpos[ids.qpos_q]).max() > 1e-3  # moved
+
+
+def test_user_callback_suspended_during_a_run_and_restored():
+    calls = []
+    sentinel = lambda m, d: calls.append(d.time)  # noqa: E731
+    mujoco.set_mjcb_control(sentinel)
+    try:
+        simulate(sc.load(ROOT / "scenarios/pd_ff.toml").with_overrides({"duration": 0.05}))
+        assert mujoco.get_mjcb_control() is sentinel
+        assert calls == []  # the user's callback never ran inside the run
+    finally:
+        mujoco.set_mjcb_control(None)
+
+
+def test_mujoco_reset_is_a_divergence_with_outputs_kept():
+    """A plant so light that MuJoCo resets the state (NaN/Inf in qacc): the tick clock and
+    data.time disagree, the run stops as diverged, keeps the rows up to the fault."""
+    s = sc.load(ROOT / "scenarios/pd_ff.toml").with_overrides(
+        {"plant.mass_scale": 1e-3, "duration": 1.0})
+    r = simulate(s)
+    assert r.status == "diverged"
+    assert "reset" in r.message and "BADQACC" in r.message
+    assert 0 < len(r.t) <= 51 and np.all(np.diff(r.t) > 0)
+    assert r.stop_time == pytest.approx(0.05)
+
+
+def _subprocess(code: str, env: dict) -> dict:
+    out = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+RUN_ALL_LAWS = """
+    import json, time
+    import controllers
+    from veloce_mj import scenario as sc
+    from veloce_mj.control_loop import loop_function
+    from veloce_mj.simulation import simulate
+    t0 = time.perf_counter()
+    out = {}
+    for name, extra in [("pd_ff", {}), ("mrac_pd_fo", {}), ("l1_ff_fo_adaptation", {}),
+                        ("l1_ff_fo_filter", {}),
+                        ("l1_ff_io", {"controller.params.filter_num": [2500.0],
+                                      "controller.params.filter_den": [1.0, 70.0, 2500.0]})]:
+        s = sc.load(f"scenarios/{name}.toml").with_overrides({"duration": 0.05, **extra})
+        r = simulate(s)
+        assert r.compiled and r.status == "completed", (name, r.status, r.message)
+        out[name] = float(r.torque[-1, 0])
+    hits = sum(sum(f.stats.cache_hits.values()) for f in
+               {loop_function(c.law, True) for c in
+                [__import__("veloce_mj.controller", fromlist=["x"]).REGISTRY[n]
+                 for n in ("pd_ff", "mrac_pd", "l1_ff")]})
+    print(json.dumps({"torques": out, "seconds": time.perf_counter() - t0, "hits": hits}))
+"""
+
+
+@needs_numba
+def test_compiled_path_under_bounds_checking_and_cached_across_processes(tmp_path):
+    """Every compiled law variant runs under numba's bounds checking (an out-of-bounds index
+    raises instead of reading memory that is not ours), with the same results; a second
+    process loads the compiled loops from the on-disk cache instead of compiling."""
+    env = {**os.environ, "VELOCE_CACHE_DIR": str(tmp_path / "plain")}
+    env.pop("NUMBA_CACHE_DIR", None)
+    first = _subprocess(RUN_ALL_LAWS, env)
+    second = _subprocess(RUN_ALL_LAWS, env)
+    assert first["hits"] == 0 and second["hits"] >= 3
+    assert second["seconds"] < first["seconds"]
+    checked = _subprocess(RUN_ALL_LAWS, {**env, "NUMBA_BOUNDSCHECK": "1",
+                                         "VELOCE_CACHE_DIR": str(tmp_path / "checked")})
+    assert checked["torques"] == first["torques"]
+
+
+@needs_numba
+def test_bounds_checking_catches_an_out_of_bounds_law(tmp_path):
+    """The guard used above does catch a law that indexes past its arrays."""
+    code = """
+        import json
+        import numpy as np
+        from veloce_mj import scenario as sc
+        from veloce_mj.controller import Controller, register
+        from veloce_mj.layout import Layout, vector
+        from veloce_mj.simulation import simulate
+
+        @register("oob_probe")
+        class Probe(Controller):
+            layout = Layout(params=(vector("gain", "N m/rad"),))
+            def setup(self, context):
+                return {"gain": 1.0}
+            @staticmethod
+            def law(k, t, q, q_dot, tau, p, s, tab, sig):
+                for j in range(4):
+                    tau[j] = p.gain[j + 1] * 0.0
+        s = sc.validate({"name": "probe", "controller": {"name": "oob_probe"},
+                         "trajectory": {"name": "appendix6"}, "duration": 0.01})
+        try:
+            simulate(s)
+            print(json.dumps({"raised": False}))
+        except IndexError:
+            print(json.dumps({"raised": True}))
+    """
+    env = {**os.environ, "NUMBA_BOUNDSCHECK": "1", "VELOCE_CACHE_DIR": str(tmp_path)}
+    env.pop("NUMBA_CACHE_DIR", None)
+    assert _subprocess(code, env)["raised"]

@@ -327,7 +327,7 @@ def l1_core_step(r, p, s, sig):
         for j in range(4):
             r_hat[j] = r[j]  # r_hat(0) = r(0)
         s.started[0] = 1.0
-    n_inst = abs(r[0])  # max_i |r_i|, NaN propagating (as np.max)
+    n_inst = 0.0  # max_i |r_i|, NaN propagating (as np.max)
     for j in range(4):
         s.r_prev[j] = r[j]
         a = abs(r[j])

@@ -9,12 +9,20 @@ import numpy as np
 from veloce_mj.errors import ParameterError
 
 
-def gain_vector(value, name: str) -> np.ndarray:
-    """A diagonal gain as a (4,) array from a scalar or 4 values; must be >= 0 and finite."""
-    g = np.broadcast_to(np.asarray(value, dtype=float), (4,)).copy()
+def nonnegative_vector(value, name: str, n: int = 4) -> np.ndarray:
+    """A (n,) array from a scalar or n values; each finite and >= 0."""
+    try:
+        g = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a number or {n} numbers, got {value!r}") from None
     if not np.all(np.isfinite(g)) or np.any(g < 0):
         raise ParameterError(f"{name} must be finite and >= 0, got {value!r}")
     return g
+
+
+def gain_vector(value, name: str) -> np.ndarray:
+    """A diagonal gain as a (4,) array from a scalar or 4 values; must be >= 0 and finite."""
+    return nonnegative_vector(value, name, 4)
 
 
 def positive(value, name: str) -> float:

@@ -16,6 +16,8 @@ def test_bench_quick_json():
                     "realtime_factor", "share_physics", "share_logging", "peak_rss_mb"):
             assert key in row and row[key] == row[key]  # present and not NaN
         assert row["status"] == "completed" and row["ratio"] > 0
+        assert row["ratio_min"] <= row["ratio"] <= row["ratio_max"]
+    assert "plain_pd (guide)" in [r["name"] for r in report["scenarios"]]
     extra = report["extra"]
     assert extra["fractional_filter"]["numpy_us"] > 0
     assert extra["feedforward_precompute"]["samples"] == 10501

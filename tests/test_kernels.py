@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import controllers  # noqa: F401
-from veloce_mj.kernel import HAVE_NUMBA
 from veloce_mj import scenario as sc
+from veloce_mj.kernel import HAVE_NUMBA
 from veloce_mj.simulation import simulate
 
 pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="numba disabled (VELOCE_NO_NUMBA)")

@@ -13,6 +13,7 @@ entry-point group (:func:`load_plugins`), never by importing ``controllers`` its
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -160,18 +161,60 @@ def register(name: str) -> Callable[[type[Controller]], type[Controller]]:
 
 
 _loaded = False
+PLUGINS_VARIABLE = "VELOCE_PLUGINS"
 
 
 def load_plugins() -> None:
-    """Import every package registered in the ``veloce_mj.controllers`` entry-point group."""
+    """Import every package registered in the ``veloce_mj.controllers`` entry-point group,
+    then every entry of ``$VELOCE_PLUGINS`` (module names or ``.py`` files, separated by
+    ``os.pathsep`` or commas: a researcher's controllers without packaging them).
+
+    Raises:
+        ControllerDefinitionError: a plugin that cannot be found, or a controller it
+            registers whose declaration is inconsistent.
+    """
     global _loaded
     if _loaded:
         return
     from importlib.metadata import entry_points
 
+    _loaded = True
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         ep.load()
-    _loaded = True
+    spec = os.environ.get(PLUGINS_VARIABLE, "")
+    for entry in (e.strip() for e in spec.replace(",", os.pathsep).split(os.pathsep)):
+        if entry:
+            load_plugin(entry)
+
+
+def load_plugin(entry: str) -> None:
+    """Import one plugin: a module name, or a path to a ``.py`` file (imported under its
+    file name, so that its controllers' types are found again by a later process)."""
+    import importlib
+    import importlib.util
+    import sys
+
+    if entry.endswith(".py"):
+        path = os.path.abspath(entry)
+        if not os.path.isfile(path):
+            raise ControllerDefinitionError(f"{PLUGINS_VARIABLE}: no such file {entry!r}")
+        name = os.path.splitext(os.path.basename(path))[0]
+        if name in sys.modules and getattr(sys.modules[name], "__file__", None) == path:
+            return
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        try:
+            spec.loader.exec_module(module)
+        except BaseException:
+            sys.modules.pop(name, None)
+            raise
+        return
+    try:
+        importlib.import_module(entry)
+    except ModuleNotFoundError as exc:
+        raise ControllerDefinitionError(f"{PLUGINS_VARIABLE}: cannot import {entry!r} "
+                                        f"({exc})") from None
 
 
 def create(name: str, params: Mapping[str, Any] | None = None, where: str = "controller"):

@@ -33,9 +33,9 @@ from typing import Any
 import numpy as np
 
 from veloce_mj import controller as ctl
+from veloce_mj.control_loop import ControlLoop
 from veloce_mj.errors import DivergenceError, ScenarioError
 from veloce_mj.model import VeloceModel
-from veloce_mj.control_loop import ControlLoop
 from veloce_mj.plant import Payload, PlantOptions, Sensors, apply_model_effects
 from veloce_mj.recorder import RECORD_LAYOUT, Recorder  # noqa: F401 - re-exported
 from veloce_mj.scenario import Scenario, payload_schedule

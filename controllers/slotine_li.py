@@ -1,0 +1,128 @@
+r"""Slotine-Li adaptive control, decentralized per joint, with model-based feed-forward.
+
+Not in the thesis: a standard baseline of the adaptive-control literature for manipulators
+(Slotine and Li 1987), written by following ``docs/controllers.md`` as its worked example.
+
+Per actuated joint i (e = q - q_d, the joints treated as decoupled, as the thesis' MRAC-PD and
+L1-FF do; the coupling of the closed chain acts as a disturbance the adaptation absorbs)::
+
+    sliding variable        s_i      = e_dot_i + lambda_i e_i                       (1/s: rad/s)
+    reference velocity      qr_dot_i  = q_dot_d,i - lambda_i e_i
+    reference acceleration  qr_ddot_i = q_ddot_d,i - lambda_i e_dot_i
+    regressor               Y_i = [qr_ddot_i, qr_dot_i, 1]
+    control law             Gamma_i = Gamma_FF,i + Y_i a_hat_i - K_D,i s_i
+    adaptation              a_hat_i' = -diag(gamma) Y_i^T s_i
+
+with a_hat_i = [J_i (kg m^2, effective inertia), b_i (N m s/rad, viscous), g_i (N m, constant
+load)] the estimate of what the feed-forward Gamma_FF = M(q_d) q_ddot_d + C q_dot_d + G(q_d)
+(the nominal model, eq 2.28) misses. For a single joint J q'' + b q' + g = Gamma the law is
+Slotine and Li's: with a_tilde = a_hat - a, V = J s^2/2 + a_tilde^T diag(gamma)^-1 a_tilde/2
+gives V' = -K_D s^2 <= 0 (Barbalat: s -> 0, hence e -> 0).
+
+Limiting case (tested): with gamma = 0 and a_hat(0) = 0 the law is the PD-FF of eq 2.27 with
+K_p = K_D Lambda, K_d = K_D.
+
+Discretization: a_hat is advanced with the exact zero-order hold of the integrator, the rate
+held over the sample (a_hat[k+1] = a_hat[k] - h gamma Y[k] s[k]), as the thesis' integer-order
+adaptation laws here; Gamma at tick k uses a_hat[k].
+
+Robustness (measured, scenarios/slotine_li.toml with 2 kg toggled every 2 s): Cartesian RMSE
+0.99 mm with gamma = 0 (the PD-FF limit), 0.11 mm with the default gamma, 0.038 mm with 5x
+the default on the ideal plant; with sensor noise (2e-5 rad, 0.02 rad/s), a 5000 ppr encoder
+and joint friction 0.12 mm at the default, 0.074 mm at 5x, and at 20x the estimates drift
+and the run diverges. The law as published has no robustifying modification (sigma- or
+e-modification, projection); none is added here, so that it stays the textbook baseline.
+
+Units: lambda 1/s; K_D N m s/rad; gamma (3,) for [J, b, g]: (kg m^2)/(rad/s^2 rad/s s),
+(N m s/rad)/(rad/s rad/s s), (N m)/(rad/s s), i.e. SI consistent with the law above.
+
+Signals: ``tau_pd`` (-K_D s), ``tau_ff``, ``tau_adaptive`` (Y a_hat), ``s``, ``a_inertia``,
+``a_viscous``, ``a_load``.
+
+References
+----------
+.. [1] J.-J. E. Slotine and W. Li, "On the adaptive control of robot manipulators", The
+   International Journal of Robotics Research 6(3), 49-59, 1987.
+.. [2] J.-J. E. Slotine and W. Li, *Applied Nonlinear Control*, Prentice Hall, 1991, ch. 9.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
+from controllers.validation import gain_vector, nonnegative_vector
+from veloce_mj.controller import ControlContext, Controller, register
+from veloce_mj.errors import ParameterError
+from veloce_mj.layout import Layout, scalar, vector
+
+
+@register("slotine_li")
+class SlotineLi(Controller):
+    """Slotine-Li adaptive controller (module docstring for the equations).
+
+    Args:
+        lam: lambda, scalar or (4,), 1/s.
+        kd: K_D, scalar or (4,), N m s/rad (lam 40 and kd 15 match PD-FF's Kp = 600).
+        gamma: adaptation gains [gamma_J, gamma_b, gamma_g] (3 numbers >= 0, SI); 0 freezes
+            a parameter.
+        a0: initial estimates [J, b, g] (3 numbers, kg m^2, N m s/rad, N m) for every joint.
+        feedforward: include Gamma_FF from the nominal model.
+    """
+
+    PARAMETERS = {"lam": 40.0, "kd": 15.0, "gamma": [0.1, 10.0, 1000.0], "a0": [0.0, 0.0, 0.0],
+                  "feedforward": True}
+    needs_feedforward = True
+    layout = Layout(
+        params=(vector("lam", "1/s"), vector("kd", "N m s/rad"),
+                vector("gamma", "SI", 3, "adaptation gains of [J, b, g]"),
+                scalar("dt", "s", "control period")),
+        state=(vector("a_hat", "kg m^2 | N m s/rad | N m", 12, "[J x4, b x4, g x4]"),),
+        table=(*DESIRED_AND_FEEDFORWARD, vector("q_ddot_d", "rad/s^2")),
+        signals=(vector("tau_pd", "N m", doc="-K_D s"), vector("tau_ff", "N m"),
+                 vector("tau_adaptive", "N m", doc="Y a_hat"), vector("s", "rad/s"),
+                 vector("a_inertia", "kg m^2"), vector("a_viscous", "N m s/rad"),
+                 vector("a_load", "N m")),
+    )
+
+    def __init__(self, lam=40.0, kd=15.0, gamma=(0.1, 10.0, 1000.0), a0=(0.0, 0.0, 0.0),
+                 feedforward=True):
+        self.lam = gain_vector(lam, "lam")
+        self.kd = gain_vector(kd, "kd")
+        self.gamma = nonnegative_vector(gamma, "gamma", 3)
+        self.a0 = np.asarray(a0, dtype=float)
+        if self.a0.shape != (3,) or not np.all(np.isfinite(self.a0)):
+            raise ParameterError(f"a0 must be 3 finite numbers [J, b, g], got {a0!r}")
+        if not isinstance(feedforward, bool):
+            raise ParameterError(f"feedforward must be true or false, got {feedforward!r}")
+        self.use_ff = feedforward
+
+    def setup(self, context: ControlContext) -> dict:
+        return {"lam": self.lam, "kd": self.kd, "gamma": self.gamma, "dt": context.dt,
+                "a_hat": np.repeat(self.a0, 4), "q_ddot_d": context.trajectory.q_ddot,
+                **desired_and_feedforward(context, self.use_ff)}
+
+    @staticmethod
+    def law(k, t, q, q_dot, tau, p, s, tab, sig):
+        """Sliding variable, regressor, control and adaptation per joint (module docstring)."""
+        a = s.a_hat
+        for j in range(4):
+            e = q[j] - tab.q_d[k, j]
+            e_dot = q_dot[j] - tab.q_dot_d[k, j]
+            sv = e_dot + p.lam[j] * e
+            y0 = tab.q_ddot_d[k, j] - p.lam[j] * e_dot  # regressor [qr_ddot, qr_dot, 1]
+            y1 = tab.q_dot_d[k, j] - p.lam[j] * e
+            tau_ad = y0 * a[j] + y1 * a[4 + j] + a[8 + j]
+            tau_pd = -p.kd[j] * sv
+            sig.s[j] = sv
+            sig.tau_pd[j] = tau_pd
+            sig.tau_ff[j] = tab.ff[k, j]
+            sig.tau_adaptive[j] = tau_ad
+            sig.a_inertia[j] = a[j]
+            sig.a_viscous[j] = a[4 + j]
+            sig.a_load[j] = a[8 + j]
+            tau[j] = tab.ff[k, j] + tau_ad + tau_pd
+            h = p.dt[0]  # a_hat[k+1] = a_hat[k] - h gamma Y^T s (exact ZOH of 1/s)
+            a[j] -= h * p.gamma[0] * y0 * sv
+            a[4 + j] -= h * p.gamma[1] * y1 * sv
+            a[8 + j] -= h * p.gamma[2] * sv

@@ -1,0 +1,157 @@
+"""Controller declarations (veloce_mj.layout) and the guide's example (docs/controllers.md)."""
+
+import os
+import re
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import controllers  # noqa: F401
+from veloce_mj import scenario as sc
+from veloce_mj.controller import ControlContext, Controller, register
+from veloce_mj.errors import ControllerDefinitionError
+from veloce_mj.layout import Field, Layout, scalar, vector
+from veloce_mj.simulation import simulate
+from veloce_mj.trajectory import Trajectory
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def law_reading_gain(k, t, q, q_dot, tau, p, s, tab, sig):
+    for j in range(4):
+        tau[j] = p.gain[j]
+
+
+def law_reading_nothing(k, t, q, q_dot, tau, p, s, tab, sig):
+    pass
+
+
+@pytest.mark.parametrize("layout, law, match", [
+    (Layout(signals=(Field("x", ()),)), None, r"'bad': signals field 'x': needs a shape"),
+    (Layout(signals=(Field("x", (2, 2)),)), None, r"signals field 'x': signals are 1-D"),
+    (Layout(params=(vector("x"),), state=(vector("x"),)), None,
+     r"state field 'x': name already used in params"),
+    (Layout(state=(vector("x"), vector("x"))), None, r"state field 'x': name already used"),
+    (Layout(params=(Field("x", (4,), dtype="int"),)), None, r"params field 'x': dtype"),
+    (Layout(params=(Field("x", (-1,)),)), None, r"params field 'x': bad size -1"),
+    (Layout(params=(vector("kp"),)), law_reading_gain,
+     r"'bad': law reads p.gain, but params declares no field 'gain'"),
+])
+def test_inconsistent_declarations_are_refused_at_registration(layout, law, match):
+    cls = type("Bad", (Controller,), {"layout": layout,
+                                      "law": staticmethod(law or law_reading_nothing)})
+    with pytest.raises(ControllerDefinitionError, match=match):
+        register("bad")(cls)
+
+
+def test_a_class_without_law_is_refused():
+    with pytest.raises(ControllerDefinitionError, match="'nolaw': defines no law"):
+        register("nolaw")(type("NoLaw", (Controller,), {}))
+
+
+def _context(n=3, dt=1e-3):
+    z = np.zeros((n, 4))
+    return ControlContext(trajectory=Trajectory(np.arange(n) * dt, z, z, z, z, z, z, z, 1.0),
+                          dt=dt)
+
+
+class Sized(Controller):
+    layout = Layout(params=(Field("a", ("m",), "1", "complex"), scalar("c", "s")),
+                    state=(Field("x", (2, "m"), dtype="complex"),),
+                    table=(vector("row", "rad", 3),),
+                    signals=(vector("out", "N m"), vector("extra", "1", 2)))
+
+    def __init__(self, values):
+        self.values = values
+
+    def setup(self, context):
+        return self.values
+
+    @staticmethod
+    def law(k, t, q, q_dot, tau, p, s, tab, sig):
+        pass
+
+
+def test_build_resolves_named_sizes_and_lays_signals_out_contiguously():
+    c = Sized({"a": [1j, 2.0, 3.0], "c": 0.5, "row": np.ones((3, 3))})
+    c.reset(_context())
+    assert c.p.a.shape == (3,) and c.p.a.dtype == np.complex128
+    assert c.s.x.shape == (2, 3) and c.tab.row.shape == (3, 3)
+    assert c.p.c[0] == 0.5 and not c.p.a.flags.writeable
+    assert c.signal_buffer.shape == (6,)
+    c.sig.extra[:] = [7.0, 8.0]
+    np.testing.assert_array_equal(c.signal_buffer, [0, 0, 0, 0, 7, 8])
+    assert list(c.signals()) == ["out", "extra"]
+    c0 = Sized({"m": 0, "c": 1.0})
+    c0.reset(_context())
+    assert c0.s.x.shape == (2, 0)
+
+
+@pytest.mark.parametrize("values, match", [
+    ({"c": 1.0}, r"size 'm' of field 'a' is not given"),
+    ({"m": 2, "c": [1.0, 2.0]}, r"params field 'c' has shape \(1,\), got a value of shape"),
+    ({"m": 2, "nope": 3}, r"setup gave nope, which its layout does not declare"),
+    ({"m": 2, "row": np.ones((3, 4))}, r"table field 'row' has shape \(3, 3\)"),
+])
+def test_bad_setup_values_are_refused(values, match):
+    with pytest.raises(ControllerDefinitionError, match=match):
+        Sized(values).reset(_context())
+
+
+GUIDE = ROOT / "docs" / "controllers.md"
+EXAMPLE = ROOT / "examples" / "plain_pd.py"
+
+
+def test_guide_shows_the_example_file_verbatim():
+    text = GUIDE.read_text()
+    block = re.search(r"<!-- example: examples/plain_pd.py -->\n```python\n(.*?)```", text,
+                      re.S)
+    assert block and block.group(1) == EXAMPLE.read_text()
+
+
+def _cli(args, env_extra, cwd):
+    env = {**os.environ, **env_extra}
+    return subprocess.run([sys.executable, "-m", "veloce_mj.cli", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=600)
+
+
+def test_guide_example_runs_compiled_from_a_plugin_file(tmp_path):
+    """VELOCE_PLUGINS=examples/plain_pd.py: the guide's PD runs through the CLI, compiled, and
+    equals PD-FF without feed-forward bit for bit (the same arithmetic)."""
+    scen = tmp_path / "plain.toml"
+    scen.write_text('name = "plain"\nduration = 1.0\n[controller]\nname = "plain_pd"\n'
+                    'params = { kp = 600.0, kd = 4.0 }\n[trajectory]\nname = "appendix6"\n')
+    out = _cli(["run", str(scen), "--out", str(tmp_path / "run"), "--no-plots", "--no-mcap"],
+               {"VELOCE_PLUGINS": str(EXAMPLE)}, tmp_path)
+    assert out.returncode == 0, out.stderr
+    res = np.load(tmp_path / "run" / "results.npz")
+    ref = simulate(sc.load(ROOT / "scenarios/pd_ff.toml").with_overrides(
+        {"duration": 1.0, "controller.params.feedforward": False}))
+    np.testing.assert_array_equal(res["torque"], ref.torque)
+
+
+def test_an_inconsistent_plugin_is_one_line_and_exit_2(tmp_path):
+    bad = tmp_path / "bad_ctl.py"
+    bad.write_text(textwrap.dedent('''
+        from veloce_mj.controller import Controller, register
+        from veloce_mj.layout import Layout, vector
+
+        @register("bad_ctl")
+        class Bad(Controller):
+            layout = Layout(signals=(vector("tau_pd", "N m"), vector("tau_pd", "N m")))
+            @staticmethod
+            def law(k, t, q, q_dot, tau, p, s, tab, sig):
+                pass
+    '''))
+    out = _cli(["run", str(ROOT / "scenarios/pd_ff.toml"), "--out", str(tmp_path / "r")],
+               {"VELOCE_PLUGINS": str(bad)}, tmp_path)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "bad_ctl" in lines[0] and "'tau_pd'" in lines[0], out.stderr
+    missing = _cli(["run", str(ROOT / "scenarios/pd_ff.toml")],
+                   {"VELOCE_PLUGINS": str(tmp_path / "nope.py")}, tmp_path)
+    assert missing.returncode == 2 and "nope.py" in missing.stderr

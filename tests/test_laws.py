@@ -205,6 +205,30 @@ def test_mrac_fractional_adaptation_is_the_fractional_integral_eqs_5_6_5_7():
                                    atol=0.03)
 
 
+# --------------------------------------------------------------------------- FO kernel
+def test_modal_step_kernel_with_complex_modes_and_feed_through():
+    """step_loops (the one FO kernel of every law) against the modal equations written with
+    numpy complex arithmetic: complex-pair modes and a non-zero feed-through."""
+    from veloce_mj.fractional.kernels import step_loops
+
+    rng = np.random.default_rng(13)
+    m, n_ch = 5, 3
+    ad = rng.uniform(0.2, 0.9, m) * np.exp(1j * rng.uniform(-1, 1, m))
+    bd = rng.normal(size=m) + 1j * rng.normal(size=m)
+    c = rng.normal(size=m) + 1j * rng.normal(size=m)
+    d = 0.7
+    x = rng.normal(size=(n_ch, m)) + 1j * rng.normal(size=(n_ch, m))
+    x_ref = x.copy()
+    y = np.zeros(n_ch)
+    for _ in range(5):
+        u = rng.normal(size=n_ch)
+        y_ref = (x_ref @ c).real + d * u
+        x_ref = x_ref * ad + u[:, None] * bd
+        step_loops(x, ad, bd, c, d, u, y)
+        np.testing.assert_allclose(y, y_ref, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(x, x_ref, rtol=1e-12, atol=1e-14)
+
+
 # --------------------------------------------------------------------------- L1-FF
 L1 = {"lam": [40.0, 30.0, 20.0, 10.0], "a_m": [-8.0, -6.0, -4.0, -2.0], "gamma": 5e4,
       "q": [1.0, 2.0, 0.5, 1.5], "k": [3000.0, 2000.0, 1000.0, 500.0], "theta_max": 30.0,
@@ -276,14 +300,42 @@ def test_l1_integer_adaptation_and_first_order_filter_eqs_6_10_6_11():
 def test_l1_projection_keeps_the_estimates_in_the_set():
     dt = 1e-3
     ctx = context(300, dt, seed=11)
-    bound = 1e-3
-    _, _, _, sig = drive(L1FeedForward(**{**L1, "gamma": 1e7, "theta_max": bound,
-                                          "sigma_max": bound}), ctx, noise=2e-2)
-    radius = bound * math.sqrt(1.1)
-    for name in ("theta_hat", "sigma_hat"):
+    bounds = {"theta_hat": 1e-3, "sigma_hat": 3e-3}  # distinct: each set has its own bound
+    _, _, _, sig = drive(L1FeedForward(**{**L1, "gamma": 1e7, "theta_max": 1e-3,
+                                          "sigma_max": 3e-3}), ctx, noise=2e-2)
+    for name, bound in bounds.items():
+        radius = bound * math.sqrt(1.1)
         norms = np.linalg.norm(sig[name], axis=1)
         assert norms.max() <= radius * (1 + 1e-12)
         assert norms.max() > 0.95 * radius  # the projection was active
+
+
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 30.0])
+def test_projection_operator_closed_form_appendix_4(scale):
+    """Proj(theta, y) = y - f(theta) (theta theta^T / |theta|^2) y in the band 0 <= f <= 1 for
+    outward y; y unchanged inside (f < 0) or for inward y; at f = 1 the outward part is
+    removed entirely. Checked at several scales (y small and large against theta)."""
+    from controllers.projection import ProjectionSet
+
+    ps = ProjectionSet(scale, 0.1)
+    rng = np.random.default_rng(int(scale * 1e3))
+    u = rng.normal(size=4)
+    u /= np.linalg.norm(u)
+    for f in (0.25, 0.5, 1.0):
+        theta = u * scale * math.sqrt(1 + 0.1 * f)  # f(theta) = f
+        assert ps.f(theta) == pytest.approx(f, rel=1e-12)
+        for y in (0.01 * scale * (u + 0.3 * rng.normal(size=4)), 5 * scale * u):
+            radial = u * (u @ y)
+            expect = y - f * radial if u @ y > 0 else y
+            np.testing.assert_allclose(ps.proj(theta, y), expect, rtol=1e-12,
+                                       atol=4e-15 * np.linalg.norm(y))  # cancellation at f=1
+        inward = -0.2 * scale * u
+        np.testing.assert_array_equal(ps.proj(theta, inward), inward)
+    inside = 0.9 * scale * u
+    y = rng.normal(size=4) * scale
+    np.testing.assert_array_equal(ps.proj(inside, y), y)
+    outside = 2.0 * scale * u
+    np.testing.assert_allclose(ps.clip(outside.copy()), ps.radius * u, rtol=1e-12)
 
 
 def test_l1_fractional_adaptation_is_the_fractional_integral_eqs_6_12_6_13():

@@ -79,7 +79,7 @@ import numpy as np
 from controllers.discrete import RationalFilter, check_rational, first_order_zoh, zoh_foh
 from controllers.mrac_pd import check_order, fractional_integrator, fractional_mode_values
 from controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
-from controllers.projection import ProjectionSet, clip_to_set, project_rate
+from controllers.projection import ProjectionSet, clip_to_set, inner, project_rate
 from controllers.validation import positive
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import FractionalError, ParameterError
@@ -239,7 +239,6 @@ class L1FeedForward(Controller):
             scalar("norm", "rad/s", "||r_t||"),
             vector("y", "", doc="scratch: P r_tilde"),
             Field("rates", (2, 4), doc="scratch: projected adaptation rates"),
-            vector("fa_out", "", 8, "scratch: FO adaptation output", "complex"),
             vector("lp_x", "N m", doc="first-order C(s) state"),
             Field("rf_x", (4, "rf_order"), doc="rational C(s) state"),
             Field("rf_tmp", (4, "rf_order"), doc="scratch: rf_x Phi^T"),
@@ -340,9 +339,12 @@ def l1_core_step(r, p, s, sig):
     est = s.estimates
     adapt_modes = p.fa_ad.shape[0]
     if adapt_modes:  # estimates at t_k = FO-integrator output from past inputs, in Omega_1
-        np.dot(s.fa_x, p.fa_c, s.fa_out)
         for c in range(8):
-            est[c // 4, c % 4] = s.fa_out[c].real
+            acc = 0.0  # Re(sum_i fa_c[i] fa_x[c, i]), as the modal filter's output
+            for i in range(adapt_modes):
+                x, w = s.fa_x[c, i], p.fa_c[i]
+                acc += w.real * x.real - w.imag * x.imag
+            est[c // 4, c % 4] = acc
         clip_to_set(est[0], p.theta_set)
         clip_to_set(est[1], p.sigma_set)
     for j in range(4):
@@ -381,11 +383,16 @@ def l1_core_step(r, p, s, sig):
 def low_pass_step(eta, out, p, s):
     """Gamma_ad(t_k) = C(s) eta_hat: the output from the filter's state into ``out`` (4,),
     then the state advanced with eta_hat held (first-order, rational or FO C(s))."""
-    if p.rf_g0.shape[0] > 0:  # rational, controllable canonical form
-        np.dot(s.rf_x, p.rf_c, out)
-        np.dot(s.rf_x, p.rf_phi_t, s.rf_tmp)
+    n = p.rf_g0.shape[0]
+    if n > 0:  # rational, controllable canonical form: y = x c, x <- x Phi^T + eta g0
         for ch in range(4):
-            for i in range(p.rf_g0.shape[0]):
+            out[ch] = inner(s.rf_x[ch], p.rf_c)
+            for i in range(n):
+                acc = 0.0
+                for m in range(n):
+                    acc += s.rf_x[ch, m] * p.rf_phi_t[m, i]
+                s.rf_tmp[ch, i] = acc
+            for i in range(n):
                 s.rf_x[ch, i] = eta[ch] * p.rf_g0[i] + s.rf_tmp[ch, i]
     elif p.ff_ad.shape[0] > 0:  # fractional (Charef), exact modal ZOH
         step_loops(s.ff_x, p.ff_ad, p.ff_bd, p.ff_c, p.ff_d[0], eta, out)

@@ -43,14 +43,23 @@ __all__ = ["ProjectionSet", "bound_radius", "clip_to_set", "proj", "project_rate
 
 
 @kernel
+def inner(a, b):
+    """a^T b of two 1-D arrays (a loop: compiled kernels do not call BLAS)."""
+    acc = 0.0
+    for j in range(a.shape[0]):
+        acc += a[j] * b[j]
+    return acc
+
+
+@kernel
 def project_rate(theta, y, constants):
     """``y <- Proj(theta, y)`` in place (appendix 4). ``constants`` (4,): theta_max^2,
     1/(eps_theta theta_max^2), radius^2, radius (:meth:`ProjectionSet.constants`)."""
-    tt = np.dot(theta, theta)
+    tt = inner(theta, theta)
     ff = (tt - constants[0]) * constants[1]
     if ff < 0.0 or tt == 0.0:  # inside Omega_0 (or at the origin): y unchanged
         return
-    ty = np.dot(theta, y)
+    ty = inner(theta, y)
     if ty <= 0.0:  # pointing inwards: y unchanged
         return
     # grad f is parallel to theta: the projection removes f times the radial component
@@ -62,7 +71,7 @@ def project_rate(theta, y, constants):
 @kernel
 def clip_to_set(theta, constants):
     """Move ``theta`` (in place) radially onto ``f = 1`` if it lies outside ``Omega_1``."""
-    tt = np.dot(theta, theta)
+    tt = inner(theta, theta)
     if tt > constants[2]:
         f = constants[3] / math.sqrt(tt)
         for j in range(theta.shape[0]):

@@ -155,3 +155,38 @@ def test_an_inconsistent_plugin_is_one_line_and_exit_2(tmp_path):
     missing = _cli(["run", str(ROOT / "scenarios/pd_ff.toml")],
                    {"VELOCE_PLUGINS": str(tmp_path / "nope.py")}, tmp_path)
     assert missing.returncode == 2 and "nope.py" in missing.stderr
+
+
+def unmarked_helper(x):
+    return 2.0 * x
+
+
+def test_a_law_numba_cannot_compile_is_one_clear_error():
+    """A law calling a helper not marked @kernel: compiled, it is refused in one line with
+    numba's reason and the hint; interpreted, it runs."""
+    if not __import__("veloce_mj.kernel", fromlist=["x"]).HAVE_NUMBA:
+        pytest.skip("numba disabled (VELOCE_NO_NUMBA)")
+
+    class Listy(Controller):
+        name = "listy"
+
+        @staticmethod
+        def law(k, t, q, q_dot, tau, p, s, tab, sig):
+            for j in range(4):
+                tau[j] = -unmarked_helper(q[j])
+
+    s = sc.validate({"name": "t", "controller": {"name": "pd_ff"},
+                     "trajectory": {"name": "appendix6"}, "duration": 0.01})
+    with pytest.raises(ControllerDefinitionError,
+                       match=r"'listy': its law does not compile.*unmarked_helper.*@kernel"):
+        simulate(s, controller=Listy())
+    interpreted = simulate(s.with_overrides({"simulation.fast_path": False}),
+                           controller=Listy())
+    assert interpreted.status == "completed"
+
+
+def test_non_numeric_parameter_values_are_refused():
+    with pytest.raises(ControllerDefinitionError, match=r"params field 'c' expects real"):
+        Sized({"m": 1, "c": "fast"}).reset(_context())
+    with pytest.raises(ControllerDefinitionError, match=r"expects real numbers, got \[1j\]"):
+        Sized({"m": 1, "c": [1j]}).reset(_context())

@@ -223,6 +223,30 @@ def loop_function(law_function, fast: bool):
     return specialize(run_ticks, law=law_function)
 
 
+def compile_or_explain(function, args, controller) -> None:
+    """Call the compiled loop; a law numba cannot compile becomes one line naming the
+    controller and numba's reason (its typing errors are pages long)."""
+    from numba.core.errors import NumbaError
+
+    from veloce_mj.errors import ControllerDefinitionError
+
+    try:
+        function(*args)
+    except NumbaError as exc:
+        lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+        reason = next((ln for ln in lines if not ln.startswith(("Failed in", "During:"))),
+                      lines[0] if lines else type(exc).__name__)
+        name = getattr(controller, "name", "") or type(controller).__name__
+        if "Untyped global name" in reason or "is not defined" in reason:
+            reason += "; mark helper functions with @veloce_mj.kernel.kernel"
+        if "NRT" in reason:
+            reason += "; a law allocates nothing: declare the array in its layout instead"
+        raise ControllerDefinitionError(
+            f"controller '{name}': its law does not compile ({reason}); see "
+            f"docs/controllers.md, or run it interpreted ([simulation] fast_path = false)"
+        ) from None
+
+
 class ControlLoop:
     """Runs a reset controller on a model and data, chunk by chunk (see :func:`run_ticks`).
 
@@ -275,10 +299,18 @@ class ControlLoop:
 
     def advance(self, k_start: int, k_stop: int) -> None:
         """Run control ticks ``k_start .. k_stop - 1`` (the run's last tick integrates
-        nothing after its control), then update the recorder's row count."""
-        self._run(*self._engine, k_start, k_stop, self.n_ticks - 1, self.io, self.cfg, self.sc,
-                  self.recorder.columns, self.recorder.data, *self._law_args,
-                  float(self.payload.mass))
+        nothing after its control), then update the recorder's row count.
+
+        Raises:
+            ControllerDefinitionError: the law does not compile (first compiled chunk).
+        """
+        args = (*self._engine, k_start, k_stop, self.n_ticks - 1, self.io, self.cfg, self.sc,
+                self.recorder.columns, self.recorder.data, *self._law_args,
+                float(self.payload.mass))
+        if self.compiled and k_start == 0:
+            compile_or_explain(self._run, args, self.controller)
+        else:
+            self._run(*args)
         self.recorder.n = int(self.sc.counters[0])
 
     def ticks_done(self) -> int:

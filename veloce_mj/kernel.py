@@ -107,10 +107,15 @@ def _kernel_callees(func) -> dict[str, Callable]:
     return {n: g[n] for n in _global_names(func.__code__) if n in g and is_kernel(g[n])}
 
 
+#: Mixed into every digest: change it when the way kernels are compiled changes (options,
+#: inlining), so that no cache entry built the old way is reused.
+_SCHEME = "callees inline=always; no NRT; v2"
+
+
 def _digest(func, bindings: dict, seen: set | None = None) -> str:
     """Digest of ``func``'s source and of every kernel it reaches (and of ``bindings``)."""
     seen = set() if seen is None else seen
-    h = hashlib.sha1(_source(func).encode())
+    h = hashlib.sha1((_SCHEME + _source(func)).encode())
     for name in sorted(bindings):
         h.update(name.encode())
         if isinstance(bindings[name], types.FunctionType):
@@ -140,15 +145,27 @@ def specialize(func: Callable, **bindings) -> Callable:
 _COMPILED: dict = {}
 
 
-def compiled(func: Callable, **bindings) -> Callable:
+def compiled(func: Callable, *, inline: bool = False, **bindings) -> Callable:
     """The numba-compiled form of kernel ``func`` with ``bindings`` (memoized per process).
+
+    Every kernel ``func`` calls (and every function bound) is compiled with
+    ``inline="always"``: numba then merges the callees into the caller's IR, so no call
+    passes the law's named tuples (dozens of arrays) by value and no reference count is
+    taken per array per call (measured: L1-FF at a 0.1 ms control period went from 1.30x
+    bare physics to ~1.05x). ``inline`` applies it to ``func`` itself.
+
+    Kernels are compiled without numba's reference-counted memory (``_nrt=False``): they
+    allocate nothing (every array is given), and with it numba would take and drop a
+    reference on every array of the law's named tuples whenever control flow defeats its
+    pruning (measured: 40 increfs and 150 decrefs, ~0.5 us, per call of a four-line filter
+    with one ``if``). A kernel that allocates does not compile then; the error says so.
 
     Raises:
         RuntimeError: numba is unavailable or disabled (check :data:`HAVE_NUMBA` first).
     """
     if not HAVE_NUMBA:
         raise RuntimeError("numba is unavailable or disabled (VELOCE_NO_NUMBA)")
-    key = (func, tuple(sorted((k, id(v)) for k, v in bindings.items())))
+    key = (func, inline, tuple(sorted((k, id(v)) for k, v in bindings.items())))
     if key in _COMPILED:
         return _COMPILED[key]
     if func.__closure__:
@@ -156,16 +173,20 @@ def compiled(func: Callable, **bindings) -> Callable:
                         f"arguments)")
     g = dict(func.__globals__)
     for name, callee in _kernel_callees(func).items():
-        g[name] = compiled(callee)
+        g[name] = compiled(callee, inline=True)
     for name, value in bindings.items():
-        g[name] = compiled(value) if isinstance(value, types.FunctionType) else value
+        g[name] = compiled(value, inline=True) if isinstance(value, types.FunctionType) \
+            else value
     copy = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__)
-    copy.__qualname__ = f"{func.__qualname__.replace('.', '_')}__{_digest(func, bindings)}"
+    tag = "_inline" if inline else ""
+    copy.__qualname__ = (f"{func.__qualname__.replace('.', '_')}{tag}__"
+                         f"{_digest(func, bindings)}")
     copy.__module__ = func.__module__
     copy.__doc__ = func.__doc__
+    options = {"nogil": True, "inline": "always" if inline else "never", "_nrt": False}
     try:
-        dispatcher = _numba.njit(cache=True, nogil=True)(copy)
+        dispatcher = _numba.njit(cache=True, **options)(copy)
     except RuntimeError:  # no file to key a cache on (python -c, exec): compile per process
-        dispatcher = _numba.njit(cache=False, nogil=True)(copy)
+        dispatcher = _numba.njit(cache=False, **options)(copy)
     _COMPILED[key] = dispatcher
     return dispatcher

@@ -212,17 +212,8 @@ class Layout:
                 else:
                     a = np.zeros(lead + shape, dtype=dtype)
                 if f.name in values:
-                    v = np.asarray(values[f.name])
-                    if np.iscomplexobj(v) and f.dtype == "float":
-                        raise ControllerDefinitionError(f"controller '{controller}': {group} "
-                                                        f"field {f.name!r} is float, got "
-                                                        f"complex values")
-                    try:
-                        a[...] = np.broadcast_to(v, a.shape)
-                    except ValueError:
-                        raise ControllerDefinitionError(
-                            f"controller '{controller}': {group} field {f.name!r} has shape "
-                            f"{lead + shape}, got a value of shape {v.shape}") from None
+                    self._fill(a, values[f.name], f"controller '{controller}': {group} field "
+                                                  f"{f.name!r}")
                 if group == "params":
                     a.flags.writeable = False
                 arrays.append(a)
@@ -230,6 +221,20 @@ class Layout:
             if group == "signals":
                 out["signal_buffer"] = buf
         return out
+
+    @staticmethod
+    def _fill(a: np.ndarray, value, where: str) -> None:
+        try:
+            v = np.asarray(value, dtype=a.dtype)
+        except (TypeError, ValueError):
+            kind = "complex" if a.dtype.kind == "c" else "real"
+            raise ControllerDefinitionError(f"{where} expects {kind} numbers, got "
+                                            f"{value!r}") from None
+        try:
+            a[...] = np.broadcast_to(v, a.shape)
+        except ValueError:
+            raise ControllerDefinitionError(f"{where} has shape {a.shape}, got a value of "
+                                            f"shape {v.shape}") from None
 
     def _resolve(self, f: Field, sizes: dict, values: Mapping, controller: str) -> tuple:
         """The concrete shape of ``f``: named sizes from ``sizes`` or from its value."""

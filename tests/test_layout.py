@@ -178,7 +178,7 @@ def test_a_law_numba_cannot_compile_is_one_clear_error():
     s = sc.validate({"name": "t", "controller": {"name": "pd_ff"},
                      "trajectory": {"name": "appendix6"}, "duration": 0.01})
     with pytest.raises(ControllerDefinitionError,
-                       match=r"'listy': its law does not compile.*unmarked_helper.*@kernel"):
+                       match=r"'listy': its law does not compile.*unmarked_helper.*@veloce_mj"):
         simulate(s, controller=Listy())
     interpreted = simulate(s.with_overrides({"simulation.fast_path": False}),
                            controller=Listy())

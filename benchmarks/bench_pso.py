@@ -17,10 +17,9 @@ measured parallel wall time (``extrapolated_960_runs_s``: includes whatever else
 machine was doing; ``cores_obtained`` says how much of the cores the workers got) and from
 the CPU time of one serial run shared over the cores (``dedicated_cores_960_runs_s``: the
 figure for an otherwise idle machine, independent runs scaling perfectly). Where the time
-goes: one serial run is profiled (cProfile, which inflates the Python parts somewhat) and
-split into physics (``mj_step``'s own time, C), controller (its ``__call__``), engine
-per-tick Python (the control callback less the controller), and set-up (model, trajectory,
-feed-forward, the rest).
+goes: one serial run is profiled (cProfile) and split into the stepping loop (physics,
+control law and recording, one compiled call per 50 ms chunk: ``ControlLoop.advance``) and
+set-up (model, trajectory, feed-forward, result, the rest).
 
 Run: ``python benchmarks/bench_pso.py [--quick] [--json]`` (full: about 3 minutes on
 2 cores; quick: about 1 minute). ``bench_pso(quick=False) -> dict`` is the entry point for a
@@ -64,18 +63,11 @@ def _breakdown(cost, x) -> dict:
     prof.runcall(cost, x)
     total = time.perf_counter() - start
     st = pstats.Stats(prof).stats  # (file, line, name) -> (cc, nc, tottime, cumtime, callers)
-    physics = controller = callback = 0.0
-    for (file, _line, name), (_cc, _nc, tt, ct, _callers) in st.items():
-        if "mj_step" in name:
-            physics += tt
-        elif name == "__call__" and Path(file).parent.name == "controllers":
-            controller += ct
-        elif name == "__call__" and Path(file).name == "simulation.py":
-            callback += ct
-    engine = max(callback - controller, 0.0)
-    setup = max(total - physics - callback, 0.0)
-    parts = {"physics_mj_step_s": physics, "controller_s": controller,
-             "engine_per_tick_python_s": engine, "setup_and_rest_s": setup}
+    loop = 0.0
+    for (file, _line, name), (_cc, _nc, _tt, ct, _callers) in st.items():
+        if name == "advance" and Path(file).name == "control_loop.py":
+            loop += ct
+    parts = {"stepping_loop_s": loop, "setup_and_rest_s": max(total - loop, 0.0)}
     return {"profiled_run_s": total, **parts,
             "shares": {k[:-2]: v / total for k, v in parts.items()}}
 

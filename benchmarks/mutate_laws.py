@@ -53,6 +53,7 @@ TARGETS = [
     ("controllers/projection.py", "project_rate", []),
     ("controllers/projection.py", "clip_to_set", []),
     ("veloce_mj/fractional/kernels.py", "step_loops", ["tests/test_fractional.py"]),
+    ("veloce_mj/fractional/kernels.py", "modal_output", ["tests/test_fractional.py"]),
 ]
 _SWAP_BIN = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult}
 _SWAP_CMP = {ast.Lt: ast.Gt, ast.Gt: ast.Lt, ast.LtE: ast.GtE, ast.GtE: ast.LtE,

@@ -83,7 +83,7 @@ from controllers.projection import ProjectionSet, clip_to_set, inner, project_ra
 from controllers.validation import positive
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import FractionalError, ParameterError
-from veloce_mj.fractional.kernels import step_loops
+from veloce_mj.fractional.kernels import modal_output, step_loops
 from veloce_mj.kernel import kernel
 from veloce_mj.layout import Field, Layout, scalar, vector
 
@@ -340,11 +340,7 @@ def l1_core_step(r, p, s, sig):
     adapt_modes = p.fa_ad.shape[0]
     if adapt_modes:  # estimates at t_k = FO-integrator output from past inputs, in Omega_1
         for c in range(8):
-            acc = 0.0  # Re(sum_i fa_c[i] fa_x[c, i]), as the modal filter's output
-            for i in range(adapt_modes):
-                x, w = s.fa_x[c, i], p.fa_c[i]
-                acc += w.real * x.real - w.imag * x.imag
-            est[c // 4, c % 4] = acc
+            est[c // 4, c % 4] = modal_output(s.fa_x, p.fa_c, c)
         clip_to_set(est[0], p.theta_set)
         clip_to_set(est[1], p.sigma_set)
     for j in range(4):

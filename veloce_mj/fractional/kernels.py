@@ -32,8 +32,18 @@ import numpy as np
 
 from veloce_mj.kernel import HAVE_NUMBA, compiled, kernel
 
-__all__ = ["HAVE_NUMBA", "run_kernel", "run_loops", "run_numpy", "step_kernel", "step_loops",
-           "step_numpy"]
+__all__ = ["HAVE_NUMBA", "modal_output", "run_kernel", "run_loops", "run_numpy", "step_kernel",
+           "step_loops", "step_numpy"]
+
+
+@kernel
+def modal_output(x, c, ch):
+    """``Re(sum_i c[i] x[ch, i])``: the output of channel ``ch`` from its modal state."""
+    acc = 0.0
+    for i in range(x.shape[1]):
+        xi = x[ch, i]
+        acc += c[i].real * xi.real - c[i].imag * xi.imag
+    return acc
 
 
 @kernel
@@ -42,12 +52,9 @@ def step_loops(x, ad, bd, c, d, u, y):
     n_ch, m = x.shape
     for ch in range(n_ch):
         uc = u[ch]
-        acc = 0.0
+        y[ch] = modal_output(x, c, ch) + d * uc
         for i in range(m):
-            xi = x[ch, i]
-            acc += c[i].real * xi.real - c[i].imag * xi.imag
-            x[ch, i] = ad[i] * xi + bd[i] * uc
-        y[ch] = acc + d * uc
+            x[ch, i] = ad[i] * x[ch, i] + bd[i] * uc
 
 
 @kernel
@@ -58,12 +65,9 @@ def run_loops(x, ad, bd, c, d, u_seq, y_seq):
     for k in range(n_steps):
         for ch in range(n_ch):
             uc = u_seq[k, ch]
-            acc = 0.0
+            y_seq[k, ch] = modal_output(x, c, ch) + d * uc
             for i in range(m):
-                xi = x[ch, i]
-                acc += c[i].real * xi.real - c[i].imag * xi.imag
-                x[ch, i] = ad[i] * xi + bd[i] * uc
-            y_seq[k, ch] = acc + d * uc
+                x[ch, i] = ad[i] * x[ch, i] + bd[i] * uc
 
 
 def step_numpy(x, ad, bd, c, d, u, y, work, acc):

@@ -11,7 +11,7 @@ Per joint i (the four joints are treated as independent second-order systems, se
     adaptation (3.20-21)    theta_j' = gamma_j phi_j e / (eps_j + phi_j^2)       (integer order)
     FO adaptation (5.6-7)   theta_j  = D^-beta ( gamma_j phi_j e / (eps_j + phi_j^2) )
 
-Corrections and readings (thesis silent or inconsistent; ``shared/seed-errata.md``):
+Corrections and readings (thesis silent or inconsistent; ``docs/errata.md``):
 
 * **Units (eq 5.5 adds the position q_c to torques).** Read with an explicit command gain
   ``k_c`` in N m/rad: ``Gamma_AD = k_c q_c - theta_1 q_dot - theta_2 q``. The law as printed is

@@ -20,3 +20,13 @@ def test_readme_first_block_has_two_commands():
 def test_ci_runs_the_readme_test_command():
     ci = (ROOT / ".ci" / "run").read_text().splitlines()
     assert readme_commands()[1] in ci
+
+
+def test_readme_python_api_example_runs(tmp_path, monkeypatch, capsys):
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Python API", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README.md", "exec"), {})
+    assert re.match(r"\d+\.\d{4} mm, max torque \d+\.\d\d N m", capsys.readouterr().out)
+    assert (tmp_path / "runs/api_example/cartesian.png").is_file()

@@ -7,11 +7,14 @@ model, dynamics, trajectory -> simulation, logs, plots -> design, report -> cli.
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
+from veloce_mj import resources as _resources
+
 try:
     __version__ = version("veloce-mj")
 except PackageNotFoundError:  # running from a source tree without installation
     __version__ = "0.0.0+src"
 
-#: Repository root when run from a source checkout or an editable install.
+#: The package's folder.
 PACKAGE_DIR = Path(__file__).resolve().parent
-MODEL_PATH = PACKAGE_DIR.parent / "models" / "veloce.xml"
+#: The shipped robot model (package data of an installed wheel; veloce_mj/resources.py).
+MODEL_PATH = _resources.model_path()

@@ -36,8 +36,9 @@ from pathlib import Path
 import numpy as np
 
 from veloce_mj import PACKAGE_DIR
+from veloce_mj.resources import scenario_dir
 
-SCENARIO_DIR = PACKAGE_DIR.parent / "scenarios"
+SCENARIO_DIR = scenario_dir()
 BENCH_DIR = PACKAGE_DIR.parent / "benchmarks"
 
 

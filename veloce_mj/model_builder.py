@@ -32,15 +32,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from veloce_mj import names
 from veloce_mj.kinematics import HOME_POSE, U, V
 from veloce_mj.params import CHAIN_ANGLES, DEFAULT_PARAMS, UPPER_CHAINS, VeloceParams
+from veloce_mj.resources import model_dir
 
-MODEL_DIR = Path(__file__).resolve().parent.parent / "models"
+MODEL_DIR = model_dir()
 
 
 @dataclass(frozen=True)

@@ -113,7 +113,9 @@ TABLES = (
 
 def scenario_dir() -> Path:
     """The shipped ``scenarios/`` folder (next to the package)."""
-    return Path(__file__).resolve().parent.parent / "scenarios"
+    from veloce_mj.resources import scenario_dir as shipped
+
+    return shipped()
 
 
 # --------------------------------------------------------------------------- running
@@ -583,7 +585,7 @@ def write_report(results: dict, out_dir: Path, quick: bool, wall_s: float) -> Pa
         "ITAE mm s^2), joint indices in deg, IUE in N m s.",
         "",
         "Parameters: thesis Tables 5.2 and 6.1 as printed, except (errata, "
-        "`shared/seed-errata.md`): MRAC reference-model damping delta = 1/sqrt(2) (the stated "
+        "`docs/errata.md`): MRAC reference-model damping delta = 1/sqrt(2) (the stated "
         "7.6 ms rise time and 4.32 % overshoot; 0.70 is printed), the MRAC law read with an "
         "explicit command gain k_c = 1 N m/rad and b_m = omega_0^2 (dimensional consistency, "
         f"`controllers/mrac_pd.py`), MRAC epsilon = {_epsilon():g} (not given by the thesis; "

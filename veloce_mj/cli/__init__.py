@@ -18,8 +18,8 @@ import traceback
 from veloce_mj.errors import DivergenceError, VeloceError
 
 #: Sub-command modules, in help order.
-COMMAND_MODULES = ["kinematics", "dynamics", "fractional", "run", "replay", "report", "tune",
-                   "sweep", "l1", "workspace", "bench"]
+COMMAND_MODULES = ["kinematics", "dynamics", "fractional", "run", "scenarios", "replay",
+                   "report", "tune", "sweep", "l1", "workspace", "bench"]
 
 
 def build_parser() -> argparse.ArgumentParser:

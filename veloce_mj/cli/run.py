@@ -19,7 +19,9 @@ from veloce_mj.errors import DivergenceError, OutputError
 
 def register(sub) -> None:
     p = sub.add_parser("run", help="simulate a scenario (metrics, plots, MCAP log)")
-    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario "
+                                    "(veloce scenarios)")
+    p.add_argument("--model", default=None, help="MJCF file of the robot (default: shipped)")
     p.add_argument("--out", default=None, help="output folder (default runs/<name>)")
     p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     p.add_argument("--duration", type=float, default=None, help="override the duration (s)")
@@ -70,8 +72,9 @@ def ensure_writable(out: Path) -> None:
 def load_scenario(args):
     """The scenario with the command-line overrides applied."""
     from veloce_mj import scenario as sc
+    from veloce_mj.resources import scenario_file
 
-    s = sc.load(args.scenario)
+    s = sc.load(scenario_file(args.scenario))
     overrides = {}
     if args.seed is not None:
         overrides["seed"] = args.seed
@@ -82,7 +85,7 @@ def load_scenario(args):
     return s.with_overrides(overrides) if overrides else s
 
 
-def write_outputs(result, out: Path, plots: bool, mcap: bool) -> dict:
+def write_outputs(result, out: Path, plots: bool, mcap: bool, model_path=None) -> dict:
     """Write metrics.json, results.npz, plots and the MCAP for a (possibly partial) result."""
     metrics = result.metrics(result.scenario["output"]["metrics_window"])
     metrics["message"] = result.message
@@ -94,7 +97,7 @@ def write_outputs(result, out: Path, plots: bool, mcap: bool) -> dict:
     if mcap:
         from veloce_mj.logging import write_mcap
 
-        write_mcap(result, out / "run.mcap", metrics=metrics,
+        write_mcap(result, out / "run.mcap", metrics=metrics, model_path=model_path,
                    log_every=result.scenario["output"]["log_every"] or None)
     if plots and len(result.t) > 1:
         from veloce_mj.plots import save_run_plots
@@ -105,9 +108,10 @@ def write_outputs(result, out: Path, plots: bool, mcap: bool) -> dict:
 
 
 def run_command(args) -> int:
-    import controllers  # noqa: F401  registers the shipped controllers (the CLI's job)
+    from veloce_mj.controller import load_plugins
     from veloce_mj.simulation import simulate
 
+    load_plugins()  # the shipped controllers (entry point), and $VELOCE_PLUGINS
     scenario = load_scenario(args)
     out = Path(args.out or scenario["output"]["dir"] or Path("runs") / scenario.name)
     ensure_writable(out)
@@ -125,17 +129,17 @@ def run_command(args) -> int:
         print(f"live view: connect Foxglove to ws://{args.host}:{observer.port}", file=sys.stderr)
     try:
         result = simulate(scenario, progress=ProgressBar(scenario.name, not args.quiet),
-                          observer=observer)
+                          observer=observer, model_path=args.model)
     except Exception as exc:
         partial = getattr(exc, "result", None)
         if partial is not None:
-            write_outputs(partial, out, plots=False, mcap=mcap)
+            write_outputs(partial, out, plots=False, mcap=mcap, model_path=args.model)
             print(f"partial outputs kept in {out}", file=sys.stderr)
         raise
     finally:
         if observer is not None:
             observer.close()
-    metrics = write_outputs(result, out, plots, mcap)
+    metrics = write_outputs(result, out, plots, mcap, model_path=args.model)
     print(f"{scenario.name}: {result.status}; RMSE {metrics['rmse_cartesian_mm']:.4f} mm "
           f"(Cartesian), {metrics['rmse_joint_deg']:.5f} deg (joint); max torque "
           f"{metrics['max_torque_nm']:.2f} N m; saturated {metrics['saturation_time_s']:.3f} s;"

@@ -20,8 +20,15 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-CASES = ["pd_ff", "slotine_li", "mrac_pd_io", "mrac_pd_fo", "l1_ff_io", "l1_ff_fo_adaptation",
-         "l1_ff_fo_filter"]
+CASES = [
+    "pd_ff",
+    "slotine_li",
+    "mrac_pd_io",
+    "mrac_pd_fo",
+    "l1_ff_io",
+    "l1_ff_fo_adaptation",
+    "l1_ff_fo_filter",
+]
 CODE = """
 import json, sys, time
 t0 = time.perf_counter()
@@ -41,8 +48,14 @@ def one(path: Path, cache: str) -> dict:
     env = {**os.environ, "VELOCE_CACHE_DIR": cache}
     env.pop("NUMBA_CACHE_DIR", None)
     t0 = time.perf_counter()
-    out = subprocess.run([sys.executable, "-c", CODE, str(path)], capture_output=True,
-                         text=True, env=env, cwd=ROOT, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", CODE, str(path)],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+        check=True,
+    )
     row = json.loads(out.stdout.strip().splitlines()[-1])
     row["process_s"] = time.perf_counter() - t0
     return row
@@ -57,14 +70,19 @@ def main() -> int:
     if "--json" in sys.argv:
         print(json.dumps(rows, indent=1))
         return 0
-    print("| law (scenario) | cold: loop s / process s / peak MB | warm: loop s / process s / "
-          "peak MB (2 runs) |\n|---|---|---|")
+    print(
+        "| law (scenario) | cold: loop s / process s / peak MB | warm: loop s / process s / "
+        "peak MB (2 runs) |\n|---|---|---|"
+    )
     for r in rows:
         c, w = r["cold"], r["warm"]
-        warm = ", ".join(f"{x['loop_s']:.2f} / {x['process_s']:.2f} / {x['peak_mb']:.0f}"
-                         for x in w)
-        print(f"| {r['scenario']} | {c['loop_s']:.2f} / {c['process_s']:.2f} / "
-              f"{c['peak_mb']:.0f} | {warm} |")
+        warm = ", ".join(
+            f"{x['loop_s']:.2f} / {x['process_s']:.2f} / {x['peak_mb']:.0f}" for x in w
+        )
+        print(
+            f"| {r['scenario']} | {c['loop_s']:.2f} / {c['process_s']:.2f} / "
+            f"{c['peak_mb']:.0f} | {warm} |"
+        )
     return 0
 
 

@@ -59,8 +59,13 @@ def run_setting(settings: ModelSettings, duration: float = 0.6) -> dict:
         tilt = max(tilt, vm.plate_tilt(d))
     elapsed = time.perf_counter() - start
     warnings = int(sum(w.number for w in d.warning))
-    return {"loop_gap_m": gap, "helical_rad": hel, "tilt_deg": math.degrees(tilt),
-            "us_per_step_incl_python": 1e6 * elapsed / steps, "warnings": warnings}
+    return {
+        "loop_gap_m": gap,
+        "helical_rad": hel,
+        "tilt_deg": math.degrees(tilt),
+        "us_per_step_incl_python": 1e6 * elapsed / steps,
+        "warnings": warnings,
+    }
 
 
 def main() -> None:
@@ -69,9 +74,11 @@ def main() -> None:
         s = ModelSettings(timestep=dt, timeconst=tc_mult * dt, impedance=imp)
         r = run_setting(s)
         rows.append((dt, tc_mult, imp, r))
-        print(f"dt={dt:.0e} timeconst={tc_mult}*dt solimp={imp}: gap {r['loop_gap_m']:.2e} m, "
-              f"helical {r['helical_rad']:.2e} rad, tilt {r['tilt_deg']:.2e} deg, "
-              f"{r['us_per_step_incl_python']:.1f} us/step, warnings {r['warnings']}")
+        print(
+            f"dt={dt:.0e} timeconst={tc_mult}*dt solimp={imp}: gap {r['loop_gap_m']:.2e} m, "
+            f"helical {r['helical_rad']:.2e} rad, tilt {r['tilt_deg']:.2e} deg, "
+            f"{r['us_per_step_incl_python']:.1f} us/step, warnings {r['warnings']}"
+        )
 
 
 if __name__ == "__main__":

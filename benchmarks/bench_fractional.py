@@ -49,8 +49,14 @@ def bench_filter_step(n_calls: int = 20000, repeats: int = 5) -> dict:
     if approx.n_sections != SECTIONS:  # pragma: no cover - guards the design above
         raise RuntimeError(f"benchmark filter has {approx.n_sections} sections, not {SECTIONS}")
     u = np.linspace(-1.0, 1.0, CHANNELS)
-    out = {"channels": CHANNELS, "sections": SECTIONS, "target_us": TARGET_US,
-           "have_numba": kernels.HAVE_NUMBA, "numba_us": None, "numba_kernel_us": None}
+    out = {
+        "channels": CHANNELS,
+        "sections": SECTIONS,
+        "target_us": TARGET_US,
+        "have_numba": kernels.HAVE_NUMBA,
+        "numba_us": None,
+        "numba_kernel_us": None,
+    }
 
     filt = FractionalFilter(approx, 1e-4, CHANNELS, backend="numpy")
     for _ in range(100):
@@ -65,15 +71,18 @@ def bench_filter_step(n_calls: int = 20000, repeats: int = 5) -> dict:
         x, ad, bd, c, d = filt.kernel_args()
         y = np.zeros(CHANNELS)
         step = kernels.step_kernel
-        out["numba_kernel_us"] = _best_per_call(lambda: step(x, ad, bd, c, d, u, y), n_calls,
-                                                repeats)
+        out["numba_kernel_us"] = _best_per_call(
+            lambda: step(x, ad, bd, c, d, u, y), n_calls, repeats
+        )
     return out
 
 
 def main() -> int:
     r = bench_filter_step()
-    print(f"fractional filter step, {r['channels']} channels x {r['sections']} sections "
-          f"(target < {r['target_us']:g} us with the fast path)")
+    print(
+        f"fractional filter step, {r['channels']} channels x {r['sections']} sections "
+        f"(target < {r['target_us']:g} us with the fast path)"
+    )
     print(f"  pure numpy      : {r['numpy_us']:.2f} us/step")
     if r["have_numba"]:
         print(f"  numba (step)    : {r['numba_us']:.2f} us/step")

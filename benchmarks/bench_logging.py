@@ -26,9 +26,13 @@ LIMIT_MB = 20.0
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def bench_logging(duration: float = 10.0, repeats: int = 3,
-                  scenario_path: str | Path = ROOT / "scenarios" / "pd_ff.toml",
-                  log_every: int | None = None, controller=None) -> dict:
+def bench_logging(
+    duration: float = 10.0,
+    repeats: int = 3,
+    scenario_path: str | Path = ROOT / "scenarios" / "pd_ff.toml",
+    log_every: int | None = None,
+    controller=None,
+) -> dict:
     """Time ``simulate`` and ``write_mcap`` side by side on one scenario.
 
     Args:
@@ -77,21 +81,33 @@ def bench_logging(duration: float = 10.0, repeats: int = 3,
     per_10s = size * 10.0 / max(float(result.t[-1]), 1e-9)
     ratio = write_s / sim_s
     return {
-        "duration_s": float(result.t[-1]), "rows": len(result.t), "status": result.status,
+        "duration_s": float(result.t[-1]),
+        "rows": len(result.t),
+        "status": result.status,
         "compiled": bool(getattr(result, "compiled", False)),
-        "sim_s": sim_s, "write_s": write_s, "ratio": ratio, "limit_ratio": LIMIT_RATIO,
-        "size_mb": size, "size_mb_per_10s": per_10s, "limit_mb": LIMIT_MB,
+        "sim_s": sim_s,
+        "write_s": write_s,
+        "ratio": ratio,
+        "limit_ratio": LIMIT_RATIO,
+        "size_mb": size,
+        "size_mb_per_10s": per_10s,
+        "limit_mb": LIMIT_MB,
         "ok": ratio < LIMIT_RATIO and per_10s < LIMIT_MB,
-        "log_every": every, "log_rate_hz": 1.0 / (record_period(result) * every),
-        "message_counts": data["message_counts"], "read_s": read_s,
-        "sim_runs_s": sims, "write_runs_s": writes,
+        "log_every": every,
+        "log_rate_hz": 1.0 / (record_period(result) * every),
+        "message_counts": data["message_counts"],
+        "read_s": read_s,
+        "sim_runs_s": sims,
+        "write_runs_s": writes,
     }
 
 
 if __name__ == "__main__":
     out = bench_logging(float(sys.argv[1]) if len(sys.argv) > 1 else 10.0)
     print(json.dumps(out, indent=2))
-    print(f"writing costs {100 * out['ratio']:.1f} % of the simulation time "
-          f"({1e3 * out['write_s']:.0f} ms vs {1e3 * out['sim_s']:.0f} ms; limit "
-          f"{100 * LIMIT_RATIO:.0f} %); {out['size_mb']:.2f} MB for {out['duration_s']:.1f} s "
-          f"(limit {LIMIT_MB:.0f} MB per 10 s) -> {'OK' if out['ok'] else 'OVER'}")
+    print(
+        f"writing costs {100 * out['ratio']:.1f} % of the simulation time "
+        f"({1e3 * out['write_s']:.0f} ms vs {1e3 * out['sim_s']:.0f} ms; limit "
+        f"{100 * LIMIT_RATIO:.0f} %); {out['size_mb']:.2f} MB for {out['duration_s']:.1f} s "
+        f"(limit {LIMIT_MB:.0f} MB per 10 s) -> {'OK' if out['ok'] else 'OVER'}"
+    )

@@ -68,8 +68,11 @@ def _breakdown(cost, x) -> dict:
         if name == "advance" and Path(file).name == "control_loop.py":
             loop += ct
     parts = {"stepping_loop_s": loop, "setup_and_rest_s": max(total - loop, 0.0)}
-    return {"profiled_run_s": total, **parts,
-            "shares": {k[:-2]: v / total for k, v in parts.items()}}
+    return {
+        "profiled_run_s": total,
+        **parts,
+        "shares": {k[:-2]: v / total for k, v in parts.items()},
+    }
 
 
 def _measure(path: Path, params, x, overrides: dict, n_runs: int, workers: int) -> dict:
@@ -94,16 +97,24 @@ def _measure(path: Path, params, x, overrides: dict, n_runs: int, workers: int) 
         costs = ev(np.tile(x, (n_runs, 1)))
         elapsed = time.perf_counter() - t0
     after = os.times()  # the workers have exited: their CPU time is counted now
-    worker_cpu = (after.children_user + after.children_system
-                  - before.children_user - before.children_system)
+    worker_cpu = (
+        after.children_user + after.children_system - before.children_user - before.children_system
+    )
     per_min = 60.0 * n_runs / elapsed
     extrapolated = FULL_PSO_RUNS * elapsed / n_runs + warm
     dedicated = FULL_PSO_RUNS * cpu / workers + warm
     return {
-        "overrides": overrides, "J_table_5_2": J, "all_equal": bool(np.all(costs == J)),
-        "serial_run_s": serial, "serial_run_cpu_s": cpu, "timed_runs": n_runs,
-        "workers": workers, "parallel_elapsed_s": elapsed, "runs_per_minute": per_min,
-        "parallel_speedup": serial * n_runs / elapsed, "pool_start_s": warm,
+        "overrides": overrides,
+        "J_table_5_2": J,
+        "all_equal": bool(np.all(costs == J)),
+        "serial_run_s": serial,
+        "serial_run_cpu_s": cpu,
+        "timed_runs": n_runs,
+        "workers": workers,
+        "parallel_elapsed_s": elapsed,
+        "runs_per_minute": per_min,
+        "parallel_speedup": serial * n_runs / elapsed,
+        "pool_start_s": warm,
         "cores_obtained": worker_cpu / (warm + elapsed),
         "extrapolated_960_runs_s": extrapolated,
         "extrapolated_960_runs_min": extrapolated / 60.0,
@@ -133,10 +144,14 @@ def bench_pso(quick: bool = False) -> dict:
     register_controllers()
     path, params, x = _scenario()
     workers = os.cpu_count() or 1
-    out = {"scenario": str(path.relative_to(ROOT)), "params": dict(zip(params, x.tolist(),
-                                                                          strict=True)),
-           "cpu_count": workers, "quick": quick,
-           "load_average_before": list(os.getloadavg()), "configs": {}}
+    out = {
+        "scenario": str(path.relative_to(ROOT)),
+        "params": dict(zip(params, x.tolist(), strict=True)),
+        "cpu_count": workers,
+        "quick": quick,
+        "load_average_before": list(os.getloadavg()),
+        "configs": {},
+    }
     for name, ov in CONFIGS.items():
         n = workers if quick else 12
         out["configs"][name] = _measure(path, params, x, ov, n, workers)
@@ -155,13 +170,15 @@ def main() -> None:
     print(f"{res['scenario']} on {res['cpu_count']} cores")
     for name, r in res["configs"].items():
         sh = r["where_time_goes"]["shares"]
-        print(f"  {name:12s} {r['runs_per_minute']:6.1f} runs/min (serial run "
-              f"{r['serial_run_s']:.2f} s, speed-up x{r['parallel_speedup']:.2f}, "
-              f"{r['cores_obtained']:.2f} cores obtained); 960 runs ~ "
-              f"{r['extrapolated_960_runs_min']:.1f} min measured "
-              f"({'meets' if r['meets_10_min_goal'] else 'misses'} the 10 min goal), "
-              f"{r['dedicated_cores_960_runs_min']:.1f} min on idle cores; time: "
-              + ", ".join(f"{k} {100 * v:.0f} %" for k, v in sh.items()))
+        print(
+            f"  {name:12s} {r['runs_per_minute']:6.1f} runs/min (serial run "
+            f"{r['serial_run_s']:.2f} s, speed-up x{r['parallel_speedup']:.2f}, "
+            f"{r['cores_obtained']:.2f} cores obtained); 960 runs ~ "
+            f"{r['extrapolated_960_runs_min']:.1f} min measured "
+            f"({'meets' if r['meets_10_min_goal'] else 'misses'} the 10 min goal), "
+            f"{r['dedicated_cores_960_runs_min']:.1f} min on idle cores; time: "
+            + ", ".join(f"{k} {100 * v:.0f} %" for k, v in sh.items())
+        )
 
 
 if __name__ == "__main__":

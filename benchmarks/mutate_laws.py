@@ -37,9 +37,13 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-LAW_TESTS = ["tests/test_laws.py", "tests/test_controllers.py", "-k",
-             "test_laws or projection or l1_core or l1_predictor or general_filter or "
-             "reference_model or mrac_signals"]
+LAW_TESTS = [
+    "tests/test_laws.py",
+    "tests/test_controllers.py",
+    "-k",
+    "test_laws or projection or l1_core or l1_predictor or general_filter or "
+    "reference_model or mrac_signals",
+]
 #: (file, qualified function name, extra test arguments)
 TARGETS = [
     ("controllers/pd_ff.py", "PDFeedForward.law", []),
@@ -56,15 +60,24 @@ TARGETS = [
     ("veloce_mj/fractional/kernels.py", "modal_output", ["tests/test_fractional.py"]),
 ]
 _SWAP_BIN = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult}
-_SWAP_CMP = {ast.Lt: ast.Gt, ast.Gt: ast.Lt, ast.LtE: ast.GtE, ast.GtE: ast.LtE,
-             ast.Eq: ast.NotEq, ast.NotEq: ast.Eq}
+_SWAP_CMP = {
+    ast.Lt: ast.Gt,
+    ast.Gt: ast.Lt,
+    ast.LtE: ast.GtE,
+    ast.GtE: ast.LtE,
+    ast.Eq: ast.NotEq,
+    ast.NotEq: ast.Eq,
+}
 
 
 def find_function(tree: ast.Module, qualname: str) -> ast.FunctionDef:
     node: ast.AST = tree
     for part in qualname.split("."):
-        node = next(n for n in ast.iter_child_nodes(node)
-                    if isinstance(n, ast.ClassDef | ast.FunctionDef) and n.name == part)
+        node = next(
+            n
+            for n in ast.iter_child_nodes(node)
+            if isinstance(n, ast.ClassDef | ast.FunctionDef) and n.name == part
+        )
     return node
 
 
@@ -79,10 +92,12 @@ def mutation_sites(func: ast.FunctionDef) -> list[tuple[int, str]]:
         elif isinstance(n, ast.UnaryOp) and isinstance(n.op, ast.USub):
             sites.append((i, "drop unary minus"))
         elif isinstance(n, ast.Compare) and type(n.ops[0]) in _SWAP_CMP:
-            sites.append((i, f"{type(n.ops[0]).__name__} -> "
-                             f"{_SWAP_CMP[type(n.ops[0])].__name__}"))
-        elif isinstance(n, ast.Constant) and type(n.value) in (int, float) and \
-                not isinstance(n.value, bool):
+            sites.append((i, f"{type(n.ops[0]).__name__} -> {_SWAP_CMP[type(n.ops[0])].__name__}"))
+        elif (
+            isinstance(n, ast.Constant)
+            and type(n.value) in (int, float)
+            and not isinstance(n.value, bool)
+        ):
             if isinstance(n.value, int):
                 sites.append((i, f"{n.value} -> {n.value + 1}"))
             elif n.value in (0.0, 1.0):
@@ -101,8 +116,12 @@ def mutate(source: str, qualname: str, site: int) -> tuple[str, int]:
     if isinstance(n, ast.BinOp | ast.AugAssign):
         n.op = _SWAP_BIN[type(n.op)]()
     elif isinstance(n, ast.UnaryOp):
-        parent = next(p for p in ast.walk(func) for f, v in ast.iter_fields(p)
-                      if v is n or (isinstance(v, list) and any(x is n for x in v)))
+        parent = next(
+            p
+            for p in ast.walk(func)
+            for f, v in ast.iter_fields(p)
+            if v is n or (isinstance(v, list) and any(x is n for x in v))
+        )
         for f, v in ast.iter_fields(parent):
             if v is n:
                 setattr(parent, f, n.operand)
@@ -125,10 +144,25 @@ def scratch_copy() -> Path:
 
 def run_tests(repo: Path, extra: list[str], timeout: float) -> bool:
     """True when the tests pass (the mutant survives)."""
-    env = {**os.environ, "VELOCE_NO_NUMBA": "1", "PYTHONPATH": str(repo),
-           "PYTHONDONTWRITEBYTECODE": "1"}
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-n", "0",
-           *extra, *LAW_TESTS]
+    env = {
+        **os.environ,
+        "VELOCE_NO_NUMBA": "1",
+        "PYTHONPATH": str(repo),
+        "PYTHONDONTWRITEBYTECODE": "1",
+    }
+    cmd = [
+        sys.executable,
+        "-m",
+        "pytest",
+        "-x",
+        "-q",
+        "-p",
+        "no:cacheprovider",
+        "-n",
+        "0",
+        *extra,
+        *LAW_TESTS,
+    ]
     try:
         out = subprocess.run(cmd, cwd=repo, env=env, capture_output=True, timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -152,9 +186,13 @@ def main() -> int:
             jobs.append((path, qualname, extra, site, what))
     repos = [scratch_copy() for _ in range(args.jobs)]
     for repo in repos:  # the unmutated tests must pass in the copy, and import the copy
-        probe = subprocess.run([sys.executable, "-c", "import controllers; print("
-                                "controllers.__file__)"], cwd=repo, capture_output=True,
-                               text=True, env={**os.environ, "PYTHONPATH": str(repo)})
+        probe = subprocess.run(
+            [sys.executable, "-c", "import controllers; print(controllers.__file__)"],
+            cwd=repo,
+            capture_output=True,
+            text=True,
+            env={**os.environ, "PYTHONPATH": str(repo)},
+        )
         assert probe.stdout.strip().startswith(str(repo)), probe.stdout
         assert run_tests(repo, [], args.timeout), "the law tests fail without any mutation"
     free = list(repos)
@@ -172,14 +210,23 @@ def main() -> int:
             (repo / path).write_text(original)
         finally:
             free.append(repo)
-        return {"file": path, "function": qualname, "site": site, "line": line,
-                "mutation": what, "killed": not survived}
+        return {
+            "file": path,
+            "function": qualname,
+            "site": site,
+            "line": line,
+            "mutation": what,
+            "killed": not survived,
+        }
 
     with ThreadPoolExecutor(args.jobs) as pool:
         for r in pool.map(one, jobs):
             results.append(r)
-            print(("killed  " if r["killed"] else "SURVIVED") +
-                  f" {r['function']}:{r['line']} {r['mutation']}", flush=True)
+            print(
+                ("killed  " if r["killed"] else "SURVIVED")
+                + f" {r['function']}:{r['line']} {r['mutation']}",
+                flush=True,
+            )
     for repo in repos:
         shutil.rmtree(repo, ignore_errors=True)
     print(f"\n{'function':34s} killed / total")

@@ -32,7 +32,7 @@ MAX_RMSE = 5.0  # mm, RMSE_c against q_m
 
 def epsilons(quick: bool) -> list[float]:
     if quick:
-        return [10.0 ** e for e in range(-8, 1)]
+        return [10.0**e for e in range(-8, 1)]
     return [float(f"{10.0 ** (e / 2):.3g}") for e in range(-16, 1)]
 
 
@@ -52,21 +52,35 @@ def main(argv=None) -> int:
                 ov = {**report.period_overrides(p), "controller.params.epsilon": eps}
                 if args.quick:
                     ov["duration"] = 3.0
-                tasks.append(report.Task(f"{stem}|{p:g}|{eps:g}", str(sdir / f"{stem}.toml"), ov,
-                                         vs_qm=True, label=stem))
+                tasks.append(
+                    report.Task(
+                        f"{stem}|{p:g}|{eps:g}",
+                        str(sdir / f"{stem}.toml"),
+                        ov,
+                        vs_qm=True,
+                        label=stem,
+                    )
+                )
     t0 = time.perf_counter()
 
     def progress(i, n, res):
-        print(f"\r[{i}/{n}] {res['key']}: {res.get('status')}          ", end="", flush=True,
-              file=sys.stderr)
+        print(
+            f"\r[{i}/{n}] {res['key']}: {res.get('status')}          ",
+            end="",
+            flush=True,
+            file=sys.stderr,
+        )
 
     results = report.run_tasks(tasks, jobs=args.jobs, progress=progress)
     print(file=sys.stderr)
-    lines = [f"# MRAC-PD epsilon sweep ({'quick, 3 s runs' if args.quick else 'full runs'}, "
-             f"{time.perf_counter() - t0:.0f} s)", "",
-             "| scenario | period ms | epsilon | status | RMSE_c vs q_d mm | RMSE_c vs q_m mm | "
-             "RMSE_J vs q_m deg | IUE N m s | max torque N m |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"# MRAC-PD epsilon sweep ({'quick, 3 s runs' if args.quick else 'full runs'}, "
+        f"{time.perf_counter() - t0:.0f} s)",
+        "",
+        "| scenario | period ms | epsilon | status | RMSE_c vs q_d mm | RMSE_c vs q_m mm | "
+        "RMSE_J vs q_m deg | IUE N m s | max torque N m |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     data = {}
     for stem in SCENARIOS:
         for p in PERIODS:
@@ -74,34 +88,51 @@ def main(argv=None) -> int:
                 r = results[f"{stem}|{p:g}|{eps:g}"]
                 m, mq = r.get("metrics"), r.get("metrics_qm")
                 done = r.get("status") == "completed"
-                ok = bool(done and m and mq and m["max_torque"] < MAX_TORQUE
-                          and mq["rmse_c"] < MAX_RMSE)
+                ok = bool(
+                    done and m and mq and m["max_torque"] < MAX_TORQUE and mq["rmse_c"] < MAX_RMSE
+                )
                 data.setdefault((stem, p), []).append(
-                    (eps, ok, mq["rmse_c"] if (mq and ok) else np.nan))
-                st = ("ok" if ok else "completed, **unbounded**") if done else \
-                    f"**{r.get('status')}** at {r.get('stop_time') or 0:.2f} s"
+                    (eps, ok, mq["rmse_c"] if (mq and ok) else np.nan)
+                )
+                st = (
+                    ("ok" if ok else "completed, **unbounded**")
+                    if done
+                    else f"**{r.get('status')}** at {r.get('stop_time') or 0:.2f} s"
+                )
                 lines.append(
                     f"| {stem} | {p * 1e3:g} | {eps:g} | {st} | "
                     f"{report._fmt(m['rmse_c']) if m else '-'} | "
                     f"{report._fmt(mq['rmse_c']) if mq else '-'} | "
                     f"{report._fmt(mq['rmse_j']) if mq else '-'} | "
                     f"{report._fmt(m['iue']) if m else '-'} | "
-                    f"{report._fmt(m['max_torque']) if m else '-'} |")
-    lines += ["", f"Stable window per scenario and period (completed, peak torque < "
-              f"{MAX_TORQUE:g} N m, RMSE_c vs q_m < {MAX_RMSE:g} mm; nominal peaks are "
-              "1.4-7 N m):", ""]
+                    f"{report._fmt(m['max_torque']) if m else '-'} |"
+                )
+    lines += [
+        "",
+        f"Stable window per scenario and period (completed, peak torque < "
+        f"{MAX_TORQUE:g} N m, RMSE_c vs q_m < {MAX_RMSE:g} mm; nominal peaks are "
+        "1.4-7 N m):",
+        "",
+    ]
     for (stem, p), rows in data.items():
         ok = [e for e, good, _ in rows if good]
-        lines.append(f"- {stem} @ {p * 1e3:g} ms: "
-                     + (f"epsilon in [{min(ok):g}, {max(ok):g}] (of the values tried)"
-                        if ok else "none"))
-    common = [e for e in epsilons(args.quick)
-              if all(any(r[0] == e and r[1] for r in rows) for rows in data.values())]
-    lines += ["", (f"Common window: epsilon >= {min(common):g}" if common else
-                   "No common window") + f"; default used: {report._epsilon():g}. Larger "
-              "epsilon is always stable but turns the normalized law into a slow "
-              "unnormalized one (epsilon -> inf: no adaptation, RMSE vs q_m -> the PD-only "
-              "value)."]
+        lines.append(
+            f"- {stem} @ {p * 1e3:g} ms: "
+            + (f"epsilon in [{min(ok):g}, {max(ok):g}] (of the values tried)" if ok else "none")
+        )
+    common = [
+        e
+        for e in epsilons(args.quick)
+        if all(any(r[0] == e and r[1] for r in rows) for rows in data.values())
+    ]
+    lines += [
+        "",
+        (f"Common window: epsilon >= {min(common):g}" if common else "No common window")
+        + f"; default used: {report._epsilon():g}. Larger "
+        "epsilon is always stable but turns the normalized law into a slow "
+        "unnormalized one (epsilon -> inf: no adaptation, RMSE vs q_m -> the PD-only "
+        "value).",
+    ]
     text = "\n".join(lines) + "\n"
     (out / "sweep_mrac_epsilon.md").write_text(text)
     print(text)

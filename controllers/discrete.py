@@ -38,10 +38,10 @@ def zoh_foh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndar
     n, m = B.shape
     M = np.zeros((n + 2 * m, n + 2 * m))
     M[:n, :n] = A
-    M[:n, n:n + m] = B
-    M[n:n + m, n + m:] = np.eye(m)
+    M[:n, n : n + m] = B
+    M[n : n + m, n + m :] = np.eye(m)
     E = expm(M * h)
-    return E[:n, :n], E[:n, n:n + m], E[:n, n + m:]
+    return E[:n, :n], E[:n, n : n + m], E[:n, n + m :]
 
 
 def first_order_zoh(a: float, h: float) -> tuple[float, float]:
@@ -104,20 +104,26 @@ def check_rational(num, den, name: str) -> tuple[np.ndarray, np.ndarray]:
         den = np.atleast_1d(np.asarray(den, dtype=float))
     except (TypeError, ValueError):
         raise ParameterError(f"{name}: numerator/denominator must be lists of numbers") from None
-    if num.ndim != 1 or den.ndim != 1 or not (np.all(np.isfinite(num))
-                                              and np.all(np.isfinite(den))):
+    if (
+        num.ndim != 1
+        or den.ndim != 1
+        or not (np.all(np.isfinite(num)) and np.all(np.isfinite(den)))
+    ):
         raise ParameterError(f"{name}: numerator/denominator must be finite 1-D coefficient lists")
     den = np.trim_zeros(den, "f")
     num = np.trim_zeros(num, "f")
     if den.size < 2 or num.size == 0:
-        raise ParameterError(f"{name}: need a denominator of degree >= 1 and a non-zero "
-                             f"numerator")
+        raise ParameterError(f"{name}: need a denominator of degree >= 1 and a non-zero numerator")
     if num.size >= den.size:
-        raise ParameterError(f"{name}: must be strictly proper (numerator degree "
-                             f"{num.size - 1} >= denominator degree {den.size - 1})")
+        raise ParameterError(
+            f"{name}: must be strictly proper (numerator degree "
+            f"{num.size - 1} >= denominator degree {den.size - 1})"
+        )
     num, den = num / den[0], den / den[0]
     roots = np.roots(den)
     if np.any(roots.real >= 0):
-        raise ParameterError(f"{name}: denominator {den.tolist()} is not Hurwitz (poles "
-                             f"{np.round(roots, 6).tolist()})")
+        raise ParameterError(
+            f"{name}: denominator {den.tolist()} is not Hurwitz (poles "
+            f"{np.round(roots, 6).tolist()})"
+        )
     return num, den

@@ -95,18 +95,22 @@ def _diag(value, name: str) -> np.ndarray:
     try:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be a number, 4 numbers or a 4x4 diagonal matrix, "
-                             f"got {value!r}") from None
+        raise ParameterError(
+            f"{name} must be a number, 4 numbers or a 4x4 diagonal matrix, got {value!r}"
+        ) from None
     if a.shape == (4, 4):
         if np.any(a - np.diag(np.diag(a))):
-            raise ParameterError(f"{name} must be diagonal (the controller treats the joints "
-                                 f"separately), got {value!r}")
+            raise ParameterError(
+                f"{name} must be diagonal (the controller treats the joints "
+                f"separately), got {value!r}"
+            )
         a = np.diag(a)
     try:
         d = np.broadcast_to(a, (4,)).astype(float)
     except ValueError:
-        raise ParameterError(f"{name} must be a number, 4 numbers or a 4x4 diagonal matrix, "
-                             f"got {value!r}") from None
+        raise ParameterError(
+            f"{name} must be a number, 4 numbers or a 4x4 diagonal matrix, got {value!r}"
+        ) from None
     if not np.all(np.isfinite(d)):
         raise ParameterError(f"{name} must be finite, got {value!r}")
     return d
@@ -136,24 +140,56 @@ class L1FeedForward(Controller):
     """
 
     PARAMETERS = {
-        "lam": 40.0, "a_m": -8.0, "gamma": 1e6, "q": 1.0, "k": 3000.0, "theta_max": 30.0,
-        "sigma_max": 30.0, "eps_theta": 0.1, "adaptation_order": 1.0, "filter_cutoff": 50.0,
-        "filter_order": 1.0, "filter_num": None, "filter_den": None, "y_db": 1.0,
-        "omega_min": 1e-4, "omega_max": 1e3, "norm": "truncated", "feedforward": True,
+        "lam": 40.0,
+        "a_m": -8.0,
+        "gamma": 1e6,
+        "q": 1.0,
+        "k": 3000.0,
+        "theta_max": 30.0,
+        "sigma_max": 30.0,
+        "eps_theta": 0.1,
+        "adaptation_order": 1.0,
+        "filter_cutoff": 50.0,
+        "filter_order": 1.0,
+        "filter_num": None,
+        "filter_den": None,
+        "y_db": 1.0,
+        "omega_min": 1e-4,
+        "omega_max": 1e3,
+        "norm": "truncated",
+        "feedforward": True,
     }
     needs_feedforward = True
 
-    def __init__(self, lam=40.0, a_m=-8.0, gamma=1e6, q=1.0, k=3000.0, theta_max=30.0,
-                 sigma_max=30.0, eps_theta=0.1, adaptation_order=1.0, filter_cutoff=50.0,
-                 filter_order=1.0, filter_num=None, filter_den=None, y_db=1.0,
-                 omega_min=1e-4, omega_max=1e3, norm="truncated", feedforward=True):
+    def __init__(
+        self,
+        lam=40.0,
+        a_m=-8.0,
+        gamma=1e6,
+        q=1.0,
+        k=3000.0,
+        theta_max=30.0,
+        sigma_max=30.0,
+        eps_theta=0.1,
+        adaptation_order=1.0,
+        filter_cutoff=50.0,
+        filter_order=1.0,
+        filter_num=None,
+        filter_den=None,
+        y_db=1.0,
+        omega_min=1e-4,
+        omega_max=1e3,
+        norm="truncated",
+        feedforward=True,
+    ):
         self.lam = _diag(lam, "lam (Lambda)")
         if np.any(self.lam <= 0):
             raise ParameterError(f"lam (Lambda) must be positive definite (all > 0), got {lam!r}")
         self.a_m = _diag(a_m, "a_m (A_m)")
         if np.any(self.a_m >= 0):
-            raise ParameterError(f"a_m (A_m) must be Hurwitz (every diagonal entry < 0), got "
-                                 f"{a_m!r}")
+            raise ParameterError(
+                f"a_m (A_m) must be Hurwitz (every diagonal entry < 0), got {a_m!r}"
+            )
         self.q = _diag(q, "q (Q)")
         if np.any(self.q <= 0):
             raise ParameterError(f"q (Q) must be positive definite (all > 0), got {q!r}")
@@ -168,8 +204,9 @@ class L1FeedForward(Controller):
         self.y_db = positive(y_db, "y_db")
         self.omega_min = positive(omega_min, "omega_min")
         self.omega_max = positive(omega_max, "omega_max")
-        self._adapt_approx = fractional_integrator(self.adaptation_order, self.y_db,
-                                                   self.omega_min, self.omega_max)
+        self._adapt_approx = fractional_integrator(
+            self.adaptation_order, self.y_db, self.omega_min, self.omega_max
+        )
         self.filter_cutoff = positive(filter_cutoff, "filter_cutoff")
         self.filter_order = check_order(filter_order, "filter_order")
         self._filter_approx = None
@@ -180,16 +217,19 @@ class L1FeedForward(Controller):
             num, den = check_rational(filter_num, filter_den, "filter C(s)")
             c0 = num[-1] / den[-1]
             if not math.isclose(c0, 1.0, rel_tol=1e-9):
-                raise ParameterError(f"filter C(s) must have unit DC gain C(0) = 1 (L1 "
-                                     f"condition, eq 3.29), got C(0) = {c0:g}")
+                raise ParameterError(
+                    f"filter C(s) must have unit DC gain C(0) = 1 (L1 "
+                    f"condition, eq 3.29), got C(0) = {c0:g}"
+                )
             self.filter_num, self.filter_den = num, den
             self.filter_kind = "rational"
         elif self.filter_order < 1.0:
             from veloce_mj.fractional import charef_first_order
 
             try:
-                self._filter_approx = charef_first_order(self.filter_order, self.filter_cutoff,
-                                                         self.y_db, self.omega_max)
+                self._filter_approx = charef_first_order(
+                    self.filter_order, self.filter_cutoff, self.y_db, self.omega_max
+                )
             except FractionalError as exc:
                 raise ParameterError(f"fractional filter: {exc}") from None
             self.filter_kind = "fractional"
@@ -205,7 +245,8 @@ class L1FeedForward(Controller):
     # ------------------------------------------------------------------ layout
     layout = Layout(
         params=(
-            vector("lam", "1/s", doc="Lambda (eq 6.2)"), vector("a_m", "N m s/rad", doc="A_m"),
+            vector("lam", "1/s", doc="Lambda (eq 6.2)"),
+            vector("a_m", "N m s/rad", doc="A_m"),
             vector("k_gain", "1/s", doc="K, predictor loop-shaping gain"),
             vector("pred_a", "1", doc="predictor: exp((A_m - K) h)"),
             vector("pred_b", "s", doc="predictor: ZOH input column of the held inputs"),
@@ -247,36 +288,49 @@ class L1FeedForward(Controller):
         ),
         table=DESIRED_AND_FEEDFORWARD,
         signals=(
-            vector("tau_pd", "N m", doc="Gamma_m = A_m r"), vector("tau_ff", "N m"),
-            vector("tau_adaptive", "N m", doc="Gamma_ad"), vector("theta_hat", ""),
-            vector("sigma_hat", ""), vector("eta_hat", "N m"), vector("r", "rad/s"),
-            vector("r_hat", "rad/s"), vector("r_tilde", "rad/s"), vector("r_norm", "rad/s", 1),
+            vector("tau_pd", "N m", doc="Gamma_m = A_m r"),
+            vector("tau_ff", "N m"),
+            vector("tau_adaptive", "N m", doc="Gamma_ad"),
+            vector("theta_hat", ""),
+            vector("sigma_hat", ""),
+            vector("eta_hat", "N m"),
+            vector("r", "rad/s"),
+            vector("r_hat", "rad/s"),
+            vector("r_tilde", "rad/s"),
+            vector("r_norm", "rad/s", 1),
         ),
     )
 
     def setup(self, context: ControlContext) -> dict:
         """Exact discretizations at the control period (module docstring)."""
-        return {**self.core_values(context.dt),
-                **desired_and_feedforward(context, self.use_ff)}
+        return {**self.core_values(context.dt), **desired_and_feedforward(context, self.use_ff)}
 
     def core_values(self, dt: float) -> dict:
         """Layout values of the predictor, adaptation and filter at control period dt (s)."""
         ao = self.a_m - self.k
         pred = [zoh_foh(np.array([[a]]), np.array([1.0]), dt) for a in ao]
-        v = {"lam": self.lam, "a_m": self.a_m, "k_gain": self.k, "p_diag": self.p,
-             "pred_a": [phi[0, 0] for phi, _, _ in pred],
-             "pred_b": [g0[0, 0] for _, g0, _ in pred],
-             "pred_g": np.array([g1[0, 0] / dt for _, _, g1 in pred]) * self.k,
-             "gamma": self.gamma, "gamma_dt": self.gamma * dt,
-             "truncated": float(self.norm == "truncated"),
-             "theta_set": self.theta_set.constants(), "sigma_set": self.sigma_set.constants(),
-             "rf_order": 0, "ff_modes": 0, "fa_modes": 0}
+        v = {
+            "lam": self.lam,
+            "a_m": self.a_m,
+            "k_gain": self.k,
+            "p_diag": self.p,
+            "pred_a": [phi[0, 0] for phi, _, _ in pred],
+            "pred_b": [g0[0, 0] for _, g0, _ in pred],
+            "pred_g": np.array([g1[0, 0] / dt for _, _, g1 in pred]) * self.k,
+            "gamma": self.gamma,
+            "gamma_dt": self.gamma * dt,
+            "truncated": float(self.norm == "truncated"),
+            "theta_set": self.theta_set.constants(),
+            "sigma_set": self.sigma_set.constants(),
+            "rf_order": 0,
+            "ff_modes": 0,
+            "fa_modes": 0,
+        }
         if self._adapt_approx is not None:
             fo = fractional_mode_values(self._adapt_approx, dt, "fa", 8)
             if fo["fa_d"] != 0.0:
                 raise ParameterError("fractional adaptation integrator must be strictly proper")
-            v.update({k: fo[k] for k in ("fa_ad", "fa_bd", "fa_c", "fa_x")},
-                     fa_modes=fo["modes"])
+            v.update({k: fo[k] for k in ("fa_ad", "fa_bd", "fa_c", "fa_x")}, fa_modes=fo["modes"])
         if self.filter_kind == "first_order":
             v["lp_a"], lp_b = first_order_zoh(-self.filter_cutoff, dt)
             v["lp_b"] = lp_b * self.filter_cutoff
@@ -285,8 +339,9 @@ class L1FeedForward(Controller):
             v.update(rf_phi_t=rf.phi_t, rf_g0=rf.g0, rf_c=rf.c, rf_order=rf.g0.shape[0])
         else:
             fo = fractional_mode_values(self._filter_approx, dt, "ff", 4)
-            v.update({k: fo[k] for k in ("ff_ad", "ff_bd", "ff_c", "ff_d", "ff_x")},
-                     ff_modes=fo["modes"])
+            v.update(
+                {k: fo[k] for k in ("ff_ad", "ff_bd", "ff_c", "ff_d", "ff_x")}, ff_modes=fo["modes"]
+            )
         return v
 
     @staticmethod

@@ -95,9 +95,14 @@ def fractional_mode_values(approximation, h: float, prefix: str, channels: int) 
     except FractionalError as exc:
         raise ParameterError(f"fractional element at control period {h:g} s: {exc}") from None
     dz = f.discrete
-    return {f"{prefix}_ad": dz.ad, f"{prefix}_bd": dz.bd, f"{prefix}_c": dz.c,
-            f"{prefix}_d": dz.d, f"{prefix}_x": np.zeros((channels, dz.n_modes), complex),
-            "modes": dz.n_modes}
+    return {
+        f"{prefix}_ad": dz.ad,
+        f"{prefix}_bd": dz.bd,
+        f"{prefix}_c": dz.c,
+        f"{prefix}_d": dz.d,
+        f"{prefix}_x": np.zeros((channels, dz.n_modes), complex),
+        "modes": dz.n_modes,
+    }
 
 
 def check_order(beta, name: str = "order") -> float:
@@ -128,17 +133,40 @@ class MracPD(Controller):
     """
 
     PARAMETERS = {
-        "kp": 490.0, "kd": 16.0, "gamma1": 12e3, "gamma2": 8e3, "omega0": 282.84,
-        "delta": DEFAULT_DELTA, "epsilon": DEFAULT_EPSILON, "command_gain": 1.0,
-        "order": 1.0, "y_db": 1.0, "omega_min": 1e-4, "omega_max": 1e3,
-        "theta1_0": 0.0, "theta2_0": 0.0,
+        "kp": 490.0,
+        "kd": 16.0,
+        "gamma1": 12e3,
+        "gamma2": 8e3,
+        "omega0": 282.84,
+        "delta": DEFAULT_DELTA,
+        "epsilon": DEFAULT_EPSILON,
+        "command_gain": 1.0,
+        "order": 1.0,
+        "y_db": 1.0,
+        "omega_min": 1e-4,
+        "omega_max": 1e3,
+        "theta1_0": 0.0,
+        "theta2_0": 0.0,
     }
     needs_feedforward = False
 
-    def __init__(self, kp=490.0, kd=16.0, gamma1=12e3, gamma2=8e3, omega0=282.84,
-                 delta=DEFAULT_DELTA, epsilon=DEFAULT_EPSILON, command_gain=1.0,
-                 order=1.0, y_db=1.0, omega_min=1e-4, omega_max=1e3, theta1_0=0.0,
-                 theta2_0=0.0):
+    def __init__(
+        self,
+        kp=490.0,
+        kd=16.0,
+        gamma1=12e3,
+        gamma2=8e3,
+        omega0=282.84,
+        delta=DEFAULT_DELTA,
+        epsilon=DEFAULT_EPSILON,
+        command_gain=1.0,
+        order=1.0,
+        y_db=1.0,
+        omega_min=1e-4,
+        omega_max=1e3,
+        theta1_0=0.0,
+        theta2_0=0.0,
+    ):
         self.kp = gain_vector(kp, "kp")
         self.kd = gain_vector(kd, "kd")
         self.gamma1 = gain_vector(gamma1, "gamma1")
@@ -149,10 +177,15 @@ class MracPD(Controller):
         except (TypeError, ValueError):
             raise ParameterError(f"delta must be a number, got {delta!r}") from None
         if not (math.isfinite(self.delta) and self.delta > 0):
-            raise ParameterError(f"delta must be > 0 for a Hurwitz reference model "
-                                 f"s^2 + 2 delta omega0 s + omega0^2, got {delta!r}")
-        eps = np.broadcast_to(np.asarray(epsilon, dtype=float), (2,)) if np.ndim(epsilon) \
+            raise ParameterError(
+                f"delta must be > 0 for a Hurwitz reference model "
+                f"s^2 + 2 delta omega0 s + omega0^2, got {delta!r}"
+            )
+        eps = (
+            np.broadcast_to(np.asarray(epsilon, dtype=float), (2,))
+            if np.ndim(epsilon)
             else np.full(2, float(epsilon))
+        )
         if eps.shape != (2,) or not np.all(np.isfinite(eps)) or np.any(eps <= 0):
             raise ParameterError(f"epsilon must be > 0 (a number or a pair), got {epsilon!r}")
         self.epsilon = eps.copy()
@@ -161,17 +194,21 @@ class MracPD(Controller):
         self.y_db = positive(y_db, "y_db")
         self.omega_min = positive(omega_min, "omega_min")
         self.omega_max = positive(omega_max, "omega_max")
-        self._approx = fractional_integrator(self.order, self.y_db, self.omega_min,
-                                             self.omega_max)
-        self.theta0 = np.concatenate([np.broadcast_to(np.asarray(theta1_0, float), (4,)),
-                                      np.broadcast_to(np.asarray(theta2_0, float), (4,))])
+        self._approx = fractional_integrator(self.order, self.y_db, self.omega_min, self.omega_max)
+        self.theta0 = np.concatenate(
+            [
+                np.broadcast_to(np.asarray(theta1_0, float), (4,)),
+                np.broadcast_to(np.asarray(theta2_0, float), (4,)),
+            ]
+        )
         if not np.all(np.isfinite(self.theta0)):
             raise ParameterError("theta1_0/theta2_0 must be finite")
 
     # ------------------------------------------------------------------ layout
     layout = Layout(
         params=(
-            vector("kp", "N m/rad"), vector("kd", "N m s/rad"),
+            vector("kp", "N m/rad"),
+            vector("kd", "N m s/rad"),
             vector("command_gain", "N m/rad", doc="k_c of Gamma_AD (eq 5.5 reading)"),
             vector("gamma", "N m s/rad", 8, "adaptation gains [gamma_1 x4, gamma_2 x4]"),
             vector("epsilon", "rad^2 s^2 | rad^2 s^4", 8, "normalization [eps_1 x4, eps_2 x4]"),
@@ -182,14 +219,20 @@ class MracPD(Controller):
             vector("s0", "s^2 | s", 2, "sensitivity filter ZOH input column"),
             scalar("dt", "s", "control period"),
             vector("fo_ad", "1", "modes", "FO integrator modal ZOH: exp(p_i h)", "complex"),
-            vector("fo_bd", "s", "modes", "FO integrator modal ZOH: (exp(p_i h) - 1)/p_i",
-                   "complex"),
+            vector(
+                "fo_bd", "s", "modes", "FO integrator modal ZOH: (exp(p_i h) - 1)/p_i", "complex"
+            ),
             vector("fo_c", "1/s^(beta-1)", "modes", "FO integrator output weights", "complex"),
             scalar("fo_d", "", "FO integrator feed-through"),
         ),
         state=(
-            Field("z", (12, 2), "rad, rad/s | rad s^2, rad s", doc="rows 0-3 (q_m, q_m_dot); "
-                  "rows 4-11 (phi, phi_dot) of the sensitivity filters on [q_dot x4, q x4]"),
+            Field(
+                "z",
+                (12, 2),
+                "rad, rad/s | rad s^2, rad s",
+                doc="rows 0-3 (q_m, q_m_dot); "
+                "rows 4-11 (phi, phi_dot) of the sensitivity filters on [q_dot x4, q x4]",
+            ),
             vector("theta", "N m s/rad | N m/rad", 8, "[theta_1 x4, theta_2 x4]"),
             vector("rate", "N m s/rad / s", 8, "normalized MIT rates (eqs 3.20-3.21)"),
             vector("fo_y", "N m s/rad | N m/rad", 8, "FO integrator output"),
@@ -201,9 +244,12 @@ class MracPD(Controller):
             vector("tau_pd", "N m", doc="Gamma_PD (eq 5.4)"),
             vector("tau_ff", "N m", doc="zero (no feed-forward)"),
             vector("tau_adaptive", "N m", doc="Gamma_AD (eq 5.5)"),
-            vector("theta1", "N m s/rad"), vector("theta2", "N m/rad"),
-            vector("phi1", "rad s"), vector("phi2", "rad s^2"),
-            vector("q_m", "rad", doc="reference-model output"), vector("q_m_dot", "rad/s"),
+            vector("theta1", "N m s/rad"),
+            vector("theta2", "N m/rad"),
+            vector("phi1", "rad s"),
+            vector("phi2", "rad s^2"),
+            vector("q_m", "rad", doc="reference-model output"),
+            vector("q_m_dot", "rad/s"),
             vector("e_m", "rad", doc="e = q - q_m"),
         ),
     )
@@ -222,11 +268,21 @@ class MracPD(Controller):
         # the filters start at their steady state for the initial (resting) measurement
         z[8:, 0] = traj.q[0] / a2m
         values = {
-            "kp": self.kp, "kd": self.kd, "command_gain": self.command_gain,
+            "kp": self.kp,
+            "kd": self.kd,
+            "command_gain": self.command_gain,
             "gamma": np.concatenate([self.gamma1, self.gamma2]),
-            "epsilon": np.repeat(self.epsilon, 4), "theta0": self.theta0,
-            "transition_t": Phi.T, "g0": G0[:, 0] * b_m, "g1": G1[:, 0] * b_m / h,
-            "s0": G0[:, 0], "dt": h, "z": z, "theta": self.theta0, "q_c": traj.q, "modes": 0,
+            "epsilon": np.repeat(self.epsilon, 4),
+            "theta0": self.theta0,
+            "transition_t": Phi.T,
+            "g0": G0[:, 0] * b_m,
+            "g1": G1[:, 0] * b_m / h,
+            "s0": G0[:, 0],
+            "dt": h,
+            "z": z,
+            "theta": self.theta0,
+            "q_c": traj.q,
+            "modes": 0,
         }
         if self._approx is not None:
             values.update(fractional_mode_values(self._approx, h, "fo", 8))

@@ -52,8 +52,10 @@ class PDFeedForward(Controller):
     layout = Layout(
         params=(vector("kp", "N m/rad"), vector("kd", "N m s/rad")),
         table=DESIRED_AND_FEEDFORWARD,
-        signals=(vector("tau_pd", "N m", doc="Gamma_PD (eq 2.27)"),
-                 vector("tau_ff", "N m", doc="Gamma_FF (eq 2.28)")),
+        signals=(
+            vector("tau_pd", "N m", doc="Gamma_PD (eq 2.27)"),
+            vector("tau_ff", "N m", doc="Gamma_FF (eq 2.28)"),
+        ),
     )
 
     def __init__(self, kp=600.0, kd=4.0, feedforward: bool = True):

@@ -100,8 +100,9 @@ class ProjectionSet:
         if not (math.isfinite(theta_max) and theta_max > 0):
             raise ParameterError(f"projection bound theta_max must be > 0, got {theta_max!r}")
         if not 0.0 < eps_theta < 1.0:
-            raise ParameterError(f"projection tolerance eps_theta must be in (0, 1), got "
-                                 f"{eps_theta!r}")
+            raise ParameterError(
+                f"projection tolerance eps_theta must be in (0, 1), got {eps_theta!r}"
+            )
         self.theta_max = theta_max
         self.eps_theta = eps_theta
         self._scale = 1.0 / (eps_theta * theta_max * theta_max)
@@ -110,7 +111,7 @@ class ProjectionSet:
 
     def f(self, theta: np.ndarray) -> float:
         """Convex function of eq 19 (dimensionless)."""
-        return (float(np.dot(theta, theta)) - self.theta_max ** 2) * self._scale
+        return (float(np.dot(theta, theta)) - self.theta_max**2) * self._scale
 
     def grad(self, theta: np.ndarray) -> np.ndarray:
         """``grad f = 2 theta / (eps_theta theta_max^2)``."""
@@ -119,7 +120,7 @@ class ProjectionSet:
     def constants(self) -> np.ndarray:
         """(4,) theta_max^2, 1/(eps_theta theta_max^2), radius^2, radius: the set as the
         kernels :func:`project_rate` and :func:`clip_to_set` take it."""
-        return np.array([self.theta_max ** 2, self._scale, self._r2, self.radius])
+        return np.array([self.theta_max**2, self._scale, self._r2, self.radius])
 
     def proj(self, theta: np.ndarray, y: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """``Proj(theta, y)`` (appendix 4). ``out`` may alias ``y``."""

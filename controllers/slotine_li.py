@@ -70,23 +70,37 @@ class SlotineLi(Controller):
         feedforward: include Gamma_FF from the nominal model.
     """
 
-    PARAMETERS = {"lam": 40.0, "kd": 15.0, "gamma": [0.1, 10.0, 1000.0], "a0": [0.0, 0.0, 0.0],
-                  "feedforward": True}
+    PARAMETERS = {
+        "lam": 40.0,
+        "kd": 15.0,
+        "gamma": [0.1, 10.0, 1000.0],
+        "a0": [0.0, 0.0, 0.0],
+        "feedforward": True,
+    }
     needs_feedforward = True
     layout = Layout(
-        params=(vector("lam", "1/s"), vector("kd", "N m s/rad"),
-                vector("gamma", "SI", 3, "adaptation gains of [J, b, g]"),
-                scalar("dt", "s", "control period")),
+        params=(
+            vector("lam", "1/s"),
+            vector("kd", "N m s/rad"),
+            vector("gamma", "SI", 3, "adaptation gains of [J, b, g]"),
+            scalar("dt", "s", "control period"),
+        ),
         state=(vector("a_hat", "kg m^2 | N m s/rad | N m", 12, "[J x4, b x4, g x4]"),),
         table=(*DESIRED_AND_FEEDFORWARD, vector("q_ddot_d", "rad/s^2")),
-        signals=(vector("tau_pd", "N m", doc="-K_D s"), vector("tau_ff", "N m"),
-                 vector("tau_adaptive", "N m", doc="Y a_hat"), vector("s", "rad/s"),
-                 vector("a_inertia", "kg m^2"), vector("a_viscous", "N m s/rad"),
-                 vector("a_load", "N m")),
+        signals=(
+            vector("tau_pd", "N m", doc="-K_D s"),
+            vector("tau_ff", "N m"),
+            vector("tau_adaptive", "N m", doc="Y a_hat"),
+            vector("s", "rad/s"),
+            vector("a_inertia", "kg m^2"),
+            vector("a_viscous", "N m s/rad"),
+            vector("a_load", "N m"),
+        ),
     )
 
-    def __init__(self, lam=40.0, kd=15.0, gamma=(0.1, 10.0, 1000.0), a0=(0.0, 0.0, 0.0),
-                 feedforward=True):
+    def __init__(
+        self, lam=40.0, kd=15.0, gamma=(0.1, 10.0, 1000.0), a0=(0.0, 0.0, 0.0), feedforward=True
+    ):
         self.lam = gain_vector(lam, "lam")
         self.kd = gain_vector(kd, "kd")
         self.gamma = nonnegative_vector(gamma, "gamma", 3)
@@ -98,9 +112,15 @@ class SlotineLi(Controller):
         self.use_ff = feedforward
 
     def setup(self, context: ControlContext) -> dict:
-        return {"lam": self.lam, "kd": self.kd, "gamma": self.gamma, "dt": context.dt,
-                "a_hat": np.repeat(self.a0, 4), "q_ddot_d": context.trajectory.q_ddot,
-                **desired_and_feedforward(context, self.use_ff)}
+        return {
+            "lam": self.lam,
+            "kd": self.kd,
+            "gamma": self.gamma,
+            "dt": context.dt,
+            "a_hat": np.repeat(self.a0, 4),
+            "q_ddot_d": context.trajectory.q_ddot,
+            **desired_and_feedforward(context, self.use_ff),
+        }
 
     @staticmethod
     def law(k, t, q, q_dot, tau, p, s, tab, sig):

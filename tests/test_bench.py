@@ -6,14 +6,26 @@ import sys
 
 
 def test_bench_quick_json():
-    proc = subprocess.run([sys.executable, "-m", "veloce_mj.cli", "bench", "--quick", "--json"],
-                          capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, "-m", "veloce_mj.cli", "bench", "--quick", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr
     report = json.loads(proc.stdout)
     assert report["quick"] is True and len(report["scenarios"]) >= 2
     for row in report["scenarios"]:
-        for key in ("name", "bare_us_per_step", "closed_loop_us_per_step", "ratio",
-                    "realtime_factor", "share_physics", "share_logging", "peak_rss_mb"):
+        for key in (
+            "name",
+            "bare_us_per_step",
+            "closed_loop_us_per_step",
+            "ratio",
+            "realtime_factor",
+            "share_physics",
+            "share_logging",
+            "peak_rss_mb",
+        ):
             assert key in row and row[key] == row[key]  # present and not NaN
         assert row["status"] == "completed" and row["ratio"] > 0
         assert row["ratio_min"] <= row["ratio"] <= row["ratio_max"]

@@ -19,9 +19,14 @@ from veloce_mj.simulation import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 needs_numba = pytest.mark.skipif(not HAVE_NUMBA, reason="numba disabled (VELOCE_NO_NUMBA)")
-PLANT = {"plant.position_noise": 2e-5, "plant.velocity_noise": 1e-3, "plant.encoder_ppr": 5000,
-         "plant.torque_limit": 6.0, "plant.payload.schedule": [[0.6, 2.0], [1.2, 0.0]],
-         "seed": 3}
+PLANT = {
+    "plant.position_noise": 2e-5,
+    "plant.velocity_noise": 1e-3,
+    "plant.encoder_ppr": 5000,
+    "plant.torque_limit": 6.0,
+    "plant.payload.schedule": [[0.6, 2.0], [1.2, 0.0]],
+    "seed": 3,
+}
 
 
 def run_both(s):
@@ -84,7 +89,8 @@ def test_mujoco_reset_is_a_divergence_with_outputs_kept():
     """A plant so light that MuJoCo resets the state (NaN/Inf in qacc): the tick clock and
     data.time disagree, the run stops as diverged, keeps the rows up to the fault."""
     s = sc.load(ROOT / "scenarios/pd_ff.toml").with_overrides(
-        {"plant.mass_scale": 1e-3, "duration": 1.0})
+        {"plant.mass_scale": 1e-3, "duration": 1.0}
+    )
     r = simulate(s)
     assert r.status == "diverged"
     assert "reset" in r.message and "BADQACC" in r.message
@@ -93,8 +99,14 @@ def test_mujoco_reset_is_a_divergence_with_outputs_kept():
 
 
 def _subprocess(code: str, env: dict) -> dict:
-    out = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], cwd=ROOT, env=env,
-                         capture_output=True, text=True, timeout=600)
+    out = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert out.returncode == 0, out.stderr[-3000:]
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -134,8 +146,10 @@ def test_compiled_path_under_bounds_checking_and_cached_across_processes(tmp_pat
     second = _subprocess(RUN_ALL_LAWS, env)
     assert first["hits"] == 0 and second["hits"] >= 3
     assert second["seconds"] < first["seconds"]
-    checked = _subprocess(RUN_ALL_LAWS, {**env, "NUMBA_BOUNDSCHECK": "1",
-                                         "VELOCE_CACHE_DIR": str(tmp_path / "checked")})
+    checked = _subprocess(
+        RUN_ALL_LAWS,
+        {**env, "NUMBA_BOUNDSCHECK": "1", "VELOCE_CACHE_DIR": str(tmp_path / "checked")},
+    )
     assert checked["torques"] == first["torques"]
 
 

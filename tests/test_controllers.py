@@ -84,12 +84,28 @@ def l1_on_zero_trajectory(dt: float, **params) -> L1FeedForward:
     return c
 
 
-def _linear_run(gamma, theta_true, sigma_true, dt=1e-4, n=20000, theta_max=2.0, sigma_max=2.0,
-                r0=(0.5, -0.3, 0.2, 0.1), adaptation_order=1.0):
+def _linear_run(
+    gamma,
+    theta_true,
+    sigma_true,
+    dt=1e-4,
+    n=20000,
+    theta_max=2.0,
+    sigma_max=2.0,
+    r0=(0.5, -0.3, 0.2, 0.1),
+    adaptation_order=1.0,
+):
     """L1 core on the linear plant r' = A_m r + Gamma_ad - (theta ||r_t|| + sigma)."""
     a_m = np.full(4, -8.0)
-    core = l1_on_zero_trajectory(dt, a_m=-8.0, k=3000.0, gamma=gamma, theta_max=theta_max,
-                                 sigma_max=sigma_max, adaptation_order=adaptation_order)
+    core = l1_on_zero_trajectory(
+        dt,
+        a_m=-8.0,
+        k=3000.0,
+        gamma=gamma,
+        theta_max=theta_max,
+        sigma_max=sigma_max,
+        adaptation_order=adaptation_order,
+    )
     r = np.array(r0, dtype=float)
     ea = np.exp(a_m * dt)
     eb = np.expm1(a_m * dt) / a_m
@@ -113,8 +129,9 @@ def test_l1_predictor_error_bound_eq_3_33(gamma):
     worst, th, sg, core = _linear_run(gamma, theta, sigma)
     # eq 3.33 for the pair (theta, sigma): ||r_tilde|| <= sqrt(theta_max / (lambda_min(P) gamma))
     # with theta_max = 4 (max|theta|^2 + max|sigma|^2) over the projection sets
-    bound = math.sqrt(4 * (core.theta_set.radius ** 2 + core.sigma_set.radius ** 2)
-                      / (1.0 / 16.0 * gamma))
+    bound = math.sqrt(
+        4 * (core.theta_set.radius**2 + core.sigma_set.radius**2) / (1.0 / 16.0 * gamma)
+    )
     assert 0 < worst <= bound
     assert th <= core.theta_set.radius * (1 + 1e-12)
     assert sg <= core.sigma_set.radius * (1 + 1e-12)
@@ -123,8 +140,9 @@ def test_l1_predictor_error_bound_eq_3_33(gamma):
 def test_l1_core_estimates_stay_in_the_set_when_projection_acts():
     theta = np.full(4, 3.0)  # far outside the bound 0.5: projection must act
     for order in (1.0, 0.75):
-        _, th, sg, core = _linear_run(1e6, theta, theta, n=5000, theta_max=0.5, sigma_max=0.5,
-                                      adaptation_order=order)
+        _, th, sg, core = _linear_run(
+            1e6, theta, theta, n=5000, theta_max=0.5, sigma_max=0.5, adaptation_order=order
+        )
         assert th <= core.theta_set.radius * (1 + 1e-12)
         assert sg <= core.sigma_set.radius * (1 + 1e-12)
         assert sg > 0.9 * core.sigma_set.radius  # it did press against the boundary
@@ -140,8 +158,9 @@ def test_l1_core_stable_at_coarse_periods():
 # --------------------------------------------------------------------------- closed loop
 
 
-@pytest.mark.parametrize("name", ["mrac_pd_io", "mrac_pd_fo", "l1_ff_io", "l1_ff_fo_adaptation",
-                                  "l1_ff_fo_filter"])
+@pytest.mark.parametrize(
+    "name", ["mrac_pd_io", "mrac_pd_fo", "l1_ff_io", "l1_ff_fo_adaptation", "l1_ff_fo_filter"]
+)
 def test_controller_stabilizes_its_nominal_scenario(name):
     res = run(name, duration=2.0)
     assert res.status == "completed", res.message
@@ -189,9 +208,14 @@ def _deviation(name, key, values, **base):
     return out
 
 
-@pytest.mark.parametrize("name, key, beta", [("mrac_pd_io", "order", 0.8),
-                                             ("l1_ff_io", "adaptation_order", 0.75),
-                                             ("l1_ff_io", "filter_order", 0.55)])
+@pytest.mark.parametrize(
+    "name, key, beta",
+    [
+        ("mrac_pd_io", "order", 0.8),
+        ("l1_ff_io", "adaptation_order", 0.75),
+        ("l1_ff_io", "filter_order", 0.55),
+    ],
+)
 def test_fo_variant_differs_and_tends_to_io(name, key, beta):
     """RMS joint-trajectory difference from the integer-order twin for beta -> 1.
 
@@ -245,27 +269,30 @@ def test_reference_model_step_response():
 # --------------------------------------------------------------------------- validation
 
 
-@pytest.mark.parametrize("name, params, match", [
-    ("mrac_pd", {"kp": -1.0}, "kp"),
-    ("mrac_pd", {"gamma2": -5.0}, "gamma2"),
-    ("mrac_pd", {"delta": -0.7}, "Hurwitz"),
-    ("mrac_pd", {"omega0": 0.0}, "omega0"),
-    ("mrac_pd", {"epsilon": 0.0}, "epsilon"),
-    ("mrac_pd", {"order": 1.5}, "order"),
-    ("l1_ff", {"a_m": 8.0}, "Hurwitz"),
-    ("l1_ff", {"a_m": [-8.0, -8.0, 0.0, -8.0]}, "Hurwitz"),
-    ("l1_ff", {"lam": -40.0}, "Lambda"),
-    ("l1_ff", {"gamma": -1e6}, "gamma"),
-    ("l1_ff", {"k": -3000.0}, "K"),
-    ("l1_ff", {"theta_max": -30.0}, "theta_max"),
-    ("l1_ff", {"filter_num": [40.0], "filter_den": [1.0, 50.0]}, r"C\(0\) = 1"),
-    ("l1_ff", {"filter_num": [1.0, 50.0], "filter_den": [1.0, 50.0]}, "strictly proper"),
-    ("l1_ff", {"filter_num": [-50.0], "filter_den": [1.0, -50.0]}, "Hurwitz"),
-    ("l1_ff", {"filter_cutoff": -50.0}, "filter_cutoff"),
-    ("l1_ff", {"filter_order": 0.0}, "filter_order"),
-    ("l1_ff", {"adaptation_order": 2.0}, "adaptation_order"),
-    ("l1_ff", {"norm": "sup"}, "norm"),
-])
+@pytest.mark.parametrize(
+    "name, params, match",
+    [
+        ("mrac_pd", {"kp": -1.0}, "kp"),
+        ("mrac_pd", {"gamma2": -5.0}, "gamma2"),
+        ("mrac_pd", {"delta": -0.7}, "Hurwitz"),
+        ("mrac_pd", {"omega0": 0.0}, "omega0"),
+        ("mrac_pd", {"epsilon": 0.0}, "epsilon"),
+        ("mrac_pd", {"order": 1.5}, "order"),
+        ("l1_ff", {"a_m": 8.0}, "Hurwitz"),
+        ("l1_ff", {"a_m": [-8.0, -8.0, 0.0, -8.0]}, "Hurwitz"),
+        ("l1_ff", {"lam": -40.0}, "Lambda"),
+        ("l1_ff", {"gamma": -1e6}, "gamma"),
+        ("l1_ff", {"k": -3000.0}, "K"),
+        ("l1_ff", {"theta_max": -30.0}, "theta_max"),
+        ("l1_ff", {"filter_num": [40.0], "filter_den": [1.0, 50.0]}, r"C\(0\) = 1"),
+        ("l1_ff", {"filter_num": [1.0, 50.0], "filter_den": [1.0, 50.0]}, "strictly proper"),
+        ("l1_ff", {"filter_num": [-50.0], "filter_den": [1.0, -50.0]}, "Hurwitz"),
+        ("l1_ff", {"filter_cutoff": -50.0}, "filter_cutoff"),
+        ("l1_ff", {"filter_order": 0.0}, "filter_order"),
+        ("l1_ff", {"adaptation_order": 2.0}, "adaptation_order"),
+        ("l1_ff", {"norm": "sup"}, "norm"),
+    ],
+)
 def test_parameter_validation(name, params, match):
     with pytest.raises(ParameterError, match=match):
         ctl.create(name, params)
@@ -293,9 +320,19 @@ def test_general_filter_equals_first_order():
 
 
 def test_every_thesis_scenario_loads():
-    names = ["mrac_pd_io", "mrac_pd_fo", "mrac_pd_io_payload", "mrac_pd_fo_payload", "l1_ff_io",
-             "l1_ff_fo_adaptation", "l1_ff_fo_filter", "l1_ff_io_payload",
-             "l1_ff_fo_adaptation_payload", "l1_ff_fo_filter_payload", "single_move_mrac"]
+    names = [
+        "mrac_pd_io",
+        "mrac_pd_fo",
+        "mrac_pd_io_payload",
+        "mrac_pd_fo_payload",
+        "l1_ff_io",
+        "l1_ff_fo_adaptation",
+        "l1_ff_fo_filter",
+        "l1_ff_io_payload",
+        "l1_ff_fo_adaptation_payload",
+        "l1_ff_fo_filter_payload",
+        "single_move_mrac",
+    ]
     for n in names:
         s = scenario.load(SCEN / f"{n}.toml")
         ctl.create(s["controller"]["name"], s["controller"]["params"])

@@ -79,8 +79,17 @@ def test_cost_rejects_unknown_parameter():
 def tuned(tmp_path_factory):
     """A 2-particle x 2-iteration PSO on 0.6 s of PD-FF over the process pool."""
     out = tmp_path_factory.mktemp("tune")
-    res = tuning.tune(PD_FF, PARAMS, BOUNDS, config=SMALL, seed=SEED, workers=2, out=out,
-                      duration=SHORT, verify=True)
+    res = tuning.tune(
+        PD_FF,
+        PARAMS,
+        BOUNDS,
+        config=SMALL,
+        seed=SEED,
+        workers=2,
+        out=out,
+        duration=SHORT,
+        verify=True,
+    )
     return res, out
 
 
@@ -95,8 +104,10 @@ def test_pso_lowers_J_from_its_start(tuned):
     s = load(res.scenario_path)
     assert s.name == "pd_ff_tuned"
     assert {k: s["controller"]["params"][k] for k in PARAMS} == res.best
-    assert tuning.ScenarioCost(s, PARAMS, duration=SHORT)(
-        np.array([res.best[k] for k in PARAMS])) == res.best_cost
+    assert (
+        tuning.ScenarioCost(s, PARAMS, duration=SHORT)(np.array([res.best[k] for k in PARAMS]))
+        == res.best_cost
+    )
     assert res.verified_cost is not None and math.isfinite(res.verified_cost)
     assert res.plot_path.stat().st_size > 0
     rows = list(csv.DictReader((out / "evaluations.csv").open()))
@@ -108,29 +119,49 @@ def test_pso_lowers_J_from_its_start(tuned):
 def test_resume_continues_where_it_stopped(tuned, tmp_path):
     full, _ = tuned
     one = pso.PSOConfig(n_particles=2, n_iterations=1)
-    first = tuning.tune(PD_FF, PARAMS, BOUNDS, config=one, seed=SEED, workers=1, out=tmp_path,
-                        duration=SHORT)
+    first = tuning.tune(
+        PD_FF, PARAMS, BOUNDS, config=one, seed=SEED, workers=1, out=tmp_path, duration=SHORT
+    )
     assert first.n_iterations == 1 and first.history == full.history[:1]
     # Parameters, bounds and duration come from the checkpoint's metadata.
-    resumed = tuning.tune(PD_FF, config=None, workers=1, out=tmp_path, resume=True,
-                          n_iterations=2)
+    resumed = tuning.tune(PD_FF, config=None, workers=1, out=tmp_path, resume=True, n_iterations=2)
     assert resumed.n_iterations == 2 and resumed.n_evaluations == 4
     assert resumed.history == full.history  # same seed: the same search as in one go
     assert resumed.best == full.best and resumed.best_cost == full.best_cost
     rows = list(csv.DictReader((tmp_path / "evaluations.csv").open()))
     assert [int(r["iteration"]) for r in rows] == [1, 1, 2, 2]
     with pytest.raises(ParameterError, match="bounds"):
-        tuning.tune(PD_FF, PARAMS, [(1.0, 2.0), (1.0, 2.0)], workers=1, out=tmp_path,
-                    resume=True)
+        tuning.tune(PD_FF, PARAMS, [(1.0, 2.0), (1.0, 2.0)], workers=1, out=tmp_path, resume=True)
 
 
 def test_tune_cli_writes_a_valid_scenario(monkeypatch, tmp_path, capsys):
     out = tmp_path / "cli"
-    rc = _veloce(monkeypatch, [
-        "tune", str(PD_FF), "--params", "kp,kd", "--bounds", "100:3000,1:40",
-        "--particles", "2", "--iterations", "1", "--seed", "1", "--duration", "0.3",
-        "--workers", "1", "--out", str(out), "--no-verify",
-        "--set", "simulation.record_every=2"])
+    rc = _veloce(
+        monkeypatch,
+        [
+            "tune",
+            str(PD_FF),
+            "--params",
+            "kp,kd",
+            "--bounds",
+            "100:3000,1:40",
+            "--particles",
+            "2",
+            "--iterations",
+            "1",
+            "--seed",
+            "1",
+            "--duration",
+            "0.3",
+            "--workers",
+            "1",
+            "--out",
+            str(out),
+            "--no-verify",
+            "--set",
+            "simulation.record_every=2",
+        ],
+    )
     assert rc == 0
     captured = capsys.readouterr()
     assert "iteration 1/1" in captured.err and "best J" in captured.err
@@ -142,8 +173,13 @@ def test_tune_cli_writes_a_valid_scenario(monkeypatch, tmp_path, capsys):
     assert s["simulation"]["record_every"] == 1
     assert path.read_text().startswith("# Tuned by `veloce tune`")
     # Bad input: one line, exit 2.
-    assert _veloce(monkeypatch, ["tune", str(PD_FF), "--params", "kp,kd",
-                                 "--bounds", "5:1,1:2", "--out", str(out)]) == 2
+    assert (
+        _veloce(
+            monkeypatch,
+            ["tune", str(PD_FF), "--params", "kp,kd", "--bounds", "5:1,1:2", "--out", str(out)],
+        )
+        == 2
+    )
     assert "lo < hi" in capsys.readouterr().err
 
 
@@ -154,14 +190,19 @@ def test_tuned_scenario_text_keeps_the_layout():
     data = tomllib.loads(out)
     assert data["controller"]["params"] == {"kp": 1234.5, "kd": 4.0}
     assert data["name"] == "pd_ff_tuned" and "# PD with Pinocchio" in out
-    table = 'name = "x"\n[controller]\nname = "pd_ff"\n[controller.params]\nkp = 1.0\n' \
-            '[trajectory]\nname = "appendix6"\n'
+    table = (
+        'name = "x"\n[controller]\nname = "pd_ff"\n[controller.params]\nkp = 1.0\n'
+        '[trajectory]\nname = "appendix6"\n'
+    )
     data = tomllib.loads(tuning.tuned_scenario_text(table, {"kp": 3.0, "kd": 2.0}))
     assert data["controller"]["params"] == {"kp": 3.0, "kd": 2.0}
     dotted = 'name = "x"\ncontroller.name = "pd_ff"\ntrajectory = { name = "appendix6" }\n'
     data = tomllib.loads(tuning.tuned_scenario_text(dotted, {"kp": 3.0}))  # regenerated
-    assert data == {"name": "x_tuned", "controller": {"name": "pd_ff", "params": {"kp": 3.0}},
-                    "trajectory": {"name": "appendix6"}}
+    assert data == {
+        "name": "x_tuned",
+        "controller": {"name": "pd_ff", "params": {"kp": 3.0}},
+        "trajectory": {"name": "appendix6"},
+    }
 
 
 def test_cma_es_alternative_resumes_exactly(tmp_path):
@@ -171,8 +212,13 @@ def test_cma_es_alternative_resumes_exactly(tmp_path):
     full = tuning.cma_minimize(ev, [(-5, 5)] * 3, config=cfg, seed=1)
     assert full.best_cost < 1e-4
     ck = tmp_path / "cma.pkl"
-    tuning.cma_minimize(ev, [(-5, 5)] * 3, config=pso.PSOConfig(n_particles=8, n_iterations=15),
-                        seed=1, checkpoint=ck)
+    tuning.cma_minimize(
+        ev,
+        [(-5, 5)] * 3,
+        config=pso.PSOConfig(n_particles=8, n_iterations=15),
+        seed=1,
+        checkpoint=ck,
+    )
     resumed = tuning.cma_resume(ck, ev, n_iterations=40)
     np.testing.assert_array_equal(resumed.history, full.history)
 
@@ -199,8 +245,10 @@ duration = 0.3
 
 
 def _rows(path: Path) -> dict[str, dict]:
-    return {r["run_id"]: {k: v for k, v in r.items() if k != "wall_time_s"}
-            for r in sweep.read_rows(path)}
+    return {
+        r["run_id"]: {k: v for k, v in r.items() if k != "wall_time_s"}
+        for r in sweep.read_rows(path)
+    }
 
 
 @pytest.fixture(scope="module")
@@ -216,7 +264,11 @@ def test_sweep_table_has_one_row_per_run(process_sweep):
     rows = sweep.read_rows(res.csv_path)
     assert len(rows) == 4 and len({r["run_id"] for r in rows}) == 4
     assert {(r["plant.payload.mass"], r["seed"]) for r in rows} == {
-        ("0.0", "0"), ("0.0", "1"), ("5.0", "0"), ("5.0", "1")}
+        ("0.0", "0"),
+        ("0.0", "1"),
+        ("5.0", "0"),
+        ("5.0", "1"),
+    }
     assert all(r["status"] == "completed" and float(r["J"]) > 0 for r in rows)
     heavy = [float(r["rmse_cartesian_mm"]) for r in rows if r["plant.payload.mass"] == "5.0"]
     light = [float(r["rmse_cartesian_mm"]) for r in rows if r["plant.payload.mass"] == "0.0"]
@@ -248,11 +300,12 @@ def test_sweep_rows_equal_across_backends(process_sweep, tmp_path):
 
 def test_sweep_spec_errors(tmp_path):
     bad = tmp_path / "bad.toml"
-    bad.write_text(f'[campaign]\nbase = {json.dumps(str(PD_FF))}\n[grid]\n'
-                   '"plant.payload.mass" = [0.0, 12.0]\n')
+    bad.write_text(
+        f'[campaign]\nbase = {json.dumps(str(PD_FF))}\n[grid]\n"plant.payload.mass" = [0.0, 12.0]\n'
+    )
     with pytest.raises(ScenarioError, match="plant.payload.mass"):
         sweep.load_spec(bad)
-    bad.write_text(f'[campaign]\nbase = {json.dumps(str(PD_FF))}\nwhat = 1\n')
+    bad.write_text(f"[campaign]\nbase = {json.dumps(str(PD_FF))}\nwhat = 1\n")
     with pytest.raises(ScenarioError, match="campaign.what"):
         sweep.load_spec(bad)
 
@@ -263,8 +316,13 @@ def test_shipped_sweep_spec_and_cli_dry_run(monkeypatch, capsys):
     assert len(runs) == 60 and len({r.run_id for r in runs}) == 60
     masses = {r.overrides["plant.payload.mass"] for r in runs}
     assert min(masses) == 0.0 and max(masses) == 10.0
-    assert _veloce(monkeypatch, ["sweep", str(ROOT / "scenarios" / "sweeps" /
-                                             "payload_sweep.toml"), "--dry-run"]) == 0
+    assert (
+        _veloce(
+            monkeypatch,
+            ["sweep", str(ROOT / "scenarios" / "sweeps" / "payload_sweep.toml"), "--dry-run"],
+        )
+        == 0
+    )
     assert "60 runs" in capsys.readouterr().out
 
 
@@ -335,13 +393,28 @@ def test_check_trajectory_reports_distance_to_singularity():
 
 
 def test_workspace_cli(monkeypatch, tmp_path, capsys):
-    rc = _veloce(monkeypatch, ["workspace", "--step", "0.1", "--json", "--trajectory",
-                               "single_move", "--out", str(tmp_path)])
+    rc = _veloce(
+        monkeypatch,
+        [
+            "workspace",
+            "--step",
+            "0.1",
+            "--json",
+            "--trajectory",
+            "single_move",
+            "--out",
+            str(tmp_path),
+        ],
+    )
     assert rc == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["trajectory"]["reachable"] is True
     assert summary["trajectory"]["min_abs_det_Jx"] > 1e-3
     assert {Path(p).name for p in summary["plots"]} == {
-        "workspace_reachability.png", "workspace_det_jx.png", "workspace_det_jq.png",
-        "workspace_cond_j.png", "workspace_internal.png"}
+        "workspace_reachability.png",
+        "workspace_det_jx.png",
+        "workspace_det_jq.png",
+        "workspace_cond_j.png",
+        "workspace_internal.png",
+    }
     assert (tmp_path / "workspace.npz").exists() and (tmp_path / "workspace.json").exists()

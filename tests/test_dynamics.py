@@ -56,8 +56,9 @@ def _rel_fro(A, B):
 def _mass_derivatives(dyn, q, h=1e-5):
     """dM/dq_k (n, 4, 4, 4) [.., k] by central differences of the reduced M (FK inside)."""
     n = len(q)
-    shifts = np.concatenate([q[:, None, :] + s * h * np.eye(4)[None] for s in (1.0, -1.0)],
-                            axis=1).reshape(-1, 4)
+    shifts = np.concatenate(
+        [q[:, None, :] + s * h * np.eye(4)[None] for s in (1.0, -1.0)], axis=1
+    ).reshape(-1, 4)
     M = dyn.mass_batch(shifts).reshape(n, 2, 4, 4, 4)  # (n, sign, k, i, j)
     return np.moveaxis((M[:, 0] - M[:, 1]) / (2 * h), 1, -1)
 
@@ -101,8 +102,9 @@ def test_constraint_jacobian_matches_pinocchio_getConstraintsJacobian(pin_dyn):
         J_local = pin.getConstraintsJacobian(m, d, pin_dyn.constraint_models, cdatas)
         for c in range(8):
             R1 = cdatas[c].oMc1.rotation
-            np.testing.assert_allclose(J_local[3 * c:3 * c + 3], R1.T @ Jw[k, 3 * c:3 * c + 3],
-                                       atol=1e-12, rtol=0)
+            np.testing.assert_allclose(
+                J_local[3 * c : 3 * c + 3], R1.T @ Jw[k, 3 * c : 3 * c + 3], atol=1e-12, rtol=0
+            )
             assert np.linalg.norm(cdatas[c].oMc1.translation - cdatas[c].oMc2.translation) < 1e-12
         assert np.abs(J_local @ Phi[k]).max() < 1e-10
 
@@ -151,8 +153,10 @@ def test_constraint_drift_matches_finite_difference(pin_dyn):
         pin.forwardKinematics(m, d, Q[k], V[k], np.zeros(m.nv))
         pin.updateFramePlacements(m, d)
         for c, (f1, f2) in enumerate(pin_dyn.frames):
-            gamma[k, 3 * c:3 * c + 3] = (pin.getFrameClassicalAcceleration(m, d, f1, LWA).linear
-                                         - pin.getFrameClassicalAcceleration(m, d, f2, LWA).linear)
+            gamma[k, 3 * c : 3 * c + 3] = (
+                pin.getFrameClassicalAcceleration(m, d, f1, LWA).linear
+                - pin.getFrameClassicalAcceleration(m, d, f2, LWA).linear
+            )
     a0 = passive_acceleration(P, gamma, pin_dyn.layout)
     Pp, _ = pin_dyn.velocity_maps(q + h * qd)
     Pm, _ = pin_dyn.velocity_maps(q - h * qd)
@@ -175,14 +179,16 @@ def test_pinocchio_vs_mujoco_gravity_and_bias(pin_dyn, mj_dyn):
     """G (1e-12 N m) and C q_dot (1e-10 relative) agree between the engines."""
     X, q = _poses(10, 2)
     qd = np.random.default_rng(2).normal(size=(10, 4))
-    np.testing.assert_allclose(pin_dyn.gravity_batch(q, X), mj_dyn.gravity_batch(q, X),
-                               atol=1e-12, rtol=0)
+    np.testing.assert_allclose(
+        pin_dyn.gravity_batch(q, X), mj_dyn.gravity_batch(q, X), atol=1e-12, rtol=0
+    )
     cp, cm = pin_dyn.coriolis_batch(q, qd, X), mj_dyn.coriolis_batch(q, qd, X)
     assert np.abs(cp - cm).max() < 1e-10 * np.abs(cm).max()
 
 
-@pytest.mark.parametrize("X", [[0.1, -0.05, -0.62, 0.015], [-0.15, 0.15, -0.70, -0.02],
-                               [0.0, 0.0, -0.65, 0.0]])
+@pytest.mark.parametrize(
+    "X", [[0.1, -0.05, -0.62, 0.015], [-0.15, 0.15, -0.70, -0.02], [0.0, 0.0, -0.65, 0.0]]
+)
 def test_gravity_vs_mujoco_static_holding_torque(vm, pin_dyn, mj_dyn, models, X):
     """Hold a pose in the MuJoCo simulation with a joint PD (Kp 600, Kd 4) for 1.5 s, read the
     actuator force once settled (|qvel| < 1e-9): Pinocchio's, MuJoCo's and the corrected
@@ -217,12 +223,16 @@ def test_inverse_dynamics_consistent_with_M_C_G(models, name):
     qd, qdd = rng.normal(size=(5, 4)), 20 * rng.normal(size=(5, 4))
     tau = dyn.inverse_batch(q, qd, qdd, X)
     C = dyn.coriolis_matrix_batch(q, qd, X)
-    ref = (np.einsum("nij,nj->ni", dyn.mass_batch(q, X), qdd) + np.einsum("nij,nj->ni", C, qd)
-           + dyn.gravity_batch(q, X))
+    ref = (
+        np.einsum("nij,nj->ni", dyn.mass_batch(q, X), qdd)
+        + np.einsum("nij,nj->ni", C, qd)
+        + dyn.gravity_batch(q, X)
+    )
     scale = np.abs(ref).max()
     assert np.abs(tau - ref).max() < 1e-10 * scale
-    np.testing.assert_allclose(np.einsum("nij,nj->ni", C, qd), dyn.coriolis_batch(q, qd, X),
-                               atol=1e-12 * scale, rtol=0)
+    np.testing.assert_allclose(
+        np.einsum("nij,nj->ni", C, qd), dyn.coriolis_batch(q, qd, X), atol=1e-12 * scale, rtol=0
+    )
     one = dyn.inverse(q[0], qd[0], qdd[0])
     assert one.shape == (4,)
     assert np.abs(one - ref[0]).max() < 1e-9 * scale
@@ -294,14 +304,20 @@ def test_corrected_analytical_vs_lumped_rod_mujoco(tmp_path, models):
     qd, qdd = rng.normal(size=(10, 4)), 20 * rng.normal(size=(10, 4))
     assert _rel_fro(corrected.mass_batch(q, X), lumped.mass_batch(q, X)).max() < 1e-5
     G_ref = lumped.gravity_batch(q, X)
-    assert (np.linalg.norm(corrected.gravity_batch(q, X) - G_ref, axis=1)
-            < 1e-5 * np.linalg.norm(G_ref, axis=1)).all()
+    assert (
+        np.linalg.norm(corrected.gravity_batch(q, X) - G_ref, axis=1)
+        < 1e-5 * np.linalg.norm(G_ref, axis=1)
+    ).all()
     c_ref = lumped.coriolis_batch(q, qd, X)
-    assert (np.linalg.norm(corrected.coriolis_batch(q, qd, X) - c_ref, axis=1)
-            < 1e-5 * np.linalg.norm(c_ref, axis=1)).all()
+    assert (
+        np.linalg.norm(corrected.coriolis_batch(q, qd, X) - c_ref, axis=1)
+        < 1e-5 * np.linalg.norm(c_ref, axis=1)
+    ).all()
     t_ref = lumped.inverse_batch(q, qd, qdd, X)
-    assert (np.linalg.norm(corrected.inverse_batch(q, qd, qdd, X) - t_ref, axis=1)
-            < 1e-5 * np.linalg.norm(t_ref, axis=1)).all()
+    assert (
+        np.linalg.norm(corrected.inverse_batch(q, qd, qdd, X) - t_ref, axis=1)
+        < 1e-5 * np.linalg.norm(t_ref, axis=1)
+    ).all()
     # ... while the real (distributed) rods differ by several percent (rod inertia).
     assert _rel_fro(corrected.mass_batch(q, X), models["pinocchio"].mass_batch(q, X)).max() > 0.02
 
@@ -340,12 +356,14 @@ def test_thesis_variant_reproduces_printed_formulas_on_hand_computed_pose():
     # The numbers (computed once with the lines above):
     np.testing.assert_allclose(q, [-0.351182923611, -0.307463181886] * 2, atol=1e-11)
     np.testing.assert_allclose(G_expected, [1.444407320005, 0.801104058471] * 2, atol=1e-11)
-    np.testing.assert_allclose(np.diag(M_expected), [0.03379741363952, 0.02526132641938] * 2,
-                               atol=1e-13)
+    np.testing.assert_allclose(
+        np.diag(M_expected), [0.03379741363952, 0.02526132641938] * 2, atol=1e-13
+    )
     thesis = AnalyticalDynamics("thesis")
     assert thesis.Ml_Ga == pytest.approx(0.08568, abs=1e-15)
-    np.testing.assert_allclose(thesis.M_p, np.diag([0.582, 0.582, 0.582, 7.6e-5 / 0.06]),
-                               rtol=1e-14)
+    np.testing.assert_allclose(
+        thesis.M_p, np.diag([0.582, 0.582, 0.582, 7.6e-5 / 0.06]), rtol=1e-14
+    )
     np.testing.assert_allclose(thesis.M(q), M_expected, atol=1e-10, rtol=0)
     np.testing.assert_allclose(thesis.G(q), G_expected, atol=1e-10, rtol=0)
 
@@ -403,8 +421,11 @@ def test_compare_reports_pairs_forward_check_and_files(tmp_path, models):
 
     result = cmp.compare("single_move", period=0.2, duration=0.4, models=models)
     s = result.summary
-    assert set(s["pairs"]) == {"thesis_vs_pinocchio", "corrected_vs_pinocchio",
-                               "pinocchio_vs_mujoco"}
+    assert set(s["pairs"]) == {
+        "thesis_vs_pinocchio",
+        "corrected_vs_pinocchio",
+        "pinocchio_vs_mujoco",
+    }
     pm = s["pairs"]["pinocchio_vs_mujoco"]
     assert pm["M_rel_frobenius_max"] < 1e-8 and pm["torque_abs_max_Nm"] < 1e-9
     assert pm["G_abs_max_Nm"] < 1e-12
@@ -477,9 +498,22 @@ def _parser():
 
 def test_cli_compare_and_bound_json(tmp_path, capsys):
     parser = _parser()
-    args = parser.parse_args(["dynamics", "compare", "--trajectory", "single_move", "--period",
-                              "0.2", "--duration", "0.2", "--no-forward", "--out",
-                              str(tmp_path / "c"), "--json"])
+    args = parser.parse_args(
+        [
+            "dynamics",
+            "compare",
+            "--trajectory",
+            "single_move",
+            "--period",
+            "0.2",
+            "--duration",
+            "0.2",
+            "--no-forward",
+            "--out",
+            str(tmp_path / "c"),
+            "--json",
+        ]
+    )
     assert args.handler(args) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["pairs"]["pinocchio_vs_mujoco"]["M_rel_frobenius_max"] < 1e-8
@@ -492,8 +526,9 @@ def test_cli_compare_and_bound_json(tmp_path, capsys):
 
 def test_cli_bad_input_raises_veloce_error(tmp_path):
     parser = _parser()
-    args = parser.parse_args(["dynamics", "compare", "--trajectory", "nope", "--out",
-                              str(tmp_path)])
+    args = parser.parse_args(
+        ["dynamics", "compare", "--trajectory", "nope", "--out", str(tmp_path)]
+    )
     with pytest.raises(VeloceError):
         args.handler(args)
     args = parser.parse_args(["dynamics", "compare", "--period", "-1", "--out", str(tmp_path)])

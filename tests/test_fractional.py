@@ -72,8 +72,11 @@ def _table41(kind, beta, y=Y_DB, omega_max=None):
 
 def _phase_vs_target(approx, w):
     """Phase error (deg) against the fractional function the rational one fits."""
-    target = approx.fractional_response(w) if hasattr(approx, "fractional_response") \
+    target = (
+        approx.fractional_response(w)
+        if hasattr(approx, "fractional_response")
         else approx.exact_response(w)
+    )
     return np.degrees(np.angle(approx.frequency_response(w) / target))
 
 
@@ -154,15 +157,19 @@ def test_gain_conventions():
     so = charef_second_order(0.75, 100.0, 0.9, 1.0, 1e6)
     assert so.dc_gain == pytest.approx(1.0, rel=1e-12)
     it = charef_integrator(0.8, 1.0, 1e-3, 3000.0)
-    assert it.dc_gain == pytest.approx(it.omega_c ** -0.8, rel=1e-12)
+    assert it.dc_gain == pytest.approx(it.omega_c**-0.8, rel=1e-12)
     # inside the band |H| follows omega^-beta: at 1 rad/s within the ripple (0.15 dB)
     assert abs(it.error_db(np.array([1.0]))[0]) < 0.15
 
 
 def test_frequency_response_matches_scipy_freqs_zpk():
     w = _grid(1e-3, 1e6, 400)
-    for a in (charef_integrator(0.8, 1.0, 1e-2, 1e5), charef_second_order(0.25, 100, 0.9, 1, 1e6),
-              charef_second_order(0.8, 100, 0.3, 1, 1e6), oustaloup(0.5, 1e-2, 1e4, 10)):
+    for a in (
+        charef_integrator(0.8, 1.0, 1e-2, 1e5),
+        charef_second_order(0.25, 100, 0.9, 1, 1e6),
+        charef_second_order(0.8, 100, 0.3, 1, 1e6),
+        oustaloup(0.5, 1e-2, 1e4, 10),
+    ):
         _, h = signal.freqs_zpk(a.zeros, a.poles, a.gain, w)
         np.testing.assert_allclose(a.frequency_response(w), h, rtol=1e-10)
 
@@ -184,14 +191,21 @@ def test_second_order_cases_and_beta_half():
     # beta = 0.5: exactly (1 + s/wn) / (s^2/wn^2 + 2 sqrt(xi) s/wn + 1)
     w = _grid(1e-1, 1e5, 50)
     s = 1j * w / 100
-    np.testing.assert_allclose(half.frequency_response(w),
-                               (1 + s) / (s**2 + 2 * math.sqrt(0.9) * s + 1), rtol=1e-12)
+    np.testing.assert_allclose(
+        half.frequency_response(w), (1 + s) / (s**2 + 2 * math.sqrt(0.9) * s + 1), rtol=1e-12
+    )
     # continuity: just below and above 0.5 the approximation tends to the beta = 0.5 one
     for b in (0.4999, 0.5001):
         near = charef_second_order(b, 100, 0.9, 1, 1e6)
         assert near.n_pairs == 0
-        assert np.max(np.abs(20 * np.log10(np.abs(near.frequency_response(w)
-                                                    / half.frequency_response(w))))) < 0.01
+        assert (
+            np.max(
+                np.abs(
+                    20 * np.log10(np.abs(near.frequency_response(w) / half.frequency_response(w)))
+                )
+            )
+            < 0.01
+        )
     # xi = 1: the double root cancels the (1 + s/wn) zero; beta = 0.5 is then exact 1/(1+s/wn)
     one = charef_second_order(0.5, 100, 1.0, 1, 1e6)
     assert one.n_sections == 1 and one.n_zeros == 0
@@ -221,7 +235,7 @@ def test_oustaloup_accuracy_and_agreement_with_charef(beta):
     # Oustaloup itself (1.5 pairs per decade): 0.05 dB, 5 deg over its inner band
     assert np.max(np.abs(ous.error_db(w))) <= 0.05
     assert np.max(np.abs(ous.error_deg(w))) <= 5.0
-    assert ous.dc_gain == pytest.approx(1e-3 ** -beta, rel=1e-10)
+    assert ous.dc_gain == pytest.approx(1e-3**-beta, rel=1e-10)
     cha = charef_integrator(beta, Y_DB, 1e-3, 1e5)
     # the two independent approximations agree within the sum of their ripples
     for lo, hi, deg in ((1e-1, 1e3, 1.0), (1e-2, 1e4, 5.0)):
@@ -255,8 +269,9 @@ def test_beta_to_one_tends_to_integer_integrator():
     # pole sits y dB above the asymptote and for beta -> 1 no zero follows inside the band
     lim = charef_integrator(0.99999, Y_DB, 1e-3, 1e4)
     assert lim.n_sections == 1
-    np.testing.assert_allclose(np.abs(lim.frequency_response(w) * 1j * w), 10 ** (Y_DB / 20),
-                               rtol=1e-3)
+    np.testing.assert_allclose(
+        np.abs(lim.frequency_response(w) * 1j * w), 10 ** (Y_DB / 20), rtol=1e-3
+    )
 
 
 def test_approximations_are_immutable():
@@ -273,10 +288,12 @@ def test_approximations_are_immutable():
 # --------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("beta", [0.0, 1.0, -0.2, 1.5, float("nan"), "x"])
 def test_beta_outside_open_unit_interval_raises(beta):
-    for make in (lambda: charef_integrator(beta, 1, 1e-3, 1e3),
-                 lambda: charef_first_order(beta, 10, 1, 1e3),
-                 lambda: charef_second_order(beta, 10, 0.9, 1, 1e3),
-                 lambda: oustaloup(beta, 1e-3, 1e3, 5)):
+    for make in (
+        lambda: charef_integrator(beta, 1, 1e-3, 1e3),
+        lambda: charef_first_order(beta, 10, 1, 1e3),
+        lambda: charef_second_order(beta, 10, 0.9, 1, 1e3),
+        lambda: oustaloup(beta, 1e-3, 1e3, 5),
+    ):
         with pytest.raises(FractionalOrderError, match="beta"):
             make()
 
@@ -397,13 +414,17 @@ def _cascade_state_space(approx):
     return signal.StateSpace(A, B, approx.gain * C, approx.gain * D)
 
 
-@pytest.mark.parametrize("approx", [
-    charef_integrator(0.8, 1.0, 1e-1, 1e3),
-    charef_first_order(0.55, 37.0, 1.0, 3000.0),
-    charef_second_order(0.25, 100.0, 0.9, 1.0, 3000.0),
-    charef_second_order(0.75, 100.0, 0.3, 1.0, 3000.0),
-    oustaloup(0.5, 1e-1, 1e3, 8),
-], ids=["integrator", "first", "second-case1", "second-case2", "oustaloup"])
+@pytest.mark.parametrize(
+    "approx",
+    [
+        charef_integrator(0.8, 1.0, 1e-1, 1e3),
+        charef_first_order(0.55, 37.0, 1.0, 3000.0),
+        charef_second_order(0.25, 100.0, 0.9, 1.0, 3000.0),
+        charef_second_order(0.75, 100.0, 0.3, 1.0, 3000.0),
+        oustaloup(0.5, 1e-1, 1e3, 8),
+    ],
+    ids=["integrator", "first", "second-case1", "second-case2", "oustaloup"],
+)
 def test_streaming_filter_equals_scipy_lsim(approx):
     dt = 1e-3
     rng = np.random.default_rng(4)
@@ -447,8 +468,9 @@ def test_grunwald_letnikov_against_closed_forms():
     # order 0 is the identity; order 1 is the backward difference
     np.testing.assert_allclose(grunwald_letnikov(t**2, 0.0, h), t**2, atol=1e-12)
     # (the FFT convolution's rounding is absolute: 1e-12 of the peak)
-    np.testing.assert_allclose(grunwald_letnikov(t**2, 1.0, h)[1:], np.diff(t**2) / h,
-                               rtol=1e-9, atol=1e-12 * 2.0)
+    np.testing.assert_allclose(
+        grunwald_letnikov(t**2, 1.0, h)[1:], np.diff(t**2) / h, rtol=1e-9, atol=1e-12 * 2.0
+    )
     # 2-D input: time along axis 0, channels independent
     two = grunwald_letnikov(np.stack([np.ones(t.size), t], axis=1), -0.8, h)
     np.testing.assert_allclose(two[:, 0], s, rtol=1e-12, atol=1e-15)
@@ -469,7 +491,7 @@ def test_multichannel_equals_channel_by_channel(backend):
     y = np.array([multi.step(row).copy() for row in u])
     for ch in range(8):
         single = FractionalFilter(a, 1e-3, 1, backend=backend)
-        ys = np.array([single.step(u[k, ch:ch + 1])[0] for k in range(u.shape[0])])
+        ys = np.array([single.step(u[k, ch : ch + 1])[0] for k in range(u.shape[0])])
         np.testing.assert_allclose(y[:, ch], ys, rtol=1e-14, atol=1e-14)
 
 
@@ -525,8 +547,14 @@ def test_numpy_default_when_numba_is_not_importable():
     """)
     env = dict(os.environ)
     env.pop("VELOCE_NO_NUMBA", None)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env=env, check=True, timeout=60).stdout.split()
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+        timeout=60,
+    ).stdout.split()
     assert out[:2] == ["False", "numpy"]
     f = FractionalFilter(charef_integrator(0.8, 1.0, 1e-3, 3000.0), 1e-3, 2, backend="numpy")
     y = [f.step(np.array([1.0, -2.0])).copy() for _ in range(50)][-1]
@@ -599,9 +627,16 @@ def test_cli_bode_writes_the_thesis_figures(tmp_path, capsys):
     args = _parser().parse_args(["fractional", "bode", "--out", str(tmp_path)])
     assert args.handler(args) == 0
     names = sorted(p.name for p in tmp_path.glob("*.png"))
-    assert names == sorted(["fig4_2_omega_max.png", "fig4_3_y.png", "fig4_4a_first_order.png",
-                            "fig4_4b_second_order.png", "fig4_4c_integrator.png",
-                            "fig6_8_fo_filter.png"])
+    assert names == sorted(
+        [
+            "fig4_2_omega_max.png",
+            "fig4_3_y.png",
+            "fig4_4a_first_order.png",
+            "fig4_4b_second_order.png",
+            "fig4_4c_integrator.png",
+            "fig6_8_fo_filter.png",
+        ]
+    )
     assert all((tmp_path / n).stat().st_size > 10_000 for n in names)
     assert "Fig 6.8" in capsys.readouterr().out
 
@@ -612,8 +647,11 @@ def test_cli_step_prints_error_and_rejects_coarse_dt(tmp_path, capsys):
     assert args.handler(args) == 0
     text = capsys.readouterr().out
     assert (tmp_path / "integrator_step_beta0.8.png").exists()
-    errors = [float(line.split("=")[-2].split("%")[0]) for line in text.splitlines()
-              if "max relative error" in line]
+    errors = [
+        float(line.split("=")[-2].split("%")[0])
+        for line in text.splitlines()
+        if "max relative error" in line
+    ]
     assert len(errors) == 2 and all(e < 0.5 for e in errors)
     bad = parser.parse_args(["fractional", "step", "--out", str(tmp_path), "--dt", "1e-2"])
     with pytest.raises(SamplingError):

@@ -23,8 +23,13 @@ pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="numba disabled (VELOCE_N
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 # plant effects; the payload table is replaced whole (the payload scenarios' own mass/toggle
 # settings cannot be combined with a schedule), i.e. "plant.payload.schedule" = [[0.4, 2.0]]
-PLANT = {"plant.position_noise": 2e-5, "plant.velocity_noise": 1e-3, "plant.encoder_ppr": 5000,
-         "plant.payload": {"schedule": [[0.4, 2.0]]}, "seed": 3}
+PLANT = {
+    "plant.position_noise": 2e-5,
+    "plant.velocity_noise": 1e-3,
+    "plant.encoder_ppr": 5000,
+    "plant.payload": {"schedule": [[0.4, 2.0]]},
+    "seed": 3,
+}
 
 
 def _adaptive_scenarios():
@@ -50,15 +55,21 @@ def assert_same_run(s):
         np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-15, err_msg=name)
     assert list(fast.signals) == list(ref.signals)
     for name in ref.signals:
-        np.testing.assert_allclose(fast.signals[name], ref.signals[name], rtol=1e-12,
-                                   atol=1e-15, err_msg=name)
+        np.testing.assert_allclose(
+            fast.signals[name], ref.signals[name], rtol=1e-12, atol=1e-15, err_msg=name
+        )
     return ref, fast
 
 
 def test_every_adaptive_scenario_is_covered():
     names = {p.stem for p in ADAPTIVE}
-    assert {"mrac_pd_io", "mrac_pd_fo", "l1_ff_io", "l1_ff_fo_adaptation",
-            "l1_ff_fo_filter"} <= names
+    assert {
+        "mrac_pd_io",
+        "mrac_pd_fo",
+        "l1_ff_io",
+        "l1_ff_fo_adaptation",
+        "l1_ff_fo_filter",
+    } <= names
     assert len(ADAPTIVE) >= 11
 
 
@@ -68,27 +79,49 @@ def test_compiled_equals_interpreted(path, extra):
     assert_same_run(sc.load(path).with_overrides({"duration": 1.0, **extra}))
 
 
-@pytest.mark.parametrize("overrides", [
-    # MRAC at another control period, with a model-matching reading (k_c, theta_0 != 0)
-    {"simulation.control_period": 5e-4, "controller.params.command_gain": 2.0,
-     "controller.params.theta1_0": 0.5, "controller.params.theta2_0": 3.0},
-    {"simulation.control_period": 5e-4, "controller.params.order": 0.6,
-     "controller.params.epsilon": [2e-4, 5e-5]},
-], ids=["io-0.5ms", "fo-0.5ms"])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        # MRAC at another control period, with a model-matching reading (k_c, theta_0 != 0)
+        {
+            "simulation.control_period": 5e-4,
+            "controller.params.command_gain": 2.0,
+            "controller.params.theta1_0": 0.5,
+            "controller.params.theta2_0": 3.0,
+        },
+        {
+            "simulation.control_period": 5e-4,
+            "controller.params.order": 0.6,
+            "controller.params.epsilon": [2e-4, 5e-5],
+        },
+    ],
+    ids=["io-0.5ms", "fo-0.5ms"],
+)
 def test_mrac_kernel_other_settings(overrides):
     s = sc.load(SCENARIOS / "mrac_pd_io.toml")
     assert_same_run(s.with_overrides({"duration": 0.6, **PLANT, **overrides}))
 
 
-@pytest.mark.parametrize("overrides", [
-    # a general rational C(s) (second order, unit DC gain)
-    {"controller.params.filter_num": [2500.0], "controller.params.filter_den": [1.0, 70.0, 2500.0]},
-    {"controller.params.norm": "instantaneous"},
-    # FO adaptation and FO filter together, tight projection bounds (projection active)
-    {"controller.params.adaptation_order": 0.8, "controller.params.filter_order": 0.6,
-     "controller.params.theta_max": 0.05, "controller.params.sigma_max": 0.5},
-    {"controller.params.theta_max": 0.05, "controller.params.sigma_max": 0.5},
-], ids=["rational", "instantaneous", "fo-both-projected", "io-projected"])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        # a general rational C(s) (second order, unit DC gain)
+        {
+            "controller.params.filter_num": [2500.0],
+            "controller.params.filter_den": [1.0, 70.0, 2500.0],
+        },
+        {"controller.params.norm": "instantaneous"},
+        # FO adaptation and FO filter together, tight projection bounds (projection active)
+        {
+            "controller.params.adaptation_order": 0.8,
+            "controller.params.filter_order": 0.6,
+            "controller.params.theta_max": 0.05,
+            "controller.params.sigma_max": 0.5,
+        },
+        {"controller.params.theta_max": 0.05, "controller.params.sigma_max": 0.5},
+    ],
+    ids=["rational", "instantaneous", "fo-both-projected", "io-projected"],
+)
 def test_l1_kernel_other_settings(overrides):
     s = sc.load(SCENARIOS / "l1_ff_io.toml")
     ref, _ = assert_same_run(s.with_overrides({"duration": 0.4, **PLANT, **overrides}))

@@ -67,10 +67,22 @@ def test_jacobians_against_finite_differences_of_residual():
     q = k.ik(X)
     Jx, Jq = k.jacobians(X, q)
     eps = 1e-7
-    dfdX = np.stack([(k.constraint_residual(X + eps * e, q) - k.constraint_residual(X - eps * e, q))
-                     / (2 * eps) for e in np.eye(4)], 1)
-    dfdq = np.stack([(k.constraint_residual(X, q + eps * e) - k.constraint_residual(X, q - eps * e))
-                     / (2 * eps) for e in np.eye(4)], 1)
+    dfdX = np.stack(
+        [
+            (k.constraint_residual(X + eps * e, q) - k.constraint_residual(X - eps * e, q))
+            / (2 * eps)
+            for e in np.eye(4)
+        ],
+        1,
+    )
+    dfdq = np.stack(
+        [
+            (k.constraint_residual(X, q + eps * e) - k.constraint_residual(X, q - eps * e))
+            / (2 * eps)
+            for e in np.eye(4)
+        ],
+        1,
+    )
     np.testing.assert_allclose(dfdX, 2 * Jx, atol=1e-9)
     np.testing.assert_allclose(dfdq, -2 * Jq, atol=1e-9)
 

@@ -75,7 +75,7 @@ def test_feedthrough_adds_its_magnitude():
 def test_stiff_interlaced_network_equals_dc_gain():
     # Charef-like interlaced real poles/zeros over 10 decades (1e-3 .. 1e7 rad/s): an RC
     # (Foster) network, whose impulse response is positive, so the L1 norm is the DC gain.
-    ratio = 10 ** 0.25
+    ratio = 10**0.25
     poles = -1e-3 * ratio ** np.arange(0, 41, 2)
     zeros = -1e-3 * ratio ** np.arange(1, 40, 2)
     gain = np.prod(-poles) / np.prod(-zeros)  # unit DC gain
@@ -170,8 +170,12 @@ def test_cli_eq_6_16_and_options(veloce, capsys):
     assert veloce("l1", "check", "--thesis-eq616", "--L", "1", "--json") == 0
     out = json.loads(capsys.readouterr().out)
     assert out["l1_norm"] == pytest.approx(0.7091, abs=1e-4)
-    assert veloce("l1", "check", "--am", "-8", "--b", "1", "--filter-pole", "1e4",
-                  "--L", "1", "--json") == 0
+    assert (
+        veloce(
+            "l1", "check", "--am", "-8", "--b", "1", "--filter-pole", "1e4", "--L", "1", "--json"
+        )
+        == 0
+    )
     assert json.loads(capsys.readouterr().out)["satisfied"] is True
     assert veloce("l1", "check") == 0
     text = capsys.readouterr().out

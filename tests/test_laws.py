@@ -105,13 +105,14 @@ def test_slotine_li_law_and_adaptation_closed_form():
     np.testing.assert_allclose(a[0], np.broadcast_to(a0, (4, 3)), rtol=0, atol=0)
     np.testing.assert_allclose(sig["s"], s, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(sig["tau_pd"], -kd * s, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(sig["tau_adaptive"], np.sum(Y * a, axis=-1), rtol=1e-12,
-                               atol=1e-12)
-    np.testing.assert_allclose(tau, ctx.feedforward + np.sum(Y * a, axis=-1) - kd * s,
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(sig["tau_adaptive"], np.sum(Y * a, axis=-1), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        tau, ctx.feedforward + np.sum(Y * a, axis=-1) - kd * s, rtol=1e-12, atol=1e-12
+    )
     # a_hat[k+1] = a_hat[k] - h gamma Y s
-    np.testing.assert_allclose(a[1:] - a[:-1], -dt * gamma * Y[:-1] * s[:-1, :, None],
-                               rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(
+        a[1:] - a[:-1], -dt * gamma * Y[:-1] * s[:-1, :, None], rtol=1e-9, atol=1e-15
+    )
 
 
 def test_slotine_li_without_adaptation_is_pd_ff():
@@ -122,9 +123,16 @@ def test_slotine_li_without_adaptation_is_pd_ff():
 
 
 # --------------------------------------------------------------------------- MRAC-PD
-MRAC = {"kp": [490.0, 400.0, 300.0, 200.0], "kd": [16.0, 12.0, 8.0, 4.0],
-        "gamma1": [12e3, 10e3, 8e3, 6e3], "gamma2": [8e3, 7e3, 6e3, 5e3], "omega0": 150.0,
-        "delta": 0.6, "epsilon": [2e-4, 5e-5], "command_gain": [1.0, 2.0, 3.0, 4.0]}
+MRAC = {
+    "kp": [490.0, 400.0, 300.0, 200.0],
+    "kd": [16.0, 12.0, 8.0, 4.0],
+    "gamma1": [12e3, 10e3, 8e3, 6e3],
+    "gamma2": [8e3, 7e3, 6e3, 5e3],
+    "omega0": 150.0,
+    "delta": 0.6,
+    "epsilon": [2e-4, 5e-5],
+    "command_gain": [1.0, 2.0, 3.0, 4.0],
+}
 
 
 def test_mrac_reference_model_is_g_m_with_a_linear_input():
@@ -134,8 +142,9 @@ def test_mrac_reference_model_is_g_m_with_a_linear_input():
     _, _, _, sig = drive(MracPD(**MRAC), ctx)
     tr = ctx.trajectory
     w0, d = MRAC["omega0"], MRAC["delta"]
-    sys_m = signal.StateSpace([[0, 1], [-w0**2, -2 * d * w0]], [[0], [w0**2]], [[1, 0], [0, 1]],
-                              [[0], [0]])
+    sys_m = signal.StateSpace(
+        [[0, 1], [-(w0**2), -2 * d * w0]], [[0], [w0**2]], [[1, 0], [0, 1]], [[0], [0]]
+    )
     for j in range(4):
         _, y, _ = signal.lsim(sys_m, tr.q[:, j], tr.t, X0=[tr.q[0, j], tr.q_dot[0, j]])
         np.testing.assert_allclose(sig["q_m"][:, j], y[:, 0], rtol=0, atol=1e-9)
@@ -201,8 +210,7 @@ def test_mrac_fractional_adaptation_is_the_fractional_integral_eqs_5_6_5_7():
         late = slice(100, None)  # t >= 0.1 s: well inside the approximation's band
         scale = np.abs(ref[late]).max(axis=0)
         assert np.all(scale > 0)
-        np.testing.assert_allclose((th - th0)[late] / scale, ref[late] / scale, rtol=0,
-                                   atol=0.03)
+        np.testing.assert_allclose((th - th0)[late] / scale, ref[late] / scale, rtol=0, atol=0.03)
 
 
 # --------------------------------------------------------------------------- FO kernel
@@ -230,9 +238,15 @@ def test_modal_step_kernel_with_complex_modes_and_feed_through():
 
 
 # --------------------------------------------------------------------------- L1-FF
-L1 = {"lam": [40.0, 30.0, 20.0, 10.0], "a_m": [-8.0, -6.0, -4.0, -2.0], "gamma": 5e4,
-      "q": [1.0, 2.0, 0.5, 1.5], "k": [3000.0, 2000.0, 1000.0, 500.0], "theta_max": 30.0,
-      "sigma_max": 30.0}
+L1 = {
+    "lam": [40.0, 30.0, 20.0, 10.0],
+    "a_m": [-8.0, -6.0, -4.0, -2.0],
+    "gamma": 5e4,
+    "q": [1.0, 2.0, 0.5, 1.5],
+    "k": [3000.0, 2000.0, 1000.0, 500.0],
+    "theta_max": 30.0,
+    "sigma_max": 30.0,
+}
 
 
 def _l1_p(params):
@@ -246,8 +260,9 @@ def test_l1_filtered_error_control_law_and_norm_eqs_6_2_6_3_6_7():
     r = (qd - tr.q_dot) + np.asarray(L1["lam"]) * (q - tr.q)
     np.testing.assert_allclose(sig["r"], r, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(sig["tau_pd"], np.asarray(L1["a_m"]) * r, rtol=1e-12)
-    np.testing.assert_allclose(tau, sig["tau_pd"] + sig["tau_adaptive"] + ctx.feedforward,
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        tau, sig["tau_pd"] + sig["tau_adaptive"] + ctx.feedforward, rtol=1e-12, atol=1e-12
+    )
     running = np.maximum.accumulate(np.abs(r).max(axis=1))
     np.testing.assert_allclose(sig["r_norm"][:, 0], running, rtol=0, atol=0)
     _, _, _, inst = drive(L1FeedForward(**L1, norm="instantaneous"), ctx, noise=2e-3)
@@ -285,24 +300,28 @@ def test_l1_integer_adaptation_and_first_order_filter_eqs_6_10_6_11():
     np.testing.assert_array_equal(th[0], 0.0)
     y = P * sig["r_tilde"]
     assert np.abs(y).max() > 0
-    np.testing.assert_allclose(th[1:] - th[:-1], dt * L1["gamma"] * y[:-1] * n[:-1],
-                               rtol=1e-9, atol=1e-16)
-    np.testing.assert_allclose(sg[1:] - sg[:-1], dt * L1["gamma"] * y[:-1], rtol=1e-9,
-                               atol=1e-16)
+    np.testing.assert_allclose(
+        th[1:] - th[:-1], dt * L1["gamma"] * y[:-1] * n[:-1], rtol=1e-9, atol=1e-16
+    )
+    np.testing.assert_allclose(sg[1:] - sg[:-1], dt * L1["gamma"] * y[:-1], rtol=1e-9, atol=1e-16)
     np.testing.assert_allclose(sig["eta_hat"], th * n + sg, rtol=1e-12, atol=1e-16)
     a = math.exp(-60.0 * dt)  # C(s) = 60/(s + 60), exact ZOH
     np.testing.assert_array_equal(sig["tau_adaptive"][0], 0.0)
-    np.testing.assert_allclose(sig["tau_adaptive"][1:],
-                               a * sig["tau_adaptive"][:-1] + (1 - a) * sig["eta_hat"][:-1],
-                               rtol=1e-9, atol=1e-16)
+    np.testing.assert_allclose(
+        sig["tau_adaptive"][1:],
+        a * sig["tau_adaptive"][:-1] + (1 - a) * sig["eta_hat"][:-1],
+        rtol=1e-9,
+        atol=1e-16,
+    )
 
 
 def test_l1_projection_keeps_the_estimates_in_the_set():
     dt = 1e-3
     ctx = context(300, dt, seed=11)
     bounds = {"theta_hat": 1e-3, "sigma_hat": 3e-3}  # distinct: each set has its own bound
-    _, _, _, sig = drive(L1FeedForward(**{**L1, "gamma": 1e7, "theta_max": 1e-3,
-                                          "sigma_max": 3e-3}), ctx, noise=2e-2)
+    _, _, _, sig = drive(
+        L1FeedForward(**{**L1, "gamma": 1e7, "theta_max": 1e-3, "sigma_max": 3e-3}), ctx, noise=2e-2
+    )
     for name, bound in bounds.items():
         radius = bound * math.sqrt(1.1)
         norms = np.linalg.norm(sig[name], axis=1)
@@ -327,8 +346,9 @@ def test_projection_operator_closed_form_appendix_4(scale):
         for y in (0.01 * scale * (u + 0.3 * rng.normal(size=4)), 5 * scale * u):
             radial = u * (u @ y)
             expect = y - f * radial if u @ y > 0 else y
-            np.testing.assert_allclose(ps.proj(theta, y), expect, rtol=1e-12,
-                                       atol=4e-15 * np.linalg.norm(y))  # cancellation at f=1
+            np.testing.assert_allclose(
+                ps.proj(theta, y), expect, rtol=1e-12, atol=4e-15 * np.linalg.norm(y)
+            )  # cancellation at f=1
         inward = -0.2 * scale * u
         np.testing.assert_array_equal(ps.proj(theta, inward), inward)
     inside = 0.9 * scale * u
@@ -341,11 +361,14 @@ def test_projection_operator_closed_form_appendix_4(scale):
 def test_l1_fractional_adaptation_is_the_fractional_integral_eqs_6_12_6_13():
     dt, alpha = 1e-3, 0.75
     ctx = context(400, dt, seed=12)
-    _, _, _, sig = drive(L1FeedForward(**L1, adaptation_order=alpha, y_db=0.1), ctx,
-                         noise=2e-3, smooth=True)
+    _, _, _, sig = drive(
+        L1FeedForward(**L1, adaptation_order=alpha, y_db=0.1), ctx, noise=2e-3, smooth=True
+    )
     y = _l1_p(L1) * sig["r_tilde"]
-    for est, rate in ((sig["theta_hat"], L1["gamma"] * y * sig["r_norm"]),
-                      (sig["sigma_hat"], L1["gamma"] * y)):
+    for est, rate in (
+        (sig["theta_hat"], L1["gamma"] * y * sig["r_norm"]),
+        (sig["sigma_hat"], L1["gamma"] * y),
+    ):
         ref = fractional_integral_of_held(rate, dt, alpha)
         late = slice(100, None)
         scale = np.abs(ref[late]).max(axis=0)

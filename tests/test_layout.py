@@ -30,20 +30,30 @@ def law_reading_nothing(k, t, q, q_dot, tau, p, s, tab, sig):
     pass
 
 
-@pytest.mark.parametrize("layout, law, match", [
-    (Layout(signals=(Field("x", ()),)), None, r"'bad': signals field 'x': needs a shape"),
-    (Layout(signals=(Field("x", (2, 2)),)), None, r"signals field 'x': signals are 1-D"),
-    (Layout(params=(vector("x"),), state=(vector("x"),)), None,
-     r"state field 'x': name already used in params"),
-    (Layout(state=(vector("x"), vector("x"))), None, r"state field 'x': name already used"),
-    (Layout(params=(Field("x", (4,), dtype="int"),)), None, r"params field 'x': dtype"),
-    (Layout(params=(Field("x", (-1,)),)), None, r"params field 'x': bad size -1"),
-    (Layout(params=(vector("kp"),)), law_reading_gain,
-     r"'bad': law reads p.gain, but params declares no field 'gain'"),
-])
+@pytest.mark.parametrize(
+    "layout, law, match",
+    [
+        (Layout(signals=(Field("x", ()),)), None, r"'bad': signals field 'x': needs a shape"),
+        (Layout(signals=(Field("x", (2, 2)),)), None, r"signals field 'x': signals are 1-D"),
+        (
+            Layout(params=(vector("x"),), state=(vector("x"),)),
+            None,
+            r"state field 'x': name already used in params",
+        ),
+        (Layout(state=(vector("x"), vector("x"))), None, r"state field 'x': name already used"),
+        (Layout(params=(Field("x", (4,), dtype="int"),)), None, r"params field 'x': dtype"),
+        (Layout(params=(Field("x", (-1,)),)), None, r"params field 'x': bad size -1"),
+        (
+            Layout(params=(vector("kp"),)),
+            law_reading_gain,
+            r"'bad': law reads p.gain, but params declares no field 'gain'",
+        ),
+    ],
+)
 def test_inconsistent_declarations_are_refused_at_registration(layout, law, match):
-    cls = type("Bad", (Controller,), {"layout": layout,
-                                      "law": staticmethod(law or law_reading_nothing)})
+    cls = type(
+        "Bad", (Controller,), {"layout": layout, "law": staticmethod(law or law_reading_nothing)}
+    )
     with pytest.raises(ControllerDefinitionError, match=match):
         register("bad")(cls)
 
@@ -55,15 +65,16 @@ def test_a_class_without_law_is_refused():
 
 def _context(n=3, dt=1e-3):
     z = np.zeros((n, 4))
-    return ControlContext(trajectory=Trajectory(np.arange(n) * dt, z, z, z, z, z, z, z, 1.0),
-                          dt=dt)
+    return ControlContext(trajectory=Trajectory(np.arange(n) * dt, z, z, z, z, z, z, z, 1.0), dt=dt)
 
 
 class Sized(Controller):
-    layout = Layout(params=(Field("a", ("m",), "1", "complex"), scalar("c", "s")),
-                    state=(Field("x", (2, "m"), dtype="complex"),),
-                    table=(vector("row", "rad", 3),),
-                    signals=(vector("out", "N m"), vector("extra", "1", 2)))
+    layout = Layout(
+        params=(Field("a", ("m",), "1", "complex"), scalar("c", "s")),
+        state=(Field("x", (2, "m"), dtype="complex"),),
+        table=(vector("row", "rad", 3),),
+        signals=(vector("out", "N m"), vector("extra", "1", 2)),
+    )
 
     def __init__(self, values):
         self.values = values
@@ -91,12 +102,15 @@ def test_build_resolves_named_sizes_and_lays_signals_out_contiguously():
     assert c0.s.x.shape == (2, 0)
 
 
-@pytest.mark.parametrize("values, match", [
-    ({"c": 1.0}, r"size 'm' of field 'a' is not given"),
-    ({"m": 2, "c": [1.0, 2.0]}, r"params field 'c' has shape \(1,\), got a value of shape"),
-    ({"m": 2, "nope": 3}, r"setup gave nope, which its layout does not declare"),
-    ({"m": 2, "row": np.ones((3, 4))}, r"table field 'row' has shape \(3, 3\)"),
-])
+@pytest.mark.parametrize(
+    "values, match",
+    [
+        ({"c": 1.0}, r"size 'm' of field 'a' is not given"),
+        ({"m": 2, "c": [1.0, 2.0]}, r"params field 'c' has shape \(1,\), got a value of shape"),
+        ({"m": 2, "nope": 3}, r"setup gave nope, which its layout does not declare"),
+        ({"m": 2, "row": np.ones((3, 4))}, r"table field 'row' has shape \(3, 3\)"),
+    ],
+)
 def test_bad_setup_values_are_refused(values, match):
     with pytest.raises(ControllerDefinitionError, match=match):
         Sized(values).reset(_context())
@@ -108,35 +122,49 @@ EXAMPLE = ROOT / "examples" / "plain_pd.py"
 
 def test_guide_shows_the_example_file_verbatim():
     text = GUIDE.read_text()
-    block = re.search(r"<!-- example: examples/plain_pd.py -->\n```python\n(.*?)```", text,
-                      re.S)
+    block = re.search(r"<!-- example: examples/plain_pd.py -->\n```python\n(.*?)```", text, re.S)
     assert block and block.group(1) == EXAMPLE.read_text()
 
 
 def _cli(args, env_extra, cwd):
     env = {**os.environ, **env_extra}
-    return subprocess.run([sys.executable, "-m", "veloce_mj.cli", *args], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "veloce_mj.cli", *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
 
 
 def test_guide_example_runs_compiled_from_a_plugin_file(tmp_path):
     """VELOCE_PLUGINS=examples/plain_pd.py: the guide's PD runs through the CLI, compiled, and
     equals PD-FF without feed-forward bit for bit (the same arithmetic)."""
     scen = tmp_path / "plain.toml"
-    scen.write_text('name = "plain"\nduration = 1.0\n[controller]\nname = "plain_pd"\n'
-                    'params = { kp = 600.0, kd = 4.0 }\n[trajectory]\nname = "appendix6"\n')
-    out = _cli(["run", str(scen), "--out", str(tmp_path / "run"), "--no-plots", "--no-mcap"],
-               {"VELOCE_PLUGINS": str(EXAMPLE)}, tmp_path)
+    scen.write_text(
+        'name = "plain"\nduration = 1.0\n[controller]\nname = "plain_pd"\n'
+        'params = { kp = 600.0, kd = 4.0 }\n[trajectory]\nname = "appendix6"\n'
+    )
+    out = _cli(
+        ["run", str(scen), "--out", str(tmp_path / "run"), "--no-plots", "--no-mcap"],
+        {"VELOCE_PLUGINS": str(EXAMPLE)},
+        tmp_path,
+    )
     assert out.returncode == 0, out.stderr
     res = np.load(tmp_path / "run" / "results.npz")
-    ref = simulate(sc.load(ROOT / "scenarios/pd_ff.toml").with_overrides(
-        {"duration": 1.0, "controller.params.feedforward": False}))
+    ref = simulate(
+        sc.load(ROOT / "scenarios/pd_ff.toml").with_overrides(
+            {"duration": 1.0, "controller.params.feedforward": False}
+        )
+    )
     np.testing.assert_array_equal(res["torque"], ref.torque)
 
 
 def test_an_inconsistent_plugin_is_one_line_and_exit_2(tmp_path):
     bad = tmp_path / "bad_ctl.py"
-    bad.write_text(textwrap.dedent('''
+    bad.write_text(
+        textwrap.dedent("""
         from veloce_mj.controller import Controller, register
         from veloce_mj.layout import Layout, vector
 
@@ -146,14 +174,21 @@ def test_an_inconsistent_plugin_is_one_line_and_exit_2(tmp_path):
             @staticmethod
             def law(k, t, q, q_dot, tau, p, s, tab, sig):
                 pass
-    '''))
-    out = _cli(["run", str(ROOT / "scenarios/pd_ff.toml"), "--out", str(tmp_path / "r")],
-               {"VELOCE_PLUGINS": str(bad)}, tmp_path)
+    """)
+    )
+    out = _cli(
+        ["run", str(ROOT / "scenarios/pd_ff.toml"), "--out", str(tmp_path / "r")],
+        {"VELOCE_PLUGINS": str(bad)},
+        tmp_path,
+    )
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "bad_ctl" in lines[0] and "'tau_pd'" in lines[0], out.stderr
-    missing = _cli(["run", str(ROOT / "scenarios/pd_ff.toml")],
-                   {"VELOCE_PLUGINS": str(tmp_path / "nope.py")}, tmp_path)
+    missing = _cli(
+        ["run", str(ROOT / "scenarios/pd_ff.toml")],
+        {"VELOCE_PLUGINS": str(tmp_path / "nope.py")},
+        tmp_path,
+    )
     assert missing.returncode == 2 and "nope.py" in missing.stderr
 
 
@@ -175,13 +210,20 @@ def test_a_law_numba_cannot_compile_is_one_clear_error():
             for j in range(4):
                 tau[j] = -unmarked_helper(q[j])
 
-    s = sc.validate({"name": "t", "controller": {"name": "pd_ff"},
-                     "trajectory": {"name": "appendix6"}, "duration": 0.01})
-    with pytest.raises(ControllerDefinitionError,
-                       match=r"'listy': its law does not compile.*unmarked_helper.*@veloce_mj"):
+    s = sc.validate(
+        {
+            "name": "t",
+            "controller": {"name": "pd_ff"},
+            "trajectory": {"name": "appendix6"},
+            "duration": 0.01,
+        }
+    )
+    with pytest.raises(
+        ControllerDefinitionError,
+        match=r"'listy': its law does not compile.*unmarked_helper.*@veloce_mj",
+    ):
         simulate(s, controller=Listy())
-    interpreted = simulate(s.with_overrides({"simulation.fast_path": False}),
-                           controller=Listy())
+    interpreted = simulate(s.with_overrides({"simulation.fast_path": False}), controller=Listy())
     assert interpreted.status == "completed"
 
 

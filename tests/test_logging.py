@@ -70,8 +70,13 @@ class TestPD(Controller):
         return self.tau
 
     def signals(self):
-        return {"tau_pd": self.pd, "tau_ff": self.ff, "tau_adaptive": self.ad,
-                "theta": self.theta, "gain": self.gain}
+        return {
+            "tau_pd": self.pd,
+            "tau_ff": self.ff,
+            "tau_adaptive": self.ad,
+            "theta": self.theta,
+            "gain": self.gain,
+        }
 
 
 def make_scenario(duration: float = 1.0, **overrides):
@@ -79,8 +84,11 @@ def make_scenario(duration: float = 1.0, **overrides):
     return s.with_overrides({"duration": duration, **overrides})
 
 
-PAYLOAD = {"plant.payload.mass": 2.0, "plant.payload.start": 0.2,
-           "plant.payload.toggle_period": 0.3}
+PAYLOAD = {
+    "plant.payload.mass": 2.0,
+    "plant.payload.start": 0.2,
+    "plant.payload.toggle_period": 0.3,
+}
 
 
 @pytest.fixture(scope="module")
@@ -150,8 +158,9 @@ def test_values_equal_the_engine_arrays(run, log):
     for j, a in enumerate("xyzs"):
         np.testing.assert_array_equal(cart[f"actual.{a}"], run.X[sel, j])
         np.testing.assert_array_equal(cart[f"desired.{a}"], run.X_d[sel, j])
-        np.testing.assert_allclose(cart[f"error_mm.{a}"], 1e3 * (run.X_d - run.X)[sel, j],
-                                   rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(
+            cart[f"error_mm.{a}"], 1e3 * (run.X_d - run.X)[sel, j], rtol=1e-12, atol=1e-15
+        )
     np.testing.assert_array_equal(data["/pose/actual"]["position"], run.X[sel, :3])
     np.testing.assert_array_equal(data["/pose/desired"]["position"], run.X_d[sel, :3])
     tq = data["/torques"]
@@ -199,8 +208,14 @@ def test_metadata_records(run, log):
 def test_scene_has_every_body_and_the_payload(log):
     _, data = log
     scene = data["/scene"]
-    bodies = {"base", *names.REAR_ARMS, *names.ROD_BODIES, names.LOWER_PLATE,
-              names.UPPER_PLATE, names.SCREW}
+    bodies = {
+        "base",
+        *names.REAR_ARMS,
+        *names.ROD_BODIES,
+        names.LOWER_PLATE,
+        names.UPPER_PLATE,
+        names.SCREW,
+    }
     first = scene["messages"][0]
     assert {e["id"] for e in first["entities"]} == bodies  # no payload at t = 0
     for e in first["entities"]:
@@ -229,8 +244,9 @@ def test_vectorized_encoding_matches_the_sdk_messages():
 
     def decoder(cls):
         sc = cls.get_schema()
-        return DecoderFactory().decoder_for("protobuf", Schema(id=1, name=sc.name,
-                                                                encoding=sc.encoding, data=sc.data))
+        return DecoderFactory().decoder_for(
+            "protobuf", Schema(id=1, name=sc.name, encoding=sc.encoding, data=sc.data)
+        )
 
     rng = np.random.default_rng(1)
     t_ns = np.array([0, 7, 999_999_999, 1_000_000_000, 12_345_678_901, 200 * 10**9])
@@ -239,29 +255,44 @@ def test_vectorized_encoding_matches_the_sdk_messages():
     vals[0] = 0.0  # zeros are written explicitly and still decode as zeros
     got = encode.encode_rows(encode.frame_transforms("base", frames), vals, t_ns)
     jvals = rng.standard_normal((len(t_ns), 12))
-    jgot = encode.encode_rows(encode.joint_states(["q1", "q2", "q3", "q4"], (2, 3, 5)), jvals,
-                              t_ns)
+    jgot = encode.encode_rows(encode.joint_states(["q1", "q2", "q3", "q4"], (2, 3, 5)), jvals, t_ns)
     pgot = encode.encode_rows(encode.pose_in_frame("base"), vals[:, :7], t_ns)
     dec_tf, dec_js = decoder(fm.FrameTransforms), decoder(fm.JointStates)
     dec_pose = decoder(fm.PoseInFrame)
     for i, t in enumerate(t_ns.tolist()):
         ts = fm.Timestamp(sec=t // 10**9, nsec=t % 10**9)
         v = vals[i].reshape(-1, 7).tolist()
-        ref = fm.FrameTransforms(transforms=[fm.FrameTransform(
-            timestamp=ts, parent_frame_id="base", child_frame_id=f,
-            translation=fm.Vector3(x=r[0], y=r[1], z=r[2]),
-            rotation=fm.Quaternion(x=r[3], y=r[4], z=r[5], w=r[6]))
-            for f, r in zip(frames, v, strict=True)])
+        ref = fm.FrameTransforms(
+            transforms=[
+                fm.FrameTransform(
+                    timestamp=ts,
+                    parent_frame_id="base",
+                    child_frame_id=f,
+                    translation=fm.Vector3(x=r[0], y=r[1], z=r[2]),
+                    rotation=fm.Quaternion(x=r[3], y=r[4], z=r[5], w=r[6]),
+                )
+                for f, r in zip(frames, v, strict=True)
+            ]
+        )
         assert dec_tf(got[i]) == dec_tf(ref.encode())
         jv = jvals[i].reshape(4, 3).tolist()
-        jref = fm.JointStates(timestamp=ts, joints=[
-            fm.JointState(name=n, position=a, velocity=b, effort=c)
-            for n, (a, b, c) in zip(["q1", "q2", "q3", "q4"], jv, strict=True)])
+        jref = fm.JointStates(
+            timestamp=ts,
+            joints=[
+                fm.JointState(name=n, position=a, velocity=b, effort=c)
+                for n, (a, b, c) in zip(["q1", "q2", "q3", "q4"], jv, strict=True)
+            ],
+        )
         assert dec_js(jgot[i]) == dec_js(jref.encode())
         p = vals[i, :7].tolist()
-        pref = fm.PoseInFrame(timestamp=ts, frame_id="base", pose=fm.Pose(
-            position=fm.Vector3(x=p[0], y=p[1], z=p[2]),
-            orientation=fm.Quaternion(x=p[3], y=p[4], z=p[5], w=p[6])))
+        pref = fm.PoseInFrame(
+            timestamp=ts,
+            frame_id="base",
+            pose=fm.Pose(
+                position=fm.Vector3(x=p[0], y=p[1], z=p[2]),
+                orientation=fm.Quaternion(x=p[3], y=p[4], z=p[5], w=p[6]),
+            ),
+        )
         assert dec_pose(pgot[i]) == dec_pose(pref.encode())
 
 
@@ -278,7 +309,8 @@ def test_numeric_messages_are_bytes_equal_to_the_protobuf_runtime():
     assert msg.fields == ["actual", "theta", "gain", "bad_name", "_9lives"]
     clash = NumericMessage("veloce.Clash", {"error_mm": ["x"], "errorMm": ["x"], "x": ["x"]})
     descriptor_pool.DescriptorPool().Add(  # nested type names kept unique: a valid schema
-        descriptor_pb2.FileDescriptorSet.FromString(clash.schema_data).file[0])
+        descriptor_pb2.FileDescriptorSet.FromString(clash.schema_data).file[0]
+    )
     assert field_name("a.b-c") == "a_b_c" and msg.width == 2 + 3 + 1 + 1 + 1
     pool = descriptor_pool.DescriptorPool()
     for f in descriptor_pb2.FileDescriptorSet.FromString(msg.schema_data).file:
@@ -295,10 +327,12 @@ def test_numeric_messages_are_bytes_equal_to_the_protobuf_runtime():
         ref.gain, ref.bad_name, ref._9lives.q1 = r[5], r[6], r[7]
         back = cls.FromString(data)
         np.testing.assert_array_equal(
-            [back.actual.x, back.actual.y, *back.theta, back.gain, back.bad_name,
-             back._9lives.q1], r)
+            [back.actual.x, back.actual.y, *back.theta, back.gain, back.bad_name, back._9lives.q1],
+            r,
+        )
         if np.all(r != 0):  # proto3 omits zeros the runtime holds; ours writes them
             assert data == ref.SerializeToString()
+
 
 # --------------------------------------------------------------------------- geometry
 
@@ -337,9 +371,11 @@ def test_transforms_follow_the_run(run, log, vm):
     tf = data["/tf"]
     frames = list(tf["child_frame_id"])
     sel = slice(None, None, EVERY)
-    ee = _apply(tf["translation"][:, frames.index(names.SCREW)],
-                tf["rotation"][:, frames.index(names.SCREW)],
-                vm.mj.site_pos[vm.mj.site(names.END_EFFECTOR_SITE).id])
+    ee = _apply(
+        tf["translation"][:, frames.index(names.SCREW)],
+        tf["rotation"][:, frames.index(names.SCREW)],
+        vm.mj.site_pos[vm.mj.site(names.END_EFFECTOR_SITE).id],
+    )
     np.testing.assert_allclose(ee, run.X[sel, :3], atol=1e-12)
     for j, arm in enumerate(names.REAR_ARMS):  # rotation about the arm's axis = q_j
         rot = tf["rotation"][:, frames.index(arm)]
@@ -389,8 +425,13 @@ def test_replay_from_topics_alone_matches_at_full_rate(tmp_path):
 
     cols = reader._columns_from_topics(read(path))
     for k in r.ARRAYS:
-        np.testing.assert_allclose(np.asarray(cols[k]).reshape(getattr(r, k).shape),
-                                   getattr(r, k), rtol=0, atol=1e-9 if k == "t" else 0, err_msg=k)
+        np.testing.assert_allclose(
+            np.asarray(cols[k]).reshape(getattr(r, k).shape),
+            getattr(r, k),
+            rtol=0,
+            atol=1e-9 if k == "t" else 0,
+            err_msg=k,
+        )
 
 
 def test_default_rate(run, tmp_path):
@@ -468,7 +509,7 @@ def test_a_log_cut_short_still_reads_up_to_the_cut(run, tmp_path):
     np.testing.assert_array_equal(data["/joint_states"]["position"], run.q[:n_js])
     back = result_from_log(cut)
     assert 0 < len(back.t) < len(run.t)
-    np.testing.assert_array_equal(back.X, run.X[:len(back.t)])
+    np.testing.assert_array_equal(back.X, run.X[: len(back.t)])
 
 
 def test_empty_and_nan_results_are_written(run, tmp_path):
@@ -538,8 +579,11 @@ def test_live_server_publishes_on_loopback():
     server = LiveServer(port=0, max_wall_hz=None)  # every row due at 50 Hz of sim time
     try:
         assert server.host == "127.0.0.1" and server.port > 0
-        with websockets.connect(f"ws://127.0.0.1:{server.port}", open_timeout=5,
-                                subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"]) as ws:
+        with websockets.connect(
+            f"ws://127.0.0.1:{server.port}",
+            open_timeout=5,
+            subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
+        ) as ws:
             channels = {}
             # /torques and /controller are advertised once the run gives its signals
             before_run = set(writer_mod.ROW_TOPICS) - {"/torques", "/controller"}
@@ -550,8 +594,16 @@ def test_live_server_publishes_on_loopback():
             assert channels["/tf"]["schemaName"] == "foxglove.FrameTransforms"
             assert "/record" not in channels
             wanted = ["/tf", "/cartesian", "/scene", "/health"]
-            ws.send(json.dumps({"op": "subscribe", "subscriptions": [
-                {"id": i, "channelId": channels[t]["id"]} for i, t in enumerate(wanted)]}))
+            ws.send(
+                json.dumps(
+                    {
+                        "op": "subscribe",
+                        "subscriptions": [
+                            {"id": i, "channelId": channels[t]["id"]} for i, t in enumerate(wanted)
+                        ],
+                    }
+                )
+            )
             assert server.wait_for_subscribers(set(wanted), timeout=5)
             got: list[bytes] = []
 
@@ -601,7 +653,8 @@ def _protobuf_decoder(channel: dict):
     for f in files.file:
         pool.Add(f)
     return message_factory.GetMessageClass(
-        pool.FindMessageTypeByName(channel["schemaName"])).FromString
+        pool.FindMessageTypeByName(channel["schemaName"])
+    ).FromString
 
 
 # --------------------------------------------------------------------------- benchmark
@@ -622,8 +675,18 @@ def test_bench_logging_reports_ratio_and_size():
     assert out["rows"] == 501 and out["log_every"] == 20
     assert out["ratio"] == pytest.approx(out["write_s"] / out["sim_s"])
     assert out["message_counts"]["/tf"] == _ceil(501, 20)
-    assert set(out) >= {"sim_s", "write_s", "ratio", "size_mb", "size_mb_per_10s", "ok",
-                        "limit_ratio", "limit_mb", "read_s", "log_rate_hz"}
+    assert set(out) >= {
+        "sim_s",
+        "write_s",
+        "ratio",
+        "size_mb",
+        "size_mb_per_10s",
+        "ok",
+        "limit_ratio",
+        "limit_mb",
+        "read_s",
+        "log_rate_hz",
+    }
 
 
 @pytest.mark.benchmark
@@ -656,8 +719,11 @@ def test_compression_follows_the_scenario_and_reads_back_alike(run, tmp_path):
 
     def codecs(path):
         with open(path, "rb") as f:
-            return {r.compression for r in StreamReader(f, emit_chunks=True).records
-                    if isinstance(r, Chunk)}
+            return {
+                r.compression
+                for r in StreamReader(f, emit_chunks=True).records
+                if isinstance(r, Chunk)
+            }
 
     ref = read(write_mcap(run, tmp_path / "lz4.mcap"))
     assert codecs(tmp_path / "lz4.mcap") == {"lz4"}
@@ -666,8 +732,9 @@ def test_compression_follows_the_scenario_and_reads_back_alike(run, tmp_path):
         path = write_mcap(r, tmp_path / f"{codec}.mcap")
         assert codecs(path) == {tag}, codec
         data = read(path)
-        np.testing.assert_array_equal(data["/cartesian"]["error_mm.norm"],
-                                      ref["/cartesian"]["error_mm.norm"])
+        np.testing.assert_array_equal(
+            data["/cartesian"]["error_mm.norm"], ref["/cartesian"]["error_mm.norm"]
+        )
         np.testing.assert_array_equal(data["/record"]["torque"], ref["/record"]["torque"])
     with pytest.raises(scenario.ScenarioError, match="mcap_compression"):
         run.scenario.with_overrides({"output.mcap_compression": "gzip"})

@@ -70,7 +70,8 @@ def test_window_between_samples_is_exact_for_linear_integrand():
     # RMSE over the samples inside [2, 6]: t = 2.0 ... 6.0
     inside = t[(t >= 2.0) & (t <= 6.0)]
     assert metrics.rmse(t, e, (2.0, 6.0)) == pytest.approx(
-        math.sqrt(np.mean((3 * inside) ** 2)), rel=1e-12)
+        math.sqrt(np.mean((3 * inside) ** 2)), rel=1e-12
+    )
 
 
 def test_tracking_metrics_units_and_keys():
@@ -105,10 +106,25 @@ def test_tracking_metrics_units_and_keys():
     big = math.hypot(2.0, 127.0)
     assert r["iau_nm_s"] == pytest.approx(2.0 * 1.0 + big * 1.0 + (big - 2.0) * h / 2, rel=1e-12)
     assert all(isinstance(v, float) for v in r.values())
-    for key in ("iae_joint_deg_s", "itae_joint_deg_s2", "rmse_joint_deg", "iae_cartesian_mm_s",
-                "itae_cartesian_mm_s2", "rmse_cartesian_mm", "max_error_cartesian_mm",
-                "iau_nm_s", "max_torque_nm", "rmse_x_mm", "rmse_y_mm", "rmse_z_mm",
-                "rmse_s_mm", "rmse_q1_deg", "rmse_q2_deg", "rmse_q3_deg", "rmse_q4_deg"):
+    for key in (
+        "iae_joint_deg_s",
+        "itae_joint_deg_s2",
+        "rmse_joint_deg",
+        "iae_cartesian_mm_s",
+        "itae_cartesian_mm_s2",
+        "rmse_cartesian_mm",
+        "max_error_cartesian_mm",
+        "iau_nm_s",
+        "max_torque_nm",
+        "rmse_x_mm",
+        "rmse_y_mm",
+        "rmse_z_mm",
+        "rmse_s_mm",
+        "rmse_q1_deg",
+        "rmse_q2_deg",
+        "rmse_q3_deg",
+        "rmse_q4_deg",
+    ):
         assert key in r
     w = metrics.tracking_metrics(t, q, q_d, X, X_d, torque, window=(0.5, 1.5))
     assert w["iae_cartesian_mm_s"] == pytest.approx(5.0, rel=1e-12)
@@ -123,7 +139,8 @@ def test_saturation_time_zero_order_hold():
     tau[10, 1] = 127.0  # last sample: no interval after it
     assert metrics.saturation_time(t, tau, 127.0) == pytest.approx(0.4, abs=1e-12)
     assert metrics.saturation_time(t, tau, 127.0, window=(0.35, 1.0)) == pytest.approx(
-        0.35, abs=1e-12)
+        0.35, abs=1e-12
+    )
     assert metrics.saturation_time(t, tau, 200.0) == 0.0
     assert metrics.saturation_time(t, tau, math.inf) == 0.0
     with pytest.raises(ParameterError):

@@ -42,14 +42,17 @@ def test_masses_inertias_lengths_equal_params(vm):
         b = m.body(n)
         assert b.mass[0] == pytest.approx(P.m_fa / 2, abs=1e-12)
         np.testing.assert_allclose(sorted(b.inertia), sorted(P.rod_inertia), rtol=1e-10)
-    assert m.body(names.LOWER_PLATE).mass[0] + m.body(names.UPPER_PLATE).mass[0] == \
-        pytest.approx(P.m_tp, abs=1e-12)
+    assert m.body(names.LOWER_PLATE).mass[0] + m.body(names.UPPER_PLATE).mass[0] == pytest.approx(
+        P.m_tp, abs=1e-12
+    )
     assert m.body(names.SCREW).mass[0] == pytest.approx(P.m_s, abs=1e-12)
     assert m.body(names.SCREW).inertia[2] == pytest.approx(P.I_s, rel=1e-10)
     d = vm.make_data()
-    np.testing.assert_allclose(d.site_xpos[m.site("B1").id] - d.xpos[m.body("rear_arm1").id],
-                               P.L * np.array([np.cos(d.qpos[vm.ids.qpos_q[0]]), 0,
-                                               np.sin(d.qpos[vm.ids.qpos_q[0]])]), atol=1e-12)
+    np.testing.assert_allclose(
+        d.site_xpos[m.site("B1").id] - d.xpos[m.body("rear_arm1").id],
+        P.L * np.array([np.cos(d.qpos[vm.ids.qpos_q[0]]), 0, np.sin(d.qpos[vm.ids.qpos_q[0]])]),
+        atol=1e-12,
+    )
     rod = m.body("rod1a")
     np.testing.assert_allclose(np.linalg.norm(m.site("rod1a_end").pos), P.l, atol=1e-12)
     assert rod.pos[0] == pytest.approx(P.L) and abs(rod.pos[1]) == pytest.approx(P.w / 2)

@@ -36,8 +36,12 @@ def test_defaults_are_table_5_1():
 
 def test_sphere_with_thesis_defaults():
     seen = []
-    r = pso.minimize(pso.SerialEvaluator(pso.sphere), [(-5.0, 5.0)] * 3, seed=1,
-                     progress=lambda it, best: seen.append((it, best)))
+    r = pso.minimize(
+        pso.SerialEvaluator(pso.sphere),
+        [(-5.0, 5.0)] * 3,
+        seed=1,
+        progress=lambda it, best: seen.append((it, best)),
+    )
     assert r.best_cost < 1e-4
     assert np.max(np.abs(r.best_position)) < 1e-2
     assert r.n_iterations == 80 and r.n_evaluations == 960
@@ -50,8 +54,7 @@ def test_sphere_with_thesis_defaults():
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_rastrigin_2d_global_minimum(seed):
     cfg = pso.PSOConfig(n_particles=30, n_iterations=150)
-    r = pso.minimize(pso.SerialEvaluator(pso.rastrigin), [(-5.12, 5.12)] * 2, config=cfg,
-                     seed=seed)
+    r = pso.minimize(pso.SerialEvaluator(pso.rastrigin), [(-5.12, 5.12)] * 2, config=cfg, seed=seed)
     assert r.best_cost < 1e-4
     assert np.max(np.abs(r.best_position)) < 1e-3
 
@@ -77,16 +80,21 @@ def test_positions_stay_within_bounds():
 def test_same_seed_same_result_and_generator_seed():
     cfg = pso.PSOConfig(n_iterations=10)
     a = pso.minimize(pso.SerialEvaluator(pso.rastrigin), [(-5, 5)] * 2, config=cfg, seed=42)
-    b = pso.minimize(pso.SerialEvaluator(pso.rastrigin), [(-5, 5)] * 2, config=cfg,
-                     seed=np.random.default_rng(42))
+    b = pso.minimize(
+        pso.SerialEvaluator(pso.rastrigin),
+        [(-5, 5)] * 2,
+        config=cfg,
+        seed=np.random.default_rng(42),
+    )
     _equal_results(a, b)
 
 
 def test_resume_is_bitwise_equal(tmp_path):
     bounds = [(-5.12, 5.12)] * 3
     ev = pso.SerialEvaluator(pso.rastrigin)
-    full = pso.minimize(ev, bounds, config=pso.PSOConfig(n_iterations=10), seed=7,
-                        checkpoint=tmp_path / "full.json")
+    full = pso.minimize(
+        ev, bounds, config=pso.PSOConfig(n_iterations=10), seed=7, checkpoint=tmp_path / "full.json"
+    )
     ck = tmp_path / "part.json"
     first = pso.minimize(ev, bounds, config=pso.PSOConfig(n_iterations=5), seed=7, checkpoint=ck)
     assert first.n_iterations == 5

@@ -33,7 +33,8 @@ LANDED = json.loads((ROOT / "tests/data/landed_results_t0.3.json").read_text())
 def test_results_unchanged_since_the_landed_code(name, fast):
     ref = LANDED[name]
     s = sc.load(ROOT / "scenarios" / f"{name}.toml").with_overrides(
-        {"duration": 2 * ref["t"], "simulation.fast_path": fast})
+        {"duration": 2 * ref["t"], "simulation.fast_path": fast}
+    )
     r = simulate(s)
     i = int(np.searchsorted(r.t, ref["t"] - 1e-9))
     assert r.t[i] == pytest.approx(ref["t"], abs=1e-12)

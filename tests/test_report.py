@@ -33,9 +33,19 @@ def test_report_quick_produces_every_table(tmp_path, short_report, capsys):
     for number in ("5.3", "5.4", "6.2", "6.3"):
         assert f"## Table {number}:" in text
         assert f"### Table {number} at every control period" in text
-    for label in ("IO", "FO", "IO adaptation", "FO adaptation", "FO filter",
-                  "PD-FF baseline", "ratio FO / IO", "Physics-step check", "Fig 5.3", "Fig 6.15",
-                  "Where we differ from the thesis"):
+    for label in (
+        "IO",
+        "FO",
+        "IO adaptation",
+        "FO adaptation",
+        "FO filter",
+        "PD-FF baseline",
+        "ratio FO / IO",
+        "Physics-step check",
+        "Fig 5.3",
+        "Fig 6.15",
+        "Where we differ from the thesis",
+    ):
         assert label in text
     # thesis' printed values next to ours, every period, both error references for MRAC
     assert "0.3984" in text and "0.2487" in text and "99.790" in text and "34.611" in text
@@ -43,8 +53,13 @@ def test_report_quick_produces_every_table(tmp_path, short_report, capsys):
         assert p in text
     assert "| IO | q_m |" in text and "| IO | q_d |" in text
     assert "**error**" not in text and "**diverged**" not in text
-    for fig in ("fig5_3_single_moves.png", "fig6_15_beta.png", "mrac_pd_io/cartesian_error.png",
-                "mrac_pd_io/error_vs_reference_model.png", "l1_ff_fo_filter_payload/torques.png"):
+    for fig in (
+        "fig5_3_single_moves.png",
+        "fig6_15_beta.png",
+        "mrac_pd_io/cartesian_error.png",
+        "mrac_pd_io/error_vs_reference_model.png",
+        "l1_ff_fo_filter_payload/torques.png",
+    ):
         assert (out / "plots" / fig).stat().st_size > 1000
     assert "wrote" in capsys.readouterr().out
 
@@ -53,8 +68,14 @@ def test_override_keeps_unset_defaults():
     from veloce_mj import scenario
 
     s = scenario.load(report.scenario_dir() / "l1_ff_io.toml")
-    o = report.override(s, {**report.period_overrides(5e-4), "duration": 1.0,
-                            "controller.params.adaptation_order": 0.75})
+    o = report.override(
+        s,
+        {
+            **report.period_overrides(5e-4),
+            "duration": 1.0,
+            "controller.params.adaptation_order": 0.75,
+        },
+    )
     assert o["simulation"]["control_period"] == 5e-4
     assert o["simulation"]["timestep"] == 1e-4
     assert o["simulation"]["record_every"] == 2

@@ -28,13 +28,31 @@ def test_scenario_file_resolves_names_and_keeps_paths(tmp_path):
 
 
 def _cli(args, cwd):
-    return subprocess.run([sys.executable, "-m", "veloce_mj.cli", *args], cwd=cwd,
-                          env=dict(os.environ), capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "veloce_mj.cli", *args],
+        cwd=cwd,
+        env=dict(os.environ),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
 
 
 def test_run_a_shipped_scenario_by_name_from_another_folder(tmp_path):
-    out = _cli(["run", "pd_ff", "--duration", "0.2", "--no-plots", "--out", "r",
-                "--model", str(MODEL_PATH)], tmp_path)
+    out = _cli(
+        [
+            "run",
+            "pd_ff",
+            "--duration",
+            "0.2",
+            "--no-plots",
+            "--out",
+            "r",
+            "--model",
+            str(MODEL_PATH),
+        ],
+        tmp_path,
+    )
     assert out.returncode == 0, out.stderr
     metrics = json.loads((tmp_path / "r" / "metrics.json").read_text())
     assert metrics["status"] == "completed" and (tmp_path / "r" / "run.mcap").is_file()

@@ -30,9 +30,11 @@ BAD = [
     (GOOD + "[plant.payload]\nmass = 12.0\n", "plant.payload.mass: expected <= 10.0"),
     (GOOD + "[plant.payload]\nschedule = [[2.0, 1.0], [1.0, 0.0]]\n", "strictly increasing"),
     (GOOD + "[plant]\nmass_scale = true\n", "expected int/float, got bool"),
-    (GOOD.replace('name = "appendix6"', 'points = [[0, 0, -0.65]]'), "trajectory.points"),
-    (GOOD.replace('name = "appendix6"', 'name = "x"\npoints = [[0,0,-0.6,0],[0,0,-0.65,0]]'),
-     "exactly one of"),
+    (GOOD.replace('name = "appendix6"', "points = [[0, 0, -0.65]]"), "trajectory.points"),
+    (
+        GOOD.replace('name = "appendix6"', 'name = "x"\npoints = [[0,0,-0.6,0],[0,0,-0.65,0]]'),
+        "exactly one of",
+    ),
     (GOOD + "[output]\nplot_window = [3.0, 1.0]\n", "output.plot_window"),
     ("name = [", "TOML syntax error"),
 ]
@@ -69,15 +71,21 @@ def test_defaults_filled(tmp_path):
 def test_payload_schedule_toggles(tmp_path):
     path = tmp_path / "p.toml"
     path.write_text(GOOD + "[plant.payload]\nmass = 2.0\nstart = 2.0\ntoggle_period = 2.0\n")
-    assert payload_schedule(sc.load(path), 10.5) == [(2.0, 2.0), (4.0, 0.0), (6.0, 2.0),
-                                                    (8.0, 0.0), (10.0, 2.0)]
+    assert payload_schedule(sc.load(path), 10.5) == [
+        (2.0, 2.0),
+        (4.0, 0.0),
+        (6.0, 2.0),
+        (8.0, 0.0),
+        (10.0, 2.0),
+    ]
 
 
 def test_cli_exit_code_2_without_traceback(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text(GOOD + "[plant]\nfriction = 1\n")
-    proc = subprocess.run([sys.executable, "-m", "veloce_mj.cli", "run", str(path)],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "veloce_mj.cli", "run", str(path)], capture_output=True, text=True
+    )
     assert proc.returncode == 2
     assert "plant.friction: unknown key" in proc.stderr
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1

@@ -72,8 +72,9 @@ def test_callback_restored_after_run_and_after_exception():
 
 
 def test_deterministic_with_noise_and_seed():
-    s = make(**{"plant.position_noise": 1e-4, "plant.velocity_noise": 1e-2, "seed": 7,
-                "duration": 0.5})
+    s = make(
+        **{"plant.position_noise": 1e-4, "plant.velocity_noise": 1e-2, "seed": 7, "duration": 0.5}
+    )
     a, b = simulate(s, controller=PD()), simulate(s, controller=PD())
     for k in a.ARRAYS:
         np.testing.assert_array_equal(getattr(a, k), getattr(b, k))

@@ -88,7 +88,8 @@ def bench_scenario(s, quick: bool = False, repeats: int = 3, interpreted: bool =
     result = simulate(s)  # warm-up: compile or load the kernels, fill the feed-forward cache
     steps = result.physics_steps
     chunk = max(1, int(round(WARNING_CHECK_PERIOD / result.control_period))) * int(
-        round(result.control_period / result.timestep))
+        round(result.control_period / result.timestep)
+    )
     loops, logs, bares, ratios, interp = [], [], [], [], []
     slow = s.with_overrides({"simulation.fast_path": False}) if interpreted else None
     for _ in range(repeats):
@@ -129,8 +130,9 @@ def bench_scenario(s, quick: bool = False, repeats: int = 3, interpreted: bool =
         "status": result.status,
     }
     if interp:
-        row["interpreted_ratio"], row["interpreted_ratio_min"], row["interpreted_ratio_max"] = \
+        row["interpreted_ratio"], row["interpreted_ratio_min"], row["interpreted_ratio_max"] = (
             _median_spread(interp)
+        )
     return row
 
 
@@ -140,8 +142,9 @@ def _write_log(result, path: Path, metrics: dict) -> None:
     write_mcap(result, path, metrics=metrics)
 
 
-def peak_memory_mb(path: Path, quick: bool, controller: str | None = None,
-                   env: dict | None = None) -> float:
+def peak_memory_mb(
+    path: Path, quick: bool, controller: str | None = None, env: dict | None = None
+) -> float:
     """Peak resident memory (MB) of a fresh process running the scenario once (with
     ``controller`` instead of the file's, when given).
 
@@ -151,13 +154,20 @@ def peak_memory_mb(path: Path, quick: bool, controller: str | None = None,
     over = {"duration": 1.0} if quick else {}
     if controller:
         over["controller.name"] = controller
-    code = ("import sys; from veloce_mj import scenario as sc; "
-            "from veloce_mj.simulation import simulate; s = sc.load(sys.argv[1]); "
-            f"s = s.with_overrides({over!r}); simulate(s); "
-            "print([ln.split()[1] for ln in open('/proc/self/status') "
-            "if ln.startswith('VmHWM')][0])")
-    out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True,
-                         text=True, check=True, env={**os.environ, **(env or {})})
+    code = (
+        "import sys; from veloce_mj import scenario as sc; "
+        "from veloce_mj.simulation import simulate; s = sc.load(sys.argv[1]); "
+        f"s = s.with_overrides({over!r}); simulate(s); "
+        "print([ln.split()[1] for ln in open('/proc/self/status') "
+        "if ln.startswith('VmHWM')][0])"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code, str(path)],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={**os.environ, **(env or {})},
+    )
     return int(out.stdout.strip().splitlines()[-1]) / 1024.0
 
 
@@ -176,10 +186,18 @@ def extra_benchmarks(quick: bool) -> dict:
     """Filter step cost, feed-forward precompute and PSO throughput (when present)."""
     out = {}
     for key, mod_name, func, kwargs in (
-        ("fractional_filter", "bench_fractional", "bench_filter_step",
-         {"n_calls": 2000 if quick else 20000}),
-        ("feedforward_precompute", "bench_feedforward", "bench_feedforward",
-         {"repeats": 1 if quick else 3}),
+        (
+            "fractional_filter",
+            "bench_fractional",
+            "bench_filter_step",
+            {"n_calls": 2000 if quick else 20000},
+        ),
+        (
+            "feedforward_precompute",
+            "bench_feedforward",
+            "bench_feedforward",
+            {"repeats": 1 if quick else 3},
+        ),
         ("pso_throughput", "bench_pso", "bench_pso", {"quick": quick}),
     ):
         mod = _bench_module(mod_name)
@@ -209,15 +227,20 @@ def bench_cases(quick: bool) -> list[tuple]:
     base = SCENARIO_DIR / "pd_ff.toml"
     if GUIDE_EXAMPLE.is_file() and base.is_file():
         ctl.load_plugin(str(GUIDE_EXAMPLE))
-        guide = sc.load(base).with_overrides({"name": "plain_pd (guide)",
-                                              "controller.name": "plain_pd",
-                                              "controller.params": {"kp": 600.0, "kd": 4.0}})
+        guide = sc.load(base).with_overrides(
+            {
+                "name": "plain_pd (guide)",
+                "controller.name": "plain_pd",
+                "controller.params": {"kp": 600.0, "kd": 4.0},
+            }
+        )
         cases.append((guide, base, "plain_pd", {"VELOCE_PLUGINS": str(GUIDE_EXAMPLE)}))
     return cases
 
 
-def run_suite(quick: bool = False, repeats: int | None = None, progress=None,
-              interpreted: bool = False) -> dict:
+def run_suite(
+    quick: bool = False, repeats: int | None = None, progress=None, interpreted: bool = False
+) -> dict:
     """The whole suite as a JSON-ready dict with a ``scenarios`` list."""
     repeats = repeats or (1 if quick else 3)
     rows = []
@@ -240,20 +263,30 @@ def run_suite(quick: bool = False, repeats: int | None = None, progress=None,
 def markdown_table(report: dict) -> str:
     """The per-scenario figures as a Markdown table."""
     interp = any("interpreted_ratio" in r for r in report["scenarios"])
-    head = ("| scenario | bare us/step | closed loop us/step | ratio (median [range]) | "
-            + ("interpreted ratio | " if interp else "")
-            + "real-time x | physics | control+rec | logging | setup s | peak MB |\n"
-            + "|---" * (11 if interp else 10) + "|")
+    head = (
+        "| scenario | bare us/step | closed loop us/step | ratio (median [range]) | "
+        + ("interpreted ratio | " if interp else "")
+        + "real-time x | physics | control+rec | logging | setup s | peak MB |\n"
+        + "|---" * (11 if interp else 10)
+        + "|"
+    )
     lines = [head]
     for r in report["scenarios"]:
-        extra = (f"{r['interpreted_ratio']:.2f} [{r['interpreted_ratio_min']:.2f}-"
-                 f"{r['interpreted_ratio_max']:.2f}] | ") if interp else ""
+        extra = (
+            (
+                f"{r['interpreted_ratio']:.2f} [{r['interpreted_ratio_min']:.2f}-"
+                f"{r['interpreted_ratio_max']:.2f}] | "
+            )
+            if interp
+            else ""
+        )
         lines.append(
             f"| {r['name']} | {r['bare_us_per_step']:.1f} | {r['closed_loop_us_per_step']:.1f} | "
             f"{r['ratio']:.3f} [{r['ratio_min']:.3f}-{r['ratio_max']:.3f}] | {extra}"
             f"{r['realtime_factor']:.1f} | {100 * r['share_physics']:.0f} % | "
             f"{100 * r['share_control_recording']:.0f} % | {100 * r['share_logging']:.0f} % | "
-            f"{r['setup_s']:.2f} | {r.get('peak_rss_mb', float('nan')):.0f} |")
+            f"{r['setup_s']:.2f} | {r.get('peak_rss_mb', float('nan')):.0f} |"
+        )
     return "\n".join(lines)
 
 

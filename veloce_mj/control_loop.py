@@ -40,19 +40,34 @@ from veloce_mj.kernel import HAVE_NUMBA, compiled, kernel, specialize
 
 #: MuJoCo's arrays and the resolved ids the loop uses (ids from ``VeloceModel.ids``), and
 #: the desired trajectory and precomputed sensor noise per tick.
-Plumbing = namedtuple("Plumbing", [
-    "qpos", "qvel", "ctrl", "site_xpos",             # MuJoCo's arrays (views)
-    "qpos_q", "dof_q", "actuators", "loop_pairs",   # (4,), (4,), (4,), (8, 2) int64 ids
-    "ee_site", "qpos_s",                             # int ids
-    "q_d", "q_dot_d", "X_d", "noise",                # (n_ticks, 4|4|4|8) per tick
-])
+Plumbing = namedtuple(
+    "Plumbing",
+    [
+        "qpos",
+        "qvel",
+        "ctrl",
+        "site_xpos",  # MuJoCo's arrays (views)
+        "qpos_q",
+        "dof_q",
+        "actuators",
+        "loop_pairs",  # (4,), (4,), (4,), (8, 2) int64 ids
+        "ee_site",
+        "qpos_s",  # int ids
+        "q_d",
+        "q_dot_d",
+        "X_d",
+        "noise",  # (n_ticks, 4|4|4|8) per tick
+    ],
+)
 #: Run constants: control period dt s, substeps per tick, record every n-th tick, torque
 #: limit N m, speed limit rad/s (0: none), encoder resolution rad (0: exact), sensors on.
-Settings = namedtuple("Settings", ["dt", "n_sub", "every", "torque_limit", "speed_limit",
-                                   "resolution", "sensors"])
+Settings = namedtuple(
+    "Settings", ["dt", "n_sub", "every", "torque_limit", "speed_limit", "resolution", "sensors"]
+)
 #: Per-tick scratch (4,) each, and counters [records written, ticks done] int64.
-Scratch = namedtuple("Scratch", ["q", "q_dot", "q_meas", "q_dot_meas", "tau_cmd", "tau",
-                                 "counters"])
+Scratch = namedtuple(
+    "Scratch", ["q", "q_dot", "q_meas", "q_dot_meas", "tau_cmd", "tau", "counters"]
+)
 
 
 def law(k, t, q, q_dot, tau, p, s, tab, sig):  # pragma: no cover - bound per controller
@@ -79,8 +94,7 @@ def actuate(io, cfg, sc):
     """Saturate at +-torque_limit, apply the drive's speed clamp, write MuJoCo's ctrl."""
     for j in range(4):
         out = min(max(sc.tau_cmd[j], -cfg.torque_limit), cfg.torque_limit)
-        if cfg.speed_limit != 0.0 and abs(sc.q_dot[j]) > cfg.speed_limit \
-                and out * sc.q_dot[j] > 0:
+        if cfg.speed_limit != 0.0 and abs(sc.q_dot[j]) > cfg.speed_limit and out * sc.q_dot[j] > 0:
             out = 0.0
         sc.tau[j] = out
         io.ctrl[io.actuators[j]] = out
@@ -118,8 +132,26 @@ def record(k, io, cfg, sc, cols, rec, signal_buffer, payload):
 
 
 @kernel
-def run_ticks(step1, step2, m, d, k_start, k_stop, last_tick, io, cfg, sc, cols, rec,
-              p, s, tab, sig, signal_buffer, payload):
+def run_ticks(
+    step1,
+    step2,
+    m,
+    d,
+    k_start,
+    k_stop,
+    last_tick,
+    io,
+    cfg,
+    sc,
+    cols,
+    rec,
+    p,
+    s,
+    tab,
+    sig,
+    signal_buffer,
+    payload,
+):
     """Control ticks ``k_start .. k_stop - 1`` with their physics (module docstring)."""
     for k in range(k_start, k_stop):
         step1(m, d)
@@ -234,8 +266,10 @@ def compile_or_explain(function, args, controller) -> None:
         function(*args)
     except NumbaError as exc:
         lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
-        reason = next((ln for ln in lines if not ln.startswith(("Failed in", "During:"))),
-                      lines[0] if lines else type(exc).__name__)
+        reason = next(
+            (ln for ln in lines if not ln.startswith(("Failed in", "During:"))),
+            lines[0] if lines else type(exc).__name__,
+        )
         name = getattr(controller, "name", "") or type(controller).__name__
         if "Untyped global name" in reason or "is not defined" in reason:
             reason += "; mark helper functions with @veloce_mj.kernel.kernel"
@@ -261,8 +295,20 @@ class ControlLoop:
         fast: run compiled (when numba is available).
     """
 
-    def __init__(self, vm, data, controller, traj, plant, sensors, recorder, record_every: int,
-                 payload, n_sub: int, fast: bool = True):
+    def __init__(
+        self,
+        vm,
+        data,
+        controller,
+        traj,
+        plant,
+        sensors,
+        recorder,
+        record_every: int,
+        payload,
+        n_sub: int,
+        fast: bool = True,
+    ):
         ids = vm.ids
         self.vm, self.data, self.controller = vm, data, controller
         self.recorder, self.payload = recorder, payload
@@ -270,13 +316,30 @@ class ControlLoop:
         as_ids = lambda a: np.ascontiguousarray(a, dtype=np.int64)  # noqa: E731
         contiguous = np.ascontiguousarray
         self.io = Plumbing(
-            data.qpos, data.qvel, data.ctrl, data.site_xpos, as_ids(ids.qpos_q),
-            as_ids(ids.dof_q), as_ids(ids.actuators), as_ids(ids.loop_site_pairs),
-            int(ids.end_effector_site), int(ids.qpos_s), contiguous(traj.q),
-            contiguous(traj.q_dot), contiguous(traj.X), contiguous(sensors.noise))
-        self.cfg = Settings(float(traj.dt), int(n_sub), int(record_every),
-                            float(plant.torque_limit), float(plant.speed_limit),
-                            float(sensors.res), bool(sensors.active))
+            data.qpos,
+            data.qvel,
+            data.ctrl,
+            data.site_xpos,
+            as_ids(ids.qpos_q),
+            as_ids(ids.dof_q),
+            as_ids(ids.actuators),
+            as_ids(ids.loop_site_pairs),
+            int(ids.end_effector_site),
+            int(ids.qpos_s),
+            contiguous(traj.q),
+            contiguous(traj.q_dot),
+            contiguous(traj.X),
+            contiguous(sensors.noise),
+        )
+        self.cfg = Settings(
+            float(traj.dt),
+            int(n_sub),
+            int(record_every),
+            float(plant.torque_limit),
+            float(plant.speed_limit),
+            float(sensors.res),
+            bool(sensors.active),
+        )
         z = lambda: np.zeros(4)  # noqa: E731
         self.sc = Scratch(z(), z(), z(), z(), z(), z(), np.zeros(2, dtype=np.int64))
         if has_law(controller):
@@ -304,9 +367,19 @@ class ControlLoop:
         Raises:
             ControllerDefinitionError: the law does not compile (first compiled chunk).
         """
-        args = (*self._engine, k_start, k_stop, self.n_ticks - 1, self.io, self.cfg, self.sc,
-                self.recorder.columns, self.recorder.data, *self._law_args,
-                float(self.payload.mass))
+        args = (
+            *self._engine,
+            k_start,
+            k_stop,
+            self.n_ticks - 1,
+            self.io,
+            self.cfg,
+            self.sc,
+            self.recorder.columns,
+            self.recorder.data,
+            *self._law_args,
+            float(self.payload.mass),
+        )
         if self.compiled and k_start == 0:
             compile_or_explain(self._run, args, self.controller)
         else:

@@ -102,10 +102,15 @@ class Controller:
     def reset(self, context: ControlContext) -> None:
         """Allocate the declared arrays from :meth:`setup` (call before a run)."""
         self.ctx = context
-        built = self.layout.build(type(self), self.setup(context), len(context.trajectory.t),
-                                  self.name or type(self).__name__)
-        self.p, self.s, self.tab, self.sig = (built[g] for g in ("params", "state", "table",
-                                                                 "signals"))
+        built = self.layout.build(
+            type(self),
+            self.setup(context),
+            len(context.trajectory.t),
+            self.name or type(self).__name__,
+        )
+        self.p, self.s, self.tab, self.sig = (
+            built[g] for g in ("params", "state", "table", "signals")
+        )
         self.signal_buffer = built["signal_buffer"]
         self._tau = np.zeros(4)
 
@@ -113,8 +118,17 @@ class Controller:
         """Torque (4,) N m for time t (s), measured q (4,) rad and q_dot (4,) rad/s: one tick
         of the law, interpreted (the reference)."""
         k = self.ctx.tick(t)
-        self.law(k, k * self.ctx.dt, np.asarray(q, float), np.asarray(q_dot, float), self._tau,
-                 self.p, self.s, self.tab, self.sig)
+        self.law(
+            k,
+            k * self.ctx.dt,
+            np.asarray(q, float),
+            np.asarray(q_dot, float),
+            self._tau,
+            self.p,
+            self.s,
+            self.tab,
+            self.sig,
+        )
         return self._tau
 
     def signals(self) -> dict[str, np.ndarray]:
@@ -137,21 +151,27 @@ def register(name: str) -> Callable[[type[Controller]], type[Controller]]:
 
     def deco(cls: type[Controller]) -> type[Controller]:
         if not (isinstance(cls, type) and issubclass(cls, Controller)):
-            raise ControllerDefinitionError(f"controller '{name}': {cls!r} is not a "
-                                            f"Controller subclass")
+            raise ControllerDefinitionError(
+                f"controller '{name}': {cls!r} is not a Controller subclass"
+            )
         law = cls.__dict__.get("law", cls.law)
         if isinstance(law, staticmethod):
             law = law.__func__
         if law is Controller.law and cls.__call__ is Controller.__call__:
-            raise ControllerDefinitionError(f"controller '{name}': defines no law (nor a "
-                                            f"Python __call__)")
+            raise ControllerDefinitionError(
+                f"controller '{name}': defines no law (nor a Python __call__)"
+            )
         if law is Controller.law:
             law = None  # a plain-Python controller: runs interpreted only
         old = REGISTRY.get(name)
-        if old is not None and (old.__module__, old.__qualname__) != (cls.__module__,
-                                                                      cls.__qualname__):
-            raise ControllerDefinitionError(f"controller '{name}': name already registered by "
-                                            f"{old.__module__}.{old.__qualname__}")
+        if old is not None and (old.__module__, old.__qualname__) != (
+            cls.__module__,
+            cls.__qualname__,
+        ):
+            raise ControllerDefinitionError(
+                f"controller '{name}': name already registered by "
+                f"{old.__module__}.{old.__qualname__}"
+            )
         cls.layout.check(name, law)
         cls.name = name
         REGISTRY[name] = cls
@@ -213,8 +233,9 @@ def load_plugin(entry: str) -> None:
     try:
         importlib.import_module(entry)
     except ModuleNotFoundError as exc:
-        raise ControllerDefinitionError(f"{PLUGINS_VARIABLE}: cannot import {entry!r} "
-                                        f"({exc})") from None
+        raise ControllerDefinitionError(
+            f"{PLUGINS_VARIABLE}: cannot import {entry!r} ({exc})"
+        ) from None
 
 
 def create(name: str, params: Mapping[str, Any] | None = None, where: str = "controller"):
@@ -226,14 +247,18 @@ def create(name: str, params: Mapping[str, Any] | None = None, where: str = "con
     """
     load_plugins()
     if name not in REGISTRY:
-        raise ScenarioError(f"{where}.name: unknown controller '{name}' "
-                            f"(registered: {', '.join(sorted(REGISTRY)) or 'none'})")
+        raise ScenarioError(
+            f"{where}.name: unknown controller '{name}' "
+            f"(registered: {', '.join(sorted(REGISTRY)) or 'none'})"
+        )
     cls = REGISTRY[name]
     params = dict(params or {})
     unknown = sorted(set(params) - set(cls.PARAMETERS))
     if unknown:
-        raise ScenarioError(f"{where}.params: unknown parameter(s) {', '.join(unknown)} for "
-                            f"'{name}' (expected: {', '.join(cls.PARAMETERS)})")
+        raise ScenarioError(
+            f"{where}.params: unknown parameter(s) {', '.join(unknown)} for "
+            f"'{name}' (expected: {', '.join(cls.PARAMETERS)})"
+        )
     try:
         return cls(**params)
     except (TypeError, ParameterError) as exc:

@@ -134,8 +134,7 @@ def specialize(func: Callable, **bindings) -> Callable:
         return func
     g = dict(func.__globals__)
     g.update(bindings)
-    copy = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__,
-                              func.__closure__)
+    copy = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__, func.__closure__)
     copy.__qualname__ = func.__qualname__
     copy.__module__ = func.__module__
     copy.__doc__ = func.__doc__
@@ -169,18 +168,17 @@ def compiled(func: Callable, *, inline: bool = False, **bindings) -> Callable:
     if key in _COMPILED:
         return _COMPILED[key]
     if func.__closure__:
-        raise TypeError(f"kernel {func.__qualname__} must not be a closure (pass arrays as "
-                        f"arguments)")
+        raise TypeError(
+            f"kernel {func.__qualname__} must not be a closure (pass arrays as arguments)"
+        )
     g = dict(func.__globals__)
     for name, callee in _kernel_callees(func).items():
         g[name] = compiled(callee, inline=True)
     for name, value in bindings.items():
-        g[name] = compiled(value, inline=True) if isinstance(value, types.FunctionType) \
-            else value
+        g[name] = compiled(value, inline=True) if isinstance(value, types.FunctionType) else value
     copy = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__)
     tag = "_inline" if inline else ""
-    copy.__qualname__ = (f"{func.__qualname__.replace('.', '_')}{tag}__"
-                         f"{_digest(func, bindings)}")
+    copy.__qualname__ = f"{func.__qualname__.replace('.', '_')}{tag}__{_digest(func, bindings)}"
     copy.__module__ = func.__module__
     copy.__doc__ = func.__doc__
     options = {"nogil": True, "inline": "always" if inline else "never", "_nrt": False}

@@ -167,8 +167,13 @@ def jacobian_dot(X, q, X_dot, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarr
     return Jd[0] if single else Jd
 
 
-def fk(q: np.ndarray, guess: np.ndarray | None = None, params: VeloceParams = DEFAULT_PARAMS,
-       tol: float = 1e-13, max_iter: int = 50) -> np.ndarray:
+def fk(
+    q: np.ndarray,
+    guess: np.ndarray | None = None,
+    params: VeloceParams = DEFAULT_PARAMS,
+    tol: float = 1e-13,
+    max_iter: int = 50,
+) -> np.ndarray:
     """Forward kinematics: Newton's method on the four sphere equations (eq. 2.7).
 
     Args:
@@ -316,5 +321,5 @@ def configuration(model, X: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -
     for name, value in joint_values(X, params).items():
         qpos[model.joint(name).qposadr[0]] = value
     adr = model.joint(names.PLATE_BALL).qposadr[0]
-    qpos[adr:adr + 4] = (1.0, 0.0, 0.0, 0.0)
+    qpos[adr : adr + 4] = (1.0, 0.0, 0.0, 0.0)
     return qpos

@@ -73,8 +73,9 @@ class Field:
         return int(np.prod(self.shape, dtype=int))
 
 
-def vector(name: str, unit: str = "", n: int | str = 4, doc: str = "",
-           dtype: str = "float") -> Field:
+def vector(
+    name: str, unit: str = "", n: int | str = 4, doc: str = "", dtype: str = "float"
+) -> Field:
     """A 1-D field of ``n`` elements (default: one per actuated joint)."""
     return Field(name, (n,), unit, dtype, doc)
 
@@ -113,27 +114,31 @@ class Layout:
         for group, f in self.fields():
             where = f"controller '{controller}': {group} field {f.name!r}"
             if not isinstance(f, Field):
-                raise ControllerDefinitionError(f"controller '{controller}': {group} entries "
-                                                f"must be Field, got {f!r}")
+                raise ControllerDefinitionError(
+                    f"controller '{controller}': {group} entries must be Field, got {f!r}"
+                )
             if not f.name.isidentifier() or f.name.startswith("_"):
                 raise ControllerDefinitionError(f"{where}: not a valid name")
             if f.name in seen:
                 raise ControllerDefinitionError(f"{where}: name already used in {seen[f.name]}")
             seen[f.name] = group
             if not isinstance(f.shape, tuple) or not f.shape:
-                raise ControllerDefinitionError(f"{where}: needs a shape (a non-empty tuple of "
-                                                f"sizes), got {f.shape!r}")
+                raise ControllerDefinitionError(
+                    f"{where}: needs a shape (a non-empty tuple of sizes), got {f.shape!r}"
+                )
             for d in f.shape:
                 if not (isinstance(d, str) and d.isidentifier()) and not (
-                        isinstance(d, int) and not isinstance(d, bool) and d >= 0):
-                    raise ControllerDefinitionError(f"{where}: bad size {d!r} in shape "
-                                                    f"{f.shape!r}")
+                    isinstance(d, int) and not isinstance(d, bool) and d >= 0
+                ):
+                    raise ControllerDefinitionError(f"{where}: bad size {d!r} in shape {f.shape!r}")
             if f.dtype not in _DTYPES:
-                raise ControllerDefinitionError(f"{where}: dtype must be one of "
-                                                f"{', '.join(_DTYPES)}, got {f.dtype!r}")
+                raise ControllerDefinitionError(
+                    f"{where}: dtype must be one of {', '.join(_DTYPES)}, got {f.dtype!r}"
+                )
             if group == "signals" and (len(f.shape) != 1 or f.dtype != "float"):
-                raise ControllerDefinitionError(f"{where}: signals are 1-D float arrays, got "
-                                                f"shape {f.shape!r} {f.dtype}")
+                raise ControllerDefinitionError(
+                    f"{where}: signals are 1-D float arrays, got shape {f.shape!r} {f.dtype}"
+                )
         if law is not None:
             self._check_law(controller, law)
 
@@ -143,7 +148,8 @@ class Layout:
         if len(args) != 9:
             raise ControllerDefinitionError(
                 f"controller '{controller}': law must take (k, t, q, q_dot, tau, p, s, tab, "
-                f"sig), got ({', '.join(args)})")
+                f"sig), got ({', '.join(args)})"
+            )
         groups = dict(zip(args[5:], GROUPS, strict=True))
         try:
             tree = ast.parse(textwrap.dedent(inspect.getsource(law)))
@@ -151,13 +157,17 @@ class Layout:
             return  # no source to read (e.g. built at run time): numba reports at compile
         declared = {g: {f.name for f in getattr(self, g)} for g in GROUPS}
         for node in ast.walk(tree):
-            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
-                    and node.value.id in groups):
+            if (
+                isinstance(node, ast.Attribute)
+                and isinstance(node.value, ast.Name)
+                and node.value.id in groups
+            ):
                 group = groups[node.value.id]
                 if node.attr not in declared[group] and not node.attr.startswith("_"):
                     raise ControllerDefinitionError(
                         f"controller '{controller}': law reads {node.value.id}.{node.attr}, "
-                        f"but {group} declares no field {node.attr!r}")
+                        f"but {group} declares no field {node.attr!r}"
+                    )
 
     # ------------------------------------------------------------------ run time
     def tuple_types(self, owner: type) -> dict[str, type]:
@@ -176,8 +186,9 @@ class Layout:
         owner._layout_types = out
         return out
 
-    def build(self, owner: type, values: Mapping[str, object], n_ticks: int,
-              controller: str) -> dict[str, tuple]:
+    def build(
+        self, owner: type, values: Mapping[str, object], n_ticks: int, controller: str
+    ) -> dict[str, tuple]:
         """Arrays of every group from ``setup``'s ``values`` (name -> array or scalar; size
         name -> int), as named tuples; undeclared keys and bad shapes are refused.
 
@@ -190,30 +201,32 @@ class Layout:
         size_names = {d for _, f in self.fields() for d in f.shape if isinstance(d, str)}
         unknown = sorted(set(sizes) - size_names)
         if unknown:
-            raise ControllerDefinitionError(f"controller '{controller}': setup gave "
-                                            f"{', '.join(unknown)}, which its layout does "
-                                            f"not declare")
+            raise ControllerDefinitionError(
+                f"controller '{controller}': setup gave "
+                f"{', '.join(unknown)}, which its layout does "
+                f"not declare"
+            )
         types_ = self.tuple_types(owner)
         out = {}
         for group in GROUPS:
             arrays = []
             fields = getattr(self, group)
             if group == "signals":
-                buf = np.zeros(sum(self._resolve(f, sizes, values, controller)[0]
-                                   for f in fields))
+                buf = np.zeros(sum(self._resolve(f, sizes, values, controller)[0] for f in fields))
             c = 0
             for f in fields:
                 shape = self._resolve(f, sizes, values, controller)
                 lead = (n_ticks,) if group == "table" else ()
                 dtype = _DTYPES[f.dtype]
                 if group == "signals":
-                    a = buf[c:c + shape[0]]
+                    a = buf[c : c + shape[0]]
                     c += shape[0]
                 else:
                     a = np.zeros(lead + shape, dtype=dtype)
                 if f.name in values:
-                    self._fill(a, values[f.name], f"controller '{controller}': {group} field "
-                                                  f"{f.name!r}")
+                    self._fill(
+                        a, values[f.name], f"controller '{controller}': {group} field {f.name!r}"
+                    )
                 if group == "params":
                     a.flags.writeable = False
                 arrays.append(a)
@@ -228,19 +241,21 @@ class Layout:
             v = np.asarray(value, dtype=a.dtype)
         except (TypeError, ValueError):
             kind = "complex" if a.dtype.kind == "c" else "real"
-            raise ControllerDefinitionError(f"{where} expects {kind} numbers, got "
-                                            f"{value!r}") from None
+            raise ControllerDefinitionError(
+                f"{where} expects {kind} numbers, got {value!r}"
+            ) from None
         try:
             a[...] = np.broadcast_to(v, a.shape)
         except ValueError:
-            raise ControllerDefinitionError(f"{where} has shape {a.shape}, got a value of "
-                                            f"shape {v.shape}") from None
+            raise ControllerDefinitionError(
+                f"{where} has shape {a.shape}, got a value of shape {v.shape}"
+            ) from None
 
     def _resolve(self, f: Field, sizes: dict, values: Mapping, controller: str) -> tuple:
         """The concrete shape of ``f``: named sizes from ``sizes`` or from its value."""
         table = any(f is g for g in self.table)
         if f.name in values and any(isinstance(d, str) for d in f.shape):
-            shape = np.shape(values[f.name])[1 if table else 0:]
+            shape = np.shape(values[f.name])[1 if table else 0 :]
             if len(shape) == len(f.shape):
                 for d, n in zip(f.shape, shape, strict=True):
                     if isinstance(d, str):
@@ -251,7 +266,8 @@ class Layout:
                 if d not in sizes:
                     raise ControllerDefinitionError(
                         f"controller '{controller}': size {d!r} of field {f.name!r} is not "
-                        f"given (setup must return a value for {f.name!r} or {d!r})")
+                        f"given (setup must return a value for {f.name!r} or {d!r})"
+                    )
                 d = sizes[d]
             out.append(int(d))
         return tuple(out)

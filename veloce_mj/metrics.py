@@ -87,7 +87,8 @@ def _window(t: np.ndarray, window) -> tuple[float, float]:
     tol = 1e-9 * max(1.0, abs(t[-1]))
     if t1 < t[0] - tol or t2 > t[-1] + tol:
         raise ParameterError(
-            f"window ({t1}, {t2}) s lies outside the recorded time [{t[0]}, {t[-1]}] s")
+            f"window ({t1}, {t2}) s lies outside the recorded time [{t[0]}, {t[-1]}] s"
+        )
     return max(t1, float(t[0])), min(t2, float(t[-1]))
 
 

@@ -56,8 +56,11 @@ def resolve_ids(model) -> ModelIds:
     J, S, B = mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtObj.mjOBJ_BODY
     E, A = mujoco.mjtObj.mjOBJ_EQUALITY, mujoco.mjtObj.mjOBJ_ACTUATOR
     jq = [one(J, n) for n in names.ACTUATED_JOINTS]
-    pairs = [(one(S, names.rod_end_site(i, k)), one(S, names.plate_site(i, k)))
-             for i in names.CHAINS for k in names.RODS]
+    pairs = [
+        (one(S, names.rod_end_site(i, k)), one(S, names.plate_site(i, k)))
+        for i in names.CHAINS
+        for k in names.RODS
+    ]
     return ModelIds(
         qpos_q=np.array([model.jnt_qposadr[j] for j in jq]),
         dof_q=np.array([model.jnt_dofadr[j] for j in jq]),
@@ -84,8 +87,12 @@ class VeloceModel:
         xml: MJCF text instead of a path (e.g. a generated variant).
     """
 
-    def __init__(self, path: str | Path | None = None, params: VeloceParams = DEFAULT_PARAMS,
-                 xml: str | None = None):
+    def __init__(
+        self,
+        path: str | Path | None = None,
+        params: VeloceParams = DEFAULT_PARAMS,
+        xml: str | None = None,
+    ):
         import mujoco
 
         # An in-memory variant has no file: Pinocchio (which parses files) is then unavailable.
@@ -157,6 +164,6 @@ class VeloceModel:
 def mujoco_to_pinocchio_qpos(qpos: np.ndarray, qpos_ball: int) -> np.ndarray:
     """Convert a MuJoCo qpos (w, x, y, z ball quaternion) to Pinocchio's (x, y, z, w)."""
     q = np.array(qpos, dtype=float)
-    w, x, y, z = q[qpos_ball:qpos_ball + 4].copy()
-    q[qpos_ball:qpos_ball + 4] = (x, y, z, w)
+    w, x, y, z = q[qpos_ball : qpos_ball + 4].copy()
+    q[qpos_ball : qpos_ball + 4] = (x, y, z, w)
     return q

@@ -95,7 +95,7 @@ def _rear_arm(i: int, p: VeloceParams) -> list[str]:
     # Bar along the arm's x: small axial inertia, I_a - m r_g^2 about the two other axes.
     lines = [
         f'<body name="{names.REAR_ARMS[n]}" pos="{_v(p.R * U[n])}" quat="{_quat_z(beta)}">',
-        f'  {_inertial(p.m_ra, (p.r_g, 0, 0), (1e-5, p.I_ra_cm, p.I_ra_cm))}',
+        f"  {_inertial(p.m_ra, (p.r_g, 0, 0), (1e-5, p.I_ra_cm, p.I_ra_cm))}",
         f'  <joint name="{names.ACTUATED_JOINTS[n]}" class="actuated"/>',
         f'  <geom name="rear_arm{i}_geom" class="arm" fromto="0 0 0 {_f(p.L)} 0 0"/>',
         f'  <geom name="elbow{i}_geom" class="arm" '
@@ -106,7 +106,7 @@ def _rear_arm(i: int, p: VeloceParams) -> list[str]:
         ju, jv = names.rod_joints(i, k)
         lines += [
             f'  <body name="rod{i}{k}" pos="{_f(p.L)} {_f(sign * p.w / 2)} 0">',
-            f'    {_inertial(p.m_rod, (0, 0, -p.l / 2), p.rod_inertia)}',
+            f"    {_inertial(p.m_rod, (0, 0, -p.l / 2), p.rod_inertia)}",
             f'    <joint name="{ju}" class="universal" axis="0 1 0"/>',
             f'    <joint name="{jv}" class="universal" axis="1 0 0"/>',
             f'    <geom name="rod{i}{k}_geom" class="rod" fromto="0 0 0 0 0 {_f(-p.l)}"/>',
@@ -123,8 +123,10 @@ def _plate_sites(chains, z: float, p: VeloceParams) -> list[str]:
         centre = p.r * U[n] + np.array([0, 0, z])
         lines.append(f'<site name="C{i}" pos="{_v(centre)}"/>')
         for k, sign in zip(names.RODS, (1, -1), strict=True):
-            lines.append(f'<site name="{names.plate_site(i, k)}" '
-                         f'pos="{_v(centre + sign * p.w / 2 * V[n])}"/>')
+            lines.append(
+                f'<site name="{names.plate_site(i, k)}" '
+                f'pos="{_v(centre + sign * p.w / 2 * V[n])}"/>'
+            )
     return lines
 
 
@@ -135,22 +137,24 @@ def _plate(p: VeloceParams) -> list[str]:
     screw_len = 2 * p.h
     lines = [
         f'<body name="{names.LOWER_PLATE}">',
-        f'  {_inertial(p.m_lower, (0, 0, p.h), disk(p.m_lower))}',
-        *(f'  <joint name="{j}" class="plate_slide" axis="{ax}"/>'
-          for j, ax in zip(names.PLATE_SLIDES, ("1 0 0", "0 1 0", "0 0 1"), strict=True)),
+        f"  {_inertial(p.m_lower, (0, 0, p.h), disk(p.m_lower))}",
+        *(
+            f'  <joint name="{j}" class="plate_slide" axis="{ax}"/>'
+            for j, ax in zip(names.PLATE_SLIDES, ("1 0 0", "0 1 0", "0 0 1"), strict=True)
+        ),
         f'  <joint name="{names.PLATE_BALL}" type="ball"/>',
         f'  <geom name="plate_lower_geom" class="plate" size="{_f(p.r)} 0.004" '
         f'pos="0 0 {_f(p.h)}"/>',
         *("  " + s for s in _plate_sites(lower_chains, p.h, p)),
         f'  <body name="{names.UPPER_PLATE}" pos="0 0 {_f(p.h)}">',
-        f'    {_inertial(p.m_upper, (0, 0, 0), disk(p.m_upper))}',
+        f"    {_inertial(p.m_upper, (0, 0, 0), disk(p.m_upper))}",
         f'    <joint name="{names.SCREW_SLIDE}" class="screw_slide"/>',
         '    <geom name="plate_upper_geom" class="plate" size="'
         f'{_f(p.r * 0.8)} 0.004" rgba="0.35 0.45 0.7 1"/>',
         *("    " + s for s in _plate_sites(upper_chains, 0.0, p)),
         "  </body>",
         f'  <body name="{names.SCREW}">',
-        f'    {_inertial(p.m_s, (0, 0, p.h), (p.m_s * screw_len**2 / 12, p.m_s * screw_len**2 / 12, p.I_s))}',
+        f"    {_inertial(p.m_s, (0, 0, p.h), (p.m_s * screw_len**2 / 12, p.m_s * screw_len**2 / 12, p.I_s))}",
         f'    <joint name="{names.SCREW_HINGE}" class="screw_hinge"/>',
         f'    <geom name="screw_geom" class="screw" fromto="0 0 0 0 0 {_f(screw_len)}"/>',
         '    <geom name="tool_geom" class="tool" size="0.006 0.02 0.002" pos="0.0 0.0 0.002"/>',
@@ -161,8 +165,12 @@ def _plate(p: VeloceParams) -> list[str]:
     return lines
 
 
-def build_mjcf(params: VeloceParams = DEFAULT_PARAMS, settings: ModelSettings = DEFAULT_SETTINGS,
-               home: np.ndarray | None = None, lumped_rods: bool = False) -> str:
+def build_mjcf(
+    params: VeloceParams = DEFAULT_PARAMS,
+    settings: ModelSettings = DEFAULT_SETTINGS,
+    home: np.ndarray | None = None,
+    lumped_rods: bool = False,
+) -> str:
     """MJCF text of the robot.
 
     Args:
@@ -187,7 +195,8 @@ def build_mjcf(params: VeloceParams = DEFAULT_PARAMS, settings: ModelSettings = 
     eq_lines = [
         f'<connect name="{names.loop_equality(i, k)}" site1="{names.rod_end_site(i, k)}" '
         f'site2="{names.plate_site(i, k)}"/>'
-        for i in names.CHAINS for k in names.RODS
+        for i in names.CHAINS
+        for k in names.RODS
     ]
     eq_lines.append(
         f'<joint name="{names.HELICAL_EQUALITY}" joint1="{names.SCREW_HINGE}" '
@@ -268,8 +277,11 @@ def home_qpos(xml: str, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarray:
     return configuration(mujoco.MjModel.from_xml_string(xml), HOME_POSE, params)
 
 
-def generate(params: VeloceParams = DEFAULT_PARAMS, settings: ModelSettings = DEFAULT_SETTINGS,
-             lumped_rods: bool = False) -> str:
+def generate(
+    params: VeloceParams = DEFAULT_PARAMS,
+    settings: ModelSettings = DEFAULT_SETTINGS,
+    lumped_rods: bool = False,
+) -> str:
     """Complete MJCF text with its ``home`` keyframe."""
     bare = build_mjcf(params, settings, lumped_rods=lumped_rods)
     return build_mjcf(params, settings, home=home_qpos(bare, params), lumped_rods=lumped_rods)

@@ -61,12 +61,14 @@ def check_model(path=None) -> dict:
     if placement > PLACEMENT_TOL:
         problems.append(f"Pinocchio vs MuJoCo site placement {placement:.2e} m > {PLACEMENT_TOL}")
     if abs(mass_mj - expected_total_mass()) > 1e-9 or abs(mass_pin - mass_mj) > 1e-9:
-        problems.append(f"total mass MuJoCo {mass_mj}, Pinocchio {mass_pin}, params "
-                        f"{expected_total_mass()} kg")
+        problems.append(
+            f"total mass MuJoCo {mass_mj}, Pinocchio {mass_pin}, params {expected_total_mass()} kg"
+        )
     for _ in range(int(round(1.0 / vm.mj.opt.timestep))):
         mujoco.mj_step(vm.mj, d)
-    warnings = {mujoco.mjtWarning(i).name: int(w.number) for i, w in enumerate(d.warning)
-                if w.number}
+    warnings = {
+        mujoco.mjtWarning(i).name: int(w.number) for i, w in enumerate(d.warning) if w.number
+    }
     if warnings:
         problems.append(f"MuJoCo warnings while stepping: {warnings}")
     if not np.all(np.isfinite(d.qpos)):
@@ -81,9 +83,17 @@ def check_model(path=None) -> dict:
         "home_helical_error_rad": vm.helical_error(vm.make_data()),
         "pinocchio_vs_mujoco_site_error_m": placement,
         "total_mass_kg": mass_mj,
-        "masses_kg": {n: float(vm.mj.body(n).mass[0]) for n in
-                      (names.BASE, *names.REAR_ARMS[:1], *names.ROD_BODIES[:1],
-                       names.LOWER_PLATE, names.UPPER_PLATE, names.SCREW)},
+        "masses_kg": {
+            n: float(vm.mj.body(n).mass[0])
+            for n in (
+                names.BASE,
+                *names.REAR_ARMS[:1],
+                *names.ROD_BODIES[:1],
+                names.LOWER_PLATE,
+                names.UPPER_PLATE,
+                names.SCREW,
+            )
+        },
         "loop_gap_after_1s_free_fall_m": vm.loop_gap(d),
         "problems": problems,
     }

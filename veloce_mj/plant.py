@@ -88,7 +88,10 @@ class Payload:
         total = m0 + mass
         c = m0 * c0 / total  # payload at the body origin (the end-effector point E)
         d0, d1 = c0 - c, -c  # offsets of the plate's and the payload's centres of mass
-        par = lambda d: np.array([d[1]**2 + d[2]**2, d[0]**2 + d[2]**2, d[0]**2 + d[1]**2])  # noqa: E731
+
+        def par(d):  # parallel-axis terms of an offset d (m), per principal axis
+            return np.array([d[1] ** 2 + d[2] ** 2, d[0] ** 2 + d[2] ** 2, d[0] ** 2 + d[1] ** 2])
+
         self.model.body_mass[self.body] = total
         self.model.body_ipos[self.body] = c
         self.model.body_inertia[self.body] = self.inertia0 + m0 * par(d0) + mass * par(d1)
@@ -126,8 +129,9 @@ class Sensors:
         return self.q, self.q_dot
 
 
-def limit_torque(tau: np.ndarray, q_dot: np.ndarray, options: PlantOptions,
-                 out: np.ndarray) -> np.ndarray:
+def limit_torque(
+    tau: np.ndarray, q_dot: np.ndarray, options: PlantOptions, out: np.ndarray
+) -> np.ndarray:
     """Saturate at the torque limit and apply the drive's speed clamp; writes ``out``."""
     np.clip(tau, -options.torque_limit, options.torque_limit, out=out)
     if options.speed_limit:

@@ -81,16 +81,33 @@ def save_run_plots(result, out_dir: str | Path, window=None, title: str = "") ->
     plots = [
         ("cartesian.png", {"desired": Xd, "actual": X}, "mm", "Cartesian coordinates", _AXES),
         ("cartesian_error.png", {"error": Xd - X}, "mm", "Cartesian tracking error", _AXES),
-        ("joint_error.png", {"error": qd - q}, "deg", "joint tracking error",
-         ("q1", "q2", "q3", "q4")),
-        ("torques.png", {"applied": np.asarray(result.torque)[sel]}, "N m", "control torques",
-         ("tau1", "tau2", "tau3", "tau4")),
+        (
+            "joint_error.png",
+            {"error": qd - q},
+            "deg",
+            "joint tracking error",
+            ("q1", "q2", "q3", "q4"),
+        ),
+        (
+            "torques.png",
+            {"applied": np.asarray(result.torque)[sel]},
+            "N m",
+            "control torques",
+            ("tau1", "tau2", "tau3", "tau4"),
+        ),
     ]
     signals = getattr(result, "signals", {}) or {}
     if "tau_adaptive" in signals:
         adaptive = {"adaptive": np.asarray(signals["tau_adaptive"])[sel]}
-        plots.append(("adaptive_torques.png", adaptive, "N m", "adaptive torques",
-                      ("tau1", "tau2", "tau3", "tau4")))
+        plots.append(
+            (
+                "adaptive_torques.png",
+                adaptive,
+                "N m",
+                "adaptive torques",
+                ("tau1", "tau2", "tau3", "tau4"),
+            )
+        )
     for fname, series, unit, what, labels in plots:
         written.append(out / fname)
         _grid(plt, t, series, unit, prefix + what, written[-1], labels)

@@ -16,9 +16,20 @@ from collections import namedtuple
 import numpy as np
 
 #: Engine columns of the record array, (name, width), in order; controller signals follow.
-RECORD_LAYOUT = (("t", 1), ("q", 4), ("q_dot", 4), ("q_meas", 4), ("q_d", 4), ("q_dot_d", 4),
-                 ("X", 4), ("X_d", 4), ("torque", 4), ("torque_cmd", 4), ("loop_gap", 1),
-                 ("payload", 1))
+RECORD_LAYOUT = (
+    ("t", 1),
+    ("q", 4),
+    ("q_dot", 4),
+    ("q_meas", 4),
+    ("q_d", 4),
+    ("q_dot_d", 4),
+    ("X", 4),
+    ("X_d", 4),
+    ("torque", 4),
+    ("torque_cmd", 4),
+    ("loop_gap", 1),
+    ("payload", 1),
+)
 _SCALAR_COLUMNS = ("t", "loop_gap", "payload")
 
 #: First column of every engine entry, and of the signals (``signals``).
@@ -41,7 +52,7 @@ class Recorder:
         views, c = {}, 0
         for name, w in layout:
             scalar = w == 1 and name in _SCALAR_COLUMNS
-            views[name] = self.data[:, c] if scalar else self.data[:, c:c + w]
+            views[name] = self.data[:, c] if scalar else self.data[:, c : c + w]
             c += w
         self.cols = {k: views[k] for k, _ in RECORD_LAYOUT}
         self.signals = {k: views[k] for k in signals}

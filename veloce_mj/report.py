@@ -61,24 +61,45 @@ FIG615_BETAS = (0.6, 0.7, 0.75, 0.8, 0.9, 1.0)
 BASELINE = {"name": "pd_ff", "params": {"kp": 600.0, "kd": 4.0}}
 
 METRIC_KEYS = ("iae_c", "iae_j", "itae_c", "itae_j", "rmse_c", "rmse_j", "iue")
-METRIC_LABELS = {"iae_c": "IAE_c", "iae_j": "IAE_J", "itae_c": "ITAE_c", "itae_j": "ITAE_J",
-                 "rmse_c": "RMSE_c", "rmse_j": "RMSE_J", "iue": "IUE"}
-_FROM = {"iae_c": "iae_cartesian_mm_s", "iae_j": "iae_joint_deg_s",
-         "itae_c": "itae_cartesian_mm_s2", "itae_j": "itae_joint_deg_s2",
-         "rmse_c": "rmse_cartesian_mm", "rmse_j": "rmse_joint_deg", "iue": "iau_nm_s"}
+METRIC_LABELS = {
+    "iae_c": "IAE_c",
+    "iae_j": "IAE_J",
+    "itae_c": "ITAE_c",
+    "itae_j": "ITAE_J",
+    "rmse_c": "RMSE_c",
+    "rmse_j": "RMSE_J",
+    "iue": "IUE",
+}
+_FROM = {
+    "iae_c": "iae_cartesian_mm_s",
+    "iae_j": "iae_joint_deg_s",
+    "itae_c": "itae_cartesian_mm_s2",
+    "itae_j": "itae_joint_deg_s2",
+    "rmse_c": "rmse_cartesian_mm",
+    "rmse_j": "rmse_joint_deg",
+    "iue": "iau_nm_s",
+}
 
 #: The thesis' printed values (Tables 5.3, 5.4, 6.2, 6.3), in the order of METRIC_KEYS.
 THESIS = {
-    "5.3": {"IO": (5.9, 1.5126, 22.0, 6.0734, 0.3984, 0.0974, 26.2650),
-            "FO": (4.7, 1.2204, 17.2, 4.9217, 0.3150, 0.0802, 26.2580)},
-    "5.4": {"IO": (9.2, 1.9882, 42.3, 8.5543, 0.9854, 0.2177, 99.7900),
-            "FO": (8.8, 1.8621, 40.0, 8.0959, 0.7194, 0.1604, 99.7829)},
-    "6.2": {"IO adaptation": (1.6, 0.3023, 1.0492, 0.2693, 0.2487, 0.1203, 28.3998),
-            "FO adaptation": (0.7269, 0.2370, 0.8547, 0.1822, 0.2084, 0.1159, 28.3738),
-            "FO filter": (0.9706, 0.2868, 1.016, 0.2475, 0.2380, 0.1191, 28.3918)},
-    "6.3": {"IO adaptation": (2.5293, 0.6260, 3.5930, 0.8100, 0.4938, 0.1505, 34.6105),
-            "FO adaptation": (1.9247, 0.4944, 2.8212, 0.6341, 0.3759, 0.1336, 34.5996),
-            "FO filter": (2.3454, 0.5876, 3.3170, 0.7489, 0.4610, 0.1456, 34.6049)},
+    "5.3": {
+        "IO": (5.9, 1.5126, 22.0, 6.0734, 0.3984, 0.0974, 26.2650),
+        "FO": (4.7, 1.2204, 17.2, 4.9217, 0.3150, 0.0802, 26.2580),
+    },
+    "5.4": {
+        "IO": (9.2, 1.9882, 42.3, 8.5543, 0.9854, 0.2177, 99.7900),
+        "FO": (8.8, 1.8621, 40.0, 8.0959, 0.7194, 0.1604, 99.7829),
+    },
+    "6.2": {
+        "IO adaptation": (1.6, 0.3023, 1.0492, 0.2693, 0.2487, 0.1203, 28.3998),
+        "FO adaptation": (0.7269, 0.2370, 0.8547, 0.1822, 0.2084, 0.1159, 28.3738),
+        "FO filter": (0.9706, 0.2868, 1.016, 0.2475, 0.2380, 0.1191, 28.3918),
+    },
+    "6.3": {
+        "IO adaptation": (2.5293, 0.6260, 3.5930, 0.8100, 0.4938, 0.1505, 34.6105),
+        "FO adaptation": (1.9247, 0.4944, 2.8212, 0.6341, 0.3759, 0.1336, 34.5996),
+        "FO filter": (2.3454, 0.5876, 3.3170, 0.7489, 0.4610, 0.1456, 34.6049),
+    },
 }
 
 
@@ -97,17 +118,36 @@ class Table:
 
 
 TABLES = (
-    Table("5.3", "MRAC-PD, nominal conditions (Appendix 6, T = 0.5 s)",
-          (("IO", "mrac_pd_io.toml"), ("FO", "mrac_pd_fo.toml")), mrac=True),
-    Table("5.4", "MRAC-PD, 2 kg payload changing every 2 s (Appendix 6, T = 0.5 s)",
-          (("IO", "mrac_pd_io_payload.toml"), ("FO", "mrac_pd_fo_payload.toml")), mrac=True),
-    Table("6.2", "L1-FF, nominal conditions (Appendix 6, T = 0.2 s)",
-          (("IO adaptation", "l1_ff_io.toml"), ("FO adaptation", "l1_ff_fo_adaptation.toml"),
-           ("FO filter", "l1_ff_fo_filter.toml"))),
-    Table("6.3", "L1-FF, 2 kg payload changing every 2.8 s (designed trajectory, T = 0.5 s)",
-          (("IO adaptation", "l1_ff_io_payload.toml"),
-           ("FO adaptation", "l1_ff_fo_adaptation_payload.toml"),
-           ("FO filter", "l1_ff_fo_filter_payload.toml"))),
+    Table(
+        "5.3",
+        "MRAC-PD, nominal conditions (Appendix 6, T = 0.5 s)",
+        (("IO", "mrac_pd_io.toml"), ("FO", "mrac_pd_fo.toml")),
+        mrac=True,
+    ),
+    Table(
+        "5.4",
+        "MRAC-PD, 2 kg payload changing every 2 s (Appendix 6, T = 0.5 s)",
+        (("IO", "mrac_pd_io_payload.toml"), ("FO", "mrac_pd_fo_payload.toml")),
+        mrac=True,
+    ),
+    Table(
+        "6.2",
+        "L1-FF, nominal conditions (Appendix 6, T = 0.2 s)",
+        (
+            ("IO adaptation", "l1_ff_io.toml"),
+            ("FO adaptation", "l1_ff_fo_adaptation.toml"),
+            ("FO filter", "l1_ff_fo_filter.toml"),
+        ),
+    ),
+    Table(
+        "6.3",
+        "L1-FF, 2 kg payload changing every 2.8 s (designed trajectory, T = 0.5 s)",
+        (
+            ("IO adaptation", "l1_ff_io_payload.toml"),
+            ("FO adaptation", "l1_ff_fo_adaptation_payload.toml"),
+            ("FO filter", "l1_ff_fo_filter_payload.toml"),
+        ),
+    ),
 )
 
 
@@ -161,8 +201,11 @@ def override(scn, overrides: Mapping[str, Any]):
 def period_overrides(period: float, timestep: float = PHYSICS_STEP) -> dict[str, Any]:
     """Control period, physics step and a 1 kHz record for a run at ``period`` s."""
     step = min(timestep, period)
-    return {"simulation.control_period": period, "simulation.timestep": step,
-            "simulation.record_every": max(1, int(round(RECORD_PERIOD / period)))}
+    return {
+        "simulation.control_period": period,
+        "simulation.timestep": step,
+        "simulation.record_every": max(1, int(round(RECORD_PERIOD / period))),
+    }
 
 
 @dataclass
@@ -217,11 +260,16 @@ def run_task(task: Task) -> dict[str, Any]:
     try:
         res = simulation.simulate(scn)
     except Exception as exc:  # a bug or bad input: reported in the table, not fatal
-        out.update(status="error", message=f"{type(exc).__name__}: {exc}",
-                   wall_s=time.perf_counter() - t0)
+        out.update(
+            status="error", message=f"{type(exc).__name__}: {exc}", wall_s=time.perf_counter() - t0
+        )
         return out
-    out.update(status=res.status, message=res.message, stop_time=res.stop_time,
-               duration=float(res.t[-1]) if len(res.t) else 0.0)
+    out.update(
+        status=res.status,
+        message=res.message,
+        stop_time=res.stop_time,
+        duration=float(res.t[-1]) if len(res.t) else 0.0,
+    )
     if len(res.t) >= 2:
         out["metrics"] = _metrics(res)
         if task.vs_qm and "q_m" in res.signals:
@@ -274,8 +322,9 @@ def _case_plots(res, folder: Path, label: str, X_m) -> None:
     plt.close(fig)
 
 
-def run_tasks(tasks: Sequence[Task], jobs: int = 1,
-              progress: Callable[[int, int, dict], None] | None = None) -> dict[str, dict]:
+def run_tasks(
+    tasks: Sequence[Task], jobs: int = 1, progress: Callable[[int, int, dict], None] | None = None
+) -> dict[str, dict]:
     """Run tasks, ``jobs`` at a time in worker processes (1: in this process)."""
     results: dict[str, dict] = {}
     total = len(tasks)
@@ -295,8 +344,12 @@ def run_tasks(tasks: Sequence[Task], jobs: int = 1,
             try:
                 res = fut.result()
             except Exception as exc:  # worker crashed
-                res = {"key": task.key, "label": task.label, "status": "error",
-                       "message": f"{type(exc).__name__}: {exc}"}
+                res = {
+                    "key": task.key,
+                    "label": task.label,
+                    "status": "error",
+                    "message": f"{type(exc).__name__}: {exc}",
+                }
             results[task.key] = res
             if progress:
                 progress(i, total, res)
@@ -320,35 +373,73 @@ def build_tasks(out_dir: Path, quick: bool = False) -> list[Task]:
             stem = fname.removesuffix(".toml")
             for p in PERIODS:
                 plots = str(out_dir / "plots" / stem) if p == COMPARISON_PERIOD else None
-                tasks.append(Task(_key(stem, p), str(sdir / fname),
-                                  {**period_overrides(p), **dur}, vs_qm=table.mrac,
-                                  plots=plots, label=f"{stem} ({label})"))
+                tasks.append(
+                    Task(
+                        _key(stem, p),
+                        str(sdir / fname),
+                        {**period_overrides(p), **dur},
+                        vs_qm=table.mrac,
+                        plots=plots,
+                        label=f"{stem} ({label})",
+                    )
+                )
         fname = table.rows[0][1]
         stem = fname.removesuffix(".toml")
         for p in PERIODS:
-            tasks.append(Task(_key(stem, p, "+pd_ff"), str(sdir / fname),
-                              {**period_overrides(p), **dur}, controller=BASELINE,
-                              label=f"PD-FF on {stem}"))
+            tasks.append(
+                Task(
+                    _key(stem, p, "+pd_ff"),
+                    str(sdir / fname),
+                    {**period_overrides(p), **dur},
+                    controller=BASELINE,
+                    label=f"PD-FF on {stem}",
+                )
+            )
     # physics-step check
-    for fname, ctrl in (("l1_ff_io.toml", None), ("l1_ff_io.toml", BASELINE),
-                        ("mrac_pd_io.toml", None)):
+    for fname, ctrl in (
+        ("l1_ff_io.toml", None),
+        ("l1_ff_io.toml", BASELINE),
+        ("mrac_pd_io.toml", None),
+    ):
         stem = fname.removesuffix(".toml") + ("+pd_ff" if ctrl else "")
         for ts in CHECK_STEPS:
-            tasks.append(Task(f"check:{stem}:{ts:g}", str(sdir / fname),
-                              {**period_overrides(CHECK_PERIOD, ts), **dur}, controller=ctrl,
-                              vs_qm=fname.startswith("mrac"), label=stem))
+            tasks.append(
+                Task(
+                    f"check:{stem}:{ts:g}",
+                    str(sdir / fname),
+                    {**period_overrides(CHECK_PERIOD, ts), **dur},
+                    controller=ctrl,
+                    vs_qm=fname.startswith("mrac"),
+                    label=stem,
+                )
+            )
     # Fig 5.3: single moves to several targets (MRAC-PD IO)
     for xf in FIG53_TARGETS_MM:
         pts = [[0.0, 0.0, -0.65, 0.0]] + [[xf * 1e-3, 0.0, -0.65, 0.0]] * 3
-        tasks.append(Task(f"fig53:{xf:g}", str(sdir / "single_move_mrac.toml"),
-                          {**period_overrides(COMPARISON_PERIOD), "trajectory.points": pts},
-                          keep=("t", "x", "x_d"), label=f"x_f = {xf:g} mm"))
+        tasks.append(
+            Task(
+                f"fig53:{xf:g}",
+                str(sdir / "single_move_mrac.toml"),
+                {**period_overrides(COMPARISON_PERIOD), "trajectory.points": pts},
+                keep=("t", "x", "x_d"),
+                label=f"x_f = {xf:g} mm",
+            )
+        )
     # Fig 6.15: disturbance effect on x for several beta (L1-FF FO adaptation, payload)
     for beta in FIG615_BETAS:
-        tasks.append(Task(f"fig615:{beta:g}", str(sdir / "l1_ff_fo_adaptation_payload.toml"),
-                          {**period_overrides(COMPARISON_PERIOD), **dur,
-                           "controller.params.adaptation_order": beta},
-                          keep=("t", "x_err", "payload"), label=f"beta = {beta:g}"))
+        tasks.append(
+            Task(
+                f"fig615:{beta:g}",
+                str(sdir / "l1_ff_fo_adaptation_payload.toml"),
+                {
+                    **period_overrides(COMPARISON_PERIOD),
+                    **dur,
+                    "controller.params.adaptation_order": beta,
+                },
+                keep=("t", "x_err", "payload"),
+                label=f"beta = {beta:g}",
+            )
+        )
     return tasks
 
 
@@ -393,17 +484,27 @@ def _table_rows(table: Table, results: dict, period: float) -> list[dict]:
     for label, fname in table.rows:
         stem = fname.removesuffix(".toml")
         res = results.get(_key(stem, period), {})
-        rows.append({"label": label, "stem": stem, "res": res,
-                     "m": _m(res), "m_qm": _m(res, "metrics_qm"),
-                     "thesis": dict(zip(METRIC_KEYS, THESIS[table.number][label], strict=True))})
+        rows.append(
+            {
+                "label": label,
+                "stem": stem,
+                "res": res,
+                "m": _m(res),
+                "m_qm": _m(res, "metrics_qm"),
+                "thesis": dict(zip(METRIC_KEYS, THESIS[table.number][label], strict=True)),
+            }
+        )
     return rows
 
 
 def comparison_table(table: Table, results: dict) -> list[str]:
     """Markdown: ours next to the thesis' values at the comparison period."""
     rows = _table_rows(table, results, COMPARISON_PERIOD)
-    head = "| case | error vs | " + " | ".join(
-        f"{METRIC_LABELS[k]} ours | thesis" for k in METRIC_KEYS) + " | max torque N m | status |"
+    head = (
+        "| case | error vs | "
+        + " | ".join(f"{METRIC_LABELS[k]} ours | thesis" for k in METRIC_KEYS)
+        + " | max torque N m | status |"
+    )
     sep = "|" + "---|" * (4 + 2 * len(METRIC_KEYS))
     lines = [head, sep]
     refs = [("q_d", "m")] + ([("q_m", "m_qm")] if table.mrac else [])
@@ -415,8 +516,11 @@ def comparison_table(table: Table, results: dict) -> list[str]:
                 cells.append(_fmt(m[k] if m else None))
                 cells.append(_fmt(r["thesis"][k]))
             mt = _fmt(m["max_torque"]) if m else "-"
-            lines.append(f"| {r['label']} | {ref} | " + " | ".join(cells)
-                         + f" | {mt} | {_status(r['res'])} |")
+            lines.append(
+                f"| {r['label']} | {ref} | "
+                + " | ".join(cells)
+                + f" | {mt} | {_status(r['res'])} |"
+            )
     # FO / IO ratios
     io = rows[0]
     for ref, which in refs:
@@ -427,8 +531,9 @@ def comparison_table(table: Table, results: dict) -> list[str]:
                 b = io[which][k] if io[which] else None
                 cells.append(_ratio(a, b))
                 cells.append(_ratio(r["thesis"][k], io["thesis"][k]))
-            lines.append(f"| ratio {r['label']} / {io['label']} | {ref} | " + " | ".join(cells)
-                         + " | | |")
+            lines.append(
+                f"| ratio {r['label']} / {io['label']} | {ref} | " + " | ".join(cells) + " | | |"
+            )
     # baseline
     stem = table.rows[0][1].removesuffix(".toml")
     res = results.get(_key(stem, COMPARISON_PERIOD, "+pd_ff"), {})
@@ -437,15 +542,20 @@ def comparison_table(table: Table, results: dict) -> list[str]:
     for k in METRIC_KEYS:
         cells += [_fmt(m[k] if m else None), ""]
     mt = _fmt(m["max_torque"]) if m else "-"
-    lines.append("| PD-FF baseline (Kp 600, Kd 4) | q_d | " + " | ".join(cells)
-                 + f" | {mt} | {_status(res)} |")
+    lines.append(
+        "| PD-FF baseline (Kp 600, Kd 4) | q_d | "
+        + " | ".join(cells)
+        + f" | {mt} | {_status(res)} |"
+    )
     return lines
 
 
 def period_table(table: Table, results: dict) -> list[str]:
     """Markdown: the indices at every control period."""
-    head = ("| case | error vs | period ms | IAE_c mm s | IAE_J deg s | ITAE_c mm s^2 | "
-            "ITAE_J deg s^2 | RMSE_c mm | RMSE_J deg | IUE N m s | max torque N m | status |")
+    head = (
+        "| case | error vs | period ms | IAE_c mm s | IAE_J deg s | ITAE_c mm s^2 | "
+        "ITAE_J deg s^2 | RMSE_c mm | RMSE_J deg | IUE N m s | max torque N m | status |"
+    )
     lines = [head, "|" + "---|" * 12]
     cases = [(label, fname.removesuffix(".toml"), "") for label, fname in table.rows]
     cases.append(("PD-FF baseline", table.rows[0][1].removesuffix(".toml"), "+pd_ff"))
@@ -459,8 +569,11 @@ def period_table(table: Table, results: dict) -> list[str]:
                 m = _m(res, which)
                 cells = [_fmt(m[k]) if m else "-" for k in METRIC_KEYS]
                 mt = _fmt(m["max_torque"]) if m else "-"
-                lines.append(f"| {label} | {ref} | {p * 1e3:g} | " + " | ".join(cells)
-                             + f" | {mt} | {_status(res)} |")
+                lines.append(
+                    f"| {label} | {ref} | {p * 1e3:g} | "
+                    + " | ".join(cells)
+                    + f" | {mt} | {_status(res)} |"
+                )
     return lines
 
 
@@ -471,22 +584,33 @@ def convergence(table: Table, results: dict) -> list[tuple[str, float | None]]:
     for label, fname in table.rows:
         stem = fname.removesuffix(".toml")
         a, b = _m(results.get(_key(stem, p1), {})), _m(results.get(_key(stem, p2), {}))
-        out.append((label, abs(a["rmse_c"] - b["rmse_c"]) / b["rmse_c"] if a and b and
-                    b["rmse_c"] > 0 else None))
+        out.append(
+            (
+                label,
+                abs(a["rmse_c"] - b["rmse_c"]) / b["rmse_c"]
+                if a and b and b["rmse_c"] > 0
+                else None,
+            )
+        )
     return out
 
 
 def physics_check_table(results: dict) -> list[str]:
-    lines = ["| case | physics step ms | RMSE_c mm (vs q_d) | RMSE_J deg | RMSE_c vs q_m mm | "
-             "IUE N m s | status |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| case | physics step ms | RMSE_c mm (vs q_d) | RMSE_J deg | RMSE_c vs q_m mm | "
+        "IUE N m s | status |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for stem in ("l1_ff_io", "l1_ff_io+pd_ff", "mrac_pd_io"):
         for ts in CHECK_STEPS:
             res = results.get(f"check:{stem}:{ts:g}", {})
             m, mq = _m(res), _m(res, "metrics_qm")
-            lines.append(f"| {stem} | {ts * 1e3:g} | {_fmt(m['rmse_c']) if m else '-'} | "
-                         f"{_fmt(m['rmse_j']) if m else '-'} | "
-                         f"{_fmt(mq['rmse_c']) if mq else '-'} | "
-                         f"{_fmt(m['iue']) if m else '-'} | {_status(res)} |")
+            lines.append(
+                f"| {stem} | {ts * 1e3:g} | {_fmt(m['rmse_c']) if m else '-'} | "
+                f"{_fmt(m['rmse_j']) if m else '-'} | "
+                f"{_fmt(mq['rmse_c']) if mq else '-'} | "
+                f"{_fmt(m['iue']) if m else '-'} | {_status(res)} |"
+            )
     return lines
 
 
@@ -500,12 +624,13 @@ def _fig53(results: dict, path: Path) -> None:
         a = res.get("arrays")
         if not a:
             continue
-        line, = ax.plot(a["t"], 1e3 * a["x"], lw=1.2, label=f"x_f = {xf:g} mm")
+        (line,) = ax.plot(a["t"], 1e3 * a["x"], lw=1.2, label=f"x_f = {xf:g} mm")
         ax.plot(a["t"], 1e3 * a["x_d"], "--", lw=0.8, color=line.get_color())
     ax.set_xlabel("time [s]")
     ax.set_ylabel("x [mm]")
-    ax.set_title("Fig 5.3 regenerated: MRAC-PD (IO), single moves to several targets "
-                 "(dashed: desired)")
+    ax.set_title(
+        "Fig 5.3 regenerated: MRAC-PD (IO), single moves to several targets (dashed: desired)"
+    )
     ax.grid(True, alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8, ncol=3)
@@ -520,8 +645,11 @@ def _fig615(results: dict, path: Path) -> list[str]:
     plt = plots._plt()
     windows = [(2.6, 3.6), (5.4, 6.4)]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-    lines = ["| beta | max abs x error after 2.8 s (move) mm | after 5.6 s (dwell) mm | "
-             "RMSE_c mm | status |", "|---|---|---|---|---|"]
+    lines = [
+        "| beta | max abs x error after 2.8 s (move) mm | after 5.6 s (dwell) mm | "
+        "RMSE_c mm | status |",
+        "|---|---|---|---|---|",
+    ]
     for beta in FIG615_BETAS:
         res = results.get(f"fig615:{beta:g}", {})
         a = res.get("arrays")
@@ -536,10 +664,13 @@ def _fig615(results: dict, path: Path) -> list[str]:
                     peaks.append(None)
         m = _m(res)
         cells = [_fmt(p) for p in (peaks + [None, None])[:2]]
-        lines.append(f"| {beta:g} | {cells[0]} | {cells[1]} | "
-                     f"{_fmt(m['rmse_c']) if m else '-'} | {_status(res)} |")
-    for ax, (t1, _t2), what in zip(axes, windows, ("payload added during a move",
-                                                   "payload removed in a dwell"), strict=True):
+        lines.append(
+            f"| {beta:g} | {cells[0]} | {cells[1]} | "
+            f"{_fmt(m['rmse_c']) if m else '-'} | {_status(res)} |"
+        )
+    for ax, (t1, _t2), what in zip(
+        axes, windows, ("payload added during a move", "payload removed in a dwell"), strict=True
+    ):
         ax.axvline(t1 + 0.2, color="k", lw=0.6, ls=":")
         ax.set_xlabel("time [s]")
         ax.set_ylabel("x - x_d [mm]")
@@ -571,9 +702,12 @@ def write_report(results: dict, out_dir: Path, quick: bool, wall_s: float) -> Pa
     fig615_lines = _fig615(results, figs / "fig6_15_beta.png")
     L: list[str] = ["# VELOCE: the thesis' result tables regenerated", ""]
     if quick:
-        L += [f"> **QUICK MODE**: every run was shortened to {QUICK_DURATION:g} s (CI check). "
-              "The numbers are NOT comparable with the thesis; run `veloce report` without "
-              "`--quick` for the real tables.", ""]
+        L += [
+            f"> **QUICK MODE**: every run was shortened to {QUICK_DURATION:g} s (CI check). "
+            "The numbers are NOT comparable with the thesis; run `veloce report` without "
+            "`--quick` for the real tables.",
+            "",
+        ]
     L += [
         f"Generated by `veloce report{' --quick' if quick else ''}` in {wall_s:.0f} s. "
         f"Plant: the MuJoCo multibody model (`models/veloce.xml`), physics step "
@@ -608,22 +742,41 @@ def write_report(results: dict, out_dir: Path, quick: bool, wall_s: float) -> Pa
         L += comparison_table(table, results)
         L += [""]
         conv = convergence(table, results)
-        L += ["Convergence (relative change of RMSE_c from 0.2 to 0.1 ms): " + ", ".join(
-            f"{lab}: {'-' if c is None else f'{100 * c:.1f} %'}" for lab, c in conv), ""]
+        L += [
+            "Convergence (relative change of RMSE_c from 0.2 to 0.1 ms): "
+            + ", ".join(f"{lab}: {'-' if c is None else f'{100 * c:.1f} %'}" for lab, c in conv),
+            "",
+        ]
         L += [f"### Table {table.number} at every control period", ""]
         L += period_table(table, results)
         L += [""]
-        L += ["Plots (comparison period): " + ", ".join(
-            f"[{lab}](plots/{f.removesuffix('.toml')}/cartesian_error.png)"
-            for lab, f in table.rows), ""]
-    L += ["## Physics-step check", "",
-          f"Control period {CHECK_PERIOD * 1e3:g} ms, the MuJoCo step refined "
-          "(the equality-constraint time constant stays 1 ms):", ""]
+        L += [
+            "Plots (comparison period): "
+            + ", ".join(
+                f"[{lab}](plots/{f.removesuffix('.toml')}/cartesian_error.png)"
+                for lab, f in table.rows
+            ),
+            "",
+        ]
+    L += [
+        "## Physics-step check",
+        "",
+        f"Control period {CHECK_PERIOD * 1e3:g} ms, the MuJoCo step refined "
+        "(the equality-constraint time constant stays 1 ms):",
+        "",
+    ]
     L += physics_check_table(results)
-    L += ["", "## Fig 5.3: MRAC-PD single moves to several targets", "",
-          "![Fig 5.3](plots/fig5_3_single_moves.png)", "",
-          "## Fig 6.15: payload disturbance on x for several beta (L1-FF, FO adaptation)", "",
-          "![Fig 6.15](plots/fig6_15_beta.png)", ""]
+    L += [
+        "",
+        "## Fig 5.3: MRAC-PD single moves to several targets",
+        "",
+        "![Fig 5.3](plots/fig5_3_single_moves.png)",
+        "",
+        "## Fig 6.15: payload disturbance on x for several beta (L1-FF, FO adaptation)",
+        "",
+        "![Fig 6.15](plots/fig6_15_beta.png)",
+        "",
+    ]
     L += fig615_lines
     L += ["", "## Where we differ from the thesis, and why", ""]
     L += discussion(results)
@@ -638,6 +791,7 @@ def write_report(results: dict, out_dir: Path, quick: bool, wall_s: float) -> Pa
 
 def discussion(results: dict) -> list[str]:
     """The plain statement of differences, with the numbers of this run."""
+
     def rm(stem, which="metrics", p=COMPARISON_PERIOD, extra=""):
         m = _m(results.get(_key(stem, p, extra), {}), which)
         return m["rmse_c"] if m else None
@@ -645,6 +799,7 @@ def discussion(results: dict) -> list[str]:
     io_qd, io_qm = rm("mrac_pd_io"), rm("mrac_pd_io", "metrics_qm")
     l1 = rm("l1_ff_io")
     pd_l1 = rm("l1_ff_io", extra="+pd_ff")
+
     def iue(stem):
         m = _m(results.get(_key(stem, COMPARISON_PERIOD), {}))
         return m["iue"] if m else None
@@ -656,8 +811,10 @@ def discussion(results: dict) -> list[str]:
         for label, f in t.rows[1:]:
             a, b = rm(f.removesuffix(".toml"), which), rm(io_stem, which)
             th = THESIS[t.number][label][4] / THESIS[t.number][t.io_label][4]
-            fo_lines.append(f"Table {t.number} {label}{' (vs q_m)' if t.mrac else ''}: "
-                            f"{_ratio(a, b)} vs {th:.2f}")
+            fo_lines.append(
+                f"Table {t.number} {label}{' (vs q_m)' if t.mrac else ''}: "
+                f"{_ratio(a, b)} vs {th:.2f}"
+            )
     pd_l1_1ms = rm("l1_ff_io", p=PERIODS[0], extra="+pd_ff")
     moved = []  # cases whose RMSE_c moves by more than 10 % between 1 ms and 0.1 ms
     for t in TABLES:
@@ -697,10 +854,12 @@ def discussion(results: dict) -> list[str]:
         "(smaller values give smaller errors vs q_m, down to the stability edge). Other "
         "readings of the law would change the numbers; the thesis gives no way to decide.",
         "- **IUE.** "
-        + (f"Ours vs the thesis: MRAC-PD nominal {_fmt(iue('mrac_pd_io'))} vs 26.27 N m s, "
-           f"payload {_fmt(iue('mrac_pd_io_payload'))} vs 99.79; L1-FF nominal "
-           f"{_fmt(iue('l1_ff_io'))} vs 28.40, payload {_fmt(iue('l1_ff_io_payload'))} vs "
-           "34.61 (a different trajectory). ")
+        + (
+            f"Ours vs the thesis: MRAC-PD nominal {_fmt(iue('mrac_pd_io'))} vs 26.27 N m s, "
+            f"payload {_fmt(iue('mrac_pd_io_payload'))} vs 99.79; L1-FF nominal "
+            f"{_fmt(iue('l1_ff_io'))} vs 28.40, payload {_fmt(iue('l1_ff_io_payload'))} vs "
+            "34.61 (a different trajectory). "
+        )
         + "The torque integral is dominated by the holding torques, those of our multibody "
         "model (Table 2.1 masses plus assumptions: r_g, mass split), which the thesis' model "
         "gets wrong by up to 30 %; the thesis' run length and start pose (X0 is unreachable) "
@@ -711,8 +870,11 @@ def discussion(results: dict) -> list[str]:
         "T = 0.2 s, 12 s for the designed payload trajectory).",
         "- **Control period.** The thesis' results are effectively continuous-time. Between "
         "1 ms and 0.1 ms "
-        + ("these cases move by more than 10 % (RMSE_c): " + "; ".join(moved) + "."
-           if moved else "no case moves by more than 10 % in RMSE_c.")
+        + (
+            "these cases move by more than 10 % (RMSE_c): " + "; ".join(moved) + "."
+            if moved
+            else "no case moves by more than 10 % in RMSE_c."
+        )
         + f" (PD-FF on the T = 0.2 s trajectory: {_fmt(pd_l1_1ms)} -> {_fmt(pd_l1)} mm;"
         " at errors of hundredths of a mm the zero-order-hold delay of the feedback shows.)"
         + " The stiff parts of L1-FF (K = 3000, gamma = 1e6) are discretized exactly; the "
@@ -728,7 +890,8 @@ def discussion(results: dict) -> list[str]:
         "(`scenarios/l1_ff_*_payload.toml`) alternates 0.5 s moves and 1 s dwells so that the "
         "2.8 s toggles fall alternately in a move and a dwell. Numbers depend on this choice.",
         "- **Fractional variants** (ratio FO/IO of RMSE_c, ours vs thesis): "
-        + "; ".join(fo_lines) + ". Each is measured against its integer-order twin on the "
+        + "; ".join(fo_lines)
+        + ". Each is measured against its integer-order twin on the "
         "same plant and seed. Where our ratio is close to 1 the fractional variant does not "
         "help on our plant (in the nominal L1-FF case the feed-forward leaves almost nothing "
         "to adapt: the adaptive torque stays in the hundredths of a N m); we report that "
@@ -736,9 +899,12 @@ def discussion(results: dict) -> list[str]:
     ]
 
 
-def run_report(out_dir: str | Path, quick: bool = False, jobs: int | None = None,
-               progress: Callable[[int, int, dict], None] | None = None
-               ) -> tuple[Path, dict[str, dict]]:
+def run_report(
+    out_dir: str | Path,
+    quick: bool = False,
+    jobs: int | None = None,
+    progress: Callable[[int, int, dict], None] | None = None,
+) -> tuple[Path, dict[str, dict]]:
     """Run every task and write the report.
 
     Returns:

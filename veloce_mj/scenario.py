@@ -47,9 +47,9 @@ SCHEMA: dict[str, Any] = {
     "controller": {
         "name": Key((str,), None),
         "params": "free",  # validated by the controller itself
-        "feedforward_model": Key((str,), "pinocchio",
-                                 choices=("pinocchio", "analytical", "analytical_thesis",
-                                          "mujoco")),
+        "feedforward_model": Key(
+            (str,), "pinocchio", choices=("pinocchio", "analytical", "analytical_thesis", "mujoco")
+        ),
     },
     "trajectory": {
         "name": Key((str,), None),
@@ -61,8 +61,9 @@ SCHEMA: dict[str, Any] = {
         "control_period": _num(1e-3, 0, 0.1, True, "s; a multiple of the timestep"),
         "record_every": Key((int,), 1, lo=1, doc="record every n-th control tick"),
         "loop_gap_tolerance": _num(1e-3, 0, None, True, "m; above it the run diverged"),
-        "max_tracking_error": _num(0.05, 0, None, True,
-                                   "m; a Cartesian error above it stops the run (runaway)"),
+        "max_tracking_error": _num(
+            0.05, 0, None, True, "m; a Cartesian error above it stops the run (runaway)"
+        ),
         "stop_on_warning": Key((bool,), True),
         "fast_path": Key((bool,), True, doc="use the compiled control path when available"),
     },
@@ -87,8 +88,9 @@ SCHEMA: dict[str, Any] = {
         "mcap": Key((bool,), True),
         "plots": Key((bool,), True),
         "log_every": Key((int,), 0, lo=0, doc="MCAP: log every n-th record; 0 = auto"),
-        "mcap_compression": Key((str,), "lz4", choices=("lz4", "zstd", "none"),
-                                doc="MCAP chunk compression"),
+        "mcap_compression": Key(
+            (str,), "lz4", choices=("lz4", "zstd", "none"), doc="MCAP chunk compression"
+        ),
         "plot_window": "window",  # [t1, t2] s
         "metrics_window": "window",
     },
@@ -129,8 +131,9 @@ class Scenario:
             node[last] = value
         src = str(self.path) if self.path else "<scenario>"
         out = validate(raw, src)
-        return replace(out, path=self.path, text=self.text,
-                       overrides={**self.overrides, **overrides})
+        return replace(
+            out, path=self.path, text=self.text, overrides={**self.overrides, **overrides}
+        )
 
 
 def _fail(src: str, key: str, msg: str):
@@ -139,7 +142,8 @@ def _fail(src: str, key: str, msg: str):
 
 def _check_scalar(src, key, spec: Key, value):
     ok_type = isinstance(value, spec.types) and not (
-        isinstance(value, bool) and bool not in spec.types)
+        isinstance(value, bool) and bool not in spec.types
+    )
     if not ok_type:
         names = "/".join(t.__name__ for t in spec.types)
         _fail(src, key, f"expected {names}, got {type(value).__name__} {value!r}")
@@ -155,10 +159,16 @@ def _check_scalar(src, key, spec: Key, value):
 
 
 def _check_rows(src, key, value, width, what):
-    if not isinstance(value, list) or not value or not all(
-            isinstance(r, list) and len(r) == width and all(
-                isinstance(v, _NUM) and not isinstance(v, bool) and math.isfinite(v) for v in r)
-            for r in value):
+    if (
+        not isinstance(value, list)
+        or not value
+        or not all(
+            isinstance(r, list)
+            and len(r) == width
+            and all(isinstance(v, _NUM) and not isinstance(v, bool) and math.isfinite(v) for v in r)
+            for r in value
+        )
+    ):
         _fail(src, key, f"expected a non-empty list of [{what}] rows of {width} numbers")
     return [[float(v) for v in r] for r in value]
 
@@ -182,9 +192,12 @@ def _special(src, key, kind, value):
             _fail(src, key, "expected masses in [0, 10] kg (the robot's rated payload)")
         return rows
     if kind == "window":
-        if not (isinstance(value, list) and len(value) == 2 and all(
-                isinstance(v, _NUM) and not isinstance(v, bool) for v in value)
-                and 0 <= value[0] < value[1]):
+        if not (
+            isinstance(value, list)
+            and len(value) == 2
+            and all(isinstance(v, _NUM) and not isinstance(v, bool) for v in value)
+            and 0 <= value[0] < value[1]
+        ):
             _fail(src, key, "expected [t1, t2] in s with 0 <= t1 < t2")
         return [float(v) for v in value]
     raise AssertionError(kind)
@@ -195,8 +208,7 @@ def _validate_table(src, prefix, schema, raw) -> dict:
         _fail(src, prefix or "<root>", f"expected a table, got {type(raw).__name__}")
     unknown = sorted(set(raw) - set(schema))
     if unknown:
-        _fail(src, f"{prefix}{unknown[0]}",
-              f"unknown key (expected one of: {', '.join(schema)})")
+        _fail(src, f"{prefix}{unknown[0]}", f"unknown key (expected one of: {', '.join(schema)})")
     out = {}
     for key, spec in schema.items():
         dotted = prefix + key
@@ -228,9 +240,12 @@ def validate(raw: Mapping[str, Any], src: str = "<scenario>") -> Scenario:
     if sim["timestep"] is not None:
         ratio = sim["control_period"] / sim["timestep"]
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            _fail(src, "simulation.control_period",
-                  f"expected a multiple of simulation.timestep ({sim['timestep']} s), "
-                  f"got {sim['control_period']} s")
+            _fail(
+                src,
+                "simulation.control_period",
+                f"expected a multiple of simulation.timestep ({sim['timestep']} s), "
+                f"got {sim['control_period']} s",
+            )
     return Scenario(data=data)
 
 

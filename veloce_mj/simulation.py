@@ -102,8 +102,20 @@ class SimulationResult:
     loop_time_s: float = 0.0
     compiled: bool = False
 
-    ARRAYS = ("t", "q", "q_dot", "q_meas", "q_d", "q_dot_d", "X", "X_d", "torque",
-              "torque_cmd", "loop_gap", "payload")
+    ARRAYS = (
+        "t",
+        "q",
+        "q_dot",
+        "q_meas",
+        "q_d",
+        "q_dot_d",
+        "X",
+        "X_d",
+        "torque",
+        "torque_cmd",
+        "loop_gap",
+        "payload",
+    )
 
     def truncated(self, n: int) -> SimulationResult:
         """The first n rows (used when a run stops early)."""
@@ -114,10 +126,12 @@ class SimulationResult:
         """Tracking metrics (``veloce_mj.metrics``) plus run facts, units in the names."""
         from veloce_mj import metrics
 
-        out = metrics.tracking_metrics(self.t, self.q, self.q_d, self.X, self.X_d,
-                                       self.torque, window=window)
-        out["saturation_time_s"] = metrics.saturation_time(self.t, self.torque_cmd,
-                                                           self.torque_limit)
+        out = metrics.tracking_metrics(
+            self.t, self.q, self.q_d, self.X, self.X_d, self.torque, window=window
+        )
+        out["saturation_time_s"] = metrics.saturation_time(
+            self.t, self.torque_cmd, self.torque_limit
+        )
         out["max_loop_gap_m"] = float(np.max(self.loop_gap)) if len(self.t) else 0.0
         if "q_m" in self.signals and len(self.t):
             out.update(self._reference_model_metrics(window))
@@ -126,7 +140,6 @@ class SimulationResult:
         if self.stop_time is not None:
             out["stop_time_s"] = self.stop_time
         return out
-
 
     def _reference_model_metrics(self, window) -> dict[str, float]:
         """Errors against the reference-model output q_m (MRAC: the thesis' tables match these;
@@ -139,10 +152,18 @@ class SimulationResult:
         except Exception:  # noqa: BLE001 - a diverged q_m has no pose: report joints only
             X_m = np.full_like(self.X, np.nan)
         m = metrics.tracking_metrics(self.t, self.q, q_m, self.X, X_m, self.torque, window=window)
-        keys = ("iae_joint_deg_s", "itae_joint_deg_s2", "rmse_joint_deg", "iae_cartesian_mm_s",
-                "itae_cartesian_mm_s2", "rmse_cartesian_mm")
-        return {k.replace("_joint_", "_joint_vs_qm_").replace("_cartesian_", "_cartesian_vs_qm_"):
-                m[k] for k in keys}
+        keys = (
+            "iae_joint_deg_s",
+            "itae_joint_deg_s2",
+            "rmse_joint_deg",
+            "iae_cartesian_mm_s",
+            "itae_cartesian_mm_s2",
+            "rmse_cartesian_mm",
+        )
+        return {
+            k.replace("_joint_", "_joint_vs_qm_").replace("_cartesian_", "_cartesian_vs_qm_"): m[k]
+            for k in keys
+        }
 
 
 def build_trajectory(scenario: Scenario, dt: float) -> Trajectory:
@@ -155,8 +176,12 @@ def build_trajectory(scenario: Scenario, dt: float) -> Trajectory:
 
 
 #: Scenario ``controller.feedforward_model`` -> :func:`veloce_mj.dynamics.make_dynamics` name.
-FEEDFORWARD_MODELS = {"pinocchio": "pinocchio", "mujoco": "mujoco", "analytical": "corrected",
-                      "analytical_thesis": "thesis"}
+FEEDFORWARD_MODELS = {
+    "pinocchio": "pinocchio",
+    "mujoco": "mujoco",
+    "analytical": "corrected",
+    "analytical_thesis": "thesis",
+}
 
 
 def nominal_dynamics(name: str, params):
@@ -222,9 +247,14 @@ def _warnings(d) -> str:
     return ", ".join(hits)
 
 
-def simulate(scenario: Scenario, *, model_path: str | Path | None = None,
-             progress: Callable[[float], None] | None = None,
-             controller=None, observer=None) -> SimulationResult:
+def simulate(
+    scenario: Scenario,
+    *,
+    model_path: str | Path | None = None,
+    progress: Callable[[float], None] | None = None,
+    controller=None,
+    observer=None,
+) -> SimulationResult:
     """Run a scenario headless.
 
     Args:
@@ -254,8 +284,10 @@ def _simulate(scenario, model_path, progress, controller, observer) -> Simulatio
     dt_phys, dt_c = m.opt.timestep, sim["control_period"]
     n_sub = int(round(dt_c / dt_phys))
     if n_sub < 1 or abs(dt_c / dt_phys - n_sub) > 1e-6:
-        raise ScenarioError(f"simulation.control_period: expected a multiple of the physics "
-                            f"timestep {dt_phys:g} s, got {dt_c:g} s")
+        raise ScenarioError(
+            f"simulation.control_period: expected a multiple of the physics "
+            f"timestep {dt_phys:g} s, got {dt_c:g} s"
+        )
     dt_c = n_sub * dt_phys
     plant = PlantOptions.from_scenario(scenario["plant"])
     apply_model_effects(m, vm.ids, plant)
@@ -265,10 +297,15 @@ def _simulate(scenario, model_path, progress, controller, observer) -> Simulatio
         controller = ctl.create(cname, scenario["controller"]["params"])
     ff, dyn = None, None
     if controller.needs_feedforward:
-        dyn, ff = cached_feedforward(scenario["controller"]["feedforward_model"], vm.params,
-                                     traj)
-    ctx = ctl.ControlContext(trajectory=traj, dt=dt_c, feedforward=ff, params=vm.params,
-                             torque_limit=plant.torque_limit, dynamics=dyn)
+        dyn, ff = cached_feedforward(scenario["controller"]["feedforward_model"], vm.params, traj)
+    ctx = ctl.ControlContext(
+        trajectory=traj,
+        dt=dt_c,
+        feedforward=ff,
+        params=vm.params,
+        torque_limit=plant.torque_limit,
+        dynamics=dyn,
+    )
     controller.reset(ctx)
     d = vm.make_data(traj.X[0])
     n_ticks = len(traj.t)
@@ -277,8 +314,19 @@ def _simulate(scenario, model_path, progress, controller, observer) -> Simulatio
     sensors = Sensors(plant, np.random.default_rng(scenario["seed"]), n_ticks)
     payload = Payload(m, vm.ids.lower_plate_body)
     events = payload_schedule(scenario, traj.duration)
-    loop = ControlLoop(vm, d, controller, traj, plant, sensors, recorder, every, payload, n_sub,
-                       fast=sim["fast_path"])
+    loop = ControlLoop(
+        vm,
+        d,
+        controller,
+        traj,
+        plant,
+        sensors,
+        recorder,
+        every,
+        payload,
+        n_sub,
+        fast=sim["fast_path"],
+    )
     status, message, stop_time = "completed", "", None
     timing["setup"] = _time.perf_counter() - start_wall
     try:
@@ -289,14 +337,36 @@ def _simulate(scenario, model_path, progress, controller, observer) -> Simulatio
     except KeyboardInterrupt:
         status, message, stop_time = "interrupted", "interrupted by the user (Ctrl-C)", d.time
     except Exception as exc:
-        exc.result = _result(scenario, recorder, "error", f"{type(exc).__name__}: {exc}",
-                             d.time, start_wall, loop, dt_phys, dt_c, plant, events)
+        exc.result = _result(
+            scenario,
+            recorder,
+            "error",
+            f"{type(exc).__name__}: {exc}",
+            d.time,
+            start_wall,
+            loop,
+            dt_phys,
+            dt_c,
+            plant,
+            events,
+        )
         raise
     timing["loop"] = _time.perf_counter() - start_wall - timing["setup"]
     if progress:
         progress(1.0)
-    result = _result(scenario, recorder, status, message, stop_time, start_wall, loop, dt_phys,
-                     dt_c, plant, events)
+    result = _result(
+        scenario,
+        recorder,
+        status,
+        message,
+        stop_time,
+        start_wall,
+        loop,
+        dt_phys,
+        dt_c,
+        plant,
+        events,
+    )
     result.setup_time_s, result.loop_time_s = timing["setup"], timing["loop"]
     result.compiled = loop.compiled
     return result
@@ -338,8 +408,11 @@ def _check_chunk(d, vm, recorder, first: int, sim, clock: float, tolerance: floa
     recorded since row ``first`` (or now, if none was), a MuJoCo warning, or a runaway
     Cartesian tracking error at the last recorded row."""
     if abs(d.time - clock) > tolerance:
-        raise DivergenceError(clock, f"MuJoCo reset the simulation (its time is {d.time:.4f} s"
-                                     f"; {_warnings(d) or 'no warning'})")
+        raise DivergenceError(
+            clock,
+            f"MuJoCo reset the simulation (its time is {d.time:.4f} s"
+            f"; {_warnings(d) or 'no warning'})",
+        )
     if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
         raise DivergenceError(d.time, "NaN in the state")
     n, tol = recorder.n, sim["loop_gap_tolerance"]
@@ -351,21 +424,32 @@ def _check_chunk(d, vm, recorder, first: int, sim, clock: float, tolerance: floa
     if n:
         err = float(np.linalg.norm(recorder.cols["X"][n - 1] - recorder.cols["X_d"][n - 1]))
         if err > sim["max_tracking_error"]:
-            raise DivergenceError(d.time, f"Cartesian tracking error {1e3 * err:.1f} mm "
-                                          f"above {1e3 * sim['max_tracking_error']:.0f} mm")
+            raise DivergenceError(
+                d.time,
+                f"Cartesian tracking error {1e3 * err:.1f} mm "
+                f"above {1e3 * sim['max_tracking_error']:.0f} mm",
+            )
 
 
-def _result(scenario, recorder, status, message, stop_time, start_wall, loop, dt_phys, dt_c,
-            plant, events) -> SimulationResult:
+def _result(
+    scenario, recorder, status, message, stop_time, start_wall, loop, dt_phys, dt_c, plant, events
+) -> SimulationResult:
     from veloce_mj import names
 
     n = recorder.n
     cols = {k: v[:n] for k, v in recorder.cols.items()}
     return SimulationResult(
-        scenario=scenario, **cols, signals={k: v[:n] for k, v in recorder.signals.items()},
-        status=status, message=message, stop_time=stop_time,
+        scenario=scenario,
+        **cols,
+        signals={k: v[:n] for k, v in recorder.signals.items()},
+        status=status,
+        message=message,
+        stop_time=stop_time,
         wall_time_s=_time.perf_counter() - start_wall,
         physics_steps=int(round(max(loop.ticks_done() - 1, 0) * dt_c / dt_phys)),
-        timestep=dt_phys, control_period=dt_c, torque_limit=plant.torque_limit,
-        payload_events=list(events), joint_names=names.ACTUATED_JOINTS,
+        timestep=dt_phys,
+        control_period=dt_c,
+        torque_limit=plant.torque_limit,
+        payload_events=list(events),
+        joint_names=names.ACTUATED_JOINTS,
     )

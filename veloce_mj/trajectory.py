@@ -31,14 +31,33 @@ from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
 
 _MM = 1e-3
 #: Appendix 6 (Table 0.4), X0..X21, converted to m. X0 is unreachable (see module docstring).
-APPENDIX6_POINTS = _MM * np.array([
-    [0, 0, 0, 0], [150, 150, -650, -20], [-150, 150, -650, -20], [-150, -150, -650, -20],
-    [150, -150, -650, -20], [150, 150, -650, -20], [-150, 150, -650, -20],
-    [-150, -150, -650, -20], [150, -150, -650, -20], [150, 150, -650, -20],
-    [-150, -150, -650, -20], [-150, -150, -650, -20], [150, -150, -650, -20],
-    [0, 0, -650, 0], [0, 0, -600, 0], [0, 0, -700, 0], [0, 0, -600, 0], [0, 0, -700, 0],
-    [0, 0, -650, 0], [0, 0, -650, 20], [0, 0, -650, -20], [0, 0, -650, 20],
-], dtype=float)
+APPENDIX6_POINTS = _MM * np.array(
+    [
+        [0, 0, 0, 0],
+        [150, 150, -650, -20],
+        [-150, 150, -650, -20],
+        [-150, -150, -650, -20],
+        [150, -150, -650, -20],
+        [150, 150, -650, -20],
+        [-150, 150, -650, -20],
+        [-150, -150, -650, -20],
+        [150, -150, -650, -20],
+        [150, 150, -650, -20],
+        [-150, -150, -650, -20],
+        [-150, -150, -650, -20],
+        [150, -150, -650, -20],
+        [0, 0, -650, 0],
+        [0, 0, -600, 0],
+        [0, 0, -700, 0],
+        [0, 0, -600, 0],
+        [0, 0, -700, 0],
+        [0, 0, -650, 0],
+        [0, 0, -650, 20],
+        [0, 0, -650, -20],
+        [0, 0, -650, 20],
+    ],
+    dtype=float,
+)
 
 
 def _appendix6(corrected: bool) -> np.ndarray:
@@ -109,8 +128,11 @@ def cartesian_profile(points: np.ndarray, period: float, t: np.ndarray):
     dr[done] = ddr[done] = 0.0
     r[done] = 1.0
     delta = points[k + 1] - points[k]
-    return (points[k] + delta * r[:, None], delta * dr[:, None] / period,
-            delta * ddr[:, None] / period**2)
+    return (
+        points[k] + delta * r[:, None],
+        delta * dr[:, None] / period,
+        delta * ddr[:, None] / period**2,
+    )
 
 
 def check_points(points: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> None:
@@ -121,7 +143,10 @@ def check_points(points: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> N
         except UnreachablePoseError as exc:
             raise UnreachablePoseError(
                 f"trajectory point {idx} X = {np.round(X * 1e3, 3).tolist()} mm is unreachable "
-                f"by chain {exc.chain}", chain=exc.chain, pose=X) from None
+                f"by chain {exc.chain}",
+                chain=exc.chain,
+                pose=X,
+            ) from None
 
 
 #: Samples per vectorized kinematics call along a trajectory: bounds the temporaries (the
@@ -130,9 +155,14 @@ def check_points(points: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> N
 KINEMATICS_BLOCK = 8192
 
 
-def point_to_point(points: np.ndarray, period: float, dt: float, duration: float | None = None,
-                   params: VeloceParams = DEFAULT_PARAMS,
-                   min_det_jx: float = 1e-3) -> Trajectory:
+def point_to_point(
+    points: np.ndarray,
+    period: float,
+    dt: float,
+    duration: float | None = None,
+    params: VeloceParams = DEFAULT_PARAMS,
+    min_det_jx: float = 1e-3,
+) -> Trajectory:
     """Quintic rest-to-rest trajectory through ``points``, sampled every ``dt``.
 
     Args:
@@ -166,14 +196,18 @@ def point_to_point(points: np.ndarray, period: float, dt: float, duration: float
             n = a + int(np.argmin(np.abs(X[b] - exc.pose).sum(axis=1)))
             raise UnreachablePoseError(
                 f"trajectory leaves the workspace at t = {t[n]:.4f} s (chain {exc.chain}, "
-                f"X = {np.round(exc.pose * 1e3, 3).tolist()} mm)", chain=exc.chain,
-                pose=exc.pose) from None
+                f"X = {np.round(exc.pose * 1e3, 3).tolist()} mm)",
+                chain=exc.chain,
+                pose=exc.pose,
+            ) from None
         det[b] = singularity_margin(X[b], q[b], params)
         q_dot[b], q_ddot[b] = kinematics.joint_rates(X[b], q[b], Xd[b], Xdd[b], params)
     if det.min() < min_det_jx:
         n = int(np.argmin(det))
-        raise VeloceError(f"trajectory passes within |det J_x| = {det[n]:.2e} m^4 of a "
-                          f"singularity at t = {t[n]:.4f} s (limit {min_det_jx:.1e})")
+        raise VeloceError(
+            f"trajectory passes within |det J_x| = {det[n]:.2e} m^4 of a "
+            f"singularity at t = {t[n]:.4f} s (limit {min_det_jx:.1e})"
+        )
     return Trajectory(t, X, Xd, Xdd, q, q_dot, q_ddot, points, float(period))
 
 
@@ -183,8 +217,13 @@ def singularity_margin(X, q, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarra
     return np.abs(np.linalg.det(Jx))
 
 
-def named_trajectory(name: str, period: float, dt: float, duration: float | None = None,
-                     params: VeloceParams = DEFAULT_PARAMS) -> Trajectory:
+def named_trajectory(
+    name: str,
+    period: float,
+    dt: float,
+    duration: float | None = None,
+    params: VeloceParams = DEFAULT_PARAMS,
+) -> Trajectory:
     """A shipped trajectory by name (see :data:`NAMED_POINTS`)."""
     if name not in NAMED_POINTS:
         raise VeloceError(f"unknown trajectory '{name}' (known: {', '.join(NAMED_POINTS)})")

@@ -18,8 +18,20 @@ import traceback
 from veloce_mj.errors import DivergenceError, VeloceError
 
 #: Sub-command modules, in help order.
-COMMAND_MODULES = ["kinematics", "dynamics", "fractional", "run", "scenarios", "replay",
-                   "report", "tune", "sweep", "l1", "workspace", "bench"]
+COMMAND_MODULES = [
+    "kinematics",
+    "dynamics",
+    "fractional",
+    "run",
+    "scenarios",
+    "replay",
+    "report",
+    "tune",
+    "sweep",
+    "l1",
+    "workspace",
+    "bench",
+]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -29,8 +41,6 @@ def build_parser() -> argparse.ArgumentParser:
     for name in COMMAND_MODULES:
         importlib.import_module(f"veloce_mj.cli.{name}").register(sub)
     return parser
-
-
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -51,8 +61,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.debug:
             traceback.print_exc()
         else:
-            print(f"veloce: internal error: {type(exc).__name__}: {exc} (rerun with --debug)",
-                  file=sys.stderr)
+            print(
+                f"veloce: internal error: {type(exc).__name__}: {exc} (rerun with --debug)",
+                file=sys.stderr,
+            )
         return 1
 
 

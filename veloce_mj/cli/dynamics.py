@@ -21,40 +21,67 @@ DEFAULT_BOUND_OUT = "out/dynamics-bound"
 
 def _model_out_json(parser, out_default: str) -> None:
     """The options both subcommands share: the model file, the output folder, JSON only."""
-    parser.add_argument("--model", default=None, metavar="PATH",
-                        help="MJCF file [default: models/veloce.xml]")
-    parser.add_argument("--out", default=out_default, metavar="DIR",
-                        help="output directory [default %(default)s]")
+    parser.add_argument(
+        "--model", default=None, metavar="PATH", help="MJCF file [default: models/veloce.xml]"
+    )
+    parser.add_argument(
+        "--out", default=out_default, metavar="DIR", help="output directory [default %(default)s]"
+    )
     parser.add_argument("--json", action="store_true", help="print only the JSON summary")
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "dynamics", help="dynamic models: thesis vs multibody comparison, input-gain bound",
-        description="Dynamic models of VELOCE (thesis eqs 2.12-2.21, Pinocchio, MuJoCo).")
+        "dynamics",
+        help="dynamic models: thesis vs multibody comparison, input-gain bound",
+        description="Dynamic models of VELOCE (thesis eqs 2.12-2.21, Pinocchio, MuJoCo).",
+    )
     sub = parser.add_subparsers(dest="dynamics_command", required=True)
 
     c = sub.add_parser(
-        "compare", help="compare M, G and inverse-dynamics torque along a trajectory",
+        "compare",
+        help="compare M, G and inverse-dynamics torque along a trajectory",
         description="Compare the thesis model (as printed and corrected) with the Pinocchio and "
-                    "MuJoCo multibody models along a trajectory, and run the feed-forward + PD "
-                    "(Kp 600, Kd 4) forward check in MuJoCo.")
-    c.add_argument("--trajectory", default="appendix6", metavar="NAME",
-                   help="shipped trajectory name [default %(default)s]")
-    c.add_argument("--period", type=float, default=0.5, metavar="T",
-                   help="time per move, s [default %(default)s]")
-    c.add_argument("--duration", type=float, default=None, metavar="S",
-                   help="total duration, s [default: the whole sequence]")
+        "MuJoCo multibody models along a trajectory, and run the feed-forward + PD "
+        "(Kp 600, Kd 4) forward check in MuJoCo.",
+    )
+    c.add_argument(
+        "--trajectory",
+        default="appendix6",
+        metavar="NAME",
+        help="shipped trajectory name [default %(default)s]",
+    )
+    c.add_argument(
+        "--period",
+        type=float,
+        default=0.5,
+        metavar="T",
+        help="time per move, s [default %(default)s]",
+    )
+    c.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="total duration, s [default: the whole sequence]",
+    )
     c.add_argument("--no-forward", action="store_true", help="skip the MuJoCo forward check")
     _model_out_json(c, DEFAULT_COMPARE_OUT)
     c.set_defaults(handler=_compare)
 
     b = sub.add_parser(
-        "bound", help="b = max ||M(q)^-1||_inf over the workspace (thesis section 6.5)",
+        "bound",
+        help="b = max ||M(q)^-1||_inf over the workspace (thesis section 6.5)",
         description="Maximum of ||M(q)^-1||_inf over a grid of the workspace for each model "
-                    "(thesis b = 160, Fig 6.2).")
-    b.add_argument("--grid", type=int, default=13, metavar="N",
-                   help="grid points along x and y (z and s: 5 each) [default %(default)s]")
+        "(thesis b = 160, Fig 6.2).",
+    )
+    b.add_argument(
+        "--grid",
+        type=int,
+        default=13,
+        metavar="N",
+        help="grid points along x and y (z and s: 5 each) [default %(default)s]",
+    )
     _model_out_json(b, DEFAULT_BOUND_OUT)
     b.set_defaults(handler=_bound)
 
@@ -65,8 +92,13 @@ def _compare(args) -> int:
 
     if not args.period > 0:
         raise ParameterError(f"--period must be > 0, got {args.period}")
-    result = cmp.compare(args.trajectory, args.period, args.duration,
-                         forward=not args.no_forward, model_path=args.model)
+    result = cmp.compare(
+        args.trajectory,
+        args.period,
+        args.duration,
+        forward=not args.no_forward,
+        model_path=args.model,
+    )
     files = cmp.write_report(result, args.out)
     return _emit(args, result.summary, files, cmp.markdown)
 

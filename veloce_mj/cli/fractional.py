@@ -54,10 +54,14 @@ def _cmd_bode(args: argparse.Namespace) -> int:
         for curve in case.curves:
             mag, phase = _band_errors(curve.approximation)
             lo, hi = curve.approximation.band
-            print(f"    {curve.label:32s} {curve.approximation.n_sections:3d} poles  band "
-                  f"[{lo:g}, {hi:g}] rad/s: |error| <= {mag:.3f} dB, {phase:.2f} deg")
-    print("integrator: magnitude error against omega^-beta (the corner's y dB at omega_min), "
-          "phase error against K_I/(1+s/omega_c)^beta (add beta*atan(omega_c/omega) for 1/s^beta)")
+            print(
+                f"    {curve.label:32s} {curve.approximation.n_sections:3d} poles  band "
+                f"[{lo:g}, {hi:g}] rad/s: |error| <= {mag:.3f} dB, {phase:.2f} deg"
+            )
+    print(
+        "integrator: magnitude error against omega^-beta (the corner's y dB at omega_min), "
+        "phase error against K_I/(1+s/omega_c)^beta (add beta*atan(omega_c/omega) for 1/s^beta)"
+    )
     return 0
 
 
@@ -66,17 +70,29 @@ def _cmd_step(args: argparse.Namespace) -> int:
     from veloce_mj.fractional.studies import integrator_step_study
 
     out = _out_dir(args.out)
-    studies = [integrator_step_study(args.beta, args.y_db, args.omega_min, args.omega_max, dt,
-                                     t_end=args.t_end, t_min=args.t_min)
-               for dt in args.dt]
-    path = save_step_figure(studies, args.beta,
-                            out / f"integrator_step_beta{args.beta:g}.png")
-    print(f"1/s^{args.beta:g}, y = {args.y_db:g} dB, band [{args.omega_min:g}, "
-          f"{args.omega_max:g}] rad/s, {studies[0].n_sections} poles")
+    studies = [
+        integrator_step_study(
+            args.beta,
+            args.y_db,
+            args.omega_min,
+            args.omega_max,
+            dt,
+            t_end=args.t_end,
+            t_min=args.t_min,
+        )
+        for dt in args.dt
+    ]
+    path = save_step_figure(studies, args.beta, out / f"integrator_step_beta{args.beta:g}.png")
+    print(
+        f"1/s^{args.beta:g}, y = {args.y_db:g} dB, band [{args.omega_min:g}, "
+        f"{args.omega_max:g}] rad/s, {studies[0].n_sections} poles"
+    )
     for st in studies:
-        print(f"  dt = {st.dt:g} s: max relative error vs t^beta/Gamma(1+beta) over "
-              f"[{st.t_min:g}, {args.t_end:g}] s = {100.0 * st.max_rel_error:.4f} % "
-              f"(at t = {st.t_at_max:.4g} s)")
+        print(
+            f"  dt = {st.dt:g} s: max relative error vs t^beta/Gamma(1+beta) over "
+            f"[{st.t_min:g}, {args.t_end:g}] s = {100.0 * st.max_rel_error:.4f} % "
+            f"(at t = {st.t_at_max:.4g} s)"
+        )
     print(path)
     return 0
 
@@ -84,8 +100,10 @@ def _cmd_step(args: argparse.Namespace) -> int:
 def register(subparsers) -> None:
     """Add the ``fractional`` command group (``bode``, ``step``) to ``subparsers``."""
     parser = subparsers.add_parser(
-        "fractional", help="fractional-order approximations: Bode figures, step check",
-        description=__doc__.splitlines()[0])
+        "fractional",
+        help="fractional-order approximations: Bode figures, step check",
+        description=__doc__.splitlines()[0],
+    )
     sub = parser.add_subparsers(dest="fractional_command", required=True)
 
     bode = sub.add_parser("bode", help="thesis Figs 4.2-4.4 and 6.8 as PNG files")
@@ -96,13 +114,27 @@ def register(subparsers) -> None:
     step.add_argument("--out", required=True, metavar="DIR", help="output directory")
     step.add_argument("--beta", type=float, default=0.8, help="order (default 0.8)")
     step.add_argument("--y-db", type=float, default=1.0, help="Charef error y, dB (default 1)")
-    step.add_argument("--omega-min", type=float, default=1e-3,
-                      help="lower band edge, rad/s (default 1e-3: a 10 s run)")
-    step.add_argument("--omega-max", type=float, default=3000.0,
-                      help="upper design frequency, rad/s, <= pi/dt (default 3000)")
-    step.add_argument("--dt", type=float, nargs="+", default=[1e-3, 1e-4],
-                      help="sampling periods, s (default 1e-3 1e-4)")
+    step.add_argument(
+        "--omega-min",
+        type=float,
+        default=1e-3,
+        help="lower band edge, rad/s (default 1e-3: a 10 s run)",
+    )
+    step.add_argument(
+        "--omega-max",
+        type=float,
+        default=3000.0,
+        help="upper design frequency, rad/s, <= pi/dt (default 3000)",
+    )
+    step.add_argument(
+        "--dt",
+        type=float,
+        nargs="+",
+        default=[1e-3, 1e-4],
+        help="sampling periods, s (default 1e-3 1e-4)",
+    )
     step.add_argument("--t-end", type=float, default=10.0, help="run length, s (default 10)")
-    step.add_argument("--t-min", type=float, default=0.01,
-                      help="start of the error window, s (default 0.01)")
+    step.add_argument(
+        "--t-min", type=float, default=0.01, help="start of the error window, s (default 0.01)"
+    )
     step.set_defaults(handler=_cmd_step)

@@ -27,35 +27,75 @@ FO_OMEGA_MAX = 1.0e4
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "l1", help="L1 adaptive control design checks",
-        description="L1 adaptive control design checks (thesis eq 3.30, section 6.5).")
+        "l1",
+        help="L1 adaptive control design checks",
+        description="L1 adaptive control design checks (thesis eq 3.30, section 6.5).",
+    )
     sub = parser.add_subparsers(dest="l1_command", required=True)
     check = sub.add_parser(
-        "check", help="check ||H (1 - C)||_L1 L < 1",
+        "check",
+        help="check ||H (1 - C)||_L1 L < 1",
         description="Check the L1-norm condition ||H (1 - C)||_L1 L < 1 (thesis eq 3.30); "
-                    "defaults: Table 6.1 (A_m = -8, b = 160, C = 50/(s + 50), L = 30).")
-    check.add_argument("--am", type=float, default=None,
-                       help=f"reference model A_m (scalar, per joint) [default {TABLE_6_1['am']}]")
-    check.add_argument("--b", type=float, default=None,
-                       help=f"input gain b [default {TABLE_6_1['b']}]")
+        "defaults: Table 6.1 (A_m = -8, b = 160, C = 50/(s + 50), L = 30).",
+    )
+    check.add_argument(
+        "--am",
+        type=float,
+        default=None,
+        help=f"reference model A_m (scalar, per joint) [default {TABLE_6_1['am']}]",
+    )
+    check.add_argument(
+        "--b", type=float, default=None, help=f"input gain b [default {TABLE_6_1['b']}]"
+    )
     filt = check.add_mutually_exclusive_group()
-    filt.add_argument("--filter-pole", type=float, default=None,
-                      help="first-order filter C(s) = w/(s + w), w in rad/s "
-                           f"[default {TABLE_6_1['filter_pole']}]")
-    filt.add_argument("--fo-omega", type=float, default=None,
-                      help="fractional filter C(s) = 1/(1 + s/w)^beta: cut-off w, rad/s")
-    check.add_argument("--fo-beta", type=float, default=None,
-                       help="fractional filter order beta, 0 < beta < 1 (with --fo-omega)")
-    check.add_argument("--fo-y-db", type=float, default=FO_Y_DB,
-                       help="Charef approximation: maximal slope error y, dB [default %(default)s]")
-    check.add_argument("--fo-omega-max", type=float, default=FO_OMEGA_MAX,
-                       help="Charef approximation: upper band limit, rad/s [default %(default)s]")
-    check.add_argument("--L", dest="L", type=float, default=TABLE_6_1["L"],
-                       help="L = max ||theta||_1 [default %(default)s = theta_max of Table 6.1]")
-    check.add_argument("--thesis-eq616", action="store_true",
-                       help="evaluate eq 6.16 as printed: H = 160/(s + 320), C = 1/(0.02 s + 1)")
-    check.add_argument("--json", action="store_true",
-                       help="print only a JSON object: l1_norm, L, product, satisfied")
+    filt.add_argument(
+        "--filter-pole",
+        type=float,
+        default=None,
+        help="first-order filter C(s) = w/(s + w), w in rad/s "
+        f"[default {TABLE_6_1['filter_pole']}]",
+    )
+    filt.add_argument(
+        "--fo-omega",
+        type=float,
+        default=None,
+        help="fractional filter C(s) = 1/(1 + s/w)^beta: cut-off w, rad/s",
+    )
+    check.add_argument(
+        "--fo-beta",
+        type=float,
+        default=None,
+        help="fractional filter order beta, 0 < beta < 1 (with --fo-omega)",
+    )
+    check.add_argument(
+        "--fo-y-db",
+        type=float,
+        default=FO_Y_DB,
+        help="Charef approximation: maximal slope error y, dB [default %(default)s]",
+    )
+    check.add_argument(
+        "--fo-omega-max",
+        type=float,
+        default=FO_OMEGA_MAX,
+        help="Charef approximation: upper band limit, rad/s [default %(default)s]",
+    )
+    check.add_argument(
+        "--L",
+        dest="L",
+        type=float,
+        default=TABLE_6_1["L"],
+        help="L = max ||theta||_1 [default %(default)s = theta_max of Table 6.1]",
+    )
+    check.add_argument(
+        "--thesis-eq616",
+        action="store_true",
+        help="evaluate eq 6.16 as printed: H = 160/(s + 320), C = 1/(0.02 s + 1)",
+    )
+    check.add_argument(
+        "--json",
+        action="store_true",
+        help="print only a JSON object: l1_norm, L, product, satisfied",
+    )
     check.set_defaults(handler=_check)
 
 
@@ -73,8 +113,10 @@ def _filter(args):
                 f"fractional filters need veloce_mj.fractional.charef_first_order ({exc})"
             ) from exc
         approx = charef_first_order(args.fo_beta, args.fo_omega, args.fo_y_db, args.fo_omega_max)
-        desc = (f"1/(1 + s/{args.fo_omega:g})^{args.fo_beta:g} (Charef, y = {args.fo_y_db:g} dB, "
-                f"omega_max = {args.fo_omega_max:g} rad/s, {len(approx.poles)} poles)")
+        desc = (
+            f"1/(1 + s/{args.fo_omega:g})^{args.fo_beta:g} (Charef, y = {args.fo_y_db:g} dB, "
+            f"omega_max = {args.fo_omega_max:g} rad/s, {len(approx.poles)} poles)"
+        )
         return approx, desc
     from veloce_mj.design.l1_norm import first_order_filter
 
@@ -90,10 +132,12 @@ def _check(args) -> int:
     base = EQ_6_16 if args.thesis_eq616 else TABLE_6_1
     am = base["am"] if args.am is None else args.am
     b = base["b"] if args.b is None else args.b
-    if args.thesis_eq616 and (args.am is not None or args.filter_pole is not None
-                              or args.fo_omega is not None):
+    if args.thesis_eq616 and (
+        args.am is not None or args.filter_pole is not None or args.fo_omega is not None
+    ):
         raise ParameterError(
-            "--thesis-eq616 fixes A_m and the filter; drop --am / --filter-pole / --fo-*")
+            "--thesis-eq616 fixes A_m and the filter; drop --am / --filter-pole / --fo-*"
+        )
     C, desc = _filter(args)
     result = l1_condition(am, b, C, args.L)
     if args.json:

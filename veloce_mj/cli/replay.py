@@ -40,8 +40,9 @@ def replay(log: str | Path, out: str | Path, plots: bool = True) -> dict:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(f"cannot create output folder {out}: {exc.strerror or exc}") from None
-    window = result.scenario["output"]["metrics_window"] if "output" in result.scenario.data \
-        else None
+    window = (
+        result.scenario["output"]["metrics_window"] if "output" in result.scenario.data else None
+    )
     metrics = result.metrics(window)
     metrics["message"] = result.message
     metrics["wall_time_s"] = result.wall_time_s
@@ -53,8 +54,12 @@ def replay(log: str | Path, out: str | Path, plots: bool = True) -> dict:
         from veloce_mj.plots import save_run_plots
 
         output = result.scenario.data.get("output", {})
-        save_run_plots(result, out, window=output.get("plot_window"),
-                       title=result.scenario.data.get("name") or "")
+        save_run_plots(
+            result,
+            out,
+            window=output.get("plot_window"),
+            title=result.scenario.data.get("name") or "",
+        )
     return metrics
 
 
@@ -67,16 +72,24 @@ def replay_command(args) -> int:
     metrics = replay(log, out, plots=not args.no_plots)
     end = read_metadata(log).get("log_end")
     if end is None:
-        print("veloce: note: the log was not finalized (the writer was killed); replayed "
-              "the part before the cut", file=sys.stderr)
+        print(
+            "veloce: note: the log was not finalized (the writer was killed); replayed "
+            "the part before the cut",
+            file=sys.stderr,
+        )
     elif end.get("complete") == "false":
-        print(f"veloce: note: writing the log was interrupted ({end.get('reason', 'unknown')})"
-              "; replayed what it holds", file=sys.stderr)
+        print(
+            f"veloce: note: writing the log was interrupted ({end.get('reason', 'unknown')})"
+            "; replayed what it holds",
+            file=sys.stderr,
+        )
     if args.json:
         print(json.dumps(metrics, indent=2))
     else:
         nan = float("nan")
-        print(f"{log}: {metrics['status']}; RMSE {metrics.get('rmse_cartesian_mm', nan):.4f} mm"
-              f" (Cartesian), {metrics.get('rmse_joint_deg', nan):.5f} deg (joint); max torque"
-              f" {metrics.get('max_torque_nm', nan):.2f} N m -> {out}")
+        print(
+            f"{log}: {metrics['status']}; RMSE {metrics.get('rmse_cartesian_mm', nan):.4f} mm"
+            f" (Cartesian), {metrics.get('rmse_joint_deg', nan):.5f} deg (joint); max torque"
+            f" {metrics.get('max_torque_nm', nan):.2f} N m -> {out}"
+        )
     return 0

@@ -19,8 +19,9 @@ from veloce_mj.errors import DivergenceError, OutputError
 
 def register(sub) -> None:
     p = sub.add_parser("run", help="simulate a scenario (metrics, plots, MCAP log)")
-    p.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario "
-                                    "(veloce scenarios)")
+    p.add_argument(
+        "scenario", help="scenario TOML file, or the name of a shipped scenario (veloce scenarios)"
+    )
     p.add_argument("--model", default=None, help="MJCF file of the robot (default: shipped)")
     p.add_argument("--out", default=None, help="output folder (default runs/<name>)")
     p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
@@ -31,8 +32,12 @@ def register(sub) -> None:
     p.add_argument("--live", action="store_true", help="serve the run on a Foxglove WebSocket")
     p.add_argument("--host", default="127.0.0.1", help="live server address")
     p.add_argument("--port", type=int, default=8765, help="live server port")
-    p.add_argument("--live-speed", type=float, default=1.0,
-                   help="pace the live run at this multiple of real time (0: as fast as possible)")
+    p.add_argument(
+        "--live-speed",
+        type=float,
+        default=1.0,
+        help="pace the live run at this multiple of real time (0: as fast as possible)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(handler=run_command)
 
@@ -97,13 +102,19 @@ def write_outputs(result, out: Path, plots: bool, mcap: bool, model_path=None) -
     if mcap:
         from veloce_mj.logging import write_mcap
 
-        write_mcap(result, out / "run.mcap", metrics=metrics, model_path=model_path,
-                   log_every=result.scenario["output"]["log_every"] or None)
+        write_mcap(
+            result,
+            out / "run.mcap",
+            metrics=metrics,
+            model_path=model_path,
+            log_every=result.scenario["output"]["log_every"] or None,
+        )
     if plots and len(result.t) > 1:
         from veloce_mj.plots import save_run_plots
 
-        save_run_plots(result, out, window=result.scenario["output"]["plot_window"],
-                       title=result.scenario.name)
+        save_run_plots(
+            result, out, window=result.scenario["output"]["plot_window"], title=result.scenario.name
+        )
     return metrics
 
 
@@ -128,8 +139,12 @@ def run_command(args) -> int:
         observer = LiveServer(host=args.host, port=args.port, speed=args.live_speed or None)
         print(f"live view: connect Foxglove to ws://{args.host}:{observer.port}", file=sys.stderr)
     try:
-        result = simulate(scenario, progress=ProgressBar(scenario.name, not args.quiet),
-                          observer=observer, model_path=args.model)
+        result = simulate(
+            scenario,
+            progress=ProgressBar(scenario.name, not args.quiet),
+            observer=observer,
+            model_path=args.model,
+        )
     except Exception as exc:
         partial = getattr(exc, "result", None)
         if partial is not None:
@@ -140,14 +155,18 @@ def run_command(args) -> int:
         if observer is not None:
             observer.close()
     metrics = write_outputs(result, out, plots, mcap, model_path=args.model)
-    print(f"{scenario.name}: {result.status}; RMSE {metrics['rmse_cartesian_mm']:.4f} mm "
-          f"(Cartesian), {metrics['rmse_joint_deg']:.5f} deg (joint); max torque "
-          f"{metrics['max_torque_nm']:.2f} N m; saturated {metrics['saturation_time_s']:.3f} s;"
-          f" wall {result.wall_time_s:.2f} s -> {out}")
+    print(
+        f"{scenario.name}: {result.status}; RMSE {metrics['rmse_cartesian_mm']:.4f} mm "
+        f"(Cartesian), {metrics['rmse_joint_deg']:.5f} deg (joint); max torque "
+        f"{metrics['max_torque_nm']:.2f} N m; saturated {metrics['saturation_time_s']:.3f} s;"
+        f" wall {result.wall_time_s:.2f} s -> {out}"
+    )
     if result.status == "diverged":
         raise DivergenceError(result.stop_time or 0.0, result.message.split(": ", 1)[-1])
     if result.status == "interrupted":
-        print(f"veloce: interrupted at t = {result.stop_time:.3f} s; outputs kept in {out}",
-              file=sys.stderr)
+        print(
+            f"veloce: interrupted at t = {result.stop_time:.3f} s; outputs kept in {out}",
+            file=sys.stderr,
+        )
         return 130
     return 0

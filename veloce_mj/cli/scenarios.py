@@ -21,10 +21,16 @@ def scenario_rows() -> list[dict]:
     rows = []
     for name, path in shipped_scenarios().items():
         s = sc.load(path)
-        rows.append({"name": name, "controller": s["controller"]["name"],
-                     "description": s["description"],
-                     "control_period_s": s["simulation"]["control_period"],
-                     "timestep_s": s["simulation"]["timestep"], "file": str(path)})
+        rows.append(
+            {
+                "name": name,
+                "controller": s["controller"]["name"],
+                "description": s["description"],
+                "control_period_s": s["simulation"]["control_period"],
+                "timestep_s": s["simulation"]["timestep"],
+                "file": str(path),
+            }
+        )
     return rows
 
 
@@ -42,7 +48,9 @@ def _scenarios(args) -> int:
     width = max(len(r["name"]) for r in rows)
     for r in rows:
         step = r["timestep_s"] if r["timestep_s"] is not None else model_step
-        print(f"{r['name']:{width}s}  {1e3 * r['control_period_s']:g} ms / {1e3 * step:g} ms"
-              f"  {r['description']}")
+        print(
+            f"{r['name']:{width}s}  {1e3 * r['control_period_s']:g} ms / {1e3 * step:g} ms"
+            f"  {r['description']}"
+        )
     print("\nrun one with: veloce run NAME")
     return 0

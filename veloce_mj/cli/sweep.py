@@ -17,19 +17,32 @@ import time
 
 
 def register(sub) -> None:
-    p = sub.add_parser("sweep", help="run a campaign (grid / random overrides) to a CSV",
-                       description="Run a scenario over a grid or random sample of overrides "
-                                   "(payloads, parameter errors, noise, controller variants), "
-                                   "streaming one CSV row of metrics per run.")
+    p = sub.add_parser(
+        "sweep",
+        help="run a campaign (grid / random overrides) to a CSV",
+        description="Run a scenario over a grid or random sample of overrides "
+        "(payloads, parameter errors, noise, controller variants), "
+        "streaming one CSV row of metrics per run.",
+    )
     p.add_argument("spec", help="campaign spec TOML file")
-    p.add_argument("--backend", choices=("process", "ray"), default="process",
-                   help="process pool on this machine, or Ray [%(default)s]")
+    p.add_argument(
+        "--backend",
+        choices=("process", "ray"),
+        default="process",
+        help="process pool on this machine, or Ray [%(default)s]",
+    )
     p.add_argument("--workers", type=int, default=None, help="parallel runs [all cores]")
     p.add_argument("--out", default=None, help="output folder [runs/<campaign name>]")
-    p.add_argument("--ray-address", default=None,
-                   help="connect to this Ray cluster instead of starting a local instance")
-    p.add_argument("--dry-run", action="store_true",
-                   help="validate the spec and print the number of runs, run nothing")
+    p.add_argument(
+        "--ray-address",
+        default=None,
+        help="connect to this Ray cluster instead of starting a local instance",
+    )
+    p.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="validate the spec and print the number of runs, run nothing",
+    )
     p.add_argument("--no-plots", action="store_true", help="skip summary.png")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(handler=sweep_command)
@@ -57,8 +70,10 @@ class RunProgress:
         here = done - self.first
         eta = elapsed / here * (total - done) if here else 0.0
         fill = int(25 * done / total) if total else 25
-        line = (f"sweep [{'#' * fill}{'-' * (25 - fill)}] {done}/{total} runs, "
-                f"{self.failed} not completed, {elapsed:.0f} s elapsed, ~{eta:.0f} s left")
+        line = (
+            f"sweep [{'#' * fill}{'-' * (25 - fill)}] {done}/{total} runs, "
+            f"{self.failed} not completed, {elapsed:.0f} s elapsed, ~{eta:.0f} s left"
+        )
         if self.tty:
             print(f"\r{line}", end="\n" if done >= total else "", file=self.stream, flush=True)
         elif done == total or here % max(1, total // 50) == 0:
@@ -74,17 +89,27 @@ def sweep_command(args) -> int:
     spec = sweep.load_spec(args.spec)
     if args.dry_run:
         runs = spec.runs()
-        print(f"{spec.name}: {len(runs)} runs ({len(spec.variants)} variants x "
-              f"{max(1, len(runs) // max(1, len(spec.variants) * len(spec.seeds) * spec.samples))}"
-              f" points x {spec.samples} samples x {len(spec.seeds)} seeds); swept: "
-              f"{', '.join(spec.swept_keys()) or 'nothing'}")
+        print(
+            f"{spec.name}: {len(runs)} runs ({len(spec.variants)} variants x "
+            f"{max(1, len(runs) // max(1, len(spec.variants) * len(spec.seeds) * spec.samples))}"
+            f" points x {spec.samples} samples x {len(spec.seeds)} seeds); swept: "
+            f"{', '.join(spec.swept_keys()) or 'nothing'}"
+        )
         return 0
-    result = sweep.run_campaign(spec, args.out, backend=args.backend, workers=args.workers,
-                                progress=RunProgress(not args.quiet),
-                                ray_address=args.ray_address, plots=not args.no_plots)
+    result = sweep.run_campaign(
+        spec,
+        args.out,
+        backend=args.backend,
+        workers=args.workers,
+        progress=RunProgress(not args.quiet),
+        ray_address=args.ray_address,
+        plots=not args.no_plots,
+    )
     counts = ", ".join(f"{v} {k}" for k, v in sorted(result.status_counts.items()))
-    print(f"{spec.name}: {result.n_runs} runs ({result.n_skipped} already done, "
-          f"{result.n_done} run now in {result.wall_time_s:.1f} s); {counts}\n"
-          f"table: {result.csv_path}\nsummary: {result.summary_path}"
-          + (f"\nplot: {result.plot_path}" if result.plot_path else ""))
+    print(
+        f"{spec.name}: {result.n_runs} runs ({result.n_skipped} already done, "
+        f"{result.n_done} run now in {result.wall_time_s:.1f} s); {counts}\n"
+        f"table: {result.csv_path}\nsummary: {result.summary_path}"
+        + (f"\nplot: {result.plot_path}" if result.plot_path else "")
+    )
     return 0

@@ -29,39 +29,73 @@ import time
 
 def register(sub) -> None:
     p = sub.add_parser(
-        "tune", help="tune controller gains by PSO on J (eq 5.8)",
+        "tune",
+        help="tune controller gains by PSO on J (eq 5.8)",
         description="Tune controller parameters of a scenario by minimising "
-                    "J = int (alpha1 |e| + alpha2 |torque|) dt (thesis eq 5.8) with global-best "
-                    "PSO (appendix 5; defaults: Table 5.1) or CMA-ES.")
+        "J = int (alpha1 |e| + alpha2 |torque|) dt (thesis eq 5.8) with global-best "
+        "PSO (appendix 5; defaults: Table 5.1) or CMA-ES.",
+    )
     p.add_argument("scenario", help="scenario TOML file")
-    p.add_argument("--params", default=None,
-                   help="comma-separated controller parameters, e.g. kp,kd,gamma1,gamma2 "
-                        "(optional with --resume)")
-    p.add_argument("--bounds", default=None,
-                   help="lo:hi per parameter, comma-separated, in the parameters' units, "
-                        "e.g. 100:1000,1:40 (optional with --resume)")
+    p.add_argument(
+        "--params",
+        default=None,
+        help="comma-separated controller parameters, e.g. kp,kd,gamma1,gamma2 "
+        "(optional with --resume)",
+    )
+    p.add_argument(
+        "--bounds",
+        default=None,
+        help="lo:hi per parameter, comma-separated, in the parameters' units, "
+        "e.g. 100:1000,1:40 (optional with --resume)",
+    )
     p.add_argument("--particles", type=int, default=None, help="swarm size [12]")
-    p.add_argument("--iterations", type=int, default=None,
-                   help="iterations [80]; with --resume: the total to reach")
+    p.add_argument(
+        "--iterations",
+        type=int,
+        default=None,
+        help="iterations [80]; with --resume: the total to reach",
+    )
     p.add_argument("--inertia", type=float, default=None, help="inertia coefficient w [0.8]")
     p.add_argument("--c1", type=float, default=None, help="cognitive factor [1.6]")
     p.add_argument("--c2", type=float, default=None, help="social factor [1.4]")
     p.add_argument("--seed", type=int, default=0, help="seed of the search [%(default)s]")
-    p.add_argument("--checkpoint", default=None,
-                   help="checkpoint file [OUT/checkpoint.json, .pkl for CMA-ES]")
+    p.add_argument(
+        "--checkpoint", default=None, help="checkpoint file [OUT/checkpoint.json, .pkl for CMA-ES]"
+    )
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
-    p.add_argument("--workers", type=int, default=None,
-                   help="worker processes [all cores]; 1 = evaluate in this process")
-    p.add_argument("--duration", type=float, default=None,
-                   help="simulated time per evaluation, s [the scenario's]")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="scenario override for the evaluations only (TOML value), e.g. "
-                        "--set simulation.control_period=1e-3 --set simulation.timestep=5e-4; "
-                        "repeatable")
-    p.add_argument("--no-verify", action="store_true",
-                   help="skip the final run of the written tuned scenario as it is")
-    p.add_argument("--method", choices=("pso", "cma"), default="pso",
-                   help="search method [%(default)s]; cma needs veloce-mj[cma]")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="worker processes [all cores]; 1 = evaluate in this process",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="simulated time per evaluation, s [the scenario's]",
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="scenario override for the evaluations only (TOML value), e.g. "
+        "--set simulation.control_period=1e-3 --set simulation.timestep=5e-4; "
+        "repeatable",
+    )
+    p.add_argument(
+        "--no-verify",
+        action="store_true",
+        help="skip the final run of the written tuned scenario as it is",
+    )
+    p.add_argument(
+        "--method",
+        choices=("pso", "cma"),
+        default="pso",
+        help="search method [%(default)s]; cma needs veloce-mj[cma]",
+    )
     p.add_argument("--alpha1", type=float, default=1.0, help="eq 5.8 error weight [1]")
     p.add_argument("--alpha2", type=float, default=0.02, help="eq 5.8 torque weight [0.02]")
     p.add_argument("--out", default=None, help="output folder [runs/<name>_tune]")
@@ -76,8 +110,7 @@ class IterationProgress:
     On a terminal the line is rewritten in place; otherwise one line per iteration.
     """
 
-    def __init__(self, total: int, start_iteration: int = 0, enabled: bool = True,
-                 stream=None):
+    def __init__(self, total: int, start_iteration: int = 0, enabled: bool = True, stream=None):
         self.total, self.start_iteration = total, start_iteration
         self.enabled = enabled
         self.stream = stream if stream is not None else sys.stderr
@@ -94,8 +127,10 @@ class IterationProgress:
         width = 25
         fill = int(width * iteration / self.total) if self.total else width
         bar = "#" * fill + "-" * (width - fill)
-        line = (f"tune [{bar}] iteration {iteration}/{self.total}  best J = {best:.9g}  "
-                f"{elapsed:.0f} s elapsed, ~{eta:.0f} s left")
+        line = (
+            f"tune [{bar}] iteration {iteration}/{self.total}  best J = {best:.9g}  "
+            f"{elapsed:.0f} s elapsed, ~{eta:.0f} s left"
+        )
         if self.tty:
             end = "\n" if iteration >= self.total else ""
             print(f"\r{line}", end=end, file=self.stream, flush=True)
@@ -135,28 +170,33 @@ def tune_command(args) -> int:
     if not args.resume and (params is None or bounds is None):
         raise ParameterError("--params and --bounds are required (unless --resume)")
     if params is not None and bounds is not None and len(params) != len(bounds):
-        raise ParameterError(f"--params has {len(params)} names but --bounds {len(bounds)} "
-                             "pairs")
+        raise ParameterError(f"--params has {len(params)} names but --bounds {len(bounds)} pairs")
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers must be >= 1, got {args.workers}")
-    settings = {k: getattr(args, k) for k in ("inertia", "c1", "c2")
-                if getattr(args, k) is not None}
+    settings = {
+        k: getattr(args, k) for k in ("inertia", "c1", "c2") if getattr(args, k) is not None
+    }
     if args.particles is not None:
         settings["n_particles"] = args.particles
     base = load(args.scenario)
     out = Path(args.out) if args.out else Path("runs") / f"{base.name}_tune"
     start_iteration = 0
     if args.resume:
-        ckpt = Path(args.checkpoint) if args.checkpoint else out / (
-            "checkpoint.pkl" if args.method == "cma" else "checkpoint.json")
+        ckpt = (
+            Path(args.checkpoint)
+            if args.checkpoint
+            else out / ("checkpoint.pkl" if args.method == "cma" else "checkpoint.json")
+        )
         if args.method == "pso" and ckpt.exists():
             stored = pso.load_checkpoint(ckpt)
             start_iteration = stored.n_iterations
             cfg = json.loads(ckpt.read_text())["config"]
             changed = [k for k, v in settings.items() if cfg.get(k) != v]
             if changed:
-                raise ParameterError(f"--resume keeps the checkpoint's settings; "
-                                     f"{', '.join(changed)} differ (only --iterations may change)")
+                raise ParameterError(
+                    f"--resume keeps the checkpoint's settings; "
+                    f"{', '.join(changed)} differ (only --iterations may change)"
+                )
             total = args.iterations if args.iterations is not None else cfg["n_iterations"]
         else:
             total = args.iterations if args.iterations is not None else 80
@@ -168,26 +208,43 @@ def tune_command(args) -> int:
         total = config.n_iterations
     bar = IterationProgress(total, start_iteration, enabled=not args.quiet)
     result = tuning.tune(
-        args.scenario, params, bounds, config=config, seed=args.seed,
-        checkpoint=args.checkpoint, workers=args.workers, progress=bar, out=out,
-        duration=args.duration, resume=args.resume,
+        args.scenario,
+        params,
+        bounds,
+        config=config,
+        seed=args.seed,
+        checkpoint=args.checkpoint,
+        workers=args.workers,
+        progress=bar,
+        out=out,
+        duration=args.duration,
+        resume=args.resume,
         overrides=parse_overrides(args.overrides) if args.overrides else None,
         verify=not args.no_verify,
-        n_iterations=args.iterations if args.resume else None, method=args.method,
-        alpha1=args.alpha1, alpha2=args.alpha2)
+        n_iterations=args.iterations if args.resume else None,
+        method=args.method,
+        alpha1=args.alpha1,
+        alpha2=args.alpha2,
+    )
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
         return 0
     values = ", ".join(f"{k} = {v:.6g}" for k, v in result.best.items())
     start = ", ".join(f"{k} = {v:.6g}" for k, v in result.initial.items())
-    print(f"best J = {result.best_cost:.9g} ({values}) after {result.n_iterations} iterations, "
-          f"{result.n_evaluations} evaluations; scenario's own J = {result.initial_cost:.9g} "
-          f"({start}); {result.wall_time_s:.1f} s")
+    print(
+        f"best J = {result.best_cost:.9g} ({values}) after {result.n_iterations} iterations, "
+        f"{result.n_evaluations} evaluations; scenario's own J = {result.initial_cost:.9g} "
+        f"({start}); {result.wall_time_s:.1f} s"
+    )
     if result.verified_cost is not None:
         print(f"tuned scenario run as written: J = {result.verified_cost:.6g}")
     if not result.best_cost < result.initial_cost:
-        print("note: the search did not beat the scenario's own values within the bounds",
-              file=sys.stderr)
-    print(f"tuned scenario: {result.scenario_path}\nconvergence plot: {result.plot_path}\n"
-          f"checkpoint: {result.checkpoint}")
+        print(
+            "note: the search did not beat the scenario's own values within the bounds",
+            file=sys.stderr,
+        )
+    print(
+        f"tuned scenario: {result.scenario_path}\nconvergence plot: {result.plot_path}\n"
+        f"checkpoint: {result.checkpoint}"
+    )
     return 0

@@ -29,23 +29,36 @@ def _range(text: str, name: str) -> tuple[float, float]:
 def register(sub) -> None:
     from veloce_mj.design import workspace as ws
 
-    p = sub.add_parser("workspace", help="workspace and singularity maps (section 2.8)",
-                       description=__doc__.splitlines()[0].split(": ", 1)[-1])
+    p = sub.add_parser(
+        "workspace",
+        help="workspace and singularity maps (section 2.8)",
+        description=__doc__.splitlines()[0].split(": ", 1)[-1],
+    )
     fmt = lambda r: f"{r[0]:g}:{r[1]:g}"  # noqa: E731
     p.add_argument("--x", default=fmt(ws.DEFAULT_X), help="x range LO:HI, m [%(default)s]")
     p.add_argument("--y", default=fmt(ws.DEFAULT_Y), help="y range LO:HI, m [%(default)s]")
     p.add_argument("--z", default=fmt(ws.DEFAULT_Z), help="z range LO:HI, m [%(default)s]")
-    p.add_argument("--s", default=",".join(f"{v:g}" for v in ws.DEFAULT_S),
-                   help="comma-separated s values, m [%(default)s]")
-    p.add_argument("--step", type=float, default=ws.DEFAULT_STEP,
-                   help="grid step, m [%(default)s]")
-    p.add_argument("--trajectory", default=None,
-                   help="check a named trajectory (appendix6, appendix6_corrected, "
-                        "single_move) or a scenario file's trajectory")
-    p.add_argument("--period", type=float, default=0.5,
-                   help="move period T for a named trajectory, s [%(default)s]")
-    p.add_argument("--dt", type=float, default=1e-3,
-                   help="sampling of the checked trajectory, s [%(default)s]")
+    p.add_argument(
+        "--s",
+        default=",".join(f"{v:g}" for v in ws.DEFAULT_S),
+        help="comma-separated s values, m [%(default)s]",
+    )
+    p.add_argument("--step", type=float, default=ws.DEFAULT_STEP, help="grid step, m [%(default)s]")
+    p.add_argument(
+        "--trajectory",
+        default=None,
+        help="check a named trajectory (appendix6, appendix6_corrected, "
+        "single_move) or a scenario file's trajectory",
+    )
+    p.add_argument(
+        "--period",
+        type=float,
+        default=0.5,
+        help="move period T for a named trajectory, s [%(default)s]",
+    )
+    p.add_argument(
+        "--dt", type=float, default=1e-3, help="sampling of the checked trajectory, s [%(default)s]"
+    )
     p.add_argument("--out", default=None, help="output folder [runs/workspace]")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG slices")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -64,8 +77,10 @@ def _trajectory(args):
     if name not in NAMED_POINTS:
         from veloce_mj.errors import ParameterError
 
-        raise ParameterError(f"--trajectory: unknown trajectory {name!r} (known: "
-                             f"{', '.join(NAMED_POINTS)}, or a scenario .toml file)")
+        raise ParameterError(
+            f"--trajectory: unknown trajectory {name!r} (known: "
+            f"{', '.join(NAMED_POINTS)}, or a scenario .toml file)"
+        )
     return named_trajectory(name, args.period, args.dt)
 
 
@@ -80,38 +95,46 @@ def workspace_command(args) -> int:
         raise ParameterError(f"--s: expected comma-separated numbers, got {args.s!r}") from None
     out = Path(args.out) if args.out else Path("runs") / "workspace"
     ensure_writable(out)
-    wmap = ws.map_workspace(_range(args.x, "x"), _range(args.y, "y"), _range(args.z, "z"),
-                            s_values, args.step)
+    wmap = ws.map_workspace(
+        _range(args.x, "x"), _range(args.y, "y"), _range(args.z, "z"), s_values, args.step
+    )
     summary = wmap.summary()
     traj = None
     if args.trajectory:
         traj = _trajectory(args)
-        summary["trajectory"] = {"name": args.trajectory,
-                                 **ws.check_trajectory(traj).to_dict()}
+        summary["trajectory"] = {"name": args.trajectory, **ws.check_trajectory(traj).to_dict()}
     wmap.save(out / "workspace.npz")
-    plots = [] if args.no_plots else ws.plot_workspace(
-        wmap, out, trajectory_X=None if traj is None else traj.X)
+    plots = (
+        []
+        if args.no_plots
+        else ws.plot_workspace(wmap, out, trajectory_X=None if traj is None else traj.X)
+    )
     summary["plots"] = [str(p) for p in plots]
     (out / "workspace.json").write_text(json.dumps(summary, indent=2) + "\n")
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0
-    print(f"{summary['reachable']} of {summary['grid_points']} grid poses reachable "
-          f"({100 * summary['reachable_fraction']:.1f} %), step {args.step * 1e3:g} mm")
+    print(
+        f"{summary['reachable']} of {summary['grid_points']} grid poses reachable "
+        f"({100 * summary['reachable_fraction']:.1f} %), step {args.step * 1e3:g} mm"
+    )
     for m in ws.MEASURES:
         if m in summary:
             e = summary[m]
-            print(f"  {m:9s} [{e['unit']}]: {e['min']:.4g} .. {e['max']:.4g} "
-                  f"(home {e['home']:.4g})")
+            print(
+                f"  {m:9s} [{e['unit']}]: {e['min']:.4g} .. {e['max']:.4g} (home {e['home']:.4g})"
+            )
     if traj is not None:
         c = summary["trajectory"]
-        print(f"trajectory {args.trajectory}: "
-              f"{'reachable' if c['reachable'] else 'LEAVES the workspace'}; "
-              f"min |det J_x| = {c['min_abs_det_Jx']:.4g} m^4 at t = {c['t_min_abs_det_Jx']:g} s "
-              f"({100 * c['margins']['det_Jx']:.0f} % of home); "
-              f"min |det J_q| = {c['min_abs_det_Jq']:.4g} at t = {c['t_min_abs_det_Jq']:g} s; "
-              f"max cond J = {c['max_cond_J']:.4g} at t = {c['t_max_cond_J']:g} s; "
-              f"min |internal| = {c['min_abs_internal']:.4g} at t = "
-              f"{c['t_min_abs_internal']:g} s")
+        print(
+            f"trajectory {args.trajectory}: "
+            f"{'reachable' if c['reachable'] else 'LEAVES the workspace'}; "
+            f"min |det J_x| = {c['min_abs_det_Jx']:.4g} m^4 at t = {c['t_min_abs_det_Jx']:g} s "
+            f"({100 * c['margins']['det_Jx']:.0f} % of home); "
+            f"min |det J_q| = {c['min_abs_det_Jq']:.4g} at t = {c['t_min_abs_det_Jq']:g} s; "
+            f"max cond J = {c['max_cond_J']:.4g} at t = {c['t_max_cond_J']:g} s; "
+            f"min |internal| = {c['min_abs_internal']:.4g} at t = "
+            f"{c['t_min_abs_internal']:g} s"
+        )
     print(f"outputs: {out}")
     return 0

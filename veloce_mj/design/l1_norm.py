@@ -107,7 +107,8 @@ def _split(values, what: str) -> tuple[list[float], list[complex]]:
     upper = v[~is_real & (v.imag > 0)]
     lower = v[~is_real & (v.imag < 0)]
     if upper.size != lower.size or not np.allclose(
-            np.sort_complex(upper), np.sort_complex(np.conj(lower)), rtol=1e-8, atol=0.0):
+        np.sort_complex(upper), np.sort_complex(np.conj(lower)), rtol=1e-8, atol=0.0
+    ):
         raise ParameterError(f"complex {what} must come in conjugate pairs")
     return reals, sorted(upper.tolist(), key=abs)
 
@@ -140,8 +141,12 @@ def _section_real(p: float, z: float | None) -> tuple[SS, float]:
     c = abs(p) / abs(z) if (p != 0.0 and z != 0.0) else 1.0
     res = c * (p - z)  # c (s - z)/(s - p) = c + c (p - z)/(s - p)
     r = math.sqrt(abs(res))
-    return (np.array([[p]]), np.array([[r]]), np.array([[math.copysign(r, res)]]),
-            np.array([[c]])), c
+    return (
+        np.array([[p]]),
+        np.array([[r]]),
+        np.array([[math.copysign(r, res)]]),
+        np.array([[c]]),
+    ), c
 
 
 def _section_complex(p: complex, zeros: list[complex]) -> tuple[SS, float]:
@@ -177,7 +182,8 @@ def zpk_to_ss(zeros, poles, gain) -> SS:
     k = _real_gain(gain)
     if z.size > p.size:
         raise ParameterError(
-            f"improper system: {z.size} zeros for {p.size} poles (the L1 norm needs a proper G)")
+            f"improper system: {z.size} zeros for {p.size} poles (the L1 norm needs a proper G)"
+        )
     if p.size == 0:
         return _static(k)
     rz, cz = _split(z, "zeros")
@@ -260,7 +266,8 @@ def as_state_space(system) -> SS:
     else:
         raise ParameterError(
             f"cannot interpret {type(system).__name__} as an LTI system: pass a scipy.signal "
-            "lti, an object with zeros/poles/gain, or (num, den), (z, p, k), (A, B, C, D)")
+            "lti, an object with zeros/poles/gain, or (num, den), (z, p, k), (A, B, C, D)"
+        )
     A = np.atleast_2d(np.asarray(A, dtype=float))
     n = A.shape[0] if A.size else 0
     A = A.reshape(n, n)
@@ -309,7 +316,8 @@ def _l1_norm_column(A, b, C, segs, max_cells: int) -> np.ndarray:
     if sum(s[2] for s in segs) > max_cells:
         raise ParameterError(
             f"the impulse response needs more than {max_cells} grid cells (very lightly damped "
-            "or very stiff system); raise max_cells")
+            "or very stiff system); raise max_cells"
+        )
     for start, end, cells in segs:
         h = (end - start) / cells
         E = linalg.expm(M * h)
@@ -359,7 +367,8 @@ def l1_norm(system, *, cells_per_decade: int = 500, max_cells: int = 2_000_000) 
     if np.max(eig.real) >= 0.0:
         raise ParameterError(
             f"the system is not exponentially stable (pole with real part "
-            f"{np.max(eig.real):.6g} >= 0): its L1 norm is infinite")
+            f"{np.max(eig.real):.6g} >= 0): its L1 norm is infinite"
+        )
     sigma_min = float(np.min(-eig.real))
     T = (60.0 + 10.0 * A.shape[0]) / sigma_min
     segs = _grid_segments(eig, T, int(cells_per_decade))

@@ -97,7 +97,8 @@ class PSOConfig:
             raise ParameterError(f"n_particles must be a positive integer, got {self.n_particles}")
         if int(self.n_iterations) != self.n_iterations or self.n_iterations < 0:
             raise ParameterError(
-                f"n_iterations must be a non-negative integer, got {self.n_iterations}")
+                f"n_iterations must be a non-negative integer, got {self.n_iterations}"
+            )
         for name in ("inertia", "c1", "c2"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
@@ -160,8 +161,11 @@ class SerialEvaluator:
         catch: exception types counted as a diverged run (cost NaN, then the penalty).
     """
 
-    def __init__(self, cost: Callable[[np.ndarray], float],
-                 catch: tuple[type, ...] = (DivergenceError, FloatingPointError)):
+    def __init__(
+        self,
+        cost: Callable[[np.ndarray], float],
+        catch: tuple[type, ...] = (DivergenceError, FloatingPointError),
+    ):
         self._safe = _SafeCost(cost, catch)
 
     def __call__(self, positions: np.ndarray) -> np.ndarray:
@@ -181,9 +185,14 @@ class ProcessPoolEvaluator:
         mp_context: a ``multiprocessing`` context (default: the platform's).
     """
 
-    def __init__(self, cost: Callable[[np.ndarray], float], max_workers: int | None = None, *,
-                 catch: tuple[type, ...] = (DivergenceError, FloatingPointError),
-                 mp_context=None):
+    def __init__(
+        self,
+        cost: Callable[[np.ndarray], float],
+        max_workers: int | None = None,
+        *,
+        catch: tuple[type, ...] = (DivergenceError, FloatingPointError),
+        mp_context=None,
+    ):
         if max_workers is not None and max_workers < 1:
             raise ParameterError(f"max_workers must be >= 1, got {max_workers}")
         self._safe = _SafeCost(cost, catch)
@@ -263,29 +272,40 @@ class _Swarm:
         arr = np.asarray
         return cls(
             config=PSOConfig(**d["config"]),
-            lower=arr(d["lower"], dtype=float), upper=arr(d["upper"], dtype=float),
+            lower=arr(d["lower"], dtype=float),
+            upper=arr(d["upper"], dtype=float),
             rng=np.random.Generator(bit_gen),
-            x=arr(d["positions"], dtype=float), v=arr(d["velocities"], dtype=float),
+            x=arr(d["positions"], dtype=float),
+            v=arr(d["velocities"], dtype=float),
             pbest=arr(d["personal_best_positions"], dtype=float),
             pbest_cost=arr(d["personal_best_costs"], dtype=float),
-            gbest=arr(d["best_position"], dtype=float), gbest_cost=float(d["best_cost"]),
-            iteration=int(d["iteration"]), n_evaluations=int(d["n_evaluations"]),
+            gbest=arr(d["best_position"], dtype=float),
+            gbest_cost=float(d["best_cost"]),
+            iteration=int(d["iteration"]),
+            n_evaluations=int(d["n_evaluations"]),
             history=[float(h) for h in d["history"]],
         )
 
     def result(self) -> PSOResult:
         return PSOResult(
-            best_position=self.gbest.copy(), best_cost=float(self.gbest_cost),
-            history=np.array(self.history, dtype=float), n_iterations=self.iteration,
-            n_evaluations=self.n_evaluations, positions=self.x.copy(), velocities=self.v.copy(),
-            personal_best_positions=self.pbest.copy(), personal_best_costs=self.pbest_cost.copy())
+            best_position=self.gbest.copy(),
+            best_cost=float(self.gbest_cost),
+            history=np.array(self.history, dtype=float),
+            n_iterations=self.iteration,
+            n_evaluations=self.n_evaluations,
+            positions=self.x.copy(),
+            velocities=self.v.copy(),
+            personal_best_positions=self.pbest.copy(),
+            personal_best_costs=self.pbest_cost.copy(),
+        )
 
 
 def _bounds(bounds) -> tuple[np.ndarray, np.ndarray]:
     b = np.asarray(bounds, dtype=float)
     if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
         raise ParameterError(
-            f"bounds must have shape (dim, 2) = [(lower, upper), ...], got {b.shape}")
+            f"bounds must have shape (dim, 2) = [(lower, upper), ...], got {b.shape}"
+        )
     lower, upper = b[:, 0].copy(), b[:, 1].copy()
     if not (np.all(np.isfinite(b)) and np.all(lower < upper)):
         raise ParameterError("each bound must be finite with lower < upper")
@@ -313,7 +333,8 @@ def _evaluate(swarm: _Swarm, evaluate_batch: EvaluateBatch) -> np.ndarray:
     if costs.shape != (swarm.config.n_particles,):
         raise ParameterError(
             f"evaluate_batch returned {costs.shape[0]} costs for {swarm.config.n_particles} "
-            "particles")
+            "particles"
+        )
     return np.where(np.isfinite(costs), costs, swarm.config.penalty)
 
 
@@ -333,8 +354,11 @@ def _iterate(swarm: _Swarm, evaluate_batch: EvaluateBatch) -> None:
     shape = swarm.x.shape
     r1 = swarm.rng.random(shape)
     r2 = swarm.rng.random(shape)
-    v = (cfg.inertia * swarm.v + cfg.c1 * r1 * (swarm.pbest - swarm.x)
-         + cfg.c2 * r2 * (swarm.gbest - swarm.x))
+    v = (
+        cfg.inertia * swarm.v
+        + cfg.c1 * r1 * (swarm.pbest - swarm.x)
+        + cfg.c2 * r2 * (swarm.gbest - swarm.x)
+    )
     vmax = swarm.vmax
     v = np.clip(v, -vmax, vmax)
     x = swarm.x + v
@@ -344,8 +368,13 @@ def _iterate(swarm: _Swarm, evaluate_batch: EvaluateBatch) -> None:
     swarm.iteration += 1
 
 
-def _run(swarm: _Swarm, evaluate_batch: EvaluateBatch, n_iterations: int,
-         progress: Progress | None, checkpoint: Path | None) -> PSOResult:
+def _run(
+    swarm: _Swarm,
+    evaluate_batch: EvaluateBatch,
+    n_iterations: int,
+    progress: Progress | None,
+    checkpoint: Path | None,
+) -> PSOResult:
     while swarm.iteration < n_iterations:
         _iterate(swarm, evaluate_batch)
         if checkpoint is not None:
@@ -355,9 +384,15 @@ def _run(swarm: _Swarm, evaluate_batch: EvaluateBatch, n_iterations: int,
     return swarm.result()
 
 
-def minimize(evaluate_batch: EvaluateBatch, bounds: Sequence[Sequence[float]], *,
-             config: PSOConfig | None = None, seed=None, progress: Progress | None = None,
-             checkpoint: str | os.PathLike | None = None) -> PSOResult:
+def minimize(
+    evaluate_batch: EvaluateBatch,
+    bounds: Sequence[Sequence[float]],
+    *,
+    config: PSOConfig | None = None,
+    seed=None,
+    progress: Progress | None = None,
+    checkpoint: str | os.PathLike | None = None,
+) -> PSOResult:
     """Minimise a cost over a box with global-best PSO.
 
     Args:
@@ -381,9 +416,18 @@ def minimize(evaluate_batch: EvaluateBatch, bounds: Sequence[Sequence[float]], *
     x = lower + (upper - lower) * rng.random(shape)
     vmax = cfg.velocity_clamp * (upper - lower)
     v = vmax * (2.0 * rng.random(shape) - 1.0)
-    swarm = _Swarm(config=cfg, lower=lower, upper=upper, rng=rng, x=x, v=v, pbest=x.copy(),
-                   pbest_cost=np.full(cfg.n_particles, np.inf), gbest=x[0].copy(),
-                   gbest_cost=math.inf)
+    swarm = _Swarm(
+        config=cfg,
+        lower=lower,
+        upper=upper,
+        rng=rng,
+        x=x,
+        v=v,
+        pbest=x.copy(),
+        pbest_cost=np.full(cfg.n_particles, np.inf),
+        gbest=x[0].copy(),
+        gbest_cost=math.inf,
+    )
     path = Path(checkpoint) if checkpoint is not None else None
     return _run(swarm, evaluate_batch, cfg.n_iterations, progress, path)
 
@@ -408,8 +452,13 @@ def _load(path: Path) -> _Swarm:
         raise ParameterError(f"the PSO checkpoint {path} is malformed: {exc}") from exc
 
 
-def resume(checkpoint: str | os.PathLike, evaluate_batch: EvaluateBatch, *,
-           n_iterations: int | None = None, progress: Progress | None = None) -> PSOResult:
+def resume(
+    checkpoint: str | os.PathLike,
+    evaluate_batch: EvaluateBatch,
+    *,
+    n_iterations: int | None = None,
+    progress: Progress | None = None,
+) -> PSOResult:
     """Continue a search from its checkpoint, which keeps being updated after each iteration.
 
     Args:

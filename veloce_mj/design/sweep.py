@@ -83,8 +83,14 @@ META_COLUMNS = ("run_id", "index", "variant", "sample", "seed")
 RESULT_COLUMNS = ("status", "message", "J")
 #: Metrics of SimulationResult.metrics() that are not from metrics.tracking_metrics.
 RUN_FACTS = ("saturation_time_s", "max_loop_gap_m", "duration_s", "stop_time_s")
-SUMMARY_METRICS = ("rmse_cartesian_mm", "max_error_cartesian_mm", "rmse_joint_deg",
-                   "max_torque_nm", "iau_nm_s", "J")
+SUMMARY_METRICS = (
+    "rmse_cartesian_mm",
+    "max_error_cartesian_mm",
+    "rmse_joint_deg",
+    "max_torque_nm",
+    "iau_nm_s",
+    "J",
+)
 
 Progress = Callable[[int, int, dict], None]
 
@@ -161,16 +167,26 @@ def _fail(src: str, key: str, msg: str):
 
 def _check_random(src: str, key: str, spec) -> dict:
     if not (isinstance(spec, dict) and len(spec) == 1):
-        _fail(src, f"random.{key}", "expected one of { uniform = [lo, hi] }, "
-              "{ loguniform = [lo, hi] }, { choice = [...] }")
-    (kind, arg), = spec.items()
+        _fail(
+            src,
+            f"random.{key}",
+            "expected one of { uniform = [lo, hi] }, { loguniform = [lo, hi] }, { choice = [...] }",
+        )
+    ((kind, arg),) = spec.items()
     if kind in ("uniform", "loguniform"):
-        ok = (isinstance(arg, list) and len(arg) == 2
-              and all(isinstance(v, int | float) and not isinstance(v, bool) for v in arg)
-              and arg[0] <= arg[1] and (kind == "uniform" or arg[0] > 0))
+        ok = (
+            isinstance(arg, list)
+            and len(arg) == 2
+            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in arg)
+            and arg[0] <= arg[1]
+            and (kind == "uniform" or arg[0] > 0)
+        )
         if not ok:
-            _fail(src, f"random.{key}.{kind}", "expected [lo, hi] with lo <= hi"
-                  + (" and lo > 0" if kind == "loguniform" else ""))
+            _fail(
+                src,
+                f"random.{key}.{kind}",
+                "expected [lo, hi] with lo <= hi" + (" and lo > 0" if kind == "loguniform" else ""),
+            )
         return {kind: [float(arg[0]), float(arg[1])]}
     if kind == "choice":
         if not (isinstance(arg, list) and arg):
@@ -179,8 +195,9 @@ def _check_random(src: str, key: str, spec) -> dict:
     _fail(src, f"random.{key}", f"unknown distribution {kind!r} (uniform, loguniform, choice)")
 
 
-def parse_spec(raw: Mapping[str, Any], src: str = "<spec>",
-               root: Path | None = None) -> CampaignSpec:
+def parse_spec(
+    raw: Mapping[str, Any], src: str = "<spec>", root: Path | None = None
+) -> CampaignSpec:
     """Validate a parsed spec mapping; ``root`` is the folder ``campaign.base`` is relative to.
 
     Raises:
@@ -209,8 +226,11 @@ def parse_spec(raw: Mapping[str, Any], src: str = "<spec>",
     seeds = camp.get("seeds", [base["seed"]])
     if isinstance(seeds, int) and not isinstance(seeds, bool):
         seeds = [seeds]
-    if not (isinstance(seeds, list) and seeds and all(
-            isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds)):
+    if not (
+        isinstance(seeds, list)
+        and seeds
+        and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds)
+    ):
         _fail(src, "campaign.seeds", "expected a non-empty list of integers >= 0")
     if len(set(seeds)) != len(seeds):
         _fail(src, "campaign.seeds", "repeated seed")
@@ -252,10 +272,18 @@ def parse_spec(raw: Mapping[str, Any], src: str = "<spec>",
     names = [n for n, _ in variants]
     if len(set(names)) != len(names):
         _fail(src, "variants", "repeated variant name")
-    spec = CampaignSpec(name=name, base=base, seeds=tuple(seeds), samples=samples,
-                        sample_seed=sample_seed, fixed=dict(fixed), grid=dict(grid),
-                        random=random, variants=tuple(variants) or (("base", {}),),
-                        path=Path(src) if src != "<spec>" else None)
+    spec = CampaignSpec(
+        name=name,
+        base=base,
+        seeds=tuple(seeds),
+        samples=samples,
+        sample_seed=sample_seed,
+        fixed=dict(fixed),
+        grid=dict(grid),
+        random=random,
+        variants=tuple(variants) or (("base", {}),),
+        path=Path(src) if src != "<spec>" else None,
+    )
     spec.runs()  # validates every run's scenario now
     return spec
 
@@ -275,7 +303,7 @@ def load_spec(path: str | os.PathLike) -> CampaignSpec:
 
 
 def _draw(rng: np.random.Generator, spec: dict):
-    (kind, arg), = spec.items()
+    ((kind, arg),) = spec.items()
     if kind == "uniform":
         return float(rng.uniform(arg[0], arg[1]))
     if kind == "loguniform":
@@ -305,20 +333,33 @@ def _expand(spec: CampaignSpec) -> Iterator[RunSpec]:
             for sample in range(spec.samples):
                 draw = {k: _draw(rng, d) for k, d in spec.random.items()}
                 for seed in spec.seeds:
-                    ov = {**spec.fixed, **vover, **dict(zip(keys, point, strict=True)),
-                          **draw, "seed": int(seed)}
+                    ov = {
+                        **spec.fixed,
+                        **vover,
+                        **dict(zip(keys, point, strict=True)),
+                        **draw,
+                        "seed": int(seed),
+                    }
                     rid = run_id_of(vname, ov)
                     if rid in seen:
-                        raise ScenarioError(f"{src}: two runs have the same variant, overrides "
-                                            f"and seed ({vname}, {ov}); remove the duplicate")
+                        raise ScenarioError(
+                            f"{src}: two runs have the same variant, overrides "
+                            f"and seed ({vname}, {ov}); remove the duplicate"
+                        )
                     seen.add(rid)
                     try:
                         spec.base.with_overrides(ov)
                     except ScenarioError as exc:
                         raise ScenarioError(f"{src}: run {index} ({vname}): {exc}") from None
-                    yield RunSpec(run_id=rid, index=index, variant=vname, sample=sample,
-                                  seed=int(seed), overrides=ov,
-                                  swept={k: ov.get(k) for k in swept})
+                    yield RunSpec(
+                        run_id=rid,
+                        index=index,
+                        variant=vname,
+                        sample=sample,
+                        seed=int(seed),
+                        overrides=ov,
+                        swept={k: ov.get(k) for k in swept},
+                    )
                     index += 1
 
 
@@ -349,8 +390,13 @@ def execute(job: _Job) -> dict[str, Any]:
     from veloce_mj.design.tuning import run_cost, simulate_cached
 
     run = job.run
-    row: dict[str, Any] = {"run_id": run.run_id, "index": run.index, "variant": run.variant,
-                           "sample": run.sample, "seed": run.seed}
+    row: dict[str, Any] = {
+        "run_id": run.run_id,
+        "index": run.index,
+        "variant": run.variant,
+        "sample": run.sample,
+        "seed": run.seed,
+    }
     row.update(run.swept)
     start = time.perf_counter()
     try:
@@ -424,7 +470,8 @@ class CsvSink:
             if header != self.columns:
                 raise OutputError(
                     f"{self.path} has other columns than this campaign (a different spec?); "
-                    "use another output folder or remove it")
+                    "use another output folder or remove it"
+                )
             for row in reader:
                 if row:
                     self.done.add(row[0])
@@ -472,8 +519,9 @@ def _import_ray():
     try:
         import ray
     except ImportError:
-        raise ParameterError("--backend ray needs the optional extra: pip install "
-                             "'veloce-mj[ray]'") from None
+        raise ParameterError(
+            "--backend ray needs the optional extra: pip install 'veloce-mj[ray]'"
+        ) from None
     return ray
 
 
@@ -481,8 +529,11 @@ def _run_ray(jobs: Sequence[_Job], workers: int, on_row, address: str | None) ->
     ray = _import_ray()
     started = False
     if not ray.is_initialized():
-        kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
-                                  "configure_logging": False}
+        kwargs: dict[str, Any] = {
+            "include_dashboard": False,
+            "log_to_driver": False,
+            "configure_logging": False,
+        }
         if address is None:
             kwargs["num_cpus"] = workers
         ray.init(address=address, **kwargs)
@@ -533,10 +584,16 @@ class CampaignResult:
     wall_time_s: float
 
 
-def run_campaign(spec: CampaignSpec | str | os.PathLike, out: str | os.PathLike | None = None,
-                 *, backend: str = "process", workers: int | None = None,
-                 progress: Progress | None = None, ray_address: str | None = None,
-                 plots: bool = True) -> CampaignResult:
+def run_campaign(
+    spec: CampaignSpec | str | os.PathLike,
+    out: str | os.PathLike | None = None,
+    *,
+    backend: str = "process",
+    workers: int | None = None,
+    progress: Progress | None = None,
+    ray_address: str | None = None,
+    plots: bool = True,
+) -> CampaignResult:
     """Run (or resume) a campaign, streaming one CSV row per run as runs finish.
 
     Args:
@@ -575,19 +632,33 @@ def run_campaign(spec: CampaignSpec | str | os.PathLike, out: str | os.PathLike 
     except OSError as exc:
         raise OutputError(f"cannot create the output folder {out_dir}: {exc}") from None
     runs = spec.runs()
-    columns = [*META_COLUMNS, *spec.swept_keys(), *RESULT_COLUMNS, *metric_columns(),
-               "wall_time_s"]
+    columns = [*META_COLUMNS, *spec.swept_keys(), *RESULT_COLUMNS, *metric_columns(), "wall_time_s"]
     columns = list(dict.fromkeys(columns))
-    (out_dir / "campaign.json").write_text(json.dumps({
-        "name": spec.name, "spec": str(spec.path) if spec.path else None,
-        "base": str(spec.base.path), "seeds": list(spec.seeds), "samples": spec.samples,
-        "sample_seed": spec.sample_seed, "fixed": spec.fixed, "grid": spec.grid,
-        "random": spec.random, "variants": [list(v) for v in spec.variants],
-        "n_runs": len(runs)}, indent=2, default=str) + "\n")
+    (out_dir / "campaign.json").write_text(
+        json.dumps(
+            {
+                "name": spec.name,
+                "spec": str(spec.path) if spec.path else None,
+                "base": str(spec.base.path),
+                "seeds": list(spec.seeds),
+                "samples": spec.samples,
+                "sample_seed": spec.sample_seed,
+                "fixed": spec.fixed,
+                "grid": spec.grid,
+                "random": spec.random,
+                "variants": [list(v) for v in spec.variants],
+                "n_runs": len(runs),
+            },
+            indent=2,
+            default=str,
+        )
+        + "\n"
+    )
     sink = CsvSink(out_dir / CSV_NAME, columns)
     skipped = sum(r.run_id in sink.done for r in runs)
-    todo = [_Job(r, spec.base.with_overrides(r.overrides)) for r in runs
-            if r.run_id not in sink.done]
+    todo = [
+        _Job(r, spec.base.with_overrides(r.overrides)) for r in runs if r.run_id not in sink.done
+    ]
     done_here = 0
 
     def on_row(row):
@@ -605,11 +676,19 @@ def run_campaign(spec: CampaignSpec | str | os.PathLike, out: str | os.PathLike 
                 _run_process(todo, min(workers, len(todo)), on_row)
     finally:
         sink.close()
-    summary_path, plot_path, counts = summarize(out_dir / CSV_NAME, out_dir,
-                                                spec.swept_keys(), plots=plots)
-    return CampaignResult(csv_path=out_dir / CSV_NAME, n_runs=len(runs), n_done=done_here,
-                          n_skipped=skipped, status_counts=counts, summary_path=summary_path,
-                          plot_path=plot_path, wall_time_s=time.perf_counter() - start)
+    summary_path, plot_path, counts = summarize(
+        out_dir / CSV_NAME, out_dir, spec.swept_keys(), plots=plots
+    )
+    return CampaignResult(
+        csv_path=out_dir / CSV_NAME,
+        n_runs=len(runs),
+        n_done=done_here,
+        n_skipped=skipped,
+        status_counts=counts,
+        summary_path=summary_path,
+        plot_path=plot_path,
+        wall_time_s=time.perf_counter() - start,
+    )
 
 
 # --------------------------------------------------------------------------- summary
@@ -622,8 +701,12 @@ def _float(s: str) -> float:
         return math.nan
 
 
-def summarize(csv_path: str | os.PathLike, out_dir: str | os.PathLike,
-              swept: Sequence[str] = (), plots: bool = True) -> tuple[Path, Path | None, dict]:
+def summarize(
+    csv_path: str | os.PathLike,
+    out_dir: str | os.PathLike,
+    swept: Sequence[str] = (),
+    plots: bool = True,
+) -> tuple[Path, Path | None, dict]:
     """Write summary.json (and summary.png) from a campaign CSV.
 
     Returns:
@@ -643,16 +726,26 @@ def summarize(csv_path: str | os.PathLike, out_dir: str | os.PathLike,
             vals = np.array([_float(r.get(m, "")) for r in sel])
             vals = vals[np.isfinite(vals)]
             if vals.size:
-                stats[m] = {"mean": float(vals.mean()), "min": float(vals.min()),
-                            "max": float(vals.max())}
-        per_variant[v] = {"runs": sum(r["variant"] == v for r in rows),
-                          "completed": len(sel), "metrics": stats}
+                stats[m] = {
+                    "mean": float(vals.mean()),
+                    "min": float(vals.min()),
+                    "max": float(vals.max()),
+                }
+        per_variant[v] = {
+            "runs": sum(r["variant"] == v for r in rows),
+            "completed": len(sel),
+            "metrics": stats,
+        }
     summary = {"runs": len(rows), "status": counts, "variants": per_variant}
     summary_path = out_dir / "summary.json"
     summary_path.write_text(json.dumps(summary, indent=2) + "\n")
-    numeric = [k for k in swept
-               if rows and all(math.isfinite(_float(r.get(k, ""))) for r in rows)
-               and len({r.get(k) for r in rows}) > 1]
+    numeric = [
+        k
+        for k in swept
+        if rows
+        and all(math.isfinite(_float(r.get(k, ""))) for r in rows)
+        and len({r.get(k) for r in rows}) > 1
+    ]
     plot_path = None
     if plots and rows:
         plot_path = _plot_summary(rows, numeric, variants, out_dir / "summary.png")
@@ -663,28 +756,38 @@ def _plot_summary(rows, numeric, variants, path: Path) -> Path:
     from veloce_mj.plots import _plt
 
     plt = _plt()
-    metrics = [m for m in ("rmse_cartesian_mm", "max_torque_nm", "J")
-               if any(math.isfinite(_float(r.get(m, ""))) for r in rows)]
+    metrics = [
+        m
+        for m in ("rmse_cartesian_mm", "max_torque_nm", "J")
+        if any(math.isfinite(_float(r.get(m, ""))) for r in rows)
+    ]
     if not metrics:
         metrics = ["J"]
     cols = numeric[:4] or ["variant"]
-    fig, axes = plt.subplots(len(metrics), len(cols), figsize=(4.2 * len(cols),
-                                                               2.8 * len(metrics)),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        len(metrics), len(cols), figsize=(4.2 * len(cols), 2.8 * len(metrics)), squeeze=False
+    )
     for i, m in enumerate(metrics):
         for j, key in enumerate(cols):
             ax = axes[i][j]
             for c, v in enumerate(variants):
                 sel = [r for r in rows if r["variant"] == v and r["status"] == "completed"]
                 y = [_float(r.get(m, "")) for r in sel]
-                x = ([_float(r[key]) for r in sel] if key != "variant"
-                     else [c + 0.1 * ((k % 5) - 2) for k in range(len(sel))])
+                x = (
+                    [_float(r[key]) for r in sel]
+                    if key != "variant"
+                    else [c + 0.1 * ((k % 5) - 2) for k in range(len(sel))]
+                )
                 ax.plot(x, y, "o", ms=4, alpha=0.7, color=f"C{c % 10}", label=v)
                 bad = [r for r in rows if r["variant"] == v and r["status"] != "completed"]
                 if bad and key != "variant":
-                    ax.plot([_float(r[key]) for r in bad],
-                            [np.nanmax(y) if y else 0.0] * len(bad), "x", color="C3",
-                            label=f"{v} (not completed)")
+                    ax.plot(
+                        [_float(r[key]) for r in bad],
+                        [np.nanmax(y) if y else 0.0] * len(bad),
+                        "x",
+                        color="C3",
+                        label=f"{v} (not completed)",
+                    )
             if key == "variant":
                 ax.set_xticks(range(len(variants)), variants)
             ax.set_xlabel(key)

@@ -113,8 +113,13 @@ def simulate_cached(scenario: Scenario, cache_feedforward: bool = True):
 # --------------------------------------------------------------------------- cost
 
 
-def run_cost(result, alpha1: float = ALPHA1, alpha2: float = ALPHA2,
-             penalty: float = DIVERGED_PENALTY, window=None) -> float:
+def run_cost(
+    result,
+    alpha1: float = ALPHA1,
+    alpha2: float = ALPHA2,
+    penalty: float = DIVERGED_PENALTY,
+    window=None,
+) -> float:
     """J (eq 5.8) of a finished run, or the divergence penalty.
 
     Args:
@@ -139,8 +144,11 @@ def run_cost(result, alpha1: float = ALPHA1, alpha2: float = ALPHA2,
         J = pso_cost(result.t, result.q_d - result.q, result.torque, alpha1, alpha2, window)
         if math.isfinite(J):
             return J
-    done = result.stop_time if result.stop_time is not None else (
-        float(result.t[-1]) if len(result.t) else 0.0)
+    done = (
+        result.stop_time
+        if result.stop_time is not None
+        else (float(result.t[-1]) if len(result.t) else 0.0)
+    )
     frac = min(max(done / duration, 0.0), 1.0) if duration > 0 else 0.0
     return float(penalty) * (2.0 - frac)
 
@@ -191,10 +199,19 @@ class ScenarioCost:
         cache_feedforward: reuse the feed-forward between runs of one process.
     """
 
-    def __init__(self, scenario: Scenario | str | os.PathLike, params: Sequence[str], *,
-                 duration: float | None = None, overrides: Mapping[str, Any] | None = None,
-                 alpha1: float = ALPHA1, alpha2: float = ALPHA2,
-                 penalty: float = DIVERGED_PENALTY, window=None, cache_feedforward: bool = True):
+    def __init__(
+        self,
+        scenario: Scenario | str | os.PathLike,
+        params: Sequence[str],
+        *,
+        duration: float | None = None,
+        overrides: Mapping[str, Any] | None = None,
+        alpha1: float = ALPHA1,
+        alpha2: float = ALPHA2,
+        penalty: float = DIVERGED_PENALTY,
+        window=None,
+        cache_feedforward: bool = True,
+    ):
         base = scenario if isinstance(scenario, Scenario) else load(scenario)
         ov = dict(overrides or {})
         if duration is not None:
@@ -227,7 +244,8 @@ class ScenarioCost:
     def scenario_at(self, x) -> Scenario:
         """The scenario with ``controller.params.<name>`` set from x."""
         return self.scenario.with_overrides(
-            {f"controller.params.{k}": v for k, v in self.values(x).items()})
+            {f"controller.params.{k}": v for k, v in self.values(x).items()}
+        )
 
     def check(self, x) -> None:
         """Build the controller at x (no simulation): raises on unknown names or bad values.
@@ -268,8 +286,9 @@ def parse_bounds(text: str) -> list[tuple[float, float]]:
         try:
             lo, hi = (float(v) for v in item.split(":"))
         except ValueError:
-            raise ParameterError(f"--bounds: expected lo:hi pairs separated by commas, got "
-                                 f"{item!r}") from None
+            raise ParameterError(
+                f"--bounds: expected lo:hi pairs separated by commas, got {item!r}"
+            ) from None
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
             raise ParameterError(f"--bounds: need finite lo < hi, got {item!r}")
         out.append((lo, hi))
@@ -351,8 +370,9 @@ def _edit_text(text: str, new_name: str | None, params: Mapping[str, Any]) -> st
             if hit:
                 lines[hit[0]] = f"{k} = {_toml_value(v)}\n"
             else:
-                last = max(i for i in idx if lines[i].strip() and not lines[i].lstrip()
-                           .startswith("#"))
+                last = max(
+                    i for i in idx if lines[i].strip() and not lines[i].lstrip().startswith("#")
+                )
                 lines.insert(last + 1, f"{k} = {_toml_value(v)}\n")
                 section.insert(last + 1, "controller.params")
                 idx = [i for i, s in enumerate(section) if s == "controller.params"]
@@ -375,8 +395,9 @@ def _edit_text(text: str, new_name: str | None, params: Mapping[str, Any]) -> st
     return "".join(lines)
 
 
-def tuned_scenario_text(text: str, values: Mapping[str, float], *, header: str = "",
-                        suffix: str = "_tuned") -> str:
+def tuned_scenario_text(
+    text: str, values: Mapping[str, float], *, header: str = "", suffix: str = "_tuned"
+) -> str:
     """The scenario text with ``controller.params`` updated by ``values``.
 
     The original text is kept (comments, layout) and only the controller parameters and the
@@ -428,8 +449,10 @@ def _cma_module():
     try:
         import cma
     except ImportError:
-        raise ParameterError("--method cma needs the optional extra: pip install "
-                             "'veloce-mj[cma]' (the 'cma' package)") from None
+        raise ParameterError(
+            "--method cma needs the optional extra: pip install "
+            "'veloce-mj[cma]' (the 'cma' package)"
+        ) from None
     return cma
 
 
@@ -470,15 +493,27 @@ def _cma_result(state: dict) -> pso.PSOResult:
     x = np.asarray(state["positions"], dtype=float)
     return pso.PSOResult(
         best_position=np.asarray(state["best_position"], dtype=float).copy(),
-        best_cost=float(state["best_cost"]), history=np.array(state["history"], dtype=float),
-        n_iterations=state["iteration"], n_evaluations=state["n_evaluations"], positions=x,
-        velocities=np.zeros_like(x), personal_best_positions=x,
-        personal_best_costs=np.full(len(x), np.nan))
+        best_cost=float(state["best_cost"]),
+        history=np.array(state["history"], dtype=float),
+        n_iterations=state["iteration"],
+        n_evaluations=state["n_evaluations"],
+        positions=x,
+        velocities=np.zeros_like(x),
+        personal_best_positions=x,
+        personal_best_costs=np.full(len(x), np.nan),
+    )
 
 
-def cma_minimize(evaluate_batch, bounds, *, config: pso.PSOConfig | None = None, seed=None,
-                 progress: Progress | None = None, checkpoint=None,
-                 sigma0: float = 0.3) -> pso.PSOResult:
+def cma_minimize(
+    evaluate_batch,
+    bounds,
+    *,
+    config: pso.PSOConfig | None = None,
+    seed=None,
+    progress: Progress | None = None,
+    checkpoint=None,
+    sigma0: float = 0.3,
+) -> pso.PSOResult:
     """CMA-ES (``cma`` package) with the PSO interface: same budget, evaluator and checkpoint.
 
     The search runs in the unit box (each bound mapped to [0, 1]) from its centre with step
@@ -504,21 +539,43 @@ def cma_minimize(evaluate_batch, bounds, *, config: pso.PSOConfig | None = None,
     if cfg.n_particles < 2:
         raise ParameterError("CMA-ES needs a population of at least 2 (--particles)")
     seed_int = int(np.random.default_rng(seed).integers(1, 2**31 - 1))
-    opts = {"bounds": [0.0, 1.0], "popsize": int(cfg.n_particles), "seed": seed_int,
-            "randn": _Randn(seed_int), "verbose": -9, "verb_log": 0, "verb_disp": 0,
-            "maxiter": 10**9, "tolfun": 0.0, "tolx": 0.0, "tolflatfitness": 10**9,
-            "tolfunhist": 0.0, "tolstagnation": 10**9}
+    opts = {
+        "bounds": [0.0, 1.0],
+        "popsize": int(cfg.n_particles),
+        "seed": seed_int,
+        "randn": _Randn(seed_int),
+        "verbose": -9,
+        "verb_log": 0,
+        "verb_disp": 0,
+        "maxiter": 10**9,
+        "tolfun": 0.0,
+        "tolx": 0.0,
+        "tolflatfitness": 10**9,
+        "tolfunhist": 0.0,
+        "tolstagnation": 10**9,
+    }
     es = cma.CMAEvolutionStrategy(np.full(lower.size, 0.5), float(sigma0), opts)
-    state = {"method": "cma", "config": asdict(cfg), "lower": lower, "upper": upper, "es": es,
-             "penalty": cfg.penalty, "iteration": 0, "n_evaluations": 0,
-             "best_cost": math.inf, "best_position": lower + 0.5 * (upper - lower),
-             "history": [], "positions": np.zeros((cfg.n_particles, lower.size))}
+    state = {
+        "method": "cma",
+        "config": asdict(cfg),
+        "lower": lower,
+        "upper": upper,
+        "es": es,
+        "penalty": cfg.penalty,
+        "iteration": 0,
+        "n_evaluations": 0,
+        "best_cost": math.inf,
+        "best_position": lower + 0.5 * (upper - lower),
+        "history": [],
+        "positions": np.zeros((cfg.n_particles, lower.size)),
+    }
     path = Path(checkpoint) if checkpoint is not None else None
     return _cma_run(state, evaluate_batch, cfg.n_iterations, progress, path)
 
 
-def cma_resume(checkpoint, evaluate_batch, *, n_iterations: int | None = None,
-               progress: Progress | None = None) -> pso.PSOResult:
+def cma_resume(
+    checkpoint, evaluate_batch, *, n_iterations: int | None = None, progress: Progress | None = None
+) -> pso.PSOResult:
     """Continue a :func:`cma_minimize` search from its checkpoint (same semantics as
     :func:`veloce_mj.design.pso.resume`: ``n_iterations`` is the total to reach)."""
     _cma_module()
@@ -536,9 +593,14 @@ def cma_resume(checkpoint, evaluate_batch, *, n_iterations: int | None = None,
 # --------------------------------------------------------------------------- plot
 
 
-def plot_convergence(history: Sequence[float], path: str | os.PathLike, *,
-                     evaluations: Sequence[tuple[int, float]] = (), initial: float | None = None,
-                     title: str = "") -> Path:
+def plot_convergence(
+    history: Sequence[float],
+    path: str | os.PathLike,
+    *,
+    evaluations: Sequence[tuple[int, float]] = (),
+    initial: float | None = None,
+    title: str = "",
+) -> Path:
     """Convergence plot: best J after each iteration, each evaluation's J as a dot.
 
     Args:
@@ -558,8 +620,14 @@ def plot_convergence(history: Sequence[float], path: str | os.PathLike, *,
     n_div = sum(1 for _, c in evaluations if not (math.isfinite(c) and c < DIVERGED_PENALTY))
     if ev:
         it, c = zip(*ev, strict=True)
-        ax.plot(it, c, ".", color="0.6", ms=4,
-                label="evaluations" + (f" ({n_div} diverged, not shown)" if n_div else ""))
+        ax.plot(
+            it,
+            c,
+            ".",
+            color="0.6",
+            ms=4,
+            label="evaluations" + (f" ({n_div} diverged, not shown)" if n_div else ""),
+        )
     h = np.asarray(history, dtype=float)
     iters = np.arange(1, h.size + 1)
     for a in (ax, bx):
@@ -569,8 +637,11 @@ def plot_convergence(history: Sequence[float], path: str | os.PathLike, *,
             a.axhline(initial, color="C3", ls="--", lw=1, label="scenario's own values")
         a.grid(True, alpha=0.3)
         a.xaxis.set_major_locator(MaxNLocator(integer=True))
-    finite = [v for v in list(h) + [c for _, c in ev] + ([initial] if initial else [])
-              if math.isfinite(v) and v > 0]
+    finite = [
+        v
+        for v in list(h) + [c for _, c in ev] + ([initial] if initial else [])
+        if math.isfinite(v) and v > 0
+    ]
     if finite and max(finite) / min(finite) > 20:
         ax.set_yscale("log")
     ax.set_ylabel("J (eq 5.8)")
@@ -688,9 +759,11 @@ def _starting_values(scenario: Scenario, names: Sequence[str]) -> dict[str, floa
         try:
             out[n] = float(v)
         except (TypeError, ValueError):
-            raise ParameterError(f"controller parameter {n!r} of {c['name']!r} has no scalar "
-                                 f"starting value ({v!r}); only scalar parameters can be "
-                                 "tuned") from None
+            raise ParameterError(
+                f"controller parameter {n!r} of {c['name']!r} has no scalar "
+                f"starting value ({v!r}); only scalar parameters can be "
+                "tuned"
+            ) from None
     return out
 
 
@@ -698,15 +771,27 @@ def _meta_path(checkpoint: Path) -> Path:
     return checkpoint.with_name(checkpoint.name + ".meta.json")
 
 
-def tune(scenario_path: str | os.PathLike, params: Sequence[str] | None = None,
-         bounds: Sequence[Sequence[float]] | None = None, config: pso.PSOConfig | None = None,
-         seed: int | None = None, checkpoint: str | os.PathLike | None = None,
-         workers: int | None = None, progress: Progress | None = None, *,
-         out: str | os.PathLike | None = None, duration: float | None = None,
-         resume: bool = False, n_iterations: int | None = None, method: str = "pso",
-         overrides: Mapping[str, Any] | None = None, verify: bool = False,
-         alpha1: float = ALPHA1, alpha2: float = ALPHA2,
-         penalty: float = DIVERGED_PENALTY) -> TuneResult:
+def tune(
+    scenario_path: str | os.PathLike,
+    params: Sequence[str] | None = None,
+    bounds: Sequence[Sequence[float]] | None = None,
+    config: pso.PSOConfig | None = None,
+    seed: int | None = None,
+    checkpoint: str | os.PathLike | None = None,
+    workers: int | None = None,
+    progress: Progress | None = None,
+    *,
+    out: str | os.PathLike | None = None,
+    duration: float | None = None,
+    resume: bool = False,
+    n_iterations: int | None = None,
+    method: str = "pso",
+    overrides: Mapping[str, Any] | None = None,
+    verify: bool = False,
+    alpha1: float = ALPHA1,
+    alpha2: float = ALPHA2,
+    penalty: float = DIVERGED_PENALTY,
+) -> TuneResult:
     """Tune controller parameters of a scenario by minimising J (eq 5.8).
 
     Args:
@@ -762,8 +847,10 @@ def tune(scenario_path: str | os.PathLike, params: Sequence[str] | None = None,
         except (OSError, json.JSONDecodeError) as exc:
             raise ParameterError(f"--resume: cannot read {meta_file}: {exc}") from None
         if meta.get("method") != method:
-            raise ParameterError(f"--resume: the checkpoint was made with --method "
-                                 f"{meta.get('method')}, not {method}")
+            raise ParameterError(
+                f"--resume: the checkpoint was made with --method "
+                f"{meta.get('method')}, not {method}"
+            )
         if params is None:
             params = meta["params"]
         if bounds is None:
@@ -772,25 +859,41 @@ def tune(scenario_path: str | os.PathLike, params: Sequence[str] | None = None,
             duration = meta["duration"]
         if overrides is None:
             overrides = meta.get("overrides", {})
-        mismatch = [k for k, mine in (("params", list(params)),
-                                      ("bounds", [list(map(float, b)) for b in bounds]),
-                                      ("duration", duration), ("overrides", dict(overrides)),
-                                      ("alpha1", alpha1), ("alpha2", alpha2))
-                    if meta.get(k, {} if k == "overrides" else None) != mine]
+        mismatch = [
+            k
+            for k, mine in (
+                ("params", list(params)),
+                ("bounds", [list(map(float, b)) for b in bounds]),
+                ("duration", duration),
+                ("overrides", dict(overrides)),
+                ("alpha1", alpha1),
+                ("alpha2", alpha2),
+            )
+            if meta.get(k, {} if k == "overrides" else None) != mine
+        ]
         if mismatch:
-            raise ParameterError(f"--resume: {', '.join(mismatch)} differ from the checkpoint's "
-                                 f"({meta_file})")
+            raise ParameterError(
+                f"--resume: {', '.join(mismatch)} differ from the checkpoint's ({meta_file})"
+            )
     if params is None or bounds is None:
         raise ParameterError("params and bounds are required (except on --resume)")
     params = list(params)
     bounds = [tuple(float(v) for v in b) for b in bounds]
     if len(bounds) != len(params):
-        raise ParameterError(f"{len(params)} parameters ({', '.join(params)}) but "
-                             f"{len(bounds)} bounds")
+        raise ParameterError(
+            f"{len(params)} parameters ({', '.join(params)}) but {len(bounds)} bounds"
+        )
     lower, upper = pso._bounds(bounds)
     overrides = dict(overrides or {})
-    cost = ScenarioCost(base, params, duration=duration, overrides=overrides, alpha1=alpha1,
-                        alpha2=alpha2, penalty=penalty)
+    cost = ScenarioCost(
+        base,
+        params,
+        duration=duration,
+        overrides=overrides,
+        alpha1=alpha1,
+        alpha2=alpha2,
+        penalty=penalty,
+    )
     for x in (lower, upper, 0.5 * (lower + upper)):  # fail fast on names and values
         cost.check(x)
     initial = _starting_values(cost.scenario, params)
@@ -805,16 +908,28 @@ def tune(scenario_path: str | os.PathLike, params: Sequence[str] | None = None,
         initial_cost = cost(np.array([initial[n] for n in params]))
     if not resume:
         eval_csv.unlink(missing_ok=True)
-        meta = {"method": method, "scenario": str(Path(scenario_path).resolve()),
-                "params": params, "bounds": [list(b) for b in bounds], "duration": duration,
-                "overrides": overrides, "alpha1": alpha1, "alpha2": alpha2, "seed": seed,
-                "initial": initial, "initial_cost": initial_cost}
+        meta = {
+            "method": method,
+            "scenario": str(Path(scenario_path).resolve()),
+            "params": params,
+            "bounds": [list(b) for b in bounds],
+            "duration": duration,
+            "overrides": overrides,
+            "alpha1": alpha1,
+            "alpha2": alpha2,
+            "seed": seed,
+            "initial": initial,
+            "initial_cost": initial_cost,
+        }
         ckpt.parent.mkdir(parents=True, exist_ok=True)
         meta_file.write_text(json.dumps(meta, indent=2) + "\n")
     done = 0
     if resume:
-        done = (pso.load_checkpoint(ckpt).n_iterations if method == "pso"
-                else pickle.loads(ckpt.read_bytes())["iteration"])
+        done = (
+            pso.load_checkpoint(ckpt).n_iterations
+            if method == "pso"
+            else pickle.loads(ckpt.read_bytes())["iteration"]
+        )
         _truncate_evaluations(eval_csv, done)
     catch = (DivergenceError, FloatingPointError, ParameterError)
     if workers == 1:
@@ -827,25 +942,28 @@ def tune(scenario_path: str | os.PathLike, params: Sequence[str] | None = None,
             if resume:
                 result = pso.resume(ckpt, batch, n_iterations=n_iterations, progress=progress)
             else:
-                result = pso.minimize(batch, bounds, config=config, seed=seed, progress=progress,
-                                      checkpoint=ckpt)
+                result = pso.minimize(
+                    batch, bounds, config=config, seed=seed, progress=progress, checkpoint=ckpt
+                )
         elif resume:
             result = cma_resume(ckpt, batch, n_iterations=n_iterations, progress=progress)
         else:
-            result = cma_minimize(batch, bounds, config=config, seed=seed, progress=progress,
-                                  checkpoint=ckpt)
+            result = cma_minimize(
+                batch, bounds, config=config, seed=seed, progress=progress, checkpoint=ckpt
+            )
     finally:
         if isinstance(evaluator, pso.ProcessPoolEvaluator):
             evaluator.close()
     best_values, best_cost = cost.values(result.best_position), float(result.best_cost)
     dur = scenario_duration(cost.scenario)
     settings = "".join(f", {k} = {v}" for k, v in overrides.items())
-    header = (f"Tuned by `veloce tune` ({method.upper()}, {result.n_evaluations} evaluations, "
-              f"seed {meta.get('seed')}) from {Path(scenario_path).name}\n"
-              f"J (eq 5.8, alpha1 = {alpha1:g}, alpha2 = {alpha2:g}; evaluated over {dur:g} s"
-              f"{settings}) = {best_cost:.6g}\n(with the original parameters J = "
-              f"{initial_cost:.6g}): " + ", ".join(f"{k} = {v:.6g}" for k, v in
-                                                  best_values.items()))
+    header = (
+        f"Tuned by `veloce tune` ({method.upper()}, {result.n_evaluations} evaluations, "
+        f"seed {meta.get('seed')}) from {Path(scenario_path).name}\n"
+        f"J (eq 5.8, alpha1 = {alpha1:g}, alpha2 = {alpha2:g}; evaluated over {dur:g} s"
+        f"{settings}) = {best_cost:.6g}\n(with the original parameters J = "
+        f"{initial_cost:.6g}): " + ", ".join(f"{k} = {v:.6g}" for k, v in best_values.items())
+    )
     text = tuned_scenario_text(base.text, best_values, header=header)
     scen_path = out_dir / f"{base.name}_tuned.toml"
     try:
@@ -856,25 +974,65 @@ def tune(scenario_path: str | os.PathLike, params: Sequence[str] | None = None,
     verified = None
     if verify:
         verified = run_cost(simulate_cached(tuned), alpha1, alpha2, penalty)
-    plot = plot_convergence(result.history, out_dir / "convergence.png",
-                            evaluations=_read_evaluations(eval_csv), initial=initial_cost,
-                            title=f"{base.name}: {method.upper()} on {', '.join(params)}")
-    res = TuneResult(best=best_values, best_cost=best_cost, initial_cost=initial_cost,
-                     initial=initial, history=[float(h) for h in result.history],
-                     n_iterations=result.n_iterations, n_evaluations=result.n_evaluations,
-                     scenario_path=scen_path, plot_path=plot, checkpoint=ckpt,
-                     wall_time_s=time.perf_counter() - start, method=method,
-                     verified_cost=verified)
-    (out_dir / "tune.json").write_text(json.dumps(
-        {**res.to_dict(), "params": params, "bounds": [list(b) for b in bounds],
-         "duration_s": dur, "overrides": overrides, "alpha1": alpha1, "alpha2": alpha2,
-         "seed": meta.get("seed"), "improved": best_cost < initial_cost}, indent=2) + "\n")
+    plot = plot_convergence(
+        result.history,
+        out_dir / "convergence.png",
+        evaluations=_read_evaluations(eval_csv),
+        initial=initial_cost,
+        title=f"{base.name}: {method.upper()} on {', '.join(params)}",
+    )
+    res = TuneResult(
+        best=best_values,
+        best_cost=best_cost,
+        initial_cost=initial_cost,
+        initial=initial,
+        history=[float(h) for h in result.history],
+        n_iterations=result.n_iterations,
+        n_evaluations=result.n_evaluations,
+        scenario_path=scen_path,
+        plot_path=plot,
+        checkpoint=ckpt,
+        wall_time_s=time.perf_counter() - start,
+        method=method,
+        verified_cost=verified,
+    )
+    (out_dir / "tune.json").write_text(
+        json.dumps(
+            {
+                **res.to_dict(),
+                "params": params,
+                "bounds": [list(b) for b in bounds],
+                "duration_s": dur,
+                "overrides": overrides,
+                "alpha1": alpha1,
+                "alpha2": alpha2,
+                "seed": meta.get("seed"),
+                "improved": best_cost < initial_cost,
+            },
+            indent=2,
+        )
+        + "\n"
+    )
     return res
 
 
 __all__ = [
-    "ALPHA1", "ALPHA2", "DIVERGED_PENALTY", "Evaluation", "ScenarioCost",
-    "TuneResult", "cma_minimize", "cma_resume", "dump_toml", "parse_bounds", "parse_params",
-    "plot_convergence", "register_controllers", "run_cost", "scenario_duration",
-    "simulate_cached", "tune", "tuned_scenario_text",
+    "ALPHA1",
+    "ALPHA2",
+    "DIVERGED_PENALTY",
+    "Evaluation",
+    "ScenarioCost",
+    "TuneResult",
+    "cma_minimize",
+    "cma_resume",
+    "dump_toml",
+    "parse_bounds",
+    "parse_params",
+    "plot_convergence",
+    "register_controllers",
+    "run_cost",
+    "scenario_duration",
+    "simulate_cached",
+    "tune",
+    "tuned_scenario_text",
 ]

@@ -111,7 +111,7 @@ def reachable(X: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarra
         ok[:] = False
         live = np.flatnonzero(finite)
         for start in range(0, live.size, 4096):
-            _bisect(Xb, live[start:start + 4096], ok, params)
+            _bisect(Xb, live[start : start + 4096], ok, params)
     return bool(ok[0]) if single else ok
 
 
@@ -166,11 +166,16 @@ class WorkspaceMap:
     def at(self, X) -> dict:
         """The values at the grid pose nearest to X (m)."""
         X = np.asarray(X, dtype=float)
-        idx = tuple(int(np.argmin(np.abs(ax - v))) for ax, v in
-                    zip((self.x, self.y, self.z, self.s), X, strict=True))
-        out = {"X_m": [float(a[i]) for a, i in zip((self.x, self.y, self.z, self.s), idx,
-                                                   strict=True)],
-               "reachable": bool(self.reachable[idx])}
+        idx = tuple(
+            int(np.argmin(np.abs(ax - v)))
+            for ax, v in zip((self.x, self.y, self.z, self.s), X, strict=True)
+        )
+        out = {
+            "X_m": [
+                float(a[i]) for a, i in zip((self.x, self.y, self.z, self.s), idx, strict=True)
+            ],
+            "reachable": bool(self.reachable[idx]),
+        }
         out.update({m: float(getattr(self, m)[idx]) for m in MEASURES})
         return out
 
@@ -183,20 +188,28 @@ class WorkspaceMap:
         """
         ok = self.reachable
         n_ok = int(ok.sum())
-        out: dict = {"grid_points": int(ok.size), "reachable": n_ok,
-                     "reachable_fraction": n_ok / ok.size if ok.size else 0.0,
-                     "shape": list(ok.shape)}
+        out: dict = {
+            "grid_points": int(ok.size),
+            "reachable": n_ok,
+            "reachable_fraction": n_ok / ok.size if ok.size else 0.0,
+            "shape": list(ok.shape),
+        }
         if n_ok:
             P = self.poses()[ok]
-            out["reachable_box_m"] = {a: [float(P[:, i].min()), float(P[:, i].max())]
-                                      for i, a in enumerate("xyzs")}
+            out["reachable_box_m"] = {
+                a: [float(P[:, i].min()), float(P[:, i].max())] for i, a in enumerate("xyzs")
+            }
         home = measures(HOME[None])
         for m in MEASURES:
             v = getattr(self, m)[ok]
             if not v.size:
                 continue
-            entry = {"min": float(np.min(v)), "max": float(np.max(v)),
-                     "min_abs": float(np.min(np.abs(v))), "unit": UNITS[m]}
+            entry = {
+                "min": float(np.min(v)),
+                "max": float(np.max(v)),
+                "min_abs": float(np.min(np.abs(v))),
+                "unit": UNITS[m],
+            }
             if m != "cond_J" and home["reachable"][0]:
                 ref = abs(float(home[m][0]))
                 entry["home"] = float(home[m][0])
@@ -209,8 +222,9 @@ class WorkspaceMap:
     def save(self, path: str | os.PathLike) -> Path:
         """Write every array to a ``.npz`` file."""
         path = Path(path)
-        np.savez_compressed(path, **{k: getattr(self, k) for k in
-                                     ("x", "y", "z", "s", "reachable", *MEASURES)})
+        np.savez_compressed(
+            path, **{k: getattr(self, k) for k in ("x", "y", "z", "s", "reachable", *MEASURES)}
+        )
         return path
 
 
@@ -222,10 +236,14 @@ def _axis(lo_hi: Sequence[float], step: float, name: str) -> np.ndarray:
     return np.round(lo + step * np.arange(n), 12)  # no 1e-16 residue at 0
 
 
-def map_workspace(x: Sequence[float] = DEFAULT_X, y: Sequence[float] = DEFAULT_Y,
-                  z: Sequence[float] = DEFAULT_Z, s: Sequence[float] = DEFAULT_S,
-                  step: float = DEFAULT_STEP,
-                  params: VeloceParams = DEFAULT_PARAMS) -> WorkspaceMap:
+def map_workspace(
+    x: Sequence[float] = DEFAULT_X,
+    y: Sequence[float] = DEFAULT_Y,
+    z: Sequence[float] = DEFAULT_Z,
+    s: Sequence[float] = DEFAULT_S,
+    step: float = DEFAULT_STEP,
+    params: VeloceParams = DEFAULT_PARAMS,
+) -> WorkspaceMap:
     """Grid the workspace and compute reachability and the singularity measures.
 
     Args:
@@ -250,9 +268,14 @@ def map_workspace(x: Sequence[float] = DEFAULT_X, y: Sequence[float] = DEFAULT_Y
     P = np.stack(np.meshgrid(*ax, s_ax, indexing="ij"), axis=-1)
     shape = P.shape[:-1]
     m = measures(P.reshape(-1, 4), params)
-    return WorkspaceMap(x=ax[0], y=ax[1], z=ax[2], s=s_ax,
-                        reachable=m["reachable"].reshape(shape),
-                        **{k: m[k].reshape(shape) for k in MEASURES})
+    return WorkspaceMap(
+        x=ax[0],
+        y=ax[1],
+        z=ax[2],
+        s=s_ax,
+        reachable=m["reachable"].reshape(shape),
+        **{k: m[k].reshape(shape) for k in MEASURES},
+    )
 
 
 # --------------------------------------------------------------------------- trajectories
@@ -293,8 +316,9 @@ class TrajectoryCheck:
         return asdict(self)
 
 
-def check_trajectory(traj, params: VeloceParams = DEFAULT_PARAMS,
-                     t: np.ndarray | None = None) -> TrajectoryCheck:
+def check_trajectory(
+    traj, params: VeloceParams = DEFAULT_PARAMS, t: np.ndarray | None = None
+) -> TrajectoryCheck:
     """Minimum distance to singularity along a path.
 
     Args:
@@ -313,8 +337,9 @@ def check_trajectory(traj, params: VeloceParams = DEFAULT_PARAMS,
         X = np.atleast_2d(np.asarray(traj, dtype=float))
         times = np.arange(len(X), dtype=float) if t is None else np.asarray(t, dtype=float)
     if X.ndim != 2 or X.shape[1] != 4 or len(times) != len(X) or len(X) == 0:
-        raise ParameterError(f"expected poses (n, 4) with n times, got {X.shape}, "
-                             f"{np.shape(times)}")
+        raise ParameterError(
+            f"expected poses (n, 4) with n times, got {X.shape}, {np.shape(times)}"
+        )
     m = measures(X, params)
     ok = m["reachable"]
     home = measures(HOME[None], params)
@@ -342,9 +367,17 @@ def check_trajectory(traj, params: VeloceParams = DEFAULT_PARAMS,
     return TrajectoryCheck(
         reachable=bool(ok.all()),
         first_unreachable_time=float(times[bad[0]]) if bad.size else None,
-        min_abs_det_Jx=dx, t_min_abs_det_Jx=tdx, min_abs_det_Jq=dq, t_min_abs_det_Jq=tdq,
-        max_cond_J=cj, t_max_cond_J=tcj, min_abs_internal=it, t_min_abs_internal=tit,
-        margins=margins, samples=int(len(X)))
+        min_abs_det_Jx=dx,
+        t_min_abs_det_Jx=tdx,
+        min_abs_det_Jq=dq,
+        t_min_abs_det_Jq=tdq,
+        max_cond_J=cj,
+        t_max_cond_J=tcj,
+        min_abs_internal=it,
+        t_min_abs_internal=tit,
+        margins=margins,
+        samples=int(len(X)),
+    )
 
 
 # --------------------------------------------------------------------------- plots
@@ -361,8 +394,13 @@ def _slice_heights(z: np.ndarray, reach_xy: np.ndarray, n: int = 4) -> list[int]
     return [int(live[i]) for i in pick]
 
 
-def plot_workspace(wmap: WorkspaceMap, out_dir: str | os.PathLike, *,
-                   trajectory_X: np.ndarray | None = None, n_heights: int = 4) -> list[Path]:
+def plot_workspace(
+    wmap: WorkspaceMap,
+    out_dir: str | os.PathLike,
+    *,
+    trajectory_X: np.ndarray | None = None,
+    n_heights: int = 4,
+) -> list[Path]:
     """One PNG per quantity (reachability, det J_x, det J_q, cond J, internal), as slices.
 
     Args:
@@ -385,8 +423,13 @@ def plot_workspace(wmap: WorkspaceMap, out_dir: str | os.PathLike, *,
     mm = 1e3
     ext_xy = [wmap.x[0] * mm, wmap.x[-1] * mm, wmap.y[0] * mm, wmap.y[-1] * mm]
     ext_xz = [wmap.x[0] * mm, wmap.x[-1] * mm, wmap.z[0] * mm, wmap.z[-1] * mm]
-    quantities = [("reachability", None), ("det_Jx", "det_Jx"), ("det_Jq", "det_Jq"),
-                  ("cond_J", "cond_J"), ("internal", "internal")]
+    quantities = [
+        ("reachability", None),
+        ("det_Jx", "det_Jx"),
+        ("det_Jq", "det_Jq"),
+        ("cond_J", "cond_J"),
+        ("internal", "internal"),
+    ]
     paths = []
     for label, key in quantities:
         if key is None:
@@ -411,10 +454,16 @@ def plot_workspace(wmap: WorkspaceMap, out_dir: str | os.PathLike, *,
         axes = axes[0]
         im = None
         for a, kz in zip(axes[:-1], heights, strict=False):
-            im = a.imshow(data[:, :, kz, k_s].T, origin="lower", extent=ext_xy, cmap=cmap,
-                          aspect="equal", interpolation="nearest", **norm_kw)
-            a.set_title(f"z = {wmap.z[kz] * mm:.0f} mm, s = {wmap.s[k_s] * mm:.0f} mm",
-                        fontsize=8)
+            im = a.imshow(
+                data[:, :, kz, k_s].T,
+                origin="lower",
+                extent=ext_xy,
+                cmap=cmap,
+                aspect="equal",
+                interpolation="nearest",
+                **norm_kw,
+            )
+            a.set_title(f"z = {wmap.z[kz] * mm:.0f} mm, s = {wmap.s[k_s] * mm:.0f} mm", fontsize=8)
             a.set_xlabel("x [mm]")
             a.set_facecolor("0.85")
             if kz == heights[0]:
@@ -422,8 +471,15 @@ def plot_workspace(wmap: WorkspaceMap, out_dir: str | os.PathLike, *,
             if trajectory_X is not None:
                 a.plot(trajectory_X[:, 0] * mm, trajectory_X[:, 1] * mm, "k-", lw=0.8)
         a = axes[-1]
-        im = a.imshow(data[:, j_y, :, k_s].T, origin="lower", extent=ext_xz, cmap=cmap,
-                      aspect="equal", interpolation="nearest", **norm_kw)
+        im = a.imshow(
+            data[:, j_y, :, k_s].T,
+            origin="lower",
+            extent=ext_xz,
+            cmap=cmap,
+            aspect="equal",
+            interpolation="nearest",
+            **norm_kw,
+        )
         a.set_title(f"y = {wmap.y[j_y] * mm:.0f} mm, s = {wmap.s[k_s] * mm:.0f} mm", fontsize=8)
         a.set_xlabel("x [mm]")
         a.set_ylabel("z [mm]")

@@ -29,5 +29,11 @@ def make_dynamics(name: str, model_path=None, params=None) -> Dynamics:
     raise ParameterError(f"unknown dynamics model '{name}' (known: {', '.join(MODEL_NAMES)})")
 
 
-__all__ = ["AnalyticalDynamics", "Dynamics", "MODEL_NAMES", "MujocoDynamics",
-           "PinocchioDynamics", "make_dynamics"]
+__all__ = [
+    "AnalyticalDynamics",
+    "Dynamics",
+    "MODEL_NAMES",
+    "MujocoDynamics",
+    "PinocchioDynamics",
+    "make_dynamics",
+]

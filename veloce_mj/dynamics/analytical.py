@@ -68,8 +68,9 @@ class AnalyticalDynamics(Dynamics):
     def __init__(self, variant: str = "corrected", params: VeloceParams = DEFAULT_PARAMS):
         super().__init__(params)
         if variant not in VARIANTS:
-            raise ParameterError(f"unknown analytical variant '{variant}' "
-                                 f"(known: {', '.join(VARIANTS)})")
+            raise ParameterError(
+                f"unknown analytical variant '{variant}' (known: {', '.join(VARIANTS)})"
+            )
         self.variant = variant
         self.name = variant
         p = params

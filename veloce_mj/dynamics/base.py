@@ -115,8 +115,11 @@ class Dynamics(ABC):
         qdd, _ = as_batch(q_ddot, "q_ddot", len(qb))
         X = self.poses(qb, X)
         M = self.mass_batch(qb, X)
-        return (np.einsum("nij,nj->ni", M, qdd) + self.coriolis_batch(qb, qd, X)
-                + self.gravity_batch(qb, X))
+        return (
+            np.einsum("nij,nj->ni", M, qdd)
+            + self.coriolis_batch(qb, qd, X)
+            + self.gravity_batch(qb, X)
+        )
 
     def terms_batch(self, q, q_dot, q_ddot, X=None):
         """(M (n, 4, 4), G (n, 4), Gamma (n, 4)) together, for comparisons along a trajectory.
@@ -126,8 +129,11 @@ class Dynamics(ABC):
         """
         qb, _ = as_batch(q, "q")
         X = self.poses(qb, X)
-        return (self.mass_batch(qb, X), self.gravity_batch(qb, X),
-                self.inverse_batch(qb, q_dot, q_ddot, X))
+        return (
+            self.mass_batch(qb, X),
+            self.gravity_batch(qb, X),
+            self.inverse_batch(qb, q_dot, q_ddot, X),
+        )
 
     def feedforward(self, trajectory) -> np.ndarray:
         """Feed-forward torque (n, 4), N m, along a :class:`~veloce_mj.trajectory.Trajectory`.
@@ -135,8 +141,7 @@ class Dynamics(ABC):
         Uses the trajectory's q, q_dot, q_ddot (n, 4) and its poses X (no forward
         kinematics). Precompute this once per run; per-step code indexes the result.
         """
-        return self.inverse_batch(trajectory.q, trajectory.q_dot, trajectory.q_ddot,
-                                  X=trajectory.X)
+        return self.inverse_batch(trajectory.q, trajectory.q_dot, trajectory.q_ddot, X=trajectory.X)
 
     # -- single sample ------------------------------------------------------------------
     def M(self, q) -> np.ndarray:
@@ -205,8 +210,9 @@ class JointLayout:
         self.q_adr = np.array([jq(n) for n in names.ACTUATED_JOINTS])
         self.dof_a = np.array([jd(n) for n in names.ACTUATED_JOINTS])
         self.dof_p = np.array([i for i in range(self.nv) if i not in set(self.dof_a.tolist())])
-        self.rod_adr = np.array([[[jq(j) for j in names.rod_joints(i, k)] for k in names.RODS]
-                                 for i in names.CHAINS])  # (4, 2, 2): chain, rod, (u, v)
+        self.rod_adr = np.array(
+            [[[jq(j) for j in names.rod_joints(i, k)] for k in names.RODS] for i in names.CHAINS]
+        )  # (4, 2, 2): chain, rod, (u, v)
         self.slide_adr = np.array([jq(n) for n in names.PLATE_SLIDES])
         self.slide_dof = np.array([jd(n) for n in names.PLATE_SLIDES])
         self.ball_adr = jq(names.PLATE_BALL)
@@ -217,8 +223,9 @@ class JointLayout:
         self.alpha_dof = jd(names.SCREW_HINGE)
         self.qpos0 = np.array(m.qpos0, dtype=float)
 
-    def configurations(self, X: np.ndarray, params: VeloceParams,
-                       quaternion: str = "wxyz") -> np.ndarray:
+    def configurations(
+        self, X: np.ndarray, params: VeloceParams, quaternion: str = "wxyz"
+    ) -> np.ndarray:
         """Full configurations (n, nq) with every loop closed at poses X (n, 4), m.
 
         The batched equivalent of :func:`veloce_mj.kinematics.configuration` (same joint
@@ -237,7 +244,7 @@ class JointLayout:
         Q[:, self.s_adr] = X[:, 3]
         Q[:, self.alpha_adr] = X[:, 3] * params.screw_ratio
         quat = (1.0, 0.0, 0.0, 0.0) if quaternion == "wxyz" else (0.0, 0.0, 0.0, 1.0)
-        Q[:, self.ball_adr:self.ball_adr + 4] = quat
+        Q[:, self.ball_adr : self.ball_adr + 4] = quat
         return Q
 
     def helical_row(self, params: VeloceParams) -> np.ndarray:
@@ -267,8 +274,10 @@ def velocity_map(Jc: np.ndarray, layout: JointLayout, rcond: float = 1e-9):
     diag = np.abs(np.diagonal(R, axis1=1, axis2=2))
     if np.any(diag.min(axis=1) < rcond * diag.max(axis=1)):
         k = int(np.argmin(diag.min(axis=1) / diag.max(axis=1)))
-        raise ParameterError(f"passive constraint Jacobian is singular at sample {k}: the pose "
-                             "is at a singularity of the closed chains")
+        raise ParameterError(
+            f"passive constraint Jacobian is singular at sample {k}: the pose "
+            "is at a singularity of the closed chains"
+        )
     P = np.linalg.solve(R, np.swapaxes(Qm, 1, 2))  # (n, nv-4, m)
     Phi = np.zeros((len(Jc), layout.nv, 4))
     Phi[:, layout.dof_a, :] = np.eye(4)

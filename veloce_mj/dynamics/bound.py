@@ -52,8 +52,14 @@ class BoundResult:
     norms: dict = field(default_factory=dict)
 
 
-def workspace_grid(n_xy: int = 13, n_z: int = 5, n_s: int = 5, box=WORKSPACE_BOX,
-                   params: VeloceParams = DEFAULT_PARAMS, min_det_jx: float = MIN_DET_JX):
+def workspace_grid(
+    n_xy: int = 13,
+    n_z: int = 5,
+    n_s: int = 5,
+    box=WORKSPACE_BOX,
+    params: VeloceParams = DEFAULT_PARAMS,
+    min_det_jx: float = MIN_DET_JX,
+):
     """Reachable grid poses.
 
     Args:
@@ -69,8 +75,9 @@ def workspace_grid(n_xy: int = 13, n_z: int = 5, n_s: int = 5, box=WORKSPACE_BOX
     box = np.asarray(box, dtype=float)
     if box.shape != (4, 2) or np.any(box[:, 1] < box[:, 0]):
         raise ParameterError("box must be 4 (min, max) pairs with min <= max (m)")
-    axes = tuple(np.linspace(lo, hi, n) for (lo, hi), n in zip(box, (n_xy, n_xy, n_z, n_s),
-                                                                strict=True))
+    axes = tuple(
+        np.linspace(lo, hi, n) for (lo, hi), n in zip(box, (n_xy, n_xy, n_z, n_s), strict=True)
+    )
     X = np.array(list(itertools.product(*axes)))
     try:
         q = kinematics.ik(X, params)
@@ -97,8 +104,15 @@ def inverse_mass_norm(M: np.ndarray) -> np.ndarray:
     return np.abs(np.linalg.inv(M)).sum(axis=2).max(axis=1)
 
 
-def bound(models=None, n_xy: int = 13, n_z: int = 5, n_s: int = 5, box=WORKSPACE_BOX,
-          model_path=None, params: VeloceParams = DEFAULT_PARAMS) -> BoundResult:
+def bound(
+    models=None,
+    n_xy: int = 13,
+    n_z: int = 5,
+    n_s: int = 5,
+    box=WORKSPACE_BOX,
+    model_path=None,
+    params: VeloceParams = DEFAULT_PARAMS,
+) -> BoundResult:
     """b = max ||M(q)^-1||_inf over the workspace grid, for each model.
 
     Args:
@@ -121,14 +135,22 @@ def bound(models=None, n_xy: int = 13, n_z: int = 5, n_s: int = 5, box=WORKSPACE
         norms = inverse_mass_norm(dyn.mass_batch(q, X))
         result.norms[name] = norms
         k = int(np.argmax(norms))
-        per_model[name] = {"b": float(norms[k]), "pose_m": X[k].tolist(),
-                           "q_rad": q[k].tolist(), "min": float(norms.min()),
-                           "ratio_to_thesis_b": float(norms[k] / THESIS_B)}
+        per_model[name] = {
+            "b": float(norms[k]),
+            "pose_m": X[k].tolist(),
+            "q_rad": q[k].tolist(),
+            "min": float(norms.min()),
+            "ratio_to_thesis_b": float(norms[k] / THESIS_B),
+        }
     result.summary = {
         "thesis_b": THESIS_B,
-        "grid": {"box_m": np.asarray(box, dtype=float).tolist(),
-                 "points_per_axis": [n_xy, n_xy, n_z, n_s], "poses": int(len(X)),
-                 "excluded": excluded, "min_det_jx_m4": MIN_DET_JX},
+        "grid": {
+            "box_m": np.asarray(box, dtype=float).tolist(),
+            "points_per_axis": [n_xy, n_xy, n_z, n_s],
+            "poses": int(len(X)),
+            "excluded": excluded,
+            "min_det_jx_m4": MIN_DET_JX,
+        },
         "models": per_model,
     }
     return result
@@ -136,16 +158,20 @@ def bound(models=None, n_xy: int = 13, n_z: int = 5, n_s: int = 5, box=WORKSPACE
 
 def markdown(summary: dict) -> str:
     g = summary["grid"]
-    lines = ["# Control-input gain bound b = max ||M^-1||_inf "
-             f"(thesis b = {summary['thesis_b']:g})",
-             "", f"Grid: {g['poses']} poses ({' x '.join(map(str, g['points_per_axis']))}, "
-             f"{g['excluded']} excluded) in the box {g['box_m']} m.", "",
-             "| model | b (1/(kg m^2)) | b / 160 | pose x, y, z, s (mm) | min over grid |",
-             "|---|---|---|---|---|"]
+    lines = [
+        f"# Control-input gain bound b = max ||M^-1||_inf (thesis b = {summary['thesis_b']:g})",
+        "",
+        f"Grid: {g['poses']} poses ({' x '.join(map(str, g['points_per_axis']))}, "
+        f"{g['excluded']} excluded) in the box {g['box_m']} m.",
+        "",
+        "| model | b (1/(kg m^2)) | b / 160 | pose x, y, z, s (mm) | min over grid |",
+        "|---|---|---|---|---|",
+    ]
     for name, v in summary["models"].items():
         pose = ", ".join(f"{1e3 * c:.0f}" for c in v["pose_m"])
-        lines.append(f"| {name} | {v['b']:.2f} | {v['ratio_to_thesis_b']:.3f} | {pose} | "
-                     f"{v['min']:.2f} |")
+        lines.append(
+            f"| {name} | {v['b']:.2f} | {v['ratio_to_thesis_b']:.3f} | {pose} | {v['min']:.2f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -165,8 +191,9 @@ def figure(result: BoundResult):
     for ax, name in zip(axes, names, strict=True):
         img = np.full((len(ys), len(xs)), np.nan)
         np.fmax.at(img, (iy, ix), result.norms[name])
-        mesh = ax.pcolormesh(1e3 * xs, 1e3 * ys, img, shading="nearest", vmin=vmin, vmax=vmax,
-                             cmap="viridis")
+        mesh = ax.pcolormesh(
+            1e3 * xs, 1e3 * ys, img, shading="nearest", vmin=vmin, vmax=vmax, cmap="viridis"
+        )
         info = result.summary["models"][name]
         px, py = (1e3 * c for c in info["pose_m"][:2])
         ax.plot(px, py, "r*", ms=12)
@@ -184,8 +211,7 @@ def write_report(result: BoundResult, out_dir) -> dict:
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
-        paths = {"markdown": out / "bound.md", "json": out / "bound.json",
-                 "png": out / "bound.png"}
+        paths = {"markdown": out / "bound.md", "json": out / "bound.json", "png": out / "bound.png"}
         paths["markdown"].write_text(markdown(result.summary))
         figure(result).savefig(paths["png"], dpi=110)
         summary = dict(result.summary, files={k: str(v) for k, v in paths.items()})

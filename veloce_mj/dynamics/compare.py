@@ -104,8 +104,9 @@ def track(vm, trajectory, tau_ff: np.ndarray, kp: float = KP, kd: float = KD) ->
     dt = float(m.opt.timestep)
     t = trajectory.t
     if len(t) > 1 and abs(trajectory.dt - dt) > 1e-12:
-        raise ParameterError(f"trajectory dt {trajectory.dt} s differs from the model "
-                             f"timestep {dt} s")
+        raise ParameterError(
+            f"trajectory dt {trajectory.dt} s differs from the model timestep {dt} s"
+        )
     tau_ff = np.asarray(tau_ff, dtype=float)
     n = len(t)
     ids = vm.ids
@@ -133,9 +134,15 @@ def track(vm, trajectory, tau_ff: np.ndarray, kp: float = KP, kd: float = KD) ->
     return out
 
 
-def compare(trajectory: str = "appendix6", period: float = 0.5, duration: float | None = None,
-            forward: bool = True, model_path=None, params: VeloceParams = DEFAULT_PARAMS,
-            models=None) -> Comparison:
+def compare(
+    trajectory: str = "appendix6",
+    period: float = 0.5,
+    duration: float | None = None,
+    forward: bool = True,
+    model_path=None,
+    params: VeloceParams = DEFAULT_PARAMS,
+    models=None,
+) -> Comparison:
     """Compare the dynamic models along a named trajectory.
 
     Args:
@@ -168,25 +175,37 @@ def compare(trajectory: str = "appendix6", period: float = 0.5, duration: float 
         dyn = models[name]
         start = time.perf_counter()
         result.M[name], result.G[name], result.torque[name] = dyn.terms_batch(
-            traj.q, traj.q_dot, traj.q_ddot, traj.X)
+            traj.q, traj.q_dot, traj.q_ddot, traj.X
+        )
         timing[name] = time.perf_counter() - start
     pairs = {}
     for a, b in PAIRS:
-        pairs[f"{a}_vs_{b}"] = pair_metrics(result.M[a], result.G[a], result.torque[a],
-                                            result.M[b], result.G[b], result.torque[b])
+        pairs[f"{a}_vs_{b}"] = pair_metrics(
+            result.M[a], result.G[a], result.torque[a], result.M[b], result.G[b], result.torque[b]
+        )
     fwd = {}
     if forward:
         fwd["none"] = track(vm, traj, np.zeros_like(traj.q))
         for name in MODELS:
             fwd[name] = track(vm, traj, result.torque[name])
     result.summary = {
-        "trajectory": {"name": trajectory, "period_s": float(period), "dt_s": dt,
-                       "samples": len(traj.t), "duration_s": float(traj.t[-1])},
+        "trajectory": {
+            "name": trajectory,
+            "period_s": float(period),
+            "dt_s": dt,
+            "samples": len(traj.t),
+            "duration_s": float(traj.t[-1]),
+        },
         "pairs": pairs,
-        "forward": {k: {"rmse_cartesian_mm": v["rmse_cartesian_mm"],
-                        "max_error_cartesian_mm": v["max_error_cartesian_mm"],
-                        "rmse_joint_deg": v["rmse_joint_deg"],
-                        "max_torque_Nm": v["max_torque_nm"]} for k, v in fwd.items()},
+        "forward": {
+            k: {
+                "rmse_cartesian_mm": v["rmse_cartesian_mm"],
+                "max_error_cartesian_mm": v["max_error_cartesian_mm"],
+                "rmse_joint_deg": v["rmse_joint_deg"],
+                "max_torque_Nm": v["max_torque_nm"],
+            }
+            for k, v in fwd.items()
+        },
         "gains": {"kp_Nm_per_rad": KP, "kd_Nms_per_rad": KD},
         "max_abs_torque_Nm": {k: float(np.abs(v).max()) for k, v in result.torque.items()},
         "evaluation_time_s": timing,
@@ -197,27 +216,39 @@ def compare(trajectory: str = "appendix6", period: float = 0.5, duration: float 
 def markdown(summary: dict) -> str:
     """The comparison tables as Markdown."""
     tr = summary["trajectory"]
-    lines = [f"# Dynamics comparison: {tr['name']}, T = {tr['period_s']} s, "
-             f"{tr['samples']} samples at {tr['dt_s'] * 1e3:g} ms", "",
-             "| pair | M rel. Frobenius max | M rel. mean | G abs max (N m) | G rel max | "
-             "torque abs max (N m) | torque rel RMS |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        f"# Dynamics comparison: {tr['name']}, T = {tr['period_s']} s, "
+        f"{tr['samples']} samples at {tr['dt_s'] * 1e3:g} ms",
+        "",
+        "| pair | M rel. Frobenius max | M rel. mean | G abs max (N m) | G rel max | "
+        "torque abs max (N m) | torque rel RMS |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for pair, v in summary["pairs"].items():
-        lines.append(f"| {pair.replace('_vs_', ' vs ')} | {v['M_rel_frobenius_max']:.3e} | "
-                     f"{v['M_rel_frobenius_mean']:.3e} | {v['G_abs_max_Nm']:.3e} | "
-                     f"{v['G_rel_max']:.3e} | {v['torque_abs_max_Nm']:.3e} | "
-                     f"{v['torque_rel_rms']:.3e} |")
+        lines.append(
+            f"| {pair.replace('_vs_', ' vs ')} | {v['M_rel_frobenius_max']:.3e} | "
+            f"{v['M_rel_frobenius_mean']:.3e} | {v['G_abs_max_Nm']:.3e} | "
+            f"{v['G_rel_max']:.3e} | {v['torque_abs_max_Nm']:.3e} | "
+            f"{v['torque_rel_rms']:.3e} |"
+        )
     if summary["forward"]:
         g = summary["gains"]
-        lines += ["", "Forward check: MuJoCo driven by feed-forward + PD "
-                  f"(Kp {g['kp_Nm_per_rad']:g}, Kd {g['kd_Nms_per_rad']:g}), one update per "
-                  "physics step.", "",
-                  "| feed-forward | Cartesian RMSE (mm) | max Cartesian error (mm) | "
-                  "joint RMSE (deg) | max torque (N m) |", "|---|---|---|---|---|"]
+        lines += [
+            "",
+            "Forward check: MuJoCo driven by feed-forward + PD "
+            f"(Kp {g['kp_Nm_per_rad']:g}, Kd {g['kd_Nms_per_rad']:g}), one update per "
+            "physics step.",
+            "",
+            "| feed-forward | Cartesian RMSE (mm) | max Cartesian error (mm) | "
+            "joint RMSE (deg) | max torque (N m) |",
+            "|---|---|---|---|---|",
+        ]
         for name, v in summary["forward"].items():
-            lines.append(f"| {name} | {v['rmse_cartesian_mm']:.4f} | "
-                         f"{v['max_error_cartesian_mm']:.4f} | {v['rmse_joint_deg']:.5f} | "
-                         f"{v['max_torque_Nm']:.3f} |")
+            lines.append(
+                f"| {name} | {v['rmse_cartesian_mm']:.4f} | "
+                f"{v['max_error_cartesian_mm']:.4f} | {v['rmse_joint_deg']:.5f} | "
+                f"{v['max_torque_Nm']:.3f} |"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -250,19 +281,29 @@ def write_report(result: Comparison, out_dir) -> dict:
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
-        paths = {"markdown": out / "comparison.md", "json": out / "comparison.json",
-                 "torque_png": out / "torque.png",
-                 "torque_difference_png": out / "torque_difference.png"}
+        paths = {
+            "markdown": out / "comparison.md",
+            "json": out / "comparison.json",
+            "torque_png": out / "torque.png",
+            "torque_difference_png": out / "torque_difference.png",
+        }
         paths["markdown"].write_text(markdown(result.summary))
         tr = result.summary["trajectory"]
-        fig = _torque_figure(result.t, result.torque, "torque (N m), joint",
-                             f"Inverse-dynamics torque along {tr['name']} "
-                             f"(T = {tr['period_s']} s)")
+        fig = _torque_figure(
+            result.t,
+            result.torque,
+            "torque (N m), joint",
+            f"Inverse-dynamics torque along {tr['name']} (T = {tr['period_s']} s)",
+        )
         fig.savefig(paths["torque_png"], dpi=110)
         ref = result.torque["pinocchio"]
         diffs = {k: v - ref for k, v in result.torque.items() if k != "pinocchio"}
-        fig = _torque_figure(result.t, diffs, "torque - Pinocchio (N m), joint",
-                             "Torque difference to the Pinocchio multibody model")
+        fig = _torque_figure(
+            result.t,
+            diffs,
+            "torque - Pinocchio (N m), joint",
+            "Torque difference to the Pinocchio multibody model",
+        )
         fig.savefig(paths["torque_difference_png"], dpi=110)
         summary = dict(result.summary, files={k: str(v) for k, v in paths.items()})
         paths["json"].write_text(json.dumps(summary, indent=2))

@@ -69,8 +69,7 @@ class MujocoDynamics(Dynamics):
 
     name = "mujoco"
 
-    def __init__(self, model_path: str | Path | None = None,
-                 params: VeloceParams = DEFAULT_PARAMS):
+    def __init__(self, model_path: str | Path | None = None, params: VeloceParams = DEFAULT_PARAMS):
         import mujoco
 
         from veloce_mj.model import VeloceModel
@@ -87,18 +86,22 @@ class MujocoDynamics(Dynamics):
         self._site_body = np.asarray(m.site_bodyid)
         for k, eq in enumerate(ids.loop_eqs):
             if (int(m.eq_obj1id[eq]), int(m.eq_obj2id[eq])) != tuple(self._sites[k].tolist()):
-                raise ModelError(f"connect {names.LOOP_EQUALITIES[k]} does not join the sites "
-                                 f"{names.rod_end_site(k // 2 + 1, names.RODS[k % 2])} and "
-                                 f"{names.plate_site(k // 2 + 1, names.RODS[k % 2])}")
+                raise ModelError(
+                    f"connect {names.LOOP_EQUALITIES[k]} does not join the sites "
+                    f"{names.rod_end_site(k // 2 + 1, names.RODS[k % 2])} and "
+                    f"{names.plate_site(k // 2 + 1, names.RODS[k % 2])}"
+                )
         # Rows of efc_J: 3 per connect in loop_eqs order, then the helical row (the drift
         # below is assembled in that order).
         d = self.data
         d.qpos[:] = self.vm.configuration(np.array([0.0, 0.0, -0.65, 0.0]))
         mujoco.mj_fwdPosition(m, d)
         expected = np.r_[np.repeat(ids.loop_eqs, 3), ids.helical_eq]
-        if d.nefc != 25 or not np.array_equal(d.efc_id[:d.nefc], expected):
-            raise ModelError("MuJoCo constraint rows are not 8 connects (3 rows each) followed "
-                             "by the helical joint equality")
+        if d.nefc != 25 or not np.array_equal(d.efc_id[: d.nefc], expected):
+            raise ModelError(
+                "MuJoCo constraint rows are not 8 connects (3 rows each) followed "
+                "by the helical joint equality"
+            )
         self._jacp = np.zeros((3, m.nv))
         self._jacp2 = np.zeros((3, m.nv))
         self._Mf = np.zeros((m.nv, m.nv))
@@ -113,7 +116,7 @@ class MujocoDynamics(Dynamics):
         nefc = d.nefc
         if nefc != 25 or np.any(d.efc_type[:nefc] != mj.mjtConstraint.mjCNSTR_EQUALITY):
             raise ModelError(f"expected 25 equality constraint rows, MuJoCo made {nefc}")
-        Jc = np.array(d.efc_J[:nefc * m.nv]).reshape(nefc, m.nv)
+        Jc = np.array(d.efc_J[: nefc * m.nv]).reshape(nefc, m.nv)
         mj.mj_fullM(m, d, self._Mf)
         mj.mj_fwdVelocity(m, d)
         return Jc, self._Mf.copy(), np.array(d.qfrc_bias)
@@ -127,7 +130,7 @@ class MujocoDynamics(Dynamics):
         for k, (s1, s2) in enumerate(self._sites):
             mj.mj_jacDot(m, d, self._jacp, None, d.site_xpos[s1], self._site_body[s1])
             mj.mj_jacDot(m, d, self._jacp2, None, d.site_xpos[s2], self._site_body[s2])
-            gamma[3 * k:3 * k + 3] = (self._jacp - self._jacp2) @ v
+            gamma[3 * k : 3 * k + 3] = (self._jacp - self._jacp2) @ v
         return np.array(d.qfrc_bias), gamma
 
     def _evaluate(self, q, X, q_dots=(), q_ddot=None):

@@ -84,8 +84,7 @@ class PinocchioDynamics(Dynamics):
 
     name = "pinocchio"
 
-    def __init__(self, model_path: str | Path | None = None,
-                 params: VeloceParams = DEFAULT_PARAMS):
+    def __init__(self, model_path: str | Path | None = None, params: VeloceParams = DEFAULT_PARAMS):
         import pinocchio as pin
 
         from veloce_mj.model import VeloceModel
@@ -97,8 +96,10 @@ class PinocchioDynamics(Dynamics):
         self.layout = JointLayout(vm.mj)
         pmodel, cmodels = vm.pinocchio
         if pmodel.nq != self.layout.nq or pmodel.nv != self.layout.nv:
-            raise ModelError(f"Pinocchio parsed nq/nv = {pmodel.nq}/{pmodel.nv}, MuJoCo "
-                             f"{self.layout.nq}/{self.layout.nv}: the files disagree")
+            raise ModelError(
+                f"Pinocchio parsed nq/nv = {pmodel.nq}/{pmodel.nv}, MuJoCo "
+                f"{self.layout.nq}/{self.layout.nv}: the files disagree"
+            )
         if len(cmodels) != 8:
             raise ModelError(f"expected 8 loop constraints in {vm.path}, parsed {len(cmodels)}")
         self.pin_model = pmodel.copy()
@@ -107,9 +108,11 @@ class PinocchioDynamics(Dynamics):
         for k, c in enumerate(cmodels):
             pair = []
             for side, (joint, placement) in enumerate(
-                    ((c.joint1_id, c.joint1_placement), (c.joint2_id, c.joint2_placement))):
-                frame = pin.Frame(f"loop_anchor_{k}_{side + 1}", joint, placement,
-                                  pin.FrameType.OP_FRAME)
+                ((c.joint1_id, c.joint1_placement), (c.joint2_id, c.joint2_placement))
+            ):
+                frame = pin.Frame(
+                    f"loop_anchor_{k}_{side + 1}", joint, placement, pin.FrameType.OP_FRAME
+                )
                 pair.append(self.pin_model.addFrame(frame))
             self.frames.append(tuple(pair))
         self.pin_data = self.pin_model.createData()
@@ -134,8 +137,10 @@ class PinocchioDynamics(Dynamics):
             qk = Q[k]
             pin.computeJointJacobians(m, d, qk)
             for c, (f1, f2) in enumerate(self.frames):
-                Jc[k, 3 * c:3 * c + 3] = (pin.getFrameJacobian(m, d, f1, LWA)[:3]
-                                          - pin.getFrameJacobian(m, d, f2, LWA)[:3])
+                Jc[k, 3 * c : 3 * c + 3] = (
+                    pin.getFrameJacobian(m, d, f1, LWA)[:3]
+                    - pin.getFrameJacobian(m, d, f2, LWA)[:3]
+                )
             if mass:
                 Mf[k] = pin.crba(m, d, qk)
             if gravity:
@@ -144,8 +149,15 @@ class PinocchioDynamics(Dynamics):
             Mf = np.triu(Mf) + np.swapaxes(np.triu(Mf, 1), 1, 2)
         return Jc, Mf, gf
 
-    def drift_terms(self, Q: np.ndarray, Phi: np.ndarray, P: np.ndarray, U: np.ndarray,
-                    A: np.ndarray | None = None, gravity: np.ndarray | None = None):
+    def drift_terms(
+        self,
+        Q: np.ndarray,
+        Phi: np.ndarray,
+        P: np.ndarray,
+        U: np.ndarray,
+        A: np.ndarray | None = None,
+        gravity: np.ndarray | None = None,
+    ):
         """Per sample: tree velocity, constraint drift and one rnea, for joint rates U (n, 4).
 
         With v = Phi u: gamma = J_c_dot v from the classical accelerations of the anchor
@@ -173,9 +185,10 @@ class PinocchioDynamics(Dynamics):
             pin.forwardKinematics(m, d, qk, vk, zero)
             pin.updateFramePlacements(m, d)
             for c, (f1, f2) in enumerate(self.frames):
-                gamma[3 * c:3 * c + 3] = (pin.getFrameClassicalAcceleration(m, d, f1, LWA)
-                                          - pin.getFrameClassicalAcceleration(m, d, f2, LWA)
-                                          ).linear
+                gamma[3 * c : 3 * c + 3] = (
+                    pin.getFrameClassicalAcceleration(m, d, f1, LWA)
+                    - pin.getFrameClassicalAcceleration(m, d, f2, LWA)
+                ).linear
             a = zero.copy() if A is None else A[k].copy()
             a[dof_p] -= P[k] @ gamma
             tau_f = pin.rnea(m, d, qk, vk, a)

@@ -125,8 +125,9 @@ class ZPKApproximation:
         """H(0) (the K of Charef's normalized form); inf if a pole sits at s = 0."""
         if np.any(self.poles == 0):
             return float("inf")
-        return float(np.exp(log_response(self.zeros, self.poles, self.gain,
-                                         np.array([0.0j]))[0].real))
+        return float(
+            np.exp(log_response(self.zeros, self.poles, self.gain, np.array([0.0j]))[0].real)
+        )
 
     def zpk(self) -> tuple[np.ndarray, np.ndarray, float]:
         """``(zeros, poles, gain)`` as accepted by :mod:`scipy.signal` (copies)."""
@@ -167,6 +168,8 @@ class ZPKApproximation:
         return np.degrees(np.angle(self.frequency_response(w) / self.exact_response(w)))
 
     def __repr__(self) -> str:
-        return (f"{type(self).__name__}(beta={self.beta:g}, n_sections={self.n_sections}, "
-                f"n_zeros={self.n_zeros}, band=({self.band[0]:g}, {self.band[1]:g}) rad/s, "
-                f"omega_max={self.omega_max:g} rad/s)")
+        return (
+            f"{type(self).__name__}(beta={self.beta:g}, n_sections={self.n_sections}, "
+            f"n_zeros={self.n_zeros}, band=({self.band[0]:g}, {self.band[1]:g}) rad/s, "
+            f"omega_max={self.omega_max:g} rad/s)"
+        )

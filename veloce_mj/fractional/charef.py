@@ -158,8 +158,15 @@ def _n_pairs(log_ratio: float, log_ab: float, n_rule: str) -> int:
     return max(int(n), 0)
 
 
-def charef_pairs(order: float, corner: float, y_db: float, omega_max: float, *,
-                 first: str = "pole", n_rule: str = "charef") -> tuple[np.ndarray, np.ndarray]:
+def charef_pairs(
+    order: float,
+    corner: float,
+    y_db: float,
+    omega_max: float,
+    *,
+    first: str = "pole",
+    n_rule: str = "charef",
+) -> tuple[np.ndarray, np.ndarray]:
     """Corner frequencies of Charef's approximation of ``(1 + s/corner)^(-order)`` or ``^(+order)``.
 
     Args:
@@ -209,7 +216,7 @@ def charef_pairs(order: float, corner: float, y_db: float, omega_max: float, *,
     elif first == "zero":
         zeros, poles = np.exp(log_firsts), np.exp(log_seconds)
         if zeros.size > poles.size:
-            zeros = zeros[:poles.size]
+            zeros = zeros[: poles.size]
     else:
         raise ValueError(f"first must be 'pole' or 'zero', got {first!r}")
     return poles, zeros
@@ -307,8 +314,9 @@ class CharefSecondOrder(ZPKApproximation):
         return base ** (-self.beta)
 
 
-def charef_integrator(beta: float, y_db: float, omega_min: float, omega_max: float, *,
-                      n_rule: str = "charef") -> CharefIntegrator:
+def charef_integrator(
+    beta: float, y_db: float, omega_min: float, omega_max: float, *, n_rule: str = "charef"
+) -> CharefIntegrator:
     """Charef approximation of ``1/s^beta`` over ``[omega_min, omega_max]``.
 
     Args:
@@ -333,19 +341,30 @@ def charef_integrator(beta: float, y_db: float, omega_min: float, omega_max: flo
         raise BandError(
             f"band too narrow: omega_max = {hi:g} rad/s must be >= 10 omega_min = "
             f"{lo / BAND_TOP_FRACTION:g} rad/s (the top decade below omega_max is the "
-            f"approximation's roll-off)")
+            f"approximation's roll-off)"
+        )
     omega_c = lo * math.sqrt(math.expm1(y / (10.0 * b) * math.log(10.0)))
     k_i = omega_c ** (-b)
     pole_f, zero_f = charef_pairs(b, omega_c, y, hi, first="pole", n_rule=n_rule)
     zeros, poles = -zero_f.astype(complex), -pole_f.astype(complex)
     return CharefIntegrator(
-        zeros=zeros, poles=poles, gain=gain_for_dc(zeros, poles, k_i), beta=b, omega_max=hi,
-        band=(lo, hi * BAND_TOP_FRACTION), y_db=y, omega_min=lo, omega_c=omega_c, k_i=k_i,
-        n_pairs=zero_f.size)
+        zeros=zeros,
+        poles=poles,
+        gain=gain_for_dc(zeros, poles, k_i),
+        beta=b,
+        omega_max=hi,
+        band=(lo, hi * BAND_TOP_FRACTION),
+        y_db=y,
+        omega_min=lo,
+        omega_c=omega_c,
+        k_i=k_i,
+        n_pairs=zero_f.size,
+    )
 
 
-def charef_first_order(beta: float, p_t: float, y_db: float, omega_max: float, *,
-                       n_rule: str = "charef") -> CharefFirstOrder:
+def charef_first_order(
+    beta: float, p_t: float, y_db: float, omega_max: float, *, n_rule: str = "charef"
+) -> CharefFirstOrder:
     """Charef approximation of ``1 / (1 + s/p_t)^beta`` (unit DC gain) up to ``omega_max``.
 
     Args:
@@ -368,12 +387,21 @@ def charef_first_order(beta: float, p_t: float, y_db: float, omega_max: float, *
     pole_f, zero_f = charef_pairs(b, pt, y, hi, first="pole", n_rule=n_rule)
     zeros, poles = -zero_f.astype(complex), -pole_f.astype(complex)
     return CharefFirstOrder(
-        zeros=zeros, poles=poles, gain=gain_for_dc(zeros, poles, 1.0), beta=b, omega_max=hi,
-        band=(0.0, hi * BAND_TOP_FRACTION), p_t=pt, y_db=y, n_pairs=zero_f.size)
+        zeros=zeros,
+        poles=poles,
+        gain=gain_for_dc(zeros, poles, 1.0),
+        beta=b,
+        omega_max=hi,
+        band=(0.0, hi * BAND_TOP_FRACTION),
+        p_t=pt,
+        y_db=y,
+        n_pairs=zero_f.size,
+    )
 
 
-def charef_second_order(beta: float, omega_n: float, xi: float, y_db: float, omega_max: float,
-                        *, n_rule: str = "charef") -> CharefSecondOrder:
+def charef_second_order(
+    beta: float, omega_n: float, xi: float, y_db: float, omega_max: float, *, n_rule: str = "charef"
+) -> CharefSecondOrder:
     """Charef approximation of ``1 / ((s/omega_n)^2 + 2 xi s/omega_n + 1)^beta`` (eq 4.12).
 
     Args:
@@ -419,10 +447,21 @@ def charef_second_order(beta: float, omega_n: float, xi: float, y_db: float, ome
         zeros_arr = zeros_arr[1:]
         poles_arr = poles_arr[1:]
     return CharefSecondOrder(
-        zeros=zeros_arr, poles=poles_arr, gain=gain_for_dc(zeros_arr, poles_arr, 1.0), beta=b,
-        omega_max=hi, band=(0.0, hi * BAND_TOP_FRACTION), omega_n=wn, xi=z, y_db=y, eta=eta,
-        case=case, alpha=alpha, n_pairs=zero_f.size,
-        split_error_db=_split_error_db(b, z, alpha, case, eta))
+        zeros=zeros_arr,
+        poles=poles_arr,
+        gain=gain_for_dc(zeros_arr, poles_arr, 1.0),
+        beta=b,
+        omega_max=hi,
+        band=(0.0, hi * BAND_TOP_FRACTION),
+        omega_n=wn,
+        xi=z,
+        y_db=y,
+        eta=eta,
+        case=case,
+        alpha=alpha,
+        n_pairs=zero_f.size,
+        split_error_db=_split_error_db(b, z, alpha, case, eta),
+    )
 
 
 def _split_error_db(beta: float, xi: float, alpha: float, case: int, eta: float) -> float:

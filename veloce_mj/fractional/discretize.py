@@ -99,9 +99,9 @@ class ModalZOH:
         for i, pair in rows:
             a, b, c = self.ad[i], self.bd[i], self.c[i]
             if pair:  # state (Re x, Im x)
-                A[j:j + 2, j:j + 2] = [[a.real, -a.imag], [a.imag, a.real]]
-                B[j:j + 2, 0] = [b.real, b.imag]
-                C[0, j:j + 2] = [c.real, -c.imag]
+                A[j : j + 2, j : j + 2] = [[a.real, -a.imag], [a.imag, a.real]]
+                B[j : j + 2, 0] = [b.real, b.imag]
+                C[0, j : j + 2] = [c.real, -c.imag]
                 j += 2
             else:
                 A[j, j] = a.real
@@ -143,7 +143,8 @@ def parallel_form(zeros, poles, gain) -> tuple[np.ndarray, np.ndarray, float]:
         i, j = np.unravel_index(np.argmin(gap), gap.shape)
         raise RepeatedPoleError(
             f"poles {p[i]:.6g} and {p[j]:.6g} rad/s coincide (relative gap {gap[i, j]:.1e} < "
-            f"{POLE_SEPARATION:g}); the parallel form needs distinct poles")
+            f"{POLE_SEPARATION:g}); the parallel form needs distinct poles"
+        )
     d = float(gain) if z.size == p.size else 0.0
     modal, weights = [], []
     log_k = np.log(complex(gain))
@@ -184,8 +185,7 @@ def zoh_modal(approximation: ZPKApproximation, dt: float, *, check: bool = True)
         h = check_sampling(dt, approximation.omega_max)
     else:
         h = check_sampling(dt, 0.0)
-    modal, weights, d = parallel_form(approximation.zeros, approximation.poles,
-                                      approximation.gain)
+    modal, weights, d = parallel_form(approximation.zeros, approximation.poles, approximation.gain)
     pdt = modal * h
     ad = np.exp(pdt)
     bd = np.empty_like(modal)

@@ -64,17 +64,26 @@ class FractionalFilter:
         FractionalError: numba requested but not importable, or unknown backend.
     """
 
-    def __init__(self, approximation: ZPKApproximation, dt: float, channels: int = 1, *,
-                 backend: str = "auto"):
+    def __init__(
+        self,
+        approximation: ZPKApproximation,
+        dt: float,
+        channels: int = 1,
+        *,
+        backend: str = "auto",
+    ):
         if not isinstance(approximation, ZPKApproximation):
-            raise FractionalError(f"approximation must be a ZPKApproximation, got "
-                                  f"{type(approximation).__name__}")
+            raise FractionalError(
+                f"approximation must be a ZPKApproximation, got {type(approximation).__name__}"
+            )
         n_ch = check_count(channels, "channels", ChannelError)
         if backend not in BACKENDS:
             raise FractionalError(f"backend must be one of {BACKENDS}, got {backend!r}")
         if backend == "numba" and not kernels.HAVE_NUMBA:
-            raise FractionalError("backend 'numba' requested but numba is not importable "
-                                  "(pip install veloce-mj[fast])")
+            raise FractionalError(
+                "backend 'numba' requested but numba is not importable "
+                "(pip install veloce-mj[fast])"
+            )
         if backend == "auto":
             backend = "numba" if kernels.HAVE_NUMBA else "numpy"
         self.approximation = approximation
@@ -92,8 +101,7 @@ class FractionalFilter:
         self._y_view.flags.writeable = False
         self._x_view = self._x.view()
         self._x_view.flags.writeable = False
-        self._args = (self._x, self.discrete.ad, self.discrete.bd, self.discrete.c,
-                      self.discrete.d)
+        self._args = (self._x, self.discrete.ad, self.discrete.bd, self.discrete.c, self.discrete.d)
         if backend == "numba":
             self._step = kernels.step_kernel
             self._run = kernels.run_kernel
@@ -153,17 +161,32 @@ class FractionalFilter:
         if out is None:
             y = self._y
         else:
-            if not (type(out) is np.ndarray and out.shape == uu.shape
-                    and out.dtype == np.float64 and out.flags.c_contiguous):
-                raise ChannelError(f"out must be a contiguous float64 array of shape "
-                                   f"({self.channels},)")
+            if not (
+                type(out) is np.ndarray
+                and out.shape == uu.shape
+                and out.dtype == np.float64
+                and out.flags.c_contiguous
+            ):
+                raise ChannelError(
+                    f"out must be a contiguous float64 array of shape ({self.channels},)"
+                )
             y = out
         if self._step is not None:
-            self._step(self._x, self.discrete.ad, self.discrete.bd, self.discrete.c,
-                       self.discrete.d, uu, y)
+            self._step(
+                self._x, self.discrete.ad, self.discrete.bd, self.discrete.c, self.discrete.d, uu, y
+            )
         else:
-            kernels.step_numpy(self._x, self.discrete.ad, self.discrete.bd, self.discrete.c,
-                               self.discrete.d, uu, y, self._work, self._acc)
+            kernels.step_numpy(
+                self._x,
+                self.discrete.ad,
+                self.discrete.bd,
+                self.discrete.c,
+                self.discrete.d,
+                uu,
+                y,
+                self._work,
+                self._acc,
+            )
         return self._y_view if out is None else out
 
     def run(self, u_seq) -> np.ndarray:
@@ -179,18 +202,23 @@ class FractionalFilter:
         squeeze = u.ndim == 1
         if squeeze:
             if self.channels != 1:
-                raise ChannelError(f"a 1-D input needs channels == 1, the filter has "
-                                   f"{self.channels}")
+                raise ChannelError(
+                    f"a 1-D input needs channels == 1, the filter has {self.channels}"
+                )
             u = u[:, None]
         if u.ndim != 2 or u.shape[1] != self.channels:
-            raise ChannelError(f"input must have shape (n_steps, {self.channels}), got "
-                               f"{np.shape(u_seq)}")
+            raise ChannelError(
+                f"input must have shape (n_steps, {self.channels}), got {np.shape(u_seq)}"
+            )
         u = np.ascontiguousarray(u)
         y = np.empty_like(u)
-        self._run(self._x, self.discrete.ad, self.discrete.bd, self.discrete.c,
-                  self.discrete.d, u, y)
+        self._run(
+            self._x, self.discrete.ad, self.discrete.bd, self.discrete.c, self.discrete.d, u, y
+        )
         return y[:, 0] if squeeze else y
 
     def __repr__(self) -> str:
-        return (f"FractionalFilter({self.approximation!r}, dt={self.dt:g}, "
-                f"channels={self.channels}, backend={self.backend!r})")
+        return (
+            f"FractionalFilter({self.approximation!r}, dt={self.dt:g}, "
+            f"channels={self.channels}, backend={self.backend!r})"
+        )

@@ -32,8 +32,16 @@ import numpy as np
 
 from veloce_mj.kernel import HAVE_NUMBA, compiled, kernel
 
-__all__ = ["HAVE_NUMBA", "modal_output", "run_kernel", "run_loops", "run_numpy", "step_kernel",
-           "step_loops", "step_numpy"]
+__all__ = [
+    "HAVE_NUMBA",
+    "modal_output",
+    "run_kernel",
+    "run_loops",
+    "run_numpy",
+    "step_kernel",
+    "step_loops",
+    "step_numpy",
+]
 
 
 @kernel

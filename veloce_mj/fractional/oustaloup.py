@@ -85,13 +85,22 @@ def oustaloup(beta: float, omega_min: float, omega_max: float, order: int) -> Ou
     n = check_count(order, "order", FractionalOrderError)
     edge = 10.0**EDGE_DECADES
     if hi <= lo * edge * edge:
-        raise BandError(f"band too narrow for Oustaloup: omega_max = {hi:g} rad/s must be > "
-                        f"100 omega_min = {lo * edge * edge:g} rad/s")
+        raise BandError(
+            f"band too narrow for Oustaloup: omega_max = {hi:g} rad/s must be > "
+            f"100 omega_min = {lo * edge * edge:g} rad/s"
+        )
     gamma = -b
     k = np.arange(1, n + 1)
     log_u = 0.5 * (math.log(hi) - math.log(lo))
     zero_f = np.exp(math.log(lo) + log_u * (2 * k - 1 - gamma) / n)
     pole_f = np.exp(math.log(lo) + log_u * (2 * k - 1 + gamma) / n)
     return OustaloupIntegrator(
-        zeros=-zero_f.astype(complex), poles=-pole_f.astype(complex), gain=hi**gamma, beta=b,
-        omega_max=hi, band=(lo * edge, hi / edge), omega_min=lo, order=n)
+        zeros=-zero_f.astype(complex),
+        poles=-pole_f.astype(complex),
+        gain=hi**gamma,
+        beta=b,
+        omega_max=hi,
+        band=(lo * edge, hi / edge),
+        omega_min=lo,
+        order=n,
+    )

@@ -75,11 +75,19 @@ def save_step_figure(studies: list[StepStudy], beta: float, path: Path) -> Path:
     fig, (ax_y, ax_e) = plt.subplots(2, 1, sharex=True, figsize=(8, 7))
     for k, st in enumerate(studies):
         m = st.t > 0
-        ax_y.loglog(st.t[m], st.y[m], color=f"C{k}",
-                    label=f"ZOH Charef, dt = {st.dt:g} s ({st.n_sections} poles)")
+        ax_y.loglog(
+            st.t[m],
+            st.y[m],
+            color=f"C{k}",
+            label=f"ZOH Charef, dt = {st.dt:g} s ({st.n_sections} poles)",
+        )
         mm = st.t >= st.t_min * (1.0 - 1e-12)
-        ax_e.semilogx(st.t[mm], 100.0 * (st.y[mm] / st.reference[mm] - 1.0), color=f"C{k}",
-                      label=f"dt = {st.dt:g} s: max {100.0 * st.max_rel_error:.3f} %")
+        ax_e.semilogx(
+            st.t[mm],
+            100.0 * (st.y[mm] / st.reference[mm] - 1.0),
+            color=f"C{k}",
+            label=f"dt = {st.dt:g} s: max {100.0 * st.max_rel_error:.3f} %",
+        )
     st = studies[0]
     m = st.t > 0
     ax_y.loglog(st.t[m], st.reference[m], "k--", lw=1.0, label=f"t^{beta:g}/Gamma(1+{beta:g})")

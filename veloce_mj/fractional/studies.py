@@ -76,41 +76,72 @@ def thesis_bode_cases() -> list[BodeCase]:
     """The Bode figures of Table 4.1 / Figs 4.2-4.4 and Fig 6.8 (module docstring)."""
     cases = []
     b = FIG42_BETA
-    cases.append(BodeCase(
-        "fig4_2_omega_max", f"Fig 4.2: 1/(1+s/100)^{b:g}, y = 1 dB, varying omega_max",
-        tuple(BodeCurve(f"omega_max = {wm:g} rad/s", charef_first_order(b, 100.0, 1.0, wm))
-              for wm in (1e3, 1e4, 1e5)),
-        _grid(1e-1, 1e7)))
-    cases.append(BodeCase(
-        "fig4_3_y", f"Fig 4.3: 1/(1+s/100)^{b:g}, omega_max = 1e5 rad/s, varying y",
-        tuple(BodeCurve(f"y = {y:g} dB", charef_first_order(b, 100.0, y, 1e5))
-              for y in (0.5, 1.0, 3.0)),
-        _grid(1e-1, 1e7)))
+    cases.append(
+        BodeCase(
+            "fig4_2_omega_max",
+            f"Fig 4.2: 1/(1+s/100)^{b:g}, y = 1 dB, varying omega_max",
+            tuple(
+                BodeCurve(f"omega_max = {wm:g} rad/s", charef_first_order(b, 100.0, 1.0, wm))
+                for wm in (1e3, 1e4, 1e5)
+            ),
+            _grid(1e-1, 1e7),
+        )
+    )
+    cases.append(
+        BodeCase(
+            "fig4_3_y",
+            f"Fig 4.3: 1/(1+s/100)^{b:g}, omega_max = 1e5 rad/s, varying y",
+            tuple(
+                BodeCurve(f"y = {y:g} dB", charef_first_order(b, 100.0, y, 1e5))
+                for y in (0.5, 1.0, 3.0)
+            ),
+            _grid(1e-1, 1e7),
+        )
+    )
     betas = (0.25, 0.5, 0.75)
-    cases.append(BodeCase(
-        "fig4_4a_first_order", "Fig 4.4(a): 1/(1+s/100)^beta, y = 1 dB, omega_max = 1e5 rad/s",
-        tuple(BodeCurve(f"beta = {x:g}", charef_first_order(x, 100.0, 1.0, 1e5)) for x in betas),
-        _grid(1e-1, 1e7)))
-    cases.append(BodeCase(
-        "fig4_4b_second_order",
-        "Fig 4.4(b): 1/(s^2/1e4 + 2(0.9/100)s + 1)^beta, y = 1 dB, omega_max = 1e6 rad/s",
-        tuple(BodeCurve(f"beta = {x:g}", charef_second_order(x, 100.0, 0.9, 1.0, 1e6))
-              for x in betas),
-        _grid(1e-1, 1e8)))
-    cases.append(BodeCase(
-        "fig4_4c_integrator",
-        f"Fig 4.4(c): 1/s^beta, y = 1 dB, band [{FIG44_OMEGA_MIN:g}, 1e6] rad/s",
-        tuple(BodeCurve(f"beta = {x:g}", charef_integrator(x, 1.0, FIG44_OMEGA_MIN, 1e6))
-              for x in betas),
-        _grid(1e-4, 1e8)))
+    cases.append(
+        BodeCase(
+            "fig4_4a_first_order",
+            "Fig 4.4(a): 1/(1+s/100)^beta, y = 1 dB, omega_max = 1e5 rad/s",
+            tuple(
+                BodeCurve(f"beta = {x:g}", charef_first_order(x, 100.0, 1.0, 1e5)) for x in betas
+            ),
+            _grid(1e-1, 1e7),
+        )
+    )
+    cases.append(
+        BodeCase(
+            "fig4_4b_second_order",
+            "Fig 4.4(b): 1/(s^2/1e4 + 2(0.9/100)s + 1)^beta, y = 1 dB, omega_max = 1e6 rad/s",
+            tuple(
+                BodeCurve(f"beta = {x:g}", charef_second_order(x, 100.0, 0.9, 1.0, 1e6))
+                for x in betas
+            ),
+            _grid(1e-1, 1e8),
+        )
+    )
+    cases.append(
+        BodeCase(
+            "fig4_4c_integrator",
+            f"Fig 4.4(c): 1/s^beta, y = 1 dB, band [{FIG44_OMEGA_MIN:g}, 1e6] rad/s",
+            tuple(
+                BodeCurve(f"beta = {x:g}", charef_integrator(x, 1.0, FIG44_OMEGA_MIN, 1e6))
+                for x in betas
+            ),
+            _grid(1e-4, 1e8),
+        )
+    )
     wc, beta, wio = FO_FILTER["omega_c"], FO_FILTER["beta"], FO_FILTER["io_omega_c"]
     fo = charef_first_order(beta, wc, FO_FILTER_DESIGN["y_db"], FO_FILTER_DESIGN["omega_max"])
-    cases.append(BodeCase(
-        "fig6_8_fo_filter",
-        f"Fig 6.8: FO filter 1/(1+s/{wc:g})^{beta:g} vs IO filter {wio:g}/(s+{wio:g})",
-        (BodeCurve(f"FO, Charef y = 1 dB, omega_max = {FO_FILTER_DESIGN['omega_max']:g}", fo),),
-        _grid(1e-1, 1e5),
-        extra=(f"IO {wio:g}/(s+{wio:g})", lambda w: wio / (1j * np.asarray(w) + wio))))
+    cases.append(
+        BodeCase(
+            "fig6_8_fo_filter",
+            f"Fig 6.8: FO filter 1/(1+s/{wc:g})^{beta:g} vs IO filter {wio:g}/(s+{wio:g})",
+            (BodeCurve(f"FO, Charef y = 1 dB, omega_max = {FO_FILTER_DESIGN['omega_max']:g}", fo),),
+            _grid(1e-1, 1e5),
+            extra=(f"IO {wio:g}/(s+{wio:g})", lambda w: wio / (1j * np.asarray(w) + wio)),
+        )
+    )
     return cases
 
 
@@ -139,9 +170,17 @@ class StepStudy:
     n_sections: int
 
 
-def integrator_step_study(beta: float, y_db: float, omega_min: float, omega_max: float,
-                          dt: float, t_end: float = 10.0, t_min: float = 0.01, *,
-                          backend: str = "auto") -> StepStudy:
+def integrator_step_study(
+    beta: float,
+    y_db: float,
+    omega_min: float,
+    omega_max: float,
+    dt: float,
+    t_end: float = 10.0,
+    t_min: float = 0.01,
+    *,
+    backend: str = "auto",
+) -> StepStudy:
     """Unit step through the ZOH-discretized Charef integrator, against the exact response.
 
     Args:
@@ -158,8 +197,9 @@ def integrator_step_study(beta: float, y_db: float, omega_min: float, omega_max:
         FractionalError: invalid design, dt, or time window.
     """
     if not (math.isfinite(t_end) and math.isfinite(t_min) and 0.0 < t_min <= t_end):
-        raise FractionalError(f"need 0 < t_min <= t_end, got t_min = {t_min!r} s, "
-                              f"t_end = {t_end!r} s")
+        raise FractionalError(
+            f"need 0 < t_min <= t_end, got t_min = {t_min!r} s, t_end = {t_end!r} s"
+        )
     approx = charef_integrator(beta, y_db, omega_min, omega_max)
     filt = FractionalFilter(approx, dt, 1, backend=backend)
     n = int(round(t_end / dt)) + 1
@@ -169,6 +209,13 @@ def integrator_step_study(beta: float, y_db: float, omega_min: float, omega_max:
     mask = t >= t_min * (1.0 - 1e-12)
     rel = np.abs(y[mask] / ref[mask] - 1.0)
     i = int(np.argmax(rel))
-    return StepStudy(dt=filt.dt, t=t, y=y, reference=ref, t_min=t_min,
-                     max_rel_error=float(rel[i]), t_at_max=float(t[mask][i]),
-                     n_sections=approx.n_sections)
+    return StepStudy(
+        dt=filt.dt,
+        t=t,
+        y=y,
+        reference=ref,
+        t_min=t_min,
+        max_rel_error=float(rel[i]),
+        t_at_max=float(t[mask][i]),
+        n_sections=approx.n_sections,
+    )

@@ -84,7 +84,8 @@ def check_order(beta) -> float:
     b = check_real(beta, "beta", FractionalOrderError)
     if not 0.0 < b < 1.0:
         raise FractionalOrderError(
-            f"fractional order beta = {b!r} is outside the open interval (0, 1)")
+            f"fractional order beta = {b!r} is outside the open interval (0, 1)"
+        )
     return b
 
 
@@ -104,14 +105,16 @@ def check_positive(value, name: str, error: type[FractionalError] = BandError) -
     return v
 
 
-def check_band(omega_min, omega_max, *, low_name: str = "omega_min",
-               high_name: str = "omega_max") -> tuple[float, float]:
+def check_band(
+    omega_min, omega_max, *, low_name: str = "omega_min", high_name: str = "omega_max"
+) -> tuple[float, float]:
     """Return a band (rad/s) or raise :class:`BandError` unless 0 < omega_min < omega_max."""
     lo = check_positive(omega_min, low_name)
     hi = check_positive(omega_max, high_name)
     if hi <= lo:
         raise BandError(
-            f"band is empty: {high_name} = {hi!r} rad/s must be > {low_name} = {lo!r} rad/s")
+            f"band is empty: {high_name} = {hi!r} rad/s must be > {low_name} = {lo!r} rad/s"
+        )
     return lo, hi
 
 
@@ -146,5 +149,6 @@ def check_sampling(dt, omega_max: float) -> float:
         raise SamplingError(
             f"dt = {h:g} s is too coarse for the band: omega_max = {omega_max:g} rad/s exceeds "
             f"the Nyquist frequency pi/dt = {nyquist:g} rad/s; use dt <= pi/omega_max = "
-            f"{math.pi / omega_max:g} s or an approximation with omega_max <= {nyquist:g} rad/s")
+            f"{math.pi / omega_max:g} s or an approximation with omega_max <= {nyquist:g} rad/s"
+        )
     return h

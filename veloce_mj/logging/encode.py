@@ -77,8 +77,9 @@ Part = bytes | Double | Stamp
 
 
 def _length(parts: Sequence[Part], stamp_len: int) -> int:
-    return sum(len(p) if isinstance(p, bytes) else 8 if isinstance(p, Double) else stamp_len
-               for p in parts)
+    return sum(
+        len(p) if isinstance(p, bytes) else 8 if isinstance(p, Double) else stamp_len for p in parts
+    )
 
 
 class Message:
@@ -140,8 +141,10 @@ def vector3(number: int, col: int) -> tuple:
 
 def quaternion(number: int, col: int) -> tuple:
     """A ``foxglove.Quaternion`` field from columns col..col+3 (x, y, z, w)."""
-    return (number, Message(*double(1, col), *double(2, col + 1), *double(3, col + 2),
-                            *double(4, col + 3)))
+    return (
+        number,
+        Message(*double(1, col), *double(2, col + 1), *double(3, col + 2), *double(4, col + 3)),
+    )
 
 
 @dataclass(frozen=True)
@@ -169,8 +172,13 @@ class Plan:
             else:
                 stamps.append(len(template))
                 template += bytes(stamp_len)
-        return cls(np.frombuffer(bytes(template), dtype=np.uint8), np.array(dst, dtype=np.intp),
-                   np.array(src, dtype=np.intp), tuple(stamps), stamp_len)
+        return cls(
+            np.frombuffer(bytes(template), dtype=np.uint8),
+            np.array(dst, dtype=np.intp),
+            np.array(src, dtype=np.intp),
+            tuple(stamps),
+            stamp_len,
+        )
 
 
 def encode_rows(layout: Message, values: np.ndarray, t_ns: np.ndarray) -> list[bytes]:
@@ -202,9 +210,9 @@ def encode_rows(layout: Message, values: np.ndarray, t_ns: np.ndarray) -> list[b
         slen = 2 + a + b
         stamp = np.empty((len(rows), slen), dtype=np.uint8)
         stamp[:, 0] = 0x08
-        stamp[:, 1:1 + a] = sec_b[rows, :a]
+        stamp[:, 1 : 1 + a] = sec_b[rows, :a]
         stamp[:, 1 + a] = 0x10
-        stamp[:, 2 + a:] = ns_b[rows, :b]
+        stamp[:, 2 + a :] = ns_b[rows, :b]
         plan = layout.plan(slen)
         for i, payload in zip(rows.tolist(), _fill(plan, raw[rows], stamp), strict=True):
             out[i] = payload
@@ -217,10 +225,10 @@ def _fill(plan: Plan, raw: np.ndarray, stamp: np.ndarray | None = None) -> list[
     buf = np.repeat(plan.template[None], len(raw), axis=0)
     buf[:, plan.dst] = raw[:, plan.src]
     for off in plan.stamps:
-        buf[:, off:off + plan.stamp_len] = stamp
+        buf[:, off : off + plan.stamp_len] = stamp
     data = buf.tobytes()
     size = buf.shape[1]
-    return [data[i:i + size] for i in range(0, len(data), size)] if size else [b""] * len(raw)
+    return [data[i : i + size] for i in range(0, len(data), size)] if size else [b""] * len(raw)
 
 
 def encode_row(layout: Message, values: np.ndarray, t_ns: int) -> bytes:
@@ -232,7 +240,7 @@ def encode_row(layout: Message, values: np.ndarray, t_ns: int) -> bytes:
     buf[plan.dst] = raw[plan.src]
     st = np.frombuffer(stamp, dtype=np.uint8)
     for off in plan.stamps:
-        buf[off:off + len(stamp)] = st
+        buf[off : off + len(stamp)] = st
     return buf.tobytes()
 
 
@@ -246,8 +254,18 @@ def _frame_transforms(parent: str, children: tuple) -> Message:
     items = []
     for j, child in enumerate(children):
         c = 7 * j
-        items.append((1, Message(timestamp(1), string(2, parent), string(3, child),
-                                 vector3(4, c), quaternion(5, c + 3))))
+        items.append(
+            (
+                1,
+                Message(
+                    timestamp(1),
+                    string(2, parent),
+                    string(3, child),
+                    vector3(4, c),
+                    quaternion(5, c + 3),
+                ),
+            )
+        )
     return Message(*items)
 
 
@@ -269,8 +287,7 @@ def _joint_states(names: tuple, fields: tuple) -> Message:
 @functools.lru_cache(maxsize=16)
 def pose_in_frame(frame_id: str) -> Message:
     """``foxglove.PoseInFrame``; values per row: position x, y, z, orientation x, y, z, w."""
-    return Message(timestamp(1), string(2, frame_id),
-                   (3, Message(vector3(1, 0), quaternion(2, 3))))
+    return Message(timestamp(1), string(2, frame_id), (3, Message(vector3(1, 0), quaternion(2, 3))))
 
 
 def frame_transforms(parent: str, children: Sequence[str]) -> Message:

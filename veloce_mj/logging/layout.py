@@ -28,9 +28,16 @@ _COLORS = ("#4e98e2", "#f5774d", "#61cbff", "#b9d174", "#e06fd6")
 def _plot(title: str, series: list[tuple[str, str]], y_label: str = "") -> dict[str, Any]:
     return {
         "title": title,
-        "paths": [{"value": value, "enabled": True, "timestampMethod": "receiveTime",
-                   "label": label, "color": _COLORS[i % len(_COLORS)]}
-                  for i, (value, label) in enumerate(series)],
+        "paths": [
+            {
+                "value": value,
+                "enabled": True,
+                "timestampMethod": "receiveTime",
+                "label": label,
+                "color": _COLORS[i % len(_COLORS)],
+            }
+            for i, (value, label) in enumerate(series)
+        ],
         "showXAxisLabels": True,
         "showYAxisLabels": True,
         "showLegend": True,
@@ -45,10 +52,18 @@ def _plot(title: str, series: list[tuple[str, str]], y_label: str = "") -> dict[
 
 def _three_d() -> dict[str, Any]:
     return {
-        "cameraState": {"perspective": True, "distance": 1.4, "phi": 65.0, "thetaOffset": 35.0,
-                        "targetOffset": [0.0, 0.0, -0.4], "target": [0.0, 0.0, 0.0],
-                        "targetOrientation": [0.0, 0.0, 0.0, 1.0], "fovy": 45.0,
-                        "near": 0.01, "far": 100.0},
+        "cameraState": {
+            "perspective": True,
+            "distance": 1.4,
+            "phi": 65.0,
+            "thetaOffset": 35.0,
+            "targetOffset": [0.0, 0.0, -0.4],
+            "target": [0.0, 0.0, 0.0],
+            "targetOrientation": [0.0, 0.0, 0.0, 1.0],
+            "fovy": 45.0,
+            "near": 0.01,
+            "far": 100.0,
+        },
         "followMode": "follow-pose",
         "followTf": "base",
         "scene": {"transforms": {"showLabel": False, "axisScale": 0.25}},
@@ -59,12 +74,25 @@ def _three_d() -> dict[str, Any]:
             "/pose/desired": {"visible": True, "type": "axis", "axisScale": 0.6},
             "/pose/actual": {"visible": True, "type": "arrow", "color": "#f5774dff"},
         },
-        "layers": {"grid": {"visible": True, "layerId": "foxglove.Grid", "frameId": "base",
-                            "size": 1.0, "divisions": 20, "lineWidth": 1,
-                            "color": "#248eff66",
-                            "position": [0.0, 0.0, -0.8], "rotation": [0.0, 0.0, 0.0]}},
-        "publish": {"type": "point", "poseTopic": "/move_base_simple/goal",
-                    "pointTopic": "/clicked_point", "poseEstimateTopic": "/initialpose"},
+        "layers": {
+            "grid": {
+                "visible": True,
+                "layerId": "foxglove.Grid",
+                "frameId": "base",
+                "size": 1.0,
+                "divisions": 20,
+                "lineWidth": 1,
+                "color": "#248eff66",
+                "position": [0.0, 0.0, -0.8],
+                "rotation": [0.0, 0.0, 0.0],
+            }
+        },
+        "publish": {
+            "type": "point",
+            "poseTopic": "/move_base_simple/goal",
+            "pointTopic": "/clicked_point",
+            "poseEstimateTopic": "/initialpose",
+        },
         "imageMode": {},
     }
 
@@ -74,26 +102,45 @@ def _split(ids: list[str], direction: str) -> Any:
     if len(ids) == 1:
         return ids[0]
     k = len(ids) // 2
-    return {"first": _split(ids[:k], direction), "second": _split(ids[k:], direction),
-            "direction": direction, "splitPercentage": 100.0 * k / len(ids)}
+    return {
+        "first": _split(ids[:k], direction),
+        "second": _split(ids[k:], direction),
+        "direction": direction,
+        "splitPercentage": 100.0 * k / len(ids),
+    }
 
 
 def build_layout() -> dict[str, Any]:
     """The layout as a dict (Foxglove's exported-layout format)."""
     plots = {
-        "Plot!cartesian_error": _plot("Cartesian tracking error X_d - X [mm]", [
-            (f"/cartesian.error_mm.{a}", f"e_{a}") for a in ("x", "y", "z", "s")]
-            + [("/cartesian.error_mm.norm", "|e|")], "mm"),
-        "Plot!torques": _plot("Applied torques [N m]", [
-            (f"/torques.applied.{j}", f"tau_{j}") for j in JOINTS], "N m"),
-        "Plot!torque_terms": _plot("Torque terms, joint q1 [N m]", [
-            ("/torques.applied.q1", "applied"), ("/torques.tau_pd.q1", "PD"),
-            ("/torques.tau_ff.q1", "feed-forward"),
-            ("/torques.tau_adaptive.q1", "adaptive")], "N m"),
-        "Plot!adaptive": _plot("Adaptive torques [N m]", [
-            (f"/torques.tau_adaptive.{j}", f"adaptive {j}") for j in JOINTS], "N m"),
-        "Plot!health": _plot("Loop-closure gap [m] and payload [kg]", [
-            ("/health.loop_gap_m", "loop gap"), ("/health.payload_kg", "payload")]),
+        "Plot!cartesian_error": _plot(
+            "Cartesian tracking error X_d - X [mm]",
+            [(f"/cartesian.error_mm.{a}", f"e_{a}") for a in ("x", "y", "z", "s")]
+            + [("/cartesian.error_mm.norm", "|e|")],
+            "mm",
+        ),
+        "Plot!torques": _plot(
+            "Applied torques [N m]", [(f"/torques.applied.{j}", f"tau_{j}") for j in JOINTS], "N m"
+        ),
+        "Plot!torque_terms": _plot(
+            "Torque terms, joint q1 [N m]",
+            [
+                ("/torques.applied.q1", "applied"),
+                ("/torques.tau_pd.q1", "PD"),
+                ("/torques.tau_ff.q1", "feed-forward"),
+                ("/torques.tau_adaptive.q1", "adaptive"),
+            ],
+            "N m",
+        ),
+        "Plot!adaptive": _plot(
+            "Adaptive torques [N m]",
+            [(f"/torques.tau_adaptive.{j}", f"adaptive {j}") for j in JOINTS],
+            "N m",
+        ),
+        "Plot!health": _plot(
+            "Loop-closure gap [m] and payload [kg]",
+            [("/health.loop_gap_m", "loop gap"), ("/health.payload_kg", "payload")],
+        ),
     }
     config: dict[str, Any] = {"3D!robot": _three_d(), **plots}
     return {
@@ -101,8 +148,12 @@ def build_layout() -> dict[str, Any]:
         "globalVariables": {},
         "userNodes": {},
         "playbackConfig": {"speed": 1.0},
-        "layout": {"first": "3D!robot", "second": _split(list(plots), "column"),
-                   "direction": "row", "splitPercentage": 50.0},
+        "layout": {
+            "first": "3D!robot",
+            "second": _split(list(plots), "column"),
+            "direction": "row",
+            "splitPercentage": 50.0,
+        },
     }
 
 
@@ -113,8 +164,12 @@ def load_layout(path: str | Path = LAYOUT_PATH) -> dict[str, Any]:
 
 def plot_paths(layout: dict[str, Any]) -> list[str]:
     """Every message path the layout's plots read (e.g. ``/cartesian.error_mm.x``)."""
-    return [p["value"] for key, cfg in layout["configById"].items() if key.startswith("Plot!")
-            for p in cfg.get("paths", [])]
+    return [
+        p["value"]
+        for key, cfg in layout["configById"].items()
+        if key.startswith("Plot!")
+        for p in cfg.get("paths", [])
+    ]
 
 
 def write_layout(path: str | Path = LAYOUT_PATH) -> Path:
@@ -122,4 +177,3 @@ def write_layout(path: str | Path = LAYOUT_PATH) -> Path:
     path = Path(path)
     path.write_text(json.dumps(build_layout(), indent=2) + "\n")
     return path
-

@@ -26,8 +26,19 @@ from veloce_mj import names
 from veloce_mj.errors import OutputError
 from veloce_mj.logging.writer import DEFAULT_LOG_RATE_HZ, EPOCH_NS, RunChannels
 
-_COLUMNS = ("q", "q_dot", "q_meas", "q_d", "q_dot_d", "X", "X_d", "torque", "torque_cmd",
-            "loop_gap", "payload")
+_COLUMNS = (
+    "q",
+    "q_dot",
+    "q_meas",
+    "q_d",
+    "q_dot_d",
+    "X",
+    "X_d",
+    "torque",
+    "torque_cmd",
+    "loop_gap",
+    "payload",
+)
 
 
 class _Listener:
@@ -71,10 +82,16 @@ class LiveServer:
         OutputError: the server cannot bind (port in use, bad address).
     """
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 8765,
-                 rate_hz: float = DEFAULT_LOG_RATE_HZ, speed: float | None = None,
-                 max_wall_hz: float | None = 60.0, model_path: str | Path | None = None,
-                 name: str = "veloce-mj"):
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 8765,
+        rate_hz: float = DEFAULT_LOG_RATE_HZ,
+        speed: float | None = None,
+        max_wall_hz: float | None = 60.0,
+        model_path: str | Path | None = None,
+        name: str = "veloce-mj",
+    ):
         import foxglove
         from foxglove.websocket import Capability
 
@@ -90,14 +107,25 @@ class LiveServer:
         self.listener = _Listener()
         try:
             self.server = foxglove.start_server(
-                name=name, host=host, port=port, context=self.context,
-                server_listener=self.listener, capabilities=[Capability.Time])
+                name=name,
+                host=host,
+                port=port,
+                context=self.context,
+                server_listener=self.listener,
+                capabilities=[Capability.Time],
+            )
         except Exception as exc:  # the SDK raises RuntimeError on bind failures
-            raise OutputError(f"cannot start the live Foxglove server on {host}:{port}: "
-                              f"{exc}") from None
+            raise OutputError(
+                f"cannot start the live Foxglove server on {host}:{port}: {exc}"
+            ) from None
         self.host, self.port = host, int(self.server.port)
-        self.channels = RunChannels(self.context, self.poses.frames, names.ACTUATED_JOINTS,
-                                    None, screw_ratio=vm.params.screw_ratio)
+        self.channels = RunChannels(
+            self.context,
+            self.poses.frames,
+            names.ACTUATED_JOINTS,
+            None,
+            screw_ratio=vm.params.screw_ratio,
+        )
         self.period = 1.0 / rate_hz
         self.speed = speed
         self.min_wall_gap = 1.0 / max_wall_hz if max_wall_hz else 0.0
@@ -112,14 +140,18 @@ class LiveServer:
 
     # ------------------------------------------------------------------ observer hook
 
-    def on_record(self, columns: dict[str, np.ndarray], signals: dict[str, np.ndarray],
-                  i: int) -> None:
+    def on_record(
+        self, columns: dict[str, np.ndarray], signals: dict[str, np.ndarray], i: int
+    ) -> None:
         """Publish row i if it is due (called by the engine after the row is filled)."""
         if self.error is not None or self._closed:
             return
-        if (i and columns["t"][i] + 1e-12 < self._next_t  # the common case: nothing to do
-                and columns["payload"][i] == self._mass
-                and not self.listener.scene_wanted.is_set()):
+        if (
+            i
+            and columns["t"][i] + 1e-12 < self._next_t  # the common case: nothing to do
+            and columns["payload"][i] == self._mass
+            and not self.listener.scene_wanted.is_set()
+        ):
             return
         try:
             self._on_record(columns, signals, i)
@@ -156,8 +188,9 @@ class LiveServer:
         sl = slice(i, i + 1)
         cols = {k: columns[k][sl] for k in _COLUMNS}
         pos, quat = self.poses.poses(cols["X"], cols["q"])
-        prep = self.channels.prepare(np.array([t_ns]), cols,
-                                     {k: v[sl] for k, v in signals.items()}, pos, quat)
+        prep = self.channels.prepare(
+            np.array([t_ns]), cols, {k: v[sl] for k, v in signals.items()}, pos, quat
+        )
         self.server.broadcast_time(t_ns)
         self.channels.log_row(prep, 0)
         self.published += 1
@@ -178,7 +211,8 @@ class LiveServer:
         while _time.monotonic() < end:
             subs = self.subscribed_topics()
             if (isinstance(topics, int) and len(subs) >= topics) or (
-                    isinstance(topics, set) and topics <= subs):
+                isinstance(topics, set) and topics <= subs
+            ):
                 return True
             _time.sleep(0.01)
         return False

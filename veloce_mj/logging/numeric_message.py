@@ -73,8 +73,9 @@ class NumericMessage:
 
         package, _, name = title.rpartition(".")
         self.title = title
-        fdp = dp.FileDescriptorProto(name=f"{package}/{name}.proto", package=package,
-                                     syntax="proto3")
+        fdp = dp.FileDescriptorProto(
+            name=f"{package}/{name}.proto", package=package, syntax="proto3"
+        )
         msg = fdp.message_type.add(name=name)
         fd = dp.FieldDescriptorProto
         items: list = []
@@ -84,14 +85,18 @@ class NumericMessage:
         for number, (fname, sub) in enumerate(zip(self.fields, spec.values(), strict=True), 1):
             # json_name = the field name: JSON views keep the names, and distinct names whose
             # camelCase forms would coincide (error_mm, errorMm) stay valid
-            f = msg.field.add(name=fname, json_name=fname, number=number,
-                              label=fd.LABEL_OPTIONAL)
+            f = msg.field.add(name=fname, json_name=fname, number=number, label=fd.LABEL_OPTIONAL)
             if isinstance(sub, list | tuple):
                 nested = msg.nested_type.add(name=type_names[number - 1])
                 inner = []
                 for i, sname in enumerate(_unique([field_name(s) for s in sub]), 1):
-                    nested.field.add(name=sname, json_name=sname, number=i,
-                                     type=fd.TYPE_DOUBLE, label=fd.LABEL_OPTIONAL)
+                    nested.field.add(
+                        name=sname,
+                        json_name=sname,
+                        number=i,
+                        type=fd.TYPE_DOUBLE,
+                        label=fd.LABEL_OPTIONAL,
+                    )
                     inner += enc.double(i, col + i - 1)
                 f.type = fd.TYPE_MESSAGE
                 f.type_name = f".{title}.{nested.name}"

@@ -60,8 +60,10 @@ def _stack_json(msgs: list[dict]) -> dict[str, np.ndarray]:
         vals = [r.get(k) for r in rows]
         if all(isinstance(v, list) for v in vals if v is not None):
             width = max((len(v) for v in vals if v is not None), default=0)
-            out[k] = np.array([[_nan(x) for x in v] if v is not None else [math.nan] * width
-                               for v in vals], dtype=float).reshape(len(vals), width)
+            out[k] = np.array(
+                [[_nan(x) for x in v] if v is not None else [math.nan] * width for v in vals],
+                dtype=float,
+            ).reshape(len(vals), width)
         elif all(v is None or isinstance(v, int | float) for v in vals):
             out[k] = np.array([_nan(v) for v in vals], dtype=float)
         else:
@@ -88,8 +90,13 @@ def _frame_transforms(msgs: list) -> dict[str, np.ndarray]:
             rot[i, j] = (q.x, q.y, q.z, q.w)
             stamp[i, j] = _ts(tr.timestamp)
             parent[j] = tr.parent_frame_id
-    return {"child_frame_id": np.array(frames), "parent_frame_id": np.array(parent),
-            "translation": trans, "rotation": rot, "timestamp_ns": stamp}
+    return {
+        "child_frame_id": np.array(frames),
+        "parent_frame_id": np.array(parent),
+        "translation": trans,
+        "rotation": rot,
+        "timestamp_ns": stamp,
+    }
 
 
 def _joint_states(msgs: list) -> dict[str, np.ndarray]:
@@ -112,11 +119,21 @@ def _joint_states(msgs: list) -> dict[str, np.ndarray]:
 def _pose_in_frame(msgs: list) -> dict[str, np.ndarray]:
     return {
         "frame_id": np.array([m.frame_id for m in msgs]),
-        "position": np.array([(m.pose.position.x, m.pose.position.y, m.pose.position.z)
-                              for m in msgs], dtype=float).reshape(-1, 3),
-        "orientation": np.array([(m.pose.orientation.x, m.pose.orientation.y,
-                                  m.pose.orientation.z, m.pose.orientation.w)
-                                 for m in msgs], dtype=float).reshape(-1, 4),
+        "position": np.array(
+            [(m.pose.position.x, m.pose.position.y, m.pose.position.z) for m in msgs], dtype=float
+        ).reshape(-1, 3),
+        "orientation": np.array(
+            [
+                (
+                    m.pose.orientation.x,
+                    m.pose.orientation.y,
+                    m.pose.orientation.z,
+                    m.pose.orientation.w,
+                )
+                for m in msgs
+            ],
+            dtype=float,
+        ).reshape(-1, 4),
         "timestamp_ns": np.array([_ts(m.timestamp) for m in msgs], dtype=np.int64),
     }
 
@@ -136,8 +153,11 @@ def _scene_updates(msgs: list) -> dict[str, Any]:
             mass = 0.0 if math.isnan(mass) else mass
         payload.append(mass)
         dicts.append(MessageToDict(m, preserving_proto_field_name=True))
-    return {"entity_ids": np.array(ids, dtype=object), "payload_kg": np.array(payload),
-            "messages": np.array(dicts, dtype=object)}
+    return {
+        "entity_ids": np.array(ids, dtype=object),
+        "payload_kg": np.array(payload),
+        "messages": np.array(dicts, dtype=object),
+    }
 
 
 def _protobuf(schema_name: str, msgs: list) -> dict[str, Any]:
@@ -179,8 +199,9 @@ def _stack_fields(msgs: list, desc, get, prefix: str, out: dict[str, Any]) -> No
         elif f.type in numeric and _is_repeated(f):
             rows = [list(value(m)) for m in msgs]
             width = max((len(r) for r in rows), default=0)
-            out[name] = np.array([r + [math.nan] * (width - len(r)) for r in rows],
-                                 dtype=float).reshape(len(rows), width)
+            out[name] = np.array(
+                [r + [math.nan] * (width - len(r)) for r in rows], dtype=float
+            ).reshape(len(rows), width)
         elif f.type in numeric:
             out[name] = np.array([value(m) for m in msgs], dtype=float)
         else:
@@ -273,8 +294,9 @@ def _indexed(path: Path, wanted: list[str] | None):
         reader = make_reader(f)
         summary = reader.get_summary()
         metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
-        messages = [] if wanted == [] else list(reader.iter_messages(topics=wanted,
-                                                                     log_time_order=True))
+        messages = (
+            [] if wanted == [] else list(reader.iter_messages(topics=wanted, log_time_order=True))
+        )
     return summary, metadata, messages
 
 
@@ -308,11 +330,13 @@ def _scan(path: Path, wanted: list[str] | None, first_error: BaseException):
                         messages.append((schemas.get(ch.schema_id), ch, record))
         except Exception as exc:  # the cut: keep what came before it
             if n_records == 0:
-                raise LogError(f"{path}: not a readable MCAP file ({type(exc).__name__}: "
-                               f"{exc})") from None
+                raise LogError(
+                    f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})"
+                ) from None
     if n_records == 0:
-        raise LogError(f"{path}: not a readable MCAP file ({type(first_error).__name__}: "
-                       f"{first_error})")
+        raise LogError(
+            f"{path}: not a readable MCAP file ({type(first_error).__name__}: {first_error})"
+        )
     messages.sort(key=lambda m: m[2].log_time)
     return None, metadata, messages, True
 
@@ -351,9 +375,12 @@ def _scenario_from(meta: dict[str, dict[str, str]]):
         s = sc.validate(strip(raw), path or "<log>")
     except VeloceError:
         s = sc.Scenario(data=raw)
-    return sc.Scenario(data=s.data, path=Path(path) if path else None,
-                       text=info.get("text", ""),
-                       overrides=_json_field(info, "overrides", {}) or {})
+    return sc.Scenario(
+        data=s.data,
+        path=Path(path) if path else None,
+        text=info.get("text", ""),
+        overrides=_json_field(info, "overrides", {}) or {},
+    )
 
 
 def result_from_log(path: str | Path):
@@ -382,8 +409,11 @@ def result_from_log(path: str | Path):
     if cols is None:
         cols = _columns_from_topics(read(path))
     arrays = {k: cols[k] for k in SimulationResult.ARRAYS}
-    signals = {k[len(rec.SIGNAL_PREFIX):]: (v[:, None] if v.ndim == 1 else v)
-               for k, v in cols.items() if k.startswith(rec.SIGNAL_PREFIX)}
+    signals = {
+        k[len(rec.SIGNAL_PREFIX) :]: (v[:, None] if v.ndim == 1 else v)
+        for k, v in cols.items()
+        if k.startswith(rec.SIGNAL_PREFIX)
+    }
     facts = _result_facts(meta)
     facts["payload_events"] = [tuple(e) for e in facts.get("payload_events", [])]
     facts["joint_names"] = tuple(facts.get("joint_names", ()))
@@ -396,18 +426,29 @@ def _result_facts(meta: dict[str, dict[str, str]]) -> dict[str, Any]:
 
     from veloce_mj.simulation import SimulationResult
 
-    names_ = {f.name for f in dataclasses.fields(SimulationResult)} - set(
-        SimulationResult.ARRAYS) - {"scenario", "signals"}
+    names_ = (
+        {f.name for f in dataclasses.fields(SimulationResult)}
+        - set(SimulationResult.ARRAYS)
+        - {"scenario", "signals"}
+    )
     record = meta.get("result")
     if record:
         return {k: _json_field(record, k) for k in record if k in names_}
     run = meta.get("run", {})
-    mapping = {"stop_time": "stop_time_s", "wall_time_s": "wall_time_s",
-               "physics_steps": "physics_steps", "timestep": "timestep_s",
-               "control_period": "control_period_s", "torque_limit": "torque_limit_nm",
-               "payload_events": "payload_events", "joint_names": "joint_names"}
-    out: dict[str, Any] = {"status": run.get("status", "completed"),
-                           "message": run.get("message", "")}
+    mapping = {
+        "stop_time": "stop_time_s",
+        "wall_time_s": "wall_time_s",
+        "physics_steps": "physics_steps",
+        "timestep": "timestep_s",
+        "control_period": "control_period_s",
+        "torque_limit": "torque_limit_nm",
+        "payload_events": "payload_events",
+        "joint_names": "joint_names",
+    }
+    out: dict[str, Any] = {
+        "status": run.get("status", "completed"),
+        "message": run.get("message", ""),
+    }
     out.update({k: _json_field(run, v) for k, v in mapping.items() if v in run})
     return out
 
@@ -435,8 +476,12 @@ def _empty_columns(signal_widths: dict[str, int]) -> dict[str, np.ndarray]:
 def _columns_from_topics(data: dict[str, Any]) -> dict[str, np.ndarray]:
     try:
         js, jd = data["/joint_states"], data["/joint_states/desired"]
-        cart, tq, ctrl, health = (data["/cartesian"], data["/torques"], data["/controller"],
-                                  data["/health"])
+        cart, tq, ctrl, health = (
+            data["/cartesian"],
+            data["/torques"],
+            data["/controller"],
+            data["/health"],
+        )
     except KeyError as exc:
         raise LogError(f"log has neither /record nor the per-row topic {exc}") from None
     axes = ("x", "y", "z", "s")
@@ -446,12 +491,18 @@ def _columns_from_topics(data: dict[str, Any]) -> dict[str, np.ndarray]:
         return np.column_stack([fields[f"{group}.{n}"] for n in names])
 
     out = {
-        "t": js["t"], "q": js["position"], "q_dot": js["velocity"], "torque": js["effort"],
-        "q_d": jd["position"], "q_dot_d": jd["velocity"],
+        "t": js["t"],
+        "q": js["position"],
+        "q_dot": js["velocity"],
+        "torque": js["effort"],
+        "q_d": jd["position"],
+        "q_dot_d": jd["velocity"],
         "X": np.column_stack([cart[f"actual.{a}"] for a in axes]),
         "X_d": np.column_stack([cart[f"desired.{a}"] for a in axes]),
-        "torque_cmd": by_joint(tq, "commanded"), "q_meas": by_joint(ctrl, "q_meas"),
-        "loop_gap": health["loop_gap_m"], "payload": health["payload_kg"],
+        "torque_cmd": by_joint(tq, "commanded"),
+        "q_meas": by_joint(ctrl, "q_meas"),
+        "loop_gap": health["loop_gap_m"],
+        "payload": health["payload_kg"],
     }
     groups = {k.split(".")[0] for k in tq if k.startswith("tau_")}
     for g in sorted(groups):

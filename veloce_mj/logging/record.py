@@ -32,7 +32,6 @@ _OPTIONAL, _REPEATED = 1, 3
 _DOUBLE, _UINT64, _STRING, _MESSAGE, _UINT32 = 1, 4, 9, 11, 13
 
 
-
 def _len_field(number: int, payload: bytes) -> bytes:
     return key(number, _LEN) + varint(len(payload)) + payload
 
@@ -41,8 +40,7 @@ def _int_field(number: int, value: int) -> bytes:
     return key(number, _VARINT) + varint(value)
 
 
-def _field_descriptor(name: str, number: int, label: int, ftype: int,
-                      type_name: str = "") -> bytes:
+def _field_descriptor(name: str, number: int, label: int, ftype: int, type_name: str = "") -> bytes:
     out = _len_field(1, name.encode()) + _int_field(3, number) + _int_field(4, label)
     out += _int_field(5, ftype)
     if type_name:
@@ -56,18 +54,29 @@ def _message_descriptor(name: str, fields: list[bytes]) -> bytes:
 
 def schema_data() -> bytes:
     """The serialized ``FileDescriptorSet`` of ``veloce/record.proto``."""
-    column = _message_descriptor("Column", [
-        _field_descriptor("name", 1, _OPTIONAL, _STRING),
-        _field_descriptor("width", 2, _OPTIONAL, _UINT32),
-        _field_descriptor("values", 3, _REPEATED, _DOUBLE),
-    ])
-    block = _message_descriptor("RecordBlock", [
-        _field_descriptor("first_row", 1, _OPTIONAL, _UINT64),
-        _field_descriptor("rows", 2, _OPTIONAL, _UINT32),
-        _field_descriptor("columns", 3, _REPEATED, _MESSAGE, ".veloce.Column"),
-    ])
-    fdp = (_len_field(1, b"veloce/record.proto") + _len_field(2, b"veloce")
-           + _len_field(4, column) + _len_field(4, block) + _len_field(12, b"proto3"))
+    column = _message_descriptor(
+        "Column",
+        [
+            _field_descriptor("name", 1, _OPTIONAL, _STRING),
+            _field_descriptor("width", 2, _OPTIONAL, _UINT32),
+            _field_descriptor("values", 3, _REPEATED, _DOUBLE),
+        ],
+    )
+    block = _message_descriptor(
+        "RecordBlock",
+        [
+            _field_descriptor("first_row", 1, _OPTIONAL, _UINT64),
+            _field_descriptor("rows", 2, _OPTIONAL, _UINT32),
+            _field_descriptor("columns", 3, _REPEATED, _MESSAGE, ".veloce.Column"),
+        ],
+    )
+    fdp = (
+        _len_field(1, b"veloce/record.proto")
+        + _len_field(2, b"veloce")
+        + _len_field(4, column)
+        + _len_field(4, block)
+        + _len_field(12, b"proto3")
+    )
     return _len_field(1, fdp)
 
 
@@ -78,8 +87,10 @@ def columns_of(result, n: int) -> dict[str, np.ndarray]:
         cols[name] = np.asarray(getattr(result, name), dtype=float)[:n]
     for name, value in result.signals.items():
         cols[SIGNAL_PREFIX + name] = np.asarray(value, dtype=float)[:n]
-    return {k: v[:, None] if v.ndim == 1 else v.reshape(v.shape[0], int(np.prod(v.shape[1:])))
-            for k, v in cols.items()}
+    return {
+        k: v[:, None] if v.ndim == 1 else v.reshape(v.shape[0], int(np.prod(v.shape[1:])))
+        for k, v in cols.items()
+    }
 
 
 class BlockEncoder:
@@ -92,8 +103,10 @@ class BlockEncoder:
     def __init__(self, columns: dict[str, np.ndarray]):
         # no copy here: each block's rows are copied once, by tobytes (C order)
         self.columns = {k: np.asarray(v, dtype="<f8") for k, v in columns.items()}
-        self._heads = {k: _len_field(1, k.encode()) + _int_field(2, v.shape[1])
-                       for k, v in self.columns.items()}
+        self._heads = {
+            k: _len_field(1, k.encode()) + _int_field(2, v.shape[1])
+            for k, v in self.columns.items()
+        }
 
     def encode(self, start: int, stop: int) -> bytes:
         """One ``RecordBlock`` with rows [start, stop) of every column."""
@@ -129,7 +142,8 @@ def decode_blocks(blocks: list) -> dict[str, np.ndarray]:
             w = max(int(c.width), 1)
             widths[c.name] = w
             parts.setdefault(c.name, []).append(
-                np.asarray(c.values, dtype=float).reshape(b.rows, w))
+                np.asarray(c.values, dtype=float).reshape(b.rows, w)
+            )
     out = {}
     for name, chunks in parts.items():
         arr = np.concatenate(chunks) if chunks else np.zeros((0, widths[name]))

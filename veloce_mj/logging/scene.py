@@ -87,7 +87,8 @@ def geom_primitives(model, g: int) -> list[Primitive]:
         axis = _rotate(quat, np.array([0.0, 0.0, half]))
         ends = [tuple(float(v) for v in pos + s * axis) for s in (1.0, -1.0)]
         return [Primitive("cylinder", p, xyzw, (2 * r, 2 * r, 2 * half), col, name)] + [
-            Primitive("sphere", e, xyzw, (2 * r, 2 * r, 2 * r), col, name) for e in ends]
+            Primitive("sphere", e, xyzw, (2 * r, 2 * r, 2 * r), col, name) for e in ends
+        ]
     if kind == _CYLINDER:
         r, half = float(size[0]), float(size[1])
         return [Primitive("cylinder", p, xyzw, (2 * r, 2 * r, 2 * half), col, name)]
@@ -141,8 +142,10 @@ class RobotGeometry:
         ts = fm.Timestamp(sec=int(time_ns // 1_000_000_000), nsec=int(time_ns % 1_000_000_000))
 
         def pose(p, o):
-            return fm.Pose(position=fm.Vector3(x=p[0], y=p[1], z=p[2]),
-                           orientation=fm.Quaternion(x=o[0], y=o[1], z=o[2], w=o[3]))
+            return fm.Pose(
+                position=fm.Vector3(x=p[0], y=p[1], z=p[2]),
+                orientation=fm.Quaternion(x=o[0], y=o[1], z=o[2], w=o[3]),
+            )
 
         def color(c):
             return fm.Color(r=c[0], g=c[1], b=c[2], a=c[3])
@@ -151,37 +154,71 @@ class RobotGeometry:
         for body in self.bodies:
             groups: dict[str, list] = {"cylinder": [], "sphere": [], "cube": []}
             for pr in body.primitives:
-                kw = dict(pose=pose(pr.position, pr.orientation),
-                          size=fm.Vector3(x=pr.size[0], y=pr.size[1], z=pr.size[2]),
-                          color=color(pr.rgba))
+                kw = dict(
+                    pose=pose(pr.position, pr.orientation),
+                    size=fm.Vector3(x=pr.size[0], y=pr.size[1], z=pr.size[2]),
+                    color=color(pr.rgba),
+                )
                 if pr.kind == "cylinder":
-                    groups["cylinder"].append(fm.CylinderPrimitive(bottom_scale=1.0,
-                                                                   top_scale=1.0, **kw))
+                    groups["cylinder"].append(
+                        fm.CylinderPrimitive(bottom_scale=1.0, top_scale=1.0, **kw)
+                    )
                 elif pr.kind == "sphere":
                     groups["sphere"].append(fm.SpherePrimitive(**kw))
                 else:
                     groups["cube"].append(fm.CubePrimitive(**kw))
-            entities.append(fm.SceneEntity(
-                timestamp=ts, frame_id=body.body, id=body.body, frame_locked=True,
-                cylinders=groups["cylinder"], spheres=groups["sphere"], cubes=groups["cube"],
-                metadata=[fm.KeyValuePair(key="geoms", value=",".join(
-                    dict.fromkeys(p.geom for p in body.primitives)))]))
+            entities.append(
+                fm.SceneEntity(
+                    timestamp=ts,
+                    frame_id=body.body,
+                    id=body.body,
+                    frame_locked=True,
+                    cylinders=groups["cylinder"],
+                    spheres=groups["sphere"],
+                    cubes=groups["cube"],
+                    metadata=[
+                        fm.KeyValuePair(
+                            key="geoms",
+                            value=",".join(dict.fromkeys(p.geom for p in body.primitives)),
+                        )
+                    ],
+                )
+            )
         deletions = []
         if payload_kg > 0:
             r = payload_radius(payload_kg)
-            entities.append(fm.SceneEntity(
-                timestamp=ts, frame_id=self.payload_body, id=PAYLOAD_ENTITY, frame_locked=True,
-                spheres=[fm.SpherePrimitive(pose=pose((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)),
-                                            size=fm.Vector3(x=2 * r, y=2 * r, z=2 * r),
-                                            color=color(PAYLOAD_RGBA))],
-                texts=[fm.TextPrimitive(pose=pose((0.0, 0.0, -r - 0.01), (0.0, 0.0, 0.0, 1.0)),
-                                        billboard=True, font_size=14.0, scale_invariant=True,
-                                        color=color((1.0, 1.0, 1.0, 1.0)),
-                                        text=f"payload {payload_kg:g} kg")],
-                metadata=[fm.KeyValuePair(key="mass_kg", value=repr(float(payload_kg)))]))
+            entities.append(
+                fm.SceneEntity(
+                    timestamp=ts,
+                    frame_id=self.payload_body,
+                    id=PAYLOAD_ENTITY,
+                    frame_locked=True,
+                    spheres=[
+                        fm.SpherePrimitive(
+                            pose=pose((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)),
+                            size=fm.Vector3(x=2 * r, y=2 * r, z=2 * r),
+                            color=color(PAYLOAD_RGBA),
+                        )
+                    ],
+                    texts=[
+                        fm.TextPrimitive(
+                            pose=pose((0.0, 0.0, -r - 0.01), (0.0, 0.0, 0.0, 1.0)),
+                            billboard=True,
+                            font_size=14.0,
+                            scale_invariant=True,
+                            color=color((1.0, 1.0, 1.0, 1.0)),
+                            text=f"payload {payload_kg:g} kg",
+                        )
+                    ],
+                    metadata=[fm.KeyValuePair(key="mass_kg", value=repr(float(payload_kg)))],
+                )
+            )
         else:
-            deletions.append(fm.SceneEntityDeletion(
-                timestamp=ts, type=fm.SceneEntityDeletionType.MatchingId, id=PAYLOAD_ENTITY))
+            deletions.append(
+                fm.SceneEntityDeletion(
+                    timestamp=ts, type=fm.SceneEntityDeletionType.MatchingId, id=PAYLOAD_ENTITY
+                )
+            )
         return fm.SceneUpdate(deletions=deletions, entities=entities)
 
 
@@ -205,16 +242,18 @@ class BodyPoses:
         self.frames: list[str] = [m.body(int(b)).name for b in self.body_ids]
         jadr = lambda n: int(m.joint(n).qposadr[0])  # noqa: E731
         self._adr_q = np.asarray(vm.ids.qpos_q)
-        self._adr_rod = np.array([[jadr(j) for j in names.rod_joints(i, k)]
-                                  for i in names.CHAINS for k in names.RODS])  # (8, 2)
+        self._adr_rod = np.array(
+            [[jadr(j) for j in names.rod_joints(i, k)] for i in names.CHAINS for k in names.RODS]
+        )  # (8, 2)
         self._adr_slides = np.array([jadr(n) for n in names.PLATE_SLIDES])
         self._adr_s, self._adr_alpha = jadr(names.SCREW_SLIDE), jadr(names.SCREW_HINGE)
         self._adr_ball = jadr(names.PLATE_BALL)
         mujoco.mj_kinematics(m, self.data)
         self._root_pos = self.data.xpos[root_id].copy()
         self._root_quat = self.data.xquat[root_id].copy()
-        self._root_identity = (np.allclose(self._root_pos, 0.0)
-                               and np.allclose(self._root_quat, (1.0, 0.0, 0.0, 0.0)))
+        self._root_identity = np.allclose(self._root_pos, 0.0) and np.allclose(
+            self._root_quat, (1.0, 0.0, 0.0, 0.0)
+        )
 
     def qpos(self, X: np.ndarray, q: np.ndarray | None = None) -> np.ndarray:
         """Configurations (n, nq) with every loop closed at poses X (n, 4), m.
@@ -248,7 +287,7 @@ class BodyPoses:
         out[:, self._adr_slides] = X[:, :3]
         out[:, self._adr_s] = X[:, 3]
         out[:, self._adr_alpha] = X[:, 3] * p.screw_ratio
-        out[:, self._adr_ball:self._adr_ball + 4] = (1.0, 0.0, 0.0, 0.0)
+        out[:, self._adr_ball : self._adr_ball + 4] = (1.0, 0.0, 0.0, 0.0)
         return out
 
     def poses(self, X: np.ndarray, q: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -101,8 +101,17 @@ SCHEMAS = {
     "/record": rec.SCHEMA_NAME,
 }
 #: Topics with one message per logged row.
-ROW_TOPICS = ("/tf", "/joint_states", "/joint_states/desired", "/pose/actual", "/pose/desired",
-              "/cartesian", "/torques", "/controller", "/health")
+ROW_TOPICS = (
+    "/tf",
+    "/joint_states",
+    "/joint_states/desired",
+    "/pose/actual",
+    "/pose/desired",
+    "/cartesian",
+    "/torques",
+    "/controller",
+    "/health",
+)
 
 
 def log_times_ns(t: np.ndarray) -> np.ndarray:
@@ -186,9 +195,16 @@ class RunChannels:
         record: also create the ``/record`` channel (files only).
     """
 
-    def __init__(self, context, frames: Sequence[str], joint_names: Sequence[str],
-                 signal_widths: dict[str, int] | None, root: str = names.BASE,
-                 screw_ratio: float = 0.0, record: bool = False):
+    def __init__(
+        self,
+        context,
+        frames: Sequence[str],
+        joint_names: Sequence[str],
+        signal_widths: dict[str, int] | None,
+        root: str = names.BASE,
+        screw_ratio: float = 0.0,
+        record: bool = False,
+    ):
         import foxglove
         from foxglove import channels as fc
         from foxglove import messages as fm
@@ -197,16 +213,24 @@ class RunChannels:
         self.frames, self.root = list(frames), root
         self.joint_names = list(joint_names)
         self.screw_ratio = float(screw_ratio)
-        self.cartesian = numeric_message("veloce.Cartesian", {
-            "desired": list(AXES), "actual": list(AXES), "error_mm": [*AXES, "norm"]})
+        self.cartesian = numeric_message(
+            "veloce.Cartesian",
+            {"desired": list(AXES), "actual": list(AXES), "error_mm": [*AXES, "norm"]},
+        )
         self.health = numeric_message("veloce.Health", {"loop_gap_m": None, "payload_kg": None})
-        payload_schema = {"title": "veloce.PayloadEvent", "type": "object", "properties": {
-            "mass_kg": {"type": "number", "description": "payload from now on, kg"},
-            "t_s": {"type": "number", "description": "simulation time, s"}}}
+        payload_schema = {
+            "title": "veloce.PayloadEvent",
+            "type": "object",
+            "properties": {
+                "mass_kg": {"type": "number", "description": "payload from now on, kg"},
+                "t_s": {"type": "number", "description": "simulation time, s"},
+            },
+        }
 
         def typed(topic, cls):  # SDK schema; messages encoded by veloce_mj.logging.encode
-            return foxglove.Channel(topic, schema=cls.get_schema(), message_encoding="protobuf",
-                                    context=context)
+            return foxglove.Channel(
+                topic, schema=cls.get_schema(), message_encoding="protobuf", context=context
+            )
 
         self.ch_tf = typed("/tf", fm.FrameTransforms)
         self.ch_scene = fc.SceneUpdateChannel("/scene", context=context)
@@ -228,15 +252,20 @@ class RunChannels:
         self.ch_record = None
         if record:
             self.ch_record = foxglove.Channel(
-                "/record", message_encoding="protobuf", context=context,
-                schema=foxglove.Schema(name=rec.SCHEMA_NAME, encoding="protobuf",
-                                       data=rec.schema_data()))
+                "/record",
+                message_encoding="protobuf",
+                context=context,
+                schema=foxglove.Schema(
+                    name=rec.SCHEMA_NAME, encoding="protobuf", data=rec.schema_data()
+                ),
+            )
 
     def _numeric_channel(self, topic: str, message: NumericMessage):
         import foxglove
 
-        return foxglove.Channel(topic, schema=message.schema(), message_encoding="protobuf",
-                                context=self.context)
+        return foxglove.Channel(
+            topic, schema=message.schema(), message_encoding="protobuf", context=self.context
+        )
 
     def set_signals(self, signal_widths: dict[str, int]) -> None:
         """Lay out ``/torques`` and ``/controller`` for these controller signals (their
@@ -245,10 +274,10 @@ class RunChannels:
         if signal_widths == self.signal_widths:
             return
         jn = self.joint_names
-        self.torque_terms = [k for k, w in signal_widths.items()
-                             if k.startswith(TORQUE_PREFIX) and w == len(jn)]
-        self.other_signals = {k: w for k, w in signal_widths.items()
-                              if k not in self.torque_terms}
+        self.torque_terms = [
+            k for k, w in signal_widths.items() if k.startswith(TORQUE_PREFIX) and w == len(jn)
+        ]
+        self.other_signals = {k: w for k, w in signal_widths.items() if k not in self.torque_terms}
         tspec: dict[str, Any] = {"applied": jn, "commanded": jn}
         tspec.update({k: jn for k in self.torque_terms})
         self.torques = numeric_message("veloce.Torques", tspec)
@@ -273,9 +302,20 @@ class RunChannels:
 
     def channels(self) -> list:
         """Every channel, for closing."""
-        out = [self.ch_tf, self.ch_scene, self.ch_joints, self.ch_joints_d, self.ch_pose,
-               self.ch_pose_d, self.ch_cart, self.ch_torques, self.ch_ctrl, self.ch_health,
-               self.ch_payload, self.ch_record]
+        out = [
+            self.ch_tf,
+            self.ch_scene,
+            self.ch_joints,
+            self.ch_joints_d,
+            self.ch_pose,
+            self.ch_pose_d,
+            self.ch_cart,
+            self.ch_torques,
+            self.ch_ctrl,
+            self.ch_health,
+            self.ch_payload,
+            self.ch_record,
+        ]
         return [ch for ch in out if ch is not None]
 
     def close(self) -> None:
@@ -285,8 +325,14 @@ class RunChannels:
 
     # ------------------------------------------------------------------ preparing rows
 
-    def prepare(self, t_ns: np.ndarray, cols: dict[str, np.ndarray],
-                signals: dict[str, np.ndarray], pos: np.ndarray, quat: np.ndarray) -> Prepared:
+    def prepare(
+        self,
+        t_ns: np.ndarray,
+        cols: dict[str, np.ndarray],
+        signals: dict[str, np.ndarray],
+        pos: np.ndarray,
+        quat: np.ndarray,
+    ) -> Prepared:
         """Encode the per-row messages of m rows, vectorized.
 
         Args:
@@ -304,8 +350,9 @@ class RunChannels:
         err = (Xd - X) * 1e3
         norm = np.sqrt(np.sum(err * err, axis=1, keepdims=True))
         sig = {k: as_2d(v) for k, v in signals.items()}
-        torques = np.hstack([cols["torque"], cols["torque_cmd"]]
-                            + [sig[k] for k in self.torque_terms])
+        torques = np.hstack(
+            [cols["torque"], cols["torque_cmd"]] + [sig[k] for k in self.torque_terms]
+        )
         ctrl = np.hstack([sig[k] for k in self.other_signals] + [cols["q_meas"]])
         health = np.column_stack([cols["loop_gap"], cols["payload"]])
         tf = np.concatenate([pos, quat], axis=2).reshape(m, -1)
@@ -333,11 +380,17 @@ class RunChannels:
     # ------------------------------------------------------------------ logging
 
     def _row_channels(self) -> list[tuple[str, Any]]:
-        return [("/tf", self.ch_tf), ("/joint_states", self.ch_joints),
-                ("/joint_states/desired", self.ch_joints_d), ("/pose/actual", self.ch_pose),
-                ("/pose/desired", self.ch_pose_d), ("/cartesian", self.ch_cart),
-                ("/torques", self.ch_torques), ("/controller", self.ch_ctrl),
-                ("/health", self.ch_health)]
+        return [
+            ("/tf", self.ch_tf),
+            ("/joint_states", self.ch_joints),
+            ("/joint_states/desired", self.ch_joints_d),
+            ("/pose/actual", self.ch_pose),
+            ("/pose/desired", self.ch_pose_d),
+            ("/cartesian", self.ch_cart),
+            ("/torques", self.ch_torques),
+            ("/controller", self.ch_ctrl),
+            ("/health", self.ch_health),
+        ]
 
     def log_row(self, p: Prepared, j: int) -> None:
         """Log row j of ``p`` on every per-row topic."""
@@ -351,8 +404,9 @@ class RunChannels:
 
     def log_payload(self, mass: float, t: float, t_ns: int) -> None:
         """Log a payload change (kg) at simulation time t (s)."""
-        self.ch_payload.log(json.dumps({"mass_kg": _fjson(mass), "t_s": _fjson(t)}),
-                            log_time=int(t_ns))
+        self.ch_payload.log(
+            json.dumps({"mass_kg": _fjson(mass), "t_s": _fjson(t)}), log_time=int(t_ns)
+        )
 
     def log_record(self, block: bytes, t_ns: int) -> None:
         """Log one encoded ``/record`` block."""
@@ -367,9 +421,15 @@ def _versions() -> tuple[tuple[str, str], ...]:
     from importlib.metadata import PackageNotFoundError, version
 
     out = {}
-    for key, dist in (("veloce-mj", "veloce-mj"), ("mujoco", "mujoco"), ("pinocchio", "pin"),
-                      ("foxglove-sdk", "foxglove-sdk"), ("mcap", "mcap"), ("numpy", "numpy"),
-                      ("scipy", "scipy")):
+    for key, dist in (
+        ("veloce-mj", "veloce-mj"),
+        ("mujoco", "mujoco"),
+        ("pinocchio", "pin"),
+        ("foxglove-sdk", "foxglove-sdk"),
+        ("mcap", "mcap"),
+        ("numpy", "numpy"),
+        ("scipy", "scipy"),
+    ):
         try:
             out[key] = version(dist)
         except PackageNotFoundError:
@@ -440,9 +500,14 @@ def _result_fields(result) -> dict[str, str]:
     return out
 
 
-def metadata_records(result, n: int, log_every: int, block_rows: int,
-                     frames: Sequence[str], metrics: dict | None = None
-                     ) -> dict[str, dict[str, str]]:
+def metadata_records(
+    result,
+    n: int,
+    log_every: int,
+    block_rows: int,
+    frames: Sequence[str],
+    metrics: dict | None = None,
+) -> dict[str, dict[str, str]]:
     """The metadata records written before the messages (name -> string map); ``metrics``
     are the run's final metrics when the caller already has them (else computed here)."""
     sc = result.scenario
@@ -451,12 +516,17 @@ def metadata_records(result, n: int, log_every: int, block_rows: int,
     rp = record_period(result)
     metrics = _metrics_of(result) if metrics is None else metrics
     return {
-        "scenario": {"name": str(sc.data.get("name") or ""), "path": str(sc.path or ""),
-                     "text": sc.text or "", "description": str(sc.data.get("description", "")),
-                     "overrides": json.dumps(_jsonable(dict(sc.overrides)))},
+        "scenario": {
+            "name": str(sc.data.get("name") or ""),
+            "path": str(sc.path or ""),
+            "text": sc.text or "",
+            "description": str(sc.data.get("description", "")),
+            "overrides": json.dumps(_jsonable(dict(sc.overrides))),
+        },
         "parameters": {"scenario_json": json.dumps(data), **_flatten(data)},
         "run": {
-            "status": result.status, "message": result.message,
+            "status": result.status,
+            "message": result.message,
             "interrupted": json.dumps(result.status == "interrupted"),
             "stop_time_s": json.dumps(_jsonable(result.stop_time)),
             "seed": json.dumps(_jsonable(sc.data.get("seed"))),
@@ -474,8 +544,10 @@ def metadata_records(result, n: int, log_every: int, block_rows: int,
         },
         "result": _result_fields(result),
         "versions": versions(),
-        "metrics": {"json": json.dumps(_jsonable(metrics)),
-                    **{k: json.dumps(_jsonable(v)) for k, v in metrics.items()}},
+        "metrics": {
+            "json": json.dumps(_jsonable(metrics)),
+            **{k: json.dumps(_jsonable(v)) for k, v in metrics.items()},
+        },
         "log": {
             "epoch_ns": str(EPOCH_NS),
             "time": "log_time = epoch_ns + round(simulation time [s] * 1e9)",
@@ -492,8 +564,9 @@ def metadata_records(result, n: int, log_every: int, block_rows: int,
 # --------------------------------------------------------------------------- checks
 
 
-def estimated_size(scenario=None, duration: float | None = None,
-                   record_period_s: float = 1e-3, columns: int = 64) -> int:
+def estimated_size(
+    scenario=None, duration: float | None = None, record_period_s: float = 1e-3, columns: int = 64
+) -> int:
     """A generous estimate of a run's log size, bytes (for the free-space check).
 
     ``/record`` takes 8 bytes per column per recorded row, the per-row topics about 4 kB per
@@ -517,8 +590,7 @@ def estimated_size(scenario=None, duration: float | None = None,
     return int(rows * columns * 8 + logged * 4096 + 2**20)
 
 
-def check_writable(path: str | Path, expected_bytes: int | None = None,
-                   scenario=None) -> Path:
+def check_writable(path: str | Path, expected_bytes: int | None = None, scenario=None) -> Path:
     """Check, before a simulation starts, that the MCAP can be written at ``path``.
 
     Creates the parent folder if needed, writes, syncs and removes a probe file next to
@@ -538,8 +610,9 @@ def check_writable(path: str | Path, expected_bytes: int | None = None,
     try:
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OutputError(f"cannot create the folder {parent} for the MCAP log: "
-                          f"{exc.strerror or exc}") from None
+        raise OutputError(
+            f"cannot create the folder {parent} for the MCAP log: {exc.strerror or exc}"
+        ) from None
     probe = parent / f".{path.name}.{os.getpid()}.probe"
     try:
         with open(probe, "wb") as f:
@@ -559,8 +632,10 @@ def check_writable(path: str | Path, expected_bytes: int | None = None,
     except OSError:
         free = None
     if free is not None and free < need:
-        raise OutputError(f"not enough free space for the MCAP log in {parent}: "
-                          f"{free / 2**20:.1f} MiB free, {need / 2**20:.1f} MiB needed")
+        raise OutputError(
+            f"not enough free space for the MCAP log in {parent}: "
+            f"{free / 2**20:.1f} MiB free, {need / 2**20:.1f} MiB needed"
+        )
     return path
 
 
@@ -593,8 +668,9 @@ def _write_options(compression: str):
 
     codecs = {"zstd": MCAPCompression.Zstd, "lz4": MCAPCompression.Lz4, "none": None}
     if compression not in codecs:
-        raise ParameterError(f"MCAP compression must be one of {', '.join(codecs)}, "
-                             f"got {compression!r}")
+        raise ParameterError(
+            f"MCAP compression must be one of {', '.join(codecs)}, got {compression!r}"
+        )
     return MCAPWriteOptions(compression=codecs[compression])
 
 
@@ -604,9 +680,15 @@ def _array_len(result) -> int:
     return min(lens) if lens else 0
 
 
-def write_mcap(result, path: str | Path, log_every: int | None = None, *,
-               model_path: str | Path | None = None, compression: str | None = None,
-               metrics: dict | None = None) -> Path:
+def write_mcap(
+    result,
+    path: str | Path,
+    log_every: int | None = None,
+    *,
+    model_path: str | Path | None = None,
+    compression: str | None = None,
+    metrics: dict | None = None,
+) -> Path:
     """Write a (possibly partial) simulation result to an MCAP file.
 
     Args:
@@ -631,7 +713,6 @@ def write_mcap(result, path: str | Path, log_every: int | None = None, *,
     """
     import foxglove
 
-
     path = Path(path)
     every = resolve_log_every(result, log_every)
     n = _array_len(result)
@@ -653,21 +734,30 @@ def write_mcap(result, path: str | Path, log_every: int | None = None, *,
     options = _write_options(compression)
     ctx = foxglove.Context()
     try:
-        writer = foxglove.open_mcap(path, allow_overwrite=True, context=ctx,
-                                    writer_options=options)
+        writer = foxglove.open_mcap(path, allow_overwrite=True, context=ctx, writer_options=options)
     except Exception as exc:
         raise OutputError(f"cannot create the MCAP log {path}: {exc}") from None
     written, complete, reason, chans = 0, False, "", None
     try:
-        chans = RunChannels(ctx, poses.frames, result.joint_names or names.ACTUATED_JOINTS,
-                            {k: v.shape[1] for k, v in signals.items()},
-                            screw_ratio=vm.params.screw_ratio, record=True)
+        chans = RunChannels(
+            ctx,
+            poses.frames,
+            result.joint_names or names.ACTUATED_JOINTS,
+            {k: v.shape[1] for k, v in signals.items()},
+            screw_ratio=vm.params.screw_ratio,
+            record=True,
+        )
         meta["log"]["units"] = json.dumps(chans.units())
         for name, record in meta.items():
             writer.write_metadata(name, record)
         pos, quat = poses.poses(cols["X"][idx], cols["q"][idx])
-        prep = chans.prepare(t_ns[idx], {k: v[idx] for k, v in cols.items()},
-                             {k: v[idx] for k, v in signals.items()}, pos, quat)
+        prep = chans.prepare(
+            t_ns[idx],
+            {k: v[idx] for k, v in cols.items()},
+            {k: v[idx] for k, v in signals.items()},
+            pos,
+            quat,
+        )
         blocks = rec.BlockEncoder(rec.columns_of(result, n))
         for kind, arg in _schedule(result, t, t_ns, idx, block_rows):
             if kind == "row":
@@ -689,9 +779,10 @@ def write_mcap(result, path: str | Path, log_every: int | None = None, *,
     finally:
         try:
             with _sigint_deferred():
-                writer.write_metadata("log_end", {
-                    "complete": json.dumps(complete), "reason": reason,
-                    "messages": str(written)})
+                writer.write_metadata(
+                    "log_end",
+                    {"complete": json.dumps(complete), "reason": reason, "messages": str(written)},
+                )
                 if chans is not None:
                     chans.close()
                 writer.close()
@@ -721,13 +812,13 @@ def _robot_cached(path: str, mtime_ns: int):
     return vm, BodyPoses(vm), RobotGeometry(vm.mj)
 
 
-def _schedule(result, t: np.ndarray, t_ns: np.ndarray, idx: np.ndarray,
-              block_rows: int) -> list[tuple[str, Any]]:
+def _schedule(
+    result, t: np.ndarray, t_ns: np.ndarray, idx: np.ndarray, block_rows: int
+) -> list[tuple[str, Any]]:
     """Every message to write, in log-time order (scene, payload, rows, record blocks)."""
     n = len(t)
     end = float(t[-1]) if n else 0.0
-    events = [(float(te), float(mass)) for te, mass in result.payload_events
-              if te <= end + 1e-12]
+    events = [(float(te), float(mass)) for te, mass in result.payload_events if te <= end + 1e-12]
     mass0 = 0.0
     later = []
     for te, mass in events:
@@ -735,8 +826,10 @@ def _schedule(result, t: np.ndarray, t_ns: np.ndarray, idx: np.ndarray,
             mass0 = mass
         else:
             later.append((te, mass))
-    items: list[tuple[int, int, str, Any]] = [(EPOCH_NS, 0, "scene", (mass0, EPOCH_NS)),
-                                              (EPOCH_NS, 1, "payload", (0.0, mass0, EPOCH_NS))]
+    items: list[tuple[int, int, str, Any]] = [
+        (EPOCH_NS, 0, "scene", (mass0, EPOCH_NS)),
+        (EPOCH_NS, 1, "payload", (0.0, mass0, EPOCH_NS)),
+    ]
     for te, mass in later:
         tns = int(log_times_ns(te))
         items.append((tns, 0, "scene", (mass, tns)))

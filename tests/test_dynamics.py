@@ -13,7 +13,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import workspace_poses
+from helpers import workspace_poses
 
 from veloce_mj import kinematics
 from veloce_mj.dynamics import (

@@ -3,7 +3,7 @@ forms of the geometry."""
 
 import numpy as np
 import pytest
-from conftest import workspace_poses
+from helpers import workspace_poses
 
 from veloce_mj import kinematics as k
 from veloce_mj.errors import ConvergenceError, UnreachablePoseError, VeloceError

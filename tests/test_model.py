@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import workspace_poses
+from helpers import workspace_poses
 
 from veloce_mj import MODEL_PATH, names
 from veloce_mj import kinematics as k

@@ -16,7 +16,8 @@ THESIS_WINDOW = (2.0, 6.0)  # s
 _AXES = ("x", "y", "z", "s")
 
 
-def _plt():
+def pyplot():
+    """matplotlib's pyplot on the non-interactive Agg backend (imported on first use)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -54,7 +55,7 @@ def save_run_plots(result, out_dir: str | Path, window=None, title: str = "") ->
     (mm, Fig 2.12), ``joint_error.png`` (deg), ``torques.png`` (N m, Fig 2.13) and, when the
     controller reports ``tau_adaptive``, ``adaptive_torques.png``.
     """
-    plt = _plt()
+    plt = pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t = np.asarray(result.t)

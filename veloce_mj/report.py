@@ -306,7 +306,7 @@ def _case_plots(res, folder: Path, label: str, X_m) -> None:
     plots.save_run_plots(res, folder, title=label)
     if X_m is None:
         return
-    plt = plots._plt()
+    plt = plots.pyplot()
     t = res.t
     fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
     for j, ax in enumerate(axes):
@@ -617,7 +617,7 @@ def physics_check_table(results: dict) -> list[str]:
 def _fig53(results: dict, path: Path) -> None:
     from veloce_mj import plots
 
-    plt = plots._plt()
+    plt = plots.pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for xf in FIG53_TARGETS_MM:
         res = results.get(f"fig53:{xf:g}", {})
@@ -642,7 +642,7 @@ def _fig53(results: dict, path: Path) -> None:
 def _fig615(results: dict, path: Path) -> list[str]:
     from veloce_mj import plots
 
-    plt = plots._plt()
+    plt = plots.pyplot()
     windows = [(2.6, 3.6), (5.4, 6.4)]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     lines = [
@@ -688,9 +688,11 @@ def _fig615(results: dict, path: Path) -> list[str]:
 
 
 def _epsilon() -> float:
-    from controllers import mrac_pd
+    """MRAC-PD's default normalization constant, read from the registered controller."""
+    from veloce_mj import controller as ctl
 
-    return mrac_pd.DEFAULT_EPSILON
+    ctl.load_plugins()
+    return float(ctl.REGISTRY["mrac_pd"].PARAMETERS["epsilon"])
 
 
 def write_report(results: dict, out_dir: Path, quick: bool, wall_s: float) -> Path:

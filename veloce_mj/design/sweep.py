@@ -753,9 +753,9 @@ def summarize(
 
 
 def _plot_summary(rows, numeric, variants, path: Path) -> Path:
-    from veloce_mj.plots import _plt
+    from veloce_mj.plots import pyplot
 
-    plt = _plt()
+    plt = pyplot()
     metrics = [
         m
         for m in ("rmse_cartesian_mm", "max_torque_nm", "J")

@@ -82,14 +82,10 @@ Progress = Callable[[int, float], None]
 def register_controllers() -> None:
     """Register the controllers in this process (worker processes need it too).
 
-    Loads the ``veloce_mj.controllers`` entry points and imports the shipped ``controllers``
-    package (an install made before the entry point existed does not list it).
+    Loads the ``veloce_mj.controllers`` entry points (and ``$VELOCE_PLUGINS``); the core
+    never imports the plug-in package itself.
     """
     ctl.load_plugins()
-    try:
-        import controllers  # noqa: F401
-    except ImportError:
-        pass
 
 
 def simulate_cached(scenario: Scenario, cache_feedforward: bool = True):
@@ -612,9 +608,9 @@ def plot_convergence(
     """
     from matplotlib.ticker import MaxNLocator
 
-    from veloce_mj.plots import _plt
+    from veloce_mj.plots import pyplot
 
-    plt = _plt()
+    plt = pyplot()
     fig, (ax, bx) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     ev = [(i, c) for i, c in evaluations if math.isfinite(c) and c < DIVERGED_PENALTY]
     n_div = sum(1 for _, c in evaluations if not (math.isfinite(c) and c < DIVERGED_PENALTY))

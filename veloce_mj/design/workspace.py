@@ -412,9 +412,9 @@ def plot_workspace(
     Returns:
         The PNG paths.
     """
-    from veloce_mj.plots import _plt
+    from veloce_mj.plots import pyplot
 
-    plt = _plt()
+    plt = pyplot()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     k_s = int(np.argmin(np.abs(wmap.s)))

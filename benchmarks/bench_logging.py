@@ -49,7 +49,8 @@ def bench_logging(
         ``log_rate_hz``, ``message_counts`` (topic -> n), ``read_s``, ``sim_runs_s``,
         ``write_runs_s``, ``compiled`` (whether the engine's compiled path ran).
     """
-    import controllers  # noqa: F401  registers the shipped controllers
+    import veloce_mj_controllers  # noqa: F401  registers the shipped controllers
+
     from veloce_mj import scenario as sc
     from veloce_mj.logging import read, write_mcap
     from veloce_mj.logging.writer import record_period, resolve_log_every

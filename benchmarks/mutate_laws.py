@@ -139,6 +139,9 @@ def scratch_copy() -> Path:
     for name in ("controllers", "veloce_mj", "tests", "scenarios", "models", "pyproject.toml"):
         src = ROOT / name
         (shutil.copytree if src.is_dir() else shutil.copy)(src, dst / name)
+    # the folder controllers/ is the import package veloce_mj_controllers (pyproject): on
+    # PYTHONPATH the copy's own folder must answer to that name, before the installed one
+    (dst / "veloce_mj_controllers").symlink_to(dst / "controllers", target_is_directory=True)
     return dst
 
 
@@ -187,7 +190,7 @@ def main() -> int:
     repos = [scratch_copy() for _ in range(args.jobs)]
     for repo in repos:  # the unmutated tests must pass in the copy, and import the copy
         probe = subprocess.run(
-            [sys.executable, "-c", "import controllers; print(controllers.__file__)"],
+            [sys.executable, "-c", "import veloce_mj_controllers as c; print(c.__file__)"],
             cwd=repo,
             capture_output=True,
             text=True,

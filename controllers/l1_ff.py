@@ -15,8 +15,8 @@ norm ``||r_t||``):
                            C(s) = omega_c/(s + omega_c)   or   1/(1 + s/omega_c)^beta (FO)
 
 with ``A_m^T P + P A_m = -Q`` (diagonal: P = Q / (-2 A_m); Table 6.1: P = 1/16) and the
-projection operator of appendix 4 (:mod:`controllers.projection`) with bounds theta_max and
-sigma_max on the Euclidean norms of the 4-vectors theta_hat and sigma_hat.
+projection operator of appendix 4 (:mod:`veloce_mj_controllers.projection`) with bounds
+theta_max and sigma_max on the Euclidean norms of the 4-vectors theta_hat and sigma_hat.
 
 Signs: with (6.4) ``r' = A_m r + Gamma_ad - eta``, the error dynamics (6.9) are
 ``r_tilde' = (A_m - K) r_tilde - (theta_tilde ||r_t|| + sigma_tilde)`` and the Lyapunov
@@ -75,12 +75,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from veloce_mj_controllers.discrete import RationalFilter, check_rational, first_order_zoh, zoh_foh
+from veloce_mj_controllers.mrac_pd import check_order, fractional_integrator, fractional_mode_values
+from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
+from veloce_mj_controllers.projection import ProjectionSet, clip_to_set, inner, project_rate
+from veloce_mj_controllers.validation import positive
 
-from controllers.discrete import RationalFilter, check_rational, first_order_zoh, zoh_foh
-from controllers.mrac_pd import check_order, fractional_integrator, fractional_mode_values
-from controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
-from controllers.projection import ProjectionSet, clip_to_set, inner, project_rate
-from controllers.validation import positive
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import FractionalError, ParameterError
 from veloce_mj.fractional.kernels import modal_output, step_loops

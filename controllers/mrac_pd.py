@@ -58,9 +58,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from veloce_mj_controllers.discrete import zoh_foh
+from veloce_mj_controllers.validation import gain_vector, positive
 
-from controllers.discrete import zoh_foh
-from controllers.validation import gain_vector, positive
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import FractionalError, ParameterError
 from veloce_mj.fractional.kernels import step_loops

@@ -14,8 +14,8 @@ stepping loop.
 from __future__ import annotations
 
 import numpy as np
+from veloce_mj_controllers.validation import gain_vector
 
-from controllers.validation import gain_vector
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import ParameterError
 from veloce_mj.layout import Layout, vector

@@ -11,8 +11,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+import veloce_mj_controllers  # noqa: F401
 
-import controllers  # noqa: F401
 from veloce_mj import scenario as sc
 from veloce_mj.kernel import HAVE_NUMBA
 from veloce_mj.simulation import simulate
@@ -113,7 +113,7 @@ def _subprocess(code: str, env: dict) -> dict:
 
 RUN_ALL_LAWS = """
     import json, time
-    import controllers
+    import veloce_mj_controllers
     from veloce_mj import scenario as sc
     from veloce_mj.control_loop import loop_function
     from veloce_mj.simulation import simulate

@@ -10,11 +10,11 @@ import math
 
 import numpy as np
 import pytest
+import veloce_mj_controllers  # noqa: F401  (registration)
+from veloce_mj_controllers.l1_ff import L1FeedForward
+from veloce_mj_controllers.mrac_pd import MracPD
+from veloce_mj_controllers.projection import ProjectionSet, proj
 
-import controllers  # noqa: F401  (registration)
-from controllers.l1_ff import L1FeedForward
-from controllers.mrac_pd import MracPD
-from controllers.projection import ProjectionSet, proj
 from veloce_mj import controller as ctl
 from veloce_mj import report, scenario, simulation
 from veloce_mj.errors import ParameterError, ScenarioError

@@ -16,14 +16,14 @@ import math
 
 import numpy as np
 import pytest
+import veloce_mj_controllers  # noqa: F401  (registration)
 from scipy import signal, special
 from scipy.integrate import solve_ivp
+from veloce_mj_controllers.l1_ff import L1FeedForward
+from veloce_mj_controllers.mrac_pd import MracPD
+from veloce_mj_controllers.pd_ff import PDFeedForward
+from veloce_mj_controllers.slotine_li import SlotineLi
 
-import controllers  # noqa: F401  (registration)
-from controllers.l1_ff import L1FeedForward
-from controllers.mrac_pd import MracPD
-from controllers.pd_ff import PDFeedForward
-from controllers.slotine_li import SlotineLi
 from veloce_mj.controller import ControlContext
 from veloce_mj.trajectory import Trajectory
 
@@ -334,7 +334,7 @@ def test_projection_operator_closed_form_appendix_4(scale):
     """Proj(theta, y) = y - f(theta) (theta theta^T / |theta|^2) y in the band 0 <= f <= 1 for
     outward y; y unchanged inside (f < 0) or for inward y; at f = 1 the outward part is
     removed entirely. Checked at several scales (y small and large against theta)."""
-    from controllers.projection import ProjectionSet
+    from veloce_mj_controllers.projection import ProjectionSet
 
     ps = ProjectionSet(scale, 0.1)
     rng = np.random.default_rng(int(scale * 1e3))
@@ -386,7 +386,7 @@ def test_l1_fractional_filter_step_response_eq_6_14(beta):
     out = []
     for _ in range(300):  # drive C(s) alone with a constant eta from t = 0
         c.s.eta[:] = eta
-        from controllers.l1_ff import low_pass_step
+        from veloce_mj_controllers.l1_ff import low_pass_step
 
         low_pass_step(c.s.eta, c.s.tau_ad, c.p, c.s)
         out.append(c.s.tau_ad.copy())

@@ -119,7 +119,7 @@ def test_friction_slows_the_robot():
 
 
 def test_pinocchio_feedforward_pd_tracks_appendix6_sub_millimetre():
-    import controllers  # noqa: F401
+    import veloce_mj_controllers  # noqa: F401
 
     r = simulate(sc.load("scenarios/pd_ff.toml"))
     m = r.metrics()

@@ -6,9 +6,10 @@ positions q (4,) rad and velocities q_dot (4,) rad/s, and, through its
 precomputed feed-forward. It returns four torques (N m); the engine saturates them at the
 actuator limit. It never reads MuJoCo state.
 
-Controllers live in the ``controllers`` package (or any third-party package) and register
-themselves with :func:`register`; the core finds them through the ``veloce_mj.controllers``
-entry-point group (:func:`load_plugins`), never by importing ``controllers`` itself.
+The shipped controllers live in the ``controllers/`` folder, installed as the import package
+``veloce_mj_controllers``; they, and any third-party package, register themselves with
+:func:`register`; the core finds them through the ``veloce_mj.controllers`` entry-point group
+(:func:`load_plugins`), never by importing the plug-in package itself.
 """
 
 from __future__ import annotations
@@ -140,6 +141,18 @@ REGISTRY: dict[str, type[Controller]] = {}
 ENTRY_POINT_GROUP = "veloce_mj.controllers"
 
 
+def _origin(cls: type) -> tuple[str, str]:
+    """Where a class is defined: its source file (or module) and qualified name; the same
+    file imported under two module names (an old cache entry, a path import) is one origin."""
+    import inspect
+
+    try:
+        where = os.path.realpath(inspect.getfile(cls))
+    except (TypeError, OSError):
+        where = cls.__module__
+    return where, cls.__qualname__
+
+
 def register(name: str) -> Callable[[type[Controller]], type[Controller]]:
     """Class decorator registering a controller under ``name``.
 
@@ -164,10 +177,7 @@ def register(name: str) -> Callable[[type[Controller]], type[Controller]]:
         if law is Controller.law:
             law = None  # a plain-Python controller: runs interpreted only
         old = REGISTRY.get(name)
-        if old is not None and (old.__module__, old.__qualname__) != (
-            cls.__module__,
-            cls.__qualname__,
-        ):
+        if old is not None and _origin(old) != _origin(cls):
             raise ControllerDefinitionError(
                 f"controller '{name}': name already registered by "
                 f"{old.__module__}.{old.__qualname__}"

@@ -109,7 +109,7 @@ def _kernel_callees(func) -> dict[str, Callable]:
 
 #: Mixed into every digest: change it when the way kernels are compiled changes (options,
 #: inlining), so that no cache entry built the old way is reused.
-_SCHEME = "callees inline=always; no NRT; v2"
+_SCHEME = "callees inline=always; no NRT; v3"
 
 
 def _digest(func, bindings: dict, seen: set | None = None) -> str:

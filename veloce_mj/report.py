@@ -162,13 +162,11 @@ def scenario_dir() -> Path:
 
 
 def register_controllers() -> None:
-    """Import the shipped controllers (registration), also when the entry point is absent."""
-    import importlib
-
+    """Register the controllers: the entry points (the shipped ones among them) and
+    ``$VELOCE_PLUGINS``; the core never imports the plug-in package itself."""
     from veloce_mj import controller
 
     controller.load_plugins()
-    importlib.import_module("controllers")
 
 
 def _strip_none(d):

@@ -43,24 +43,15 @@ def register(sub) -> None:
 
 
 class ProgressBar:
-    """Progress on stderr: a live bar on a terminal, a line every 25 % otherwise (CI logs)."""
+    """A run's progress (fraction 0..1 from the engine) on the shared display, in percent."""
 
     def __init__(self, label: str, enabled: bool = True):
-        self.label, self.enabled, self.tty = label, enabled, sys.stderr.isatty()
-        self._last = -1
+        from veloce_mj.cli.progress import Progress
+
+        self.progress = Progress(label, 100, "%", enabled)
 
     def __call__(self, fraction: float) -> None:
-        pct = int(100 * fraction)
-        step = 1 if self.tty else 25
-        if not self.enabled or pct // step == self._last // step:
-            return
-        self._last = pct
-        bar = "#" * (pct // 4) + "-" * (25 - pct // 4)
-        if self.tty:
-            end = "\n" if pct >= 100 else ""
-            print(f"\r{self.label} [{bar}] {pct:3d} %", end=end, file=sys.stderr, flush=True)
-        else:
-            print(f"{self.label} [{bar}] {pct:3d} %", file=sys.stderr, flush=True)
+        self.progress.update(int(100 * fraction))
 
 
 def ensure_writable(out: Path) -> None:

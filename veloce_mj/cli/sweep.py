@@ -12,9 +12,6 @@ runs are rows of the table, with their status and message: robustness data, not 
 
 from __future__ import annotations
 
-import sys
-import time
-
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -49,35 +46,29 @@ def register(sub) -> None:
 
 
 class RunProgress:
-    """Progress line on stderr: runs done/total, failures, elapsed and remaining time."""
+    """Sweep progress on the shared display: runs done/total and runs not completed."""
 
     def __init__(self, enabled: bool = True, stream=None):
-        self.enabled = enabled
-        self.stream = stream if stream is not None else sys.stderr
-        self.tty = getattr(self.stream, "isatty", lambda: False)()
-        self.t0 = time.perf_counter()
-        self.first: int | None = None
+        self.enabled, self.stream = enabled, stream
         self.failed = 0
+        self.progress = None
 
     def __call__(self, done: int, total: int, row: dict) -> None:
+        from veloce_mj.cli.progress import Progress
+
         if row.get("status") != "completed":
             self.failed += 1
-        if not self.enabled:
-            return
-        if self.first is None:
-            self.first = done - 1
-        elapsed = time.perf_counter() - self.t0
-        here = done - self.first
-        eta = elapsed / here * (total - done) if here else 0.0
-        fill = int(25 * done / total) if total else 25
-        line = (
-            f"sweep [{'#' * fill}{'-' * (25 - fill)}] {done}/{total} runs, "
-            f"{self.failed} not completed, {elapsed:.0f} s elapsed, ~{eta:.0f} s left"
-        )
-        if self.tty:
-            print(f"\r{line}", end="\n" if done >= total else "", file=self.stream, flush=True)
-        elif done == total or here % max(1, total // 50) == 0:
-            print(line, file=self.stream, flush=True)
+        if self.progress is None:  # the first report tells the total (and a resumed start)
+            self.progress = Progress(
+                "sweep",
+                total,
+                " runs",
+                self.enabled,
+                self.stream,
+                every_percent=2.0,
+                initial=done - 1,
+            )
+        self.progress.update(done, f"{self.failed} not completed")
 
 
 def sweep_command(args) -> int:

@@ -22,9 +22,7 @@ A progress line on stderr shows the iteration and the best J. ``--method cma`` r
 from __future__ import annotations
 
 import json
-import math
 import sys
-import time
 
 
 def register(sub) -> None:
@@ -105,37 +103,24 @@ def register(sub) -> None:
 
 
 class IterationProgress:
-    """Progress line on stderr: iteration k/N, best J, elapsed and estimated remaining time.
-
-    On a terminal the line is rewritten in place; otherwise one line per iteration.
-    """
+    """Tuning progress on the shared display: iteration k/N and the best J so far."""
 
     def __init__(self, total: int, start_iteration: int = 0, enabled: bool = True, stream=None):
-        self.total, self.start_iteration = total, start_iteration
-        self.enabled = enabled
-        self.stream = stream if stream is not None else sys.stderr
-        self.tty = getattr(self.stream, "isatty", lambda: False)()
-        self.t0 = time.perf_counter()
+        from veloce_mj.cli.progress import Progress
+
+        self.total = total
+        self.progress = Progress(
+            "tune",
+            total,
+            " iterations",
+            enabled,
+            stream,
+            every_percent=100.0 / max(total, 1),
+            initial=start_iteration,
+        )
 
     def __call__(self, iteration: int, best: float) -> None:
-        if not self.enabled:
-            return
-        elapsed = time.perf_counter() - self.t0
-        done = iteration - self.start_iteration
-        left = self.total - iteration
-        eta = elapsed / done * left if done > 0 else math.nan
-        width = 25
-        fill = int(width * iteration / self.total) if self.total else width
-        bar = "#" * fill + "-" * (width - fill)
-        line = (
-            f"tune [{bar}] iteration {iteration}/{self.total}  best J = {best:.9g}  "
-            f"{elapsed:.0f} s elapsed, ~{eta:.0f} s left"
-        )
-        if self.tty:
-            end = "\n" if iteration >= self.total else ""
-            print(f"\r{line}", end=end, file=self.stream, flush=True)
-        else:
-            print(line, file=self.stream, flush=True)
+        self.progress.update(iteration, f"iteration {iteration}/{self.total}, best J = {best:.9g}")
 
 
 def parse_overrides(items) -> dict:

@@ -294,101 +294,22 @@ def parse_bounds(text: str) -> list[tuple[float, float]]:
 # --------------------------------------------------------------------------- tuned scenario
 
 
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if not math.isfinite(v):
-            return {math.inf: "inf", -math.inf: "-inf"}.get(v, "nan")
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, Mapping):
-        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise ParameterError(f"cannot write {type(v).__name__} {v!r} to TOML")
-
-
-def _toml_key(k: str) -> str:
-    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else json.dumps(k)
+def _drop_none(d):
+    if isinstance(d, Mapping):
+        return {k: _drop_none(v) for k, v in d.items() if v is not None}
+    if isinstance(d, list | tuple):
+        return [_drop_none(v) for v in d]
+    return d
 
 
 def dump_toml(data: Mapping[str, Any]) -> str:
-    """Minimal TOML writer for scenario data (scalars, lists, nested tables)."""
-    lines: list[str] = []
+    """TOML text of scenario data (``tomlkit``; ``None`` values are left out)."""
+    import tomlkit
 
-    def table(prefix: str, d: Mapping[str, Any]) -> None:
-        subs = [(k, v) for k, v in d.items() if isinstance(v, Mapping)]
-        for k, v in d.items():
-            if not isinstance(v, Mapping) and v is not None:
-                lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
-        for k, v in subs:
-            name = f"{prefix}.{_toml_key(k)}" if prefix else _toml_key(k)
-            lines.append("")
-            lines.append(f"[{name}]")
-            table(name, v)
-
-    table("", data)
-    return "\n".join(lines).lstrip("\n") + "\n"
-
-
-_HEADER = re.compile(r"^\s*\[\s*([^\[\]]+?)\s*\]\s*(#.*)?$")
-
-
-def _table_name(line: str) -> str | None:
-    m = _HEADER.match(line)
-    if not m or line.lstrip().startswith("[["):
-        return None
-    return ".".join(p.strip().strip('"').strip("'") for p in m.group(1).split("."))
-
-
-def _edit_text(text: str, new_name: str | None, params: Mapping[str, Any]) -> str:
-    """Text edit: rename and write ``params`` into [controller]; keeps comments/layout."""
-    lines = text.splitlines(keepends=True)
-    if lines and not lines[-1].endswith("\n"):
-        lines[-1] += "\n"
-    section = [None] * len(lines)  # dotted table name of each line ("" at the root)
-    current = ""
-    for i, line in enumerate(lines):
-        name = _table_name(line)
-        if name is not None:
-            current = name
-        section[i] = current
-    inline = "params = " + _toml_value(dict(params)) + "\n"
-    key_re = lambda k: re.compile(rf"^\s*{re.escape(k)}\s*=")  # noqa: E731
-    if "controller.params" in section:
-        idx = [i for i, s in enumerate(section) if s == "controller.params"]
-        for k, v in params.items():
-            hit = [i for i in idx if key_re(k).match(lines[i])]
-            if hit:
-                lines[hit[0]] = f"{k} = {_toml_value(v)}\n"
-            else:
-                last = max(
-                    i for i in idx if lines[i].strip() and not lines[i].lstrip().startswith("#")
-                )
-                lines.insert(last + 1, f"{k} = {_toml_value(v)}\n")
-                section.insert(last + 1, "controller.params")
-                idx = [i for i, s in enumerate(section) if s == "controller.params"]
-    elif "controller" in section:
-        idx = [i for i, s in enumerate(section) if s == "controller"]
-        hit = [i for i in idx if key_re("params").match(lines[i])]
-        if hit:
-            lines[hit[0]] = inline
-        else:
-            lines.insert(idx[0] + 1, inline)
-    else:
-        raise ValueError("no [controller] table")
-    if new_name is not None:
-        for i, line in enumerate(lines):
-            if section[i] != "":
-                break
-            if key_re("name").match(line):
-                lines[i] = f"name = {json.dumps(new_name)}\n"
-                break
-    return "".join(lines)
+    try:
+        return tomlkit.dumps(_drop_none(data))
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"cannot write to TOML: {exc}") from None
 
 
 def tuned_scenario_text(
@@ -396,10 +317,10 @@ def tuned_scenario_text(
 ) -> str:
     """The scenario text with ``controller.params`` updated by ``values``.
 
-    The original text is kept (comments, layout) and only the controller parameters and the
-    name (suffixed) change; the result is verified by parsing it again. A layout the text
-    edit cannot handle (e.g. the controller given as dotted keys) falls back to a
-    regenerated file (same content, comments lost).
+    The original document is edited with ``tomlkit`` (comments and layout kept), only the
+    controller parameters and the name (suffixed) change, and the result is verified by
+    parsing it again; should that check fail, the file is regenerated (same content,
+    comments lost).
 
     Args:
         text: the original scenario TOML.
@@ -407,25 +328,47 @@ def tuned_scenario_text(
         header: comment lines to put first ("# " is added to each).
         suffix: appended to the scenario name ("" keeps it).
     """
+    import tomlkit
+
     raw = tomllib.loads(text)
     expected = copy.deepcopy(raw)
     ctrl = expected.setdefault("controller", {})
     merged = dict(ctrl.get("params", {}))
-    merged.update(values)
+    merged.update({k: _plain(v) for k, v in values.items()})
     ctrl["params"] = merged
     new_name = None
     if suffix and isinstance(raw.get("name"), str):
         new_name = raw["name"] + suffix
         expected["name"] = new_name
     try:
-        out = _edit_text(text, new_name, merged)
+        doc = tomlkit.parse(text)
+        table = doc.get("controller")
+        if table is None:
+            table = doc["controller"] = tomlkit.table()
+        params = table.get("params")
+        if params is None:
+            params = table["params"] = tomlkit.inline_table()
+        for k, v in values.items():
+            params[k] = _plain(v)
+        if new_name is not None:
+            doc["name"] = new_name
+        out = tomlkit.dumps(doc)
         ok = tomllib.loads(out) == expected
-    except (ValueError, tomllib.TOMLDecodeError):
+    except (ValueError, TypeError, KeyError, tomllib.TOMLDecodeError):
         ok = False
     if not ok:
         out = dump_toml(expected)
     head = "".join(f"# {line}".rstrip() + "\n" for line in header.splitlines())
     return head + out
+
+
+def _plain(v):
+    """numpy scalars and arrays as Python numbers and lists (what TOML writers take)."""
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
 
 
 # --------------------------------------------------------------------------- CMA-ES

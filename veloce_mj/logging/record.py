@@ -12,7 +12,8 @@ Each message is one ``veloce.RecordBlock`` (protobuf, schema stored in the file 
 
 ``values`` holds ``rows x width`` doubles, row-major; column names are the
 :class:`~veloce_mj.simulation.SimulationResult` array names and ``signals/<name>`` for the
-controller's signals. Encoding is done here by hand (a packed repeated double is its raw
+controller's signals. The schema is built with protobuf's ``descriptor_pb2``; the blocks are
+encoded here by hand (a packed repeated double is its raw
 little-endian bytes), which costs microseconds per block; decoding uses the ``protobuf``
 runtime through ``mcap-protobuf-support`` (:mod:`veloce_mj.logging.reader`).
 """
@@ -26,10 +27,8 @@ from veloce_mj.logging.encode import key, varint
 SCHEMA_NAME = "veloce.RecordBlock"
 SIGNAL_PREFIX = "signals/"
 
-# protobuf wire types and descriptor enums (google/protobuf/descriptor.proto)
-_VARINT, _LEN = 0, 2
-_OPTIONAL, _REPEATED = 1, 3
-_DOUBLE, _UINT64, _STRING, _MESSAGE, _UINT32 = 1, 4, 9, 11, 13
+
+_VARINT, _LEN = 0, 2  # protobuf wire types of the hand-encoded blocks
 
 
 def _len_field(number: int, payload: bytes) -> bytes:
@@ -40,44 +39,33 @@ def _int_field(number: int, value: int) -> bytes:
     return key(number, _VARINT) + varint(value)
 
 
-def _field_descriptor(name: str, number: int, label: int, ftype: int, type_name: str = "") -> bytes:
-    out = _len_field(1, name.encode()) + _int_field(3, number) + _int_field(4, label)
-    out += _int_field(5, ftype)
-    if type_name:
-        out += _len_field(6, type_name.encode())
-    return out + _len_field(10, name.encode())  # json_name
-
-
-def _message_descriptor(name: str, fields: list[bytes]) -> bytes:
-    return _len_field(1, name.encode()) + b"".join(_len_field(2, f) for f in fields)
-
-
 def schema_data() -> bytes:
-    """The serialized ``FileDescriptorSet`` of ``veloce/record.proto``."""
-    column = _message_descriptor(
-        "Column",
-        [
-            _field_descriptor("name", 1, _OPTIONAL, _STRING),
-            _field_descriptor("width", 2, _OPTIONAL, _UINT32),
-            _field_descriptor("values", 3, _REPEATED, _DOUBLE),
+    """The serialized ``FileDescriptorSet`` of ``veloce/record.proto`` (``descriptor_pb2``)."""
+    from google.protobuf import descriptor_pb2 as dp
+
+    F = dp.FieldDescriptorProto
+    fdp = dp.FileDescriptorProto(name="veloce/record.proto", package="veloce", syntax="proto3")
+    messages = {
+        "Column": [
+            ("name", 1, F.LABEL_OPTIONAL, F.TYPE_STRING, ""),
+            ("width", 2, F.LABEL_OPTIONAL, F.TYPE_UINT32, ""),
+            ("values", 3, F.LABEL_REPEATED, F.TYPE_DOUBLE, ""),
         ],
-    )
-    block = _message_descriptor(
-        "RecordBlock",
-        [
-            _field_descriptor("first_row", 1, _OPTIONAL, _UINT64),
-            _field_descriptor("rows", 2, _OPTIONAL, _UINT32),
-            _field_descriptor("columns", 3, _REPEATED, _MESSAGE, ".veloce.Column"),
+        "RecordBlock": [
+            ("first_row", 1, F.LABEL_OPTIONAL, F.TYPE_UINT64, ""),
+            ("rows", 2, F.LABEL_OPTIONAL, F.TYPE_UINT32, ""),
+            ("columns", 3, F.LABEL_REPEATED, F.TYPE_MESSAGE, ".veloce.Column"),
         ],
-    )
-    fdp = (
-        _len_field(1, b"veloce/record.proto")
-        + _len_field(2, b"veloce")
-        + _len_field(4, column)
-        + _len_field(4, block)
-        + _len_field(12, b"proto3")
-    )
-    return _len_field(1, fdp)
+    }
+    for name, fields in messages.items():
+        message = fdp.message_type.add(name=name)
+        for fname, number, label, ftype, type_name in fields:
+            field = message.field.add(
+                name=fname, number=number, label=label, type=ftype, json_name=fname
+            )
+            if type_name:
+                field.type_name = type_name
+    return dp.FileDescriptorSet(file=[fdp]).SerializeToString()
 
 
 def columns_of(result, n: int) -> dict[str, np.ndarray]:

@@ -50,7 +50,6 @@ def bench_logging(
         ``write_runs_s``, ``compiled`` (whether the engine's compiled path ran).
     """
     import veloce_mj_controllers  # noqa: F401  registers the shipped controllers
-
     from veloce_mj import scenario as sc
     from veloce_mj.logging import read, write_mcap
     from veloce_mj.logging.writer import record_period, resolve_log_every

@@ -75,17 +75,17 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from veloce_mj_controllers.discrete import RationalFilter, check_rational, first_order_zoh, zoh_foh
-from veloce_mj_controllers.mrac_pd import check_order, fractional_integrator, fractional_mode_values
-from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
-from veloce_mj_controllers.projection import ProjectionSet, clip_to_set, inner, project_rate
-from veloce_mj_controllers.validation import positive
 
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import FractionalError, ParameterError
-from veloce_mj.fractional.kernels import modal_output, step_loops
-from veloce_mj.kernel import kernel
+from veloce_mj.fractional.kernels import step_loops
+from veloce_mj.kernel import blas_dot, kernel
 from veloce_mj.layout import Field, Layout, scalar, vector
+from veloce_mj_controllers.discrete import RationalFilter, check_rational, first_order_zoh, zoh_foh
+from veloce_mj_controllers.mrac_pd import check_order, fractional_integrator, fractional_mode_values
+from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
+from veloce_mj_controllers.projection import ProjectionSet, clip_to_set, project_rate
+from veloce_mj_controllers.validation import positive
 
 _NORMS = ("truncated", "instantaneous")
 
@@ -274,6 +274,7 @@ class L1FeedForward(Controller):
             vector("predictor", "rad/s", doc="predictor state r_hat"),
             vector("r_prev", "rad/s", doc="r at the previous tick"),
             Field("estimates", (2, 4), doc="[theta_hat; sigma_hat]"),
+            vector("fa_out", "", 8, "scratch: FO adaptation output", "complex"),
             vector("eta", "N m", doc="eta_hat = theta_hat ||r_t|| + sigma_hat"),
             vector("tau_ad", "N m", doc="Gamma_ad held over the sample"),
             scalar("started", "1", "0 before the first tick"),
@@ -394,8 +395,9 @@ def l1_core_step(r, p, s, sig):
     est = s.estimates
     adapt_modes = p.fa_ad.shape[0]
     if adapt_modes:  # estimates at t_k = FO-integrator output from past inputs, in Omega_1
+        blas_dot(s.fa_x, p.fa_c, s.fa_out)  # BLAS, as the landed reference (bit for bit)
         for c in range(8):
-            est[c // 4, c % 4] = modal_output(s.fa_x, p.fa_c, c)
+            est[c // 4, c % 4] = s.fa_out[c].real
         clip_to_set(est[0], p.theta_set)
         clip_to_set(est[1], p.sigma_set)
     for j in range(4):
@@ -436,13 +438,9 @@ def low_pass_step(eta, out, p, s):
     then the state advanced with eta_hat held (first-order, rational or FO C(s))."""
     n = p.rf_g0.shape[0]
     if n > 0:  # rational, controllable canonical form: y = x c, x <- x Phi^T + eta g0
+        blas_dot(s.rf_x, p.rf_c, out)  # BLAS, as RationalFilter.step
+        blas_dot(s.rf_x, p.rf_phi_t, s.rf_tmp)
         for ch in range(4):
-            out[ch] = inner(s.rf_x[ch], p.rf_c)
-            for i in range(n):
-                acc = 0.0
-                for m in range(n):
-                    acc += s.rf_x[ch, m] * p.rf_phi_t[m, i]
-                s.rf_tmp[ch, i] = acc
             for i in range(n):
                 s.rf_x[ch, i] = eta[ch] * p.rf_g0[i] + s.rf_tmp[ch, i]
     elif p.ff_ad.shape[0] > 0:  # fractional (Charef), exact modal ZOH

@@ -58,13 +58,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from veloce_mj_controllers.discrete import zoh_foh
-from veloce_mj_controllers.validation import gain_vector, positive
 
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import FractionalError, ParameterError
 from veloce_mj.fractional.kernels import step_loops
 from veloce_mj.layout import Field, Layout, scalar, vector
+from veloce_mj_controllers.discrete import zoh_foh
+from veloce_mj_controllers.validation import gain_vector, positive
 
 #: Chosen from the epsilon sweep (benchmarks/sweep_mrac_epsilon.py, notes/issue6.md).
 DEFAULT_EPSILON = 1e-4

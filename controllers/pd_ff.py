@@ -14,11 +14,11 @@ stepping loop.
 from __future__ import annotations
 
 import numpy as np
-from veloce_mj_controllers.validation import gain_vector
 
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import ParameterError
 from veloce_mj.layout import Layout, vector
+from veloce_mj_controllers.validation import gain_vector
 
 
 def desired_and_feedforward(context: ControlContext, use_ff: bool) -> dict[str, np.ndarray]:

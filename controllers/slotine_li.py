@@ -49,12 +49,12 @@ References
 from __future__ import annotations
 
 import numpy as np
-from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
-from veloce_mj_controllers.validation import gain_vector, nonnegative_vector
 
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import ParameterError
 from veloce_mj.layout import Layout, scalar, vector
+from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
+from veloce_mj_controllers.validation import gain_vector, nonnegative_vector
 
 
 @register("slotine_li")

@@ -11,8 +11,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
-import veloce_mj_controllers  # noqa: F401
 
+import veloce_mj_controllers  # noqa: F401
 from veloce_mj import scenario as sc
 from veloce_mj.kernel import HAVE_NUMBA
 from veloce_mj.simulation import simulate

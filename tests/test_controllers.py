@@ -10,15 +10,15 @@ import math
 
 import numpy as np
 import pytest
-import veloce_mj_controllers  # noqa: F401  (registration)
-from veloce_mj_controllers.l1_ff import L1FeedForward
-from veloce_mj_controllers.mrac_pd import MracPD
-from veloce_mj_controllers.projection import ProjectionSet, proj
 
+import veloce_mj_controllers  # noqa: F401  (registration)
 from veloce_mj import controller as ctl
 from veloce_mj import report, scenario, simulation
 from veloce_mj.errors import ParameterError, ScenarioError
 from veloce_mj.trajectory import Trajectory
+from veloce_mj_controllers.l1_ff import L1FeedForward
+from veloce_mj_controllers.mrac_pd import MracPD
+from veloce_mj_controllers.projection import ProjectionSet, proj
 
 SCEN = report.scenario_dir()
 

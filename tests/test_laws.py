@@ -16,16 +16,16 @@ import math
 
 import numpy as np
 import pytest
-import veloce_mj_controllers  # noqa: F401  (registration)
 from scipy import signal, special
 from scipy.integrate import solve_ivp
+
+import veloce_mj_controllers  # noqa: F401  (registration)
+from veloce_mj.controller import ControlContext
+from veloce_mj.trajectory import Trajectory
 from veloce_mj_controllers.l1_ff import L1FeedForward
 from veloce_mj_controllers.mrac_pd import MracPD
 from veloce_mj_controllers.pd_ff import PDFeedForward
 from veloce_mj_controllers.slotine_li import SlotineLi
-
-from veloce_mj.controller import ControlContext
-from veloce_mj.trajectory import Trajectory
 
 
 def context(n: int, dt: float, seed: int = 0, amplitude: float = 0.1) -> ControlContext:

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import veloce_mj_controllers  # noqa: F401
 
+import veloce_mj_controllers  # noqa: F401
 from veloce_mj import scenario as sc
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import ControllerDefinitionError

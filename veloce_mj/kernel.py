@@ -34,7 +34,9 @@ import types
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["HAVE_NUMBA", "cache_dir", "compiled", "is_kernel", "kernel", "specialize"]
+import numpy as np
+
+__all__ = ["HAVE_NUMBA", "blas_dot", "cache_dir", "compiled", "is_kernel", "kernel", "specialize"]
 
 
 def cache_dir() -> Path:
@@ -77,10 +79,28 @@ _numba = _configure_numba()
 HAVE_NUMBA = _numba is not None
 
 
-def kernel(func: Callable) -> Callable:
-    """Mark ``func`` as a kernel (returned unchanged: calling it runs the reference)."""
-    func.__veloce_kernel__ = True
-    return func
+def kernel(func: Callable | None = None, *, nrt: bool = False):
+    """Mark ``func`` as a kernel (returned unchanged: calling it runs the reference).
+
+    ``@kernel(nrt=True)`` marks a kernel that needs numba's runtime (a numpy function that
+    numba implements with allocation paths, e.g. ``np.dot`` on BLAS): it is compiled with
+    NRT and never inlined, so that its callers keep compiling without NRT.
+    """
+
+    def mark(f: Callable) -> Callable:
+        f.__veloce_kernel__ = True
+        f.__veloce_nrt__ = nrt
+        return f
+
+    return mark if func is None else mark(func)
+
+
+@kernel(nrt=True)
+def blas_dot(a, b, out):
+    """``out = a @ b`` through BLAS (``np.dot``): numpy's interpreted, scipy's compiled, the
+    same routine (gemv/gemm), so both paths round alike. For the laws that reproduce a
+    BLAS product bit for bit."""
+    np.dot(a, b, out)
 
 
 def is_kernel(obj) -> bool:
@@ -109,7 +129,7 @@ def _kernel_callees(func) -> dict[str, Callable]:
 
 #: Mixed into every digest: change it when the way kernels are compiled changes (options,
 #: inlining), so that no cache entry built the old way is reused.
-_SCHEME = "callees inline=always; no NRT; v3"
+_SCHEME = "callees inline=always; no NRT unless marked; v4"
 
 
 def _digest(func, bindings: dict, seen: set | None = None) -> str:
@@ -181,7 +201,8 @@ def compiled(func: Callable, *, inline: bool = False, **bindings) -> Callable:
     copy.__qualname__ = f"{func.__qualname__.replace('.', '_')}{tag}__{_digest(func, bindings)}"
     copy.__module__ = func.__module__
     copy.__doc__ = func.__doc__
-    options = {"nogil": True, "inline": "always" if inline else "never", "_nrt": False}
+    nrt = getattr(func, "__veloce_nrt__", False)
+    options = {"nogil": True, "inline": "always" if inline and not nrt else "never", "_nrt": nrt}
     try:
         dispatcher = _numba.njit(cache=True, **options)(copy)
     except RuntimeError:  # no file to key a cache on (python -c, exec): compile per process

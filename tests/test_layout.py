@@ -232,3 +232,45 @@ def test_non_numeric_parameter_values_are_refused():
         Sized({"m": 1, "c": "fast"}).reset(_context())
     with pytest.raises(ControllerDefinitionError, match=r"expects real numbers, got \[1j\]"):
         Sized({"m": 1, "c": [1j]}).reset(_context())
+
+
+def test_an_allocating_law_is_refused_through_the_cli_in_one_line(tmp_path):
+    """Laws are compiled without numba's runtime: np.zeros in a law is exit 2, one line,
+    naming the controller and saying why, and no output is left half-written."""
+    plugin = tmp_path / "alloc_law.py"
+    plugin.write_text(
+        textwrap.dedent("""
+        import numpy as np
+        from veloce_mj.controller import Controller, register
+        from veloce_mj.layout import Layout, vector
+
+        @register("alloc_pd")
+        class AllocPD(Controller):
+            layout = Layout(table=(vector("q_d", "rad"),))
+            def setup(self, context):
+                return {"q_d": context.trajectory.q}
+            @staticmethod
+            def law(k, t, q, q_dot, tau, p, s, tab, sig):
+                e = np.zeros(4)
+                for j in range(4):
+                    e[j] = tab.q_d[k, j] - q[j]
+                    tau[j] = 100.0 * e[j]
+        """)
+    )
+    scen = tmp_path / "alloc.toml"
+    scen.write_text(
+        'name = "a"\nduration = 0.1\n[controller]\nname = "alloc_pd"\n'
+        '[trajectory]\nname = "appendix6"\n'
+    )
+    out = _cli(
+        ["run", str(scen), "--out", str(tmp_path / "r"), "--quiet"],
+        {"VELOCE_PLUGINS": str(plugin)},
+        tmp_path,
+    )
+    lines = out.stderr.strip().splitlines()
+    if not __import__("veloce_mj.kernel", fromlist=["x"]).HAVE_NUMBA:
+        assert out.returncode == 0  # interpreted, the law runs
+        return
+    assert out.returncode == 2 and len(lines) == 1, out.stderr
+    assert "'alloc_pd': its law does not compile" in lines[0] and "allocates" in lines[0]
+    assert not (tmp_path / "r" / "run.mcap").exists()

@@ -273,7 +273,7 @@ def compile_or_explain(function, args, controller) -> None:
         name = getattr(controller, "name", "") or type(controller).__name__
         if "Untyped global name" in reason or "is not defined" in reason:
             reason += "; mark helper functions with @veloce_mj.kernel.kernel"
-        if "NRT" in reason:
+        if "NRT" in reason or "No implementation of function" in reason:
             reason += "; a law allocates nothing: declare the array in its layout instead"
         raise ControllerDefinitionError(
             f"controller '{name}': its law does not compile ({reason}); see "

@@ -138,9 +138,12 @@ def run_command(args) -> int:
         )
     except Exception as exc:
         partial = getattr(exc, "result", None)
-        if partial is not None:
-            write_outputs(partial, out, plots=False, mcap=mcap, model_path=args.model)
-            print(f"partial outputs kept in {out}", file=sys.stderr)
+        if partial is not None and len(partial.t) >= 2:  # something to keep
+            try:
+                write_outputs(partial, out, plots=False, mcap=mcap, model_path=args.model)
+                print(f"partial outputs kept in {out}", file=sys.stderr)
+            except Exception as write_exc:  # the run's own error is the one to report
+                print(f"veloce: partial outputs could not be written: {write_exc}", file=sys.stderr)
         raise
     finally:
         if observer is not None:

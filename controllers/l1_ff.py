@@ -1,7 +1,7 @@
 r"""L1 adaptive controller with model-based feed-forward (thesis chapter 6, eqs 6.2-6.14).
 
 Per joint (all matrices of Table 6.1 are diagonal, so the joints decouple except through the
-norm ``||r_t||``):
+norm ``||r_t||``)::
 
     filtered error (6.2)   r = (q_dot - q_dot_d) + Lambda (q - q_d)
     control law (6.3)      Gamma = Gamma_m + Gamma_ad + Gamma_FF,   Gamma_m = A_m r

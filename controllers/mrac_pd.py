@@ -1,6 +1,6 @@
 r"""MRAC with a PD component (thesis chapter 5, eqs 5.1-5.7; normalized MIT rule, eqs 3.20-3.23).
 
-Per joint i (the four joints are treated as independent second-order systems, section 5.3):
+Per joint i (the four joints are treated as independent second-order systems, section 5.3)::
 
     reference model (5.2)   q_m'' = -a1m q_m' - a2m q_m + b_m q_c,   q_c = q_d
                             a1m = 2 delta omega_0,  a2m = b_m = omega_0^2   (unit DC gain, G_m(s))

@@ -1,7 +1,8 @@
 r"""Slotine-Li adaptive control, decentralized per joint, with model-based feed-forward.
 
 Not in the thesis: a standard baseline of the adaptive-control literature for manipulators
-(Slotine and Li 1987), written by following ``docs/controllers.md`` as its worked example.
+(Slotine and Li 1987 [1]_, [2]_), written by following ``docs/controllers.md`` as its worked
+example.
 
 Per actuated joint i (e = q - q_d, the joints treated as decoupled, as the thesis' MRAC-PD and
 L1-FF do; the coupling of the closed chain acts as a disturbance the adaptation absorbs)::

@@ -4,7 +4,7 @@ Run ``python -m veloce_mj.model_builder`` to regenerate the shipped file;
 ``tests/test_model.py`` fails if the committed file differs from what this module writes.
 
 Structure (one root body ``base`` under ``<worldbody>``, because Pinocchio 4.1 reads only the
-first child of the worldbody; engine notes):
+first child of the worldbody; engine notes)::
 
     base (fixed)
       rear_arm{i}    hinge q{i} about -v_i at A_i: q = 0 horizontal and radial, q > 0 lifts

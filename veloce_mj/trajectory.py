@@ -1,6 +1,6 @@
 """Point-to-point quintic trajectories in Cartesian space, mapped to joint space.
 
-Each move from point X_k to X_{k+1} takes the period T (thesis section 2.9):
+Each move from point X_k to X_{k+1} takes the period T (thesis section 2.9)::
 
     X_d(t)      = X_k + (X_{k+1} - X_k) r(tau),      tau = (t - t_k) / T in [0, 1]
     X_dot_d(t)  = (X_{k+1} - X_k) r'(tau) / T        (eq. 2.24, corrected)

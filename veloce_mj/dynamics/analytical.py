@@ -16,13 +16,15 @@ so G = g J^T M_p e_z + Ml_Ga g cos q. M_p (4, 4) is in kg for the x, y, z, s ent
 
 Two variants (``variant=``):
 
-``"thesis"`` (as printed, for comparison):
+``"thesis"`` (as printed, for comparison)::
+
     M_p = diag(M_tot, M_tot, M_tot, I_tot / p)                  (2.21)
     M_tot = m_tp + m_s + 4 m_fa / 2,  I_tot = I_s
     Ml_Ga = m_ra r_g + m_fa l                                  (2.16)
     I_a = diag(I_a) with I_a from Table 2.1 (5.27e-3 kg m^2)
 
-``"corrected"`` (default; each correction is from ``seed-errata.md`` and marked in the code):
+``"corrected"`` (default; each correction is in ``docs/errata.md`` and marked in the code)::
+
     M_p = [[M_tot, 0, 0, 0],
            [0, M_tot, 0, 0],
            [0, 0, M_tot, M_up],

@@ -95,7 +95,7 @@ split_error_db``. For ``xi = 1`` the quadratic's double root cancels against the
 ``(1 + s/omega_n)`` zero.
 
 Accuracy (tested for beta in {0.25, 0.5, 0.55, 0.75, 0.8})
----------------------------------------------------------
+----------------------------------------------------------
 * Magnitude within ``y`` dB of :meth:`exact_response` over ``band`` (the integrator from
   ``omega_min``, the systems from DC, both up to ``omega_max / 10``), for y in {0.5, 1, 2} dB
   and any ``omega_max`` (the second-order system: within ``y + split_error_db``). At
@@ -281,8 +281,8 @@ class CharefFirstOrder(ZPKApproximation):
 class CharefSecondOrder(ZPKApproximation):
     """Charef approximation of ``1 / ((s/omega_n)^2 + 2 xi s/omega_n + 1)^beta`` (eq 4.12).
 
-    Attributes (besides the base class'):
-        omega_n: natural frequency, rad/s.
+    Attributes:
+        omega_n: natural frequency, rad/s (besides the base class' attributes).
         xi: damping ratio (> 0).
         y_db: design error y, dB.
         eta: order of the fractional factor (1 - 2 beta, 2 beta - 1, or 0 at beta = 0.5).

@@ -1,6 +1,7 @@
 """Reproducible studies behind the thesis' chapter-4 figures and the step-response check.
 
-No plotting here (see :mod:`.plots`): each function returns the data a figure or a test needs.
+No plotting here (see :mod:`veloce_mj.fractional.plots`): each function returns the data a
+figure or a test needs.
 
 Bode cases (thesis Table 4.1, Figs 4.2-4.4, Fig 6.8). Where the thesis is silent the values are
 assumptions, listed here and in notes/issue4.md:

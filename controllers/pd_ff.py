@@ -13,7 +13,7 @@ stepping loop.
 
 from __future__ import annotations
 
-import numpy as np
+from typing import Any
 
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import ParameterError
@@ -21,7 +21,7 @@ from veloce_mj.layout import Layout, vector
 from veloce_mj_controllers.validation import gain_vector
 
 
-def desired_and_feedforward(context: ControlContext, use_ff: bool) -> dict[str, np.ndarray]:
+def desired_and_feedforward(context: ControlContext, use_ff: bool) -> dict[str, Any]:
     """Table columns ``q_d``, ``q_dot_d`` and ``ff`` (Gamma_FF) per control tick, (n, 4) each;
     zeros for Gamma_FF when the feed-forward is off or absent."""
     traj = context.trajectory

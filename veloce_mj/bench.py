@@ -32,6 +32,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -151,7 +152,7 @@ def peak_memory_mb(
     Read from ``VmHWM`` in /proc (the high-water mark of this process image): ``ru_maxrss``
     would be wrong here, Linux carries it over from the parent across fork and exec.
     """
-    over = {"duration": 1.0} if quick else {}
+    over: dict[str, Any] = {"duration": 1.0} if quick else {}
     if controller:
         over["controller.name"] = controller
     code = (
@@ -177,6 +178,8 @@ def _bench_module(name: str):
     if not file.is_file():
         return None
     spec = importlib.util.spec_from_file_location(f"_veloce_bench_{name}", file)
+    if spec is None or spec.loader is None:
+        return None
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
@@ -223,7 +226,7 @@ def bench_cases(quick: bool) -> list[tuple]:
     from veloce_mj import scenario as sc
 
     ctl.load_plugins()
-    cases = [(sc.load(p), p, None, None) for p in scenario_files(quick)]
+    cases: list[tuple] = [(sc.load(p), p, None, None) for p in scenario_files(quick)]
     base = SCENARIO_DIR / "pd_ff.toml"
     if GUIDE_EXAMPLE.is_file() and base.is_file():
         ctl.load_plugin(str(GUIDE_EXAMPLE))

@@ -109,6 +109,10 @@ class Controller:
             len(context.trajectory.t),
             self.name or type(self).__name__,
         )
+        self.p: Any
+        self.s: Any
+        self.tab: Any
+        self.sig: Any
         self.p, self.s, self.tab, self.sig = (
             built[g] for g in ("params", "state", "table", "signals")
         )
@@ -232,6 +236,8 @@ def load_plugin(entry: str) -> None:
         if name in sys.modules and getattr(sys.modules[name], "__file__", None) == path:
             return
         spec = importlib.util.spec_from_file_location(name, path)
+        if spec is None or spec.loader is None:
+            raise ControllerDefinitionError(f"{PLUGINS_VARIABLE}: cannot import {entry!r}")
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module
         try:

@@ -88,8 +88,8 @@ def kernel(func: Callable | None = None, *, nrt: bool = False):
     """
 
     def mark(f: Callable) -> Callable:
-        f.__veloce_kernel__ = True
-        f.__veloce_nrt__ = nrt
+        setattr(f, "__veloce_kernel__", True)  # noqa: B010
+        setattr(f, "__veloce_nrt__", nrt)  # noqa: B010
         return f
 
     return mark if func is None else mark(func)

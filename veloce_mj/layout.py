@@ -177,13 +177,14 @@ class Layout:
         if cached is not None:
             return cached
         module = sys.modules[owner.__module__]
-        out = {}
+        out: dict[str, type] = {}
         for group in GROUPS:
             tname = f"{owner.__name__}_{group}"
-            T = namedtuple(tname, [f.name for f in getattr(self, group)], module=owner.__module__)
+            names = [f.name for f in getattr(self, group)]
+            T = namedtuple(tname, names, module=owner.__module__)  # type: ignore[misc]
             setattr(module, tname, T)
             out[group] = T
-        owner._layout_types = out
+        setattr(owner, "_layout_types", out)  # noqa: B010 - a class attribute set at run time
         return out
 
     def build(
@@ -197,9 +198,16 @@ class Layout:
                 fixed, a shape or dtype that disagrees with the declaration.
         """
         names = {f.name for _, f in self.fields()}
-        sizes = {k: int(v) for k, v in values.items() if k not in names}
         size_names = {d for _, f in self.fields() for d in f.shape if isinstance(d, str)}
-        unknown = sorted(set(sizes) - size_names)
+        unknown = sorted(k for k in values if k not in names and k not in size_names)
+        if not unknown:
+            for k in size_names & set(values):
+                v = values[k]
+                if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
+                    raise ControllerDefinitionError(
+                        f"controller '{controller}': size {k!r} must be an integer >= 0, got {v!r}"
+                    )
+        sizes = {k: int(values[k]) for k in size_names & set(values)}  # type: ignore[call-overload]
         if unknown:
             raise ControllerDefinitionError(
                 f"controller '{controller}': setup gave "

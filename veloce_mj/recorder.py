@@ -12,6 +12,7 @@ torque_cmd N m (applied after saturation, and commanded); loop_gap m; payload kg
 from __future__ import annotations
 
 from collections import namedtuple
+from typing import Any
 
 import numpy as np
 
@@ -33,10 +34,10 @@ RECORD_LAYOUT = (
 _SCALAR_COLUMNS = ("t", "loop_gap", "payload")
 
 #: First column of every engine entry, and of the signals (``signals``).
-RecordColumns = namedtuple("RecordColumns", [n for n, _ in RECORD_LAYOUT] + ["signals"])
+RecordColumns: Any = namedtuple("RecordColumns", [n for n, _ in RECORD_LAYOUT] + ["signals"])  # type: ignore[misc]
 
 
-def record_columns() -> RecordColumns:
+def record_columns() -> Any:
     starts = np.cumsum([0] + [w for _, w in RECORD_LAYOUT])
     return RecordColumns(*(int(c) for c in starts))
 

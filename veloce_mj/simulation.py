@@ -126,8 +126,10 @@ class SimulationResult:
         """Tracking metrics (``veloce_mj.metrics``) plus run facts, units in the names."""
         from veloce_mj import metrics
 
-        out = metrics.tracking_metrics(
-            self.t, self.q, self.q_d, self.X, self.X_d, self.torque, window=window
+        out: dict[str, Any] = dict(
+            metrics.tracking_metrics(
+                self.t, self.q, self.q_d, self.X, self.X_d, self.torque, window=window
+            )
         )
         out["saturation_time_s"] = metrics.saturation_time(
             self.t, self.torque_cmd, self.torque_limit
@@ -337,7 +339,7 @@ def _simulate(scenario, model_path, progress, controller, observer) -> Simulatio
     except KeyboardInterrupt:
         status, message, stop_time = "interrupted", "interrupted by the user (Ctrl-C)", d.time
     except Exception as exc:
-        exc.result = _result(
+        exc.result = _result(  # type: ignore[attr-defined]
             scenario,
             recorder,
             "error",

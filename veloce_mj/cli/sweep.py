@@ -12,6 +12,8 @@ runs are rows of the table, with their status and message: robustness data, not 
 
 from __future__ import annotations
 
+from typing import Any
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -51,7 +53,7 @@ class RunProgress:
     def __init__(self, enabled: bool = True, stream=None):
         self.enabled, self.stream = enabled, stream
         self.failed = 0
-        self.progress = None
+        self.progress: Any = None
 
     def __call__(self, done: int, total: int, row: dict) -> None:
         from veloce_mj.cli.progress import Progress

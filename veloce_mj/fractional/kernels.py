@@ -124,5 +124,5 @@ if HAVE_NUMBA:
     #: numba-compiled :func:`run_loops`.
     run_kernel = compiled(run_loops)
 else:  # pragma: no cover - exercised in a subprocess test
-    step_kernel = None
-    run_kernel = None
+    step_kernel = None  # type: ignore[assignment]
+    run_kernel = None  # type: ignore[assignment]

@@ -1,5 +1,7 @@
 """Simulation engine: tracking, determinism, callback hygiene, divergence, payload, sensors."""
 
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
@@ -138,3 +140,26 @@ def test_control_period_below_physics_step_rejected():
 
     with pytest.raises(ScenarioError, match="multiple of the physics timestep"):
         simulate(make(duration=0.1, **{"simulation.control_period": 2e-4}), controller=PD())
+
+
+def test_torque_limit_above_the_mjcf_range_is_applied_and_reported():
+    """issue 17 item 3: a limit above the MJCF's 127 N m ctrlrange is what MuJoCo applies
+    (the run's model follows the limit) and what the metrics report, saturation included."""
+    import mujoco
+
+    from veloce_mj.model import VeloceModel
+    from veloce_mj.plant import PlantOptions, apply_model_effects
+
+    vm = VeloceModel()
+    apply_model_effects(vm.mj, vm.ids, PlantOptions(torque_limit=1e4))
+    assert np.all(vm.mj.actuator_ctrlrange[vm.ids.actuators] == [-1e4, 1e4])
+    d = vm.make_data()
+    d.ctrl[vm.ids.actuators] = 5e3
+    mujoco.mj_forward(vm.mj, d)
+    np.testing.assert_allclose(d.actuator_force[vm.ids.actuators], 5e3)  # not clamped to 127
+    s = sc.load(Path(__file__).resolve().parent.parent / "scenarios/pd_ff.toml").with_overrides(
+        {"duration": 0.05, "plant.torque_limit": 300.0, "controller.params": {"kp": 1e9, "kd": 1e7}}
+    )
+    r = simulate(s)
+    assert np.abs(r.torque).max() == pytest.approx(300.0)  # saturated at the limit, applied
+    assert r.metrics()["saturation_time_s"] > 0

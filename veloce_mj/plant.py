@@ -55,9 +55,18 @@ class PlantOptions:
 
 
 def apply_model_effects(model, ids, options: PlantOptions) -> None:
-    """Write friction and mass scaling into a (run-private) ``MjModel``."""
+    """Write friction, mass scaling and the actuator range into a (run-private) ``MjModel``.
+
+    The actuators' ``ctrlrange`` follows ``torque_limit`` (the MJCF's +-127 N m is the drive's
+    rating, the default limit): the engine saturates the command at the limit and writes it to
+    ``ctrl``, so with the range equal to the limit the recorded torque is the applied one
+    (a wider limit would otherwise be clamped by MuJoCo silently, and the metrics would
+    report torques that were never applied).
+    """
     import mujoco
 
+    model.actuator_ctrllimited[ids.actuators] = 1
+    model.actuator_ctrlrange[ids.actuators] = (-options.torque_limit, options.torque_limit)
     model.dof_damping[ids.dof_q] = options.viscous_friction
     model.dof_frictionloss[ids.dof_q] = options.dry_friction
     if options.mass_scale != 1.0:

@@ -85,13 +85,17 @@ from veloce_mj_controllers.discrete import RationalFilter, check_rational, first
 from veloce_mj_controllers.mrac_pd import check_order, fractional_integrator, fractional_mode_values
 from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
 from veloce_mj_controllers.projection import ProjectionSet, clip_to_set, project_rate
-from veloce_mj_controllers.validation import positive
+from veloce_mj_controllers.validation import numbers_only, positive
 
 _NORMS = ("truncated", "instantaneous")
 
 
 def _diag(value, name: str) -> np.ndarray:
     """A diagonal matrix parameter as its (4,) diagonal (scalar, 4 values or 4x4 diagonal)."""
+    if not numbers_only(value):
+        raise ParameterError(
+            f"{name} must be a number, 4 numbers or a 4x4 diagonal matrix, got {value!r}"
+        )
     try:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError):

@@ -64,7 +64,7 @@ from veloce_mj.errors import FractionalError, ParameterError
 from veloce_mj.fractional.kernels import step_loops
 from veloce_mj.layout import Field, Layout, scalar, vector
 from veloce_mj_controllers.discrete import zoh_foh
-from veloce_mj_controllers.validation import gain_vector, positive
+from veloce_mj_controllers.validation import gain_vector, numbers_only, positive, real_vector
 
 #: Chosen from the epsilon sweep (benchmarks/sweep_mrac_epsilon.py, notes/issue6.md).
 DEFAULT_EPSILON = 1e-4
@@ -172,21 +172,16 @@ class MracPD(Controller):
         self.gamma1 = gain_vector(gamma1, "gamma1")
         self.gamma2 = gain_vector(gamma2, "gamma2")
         self.omega0 = positive(omega0, "omega0 (reference model natural frequency)")
-        try:
-            self.delta = float(delta)
-        except (TypeError, ValueError):
-            raise ParameterError(f"delta must be a number, got {delta!r}") from None
+        if not numbers_only(delta) or isinstance(delta, list | tuple):
+            raise ParameterError(f"delta must be a number, got {delta!r}")
+        self.delta = float(delta)
         if not (math.isfinite(self.delta) and self.delta > 0):
             raise ParameterError(
                 f"delta must be > 0 for a Hurwitz reference model "
                 f"s^2 + 2 delta omega0 s + omega0^2, got {delta!r}"
             )
-        eps = (
-            np.broadcast_to(np.asarray(epsilon, dtype=float), (2,))
-            if np.ndim(epsilon)
-            else np.full(2, float(epsilon))
-        )
-        if eps.shape != (2,) or not np.all(np.isfinite(eps)) or np.any(eps <= 0):
+        eps = real_vector(epsilon, "epsilon (a number or a pair)", 2)
+        if np.any(eps <= 0):
             raise ParameterError(f"epsilon must be > 0 (a number or a pair), got {epsilon!r}")
         self.epsilon = eps.copy()
         self.command_gain = gain_vector(command_gain, "command_gain")
@@ -196,13 +191,8 @@ class MracPD(Controller):
         self.omega_max = positive(omega_max, "omega_max")
         self._approx = fractional_integrator(self.order, self.y_db, self.omega_min, self.omega_max)
         self.theta0 = np.concatenate(
-            [
-                np.broadcast_to(np.asarray(theta1_0, float), (4,)),
-                np.broadcast_to(np.asarray(theta2_0, float), (4,)),
-            ]
+            [real_vector(theta1_0, "theta1_0"), real_vector(theta2_0, "theta2_0")]
         )
-        if not np.all(np.isfinite(self.theta0)):
-            raise ParameterError("theta1_0/theta2_0 must be finite")
 
     # ------------------------------------------------------------------ layout
     layout = Layout(

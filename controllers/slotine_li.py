@@ -55,7 +55,7 @@ from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import ParameterError
 from veloce_mj.layout import Layout, scalar, vector
 from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
-from veloce_mj_controllers.validation import gain_vector, nonnegative_vector
+from veloce_mj_controllers.validation import gain_vector, nonnegative_vector, real_vector
 
 
 @register("slotine_li")
@@ -105,9 +105,7 @@ class SlotineLi(Controller):
         self.lam = gain_vector(lam, "lam")
         self.kd = gain_vector(kd, "kd")
         self.gamma = nonnegative_vector(gamma, "gamma", 3)
-        self.a0 = np.asarray(a0, dtype=float)
-        if self.a0.shape != (3,) or not np.all(np.isfinite(self.a0)):
-            raise ParameterError(f"a0 must be 3 finite numbers [J, b, g], got {a0!r}")
+        self.a0 = real_vector(a0, "a0 [J, b, g]", 3)
         if not isinstance(feedforward, bool):
             raise ParameterError(f"feedforward must be true or false, got {feedforward!r}")
         self.use_ff = feedforward

@@ -9,8 +9,33 @@ import numpy as np
 from veloce_mj.errors import ParameterError
 
 
+def numbers_only(value) -> bool:
+    """True for a real number or a (nested) list of them: no strings, no booleans (TOML's
+    "600" and true are not gains)."""
+    if isinstance(value, list | tuple | np.ndarray):
+        return all(numbers_only(v) for v in np.asarray(value, dtype=object).ravel())
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(
+        value, bool | np.bool_
+    )
+
+
+def real_vector(value, name: str, n: int = 4) -> np.ndarray:
+    """A (n,) array from a scalar or n real numbers, each finite."""
+    if not numbers_only(value):
+        raise ParameterError(f"{name} must be a number or {n} numbers, got {value!r}")
+    try:
+        v = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a number or {n} numbers, got {value!r}") from None
+    if not np.all(np.isfinite(v)):
+        raise ParameterError(f"{name} must be finite, got {value!r}")
+    return v
+
+
 def nonnegative_vector(value, name: str, n: int = 4) -> np.ndarray:
     """A (n,) array from a scalar or n values; each finite and >= 0."""
+    if not numbers_only(value):
+        raise ParameterError(f"{name} must be a number or {n} numbers, got {value!r}")
     try:
         g = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
     except (TypeError, ValueError):
@@ -27,6 +52,8 @@ def gain_vector(value, name: str) -> np.ndarray:
 
 def positive(value, name: str) -> float:
     """A finite scalar > 0."""
+    if not numbers_only(value) or isinstance(value, list | tuple | np.ndarray):
+        raise ParameterError(f"{name} must be a number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):

@@ -340,3 +340,28 @@ def test_every_thesis_scenario_loads():
         # (its metrics still move with the physics step), see scenarios/README.md.
         expected = (1e-3, None) if n.startswith(("mrac", "single")) else (1e-4, 1e-4)
         assert (s["simulation"]["control_period"], s["simulation"]["timestep"]) == expected
+
+
+@pytest.mark.parametrize("name", ["pd_ff", "mrac_pd", "l1_ff", "slotine_li"])
+@pytest.mark.parametrize("value", ["600", True, [1.0, 2.0, 3.0], [[1.0, 2.0]], "abc", None])
+def test_gains_that_are_not_numbers_are_refused(name, value):
+    """issue 17 items 5-6: strings, booleans and wrong shapes are one ParameterError (exit 2
+    from the CLI), never a traceback nor a silently converted gain."""
+    key = {"pd_ff": "kp", "mrac_pd": "kp", "l1_ff": "lam", "slotine_li": "kd"}[name]
+    with pytest.raises(ParameterError, match=key):
+        ctl.create(name, {key: value})
+
+
+@pytest.mark.parametrize(
+    "params, match",
+    [
+        ({"epsilon": [1e-4, 1e-4, 1e-4]}, "epsilon"),
+        ({"epsilon": "1e-4"}, "epsilon"),
+        ({"delta": "0.7"}, "delta"),
+        ({"theta1_0": [0.0, 1.0]}, "theta1_0"),
+        ({"theta2_0": "x"}, "theta2_0"),
+    ],
+)
+def test_mrac_vector_parameters_are_validated(params, match):
+    with pytest.raises(ParameterError, match=match):
+        ctl.create("mrac_pd", params)

@@ -163,3 +163,41 @@ def test_torque_limit_above_the_mjcf_range_is_applied_and_reported():
     r = simulate(s)
     assert np.abs(r.torque).max() == pytest.approx(300.0)  # saturated at the limit, applied
     assert r.metrics()["saturation_time_s"] > 0
+
+
+@pytest.mark.parametrize(
+    "overrides, match",
+    [
+        ({"output.metrics_window": [20.0, 30.0]}, r"output.metrics_window: \[20, 30\] s lies"),
+        ({"output.plot_window": [-5.0, -1.0]}, r"output.plot_window"),
+        ({"simulation.record_every": 100000000}, r"simulation.record_every: 100000000 leaves"),
+        ({"duration": 1e5}, r"duration: 100000 s .* GiB, more than"),
+    ],
+    ids=[
+        "metrics_window_after_the_run",
+        "plot_window_before_it",
+        "record_every_huge",
+        "duration_beyond_memory",
+    ],
+)
+def test_settings_that_could_only_fail_after_the_run_are_refused_before_it(overrides, match):
+    """issue 17 item 4: refused before any simulation (the duration check before even the
+    trajectory is built), in well under a second."""
+    import time
+
+    from veloce_mj.errors import ScenarioError
+
+    s = sc.load(Path(__file__).resolve().parent.parent / "scenarios/pd_ff.toml")
+    t0 = time.perf_counter()
+    with pytest.raises(ScenarioError, match=match):
+        simulate(s.with_overrides(overrides))
+    assert time.perf_counter() - t0 < 5.0
+
+
+def test_payload_toggling_faster_than_the_control_period_is_refused():
+    """issue 17 item 4: toggle_period = 1e-7 s used to hang while building 1e8 events."""
+    from veloce_mj.errors import ScenarioError
+
+    s = sc.load(Path(__file__).resolve().parent.parent / "scenarios/pd_ff_payload.toml")
+    with pytest.raises(ScenarioError, match=r"plant.payload.toggle_period: expected 0"):
+        s.with_overrides({"plant.payload.toggle_period": 1e-7})

@@ -237,6 +237,13 @@ def validate(raw: Mapping[str, Any], src: str = "<scenario>") -> Scenario:
     if pay["schedule"] is not None and (pay["mass"] or pay["toggle_period"]):
         _fail(src, "plant.payload", "give either 'schedule' or 'mass'/'toggle_period'")
     sim = data["simulation"]
+    if 0 < pay["toggle_period"] < sim["control_period"]:
+        _fail(
+            src,
+            "plant.payload.toggle_period",
+            f"expected 0 (no toggling) or at least the control period "
+            f"({sim['control_period']:g} s), got {pay['toggle_period']:g} s",
+        )
     if sim["timestep"] is not None:
         ratio = sim["control_period"] / sim["timestep"]
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:

@@ -291,9 +291,11 @@ def _simulate(scenario, model_path, progress, controller, observer) -> Simulatio
             f"timestep {dt_phys:g} s, got {dt_c:g} s"
         )
     dt_c = n_sub * dt_phys
+    check_run_size(scenario, dt_c)
     plant = PlantOptions.from_scenario(scenario["plant"])
     apply_model_effects(m, vm.ids, plant)
     traj = build_trajectory(scenario, dt_c)
+    check_windows_and_records(scenario, traj)
     cname = scenario["controller"]["name"]
     if controller is None:
         controller = ctl.create(cname, scenario["controller"]["params"])
@@ -372,6 +374,69 @@ def _simulate(scenario, model_path, progress, controller, observer) -> Simulatio
     result.setup_time_s, result.loop_time_s = timing["setup"], timing["loop"]
     result.compiled = loop.compiled
     return result
+
+
+#: Memory a run holds per control tick, bytes (trajectory and its derivatives 25 doubles,
+#: feed-forward 4, sensor noise 8, controller table up to 16, engine buffers; the record is
+#: counted apart), with a margin for the trajectory's block-wise temporaries.
+BYTES_PER_TICK = 8 * (25 + 4 + 8 + 16) * 2
+
+
+def _available_memory() -> int | None:
+    """MemAvailable (bytes) from /proc/meminfo, or None where it cannot be read."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def check_run_size(scenario: Scenario, dt_c: float) -> None:
+    """Refuse, before any work, a run whose arrays would not fit in the available memory.
+
+    Raises:
+        ScenarioError: naming the duration, the estimate and what is available.
+    """
+    duration = scenario["duration"]
+    if duration is None:
+        return  # the trajectory's own length: short by construction
+    n_ticks = int(duration / dt_c) + 1
+    every = scenario["simulation"]["record_every"]
+    needed = n_ticks * BYTES_PER_TICK + (n_ticks // every + 1) * 8 * 120
+    available = _available_memory()
+    if available is not None and needed > 0.8 * available:
+        raise ScenarioError(
+            f"duration: {duration:g} s at a {dt_c:g} s control period needs about "
+            f"{needed / 2**30:.1f} GiB, more than the {available / 2**30:.1f} GiB available "
+            f"(shorten the run, or raise simulation.record_every and control_period)"
+        )
+
+
+def check_windows_and_records(scenario: Scenario, traj: Trajectory) -> None:
+    """Refuse, before the run, settings that could only fail after it: a metrics or plot
+    window outside the run, a record decimation leaving fewer than two rows.
+
+    Raises:
+        ScenarioError: naming the key, its value and the run's length.
+    """
+    end = traj.duration
+    for key in ("metrics_window", "plot_window"):
+        window = scenario["output"][key]
+        if window is not None and (window[0] >= end or window[1] <= 0):
+            raise ScenarioError(
+                f"output.{key}: [{window[0]:g}, {window[1]:g}] s lies outside the run "
+                f"[0, {end:g}] s"
+            )
+    every = scenario["simulation"]["record_every"]
+    rows = (len(traj.t) - 1) // every + 1
+    if rows < 2:
+        raise ScenarioError(
+            f"simulation.record_every: {every} leaves {rows} recorded row(s) in a {end:g} s "
+            f"run of {len(traj.t)} control ticks (at least 2 are needed)"
+        )
 
 
 def _advance(m, d, vm, loop, events, n_ticks, n_sub, sim, progress, observer, recorder):

@@ -53,7 +53,7 @@ import numpy as np
 
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import ParameterError
-from veloce_mj.layout import Layout, scalar, vector
+from veloce_mj.layout import Layout, vector
 from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
 from veloce_mj_controllers.validation import gain_vector, nonnegative_vector, real_vector
 
@@ -83,8 +83,7 @@ class SlotineLi(Controller):
         params=(
             vector("lam", "1/s"),
             vector("kd", "N m s/rad"),
-            vector("gamma", "SI", 3, "adaptation gains of [J, b, g]"),
-            scalar("dt", "s", "control period"),
+            vector("gamma_dt", "SI s", 3, "control period x adaptation gains of [J, b, g]"),
         ),
         state=(vector("a_hat", "kg m^2 | N m s/rad | N m", 12, "[J x4, b x4, g x4]"),),
         table=(*DESIRED_AND_FEEDFORWARD, vector("q_ddot_d", "rad/s^2")),
@@ -114,8 +113,7 @@ class SlotineLi(Controller):
         return {
             "lam": self.lam,
             "kd": self.kd,
-            "gamma": self.gamma,
-            "dt": context.dt,
+            "gamma_dt": context.dt * self.gamma,
             "a_hat": np.repeat(self.a0, 4),
             "q_ddot_d": context.trajectory.q_ddot,
             **desired_and_feedforward(context, self.use_ff),
@@ -141,7 +139,7 @@ class SlotineLi(Controller):
             sig.a_viscous[j] = a[4 + j]
             sig.a_load[j] = a[8 + j]
             tau[j] = tab.ff[k, j] + tau_ad + tau_pd
-            h = p.dt[0]  # a_hat[k+1] = a_hat[k] - h gamma Y^T s (exact ZOH of 1/s)
-            a[j] -= h * p.gamma[0] * y0 * sv
-            a[4 + j] -= h * p.gamma[1] * y1 * sv
-            a[8 + j] -= h * p.gamma[2] * sv
+            # a_hat[k+1] = a_hat[k] - h gamma Y^T s (exact ZOH of 1/s, h gamma from setup)
+            a[j] -= p.gamma_dt[0] * y0 * sv
+            a[4 + j] -= p.gamma_dt[1] * y1 * sv
+            a[8 + j] -= p.gamma_dt[2] * sv

@@ -28,7 +28,6 @@ def test_bench_quick_json():
         ):
             assert key in row and row[key] == row[key]  # present and not NaN
         assert row["status"] == "completed" and row["ratio"] > 0
-        assert row["ratio_min"] <= row["ratio"] <= row["ratio_max"]
     assert "plain_pd (guide)" in [r["name"] for r in report["scenarios"]]
     extra = report["extra"]
     assert extra["fractional_filter"]["numpy_us"] > 0

@@ -18,9 +18,10 @@ def test_shipped_files_are_the_repository_files():
     assert all(p.samefile(ROOT / "scenarios" / p.name) for p in shipped.values())
 
 
-def test_scenario_file_resolves_names_and_keeps_paths(tmp_path):
+def test_scenario_file_resolves_names_and_keeps_paths(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # no scenarios/ here: names resolve to the shipped files
     assert resources.scenario_file("pd_ff").samefile(ROOT / "scenarios/pd_ff.toml")
-    assert resources.scenario_file("pd_ff.toml").name == "pd_ff.toml"
+    assert resources.scenario_file("pd_ff.toml").samefile(ROOT / "scenarios/pd_ff.toml")
     mine = tmp_path / "pd_ff.toml"
     mine.write_text("")
     assert resources.scenario_file(mine) == mine  # an existing file wins over the name

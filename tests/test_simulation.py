@@ -180,18 +180,21 @@ def test_torque_limit_above_the_mjcf_range_is_applied_and_reported():
         "duration_beyond_memory",
     ],
 )
-def test_settings_that_could_only_fail_after_the_run_are_refused_before_it(overrides, match):
-    """issue 17 item 4: refused before any simulation (the duration check before even the
-    trajectory is built), in well under a second."""
-    import time
-
+def test_settings_that_could_only_fail_after_the_run_are_refused_before_it(
+    overrides, match, monkeypatch
+):
+    """issue 17 item 4: refused before the stepping loop is even built (the duration check
+    before the trajectory too: 1e5 s would not fit in memory)."""
+    from veloce_mj import simulation
     from veloce_mj.errors import ScenarioError
 
+    def no_loop(*args, **kwargs):
+        raise AssertionError("the run started")
+
+    monkeypatch.setattr(simulation, "ControlLoop", no_loop)
     s = sc.load(Path(__file__).resolve().parent.parent / "scenarios/pd_ff.toml")
-    t0 = time.perf_counter()
     with pytest.raises(ScenarioError, match=match):
         simulate(s.with_overrides(overrides))
-    assert time.perf_counter() - t0 < 5.0
 
 
 def test_payload_toggling_faster_than_the_control_period_is_refused():

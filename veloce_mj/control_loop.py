@@ -30,13 +30,13 @@ from __future__ import annotations
 
 import ctypes
 import glob
-import math
 import os
 from collections import namedtuple
 
 import numpy as np
 
 from veloce_mj.kernel import HAVE_NUMBA, compiled, kernel, specialize
+from veloce_mj.model import loop_gap
 
 #: MuJoCo's arrays and the resolved ids the loop uses (ids from ``VeloceModel.ids``), and
 #: the desired trajectory and precomputed sensor noise per tick.
@@ -117,14 +117,7 @@ def record(k, io, cfg, sc, cols, rec, signal_buffer, payload):
     for j in range(3):
         rec[i, cols.X + j] = io.site_xpos[io.ee_site, j]
     rec[i, cols.X + 3] = io.qpos[io.qpos_s]
-    gap = 0.0
-    for p in range(io.loop_pairs.shape[0]):
-        a, b = io.loop_pairs[p, 0], io.loop_pairs[p, 1]
-        dx = io.site_xpos[a, 0] - io.site_xpos[b, 0]
-        dy = io.site_xpos[a, 1] - io.site_xpos[b, 1]
-        dz = io.site_xpos[a, 2] - io.site_xpos[b, 2]
-        gap = max(gap, math.sqrt(dx * dx + dy * dy + dz * dz))
-    rec[i, cols.loop_gap] = gap
+    rec[i, cols.loop_gap] = loop_gap(io.site_xpos, io.loop_pairs)
     rec[i, cols.payload] = payload
     for j in range(signal_buffer.shape[0]):
         rec[i, cols.signals + j] = signal_buffer[j]
@@ -224,28 +217,13 @@ _EMPTY = namedtuple("Empty", [])()
 def python_law(controller):
     """A law for a controller written as a Python ``__call__`` (no declared law): it runs
     interpreted only, calling the controller and copying its ``signals()`` every tick."""
-    names = list(controller.signals())
     buffer = np.zeros(sum(np.size(v) for v in controller.signals().values()))
-    slices, c = [], 0
-    for name in names:
-        n = int(np.size(controller.signals()[name]))
-        slices.append((name, slice(c, c + n)))
-        c += n
 
     def law(k, t, q, q_dot, tau, p, s, tab, sig):
         tau[:] = controller(t, q, q_dot)
-        values = controller.signals()
-        for name, where in slices:
-            buffer[where] = values[name]
+        np.concatenate([np.ravel(v) for v in controller.signals().values()], out=buffer)
 
     return law, buffer
-
-
-def has_law(controller) -> bool:
-    """True when the controller declares a law (it can run compiled)."""
-    from veloce_mj.controller import Controller
-
-    return type(controller).law is not Controller.law
 
 
 def loop_function(law_function, fast: bool):
@@ -310,8 +288,7 @@ class ControlLoop:
         fast: bool = True,
     ):
         ids = vm.ids
-        self.vm, self.data, self.controller = vm, data, controller
-        self.recorder, self.payload = recorder, payload
+        self.controller, self.recorder, self.payload = controller, recorder, payload
         self.n_ticks = len(traj.t)
         as_ids = lambda a: np.ascontiguousarray(a, dtype=np.int64)  # noqa: E731
         contiguous = np.ascontiguousarray
@@ -342,15 +319,15 @@ class ControlLoop:
         )
         z = lambda: np.zeros(4)  # noqa: E731
         self.sc = Scratch(z(), z(), z(), z(), z(), z(), np.zeros(2, dtype=np.int64))
-        if has_law(controller):
+        if controller.declares_law():
             self.compiled = bool(fast and HAVE_NUMBA)
-            self._run = loop_function(type(controller).law, fast)
+            self._run = loop_function(type(controller).law, self.compiled)
             c = controller
             self._law_args = (c.p, c.s, c.tab, c.sig, c.signal_buffer)
         else:
             self.compiled = False
             law_function, buffer = python_law(controller)
-            self._run = specialize(run_ticks, law=law_function)
+            self._run = loop_function(law_function, False)
             self._law_args = (_EMPTY, _EMPTY, _EMPTY, _EMPTY, buffer)
         if self.compiled:
             step1, step2 = _compiled_steps()

@@ -99,6 +99,12 @@ class Controller:
     def law(k, t, q, q_dot, tau, p, s, tab, sig):  # pragma: no cover - abstract
         raise NotImplementedError
 
+    @classmethod
+    def declares_law(cls) -> bool:
+        """True when the class writes a law (it can run compiled); False for a
+        plain-Python controller (``__call__`` only)."""
+        return cls.law is not Controller.law
+
     # ------------------------------------------------------------------ run time
     def reset(self, context: ControlContext) -> None:
         """Allocate the declared arrays from :meth:`setup` (call before a run)."""
@@ -171,15 +177,11 @@ def register(name: str) -> Callable[[type[Controller]], type[Controller]]:
             raise ControllerDefinitionError(
                 f"controller '{name}': {cls!r} is not a Controller subclass"
             )
-        law = cls.__dict__.get("law", cls.law)
-        if isinstance(law, staticmethod):
-            law = law.__func__
-        if law is Controller.law and cls.__call__ is Controller.__call__:
+        if not cls.declares_law() and cls.__call__ is Controller.__call__:
             raise ControllerDefinitionError(
                 f"controller '{name}': defines no law (nor a Python __call__)"
             )
-        if law is Controller.law:
-            law = None  # a plain-Python controller: runs interpreted only
+        law = cls.law if cls.declares_law() else None  # None: plain Python, interpreted
         old = REGISTRY.get(name)
         if old is not None and _origin(old) != _origin(cls):
             raise ControllerDefinitionError(

@@ -147,18 +147,25 @@ def _digest(func, bindings: dict, seen: set | None = None) -> str:
     return h.hexdigest()[:16]
 
 
-def specialize(func: Callable, **bindings) -> Callable:
-    """A copy of the plain function ``func`` with the global names ``bindings`` rebound
-    (interpreted; the engine loop gets its controller's law this way)."""
-    if not bindings:
-        return func
-    g = dict(func.__globals__)
-    g.update(bindings)
-    copy = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__, func.__closure__)
-    copy.__qualname__ = func.__qualname__
+def _rebound(func: Callable, names: dict, qualname: str) -> Callable:
+    """A copy of ``func`` whose global ``names`` are rebound, under ``qualname``."""
+    copy = types.FunctionType(
+        func.__code__,
+        {**func.__globals__, **names},
+        func.__name__,
+        func.__defaults__,
+        func.__closure__,
+    )
+    copy.__qualname__ = qualname
     copy.__module__ = func.__module__
     copy.__doc__ = func.__doc__
     return copy
+
+
+def specialize(func: Callable, **bindings) -> Callable:
+    """A copy of the plain function ``func`` with the global names ``bindings`` rebound
+    (interpreted; the engine loop gets its controller's law this way)."""
+    return _rebound(func, bindings, func.__qualname__) if bindings else func
 
 
 _COMPILED: dict = {}
@@ -168,16 +175,17 @@ def compiled(func: Callable, *, inline: bool = False, **bindings) -> Callable:
     """The numba-compiled form of kernel ``func`` with ``bindings`` (memoized per process).
 
     Every kernel ``func`` calls (and every function bound) is compiled with
-    ``inline="always"``: numba then merges the callees into the caller's IR, so no call
-    passes the law's named tuples (dozens of arrays) by value and no reference count is
-    taken per array per call (measured: L1-FF at a 0.1 ms control period went from 1.30x
-    bare physics to ~1.05x). ``inline`` applies it to ``func`` itself.
+    ``inline="always"``: numba merges the callees into the caller's IR, so no call passes
+    the law's named tuples (dozens of arrays) by value. ``inline`` applies it to ``func``.
 
     Kernels are compiled without numba's reference-counted memory (``_nrt=False``): they
     allocate nothing (every array is given), and with it numba would take and drop a
     reference on every array of the law's named tuples whenever control flow defeats its
     pruning (measured: 40 increfs and 150 decrefs, ~0.5 us, per call of a four-line filter
-    with one ``if``). A kernel that allocates does not compile then; the error says so.
+    with one ``if``; L1-FF went from 2.5 to 0.4 us per tick without them, where inlining
+    alone had changed nothing). A kernel that allocates does not compile then; the error
+    says so. Kernels marked ``nrt=True`` (:func:`blas_dot`) keep the runtime and are never
+    inlined.
 
     Raises:
         RuntimeError: numba is unavailable or disabled (check :data:`HAVE_NUMBA` first).
@@ -191,16 +199,13 @@ def compiled(func: Callable, *, inline: bool = False, **bindings) -> Callable:
         raise TypeError(
             f"kernel {func.__qualname__} must not be a closure (pass arrays as arguments)"
         )
-    g = dict(func.__globals__)
-    for name, callee in _kernel_callees(func).items():
-        g[name] = compiled(callee, inline=True)
+    names = {name: compiled(callee, inline=True) for name, callee in _kernel_callees(func).items()}
     for name, value in bindings.items():
-        g[name] = compiled(value, inline=True) if isinstance(value, types.FunctionType) else value
-    copy = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__)
+        is_function = isinstance(value, types.FunctionType)
+        names[name] = compiled(value, inline=True) if is_function else value
     tag = "_inline" if inline else ""
-    copy.__qualname__ = f"{func.__qualname__.replace('.', '_')}{tag}__{_digest(func, bindings)}"
-    copy.__module__ = func.__module__
-    copy.__doc__ = func.__doc__
+    qualname = f"{func.__qualname__.replace('.', '_')}{tag}__{_digest(func, bindings)}"
+    copy = _rebound(func, names, qualname)
     nrt = getattr(func, "__veloce_nrt__", False)
     options = {"nogil": True, "inline": "always" if inline and not nrt else "never", "_nrt": nrt}
     try:

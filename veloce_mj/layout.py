@@ -36,6 +36,7 @@ import textwrap
 from collections import namedtuple
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -197,51 +198,50 @@ class Layout:
             ControllerDefinitionError: an unknown name, a missing value whose shape is not
                 fixed, a shape or dtype that disagrees with the declaration.
         """
+        sizes = self._given_sizes(values, controller)
+        types_ = self.tuple_types(owner)
+        out: dict[str, Any] = {}
+        for group in GROUPS:
+            fields = getattr(self, group)
+            shapes = [self._resolve(f, group, sizes, values, controller) for f in fields]
+            if group == "signals":  # views into one buffer, copied into the record row
+                ends = np.cumsum([0] + [shape[0] for shape in shapes])
+                out["signal_buffer"] = buf = np.zeros(ends[-1])
+                arrays = [buf[a:b] for a, b in zip(ends[:-1], ends[1:], strict=True)]
+            else:
+                lead = (n_ticks,) if group == "table" else ()
+                arrays = [
+                    np.zeros(lead + shape, dtype=_DTYPES[f.dtype])
+                    for f, shape in zip(fields, shapes, strict=True)
+                ]
+            for f, a in zip(fields, arrays, strict=True):
+                if f.name in values:
+                    where = f"controller '{controller}': {group} field {f.name!r}"
+                    self._fill(a, values[f.name], where)
+                if group == "params":
+                    a.flags.writeable = False
+            out[group] = types_[group](*arrays)
+        return out
+
+    def _given_sizes(self, values: Mapping[str, object], controller: str) -> dict[str, int]:
+        """The named sizes ``setup`` gives; any other key must be a declared field."""
         names = {f.name for _, f in self.fields()}
         size_names = {d for _, f in self.fields() for d in f.shape if isinstance(d, str)}
         unknown = sorted(k for k in values if k not in names and k not in size_names)
-        if not unknown:
-            for k in size_names & set(values):
-                v = values[k]
-                if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
-                    raise ControllerDefinitionError(
-                        f"controller '{controller}': size {k!r} must be an integer >= 0, got {v!r}"
-                    )
-        sizes = {k: int(values[k]) for k in size_names & set(values)}  # type: ignore[call-overload]
         if unknown:
             raise ControllerDefinitionError(
-                f"controller '{controller}': setup gave "
-                f"{', '.join(unknown)}, which its layout does "
-                f"not declare"
+                f"controller '{controller}': setup gave {', '.join(unknown)}, which its layout "
+                f"does not declare"
             )
-        types_ = self.tuple_types(owner)
-        out = {}
-        for group in GROUPS:
-            arrays = []
-            fields = getattr(self, group)
-            if group == "signals":
-                buf = np.zeros(sum(self._resolve(f, sizes, values, controller)[0] for f in fields))
-            c = 0
-            for f in fields:
-                shape = self._resolve(f, sizes, values, controller)
-                lead = (n_ticks,) if group == "table" else ()
-                dtype = _DTYPES[f.dtype]
-                if group == "signals":
-                    a = buf[c : c + shape[0]]
-                    c += shape[0]
-                else:
-                    a = np.zeros(lead + shape, dtype=dtype)
-                if f.name in values:
-                    self._fill(
-                        a, values[f.name], f"controller '{controller}': {group} field {f.name!r}"
-                    )
-                if group == "params":
-                    a.flags.writeable = False
-                arrays.append(a)
-            out[group] = types_[group](*arrays)
-            if group == "signals":
-                out["signal_buffer"] = buf
-        return out
+        sizes = {}
+        for k in size_names & set(values):
+            v = values[k]
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
+                raise ControllerDefinitionError(
+                    f"controller '{controller}': size {k!r} must be an integer >= 0, got {v!r}"
+                )
+            sizes[k] = int(v)
+        return sizes
 
     @staticmethod
     def _fill(a: np.ndarray, value, where: str) -> None:
@@ -259,11 +259,12 @@ class Layout:
                 f"{where} has shape {a.shape}, got a value of shape {v.shape}"
             ) from None
 
-    def _resolve(self, f: Field, sizes: dict, values: Mapping, controller: str) -> tuple:
-        """The concrete shape of ``f``: named sizes from ``sizes`` or from its value."""
-        table = any(f is g for g in self.table)
+    @staticmethod
+    def _resolve(f: Field, group: str, sizes: dict, values: Mapping, controller: str) -> tuple:
+        """The concrete shape of ``f``: named sizes from ``sizes`` or from its value (a named
+        size first seen in a value is added to ``sizes``)."""
         if f.name in values and any(isinstance(d, str) for d in f.shape):
-            shape = np.shape(values[f.name])[1 if table else 0 :]
+            shape = np.shape(values[f.name])[1 if group == "table" else 0 :]
             if len(shape) == len(f.shape):
                 for d, n in zip(f.shape, shape, strict=True):
                     if isinstance(d, str):

@@ -12,6 +12,7 @@ same way (depth-first over the one root body), which ``tests/test_model.py`` che
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -20,8 +21,23 @@ import numpy as np
 
 from veloce_mj import MODEL_PATH, names
 from veloce_mj.errors import ModelError
+from veloce_mj.kernel import kernel
 from veloce_mj.kinematics import configuration
 from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
+
+
+@kernel
+def loop_gap(site_xpos, pairs):
+    """Largest distance (m) between the two sites of any pair: ``site_xpos`` (nsite, 3) m,
+    ``pairs`` (n, 2) site ids (the loop ``connect`` equalities)."""
+    gap = 0.0
+    for p in range(pairs.shape[0]):
+        a, b = pairs[p, 0], pairs[p, 1]
+        dx = site_xpos[a, 0] - site_xpos[b, 0]
+        dy = site_xpos[a, 1] - site_xpos[b, 1]
+        dz = site_xpos[a, 2] - site_xpos[b, 2]
+        gap = max(gap, math.sqrt(dx * dx + dy * dy + dz * dz))
+    return gap
 
 
 @dataclass(frozen=True)
@@ -129,9 +145,7 @@ class VeloceModel:
 
     def loop_gap(self, data) -> float:
         """Largest distance between the two sites of any loop ``connect``, m."""
-        xp = data.site_xpos
-        pairs = self.ids.loop_site_pairs
-        return float(np.max(np.linalg.norm(xp[pairs[:, 0]] - xp[pairs[:, 1]], axis=1)))
+        return float(loop_gap(data.site_xpos, self.ids.loop_site_pairs))
 
     def helical_error(self, data) -> float:
         """|alpha - (pi/p) s|, rad."""

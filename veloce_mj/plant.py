@@ -109,11 +109,13 @@ class Payload:
 
 
 class Sensors:
-    """Encoder quantization and measurement noise, writing into preallocated outputs.
+    """Encoder resolution and measurement noise of a run (applied by the stepping loop,
+    :func:`veloce_mj.control_loop.measure`, as saturation is by
+    :func:`veloce_mj.control_loop.actuate`).
 
     The noise of the whole run is drawn up front from the scenario's seeded generator
-    (``noise[k] = [q noise (4), q_dot noise (4)]`` for control tick k), so the reference and
-    the compiled control paths see the same samples and a run is reproducible.
+    (``noise[k] = [q noise (4), q_dot noise (4)]`` for control tick k), so the interpreted and
+    the compiled paths see the same samples and a run is reproducible.
     """
 
     def __init__(self, options: PlantOptions, rng: np.random.Generator, n_ticks: int):
@@ -123,27 +125,3 @@ class Sensors:
             std = np.repeat([options.position_noise, options.velocity_noise], 4)
             self.noise[:] = rng.normal(0.0, 1.0, (n_ticks, 8)) * std
         self.active = bool(self.res or options.position_noise or options.velocity_noise)
-        self.q = np.zeros(4)
-        self.q_dot = np.zeros(4)
-
-    def measure(self, k: int, q: np.ndarray, q_dot: np.ndarray):
-        """Measured (q, q_dot) at control tick k (rad, rad/s)."""
-        if not self.active:
-            return q, q_dot
-        np.add(q, self.noise[k, :4], out=self.q)
-        np.add(q_dot, self.noise[k, 4:], out=self.q_dot)
-        if self.res:
-            np.round(self.q / self.res, out=self.q)
-            self.q *= self.res
-        return self.q, self.q_dot
-
-
-def limit_torque(
-    tau: np.ndarray, q_dot: np.ndarray, options: PlantOptions, out: np.ndarray
-) -> np.ndarray:
-    """Saturate at the torque limit and apply the drive's speed clamp; writes ``out``."""
-    np.clip(tau, -options.torque_limit, options.torque_limit, out=out)
-    if options.speed_limit:
-        over = (np.abs(q_dot) > options.speed_limit) & (out * q_dot > 0)
-        out[over] = 0.0
-    return out

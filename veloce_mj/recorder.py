@@ -58,4 +58,3 @@ class Recorder:
         self.cols = {k: views[k] for k, _ in RECORD_LAYOUT}
         self.signals = {k: views[k] for k in signals}
         self.columns = record_columns()
-        self.signal_offset = self.columns.signals

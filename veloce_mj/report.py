@@ -161,14 +161,6 @@ def scenario_dir() -> Path:
 # --------------------------------------------------------------------------- running
 
 
-def register_controllers() -> None:
-    """Register the controllers: the entry points (the shipped ones among them) and
-    ``$VELOCE_PLUGINS``; the core never imports the plug-in package itself."""
-    from veloce_mj import controller
-
-    controller.load_plugins()
-
-
 def _strip_none(d):
     if isinstance(d, Mapping):
         return {k: _strip_none(v) for k, v in d.items() if v is not None}
@@ -245,6 +237,7 @@ def run_task(task: Task) -> dict[str, Any]:
     that diverges (status says so)."""
     from veloce_mj import scenario as sc
     from veloce_mj import simulation
+    from veloce_mj.design.tuning import register_controllers
 
     register_controllers()
     t0 = time.perf_counter()

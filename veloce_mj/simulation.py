@@ -37,7 +37,7 @@ from veloce_mj.control_loop import ControlLoop
 from veloce_mj.errors import DivergenceError, ScenarioError
 from veloce_mj.model import VeloceModel
 from veloce_mj.plant import Payload, PlantOptions, Sensors, apply_model_effects
-from veloce_mj.recorder import RECORD_LAYOUT, Recorder  # noqa: F401 - re-exported
+from veloce_mj.recorder import RECORD_LAYOUT, Recorder
 from veloce_mj.scenario import Scenario, payload_schedule
 from veloce_mj.trajectory import Trajectory, named_trajectory, point_to_point
 
@@ -102,20 +102,8 @@ class SimulationResult:
     loop_time_s: float = 0.0
     compiled: bool = False
 
-    ARRAYS = (
-        "t",
-        "q",
-        "q_dot",
-        "q_meas",
-        "q_d",
-        "q_dot_d",
-        "X",
-        "X_d",
-        "torque",
-        "torque_cmd",
-        "loop_gap",
-        "payload",
-    )
+    #: The engine's recorded arrays, in record order (``veloce_mj.recorder.RECORD_LAYOUT``).
+    ARRAYS = tuple(name for name, _ in RECORD_LAYOUT)
 
     def truncated(self, n: int) -> SimulationResult:
         """The first n rows (used when a run stops early)."""

@@ -25,20 +25,10 @@ import numpy as np
 from veloce_mj import names
 from veloce_mj.errors import OutputError
 from veloce_mj.logging.writer import DEFAULT_LOG_RATE_HZ, EPOCH_NS, RunChannels
+from veloce_mj.recorder import RECORD_LAYOUT
 
-_COLUMNS = (
-    "q",
-    "q_dot",
-    "q_meas",
-    "q_d",
-    "q_dot_d",
-    "X",
-    "X_d",
-    "torque",
-    "torque_cmd",
-    "loop_gap",
-    "payload",
-)
+#: Every recorded engine array but the time (which the live server sends as the stamp).
+_COLUMNS = tuple(name for name, _ in RECORD_LAYOUT if name != "t")
 
 
 class _Listener:

@@ -185,9 +185,9 @@ def _stack_fields(msgs: list, desc, get, prefix: str, out: dict[str, Any]) -> No
     """Per-field arrays of protobuf messages (the numeric ``veloce.*`` topics): nested
     messages dotted (``error_mm.norm``), numbers as floats (m,), repeated numbers (m, k)
     (NaN-padded when rows differ in length), anything else as an object array."""
-    from google.protobuf.descriptor import FieldDescriptor as FD
+    from google.protobuf.descriptor import FieldDescriptor
 
-    numeric = {FD.TYPE_DOUBLE, FD.TYPE_FLOAT}
+    numeric = {FieldDescriptor.TYPE_DOUBLE, FieldDescriptor.TYPE_FLOAT}
     for f in desc.fields:
         name = prefix + f.name
 

@@ -20,12 +20,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import numpy.typing as npt
+from numpy.typing import NDArray
 from scipy.linalg import expm
 
 from veloce_mj.errors import ParameterError
 
 
-def zoh_foh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def zoh_foh(
+    A: npt.ArrayLike, B: npt.ArrayLike, h: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """``(Phi, Gamma0, Gamma1)`` of ``x' = A x + B u`` over one sample ``h`` (module docstring).
 
     Args:
@@ -67,7 +71,7 @@ class RationalFilter:
         ParameterError: not strictly proper, or ``den`` not Hurwitz.
     """
 
-    def __init__(self, num, den, dt: float, channels: int):
+    def __init__(self, num: npt.ArrayLike, den: npt.ArrayLike, dt: float, channels: int) -> None:
         num, den = check_rational(num, den, "filter")
         n = len(den) - 1
         # controllable canonical form of num/den (den monic)
@@ -87,9 +91,12 @@ class RationalFilter:
         self._tmp = np.zeros((channels, n))
 
     def reset(self) -> None:
+        """Zero the state."""
         self.x[...] = 0.0
 
-    def step(self, u: np.ndarray) -> np.ndarray:
+    def step(self, u: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``y(t_k)`` (channels,) from the state, then the state advanced with ``u``
+        (channels,) held; returns the filter's own output array."""
         np.dot(self.x, self.c, out=self.y)
         np.dot(self.x, self.phi_t, out=self._tmp)
         np.multiply(u[:, None], self.g0, out=self.x)
@@ -97,7 +104,9 @@ class RationalFilter:
         return self.y
 
 
-def check_rational(num, den, name: str) -> tuple[np.ndarray, np.ndarray]:
+def check_rational(
+    num: npt.ArrayLike, den: npt.ArrayLike, name: str
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Validate a strictly proper, Hurwitz ``num/den``; returns them normalized (den monic)."""
     try:
         num = np.atleast_1d(np.asarray(num, dtype=float))
@@ -119,7 +128,8 @@ def check_rational(num, den, name: str) -> tuple[np.ndarray, np.ndarray]:
             f"{name}: must be strictly proper (numerator degree "
             f"{num.size - 1} >= denominator degree {den.size - 1})"
         )
-    num, den = num / den[0], den / den[0]
+    lead = float(den[0])  # the same division as by the float64 element
+    num, den = num / lead, den / lead
     roots = np.roots(den)
     if np.any(roots.real >= 0):
         raise ParameterError(

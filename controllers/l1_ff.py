@@ -73,24 +73,30 @@ Signals: ``tau_pd`` (Gamma_m = A_m r, the linear feedback), ``tau_ff``, ``tau_ad
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
+from numpy.typing import NDArray
 
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import FractionalError, ParameterError
 from veloce_mj.fractional.kernels import step_loops
 from veloce_mj.kernel import blas_dot, kernel
-from veloce_mj.layout import Field, Layout, scalar, vector
+from veloce_mj.layout import Arrays, Field, Layout, scalar, vector
 from veloce_mj_controllers.discrete import RationalFilter, check_rational, first_order_zoh, zoh_foh
 from veloce_mj_controllers.mrac_pd import check_order, fractional_integrator, fractional_mode_values
 from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
 from veloce_mj_controllers.projection import ProjectionSet, clip_to_set, project_rate
 from veloce_mj_controllers.validation import numbers_only, positive
 
+if TYPE_CHECKING:  # imported on use: the fractional package loads only when a law needs it
+    from veloce_mj.fractional.charef import CharefFirstOrder
+
 _NORMS = ("truncated", "instantaneous")
 
 
-def _diag(value, name: str) -> np.ndarray:
+def _diag(value: object, name: str) -> NDArray[np.float64]:
     """A diagonal matrix parameter as its (4,) diagonal (scalar, 4 values or 4x4 diagonal)."""
     if not numbers_only(value):
         raise ParameterError(
@@ -167,25 +173,25 @@ class L1FeedForward(Controller):
 
     def __init__(
         self,
-        lam=40.0,
-        a_m=-8.0,
-        gamma=1e6,
-        q=1.0,
-        k=3000.0,
-        theta_max=30.0,
-        sigma_max=30.0,
-        eps_theta=0.1,
-        adaptation_order=1.0,
-        filter_cutoff=50.0,
-        filter_order=1.0,
-        filter_num=None,
-        filter_den=None,
-        y_db=1.0,
-        omega_min=1e-4,
-        omega_max=1e3,
-        norm="truncated",
-        feedforward=True,
-    ):
+        lam: npt.ArrayLike = 40.0,
+        a_m: npt.ArrayLike = -8.0,
+        gamma: float = 1e6,
+        q: npt.ArrayLike = 1.0,
+        k: npt.ArrayLike = 3000.0,
+        theta_max: float = 30.0,
+        sigma_max: float = 30.0,
+        eps_theta: float = 0.1,
+        adaptation_order: float = 1.0,
+        filter_cutoff: float = 50.0,
+        filter_order: float = 1.0,
+        filter_num: npt.ArrayLike | None = None,
+        filter_den: npt.ArrayLike | None = None,
+        y_db: float = 1.0,
+        omega_min: float = 1e-4,
+        omega_max: float = 1e3,
+        norm: str = "truncated",
+        feedforward: bool = True,
+    ) -> None:
         self.lam = _diag(lam, "lam (Lambda)")
         if np.any(self.lam <= 0):
             raise ParameterError(f"lam (Lambda) must be positive definite (all > 0), got {lam!r}")
@@ -201,7 +207,8 @@ class L1FeedForward(Controller):
         if np.any(self.k < 0):
             raise ParameterError(f"k (K) must be >= 0, got {k!r}")
         self.gamma = positive(gamma, "gamma")
-        self.p = self.q / (-2.0 * self.a_m)  # A_m^T P + P A_m = -Q, diagonal
+        # A_m^T P + P A_m = -Q, diagonal (not ``self.p``: reset() puts the params there)
+        self.p_diag = self.q / (-2.0 * self.a_m)
         self.theta_set = ProjectionSet(positive(theta_max, "theta_max"), eps_theta)
         self.sigma_set = ProjectionSet(positive(sigma_max, "sigma_max"), eps_theta)
         self.adaptation_order = check_order(adaptation_order, "adaptation_order")
@@ -213,11 +220,12 @@ class L1FeedForward(Controller):
         )
         self.filter_cutoff = positive(filter_cutoff, "filter_cutoff")
         self.filter_order = check_order(filter_order, "filter_order")
-        self._filter_approx = None
-        self.filter_num = self.filter_den = None
+        self._filter_approx: CharefFirstOrder | None = None
+        self.filter_num: NDArray[np.float64] | None = None
+        self.filter_den: NDArray[np.float64] | None = None
         if (filter_num is None) != (filter_den is None):
             raise ParameterError("give both filter_num and filter_den, or neither")
-        if filter_num is not None:
+        if filter_num is not None and filter_den is not None:  # both or neither (above)
             num, den = check_rational(filter_num, filter_den, "filter C(s)")
             c0 = num[-1] / den[-1]
             if not math.isclose(c0, 1.0, rel_tol=1e-9):
@@ -306,19 +314,19 @@ class L1FeedForward(Controller):
         ),
     )
 
-    def setup(self, context: ControlContext) -> dict:
+    def setup(self, context: ControlContext) -> dict[str, npt.ArrayLike]:
         """Exact discretizations at the control period (module docstring)."""
         return {**self.core_values(context.dt), **desired_and_feedforward(context, self.use_ff)}
 
-    def core_values(self, dt: float) -> dict:
+    def core_values(self, dt: float) -> dict[str, npt.ArrayLike]:
         """Layout values of the predictor, adaptation and filter at control period dt (s)."""
         ao = self.a_m - self.k
         pred = [zoh_foh(np.array([[a]]), np.array([1.0]), dt) for a in ao]
-        v = {
+        v: dict[str, npt.ArrayLike] = {
             "lam": self.lam,
             "a_m": self.a_m,
             "k_gain": self.k,
-            "p_diag": self.p,
+            "p_diag": self.p_diag,
             "pred_a": [phi[0, 0] for phi, _, _ in pred],
             "pred_b": [g0[0, 0] for _, g0, _ in pred],
             "pred_g": np.array([g1[0, 0] / dt for _, _, g1 in pred]) * self.k,
@@ -340,9 +348,11 @@ class L1FeedForward(Controller):
             v["lp_a"], lp_b = first_order_zoh(-self.filter_cutoff, dt)
             v["lp_b"] = lp_b * self.filter_cutoff
         elif self.filter_kind == "rational":
+            assert self.filter_num is not None and self.filter_den is not None  # set with the kind
             rf = RationalFilter(self.filter_num, self.filter_den, dt, channels=4)
             v.update(rf_phi_t=rf.phi_t, rf_g0=rf.g0, rf_c=rf.c, rf_order=rf.g0.shape[0])
         else:
+            assert self._filter_approx is not None  # set with filter_kind "fractional"
             fo = fractional_mode_values(self._filter_approx, dt, "ff", 4)
             v.update(
                 {k: fo[k] for k in ("ff_ad", "ff_bd", "ff_c", "ff_d", "ff_x")}, ff_modes=fo["modes"]
@@ -350,7 +360,17 @@ class L1FeedForward(Controller):
         return v
 
     @staticmethod
-    def law(k, t, q, q_dot, tau, p, s, tab, sig):
+    def law(
+        k: int,
+        t: float,
+        q: NDArray[np.float64],
+        q_dot: NDArray[np.float64],
+        tau: NDArray[np.float64],
+        p: Arrays,
+        s: Arrays,
+        tab: Arrays,
+        sig: Arrays,
+    ) -> None:
         """Eqs 6.2-6.14 for tick k (module docstring)."""
         r = sig.r
         for j in range(4):
@@ -362,7 +382,7 @@ class L1FeedForward(Controller):
             sig.tau_ff[j] = tab.ff[k, j]
             tau[j] = tau_m + sig.tau_adaptive[j] + tab.ff[k, j]
 
-    def core_step(self, r: np.ndarray) -> np.ndarray:
+    def core_step(self, r: npt.ArrayLike) -> NDArray[np.float64]:
         """One tick of :func:`l1_core_step` on the measured r (4,) rad/s, interpreted (tests:
         the core on a linear plant); returns Gamma_ad(t_k) (4,) N m, a live view."""
         self.sig.r[:] = r
@@ -371,7 +391,7 @@ class L1FeedForward(Controller):
 
 
 @kernel
-def l1_core_step(r, p, s, sig):
+def l1_core_step(r: NDArray[np.float64], p: Arrays, s: Arrays, sig: Arrays) -> None:
     """Predictor (6.8), adaptation with projection (6.11-6.13) and C(s) (6.10, 6.14) for one
     tick with the measured filtered error r (4,); writes Gamma_ad(t_k) to
     ``sig.tau_adaptive`` and the core's signals, and advances the states to t_{k+1}."""
@@ -437,7 +457,7 @@ def l1_core_step(r, p, s, sig):
 
 
 @kernel
-def low_pass_step(eta, out, p, s):
+def low_pass_step(eta: NDArray[np.float64], out: NDArray[np.float64], p: Arrays, s: Arrays) -> None:
     """Gamma_ad(t_k) = C(s) eta_hat: the output from the filter's state into ``out`` (4,),
     then the state advanced with eta_hat held (first-order, rational or FO C(s))."""
     n = p.rf_g0.shape[0]

@@ -56,15 +56,22 @@ errors can be reported against q_m as well as q_d), ``e_m`` (q - q_m).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
+from numpy.typing import NDArray
 
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import FractionalError, ParameterError
 from veloce_mj.fractional.kernels import step_loops
-from veloce_mj.layout import Field, Layout, scalar, vector
+from veloce_mj.layout import Arrays, Field, Layout, scalar, vector
 from veloce_mj_controllers.discrete import zoh_foh
 from veloce_mj_controllers.validation import gain_vector, numbers_only, positive, real_vector
+
+if TYPE_CHECKING:  # imported on use: the fractional package loads only when a law needs it
+    from veloce_mj.fractional.approximation import ZPKApproximation
+    from veloce_mj.fractional.charef import CharefIntegrator
 
 #: Chosen from the epsilon sweep (benchmarks/sweep_mrac_epsilon.py, notes/issue6.md).
 DEFAULT_EPSILON = 1e-4
@@ -72,7 +79,9 @@ DEFAULT_EPSILON = 1e-4
 DEFAULT_DELTA = 1.0 / math.sqrt(2.0)
 
 
-def fractional_integrator(beta: float, y_db: float, omega_min: float, omega_max: float):
+def fractional_integrator(
+    beta: float, y_db: float, omega_min: float, omega_max: float
+) -> CharefIntegrator | None:
     """Charef's 1/s^beta (or None for beta = 1), with errors turned into ParameterError."""
     from veloce_mj.fractional import charef_integrator
 
@@ -84,7 +93,9 @@ def fractional_integrator(beta: float, y_db: float, omega_min: float, omega_max:
         raise ParameterError(f"fractional adaptation: {exc}") from None
 
 
-def fractional_mode_values(approximation, h: float, prefix: str, channels: int) -> dict:
+def fractional_mode_values(
+    approximation: ZPKApproximation, h: float, prefix: str, channels: int
+) -> dict[str, NDArray[Any] | float | int]:
     """Layout values of a Charef approximation's exact modal ZOH at period h (s): the
     fields ``{prefix}_ad``, ``_bd``, ``_c`` (modes,), ``_d``, ``_x`` (channels, modes) and
     the size ``modes``; ParameterError if the band does not fit the period."""
@@ -105,8 +116,9 @@ def fractional_mode_values(approximation, h: float, prefix: str, channels: int) 
     }
 
 
-def check_order(beta, name: str = "order") -> float:
-    b = positive(beta, name)
+def check_order(beta: object, name: str = "order") -> float:
+    """An order in (0, 1] (1: integer order), else ParameterError naming ``name``."""
+    b: float = positive(beta, name)
     if b > 1.0:
         raise ParameterError(f"{name} must be in (0, 1] (1 = integer order), got {beta!r}")
     return b
@@ -152,21 +164,21 @@ class MracPD(Controller):
 
     def __init__(
         self,
-        kp=490.0,
-        kd=16.0,
-        gamma1=12e3,
-        gamma2=8e3,
-        omega0=282.84,
-        delta=DEFAULT_DELTA,
-        epsilon=DEFAULT_EPSILON,
-        command_gain=1.0,
-        order=1.0,
-        y_db=1.0,
-        omega_min=1e-4,
-        omega_max=1e3,
-        theta1_0=0.0,
-        theta2_0=0.0,
-    ):
+        kp: npt.ArrayLike = 490.0,
+        kd: npt.ArrayLike = 16.0,
+        gamma1: npt.ArrayLike = 12e3,
+        gamma2: npt.ArrayLike = 8e3,
+        omega0: float = 282.84,
+        delta: float = DEFAULT_DELTA,
+        epsilon: npt.ArrayLike = DEFAULT_EPSILON,
+        command_gain: npt.ArrayLike = 1.0,
+        order: float = 1.0,
+        y_db: float = 1.0,
+        omega_min: float = 1e-4,
+        omega_max: float = 1e3,
+        theta1_0: npt.ArrayLike = 0.0,
+        theta2_0: npt.ArrayLike = 0.0,
+    ) -> None:
         self.kp = gain_vector(kp, "kp")
         self.kd = gain_vector(kd, "kd")
         self.gamma1 = gain_vector(gamma1, "gamma1")
@@ -244,7 +256,7 @@ class MracPD(Controller):
         ),
     )
 
-    def setup(self, context: ControlContext) -> dict:
+    def setup(self, context: ControlContext) -> dict[str, npt.ArrayLike]:
         """Exact discretizations at the control period and the initial states."""
         h = context.dt
         traj = context.trajectory
@@ -257,7 +269,7 @@ class MracPD(Controller):
         z[:4, 0], z[:4, 1] = traj.q[0], traj.q_dot[0]
         # the filters start at their steady state for the initial (resting) measurement
         z[8:, 0] = traj.q[0] / a2m
-        values = {
+        values: dict[str, npt.ArrayLike] = {
             "kp": self.kp,
             "kd": self.kd,
             "command_gain": self.command_gain,
@@ -279,7 +291,17 @@ class MracPD(Controller):
         return values
 
     @staticmethod
-    def law(k, t, q, q_dot, tau, p, s, tab, sig):
+    def law(
+        k: int,
+        t: float,
+        q: NDArray[np.float64],
+        q_dot: NDArray[np.float64],
+        tau: NDArray[np.float64],
+        p: Arrays,
+        s: Arrays,
+        tab: Arrays,
+        sig: Arrays,
+    ) -> None:
         """Eqs 5.1-5.7 for tick k (module docstring); states advanced to t_{k+1}."""
         z, theta, rate, e = s.z, s.theta, s.rate, sig.e_m
         # outputs at t_k (they depend on past inputs only)

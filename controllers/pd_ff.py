@@ -13,15 +13,19 @@ stepping loop.
 
 from __future__ import annotations
 
-from typing import Any
+import numpy as np
+import numpy.typing as npt
+from numpy.typing import NDArray
 
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import ParameterError
-from veloce_mj.layout import Layout, vector
+from veloce_mj.layout import Arrays, Layout, vector
 from veloce_mj_controllers.validation import gain_vector
 
 
-def desired_and_feedforward(context: ControlContext, use_ff: bool) -> dict[str, Any]:
+def desired_and_feedforward(
+    context: ControlContext, use_ff: bool
+) -> dict[str, NDArray[np.float64] | float]:
     """Table columns ``q_d``, ``q_dot_d`` and ``ff`` (Gamma_FF) per control tick, (n, 4) each;
     zeros for Gamma_FF when the feed-forward is off or absent."""
     traj = context.trajectory
@@ -58,18 +62,30 @@ class PDFeedForward(Controller):
         ),
     )
 
-    def __init__(self, kp=600.0, kd=4.0, feedforward: bool = True):
+    def __init__(
+        self, kp: npt.ArrayLike = 600.0, kd: npt.ArrayLike = 4.0, feedforward: bool = True
+    ) -> None:
         self.kp = gain_vector(kp, "kp")
         self.kd = gain_vector(kd, "kd")
         if not isinstance(feedforward, bool):
             raise ParameterError(f"feedforward must be true or false, got {feedforward!r}")
         self.use_ff = feedforward
 
-    def setup(self, context: ControlContext) -> dict:
+    def setup(self, context: ControlContext) -> dict[str, npt.ArrayLike]:
         return {"kp": self.kp, "kd": self.kd, **desired_and_feedforward(context, self.use_ff)}
 
     @staticmethod
-    def law(k, t, q, q_dot, tau, p, s, tab, sig):
+    def law(
+        k: int,
+        t: float,
+        q: NDArray[np.float64],
+        q_dot: NDArray[np.float64],
+        tau: NDArray[np.float64],
+        p: Arrays,
+        s: Arrays,
+        tab: Arrays,
+        sig: Arrays,
+    ) -> None:
         """Eqs 2.26-2.28 per joint."""
         for j in range(4):
             pd = p.kp[j] * (tab.q_d[k, j] - q[j])

@@ -35,6 +35,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import numpy.typing as npt
+from numpy.typing import NDArray
 
 from veloce_mj.errors import ParameterError
 from veloce_mj.kernel import kernel
@@ -43,7 +45,7 @@ __all__ = ["ProjectionSet", "bound_radius", "clip_to_set", "proj", "project_rate
 
 
 @kernel
-def inner(a, b):
+def inner(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
     """a^T b of two 1-D arrays (a loop: compiled kernels do not call BLAS)."""
     acc = 0.0
     for j in range(a.shape[0]):
@@ -52,7 +54,9 @@ def inner(a, b):
 
 
 @kernel
-def project_rate(theta, y, constants):
+def project_rate(
+    theta: NDArray[np.float64], y: NDArray[np.float64], constants: NDArray[np.float64]
+) -> None:
     """``y <- Proj(theta, y)`` in place (appendix 4). ``constants`` (4,): theta_max^2,
     1/(eps_theta theta_max^2), radius^2, radius (:meth:`ProjectionSet.constants`)."""
     tt = inner(theta, theta)
@@ -69,7 +73,7 @@ def project_rate(theta, y, constants):
 
 
 @kernel
-def clip_to_set(theta, constants):
+def clip_to_set(theta: NDArray[np.float64], constants: NDArray[np.float64]) -> None:
     """Move ``theta`` (in place) radially onto ``f = 1`` if it lies outside ``Omega_1``."""
     tt = inner(theta, theta)
     if tt > constants[2]:
@@ -109,20 +113,25 @@ class ProjectionSet:
         self.radius = bound_radius(theta_max, eps_theta)
         self._r2 = self.radius * self.radius
 
-    def f(self, theta: np.ndarray) -> float:
+    def f(self, theta: npt.ArrayLike) -> float:
         """Convex function of eq 19 (dimensionless)."""
         return (float(np.dot(theta, theta)) - self.theta_max**2) * self._scale
 
-    def grad(self, theta: np.ndarray) -> np.ndarray:
+    def grad(self, theta: npt.ArrayLike) -> NDArray[np.float64]:
         """``grad f = 2 theta / (eps_theta theta_max^2)``."""
         return 2.0 * self._scale * np.asarray(theta, dtype=float)
 
-    def constants(self) -> np.ndarray:
+    def constants(self) -> NDArray[np.float64]:
         """(4,) theta_max^2, 1/(eps_theta theta_max^2), radius^2, radius: the set as the
         kernels :func:`project_rate` and :func:`clip_to_set` take it."""
         return np.array([self.theta_max**2, self._scale, self._r2, self.radius])
 
-    def proj(self, theta: np.ndarray, y: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    def proj(
+        self,
+        theta: npt.ArrayLike,
+        y: npt.ArrayLike,
+        out: NDArray[np.float64] | None = None,
+    ) -> NDArray[np.float64]:
         """``Proj(theta, y)`` (appendix 4). ``out`` may alias ``y``."""
         out = np.array(y, dtype=float) if out is None else out
         if out is not y:
@@ -130,16 +139,18 @@ class ProjectionSet:
         project_rate(np.asarray(theta, dtype=float), out, self.constants())
         return out
 
-    def contains(self, theta: np.ndarray, tol: float = 1e-12) -> bool:
+    def contains(self, theta: npt.ArrayLike, tol: float = 1e-12) -> bool:
         """True when ``f(theta) <= 1`` (within a relative ``tol``)."""
         return float(np.dot(theta, theta)) <= self._r2 * (1.0 + tol)
 
-    def clip(self, theta: np.ndarray) -> np.ndarray:
+    def clip(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
         """Move ``theta`` (in place) radially onto ``f = 1`` if it lies outside ``Omega_1``."""
         clip_to_set(theta, self.constants())
         return theta
 
-    def project_step(self, theta: np.ndarray, increment: np.ndarray) -> np.ndarray:
+    def project_step(
+        self, theta: NDArray[np.float64], increment: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
         """One sampled update ``theta <- theta + Proj(theta, increment)``, then :meth:`clip`.
 
         ``increment`` is ``dt gamma y`` (the integral of the unconstrained rate over the step);
@@ -150,6 +161,8 @@ class ProjectionSet:
         return self.clip(theta)
 
 
-def proj(theta, y, theta_max: float, eps_theta: float = 0.1) -> np.ndarray:
+def proj(
+    theta: npt.ArrayLike, y: npt.ArrayLike, theta_max: float, eps_theta: float = 0.1
+) -> NDArray[np.float64]:
     """Functional form of :meth:`ProjectionSet.proj` (allocates; for tests and analysis)."""
     return ProjectionSet(theta_max, eps_theta).proj(np.asarray(theta, dtype=float), y)

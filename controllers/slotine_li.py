@@ -50,10 +50,12 @@ References
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
+from numpy.typing import NDArray
 
 from veloce_mj.controller import ControlContext, Controller, register
 from veloce_mj.errors import ParameterError
-from veloce_mj.layout import Layout, vector
+from veloce_mj.layout import Arrays, Layout, vector
 from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
 from veloce_mj_controllers.validation import gain_vector, nonnegative_vector, real_vector
 
@@ -99,8 +101,13 @@ class SlotineLi(Controller):
     )
 
     def __init__(
-        self, lam=40.0, kd=15.0, gamma=(0.1, 10.0, 1000.0), a0=(0.0, 0.0, 0.0), feedforward=True
-    ):
+        self,
+        lam: npt.ArrayLike = 40.0,
+        kd: npt.ArrayLike = 15.0,
+        gamma: npt.ArrayLike = (0.1, 10.0, 1000.0),
+        a0: npt.ArrayLike = (0.0, 0.0, 0.0),
+        feedforward: bool = True,
+    ) -> None:
         self.lam = gain_vector(lam, "lam")
         self.kd = gain_vector(kd, "kd")
         self.gamma = nonnegative_vector(gamma, "gamma", 3)
@@ -109,7 +116,7 @@ class SlotineLi(Controller):
             raise ParameterError(f"feedforward must be true or false, got {feedforward!r}")
         self.use_ff = feedforward
 
-    def setup(self, context: ControlContext) -> dict:
+    def setup(self, context: ControlContext) -> dict[str, npt.ArrayLike]:
         return {
             "lam": self.lam,
             "kd": self.kd,
@@ -120,7 +127,17 @@ class SlotineLi(Controller):
         }
 
     @staticmethod
-    def law(k, t, q, q_dot, tau, p, s, tab, sig):
+    def law(
+        k: int,
+        t: float,
+        q: NDArray[np.float64],
+        q_dot: NDArray[np.float64],
+        tau: NDArray[np.float64],
+        p: Arrays,
+        s: Arrays,
+        tab: Arrays,
+        sig: Arrays,
+    ) -> None:
         """Sliding variable, regressor, control and adaptation per joint (module docstring)."""
         a = s.a_hat
         for j in range(4):

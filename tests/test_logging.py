@@ -670,11 +670,67 @@ def _bench_module():
     return mod
 
 
-def test_bench_logging_reports_ratio_and_size():
-    out = _bench_module().bench_logging(duration=0.5, repeats=1, controller=TestPD)
+def test_bench_logging_reports_ratio_and_size(monkeypatch):
+    """The bench's figures against references taken beside it: ``simulate`` and
+    ``write_mcap`` timed by wrappers of their own, the log's size and per-topic message
+    counts read from the file itself (with the ``mcap`` reader, not veloce's) just before
+    the bench reads it back."""
+    import time
+
+    from mcap.reader import make_reader
+
+    import veloce_mj.logging
+    import veloce_mj.simulation
+
+    sims: list[float] = []
+    writes: list[float] = []
+    seen = {}  # what the file holds when the bench reads it back
+
+    def timed(fn, into):
+        def wrapper(*args, **kwargs):
+            t0 = time.perf_counter()
+            out = fn(*args, **kwargs)
+            into.append(time.perf_counter() - t0)
+            return out
+
+        return wrapper
+
+    real_read = veloce_mj.logging.read
+
+    def read_after_counting(path, *args, **kwargs):
+        seen["bytes"] = Path(path).stat().st_size
+        with open(path, "rb") as f:
+            summary = make_reader(f).get_summary()
+        by_id = summary.statistics.channel_message_counts
+        seen["counts"] = {ch.topic: by_id.get(cid, 0) for cid, ch in summary.channels.items()}
+        return real_read(path, *args, **kwargs)
+
+    monkeypatch.setattr(veloce_mj.simulation, "simulate", timed(simulate, sims))
+    monkeypatch.setattr(veloce_mj.logging, "write_mcap", timed(write_mcap, writes))
+    monkeypatch.setattr(veloce_mj.logging, "read", read_after_counting)
+    out = _bench_module().bench_logging(duration=0.5, repeats=2, controller=TestPD)
+
     assert out["rows"] == 501 and out["log_every"] == 20
-    assert out["ratio"] == pytest.approx(out["write_s"] / out["sim_s"])
+    # one untimed warm-up of each, then `repeats` timed pairs, of which the bench reports
+    # the best. Its clock encloses the wrapper's, which adds a few us (measured: ~5 us) to
+    # calls of about 5 ms (write) and 40 ms (simulation): 2 % relative tolerance on each
+    # time, 4 % on their quotient, leaves a margin of ~20x for scheduling noise in that gap
+    assert len(sims) == len(writes) == 3
+    assert out["write_s"] == pytest.approx(min(writes[1:]), rel=2e-2)
+    assert out["sim_s"] == pytest.approx(min(sims[1:]), rel=2e-2)
+    assert out["ratio"] == pytest.approx(min(writes[1:]) / min(sims[1:]), rel=4e-2)
+    # size: bytes of the file on disk, 10^6 bytes per MB, scaled to 10 s from the 0.5 s
+    # simulated (exact up to float rounding)
+    assert out["size_mb"] == pytest.approx(seen["bytes"] / 1e6, rel=1e-12)
+    assert out["size_mb_per_10s"] == pytest.approx(seen["bytes"] / 1e6 * 20.0, rel=1e-9)
+    # counts: the file's summary statistics (exact), and closed forms: the per-row topics
+    # carry rows 0, 20, ..., 500 of 501 (ceil(501 / 20) = 26), /record blocks of 100 rows
+    # (0.1 s at 1 kHz: ceil(501 / 100) = 6)
+    assert out["message_counts"] == seen["counts"]
     assert out["message_counts"]["/tf"] == _ceil(501, 20)
+    assert out["message_counts"]["/record"] == _ceil(501, 100)
+    # 1 / (1 ms record period * 20), closed form
+    assert out["log_rate_hz"] == pytest.approx(50.0, rel=1e-12)
     assert set(out) >= {
         "sim_s",
         "write_s",

@@ -32,77 +32,120 @@ import ctypes
 import glob
 import os
 from collections import namedtuple
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING, Any, NamedTuple, TypeVar, cast
 
 import numpy as np
+from numpy.typing import NDArray
 
+from veloce_mj.drive import (
+    DriveSettings,
+    DriveState,
+    actuate,
+    drive_settings,
+    drive_state,
+    hold,
+    measure,
+)
 from veloce_mj.kernel import HAVE_NUMBA, compiled, kernel, specialize
+from veloce_mj.layout import Arrays
 from veloce_mj.model import loop_gap
 
-#: MuJoCo's arrays and the resolved ids the loop uses (ids from ``VeloceModel.ids``), and
-#: the desired trajectory and precomputed sensor noise per tick.
-Plumbing = namedtuple(
-    "Plumbing",
-    [
-        "qpos",
-        "qvel",
-        "ctrl",
-        "site_xpos",  # MuJoCo's arrays (views)
-        "qpos_q",
-        "dof_q",
-        "actuators",
-        "loop_pairs",  # (4,), (4,), (4,), (8, 2) int64 ids
-        "ee_site",
-        "qpos_s",  # int ids
-        "q_d",
-        "q_dot_d",
-        "X_d",
-        "noise",  # (n_ticks, 4|4|4|8) per tick
-    ],
-)
-#: Run constants: control period dt s, substeps per tick, record every n-th tick, torque
-#: limit N m, speed limit rad/s (0: none), encoder resolution rad (0: exact), sensors on.
-Settings = namedtuple(
-    "Settings", ["dt", "n_sub", "every", "torque_limit", "speed_limit", "resolution", "sensors"]
-)
-#: Per-tick scratch (4,) each, and counters [records written, ticks done] int64.
-Scratch = namedtuple(
-    "Scratch", ["q", "q_dot", "q_meas", "q_dot_meas", "tau_cmd", "tau", "counters"]
-)
+if TYPE_CHECKING:
+    from veloce_mj.controller import Controller, Law
+    from veloce_mj.plant import PlantOptions, Sensors
+    from veloce_mj.plants import Plant
+    from veloce_mj.recorder import Columns, Recorder
+    from veloce_mj.trajectory import Trajectory
+
+#: What :func:`run_ticks` steps: an ``MjModel`` and ``MjData`` (interpreted) or their
+#: addresses (compiled).
+ModelT = TypeVar("ModelT")
+DataT = TypeVar("DataT")
 
 
-def law(k, t, q, q_dot, tau, p, s, tab, sig):  # pragma: no cover - bound per controller
+class Plumbing(NamedTuple):
+    """MuJoCo's arrays and the resolved ids the loop uses (ids from ``VeloceModel.ids``), and
+    the desired trajectory and precomputed sensor noise per tick."""
+
+    qpos: NDArray[np.float64]  # MuJoCo's arrays (views): (nq,) rad | m
+    qvel: NDArray[np.float64]  # (nv,) rad/s | m/s
+    ctrl: NDArray[np.float64]  # (nu,) N m
+    site_xpos: NDArray[np.float64]  # (nsite, 3) m
+    qpos_q: NDArray[np.int64]  # (4,) qpos addresses of q1..q4
+    dof_q: NDArray[np.int64]  # (4,) dof addresses of q1..q4
+    actuators: NDArray[np.int64]  # (4,) actuator ids
+    loop_pairs: NDArray[np.int64]  # (8, 2) site ids of the loop closures
+    ee_site: int  # end-effector site id
+    qpos_s: int  # qpos address of the screw slide s
+    q_d: NDArray[np.float64]  # (n_ticks, 4) rad
+    q_dot_d: NDArray[np.float64]  # (n_ticks, 4) rad/s
+    X_d: NDArray[np.float64]  # (n_ticks, 4) [x, y, z, s] m
+    noise: NDArray[np.float64]  # (n_ticks, 8) [q (rad), q_dot (rad/s)] per tick
+
+
+class Settings(NamedTuple):
+    """Run constants."""
+
+    dt: float  # control period, s
+    n_sub: int  # physics steps per control tick
+    every: int  # record every n-th tick
+    torque_limit: float  # N m
+    speed_limit: float  # rad/s (0: none)
+
+
+class Scratch(NamedTuple):
+    """Per-tick scratch, (4,) each, and the counters."""
+
+    q: NDArray[np.float64]  # rad
+    q_dot: NDArray[np.float64]  # rad/s
+    q_meas: NDArray[np.float64]  # rad
+    q_dot_meas: NDArray[np.float64]  # rad/s
+    tau_cmd: NDArray[np.float64]  # N m, the law's output
+    tau: NDArray[np.float64]  # N m, saturated
+    counters: NDArray[np.int64]  # (2,) [records written, ticks done]
+
+
+def law(  # pragma: no cover - bound per controller
+    k: int,
+    t: float,
+    q: NDArray[np.float64],
+    q_dot: NDArray[np.float64],
+    tau: NDArray[np.float64],
+    p: Arrays,
+    s: Arrays,
+    tab: Arrays,
+    sig: Arrays,
+) -> None:
     """Placeholder: :func:`run_ticks` is specialized with the controller's law."""
     raise NotImplementedError
 
 
 @kernel
-def measure(k, io, cfg, sc):
-    """Sensor model: encoder rounding and precomputed noise (``veloce_mj.plant.Sensors``)."""
-    for j in range(4):
-        if cfg.sensors:
-            sc.q_meas[j] = sc.q[j] + io.noise[k, j]
-            sc.q_dot_meas[j] = sc.q_dot[j] + io.noise[k, 4 + j]
-            if cfg.resolution != 0.0:
-                sc.q_meas[j] = np.round(sc.q_meas[j] / cfg.resolution) * cfg.resolution
-        else:
-            sc.q_meas[j] = sc.q[j]
-            sc.q_dot_meas[j] = sc.q_dot[j]
+def physics_step1(step1: Callable[[ModelT, DataT], object], m: ModelT, d: DataT) -> None:
+    """The first half of a physics step: ``mj_step1`` (the ODE plants bind their own)."""
+    step1(m, d)
 
 
 @kernel
-def actuate(io, cfg, sc):
-    """Saturate at +-torque_limit, apply the drive's speed clamp, write MuJoCo's ctrl."""
-    for j in range(4):
-        out = min(max(sc.tau_cmd[j], -cfg.torque_limit), cfg.torque_limit)
-        if cfg.speed_limit != 0.0 and abs(sc.q_dot[j]) > cfg.speed_limit and out * sc.q_dot[j] > 0:
-            out = 0.0
-        sc.tau[j] = out
-        io.ctrl[io.actuators[j]] = out
+def physics_step2(step2: Callable[[ModelT, DataT], object], m: ModelT, d: DataT) -> None:
+    """The second half of a physics step: ``mj_step2`` (the ODE plants bind their own)."""
+    step2(m, d)
 
 
 @kernel
-def record(k, io, cfg, sc, cols, rec, signal_buffer, payload):
-    """Write row ``counters[0]`` of the record (columns: ``veloce_mj.recorder``)."""
+def record(
+    k: int,
+    io: Plumbing,
+    cfg: Settings,
+    sc: Scratch,
+    cols: Columns,
+    rec: NDArray[np.float64],
+    signal_buffer: NDArray[np.float64],
+    payload: float,
+) -> None:
+    """Write row ``counters[0]`` of the record ``rec`` (rows, columns) (columns:
+    ``veloce_mj.recorder``; ``signal_buffer`` the law's signals, ``payload`` kg)."""
     i = sc.counters[0]
     rec[i, cols.t] = k * cfg.dt
     for j in range(4):
@@ -126,43 +169,54 @@ def record(k, io, cfg, sc, cols, rec, signal_buffer, payload):
 
 @kernel
 def run_ticks(
-    step1,
-    step2,
-    m,
-    d,
-    k_start,
-    k_stop,
-    last_tick,
-    io,
-    cfg,
-    sc,
-    cols,
-    rec,
-    p,
-    s,
-    tab,
-    sig,
-    signal_buffer,
-    payload,
-):
-    """Control ticks ``k_start .. k_stop - 1`` with their physics (module docstring)."""
+    step1: Callable[[ModelT, DataT], object],
+    step2: Callable[[ModelT, DataT], object],
+    m: ModelT,
+    d: DataT,
+    k_start: int,
+    k_stop: int,
+    last_tick: int,
+    io: Plumbing,
+    cfg: Settings,
+    sc: Scratch,
+    dcfg: DriveSettings,
+    dst: DriveState,
+    cols: Columns,
+    rec: NDArray[np.float64],
+    p: Arrays,
+    s: Arrays,
+    tab: Arrays,
+    sig: Arrays,
+    signal_buffer: NDArray[np.float64],
+    payload: float,
+) -> None:
+    """Control ticks ``k_start .. k_stop - 1`` with their physics (module docstring).
+
+    ``step1``/``step2`` are ``mj_step1``/``mj_step2`` of model ``m`` and data ``d``;
+    ``last_tick`` is the run's last tick (no integration after it); ``rec`` the record
+    (rows, columns) with ``cols`` its first columns; ``p, s, tab, sig`` the law's arrays,
+    ``signal_buffer`` its signals in one array; ``payload`` kg."""
     for k in range(k_start, k_stop):
-        step1(m, d)
+        physics_step1(step1, m, d)
         for j in range(4):
             sc.q[j] = io.qpos[io.qpos_q[j]]
             sc.q_dot[j] = io.qvel[io.dof_q[j]]
-        measure(k, io, cfg, sc)
+        measure(k, cfg.dt, io.noise, sc.q, sc.q_dot, sc.q_meas, sc.q_dot_meas, dcfg, dst)
         law(k, k * cfg.dt, sc.q_meas, sc.q_dot_meas, sc.tau_cmd, p, s, tab, sig)
-        actuate(io, cfg, sc)
+        actuate(k, sc.tau_cmd, sc.q_dot, cfg.torque_limit, cfg.speed_limit, sc.tau, dcfg, dst)
+        for j in range(4):
+            io.ctrl[io.actuators[j]] = sc.tau[j]
         if k % cfg.every == 0:
             record(k, io, cfg, sc, cols, rec, signal_buffer, payload)
         sc.counters[1] = k + 1
         if k == last_tick:
             return
-        step2(m, d)
+        physics_step2(step2, m, d)
+        hold(io.ctrl, io.actuators, dcfg, dst)
         for _ in range(1, cfg.n_sub):
-            step1(m, d)
-            step2(m, d)
+            physics_step1(step1, m, d)
+            physics_step2(step2, m, d)
+            hold(io.ctrl, io.actuators, dcfg, dst)
 
 
 # ---------------------------------------------------------------------- compiled access
@@ -178,18 +232,18 @@ def _mujoco_library() -> ctypes.CDLL:
     raise RuntimeError(f"MuJoCo's shared library not found in {folder}")
 
 
-_STEP_FUNCTIONS: tuple | None = None
+STEP_FUNCTIONS_: tuple[object, object] | None = None
 
 
-def _compiled_steps():
+def compiled_steps() -> tuple[object, object]:
     """``mj_step1`` and ``mj_step2`` as numba first-class functions (by address).
 
     Declared ``void(intp, intp)``: the model and data pointers travel as the integers the
     bindings give (``_address``); pointers and pointer-sized integers are passed identically
     by the C calling conventions of the supported platforms (x86-64, arm64).
     """
-    global _STEP_FUNCTIONS
-    if _STEP_FUNCTIONS is None:
+    global STEP_FUNCTIONS_
+    if STEP_FUNCTIONS_ is None:
         import numba.experimental.function_type  # noqa: F401 - registers WAP typing
         from numba import types
 
@@ -197,43 +251,63 @@ def _compiled_steps():
         signature = types.void(types.intp, types.intp)
 
         class MujocoFunction(types.WrapperAddressProtocol):
-            def __init__(self, name):
+            def __init__(self, name: str) -> None:
                 self.name = name
-                self.address = ctypes.cast(getattr(lib, name), ctypes.c_void_p).value
+                address = ctypes.cast(getattr(lib, name), ctypes.c_void_p).value
+                if address is None:  # a resolved symbol is never NULL: unreachable
+                    raise RuntimeError(f"MuJoCo's {name} has a NULL address")
+                self.address = address
 
-            def __wrapper_address__(self):
+            def __wrapper_address__(self) -> int:
                 return self.address
 
-            def signature(self):
+            def signature(self) -> Any:
                 return signature
 
-        _STEP_FUNCTIONS = (MujocoFunction("mj_step1"), MujocoFunction("mj_step2"))
-    return _STEP_FUNCTIONS
+        STEP_FUNCTIONS_ = (MujocoFunction("mj_step1"), MujocoFunction("mj_step2"))
+    return STEP_FUNCTIONS_
 
 
-_EMPTY = namedtuple("Empty", [])()
+#: The law arguments of a plain-Python controller (it has no declared arrays).
+_EMPTY = cast(Arrays, namedtuple("Empty", [])())
 
 
-def python_law(controller):
+def python_law(controller: Controller) -> tuple[Law, NDArray[np.float64]]:
     """A law for a controller written as a Python ``__call__`` (no declared law): it runs
-    interpreted only, calling the controller and copying its ``signals()`` every tick."""
+    interpreted only, calling the controller and copying its ``signals()`` every tick into
+    the returned buffer (total signal size,)."""
     buffer = np.zeros(sum(np.size(v) for v in controller.signals().values()))
 
-    def law(k, t, q, q_dot, tau, p, s, tab, sig):
+    def law(
+        k: int,
+        t: float,
+        q: NDArray[np.float64],
+        q_dot: NDArray[np.float64],
+        tau: NDArray[np.float64],
+        p: Arrays,
+        s: Arrays,
+        tab: Arrays,
+        sig: Arrays,
+    ) -> None:
         tau[:] = controller(t, q, q_dot)
         np.concatenate([np.ravel(v) for v in controller.signals().values()], out=buffer)
 
     return law, buffer
 
 
-def loop_function(law_function, fast: bool):
-    """:func:`run_ticks` bound to ``law_function``: compiled when ``fast`` and numba is on."""
+def loop_function(
+    law_function: Law, fast: bool, bindings: Mapping[str, Callable[..., object]] | None = None
+) -> Callable[..., object]:
+    """:func:`run_ticks` bound to ``law_function`` (and a plant's physics ``bindings``,
+    :meth:`veloce_mj.plants.OdePlant.bindings`): compiled when ``fast`` and numba is on."""
     if fast and HAVE_NUMBA:
-        return compiled(run_ticks, law=law_function)
-    return specialize(run_ticks, law=law_function)
+        return compiled(run_ticks, law=law_function, **(bindings or {}))
+    return specialize(run_ticks, law=law_function, **(bindings or {}))
 
 
-def compile_or_explain(function, args, controller) -> None:
+def compile_or_explain(
+    function: Callable[..., object], args: tuple[object, ...], controller: Controller
+) -> None:
     """Call the compiled loop; a law numba cannot compile becomes one line naming the
     controller and numba's reason (its typing errors are pages long)."""
     from numba.core.errors import NumbaError
@@ -260,49 +334,46 @@ def compile_or_explain(function, args, controller) -> None:
 
 
 class ControlLoop:
-    """Runs a reset controller on a model and data, chunk by chunk (see :func:`run_ticks`).
+    """Runs a reset controller on a plant, chunk by chunk (see :func:`run_ticks`).
 
     Args:
-        vm: the :class:`~veloce_mj.model.VeloceModel` (ids).
-        data: its ``MjData``.
+        plant: a :class:`~veloce_mj.plants.MultibodyPlant` or :class:`~veloce_mj.plants.OdePlant`
+            (its arrays, ids, stepping functions and payload).
         controller: a reset :class:`~veloce_mj.controller.Controller`.
         traj: desired trajectory at the control period.
-        plant: :class:`~veloce_mj.plant.PlantOptions`. sensors: :class:`~veloce_mj.plant.Sensors`.
+        options: :class:`~veloce_mj.plant.PlantOptions`. sensors: :class:`~veloce_mj.plant.Sensors`.
         recorder: :class:`~veloce_mj.recorder.Recorder`; record_every: ticks between rows.
-        payload: :class:`~veloce_mj.plant.Payload`. n_sub: physics steps per control tick.
-        fast: run compiled (when numba is available).
+        n_sub: physics steps per control tick. timestep: physics step, s.
+        fast: run compiled (when numba is available and the plant can be compiled).
     """
 
     def __init__(
         self,
-        vm,
-        data,
-        controller,
-        traj,
-        plant,
-        sensors,
-        recorder,
+        plant: Plant,
+        controller: Controller,
+        traj: Trajectory,
+        options: PlantOptions,
+        sensors: Sensors,
+        recorder: Recorder,
         record_every: int,
-        payload,
         n_sub: int,
+        timestep: float,
         fast: bool = True,
-    ):
-        ids = vm.ids
-        self.controller, self.recorder, self.payload = controller, recorder, payload
+    ) -> None:
+        self.controller, self.recorder, self.plant = controller, recorder, plant
         self.n_ticks = len(traj.t)
-        as_ids = lambda a: np.ascontiguousarray(a, dtype=np.int64)  # noqa: E731
         contiguous = np.ascontiguousarray
         self.io = Plumbing(
-            data.qpos,
-            data.qvel,
-            data.ctrl,
-            data.site_xpos,
-            as_ids(ids.qpos_q),
-            as_ids(ids.dof_q),
-            as_ids(ids.actuators),
-            as_ids(ids.loop_site_pairs),
-            int(ids.end_effector_site),
-            int(ids.qpos_s),
+            plant.qpos,
+            plant.qvel,
+            plant.ctrl,
+            plant.site_xpos,
+            plant.qpos_q,
+            plant.dof_q,
+            plant.actuators,
+            plant.loop_pairs,
+            plant.ee_site,
+            plant.qpos_s,
             contiguous(traj.q),
             contiguous(traj.q_dot),
             contiguous(traj.X),
@@ -312,30 +383,38 @@ class ControlLoop:
             float(traj.dt),
             int(n_sub),
             int(record_every),
-            float(plant.torque_limit),
-            float(plant.speed_limit),
-            float(sensors.res),
-            bool(sensors.active),
+            float(options.torque_limit),
+            float(options.speed_limit),
         )
-        z = lambda: np.zeros(4)  # noqa: E731
+        self.dcfg = drive_settings(
+            sensors.res,
+            options.velocity_estimator,
+            options.velocity_filter_hz,
+            options.control_delay,
+            options.actuator_bandwidth_hz,
+            float(traj.dt),
+            timestep,
+            sensors.active,
+        )
+        self.dst = drive_state(options.control_delay)
+
+        def z() -> NDArray[np.float64]:
+            return np.zeros(4)
+
         self.sc = Scratch(z(), z(), z(), z(), z(), z(), np.zeros(2, dtype=np.int64))
+        self._law_args: tuple[Arrays, Arrays, Arrays, Arrays, NDArray[np.float64]]
+        law_function: Law
         if controller.declares_law():
-            self.compiled = bool(fast and HAVE_NUMBA)
-            self._run = loop_function(type(controller).law, self.compiled)
+            self.compiled = bool(fast and HAVE_NUMBA and plant.can_compile)
+            law_function = type(controller).law
             c = controller
             self._law_args = (c.p, c.s, c.tab, c.sig, c.signal_buffer)
         else:
             self.compiled = False
             law_function, buffer = python_law(controller)
-            self._run = loop_function(law_function, False)
             self._law_args = (_EMPTY, _EMPTY, _EMPTY, _EMPTY, buffer)
-        if self.compiled:
-            step1, step2 = _compiled_steps()
-            self._engine = (step1, step2, vm.mj._address, data._address)
-        else:
-            import mujoco
-
-            self._engine = (mujoco.mj_step1, mujoco.mj_step2, vm.mj, data)
+        self._run = loop_function(law_function, self.compiled, plant.bindings(self.compiled))
+        self._engine = plant.engine(self.compiled)
 
     def advance(self, k_start: int, k_stop: int) -> None:
         """Run control ticks ``k_start .. k_stop - 1`` (the run's last tick integrates
@@ -352,10 +431,12 @@ class ControlLoop:
             self.io,
             self.cfg,
             self.sc,
+            self.dcfg,
+            self.dst,
             self.recorder.columns,
             self.recorder.data,
             *self._law_args,
-            float(self.payload.mass),
+            float(self.plant.payload_mass),
         )
         if self.compiled and k_start == 0:
             compile_or_explain(self._run, args, self.controller)
@@ -364,7 +445,9 @@ class ControlLoop:
         self.recorder.n = int(self.sc.counters[0])
 
     def ticks_done(self) -> int:
+        """Control ticks run so far."""
         return int(self.sc.counters[1])
 
     def set_payload(self, mass: float) -> None:
-        self.payload.set(mass)
+        """Set the plant's payload to ``mass`` kg."""
+        self.plant.set_payload(mass)

@@ -17,14 +17,37 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
+import numpy.typing as npt
+from numpy.typing import NDArray
 
 from veloce_mj.errors import ControllerDefinitionError, ParameterError, ScenarioError
-from veloce_mj.layout import Layout
+from veloce_mj.layout import Arrays, Layout
 from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
 from veloce_mj.trajectory import Trajectory
+
+if TYPE_CHECKING:  # the core's controllers need no dynamics module at import time
+    from veloce_mj.dynamics.base import Dynamics
+
+#: A control law's signature: ``law(k, t, q, q_dot, tau, p, s, tab, sig) -> None`` with tick
+#: k, time t (s), measured q (4,) rad and q_dot (4,) rad/s, the torque tau (4,) N m it writes,
+#: and its params, state, table and signals (:class:`~veloce_mj.layout.Arrays`).
+Law = Callable[
+    [
+        int,
+        float,
+        NDArray[np.float64],
+        NDArray[np.float64],
+        NDArray[np.float64],
+        Arrays,
+        Arrays,
+        Arrays,
+        Arrays,
+    ],
+    None,
+]
 
 
 @dataclass(frozen=True)
@@ -43,10 +66,10 @@ class ControlContext:
 
     trajectory: Trajectory
     dt: float
-    feedforward: np.ndarray | None = None
+    feedforward: NDArray[np.float64] | None = None
     params: VeloceParams = DEFAULT_PARAMS
     torque_limit: float = DEFAULT_PARAMS.torque_limit
-    dynamics: Any = None
+    dynamics: Dynamics | None = None
 
     def tick(self, t: float) -> int:
         """Index of the trajectory sample for time t (s), clipped to the trajectory."""
@@ -87,16 +110,27 @@ class Controller:
     needs_feedforward: ClassVar[bool] = False
     layout: ClassVar[Layout] = Layout()
 
-    def __init__(self, **params):
+    def __init__(self, **params: Any) -> None:
         for key, value in {**self.PARAMETERS, **params}.items():
             setattr(self, key, value)
 
-    def setup(self, context: ControlContext) -> dict[str, Any]:
+    def setup(self, context: ControlContext) -> dict[str, npt.ArrayLike]:
         """Values of the layout's fields for a run (name -> array; size name -> int)."""
         return {}
 
     @staticmethod
-    def law(k, t, q, q_dot, tau, p, s, tab, sig):  # pragma: no cover - abstract
+    def law(  # pragma: no cover - abstract
+        k: int,
+        t: float,
+        q: NDArray[np.float64],
+        q_dot: NDArray[np.float64],
+        tau: NDArray[np.float64],
+        p: Arrays,
+        s: Arrays,
+        tab: Arrays,
+        sig: Arrays,
+    ) -> None:
+        """The control law (class docstring); the base class has none."""
         raise NotImplementedError
 
     @classmethod
@@ -115,17 +149,14 @@ class Controller:
             len(context.trajectory.t),
             self.name or type(self).__name__,
         )
-        self.p: Any
-        self.s: Any
-        self.tab: Any
-        self.sig: Any
-        self.p, self.s, self.tab, self.sig = (
-            built[g] for g in ("params", "state", "table", "signals")
-        )
+        self.p: Arrays = built["params"]
+        self.s: Arrays = built["state"]
+        self.tab: Arrays = built["table"]
+        self.sig: Arrays = built["signals"]
         self.signal_buffer = built["signal_buffer"]
         self._tau = np.zeros(4)
 
-    def __call__(self, t: float, q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
+    def __call__(self, t: float, q: npt.ArrayLike, q_dot: npt.ArrayLike) -> NDArray[np.float64]:
         """Torque (4,) N m for time t (s), measured q (4,) rad and q_dot (4,) rad/s: one tick
         of the law, interpreted (the reference)."""
         k = self.ctx.tick(t)
@@ -142,7 +173,7 @@ class Controller:
         )
         return self._tau
 
-    def signals(self) -> dict[str, np.ndarray]:
+    def signals(self) -> dict[str, NDArray[Any]]:
         """The law's signals after the last tick (name -> 1-D view, declaration order)."""
         return dict(self.sig._asdict())
 
@@ -256,7 +287,9 @@ def load_plugin(entry: str) -> None:
         ) from None
 
 
-def create(name: str, params: Mapping[str, Any] | None = None, where: str = "controller"):
+def create(
+    name: str, params: Mapping[str, Any] | None = None, where: str = "controller"
+) -> Controller:
     """Instantiate a registered controller with validated parameters.
 
     Raises:

@@ -8,15 +8,28 @@ one-line message and exit code 2. A simulation that diverges raises
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # annotations only: this module stays import-light
+    import numpy as np
+    import numpy.typing as npt
+
 
 class VeloceError(ValueError):
     """Base class of every user-facing veloce-mj error (exit code 2)."""
 
 
 class UnreachablePoseError(VeloceError):
-    """A Cartesian pose X = [x, y, z, s] that one kinematic chain cannot reach."""
+    """A Cartesian pose X = [x, y, z, s] that one kinematic chain cannot reach.
 
-    def __init__(self, message: str, chain: int | None = None, pose=None):
+    Attributes:
+        chain: the chain (1..4) that cannot reach, or None.
+        pose: the pose X = [x, y, z, s] (m), shape (4,), or None.
+    """
+
+    def __init__(
+        self, message: str, chain: int | None = None, pose: npt.NDArray[np.float64] | None = None
+    ):
         super().__init__(message)
         self.chain = chain
         self.pose = pose

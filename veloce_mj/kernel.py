@@ -33,10 +33,15 @@ import tempfile
 import types
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any, TypeGuard, TypeVar, cast, overload
 
 import numpy as np
+from numpy.typing import NDArray
 
 __all__ = ["HAVE_NUMBA", "blas_dot", "cache_dir", "compiled", "is_kernel", "kernel", "specialize"]
+
+#: Any function: :func:`kernel` returns the function it marks, with its own type.
+F = TypeVar("F", bound=Callable[..., Any])
 
 
 def cache_dir() -> Path:
@@ -57,7 +62,8 @@ def _writable(path: Path) -> bool:
         return False
 
 
-def _configure_numba():
+def _configure_numba() -> types.ModuleType | None:
+    """numba, its cache folder set (None when unavailable or disabled)."""
     if os.environ.get("VELOCE_NO_NUMBA", "").strip() not in ("", "0"):
         return None
     try:
@@ -70,7 +76,8 @@ def _configure_numba():
         if not _writable(folder):  # e.g. a read-only home: a private temporary cache
             folder = Path(tempfile.gettempdir()) / f"veloce-mj-numba-{os.getuid()}"
             folder.mkdir(parents=True, exist_ok=True)
-        numba.config.CACHE_DIR = str(folder)
+        # numba's config module sets its options at run time: its stubs do not list them
+        numba.config.CACHE_DIR = str(folder)  # type: ignore[attr-defined]
     return numba
 
 
@@ -79,7 +86,15 @@ _numba = _configure_numba()
 HAVE_NUMBA = _numba is not None
 
 
-def kernel(func: Callable | None = None, *, nrt: bool = False):
+@overload
+def kernel(func: F, *, nrt: bool = False) -> F: ...
+
+
+@overload
+def kernel(func: None = None, *, nrt: bool = False) -> Callable[[F], F]: ...
+
+
+def kernel(func: F | None = None, *, nrt: bool = False) -> F | Callable[[F], F]:
     """Mark ``func`` as a kernel (returned unchanged: calling it runs the reference).
 
     ``@kernel(nrt=True)`` marks a kernel that needs numba's runtime (a numpy function that
@@ -87,7 +102,7 @@ def kernel(func: Callable | None = None, *, nrt: bool = False):
     NRT and never inlined, so that its callers keep compiling without NRT.
     """
 
-    def mark(f: Callable) -> Callable:
+    def mark(f: F) -> F:
         setattr(f, "__veloce_kernel__", True)  # noqa: B010
         setattr(f, "__veloce_nrt__", nrt)  # noqa: B010
         return f
@@ -96,15 +111,17 @@ def kernel(func: Callable | None = None, *, nrt: bool = False):
 
 
 @kernel(nrt=True)
-def blas_dot(a, b, out):
+def blas_dot(a: NDArray[Any], b: NDArray[Any], out: NDArray[Any]) -> None:
     """``out = a @ b`` through BLAS (``np.dot``): numpy's interpreted, scipy's compiled, the
     same routine (gemv/gemm), so both paths round alike. For the laws that reproduce a
-    BLAS product bit for bit."""
+    BLAS product bit for bit. Shapes: ``a`` (m, n), ``b`` (n,) or (n, p), ``out`` (m,) or
+    (m, p), one dtype (float64 or complex128)."""
     np.dot(a, b, out)
 
 
-def is_kernel(obj) -> bool:
-    return isinstance(obj, types.FunctionType) and getattr(obj, "__veloce_kernel__", False)
+def is_kernel(obj: object) -> TypeGuard[types.FunctionType]:
+    """True for a plain function marked with :func:`kernel`."""
+    return isinstance(obj, types.FunctionType) and bool(getattr(obj, "__veloce_kernel__", False))
 
 
 def _global_names(code: types.CodeType) -> set[str]:
@@ -115,16 +132,16 @@ def _global_names(code: types.CodeType) -> set[str]:
     return names
 
 
-def _source(func) -> str:
+def _source(func: types.FunctionType) -> str:
     try:
         return inspect.getsource(func)
     except (OSError, TypeError):  # no source file: the bytecode stands in for it
         return repr(func.__code__.co_code) + repr(func.__code__.co_consts)
 
 
-def _kernel_callees(func) -> dict[str, Callable]:
+def _kernel_callees(func: types.FunctionType) -> dict[str, types.FunctionType]:
     g = func.__globals__
-    return {n: g[n] for n in _global_names(func.__code__) if n in g and is_kernel(g[n])}
+    return {n: f for n in _global_names(func.__code__) if is_kernel(f := g.get(n))}
 
 
 #: Mixed into every digest: change it when the way kernels are compiled changes (options,
@@ -132,14 +149,19 @@ def _kernel_callees(func) -> dict[str, Callable]:
 _SCHEME = "callees inline=always; no NRT unless marked; v4"
 
 
-def _digest(func, bindings: dict, seen: set | None = None) -> str:
+def _digest(
+    func: types.FunctionType,
+    bindings: dict[str, object],
+    seen: set[types.FunctionType] | None = None,
+) -> str:
     """Digest of ``func``'s source and of every kernel it reaches (and of ``bindings``)."""
     seen = set() if seen is None else seen
     h = hashlib.sha1((_SCHEME + _source(func)).encode())
     for name in sorted(bindings):
         h.update(name.encode())
-        if isinstance(bindings[name], types.FunctionType):
-            h.update(_digest(bindings[name], {}, seen).encode())
+        bound = bindings[name]
+        if isinstance(bound, types.FunctionType):
+            h.update(_digest(bound, {}, seen).encode())
     for name, callee in sorted(_kernel_callees(func).items()):
         if callee not in seen:
             seen.add(callee)
@@ -147,7 +169,9 @@ def _digest(func, bindings: dict, seen: set | None = None) -> str:
     return h.hexdigest()[:16]
 
 
-def _rebound(func: Callable, names: dict, qualname: str) -> Callable:
+def _rebound(
+    func: types.FunctionType, names: dict[str, object], qualname: str
+) -> types.FunctionType:
     """A copy of ``func`` whose global ``names`` are rebound, under ``qualname``."""
     copy = types.FunctionType(
         func.__code__,
@@ -162,16 +186,22 @@ def _rebound(func: Callable, names: dict, qualname: str) -> Callable:
     return copy
 
 
-def specialize(func: Callable, **bindings) -> Callable:
+def specialize(func: F, **bindings: object) -> F:
     """A copy of the plain function ``func`` with the global names ``bindings`` rebound
     (interpreted; the engine loop gets its controller's law this way)."""
-    return _rebound(func, bindings, func.__qualname__) if bindings else func
+    if not bindings:
+        return func
+    # a kernel is a plain function (mypy types a ``def`` as a callable, not FunctionType)
+    return cast(F, _rebound(cast(types.FunctionType, func), bindings, func.__qualname__))
 
 
-_COMPILED: dict = {}
+#: (kernel, inline, bindings by identity) -> numba dispatcher.
+_COMPILED: dict[tuple[object, ...], Callable[..., Any]] = {}
 
 
-def compiled(func: Callable, *, inline: bool = False, **bindings) -> Callable:
+def compiled(
+    func: Callable[..., Any], *, inline: bool = False, **bindings: object
+) -> Callable[..., Any]:
     """The numba-compiled form of kernel ``func`` with ``bindings`` (memoized per process).
 
     Every kernel ``func`` calls (and every function bound) is compiled with
@@ -190,24 +220,34 @@ def compiled(func: Callable, *, inline: bool = False, **bindings) -> Callable:
     Raises:
         RuntimeError: numba is unavailable or disabled (check :data:`HAVE_NUMBA` first).
     """
-    if not HAVE_NUMBA:
+    if not HAVE_NUMBA or _numba is None:  # the same condition, spelled out for mypy
         raise RuntimeError("numba is unavailable or disabled (VELOCE_NO_NUMBA)")
-    key = (func, inline, tuple(sorted((k, id(v)) for k, v in bindings.items())))
+    # a kernel is a plain function (mypy types a ``def`` as a callable, not FunctionType)
+    fn = cast(types.FunctionType, func)
+    key: tuple[object, ...] = (fn, inline, tuple(sorted((k, id(v)) for k, v in bindings.items())))
     if key in _COMPILED:
         return _COMPILED[key]
-    if func.__closure__:
+    if fn.__closure__:
         raise TypeError(
-            f"kernel {func.__qualname__} must not be a closure (pass arrays as arguments)"
+            f"kernel {fn.__qualname__} must not be a closure (pass arrays as arguments)"
         )
-    names = {name: compiled(callee, inline=True) for name, callee in _kernel_callees(func).items()}
+    names: dict[str, object] = {
+        name: compiled(callee, inline=True) for name, callee in _kernel_callees(fn).items()
+    }
     for name, value in bindings.items():
-        is_function = isinstance(value, types.FunctionType)
-        names[name] = compiled(value, inline=True) if is_function else value
+        names[name] = (
+            compiled(value, inline=True) if isinstance(value, types.FunctionType) else value
+        )
     tag = "_inline" if inline else ""
-    qualname = f"{func.__qualname__.replace('.', '_')}{tag}__{_digest(func, bindings)}"
-    copy = _rebound(func, names, qualname)
-    nrt = getattr(func, "__veloce_nrt__", False)
-    options = {"nogil": True, "inline": "always" if inline and not nrt else "never", "_nrt": nrt}
+    qualname = f"{fn.__qualname__.replace('.', '_')}{tag}__{_digest(fn, bindings)}"
+    copy = _rebound(fn, names, qualname)
+    nrt: bool = getattr(fn, "__veloce_nrt__", False)
+    options: dict[str, object] = {
+        "nogil": True,
+        "inline": "always" if inline and not nrt else "never",
+        "_nrt": nrt,
+    }
+    dispatcher: Callable[..., Any]
     try:
         dispatcher = _numba.njit(cache=True, **options)(copy)
     except RuntimeError:  # no file to key a cache on (python -c, exec): compile per process

@@ -28,50 +28,58 @@ Its derivative (eq. 2.11) follows from J_x J = J_q: J_dot = J_x^-1 (J_q_dot - J_
 
 from __future__ import annotations
 
+from typing import Any, cast
+
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj.errors import ConvergenceError, UnreachablePoseError
 from veloce_mj.params import CHAIN_ANGLES, DEFAULT_PARAMS, UPPER_CHAINS, VeloceParams
 
-_BETA = np.asarray(CHAIN_ANGLES)
+#: A float64 array (shapes and units in each docstring).
+FloatArray = npt.NDArray[np.float64]
+
+_BETA = np.asarray(CHAIN_ANGLES, dtype=float)
 #: u_i (4, 3): radial unit vector of chain i.
-U = np.stack([np.cos(_BETA), np.sin(_BETA), np.zeros(4)], axis=1)
+U: FloatArray = np.stack([np.cos(_BETA), np.sin(_BETA), np.zeros(4)], axis=1)
 #: v_i (4, 3): tangential unit vector of chain i (parallel to the actuated axis).
-V = np.stack([-np.sin(_BETA), np.cos(_BETA), np.zeros(4)], axis=1)
+V: FloatArray = np.stack([-np.sin(_BETA), np.cos(_BETA), np.zeros(4)], axis=1)
 #: d_i (4,): 1 for the chains on the upper plate (2, 4), which moves with z + s.
-D = np.asarray(UPPER_CHAINS)
-EZ = np.array([0.0, 0.0, 1.0])
+D: FloatArray = np.asarray(UPPER_CHAINS, dtype=float)
+#: e_z (3,): the vertical unit vector.
+EZ: FloatArray = np.array([0.0, 0.0, 1.0])
 
 
-def _batch(a: np.ndarray) -> tuple[np.ndarray, bool]:
+def _batch(a: npt.ArrayLike) -> tuple[FloatArray, bool]:
+    """(n, 4) float array from a (4,) or (n, 4) input; the flag says it was one sample."""
     a = np.asarray(a, dtype=float)
     if a.shape[-1] != 4 or a.ndim not in (1, 2):
         raise ValueError(f"expected shape (4,) or (n, 4), got {a.shape}")
     return np.atleast_2d(a), a.ndim == 1
 
 
-def points_A(params: VeloceParams = DEFAULT_PARAMS) -> np.ndarray:
+def points_A(params: VeloceParams = DEFAULT_PARAMS) -> FloatArray:
     """Actuated hinge centres A_i (4, 3), m."""
     return params.R * U
 
 
-def points_B(q: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarray:
-    """Elbow points B_i (n, 4, 3) or (4, 3), m, for joint angles q (rad)."""
+def points_B(q: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS) -> FloatArray:
+    """Elbow points B_i (n, 4, 3) or (4, 3), m, for joint angles q (4,) or (n, 4), rad."""
     qb, single = _batch(q)
     c, s = np.cos(qb)[..., None], np.sin(qb)[..., None]
-    B = params.R * U + params.L * (c * U + s * EZ)
+    B: FloatArray = params.R * U + params.L * (c * U + s * EZ)
     return B[0] if single else B
 
 
-def points_C(X: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarray:
-    """Plate attachment points C_i (n, 4, 3) or (4, 3), m, for poses X."""
+def points_C(X: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS) -> FloatArray:
+    """Plate attachment points C_i (n, 4, 3) or (4, 3), m, for poses X (4,) or (n, 4), m."""
     Xb, single = _batch(X)
     E = Xb[:, None, :3]
-    C = E + params.r * U + (params.h + D * Xb[:, 3:4])[..., None] * EZ
+    C: FloatArray = E + params.r * U + (params.h + D * Xb[:, 3:4])[..., None] * EZ
     return C[0] if single else C
 
 
-def ik(X: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarray:
+def ik(X: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS) -> FloatArray:
     """Inverse kinematics, elbow-out branch.
 
     Args:
@@ -100,18 +108,23 @@ def ik(X: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarray:
             chain=int(i + 1),
             pose=Xb[n].copy(),
         )
-    q = np.arctan2(cz, cu) + np.arccos(ratio)
+    q: FloatArray = np.arctan2(cz, cu) + np.arccos(ratio)
     q = (q + np.pi) % (2 * np.pi) - np.pi
     return q[0] if single else q
 
 
-def constraint_residual(X: np.ndarray, q: np.ndarray, params: VeloceParams = DEFAULT_PARAMS):
+def constraint_residual(
+    X: npt.ArrayLike, q: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS
+) -> FloatArray:
     """Loop-closure residuals f_i = |C_i - B_i|^2 - l^2 (eq. 2.7), shape (..., 4), m^2."""
     d = points_C(X, params) - points_B(q, params)
-    return np.einsum("...k,...k->...", d, d) - params.l**2
+    f: FloatArray = np.einsum("...k,...k->...", d, d) - params.l**2
+    return f
 
 
-def jacobians(X: np.ndarray, q: np.ndarray, params: VeloceParams = DEFAULT_PARAMS):
+def jacobians(
+    X: npt.ArrayLike, q: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS
+) -> tuple[FloatArray, FloatArray]:
     """Parallel and serial Jacobians (eqs. 2.9-2.10, corrected): J_x X_dot = J_q q_dot.
 
     Args:
@@ -132,18 +145,27 @@ def jacobians(X: np.ndarray, q: np.ndarray, params: VeloceParams = DEFAULT_PARAM
     return (Jx[0], Jq[0]) if single else (Jx, Jq)
 
 
-def _tangent(q: np.ndarray, params: VeloceParams) -> np.ndarray:
-    """t_i = dB_i/dq_i (n, 4, 3), m/rad."""
-    return params.L * (-np.sin(q)[..., None] * U + np.cos(q)[..., None] * EZ)
+def _tangent(q: FloatArray, params: VeloceParams) -> FloatArray:
+    """t_i = dB_i/dq_i (n, 4, 3), m/rad, for q (n, 4), rad."""
+    t: FloatArray = params.L * (-np.sin(q)[..., None] * U + np.cos(q)[..., None] * EZ)
+    return t
 
 
-def jacobian(X: np.ndarray, q: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarray:
-    """J = J_x^-1 J_q (eq. 2.8), X_dot = J q_dot; shape (4, 4) or (n, 4, 4)."""
+def jacobian(
+    X: npt.ArrayLike, q: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS
+) -> FloatArray:
+    """J = J_x^-1 J_q (eq. 2.8), X_dot = J q_dot; shape (4, 4) or (n, 4, 4), m/rad."""
     Jx, Jq = jacobians(X, q, params)
-    return np.linalg.solve(Jx, Jq)
+    # cast: numpy's stubs type solve() of float64 arrays as floating[Any]
+    return cast(FloatArray, np.linalg.solve(Jx, Jq))
 
 
-def jacobian_dot(X, q, X_dot, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarray:
+def jacobian_dot(
+    X: npt.ArrayLike,
+    q: npt.ArrayLike,
+    X_dot: npt.ArrayLike,
+    params: VeloceParams = DEFAULT_PARAMS,
+) -> FloatArray:
     """Time derivative of J for a pose X (m) moving with X_dot (m/s); (4, 4) or (n, 4, 4), 1/s.
 
     From J_x J = J_q: J_dot = J_x^-1 (J_q_dot - J_x_dot J), with q_dot = J^-1 X_dot.
@@ -168,8 +190,8 @@ def jacobian_dot(X, q, X_dot, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarr
 
 
 def fk(
-    q: np.ndarray,
-    guess: np.ndarray | None = None,
+    q: npt.ArrayLike,
+    guess: npt.ArrayLike | None = None,
     params: VeloceParams = DEFAULT_PARAMS,
     tol: float = 1e-13,
     max_iter: int = 50,
@@ -201,23 +223,33 @@ def fk(
     )
 
 
-def joint_rates(X, q, X_dot, X_ddot, params: VeloceParams = DEFAULT_PARAMS):
+def joint_rates(
+    X: npt.ArrayLike,
+    q: npt.ArrayLike,
+    X_dot: npt.ArrayLike,
+    X_ddot: npt.ArrayLike,
+    params: VeloceParams = DEFAULT_PARAMS,
+) -> tuple[FloatArray, FloatArray]:
     """Joint velocity and acceleration from Cartesian ones (analytically, eqs. 2.8, 2.11).
 
-    q_dot = J^-1 X_dot,  q_ddot = J^-1 (X_ddot - J_dot q_dot). Shapes as X; rad/s, rad/s^2.
+    q_dot = J^-1 X_dot,  q_ddot = J^-1 (X_ddot - J_dot q_dot). Inputs (4,) or (n, 4): X in m,
+    q in rad, X_dot in m/s, X_ddot in m/s^2; outputs shaped as X, rad/s and rad/s^2.
     """
     Xb, single = _batch(X)
     qb, _ = _batch(q)
     Xd, _ = _batch(X_dot)
     Xdd, _ = _batch(X_ddot)
     J = jacobian(Xb, qb, params)
-    q_dot = np.linalg.solve(J, Xd[..., None])[..., 0]
+    q_dot = cast(FloatArray, np.linalg.solve(J, Xd[..., None])[..., 0])
     Jd = jacobian_dot(Xb, qb, Xd, params)
-    q_ddot = np.linalg.solve(J, (Xdd - np.einsum("nij,nj->ni", Jd, q_dot))[..., None])[..., 0]
+    rhs = Xdd - np.einsum("nij,nj->ni", Jd, q_dot)
+    q_ddot = cast(FloatArray, np.linalg.solve(J, rhs[..., None])[..., 0])
     return (q_dot[0], q_ddot[0]) if single else (q_dot, q_ddot)
 
 
-def singularity_measures(X, q=None, params: VeloceParams = DEFAULT_PARAMS) -> dict:
+def singularity_measures(
+    X: npt.ArrayLike, q: npt.ArrayLike | None = None, params: VeloceParams = DEFAULT_PARAMS
+) -> dict[str, float] | dict[str, FloatArray]:
     """Singularity indicators at pose(s) X (section 2.8).
 
     Returns a dict of arrays (scalars for a single pose):
@@ -245,7 +277,7 @@ def singularity_measures(X, q=None, params: VeloceParams = DEFAULT_PARAMS) -> di
     lu = BC / np.linalg.norm(BC, axis=-1, keepdims=True)
     m = np.cross(V[None], lu)  # (n, 4, 3)
     internal = np.cross(np.cross(m[:, 0], m[:, 2]), np.cross(m[:, 1], m[:, 3]))[:, 2]
-    out = {
+    out: dict[str, FloatArray] = {
         "det_Jx": np.linalg.det(Jx),
         "det_Jq": np.linalg.det(Jq),
         "cond_J": np.linalg.cond(J),
@@ -254,7 +286,9 @@ def singularity_measures(X, q=None, params: VeloceParams = DEFAULT_PARAMS) -> di
     return {k: float(v[0]) for k, v in out.items()} if single else out
 
 
-def rod_angles(X, q, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarray:
+def rod_angles(
+    X: npt.ArrayLike, q: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS
+) -> FloatArray:
     """Universal-joint angles (a1, a2) of each forearm rod at pose X, joint angles q.
 
     The rod frame, at zero angles, is the rear-arm frame translated to the elbow, with the rod
@@ -279,15 +313,15 @@ def rod_angles(X, q, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarray:
     dz = np.einsum("nik,nik->ni", d, ez)
     a2 = np.arcsin(np.clip(dy, -1, 1))
     a1 = np.arctan2(-dx, -dz)
-    out = np.stack([a1, a2], axis=-1)
+    out: FloatArray = np.stack([a1, a2], axis=-1)
     return out[0] if single else out
 
 
 #: Default home pose of the model (``home`` keyframe), m: centre of the Appendix 6 workspace.
-HOME_POSE = np.array([0.0, 0.0, -0.65, 0.0])
+HOME_POSE: FloatArray = np.array([0.0, 0.0, -0.65, 0.0])
 
 
-def joint_values(X: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> dict[str, float]:
+def joint_values(X: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS) -> dict[str, float]:
     """Every joint of ``models/veloce.xml`` at pose X (4,), by name (rad or m).
 
     The plate's ball joint is absent (identity: the plate does not tilt); the slides take
@@ -295,21 +329,23 @@ def joint_values(X: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> dict[s
     """
     from veloce_mj import names
 
-    X = np.asarray(X, dtype=float)
-    q = ik(X, params)
-    ab = rod_angles(X, q, params)
+    Xa = np.asarray(X, dtype=float)
+    q = ik(Xa, params)
+    ab = rod_angles(Xa, q, params)
     values = dict(zip(names.ACTUATED_JOINTS, q.tolist(), strict=True))
     for n, i in enumerate(names.CHAINS):
         for k in names.RODS:
             ju, jv = names.rod_joints(i, k)
             values[ju], values[jv] = float(ab[n, 0]), float(ab[n, 1])
-    values.update(zip(names.PLATE_SLIDES, X[:3].tolist(), strict=True))
-    values[names.SCREW_SLIDE] = float(X[3])
-    values[names.SCREW_HINGE] = float(X[3] * params.screw_ratio)
+    values.update(zip(names.PLATE_SLIDES, Xa[:3].tolist(), strict=True))
+    values[names.SCREW_SLIDE] = float(Xa[3])
+    values[names.SCREW_HINGE] = float(Xa[3] * params.screw_ratio)
     return values
 
 
-def configuration(model, X: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarray:
+def configuration(
+    model: Any, X: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS
+) -> FloatArray:
     """Full MuJoCo configuration qpos (model.nq,) with every loop closed at pose X (m).
 
     ``model`` is a ``mujoco.MjModel`` of ``models/veloce.xml``; it is only read by name

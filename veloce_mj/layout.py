@@ -34,15 +34,17 @@ import inspect
 import sys
 import textwrap
 from collections import namedtuple
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol, TypedDict
 
 import numpy as np
+import numpy.typing as npt
+from numpy.typing import NDArray
 
 from veloce_mj.errors import ControllerDefinitionError
 
-__all__ = ["Field", "Layout", "scalar", "vector"]
+__all__ = ["Arrays", "BuiltArrays", "Field", "Layout", "scalar", "vector"]
 
 GROUPS = ("params", "state", "table", "signals")
 _DTYPES = {"float": np.float64, "complex": np.complex128}
@@ -61,7 +63,7 @@ class Field:
     """
 
     name: str
-    shape: tuple = (4,)
+    shape: tuple[int | str, ...] = (4,)
     unit: str = ""
     dtype: str = "float"
     doc: str = ""
@@ -69,9 +71,10 @@ class Field:
     @property
     def size(self) -> int | None:
         """Number of elements, or None while a dimension is a size name."""
-        if any(isinstance(d, str) for d in self.shape):
+        dims = [d for d in self.shape if isinstance(d, int)]
+        if len(dims) < len(self.shape):
             return None
-        return int(np.prod(self.shape, dtype=int))
+        return int(np.prod(dims, dtype=np.int_))
 
 
 def vector(
@@ -86,7 +89,28 @@ def scalar(name: str, unit: str = "", doc: str = "") -> Field:
     return Field(name, (1,), unit, "float", doc)
 
 
-def _law_arguments(law: Callable) -> list[str]:
+class Arrays(Protocol):
+    """One group's arrays as a law sees them (``p``, ``s``, ``tab``, ``sig``): a named tuple
+    whose class :meth:`Layout.tuple_types` creates at run time, one attribute per declared
+    field, so a type checker knows the attributes only as arrays (float64, or complex128 for
+    a complex field; shapes as declared, a table field with the tick first)."""
+
+    def __getattr__(self, name: str) -> NDArray[Any]: ...
+
+    def _asdict(self) -> dict[str, NDArray[Any]]: ...
+
+
+class BuiltArrays(TypedDict):
+    """What :meth:`Layout.build` returns: the four groups and the signals' buffer."""
+
+    params: Arrays
+    state: Arrays
+    table: Arrays
+    signal_buffer: NDArray[np.float64]  # (total signal size,): ``signals`` are views into it
+    signals: Arrays
+
+
+def _law_arguments(law: Callable[..., object]) -> list[str]:
     return list(inspect.signature(law).parameters)
 
 
@@ -99,13 +123,14 @@ class Layout:
     table: tuple[Field, ...] = ()
     signals: tuple[Field, ...] = ()
 
-    def fields(self):
+    def fields(self) -> Iterator[tuple[str, Field]]:
+        """Every declared field with its group name, in group then declaration order."""
         for group in GROUPS:
             for f in getattr(self, group):
                 yield group, f
 
     # ------------------------------------------------------------------ registration
-    def check(self, controller: str, law: Callable | None) -> None:
+    def check(self, controller: str, law: Callable[..., object] | None) -> None:
         """Refuse an inconsistent declaration (module docstring).
 
         Raises:
@@ -143,7 +168,7 @@ class Layout:
         if law is not None:
             self._check_law(controller, law)
 
-    def _check_law(self, controller: str, law: Callable) -> None:
+    def _check_law(self, controller: str, law: Callable[..., object]) -> None:
         """Every ``p.x``, ``s.x``, ``tab.x``, ``sig.x`` the law reads must be declared."""
         args = _law_arguments(law)
         if len(args) != 9:
@@ -171,14 +196,14 @@ class Layout:
                     )
 
     # ------------------------------------------------------------------ run time
-    def tuple_types(self, owner: type) -> dict[str, type]:
+    def tuple_types(self, owner: type) -> dict[str, type[tuple[Any, ...]]]:
         """One named-tuple class per group, created once and reachable by name from
         ``owner``'s module (numba's cache pickles the types by reference)."""
-        cached = owner.__dict__.get("_layout_types")
+        cached: dict[str, type[tuple[Any, ...]]] | None = owner.__dict__.get("_layout_types")
         if cached is not None:
             return cached
         module = sys.modules[owner.__module__]
-        out: dict[str, type] = {}
+        out: dict[str, type[tuple[Any, ...]]] = {}
         for group in GROUPS:
             tname = f"{owner.__name__}_{group}"
             names = [f.name for f in getattr(self, group)]
@@ -189,8 +214,8 @@ class Layout:
         return out
 
     def build(
-        self, owner: type, values: Mapping[str, object], n_ticks: int, controller: str
-    ) -> dict[str, tuple]:
+        self, owner: type, values: Mapping[str, npt.ArrayLike], n_ticks: int, controller: str
+    ) -> BuiltArrays:
         """Arrays of every group from ``setup``'s ``values`` (name -> array or scalar; size
         name -> int), as named tuples; undeclared keys and bad shapes are refused.
 
@@ -200,7 +225,7 @@ class Layout:
         """
         sizes = self._given_sizes(values, controller)
         types_ = self.tuple_types(owner)
-        out: dict[str, Any] = {}
+        out: dict[str, Any] = {}  # group -> named tuple, "signal_buffer" -> array
         for group in GROUPS:
             fields = getattr(self, group)
             shapes = [self._resolve(f, group, sizes, values, controller) for f in fields]
@@ -221,9 +246,15 @@ class Layout:
                 if group == "params":
                     a.flags.writeable = False
             out[group] = types_[group](*arrays)
-        return out
+        return BuiltArrays(
+            params=out["params"],
+            state=out["state"],
+            table=out["table"],
+            signal_buffer=out["signal_buffer"],
+            signals=out["signals"],
+        )
 
-    def _given_sizes(self, values: Mapping[str, object], controller: str) -> dict[str, int]:
+    def _given_sizes(self, values: Mapping[str, npt.ArrayLike], controller: str) -> dict[str, int]:
         """The named sizes ``setup`` gives; any other key must be a declared field."""
         names = {f.name for _, f in self.fields()}
         size_names = {d for _, f in self.fields() for d in f.shape if isinstance(d, str)}
@@ -233,7 +264,7 @@ class Layout:
                 f"controller '{controller}': setup gave {', '.join(unknown)}, which its layout "
                 f"does not declare"
             )
-        sizes = {}
+        sizes: dict[str, int] = {}
         for k in size_names & set(values):
             v = values[k]
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
@@ -244,7 +275,8 @@ class Layout:
         return sizes
 
     @staticmethod
-    def _fill(a: np.ndarray, value, where: str) -> None:
+    def _fill(a: NDArray[Any], value: npt.ArrayLike, where: str) -> None:
+        """Write ``value`` (broadcast) into the allocated ``a``; ``where`` names the field."""
         try:
             v = np.asarray(value, dtype=a.dtype)
         except (TypeError, ValueError):
@@ -260,7 +292,13 @@ class Layout:
             ) from None
 
     @staticmethod
-    def _resolve(f: Field, group: str, sizes: dict, values: Mapping, controller: str) -> tuple:
+    def _resolve(
+        f: Field,
+        group: str,
+        sizes: dict[str, int],
+        values: Mapping[str, npt.ArrayLike],
+        controller: str,
+    ) -> tuple[int, ...]:
         """The concrete shape of ``f``: named sizes from ``sizes`` or from its value (a named
         size first seen in a value is added to ``sizes``)."""
         if f.name in values and any(isinstance(d, str) for d in f.shape):

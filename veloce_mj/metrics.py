@@ -40,10 +40,17 @@ Definitions (thesis appendix 7; where the thesis is ambiguous, the choice made h
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj.errors import ParameterError
+
+#: A float64 array (shapes and units in each docstring).
+FloatArray = npt.NDArray[np.float64]
+#: An integration window (t1, t2), s; None for the whole record.
+Window = Sequence[float] | None
 
 RAD_TO_DEG = 180.0 / math.pi
 M_TO_MM = 1000.0
@@ -53,7 +60,7 @@ CARTESIAN_AXES = ("x", "y", "z", "s")
 # --------------------------------------------------------------------------- validation
 
 
-def _as_time(time) -> np.ndarray:
+def _as_time(time: npt.ArrayLike) -> FloatArray:
     t = np.asarray(time, dtype=float)
     if t.ndim != 1 or t.size < 2:
         raise ParameterError(f"time must be a 1-D array of at least 2 samples, got shape {t.shape}")
@@ -64,7 +71,7 @@ def _as_time(time) -> np.ndarray:
     return t
 
 
-def _as_signal(x, n: int, name: str) -> np.ndarray:
+def _as_signal(x: npt.ArrayLike, n: int, name: str) -> FloatArray:
     a = np.asarray(x, dtype=float)
     if a.ndim == 1:
         a = a[:, None]
@@ -75,7 +82,7 @@ def _as_signal(x, n: int, name: str) -> np.ndarray:
     return a
 
 
-def _window(t: np.ndarray, window) -> tuple[float, float]:
+def _window(t: FloatArray, window: Window) -> tuple[float, float]:
     if window is None:
         return float(t[0]), float(t[-1])
     try:
@@ -92,14 +99,14 @@ def _window(t: np.ndarray, window) -> tuple[float, float]:
     return max(t1, float(t[0])), min(t2, float(t[-1]))
 
 
-def _inside(t: np.ndarray, t1: float, t2: float) -> np.ndarray:
+def _inside(t: FloatArray, t1: float, t2: float) -> npt.NDArray[np.bool_]:
     mask = (t >= t1) & (t <= t2)
     if not np.any(mask):
         raise ParameterError(f"no sample inside the window ({t1}, {t2}) s")
     return mask
 
 
-def _integrate(t: np.ndarray, f: np.ndarray, t1: float, t2: float) -> float:
+def _integrate(t: FloatArray, f: FloatArray, t1: float, t2: float) -> float:
     """Trapezoidal integral of the 1-D integrand ``f(t)`` over exactly [t1, t2]."""
     inner = (t > t1) & (t < t2)
     tw = np.concatenate(([t1], t[inner], [t2]))
@@ -107,14 +114,16 @@ def _integrate(t: np.ndarray, f: np.ndarray, t1: float, t2: float) -> float:
     return float(np.sum((fw[1:] + fw[:-1]) * np.diff(tw)) / 2.0)  # trapezoidal rule
 
 
-def _norm(a: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.sum(a * a, axis=1))
+def _norm(a: FloatArray) -> FloatArray:
+    """Euclidean norm of each row of ``a`` (n, k): (n,)."""
+    norm: FloatArray = np.sqrt(np.sum(a * a, axis=1))
+    return norm
 
 
 # --------------------------------------------------------------------------- indices
 
 
-def iae(time, e, window=None) -> float:
+def iae(time: npt.ArrayLike, e: npt.ArrayLike, window: Window = None) -> float:
     """Integral absolute error, eq 22: ``int_{t1}^{t2} |e(t)| dt`` (Euclidean ``|e|``).
 
     Args:
@@ -131,7 +140,7 @@ def iae(time, e, window=None) -> float:
     return _integrate(t, _norm(a), t1, t2)
 
 
-def itae(time, e, window=None) -> float:
+def itae(time: npt.ArrayLike, e: npt.ArrayLike, window: Window = None) -> float:
     """Integral of time-weighted absolute error, eq 23: ``int_{t1}^{t2} t |e(t)| dt``.
 
     ``t`` is the absolute simulation time (see the module docstring). Returns u s^2.
@@ -142,7 +151,7 @@ def itae(time, e, window=None) -> float:
     return _integrate(t, t * _norm(a), t1, t2)
 
 
-def rmse(time, e, window=None) -> float:
+def rmse(time: npt.ArrayLike, e: npt.ArrayLike, window: Window = None) -> float:
     """Root mean squared error, eq 24: ``sqrt(mean_samples(sum_i e_i^2))`` (unit of e)."""
     t = _as_time(time)
     a = _as_signal(e, t.size, "e")
@@ -151,16 +160,17 @@ def rmse(time, e, window=None) -> float:
     return float(np.sqrt(np.mean(np.sum(a[m] ** 2, axis=1))))
 
 
-def rmse_per_component(time, e, window=None) -> np.ndarray:
+def rmse_per_component(time: npt.ArrayLike, e: npt.ArrayLike, window: Window = None) -> FloatArray:
     """Per-component RMSE ``sqrt(mean_samples(e_i^2))``, shape (k,) (unit of e)."""
     t = _as_time(time)
     a = _as_signal(e, t.size, "e")
     t1, t2 = _window(t, window)
     m = _inside(t, t1, t2)
-    return np.sqrt(np.mean(a[m] ** 2, axis=0))
+    out: FloatArray = np.sqrt(np.mean(a[m] ** 2, axis=0))
+    return out
 
 
-def max_error(time, e, window=None) -> float:
+def max_error(time: npt.ArrayLike, e: npt.ArrayLike, window: Window = None) -> float:
     """Largest Euclidean error norm over the samples in the window (unit of e)."""
     t = _as_time(time)
     a = _as_signal(e, t.size, "e")
@@ -169,12 +179,12 @@ def max_error(time, e, window=None) -> float:
     return float(np.max(_norm(a[m])))
 
 
-def iau(time, torque, window=None) -> float:
+def iau(time: npt.ArrayLike, torque: npt.ArrayLike, window: Window = None) -> float:
     """Integral of absolute torque, eq 25: ``int_{t1}^{t2} |Gamma(t)| dt`` (Euclidean), N m s."""
     return iae(time, torque, window)
 
 
-def max_torque(time, torque, window=None) -> float:
+def max_torque(time: npt.ArrayLike, torque: npt.ArrayLike, window: Window = None) -> float:
     """Largest absolute torque of any single joint over the samples in the window, N m.
 
     (The actuator limit, 127 N m, applies per joint, hence the max-abs component, not the
@@ -187,7 +197,13 @@ def max_torque(time, torque, window=None) -> float:
     return float(np.max(np.abs(a[m])))
 
 
-def saturation_time(time, torque, limit: float, window=None, rtol: float = 1e-9) -> float:
+def saturation_time(
+    time: npt.ArrayLike,
+    torque: npt.ArrayLike,
+    limit: float,
+    window: Window = None,
+    rtol: float = 1e-9,
+) -> float:
     """Time, in s, during which at least one joint has ``|torque| >= limit``.
 
     The torque is applied with a zero-order hold between control ticks, so sample k counts
@@ -215,7 +231,14 @@ def saturation_time(time, torque, limit: float, window=None, rtol: float = 1e-9)
     return float(np.sum((hi - lo)[sat]))
 
 
-def pso_cost(time, e, torque, alpha1: float = 1.0, alpha2: float = 0.02, window=None) -> float:
+def pso_cost(
+    time: npt.ArrayLike,
+    e: npt.ArrayLike,
+    torque: npt.ArrayLike,
+    alpha1: float = 1.0,
+    alpha2: float = 0.02,
+    window: Window = None,
+) -> float:
     """PSO cost of thesis eq 5.8: ``J = int_0^T (alpha1 |e(t)| + alpha2 |Gamma(t)|) dt``.
 
     ``|e|`` and ``|Gamma|`` are Euclidean norms over the joints (see the module docstring).
@@ -237,7 +260,15 @@ def pso_cost(time, e, torque, alpha1: float = 1.0, alpha2: float = 0.02, window=
 # --------------------------------------------------------------------------- report
 
 
-def tracking_metrics(time, q, q_d, X, X_d, torque, window=None) -> dict[str, float]:
+def tracking_metrics(
+    time: npt.ArrayLike,
+    q: npt.ArrayLike,
+    q_d: npt.ArrayLike,
+    X: npt.ArrayLike,
+    X_d: npt.ArrayLike,
+    torque: npt.ArrayLike,
+    window: Window = None,
+) -> dict[str, float]:
     """All indices of one run, in the thesis' reporting units, as a flat dict of floats.
 
     Errors are ``q_d - q`` (joints, rad -> deg) and ``X_d - X`` (Cartesian

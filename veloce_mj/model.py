@@ -16,8 +16,10 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj import MODEL_PATH, names
 from veloce_mj.errors import ModelError
@@ -25,9 +27,14 @@ from veloce_mj.kernel import kernel
 from veloce_mj.kinematics import configuration
 from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
 
+# mujoco and pinocchio ship no type information: their objects (MjModel, MjData, pin.Model)
+# are typed Any here.
+#: An integer array of ids or addresses.
+IdArray = npt.NDArray[np.int_]
+
 
 @kernel
-def loop_gap(site_xpos, pairs):
+def loop_gap(site_xpos: npt.NDArray[np.float64], pairs: IdArray) -> float:
     """Largest distance (m) between the two sites of any pair: ``site_xpos`` (nsite, 3) m,
     ``pairs`` (n, 2) site ids (the loop ``connect`` equalities)."""
     gap = 0.0
@@ -44,9 +51,9 @@ def loop_gap(site_xpos, pairs):
 class ModelIds:
     """Ids and addresses resolved by name in one ``MjModel``."""
 
-    qpos_q: np.ndarray  # (4,) qpos addresses of q1..q4
-    dof_q: np.ndarray  # (4,) dof addresses of q1..q4
-    actuators: np.ndarray  # (4,) actuator ids of motor1..4
+    qpos_q: IdArray  # (4,) qpos addresses of q1..q4
+    dof_q: IdArray  # (4,) dof addresses of q1..q4
+    actuators: IdArray  # (4,) actuator ids of motor1..4
     end_effector_site: int
     lower_plate_body: int
     upper_plate_body: int
@@ -54,17 +61,20 @@ class ModelIds:
     qpos_s: int
     qpos_alpha: int
     qpos_ball: int
-    loop_site_pairs: np.ndarray  # (8, 2) site ids (rod end, plate) of each connect
+    loop_site_pairs: IdArray  # (8, 2) site ids (rod end, plate) of each connect
     helical_eq: int
-    loop_eqs: np.ndarray  # (8,) equality ids
+    loop_eqs: IdArray  # (8,) equality ids
 
 
-def resolve_ids(model) -> ModelIds:
-    """Resolve every named element the package uses; raises ModelError naming a missing one."""
+def resolve_ids(model: Any) -> ModelIds:
+    """Resolve every named element the package uses; raises ModelError naming a missing one.
+
+    ``model`` is a ``mujoco.MjModel``.
+    """
     import mujoco
 
-    def one(kind, name):
-        idx = mujoco.mj_name2id(model, kind, name)
+    def one(kind: Any, name: str) -> int:
+        idx: int = mujoco.mj_name2id(model, kind, name)
         if idx < 0:
             raise ModelError(f"model has no {kind.name.removeprefix('mjOBJ_').lower()} '{name}'")
         return idx
@@ -108,31 +118,34 @@ class VeloceModel:
         path: str | Path | None = None,
         params: VeloceParams = DEFAULT_PARAMS,
         xml: str | None = None,
-    ):
+    ) -> None:
         import mujoco
 
+        file = Path(path) if path is not None else MODEL_PATH
         # An in-memory variant has no file: Pinocchio (which parses files) is then unavailable.
-        self.path = None if xml is not None else (Path(path) if path is not None else MODEL_PATH)
+        self.path: Path | None = None if xml is not None else file
         self.params = params
+        self.mj: Any  # mujoco.MjModel
         try:
             if xml is not None:
                 self.mj = mujoco.MjModel.from_xml_string(xml)
             else:
-                if not self.path.is_file():
-                    raise ModelError(f"model file not found: {self.path}")
-                self.mj = mujoco.MjModel.from_xml_path(str(self.path))
+                if not file.is_file():
+                    raise ModelError(f"model file not found: {file}")
+                self.mj = mujoco.MjModel.from_xml_path(str(file))
         except ValueError as exc:  # mujoco reports XML errors as ValueError
             if isinstance(exc, ModelError):
                 raise
             raise ModelError(f"cannot load model {self.path or '<xml>'}: {exc}") from None
         self.ids = resolve_ids(self.mj)
 
-    def configuration(self, X: np.ndarray) -> np.ndarray:
-        """qpos (nq,) with all loops closed at pose X = [x, y, z, s] (m)."""
+    def configuration(self, X: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """qpos (nq,) with all loops closed at pose X = [x, y, z, s] (4,), m."""
         return configuration(self.mj, X, self.params)
 
-    def make_data(self, X: np.ndarray | None = None):
-        """A new ``MjData`` at pose X (default: the ``home`` keyframe), forward-evaluated."""
+    def make_data(self, X: npt.ArrayLike | None = None) -> Any:
+        """A new ``MjData`` at pose X (4,), m (default: the ``home`` keyframe),
+        forward-evaluated."""
         import mujoco
 
         data = mujoco.MjData(self.mj)
@@ -143,21 +156,23 @@ class VeloceModel:
         mujoco.mj_forward(self.mj, data)
         return data
 
-    def loop_gap(self, data) -> float:
-        """Largest distance between the two sites of any loop ``connect``, m."""
+    def loop_gap(self, data: Any) -> float:
+        """Largest distance between the two sites of any loop ``connect`` of ``data``
+        (a ``mujoco.MjData``), m."""
         return float(loop_gap(data.site_xpos, self.ids.loop_site_pairs))
 
-    def helical_error(self, data) -> float:
+    def helical_error(self, data: Any) -> float:
         """|alpha - (pi/p) s|, rad."""
         q = data.qpos
-        return abs(q[self.ids.qpos_alpha] - self.params.screw_ratio * q[self.ids.qpos_s])
+        error: float = abs(q[self.ids.qpos_alpha] - self.params.screw_ratio * q[self.ids.qpos_s])
+        return error
 
-    def plate_tilt(self, data) -> float:
+    def plate_tilt(self, data: Any) -> float:
         """Tilt of the lower plate (angle of its z axis from vertical), rad."""
         zz = data.xmat[self.ids.lower_plate_body][8]
         return float(np.arccos(np.clip(zz, -1.0, 1.0)))
 
-    def pose(self, data) -> np.ndarray:
+    def pose(self, data: Any) -> npt.NDArray[np.float64]:
         """Measured pose X = [x, y, z, s] (4,), m: end-effector site and screw travel."""
         X = np.empty(4)
         X[:3] = data.site_xpos[self.ids.end_effector_site]
@@ -165,7 +180,7 @@ class VeloceModel:
         return X
 
     @cached_property
-    def pinocchio(self):
+    def pinocchio(self) -> tuple[Any, Any]:
         """(pin.Model, constraint models) parsed from the same file (loops as 3D contacts)."""
         import pinocchio as pin
 
@@ -175,7 +190,7 @@ class VeloceModel:
         return model, cmodels
 
 
-def mujoco_to_pinocchio_qpos(qpos: np.ndarray, qpos_ball: int) -> np.ndarray:
+def mujoco_to_pinocchio_qpos(qpos: npt.ArrayLike, qpos_ball: int) -> npt.NDArray[np.float64]:
     """Convert a MuJoCo qpos (w, x, y, z ball quaternion) to Pinocchio's (x, y, z, w)."""
     q = np.array(qpos, dtype=float)
     w, x, y, z = q[qpos_ball : qpos_ball + 4].copy()

@@ -31,9 +31,12 @@ Constraint settings (``DEFAULT_SETTINGS``) were chosen from ``benchmarks/bench_c
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj import names
 from veloce_mj.kinematics import HOME_POSE, U, V
@@ -77,7 +80,8 @@ def _f(x: float) -> str:
     return "0" if s == "-0" else s
 
 
-def _v(a) -> str:
+def _v(a: Iterable[float]) -> str:
+    """Space-separated numbers (an MJCF vector attribute)."""
     return " ".join(_f(float(x)) for x in a)
 
 
@@ -85,7 +89,9 @@ def _quat_z(angle: float) -> str:
     return _v([math.cos(angle / 2), 0, 0, math.sin(angle / 2)])
 
 
-def _inertial(mass: float, pos, diag) -> str:
+def _inertial(mass: float, pos: Iterable[float], diag: Iterable[float]) -> str:
+    """An ``<inertial>`` element: mass (kg), centre ``pos`` (3,) m, principal inertia ``diag``
+    (3,) kg m^2."""
     return f'<inertial pos="{_v(pos)}" mass="{_f(mass)}" diaginertia="{_v(diag)}"/>'
 
 
@@ -116,7 +122,7 @@ def _rear_arm(i: int, p: VeloceParams) -> list[str]:
     return lines + ["</body>"]
 
 
-def _plate_sites(chains, z: float, p: VeloceParams) -> list[str]:
+def _plate_sites(chains: Sequence[int], z: float, p: VeloceParams) -> list[str]:
     lines = []
     for i in chains:
         n = i - 1
@@ -133,7 +139,11 @@ def _plate_sites(chains, z: float, p: VeloceParams) -> list[str]:
 def _plate(p: VeloceParams) -> list[str]:
     lower_chains = [i for i, d in zip(names.CHAINS, UPPER_CHAINS, strict=True) if d == 0]
     upper_chains = [i for i, d in zip(names.CHAINS, UPPER_CHAINS, strict=True) if d == 1]
-    disk = lambda m: (m * p.r**2 / 4, m * p.r**2 / 4, m * p.r**2 / 2)  # noqa: E731
+
+    def disk(m: float) -> tuple[float, float, float]:
+        """Principal inertia of a disk of mass m (kg) and radius r, kg m^2."""
+        return (m * p.r**2 / 4, m * p.r**2 / 4, m * p.r**2 / 2)
+
     screw_len = 2 * p.h
     lines = [
         f'<body name="{names.LOWER_PLATE}">',
@@ -168,7 +178,7 @@ def _plate(p: VeloceParams) -> list[str]:
 def build_mjcf(
     params: VeloceParams = DEFAULT_PARAMS,
     settings: ModelSettings = DEFAULT_SETTINGS,
-    home: np.ndarray | None = None,
+    home: npt.NDArray[np.float64] | None = None,
     lumped_rods: bool = False,
 ) -> str:
     """MJCF text of the robot.
@@ -185,7 +195,8 @@ def build_mjcf(
         # Two end point masses: same mass, centre; inertia about the centre m_rod (l/2)^2.
         # The plate end half cannot be put on the plate without changing the tree, so the rod
         # inertia of a dumbbell is used: it equals 'half mass at each end' in kinetic energy.
-        p = _LumpedParams(p)
+        # cast: the view stands in for VeloceParams (every attribute but rod_inertia forwarded)
+        p = cast(VeloceParams, _LumpedParams(p))
     solref = f"{_f(max(s.timeconst, 2 * s.timestep))} {_f(s.dampratio)}"
     solimp = f"{_f(s.impedance)} {_f(s.impedance)} 0.001 0.5 2"
     body_lines: list[str] = []
@@ -206,7 +217,10 @@ def build_mjcf(
         f'<motor name="{a}" joint="{j}" class="motor"/>'
         for a, j in zip(names.ACTUATORS, names.ACTUATED_JOINTS, strict=True)
     ]
-    ind = lambda lines, n: "\n".join(" " * n + ln for ln in lines)  # noqa: E731
+
+    def ind(lines: list[str], n: int) -> str:
+        return "\n".join(" " * n + ln for ln in lines)
+
     key = ""
     if home is not None:
         key = f'\n  <keyframe>\n    <key name="home" qpos="{_v(home)}"/>\n  </keyframe>\n'
@@ -256,14 +270,16 @@ class _LumpedParams:
     """Params view whose rods carry their mass at the two ends (rotational inertia of a
     dumbbell, m_rod (l/2)^2 transverse), for the lumped-rod model variant."""
 
-    def __init__(self, p: VeloceParams):
+    def __init__(self, p: VeloceParams) -> None:
         self._p = p
 
-    def __getattr__(self, name):
+    def __getattr__(self, name: str) -> Any:
         return getattr(self._p, name)
 
     @property
-    def rod_inertia(self):
+    def rod_inertia(self) -> tuple[float, float, float]:
+        """Principal inertia of a dumbbell rod about its centre (transverse, transverse,
+        axial), kg m^2."""
         t = self._p.m_rod * (self._p.l / 2) ** 2
         return (t, t, 1e-9)
 

@@ -8,24 +8,28 @@ Pinocchio's frame placements equal MuJoCo's at ``home`` (below 1e-9 m); the mass
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 
 from veloce_mj import names
 from veloce_mj.model import VeloceModel, mujoco_to_pinocchio_qpos
-from veloce_mj.params import DEFAULT_PARAMS
+from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
 
 RESIDUAL_TOL = 1e-9  # m
 PLACEMENT_TOL = 1e-9  # m
 
 
-def expected_total_mass(params=DEFAULT_PARAMS, base_mass: float = 1.0) -> float:
+def expected_total_mass(params: VeloceParams = DEFAULT_PARAMS, base_mass: float = 1.0) -> float:
     """Total mass of the model from params, kg (the fixed base body carries ``base_mass``)."""
     p = params
     return base_mass + 4 * (p.m_ra + p.m_fa) + p.m_tp + p.m_s
 
 
-def pinocchio_site_max_error(vm: VeloceModel, data) -> float:
-    """Largest distance between Pinocchio's and MuJoCo's site positions at ``data.qpos``, m."""
+def pinocchio_site_max_error(vm: VeloceModel, data: Any) -> float:
+    """Largest distance between Pinocchio's and MuJoCo's site positions at ``data.qpos``
+    (``data``: a ``mujoco.MjData`` of ``vm.mj``), m."""
     import mujoco
     import pinocchio as pin
 
@@ -41,8 +45,16 @@ def pinocchio_site_max_error(vm: VeloceModel, data) -> float:
     return err
 
 
-def check_model(path=None) -> dict:
-    """Run every check; returns a report dict whose ``problems`` list is empty when all pass."""
+def check_model(path: str | Path | None = None) -> dict[str, Any]:
+    """Run every check; returns a report dict whose ``problems`` list is empty when all pass.
+
+    Args:
+        path: MJCF file (default: the shipped ``models/veloce.xml``).
+
+    Returns:
+        JSON-ready dict (``model``, sizes, residuals in m and rad, masses in kg,
+        ``problems``: list of one-line messages).
+    """
     import mujoco
 
     vm = VeloceModel(path)

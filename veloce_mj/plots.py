@@ -8,15 +8,39 @@ when the run is long enough).
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from types import ModuleType
+from typing import Protocol
 
 import numpy as np
+import numpy.typing as npt
+from numpy.typing import NDArray
 
 THESIS_WINDOW = (2.0, 6.0)  # s
 _AXES = ("x", "y", "z", "s")
 
 
-def pyplot():
+class RunArrays(Protocol):
+    """What the plots read from a run (a :class:`~veloce_mj.simulation.SimulationResult`, a
+    replayed log): t (n,) s; X, X_d (n, 4) [x, y, z, s] m; q, q_d (n, 4) rad; torque (n, 4)
+    N m; optionally ``signals`` (name -> (n, k))."""
+
+    @property
+    def t(self) -> npt.ArrayLike: ...
+    @property
+    def X(self) -> npt.ArrayLike: ...
+    @property
+    def X_d(self) -> npt.ArrayLike: ...
+    @property
+    def q(self) -> npt.ArrayLike: ...
+    @property
+    def q_d(self) -> npt.ArrayLike: ...
+    @property
+    def torque(self) -> npt.ArrayLike: ...
+
+
+def pyplot() -> ModuleType:
     """matplotlib's pyplot on the non-interactive Agg backend (imported on first use)."""
     import matplotlib
 
@@ -26,13 +50,23 @@ def pyplot():
     return plt
 
 
-def _window(t: np.ndarray, window) -> np.ndarray:
+def _window(t: NDArray[np.float64], window: Sequence[float] | None) -> NDArray[np.bool_]:
     if window is None:
         window = THESIS_WINDOW if len(t) and t[-1] >= THESIS_WINDOW[1] else (0.0, np.inf)
     return (t >= window[0]) & (t <= window[1])
 
 
-def _grid(plt, t, series: dict[str, np.ndarray], ylabel: str, title: str, path: Path, labels):
+def _grid(
+    plt: ModuleType,
+    t: NDArray[np.float64],
+    series: Mapping[str, NDArray[np.float64]],
+    ylabel: str,
+    title: str,
+    path: Path,
+    labels: Sequence[str],
+) -> None:
+    """Four stacked axes (one per coordinate ``labels[j]``) of every series (n, 4) against
+    t (n,) s, written to ``path``."""
     fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
     for j, ax in enumerate(axes):
         for name, values in series.items():
@@ -47,7 +81,12 @@ def _grid(plt, t, series: dict[str, np.ndarray], ylabel: str, title: str, path: 
     plt.close(fig)
 
 
-def save_run_plots(result, out_dir: str | Path, window=None, title: str = "") -> list[Path]:
+def save_run_plots(
+    result: RunArrays,
+    out_dir: str | Path,
+    window: Sequence[float] | None = None,
+    title: str = "",
+) -> list[Path]:
     """Write the run's plots to ``out_dir``; returns the written paths.
 
     Files: ``path_3d.png`` (desired vs actual end-effector path, Fig 2.9),
@@ -63,7 +102,7 @@ def save_run_plots(result, out_dir: str | Path, window=None, title: str = "") ->
     t = t[sel]
     X, Xd = 1e3 * np.asarray(result.X)[sel], 1e3 * np.asarray(result.X_d)[sel]
     q, qd = np.degrees(np.asarray(result.q)[sel]), np.degrees(np.asarray(result.q_d)[sel])
-    written = []
+    written: list[Path] = []
     prefix = f"{title}: " if title else ""
 
     fig = plt.figure(figsize=(7, 6))

@@ -12,9 +12,12 @@ torque_cmd N m (applied after saturation, and commanded); loop_gap m; payload kg
 from __future__ import annotations
 
 from collections import namedtuple
-from typing import Any
+from collections.abc import Mapping
+from typing import Any, Protocol, cast
 
 import numpy as np
+import numpy.typing as npt
+from numpy.typing import NDArray
 
 #: Engine columns of the record array, (name, width), in order; controller signals follow.
 RECORD_LAYOUT = (
@@ -33,24 +36,43 @@ RECORD_LAYOUT = (
 )
 _SCALAR_COLUMNS = ("t", "loop_gap", "payload")
 
-#: First column of every engine entry, and of the signals (``signals``).
+
+class Columns(Protocol):
+    """First column (int) of every engine entry, named as in :data:`RECORD_LAYOUT`, and of
+    the signals (``signals``): a :data:`RecordColumns` named tuple."""
+
+    def __getattr__(self, name: str) -> int: ...
+
+
+#: First column of every engine entry, and of the signals (``signals``). Its fields come
+#: from RECORD_LAYOUT (one source), which mypy's namedtuple support cannot read.
 RecordColumns: Any = namedtuple("RecordColumns", [n for n, _ in RECORD_LAYOUT] + ["signals"])  # type: ignore[misc]
 
 
-def record_columns() -> Any:
+def record_columns() -> Columns:
+    """The first columns of :data:`RECORD_LAYOUT`'s entries and of the signals."""
     starts = np.cumsum([0] + [w for _, w in RECORD_LAYOUT])
-    return RecordColumns(*(int(c) for c in starts))
+    return cast(Columns, RecordColumns(*(int(c) for c in starts)))
 
 
 class Recorder:
-    """Preallocated record of ``n`` rows for the given signals (name -> 1-D array)."""
+    """Preallocated record of ``n`` rows for the given signals (name -> 1-D array).
 
-    def __init__(self, n: int, signals: dict[str, np.ndarray]):
+    Attributes:
+        data: (n, width) the record, float64 in the units of the module docstring.
+        n: rows written so far.
+        cols: engine entry name -> view into ``data``, (n,) or (n, width).
+        signals: signal name -> (n, size) view into ``data``.
+        columns: the first columns, for the stepping loop.
+    """
+
+    def __init__(self, n: int, signals: Mapping[str, npt.ArrayLike]) -> None:
         layout = list(RECORD_LAYOUT) + [(k, int(np.size(v))) for k, v in signals.items()]
         self.width = sum(w for _, w in layout)
         self.data = np.zeros((n, self.width))
         self.n = 0
-        views, c = {}, 0
+        views: dict[str, NDArray[np.float64]] = {}
+        c = 0
         for name, w in layout:
             scalar = w == 1 and name in _SCALAR_COLUMNS
             views[name] = self.data[:, c] if scalar else self.data[:, c : c + w]

@@ -15,7 +15,7 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn, TypeAlias
 
 from veloce_mj.errors import ScenarioError
 
@@ -24,22 +24,64 @@ _NUM = (int, float)
 
 @dataclass(frozen=True)
 class Key:
-    """Schema of one scalar key: accepted types, default, range, and choices."""
+    """Schema of one scalar key: accepted types, default, range, and choices.
 
-    types: tuple
+    Attributes:
+        types: accepted Python types (``bool`` only where listed).
+        default: value when the key is absent (None: required or filled later).
+        lo, hi: inclusive bounds (``lo_open``: lo itself excluded), in the key's unit.
+        choices: accepted values, or None for any.
+        doc: unit and meaning, for the reader.
+    """
+
+    types: tuple[type, ...]
     default: Any
     lo: float | None = None
     hi: float | None = None
     lo_open: bool = False
-    choices: tuple | None = None
+    choices: tuple[str, ...] | None = None
     doc: str = ""
 
 
-def _num(default, lo=None, hi=None, lo_open=False, doc=""):
+def _num(
+    default: float | None,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    doc: str = "",
+) -> Key:
+    """A numeric key (int or float, stored as float)."""
     return Key(_NUM, default, lo, hi, lo_open, doc=doc)
 
 
-SCHEMA: dict[str, Any] = {
+#: One entry of the schema: a scalar :class:`Key`, the name of a special kind ("free",
+#: "points", "schedule", "window"), or a nested table.
+SchemaNode: TypeAlias = "Key | str | dict[str, SchemaNode]"
+
+#: ``[plant] model`` values: MuJoCo's closed chain, the thesis model and Pinocchio's reduced
+#: model integrated as ODEs (:mod:`veloce_mj.plants`).
+PLANT_MODELS = ("multibody", "analytical", "reduced")
+
+#: ``[plant] preset = "hardware"``: the values a key takes when the file does not give it.
+#: Each value's source or assumption is in ``scenarios/README.md`` ("The hardware preset").
+HARDWARE_PRESET: dict[str, Any] = {
+    "speed_limit_rpm": 550.0,
+    "viscous_friction": 0.1,
+    "dry_friction": 0.2,
+    "encoder_ppr": 5000,
+    "encoder_quadrature": True,
+    "velocity_estimator": "filtered",
+    "velocity_filter_hz": 200.0,
+    "control_delay": 1,
+    "actuator_bandwidth_hz": 500.0,
+    "passive_damping": 0.002,
+    "parameter_error": 0.1,
+}
+PRESET_KEY = Key((str,), "ideal", choices=("ideal", "hardware"), doc="named effect set")
+#: Preset keys that do not apply to the ODE plants (they have no passive joints).
+MULTIBODY_ONLY = ("passive_damping",)
+
+SCHEMA: dict[str, SchemaNode] = {
     "name": Key((str,), None, doc="scenario name"),
     "description": Key((str,), ""),
     "seed": Key((int,), 0, lo=0, doc="random seed (noise, sensor models)"),
@@ -68,6 +110,11 @@ SCHEMA: dict[str, Any] = {
         "fast_path": Key((bool,), True, doc="use the compiled control path when available"),
     },
     "plant": {
+        "model": Key((str,), "multibody", choices=PLANT_MODELS, doc="the plant simulated"),
+        "analytical_variant": Key(
+            (str,), "corrected", choices=("corrected", "thesis"), doc="analytical plant's model"
+        ),
+        "preset": PRESET_KEY,
         "torque_limit": _num(127.0, 0, None, True, "N m"),
         "speed_limit_rpm": _num(0.0, 0, None, doc="rpm; 0 = off (thesis motor: 550)"),
         "viscous_friction": _num(0.0, 0, None, doc="N m s/rad on each actuated joint"),
@@ -75,6 +122,15 @@ SCHEMA: dict[str, Any] = {
         "encoder_ppr": Key((int,), 0, lo=0, doc="pulses/rev; 0 = exact positions"),
         "position_noise": _num(0.0, 0, None, doc="rad, std of Gaussian noise on q"),
         "velocity_noise": _num(0.0, 0, None, doc="rad/s, std of Gaussian noise on q_dot"),
+        "encoder_quadrature": Key((bool,), False, doc="4 counts per encoder pulse"),
+        "velocity_estimator": Key(
+            (str,), "exact", choices=("exact", "difference", "filtered"), doc="q_dot source"
+        ),
+        "velocity_filter_hz": _num(0.0, 0, None, doc="Hz, cut-off of the filtered estimator"),
+        "actuator_bandwidth_hz": _num(0.0, 0, None, doc="Hz, torque loop; 0 = ideal source"),
+        "control_delay": _num(0.0, 0, None, doc="control periods, a whole number"),
+        "passive_damping": _num(0.0, 0, None, doc="N m s/rad on the passive joints"),
+        "parameter_error": _num(0.0, 0, 0.3, doc="relative std of link mass/inertia errors"),
         "payload": {
             "mass": _num(0.0, 0, 10.0, doc="kg, added at the end-effector"),
             "start": _num(0.0, 0, None, doc="s, first change"),
@@ -112,12 +168,13 @@ class Scenario:
     text: str = ""
     overrides: Mapping[str, Any] = field(default_factory=dict)
 
-    def __getitem__(self, key):
+    def __getitem__(self, key: str) -> Any:
         return self.data[key]
 
     @property
     def name(self) -> str:
-        return self.data["name"]
+        name: str = self.data["name"]
+        return name
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
         """A new scenario with dotted-key overrides (``{"plant.payload.mass": 2.0}``) applied
@@ -136,11 +193,12 @@ class Scenario:
         )
 
 
-def _fail(src: str, key: str, msg: str):
+def _fail(src: str, key: str, msg: str) -> NoReturn:
     raise ScenarioError(f"{src}: {key}: {msg}")
 
 
-def _check_scalar(src, key, spec: Key, value):
+def _check_scalar(src: str, key: str, spec: Key, value: Any) -> Any:
+    """``value`` checked against ``spec`` (a float if ``spec`` takes floats)."""
     ok_type = isinstance(value, spec.types) and not (
         isinstance(value, bool) and bool not in spec.types
     )
@@ -158,7 +216,8 @@ def _check_scalar(src, key, spec: Key, value):
     return float(value) if float in spec.types and not isinstance(value, bool) else value
 
 
-def _check_rows(src, key, value, width, what):
+def _check_rows(src: str, key: str, value: Any, width: int, what: str) -> list[list[float]]:
+    """A non-empty list of rows of ``width`` finite numbers, as floats."""
     if (
         not isinstance(value, list)
         or not value
@@ -173,7 +232,10 @@ def _check_rows(src, key, value, width, what):
     return [[float(v) for v in r] for r in value]
 
 
-def _special(src, key, kind, value):
+def _special(
+    src: str, key: str, kind: str, value: Any
+) -> dict[str, Any] | list[list[float]] | list[float]:
+    """A key of a special ``kind`` (see :data:`SchemaNode`), checked."""
     if kind == "free":
         if not isinstance(value, dict):
             _fail(src, key, f"expected a table, got {type(value).__name__}")
@@ -203,13 +265,16 @@ def _special(src, key, kind, value):
     raise AssertionError(kind)
 
 
-def _validate_table(src, prefix, schema, raw) -> dict:
+def _validate_table(
+    src: str, prefix: str, schema: dict[str, SchemaNode], raw: Any
+) -> dict[str, Any]:
+    """The table ``raw`` checked against ``schema`` (keys under ``prefix``), defaults filled."""
     if not isinstance(raw, dict):
         _fail(src, prefix or "<root>", f"expected a table, got {type(raw).__name__}")
     unknown = sorted(set(raw) - set(schema))
     if unknown:
         _fail(src, f"{prefix}{unknown[0]}", f"unknown key (expected one of: {', '.join(schema)})")
-    out = {}
+    out: dict[str, Any] = {}
     for key, spec in schema.items():
         dotted = prefix + key
         if isinstance(spec, dict):
@@ -225,9 +290,53 @@ def _validate_table(src, prefix, schema, raw) -> dict:
     return out
 
 
+def _with_preset(src: str, raw: Mapping[str, Any]) -> dict[str, Any]:
+    """``raw`` with the ``[plant]`` preset's values filled in where the file gives none."""
+    out = dict(raw)
+    plant = raw.get("plant")
+    if not isinstance(plant, dict) or plant.get("preset", "ideal") == "ideal":
+        return out
+    preset = _check_scalar(src, "plant.preset", PRESET_KEY, plant["preset"])
+    assert preset == "hardware"
+    ode = plant.get("model", "multibody") != "multibody"
+    values = {k: v for k, v in HARDWARE_PRESET.items() if not (ode and k in MULTIBODY_ONLY)}
+    out["plant"] = {**values, **plant}
+    return out
+
+
+def _check_plant(src: str, plant: dict[str, Any]) -> None:
+    """Cross-key rules of ``[plant]`` (each effect's prerequisites); normalizes the delay."""
+    delay = plant["control_delay"]
+    if delay != round(delay):
+        _fail(
+            src, "plant.control_delay", f"expected a whole number of control periods, got {delay:g}"
+        )
+    plant["control_delay"] = int(round(delay))
+    if plant["velocity_estimator"] != "exact" and plant["encoder_ppr"] == 0:
+        _fail(
+            src,
+            "plant.velocity_estimator",
+            f"'{plant['velocity_estimator']}' estimates velocity from encoder counts: "
+            f"set plant.encoder_ppr",
+        )
+    if plant["encoder_quadrature"] and plant["encoder_ppr"] == 0:
+        _fail(src, "plant.encoder_quadrature", "needs an encoder: set plant.encoder_ppr")
+    if plant["velocity_estimator"] == "filtered" and plant["velocity_filter_hz"] <= 0:
+        _fail(src, "plant.velocity_filter_hz", "expected > 0 Hz for the 'filtered' estimator")
+    if plant["model"] != "multibody" and plant["passive_damping"]:
+        _fail(
+            src,
+            "plant.passive_damping",
+            f"applies to the multibody plant only (the {plant['model']} plant has no passive "
+            f"joints)",
+        )
+
+
 def validate(raw: Mapping[str, Any], src: str = "<scenario>") -> Scenario:
-    """Validate a parsed scenario mapping; returns a :class:`Scenario` with defaults filled."""
-    data = _validate_table(src, "", SCHEMA, dict(raw))
+    """Validate a parsed scenario mapping; returns a :class:`Scenario` with defaults filled
+    (the ``[plant]`` preset's values first, where the file gives none)."""
+    data = _validate_table(src, "", SCHEMA, _with_preset(src, raw))
+    _check_plant(src, data["plant"])
     if data["controller"]["name"] is None:
         _fail(src, "controller.name", "missing (expected a registered controller name)")
     traj = data["trajectory"]
@@ -280,7 +389,7 @@ def payload_schedule(scenario: Scenario, duration: float) -> list[tuple[float, f
     """The payload mass (kg) as a list of (time s, mass kg) changes within the run."""
     pay = scenario["plant"]["payload"]
     if pay["schedule"] is not None:
-        return [tuple(r) for r in pay["schedule"] if r[0] <= duration]
+        return [(r[0], r[1]) for r in pay["schedule"] if r[0] <= duration]
     if pay["mass"] == 0:
         return []
     if pay["toggle_period"] == 0:

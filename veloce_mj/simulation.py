@@ -25,21 +25,27 @@ from __future__ import annotations
 
 import contextlib
 import time as _time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from veloce_mj import controller as ctl
 from veloce_mj.control_loop import ControlLoop
 from veloce_mj.errors import DivergenceError, ScenarioError
 from veloce_mj.model import VeloceModel
-from veloce_mj.plant import Payload, PlantOptions, Sensors, apply_model_effects
+from veloce_mj.plant import PlantOptions, Sensors
+from veloce_mj.plants import Plant, make_plant
 from veloce_mj.recorder import RECORD_LAYOUT, Recorder
 from veloce_mj.scenario import Scenario, payload_schedule
 from veloce_mj.trajectory import Trajectory, named_trajectory, point_to_point
+
+if TYPE_CHECKING:
+    from veloce_mj.dynamics.base import Dynamics
+    from veloce_mj.params import VeloceParams
 
 #: Feed-forward is evaluated on a grid no finer than this (s) and interpolated (cubic) onto
 #: finer control grids: the quintic-derived torque is smooth, so the interpolation error is
@@ -48,8 +54,26 @@ FEEDFORWARD_GRID = 1e-3
 WARNING_CHECK_PERIOD = 0.05  # s of simulated time between divergence checks (see _advance)
 
 
+class RecordObserver(Protocol):
+    """A live consumer of the record (``simulate(..., observer=...)``), e.g. the Foxglove
+    server :class:`veloce_mj.logging.LiveServer`."""
+
+    def on_record(
+        self,
+        columns: dict[str, NDArray[np.float64]],
+        signals: dict[str, NDArray[np.float64]],
+        i: int,
+    ) -> None:
+        """Row ``i`` of the recorder's arrays (name -> (rows,) or (rows, k)) is filled; it
+        must be fast and must not modify the arrays."""
+
+
+#: MuJoCo's control callback, ``callback(model, data)``.
+ControlCallback = Callable[[Any, Any], None]
+
+
 @contextlib.contextmanager
-def control_callback(callback):
+def control_callback(callback: ControlCallback | None) -> Iterator[None]:
     """Install ``callback`` as MuJoCo's control callback; restore the previous one on exit."""
     import mujoco
 
@@ -75,19 +99,19 @@ class SimulationResult:
     """
 
     scenario: Scenario
-    t: np.ndarray
-    q: np.ndarray
-    q_dot: np.ndarray
-    q_meas: np.ndarray
-    q_d: np.ndarray
-    q_dot_d: np.ndarray
-    X: np.ndarray
-    X_d: np.ndarray
-    torque: np.ndarray
-    torque_cmd: np.ndarray
-    loop_gap: np.ndarray
-    payload: np.ndarray
-    signals: dict[str, np.ndarray]
+    t: NDArray[np.float64]
+    q: NDArray[np.float64]
+    q_dot: NDArray[np.float64]
+    q_meas: NDArray[np.float64]
+    q_d: NDArray[np.float64]
+    q_dot_d: NDArray[np.float64]
+    X: NDArray[np.float64]
+    X_d: NDArray[np.float64]
+    torque: NDArray[np.float64]
+    torque_cmd: NDArray[np.float64]
+    loop_gap: NDArray[np.float64]
+    payload: NDArray[np.float64]
+    signals: dict[str, NDArray[np.float64]]
     status: str = "completed"
     message: str = ""
     stop_time: float | None = None
@@ -96,8 +120,8 @@ class SimulationResult:
     timestep: float = 0.0
     control_period: float = 0.0
     torque_limit: float = 127.0
-    payload_events: list = field(default_factory=list)
-    joint_names: tuple = ()
+    payload_events: list[tuple[float, float]] = field(default_factory=list)  # (t s, mass kg)
+    joint_names: tuple[str, ...] = ()
     setup_time_s: float = 0.0
     loop_time_s: float = 0.0
     compiled: bool = False
@@ -131,7 +155,7 @@ class SimulationResult:
             out["stop_time_s"] = self.stop_time
         return out
 
-    def _reference_model_metrics(self, window) -> dict[str, float]:
+    def _reference_model_metrics(self, window: Sequence[float] | None) -> dict[str, float]:
         """Errors against the reference-model output q_m (MRAC: the thesis' tables match these;
         keys ``*_vs_qm_*``), Cartesian through the forward kinematics of q_m."""
         from veloce_mj import kinematics, metrics
@@ -174,14 +198,14 @@ FEEDFORWARD_MODELS = {
 }
 
 
-def nominal_dynamics(name: str, params):
+def nominal_dynamics(name: str, params: VeloceParams) -> Dynamics:
     """The nominal dynamics model a controller's feed-forward comes from."""
     from veloce_mj.dynamics import make_dynamics
 
     return make_dynamics(FEEDFORWARD_MODELS[name], params=params)
 
 
-def feedforward_along(dyn, traj: Trajectory) -> np.ndarray:
+def feedforward_along(dyn: Dynamics, traj: Trajectory) -> NDArray[np.float64]:
     """M q_ddot_d + C q_dot_d + G along ``traj`` (n, 4) N m, computed on a grid no finer than
     :data:`FEEDFORWARD_GRID` and interpolated (cubic spline) onto the trajectory's grid."""
     if traj.dt >= FEEDFORWARD_GRID - 1e-12 or len(traj.t) < 8:
@@ -191,10 +215,12 @@ def feedforward_along(dyn, traj: Trajectory) -> np.ndarray:
     stride = int(round(FEEDFORWARD_GRID / traj.dt))
     idx = np.unique(np.r_[np.arange(0, len(traj.t), stride), len(traj.t) - 1])
     coarse = dyn.inverse_batch(traj.q[idx], traj.q_dot[idx], traj.q_ddot[idx], X=traj.X[idx])
-    return CubicSpline(traj.t[idx], coarse, axis=0)(traj.t)
+    fine: NDArray[np.float64] = CubicSpline(traj.t[idx], coarse, axis=0)(traj.t)
+    return fine
 
 
-_FF_CACHE: dict = {}
+#: (model name, parameters, trajectory digest) -> (dynamics, feed-forward (n, 4) N m).
+_FF_CACHE: dict[tuple[str, VeloceParams, str], tuple[Dynamics, NDArray[np.float64]]] = {}
 _FF_CACHE_SIZE = 8
 
 
@@ -203,7 +229,9 @@ def clear_feedforward_cache() -> None:
     _FF_CACHE.clear()
 
 
-def cached_feedforward(model_name: str, params, traj: Trajectory):
+def cached_feedforward(
+    model_name: str, params: VeloceParams, traj: Trajectory
+) -> tuple[Dynamics, NDArray[np.float64]]:
     """(dynamics, feed-forward) for a trajectory, memoized per process.
 
     Repeated runs of one scenario (PSO, sweeps over gains or plant effects) share the same
@@ -227,23 +255,13 @@ def cached_feedforward(model_name: str, params, traj: Trajectory):
     return _FF_CACHE[key]
 
 
-def _warnings(d) -> str:
-    import mujoco
-
-    counts = d.warning.number  # one array read; most checks find no warning
-    if not counts.any():
-        return ""
-    hits = [f"{mujoco.mjtWarning(i).name} x{int(c)}" for i, c in enumerate(counts) if c]
-    return ", ".join(hits)
-
-
 def simulate(
     scenario: Scenario,
     *,
     model_path: str | Path | None = None,
     progress: Callable[[float], None] | None = None,
-    controller=None,
-    observer=None,
+    controller: ctl.Controller | None = None,
+    observer: RecordObserver | None = None,
 ) -> SimulationResult:
     """Run a scenario headless.
 
@@ -263,7 +281,13 @@ def simulate(
         return _simulate(scenario, model_path, progress, controller, observer)
 
 
-def _simulate(scenario, model_path, progress, controller, observer) -> SimulationResult:
+def _simulate(
+    scenario: Scenario,
+    model_path: str | Path | None,
+    progress: Callable[[float], None] | None,
+    controller: ctl.Controller | None,
+    observer: RecordObserver | None,
+) -> SimulationResult:
     start_wall = _time.perf_counter()
     timing = {"setup": 0.0, "loop": 0.0}
     vm = VeloceModel(model_path)
@@ -280,14 +304,14 @@ def _simulate(scenario, model_path, progress, controller, observer) -> Simulatio
         )
     dt_c = n_sub * dt_phys
     check_run_size(scenario, dt_c)
-    plant = PlantOptions.from_scenario(scenario["plant"])
-    apply_model_effects(m, vm.ids, plant)
+    plant = PlantOptions.from_scenario(scenario["plant"], scenario["seed"])
     traj = build_trajectory(scenario, dt_c)
     check_windows_and_records(scenario, traj)
     cname = scenario["controller"]["name"]
     if controller is None:
         controller = ctl.create(cname, scenario["controller"]["params"])
-    ff, dyn = None, None
+    ff: NDArray[np.float64] | None = None
+    dyn: Dynamics | None = None
     if controller.needs_feedforward:
         dyn, ff = cached_feedforward(scenario["controller"]["feedforward_model"], vm.params, traj)
     ctx = ctl.ControlContext(
@@ -299,42 +323,33 @@ def _simulate(scenario, model_path, progress, controller, observer) -> Simulatio
         dynamics=dyn,
     )
     controller.reset(ctx)
-    d = vm.make_data(traj.X[0])
+    body = make_plant(vm, plant, traj.X[0], dt_phys)
     n_ticks = len(traj.t)
     every = sim["record_every"]
     recorder = Recorder((n_ticks - 1) // every + 1, controller.signals())
     sensors = Sensors(plant, np.random.default_rng(scenario["seed"]), n_ticks)
-    payload = Payload(m, vm.ids.lower_plate_body)
     events = payload_schedule(scenario, traj.duration)
     loop = ControlLoop(
-        vm,
-        d,
-        controller,
-        traj,
-        plant,
-        sensors,
-        recorder,
-        every,
-        payload,
-        n_sub,
-        fast=sim["fast_path"],
+        body, controller, traj, plant, sensors, recorder, every, n_sub, dt_phys, sim["fast_path"]
     )
-    status, message, stop_time = "completed", "", None
+    status, message = "completed", ""
+    stop_time: float | None = None
     timing["setup"] = _time.perf_counter() - start_wall
     try:
         with control_callback(None):  # the loop runs the controller between mj_step1/2
-            _advance(m, d, vm, loop, events, n_ticks, n_sub, sim, progress, observer, recorder)
+            _advance(body, dt_c, loop, events, n_ticks, sim, progress, observer, recorder)
     except DivergenceError as exc:
         status, message, stop_time = "diverged", str(exc), exc.time
     except KeyboardInterrupt:
-        status, message, stop_time = "interrupted", "interrupted by the user (Ctrl-C)", d.time
+        status, message = "interrupted", "interrupted by the user (Ctrl-C)"
+        stop_time = body.time
     except Exception as exc:
         exc.result = _result(  # type: ignore[attr-defined]
             scenario,
             recorder,
             "error",
             f"{type(exc).__name__}: {exc}",
-            d.time,
+            body.time,
             start_wall,
             loop,
             dt_phys,
@@ -427,26 +442,33 @@ def check_windows_and_records(scenario: Scenario, traj: Trajectory) -> None:
         )
 
 
-def _advance(m, d, vm, loop, events, n_ticks, n_sub, sim, progress, observer, recorder):
+def _advance(
+    plant: Plant,
+    dt_c: float,
+    loop: ControlLoop,
+    events: Sequence[tuple[float, float]],
+    n_ticks: int,
+    sim: Mapping[str, Any],
+    progress: Callable[[float], None] | None,
+    observer: RecordObserver | None,
+    recorder: Recorder,
+) -> None:
     """Step the physics in chunks of about :data:`WARNING_CHECK_PERIOD`, cut at payload
     events, checking for divergence and feeding the observer after each chunk."""
-    import mujoco
-
-    dt_c = n_sub * m.opt.timestep
     chunk = max(1, int(round(WARNING_CHECK_PERIOD / dt_c)))
     event_ticks = [(int(round(t / dt_c)), mass) for t, mass in events]
+    tolerance = 0.5 * dt_c / loop.cfg.n_sub  # half a physics step
     k, fed, checked = 0, 0, 0
     while k < n_ticks - 1:
         while event_ticks and event_ticks[0][0] <= k:
-            with control_callback(None):  # mj_setConst runs a forward pass
-                loop.set_payload(event_ticks.pop(0)[1])
+            loop.set_payload(event_ticks.pop(0)[1])
         stop = min(n_ticks - 1, k + chunk, event_ticks[0][0] if event_ticks else n_ticks)
         loop.advance(k, stop)
         k = stop
         if k == n_ticks - 1:
             loop.advance(k, n_ticks)  # the last tick: control and record, no integration
-            mujoco.mj_forward(m, d)
-        _check_chunk(d, vm, recorder, checked, sim, k * dt_c, 0.5 * m.opt.timestep)
+            plant.finish()
+        _check_chunk(plant, recorder, checked, sim, k * dt_c, tolerance)
         checked = recorder.n
         if observer is not None:
             for i in range(fed, recorder.n):
@@ -456,43 +478,62 @@ def _advance(m, d, vm, loop, events, n_ticks, n_sub, sim, progress, observer, re
             progress(k / (n_ticks - 1))
 
 
-def _check_chunk(d, vm, recorder, first: int, sim, clock: float, tolerance: float) -> None:
+def _check_chunk(
+    plant: Plant,
+    recorder: Recorder,
+    first: int,
+    sim: Mapping[str, Any],
+    clock: float,
+    tolerance: float,
+) -> None:
     """Raise :class:`DivergenceError` (at the chunk's end time) on a NaN in the state, a
     simulation time that disagrees with the engine's tick clock ``clock`` (s; MuJoCo resets
     the state after a NaN/Inf in its accelerations), a loop gap above tolerance in any row
     recorded since row ``first`` (or now, if none was), a MuJoCo warning, or a runaway
     Cartesian tracking error at the last recorded row."""
-    if abs(d.time - clock) > tolerance:
+    now = plant.time
+    if abs(now - clock) > tolerance:
         raise DivergenceError(
             clock,
-            f"MuJoCo reset the simulation (its time is {d.time:.4f} s"
-            f"; {_warnings(d) or 'no warning'})",
+            f"MuJoCo reset the simulation (its time is {now:.4f} s"
+            f"; {plant.warnings() or 'no warning'})",
         )
-    if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
-        raise DivergenceError(d.time, "NaN in the state")
+    if failure := plant.failure():
+        raise DivergenceError(now, failure)
     n, tol = recorder.n, sim["loop_gap_tolerance"]
-    gap = float(np.max(recorder.cols["loop_gap"][first:n])) if n > first else vm.loop_gap(d)
+    gap = float(np.max(recorder.cols["loop_gap"][first:n])) if n > first else plant.loop_gap()
     if gap > tol:
-        raise DivergenceError(d.time, f"loop gap {gap:.3e} m above tolerance {tol:.1e} m")
-    if sim["stop_on_warning"] and (w := _warnings(d)):
-        raise DivergenceError(d.time, f"MuJoCo warning: {w}")
+        raise DivergenceError(now, f"loop gap {gap:.3e} m above tolerance {tol:.1e} m")
+    if sim["stop_on_warning"] and (w := plant.warnings()):
+        raise DivergenceError(now, f"MuJoCo warning: {w}")
     if n:
         err = float(np.linalg.norm(recorder.cols["X"][n - 1] - recorder.cols["X_d"][n - 1]))
         if err > sim["max_tracking_error"]:
             raise DivergenceError(
-                d.time,
+                now,
                 f"Cartesian tracking error {1e3 * err:.1f} mm "
                 f"above {1e3 * sim['max_tracking_error']:.0f} mm",
             )
 
 
 def _result(
-    scenario, recorder, status, message, stop_time, start_wall, loop, dt_phys, dt_c, plant, events
+    scenario: Scenario,
+    recorder: Recorder,
+    status: str,
+    message: str,
+    stop_time: float | None,
+    start_wall: float,
+    loop: ControlLoop,
+    dt_phys: float,
+    dt_c: float,
+    plant: PlantOptions,
+    events: Sequence[tuple[float, float]],
 ) -> SimulationResult:
     from veloce_mj import names
 
     n = recorder.n
-    cols = {k: v[:n] for k, v in recorder.cols.items()}
+    # the result's array fields (ARRAYS), as keywords: mypy cannot match ** to field names
+    cols: dict[str, Any] = {k: v[:n] for k, v in recorder.cols.items()}
     return SimulationResult(
         scenario=scenario,
         **cols,

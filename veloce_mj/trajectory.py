@@ -21,17 +21,22 @@ the likely intended (-150, 150, -650, -20) mm in ``"appendix6_corrected"``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj import kinematics
 from veloce_mj.errors import UnreachablePoseError, VeloceError
 from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
 
+#: A float64 array (shapes and units in each docstring).
+FloatArray = npt.NDArray[np.float64]
+
 _MM = 1e-3
 #: Appendix 6 (Table 0.4), X0..X21, converted to m. X0 is unreachable (see module docstring).
-APPENDIX6_POINTS = _MM * np.array(
+APPENDIX6_POINTS: FloatArray = _MM * np.array(
     [
         [0, 0, 0, 0],
         [150, 150, -650, -20],
@@ -60,27 +65,29 @@ APPENDIX6_POINTS = _MM * np.array(
 )
 
 
-def _appendix6(corrected: bool) -> np.ndarray:
+def _appendix6(corrected: bool) -> FloatArray:
     pts = APPENDIX6_POINTS[1:].copy()
     if corrected:
         pts[9] = _MM * np.array([-150, 150, -650, -20])  # X10 (index 9 once X0 is dropped)
     return np.vstack([pts[:1], pts])  # hold X1 for one period in place of the X0 -> X1 move
 
 
-#: Named point sequences (m). Each is a list of waypoints visited one period apart.
-NAMED_POINTS = {
+#: Named point sequences (m): name -> function giving the (m, 4) waypoints, visited one
+#: period apart.
+NAMED_POINTS: dict[str, Callable[[], FloatArray]] = {
     "appendix6": lambda: _appendix6(corrected=False),
     "appendix6_corrected": lambda: _appendix6(corrected=True),
     "single_move": lambda: _MM * np.array([[0, 0, -650, 0], [100, 100, -620, 10]], dtype=float),
 }
 
 
-def quintic(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """r, dr/dtau, d2r/dtau2 of the rest-to-rest quintic (corrected eq. 2.25), tau clipped."""
-    tau = np.clip(tau, 0.0, 1.0)
-    r = tau**3 * (10 - 15 * tau + 6 * tau**2)
-    dr = 30 * tau**2 * (1 - tau) ** 2
-    ddr = 60 * tau * (1 - tau) * (1 - 2 * tau)
+def quintic(tau: npt.ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """r, dr/dtau, d2r/dtau2 of the rest-to-rest quintic (corrected eq. 2.25), tau clipped
+    to [0, 1]; each of the shape of ``tau`` (dimensionless)."""
+    tau_c: FloatArray = np.clip(tau, 0.0, 1.0)
+    r: FloatArray = tau_c**3 * (10 - 15 * tau_c + 6 * tau_c**2)
+    dr: FloatArray = 30 * tau_c**2 * (1 - tau_c) ** 2
+    ddr: FloatArray = 60 * tau_c * (1 - tau_c) * (1 - 2 * tau_c)
     return r, dr, ddr
 
 
@@ -96,27 +103,32 @@ class Trajectory:
         period: time per move T, s.
     """
 
-    t: np.ndarray
-    X: np.ndarray
-    X_dot: np.ndarray
-    X_ddot: np.ndarray
-    q: np.ndarray
-    q_dot: np.ndarray
-    q_ddot: np.ndarray
-    points: np.ndarray
+    t: FloatArray
+    X: FloatArray
+    X_dot: FloatArray
+    X_ddot: FloatArray
+    q: FloatArray
+    q_dot: FloatArray
+    q_ddot: FloatArray
+    points: FloatArray
     period: float
 
     @property
     def dt(self) -> float:
+        """Sample period, s (0 for a single sample)."""
         return float(self.t[1] - self.t[0]) if len(self.t) > 1 else 0.0
 
     @property
     def duration(self) -> float:
+        """Time of the last sample, s."""
         return float(self.t[-1])
 
 
-def cartesian_profile(points: np.ndarray, period: float, t: np.ndarray):
-    """X_d, X_dot_d, X_ddot_d (n, 4) at times t (s) through ``points`` (m, 4), one per period.
+def cartesian_profile(
+    points: npt.ArrayLike, period: float, t: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """X_d, X_dot_d, X_ddot_d (n, 4) at times t (n,), s, through ``points`` (m, 4), m, one per
+    period; m, m/s, m/s^2.
 
     After the last point the pose is held.
     """
@@ -135,8 +147,9 @@ def cartesian_profile(points: np.ndarray, period: float, t: np.ndarray):
     )
 
 
-def check_points(points: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> None:
-    """Raise :class:`UnreachablePoseError` naming the first unreachable waypoint."""
+def check_points(points: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS) -> None:
+    """Raise :class:`UnreachablePoseError` naming the first unreachable waypoint of ``points``
+    (m, 4), m."""
     for idx, X in enumerate(np.asarray(points, dtype=float)):
         try:
             kinematics.ik(X, params)
@@ -156,7 +169,7 @@ KINEMATICS_BLOCK = 8192
 
 
 def point_to_point(
-    points: np.ndarray,
+    points: npt.ArrayLike,
     period: float,
     dt: float,
     duration: float | None = None,
@@ -177,15 +190,15 @@ def point_to_point(
         UnreachablePoseError: a waypoint or an intermediate sample cannot be reached.
         VeloceError: invalid arguments, or the path comes too close to a singularity.
     """
-    points = np.asarray(points, dtype=float)
-    if points.ndim != 2 or points.shape[1] != 4 or len(points) < 2:
-        raise VeloceError(f"trajectory points must have shape (m >= 2, 4), got {points.shape}")
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 4 or len(pts) < 2:
+        raise VeloceError(f"trajectory points must have shape (m >= 2, 4), got {pts.shape}")
     if not (period > 0 and dt > 0):
         raise VeloceError(f"trajectory period and dt must be > 0 (got {period}, {dt})")
-    check_points(points, params)
-    duration = period * (len(points) - 1) if duration is None else duration
-    t = np.arange(int(round(duration / dt)) + 1) * dt
-    X, Xd, Xdd = cartesian_profile(points, period, t)
+    check_points(pts, params)
+    duration = period * (len(pts) - 1) if duration is None else duration
+    t = np.arange(int(round(duration / dt)) + 1, dtype=float) * dt
+    X, Xd, Xdd = cartesian_profile(pts, period, t)
     q, q_dot, q_ddot = np.empty_like(X), np.empty_like(X), np.empty_like(X)
     det = np.empty(len(t))
     for a in range(0, len(t), KINEMATICS_BLOCK):
@@ -193,10 +206,11 @@ def point_to_point(
         try:
             q[b] = kinematics.ik(X[b], params)
         except UnreachablePoseError as exc:
-            n = a + int(np.argmin(np.abs(X[b] - exc.pose).sum(axis=1)))
+            pose = np.asarray(exc.pose, dtype=float)  # ik always names the pose
+            n = a + int(np.argmin(np.abs(X[b] - pose).sum(axis=1)))
             raise UnreachablePoseError(
                 f"trajectory leaves the workspace at t = {t[n]:.4f} s (chain {exc.chain}, "
-                f"X = {np.round(exc.pose * 1e3, 3).tolist()} mm)",
+                f"X = {np.round(pose * 1e3, 3).tolist()} mm)",
                 chain=exc.chain,
                 pose=exc.pose,
             ) from None
@@ -208,13 +222,17 @@ def point_to_point(
             f"trajectory passes within |det J_x| = {det[n]:.2e} m^4 of a "
             f"singularity at t = {t[n]:.4f} s (limit {min_det_jx:.1e})"
         )
-    return Trajectory(t, X, Xd, Xdd, q, q_dot, q_ddot, points, float(period))
+    return Trajectory(t, X, Xd, Xdd, q, q_dot, q_ddot, pts, float(period))
 
 
-def singularity_margin(X, q, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarray:
-    """|det J_x| (n,) along a path, m^4 (0 at a parallel singularity)."""
+def singularity_margin(
+    X: npt.ArrayLike, q: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS
+) -> FloatArray:
+    """|det J_x| (n,) along a path of poses X (n, 4), m, joint angles q (n, 4), rad; m^4
+    (0 at a parallel singularity)."""
     Jx, _ = kinematics.jacobians(X, q, params)
-    return np.abs(np.linalg.det(Jx))
+    margin: FloatArray = np.abs(np.linalg.det(Jx))
+    return margin
 
 
 def named_trajectory(

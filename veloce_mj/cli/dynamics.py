@@ -1,25 +1,33 @@
 """``veloce dynamics compare`` and ``veloce dynamics bound``.
 
 * ``compare [--trajectory NAME] [--period T] [--duration S] [--no-forward] [--out DIR]
-  [--json]``: thesis vs corrected vs Pinocchio vs MuJoCo dynamics along a trajectory
+  [--json] [--quiet]``: thesis vs corrected vs Pinocchio vs MuJoCo dynamics along a trajectory
   (:mod:`veloce_mj.dynamics.compare`), with the feed-forward + PD forward check; writes
   ``comparison.md``, ``comparison.json``, ``torque.png``, ``torque_difference.png`` to DIR.
+  Its progress (one stage per model evaluated, per forward run and for the report) goes to
+  stderr on the shared display (:mod:`veloce_mj.cli.progress`); ``--quiet`` hides it.
 * ``bound [--grid N] [--out DIR] [--json]``: b = max ||M^-1||_inf over the workspace grid per
   model (:mod:`veloce_mj.dynamics.bound`, thesis section 6.5 / Fig 6.2); writes ``bound.md``,
   ``bound.json``, ``bound.png``.
 
-``--json`` prints only the JSON summary (for machines); otherwise the Markdown tables.
+``--json`` prints only the JSON summary (for machines) on stdout; otherwise the Markdown tables.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING, Any, TextIO
+
+if TYPE_CHECKING:
+    from veloce_mj.cli.progress import Progress
 
 DEFAULT_COMPARE_OUT = "out/dynamics-compare"
 DEFAULT_BOUND_OUT = "out/dynamics-bound"
 
 
-def _model_out_json(parser, out_default: str) -> None:
+def _model_out_json(parser: argparse.ArgumentParser, out_default: str) -> None:
     """The options both subcommands share: the model file, the output folder, JSON only."""
     parser.add_argument(
         "--model", default=None, metavar="PATH", help="MJCF file [default: models/veloce.xml]"
@@ -30,7 +38,8 @@ def _model_out_json(parser, out_default: str) -> None:
     parser.add_argument("--json", action="store_true", help="print only the JSON summary")
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``dynamics`` command group (``compare``, ``bound``) to ``subparsers``."""
     parser = subparsers.add_parser(
         "dynamics",
         help="dynamic models: thesis vs multibody comparison, input-gain bound",
@@ -67,6 +76,7 @@ def register(subparsers) -> None:
     )
     c.add_argument("--no-forward", action="store_true", help="skip the MuJoCo forward check")
     _model_out_json(c, DEFAULT_COMPARE_OUT)
+    c.add_argument("--quiet", action="store_true", help="no progress lines")
     c.set_defaults(handler=_compare)
 
     b = sub.add_parser(
@@ -86,24 +96,74 @@ def register(subparsers) -> None:
     b.set_defaults(handler=_bound)
 
 
-def _compare(args) -> int:
+class StageProgress:
+    """A study's progress on the shared display: stages done/total and the last one done.
+
+    The study calls it as ``progress(done, total, stage)`` when it starts (done = 0) and
+    after each of its stages; the first call tells the total, to which ``extra`` stages of the
+    command itself (writing the report) are added, each marked done by :meth:`finish`.
+
+    Args:
+        label: the command ("dynamics compare").
+        extra: stages the command runs after the study's.
+        enabled: False shows nothing (``--quiet``).
+        stream: where to write (default stderr).
+    """
+
+    def __init__(
+        self, label: str, extra: int = 0, enabled: bool = True, stream: TextIO | None = None
+    ) -> None:
+        self.label, self.extra, self.enabled, self.stream = label, extra, enabled, stream
+        self.done = 0
+        self.progress: Progress | None = None
+
+    def __call__(self, done: int, total: int, stage: str) -> None:
+        from veloce_mj.cli.progress import Progress
+
+        if self.progress is None:  # the first report (done = 0) tells the total
+            n = total + self.extra
+            self.progress = Progress(
+                self.label, n, " stage", self.enabled, self.stream, every_percent=100.0 / n
+            )
+        self.done = done
+        self.progress.update(done, stage)
+
+    def finish(self, stage: str) -> None:
+        """One more of the command's own stages is done."""
+        if self.progress is not None:
+            self.done += 1
+            self.progress.update(self.done, stage)
+
+    def close(self) -> None:
+        """End the display (a terminal bar stays on screen as it is)."""
+        if self.progress is not None:
+            self.progress.close()
+
+
+def _compare(args: argparse.Namespace) -> int:
     from veloce_mj.dynamics import compare as cmp
     from veloce_mj.errors import ParameterError
 
     if not args.period > 0:
         raise ParameterError(f"--period must be > 0, got {args.period}")
-    result = cmp.compare(
-        args.trajectory,
-        args.period,
-        args.duration,
-        forward=not args.no_forward,
-        model_path=args.model,
-    )
-    files = cmp.write_report(result, args.out)
+    progress = StageProgress("dynamics compare", extra=1, enabled=not args.quiet)
+    try:
+        result = cmp.compare(
+            args.trajectory,
+            args.period,
+            args.duration,
+            forward=not args.no_forward,
+            model_path=args.model,
+            progress=progress,
+        )
+        files = cmp.write_report(result, args.out)
+        progress.finish("report written")
+    finally:
+        progress.close()
     return _emit(args, result.summary, files, cmp.markdown)
 
 
-def _bound(args) -> int:
+def _bound(args: argparse.Namespace) -> int:
     from veloce_mj.dynamics import bound as bnd
     from veloce_mj.errors import ParameterError
 
@@ -114,7 +174,12 @@ def _bound(args) -> int:
     return _emit(args, result.summary, files, bnd.markdown)
 
 
-def _emit(args, summary: dict, files: dict, markdown) -> int:
+def _emit(
+    args: argparse.Namespace,
+    summary: Mapping[str, Any],
+    files: Mapping[str, str],
+    markdown: Callable[[Mapping[str, Any]], str],
+) -> int:
     """Print a study's summary (JSON, or Markdown and the files written)."""
     if args.json:
         print(json.dumps(dict(summary, files=files), indent=2))

@@ -13,10 +13,14 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from veloce_mj.errors import OutputError
+
+if TYPE_CHECKING:
+    from veloce_mj.fractional.approximation import ZPKApproximation
 
 __all__ = ["register"]
 
@@ -32,7 +36,7 @@ def _out_dir(path: str) -> Path:
     return out
 
 
-def _band_errors(approx) -> tuple[float, float]:
+def _band_errors(approx: ZPKApproximation) -> tuple[float, float]:
     """Worst magnitude error (dB, vs the exact target) and phase error (deg, vs the fractional
     function the rational one fits: for the integrator K_I/(1 + s/omega_c)^beta) over band."""
     lo, hi = approx.band
@@ -97,7 +101,7 @@ def _cmd_step(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``fractional`` command group (``bode``, ``step``) to ``subparsers``."""
     parser = subparsers.add_parser(
         "fractional",

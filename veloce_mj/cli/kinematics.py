@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 
 import numpy as np
@@ -10,7 +11,8 @@ from veloce_mj import kinematics
 from veloce_mj.errors import ModelError
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``ik``, ``fk`` and ``model`` sub-commands to ``sub``."""
     p = sub.add_parser("ik", help="inverse kinematics: pose X Y Z S (m) -> joint angles (rad)")
     for name in ("x", "y", "z", "s"):
         p.add_argument(name, type=float, help=f"{name} (m)")
@@ -31,7 +33,7 @@ def register(sub) -> None:
     c.set_defaults(handler=_model_check)
 
 
-def _ik(args) -> int:
+def _ik(args: argparse.Namespace) -> int:
     X = np.array([args.x, args.y, args.z, args.s])
     q = kinematics.ik(X)
     if args.json:
@@ -42,7 +44,7 @@ def _ik(args) -> int:
     return 0
 
 
-def _fk(args) -> int:
+def _fk(args: argparse.Namespace) -> int:
     q = np.array([args.q1, args.q2, args.q3, args.q4])
     X = kinematics.fk(q)
     if args.json:
@@ -52,7 +54,7 @@ def _fk(args) -> int:
     return 0
 
 
-def _model_check(args) -> int:
+def _model_check(args: argparse.Namespace) -> int:
     from veloce_mj.model_check import check_model
 
     report = check_model(args.model)

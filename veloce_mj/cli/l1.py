@@ -10,9 +10,14 @@ condition holds (the output says which); bad input exits 2.
 
 from __future__ import annotations
 
+import argparse
 import json
+from typing import TYPE_CHECKING
 
 from veloce_mj.errors import FractionalError, ParameterError
+
+if TYPE_CHECKING:
+    from veloce_mj.design.l1_norm import System
 
 #: Table 6.1 of the thesis (per joint).
 TABLE_6_1 = {"am": -8.0, "b": 160.0, "filter_pole": 50.0, "L": 30.0}
@@ -25,7 +30,8 @@ FO_Y_DB = 1.0
 FO_OMEGA_MAX = 1.0e4
 
 
-def register(subparsers) -> None:
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``l1`` sub-command group to the ``veloce`` parser."""
     parser = subparsers.add_parser(
         "l1",
         help="L1 adaptive control design checks",
@@ -99,7 +105,7 @@ def register(subparsers) -> None:
     check.set_defaults(handler=_check)
 
 
-def _filter(args):
+def _filter(args: argparse.Namespace) -> tuple[System, str]:
     """(filter object, description) from the parsed options."""
     if (args.fo_omega is None) != (args.fo_beta is None):
         raise ParameterError("--fo-omega and --fo-beta go together")
@@ -126,7 +132,8 @@ def _filter(args):
     return first_order_filter(pole), f"{pole:g}/(s + {pole:g})"
 
 
-def _check(args) -> int:
+def _check(args: argparse.Namespace) -> int:
+    """Run ``veloce l1 check``; returns the exit code."""
     from veloce_mj.design.l1_norm import l1_condition
 
     base = EQ_6_16 if args.thesis_eq616 else TABLE_6_1

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 import time
+from typing import TextIO
 
 from tqdm import tqdm
 
@@ -32,17 +33,17 @@ class Progress:
         total: int,
         unit: str = "",
         enabled: bool = True,
-        stream=None,
+        stream: TextIO | None = None,
         every_percent: float = 25.0,
         initial: int = 0,
-    ):
+    ) -> None:
         self.label, self.total, self.unit, self.enabled = label, max(int(total), 0), unit, enabled
         self.stream = stream if stream is not None else sys.stderr
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self.every = max(1, int(round(self.total * every_percent / 100.0)))
         self.initial, self.done, self._printed = initial, initial, initial
         self.t0 = time.perf_counter()
-        self.bar = None
+        self.bar: tqdm | None = None
         # a percentage needs no counts or rate: "label:  50%|#####     | [00:01<00:01]"
         self.format = "{l_bar}{bar}| [{elapsed}<{remaining}{postfix}]" if unit == "%" else None
         if enabled and self.tty:
@@ -84,6 +85,7 @@ class Progress:
             print(meter, file=self.stream, flush=True)
 
     def close(self) -> None:
+        """Close the live bar (a no-op in plain-text mode or when closed)."""
         if self.bar is not None:
             self.bar.close()
             self.bar = None

@@ -8,14 +8,16 @@ the PNG plots. Default output folder: ``replay/`` next to the log.
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 from veloce_mj.errors import OutputError
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``replay`` to the ``veloce`` sub-commands."""
     p = sub.add_parser("replay", help="recompute metrics and plots from a run's MCAP log")
     p.add_argument("log", help="MCAP log written by `veloce run` (run.mcap)")
@@ -25,7 +27,7 @@ def register(sub) -> None:
     p.set_defaults(handler=replay_command)
 
 
-def replay(log: str | Path, out: str | Path, plots: bool = True) -> dict:
+def replay(log: str | Path, out: str | Path, plots: bool = True) -> dict[str, Any]:
     """Write ``metrics.json`` (and plots) in ``out`` from the log alone; returns the metrics.
 
     Raises:
@@ -63,7 +65,7 @@ def replay(log: str | Path, out: str | Path, plots: bool = True) -> dict:
     return metrics
 
 
-def replay_command(args) -> int:
+def replay_command(args: argparse.Namespace) -> int:
     """Handler of ``veloce replay``."""
     from veloce_mj.logging.reader import read_metadata
 

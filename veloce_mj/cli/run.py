@@ -8,16 +8,24 @@ or failed (exit 1); the output folder is checked for writability before the run 
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from veloce_mj.errors import DivergenceError, OutputError
 
+if TYPE_CHECKING:
+    from veloce_mj.logging import LiveServer
+    from veloce_mj.scenario import Scenario
+    from veloce_mj.simulation import SimulationResult
 
-def register(sub) -> None:
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add ``run`` to the ``veloce`` sub-commands."""
     p = sub.add_parser("run", help="simulate a scenario (metrics, plots, MCAP log)")
     p.add_argument(
         "scenario", help="scenario TOML file, or the name of a shipped scenario (veloce scenarios)"
@@ -45,7 +53,7 @@ def register(sub) -> None:
 class ProgressBar:
     """A run's progress (fraction 0..1 from the engine) on the shared display, in percent."""
 
-    def __init__(self, label: str, enabled: bool = True):
+    def __init__(self, label: str, enabled: bool = True) -> None:
         from veloce_mj.cli.progress import Progress
 
         self.progress = Progress(label, 100, "%", enabled)
@@ -65,13 +73,13 @@ def ensure_writable(out: Path) -> None:
         raise OutputError(f"cannot write to output folder {out}: {exc.strerror or exc}") from None
 
 
-def load_scenario(args):
+def load_scenario(args: argparse.Namespace) -> Scenario:
     """The scenario with the command-line overrides applied."""
     from veloce_mj import scenario as sc
     from veloce_mj.resources import scenario_file
 
     s = sc.load(scenario_file(args.scenario))
-    overrides = {}
+    overrides: dict[str, float] = {}
     if args.seed is not None:
         overrides["seed"] = args.seed
     if args.duration is not None:
@@ -81,7 +89,13 @@ def load_scenario(args):
     return s.with_overrides(overrides) if overrides else s
 
 
-def write_outputs(result, out: Path, plots: bool, mcap: bool, model_path=None) -> dict:
+def write_outputs(
+    result: SimulationResult,
+    out: Path,
+    plots: bool,
+    mcap: bool,
+    model_path: str | Path | None = None,
+) -> dict[str, Any]:
     """Write metrics.json, results.npz, plots and the MCAP for a (possibly partial) result."""
     metrics = result.metrics(result.scenario["output"]["metrics_window"])
     metrics["message"] = result.message
@@ -109,7 +123,8 @@ def write_outputs(result, out: Path, plots: bool, mcap: bool, model_path=None) -
     return metrics
 
 
-def run_command(args) -> int:
+def run_command(args: argparse.Namespace) -> int:
+    """Handler of ``veloce run``."""
     from veloce_mj.controller import load_plugins
     from veloce_mj.simulation import simulate
 
@@ -123,7 +138,7 @@ def run_command(args) -> int:
         from veloce_mj.logging import check_writable
 
         check_writable(out / "run.mcap", scenario=scenario)
-    observer = None
+    observer: LiveServer | None = None
     if args.live:
         from veloce_mj.logging import LiveServer
 

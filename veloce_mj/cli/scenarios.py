@@ -3,16 +3,19 @@ description with the thesis case)."""
 
 from __future__ import annotations
 
+import argparse
 import json
+from typing import Any
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add ``scenarios`` to the ``veloce`` sub-commands."""
     p = sub.add_parser("scenarios", help="list the shipped scenarios (run one by name)")
     p.add_argument("--json", action="store_true", help="print the list as JSON")
     p.set_defaults(handler=_scenarios)
 
 
-def scenario_rows() -> list[dict]:
+def scenario_rows() -> list[dict[str, Any]]:
     """One row per shipped scenario: name, controller, description, control period and
     physics step (s; None: the model's), file."""
     from veloce_mj import scenario as sc
@@ -34,7 +37,7 @@ def scenario_rows() -> list[dict]:
     return rows
 
 
-def _scenarios(args) -> int:
+def _scenarios(args: argparse.Namespace) -> int:
     from veloce_mj.controller import load_plugins
 
     load_plugins()

@@ -12,10 +12,15 @@ runs are rows of the table, with their status and message: robustness data, not 
 
 from __future__ import annotations
 
-from typing import Any
+import argparse
+from typing import TYPE_CHECKING, Any, TextIO
+
+if TYPE_CHECKING:
+    from veloce_mj.cli.progress import Progress
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``sweep`` sub-command to the ``veloce`` parser."""
     p = sub.add_parser(
         "sweep",
         help="run a campaign (grid / random overrides) to a CSV",
@@ -50,12 +55,12 @@ def register(sub) -> None:
 class RunProgress:
     """Sweep progress on the shared display: runs done/total and runs not completed."""
 
-    def __init__(self, enabled: bool = True, stream=None):
+    def __init__(self, enabled: bool = True, stream: TextIO | None = None):
         self.enabled, self.stream = enabled, stream
         self.failed = 0
-        self.progress: Any = None
+        self.progress: Progress | None = None
 
-    def __call__(self, done: int, total: int, row: dict) -> None:
+    def __call__(self, done: int, total: int, row: dict[str, Any]) -> None:
         from veloce_mj.cli.progress import Progress
 
         if row.get("status") != "completed":
@@ -73,7 +78,8 @@ class RunProgress:
         self.progress.update(done, f"{self.failed} not completed")
 
 
-def sweep_command(args) -> int:
+def sweep_command(args: argparse.Namespace) -> int:
+    """Run ``veloce sweep``; returns the exit code."""
     from veloce_mj.design import sweep
     from veloce_mj.errors import ParameterError
 

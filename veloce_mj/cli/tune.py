@@ -21,11 +21,23 @@ A progress line on stderr shows the iteration and the best J. ``--method cma`` r
 
 from __future__ import annotations
 
+import argparse
 import json
+import math
 import sys
+import tomllib
+from collections.abc import Iterable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, TextIO
+
+from veloce_mj.errors import ParameterError
+
+if TYPE_CHECKING:
+    from veloce_mj.design.tuning import TuneResult
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``tune`` sub-command to the ``veloce`` parser."""
     p = sub.add_parser(
         "tune",
         help="tune controller gains by PSO on J (eq 5.8)",
@@ -105,7 +117,13 @@ def register(sub) -> None:
 class IterationProgress:
     """Tuning progress on the shared display: iteration k/N and the best J so far."""
 
-    def __init__(self, total: int, start_iteration: int = 0, enabled: bool = True, stream=None):
+    def __init__(
+        self,
+        total: int,
+        start_iteration: int = 0,
+        enabled: bool = True,
+        stream: TextIO | None = None,
+    ):
         from veloce_mj.cli.progress import Progress
 
         self.total = total
@@ -123,14 +141,34 @@ class IterationProgress:
         self.progress.update(iteration, f"iteration {iteration}/{self.total}, best J = {best:.9g}")
 
 
-def parse_overrides(items) -> dict:
+def parse_params(text: str) -> list[str]:
+    """``--params``: ``"kp,kd,gamma1"`` -> ``["kp", "kd", "gamma1"]``."""
+    names = [p.strip() for p in str(text).split(",") if p.strip()]
+    if not names:
+        raise ParameterError("--params: expected comma-separated controller parameter names")
+    return names
+
+
+def parse_bounds(text: str) -> list[tuple[float, float]]:
+    """``--bounds``: ``"100:2000,1:40"`` -> ``[(100.0, 2000.0), (1.0, 40.0)]``."""
+    out = []
+    for item in str(text).split(","):
+        try:
+            lo, hi = (float(v) for v in item.split(":"))
+        except ValueError:
+            raise ParameterError(
+                f"--bounds: expected lo:hi pairs separated by commas, got {item!r}"
+            ) from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ParameterError(f"--bounds: need finite lo < hi, got {item!r}")
+        out.append((lo, hi))
+    return out
+
+
+def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
     """``["a.b=1e-3", "c=true"]`` -> ``{"a.b": 0.001, "c": True}`` (values read as TOML,
     else kept as strings)."""
-    import tomllib
-
-    from veloce_mj.errors import ParameterError
-
-    out = {}
+    out: dict[str, Any] = {}
     for item in items:
         key, sep, text = item.partition("=")
         key = key.strip()
@@ -143,54 +181,90 @@ def parse_overrides(items) -> dict:
     return out
 
 
-def tune_command(args) -> int:
-    from pathlib import Path
+def _settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The PSO settings given on the command line (``PSOConfig`` fields)."""
+    settings: dict[str, Any] = {
+        k: getattr(args, k) for k in ("inertia", "c1", "c2") if getattr(args, k) is not None
+    }
+    if args.particles is not None:
+        settings["n_particles"] = args.particles
+    return settings
 
+
+def _resumed_budget(
+    args: argparse.Namespace, out: Path, settings: dict[str, Any]
+) -> tuple[int, int]:
+    """(iterations already done, total to reach) of a resume, for the progress display.
+
+    Raises:
+        ParameterError: a PSO setting given that differs from the checkpoint's.
+    """
+    from veloce_mj.design import checkpoint
+
+    ckpt = (
+        Path(args.checkpoint)
+        if args.checkpoint
+        else checkpoint.default_checkpoint(out, args.method)
+    )
+    if not (args.method == "pso" and ckpt.exists()):
+        return 0, args.iterations if args.iterations is not None else 80
+    start_iteration = checkpoint.iterations_done(ckpt, "pso")
+    cfg = checkpoint.stored_pso_config(ckpt)
+    changed = [k for k, v in settings.items() if cfg.get(k) != v]
+    if changed:
+        raise ParameterError(
+            f"--resume keeps the checkpoint's settings; "
+            f"{', '.join(changed)} differ (only --iterations may change)"
+        )
+    return start_iteration, args.iterations if args.iterations is not None else cfg["n_iterations"]
+
+
+def _print_result(result: TuneResult) -> None:
+    """The human-readable outcome: best J and values, the start's, and the files."""
+    values = ", ".join(f"{k} = {v:.6g}" for k, v in result.best.items())
+    start = ", ".join(f"{k} = {v:.6g}" for k, v in result.initial.items())
+    print(
+        f"best J = {result.best_cost:.9g} ({values}) after {result.n_iterations} iterations, "
+        f"{result.n_evaluations} evaluations; scenario's own J = {result.initial_cost:.9g} "
+        f"({start}); {result.wall_time_s:.1f} s"
+    )
+    if result.verified_cost is not None:
+        print(f"tuned scenario run as written: J = {result.verified_cost:.6g}")
+    if not result.best_cost < result.initial_cost:
+        print(
+            "note: the search did not beat the scenario's own values within the bounds",
+            file=sys.stderr,
+        )
+    print(
+        f"tuned scenario: {result.scenario_path}\nconvergence plot: {result.plot_path}\n"
+        f"checkpoint: {result.checkpoint}"
+    )
+
+
+def tune_command(args: argparse.Namespace) -> int:
+    """Run ``veloce tune``; returns the exit code."""
     from veloce_mj.design import pso, tuning
-    from veloce_mj.errors import ParameterError
     from veloce_mj.scenario import load
 
-    params = tuning.parse_params(args.params) if args.params is not None else None
-    bounds = tuning.parse_bounds(args.bounds) if args.bounds is not None else None
+    params = parse_params(args.params) if args.params is not None else None
+    bounds = parse_bounds(args.bounds) if args.bounds is not None else None
     if not args.resume and (params is None or bounds is None):
         raise ParameterError("--params and --bounds are required (unless --resume)")
     if params is not None and bounds is not None and len(params) != len(bounds):
         raise ParameterError(f"--params has {len(params)} names but --bounds {len(bounds)} pairs")
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers must be >= 1, got {args.workers}")
-    settings = {
-        k: getattr(args, k) for k in ("inertia", "c1", "c2") if getattr(args, k) is not None
-    }
-    if args.particles is not None:
-        settings["n_particles"] = args.particles
+    settings = _settings(args)
     base = load(args.scenario)
     out = Path(args.out) if args.out else Path("runs") / f"{base.name}_tune"
-    start_iteration = 0
+    config = None
     if args.resume:
-        ckpt = (
-            Path(args.checkpoint)
-            if args.checkpoint
-            else out / ("checkpoint.pkl" if args.method == "cma" else "checkpoint.json")
-        )
-        if args.method == "pso" and ckpt.exists():
-            stored = pso.load_checkpoint(ckpt)
-            start_iteration = stored.n_iterations
-            cfg = json.loads(ckpt.read_text())["config"]
-            changed = [k for k, v in settings.items() if cfg.get(k) != v]
-            if changed:
-                raise ParameterError(
-                    f"--resume keeps the checkpoint's settings; "
-                    f"{', '.join(changed)} differ (only --iterations may change)"
-                )
-            total = args.iterations if args.iterations is not None else cfg["n_iterations"]
-        else:
-            total = args.iterations if args.iterations is not None else 80
-        config = None
+        start_iteration, total = _resumed_budget(args, out, settings)
     else:
         if args.iterations is not None:
             settings["n_iterations"] = args.iterations
         config = pso.PSOConfig(**settings)
-        total = config.n_iterations
+        start_iteration, total = 0, config.n_iterations
     bar = IterationProgress(total, start_iteration, enabled=not args.quiet)
     result = tuning.tune(
         args.scenario,
@@ -214,22 +288,5 @@ def tune_command(args) -> int:
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
         return 0
-    values = ", ".join(f"{k} = {v:.6g}" for k, v in result.best.items())
-    start = ", ".join(f"{k} = {v:.6g}" for k, v in result.initial.items())
-    print(
-        f"best J = {result.best_cost:.9g} ({values}) after {result.n_iterations} iterations, "
-        f"{result.n_evaluations} evaluations; scenario's own J = {result.initial_cost:.9g} "
-        f"({start}); {result.wall_time_s:.1f} s"
-    )
-    if result.verified_cost is not None:
-        print(f"tuned scenario run as written: J = {result.verified_cost:.6g}")
-    if not result.best_cost < result.initial_cost:
-        print(
-            "note: the search did not beat the scenario's own values within the bounds",
-            file=sys.stderr,
-        )
-    print(
-        f"tuned scenario: {result.scenario_path}\nconvergence plot: {result.plot_path}\n"
-        f"checkpoint: {result.checkpoint}"
-    )
+    _print_result(result)
     return 0

@@ -12,8 +12,14 @@ prints the summary on stdout.
 
 from __future__ import annotations
 
+import argparse
 import json
+from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from veloce_mj.trajectory import Trajectory
 
 
 def _range(text: str, name: str) -> tuple[float, float]:
@@ -26,7 +32,13 @@ def _range(text: str, name: str) -> tuple[float, float]:
     return lo, hi
 
 
-def register(sub) -> None:
+def _format_range(r: Sequence[float]) -> str:
+    """``(lo, hi)`` as the ``LO:HI`` text of a range flag."""
+    return f"{r[0]:g}:{r[1]:g}"
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``workspace`` sub-command to the ``veloce`` parser."""
     from veloce_mj.design import workspace as ws
 
     p = sub.add_parser(
@@ -34,7 +46,7 @@ def register(sub) -> None:
         help="workspace and singularity maps (section 2.8)",
         description=__doc__.splitlines()[0].split(": ", 1)[-1],
     )
-    fmt = lambda r: f"{r[0]:g}:{r[1]:g}"  # noqa: E731
+    fmt = _format_range
     p.add_argument("--x", default=fmt(ws.DEFAULT_X), help="x range LO:HI, m [%(default)s]")
     p.add_argument("--y", default=fmt(ws.DEFAULT_Y), help="y range LO:HI, m [%(default)s]")
     p.add_argument("--z", default=fmt(ws.DEFAULT_Z), help="z range LO:HI, m [%(default)s]")
@@ -65,7 +77,8 @@ def register(sub) -> None:
     p.set_defaults(handler=workspace_command)
 
 
-def _trajectory(args):
+def _trajectory(args: argparse.Namespace) -> Trajectory:
+    """The trajectory of ``--trajectory``: a named one, or a scenario file's."""
     from veloce_mj.trajectory import NAMED_POINTS, named_trajectory
 
     name = args.trajectory
@@ -84,7 +97,8 @@ def _trajectory(args):
     return named_trajectory(name, args.period, args.dt)
 
 
-def workspace_command(args) -> int:
+def workspace_command(args: argparse.Namespace) -> int:
+    """Run ``veloce workspace``; returns the exit code."""
     from veloce_mj.cli.run import ensure_writable
     from veloce_mj.design import workspace as ws
     from veloce_mj.errors import ParameterError

@@ -49,15 +49,40 @@ Thesis numbers (section 6.5, Table 6.1), computed with this module, see
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
+import numpy.typing as npt
 from scipy import linalg, optimize, signal
 
 from veloce_mj.errors import ParameterError
 
+FloatArray = npt.NDArray[np.float64]
 #: (A, B, C, D) with shapes (n, n), (n, m), (p, n), (p, m).
-SS = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+SS = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
+#: A continuous-time LTI system in any form :func:`as_state_space` accepts: a
+#: ``scipy.signal.lti``, an object with ``zeros``, ``poles``, ``gain`` attributes, or a
+#: ``(num, den)``, ``(zeros, poles, gain)`` or ``(A, B, C, D)`` tuple (scipy is untyped, so
+#: the forms are told apart at run time).
+System = object
+#: Grid segments of the impulse-response integral: (start s, end s, number of cells).
+Segments = list[tuple[float, float, int]]
+
+
+@runtime_checkable
+class ZerosPolesGain(Protocol):
+    """A system given by its zeros and poles (rad/s) and gain, e.g. a Charef approximation."""
+
+    @property
+    def zeros(self) -> npt.ArrayLike: ...
+
+    @property
+    def poles(self) -> npt.ArrayLike: ...
+
+    @property
+    def gain(self) -> npt.ArrayLike: ...
 
 
 @dataclass(frozen=True)
@@ -76,7 +101,7 @@ class L1Result:
     product: float
     satisfied: bool
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, float | bool]:
         """JSON-ready dict with exactly the fields l1_norm, L, product, satisfied."""
         return {
             "l1_norm": float(self.l1_norm),
@@ -89,14 +114,14 @@ class L1Result:
 # --------------------------------------------------------------------------- conversion
 
 
-def _real_gain(k) -> float:
-    kc = complex(np.asarray(k).reshape(-1)[0]) if np.ndim(k) else complex(k)
+def _real_gain(k: npt.ArrayLike) -> float:
+    kc = complex(np.asarray(k).reshape(-1)[0])  # a scalar or the first entry of an array
     if abs(kc.imag) > 1e-12 * max(1.0, abs(kc.real)):
         raise ParameterError(f"the gain of a real system must be real, got {kc}")
     return kc.real
 
 
-def _split(values, what: str) -> tuple[list[float], list[complex]]:
+def _split(values: npt.ArrayLike, what: str) -> tuple[list[float], list[complex]]:
     """Real values and the upper members of conjugate pairs."""
     v = np.asarray(values, dtype=complex).reshape(-1)
     if not np.all(np.isfinite(v)):
@@ -149,7 +174,7 @@ def _section_real(p: float, z: float | None) -> tuple[SS, float]:
     ), c
 
 
-def _section_complex(p: complex, zeros: list[complex]) -> tuple[SS, float]:
+def _section_complex(p: complex, zeros: Sequence[complex]) -> tuple[SS, float]:
     """``c num(s)/((s - p)(s - conj p))`` with num monic from ``zeros`` (at most 2)."""
     a1 = -2.0 * p.real
     a0 = abs(p) ** 2
@@ -166,7 +191,7 @@ def _section_complex(p: complex, zeros: list[complex]) -> tuple[SS, float]:
     return (A, B, C, D), c
 
 
-def zpk_to_ss(zeros, poles, gain) -> SS:
+def zpk_to_ss(zeros: npt.ArrayLike, poles: npt.ArrayLike, gain: npt.ArrayLike) -> SS:
     """Balanced state space of ``gain prod(s - z)/prod(s - p)`` as a cascade of sections.
 
     Real poles form first-order sections, each with its nearest real zero; complex pole pairs
@@ -228,7 +253,7 @@ def zpk_to_ss(zeros, poles, gain) -> SS:
     return A, B, C * kf, D * kf
 
 
-def as_state_space(system) -> SS:
+def as_state_space(system: System) -> SS:
     """(A, B, C, D) of a continuous-time LTI system given in any of the accepted forms.
 
     Accepted: a ``scipy.signal.lti`` instance (StateSpace, TransferFunction,
@@ -243,7 +268,7 @@ def as_state_space(system) -> SS:
     elif isinstance(system, signal.lti):
         zpk = system.to_zpk()
         A, B, C, D = zpk_to_ss(zpk.zeros, zpk.poles, zpk.gain)
-    elif all(hasattr(system, a) for a in ("zeros", "poles", "gain")):
+    elif isinstance(system, ZerosPolesGain):
         A, B, C, D = zpk_to_ss(system.zeros, system.poles, system.gain)
     elif isinstance(system, tuple | list) and len(system) in (2, 3, 4):
         if len(system) == 2:
@@ -285,7 +310,7 @@ def as_state_space(system) -> SS:
 # --------------------------------------------------------------------------- L1 norm
 
 
-def _grid_segments(eig: np.ndarray, T: float, cells_per_decade: int):
+def _grid_segments(eig: npt.NDArray[np.complex128], T: float, cells_per_decade: int) -> Segments:
     """(start, end, n_cells) segments of the integration grid, covering [0, T]."""
     rho = float(np.max(np.abs(eig)))
     t0 = 0.1 / rho
@@ -305,7 +330,9 @@ def _grid_segments(eig: np.ndarray, T: float, cells_per_decade: int):
     return segs
 
 
-def _l1_norm_column(A, b, C, segs, max_cells: int) -> np.ndarray:
+def _l1_norm_column(
+    A: FloatArray, b: FloatArray, C: FloatArray, segs: Segments, max_cells: int
+) -> FloatArray:
     """``int_0^inf |C e^{A t} b| dt`` for each output (row of C)."""
     n, p = A.shape[0], C.shape[0]
     M = np.zeros((n + p, n + p))
@@ -333,7 +360,7 @@ def _l1_norm_column(A, b, C, segs, max_cells: int) -> np.ndarray:
         for k, r in zip(*np.nonzero(cross), strict=True):
             xk = X[k]
 
-            def f(tau, xk=xk, r=r):
+            def f(tau: float, xk: FloatArray = xk, r: int = r) -> float:
                 return float(C[r] @ (linalg.expm(A * tau) @ xk))
 
             tau = optimize.brentq(f, 0.0, h, xtol=1e-15 * h, rtol=4 * np.finfo(float).eps)
@@ -345,7 +372,7 @@ def _l1_norm_column(A, b, C, segs, max_cells: int) -> np.ndarray:
     return total + np.abs(tail)
 
 
-def l1_norm(system, *, cells_per_decade: int = 500, max_cells: int = 2_000_000) -> float:
+def l1_norm(system: System, *, cells_per_decade: int = 500, max_cells: int = 2_000_000) -> float:
     """``||G||_L1`` (thesis appendix 2, eq 18) of a stable, proper, continuous-time system.
 
     Args:
@@ -377,7 +404,7 @@ def l1_norm(system, *, cells_per_decade: int = 500, max_cells: int = 2_000_000) 
     return float(np.max(row_norms))
 
 
-def impulse_response(system, t) -> np.ndarray:
+def impulse_response(system: System, t: npt.ArrayLike) -> FloatArray:
     """Impulse response ``C e^{A t} B`` (without the ``D delta`` term) at times ``t``.
 
     Returns an array of shape ``(len(t), p, m)``; for SISO use ``[:, 0, 0]``.
@@ -392,7 +419,7 @@ def impulse_response(system, t) -> np.ndarray:
 # --------------------------------------------------------------------------- condition
 
 
-def reference_model_ss(A_m, b) -> SS:
+def reference_model_ss(A_m: npt.ArrayLike, b: npt.ArrayLike) -> SS:
     """``H(s) = (s I - A_m)^-1 b`` as (A_m, b, I, 0); A_m scalar or (n, n), b scalar or (n,)."""
     A = np.atleast_2d(np.asarray(A_m, dtype=float))
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
@@ -410,7 +437,7 @@ def reference_model_ss(A_m, b) -> SS:
     return A, bb.reshape(n, 1), np.eye(n), np.zeros((n, 1))
 
 
-def g_state_space(A_m, b, C) -> SS:
+def g_state_space(A_m: npt.ArrayLike, b: npt.ArrayLike, C: System) -> SS:
     """State space of ``G(s) = H(s) (1 - C(s))`` (thesis eq 3.30), C a SISO filter."""
     Ac, Bc, Cc, Dc = as_state_space(C)
     if Bc.shape[1] != 1 or Cc.shape[0] != 1 or Dc.shape != (1, 1):
@@ -419,7 +446,9 @@ def g_state_space(A_m, b, C) -> SS:
     return _series(one_minus_c, reference_model_ss(A_m, b))
 
 
-def l1_condition(A_m, b, C, L: float, **kwargs) -> L1Result:
+def l1_condition(
+    A_m: npt.ArrayLike, b: npt.ArrayLike, C: System, L: float, **kwargs: int
+) -> L1Result:
     """Check the L1-norm condition ``||H (1 - C)||_L1 L < 1`` (thesis eq 3.30).
 
     Args:

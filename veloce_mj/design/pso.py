@@ -56,18 +56,30 @@ import json
 import math
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
+from multiprocessing.context import BaseContext
 from pathlib import Path
+from types import TracebackType
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
-from veloce_mj.errors import DivergenceError, OutputError, ParameterError
+from veloce_mj.design.checkpoint import write_atomic
+from veloce_mj.design.worker_pool import WorkerPool
+from veloce_mj.errors import DivergenceError, ParameterError
 
 CHECKPOINT_VERSION = 1
 
-EvaluateBatch = Callable[[np.ndarray], np.ndarray]
+FloatArray = npt.NDArray[np.float64]
+#: ``positions (n_particles, dim) -> costs (n_particles,)``.
+EvaluateBatch = Callable[[FloatArray], npt.ArrayLike]
+#: ``progress(iteration, best_cost)``, called after each iteration (1-based).
 Progress = Callable[[int, float], None]
+#: ``cost(position (dim,)) -> float``.
+Cost = Callable[[FloatArray], float]
+#: What ``seed`` may be: an int, a Generator (used and advanced in place), or None.
+Seed = int | np.random.Generator | None
 
 
 @dataclass(frozen=True)
@@ -92,7 +104,7 @@ class PSOConfig:
     velocity_clamp: float = 0.5
     penalty: float = 1e12
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if int(self.n_particles) != self.n_particles or self.n_particles < 1:
             raise ParameterError(f"n_particles must be a positive integer, got {self.n_particles}")
         if int(self.n_iterations) != self.n_iterations or self.n_iterations < 0:
@@ -125,15 +137,15 @@ class PSOResult:
         personal_best_costs: shape (n_particles,).
     """
 
-    best_position: np.ndarray
+    best_position: FloatArray
     best_cost: float
-    history: np.ndarray
+    history: FloatArray
     n_iterations: int
     n_evaluations: int
-    positions: np.ndarray
-    velocities: np.ndarray
-    personal_best_positions: np.ndarray
-    personal_best_costs: np.ndarray
+    positions: FloatArray
+    velocities: FloatArray
+    personal_best_positions: FloatArray
+    personal_best_costs: FloatArray
 
 
 # --------------------------------------------------------------------------- evaluators
@@ -142,11 +154,11 @@ class PSOResult:
 class _SafeCost:
     """Picklable wrapper: the cost of one position as a float, NaN on a caught exception."""
 
-    def __init__(self, cost: Callable[[np.ndarray], float], catch: tuple[type, ...]):
+    def __init__(self, cost: Cost, catch: tuple[type[BaseException], ...]):
         self.cost = cost
         self.catch = tuple(catch)
 
-    def __call__(self, x: np.ndarray) -> float:
+    def __call__(self, x: FloatArray) -> float:
         try:
             return float(self.cost(x))
         except self.catch:
@@ -163,20 +175,21 @@ class SerialEvaluator:
 
     def __init__(
         self,
-        cost: Callable[[np.ndarray], float],
-        catch: tuple[type, ...] = (DivergenceError, FloatingPointError),
+        cost: Cost,
+        catch: tuple[type[BaseException], ...] = (DivergenceError, FloatingPointError),
     ):
         self._safe = _SafeCost(cost, catch)
 
-    def __call__(self, positions: np.ndarray) -> np.ndarray:
+    def __call__(self, positions: npt.ArrayLike) -> FloatArray:
         return np.array([self._safe(x) for x in np.asarray(positions, dtype=float)], dtype=float)
 
 
 class ProcessPoolEvaluator:
     """Evaluate the particles of one iteration in parallel on a process pool.
 
-    The pool starts at the first call and lives until :meth:`close` (or the end of a
-    ``with`` block), so worker start-up and imports are paid once per search.
+    The pool (:class:`~veloce_mj.design.worker_pool.WorkerPool`) starts at the first call
+    and lives until :meth:`close` (or the end of a ``with`` block), so worker start-up and
+    imports are paid once per search.
 
     Args:
         cost: picklable ``cost(position (dim,)) -> float``.
@@ -187,34 +200,32 @@ class ProcessPoolEvaluator:
 
     def __init__(
         self,
-        cost: Callable[[np.ndarray], float],
+        cost: Cost,
         max_workers: int | None = None,
         *,
-        catch: tuple[type, ...] = (DivergenceError, FloatingPointError),
-        mp_context=None,
+        catch: tuple[type[BaseException], ...] = (DivergenceError, FloatingPointError),
+        mp_context: BaseContext | None = None,
     ):
-        if max_workers is not None and max_workers < 1:
-            raise ParameterError(f"max_workers must be >= 1, got {max_workers}")
+        self._pool = WorkerPool(max_workers, mp_context)
         self._safe = _SafeCost(cost, catch)
-        self._max_workers = max_workers
-        self._mp_context = mp_context
-        self._executor: ProcessPoolExecutor | None = None
 
-    def __call__(self, positions: np.ndarray) -> np.ndarray:
-        if self._executor is None:
-            self._executor = ProcessPoolExecutor(self._max_workers, mp_context=self._mp_context)
+    def __call__(self, positions: npt.ArrayLike) -> FloatArray:
         rows = list(np.asarray(positions, dtype=float))
-        return np.fromiter(self._executor.map(self._safe, rows), dtype=float, count=len(rows))
+        return np.array(self._pool.map(self._safe, rows), dtype=float)
 
     def close(self) -> None:
-        if self._executor is not None:
-            self._executor.shutdown(wait=True)
-            self._executor = None
+        """Shut the worker processes down (a later call starts them again)."""
+        self._pool.close()
 
     def __enter__(self) -> ProcessPoolEvaluator:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
         self.close()
 
 
@@ -224,24 +235,24 @@ class ProcessPoolEvaluator:
 @dataclass
 class _Swarm:
     config: PSOConfig
-    lower: np.ndarray
-    upper: np.ndarray
+    lower: FloatArray
+    upper: FloatArray
     rng: np.random.Generator
-    x: np.ndarray
-    v: np.ndarray
-    pbest: np.ndarray
-    pbest_cost: np.ndarray
-    gbest: np.ndarray
+    x: FloatArray
+    v: FloatArray
+    pbest: FloatArray
+    pbest_cost: FloatArray
+    gbest: FloatArray
     gbest_cost: float
     iteration: int = 0
     n_evaluations: int = 0
     history: list[float] = field(default_factory=list)
 
     @property
-    def vmax(self) -> np.ndarray:
+    def vmax(self) -> FloatArray:
         return self.config.velocity_clamp * (self.upper - self.lower)
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return {
             "version": CHECKPOINT_VERSION,
             "config": asdict(self.config),
@@ -260,7 +271,7 @@ class _Swarm:
         }
 
     @classmethod
-    def from_json(cls, d: dict) -> _Swarm:
+    def from_json(cls, d: dict[str, Any]) -> _Swarm:
         if d.get("version") != CHECKPOINT_VERSION:
             raise ParameterError(f"unsupported PSO checkpoint version {d.get('version')!r}")
         state = d["rng_state"]
@@ -300,7 +311,12 @@ class _Swarm:
         )
 
 
-def _bounds(bounds) -> tuple[np.ndarray, np.ndarray]:
+def box_bounds(bounds: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """(lower, upper), each of shape (dim,), from ``[(lower, upper), ...]`` of shape (dim, 2).
+
+    Raises:
+        ParameterError: wrong shape, a non-finite bound, or lower >= upper.
+    """
     b = np.asarray(bounds, dtype=float)
     if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
         raise ParameterError(
@@ -312,23 +328,20 @@ def _bounds(bounds) -> tuple[np.ndarray, np.ndarray]:
     return lower, upper
 
 
-def _rng(seed) -> np.random.Generator:
+_bounds = box_bounds  # the former private name
+
+
+def _rng(seed: Seed) -> np.random.Generator:
     if isinstance(seed, np.random.Generator):
         return seed
     return np.random.default_rng(seed)
 
 
 def _write_checkpoint(path: Path, swarm: _Swarm) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp.write_text(json.dumps(swarm.to_json()))
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise OutputError(f"cannot write the PSO checkpoint {path}: {exc}") from exc
+    write_atomic(path, json.dumps(swarm.to_json()).encode(), "PSO checkpoint")
 
 
-def _evaluate(swarm: _Swarm, evaluate_batch: EvaluateBatch) -> np.ndarray:
+def _evaluate(swarm: _Swarm, evaluate_batch: EvaluateBatch) -> FloatArray:
     costs = np.asarray(evaluate_batch(swarm.x.copy()), dtype=float).reshape(-1)
     if costs.shape != (swarm.config.n_particles,):
         raise ParameterError(
@@ -389,9 +402,9 @@ def minimize(
     bounds: Sequence[Sequence[float]],
     *,
     config: PSOConfig | None = None,
-    seed=None,
+    seed: Seed = None,
     progress: Progress | None = None,
-    checkpoint: str | os.PathLike | None = None,
+    checkpoint: str | os.PathLike[str] | None = None,
 ) -> PSOResult:
     """Minimise a cost over a box with global-best PSO.
 
@@ -410,7 +423,7 @@ def minimize(
         :class:`PSOResult`.
     """
     cfg = config if config is not None else PSOConfig()
-    lower, upper = _bounds(bounds)
+    lower, upper = box_bounds(bounds)
     rng = _rng(seed)
     shape = (cfg.n_particles, lower.size)
     x = lower + (upper - lower) * rng.random(shape)
@@ -432,7 +445,7 @@ def minimize(
     return _run(swarm, evaluate_batch, cfg.n_iterations, progress, path)
 
 
-def load_checkpoint(checkpoint: str | os.PathLike) -> PSOResult:
+def load_checkpoint(checkpoint: str | os.PathLike[str]) -> PSOResult:
     """The state stored in a checkpoint, as a :class:`PSOResult` (nothing is evaluated)."""
     return _load(Path(checkpoint)).result()
 
@@ -453,7 +466,7 @@ def _load(path: Path) -> _Swarm:
 
 
 def resume(
-    checkpoint: str | os.PathLike,
+    checkpoint: str | os.PathLike[str],
     evaluate_batch: EvaluateBatch,
     *,
     n_iterations: int | None = None,
@@ -480,19 +493,19 @@ def resume(
 # --------------------------------------------------------------------------- test functions
 
 
-def sphere(x) -> float:
+def sphere(x: npt.ArrayLike) -> float:
     """``sum x_i^2``; minimum 0 at the origin."""
-    x = np.asarray(x, dtype=float)
-    return float(np.sum(x * x))
+    a = np.asarray(x, dtype=float)
+    return float(np.sum(a * a))
 
 
-def rastrigin(x) -> float:
+def rastrigin(x: npt.ArrayLike) -> float:
     """``10 d + sum (x_i^2 - 10 cos(2 pi x_i))``; minimum 0 at the origin, many local minima."""
-    x = np.asarray(x, dtype=float)
-    return float(10.0 * x.size + np.sum(x * x - 10.0 * np.cos(2.0 * np.pi * x)))
+    a = np.asarray(x, dtype=float)
+    return float(10.0 * a.size + np.sum(a * a - 10.0 * np.cos(2.0 * np.pi * a)))
 
 
-def rosenbrock(x) -> float:
+def rosenbrock(x: npt.ArrayLike) -> float:
     """``sum 100 (x_{i+1} - x_i^2)^2 + (1 - x_i)^2``; minimum 0 at (1, ..., 1)."""
-    x = np.asarray(x, dtype=float)
-    return float(np.sum(100.0 * (x[1:] - x[:-1] ** 2) ** 2 + (1.0 - x[:-1]) ** 2))
+    a = np.asarray(x, dtype=float)
+    return float(np.sum(100.0 * (a[1:] - a[:-1] ** 2) ** 2 + (1.0 - a[:-1]) ** 2))

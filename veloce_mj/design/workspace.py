@@ -33,8 +33,11 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj import kinematics
 from veloce_mj.errors import ParameterError, UnreachablePoseError
@@ -51,8 +54,23 @@ DEFAULT_S = (-0.02, 0.0, 0.02)
 MEASURES = ("det_Jx", "det_Jq", "cond_J", "internal")
 UNITS = {"det_Jx": "m^4", "det_Jq": "m^8 rad^-4", "cond_J": "-", "internal": "-"}
 
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
 
-def _ik_ratio(Xb: np.ndarray, params: VeloceParams) -> np.ndarray:
+
+@runtime_checkable
+class SampledPath(Protocol):
+    """A sampled path, e.g. a :class:`~veloce_mj.trajectory.Trajectory`: times ``t`` (n,) s
+    and poses ``X`` (n, 4) m."""
+
+    @property
+    def t(self) -> npt.ArrayLike: ...
+
+    @property
+    def X(self) -> npt.ArrayLike: ...
+
+
+def _ik_ratio(Xb: FloatArray, params: VeloceParams) -> FloatArray:
     """|K / rho| per pose and chain (n, 4): the closed-form IK's solvability ratio (<= 1).
 
     The same quantity :func:`veloce_mj.kinematics.ik` tests (kinematics module docstring:
@@ -66,7 +84,7 @@ def _ik_ratio(Xb: np.ndarray, params: VeloceParams) -> np.ndarray:
         return np.where(rho > 0, np.abs(K) / rho, np.inf)
 
 
-def _bisect(Xb: np.ndarray, idx: np.ndarray, ok: np.ndarray, params: VeloceParams) -> None:
+def _bisect(Xb: FloatArray, idx: npt.NDArray[np.intp], ok: BoolArray, params: VeloceParams) -> None:
     """Classify poses by calling ik on halves until each batch solves or is one pose."""
     if idx.size == 0:
         return
@@ -81,7 +99,7 @@ def _bisect(Xb: np.ndarray, idx: np.ndarray, ok: np.ndarray, params: VeloceParam
     ok[idx] = True
 
 
-def reachable(X: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarray:
+def reachable(X: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS) -> bool | BoolArray:
     """Which poses :func:`~veloce_mj.kinematics.ik` can solve.
 
     Fast path: the IK solvability ratio |K/rho| <= 1 for every chain, evaluated in one
@@ -97,10 +115,17 @@ def reachable(X: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarra
         Boolean array, shape (n,) (a bool for one pose).
     """
     Xa = np.asarray(X, dtype=float)
-    single = Xa.ndim == 1
-    Xb = np.atleast_2d(Xa)
+    ok = _reachable_rows(np.atleast_2d(Xa), params, Xa.shape)
+    return bool(ok[0]) if Xa.ndim == 1 else ok
+
+
+def _reachable_rows(
+    Xb: FloatArray, params: VeloceParams, shape: tuple[int, ...] | None = None
+) -> BoolArray:
+    """:func:`reachable` of poses (n, 4) m, always as an array (n,); ``shape`` is the
+    caller's input shape, for the error message."""
     if Xb.ndim != 2 or Xb.shape[1] != 4:
-        raise ParameterError(f"poses must have shape (n, 4), got {Xa.shape}")
+        raise ParameterError(f"poses must have shape (n, 4), got {shape or Xb.shape}")
     finite = np.all(np.isfinite(Xb), axis=1)
     ok = np.zeros(len(Xb), dtype=bool)
     ok[finite] = np.all(_ik_ratio(Xb[finite], params) <= 1.0, axis=1)
@@ -112,18 +137,20 @@ def reachable(X: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> np.ndarra
         live = np.flatnonzero(finite)
         for start in range(0, live.size, 4096):
             _bisect(Xb, live[start : start + 4096], ok, params)
-    return bool(ok[0]) if single else ok
+    return ok
 
 
-def measures(X: np.ndarray, params: VeloceParams = DEFAULT_PARAMS) -> dict[str, np.ndarray]:
+def measures(
+    X: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS
+) -> dict[str, npt.NDArray[Any]]:
     """Reachability and the singularity measures at poses X (n, 4) m; NaN where unreachable.
 
     Returns:
         ``reachable`` (n,) bool and ``det_Jx``, ``det_Jq``, ``cond_J``, ``internal`` (n,).
     """
     Xb = np.atleast_2d(np.asarray(X, dtype=float))
-    ok = reachable(Xb, params)
-    out: dict[str, np.ndarray] = {"reachable": ok}
+    ok = _reachable_rows(Xb, params)
+    out: dict[str, npt.NDArray[Any]] = {"reachable": ok}
     for m in MEASURES:
         out[m] = np.full(len(Xb), np.nan)
     if ok.any():
@@ -145,30 +172,31 @@ class WorkspaceMap:
             :data:`UNITS`).
     """
 
-    x: np.ndarray
-    y: np.ndarray
-    z: np.ndarray
-    s: np.ndarray
-    reachable: np.ndarray
-    det_Jx: np.ndarray
-    det_Jq: np.ndarray
-    cond_J: np.ndarray
-    internal: np.ndarray
+    x: FloatArray
+    y: FloatArray
+    z: FloatArray
+    s: FloatArray
+    reachable: BoolArray
+    det_Jx: FloatArray
+    det_Jq: FloatArray
+    cond_J: FloatArray
+    internal: FloatArray
 
     @property
-    def shape(self) -> tuple[int, int, int, int]:
+    def shape(self) -> tuple[int, ...]:
+        """(nx, ny, nz, ns)."""
         return self.reachable.shape
 
-    def poses(self) -> np.ndarray:
+    def poses(self) -> FloatArray:
         """All grid poses, shape (nx, ny, nz, ns, 4), m."""
         return np.stack(np.meshgrid(self.x, self.y, self.z, self.s, indexing="ij"), axis=-1)
 
-    def at(self, X) -> dict:
-        """The values at the grid pose nearest to X (m)."""
-        X = np.asarray(X, dtype=float)
+    def at(self, X: npt.ArrayLike) -> dict[str, Any]:
+        """The values at the grid pose nearest to X (4,) m."""
+        pose = np.asarray(X, dtype=float)
         idx = tuple(
             int(np.argmin(np.abs(ax - v)))
-            for ax, v in zip((self.x, self.y, self.z, self.s), X, strict=True)
+            for ax, v in zip((self.x, self.y, self.z, self.s), pose, strict=True)
         )
         out = {
             "X_m": [
@@ -179,7 +207,7 @@ class WorkspaceMap:
         out.update({m: float(getattr(self, m)[idx]) for m in MEASURES})
         return out
 
-    def summary(self, near_singular: float = 0.05) -> dict:
+    def summary(self, near_singular: float = 0.05) -> dict[str, Any]:
         """Counts, the reachable bounding box and the measures' ranges over reachable poses.
 
         Args:
@@ -188,7 +216,7 @@ class WorkspaceMap:
         """
         ok = self.reachable
         n_ok = int(ok.sum())
-        out: dict = {
+        out: dict[str, Any] = {
             "grid_points": int(ok.size),
             "reachable": n_ok,
             "reachable_fraction": n_ok / ok.size if ok.size else 0.0,
@@ -204,7 +232,7 @@ class WorkspaceMap:
             v = getattr(self, m)[ok]
             if not v.size:
                 continue
-            entry = {
+            entry: dict[str, Any] = {
                 "min": float(np.min(v)),
                 "max": float(np.max(v)),
                 "min_abs": float(np.min(np.abs(v))),
@@ -219,16 +247,16 @@ class WorkspaceMap:
             out[m] = entry
         return out
 
-    def save(self, path: str | os.PathLike) -> Path:
+    def save(self, path: str | os.PathLike[str]) -> Path:
         """Write every array to a ``.npz`` file."""
-        path = Path(path)
+        out = Path(path)
         np.savez_compressed(
-            path, **{k: getattr(self, k) for k in ("x", "y", "z", "s", "reachable", *MEASURES)}
+            out, **{k: getattr(self, k) for k in ("x", "y", "z", "s", "reachable", *MEASURES)}
         )
-        return path
+        return out
 
 
-def _axis(lo_hi: Sequence[float], step: float, name: str) -> np.ndarray:
+def _axis(lo_hi: Sequence[float], step: float, name: str) -> FloatArray:
     lo, hi = (float(v) for v in lo_hi)
     if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
         raise ParameterError(f"{name} range must satisfy lo <= hi, got {lo_hi}")
@@ -307,17 +335,20 @@ class TrajectoryCheck:
     t_max_cond_J: float
     min_abs_internal: float
     t_min_abs_internal: float
-    margins: dict
+    margins: dict[str, float]
     samples: int
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a JSON-ready dict."""
         from dataclasses import asdict
 
         return asdict(self)
 
 
 def check_trajectory(
-    traj, params: VeloceParams = DEFAULT_PARAMS, t: np.ndarray | None = None
+    traj: SampledPath | npt.ArrayLike,
+    params: VeloceParams = DEFAULT_PARAMS,
+    t: npt.ArrayLike | None = None,
 ) -> TrajectoryCheck:
     """Minimum distance to singularity along a path.
 
@@ -330,7 +361,7 @@ def check_trajectory(
     Returns:
         :class:`TrajectoryCheck` (worst values over the reachable samples; NaN if none).
     """
-    if hasattr(traj, "X"):
+    if isinstance(traj, SampledPath):
         X = np.asarray(traj.X, dtype=float)
         times = np.asarray(traj.t, dtype=float)
     else:
@@ -383,7 +414,7 @@ def check_trajectory(
 # --------------------------------------------------------------------------- plots
 
 
-def _slice_heights(z: np.ndarray, reach_xy: np.ndarray, n: int = 4) -> list[int]:
+def _slice_heights(z: FloatArray, reach_xy: BoolArray, n: int = 4) -> list[int]:
     """Indices of up to n heights spread over those where >= 10 % of the largest reachable
     x-y area is reachable."""
     count = reach_xy.sum(axis=(0, 1))
@@ -394,11 +425,98 @@ def _slice_heights(z: np.ndarray, reach_xy: np.ndarray, n: int = 4) -> list[int]
     return [int(live[i]) for i in pick]
 
 
+@dataclass(frozen=True)
+class _Style:
+    """How one quantity is drawn: its data (nx, ny, nz, ns), colour map and limits."""
+
+    label: str
+    data: FloatArray
+    cmap: str
+    limits: dict[str, float]
+    title: str
+
+
+def _styles(wmap: WorkspaceMap) -> list[_Style]:
+    """The quantities plotted: reachability, then each measure (log10 for cond J; a
+    symmetric diverging map for a measure that changes sign)."""
+    out = [
+        _Style(
+            "reachability",
+            wmap.reachable.astype(float),
+            "Greens",
+            {"vmin": 0, "vmax": 1},
+            "reachable (ik)",
+        )
+    ]
+    for key in MEASURES:
+        data = getattr(wmap, key)
+        title, cmap = f"{key} [{UNITS[key]}]", "viridis"
+        limits: dict[str, float] = {}
+        if key == "cond_J":
+            data, title, cmap = np.log10(data), "log10 cond J", "magma_r"
+        finite = data[np.isfinite(data)]
+        if finite.size and key != "cond_J":
+            lim = float(np.max(np.abs(finite)))
+            if np.min(finite) < 0 < np.max(finite):
+                cmap, limits = "RdBu_r", {"vmin": -lim, "vmax": lim}
+        out.append(_Style(key, data, cmap, limits, title))
+    return out
+
+
+def _plot_quantity(
+    plt: ModuleType,
+    wmap: WorkspaceMap,
+    style: _Style,
+    heights: Sequence[int],
+    trajectory_X: FloatArray | None,
+    path: Path,
+) -> None:
+    """One figure: x-y slices at ``heights`` (indices of z), then the x-z slice at y = 0."""
+    k_s = int(np.argmin(np.abs(wmap.s)))
+    j_y = int(np.argmin(np.abs(wmap.y)))
+    mm = 1e3
+    ext_xy = [wmap.x[0] * mm, wmap.x[-1] * mm, wmap.y[0] * mm, wmap.y[-1] * mm]
+    ext_xz = [wmap.x[0] * mm, wmap.x[-1] * mm, wmap.z[0] * mm, wmap.z[-1] * mm]
+    shown = {
+        "origin": "lower",
+        "cmap": style.cmap,
+        "aspect": "equal",
+        "interpolation": "nearest",
+        **style.limits,
+    }
+    ncol = len(heights) + 1
+    fig, axes = plt.subplots(1, ncol, figsize=(3.3 * ncol, 3.4), squeeze=False)
+    axes = axes[0]
+    im = None
+    for a, kz in zip(axes[:-1], heights, strict=False):
+        im = a.imshow(style.data[:, :, kz, k_s].T, extent=ext_xy, **shown)
+        a.set_title(f"z = {wmap.z[kz] * mm:.0f} mm, s = {wmap.s[k_s] * mm:.0f} mm", fontsize=8)
+        a.set_xlabel("x [mm]")
+        a.set_facecolor("0.85")
+        if kz == heights[0]:
+            a.set_ylabel("y [mm]")
+        if trajectory_X is not None:
+            a.plot(trajectory_X[:, 0] * mm, trajectory_X[:, 1] * mm, "k-", lw=0.8)
+    a = axes[-1]
+    im = a.imshow(style.data[:, j_y, :, k_s].T, extent=ext_xz, **shown)
+    a.set_title(f"y = {wmap.y[j_y] * mm:.0f} mm, s = {wmap.s[k_s] * mm:.0f} mm", fontsize=8)
+    a.set_xlabel("x [mm]")
+    a.set_ylabel("z [mm]")
+    a.set_facecolor("0.85")
+    if trajectory_X is not None:
+        a.plot(trajectory_X[:, 0] * mm, trajectory_X[:, 2] * mm, "k-", lw=0.8)
+    if im is not None:
+        fig.colorbar(im, ax=list(axes), shrink=0.8, label=style.title)
+    fig.suptitle(f"VELOCE workspace: {style.title}", fontsize=10)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+
+
 def plot_workspace(
     wmap: WorkspaceMap,
-    out_dir: str | os.PathLike,
+    out_dir: str | os.PathLike[str],
     *,
-    trajectory_X: np.ndarray | None = None,
+    trajectory_X: FloatArray | None = None,
     n_heights: int = 4,
 ) -> list[Path]:
     """One PNG per quantity (reachability, det J_x, det J_q, cond J, internal), as slices.
@@ -415,82 +533,13 @@ def plot_workspace(
     from veloce_mj.plots import pyplot
 
     plt = pyplot()
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    folder = Path(out_dir)
+    folder.mkdir(parents=True, exist_ok=True)
     k_s = int(np.argmin(np.abs(wmap.s)))
-    j_y = int(np.argmin(np.abs(wmap.y)))
     heights = _slice_heights(wmap.z, wmap.reachable[:, :, :, k_s], n_heights)
-    mm = 1e3
-    ext_xy = [wmap.x[0] * mm, wmap.x[-1] * mm, wmap.y[0] * mm, wmap.y[-1] * mm]
-    ext_xz = [wmap.x[0] * mm, wmap.x[-1] * mm, wmap.z[0] * mm, wmap.z[-1] * mm]
-    quantities = [
-        ("reachability", None),
-        ("det_Jx", "det_Jx"),
-        ("det_Jq", "det_Jq"),
-        ("cond_J", "cond_J"),
-        ("internal", "internal"),
-    ]
     paths = []
-    for label, key in quantities:
-        if key is None:
-            data = wmap.reachable.astype(float)
-            cmap, norm_kw, title = "Greens", {"vmin": 0, "vmax": 1}, "reachable (ik)"
-        else:
-            data = getattr(wmap, key)
-            title = f"{key} [{UNITS[key]}]"
-            cmap = "viridis"
-            norm_kw = {}
-            if key == "cond_J":
-                data = np.log10(data)
-                title = "log10 cond J"
-                cmap = "magma_r"
-            finite = data[np.isfinite(data)]
-            if finite.size and key != "cond_J":
-                lim = float(np.max(np.abs(finite)))
-                if np.min(finite) < 0 < np.max(finite):
-                    cmap, norm_kw = "RdBu_r", {"vmin": -lim, "vmax": lim}
-        ncol = len(heights) + 1
-        fig, axes = plt.subplots(1, ncol, figsize=(3.3 * ncol, 3.4), squeeze=False)
-        axes = axes[0]
-        im = None
-        for a, kz in zip(axes[:-1], heights, strict=False):
-            im = a.imshow(
-                data[:, :, kz, k_s].T,
-                origin="lower",
-                extent=ext_xy,
-                cmap=cmap,
-                aspect="equal",
-                interpolation="nearest",
-                **norm_kw,
-            )
-            a.set_title(f"z = {wmap.z[kz] * mm:.0f} mm, s = {wmap.s[k_s] * mm:.0f} mm", fontsize=8)
-            a.set_xlabel("x [mm]")
-            a.set_facecolor("0.85")
-            if kz == heights[0]:
-                a.set_ylabel("y [mm]")
-            if trajectory_X is not None:
-                a.plot(trajectory_X[:, 0] * mm, trajectory_X[:, 1] * mm, "k-", lw=0.8)
-        a = axes[-1]
-        im = a.imshow(
-            data[:, j_y, :, k_s].T,
-            origin="lower",
-            extent=ext_xz,
-            cmap=cmap,
-            aspect="equal",
-            interpolation="nearest",
-            **norm_kw,
-        )
-        a.set_title(f"y = {wmap.y[j_y] * mm:.0f} mm, s = {wmap.s[k_s] * mm:.0f} mm", fontsize=8)
-        a.set_xlabel("x [mm]")
-        a.set_ylabel("z [mm]")
-        a.set_facecolor("0.85")
-        if trajectory_X is not None:
-            a.plot(trajectory_X[:, 0] * mm, trajectory_X[:, 2] * mm, "k-", lw=0.8)
-        if im is not None:
-            fig.colorbar(im, ax=list(axes), shrink=0.8, label=title)
-        fig.suptitle(f"VELOCE workspace: {title}", fontsize=10)
-        path = out_dir / f"workspace_{label.lower()}.png"
-        fig.savefig(path, dpi=100, bbox_inches="tight")
-        plt.close(fig)
+    for style in _styles(wmap):
+        path = folder / f"workspace_{style.label.lower()}.png"
+        _plot_quantity(plt, wmap, style, heights, trajectory_X, path)
         paths.append(path)
     return paths

@@ -5,17 +5,37 @@ All implement :class:`~veloce_mj.dynamics.base.Dynamics`: ``M(q)``, ``C(q, q_dot
 arrays, and ``feedforward(trajectory)``.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 from veloce_mj.dynamics.analytical import AnalyticalDynamics
 from veloce_mj.dynamics.base import Dynamics
 from veloce_mj.dynamics.mujoco_dynamics import MujocoDynamics
 from veloce_mj.dynamics.pinocchio_dynamics import PinocchioDynamics
 
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from veloce_mj.params import VeloceParams
+
 #: Model names accepted by :func:`make_dynamics`.
 MODEL_NAMES = ("thesis", "corrected", "pinocchio", "mujoco")
 
 
-def make_dynamics(name: str, model_path=None, params=None) -> Dynamics:
-    """A dynamics model by name (``thesis``, ``corrected``, ``pinocchio``, ``mujoco``)."""
+def make_dynamics(
+    name: str, model_path: str | Path | None = None, params: VeloceParams | None = None
+) -> Dynamics:
+    """A dynamics model by name (``thesis``, ``corrected``, ``pinocchio``, ``mujoco``).
+
+    Args:
+        name: one of :data:`MODEL_NAMES`.
+        model_path: MJCF file of the multibody models (default: the shipped model).
+        params: robot parameters (default: :data:`~veloce_mj.params.DEFAULT_PARAMS`).
+
+    Raises:
+        ParameterError: unknown name.
+    """
     from veloce_mj.errors import ParameterError
     from veloce_mj.params import DEFAULT_PARAMS
 

@@ -45,9 +45,10 @@ is skew-symmetric.
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj import kinematics
-from veloce_mj.dynamics.base import Dynamics, as_batch
+from veloce_mj.dynamics.base import Dynamics, FloatArray, as_batch
 from veloce_mj.errors import ParameterError
 from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
 
@@ -67,7 +68,7 @@ class AnalyticalDynamics(Dynamics):
         Ml_Ga: rear-arm gravity moment coefficient of eq. 2.16, kg m.
     """
 
-    def __init__(self, variant: str = "corrected", params: VeloceParams = DEFAULT_PARAMS):
+    def __init__(self, variant: str = "corrected", params: VeloceParams = DEFAULT_PARAMS) -> None:
         super().__init__(params)
         if variant not in VARIANTS:
             raise ParameterError(
@@ -80,7 +81,7 @@ class AnalyticalDynamics(Dynamics):
         if variant == "thesis":
             # As printed: eq. 2.21 M_p = diag(M_tot, M_tot, M_tot, I_tot / p), I_tot = I_s
             # (dimensionally inconsistent: kg m, not kg, in the s entry).
-            self.M_p = np.diag([M_tot, M_tot, M_tot, p.I_s / p.p])
+            self.M_p: FloatArray = np.diag([M_tot, M_tot, M_tot, p.I_s / p.p])
             # Eq. 2.16 as printed: the whole forearm at distance l (forearm length).
             self.Ml_Ga = p.m_ra * p.r_g + p.m_fa * p.l
             # Table 2.1 rear-arm inertia, no half-forearm term.
@@ -101,42 +102,58 @@ class AnalyticalDynamics(Dynamics):
             # Correction 4 (errata): I_a "includes the half forearm masses" (section 2.6):
             # add (m_fa / 2) L^2 to the Table 2.1 rear-arm inertia.
             self.I_a = p.I_a + (p.m_fa / 2) * p.L**2
-        self._gz = p.g * self.M_p[:, 2]  # M_p [0, 0, g, 0], N
+        self._gz: FloatArray = p.g * self.M_p[:, 2]  # M_p [0, 0, g, 0], N
 
     # -- kinematic pieces ---------------------------------------------------------------
-    def jacobian_batch(self, q, X=None) -> np.ndarray:
+    def jacobian_batch(self, q: npt.ArrayLike, X: npt.ArrayLike | None = None) -> FloatArray:
         """J (n, 4, 4), X_dot = J q_dot (eq. 2.8), m/rad."""
         qb, _ = as_batch(q, "q")
         return kinematics.jacobian(self.poses(qb, X), qb, self.params)
 
     # -- Dynamics interface -------------------------------------------------------------
-    def mass_batch(self, q, X=None) -> np.ndarray:
+    def mass_batch(self, q: npt.ArrayLike, X: npt.ArrayLike | None = None) -> FloatArray:
         """M = I_a + J^T M_p J (eq. 2.20), (n, 4, 4), kg m^2."""
         J = self.jacobian_batch(q, X)
-        return self.I_a * np.eye(4) + np.swapaxes(J, 1, 2) @ self.M_p @ J
+        M: FloatArray = self.I_a * np.eye(4) + np.swapaxes(J, 1, 2) @ self.M_p @ J
+        return M
 
-    def gravity_batch(self, q, X=None) -> np.ndarray:
+    def gravity_batch(self, q: npt.ArrayLike, X: npt.ArrayLike | None = None) -> FloatArray:
         """G = J^T M_p [0, 0, g, 0] + Ml_Ga g cos q (eqs. 2.14, 2.16, 2.20), (n, 4), N m."""
         qb, _ = as_batch(q, "q")
         J = self.jacobian_batch(qb, X)
-        return np.einsum("nji,j->ni", J, self._gz) + self.Ml_Ga * self.params.g * np.cos(qb)
+        arms = self.Ml_Ga * self.params.g * np.cos(qb)  # eq. 2.16
+        G: FloatArray = np.einsum("nji,j->ni", J, self._gz) + arms
+        return G
 
-    def coriolis_matrix_batch(self, q, q_dot, X=None) -> np.ndarray:
+    def coriolis_matrix_batch(
+        self, q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike | None = None
+    ) -> FloatArray:
         """C = J^T M_p J_dot (eq. 2.20), (n, 4, 4), kg m^2/s."""
         qb, _ = as_batch(q, "q")
         qd, _ = as_batch(q_dot, "q_dot", len(qb))
-        X = self.poses(qb, X)
-        J = kinematics.jacobian(X, qb, self.params)
+        Xb = self.poses(qb, X)
+        J = kinematics.jacobian(Xb, qb, self.params)
         X_dot = np.einsum("nij,nj->ni", J, qd)
-        J_dot = kinematics.jacobian_dot(X, qb, X_dot, self.params)
-        return np.swapaxes(J, 1, 2) @ self.M_p @ J_dot
+        J_dot = kinematics.jacobian_dot(Xb, qb, X_dot, self.params)
+        C: FloatArray = np.swapaxes(J, 1, 2) @ self.M_p @ J_dot
+        return C
 
-    def coriolis_batch(self, q, q_dot, X=None) -> np.ndarray:
+    def coriolis_batch(
+        self, q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike | None = None
+    ) -> FloatArray:
+        """C q_dot (n, 4), N m."""
         qb, _ = as_batch(q, "q")
         qd, _ = as_batch(q_dot, "q_dot", len(qb))
-        return np.einsum("nij,nj->ni", self.coriolis_matrix_batch(qb, qd, X), qd)
+        c: FloatArray = np.einsum("nij,nj->ni", self.coriolis_matrix_batch(qb, qd, X), qd)
+        return c
 
-    def inverse_batch(self, q, q_dot, q_ddot, X=None) -> np.ndarray:
+    def inverse_batch(
+        self,
+        q: npt.ArrayLike,
+        q_dot: npt.ArrayLike,
+        q_ddot: npt.ArrayLike,
+        X: npt.ArrayLike | None = None,
+    ) -> FloatArray:
         """Gamma by the virtual-work sum of eq. 2.18 (n, 4), N m.
 
         Gamma = J^T M_p X_ddot + I_a q_ddot + G with X_ddot = J q_ddot + J_dot q_dot
@@ -145,14 +162,15 @@ class AnalyticalDynamics(Dynamics):
         qb, _ = as_batch(q, "q")
         qd, _ = as_batch(q_dot, "q_dot", len(qb))
         qdd, _ = as_batch(q_ddot, "q_ddot", len(qb))
-        X = self.poses(qb, X)
-        J = kinematics.jacobian(X, qb, self.params)
+        Xb = self.poses(qb, X)
+        J = kinematics.jacobian(Xb, qb, self.params)
         X_dot = np.einsum("nij,nj->ni", J, qd)
-        J_dot = kinematics.jacobian_dot(X, qb, X_dot, self.params)
+        J_dot = kinematics.jacobian_dot(Xb, qb, X_dot, self.params)
         X_ddot = np.einsum("nij,nj->ni", J, qdd) + np.einsum("nij,nj->ni", J_dot, qd)
         Gamma_p = np.einsum("nji,nj->ni", J, np.einsum("ij,nj->ni", self.M_p, X_ddot))
         G = np.einsum("nji,j->ni", J, self._gz) + self.Ml_Ga * self.params.g * np.cos(qb)
-        return Gamma_p + self.I_a * qdd + G
+        tau: FloatArray = Gamma_p + self.I_a * qdd + G
+        return tau
 
     def __repr__(self) -> str:
         return f"AnalyticalDynamics(variant={self.variant!r})"

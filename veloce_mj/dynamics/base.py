@@ -37,15 +37,26 @@ Units throughout: m, rad, s, kg, N m.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj import kinematics, names
 from veloce_mj.errors import ParameterError
 from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
 
+if TYPE_CHECKING:
+    from veloce_mj.trajectory import Trajectory
 
-def as_batch(a, name: str, n: int | None = None) -> tuple[np.ndarray, bool]:
+#: A float64 array (shapes and units in each docstring).
+FloatArray = npt.NDArray[np.float64]
+#: An integer array of qpos/qvel addresses.
+IdArray = npt.NDArray[np.int_]
+
+
+def as_batch(a: npt.ArrayLike, name: str, n: int | None = None) -> tuple[FloatArray, bool]:
     """(n, 4) float array from a (4,) or (n, 4) input; the flag says the input was one sample.
 
     Raises:
@@ -78,29 +89,39 @@ class Dynamics(ABC):
 
     name = "dynamics"
 
-    def __init__(self, params: VeloceParams = DEFAULT_PARAMS):
+    def __init__(self, params: VeloceParams = DEFAULT_PARAMS) -> None:
         if not isinstance(params, VeloceParams):
             raise ParameterError(f"params must be a VeloceParams, got {type(params).__name__}")
         self.params = params
 
     # -- batched primitives -------------------------------------------------------------
     @abstractmethod
-    def mass_batch(self, q, X=None) -> np.ndarray:
+    def mass_batch(self, q: npt.ArrayLike, X: npt.ArrayLike | None = None) -> FloatArray:
         """M(q) for q (n, 4) rad: (n, 4, 4), kg m^2 (symmetric positive definite)."""
 
     @abstractmethod
-    def gravity_batch(self, q, X=None) -> np.ndarray:
+    def gravity_batch(self, q: npt.ArrayLike, X: npt.ArrayLike | None = None) -> FloatArray:
         """G(q) for q (n, 4) rad: (n, 4), N m (the static holding torque)."""
 
     @abstractmethod
-    def coriolis_batch(self, q, q_dot, X=None) -> np.ndarray:
+    def coriolis_batch(
+        self, q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike | None = None
+    ) -> FloatArray:
         """C(q, q_dot) q_dot for q (n, 4) rad, q_dot (n, 4) rad/s: (n, 4), N m."""
 
     @abstractmethod
-    def coriolis_matrix_batch(self, q, q_dot, X=None) -> np.ndarray:
+    def coriolis_matrix_batch(
+        self, q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike | None = None
+    ) -> FloatArray:
         """C(q, q_dot) (n, 4, 4), kg m^2/s, with C q_dot = :meth:`coriolis_batch`."""
 
-    def inverse_batch(self, q, q_dot, q_ddot, X=None) -> np.ndarray:
+    def inverse_batch(
+        self,
+        q: npt.ArrayLike,
+        q_dot: npt.ArrayLike,
+        q_ddot: npt.ArrayLike,
+        X: npt.ArrayLike | None = None,
+    ) -> FloatArray:
         """Inverse dynamics Gamma = M q_ddot + C q_dot + G (eq. 2.20, Gamma_d = 0).
 
         Args:
@@ -115,13 +136,20 @@ class Dynamics(ABC):
         qdd, _ = as_batch(q_ddot, "q_ddot", len(qb))
         X = self.poses(qb, X)
         M = self.mass_batch(qb, X)
-        return (
+        tau: FloatArray = (
             np.einsum("nij,nj->ni", M, qdd)
             + self.coriolis_batch(qb, qd, X)
             + self.gravity_batch(qb, X)
         )
+        return tau
 
-    def terms_batch(self, q, q_dot, q_ddot, X=None):
+    def terms_batch(
+        self,
+        q: npt.ArrayLike,
+        q_dot: npt.ArrayLike,
+        q_ddot: npt.ArrayLike,
+        X: npt.ArrayLike | None = None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(M (n, 4, 4), G (n, 4), Gamma (n, 4)) together, for comparisons along a trajectory.
 
         Subclasses override it to share the per-sample work; the default calls
@@ -135,7 +163,7 @@ class Dynamics(ABC):
             self.inverse_batch(qb, q_dot, q_ddot, X),
         )
 
-    def feedforward(self, trajectory) -> np.ndarray:
+    def feedforward(self, trajectory: Trajectory) -> FloatArray:
         """Feed-forward torque (n, 4), N m, along a :class:`~veloce_mj.trajectory.Trajectory`.
 
         Uses the trajectory's q, q_dot, q_ddot (n, 4) and its poses X (no forward
@@ -144,37 +172,39 @@ class Dynamics(ABC):
         return self.inverse_batch(trajectory.q, trajectory.q_dot, trajectory.q_ddot, X=trajectory.X)
 
     # -- single sample ------------------------------------------------------------------
-    def M(self, q) -> np.ndarray:
+    def M(self, q: npt.ArrayLike) -> FloatArray:
         """Mass matrix (4, 4), kg m^2, at joint angles q (4,), rad."""
         return self._one(self.mass_batch, q)
 
-    def C(self, q, q_dot) -> np.ndarray:
+    def C(self, q: npt.ArrayLike, q_dot: npt.ArrayLike) -> FloatArray:
         """Coriolis/centrifugal matrix (4, 4), kg m^2/s: C(q, q_dot) q_dot is the torque."""
         return self._one(self.coriolis_matrix_batch, q, q_dot)
 
-    def G(self, q) -> np.ndarray:
+    def G(self, q: npt.ArrayLike) -> FloatArray:
         """Gravity torque (4,), N m, at q (4,), rad."""
         return self._one(self.gravity_batch, q)
 
-    def coriolis(self, q, q_dot) -> np.ndarray:
+    def coriolis(self, q: npt.ArrayLike, q_dot: npt.ArrayLike) -> FloatArray:
         """C(q, q_dot) q_dot (4,), N m."""
         return self._one(self.coriolis_batch, q, q_dot)
 
-    def inverse(self, q, q_dot, q_ddot) -> np.ndarray:
+    def inverse(self, q: npt.ArrayLike, q_dot: npt.ArrayLike, q_ddot: npt.ArrayLike) -> FloatArray:
         """Torque (4,), N m, for q (rad), q_dot (rad/s), q_ddot (rad/s^2), each (4,)."""
         return self._one(self.inverse_batch, q, q_dot, q_ddot)
 
-    def _one(self, func, *arrays):
+    def _one(self, func: Callable[..., FloatArray], *arrays: npt.ArrayLike) -> FloatArray:
+        """``func`` (a batched primitive) on one sample: each array (4,), the result's row 0."""
         rows = []
         for k, a in enumerate(arrays):
             arr, single = as_batch(a, ("q", "q_dot", "q_ddot")[k])
             if not single or len(arr) != 1:
                 raise ParameterError(f"expected one sample of shape (4,), got {np.shape(a)}")
             rows.append(arr)
-        return func(*rows)[0]
+        one: FloatArray = func(*rows)[0]
+        return one
 
     # -- helpers ------------------------------------------------------------------------
-    def poses(self, q: np.ndarray, X=None) -> np.ndarray:
+    def poses(self, q: FloatArray, X: npt.ArrayLike | None = None) -> FloatArray:
         """Poses X (n, 4), m, for joint angles q (n, 4): ``X`` if given, else FK(q).
 
         Raises:
@@ -199,55 +229,62 @@ class JointLayout:
     ball quaternion differs (w, x, y, z in MuJoCo, x, y, z, w in Pinocchio).
 
     Args:
-        mj_model: a ``mujoco.MjModel`` of the file (read by name only).
+        mj_model: a ``mujoco.MjModel`` of the file (read by name only; mujoco is untyped).
     """
 
-    def __init__(self, mj_model):
+    def __init__(self, mj_model: Any) -> None:
         m = mj_model
         self.nq, self.nv = int(m.nq), int(m.nv)
-        jq = lambda n: int(m.joint(n).qposadr[0])  # noqa: E731
-        jd = lambda n: int(m.joint(n).dofadr[0])  # noqa: E731
-        self.q_adr = np.array([jq(n) for n in names.ACTUATED_JOINTS])
-        self.dof_a = np.array([jd(n) for n in names.ACTUATED_JOINTS])
-        self.dof_p = np.array([i for i in range(self.nv) if i not in set(self.dof_a.tolist())])
-        self.rod_adr = np.array(
+
+        def jq(n: str) -> int:
+            return int(m.joint(n).qposadr[0])
+
+        def jd(n: str) -> int:
+            return int(m.joint(n).dofadr[0])
+
+        self.q_adr: IdArray = np.array([jq(n) for n in names.ACTUATED_JOINTS])
+        self.dof_a: IdArray = np.array([jd(n) for n in names.ACTUATED_JOINTS])
+        self.dof_p: IdArray = np.array(
+            [i for i in range(self.nv) if i not in set(self.dof_a.tolist())]
+        )
+        self.rod_adr: IdArray = np.array(
             [[[jq(j) for j in names.rod_joints(i, k)] for k in names.RODS] for i in names.CHAINS]
         )  # (4, 2, 2): chain, rod, (u, v)
-        self.slide_adr = np.array([jq(n) for n in names.PLATE_SLIDES])
-        self.slide_dof = np.array([jd(n) for n in names.PLATE_SLIDES])
+        self.slide_adr: IdArray = np.array([jq(n) for n in names.PLATE_SLIDES])
+        self.slide_dof: IdArray = np.array([jd(n) for n in names.PLATE_SLIDES])
         self.ball_adr = jq(names.PLATE_BALL)
         self.ball_dof = jd(names.PLATE_BALL)
         self.s_adr = jq(names.SCREW_SLIDE)
         self.alpha_adr = jq(names.SCREW_HINGE)
         self.s_dof = jd(names.SCREW_SLIDE)
         self.alpha_dof = jd(names.SCREW_HINGE)
-        self.qpos0 = np.array(m.qpos0, dtype=float)
+        self.qpos0: FloatArray = np.array(m.qpos0, dtype=float)
 
     def configurations(
-        self, X: np.ndarray, params: VeloceParams, quaternion: str = "wxyz"
-    ) -> np.ndarray:
+        self, X: npt.ArrayLike, params: VeloceParams, quaternion: str = "wxyz"
+    ) -> FloatArray:
         """Full configurations (n, nq) with every loop closed at poses X (n, 4), m.
 
         The batched equivalent of :func:`veloce_mj.kinematics.configuration` (same joint
         values: IK angles, rod universal-joint angles, plate slides, s, alpha = (pi/p) s,
         identity ball); ``quaternion`` is ``"wxyz"`` (MuJoCo) or ``"xyzw"`` (Pinocchio).
         """
-        X = np.atleast_2d(np.asarray(X, dtype=float))
-        q = kinematics.ik(X, params)
-        ab = kinematics.rod_angles(X, q, params)  # (n, 4, 2)
-        Q = np.tile(self.qpos0, (len(X), 1))
+        Xb = np.atleast_2d(np.asarray(X, dtype=float))
+        q = kinematics.ik(Xb, params)
+        ab = kinematics.rod_angles(Xb, q, params)  # (n, 4, 2)
+        Q = np.tile(self.qpos0, (len(Xb), 1))
         Q[:, self.q_adr] = q
         for c in range(4):
             for r in range(2):
                 Q[:, self.rod_adr[c, r]] = ab[:, c, :]
-        Q[:, self.slide_adr] = X[:, :3]
-        Q[:, self.s_adr] = X[:, 3]
-        Q[:, self.alpha_adr] = X[:, 3] * params.screw_ratio
+        Q[:, self.slide_adr] = Xb[:, :3]
+        Q[:, self.s_adr] = Xb[:, 3]
+        Q[:, self.alpha_adr] = Xb[:, 3] * params.screw_ratio
         quat = (1.0, 0.0, 0.0, 0.0) if quaternion == "wxyz" else (0.0, 0.0, 0.0, 1.0)
         Q[:, self.ball_adr : self.ball_adr + 4] = quat
         return Q
 
-    def helical_row(self, params: VeloceParams) -> np.ndarray:
+    def helical_row(self, params: VeloceParams) -> FloatArray:
         """Constraint row (nv,) of the helical coupling alpha = (pi/p) s (eq. 2.1).
 
         Written as (p/pi) alpha_dot - s_dot = 0 (coefficients p/pi m/rad and -1), a velocity
@@ -259,7 +296,9 @@ class JointLayout:
         return row
 
 
-def velocity_map(Jc: np.ndarray, layout: JointLayout, rcond: float = 1e-9):
+def velocity_map(
+    Jc: FloatArray, layout: JointLayout, rcond: float = 1e-9
+) -> tuple[FloatArray, FloatArray]:
     """Phi (n, nv, 4) and the passive pseudo-inverse J_p^+ (n, nv - 4, m) from J_c (n, m, nv).
 
     Phi maps q_dot (rad/s) to the full tree velocity v; J_p^+ = R^-1 Q^T from the thin QR of
@@ -285,19 +324,20 @@ def velocity_map(Jc: np.ndarray, layout: JointLayout, rcond: float = 1e-9):
     return Phi, P
 
 
-def passive_acceleration(P: np.ndarray, gamma: np.ndarray, layout: JointLayout) -> np.ndarray:
+def passive_acceleration(P: FloatArray, gamma: FloatArray, layout: JointLayout) -> FloatArray:
     """Phi_dot q_dot (n, nv): the tree acceleration at q_ddot = 0, from the drift gamma (n, m)."""
     a0 = np.zeros((len(P), layout.nv))
     a0[:, layout.dof_p] = -np.einsum("nij,nj->ni", P, gamma)
     return a0
 
 
-def project(Phi: np.ndarray, Mf: np.ndarray) -> np.ndarray:
-    """Phi^T M_f Phi (n, 4, 4), symmetrized."""
+def project(Phi: FloatArray, Mf: FloatArray) -> FloatArray:
+    """Phi^T M_f Phi (n, 4, 4), symmetrized, for Phi (n, nv, 4) and M_f (n, nv, nv)."""
     M = np.swapaxes(Phi, 1, 2) @ Mf @ Phi
     return 0.5 * (M + np.swapaxes(M, 1, 2))
 
 
-def project_force(Phi: np.ndarray, f: np.ndarray) -> np.ndarray:
+def project_force(Phi: FloatArray, f: FloatArray) -> FloatArray:
     """Phi^T f (n, 4) for generalized forces f (n, nv)."""
-    return np.einsum("nvi,nv->ni", Phi, f)
+    out: FloatArray = np.einsum("nvi,nv->ni", Phi, f)
+    return out

@@ -18,14 +18,27 @@ from __future__ import annotations
 
 import itertools
 import json
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj import kinematics
 from veloce_mj.errors import OutputError, ParameterError, UnreachablePoseError
 from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from veloce_mj.dynamics.base import Dynamics
+
+#: A float64 array (shapes and units in each docstring).
+FloatArray = npt.NDArray[np.float64]
+#: A box ((xmin, xmax), (ymin, ymax), (zmin, zmax), (smin, smax)), m.
+Box = Sequence[Sequence[float]]
 
 #: (min, max) of x, y, z, s, m: the Appendix 6 workspace box.
 WORKSPACE_BOX = ((-0.15, 0.15), (-0.15, 0.15), (-0.70, -0.60), (-0.02, 0.02))
@@ -46,20 +59,20 @@ class BoundResult:
         norms: model name -> (m,) ||M^-1||_inf at each pose, 1/(kg m^2).
     """
 
-    summary: dict
-    X: np.ndarray
-    axes: tuple
-    norms: dict = field(default_factory=dict)
+    summary: dict[str, Any]
+    X: FloatArray
+    axes: tuple[FloatArray, ...]
+    norms: dict[str, FloatArray] = field(default_factory=dict)
 
 
 def workspace_grid(
     n_xy: int = 13,
     n_z: int = 5,
     n_s: int = 5,
-    box=WORKSPACE_BOX,
+    box: Box = WORKSPACE_BOX,
     params: VeloceParams = DEFAULT_PARAMS,
     min_det_jx: float = MIN_DET_JX,
-):
+) -> tuple[FloatArray, FloatArray, tuple[FloatArray, ...], int]:
     """Reachable grid poses.
 
     Args:
@@ -72,11 +85,11 @@ def workspace_grid(
     """
     if min(n_xy, n_z, n_s) < 1:
         raise ParameterError("grid sizes must be >= 1")
-    box = np.asarray(box, dtype=float)
-    if box.shape != (4, 2) or np.any(box[:, 1] < box[:, 0]):
+    edges = np.asarray(box, dtype=float)
+    if edges.shape != (4, 2) or np.any(edges[:, 1] < edges[:, 0]):
         raise ParameterError("box must be 4 (min, max) pairs with min <= max (m)")
     axes = tuple(
-        np.linspace(lo, hi, n) for (lo, hi), n in zip(box, (n_xy, n_xy, n_z, n_s), strict=True)
+        np.linspace(lo, hi, n) for (lo, hi), n in zip(edges, (n_xy, n_xy, n_z, n_s), strict=True)
     )
     X = np.array(list(itertools.product(*axes)))
     try:
@@ -99,18 +112,19 @@ def workspace_grid(
     return X[ok], q[ok], axes, int((~ok).sum())
 
 
-def inverse_mass_norm(M: np.ndarray) -> np.ndarray:
-    """||M^-1||_inf (max absolute row sum) of each (n, 4, 4) mass matrix, 1/(kg m^2)."""
-    return np.abs(np.linalg.inv(M)).sum(axis=2).max(axis=1)
+def inverse_mass_norm(M: FloatArray) -> FloatArray:
+    """||M^-1||_inf (max absolute row sum) of each (n, 4, 4) mass matrix: (n,), 1/(kg m^2)."""
+    norm: FloatArray = np.abs(np.linalg.inv(M)).sum(axis=2).max(axis=1)
+    return norm
 
 
 def bound(
-    models=None,
+    models: Iterable[str] | dict[str, Dynamics] | None = None,
     n_xy: int = 13,
     n_z: int = 5,
     n_s: int = 5,
-    box=WORKSPACE_BOX,
-    model_path=None,
+    box: Box = WORKSPACE_BOX,
+    model_path: str | Path | None = None,
     params: VeloceParams = DEFAULT_PARAMS,
 ) -> BoundResult:
     """b = max ||M(q)^-1||_inf over the workspace grid, for each model.
@@ -126,12 +140,14 @@ def bound(
 
     if models is None:
         models = MODEL_NAMES
-    if not isinstance(models, dict):
-        models = {name: make_dynamics(name, model_path, params) for name in models}
+    if isinstance(models, dict):
+        dyns: Mapping[str, Dynamics] = models
+    else:
+        dyns = {name: make_dynamics(name, model_path, params) for name in models}
     X, q, axes, excluded = workspace_grid(n_xy, n_z, n_s, box, params)
     result = BoundResult(summary={}, X=X, axes=axes)
     per_model = {}
-    for name, dyn in models.items():
+    for name, dyn in dyns.items():
         norms = inverse_mass_norm(dyn.mass_batch(q, X))
         result.norms[name] = norms
         k = int(np.argmax(norms))
@@ -156,7 +172,8 @@ def bound(
     return result
 
 
-def markdown(summary: dict) -> str:
+def markdown(summary: Mapping[str, Any]) -> str:
+    """The bound table as Markdown."""
     g = summary["grid"]
     lines = [
         f"# Control-input gain bound b = max ||M^-1||_inf (thesis b = {summary['thesis_b']:g})",
@@ -175,7 +192,7 @@ def markdown(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def figure(result: BoundResult):
+def figure(result: BoundResult) -> Figure:
     """Fig 6.2-like figure: max over (z, s) of ||M^-1||_inf on the (x, y) grid, per model."""
     from matplotlib.figure import Figure
 
@@ -201,12 +218,13 @@ def figure(result: BoundResult):
         ax.set_xlabel("x (mm)")
         ax.set_aspect("equal")
     axes[0].set_ylabel("y (mm)")
+    assert mesh is not None  # one panel per model, at least one model
     fig.colorbar(mesh, ax=list(axes), label="max over z, s of ||M^-1||_inf (1/(kg m^2))")
     fig.suptitle(f"Control input gain bound (thesis Fig 6.2: b = {THESIS_B:g})")
     return fig
 
 
-def write_report(result: BoundResult, out_dir) -> dict:
+def write_report(result: BoundResult, out_dir: str | Path) -> dict[str, str]:
     """Write ``bound.md``, ``bound.json`` and ``bound.png`` to ``out_dir``; returns the paths."""
     out = Path(out_dir)
     try:

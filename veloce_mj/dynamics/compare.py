@@ -23,20 +23,38 @@ baseline. This stepping loop is deliberately minimal (the full engine is
 Outputs (:func:`write_report`): ``comparison.md`` (tables), ``torque.png`` (torque per joint
 over time, all models), ``torque_difference.png`` (each model minus Pinocchio),
 ``comparison.json``.
+
+Progress: :func:`compare` reports each finished stage (one model evaluated, one forward run)
+to an optional callback, ``progress(done, total, stage)``; the CLI shows it on stderr.
 """
 
 from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj import metrics
 from veloce_mj.errors import DivergenceError, OutputError, ParameterError
 from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from veloce_mj.dynamics.base import Dynamics
+    from veloce_mj.model import VeloceModel
+    from veloce_mj.trajectory import Trajectory
+
+#: A float64 array (shapes and units in each docstring).
+FloatArray = npt.NDArray[np.float64]
+#: Progress callback of :func:`compare`: (stages done, total stages, the stage just done).
+Progress = Callable[[int, int, str], None]
 
 #: Models compared, in report order.
 MODELS = ("thesis", "corrected", "pinocchio", "mujoco")
@@ -58,14 +76,21 @@ class Comparison:
         G: model name -> (n, 4) gravity torques, N m.
     """
 
-    summary: dict
-    t: np.ndarray
-    torque: dict = field(default_factory=dict)
-    M: dict = field(default_factory=dict)
-    G: dict = field(default_factory=dict)
+    summary: dict[str, Any]
+    t: FloatArray
+    torque: dict[str, FloatArray] = field(default_factory=dict)
+    M: dict[str, FloatArray] = field(default_factory=dict)
+    G: dict[str, FloatArray] = field(default_factory=dict)
 
 
-def pair_metrics(M_a, G_a, tau_a, M_b, G_b, tau_b) -> dict:
+def pair_metrics(
+    M_a: FloatArray,
+    G_a: FloatArray,
+    tau_a: FloatArray,
+    M_b: FloatArray,
+    G_b: FloatArray,
+    tau_b: FloatArray,
+) -> dict[str, float]:
     """Differences of model a against reference b (arrays (n, 4, 4), (n, 4), (n, 4))."""
     dM = np.linalg.norm(M_a - M_b, axis=(1, 2)) / np.linalg.norm(M_b, axis=(1, 2))
     dG = np.abs(G_a - G_b)
@@ -81,7 +106,13 @@ def pair_metrics(M_a, G_a, tau_a, M_b, G_b, tau_b) -> dict:
     }
 
 
-def track(vm, trajectory, tau_ff: np.ndarray, kp: float = KP, kd: float = KD) -> dict:
+def track(
+    vm: VeloceModel,
+    trajectory: Trajectory,
+    tau_ff: npt.ArrayLike,
+    kp: float = KP,
+    kd: float = KD,
+) -> dict[str, float]:
     """Drive the MuJoCo model along ``trajectory`` with feed-forward + PD; tracking metrics.
 
     Args:
@@ -107,7 +138,7 @@ def track(vm, trajectory, tau_ff: np.ndarray, kp: float = KP, kd: float = KD) ->
         raise ParameterError(
             f"trajectory dt {trajectory.dt} s differs from the model timestep {dt} s"
         )
-    tau_ff = np.asarray(tau_ff, dtype=float)
+    ff = np.asarray(tau_ff, dtype=float)
     n = len(t)
     ids = vm.ids
     qa, da, act = ids.qpos_q, ids.dof_q, ids.actuators
@@ -125,7 +156,7 @@ def track(vm, trajectory, tau_ff: np.ndarray, kp: float = KP, kd: float = KD) ->
         q_meas[k] = q
         X_meas[k, :3] = d.site_xpos[ids.end_effector_site]
         X_meas[k, 3] = d.qpos[ids.qpos_s]
-        u = tau_ff[k] + kp * (q_d[k] - q) + kd * (qd_d[k] - qd)
+        u = ff[k] + kp * (q_d[k] - q) + kd * (qd_d[k] - qd)
         d.ctrl[act] = u
         mujoco.mj_step2(m, d)  # actuation (ctrlrange clamp), constraints, integration
         torque[k] = d.actuator_force[act]
@@ -139,9 +170,10 @@ def compare(
     period: float = 0.5,
     duration: float | None = None,
     forward: bool = True,
-    model_path=None,
+    model_path: str | Path | None = None,
     params: VeloceParams = DEFAULT_PARAMS,
-    models=None,
+    models: Mapping[str, Dynamics] | None = None,
+    progress: Progress | None = None,
 ) -> Comparison:
     """Compare the dynamic models along a named trajectory.
 
@@ -154,6 +186,9 @@ def compare(
         params: robot parameters.
         models: dict name -> :class:`~veloce_mj.dynamics.base.Dynamics` to reuse (defaults
             are built for the missing ones).
+        progress: called as ``progress(0, total, "")`` when the work starts, then as
+            ``progress(done, total, stage)`` after each model's evaluation and each forward
+            run (``total`` = 4 models + 5 forward runs, or 4 without ``forward``).
 
     Returns:
         :class:`Comparison`.
@@ -165,19 +200,31 @@ def compare(
     vm = VeloceModel(model_path, params)
     dt = float(vm.mj.opt.timestep)
     traj = named_trajectory(trajectory, period, dt, duration, params)
-    models = dict(models or {})
+    dyns = dict(models or {})
     for name in MODELS:
-        if name not in models:
-            models[name] = make_dynamics(name, model_path, params)
+        if name not in dyns:
+            dyns[name] = make_dynamics(name, model_path, params)
+    total = len(MODELS) + (1 + len(MODELS) if forward else 0)
+    done = 0
+    if progress is not None:
+        progress(0, total, "")
+
+    def stage(what: str) -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(done, total, what)
+
     result = Comparison(summary={}, t=traj.t)
     timing = {}
     for name in MODELS:
-        dyn = models[name]
+        dyn = dyns[name]
         start = time.perf_counter()
         result.M[name], result.G[name], result.torque[name] = dyn.terms_batch(
             traj.q, traj.q_dot, traj.q_ddot, traj.X
         )
         timing[name] = time.perf_counter() - start
+        stage(f"{name} evaluated")
     pairs = {}
     for a, b in PAIRS:
         pairs[f"{a}_vs_{b}"] = pair_metrics(
@@ -186,8 +233,10 @@ def compare(
     fwd = {}
     if forward:
         fwd["none"] = track(vm, traj, np.zeros_like(traj.q))
+        stage("forward check: PD only")
         for name in MODELS:
             fwd[name] = track(vm, traj, result.torque[name])
+            stage(f"forward check: {name}")
     result.summary = {
         "trajectory": {
             "name": trajectory,
@@ -213,7 +262,7 @@ def compare(
     return result
 
 
-def markdown(summary: dict) -> str:
+def markdown(summary: Mapping[str, Any]) -> str:
     """The comparison tables as Markdown."""
     tr = summary["trajectory"]
     lines = [
@@ -252,7 +301,10 @@ def markdown(summary: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _torque_figure(t, curves: dict, ylabel: str, title: str):
+def _torque_figure(
+    t: FloatArray, curves: Mapping[str, FloatArray], ylabel: str, title: str
+) -> Figure:
+    """Four stacked panels (one per joint) of ``curves`` name -> (n, 4) over t (n,), s."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(10, 8), layout="constrained")
@@ -269,7 +321,7 @@ def _torque_figure(t, curves: dict, ylabel: str, title: str):
     return fig
 
 
-def write_report(result: Comparison, out_dir) -> dict:
+def write_report(result: Comparison, out_dir: str | Path) -> dict[str, str]:
     """Write ``comparison.md``, ``comparison.json``, ``torque.png``, ``torque_difference.png``.
 
     Returns:

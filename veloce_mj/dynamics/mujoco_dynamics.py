@@ -36,13 +36,17 @@ feed-forward of the engine comes from Pinocchio.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
+from typing import overload
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj import names
 from veloce_mj.dynamics.base import (
     Dynamics,
+    FloatArray,
     JointLayout,
     as_batch,
     project,
@@ -69,7 +73,9 @@ class MujocoDynamics(Dynamics):
 
     name = "mujoco"
 
-    def __init__(self, model_path: str | Path | None = None, params: VeloceParams = DEFAULT_PARAMS):
+    def __init__(
+        self, model_path: str | Path | None = None, params: VeloceParams = DEFAULT_PARAMS
+    ) -> None:
         import mujoco
 
         from veloce_mj.model import VeloceModel
@@ -83,7 +89,7 @@ class MujocoDynamics(Dynamics):
         self.data = mujoco.MjData(m)
         ids = self.vm.ids
         self._sites = ids.loop_site_pairs  # (8, 2) (rod end, plate) site ids
-        self._site_body = np.asarray(m.site_bodyid)
+        self._site_body: npt.NDArray[np.int_] = np.asarray(m.site_bodyid)
         for k, eq in enumerate(ids.loop_eqs):
             if (int(m.eq_obj1id[eq]), int(m.eq_obj2id[eq])) != tuple(self._sites[k].tolist()):
                 raise ModelError(
@@ -107,7 +113,7 @@ class MujocoDynamics(Dynamics):
         self._Mf = np.zeros((m.nv, m.nv))
 
     # -- per-sample MuJoCo evaluation ---------------------------------------------------
-    def _position(self, qpos: np.ndarray):
+    def _position(self, qpos: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Set qpos (nq,) and return (J_c (25, nv), M_f (nv, nv), g_f (nv,)), fresh copies."""
         mj, m, d = self._mj, self.vm.mj, self.data
         d.qpos[:] = qpos
@@ -121,7 +127,7 @@ class MujocoDynamics(Dynamics):
         mj.mj_fwdVelocity(m, d)
         return Jc, self._Mf.copy(), np.array(d.qfrc_bias)
 
-    def _velocity(self, v: np.ndarray):
+    def _velocity(self, v: FloatArray) -> tuple[FloatArray, FloatArray]:
         """At the current qpos, set qvel = v (nv,); return (qfrc_bias (nv,), gamma (25,))."""
         mj, m, d = self._mj, self.vm.mj, self.data
         d.qvel[:] = v
@@ -133,7 +139,31 @@ class MujocoDynamics(Dynamics):
             gamma[3 * k : 3 * k + 3] = (self._jacp - self._jacp2) @ v
         return np.array(d.qfrc_bias), gamma
 
-    def _evaluate(self, q, X, q_dots=(), q_ddot=None):
+    @overload
+    def _evaluate(
+        self,
+        q: npt.ArrayLike,
+        X: npt.ArrayLike | None,
+        q_dots: Sequence[FloatArray] = (),
+        q_ddot: None = None,
+    ) -> tuple[FloatArray, FloatArray, list[FloatArray], None]: ...
+
+    @overload
+    def _evaluate(
+        self,
+        q: npt.ArrayLike,
+        X: npt.ArrayLike | None,
+        q_dots: Sequence[FloatArray],
+        q_ddot: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, list[FloatArray], FloatArray]: ...
+
+    def _evaluate(
+        self,
+        q: npt.ArrayLike,
+        X: npt.ArrayLike | None,
+        q_dots: Sequence[FloatArray] = (),
+        q_ddot: FloatArray | None = None,
+    ) -> tuple[FloatArray, FloatArray, list[FloatArray], FloatArray | None]:
         """M, G, Coriolis vectors for each q_dot in ``q_dots``, and the inverse dynamics.
 
         Pass 1 per sample (positions: J_c, M_f, g_f), batched QR solve for Phi, then pass 2
@@ -143,7 +173,7 @@ class MujocoDynamics(Dynamics):
         Returns (M (n,4,4), G (n,4), list of c (n,4) per q_dots entry, tau (n,4) or None).
         """
         qb, _ = as_batch(q, "q")
-        X = self.poses(qb, X)
+        Xb = self.poses(qb, X)
         n = len(qb)
         M = np.empty((n, 4, 4))
         G = np.empty((n, 4))
@@ -152,7 +182,7 @@ class MujocoDynamics(Dynamics):
         dof_p = self.layout.dof_p
         for start in range(0, n, CHUNK):
             sl = slice(start, min(start + CHUNK, n))
-            Q = self.layout.configurations(X[sl], self.params, quaternion="wxyz")
+            Q = self.layout.configurations(Xb[sl], self.params, quaternion="wxyz")
             m_ = len(Q)
             Jc = np.empty((m_, 25, self.layout.nv))
             Mf = np.empty((m_, self.layout.nv, self.layout.nv))
@@ -173,35 +203,51 @@ class MujocoDynamics(Dynamics):
                     a0 = np.zeros(self.layout.nv)
                     a0[dof_p] = -P[k] @ gamma
                     c[i] = Phi[k].T @ (bias - gf[k] + Mf[k] @ a0)
-                    if tau is not None and j == 0:
+                    if tau is not None and q_ddot is not None and j == 0:
                         tau[i] = Phi[k].T @ (Mf[k] @ (Phi[k] @ q_ddot[i] + a0) + bias)
         return M, G, cs, tau
 
     # -- Dynamics interface -------------------------------------------------------------
-    def mass_batch(self, q, X=None) -> np.ndarray:
+    def mass_batch(self, q: npt.ArrayLike, X: npt.ArrayLike | None = None) -> FloatArray:
         return self._evaluate(q, X)[0]
 
-    def gravity_batch(self, q, X=None) -> np.ndarray:
+    def gravity_batch(self, q: npt.ArrayLike, X: npt.ArrayLike | None = None) -> FloatArray:
         return self._evaluate(q, X)[1]
 
-    def coriolis_batch(self, q, q_dot, X=None) -> np.ndarray:
+    def coriolis_batch(
+        self, q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike | None = None
+    ) -> FloatArray:
         qd, _ = as_batch(q_dot, "q_dot")
         return self._evaluate(q, X, (qd,))[2][0]
 
-    def coriolis_matrix_batch(self, q, q_dot, X=None) -> np.ndarray:
+    def coriolis_matrix_batch(
+        self, q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike | None = None
+    ) -> FloatArray:
         qb, _ = as_batch(q, "q")
         qd, _ = as_batch(q_dot, "q_dot", len(qb))
         shifted = [qd + s * e for e in np.eye(4) for s in (1.0, -1.0)]
         cs = self._evaluate(qb, X, tuple(shifted))[2]
         return np.stack([(cs[2 * j] - cs[2 * j + 1]) / 4.0 for j in range(4)], axis=-1)
 
-    def inverse_batch(self, q, q_dot, q_ddot, X=None) -> np.ndarray:
+    def inverse_batch(
+        self,
+        q: npt.ArrayLike,
+        q_dot: npt.ArrayLike,
+        q_ddot: npt.ArrayLike,
+        X: npt.ArrayLike | None = None,
+    ) -> FloatArray:
         qb, _ = as_batch(q, "q")
         qd, _ = as_batch(q_dot, "q_dot", len(qb))
         qdd, _ = as_batch(q_ddot, "q_ddot", len(qb))
         return self._evaluate(qb, X, (qd,), qdd)[3]
 
-    def terms_batch(self, q, q_dot, q_ddot, X=None):
+    def terms_batch(
+        self,
+        q: npt.ArrayLike,
+        q_dot: npt.ArrayLike,
+        q_ddot: npt.ArrayLike,
+        X: npt.ArrayLike | None = None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(M, G, Gamma) in one pass; see :meth:`Dynamics.terms_batch`."""
         qb, _ = as_batch(q, "q")
         qd, _ = as_batch(q_dot, "q_dot", len(qb))

@@ -52,12 +52,15 @@ processed in chunks of :data:`CHUNK` samples to bound memory.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj.dynamics.base import (
     Dynamics,
+    FloatArray,
     JointLayout,
     as_batch,
     project,
@@ -84,7 +87,9 @@ class PinocchioDynamics(Dynamics):
 
     name = "pinocchio"
 
-    def __init__(self, model_path: str | Path | None = None, params: VeloceParams = DEFAULT_PARAMS):
+    def __init__(
+        self, model_path: str | Path | None = None, params: VeloceParams = DEFAULT_PARAMS
+    ) -> None:
         import pinocchio as pin
 
         from veloce_mj.model import VeloceModel
@@ -104,9 +109,9 @@ class PinocchioDynamics(Dynamics):
             raise ModelError(f"expected 8 loop constraints in {vm.path}, parsed {len(cmodels)}")
         self.pin_model = pmodel.copy()
         self.constraint_models = cmodels
-        self.frames = []
+        self.frames: list[tuple[int, ...]] = []  # (rod-side, plate-side) frame ids per loop
         for k, c in enumerate(cmodels):
-            pair = []
+            pair: list[int] = []
             for side, (joint, placement) in enumerate(
                 ((c.joint1_id, c.joint1_placement), (c.joint2_id, c.joint2_placement))
             ):
@@ -120,19 +125,22 @@ class PinocchioDynamics(Dynamics):
         self._helical = self.layout.helical_row(params)
 
     # -- per-sample passes (Pinocchio) --------------------------------------------------
-    def configurations(self, X: np.ndarray) -> np.ndarray:
+    def configurations(self, X: FloatArray) -> FloatArray:
         """Pinocchio configurations (n, 29) (xyzw quaternion) at poses X (n, 4), m."""
         return self.layout.configurations(X, self.params, quaternion="xyzw")
 
-    def constraint_jacobians(self, Q: np.ndarray, mass: bool = False, gravity: bool = False):
-        """J_c (n, 25, 28) at configurations Q (n, 29); optionally M_f (n, 28, 28), g_f (n, 28)."""
+    def constraint_jacobians(
+        self, Q: FloatArray, mass: bool = False, gravity: bool = False
+    ) -> tuple[FloatArray, FloatArray | None, FloatArray | None]:
+        """J_c (n, 25, 28) at configurations Q (n, 29); M_f (n, 28, 28), kg m^2, if ``mass``
+        and g_f (n, 28), N m, if ``gravity`` (else None)."""
         pin, m, d = self._pin, self.pin_model, self.pin_data
         LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         n = len(Q)
         Jc = np.empty((n, self.n_rows, m.nv))
         Jc[:, -1] = self._helical
-        Mf = np.empty((n, m.nv, m.nv)) if mass else None
-        gf = np.empty((n, m.nv)) if gravity else None
+        Mf: FloatArray | None = np.empty((n, m.nv, m.nv)) if mass else None
+        gf: FloatArray | None = np.empty((n, m.nv)) if gravity else None
         for k in range(n):
             qk = Q[k]
             pin.computeJointJacobians(m, d, qk)
@@ -141,23 +149,23 @@ class PinocchioDynamics(Dynamics):
                     pin.getFrameJacobian(m, d, f1, LWA)[:3]
                     - pin.getFrameJacobian(m, d, f2, LWA)[:3]
                 )
-            if mass:
+            if Mf is not None:  # mass
                 Mf[k] = pin.crba(m, d, qk)
-            if gravity:
+            if gf is not None:  # gravity
                 gf[k] = pin.computeGeneralizedGravity(m, d, qk)
-        if mass:  # crba fills the upper triangle only
+        if Mf is not None:  # crba fills the upper triangle only
             Mf = np.triu(Mf) + np.swapaxes(np.triu(Mf, 1), 1, 2)
         return Jc, Mf, gf
 
     def drift_terms(
         self,
-        Q: np.ndarray,
-        Phi: np.ndarray,
-        P: np.ndarray,
-        U: np.ndarray,
-        A: np.ndarray | None = None,
-        gravity: np.ndarray | None = None,
-    ):
+        Q: FloatArray,
+        Phi: FloatArray,
+        P: FloatArray,
+        U: FloatArray,
+        A: FloatArray | None = None,
+        gravity: FloatArray | None = None,
+    ) -> FloatArray:
         """Per sample: tree velocity, constraint drift and one rnea, for joint rates U (n, 4).
 
         With v = Phi u: gamma = J_c_dot v from the classical accelerations of the anchor
@@ -198,10 +206,13 @@ class PinocchioDynamics(Dynamics):
         return out
 
     # -- reduced model ------------------------------------------------------------------
-    def _chunks(self, n: int):
+    def _chunks(self, n: int) -> Iterator[slice]:
+        """Slices of at most :data:`CHUNK` samples covering ``range(n)``."""
         return (slice(i, min(i + CHUNK, n)) for i in range(0, n, CHUNK))
 
-    def velocity_maps(self, q, X=None):
+    def velocity_maps(
+        self, q: npt.ArrayLike, X: npt.ArrayLike | None = None
+    ) -> tuple[FloatArray, FloatArray]:
         """Phi (n, 28, 4) and the configurations Q (n, 29) at joint angles q (n, 4), rad."""
         qb, _ = as_batch(q, "q")
         Q = self.configurations(self.poses(qb, X))
@@ -209,25 +220,29 @@ class PinocchioDynamics(Dynamics):
         Phi, _ = velocity_map(Jc, self.layout)
         return Phi, Q
 
-    def mass_batch(self, q, X=None) -> np.ndarray:
+    def mass_batch(self, q: npt.ArrayLike, X: npt.ArrayLike | None = None) -> FloatArray:
         qb, _ = as_batch(q, "q")
-        X = self.poses(qb, X)
+        Xb = self.poses(qb, X)
         out = np.empty((len(qb), 4, 4))
         for sl in self._chunks(len(qb)):
-            Jc, Mf, _ = self.constraint_jacobians(self.configurations(X[sl]), mass=True)
+            Jc, Mf, _ = self.constraint_jacobians(self.configurations(Xb[sl]), mass=True)
+            assert Mf is not None  # mass=True
             out[sl] = project(velocity_map(Jc, self.layout)[0], Mf)
         return out
 
-    def gravity_batch(self, q, X=None) -> np.ndarray:
+    def gravity_batch(self, q: npt.ArrayLike, X: npt.ArrayLike | None = None) -> FloatArray:
         qb, _ = as_batch(q, "q")
-        X = self.poses(qb, X)
+        Xb = self.poses(qb, X)
         out = np.empty((len(qb), 4))
         for sl in self._chunks(len(qb)):
-            Jc, _, gf = self.constraint_jacobians(self.configurations(X[sl]), gravity=True)
+            Jc, _, gf = self.constraint_jacobians(self.configurations(Xb[sl]), gravity=True)
+            assert gf is not None  # gravity=True
             out[sl] = project_force(velocity_map(Jc, self.layout)[0], gf)
         return out
 
-    def coriolis_matrix_batch(self, q, q_dot, X=None) -> np.ndarray:
+    def coriolis_matrix_batch(
+        self, q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike | None = None
+    ) -> FloatArray:
         """Christoffel matrix of the reduced M (n, 4, 4), kg m^2/s, by polarization.
 
         c(u) = Phi^T (rnea(q, Phi u, Phi_dot u) - g_f) is exactly quadratic in u at fixed q,
@@ -236,10 +251,10 @@ class PinocchioDynamics(Dynamics):
         """
         qb, _ = as_batch(q, "q")
         qd, _ = as_batch(q_dot, "q_dot", len(qb))
-        X = self.poses(qb, X)
+        Xb = self.poses(qb, X)
         out = np.empty((len(qb), 4, 4))
         for sl in self._chunks(len(qb)):
-            Q = self.configurations(X[sl])
+            Q = self.configurations(Xb[sl])
             Jc, _, gf = self.constraint_jacobians(Q, gravity=True)
             Phi, P = velocity_map(Jc, self.layout)
             for j in range(4):
@@ -250,45 +265,60 @@ class PinocchioDynamics(Dynamics):
                 out[sl, :, j] = (plus - minus) / 4.0
         return out
 
-    def coriolis_batch(self, q, q_dot, X=None) -> np.ndarray:
+    def coriolis_batch(
+        self, q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike | None = None
+    ) -> FloatArray:
         """C q_dot = Phi^T (rnea(q, v, Phi_dot q_dot) - g_f) (n, 4), N m."""
         qb, _ = as_batch(q, "q")
         qd, _ = as_batch(q_dot, "q_dot", len(qb))
-        X = self.poses(qb, X)
+        Xb = self.poses(qb, X)
         out = np.empty((len(qb), 4))
         for sl in self._chunks(len(qb)):
-            Q = self.configurations(X[sl])
+            Q = self.configurations(Xb[sl])
             Jc, _, gf = self.constraint_jacobians(Q, gravity=True)
             Phi, P = velocity_map(Jc, self.layout)
             out[sl] = self.drift_terms(Q, Phi, P, qd[sl], gravity=gf)
         return out
 
-    def inverse_batch(self, q, q_dot, q_ddot, X=None) -> np.ndarray:
+    def inverse_batch(
+        self,
+        q: npt.ArrayLike,
+        q_dot: npt.ArrayLike,
+        q_ddot: npt.ArrayLike,
+        X: npt.ArrayLike | None = None,
+    ) -> FloatArray:
         """Gamma = Phi^T rnea(q, v, Phi q_ddot + Phi_dot q_dot) (n, 4), N m (see module doc)."""
         qb, _ = as_batch(q, "q")
         qd, _ = as_batch(q_dot, "q_dot", len(qb))
         qdd, _ = as_batch(q_ddot, "q_ddot", len(qb))
-        X = self.poses(qb, X)
+        Xb = self.poses(qb, X)
         out = np.empty((len(qb), 4))
         for sl in self._chunks(len(qb)):
-            Q = self.configurations(X[sl])
+            Q = self.configurations(Xb[sl])
             Jc, _, _ = self.constraint_jacobians(Q)
             Phi, P = velocity_map(Jc, self.layout)
             A = np.einsum("nvi,ni->nv", Phi, qdd[sl])
             out[sl] = self.drift_terms(Q, Phi, P, qd[sl], A=A)
         return out
 
-    def terms_batch(self, q, q_dot, q_ddot, X=None):
+    def terms_batch(
+        self,
+        q: npt.ArrayLike,
+        q_dot: npt.ArrayLike,
+        q_ddot: npt.ArrayLike,
+        X: npt.ArrayLike | None = None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(M, G, Gamma) sharing one Jacobian pass; see :meth:`Dynamics.terms_batch`."""
         qb, _ = as_batch(q, "q")
         qd, _ = as_batch(q_dot, "q_dot", len(qb))
         qdd, _ = as_batch(q_ddot, "q_ddot", len(qb))
-        X = self.poses(qb, X)
+        Xb = self.poses(qb, X)
         n = len(qb)
         M, G, tau = np.empty((n, 4, 4)), np.empty((n, 4)), np.empty((n, 4))
         for sl in self._chunks(n):
-            Q = self.configurations(X[sl])
+            Q = self.configurations(Xb[sl])
             Jc, Mf, gf = self.constraint_jacobians(Q, mass=True, gravity=True)
+            assert Mf is not None and gf is not None  # mass=True, gravity=True
             Phi, P = velocity_map(Jc, self.layout)
             M[sl] = project(Phi, Mf)
             G[sl] = project_force(Phi, gf)

@@ -23,19 +23,29 @@ Each concrete approximation (:mod:`.charef`, :mod:`.oustaloup`) adds its design 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 __all__ = ["ZPKApproximation", "gain_for_dc", "log_response"]
 
+#: A float64 array (shapes and units in each docstring).
+FloatArray = npt.NDArray[np.float64]
+#: A complex128 array (s-plane roots, frequency responses).
+ComplexArray = npt.NDArray[np.complex128]
 
-def _frozen_array(values, dtype) -> np.ndarray:
+
+def _frozen_array(values: npt.ArrayLike, dtype: npt.DTypeLike) -> npt.NDArray[Any]:
+    """A read-only, flattened copy of ``values`` as ``dtype``."""
     arr = np.array(values, dtype=dtype).ravel()
     arr.setflags(write=False)
     return arr
 
 
-def log_response(zeros: np.ndarray, poles: np.ndarray, gain: float, s: np.ndarray) -> np.ndarray:
+def log_response(
+    zeros: ComplexArray, poles: ComplexArray, gain: float, s: npt.ArrayLike
+) -> ComplexArray:
     """Natural logarithm of ``gain * prod(s - zeros) / prod(s - poles)``, elementwise in ``s``.
 
     Args:
@@ -48,25 +58,25 @@ def log_response(zeros: np.ndarray, poles: np.ndarray, gain: float, s: np.ndarra
         Complex array of the shape of ``s``; its real part is ln|H|, its imaginary part the phase
         (rad) unwrapped as a sum of the factors' principal arguments.
     """
-    s = np.asarray(s, dtype=complex)
-    flat = s.reshape(-1, 1)
+    sc = np.asarray(s, dtype=complex)
+    flat = sc.reshape(-1, 1)
     out = np.full(flat.shape[0], np.log(complex(gain)))
     if zeros.size:
         out = out + np.log(flat - zeros[None, :]).sum(axis=1)
     if poles.size:
         out = out - np.log(flat - poles[None, :]).sum(axis=1)
-    return out.reshape(s.shape)
+    return out.reshape(sc.shape)
 
 
-def gain_for_dc(zeros: np.ndarray, poles: np.ndarray, dc_gain: float) -> float:
+def gain_for_dc(zeros: npt.ArrayLike, poles: npt.ArrayLike, dc_gain: float) -> float:
     """ZPK gain k that gives ``H(0) = dc_gain`` for zeros and poles off the origin.
 
     ``k = dc_gain * prod(-poles) / prod(-zeros)``, summed in logarithms so that dozens of
     corners up to 1e7 rad/s neither overflow nor underflow. Conjugate pairs make it real.
     """
-    zeros = np.asarray(zeros, dtype=complex)
-    poles = np.asarray(poles, dtype=complex)
-    log_k = np.log(complex(dc_gain)) + np.log(-poles).sum() - np.log(-zeros).sum()
+    z = np.asarray(zeros, dtype=complex)
+    p = np.asarray(poles, dtype=complex)
+    log_k = np.log(complex(dc_gain)) + np.log(-p).sum() - np.log(-z).sum()
     return float(np.exp(log_k.real))
 
 
@@ -87,14 +97,14 @@ class ZPKApproximation:
             DC gain.
     """
 
-    zeros: np.ndarray
-    poles: np.ndarray
+    zeros: ComplexArray
+    poles: ComplexArray
     gain: float
     beta: float
     omega_max: float
     band: tuple[float, float]
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         zeros = _frozen_array(self.zeros, complex)
         poles = _frozen_array(self.poles, complex)
         if zeros.size > poles.size:
@@ -129,12 +139,12 @@ class ZPKApproximation:
             np.exp(log_response(self.zeros, self.poles, self.gain, np.array([0.0j]))[0].real)
         )
 
-    def zpk(self) -> tuple[np.ndarray, np.ndarray, float]:
+    def zpk(self) -> tuple[ComplexArray, ComplexArray, float]:
         """``(zeros, poles, gain)`` as accepted by :mod:`scipy.signal` (copies)."""
         return self.zeros.copy(), self.poles.copy(), self.gain
 
     # -- responses ------------------------------------------------------------------------
-    def frequency_response(self, omega) -> np.ndarray:
+    def frequency_response(self, omega: npt.ArrayLike) -> ComplexArray:
         """H(j omega) of the rational approximation.
 
         Args:
@@ -144,9 +154,10 @@ class ZPKApproximation:
             Complex array of the shape of ``omega``.
         """
         w = np.asarray(omega, dtype=float)
-        return np.exp(log_response(self.zeros, self.poles, self.gain, 1j * w))
+        h: ComplexArray = np.exp(log_response(self.zeros, self.poles, self.gain, 1j * w))
+        return h
 
-    def exact_response(self, omega) -> np.ndarray:
+    def exact_response(self, omega: npt.ArrayLike) -> ComplexArray:
         """The fractional-order target evaluated at j omega (principal branch).
 
         Args:
@@ -157,15 +168,19 @@ class ZPKApproximation:
         """
         raise NotImplementedError
 
-    def error_db(self, omega) -> np.ndarray:
+    def error_db(self, omega: npt.ArrayLike) -> FloatArray:
         """Magnitude error ``20 log10 |H / H_exact|`` in dB at ``omega`` (rad/s)."""
         w = np.asarray(omega, dtype=float)
-        return 20.0 * np.log10(np.abs(self.frequency_response(w) / self.exact_response(w)))
+        err: FloatArray = 20.0 * np.log10(
+            np.abs(self.frequency_response(w) / self.exact_response(w))
+        )
+        return err
 
-    def error_deg(self, omega) -> np.ndarray:
+    def error_deg(self, omega: npt.ArrayLike) -> FloatArray:
         """Phase error ``arg(H / H_exact)`` in degrees at ``omega`` (rad/s), in (-180, 180]."""
         w = np.asarray(omega, dtype=float)
-        return np.degrees(np.angle(self.frequency_response(w) / self.exact_response(w)))
+        err: FloatArray = np.degrees(np.angle(self.frequency_response(w) / self.exact_response(w)))
+        return err
 
     def __repr__(self) -> str:
         return (

@@ -113,10 +113,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
-from veloce_mj.fractional.approximation import ZPKApproximation, gain_for_dc
+from veloce_mj.fractional.approximation import ComplexArray, ZPKApproximation, gain_for_dc
 from veloce_mj.fractional.validation import (
     BandError,
     FractionalOrderError,
@@ -246,15 +248,17 @@ class CharefIntegrator(ZPKApproximation):
     k_i: float
     n_pairs: int
 
-    def exact_response(self, omega) -> np.ndarray:
+    def exact_response(self, omega: npt.ArrayLike) -> ComplexArray:
         """``1 / (j omega)^beta``, the operator approximated (phase -beta 90 deg)."""
         w = np.asarray(omega, dtype=float)
-        return (1j * w) ** (-self.beta)
+        h: ComplexArray = (1j * w) ** (-self.beta)
+        return h
 
-    def fractional_response(self, omega) -> np.ndarray:
+    def fractional_response(self, omega: npt.ArrayLike) -> ComplexArray:
         """``K_I / (1 + j omega/omega_c)^beta`` (eq 4.4), the function the rational one fits."""
         w = np.asarray(omega, dtype=float)
-        return self.k_i * (1.0 + 1j * w / self.omega_c) ** (-self.beta)
+        h: ComplexArray = self.k_i * (1.0 + 1j * w / self.omega_c) ** (-self.beta)
+        return h
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -271,10 +275,11 @@ class CharefFirstOrder(ZPKApproximation):
     y_db: float
     n_pairs: int
 
-    def exact_response(self, omega) -> np.ndarray:
+    def exact_response(self, omega: npt.ArrayLike) -> ComplexArray:
         """``1 / (1 + j omega/p_t)^beta`` (principal branch)."""
         w = np.asarray(omega, dtype=float)
-        return (1.0 + 1j * w / self.p_t) ** (-self.beta)
+        h: ComplexArray = (1.0 + 1j * w / self.p_t) ** (-self.beta)
+        return h
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -303,15 +308,16 @@ class CharefSecondOrder(ZPKApproximation):
     n_pairs: int
     split_error_db: float
 
-    def exact_response(self, omega) -> np.ndarray:
+    def exact_response(self, omega: npt.ArrayLike) -> ComplexArray:
         """``1 / ((j omega/omega_n)^2 + 2 xi j omega/omega_n + 1)^beta`` (principal branch).
 
         For xi > 0 the base has a positive imaginary part at every omega > 0, so its principal
         argument runs continuously from 0 to pi and the phase from 0 to -beta 180 deg.
         """
         x = np.asarray(omega, dtype=float) / self.omega_n
-        base = 1.0 - x**2 + 2j * self.xi * x
-        return base ** (-self.beta)
+        base: ComplexArray = 1.0 - x**2 + 2j * self.xi * x
+        h: ComplexArray = base ** (-self.beta)
+        return h
 
 
 def charef_integrator(
@@ -428,8 +434,9 @@ def charef_second_order(
     # roots of s^2/wn^2 + 2 alpha s/wn + 1: wn (-alpha +- sqrt(alpha^2 - 1))
     disc = np.sqrt(complex(alpha * alpha - 1.0))
     quad = wn * np.array([-alpha + disc, -alpha - disc])
-    zeros = [np.array([-wn], dtype=complex)]
-    poles = [quad]
+    # complex roots; Any dtype: numpy's stubs type float * array as float64
+    zeros: list[npt.NDArray[Any]] = [np.array([-wn], dtype=complex)]
+    poles: list[npt.NDArray[Any]] = [quad]
     if b < 0.5:
         case, eta = 1, 1.0 - 2.0 * b
         pole_f, zero_f = charef_pairs(eta, wn, y, hi, first="zero", n_rule=n_rule)

@@ -38,9 +38,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj.errors import FractionalError
-from veloce_mj.fractional.approximation import ZPKApproximation
+from veloce_mj.fractional.approximation import ComplexArray, FloatArray, ZPKApproximation
 from veloce_mj.fractional.validation import check_sampling
 
 __all__ = ["ModalZOH", "RepeatedPoleError", "parallel_form", "zoh_modal"]
@@ -67,14 +68,14 @@ class ModalZOH:
         dt: sampling period, s.
     """
 
-    poles: np.ndarray
-    ad: np.ndarray
-    bd: np.ndarray
-    c: np.ndarray
+    poles: ComplexArray
+    ad: ComplexArray
+    bd: ComplexArray
+    c: ComplexArray
     d: float
     dt: float
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("poles", "ad", "bd", "c"):
             arr = np.ascontiguousarray(getattr(self, name), dtype=np.complex128)
             arr.setflags(write=False)
@@ -86,7 +87,7 @@ class ModalZOH:
         """Number of complex modal states per channel."""
         return int(self.ad.size)
 
-    def to_state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def to_state_space(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Equivalent real discrete state space ``(A, B, C, D)`` (for cross-checks; dense)."""
         rows = []
         for i, p in enumerate(self.poles):
@@ -111,11 +112,14 @@ class ModalZOH:
         return A, B, C, np.array([[self.d]])
 
 
-def _log_prod_diff(x: complex, roots: np.ndarray) -> complex:
+def _log_prod_diff(x: complex, roots: ComplexArray) -> complex:
+    """``log prod(x - roots)`` as a sum of logarithms (0 for no roots)."""
     return complex(np.log(x - roots).sum()) if roots.size else 0j
 
 
-def parallel_form(zeros, poles, gain) -> tuple[np.ndarray, np.ndarray, float]:
+def parallel_form(
+    zeros: npt.ArrayLike, poles: npt.ArrayLike, gain: float
+) -> tuple[ComplexArray, ComplexArray, float]:
     """Partial-fraction expansion ``H(s) = d + sum r_i / (s - p_i)`` of a proper ZPK function.
 
     Args:
@@ -140,9 +144,9 @@ def parallel_form(zeros, poles, gain) -> tuple[np.ndarray, np.ndarray, float]:
     gap = np.abs(p[:, None] - p[None, :]) / np.where(scale > 0, scale, 1.0)
     np.fill_diagonal(gap, np.inf)
     if p.size > 1 and gap.min() < POLE_SEPARATION:
-        i, j = np.unravel_index(np.argmin(gap), gap.shape)
+        i1, i2 = np.unravel_index(np.argmin(gap), gap.shape)
         raise RepeatedPoleError(
-            f"poles {p[i]:.6g} and {p[j]:.6g} rad/s coincide (relative gap {gap[i, j]:.1e} < "
+            f"poles {p[i1]:.6g} and {p[i2]:.6g} rad/s coincide (relative gap {gap[i1, i2]:.1e} < "
             f"{POLE_SEPARATION:g}); the parallel form needs distinct poles"
         )
     d = float(gain) if z.size == p.size else 0.0

@@ -24,12 +24,16 @@ are printed by ``benchmarks/bench_fractional.py`` (notes/issue4.md).
 
 from __future__ import annotations
 
-import numpy as np
+from collections.abc import Callable
 
+import numpy as np
+import numpy.typing as npt
+
+from veloce_mj.errors import FractionalError
 from veloce_mj.fractional import kernels
-from veloce_mj.fractional.approximation import ZPKApproximation
+from veloce_mj.fractional.approximation import ComplexArray, FloatArray, ZPKApproximation
 from veloce_mj.fractional.discretize import ModalZOH, zoh_modal
-from veloce_mj.fractional.validation import FractionalError, check_count
+from veloce_mj.fractional.validation import check_count
 
 __all__ = ["BACKENDS", "ChannelError", "FractionalFilter"]
 
@@ -71,7 +75,7 @@ class FractionalFilter:
         channels: int = 1,
         *,
         backend: str = "auto",
-    ):
+    ) -> None:
         if not isinstance(approximation, ZPKApproximation):
             raise FractionalError(
                 f"approximation must be a ZPKApproximation, got {type(approximation).__name__}"
@@ -102,7 +106,10 @@ class FractionalFilter:
         self._x_view = self._x.view()
         self._x_view.flags.writeable = False
         self._args = (self._x, self.discrete.ad, self.discrete.bd, self.discrete.c, self.discrete.d)
+        self._step: Callable[..., None] | None
+        self._run: Callable[..., None]
         if backend == "numba":
+            assert kernels.run_kernel is not None  # compiled when numba is importable
             self._step = kernels.step_kernel
             self._run = kernels.run_kernel
         else:
@@ -111,7 +118,7 @@ class FractionalFilter:
 
     # -- state ----------------------------------------------------------------------------
     @property
-    def state(self) -> np.ndarray:
+    def state(self) -> ComplexArray:
         """Modal state, complex (channels, n_modes), read-only view (live)."""
         return self._x_view
 
@@ -120,15 +127,18 @@ class FractionalFilter:
         """Modal states per channel (real poles + conjugate pairs)."""
         return self.discrete.n_modes
 
-    def output(self) -> np.ndarray:
+    def output(self) -> FloatArray:
         """Output the state would give now for a zero input, float (channels,) (a new array)."""
-        return (self._x @ self.discrete.c).real
+        y: FloatArray = (self._x @ self.discrete.c).real
+        return y
 
     def reset(self) -> None:
         """Zero the state (zero initial conditions, as the Laplace-domain design assumes)."""
         self._x[...] = 0.0
 
-    def kernel_args(self) -> tuple:
+    def kernel_args(
+        self,
+    ) -> tuple[ComplexArray, ComplexArray, ComplexArray, ComplexArray, float]:
         """``(x, ad, bd, c, d)`` for :func:`~veloce_mj.fractional.kernels.step_kernel`.
 
         ``x`` is the live, writable state: a controller's njit kernel may call
@@ -137,7 +147,7 @@ class FractionalFilter:
         return self._args
 
     # -- stepping -------------------------------------------------------------------------
-    def step(self, u, out: np.ndarray | None = None) -> np.ndarray:
+    def step(self, u: npt.ArrayLike, out: FloatArray | None = None) -> FloatArray:
         """Advance one sample.
 
         Args:
@@ -189,7 +199,7 @@ class FractionalFilter:
             )
         return self._y_view if out is None else out
 
-    def run(self, u_seq) -> np.ndarray:
+    def run(self, u_seq: npt.ArrayLike) -> FloatArray:
         """Filter a whole sequence from the current state (the state advances).
 
         Args:

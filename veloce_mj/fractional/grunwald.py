@@ -22,13 +22,14 @@ Units: if ``f`` has unit U, the result has unit U s^-beta.
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj.fractional.validation import FractionalOrderError, check_real, check_sampling
 
 __all__ = ["grunwald_letnikov", "gl_weights"]
 
 
-def gl_weights(beta: float, n: int) -> np.ndarray:
+def gl_weights(beta: float, n: int) -> npt.NDArray[np.float64]:
     """The first ``n`` Grünwald-Letnikov weights ``(-1)^j binom(beta, j)``, float (n,)."""
     j = np.arange(1, n, dtype=float)
     w = np.empty(n)
@@ -38,7 +39,7 @@ def gl_weights(beta: float, n: int) -> np.ndarray:
     return w
 
 
-def grunwald_letnikov(signal, beta: float, dt: float) -> np.ndarray:
+def grunwald_letnikov(signal: npt.ArrayLike, beta: float, dt: float) -> npt.NDArray[np.float64]:
     """Grünwald-Letnikov differintegral of order ``beta`` of sampled signals.
 
     Args:
@@ -66,4 +67,5 @@ def grunwald_letnikov(signal, beta: float, dt: float) -> np.ndarray:
     if f.ndim == 2:
         w = w[:, None]
     out = fftconvolve(f, w, axes=0)[:n] if n else f.copy()
-    return out * h ** (-b)
+    result: npt.NDArray[np.float64] = out * h ** (-b)
+    return result

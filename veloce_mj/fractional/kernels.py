@@ -28,9 +28,15 @@ Why written by hand: scipy has no streaming, multi-channel, allocation-free stat
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from veloce_mj.kernel import HAVE_NUMBA, compiled, kernel
+
+if TYPE_CHECKING:  # numba ignores the annotations
+    from veloce_mj.fractional.approximation import ComplexArray, FloatArray
 
 __all__ = [
     "HAVE_NUMBA",
@@ -45,7 +51,7 @@ __all__ = [
 
 
 @kernel
-def modal_output(x, c, ch):
+def modal_output(x: ComplexArray, c: ComplexArray, ch: int) -> float:
     """``Re(sum_i c[i] x[ch, i])``: the output of channel ``ch`` from its modal state."""
     acc = 0.0
     for i in range(x.shape[1]):
@@ -55,7 +61,15 @@ def modal_output(x, c, ch):
 
 
 @kernel
-def step_loops(x, ad, bd, c, d, u, y):
+def step_loops(
+    x: ComplexArray,
+    ad: ComplexArray,
+    bd: ComplexArray,
+    c: ComplexArray,
+    d: float,
+    u: FloatArray,
+    y: FloatArray,
+) -> None:
     """One filter step written as loops (numba-compilable reference, see module docstring)."""
     n_ch, m = x.shape
     for ch in range(n_ch):
@@ -66,7 +80,15 @@ def step_loops(x, ad, bd, c, d, u, y):
 
 
 @kernel
-def run_loops(x, ad, bd, c, d, u_seq, y_seq):
+def run_loops(
+    x: ComplexArray,
+    ad: ComplexArray,
+    bd: ComplexArray,
+    c: ComplexArray,
+    d: float,
+    u_seq: FloatArray,
+    y_seq: FloatArray,
+) -> None:
     """Filter a sequence: ``u_seq``, ``y_seq`` float64 (n_steps, n_ch); state ``x`` advances."""
     n_steps = u_seq.shape[0]
     n_ch, m = x.shape
@@ -78,7 +100,17 @@ def run_loops(x, ad, bd, c, d, u_seq, y_seq):
                 x[ch, i] = ad[i] * x[ch, i] + bd[i] * uc
 
 
-def step_numpy(x, ad, bd, c, d, u, y, work, acc):
+def step_numpy(
+    x: ComplexArray,
+    ad: ComplexArray,
+    bd: ComplexArray,
+    c: ComplexArray,
+    d: float,
+    u: FloatArray,
+    y: FloatArray,
+    work: ComplexArray,
+    acc: ComplexArray,
+) -> None:
     """One filter step with numpy operations on preallocated buffers.
 
     Args:
@@ -94,7 +126,15 @@ def step_numpy(x, ad, bd, c, d, u, y, work, acc):
     np.add(x, work, out=x)
 
 
-def run_numpy(x, ad, bd, c, d, u_seq, y_seq):
+def run_numpy(
+    x: ComplexArray,
+    ad: ComplexArray,
+    bd: ComplexArray,
+    c: ComplexArray,
+    d: float,
+    u_seq: FloatArray,
+    y_seq: FloatArray,
+) -> None:
     """Filter a sequence with :func:`scipy.signal.lfilter`, one call per mode (all channels).
 
     Each mode is the first-order recursion ``x[n+1] = ad x[n] + bd u[n]``, i.e. the filter
@@ -118,11 +158,10 @@ def run_numpy(x, ad, bd, c, d, u_seq, y_seq):
     np.add(acc.real, d * u_seq, out=y_seq)
 
 
+#: numba-compiled :func:`step_loops` (callable from Python); None without numba.
+step_kernel: Callable[..., None] | None = None
+#: numba-compiled :func:`run_loops`; None without numba.
+run_kernel: Callable[..., None] | None = None
 if HAVE_NUMBA:
-    #: numba-compiled :func:`step_loops` (callable from Python).
     step_kernel = compiled(step_loops)
-    #: numba-compiled :func:`run_loops`.
     run_kernel = compiled(run_loops)
-else:  # pragma: no cover - exercised in a subprocess test
-    step_kernel = None  # type: ignore[assignment]
-    run_kernel = None  # type: ignore[assignment]

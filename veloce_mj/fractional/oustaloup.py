@@ -28,8 +28,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
-from veloce_mj.fractional.approximation import ZPKApproximation
+from veloce_mj.fractional.approximation import ComplexArray, ZPKApproximation
 from veloce_mj.fractional.validation import (
     BandError,
     FractionalOrderError,
@@ -56,10 +57,11 @@ class OustaloupIntegrator(ZPKApproximation):
     omega_min: float
     order: int
 
-    def exact_response(self, omega) -> np.ndarray:
+    def exact_response(self, omega: npt.ArrayLike) -> ComplexArray:
         """``1 / (j omega)^beta``."""
         w = np.asarray(omega, dtype=float)
-        return (1j * w) ** (-self.beta)
+        h: ComplexArray = (1j * w) ** (-self.beta)
+        return h
 
 
 def oustaloup(beta: float, omega_min: float, omega_max: float, order: int) -> OustaloupIntegrator:

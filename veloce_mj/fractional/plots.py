@@ -9,15 +9,18 @@ response is dashed, the rational approximation solid in the same colour.
 from __future__ import annotations
 
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj.fractional.studies import BodeCase, StepStudy
 
 __all__ = ["save_bode_case", "save_step_figure"]
 
 
-def _pyplot():
+def _pyplot() -> ModuleType:
+    """``matplotlib.pyplot`` on the non-interactive Agg backend."""
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -26,8 +29,10 @@ def _pyplot():
     return plt
 
 
-def _db(h: np.ndarray) -> np.ndarray:
-    return 20.0 * np.log10(np.abs(h))
+def _db(h: npt.NDArray[np.complex128]) -> npt.NDArray[np.float64]:
+    """|h| in dB."""
+    db: npt.NDArray[np.float64] = 20.0 * np.log10(np.abs(h))
+    return db
 
 
 def save_bode_case(case: BodeCase, out_dir: Path) -> Path:

@@ -22,18 +22,20 @@ assumptions, listed here and in notes/issue4.md:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
-from veloce_mj.fractional.approximation import ZPKApproximation
+from veloce_mj.errors import FractionalError
+from veloce_mj.fractional.approximation import ComplexArray, FloatArray, ZPKApproximation
 from veloce_mj.fractional.charef import (
     charef_first_order,
     charef_integrator,
     charef_second_order,
 )
 from veloce_mj.fractional.filter import FractionalFilter
-from veloce_mj.fractional.validation import FractionalError
 
 __all__ = ["BodeCase", "BodeCurve", "StepStudy", "integrator_step_study", "thesis_bode_cases"]
 
@@ -65,11 +67,12 @@ class BodeCase:
     name: str
     title: str
     curves: tuple[BodeCurve, ...]
-    omega: np.ndarray
-    extra: tuple | None = None
+    omega: FloatArray
+    extra: tuple[str, Callable[[npt.ArrayLike], ComplexArray]] | None = None
 
 
-def _grid(lo: float, hi: float, n: int = 800) -> np.ndarray:
+def _grid(lo: float, hi: float, n: int = 800) -> FloatArray:
+    """``n`` log-spaced frequencies from ``lo`` to ``hi``, rad/s."""
     return np.logspace(math.log10(lo), math.log10(hi), n)
 
 
@@ -162,9 +165,9 @@ class StepStudy:
     """
 
     dt: float
-    t: np.ndarray
-    y: np.ndarray
-    reference: np.ndarray
+    t: FloatArray
+    y: FloatArray
+    reference: FloatArray
     t_min: float
     max_rel_error: float
     t_at_max: float
@@ -204,7 +207,7 @@ def integrator_step_study(
     approx = charef_integrator(beta, y_db, omega_min, omega_max)
     filt = FractionalFilter(approx, dt, 1, backend=backend)
     n = int(round(t_end / dt)) + 1
-    t = np.arange(n) * dt
+    t = np.arange(n, dtype=float) * dt
     y = filt.run(np.ones(n))
     ref = t**approx.beta / math.gamma(1.0 + approx.beta)
     mask = t >= t_min * (1.0 - 1e-12)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import operator
+from typing import Any
 
 from veloce_mj.errors import FractionalError
 
@@ -57,7 +58,7 @@ class SamplingError(FractionalError):
     """A sampling period ``dt`` that is not positive, or too coarse for the approximation band."""
 
 
-def check_real(value, name: str, error: type[FractionalError]) -> float:
+def check_real(value: Any, name: str, error: type[FractionalError]) -> float:
     """Return ``value`` as a finite float, or raise ``error`` naming ``name``."""
     try:
         out = float(value)
@@ -68,7 +69,7 @@ def check_real(value, name: str, error: type[FractionalError]) -> float:
     return out
 
 
-def check_count(value, name: str, error: type[FractionalError]) -> int:
+def check_count(value: Any, name: str, error: type[FractionalError]) -> int:
     """Return ``value`` as an int >= 1 (an order, a channel count), or raise ``error``."""
     try:
         n = operator.index(value)
@@ -79,7 +80,7 @@ def check_count(value, name: str, error: type[FractionalError]) -> int:
     return n
 
 
-def check_order(beta) -> float:
+def check_order(beta: Any) -> float:
     """Return ``beta`` as a float, or raise :class:`FractionalOrderError` unless 0 < beta < 1."""
     b = check_real(beta, "beta", FractionalOrderError)
     if not 0.0 < b < 1.0:
@@ -89,7 +90,7 @@ def check_order(beta) -> float:
     return b
 
 
-def check_tolerance(y_db) -> float:
+def check_tolerance(y_db: Any) -> float:
     """Return ``y_db`` as a float, or raise :class:`ToleranceError` unless it is > 0 dB."""
     y = check_real(y_db, "y_db", ToleranceError)
     if y <= 0.0:
@@ -97,7 +98,7 @@ def check_tolerance(y_db) -> float:
     return y
 
 
-def check_positive(value, name: str, error: type[FractionalError] = BandError) -> float:
+def check_positive(value: Any, name: str, error: type[FractionalError] = BandError) -> float:
     """Return a frequency (rad/s) or other positive quantity, or raise ``error`` (BandError)."""
     v = check_real(value, name, error)
     if v <= 0.0:
@@ -106,7 +107,7 @@ def check_positive(value, name: str, error: type[FractionalError] = BandError) -
 
 
 def check_band(
-    omega_min, omega_max, *, low_name: str = "omega_min", high_name: str = "omega_max"
+    omega_min: Any, omega_max: Any, *, low_name: str = "omega_min", high_name: str = "omega_max"
 ) -> tuple[float, float]:
     """Return a band (rad/s) or raise :class:`BandError` unless 0 < omega_min < omega_max."""
     lo = check_positive(omega_min, low_name)
@@ -118,7 +119,7 @@ def check_band(
     return lo, hi
 
 
-def check_sampling(dt, omega_max: float) -> float:
+def check_sampling(dt: Any, omega_max: float) -> float:
     """Check a sampling period against the approximation band.
 
     The rule: the band's upper design frequency ``omega_max`` (rad/s) must not exceed the

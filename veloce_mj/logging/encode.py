@@ -23,8 +23,10 @@ from __future__ import annotations
 import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TypeAlias
 
 import numpy as np
+import numpy.typing as npt
 
 _VARINT, _I64, _LEN = 0, 1, 2
 
@@ -44,7 +46,7 @@ def key(number: int, wire: int) -> bytes:
     return varint((number << 3) | wire)
 
 
-def varints(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def varints(values: npt.ArrayLike) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.int64]]:
     """Varints of non-negative integers (m,): bytes (m, 10) left-aligned and lengths (m,)."""
     v = np.asarray(values, dtype=np.uint64).copy()
     m = len(v)
@@ -73,10 +75,14 @@ class Stamp:
 
 
 STAMP = Stamp()
-Part = bytes | Double | Stamp
+#: A flat piece of a message layout: constant bytes, a per-row double or the row's timestamp.
+Part: TypeAlias = bytes | Double | Stamp
+#: An item of a :class:`Message`: a flat part, or a nested message ``(field number, Message)``.
+Item: TypeAlias = "bytes | Double | Stamp | tuple[int, Message]"
 
 
 def _length(parts: Sequence[Part], stamp_len: int) -> int:
+    """Bytes of ``parts`` once each timestamp takes ``stamp_len`` bytes."""
     return sum(
         len(p) if isinstance(p, bytes) else 8 if isinstance(p, Double) else stamp_len for p in parts
     )
@@ -89,7 +95,7 @@ class Message:
     length. Nested messages are ``(field number, Message)`` items.
     """
 
-    def __init__(self, *items):
+    def __init__(self, *items: Item) -> None:
         self.items = list(items)
         self._plans: dict[int, Plan] = {}
 
@@ -113,12 +119,12 @@ class Message:
         return out
 
 
-def double(number: int, col: int) -> list:
+def double(number: int, col: int) -> list[Part]:
     """Items of a ``double`` field taking value column ``col``."""
     return [key(number, _I64), Double(col)]
 
 
-def packed_doubles(number: int, col: int, count: int) -> list:
+def packed_doubles(number: int, col: int, count: int) -> list[Part]:
     """Items of a packed ``repeated double`` field of ``count`` values from column ``col``."""
     return [key(number, _LEN) + varint(8 * count), *(Double(col + i) for i in range(count))]
 
@@ -129,17 +135,17 @@ def string(number: int, text: str) -> bytes:
     return key(number, _LEN) + varint(len(raw)) + raw
 
 
-def timestamp(number: int) -> bytes | tuple:
+def timestamp(number: int) -> tuple[int, Message]:
     """A ``google.protobuf.Timestamp`` field holding the row's time."""
     return (number, Message(STAMP))
 
 
-def vector3(number: int, col: int) -> tuple:
+def vector3(number: int, col: int) -> tuple[int, Message]:
     """A ``foxglove.Vector3`` field from columns col..col+2."""
     return (number, Message(*double(1, col), *double(2, col + 1), *double(3, col + 2)))
 
 
-def quaternion(number: int, col: int) -> tuple:
+def quaternion(number: int, col: int) -> tuple[int, Message]:
     """A ``foxglove.Quaternion`` field from columns col..col+3 (x, y, z, w)."""
     return (
         number,
@@ -152,16 +158,19 @@ class Plan:
     """A message as a byte template with holes: ``dst`` bytes come from the row's value
     bytes at ``src`` (8 per double), timestamps go at ``stamps`` offsets."""
 
-    template: np.ndarray  # (length,) uint8
-    dst: np.ndarray  # (8 * n_doubles,) positions in the message
-    src: np.ndarray  # (8 * n_doubles,) positions in the row's value bytes
+    template: npt.NDArray[np.uint8]  # (length,)
+    dst: npt.NDArray[np.intp]  # (8 * n_doubles,) positions in the message
+    src: npt.NDArray[np.intp]  # (8 * n_doubles,) positions in the row's value bytes
     stamps: tuple[int, ...]
     stamp_len: int
 
     @classmethod
     def of(cls, parts: Sequence[Part], stamp_len: int) -> Plan:
+        """The plan of flat ``parts`` (:meth:`Message.parts`) for a timestamp length."""
         template = bytearray()
-        dst, src, stamps = [], [], []
+        dst: list[int] = []
+        src: list[int] = []
+        stamps: list[int] = []
         for p in parts:
             if isinstance(p, bytes):
                 template += p
@@ -181,7 +190,7 @@ class Plan:
         )
 
 
-def encode_rows(layout: Message, values: np.ndarray, t_ns: np.ndarray) -> list[bytes]:
+def encode_rows(layout: Message, values: npt.ArrayLike, t_ns: npt.ArrayLike) -> list[bytes]:
     """Encode one message per row.
 
     Args:
@@ -192,16 +201,16 @@ def encode_rows(layout: Message, values: np.ndarray, t_ns: np.ndarray) -> list[b
     Returns:
         m serialized messages.
     """
-    values = np.ascontiguousarray(values, dtype="<f8")
-    t_ns = np.asarray(t_ns, dtype=np.int64)
-    m = len(t_ns)
+    vals = np.ascontiguousarray(values, dtype="<f8")
+    t = np.asarray(t_ns, dtype=np.int64)
+    m = len(t)
     if m <= 4:  # the live server's rows: less numpy overhead
-        return [encode_row(layout, values[i], int(t_ns[i])) for i in range(m)]
-    raw = values.view(np.uint8).reshape(m, -1) if m else np.zeros((0, 0), np.uint8)
+        return [encode_row(layout, vals[i], int(t[i])) for i in range(m)]
+    raw = vals.view(np.uint8).reshape(m, -1) if m else np.zeros((0, 0), np.uint8)
     if not layout.plan(0).stamps:  # no timestamp: one byte plan for every row
         return _fill(layout.plan(0), raw)
-    sec_b, sec_n = varints(t_ns // 1_000_000_000)
-    ns_b, ns_n = varints(t_ns % 1_000_000_000)
+    sec_b, sec_n = varints(t // 1_000_000_000)
+    ns_b, ns_n = varints(t % 1_000_000_000)
     out: list[bytes] = [b""] * m
     pairs = sec_n * 16 + ns_n  # rows with the same (seconds, nanos) varint lengths
     for pair in np.unique(pairs):
@@ -219,19 +228,24 @@ def encode_rows(layout: Message, values: np.ndarray, t_ns: np.ndarray) -> list[b
     return out
 
 
-def _fill(plan: Plan, raw: np.ndarray, stamp: np.ndarray | None = None) -> list[bytes]:
+def _fill(
+    plan: Plan, raw: npt.NDArray[np.uint8], stamp: npt.NDArray[np.uint8] | None = None
+) -> list[bytes]:
     """The messages of rows of value bytes ``raw`` (m, 8k) on one byte plan, with the
     encoded timestamps ``stamp`` (m, stamp_len) when the plan has any."""
+    if plan.stamps and stamp is None:
+        raise ValueError("this message has timestamps: their bytes (stamp) are required")
     buf = np.repeat(plan.template[None], len(raw), axis=0)
     buf[:, plan.dst] = raw[:, plan.src]
-    for off in plan.stamps:
-        buf[:, off : off + plan.stamp_len] = stamp
+    if stamp is not None:
+        for off in plan.stamps:
+            buf[:, off : off + plan.stamp_len] = stamp
     data = buf.tobytes()
     size = buf.shape[1]
     return [data[i : i + size] for i in range(0, len(data), size)] if size else [b""] * len(raw)
 
 
-def encode_row(layout: Message, values: np.ndarray, t_ns: int) -> bytes:
+def encode_row(layout: Message, values: npt.ArrayLike, t_ns: int) -> bytes:
     """Encode one message (see :func:`encode_rows`): values (k,), time t_ns (ns)."""
     raw = np.ascontiguousarray(values, dtype="<f8").view(np.uint8)
     stamp = b"\x08" + varint(t_ns // 1_000_000_000) + b"\x10" + varint(t_ns % 1_000_000_000)
@@ -248,10 +262,10 @@ def encode_row(layout: Message, values: np.ndarray, t_ns: int) -> bytes:
 
 
 @functools.lru_cache(maxsize=16)
-def _frame_transforms(parent: str, children: tuple) -> Message:
+def _frame_transforms(parent: str, children: tuple[str, ...]) -> Message:
     """``foxglove.FrameTransforms``; values per row: for child j, columns 7j..7j+6 =
     translation x, y, z and rotation x, y, z, w."""
-    items = []
+    items: list[Item] = []
     for j, child in enumerate(children):
         c = 7 * j
         items.append(
@@ -270,14 +284,14 @@ def _frame_transforms(parent: str, children: tuple) -> Message:
 
 
 @functools.lru_cache(maxsize=16)
-def _joint_states(names: tuple, fields: tuple) -> Message:
+def _joint_states(names: tuple[str, ...], fields: tuple[int, ...]) -> Message:
     """``foxglove.JointStates``; ``fields`` are JointState field numbers (2 position,
     3 velocity, 4 acceleration, 5 effort); values per row: joint j, field f at column
     ``len(fields) * j + f_index``."""
-    items: list = [timestamp(1)]
+    items: list[Item] = [timestamp(1)]
     nf = len(fields)
     for j, name in enumerate(names):
-        inner = [string(1, name)]
+        inner: list[Item] = [string(1, name)]
         for fi, number in enumerate(fields):
             inner += double(number, nf * j + fi)
         items.append((2, Message(*inner)))

@@ -159,7 +159,8 @@ def build_layout() -> dict[str, Any]:
 
 def load_layout(path: str | Path = LAYOUT_PATH) -> dict[str, Any]:
     """The shipped layout (or the one at ``path``) as a dict."""
-    return json.loads(Path(path).read_text())
+    layout: dict[str, Any] = json.loads(Path(path).read_text())
+    return layout
 
 
 def plot_paths(layout: dict[str, Any]) -> list[str]:

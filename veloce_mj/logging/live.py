@@ -19,13 +19,20 @@ from __future__ import annotations
 import threading
 import time as _time
 from pathlib import Path
+from types import TracebackType
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj import names
 from veloce_mj.errors import OutputError
-from veloce_mj.logging.writer import DEFAULT_LOG_RATE_HZ, EPOCH_NS, RunChannels
+from veloce_mj.logging.channels import RunChannels
+from veloce_mj.logging.timeline import DEFAULT_LOG_RATE_HZ, EPOCH_NS
 from veloce_mj.recorder import RECORD_LAYOUT
+
+if TYPE_CHECKING:
+    from foxglove.websocket import ChannelView, Client, ServerListener
 
 #: Every recorded engine array but the time (which the live server sends as the stamp).
 _COLUMNS = tuple(name for name, _ in RECORD_LAYOUT if name != "t")
@@ -34,18 +41,18 @@ _COLUMNS = tuple(name for name, _ in RECORD_LAYOUT if name != "t")
 class _Listener:
     """foxglove ``ServerListener``: tracks subscriptions (called on server threads)."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.lock = threading.Lock()
         self.subscriptions: set[tuple[int, str]] = set()
         self.scene_wanted = threading.Event()
 
-    def on_subscribe(self, client, channel) -> None:
+    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         with self.lock:
             self.subscriptions.add((client.id, channel.topic))
         if channel.topic == "/scene":
             self.scene_wanted.set()
 
-    def on_unsubscribe(self, client, channel) -> None:
+    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
         with self.lock:
             self.subscriptions.discard((client.id, channel.topic))
 
@@ -81,7 +88,7 @@ class LiveServer:
         max_wall_hz: float | None = 60.0,
         model_path: str | Path | None = None,
         name: str = "veloce-mj",
-    ):
+    ) -> None:
         import foxglove
         from foxglove.websocket import Capability
 
@@ -101,7 +108,8 @@ class LiveServer:
                 host=host,
                 port=port,
                 context=self.context,
-                server_listener=self.listener,
+                # _Listener has only the two callbacks it needs (the SDK skips missing ones)
+                server_listener=cast("ServerListener", self.listener),
                 capabilities=[Capability.Time],
             )
         except Exception as exc:  # the SDK raises RuntimeError on bind failures
@@ -131,7 +139,10 @@ class LiveServer:
     # ------------------------------------------------------------------ observer hook
 
     def on_record(
-        self, columns: dict[str, np.ndarray], signals: dict[str, np.ndarray], i: int
+        self,
+        columns: dict[str, npt.NDArray[np.float64]],
+        signals: dict[str, npt.NDArray[np.float64]],
+        i: int,
     ) -> None:
         """Publish row i if it is due (called by the engine after the row is filled)."""
         if self.error is not None or self._closed:
@@ -148,7 +159,12 @@ class LiveServer:
         except Exception as exc:  # never stop the run for the live view
             self.error = exc
 
-    def _on_record(self, columns, signals, i: int) -> None:
+    def _on_record(
+        self,
+        columns: dict[str, npt.NDArray[np.float64]],
+        signals: dict[str, npt.NDArray[np.float64]],
+        i: int,
+    ) -> None:
         t = float(columns["t"][i])
         t_ns = EPOCH_NS + int(round(t * 1e9))
         if i == 0:  # a new run (one server may watch several)
@@ -220,5 +236,10 @@ class LiveServer:
     def __enter__(self) -> LiveServer:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
         self.close()

@@ -25,11 +25,15 @@ from __future__ import annotations
 
 import functools
 import re
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj.logging import encode as enc
+
+if TYPE_CHECKING:
+    from foxglove import Schema
 
 PACKAGE = "veloce"
 
@@ -46,6 +50,7 @@ def _type_name(name: str) -> str:
 
 
 def _unique(names: list[str]) -> list[str]:
+    """``names`` with repeats made distinct: ``a, a, a`` -> ``a, a_1, a_2``."""
     seen: dict[str, int] = {}
     out = []
     for n in names:
@@ -68,7 +73,7 @@ class NumericMessage:
         fields: the protobuf field names of the top-level keys, in spec order.
     """
 
-    def __init__(self, title: str, spec: dict[str, Any]):
+    def __init__(self, title: str, spec: dict[str, Any]) -> None:
         from google.protobuf import descriptor_pb2 as dp
 
         package, _, name = title.rpartition(".")
@@ -78,7 +83,7 @@ class NumericMessage:
         )
         msg = fdp.message_type.add(name=name)
         fd = dp.FieldDescriptorProto
-        items: list = []
+        items: list[enc.Item] = []
         col = 0
         self.fields = _unique([field_name(k) for k in spec])
         type_names = _unique([_type_name(f) for f in self.fields])
@@ -88,7 +93,7 @@ class NumericMessage:
             f = msg.field.add(name=fname, json_name=fname, number=number, label=fd.LABEL_OPTIONAL)
             if isinstance(sub, list | tuple):
                 nested = msg.nested_type.add(name=type_names[number - 1])
-                inner = []
+                inner: list[enc.Item] = []
                 for i, sname in enumerate(_unique([field_name(s) for s in sub]), 1):
                     nested.field.add(
                         name=sname,
@@ -115,12 +120,13 @@ class NumericMessage:
         self.layout = enc.Message(*items)
         self.schema_data = dp.FileDescriptorSet(file=[fdp]).SerializeToString()
 
-    def encode_rows(self, values: np.ndarray) -> list[bytes]:
+    def encode_rows(self, values: npt.ArrayLike) -> list[bytes]:
         """The serialized messages of every row of ``values`` (m, :attr:`width`)."""
-        values = np.asarray(values, dtype=float).reshape(len(values), self.width)
-        return enc.encode_rows(self.layout, values, np.zeros(len(values), dtype=np.int64))
+        rows = np.asarray(values, dtype=float)
+        rows = rows.reshape(len(rows), self.width)
+        return enc.encode_rows(self.layout, rows, np.zeros(len(rows), dtype=np.int64))
 
-    def schema(self):
+    def schema(self) -> Schema:
         """The ``foxglove.Schema`` of the message (protobuf encoding)."""
         import foxglove
 
@@ -134,5 +140,5 @@ def numeric_message(title: str, spec: dict[str, Any]) -> NumericMessage:
 
 
 @functools.lru_cache(maxsize=64)
-def _cached(title: str, frozen: tuple) -> NumericMessage:
+def _cached(title: str, frozen: tuple[tuple[str, Any], ...]) -> NumericMessage:
     return NumericMessage(title, {k: list(v) if isinstance(v, tuple) else v for k, v in frozen})

@@ -19,14 +19,25 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj.errors import VeloceError
 from veloce_mj.logging import record as rec
+
+if TYPE_CHECKING:
+    from mcap.records import Channel, Message, Schema
+    from mcap.summary import Summary
+
+    from veloce_mj.scenario import Scenario
+    from veloce_mj.simulation import SimulationResult
+
+    #: One message read back: its schema (None: schemaless channel), channel and record.
+    Entry = tuple[Schema | None, Channel, Message]
 
 EPOCH_NS = 0  # the writer's epoch (veloce_mj.logging.writer.EPOCH_NS), restated: no import
 
@@ -36,10 +47,12 @@ class LogError(VeloceError):
 
 
 def _nan(v: Any) -> float:
+    """``v`` as a float, JSON ``null`` (None) as NaN."""
     return float("nan") if v is None else float(v)
 
 
 def _flatten(obj: Any, prefix: str, out: dict[str, Any]) -> None:
+    """Store the leaves of nested dicts ``obj`` in ``out`` under dotted keys."""
     if isinstance(obj, dict):
         for k, v in obj.items():
             _flatten(v, f"{prefix}{k}.", out)
@@ -47,7 +60,7 @@ def _flatten(obj: Any, prefix: str, out: dict[str, Any]) -> None:
         out[prefix[:-1]] = obj
 
 
-def _stack_json(msgs: list[dict]) -> dict[str, np.ndarray]:
+def _stack_json(msgs: Sequence[Mapping[str, Any]]) -> dict[str, npt.NDArray[Any]]:
     """Per-field arrays of JSON messages: nested keys dotted, lists as (m, k)."""
     rows = []
     for msg in msgs:
@@ -71,11 +84,12 @@ def _stack_json(msgs: list[dict]) -> dict[str, np.ndarray]:
     return out
 
 
-def _ts(msg) -> int:
+def _ts(msg: Any) -> int:
+    """Nanoseconds of a protobuf ``Timestamp`` (protobuf messages are untyped: Any)."""
     return int(msg.seconds) * 1_000_000_000 + int(msg.nanos)
 
 
-def _frame_transforms(msgs: list) -> dict[str, np.ndarray]:
+def _frame_transforms(msgs: Sequence[Any]) -> dict[str, npt.NDArray[Any]]:
     frames = list(dict.fromkeys(tr.child_frame_id for m in msgs for tr in m.transforms))
     col = {f: i for i, f in enumerate(frames)}
     m, k = len(msgs), len(frames)
@@ -99,7 +113,7 @@ def _frame_transforms(msgs: list) -> dict[str, np.ndarray]:
     }
 
 
-def _joint_states(msgs: list) -> dict[str, np.ndarray]:
+def _joint_states(msgs: Sequence[Any]) -> dict[str, npt.NDArray[Any]]:
     joints = list(dict.fromkeys(j.name for m in msgs for j in m.joints))
     col = {n: i for i, n in enumerate(joints)}
     shape = (len(msgs), len(joints))
@@ -116,7 +130,7 @@ def _joint_states(msgs: list) -> dict[str, np.ndarray]:
     return out
 
 
-def _pose_in_frame(msgs: list) -> dict[str, np.ndarray]:
+def _pose_in_frame(msgs: Sequence[Any]) -> dict[str, npt.NDArray[Any]]:
     return {
         "frame_id": np.array([m.frame_id for m in msgs]),
         "position": np.array(
@@ -138,7 +152,7 @@ def _pose_in_frame(msgs: list) -> dict[str, np.ndarray]:
     }
 
 
-def _scene_updates(msgs: list) -> dict[str, Any]:
+def _scene_updates(msgs: Sequence[Any]) -> dict[str, Any]:
     from google.protobuf.json_format import MessageToDict
 
     ids, payload, dicts = [], [], []
@@ -160,7 +174,8 @@ def _scene_updates(msgs: list) -> dict[str, Any]:
     }
 
 
-def _protobuf(schema_name: str, msgs: list) -> dict[str, Any]:
+def _protobuf(schema_name: str, msgs: Sequence[Any]) -> dict[str, Any]:
+    """Per-field arrays of decoded protobuf messages of one topic, by schema."""
     if schema_name == "foxglove.FrameTransforms":
         return _frame_transforms(msgs)
     if schema_name == "foxglove.JointStates":
@@ -176,12 +191,19 @@ def _protobuf(schema_name: str, msgs: list) -> dict[str, Any]:
     return out
 
 
-def _is_repeated(field) -> bool:
+def _is_repeated(field: Any) -> bool:
+    """Whether a protobuf ``FieldDescriptor`` is a repeated field."""
     flag = getattr(field, "is_repeated", None)  # protobuf >= 6; older ones have .label
     return bool(flag) if flag is not None else field.label == field.LABEL_REPEATED
 
 
-def _stack_fields(msgs: list, desc, get, prefix: str, out: dict[str, Any]) -> None:
+def _stack_fields(
+    msgs: Sequence[Any],
+    desc: Any,
+    get: Callable[[Any], Any],
+    prefix: str,
+    out: dict[str, Any],
+) -> None:
     """Per-field arrays of protobuf messages (the numeric ``veloce.*`` topics): nested
     messages dotted (``error_mm.norm``), numbers as floats (m,), repeated numbers (m, k)
     (NaN-padded when rows differ in length), anything else as an object array."""
@@ -191,7 +213,7 @@ def _stack_fields(msgs: list, desc, get, prefix: str, out: dict[str, Any]) -> No
     for f in desc.fields:
         name = prefix + f.name
 
-        def value(m, f=f, get=get):
+        def value(m: Any, f: Any = f, get: Callable[[Any], Any] = get) -> Any:
             return getattr(get(m), f.name)
 
         if f.message_type is not None and not _is_repeated(f):
@@ -242,7 +264,7 @@ def read(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, Any
         summary, metadata, messages, truncated = _scan(path, wanted, exc)
     factory = DecoderFactory()
     decoders: dict[int, Any] = {}
-    raw: dict[str, list] = {}
+    raw: dict[str, list[Any]] = {}
     times: dict[str, list[int]] = {}
     schema_of: dict[str, str] = {}
     for schema, channel, message in messages:
@@ -286,7 +308,9 @@ def read(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, Any
     return out
 
 
-def _indexed(path: Path, wanted: list[str] | None):
+def _indexed(
+    path: Path, wanted: list[str] | None
+) -> tuple[Summary | None, dict[str, dict[str, str]], list[Entry]]:
     """Read through the summary and chunk indexes (a finalized file)."""
     from mcap.reader import make_reader
 
@@ -300,7 +324,9 @@ def _indexed(path: Path, wanted: list[str] | None):
     return summary, metadata, messages
 
 
-def _scan(path: Path, wanted: list[str] | None, first_error: BaseException):
+def _scan(
+    path: Path, wanted: list[str] | None, first_error: BaseException
+) -> tuple[None, dict[str, dict[str, str]], list[Entry], bool]:
     """Read a file without a usable summary record by record, up to where it breaks.
 
     Raises:
@@ -312,7 +338,7 @@ def _scan(path: Path, wanted: list[str] | None, first_error: BaseException):
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     metadata: dict[str, dict[str, str]] = {}
-    messages = []
+    messages: list[Entry] = []
     n_records = 0
     with open(path, "rb") as f:
         try:
@@ -347,20 +373,23 @@ def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
     Raises:
         LogError: the file is missing or is not a readable MCAP.
     """
-    return read(path, topics=[])["metadata"]
+    metadata: dict[str, dict[str, str]] = read(path, topics=[])["metadata"]
+    return metadata
 
 
 # --------------------------------------------------------------------------- replay
 
 
-def _json_field(record: dict[str, str], key: str, default: Any = None) -> Any:
+def _json_field(record: Mapping[str, str], key: str, default: Any = None) -> Any:
+    """The JSON value of ``record[key]`` (``default`` when absent or not JSON)."""
     try:
         return json.loads(record[key])
     except (KeyError, ValueError, TypeError):
         return default
 
 
-def _scenario_from(meta: dict[str, dict[str, str]]):
+def _scenario_from(meta: dict[str, dict[str, str]]) -> Scenario:
+    """The logged scenario, validated again when it still is valid (else taken as is)."""
     from veloce_mj import scenario as sc
 
     params = meta.get("parameters", {})
@@ -368,7 +397,7 @@ def _scenario_from(meta: dict[str, dict[str, str]]):
     raw = _json_field(params, "scenario_json", {}) or {}
     path = info.get("path") or None
 
-    def strip(d):
+    def strip(d: Any) -> Any:
         return {k: strip(v) for k, v in d.items() if v is not None} if isinstance(d, dict) else d
 
     try:
@@ -383,7 +412,7 @@ def _scenario_from(meta: dict[str, dict[str, str]]):
     )
 
 
-def result_from_log(path: str | Path):
+def result_from_log(path: str | Path) -> SimulationResult:
     """Rebuild what metrics and plots need from a run's MCAP alone.
 
     Uses ``/record`` (every recorded row, exact) when present and complete, else the
@@ -408,7 +437,7 @@ def result_from_log(path: str | Path):
         cols = _empty_columns(_json_field(run, "signals", {}) or {})
     if cols is None:
         cols = _columns_from_topics(read(path))
-    arrays = {k: cols[k] for k in SimulationResult.ARRAYS}
+    arrays: dict[str, Any] = {k: cols[k] for k in SimulationResult.ARRAYS}  # keyword args
     signals = {
         k[len(rec.SIGNAL_PREFIX) :]: (v[:, None] if v.ndim == 1 else v)
         for k, v in cols.items()
@@ -456,7 +485,10 @@ def _result_facts(meta: dict[str, dict[str, str]]) -> dict[str, Any]:
 _VECTOR_ARRAYS = ("q", "q_dot", "q_meas", "q_d", "q_dot_d", "X", "X_d", "torque", "torque_cmd")
 
 
-def _columns_from_record(block: dict | None) -> dict[str, np.ndarray] | None:
+def _columns_from_record(
+    block: Mapping[str, npt.NDArray[Any]] | None,
+) -> dict[str, npt.NDArray[Any]] | None:
+    """The result's columns from ``/record`` (vector arrays 2-D), None without it."""
     if not block or "t" not in block:
         return None
     out = {k: v for k, v in block.items() if k != "log_time_ns"}
@@ -466,14 +498,16 @@ def _columns_from_record(block: dict | None) -> dict[str, np.ndarray] | None:
     return out
 
 
-def _empty_columns(signal_widths: dict[str, int]) -> dict[str, np.ndarray]:
-    out = {k: np.zeros((0, 4)) for k in _VECTOR_ARRAYS}
+def _empty_columns(signal_widths: Mapping[str, int]) -> dict[str, npt.NDArray[np.float64]]:
+    """Zero-row columns of a log of a run that recorded no row."""
+    out: dict[str, npt.NDArray[np.float64]] = {k: np.zeros((0, 4)) for k in _VECTOR_ARRAYS}
     out.update({k: np.zeros(0) for k in ("t", "loop_gap", "payload")})
     out.update({rec.SIGNAL_PREFIX + k: np.zeros((0, int(w))) for k, w in signal_widths.items()})
     return out
 
 
-def _columns_from_topics(data: dict[str, Any]) -> dict[str, np.ndarray]:
+def _columns_from_topics(data: dict[str, Any]) -> dict[str, npt.NDArray[Any]]:
+    """The result's columns from the decimated per-row topics (a log without ``/record``)."""
     try:
         js, jd = data["/joint_states"], data["/joint_states/desired"]
         cart, tq, ctrl, health = (
@@ -487,7 +521,7 @@ def _columns_from_topics(data: dict[str, Any]) -> dict[str, np.ndarray]:
     axes = ("x", "y", "z", "s")
     names = list(js["name"])
 
-    def by_joint(fields, group):
+    def by_joint(fields: Mapping[str, npt.NDArray[Any]], group: str) -> npt.NDArray[Any]:
         return np.column_stack([fields[f"{group}.{n}"] for n in names])
 
     out = {

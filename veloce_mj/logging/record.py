@@ -20,9 +20,16 @@ runtime through ``mcap-protobuf-support`` (:mod:`veloce_mj.logging.reader`).
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj.logging.encode import key, varint
+
+if TYPE_CHECKING:
+    from veloce_mj.simulation import SimulationResult
 
 SCHEMA_NAME = "veloce.RecordBlock"
 SIGNAL_PREFIX = "signals/"
@@ -32,10 +39,12 @@ _VARINT, _LEN = 0, 2  # protobuf wire types of the hand-encoded blocks
 
 
 def _len_field(number: int, payload: bytes) -> bytes:
+    """A length-delimited field (string, bytes, nested message or packed values)."""
     return key(number, _LEN) + varint(len(payload)) + payload
 
 
 def _int_field(number: int, value: int) -> bytes:
+    """A varint field (non-negative integer)."""
     return key(number, _VARINT) + varint(value)
 
 
@@ -65,12 +74,14 @@ def schema_data() -> bytes:
             )
             if type_name:
                 field.type_name = type_name
-    return dp.FileDescriptorSet(file=[fdp]).SerializeToString()
+    data: bytes = dp.FileDescriptorSet(file=[fdp]).SerializeToString()  # protobuf: untyped
+    return data
 
 
-def columns_of(result, n: int) -> dict[str, np.ndarray]:
-    """The result's arrays (first n rows) as 2-D float64 columns, by record column name."""
-    cols: dict[str, np.ndarray] = {}
+def columns_of(result: SimulationResult, n: int) -> dict[str, npt.NDArray[np.float64]]:
+    """The result's arrays (first n rows) as 2-D float64 columns (n, width), by record
+    column name."""
+    cols: dict[str, npt.NDArray[np.float64]] = {}
     for name in result.ARRAYS:
         cols[name] = np.asarray(getattr(result, name), dtype=float)[:n]
     for name, value in result.signals.items():
@@ -88,7 +99,7 @@ class BlockEncoder:
         columns: column name -> (n, width) float64 array (all rows of the run).
     """
 
-    def __init__(self, columns: dict[str, np.ndarray]):
+    def __init__(self, columns: Mapping[str, npt.ArrayLike]) -> None:
         # no copy here: each block's rows are copied once, by tobytes (C order)
         self.columns = {k: np.asarray(v, dtype="<f8") for k, v in columns.items()}
         self._heads = {
@@ -107,12 +118,12 @@ class BlockEncoder:
         return b"".join(parts)
 
 
-def encode_block(columns: dict[str, np.ndarray], start: int, stop: int) -> bytes:
+def encode_block(columns: Mapping[str, npt.ArrayLike], start: int, stop: int) -> bytes:
     """One ``RecordBlock`` with rows [start, stop) of every column (see :class:`BlockEncoder`)."""
     return BlockEncoder(columns).encode(start, stop)
 
 
-def decode_blocks(blocks: list) -> dict[str, np.ndarray]:
+def decode_blocks(blocks: Sequence[Any]) -> dict[str, npt.NDArray[np.float64]]:
     """Concatenate decoded ``RecordBlock`` messages (protobuf objects) into arrays.
 
     Columns of width 1 come back 1-D (n,), the others (n, width); blocks are ordered by

@@ -18,11 +18,24 @@ Foxglove cannot load MJCF, so the log carries the robot itself:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from veloce_mj import names
+
+if TYPE_CHECKING:
+    from foxglove.messages import Color, Pose, SceneUpdate
+
+    from veloce_mj.model import VeloceModel
+
+#: A 3-vector (position, m; extents, m) as plain floats.
+Vec3 = tuple[float, float, float]
+#: A quaternion (x, y, z, w) or a colour (r, g, b, a) as plain floats.
+Vec4 = tuple[float, float, float, float]
 
 #: Density used to size the payload sphere (steel), kg/m^3.
 PAYLOAD_DENSITY = 7850.0
@@ -33,7 +46,9 @@ PAYLOAD_RGBA = (0.75, 0.1, 0.1, 0.9)
 _PLANE, _HFIELD, _SPHERE, _CAPSULE, _ELLIPSOID, _CYLINDER, _BOX, _MESH = range(8)
 
 
-def _rotate(quat_wxyz: np.ndarray, v: np.ndarray) -> np.ndarray:
+def _rotate(
+    quat_wxyz: npt.NDArray[np.float64], v: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64]:
     """Rotate vector v (3,) by a unit quaternion (w, x, y, z)."""
     w, u = quat_wxyz[0], quat_wxyz[1:]
     return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
@@ -53,10 +68,10 @@ class Primitive:
     """
 
     kind: str
-    position: tuple[float, float, float]
-    orientation: tuple[float, float, float, float]
-    size: tuple[float, float, float]
-    rgba: tuple[float, float, float, float]
+    position: Vec3
+    orientation: Vec4
+    size: Vec3
+    rgba: Vec4
     geom: str = ""
 
 
@@ -68,8 +83,23 @@ class BodyGeometry:
     primitives: list[Primitive] = field(default_factory=list)
 
 
-def geom_primitives(model, g: int) -> list[Primitive]:
-    """Foxglove primitives for geom ``g`` of a ``mujoco.MjModel`` (empty if unsupported)."""
+def _vec3(v: npt.ArrayLike) -> Vec3:
+    """The first 3 components of ``v`` as a tuple of floats."""
+    a = np.asarray(v, dtype=float)
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
+def _vec4(v: npt.ArrayLike) -> Vec4:
+    """The first 4 components of ``v`` as a tuple of floats."""
+    a = np.asarray(v, dtype=float)
+    return (float(a[0]), float(a[1]), float(a[2]), float(a[3]))
+
+
+def geom_primitives(model: Any, g: int) -> list[Primitive]:
+    """Foxglove primitives for geom ``g`` of a ``mujoco.MjModel`` (empty if unsupported).
+
+    ``model`` is a ``mujoco.MjModel`` (mujoco ships no type hints: typed ``Any``).
+    """
     kind = int(model.geom_type[g])
     size = np.asarray(model.geom_size[g], dtype=float)
     pos = np.asarray(model.geom_pos[g], dtype=float)
@@ -79,13 +109,13 @@ def geom_primitives(model, g: int) -> list[Primitive]:
     if matid >= 0:
         rgba = np.asarray(model.mat_rgba[matid], dtype=float)
     xyzw = (float(quat[1]), float(quat[2]), float(quat[3]), float(quat[0]))
-    col = tuple(float(c) for c in rgba)
+    col = _vec4(rgba)
     name = model.geom(g).name
-    p = tuple(float(v) for v in pos)
+    p = _vec3(pos)
     if kind == _CAPSULE:
         r, half = float(size[0]), float(size[1])
         axis = _rotate(quat, np.array([0.0, 0.0, half]))
-        ends = [tuple(float(v) for v in pos + s * axis) for s in (1.0, -1.0)]
+        ends = [_vec3(pos + s * axis) for s in (1.0, -1.0)]
         return [Primitive("cylinder", p, xyzw, (2 * r, 2 * r, 2 * half), col, name)] + [
             Primitive("sphere", e, xyzw, (2 * r, 2 * r, 2 * r), col, name) for e in ends
         ]
@@ -93,12 +123,12 @@ def geom_primitives(model, g: int) -> list[Primitive]:
         r, half = float(size[0]), float(size[1])
         return [Primitive("cylinder", p, xyzw, (2 * r, 2 * r, 2 * half), col, name)]
     if kind == _BOX:
-        return [Primitive("cube", p, xyzw, tuple(float(2 * v) for v in size), col, name)]
+        return [Primitive("cube", p, xyzw, _vec3(2 * size), col, name)]
     if kind == _SPHERE:
         r = float(size[0])
         return [Primitive("sphere", p, xyzw, (2 * r, 2 * r, 2 * r), col, name)]
     if kind == _ELLIPSOID:
-        return [Primitive("sphere", p, xyzw, tuple(float(2 * v) for v in size), col, name)]
+        return [Primitive("sphere", p, xyzw, _vec3(2 * size), col, name)]
     return []  # plane, height field, mesh: not drawn
 
 
@@ -115,7 +145,7 @@ class RobotGeometry:
         payload_body: name of the body the payload rides on (frame of the payload sphere).
     """
 
-    def __init__(self, model, payload_body: str = names.LOWER_PLATE):
+    def __init__(self, model: Any, payload_body: str = names.LOWER_PLATE) -> None:
         self.bodies: list[BodyGeometry] = []
         by_body: dict[int, BodyGeometry] = {}
         for g in range(model.ngeom):
@@ -129,7 +159,7 @@ class RobotGeometry:
             by_body[b].primitives.extend(prims)
         self.payload_body = payload_body
 
-    def scene_update(self, payload_kg: float = 0.0, time_ns: int = 0):
+    def scene_update(self, payload_kg: float = 0.0, time_ns: int = 0) -> SceneUpdate:
         """A ``foxglove.messages.SceneUpdate`` with one frame-locked entity per body, plus
         the payload sphere when ``payload_kg`` > 0 (else a deletion of that entity).
 
@@ -141,41 +171,43 @@ class RobotGeometry:
 
         ts = fm.Timestamp(sec=int(time_ns // 1_000_000_000), nsec=int(time_ns % 1_000_000_000))
 
-        def pose(p, o):
+        def pose(p: Sequence[float], o: Sequence[float]) -> Pose:
             return fm.Pose(
                 position=fm.Vector3(x=p[0], y=p[1], z=p[2]),
                 orientation=fm.Quaternion(x=o[0], y=o[1], z=o[2], w=o[3]),
             )
 
-        def color(c):
+        def color(c: Sequence[float]) -> Color:
             return fm.Color(r=c[0], g=c[1], b=c[2], a=c[3])
 
         entities = []
         for body in self.bodies:
-            groups: dict[str, list] = {"cylinder": [], "sphere": [], "cube": []}
+            cylinders: list[fm.CylinderPrimitive] = []
+            spheres: list[fm.SpherePrimitive] = []
+            cubes: list[fm.CubePrimitive] = []
             for pr in body.primitives:
-                kw = dict(
-                    pose=pose(pr.position, pr.orientation),
-                    size=fm.Vector3(x=pr.size[0], y=pr.size[1], z=pr.size[2]),
-                    color=color(pr.rgba),
-                )
+                at = pose(pr.position, pr.orientation)
+                size = fm.Vector3(x=pr.size[0], y=pr.size[1], z=pr.size[2])
+                rgba = color(pr.rgba)
                 if pr.kind == "cylinder":
-                    groups["cylinder"].append(
-                        fm.CylinderPrimitive(bottom_scale=1.0, top_scale=1.0, **kw)
+                    cylinders.append(
+                        fm.CylinderPrimitive(
+                            bottom_scale=1.0, top_scale=1.0, pose=at, size=size, color=rgba
+                        )
                     )
                 elif pr.kind == "sphere":
-                    groups["sphere"].append(fm.SpherePrimitive(**kw))
+                    spheres.append(fm.SpherePrimitive(pose=at, size=size, color=rgba))
                 else:
-                    groups["cube"].append(fm.CubePrimitive(**kw))
+                    cubes.append(fm.CubePrimitive(pose=at, size=size, color=rgba))
             entities.append(
                 fm.SceneEntity(
                     timestamp=ts,
                     frame_id=body.body,
                     id=body.body,
                     frame_locked=True,
-                    cylinders=groups["cylinder"],
-                    spheres=groups["sphere"],
-                    cubes=groups["cube"],
+                    cylinders=cylinders,
+                    spheres=spheres,
+                    cubes=cubes,
                     metadata=[
                         fm.KeyValuePair(
                             key="geoms",
@@ -230,7 +262,7 @@ class BodyPoses:
         root: the frame every pose is expressed in (the fixed base).
     """
 
-    def __init__(self, vm, root: str = names.BASE):
+    def __init__(self, vm: VeloceModel, root: str = names.BASE) -> None:
         import mujoco
 
         m = vm.mj
@@ -240,7 +272,10 @@ class BodyPoses:
         root_id = m.body(root).id
         self.body_ids = np.array([b for b in range(1, m.nbody) if b != root_id], dtype=int)
         self.frames: list[str] = [m.body(int(b)).name for b in self.body_ids]
-        jadr = lambda n: int(m.joint(n).qposadr[0])  # noqa: E731
+
+        def jadr(joint: str) -> int:
+            return int(m.joint(joint).qposadr[0])
+
         self._adr_q = np.asarray(vm.ids.qpos_q)
         self._adr_rod = np.array(
             [[jadr(j) for j in names.rod_joints(i, k)] for i in names.CHAINS for k in names.RODS]
@@ -255,7 +290,9 @@ class BodyPoses:
             self._root_quat, (1.0, 0.0, 0.0, 0.0)
         )
 
-    def qpos(self, X: np.ndarray, q: np.ndarray | None = None) -> np.ndarray:
+    def qpos(
+        self, X: npt.ArrayLike, q: npt.NDArray[np.float64] | None = None
+    ) -> npt.NDArray[np.float64]:
         """Configurations (n, nq) with every loop closed at poses X (n, 4), m.
 
         Args:
@@ -290,7 +327,9 @@ class BodyPoses:
         out[:, self._adr_ball : self._adr_ball + 4] = (1.0, 0.0, 0.0, 0.0)
         return out
 
-    def poses(self, X: np.ndarray, q: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def poses(
+        self, X: npt.ArrayLike, q: npt.NDArray[np.float64] | None = None
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """Body poses relative to the root for poses X (n, 4).
 
         Returns:
@@ -312,7 +351,9 @@ class BodyPoses:
             pos, quat = self._relative(pos, quat)
         return pos, quat[..., [1, 2, 3, 0]]
 
-    def _relative(self, pos, quat):
+    def _relative(
+        self, pos: npt.NDArray[np.float64], quat: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """Express world poses (w, x, y, z quaternions) in the root frame."""
         w0, u0 = self._root_quat[0], -self._root_quat[1:]  # conjugate of the root rotation
         v = pos - self._root_pos

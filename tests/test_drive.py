@@ -1,0 +1,125 @@
+"""The drive kernels (veloce_mj.drive) against closed forms, interpreted and compiled."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from veloce_mj import drive
+from veloce_mj.kernel import HAVE_NUMBA, compiled
+
+DT, H = 1e-3, 5e-4
+FORMS = [("interpreted", lambda f: f)]
+if HAVE_NUMBA:
+    FORMS.append(("compiled", compiled))
+
+
+def settings(**kw):
+    base = dict(
+        resolution=0.0, estimator="exact", velocity_filter_hz=0.0, delay=0, bandwidth_hz=0.0,
+        dt=DT, h=H, sensors=False,
+    )  # fmt: skip
+    base.update(kw)
+    return drive.drive_settings(**base)
+
+
+def estimate(form, cfg, q_of_k, n, noise=None):
+    """Measured (q, q_dot) over n ticks for true positions q_of_k(k) (4,) rad."""
+    measure = form(drive.measure)
+    st = drive.drive_state(cfg.delay)
+    noise = np.zeros((n, 8)) if noise is None else noise
+    q_meas, q_dot_meas = np.zeros(4), np.zeros(4)
+    out_q, out_v = np.zeros((n, 4)), np.zeros((n, 4))
+    for k in range(n):
+        measure(k, DT, noise, q_of_k(k), np.zeros(4), q_meas, q_dot_meas, cfg, st)
+        out_q[k], out_v[k] = q_meas, q_dot_meas
+    return out_q, out_v
+
+
+@pytest.mark.parametrize("name,form", FORMS)
+def test_difference_estimator_on_a_ramp_is_exact_after_the_first_tick(name, form):
+    """q = v t exactly: (q_k - q_k-1) / dt = v to rounding (1e-9 rad/s); v_0 = 0."""
+    v = np.array([0.5, -1.0, 2.0, 0.1])
+    _, vel = estimate(form, settings(estimator="difference"), lambda k: v * k * DT, 20)
+    assert np.all(vel[0] == 0.0)
+    np.testing.assert_allclose(vel[1:], np.tile(v, (19, 1)), atol=1e-9)
+
+
+@pytest.mark.parametrize("name,form", FORMS)
+def test_filtered_estimator_on_a_ramp_follows_the_first_order_closed_form(name, form):
+    """The difference of a ramp is a step v from tick 1; its low-pass is v (1 - a^k) for
+    k >= 1, a = exp(-2 pi f dt) (1e-9 relative)."""
+    v, f = np.array([0.5, -1.0, 2.0, 0.1]), 50.0
+    _, vel = estimate(form, settings(estimator="filtered", velocity_filter_hz=f),
+                      lambda k: v * k * DT, 40)  # fmt: skip
+    a = math.exp(-2 * math.pi * f * DT)
+    k = np.arange(40)[:, None]
+    expected = np.where(k == 0, 0.0, v * (1 - a**k))
+    np.testing.assert_allclose(vel, expected, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("name,form", FORMS)
+def test_quadrature_encoder_quantizes_to_a_quarter_pulse(name, form):
+    """ppr 5000 with quadrature: positions are whole multiples of 2 pi / 20000 and within
+    half a count of the truth; the difference velocity is a multiple of res / dt."""
+    res = 2 * math.pi / (4 * 5000)
+    rng = np.random.default_rng(0)
+    truth = rng.uniform(-1, 1, (30, 4))
+    q, vel = estimate(
+        form, settings(resolution=res, estimator="difference"), lambda k: truth[k], 30
+    )
+    counts = q / res
+    np.testing.assert_allclose(counts, np.round(counts), atol=1e-6)
+    assert np.abs(q - truth).max() <= res / 2 + 1e-15
+    steps = vel[1:] * DT / res
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)
+
+
+def run_actuate(form, cfg, commands, q_dot=None, limit=127.0, speed=0.0, n_sub=2):
+    """Applied torque at each physics step for the commands (n, 4) of n ticks."""
+    actuate, hold = form(drive.actuate), form(drive.hold)
+    q_dot = np.zeros(4) if q_dot is None else q_dot
+    st = drive.drive_state(cfg.delay)
+    tau, ctrl = np.zeros(4), np.zeros(4)
+    actuators = np.arange(4, dtype=np.int64)
+    applied = []
+    for k, cmd in enumerate(commands):
+        actuate(k, np.asarray(cmd, dtype=float), q_dot, limit, speed, tau, cfg, st)
+        ctrl[:] = tau
+        for _ in range(n_sub):
+            applied.append(ctrl.copy())
+            hold(ctrl, actuators, cfg, st)
+    return np.array(applied)
+
+
+@pytest.mark.parametrize("name,form", FORMS)
+@pytest.mark.parametrize("delay", [1, 3])
+def test_delay_shifts_the_applied_torque_by_exactly_k_periods(name, form, delay):
+    rng = np.random.default_rng(delay)
+    cmds = rng.normal(size=(25, 4))
+    applied = run_actuate(form, settings(delay=delay), cmds)[::2]  # first step of each tick
+    np.testing.assert_array_equal(applied[delay:], cmds[:-delay])
+    np.testing.assert_array_equal(applied[:delay], np.tile(cmds[0], (delay, 1)))  # steady start
+
+
+@pytest.mark.parametrize("name,form", FORMS)
+def test_torque_loop_step_response_is_the_first_order_closed_form(name, form):
+    """A command step u0 -> u1 at tick 1: the motor torque at physics step n >= n_sub is
+    u1 + (u0 - u1) b^(n - n_sub), b = exp(-2 pi f h) (exact to rounding, 1e-12 N m)."""
+    f, n_sub = 300.0, 2
+    u0, u1 = np.array([1.0, -2.0, 0.5, 0.0]), np.array([3.0, 1.0, -0.5, 2.0])
+    applied = run_actuate(form, settings(bandwidth_hz=f), [u0] + [u1] * 20, n_sub=n_sub)
+    b = math.exp(-2 * math.pi * f * H)
+    n = np.arange(len(applied))[:, None]
+    expected = np.where(n < n_sub, u0, u1 + (u0 - u1) * b ** np.maximum(n - n_sub, 0))
+    np.testing.assert_allclose(applied, expected, atol=1e-12)
+
+
+@pytest.mark.parametrize("name,form", FORMS)
+def test_saturation_and_speed_clamp_act_on_the_delayed_command(name, form):
+    cmds = np.array([[200.0, -200.0, 5.0, 5.0]] * 4)
+    q_dot = np.array([0.0, 0.0, 100.0, -100.0])
+    applied = run_actuate(form, settings(delay=1), cmds, q_dot=q_dot, limit=127.0, speed=50.0)
+    np.testing.assert_array_equal(applied[-1], [127.0, -127.0, 0.0, 5.0])

@@ -53,7 +53,7 @@ def test_acceleration_is_the_inverse_of_the_analytical_model(variant):
         st = state_at(X, q_dot)
         q_ddot = np.zeros(4)
         assert op.acceleration(q, q_dot, tau, st.X, m, st, q_ddot)
-        friction = 0.1 * q_dot + 0.2 * np.tanh(q_dot / op.COULOMB_VELOCITY)
+        friction = 0.1 * q_dot + 0.2 * np.tanh(q_dot / m.v_c)
         ref = np.linalg.solve(dyn.M(q), tau - dyn.coriolis(q, q_dot) - dyn.G(q) - friction)
         np.testing.assert_allclose(q_ddot, ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max())
 

@@ -300,9 +300,10 @@ def loop_function(
 ) -> Callable[..., object]:
     """:func:`run_ticks` bound to ``law_function`` (and a plant's physics ``bindings``,
     :meth:`veloce_mj.plants.OdePlant.bindings`): compiled when ``fast`` and numba is on."""
+    extra: dict[str, Any] = dict(bindings or {})  # Any: none of them is compiled()'s `inline`
     if fast and HAVE_NUMBA:
-        return compiled(run_ticks, law=law_function, **(bindings or {}))
-    return specialize(run_ticks, law=law_function, **(bindings or {}))
+        return compiled(run_ticks, law=law_function, **extra)
+    return specialize(run_ticks, law=law_function, **extra)
 
 
 def compile_or_explain(

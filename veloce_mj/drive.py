@@ -34,8 +34,11 @@ from collections import namedtuple
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from veloce_mj.kernel import kernel
+
+FloatArray = NDArray[np.float64]
 
 #: Velocity estimator codes (``[plant] velocity_estimator``).
 ESTIMATORS = {"exact": 0, "difference": 1, "filtered": 2}
@@ -87,7 +90,17 @@ def drive_state(delay: int) -> Any:
 
 
 @kernel
-def measure(k, dt, noise, q, q_dot, q_meas, q_dot_meas, cfg, st):
+def measure(
+    k: int,
+    dt: float,
+    noise: FloatArray,
+    q: FloatArray,
+    q_dot: FloatArray,
+    q_meas: FloatArray,
+    q_dot_meas: FloatArray,
+    cfg: Any,
+    st: Any,
+) -> None:
     """Sensor model at tick k: ``q_meas``, ``q_dot_meas`` (4,) from the true ``q``, ``q_dot``."""
     for j in range(4):
         if not cfg.sensors:
@@ -109,7 +122,16 @@ def measure(k, dt, noise, q, q_dot, q_meas, q_dot_meas, cfg, st):
 
 
 @kernel
-def actuate(k, tau_cmd, q_dot, torque_limit, speed_limit, tau, cfg, st):
+def actuate(
+    k: int,
+    tau_cmd: FloatArray,
+    q_dot: FloatArray,
+    torque_limit: float,
+    speed_limit: float,
+    tau: FloatArray,
+    cfg: Any,
+    st: Any,
+) -> None:
     """Delay, saturate and speed-clamp the law's ``tau_cmd`` (4,) N m at tick k; ``tau`` (4,)
     gets the torque applied now (the motor torque when the torque loop lags)."""
     n = cfg.delay + 1
@@ -132,7 +154,7 @@ def actuate(k, tau_cmd, q_dot, torque_limit, speed_limit, tau, cfg, st):
 
 
 @kernel
-def hold(ctrl, actuators, cfg, st):
+def hold(ctrl: FloatArray, actuators: NDArray[np.int64], cfg: Any, st: Any) -> None:
     """After a physics step: advance the torque loop by one step and apply its output."""
     if cfg.lag == 0.0:
         return

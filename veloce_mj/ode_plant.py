@@ -19,10 +19,12 @@ hold, as MuJoCo's ``ctrl``). RK4's local error is O(h^5): with the same model as
 feed-forward, PD-FF tracks to ~1e-9 m at h = 0.5 ms (tests/test_ode_plant.py), which is the
 check that the plant and the feed-forward agree.
 
-Coulomb friction on the ODE plants is smoothed (tanh with v_c = 1e-3 rad/s, stated; the
-multibody plant uses MuJoCo's exact frictionloss constraint): a discontinuous sign() would
-chatter under an explicit integrator. Its slope f_c / v_c must stay below the step's
-stability limit 2 I_a / h; :func:`check_coulomb_step` says so before a run.
+Coulomb friction on the ODE plants is smoothed, f_c tanh(q_dot / v_c) (the multibody plant
+uses MuJoCo's exact frictionloss constraint): a discontinuous sign() would chatter under an
+explicit integrator. v_c = max(1e-3 rad/s, f_c h / (1.39 I_a)) (:func:`coulomb_velocity`)
+keeps the slope f_c / v_c within half RK4's stability bound 2.78 I_a / h: 0.1 rad/s for
+the hardware preset's 0.2 N m at h = 0.5 ms (the joints move at 1-10 rad/s in the shipped
+trajectories, so the smoothing acts only near reversals).
 
 Kernels (:mod:`veloce_mj.kernel`): every function below that works per step is one source,
 interpreted (reference) or compiled, over the arrays of :class:`OdeState` only.
@@ -36,12 +38,14 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from numpy.typing import NDArray
 
-from veloce_mj.errors import ParameterError
 from veloce_mj.kernel import kernel
 from veloce_mj.params import CHAIN_ANGLES, UPPER_CHAINS, VeloceParams
 
-#: Smoothing velocity of Coulomb friction on the ODE plants, rad/s.
+FloatArray = NDArray[np.float64]
+
+#: Smallest smoothing velocity of Coulomb friction on the ODE plants, rad/s.
 COULOMB_VELOCITY = 1e-3
 #: Newton tolerance of the forward kinematics, m^2 (as ``kinematics.fk``), and its cap.
 FK_TOLERANCE = 1e-13
@@ -68,7 +72,7 @@ OdeState = namedtuple(
 
 
 @kernel
-def solve4(A, b, x, work):
+def solve4(A: FloatArray, b: FloatArray, x: FloatArray, work: FloatArray) -> bool:
     """Solve A x = b for a (4, 4) A by Gaussian elimination with partial pivoting.
 
     ``A`` and ``b`` are left untouched (copied into ``work`` (4, 4) and ``x`` (4,)).
@@ -103,7 +107,7 @@ def solve4(A, b, x, work):
 
 
 @kernel
-def chain_vectors(q, X, m, BC):
+def chain_vectors(q: FloatArray, X: FloatArray, m: Any, BC: FloatArray) -> None:
     """BC_i = C_i - B_i (4, 3), m, for joint angles q (rad) and pose X (m) (eq. 2.7)."""
     for i in range(4):
         cq, sq = math.cos(q[i]), math.sin(q[i])
@@ -117,7 +121,7 @@ def chain_vectors(q, X, m, BC):
 
 
 @kernel
-def parallel_jacobian(m, BC, Jx):
+def parallel_jacobian(m: Any, BC: FloatArray, Jx: FloatArray) -> None:
     """J_x (4, 4), m: row i = [BC_i, BC_iz d_i] (eq. 2.9, corrected)."""
     for i in range(4):
         for k in range(3):
@@ -126,7 +130,7 @@ def parallel_jacobian(m, BC, Jx):
 
 
 @kernel
-def forward_kinematics(q, X, m, st):
+def forward_kinematics(q: FloatArray, X: FloatArray, m: Any, st: Any) -> bool:
     """Newton on f_i = |C_i - B_i|^2 - l^2 (eq. 2.7) from the pose in ``X`` (updated in place).
 
     Returns False when it does not converge in :data:`FK_MAX_ITERATIONS` (singular pose)."""
@@ -152,7 +156,15 @@ def forward_kinematics(q, X, m, st):
 
 
 @kernel
-def acceleration(q, q_dot, tau, X, m, st, q_ddot):
+def acceleration(
+    q: FloatArray,
+    q_dot: FloatArray,
+    tau: FloatArray,
+    X: FloatArray,
+    m: Any,
+    st: Any,
+    q_ddot: FloatArray,
+) -> bool:
     """q_ddot (4,) rad/s^2 of the analytical model (module docstring) at q, q_dot, torque tau.
 
     ``X`` must be the pose of ``q`` (from :func:`forward_kinematics`). Returns False on a
@@ -217,7 +229,9 @@ def acceleration(q, q_dot, tau, X, m, st, q_ddot):
 
 
 @kernel
-def derivative(y, tau, X, m, st, dy):
+def derivative(
+    y: FloatArray, tau: FloatArray, X: FloatArray, m: Any, st: Any, dy: FloatArray
+) -> bool:
     """dy/dt of y = [q, q_dot] (2, 4) into dy (2, 4); the pose ``X`` follows q (warm start)."""
     if not forward_kinematics(y[0], X, m, st):
         return False
@@ -227,7 +241,7 @@ def derivative(y, tau, X, m, st, dy):
 
 
 @kernel
-def rk4_step(m, st):
+def rk4_step(m: Any, st: Any) -> None:
     """One RK4 step of length ``m.step`` with the torque ``st.ctrl`` held; updates q, q_dot,
     the pose, the end-effector position and the time. Sets ``st.failed[0]`` on a singular
     pose (the state is then NaN, which the engine reports as diverged)."""
@@ -271,7 +285,7 @@ def rk4_step(m, st):
 
 
 @kernel
-def publish_pose(st):
+def publish_pose(st: Any) -> None:
     """Copy the pose into the MuJoCo-like views: qpos[4] = s, site_xpos rows = E."""
     st.qpos[4] = st.X[3]
     for k in range(3):
@@ -285,7 +299,7 @@ def ode_model(
     step: float,
     viscous: float = 0.0,
     coulomb: float = 0.0,
-    scale: npt.ArrayLike | None = None,
+    arm_factors: npt.ArrayLike | None = None,
 ) -> Any:
     """The :data:`OdeModel` of the analytical plant.
 
@@ -295,20 +309,30 @@ def ode_model(
             (:class:`~veloce_mj.dynamics.analytical.AnalyticalDynamics`).
         step: physics step h, s.
         viscous, coulomb: friction on each actuated joint, N m s/rad and N m.
-        scale: optional (4,) per-arm factors on I_a and Ml_Ga (the rear arms' own errors).
+        arm_factors: optional (4, 2) per-arm factors on (I_a, Ml_Ga) (the rear arms' own
+            parameter errors).
     """
     from veloce_mj.dynamics.analytical import AnalyticalDynamics
 
     dyn = AnalyticalDynamics(variant, params)
-    arm = np.ones(4) if scale is None else np.asarray(scale, dtype=float).reshape(4)
+    arm = np.ones((4, 2)) if arm_factors is None else np.asarray(arm_factors, dtype=float)
     beta = np.asarray(CHAIN_ANGLES)
     U = np.stack([np.cos(beta), np.sin(beta), np.zeros(4)], axis=1)
+    I_a = dyn.I_a * arm[:, 0]
     return OdeModel(
         float(params.R), float(params.L), float(params.l), float(params.r), float(params.h),
-        float(params.g), U, np.asarray(UPPER_CHAINS, dtype=float), dyn.I_a * arm,
-        dyn.Ml_Ga * arm, np.ascontiguousarray(dyn.M_p, dtype=float), np.full(4, float(viscous)),
-        np.full(4, float(coulomb)), COULOMB_VELOCITY, float(step),
+        float(params.g), U, np.asarray(UPPER_CHAINS, dtype=float), I_a,
+        dyn.Ml_Ga * arm[:, 1], np.ascontiguousarray(dyn.M_p, dtype=float),
+        np.full(4, float(viscous)), np.full(4, float(coulomb)),
+        coulomb_velocity(coulomb, float(np.min(I_a)), step), float(step),
     )  # fmt: skip
+
+
+def coulomb_velocity(coulomb: float, inertia: float, step: float) -> float:
+    """Smoothing velocity v_c (rad/s) of Coulomb friction: :data:`COULOMB_VELOCITY`, or the
+    smallest value whose slope f_c / v_c stays within half RK4's real-axis stability bound
+    2.78 I / h (``inertia`` I kg m^2, ``step`` h s), whichever is larger."""
+    return max(COULOMB_VELOCITY, coulomb / (0.5 * 2.78 * inertia / step))
 
 
 def ode_state(q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike) -> Any:
@@ -325,22 +349,6 @@ def ode_state(q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike) -> Any:
     return st
 
 
-def check_coulomb_step(model: Any) -> None:
-    """Refuse a smoothed Coulomb slope f_c / v_c beyond the RK4 step's stability reach.
-
-    Raises:
-        ParameterError: ``2.8 I_a / h`` (RK4's real-axis stability bound) is below f_c / v_c.
-    """
-    slope = float(np.max(model.coulomb)) / model.v_c
-    limit = 2.78 * float(np.min(model.I_a)) / model.step
-    if slope > limit:
-        raise ParameterError(
-            f"dry friction {np.max(model.coulomb):g} N m is too stiff for the analytical "
-            f"plant at timestep {model.step:g} s (smoothed slope {slope:.3g} N m s/rad > "
-            f"{limit:.3g}); use a smaller [simulation] timestep"
-        )
-
-
 def reduced_derivative(dynamics: Any) -> Any:
     """:func:`derivative` for the *reduced* plant: Pinocchio's reduced closed-loop model.
 
@@ -351,7 +359,9 @@ def reduced_derivative(dynamics: Any) -> Any:
     """
     zero = np.zeros((1, 4))
 
-    def derivative(y, tau, X, m, st, dy):  # type: ignore[no-untyped-def]
+    def derivative(
+        y: FloatArray, tau: FloatArray, X: FloatArray, m: Any, st: Any, dy: FloatArray
+    ) -> bool:
         if not forward_kinematics(y[0], X, m, st):
             return False
         q, q_dot = y[0], y[1]

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from veloce_mj import names, ode_plant
 from veloce_mj.kernel import kernel
+from veloce_mj.ode_plant import rk4_step
 from veloce_mj.plant import Payload, PlantOptions, apply_model_effects, parameter_factors
 
 if TYPE_CHECKING:
@@ -129,7 +130,7 @@ def ode_step1(step1: object, m: Any, d: Any) -> None:
 @kernel
 def ode_step2(step2: object, m: Any, d: Any) -> None:
     """The analytical plant's physics step: one RK4 step (:func:`ode_plant.rk4_step`)."""
-    ode_plant.rk4_step(m, d)
+    rk4_step(m, d)
 
 
 def analytical_params(params: VeloceParams, options: PlantOptions) -> tuple[VeloceParams, Any]:
@@ -179,9 +180,8 @@ class OdePlant:
             timestep,
             options.viscous_friction,
             options.dry_friction,
+            arms,
         )
-        self.m.I_a[:] *= arms[:, 0]
-        self.m.Ml_Ga[:] *= arms[:, 1]
         self._M_p0 = self.m.M_p.copy()
         self.d = ode_plant.ode_state(kinematics.ik(X0, vm.params), np.zeros(4), X0)
         ode_plant.publish_pose(self.d)
@@ -195,7 +195,6 @@ class OdePlant:
         self.loop_pairs = _ids([[0, 1]])
         self.ee_site, self.qpos_s = 0, 4
         self.payload_mass = 0.0
-        ode_plant.check_coulomb_step(self.m)
         self._reduced = ReducedModel(vm, options) if options.model == "reduced" else None
 
     @property

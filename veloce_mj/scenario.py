@@ -167,6 +167,9 @@ class Scenario:
     path: Path | None = None
     text: str = ""
     overrides: Mapping[str, Any] = field(default_factory=dict)
+    #: The mapping as given, before defaults and presets (overrides apply to it, so that a
+    #: preset fills exactly the keys that neither the file nor an override gives).
+    raw: Mapping[str, Any] = field(default_factory=dict)
 
     def __getitem__(self, key: str) -> Any:
         return self.data[key]
@@ -179,7 +182,7 @@ class Scenario:
     def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
         """A new scenario with dotted-key overrides (``{"plant.payload.mass": 2.0}``) applied
         and validated again."""
-        raw = copy.deepcopy(dict(self.data))
+        raw = copy.deepcopy(dict(self.raw or self.data))
         for dotted, value in overrides.items():
             node = raw
             *head, last = dotted.split(".")
@@ -362,7 +365,7 @@ def validate(raw: Mapping[str, Any], src: str = "<scenario>") -> Scenario:
                 f"expected a multiple of simulation.timestep ({sim['timestep']} s), "
                 f"got {sim['control_period']} s",
             )
-    return Scenario(data=data)
+    return Scenario(data=data, raw=copy.deepcopy(dict(raw)))
 
 
 def load(path: str | Path) -> Scenario:

@@ -18,32 +18,95 @@ Each figure is the median of ``repeats`` interleaved pairs (closed loop, then ba
 ratio the median of the pairwise ratios with its range. Rows: every shipped scenario, and
 the guide's plain PD (``examples/plain_pd.py``, docs/controllers.md) on the PD-FF case.
 Also: the Charef filter step cost, the Pinocchio feed-forward precompute time and the PSO
-throughput, from ``benchmarks/``.
+throughput, from ``benchmarks/`` (:data:`EXTRA_BENCHMARKS`).
+
+Run length: the scenario's own; 1 s with ``quick`` (:data:`QUICK_DURATION`); any length with
+``duration`` (a smoke test of the suite). Argument parsing lives in ``veloce_mj/cli/bench.py``.
 """
 
 from __future__ import annotations
 
 import importlib.util
-import json
 import os
 import resource
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from types import ModuleType
+from typing import TYPE_CHECKING, Any, NamedTuple, TypedDict
 
 import numpy as np
+import numpy.typing as npt
 
-from veloce_mj import PACKAGE_DIR
+from veloce_mj import PACKAGE_DIR, markdown
 from veloce_mj.resources import scenario_dir
+
+if TYPE_CHECKING:
+    from veloce_mj.scenario import Scenario
+    from veloce_mj.simulation import SimulationResult
 
 SCENARIO_DIR = scenario_dir()
 BENCH_DIR = PACKAGE_DIR.parent / "benchmarks"
+#: Run length of every benched scenario with ``quick``, s.
+QUICK_DURATION = 1.0
+#: The guide's plain PD (docs/controllers.md), benched on the PD-FF scenario.
+GUIDE_EXAMPLE = PACKAGE_DIR.parent / "examples" / "plain_pd.py"
 
 
-def bare_step_time(scenario, n_steps: int, chunk: int, repeats: int = 3) -> float:
+class BenchRow(TypedDict, total=False):
+    """One scenario's figures (a row of ``scenarios`` in the JSON; see the module docstring).
+
+    Times per physics step in us, ``setup_s`` in s, shares in [0, 1] of the closed-loop
+    time, ``peak_rss_mb`` in MB; ``ratio_min``/``ratio_max`` the range of the pairwise
+    ratios; the ``interpreted_*`` fields only with ``interpreted``.
+    """
+
+    name: str
+    controller: str
+    physics_steps: int
+    control_period_s: float
+    timestep_s: float
+    compiled_path: bool
+    repeats: int
+    bare_us_per_step: float
+    closed_loop_us_per_step: float
+    ratio: float
+    ratio_min: float
+    ratio_max: float
+    realtime_factor: float
+    share_physics: float
+    share_control_recording: float
+    share_logging: float
+    setup_s: float
+    status: str
+    interpreted_ratio: float
+    interpreted_ratio_min: float
+    interpreted_ratio_max: float
+    peak_rss_mb: float
+
+
+class Case(NamedTuple):
+    """One row to bench: the scenario, its file, the controller override and the
+    environment of the peak-memory process (the guide's plug-in path)."""
+
+    scenario: Scenario
+    path: Path
+    controller: str | None
+    env: dict[str, str] | None
+
+
+def run_length(quick: bool, duration: float | None) -> float | None:
+    """The shortened run length, s: ``duration`` if given, else :data:`QUICK_DURATION`
+    with ``quick``, else None (the scenario's own)."""
+    if duration is not None:
+        return duration
+    return QUICK_DURATION if quick else None
+
+
+def bare_step_time(scenario: Scenario, n_steps: int, chunk: int, repeats: int = 3) -> float:
     """Best wall time (s) of ``n_steps`` bare ``mj_step`` calls in chunks of ``chunk``."""
     import mujoco
 
@@ -64,15 +127,34 @@ def bare_step_time(scenario, n_steps: int, chunk: int, repeats: int = 3) -> floa
             mujoco.mj_step(vm.mj, d, nstep=n)
             left -= n
         best = min(best, time.perf_counter() - t0)
-    return best
+    return float(best)
 
 
-def _median_spread(values) -> tuple[float, float, float]:
+def median_spread(values: npt.ArrayLike) -> tuple[float, float, float]:
+    """Median, minimum and maximum of ``values``."""
     v = np.asarray(values, dtype=float)
     return float(np.median(v)), float(v.min()), float(v.max())
 
 
-def bench_scenario(s, quick: bool = False, repeats: int = 3, interpreted: bool = False) -> dict:
+def _timed_log(result: SimulationResult) -> float:
+    """Wall time (s) of writing the run's MCAP log (to a temporary folder)."""
+    from veloce_mj.logging import write_mcap
+
+    metrics = result.metrics()  # a consumer like the plots; `veloce run` computes it once
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        write_mcap(result, Path(tmp) / "run.mcap", metrics=metrics)
+        return time.perf_counter() - t0
+
+
+def bench_scenario(
+    s: Scenario,
+    quick: bool = False,
+    repeats: int = 3,
+    interpreted: bool = False,
+    *,
+    duration: float | None = None,
+) -> BenchRow:
     """Figures of one scenario (see the module docstring), measured as interleaved pairs.
 
     Each repeat runs the closed loop (stepping loop + MCAP) and then bare physics on the same
@@ -80,14 +162,17 @@ def bench_scenario(s, quick: bool = False, repeats: int = 3, interpreted: bool =
     of those pairwise ratios with its range (``ratio_min``, ``ratio_max``), so that machine
     noise cannot pair a lucky minimum of one side with an unlucky one of the other. With
     ``interpreted`` the interpreted law (``fast_path = false``, the reference) is timed the
-    same way (loop only).
+    same way (loop only). ``quick`` runs :data:`QUICK_DURATION` s, ``duration`` any length (s).
     """
     from veloce_mj.simulation import WARNING_CHECK_PERIOD, simulate
 
-    if quick:
-        s = s.with_overrides({"duration": 1.0})
+    length = run_length(quick, duration)
+    if length is not None:
+        s = s.with_overrides({"duration": length})
     result = simulate(s)  # warm-up: compile or load the kernels, fill the feed-forward cache
+    _timed_log(result)  # warm-up of the MCAP writer (its first call sets itself up)
     steps = result.physics_steps
+    # the engine's chunk: one compiled call per divergence check, in physics steps
     chunk = max(1, int(round(WARNING_CHECK_PERIOD / result.control_period))) * int(
         round(result.control_period / result.timestep)
     )
@@ -95,11 +180,7 @@ def bench_scenario(s, quick: bool = False, repeats: int = 3, interpreted: bool =
     slow = s.with_overrides({"simulation.fast_path": False}) if interpreted else None
     for _ in range(repeats):
         result = simulate(s)
-        metrics = result.metrics()  # a consumer like the plots; `veloce run` computes it once
-        with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            _write_log(result, Path(tmp) / "run.mcap", metrics)
-            log = time.perf_counter() - t0
+        log = _timed_log(result)
         bare = bare_step_time(s, steps, chunk, 1)
         loops.append(result.loop_time_s)
         logs.append(log)
@@ -107,10 +188,10 @@ def bench_scenario(s, quick: bool = False, repeats: int = 3, interpreted: bool =
         ratios.append((result.loop_time_s + log) / bare)
         if slow is not None:
             interp.append(simulate(slow).loop_time_s / bare_step_time(s, steps, chunk, 1))
-    ratio, ratio_min, ratio_max = _median_spread(ratios)
+    ratio, ratio_min, ratio_max = median_spread(ratios)
     bare, loop, log = (float(np.median(x)) for x in (bares, loops, logs))
     closed = loop + log
-    row = {
+    row: BenchRow = {
         "name": s.name,
         "controller": s["controller"]["name"],
         "physics_steps": steps,
@@ -123,7 +204,7 @@ def bench_scenario(s, quick: bool = False, repeats: int = 3, interpreted: bool =
         "ratio": ratio,
         "ratio_min": ratio_min,
         "ratio_max": ratio_max,
-        "realtime_factor": result.t[-1] / closed,
+        "realtime_factor": float(result.t[-1]) / closed,
         "share_physics": bare / closed,
         "share_control_recording": max(loop - bare, 0.0) / closed,
         "share_logging": log / closed,
@@ -132,27 +213,27 @@ def bench_scenario(s, quick: bool = False, repeats: int = 3, interpreted: bool =
     }
     if interp:
         row["interpreted_ratio"], row["interpreted_ratio_min"], row["interpreted_ratio_max"] = (
-            _median_spread(interp)
+            median_spread(interp)
         )
     return row
 
 
-def _write_log(result, path: Path, metrics: dict) -> None:
-    from veloce_mj.logging import write_mcap
-
-    write_mcap(result, path, metrics=metrics)
-
-
 def peak_memory_mb(
-    path: Path, quick: bool, controller: str | None = None, env: dict | None = None
+    path: Path,
+    quick: bool,
+    controller: str | None = None,
+    env: dict[str, str] | None = None,
+    *,
+    duration: float | None = None,
 ) -> float:
     """Peak resident memory (MB) of a fresh process running the scenario once (with
-    ``controller`` instead of the file's, when given).
+    ``controller`` instead of the file's, when given; run length as in :func:`bench_scenario`).
 
     Read from ``VmHWM`` in /proc (the high-water mark of this process image): ``ru_maxrss``
     would be wrong here, Linux carries it over from the parent across fork and exec.
     """
-    over: dict[str, Any] = {"duration": 1.0} if quick else {}
+    length = run_length(quick, duration)
+    over: dict[str, Any] = {} if length is None else {"duration": length}
     if controller:
         over["controller.name"] = controller
     code = (
@@ -172,7 +253,7 @@ def peak_memory_mb(
     return int(out.stdout.strip().splitlines()[-1]) / 1024.0
 
 
-def _bench_module(name: str):
+def _bench_module(name: str) -> ModuleType | None:
     """Import ``benchmarks/<name>.py`` from a source checkout, or None."""
     file = BENCH_DIR / f"{name}.py"
     if not file.is_file():
@@ -185,48 +266,68 @@ def _bench_module(name: str):
     return mod
 
 
-def extra_benchmarks(quick: bool) -> dict:
-    """Filter step cost, feed-forward precompute and PSO throughput (when present)."""
-    out = {}
-    for key, mod_name, func, kwargs in (
-        (
-            "fractional_filter",
-            "bench_fractional",
-            "bench_filter_step",
-            {"n_calls": 2000 if quick else 20000},
-        ),
-        (
-            "feedforward_precompute",
-            "bench_feedforward",
-            "bench_feedforward",
-            {"repeats": 1 if quick else 3},
-        ),
-        ("pso_throughput", "bench_pso", "bench_pso", {"quick": quick}),
-    ):
+#: Extra benchmarks: JSON key -> (``benchmarks/`` module, function, its arguments as a
+#: function of ``quick``).
+EXTRA_BENCHMARKS: dict[str, tuple[str, str, Callable[[bool], dict[str, Any]]]] = {
+    "fractional_filter": (
+        "bench_fractional",
+        "bench_filter_step",
+        lambda quick: {"n_calls": 2000 if quick else 20000},
+    ),
+    "feedforward_precompute": (
+        "bench_feedforward",
+        "bench_feedforward",
+        lambda quick: {"repeats": 1 if quick else 3},
+    ),
+    "pso_throughput": ("bench_pso", "bench_pso", lambda quick: {"quick": quick}),
+}
+
+
+def extra_benchmarks(quick: bool, skip: Iterable[str] = ()) -> dict[str, Any]:
+    """Filter step cost, feed-forward precompute and PSO throughput (when present).
+
+    Parameters
+    ----------
+    quick : bool
+        The shortened variants.
+    skip : iterable of str
+        Keys of :data:`EXTRA_BENCHMARKS` not to run (their entry says ``skipped``).
+
+    Returns
+    -------
+    dict
+        Key -> the benchmark's dict, or ``{"skipped": why}``.
+    """
+    skipped = set(skip)
+    unknown = skipped - set(EXTRA_BENCHMARKS)
+    if unknown:
+        raise ValueError(f"unknown extra benchmark(s) {sorted(unknown)}: {list(EXTRA_BENCHMARKS)}")
+    out: dict[str, Any] = {}
+    for key, (mod_name, func, kwargs) in EXTRA_BENCHMARKS.items():
+        if key in skipped:
+            out[key] = {"skipped": "not requested (--skip-extra)"}
+            continue
         mod = _bench_module(mod_name)
         if mod is None or not hasattr(mod, func):
             out[key] = {"skipped": f"benchmarks/{mod_name}.py not found"}
             continue
-        out[key] = getattr(mod, func)(**kwargs)
+        out[key] = getattr(mod, func)(**kwargs(quick))
     return out
 
 
 def scenario_files(quick: bool) -> list[Path]:
+    """The shipped scenario files benched (the first two with ``quick``)."""
     files = sorted(SCENARIO_DIR.glob("*.toml"))
     return files[:2] if quick else files
 
 
-#: The guide's plain PD (docs/controllers.md), benched on the PD-FF scenario.
-GUIDE_EXAMPLE = PACKAGE_DIR.parent / "examples" / "plain_pd.py"
-
-
-def bench_cases(quick: bool) -> list[tuple]:
+def bench_cases(quick: bool) -> list[Case]:
     """(scenario, path, controller override, environment) of every row."""
     from veloce_mj import controller as ctl
     from veloce_mj import scenario as sc
 
     ctl.load_plugins()
-    cases: list[tuple] = [(sc.load(p), p, None, None) for p in scenario_files(quick)]
+    cases = [Case(sc.load(p), p, None, None) for p in scenario_files(quick)]
     base = SCENARIO_DIR / "pd_ff.toml"
     if GUIDE_EXAMPLE.is_file() and base.is_file():
         ctl.load_plugin(str(GUIDE_EXAMPLE))
@@ -237,66 +338,107 @@ def bench_cases(quick: bool) -> list[tuple]:
                 "controller.params": {"kp": 600.0, "kd": 4.0},
             }
         )
-        cases.append((guide, base, "plain_pd", {"VELOCE_PLUGINS": str(GUIDE_EXAMPLE)}))
+        cases.append(Case(guide, base, "plain_pd", {"VELOCE_PLUGINS": str(GUIDE_EXAMPLE)}))
     return cases
 
 
 def run_suite(
-    quick: bool = False, repeats: int | None = None, progress=None, interpreted: bool = False
-) -> dict:
-    """The whole suite as a JSON-ready dict with a ``scenarios`` list."""
+    quick: bool = False,
+    repeats: int | None = None,
+    progress: Callable[[str], None] | None = None,
+    interpreted: bool = False,
+    *,
+    duration: float | None = None,
+    skip_extra: Sequence[str] = (),
+) -> dict[str, Any]:
+    """The whole suite as a JSON-ready dict with a ``scenarios`` list.
+
+    Parameters
+    ----------
+    quick : bool
+        Two scenarios (and the guide's), :data:`QUICK_DURATION` s each, one repeat.
+    repeats : int, optional
+        Interleaved pairs per row (default 3, quick 1).
+    progress : callable (message), optional
+        Called before each row.
+    interpreted : bool
+        Also time the interpreted law.
+    duration : float, optional
+        Run length of every row, s (overrides ``quick``'s).
+    skip_extra : sequence of str
+        Extra benchmarks not to run (:func:`extra_benchmarks`).
+
+    Returns
+    -------
+    dict
+        ``quick``, ``duration_s`` (the ``duration`` asked for, or None), ``scenarios`` (one
+        :class:`BenchRow` each), ``extra``, ``peak_rss_mb_this_process`` (MB) and
+        ``machine_load_average``.
+    """
     repeats = repeats or (1 if quick else 3)
-    rows = []
+    rows: list[BenchRow] = []
     cases = bench_cases(quick)
-    for i, (scn, path, controller, env) in enumerate(cases):
+    for i, case in enumerate(cases):
         if progress:
-            progress(f"[{i + 1}/{len(cases)}] {scn.name}")
-        row = bench_scenario(scn, quick=quick, repeats=repeats, interpreted=interpreted)
-        row["peak_rss_mb"] = peak_memory_mb(path, quick, controller, env)
+            progress(f"[{i + 1}/{len(cases)}] {case.scenario.name}")
+        row = bench_scenario(
+            case.scenario, quick=quick, repeats=repeats, interpreted=interpreted, duration=duration
+        )
+        row["peak_rss_mb"] = peak_memory_mb(
+            case.path, quick, case.controller, case.env, duration=duration
+        )
         rows.append(row)
     return {
         "quick": quick,
+        "duration_s": duration,
         "scenarios": rows,
-        "extra": extra_benchmarks(quick),
+        "extra": extra_benchmarks(quick, skip_extra),
         "peak_rss_mb_this_process": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "machine_load_average": list(os.getloadavg()),
     }
 
 
-def markdown_table(report: dict) -> str:
-    """The per-scenario figures as a Markdown table."""
-    interp = any("interpreted_ratio" in r for r in report["scenarios"])
-    head = (
-        "| scenario | bare us/step | closed loop us/step | ratio (median [range]) | "
-        + ("interpreted ratio | " if interp else "")
-        + "real-time x | physics | control+rec | logging | setup s | peak MB |\n"
-        + "|---" * (11 if interp else 10)
-        + "|"
-    )
-    lines = [head]
-    for r in report["scenarios"]:
-        extra = (
-            (
-                f"{r['interpreted_ratio']:.2f} [{r['interpreted_ratio_min']:.2f}-"
-                f"{r['interpreted_ratio_max']:.2f}] | "
-            )
-            if interp
-            else ""
-        )
-        lines.append(
-            f"| {r['name']} | {r['bare_us_per_step']:.1f} | {r['closed_loop_us_per_step']:.1f} | "
-            f"{r['ratio']:.3f} [{r['ratio_min']:.3f}-{r['ratio_max']:.3f}] | {extra}"
-            f"{r['realtime_factor']:.1f} | {100 * r['share_physics']:.0f} % | "
-            f"{100 * r['share_control_recording']:.0f} % | {100 * r['share_logging']:.0f} % | "
-            f"{r['setup_s']:.2f} | {r.get('peak_rss_mb', float('nan')):.0f} |"
-        )
-    return "\n".join(lines)
+def _spread(median: float, lo: float, hi: float, digits: int) -> str:
+    """``median [lo-hi]`` with ``digits`` decimals (a ratio and its range)."""
+    return f"{median:.{digits}f} [{lo:.{digits}f}-{hi:.{digits}f}]"
 
 
-def main() -> None:  # python -m veloce_mj.bench [--quick]
-    report = run_suite(quick="--quick" in sys.argv)
-    print(json.dumps(report, indent=2, default=float))
+def markdown_table(report: dict[str, Any]) -> str:
+    """The per-scenario figures of :func:`run_suite` as a Markdown table."""
+    rows: list[BenchRow] = report["scenarios"]
+    interp = any("interpreted_ratio" in r for r in rows)
+    headers = ["scenario", "bare us/step", "closed loop us/step", "ratio (median [range])"]
+    headers += ["interpreted ratio"] if interp else []
+    headers += ["real-time x", "physics", "control+rec", "logging", "setup s", "peak MB"]
+    body = []
+    for r in rows:
+        cells = [
+            r["name"],
+            f"{r['bare_us_per_step']:.1f}",
+            f"{r['closed_loop_us_per_step']:.1f}",
+            _spread(r["ratio"], r["ratio_min"], r["ratio_max"], 3),
+        ]
+        if interp:
+            lo, hi = r["interpreted_ratio_min"], r["interpreted_ratio_max"]
+            cells.append(_spread(r["interpreted_ratio"], lo, hi, 2))
+        cells += [
+            f"{r['realtime_factor']:.1f}",
+            f"{100 * r['share_physics']:.0f} %",
+            f"{100 * r['share_control_recording']:.0f} %",
+            f"{100 * r['share_logging']:.0f} %",
+            f"{r['setup_s']:.2f}",
+            f"{r.get('peak_rss_mb', float('nan')):.0f}",
+        ]
+        body.append(cells)
+    return "\n".join(markdown.table(headers, body))
+
+
+def main() -> int:
+    """``python -m veloce_mj.bench [options]``: the same as ``veloce bench --json [options]``."""
+    from veloce_mj.cli import main as cli_main  # argv is parsed by the command line only
+
+    return cli_main(["bench", "--json", *sys.argv[1:]])
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

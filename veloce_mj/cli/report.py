@@ -1,23 +1,53 @@
-"""`veloce report [--quick] [--out DIR] [--jobs N]`: regenerate the thesis' result tables.
+"""`veloce report [--quick] [--duration S] [--no-case-plots] [--out DIR] [--jobs N]`.
 
-Runs every thesis scenario of chapters 5 and 6 at four control periods (in parallel worker
-processes), and writes ``DIR/report.md`` with Tables 5.3, 5.4, 6.2 and 6.3 next to the
-thesis' printed values, Figs 5.3 and 6.15 and the plots of every case (``veloce_mj/report.py``).
-``--quick`` shortens every run (CI); the report says so.
+Regenerates the thesis' result tables: runs every thesis scenario of chapters 5 and 6 at four
+control periods (in parallel worker processes), and writes ``DIR/report.md`` with Tables 5.3,
+5.4, 6.2 and 6.3 next to the thesis' printed values, Figs 5.3 and 6.15 and the plots of every
+case (the package ``veloce_mj/report/``). ``--quick`` shortens every run (CI), ``--duration``
+to any length (a smoke test); the report says so.
 """
 
 from __future__ import annotations
 
+import argparse
+import math
 import os
 import sys
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # the report package is imported when the command runs
+    from veloce_mj.report import TaskResult
 
 
-def register(sub) -> None:
+def positive_seconds(text: str) -> float:
+    """argparse type of a run length: a finite number of seconds > 0."""
+    value = float(text)
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a duration > 0 s, got {text}")
+    return value
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add ``veloce report`` to the sub-command parsers."""
     p = sub.add_parser("report", help="regenerate the thesis' result tables (5.3, 5.4, 6.2, 6.3)")
     p.add_argument(
         "--quick",
         action="store_true",
         help="shortened runs for CI (the report says the numbers are not comparable)",
+    )
+    p.add_argument(
+        "--duration",
+        type=positive_seconds,
+        default=None,
+        metavar="S",
+        help="end every run (Fig 5.3's included) at S seconds: a smoke test of the whole "
+        "report; the report says the numbers are not comparable (overrides --quick's length)",
+    )
+    p.add_argument(
+        "--no-case-plots",
+        dest="case_plots",
+        action="store_false",
+        help="skip the plots of every case (plots/<scenario>/); Figs 5.3 and 6.15 are drawn",
     )
     p.add_argument("--out", default="runs/report", help="output folder (default runs/report)")
     p.add_argument(
@@ -27,7 +57,15 @@ def register(sub) -> None:
     p.set_defaults(handler=report_command)
 
 
-def report_command(args) -> int:
+def _progress_line(i: int, n: int, res: TaskResult) -> str:
+    st = res.get("status", "?")
+    message = res.get("message")
+    extra = f" ({message})" if st != "completed" and message else ""
+    return f"[{i:3d}/{n}] {res.get('key', '?')}: {st}{extra} in {res.get('wall_s', 0):.1f} s"
+
+
+def report_command(args: argparse.Namespace) -> int:
+    """Run ``veloce report``; exit code 1 when a run could not be simulated."""
     from pathlib import Path
 
     from veloce_mj import report
@@ -40,18 +78,18 @@ def report_command(args) -> int:
     if jobs < 1:
         raise ParameterError(f"--jobs must be >= 1, got {jobs}")
 
-    def progress(i: int, n: int, res: dict) -> None:
-        if args.quiet:
-            return
-        st = res.get("status", "?")
-        extra = f" ({res['message']})" if st not in ("completed",) and res.get("message") else ""
-        print(
-            f"[{i:3d}/{n}] {res.get('key', '?')}: {st}{extra} in {res.get('wall_s', 0):.1f} s",
-            file=sys.stderr,
-            flush=True,
-        )
+    def progress(i: int, n: int, res: TaskResult) -> None:
+        if not args.quiet:
+            print(_progress_line(i, n, res), file=sys.stderr, flush=True)
 
-    path, results = report.run_report(out, quick=args.quick, jobs=jobs, progress=progress)
+    path, results = report.run_report(
+        out,
+        quick=args.quick,
+        jobs=jobs,
+        progress=progress,
+        duration=args.duration,
+        case_plots=args.case_plots,
+    )
     print(f"wrote {path}")
     errors = sorted(k for k, r in results.items() if r.get("status") == "error")
     if errors:  # a run that could not be simulated is a bug, not a result

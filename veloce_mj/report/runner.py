@@ -1,0 +1,256 @@
+"""The report's task runner: one simulation per :class:`Task`, in worker processes.
+
+A task names a scenario file, dotted-key overrides (:meth:`Scenario.with_overrides`) and what
+to bring back: the tracking indices (against q_d, and for MRAC-PD also against the
+reference-model output q_m), a few arrays for the composite figures, the run's plots. Tasks
+are plain picklable data so that :func:`run_tasks` can spread them over ``spawn`` worker
+processes; a run that diverges or fails comes back with a status, never as an exception.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal, TypedDict
+
+import numpy as np
+import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from veloce_mj.simulation import SimulationResult
+
+FloatArray = npt.NDArray[np.float64]
+#: Index key (``iae_c``, ..., ``max_torque``, ``max_err_c``) -> value (see :data:`INDICES`).
+Metrics = dict[str, float]
+#: Which indices of a result: against q_d (``metrics``) or against q_m (``metrics_qm``).
+MetricsKind = Literal["metrics", "metrics_qm"]
+#: Arrays a task can bring back (each (n,), in SI units).
+ArrayName = Literal["t", "x", "x_d", "x_err", "payload"]
+
+#: Report index key -> key of :func:`veloce_mj.metrics.tracking_metrics` it is read from.
+INDICES = {
+    "iae_c": "iae_cartesian_mm_s",
+    "iae_j": "iae_joint_deg_s",
+    "itae_c": "itae_cartesian_mm_s2",
+    "itae_j": "itae_joint_deg_s2",
+    "rmse_c": "rmse_cartesian_mm",
+    "rmse_j": "rmse_joint_deg",
+    "iue": "iau_nm_s",
+    "max_torque": "max_torque_nm",
+    "max_err_c": "max_error_cartesian_mm",
+}
+
+
+class TaskResult(TypedDict, total=False):
+    """What :func:`run_task` returns (``results.json`` holds it without ``arrays``).
+
+    ``status`` is "completed", "diverged", "interrupted" or "error" (then ``message`` says
+    why); ``duration`` and ``stop_time`` in s; ``metrics`` against q_d, ``metrics_qm``
+    against q_m (MRAC-PD); ``wall_s`` the task's wall time, s.
+    """
+
+    key: str
+    label: str
+    status: str
+    message: str
+    stop_time: float | None
+    duration: float
+    metrics: Metrics
+    metrics_qm: Metrics
+    metrics_qm_error: str
+    arrays: dict[str, FloatArray]
+    wall_s: float
+
+
+@dataclass
+class Task:
+    """One simulation of the report (picklable, run in a worker process).
+
+    Attributes
+    ----------
+    key : str
+        Unique name of the task; the key of its result.
+    scenario : str
+        Path of the scenario file.
+    overrides : dict
+        Dotted-key overrides applied to the scenario (:meth:`Scenario.with_overrides`).
+    controller : dict or None
+        Replaces ``[controller]`` (``name`` and ``params``): the PD-FF baseline.
+    vs_qm : bool
+        Also the errors against the reference-model output q_m (MRAC-PD).
+    plots : str or None
+        Folder for the run's plots; None: no plots.
+    keep : tuple of ArrayName
+        Arrays to return: "t", "x", "x_d", "x_err" (x - x_d), "payload".
+    label : str
+        Human-readable name (plot titles, progress lines).
+    """
+
+    key: str
+    scenario: str
+    overrides: dict[str, Any] = field(default_factory=dict)
+    controller: dict[str, Any] | None = None
+    vs_qm: bool = False
+    plots: str | None = None
+    keep: tuple[ArrayName, ...] = ()
+    label: str = ""
+
+
+def tracking_indices(
+    result: SimulationResult, q_ref: FloatArray | None = None, X_ref: FloatArray | None = None
+) -> Metrics:
+    """The report's indices of a run against q_d and X_d, or against ``q_ref``/``X_ref``.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run.
+    q_ref : (n, 4) array, rad, optional
+        Joint reference instead of q_d.
+    X_ref : (n, 4) array, m, optional
+        Cartesian reference instead of X_d.
+
+    Returns
+    -------
+    Metrics
+        Every key of :data:`INDICES` (mm and deg based, see :mod:`veloce_mj.metrics`).
+    """
+    from veloce_mj import metrics
+
+    q_d = result.q_d if q_ref is None else q_ref
+    X_d = result.X_d if X_ref is None else X_ref
+    m = metrics.tracking_metrics(result.t, result.q, q_d, result.X, X_d, result.torque)
+    return {key: float(m[src]) for key, src in INDICES.items()}
+
+
+def reference_pose(result: SimulationResult) -> FloatArray:
+    """Pose of the MRAC reference-model output q_m along a run (forward kinematics).
+
+    Returns
+    -------
+    (n, 4) array
+        [x, y, z, s] of FK(q_m), m (rad for s).
+    """
+    from veloce_mj import kinematics
+
+    return np.asarray(kinematics.fk(result.signals["q_m"], guess=result.X_d), dtype=float)
+
+
+def _arrays(result: SimulationResult, keep: Sequence[ArrayName]) -> dict[str, FloatArray]:
+    pick: dict[ArrayName, Callable[[], FloatArray]] = {
+        "t": lambda: result.t,
+        "x": lambda: result.X[:, 0],
+        "x_d": lambda: result.X_d[:, 0],
+        "x_err": lambda: result.X[:, 0] - result.X_d[:, 0],
+        "payload": lambda: result.payload,
+    }
+    return {name: np.array(pick[name](), dtype=float) for name in keep if name in pick}
+
+
+def _reference_indices(result: SimulationResult, out: TaskResult) -> FloatArray | None:
+    """Fill ``metrics_qm`` (MRAC-PD); returns X_m, or None when FK failed (diverged run)."""
+    try:
+        X_m = reference_pose(result)
+    except Exception as exc:  # FK of a diverged run: reported, not fatal
+        out["metrics_qm_error"] = str(exc)
+        return None
+    out["metrics_qm"] = tracking_indices(result, result.signals["q_m"], X_m)
+    return X_m
+
+
+def run_task(task: Task) -> TaskResult:
+    """Simulate one task; returns its indices (and the requested arrays).
+
+    Never raises for a run that diverges or fails: ``status`` says so.
+    """
+    from veloce_mj import scenario as sc
+    from veloce_mj import simulation
+    from veloce_mj.design.tuning import register_controllers
+
+    from .figures import case_plots
+
+    register_controllers()
+    t0 = time.perf_counter()
+    scn = sc.load(task.scenario)
+    overrides = dict(task.overrides)
+    if task.controller is not None:
+        overrides["controller.name"] = task.controller["name"]
+        overrides["controller.params"] = dict(task.controller.get("params", {}))
+    scn = scn.with_overrides(overrides) if overrides else scn
+    out: TaskResult = {"key": task.key, "label": task.label}
+    try:
+        res = simulation.simulate(scn)
+    except Exception as exc:  # a bug or bad input: reported in the table, not fatal
+        out["status"], out["message"] = "error", f"{type(exc).__name__}: {exc}"
+        out["wall_s"] = time.perf_counter() - t0
+        return out
+    out["status"], out["message"], out["stop_time"] = res.status, res.message, res.stop_time
+    out["duration"] = float(res.t[-1]) if len(res.t) else 0.0
+    if len(res.t) >= 2:
+        out["metrics"] = tracking_indices(res)
+        X_m = _reference_indices(res, out) if task.vs_qm and "q_m" in res.signals else None
+        if task.plots:
+            case_plots(res, Path(task.plots), task.label, X_m)
+        out["arrays"] = _arrays(res, task.keep)
+    out["wall_s"] = time.perf_counter() - t0
+    return out
+
+
+Progress = Callable[[int, int, TaskResult], None]
+
+
+def _crashed(task: Task, exc: BaseException) -> TaskResult:
+    return {
+        "key": task.key,
+        "label": task.label,
+        "status": "error",
+        "message": f"{type(exc).__name__}: {exc}",
+    }
+
+
+def run_tasks(
+    tasks: Sequence[Task], jobs: int = 1, progress: Progress | None = None
+) -> dict[str, TaskResult]:
+    """Run tasks, ``jobs`` at a time in ``spawn`` worker processes (1: in this process).
+
+    Parameters
+    ----------
+    tasks : sequence of Task
+        Every simulation.
+    jobs : int
+        Worker processes; 1 runs in this process, in order.
+    progress : callable (done, total, result), optional
+        Called after each task.
+
+    Returns
+    -------
+    dict
+        Task key -> its result; a crashed worker gives an ``"error"`` result.
+    """
+    results: dict[str, TaskResult] = {}
+    total = len(tasks)
+    if jobs <= 1:
+        for i, task in enumerate(tasks, 1):
+            results[task.key] = run_task(task)
+            if progress:
+                progress(i, total, results[task.key])
+        return results
+    # spawn: a fresh interpreter per worker (forking a process that may already run BLAS or
+    # numba threads is unsafe), and the same start method on every platform
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        futures: dict[Future[TaskResult], Task] = {pool.submit(run_task, t): t for t in tasks}
+        for i, fut in enumerate(as_completed(futures), 1):
+            task = futures[fut]
+            try:
+                res = fut.result()
+            except Exception as exc:  # worker crashed
+                res = _crashed(task, exc)
+            results[task.key] = res
+            if progress:
+                progress(i, total, res)
+    return results

@@ -17,7 +17,9 @@ For each shipped scenario, in one process and side by side (so machine noise can
 Each figure is the median of ``repeats`` interleaved pairs (closed loop, then bare), the
 ratio the median of the pairwise ratios with its range. Rows: every shipped scenario, and
 the guide's plain PD (``examples/plain_pd.py``, docs/controllers.md) on the PD-FF case.
-Also: the Charef filter step cost, the Pinocchio feed-forward precompute time and the PSO
+Full suite only: the hardware preset and the ODE plants (:data:`PLANT_ROWS`; their ratio is
+against bare multibody physics on the same steps). Also: the Charef filter step cost, the
+Pinocchio feed-forward precompute time and the PSO
 throughput, from ``benchmarks/`` (:data:`EXTRA_BENCHMARKS`).
 
 Run length: the scenario's own; 1 s with ``quick`` (:data:`QUICK_DURATION`); any length with
@@ -96,6 +98,7 @@ class Case(NamedTuple):
     path: Path
     controller: str | None
     env: dict[str, str] | None
+    overrides: dict[str, Any] | None = None  # applied to the file in the fresh process
 
 
 def run_length(quick: bool, duration: float | None) -> float | None:
@@ -225,15 +228,19 @@ def peak_memory_mb(
     env: dict[str, str] | None = None,
     *,
     duration: float | None = None,
+    overrides: dict[str, Any] | None = None,
 ) -> float:
     """Peak resident memory (MB) of a fresh process running the scenario once (with
-    ``controller`` instead of the file's, when given; run length as in :func:`bench_scenario`).
+    ``controller`` instead of the file's, when given, and ``overrides``; run length as in
+    :func:`bench_scenario`).
 
     Read from ``VmHWM`` in /proc (the high-water mark of this process image): ``ru_maxrss``
     would be wrong here, Linux carries it over from the parent across fork and exec.
     """
     length = run_length(quick, duration)
-    over: dict[str, Any] = {} if length is None else {"duration": length}
+    over: dict[str, Any] = dict(overrides or {})
+    if length is not None:
+        over["duration"] = length
     if controller:
         over["controller.name"] = controller
     code = (
@@ -339,7 +346,35 @@ def bench_cases(quick: bool) -> list[Case]:
             }
         )
         cases.append(Case(guide, base, "plain_pd", {"VELOCE_PLUGINS": str(GUIDE_EXAMPLE)}))
+    if not quick:
+        cases.extend(plant_cases())
     return cases
+
+
+#: Rows of the plants and the hardware preset (full suite only): scenario stem, the row's
+#: name, the overrides. The reduced plant (Pinocchio per physics step) runs 1 s.
+PLANT_ROWS: tuple[tuple[str, str, dict[str, Any]], ...] = (
+    ("pd_ff", "pd_ff (hardware)", {"plant.preset": "hardware"}),
+    ("mrac_pd_io", "mrac_pd_io (hardware)", {"plant.preset": "hardware"}),
+    ("l1_ff_io", "l1_ff_io (hardware)", {"plant.preset": "hardware"}),
+    ("pd_ff", "pd_ff (analytical plant)", {"plant.model": "analytical"}),
+    ("l1_ff_io", "l1_ff_io (analytical plant)", {"plant.model": "analytical"}),
+    ("pd_ff", "pd_ff (reduced plant, 1 s)", {"plant.model": "reduced", "duration": 1.0}),
+)
+
+
+def plant_cases() -> list[Case]:
+    """The :data:`PLANT_ROWS` cases. Their ratio is against bare *multibody* physics on the
+    same steps: below 1 means the plant is cheaper than MuJoCo's closed chain."""
+    from veloce_mj import scenario as sc
+
+    out = []
+    for stem, name, overrides in PLANT_ROWS:
+        path = SCENARIO_DIR / f"{stem}.toml"
+        if path.is_file():
+            scenario = sc.load(path).with_overrides({"name": name, **overrides})
+            out.append(Case(scenario, path, None, None, overrides))
+    return out
 
 
 def run_suite(
@@ -385,7 +420,7 @@ def run_suite(
             case.scenario, quick=quick, repeats=repeats, interpreted=interpreted, duration=duration
         )
         row["peak_rss_mb"] = peak_memory_mb(
-            case.path, quick, case.controller, case.env, duration=duration
+            case.path, quick, case.controller, case.env, duration=duration, overrides=case.overrides
         )
         rows.append(row)
     return {

@@ -143,6 +143,20 @@ def l1_on_zero_trajectory(dt: float, **params: Any) -> L1FeedForward:
     return c
 
 
+def test_l1_reset_twice_gives_the_same_controller() -> None:
+    """A second reset of one L1-FF instance (as a sweep or a tuner reuses it) succeeds and
+    returns it to the first reset's state: the same torques over 50 ticks, bit for bit."""
+    c = l1_on_zero_trajectory(1e-3)
+    z = np.zeros((2, 4))
+    traj = Trajectory(1e-3 * np.arange(2, dtype=np.float64), z, z, z, z, z, z, z, 1.0)
+    q, q_dot = np.full(4, 0.01), np.full(4, -0.02)
+    first = np.array([c(1e-3 * k, q, q_dot) for k in range(50)])
+    c.reset(ctl.ControlContext(trajectory=traj, dt=1e-3))
+    again = np.array([c(1e-3 * k, q, q_dot) for k in range(50)])
+    np.testing.assert_array_equal(first, again)
+    assert np.any(first != 0.0)
+
+
 @dataclass
 class LinearRun:
     """What :func:`_linear_run` saw: max ||r_tilde|| (rad/s), max ||theta_hat||, max

@@ -28,7 +28,7 @@ import time as _time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -198,11 +198,30 @@ FEEDFORWARD_MODELS = {
 }
 
 
-def nominal_dynamics(name: str, params: VeloceParams) -> Dynamics:
-    """The nominal dynamics model a controller's feed-forward comes from."""
+def nominal_dynamics(
+    name: str, params: VeloceParams, model_path: str | Path | None = None
+) -> Dynamics:
+    """The nominal dynamics model a controller's feed-forward comes from (the model file
+    ``model_path``, default the shipped one, for the multibody models)."""
     from veloce_mj.dynamics import make_dynamics
 
-    return make_dynamics(FEEDFORWARD_MODELS[name], params=params)
+    return make_dynamics(FEEDFORWARD_MODELS[name], model_path=model_path, params=params)
+
+
+class LazyDynamics:
+    """A nominal dynamics model built on first use (a cached feed-forward needs none; a
+    controller that reads :attr:`~veloce_mj.controller.ControlContext.dynamics` gets it)."""
+
+    def __init__(self, name: str, params: VeloceParams, model_path: str | Path | None) -> None:
+        self._args = (name, params, model_path)
+        self._dynamics: Dynamics | None = None
+
+    def __getattr__(self, attr: str) -> Any:
+        if attr.startswith("__") or attr in ("_args", "_dynamics"):
+            raise AttributeError(attr)
+        if self._dynamics is None:
+            self._dynamics = nominal_dynamics(*self._args)
+        return getattr(self._dynamics, attr)
 
 
 def feedforward_along(dyn: Dynamics, traj: Trajectory) -> NDArray[np.float64]:
@@ -219,36 +238,60 @@ def feedforward_along(dyn: Dynamics, traj: Trajectory) -> NDArray[np.float64]:
     return fine
 
 
-#: (model name, parameters, trajectory digest) -> (dynamics, feed-forward (n, 4) N m).
-_FF_CACHE: dict[tuple[str, VeloceParams, str], tuple[Dynamics, NDArray[np.float64]]] = {}
+#: (model name, parameters, model file, trajectory digest) -> (dynamics, feed-forward).
+_FF_CACHE: dict[tuple[str, VeloceParams, str, str], tuple[Dynamics, NDArray[np.float64]]] = {}
 _FF_CACHE_SIZE = 8
 
 
 def clear_feedforward_cache() -> None:
-    """Forget every memoized feed-forward (see :func:`cached_feedforward`)."""
+    """Forget every memoized feed-forward of this process (see :func:`cached_feedforward`;
+    the on-disk cache stays)."""
     _FF_CACHE.clear()
 
 
 def cached_feedforward(
-    model_name: str, params: VeloceParams, traj: Trajectory
+    model_name: str,
+    params: VeloceParams,
+    traj: Trajectory,
+    model_path: str | Path | None = None,
+    disk: bool = True,
 ) -> tuple[Dynamics, NDArray[np.float64]]:
-    """(dynamics, feed-forward) for a trajectory, memoized per process.
+    """(dynamics, feed-forward (n, 4) N m) for a trajectory, memoized per process and on disk.
 
     Repeated runs of one scenario (PSO, sweeps over gains or plant effects) share the same
     desired trajectory and nominal model, so the precompute (~1 s with Pinocchio for 10.5 s
-    at 1 kHz) is done once per process. The key is the model name, the parameters and the
-    trajectory's bytes; entries are read-only arrays.
+    at 1 kHz) is done once per process, and, with ``disk`` (``veloce run --no-cache`` turns
+    it off), once per machine (:mod:`veloce_mj.feedforward_cache`: keyed by the model file's
+    hash, the parameters, the model name, the trajectory and the project version). On a disk
+    hit the dynamics model is built only if a controller uses it (:class:`LazyDynamics`).
+    Entries are read-only arrays.
     """
     import hashlib
+
+    from veloce_mj import feedforward_cache as disk_cache
 
     h = hashlib.sha1()
     for a in (traj.t, traj.q, traj.q_dot, traj.q_ddot):
         h.update(np.ascontiguousarray(a).tobytes())
-    key = (model_name, params, h.hexdigest())
-    if key not in _FF_CACHE:
-        dyn = nominal_dynamics(model_name, params)
-        ff = feedforward_along(dyn, traj)
+    key = (model_name, params, str(model_path), h.hexdigest())
+    if key not in _FF_CACHE or not disk:
+        name = FEEDFORWARD_MODELS[model_name]
+        from veloce_mj.resources import model_path as shipped_model
+
+        file = Path(model_path) if model_path is not None else shipped_model()
+        digest = disk_cache.cache_key(file, params, name, traj, FEEDFORWARD_GRID) if disk else ""
+        ff = disk_cache.load(digest, len(traj.t)) if disk else None
+        dyn: Dynamics
+        if ff is None:
+            dyn = nominal_dynamics(model_name, params, model_path)
+            ff = feedforward_along(dyn, traj)
+            if disk:
+                disk_cache.store(digest, ff)
+        else:
+            dyn = cast("Dynamics", LazyDynamics(model_name, params, model_path))
         ff.flags.writeable = False
+        if not disk:
+            return dyn, ff
         if len(_FF_CACHE) >= _FF_CACHE_SIZE:
             _FF_CACHE.pop(next(iter(_FF_CACHE)))
         _FF_CACHE[key] = (dyn, ff)
@@ -262,6 +305,8 @@ def simulate(
     progress: Callable[[float], None] | None = None,
     controller: ctl.Controller | None = None,
     observer: RecordObserver | None = None,
+    cache: bool = True,
+    phase: Callable[[str], None] | None = None,
 ) -> SimulationResult:
     """Run a scenario headless.
 
@@ -273,12 +318,16 @@ def simulate(
         observer: optional live consumer with ``on_record(columns, signals, i)``, called after
             row i of the recorder's preallocated arrays (name -> array) is filled (e.g. the
             live Foxglove server); it must be fast and must not modify the arrays.
+        cache: read and fill the on-disk feed-forward cache (:func:`cached_feedforward`).
+        phase: called with the name of each phase as it starts: ``"feed-forward"``,
+            ``"compile"`` (the first chunk of a compiled run: compiling, or loading the
+            compiled loop from numba's cache), ``"simulate"``.
 
     Returns:
         The result; ``status`` says whether the run completed, diverged or was interrupted.
     """
     with control_callback(None):  # a user's callback must not run inside model compilation
-        return _simulate(scenario, model_path, progress, controller, observer)
+        return _simulate(scenario, model_path, progress, controller, observer, cache, phase)
 
 
 def _simulate(
@@ -287,8 +336,11 @@ def _simulate(
     progress: Callable[[float], None] | None,
     controller: ctl.Controller | None,
     observer: RecordObserver | None,
+    cache: bool = True,
+    phase: Callable[[str], None] | None = None,
 ) -> SimulationResult:
     start_wall = _time.perf_counter()
+    say = phase or (lambda name: None)
     timing = {"setup": 0.0, "loop": 0.0}
     vm = VeloceModel(model_path)
     m = vm.mj
@@ -313,7 +365,10 @@ def _simulate(
     ff: NDArray[np.float64] | None = None
     dyn: Dynamics | None = None
     if controller.needs_feedforward:
-        dyn, ff = cached_feedforward(scenario["controller"]["feedforward_model"], vm.params, traj)
+        say("feed-forward")
+        dyn, ff = cached_feedforward(
+            scenario["controller"]["feedforward_model"], vm.params, traj, vm.path, cache
+        )
     ctx = ctl.ControlContext(
         trajectory=traj,
         dt=dt_c,
@@ -337,7 +392,8 @@ def _simulate(
     timing["setup"] = _time.perf_counter() - start_wall
     try:
         with control_callback(None):  # the loop runs the controller between mj_step1/2
-            _advance(body, dt_c, loop, events, n_ticks, sim, progress, observer, recorder)
+            say("compile" if loop.compiled else "simulate")
+            _advance(body, dt_c, loop, events, n_ticks, sim, progress, observer, recorder, say)
     except DivergenceError as exc:
         status, message, stop_time = "diverged", str(exc), exc.time
     except KeyboardInterrupt:
@@ -452,6 +508,7 @@ def _advance(
     progress: Callable[[float], None] | None,
     observer: RecordObserver | None,
     recorder: Recorder,
+    say: Callable[[str], None] = lambda name: None,
 ) -> None:
     """Step the physics in chunks of about :data:`WARNING_CHECK_PERIOD`, cut at payload
     events, checking for divergence and feeding the observer after each chunk."""
@@ -464,6 +521,8 @@ def _advance(
             loop.set_payload(event_ticks.pop(0)[1])
         stop = min(n_ticks - 1, k + chunk, event_ticks[0][0] if event_ticks else n_ticks)
         loop.advance(k, stop)
+        if k == 0 and loop.compiled:
+            say("simulate")
         k = stop
         if k == n_ticks - 1:
             loop.advance(k, n_ticks)  # the last tick: control and record, no integration

@@ -64,9 +64,9 @@ class Progress:
             return
         done = min(int(done), self.total)
         if self.bar is not None:
-            self.bar.update(done - self.bar.n)
-            if postfix:
+            if postfix:  # before the update, which redraws: the text shows with its count
                 self.bar.set_postfix_str(postfix, refresh=False)
+            self.bar.update(done - self.bar.n)
             if done >= self.total:
                 self.close()
             return
@@ -83,6 +83,16 @@ class Progress:
                 bar_format=self.format,
             )
             print(meter, file=self.stream, flush=True)
+
+    def status(self, text: str) -> None:
+        """Show ``text`` (a phase: "compile", "write") now, without changing the count: the
+        live bar's postfix, or one plain line ``label: text``."""
+        if not self.enabled:
+            return
+        if self.bar is not None:
+            self.bar.set_postfix_str(text, refresh=True)
+        else:
+            print(f"{self.label}: {text}", file=self.stream, flush=True)
 
     def close(self) -> None:
         """Close the live bar (a no-op in plain-text mode or when closed)."""

@@ -37,6 +37,20 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--control-period", type=float, default=None, help="override (s)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-mcap", action="store_true", help="skip the MCAP log")
+    p.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="neither read nor fill the on-disk feed-forward cache (compute it afresh)",
+    )
+    p.add_argument(
+        "--preset", choices=("ideal", "hardware"), default=None, help="override [plant] preset"
+    )
+    p.add_argument(
+        "--plant",
+        choices=("multibody", "analytical", "reduced"),
+        default=None,
+        help="override [plant] model",
+    )
     p.add_argument("--live", action="store_true", help="serve the run on a Foxglove WebSocket")
     p.add_argument("--host", default="127.0.0.1", help="live server address")
     p.add_argument("--port", type=int, default=8765, help="live server port")
@@ -51,15 +65,22 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 class ProgressBar:
-    """A run's progress (fraction 0..1 from the engine) on the shared display, in percent."""
+    """A run's progress (fraction 0..1 from the engine) on the shared display, in percent,
+    with the phase it is in (feed-forward, compile, simulate, write)."""
 
     def __init__(self, label: str, enabled: bool = True) -> None:
         from veloce_mj.cli.progress import Progress
 
         self.progress = Progress(label, 100, "%", enabled)
+        self.current = ""
 
     def __call__(self, fraction: float) -> None:
-        self.progress.update(int(100 * fraction))
+        self.progress.update(int(100 * fraction), self.current)
+
+    def phase(self, name: str) -> None:
+        """The run enters phase ``name``."""
+        self.current = name
+        self.progress.status(name)
 
 
 def ensure_writable(out: Path) -> None:
@@ -79,13 +100,17 @@ def load_scenario(args: argparse.Namespace) -> Scenario:
     from veloce_mj.resources import scenario_file
 
     s = sc.load(scenario_file(args.scenario))
-    overrides: dict[str, float] = {}
+    overrides: dict[str, Any] = {}
     if args.seed is not None:
         overrides["seed"] = args.seed
     if args.duration is not None:
         overrides["duration"] = args.duration
     if args.control_period is not None:
         overrides["simulation.control_period"] = args.control_period
+    if args.preset is not None:
+        overrides["plant.preset"] = args.preset
+    if args.plant is not None:
+        overrides["plant.model"] = args.plant
     return s.with_overrides(overrides) if overrides else s
 
 
@@ -144,12 +169,15 @@ def run_command(args: argparse.Namespace) -> int:
 
         observer = LiveServer(host=args.host, port=args.port, speed=args.live_speed or None)
         print(f"live view: connect Foxglove to ws://{args.host}:{observer.port}", file=sys.stderr)
+    bar = ProgressBar(scenario.name, not args.quiet)
     try:
         result = simulate(
             scenario,
-            progress=ProgressBar(scenario.name, not args.quiet),
+            progress=bar,
             observer=observer,
             model_path=args.model,
+            cache=not args.no_cache,
+            phase=bar.phase,
         )
     except Exception as exc:
         partial = getattr(exc, "result", None)
@@ -163,7 +191,9 @@ def run_command(args: argparse.Namespace) -> int:
     finally:
         if observer is not None:
             observer.close()
+    bar.phase("write")
     metrics = write_outputs(result, out, plots, mcap, model_path=args.model)
+    bar.progress.close()
     print(
         f"{scenario.name}: {result.status}; RMSE {metrics['rmse_cartesian_mm']:.4f} mm "
         f"(Cartesian), {metrics['rmse_joint_deg']:.5f} deg (joint); max torque "

@@ -1,0 +1,139 @@
+"""The on-disk feed-forward cache (veloce_mj.feedforward_cache via
+simulation.cached_feedforward): hit, invalidation, corrupt files, read-only folders."""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+from veloce_mj import feedforward_cache as fc
+from veloce_mj import simulation
+from veloce_mj.params import DEFAULT_PARAMS
+from veloce_mj.resources import model_path
+from veloce_mj.trajectory import named_trajectory
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("VELOCE_CACHE_DIR", str(tmp_path / "cache"))
+    simulation.clear_feedforward_cache()
+    yield tmp_path / "cache" / "feedforward"
+    simulation.clear_feedforward_cache()
+
+
+def traj(period=0.5):
+    return named_trajectory("single_move", period, 1e-3, 0.3)
+
+
+def compute(tr, path=None, **kw):
+    simulation.clear_feedforward_cache()  # the per-process memo must not hide the disk
+    return simulation.cached_feedforward("analytical", DEFAULT_PARAMS, tr, path, **kw)
+
+
+def count_builds(monkeypatch):
+    calls = []
+    real = simulation.feedforward_along
+
+    def counting(dyn, tr):
+        calls.append(1)
+        return real(dyn, tr)
+
+    monkeypatch.setattr(simulation, "feedforward_along", counting)
+    return calls
+
+
+def test_second_run_reads_the_cache_and_gets_the_same_bytes(cache, monkeypatch):
+    calls = count_builds(monkeypatch)
+    tr = traj()
+    _, first = compute(tr)
+    _, second = compute(tr)
+    assert len(calls) == 1 and len(list(cache.glob("*.npy"))) == 1
+    np.testing.assert_array_equal(first, second)
+    # and the cached value is the model's: the analytical inverse dynamics along q_d
+    ref = simulation.nominal_dynamics("analytical", DEFAULT_PARAMS).inverse_batch(
+        tr.q, tr.q_dot, tr.q_ddot, X=tr.X
+    )
+    np.testing.assert_allclose(second, ref, rtol=0, atol=1e-12)
+
+
+def test_a_changed_trajectory_or_model_file_misses(cache, monkeypatch, tmp_path):
+    calls = count_builds(monkeypatch)
+    compute(traj(0.5))
+    compute(traj(0.4))  # another trajectory
+    other = tmp_path / "veloce_copy.xml"
+    shutil.copy(model_path(), other)
+    compute(traj(0.5), other)  # same bytes: same key
+    with open(other, "a") as f:
+        f.write("<!-- edited -->\n")
+    compute(traj(0.5), other)  # edited file: a new key
+    assert len(calls) == 3 and len(list(cache.glob("*.npy"))) == 3
+
+
+def test_a_corrupt_cache_file_is_ignored_and_rebuilt(cache, monkeypatch):
+    calls = count_builds(monkeypatch)
+    _, good = compute(traj())
+    (file,) = cache.glob("*.npy")
+    file.write_bytes(b"not a numpy file")
+    _, again = compute(traj())
+    assert len(calls) == 2
+    np.testing.assert_array_equal(good, again)
+    assert np.load(file, allow_pickle=False).shape == good.shape  # rewritten
+    np.save(file, np.zeros((3, 4)))  # wrong shape
+    compute(traj())
+    assert len(calls) == 3
+
+
+def test_a_read_only_cache_folder_falls_back_to_computing(cache, monkeypatch):
+    """Runs stay correct and uncached where the folder cannot be written: a read-only
+    folder (or, for root, whom modes do not stop, a file standing where the folder goes)."""
+    calls = count_builds(monkeypatch)
+    cache.parent.mkdir(parents=True)
+    if os.geteuid() == 0:
+        cache.write_text("not a folder")
+    else:
+        cache.parent.chmod(0o500)
+    try:
+        _, a = compute(traj())
+        _, b = compute(traj())
+    finally:
+        cache.parent.chmod(0o700)
+    assert len(calls) == 2 and not cache.is_dir()
+    np.testing.assert_array_equal(a, b)
+
+
+def test_store_reports_an_unwritable_folder(monkeypatch, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")  # a file where the folder should be: mkdir fails, as read-only
+    monkeypatch.setenv("VELOCE_CACHE_DIR", str(blocker))
+    assert fc.store("k", np.zeros((2, 4))) is False
+    assert fc.load("k", 2) is None
+
+
+def test_no_cache_neither_reads_nor_writes(cache, monkeypatch):
+    calls = count_builds(monkeypatch)
+    compute(traj(), disk=False)
+    compute(traj(), disk=False)
+    assert len(calls) == 2 and not cache.exists()
+
+
+def test_dynamics_of_a_cache_hit_is_built_on_first_use(cache):
+    tr = traj()
+    compute(tr)
+    dyn, _ = compute(tr)
+    assert isinstance(dyn, simulation.LazyDynamics) and dyn._dynamics is None
+    q = tr.q[0]
+    G = dyn.G(q)  # builds it
+    np.testing.assert_allclose(G, simulation.nominal_dynamics("analytical", DEFAULT_PARAMS).G(q))
+
+
+def test_the_cache_keeps_at_most_max_files(cache):
+    cache.mkdir(parents=True)
+    for i in range(5):
+        p = cache / f"{i}.npy"
+        np.save(p, np.zeros((2, 4)))
+        os.utime(p, (1000 + i, 1000 + i))
+    fc.prune(cache, keep=3)
+    assert sorted(p.name for p in cache.glob("*.npy")) == ["2.npy", "3.npy", "4.npy"]

@@ -310,13 +310,21 @@ def compile_or_explain(
     function: Callable[..., object], args: tuple[object, ...], controller: Controller
 ) -> None:
     """Call the compiled loop; a law numba cannot compile becomes one line naming the
-    controller and numba's reason (its typing errors are pages long)."""
+    controller and numba's reason (its typing errors are pages long).
+
+    A Ctrl-C during the call (compilation, or loading from the cache, and the first chunk)
+    is held and raised as ``KeyboardInterrupt`` when the call returns: raised inside
+    numba's compiler it would be swallowed there ("Exception ignored") and the run would
+    go on.
+    """
     from numba.core.errors import NumbaError
 
     from veloce_mj.errors import ControllerDefinitionError
+    from veloce_mj.logging.interrupt import sigint_deferred
 
     try:
-        function(*args)
+        with sigint_deferred():
+            function(*args)
     except NumbaError as exc:
         lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
         reason = next(
@@ -439,11 +447,13 @@ class ControlLoop:
             *self._law_args,
             float(self.plant.payload_mass),
         )
-        if self.compiled and k_start == 0:
-            compile_or_explain(self._run, args, self.controller)
-        else:
-            self._run(*args)
-        self.recorder.n = int(self.sc.counters[0])
+        try:
+            if self.compiled and k_start == 0:
+                compile_or_explain(self._run, args, self.controller)
+            else:
+                self._run(*args)
+        finally:  # rows written before a Ctrl-C (raised after the call) are kept
+            self.recorder.n = int(self.sc.counters[0])
 
     def ticks_done(self) -> int:
         """Control ticks run so far."""

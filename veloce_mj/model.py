@@ -181,13 +181,40 @@ class VeloceModel:
 
     @cached_property
     def pinocchio(self) -> tuple[Any, Any]:
-        """(pin.Model, constraint models) parsed from the same file (loops as 3D contacts)."""
+        """(pin.Model, constraint models) parsed from the same file (loops as 3D contacts).
+
+        Pinocchio's MJCF parser does not follow ``<include>`` (a scene file that includes the
+        robot): such a file is parsed from MuJoCo's own flattened copy
+        (``MjSpec.to_xml``, written next to the file so relative asset paths still resolve).
+        """
         import pinocchio as pin
 
         if self.path is None:
             raise ModelError("Pinocchio needs the model as a file, not an in-memory MJCF")
-        model, cmodels = pin.buildModelAndLegacyConstraintsFromMJCF(str(self.path))
-        return model, cmodels
+        text = self.path.read_text(errors="replace")
+        parsed: tuple[Any, Any]
+        if "<include" not in text:
+            parsed = pin.buildModelAndLegacyConstraintsFromMJCF(str(self.path))
+            return parsed
+        import os
+        import tempfile
+
+        import mujoco
+
+        flat = mujoco.MjSpec.from_file(str(self.path)).to_xml()
+        try:  # next to the file (relative asset paths), else a temporary folder
+            fd, tmp = tempfile.mkstemp(suffix=".xml", prefix=".flat-", dir=self.path.parent)
+        except OSError:  # a read-only install
+            fd, tmp = tempfile.mkstemp(suffix=".xml", prefix="veloce-flat-")
+        try:
+            with os.fdopen(fd, "w") as f:
+                f.write(flat)
+            parsed = pin.buildModelAndLegacyConstraintsFromMJCF(tmp)
+            return parsed
+        except RuntimeError as exc:
+            raise ModelError(f"{self.path}: Pinocchio cannot parse the model ({exc})") from None
+        finally:
+            os.unlink(tmp)
 
 
 def mujoco_to_pinocchio_qpos(qpos: npt.ArrayLike, qpos_ball: int) -> npt.NDArray[np.float64]:

@@ -307,6 +307,19 @@ def _with_preset(src: str, raw: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _check_name(src: str, name: str) -> None:
+    """A scenario name is a file name (it names the default output folder ``runs/<name>``):
+    no path separator, not ``.`` or ``..``, not empty, at most 100 characters."""
+    bad = {"/", "\\", "\0"} & set(name)
+    if not name.strip() or name in (".", "..") or bad or len(name) > 100:
+        _fail(
+            src,
+            "name",
+            f"expected a plain name (no '/', '\\', not '.' or '..', 1-100 characters), "
+            f"got {name!r}",
+        )
+
+
 def _check_plant(src: str, plant: dict[str, Any]) -> None:
     """Cross-key rules of ``[plant]`` (each effect's prerequisites); normalizes the delay."""
     delay = plant["control_delay"]
@@ -339,6 +352,7 @@ def validate(raw: Mapping[str, Any], src: str = "<scenario>") -> Scenario:
     """Validate a parsed scenario mapping; returns a :class:`Scenario` with defaults filled
     (the ``[plant]`` preset's values first, where the file gives none)."""
     data = _validate_table(src, "", SCHEMA, _with_preset(src, raw))
+    _check_name(src, data["name"])
     _check_plant(src, data["plant"])
     if data["controller"]["name"] is None:
         _fail(src, "controller.name", "missing (expected a registered controller name)")
@@ -381,6 +395,10 @@ def load(path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: scenario file not found") from None
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read scenario file ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"{path}: not a TOML text file (byte {exc.start} is not UTF-8)"
+        ) from None
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

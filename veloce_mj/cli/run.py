@@ -94,6 +94,14 @@ def ensure_writable(out: Path) -> None:
         raise OutputError(f"cannot write to output folder {out}: {exc.strerror or exc}") from None
 
 
+def remove_if_empty(out: Path) -> None:
+    """Remove the output folder a run created if nothing was written into it."""
+    try:
+        out.rmdir()  # only succeeds on an empty folder
+    except OSError:
+        pass
+
+
 def load_scenario(args: argparse.Namespace) -> Scenario:
     """The scenario with the command-line overrides applied."""
     from veloce_mj import scenario as sc
@@ -187,10 +195,23 @@ def run_command(args: argparse.Namespace) -> int:
                 print(f"partial outputs kept in {out}", file=sys.stderr)
             except Exception as write_exc:  # the run's own error is the one to report
                 print(f"veloce: partial outputs could not be written: {write_exc}", file=sys.stderr)
+        remove_if_empty(out)  # an early failure leaves no empty folder behind
+        raise
+    except BaseException:  # Ctrl-C in setup (before the engine's own handling)
+        remove_if_empty(out)
         raise
     finally:
         if observer is not None:
             observer.close()
+    if len(result.t) < 2:  # stopped before two samples were recorded: nothing to keep
+        bar.progress.close()
+        print(
+            f"veloce: {result.status} at t = {result.stop_time or 0.0:.3f} s, before any "
+            f"samples were recorded; nothing written ({result.message})",
+            file=sys.stderr,
+        )
+        remove_if_empty(out)
+        return 130 if result.status == "interrupted" else 3
     bar.phase("write")
     metrics = write_outputs(result, out, plots, mcap, model_path=args.model)
     bar.progress.close()

@@ -1,0 +1,109 @@
+"""Issue 17's repros, each a regression test named after its case: bad input ends in exit 2
+with one line, faults keep what was done, nothing is written outside the output folder."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from veloce_mj import scenario as sc
+from veloce_mj.errors import ScenarioError
+
+SCENARIO = 'name = "{name}"\n[controller]\nname = "pd_ff"\n[trajectory]\nname = "appendix6"\n'
+
+
+def veloce(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "veloce_mj.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+    )
+
+
+def one_line_error(out: subprocess.CompletedProcess[str]) -> None:
+    assert out.returncode == 2, out.stderr
+    assert "Traceback" not in out.stderr
+    assert len([ln for ln in out.stderr.splitlines() if ln.startswith("veloce: error")]) == 1
+
+
+def test_binary_scenario_file_is_bad_input(tmp_path):
+    f = tmp_path / "b.toml"
+    f.write_bytes(bytes(np.random.default_rng(0).integers(0, 256, 2048, dtype=np.uint8)))
+    out = veloce("run", str(f), "--out", str(tmp_path / "o"), cwd=tmp_path)
+    one_line_error(out)
+    assert "not a TOML text file" in out.stderr
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("name", ["../..", "a/b", "..", "x\\y", ""])
+def test_scenario_name_with_a_path_is_rejected(name):
+    with pytest.raises(ScenarioError, match="name: expected a plain name"):
+        sc.validate(
+            {"name": name, "controller": {"name": "pd_ff"}, "trajectory": {"name": "appendix6"}},
+            "f.toml",
+        )
+
+
+def test_scenario_name_dotdot_writes_nothing_outside_runs(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(SCENARIO.format(name="../.."))
+    before = set(tmp_path.parent.iterdir())
+    out = veloce("run", str(f), "--duration", "0.1", cwd=tmp_path)
+    one_line_error(out)
+    assert set(tmp_path.parent.iterdir()) == before and not (tmp_path / "runs").exists()
+
+
+def test_early_failure_leaves_no_empty_output_folder(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(SCENARIO.format(name="t") + "[output]\nmetrics_window = [20.0, 30.0]\n")
+    out = veloce("run", str(f), "--out", str(tmp_path / "o"), cwd=tmp_path)
+    one_line_error(out)
+    assert "output.metrics_window" in out.stderr and not (tmp_path / "o").exists()
+
+
+def test_model_check_on_the_shipped_scene_file(tmp_path):
+    """models/scene.xml includes the robot: Pinocchio parses MuJoCo's flattened copy."""
+    from veloce_mj.resources import model_dir
+
+    out = veloce("model", "check", "--model", str(model_dir() / "scene.xml"), cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "problems: []" in out.stdout
+    assert not list(model_dir().glob(".flat-*"))  # the flattened copy is removed
+
+
+def test_ctrl_c_during_compilation_keeps_the_first_chunk(monkeypatch):
+    """A SIGINT that arrives inside the compiled call (compilation or the cache load) is held
+    until the call returns: the run ends "interrupted" with the chunk's rows (50 at 1 ms),
+    instead of the interrupt being swallowed inside numba or losing the rows."""
+    from veloce_mj import control_loop
+    from veloce_mj.kernel import HAVE_NUMBA
+    from veloce_mj.resources import scenario_file
+    from veloce_mj.simulation import simulate
+
+    if not HAVE_NUMBA:
+        pytest.skip("numba disabled (VELOCE_NO_NUMBA)")
+    real = control_loop.loop_function
+
+    def interrupted_compile(*a, **k):  # type: ignore[no-untyped-def]
+        function = real(*a, **k)
+
+        def call(*args):  # type: ignore[no-untyped-def]
+            os.kill(os.getpid(), signal.SIGINT)  # as Ctrl-C during compilation
+            time.sleep(0.05)
+            return function(*args)
+
+        return call
+
+    monkeypatch.setattr(control_loop, "loop_function", interrupted_compile)
+    r = simulate(sc.load(scenario_file("pd_ff")).with_overrides({"duration": 1.0}))
+    assert r.status == "interrupted"
+    assert len(r.t) == 50 and r.t[-1] == pytest.approx(0.049)

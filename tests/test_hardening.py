@@ -107,3 +107,24 @@ def test_ctrl_c_during_compilation_keeps_the_first_chunk(monkeypatch):
     r = simulate(sc.load(scenario_file("pd_ff")).with_overrides({"duration": 1.0}))
     assert r.status == "interrupted"
     assert len(r.t) == 50 and r.t[-1] == pytest.approx(0.049)
+
+
+def test_sweep_grid_value_the_controller_refuses_is_bad_input(tmp_path):
+    """A grid with ``controller.params.kp = [-5.0]`` is exit 2 before any run (it used to
+    make every run an error row and exit 0)."""
+    from veloce_mj.resources import scenario_file
+
+    spec = tmp_path / "s.toml"
+    spec.write_text(
+        f'[campaign]\nbase = "{scenario_file("pd_ff")}"\n[grid]\n"controller.params.kp" = [-5.0]\n'
+    )
+    out = veloce("sweep", str(spec), "--out", str(tmp_path / "o"), cwd=tmp_path)
+    one_line_error(out)
+    assert "run 0" in out.stderr and "kp" in out.stderr
+    assert not (tmp_path / "o" / "runs.csv").exists()
+
+
+def test_binary_sweep_spec_is_bad_input(tmp_path):
+    spec = tmp_path / "b.toml"
+    spec.write_bytes(b"\xff\xfe\x00" * 300)
+    one_line_error(veloce("sweep", str(spec), cwd=tmp_path))

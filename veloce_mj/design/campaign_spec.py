@@ -22,7 +22,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from veloce_mj.errors import ScenarioError
+from veloce_mj.errors import ScenarioError, VeloceError
 from veloce_mj.scenario import Scenario, load
 
 #: A variant: (name, overrides of dotted scenario keys).
@@ -295,6 +295,10 @@ def load_spec(path: str | os.PathLike[str]) -> CampaignSpec:
         raise ScenarioError(f"{path}: campaign spec not found") from None
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"{path}: not a TOML text file (byte {exc.start} is not UTF-8)"
+        ) from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: TOML syntax error: {exc}") from None
     return parse_spec(raw, str(path), path.parent)
@@ -323,12 +327,33 @@ def run_id_of(variant: str, overrides: Mapping[str, Any]) -> str:
     return hashlib.sha1(canonical_json([variant, dict(overrides)]).encode()).hexdigest()[:12]
 
 
+def check_controller(scenario: Scenario, checked: set[str]) -> None:
+    """Build the scenario's controller once per distinct (name, params), so that a grid value
+    its controller refuses (``kp = -5``) is bad input before any run, not an error row.
+
+    Raises
+    ------
+    VeloceError
+        The controller's own validation message (or an unknown controller name).
+    """
+    from veloce_mj import controller as ctl
+
+    c = scenario["controller"]
+    key = canonical_json([c["name"], c["params"]])
+    if key in checked:
+        return
+    ctl.load_plugins()
+    ctl.create(c["name"], c["params"])
+    checked.add(key)
+
+
 def _expand(spec: CampaignSpec) -> Iterator[RunSpec]:
     rng = np.random.default_rng(spec.sample_seed)
     keys = list(spec.grid)
     points = list(itertools.product(*(spec.grid[k] for k in keys))) if keys else [()]
     swept = spec.swept_keys()
     seen: set[str] = set()
+    checked: set[str] = set()
     index = 0
     src = str(spec.path) if spec.path else "<spec>"
     for vname, vover in spec.variants:
@@ -351,8 +376,8 @@ def _expand(spec: CampaignSpec) -> Iterator[RunSpec]:
                         )
                     seen.add(rid)
                     try:
-                        spec.base.with_overrides(ov)
-                    except ScenarioError as exc:
+                        check_controller(spec.base.with_overrides(ov), checked)
+                    except VeloceError as exc:
                         raise ScenarioError(f"{src}: run {index} ({vname}): {exc}") from None
                     yield RunSpec(
                         run_id=rid,

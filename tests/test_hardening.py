@@ -128,3 +128,30 @@ def test_binary_sweep_spec_is_bad_input(tmp_path):
     spec = tmp_path / "b.toml"
     spec.write_bytes(b"\xff\xfe\x00" * 300)
     one_line_error(veloce("sweep", str(spec), cwd=tmp_path))
+
+
+def test_tune_ctrl_c_with_workers_ends_promptly_and_leaves_no_process(tmp_path):
+    """Ctrl-C while two workers evaluate: exit 130 within 20 s, the checkpoint kept, and no
+    worker left (it used to hang in 1 of ~6 tries at the interpreter's exit)."""
+    from veloce_mj.resources import scenario_file
+
+    out = tmp_path / "tune_ctrl_c"
+    cmd = [sys.executable, "-m", "veloce_mj.cli", "tune", str(scenario_file("mrac_pd_io"))]
+    cmd += ["--params", "kp,kd", "--bounds", "100:1000,1:40", "--particles", "4"]
+    cmd += ["--iterations", "30", "--workers", "2", "--duration", "1", "--quiet"]
+    cmd += ["--out", str(out)]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    while not (out / "evaluations.csv").exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+    time.sleep(0.5)  # evaluations in flight in the workers
+    proc.send_signal(signal.SIGINT)
+    try:
+        rc = proc.wait(timeout=20)
+    finally:
+        proc.kill()
+    assert rc == 130
+    assert (out / "checkpoint.json").exists()
+    left = subprocess.run(["pgrep", "-f", str(out)], capture_output=True, text=True).stdout
+    assert left.strip() == ""

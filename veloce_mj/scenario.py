@@ -84,7 +84,7 @@ MULTIBODY_ONLY = ("passive_damping",)
 SCHEMA: dict[str, SchemaNode] = {
     "name": Key((str,), None, doc="scenario name"),
     "description": Key((str,), ""),
-    "seed": Key((int,), 0, lo=0, doc="random seed (noise, sensor models)"),
+    "seed": Key((int,), 0, lo=0, hi=2**63 - 1, doc="random seed (noise, parameter error)"),
     "duration": _num(None, 0, None, True, "s; default: the trajectory's duration"),
     "controller": {
         "name": Key((str,), None),

@@ -30,6 +30,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
+from veloce_mj.cli import numbers
 from veloce_mj.errors import ParameterError
 
 if TYPE_CHECKING:
@@ -65,9 +66,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default=None,
         help="iterations [80]; with --resume: the total to reach",
     )
-    p.add_argument("--inertia", type=float, default=None, help="inertia coefficient w [0.8]")
-    p.add_argument("--c1", type=float, default=None, help="cognitive factor [1.6]")
-    p.add_argument("--c2", type=float, default=None, help="social factor [1.4]")
+    p.add_argument(
+        "--inertia", type=numbers.nonnegative, default=None, help="inertia coefficient w [0.8]"
+    )
+    p.add_argument("--c1", type=numbers.nonnegative, default=None, help="cognitive factor [1.6]")
+    p.add_argument("--c2", type=numbers.nonnegative, default=None, help="social factor [1.4]")
     p.add_argument("--seed", type=int, default=0, help="seed of the search [%(default)s]")
     p.add_argument(
         "--checkpoint", default=None, help="checkpoint file [OUT/checkpoint.json, .pkl for CMA-ES]"
@@ -81,7 +84,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument(
         "--duration",
-        type=float,
+        type=numbers.positive,
         default=None,
         help="simulated time per evaluation, s [the scenario's]",
     )
@@ -106,8 +109,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default="pso",
         help="search method [%(default)s]; cma needs veloce-mj[cma]",
     )
-    p.add_argument("--alpha1", type=float, default=1.0, help="eq 5.8 error weight [1]")
-    p.add_argument("--alpha2", type=float, default=0.02, help="eq 5.8 torque weight [0.02]")
+    p.add_argument(
+        "--alpha1", type=numbers.nonnegative, default=1.0, help="eq 5.8 error weight [1]"
+    )
+    p.add_argument(
+        "--alpha2", type=numbers.nonnegative, default=0.02, help="eq 5.8 torque weight [0.02]"
+    )
     p.add_argument("--out", default=None, help="output folder [runs/<name>_tune]")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress line")
@@ -159,8 +166,9 @@ def parse_bounds(text: str) -> list[tuple[float, float]]:
             raise ParameterError(
                 f"--bounds: expected lo:hi pairs separated by commas, got {item!r}"
             ) from None
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise ParameterError(f"--bounds: need finite lo < hi, got {item!r}")
+        big = numbers.MAX_MAGNITUDE
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi and max(-lo, hi) <= big):
+            raise ParameterError(f"--bounds: need finite lo < hi within +-{big:g}, got {item!r}")
         out.append((lo, hi))
     return out
 

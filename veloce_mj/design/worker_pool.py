@@ -44,12 +44,20 @@ class WorkerPool:
 
     def _pool(self) -> ProcessPoolExecutor:
         if self._executor is None:
-            self._executor = ProcessPoolExecutor(self.max_workers, mp_context=self._mp_context)
+            self._executor = ProcessPoolExecutor(
+                self.max_workers, mp_context=self._mp_context, initializer=ignore_sigint
+            )
         return self._executor
 
     def map(self, fn: Callable[[T], R], items: Sequence[T]) -> list[R]:
-        """``[fn(item) for item in items]`` computed in the workers, in the items' order."""
-        return list(self._pool().map(fn, items))
+        """``[fn(item) for item in items]`` computed in the workers, in the items' order.
+
+        On any exception (Ctrl-C included) the workers are stopped (:meth:`terminate`)."""
+        try:
+            return list(self._pool().map(fn, items))
+        except BaseException:
+            self.terminate()
+            raise
 
     def stream(
         self, fn: Callable[[T], R], items: Iterable[T], on_result: Callable[[R], None], window: int
@@ -73,7 +81,7 @@ class WorkerPool:
         except BaseException:
             for fut in pending:
                 fut.cancel()
-            pool.shutdown(wait=False, cancel_futures=True)
+            self.terminate()
             raise
 
     def close(self) -> None:
@@ -81,6 +89,25 @@ class WorkerPool:
         if self._executor is not None:
             self._executor.shutdown(wait=True)
             self._executor = None
+
+    def terminate(self, grace: float = 5.0) -> None:
+        """Stop now: cancel what has not started, terminate the workers (SIGTERM, then SIGKILL
+        after ``grace`` s) and join them, so that no process is left behind and the
+        interpreter's exit does not wait on a pool stuck mid-task (a Ctrl-C used to leave
+        ``veloce tune`` hanging there)."""
+        executor, self._executor = self._executor, None
+        if executor is None:
+            return
+        # the worker processes: concurrent.futures keeps them in this (private) mapping
+        processes = list((getattr(executor, "_processes", None) or {}).values())
+        executor.shutdown(wait=False, cancel_futures=True)
+        for proc in processes:
+            proc.terminate()
+        for proc in processes:
+            proc.join(grace)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(1.0)
 
     def __enter__(self) -> WorkerPool:
         return self
@@ -91,4 +118,15 @@ class WorkerPool:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        self.close()
+        if exc_type is None:
+            self.close()
+        else:  # an error or Ctrl-C: do not wait for the running tasks
+            self.terminate()
+
+
+def ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C is the parent's to handle (it stops the workers), so a
+    worker never dies half-way through a task on its own KeyboardInterrupt."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)

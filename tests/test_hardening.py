@@ -155,3 +155,18 @@ def test_tune_ctrl_c_with_workers_ends_promptly_and_leaves_no_process(tmp_path):
     assert (out / "checkpoint.json").exists()
     left = subprocess.run(["pgrep", "-f", str(out)], capture_output=True, text=True).stdout
     assert left.strip() == ""
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (("ik", "nan", "0", "-0.6", "0"), "is not finite"),
+        (("ik", "inf", "0", "-0.6", "0"), "is not finite"),
+        (("ik", "0", "0", "0.4", "0"), "above the base plane"),
+        (("fk", "nan", "0", "0", "0"), "is not finite"),
+    ],
+)
+def test_ik_fk_of_non_finite_or_above_base_input_is_one_line(args, needle, tmp_path):
+    out = veloce(*args, cwd=tmp_path)
+    one_line_error(out)
+    assert needle in out.stderr and "Warning" not in out.stderr

@@ -90,10 +90,30 @@ def ik(X: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS) -> FloatArray:
         q: actuated joint angles, same shape as X, rad.
 
     Raises:
-        UnreachablePoseError: a chain cannot reach its attachment point (names chain, pose).
+        UnreachablePoseError: a chain cannot reach its attachment point, the plate is above
+            the base plane, or X is not finite (names chain, pose).
     """
     Xb, single = _batch(X)
-    c = points_C(Xb, params) - params.R * U  # (n, 4, 3), relative to A_i
+    finite = np.isfinite(Xb).all(axis=1)
+    if not finite.all():
+        n = int(np.argmin(finite))
+        raise UnreachablePoseError(
+            f"pose X = {np.array2string(Xb[n], precision=4)} m is not finite",
+            chain=0,
+            pose=Xb[n].copy(),
+        )
+    C = points_C(Xb, params)
+    above = C[..., 2] >= 0.0  # the plate's attachment points above the actuated axes' plane
+    if above.any():
+        n, i = np.argwhere(above)[0]
+        raise UnreachablePoseError(
+            f"pose X = {np.array2string(Xb[n], precision=4)} m puts chain {i + 1}'s plate "
+            f"attachment above the base plane (z = {C[n, i, 2]:.4f} m >= 0): outside the "
+            f"workspace",
+            chain=int(i + 1),
+            pose=Xb[n].copy(),
+        )
+    c = C - params.R * U  # (n, 4, 3), relative to A_i
     cu = np.einsum("nik,ik->ni", c, U)
     cz = c[..., 2]
     rho = np.hypot(cu, cz)
@@ -210,6 +230,10 @@ def fk(
         ConvergenceError: Newton did not converge (pose outside the workspace or singular).
     """
     qb, single = _batch(q)
+    if not np.isfinite(qb).all():
+        raise ConvergenceError(
+            f"forward kinematics: q = {np.array2string(qb, precision=4)} rad is not finite"
+        )
     X = np.tile(HOME_POSE, (len(qb), 1)) if guess is None else _batch(guess)[0].copy()
     for _ in range(max_iter):
         f = constraint_residual(X, qb, params)
@@ -219,7 +243,7 @@ def fk(
         X = X - np.linalg.solve(2 * Jx, f[..., None])[..., 0]
     raise ConvergenceError(
         f"forward kinematics did not converge for q = {np.array2string(qb, precision=4)} rad "
-        f"(max |f| = {np.nanmax(np.abs(f)):.2e} m^2 after {max_iter} iterations)"
+        f"(max |f| = {float(np.max(np.abs(f))):.2e} m^2 after {max_iter} iterations)"
     )
 
 

@@ -170,3 +170,9 @@ def test_ik_fk_of_non_finite_or_above_base_input_is_one_line(args, needle, tmp_p
     out = veloce(*args, cwd=tmp_path)
     one_line_error(out)
     assert needle in out.stderr and "Warning" not in out.stderr
+
+
+def test_fractional_step_beyond_the_memory_is_refused_before_allocating(tmp_path):
+    out = veloce("fractional", "step", "--out", str(tmp_path / "o"), "--t-end", "1e7", cwd=tmp_path)
+    one_line_error(out)
+    assert "samples" in out.stderr and "MemoryError" not in out.stderr

@@ -174,6 +174,10 @@ class StepStudy:
     n_sections: int
 
 
+#: Most samples a step study computes (t_end / dt + 1).
+MAX_STEP_SAMPLES = 10_000_000
+
+
 def integrator_step_study(
     beta: float,
     y_db: float,
@@ -207,6 +211,12 @@ def integrator_step_study(
     approx = charef_integrator(beta, y_db, omega_min, omega_max)
     filt = FractionalFilter(approx, dt, 1, backend=backend)
     n = int(round(t_end / dt)) + 1
+    if n > MAX_STEP_SAMPLES:  # refuse before allocating: ~6 arrays of n doubles
+        raise FractionalError(
+            f"t_end = {t_end:g} s at dt = {dt:g} s is {n:.3g} samples, more than "
+            f"{MAX_STEP_SAMPLES:.0e} (~{6 * 8 * MAX_STEP_SAMPLES / 2**30:.1f} GiB of arrays): "
+            f"shorten t_end or raise dt"
+        )
     t = np.arange(n, dtype=float) * dt
     y = filt.run(np.ones(n))
     ref = t**approx.beta / math.gamma(1.0 + approx.beta)

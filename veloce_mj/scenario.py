@@ -99,8 +99,8 @@ SCHEMA: dict[str, SchemaNode] = {
         "period": _num(0.5, 0, None, True, "s per move"),
     },
     "simulation": {
-        "timestep": _num(None, 0, 0.01, True, "s; default: the model's 0.5 ms"),
-        "control_period": _num(1e-3, 0, 0.1, True, "s; a multiple of the timestep"),
+        "timestep": _num(None, 1e-6, 0.01, False, "s; default: the model's 0.5 ms"),
+        "control_period": _num(1e-3, 1e-6, 0.1, False, "s; a multiple of the timestep"),
         "record_every": Key((int,), 1, lo=1, doc="record every n-th control tick"),
         "loop_gap_tolerance": _num(1e-3, 0, None, True, "m; above it the run diverged"),
         "max_tracking_error": _num(
@@ -276,7 +276,8 @@ def _validate_table(
         _fail(src, prefix or "<root>", f"expected a table, got {type(raw).__name__}")
     unknown = sorted(set(raw) - set(schema))
     if unknown:
-        _fail(src, f"{prefix}{unknown[0]}", f"unknown key (expected one of: {', '.join(schema)})")
+        key = unknown[0] if unknown[0].isprintable() else repr(unknown[0])  # one line
+        _fail(src, f"{prefix}{key}", f"unknown key (expected one of: {', '.join(schema)})")
     out: dict[str, Any] = {}
     for key, spec in schema.items():
         dotted = prefix + key

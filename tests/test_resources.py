@@ -70,3 +70,20 @@ def test_scenarios_command_lists_every_shipped_scenario(tmp_path):
     assert [r["name"] for r in rows] == sorted(resources.shipped_scenarios())
     row = {r["name"]: r for r in rows}["l1_ff_io"]
     assert row["controller"] == "l1_ff" and row["control_period_s"] == 1e-4
+
+
+def test_every_package_folder_is_in_the_wheel():
+    """pyproject lists packages explicitly (the shipped data folders are mapped): a new
+    sub-package must be listed, or the wheel silently lacks it (veloce_mj.report once did)."""
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    listed = set(
+        tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
+    )
+    found = {
+        ".".join(init.parent.relative_to(root).parts)
+        for init in (root / "veloce_mj").rglob("__init__.py")
+    }
+    assert found <= listed, sorted(found - listed)

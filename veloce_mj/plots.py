@@ -3,7 +3,13 @@
 Consumes any object with the :class:`~veloce_mj.simulation.SimulationResult` arrays (t, X,
 X_d, q, q_d, torque, signals), so a replayed log plots the same way. Converts to mm and deg
 here, at the reporting edge. The thesis focuses its plots on [2, 6] s (the default window
-when the run is long enough).
+when the run is long enough); every title names the plotted window.
+
+Drawn with the least matplotlib work that gives these figures (``veloce run`` pays it on
+every run): :class:`matplotlib.figure.Figure` on the Agg canvas without pyplot's figure
+registry, one four-panel figure reused for every time-series plot (axes and ticks are built
+once), fixed margins instead of a ``tight_layout`` pass (which draws the whole figure once
+more), and fast PNG compression. matplotlib is imported on first use only.
 """
 
 from __future__ import annotations
@@ -11,14 +17,27 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import ModuleType
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
 THESIS_WINDOW = (2.0, 6.0)  # s
 _AXES = ("x", "y", "z", "s")
+_JOINTS = ("q1", "q2", "q3", "q4")
+_TORQUES = ("tau1", "tau2", "tau3", "tau4")
+_DPI = 110
+#: PNG zlib level 3: ~30 % less encoding time than Pillow's default 6 for ~8 % larger files
+#: (level 1 is no faster on these figures).
+_PNG = {"compress_level": 3}
+#: Margins of the four-panel figure (fractions of 8 x 8 in): room for a y label and tick
+#: labels up to 9 characters ("-650.0004") without offset notation.
+_GRID_MARGINS = {"left": 0.14, "right": 0.975, "top": 0.955, "bottom": 0.065, "hspace": 0.15}
 
 
 class RunArrays(Protocol):
@@ -50,35 +69,87 @@ def pyplot() -> ModuleType:
     return plt
 
 
+def _figure(width: float, height: float) -> Figure:
+    """A figure of ``width`` x ``height`` in on the Agg canvas, outside pyplot's registry (so
+    it needs no ``close`` and pyplot is never imported)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height))
+    FigureCanvasAgg(fig)
+    return fig
+
+
 def _window(t: NDArray[np.float64], window: Sequence[float] | None) -> NDArray[np.bool_]:
     if window is None:
         window = THESIS_WINDOW if len(t) and t[-1] >= THESIS_WINDOW[1] else (0.0, np.inf)
     return (t >= window[0]) & (t <= window[1])
 
 
-def _grid(
-    plt: ModuleType,
-    t: NDArray[np.float64],
-    series: Mapping[str, NDArray[np.float64]],
-    ylabel: str,
-    title: str,
-    path: Path,
-    labels: Sequence[str],
-) -> None:
-    """Four stacked axes (one per coordinate ``labels[j]``) of every series (n, 4) against
-    t (n,) s, written to ``path``."""
-    fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
-    for j, ax in enumerate(axes):
-        for name, values in series.items():
-            ax.plot(t, values[:, j], label=name, lw=1.2)
-        ax.set_ylabel(f"{labels[j]} [{ylabel}]")
-        ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
-    axes[0].set_title(title)
-    axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+def window_label(t: NDArray[np.float64]) -> str:
+    """The plotted window of times ``t`` (n,) s, for a title: ``"t = 2-6 s"``."""
+    return f"t = {t[0]:g}-{t[-1]:g} s" if len(t) else "no samples"
+
+
+class _GridFigure:
+    """One 8 x 8 in figure of four stacked axes sharing time, redrawn for each plot.
+
+    Building the axes and their ticks is most of a figure's cost, so they are built once and
+    only the lines, labels, title and legend change between plots.
+    """
+
+    def __init__(self) -> None:
+        self.fig = _figure(8, 8)
+        self.axes: list[Axes] = list(self.fig.subplots(4, 1, sharex=True))
+        self.fig.subplots_adjust(**_GRID_MARGINS)
+        for ax in self.axes:
+            ax.grid(True, alpha=0.3)
+            ax.ticklabel_format(axis="y", useOffset=False)  # absolute values, no "-6.5e2"
+        self.axes[-1].set_xlabel("time [s]")
+
+    def save(
+        self,
+        t: NDArray[np.float64],
+        series: Mapping[str, NDArray[np.float64]],
+        unit: str,
+        title: str,
+        path: Path,
+        labels: Sequence[str],
+    ) -> None:
+        """Draw every series (n, 4) against t (n,) s, one coordinate ``labels[j]`` per axes
+        with unit ``unit``, and write the figure to ``path``."""
+        for j, ax in enumerate(self.axes):
+            for line in list(ax.lines):
+                line.remove()
+            for k, (name, values) in enumerate(series.items()):
+                # explicit colours: the axes' colour cycle keeps counting across plots
+                ax.plot(t, values[:, j], color=f"C{k}", label=name, lw=1.2)
+            ax.relim()  # forget the previous plot's data limits
+            ax.autoscale_view()
+            ax.set_ylabel(f"{labels[j]} [{unit}]")
+        top = self.axes[0]
+        if top.legend_ is not None:
+            top.legend_.remove()
+        if len(series) > 1:  # a one-line legend names nothing the title does not
+            top.legend(loc="upper right", fontsize=8)
+        top.set_title(title)
+        self.fig.savefig(path, dpi=_DPI, pil_kwargs=_PNG)
+
+
+def _save_path_3d(X: NDArray[np.float64], Xd: NDArray[np.float64], title: str, path: Path) -> None:
+    """Desired (dashed) and actual end-effector paths, positions (n, 3+) mm, in 3-D."""
+    fig = _figure(7, 6)
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(*Xd[:, :3].T, "--", label="desired", lw=1.2)
+    ax.plot(*X[:, :3].T, label="actual", lw=1.0)
+    ax.ticklabel_format(useOffset=False)  # the z offset overlapped the z label
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.zaxis.set_tick_params(pad=12)  # labels like "-650.004" clear of their tick marks
+    ax.set_zlabel("z [mm]", labelpad=30)
+    ax.legend()
+    ax.set_title(title)
+    fig.savefig(path, dpi=_DPI, pil_kwargs=_PNG)
 
 
 def save_run_plots(
@@ -92,9 +163,9 @@ def save_run_plots(
     Files: ``path_3d.png`` (desired vs actual end-effector path, Fig 2.9),
     ``cartesian.png`` (x, y, z, s desired vs actual, mm, Fig 2.11), ``cartesian_error.png``
     (mm, Fig 2.12), ``joint_error.png`` (deg), ``torques.png`` (N m, Fig 2.13) and, when the
-    controller reports ``tau_adaptive``, ``adaptive_torques.png``.
+    controller reports ``tau_adaptive``, ``adaptive_torques.png``. ``window`` [t1, t2] s
+    (default: [2, 6] s when the run reaches 6 s, else all of it) is named in every title.
     """
-    plt = pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t = np.asarray(result.t)
@@ -102,53 +173,30 @@ def save_run_plots(
     t = t[sel]
     X, Xd = 1e3 * np.asarray(result.X)[sel], 1e3 * np.asarray(result.X_d)[sel]
     q, qd = np.degrees(np.asarray(result.q)[sel]), np.degrees(np.asarray(result.q_d)[sel])
-    written: list[Path] = []
     prefix = f"{title}: " if title else ""
+    suffix = f" ({window_label(t)})"
 
-    fig = plt.figure(figsize=(7, 6))
-    ax = fig.add_subplot(projection="3d")
-    ax.plot(*Xd[:, :3].T, "--", label="desired", lw=1.2)
-    ax.plot(*X[:, :3].T, label="actual", lw=1.0)
-    ax.set_xlabel("x [mm]")
-    ax.set_ylabel("y [mm]")
-    ax.set_zlabel("z [mm]")
-    ax.legend()
-    ax.set_title(prefix + "end-effector path")
-    written.append(out / "path_3d.png")
-    fig.savefig(written[-1], dpi=110)
-    plt.close(fig)
-
-    plots = [
+    plots: list[tuple[str, dict[str, NDArray[np.float64]], str, str, Sequence[str]]] = [
         ("cartesian.png", {"desired": Xd, "actual": X}, "mm", "Cartesian coordinates", _AXES),
         ("cartesian_error.png", {"error": Xd - X}, "mm", "Cartesian tracking error", _AXES),
-        (
-            "joint_error.png",
-            {"error": qd - q},
-            "deg",
-            "joint tracking error",
-            ("q1", "q2", "q3", "q4"),
-        ),
+        ("joint_error.png", {"error": qd - q}, "deg", "joint tracking error", _JOINTS),
         (
             "torques.png",
             {"applied": np.asarray(result.torque)[sel]},
             "N m",
             "control torques",
-            ("tau1", "tau2", "tau3", "tau4"),
+            _TORQUES,
         ),
     ]
     signals = getattr(result, "signals", {}) or {}
     if "tau_adaptive" in signals:
         adaptive = {"adaptive": np.asarray(signals["tau_adaptive"])[sel]}
-        plots.append(
-            (
-                "adaptive_torques.png",
-                adaptive,
-                "N m",
-                "adaptive torques",
-                ("tau1", "tau2", "tau3", "tau4"),
-            )
-        )
+        plots.append(("adaptive_torques.png", adaptive, "N m", "adaptive torques", _TORQUES))
+
+    written = [out / "path_3d.png"]
+    _save_path_3d(X, Xd, prefix + "end-effector path" + suffix, written[-1])
+    grid = _GridFigure()
     for fname, series, unit, what, labels in plots:
         written.append(out / fname)
-        _grid(plt, t, series, unit, prefix + what, written[-1], labels)
+        grid.save(t, series, unit, prefix + what + suffix, written[-1], labels)
     return written

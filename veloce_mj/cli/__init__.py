@@ -6,6 +6,9 @@ the traceback is printed only with ``--debug``); 130 interrupted by Ctrl-C.
 
 Each sub-command group lives in its own module of this package exposing
 ``register(subparsers)``; handlers receive the parsed namespace and return an exit code.
+Building the parser imports only those modules: each imports what its command needs (numpy,
+MuJoCo, Pinocchio, numba, matplotlib) inside its handler, so ``veloce --help`` and light
+commands do not pay for them (tests/test_plots.py checks it).
 """
 
 from __future__ import annotations
@@ -13,7 +16,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-import traceback
 
 from veloce_mj.errors import DivergenceError, VeloceError
 
@@ -59,6 +61,8 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except Exception as exc:  # a bug: one line unless --debug
         if args.debug:
+            import traceback
+
             traceback.print_exc()
         else:
             print(

@@ -15,8 +15,6 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from veloce_mj.errors import OutputError
 
 if TYPE_CHECKING:
@@ -39,6 +37,8 @@ def _out_dir(path: str) -> Path:
 def _band_errors(approx: ZPKApproximation) -> tuple[float, float]:
     """Worst magnitude error (dB, vs the exact target) and phase error (deg, vs the fractional
     function the rational one fits: for the integrator K_I/(1 + s/omega_c)^beta) over band."""
+    import numpy as np  # here, so that building the parser does not import numpy
+
     lo, hi = approx.band
     lo = lo if lo > 0 else hi * 1e-6
     w = np.logspace(np.log10(lo), np.log10(hi), 2000)

@@ -1,13 +1,14 @@
-"""`veloce ik`, `veloce fk` and `veloce model check`."""
+"""`veloce ik`, `veloce fk` and `veloce model check`.
+
+numpy and the kinematics are imported by the handlers, so building the ``veloce`` parser
+(``veloce --help``, any other command) does not pay for them.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 
-import numpy as np
-
-from veloce_mj import kinematics
 from veloce_mj.errors import ModelError
 
 
@@ -34,6 +35,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _ik(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from veloce_mj import kinematics
+
     X = np.array([args.x, args.y, args.z, args.s])
     q = kinematics.ik(X)
     if args.json:
@@ -45,6 +50,10 @@ def _ik(args: argparse.Namespace) -> int:
 
 
 def _fk(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from veloce_mj import kinematics
+
     q = np.array([args.q1, args.q2, args.q3, args.q4])
     X = kinematics.fk(q)
     if args.json:

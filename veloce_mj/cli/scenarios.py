@@ -1,10 +1,16 @@
 """`veloce scenarios [--json]`: the shipped scenarios (name, control period / physics step,
-description with the thesis case)."""
+description with the thesis case).
+
+Listing needs neither MuJoCo nor the controllers (whose numba kernels cost ~0.3 s to
+import): a scenario names its controller as text, and the model's physics step is read from
+the MJCF's ``<option timestep>`` (MuJoCo is loaded only when the file does not set it).
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 from typing import Any
 
 
@@ -37,17 +43,35 @@ def scenario_rows() -> list[dict[str, Any]]:
     return rows
 
 
-def _scenarios(args: argparse.Namespace) -> int:
-    from veloce_mj.controller import load_plugins
+def model_timestep(path: str | Path | None = None) -> float:
+    """The physics step (s) of the MJCF at ``path`` (default: the shipped model).
 
-    load_plugins()
+    Read from ``<option timestep>`` without compiling the model; a file that does not set it
+    (MuJoCo's default applies, possibly through an include) is loaded with MuJoCo.
+    """
+    import xml.etree.ElementTree as ET
+
+    from veloce_mj.resources import model_path
+
+    file = Path(path) if path is not None else model_path()
+    try:
+        option = ET.parse(file).getroot().find("option")
+        value = None if option is None else option.get("timestep")
+        if value is not None:
+            return float(value)
+    except (OSError, ET.ParseError, ValueError):
+        pass  # let MuJoCo read it and report what is wrong
+    from veloce_mj.model import VeloceModel
+
+    return float(VeloceModel(file).mj.opt.timestep)
+
+
+def _scenarios(args: argparse.Namespace) -> int:
     rows = scenario_rows()
     if args.json:
         print(json.dumps(rows, indent=2))
         return 0
-    from veloce_mj.model import VeloceModel
-
-    model_step = VeloceModel().mj.opt.timestep
+    model_step = model_timestep()
     width = max(len(r["name"]) for r in rows)
     for r in rows:
         step = r["timestep_s"] if r["timestep_s"] is not None else model_step

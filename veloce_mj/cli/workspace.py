@@ -21,6 +21,15 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from veloce_mj.trajectory import Trajectory
 
+#: The grid defaults of :mod:`veloce_mj.design.workspace` (``DEFAULT_X``, ``DEFAULT_Y``,
+#: ``DEFAULT_Z`` m, ``DEFAULT_S`` m, ``DEFAULT_STEP`` m), repeated here so that building the
+#: parser does not import that module (and numpy); tests/test_plots.py checks they agree.
+DEFAULT_X = (-0.55, 0.55)
+DEFAULT_Y = (-0.55, 0.55)
+DEFAULT_Z = (-0.90, 0.0)
+DEFAULT_S = (-0.02, 0.0, 0.02)
+DEFAULT_STEP = 0.025
+
 
 def _range(text: str, name: str) -> tuple[float, float]:
     from veloce_mj.errors import ParameterError
@@ -39,23 +48,21 @@ def _format_range(r: Sequence[float]) -> str:
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``workspace`` sub-command to the ``veloce`` parser."""
-    from veloce_mj.design import workspace as ws
-
     p = sub.add_parser(
         "workspace",
         help="workspace and singularity maps (section 2.8)",
         description=__doc__.splitlines()[0].split(": ", 1)[-1],
     )
     fmt = _format_range
-    p.add_argument("--x", default=fmt(ws.DEFAULT_X), help="x range LO:HI, m [%(default)s]")
-    p.add_argument("--y", default=fmt(ws.DEFAULT_Y), help="y range LO:HI, m [%(default)s]")
-    p.add_argument("--z", default=fmt(ws.DEFAULT_Z), help="z range LO:HI, m [%(default)s]")
+    p.add_argument("--x", default=fmt(DEFAULT_X), help="x range LO:HI, m [%(default)s]")
+    p.add_argument("--y", default=fmt(DEFAULT_Y), help="y range LO:HI, m [%(default)s]")
+    p.add_argument("--z", default=fmt(DEFAULT_Z), help="z range LO:HI, m [%(default)s]")
     p.add_argument(
         "--s",
-        default=",".join(f"{v:g}" for v in ws.DEFAULT_S),
+        default=",".join(f"{v:g}" for v in DEFAULT_S),
         help="comma-separated s values, m [%(default)s]",
     )
-    p.add_argument("--step", type=float, default=ws.DEFAULT_STEP, help="grid step, m [%(default)s]")
+    p.add_argument("--step", type=float, default=DEFAULT_STEP, help="grid step, m [%(default)s]")
     p.add_argument(
         "--trajectory",
         default=None,

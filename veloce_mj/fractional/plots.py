@@ -1,7 +1,9 @@
 """Figures of the fractional toolkit: thesis Figs 4.2-4.4 and 6.8, integrator step response.
 
-Rendering only; the data come from :mod:`.studies`. matplotlib is imported lazily with the
-non-interactive Agg backend, so importing :mod:`veloce_mj.fractional` never needs it.
+Rendering only; the data come from :mod:`.studies`. matplotlib is imported lazily, and the
+figures are drawn on the Agg canvas outside pyplot, so importing :mod:`veloce_mj.fractional`
+never needs it. Fixed margins replace ``tight_layout``, whose extra draw of these log axes
+cost as much as saving the figure.
 Magnitudes in dB, phases in degrees, frequencies in rad/s on log axes; the exact fractional
 response is dashed, the rational approximation solid in the same colour.
 """
@@ -9,24 +11,39 @@ response is dashed, the rational approximation solid in the same colour.
 from __future__ import annotations
 
 from pathlib import Path
-from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
 from veloce_mj.fractional.studies import BodeCase, StepStudy
 
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
 __all__ = ["save_bode_case", "save_step_figure"]
 
+_DPI = 110
+#: PNG zlib level 3: ~30 % less encoding time than Pillow's default 6 for ~8 % larger files
+#: (level 1 is no faster on these figures).
+_PNG = {"compress_level": 3}
+#: Margins of the two-panel 8 x 7 in figures (fractions): room for the y label, tick labels
+#: up to 5 characters ("-1000") and the 10^k labels of the log time/frequency axis.
+_MARGINS = {"left": 0.11, "right": 0.98, "top": 0.955, "bottom": 0.075, "hspace": 0.08}
 
-def _pyplot() -> ModuleType:
-    """``matplotlib.pyplot`` on the non-interactive Agg backend."""
-    import matplotlib
 
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
+def _two_panels() -> tuple[Figure, Axes, Axes]:
+    """An 8 x 7 in figure on the Agg canvas (no pyplot registry, nothing to close) with two
+    stacked axes sharing x."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    return plt
+    fig = Figure(figsize=(8, 7))
+    FigureCanvasAgg(fig)
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    fig.subplots_adjust(**_MARGINS)
+    return fig, top, bottom
 
 
 def _db(h: npt.NDArray[np.complex128]) -> npt.NDArray[np.float64]:
@@ -41,9 +58,8 @@ def save_bode_case(case: BodeCase, out_dir: Path) -> Path:
     Returns:
         The PNG path.
     """
-    plt = _pyplot()
     w = case.omega
-    fig, (ax_m, ax_p) = plt.subplots(2, 1, sharex=True, figsize=(8, 7))
+    fig, ax_m, ax_p = _two_panels()
     for k, curve in enumerate(case.curves):
         a = curve.approximation
         color = f"C{k}"
@@ -68,16 +84,13 @@ def save_bode_case(case: BodeCase, out_dir: Path) -> Path:
     for ax in (ax_m, ax_p):
         ax.grid(True, which="both", alpha=0.3)
     out = Path(out_dir) / f"{case.name}.png"
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    fig.savefig(out, dpi=_DPI, pil_kwargs=_PNG)
     return out
 
 
 def save_step_figure(studies: list[StepStudy], beta: float, path: Path) -> Path:
     """Step responses (log-log) and their relative errors against ``t^beta/Gamma(1+beta)``."""
-    plt = _pyplot()
-    fig, (ax_y, ax_e) = plt.subplots(2, 1, sharex=True, figsize=(8, 7))
+    fig, ax_y, ax_e = _two_panels()
     for k, st in enumerate(studies):
         m = st.t > 0
         ax_y.loglog(
@@ -103,7 +116,5 @@ def save_step_figure(studies: list[StepStudy], beta: float, path: Path) -> Path:
     for ax in (ax_y, ax_e):
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    fig.savefig(path, dpi=_DPI, pil_kwargs=_PNG)
     return Path(path)

@@ -176,3 +176,37 @@ def test_fractional_step_beyond_the_memory_is_refused_before_allocating(tmp_path
     out = veloce("fractional", "step", "--out", str(tmp_path / "o"), "--t-end", "1e7", cwd=tmp_path)
     one_line_error(out)
     assert "samples" in out.stderr and "MemoryError" not in out.stderr
+
+
+def test_negative_numbers_in_scientific_notation_are_values(tmp_path):
+    out = veloce("ik", "0", "0", "-6.5e-1", "0", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "q (rad)" in out.stdout
+
+
+def test_sigterm_ends_a_run_with_143_and_keeps_its_outputs(tmp_path):
+    """SIGTERM once the run simulates (its phase line on stderr): exit 143, outputs kept."""
+    import json
+    import threading
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "veloce_mj.cli", "run", "pd_ff", "--duration", "120"]
+        + ["--no-plots", "--out", str(tmp_path / "o")],
+        cwd=tmp_path,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    lines: list[str] = []
+    assert proc.stderr is not None
+    reader = threading.Thread(target=lambda: lines.extend(proc.stderr or []), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 240
+    while not any(": simulate" in ln for ln in lines) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    rc = proc.wait(timeout=60)
+    reader.join(5)
+    assert rc == 143, "".join(lines)
+    metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert metrics["status"] == "interrupted" and 0 < metrics["duration_s"] < 120

@@ -2,7 +2,8 @@
 
 Exit codes: 0 success; 2 bad input (:class:`~veloce_mj.errors.VeloceError`); 3 the simulation
 diverged (:class:`~veloce_mj.errors.DivergenceError`, outputs kept); 1 anything else (a bug:
-the traceback is printed only with ``--debug``); 130 interrupted by Ctrl-C.
+the traceback is printed only with ``--debug``); 130 interrupted by Ctrl-C, 143 terminated by
+SIGTERM (both keep the outputs).
 
 Each sub-command group lives in its own module of this package exposing
 ``register(subparsers)``; handlers receive the parsed namespace and return an exit code.
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 from veloce_mj.errors import DivergenceError, VeloceError
@@ -42,12 +44,56 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMAND_MODULES:
         importlib.import_module(f"veloce_mj.cli.{name}").register(sub)
+    for p in [parser, *sub.choices.values()]:
+        accept_negative_numbers(p)
     return parser
 
 
+#: An argument starting with "-" and a digit (or ".digit") is a value, never an option:
+#: argparse alone takes "-6.5e-1" or "-100:1000" for an unknown option.
+NEGATIVE_VALUE = re.compile(r"^-\.?\d")
+
+
+def accept_negative_numbers(parser: argparse.ArgumentParser) -> None:
+    """Let ``parser`` (and its sub-parsers) read ``-6.5e-1``, ``-1e3`` and ``-100:1000`` as
+    values (no option of the CLI starts with a digit)."""
+    parser._negative_number_matcher = NEGATIVE_VALUE  # the matcher argparse consults
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in action.choices.values():
+                accept_negative_numbers(child)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, delivered like Ctrl-C (the engine keeps its outputs), ending in exit 143."""
+
+
+_TERMINATED: list[int] = []
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    _TERMINATED.append(signum)
+    raise Terminated
+
+
+def install_sigterm_handler() -> None:
+    """SIGTERM (``kill``, a scheduler's stop) ends a command like Ctrl-C, with exit 143."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _on_sigterm)
+
+
 def main(argv: list[str] | None = None) -> int:
+    code = _main(argv)
+    return 143 if _TERMINATED and code in (0, 130) else code
+
+
+def _main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    install_sigterm_handler()
     try:
         return int(args.handler(args) or 0)
     except DivergenceError as exc:
@@ -57,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"veloce: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("veloce: interrupted", file=sys.stderr)
+        print("veloce: terminated" if _TERMINATED else "veloce: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:  # a bug: one line unless --debug
         if args.debug:

@@ -263,6 +263,9 @@ def tune_command(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers must be >= 1, got {args.workers}")
     settings = _settings(args)
+    from veloce_mj.resources import scenario_file
+
+    args.scenario = str(scenario_file(args.scenario))  # a file, or a shipped scenario's name
     base = load(args.scenario)
     out = Path(args.out) if args.out else Path("runs") / f"{base.name}_tune"
     config = None

@@ -91,9 +91,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None = None) -> int:
+    install_sigterm_handler()
     parser = build_parser()
     args = parser.parse_args(argv)
-    install_sigterm_handler()
     try:
         return int(args.handler(args) or 0)
     except DivergenceError as exc:

@@ -1,0 +1,120 @@
+"""Fault injection: SIGINT and SIGTERM at seeded random points of run, tune and sweep (worker
+start-up and compilation included) end in 130 / 143 with the outputs kept and no process
+left behind (issue 17). The report's own interruption is tested in its test module."""
+
+from __future__ import annotations
+
+import random
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from veloce_mj.resources import scenario_file
+
+EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
+
+
+def start(args: list[str], cwd: Path) -> tuple[subprocess.Popen[str], list[str]]:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "veloce_mj.cli", *args], cwd=cwd, stderr=subprocess.PIPE, text=True
+    )
+    lines: list[str] = []
+    threading.Thread(target=lambda: lines.extend(proc.stderr or []), daemon=True).start()
+    return proc, lines
+
+
+def wait_for(check, timeout: float = 240.0) -> None:  # type: ignore[no-untyped-def]
+    deadline = time.monotonic() + timeout
+    while not check() and time.monotonic() < deadline:
+        time.sleep(0.1)
+
+
+def stop(proc: subprocess.Popen[str], sig: signal.Signals, lines: list[str]) -> int:
+    proc.send_signal(sig)
+    try:
+        return proc.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise AssertionError("still running 60 s after the signal:\n" + "".join(lines)) from None
+
+
+def no_process_left(marker: Path) -> None:
+    time.sleep(0.5)
+    left = subprocess.run(["pgrep", "-f", str(marker)], capture_output=True, text=True).stdout
+    assert left.strip() == "", left
+
+
+SPEC = """[campaign]
+base = "{base}"
+seeds = [0, 1]
+[overrides]
+duration = 0.5
+[grid]
+"controller.params.kp" = [400.0, 500.0, 600.0, 700.0]
+"""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("when", ["startup", "running"])
+def test_signal_during_sweep(tmp_path, sig, when):
+    spec = tmp_path / "spec.toml"
+    spec.write_text(SPEC.format(base=scenario_file("pd_ff")))
+    out = tmp_path / f"sweep_{sig.name}_{when}"
+    proc, lines = start(["sweep", str(spec), "--workers", "2", "--out", str(out)], tmp_path)
+    if when == "running":
+        wait_for(
+            lambda: (
+                (out / "runs.csv").exists() and len((out / "runs.csv").read_text().splitlines()) > 2
+            )
+        )
+    time.sleep(random.Random(f"{sig}{when}").uniform(0.0, 0.8))
+    rc = stop(proc, sig, lines)
+    if rc == 0:  # finished before the signal landed: nothing to check but completeness
+        assert len((out / "runs.csv").read_text().splitlines()) == 9
+    else:
+        assert rc == EXIT[sig], "".join(lines)
+        assert "Traceback" not in "".join(lines)
+        if when == "running":
+            assert len((out / "runs.csv").read_text().splitlines()) > 2  # rows kept
+    no_process_left(out)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_during_tune(tmp_path, sig):
+    out = tmp_path / f"tune_{sig.name}"
+    args = ["tune", "mrac_pd_io", "--params", "kp,kd", "--bounds", "100:1000,1:40"]
+    args += ["--particles", "4", "--iterations", "30", "--workers", "2", "--duration", "0.5"]
+    proc, lines = start([*args, "--out", str(out)], tmp_path)
+    wait_for(lambda: (out / "checkpoint.json").exists())  # one iteration done
+    time.sleep(random.Random(str(sig)).uniform(0.0, 1.0))
+    assert stop(proc, sig, lines) == EXIT[sig], "".join(lines)
+    import json
+
+    assert json.loads((out / "checkpoint.json").read_text())  # kept, whole
+    no_process_left(out)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("phase", ["feed-forward", "compile", "simulate"])
+def test_signal_during_run(tmp_path, sig, phase):
+    """Before the loop nothing was recorded (nothing written, no empty folder); from the
+    compiled call on, the rows so far are written."""
+    out = tmp_path / f"run_{sig.name}_{phase}"
+    proc, lines = start(
+        ["run", "l1_ff_io", "--duration", "60", "--no-plots", "--out", str(out)], tmp_path
+    )
+    wait_for(lambda: any(f": {phase}" in ln for ln in lines))
+    assert stop(proc, sig, lines) == EXIT[sig], "".join(lines)
+    assert "Traceback" not in "".join(lines)
+    if (out / "metrics.json").exists():
+        assert (out / "results.npz").exists()
+    else:
+        assert not out.exists() or not any(out.iterdir())
+    if phase == "simulate":
+        assert (out / "metrics.json").exists()
+    no_process_left(out)

@@ -142,8 +142,8 @@ def test_tune_ctrl_c_with_workers_ends_promptly_and_leaves_no_process(tmp_path):
     cmd += ["--out", str(out)]
     proc = subprocess.Popen(cmd, cwd=tmp_path, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 240
-    while not (out / "evaluations.csv").exists() and time.monotonic() < deadline:
-        time.sleep(0.2)
+    while not (out / "checkpoint.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.2)  # the first iteration is done
     assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
     time.sleep(0.5)  # evaluations in flight in the workers
     proc.send_signal(signal.SIGINT)

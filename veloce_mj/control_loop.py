@@ -312,18 +312,18 @@ def compile_or_explain(
     """Call the compiled loop; a law numba cannot compile becomes one line naming the
     controller and numba's reason (its typing errors are pages long).
 
-    A Ctrl-C during the call (compilation, or loading from the cache, and the first chunk)
-    is held and raised as ``KeyboardInterrupt`` when the call returns: raised inside
-    numba's compiler it would be swallowed there ("Exception ignored") and the run would
-    go on.
+    A Ctrl-C or SIGTERM during the call (compilation, or loading from the cache, and the
+    first chunk) is held and delivered when the call returns (:mod:`veloce_mj.signals`):
+    raised inside numba's compiler it would be swallowed there ("Exception ignored") and
+    the run would go on.
     """
     from numba.core.errors import NumbaError
 
     from veloce_mj.errors import ControllerDefinitionError
-    from veloce_mj.logging.interrupt import sigint_deferred
+    from veloce_mj.signals import signals_deferred
 
     try:
-        with sigint_deferred():
+        with signals_deferred():
             function(*args)
     except NumbaError as exc:
         lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]

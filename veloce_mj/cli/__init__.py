@@ -86,8 +86,30 @@ def install_sigterm_handler() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
     code = _main(argv)
     return 143 if _TERMINATED and code in (0, 130) else code
+
+
+def entry() -> None:
+    """The ``veloce`` program: :func:`main`, then exit with its code.
+
+    After an interruption (130, 143) the process leaves at once (``os._exit``, streams
+    flushed): every output is closed by then and the worker pools are stopped, and the
+    interpreter's own shutdown could otherwise still meet the interrupt (measured: 2 of 11
+    sweeps interrupted while starting their workers then died by SIGINT, exit -2).
+    """
+    import os
+    import signal
+
+    code = main()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if code in (130, 143):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
 
 
 def _main(argv: list[str] | None = None) -> int:
@@ -119,4 +141,4 @@ def _main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -1,5 +1,3 @@
-import sys
+from veloce_mj.cli import entry
 
-from veloce_mj.cli import main
-
-sys.exit(main())
+entry()

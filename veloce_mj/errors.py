@@ -63,6 +63,28 @@ class OutputError(VeloceError):
     """An output location that cannot be written."""
 
 
+class LogError(VeloceError):
+    """An MCAP file that is missing, unreadable or not a veloce-mj run log."""
+
+
+class CorruptLogError(LogError):
+    """An MCAP log with a damaged record inside it (e.g. a chunk failing its checksum).
+
+    Attributes:
+        path: the log file.
+        offset: byte offset of the damaged record from the start of the file.
+        record: the kind of record ("chunk", "metadata", ...).
+        cause: what is wrong with it.
+    """
+
+    def __init__(self, path: str, offset: int, record: str, cause: str):
+        super().__init__(f"{path}: corrupted {record} at byte offset {offset}: {cause}")
+        self.path = path
+        self.offset = offset
+        self.record = record
+        self.cause = cause
+
+
 class DivergenceError(RuntimeError):
     """The simulation diverged (NaN, loop gap above tolerance, MuJoCo warning).
 

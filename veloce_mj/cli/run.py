@@ -4,6 +4,11 @@ Outputs (in ``--out``, default ``runs/<scenario name>``): ``metrics.json`` (unit
 field names), ``results.npz`` (every recorded array), PNG plots and ``run.mcap``. They are
 written whatever the outcome: completed (exit 0), diverged (exit 3), interrupted (exit 130)
 or failed (exit 1); the output folder is checked for writability before the run starts.
+
+``run.mcap`` is written as the run goes (:class:`~veloce_mj.logging.LogStream`: flushed at
+least every second of simulated time and every 10 s of wall time) and finished with the
+result, metrics and metadata at the end; a process killed meanwhile (SIGKILL, out of memory)
+leaves a log that ``veloce replay`` reads up to its last flush, as "truncated".
 """
 
 from __future__ import annotations
@@ -19,9 +24,9 @@ import numpy as np
 from veloce_mj.errors import DivergenceError, OutputError
 
 if TYPE_CHECKING:
-    from veloce_mj.logging import LiveServer
+    from veloce_mj.logging import LiveServer, LogStream
     from veloce_mj.scenario import Scenario
-    from veloce_mj.simulation import SimulationResult
+    from veloce_mj.simulation import RecordObserver, SimulationResult
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -128,8 +133,10 @@ def write_outputs(
     plots: bool,
     mcap: bool,
     model_path: str | Path | None = None,
+    log: LogStream | None = None,
 ) -> dict[str, Any]:
-    """Write metrics.json, results.npz, plots and the MCAP for a (possibly partial) result."""
+    """Write metrics.json, results.npz, plots and the MCAP for a (possibly partial) result
+    (the MCAP: by finishing ``log``, the log streamed during the run, when given)."""
     metrics = result.metrics(result.scenario["output"]["metrics_window"])
     metrics["message"] = result.message
     metrics["wall_time_s"] = result.wall_time_s
@@ -137,7 +144,9 @@ def write_outputs(
     arrays = {k: getattr(result, k) for k in result.ARRAYS}
     arrays.update({f"signal_{k}": v for k, v in result.signals.items()})
     np.savez_compressed(out / "results.npz", **arrays)
-    if mcap:
+    if mcap and log is not None:
+        log.finish(result, metrics=metrics)
+    elif mcap:
         from veloce_mj.logging import write_mcap
 
         write_mcap(
@@ -156,6 +165,53 @@ def write_outputs(
     return metrics
 
 
+def open_log(path: Path, scenario: Scenario, model_path: str | Path | None) -> LogStream:
+    """The run's MCAP log, opened before the run and written as it goes."""
+    from veloce_mj.logging import LogStream
+
+    return LogStream(
+        path,
+        scenario,
+        model_path=model_path,
+        log_every=scenario["output"]["log_every"] or None,
+    )
+
+
+def _observer(log: LogStream | None, live: LiveServer | None) -> RecordObserver | None:
+    """The run's observer: the streamed log, the live server, both, or none."""
+    from veloce_mj.logging import Fanout
+
+    observers: list[RecordObserver] = [o for o in (log, live) if o is not None]
+    if len(observers) > 1:
+        return Fanout(observers)
+    return observers[0] if observers else None
+
+
+def _drop_log(log: LogStream | None, exc: BaseException | None) -> None:
+    """Close a streamed log the run leaves unfinished: removed when it holds no row (the
+    run failed or stopped before recording two samples), else kept as it is, closed with
+    ``log_end`` saying why (``veloce replay`` reads it as truncated)."""
+    if log is None or log.closed:
+        return
+    reason = "no result" if exc is None else f"{type(exc).__name__}: {exc}"
+    log.abort(reason, remove=log.file.written == 0)
+
+
+def _finish_log(log: LogStream | None, result: SimulationResult) -> None:
+    """Finish a streamed log with its result when writing the other outputs failed or was
+    interrupted before it (Ctrl-C held meanwhile; its own errors ignored: the first error
+    is the one to report)."""
+    from veloce_mj.logging.interrupt import sigint_deferred
+
+    if log is None or log.closed:
+        return
+    try:
+        with sigint_deferred():
+            log.finish(result)
+    except BaseException:  # noqa: BLE001 - the caller re-raises the original error
+        _drop_log(log, None)
+
+
 def run_command(args: argparse.Namespace) -> int:
     """Handler of ``veloce run``."""
     from veloce_mj.controller import load_plugins
@@ -171,18 +227,23 @@ def run_command(args: argparse.Namespace) -> int:
         from veloce_mj.logging import check_writable
 
         check_writable(out / "run.mcap", scenario=scenario)
-    observer: LiveServer | None = None
+    log = open_log(out / "run.mcap", scenario, args.model) if mcap else None
+    live: LiveServer | None = None
     if args.live:
         from veloce_mj.logging import LiveServer
 
-        observer = LiveServer(host=args.host, port=args.port, speed=args.live_speed or None)
-        print(f"live view: connect Foxglove to ws://{args.host}:{observer.port}", file=sys.stderr)
+        try:
+            live = LiveServer(host=args.host, port=args.port, speed=args.live_speed or None)
+        except BaseException as exc:
+            _drop_log(log, exc)
+            raise
+        print(f"live view: connect Foxglove to ws://{args.host}:{live.port}", file=sys.stderr)
     bar = ProgressBar(scenario.name, not args.quiet)
     try:
         result = simulate(
             scenario,
             progress=bar,
-            observer=observer,
+            observer=_observer(log, live),
             model_path=args.model,
             cache=not args.no_cache,
             phase=bar.phase,
@@ -191,19 +252,23 @@ def run_command(args: argparse.Namespace) -> int:
         partial = getattr(exc, "result", None)
         if partial is not None and len(partial.t) >= 2:  # something to keep
             try:
-                write_outputs(partial, out, plots=False, mcap=mcap, model_path=args.model)
+                write_outputs(partial, out, plots=False, mcap=mcap, model_path=args.model, log=log)
                 print(f"partial outputs kept in {out}", file=sys.stderr)
             except Exception as write_exc:  # the run's own error is the one to report
                 print(f"veloce: partial outputs could not be written: {write_exc}", file=sys.stderr)
+                _finish_log(log, partial)
+        _drop_log(log, exc)
         remove_if_empty(out)  # an early failure leaves no empty folder behind
         raise
-    except BaseException:  # Ctrl-C in setup (before the engine's own handling)
+    except BaseException as exc:  # Ctrl-C in setup (before the engine's own handling)
+        _drop_log(log, exc)
         remove_if_empty(out)
         raise
     finally:
-        if observer is not None:
-            observer.close()
+        if live is not None:
+            live.close()
     if len(result.t) < 2:  # stopped before two samples were recorded: nothing to keep
+        _drop_log(log, None)
         bar.progress.close()
         print(
             f"veloce: {result.status} at t = {result.stop_time or 0.0:.3f} s, before any "
@@ -213,7 +278,11 @@ def run_command(args: argparse.Namespace) -> int:
         remove_if_empty(out)
         return 130 if result.status == "interrupted" else 3
     bar.phase("write")
-    metrics = write_outputs(result, out, plots, mcap, model_path=args.model)
+    try:
+        metrics = write_outputs(result, out, plots, mcap, model_path=args.model, log=log)
+    except BaseException:
+        _finish_log(log, result)  # e.g. Ctrl-C while writing metrics.json: the log is done
+        raise
     bar.progress.close()
     print(
         f"{scenario.name}: {result.status}; RMSE {metrics['rmse_cartesian_mm']:.4f} mm "

@@ -8,12 +8,18 @@ and the scenario, versions, status and final metrics as metadata. See
 Public API:
 
 - :func:`write_mcap` (result -> file; finalized whatever happens),
+- :class:`LogStream` (observer for ``simulate``: the same file written as the run goes,
+  flushed at least every second of simulated time, so that a killed process leaves a log
+  readable up to its last flush; :meth:`LogStream.finish` completes it with the result),
 - :func:`check_writable` (before a run: fails early with :class:`~veloce_mj.errors.OutputError`;
   :func:`estimated_size` sizes the free-space check),
 - :func:`read` (file -> numpy arrays per topic and field, with the ``mcap`` reader only),
   :func:`read_metadata`,
-- :func:`result_from_log` (file -> :class:`~veloce_mj.simulation.SimulationResult`),
+- :func:`result_from_log` (file -> :class:`~veloce_mj.simulation.SimulationResult`; status
+  ``"truncated"`` for a log cut short), :class:`LogError` and :class:`CorruptLogError`
+  (a damaged record, with its byte offset),
 - :class:`LiveServer` (observer for ``simulate``: the same channels on a Foxglove WebSocket),
+  :class:`Fanout` (several observers of one run),
 - :func:`load_layout` / :data:`LAYOUT_PATH` (the shipped Foxglove layout).
 
 The package is named ``veloce_mj.logging``; inside it, the standard library's ``logging`` is
@@ -24,7 +30,15 @@ from __future__ import annotations
 
 from veloce_mj.logging.layout import LAYOUT_PATH, build_layout, load_layout
 from veloce_mj.logging.live import LiveServer
-from veloce_mj.logging.reader import LogError, read, read_metadata, result_from_log
+from veloce_mj.logging.observers import Fanout
+from veloce_mj.logging.reader import (
+    CorruptLogError,
+    LogError,
+    read,
+    read_metadata,
+    result_from_log,
+)
+from veloce_mj.logging.stream import LogStream
 from veloce_mj.logging.writer import (
     DEFAULT_LOG_RATE_HZ,
     EPOCH_NS,
@@ -39,8 +53,11 @@ __all__ = [
     "EPOCH_NS",
     "LAYOUT_PATH",
     "SCHEMAS",
+    "CorruptLogError",
+    "Fanout",
     "LiveServer",
     "LogError",
+    "LogStream",
     "build_layout",
     "check_writable",
     "estimated_size",

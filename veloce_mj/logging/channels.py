@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -85,6 +85,15 @@ def as_2d(a: npt.ArrayLike) -> npt.NDArray[np.float64]:
     return arr.reshape(arr.shape[0], int(np.prod(arr.shape[1:])))
 
 
+def _bytes_log(channel: Channel) -> Callable[..., None]:
+    """``channel``'s method that logs serialized bytes: the SDK's ``BaseChannel.log``
+    under the ``Channel`` wrapper (which checks the encoding and the type of every message,
+    about 1 us of the ~3 us a message costs), or the wrapper's own ``log``."""
+    base = getattr(channel, "base", None)
+    log: Callable[..., None] = getattr(base, "log", None) or channel.log
+    return log
+
+
 def _fjson(v: float) -> float | None:
     """``v`` as a float, or None (JSON ``null``) when it is NaN or infinite."""
     return float(v) if math.isfinite(v) else None
@@ -137,6 +146,7 @@ class RunChannels:
     torques: NumericMessage
     controller: NumericMessage
     _rows: list[tuple[str, Channel]]
+    _row_logs: list[tuple[str, Callable[..., None]]]
 
     def __init__(
         self,
@@ -243,6 +253,7 @@ class RunChannels:
         self.ch_torques, self.ch_ctrl = ch_torques, ch_ctrl
         self.signal_widths = widths
         self._rows = self._row_channels(ch_torques, ch_ctrl)
+        self._row_logs = [(topic, _bytes_log(ch)) for topic, ch in self._rows]
 
     def units(self) -> dict[str, str]:
         """Unit of each per-row field whose name does not carry it (message path -> unit)."""
@@ -314,12 +325,13 @@ class RunChannels:
         tf = np.concatenate([np.asarray(pos, float), np.asarray(quat, float)], axis=2)
         js = np.stack([c["q"], c["q_dot"], c["torque"]], axis=2).reshape(m, -1)
         jsd = np.stack([c["q_d"], c["q_dot_d"]], axis=2).reshape(m, -1)
+        st = enc.stamps(t) if m > 4 else None  # the rows' encoded times, for every topic
         payloads = {
-            "/tf": enc.encode_rows(self._tf_layout, tf.reshape(m, -1), t),
-            "/joint_states": enc.encode_rows(self._js_layout, js, t),
-            "/joint_states/desired": enc.encode_rows(self._jsd_layout, jsd, t),
-            "/pose/actual": enc.encode_rows(self._pose_layout, self._pose_values(X), t),
-            "/pose/desired": enc.encode_rows(self._pose_layout, self._pose_values(Xd), t),
+            "/tf": enc.encode_rows(self._tf_layout, tf.reshape(m, -1), t, st),
+            "/joint_states": enc.encode_rows(self._js_layout, js, t, st),
+            "/joint_states/desired": enc.encode_rows(self._jsd_layout, jsd, t, st),
+            "/pose/actual": enc.encode_rows(self._pose_layout, self._pose_values(X), t, st),
+            "/pose/desired": enc.encode_rows(self._pose_layout, self._pose_values(Xd), t, st),
             "/cartesian": self.cartesian.encode_rows(np.hstack([Xd, X, err, norm])),
             "/torques": self.torques.encode_rows(torques),
             "/controller": self.controller.encode_rows(ctrl),
@@ -352,8 +364,9 @@ class RunChannels:
     def log_row(self, p: Prepared, j: int) -> None:
         """Log row j of ``p`` on every per-row topic."""
         t = p.t_ns[j]
-        for topic, ch in self._rows:
-            ch.log(p.payloads[topic][j], log_time=t)
+        payloads = p.payloads
+        for topic, log in self._row_logs:
+            log(payloads[topic][j], log_time=t)
 
     def log_scene(self, update: SceneUpdate, t_ns: int) -> None:
         """Log a ``SceneUpdate`` at ``t_ns`` (ns)."""

@@ -6,9 +6,10 @@ encoded here for all rows at once, with numpy, against the very schemas the SDK 
 (``foxglove.messages.FrameTransforms.get_schema()`` etc., which the channels carry). A
 protobuf message of doubles and constant strings has a fixed layout once the length of the
 row's timestamp is fixed: rows are grouped by that length and each group is one
-``(m, length)`` byte array filled column by column. Every field is written explicitly
-(zeros too, which protobuf readers accept). ``tests/test_logging.py`` checks the bytes
-decode to the same messages as the SDK's own encoding.
+``(m, length)`` byte array filled column by column (the encoded timestamps and their
+groups, :func:`stamps`, are computed once for all the topics of the same rows). Every field
+is written explicitly (zeros too, which protobuf readers accept). ``tests/test_logging.py``
+checks the bytes decode to the same messages as the SDK's own encoding.
 
 Field numbers (foxglove schemas, proto3): ``Timestamp{seconds=1 int64, nanos=2 int32}``,
 ``Vector3{x=1, y=2, z=3}``, ``Quaternion{x=1, y=2, z=3, w=4}``,
@@ -190,13 +191,54 @@ class Plan:
         )
 
 
-def encode_rows(layout: Message, values: npt.ArrayLike, t_ns: npt.ArrayLike) -> list[bytes]:
+@dataclass(frozen=True)
+class Stamps:
+    """The encoded ``Timestamp`` bodies of m rows, grouped by their length (the varint
+    lengths of seconds and nanoseconds): computed once for all the messages of the rows.
+
+    Attributes:
+        m: the number of rows.
+        groups: (stamp length, row indices, stamp bytes (rows, stamp length)) per length.
+    """
+
+    m: int
+    groups: tuple[tuple[int, npt.NDArray[np.intp], npt.NDArray[np.uint8]], ...]
+
+
+def stamps(t_ns: npt.ArrayLike) -> Stamps:
+    """The encoded timestamps of rows at log times ``t_ns`` (m,), ns (see :class:`Stamps`)."""
+    t = np.asarray(t_ns, dtype=np.int64)
+    sec_b, sec_n = varints(t // 1_000_000_000)
+    ns_b, ns_n = varints(t % 1_000_000_000)
+    pairs = sec_n * 16 + ns_n  # rows with the same (seconds, nanos) varint lengths
+    groups = []
+    for pair in np.unique(pairs).tolist():
+        rows = np.flatnonzero(pairs == pair)
+        a, b = pair // 16, pair % 16
+        slen = 2 + a + b
+        stamp = np.empty((len(rows), slen), dtype=np.uint8)
+        stamp[:, 0] = 0x08
+        stamp[:, 1 : 1 + a] = sec_b[rows, :a]
+        stamp[:, 1 + a] = 0x10
+        stamp[:, 2 + a :] = ns_b[rows, :b]
+        groups.append((slen, rows, stamp))
+    return Stamps(len(t), tuple(groups))
+
+
+def encode_rows(
+    layout: Message,
+    values: npt.ArrayLike,
+    t_ns: npt.ArrayLike,
+    stamped: Stamps | None = None,
+) -> list[bytes]:
     """Encode one message per row.
 
     Args:
         layout: the message layout.
         values: (m, k) float64 value matrix the layout's :class:`Double` parts index.
         t_ns: (m,) int64 row times, ns (for the :data:`STAMP` parts).
+        stamped: the rows' encoded times, :func:`stamps` of ``t_ns``, when already computed
+            (several messages of the same rows).
 
     Returns:
         m serialized messages.
@@ -209,21 +251,15 @@ def encode_rows(layout: Message, values: npt.ArrayLike, t_ns: npt.ArrayLike) -> 
     raw = vals.view(np.uint8).reshape(m, -1) if m else np.zeros((0, 0), np.uint8)
     if not layout.plan(0).stamps:  # no timestamp: one byte plan for every row
         return _fill(layout.plan(0), raw)
-    sec_b, sec_n = varints(t // 1_000_000_000)
-    ns_b, ns_n = varints(t % 1_000_000_000)
+    groups = (stamped if stamped is not None else stamps(t)).groups
+    if len(groups) == 1:  # every row's stamp has the same length
+        slen, _, stamp = groups[0]
+        return _fill(layout.plan(slen), raw, stamp)
     out: list[bytes] = [b""] * m
-    pairs = sec_n * 16 + ns_n  # rows with the same (seconds, nanos) varint lengths
-    for pair in np.unique(pairs):
-        rows = np.flatnonzero(pairs == pair)
-        a, b = int(pair) // 16, int(pair) % 16
-        slen = 2 + a + b
-        stamp = np.empty((len(rows), slen), dtype=np.uint8)
-        stamp[:, 0] = 0x08
-        stamp[:, 1 : 1 + a] = sec_b[rows, :a]
-        stamp[:, 1 + a] = 0x10
-        stamp[:, 2 + a :] = ns_b[rows, :b]
-        plan = layout.plan(slen)
-        for i, payload in zip(rows.tolist(), _fill(plan, raw[rows], stamp), strict=True):
+    for slen, rows, stamp in groups:
+        for i, payload in zip(
+            rows.tolist(), _fill(layout.plan(slen), raw[rows], stamp), strict=True
+        ):
             out[i] = payload
     return out
 

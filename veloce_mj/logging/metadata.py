@@ -24,6 +24,7 @@ from veloce_mj.logging.timeline import EPOCH_NS, record_period
 from veloce_mj.logging.versions import versions
 
 if TYPE_CHECKING:
+    from veloce_mj.scenario import Scenario
     from veloce_mj.simulation import SimulationResult
 
 
@@ -116,20 +117,11 @@ def metadata_records(
         Record name -> string map (``scenario``, ``parameters``, ``run``, ``result``,
         ``versions``, ``metrics``, ``log``).
     """
-    sc = result.scenario
-    data = _jsonable(dict(sc.data))
     widths = {k: as_2d(v).shape[1] for k, v in result.signals.items()}
     rp = record_period(result)
     final = _metrics_of(result) if metrics is None else metrics
     return {
-        "scenario": {
-            "name": str(sc.data.get("name") or ""),
-            "path": str(sc.path or ""),
-            "text": sc.text or "",
-            "description": str(sc.data.get("description", "")),
-            "overrides": json.dumps(_jsonable(dict(sc.overrides))),
-        },
-        "parameters": {"scenario_json": json.dumps(data), **_flatten(data)},
+        **scenario_records(result.scenario),
         "run": _run_record(result, n, rp, widths),
         "result": _result_fields(result),
         "versions": versions(),
@@ -147,6 +139,68 @@ def metadata_records(
             "frames": json.dumps(list(frames)),
             "topics": json.dumps(SCHEMAS),
         },
+    }
+
+
+def scenario_records(scenario: Scenario) -> dict[str, dict[str, str]]:
+    """The ``scenario`` (name, path, text, description, overrides) and ``parameters`` (the
+    validated scenario as JSON, and each value by dotted key) records of a run's scenario."""
+    sc = scenario
+    data = _jsonable(dict(sc.data))
+    return {
+        "scenario": {
+            "name": str(sc.data.get("name") or ""),
+            "path": str(sc.path or ""),
+            "text": sc.text or "",
+            "description": str(sc.data.get("description", "")),
+            "overrides": json.dumps(_jsonable(dict(sc.overrides))),
+        },
+        "parameters": {"scenario_json": json.dumps(data), **_flatten(data)},
+    }
+
+
+def start_record(
+    scenario: Scenario,
+    timestep: float,
+    control_period: float,
+    log_every: int,
+    block_rows: int,
+    flush_sim_s: float,
+    flush_wall_s: float,
+) -> dict[str, str]:
+    """The ``log_start`` record of a log written as the run goes
+    (:class:`~veloce_mj.logging.stream.LogStream`), written before the first row.
+
+    It holds what a reader needs to rebuild the run from a log cut short (the process was
+    killed before the ``run``, ``result`` and ``metrics`` records were written at its end):
+    the run's time steps, torque limit and joint names, as in the ``run`` record.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The run's scenario.
+    timestep, control_period : float
+        Physics time step and control period of the run, s.
+    log_every, block_rows : int
+        Decimation of the per-row topics; rows per ``/record`` block.
+    flush_sim_s, flush_wall_s : float
+        The log is flushed at least every ``flush_sim_s`` of simulated time and every
+        ``flush_wall_s`` of wall-clock time, s.
+    """
+    record_every = int(scenario["simulation"]["record_every"])
+    return {
+        "format": "streamed",
+        "flush_sim_s": json.dumps(_jsonable(flush_sim_s)),
+        "flush_wall_s": json.dumps(_jsonable(flush_wall_s)),
+        "seed": json.dumps(_jsonable(scenario.data.get("seed"))),
+        "timestep_s": json.dumps(_jsonable(timestep)),
+        "control_period_s": json.dumps(_jsonable(control_period)),
+        "record_period_s": json.dumps(_jsonable(control_period * record_every)),
+        "torque_limit_nm": json.dumps(_jsonable(scenario["plant"]["torque_limit"])),
+        "joint_names": json.dumps(list(names.ACTUATED_JOINTS)),
+        "log_every": str(log_every),
+        "record_block_rows": str(block_rows),
+        "started_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
 
 

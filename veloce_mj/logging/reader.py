@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from veloce_mj.errors import VeloceError
+from veloce_mj.errors import CorruptLogError, LogError, VeloceError
 from veloce_mj.logging import record as rec
 
 if TYPE_CHECKING:
@@ -40,10 +40,20 @@ if TYPE_CHECKING:
     Entry = tuple[Schema | None, Channel, Message]
 
 EPOCH_NS = 0  # the writer's epoch (veloce_mj.logging.writer.EPOCH_NS), restated: no import
+#: The 8 bytes an MCAP file starts and ends with.
+MAGIC = b"\x89MCAP0\r\n"
+#: Status of a result rebuilt from a log cut short (the run went further than its log).
+TRUNCATED = "truncated"
 
-
-class LogError(VeloceError):
-    """An MCAP file that is missing, unreadable or not a veloce-mj run log."""
+__all__ = [
+    "MAGIC",
+    "TRUNCATED",
+    "CorruptLogError",
+    "LogError",
+    "read",
+    "read_metadata",
+    "result_from_log",
+]
 
 
 def _nan(v: Any) -> float:
@@ -233,6 +243,10 @@ def _stack_fields(
 def read(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, Any]:
     """Read a run's MCAP into numpy arrays per topic and field.
 
+    A finalized file is read through its summary and chunk indexes, checking each chunk's
+    CRC; a file without a usable summary (the writer was killed) is read record by record up
+    to where it was cut (:func:`_scan`), which also tells a cut from a damaged record.
+
     Args:
         path: the ``.mcap`` file.
         topics: only these topics (default: all).
@@ -245,23 +259,27 @@ def read(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, Any
         short, e.g. the process was killed: what precedes the cut is returned).
 
     Raises:
-        LogError: the file is missing or is not a readable MCAP.
+        LogError: the file is missing, unreadable or is not an MCAP file.
+        CorruptLogError: a record inside the file is damaged (a chunk failing its CRC or
+            its decompression, a record that does not parse, a length running past the end
+            of a finalized file); the message names the file and the record's byte offset.
     """
-    import struct
-
-    from mcap.exceptions import McapError
     from mcap_protobuf.decoder import DecoderFactory
 
-    read_errors = (McapError, OSError, ValueError, EOFError, KeyError, struct.error)
     path = Path(path)
     if not path.is_file():
         raise LogError(f"{path}: MCAP file not found")
     wanted = None if topics is None else list(topics)
     try:
-        summary, metadata, messages = _indexed(path, wanted)
-        truncated = False
-    except read_errors as exc:  # no valid summary/footer: the file was cut short
-        summary, metadata, messages, truncated = _scan(path, wanted, exc)
+        try:
+            summary, metadata, messages = _indexed(path, wanted)
+            truncated = False
+        except OSError:
+            raise
+        except Exception as exc:  # no valid summary, or a bad chunk: read record by record
+            summary, metadata, messages, truncated = _scan(path, wanted, exc)
+    except OSError as exc:
+        raise LogError(f"{path}: cannot read the MCAP file: {exc.strerror or exc}") from None
     factory = DecoderFactory()
     decoders: dict[int, Any] = {}
     raw: dict[str, list[Any]] = {}
@@ -269,14 +287,20 @@ def read(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, Any
     schema_of: dict[str, str] = {}
     for schema, channel, message in messages:
         topic = channel.topic
-        if channel.id not in decoders:
-            if channel.message_encoding == "json":
-                decoders[channel.id] = json.loads
-            else:
-                decoders[channel.id] = factory.decoder_for(channel.message_encoding, schema)
-            schema_of[topic] = schema.name if schema is not None else ""
-        dec = decoders[channel.id]
-        raw.setdefault(topic, []).append(dec(message.data) if dec else message.data)
+        try:
+            if channel.id not in decoders:
+                if channel.message_encoding == "json":
+                    decoders[channel.id] = json.loads
+                else:
+                    decoders[channel.id] = factory.decoder_for(channel.message_encoding, schema)
+                schema_of[topic] = schema.name if schema is not None else ""
+            dec = decoders[channel.id]
+            raw.setdefault(topic, []).append(dec(message.data) if dec else message.data)
+        except Exception as exc:  # a message its schema cannot decode
+            raise LogError(
+                f"{path}: message on {topic} at log time {message.log_time} ns cannot be "
+                f"decoded ({type(exc).__name__}: {exc})"
+            ) from None
         times.setdefault(topic, []).append(message.log_time)
     out: dict[str, Any] = {}
     for topic, msgs in raw.items():
@@ -311,11 +335,11 @@ def read(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, Any
 def _indexed(
     path: Path, wanted: list[str] | None
 ) -> tuple[Summary | None, dict[str, dict[str, str]], list[Entry]]:
-    """Read through the summary and chunk indexes (a finalized file)."""
+    """Read through the summary and chunk indexes (a finalized file), checking chunk CRCs."""
     from mcap.reader import make_reader
 
     with open(path, "rb") as f:
-        reader = make_reader(f)
+        reader = make_reader(f, validate_crcs=True)
         summary = reader.get_summary()
         metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
         messages = (
@@ -327,23 +351,61 @@ def _indexed(
 def _scan(
     path: Path, wanted: list[str] | None, first_error: BaseException
 ) -> tuple[None, dict[str, dict[str, str]], list[Entry], bool]:
-    """Read a file without a usable summary record by record, up to where it breaks.
+    """Read a file without a usable summary record by record, up to where it was cut.
+
+    A record whose length runs past the end of the file is where the writer was cut off
+    (killed while writing: everything before it is kept); in a file that still ends with
+    the MCAP magic (finalized) such a record is damage instead. A complete record that does
+    not parse, or a chunk that fails its decompression or CRC, is damage.
+
+    Returns:
+        (None, metadata, messages in log-time order, whether the file was cut short).
 
     Raises:
         LogError: not even the header is readable (not an MCAP file).
+        CorruptLogError: a damaged record (its byte offset from the start of the file).
     """
+    import struct
+
+    from mcap.opcode import Opcode
     from mcap.records import Channel, Message, Metadata, Schema
-    from mcap.stream_reader import StreamReader
 
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     metadata: dict[str, dict[str, str]] = {}
     messages: list[Entry] = []
-    n_records = 0
+    size = path.stat().st_size
+    n_records, ended = 0, False
     with open(path, "rb") as f:
-        try:
-            for record in StreamReader(f).records:
-                n_records += 1
+        finalized = size >= 2 * len(MAGIC) and _tail(f) == MAGIC
+        f.seek(0)
+        if f.read(len(MAGIC)) != MAGIC:
+            raise LogError(
+                f"{path}: not a readable MCAP file ({type(first_error).__name__}: {first_error})"
+            )
+        offset = len(MAGIC)
+        while True:
+            head = f.read(9)
+            if len(head) < 9:  # the end, or cut inside a record's opcode and length
+                break
+            opcode, length = struct.unpack("<BQ", head)
+            if length > size - offset - 9:
+                if finalized:
+                    raise CorruptLogError(
+                        str(path),
+                        offset,
+                        _record_kind(opcode),
+                        f"its length ({length} bytes) runs past the end of the file",
+                    )
+                break  # the cut: keep what came before it
+            try:
+                records = _parse(opcode, f.read(length))
+            except Exception as exc:
+                raise CorruptLogError(
+                    str(path), offset, _record_kind(opcode), f"{type(exc).__name__}: {exc}"
+                ) from None
+            n_records += 1
+            for record in records:
                 if isinstance(record, Schema):
                     schemas[record.id] = record
                 elif isinstance(record, Channel):
@@ -354,17 +416,66 @@ def _scan(
                     ch = channels.get(record.channel_id)
                     if ch is not None and (wanted is None or ch.topic in wanted):
                         messages.append((schemas.get(ch.schema_id), ch, record))
-        except Exception as exc:  # the cut: keep what came before it
-            if n_records == 0:
-                raise LogError(
-                    f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})"
-                ) from None
+            offset += 9 + length
+            if opcode == Opcode.FOOTER:
+                ended = True
+                break
     if n_records == 0:
         raise LogError(
             f"{path}: not a readable MCAP file ({type(first_error).__name__}: {first_error})"
         )
     messages.sort(key=lambda m: m[2].log_time)
-    return None, metadata, messages, True
+    return None, metadata, messages, not ended
+
+
+def _tail(f: Any) -> bytes:
+    """The last bytes (as many as the magic) of an open binary file."""
+    import os
+
+    f.seek(-len(MAGIC), os.SEEK_END)
+    data: bytes = f.read(len(MAGIC))
+    return data
+
+
+def _record_kind(opcode: int) -> str:
+    """A record's kind by its MCAP opcode, in words ("chunk", "metadata", ...)."""
+    from mcap.opcode import Opcode
+
+    try:
+        return Opcode(opcode).name.lower().replace("_", " ")
+    except ValueError:
+        return f"record (unknown opcode 0x{opcode:02x})"
+
+
+def _parse(opcode: int, body: bytes) -> list[Any]:
+    """The records of one complete MCAP record body: a chunk's records (decompressed and
+    CRC-checked), or the record itself for the kinds the reader uses; [] for the others.
+
+    Raises:
+        Exception: whatever the ``mcap`` parsers raise on damaged bytes.
+    """
+    import io
+
+    from mcap.data_stream import ReadDataStream
+    from mcap.opcode import Opcode
+    from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
+    from mcap.stream_reader import breakup_chunk
+
+    stream = ReadDataStream(io.BytesIO(body))
+    if opcode == Opcode.CHUNK:
+        chunk = Chunk.read(stream)
+        return list(breakup_chunk(chunk, validate_crc=True))
+    if opcode == Opcode.MESSAGE:
+        return [Message.read(stream, len(body))]
+    kinds: dict[int, Any] = {
+        Opcode.HEADER: Header,
+        Opcode.SCHEMA: Schema,
+        Opcode.CHANNEL: Channel,
+        Opcode.METADATA: Metadata,
+        Opcode.FOOTER: Footer,
+    }
+    kind = kinds.get(opcode)
+    return [] if kind is None else [kind.read(stream)]
 
 
 def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
@@ -418,35 +529,96 @@ def result_from_log(path: str | Path) -> SimulationResult:
     Uses ``/record`` (every recorded row, exact) when present and complete, else the
     decimated per-row topics (``/joint_states``, ``/cartesian``, ...).
 
+    A log that holds less than its run (cut short: the process was killed; or its writing
+    stopped early, ``log_end`` says ``complete: false``) gives the rows it holds with status
+    :data:`TRUNCATED`, ``stop_time`` the time of its last row, and a message saying where
+    and why it ends and how the run itself ended when the log says so. A log written as the
+    run went (``log_start`` record) and cut before its end has no ``run`` record: its run
+    facts come from ``log_start``, its payload changes from ``/payload``.
+
     Returns:
         A :class:`~veloce_mj.simulation.SimulationResult` with the logged scenario, status,
         message, stop time and run facts; ``.metrics()`` gives the live run's metrics.
 
     Raises:
-        LogError: unreadable file, or a log without the run's signals.
+        LogError: unreadable file, a log without the run's signals, or a log cut before
+            its first recorded rows (nothing to replay).
+        CorruptLogError: a damaged record in the file.
     """
     from veloce_mj.simulation import SimulationResult
 
     data = read(path, topics=["/record"])
     meta = data["metadata"]
-    if "run" not in meta:
+    run, start = meta.get("run"), meta.get("log_start")
+    if run is None and start is None:
         raise LogError(f"{path}: not a veloce-mj run log (no 'run' metadata record)")
-    run = meta["run"]
+    cut = _cut(data, meta)
     cols = _columns_from_record(data.get("/record"))
-    if cols is None and not _json_field(run, "rows", 1):
+    if cols is None and run is not None and cut is None and not _json_field(run, "rows", 1):
         cols = _empty_columns(_json_field(run, "signals", {}) or {})
     if cols is None:
-        cols = _columns_from_topics(read(path))
+        try:
+            cols = _columns_from_topics(read(path))
+        except (LogError, ValueError, KeyError):
+            if cut is None:
+                raise
+            cols = None
+    if cols is None or (cut is not None and not len(cols["t"])):
+        raise LogError(
+            f"{path}: the log ends before its first recorded rows ({cut}): nothing to replay"
+        )
     arrays: dict[str, Any] = {k: cols[k] for k in SimulationResult.ARRAYS}  # keyword args
     signals = {
         k[len(rec.SIGNAL_PREFIX) :]: (v[:, None] if v.ndim == 1 else v)
         for k, v in cols.items()
         if k.startswith(rec.SIGNAL_PREFIX)
     }
-    facts = _result_facts(meta)
+    facts = _result_facts(meta) if run is not None else _start_facts(start or {}, path)
     facts["payload_events"] = [tuple(e) for e in facts.get("payload_events", [])]
     facts["joint_names"] = tuple(facts.get("joint_names", ()))
+    if cut is not None:
+        end = float(arrays["t"][-1])
+        was = f"; the run itself: {facts['status']}" if run is not None else ""
+        if run is not None and facts.get("message"):
+            was += f" ({facts['message']})"
+        facts.update(
+            status=TRUNCATED, message=f"log truncated at t = {end:.4f} s: {cut}{was}", stop_time=end
+        )
     return SimulationResult(scenario=_scenario_from(meta), **arrays, signals=signals, **facts)
+
+
+def _cut(data: Mapping[str, Any], meta: Mapping[str, Mapping[str, str]]) -> str | None:
+    """Why the log holds less than its run, or None when it is complete."""
+    end = meta.get("log_end")
+    if end is not None and end.get("complete") == "true":
+        return None  # written after every message: a cut after it loses only the summary
+    if end is not None and end.get("complete") == "false":
+        return f"writing the log stopped early ({end.get('reason') or 'no reason given'})"
+    if data["truncated"]:
+        return "the file was cut short (the writer was killed before it finished the file)"
+    if end is None and "log_start" in meta:
+        return "the writer did not finish the log (the process ended before the run did)"
+    return None
+
+
+def _start_facts(start: Mapping[str, str], path: str | Path) -> dict[str, Any]:
+    """The result's scalar fields of a streamed log cut short: from its ``log_start`` record
+    (time steps, torque limit, joints) and its ``/payload`` topic (the payload changes)."""
+    mapping = {
+        "timestep": "timestep_s",
+        "control_period": "control_period_s",
+        "torque_limit": "torque_limit_nm",
+        "joint_names": "joint_names",
+    }
+    out: dict[str, Any] = {k: _json_field(start, v) for k, v in mapping.items() if v in start}
+    out = {k: v for k, v in out.items() if v is not None}
+    payload = read(path, topics=["/payload"]).get("/payload", {})
+    events = []
+    for t, mass in zip(payload.get("t_s", []), payload.get("mass_kg", []), strict=False):
+        if t > 0 or mass != 0:  # the message at t = 0 says the payload the run starts with
+            events.append((float(t), float(mass)))
+    out.update(status=TRUNCATED, message="", payload_events=events)
+    return out
 
 
 def _result_facts(meta: dict[str, dict[str, str]]) -> dict[str, Any]:

@@ -81,10 +81,31 @@ def schema_data() -> bytes:
 def columns_of(result: SimulationResult, n: int) -> dict[str, npt.NDArray[np.float64]]:
     """The result's arrays (first n rows) as 2-D float64 columns (n, width), by record
     column name."""
+    arrays = {name: getattr(result, name) for name in result.ARRAYS}
+    return record_columns(arrays, result.signals, n)
+
+
+def record_columns(
+    arrays: Mapping[str, npt.ArrayLike],
+    signals: Mapping[str, npt.ArrayLike],
+    n: int | None = None,
+) -> dict[str, npt.NDArray[np.float64]]:
+    """Engine arrays then controller signals as 2-D float64 columns (rows, width), by record
+    column name (``signals/<name>`` for a signal), in that order.
+
+    Parameters
+    ----------
+    arrays : mapping of str to array_like, each (rows,) or (rows, k)
+        The result's arrays, by name (:attr:`SimulationResult.ARRAYS` order).
+    signals : mapping of str to array_like, each (rows,) or (rows, k)
+        The controller's signals, by name.
+    n : int, optional
+        Only the first n rows (default: all). Views, not copies, of float64 arrays.
+    """
     cols: dict[str, npt.NDArray[np.float64]] = {}
-    for name in result.ARRAYS:
-        cols[name] = np.asarray(getattr(result, name), dtype=float)[:n]
-    for name, value in result.signals.items():
+    for name, value in arrays.items():
+        cols[name] = np.asarray(value, dtype=float)[:n]
+    for name, value in signals.items():
         cols[SIGNAL_PREFIX + name] = np.asarray(value, dtype=float)[:n]
     return {
         k: v[:, None] if v.ndim == 1 else v.reshape(v.shape[0], int(np.prod(v.shape[1:])))

@@ -17,6 +17,7 @@ import numpy.typing as npt
 from veloce_mj.errors import ParameterError
 
 if TYPE_CHECKING:
+    from veloce_mj.scenario import Scenario
     from veloce_mj.simulation import SimulationResult
 
 #: Log time of simulation time t = 0, ns (log_time = EPOCH_NS + round(t * 1e9)).
@@ -90,13 +91,33 @@ def resolve_log_every(result: SimulationResult, log_every: int | None) -> int:
     ParameterError
         ``log_every`` is negative or not an integer.
     """
+    return log_every_of(result.scenario, record_period(result), log_every)
+
+
+def log_every_of(scenario: Scenario, record_period_s: float, log_every: int | None) -> int:
+    """The decimation of the per-row topics of a run of ``scenario`` (see
+    :func:`resolve_log_every`), before the run: ``record_period_s`` is its record period, s.
+
+    Raises
+    ------
+    ParameterError
+        ``log_every`` is negative or not an integer.
+    """
     if log_every is None:
         try:
-            log_every = int(result.scenario["output"]["log_every"]) or None
+            log_every = int(scenario["output"]["log_every"]) or None
         except (KeyError, TypeError):
             log_every = None
     if log_every is None or log_every == 0:
-        return auto_log_every(record_period(result))
+        return auto_log_every(record_period_s)
     if int(log_every) != log_every or log_every < 0:
         raise ParameterError(f"log_every must be a positive integer, got {log_every!r}")
     return int(log_every)
+
+
+def record_block_rows(record_period_s: float) -> int:
+    """Rows per ``/record`` block: :data:`RECORD_BLOCK_S` of simulated time (100 rows when
+    the record period, s, is unknown)."""
+    if record_period_s > 0:
+        return max(1, int(round(RECORD_BLOCK_S / record_period_s)))
+    return 100

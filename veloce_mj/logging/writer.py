@@ -39,6 +39,12 @@ Rate: the per-row topics carry every ``log_every``-th recorded row (default: abo
 carries every row, in blocks of :data:`RECORD_BLOCK_S` of simulated time, so replayed
 metrics equal the live ones whatever the decimation.
 
+Crash safety: ``veloce run`` writes the log as the run goes
+(:class:`~veloce_mj.logging.stream.LogStream`, flushed at least every second of simulated
+time), so that a killed process leaves a log readable up to its last flush; this module
+writes a finished result in one call. Both write the same messages in the same order
+(:class:`~veloce_mj.logging.logfile.LogFile`).
+
 Robustness: the file is always finalized (summary written) when writing ends, also on an
 exception or Ctrl-C in the middle of writing (the exception is re-raised afterwards, and the
 ``log_end`` metadata record says ``complete: false``); a truncated result (a run that
@@ -49,24 +55,19 @@ complete (:mod:`~veloce_mj.logging.interrupt`).
 This module writes the file; the pieces it uses live in modules of their own, and their
 public names are re-exported here (``from veloce_mj.logging.writer import RunChannels``
 keeps working): the channels and the per-row encoding in :mod:`~veloce_mj.logging.channels`,
-the time base and decimation in :mod:`~veloce_mj.logging.timeline`, the metadata records in
+the time base and decimation in :mod:`~veloce_mj.logging.timeline`, the open file and the
+message schedule in :mod:`~veloce_mj.logging.logfile`, the metadata records in
 :mod:`~veloce_mj.logging.metadata`, the versions in :mod:`~veloce_mj.logging.versions`, and
 the pre-run location and free-space check in :mod:`~veloce_mj.logging.disk`.
 """
 
 from __future__ import annotations
 
-import functools
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NamedTuple
-
-import numpy as np
-import numpy.typing as npt
+from typing import TYPE_CHECKING, Any
 
 from veloce_mj import names
-from veloce_mj.errors import OutputError, ParameterError
-from veloce_mj.logging import record as rec
 from veloce_mj.logging.channels import (
     AXES,
     ROW_TOPICS,
@@ -77,7 +78,9 @@ from veloce_mj.logging.channels import (
     as_2d,
 )
 from veloce_mj.logging.disk import SPACE_MARGIN, check_writable, estimated_size
-from veloce_mj.logging.interrupt import sigint_deferred
+from veloce_mj.logging.logfile import COMPRESSION, LogFile, compression_of, failure_reason
+from veloce_mj.logging.logfile import robot as _robot  # noqa: F401 - former private name
+from veloce_mj.logging.logfile import write_options as _write_options  # noqa: F401 - same
 from veloce_mj.logging.metadata import metadata_records
 from veloce_mj.logging.timeline import (
     DEFAULT_LOG_RATE_HZ,
@@ -85,16 +88,13 @@ from veloce_mj.logging.timeline import (
     RECORD_BLOCK_S,
     auto_log_every,
     log_times_ns,
+    record_block_rows,
     record_period,
     resolve_log_every,
 )
 from veloce_mj.logging.versions import versions
 
 if TYPE_CHECKING:
-    from foxglove.mcap import MCAPWriteOptions
-
-    from veloce_mj.logging.scene import BodyPoses, RobotGeometry
-    from veloce_mj.model import VeloceModel
     from veloce_mj.simulation import SimulationResult
 
 __all__ = [
@@ -120,11 +120,6 @@ __all__ = [
     "versions",
     "write_mcap",
 ]
-
-#: Default chunk compression (scenario key ``output.mcap_compression``): "lz4" (10 s PD-FF
-#: run at 1 kHz: 3.2 MB in 23 ms; "none": 5.4 MB in 17 ms; "zstd": 2.4 MB in 39 ms, it
-#: compresses inside the log calls).
-COMPRESSION = "lz4"
 
 
 def write_mcap(
@@ -170,199 +165,37 @@ def write_mcap(
     KeyboardInterrupt
         Re-raised after the file is finalized, if it came mid-write.
     """
-    import foxglove
-
     path = Path(path)
     every = resolve_log_every(result, log_every)
-    n = _array_len(result)
-    vm, poses, geometry = _robot(model_path)
-    idx = np.arange(0, n, every)
-    t = np.asarray(result.t, dtype=float)[:n]
-    t_ns = log_times_ns(t)
-    cols = {k: np.asarray(getattr(result, k))[:n] for k in result.ARRAYS}
-    signals = {k: as_2d(v)[:n] for k, v in result.signals.items()}
-    rp = record_period(result)
-    block_rows = max(1, int(round(RECORD_BLOCK_S / rp))) if rp > 0 else 100
-    meta = metadata_records(result, n, every, block_rows, poses.frames, metrics)
-
-    if compression is None:
-        try:
-            compression = result.scenario["output"]["mcap_compression"]
-        except (KeyError, TypeError):
-            compression = COMPRESSION
-    options = _write_options(compression)
-    ctx = foxglove.Context()
+    n = array_len(result)
+    block_rows = record_block_rows(record_period(result))
+    log = LogFile(path, compression_of(result.scenario, compression), every, block_rows, model_path)
+    complete, reason = False, ""
     try:
-        writer = foxglove.open_mcap(path, allow_overwrite=True, context=ctx, writer_options=options)
-    except Exception as exc:
-        raise OutputError(f"cannot create the MCAP log {path}: {exc}") from None
-    written, complete, reason = 0, False, ""
-    chans: RunChannels | None = None
-    try:
-        chans = RunChannels(
-            ctx,
-            poses.frames,
-            result.joint_names or names.ACTUATED_JOINTS,
-            {k: v.shape[1] for k, v in signals.items()},
-            screw_ratio=vm.params.screw_ratio,
-            record=True,
+        meta = metadata_records(result, n, every, block_rows, log.frames, metrics)
+        signals = {k: as_2d(v) for k, v in result.signals.items()}
+        log.open_channels(
+            result.joint_names or names.ACTUATED_JOINTS, {k: v.shape[1] for k, v in signals.items()}
         )
-        meta["log"]["units"] = json.dumps(chans.units())
-        for name, record in meta.items():
-            writer.write_metadata(name, record)
-        pos, quat = poses.poses(cols["X"][idx], cols["q"][idx])
-        prep = chans.prepare(
-            t_ns[idx],
-            {k: v[idx] for k, v in cols.items()},
-            {k: v[idx] for k, v in signals.items()},
-            pos,
-            quat,
-        )
-        blocks = rec.BlockEncoder(rec.columns_of(result, n))
-        for item in _schedule(result, t, t_ns, idx, block_rows):
-            if isinstance(item, _Row):
-                chans.log_row(prep, item.j)
-            elif isinstance(item, _Scene):
-                chans.log_scene(geometry.scene_update(item.mass, item.t_ns), item.t_ns)
-            elif isinstance(item, _Payload):
-                chans.log_payload(item.mass, item.t, item.t_ns)
-            else:
-                chans.log_record(blocks.encode(item.start, item.stop), int(t_ns[item.stop - 1]))
-            written += 1
+        assert log.channels is not None  # opened just above
+        meta["log"]["units"] = json.dumps(log.channels.units())
+        log.write_metadata(meta)
+        arrays = {k: getattr(result, k) for k in result.ARRAYS}
+        log.write_rest(arrays, signals, n, result.payload_events)
         complete = True
     except BaseException as exc:
-        reason = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        reason = failure_reason(exc)
         raise
     finally:
-        try:
-            with sigint_deferred():
-                writer.write_metadata(
-                    "log_end",
-                    {"complete": json.dumps(complete), "reason": reason, "messages": str(written)},
-                )
-                if chans is not None:
-                    chans.close()
-                writer.close()
-        except KeyboardInterrupt:
-            raise
-        except Exception as exc:
-            raise OutputError(f"cannot finalize the MCAP log {path}: {exc}") from None
+        log.close(complete, reason)
     return path
 
 
-def _write_options(compression: str) -> MCAPWriteOptions:
-    """MCAP writer options: chunked, indexed, with summary, compressed with ``compression``."""
-    from foxglove.mcap import MCAPCompression, MCAPWriteOptions
-
-    codecs = {"zstd": MCAPCompression.Zstd, "lz4": MCAPCompression.Lz4, "none": None}
-    if compression not in codecs:
-        raise ParameterError(
-            f"MCAP compression must be one of {', '.join(codecs)}, got {compression!r}"
-        )
-    return MCAPWriteOptions(compression=codecs[compression])
-
-
-def _array_len(result: SimulationResult) -> int:
+def array_len(result: SimulationResult) -> int:
     """Rows every array of ``result`` has (the shortest one's length)."""
     lens = [len(getattr(result, k)) for k in result.ARRAYS]
     lens += [len(v) for v in result.signals.values()]
     return min(lens) if lens else 0
 
 
-def _robot(model_path: str | Path | None) -> tuple[VeloceModel, BodyPoses, RobotGeometry]:
-    """(VeloceModel, BodyPoses, RobotGeometry) of a model file, memoized per process (keyed
-    by path and modification time): the geometry and the pose solver depend only on the file.
-    """
-    from veloce_mj import MODEL_PATH
-
-    p = Path(model_path) if model_path is not None else MODEL_PATH
-    return _robot_cached(str(p.resolve()), p.stat().st_mtime_ns if p.exists() else 0)
-
-
-@functools.lru_cache(maxsize=4)
-def _robot_cached(path: str, mtime_ns: int) -> tuple[VeloceModel, BodyPoses, RobotGeometry]:
-    from veloce_mj.logging.scene import BodyPoses, RobotGeometry
-    from veloce_mj.model import VeloceModel
-
-    vm = VeloceModel(path)
-    return vm, BodyPoses(vm), RobotGeometry(vm.mj)
-
-
-# --------------------------------------------------------------------------- schedule
-
-
-class _Row(NamedTuple):
-    """Logged row ``j`` (index into the prepared rows) on every per-row topic."""
-
-    j: int
-
-
-class _Scene(NamedTuple):
-    """The scene with a payload of ``mass`` kg, at log time ``t_ns``."""
-
-    mass: float
-    t_ns: int
-
-
-class _Payload(NamedTuple):
-    """A payload change to ``mass`` kg at simulation time ``t`` (s), log time ``t_ns``."""
-
-    t: float
-    mass: float
-    t_ns: int
-
-
-class _Block(NamedTuple):
-    """The ``/record`` block of rows [start, stop)."""
-
-    start: int
-    stop: int
-
-
-_Item = _Row | _Scene | _Payload | _Block
-
-
-def _schedule(
-    result: SimulationResult,
-    t: npt.NDArray[np.float64],
-    t_ns: npt.NDArray[np.int64],
-    idx: npt.NDArray[np.intp],
-    block_rows: int,
-) -> list[_Item]:
-    """Every message to write, in log-time order (scene, payload, rows, record blocks).
-
-    Parameters
-    ----------
-    result : SimulationResult
-        The run (its payload events).
-    t, t_ns : ndarray, shape (n,)
-        Times of the rows written, s, and their log times, ns.
-    idx : ndarray of int, shape (m,)
-        The logged rows.
-    block_rows : int
-        Rows per ``/record`` block.
-    """
-    n = len(t)
-    end = float(t[-1]) if n else 0.0
-    events = [(float(te), float(mass)) for te, mass in result.payload_events if te <= end + 1e-12]
-    mass0 = 0.0
-    later = []
-    for te, mass in events:
-        if te <= 1e-12:
-            mass0 = mass
-        else:
-            later.append((te, mass))
-    items: list[tuple[int, int, _Item]] = [
-        (EPOCH_NS, 0, _Scene(mass0, EPOCH_NS)),
-        (EPOCH_NS, 1, _Payload(0.0, mass0, EPOCH_NS)),
-    ]
-    for te, mass in later:
-        tns = int(log_times_ns(te))
-        items.append((tns, 0, _Scene(mass, tns)))
-        items.append((tns, 1, _Payload(te, mass, tns)))
-    items.extend((int(t_ns[i]), 2, _Row(j)) for j, i in enumerate(idx))
-    for start in range(0, n, block_rows):
-        stop = min(start + block_rows, n)
-        items.append((int(t_ns[stop - 1]), 3, _Block(start, stop)))
-    items.sort(key=lambda it: (it[0], it[1]))
-    return [item for _, _, item in items]
+_array_len = array_len  # former private name

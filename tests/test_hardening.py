@@ -210,3 +210,45 @@ def test_sigterm_ends_a_run_with_143_and_keeps_its_outputs(tmp_path):
     assert rc == 143, "".join(lines)
     metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert metrics["status"] == "interrupted" and 0 < metrics["duration_s"] < 120
+
+
+def test_a_full_disk_mid_write_is_one_line_exit_2_and_leaves_no_partial_file(
+    tmp_path, monkeypatch, capsys
+):
+    """ENOSPC while writing results.npz: exit 2 naming the file; metrics.json (written
+    before) whole, no results.npz and no temporary sibling left."""
+    import builtins
+    import errno
+    import json
+
+    from veloce_mj.cli import main
+
+    real_open = builtins.open
+
+    def full_disk(file, mode="r", *args, **kwargs):  # type: ignore[no-untyped-def]
+        if "w" in mode and "results.npz" in str(file):
+            raise OSError(errno.ENOSPC, "No space left on device", str(file))
+        return real_open(file, mode, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "open", full_disk)
+    out = tmp_path / "o"
+    code = main(
+        ["run", "pd_ff", "--duration", "0.2", "--no-plots", "--no-mcap", "--quiet"]
+        + ["--out", str(out)]
+    )
+    err = capsys.readouterr().err
+    assert code == 2 and "results.npz" in err and "No space left" in err, err
+    assert json.loads((out / "metrics.json").read_text())["status"] == "completed"
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json"]
+
+
+def test_write_atomic_keeps_the_old_file_when_the_new_one_cannot_be_written(tmp_path):
+    from veloce_mj.atomic import write_atomic
+    from veloce_mj.errors import OutputError
+
+    target = tmp_path / "f.json"
+    write_atomic(target, b"old")
+    (tmp_path / "blocker").mkdir()
+    with pytest.raises(OutputError, match="cannot write the file"):
+        write_atomic(tmp_path / "blocker", b"new")  # a folder stands where the file goes
+    assert target.read_bytes() == b"old" and not list(tmp_path.glob(".*tmp*"))

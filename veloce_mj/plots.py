@@ -17,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import ModuleType
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -133,7 +133,19 @@ class _GridFigure:
         if len(series) > 1:  # a one-line legend names nothing the title does not
             top.legend(loc="upper right", fontsize=8)
         top.set_title(title)
-        self.fig.savefig(path, dpi=_DPI, pil_kwargs=_PNG)
+        save_png(self.fig, path)
+
+
+def save_png(fig: Any, path: Path) -> None:
+    """Write ``fig`` as a PNG atomically (:mod:`veloce_mj.atomic`: never a half-written file;
+    a full disk is one line, exit 2)."""
+    import io
+
+    from veloce_mj.atomic import write_atomic
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=_DPI, pil_kwargs=_PNG)
+    write_atomic(path, buffer.getvalue(), "plot")
 
 
 def _save_path_3d(X: NDArray[np.float64], Xd: NDArray[np.float64], title: str, path: Path) -> None:
@@ -149,7 +161,7 @@ def _save_path_3d(X: NDArray[np.float64], Xd: NDArray[np.float64], title: str, p
     ax.set_zlabel("z [mm]", labelpad=30)
     ax.legend()
     ax.set_title(title)
-    fig.savefig(path, dpi=_DPI, pil_kwargs=_PNG)
+    save_png(fig, path)
 
 
 def save_run_plots(

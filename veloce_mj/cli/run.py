@@ -19,8 +19,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
+from veloce_mj.cli import numbers
 from veloce_mj.errors import DivergenceError, OutputError
 
 if TYPE_CHECKING:
@@ -38,8 +37,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--model", default=None, help="MJCF file of the robot (default: shipped)")
     p.add_argument("--out", default=None, help="output folder (default runs/<name>)")
     p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
-    p.add_argument("--duration", type=float, default=None, help="override the duration (s)")
-    p.add_argument("--control-period", type=float, default=None, help="override (s)")
+    p.add_argument(
+        "--duration", type=numbers.positive, default=None, help="override the duration (s)"
+    )
+    p.add_argument("--control-period", type=numbers.positive, default=None, help="override (s)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-mcap", action="store_true", help="skip the MCAP log")
     p.add_argument(
@@ -61,7 +62,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--port", type=int, default=8765, help="live server port")
     p.add_argument(
         "--live-speed",
-        type=float,
+        type=numbers.nonnegative,
         default=1.0,
         help="pace the live run at this multiple of real time (0: as fast as possible)",
     )
@@ -140,10 +141,18 @@ def write_outputs(
     metrics = result.metrics(result.scenario["output"]["metrics_window"])
     metrics["message"] = result.message
     metrics["wall_time_s"] = result.wall_time_s
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    from veloce_mj.atomic import write_atomic
+
+    write_atomic(out / "metrics.json", (json.dumps(metrics, indent=2) + "\n").encode(), "metrics")
     arrays = {k: getattr(result, k) for k in result.ARRAYS}
     arrays.update({f"signal_{k}": v for k, v in result.signals.items()})
-    np.savez_compressed(out / "results.npz", **arrays)
+    import io
+
+    import numpy as np
+
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    write_atomic(out / "results.npz", buffer.getvalue(), "results")
     if mcap and log is not None:
         log.finish(result, metrics=metrics)
     elif mcap:

@@ -15,38 +15,12 @@
 from __future__ import annotations
 
 import json
-import os
 import pickle
 from pathlib import Path
 from typing import Any
 
-from veloce_mj.errors import OutputError, ParameterError
-
-
-def write_atomic(path: Path, data: bytes, what: str) -> None:
-    """Replace ``path`` by ``data`` atomically (write a ``.tmp`` sibling, then rename).
-
-    Parameters
-    ----------
-    path
-        The checkpoint file (its folder is created).
-    data
-        The new content.
-    what
-        What the file is, for the error message (e.g. ``"PSO checkpoint"``).
-
-    Raises
-    ------
-    OutputError
-        The file cannot be written.
-    """
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise OutputError(f"cannot write the {what} {path}: {exc}") from exc
+from veloce_mj.atomic import write_atomic
+from veloce_mj.errors import ParameterError
 
 
 def default_checkpoint(out_dir: Path, method: str) -> Path:

@@ -563,7 +563,10 @@ def test_shipped_layout_reads_the_logged_topics(log):
     assert {"/tf", "/scene"} <= set(three_d["topics"])
     paths = layout_mod.plot_paths(layout)
     assert any(p.startswith("/cartesian.error_mm") for p in paths)
-    assert any("tau_adaptive" in p for p in paths)
+    # the shipped layout plots what every controller logs (PD-FF fills it); the adaptive
+    # families' layout adds their adaptive torque
+    assert any("tau_pd" in p for p in paths) and not any("tau_adaptive" in p for p in paths)
+    assert any("tau_adaptive" in p for p in layout_mod.plot_paths(build_layout("mrac_pd")))
     for p in paths:
         topic, field = p.split(".", 1)
         assert topic in data and field in data[topic], p

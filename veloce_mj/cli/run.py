@@ -242,11 +242,16 @@ def run_command(args: argparse.Namespace) -> int:
         from veloce_mj.logging import LiveServer
 
         try:
-            live = LiveServer(host=args.host, port=args.port, speed=args.live_speed or None)
+            live = LiveServer(
+                host=args.host,
+                port=args.port,
+                speed=args.live_speed or None,
+                controller=scenario["controller"]["name"],  # every channel before it listens
+            )
         except BaseException as exc:
             _drop_log(log, exc)
             raise
-        print(f"live view: connect Foxglove to ws://{args.host}:{live.port}", file=sys.stderr)
+        print(live.announcement(), file=sys.stderr)
     bar = ProgressBar(scenario.name, not args.quiet)
     try:
         result = simulate(

@@ -29,6 +29,8 @@ if TYPE_CHECKING:
     from foxglove.channels import SceneUpdateChannel
     from foxglove.messages import SceneUpdate
 
+    from veloce_mj.controller import Controller
+
 #: Prefix of the controller signals that are torque terms (``/torques``), e.g. ``tau_pd``.
 TORQUE_PREFIX = "tau_"
 #: Components of a pose X: x, y, z (m) and the screw coordinate s (m).
@@ -85,6 +87,45 @@ def as_2d(a: npt.ArrayLike) -> npt.NDArray[np.float64]:
     return arr.reshape(arr.shape[0], int(np.prod(arr.shape[1:])))
 
 
+def declared_signal_widths(
+    controller: str | type[Controller] | Controller,
+) -> dict[str, int] | None:
+    """The signals a controller declares, name -> number of values per row (in order).
+
+    They lay out ``/torques`` and ``/controller`` before a run (the live server creates
+    every channel before it starts: :class:`~veloce_mj.logging.live.LiveServer`).
+
+    Parameters
+    ----------
+    controller : str, Controller subclass or instance
+        A registered controller name (``[controller] name`` of a scenario), or its class.
+
+    Returns
+    -------
+    dict of str to int, or None
+        None when the sizes are known only once the run starts: an unknown name, a signal
+        whose size is a size name (fixed by ``setup``), or a plain-Python controller whose
+        own ``signals()`` replaces the declared ones.
+    """
+    from veloce_mj import controller as ctl
+
+    if isinstance(controller, str):
+        ctl.load_plugins()
+        cls = ctl.REGISTRY.get(controller)
+        if cls is None:
+            return None
+    else:
+        cls = controller if isinstance(controller, type) else type(controller)
+    if cls.signals is not ctl.Controller.signals:  # its own signals(): any names and sizes
+        return None
+    widths: dict[str, int] = {}
+    for f in cls.layout.signals:
+        if f.size is None:
+            return None
+        widths[f.name] = f.size
+    return widths
+
+
 def _bytes_log(channel: Channel) -> Callable[..., None]:
     """``channel``'s method that logs serialized bytes: the SDK's ``BaseChannel.log``
     under the ``Channel`` wrapper (which checks the encoding and the type of every message,
@@ -131,8 +172,9 @@ class RunChannels:
         Names of the actuated joints.
     signal_widths : dict of str to int, or None
         Controller signal name -> width; ``tau_*`` signals as wide as the joints go to
-        ``/torques``, the others to ``/controller``. None: not known yet (live): those two
-        channels are created by :meth:`set_signals`, to be called before logging rows.
+        ``/torques``, the others to ``/controller``. None: not known before the run (see
+        :func:`declared_signal_widths`): those two channels are created by
+        :meth:`set_signals`, to be called before logging rows.
     root : str
         The parent frame of every transform.
     screw_ratio : float
@@ -202,7 +244,7 @@ class RunChannels:
         self.ch_torques: Channel | None = None
         self.ch_ctrl: Channel | None = None
         self.signal_widths: dict[str, int] | None = None
-        if signal_widths is not None:  # live: signals known only once the run starts
+        if signal_widths is not None:  # else known only once the run starts
             self.set_signals(signal_widths)
         self.ch_record: Channel | None = None
         if record:

@@ -10,6 +10,22 @@ Foxglove timeline follows the run. ``speed`` paces the run to a multiple of real
 as fast as the engine goes). The scene is sent when the run starts, on every payload change,
 and again whenever a client subscribes to ``/scene`` (so a late client still sees the robot).
 
+Every channel is created before the server starts listening, ``/torques`` and ``/controller``
+laid out from the controller's declared signals (:func:`declared_signal_widths`): a client
+that subscribes as soon as it sees an advertisement is never refused. (foxglove-sdk sends an
+advertisement before it records the channel for that client, so a channel created while a
+client is connected can be refused as "Unknown channel ID"; the channels a client finds when
+it connects are recorded before its messages are read.) Only a controller whose signal sizes
+are fixed by its ``setup`` (or a plain-Python one with its own ``signals()``), or a run whose
+signals differ from the declared ones, still has those two channels created when the run
+starts.
+
+The server accepts only the WebSocket subprotocols in :data:`SUBPROTOCOLS` (foxglove-sdk
+0.30: ``foxglove.sdk.v1`` and ``foxglove.sdk.v1.1``, preferring the latter when both are
+offered); a viewer that offers only ``foxglove.websocket.v1`` (older Foxglove Studio,
+Lichtblick before it added ``foxglove.sdk.v1``) is answered HTTP 400 (``docs/foxglove.md``
+lists the viewers that work).
+
 An error inside the observer never stops the run: publishing stops, and the error is kept in
 :attr:`LiveServer.error`.
 """
@@ -18,6 +34,7 @@ from __future__ import annotations
 
 import threading
 import time as _time
+from collections.abc import Mapping
 from pathlib import Path
 from types import TracebackType
 from typing import TYPE_CHECKING, cast
@@ -27,15 +44,21 @@ import numpy.typing as npt
 
 from veloce_mj import names
 from veloce_mj.errors import OutputError
-from veloce_mj.logging.channels import RunChannels
+from veloce_mj.logging.channels import RunChannels, declared_signal_widths
 from veloce_mj.logging.timeline import DEFAULT_LOG_RATE_HZ, EPOCH_NS
 from veloce_mj.recorder import RECORD_LAYOUT
 
 if TYPE_CHECKING:
     from foxglove.websocket import ChannelView, Client, ServerListener
 
+    from veloce_mj.controller import Controller
+
 #: Every recorded engine array but the time (which the live server sends as the stamp).
 _COLUMNS = tuple(name for name, _ in RECORD_LAYOUT if name != "t")
+#: WebSocket subprotocols the server accepts in its handshake (foxglove-sdk 0.30; any other
+#: offer, ``foxglove.websocket.v1`` included, gets HTTP 400; tests/test_live.py checks this
+#: list against the installed SDK).
+SUBPROTOCOLS = ("foxglove.sdk.v1", "foxglove.sdk.v1.1")
 
 
 class _Listener:
@@ -74,6 +97,12 @@ class LiveServer:
             time (about 0.4 ms per published row).
         model_path: the MJCF the run uses (default: the shipped model).
         name: the server name shown by Foxglove.
+        controller: the run's controller (registered name, class or instance), whose
+            declared signals lay out ``/torques`` and ``/controller`` before the server
+            starts (:func:`declared_signal_widths`).
+        signal_widths: those signals given directly (name -> values per row); overrides
+            ``controller``. With neither (or sizes not declared), the two channels are
+            created when the run starts.
 
     Raises:
         OutputError: the server cannot bind (port in use, bad address).
@@ -88,6 +117,8 @@ class LiveServer:
         max_wall_hz: float | None = 60.0,
         model_path: str | Path | None = None,
         name: str = "veloce-mj",
+        controller: str | type[Controller] | Controller | None = None,
+        signal_widths: Mapping[str, int] | None = None,
     ) -> None:
         import foxglove
         from foxglove.websocket import Capability
@@ -100,8 +131,19 @@ class LiveServer:
         vm = VeloceModel(model_path)
         self.poses = BodyPoses(vm)
         self.geometry = RobotGeometry(vm.mj)
+        if signal_widths is None and controller is not None:
+            signal_widths = declared_signal_widths(controller)
         self.context = foxglove.Context()
         self.listener = _Listener()
+        # every channel before the server listens: a client advertised channels at connect
+        # time cannot subscribe to one the SDK has not recorded yet (module docstring)
+        self.channels = RunChannels(
+            self.context,
+            self.poses.frames,
+            names.ACTUATED_JOINTS,
+            signal_widths,
+            screw_ratio=vm.params.screw_ratio,
+        )
         try:
             self.server = foxglove.start_server(
                 name=name,
@@ -113,17 +155,11 @@ class LiveServer:
                 capabilities=[Capability.Time],
             )
         except Exception as exc:  # the SDK raises RuntimeError on bind failures
+            self.channels.close()
             raise OutputError(
                 f"cannot start the live Foxglove server on {host}:{port}: {exc}"
             ) from None
         self.host, self.port = host, int(self.server.port)
-        self.channels = RunChannels(
-            self.context,
-            self.poses.frames,
-            names.ACTUATED_JOINTS,
-            None,
-            screw_ratio=vm.params.screw_ratio,
-        )
         self.period = 1.0 / rate_hz
         self.speed = speed
         self.min_wall_gap = 1.0 / max_wall_hz if max_wall_hz else 0.0
@@ -202,6 +238,23 @@ class LiveServer:
         self.published += 1
 
     # ------------------------------------------------------------------ helpers
+
+    @property
+    def url(self) -> str:
+        """The address a viewer connects to, e.g. ``ws://127.0.0.1:8765``."""
+        return f"ws://{self.host}:{self.port}"
+
+    def announcement(self) -> str:
+        """The line ``veloce run --live`` prints when the server starts: its address and the
+        WebSocket subprotocols it accepts."""
+        line = (
+            f"live view: connect Foxglove to {self.url} (WebSocket subprotocols accepted: "
+            f"{', '.join(SUBPROTOCOLS)}; a viewer offering only foxglove.websocket.v1 gets "
+            f"HTTP 400, see docs/foxglove.md)"
+        )
+        if self.channels.signal_widths is None:
+            line += "; /torques and /controller are advertised when the run starts"
+        return line
 
     def subscribed_topics(self) -> set[str]:
         """Topics at least one client is subscribed to."""

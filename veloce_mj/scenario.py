@@ -90,7 +90,12 @@ SCHEMA: dict[str, SchemaNode] = {
         "name": Key((str,), None),
         "params": "free",  # validated by the controller itself
         "feedforward_model": Key(
-            (str,), "pinocchio", choices=("pinocchio", "analytical", "analytical_thesis", "mujoco")
+            (str,),
+            "pinocchio",
+            choices=("pinocchio", "analytical", "analytical_thesis", "mujoco", "identified"),
+        ),
+        "feedforward_params": Key(
+            (str,), None, doc="parameters file of veloce identify (feedforward_model identified)"
         ),
     },
     "trajectory": {
@@ -357,6 +362,13 @@ def validate(raw: Mapping[str, Any], src: str = "<scenario>") -> Scenario:
     _check_plant(src, data["plant"])
     if data["controller"]["name"] is None:
         _fail(src, "controller.name", "missing (expected a registered controller name)")
+    ctrl = data["controller"]
+    if ctrl["feedforward_model"] == "identified" and not ctrl["feedforward_params"]:
+        _fail(
+            src,
+            "controller.feedforward_params",
+            "missing: feedforward_model 'identified' needs the parameters file of veloce identify",
+        )
     traj = data["trajectory"]
     if (traj["name"] is None) == (traj["points"] is None):
         _fail(src, "trajectory", "expected exactly one of 'name' or 'points'")

@@ -195,25 +195,41 @@ FEEDFORWARD_MODELS = {
     "mujoco": "mujoco",
     "analytical": "corrected",
     "analytical_thesis": "thesis",
+    "identified": "identified",  # needs the parameters file (controller.feedforward_params)
 }
 
 
 def nominal_dynamics(
-    name: str, params: VeloceParams, model_path: str | Path | None = None
+    name: str,
+    params: VeloceParams,
+    model_path: str | Path | None = None,
+    parameters_file: str | Path | None = None,
 ) -> Dynamics:
     """The nominal dynamics model a controller's feed-forward comes from (the model file
-    ``model_path``, default the shipped one, for the multibody models)."""
+    ``model_path``, default the shipped one, for the multibody models; ``parameters_file``,
+    the output of ``veloce identify``, for ``identified``)."""
     from veloce_mj.dynamics import make_dynamics
 
-    return make_dynamics(FEEDFORWARD_MODELS[name], model_path=model_path, params=params)
+    return make_dynamics(
+        FEEDFORWARD_MODELS[name],
+        model_path=model_path,
+        params=params,
+        parameters_file=parameters_file,
+    )
 
 
 class LazyDynamics:
     """A nominal dynamics model built on first use (a cached feed-forward needs none; a
     controller that reads :attr:`~veloce_mj.controller.ControlContext.dynamics` gets it)."""
 
-    def __init__(self, name: str, params: VeloceParams, model_path: str | Path | None) -> None:
-        self._args = (name, params, model_path)
+    def __init__(
+        self,
+        name: str,
+        params: VeloceParams,
+        model_path: str | Path | None,
+        parameters_file: str | Path | None = None,
+    ) -> None:
+        self._args = (name, params, model_path, parameters_file)
         self._dynamics: Dynamics | None = None
 
     def __getattr__(self, attr: str) -> Any:
@@ -255,6 +271,7 @@ def cached_feedforward(
     traj: Trajectory,
     model_path: str | Path | None = None,
     disk: bool = True,
+    parameters_file: str | Path | None = None,
 ) -> tuple[Dynamics, NDArray[np.float64]]:
     """(dynamics, feed-forward (n, 4) N m) for a trajectory, memoized per process and on disk.
 
@@ -264,31 +281,37 @@ def cached_feedforward(
     it off), once per machine (:mod:`veloce_mj.feedforward_cache`: keyed by the model file's
     hash, the parameters, the model name, the trajectory and the project version). On a disk
     hit the dynamics model is built only if a controller uses it (:class:`LazyDynamics`).
-    Entries are read-only arrays.
+    Entries are read-only arrays. The ``identified`` model reads ``parameters_file`` (checked
+    against the model file on every call: another model or parameter count is refused with
+    :class:`~veloce_mj.errors.ModelError`); its content hash is part of both cache keys.
     """
     import hashlib
 
     from veloce_mj import feedforward_cache as disk_cache
+    from veloce_mj.resources import model_path as shipped_model
 
+    key_name, name = model_name, FEEDFORWARD_MODELS[model_name]
+    if model_name == "identified":  # the parameters file's content hash names the model
+        from veloce_mj.identification.feedforward import checked_parameters_digest
+
+        file = Path(model_path) if model_path is not None else shipped_model()
+        key_name = name = f"identified:{checked_parameters_digest(parameters_file, file)}"
     h = hashlib.sha1()
     for a in (traj.t, traj.q, traj.q_dot, traj.q_ddot):
         h.update(np.ascontiguousarray(a).tobytes())
-    key = (model_name, params, str(model_path), h.hexdigest())
+    key = (key_name, params, str(model_path), h.hexdigest())
     if key not in _FF_CACHE or not disk:
-        name = FEEDFORWARD_MODELS[model_name]
-        from veloce_mj.resources import model_path as shipped_model
-
         file = Path(model_path) if model_path is not None else shipped_model()
         digest = disk_cache.cache_key(file, params, name, traj, FEEDFORWARD_GRID) if disk else ""
         ff = disk_cache.load(digest, len(traj.t)) if disk else None
         dyn: Dynamics
         if ff is None:
-            dyn = nominal_dynamics(model_name, params, model_path)
+            dyn = nominal_dynamics(model_name, params, model_path, parameters_file)
             ff = feedforward_along(dyn, traj)
             if disk:
                 disk_cache.store(digest, ff)
         else:
-            dyn = cast("Dynamics", LazyDynamics(model_name, params, model_path))
+            dyn = cast("Dynamics", LazyDynamics(model_name, params, model_path, parameters_file))
         ff.flags.writeable = False
         if not disk:
             return dyn, ff
@@ -367,7 +390,12 @@ def _simulate(
     if controller.needs_feedforward:
         say("feed-forward")
         dyn, ff = cached_feedforward(
-            scenario["controller"]["feedforward_model"], vm.params, traj, vm.path, cache
+            scenario["controller"]["feedforward_model"],
+            vm.params,
+            traj,
+            vm.path,
+            cache,
+            scenario["controller"].get("feedforward_params"),
         )
     ctx = ctl.ControlContext(
         trajectory=traj,

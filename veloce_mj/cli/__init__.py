@@ -35,6 +35,10 @@ COMMAND_MODULES = [
     "l1",
     "workspace",
     "bench",
+    "identify",
+    "design",
+    "render",
+    "view",
 ]
 
 

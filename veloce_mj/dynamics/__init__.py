@@ -24,22 +24,36 @@ MODEL_NAMES = ("thesis", "corrected", "pinocchio", "mujoco")
 
 
 def make_dynamics(
-    name: str, model_path: str | Path | None = None, params: VeloceParams | None = None
+    name: str,
+    model_path: str | Path | None = None,
+    params: VeloceParams | None = None,
+    parameters_file: str | Path | None = None,
 ) -> Dynamics:
-    """A dynamics model by name (``thesis``, ``corrected``, ``pinocchio``, ``mujoco``).
+    """A dynamics model by name (``thesis``, ``corrected``, ``pinocchio``, ``mujoco``, or
+    ``identified``).
 
     Args:
-        name: one of :data:`MODEL_NAMES`.
+        name: one of :data:`MODEL_NAMES`, or ``identified`` (the model ``veloce identify``
+            wrote to ``parameters_file``,
+            :class:`~veloce_mj.identification.IdentifiedDynamics`).
         model_path: MJCF file of the multibody models (default: the shipped model).
         params: robot parameters (default: :data:`~veloce_mj.params.DEFAULT_PARAMS`).
+        parameters_file: the parameters file of ``identified``.
 
     Raises:
-        ParameterError: unknown name.
+        ParameterError: unknown name, or ``identified`` without a readable parameters file.
+        ModelError: a parameters file of another model.
     """
     from veloce_mj.errors import ParameterError
     from veloce_mj.params import DEFAULT_PARAMS
 
     params = DEFAULT_PARAMS if params is None else params
+    if name == "identified":
+        from veloce_mj.identification.identified_dynamics import IdentifiedDynamics
+
+        if parameters_file is None:
+            raise ParameterError("the identified model needs its parameters file")
+        return IdentifiedDynamics.from_file(parameters_file, model_path, params)
     if name in ("thesis", "corrected"):
         return AnalyticalDynamics(variant=name, params=params)
     if name == "pinocchio":

@@ -1,0 +1,66 @@
+"""Identification of VELOCE's dynamics from a run's log, and the identified model.
+
+One concept per module:
+
+* :mod:`~veloce_mj.identification.excitation`: the excitation trajectory (point-to-point
+  moves optimized for the condition number; ``veloce design excitation``);
+* :mod:`~veloce_mj.identification.regressor`: the closed-chain regressor
+  Gamma = Phi^T Y(q, v, v_dot) theta;
+* :mod:`~veloce_mj.identification.base_parameters`: base parameters by pivoted QR (rank
+  tolerance stated there);
+* :mod:`~veloce_mj.identification.signals`: the zero-phase filter and differentiation;
+* :mod:`~veloce_mj.identification.friction`: viscous, Coulomb and passive-damping columns;
+* :mod:`~veloce_mj.identification.least_squares`: weighted least squares with standard
+  deviations, and the excitation check;
+* :mod:`~veloce_mj.identification.identify`: the identification on arrays
+  (:class:`Identifier`);
+* :mod:`~veloce_mj.identification.log_input`, :mod:`~veloce_mj.identification.truth`,
+  :mod:`~veloce_mj.identification.report`, :mod:`~veloce_mj.identification.log_identification`:
+  reading a log, the plant's true values, the report, the whole ``veloce identify``;
+* :mod:`~veloce_mj.identification.parameters_file`: the parameters file;
+* :mod:`~veloce_mj.identification.identified_dynamics`: the identified model as a
+  :class:`~veloce_mj.dynamics.base.Dynamics` (``feedforward_model = "identified"``).
+
+Method, tolerances and measured accuracy: ``docs/identification.md``.
+"""
+
+from __future__ import annotations
+
+from veloce_mj.identification import parameters_file  # noqa: E402  (module re-export)
+from veloce_mj.identification.base_parameters import (
+    RANK_TOLERANCE,
+    ZERO_TOLERANCE,
+    BaseParameters,
+    find_base_parameters,
+)
+from veloce_mj.identification.friction import KINDS as FRICTION_KINDS
+from veloce_mj.identification.friction import parse_kinds
+from veloce_mj.identification.identified_dynamics import IdentifiedDynamics
+from veloce_mj.identification.identify import (
+    Identification,
+    IdentificationOptions,
+    Identifier,
+)
+from veloce_mj.identification.log_identification import LogIdentification, identify_log
+from veloce_mj.identification.parameters_file import IdentifiedParameters
+from veloce_mj.identification.regressor import ClosedChainRegressor
+from veloce_mj.identification.signals import SignalOptions
+
+__all__ = [
+    "FRICTION_KINDS",
+    "RANK_TOLERANCE",
+    "ZERO_TOLERANCE",
+    "BaseParameters",
+    "ClosedChainRegressor",
+    "IdentifiedDynamics",
+    "IdentifiedParameters",
+    "Identification",
+    "IdentificationOptions",
+    "Identifier",
+    "LogIdentification",
+    "SignalOptions",
+    "find_base_parameters",
+    "identify_log",
+    "parameters_file",
+    "parse_kinds",
+]

@@ -1,0 +1,143 @@
+"""Weighted least squares with standard deviations, and the excitation check.
+
+The stacked system A theta = b (A (m, k): one row per joint and sample; b the torques, N m)
+is solved in two passes (Gautier's per-joint weighting):
+
+1. ordinary least squares; the residual of each joint j gives its noise level
+   sigma_j^2 = ||r_j||^2 / (m_j - k / 4) (m_j rows of joint j);
+2. rows of joint j are divided by sigma_j and the system is solved again. The covariance is
+   sigma_w^2 (A_w^T A_w)^-1 with sigma_w^2 = ||r_w||^2 / (m - k), and the standard
+   deviations are the square roots of its diagonal (Gauss-Markov, white residual assumed).
+
+Both solves work on unit-norm columns (units of the parameters differ by orders of
+magnitude) through an SVD. The condition number reported is that of the column-normalized A.
+
+Excitation: the column-pivoted QR of the normalized A gives |R_ii| / |R_00|; a parameter
+whose ratio is below :data:`EXCITATION_TOLERANCE` is not identifiable from these samples
+(the motion does not excite it independently of the others).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import cast
+
+import numpy as np
+
+from veloce_mj.dynamics.base import FloatArray, IdArray
+from veloce_mj.errors import ParameterError
+
+#: |R_ii| / |R_00| of the normalized observation matrix below this: not identifiable.
+EXCITATION_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class Fit:
+    """A least-squares solution.
+
+    Attributes:
+        values: (k,) parameters. std: (k,) their standard deviations (same units).
+        covariance: (k, k).
+        joint_sigma: (4,) per-joint residual std of the unweighted fit, N m (the weights).
+        rmse: residual RMS of the unweighted torques, N m, all rows.
+        condition: 2-norm condition number of the column-normalized A.
+        rows: m.
+    """
+
+    values: FloatArray
+    std: FloatArray
+    covariance: FloatArray
+    joint_sigma: FloatArray
+    rmse: float
+    condition: float
+    rows: int
+
+    @property
+    def relative_std(self) -> FloatArray:
+        """std / |value| (inf where the value is 0)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out: FloatArray = np.where(self.values != 0, self.std / np.abs(self.values), np.inf)
+        return out
+
+
+def normalized(A: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """(A with unit-norm columns, the column norms (k,)); zero columns keep norm 1."""
+    norms = np.linalg.norm(A, axis=0)
+    norms = np.where(norms > 0, norms, 1.0)
+    return A / norms, norms
+
+
+def triangular(A: FloatArray) -> FloatArray:
+    """R (k, k) of a QR of A (m, k), m >= k: R^T R = A^T A.
+
+    A column-pivoted QR and the SVD of A depend on A only through A^T A, so they are taken
+    on R (k x k) instead of A: one blocked Householder pass over the m rows
+    (LAPACK geqrf) instead of the slow, unblocked pivoted one (geqp3), and small
+    factorizations after it.
+    """
+    # numpy's stubs type every mode as QRResult; mode "r" returns the R array alone
+    return cast(FloatArray, np.linalg.qr(A, mode="r"))
+
+
+def unexcited(A: FloatArray, tolerance: float = EXCITATION_TOLERANCE) -> IdArray:
+    """Indices of the columns of A (m, k) that are not identifiable (module docstring)."""
+    from veloce_mj.identification.base_parameters import pivoted_qr
+
+    An, _ = normalized(A)
+    diag, perm = pivoted_qr(triangular(An) if An.shape[0] > An.shape[1] else An)
+    if diag[0] == 0:
+        return np.arange(A.shape[1])
+    bad: IdArray = np.sort(perm[diag <= tolerance * diag[0]])
+    return bad
+
+
+def _solve(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+    """(x, (A^T A)^-1, condition) for A (m, k) of full column rank, via the SVD of the
+    column-normalized A."""
+    An, norms = normalized(A)
+    R = triangular(np.column_stack([An, b]))  # [R_A, Q^T b] in one pass (see triangular)
+    k = An.shape[1]
+    U, s, Vt = np.linalg.svd(R[:k, :k])
+    x = (Vt.T @ ((U.T @ R[:k, k]) / s)) / norms
+    inv = (Vt.T / s**2) @ Vt
+    return x, inv / np.outer(norms, norms), float(s[0] / s[-1])
+
+
+def solve(A: FloatArray, b: FloatArray, joint: IdArray, weighted: bool = True) -> Fit:
+    """Weighted least squares of A (m, k) theta = b (m,), rows of joint ``joint`` (m,) in 0..3.
+
+    Raises:
+        ParameterError: fewer rows than 2 k (too short a log).
+    """
+    m, k = A.shape
+    if m < 2 * k:
+        raise ParameterError(
+            f"{m} usable equations for {k} parameters: the log is too short (at least "
+            f"{2 * k} are needed; use a longer excitation run)"
+        )
+    x, inv, cond = _solve(A, b)
+    r = b - A @ x
+    sigma = np.ones(4)
+    for j in range(4):
+        rows = joint == j
+        dof = max(int(rows.sum()) - k / 4, 1.0)
+        sigma[j] = float(np.sqrt(np.sum(r[rows] ** 2) / dof)) if rows.any() else 1.0
+    sigma = np.where(sigma > 0, sigma, 1.0)
+    if weighted:
+        w = 1.0 / sigma[joint]
+        x, inv, cond = _solve(A * w[:, None], b * w)
+        rw = (b - A @ x) * w
+        s2 = float(rw @ rw) / (m - k)
+    else:
+        s2 = float(r @ r) / (m - k)
+    cov = s2 * inv
+    res = b - A @ x
+    return Fit(
+        values=x,
+        std=np.sqrt(np.maximum(np.diag(cov), 0.0)),
+        covariance=cov,
+        joint_sigma=sigma,
+        rmse=float(np.sqrt(np.mean(res**2))),
+        condition=cond,
+        rows=m,
+    )

@@ -23,7 +23,7 @@ BAD = [
     (GOOD + "colour = 3\n", "colour: unknown key"),
     (GOOD.replace('name = "t"', 'name = "t"\nseed = -1'), "seed: expected >= 0"),
     (GOOD.replace('name = "t"', 'name = "t"\nseed = 1.5'), "seed: expected int"),
-    (GOOD + "[simulation]\ncontrol_period = 0\n", "simulation.control_period: expected > 0"),
+    (GOOD + "[simulation]\ncontrol_period = 0\n", "simulation.control_period: expected >= 1e-06"),
     (GOOD + "[simulation]\ncontrol_period = 'fast'\n", "expected int/float, got str"),
     (GOOD + "[simulation]\ntimestep = 4e-4\ncontrol_period = 1e-3\n", "a multiple of"),
     (GOOD + "[plant]\ntorque_limit = -1\n", "plant.torque_limit: expected > 0"),

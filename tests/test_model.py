@@ -27,7 +27,7 @@ def test_shipped_file_is_the_generator_output():
 
 def test_scene_includes_robot():
     m = mujoco.MjModel.from_xml_path(str(MODEL_DIR / "scene.xml"))
-    assert m.nq == 29 and m.ncam == 1
+    assert m.nq == 29 and m.ncam == 4  # front, side, top, plate
 
 
 def test_masses_inertias_lengths_equal_params(vm):

@@ -4,7 +4,7 @@ Built from a parameters file (:mod:`~veloce_mj.identification.parameters_file`) 
 it was identified on. Everything comes from the base regressor W_1 (the closed-chain
 regressor's independent columns, :mod:`~veloce_mj.identification.regressor`) and the base
 values theta_b, so no physical body parameters are needed (the base values are
-combinations, and need not be those of any rigid body):
+combinations, and need not be those of any rigid body)::
 
     Gamma(q, q_dot, q_ddot) = W_1(q, q_dot, q_ddot) theta_b + tau_friction(q_dot)
     G(q)        = W_1(q, 0, 0) theta_b

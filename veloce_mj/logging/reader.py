@@ -42,14 +42,15 @@ if TYPE_CHECKING:
 EPOCH_NS = 0  # the writer's epoch (veloce_mj.logging.writer.EPOCH_NS), restated: no import
 #: The 8 bytes an MCAP file starts and ends with.
 MAGIC = b"\x89MCAP0\r\n"
+# LogError and CorruptLogError live in veloce_mj.errors (imported above, so that
+# `from veloce_mj.logging.reader import LogError` keeps working; not re-documented here).
+
 #: Status of a result rebuilt from a log cut short (the run went further than its log).
 TRUNCATED = "truncated"
 
 __all__ = [
     "MAGIC",
     "TRUNCATED",
-    "CorruptLogError",
-    "LogError",
     "read",
     "read_metadata",
     "result_from_log",

@@ -18,6 +18,7 @@ import argparse
 import importlib
 import re
 import sys
+from typing import Any
 
 from veloce_mj.errors import DivergenceError, VeloceError
 
@@ -80,18 +81,30 @@ def _on_sigterm(signum: int, frame: object) -> None:
     raise Terminated
 
 
-def install_sigterm_handler() -> None:
-    """SIGTERM (``kill``, a scheduler's stop) ends a command like Ctrl-C, with exit 143."""
+def install_sigterm_handler() -> Any:
+    """SIGTERM (``kill``, a scheduler's stop) ends a command like Ctrl-C, with exit 143.
+    Returns the handler it replaced (None off the main thread, where none is installed)."""
     import signal
     import threading
 
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, _on_sigterm)
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _on_sigterm)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
-    code = _main(argv)
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit code.
+
+    The SIGTERM handler is installed for the command only (a caller embedding ``main``, a
+    test for instance, gets its own handler back)."""
+    import signal
+
+    previous = install_sigterm_handler()
+    try:
+        code = _main(argv)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     return 143 if _TERMINATED and code in (0, 130) else code
 
 
@@ -117,7 +130,6 @@ def entry() -> None:
 
 
 def _main(argv: list[str] | None = None) -> int:
-    install_sigterm_handler()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

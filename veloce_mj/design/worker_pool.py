@@ -126,7 +126,10 @@ class WorkerPool:
 
 def ignore_sigint() -> None:
     """Worker initializer: Ctrl-C is the parent's to handle (it stops the workers), so a
-    worker never dies half-way through a task on its own KeyboardInterrupt."""
+    worker never dies half-way through a task on its own KeyboardInterrupt; SIGTERM gets its
+    default action back (a forked worker would inherit the CLI's handler, and the parent's
+    :meth:`WorkerPool.terminate` must end it at once)."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)

@@ -59,11 +59,13 @@ def _capture(monkeypatch: pytest.MonkeyPatch) -> dict[str, dict[str, Any]]:
     from matplotlib.figure import Figure
     from PIL import Image
 
-    seen: dict[str, dict[str, Any]] = {}
-    save = Figure.savefig
+    from veloce_mj import plots
 
-    def savefig(fig: Figure, fname: Any, *args: Any, **kwargs: Any) -> None:
-        save(fig, fname, *args, **kwargs)  # draws: offset texts are computed here
+    seen: dict[str, dict[str, Any]] = {}
+    save = plots.save_png
+
+    def savefig(fig: Figure, fname: Any) -> None:
+        save(fig, fname)  # draws: offset texts are computed here
         axes = fig.get_axes()
         legend = axes[0].get_legend()
         seen[Path(fname).name] = {
@@ -82,7 +84,7 @@ def _capture(monkeypatch: pytest.MonkeyPatch) -> dict[str, dict[str, Any]]:
             "ylims": [ax.get_ylim() for ax in axes],
         }
 
-    monkeypatch.setattr(Figure, "savefig", savefig)
+    monkeypatch.setattr(plots, "save_png", savefig)  # every plot is written through it
     return seen
 
 

@@ -1,7 +1,9 @@
-"""`veloce bench [--quick] [--duration S] [--skip-extra NAME] [--json]`: the speed suite.
+"""`veloce bench [--quick] [--duration S] [--skip-extra NAME] [--no-process-table] [--json]`.
 
-Closed loop against bare physics per scenario, and the extra benchmarks of ``benchmarks/``
-(see ``veloce_mj/bench.py``). Prints a Markdown table, or the whole result as JSON.
+The speed suite: closed loop against bare physics per scenario (the per-step table), whole
+``veloce run`` processes against a bare process (the whole-process table), and the extra
+benchmarks of ``benchmarks/`` (see ``veloce_mj/bench.py``). Prints the load average before
+and after, the Markdown tables and the extras, or the whole result as JSON.
 """
 
 from __future__ import annotations
@@ -42,7 +44,20 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--repeats",
         type=int,
         default=None,
-        help="interleaved pairs per row, median reported (default 3, quick 1)",
+        help="interleaved pairs per row, median reported (default 7, quick 3)",
+    )
+    p.add_argument(
+        "--no-process-table",
+        dest="process_table",
+        action="store_false",
+        help="skip the whole-process table (fresh `veloce run` processes vs a bare process)",
+    )
+    p.add_argument(
+        "--process-pairs",
+        type=_positive_int,
+        default=None,
+        metavar="N",
+        help="pairs per variant of the whole-process table, medians reported (default 5, quick 1)",
     )
     p.add_argument(
         "--interpreted",
@@ -52,12 +67,31 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.set_defaults(handler=_bench)
 
 
+def _positive_int(text: str) -> int:
+    """An argument that must be an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
+    return value
+
+
+#: Printed under a table that holds a flagged ratio.
+FAULT_LEGEND = (
+    "fault: a ratio below {ratio:g} against bare physics of the same steps, which the measured "
+    "side contains: the pair did not get the same machine (other load); not a result, rerun "
+    "on a quieter machine"
+)
+
+
 def _say(msg: str) -> None:
     print(msg, file=sys.stderr)
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from veloce_mj.bench import markdown_table, run_suite
+    from veloce_mj.bench import markdown_table, process_markdown_table, run_suite
 
     report = run_suite(
         quick=args.quick,
@@ -66,11 +100,27 @@ def _bench(args: argparse.Namespace) -> int:
         interpreted=args.interpreted,
         duration=args.duration,
         skip_extra=args.skip_extra,
+        process=args.process_table,
+        process_pairs=args.process_pairs,
     )
     if args.json:
         print(json.dumps(report, indent=2, default=float))
         return 0
+    before = ", ".join(f"{x:.2f}" for x in report["load_average_before"])
+    after = ", ".join(f"{x:.2f}" for x in report["load_average_after"])
+    print(f"load average (1, 5, 15 min): before {before}; after {after}\n")
     print(markdown_table(report))
+    proc = report["process_table"]
+    if "rows" in proc:
+        pairs, cold = proc["pairs"], proc["cold_method"]
+        print(f"\nwhole processes ({pairs} pair(s) per variant; cold: {cold}):\n")
+        print(process_markdown_table(proc))
+        print("\nthe same processes, CPU time (user + system):\n")
+        print(process_markdown_table(proc, "cpu"))
+    if report["measurement_faults"]:
+        print("\n" + FAULT_LEGEND.format(ratio=report["fault_ratio"]))
+        print("flagged: " + ", ".join(report["measurement_faults"]))
+    print()
     for key, value in report["extra"].items():
         print(f"{key}: {json.dumps(value, default=float)}")
     return 0

@@ -22,7 +22,6 @@ import math
 import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
-from scipy.linalg import expm
 
 from veloce_mj.errors import ParameterError
 
@@ -44,6 +43,8 @@ def zoh_foh(
     M[:n, :n] = A
     M[:n, n : n + m] = B
     M[n : n + m, n + m :] = np.eye(m)
+    from scipy.linalg import expm  # here: importing the controllers must not pay scipy
+
     E = expm(M * h)
     return E[:n, :n], E[:n, n : n + m], E[:n, n + m :]
 

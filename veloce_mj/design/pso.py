@@ -65,7 +65,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from veloce_mj.design.checkpoint import write_atomic
+from veloce_mj.atomic import write_atomic
 from veloce_mj.design.worker_pool import WorkerPool
 from veloce_mj.errors import DivergenceError, ParameterError
 

@@ -28,16 +28,11 @@ not needed (absolute imports keep ``import logging`` elsewhere unaffected).
 
 from __future__ import annotations
 
+from veloce_mj.errors import CorruptLogError, LogError
 from veloce_mj.logging.layout import LAYOUT_PATH, build_layout, load_layout
 from veloce_mj.logging.live import LiveServer
 from veloce_mj.logging.observers import Fanout
-from veloce_mj.logging.reader import (
-    CorruptLogError,
-    LogError,
-    read,
-    read_metadata,
-    result_from_log,
-)
+from veloce_mj.logging.reader import read, read_metadata, result_from_log
 from veloce_mj.logging.stream import LogStream
 from veloce_mj.logging.writer import (
     DEFAULT_LOG_RATE_HZ,

@@ -1,15 +1,22 @@
 """The README's results table (`veloce report`, 0.1 ms control period) is what the code gives.
 
-Each row of the table under "Results against the thesis" is recomputed with the report's own
-task runner at the report's 0.1 ms control period and compared at the precision printed in
-the README: the recomputed value, rounded to the printed number of decimals, must equal the
-printed value (a tolerance of half a unit of the last printed digit). A change in any
-controller's behaviour, or a README that was not regenerated, fails here.
+The table under "Results against the thesis" has, per case, the RMSE_c on the ideal plant
+(nominal, with payload; thesis value in brackets) and on the hardware preset over N seeds
+(``mean +- std (min-max)``; N in the column title). Each ideal cell is recomputed with the
+report's own task runner at the report's 0.1 ms control period and compared at the printed
+precision (the recomputed value, rounded to the printed number of decimals, must equal the
+printed value). The hardware cells of one row are recomputed over their N seeds by default
+(mean, sample std, min, max, each at its printed precision); every hardware cell with
+``-m benchmark`` (120 full runs). A change in any controller's or plant effect's behaviour,
+or a README that was not regenerated, fails here.
 """
+
+from __future__ import annotations
 
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from veloce_mj import report
@@ -24,39 +31,91 @@ ROWS = {
     "L1-FF FO adaptation": ("l1_ff_fo_adaptation", "l1_ff_fo_adaptation_payload", False),
     "L1-FF FO filter": ("l1_ff_fo_filter", "l1_ff_fo_filter_payload", False),
 }
+#: Columns of the table after the case: (plant, nominal or payload).
+COLUMNS = (("ideal", 0), ("ideal", 1), ("hardware", 0), ("hardware", 1))
+#: The hardware row recomputed by default (the cheapest: 4.2 s runs).
+DEFAULT_HARDWARE_ROW = "L1-FF IO"
 
 
-def readme_rows() -> dict[str, tuple[str, str]]:
-    text = (ROOT / "README.md").read_text().split("## Results against the thesis", 1)[1]
-    out = {}
-    for line in text.splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if len(cells) == 3 and re.match(r"[\d.]+", cells[1]):
-            label = next(k for k in sorted(ROWS, key=len, reverse=True) if cells[0].startswith(k))
-            out[label] = (cells[1].split()[0], cells[2].split()[0])
-        if line.startswith("## ") and out:
+def results_section() -> str:
+    return (ROOT / "README.md").read_text().split("## Results against the thesis", 1)[1]
+
+
+def readme_table() -> tuple[int, dict[str, list[str]]]:
+    """(hardware seeds N from the header, row label -> its four cells) of the results table:
+    the table whose header starts with ``| case | ideal nominal``."""
+    lines = results_section().splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith("| case | ideal nominal"))
+    header = [c.strip() for c in lines[start].strip().strip("|").split("|")]
+    assert len(header) == 1 + len(COLUMNS), header
+    found = re.search(r"(\d+) seeds", header[3])
+    assert found, header
+    rows = {}
+    for line in lines[start + 2 :]:
+        if not line.startswith("|"):
             break
-    return out
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        assert len(cells) == 1 + len(COLUMNS), line
+        label = next(k for k in sorted(ROWS, key=len, reverse=True) if cells[0].startswith(k))
+        rows[label] = cells[1:]
+    return int(found.group(1)), rows
 
 
-def test_every_readme_row_is_covered():
-    assert set(readme_rows()) == set(ROWS)
+def rmse(stem: str, vs_qm: bool, overrides: dict[str, object]) -> float:
+    over = {**report.period_overrides(1e-4), **overrides}
+    task = report.Task(stem, str(ROOT / "scenarios" / f"{stem}.toml"), over, vs_qm=vs_qm)
+    out = report.run_task(task)
+    assert out["status"] == "completed", out.get("message")
+    return float(out["metrics_qm" if vs_qm else "metrics"]["rmse_c"])
 
 
-CASES = [(label, i) for label in ROWS for i in (0, 1)]
+def assert_printed(printed: str, value: float, what: str) -> None:
+    decimals = len(printed.split(".")[1]) if "." in printed else 0
+    assert f"{value:.{decimals}f}" == printed, f"{what}: computed {value:.6g}, README {printed}"
+
+
+def test_every_readme_row_is_covered() -> None:
+    seeds, rows = readme_table()
+    assert set(rows) == set(ROWS)
+    assert seeds >= 2
+
+
+IDEAL = [(label, i) for label in ROWS for i in (0, 1)]
 
 
 @pytest.mark.parametrize(
-    "label, column", CASES, ids=[f"{a}-{'nominal payload'.split()[b]}" for a, b in CASES]
+    "label, column", IDEAL, ids=[f"{a}-{'nominal payload'.split()[b]}" for a, b in IDEAL]
 )
-def test_readme_result(label, column):
-    printed = readme_rows()[label][column]
-    stem, vs_qm = ROWS[label][column], ROWS[label][2]
-    task = report.Task(
-        stem, str(ROOT / "scenarios" / f"{stem}.toml"), report.period_overrides(1e-4), vs_qm=vs_qm
+def test_readme_ideal_result(label: str, column: int) -> None:
+    printed = readme_table()[1][label][column].split()[0]
+    stem, vs_qm = ROWS[label][:2][column], ROWS[label][2]
+    assert_printed(printed, rmse(stem, vs_qm, {}), label)
+
+
+def check_hardware_cell(label: str, column: int) -> None:
+    seeds, rows = readme_table()
+    printed = rows[label][2 + column]
+    m = re.fullmatch(r"([\d.]+) \+- ([\d.]+) \(([\d.]+)-([\d.]+)\)", printed)
+    assert m, printed
+    stem, vs_qm = ROWS[label][:2][column], ROWS[label][2]
+    values = np.array(
+        [rmse(stem, vs_qm, {"plant.preset": "hardware", "seed": s}) for s in range(seeds)]
     )
-    out = report.run_task(task)
-    assert out["status"] == "completed", out.get("message")
-    value = out["metrics_qm" if vs_qm else "metrics"]["rmse_c"]
-    decimals = len(printed.split(".")[1])
-    assert f"{value:.{decimals}f}" == printed, f"{label}: computed {value:.6f}, README {printed}"
+    stats = (values.mean(), values.std(ddof=1), values.min(), values.max())
+    for cell, value, what in zip(m.groups(), stats, ("mean", "std", "min", "max"), strict=True):
+        assert_printed(cell, float(value), f"{label} hardware {what}")
+
+
+def test_readme_hardware_result() -> None:
+    check_hardware_cell(DEFAULT_HARDWARE_ROW, 0)
+
+
+HARDWARE = [(label, i) for label in ROWS for i in (0, 1)]
+
+
+@pytest.mark.benchmark
+@pytest.mark.parametrize(
+    "label, column", HARDWARE, ids=[f"{a}-{'nominal payload'.split()[b]}" for a, b in HARDWARE]
+)
+def test_readme_every_hardware_result(label: str, column: int) -> None:
+    check_hardware_cell(label, column)

@@ -1,10 +1,16 @@
-"""`veloce report [--quick] [--duration S] [--no-case-plots] [--out DIR] [--jobs N]`.
+"""`veloce report [--plant P[,P...]] [--seeds N] [--backend process|ray] [--quick] [--out DIR]`.
 
-Regenerates the thesis' result tables: runs every thesis scenario of chapters 5 and 6 at four
-control periods (in parallel worker processes), and writes ``DIR/report.md`` with Tables 5.3,
-5.4, 6.2 and 6.3 next to the thesis' printed values, Figs 5.3 and 6.15 and the plots of every
-case (the package ``veloce_mj/report/``). ``--quick`` shortens every run (CI), ``--duration``
-to any length (a smoke test); the report says so.
+Regenerates the thesis' result tables (the package ``veloce_mj/report/``). Without
+``--plant``, ``--seeds`` or ``--backend``: the single-plant report as always, every thesis
+scenario of chapters 5 and 6 at four control periods on the ideal multibody plant, written to
+``DIR/report.md`` with Tables 5.3, 5.4, 6.2 and 6.3 next to the thesis' printed values, Figs
+5.3 and 6.15 and the plots of every case. With any of them: the Monte-Carlo comparison, every
+case on each plant of ``--plant`` (``ideal``, ``hardware``, ``analytical``, ``reduced``;
+comma-separated: side by side) for ``--seeds`` seeds, the conclusions with bootstrap
+intervals and verdicts, the gap attribution and the sensitivity studies, in ``report.md`` and
+``report.json``; the runs go through the process pool or Ray, as for ``veloce sweep``.
+``--quick`` shortens every run (CI), ``--duration`` to any length (a smoke test); the report
+says so.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # the report package is imported when the command runs
     from veloce_mj.report import TaskResult
+    from veloce_mj.report.montecarlo import StudyOptions
 
 
 def positive_seconds(text: str) -> float:
@@ -53,6 +60,32 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--jobs", type=int, default=None, help="worker processes (default: the number of cores)"
     )
+    p.add_argument(
+        "--plant",
+        default=None,
+        metavar="P[,P...]",
+        help="the Monte-Carlo comparison on these plants, side by side: ideal, hardware "
+        "(plant.preset), analytical, reduced (plant.model) [single-plant report on ideal]",
+    )
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=None,
+        metavar="N",
+        help="seeds 0..N-1 per case where a plant draws from the seed (parameter error, "
+        "noise); implies the Monte-Carlo comparison [1]",
+    )
+    p.add_argument(
+        "--backend",
+        choices=("process", "ray"),
+        default=None,
+        help="where the runs execute: local process pool, or Ray (as veloce sweep) [process]",
+    )
+    p.add_argument(
+        "--ray-address",
+        default=None,
+        help="with --backend ray: connect to this Ray cluster instead of starting Ray locally",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(handler=report_command)
 
@@ -64,6 +97,31 @@ def _progress_line(i: int, n: int, res: TaskResult) -> str:
     return f"[{i:3d}/{n}] {res.get('key', '?')}: {st}{extra} in {res.get('wall_s', 0):.1f} s"
 
 
+def monte_carlo(args: argparse.Namespace) -> bool:
+    """Whether the options ask for the Monte-Carlo comparison (any of its flags given)."""
+    return any(v is not None for v in (args.plant, args.seeds, args.backend, args.ray_address))
+
+
+def study_options(args: argparse.Namespace) -> StudyOptions:
+    """The comparison's options from the command line (checked: one line, exit 2)."""
+    from veloce_mj.errors import ParameterError
+    from veloce_mj.report.conditions import parse_plants
+    from veloce_mj.report.montecarlo import StudyOptions
+
+    seeds = 1 if args.seeds is None else args.seeds
+    if seeds < 1:
+        raise ParameterError(f"--seeds must be >= 1, got {seeds}")
+    if args.ray_address is not None and args.backend not in (None, "ray"):
+        raise ParameterError("--ray-address needs --backend ray")
+    return StudyOptions(
+        plants=parse_plants(args.plant or "ideal"),
+        seeds=seeds,
+        quick=args.quick,
+        duration=args.duration,
+        case_plots=args.case_plots,
+    )
+
+
 def report_command(args: argparse.Namespace) -> int:
     """Run ``veloce report``; exit code 1 when a run could not be simulated."""
     from pathlib import Path
@@ -73,6 +131,7 @@ def report_command(args: argparse.Namespace) -> int:
     from veloce_mj.errors import ParameterError
 
     out = Path(args.out)
+    options = study_options(args) if monte_carlo(args) else None
     ensure_writable(out)
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
     if jobs < 1:
@@ -82,14 +141,20 @@ def report_command(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(_progress_line(i, n, res), file=sys.stderr, flush=True)
 
-    path, results = report.run_report(
-        out,
-        quick=args.quick,
-        jobs=jobs,
-        progress=progress,
-        duration=args.duration,
-        case_plots=args.case_plots,
-    )
+    if options is None:
+        path, results = report.run_report(
+            out,
+            quick=args.quick,
+            jobs=jobs,
+            progress=progress,
+            duration=args.duration,
+            case_plots=args.case_plots,
+        )
+    else:
+        backend = args.backend or ("ray" if args.ray_address else "process")
+        path, results, _ = report.run_comparison(
+            out, options, jobs, progress, backend=backend, ray_address=args.ray_address
+        )
     print(f"wrote {path}")
     errors = sorted(k for k, r in results.items() if r.get("status") == "error")
     if errors:  # a run that could not be simulated is a bug, not a result

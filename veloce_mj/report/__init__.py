@@ -31,7 +31,18 @@ Modules, one concern each (this package re-exports their public names):
 * :mod:`.figures`: per-case plots and Figs 5.3, 6.15;
 * :mod:`.tables`: the Markdown tables (:func:`veloce_mj.markdown.table`);
 * :mod:`.document`: ``report.md`` and ``results.json``;
-* :mod:`.generate`: :func:`run_report`, end to end.
+* :mod:`.generate`: :func:`run_report` and :func:`run_comparison`, end to end;
+
+and the Monte-Carlo comparison (``veloce report --plant ... --seeds N``):
+
+* :mod:`.conditions`: the plants, the effects alone, the sensitivity variants, the cases;
+* :mod:`.montecarlo`: its runs (every case, plant, variant and seed);
+* :mod:`.backends`: in this process, a process pool or Ray (as ``veloce sweep``);
+* :mod:`.statistics`: spread over seeds, bootstrap intervals of ratios, verdicts;
+* :mod:`.claims`: the thesis' three conclusions as ratios;
+* :mod:`.fig615`: Fig 6.15's claim tested;
+* :mod:`.findings`: cells, ratios, attribution, headline as data;
+* :mod:`.montecarlo_document`: its ``report.md`` and ``report.json``.
 
 Layering: a consumer of scenarios, simulation, metrics and plots; nothing below imports it.
 Progress goes through a callback (the CLI prints it).
@@ -43,7 +54,8 @@ from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 from .document import discussion, mrac_epsilon, write_report
-from .generate import run_report
+from .generate import rewrite_comparison, run_comparison, run_report
+from .montecarlo import StudyOptions
 from .runner import (
     INDICES,
     Metrics,
@@ -110,6 +122,7 @@ __all__ = [
     "PHYSICS_STEP",
     "QUICK_DURATION",
     "RECORD_PERIOD",
+    "StudyOptions",
     "TABLES",
     "THESIS",
     "Metrics",
@@ -130,6 +143,8 @@ __all__ = [
     "period_table",
     "physics_check_table",
     "reference_pose",
+    "rewrite_comparison",
+    "run_comparison",
     "run_report",
     "run_task",
     "run_tasks",

@@ -9,11 +9,12 @@ processes; a run that diverges or fails comes back with a status, never as an ex
 
 from __future__ import annotations
 
-import multiprocessing
+import json
 import time
-from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from collections import OrderedDict
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, TypedDict
 
@@ -21,7 +22,9 @@ import numpy as np
 import numpy.typing as npt
 
 if TYPE_CHECKING:
+    from veloce_mj.scenario import Scenario
     from veloce_mj.simulation import SimulationResult
+    from veloce_mj.trajectory import Trajectory
 
 FloatArray = npt.NDArray[np.float64]
 #: Index key (``iae_c``, ..., ``max_torque``, ``max_err_c``) -> value (see :data:`INDICES`).
@@ -50,7 +53,8 @@ class TaskResult(TypedDict, total=False):
 
     ``status`` is "completed", "diverged", "interrupted" or "error" (then ``message`` says
     why); ``duration`` and ``stop_time`` in s; ``metrics`` against q_d, ``metrics_qm``
-    against q_m (MRAC-PD); ``wall_s`` the task's wall time, s.
+    against q_m (MRAC-PD); ``wall_s`` the task's wall time, s; ``seed`` the scenario's seed
+    (noise and parameter error are drawn from it).
     """
 
     key: str
@@ -64,6 +68,7 @@ class TaskResult(TypedDict, total=False):
     metrics_qm_error: str
     arrays: dict[str, FloatArray]
     wall_s: float
+    seed: int
 
 
 @dataclass
@@ -162,32 +167,22 @@ def _reference_indices(result: SimulationResult, out: TaskResult) -> FloatArray 
     return X_m
 
 
-def run_task(task: Task) -> TaskResult:
-    """Simulate one task; returns its indices (and the requested arrays).
-
-    Never raises for a run that diverges or fails: ``status`` says so.
-    """
+def _scenario(task: Task) -> Scenario:
+    """The task's scenario: the file with its overrides (and the controller swap) applied."""
     from veloce_mj import scenario as sc
-    from veloce_mj import simulation
-    from veloce_mj.design.tuning import register_controllers
 
-    from .figures import case_plots
-
-    register_controllers()
-    t0 = time.perf_counter()
     scn = sc.load(task.scenario)
     overrides = dict(task.overrides)
     if task.controller is not None:
         overrides["controller.name"] = task.controller["name"]
         overrides["controller.params"] = dict(task.controller.get("params", {}))
-    scn = scn.with_overrides(overrides) if overrides else scn
-    out: TaskResult = {"key": task.key, "label": task.label}
-    try:
-        res = simulation.simulate(scn)
-    except Exception as exc:  # a bug or bad input: reported in the table, not fatal
-        out["status"], out["message"] = "error", f"{type(exc).__name__}: {exc}"
-        out["wall_s"] = time.perf_counter() - t0
-        return out
+    return scn.with_overrides(overrides) if overrides else scn
+
+
+def _collect(task: Task, res: SimulationResult, out: TaskResult) -> None:
+    """Fill ``out`` with the run's status, indices, plots and arrays."""
+    from .figures import case_plots
+
     out["status"], out["message"], out["stop_time"] = res.status, res.message, res.stop_time
     out["duration"] = float(res.t[-1]) if len(res.t) else 0.0
     if len(res.t) >= 2:
@@ -196,6 +191,76 @@ def run_task(task: Task) -> TaskResult:
         if task.plots:
             case_plots(res, Path(task.plots), task.label, X_m)
         out["arrays"] = _arrays(res, task.keep)
+
+
+#: Trajectories built in this process, most recent last: the report runs one scenario's
+#: trajectory at one control period many times (every seed, plant and variant), and building
+#: it (inverse kinematics and Jacobians at every control tick) is a quarter of a 0.1 ms run.
+_TRAJECTORIES: OrderedDict[str, Trajectory] = OrderedDict()
+#: Trajectories kept per process (~25 MB each for a 12 s run at 0.1 ms).
+TRAJECTORY_CACHE_SIZE = 4
+
+
+def _copy(traj: Trajectory) -> Trajectory:
+    """The trajectory with its arrays copied (a run never sees the cached arrays)."""
+    import numpy as np
+
+    arrays: dict[str, Any] = {
+        f.name: np.array(getattr(traj, f.name)) for f in fields(traj) if f.name != "period"
+    }
+    return replace(traj, **arrays)
+
+
+@contextmanager
+def reused_trajectories() -> Iterator[None]:
+    """Within the block, :func:`veloce_mj.simulation.build_trajectory` returns a copy of a
+    trajectory this process already built for the same ``[trajectory]`` table, duration and
+    sampling period (the same function of the same inputs: the runs are unchanged)."""
+    from veloce_mj import simulation
+
+    build = simulation.build_trajectory
+
+    def memo(scenario: Scenario, dt: float) -> Trajectory:
+        key = json.dumps([scenario["trajectory"], scenario["duration"], dt], sort_keys=True)
+        if key in _TRAJECTORIES:
+            _TRAJECTORIES.move_to_end(key)
+        else:
+            _TRAJECTORIES[key] = build(scenario, dt)
+            while len(_TRAJECTORIES) > TRAJECTORY_CACHE_SIZE:
+                _TRAJECTORIES.popitem(last=False)
+        return _copy(_TRAJECTORIES[key])
+
+    simulation.build_trajectory = memo
+    try:
+        yield
+    finally:
+        simulation.build_trajectory = build
+
+
+def run_task(task: Task) -> TaskResult:
+    """Simulate one task; returns its indices (and the requested arrays).
+
+    Never raises for a run that diverges or fails (``status`` says so: ``"error"`` with the
+    message for a bad scenario, a failing run or a failing evaluation), except
+    KeyboardInterrupt. ``seed`` is the scenario's seed.
+    """
+    from veloce_mj import simulation
+    from veloce_mj.design.tuning import register_controllers
+
+    register_controllers()
+    t0 = time.perf_counter()
+    out: TaskResult = {"key": task.key, "label": task.label}
+    try:
+        scn = _scenario(task)
+        out["seed"] = int(scn["seed"])
+        with reused_trajectories():
+            res = simulation.simulate(scn)
+        _collect(task, res, out)
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # a bug or bad input: reported in the table, not fatal
+        out.pop("arrays", None)
+        out["status"], out["message"] = "error", f"{type(exc).__name__}: {exc}"
     out["wall_s"] = time.perf_counter() - t0
     return out
 
@@ -203,54 +268,60 @@ def run_task(task: Task) -> TaskResult:
 Progress = Callable[[int, int, TaskResult], None]
 
 
-def _crashed(task: Task, exc: BaseException) -> TaskResult:
-    return {
-        "key": task.key,
-        "label": task.label,
-        "status": "error",
-        "message": f"{type(exc).__name__}: {exc}",
-    }
+def _crashed(task: Task, message: str) -> TaskResult:
+    return {"key": task.key, "label": task.label, "status": "error", "message": message}
 
 
 def run_tasks(
-    tasks: Sequence[Task], jobs: int = 1, progress: Progress | None = None
+    tasks: Sequence[Task],
+    jobs: int = 1,
+    progress: Progress | None = None,
+    *,
+    backend: str = "process",
+    ray_address: str | None = None,
 ) -> dict[str, TaskResult]:
-    """Run tasks, ``jobs`` at a time in ``spawn`` worker processes (1: in this process).
+    """Run tasks, ``jobs`` at a time (1 with the process backend: in this process, in order).
 
     Parameters
     ----------
     tasks : sequence of Task
-        Every simulation.
+        Every simulation (unique keys).
     jobs : int
-        Worker processes; 1 runs in this process, in order.
+        Parallel runs: worker processes, or Ray CPUs of a local Ray instance.
     progress : callable (done, total, result), optional
-        Called after each task.
+        Called after each task, in completion order.
+    backend : {"process", "ray"}
+        A local ``spawn`` process pool (:func:`~veloce_mj.report.backends.run_on_pool`,
+        the pool of ``veloce sweep``) or Ray tasks
+        (:func:`~veloce_mj.report.backends.run_on_ray`).
+    ray_address : str, optional
+        With ``backend="ray"``: connect to this cluster instead of starting Ray locally.
 
     Returns
     -------
     dict
-        Task key -> its result; a crashed worker gives an ``"error"`` result.
+        Task key -> its result, in the tasks' order; a task whose worker process died gives
+        an ``"error"`` result.
     """
+    from . import backends
+
+    backends.check_backend(backend)
     results: dict[str, TaskResult] = {}
     total = len(tasks)
-    if jobs <= 1:
-        for i, task in enumerate(tasks, 1):
-            results[task.key] = run_task(task)
-            if progress:
-                progress(i, total, results[task.key])
-        return results
-    # spawn: a fresh interpreter per worker (forking a process that may already run BLAS or
-    # numba threads is unsafe), and the same start method on every platform
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-        futures: dict[Future[TaskResult], Task] = {pool.submit(run_task, t): t for t in tasks}
-        for i, fut in enumerate(as_completed(futures), 1):
-            task = futures[fut]
-            try:
-                res = fut.result()
-            except Exception as exc:  # worker crashed
-                res = _crashed(task, exc)
-            results[task.key] = res
-            if progress:
-                progress(i, total, res)
-    return results
+
+    def keep(res: TaskResult) -> None:
+        results[res["key"]] = res
+        if progress:
+            progress(len(results), total, res)
+
+    crash: str | None = None
+    if backend == "ray":
+        backends.run_on_ray(run_task, tasks, max(1, jobs), keep, ray_address)
+    elif jobs <= 1:
+        backends.run_in_process(run_task, tasks, keep)
+    else:
+        crash = backends.run_on_pool(run_task, tasks, jobs, keep)
+    for task in tasks:  # runs lost with a crashed worker
+        if task.key not in results:
+            keep(_crashed(task, f"worker crashed: {crash}"))
+    return {t.key: results[t.key] for t in tasks}

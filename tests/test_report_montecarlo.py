@@ -1,0 +1,483 @@
+"""The Monte-Carlo comparison of `veloce report --plant ... --seeds N` (issue 13, part 2).
+
+Checked against independent computations, never against constants copied from the code:
+
+* the spread of a cell against numpy on the per-seed values; the ratio's bootstrap interval
+  against a direct percentile bootstrap written here; the verdict logic on constructed
+  ratios; the Fig 6.15 measures on a constructed exponential response;
+* the effects alone against the hardware preset (the validated scenario), the thesis ratios
+  against the thesis' RMSE_c typed from the thesis text;
+* two small end-to-end studies (runs of 0.02 s, 2 seeds, in this process): every cell of
+  ``report.json`` against numpy on its seeds' values and against the run results it holds,
+  the printed cells of ``report.md`` against ``report.json``, every ratio and verdict
+  recomputed, the seeds of each plant, the figures written, and ``report.md`` rewritten
+  from ``report.json`` unchanged.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from veloce_mj import report, scenario
+from veloce_mj.cli import main as cli_main
+from veloce_mj.errors import ParameterError
+from veloce_mj.report import claims, conditions, fig615, statistics
+from veloce_mj.report.montecarlo import StudyOptions, StudyPlan
+
+DURATION = 0.02  # s: every run of the smoke studies
+#: RMSE_c of the thesis' tables (thesis text: Tables 5.3, 5.4, 6.2, 6.3), mm.
+THESIS_RMSE = {
+    ("5.3", "IO"): 0.3984,
+    ("5.3", "FO"): 0.3150,
+    ("5.4", "IO"): 0.9854,
+    ("5.4", "FO"): 0.7194,
+    ("6.2", "IO adaptation"): 0.2487,
+    ("6.2", "FO adaptation"): 0.2084,
+    ("6.2", "FO filter"): 0.2380,
+    ("6.3", "IO adaptation"): 0.4938,
+    ("6.3", "FO adaptation"): 0.3759,
+    ("6.3", "FO filter"): 0.4610,
+}
+
+
+# --------------------------------------------------------------------------- statistics
+
+
+def test_describe_is_numpy() -> None:
+    rng = np.random.default_rng(3)
+    x = rng.lognormal(size=7)
+    s = statistics.describe(list(x))
+    assert s is not None
+    assert (s.n, s.mean, s.min, s.max) == (7, float(np.mean(x)), float(np.min(x)), float(x.max()))
+    assert s.std == pytest.approx(math.sqrt(np.sum((x - x.mean()) ** 2) / 6), rel=1e-12)
+    one = statistics.describe([2.5])
+    assert one is not None and (one.n, one.mean, one.std) == (1, 2.5, 0.0)
+    assert statistics.describe([]) is None
+
+
+def direct_bootstrap(a: np.ndarray, b: np.ndarray, n: int, seed: int) -> tuple[float, float]:
+    """Percentile bootstrap of mean(a)/mean(b) over paired resamples, written out."""
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(a), size=(n, len(a)))
+    ratios = a[idx].mean(axis=1) / b[idx].mean(axis=1)
+    lo, hi = np.percentile(ratios, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
+def test_ratio_interval_is_a_percentile_bootstrap() -> None:
+    rng = np.random.default_rng(11)
+    b = rng.normal(1.0, 0.1, 40)
+    a = 0.9 * b + rng.normal(0.0, 0.05, 40)
+    r = statistics.ratio_interval(list(a), list(b))
+    assert r is not None
+    assert r.n == 40 and r.value == pytest.approx(a.mean() / b.mean(), rel=1e-12)
+    lo, hi = direct_bootstrap(a, b, 40000, 5)
+    width = hi - lo
+    # two independent bootstraps of the same statistic: the ends agree to a few % of the width
+    assert abs(r.lo - lo) < 0.05 * width and abs(r.hi - hi) < 0.05 * width
+    assert r.lo < r.value < r.hi
+
+
+def test_ratio_interval_keeps_the_pairs() -> None:
+    """b = 2 a seed by seed: every paired resample gives exactly 0.5."""
+    a = np.array([1.0, 3.0, 2.0, 5.0, 4.0])
+    r = statistics.ratio_interval(list(a), list(2 * a))
+    assert r is not None
+    assert (
+        r.value == pytest.approx(0.5) and r.lo == pytest.approx(0.5) and r.hi == pytest.approx(0.5)
+    )
+    single = statistics.ratio_interval([1.0], [4.0])
+    assert single is not None and (single.value, single.lo, single.hi) == (0.25, 0.25, 0.25)
+    assert statistics.ratio_interval([], []) is None
+    with pytest.raises(ValueError):
+        statistics.ratio_interval([1.0, 2.0], [1.0])
+
+
+@pytest.mark.parametrize(
+    "lo, hi, n, seeded, expected",
+    [
+        (0.80, 0.95, 10, True, "thesis claim holds"),
+        (1.02, 1.30, 10, True, "does not hold"),
+        (0.90, 1.10, 10, True, "undecided at 10 seeds"),
+        (0.70, 0.70, 1, True, "undecided at 1 seed"),  # one draw of a seeded plant
+        (0.70, 0.70, 1, False, "thesis claim holds"),  # a plant that draws nothing
+        (1.20, 1.20, 1, False, "does not hold"),
+        (1.00, 1.00, 1, False, "undecided at 1 seed"),
+    ],
+)
+def test_verdict(lo: float, hi: float, n: int, seeded: bool, expected: str) -> None:
+    r = statistics.Ratio(n, 0.5 * (lo + hi), lo, hi)
+    assert statistics.verdict(r, seeded) == expected
+
+
+def test_verdict_without_result() -> None:
+    assert statistics.verdict(None, True) == "no result"
+
+
+# --------------------------------------------------------------------------- Fig 6.15
+
+
+def decay(t: np.ndarray, t0: float, peak: float, tau: float) -> np.ndarray:
+    return np.where(t >= t0, peak * np.exp(-(t - t0) / tau), 0.0)
+
+
+def test_response_of_an_exponential() -> None:
+    t = np.arange(0.0, 1.0 + 1e-9, 1e-4)
+    tau, t0, t_end = 0.05, 0.2, 1.0
+    r = fig615.response(t, decay(t, t0, 2e-3, tau), t0, t_end)
+    assert r is not None
+    assert r.peak_mm == pytest.approx(2.0)
+    # |e| = peak exp(-s/tau) falls below 0.1 peak at s = tau ln 10 (to one sample)
+    assert r.settle_s == pytest.approx(tau * math.log(10), abs=1.5e-4)
+    iae = 2.0 * tau * (1 - math.exp(-(t_end - t0) / tau))  # mm s
+    assert r.iae_mm_s == pytest.approx(iae, rel=1e-3)
+    assert fig615.response(t, np.zeros_like(t), t0, t_end) is None
+
+
+@pytest.mark.parametrize(
+    "taus, expected",
+    [
+        ((0.09, 0.07, 0.05, 0.03), "reproduced"),
+        ((0.03, 0.05, 0.07, 0.09), "reversed (slower for higher beta)"),
+        ((0.05, 0.09, 0.03, 0.07), "not reproduced (no monotone trend)"),
+    ],
+)
+def test_fig615_verdict(taus: tuple[float, ...], expected: str) -> None:
+    t = np.arange(0.0, 2.0 + 1e-9, 1e-3)
+    windows = ((0.0, 1.0), (1.0, 2.0))
+    runs: dict[float, Any] = {}
+    for beta, tau in zip((0.6, 0.7, 0.8, 0.9), taus, strict=True):
+        tracking = 1e-4 * np.sin(7 * t)  # the same in a run and its twins: cancels
+        first = decay(t, 0.2, 1e-3, tau)  # payload on at 0.2 s, for good in the hold twin
+        run = tracking + first + decay(t, 1.2, -2e-3, 0.5 * tau)
+        runs[beta] = (t, run, [tracking, tracking + first])
+    out = fig615.analyse(runs, windows)
+    assert out.verdict == expected
+    for w, scale in ((0, 1.0), (1, 0.5)):
+        decays = [out.responses[b][w].decay_s for b in runs]  # type: ignore[union-attr]
+        # IAE / peak of peak exp(-t/tau) over 0.8 s: tau (1 - exp(-0.8/tau))
+        want = [scale * tau * (1 - math.exp(-0.8 / (scale * tau))) for tau in taus]
+        assert decays == pytest.approx(want, rel=2e-3)
+
+
+def test_fig615_claim_needs_both_windows() -> None:
+    assert fig615.claim_verdict([-0.9, -0.95]) == "reproduced"
+    assert fig615.claim_verdict([-0.9, 0.2]).startswith("not reproduced")
+    assert fig615.claim_verdict([-0.9, math.nan]).startswith("not reproduced")
+
+
+# --------------------------------------------------------------------------- what runs
+
+
+def test_parse_plants() -> None:
+    assert conditions.parse_plants("hardware, ideal") == ("hardware", "ideal")
+    for bad in ("", "ideal,", "mujoco", "ideal,ideal"):
+        with pytest.raises(ParameterError):
+            conditions.parse_plants(bad)
+
+
+def test_effects_alone_are_the_hardware_preset() -> None:
+    """Each effect switches on its keys at the preset's values; together they are the preset."""
+    path = report.scenario_dir() / "mrac_pd_io.toml"
+    base = scenario.load(path)
+    hardware = base.with_overrides({"plant.preset": "hardware"})["plant"]
+    ideal = base["plant"]
+    preset_keys = {k for k in hardware if hardware[k] != ideal[k]} - {"preset"}
+    switched: set[str] = set()
+    for effect in conditions.EFFECTS:
+        if effect.name in ("thesis_ff", "analytical"):
+            continue
+        plant = base.with_overrides(dict(effect.overrides))["plant"]
+        changed = {k for k in plant if plant[k] != ideal[k]}
+        assert changed, effect.name
+        for k in changed:
+            assert plant[k] == hardware[k], (effect.name, k)
+        switched |= changed
+    assert switched == preset_keys
+
+
+def test_which_conditions_draw_from_the_seed() -> None:
+    plan = StudyPlan(StudyOptions(plants=("ideal", "hardware", "analytical"), seeds=3))
+    assert plan.seeded["hardware"] and plan.seeded["parameter_error"]
+    assert not any(plan.seeded[c] for c in ("ideal", "analytical", "friction", "control_delay"))
+    assert plan.seeds("hardware") == (0, 1, 2) and plan.seeds("ideal") == (0,)
+
+
+def test_thesis_ratios() -> None:
+    fo = [r for r in claims.RATIOS if r.claim == claims.FO_BEATS_IO]
+    # FO rows over IO: 5.3 and 5.4 against q_m and q_d, 6.2 and 6.3 two rows each
+    assert len(fo) == 2 * 2 + 2 * 2
+    got = {r.name: r.thesis for r in claims.RATIOS}
+    io = {"5.3": "IO", "5.4": "IO", "6.2": "IO adaptation", "6.3": "IO adaptation"}
+    for (number, label), v in THESIS_RMSE.items():
+        if label == io[number]:
+            continue
+        for name, th in got.items():
+            if name.startswith(f"{number} {label} / {io[number]}"):
+                assert th == pytest.approx(v / THESIS_RMSE[(number, io[number])])
+    l1 = got["6.2 IO adaptation / 5.3 IO (MRAC vs q_m)"]
+    assert l1 == pytest.approx(0.2487 / 0.3984)
+    assert got["6.3 FO adaptation / 5.4 FO (MRAC vs q_d)"] == pytest.approx(0.3759 / 0.7194)
+    assert all(r.thesis is None for r in claims.RATIOS if r.claim == claims.ADAPTIVE_BEATS_PDFF)
+
+
+def test_ideal_seeds_are_identical() -> None:
+    """The rule 'a plant that draws nothing from the seed runs once' holds: two seeds of the
+    ideal plant give the same numbers, two of the parameter error do not."""
+    path = str(report.scenario_dir() / "l1_ff_io.toml")
+    out = {}
+    for name, over in (("ideal", {}), ("error", {"plant.parameter_error": 0.1})):
+        for seed in (0, 1):
+            o = {**report.period_overrides(1e-4), "duration": DURATION, "seed": seed, **over}
+            res = report.run_task(report.Task(f"{name}{seed}", path, o))
+            assert res["status"] == "completed", res.get("message")
+            out[(name, seed)] = res["metrics"]
+    assert out[("ideal", 0)] == out[("ideal", 1)]
+    assert out[("error", 0)]["iue"] != out[("error", 1)]["iue"]
+
+
+def test_reused_trajectory_changes_nothing() -> None:
+    """The runner's per-process trajectory memo: a run from a reused trajectory is the run."""
+    from veloce_mj import simulation
+
+    build = simulation.build_trajectory
+    path = report.scenario_dir() / "mrac_pd_io_payload.toml"
+    over = {**report.period_overrides(1e-4), "duration": 0.03, "plant.preset": "hardware"}
+    task = report.Task("memo", str(path), over, vs_qm=True)
+    first, second = report.run_task(task), report.run_task(task)  # the second one reuses
+    direct = simulation.simulate(scenario.load(path).with_overrides(over))
+    assert first["metrics"] == second["metrics"] == report.tracking_indices(direct)
+    assert simulation.build_trajectory is build  # restored after each run
+
+
+# --------------------------------------------------------------------------- end to end
+
+#: The smoke study: the thesis tables of a few cases on two plants, and the attribution.
+SMOKE_CASES = ("mrac_pd_io", "mrac_pd_fo", "mrac_pd_io+pd_ff", "l1_ff_io", "l1_ff_fo_adaptation")
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any], str]:
+    out = tmp_path_factory.mktemp("montecarlo")
+    options = StudyOptions(
+        plants=("ideal", "hardware"),
+        seeds=2,
+        duration=DURATION,
+        case_plots=False,
+        parts=("attribution",),
+        cases=SMOKE_CASES,
+    )
+    path, results, _ = report.run_comparison(out, options, jobs=1)
+    assert all(r["status"] == "completed" for r in results.values())
+    return out, json.loads((out / "report.json").read_text()), path.read_text()
+
+
+def run_rmse(doc: dict[str, Any], key: str, which: str = "metrics") -> float:
+    return float(doc["runs"][key][which]["rmse_c"])
+
+
+def test_cells_are_numpy_over_the_seeds(smoke: tuple[Path, dict[str, Any], str]) -> None:
+    _, doc, _ = smoke
+    assert doc["options"]["seeds"] == 2
+    n_checked = 0
+    for c in doc["cells"]:
+        seeds = [0, 1] if c["plant"] == "hardware" else [0]
+        assert c["seeds"] == seeds and not c["failed"]
+        which = "metrics_qm" if c["reference"] == "q_m" else "metrics"
+        key = c["case"] + "@0.1ms"
+        for seed, v in zip(c["seeds"], c["values"], strict=True):
+            run = doc["runs"][f"{c['plant']}|base|s{seed}|{key}"]
+            assert run["seed"] == seed
+            assert v == run[which][c["index"]]
+        x = np.array(c["values"])
+        s = c["stats"]
+        assert s["n"] == len(x) and s["mean"] == pytest.approx(np.mean(x), rel=1e-12)
+        assert s["std"] == pytest.approx(np.std(x, ddof=1) if len(x) > 1 else 0.0, rel=1e-12)
+        assert (s["min"], s["max"]) == (np.min(x), np.max(x))
+        n_checked += 1
+    # 5 cases x 8 indices, MRAC-PD twice (q_d, q_m), on two plants
+    assert n_checked == 2 * (5 + 2) * 8
+    hw = [c for c in doc["cells"] if c["plant"] == "hardware" and c["index"] == "iue"]
+    assert all(c["values"][0] != c["values"][1] for c in hw)  # parameter error per seed
+
+
+def test_ratios_and_verdicts(smoke: tuple[Path, dict[str, Any], str]) -> None:
+    _, doc, _ = smoke
+    seen = set()
+    for r in doc["ratios"]:
+        num, den = np.array(r["num"]), np.array(r["den"])
+        if r["ratio"] is None:  # e.g. a 0.02 s run on the analytical plant: no error at all
+            assert den.mean() == 0 and r["verdict"] == "no result"
+            continue
+        assert r["ratio"]["value"] == pytest.approx(num.mean() / den.mean(), rel=1e-12)
+        lo, hi = r["ratio"]["lo"], r["ratio"]["hi"]
+        assert lo <= r["ratio"]["value"] <= hi
+        seeded = doc["conditions"][r["condition"]]["seed_dependent"]
+        n = len(r["seeds"])
+        if seeded and n < 2 or lo <= 1.0 <= hi:
+            expected = f"undecided at {n} seed{'s' if n != 1 else ''}"
+        else:
+            expected = "thesis claim holds" if hi < 1 else "does not hold"
+        assert r["verdict"] == expected
+        seen.add((r["name"], r["condition"]))
+    # FO over IO of 5.3 on every condition, from the runs themselves
+    for cond in ("ideal", "hardware", "friction", "parameter_error"):
+        assert ("5.3 FO / IO (vs q_m)", cond) in seen
+    r = next(
+        x
+        for x in doc["ratios"]
+        if (x["name"], x["condition"]) == ("5.3 FO / IO (vs q_m)", "hardware")
+    )
+    for seed, a, b in zip(r["seeds"], r["num"], r["den"], strict=True):
+        assert a == run_rmse(doc, f"hardware|base|s{seed}|mrac_pd_fo@0.1ms", "metrics_qm")
+        assert b == run_rmse(doc, f"hardware|base|s{seed}|mrac_pd_io@0.1ms", "metrics_qm")
+
+
+NUMBER = r"\d+(?:\.\d+)?(?:e[-+]\d+)?"
+
+
+def parse_cell(cell: str) -> list[str]:
+    """``m +- s (a-b)`` -> [m, s, a, b] as printed; a lone number -> [m]."""
+    return re.findall(NUMBER, cell)
+
+
+def assert_printed(printed: str, value: float, what: object) -> None:
+    """``printed`` is ``value`` to half a unit of its last printed digit."""
+    mantissa, _, exponent = printed.partition("e")
+    decimals = len(mantissa.split(".")[1]) if "." in mantissa else 0
+    half = 0.5 * 10.0 ** (int(exponent or 0) - decimals)
+    assert abs(float(printed) - value) <= half * (1 + 1e-9), (what, printed, value)
+
+
+def test_printed_tables_are_report_json(smoke: tuple[Path, dict[str, Any], str]) -> None:
+    _, doc, text = smoke
+    section = text.split("## Table 5.3:", 1)[1].split("\n## ", 1)[0]
+    rows = [ln for ln in section.splitlines() if ln.startswith("| ")][1:]
+    header = [h.strip() for h in section.splitlines()[2].strip("|").split("|")]
+    assert header[-2:] == ["ideal", "hardware"]
+    cells = {
+        (c["plant"], c["label"], c["reference"], c["index"]): c
+        for c in doc["cells"]
+        if c["table"] == "5.3"
+    }
+    index_of = {"RMSE_c mm": "rmse_c", "IUE N m s": "iue", "IAE_c mm s": "iae_c"}
+    checked = 0
+    for line in rows:
+        label, ref, index, thesis, *plants = [c.strip() for c in line.strip("|").split("|")]
+        if index not in index_of:
+            continue
+        for plant, printed in zip(("ideal", "hardware"), plants, strict=True):
+            s = cells[(plant, label, ref, index_of[index])]["stats"]
+            want = [s["mean"]] if s["n"] == 1 else [s["mean"], s["std"], s["min"], s["max"]]
+            got = parse_cell(printed)
+            assert len(got) == len(want), printed
+            for g, w in zip(got, want, strict=True):
+                assert_printed(g, w, (plant, label, index))
+            checked += 1
+    assert checked == 5 * 3 * 2  # IO, FO (each vs q_d, q_m), PD-FF; three indices; two plants
+
+
+def test_attribution_and_tornado(smoke: tuple[Path, dict[str, Any], str]) -> None:
+    out, doc, text = smoke
+    names = [a["condition"] for a in doc["attribution"]]
+    assert names[0] == "ideal" and names[-1] == "hardware"
+    assert set(names[1:-1]) == {e.name for e in conditions.EFFECTS}
+    for a in doc["attribution"]:
+        s = a["samples"]["L1-FF IO"]
+        assert s["values"] == [
+            run_rmse(doc, f"{a['condition']}|base|s{seed}|l1_ff_io@0.1ms") for seed in s["seeds"]
+        ]
+        assert len(s["seeds"]) == (2 if a["seed_dependent"] else 1)
+    assert (out / "plots" / "tornado_attribution.png").stat().st_size > 5000
+    assert "## Gap attribution" in text
+
+
+def test_rewrite_gives_the_same_report(smoke: tuple[Path, dict[str, Any], str]) -> None:
+    out, _, text = smoke
+    assert report.generate.rewrite_comparison(out).read_text() == text
+
+
+def test_studies_and_sensitivity(tmp_path: Path) -> None:
+    """Sensitivity variants, figures and the physics check on one plant (seed 0 and 1)."""
+    options = StudyOptions(
+        plants=("hardware",),
+        seeds=2,
+        duration=DURATION,
+        case_plots=False,
+        parts=("sensitivity", "figures", "physics"),
+        cases=("mrac_pd_io", "mrac_pd_fo", "l1_ff_io", "l1_ff_fo_adaptation"),
+    )
+    path, results, found = report.run_comparison(tmp_path, options, jobs=1)
+    bad = {k: r.get("message") for k, r in results.items() if r["status"] != "completed"}
+    assert not bad
+    doc = json.loads((tmp_path / "report.json").read_text())
+    runs = doc["runs"]
+    # the epsilon variant changes MRAC-PD only, for both seeds; charef_1e5 every case, seed 0
+    assert {k for k in runs if "|eps_1e-3|" in k} == {
+        f"hardware|eps_1e-3|s{s}|{c}@0.1ms" for s in (0, 1) for c in ("mrac_pd_io", "mrac_pd_fo")
+    }
+    assert {k for k in runs if "|charef_1e5|" in k} == {
+        f"hardware|charef_1e5|s0|{c}@0.025ms" for c in options.cases or ()
+    }
+    # a ratio a variant leaves alone is the base ratio
+    base = found.ratio("6.2 FO adaptation / IO adaptation", "hardware")
+    eps = found.ratio("6.2 FO adaptation / IO adaptation", "hardware", "eps_1e-3")
+    assert base is not None and eps is not None and base.ratio == eps.ratio
+    wide = found.ratio("6.2 FO adaptation / IO adaptation", "hardware", "charef_3e4")
+    assert wide is not None and wide.num != base.num and wide.den == base.den
+    for fig in ("fig5_3_single_moves.png", "fig6_15_beta.png", "fig6_15_disturbance.png"):
+        assert (tmp_path / "plots" / "hardware" / fig).stat().st_size > 1000
+    text = path.read_text()
+    assert "## hardware: physics-step check (seed 0)" in text
+    assert "Fig 6.15's claim" in text
+
+
+def test_cli_options(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """The flags reach the comparison; bad ones are one line, exit 2, before any run."""
+    seen: dict[str, Any] = {}
+
+    def fake(out: Any, options: StudyOptions, jobs: Any, progress: Any, **kw: Any) -> Any:
+        seen.update(options=options, jobs=jobs, **kw)
+        return Path(out) / "report.md", {}, None
+
+    monkeypatch.setattr(report, "run_comparison", fake)
+    args = ["report", "--plant", "ideal,hardware", "--seeds", "4", "--quick", "--out"]
+    assert cli_main([*args, str(tmp_path), "--jobs", "2"]) == 0
+    o = seen["options"]
+    assert (o.plants, o.seeds, o.quick, seen["jobs"], seen["backend"]) == (
+        ("ideal", "hardware"),
+        4,
+        True,
+        2,
+        "process",
+    )
+    assert cli_main(["report", "--seeds", "3", "--out", str(tmp_path)]) == 0
+    assert seen["options"].plants == ("ideal",)
+    for bad in (
+        ["--plant", "mujoco"],
+        ["--seeds", "0"],
+        ["--backend", "process", "--ray-address", "x"],
+    ):
+        seen.clear()
+        assert cli_main(["report", *bad, "--out", str(tmp_path)]) == 2
+        assert not seen
+
+
+@pytest.mark.benchmark
+def test_ray_backend_gives_the_pool_numbers() -> None:
+    """``--backend ray`` (a local Ray instance, slow to start): the same numbers."""
+    pytest.importorskip("ray")
+    path = str(report.scenario_dir() / "l1_ff_io.toml")
+    over = {**report.period_overrides(1e-4), "duration": DURATION}
+    tasks = [report.Task(f"s{s}", path, {**over, "seed": s}) for s in (0, 1)]
+    ray = report.run_tasks(tasks, jobs=2, backend="ray")
+    local = report.run_tasks(tasks, jobs=1)
+    for t in tasks:
+        assert ray[t.key]["metrics"] == local[t.key]["metrics"]

@@ -1,0 +1,343 @@
+"""What the Monte-Carlo comparison runs: its plants, the effects alone, the sensitivity
+variants and the cases of every thesis table.
+
+* :data:`PLANTS`: the ``--plant`` columns (``ideal``; ``hardware`` = ``plant.preset =
+  "hardware"``; ``analytical`` / ``reduced`` = ``plant.model``), each with the control period
+  and physics step its seeds run at (the converged 0.1 ms / 0.1 ms; the reduced plant, which
+  calls Pinocchio four times per RK4 step, at 1 ms / 1 ms and without the studies).
+* :data:`EFFECTS`: the gap attribution's conditions on the ideal plant: the thesis-model
+  feed-forward, the analytical plant, and each hardware effect alone, with the values of
+  :data:`veloce_mj.scenario.HARDWARE_PRESET` (read, not copied).
+* :data:`VARIANTS`: the sensitivity of the thesis' conclusions: MRAC's epsilon and the Charef
+  band of the fractional elements.
+* :data:`CASES`: the 14 runs behind the thesis tables (10 thesis cases and the PD-FF
+  baseline on the first scenario of each table).
+
+A condition draws from the scenario's seed only through ``parameter_error`` and the
+measurement noise (:func:`draws_from_seed`); one that draws nothing gives the same numbers for
+every seed, so it runs once and its column says so.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+from veloce_mj.errors import ParameterError
+from veloce_mj.scenario import HARDWARE_PRESET
+
+from .study import BASELINE, BASELINE_SUFFIX, COMPARISON_PERIOD, PHYSICS_STEP, file_stem
+from .thesis import TABLES
+
+
+def _frozen(d: Mapping[str, Any]) -> Mapping[str, Any]:
+    return MappingProxyType(dict(d))
+
+
+@dataclass(frozen=True)
+class Condition:
+    """A plant (a ``--plant`` column or one effect alone): scenario overrides and steps.
+
+    Attributes
+    ----------
+    name : str
+        Short name (the key of its runs; a ``--plant`` value for :data:`PLANTS`).
+    label : str
+        What it is, for the report's tables.
+    overrides : mapping
+        Dotted-key overrides (:meth:`Scenario.with_overrides`) on every case.
+    period : float
+        Control period of its seeds, s.
+    timestep : float
+        Physics (or RK4) step, s.
+    studies : bool
+        Also the control-period study, physics-step check, figures and sensitivity.
+    """
+
+    name: str
+    label: str
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    period: float = COMPARISON_PERIOD
+    timestep: float = PHYSICS_STEP
+    studies: bool = True
+
+
+_P = HARDWARE_PRESET
+_ENCODER = {
+    "plant.encoder_ppr": _P["encoder_ppr"],
+    "plant.encoder_quadrature": _P["encoder_quadrature"],
+}
+
+#: The ``--plant`` columns.
+PLANTS: dict[str, Condition] = {
+    "ideal": Condition("ideal", "ideal multibody plant (MuJoCo), Pinocchio feed-forward"),
+    "hardware": Condition(
+        "hardware",
+        'multibody plant, plant.preset = "hardware" (every effect below together)',
+        _frozen({"plant.preset": "hardware"}),
+    ),
+    "analytical": Condition(
+        "analytical",
+        "analytical plant (thesis eqs 2.19-2.21, corrected; RK4), Pinocchio feed-forward",
+        _frozen({"plant.model": "analytical"}),
+    ),
+    "reduced": Condition(
+        "reduced",
+        "reduced plant (Pinocchio closed-loop M, C, G; RK4), 1 ms control and RK4 step",
+        _frozen({"plant.model": "reduced"}),
+        period=1e-3,
+        timestep=1e-3,
+        studies=False,
+    ),
+}
+
+#: The gap attribution: the ideal plant with one change each (``PLANTS["ideal"]`` is the base).
+EFFECTS: tuple[Condition, ...] = (
+    Condition(
+        "thesis_ff",
+        "thesis-model feed-forward (feedforward_model = analytical_thesis)",
+        _frozen({"controller.feedforward_model": "analytical_thesis"}),
+    ),
+    PLANTS["analytical"],
+    Condition(
+        "friction",
+        f"friction {_P['viscous_friction']:g} N m s/rad + {_P['dry_friction']:g} N m",
+        _frozen(
+            {
+                "plant.viscous_friction": _P["viscous_friction"],
+                "plant.dry_friction": _P["dry_friction"],
+            }
+        ),
+    ),
+    Condition(
+        "encoder",
+        f"encoder {_P['encoder_ppr']} ppr{' quadrature' if _P['encoder_quadrature'] else ''} "
+        "(positions; exact velocity)",
+        _frozen(_ENCODER),
+    ),
+    Condition(
+        "velocity_estimator",
+        f"encoder + {_P['velocity_estimator']} velocity estimator "
+        f"({_P['velocity_filter_hz']:g} Hz)",
+        _frozen(
+            {
+                **_ENCODER,
+                "plant.velocity_estimator": _P["velocity_estimator"],
+                "plant.velocity_filter_hz": _P["velocity_filter_hz"],
+            }
+        ),
+    ),
+    Condition(
+        "control_delay",
+        f"control delay {_P['control_delay']} control period(s)",
+        _frozen({"plant.control_delay": _P["control_delay"]}),
+    ),
+    Condition(
+        "actuator_bandwidth",
+        f"torque loop {_P['actuator_bandwidth_hz']:g} Hz (first-order lag)",
+        _frozen({"plant.actuator_bandwidth_hz": _P["actuator_bandwidth_hz"]}),
+    ),
+    Condition(
+        "passive_damping",
+        f"passive-joint damping {_P['passive_damping']:g} N m s/rad",
+        _frozen({"plant.passive_damping": _P["passive_damping"]}),
+    ),
+    Condition(
+        "parameter_error",
+        f"parameter error {_P['parameter_error']:g} relative std (per seed)",
+        _frozen({"plant.parameter_error": _P["parameter_error"]}),
+    ),
+    Condition(
+        "speed_limit",
+        f"speed limit {_P['speed_limit_rpm']:g} rpm",
+        _frozen({"plant.speed_limit_rpm": _P["speed_limit_rpm"]}),
+    ),
+)
+
+
+@dataclass(frozen=True)
+class TableCase:
+    """One run behind a thesis table: a scenario file, possibly with the PD-FF baseline.
+
+    Attributes
+    ----------
+    fname : str
+        Scenario file name (``scenarios/``).
+    baseline : bool
+        The controller replaced by the PD-FF baseline (:data:`~veloce_mj.report.study.BASELINE`).
+    """
+
+    fname: str
+    baseline: bool = False
+
+    @property
+    def stem(self) -> str:
+        """The scenario's name without ``.toml``."""
+        return file_stem(self.fname)
+
+    @property
+    def extra(self) -> str:
+        """Key suffix: ``+pd_ff`` for the baseline."""
+        return BASELINE_SUFFIX if self.baseline else ""
+
+    @property
+    def name(self) -> str:
+        """``<stem><extra>``, e.g. ``mrac_pd_io+pd_ff``."""
+        return self.stem + self.extra
+
+    @property
+    def controller(self) -> dict[str, Any] | None:
+        """The controller override (the baseline's), or None."""
+        return BASELINE if self.baseline else None
+
+    @property
+    def mrac(self) -> bool:
+        """An MRAC-PD run (also evaluated against the reference-model output q_m)."""
+        return not self.baseline and self.stem.startswith("mrac_pd")
+
+    @property
+    def fractional(self) -> bool:
+        """A thesis case with a fractional element (FO adaptation or FO filter)."""
+        return not self.baseline and "_fo" in self.stem
+
+
+def _table_cases() -> tuple[TableCase, ...]:
+    cases: list[TableCase] = []
+    for table in TABLES:
+        cases += [TableCase(fname) for _, fname in table.rows]
+        cases.append(TableCase(table.rows[0][1], baseline=True))
+    return tuple(cases)
+
+
+#: Every run behind the thesis tables, in table order (each table's cases, then its baseline).
+CASES = _table_cases()
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A change of the controllers for the sensitivity study.
+
+    Attributes
+    ----------
+    name : str
+        Short name (the key of its runs); ``"base"`` is the scenarios as shipped.
+    label : str
+        What changes, for the report.
+    overrides : mapping
+        Dotted-key overrides on the cases it changes.
+    mrac_only, fractional_only : bool
+        Which cases the overrides apply to (MRAC-PD cases; cases with a fractional element).
+    period : float or None
+        A control period (and physics step) for every case of the variant, s; None: the
+        condition's. With a period every case runs in the variant (its IO twins too).
+    first_seed_only : bool
+        Runs seed 0 only (an expensive variant); its verdicts are a single draw.
+    """
+
+    name: str
+    label: str
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    mrac_only: bool = False
+    fractional_only: bool = False
+    period: float | None = None
+    first_seed_only: bool = False
+
+    def changes(self, case: TableCase) -> bool:
+        """Whether ``case`` runs in this variant (else its base run stands for it)."""
+        if self.name == BASE.name or self.period is not None:
+            return True
+        return self.applies(case)
+
+    def applies(self, case: TableCase) -> bool:
+        """Whether the variant's overrides apply to ``case``."""
+        if case.baseline:
+            return False
+        if self.mrac_only and not case.mrac:
+            return False
+        return not (self.fractional_only and not case.fractional)
+
+
+BASE = Variant("base", "as shipped")
+#: Charef band of the fractional elements at 0.1 ms: the widest round value below the
+#: Nyquist frequency pi/0.1 ms = 31416 rad/s that the discretization admits.
+CHAREF_WIDE_01MS = 3e4
+#: The thesis' rule omega_max >= 100 omega_h, e.g. 1e5 rad/s: needs a control period below
+#: pi/1e5 = 0.0314 ms; run at this period (control and physics), s.
+CHAREF_1E5_PERIOD = 2.5e-5
+
+#: The sensitivity variants (``BASE`` first).
+VARIANTS: tuple[Variant, ...] = (
+    BASE,
+    Variant(
+        "eps_3.16e-5",
+        "MRAC epsilon 3.16e-5 (edge of the stable window, notes/issue6.md)",
+        _frozen({"controller.params.epsilon": 3.16e-5}),
+        mrac_only=True,
+    ),
+    Variant(
+        "eps_1e-3",
+        "MRAC epsilon 1e-3",
+        _frozen({"controller.params.epsilon": 1e-3}),
+        mrac_only=True,
+    ),
+    Variant(
+        "charef_3e4",
+        f"Charef band up to {CHAREF_WIDE_01MS:g} rad/s (widest below pi/0.1 ms)",
+        _frozen({"controller.params.omega_max": CHAREF_WIDE_01MS}),
+        fractional_only=True,
+    ),
+    Variant(
+        "charef_1e5",
+        f"Charef band up to 1e+05 rad/s at {CHAREF_1E5_PERIOD * 1e3:g} ms control and physics "
+        "step (every case, seed 0)",
+        _frozen({"controller.params.omega_max": 1e5}),
+        fractional_only=True,
+        period=CHAREF_1E5_PERIOD,
+        first_seed_only=True,
+    ),
+)
+
+
+def parse_plants(text: str) -> tuple[str, ...]:
+    """The ``--plant`` list: comma-separated names of :data:`PLANTS`, in the given order.
+
+    Raises
+    ------
+    ParameterError
+        An empty list, an unknown name or a repeated one.
+    """
+    names = tuple(p.strip() for p in text.split(","))
+    if not names or any(not n for n in names):
+        raise ParameterError(f"--plant: expected a comma-separated list of plants, got {text!r}")
+    unknown = [n for n in names if n not in PLANTS]
+    if unknown:
+        raise ParameterError(
+            f"--plant: unknown plant {unknown[0]!r} (expected one of {', '.join(PLANTS)})"
+        )
+    if len(set(names)) != len(names):
+        raise ParameterError(f"--plant: a plant is repeated in {text!r}")
+    return names
+
+
+def conditions_by_name() -> dict[str, Condition]:
+    """Every condition (plants and effects) by name."""
+    out = dict(PLANTS)
+    out.update({c.name: c for c in EFFECTS})
+    return out
+
+
+def draws_from_seed(condition: Condition) -> bool:
+    """Whether runs of ``condition`` depend on the scenario's seed (parameter error or noise).
+
+    Decided on the validated scenario (the preset's values filled in), so a preset that
+    switches a seeded effect on counts.
+    """
+    from veloce_mj import scenario as sc
+
+    from .study import scenario_dir
+
+    scn = sc.load(scenario_dir() / CASES[0].fname).with_overrides(dict(condition.overrides))
+    plant = scn["plant"]
+    return bool(plant["parameter_error"] or plant["position_noise"] or plant["velocity_noise"])

@@ -118,3 +118,19 @@ def test_signal_during_run(tmp_path, sig, phase):
     if phase == "simulate":
         assert (out / "metrics.json").exists()
     no_process_left(out)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_during_report(tmp_path, sig):
+    """The report's process pool, interrupted once runs have finished: 130 / 143 promptly,
+    no worker left."""
+    out = tmp_path / f"report_{sig.name}"
+    args = ["report", "--duration", "0.3", "--no-case-plots", "--out", str(out)]
+    proc, lines = start(args, tmp_path)
+    wait_for(lambda: sum("[" in ln for ln in lines) >= 2 or proc.poll() is not None, 120)
+    assert proc.poll() is None, "".join(lines)  # two runs reported done, still running
+    time.sleep(random.Random(f"report{sig}").uniform(0.0, 0.5))
+    rc = stop(proc, sig, lines)
+    assert rc in (0, EXIT[sig]), "".join(lines)  # 0: it finished before the signal landed
+    assert "Traceback" not in "".join(lines)
+    no_process_left(out)

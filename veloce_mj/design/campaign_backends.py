@@ -15,7 +15,7 @@ import importlib
 import itertools
 from collections.abc import Callable, Sequence
 from types import ModuleType
-from typing import Any
+from typing import Any, TypeVar
 
 from veloce_mj.design.campaign_task import Job, Row, execute
 from veloce_mj.design.worker_pool import WorkerPool
@@ -24,6 +24,10 @@ from veloce_mj.errors import ParameterError
 BACKENDS = ("process", "ray")
 
 OnRow = Callable[[Row], None]
+
+
+T = TypeVar("T")
+R = TypeVar("R")
 
 
 def run_process(jobs: Sequence[Job], workers: int, on_row: OnRow) -> None:
@@ -57,7 +61,19 @@ def ray_cluster_cpus(default: int) -> int:
 
 
 def run_ray(jobs: Sequence[Job], workers: int, on_row: OnRow, address: str | None) -> None:
-    """Run the jobs as Ray tasks, ``2 x workers`` in flight.
+    """Run the campaign's jobs as Ray tasks (:func:`run_on_ray` of :func:`execute`)."""
+    run_on_ray(execute, jobs, workers, on_row, address)
+
+
+def run_on_ray(
+    fn: Callable[[T], R],
+    items: Sequence[T],
+    workers: int,
+    on_result: Callable[[R], None],
+    address: str | None = None,
+) -> None:
+    """``fn`` on every item as Ray tasks, ``2 x workers`` in flight, ``on_result`` called
+    as each finishes (the campaigns' and the report's Ray backend).
 
     Starts Ray (locally with ``workers`` CPUs, or connected to ``address``) unless this
     process already did, and shuts it down afterwards only if it started it here.
@@ -76,14 +92,14 @@ def run_ray(jobs: Sequence[Job], workers: int, on_row: OnRow, address: str | Non
         started = True
     pending: list[Any] = []
     try:
-        task = ray.remote(num_cpus=1, max_retries=2)(execute)
-        it = iter(jobs)
-        pending = [task.remote(j) for j in itertools.islice(it, 2 * workers)]
+        remote = ray.remote(num_cpus=1, max_retries=2)(fn)
+        it = iter(items)
+        pending = [remote.remote(item) for item in itertools.islice(it, 2 * workers)]
         while pending:
             ready, pending = ray.wait(pending, num_returns=1)
             for ref in ready:
-                on_row(ray.get(ref))
-            pending += [task.remote(j) for j in itertools.islice(it, len(ready))]
+                on_result(ray.get(ref))
+            pending += [remote.remote(item) for item in itertools.islice(it, len(ready))]
     except BaseException:
         for ref in pending:
             ray.cancel(ref, force=True)

@@ -12,13 +12,12 @@ them with :func:`~veloce_mj.report.runner.run_task`, which never raises for a fa
 
 from __future__ import annotations
 
-import itertools
 import multiprocessing
 from collections.abc import Callable, Sequence
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any, TypeVar
+from typing import TypeVar
 
-from veloce_mj.design.campaign_backends import BACKENDS, import_ray
+from veloce_mj.design.campaign_backends import BACKENDS, run_on_ray
 from veloce_mj.design.worker_pool import WorkerPool
 from veloce_mj.errors import ParameterError
 
@@ -63,46 +62,3 @@ def run_on_pool(
     except BrokenProcessPool as exc:
         return f"{type(exc).__name__}: {exc}"
     return None
-
-
-def run_on_ray(
-    fn: Callable[[T], R],
-    items: Sequence[T],
-    workers: int,
-    on_result: Callable[[R], None],
-    address: str | None = None,
-) -> None:
-    """``fn`` on every item as Ray tasks, ``2 x workers`` in flight.
-
-    Starts Ray (locally with ``workers`` CPUs, or connected to ``address``) unless this
-    process already did, and shuts it down afterwards only if it started it here.
-    """
-    ray = import_ray()
-    started = False
-    if not ray.is_initialized():
-        kwargs: dict[str, Any] = {
-            "include_dashboard": False,
-            "log_to_driver": False,
-            "configure_logging": False,
-        }
-        if address is None:
-            kwargs["num_cpus"] = workers
-        ray.init(address=address, **kwargs)
-        started = True
-    pending: list[Any] = []
-    try:
-        remote = ray.remote(num_cpus=1, max_retries=2)(fn)
-        it = iter(items)
-        pending = [remote.remote(item) for item in itertools.islice(it, 2 * workers)]
-        while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
-            for ref in ready:
-                on_result(ray.get(ref))
-            pending += [remote.remote(item) for item in itertools.islice(it, len(ready))]
-    except BaseException:
-        for ref in pending:
-            ray.cancel(ref, force=True)
-        raise
-    finally:
-        if started:
-            ray.shutdown()

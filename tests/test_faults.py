@@ -4,6 +4,7 @@ left behind (issue 17). The report's own interruption is tested in its test modu
 
 from __future__ import annotations
 
+import os
 import random
 import signal
 import subprocess
@@ -144,3 +145,36 @@ def test_signal_during_report(tmp_path, sig):
     assert rc in (0, EXIT[sig]), "".join(lines)  # 0: it finished before the signal landed
     assert "Traceback" not in "".join(lines)
     no_process_left(out)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_to_the_process_group_of_a_run_with_plots(tmp_path, sig):
+    """A Ctrl-C at the terminal reaches the run and its plot worker (one process group): the
+    run ends 130 / 143 with the partial run's plots drawn, and no process of the group is
+    left."""
+    out = tmp_path / f"run_plots_{sig.name}"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "veloce_mj.cli", "run", "pd_ff", "--duration", "60"]
+        + ["--no-mcap", "--out", str(out)],
+        cwd=tmp_path,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own group, as a terminal's foreground job
+    )
+    lines: list[str] = []
+    threading.Thread(target=lambda: lines.extend(proc.stderr or []), daemon=True).start()
+    wait_for(lambda: any(": simulate" in ln for ln in lines))
+    time.sleep(0.5)
+    os.killpg(proc.pid, sig)
+    try:
+        rc = proc.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        raise AssertionError("still running 60 s after the signal:\n" + "".join(lines)) from None
+    assert rc == EXIT[sig], "".join(lines)
+    assert "Traceback" not in "".join(lines)
+    if sig == signal.SIGINT:  # the worker ignores SIGINT: it drew the partial run's plots
+        assert (out / "torques.png").exists() and (out / "path_3d.png").exists()
+    time.sleep(0.5)
+    left = subprocess.run(["pgrep", "-s", str(proc.pid)], capture_output=True, text=True)
+    assert left.stdout.strip() == "", left.stdout

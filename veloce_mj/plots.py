@@ -9,7 +9,9 @@ Drawn with the least matplotlib work that gives these figures (``veloce run`` pa
 every run): :class:`matplotlib.figure.Figure` on the Agg canvas without pyplot's figure
 registry, one four-panel figure reused for every time-series plot (axes and ticks are built
 once), fixed margins instead of a ``tight_layout`` pass (which draws the whole figure once
-more), and fast PNG compression. matplotlib is imported on first use only.
+more), and fast PNG compression. matplotlib is imported on first use only; a
+:class:`RunPlotter` holds the prepared figure, so a process can pay matplotlib's fixed costs
+before the data exists (``veloce run`` does so in :mod:`veloce_mj.plot_worker`).
 """
 
 from __future__ import annotations
@@ -164,6 +166,66 @@ def _save_path_3d(X: NDArray[np.float64], Xd: NDArray[np.float64], title: str, p
     save_png(fig, path)
 
 
+class RunPlotter:
+    """Draws a run's plots (:meth:`save`); built once, it can draw many runs.
+
+    Building it pays matplotlib's fixed costs (the import, the four-panel figure's axes and
+    ticks, a first draw that loads the fonts and fills the glyph caches), so a process can
+    build it ahead of the data: :mod:`veloce_mj.plot_worker` does so while the simulation
+    runs.
+    """
+
+    def __init__(self, warm_up: bool = False) -> None:
+        self.grid = _GridFigure()
+        if warm_up:  # mplot3d imported, fonts and glyph caches loaded before the first plot
+            self.grid.fig.canvas.draw()
+            _figure(2, 2).add_subplot(projection="3d").figure.canvas.draw()
+
+    def save(
+        self,
+        result: RunArrays,
+        out_dir: str | Path,
+        window: Sequence[float] | None = None,
+        title: str = "",
+    ) -> list[Path]:
+        """Write the run's plots to ``out_dir``; returns the written paths (see
+        :func:`save_run_plots`)."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        t = np.asarray(result.t)
+        sel = _window(t, window)
+        t = t[sel]
+        X, Xd = 1e3 * np.asarray(result.X)[sel], 1e3 * np.asarray(result.X_d)[sel]
+        prefix = f"{title}: " if title else ""
+        suffix = f" ({window_label(t)})"
+        written = [out / "path_3d.png"]
+        _save_path_3d(X, Xd, prefix + "end-effector path" + suffix, written[-1])
+        for fname, series, unit, what, labels in _time_series(result, sel, X, Xd):
+            written.append(out / fname)
+            self.grid.save(t, series, unit, prefix + what + suffix, written[-1], labels)
+        return written
+
+
+def _time_series(
+    result: RunArrays, sel: NDArray[np.bool_], X: NDArray[np.float64], Xd: NDArray[np.float64]
+) -> list[tuple[str, dict[str, NDArray[np.float64]], str, str, Sequence[str]]]:
+    """(file, series, unit, title, axis labels) of every four-panel plot of a run, the
+    samples ``sel`` (n,) chosen; ``X``, ``Xd`` the selected poses in mm."""
+    q, qd = np.degrees(np.asarray(result.q)[sel]), np.degrees(np.asarray(result.q_d)[sel])
+    torque = np.asarray(result.torque)[sel]
+    plots: list[tuple[str, dict[str, NDArray[np.float64]], str, str, Sequence[str]]] = [
+        ("cartesian.png", {"desired": Xd, "actual": X}, "mm", "Cartesian coordinates", _AXES),
+        ("cartesian_error.png", {"error": Xd - X}, "mm", "Cartesian tracking error", _AXES),
+        ("joint_error.png", {"error": qd - q}, "deg", "joint tracking error", _JOINTS),
+        ("torques.png", {"applied": torque}, "N m", "control torques", _TORQUES),
+    ]
+    signals = getattr(result, "signals", {}) or {}
+    if "tau_adaptive" in signals:
+        adaptive = {"adaptive": np.asarray(signals["tau_adaptive"])[sel]}
+        plots.append(("adaptive_torques.png", adaptive, "N m", "adaptive torques", _TORQUES))
+    return plots
+
+
 def save_run_plots(
     result: RunArrays,
     out_dir: str | Path,
@@ -178,37 +240,4 @@ def save_run_plots(
     controller reports ``tau_adaptive``, ``adaptive_torques.png``. ``window`` [t1, t2] s
     (default: [2, 6] s when the run reaches 6 s, else all of it) is named in every title.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    t = np.asarray(result.t)
-    sel = _window(t, window)
-    t = t[sel]
-    X, Xd = 1e3 * np.asarray(result.X)[sel], 1e3 * np.asarray(result.X_d)[sel]
-    q, qd = np.degrees(np.asarray(result.q)[sel]), np.degrees(np.asarray(result.q_d)[sel])
-    prefix = f"{title}: " if title else ""
-    suffix = f" ({window_label(t)})"
-
-    plots: list[tuple[str, dict[str, NDArray[np.float64]], str, str, Sequence[str]]] = [
-        ("cartesian.png", {"desired": Xd, "actual": X}, "mm", "Cartesian coordinates", _AXES),
-        ("cartesian_error.png", {"error": Xd - X}, "mm", "Cartesian tracking error", _AXES),
-        ("joint_error.png", {"error": qd - q}, "deg", "joint tracking error", _JOINTS),
-        (
-            "torques.png",
-            {"applied": np.asarray(result.torque)[sel]},
-            "N m",
-            "control torques",
-            _TORQUES,
-        ),
-    ]
-    signals = getattr(result, "signals", {}) or {}
-    if "tau_adaptive" in signals:
-        adaptive = {"adaptive": np.asarray(signals["tau_adaptive"])[sel]}
-        plots.append(("adaptive_torques.png", adaptive, "N m", "adaptive torques", _TORQUES))
-
-    written = [out / "path_3d.png"]
-    _save_path_3d(X, Xd, prefix + "end-effector path" + suffix, written[-1])
-    grid = _GridFigure()
-    for fname, series, unit, what, labels in plots:
-        written.append(out / fname)
-        grid.save(t, series, unit, prefix + what + suffix, written[-1], labels)
-    return written
+    return RunPlotter().save(result, out_dir, window, title)

@@ -24,6 +24,7 @@ from veloce_mj.errors import DivergenceError, OutputError
 
 if TYPE_CHECKING:
     from veloce_mj.logging import LiveServer, LogStream
+    from veloce_mj.plot_worker import PlotWorker
     from veloce_mj.scenario import Scenario
     from veloce_mj.simulation import RecordObserver, SimulationResult
 
@@ -135,24 +136,27 @@ def write_outputs(
     mcap: bool,
     model_path: str | Path | None = None,
     log: LogStream | None = None,
+    plot_worker: PlotWorker | None = None,
 ) -> dict[str, Any]:
     """Write metrics.json, results.npz, plots and the MCAP for a (possibly partial) result
-    (the MCAP: by finishing ``log``, the log streamed during the run, when given)."""
+    (the MCAP: by finishing ``log``, the log streamed during the run, when given; the plots:
+    by ``plot_worker`` while the MCAP is finished, when given, else here)."""
     metrics = result.metrics(result.scenario["output"]["metrics_window"])
     metrics["message"] = result.message
     metrics["wall_time_s"] = result.wall_time_s
     from veloce_mj.atomic import write_atomic
 
     write_atomic(out / "metrics.json", (json.dumps(metrics, indent=2) + "\n").encode(), "metrics")
-    arrays = {k: getattr(result, k) for k in result.ARRAYS}
-    arrays.update({f"signal_{k}": v for k, v in result.signals.items()})
-    import io
-
-    import numpy as np
-
-    buffer = io.BytesIO()
-    np.savez_compressed(buffer, **arrays)
-    write_atomic(out / "results.npz", buffer.getvalue(), "results")
+    write_atomic(out / "results.npz", results_npz(result), "results")
+    plots = plots and len(result.t) > 1
+    window, title = result.scenario["output"]["plot_window"], result.scenario.name
+    pending = None  # the worker drawing the plots meanwhile
+    if (
+        plots
+        and plot_worker is not None
+        and plot_worker.submit(out / "results.npz", out, window, title)
+    ):
+        pending = plot_worker
     if mcap and log is not None:
         log.finish(result, metrics=metrics)
     elif mcap:
@@ -165,13 +169,29 @@ def write_outputs(
             model_path=model_path,
             log_every=result.scenario["output"]["log_every"] or None,
         )
-    if plots and len(result.t) > 1:
+    if plots and (pending is None or pending.wait() is None):  # no worker, or it failed
         from veloce_mj.plots import save_run_plots
 
-        save_run_plots(
-            result, out, window=result.scenario["output"]["plot_window"], title=result.scenario.name
-        )
+        save_run_plots(result, out, window=window, title=title)
     return metrics
+
+
+def results_npz(result: SimulationResult) -> bytes:
+    """Every recorded array of ``result`` (and its signals, ``signal_<name>``) as an npz.
+
+    Stored, not deflated: the float records shrink by 27 % only, and deflating them took
+    0.10 s of a 10.5 s PD-FF run's 2.5 MB (storing: 0.005 s); the MCAP is the compressed
+    archive of a run.
+    """
+    import io
+
+    import numpy as np
+
+    arrays = {k: getattr(result, k) for k in result.ARRAYS}
+    arrays.update({f"signal_{k}": v for k, v in result.signals.items()})
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    return buffer.getvalue()
 
 
 def open_log(path: Path, scenario: Scenario, model_path: str | Path | None) -> LogStream:
@@ -224,7 +244,6 @@ def _finish_log(log: LogStream | None, result: SimulationResult) -> None:
 def run_command(args: argparse.Namespace) -> int:
     """Handler of ``veloce run``."""
     from veloce_mj.controller import load_plugins
-    from veloce_mj.simulation import simulate
 
     load_plugins()  # the shipped controllers (entry point), and $VELOCE_PLUGINS
     scenario = load_scenario(args)
@@ -236,6 +255,27 @@ def run_command(args: argparse.Namespace) -> int:
         from veloce_mj.logging import check_writable
 
         check_writable(out / "run.mcap", scenario=scenario)
+    from veloce_mj.plot_worker import PlotWorker
+
+    plot_worker = PlotWorker.start() if plots else None  # prepares while the run simulates
+    try:
+        return _run(args, scenario, out, plots, mcap, plot_worker)
+    finally:
+        if plot_worker is not None:
+            plot_worker.close()
+
+
+def _run(
+    args: argparse.Namespace,
+    scenario: Scenario,
+    out: Path,
+    plots: bool,
+    mcap: bool,
+    plot_worker: PlotWorker | None,
+) -> int:
+    """The run of ``veloce run`` once its inputs are checked (:func:`run_command`)."""
+    from veloce_mj.simulation import simulate
+
     log = open_log(out / "run.mcap", scenario, args.model) if mcap else None
     live: LiveServer | None = None
     if args.live:
@@ -293,7 +333,9 @@ def run_command(args: argparse.Namespace) -> int:
         return 130 if result.status == "interrupted" else 3
     bar.phase("write")
     try:
-        metrics = write_outputs(result, out, plots, mcap, model_path=args.model, log=log)
+        metrics = write_outputs(
+            result, out, plots, mcap, model_path=args.model, log=log, plot_worker=plot_worker
+        )
     except BaseException:
         _finish_log(log, result)  # e.g. Ctrl-C while writing metrics.json: the log is done
         raise

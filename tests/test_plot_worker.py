@@ -1,0 +1,198 @@
+"""The plot worker (:mod:`veloce_mj.plot_worker`): a run's plots drawn in a second process.
+
+Checked: the worker writes the very bytes the run's own process writes (same figures, same
+files), ``veloce run`` uses it (no fallback on a healthy machine), a worker that dies or
+answers garbage leaves the run drawing its plots itself, a worker's output error is the
+run's one-line error, and the worker leaves when its run ends without a request or is killed
+(SIGKILL: the worker sees the end of its input).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from veloce_mj.errors import OutputError
+from veloce_mj.plot_worker import PlotWorker
+
+RUN = ["run", "pd_ff", "--duration", "0.6", "--no-mcap", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A short PD-FF run with its plots drawn in the run's own process."""
+    out = tmp_path_factory.mktemp("inprocess")
+    env = {**os.environ, "VELOCE_PLOT_WORKER": "0"}
+    subprocess.run(
+        [sys.executable, "-m", "veloce_mj.cli", *RUN, "--out", str(out)], check=True, env=env
+    )
+    return out
+
+
+def pngs(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.glob("*.png"))}
+
+
+def fake_worker(code: str) -> PlotWorker:
+    """A PlotWorker around a stand-in process running ``code``."""
+    process = subprocess.Popen(
+        [sys.executable, "-c", code],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    return PlotWorker(process, tempfile.TemporaryFile())
+
+
+def test_worker_writes_the_bytes_the_run_writes(run_dir, tmp_path):
+    worker = PlotWorker.start()
+    assert worker is not None  # the test machine has two cores
+    try:
+        assert worker.submit(run_dir / "results.npz", tmp_path, None, "pd_ff")
+        written = worker.wait()
+    finally:
+        worker.close()
+    assert written is not None and sorted(p.name for p in written) == sorted(pngs(run_dir))
+    assert pngs(tmp_path) == pngs(run_dir)  # bit for bit: the same code, the same data
+    assert worker.process.returncode == 0
+
+
+def test_veloce_run_draws_in_the_worker(run_dir, tmp_path, monkeypatch):
+    """The default run hands its plots to the worker (its answer is used, no fallback)."""
+    from veloce_mj import plots
+    from veloce_mj.cli import main
+
+    answers: list[object] = []
+    real_wait = PlotWorker.wait
+
+    def wait(self: PlotWorker) -> list[Path] | None:
+        answers.append(real_wait(self))
+        return answers[-1]  # type: ignore[return-value]
+
+    def no_fallback(*args: object, **kwargs: object) -> None:
+        raise AssertionError("plots drawn in the run's process")
+
+    monkeypatch.delenv("VELOCE_PLOT_WORKER", raising=False)
+    monkeypatch.setattr(PlotWorker, "wait", wait)
+    monkeypatch.setattr(plots, "save_run_plots", no_fallback)
+    assert main([*RUN, "--out", str(tmp_path)]) == 0
+    assert len(answers) == 1 and answers[0] is not None
+    assert pngs(tmp_path) == pngs(run_dir)
+
+
+@pytest.mark.parametrize(
+    "code",
+    ["import sys; sys.exit(1)", "import sys; sys.stdin.readline(); print('not json')"],
+    ids=["dies", "garbage"],
+)
+def test_a_failed_worker_leaves_the_plots_to_the_run(run_dir, tmp_path, code):
+    """write_outputs with a worker that dies or answers garbage still writes every plot."""
+    from veloce_mj.cli.run import write_outputs
+
+    result = _result(run_dir)
+    worker = fake_worker(code)
+    try:
+        write_outputs(result, tmp_path, plots=True, mcap=False, plot_worker=worker)  # type: ignore[arg-type]
+    finally:
+        worker.close()
+    assert pngs(tmp_path) == pngs(run_dir)
+
+
+def test_an_output_error_of_the_worker_is_the_runs_output_error():
+    answer = {"error": "cannot write the plot /x/torques.png: No space left", "output": True}
+    worker = fake_worker(f"import sys; sys.stdin.readline(); print({json.dumps(answer)!r})")
+    try:
+        assert worker.submit(Path("r.npz"), Path("o"), None, "t")
+        with pytest.raises(OutputError, match="No space left"):
+            worker.wait()
+    finally:
+        worker.close()
+
+
+def test_serve_tells_output_errors_from_other_failures(tmp_path):
+    """A plot that cannot be written is an output error (the run's exit 2); anything else
+    (here a missing results file) is not (the run then draws the plots itself)."""
+    from veloce_mj.plot_worker import _serve
+
+    class FullDisk:
+        def save(self, *args: object) -> None:
+            raise OutputError("cannot write the plot p.png: No space left on device")
+
+    request = {"results": str(tmp_path / "none.npz"), "out": "o", "window": None, "title": ""}
+    missing = _serve(FullDisk(), request)
+    assert missing["output"] is False and missing["error"].startswith("FileNotFoundError")
+    series = {k: np.zeros((2, 4)) for k in ("X", "X_d", "q", "q_d", "torque")}
+    np.savez(tmp_path / "r.npz", t=np.zeros(2), **series)
+    request["results"] = str(tmp_path / "r.npz")
+    full = _serve(FullDisk(), request)
+    assert full == {"error": "cannot write the plot p.png: No space left on device", "output": True}
+
+
+def test_a_worker_without_a_request_leaves_at_the_end_of_its_input():
+    worker = PlotWorker.start()
+    assert worker is not None
+    start = time.monotonic()
+    worker.close()  # no request: end of input
+    assert worker.process.returncode == 0 and time.monotonic() - start < 5.0
+
+
+def test_a_worker_leaves_when_its_run_is_killed(tmp_path):
+    """SIGKILL of the run: its worker reads the end of its input and leaves."""
+    parent = (
+        "import os, signal, time\n"
+        "from veloce_mj.plot_worker import PlotWorker\n"
+        "w = PlotWorker.start()\n"
+        "print(w.process.pid, flush=True)\n"
+        "time.sleep(1.0)\n"
+        "os.kill(os.getpid(), signal.SIGKILL)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", parent], capture_output=True, text=True)
+    assert out.returncode == -signal.SIGKILL
+    pid = int(out.stdout.split()[0])
+    deadline = time.monotonic() + 20.0
+    while _alive(pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _alive(pid)
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, reaped by init, counts as gone)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return state != "Z"
+
+
+def _result(run_dir: Path) -> object:
+    """A SimulationResult-like object of the run in ``run_dir`` (what write_outputs reads)."""
+    from types import SimpleNamespace
+
+    from veloce_mj import scenario as sc
+    from veloce_mj.plot_worker import _LoadedRun
+    from veloce_mj.resources import scenario_file
+
+    run = _LoadedRun(run_dir / "results.npz")
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    scenario = sc.load(scenario_file("pd_ff")).with_overrides({"duration": 0.6})
+    with np.load(run_dir / "results.npz") as data:
+        arrays = {k: data[k] for k in data.files if not k.startswith("signal_")}
+    return SimpleNamespace(
+        **arrays,
+        signals=run.signals,
+        ARRAYS=tuple(arrays),
+        scenario=scenario,
+        message=metrics["message"],
+        wall_time_s=metrics["wall_time_s"],
+        metrics=lambda window: dict(metrics),
+    )

@@ -434,3 +434,69 @@ def test_cli_flags() -> None:
     assert args.process_table is True and args.process_pairs is None and args.repeats is None
     with pytest.raises(SystemExit):
         parser.parse_args(["bench", "--process-pairs", "0"])
+
+
+def test_numba_floor_steps_the_steps_and_loads_from_the_cache(tmp_path: Path) -> None:
+    """The floor process is the bare one (same final time) plus numba and a cached function:
+    its first run fills numba's cache, the second loads from it (one cache hit)."""
+    s = sc.load(scenario_dir() / "pd_ff.toml").with_overrides({"duration": 0.05})
+    plan = bench.step_plan(s)
+    script = tmp_path / "floor.py"
+    script.write_text(bench.FLOOR_PROCESS + "print(d.time, sum(one.stats.cache_hits.values()))")
+    qpos = ",".join(repr(v) for v in plan.qpos)
+    argv = [sys.executable, str(script), str(MODEL_PATH), plan.timestep_arg]
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    hits = []
+    for _ in range(2):
+        out = subprocess.run(
+            [*argv, str(plan.steps), "40", qpos], capture_output=True, text=True, check=True,
+            env=env,
+        )  # fmt: skip
+        t, n = out.stdout.split()
+        assert float(t) == pytest.approx(plan.steps * plan.timestep, abs=1e-9)
+        hits.append(int(n))
+    assert hits == [0, 1]
+
+
+def test_child_environment_caches_bytecode_and_leaves_numba_to_the_table(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("PYTHONDONTWRITEBYTECODE", "1")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", "/elsewhere")
+    env = bench.child_environment(tmp_path)
+    assert env["PYTHONPYCACHEPREFIX"] == str(tmp_path)
+    assert "PYTHONDONTWRITEBYTECODE" not in env and "NUMBA_CACHE_DIR" not in env
+    assert env["PATH"] == os.environ["PATH"]
+
+
+def test_floor_figures_and_table_are_pairwise() -> None:
+    # pairwise ratios 2.0, 1.5, 3.0: median 2.0 (the ratio of the medians would be 1.5)
+    floors, bares = (
+        pt((2.0, 90.0), (3.0, 90.0), (3.0, 90.0)),
+        pt((1.0, 50.0), (2.0, 50.0), (1.0, 50.0)),
+    )
+    f = bench.floor_figures(floors, bares)
+    assert f["ratios"] == [2.0, 1.5, 3.0] and (f["ratio"], f["ratio_min"], f["ratio_max"]) == (
+        2.0,
+        1.5,
+        3.0,
+    )
+    assert f["floor_s"] == 3.0 and f["bare_s"] == 1.0
+    assert f["cpu_ratios"][0] == pytest.approx(1.7 / 0.9)
+    with pytest.raises(ValueError, match="as many"):
+        bench.floor_figures(floors, bares[:2])
+    bare = pt((1.0, 50.0), (1.0, 50.0), (1.0, 50.0))
+    measured = {
+        k: (pt((2.5, 240.0), (2.5, 240.0), (2.5, 240.0)), bare) for k in bench.PROCESS_GOALS
+    }
+    row = bench.process_row("pd_ff", 21000, 5e-4, 10.5, cast(Any, measured), (floors, bares))
+    assert row["numba_floor"] == f
+    lines = bench.floor_markdown_table({"rows": [row]}).splitlines()
+    cells = cells_of(lines[2])
+    assert cells[:4] == ["pd_ff", "1.00", "3.00", "2.00 [1.50-3.00]"]
+    assert cells[-2:] == ["2.50 [2.50-2.50]"] * 2
+    no_floor = bench.process_row("pd_ff", 21000, 5e-4, 10.5, cast(Any, measured))
+    assert no_floor["numba_floor"] is None
+    assert (
+        cells_of(bench.floor_markdown_table({"rows": [no_floor]}).splitlines()[2])[1:5] == ["-"] * 4
+    )

@@ -28,15 +28,9 @@ the same steps: its ratio cannot be below 1, and one below :data:`FAULT_RATIO` s
 sides of a pair did not get the same machine (another job took the cores). Such a median is
 flagged (``measurement_fault`` in the JSON, ``fault`` in the table), not given as a result.
 
-**Whole-process table** (:func:`process_table`): what a user meets. For
-:data:`PROCESS_SCENARIOS`, fresh ``python -m veloce_mj.cli run SCENARIO`` processes against
-a fresh bare process that loads the model and calls ``mj_step`` in the engine's chunks, the
-same number of steps from the same start state, as pairs (run, then bare): ``cold`` (empty
-numba cache folder through ``VELOCE_CACHE_DIR``, and ``--no-cache`` when ``veloce run`` has
-it), ``warm`` (the caches filled by an earlier run) and ``warm_no_outputs`` (warm with
-``--no-plots --no-mcap``); wall time from spawn to exit and peak memory (the child's
-``ru_maxrss``, its VmHWM at exit) of each process; the goals of :data:`PROCESS_GOALS` and
-:data:`PEAK_GOAL_MB` are reported as met or not.
+**Whole-process table** (:func:`process_table`, :mod:`veloce_mj.bench_process`): what a
+user meets, fresh ``veloce run`` processes (cold, warm, warm without outputs) against a fresh
+bare process stepping the same model the same steps, with the numba floor beside them.
 
 Also: the Charef filter step cost, the Pinocchio feed-forward precompute time and the PSO
 throughput, from ``benchmarks/`` (:data:`EXTRA_BENCHMARKS`), and the load average before
@@ -49,7 +43,6 @@ Run length: the scenario's own; 1 s with ``quick`` (:data:`QUICK_DURATION`); any
 from __future__ import annotations
 
 import importlib.util
-import json
 import os
 import resource
 import subprocess
@@ -62,10 +55,107 @@ from types import ModuleType
 from typing import TYPE_CHECKING, Any, NamedTuple, TypedDict
 
 import numpy as np
-import numpy.typing as npt
 
 from veloce_mj import PACKAGE_DIR, markdown
+from veloce_mj.bench_process import (
+    BARE_PROCESS,
+    FLOOR_PROCESS,
+    LAUNCHER,
+    PEAK_GOAL_MB,
+    PROCESS_GOALS,
+    PROCESS_PAIRS,
+    PROCESS_SCENARIOS,
+    QUICK_PROCESS_PAIRS,
+    VARIANT_TITLES,
+    VARIANTS,
+    FloorFigures,
+    ProcessRow,
+    ProcessTime,
+    StepPlan,
+    Variant,
+    VariantFigures,
+    _launch,  # noqa: F401 - the tests time processes with it
+    child_environment,
+    floor_figures,
+    floor_markdown_table,
+    process_markdown_table,
+    process_row,
+    process_table,
+    run_has_no_cache_flag,
+    step_plan,
+    variant_figures,
+)
+from veloce_mj.bench_stats import (
+    FAULT_RATIO,
+    QUICK_DURATION,
+    count_faults,
+    engine_chunk,
+    is_fault,
+    median_spread,
+    ratio_cell,
+    run_length,
+    spread_cell,
+)
 from veloce_mj.resources import scenario_dir
+
+#: The suite's names and the whole-process table's, re-exported (one import for both).
+__all__ = [
+    "BARE_PROCESS",
+    "BENCH_DIR",
+    "BenchRow",
+    "Case",
+    "EXTRA_BENCHMARKS",
+    "FAULT_RATIO",
+    "FLOOR_PROCESS",
+    "FloorFigures",
+    "GUIDE_EXAMPLE",
+    "LAUNCHER",
+    "PAIRS",
+    "PEAK_GOAL_MB",
+    "PLANT_ROWS",
+    "PROCESS_GOALS",
+    "PROCESS_PAIRS",
+    "PROCESS_SCENARIOS",
+    "ProcessRow",
+    "ProcessTime",
+    "QUICK_DURATION",
+    "QUICK_PAIRS",
+    "QUICK_PROCESS_PAIRS",
+    "SCENARIO_DIR",
+    "StepPlan",
+    "VARIANTS",
+    "VARIANT_TITLES",
+    "Variant",
+    "VariantFigures",
+    "bare_step_time",
+    "bench_cases",
+    "bench_scenario",
+    "child_environment",
+    "count_faults",
+    "default_pairs",
+    "engine_chunk",
+    "extra_benchmarks",
+    "floor_figures",
+    "floor_markdown_table",
+    "is_fault",
+    "main",
+    "markdown_table",
+    "measurement_faults",
+    "median_spread",
+    "peak_memory_mb",
+    "plant_cases",
+    "process_markdown_table",
+    "process_row",
+    "process_table",
+    "ratio_cell",
+    "run_has_no_cache_flag",
+    "run_length",
+    "run_suite",
+    "scenario_files",
+    "spread_cell",
+    "step_plan",
+    "variant_figures",
+]
 
 if TYPE_CHECKING:
     from veloce_mj.scenario import Scenario
@@ -73,25 +163,11 @@ if TYPE_CHECKING:
 
 SCENARIO_DIR = scenario_dir()
 BENCH_DIR = PACKAGE_DIR.parent / "benchmarks"
-#: Run length of every benched scenario with ``quick``, s.
-QUICK_DURATION = 1.0
 #: The guide's plain PD (docs/controllers.md), benched on the PD-FF scenario.
 GUIDE_EXAMPLE = PACKAGE_DIR.parent / "examples" / "plain_pd.py"
 #: Interleaved pairs per row of the per-step table (``quick``: :data:`QUICK_PAIRS`).
 PAIRS = 7
 QUICK_PAIRS = 3
-#: A ratio (closed loop or run / bare physics of the same steps) below this is a
-#: measurement fault: the closed loop contains that physics.
-FAULT_RATIO = 0.95
-#: Scenarios of the whole-process table (``quick``: the first one only).
-PROCESS_SCENARIOS = ("pd_ff", "mrac_pd_io", "l1_ff_io")
-#: Pairs per variant of the whole-process table (``quick``: :data:`QUICK_PROCESS_PAIRS`).
-PROCESS_PAIRS = 5
-QUICK_PROCESS_PAIRS = 1
-#: Goals of issue 15: whole ``veloce run`` / bare process of the same steps, per variant.
-PROCESS_GOALS = {"cold": 4.0, "warm": 2.5, "warm_no_outputs": 1.5}
-#: Goal of issue 15: peak memory of a warm ``veloce run``, MB.
-PEAK_GOAL_MB = 250.0
 
 
 class BenchRow(TypedDict, total=False):
@@ -148,14 +224,6 @@ class Case(NamedTuple):
     overrides: dict[str, Any] | None = None  # applied to the file in the fresh process
 
 
-def run_length(quick: bool, duration: float | None) -> float | None:
-    """The shortened run length, s: ``duration`` if given, else :data:`QUICK_DURATION`
-    with ``quick``, else None (the scenario's own)."""
-    if duration is not None:
-        return duration
-    return QUICK_DURATION if quick else None
-
-
 def default_pairs(quick: bool, repeats: int | None = None) -> int:
     """Pairs per row of the per-step table: ``repeats`` if given, else :data:`PAIRS`
     (:data:`QUICK_PAIRS` with ``quick``)."""
@@ -188,23 +256,6 @@ def bare_step_time(scenario: Scenario, n_steps: int, chunk: int, repeats: int = 
     return float(best)
 
 
-def median_spread(values: npt.ArrayLike) -> tuple[float, float, float]:
-    """Median, minimum and maximum of ``values``."""
-    v = np.asarray(values, dtype=float)
-    return float(np.median(v)), float(v.min()), float(v.max())
-
-
-def is_fault(ratio: float) -> bool:
-    """Whether a ratio against bare physics of the same steps is a measurement fault
-    (below :data:`FAULT_RATIO`: the measured side contains that physics)."""
-    return bool(ratio < FAULT_RATIO)
-
-
-def count_faults(ratios: Iterable[float]) -> int:
-    """How many of ``ratios`` are measurement faults (:func:`is_fault`)."""
-    return sum(is_fault(r) for r in ratios)
-
-
 def _timed_outputs(result: SimulationResult) -> tuple[float, float]:
     """Wall times (s) of the run's metrics and of writing its MCAP log (to a temporary
     folder), as ``veloce run`` does them (the MCAP carries the metrics)."""
@@ -224,14 +275,6 @@ def _timed_outputs(result: SimulationResult) -> tuple[float, float]:
 def _timed_log(result: SimulationResult) -> float:
     """Wall time (s) of the run's metrics and MCAP log together (see :func:`_timed_outputs`)."""
     return sum(_timed_outputs(result))
-
-
-def engine_chunk(control_period: float, timestep: float) -> int:
-    """The engine's chunk: one compiled call per divergence check, in physics steps."""
-    from veloce_mj.simulation import WARNING_CHECK_PERIOD
-
-    ticks = max(1, int(round(WARNING_CHECK_PERIOD / control_period)))
-    return ticks * int(round(control_period / timestep))
 
 
 def bench_scenario(
@@ -365,358 +408,6 @@ def peak_memory_mb(
         env={**os.environ, **(env or {})},
     )
     return int(out.stdout.strip().splitlines()[-1]) / 1024.0
-
-
-# --------------------------------------------------------------------- whole processes
-
-#: Spawns ``argv[2:]`` with stdout and stderr to the file ``argv[1]``, waits, prints JSON:
-#: wall time from spawn to exit (s), exit code, the child's peak RSS (MB) and CPU time
-#: (user + system, s, its own threads and children included). A launcher of its
-#: own because Linux carries a parent's peak RSS over into its child's ``ru_maxrss`` across
-#: exec: this one is a small interpreter (~10 MB), below any child it measures.
-LAUNCHER = """
-import json, os, sys, time
-log = os.O_WRONLY | os.O_CREAT | os.O_TRUNC
-acts = [(os.POSIX_SPAWN_OPEN, 1, sys.argv[1], log, 0o644), (os.POSIX_SPAWN_DUP2, 1, 2)]
-t0 = time.perf_counter()
-pid = os.posix_spawn(sys.argv[2], sys.argv[2:], os.environ, file_actions=acts)
-_, status, usage = os.wait4(pid, 0)
-wall = time.perf_counter() - t0
-print(json.dumps({"wall_s": wall, "rc": os.waitstatus_to_exitcode(status),
-                  "peak_mb": usage.ru_maxrss / 1024,
-                  "cpu_s": usage.ru_utime + usage.ru_stime}))
-"""
-
-#: The bare process: load the model, set the timestep ("" keeps the model's), start at
-#: qpos (comma-separated) with zero velocity, ``mj_step`` n steps in chunks.
-#: argv: model file, timestep, steps, chunk, qpos.
-BARE_PROCESS = """
-import sys
-import mujoco
-m = mujoco.MjModel.from_xml_path(sys.argv[1])
-if sys.argv[2]:
-    m.opt.timestep = float(sys.argv[2])
-d = mujoco.MjData(m)
-d.qpos[:] = [float(v) for v in sys.argv[5].split(",")]
-mujoco.mj_forward(m, d)
-left, chunk = int(sys.argv[3]), int(sys.argv[4])
-while left > 0:
-    n = min(chunk, left)
-    mujoco.mj_step(m, d, nstep=n)
-    left -= n
-"""
-
-
-class ProcessTime(NamedTuple):
-    """One fresh process: wall time from spawn to exit (s), peak resident memory (MB) and
-    CPU time (user + system, s; NaN where not measured)."""
-
-    wall_s: float
-    peak_mb: float
-    cpu_s: float = float("nan")
-
-
-class Variant(NamedTuple):
-    """A kind of ``veloce run`` process of the whole-process table: its key, whether its
-    caches start empty, and its extra command-line arguments."""
-
-    key: str
-    cold: bool
-    args: tuple[str, ...]
-
-
-#: The ``veloce run`` variants, in the order of each pair round.
-VARIANTS = (
-    Variant("cold", True, ()),
-    Variant("warm", False, ()),
-    Variant("warm_no_outputs", False, ("--no-plots", "--no-mcap")),
-)
-
-
-class VariantFigures(TypedDict):
-    """One variant of one scenario in the whole-process table.
-
-    ``run_s``/``bare_s`` medians (s) of the pairs' run and bare processes (every pair in
-    ``runs_s``/``bares_s``), ``ratio`` the median of the pairwise ratios (``ratios``) with
-    its range, ``peak_mb`` the median peak memory of the run processes (``peaks_mb``),
-    ``goal_ratio`` the goal (:data:`PROCESS_GOALS`), ``meets_goal`` (False on a fault),
-    ``measurement_fault`` (the median below :data:`FAULT_RATIO`), ``fault_pairs``; the
-    ``*cpu*`` fields the same figures of the processes' CPU time (user + system), which
-    other load on the machine changes far less than their wall time.
-    """
-
-    run_s: float
-    bare_s: float
-    ratio: float
-    ratio_min: float
-    ratio_max: float
-    peak_mb: float
-    peak_mb_max: float
-    bare_peak_mb: float
-    runs_s: list[float]
-    bares_s: list[float]
-    ratios: list[float]
-    peaks_mb: list[float]
-    goal_ratio: float
-    meets_goal: bool
-    measurement_fault: bool
-    fault_pairs: int
-    run_cpu_s: float
-    bare_cpu_s: float
-    cpu_ratio: float
-    cpu_ratio_min: float
-    cpu_ratio_max: float
-    runs_cpu_s: list[float]
-    bares_cpu_s: list[float]
-    cpu_ratios: list[float]
-
-
-class ProcessRow(TypedDict):
-    """One scenario of the whole-process table: its run (steps, timestep s, duration s),
-    the pairs per variant, the figures per variant (:class:`VariantFigures`, keyed by
-    :data:`VARIANTS`), the warm run's peak memory against :data:`PEAK_GOAL_MB` and whether
-    every goal is met."""
-
-    name: str
-    physics_steps: int
-    timestep_s: float
-    duration_s: float
-    pairs: int
-    variants: dict[str, VariantFigures]
-    warm_peak_mb: float
-    peak_goal_mb: float
-    meets_peak_goal: bool
-    meets_goals: bool
-
-
-def variant_figures(
-    key: str, runs: Sequence[ProcessTime], bares: Sequence[ProcessTime]
-) -> VariantFigures:
-    """Medians, pairwise ratios, faults and goal of one variant's pairs (``runs[i]`` was
-    timed right before ``bares[i]``; wall and CPU times s, peaks MB)."""
-    if not runs or len(runs) != len(bares):
-        raise ValueError(f"{key}: expected as many bare processes as runs, at least one")
-    ratios = [r.wall_s / b.wall_s for r, b in zip(runs, bares, strict=True)]
-    ratio, lo, hi = median_spread(ratios)
-    cpu_ratios = [r.cpu_s / b.cpu_s for r, b in zip(runs, bares, strict=True)]
-    cpu_ratio, cpu_lo, cpu_hi = median_spread(cpu_ratios)
-    fault = is_fault(ratio)
-    goal = PROCESS_GOALS[key]
-    peaks = [r.peak_mb for r in runs]
-    return {
-        "run_s": float(np.median([r.wall_s for r in runs])),
-        "bare_s": float(np.median([b.wall_s for b in bares])),
-        "ratio": ratio,
-        "ratio_min": lo,
-        "ratio_max": hi,
-        "peak_mb": float(np.median(peaks)),
-        "peak_mb_max": float(max(peaks)),
-        "bare_peak_mb": float(np.median([b.peak_mb for b in bares])),
-        "runs_s": [r.wall_s for r in runs],
-        "bares_s": [b.wall_s for b in bares],
-        "ratios": ratios,
-        "peaks_mb": peaks,
-        "goal_ratio": goal,
-        "meets_goal": not fault and ratio <= goal,
-        "measurement_fault": fault,
-        "fault_pairs": count_faults(ratios),
-        "run_cpu_s": float(np.median([r.cpu_s for r in runs])),
-        "bare_cpu_s": float(np.median([b.cpu_s for b in bares])),
-        "cpu_ratio": cpu_ratio,
-        "cpu_ratio_min": cpu_lo,
-        "cpu_ratio_max": cpu_hi,
-        "runs_cpu_s": [r.cpu_s for r in runs],
-        "bares_cpu_s": [b.cpu_s for b in bares],
-        "cpu_ratios": cpu_ratios,
-    }
-
-
-def process_row(
-    name: str,
-    steps: int,
-    timestep: float,
-    duration: float,
-    measured: dict[str, tuple[Sequence[ProcessTime], Sequence[ProcessTime]]],
-) -> ProcessRow:
-    """A :class:`ProcessRow` from the (runs, bares) pairs of every variant of
-    :data:`VARIANTS` (``measured``: key -> (runs, bares))."""
-    variants = {v.key: variant_figures(v.key, *measured[v.key]) for v in VARIANTS}
-    pairs = {len(runs) for runs, _ in measured.values()}
-    if len(pairs) != 1:
-        raise ValueError(f"{name}: every variant needs the same number of pairs, got {pairs}")
-    peak = variants["warm"]["peak_mb"]
-    meets_peak = peak < PEAK_GOAL_MB
-    return {
-        "name": name,
-        "physics_steps": steps,
-        "timestep_s": timestep,
-        "duration_s": duration,
-        "pairs": pairs.pop(),
-        "variants": variants,
-        "warm_peak_mb": peak,
-        "peak_goal_mb": PEAK_GOAL_MB,
-        "meets_peak_goal": meets_peak,
-        "meets_goals": meets_peak and all(f["meets_goal"] for f in variants.values()),
-    }
-
-
-def _launch(argv: Sequence[str], env: dict[str, str], cwd: Path) -> ProcessTime:
-    """Time one fresh process through :data:`LAUNCHER`; its output goes to a log shown when
-    it fails."""
-    with tempfile.TemporaryDirectory() as tmp:
-        log = Path(tmp) / "out.log"
-        cmd = [sys.executable, "-c", LAUNCHER, str(log), *argv]
-        out = subprocess.run(cmd, capture_output=True, text=True, check=True, env=env, cwd=cwd)
-        res = json.loads(out.stdout.strip().splitlines()[-1])
-        if res["rc"] != 0:
-            tail = log.read_text(errors="replace")[-2000:]
-            raise RuntimeError(f"{' '.join(argv)} exited with {res['rc']}:\n{tail}")
-    return ProcessTime(float(res["wall_s"]), float(res["peak_mb"]), float(res["cpu_s"]))
-
-
-class StepPlan(NamedTuple):
-    """What a run of a scenario steps: timestep ("" when the model's own), its value s,
-    physics steps, the engine's chunk, the start ``qpos``."""
-
-    timestep_arg: str
-    timestep: float
-    steps: int
-    chunk: int
-    qpos: tuple[float, ...]
-    duration: float
-
-
-def step_plan(scenario: Scenario) -> StepPlan:
-    """The physics steps, chunk and start state a ``veloce run`` of ``scenario`` makes (as
-    the engine derives them: ticks of the trajectory at the control period)."""
-    from veloce_mj.model import VeloceModel
-    from veloce_mj.simulation import build_trajectory
-
-    vm = VeloceModel()
-    ts = scenario["simulation"]["timestep"]
-    if ts is not None:
-        vm.mj.opt.timestep = ts
-    dt_phys = float(vm.mj.opt.timestep)
-    n_sub = int(round(scenario["simulation"]["control_period"] / dt_phys))
-    traj = build_trajectory(scenario, n_sub * dt_phys)
-    qpos = vm.configuration(traj.X[0])
-    return StepPlan(
-        "" if ts is None else repr(float(ts)),
-        dt_phys,
-        (len(traj.t) - 1) * n_sub,
-        engine_chunk(n_sub * dt_phys, dt_phys),
-        tuple(float(v) for v in qpos),
-        float(traj.duration),
-    )
-
-
-def run_has_no_cache_flag() -> bool:
-    """Whether ``veloce run`` has ``--no-cache`` (the on-disk feed-forward cache's bypass)."""
-    out = subprocess.run(
-        [sys.executable, "-m", "veloce_mj.cli", "run", "--help"],
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    return "--no-cache" in out.stdout
-
-
-def _measure_process_scenario(
-    name: str,
-    pairs: int,
-    length: float | None,
-    warm_cache: Path,
-    no_cache: bool,
-) -> ProcessRow:
-    """Pairs of (``veloce run`` variant, bare process) for one shipped scenario."""
-    from veloce_mj import MODEL_PATH
-    from veloce_mj import scenario as sc
-
-    path = SCENARIO_DIR / f"{name}.toml"
-    s = sc.load(path)
-    if length is not None:
-        s = s.with_overrides({"duration": length})
-    plan = step_plan(s)
-    qpos = ",".join(repr(v) for v in plan.qpos)
-    bare_argv = [sys.executable, "-c", BARE_PROCESS, str(MODEL_PATH), plan.timestep_arg]
-    bare_argv += [str(plan.steps), str(plan.chunk), qpos]
-    base = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}  # ours must win
-    cwd = PACKAGE_DIR.parent
-    with tempfile.TemporaryDirectory() as out:
-        run_argv = [sys.executable, "-m", "veloce_mj.cli", "run", str(path), "--out", out]
-        run_argv += ["--duration", repr(length)] if length is not None else []
-        warm_env = {**base, "VELOCE_CACHE_DIR": str(warm_cache)}
-        _launch(run_argv, warm_env, cwd)  # fills the warm caches (and the OS file cache)
-        measured: dict[str, tuple[list[ProcessTime], list[ProcessTime]]] = {
-            v.key: ([], []) for v in VARIANTS
-        }
-        for _ in range(pairs):
-            for v in VARIANTS:
-                runs, bares = measured[v.key]
-                if v.cold:
-                    with tempfile.TemporaryDirectory() as empty:
-                        env = {**base, "VELOCE_CACHE_DIR": empty}
-                        extra = ("--no-cache",) if no_cache else ()
-                        runs.append(_launch([*run_argv, *v.args, *extra], env, cwd))
-                else:
-                    runs.append(_launch([*run_argv, *v.args], warm_env, cwd))
-                bares.append(_launch(bare_argv, base, cwd))
-    return process_row(s.name, plan.steps, plan.timestep, plan.duration, dict(measured))
-
-
-def process_table(
-    quick: bool = False,
-    pairs: int | None = None,
-    progress: Callable[[str], None] | None = None,
-    *,
-    duration: float | None = None,
-    scenarios: Sequence[str] | None = None,
-) -> dict[str, Any]:
-    """The whole-process table (see the module docstring) as a JSON-ready dict.
-
-    Parameters
-    ----------
-    quick : bool
-        The first of :data:`PROCESS_SCENARIOS` only, :data:`QUICK_PROCESS_PAIRS` pairs,
-        :data:`QUICK_DURATION` s.
-    pairs : int, optional
-        Pairs per variant (default :data:`PROCESS_PAIRS`, quick :data:`QUICK_PROCESS_PAIRS`).
-    progress : callable (message), optional
-        Called before each scenario.
-    duration : float, optional
-        Run length, s (overrides ``quick``'s).
-    scenarios : sequence of str, optional
-        Shipped scenario names instead of the default ones.
-
-    Returns
-    -------
-    dict
-        ``rows`` (one :class:`ProcessRow` each), ``pairs``, ``duration_s`` (None: the
-        scenarios' own), ``cold_method`` (what "cold" empties), ``no_cache_flag`` (whether
-        ``veloce run --no-cache`` was used), ``goals`` (ratios per variant, peak MB).
-    """
-    n = pairs if pairs is not None else (QUICK_PROCESS_PAIRS if quick else PROCESS_PAIRS)
-    if n < 1:
-        raise ValueError(f"pairs must be >= 1, got {n}")
-    names = list(scenarios or (PROCESS_SCENARIOS[:1] if quick else PROCESS_SCENARIOS))
-    length = run_length(quick, duration)
-    no_cache = run_has_no_cache_flag()
-    rows = []
-    with tempfile.TemporaryDirectory() as warm_cache:
-        for i, name in enumerate(names):
-            if progress:
-                progress(f"[process {i + 1}/{len(names)}] {name}")
-            rows.append(_measure_process_scenario(name, n, length, Path(warm_cache), no_cache))
-    method = "a fresh empty VELOCE_CACHE_DIR (numba's compiled code, and what else lives there)"
-    method += ", --no-cache" if no_cache else "; veloce run has no --no-cache flag"
-    return {
-        "rows": rows,
-        "pairs": n,
-        "duration_s": length,
-        "cold_method": method,
-        "no_cache_flag": no_cache,
-        "goals": {**PROCESS_GOALS, "peak_mb": PEAK_GOAL_MB},
-    }
 
 
 # --------------------------------------------------------------------- extra benchmarks
@@ -932,18 +623,6 @@ def measurement_faults(rows: Sequence[BenchRow], process_rows: Sequence[ProcessR
 # --------------------------------------------------------------------- tables
 
 
-def _spread(median: float, lo: float, hi: float, digits: int) -> str:
-    """``median [lo-hi]`` with ``digits`` decimals (a ratio and its range)."""
-    return f"{median:.{digits}f} [{lo:.{digits}f}-{hi:.{digits}f}]"
-
-
-def ratio_cell(median: float, lo: float, hi: float, digits: int, fault: bool) -> str:
-    """A ratio cell: ``median [lo-hi]``, or ``fault (median [lo-hi])`` when the median is a
-    measurement fault (the figure kept for diagnosis, not given as a result)."""
-    text = _spread(median, lo, hi, digits)
-    return f"fault ({text})" if fault else text
-
-
 def markdown_table(report: dict[str, Any]) -> str:
     """The per-scenario figures of :func:`run_suite` as a Markdown table (the physics and
     control+rec shares ``n/a`` on rows whose plant is not the multibody model)."""
@@ -964,7 +643,7 @@ def markdown_table(report: dict[str, Any]) -> str:
         ]
         if interp:
             lo, hi = r["interpreted_ratio_min"], r["interpreted_ratio_max"]
-            cells.append(_spread(r["interpreted_ratio"], lo, hi, 2))
+            cells.append(spread_cell(r["interpreted_ratio"], lo, hi, 2))
         # on another plant the bare multibody time is no part of the closed loop's
         same = r.get("same_physics", True)
         cells += [
@@ -976,50 +655,6 @@ def markdown_table(report: dict[str, Any]) -> str:
             f"{r['setup_s']:.2f}",
             f"{r.get('peak_rss_mb', float('nan')):.0f}",
         ]
-        body.append(cells)
-    return "\n".join(markdown.table(headers, body))
-
-
-#: Column titles of the whole-process table's variants.
-VARIANT_TITLES = {"cold": "cold", "warm": "warm", "warm_no_outputs": "warm, no plots/MCAP"}
-
-
-def process_markdown_table(table: dict[str, Any], measure: str = "wall") -> str:
-    """The whole-process table of :func:`process_table` in Markdown.
-
-    ``measure="wall"``: per scenario, the bare process (s), each variant's wall time (s)
-    and ratio (median [range], goal in the header), the warm run's peak memory (MB) and
-    the goals missed. ``measure="cpu"``: the same processes' CPU times (user + system, s)
-    and their ratios (no goal: the goals are on wall time; this shows what other load
-    on the machine made of them).
-    """
-    if measure not in ("wall", "cpu"):
-        raise ValueError(f"measure must be 'wall' or 'cpu', got {measure!r}")
-    cpu = measure == "cpu"
-    unit, pre = (" CPU s", "cpu_") if cpu else (" s", "")
-    headers = ["scenario", "steps", f"bare process{unit}"]
-    for v in VARIANTS:
-        title = VARIANT_TITLES[v.key]
-        goal = "" if cpu else f" (goal <= {PROCESS_GOALS[v.key]:g})"
-        headers += [f"{title}{unit}", f"{title} {pre.replace('_', ' ')}ratio{goal}"]
-    if not cpu:
-        headers += [f"warm peak MB (goal < {PEAK_GOAL_MB:g})", "goals"]
-    body = []
-    for r in table["rows"]:
-        figs = r["variants"]
-        bare = float(np.median([b for f in figs.values() for b in f[f"bares_{pre}s"]]))
-        cells = [r["name"], str(r["physics_steps"]), f"{bare:.2f}"]
-        for v in VARIANTS:
-            f = figs[v.key]
-            lo, hi = f[f"{pre}ratio_min"], f[f"{pre}ratio_max"]
-            fault = is_fault(f[f"{pre}ratio"])
-            ratio = ratio_cell(f[f"{pre}ratio"], lo, hi, 2, fault)
-            cells += [f"{f[f'run_{pre}s']:.2f}", ratio]
-        if not cpu:
-            missed = [VARIANT_TITLES[k] for k, f in figs.items() if not f["meets_goal"]]
-            missed += [] if r["meets_peak_goal"] else ["peak"]
-            cells += [f"{r['warm_peak_mb']:.0f}"]
-            cells += ["met" if not missed else "missed: " + ", ".join(missed)]
         body.append(cells)
     return "\n".join(markdown.table(headers, body))
 

@@ -91,7 +91,12 @@ def _say(msg: str) -> None:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from veloce_mj.bench import markdown_table, process_markdown_table, run_suite
+    from veloce_mj.bench import (
+        floor_markdown_table,
+        markdown_table,
+        process_markdown_table,
+        run_suite,
+    )
 
     report = run_suite(
         quick=args.quick,
@@ -117,6 +122,11 @@ def _bench(args: argparse.Namespace) -> int:
         print(process_markdown_table(proc))
         print("\nthe same processes, CPU time (user + system):\n")
         print(process_markdown_table(proc, "cpu"))
+        print(
+            "\nthe numba floor: a bare process that also imports numba and loads one cached"
+            " function (the least a process running a compiled loop pays):\n"
+        )
+        print(floor_markdown_table(proc))
     if report["measurement_faults"]:
         print("\n" + FAULT_LEGEND.format(ratio=report["fault_ratio"]))
         print("flagged: " + ", ".join(report["measurement_faults"]))

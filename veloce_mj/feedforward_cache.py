@@ -8,13 +8,15 @@ pure function of
 * the robot parameters (their repr),
 * the feed-forward model name (``pinocchio``, ``analytical``, ...),
 * the trajectory's sample times, q_d, q_dot_d, q_ddot_d and X_d (bytes),
-* the interpolation grid and the project version,
+* the interpolation grid, the project version and the code that computes it (the source of
+  ``veloce_mj/dynamics/``, the kinematics, the parameters),
 
 so its file is named by a sha256 of all of them: a change in any gives another name (the
 old file is never read again). Files live in the user cache folder
 (:func:`cache_folder`: ``$VELOCE_CACHE_DIR/feedforward``, else
-``$XDG_CACHE_HOME/veloce-mj/feedforward``, else ``~/.cache/veloce-mj/feedforward``), are
-written atomically (temporary file, then rename), and are read with ``allow_pickle=False``;
+``$XDG_CACHE_HOME/veloce-mj/feedforward``, else ``~/.cache/veloce-mj/feedforward``;
+:mod:`veloce_mj.disk_cache`), are written atomically (temporary file, then rename), and are
+read with ``allow_pickle=False``;
 a file that cannot be read or has the wrong shape is ignored and rebuilt; a folder that
 cannot be written leaves the run uncached, silently (the result is the same). At most
 :data:`MAX_FILES` files are kept, the oldest removed first.
@@ -23,13 +25,14 @@ cannot be written leaves the run uncached, silently (the result is the same). At
 from __future__ import annotations
 
 import hashlib
-import os
-import tempfile
+import io
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+
+from veloce_mj import disk_cache
 
 if TYPE_CHECKING:
     from veloce_mj.params import VeloceParams
@@ -38,20 +41,17 @@ if TYPE_CHECKING:
 
 def cache_folder() -> Path:
     """The folder of the feed-forward cache files."""
-    if os.environ.get("VELOCE_CACHE_DIR"):
-        return Path(os.environ["VELOCE_CACHE_DIR"]) / "feedforward"
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "veloce-mj" / "feedforward"
+    return disk_cache.folder("feedforward")
 
 
 def _file_digest(path: Path | None) -> str:
-    if path is None:
-        return "shipped"
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+    return "shipped" if path is None else disk_cache.file_digest(path)
+
+
+def code_digest() -> str:
+    """Digest of the code the feed-forward comes from (module docstring)."""
+    root = Path(__file__).parent
+    return disk_cache.source_digest(root / "dynamics", root / "kinematics.py", root / "params.py")
 
 
 def cache_key(
@@ -65,7 +65,8 @@ def cache_key(
     from veloce_mj import __version__
 
     h = hashlib.sha256()
-    for part in (_file_digest(model_path), repr(params), model_name, repr(grid), __version__):
+    parts = (_file_digest(model_path), repr(params), model_name, repr(grid), __version__)
+    for part in (*parts, code_digest()):
         h.update(part.encode())
         h.update(b"\0")
     for a in (traj.t, traj.q, traj.q_dot, traj.q_ddot, traj.X):
@@ -90,21 +91,9 @@ def load(key: str, n: int) -> NDArray[np.float64] | None:
 def store(key: str, ff: NDArray[np.float64]) -> bool:
     """Write ``ff`` under ``key`` atomically; False (and nothing written) when the folder
     cannot be written."""
-    folder = cache_folder()
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".ff-", suffix=".npy")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.save(f, np.ascontiguousarray(ff, dtype=np.float64), allow_pickle=False)
-            os.replace(tmp, folder / f"{key}.npy")
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-        prune(folder)
-    except OSError:
-        return False
-    return True
+    buffer = io.BytesIO()
+    np.save(buffer, np.ascontiguousarray(ff, dtype=np.float64), allow_pickle=False)
+    return disk_cache.write("feedforward", f"{key}.npy", buffer.getvalue(), MAX_FILES, "*.npy")
 
 
 #: Most files the cache keeps (the oldest by modification time go first): 10.5 s at 1 kHz
@@ -114,6 +103,4 @@ MAX_FILES = 256
 
 def prune(folder: Path, keep: int = MAX_FILES) -> None:
     """Remove the oldest cache files beyond ``keep`` (a file being read stays readable)."""
-    files = sorted(folder.glob("*.npy"), key=lambda p: p.stat().st_mtime)
-    for old in files[: max(len(files) - keep, 0)]:
-        old.unlink(missing_ok=True)
+    disk_cache.prune(folder, keep, "*.npy")

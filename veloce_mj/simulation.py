@@ -41,7 +41,7 @@ from veloce_mj.plant import PlantOptions, Sensors
 from veloce_mj.plants import Plant, make_plant
 from veloce_mj.recorder import RECORD_LAYOUT, Recorder
 from veloce_mj.scenario import Scenario, payload_schedule
-from veloce_mj.trajectory import Trajectory, named_trajectory, point_to_point
+from veloce_mj.trajectory import Trajectory, named_points, point_to_point
 
 if TYPE_CHECKING:
     from veloce_mj.dynamics.base import Dynamics
@@ -180,13 +180,46 @@ class SimulationResult:
         }
 
 
-def build_trajectory(scenario: Scenario, dt: float) -> Trajectory:
-    """The scenario's trajectory sampled every ``dt`` (s) over the scenario duration."""
+def build_trajectory(scenario: Scenario, dt: float, cache: bool = True) -> Trajectory:
+    """The scenario's trajectory sampled every ``dt`` (s) over the scenario duration.
+
+    With ``cache`` (``veloce run --no-cache`` turns it off) it is memoized per process
+    (:data:`TRAJECTORY_MEMO_SIZE` trajectories; a report's or a sweep's runs share a few)
+    and on disk (:mod:`veloce_mj.trajectory_cache`); every call returns arrays of its own.
+    """
     tr = scenario["trajectory"]
     duration = scenario["duration"]
-    if tr["name"] is not None:
-        return named_trajectory(tr["name"], tr["period"], dt, duration)
-    return point_to_point(np.asarray(tr["points"]), tr["period"], dt, duration)
+    points = named_points(tr["name"]) if tr["name"] is not None else np.asarray(tr["points"])
+    if not cache:
+        return point_to_point(points, tr["period"], dt, duration)
+    from veloce_mj import trajectory_cache
+    from veloce_mj.params import DEFAULT_PARAMS
+    from veloce_mj.trajectory import MIN_DET_JX
+
+    key = trajectory_cache.cache_key(points, tr["period"], dt, duration, DEFAULT_PARAMS, MIN_DET_JX)
+    traj = _TRAJECTORIES.pop(key, None) or trajectory_cache.load(key)
+    if traj is None:
+        traj = point_to_point(points, tr["period"], dt, duration)
+        trajectory_cache.store(key, traj)
+    _TRAJECTORIES[key] = traj  # the most recent last
+    while len(_TRAJECTORIES) > TRAJECTORY_MEMO_SIZE:
+        _TRAJECTORIES.pop(next(iter(_TRAJECTORIES)))
+    return _copy_trajectory(traj)
+
+
+#: Trajectories memoized per process (~25 MB each for a 12 s run at 0.1 ms).
+TRAJECTORY_MEMO_SIZE = 4
+_TRAJECTORIES: dict[str, Trajectory] = {}
+
+
+def _copy_trajectory(traj: Trajectory) -> Trajectory:
+    """``traj`` with its arrays copied (no run sees the memoized arrays)."""
+    from dataclasses import fields
+
+    copies: dict[str, Any] = {
+        f.name: np.array(getattr(traj, f.name)) for f in fields(traj) if f.name != "period"
+    }
+    return replace(traj, **copies)
 
 
 #: Scenario ``controller.feedforward_model`` -> :func:`veloce_mj.dynamics.make_dynamics` name.
@@ -380,7 +413,7 @@ def _simulate(
     dt_c = n_sub * dt_phys
     check_run_size(scenario, dt_c)
     plant = PlantOptions.from_scenario(scenario["plant"], scenario["seed"])
-    traj = build_trajectory(scenario, dt_c)
+    traj = build_trajectory(scenario, dt_c, cache)
     check_windows_and_records(scenario, traj)
     cname = scenario["controller"]["name"]
     if controller is None:

@@ -162,6 +162,9 @@ def check_points(points: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS) -
             ) from None
 
 
+#: Smallest |det J_x| (m^4) a trajectory may reach by default (the workspace centre: ~0.04).
+MIN_DET_JX = 1e-3
+
 #: Samples per vectorized kinematics call along a trajectory: bounds the temporaries (the
 #: Jacobians and their products take ~1.6 kB a sample; 120 000 samples at once peaked at
 #: ~200 MB) at no cost in speed. Per-sample results do not depend on the blocking.
@@ -174,7 +177,7 @@ def point_to_point(
     dt: float,
     duration: float | None = None,
     params: VeloceParams = DEFAULT_PARAMS,
-    min_det_jx: float = 1e-3,
+    min_det_jx: float = MIN_DET_JX,
 ) -> Trajectory:
     """Quintic rest-to-rest trajectory through ``points``, sampled every ``dt``.
 
@@ -243,6 +246,15 @@ def named_trajectory(
     params: VeloceParams = DEFAULT_PARAMS,
 ) -> Trajectory:
     """A shipped trajectory by name (see :data:`NAMED_POINTS`)."""
+    return point_to_point(named_points(name), period, dt, duration, params)
+
+
+def named_points(name: str) -> FloatArray:
+    """The (m, 4) waypoints, m, of the shipped trajectory ``name`` (:data:`NAMED_POINTS`).
+
+    Raises:
+        VeloceError: an unknown name.
+    """
     if name not in NAMED_POINTS:
         raise VeloceError(f"unknown trajectory '{name}' (known: {', '.join(NAMED_POINTS)})")
-    return point_to_point(NAMED_POINTS[name](), period, dt, duration, params)
+    return NAMED_POINTS[name]()

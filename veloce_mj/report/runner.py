@@ -9,12 +9,9 @@ processes; a run that diverges or fails comes back with a status, never as an ex
 
 from __future__ import annotations
 
-import json
 import time
-from collections import OrderedDict
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
-from dataclasses import dataclass, field, fields, replace
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, TypedDict
 
@@ -24,7 +21,6 @@ import numpy.typing as npt
 if TYPE_CHECKING:
     from veloce_mj.scenario import Scenario
     from veloce_mj.simulation import SimulationResult
-    from veloce_mj.trajectory import Trajectory
 
 FloatArray = npt.NDArray[np.float64]
 #: Index key (``iae_c``, ..., ``max_torque``, ``max_err_c``) -> value (see :data:`INDICES`).
@@ -193,50 +189,6 @@ def _collect(task: Task, res: SimulationResult, out: TaskResult) -> None:
         out["arrays"] = _arrays(res, task.keep)
 
 
-#: Trajectories built in this process, most recent last: the report runs one scenario's
-#: trajectory at one control period many times (every seed, plant and variant), and building
-#: it (inverse kinematics and Jacobians at every control tick) is a quarter of a 0.1 ms run.
-_TRAJECTORIES: OrderedDict[str, Trajectory] = OrderedDict()
-#: Trajectories kept per process (~25 MB each for a 12 s run at 0.1 ms).
-TRAJECTORY_CACHE_SIZE = 4
-
-
-def _copy(traj: Trajectory) -> Trajectory:
-    """The trajectory with its arrays copied (a run never sees the cached arrays)."""
-    import numpy as np
-
-    arrays: dict[str, Any] = {
-        f.name: np.array(getattr(traj, f.name)) for f in fields(traj) if f.name != "period"
-    }
-    return replace(traj, **arrays)
-
-
-@contextmanager
-def reused_trajectories() -> Iterator[None]:
-    """Within the block, :func:`veloce_mj.simulation.build_trajectory` returns a copy of a
-    trajectory this process already built for the same ``[trajectory]`` table, duration and
-    sampling period (the same function of the same inputs: the runs are unchanged)."""
-    from veloce_mj import simulation
-
-    build = simulation.build_trajectory
-
-    def memo(scenario: Scenario, dt: float) -> Trajectory:
-        key = json.dumps([scenario["trajectory"], scenario["duration"], dt], sort_keys=True)
-        if key in _TRAJECTORIES:
-            _TRAJECTORIES.move_to_end(key)
-        else:
-            _TRAJECTORIES[key] = build(scenario, dt)
-            while len(_TRAJECTORIES) > TRAJECTORY_CACHE_SIZE:
-                _TRAJECTORIES.popitem(last=False)
-        return _copy(_TRAJECTORIES[key])
-
-    simulation.build_trajectory = memo
-    try:
-        yield
-    finally:
-        simulation.build_trajectory = build
-
-
 def run_task(task: Task) -> TaskResult:
     """Simulate one task; returns its indices (and the requested arrays).
 
@@ -253,8 +205,7 @@ def run_task(task: Task) -> TaskResult:
     try:
         scn = _scenario(task)
         out["seed"] = int(scn["seed"])
-        with reused_trajectories():
-            res = simulation.simulate(scn)
+        res = simulation.simulate(scn)  # its trajectory memoized per process (simulation)
         _collect(task, res, out)
     except KeyboardInterrupt:
         raise

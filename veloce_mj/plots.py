@@ -77,8 +77,8 @@ def _figure(width: float, height: float) -> Figure:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width, height))
-    FigureCanvasAgg(fig)
+    fig = Figure(figsize=(width, height), dpi=_DPI)  # saved at its own resolution: no
+    FigureCanvasAgg(fig)  # relayout at another dpi (measured: 25 % of the drawing time)
     return fig
 
 
@@ -187,9 +187,15 @@ class RunPlotter:
         out_dir: str | Path,
         window: Sequence[float] | None = None,
         title: str = "",
+        part: int = 0,
+        parts: int = 1,
     ) -> list[Path]:
         """Write the run's plots to ``out_dir``; returns the written paths (see
-        :func:`save_run_plots`)."""
+        :func:`save_run_plots`). With ``parts`` > 1, only every ``parts``-th plot from the
+        ``part``-th on (0-based; the order of :func:`save_run_plots`), so that ``parts``
+        processes draw a run's plots together."""
+        if not 0 <= part < parts:
+            raise ValueError(f"part must be in [0, {parts}), got {part}")
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         t = np.asarray(result.t)
@@ -198,9 +204,12 @@ class RunPlotter:
         X, Xd = 1e3 * np.asarray(result.X)[sel], 1e3 * np.asarray(result.X_d)[sel]
         prefix = f"{title}: " if title else ""
         suffix = f" ({window_label(t)})"
-        written = [out / "path_3d.png"]
-        _save_path_3d(X, Xd, prefix + "end-effector path" + suffix, written[-1])
-        for fname, series, unit, what, labels in _time_series(result, sel, X, Xd):
+        written = []
+        if part == 0:
+            written.append(out / "path_3d.png")
+            _save_path_3d(X, Xd, prefix + "end-effector path" + suffix, written[-1])
+        grid = _time_series(result, sel, X, Xd)
+        for fname, series, unit, what, labels in grid[(part - 1) % parts :: parts]:
             written.append(out / fname)
             self.grid.save(t, series, unit, prefix + what + suffix, written[-1], labels)
         return written

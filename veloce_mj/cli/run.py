@@ -24,7 +24,7 @@ from veloce_mj.errors import DivergenceError, OutputError
 
 if TYPE_CHECKING:
     from veloce_mj.logging import LiveServer, LogStream
-    from veloce_mj.plot_worker import PlotWorker
+    from veloce_mj.plot_worker import PlotWorkers
     from veloce_mj.scenario import Scenario
     from veloce_mj.simulation import RecordObserver, SimulationResult
 
@@ -47,7 +47,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--no-cache",
         action="store_true",
-        help="neither read nor fill the on-disk feed-forward cache (compute it afresh)",
+        help="neither read nor fill the on-disk feed-forward and trajectory caches (compute"
+        " them afresh)",
     )
     p.add_argument(
         "--preset", choices=("ideal", "hardware"), default=None, help="override [plant] preset"
@@ -136,7 +137,7 @@ def write_outputs(
     mcap: bool,
     model_path: str | Path | None = None,
     log: LogStream | None = None,
-    plot_worker: PlotWorker | None = None,
+    plot_worker: PlotWorkers | None = None,
 ) -> dict[str, Any]:
     """Write metrics.json, results.npz, plots and the MCAP for a (possibly partial) result
     (the MCAP: by finishing ``log``, the log streamed during the run, when given; the plots:
@@ -255,9 +256,9 @@ def run_command(args: argparse.Namespace) -> int:
         from veloce_mj.logging import check_writable
 
         check_writable(out / "run.mcap", scenario=scenario)
-    from veloce_mj.plot_worker import PlotWorker
+    from veloce_mj.plot_worker import PlotWorkers
 
-    plot_worker = PlotWorker.start() if plots else None  # prepares while the run simulates
+    plot_worker = PlotWorkers.start() if plots else None  # prepare while the run simulates
     try:
         return _run(args, scenario, out, plots, mcap, plot_worker)
     finally:
@@ -271,7 +272,7 @@ def _run(
     out: Path,
     plots: bool,
     mcap: bool,
-    plot_worker: PlotWorker | None,
+    plot_worker: PlotWorkers | None,
 ) -> int:
     """The run of ``veloce run`` once its inputs are checked (:func:`run_command`)."""
     from veloce_mj.simulation import simulate

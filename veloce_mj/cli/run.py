@@ -244,6 +244,20 @@ def _finish_log(log: LogStream | None, result: SimulationResult) -> None:
 
 def run_command(args: argparse.Namespace) -> int:
     """Handler of ``veloce run``."""
+    from veloce_mj.plot_worker import PlotWorkers
+
+    # started first: it prepares while this process loads and simulates (closed unused when
+    # the scenario turns plots off or its input is refused)
+    plot_worker = None if args.no_plots else PlotWorkers.start()
+    try:
+        return _checked_run(args, plot_worker)
+    finally:
+        if plot_worker is not None:
+            plot_worker.close()
+
+
+def _checked_run(args: argparse.Namespace, plot_worker: PlotWorkers | None) -> int:
+    """Load and check the inputs of ``veloce run``, then run it (:func:`_run`)."""
     from veloce_mj.controller import load_plugins
 
     load_plugins()  # the shipped controllers (entry point), and $VELOCE_PLUGINS
@@ -256,14 +270,7 @@ def run_command(args: argparse.Namespace) -> int:
         from veloce_mj.logging import check_writable
 
         check_writable(out / "run.mcap", scenario=scenario)
-    from veloce_mj.plot_worker import PlotWorkers
-
-    plot_worker = PlotWorkers.start() if plots else None  # prepare while the run simulates
-    try:
-        return _run(args, scenario, out, plots, mcap, plot_worker)
-    finally:
-        if plot_worker is not None:
-            plot_worker.close()
+    return _run(args, scenario, out, plots, mcap, plot_worker if plots else None)
 
 
 def _run(

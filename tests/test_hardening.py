@@ -252,3 +252,21 @@ def test_write_atomic_keeps_the_old_file_when_the_new_one_cannot_be_written(tmp_
     with pytest.raises(OutputError, match="cannot write the file"):
         write_atomic(tmp_path / "blocker", b"new")  # a folder stands where the file goes
     assert target.read_bytes() == b"old" and not list(tmp_path.glob(".*tmp*"))
+
+
+def test_a_held_signal_is_delivered_at_the_checkpoint_and_not_before():
+    """The engine's loop holds Ctrl-C for the whole run and delivers it between chunks: a
+    KeyboardInterrupt never rises inside numba's dispatch (where it became a TypeError)."""
+    from veloce_mj.signals import signals_deferred
+
+    reached = []
+    with pytest.raises(KeyboardInterrupt):
+        with signals_deferred() as checkpoint:
+            checkpoint()  # nothing held: nothing happens
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler has run: it recorded the signal
+            reached.append("after the signal")
+            checkpoint()
+            reached.append("after the checkpoint")
+    assert reached == ["after the signal"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored

@@ -254,19 +254,43 @@ def test_write_atomic_keeps_the_old_file_when_the_new_one_cannot_be_written(tmp_
     assert target.read_bytes() == b"old" and not list(tmp_path.glob(".*tmp*"))
 
 
-def test_a_held_signal_is_delivered_at_the_checkpoint_and_not_before():
-    """The engine's loop holds Ctrl-C for the whole run and delivers it between chunks: a
-    KeyboardInterrupt never rises inside numba's dispatch (where it became a TypeError)."""
+def test_signals_are_held_within_held_blocks_only():
+    """The engine's loop installs its handlers once and holds Ctrl-C only inside each
+    compiled chunk (where a KeyboardInterrupt rose inside numba's dispatch and became a
+    TypeError): held there until the chunk returns, raised at once elsewhere (a live run's
+    pacing sleep stays interruptible)."""
     from veloce_mj.signals import signals_deferred
 
     reached = []
     with pytest.raises(KeyboardInterrupt):
-        with signals_deferred() as checkpoint:
-            checkpoint()  # nothing held: nothing happens
+        with signals_deferred(holding=False) as hold:
+            with hold.held():
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)  # the handler has run: it kept the signal
+                reached.append("inside the held block")
+            reached.append("after the held block")
+    assert reached == ["inside the held block"]
+    with pytest.raises(KeyboardInterrupt):
+        with signals_deferred(holding=False):
             os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.05)  # the handler has run: it recorded the signal
-            reached.append("after the signal")
-            checkpoint()
-            reached.append("after the checkpoint")
-    assert reached == ["after the signal"]
+            time.sleep(5.0)  # interrupted at once, not after 5 s
+            reached.append("slept")
+    assert reached == ["inside the held block"]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+def test_a_hold_nested_in_a_held_block_hands_its_signals_outwards():
+    """compile_or_explain holds the first chunk itself, inside the engine's held block: its
+    signal reaches the outer hold and is raised when the outer held block ends."""
+    from veloce_mj.signals import signals_deferred
+
+    reached = []
+    with pytest.raises(KeyboardInterrupt):
+        with signals_deferred(holding=False) as hold:
+            with hold.held():
+                with signals_deferred():
+                    os.kill(os.getpid(), signal.SIGINT)
+                    time.sleep(0.05)
+                reached.append("after the inner hold")
+            reached.append("after the held block")
+    assert reached == ["after the inner hold"]

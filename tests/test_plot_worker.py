@@ -176,12 +176,30 @@ def test_serve_tells_output_errors_from_other_failures(tmp_path):
     assert full == {"error": "cannot write the plot p.png: No space left on device", "output": True}
 
 
-def test_a_worker_without_a_request_leaves_at_the_end_of_its_input():
+def test_a_worker_without_a_request_is_stopped_at_once():
+    """A refused input or plots turned off: closing does not wait for the worker's warm-up."""
     worker = PlotWorker.start()
     assert worker is not None
     start = time.monotonic()
-    worker.close()  # no request: end of input
-    assert worker.process.returncode == 0 and time.monotonic() - start < 5.0
+    worker.close()
+    assert worker.process.returncode is not None and time.monotonic() - start < 0.5
+
+
+def test_the_worker_imports_what_its_run_imported(tmp_path, monkeypatch, run_dir):
+    """Started from a folder holding another ``veloce_mj`` (a second checkout) and a module
+    shadowing the standard library's ``json``, the worker still draws with this copy."""
+    (tmp_path / "veloce_mj").mkdir()
+    (tmp_path / "veloce_mj" / "__init__.py").write_text("raise ImportError('the wrong copy')\n")
+    (tmp_path / "json.py").write_text("raise ImportError('a shadowed json')\n")
+    monkeypatch.chdir(tmp_path)
+    worker = PlotWorker.start()
+    assert worker is not None
+    try:
+        assert worker.submit(run_dir / "results.npz", tmp_path / "out", None, "pd_ff")
+        assert worker.wait() is not None  # None would mean it failed (the run's fallback)
+    finally:
+        worker.close()
+    assert pngs(tmp_path / "out") == pngs(run_dir)
 
 
 def test_a_worker_leaves_when_its_run_is_killed(tmp_path):

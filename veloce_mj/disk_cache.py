@@ -23,7 +23,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["file_digest", "folder", "prune", "source_digest", "write"]
+__all__ = ["file_digest", "folder", "library_versions", "prune", "source_digest", "write"]
 
 
 def folder(kind: str) -> Path:
@@ -60,6 +60,25 @@ def _source_digest(sources: tuple[str, ...]) -> str:
     return h.hexdigest()
 
 
+@functools.lru_cache(maxsize=1)
+def library_versions() -> str:
+    """The versions of the libraries the cached values come from: MuJoCo's and numpy's
+    (imported by every run), and Pinocchio's installed build, identified by the size and
+    modification time of its compiled module, found without importing it (a cache hit must
+    not pay Pinocchio's import; ``importlib.metadata`` alone costs 60 ms)."""
+    import importlib.util
+
+    import mujoco
+    import numpy
+
+    pin = "absent"
+    spec = importlib.util.find_spec("pinocchio")
+    if spec is not None and spec.origin:
+        builds = sorted(Path(spec.origin).parent.glob("pinocchio_pywrap*"))
+        pin = ",".join(f"{p.name}:{p.stat().st_size}:{p.stat().st_mtime_ns}" for p in builds)
+    return f"mujoco {mujoco.__version__}; numpy {numpy.__version__}; pinocchio {pin}"
+
+
 def write(kind: str, name: str, data: bytes, keep: int, pattern: str) -> bool:
     """Write ``data`` as the file ``name`` of the cache ``kind`` atomically, then keep at
     most ``keep`` files matching ``pattern`` there; False (nothing written) when the folder
@@ -67,7 +86,7 @@ def write(kind: str, name: str, data: bytes, keep: int, pattern: str) -> bool:
     where = folder(kind)
     try:
         where.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=where, prefix=".tmp-", suffix=Path(name).suffix)
+        fd, tmp = tempfile.mkstemp(dir=where, prefix=".tmp-", suffix=".part")  # not pruned
         try:
             with os.fdopen(fd, "wb") as f:
                 f.write(data)
@@ -84,6 +103,11 @@ def write(kind: str, name: str, data: bytes, keep: int, pattern: str) -> bool:
 def prune(where: Path, keep: int, pattern: str) -> None:
     """Remove the oldest files matching ``pattern`` in ``where`` beyond ``keep`` (a file
     being read stays readable)."""
-    files = sorted(where.glob(pattern), key=lambda p: p.stat().st_mtime)
-    for old in files[: max(len(files) - keep, 0)]:
+    files = []
+    for p in where.glob(pattern):
+        try:
+            files.append((p.stat().st_mtime, p))
+        except FileNotFoundError:  # removed by another process meanwhile
+            pass
+    for _, old in sorted(files)[: max(len(files) - keep, 0)]:
         old.unlink(missing_ok=True)

@@ -8,8 +8,10 @@ pure function of
 * the robot parameters (their repr),
 * the feed-forward model name (``pinocchio``, ``analytical``, ...),
 * the trajectory's sample times, q_d, q_dot_d, q_ddot_d and X_d (bytes),
-* the interpolation grid, the project version and the code that computes it (the source of
-  ``veloce_mj/dynamics/``, the kinematics, the parameters),
+* the interpolation grid, the project version, the code that computes it (the source of
+  ``veloce_mj/dynamics/``, ``identification/``, the kinematics, the parameters, the model
+  wrapper and ``simulation.py``, where the feed-forward is interpolated) and the versions of
+  MuJoCo, numpy and Pinocchio (:func:`veloce_mj.disk_cache.library_versions`),
 
 so its file is named by a sha256 of all of them: a change in any gives another name (the
 old file is never read again). Files live in the user cache folder
@@ -51,7 +53,9 @@ def _file_digest(path: Path | None) -> str:
 def code_digest() -> str:
     """Digest of the code the feed-forward comes from (module docstring)."""
     root = Path(__file__).parent
-    return disk_cache.source_digest(root / "dynamics", root / "kinematics.py", root / "params.py")
+    code = [root / name for name in ("dynamics", "identification", "kinematics.py")]
+    code += [root / name for name in ("params.py", "model.py", "simulation.py")]
+    return disk_cache.source_digest(*code)
 
 
 def cache_key(
@@ -66,7 +70,7 @@ def cache_key(
 
     h = hashlib.sha256()
     parts = (_file_digest(model_path), repr(params), model_name, repr(grid), __version__)
-    for part in (*parts, code_digest()):
+    for part in (*parts, code_digest(), disk_cache.library_versions()):
         h.update(part.encode())
         h.update(b"\0")
     for a in (traj.t, traj.q, traj.q_dot, traj.q_ddot, traj.X):

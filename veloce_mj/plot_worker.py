@@ -3,9 +3,10 @@
 ``veloce run`` would otherwise pay matplotlib's fixed cost after the simulation, on the one
 core it uses: the import (0.32 s measured), the figure's axes and a first draw that loads
 the fonts (0.1 s), before drawing the figures (about 0.06 s each). A :class:`PlotWorker`
-starts ``python -m veloce_mj.plot_worker`` when the run starts. The worker builds a
-:class:`~veloce_mj.plots.RunPlotter` (the fixed cost, on the machine's other core while the
-run simulates) and waits for one request; the run sends it once ``results.npz`` is written,
+starts a Python process running :func:`main` (with the run's ``sys.path``) when the run
+starts. The worker builds a :class:`~veloce_mj.plots.RunPlotter` (the fixed cost, on the
+machine's other core while the run simulates; a whole synthetic run drawn once) and waits
+for one request; the run sends it once ``results.npz`` is written,
 and the worker draws while the run finishes its MCAP log. The figures and files are those of
 :func:`~veloce_mj.plots.save_run_plots` (the same code draws them).
 
@@ -78,18 +79,19 @@ class PlotWorker:
 
     @classmethod
     def start(cls) -> PlotWorker | None:
-        """A started worker, or None (it cannot be started)."""
-        package_root = str(Path(__file__).resolve().parents[1])  # this very copy of veloce_mj
-        path = os.pathsep.join(p for p in (package_root, os.environ.get("PYTHONPATH")) if p)
+        """A started worker, or None (it cannot be started).
+
+        The worker imports what this process imported: it gets this process's ``sys.path``
+        (``-P``: not the current folder before it, which could hold another copy of the
+        package or a module shadowing one it needs)."""
         stderr = tempfile.TemporaryFile()  # a file: a chatty worker never blocks on a pipe
         try:
             process = subprocess.Popen(
-                [sys.executable, "-m", "veloce_mj.plot_worker"],
+                [sys.executable, "-P", "-c", _BOOT, json.dumps(sys.path)],
                 stdin=subprocess.PIPE,
                 stdout=subprocess.PIPE,
                 stderr=stderr,
                 text=True,
-                env={**os.environ, "PYTHONPATH": path},
             )
         except OSError:
             stderr.close()
@@ -148,8 +150,12 @@ class PlotWorker:
         return None
 
     def close(self) -> None:
-        """Stop the worker if it still runs (end of input, then SIGKILL after 5 s) and reap it."""
+        """Stop the worker if it still runs and reap it: at once when it was given nothing
+        to draw (it may still be preparing), else at the end of its input (SIGKILL after
+        5 s)."""
         process = self.process
+        if not self._submitted and process.poll() is None:
+            process.kill()  # a refused input or plots turned off: no wait for its warm-up
         if process.stdin is not None and not process.stdin.closed:
             try:
                 process.stdin.close()
@@ -208,6 +214,13 @@ class PlotWorkers:
         """Stop and reap every worker (:meth:`PlotWorker.close`)."""
         for worker in self.workers:
             worker.close()
+
+
+#: The worker's start: this process's ``sys.path`` (argv[1], JSON), then :func:`main`.
+_BOOT = (
+    "import json, sys; sys.path[:] = json.loads(sys.argv[1]); "
+    "from veloce_mj.plot_worker import main; sys.exit(main())"
+)
 
 
 class _LoadedRun:

@@ -6,10 +6,12 @@ so the run would go on, or fail with a wrong message. :func:`signals_deferred` r
 signals instead and, after the block, hands each to the handler that was installed before
 (Python's for SIGINT: ``KeyboardInterrupt``; the CLI's for SIGTERM: exit 143).
 
-A block that makes many such calls in a loop (the engine's chunks) holds the signals once
-and calls the checkpoint that the ``with`` statement gives at its safe points, which
-delivers what arrived so far: installing and restoring the handlers around every chunk
-would cost 18 us each time (4 ms of a 10.5 s PD-FF run, 1 % of its loop).
+A block that makes such calls in a loop (the engine's chunks) holds the signals only inside
+them: ``with signals_deferred(holding=False) as hold`` installs the handlers once (installing
+and restoring them around every 50 ms chunk would cost 18 us each time), delivers a signal at
+once while ``hold.holding`` is false (a Ctrl-C still interrupts a live run's pacing sleep),
+and ``with hold.held():`` around each call holds the signals that arrive in it until it
+returns.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import contextlib
 import os
 import signal
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 DEFERRED = (signal.SIGINT, signal.SIGTERM)
@@ -26,54 +28,75 @@ DEFERRED = (signal.SIGINT, signal.SIGTERM)
 
 @contextlib.contextmanager
 def signals_deferred(
-    signals: tuple[signal.Signals, ...] = DEFERRED,
-) -> Iterator[Callable[[], None]]:
-    """Hold ``signals`` during the ``with`` block; deliver them after it, in arrival order.
+    signals: tuple[signal.Signals, ...] = DEFERRED, *, holding: bool = True
+) -> Iterator[Hold]:
+    """Hold ``signals`` during the ``with`` block (``holding``; else only within the
+    block's ``hold.held()`` blocks); deliver them after it, in arrival order.
 
-    The block gets a checkpoint: calling it delivers the signals held so far (raising, e.g.
-    ``KeyboardInterrupt``, out of the block) and ends the hold; without any it does nothing.
     Only the main thread can install handlers; elsewhere the block runs unprotected.
     """
-    hold = _Hold(signals)
+    hold = Hold(signals, holding)
     try:
-        yield hold.checkpoint
+        yield hold
     finally:
         hold.release()
 
 
-class _Hold:
-    """The handlers of ``signals`` replaced by a recorder until :meth:`release`."""
+class Hold:
+    """The handlers of ``signals`` replaced by :meth:`_on_signal` until :meth:`release`:
+    a signal is kept while :attr:`holding`, else handed at once to the handler it replaced."""
 
-    def __init__(self, signals: tuple[signal.Signals, ...]) -> None:
+    def __init__(self, signals: tuple[signal.Signals, ...], holding: bool = True) -> None:
+        self.holding = holding
         self.got: list[int] = []
-        self.previous: dict[signal.Signals, Any] = {}
+        self.previous: dict[signal.Signals, Any] = {}  # the handlers replaced
+        self.installed = False
         if threading.current_thread() is not threading.main_thread():
             return
+        self.installed = True
         try:
             for sig in signals:
-                self.previous[sig] = signal.signal(sig, lambda s, f: self.got.append(s))
+                self.previous[sig] = signal.signal(sig, self._on_signal)
         except ValueError:  # not the main interpreter
             self._restore()
 
-    def checkpoint(self) -> None:
-        """Deliver the signals held so far (and end the hold), if any arrived."""
-        if self.got:
-            self.release()
+    def _on_signal(self, number: int, frame: object) -> None:
+        self.got.append(number)
+        if not self.holding:
+            self.deliver()
 
-    def _restore(self) -> dict[signal.Signals, Any]:
-        previous, self.previous = self.previous, {}
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        return previous
+    @contextlib.contextmanager
+    def held(self) -> Iterator[None]:
+        """Hold the signals within the block, deliver them when it ends."""
+        outer, self.holding = self.holding, True
+        try:
+            yield
+        finally:
+            self.holding = outer
+            if not outer:
+                self.deliver()
 
-    def release(self) -> None:
-        """Restore the handlers, then hand each held signal to its own (once each, in
-        arrival order); a second call does nothing."""
-        previous = self._restore()
+    def deliver(self) -> None:
+        """Hand each signal kept so far to the handler it replaced (once each, in arrival
+        order): Python's for SIGINT raises KeyboardInterrupt; for a default action every
+        handler is restored first."""
         got, self.got = self.got, []
         for number in dict.fromkeys(got):
-            handler = previous.get(signal.Signals(number))
+            handler = self.previous.get(signal.Signals(number), signal.SIG_DFL)
             if callable(handler):
                 handler(number, None)  # raises (KeyboardInterrupt, Terminated, ...)
             elif handler == signal.SIG_DFL:
+                self._restore()
                 os.kill(os.getpid(), number)  # the default action, now that it is restored
+
+    def _restore(self) -> None:
+        if self.installed:
+            self.installed = False
+            for sig, handler in self.previous.items():
+                signal.signal(sig, handler)
+
+    def release(self) -> None:
+        """Restore the handlers, then deliver what is still kept (a second call does
+        nothing more)."""
+        self._restore()
+        self.deliver()

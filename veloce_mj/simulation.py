@@ -578,21 +578,23 @@ def _advance(
     tolerance = 0.5 * dt_c / loop.cfg.n_sub  # half a physics step
     from veloce_mj.signals import signals_deferred
 
-    # Ctrl-C and SIGTERM held for the whole loop, delivered after each chunk: raised inside
-    # numba's dispatch (it calls Python methods of the step functions) a KeyboardInterrupt
-    # became a TypeError (seen once in CI)
-    with signals_deferred() as checkpoint:
+    # Ctrl-C and SIGTERM held within each compiled chunk, delivered when it returns: raised
+    # inside numba's dispatch (it calls Python methods of the step functions) a
+    # KeyboardInterrupt became a TypeError (seen once in CI)
+    with signals_deferred(holding=False) as hold:
         k, fed, checked = 0, 0, 0
         while k < n_ticks - 1:
             while event_ticks and event_ticks[0][0] <= k:
                 loop.set_payload(event_ticks.pop(0)[1])
             stop = min(n_ticks - 1, k + chunk, event_ticks[0][0] if event_ticks else n_ticks)
-            loop.advance(k, stop)
+            with hold.held():
+                loop.advance(k, stop)
             if k == 0 and loop.compiled:
                 say("simulate")
             k = stop
             if k == n_ticks - 1:
-                loop.advance(k, n_ticks)  # the last tick: control and record, no integration
+                with hold.held():  # the last tick: control and record, no integration
+                    loop.advance(k, n_ticks)
                 plant.finish()
             _check_chunk(plant, recorder, checked, sim, k * dt_c, tolerance)
             checked = recorder.n
@@ -602,7 +604,6 @@ def _advance(
                 fed = recorder.n
             if progress:
                 progress(k / (n_ticks - 1))
-            checkpoint()
 
 
 def _check_chunk(

@@ -7,8 +7,9 @@ measured), every process. It is a pure function of
 
 * the waypoints (m, 4) m, the move period s, the sample period s, the duration s,
 * the robot parameters (their repr) and the singularity margin,
-* the project version and the code that computes it (the source of ``trajectory.py``,
-  ``kinematics.py``, ``params.py``),
+* the project version, the code that computes it (the source of ``trajectory.py``,
+  ``kinematics.py``, ``params.py``) and the library versions
+  (:func:`veloce_mj.disk_cache.library_versions`: numpy's linear algebra among them),
 
 so its file is named by a sha256 of all of them (:mod:`veloce_mj.disk_cache`: the folder
 ``$VELOCE_CACHE_DIR/trajectory`` or the user cache, atomic writes, at most
@@ -62,7 +63,7 @@ def cache_key(
     pts = np.ascontiguousarray(points, dtype=np.float64)
     h = hashlib.sha256()
     parts = (repr(pts.shape), repr((float(period), float(dt), duration, float(min_det_jx))))
-    for part in (*parts, repr(params), __version__, code_digest()):
+    for part in (*parts, repr(params), __version__, code_digest(), disk_cache.library_versions()):
         h.update(part.encode() + b"\0")
     h.update(pts.tobytes())
     return h.hexdigest()

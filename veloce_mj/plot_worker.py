@@ -5,7 +5,7 @@ core it uses: the import (0.32 s measured), the figure's axes and a first draw t
 the fonts (0.1 s), before drawing the figures (about 0.06 s each). A :class:`PlotWorker`
 starts a Python process running :func:`main` (with the run's ``sys.path``) when the run
 starts. The worker builds a :class:`~veloce_mj.plots.RunPlotter` (the fixed cost, on the
-machine's other core while the run simulates; a whole synthetic run drawn once) and waits
+machine's other core while the run simulates) and waits
 for one request; the run sends it once ``results.npz`` is written,
 and the worker draws while the run finishes its MCAP log. The figures and files are those of
 :func:`~veloce_mj.plots.save_run_plots` (the same code draws them).

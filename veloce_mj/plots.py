@@ -177,11 +177,11 @@ class RunPlotter:
 
     def __init__(self, warm_up: bool = False) -> None:
         self.grid = _GridFigure()
-        if warm_up:  # every code path of a plot run once (imports, fonts, glyph and text
-            import tempfile  # caches): measured 0.1 s off the first real run's drawing
-
-            with tempfile.TemporaryDirectory() as scratch:
-                self.save(_warm_up_run(), scratch)
+        if warm_up:  # mplot3d imported, fonts and glyph caches loaded before the first plot
+            # (drawing a whole synthetic run instead cost 0.45 s more CPU and no wall time:
+            # PD-FF 2.02 s against 1.96 s, medians of 8 interleaved pairs)
+            self.grid.fig.canvas.draw()
+            _figure(2, 2).add_subplot(projection="3d").figure.canvas.draw()
 
     def save(
         self,
@@ -215,20 +215,6 @@ class RunPlotter:
             written.append(out / fname)
             self.grid.save(t, series, unit, prefix + what + suffix, written[-1], labels)
         return written
-
-
-def _warm_up_run() -> RunArrays:
-    """A 1 s run of small sinusoids with adaptive torques (every plot of a run), SI units."""
-    from types import SimpleNamespace
-
-    t = np.linspace(0.0, 1.0, 1001)
-    wave = 1e-3 * np.sin(np.outer(t, [1.0, 2.0, 3.0, 4.0]))
-    pose = wave + np.array([0.0, 0.0, -0.65, -0.02])
-    run: RunArrays = SimpleNamespace(
-        t=t, X=pose, X_d=pose + 1e-6, q=wave, q_d=wave + 1e-5, torque=wave,
-        signals={"tau_adaptive": wave},
-    )  # fmt: skip
-    return run
 
 
 def _time_series(

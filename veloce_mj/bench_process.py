@@ -142,7 +142,23 @@ VARIANTS = (
 )
 
 
-class VariantFigures(TypedDict):
+class PairFigures(TypedDict):
+    """What every pairing of processes gives (:func:`pairwise`): the bare processes' median
+    ``bare_s`` (s), the pairwise wall-time ratios ``ratios`` with their median ``ratio``
+    and range, and the same of the CPU times (``cpu_*``)."""
+
+    bare_s: float
+    ratio: float
+    ratio_min: float
+    ratio_max: float
+    ratios: list[float]
+    cpu_ratio: float
+    cpu_ratio_min: float
+    cpu_ratio_max: float
+    cpu_ratios: list[float]
+
+
+class VariantFigures(PairFigures):
     """One variant of one scenario in the whole-process table.
 
     ``run_s``/``bare_s`` medians (s) of the pairs' run and bare processes (every pair in
@@ -155,16 +171,11 @@ class VariantFigures(TypedDict):
     """
 
     run_s: float
-    bare_s: float
-    ratio: float
-    ratio_min: float
-    ratio_max: float
     peak_mb: float
     peak_mb_max: float
     bare_peak_mb: float
     runs_s: list[float]
     bares_s: list[float]
-    ratios: list[float]
     peaks_mb: list[float]
     goal_ratio: float
     meets_goal: bool
@@ -172,12 +183,8 @@ class VariantFigures(TypedDict):
     fault_pairs: int
     run_cpu_s: float
     bare_cpu_s: float
-    cpu_ratio: float
-    cpu_ratio_min: float
-    cpu_ratio_max: float
     runs_cpu_s: list[float]
     bares_cpu_s: list[float]
-    cpu_ratios: list[float]
 
 
 class ProcessRow(TypedDict):
@@ -199,43 +206,48 @@ class ProcessRow(TypedDict):
     numba_floor: FloorFigures | None
 
 
-class FloorFigures(TypedDict):
-    """The numba floor of one scenario (module docstring): the floor and bare processes'
-    medians (s), the median and range of the pairwise ratios (wall and CPU time), every
-    pair's ratio."""
+class FloorFigures(PairFigures):
+    """The numba floor of one scenario (module docstring): the floor processes' median
+    ``floor_s`` (s) and the pairs' figures (:class:`PairFigures`)."""
 
     floor_s: float
-    bare_s: float
-    ratio: float
-    ratio_min: float
-    ratio_max: float
-    cpu_ratio: float
-    cpu_ratio_min: float
-    cpu_ratio_max: float
-    ratios: list[float]
-    cpu_ratios: list[float]
 
 
-def floor_figures(floors: Sequence[ProcessTime], bares: Sequence[ProcessTime]) -> FloorFigures:
-    """:class:`FloorFigures` of the pairs (``floors[i]`` timed right before ``bares[i]``)."""
-    if not floors or len(floors) != len(bares):
-        raise ValueError("floor: expected as many bare processes as floor ones, at least one")
-    ratios = [f.wall_s / b.wall_s for f, b in zip(floors, bares, strict=True)]
-    cpu_ratios = [f.cpu_s / b.cpu_s for f, b in zip(floors, bares, strict=True)]
+def pairwise(
+    what: str, measured: Sequence[ProcessTime], bares: Sequence[ProcessTime]
+) -> PairFigures:
+    """The figures every pairing of processes shares (``measured[i]`` timed right before
+    ``bares[i]``): the bare median (s) and the pairwise wall and CPU time ratios, each with
+    its median and range.
+
+    Raises:
+        ValueError: not as many bare processes as measured ones, or none (``what`` names
+        the side in the message).
+    """
+    if not measured or len(measured) != len(bares):
+        raise ValueError(f"{what}: expected as many bare processes as runs, at least one")
+    pairs = list(zip(measured, bares, strict=True))
+    ratios = [m.wall_s / b.wall_s for m, b in pairs]
+    cpu_ratios = [m.cpu_s / b.cpu_s for m, b in pairs]
     ratio, lo, hi = median_spread(ratios)
     cpu_ratio, cpu_lo, cpu_hi = median_spread(cpu_ratios)
     return {
-        "floor_s": float(np.median([f.wall_s for f in floors])),
         "bare_s": float(np.median([b.wall_s for b in bares])),
         "ratio": ratio,
         "ratio_min": lo,
         "ratio_max": hi,
+        "ratios": ratios,
         "cpu_ratio": cpu_ratio,
         "cpu_ratio_min": cpu_lo,
         "cpu_ratio_max": cpu_hi,
-        "ratios": ratios,
         "cpu_ratios": cpu_ratios,
     }
+
+
+def floor_figures(floors: Sequence[ProcessTime], bares: Sequence[ProcessTime]) -> FloorFigures:
+    """:class:`FloorFigures` of the pairs (``floors[i]`` timed right before ``bares[i]``)."""
+    shared = pairwise("floor", floors, bares)
+    return {**shared, "floor_s": float(np.median([f.wall_s for f in floors]))}
 
 
 def variant_figures(
@@ -243,41 +255,29 @@ def variant_figures(
 ) -> VariantFigures:
     """Medians, pairwise ratios, faults and goal of one variant's pairs (``runs[i]`` was
     timed right before ``bares[i]``; wall and CPU times s, peaks MB)."""
-    if not runs or len(runs) != len(bares):
-        raise ValueError(f"{key}: expected as many bare processes as runs, at least one")
-    ratios = [r.wall_s / b.wall_s for r, b in zip(runs, bares, strict=True)]
-    ratio, lo, hi = median_spread(ratios)
-    cpu_ratios = [r.cpu_s / b.cpu_s for r, b in zip(runs, bares, strict=True)]
-    cpu_ratio, cpu_lo, cpu_hi = median_spread(cpu_ratios)
-    fault = is_fault(ratio)
+    shared = pairwise(key, runs, bares)
+    fault = is_fault(shared["ratio"])
     goal = PROCESS_GOALS[key]
     peaks = [r.peak_mb for r in runs]
-    return {
+    figures: VariantFigures = {
+        **shared,
         "run_s": float(np.median([r.wall_s for r in runs])),
-        "bare_s": float(np.median([b.wall_s for b in bares])),
-        "ratio": ratio,
-        "ratio_min": lo,
-        "ratio_max": hi,
         "peak_mb": float(np.median(peaks)),
         "peak_mb_max": float(max(peaks)),
         "bare_peak_mb": float(np.median([b.peak_mb for b in bares])),
         "runs_s": [r.wall_s for r in runs],
         "bares_s": [b.wall_s for b in bares],
-        "ratios": ratios,
         "peaks_mb": peaks,
         "goal_ratio": goal,
-        "meets_goal": not fault and ratio <= goal,
+        "meets_goal": not fault and shared["ratio"] <= goal,
         "measurement_fault": fault,
-        "fault_pairs": count_faults(ratios),
+        "fault_pairs": count_faults(shared["ratios"]),
         "run_cpu_s": float(np.median([r.cpu_s for r in runs])),
         "bare_cpu_s": float(np.median([b.cpu_s for b in bares])),
-        "cpu_ratio": cpu_ratio,
-        "cpu_ratio_min": cpu_lo,
-        "cpu_ratio_max": cpu_hi,
         "runs_cpu_s": [r.cpu_s for r in runs],
         "bares_cpu_s": [b.cpu_s for b in bares],
-        "cpu_ratios": cpu_ratios,
     }
+    return figures
 
 
 def process_row(

@@ -229,14 +229,14 @@ def _drop_log(log: LogStream | None, exc: BaseException | None) -> None:
 
 def _finish_log(log: LogStream | None, result: SimulationResult) -> None:
     """Finish a streamed log with its result when writing the other outputs failed or was
-    interrupted before it (Ctrl-C held meanwhile; its own errors ignored: the first error
-    is the one to report)."""
-    from veloce_mj.logging.interrupt import sigint_deferred
+    interrupted before it (Ctrl-C and SIGTERM held meanwhile; its own errors ignored: the
+    first error is the one to report)."""
+    from veloce_mj.signals import signals_deferred
 
     if log is None or log.closed:
         return
     try:
-        with sigint_deferred():
+        with signals_deferred():
             log.finish(result)
     except BaseException:  # noqa: BLE001 - the caller re-raises the original error
         _drop_log(log, None)

@@ -32,8 +32,8 @@ import numpy.typing as npt
 from veloce_mj.errors import OutputError, ParameterError
 from veloce_mj.logging import record as rec
 from veloce_mj.logging.channels import RunChannels, as_2d
-from veloce_mj.logging.interrupt import sigint_deferred
 from veloce_mj.logging.timeline import EPOCH_NS, log_times_ns
+from veloce_mj.signals import signals_deferred
 
 if TYPE_CHECKING:
     from foxglove.mcap import MCAPWriteOptions
@@ -390,7 +390,7 @@ class LogFile:
         self.closed = True
         end = {"complete": json.dumps(complete), "reason": reason, "messages": str(self.written)}
         try:
-            with sigint_deferred():
+            with signals_deferred():
                 self.writer.write_metadata("log_end", end)
                 if self.channels is not None:
                     self.channels.close()

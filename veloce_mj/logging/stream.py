@@ -45,11 +45,11 @@ import numpy.typing as npt
 
 from veloce_mj import names
 from veloce_mj.logging.channels import as_2d
-from veloce_mj.logging.interrupt import sigint_deferred
 from veloce_mj.logging.logfile import LogFile, compression_of, failure_reason, robot
 from veloce_mj.logging.metadata import metadata_records, scenario_records, start_record
 from veloce_mj.logging.timeline import log_every_of, record_block_rows
 from veloce_mj.logging.versions import versions
+from veloce_mj.signals import signals_deferred
 
 if TYPE_CHECKING:
     from veloce_mj.scenario import Scenario
@@ -185,7 +185,7 @@ class LogStream:
         if self.error is not None or self.file.closed:
             return
         try:
-            with sigint_deferred():  # a batch is written whole, then Ctrl-C goes on
+            with signals_deferred():  # a batch is written whole, then Ctrl-C goes on
                 t_last = float(columns["t"][n - 1])
                 self.file.write_rows(columns, signals, n, self._schedule(t_last))
                 self.file.flush()

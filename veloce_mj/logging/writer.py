@@ -50,7 +50,7 @@ exception or Ctrl-C in the middle of writing (the exception is re-raised afterwa
 ``log_end`` metadata record says ``complete: false``); a truncated result (a run that
 diverged, failed or was interrupted) is written as far as it goes, its ``run`` metadata
 carries the status. A Ctrl-C that comes while the file is finalized is held until it is
-complete (:mod:`~veloce_mj.logging.interrupt`).
+complete (:mod:`~veloce_mj.signals`).
 
 This module writes the file; the pieces it uses live in modules of their own, and their
 public names are re-exported here (``from veloce_mj.logging.writer import RunChannels``

@@ -129,9 +129,7 @@ class AnalyticalDynamics(Dynamics):
         self, q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike | None = None
     ) -> FloatArray:
         """C = J^T M_p J_dot (eq. 2.20), (n, 4, 4), kg m^2/s."""
-        qb, _ = as_batch(q, "q")
-        qd, _ = as_batch(q_dot, "q_dot", len(qb))
-        Xb = self.poses(qb, X)
+        qb, qd, Xb = self.states(q, q_dot, X=X)
         J = kinematics.jacobian(Xb, qb, self.params)
         X_dot = np.einsum("nij,nj->ni", J, qd)
         J_dot = kinematics.jacobian_dot(Xb, qb, X_dot, self.params)
@@ -159,10 +157,7 @@ class AnalyticalDynamics(Dynamics):
         Gamma = J^T M_p X_ddot + I_a q_ddot + G with X_ddot = J q_ddot + J_dot q_dot
         (eq. 2.11): an evaluation path separate from M, C, G (checked by the tests).
         """
-        qb, _ = as_batch(q, "q")
-        qd, _ = as_batch(q_dot, "q_dot", len(qb))
-        qdd, _ = as_batch(q_ddot, "q_ddot", len(qb))
-        Xb = self.poses(qb, X)
+        qb, qd, qdd, Xb = self.states(q, q_dot, q_ddot, X=X)
         J = kinematics.jacobian(Xb, qb, self.params)
         X_dot = np.einsum("nij,nj->ni", J, qd)
         J_dot = kinematics.jacobian_dot(Xb, qb, X_dot, self.params)

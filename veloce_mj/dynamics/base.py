@@ -37,7 +37,7 @@ Units throughout: m, rad, s, kg, N m.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -54,6 +54,16 @@ if TYPE_CHECKING:
 FloatArray = npt.NDArray[np.float64]
 #: An integer array of qpos/qvel addresses.
 IdArray = npt.NDArray[np.int_]
+
+
+#: Samples per call of the batched engines (Pinocchio, MuJoCo, the regressor): bounds the
+#: temporaries at no cost in speed.
+CHUNK = 1024
+
+
+def batch_slices(n: int, size: int = CHUNK) -> Iterator[slice]:
+    """Slices of at most ``size`` samples covering ``range(n)``, in order."""
+    return (slice(i, min(i + size, n)) for i in range(0, n, size))
 
 
 def as_batch(a: npt.ArrayLike, name: str, n: int | None = None) -> tuple[FloatArray, bool]:
@@ -131,10 +141,7 @@ class Dynamics(ABC):
         Returns:
             (n, 4) joint torques, N m.
         """
-        qb, _ = as_batch(q, "q")
-        qd, _ = as_batch(q_dot, "q_dot", len(qb))
-        qdd, _ = as_batch(q_ddot, "q_ddot", len(qb))
-        X = self.poses(qb, X)
+        qb, qd, qdd, X = self.states(q, q_dot, q_ddot, X=X)
         M = self.mass_batch(qb, X)
         tau: FloatArray = (
             np.einsum("nij,nj->ni", M, qdd)
@@ -155,8 +162,7 @@ class Dynamics(ABC):
         Subclasses override it to share the per-sample work; the default calls
         :meth:`mass_batch`, :meth:`gravity_batch` and :meth:`inverse_batch`.
         """
-        qb, _ = as_batch(q, "q")
-        X = self.poses(qb, X)
+        qb, X = self.states(q, X=X)
         return (
             self.mass_batch(qb, X),
             self.gravity_batch(qb, X),
@@ -204,6 +210,23 @@ class Dynamics(ABC):
         return one
 
     # -- helpers ------------------------------------------------------------------------
+    def states(
+        self, q: npt.ArrayLike, *rates: npt.ArrayLike, X: npt.ArrayLike | None = None
+    ) -> tuple[FloatArray, ...]:
+        """``q``, the ``rates`` (q_dot, then q_ddot) and the poses as (n, 4) batches: rad,
+        rad/s, rad/s^2 (each checked against q's length) and m (``X`` if given, else FK(q)).
+
+        Raises:
+            ParameterError: bad shapes or non-finite values.
+            ConvergenceError: the forward kinematics failed (q outside the workspace).
+        """
+        if len(rates) > 2:
+            raise TypeError(f"states takes q_dot and q_ddot at most, got {len(rates)} rates")
+        qb, _ = as_batch(q, "q")
+        names = ("q_dot", "q_ddot")[: len(rates)]
+        batches = [as_batch(r, name, len(qb))[0] for r, name in zip(rates, names, strict=True)]
+        return (qb, *batches, self.poses(qb, X))
+
     def poses(self, q: FloatArray, X: npt.ArrayLike | None = None) -> FloatArray:
         """Poses X (n, 4), m, for joint angles q (n, 4): ``X`` if given, else FK(q).
 

@@ -49,15 +49,13 @@ from veloce_mj.dynamics.base import (
     FloatArray,
     JointLayout,
     as_batch,
+    batch_slices,
     project,
     project_force,
     velocity_map,
 )
 from veloce_mj.errors import ModelError
 from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
-
-#: Samples per batch of the QR solves.
-CHUNK = 1024
 
 
 class MujocoDynamics(Dynamics):
@@ -172,16 +170,14 @@ class MujocoDynamics(Dynamics):
 
         Returns (M (n,4,4), G (n,4), list of c (n,4) per q_dots entry, tau (n,4) or None).
         """
-        qb, _ = as_batch(q, "q")
-        Xb = self.poses(qb, X)
+        qb, Xb = self.states(q, X=X)
         n = len(qb)
         M = np.empty((n, 4, 4))
         G = np.empty((n, 4))
         cs = [np.empty((n, 4)) for _ in q_dots]
         tau = np.empty((n, 4)) if q_ddot is not None else None
         dof_p = self.layout.dof_p
-        for start in range(0, n, CHUNK):
-            sl = slice(start, min(start + CHUNK, n))
+        for sl in batch_slices(n):
             Q = self.layout.configurations(Xb[sl], self.params, quaternion="wxyz")
             m_ = len(Q)
             Jc = np.empty((m_, 25, self.layout.nv))
@@ -196,7 +192,7 @@ class MujocoDynamics(Dynamics):
                 continue
             for k in range(m_):
                 self._position(Q[k])
-                i = start + k
+                i = sl.start + k
                 for j, (c, qd) in enumerate(zip(cs, q_dots, strict=True)):
                     v = Phi[k] @ qd[i]
                     bias, gamma = self._velocity(v)

@@ -52,7 +52,6 @@ processed in chunks of :data:`CHUNK` samples to bound memory.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -63,15 +62,13 @@ from veloce_mj.dynamics.base import (
     FloatArray,
     JointLayout,
     as_batch,
+    batch_slices,
     project,
     project_force,
     velocity_map,
 )
 from veloce_mj.errors import ModelError
 from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
-
-#: Samples processed per batch (bounds the (n, 25, 28) temporaries to ~6 MB).
-CHUNK = 1024
 
 
 class PinocchioDynamics(Dynamics):
@@ -206,10 +203,6 @@ class PinocchioDynamics(Dynamics):
         return out
 
     # -- reduced model ------------------------------------------------------------------
-    def _chunks(self, n: int) -> Iterator[slice]:
-        """Slices of at most :data:`CHUNK` samples covering ``range(n)``."""
-        return (slice(i, min(i + CHUNK, n)) for i in range(0, n, CHUNK))
-
     def velocity_maps(
         self, q: npt.ArrayLike, X: npt.ArrayLike | None = None
     ) -> tuple[FloatArray, FloatArray]:
@@ -221,20 +214,18 @@ class PinocchioDynamics(Dynamics):
         return Phi, Q
 
     def mass_batch(self, q: npt.ArrayLike, X: npt.ArrayLike | None = None) -> FloatArray:
-        qb, _ = as_batch(q, "q")
-        Xb = self.poses(qb, X)
+        qb, Xb = self.states(q, X=X)
         out = np.empty((len(qb), 4, 4))
-        for sl in self._chunks(len(qb)):
+        for sl in batch_slices(len(qb)):
             Jc, Mf, _ = self.constraint_jacobians(self.configurations(Xb[sl]), mass=True)
             assert Mf is not None  # mass=True
             out[sl] = project(velocity_map(Jc, self.layout)[0], Mf)
         return out
 
     def gravity_batch(self, q: npt.ArrayLike, X: npt.ArrayLike | None = None) -> FloatArray:
-        qb, _ = as_batch(q, "q")
-        Xb = self.poses(qb, X)
+        qb, Xb = self.states(q, X=X)
         out = np.empty((len(qb), 4))
-        for sl in self._chunks(len(qb)):
+        for sl in batch_slices(len(qb)):
             Jc, _, gf = self.constraint_jacobians(self.configurations(Xb[sl]), gravity=True)
             assert gf is not None  # gravity=True
             out[sl] = project_force(velocity_map(Jc, self.layout)[0], gf)
@@ -249,11 +240,9 @@ class PinocchioDynamics(Dynamics):
         c(u) = B(u, u) with B the Christoffel form of M, so
         C[:, j] = B(e_j, q_dot) = (c(q_dot + e_j) - c(q_dot - e_j)) / 4 exactly.
         """
-        qb, _ = as_batch(q, "q")
-        qd, _ = as_batch(q_dot, "q_dot", len(qb))
-        Xb = self.poses(qb, X)
+        qb, qd, Xb = self.states(q, q_dot, X=X)
         out = np.empty((len(qb), 4, 4))
-        for sl in self._chunks(len(qb)):
+        for sl in batch_slices(len(qb)):
             Q = self.configurations(Xb[sl])
             Jc, _, gf = self.constraint_jacobians(Q, gravity=True)
             Phi, P = velocity_map(Jc, self.layout)
@@ -269,11 +258,9 @@ class PinocchioDynamics(Dynamics):
         self, q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike | None = None
     ) -> FloatArray:
         """C q_dot = Phi^T (rnea(q, v, Phi_dot q_dot) - g_f) (n, 4), N m."""
-        qb, _ = as_batch(q, "q")
-        qd, _ = as_batch(q_dot, "q_dot", len(qb))
-        Xb = self.poses(qb, X)
+        qb, qd, Xb = self.states(q, q_dot, X=X)
         out = np.empty((len(qb), 4))
-        for sl in self._chunks(len(qb)):
+        for sl in batch_slices(len(qb)):
             Q = self.configurations(Xb[sl])
             Jc, _, gf = self.constraint_jacobians(Q, gravity=True)
             Phi, P = velocity_map(Jc, self.layout)
@@ -288,12 +275,9 @@ class PinocchioDynamics(Dynamics):
         X: npt.ArrayLike | None = None,
     ) -> FloatArray:
         """Gamma = Phi^T rnea(q, v, Phi q_ddot + Phi_dot q_dot) (n, 4), N m (see module doc)."""
-        qb, _ = as_batch(q, "q")
-        qd, _ = as_batch(q_dot, "q_dot", len(qb))
-        qdd, _ = as_batch(q_ddot, "q_ddot", len(qb))
-        Xb = self.poses(qb, X)
+        qb, qd, qdd, Xb = self.states(q, q_dot, q_ddot, X=X)
         out = np.empty((len(qb), 4))
-        for sl in self._chunks(len(qb)):
+        for sl in batch_slices(len(qb)):
             Q = self.configurations(Xb[sl])
             Jc, _, _ = self.constraint_jacobians(Q)
             Phi, P = velocity_map(Jc, self.layout)
@@ -309,13 +293,10 @@ class PinocchioDynamics(Dynamics):
         X: npt.ArrayLike | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(M, G, Gamma) sharing one Jacobian pass; see :meth:`Dynamics.terms_batch`."""
-        qb, _ = as_batch(q, "q")
-        qd, _ = as_batch(q_dot, "q_dot", len(qb))
-        qdd, _ = as_batch(q_ddot, "q_ddot", len(qb))
-        Xb = self.poses(qb, X)
+        qb, qd, qdd, Xb = self.states(q, q_dot, q_ddot, X=X)
         n = len(qb)
         M, G, tau = np.empty((n, 4, 4)), np.empty((n, 4)), np.empty((n, 4))
-        for sl in self._chunks(n):
+        for sl in batch_slices(n):
             Q = self.configurations(Xb[sl])
             Jc, Mf, gf = self.constraint_jacobians(Q, mass=True, gravity=True)
             assert Mf is not None and gf is not None  # mass=True, gravity=True

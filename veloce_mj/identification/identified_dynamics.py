@@ -92,14 +92,12 @@ class IdentifiedDynamics(Dynamics):
         return tau, D
 
     def gravity_batch(self, q: npt.ArrayLike, X: npt.ArrayLike | None = None) -> FloatArray:
-        qb, _ = as_batch(q, "q")
-        Xb = self.poses(qb, X)
+        qb, Xb = self.states(q, X=X)
         zero = np.zeros_like(qb)
         return self._rigid(qb, zero, zero, Xb)[0]
 
     def mass_batch(self, q: npt.ArrayLike, X: npt.ArrayLike | None = None) -> FloatArray:
-        qb, _ = as_batch(q, "q")
-        Xb = self.poses(qb, X)
+        qb, Xb = self.states(q, X=X)
         n = len(qb)
         zero = np.zeros((n, 4))
         G = self._rigid(qb, zero, zero, Xb)[0]
@@ -114,9 +112,7 @@ class IdentifiedDynamics(Dynamics):
     def coriolis_batch(
         self, q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike | None = None
     ) -> FloatArray:
-        qb, _ = as_batch(q, "q")
-        qd, _ = as_batch(q_dot, "q_dot", len(qb))
-        Xb = self.poses(qb, X)
+        qb, qd, Xb = self.states(q, q_dot, X=X)
         zero = np.zeros_like(qb)
         out: FloatArray = self._rigid(qb, qd, zero, Xb)[0] - self._rigid(qb, zero, zero, Xb)[0]
         return out
@@ -125,9 +121,7 @@ class IdentifiedDynamics(Dynamics):
         self, q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike | None = None
     ) -> FloatArray:
         """Christoffel matrix (n, 4, 4), kg m^2/s, by polarization (module docstring)."""
-        qb, _ = as_batch(q, "q")
-        qd, _ = as_batch(q_dot, "q_dot", len(qb))
-        Xb = self.poses(qb, X)
+        qb, qd, Xb = self.states(q, q_dot, X=X)
         zero = np.zeros_like(qb)
         out = np.empty((len(qb), 4, 4))
         for j in range(4):
@@ -157,10 +151,7 @@ class IdentifiedDynamics(Dynamics):
         X: npt.ArrayLike | None = None,
     ) -> FloatArray:
         """Gamma = W_1 theta_b + identified friction (n, 4), N m (module docstring)."""
-        qb, _ = as_batch(q, "q")
-        qd, _ = as_batch(q_dot, "q_dot", len(qb))
-        qdd, _ = as_batch(q_ddot, "q_ddot", len(qb))
-        Xb = self.poses(qb, X)
+        qb, qd, qdd, Xb = self.states(q, q_dot, q_ddot, X=X)
         tau, D = self._rigid(qb, qd, qdd, Xb)
         if not self.kinds:
             return tau

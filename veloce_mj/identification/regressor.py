@@ -27,14 +27,19 @@ projection; a 20 s log at 1 kHz takes about 1 s.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
-from veloce_mj.dynamics.base import FloatArray, IdArray, as_batch, velocity_map
+from veloce_mj.dynamics.base import (
+    FloatArray,
+    IdArray,
+    as_batch,
+    batch_slices,
+    velocity_map,
+)
 from veloce_mj.errors import ModelError
 
 if TYPE_CHECKING:
@@ -44,8 +49,6 @@ if TYPE_CHECKING:
 #: The 10 standard parameters of a body, in Pinocchio's ``toDynamicParameters`` order
 #: (m kg; m c kg m; inertia about the joint origin kg m^2).
 BODY_PARAMETERS = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
-#: Samples per batch of the Jacobian pass (bounds the (n, 25, 28) temporaries).
-CHUNK = 1024
 
 
 class ClosedChainRegressor:
@@ -130,9 +133,6 @@ class ClosedChainRegressor:
         """Position (0-based) of ``body`` in :attr:`bodies`."""
         return self.bodies.index(body)
 
-    def _chunks(self, n: int) -> Iterator[slice]:
-        return (slice(i, min(i + CHUNK, n)) for i in range(0, n, CHUNK))
-
     def matrix(
         self,
         q: npt.ArrayLike,
@@ -168,7 +168,7 @@ class ClosedChainRegressor:
         W = np.empty((len(qb), 4, self.n_parameters))
         D = np.empty((len(qb), 4)) if passive else None
         dofs = self.passive_dofs()
-        for sl in self._chunks(len(qb)):
+        for sl in batch_slices(len(qb)):
             W[sl], Phi = self._chunk(Xb[sl], qd[sl], qdd[sl])
             if D is not None:
                 D[sl] = _damping(Phi[:, dofs, :], qd[sl])
@@ -185,7 +185,7 @@ class ClosedChainRegressor:
         Xb = self.dynamics.poses(qb, X)
         dofs = self.passive_dofs()
         out = np.empty((len(qb), 4))
-        for sl in self._chunks(len(qb)):
+        for sl in batch_slices(len(qb)):
             Jc, _, _ = self.dynamics.constraint_jacobians(self.dynamics.configurations(Xb[sl]))
             Phi, _ = velocity_map(Jc, self.dynamics.layout)
             out[sl] = _damping(Phi[:, dofs, :], qd[sl])

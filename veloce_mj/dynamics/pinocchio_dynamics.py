@@ -53,6 +53,7 @@ processed in chunks of :data:`CHUNK` samples to bound memory.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -179,27 +180,42 @@ class PinocchioDynamics(Dynamics):
         and 1.7 N here, cf. pinocchio issues #2519 and #2053.)
         """
         pin, m, d = self._pin, self.pin_model, self.pin_data
-        LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         zero = np.zeros(m.nv)
         V = np.einsum("nvi,ni->nv", Phi, U)
-        gamma = np.zeros(self.n_rows)  # helical row: constant coefficients, drift 0
-        dof_p = self.layout.dof_p
         out = np.empty((len(Q), 4))
         for k in range(len(Q)):
             qk, vk = Q[k], V[k]
-            pin.forwardKinematics(m, d, qk, vk, zero)
-            pin.updateFramePlacements(m, d)
-            for c, (f1, f2) in enumerate(self.frames):
-                gamma[3 * c : 3 * c + 3] = (
-                    pin.getFrameClassicalAcceleration(m, d, f1, LWA)
-                    - pin.getFrameClassicalAcceleration(m, d, f2, LWA)
-                ).linear
-            a = zero.copy() if A is None else A[k].copy()
-            a[dof_p] -= P[k] @ gamma
+            a = self.with_drift(d, qk, vk, zero if A is None else A[k], P[k])
             tau_f = pin.rnea(m, d, qk, vk, a)
             if gravity is not None:
                 tau_f = tau_f - gravity[k]
             out[k] = Phi[k].T @ tau_f
+        return out
+
+    def with_drift(
+        self, data: Any, q: FloatArray, v: FloatArray, a: FloatArray, P: FloatArray
+    ) -> FloatArray:
+        """The tree acceleration ``a`` (28,) plus Phi_dot u = [0; -P gamma] at the tree
+        configuration ``q`` (29,) and velocity ``v`` (28,), with ``P`` (k, 24) the passive
+        map of :func:`~veloce_mj.dynamics.base.velocity_map` (see :meth:`drift_terms`).
+
+        gamma is the loops' drift J_c_dot v, from the anchor points' classical accelerations
+        at zero tree acceleration (``forwardKinematics(q, v, 0)`` on the Pinocchio ``data``
+        given, which it leaves at that state); the helical row has constant coefficients, so
+        its drift is 0.
+        """
+        pin, m = self._pin, self.pin_model
+        LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        pin.forwardKinematics(m, data, q, v, np.zeros(m.nv))
+        pin.updateFramePlacements(m, data)
+        gamma = np.zeros(self.n_rows)
+        for c, (f1, f2) in enumerate(self.frames):
+            gamma[3 * c : 3 * c + 3] = (
+                pin.getFrameClassicalAcceleration(m, data, f1, LWA)
+                - pin.getFrameClassicalAcceleration(m, data, f2, LWA)
+            ).linear
+        out = a.copy()
+        out[self.layout.dof_p] -= P @ gamma
         return out
 
     # -- reduced model ------------------------------------------------------------------

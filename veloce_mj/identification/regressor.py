@@ -197,27 +197,15 @@ class ClosedChainRegressor:
         """(W, Phi) for one chunk of poses X (k, 4) m, rates (k, 4), accelerations (k, 4)."""
         pin, dyn = self._pin, self.dynamics
         m, d = dyn.pin_model, self._data
-        LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         Q = dyn.configurations(X)
         Jc, _, _ = dyn.constraint_jacobians(Q)
         Phi, P = velocity_map(Jc, dyn.layout)
         V = np.einsum("nvi,ni->nv", Phi, qd)
         A = np.einsum("nvi,ni->nv", Phi, qdd)
-        zero = np.zeros(m.nv)
-        gamma = np.zeros(dyn.n_rows)  # the helical row has constant coefficients: no drift
-        dof_p = dyn.layout.dof_p
         Y = np.empty((len(Q), m.nv, self.n_parameters))
         for k in range(len(Q)):
             qk, vk = Q[k], V[k]
-            pin.forwardKinematics(m, d, qk, vk, zero)
-            pin.updateFramePlacements(m, d)
-            for c, (f1, f2) in enumerate(dyn.frames):
-                gamma[3 * c : 3 * c + 3] = (
-                    pin.getFrameClassicalAcceleration(m, d, f1, LWA)
-                    - pin.getFrameClassicalAcceleration(m, d, f2, LWA)
-                ).linear
-            a = A[k].copy()
-            a[dof_p] -= P[k] @ gamma  # Phi_dot q_dot = [0; -J_p^+ gamma]
+            a = dyn.with_drift(d, qk, vk, A[k], P[k])  # + Phi_dot q_dot = [0; -J_p^+ gamma]
             Y[k] = pin.computeJointTorqueRegressor(m, d, qk, vk, a)
         W: FloatArray = np.matmul(np.swapaxes(Phi, 1, 2), Y)
         return W, Phi

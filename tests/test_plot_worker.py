@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from veloce_mj.errors import OutputError
-from veloce_mj.plot_worker import PlotWorker, PlotWorkers, worker_count
+from veloce_mj.plot_worker import PlotWorker, enabled
 
 RUN = ["run", "pd_ff", "--duration", "0.6", "--no-mcap", "--quiet"]
 
@@ -67,41 +67,15 @@ def test_worker_writes_the_bytes_the_run_writes(run_dir, tmp_path):
     assert worker.process.returncode == 0
 
 
-def test_workers_share_the_plots_and_write_the_same_bytes(run_dir, tmp_path):
-    """Two workers, each every other plot: together every plot once, the same bytes."""
-    workers = PlotWorkers.start(2)
-    assert workers is not None and len(workers.workers) == 2
-    try:
-        assert workers.submit(run_dir / "results.npz", tmp_path, None, "pd_ff")
-        written = workers.wait()
-    finally:
-        workers.close()
-    assert written is not None and len(written) == len(set(written)) == len(pngs(run_dir))
-    assert pngs(tmp_path) == pngs(run_dir)
-
-
-def test_the_parts_of_a_run_s_plots_cover_it_once(run_dir, tmp_path):
-    from veloce_mj.plot_worker import _LoadedRun
-    from veloce_mj.plots import RunPlotter
-
-    run, plotter = _LoadedRun(run_dir / "results.npz"), RunPlotter()
-    everything = [p.name for p in plotter.save(run, tmp_path / "all")]
-    for parts in (2, 3, 7):
-        shares = [
-            [p.name for p in plotter.save(run, tmp_path / "p", None, "", i, parts)]
-            for i in range(parts)
-        ]
-        assert sorted(sum(shares, [])) == sorted(everything), parts
-        assert shares[0][0] == "path_3d.png"
-    with pytest.raises(ValueError, match="part"):
-        plotter.save(run, tmp_path, None, "", 2, 2)
-
-
-@pytest.mark.parametrize(("setting", "count"), [("0", 0), ("1", 1), ("3", 3), ("", 1), ("x", 1)])
-def test_worker_count(monkeypatch, setting, count):
-    """VELOCE_PLOT_WORKER: a count (0: none); unset or not a count: the default on 2 cores."""
+@pytest.mark.parametrize(("setting", "on"), [("0", False), ("1", True), ("", True)])
+def test_the_worker_is_on_unless_disabled(monkeypatch, setting, on):
+    """VELOCE_PLOT_WORKER=0 draws in the run's process; otherwise the worker (2 cores)."""
     monkeypatch.setenv("VELOCE_PLOT_WORKER", setting)
-    assert worker_count() == count
+    assert enabled() is on
+    worker = PlotWorker.start()
+    assert (worker is not None) is on
+    if worker is not None:
+        worker.close()
 
 
 def test_veloce_run_draws_in_the_worker(run_dir, tmp_path, monkeypatch):
@@ -139,8 +113,7 @@ def test_a_failed_worker_leaves_the_plots_to_the_run(run_dir, tmp_path, code):
     result = _result(run_dir)
     worker = fake_worker(code)
     try:
-        workers = PlotWorkers([worker])
-        write_outputs(result, tmp_path, plots=True, mcap=False, plot_worker=workers)  # type: ignore[arg-type]
+        write_outputs(result, tmp_path, plots=True, mcap=False, plot_worker=worker)  # type: ignore[arg-type]
     finally:
         worker.close()
     assert pngs(tmp_path) == pngs(run_dir)

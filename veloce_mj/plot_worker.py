@@ -5,20 +5,17 @@ core it uses: the import (0.32 s measured), the figure's axes and a first draw t
 the fonts (0.1 s), before drawing the figures (about 0.06 s each). A :class:`PlotWorker`
 starts a Python process running :func:`main` (with the run's ``sys.path``) when the run
 starts. The worker builds a :class:`~veloce_mj.plots.RunPlotter` (the fixed cost, on the
-machine's other core while the run simulates) and waits
-for one request; the run sends it once ``results.npz`` is written,
-and the worker draws while the run finishes its MCAP log. The figures and files are those of
+machine's other core while the run simulates) and waits for one request; the run sends it
+once ``results.npz`` is written, and the worker draws while the run finishes its MCAP log. The figures and files are those of
 :func:`~veloce_mj.plots.save_run_plots` (the same code draws them).
 
-:class:`PlotWorkers` can start several, each drawing its share of the plots (every n-th):
-one by default, because on the 2-core VM a second made PD-FF's whole run slower (median
-2.07 s against 1.95 s over 7 interleaved pairs, 0.7 s more CPU): its start-up competes with
-the simulating run for the cores, which it then saves back in halving the drawing only.
+One worker: two, each drawing every other plot, made PD-FF's whole run slower on the 2-core
+VM (median 2.07 s against 1.95 s over 7 interleaved pairs, 0.7 s more CPU): the second
+start-up competes with the simulating run for the cores, which halving the drawing after
+it does not give back.
 
 Protocol (text lines): one JSON request on the worker's stdin, ``{"results": results.npz,
-"out": folder, "window": [t1, t2] | null, "title": str, "part": i, "parts": n}`` (draw every
-n-th plot from the i-th, :meth:`~veloce_mj.plots.RunPlotter.save`); one JSON answer on its
-stdout,
+"out": folder, "window": [t1, t2] | null, "title": str}``; one JSON answer on its stdout,
 ``{"written": [paths]}`` or ``{"error": message, "output": bool}`` (``output``: the files
 could not be written, e.g. a full disk: the run reports it, exit 2). End of input before a
 request (the run failed, was interrupted or killed) makes the worker leave, drawing nothing.
@@ -28,8 +25,7 @@ group; the run decides what to keep) and leaves with its parent (end of input).
 
 When a worker cannot be started or fails otherwise (a crash, an answer that cannot be
 read), the run draws the plots itself; ``VELOCE_PLOT_WORKER=0`` makes it do so always, and so
-does a machine with one core (nothing to overlap); ``VELOCE_PLOT_WORKER=N`` sets the number
-of workers (default: 1).
+does a machine with one core (nothing to overlap).
 """
 
 from __future__ import annotations
@@ -49,23 +45,19 @@ from numpy.typing import NDArray
 
 from veloce_mj.errors import OutputError
 
-__all__ = ["PlotWorker", "PlotWorkers", "main", "worker_count"]
-
-#: Workers of a run by default (where the machine has two cores or more; module docstring).
-DEFAULT_WORKERS = 1
+__all__ = ["PlotWorker", "enabled", "main"]
 
 
-def worker_count() -> int:
-    """How many plot workers a run starts: ``VELOCE_PLOT_WORKER`` when set (0: none), else
-    :data:`DEFAULT_WORKERS` on two cores or more, else none."""
-    setting = os.environ.get("VELOCE_PLOT_WORKER", "").strip()
-    if setting.isdigit():
-        return int(setting)
+def enabled() -> bool:
+    """Whether runs draw their plots in a worker: not with ``VELOCE_PLOT_WORKER=0``, nor on
+    a machine with one core."""
+    if os.environ.get("VELOCE_PLOT_WORKER", "").strip() == "0":
+        return False
     try:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not on Linux
         cores = os.cpu_count() or 1
-    return DEFAULT_WORKERS if cores >= 2 else 0
+    return cores >= 2
 
 
 class PlotWorker:
@@ -79,11 +71,13 @@ class PlotWorker:
 
     @classmethod
     def start(cls) -> PlotWorker | None:
-        """A started worker, or None (it cannot be started).
+        """A started worker, or None (not :func:`enabled`, or it cannot be started).
 
         The worker imports what this process imported: it gets this process's ``sys.path``
         (``-P``: not the current folder before it, which could hold another copy of the
         package or a module shadowing one it needs)."""
+        if not enabled():
+            return None
         stderr = tempfile.TemporaryFile()  # a file: a chatty worker never blocks on a pipe
         try:
             process = subprocess.Popen(
@@ -104,19 +98,14 @@ class PlotWorker:
         out: Path,
         window: Sequence[float] | None,
         title: str,
-        part: int = 0,
-        parts: int = 1,
     ) -> bool:
-        """Ask for the plots of ``results`` (a ``results.npz``) in ``out`` (every
-        ``parts``-th from the ``part``-th); False when the worker is gone (the caller draws
-        them itself)."""
+        """Ask for the plots of ``results`` (a ``results.npz``) in ``out``; False when the
+        worker is gone (the caller draws them itself)."""
         request = {
             "results": str(results),
             "out": str(out),
             "window": None if window is None else [float(w) for w in window],
             "title": title,
-            "part": part,
-            "parts": parts,
         }
         stdin = self.process.stdin
         try:
@@ -171,51 +160,6 @@ class PlotWorker:
         self._stderr.close()
 
 
-class PlotWorkers:
-    """The plot workers of one run, each drawing its share of the plots (module docstring):
-    :meth:`start`, :meth:`submit`, :meth:`wait`, and :meth:`close` on every path."""
-
-    def __init__(self, workers: Sequence[PlotWorker]) -> None:
-        self.workers = list(workers)
-
-    @classmethod
-    def start(cls, count: int | None = None) -> PlotWorkers | None:
-        """``count`` started workers (default :func:`worker_count`), or None (none wanted,
-        or one cannot be started: the run then draws its plots itself)."""
-        count = worker_count() if count is None else count
-        workers: list[PlotWorker] = []
-        for _ in range(count):
-            worker = PlotWorker.start()
-            if worker is None:
-                cls(workers).close()
-                return None
-            workers.append(worker)
-        return cls(workers) if workers else None
-
-    def submit(self, results: Path, out: Path, window: Sequence[float] | None, title: str) -> bool:
-        """Ask every worker for its share of the plots; False when one is gone."""
-        n = len(self.workers)
-        sent = [w.submit(results, out, window, title, i, n) for i, w in enumerate(self.workers)]
-        return all(sent)
-
-    def wait(self) -> list[Path] | None:
-        """Every written plot, in the order of :func:`~veloce_mj.plots.save_run_plots`, or
-        None when a worker failed (the caller draws them all itself).
-
-        Raises:
-            OutputError: a worker could not write a plot (its one-line message).
-        """
-        shares = [w.wait() for w in self.workers]
-        if any(share is None for share in shares):
-            return None
-        return [p for share in shares for p in share or ()]
-
-    def close(self) -> None:
-        """Stop and reap every worker (:meth:`PlotWorker.close`)."""
-        for worker in self.workers:
-            worker.close()
-
-
 #: The worker's start: this process's ``sys.path`` (argv[1], JSON), then :func:`main`.
 _BOOT = (
     "import json, sys; sys.path[:] = json.loads(sys.argv[1]); "
@@ -239,8 +183,7 @@ def _serve(plotter: Any, request: dict[str, Any]) -> dict[str, Any]:
     """The answer to one request (module docstring)."""
     try:
         run = _LoadedRun(Path(request["results"]))
-        share = (request.get("part", 0), request.get("parts", 1))
-        written = plotter.save(run, request["out"], request["window"], request["title"], *share)
+        written = plotter.save(run, request["out"], request["window"], request["title"])
     except OutputError as exc:
         return {"error": str(exc), "output": True}
     except Exception as exc:  # noqa: BLE001 - reported; the run then draws the plots itself

@@ -189,15 +189,9 @@ class RunPlotter:
         out_dir: str | Path,
         window: Sequence[float] | None = None,
         title: str = "",
-        part: int = 0,
-        parts: int = 1,
     ) -> list[Path]:
         """Write the run's plots to ``out_dir``; returns the written paths (see
-        :func:`save_run_plots`). With ``parts`` > 1, only every ``parts``-th plot from the
-        ``part``-th on (0-based; the order of :func:`save_run_plots`), so that ``parts``
-        processes draw a run's plots together."""
-        if not 0 <= part < parts:
-            raise ValueError(f"part must be in [0, {parts}), got {part}")
+        :func:`save_run_plots`)."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         t = np.asarray(result.t)
@@ -206,12 +200,9 @@ class RunPlotter:
         X, Xd = 1e3 * np.asarray(result.X)[sel], 1e3 * np.asarray(result.X_d)[sel]
         prefix = f"{title}: " if title else ""
         suffix = f" ({window_label(t)})"
-        written = []
-        if part == 0:
-            written.append(out / "path_3d.png")
-            _save_path_3d(X, Xd, prefix + "end-effector path" + suffix, written[-1])
-        grid = _time_series(result, sel, X, Xd)
-        for fname, series, unit, what, labels in grid[(part - 1) % parts :: parts]:
+        written = [out / "path_3d.png"]
+        _save_path_3d(X, Xd, prefix + "end-effector path" + suffix, written[-1])
+        for fname, series, unit, what, labels in _time_series(result, sel, X, Xd):
             written.append(out / fname)
             self.grid.save(t, series, unit, prefix + what + suffix, written[-1], labels)
         return written

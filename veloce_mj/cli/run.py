@@ -24,7 +24,7 @@ from veloce_mj.errors import DivergenceError, OutputError
 
 if TYPE_CHECKING:
     from veloce_mj.logging import LiveServer, LogStream
-    from veloce_mj.plot_worker import PlotWorkers
+    from veloce_mj.plot_worker import PlotWorker
     from veloce_mj.scenario import Scenario
     from veloce_mj.simulation import RecordObserver, SimulationResult
 
@@ -137,7 +137,7 @@ def write_outputs(
     mcap: bool,
     model_path: str | Path | None = None,
     log: LogStream | None = None,
-    plot_worker: PlotWorkers | None = None,
+    plot_worker: PlotWorker | None = None,
 ) -> dict[str, Any]:
     """Write metrics.json, results.npz, plots and the MCAP for a (possibly partial) result
     (the MCAP: by finishing ``log``, the log streamed during the run, when given; the plots:
@@ -244,11 +244,11 @@ def _finish_log(log: LogStream | None, result: SimulationResult) -> None:
 
 def run_command(args: argparse.Namespace) -> int:
     """Handler of ``veloce run``."""
-    from veloce_mj.plot_worker import PlotWorkers
+    from veloce_mj.plot_worker import PlotWorker
 
     # started first: it prepares while this process loads and simulates (closed unused when
     # the scenario turns plots off or its input is refused)
-    plot_worker = None if args.no_plots else PlotWorkers.start()
+    plot_worker = None if args.no_plots else PlotWorker.start()
     try:
         return _checked_run(args, plot_worker)
     finally:
@@ -256,7 +256,7 @@ def run_command(args: argparse.Namespace) -> int:
             plot_worker.close()
 
 
-def _checked_run(args: argparse.Namespace, plot_worker: PlotWorkers | None) -> int:
+def _checked_run(args: argparse.Namespace, plot_worker: PlotWorker | None) -> int:
     """Load and check the inputs of ``veloce run``, then run it (:func:`_run`)."""
     from veloce_mj.controller import load_plugins
 
@@ -279,7 +279,7 @@ def _run(
     out: Path,
     plots: bool,
     mcap: bool,
-    plot_worker: PlotWorkers | None,
+    plot_worker: PlotWorker | None,
 ) -> int:
     """The run of ``veloce run`` once its inputs are checked (:func:`run_command`)."""
     from veloce_mj.simulation import simulate

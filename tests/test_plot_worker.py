@@ -71,6 +71,7 @@ def test_worker_writes_the_bytes_the_run_writes(run_dir, tmp_path):
 def test_the_worker_is_on_unless_disabled(monkeypatch, setting, on):
     """VELOCE_PLOT_WORKER=0 draws in the run's process; otherwise the worker (2 cores)."""
     monkeypatch.setenv("VELOCE_PLOT_WORKER", setting)
+    on = on and len(os.sched_getaffinity(0)) >= 2  # one core: nothing to overlap
     assert enabled() is on
     worker = PlotWorker.start()
     assert (worker is not None) is on
@@ -150,12 +151,12 @@ def test_serve_tells_output_errors_from_other_failures(tmp_path):
 
 
 def test_a_worker_without_a_request_is_stopped_at_once():
-    """A refused input or plots turned off: closing does not wait for the worker's warm-up."""
+    """A refused input or plots turned off: closing kills the worker, rather than waiting
+    for it to finish its warm-up (0.7 s)."""
     worker = PlotWorker.start()
     assert worker is not None
-    start = time.monotonic()
     worker.close()
-    assert worker.process.returncode is not None and time.monotonic() - start < 0.5
+    assert worker.process.returncode == -signal.SIGKILL
 
 
 def test_the_worker_imports_what_its_run_imported(tmp_path, monkeypatch, run_dir):

@@ -6,8 +6,9 @@ the fonts (0.1 s), before drawing the figures (about 0.06 s each). A :class:`Plo
 starts a Python process running :func:`main` (with the run's ``sys.path``) when the run
 starts. The worker builds a :class:`~veloce_mj.plots.RunPlotter` (the fixed cost, on the
 machine's other core while the run simulates) and waits for one request; the run sends it
-once ``results.npz`` is written, and the worker draws while the run finishes its MCAP log. The figures and files are those of
-:func:`~veloce_mj.plots.save_run_plots` (the same code draws them).
+once ``results.npz`` is written, and the worker draws while the run finishes its MCAP log.
+The figures and files are those of :func:`~veloce_mj.plots.save_run_plots` (the same code
+draws them).
 
 One worker: two, each drawing every other plot, made PD-FF's whole run slower on the 2-core
 VM (median 2.07 s against 1.95 s over 7 interleaved pairs, 0.7 s more CPU): the second

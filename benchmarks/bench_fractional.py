@@ -88,7 +88,7 @@ def main() -> int:
         print(f"  numba (step)    : {r['numba_us']:.2f} us/step")
         print(f"  numba (kernel)  : {r['numba_kernel_us']:.2f} us/call")
     else:
-        print("  numba           : not importable (pip install veloce-mj[fast])")
+        print("  numba           : not importable, or disabled by VELOCE_NO_NUMBA")
     return 0
 
 

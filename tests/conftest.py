@@ -1,10 +1,53 @@
-"""Shared fixtures: one loaded model per session (loading costs ~50 ms)."""
+"""Shared fixtures, and a cache folder of the test run's own.
 
-import pytest
+The suite never reads or writes the user's caches: before anything of veloce-mj is imported,
+this module points every cache at one fresh empty folder of the run (``VELOCE_CACHE_DIR``
+for numba's compiled laws, the feed-forward and the trajectory; ``XDG_CACHE_HOME`` and
+``MPLCONFIGDIR`` for what else would land under the home folder), shared by the xdist
+workers, whose environment is inherited from the controller, and removed at the end. So a
+law that no longer compiles cannot hide behind a warm cache, and two suites on one machine
+do not meet. ``VELOCE_TEST_CACHE_DIR=FOLDER`` runs the suite with that folder instead (kept:
+a developer's warm cache for the tests, never the user's own).
+"""
 
-from veloce_mj.model import VeloceModel
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+#: Set by the process that made the run's folder; its workers keep what they inherit.
+_OWNER = "VELOCE_TEST_CACHE_OWNER"
+
+
+def _isolate_caches() -> Path | None:
+    """Point the caches at the run's folder; returns it when this process made it."""
+    if os.environ.get(_OWNER):
+        return None
+    given = os.environ.get("VELOCE_TEST_CACHE_DIR")
+    root = Path(given) if given else Path(tempfile.mkdtemp(prefix="veloce-mj-tests-"))
+    os.environ[_OWNER] = str(os.getpid())
+    os.environ["VELOCE_CACHE_DIR"] = str(root / "veloce-mj")
+    os.environ["XDG_CACHE_HOME"] = str(root / "xdg-cache")
+    os.environ["MPLCONFIGDIR"] = str(root / "matplotlib")
+    os.environ.pop("NUMBA_CACHE_DIR", None)  # it would win over VELOCE_CACHE_DIR
+    return None if given else root
+
+
+_RUN_CACHE = _isolate_caches()
+
+import pytest  # noqa: E402  (after the caches are isolated: the imports below read them)
+
+from veloce_mj.model import VeloceModel  # noqa: E402
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    if _RUN_CACHE is not None and os.environ.get(_OWNER) == str(os.getpid()):
+        shutil.rmtree(_RUN_CACHE, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")
 def vm():
+    """The shipped model, loaded once per session."""
     return VeloceModel()

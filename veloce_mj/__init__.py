@@ -3,23 +3,18 @@
 Layers (lower never imports higher): params/errors -> kinematics, fractional, metrics ->
 model, dynamics, trajectory -> simulation, logs, plots -> design, report -> cli.
 
-Importing the package is cheap (no numpy, no MuJoCo): ``__version__`` is read from the
-installed metadata on first access, since :mod:`importlib.metadata` alone costs ~20 ms.
+Importing the package runs nothing: ``PACKAGE_DIR`` (the package's folder), ``MODEL_PATH``
+(the shipped robot model, package data of an installed wheel, :mod:`veloce_mj.resources`) and
+``__version__`` (the installed metadata, :mod:`importlib.metadata`) are computed on first
+access. The ``veloce`` program (:mod:`veloce_mj.launcher`) holds the signals from its first
+line, which is only as early as this package's import is short.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import TYPE_CHECKING
-
-from veloce_mj import resources as _resources
+TYPE_CHECKING = False  # typing's own constant, without importing typing (milliseconds)
 
 __all__ = ["MODEL_PATH", "PACKAGE_DIR", "__version__"]
-
-#: The package's folder.
-PACKAGE_DIR = Path(__file__).resolve().parent
-#: The shipped robot model (package data of an installed wheel; veloce_mj/resources.py).
-MODEL_PATH = _resources.model_path()
 
 
 def _read_version() -> str:
@@ -32,14 +27,30 @@ def _read_version() -> str:
         return "0.0.0+src"
 
 
+def _lazy_attribute(name: str) -> object:
+    from pathlib import Path
+
+    if name == "__version__":
+        return _read_version()
+    if name == "PACKAGE_DIR":
+        return Path(__file__).resolve().parent
+    if name == "MODEL_PATH":
+        from veloce_mj import resources
+
+        return resources.model_path()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 if TYPE_CHECKING:
-    __version__: str  # the type checker sees the attribute, not the lazy hook below
+    from pathlib import Path
+
+    __version__: str  # the type checker sees the attributes, not the lazy hook below
+    PACKAGE_DIR: Path
+    MODEL_PATH: Path
 else:
 
-    def __getattr__(name: str) -> str:
-        """Module attributes computed on first access (PEP 562): ``__version__``."""
-        if name == "__version__":
-            value = _read_version()
-            globals()[name] = value  # later accesses skip this function
-            return value
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    def __getattr__(name: str) -> object:
+        """Module attributes computed on first access (PEP 562, module docstring)."""
+        value = _lazy_attribute(name)
+        globals()[name] = value  # later accesses skip this function
+        return value

@@ -16,7 +16,7 @@ keep the stale compiled caller; here any change in the call tree gives a new nam
 
 Nothing process-specific enters a kernel (no addresses, no captured arrays): every array is
 an argument, so the on-disk cache serves later processes. The cache lives in a user cache
-folder (:func:`cache_dir`): ``$VELOCE_CACHE_DIR``, else ``$XDG_CACHE_HOME/veloce-mj/numba``,
+folder (:func:`cache_dir`): ``$VELOCE_CACHE_DIR/numba``, else ``$XDG_CACHE_HOME/veloce-mj/numba``,
 else ``~/.cache/veloce-mj/numba`` (``NUMBA_CACHE_DIR``, when set, wins); a read-only install
 needs no write access to its own folder.
 
@@ -45,11 +45,11 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 def cache_dir() -> Path:
-    """The folder of numba's on-disk cache for veloce-mj's kernels."""
-    if os.environ.get("VELOCE_CACHE_DIR"):
-        return Path(os.environ["VELOCE_CACHE_DIR"])
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "veloce-mj" / "numba"
+    """The folder of numba's on-disk cache for veloce-mj's kernels: the ``numba`` folder of
+    the one user cache (:func:`veloce_mj.disk_cache.folder`)."""
+    from veloce_mj import disk_cache
+
+    return disk_cache.folder("numba")
 
 
 def _writable(path: Path) -> bool:
@@ -87,24 +87,33 @@ HAVE_NUMBA = _numba is not None
 
 
 @overload
-def kernel(func: F, *, nrt: bool = False) -> F: ...
+def kernel(func: F, *, nrt: bool = False, inline: bool = True) -> F: ...
 
 
 @overload
-def kernel(func: None = None, *, nrt: bool = False) -> Callable[[F], F]: ...
+def kernel(func: None = None, *, nrt: bool = False, inline: bool = True) -> Callable[[F], F]: ...
 
 
-def kernel(func: F | None = None, *, nrt: bool = False) -> F | Callable[[F], F]:
+def kernel(
+    func: F | None = None, *, nrt: bool = False, inline: bool = True
+) -> F | Callable[[F], F]:
     """Mark ``func`` as a kernel (returned unchanged: calling it runs the reference).
 
     ``@kernel(nrt=True)`` marks a kernel that needs numba's runtime (a numpy function that
     numba implements with allocation paths, e.g. ``np.dot`` on BLAS): it is compiled with
     NRT and never inlined, so that its callers keep compiling without NRT.
+
+    ``@kernel(inline=False)`` marks a large kernel that its callers call rather than merge
+    into their IR (:func:`compiled`): numba's IR inlining copies a callee's whole IR at every
+    call site and grows the compile time with the size of the tree (a physics step of the
+    ODE plants took a minute to compile into every law); called, it is compiled once, cached
+    once, shared by every caller, and LLVM still inlines what it finds worth it.
     """
 
     def mark(f: F) -> F:
         setattr(f, "__veloce_kernel__", True)  # noqa: B010
         setattr(f, "__veloce_nrt__", nrt)  # noqa: B010
+        setattr(f, "__veloce_inline__", inline and not nrt)  # noqa: B010
         return f
 
     return mark if func is None else mark(func)
@@ -117,6 +126,12 @@ def blas_dot(a: NDArray[Any], b: NDArray[Any], out: NDArray[Any]) -> None:
     BLAS product bit for bit. Shapes: ``a`` (m, n), ``b`` (n,) or (n, p), ``out`` (m,) or
     (m, p), one dtype (float64 or complex128)."""
     np.dot(a, b, out)
+
+
+def _inlined(func: object) -> bool:
+    """Whether a callee is merged into its caller: a kernel unless marked ``inline=False``
+    (a bound plain function always is)."""
+    return bool(getattr(func, "__veloce_inline__", True))
 
 
 def is_kernel(obj: object) -> TypeGuard[types.FunctionType]:
@@ -146,7 +161,7 @@ def _kernel_callees(func: types.FunctionType) -> dict[str, types.FunctionType]:
 
 #: Mixed into every digest: change it when the way kernels are compiled changes (options,
 #: inlining), so that no cache entry built the old way is reused.
-_SCHEME = "callees inline=always; no NRT unless marked; v4"
+_SCHEME = "callees inline=always unless marked; no NRT unless marked; v5"
 
 
 def _digest(
@@ -206,7 +221,8 @@ def compiled(
 
     Every kernel ``func`` calls (and every function bound) is compiled with
     ``inline="always"``: numba merges the callees into the caller's IR, so no call passes
-    the law's named tuples (dozens of arrays) by value. ``inline`` applies it to ``func``.
+    the law's named tuples (dozens of arrays) by value; kernels marked ``inline=False``
+    (:func:`kernel`) are called instead. ``inline`` applies it to ``func``.
 
     Kernels are compiled without numba's reference-counted memory (``_nrt=False``): they
     allocate nothing (every array is given), and with it numba would take and drop a
@@ -232,11 +248,14 @@ def compiled(
             f"kernel {fn.__qualname__} must not be a closure (pass arrays as arguments)"
         )
     names: dict[str, object] = {
-        name: compiled(callee, inline=True) for name, callee in _kernel_callees(fn).items()
+        name: compiled(callee, inline=_inlined(callee))
+        for name, callee in _kernel_callees(fn).items()
     }
     for name, value in bindings.items():
         names[name] = (
-            compiled(value, inline=True) if isinstance(value, types.FunctionType) else value
+            compiled(value, inline=_inlined(value))
+            if isinstance(value, types.FunctionType)
+            else value
         )
     tag = "_inline" if inline else ""
     qualname = f"{fn.__qualname__.replace('.', '_')}{tag}__{_digest(fn, bindings)}"

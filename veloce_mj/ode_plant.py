@@ -129,7 +129,7 @@ def parallel_jacobian(m: Any, BC: FloatArray, Jx: FloatArray) -> None:
         Jx[i, 3] = BC[i, 2] * m.D[i]
 
 
-@kernel
+@kernel(inline=False)  # large: called, not merged (compile time)
 def forward_kinematics(q: FloatArray, X: FloatArray, m: Any, st: Any) -> bool:
     """Newton on f_i = |C_i - B_i|^2 - l^2 (eq. 2.7) from the pose in ``X`` (updated in place).
 
@@ -155,7 +155,7 @@ def forward_kinematics(q: FloatArray, X: FloatArray, m: Any, st: Any) -> bool:
     return False
 
 
-@kernel
+@kernel(inline=False)  # large: called, not merged (compile time)
 def acceleration(
     q: FloatArray,
     q_dot: FloatArray,

@@ -92,23 +92,53 @@ def install_sigterm_handler() -> Any:
     return signal.signal(signal.SIGTERM, _on_sigterm)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit code.
+def _install_sigint_handler() -> Any:
+    """Ctrl-C raises KeyboardInterrupt (Python's own handler) while the command runs.
+    Returns the handler it replaced (None off the main thread)."""
+    import signal
+    import threading
 
-    The SIGTERM handler is installed for the command only (a caller embedding ``main``, a
-    test for instance, gets its own handler back)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def deliver_early(early: list[int]) -> None:
+    """Raise what the first of the signals recorded by :mod:`veloce_mj.launcher` asks for
+    (``Terminated`` for SIGTERM, ``KeyboardInterrupt`` for SIGINT); nothing when none came."""
     import signal
 
-    previous = install_sigterm_handler()
+    if early:
+        if early[0] == signal.SIGTERM:
+            _TERMINATED.append(early[0])
+            raise Terminated
+        raise KeyboardInterrupt
+
+
+def main(argv: list[str] | None = None, early: list[int] | None = None) -> int:
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit code.
+
+    The SIGTERM and SIGINT handlers are installed for the command only (a caller embedding
+    ``main``, a test for instance, gets its own handlers back). ``early``: signals recorded
+    before (the ``veloce`` program's, :mod:`veloce_mj.launcher`), delivered first."""
+    import signal
+
+    previous_int = _install_sigint_handler()
+    previous_term = install_sigterm_handler()
     try:
-        code = _main(argv)
+        try:
+            code = _main(argv, early or [])
+        except KeyboardInterrupt:  # between the command's end and here
+            code = 130
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        if previous_term is not None:
+            signal.signal(signal.SIGTERM, previous_term)
+        if previous_int is not None:
+            signal.signal(signal.SIGINT, previous_int)
     return 143 if _TERMINATED and code in (0, 130) else code
 
 
-def entry() -> None:
+def entry(early: list[int] | None = None) -> None:
     """The ``veloce`` program: :func:`main`, then exit with its code.
 
     After an interruption (130, 143) the process leaves at once (``os._exit``, streams
@@ -119,9 +149,12 @@ def entry() -> None:
     import os
     import signal
 
-    code = main()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    try:
+        code = main(early=early)
+    except KeyboardInterrupt:  # a signal while main restored the handlers
+        code = 143 if _TERMINATED else 130
+    finally:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
     if code in (130, 143):
         sys.stdout.flush()
         sys.stderr.flush()
@@ -129,10 +162,13 @@ def entry() -> None:
     sys.exit(code)
 
 
-def _main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def _main(argv: list[str] | None, early: list[int]) -> int:
+    debug = "--debug" in (sys.argv[1:] if argv is None else argv)
     try:
+        deliver_early(early)
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        debug = bool(args.debug)
         return int(args.handler(args) or 0)
     except DivergenceError as exc:
         print(f"veloce: error: {exc}", file=sys.stderr)
@@ -144,7 +180,7 @@ def _main(argv: list[str] | None = None) -> int:
         print("veloce: terminated" if _TERMINATED else "veloce: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:  # a bug: one line unless --debug
-        if args.debug:
+        if debug:
             import traceback
 
             traceback.print_exc()

@@ -1,3 +1,3 @@
-from veloce_mj.cli import entry
+from veloce_mj.launcher import entry
 
 entry()

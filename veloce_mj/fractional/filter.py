@@ -86,7 +86,7 @@ class FractionalFilter:
         if backend == "numba" and not kernels.HAVE_NUMBA:
             raise FractionalError(
                 "backend 'numba' requested but numba is not importable "
-                "(pip install veloce-mj[fast])"
+                "(or disabled by VELOCE_NO_NUMBA)"
             )
         if backend == "auto":
             backend = "numba" if kernels.HAVE_NUMBA else "numpy"

@@ -1,0 +1,31 @@
+"""The suite's caches are its own (tests/conftest.py): nothing lands in the user's home."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numba
+
+from veloce_mj import disk_cache, kernel
+
+
+def _run_folder() -> Path:
+    return Path(os.environ["VELOCE_CACHE_DIR"])
+
+
+def test_every_cache_folder_lies_in_the_run_folder():
+    home_cache = Path.home() / ".cache" / "veloce-mj"
+    root = _run_folder()
+    assert os.environ.get("NUMBA_CACHE_DIR") is None
+    for kind in ("feedforward", "trajectory", "numba"):
+        assert disk_cache.folder(kind) == root / kind
+        assert not disk_cache.folder(kind).is_relative_to(home_cache)
+    assert kernel.cache_dir() == root / "numba"
+    assert Path(numba.config.CACHE_DIR) == root / "numba"
+
+
+def test_the_run_folder_is_not_the_users():
+    root = _run_folder().resolve()
+    assert not root.is_relative_to(Path.home().resolve() / ".cache")
+    assert Path(os.environ["MPLCONFIGDIR"]).resolve().parent == root.parent

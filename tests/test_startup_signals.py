@@ -1,0 +1,96 @@
+"""A SIGINT or SIGTERM at any moment of the ``veloce`` program's start-up ends it cleanly.
+
+From process start on, a signal gives exit 130 (SIGINT) or 143 (SIGTERM) with one line on
+stderr, or, when it lands before the program's handlers exist, death by that signal with
+no output at all: never a traceback of veloce-mj's code, never exit 1 from it
+(:mod:`veloce_mj.launcher`). The signal is sent at a sweep of delays after the process is
+started, over the interpreter's start-up, the command line's imports and the feed-forward;
+whatever moment a delay lands on under the machine's load, the outcome must be one of these,
+so the test holds at any speed.
+
+One outcome belongs to CPython, not to the program: a SIGINT after CPython has installed its
+own KeyboardInterrupt handler and before the program's first line (the interpreter's
+``site`` import, then the console script's ``import`` of :mod:`veloce_mj.launcher`: no
+Python code can take the signal over earlier) ends in CPython's traceback: "Fatal Python
+error: init_import_site" with exit 1 during ``site``, death by SIGINT after it. The test
+accepts exactly that: a traceback none of whose frames lies in veloce-mj's packages (the
+console script's import line aside).
+"""
+
+from __future__ import annotations
+
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import veloce_mj
+import veloce_mj_controllers
+
+EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
+MESSAGE = {signal.SIGINT: "veloce: interrupted", signal.SIGTERM: "veloce: terminated"}
+#: Delays (s) from the start of the process to the signal: dense where the interpreter and
+#: the imports start, sparser over the command's own first work.
+DELAYS = [0.0, 0.002, 0.005, 0.01, 0.015, 0.02, 0.03, 0.04, 0.05, 0.07, 0.1, 0.15, 0.2, 0.3]
+
+
+def program() -> list[str]:
+    """The ``veloce`` console script beside this interpreter (as a user runs it), else
+    ``python -m veloce_mj``."""
+    script = Path(sys.executable).with_name("veloce")
+    if script.is_file():
+        return [str(script)]
+    found = shutil.which("veloce")
+    return [found] if found else [sys.executable, "-m", "veloce_mj"]
+
+
+def outcome(sig: signal.Signals, delay: float, out: Path) -> tuple[int, str]:
+    proc = subprocess.Popen(
+        [*program(), "run", "pd_ff", "--duration", "60", "--no-plots", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(delay)
+    proc.send_signal(sig)
+    try:
+        _, err = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise AssertionError(f"still running 120 s after a {sig.name} at {delay} s") from None
+    return proc.returncode, err
+
+
+def is_interpreter_start_up(err: str) -> bool:
+    """True for CPython's own KeyboardInterrupt before the program's first line (module
+    docstring): the traceback's frames lie in frozen modules, the standard library, what the
+    installer wrote (the console script's import line, an editable install's finder), never
+    in veloce-mj's packages."""
+    fatal = err.startswith("Fatal Python error: init_import_site:")
+    if not (fatal or err.startswith("Traceback")) or not err.rstrip().endswith("KeyboardInterrupt"):
+        return False
+    ours = [Path(veloce_mj.__file__).parent, Path(veloce_mj_controllers.__file__).parent]
+    files = [ln.strip().split('"')[1] for ln in err.splitlines() if ln.strip().startswith('File "')]
+    return not any(Path(f).is_relative_to(p) for f in files for p in ours)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_at_any_moment_of_start_up_ends_cleanly(tmp_path, sig):
+    for delay in DELAYS:
+        out = tmp_path / f"run_{delay}"
+        rc, err = outcome(sig, delay, out)
+        case = f"{sig.name} at {delay * 1e3:.0f} ms: exit {rc}, stderr:\n{err}"
+        if sig == signal.SIGINT and is_interpreter_start_up(err):
+            assert rc in (1, -sig), case
+            continue
+        assert "Traceback" not in err and "Fatal" not in err, case
+        if rc == -sig:  # before the handlers: no output at all
+            assert err == "", case
+            assert not out.exists() or not any(out.iterdir()), case
+        else:
+            assert rc == EXIT[sig], case
+            assert err.strip().splitlines()[-1] == MESSAGE[sig], case

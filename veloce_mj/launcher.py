@@ -1,0 +1,40 @@
+"""The ``veloce`` program's first lines: Ctrl-C and SIGTERM held from the first instant.
+
+The console script imports this module before anything else of veloce-mj (the package's own
+``__init__`` runs nothing), so its handlers are in place before the command line's imports
+(argparse, numpy, MuJoCo, numba take up to a second). Until :func:`veloce_mj.cli.main` has
+installed its own handlers inside its error handling, a SIGINT or SIGTERM is only recorded;
+``main`` then delivers it there, and the program ends with 130 or 143 and one line on
+stderr, never a traceback (``docs/promises.md``). A signal that arrives before this
+module's first line falls to the interpreter: SIGTERM's default action ends the process
+before any output exists; a SIGINT is CPython's own (death by SIGINT before CPython has
+installed its handler; after that, during its ``site`` import or the console script's first
+import, CPython's ``KeyboardInterrupt``, with its traceback: no Python program can take the
+signal over before its own first line).
+
+Importing this module installs the handlers: only the ``veloce`` program imports it.
+"""
+
+from __future__ import annotations
+
+# The C module: ``import signal`` first builds its enums (milliseconds of Python code, during
+# which CPython's own handler would raise KeyboardInterrupt into the import).
+import _signal
+
+#: The signals recorded before the command line took them over, in arrival order.
+EARLY: list[int] = []
+
+
+def _record(signum: int, frame: object) -> None:
+    EARLY.append(signum)
+
+
+_signal.signal(_signal.SIGINT, _record)
+_signal.signal(_signal.SIGTERM, _record)
+
+
+def entry() -> None:
+    """The ``veloce`` program (:func:`veloce_mj.cli.entry`, with the signals recorded so far)."""
+    from veloce_mj.cli import entry as cli_entry
+
+    cli_entry(early=EARLY)

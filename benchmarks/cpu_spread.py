@@ -30,21 +30,16 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 REFERENCES = ROOT / "tests/data/landed_results_t0.3.json"
 
-#: Code paths: a name and the environment that selects it. The OpenBLAS cores are those of
-#: the x86-64 DYNAMIC_ARCH builds that run without AVX-512 (the machine's own, older Intel and
-#: AMD ones, and the generic SSE3 core); "lowest" combines the most conservative of each.
+#: Code paths: a name and the environment that selects it. The OpenBLAS cores are x86-64
+#: DYNAMIC_ARCH cores that run without AVX-512 (AVX2 as on the machine itself, AVX, and the
+#: generic SSE3 core); "lowest" combines the most conservative of each.
 NO_FMA = "glibc.cpu.hwcaps=-AVX2,-FMA,-FMA4,-AVX,-AVX_Fast_Unaligned_Load"
 PATHS: dict[str, dict[str, str]] = {
     "host": {},
     "openblas=Haswell": {"OPENBLAS_CORETYPE": "Haswell"},
-    "openblas=Zen": {"OPENBLAS_CORETYPE": "Zen"},
     "openblas=Sandybridge": {"OPENBLAS_CORETYPE": "Sandybridge"},
-    "openblas=Nehalem": {"OPENBLAS_CORETYPE": "Nehalem"},
-    "openblas=Core2": {"OPENBLAS_CORETYPE": "Core2"},
     "openblas=Prescott": {"OPENBLAS_CORETYPE": "Prescott"},
-    "openblas=Bulldozer": {"OPENBLAS_CORETYPE": "Bulldozer"},
     "numba=generic": {"NUMBA_CPU_NAME": "generic"},
-    "numba=x86-64-v2": {"NUMBA_CPU_NAME": "x86-64-v2"},
     "libm=no-fma": {"GLIBC_TUNABLES": NO_FMA},
     "lowest": {
         "OPENBLAS_CORETYPE": "Prescott",

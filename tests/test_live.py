@@ -69,7 +69,7 @@ class EagerClient(threading.Thread):
 
     def run(self) -> None:
         ws = None
-        end = time.monotonic() + 10.0
+        end = time.monotonic() + 120.0  # generous: left as soon as connected
         while ws is None and time.monotonic() < end and not self.stop.is_set():
             try:
                 ws = websockets_client.connect(
@@ -122,12 +122,12 @@ def _watched_run(s: scenario.Scenario) -> EagerClient:
         client.join()
         return _watched_run(s)
     try:
-        assert client.connected.wait(5)
+        assert client.connected.wait(120)  # generous deadlines: events end the waits
         # every channel, /torques and /controller included, is subscribed before the run
-        assert server.wait_for_subscribers(LIVE_TOPICS, timeout=5), server.subscribed_topics()
+        assert server.wait_for_subscribers(LIVE_TOPICS, timeout=120), server.subscribed_topics()
         simulate(s, observer=server)
         assert server.error is None
-        end = time.monotonic() + 5.0
+        end = time.monotonic() + 120.0  # generous: left as soon as every topic came
         while set(client.counts) < LIVE_TOPICS and time.monotonic() < end:
             time.sleep(0.005)
     finally:

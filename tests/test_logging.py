@@ -591,7 +591,7 @@ def test_live_server_publishes_on_loopback():
             # /torques and /controller are advertised once the run gives its signals
             before_run = set(writer_mod.ROW_TOPICS) - {"/torques", "/controller"}
             while set(channels) < before_run | {"/scene"}:
-                msg = json.loads(ws.recv(timeout=5))
+                msg = json.loads(ws.recv(timeout=120))
                 if msg["op"] == "advertise":
                     channels.update({c["topic"]: c for c in msg["channels"]})
             assert channels["/tf"]["schemaName"] == "foxglove.FrameTransforms"
@@ -607,7 +607,7 @@ def test_live_server_publishes_on_loopback():
                     }
                 )
             )
-            assert server.wait_for_subscribers(set(wanted), timeout=5)
+            assert server.wait_for_subscribers(set(wanted), timeout=120)
             got: list[bytes] = []
 
             def receive():

@@ -3,6 +3,8 @@ veloce_mj.drive, veloce_mj.plant): each against a closed form or the other path.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -187,15 +189,33 @@ def test_feedforward_from_the_plant_model_leaves_only_the_hold_error(model, ff):
     assert errs[0] / errs[1] == pytest.approx(5.0, abs=0.15), errs
 
 
-@pytest.mark.parametrize("model", ["analytical", "reduced"])
-def test_ode_plants_run_every_shipped_scenario(model):
-    """Every shipped scenario runs on the ODE plants, loop-free, and tracks within the
-    model difference of the multibody run (|RMSE - RMSE_multibody| < 0.5 RMSE_mb + 0.1 mm:
-    the analytical model neglects the rods' rotational inertia)."""
+def one_scenario_per_law() -> dict[str, Path]:
+    """The first shipped scenario (by name) of every distinct control law: the scenarios of
+    one law differ in its parameters and in plant settings that the ODE plants' tests cover
+    on their own (the payload, for instance, starts after these runs end)."""
     from veloce_mj.resources import shipped_scenarios
 
-    duration = 0.6 if model == "analytical" else 0.1
+    laws: dict[str, Path] = {}
     for path in shipped_scenarios().values():
+        laws.setdefault(sc.load(path)["controller"]["name"], path)
+    return laws
+
+
+def test_the_ode_plant_runs_cover_every_shipped_law():
+    from veloce_mj.resources import shipped_scenarios
+
+    every = {sc.load(p)["controller"]["name"] for p in shipped_scenarios().values()}
+    assert set(one_scenario_per_law()) == every
+    assert len(every) >= 4  # pd_ff, mrac_pd, l1_ff, slotine_li
+
+
+@pytest.mark.parametrize("model", ["analytical", "reduced"])
+def test_ode_plants_run_every_shipped_law(model):
+    """Every shipped law runs on the ODE plants, loop-free, and tracks within the model
+    difference of the multibody run (|RMSE - RMSE_multibody| < 0.5 RMSE_mb + 0.1 mm: the
+    analytical model neglects the rods' rotational inertia)."""
+    duration = 0.6 if model == "analytical" else 0.1
+    for path in one_scenario_per_law().values():
         s = sc.load(path).with_overrides({"duration": duration})
         r = simulate(s.with_overrides({"plant.model": model}))
         assert r.status == "completed", (path, r.message)

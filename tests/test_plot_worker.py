@@ -189,7 +189,7 @@ def test_a_worker_leaves_when_its_run_is_killed(tmp_path):
     out = subprocess.run([sys.executable, "-c", parent], capture_output=True, text=True)
     assert out.returncode == -signal.SIGKILL
     pid = int(out.stdout.split()[0])
-    deadline = time.monotonic() + 20.0
+    deadline = time.monotonic() + 180.0  # generous: left as soon as the worker is gone
     while _alive(pid) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not _alive(pid)

@@ -65,6 +65,7 @@ def scenario_timestep(name: str) -> float:
     return float(data.get("simulation", {}).get("timestep", MODEL_TIMESTEP))
 
 
+@pytest.mark.slow
 def test_rows(suite: dict[str, Any]) -> None:
     assert suite["quick"] is True and suite["duration_s"] == DURATION
     names = [r["name"] for r in suite["scenarios"]]
@@ -80,6 +81,7 @@ def test_rows(suite: dict[str, Any]) -> None:
         assert row["physics_steps"] == round(DURATION / row["timestep_s"]), name
 
 
+@pytest.mark.slow
 def test_times_agree(suite: dict[str, Any]) -> None:
     for row in suite["scenarios"]:
         name = row["name"]
@@ -117,6 +119,7 @@ def test_times_agree(suite: dict[str, Any]) -> None:
         assert row["setup_s"] >= 0.0, name
 
 
+@pytest.mark.slow
 def test_load_average_before_and_after(suite: dict[str, Any]) -> None:
     for key in ("load_average_before", "load_average_after"):
         assert len(suite[key]) == 3 and all(x >= 0.0 for x in suite[key]), key
@@ -124,10 +127,12 @@ def test_load_average_before_and_after(suite: dict[str, Any]) -> None:
     assert suite["fault_ratio"] == bench.FAULT_RATIO
 
 
+@pytest.mark.slow
 def test_process_table_skipped(suite: dict[str, Any]) -> None:
     assert suite["process_table"] == {"skipped": "not requested (--no-process-table)"}
 
 
+@pytest.mark.slow
 def test_step_plan_is_what_the_run_steps(suite: dict[str, Any]) -> None:
     """The bare process is given the steps, timestep and chunk the closed loop made."""
     rows = {r["name"]: r for r in suite["scenarios"]}
@@ -209,6 +214,7 @@ def test_process_table() -> None:
     check_process_markdown_table(table)
 
 
+@pytest.mark.slow
 def test_extra(suite: dict[str, Any]) -> None:
     extra = suite["extra"]
     assert extra["pso_throughput"] == {"skipped": "not requested (--skip-extra)"}
@@ -223,6 +229,7 @@ def cells_of(line: str) -> list[str]:
     return [c.strip() for c in line.strip("|").split("|")]
 
 
+@pytest.mark.slow
 def test_markdown_table_prints_the_numbers(suite: dict[str, Any]) -> None:
     lines = bench.markdown_table(suite).splitlines()
     assert lines[0] == (

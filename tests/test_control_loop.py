@@ -135,6 +135,7 @@ RUN_ALL_LAWS = """
 """
 
 
+@pytest.mark.slow
 @needs_numba
 def test_compiled_path_under_bounds_checking_and_cached_across_processes(tmp_path):
     """Every compiled law variant runs under numba's bounds checking (an out-of-bounds index

@@ -309,6 +309,7 @@ def test_sweep_resumes_by_skipping_done_runs(process_sweep, tmp_path):
     assert _rows(partial / "runs.csv") == _rows(res.csv_path)
 
 
+@pytest.mark.slow
 def test_sweep_rows_equal_across_backends(process_sweep, tmp_path):
     pytest.importorskip("ray")
     res, _ = process_sweep

@@ -184,6 +184,7 @@ def test_negative_numbers_in_scientific_notation_are_values(tmp_path):
     assert "q (rad)" in out.stdout
 
 
+@pytest.mark.slow
 def test_sigterm_ends_a_run_with_143_and_keeps_its_outputs(tmp_path):
     """SIGTERM once the run simulates (its phase line on stderr): exit 143, outputs kept."""
     import json

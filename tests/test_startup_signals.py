@@ -10,11 +10,14 @@ so the test holds at any speed.
 
 One outcome belongs to CPython, not to the program: a SIGINT after CPython has installed its
 own KeyboardInterrupt handler and before the program's first line (the interpreter's
-``site`` import, then the console script's ``import`` of :mod:`veloce_mj.launcher`: no
-Python code can take the signal over earlier) ends in CPython's traceback: "Fatal Python
-error: init_import_site" with exit 1 during ``site``, death by SIGINT after it. The test
-accepts exactly that: a traceback none of whose frames lies in veloce-mj's packages (the
-console script's import line aside).
+standard streams and ``site`` import, then the console script's ``import`` of
+:mod:`veloce_mj.launcher`: no Python code can take the signal over earlier) ends in
+CPython's traceback: "Fatal Python error: init_..." with exit 1 while it initializes,
+death by SIGINT after it; and while CPython checks whether the script's path is a zip
+archive, it prints the KeyboardInterrupt under "Failed checking if argv[0] is an import path
+entry" and goes on: the signal is lost and the command runs to its end (exit 0). The test
+accepts exactly these: a KeyboardInterrupt none of whose frames lies in veloce-mj's packages
+(the console script's import line aside).
 """
 
 from __future__ import annotations
@@ -50,7 +53,7 @@ def program() -> list[str]:
 
 def outcome(sig: signal.Signals, delay: float, out: Path) -> tuple[int, str]:
     proc = subprocess.Popen(
-        [*program(), "run", "pd_ff", "--duration", "60", "--no-plots", "--out", str(out)],
+        [*program(), "run", "pd_ff", "--duration", "2", "--no-plots", "--out", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -67,11 +70,18 @@ def outcome(sig: signal.Signals, delay: float, out: Path) -> tuple[int, str]:
 
 def is_interpreter_start_up(err: str) -> bool:
     """True for CPython's own KeyboardInterrupt before the program's first line (module
-    docstring): the traceback's frames lie in frozen modules, the standard library, what the
-    installer wrote (the console script's import line, an editable install's finder), never
-    in veloce-mj's packages."""
-    fatal = err.startswith("Fatal Python error: init_import_site:")
-    if not (fatal or err.startswith("Traceback")) or not err.rstrip().endswith("KeyboardInterrupt"):
+    docstring): CPython's words for it, and frames in frozen modules, the standard library,
+    what the installer wrote (the console script's import line, an editable install's
+    finder), never in veloce-mj's packages."""
+    zip_check = err.startswith("Failed checking if argv[0] is an import path entry")
+    if zip_check:  # lost by CPython: the command ran on, its own output follows
+        if "<frozen zipimport>" not in err:
+            return False
+    elif err.startswith("Fatal Python error: init_"):  # CPython's initialization phases
+        pass
+    elif not (err.startswith("Traceback") and err.rstrip().endswith("KeyboardInterrupt")):
+        return False
+    if "KeyboardInterrupt" not in err:
         return False
     ours = [Path(veloce_mj.__file__).parent, Path(veloce_mj_controllers.__file__).parent]
     files = [ln.strip().split('"')[1] for ln in err.splitlines() if ln.strip().startswith('File "')]
@@ -85,7 +95,7 @@ def test_a_signal_at_any_moment_of_start_up_ends_cleanly(tmp_path, sig):
         rc, err = outcome(sig, delay, out)
         case = f"{sig.name} at {delay * 1e3:.0f} ms: exit {rc}, stderr:\n{err}"
         if sig == signal.SIGINT and is_interpreter_start_up(err):
-            assert rc in (1, -sig), case
+            assert rc in (0, 1, -sig), case
             continue
         assert "Traceback" not in err and "Fatal" not in err, case
         if rc == -sig:  # before the handlers: no output at all

@@ -29,7 +29,8 @@ def _record(signum: int, frame: object) -> None:
     EARLY.append(signum)
 
 
-_signal.signal(_signal.SIGINT, _record)
+if _signal.getsignal(_signal.SIGINT) != _signal.SIG_IGN:  # ignored by the parent: kept so
+    _signal.signal(_signal.SIGINT, _record)
 _signal.signal(_signal.SIGTERM, _record)
 
 

@@ -93,12 +93,15 @@ def install_sigterm_handler() -> Any:
 
 
 def _install_sigint_handler() -> Any:
-    """Ctrl-C raises KeyboardInterrupt (Python's own handler) while the command runs.
-    Returns the handler it replaced (None off the main thread)."""
+    """Ctrl-C raises KeyboardInterrupt (Python's own handler) while the command runs, unless
+    the parent made the process ignore it (a background job of a shell script), as Python
+    does. Returns the handler it replaced (None off the main thread or when ignored)."""
     import signal
     import threading
 
     if threading.current_thread() is not threading.main_thread():
+        return None
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
         return None
     return signal.signal(signal.SIGINT, signal.default_int_handler)
 
@@ -154,7 +157,8 @@ def entry(early: list[int] | None = None) -> None:
     except KeyboardInterrupt:  # a signal while main restored the handlers
         code = 143 if _TERMINATED else 130
     finally:
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
     if code in (130, 143):
         sys.stdout.flush()
         sys.stderr.flush()

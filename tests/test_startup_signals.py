@@ -88,6 +88,9 @@ def is_interpreter_start_up(err: str) -> bool:
     return not any(Path(f).is_relative_to(p) for f in files for p in ours)
 
 
+# slow: in a pytest worker that then runs the in-process signal tests of test_hardening,
+# those were seen not to get their SIGINT (not understood yet): run in CI's own slow step
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_at_any_moment_of_start_up_ends_cleanly(tmp_path, sig):
     for delay in DELAYS:

@@ -48,26 +48,29 @@ PATHS: dict[str, dict[str, str]] = {
     },
 }
 
-CHILD = """
-import json, sys
-import numpy as np
-import veloce_mj_controllers  # noqa: F401
-from veloce_mj import scenario as sc
-from veloce_mj.simulation import simulate
-refs = json.loads(open(sys.argv[1]).read())
-names = sys.argv[2].split(",")
-out = {}
-for name in names:
-    for fast in (True, False):
-        ref = refs[name]
-        s = sc.load(sys.argv[3] + "/" + name + ".toml").with_overrides(
-            {"duration": 2 * ref["t"], "simulation.fast_path": fast})
-        r = simulate(s)
-        i = int(np.searchsorted(r.t, ref["t"] - 1e-9))
-        out[name + ("/compiled" if fast else "/interpreted")] = {
-            "q": r.q[i].tolist(), "torque": r.torque[i].tolist()}
-print(json.dumps(out))
-"""
+
+def samples(names: list[str]) -> dict[str, dict[str, list[float]]]:
+    """q and torque at each reference's time, every scenario of ``names``, compiled and
+    interpreted, in this process (the child of :func:`run_path`)."""
+    import numpy as np
+
+    import veloce_mj_controllers  # noqa: F401
+    from veloce_mj import scenario as sc
+    from veloce_mj.simulation import simulate
+
+    refs = json.loads(REFERENCES.read_text())
+    out = {}
+    for name in names:
+        for fast in (True, False):
+            t_ref = refs[name]["t"]
+            s = sc.load(ROOT / "scenarios" / f"{name}.toml").with_overrides(
+                {"duration": 2 * t_ref, "simulation.fast_path": fast}
+            )
+            r = simulate(s)
+            i = int(np.searchsorted(r.t, t_ref - 1e-9))
+            path = "compiled" if fast else "interpreted"
+            out[f"{name}/{path}"] = {"q": r.q[i].tolist(), "torque": r.torque[i].tolist()}
+    return out
 
 
 def run_path(
@@ -80,14 +83,7 @@ def run_path(
         env = {**os.environ, "VELOCE_CACHE_DIR": cache, **env_extra}
         env["NUMBA_CACHE_DIR"] = str(numba_cache)
         done = subprocess.run(
-            [
-                sys.executable,
-                "-c",
-                CHILD,
-                str(REFERENCES),
-                ",".join(names),
-                str(ROOT / "scenarios"),
-            ],
+            [sys.executable, __file__, "--child", ",".join(names)],
             env=env,
             capture_output=True,
             text=True,
@@ -106,7 +102,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, help="write every path's figures to this file")
     parser.add_argument("--only", help="comma-separated scenario names (default: all)")
+    parser.add_argument("--child", help=argparse.SUPPRESS)  # one code path's process
     args = parser.parse_args()
+    if args.child:
+        print(json.dumps(samples(args.child.split(","))))
+        return
     refs = json.loads(REFERENCES.read_text())
     names = args.only.split(",") if args.only else sorted(refs)
     with tempfile.TemporaryDirectory(prefix="veloce-spread-numba-") as numba_cache:

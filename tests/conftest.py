@@ -43,7 +43,7 @@ from veloce_mj.model import VeloceModel  # noqa: E402
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:
-    if _RUN_CACHE is not None and os.environ.get(_OWNER) == str(os.getpid()):
+    if _RUN_CACHE is not None:  # only the process that made it (the workers got None)
         shutil.rmtree(_RUN_CACHE, ignore_errors=True)
 
 
@@ -51,3 +51,15 @@ def pytest_unconfigure(config: pytest.Config) -> None:
 def vm():
     """The shipped model, loaded once per session."""
     return VeloceModel()
+
+
+@pytest.fixture(autouse=True)
+def _probe_sigint(request):
+    import signal
+
+    before = (signal.getsignal(signal.SIGINT), signal.pthread_sigmask(signal.SIG_BLOCK, []))
+    yield
+    after = (signal.getsignal(signal.SIGINT), signal.pthread_sigmask(signal.SIG_BLOCK, []))
+    if after != before:
+        with open("/tmp/sigint_probe.txt", "a") as f:
+            f.write(f"{request.node.nodeid} [{os.getpid()}]: {before!r} -> {after!r}\n")

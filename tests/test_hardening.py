@@ -3,6 +3,7 @@ with one line, faults keep what was done, nothing is written outside the output 
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -295,3 +296,26 @@ def test_a_hold_nested_in_a_held_block_hands_its_signals_outwards():
                 reached.append("after the inner hold")
             reached.append("after the held block")
     assert reached == ["after the inner hold"]
+
+
+def _blocked_in_child(_: object) -> set[int]:
+    """The signals blocked in this process's main thread (a worker task)."""
+    return {int(s) for s in signal.pthread_sigmask(signal.SIG_BLOCK, [])}
+
+
+def test_children_start_with_the_signals_blocked_and_workers_unblock_them():
+    """A child started under blocked_for_children inherits SIGINT and SIGTERM blocked (it
+    cannot run the parent's handlers before it has set its own); the parent's mask comes
+    back after the block; a pool worker has set its dispositions and unblocked both."""
+    from veloce_mj.design.worker_pool import WorkerPool
+    from veloce_mj.signals import blocked_for_children
+
+    mask = "import signal; print([int(s) for s in signal.pthread_sigmask(0, [])])"
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    with blocked_for_children():
+        child = subprocess.run([sys.executable, "-c", mask], capture_output=True, text=True)
+    assert signal.pthread_sigmask(signal.SIG_BLOCK, []) == before
+    assert {int(signal.SIGINT), int(signal.SIGTERM)} <= set(json.loads(child.stdout))
+    with WorkerPool(1) as pool:
+        (worker_mask,) = pool.map(_blocked_in_child, [None])
+    assert not {int(signal.SIGINT), int(signal.SIGTERM)} & worker_mask

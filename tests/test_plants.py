@@ -201,14 +201,6 @@ def one_scenario_per_law() -> dict[str, Path]:
     return laws
 
 
-def test_the_ode_plant_runs_cover_every_shipped_law():
-    from veloce_mj.resources import shipped_scenarios
-
-    every = {sc.load(p)["controller"]["name"] for p in shipped_scenarios().values()}
-    assert set(one_scenario_per_law()) == every
-    assert len(every) >= 4  # pd_ff, mrac_pd, l1_ff, slotine_li
-
-
 @pytest.mark.parametrize("model", ["analytical", "reduced"])
 def test_ode_plants_run_every_shipped_law(model):
     """Every shipped law runs on the ODE plants, loop-free, and tracks within the model

@@ -73,15 +73,13 @@ def is_interpreter_start_up(err: str) -> bool:
     docstring): CPython's words for it, and frames in frozen modules, the standard library,
     what the installer wrote (the console script's import line, an editable install's
     finder), never in veloce-mj's packages."""
-    zip_check = err.startswith("Failed checking if argv[0] is an import path entry")
-    if zip_check:  # lost by CPython: the command ran on, its own output follows
-        if "<frozen zipimport>" not in err:
-            return False
-    elif err.startswith("Fatal Python error: init_"):  # CPython's initialization phases
-        pass
-    elif not (err.startswith("Traceback") and err.rstrip().endswith("KeyboardInterrupt")):
-        return False
-    if "KeyboardInterrupt" not in err:
+    cpython_words = (
+        # its zip-import check of argv[0]: the signal is lost, the command's output follows
+        err.startswith("Failed checking if argv[0] is an import path entry")
+        and "<frozen zipimport>" in err
+    ) or err.startswith("Fatal Python error: init_")  # its initialization phases
+    plain = err.startswith("Traceback") and err.rstrip().endswith("KeyboardInterrupt")
+    if not (cpython_words or plain) or "KeyboardInterrupt" not in err:
         return False
     ours = [Path(veloce_mj.__file__).parent, Path(veloce_mj_controllers.__file__).parent]
     files = [ln.strip().split('"')[1] for ln in err.splitlines() if ln.strip().startswith('File "')]

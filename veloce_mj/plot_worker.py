@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from veloce_mj.errors import OutputError
+from veloce_mj.signals import blocked_for_children, unblock
 
 __all__ = ["PlotWorker", "enabled", "main"]
 
@@ -81,13 +82,14 @@ class PlotWorker:
             return None
         stderr = tempfile.TemporaryFile()  # a file: a chatty worker never blocks on a pipe
         try:
-            process = subprocess.Popen(
-                [sys.executable, "-P", "-c", _BOOT, json.dumps(sys.path)],
-                stdin=subprocess.PIPE,
-                stdout=subprocess.PIPE,
-                stderr=stderr,
-                text=True,
-            )
+            with blocked_for_children():  # until the worker has set its own (main)
+                process = subprocess.Popen(
+                    [sys.executable, "-P", "-c", _BOOT, json.dumps(sys.path)],
+                    stdin=subprocess.PIPE,
+                    stdout=subprocess.PIPE,
+                    stderr=stderr,
+                    text=True,
+                )
         except OSError:
             stderr.close()
             return None
@@ -193,8 +195,12 @@ def _serve(plotter: Any, request: dict[str, Any]) -> dict[str, Any]:
 
 
 def main() -> int:
-    """The worker (``python -m veloce_mj.plot_worker``): prepare, then answer one request."""
+    """The worker (``python -m veloce_mj.plot_worker``): prepare, then answer one request.
+
+    It starts with SIGINT and SIGTERM blocked (:meth:`PlotWorker.start`): a Ctrl-C at the
+    terminal during its interpreter's start-up would print CPython's traceback there."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    unblock()
     from veloce_mj.plots import RunPlotter
 
     plotter = RunPlotter(warm_up=True)

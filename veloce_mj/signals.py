@@ -12,6 +12,14 @@ and restoring them around every 50 ms chunk would cost 18 us each time), deliver
 once while ``hold.holding`` is false (a Ctrl-C still interrupts a live run's pacing sleep),
 and ``with hold.held():`` around each call holds the signals that arrive in it until it
 returns.
+
+A child process starts with its parent's handlers (a forked worker: the CLI's SIGTERM
+handler, Python's KeyboardInterrupt) and runs Python code before it can set its own (fork
+hooks, CPython's start-up), where a signal would raise into that code and print its
+traceback. :func:`blocked_for_children` blocks the signals in the thread that starts
+children; a child inherits the mask, sets its dispositions, then calls :func:`unblock`
+(what arrived meanwhile is then handled by the child's own choice; the parent gets its
+signals when the block ends).
 """
 
 from __future__ import annotations
@@ -24,6 +32,22 @@ from collections.abc import Iterator
 from typing import Any
 
 DEFERRED = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def blocked_for_children(signals: tuple[signal.Signals, ...] = DEFERRED) -> Iterator[None]:
+    """Block ``signals`` in this thread while the block starts child processes (module
+    docstring); restore the mask after it (pending signals are then delivered here)."""
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, signals)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def unblock(signals: tuple[signal.Signals, ...] = DEFERRED) -> None:
+    """In a child started under :func:`blocked_for_children`, once its handlers are set."""
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, signals)
 
 
 @contextlib.contextmanager

@@ -81,29 +81,20 @@ def _on_sigterm(signum: int, frame: object) -> None:
     raise Terminated
 
 
-def install_sigterm_handler() -> Any:
-    """SIGTERM (``kill``, a scheduler's stop) ends a command like Ctrl-C, with exit 143.
-    Returns the handler it replaced (None off the main thread, where none is installed)."""
+def install_handlers() -> dict[int, Any]:
+    """The command's handlers: SIGTERM (``kill``, a scheduler's stop) ends it like Ctrl-C,
+    with exit 143; Ctrl-C raises KeyboardInterrupt (Python's own handler), unless the parent
+    made the process ignore it (a background job of a shell script), as Python does.
+    Returns the handlers replaced, by signal (none off the main thread)."""
     import signal
     import threading
 
     if threading.current_thread() is not threading.main_thread():
-        return None
-    return signal.signal(signal.SIGTERM, _on_sigterm)
-
-
-def _install_sigint_handler() -> Any:
-    """Ctrl-C raises KeyboardInterrupt (Python's own handler) while the command runs, unless
-    the parent made the process ignore it (a background job of a shell script), as Python
-    does. Returns the handler it replaced (None off the main thread or when ignored)."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        return None
-    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
-        return None
-    return signal.signal(signal.SIGINT, signal.default_int_handler)
+        return {}
+    wanted: dict[int, Any] = {signal.SIGTERM: _on_sigterm}
+    if signal.getsignal(signal.SIGINT) != signal.SIG_IGN:
+        wanted[signal.SIGINT] = signal.default_int_handler
+    return {sig: signal.signal(sig, handler) for sig, handler in wanted.items()}
 
 
 def deliver_early(early: list[int]) -> None:
@@ -126,18 +117,15 @@ def main(argv: list[str] | None = None, early: list[int] | None = None) -> int:
     before (the ``veloce`` program's, :mod:`veloce_mj.launcher`), delivered first."""
     import signal
 
-    previous_int = _install_sigint_handler()
-    previous_term = install_sigterm_handler()
+    previous = install_handlers()
     try:
-        try:
-            code = _main(argv, early or [])
-        except KeyboardInterrupt:  # between the command's end and here
-            code = 130
+        code = _main(argv, early or [])
+    except KeyboardInterrupt:  # between the command's end and here
+        code = 130
     finally:
-        if previous_term is not None:
-            signal.signal(signal.SIGTERM, previous_term)
-        if previous_int is not None:
-            signal.signal(signal.SIGINT, previous_int)
+        for sig, handler in previous.items():
+            if handler is not None:  # None: set outside Python, nothing to restore to
+                signal.signal(sig, handler)
     return 143 if _TERMINATED and code in (0, 130) else code
 
 

@@ -19,6 +19,7 @@ from types import TracebackType
 from typing import TypeVar
 
 from veloce_mj.errors import ParameterError
+from veloce_mj.signals import blocked_for_children, unblock
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -54,7 +55,9 @@ class WorkerPool:
 
         On any exception (Ctrl-C included) the workers are stopped (:meth:`terminate`)."""
         try:
-            return list(self._pool().map(fn, items))
+            with blocked_for_children():  # the workers start in the first submission
+                results = self._pool().map(fn, items)
+            return list(results)
         except BaseException:
             self.terminate()
             raise
@@ -71,13 +74,18 @@ class WorkerPool:
         pool = self._pool()
         it = iter(items)
         pending: set[Future[R]] = set()
+
+        def submit(count: int) -> set[Future[R]]:
+            with blocked_for_children():  # workers start (or restart) in a submission
+                return {pool.submit(fn, item) for item in itertools.islice(it, count)}
+
         try:
-            pending = {pool.submit(fn, item) for item in itertools.islice(it, window)}
+            pending = submit(window)
             while pending:
                 finished, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in finished:
                     on_result(fut.result())
-                pending |= {pool.submit(fn, item) for item in itertools.islice(it, len(finished))}
+                pending |= submit(len(finished))
         except BaseException:
             for fut in pending:
                 fut.cancel()
@@ -128,8 +136,10 @@ def ignore_sigint() -> None:
     """Worker initializer: Ctrl-C is the parent's to handle (it stops the workers), so a
     worker never dies half-way through a task on its own KeyboardInterrupt; SIGTERM gets its
     default action back (a forked worker would inherit the CLI's handler, and the parent's
-    :meth:`WorkerPool.terminate` must end it at once)."""
+    :meth:`WorkerPool.terminate` must end it at once). The worker started with both signals
+    blocked (:func:`~veloce_mj.signals.blocked_for_children`): unblocked once set."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    unblock()

@@ -51,15 +51,3 @@ def pytest_unconfigure(config: pytest.Config) -> None:
 def vm():
     """The shipped model, loaded once per session."""
     return VeloceModel()
-
-
-@pytest.fixture(autouse=True)
-def _probe_sigint(request):
-    import signal
-
-    before = (signal.getsignal(signal.SIGINT), signal.pthread_sigmask(signal.SIG_BLOCK, []))
-    yield
-    after = (signal.getsignal(signal.SIGINT), signal.pthread_sigmask(signal.SIG_BLOCK, []))
-    if after != before:
-        with open("/tmp/sigint_probe.txt", "a") as f:
-            f.write(f"{request.node.nodeid} [{os.getpid()}]: {before!r} -> {after!r}\n")

@@ -37,6 +37,20 @@ def _isolate_caches() -> Path | None:
 
 _RUN_CACHE = _isolate_caches()
 
+
+def _take_sigint_back() -> None:
+    """A suite started as a shell's background job (``pytest ... &``) inherits SIGINT
+    ignored, and so would every process it starts: the signal tests need Ctrl-C to act as
+    it does at a terminal, so the run gets Python's own handler back (its children then
+    start with the default action)."""
+    import signal
+
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+_take_sigint_back()
+
 import pytest  # noqa: E402  (after the caches are isolated: the imports below read them)
 
 from veloce_mj.model import VeloceModel  # noqa: E402

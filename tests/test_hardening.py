@@ -319,3 +319,34 @@ def test_children_start_with_the_signals_blocked_and_workers_unblock_them():
     with WorkerPool(1) as pool:
         (worker_mask,) = pool.map(_blocked_in_child, [None])
     assert not {int(signal.SIGINT), int(signal.SIGTERM)} & worker_mask
+
+
+class _InterruptsWhenCollected:
+    """Sends this process a signal from ``__del__``, where Python swallows the exception
+    that the signal's handler raises (as it does in the weakref callbacks of its imports)."""
+
+    def __init__(self, sig: signal.Signals) -> None:
+        self.sig = sig
+
+    def __del__(self) -> None:
+        os.kill(os.getpid(), self.sig)
+        time.sleep(0.05)  # the handler runs here, its exception is swallowed
+
+
+@pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_whose_exception_python_swallowed_is_not_lost(monkeypatch, capsys, sig, code):
+    """The command runs on to its end, then exits 130 / 143 with its one line, and the
+    swallowed exception is not printed."""
+    import veloce_mj.cli as cli
+
+    def command(argv: object, early: object) -> int:
+        _InterruptsWhenCollected(sig)  # collected at once: __del__ runs here
+        return 0
+
+    printed: list[object] = []  # what Python would print as "Exception ignored in ..."
+    monkeypatch.setattr(sys, "unraisablehook", printed.append)
+    monkeypatch.setattr(cli, "_main", command)
+    assert cli.main([]) == code
+    assert printed == []
+    err = capsys.readouterr().err
+    assert err.strip() == ("veloce: interrupted" if code == 130 else "veloce: terminated"), err

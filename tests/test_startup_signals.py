@@ -86,9 +86,6 @@ def is_interpreter_start_up(err: str) -> bool:
     return not any(Path(f).is_relative_to(p) for f in files for p in ours)
 
 
-# slow: in a pytest worker that then runs the in-process signal tests of test_hardening,
-# those were seen not to get their SIGINT (not understood yet): run in CI's own slow step
-@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_at_any_moment_of_start_up_ends_cleanly(tmp_path, sig):
     for delay in DELAYS:
@@ -105,3 +102,21 @@ def test_a_signal_at_any_moment_of_start_up_ends_cleanly(tmp_path, sig):
         else:
             assert rc == EXIT[sig], case
             assert err.strip().splitlines()[-1] == MESSAGE[sig], case
+
+
+def test_a_sigint_the_parent_ignores_stays_ignored(tmp_path):
+    """As CPython does: a background job of a shell script starts with SIGINT ignored, and a
+    Ctrl-C meant for the script's foreground must not end it."""
+    proc = subprocess.Popen(
+        [*program(), "run", "pd_ff", "--duration", "0.5", "--no-plots", "--out", str(tmp_path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
+    )
+    for delay in (0.0, 0.05, 0.3, 0.5):  # interpreter start-up, imports, the run's own work
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert (tmp_path / "metrics.json").is_file()

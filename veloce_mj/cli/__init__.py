@@ -15,8 +15,10 @@ commands do not pay for them (tests/test_plots.py checks it).
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import re
+import signal
 import sys
 from typing import Any
 
@@ -73,40 +75,42 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM, delivered like Ctrl-C (the engine keeps its outputs), ending in exit 143."""
 
 
-_TERMINATED: list[int] = []
+#: The signals the command received (SIGINT, SIGTERM), in arrival order. Kept where the
+#: exception its handler raised was swallowed (Python ignores exceptions raised in a weakref
+#: callback or a ``__del__``, and CPython's import machinery runs such callbacks), so that
+#: no signal is lost: the command then still ends with 130 / 143.
+_RECEIVED: list[int] = []
 
 
-def _on_sigterm(signum: int, frame: object) -> None:
-    _TERMINATED.append(signum)
-    raise Terminated
+def _on_signal(signum: int, frame: object) -> None:
+    _RECEIVED.append(signum)
+    raise Terminated if signum == signal.SIGTERM else KeyboardInterrupt
+
+
+def _terminated() -> bool:
+    return signal.SIGTERM in _RECEIVED
 
 
 def install_handlers() -> dict[int, Any]:
-    """The command's handlers: SIGTERM (``kill``, a scheduler's stop) ends it like Ctrl-C,
-    with exit 143; Ctrl-C raises KeyboardInterrupt (Python's own handler), unless the parent
+    """The command's handlers (:func:`_on_signal`): SIGTERM (``kill``, a scheduler's stop)
+    ends it like Ctrl-C, with exit 143; Ctrl-C raises KeyboardInterrupt, unless the parent
     made the process ignore it (a background job of a shell script), as Python does.
     Returns the handlers replaced, by signal (none off the main thread)."""
-    import signal
     import threading
 
     if threading.current_thread() is not threading.main_thread():
         return {}
-    wanted: dict[int, Any] = {signal.SIGTERM: _on_sigterm}
+    wanted = [signal.SIGTERM]
     if signal.getsignal(signal.SIGINT) != signal.SIG_IGN:
-        wanted[signal.SIGINT] = signal.default_int_handler
-    return {sig: signal.signal(sig, handler) for sig, handler in wanted.items()}
+        wanted.append(signal.SIGINT)
+    return {sig: signal.signal(sig, _on_signal) for sig in wanted}
 
 
 def deliver_early(early: list[int]) -> None:
-    """Raise what the first of the signals recorded by :mod:`veloce_mj.launcher` asks for
-    (``Terminated`` for SIGTERM, ``KeyboardInterrupt`` for SIGINT); nothing when none came."""
-    import signal
-
-    if early:
-        if early[0] == signal.SIGTERM:
-            _TERMINATED.append(early[0])
-            raise Terminated
-        raise KeyboardInterrupt
+    """Deliver the first of the signals recorded by :mod:`veloce_mj.launcher` (raises
+    ``Terminated`` for SIGTERM, ``KeyboardInterrupt`` for SIGINT); nothing when none came."""
+    for signum in early[:1]:
+        _on_signal(signum, None)
 
 
 def main(argv: list[str] | None = None, early: list[int] | None = None) -> int:
@@ -115,18 +119,37 @@ def main(argv: list[str] | None = None, early: list[int] | None = None) -> int:
     The SIGTERM and SIGINT handlers are installed for the command only (a caller embedding
     ``main``, a test for instance, gets its own handlers back). ``early``: signals recorded
     before (the ``veloce`` program's, :mod:`veloce_mj.launcher`), delivered first."""
-    import signal
-
+    _RECEIVED.clear()
     previous = install_handlers()
+    previous_hook = sys.unraisablehook
+    sys.unraisablehook = functools.partial(_quiet_signal_exceptions, previous_hook)
     try:
         code = _main(argv, early or [])
+        if _RECEIVED and code == 0:  # its exception was swallowed: the command ran on
+            print(_interruption_message(), file=sys.stderr)
     except KeyboardInterrupt:  # between the command's end and here
         code = 130
     finally:
+        sys.unraisablehook = previous_hook
         for sig, handler in previous.items():
             if handler is not None:  # None: set outside Python, nothing to restore to
                 signal.signal(sig, handler)
-    return 143 if _TERMINATED and code in (0, 130) else code
+    if _RECEIVED and code in (0, 130):
+        return 143 if _terminated() else 130
+    return code
+
+
+def _quiet_signal_exceptions(hook: Any, unraisable: Any) -> None:
+    """``sys.unraisablehook`` while the command runs: a signal's exception that Python
+    swallowed (:data:`_RECEIVED`) is not printed, since the command honours the signal when
+    it ends; anything else goes to ``hook``."""
+    if isinstance(unraisable.exc_value, KeyboardInterrupt) and _RECEIVED:
+        return
+    hook(unraisable)
+
+
+def _interruption_message() -> str:
+    return "veloce: terminated" if _terminated() else "veloce: interrupted"
 
 
 def entry(early: list[int] | None = None) -> None:
@@ -138,12 +161,11 @@ def entry(early: list[int] | None = None) -> None:
     sweeps interrupted while starting their workers then died by SIGINT, exit -2).
     """
     import os
-    import signal
 
     try:
         code = main(early=early)
     except KeyboardInterrupt:  # a signal while main restored the handlers
-        code = 143 if _TERMINATED else 130
+        code = 143 if _terminated() else 130
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
@@ -169,7 +191,7 @@ def _main(argv: list[str] | None, early: list[int]) -> int:
         print(f"veloce: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("veloce: terminated" if _TERMINATED else "veloce: interrupted", file=sys.stderr)
+        print(_interruption_message(), file=sys.stderr)
         return 130
     except Exception as exc:  # a bug: one line unless --debug
         if debug:

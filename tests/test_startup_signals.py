@@ -17,7 +17,8 @@ death by SIGINT after it; and while CPython checks whether the script's path is 
 archive, it prints the KeyboardInterrupt under "Failed checking if argv[0] is an import path
 entry" and goes on: the signal is lost and the command runs to its end (exit 0). The test
 accepts exactly these: a KeyboardInterrupt none of whose frames lies in veloce-mj's packages
-(the console script's import line aside).
+but in the few lines that run before the handlers exist (the package's ``__init__`` and the
+launcher's first lines; the console script's import line aside).
 """
 
 from __future__ import annotations
@@ -82,8 +83,16 @@ def is_interpreter_start_up(err: str) -> bool:
     if not (cpython_words or plain) or "KeyboardInterrupt" not in err:
         return False
     ours = [Path(veloce_mj.__file__).parent, Path(veloce_mj_controllers.__file__).parent]
+    before_the_handlers = {
+        Path(veloce_mj.__file__),
+        Path(veloce_mj.__file__).with_name("launcher.py"),
+    }
     files = [ln.strip().split('"')[1] for ln in err.splitlines() if ln.strip().startswith('File "')]
-    return not any(Path(f).is_relative_to(p) for f in files for p in ours)
+    return not any(
+        Path(f).is_relative_to(p) and Path(f) not in before_the_handlers
+        for f in files
+        for p in ours
+    )
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])

@@ -21,21 +21,18 @@ from __future__ import annotations
 # which CPython's own handler would raise KeyboardInterrupt into the import).
 import _signal
 
-#: The signals recorded before the command line took them over, in arrival order.
-EARLY: list[int] = []
-
-
-def _record(signum: int, frame: object) -> None:
-    EARLY.append(signum)
-
-
-if _signal.getsignal(_signal.SIGINT) != _signal.SIG_IGN:  # ignored by the parent: kept so
-    _signal.signal(_signal.SIGINT, _record)
-_signal.signal(_signal.SIGTERM, _record)
+#: The signals recorded before the command line took them over (signal -> frame, in order
+#: of first arrival). Its ``__setitem__`` is the handler: C code, called as
+#: ``handler(signum, frame)``, installed in the fewest steps after the process's first line.
+EARLY: dict[int, object] = {}
+_PREVIOUS_SIGINT = _signal.signal(_signal.SIGINT, EARLY.__setitem__)
+_signal.signal(_signal.SIGTERM, EARLY.__setitem__)
+if _PREVIOUS_SIGINT == _signal.SIG_IGN:  # ignored by the parent: it stays ignored
+    _signal.signal(_signal.SIGINT, _signal.SIG_IGN)
 
 
 def entry() -> None:
     """The ``veloce`` program (:func:`veloce_mj.cli.entry`, with the signals recorded so far)."""
     from veloce_mj.cli import entry as cli_entry
 
-    cli_entry(early=EARLY)
+    cli_entry(early=list(EARLY))

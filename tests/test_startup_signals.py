@@ -70,17 +70,13 @@ def outcome(sig: signal.Signals, delay: float, out: Path) -> tuple[int, str]:
 
 
 def is_interpreter_start_up(err: str) -> bool:
-    """True for CPython's own KeyboardInterrupt before the program's first line (module
-    docstring): CPython's words for it, and frames in frozen modules, the standard library,
-    what the installer wrote (the console script's import line, an editable install's
-    finder), never in veloce-mj's packages."""
-    cpython_words = (
-        # its zip-import check of argv[0]: the signal is lost, the command's output follows
-        err.startswith("Failed checking if argv[0] is an import path entry")
-        and "<frozen zipimport>" in err
-    ) or err.startswith("Fatal Python error: init_")  # its initialization phases
-    plain = err.startswith("Traceback") and err.rstrip().endswith("KeyboardInterrupt")
-    if not (cpython_words or plain) or "KeyboardInterrupt" not in err:
+    """True for CPython's own KeyboardInterrupt before the program's handlers exist (module
+    docstring): whatever CPython's words around it (a fatal start-up error, a swallowed
+    zip-import check, "failed to set __main__.__loader__", a plain traceback), its frames
+    lie in frozen modules, the standard library or what the installer wrote (the console
+    script's import line, an editable install's finder), never in veloce-mj's packages
+    beyond the lines that run before the handlers."""
+    if "KeyboardInterrupt" not in err:
         return False
     ours = [Path(veloce_mj.__file__).parent, Path(veloce_mj_controllers.__file__).parent]
     before_the_handlers = {

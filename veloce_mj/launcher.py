@@ -35,4 +35,4 @@ def entry() -> None:
     """The ``veloce`` program (:func:`veloce_mj.cli.entry`, with the signals recorded so far)."""
     from veloce_mj.cli import entry as cli_entry
 
-    cli_entry(early=list(EARLY))
+    cli_entry(early=EARLY)  # the dict itself: read once the command's handlers are in place

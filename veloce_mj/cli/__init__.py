@@ -20,6 +20,7 @@ import importlib
 import re
 import signal
 import sys
+from collections.abc import Collection
 from typing import Any
 
 from veloce_mj.errors import DivergenceError, VeloceError
@@ -106,25 +107,26 @@ def install_handlers() -> dict[int, Any]:
     return {sig: signal.signal(sig, _on_signal) for sig in wanted}
 
 
-def deliver_early(early: list[int]) -> None:
+def deliver_early(early: Collection[int]) -> None:
     """Deliver the first of the signals recorded by :mod:`veloce_mj.launcher` (raises
     ``Terminated`` for SIGTERM, ``KeyboardInterrupt`` for SIGINT); nothing when none came."""
-    for signum in early[:1]:
+    for signum in early:
         _on_signal(signum, None)
 
 
-def main(argv: list[str] | None = None, early: list[int] | None = None) -> int:
+def main(argv: list[str] | None = None, early: Collection[int] | None = None) -> int:
     """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit code.
 
     The SIGTERM and SIGINT handlers are installed for the command only (a caller embedding
     ``main``, a test for instance, gets its own handlers back). ``early``: signals recorded
-    before (the ``veloce`` program's, :mod:`veloce_mj.launcher`), delivered first."""
+    before (the ``veloce`` program's, :mod:`veloce_mj.launcher`), delivered first (read once
+    the handlers are in place: a signal recorded until then is not missed)."""
     _RECEIVED.clear()
     previous = install_handlers()
     previous_hook = sys.unraisablehook
     sys.unraisablehook = functools.partial(_quiet_signal_exceptions, previous_hook)
     try:
-        code = _main(argv, early or [])
+        code = _main(argv, () if early is None else early)  # not `or`: an empty dict fills later
         if _RECEIVED and code == 0:  # its exception was swallowed: the command ran on
             print(_interruption_message(), file=sys.stderr)
     except KeyboardInterrupt:  # between the command's end and here
@@ -152,7 +154,7 @@ def _interruption_message() -> str:
     return "veloce: terminated" if _terminated() else "veloce: interrupted"
 
 
-def entry(early: list[int] | None = None) -> None:
+def entry(early: Collection[int] | None = None) -> None:
     """The ``veloce`` program: :func:`main`, then exit with its code.
 
     After an interruption (130, 143) the process leaves at once (``os._exit``, streams
@@ -176,7 +178,7 @@ def entry(early: list[int] | None = None) -> None:
     sys.exit(code)
 
 
-def _main(argv: list[str] | None, early: list[int]) -> int:
+def _main(argv: list[str] | None, early: Collection[int]) -> int:
     debug = "--debug" in (sys.argv[1:] if argv is None else argv)
     try:
         deliver_early(early)

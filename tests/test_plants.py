@@ -3,6 +3,7 @@ veloce_mj.drive, veloce_mj.plant): each against a closed form or the other path.
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -189,6 +190,7 @@ def test_feedforward_from_the_plant_model_leaves_only_the_hold_error(model, ff):
     assert errs[0] / errs[1] == pytest.approx(5.0, abs=0.15), errs
 
 
+@functools.cache
 def one_scenario_per_law() -> dict[str, Path]:
     """The first shipped scenario (by name) of every distinct control law: the scenarios of
     one law differ in its parameters and in plant settings that the ODE plants' tests cover
@@ -201,16 +203,18 @@ def one_scenario_per_law() -> dict[str, Path]:
     return laws
 
 
+@pytest.mark.parametrize("law", sorted(one_scenario_per_law()))
 @pytest.mark.parametrize("model", ["analytical", "reduced"])
-def test_ode_plants_run_every_shipped_law(model):
+def test_ode_plants_run_every_shipped_law(model, law):
     """Every shipped law runs on the ODE plants, loop-free, and tracks within the model
     difference of the multibody run (|RMSE - RMSE_multibody| < 0.5 RMSE_mb + 0.1 mm: the
-    analytical model neglects the rods' rotational inertia)."""
+    analytical model neglects the rods' rotational inertia). One test per law, so that the
+    laws' compilations spread over the workers."""
     duration = 0.6 if model == "analytical" else 0.1
-    for path in one_scenario_per_law().values():
-        s = sc.load(path).with_overrides({"duration": duration})
-        r = simulate(s.with_overrides({"plant.model": model}))
-        assert r.status == "completed", (path, r.message)
-        assert np.all(r.loop_gap == 0.0)
-        rmse, ref = r.metrics()["rmse_cartesian_mm"], simulate(s).metrics()["rmse_cartesian_mm"]
-        assert abs(rmse - ref) < 0.5 * ref + 0.1, (path, rmse, ref)
+    path = one_scenario_per_law()[law]
+    s = sc.load(path).with_overrides({"duration": duration})
+    r = simulate(s.with_overrides({"plant.model": model}))
+    assert r.status == "completed", (path, r.message)
+    assert np.all(r.loop_gap == 0.0)
+    rmse, ref = r.metrics()["rmse_cartesian_mm"], simulate(s).metrics()["rmse_cartesian_mm"]
+    assert abs(rmse - ref) < 0.5 * ref + 0.1, (path, rmse, ref)

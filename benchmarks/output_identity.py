@@ -69,7 +69,7 @@ def install(code: Path, target: Path) -> None:
     """Install the project at ``code`` (no dependencies) into the folder ``target``: both
     sides run as installed packages, controllers and shipped data included."""
     subprocess.run(
-        [sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
+        [sys.executable, "-m", "pip", "install", "-q", "--no-deps",
          "--target", str(target), str(code)],
         check=True,
     )

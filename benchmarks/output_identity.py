@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import filecmp
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -35,10 +36,16 @@ def commands(quick: bool) -> list[tuple[str, list[str]]]:
     names = ["pd_ff", "mrac_pd_io", "l1_ff_io"] if quick else _shipped()
     runs = [(f"run-{n}", ["run", n, "--out", "{out}"]) for n in names]
     tools = [
-        ("run-hardware", ["run", "l1_ff_io", "--preset", "hardware", "--duration", "1", "--out", "{out}"]),
+        (
+            "run-hardware",
+            ["run", "l1_ff_io", "--preset", "hardware", "--duration", "1", "--out", "{out}"],
+        ),
         ("run-analytical", ["run", "pd_ff", "--plant", "analytical", "--out", "{out}"]),
         ("replay", ["replay", "{runs}/run-pd_ff/run.mcap", "--out", "{out}"]),
-        ("replay-json", ["replay", "{runs}/run-pd_ff/run.mcap", "--no-plots", "--json", "--out", "{out}"]),
+        (
+            "replay-json",
+            ["replay", "{runs}/run-pd_ff/run.mcap", "--no-plots", "--json", "--out", "{out}"],
+        ),
         ("scenarios", ["scenarios", "--json"]),
         ("ik", ["ik", "0.05", "0.02", "-0.8", "0.3", "--json"]),
         ("fk", ["fk", "0.1", "0.2", "0.3", "0.4"]),
@@ -51,7 +58,10 @@ def commands(quick: bool) -> list[tuple[str, list[str]]]:
         ("workspace", ["workspace", "--step", "0.05", "--out", "{out}"]),
         ("identify", ["identify", "{runs}/run-pd_ff/run.mcap", "--out", "{out}", "--json"]),
         ("design-excitation", ["design", "excitation", "--out", "{out}/identification.toml"]),
-        ("render", ["render", "{runs}/run-pd_ff/run.mcap", "--out", "{out}/still.png", "--time", "1"]),
+        (
+            "render",
+            ["render", "{runs}/run-pd_ff/run.mcap", "--out", "{out}/still.png", "--time", "1"],
+        ),
         ("report-quick", ["report", "--quick", "--out", "{out}"]),
     ]
     return runs + tools
@@ -59,7 +69,10 @@ def commands(quick: bool) -> list[tuple[str, list[str]]]:
 
 def _shipped() -> list[str]:
     out = subprocess.run(
-        [sys.executable, "-m", "veloce_mj", "scenarios"], capture_output=True, text=True, check=True,
+        [sys.executable, "-m", "veloce_mj", "scenarios"],
+        capture_output=True,
+        text=True,
+        check=True,
         cwd=ROOT,
     ).stdout
     return [line.split()[0] for line in out.splitlines() if line and not line.startswith("run one")]
@@ -69,8 +82,17 @@ def install(code: Path, target: Path) -> None:
     """Install the project at ``code`` (no dependencies) into the folder ``target``: both
     sides run as installed packages, controllers and shipped data included."""
     subprocess.run(
-        [sys.executable, "-m", "pip", "install", "-q", "--no-deps",
-         "--target", str(target), str(code)],
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "-q",
+            "--no-deps",
+            "--target",
+            str(target),
+            str(code),
+        ],
         check=True,
     )
 
@@ -100,9 +122,21 @@ def run_all(code: Path, where: Path, quick: bool) -> None:
 
 def _normal(text: bytes, where: Path, code: Path) -> bytes:
     site = f"{where.parent / where.name}-site".encode()
-    return text.replace(site, b"<site>").replace(str(where).encode(), b"<out>").replace(
-        str(code).encode(), b"<code>"
+    return (
+        text.replace(site, b"<site>")
+        .replace(str(where).encode(), b"<out>")
+        .replace(str(code).encode(), b"<code>")
     )
+
+
+#: Progress bars print elapsed times and rates: the only printed text that may differ.
+PROGRESS_TIMES = re.compile(rb"\d+:\d\d(:\d\d)?|[\d.]+ ?(it|s)/s|\d+(\.\d+)? ?s\b")
+
+
+def _same(a: Path, b: Path) -> bool:
+    if a.name == "_stderr":
+        return PROGRESS_TIMES.sub(b"T", a.read_bytes()) == PROGRESS_TIMES.sub(b"T", b.read_bytes())
+    return filecmp.cmp(a, b, shallow=False)
 
 
 def differing(a: Path, b: Path) -> list[str]:
@@ -111,8 +145,8 @@ def differing(a: Path, b: Path) -> list[str]:
 
     def walk(cmp: filecmp.dircmp[str], prefix: str) -> None:
         found.extend(prefix + n for n in cmp.left_only + cmp.right_only + cmp.funny_files)
-        _, mismatch, errors = filecmp.cmpfiles(cmp.left, cmp.right, cmp.common_files, shallow=False)
-        found.extend(prefix + n for n in mismatch + errors)
+        left, right = Path(cmp.left), Path(cmp.right)
+        found.extend(prefix + n for n in cmp.common_files if not _same(left / n, right / n))
         for name, sub in cmp.subdirs.items():
             walk(sub, prefix + name + "/")
 
@@ -125,13 +159,17 @@ def main() -> int:
     parser.add_argument("base", help="git revision of the reference code")
     parser.add_argument("--quick", action="store_true", help="three scenarios instead of all")
     parser.add_argument(
-        "--keep", type=Path, help="keep both output trees in this folder (a later call reuses its base)"
+        "--keep",
+        type=Path,
+        help="keep both output trees in this folder (a later call reuses its base)",
     )
     args = parser.parse_args()
     work = Path(args.keep or tempfile.mkdtemp(prefix="veloce-identity-"))
     base_code = work / "base-code"
     if not base_code.exists():
-        subprocess.run(["git", "worktree", "add", "--detach", str(base_code), args.base], cwd=ROOT, check=True)
+        subprocess.run(
+            ["git", "worktree", "add", "--detach", str(base_code), args.base], cwd=ROOT, check=True
+        )
     try:
         for side, code in (("base", base_code), ("new", ROOT)):
             if side == "base" and (work / "base.done").exists():
@@ -145,7 +183,9 @@ def main() -> int:
                 (work / "base.done").write_text(args.base + "\n")
         diff = differing(work / "base", work / "new")
     finally:
-        subprocess.run(["git", "worktree", "remove", "--force", str(base_code)], cwd=ROOT, check=False)
+        subprocess.run(
+            ["git", "worktree", "remove", "--force", str(base_code)], cwd=ROOT, check=False
+        )
     for name in diff:
         print(f"differs: {name}")
     print(f"{len(diff)} differing files" if diff else "all outputs identical")

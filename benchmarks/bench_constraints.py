@@ -18,9 +18,9 @@ import time
 import mujoco
 import numpy as np
 
-from veloce_mj.kinematics import ik
-from veloce_mj.model import VeloceModel
-from veloce_mj.model_builder import ModelSettings, generate
+from veloce_mj.robot.builder import ModelSettings, generate
+from veloce_mj.robot.kinematics import ik
+from veloce_mj.robot.model import VeloceModel
 
 
 def _quintic(tau):

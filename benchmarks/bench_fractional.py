@@ -14,7 +14,8 @@ import time
 
 import numpy as np
 
-from veloce_mj.fractional import FractionalFilter, charef_integrator, kernels
+from veloce_mj.fractional import FractionalFilter, charef_integrator
+from veloce_mj.fractional import modal as kernels
 
 CHANNELS = 8
 SECTIONS = 15

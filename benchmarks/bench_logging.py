@@ -2,7 +2,7 @@
 default rate; a 10 s run < 20 MB).
 
 Runs a scenario (default: the shipped ``scenarios/pd_ff.toml`` over 10 s, 10001 recorded rows
-at 1 kHz), then writes its log with :func:`veloce_mj.logging.write_mcap` at the default rate.
+at 1 kHz), then writes its log with :func:`veloce_mj.outputs.mcap.write_mcap` at the default rate.
 Simulation and writing alternate ``repeats`` times in one process (so machine noise hits both)
 after one untimed warm-up of each (imports, compiled control path, feed-forward cache); the
 figure of merit is best write / best simulation wall time. Reading the log back is timed too.
@@ -50,10 +50,10 @@ def bench_logging(
         ``write_runs_s``, ``compiled`` (whether the engine's compiled path ran).
     """
     import veloce_mj_controllers  # noqa: F401  registers the shipped controllers
-    from veloce_mj import scenario as sc
-    from veloce_mj.logging import read, write_mcap
-    from veloce_mj.logging.writer import record_period, resolve_log_every
-    from veloce_mj.simulation import simulate
+    from veloce_mj.engine import scenario as sc
+    from veloce_mj.engine.simulation import simulate
+    from veloce_mj.outputs.mcap import read, write_mcap
+    from veloce_mj.outputs.mcap.writer import record_period, resolve_log_every
 
     s = sc.load(scenario_path).with_overrides({"duration": float(duration)})
 

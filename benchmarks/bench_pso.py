@@ -1,7 +1,7 @@
 """PSO tuning throughput: runs per minute of the 10.5 s MRAC-PD scenario on all cores.
 
-Measures how fast :class:`~veloce_mj.design.tuning.ScenarioCost` evaluations go through the
-PSO's :class:`~veloce_mj.design.pso.ProcessPoolEvaluator` (one worker per core) and
+Measures how fast :class:`~veloce_mj.design.tuning.tune.ScenarioCost` evaluations go through the
+PSO's :class:`~veloce_mj.design.tuning.pso.ProcessPoolEvaluator` (one worker per core) and
 extrapolates the full default PSO of thesis Table 5.1 (12 particles x 80 iterations = 960
 runs). Two configurations of ``scenarios/mrac_pd_io.toml`` (falls back to ``pd_ff.toml``
 when MRAC-PD is absent):
@@ -76,8 +76,8 @@ def _breakdown(cost, x) -> dict:
 
 
 def _measure(path: Path, params, x, overrides: dict, n_runs: int, workers: int) -> dict:
-    from veloce_mj.design import pso
-    from veloce_mj.design.tuning import ScenarioCost
+    from veloce_mj.design.tuning import pso
+    from veloce_mj.design.tuning.tune import ScenarioCost
 
     cost = ScenarioCost(path, params, overrides=overrides)
     J = cost(x)  # first run in this process: imports and caches
@@ -139,7 +139,7 @@ def bench_pso(quick: bool = False) -> dict:
         extrapolated time of the 960-run default PSO (s, min) and whether it meets the
         10-minute goal, and the time split of one run.
     """
-    from veloce_mj.design.tuning import register_controllers
+    from veloce_mj.design.tuning.tune import register_controllers
 
     register_controllers()
     path, params, x = _scenario()

@@ -1,10 +1,10 @@
 """Do tuning and report workers reuse the compiled code and the feed-forward of a first run?
 
 ``veloce tune`` runs the starting point in its own process (``initial_cost``) before it
-starts the PSO's process pool (:class:`veloce_mj.design.pso.ProcessPoolEvaluator`, the
+starts the PSO's process pool (:class:`veloce_mj.design.tuning.pso.ProcessPoolEvaluator`, the
 platform's default start method: ``fork`` on Linux with Python < 3.14), so its workers could
 inherit the compiled stepping loop and the memoized feed-forward
-(:func:`veloce_mj.simulation.cached_feedforward`). ``veloce report`` spreads its tasks over
+(:func:`veloce_mj.engine.simulation.cached_feedforward`). ``veloce report`` spreads its tasks over
 ``spawn`` workers (:func:`veloce_mj.report.runner.run_tasks`): fresh interpreters, which load
 the compiled code from numba's on-disk cache and compute the feed-forward again unless an
 on-disk cache serves it.
@@ -16,7 +16,7 @@ This script checks both the way they do it, for the default PSO's scenario
 ``spawn`` pool like the report's) runs the same scenario :data:`TASKS_PER_WORKER` times per
 worker. Each task reports its worker's pid, how many feed-forward entries and compiled
 kernels (the per-process memo of
-:func:`veloce_mj.kernel.compiled`) that worker held before it ran, and the run's
+:func:`veloce_mj.jit.compiled`) that worker held before it ran, and the run's
 set-up (model, trajectory, feed-forward) and loop (compile or cache load + stepping) times.
 A worker reuses the first run when its first task's set-up and loop times equal its later
 tasks'.
@@ -48,9 +48,10 @@ TASKS_PER_WORKER = 4
 def probe(task: tuple[str, int]) -> dict[str, Any]:
     """One task (scenario stem, index): simulate the scenario in this worker and say what
     it found there (feed-forward entries and compiled kernels held before it ran)."""
-    from veloce_mj import kernel, simulation
-    from veloce_mj import scenario as sc
+    from veloce_mj import jit as kernel
     from veloce_mj.design.scenario_task import register_controllers
+    from veloce_mj.engine import scenario as sc
+    from veloce_mj.engine import simulation
 
     stem, index = task
     ff_entries = len(simulation._FF_CACHE)  # noqa: SLF001 - what this check is about

@@ -55,8 +55,8 @@ def samples(names: list[str]) -> dict[str, dict[str, list[float]]]:
     import numpy as np
 
     import veloce_mj_controllers  # noqa: F401
-    from veloce_mj import scenario as sc
-    from veloce_mj.simulation import simulate
+    from veloce_mj.engine import scenario as sc
+    from veloce_mj.engine.simulation import simulate
 
     refs = json.loads(REFERENCES.read_text())
     out = {}

@@ -35,8 +35,8 @@ KINDS = ("viscous", "coulomb", "passive")
 
 
 def _log(scenario: Any, path: Path) -> Path:
-    from veloce_mj.logging import write_mcap
-    from veloce_mj.simulation import simulate
+    from veloce_mj.engine.simulation import simulate
+    from veloce_mj.outputs.mcap import write_mcap
 
     result = simulate(scenario, cache=False)
     if result.status != "completed":
@@ -53,15 +53,11 @@ def _metrics(result: Any) -> dict[str, float]:
 def identification_step(out: Path) -> dict[str, Any]:
     """Steps 1 and 2: logs, identification, the parameters files of the identified and the
     true model."""
-    from veloce_mj import scenario as sc
-    from veloce_mj.identification import (
-        IdentificationOptions,
-        Identifier,
-        identify_log,
-        parameters_file,
-    )
+    from veloce_mj.dynamics import identified_parameters as parameters_file
+    from veloce_mj.engine import scenario as sc
+    from veloce_mj.identification import IdentificationOptions, Identifier, identify_log
     from veloce_mj.identification.truth import plant_truth, truth_parameters
-    from veloce_mj.resources import shipped_scenarios
+    from veloce_mj.robot.resources import shipped_scenarios
 
     shipped = shipped_scenarios()
     t = time.perf_counter()
@@ -110,9 +106,9 @@ def identification_step(out: Path) -> dict[str, Any]:
 
 def comparison_step(out: Path) -> dict[str, dict[str, dict[str, float]]]:
     """Step 3: each controller with each feed-forward on the hardware-like plant."""
-    from veloce_mj import scenario as sc
-    from veloce_mj.resources import shipped_scenarios
-    from veloce_mj.simulation import simulate
+    from veloce_mj.engine import scenario as sc
+    from veloce_mj.engine.simulation import simulate
+    from veloce_mj.robot.resources import shipped_scenarios
 
     shipped = shipped_scenarios()
     files = {"identified": out / "identified.json", "true": out / "true.json"}

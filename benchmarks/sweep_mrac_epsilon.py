@@ -136,7 +136,7 @@ def main(argv=None) -> int:
     text = "\n".join(lines) + "\n"
     (out / "sweep_mrac_epsilon.md").write_text(text)
     print(text)
-    from veloce_mj import plots
+    from veloce_mj.outputs import plots
 
     plt = plots._plt()
     fig, ax = plt.subplots(figsize=(8, 4.5))

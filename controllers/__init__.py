@@ -1,7 +1,7 @@
 """Controller implementations of the thesis, registered by name on import.
 
 Importing this package registers every controller with
-:data:`veloce_mj.controller.REGISTRY` (the ``veloce_mj.controllers`` entry point points
+:data:`veloce_mj.control.controller.REGISTRY` (the ``veloce_mj.controllers`` entry point points
 here); the core never imports it.
 """
 

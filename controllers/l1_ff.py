@@ -79,11 +79,11 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
-from veloce_mj.controller import ControlContext, Controller, register
+from veloce_mj.control.controller import ControlContext, Controller, register
+from veloce_mj.control.layout import Arrays, Field, Layout, scalar, vector
 from veloce_mj.errors import FractionalError, ParameterError
-from veloce_mj.fractional.kernels import step_loops
-from veloce_mj.kernel import blas_dot, kernel
-from veloce_mj.layout import Arrays, Field, Layout, scalar, vector
+from veloce_mj.fractional.modal import step_loops
+from veloce_mj.jit import blas_dot, kernel
 from veloce_mj_controllers.discrete import RationalFilter, check_rational, first_order_zoh, zoh_foh
 from veloce_mj_controllers.mrac_pd import check_order, fractional_integrator, fractional_mode_values
 from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward

@@ -62,10 +62,10 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
-from veloce_mj.controller import ControlContext, Controller, register
+from veloce_mj.control.controller import ControlContext, Controller, register
+from veloce_mj.control.layout import Arrays, Field, Layout, scalar, vector
 from veloce_mj.errors import FractionalError, ParameterError
-from veloce_mj.fractional.kernels import step_loops
-from veloce_mj.layout import Arrays, Field, Layout, scalar, vector
+from veloce_mj.fractional.modal import step_loops
 from veloce_mj_controllers.discrete import zoh_foh
 from veloce_mj_controllers.validation import gain_vector, numbers_only, positive, real_vector
 

@@ -17,9 +17,9 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
-from veloce_mj.controller import ControlContext, Controller, register
+from veloce_mj.control.controller import ControlContext, Controller, register
+from veloce_mj.control.layout import Arrays, Layout, vector
 from veloce_mj.errors import ParameterError
-from veloce_mj.layout import Arrays, Layout, vector
 from veloce_mj_controllers.validation import gain_vector
 
 

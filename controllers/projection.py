@@ -39,7 +39,7 @@ import numpy.typing as npt
 from numpy.typing import NDArray
 
 from veloce_mj.errors import ParameterError
-from veloce_mj.kernel import kernel
+from veloce_mj.jit import kernel
 
 __all__ = ["ProjectionSet", "bound_radius", "clip_to_set", "proj", "project_rate"]
 

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from veloce_mj import kinematics
 from veloce_mj.dynamics import MODEL_NAMES, make_dynamics
+from veloce_mj.robot import kinematics
 
 POSE = np.array([0.05, -0.03, -0.64, 0.01])  # [x, y, z, s], m: inside the workspace
 Q_DOT = np.array([1.0, -0.5, 0.8, -1.2])  # rad/s

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from veloce_mj.fractional import FractionalFilter, charef_integrator
-from veloce_mj.plots import pyplot
+from veloce_mj.outputs.plots import pyplot
 
 BETA, Y_DB = 0.5, 1.0  # order; allowed ripple, dB
 OMEGA_MIN, OMEGA_MAX = 1e-3, 1e3  # design band, rad/s

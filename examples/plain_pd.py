@@ -1,7 +1,7 @@
 """A plain joint-space PD, written by following docs/controllers.md (the guide's example)."""
 
-from veloce_mj.controller import Controller, register
-from veloce_mj.layout import Layout, vector
+from veloce_mj.control.controller import Controller, register
+from veloce_mj.control.layout import Layout, vector
 
 
 @register("plain_pd")

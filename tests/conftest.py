@@ -53,7 +53,7 @@ _take_sigint_back()
 
 import pytest  # noqa: E402  (after the caches are isolated: the imports below read them)
 
-from veloce_mj.model import VeloceModel  # noqa: E402
+from veloce_mj.robot.model import VeloceModel  # noqa: E402
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:

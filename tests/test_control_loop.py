@@ -1,4 +1,4 @@
-"""The stepping loop (veloce_mj.control_loop): MuJoCo's split step, the tick clock, memory
+"""The stepping loop (veloce_mj.engine.loop): MuJoCo's split step, the tick clock, memory
 safety and the on-disk cache of the compiled code."""
 
 import json
@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 import veloce_mj_controllers  # noqa: F401
-from veloce_mj import scenario as sc
-from veloce_mj.kernel import HAVE_NUMBA
-from veloce_mj.simulation import simulate
+from veloce_mj.engine import scenario as sc
+from veloce_mj.engine.simulation import simulate
+from veloce_mj.jit import HAVE_NUMBA
 
 ROOT = Path(__file__).resolve().parent.parent
 needs_numba = pytest.mark.skipif(not HAVE_NUMBA, reason="numba disabled (VELOCE_NO_NUMBA)")
@@ -115,8 +115,8 @@ RUN_ALL_LAWS = """
     import json, time
     import veloce_mj_controllers
     from veloce_mj import scenario as sc
-    from veloce_mj.control_loop import loop_function
-    from veloce_mj.simulation import simulate
+    from veloce_mj.engine.loop import loop_function
+    from veloce_mj.engine.simulation import simulate
     t0 = time.perf_counter()
     out = {}
     for name, extra in [("pd_ff", {}), ("mrac_pd_fo", {}), ("l1_ff_fo_adaptation", {}),
@@ -129,7 +129,7 @@ RUN_ALL_LAWS = """
         out[name] = float(r.torque[-1, 0])
     hits = sum(sum(f.stats.cache_hits.values()) for f in
                {loop_function(c.law, True) for c in
-                [__import__("veloce_mj.controller", fromlist=["x"]).REGISTRY[n]
+                [__import__("veloce_mj.control.controller", fromlist=["x"]).REGISTRY[n]
                  for n in ("pd_ff", "mrac_pd", "l1_ff")]})
     print(json.dumps({"torques": out, "seconds": time.perf_counter() - t0, "hits": hits}))
 """
@@ -161,9 +161,9 @@ def test_bounds_checking_catches_an_out_of_bounds_law(tmp_path):
         import json
         import numpy as np
         from veloce_mj import scenario as sc
-        from veloce_mj.controller import Controller, register
-        from veloce_mj.layout import Layout, vector
-        from veloce_mj.simulation import simulate
+        from veloce_mj.control.controller import Controller, register
+        from veloce_mj.control.layout import Layout, vector
+        from veloce_mj.engine.simulation import simulate
 
         @register("oob_probe")
         class Probe(Controller):

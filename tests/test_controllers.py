@@ -26,10 +26,12 @@ import scipy.signal
 from scipy.optimize import brentq
 
 import veloce_mj_controllers  # noqa: F401  (registration)
-from veloce_mj import controller as ctl
-from veloce_mj import kinematics, report, scenario, simulation
+from veloce_mj import report
+from veloce_mj.control import controller as ctl
 from veloce_mj.dynamics import Dynamics, make_dynamics
+from veloce_mj.engine import scenario, simulation
 from veloce_mj.errors import ParameterError, ScenarioError
+from veloce_mj.robot import kinematics
 from veloce_mj.trajectory import Trajectory
 from veloce_mj_controllers.l1_ff import L1FeedForward
 from veloce_mj_controllers.mrac_pd import MracPD

@@ -16,10 +16,12 @@ import numpy as np
 import pytest
 
 from veloce_mj import cli
-from veloce_mj.design import pso, sweep, tuning
 from veloce_mj.design import workspace as ws
+from veloce_mj.design.campaigns import sweep
+from veloce_mj.design.tuning import pso
+from veloce_mj.design.tuning import tune as tuning
+from veloce_mj.engine.scenario import load
 from veloce_mj.errors import ParameterError, ScenarioError
-from veloce_mj.scenario import load
 
 ROOT = Path(__file__).resolve().parent.parent
 PD_FF = ROOT / "scenarios" / "pd_ff.toml"
@@ -40,8 +42,8 @@ def _veloce(monkeypatch, argv: list[str]) -> int:
 
 
 def test_cost_is_eq_5_8_and_cache_is_exact():
+    from veloce_mj.engine.simulation import simulate
     from veloce_mj.metrics import pso_cost
-    from veloce_mj.simulation import simulate
 
     tuning.register_controllers()
     x = np.array([600.0, 4.0])
@@ -225,8 +227,8 @@ def test_cma_es_alternative_resumes_exactly(tmp_path):
 
 def test_moved_names_stay_importable():
     from veloce_mj.cli.tune import parse_bounds as cli_parse_bounds
-    from veloce_mj.design.cma_search import Randn
-    from veloce_mj.design.tuning import _Randn, parse_bounds, parse_params
+    from veloce_mj.design.tuning.cma_search import Randn
+    from veloce_mj.design.tuning.tune import _Randn, parse_bounds, parse_params
 
     assert parse_bounds is cli_parse_bounds and parse_params("kp, kd") == ["kp", "kd"]
     assert _Randn is Randn  # CMA-ES checkpoints pickled before the split name it so
@@ -380,8 +382,8 @@ def test_workspace_marks_X0_unreachable():
 
 
 def test_fast_reachability_agrees_with_ik():
-    from veloce_mj import kinematics
     from veloce_mj.errors import UnreachablePoseError
+    from veloce_mj.robot import kinematics
 
     rng = np.random.default_rng(0)
     P = np.array([-0.6, -0.6, -1.0, -0.2]) + rng.random((400, 4)) * [1.2, 1.2, 1.0, 0.4]
@@ -396,7 +398,7 @@ def test_fast_reachability_agrees_with_ik():
 
 
 def test_check_trajectory_reports_distance_to_singularity():
-    from veloce_mj import kinematics
+    from veloce_mj.robot import kinematics
     from veloce_mj.trajectory import named_trajectory
 
     tr = named_trajectory("appendix6", 0.5, 1e-2)

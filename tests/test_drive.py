@@ -1,4 +1,4 @@
-"""The drive kernels (veloce_mj.drive) against closed forms, interpreted and compiled."""
+"""The drive kernels (veloce_mj.plant.drive) against closed forms, interpreted and compiled."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from veloce_mj import drive
-from veloce_mj.kernel import HAVE_NUMBA, compiled
+from veloce_mj.jit import HAVE_NUMBA, compiled
+from veloce_mj.plant import drive
 
 DT, H = 1e-3, 5e-4
 FORMS = [("interpreted", lambda f: f)]

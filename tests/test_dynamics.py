@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 from helpers import workspace_poses
 
-from veloce_mj import kinematics
 from veloce_mj.dynamics import (
     MODEL_NAMES,
     AnalyticalDynamics,
@@ -25,7 +24,8 @@ from veloce_mj.dynamics import (
 )
 from veloce_mj.dynamics.base import velocity_map
 from veloce_mj.errors import ParameterError, VeloceError
-from veloce_mj.params import DEFAULT_PARAMS
+from veloce_mj.robot import kinematics
+from veloce_mj.robot.params import DEFAULT_PARAMS
 from veloce_mj.trajectory import named_trajectory
 
 
@@ -73,7 +73,7 @@ def _christoffel_matrix(dM, q_dot):
 
 
 def test_batched_configurations_match_kinematics_configuration(vm, pin_dyn):
-    """The batched qpos equals veloce_mj.kinematics.configuration pose by pose (1e-12)."""
+    """The batched qpos equals veloce_mj.robot.kinematics.configuration pose by pose (1e-12)."""
     X, _ = _poses(5, 11)
     Q = pin_dyn.layout.configurations(X, DEFAULT_PARAMS, quaternion="wxyz")
     for k in range(len(X)):
@@ -293,7 +293,7 @@ def test_corrected_analytical_vs_lumped_rod_mujoco(tmp_path, models):
     """The corrected eqs 2.12-2.21 are the exact dynamics of the multibody model whose rods
     carry half their mass at each end (model_builder lumped_rods=True): M, G, C q_dot and the
     inverse dynamics agree to < 1e-5 relative at 10 random poses."""
-    from veloce_mj.model_builder import generate
+    from veloce_mj.robot.builder import generate
 
     path = tmp_path / "veloce_lumped.xml"
     path.write_text(generate(lumped_rods=True))

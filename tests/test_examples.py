@@ -23,9 +23,10 @@ import numpy.typing as npt
 import pytest
 import scipy.signal
 
-from veloce_mj import kinematics, scenario
-from veloce_mj.model import VeloceModel
-from veloce_mj.resources import scenario_file
+from veloce_mj.engine import scenario
+from veloce_mj.robot import kinematics
+from veloce_mj.robot.model import VeloceModel
+from veloce_mj.robot.resources import scenario_file
 from veloce_mj.trajectory import named_trajectory
 
 FloatArray = npt.NDArray[np.float64]
@@ -121,7 +122,7 @@ def check_plain_pd(stdout: str, out: Path) -> None:
     """The guide's controller is a plugin module: run as a script it only registers itself
     (its closed-loop number is custom_controller.py's); one tick of its law, loaded as a
     plugin, is kp (q_d - q) + kd (q_dot_d - q_dot) exactly."""
-    from veloce_mj import controller as ctl
+    from veloce_mj.control import controller as ctl
     from veloce_mj.trajectory import Trajectory
 
     assert stdout == ""

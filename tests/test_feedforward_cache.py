@@ -1,4 +1,4 @@
-"""The on-disk feed-forward cache (veloce_mj.feedforward_cache via
+"""The on-disk feed-forward cache (veloce_mj.cache.feedforward via
 simulation.cached_feedforward): hit, invalidation, corrupt files, read-only folders."""
 
 from __future__ import annotations
@@ -9,10 +9,10 @@ import shutil
 import numpy as np
 import pytest
 
-from veloce_mj import feedforward_cache as fc
-from veloce_mj import simulation
-from veloce_mj.params import DEFAULT_PARAMS
-from veloce_mj.resources import model_path
+from veloce_mj.cache import feedforward as fc
+from veloce_mj.engine import simulation
+from veloce_mj.robot.params import DEFAULT_PARAMS
+from veloce_mj.robot.resources import model_path
 from veloce_mj.trajectory import named_trajectory
 
 

@@ -36,9 +36,9 @@ from veloce_mj.fractional import (
     charef_integrator,
     charef_second_order,
     grunwald_letnikov,
-    kernels,
     oustaloup,
 )
+from veloce_mj.fractional import modal as kernels
 from veloce_mj.fractional.charef import charef_pairs
 from veloce_mj.fractional.discretize import parallel_form, zoh_modal
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from veloce_mj.fractional import kernels
+from veloce_mj.fractional import modal as kernels
 
 pytestmark = pytest.mark.benchmark
 

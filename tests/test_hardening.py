@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from veloce_mj import scenario as sc
+from veloce_mj.engine import scenario as sc
 from veloce_mj.errors import ScenarioError
 
 SCENARIO = 'name = "{name}"\n[controller]\nname = "pd_ff"\n[trajectory]\nname = "appendix6"\n'
@@ -73,7 +73,7 @@ def test_early_failure_leaves_no_empty_output_folder(tmp_path):
 
 def test_model_check_on_the_shipped_scene_file(tmp_path):
     """models/scene.xml includes the robot: Pinocchio parses MuJoCo's flattened copy."""
-    from veloce_mj.resources import model_dir
+    from veloce_mj.robot.resources import model_dir
 
     out = veloce("model", "check", "--model", str(model_dir() / "scene.xml"), cwd=tmp_path)
     assert out.returncode == 0, out.stderr
@@ -85,10 +85,10 @@ def test_ctrl_c_during_compilation_keeps_the_first_chunk(monkeypatch):
     """A SIGINT that arrives inside the compiled call (compilation or the cache load) is held
     until the call returns: the run ends "interrupted" with the chunk's rows (50 at 1 ms),
     instead of the interrupt being swallowed inside numba or losing the rows."""
-    from veloce_mj import control_loop
-    from veloce_mj.kernel import HAVE_NUMBA
-    from veloce_mj.resources import scenario_file
-    from veloce_mj.simulation import simulate
+    from veloce_mj.engine import loop as control_loop
+    from veloce_mj.engine.simulation import simulate
+    from veloce_mj.jit import HAVE_NUMBA
+    from veloce_mj.robot.resources import scenario_file
 
     if not HAVE_NUMBA:
         pytest.skip("numba disabled (VELOCE_NO_NUMBA)")
@@ -113,7 +113,7 @@ def test_ctrl_c_during_compilation_keeps_the_first_chunk(monkeypatch):
 def test_sweep_grid_value_the_controller_refuses_is_bad_input(tmp_path):
     """A grid with ``controller.params.kp = [-5.0]`` is exit 2 before any run (it used to
     make every run an error row and exit 0)."""
-    from veloce_mj.resources import scenario_file
+    from veloce_mj.robot.resources import scenario_file
 
     spec = tmp_path / "s.toml"
     spec.write_text(
@@ -134,7 +134,7 @@ def test_binary_sweep_spec_is_bad_input(tmp_path):
 def test_tune_ctrl_c_with_workers_ends_promptly_and_leaves_no_process(tmp_path):
     """Ctrl-C while two workers evaluate: exit 130 promptly, the checkpoint kept, and no
     worker left (it used to hang in 1 of ~6 tries at the interpreter's exit)."""
-    from veloce_mj.resources import scenario_file
+    from veloce_mj.robot.resources import scenario_file
 
     out = tmp_path / "tune_ctrl_c"
     cmd = [sys.executable, "-m", "veloce_mj.cli", "tune", str(scenario_file("mrac_pd_io"))]
@@ -245,8 +245,8 @@ def test_a_full_disk_mid_write_is_one_line_exit_2_and_leaves_no_partial_file(
 
 
 def test_write_atomic_keeps_the_old_file_when_the_new_one_cannot_be_written(tmp_path):
-    from veloce_mj.atomic import write_atomic
     from veloce_mj.errors import OutputError
+    from veloce_mj.files import write_atomic
 
     target = tmp_path / "f.json"
     write_atomic(target, b"old")
@@ -261,7 +261,7 @@ def test_signals_are_held_within_held_blocks_only():
     compiled chunk (where a KeyboardInterrupt rose inside numba's dispatch and became a
     TypeError): held there until the chunk returns, raised at once elsewhere (a live run's
     pacing sleep stays interruptible)."""
-    from veloce_mj.signals import signals_deferred
+    from veloce_mj.interrupts import signals_deferred
 
     reached = []
     with pytest.raises(KeyboardInterrupt):
@@ -284,7 +284,7 @@ def test_signals_are_held_within_held_blocks_only():
 def test_a_hold_nested_in_a_held_block_hands_its_signals_outwards():
     """compile_or_explain holds the first chunk itself, inside the engine's held block: its
     signal reaches the outer hold and is raised when the outer held block ends."""
-    from veloce_mj.signals import signals_deferred
+    from veloce_mj.interrupts import signals_deferred
 
     reached = []
     with pytest.raises(KeyboardInterrupt):
@@ -308,7 +308,7 @@ def test_children_start_with_the_signals_blocked_and_workers_unblock_them():
     cannot run the parent's handlers before it has set its own); the parent's mask comes
     back after the block; a pool worker has set its dispositions and unblocked both."""
     from veloce_mj.design.worker_pool import WorkerPool
-    from veloce_mj.signals import blocked_for_children
+    from veloce_mj.interrupts import blocked_for_children
 
     mask = "import signal; print([int(s) for s in signal.pthread_sigmask(0, [])])"
     before = signal.pthread_sigmask(signal.SIG_BLOCK, [])

@@ -9,21 +9,17 @@ import tomllib
 import numpy as np
 import pytest
 
-from veloce_mj import kinematics
-from veloce_mj import scenario as sc
+from veloce_mj.dynamics import friction
+from veloce_mj.dynamics import identified_parameters as parameters_file
+from veloce_mj.engine import scenario as sc
 from veloce_mj.errors import ModelError, ParameterError
-from veloce_mj.identification import (
-    IdentificationOptions,
-    IdentifiedDynamics,
-    Identifier,
-    friction,
-    parameters_file,
-)
+from veloce_mj.identification import IdentificationOptions, IdentifiedDynamics, Identifier
 from veloce_mj.identification.excitation import ExcitationOptions, design_excitation, scenario_toml
+from veloce_mj.identification.filtering import SignalOptions, process
 from veloce_mj.identification.least_squares import solve, unexcited
-from veloce_mj.identification.signals import SignalOptions, process
 from veloce_mj.identification.truth import plant_truth, truth_parameters
-from veloce_mj.resources import shipped_scenarios
+from veloce_mj.robot import kinematics
+from veloce_mj.robot.resources import shipped_scenarios
 from veloce_mj.trajectory import point_to_point
 
 #: Friction the synthesized torques carry (N m s/rad, N m, N m s/rad).

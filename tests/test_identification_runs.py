@@ -9,17 +9,13 @@ import json
 import numpy as np
 import pytest
 
-from veloce_mj import scenario as sc
-from veloce_mj.identification import (
-    IdentificationOptions,
-    Identifier,
-    identify_log,
-    parameters_file,
-)
+from veloce_mj.dynamics import identified_parameters as parameters_file
+from veloce_mj.engine import scenario as sc
+from veloce_mj.engine.simulation import cached_feedforward, clear_feedforward_cache, simulate
+from veloce_mj.identification import IdentificationOptions, Identifier, identify_log
 from veloce_mj.identification.truth import plant_truth, truth_parameters
-from veloce_mj.logging import write_mcap
-from veloce_mj.resources import shipped_scenarios
-from veloce_mj.simulation import cached_feedforward, clear_feedforward_cache, simulate
+from veloce_mj.outputs.mcap import write_mcap
+from veloce_mj.robot.resources import shipped_scenarios
 
 KINDS = ("viscous", "coulomb", "passive")
 
@@ -104,7 +100,7 @@ def test_identified_feedforward_runs_in_a_scenario(ident, tmp_path):
     )
     result = simulate(s, cache=False)
     assert result.status == "completed"
-    from veloce_mj.simulation import build_trajectory
+    from veloce_mj.engine.simulation import build_trajectory
 
     traj = build_trajectory(s, 1e-3)
     _, ff_id = cached_feedforward("identified", ident.regressor.params, traj, None, False, path)

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numba
 
-from veloce_mj import disk_cache, kernel
+from veloce_mj import files
+from veloce_mj import jit as kernel
 
 
 def _run_folder() -> Path:
@@ -19,8 +20,8 @@ def test_every_cache_folder_lies_in_the_run_folder():
     root = _run_folder()
     assert os.environ.get("NUMBA_CACHE_DIR") is None
     for kind in ("feedforward", "trajectory", "numba"):
-        assert disk_cache.folder(kind) == root / kind
-        assert not disk_cache.folder(kind).is_relative_to(home_cache)
+        assert files.cache_folder(kind) == root / kind
+        assert not files.cache_folder(kind).is_relative_to(home_cache)
     assert kernel.cache_dir() == root / "numba"
     assert Path(numba.config.CACHE_DIR) == root / "numba"
 

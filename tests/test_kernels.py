@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 import veloce_mj_controllers  # noqa: F401
-from veloce_mj import scenario as sc
-from veloce_mj.kernel import HAVE_NUMBA
-from veloce_mj.simulation import simulate
+from veloce_mj.engine import scenario as sc
+from veloce_mj.engine.simulation import simulate
+from veloce_mj.jit import HAVE_NUMBA
 
 pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="numba disabled (VELOCE_NO_NUMBA)")
 

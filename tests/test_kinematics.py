@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from helpers import workspace_poses
 
-from veloce_mj import kinematics as k
 from veloce_mj.errors import ConvergenceError, UnreachablePoseError, VeloceError
-from veloce_mj.params import DEFAULT_PARAMS as P
+from veloce_mj.robot import kinematics as k
+from veloce_mj.robot.params import DEFAULT_PARAMS as P
 
 
 def test_ik_fk_round_trip_over_workspace_box():

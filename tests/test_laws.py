@@ -20,7 +20,7 @@ from scipy import signal, special
 from scipy.integrate import solve_ivp
 
 import veloce_mj_controllers  # noqa: F401  (registration)
-from veloce_mj.controller import ControlContext
+from veloce_mj.control.controller import ControlContext
 from veloce_mj.trajectory import Trajectory
 from veloce_mj_controllers.l1_ff import L1FeedForward
 from veloce_mj_controllers.mrac_pd import MracPD
@@ -217,7 +217,7 @@ def test_mrac_fractional_adaptation_is_the_fractional_integral_eqs_5_6_5_7():
 def test_modal_step_kernel_with_complex_modes_and_feed_through():
     """step_loops (the one FO kernel of every law) against the modal equations written with
     numpy complex arithmetic: complex-pair modes and a non-zero feed-through."""
-    from veloce_mj.fractional.kernels import step_loops
+    from veloce_mj.fractional.modal import step_loops
 
     rng = np.random.default_rng(13)
     m, n_ch = 5, 3

@@ -1,4 +1,5 @@
-"""Controller declarations (veloce_mj.layout) and the guide's example (docs/controllers.md)."""
+"""Controller declarations (veloce_mj.control.layout) and the guide's example
+(docs/controllers.md)."""
 
 import os
 import re
@@ -11,11 +12,11 @@ import numpy as np
 import pytest
 
 import veloce_mj_controllers  # noqa: F401
-from veloce_mj import scenario as sc
-from veloce_mj.controller import ControlContext, Controller, register
+from veloce_mj.control.controller import ControlContext, Controller, register
+from veloce_mj.control.layout import Field, Layout, scalar, vector
+from veloce_mj.engine import scenario as sc
+from veloce_mj.engine.simulation import simulate
 from veloce_mj.errors import ControllerDefinitionError
-from veloce_mj.layout import Field, Layout, scalar, vector
-from veloce_mj.simulation import simulate
 from veloce_mj.trajectory import Trajectory
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -165,8 +166,8 @@ def test_an_inconsistent_plugin_is_one_line_and_exit_2(tmp_path):
     bad = tmp_path / "bad_ctl.py"
     bad.write_text(
         textwrap.dedent("""
-        from veloce_mj.controller import Controller, register
-        from veloce_mj.layout import Layout, vector
+        from veloce_mj.control.controller import Controller, register
+        from veloce_mj.control.layout import Layout, vector
 
         @register("bad_ctl")
         class Bad(Controller):
@@ -199,7 +200,7 @@ def unmarked_helper(x):
 def test_a_law_numba_cannot_compile_is_one_clear_error():
     """A law calling a helper not marked @kernel: compiled, it is refused in one line with
     numba's reason and the hint; interpreted, it runs."""
-    if not __import__("veloce_mj.kernel", fromlist=["x"]).HAVE_NUMBA:
+    if not __import__("veloce_mj.jit", fromlist=["x"]).HAVE_NUMBA:
         pytest.skip("numba disabled (VELOCE_NO_NUMBA)")
 
     class Listy(Controller):
@@ -241,8 +242,8 @@ def test_an_allocating_law_is_refused_through_the_cli_in_one_line(tmp_path):
     plugin.write_text(
         textwrap.dedent("""
         import numpy as np
-        from veloce_mj.controller import Controller, register
-        from veloce_mj.layout import Layout, vector
+        from veloce_mj.control.controller import Controller, register
+        from veloce_mj.control.layout import Layout, vector
 
         @register("alloc_pd")
         class AllocPD(Controller):
@@ -268,7 +269,7 @@ def test_an_allocating_law_is_refused_through_the_cli_in_one_line(tmp_path):
         tmp_path,
     )
     lines = out.stderr.strip().splitlines()
-    if not __import__("veloce_mj.kernel", fromlist=["x"]).HAVE_NUMBA:
+    if not __import__("veloce_mj.jit", fromlist=["x"]).HAVE_NUMBA:
         assert out.returncode == 0  # interpreted, the law runs
         return
     assert out.returncode == 2 and len(lines) == 1, out.stderr

@@ -24,15 +24,16 @@ from typing import Any, Literal
 
 import pytest
 
-from veloce_mj import names, scenario
-from veloce_mj.controller import REGISTRY, Controller, load_plugins
+from veloce_mj.control.controller import REGISTRY, Controller, load_plugins
+from veloce_mj.control.layout import Layout, vector
+from veloce_mj.engine import scenario
+from veloce_mj.engine.simulation import simulate
 from veloce_mj.errors import ControllerDefinitionError, OutputError
-from veloce_mj.layout import Layout, vector
-from veloce_mj.logging import LiveServer, read, write_mcap
-from veloce_mj.logging import layout as layout_mod
-from veloce_mj.logging.channels import SCHEMAS, RunChannels, declared_signal_widths
-from veloce_mj.logging.live import SUBPROTOCOLS
-from veloce_mj.simulation import simulate
+from veloce_mj.outputs.mcap import LiveServer, read, write_mcap
+from veloce_mj.outputs.mcap import foxglove_layout as layout_mod
+from veloce_mj.outputs.mcap.channels import SCHEMAS, RunChannels, declared_signal_widths
+from veloce_mj.outputs.mcap.live import SUBPROTOCOLS
+from veloce_mj.robot import names
 
 websockets_client = pytest.importorskip("websockets.sync.client")
 from websockets.exceptions import ConnectionClosed, InvalidStatus  # noqa: E402

@@ -17,10 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from veloce_mj import names, scenario
-from veloce_mj.controller import Controller
+from veloce_mj.control.controller import Controller
+from veloce_mj.engine import scenario
+from veloce_mj.engine.simulation import simulate
 from veloce_mj.errors import OutputError
-from veloce_mj.logging import (
+from veloce_mj.outputs.mcap import (
     SCHEMAS,
     LogError,
     build_layout,
@@ -30,10 +31,10 @@ from veloce_mj.logging import (
     result_from_log,
     write_mcap,
 )
-from veloce_mj.logging import layout as layout_mod
-from veloce_mj.logging import writer as writer_mod
-from veloce_mj.logging.reader import read_metadata
-from veloce_mj.simulation import simulate
+from veloce_mj.outputs.mcap import foxglove_layout as layout_mod
+from veloce_mj.outputs.mcap import writer as writer_mod
+from veloce_mj.outputs.mcap.reader import read_metadata
+from veloce_mj.robot import names
 
 ROOT = Path(__file__).resolve().parent.parent
 LOOP_TOLERANCE = 1e-5  # m
@@ -240,7 +241,7 @@ def test_vectorized_encoding_matches_the_sdk_messages():
     from mcap.records import Schema
     from mcap_protobuf.decoder import DecoderFactory
 
-    from veloce_mj.logging import encode
+    from veloce_mj.outputs.mcap import encode
 
     def decoder(cls):
         sc = cls.get_schema()
@@ -302,7 +303,7 @@ def test_numeric_messages_are_bytes_equal_to_the_protobuf_runtime():
     (nested doubles, packed repeated doubles, scalars; zeros, NaN and infinities kept)."""
     from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
-    from veloce_mj.logging.numeric_message import NumericMessage, field_name
+    from veloce_mj.outputs.mcap.numeric_message import NumericMessage, field_name
 
     spec = {"actual": ["x", "y"], "theta": 3, "gain": None, "bad name": None, "9lives": ["q1"]}
     msg = NumericMessage("veloce.Probe", spec)
@@ -421,7 +422,7 @@ def test_replay_from_topics_alone_matches_at_full_rate(tmp_path):
     """Without /record, the per-row topics logged at every row give the same metrics."""
     r = simulate(make_scenario(0.3), controller=TestPD())
     path = write_mcap(r, tmp_path / "full.mcap", log_every=1)
-    from veloce_mj.logging import reader
+    from veloce_mj.outputs.mcap import reader
 
     cols = reader._columns_from_topics(read(path))
     for k in r.ARRAYS:
@@ -577,7 +578,7 @@ def test_shipped_layout_reads_the_logged_topics(log):
 
 def test_live_server_publishes_on_loopback():
     websockets = pytest.importorskip("websockets.sync.client")
-    from veloce_mj.logging import LiveServer
+    from veloce_mj.outputs.mcap import LiveServer
 
     server = LiveServer(port=0, max_wall_hz=None)  # every row due at 50 Hz of sim time
     try:
@@ -682,8 +683,8 @@ def test_bench_logging_reports_ratio_and_size(monkeypatch):
 
     from mcap.reader import make_reader
 
-    import veloce_mj.logging
-    import veloce_mj.simulation
+    import veloce_mj.engine.simulation
+    import veloce_mj.outputs.mcap
 
     sims: list[float] = []
     writes: list[float] = []
@@ -698,7 +699,7 @@ def test_bench_logging_reports_ratio_and_size(monkeypatch):
 
         return wrapper
 
-    real_read = veloce_mj.logging.read
+    real_read = veloce_mj.outputs.mcap.read
 
     def read_after_counting(path, *args, **kwargs):
         seen["bytes"] = Path(path).stat().st_size
@@ -708,9 +709,9 @@ def test_bench_logging_reports_ratio_and_size(monkeypatch):
         seen["counts"] = {ch.topic: by_id.get(cid, 0) for cid, ch in summary.channels.items()}
         return real_read(path, *args, **kwargs)
 
-    monkeypatch.setattr(veloce_mj.simulation, "simulate", timed(simulate, sims))
-    monkeypatch.setattr(veloce_mj.logging, "write_mcap", timed(write_mcap, writes))
-    monkeypatch.setattr(veloce_mj.logging, "read", read_after_counting)
+    monkeypatch.setattr(veloce_mj.engine.simulation, "simulate", timed(simulate, sims))
+    monkeypatch.setattr(veloce_mj.outputs.mcap, "write_mcap", timed(write_mcap, writes))
+    monkeypatch.setattr(veloce_mj.outputs.mcap, "read", read_after_counting)
     out = _bench_module().bench_logging(duration=0.5, repeats=2, controller=TestPD)
 
     assert out["rows"] == 501 and out["log_every"] == 20
@@ -763,7 +764,7 @@ def test_size_estimate_bounds_the_log(run, log):
 
 
 def test_live_server_port_in_use_is_a_clear_error():
-    from veloce_mj.logging import LiveServer
+    from veloce_mj.outputs.mcap import LiveServer
 
     with LiveServer(port=0) as first:
         with pytest.raises(OutputError, match="cannot start the live Foxglove server"):

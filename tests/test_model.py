@@ -10,18 +10,19 @@ import pinocchio as pin
 import pytest
 from helpers import workspace_poses
 
-from veloce_mj import MODEL_PATH, names
-from veloce_mj import kinematics as k
-from veloce_mj.model import mujoco_to_pinocchio_qpos
-from veloce_mj.model_builder import MODEL_DIR, SCENE_XML, generate
-from veloce_mj.model_check import check_model, pinocchio_site_max_error
-from veloce_mj.params import DEFAULT_PARAMS as P
+from veloce_mj import MODEL_PATH
+from veloce_mj.robot import kinematics as k
+from veloce_mj.robot import names
+from veloce_mj.robot.builder import MODEL_DIR, SCENE_XML, generate
+from veloce_mj.robot.check import check_model, pinocchio_site_max_error
+from veloce_mj.robot.model import mujoco_to_pinocchio_qpos
+from veloce_mj.robot.params import DEFAULT_PARAMS as P
 
 LOOP_TOL = 1e-5  # m, loop-gap target at the default settings (model issue)
 
 
 def test_shipped_file_is_the_generator_output():
-    assert MODEL_PATH.read_text() == generate(), "run python -m veloce_mj.model_builder"
+    assert MODEL_PATH.read_text() == generate(), "run python -m veloce_mj.robot.builder"
     assert (MODEL_DIR / "scene.xml").read_text() == SCENE_XML
 
 

@@ -1,4 +1,4 @@
-"""The analytical ODE plant's kernels (veloce_mj.ode_plant) against independent references."""
+"""The analytical ODE plant's kernels (veloce_mj.plant.ode) against independent references."""
 
 from __future__ import annotations
 
@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from scipy.integrate import simpson
 
-from veloce_mj import kinematics
-from veloce_mj import ode_plant as op
 from veloce_mj.dynamics.analytical import AnalyticalDynamics
-from veloce_mj.kernel import HAVE_NUMBA, compiled
-from veloce_mj.params import DEFAULT_PARAMS
+from veloce_mj.jit import HAVE_NUMBA, compiled
+from veloce_mj.plant import ode as op
+from veloce_mj.robot import kinematics
+from veloce_mj.robot.params import DEFAULT_PARAMS
 
 X0 = np.array([0.02, -0.03, -0.6, 0.01])
 

@@ -1,5 +1,5 @@
-"""The plants a scenario runs on and the hardware effects, end to end (veloce_mj.plants,
-veloce_mj.drive, veloce_mj.plant): each against a closed form or the other path."""
+"""The plants a scenario runs on and the hardware effects, end to end (veloce_mj.plant.interface,
+veloce_mj.plant.drive, veloce_mj.plant.effects): each against a closed form or the other path."""
 
 from __future__ import annotations
 
@@ -9,12 +9,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from veloce_mj import scenario as sc
+from veloce_mj.engine import scenario as sc
+from veloce_mj.engine.simulation import simulate
 from veloce_mj.errors import ScenarioError
-from veloce_mj.kernel import HAVE_NUMBA
-from veloce_mj.plant import MOVING_BODIES, PlantOptions, apply_model_effects, parameter_factors
-from veloce_mj.resources import scenario_file
-from veloce_mj.simulation import simulate
+from veloce_mj.jit import HAVE_NUMBA
+from veloce_mj.plant.effects import (
+    MOVING_BODIES,
+    PlantOptions,
+    apply_model_effects,
+    parameter_factors,
+)
+from veloce_mj.robot.resources import scenario_file
 
 BASE = {"name": "t", "controller": {"name": "pd_ff", "params": {"kp": 600.0, "kd": 4.0}}}
 BASE["trajectory"] = {"name": "appendix6"}
@@ -195,7 +200,7 @@ def one_scenario_per_law() -> dict[str, Path]:
     """The first shipped scenario (by name) of every distinct control law: the scenarios of
     one law differ in its parameters and in plant settings that the ODE plants' tests cover
     on their own (the payload, for instance, starts after these runs end)."""
-    from veloce_mj.resources import shipped_scenarios
+    from veloce_mj.robot.resources import shipped_scenarios
 
     laws: dict[str, Path] = {}
     for path in shipped_scenarios().values():

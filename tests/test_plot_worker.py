@@ -1,4 +1,4 @@
-"""The plot worker (:mod:`veloce_mj.plot_worker`): a run's plots drawn in a second process.
+"""The plot worker (:mod:`veloce_mj.outputs.plot_worker`): a run's plots drawn in a second process.
 
 Checked: the worker writes the very bytes the run's own process writes (same figures, same
 files), ``veloce run`` uses it (no fallback on a healthy machine), a worker that dies or
@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from veloce_mj.errors import OutputError
-from veloce_mj.plot_worker import PlotWorker, enabled
+from veloce_mj.outputs.plot_worker import PlotWorker, enabled
 
 RUN = ["run", "pd_ff", "--duration", "0.6", "--no-mcap", "--quiet"]
 
@@ -81,8 +81,8 @@ def test_the_worker_is_on_unless_disabled(monkeypatch, setting, on):
 
 def test_veloce_run_draws_in_the_worker(run_dir, tmp_path, monkeypatch):
     """The default run hands its plots to the worker (its answer is used, no fallback)."""
-    from veloce_mj import plots
     from veloce_mj.cli import main
+    from veloce_mj.outputs import plots
 
     answers: list[object] = []
     real_wait = PlotWorker.wait
@@ -134,7 +134,7 @@ def test_an_output_error_of_the_worker_is_the_runs_output_error():
 def test_serve_tells_output_errors_from_other_failures(tmp_path):
     """A plot that cannot be written is an output error (the run's exit 2); anything else
     (here a missing results file) is not (the run then draws the plots itself)."""
-    from veloce_mj.plot_worker import _serve
+    from veloce_mj.outputs.plot_worker import _serve
 
     class FullDisk:
         def save(self, *args: object) -> None:
@@ -180,7 +180,7 @@ def test_a_worker_leaves_when_its_run_is_killed(tmp_path):
     """SIGKILL of the run: its worker reads the end of its input and leaves."""
     parent = (
         "import os, signal, time\n"
-        "from veloce_mj.plot_worker import PlotWorker\n"
+        "from veloce_mj.outputs.plot_worker import PlotWorker\n"
         "w = PlotWorker.start()\n"
         "print(w.process.pid, flush=True)\n"
         "time.sleep(1.0)\n"
@@ -208,9 +208,9 @@ def _result(run_dir: Path) -> object:
     """A SimulationResult-like object of the run in ``run_dir`` (what write_outputs reads)."""
     from types import SimpleNamespace
 
-    from veloce_mj import scenario as sc
-    from veloce_mj.plot_worker import _LoadedRun
-    from veloce_mj.resources import scenario_file
+    from veloce_mj.engine import scenario as sc
+    from veloce_mj.outputs.plot_worker import _LoadedRun
+    from veloce_mj.robot.resources import scenario_file
 
     run = _LoadedRun(run_dir / "results.npz")
     metrics = json.loads((run_dir / "metrics.json").read_text())

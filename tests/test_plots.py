@@ -1,6 +1,6 @@
-"""The run plots (:mod:`veloce_mj.plots`) and the imports that keep commands light.
+"""The run plots (:mod:`veloce_mj.outputs.plots`) and the imports that keep commands light.
 
-Plots: every figure of :func:`~veloce_mj.plots.save_run_plots` is written with the expected
+Plots: every figure of :func:`~veloce_mj.outputs.plots.save_run_plots` is written with the expected
 title (naming the plotted window), axis labels with units, no offset notation on any axis
 (z and s sit near -650 mm and -20 mm), a legend only where it names several lines, and
 limits of its own data although one figure is reused across the plots.
@@ -59,7 +59,7 @@ def _capture(monkeypatch: pytest.MonkeyPatch) -> dict[str, dict[str, Any]]:
     from matplotlib.figure import Figure
     from PIL import Image
 
-    from veloce_mj import plots
+    from veloce_mj.outputs import plots
 
     seen: dict[str, dict[str, Any]] = {}
     save = plots.save_png
@@ -92,7 +92,7 @@ def test_run_plots_titles_labels_no_offset(tmp_path: Path, monkeypatch: pytest.M
     """Every file is written; titles name the run and the [2, 6] s window; y labels carry
     units; no axis uses offset notation; only the two-line plot has a legend; each panel
     holds only its own lines and is scaled to them (the figure is reused)."""
-    from veloce_mj.plots import save_run_plots
+    from veloce_mj.outputs.plots import save_run_plots
 
     seen = _capture(monkeypatch)
     run = _run(8.0)
@@ -126,7 +126,7 @@ def test_run_plots_titles_labels_no_offset(tmp_path: Path, monkeypatch: pytest.M
 def test_short_run_plots_whole_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A run shorter than 6 s is plotted whole, and the title says so; no adaptive plot
     without ``tau_adaptive``."""
-    from veloce_mj.plots import save_run_plots
+    from veloce_mj.outputs.plots import save_run_plots
 
     seen = _capture(monkeypatch)
     run = _run(3.0)
@@ -170,10 +170,10 @@ def test_scenarios_imports_no_heavy_module() -> None:
 
 def test_run_without_plots_imports_no_matplotlib(tmp_path: Path) -> None:
     """``veloce run --no-plots --no-mcap`` never imports matplotlib (nor does importing
-    :mod:`veloce_mj.plots`)."""
+    :mod:`veloce_mj.outputs.plots`)."""
     out = tmp_path / "run"
     loaded = _modules_after(
-        "import veloce_mj.plots\nfrom veloce_mj.cli import main\n"
+        "import veloce_mj.outputs.plots\nfrom veloce_mj.cli import main\n"
         f"assert main(['run', 'pd_ff', '--duration', '0.02', '--no-plots', '--no-mcap', "
         f"'--quiet', '--out', {str(out)!r}]) == 0"
     )

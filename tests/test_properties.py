@@ -1,6 +1,6 @@
 """Property-based tests (hypothesis): whatever a user feeds the workbench ends as promised.
 
-* Scenario tables generated from the schema (``veloce_mj.scenario.SCHEMA``), valid and
+* Scenario tables generated from the schema (``veloce_mj.engine.scenario.SCHEMA``), valid and
   mutated (wrong types, out-of-range and extreme values, unicode, huge tables): validation
   either accepts them or raises :class:`~veloce_mj.errors.ScenarioError` naming the file;
   nothing else escapes.
@@ -22,7 +22,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from veloce_mj import scenario as sc
+from veloce_mj.engine import scenario as sc
 from veloce_mj.errors import ScenarioError
 
 settings.register_profile(

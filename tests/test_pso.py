@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from veloce_mj.design import pso
+from veloce_mj.design.tuning import pso
 from veloce_mj.errors import DivergenceError, ParameterError
 
 

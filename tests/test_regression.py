@@ -9,7 +9,7 @@ the run's end, so the compared sample must lie well inside it.
 Two promises, two kinds of assertion:
 
 * on one machine, the compiled law and the interpreted reference agree **bit for bit** (where
-  a law calls BLAS, both call the same routine, ``veloce_mj.kernel.blas_dot``);
+  a law calls BLAS, both call the same routine, ``veloce_mj.jit.blas_dot``);
 * across machines, the references hold **within a tolerance measured from the spread of the
   CPU code paths**: OpenBLAS picks its kernels for the CPU (``OPENBLAS_CORETYPE``), glibc's
   libm its FMA or plain variants (``GLIBC_TUNABLES``), numba its code generation for the host
@@ -51,8 +51,8 @@ import numpy as np
 import pytest
 
 import veloce_mj_controllers  # noqa: F401
-from veloce_mj import scenario as sc
-from veloce_mj.simulation import simulate
+from veloce_mj.engine import scenario as sc
+from veloce_mj.engine.simulation import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 LANDED = json.loads((ROOT / "tests/data/landed_results_t0.3.json").read_text())

@@ -15,11 +15,11 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from veloce_mj import kinematics
 from veloce_mj.cli import main
-from veloce_mj.render import backend
-from veloce_mj.render.camera import project
-from veloce_mj.render.track import frame_count, frame_times, simplify
+from veloce_mj.outputs.render import backend
+from veloce_mj.outputs.render.camera import project
+from veloce_mj.outputs.render.track import frame_count, frame_times, simplify
+from veloce_mj.robot import kinematics
 
 DURATION = 1.0  # s: 0.5 s at rest, then x from 0.15 m to -0.15 m
 
@@ -36,7 +36,7 @@ def log(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def result(log):
-    from veloce_mj.logging import result_from_log
+    from veloce_mj.outputs.mcap import result_from_log
 
     return result_from_log(log)
 
@@ -110,7 +110,7 @@ def test_still_at_time(log, tmp_path):
 
 @pytest.mark.parametrize("camera", ["front", "top"])
 def test_the_trail_lies_where_the_kinematics_put_it(result, camera):
-    from veloce_mj.render.painter import RunPainter
+    from veloce_mj.outputs.render.painter import RunPainter
 
     width, height = 480, 360
     with RunPainter(result, camera, width, height) as painter:
@@ -135,7 +135,7 @@ def test_the_trail_lies_where_the_kinematics_put_it(result, camera):
 
 
 def test_memory_does_not_grow_with_the_video_length(result, tmp_path):
-    from veloce_mj.render.video import render_video
+    from veloce_mj.outputs.render.video import render_video
 
     peaks = []
     for speed in (1.0, 0.25):  # 11 frames, then 41

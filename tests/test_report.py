@@ -25,8 +25,10 @@ from typing import Any
 
 import pytest
 
-from veloce_mj import markdown, report, scenario
+from veloce_mj import report
 from veloce_mj.cli import main as cli_main
+from veloce_mj.engine import scenario
+from veloce_mj.outputs import markdown
 
 DURATION = 0.02  # s: every run of the smoke report
 RECORD_PERIOD = 1e-3  # s: the report records at 1 kHz

@@ -25,8 +25,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from veloce_mj import report, scenario
+from veloce_mj import report
 from veloce_mj.cli import main as cli_main
+from veloce_mj.engine import scenario
 from veloce_mj.errors import ParameterError
 from veloce_mj.report import claims, conditions, fig615, statistics
 from veloce_mj.report.montecarlo import StudyOptions, StudyPlan
@@ -245,7 +246,7 @@ def test_ideal_seeds_are_identical() -> None:
 
 def test_reused_trajectory_changes_nothing() -> None:
     """The runner's per-process trajectory memo: a run from a reused trajectory is the run."""
-    from veloce_mj import simulation
+    from veloce_mj.engine import simulation
 
     build = simulation.build_trajectory
     path = report.scenario_dir() / "mrac_pd_io_payload.toml"

@@ -5,9 +5,9 @@ import sys
 
 import pytest
 
-from veloce_mj import scenario as sc
+from veloce_mj.engine import scenario as sc
+from veloce_mj.engine.scenario import payload_schedule
 from veloce_mj.errors import ScenarioError
-from veloce_mj.scenario import payload_schedule
 
 GOOD = """
 name = "t"

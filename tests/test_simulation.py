@@ -22,16 +22,16 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
-from veloce_mj import kinematics
-from veloce_mj import scenario as sc
-from veloce_mj.controller import ControlContext, Controller
+from veloce_mj.control.controller import ControlContext, Controller
 from veloce_mj.dynamics import Dynamics, make_dynamics
-from veloce_mj.simulation import (
+from veloce_mj.engine import scenario as sc
+from veloce_mj.engine.simulation import (
     WARNING_CHECK_PERIOD,
     SimulationResult,
     build_trajectory,
     simulate,
 )
+from veloce_mj.robot import kinematics
 from veloce_mj.trajectory import Trajectory
 
 FloatArray = npt.NDArray[np.float64]
@@ -281,8 +281,8 @@ def test_control_period_below_physics_step_rejected() -> None:
 def test_torque_limit_above_the_mjcf_range_is_applied_and_reported() -> None:
     """issue 17 item 3: a limit above the MJCF's 127 N m ctrlrange is what MuJoCo applies
     (the run's model follows the limit) and what the metrics report, saturation included."""
-    from veloce_mj.model import VeloceModel
-    from veloce_mj.plant import PlantOptions, apply_model_effects
+    from veloce_mj.plant.effects import PlantOptions, apply_model_effects
+    from veloce_mj.robot.model import VeloceModel
 
     vm = VeloceModel()
     apply_model_effects(vm.mj, vm.ids, PlantOptions(torque_limit=1e4))
@@ -319,7 +319,7 @@ def test_settings_that_could_only_fail_after_the_run_are_refused_before_it(
 ) -> None:
     """issue 17 item 4: refused before the stepping loop is even built (the duration check
     before the trajectory too: 1e5 s would not fit in memory)."""
-    from veloce_mj import simulation
+    from veloce_mj.engine import simulation
     from veloce_mj.errors import ScenarioError
 
     def no_loop(*args: Any, **kwargs: Any) -> None:

@@ -21,15 +21,15 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from veloce_mj import scenario
 from veloce_mj.cli import main
-from veloce_mj.controller import Controller
+from veloce_mj.control.controller import Controller
+from veloce_mj.engine import scenario
+from veloce_mj.engine.simulation import simulate
 from veloce_mj.errors import CorruptLogError, LogError
-from veloce_mj.logging import LogStream, read, result_from_log, write_mcap
-from veloce_mj.logging import logfile as logfile_mod
-from veloce_mj.logging import stream as stream_mod
-from veloce_mj.logging.channels import ROW_TOPICS
-from veloce_mj.simulation import simulate
+from veloce_mj.outputs.mcap import LogStream, read, result_from_log, write_mcap
+from veloce_mj.outputs.mcap import logfile as logfile_mod
+from veloce_mj.outputs.mcap import stream as stream_mod
+from veloce_mj.outputs.mcap.channels import ROW_TOPICS
 
 ROOT = Path(__file__).resolve().parent.parent
 PAYLOAD = {
@@ -354,8 +354,8 @@ def test_sigkill_mid_run_leaves_a_log_replayed_up_to_the_last_flush(tmp_path):
 _KILL_AT_ROW = """
 import os, signal, sys
 from veloce_mj import scenario
-from veloce_mj.logging import LogStream
-from veloce_mj.simulation import simulate
+from veloce_mj.outputs.mcap import LogStream
+from veloce_mj.engine.simulation import simulate
 
 row = int(sys.argv[2])
 s = scenario.load(sys.argv[3]).with_overrides({"duration": 3.0})
@@ -434,7 +434,7 @@ def test_a_flipped_chunk_before_the_cut_of_a_killed_log_is_damage_not_a_cut(tmp_
 def test_a_record_length_past_the_end_of_a_finalized_file_is_damage(tmp_path):
     """Read record by record (what read does when the indexes fail), a length running past
     the end of a file that ends with the MCAP magic is damage; without the magic, a cut."""
-    from veloce_mj.logging import reader
+    from veloce_mj.outputs.mcap import reader
 
     _, log = streamed(tmp_path / "run.mcap", make_scenario(1.5))
     start, _ = chunk_offsets(log.path)[0]
@@ -475,7 +475,7 @@ def test_veloce_run_streams_its_log_and_finishes_it(tmp_path, monkeypatch):
 
 
 def test_fanout_feeds_every_observer():
-    from veloce_mj.logging import Fanout
+    from veloce_mj.outputs.mcap import Fanout
 
     class Count:
         def __init__(self) -> None:

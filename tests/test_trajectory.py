@@ -4,8 +4,8 @@ differences), the Appendix 6 anomalies, reachability errors naming the point."""
 import numpy as np
 import pytest
 
-from veloce_mj import kinematics as k
 from veloce_mj.errors import UnreachablePoseError, VeloceError
+from veloce_mj.robot import kinematics as k
 from veloce_mj.trajectory import APPENDIX6_POINTS, named_trajectory, point_to_point, quintic
 
 

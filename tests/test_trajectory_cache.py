@@ -1,4 +1,4 @@
-"""The trajectory caches (veloce_mj.trajectory_cache via simulation.build_trajectory): the
+"""The trajectory caches (veloce_mj.cache.trajectory via simulation.build_trajectory): the
 cached trajectory is the computed one bit for bit; a changed input misses; a corrupt or
 inconsistent file is ignored and rebuilt; an unwritable folder falls back to computing;
 ``cache=False`` neither reads nor writes; callers get arrays of their own."""
@@ -10,10 +10,10 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
-from veloce_mj import simulation
-from veloce_mj import trajectory_cache as tc
-from veloce_mj.params import DEFAULT_PARAMS
-from veloce_mj.scenario import Scenario
+from veloce_mj.cache import trajectory as tc
+from veloce_mj.engine import simulation
+from veloce_mj.engine.scenario import Scenario
+from veloce_mj.robot.params import DEFAULT_PARAMS
 from veloce_mj.trajectory import MIN_DET_JX, named_points, point_to_point
 
 SCENARIO = 'name = "t"\nduration = 0.4\n[controller]\nname = "pd_ff"\n[trajectory]\n{tr}\n'
@@ -28,7 +28,7 @@ def cache(tmp_path, monkeypatch):
 
 
 def scenario(tmp_path, tr: str = 'name = "single_move"\nperiod = 0.5') -> Scenario:
-    from veloce_mj import scenario as sc
+    from veloce_mj.engine import scenario as sc
 
     f = tmp_path / "s.toml"
     f.write_text(SCENARIO.format(tr=tr))

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from veloce_mj.cli import main
-from veloce_mj.render import viewer
+from veloce_mj.outputs.render import viewer
 
 DURATION = 1.0
 SHOWN_AT = 0.8  # s: the plate mid-move
@@ -136,8 +136,8 @@ def test_clock_keys():
 
 
 def test_viewer_window_matches_the_rendered_still(xvfb, log, tmp_path):
-    from veloce_mj.logging import result_from_log
-    from veloce_mj.render.video import render_still
+    from veloce_mj.outputs.mcap import result_from_log
+    from veloce_mj.outputs.render.video import render_still
 
     display, frame = xvfb
     env = dict(os.environ, DISPLAY=display)

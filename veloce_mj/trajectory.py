@@ -27,9 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from veloce_mj import kinematics
 from veloce_mj.errors import UnreachablePoseError, VeloceError
-from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
+from veloce_mj.robot import kinematics
+from veloce_mj.robot.params import DEFAULT_PARAMS, VeloceParams
 
 #: A float64 array (shapes and units in each docstring).
 FloatArray = npt.NDArray[np.float64]

@@ -2,7 +2,7 @@
 
 The speed suite: closed loop against bare physics per scenario (the per-step table), whole
 ``veloce run`` processes against a bare process (the whole-process table), and the extra
-benchmarks of ``benchmarks/`` (see ``veloce_mj/bench.py``). Prints the load average before
+benchmarks of ``benchmarks/`` (see ``veloce_mj/bench/runner.py``). Prints the load average before
 and after, the Markdown tables and the extras, or the whole result as JSON.
 """
 
@@ -14,7 +14,7 @@ import sys
 
 from veloce_mj.cli.report import positive_seconds
 
-#: Names accepted by ``--skip-extra`` (the keys of ``veloce_mj.bench.EXTRA_BENCHMARKS``; kept
+#: Names accepted by ``--skip-extra`` (the keys of ``veloce_mj.bench.runner.EXTRA_BENCHMARKS``; kept
 #: here so that building the parser does not import the suite).
 EXTRA_NAMES = ("fractional_filter", "feedforward_precompute", "pso_throughput")
 
@@ -91,7 +91,7 @@ def _say(msg: str) -> None:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from veloce_mj.bench import (
+    from veloce_mj.bench.runner import (
         floor_markdown_table,
         markdown_table,
         process_markdown_table,

@@ -98,8 +98,9 @@ def _options(args: argparse.Namespace) -> object:
 
 
 def _identify(args: argparse.Namespace) -> int:
+    from veloce_mj.dynamics import identified_parameters as parameters_file
     from veloce_mj.errors import OutputError
-    from veloce_mj.identification import IdentificationOptions, identify_log, parameters_file
+    from veloce_mj.identification import IdentificationOptions, identify_log
 
     opts = _options(args)
     assert isinstance(opts, IdentificationOptions)

@@ -37,7 +37,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def _ik(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from veloce_mj import kinematics
+    from veloce_mj.robot import kinematics
 
     X = np.array([args.x, args.y, args.z, args.s])
     q = kinematics.ik(X)
@@ -52,7 +52,7 @@ def _ik(args: argparse.Namespace) -> int:
 def _fk(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from veloce_mj import kinematics
+    from veloce_mj.robot import kinematics
 
     q = np.array([args.q1, args.q2, args.q3, args.q4])
     X = kinematics.fk(q)
@@ -64,7 +64,7 @@ def _fk(args: argparse.Namespace) -> int:
 
 
 def _model_check(args: argparse.Namespace) -> int:
-    from veloce_mj.model_check import check_model
+    from veloce_mj.robot.check import check_model
 
     report = check_model(args.model)
     if args.json:

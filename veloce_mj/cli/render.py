@@ -60,7 +60,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 def default_output(source: str, name: str, still: bool) -> Path:
     """Where the render goes without ``--out``."""
-    from veloce_mj.render.source import is_log
+    from veloce_mj.outputs.render.source import is_log
 
     folder = Path(source).parent if is_log(source) else Path("runs") / name
     return folder / ("render.png" if still else "render.mp4")
@@ -69,10 +69,10 @@ def default_output(source: str, name: str, still: bool) -> Path:
 def render_command(args: argparse.Namespace) -> int:
     """Handler of ``veloce render``."""
     from veloce_mj.cli.progress import Progress
-    from veloce_mj.render.backend import choose
-    from veloce_mj.render.source import is_log, load_run
-    from veloce_mj.render.stage import DEFAULT_CAMERA
-    from veloce_mj.render.video import check_output, render_still, render_video
+    from veloce_mj.outputs.render.backend import choose
+    from veloce_mj.outputs.render.source import is_log, load_run
+    from veloce_mj.outputs.render.stage import DEFAULT_CAMERA
+    from veloce_mj.outputs.render.video import check_output, render_still, render_video
 
     size = parse_size(args.size)
     choose()  # a machine that cannot render says so before anything is simulated
@@ -98,7 +98,7 @@ def render_command(args: argparse.Namespace) -> int:
         stats = render_still(result, out, args.time, camera, size)
         print(f"{out}: still at t = {stats.start:.3f} s, {size[0]}x{size[1]}, camera {camera}")
         return 0
-    from veloce_mj.render.track import frame_count
+    from veloce_mj.outputs.render.track import frame_count
 
     span = float(result.t[-1] - result.t[0]) if len(result.t) else 0.0
     total = frame_count(span, args.fps, args.speed) if args.fps > 0 and args.speed > 0 else 1

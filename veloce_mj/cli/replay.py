@@ -1,6 +1,6 @@
 """`veloce replay RUN.mcap [--out DIR]`: metrics and plots regenerated from a run's log alone.
 
-Reads the log with :func:`veloce_mj.logging.result_from_log` (the full-resolution
+Reads the log with :func:`veloce_mj.outputs.mcap.result_from_log` (the full-resolution
 ``/record`` topic, the scenario and run facts from the metadata) and feeds the same
 consumers as ``veloce run``: ``metrics.json`` (same keys and values as the live run's) and
 the PNG plots. Default output folder: ``replay/`` next to the log.
@@ -34,7 +34,7 @@ def replay(log: str | Path, out: str | Path, plots: bool = True) -> dict[str, An
         LogError: the log is missing, unreadable or not a run log.
         OutputError: ``out`` cannot be written.
     """
-    from veloce_mj.logging import result_from_log
+    from veloce_mj.outputs.mcap import result_from_log
 
     result = result_from_log(log)
     out = Path(out)
@@ -53,7 +53,7 @@ def replay(log: str | Path, out: str | Path, plots: bool = True) -> dict[str, An
     except OSError as exc:
         raise OutputError(f"cannot write {out / 'metrics.json'}: {exc.strerror or exc}") from None
     if plots and len(result.t) > 1:
-        from veloce_mj.plots import save_run_plots
+        from veloce_mj.outputs.plots import save_run_plots
 
         output = result.scenario.data.get("output", {})
         save_run_plots(
@@ -67,7 +67,7 @@ def replay(log: str | Path, out: str | Path, plots: bool = True) -> dict[str, An
 
 def replay_command(args: argparse.Namespace) -> int:
     """Handler of ``veloce replay``."""
-    from veloce_mj.logging.reader import read_metadata
+    from veloce_mj.outputs.mcap.reader import read_metadata
 
     log = Path(args.log)
     out = Path(args.out) if args.out else log.parent / "replay"

@@ -5,7 +5,7 @@ field names), ``results.npz`` (every recorded array), PNG plots and ``run.mcap``
 written whatever the outcome: completed (exit 0), diverged (exit 3), interrupted (exit 130)
 or failed (exit 1); the output folder is checked for writability before the run starts.
 
-``run.mcap`` is written as the run goes (:class:`~veloce_mj.logging.LogStream`: flushed at
+``run.mcap`` is written as the run goes (:class:`~veloce_mj.outputs.mcap.LogStream`: flushed at
 least every second of simulated time and every 10 s of wall time) and finished with the
 result, metrics and metadata at the end; a process killed meanwhile (SIGKILL, out of memory)
 leaves a log that ``veloce replay`` reads up to its last flush, as "truncated".
@@ -23,10 +23,10 @@ from veloce_mj.cli import numbers
 from veloce_mj.errors import DivergenceError, OutputError
 
 if TYPE_CHECKING:
-    from veloce_mj.logging import LiveServer, LogStream
-    from veloce_mj.plot_worker import PlotWorker
-    from veloce_mj.scenario import Scenario
-    from veloce_mj.simulation import RecordObserver, SimulationResult
+    from veloce_mj.engine.scenario import Scenario
+    from veloce_mj.engine.simulation import RecordObserver, SimulationResult
+    from veloce_mj.outputs.mcap import LiveServer, LogStream
+    from veloce_mj.outputs.plot_worker import PlotWorker
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -112,8 +112,8 @@ def remove_if_empty(out: Path) -> None:
 
 def load_scenario(args: argparse.Namespace) -> Scenario:
     """The scenario with the command-line overrides applied."""
-    from veloce_mj import scenario as sc
-    from veloce_mj.resources import scenario_file
+    from veloce_mj.engine import scenario as sc
+    from veloce_mj.robot.resources import scenario_file
 
     s = sc.load(scenario_file(args.scenario))
     overrides: dict[str, Any] = {}
@@ -145,7 +145,7 @@ def write_outputs(
     metrics = result.metrics(result.scenario["output"]["metrics_window"])
     metrics["message"] = result.message
     metrics["wall_time_s"] = result.wall_time_s
-    from veloce_mj.atomic import write_atomic
+    from veloce_mj.files import write_atomic
 
     write_atomic(out / "metrics.json", (json.dumps(metrics, indent=2) + "\n").encode(), "metrics")
     write_atomic(out / "results.npz", results_npz(result), "results")
@@ -161,7 +161,7 @@ def write_outputs(
     if mcap and log is not None:
         log.finish(result, metrics=metrics)
     elif mcap:
-        from veloce_mj.logging import write_mcap
+        from veloce_mj.outputs.mcap import write_mcap
 
         write_mcap(
             result,
@@ -171,7 +171,7 @@ def write_outputs(
             log_every=result.scenario["output"]["log_every"] or None,
         )
     if plots and (pending is None or pending.wait() is None):  # no worker, or it failed
-        from veloce_mj.plots import save_run_plots
+        from veloce_mj.outputs.plots import save_run_plots
 
         save_run_plots(result, out, window=window, title=title)
     return metrics
@@ -197,7 +197,7 @@ def results_npz(result: SimulationResult) -> bytes:
 
 def open_log(path: Path, scenario: Scenario, model_path: str | Path | None) -> LogStream:
     """The run's MCAP log, opened before the run and written as it goes."""
-    from veloce_mj.logging import LogStream
+    from veloce_mj.outputs.mcap import LogStream
 
     return LogStream(
         path,
@@ -209,7 +209,7 @@ def open_log(path: Path, scenario: Scenario, model_path: str | Path | None) -> L
 
 def _observer(log: LogStream | None, live: LiveServer | None) -> RecordObserver | None:
     """The run's observer: the streamed log, the live server, both, or none."""
-    from veloce_mj.logging import Fanout
+    from veloce_mj.outputs.mcap import Fanout
 
     observers: list[RecordObserver] = [o for o in (log, live) if o is not None]
     if len(observers) > 1:
@@ -231,7 +231,7 @@ def _finish_log(log: LogStream | None, result: SimulationResult) -> None:
     """Finish a streamed log with its result when writing the other outputs failed or was
     interrupted before it (Ctrl-C and SIGTERM held meanwhile; its own errors ignored: the
     first error is the one to report)."""
-    from veloce_mj.signals import signals_deferred
+    from veloce_mj.interrupts import signals_deferred
 
     if log is None or log.closed:
         return
@@ -244,7 +244,7 @@ def _finish_log(log: LogStream | None, result: SimulationResult) -> None:
 
 def run_command(args: argparse.Namespace) -> int:
     """Handler of ``veloce run``."""
-    from veloce_mj.plot_worker import PlotWorker
+    from veloce_mj.outputs.plot_worker import PlotWorker
 
     # started first: it prepares while this process loads and simulates (closed unused when
     # the scenario turns plots off or its input is refused)
@@ -258,7 +258,7 @@ def run_command(args: argparse.Namespace) -> int:
 
 def _checked_run(args: argparse.Namespace, plot_worker: PlotWorker | None) -> int:
     """Load and check the inputs of ``veloce run``, then run it (:func:`_run`)."""
-    from veloce_mj.controller import load_plugins
+    from veloce_mj.control.controller import load_plugins
 
     load_plugins()  # the shipped controllers (entry point), and $VELOCE_PLUGINS
     scenario = load_scenario(args)
@@ -267,7 +267,7 @@ def _checked_run(args: argparse.Namespace, plot_worker: PlotWorker | None) -> in
     plots = scenario["output"]["plots"] and not args.no_plots
     mcap = scenario["output"]["mcap"] and not args.no_mcap
     if mcap:
-        from veloce_mj.logging import check_writable
+        from veloce_mj.outputs.mcap import check_writable
 
         check_writable(out / "run.mcap", scenario=scenario)
     return _run(args, scenario, out, plots, mcap, plot_worker if plots else None)
@@ -282,12 +282,12 @@ def _run(
     plot_worker: PlotWorker | None,
 ) -> int:
     """The run of ``veloce run`` once its inputs are checked (:func:`run_command`)."""
-    from veloce_mj.simulation import simulate
+    from veloce_mj.engine.simulation import simulate
 
     log = open_log(out / "run.mcap", scenario, args.model) if mcap else None
     live: LiveServer | None = None
     if args.live:
-        from veloce_mj.logging import LiveServer
+        from veloce_mj.outputs.mcap import LiveServer
 
         try:
             live = LiveServer(

@@ -1,6 +1,6 @@
 """``veloce sweep SPEC.toml``: run a campaign of scenario variations, one CSV row per run.
 
-The spec format is documented in :mod:`veloce_mj.design.sweep` (example:
+The spec format is documented in :mod:`veloce_mj.design.campaigns.sweep` (example:
 ``scenarios/sweeps/payload_sweep.toml``). Rows stream to ``OUT/runs.csv`` as runs finish;
 running the same command again after an interruption skips the runs already there. The
 default backend is a local process pool; ``--backend ray`` runs the same tasks on Ray
@@ -80,7 +80,7 @@ class RunProgress:
 
 def sweep_command(args: argparse.Namespace) -> int:
     """Run ``veloce sweep``; returns the exit code."""
-    from veloce_mj.design import sweep
+    from veloce_mj.design.campaigns import sweep
     from veloce_mj.errors import ParameterError
 
     if args.workers is not None and args.workers < 1:

@@ -34,7 +34,7 @@ from veloce_mj.cli import numbers
 from veloce_mj.errors import ParameterError
 
 if TYPE_CHECKING:
-    from veloce_mj.design.tuning import TuneResult
+    from veloce_mj.design.tuning.tune import TuneResult
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -207,7 +207,7 @@ def _resumed_budget(
     Raises:
         ParameterError: a PSO setting given that differs from the checkpoint's.
     """
-    from veloce_mj.design import checkpoint
+    from veloce_mj.design.tuning import checkpoint
 
     ckpt = (
         Path(args.checkpoint)
@@ -251,8 +251,9 @@ def _print_result(result: TuneResult) -> None:
 
 def tune_command(args: argparse.Namespace) -> int:
     """Run ``veloce tune``; returns the exit code."""
-    from veloce_mj.design import pso, tuning
-    from veloce_mj.scenario import load
+    from veloce_mj.design.tuning import pso
+    from veloce_mj.design.tuning import tune as tuning
+    from veloce_mj.engine.scenario import load
 
     params = parse_params(args.params) if args.params is not None else None
     bounds = parse_bounds(args.bounds) if args.bounds is not None else None
@@ -263,7 +264,7 @@ def tune_command(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers must be >= 1, got {args.workers}")
     settings = _settings(args)
-    from veloce_mj.resources import scenario_file
+    from veloce_mj.robot.resources import scenario_file
 
     args.scenario = str(scenario_file(args.scenario))  # a file, or a shipped scenario's name
     base = load(args.scenario)

@@ -1,7 +1,7 @@
 """`veloce view SOURCE`: the interactive MuJoCo viewer on a run.
 
 A log (``RUN.mcap``) is replayed at real time (space: pause, left/right: scrub, up/down:
-speed; see :data:`veloce_mj.render.viewer.KEYS`); a scenario (file or shipped name) runs
+speed; see :data:`veloce_mj.outputs.render.viewer.KEYS`); a scenario (file or shipped name) runs
 live with the controller in the loop, paced to real time, then stays in the window for
 replay. Where no display exists the command prints one line and exits 2.
 """
@@ -31,8 +31,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def view_command(args: argparse.Namespace) -> int:
     """Handler of ``veloce view``."""
     from veloce_mj.errors import VeloceError
-    from veloce_mj.render import viewer
-    from veloce_mj.render.source import is_log, load_run, load_scenario
+    from veloce_mj.outputs.render import viewer
+    from veloce_mj.outputs.render.source import is_log, load_run, load_scenario
 
     if not args.speed > 0:
         raise VeloceError(f"--speed: expected a positive number, got {args.speed:g}")

@@ -90,8 +90,8 @@ def _trajectory(args: argparse.Namespace) -> Trajectory:
 
     name = args.trajectory
     if name.endswith(".toml") or Path(name).is_file():
-        from veloce_mj.scenario import load
-        from veloce_mj.simulation import build_trajectory
+        from veloce_mj.engine.scenario import load
+        from veloce_mj.engine.simulation import build_trajectory
 
         return build_trajectory(load(name), args.dt)
     if name not in NAMED_POINTS:

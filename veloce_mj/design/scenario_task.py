@@ -6,7 +6,7 @@ unpickles), so every task registers them first (:func:`register_controllers`, th
 
 **Feed-forward cache.** Model-based feed-forward (``needs_feedforward`` controllers, e.g.
 PD-FF) is the same for every run of one trajectory and nominal model; the engine memoizes
-it per process (:func:`veloce_mj.simulation.cached_feedforward`), so each worker computes it
+it per process (:func:`veloce_mj.engine.simulation.cached_feedforward`), so each worker computes it
 once; the result is bitwise the same as an uncached run (tested).
 """
 
@@ -15,12 +15,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from veloce_mj import controller as ctl
+from veloce_mj.control import controller as ctl
 from veloce_mj.design.scoring import ALPHA1, ALPHA2, DIVERGED_PENALTY, Window, run_cost
 
 if TYPE_CHECKING:
-    from veloce_mj.scenario import Scenario
-    from veloce_mj.simulation import SimulationResult
+    from veloce_mj.engine.scenario import Scenario
+    from veloce_mj.engine.simulation import SimulationResult
 
 
 def register_controllers() -> None:
@@ -33,7 +33,7 @@ def register_controllers() -> None:
 
 
 def simulate_cached(scenario: Scenario, cache_feedforward: bool = True) -> SimulationResult:
-    """:func:`veloce_mj.simulation.simulate` in a worker: registers the controllers first.
+    """:func:`veloce_mj.engine.simulation.simulate` in a worker: registers the controllers first.
 
     Parameters
     ----------
@@ -48,7 +48,7 @@ def simulate_cached(scenario: Scenario, cache_feedforward: bool = True) -> Simul
     SimulationResult
         The run (status ``"completed"``, ``"diverged"``, ...).
     """
-    from veloce_mj.simulation import clear_feedforward_cache, simulate
+    from veloce_mj.engine.simulation import clear_feedforward_cache, simulate
 
     register_controllers()
     if not cache_feedforward:

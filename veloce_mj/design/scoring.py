@@ -14,8 +14,8 @@ duration simulated before the divergence, so ``J_div`` lies in [penalty, 2 penal
 (default penalty 1e6, far above any completed run): a particle never becomes a best by
 diverging, and one that diverges later ranks better than one that diverges at once.
 
-Both the tuning (:mod:`veloce_mj.design.tuning`) and the campaigns
-(:mod:`veloce_mj.design.sweep`) score their runs with :func:`run_cost`.
+Both the tuning (:mod:`veloce_mj.design.tuning.tune`) and the campaigns
+(:mod:`veloce_mj.design.campaigns.sweep`) score their runs with :func:`run_cost`.
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ from collections.abc import Callable, Sequence, Sized
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from veloce_mj.scenario import Scenario
-    from veloce_mj.simulation import SimulationResult
+    from veloce_mj.engine.scenario import Scenario
+    from veloce_mj.engine.simulation import SimulationResult
 
 #: Base of the cost of a diverged run: J_div = DIVERGED_PENALTY * (2 - completed fraction).
 DIVERGED_PENALTY = 1.0e6
@@ -50,7 +50,7 @@ def run_cost(
     Parameters
     ----------
     result
-        A :class:`~veloce_mj.simulation.SimulationResult`.
+        A :class:`~veloce_mj.engine.simulation.SimulationResult`.
     alpha1
         Weight of the joint error norm, 1/(rad s) implied (thesis: 1).
     alpha2

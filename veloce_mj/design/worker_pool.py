@@ -19,7 +19,7 @@ from types import TracebackType
 from typing import TypeVar
 
 from veloce_mj.errors import ParameterError
-from veloce_mj.signals import blocked_for_children, unblock
+from veloce_mj.interrupts import blocked_for_children, unblock
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -137,7 +137,7 @@ def ignore_sigint() -> None:
     worker never dies half-way through a task on its own KeyboardInterrupt; SIGTERM gets its
     default action back (a forked worker would inherit the CLI's handler, and the parent's
     :meth:`WorkerPool.terminate` must end it at once). The worker started with both signals
-    blocked (:func:`~veloce_mj.signals.blocked_for_children`): unblocked once set."""
+    blocked (:func:`~veloce_mj.interrupts.blocked_for_children`): unblocked once set."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)

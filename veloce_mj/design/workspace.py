@@ -2,12 +2,12 @@
 
 A Cartesian grid of poses X = [x, y, z, s] (m) is classified and measured:
 
-* **reachable**: :func:`veloce_mj.kinematics.ik` (elbow-out branch) finds joint angles for the
+* **reachable**: :func:`veloce_mj.robot.kinematics.ik` (elbow-out branch) finds joint angles for the
   pose, i.e. every chain's elbow circle meets its forearm sphere. This is the geometric
   workspace: joint ranges and collisions are not modelled (the thesis gives none). The
   grid is classified in one vectorised pass by the closed-form IK's solvability test, then
   ``ik`` is run on every pose found reachable (and must solve it); see :func:`reachable`.
-* at reachable poses, from :func:`veloce_mj.kinematics.singularity_measures`:
+* at reachable poses, from :func:`veloce_mj.robot.kinematics.singularity_measures`:
   ``det_Jx`` (m^4; 0 at a parallel singularity, eq 2.22), ``det_Jq`` (m^8/rad^4; 0 at a
   serial singularity), ``cond_J`` (2-norm condition number
   of J = J_x^-1 J_q, mixed m/rad units: compare between poses only) and ``internal`` (eq 2.23,
@@ -39,9 +39,9 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
-from veloce_mj import kinematics
 from veloce_mj.errors import ParameterError, UnreachablePoseError
-from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
+from veloce_mj.robot import kinematics
+from veloce_mj.robot.params import DEFAULT_PARAMS, VeloceParams
 
 #: Workspace centre used as the reference of the relative margins, m.
 HOME = np.array([0.0, 0.0, -0.65, 0.0])
@@ -73,7 +73,7 @@ class SampledPath(Protocol):
 def _ik_ratio(Xb: FloatArray, params: VeloceParams) -> FloatArray:
     """|K / rho| per pose and chain (n, 4): the closed-form IK's solvability ratio (<= 1).
 
-    The same quantity :func:`veloce_mj.kinematics.ik` tests (kinematics module docstring:
+    The same quantity :func:`veloce_mj.robot.kinematics.ik` tests (kinematics module docstring:
     c_u cos q + c_z sin q = K has a solution iff |K| <= rho = sqrt(c_u^2 + c_z^2)).
     """
     c = kinematics.points_C(Xb, params) - params.R * kinematics.U
@@ -100,7 +100,7 @@ def _bisect(Xb: FloatArray, idx: npt.NDArray[np.intp], ok: BoolArray, params: Ve
 
 
 def reachable(X: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS) -> bool | BoolArray:
-    """Which poses :func:`~veloce_mj.kinematics.ik` can solve.
+    """Which poses :func:`~veloce_mj.robot.kinematics.ik` can solve.
 
     Fast path: the IK solvability ratio |K/rho| <= 1 for every chain, evaluated in one
     vectorised pass; then ``ik`` itself is run on all the poses found reachable, and must
@@ -530,7 +530,7 @@ def plot_workspace(
     Returns:
         The PNG paths.
     """
-    from veloce_mj.plots import pyplot
+    from veloce_mj.outputs.plots import pyplot
 
     plt = pyplot()
     folder = Path(out_dir)

@@ -17,7 +17,7 @@ from veloce_mj.dynamics.pinocchio_dynamics import PinocchioDynamics
 if TYPE_CHECKING:
     from pathlib import Path
 
-    from veloce_mj.params import VeloceParams
+    from veloce_mj.robot.params import VeloceParams
 
 #: Model names accepted by :func:`make_dynamics`.
 MODEL_NAMES = ("thesis", "corrected", "pinocchio", "mujoco")
@@ -37,7 +37,7 @@ def make_dynamics(
             wrote to ``parameters_file``,
             :class:`~veloce_mj.identification.IdentifiedDynamics`).
         model_path: MJCF file of the multibody models (default: the shipped model).
-        params: robot parameters (default: :data:`~veloce_mj.params.DEFAULT_PARAMS`).
+        params: robot parameters (default: :data:`~veloce_mj.robot.params.DEFAULT_PARAMS`).
         parameters_file: the parameters file of ``identified``.
 
     Raises:
@@ -45,11 +45,11 @@ def make_dynamics(
         ModelError: a parameters file of another model.
     """
     from veloce_mj.errors import ParameterError
-    from veloce_mj.params import DEFAULT_PARAMS
+    from veloce_mj.robot.params import DEFAULT_PARAMS
 
     params = DEFAULT_PARAMS if params is None else params
     if name == "identified":
-        from veloce_mj.identification.identified_dynamics import IdentifiedDynamics
+        from veloce_mj.dynamics.identified import IdentifiedDynamics
 
         if parameters_file is None:
             raise ParameterError("the identified model needs its parameters file")

@@ -4,7 +4,7 @@ Assumption 2: the forearms' rotational inertia is neglected and each forearm's m
 split in two halves, one at the elbow (rides with the rear arm), one at the plate. The plate
 dynamics are written in the Cartesian coordinates X = [x, y, z, s] (m; s = (p/pi) alpha,
 eq. 2.1) and mapped to the joints with the Jacobian J = J_x^-1 J_q (eq. 2.8, from
-:mod:`veloce_mj.kinematics`, X_dot = J q_dot, units m/rad):
+:mod:`veloce_mj.robot.kinematics`, X_dot = J q_dot, units m/rad):
 
     G_p = -M_p [0, 0, g, 0]^T                                 (2.12)  N
     Gamma_p = J^T M_p X_ddot,  X_ddot = J q_ddot + J_dot q_dot  (2.15, 2.11)
@@ -47,10 +47,10 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from veloce_mj import kinematics
 from veloce_mj.dynamics.base import Dynamics, FloatArray, as_batch
 from veloce_mj.errors import ParameterError
-from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
+from veloce_mj.robot import kinematics
+from veloce_mj.robot.params import DEFAULT_PARAMS, VeloceParams
 
 VARIANTS = ("corrected", "thesis")
 

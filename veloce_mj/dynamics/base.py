@@ -43,9 +43,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from veloce_mj import kinematics, names
 from veloce_mj.errors import ParameterError
-from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
+from veloce_mj.robot import kinematics, names
+from veloce_mj.robot.params import DEFAULT_PARAMS, VeloceParams
 
 if TYPE_CHECKING:
     from veloce_mj.trajectory import Trajectory
@@ -288,7 +288,7 @@ class JointLayout:
     ) -> FloatArray:
         """Full configurations (n, nq) with every loop closed at poses X (n, 4), m.
 
-        The batched equivalent of :func:`veloce_mj.kinematics.configuration` (same joint
+        The batched equivalent of :func:`veloce_mj.robot.kinematics.configuration` (same joint
         values: IK angles, rod universal-joint angles, plate slides, s, alpha = (pi/p) s,
         identity ball); ``quaternion`` is ``"wxyz"`` (MuJoCo) or ``"xyzw"`` (Pinocchio).
         """

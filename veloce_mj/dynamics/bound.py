@@ -26,9 +26,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from veloce_mj import kinematics
 from veloce_mj.errors import OutputError, ParameterError, UnreachablePoseError
-from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
+from veloce_mj.robot import kinematics
+from veloce_mj.robot.params import DEFAULT_PARAMS, VeloceParams
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

@@ -18,7 +18,7 @@ model from rest at X_d(0), one control update per physics step (``mj_step1``: me
 t_k; set ``ctrl``; ``mj_step2``), and the Cartesian tracking RMSE (mm, eq. 24 with the
 definitions of :mod:`veloce_mj.metrics`) is reported, with a PD-only run (``none``) as the
 baseline. This stepping loop is deliberately minimal (the full engine is
-:mod:`veloce_mj.simulation`); it never calls Pinocchio: the feed-forward is precomputed.
+:mod:`veloce_mj.engine.simulation`); it never calls Pinocchio: the feed-forward is precomputed.
 
 Outputs (:func:`write_report`): ``comparison.md`` (tables), ``torque.png`` (torque per joint
 over time, all models), ``torque_difference.png`` (each model minus Pinocchio),
@@ -42,13 +42,13 @@ import numpy.typing as npt
 
 from veloce_mj import metrics
 from veloce_mj.errors import DivergenceError, OutputError, ParameterError
-from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
+from veloce_mj.robot.params import DEFAULT_PARAMS, VeloceParams
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from veloce_mj.dynamics.base import Dynamics
-    from veloce_mj.model import VeloceModel
+    from veloce_mj.robot.model import VeloceModel
     from veloce_mj.trajectory import Trajectory
 
 #: A float64 array (shapes and units in each docstring).
@@ -116,7 +116,7 @@ def track(
     """Drive the MuJoCo model along ``trajectory`` with feed-forward + PD; tracking metrics.
 
     Args:
-        vm: a :class:`~veloce_mj.model.VeloceModel` (its ``mj`` is stepped in a fresh data).
+        vm: a :class:`~veloce_mj.robot.model.VeloceModel` (its ``mj`` is stepped in a fresh data).
         trajectory: desired trajectory sampled at the model's timestep (one control update
             per physics step).
         tau_ff: (n, 4) feed-forward torque, N m (zeros for PD only).
@@ -194,7 +194,7 @@ def compare(
         :class:`Comparison`.
     """
     from veloce_mj.dynamics import make_dynamics
-    from veloce_mj.model import VeloceModel
+    from veloce_mj.robot.model import VeloceModel
     from veloce_mj.trajectory import named_trajectory
 
     vm = VeloceModel(model_path, params)

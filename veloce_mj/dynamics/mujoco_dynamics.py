@@ -3,7 +3,7 @@
 Same projection as :mod:`veloce_mj.dynamics.pinocchio_dynamics` (derivation in
 :mod:`veloce_mj.dynamics.base`), every ingredient computed by MuJoCo on the same file:
 
-* configuration: :meth:`veloce_mj.model.VeloceModel.configuration` (batched equivalent), loops
+* configuration: :meth:`veloce_mj.robot.model.VeloceModel.configuration` (batched equivalent), loops
   closed exactly; ``mj_fwdPosition`` computes kinematics, the composite inertia and the
   constraint rows;
 * M_f = ``mj_fullM(m, d, dst)`` (MuJoCo 4: ``d.M``, no ``d.qM``), kg m^2;
@@ -43,7 +43,6 @@ from typing import overload
 import numpy as np
 import numpy.typing as npt
 
-from veloce_mj import names
 from veloce_mj.dynamics.base import (
     Dynamics,
     FloatArray,
@@ -55,7 +54,8 @@ from veloce_mj.dynamics.base import (
     velocity_map,
 )
 from veloce_mj.errors import ModelError
-from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
+from veloce_mj.robot import names
+from veloce_mj.robot.params import DEFAULT_PARAMS, VeloceParams
 
 
 class MujocoDynamics(Dynamics):
@@ -76,7 +76,7 @@ class MujocoDynamics(Dynamics):
     ) -> None:
         import mujoco
 
-        from veloce_mj.model import VeloceModel
+        from veloce_mj.robot.model import VeloceModel
 
         super().__init__(params)
         self._mj = mujoco

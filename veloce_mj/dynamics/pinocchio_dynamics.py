@@ -1,6 +1,6 @@
 """Closed-loop multibody dynamics of VELOCE from Pinocchio, projected on the actuated joints.
 
-Built from ``models/veloce.xml`` (:attr:`veloce_mj.model.VeloceModel.pinocchio`): the tree
+Built from ``models/veloce.xml`` (:attr:`veloce_mj.robot.model.VeloceModel.pinocchio`): the tree
 (nq 29, nv 28) and the 8 parsed rod-end point constraints (``CONTACT_3D``). Pinocchio's MJCF
 parser ignores the ``<equality><joint>`` helical coupling, so its row
 (p/pi) alpha_dot - s_dot = 0 (eq. 2.1, scaled to m/s like the loop rows) is added by hand.
@@ -69,7 +69,7 @@ from veloce_mj.dynamics.base import (
     velocity_map,
 )
 from veloce_mj.errors import ModelError
-from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
+from veloce_mj.robot.params import DEFAULT_PARAMS, VeloceParams
 
 
 class PinocchioDynamics(Dynamics):
@@ -90,7 +90,7 @@ class PinocchioDynamics(Dynamics):
     ) -> None:
         import pinocchio as pin
 
-        from veloce_mj.model import VeloceModel
+        from veloce_mj.robot.model import VeloceModel
 
         super().__init__(params)
         self._pin = pin

@@ -31,7 +31,7 @@ from veloce_mj.fractional.charef import (
 from veloce_mj.fractional.discretize import ModalZOH, RepeatedPoleError, zoh_modal
 from veloce_mj.fractional.filter import ChannelError, FractionalFilter
 from veloce_mj.fractional.grunwald import grunwald_letnikov
-from veloce_mj.fractional.kernels import HAVE_NUMBA
+from veloce_mj.fractional.modal import HAVE_NUMBA
 from veloce_mj.fractional.oustaloup import OustaloupIntegrator, oustaloup
 from veloce_mj.fractional.validation import (
     BandError,

@@ -30,7 +30,7 @@ import numpy as np
 import numpy.typing as npt
 
 from veloce_mj.errors import FractionalError
-from veloce_mj.fractional import kernels
+from veloce_mj.fractional import modal as kernels
 from veloce_mj.fractional.approximation import ComplexArray, FloatArray, ZPKApproximation
 from veloce_mj.fractional.discretize import ModalZOH, zoh_modal
 from veloce_mj.fractional.validation import check_count
@@ -139,7 +139,7 @@ class FractionalFilter:
     def kernel_args(
         self,
     ) -> tuple[ComplexArray, ComplexArray, ComplexArray, ComplexArray, float]:
-        """``(x, ad, bd, c, d)`` for :func:`~veloce_mj.fractional.kernels.step_kernel`.
+        """``(x, ad, bd, c, d)`` for :func:`~veloce_mj.fractional.modal.step_kernel`.
 
         ``x`` is the live, writable state: a controller's njit kernel may call
         ``step_kernel(x, ad, bd, c, d, u, y)`` on it directly.

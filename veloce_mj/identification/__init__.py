@@ -4,12 +4,12 @@ One concept per module:
 
 * :mod:`~veloce_mj.identification.excitation`: the excitation trajectory (point-to-point
   moves optimized for the condition number; ``veloce design excitation``);
-* :mod:`~veloce_mj.identification.regressor`: the closed-chain regressor
+* :mod:`~veloce_mj.dynamics.regressor`: the closed-chain regressor
   Gamma = Phi^T Y(q, v, v_dot) theta;
 * :mod:`~veloce_mj.identification.base_parameters`: base parameters by pivoted QR (rank
   tolerance stated there);
-* :mod:`~veloce_mj.identification.signals`: the zero-phase filter and differentiation;
-* :mod:`~veloce_mj.identification.friction`: viscous, Coulomb and passive-damping columns;
+* :mod:`~veloce_mj.identification.filtering`: the zero-phase filter and differentiation;
+* :mod:`~veloce_mj.dynamics.friction`: viscous, Coulomb and passive-damping columns;
 * :mod:`~veloce_mj.identification.least_squares`: weighted least squares with standard
   deviations, and the excitation check;
 * :mod:`~veloce_mj.identification.identify`: the identification on arrays
@@ -17,8 +17,8 @@ One concept per module:
 * :mod:`~veloce_mj.identification.log_input`, :mod:`~veloce_mj.identification.truth`,
   :mod:`~veloce_mj.identification.report`, :mod:`~veloce_mj.identification.log_identification`:
   reading a log, the plant's true values, the report, the whole ``veloce identify``;
-* :mod:`~veloce_mj.identification.parameters_file`: the parameters file;
-* :mod:`~veloce_mj.identification.identified_dynamics`: the identified model as a
+* :mod:`~veloce_mj.dynamics.identified_parameters`: the parameters file;
+* :mod:`~veloce_mj.dynamics.identified`: the identified model as a
   :class:`~veloce_mj.dynamics.base.Dynamics` (``feedforward_model = "identified"``).
 
 Method, tolerances and measured accuracy: ``docs/identification.md``.
@@ -26,25 +26,25 @@ Method, tolerances and measured accuracy: ``docs/identification.md``.
 
 from __future__ import annotations
 
-from veloce_mj.identification import parameters_file  # noqa: E402  (module re-export)
+from veloce_mj.dynamics import identified_parameters as parameters_file  # noqa: E402  (module re-export)
+from veloce_mj.dynamics.friction import KINDS as FRICTION_KINDS
+from veloce_mj.dynamics.friction import parse_kinds
+from veloce_mj.dynamics.identified import IdentifiedDynamics
+from veloce_mj.dynamics.identified_parameters import IdentifiedParameters
+from veloce_mj.dynamics.regressor import ClosedChainRegressor
 from veloce_mj.identification.base_parameters import (
     RANK_TOLERANCE,
     ZERO_TOLERANCE,
     BaseParameters,
     find_base_parameters,
 )
-from veloce_mj.identification.friction import KINDS as FRICTION_KINDS
-from veloce_mj.identification.friction import parse_kinds
-from veloce_mj.identification.identified_dynamics import IdentifiedDynamics
+from veloce_mj.identification.filtering import SignalOptions
 from veloce_mj.identification.identify import (
     Identification,
     IdentificationOptions,
     Identifier,
 )
 from veloce_mj.identification.log_identification import LogIdentification, identify_log
-from veloce_mj.identification.parameters_file import IdentifiedParameters
-from veloce_mj.identification.regressor import ClosedChainRegressor
-from veloce_mj.identification.signals import SignalOptions
 
 __all__ = [
     "FRICTION_KINDS",

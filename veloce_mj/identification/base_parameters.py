@@ -1,6 +1,6 @@
 """Base (identifiable) parameters of the closed chain, by QR decomposition with pivoting.
 
-The closed-chain regressor W (:mod:`~veloce_mj.identification.regressor`) has p = 150
+The closed-chain regressor W (:mod:`~veloce_mj.dynamics.regressor`) has p = 150
 columns, but the loops and the joint axes make many of them zero or linear combinations of
 others: only r base parameters act on the actuated torques. They are found numerically
 (Gautier's method) on W stacked over random samples of the workspace (poses uniformly in
@@ -32,7 +32,7 @@ import numpy as np
 import numpy.typing as npt
 
 from veloce_mj.dynamics.base import FloatArray, IdArray
-from veloce_mj.identification.regressor import ClosedChainRegressor
+from veloce_mj.dynamics.regressor import ClosedChainRegressor
 
 #: A column whose norm is below this fraction of the largest is structurally zero.
 ZERO_TOLERANCE = 1e-10
@@ -110,7 +110,7 @@ def find_base_parameters(
         ParameterError: the sampled poses are unreachable or singular (a model other than
             VELOCE's geometry).
     """
-    from veloce_mj import kinematics
+    from veloce_mj.robot import kinematics
 
     rng = np.random.default_rng(seed)
     lo, hi = np.asarray(SAMPLE_BOX[0]), np.asarray(SAMPLE_BOX[1])

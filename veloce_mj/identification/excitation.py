@@ -3,7 +3,7 @@ number of the observation matrix, within the workspace and the drive's limits.
 
 Family: the scenario format's own (``[trajectory] points``, :mod:`veloce_mj.trajectory`):
 quintic rest-to-rest moves of period T through waypoints X_0..X_N (m), starting and ending
-at the workspace centre :data:`~veloce_mj.kinematics.HOME_POSE`. A finite Fourier series in
+at the workspace centre :data:`~veloce_mj.robot.kinematics.HOME_POSE`. A finite Fourier series in
 joint space would need a trajectory type the scenario files do not have; rest-to-rest moves
 also give the zero crossings of the velocity that separate Coulomb from viscous friction.
 
@@ -31,12 +31,12 @@ from typing import Any
 
 import numpy as np
 
-from veloce_mj import kinematics
+from veloce_mj.dynamics import friction
 from veloce_mj.dynamics.base import FloatArray
 from veloce_mj.errors import ParameterError, VeloceError
-from veloce_mj.identification import friction
 from veloce_mj.identification.identify import Identifier
 from veloce_mj.identification.least_squares import normalized
+from veloce_mj.robot import kinematics
 
 #: Friction kinds of the design's observation matrix.
 DESIGN_FRICTION = ("viscous", "coulomb", "passive")

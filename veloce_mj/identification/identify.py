@@ -3,10 +3,10 @@
 Pipeline (``docs/identification.md``):
 
 1. signals: zero-phase filter, differentiation, trim, decimation
-   (:mod:`~veloce_mj.identification.signals`); synthesized data may skip it;
+   (:mod:`~veloce_mj.identification.filtering`); synthesized data may skip it;
 2. observation matrix A (n, 4, r + f): the base regressor W_1 of the closed chain
-   (:mod:`~veloce_mj.identification.regressor`, :mod:`~veloce_mj.identification.base_parameters`)
-   and the friction columns asked for (:mod:`~veloce_mj.identification.friction`);
+   (:mod:`~veloce_mj.dynamics.regressor`, :mod:`~veloce_mj.identification.base_parameters`)
+   and the friction columns asked for (:mod:`~veloce_mj.dynamics.friction`);
 3. rows: one per joint and sample, without the rows of a joint slower than ``min_speed``
    (stiction); the excitation check refuses a motion that leaves parameters unidentifiable
    (:func:`~veloce_mj.identification.least_squares.unexcited`);
@@ -26,15 +26,15 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from veloce_mj.dynamics import friction
 from veloce_mj.dynamics.base import FloatArray, IdArray, as_batch
+from veloce_mj.dynamics.friction import STICTION_SPEED
+from veloce_mj.dynamics.regressor import ClosedChainRegressor
 from veloce_mj.errors import ParameterError
-from veloce_mj.identification import friction
 from veloce_mj.identification.base_parameters import BaseParameters, find_base_parameters
-from veloce_mj.identification.friction import STICTION_SPEED
+from veloce_mj.identification.filtering import ProcessedSignals, SignalOptions
 from veloce_mj.identification.least_squares import EXCITATION_TOLERANCE, Fit, solve, unexcited
-from veloce_mj.identification.regressor import ClosedChainRegressor
-from veloce_mj.identification.signals import ProcessedSignals, SignalOptions
-from veloce_mj.params import DEFAULT_PARAMS, VeloceParams
+from veloce_mj.robot.params import DEFAULT_PARAMS, VeloceParams
 
 #: Fewer usable equations than this many per unknown: the log is too short.
 MIN_ROWS_PER_PARAMETER = 10
@@ -47,7 +47,7 @@ class IdentificationOptions:
     """Settings of an identification.
 
     Attributes:
-        friction: friction kinds identified (:data:`~veloce_mj.identification.friction.KINDS`).
+        friction: friction kinds identified (:data:`~veloce_mj.dynamics.friction.KINDS`).
         signals: filter and decimation of logged signals.
         weighted: per-joint weighted least squares (else ordinary).
         min_speed: rows of joints slower than this are left out, rad/s (0: none).

@@ -13,8 +13,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from veloce_mj.dynamics import friction
 from veloce_mj.dynamics.base import FloatArray
-from veloce_mj.identification import base_parameters, friction, least_squares, signals
+from veloce_mj.dynamics.identified_parameters import IdentifiedParameters, file_sha256
+from veloce_mj.identification import base_parameters, least_squares
+from veloce_mj.identification import filtering as signals
 from veloce_mj.identification.identify import (
     Identification,
     IdentificationOptions,
@@ -24,7 +27,6 @@ from veloce_mj.identification.identify import (
     true_prediction,
 )
 from veloce_mj.identification.log_input import LoggedRun, read_run
-from veloce_mj.identification.parameters_file import IdentifiedParameters, file_sha256
 from veloce_mj.identification.report import IdentificationReport, ParameterRow, RunResidual
 from veloce_mj.identification.truth import PlantTruth, plant_truth
 

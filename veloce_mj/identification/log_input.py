@@ -1,6 +1,6 @@
 """What identification reads from a run's MCAP log: times, joint positions, applied torques.
 
-Through :func:`veloce_mj.logging.result_from_log` (``/record``: every recorded row, exact;
+Through :func:`veloce_mj.outputs.mcap.result_from_log` (``/record``: every recorded row, exact;
 else the decimated per-row topics). Used channels: ``t`` (s), ``q_meas`` (the encoder
 positions the controller saw, rad; what a real drive logs) or ``q`` (the simulated state,
 ``positions="true"``), ``torque`` (the applied torque after delay, saturation and the
@@ -66,7 +66,7 @@ def read_run(path: str | Path, positions: str = "measured") -> LoggedRun:
         LogError: the file is missing, unreadable, not a run log, or lacks a channel.
         ParameterError: non-finite values, or a payload that changes during the run.
     """
-    from veloce_mj.logging import result_from_log
+    from veloce_mj.outputs.mcap import result_from_log
 
     if positions not in POSITION_SOURCES:
         raise ParameterError(

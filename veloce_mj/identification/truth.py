@@ -2,11 +2,11 @@
 
 A simulated log carries its scenario, hence the plant the torques came from: the MJCF with
 each moving body's mass and rotational inertia scaled by the ``[plant] parameter_error``
-draws and ``mass_scale`` (:func:`veloce_mj.plant.parameter_factors`, the same draws for the
+draws and ``mass_scale`` (:func:`veloce_mj.plant.effects.parameter_factors`, the same draws for the
 same seed), a constant payload as a point mass at the end-effector, and the friction keys.
 This module turns that into the values the identification estimates: the standard
 parameters theta (p,), then the base parameters theta_b = theta_1 + K theta_2, and the
-friction parameters per kind (:mod:`~veloce_mj.identification.friction`).
+friction parameters per kind (:mod:`~veloce_mj.dynamics.friction`).
 
 Only the multibody and the reduced plants share the MJCF's parameters; the analytical plant
 has its own model (its inertial values are not comparable, its friction is).
@@ -21,10 +21,10 @@ from typing import Any
 import numpy as np
 
 from veloce_mj.dynamics.base import FloatArray
+from veloce_mj.dynamics.identified_parameters import IdentifiedParameters
+from veloce_mj.dynamics.regressor import ClosedChainRegressor
 from veloce_mj.errors import ParameterError
 from veloce_mj.identification.base_parameters import BaseParameters
-from veloce_mj.identification.parameters_file import IdentifiedParameters
-from veloce_mj.identification.regressor import ClosedChainRegressor
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ class PlantTruth:
 
     def friction_values(self, kinds: tuple[str, ...]) -> FloatArray:
         """The true friction parameters in the column order of ``kinds``."""
-        from veloce_mj.identification import friction
+        from veloce_mj.dynamics import friction
 
         parts: list[FloatArray] = [self.friction[k][: friction.WIDTH[k]] for k in kinds]
         return np.concatenate(parts) if parts else np.zeros(0)
@@ -59,8 +59,8 @@ def plant_truth(
     has no plant table (a log that did not come from a simulation)."""
     import pinocchio as pin
 
-    from veloce_mj import names
-    from veloce_mj.plant import PlantOptions, parameter_factors
+    from veloce_mj.plant.effects import PlantOptions, parameter_factors
+    from veloce_mj.robot import names
 
     plant = scenario.get("plant") if hasattr(scenario, "get") else None
     if not isinstance(plant, Mapping) or "viscous_friction" not in plant:
@@ -100,8 +100,8 @@ def truth_parameters(
     Raises:
         ParameterError: a plant whose inertial parameters are not the MJCF's (analytical).
     """
-    from veloce_mj.identification import friction
-    from veloce_mj.identification.parameters_file import file_sha256
+    from veloce_mj.dynamics import friction
+    from veloce_mj.dynamics.identified_parameters import file_sha256
 
     if truth.standard is None:
         raise ParameterError(f"the {truth.plant_model} plant has no MJCF parameters")

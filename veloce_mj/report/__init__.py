@@ -29,7 +29,7 @@ Modules, one concern each (this package re-exports their public names):
 * :mod:`.study`: control periods, physics steps, figure sweeps, and the list of runs;
 * :mod:`.runner`: one simulation per task, in worker processes;
 * :mod:`.figures`: per-case plots and Figs 5.3, 6.15;
-* :mod:`.tables`: the Markdown tables (:func:`veloce_mj.markdown.table`);
+* :mod:`.tables`: the Markdown tables (:func:`veloce_mj.outputs.markdown.table`);
 * :mod:`.document`: ``report.md`` and ``results.json``;
 * :mod:`.generate`: :func:`run_report` and :func:`run_comparison`, end to end;
 
@@ -97,7 +97,7 @@ from .tables import (
 from .thesis import METRIC_KEYS, METRIC_LABELS, TABLES, THESIS, Table
 
 if TYPE_CHECKING:
-    from veloce_mj.scenario import Scenario
+    from veloce_mj.engine.scenario import Scenario
 
 
 def override(scn: Scenario, overrides: Mapping[str, Any]) -> Scenario:

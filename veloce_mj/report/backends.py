@@ -1,6 +1,6 @@
 """Where the report's runs execute: in this process, a local process pool, or Ray tasks.
 
-The same two backends as ``veloce sweep`` (:mod:`veloce_mj.design.campaign_backends`):
+The same two backends as ``veloce sweep`` (:mod:`veloce_mj.design.campaigns.backends`):
 ``"process"`` is the shared :class:`~veloce_mj.design.worker_pool.WorkerPool` (``spawn``
 workers, started once, at most ``2 x workers`` tasks in flight); ``"ray"`` submits the same
 function as Ray tasks (``ray.init()`` locally with ``workers`` CPUs, or connected to
@@ -17,7 +17,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from typing import TypeVar
 
-from veloce_mj.design.campaign_backends import BACKENDS, run_on_ray
+from veloce_mj.design.campaigns.backends import BACKENDS, run_on_ray
 from veloce_mj.design.worker_pool import WorkerPool
 from veloce_mj.errors import ParameterError
 

@@ -7,7 +7,7 @@ variants and the cases of every thesis table.
   calls Pinocchio four times per RK4 step, at 1 ms / 1 ms and without the studies).
 * :data:`EFFECTS`: the gap attribution's conditions on the ideal plant: the thesis-model
   feed-forward, the analytical plant, and each hardware effect alone, with the values of
-  :data:`veloce_mj.scenario.HARDWARE_PRESET` (read, not copied).
+  :data:`veloce_mj.engine.scenario.HARDWARE_PRESET` (read, not copied).
 * :data:`VARIANTS`: the sensitivity of the thesis' conclusions: MRAC's epsilon and the Charef
   band of the fractional elements.
 * :data:`CASES`: the 14 runs behind the thesis tables (10 thesis cases and the PD-FF
@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
+from veloce_mj.engine.scenario import HARDWARE_PRESET
 from veloce_mj.errors import ParameterError
-from veloce_mj.scenario import HARDWARE_PRESET
 
 from .study import BASELINE, BASELINE_SUFFIX, COMPARISON_PERIOD, PHYSICS_STEP, file_stem
 from .thesis import TABLES
@@ -334,7 +334,7 @@ def draws_from_seed(condition: Condition) -> bool:
     Decided on the validated scenario (the preset's values filled in), so a preset that
     switches a seeded effect on counts.
     """
-    from veloce_mj import scenario as sc
+    from veloce_mj.engine import scenario as sc
 
     from .study import scenario_dir
 

@@ -50,7 +50,7 @@ from .thesis import TABLES, THESIS
 
 def mrac_epsilon() -> float:
     """MRAC-PD's default normalization constant, read from the registered controller."""
-    from veloce_mj import controller as ctl
+    from veloce_mj.control import controller as ctl
 
     ctl.load_plugins()
     return float(ctl.REGISTRY["mrac_pd"].PARAMETERS["epsilon"])

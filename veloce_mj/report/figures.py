@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 if TYPE_CHECKING:
-    from veloce_mj.simulation import SimulationResult
+    from veloce_mj.engine.simulation import SimulationResult
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -44,7 +44,7 @@ class Curve:
 
 
 def case_plots(result: SimulationResult, folder: Path, label: str, X_m: FloatArray | None) -> None:
-    """The run's plots (:func:`veloce_mj.plots.save_run_plots`) and, for MRAC-PD, the
+    """The run's plots (:func:`veloce_mj.outputs.plots.save_run_plots`) and, for MRAC-PD, the
     Cartesian error against X_d and against the reference-model pose X_m.
 
     Parameters
@@ -58,7 +58,7 @@ def case_plots(result: SimulationResult, folder: Path, label: str, X_m: FloatArr
     X_m : (n, 4) array or None
         Pose of the reference-model output along the run, m; None: no MRAC figure.
     """
-    from veloce_mj import plots
+    from veloce_mj.outputs import plots
 
     plots.save_run_plots(result, folder, title=label)
     if X_m is None:
@@ -89,7 +89,7 @@ def fig53(moves: Sequence[Curve], path: Path) -> None:
     path : Path
         The PNG file written.
     """
-    from veloce_mj import plots
+    from veloce_mj.outputs import plots
 
     plt = plots.pyplot()
     fig, ax = plt.subplots(figsize=(8, 4.5))
@@ -131,7 +131,7 @@ def fig615(
     title, ylabel : str
         The figure's title and the panels' y label (the plotted signal, in mm).
     """
-    from veloce_mj import plots
+    from veloce_mj.outputs import plots
 
     plt = plots.pyplot()
     fig, axes = plt.subplots(1, len(windows), figsize=(11, 4.2))
@@ -232,7 +232,7 @@ def tornado(panels: Sequence[TornadoPanel], path: Path) -> None:
     path : Path
         The PNG file written.
     """
-    from veloce_mj import plots
+    from veloce_mj.outputs import plots
 
     plt = plots.pyplot()
     n_bars = max((len(p.bars) + (p.total is not None) for p in panels), default=1)

@@ -26,8 +26,8 @@ from typing import Any, cast
 
 import numpy as np
 
-from veloce_mj import markdown
-from veloce_mj.scenario import HARDWARE_PRESET
+from veloce_mj.engine.scenario import HARDWARE_PRESET
+from veloce_mj.outputs import markdown
 
 from . import fig615 as f615
 from . import figures
@@ -239,7 +239,8 @@ def _plants_section(plan: StudyPlan) -> list[str]:
         "",
         "A seed-independent plant draws nothing from the seed (no parameter error, no "
         "noise): every seed gives the same numbers, so it runs once. "
-        f"Hardware preset (`veloce_mj/scenario.py`, sources in `scenarios/README.md`): {preset}. "
+        "Hardware preset (`veloce_mj/engine/scenario.py`, sources in `scenarios/README.md`): "
+        f"{preset}. "
         "Parameter error is drawn per seed (`default_rng([seed, 1])`); the same seed gives the "
         "same plant in every case, so ratios are paired by seed. Indices over the whole run on "
         f"a {RECORD_PERIOD * 1e3:g} ms grid; each cell: mean +- sample std (ddof 1) "
@@ -249,7 +250,7 @@ def _plants_section(plan: StudyPlan) -> list[str]:
 
 
 def _free_choices() -> list[str]:
-    from veloce_mj import controller as ctl
+    from veloce_mj.control import controller as ctl
 
     ctl.load_plugins()
     mrac = ctl.REGISTRY["mrac_pd"].PARAMETERS

@@ -19,8 +19,8 @@ import numpy as np
 import numpy.typing as npt
 
 if TYPE_CHECKING:
-    from veloce_mj.scenario import Scenario
-    from veloce_mj.simulation import SimulationResult
+    from veloce_mj.engine.scenario import Scenario
+    from veloce_mj.engine.simulation import SimulationResult
 
 FloatArray = npt.NDArray[np.float64]
 #: Index key (``iae_c``, ..., ``max_torque``, ``max_err_c``) -> value (see :data:`INDICES`).
@@ -136,7 +136,7 @@ def reference_pose(result: SimulationResult) -> FloatArray:
     (n, 4) array
         [x, y, z, s] of FK(q_m), m (rad for s).
     """
-    from veloce_mj import kinematics
+    from veloce_mj.robot import kinematics
 
     return np.asarray(kinematics.fk(result.signals["q_m"], guess=result.X_d), dtype=float)
 
@@ -165,7 +165,7 @@ def _reference_indices(result: SimulationResult, out: TaskResult) -> FloatArray 
 
 def _scenario(task: Task) -> Scenario:
     """The task's scenario: the file with its overrides (and the controller swap) applied."""
-    from veloce_mj import scenario as sc
+    from veloce_mj.engine import scenario as sc
 
     scn = sc.load(task.scenario)
     overrides = dict(task.overrides)
@@ -196,8 +196,8 @@ def run_task(task: Task) -> TaskResult:
     message for a bad scenario, a failing run or a failing evaluation), except
     KeyboardInterrupt. ``seed`` is the scenario's seed.
     """
-    from veloce_mj import simulation
-    from veloce_mj.design.tuning import register_controllers
+    from veloce_mj.design.tuning.tune import register_controllers
+    from veloce_mj.engine import simulation
 
     register_controllers()
     t0 = time.perf_counter()

@@ -1,4 +1,5 @@
-"""The report's Markdown tables, built from the task results with :func:`veloce_mj.markdown.table`.
+"""The report's Markdown tables, built from the task results with
+:func:`veloce_mj.outputs.markdown.table`.
 
 * :func:`comparison_table`: one thesis table, ours next to the printed values at the
   comparison period, the FO/IO ratios of both and the PD-FF baseline;
@@ -18,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from veloce_mj import markdown
+from veloce_mj.outputs import markdown
 
 from .runner import FloatArray, Metrics, MetricsKind, TaskResult
 from .study import (

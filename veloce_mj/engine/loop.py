@@ -1,0 +1,466 @@
+"""The stepping loop: physics and control tick by tick, one source, interpreted or compiled.
+
+Each control tick k (period ``dt = n_sub x timestep``) is::
+
+    mj_step1(m, d)        positions, velocities, kinematics (where mjcb_control would run)
+    control tick k        read q, q_dot; sensor model; law; saturation; ctrl; record row
+    mj_step2(m, d)        actuation, constraints, integration
+    (mj_step1; mj_step2) x (n_sub - 1)   torque held (zero-order hold)
+
+``mj_step1`` + ``mj_step2`` is MuJoCo's documented split of ``mj_step`` for inserting control
+between its halves, and equals ``mj_step`` with a control callback bit for bit (tested).
+The last tick of a run is ``mj_step1`` and the control tick only (it is recorded, nothing
+is integrated after it).
+
+:func:`run_ticks` is a kernel (:mod:`veloce_mj.jit`): interpreted it calls
+``mujoco.mj_step1``/``mj_step2`` on the ``MjModel``/``MjData`` objects; compiled (the default)
+numba calls the same two C functions of the loaded MuJoCo library through their addresses,
+with the model and data pointers the bindings hand out (``_address``), so one compiled loop
+per controller law runs a whole chunk without returning to Python. It touches only MuJoCo's
+own arrays (qpos, qvel, ctrl, site_xpos, as numpy views from the bindings), the project's
+buffers and the controller's declared arrays; it finds simulation time by counting ticks
+(the engine checks at every chunk that ``data.time`` agrees, see ``simulation``), never by
+reading ``mjData`` itself. Nothing process-specific is compiled in, so numba's on-disk
+cache serves every later process (``veloce_mj.jit.cache_dir``).
+
+Units: SI throughout (rad, rad/s, N m, m, s, kg).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import os
+from collections import namedtuple
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING, Any, NamedTuple, TypeVar, cast
+
+import numpy as np
+from numpy.typing import NDArray
+
+from veloce_mj.control.layout import Arrays
+from veloce_mj.jit import HAVE_NUMBA, compiled, kernel, specialize
+from veloce_mj.plant.drive import (
+    DriveSettings,
+    DriveState,
+    actuate,
+    drive_settings,
+    drive_state,
+    hold,
+    measure,
+)
+from veloce_mj.robot.model import loop_gap
+
+if TYPE_CHECKING:
+    from veloce_mj.control.controller import Controller, Law
+    from veloce_mj.engine.recorder import Columns, Recorder
+    from veloce_mj.plant.effects import PlantOptions, Sensors
+    from veloce_mj.plant.interface import Plant
+    from veloce_mj.trajectory import Trajectory
+
+#: What :func:`run_ticks` steps: an ``MjModel`` and ``MjData`` (interpreted) or their
+#: addresses (compiled).
+ModelT = TypeVar("ModelT")
+DataT = TypeVar("DataT")
+
+
+class Plumbing(NamedTuple):
+    """MuJoCo's arrays and the resolved ids the loop uses (ids from ``VeloceModel.ids``), and
+    the desired trajectory and precomputed sensor noise per tick."""
+
+    qpos: NDArray[np.float64]  # MuJoCo's arrays (views): (nq,) rad | m
+    qvel: NDArray[np.float64]  # (nv,) rad/s | m/s
+    ctrl: NDArray[np.float64]  # (nu,) N m
+    site_xpos: NDArray[np.float64]  # (nsite, 3) m
+    qpos_q: NDArray[np.int64]  # (4,) qpos addresses of q1..q4
+    dof_q: NDArray[np.int64]  # (4,) dof addresses of q1..q4
+    actuators: NDArray[np.int64]  # (4,) actuator ids
+    loop_pairs: NDArray[np.int64]  # (8, 2) site ids of the loop closures
+    ee_site: int  # end-effector site id
+    qpos_s: int  # qpos address of the screw slide s
+    q_d: NDArray[np.float64]  # (n_ticks, 4) rad
+    q_dot_d: NDArray[np.float64]  # (n_ticks, 4) rad/s
+    X_d: NDArray[np.float64]  # (n_ticks, 4) [x, y, z, s] m
+    noise: NDArray[np.float64]  # (n_ticks, 8) [q (rad), q_dot (rad/s)] per tick
+
+
+class Settings(NamedTuple):
+    """Run constants."""
+
+    dt: float  # control period, s
+    n_sub: int  # physics steps per control tick
+    every: int  # record every n-th tick
+    torque_limit: float  # N m
+    speed_limit: float  # rad/s (0: none)
+
+
+class Scratch(NamedTuple):
+    """Per-tick scratch, (4,) each, and the counters."""
+
+    q: NDArray[np.float64]  # rad
+    q_dot: NDArray[np.float64]  # rad/s
+    q_meas: NDArray[np.float64]  # rad
+    q_dot_meas: NDArray[np.float64]  # rad/s
+    tau_cmd: NDArray[np.float64]  # N m, the law's output
+    tau: NDArray[np.float64]  # N m, saturated
+    counters: NDArray[np.int64]  # (2,) [records written, ticks done]
+
+
+def law(  # pragma: no cover - bound per controller
+    k: int,
+    t: float,
+    q: NDArray[np.float64],
+    q_dot: NDArray[np.float64],
+    tau: NDArray[np.float64],
+    p: Arrays,
+    s: Arrays,
+    tab: Arrays,
+    sig: Arrays,
+) -> None:
+    """Placeholder: :func:`run_ticks` is specialized with the controller's law."""
+    raise NotImplementedError
+
+
+@kernel
+def physics_step1(step1: Callable[[ModelT, DataT], object], m: ModelT, d: DataT) -> None:
+    """The first half of a physics step: ``mj_step1`` (the ODE plants bind their own)."""
+    step1(m, d)
+
+
+@kernel
+def physics_step2(step2: Callable[[ModelT, DataT], object], m: ModelT, d: DataT) -> None:
+    """The second half of a physics step: ``mj_step2`` (the ODE plants bind their own)."""
+    step2(m, d)
+
+
+@kernel
+def record(
+    k: int,
+    io: Plumbing,
+    cfg: Settings,
+    sc: Scratch,
+    cols: Columns,
+    rec: NDArray[np.float64],
+    signal_buffer: NDArray[np.float64],
+    payload: float,
+) -> None:
+    """Write row ``counters[0]`` of the record ``rec`` (rows, columns) (columns:
+    ``veloce_mj.engine.recorder``; ``signal_buffer`` the law's signals, ``payload`` kg)."""
+    i = sc.counters[0]
+    rec[i, cols.t] = k * cfg.dt
+    for j in range(4):
+        rec[i, cols.q + j] = sc.q[j]
+        rec[i, cols.q_dot + j] = sc.q_dot[j]
+        rec[i, cols.q_meas + j] = sc.q_meas[j]
+        rec[i, cols.q_d + j] = io.q_d[k, j]
+        rec[i, cols.q_dot_d + j] = io.q_dot_d[k, j]
+        rec[i, cols.X_d + j] = io.X_d[k, j]
+        rec[i, cols.torque + j] = sc.tau[j]
+        rec[i, cols.torque_cmd + j] = sc.tau_cmd[j]
+    for j in range(3):
+        rec[i, cols.X + j] = io.site_xpos[io.ee_site, j]
+    rec[i, cols.X + 3] = io.qpos[io.qpos_s]
+    rec[i, cols.loop_gap] = loop_gap(io.site_xpos, io.loop_pairs)
+    rec[i, cols.payload] = payload
+    for j in range(signal_buffer.shape[0]):
+        rec[i, cols.signals + j] = signal_buffer[j]
+    sc.counters[0] = i + 1
+
+
+@kernel
+def run_ticks(
+    step1: Callable[[ModelT, DataT], object],
+    step2: Callable[[ModelT, DataT], object],
+    m: ModelT,
+    d: DataT,
+    k_start: int,
+    k_stop: int,
+    last_tick: int,
+    io: Plumbing,
+    cfg: Settings,
+    sc: Scratch,
+    dcfg: DriveSettings,
+    dst: DriveState,
+    cols: Columns,
+    rec: NDArray[np.float64],
+    p: Arrays,
+    s: Arrays,
+    tab: Arrays,
+    sig: Arrays,
+    signal_buffer: NDArray[np.float64],
+    payload: float,
+) -> None:
+    """Control ticks ``k_start .. k_stop - 1`` with their physics (module docstring).
+
+    ``step1``/``step2`` are ``mj_step1``/``mj_step2`` of model ``m`` and data ``d``;
+    ``last_tick`` is the run's last tick (no integration after it); ``rec`` the record
+    (rows, columns) with ``cols`` its first columns; ``p, s, tab, sig`` the law's arrays,
+    ``signal_buffer`` its signals in one array; ``payload`` kg."""
+    for k in range(k_start, k_stop):
+        physics_step1(step1, m, d)
+        for j in range(4):
+            sc.q[j] = io.qpos[io.qpos_q[j]]
+            sc.q_dot[j] = io.qvel[io.dof_q[j]]
+        measure(k, cfg.dt, io.noise, sc.q, sc.q_dot, sc.q_meas, sc.q_dot_meas, dcfg, dst)
+        law(k, k * cfg.dt, sc.q_meas, sc.q_dot_meas, sc.tau_cmd, p, s, tab, sig)
+        actuate(k, sc.tau_cmd, sc.q_dot, cfg.torque_limit, cfg.speed_limit, sc.tau, dcfg, dst)
+        for j in range(4):
+            io.ctrl[io.actuators[j]] = sc.tau[j]
+        if k % cfg.every == 0:
+            record(k, io, cfg, sc, cols, rec, signal_buffer, payload)
+        sc.counters[1] = k + 1
+        if k == last_tick:
+            return
+        physics_step2(step2, m, d)
+        hold(io.ctrl, io.actuators, dcfg, dst)
+        for _ in range(1, cfg.n_sub):
+            physics_step1(step1, m, d)
+            physics_step2(step2, m, d)
+            hold(io.ctrl, io.actuators, dcfg, dst)
+
+
+# ---------------------------------------------------------------------- compiled access
+def _mujoco_library() -> ctypes.CDLL:
+    """The MuJoCo shared library the bindings loaded (same file: the same global state)."""
+    import mujoco
+
+    folder = os.path.dirname(mujoco.__file__)
+    for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll"):
+        hits = sorted(glob.glob(os.path.join(folder, pattern)))
+        if hits:
+            return ctypes.CDLL(hits[0])
+    raise RuntimeError(f"MuJoCo's shared library not found in {folder}")
+
+
+STEP_FUNCTIONS_: tuple[object, object] | None = None
+
+
+def compiled_steps() -> tuple[object, object]:
+    """``mj_step1`` and ``mj_step2`` as numba first-class functions (by address).
+
+    Declared ``void(intp, intp)``: the model and data pointers travel as the integers the
+    bindings give (``_address``); pointers and pointer-sized integers are passed identically
+    by the C calling conventions of the supported platforms (x86-64, arm64).
+    """
+    global STEP_FUNCTIONS_
+    if STEP_FUNCTIONS_ is None:
+        import numba.experimental.function_type  # noqa: F401 - registers WAP typing
+        from numba import types
+
+        lib = _mujoco_library()
+        signature = types.void(types.intp, types.intp)
+
+        class MujocoFunction(types.WrapperAddressProtocol):
+            def __init__(self, name: str) -> None:
+                self.name = name
+                address = ctypes.cast(getattr(lib, name), ctypes.c_void_p).value
+                if address is None:  # a resolved symbol is never NULL: unreachable
+                    raise RuntimeError(f"MuJoCo's {name} has a NULL address")
+                self.address = address
+
+            def __wrapper_address__(self) -> int:
+                return self.address
+
+            def signature(self) -> Any:
+                return signature
+
+        STEP_FUNCTIONS_ = (MujocoFunction("mj_step1"), MujocoFunction("mj_step2"))
+    return STEP_FUNCTIONS_
+
+
+#: The law arguments of a plain-Python controller (it has no declared arrays).
+_EMPTY = cast(Arrays, namedtuple("Empty", [])())
+
+
+def python_law(controller: Controller) -> tuple[Law, NDArray[np.float64]]:
+    """A law for a controller written as a Python ``__call__`` (no declared law): it runs
+    interpreted only, calling the controller and copying its ``signals()`` every tick into
+    the returned buffer (total signal size,)."""
+    buffer = np.zeros(sum(np.size(v) for v in controller.signals().values()))
+
+    def law(
+        k: int,
+        t: float,
+        q: NDArray[np.float64],
+        q_dot: NDArray[np.float64],
+        tau: NDArray[np.float64],
+        p: Arrays,
+        s: Arrays,
+        tab: Arrays,
+        sig: Arrays,
+    ) -> None:
+        tau[:] = controller(t, q, q_dot)
+        np.concatenate([np.ravel(v) for v in controller.signals().values()], out=buffer)
+
+    return law, buffer
+
+
+def loop_function(
+    law_function: Law, fast: bool, bindings: Mapping[str, Callable[..., object]] | None = None
+) -> Callable[..., object]:
+    """:func:`run_ticks` bound to ``law_function`` (and a plant's physics ``bindings``,
+    :meth:`veloce_mj.plant.interface.OdePlant.bindings`): compiled when ``fast`` and numba is on."""
+    extra: dict[str, Any] = dict(bindings or {})  # Any: none of them is compiled()'s `inline`
+    if fast and HAVE_NUMBA:
+        return compiled(run_ticks, law=law_function, **extra)
+    return specialize(run_ticks, law=law_function, **extra)
+
+
+def compile_or_explain(
+    function: Callable[..., object], args: tuple[object, ...], controller: Controller
+) -> None:
+    """Call the compiled loop; a law numba cannot compile becomes one line naming the
+    controller and numba's reason (its typing errors are pages long).
+
+    A Ctrl-C or SIGTERM during the call (compilation, or loading from the cache, and the
+    first chunk) is held and delivered when the call returns (:mod:`veloce_mj.interrupts`):
+    raised inside numba's compiler it would be swallowed there ("Exception ignored") and
+    the run would go on.
+    """
+    from numba.core.errors import NumbaError
+
+    from veloce_mj.errors import ControllerDefinitionError
+    from veloce_mj.interrupts import signals_deferred
+
+    try:
+        with signals_deferred():
+            function(*args)
+    except NumbaError as exc:
+        lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+        reason = next(
+            (ln for ln in lines if not ln.startswith(("Failed in", "During:"))),
+            lines[0] if lines else type(exc).__name__,
+        )
+        name = getattr(controller, "name", "") or type(controller).__name__
+        if "Untyped global name" in reason or "is not defined" in reason:
+            reason += "; mark helper functions with @veloce_mj.jit.kernel"
+        if "NRT" in reason or "No implementation of function" in reason:
+            reason += "; a law allocates nothing: declare the array in its layout instead"
+        raise ControllerDefinitionError(
+            f"controller '{name}': its law does not compile ({reason}); see "
+            f"docs/controllers.md, or run it interpreted ([simulation] fast_path = false)"
+        ) from None
+
+
+class ControlLoop:
+    """Runs a reset controller on a plant, chunk by chunk (see :func:`run_ticks`).
+
+    Args:
+        plant: a :class:`~veloce_mj.plant.interface.MultibodyPlant` or
+            :class:`~veloce_mj.plant.interface.OdePlant` (its arrays, ids, stepping functions and
+            payload).
+        controller: a reset :class:`~veloce_mj.control.controller.Controller`.
+        traj: desired trajectory at the control period.
+        options: :class:`~veloce_mj.plant.effects.PlantOptions`.
+        sensors: :class:`~veloce_mj.plant.effects.Sensors`.
+        recorder: :class:`~veloce_mj.engine.recorder.Recorder`; record_every: ticks between rows.
+        n_sub: physics steps per control tick. timestep: physics step, s.
+        fast: run compiled (when numba is available and the plant can be compiled).
+    """
+
+    def __init__(
+        self,
+        plant: Plant,
+        controller: Controller,
+        traj: Trajectory,
+        options: PlantOptions,
+        sensors: Sensors,
+        recorder: Recorder,
+        record_every: int,
+        n_sub: int,
+        timestep: float,
+        fast: bool = True,
+    ) -> None:
+        self.controller, self.recorder, self.plant = controller, recorder, plant
+        self.n_ticks = len(traj.t)
+        contiguous = np.ascontiguousarray
+        self.io = Plumbing(
+            plant.qpos,
+            plant.qvel,
+            plant.ctrl,
+            plant.site_xpos,
+            plant.qpos_q,
+            plant.dof_q,
+            plant.actuators,
+            plant.loop_pairs,
+            plant.ee_site,
+            plant.qpos_s,
+            contiguous(traj.q),
+            contiguous(traj.q_dot),
+            contiguous(traj.X),
+            contiguous(sensors.noise),
+        )
+        self.cfg = Settings(
+            float(traj.dt),
+            int(n_sub),
+            int(record_every),
+            float(options.torque_limit),
+            float(options.speed_limit),
+        )
+        self.dcfg = drive_settings(
+            sensors.res,
+            options.velocity_estimator,
+            options.velocity_filter_hz,
+            options.control_delay,
+            options.actuator_bandwidth_hz,
+            float(traj.dt),
+            timestep,
+            sensors.active,
+        )
+        self.dst = drive_state(options.control_delay)
+
+        def z() -> NDArray[np.float64]:
+            return np.zeros(4)
+
+        self.sc = Scratch(z(), z(), z(), z(), z(), z(), np.zeros(2, dtype=np.int64))
+        self._law_args: tuple[Arrays, Arrays, Arrays, Arrays, NDArray[np.float64]]
+        law_function: Law
+        if controller.declares_law():
+            self.compiled = bool(fast and HAVE_NUMBA and plant.can_compile)
+            law_function = type(controller).law
+            c = controller
+            self._law_args = (c.p, c.s, c.tab, c.sig, c.signal_buffer)
+        else:
+            self.compiled = False
+            law_function, buffer = python_law(controller)
+            self._law_args = (_EMPTY, _EMPTY, _EMPTY, _EMPTY, buffer)
+        self._run = loop_function(law_function, self.compiled, plant.bindings(self.compiled))
+        self._engine = plant.engine(self.compiled)
+
+    def advance(self, k_start: int, k_stop: int) -> None:
+        """Run control ticks ``k_start .. k_stop - 1`` (the run's last tick integrates
+        nothing after its control), then update the recorder's row count.
+
+        Raises:
+            ControllerDefinitionError: the law does not compile (first compiled chunk).
+        """
+        args = (
+            *self._engine,
+            k_start,
+            k_stop,
+            self.n_ticks - 1,
+            self.io,
+            self.cfg,
+            self.sc,
+            self.dcfg,
+            self.dst,
+            self.recorder.columns,
+            self.recorder.data,
+            *self._law_args,
+            float(self.plant.payload_mass),
+        )
+        try:
+            if self.compiled and k_start == 0:
+                compile_or_explain(self._run, args, self.controller)
+            else:
+                self._run(*args)
+        finally:  # rows written before a Ctrl-C (raised after the call) are kept
+            self.recorder.n = int(self.sc.counters[0])
+
+    def ticks_done(self) -> int:
+        """Control ticks run so far."""
+        return int(self.sc.counters[1])
+
+    def set_payload(self, mass: float) -> None:
+        """Set the plant's payload to ``mass`` kg."""
+        self.plant.set_payload(mass)

@@ -1,0 +1,435 @@
+"""Scenario files (TOML): parsing and validation into a frozen :class:`Scenario`.
+
+Parsed with the standard library's ``tomllib``. Every problem (missing file, TOML syntax,
+unknown key, wrong type, out-of-range value) raises :class:`~veloce_mj.errors.ScenarioError`
+with one line naming the file and the dotted key and what was expected; the CLI turns it
+into exit code 2. Every key, with its unit, is documented in ``scenarios/README.md``.
+All values are SI (s, m, kg, rad, N m) except where the key name says otherwise.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, NoReturn, TypeAlias
+
+from veloce_mj.errors import ScenarioError
+
+_NUM = (int, float)
+
+
+@dataclass(frozen=True)
+class Key:
+    """Schema of one scalar key: accepted types, default, range, and choices.
+
+    Attributes:
+        types: accepted Python types (``bool`` only where listed).
+        default: value when the key is absent (None: required or filled later).
+        lo, hi: inclusive bounds (``lo_open``: lo itself excluded), in the key's unit.
+        choices: accepted values, or None for any.
+        doc: unit and meaning, for the reader.
+    """
+
+    types: tuple[type, ...]
+    default: Any
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    choices: tuple[str, ...] | None = None
+    doc: str = ""
+
+
+def _num(
+    default: float | None,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    doc: str = "",
+) -> Key:
+    """A numeric key (int or float, stored as float)."""
+    return Key(_NUM, default, lo, hi, lo_open, doc=doc)
+
+
+#: One entry of the schema: a scalar :class:`Key`, the name of a special kind ("free",
+#: "points", "schedule", "window"), or a nested table.
+SchemaNode: TypeAlias = "Key | str | dict[str, SchemaNode]"
+
+#: ``[plant] model`` values: MuJoCo's closed chain, the thesis model and Pinocchio's reduced
+#: model integrated as ODEs (:mod:`veloce_mj.plant.interface`).
+PLANT_MODELS = ("multibody", "analytical", "reduced")
+
+#: ``[plant] preset = "hardware"``: the values a key takes when the file does not give it.
+#: Each value's source or assumption is in ``scenarios/README.md`` ("The hardware preset").
+HARDWARE_PRESET: dict[str, Any] = {
+    "speed_limit_rpm": 550.0,
+    "viscous_friction": 0.1,
+    "dry_friction": 0.2,
+    "encoder_ppr": 5000,
+    "encoder_quadrature": True,
+    "velocity_estimator": "filtered",
+    "velocity_filter_hz": 200.0,
+    "control_delay": 1,
+    "actuator_bandwidth_hz": 500.0,
+    "passive_damping": 0.002,
+    "parameter_error": 0.1,
+}
+PRESET_KEY = Key((str,), "ideal", choices=("ideal", "hardware"), doc="named effect set")
+#: Preset keys that do not apply to the ODE plants (they have no passive joints).
+MULTIBODY_ONLY = ("passive_damping",)
+
+SCHEMA: dict[str, SchemaNode] = {
+    "name": Key((str,), None, doc="scenario name"),
+    "description": Key((str,), ""),
+    "seed": Key((int,), 0, lo=0, hi=2**63 - 1, doc="random seed (noise, parameter error)"),
+    "duration": _num(None, 0, None, True, "s; default: the trajectory's duration"),
+    "controller": {
+        "name": Key((str,), None),
+        "params": "free",  # validated by the controller itself
+        "feedforward_model": Key(
+            (str,),
+            "pinocchio",
+            choices=("pinocchio", "analytical", "analytical_thesis", "mujoco", "identified"),
+        ),
+        "feedforward_params": Key(
+            (str,), None, doc="parameters file of veloce identify (feedforward_model identified)"
+        ),
+    },
+    "trajectory": {
+        "name": Key((str,), None),
+        "points": "points",  # list of [x, y, z, s] in m
+        "period": _num(0.5, 0, None, True, "s per move"),
+    },
+    "simulation": {
+        "timestep": _num(None, 1e-6, 0.01, False, "s; default: the model's 0.5 ms"),
+        "control_period": _num(1e-3, 1e-6, 0.1, False, "s; a multiple of the timestep"),
+        "record_every": Key((int,), 1, lo=1, doc="record every n-th control tick"),
+        "loop_gap_tolerance": _num(1e-3, 0, None, True, "m; above it the run diverged"),
+        "max_tracking_error": _num(
+            0.05, 0, None, True, "m; a Cartesian error above it stops the run (runaway)"
+        ),
+        "stop_on_warning": Key((bool,), True),
+        "fast_path": Key((bool,), True, doc="use the compiled control path when available"),
+    },
+    "plant": {
+        "model": Key((str,), "multibody", choices=PLANT_MODELS, doc="the plant simulated"),
+        "analytical_variant": Key(
+            (str,), "corrected", choices=("corrected", "thesis"), doc="analytical plant's model"
+        ),
+        "preset": PRESET_KEY,
+        "torque_limit": _num(127.0, 0, None, True, "N m"),
+        "speed_limit_rpm": _num(0.0, 0, None, doc="rpm; 0 = off (thesis motor: 550)"),
+        "viscous_friction": _num(0.0, 0, None, doc="N m s/rad on each actuated joint"),
+        "dry_friction": _num(0.0, 0, None, doc="N m on each actuated joint"),
+        "encoder_ppr": Key((int,), 0, lo=0, doc="pulses/rev; 0 = exact positions"),
+        "position_noise": _num(0.0, 0, None, doc="rad, std of Gaussian noise on q"),
+        "velocity_noise": _num(0.0, 0, None, doc="rad/s, std of Gaussian noise on q_dot"),
+        "encoder_quadrature": Key((bool,), False, doc="4 counts per encoder pulse"),
+        "velocity_estimator": Key(
+            (str,), "exact", choices=("exact", "difference", "filtered"), doc="q_dot source"
+        ),
+        "velocity_filter_hz": _num(0.0, 0, None, doc="Hz, cut-off of the filtered estimator"),
+        "actuator_bandwidth_hz": _num(0.0, 0, None, doc="Hz, torque loop; 0 = ideal source"),
+        "control_delay": _num(0.0, 0, None, doc="control periods, a whole number"),
+        "passive_damping": _num(0.0, 0, None, doc="N m s/rad on the passive joints"),
+        "parameter_error": _num(0.0, 0, 0.3, doc="relative std of link mass/inertia errors"),
+        "payload": {
+            "mass": _num(0.0, 0, 10.0, doc="kg, added at the end-effector"),
+            "start": _num(0.0, 0, None, doc="s, first change"),
+            "toggle_period": _num(0.0, 0, None, doc="s between on/off changes; 0 = stays"),
+            "schedule": "schedule",  # list of [time s, mass kg]
+        },
+        "mass_scale": _num(1.0, 0, None, True, "multiplies every link mass of the plant"),
+    },
+    "output": {
+        "dir": Key((str,), ""),
+        "mcap": Key((bool,), True),
+        "plots": Key((bool,), True),
+        "log_every": Key((int,), 0, lo=0, doc="MCAP: log every n-th record; 0 = auto"),
+        "mcap_compression": Key(
+            (str,), "lz4", choices=("lz4", "zstd", "none"), doc="MCAP chunk compression"
+        ),
+        "plot_window": "window",  # [t1, t2] s
+        "metrics_window": "window",
+    },
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: nested plain dicts, defaults filled (see :data:`SCHEMA`).
+
+    Attributes:
+        data: the validated values, e.g. ``data["plant"]["torque_limit"]``.
+        path: the file it came from (None for an in-memory scenario).
+        text: the file's text (kept for the run's log metadata).
+    """
+
+    data: Mapping[str, Any]
+    path: Path | None = None
+    text: str = ""
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    #: The mapping as given, before defaults and presets (overrides apply to it, so that a
+    #: preset fills exactly the keys that neither the file nor an override gives).
+    raw: Mapping[str, Any] = field(default_factory=dict)
+
+    def __getitem__(self, key: str) -> Any:
+        return self.data[key]
+
+    @property
+    def name(self) -> str:
+        name: str = self.data["name"]
+        return name
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
+        """A new scenario with dotted-key overrides (``{"plant.payload.mass": 2.0}``) applied
+        and validated again."""
+        raw = copy.deepcopy(dict(self.raw or self.data))
+        for dotted, value in overrides.items():
+            node = raw
+            *head, last = dotted.split(".")
+            for part in head:
+                node = node.setdefault(part, {})
+            node[last] = value
+        src = str(self.path) if self.path else "<scenario>"
+        out = validate(raw, src)
+        return replace(
+            out, path=self.path, text=self.text, overrides={**self.overrides, **overrides}
+        )
+
+
+def _fail(src: str, key: str, msg: str) -> NoReturn:
+    raise ScenarioError(f"{src}: {key}: {msg}")
+
+
+def _check_scalar(src: str, key: str, spec: Key, value: Any) -> Any:
+    """``value`` checked against ``spec`` (a float if ``spec`` takes floats)."""
+    ok_type = isinstance(value, spec.types) and not (
+        isinstance(value, bool) and bool not in spec.types
+    )
+    if not ok_type:
+        names = "/".join(t.__name__ for t in spec.types)
+        _fail(src, key, f"expected {names}, got {type(value).__name__} {value!r}")
+    if isinstance(value, float) and not math.isfinite(value):
+        _fail(src, key, f"expected a finite number, got {value!r}")
+    if spec.choices and value not in spec.choices:
+        _fail(src, key, f"expected one of {', '.join(spec.choices)}, got {value!r}")
+    if spec.lo is not None and (value < spec.lo or (spec.lo_open and value == spec.lo)):
+        _fail(src, key, f"expected {'>' if spec.lo_open else '>='} {spec.lo}, got {value!r}")
+    if spec.hi is not None and value > spec.hi:
+        _fail(src, key, f"expected <= {spec.hi}, got {value!r}")
+    return float(value) if float in spec.types and not isinstance(value, bool) else value
+
+
+def _check_rows(src: str, key: str, value: Any, width: int, what: str) -> list[list[float]]:
+    """A non-empty list of rows of ``width`` finite numbers, as floats."""
+    if (
+        not isinstance(value, list)
+        or not value
+        or not all(
+            isinstance(r, list)
+            and len(r) == width
+            and all(isinstance(v, _NUM) and not isinstance(v, bool) and math.isfinite(v) for v in r)
+            for r in value
+        )
+    ):
+        _fail(src, key, f"expected a non-empty list of [{what}] rows of {width} numbers")
+    return [[float(v) for v in r] for r in value]
+
+
+def _special(
+    src: str, key: str, kind: str, value: Any
+) -> dict[str, Any] | list[list[float]] | list[float]:
+    """A key of a special ``kind`` (see :data:`SchemaNode`), checked."""
+    if kind == "free":
+        if not isinstance(value, dict):
+            _fail(src, key, f"expected a table, got {type(value).__name__}")
+        return dict(value)
+    if kind == "points":
+        rows = _check_rows(src, key, value, 4, "x, y, z, s (m)")
+        if len(rows) < 2:
+            _fail(src, key, "expected at least 2 points")
+        return rows
+    if kind == "schedule":
+        rows = _check_rows(src, key, value, 2, "time (s), mass (kg)")
+        times = [r[0] for r in rows]
+        if any(b <= a for a, b in zip(times, times[1:], strict=False)) or times[0] < 0:
+            _fail(src, key, "expected strictly increasing times >= 0")
+        if any(not 0 <= r[1] <= 10 for r in rows):
+            _fail(src, key, "expected masses in [0, 10] kg (the robot's rated payload)")
+        return rows
+    if kind == "window":
+        if not (
+            isinstance(value, list)
+            and len(value) == 2
+            and all(isinstance(v, _NUM) and not isinstance(v, bool) for v in value)
+            and 0 <= value[0] < value[1]
+        ):
+            _fail(src, key, "expected [t1, t2] in s with 0 <= t1 < t2")
+        return [float(v) for v in value]
+    raise AssertionError(kind)
+
+
+def _validate_table(
+    src: str, prefix: str, schema: dict[str, SchemaNode], raw: Any
+) -> dict[str, Any]:
+    """The table ``raw`` checked against ``schema`` (keys under ``prefix``), defaults filled."""
+    if not isinstance(raw, dict):
+        _fail(src, prefix or "<root>", f"expected a table, got {type(raw).__name__}")
+    unknown = sorted(set(raw) - set(schema))
+    if unknown:
+        key = unknown[0] if unknown[0].isprintable() else repr(unknown[0])  # one line
+        _fail(src, f"{prefix}{key}", f"unknown key (expected one of: {', '.join(schema)})")
+    out: dict[str, Any] = {}
+    for key, spec in schema.items():
+        dotted = prefix + key
+        if isinstance(spec, dict):
+            out[key] = _validate_table(src, dotted + ".", spec, raw.get(key, {}))
+        elif raw.get(key) is None:  # absent (None: a default filled by an earlier pass)
+            if key == "name" and not prefix:
+                _fail(src, dotted, "missing (expected a string)")
+            out[key] = spec.default if isinstance(spec, Key) else None
+        elif isinstance(spec, str):
+            out[key] = _special(src, dotted, spec, raw[key])
+        else:
+            out[key] = _check_scalar(src, dotted, spec, raw[key])
+    return out
+
+
+def _with_preset(src: str, raw: Mapping[str, Any]) -> dict[str, Any]:
+    """``raw`` with the ``[plant]`` preset's values filled in where the file gives none."""
+    out = dict(raw)
+    plant = raw.get("plant")
+    if not isinstance(plant, dict) or plant.get("preset", "ideal") == "ideal":
+        return out
+    preset = _check_scalar(src, "plant.preset", PRESET_KEY, plant["preset"])
+    assert preset == "hardware"
+    ode = plant.get("model", "multibody") != "multibody"
+    values = {k: v for k, v in HARDWARE_PRESET.items() if not (ode and k in MULTIBODY_ONLY)}
+    out["plant"] = {**values, **plant}
+    return out
+
+
+def _check_name(src: str, name: str) -> None:
+    """A scenario name is a file name (it names the default output folder ``runs/<name>``):
+    no path separator, not ``.`` or ``..``, not empty, at most 100 characters."""
+    bad = {"/", "\\", "\0"} & set(name)
+    if not name.strip() or name in (".", "..") or bad or len(name) > 100:
+        _fail(
+            src,
+            "name",
+            f"expected a plain name (no '/', '\\', not '.' or '..', 1-100 characters), "
+            f"got {name!r}",
+        )
+
+
+def _check_plant(src: str, plant: dict[str, Any]) -> None:
+    """Cross-key rules of ``[plant]`` (each effect's prerequisites); normalizes the delay."""
+    delay = plant["control_delay"]
+    if delay != round(delay):
+        _fail(
+            src, "plant.control_delay", f"expected a whole number of control periods, got {delay:g}"
+        )
+    plant["control_delay"] = int(round(delay))
+    if plant["velocity_estimator"] != "exact" and plant["encoder_ppr"] == 0:
+        _fail(
+            src,
+            "plant.velocity_estimator",
+            f"'{plant['velocity_estimator']}' estimates velocity from encoder counts: "
+            f"set plant.encoder_ppr",
+        )
+    if plant["encoder_quadrature"] and plant["encoder_ppr"] == 0:
+        _fail(src, "plant.encoder_quadrature", "needs an encoder: set plant.encoder_ppr")
+    if plant["velocity_estimator"] == "filtered" and plant["velocity_filter_hz"] <= 0:
+        _fail(src, "plant.velocity_filter_hz", "expected > 0 Hz for the 'filtered' estimator")
+    if plant["model"] != "multibody" and plant["passive_damping"]:
+        _fail(
+            src,
+            "plant.passive_damping",
+            f"applies to the multibody plant only (the {plant['model']} plant has no passive "
+            f"joints)",
+        )
+
+
+def validate(raw: Mapping[str, Any], src: str = "<scenario>") -> Scenario:
+    """Validate a parsed scenario mapping; returns a :class:`Scenario` with defaults filled
+    (the ``[plant]`` preset's values first, where the file gives none)."""
+    data = _validate_table(src, "", SCHEMA, _with_preset(src, raw))
+    _check_name(src, data["name"])
+    _check_plant(src, data["plant"])
+    if data["controller"]["name"] is None:
+        _fail(src, "controller.name", "missing (expected a registered controller name)")
+    ctrl = data["controller"]
+    if ctrl["feedforward_model"] == "identified" and not ctrl["feedforward_params"]:
+        _fail(
+            src,
+            "controller.feedforward_params",
+            "missing: feedforward_model 'identified' needs the parameters file of veloce identify",
+        )
+    traj = data["trajectory"]
+    if (traj["name"] is None) == (traj["points"] is None):
+        _fail(src, "trajectory", "expected exactly one of 'name' or 'points'")
+    pay = data["plant"]["payload"]
+    if pay["schedule"] is not None and (pay["mass"] or pay["toggle_period"]):
+        _fail(src, "plant.payload", "give either 'schedule' or 'mass'/'toggle_period'")
+    sim = data["simulation"]
+    if 0 < pay["toggle_period"] < sim["control_period"]:
+        _fail(
+            src,
+            "plant.payload.toggle_period",
+            f"expected 0 (no toggling) or at least the control period "
+            f"({sim['control_period']:g} s), got {pay['toggle_period']:g} s",
+        )
+    if sim["timestep"] is not None:
+        ratio = sim["control_period"] / sim["timestep"]
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            _fail(
+                src,
+                "simulation.control_period",
+                f"expected a multiple of simulation.timestep ({sim['timestep']} s), "
+                f"got {sim['control_period']} s",
+            )
+    return Scenario(data=data, raw=copy.deepcopy(dict(raw)))
+
+
+def load(path: str | Path) -> Scenario:
+    """Read and validate a scenario file.
+
+    Raises:
+        ScenarioError: missing/unreadable file, TOML syntax error, or invalid content.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: scenario file not found") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read scenario file ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"{path}: not a TOML text file (byte {exc.start} is not UTF-8)"
+        ) from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: TOML syntax error: {exc}") from None
+    return replace(validate(raw, str(path)), path=path, text=text)
+
+
+def payload_schedule(scenario: Scenario, duration: float) -> list[tuple[float, float]]:
+    """The payload mass (kg) as a list of (time s, mass kg) changes within the run."""
+    pay = scenario["plant"]["payload"]
+    if pay["schedule"] is not None:
+        return [(r[0], r[1]) for r in pay["schedule"] if r[0] <= duration]
+    if pay["mass"] == 0:
+        return []
+    if pay["toggle_period"] == 0:
+        return [(pay["start"], pay["mass"])]
+    out, t, on = [], pay["start"], True
+    while t <= duration + 1e-12:
+        out.append((t, pay["mass"] if on else 0.0))
+        t, on = t + pay["toggle_period"], not on
+    return out

@@ -1,0 +1,153 @@
+"""Where and how veloce-mj writes files: atomically, and into its user cache folder.
+
+* :func:`write_atomic`: the content goes to a hidden sibling first and replaces the target by
+  a rename (atomic on POSIX within one file system), so a reader sees the old file or the new
+  one, never a part. A full disk or a permission error becomes
+  :class:`~veloce_mj.errors.OutputError` (exit 2) naming the file; the partial sibling is
+  removed.
+* :func:`cache_folder`: the one folder of every cache (compiled code, feed-forward torques,
+  trajectories): ``$VELOCE_CACHE_DIR/<kind>``, else ``$XDG_CACHE_HOME/veloce-mj/<kind>``, else
+  ``~/.cache/veloce-mj/<kind>``.
+* The caches' files: named by a sha256 of what they depend on, with digests of inputs that
+  are files (:func:`file_digest`) and of the code that computes a value
+  (:func:`source_digest`: the modules' source bytes, so that an edited formula never reads a
+  value the old one wrote); :func:`write_cache` writes atomically and returns False when the
+  folder cannot be written (the run stays correct, uncached), then :func:`prune` keeps at most
+  ``keep`` files, the oldest removed first.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import tempfile
+from pathlib import Path
+
+from veloce_mj.errors import OutputError
+
+__all__ = [
+    "cache_folder",
+    "file_digest",
+    "library_versions",
+    "prune",
+    "source_digest",
+    "write_atomic",
+    "write_cache",
+]
+
+
+def _replace(path: Path, data: bytes) -> None:
+    """Write ``data`` to a unique hidden sibling of ``path``, then rename it onto ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def write_atomic(path: str | os.PathLike[str], data: bytes, what: str = "file") -> None:
+    """Replace ``path`` by ``data`` atomically (its folder is created).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    data : bytes
+        The new content.
+    what : str
+        What the file is, for the error message (e.g. ``"PSO checkpoint"``).
+
+    Raises
+    ------
+    OutputError
+        The file cannot be written (disk full, permissions, ...).
+    """
+    path = Path(path)
+    try:
+        _replace(path, data)
+    except OSError as exc:
+        raise OutputError(f"cannot write the {what} {path}: {exc.strerror or exc}") from None
+
+
+def cache_folder(kind: str) -> Path:
+    """The cache folder of ``kind`` (``"numba"``, ``"feedforward"``, ...; module docstring)."""
+    if os.environ.get("VELOCE_CACHE_DIR"):
+        return Path(os.environ["VELOCE_CACHE_DIR"]) / kind
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "veloce-mj" / kind
+
+
+def write_cache(kind: str, name: str, data: bytes, keep: int, pattern: str) -> bool:
+    """Write ``data`` as the file ``name`` of the cache ``kind`` atomically, then keep at
+    most ``keep`` files matching ``pattern`` there; False (nothing written) when the folder
+    cannot be written."""
+    where = cache_folder(kind)
+    try:
+        _replace(where / name, data)
+        prune(where, keep, pattern)
+    except OSError:
+        return False
+    return True
+
+
+def file_digest(path: Path) -> str:
+    """sha256 (hex) of the bytes of the file ``path``."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def source_digest(*sources: Path) -> str:
+    """sha256 (hex) of the code at ``sources`` (files, or folders: their ``*.py`` files, in
+    name order), memoized per process (the code under a running process does not change)."""
+    return _source_digest(tuple(str(p) for p in sources))
+
+
+@functools.lru_cache(maxsize=32)
+def _source_digest(sources: tuple[str, ...]) -> str:
+    h = hashlib.sha256()
+    for source in map(Path, sources):
+        files = sorted(source.glob("*.py")) if source.is_dir() else [source]
+        for file in files:
+            h.update(file.name.encode() + b"\0")
+            h.update((file_digest(file) if file.is_file() else "").encode())
+    return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def library_versions() -> str:
+    """The versions of the libraries the cached values come from: MuJoCo's and numpy's
+    (imported by every run), and Pinocchio's installed build, identified by the size and
+    modification time of its compiled module, found without importing it (a cache hit must
+    not pay Pinocchio's import; ``importlib.metadata`` alone costs 60 ms)."""
+    import importlib.util
+
+    import mujoco
+    import numpy
+
+    pin = "absent"
+    spec = importlib.util.find_spec("pinocchio")
+    if spec is not None and spec.origin:
+        builds = sorted(Path(spec.origin).parent.glob("pinocchio_pywrap*"))
+        pin = ",".join(f"{p.name}:{p.stat().st_size}:{p.stat().st_mtime_ns}" for p in builds)
+    return f"mujoco {mujoco.__version__}; numpy {numpy.__version__}; pinocchio {pin}"
+
+
+def prune(where: Path, keep: int, pattern: str) -> None:
+    """Remove the oldest files matching ``pattern`` in ``where`` beyond ``keep`` (a file
+    being read stays readable)."""
+    files = []
+    for p in where.glob(pattern):
+        try:
+            files.append((p.stat().st_mtime, p))
+        except FileNotFoundError:  # removed by another process meanwhile
+            pass
+    for _, old in sorted(files)[: max(len(files) - keep, 0)]:
+        old.unlink(missing_ok=True)

@@ -1,0 +1,275 @@
+"""Kernels: plain-Python functions that are the reference when interpreted and what numba compiles.
+
+A *kernel* is a function written in the subset of Python that numba compiles (loops, scalar
+maths, ``numpy`` array indexing, ``math``) over arrays and named tuples of arrays. It is
+marked with :func:`kernel` and otherwise left alone: called directly it is the interpreted
+reference (debuggable, steppable, the specification); :func:`compiled` turns it into a
+``numba.njit`` dispatcher. Only one source of every law exists.
+
+How :func:`compiled` builds the compiled form: it copies the function with its global names
+rebound (every global that is itself a kernel is replaced by its compiled form, recursively,
+and ``bindings`` bind further names, e.g. the engine loop's ``law``), names the copy after the
+function plus a digest of its own source and of every kernel it reaches, and hands it to
+``numba.njit(cache=True)``. The digest makes numba's on-disk cache safe for edits: numba
+keys cache entries on the function's file and name only, so a changed callee would otherwise
+keep the stale compiled caller; here any change in the call tree gives a new name.
+
+Nothing process-specific enters a kernel (no addresses, no captured arrays): every array is
+an argument, so the on-disk cache serves later processes. The cache lives in a user cache
+folder (:func:`cache_dir`): ``$VELOCE_CACHE_DIR/numba``, else ``$XDG_CACHE_HOME/veloce-mj/numba``,
+else ``~/.cache/veloce-mj/numba`` (``NUMBA_CACHE_DIR``, when set, wins); a read-only install
+needs no write access to its own folder.
+
+``VELOCE_NO_NUMBA=1`` makes :data:`HAVE_NUMBA` false: everything then runs interpreted (the
+reference path, used by tests and for debugging).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import os
+import tempfile
+import types
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeGuard, TypeVar, cast, overload
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["HAVE_NUMBA", "blas_dot", "cache_dir", "compiled", "is_kernel", "kernel", "specialize"]
+
+#: Any function: :func:`kernel` returns the function it marks, with its own type.
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def cache_dir() -> Path:
+    """The folder of numba's on-disk cache for veloce-mj's kernels: the ``numba`` folder of
+    the one user cache (:func:`veloce_mj.files.folder`)."""
+    from veloce_mj import files
+
+    return files.cache_folder("numba")
+
+
+def _writable(path: Path) -> bool:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = tempfile.NamedTemporaryFile(dir=path, prefix=".probe", delete=True)
+        probe.close()
+        return True
+    except OSError:
+        return False
+
+
+def _configure_numba() -> types.ModuleType | None:
+    """numba, its cache folder set (None when unavailable or disabled)."""
+    if os.environ.get("VELOCE_NO_NUMBA", "").strip() not in ("", "0"):
+        return None
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a core dependency
+        return None
+    if not os.environ.get("NUMBA_CACHE_DIR"):
+        # Set before any cached dispatcher is created: numba picks the cache locator then.
+        folder = cache_dir()
+        if not _writable(folder):  # e.g. a read-only home: a private temporary cache
+            folder = Path(tempfile.gettempdir()) / f"veloce-mj-numba-{os.getuid()}"
+            folder.mkdir(parents=True, exist_ok=True)
+        # numba's config module sets its options at run time: its stubs do not list them
+        numba.config.CACHE_DIR = str(folder)  # type: ignore[attr-defined]
+    return numba
+
+
+_numba = _configure_numba()
+#: True when kernels are compiled (numba importable and not disabled by VELOCE_NO_NUMBA).
+HAVE_NUMBA = _numba is not None
+
+
+@overload
+def kernel(func: F, *, nrt: bool = False, inline: bool = True) -> F: ...
+
+
+@overload
+def kernel(func: None = None, *, nrt: bool = False, inline: bool = True) -> Callable[[F], F]: ...
+
+
+def kernel(
+    func: F | None = None, *, nrt: bool = False, inline: bool = True
+) -> F | Callable[[F], F]:
+    """Mark ``func`` as a kernel (returned unchanged: calling it runs the reference).
+
+    ``@kernel(nrt=True)`` marks a kernel that needs numba's runtime (a numpy function that
+    numba implements with allocation paths, e.g. ``np.dot`` on BLAS): it is compiled with
+    NRT and never inlined, so that its callers keep compiling without NRT.
+
+    ``@kernel(inline=False)`` marks a large kernel that its callers call rather than merge
+    into their IR (:func:`compiled`): numba's IR inlining copies a callee's whole IR at every
+    call site and grows the compile time with the size of the tree (a physics step of the
+    ODE plants took a minute to compile into every law); called, it is compiled once, cached
+    once, shared by every caller, and LLVM still inlines what it finds worth it.
+    """
+
+    def mark(f: F) -> F:
+        setattr(f, "__veloce_kernel__", True)  # noqa: B010
+        setattr(f, "__veloce_nrt__", nrt)  # noqa: B010
+        setattr(f, "__veloce_inline__", inline and not nrt)  # noqa: B010
+        return f
+
+    return mark if func is None else mark(func)
+
+
+@kernel(nrt=True)
+def blas_dot(a: NDArray[Any], b: NDArray[Any], out: NDArray[Any]) -> None:
+    """``out = a @ b`` through BLAS (``np.dot``): numpy's interpreted, scipy's compiled, the
+    same routine (gemv/gemm), so both paths round alike. For the laws that reproduce a
+    BLAS product bit for bit. Shapes: ``a`` (m, n), ``b`` (n,) or (n, p), ``out`` (m,) or
+    (m, p), one dtype (float64 or complex128)."""
+    np.dot(a, b, out)
+
+
+def _inlined(func: object) -> bool:
+    """Whether a callee is merged into its caller: a kernel unless marked ``inline=False``
+    (a bound plain function always is)."""
+    return bool(getattr(func, "__veloce_inline__", True))
+
+
+def is_kernel(obj: object) -> TypeGuard[types.FunctionType]:
+    """True for a plain function marked with :func:`kernel`."""
+    return isinstance(obj, types.FunctionType) and bool(getattr(obj, "__veloce_kernel__", False))
+
+
+def _global_names(code: types.CodeType) -> set[str]:
+    names = set(code.co_names)
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            names |= _global_names(const)
+    return names
+
+
+def _source(func: types.FunctionType) -> str:
+    try:
+        return inspect.getsource(func)
+    except (OSError, TypeError):  # no source file: the bytecode stands in for it
+        return repr(func.__code__.co_code) + repr(func.__code__.co_consts)
+
+
+def _kernel_callees(func: types.FunctionType) -> dict[str, types.FunctionType]:
+    g = func.__globals__
+    return {n: f for n in _global_names(func.__code__) if is_kernel(f := g.get(n))}
+
+
+#: Mixed into every digest: change it when the way kernels are compiled changes (options,
+#: inlining), so that no cache entry built the old way is reused.
+_SCHEME = "callees inline=always unless marked; no NRT unless marked; v5"
+
+
+def _digest(
+    func: types.FunctionType,
+    bindings: dict[str, object],
+    seen: set[types.FunctionType] | None = None,
+) -> str:
+    """Digest of ``func``'s source and of every kernel it reaches (and of ``bindings``)."""
+    seen = set() if seen is None else seen
+    h = hashlib.sha1((_SCHEME + _source(func)).encode())
+    for name in sorted(bindings):
+        h.update(name.encode())
+        bound = bindings[name]
+        if isinstance(bound, types.FunctionType):
+            h.update(_digest(bound, {}, seen).encode())
+    for name, callee in sorted(_kernel_callees(func).items()):
+        if callee not in seen:
+            seen.add(callee)
+            h.update(name.encode() + _digest(callee, {}, seen).encode())
+    return h.hexdigest()[:16]
+
+
+def _rebound(
+    func: types.FunctionType, names: dict[str, object], qualname: str
+) -> types.FunctionType:
+    """A copy of ``func`` whose global ``names`` are rebound, under ``qualname``."""
+    copy = types.FunctionType(
+        func.__code__,
+        {**func.__globals__, **names},
+        func.__name__,
+        func.__defaults__,
+        func.__closure__,
+    )
+    copy.__qualname__ = qualname
+    copy.__module__ = func.__module__
+    copy.__doc__ = func.__doc__
+    return copy
+
+
+def specialize(func: F, **bindings: object) -> F:
+    """A copy of the plain function ``func`` with the global names ``bindings`` rebound
+    (interpreted; the engine loop gets its controller's law this way)."""
+    if not bindings:
+        return func
+    # a kernel is a plain function (mypy types a ``def`` as a callable, not FunctionType)
+    return cast(F, _rebound(cast(types.FunctionType, func), bindings, func.__qualname__))
+
+
+#: (kernel, inline, bindings by identity) -> numba dispatcher.
+_COMPILED: dict[tuple[object, ...], Callable[..., Any]] = {}
+
+
+def compiled(
+    func: Callable[..., Any], *, inline: bool = False, **bindings: object
+) -> Callable[..., Any]:
+    """The numba-compiled form of kernel ``func`` with ``bindings`` (memoized per process).
+
+    Every kernel ``func`` calls (and every function bound) is compiled with
+    ``inline="always"``: numba merges the callees into the caller's IR, so no call passes
+    the law's named tuples (dozens of arrays) by value; kernels marked ``inline=False``
+    (:func:`kernel`) are called instead. ``inline`` applies it to ``func``.
+
+    Kernels are compiled without numba's reference-counted memory (``_nrt=False``): they
+    allocate nothing (every array is given), and with it numba would take and drop a
+    reference on every array of the law's named tuples whenever control flow defeats its
+    pruning (measured: 40 increfs and 150 decrefs, ~0.5 us, per call of a four-line filter
+    with one ``if``; L1-FF went from 2.5 to 0.4 us per tick without them, where inlining
+    alone had changed nothing). A kernel that allocates does not compile then; the error
+    says so. Kernels marked ``nrt=True`` (:func:`blas_dot`) keep the runtime and are never
+    inlined.
+
+    Raises:
+        RuntimeError: numba is unavailable or disabled (check :data:`HAVE_NUMBA` first).
+    """
+    if not HAVE_NUMBA or _numba is None:  # the same condition, spelled out for mypy
+        raise RuntimeError("numba is unavailable or disabled (VELOCE_NO_NUMBA)")
+    # a kernel is a plain function (mypy types a ``def`` as a callable, not FunctionType)
+    fn = cast(types.FunctionType, func)
+    key: tuple[object, ...] = (fn, inline, tuple(sorted((k, id(v)) for k, v in bindings.items())))
+    if key in _COMPILED:
+        return _COMPILED[key]
+    if fn.__closure__:
+        raise TypeError(
+            f"kernel {fn.__qualname__} must not be a closure (pass arrays as arguments)"
+        )
+    names: dict[str, object] = {
+        name: compiled(callee, inline=_inlined(callee))
+        for name, callee in _kernel_callees(fn).items()
+    }
+    for name, value in bindings.items():
+        names[name] = (
+            compiled(value, inline=_inlined(value))
+            if isinstance(value, types.FunctionType)
+            else value
+        )
+    tag = "_inline" if inline else ""
+    qualname = f"{fn.__qualname__.replace('.', '_')}{tag}__{_digest(fn, bindings)}"
+    copy = _rebound(fn, names, qualname)
+    nrt: bool = getattr(fn, "__veloce_nrt__", False)
+    options: dict[str, object] = {
+        "nogil": True,
+        "inline": "always" if inline and not nrt else "never",
+        "_nrt": nrt,
+    }
+    dispatcher: Callable[..., Any]
+    try:
+        dispatcher = _numba.njit(cache=True, **options)(copy)
+    except RuntimeError:  # no file to key a cache on (python -c, exec): compile per process
+        dispatcher = _numba.njit(cache=False, **options)(copy)
+    _COMPILED[key] = dispatcher
+    return dispatcher

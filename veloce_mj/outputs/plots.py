@@ -1,0 +1,245 @@
+"""PNG plots of a run in the thesis' style (Figs 2.9, 2.11-2.13, 5.x, 6.x).
+
+Consumes any object with the :class:`~veloce_mj.engine.simulation.SimulationResult` arrays (t, X,
+X_d, q, q_d, torque, signals), so a replayed log plots the same way. Converts to mm and deg
+here, at the reporting edge. The thesis focuses its plots on [2, 6] s (the default window
+when the run is long enough); every title names the plotted window.
+
+Drawn with the least matplotlib work that gives these figures (``veloce run`` pays it on
+every run): :class:`matplotlib.figure.Figure` on the Agg canvas without pyplot's figure
+registry, one four-panel figure reused for every time-series plot (axes and ticks are built
+once), fixed margins instead of a ``tight_layout`` pass (which draws the whole figure once
+more), and fast PNG compression. matplotlib is imported on first use only; a
+:class:`RunPlotter` holds the prepared figure, so a process can pay matplotlib's fixed costs
+before the data exists (``veloce run`` does so in :mod:`veloce_mj.outputs.plot_worker`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+THESIS_WINDOW = (2.0, 6.0)  # s
+_AXES = ("x", "y", "z", "s")
+_JOINTS = ("q1", "q2", "q3", "q4")
+_TORQUES = ("tau1", "tau2", "tau3", "tau4")
+_DPI = 110
+#: PNG zlib level 3: ~30 % less encoding time than Pillow's default 6 for ~8 % larger files
+#: (level 1 is no faster on these figures).
+_PNG = {"compress_level": 3}
+#: Margins of the four-panel figure (fractions of 8 x 8 in): room for a y label and tick
+#: labels up to 9 characters ("-650.0004") without offset notation.
+_GRID_MARGINS = {"left": 0.14, "right": 0.975, "top": 0.955, "bottom": 0.065, "hspace": 0.15}
+
+
+class RunArrays(Protocol):
+    """What the plots read from a run (a :class:`~veloce_mj.engine.simulation.SimulationResult`, a
+    replayed log): t (n,) s; X, X_d (n, 4) [x, y, z, s] m; q, q_d (n, 4) rad; torque (n, 4)
+    N m; optionally ``signals`` (name -> (n, k))."""
+
+    @property
+    def t(self) -> npt.ArrayLike: ...
+    @property
+    def X(self) -> npt.ArrayLike: ...
+    @property
+    def X_d(self) -> npt.ArrayLike: ...
+    @property
+    def q(self) -> npt.ArrayLike: ...
+    @property
+    def q_d(self) -> npt.ArrayLike: ...
+    @property
+    def torque(self) -> npt.ArrayLike: ...
+
+
+def pyplot() -> ModuleType:
+    """matplotlib's pyplot on the non-interactive Agg backend (imported on first use)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _figure(width: float, height: float) -> Figure:
+    """A figure of ``width`` x ``height`` in on the Agg canvas, outside pyplot's registry (so
+    it needs no ``close`` and pyplot is never imported)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), dpi=_DPI)  # saved at its own resolution: no
+    FigureCanvasAgg(fig)  # relayout at another dpi (measured: 25 % of the drawing time)
+    return fig
+
+
+def _window(t: NDArray[np.float64], window: Sequence[float] | None) -> NDArray[np.bool_]:
+    if window is None:
+        window = THESIS_WINDOW if len(t) and t[-1] >= THESIS_WINDOW[1] else (0.0, np.inf)
+    return (t >= window[0]) & (t <= window[1])
+
+
+def window_label(t: NDArray[np.float64]) -> str:
+    """The plotted window of times ``t`` (n,) s, for a title: ``"t = 2-6 s"``."""
+    return f"t = {t[0]:g}-{t[-1]:g} s" if len(t) else "no samples"
+
+
+class _GridFigure:
+    """One 8 x 8 in figure of four stacked axes sharing time, redrawn for each plot.
+
+    Building the axes and their ticks is most of a figure's cost, so they are built once and
+    only the lines, labels, title and legend change between plots.
+    """
+
+    def __init__(self) -> None:
+        self.fig = _figure(8, 8)
+        self.axes: list[Axes] = list(self.fig.subplots(4, 1, sharex=True))
+        self.fig.subplots_adjust(**_GRID_MARGINS)
+        for ax in self.axes:
+            ax.grid(True, alpha=0.3)
+            ax.ticklabel_format(axis="y", useOffset=False)  # absolute values, no "-6.5e2"
+        self.axes[-1].set_xlabel("time [s]")
+
+    def save(
+        self,
+        t: NDArray[np.float64],
+        series: Mapping[str, NDArray[np.float64]],
+        unit: str,
+        title: str,
+        path: Path,
+        labels: Sequence[str],
+    ) -> None:
+        """Draw every series (n, 4) against t (n,) s, one coordinate ``labels[j]`` per axes
+        with unit ``unit``, and write the figure to ``path``."""
+        for j, ax in enumerate(self.axes):
+            for line in list(ax.lines):
+                line.remove()
+            for k, (name, values) in enumerate(series.items()):
+                # explicit colours: the axes' colour cycle keeps counting across plots
+                ax.plot(t, values[:, j], color=f"C{k}", label=name, lw=1.2)
+            ax.relim()  # forget the previous plot's data limits
+            ax.autoscale_view()
+            ax.set_ylabel(f"{labels[j]} [{unit}]")
+        top = self.axes[0]
+        if top.legend_ is not None:
+            top.legend_.remove()
+        if len(series) > 1:  # a one-line legend names nothing the title does not
+            top.legend(loc="upper right", fontsize=8)
+        top.set_title(title)
+        save_png(self.fig, path)
+
+
+def save_png(fig: Any, path: Path) -> None:
+    """Write ``fig`` as a PNG atomically (:mod:`veloce_mj.files`: never a half-written file;
+    a full disk is one line, exit 2)."""
+    import io
+
+    from veloce_mj.files import write_atomic
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=_DPI, pil_kwargs=_PNG)
+    write_atomic(path, buffer.getvalue(), "plot")
+
+
+def _save_path_3d(X: NDArray[np.float64], Xd: NDArray[np.float64], title: str, path: Path) -> None:
+    """Desired (dashed) and actual end-effector paths, positions (n, 3+) mm, in 3-D."""
+    fig = _figure(7, 6)
+    ax = fig.add_subplot(projection="3d")
+    ax.plot(*Xd[:, :3].T, "--", label="desired", lw=1.2)
+    ax.plot(*X[:, :3].T, label="actual", lw=1.0)
+    ax.ticklabel_format(useOffset=False)  # the z offset overlapped the z label
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.zaxis.set_tick_params(pad=12)  # labels like "-650.004" clear of their tick marks
+    ax.set_zlabel("z [mm]", labelpad=30)
+    ax.legend()
+    ax.set_title(title)
+    save_png(fig, path)
+
+
+class RunPlotter:
+    """Draws a run's plots (:meth:`save`); built once, it can draw many runs.
+
+    Building it pays matplotlib's fixed costs (the import, the four-panel figure's axes and
+    ticks, a first draw that loads the fonts and fills the glyph caches), so a process can
+    build it ahead of the data: :mod:`veloce_mj.outputs.plot_worker` does so while the simulation
+    runs.
+    """
+
+    def __init__(self, warm_up: bool = False) -> None:
+        self.grid = _GridFigure()
+        if warm_up:  # mplot3d imported, fonts and glyph caches loaded before the first plot
+            # (drawing a whole synthetic run instead cost 0.45 s more CPU and no wall time:
+            # PD-FF 2.02 s against 1.96 s, medians of 8 interleaved pairs)
+            self.grid.fig.canvas.draw()
+            _figure(2, 2).add_subplot(projection="3d").figure.canvas.draw()
+
+    def save(
+        self,
+        result: RunArrays,
+        out_dir: str | Path,
+        window: Sequence[float] | None = None,
+        title: str = "",
+    ) -> list[Path]:
+        """Write the run's plots to ``out_dir``; returns the written paths (see
+        :func:`save_run_plots`)."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        t = np.asarray(result.t)
+        sel = _window(t, window)
+        t = t[sel]
+        X, Xd = 1e3 * np.asarray(result.X)[sel], 1e3 * np.asarray(result.X_d)[sel]
+        prefix = f"{title}: " if title else ""
+        suffix = f" ({window_label(t)})"
+        written = [out / "path_3d.png"]
+        _save_path_3d(X, Xd, prefix + "end-effector path" + suffix, written[-1])
+        for fname, series, unit, what, labels in _time_series(result, sel, X, Xd):
+            written.append(out / fname)
+            self.grid.save(t, series, unit, prefix + what + suffix, written[-1], labels)
+        return written
+
+
+def _time_series(
+    result: RunArrays, sel: NDArray[np.bool_], X: NDArray[np.float64], Xd: NDArray[np.float64]
+) -> list[tuple[str, dict[str, NDArray[np.float64]], str, str, Sequence[str]]]:
+    """(file, series, unit, title, axis labels) of every four-panel plot of a run, the
+    samples ``sel`` (n,) chosen; ``X``, ``Xd`` the selected poses in mm."""
+    q, qd = np.degrees(np.asarray(result.q)[sel]), np.degrees(np.asarray(result.q_d)[sel])
+    torque = np.asarray(result.torque)[sel]
+    plots: list[tuple[str, dict[str, NDArray[np.float64]], str, str, Sequence[str]]] = [
+        ("cartesian.png", {"desired": Xd, "actual": X}, "mm", "Cartesian coordinates", _AXES),
+        ("cartesian_error.png", {"error": Xd - X}, "mm", "Cartesian tracking error", _AXES),
+        ("joint_error.png", {"error": qd - q}, "deg", "joint tracking error", _JOINTS),
+        ("torques.png", {"applied": torque}, "N m", "control torques", _TORQUES),
+    ]
+    signals = getattr(result, "signals", {}) or {}
+    if "tau_adaptive" in signals:
+        adaptive = {"adaptive": np.asarray(signals["tau_adaptive"])[sel]}
+        plots.append(("adaptive_torques.png", adaptive, "N m", "adaptive torques", _TORQUES))
+    return plots
+
+
+def save_run_plots(
+    result: RunArrays,
+    out_dir: str | Path,
+    window: Sequence[float] | None = None,
+    title: str = "",
+) -> list[Path]:
+    """Write the run's plots to ``out_dir``; returns the written paths.
+
+    Files: ``path_3d.png`` (desired vs actual end-effector path, Fig 2.9),
+    ``cartesian.png`` (x, y, z, s desired vs actual, mm, Fig 2.11), ``cartesian_error.png``
+    (mm, Fig 2.12), ``joint_error.png`` (deg), ``torques.png`` (N m, Fig 2.13) and, when the
+    controller reports ``tau_adaptive``, ``adaptive_torques.png``. ``window`` [t1, t2] s
+    (default: [2, 6] s when the run reaches 6 s, else all of it) is named in every title.
+    """
+    return RunPlotter().save(result, out_dir, window, title)

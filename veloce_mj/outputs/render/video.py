@@ -1,0 +1,166 @@
+"""Videos and stills of a run: frames rendered by a
+:class:`~veloce_mj.outputs.render.painter.RunPainter` and written by
+:mod:`~veloce_mj.outputs.render.encode`.
+
+A video shows the whole run (frame times in :mod:`~veloce_mj.outputs.render.track`); frames go to
+the encoder one at a time, so memory stays flat in the video's length. Videos are rendered
+without multisampling (:data:`VIDEO_SAMPLES`): on the software renderer 4 samples cost about
+half again the frame time, and motion hides the jagged edges; a still keeps the scene's 4.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from veloce_mj.errors import VeloceError
+from veloce_mj.outputs.render.encode import STILL_SUFFIXES, VIDEO_SUFFIXES, VideoWriter, write_png
+from veloce_mj.outputs.render.painter import RunPainter
+from veloce_mj.outputs.render.stage import DEFAULT_CAMERA
+from veloce_mj.outputs.render.track import frame_times
+
+if TYPE_CHECKING:
+    from veloce_mj.engine.simulation import SimulationResult
+
+#: Multisamples of video frames (None: the scene's ``offsamples``).
+VIDEO_SAMPLES: int | None = 0
+DEFAULT_SIZE = (640, 480)
+DEFAULT_FPS = 30.0
+
+
+@dataclass(frozen=True)
+class RenderStats:
+    """What a render wrote.
+
+    Attributes:
+        path: the file.
+        frames: frames written.
+        width, height: frame size, pixels.
+        seconds: wall time of rendering and encoding, s.
+        start, end: run times of the first and last frame, s.
+    """
+
+    path: Path
+    frames: int
+    width: int
+    height: int
+    seconds: float
+    start: float
+    end: float
+
+    @property
+    def frames_per_second(self) -> float:
+        """Frames rendered and encoded per wall-clock second."""
+        return self.frames / self.seconds if self.seconds > 0 else float("inf")
+
+
+def check_output(path: str | Path) -> str:
+    """The kind of output ``path`` names ("video" or "still").
+
+    Raises:
+        VeloceError: a suffix other than .mp4, .gif, .png.
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix in VIDEO_SUFFIXES:
+        return "video"
+    if suffix in STILL_SUFFIXES:
+        return "still"
+    known = ", ".join((*VIDEO_SUFFIXES, *STILL_SUFFIXES))
+    raise VeloceError(f"--out {path}: unknown picture format (use {known})")
+
+
+def _check(fps: float, speed: float, size: tuple[int, int]) -> None:
+    if not fps > 0:
+        raise VeloceError(f"--fps: expected a positive number, got {fps:g}")
+    if not speed > 0:
+        raise VeloceError(f"--speed: expected a positive number, got {speed:g}")
+    if min(size) < 16 or max(size) > 4096:
+        raise VeloceError(f"--size {size[0]}x{size[1]}: each side between 16 and 4096 pixels")
+
+
+def render_video(
+    result: SimulationResult,
+    out: str | Path,
+    camera: str = DEFAULT_CAMERA,
+    size: tuple[int, int] = DEFAULT_SIZE,
+    fps: float = DEFAULT_FPS,
+    speed: float = 1.0,
+    scene: str | Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> RenderStats:
+    """Write a video (.mp4 or .gif) of the whole run.
+
+    Args:
+        result: the run.
+        out: output file.
+        camera: camera of the scene.
+        size: (width, height), pixels.
+        fps: frames per second of the video.
+        speed: playback speed, multiple of real time.
+        scene: MJCF scene (default: the shipped ``scene.xml``).
+        progress: called with (frames done, frames in all) after each frame.
+
+    Raises:
+        VeloceError: bad arguments, unknown camera, a run with fewer than two rows.
+        RenderBackendError: no OpenGL backend works.
+        OutputError: the file cannot be written.
+    """
+    _check(fps, speed, size)
+    if check_output(out) != "video":
+        raise VeloceError(f"--out {out}: a video is written as .mp4 or .gif")
+    start = _time.perf_counter()
+    width, height = size
+    with RunPainter(result, camera, width, height, scene, speed, VIDEO_SAMPLES) as painter:
+        times = frame_times(painter.track.start, painter.track.end, fps, speed)
+        writer = VideoWriter(out, width, height, fps)
+        try:
+            for k, t in enumerate(times):
+                writer.write(painter.picture(float(t)))
+                if progress is not None:
+                    progress(k + 1, len(times))
+        except BaseException:
+            writer.abort()
+            raise
+        writer.close()
+    return RenderStats(
+        Path(out),
+        len(times),
+        width,
+        height,
+        _time.perf_counter() - start,
+        float(times[0]),
+        float(times[-1]),
+    )
+
+
+def render_still(
+    result: SimulationResult,
+    out: str | Path,
+    time: float | None = None,
+    camera: str = DEFAULT_CAMERA,
+    size: tuple[int, int] = DEFAULT_SIZE,
+    scene: str | Path | None = None,
+) -> RenderStats:
+    """Write a still (.png) of the run at ``time`` s (default: its last instant, where the
+    trail shows the whole path).
+
+    Raises:
+        VeloceError: bad arguments, unknown camera, ``time`` outside the run.
+        RenderBackendError: no OpenGL backend works.
+        OutputError: the file cannot be written.
+    """
+    _check(1.0, 1.0, size)
+    if check_output(out) != "still":
+        raise VeloceError(f"--out {out}: a still is written as .png")
+    start = _time.perf_counter()
+    width, height = size
+    with RunPainter(result, camera, width, height, scene) as painter:
+        track = painter.track
+        t = track.end if time is None else float(time)
+        if not track.start - 1e-9 <= t <= track.end + 1e-9:
+            raise VeloceError(f"--time {t:g}: outside the run ({track.start:g} to {track.end:g} s)")
+        write_png(out, painter.picture(t))
+    return RenderStats(Path(out), 1, width, height, _time.perf_counter() - start, t, t)

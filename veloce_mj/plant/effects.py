@@ -1,0 +1,203 @@
+"""Plant effects the controller does not model: payload, friction, model error, sensing,
+actuation. All are off by default (scenario ``[plant]`` keys, ``scenarios/README.md``);
+``[plant] preset = "hardware"`` switches on a documented set (``veloce_mj.engine.scenario``).
+
+* Payload: a point mass m_pl (kg) at the end-effector E, added to the lower plate body by
+  changing its mass, centre of mass and inertia (parallel-axis theorem) in the running model,
+  then ``mj_setConst`` refreshes the derived constants. Momentum convention: qvel is kept,
+  i.e. the payload instantly moves with the plate (like a mass grasped by a gripper that
+  already moves with it); the shipped schedules change the payload at move boundaries, where
+  the plate is at rest, so the convention does not act there.
+* Friction on the actuated joints: viscous b (N m s/rad, MuJoCo's implicit joint damping)
+  and dry f_c (N m, MuJoCo's ``frictionloss``, a constraint, exact stiction); the screw
+  joints are left alone (``frictionloss`` on a joint in a joint equality breaks the coupling,
+  mujoco issue 2430). Passive damping b_p (N m s/rad) on the passive joints: the rods'
+  universal joints and the screw's rotation (damping, not frictionloss, so the helical
+  equality holds); not on the plate's virtual slide and ball joints.
+* Parameter error: every moving body's mass and rotational inertia are multiplied by
+  1 + sigma z (z standard normal, clipped to +-3, one draw for the mass and one for the
+  inertia of each body, in the body order of :data:`MOVING_BODIES`) from a generator seeded
+  by the scenario's seed on its own stream (:func:`parameter_factors`), so the noise of a
+  run and its model error are independent and the same seed gives the same plant. The
+  controller's nominal model (feed-forward, L1 bound) is the unperturbed file.
+* Sensing and actuation (encoder, velocity estimator, delay, torque loop, saturation, speed
+  clamp) are applied by the stepping loop through :mod:`veloce_mj.plant.drive`; the measurement
+  noise is drawn here (:class:`Sensors`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from veloce_mj.robot import names
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from veloce_mj.robot.model import ModelIds
+
+
+#: Moving bodies of the MJCF whose mass and inertia ``parameter_error`` perturbs, in draw
+#: order (the base and the world are fixed).
+MOVING_BODIES = (
+    *names.REAR_ARMS,
+    *names.ROD_BODIES,
+    names.LOWER_PLATE,
+    names.UPPER_PLATE,
+    names.SCREW,
+)
+#: Seed stream of the parameter error (the noise uses the scenario's seed directly).
+PARAMETER_STREAM = 1
+
+
+@dataclass(frozen=True)
+class PlantOptions:
+    """Plant effects (SI units; 0 disables an effect)."""
+
+    torque_limit: float = 127.0  # N m
+    speed_limit: float = 0.0  # rad/s
+    viscous_friction: float = 0.0  # N m s/rad
+    dry_friction: float = 0.0  # N m
+    encoder_ppr: int = 0  # pulses per revolution
+    position_noise: float = 0.0  # std, rad
+    velocity_noise: float = 0.0  # std, rad/s
+    mass_scale: float = 1.0  # factor on every body's mass and inertia
+    model: str = "multibody"  # plant: multibody, analytical, reduced
+    analytical_variant: str = "corrected"
+    encoder_quadrature: bool = False  # 4 counts per pulse
+    velocity_estimator: str = "exact"  # exact, difference, filtered
+    velocity_filter_hz: float = 0.0  # Hz
+    actuator_bandwidth_hz: float = 0.0  # Hz (0: ideal torque source)
+    control_delay: int = 0  # control periods
+    passive_damping: float = 0.0  # N m s/rad
+    parameter_error: float = 0.0  # relative std
+    seed: int = 0  # the scenario's seed (parameter error stream)
+
+    @classmethod
+    def from_scenario(cls, plant: Mapping[str, Any], seed: int = 0) -> PlantOptions:
+        """From a validated scenario's ``[plant]`` table (speed limit in rpm there) and seed."""
+        same = {f.name for f in fields(cls)} - {"speed_limit", "seed"}
+        return cls(
+            speed_limit=plant["speed_limit_rpm"] * 2 * math.pi / 60,
+            seed=seed,
+            **{k: plant[k] for k in same},
+        )
+
+    @property
+    def encoder_resolution(self) -> float:
+        """Encoder step, rad: 2 pi / (ppr, or 4 ppr with quadrature); 0 when exact."""
+        if not self.encoder_ppr:
+            return 0.0
+        return 2 * math.pi / (self.encoder_ppr * (4 if self.encoder_quadrature else 1))
+
+
+def parameter_factors(options: PlantOptions) -> dict[str, tuple[float, float]]:
+    """Per-body (mass factor, inertia factor) of the plant's parameter error.
+
+    ``1 + sigma z`` with z ~ N(0, 1) clipped to +-3 (sigma <= 0.3 keeps every factor >= 0.1),
+    drawn in :data:`MOVING_BODIES` order from ``default_rng([seed, PARAMETER_STREAM])``; all
+    factors are 1 when ``parameter_error`` is 0. ``mass_scale`` multiplies both.
+    """
+    sigma, scale = options.parameter_error, options.mass_scale
+    if not sigma:
+        return {b: (scale, scale) for b in MOVING_BODIES}
+    rng = np.random.default_rng([options.seed, PARAMETER_STREAM])
+    z = np.clip(rng.standard_normal((len(MOVING_BODIES), 2)), -3.0, 3.0)
+    f = 1.0 + sigma * z
+    return {
+        b: (scale * float(f[i, 0]), scale * float(f[i, 1])) for i, b in enumerate(MOVING_BODIES)
+    }
+
+
+def apply_model_effects(model: mujoco.MjModel, ids: ModelIds, options: PlantOptions) -> None:
+    """Write friction, mass scaling and the actuator range into a (run-private) ``MjModel``.
+
+    The actuators' ``ctrlrange`` follows ``torque_limit`` (the MJCF's +-127 N m is the drive's
+    rating, the default limit): the engine saturates the command at the limit and writes it to
+    ``ctrl``, so with the range equal to the limit the recorded torque is the applied one
+    (a wider limit would otherwise be clamped by MuJoCo silently, and the metrics would
+    report torques that were never applied).
+    """
+    import mujoco
+
+    model.actuator_ctrllimited[ids.actuators] = 1
+    model.actuator_ctrlrange[ids.actuators] = (-options.torque_limit, options.torque_limit)
+    model.dof_damping[ids.dof_q] = options.viscous_friction
+    model.dof_frictionloss[ids.dof_q] = options.dry_friction
+    if options.passive_damping:
+        passive = [*(j for i in names.CHAINS for k in names.RODS for j in names.rod_joints(i, k))]
+        for joint in (*passive, names.SCREW_HINGE):
+            model.dof_damping[model.joint(joint).dofadr[0]] = options.passive_damping
+    for body, (f_mass, f_inertia) in parameter_factors(options).items():
+        b = model.body(body).id
+        model.body_mass[b] *= f_mass
+        model.body_inertia[b] *= f_inertia
+    d = mujoco.MjData(model)
+    mujoco.mj_setConst(model, d)
+
+
+class Payload:
+    """Point-mass payload at the end-effector, merged into the lower plate body.
+
+    Args:
+        model: the run's ``MjModel`` (changed in place).
+        body: id of the lower plate body.
+    """
+
+    def __init__(self, model: mujoco.MjModel, body: int) -> None:
+        import mujoco
+
+        self.model, self.body = model, body
+        self._scratch = mujoco.MjData(model)  # for mj_setConst's qpos0 pass, allocated once
+        self.mass0 = float(model.body_mass[body])  # kg, without payload
+        self.ipos0: NDArray[np.float64] = model.body_ipos[body].copy()  # (3,) m
+        self.inertia0: NDArray[np.float64] = model.body_inertia[body].copy()  # (3,) kg m^2
+        self.mass = 0.0
+
+    def set(self, mass: float) -> None:
+        """Set the payload to ``mass`` kg (0 removes it) and refresh derived constants."""
+        import mujoco
+
+        m0, c0 = self.mass0, self.ipos0
+        total = m0 + mass
+        c = m0 * c0 / total  # payload at the body origin (the end-effector point E)
+        d0, d1 = c0 - c, -c  # offsets of the plate's and the payload's centres of mass
+
+        def par(d: NDArray[np.float64]) -> NDArray[np.float64]:
+            # parallel-axis terms of an offset d (3,) m, per principal axis, m^2
+            return np.array([d[1] ** 2 + d[2] ** 2, d[0] ** 2 + d[2] ** 2, d[0] ** 2 + d[1] ** 2])
+
+        self.model.body_mass[self.body] = total
+        self.model.body_ipos[self.body] = c
+        self.model.body_inertia[self.body] = self.inertia0 + m0 * par(d0) + mass * par(d1)
+        mujoco.mj_setConst(self.model, self._scratch)
+        self.mass = mass
+
+
+class Sensors:
+    """Encoder resolution and measurement noise of a run (applied by the stepping loop,
+    :func:`veloce_mj.plant.drive.measure`).
+
+    The noise of the whole run is drawn up front from the scenario's seeded generator
+    (``noise[k] = [q noise (4), q_dot noise (4)]`` for control tick k), so the interpreted and
+    the compiled paths see the same samples and a run is reproducible.
+
+    Attributes:
+        res: encoder resolution, rad (0: exact positions).
+        noise: (n_ticks, 8) noise per control tick, rad and rad/s.
+        active: whether the sensor model changes the measurement at all.
+    """
+
+    def __init__(self, options: PlantOptions, rng: np.random.Generator, n_ticks: int) -> None:
+        self.res = options.encoder_resolution
+        self.noise = np.zeros((n_ticks, 8))
+        if options.position_noise or options.velocity_noise:
+            std = np.repeat([options.position_noise, options.velocity_noise], 4)
+            self.noise[:] = rng.normal(0.0, 1.0, (n_ticks, 8)) * std
+        self.active = bool(self.res or options.position_noise or options.velocity_noise)

@@ -1,0 +1,382 @@
+"""Plants integrated as ODEs in the actuated coordinates (``[plant] model = "analytical"``).
+
+The multibody plant is MuJoCo's closed chain. The *analytical* plant integrates the thesis'
+joint-space model (chapter 2, eqs. 2.12-2.21, :mod:`veloce_mj.dynamics.analytical`,
+``"corrected"`` or ``"thesis"`` as printed) as an ODE in q (rad), q_dot (rad/s):
+
+    M(q) q_ddot = tau - C(q, q_dot) q_dot - G(q) - tau_f(q_dot)
+    M = diag(I_a) + J^T M_p J,  C q_dot = J^T M_p (J_dot q_dot),
+    G = J^T M_p [0, 0, g, 0]^T + Ml_Ga g cos q                     (2.19, 2.20)
+    J = J_x^-1 J_q,  J_dot q_dot = J_x^-1 (J_q_dot q_dot - J_x_dot X_dot)   (2.8, 2.11)
+    tau_f = b q_dot + f_c tanh(q_dot / v_c)      (viscous N m s/rad, Coulomb N m)
+
+The pose X = [x, y, z, s] (m) that J needs comes from Newton's method on the four sphere
+equations (eq. 2.7, as :func:`veloce_mj.robot.kinematics.fk`, same tolerance 1e-13 m^2), warm
+started from the previous pose; it is the plant's own loop-free state (no loop gap).
+
+Integrator: classical RK4 at the physics step h (s), torque held over the step (zero-order
+hold, as MuJoCo's ``ctrl``). RK4's local error is O(h^5): with the same model as the
+feed-forward, PD-FF tracks to ~1e-9 m at h = 0.5 ms (tests/test_ode_plant.py), which is the
+check that the plant and the feed-forward agree.
+
+Coulomb friction on the ODE plants is smoothed, f_c tanh(q_dot / v_c) (the multibody plant
+uses MuJoCo's exact frictionloss constraint): a discontinuous sign() would chatter under an
+explicit integrator. v_c = max(1e-3 rad/s, f_c h / (1.39 I_a)) (:func:`coulomb_velocity`)
+keeps the slope f_c / v_c within half RK4's stability bound 2.78 I_a / h: 0.1 rad/s for
+the hardware preset's 0.2 N m at h = 0.5 ms (the joints move at 1-10 rad/s in the shipped
+trajectories, so the smoothing acts only near reversals).
+
+Kernels (:mod:`veloce_mj.jit`): every function below that works per step is one source,
+interpreted (reference) or compiled, over the arrays of :class:`OdeState` only.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from numpy.typing import NDArray
+
+from veloce_mj.jit import kernel
+from veloce_mj.robot.params import CHAIN_ANGLES, UPPER_CHAINS, VeloceParams
+
+FloatArray = NDArray[np.float64]
+
+#: Smallest smoothing velocity of Coulomb friction on the ODE plants, rad/s.
+COULOMB_VELOCITY = 1e-3
+#: Newton tolerance of the forward kinematics, m^2 (as ``kinematics.fk``), and its cap.
+FK_TOLERANCE = 1e-13
+FK_MAX_ITERATIONS = 50
+
+#: Constants of the analytical plant. Geometry R, L, l, r, h (m), gravity g (m/s^2),
+#: U (4, 3) radial unit vectors, D (4,) upper-plate flags, I_a (4,) kg m^2 per arm,
+#: Ml_Ga (4,) kg m per arm, M_p (4, 4) kg, viscous (4,) N m s/rad, coulomb (4,) N m,
+#: v_c rad/s, step h s.
+OdeModel = namedtuple(
+    "OdeModel",
+    ["R", "L", "l", "r", "h", "g", "U", "D", "I_a", "Ml_Ga", "M_p", "viscous", "coulomb", "v_c",
+     "step"],
+)  # fmt: skip
+#: State and scratch. qpos (5,): q1..q4 rad, s m (MuJoCo-like layout: the stepping loop reads
+#: it as it reads MuJoCo's); qvel (4,) rad/s; ctrl (4,) N m; site_xpos (2, 3) m: row 0 the
+#: end-effector E (row 1 equal, the loop-free "gap" pair); X (4,) pose m; time (1,) s;
+#: scratch: Jx, A (4, 4), J (4, 4), Mq (4, 4), BC, BCd (4, 3), v4 (8, 4), stage (4, 4, 2).
+OdeState = namedtuple(
+    "OdeState",
+    ["qpos", "qvel", "ctrl", "site_xpos", "X", "time", "Jx", "A", "J", "Mq", "BC", "BCd", "v4",
+     "stage", "failed"],
+)  # fmt: skip
+
+
+@kernel
+def solve4(A: FloatArray, b: FloatArray, x: FloatArray, work: FloatArray) -> bool:
+    """Solve A x = b for a (4, 4) A by Gaussian elimination with partial pivoting.
+
+    ``A`` and ``b`` are left untouched (copied into ``work`` (4, 4) and ``x`` (4,)).
+    Returns False when A is singular (a zero pivot).
+    """
+    for i in range(4):
+        x[i] = b[i]
+        for j in range(4):
+            work[i, j] = A[i, j]
+    for c in range(4):
+        p = c
+        for i in range(c + 1, 4):
+            if abs(work[i, c]) > abs(work[p, c]):
+                p = i
+        if work[p, c] == 0.0:
+            return False
+        if p != c:
+            for j in range(4):
+                work[c, j], work[p, j] = work[p, j], work[c, j]
+            x[c], x[p] = x[p], x[c]
+        for i in range(c + 1, 4):
+            f = work[i, c] / work[c, c]
+            for j in range(c, 4):
+                work[i, j] -= f * work[c, j]
+            x[i] -= f * x[c]
+    for i in range(3, -1, -1):
+        acc = x[i]
+        for j in range(i + 1, 4):
+            acc -= work[i, j] * x[j]
+        x[i] = acc / work[i, i]
+    return True
+
+
+@kernel
+def chain_vectors(q: FloatArray, X: FloatArray, m: Any, BC: FloatArray) -> None:
+    """BC_i = C_i - B_i (4, 3), m, for joint angles q (rad) and pose X (m) (eq. 2.7)."""
+    for i in range(4):
+        cq, sq = math.cos(q[i]), math.sin(q[i])
+        for k in range(3):
+            B = (m.R + m.L * cq) * m.U[i, k]
+            C = X[k] + m.r * m.U[i, k]
+            if k == 2:
+                B += m.L * sq
+                C += m.h + m.D[i] * X[3]
+            BC[i, k] = C - B
+
+
+@kernel
+def parallel_jacobian(m: Any, BC: FloatArray, Jx: FloatArray) -> None:
+    """J_x (4, 4), m: row i = [BC_i, BC_iz d_i] (eq. 2.9, corrected)."""
+    for i in range(4):
+        for k in range(3):
+            Jx[i, k] = BC[i, k]
+        Jx[i, 3] = BC[i, 2] * m.D[i]
+
+
+@kernel(inline=False)  # large: called, not merged (compile time)
+def forward_kinematics(q: FloatArray, X: FloatArray, m: Any, st: Any) -> bool:
+    """Newton on f_i = |C_i - B_i|^2 - l^2 (eq. 2.7) from the pose in ``X`` (updated in place).
+
+    Returns False when it does not converge in :data:`FK_MAX_ITERATIONS` (singular pose)."""
+    f = st.v4[0]
+    dX = st.v4[1]
+    for _ in range(FK_MAX_ITERATIONS):
+        chain_vectors(q, X, m, st.BC)
+        worst = 0.0
+        for i in range(4):
+            # f_i / 2, so that the Newton matrix is J_x itself. Products, not ** 2: Python's
+            # float power calls C pow(), which may round differently from x * x (numba's).
+            b0, b1, b2 = st.BC[i, 0], st.BC[i, 1], st.BC[i, 2]
+            f[i] = 0.5 * (b0 * b0 + b1 * b1 + b2 * b2 - m.l * m.l)
+            worst = max(worst, abs(2.0 * f[i]))
+        if worst < FK_TOLERANCE:
+            return True
+        parallel_jacobian(m, st.BC, st.Jx)
+        if not solve4(st.Jx, f, dX, st.A):
+            return False
+        for k in range(4):
+            X[k] -= dX[k]
+    return False
+
+
+@kernel(inline=False)  # large: called, not merged (compile time)
+def acceleration(
+    q: FloatArray,
+    q_dot: FloatArray,
+    tau: FloatArray,
+    X: FloatArray,
+    m: Any,
+    st: Any,
+    q_ddot: FloatArray,
+) -> bool:
+    """q_ddot (4,) rad/s^2 of the analytical model (module docstring) at q, q_dot, torque tau.
+
+    ``X`` must be the pose of ``q`` (from :func:`forward_kinematics`). Returns False on a
+    singular J_x or M.
+    """
+    BC, BCd, Jx, J, Mq = st.BC, st.BCd, st.Jx, st.J, st.Mq
+    col, X_dot, rhs, a = st.v4[2], st.v4[3], st.v4[4], st.v4[5]
+    chain_vectors(q, X, m, BC)
+    parallel_jacobian(m, BC, Jx)
+    # J = J_x^-1 diag(jq), jq_i = BC_i . t_i, t_i = L (-sin q_i u_i + cos q_i e_z)
+    for j in range(4):
+        sj, cj = math.sin(q[j]), math.cos(q[j])
+        jq = m.L * (-sj * (BC[j, 0] * m.U[j, 0] + BC[j, 1] * m.U[j, 1]) + cj * BC[j, 2])
+        for i in range(4):
+            rhs[i] = jq if i == j else 0.0
+        if not solve4(Jx, rhs, col, st.A):
+            return False
+        for i in range(4):
+            J[i, j] = col[i]
+    for i in range(4):
+        acc = 0.0
+        for j in range(4):
+            acc += J[i, j] * q_dot[j]
+        X_dot[i] = acc
+    # J_dot q_dot = J_x^-1 (jq_dot * q_dot - J_x_dot X_dot)
+    for i in range(4):
+        si, ci = math.sin(q[i]), math.cos(q[i])
+        for k in range(3):
+            t_k = m.L * (-si * m.U[i, k] + (ci if k == 2 else 0.0))
+            C_dot = X_dot[k] + (m.D[i] * X_dot[3] if k == 2 else 0.0)
+            BCd[i, k] = C_dot - t_k * q_dot[i]
+        jq_dot = 0.0
+        for k in range(3):
+            t_k = m.L * (-si * m.U[i, k] + (ci if k == 2 else 0.0))
+            t_dot_k = -m.L * q_dot[i] * (ci * m.U[i, k] + (si if k == 2 else 0.0))
+            jq_dot += BCd[i, k] * t_k + BC[i, k] * t_dot_k
+        Jx_dot_X_dot = 0.0
+        for k in range(3):
+            Jx_dot_X_dot += BCd[i, k] * X_dot[k]
+        Jx_dot_X_dot += BCd[i, 2] * m.D[i] * X_dot[3]
+        rhs[i] = jq_dot * q_dot[i] - Jx_dot_X_dot
+    if not solve4(Jx, rhs, a, st.A):
+        return False
+    # M = diag(I_a) + J^T M_p J; right side tau - J^T M_p (a + g e_z) - Ml_Ga g cos q - tau_f
+    for i in range(4):
+        for j in range(4):
+            acc = 0.0
+            for k in range(4):
+                for n in range(4):
+                    acc += J[k, i] * m.M_p[k, n] * J[n, j]
+            Mq[i, j] = acc + (m.I_a[i] if i == j else 0.0)
+    for i in range(4):
+        acc = 0.0
+        for k in range(4):
+            f_k = 0.0
+            for n in range(4):
+                f_k += m.M_p[k, n] * (a[n] + (m.g if n == 2 else 0.0))
+            acc += J[k, i] * f_k
+        friction = m.viscous[i] * q_dot[i] + m.coulomb[i] * math.tanh(q_dot[i] / m.v_c)
+        rhs[i] = tau[i] - acc - m.Ml_Ga[i] * m.g * math.cos(q[i]) - friction
+    return solve4(Mq, rhs, q_ddot, st.A)
+
+
+@kernel
+def derivative(
+    y: FloatArray, tau: FloatArray, X: FloatArray, m: Any, st: Any, dy: FloatArray
+) -> bool:
+    """dy/dt of y = [q, q_dot] (2, 4) into dy (2, 4); the pose ``X`` follows q (warm start)."""
+    if not forward_kinematics(y[0], X, m, st):
+        return False
+    for j in range(4):
+        dy[0, j] = y[1, j]
+    return acceleration(y[0], y[1], tau, X, m, st, dy[1])
+
+
+@kernel
+def rk4_step(m: Any, st: Any) -> None:
+    """One RK4 step of length ``m.step`` with the torque ``st.ctrl`` held; updates q, q_dot,
+    the pose, the end-effector position and the time. Sets ``st.failed[0]`` on a singular
+    pose (the state is then NaN, which the engine reports as diverged)."""
+    y0, yk, kk = st.stage[0], st.stage[1], st.stage[2]
+    acc = st.stage[3]
+    Xk = st.v4[6]
+    h = m.step
+    for j in range(4):
+        y0[0, j] = st.qpos[j]
+        y0[1, j] = st.qvel[j]
+        acc[0, j] = 0.0
+        acc[1, j] = 0.0
+    ok = True
+    for stage in range(4):
+        weight = 1.0 if stage in (0, 3) else 2.0
+        frac = 0.0 if stage == 0 else (1.0 if stage == 3 else 0.5)
+        for j in range(4):
+            Xk[j] = st.X[j]
+            if stage == 0:
+                yk[0, j] = y0[0, j]
+                yk[1, j] = y0[1, j]
+            else:
+                yk[0, j] = y0[0, j] + frac * h * kk[0, j]
+                yk[1, j] = y0[1, j] + frac * h * kk[1, j]
+        ok = ok and derivative(yk, st.ctrl, Xk, m, st, kk)
+        for r in range(2):
+            for j in range(4):
+                acc[r, j] += weight * kk[r, j]
+    for j in range(4):
+        st.qpos[j] = y0[0, j] + h / 6.0 * acc[0, j]
+        st.qvel[j] = y0[1, j] + h / 6.0 * acc[1, j]
+    ok = ok and forward_kinematics(st.qpos, st.X, m, st)
+    if not ok:
+        st.failed[0] = 1
+        for j in range(4):
+            st.qpos[j] = math.nan
+            st.qvel[j] = math.nan
+            st.X[j] = math.nan
+    publish_pose(st)
+    st.time[0] += h
+
+
+@kernel
+def publish_pose(st: Any) -> None:
+    """Copy the pose into the MuJoCo-like views: qpos[4] = s, site_xpos rows = E."""
+    st.qpos[4] = st.X[3]
+    for k in range(3):
+        st.site_xpos[0, k] = st.X[k]
+        st.site_xpos[1, k] = st.X[k]
+
+
+def ode_model(
+    params: VeloceParams,
+    variant: str,
+    step: float,
+    viscous: float = 0.0,
+    coulomb: float = 0.0,
+    arm_factors: npt.ArrayLike | None = None,
+) -> Any:
+    """The :data:`OdeModel` of the analytical plant.
+
+    Args:
+        params: robot parameters (the plant's own, perturbed by ``parameter_error`` if any).
+        variant: ``"corrected"`` or ``"thesis"``
+            (:class:`~veloce_mj.dynamics.analytical.AnalyticalDynamics`).
+        step: physics step h, s.
+        viscous, coulomb: friction on each actuated joint, N m s/rad and N m.
+        arm_factors: optional (4, 2) per-arm factors on (I_a, Ml_Ga) (the rear arms' own
+            parameter errors).
+    """
+    from veloce_mj.dynamics.analytical import AnalyticalDynamics
+
+    dyn = AnalyticalDynamics(variant, params)
+    arm = np.ones((4, 2)) if arm_factors is None else np.asarray(arm_factors, dtype=float)
+    beta = np.asarray(CHAIN_ANGLES)
+    U = np.stack([np.cos(beta), np.sin(beta), np.zeros(4)], axis=1)
+    I_a = dyn.I_a * arm[:, 0]
+    return OdeModel(
+        float(params.R), float(params.L), float(params.l), float(params.r), float(params.h),
+        float(params.g), U, np.asarray(UPPER_CHAINS, dtype=float), I_a,
+        dyn.Ml_Ga * arm[:, 1], np.ascontiguousarray(dyn.M_p, dtype=float),
+        np.full(4, float(viscous)), np.full(4, float(coulomb)),
+        coulomb_velocity(coulomb, float(np.min(I_a)), step), float(step),
+    )  # fmt: skip
+
+
+def coulomb_velocity(coulomb: float, inertia: float, step: float) -> float:
+    """Smoothing velocity v_c (rad/s) of Coulomb friction: :data:`COULOMB_VELOCITY`, or the
+    smallest value whose slope f_c / v_c stays within half RK4's real-axis stability bound
+    2.78 I / h (``inertia`` I kg m^2, ``step`` h s), whichever is larger."""
+    return max(COULOMB_VELOCITY, coulomb / (0.5 * 2.78 * inertia / step))
+
+
+def ode_state(q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike) -> Any:
+    """A fresh :data:`OdeState` at joint angles ``q`` (4,) rad, rates ``q_dot`` (4,) rad/s and
+    the pose ``X`` (4,) m of ``q`` (or a guess near it)."""
+    st = OdeState(
+        np.zeros(5), np.zeros(4), np.zeros(4), np.zeros((2, 3)), np.array(X, dtype=float),
+        np.zeros(1), np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 4)),
+        np.zeros((4, 3)), np.zeros((4, 3)), np.zeros((8, 4)), np.zeros((4, 2, 4)),
+        np.zeros(1, dtype=np.int64),
+    )  # fmt: skip
+    st.qpos[:4] = np.asarray(q, dtype=float)
+    st.qvel[:] = np.asarray(q_dot, dtype=float)
+    return st
+
+
+def reduced_derivative(dynamics: Any) -> Any:
+    """:func:`derivative` for the *reduced* plant: Pinocchio's reduced closed-loop model.
+
+    M (n, 4, 4) and C q_dot + G (N m) come from one pass of
+    :meth:`~veloce_mj.dynamics.pinocchio_dynamics.PinocchioDynamics.terms_batch` at the pose
+    the kernels' forward kinematics gives. Plain Python (Pinocchio is called per evaluation),
+    so the reduced plant runs interpreted only; friction as on the analytical plant.
+    """
+    zero = np.zeros((1, 4))
+
+    def derivative(
+        y: FloatArray, tau: FloatArray, X: FloatArray, m: Any, st: Any, dy: FloatArray
+    ) -> bool:
+        if not forward_kinematics(y[0], X, m, st):
+            return False
+        q, q_dot = y[0], y[1]
+        M, _, h = dynamics.terms_batch(q[None], q_dot[None], zero, X=X[None].copy())
+        friction = m.viscous * q_dot + m.coulomb * np.tanh(q_dot / m.v_c)
+        dy[0] = q_dot
+        dy[1] = np.linalg.solve(M[0], tau - h[0] - friction)
+        return True
+
+    return derivative
+
+
+def reduced_step(dynamics: Any) -> Any:
+    """:func:`rk4_step` over Pinocchio's reduced model (interpreted; see
+    :func:`reduced_derivative`)."""
+    from veloce_mj.jit import specialize
+
+    return specialize(rk4_step, derivative=reduced_derivative(dynamics))

@@ -10,9 +10,11 @@ Usage::
 
     python benchmarks/output_identity.py BASE_REV [--quick] [--keep DIR]
 
-Exit 0 when all outputs are identical, 1 with the differing files listed otherwise. Text
-that names the version (``--version``) or the temporary folders is normalized before the
-comparison; nothing else is.
+Exit 0 when all outputs are identical, 1 with the differing files listed otherwise. Before
+the comparison, the two sides' folder names are replaced by placeholders and the wall-clock
+fields (:data:`CLOCK_FIELDS`, ``wall 1.2 s``, progress-bar times) are masked; an MCAP log is
+compared record by record (every message's topic, times and bytes, every attachment and
+metadata record), since its metadata holds the clock. Nothing else is normalized.
 """
 
 from __future__ import annotations
@@ -130,13 +132,63 @@ def _normal(text: bytes, where: Path, code: Path) -> bytes:
 
 
 #: Progress bars print elapsed times and rates: the only printed text that may differ.
-PROGRESS_TIMES = re.compile(rb"\d+:\d\d(:\d\d)?|[\d.]+ ?(it|s)/s|\d+(\.\d+)? ?s\b")
+PROGRESS_TIMES = re.compile(rb"\d+:\d\d(:\d\d)?|[\d.]+ ?(s/\w+|\w+/s)|\d+(\.\d+)? ?s\b")
+#: Fields that hold the wall clock (when a run started, how long it took): masked.
+CLOCK_FIELDS = ("wall_time_s", "loop_time_s", "setup_time_s", "started_at", "written_at", "wall_s")
+#: Objects whose every value is a duration measured on the wall clock.
+CLOCK_OBJECTS = re.compile(rb'"(evaluation_time_s|timing_s)": \{[^}]*\}')
+CLOCK_JSON = re.compile(rb'"(' + "|".join(CLOCK_FIELDS).encode() + rb')": [^,}\n]+')
+CLOCK_TEXT = re.compile(rb"(wall|in) \d+(\.\d+)? s\b")
+TEXT = (".json", ".md", ".toml", ".csv", ".txt", "")
+
+
+def _sides(path: Path) -> tuple[bytes, bytes]:
+    """The side's output folder and its installed package folder, as they appear in text."""
+    side = next(p for p in path.parents if p.name in ("base", "new"))
+    return str(side).encode(), f"{side}-site".encode()
+
+
+def _text(path: Path) -> bytes:
+    out, site = _sides(path)
+    data = path.read_bytes().replace(site, b"<site>").replace(out, b"<out>")
+    if path.name == "_stderr":  # progress lines, in the order parallel tasks ended
+        data = b"\n".join(sorted(PROGRESS_TIMES.sub(b"T", data).splitlines()))
+    data = CLOCK_OBJECTS.sub(rb'"\1": T', CLOCK_JSON.sub(rb'"\1": T', data))
+    return CLOCK_TEXT.sub(rb"\1 T s", data)
+
+
+def _mcap(path: Path) -> object:
+    """A log's messages (topic, times, bytes), attachments and metadata, clock masked."""
+    from mcap.reader import make_reader
+
+    out, site = _sides(path)
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        messages = [
+            (c.topic, m.log_time, m.publish_time, m.data) for _, c, m in reader.iter_messages()
+        ]
+        attachments = [(a.name, a.data) for a in reader.iter_attachments()]
+        metadata = []
+        for record in reader.iter_metadata():
+            items = {}
+            for key, value in record.metadata.items():
+                raw = value.encode().replace(site, b"<site>").replace(out, b"<out>")
+                items[key] = b"T" if key in CLOCK_FIELDS else CLOCK_JSON.sub(rb'"\1": T', raw)
+            metadata.append((record.name, items))
+    return messages, attachments, metadata
 
 
 def _same(a: Path, b: Path) -> bool:
-    if a.name == "_stderr":
-        return PROGRESS_TIMES.sub(b"T", a.read_bytes()) == PROGRESS_TIMES.sub(b"T", b.read_bytes())
+    if a.suffix == ".mcap":
+        return _mcap(a) == _mcap(b)
+    if a.suffix in TEXT:
+        return _text(a) == _text(b)
     return filecmp.cmp(a, b, shallow=False)
+
+
+def compare(work: Path) -> list[str]:
+    """Differing files of the two sides kept in ``work``."""
+    return differing(work / "base", work / "new")
 
 
 def differing(a: Path, b: Path) -> list[str]:

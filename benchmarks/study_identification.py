@@ -57,7 +57,7 @@ def identification_step(out: Path) -> dict[str, Any]:
     from veloce_mj.engine import scenario as sc
     from veloce_mj.identification import IdentificationOptions, Identifier, identify_log
     from veloce_mj.identification.truth import plant_truth, truth_parameters
-    from veloce_mj.robot.resources import shipped_scenarios
+    from veloce_mj.resources import shipped_scenarios
 
     shipped = shipped_scenarios()
     t = time.perf_counter()
@@ -108,7 +108,7 @@ def comparison_step(out: Path) -> dict[str, dict[str, dict[str, float]]]:
     """Step 3: each controller with each feed-forward on the hardware-like plant."""
     from veloce_mj.engine import scenario as sc
     from veloce_mj.engine.simulation import simulate
-    from veloce_mj.robot.resources import shipped_scenarios
+    from veloce_mj.resources import shipped_scenarios
 
     shipped = shipped_scenarios()
     files = {"identified": out / "identified.json", "true": out / "true.json"}

@@ -15,7 +15,7 @@ from pathlib import Path
 from veloce_mj.control.controller import load_plugins
 from veloce_mj.engine import scenario
 from veloce_mj.engine.simulation import simulate
-from veloce_mj.robot.resources import scenario_file
+from veloce_mj.resources import scenario_file
 
 SCENARIOS = ("pd_ff", "mrac_pd_io", "l1_ff_io")
 COMMON = {

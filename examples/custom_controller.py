@@ -17,7 +17,7 @@ from veloce_mj.control.controller import load_plugin, load_plugins
 from veloce_mj.engine import scenario
 from veloce_mj.engine.simulation import simulate
 from veloce_mj.outputs.plots import save_run_plots
-from veloce_mj.robot.resources import scenario_file
+from veloce_mj.resources import scenario_file
 
 PLUGIN = Path(__file__).resolve().parent / "plain_pd.py"
 

@@ -18,7 +18,7 @@ from veloce_mj.control.controller import load_plugins
 from veloce_mj.engine import scenario
 from veloce_mj.engine.simulation import simulate
 from veloce_mj.outputs.plots import save_run_plots
-from veloce_mj.robot.resources import scenario_file
+from veloce_mj.resources import scenario_file
 
 KEYS = ("rmse_cartesian_mm", "max_error_cartesian_mm", "rmse_joint_deg", "max_torque_nm")
 

@@ -40,7 +40,7 @@ from veloce_mj import MODEL_PATH
 from veloce_mj.bench import runner as bench
 from veloce_mj.cli import bench as cli_bench
 from veloce_mj.engine import scenario as sc
-from veloce_mj.robot.resources import scenario_dir
+from veloce_mj.resources import scenario_dir
 
 DURATION = 0.3  # s per benched scenario
 REPEATS = 3

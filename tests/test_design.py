@@ -225,15 +225,6 @@ def test_cma_es_alternative_resumes_exactly(tmp_path):
     np.testing.assert_array_equal(resumed.history, full.history)
 
 
-def test_moved_names_stay_importable():
-    from veloce_mj.cli.tune import parse_bounds as cli_parse_bounds
-    from veloce_mj.design.tuning.cma_search import Randn
-    from veloce_mj.design.tuning.tune import _Randn, parse_bounds, parse_params
-
-    assert parse_bounds is cli_parse_bounds and parse_params("kp, kd") == ["kp", "kd"]
-    assert _Randn is Randn  # CMA-ES checkpoints pickled before the split name it so
-
-
 def test_worker_pool_map_keeps_order_and_stream_sees_every_item():
     from veloce_mj.design.worker_pool import WorkerPool
 

@@ -24,9 +24,9 @@ import pytest
 import scipy.signal
 
 from veloce_mj.engine import scenario
+from veloce_mj.resources import scenario_file
 from veloce_mj.robot import kinematics
 from veloce_mj.robot.model import VeloceModel
-from veloce_mj.robot.resources import scenario_file
 from veloce_mj.trajectory import named_trajectory
 
 FloatArray = npt.NDArray[np.float64]

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from veloce_mj.robot.resources import scenario_file
+from veloce_mj.resources import scenario_file
 
 EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
 

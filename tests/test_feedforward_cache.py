@@ -11,8 +11,8 @@ import pytest
 
 from veloce_mj.cache import feedforward as fc
 from veloce_mj.engine import simulation
+from veloce_mj.resources import model_path
 from veloce_mj.robot.params import DEFAULT_PARAMS
-from veloce_mj.robot.resources import model_path
 from veloce_mj.trajectory import named_trajectory
 
 

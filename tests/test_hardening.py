@@ -73,7 +73,7 @@ def test_early_failure_leaves_no_empty_output_folder(tmp_path):
 
 def test_model_check_on_the_shipped_scene_file(tmp_path):
     """models/scene.xml includes the robot: Pinocchio parses MuJoCo's flattened copy."""
-    from veloce_mj.robot.resources import model_dir
+    from veloce_mj.resources import model_dir
 
     out = veloce("model", "check", "--model", str(model_dir() / "scene.xml"), cwd=tmp_path)
     assert out.returncode == 0, out.stderr
@@ -88,7 +88,7 @@ def test_ctrl_c_during_compilation_keeps_the_first_chunk(monkeypatch):
     from veloce_mj.engine import loop as control_loop
     from veloce_mj.engine.simulation import simulate
     from veloce_mj.jit import HAVE_NUMBA
-    from veloce_mj.robot.resources import scenario_file
+    from veloce_mj.resources import scenario_file
 
     if not HAVE_NUMBA:
         pytest.skip("numba disabled (VELOCE_NO_NUMBA)")
@@ -113,7 +113,7 @@ def test_ctrl_c_during_compilation_keeps_the_first_chunk(monkeypatch):
 def test_sweep_grid_value_the_controller_refuses_is_bad_input(tmp_path):
     """A grid with ``controller.params.kp = [-5.0]`` is exit 2 before any run (it used to
     make every run an error row and exit 0)."""
-    from veloce_mj.robot.resources import scenario_file
+    from veloce_mj.resources import scenario_file
 
     spec = tmp_path / "s.toml"
     spec.write_text(
@@ -134,7 +134,7 @@ def test_binary_sweep_spec_is_bad_input(tmp_path):
 def test_tune_ctrl_c_with_workers_ends_promptly_and_leaves_no_process(tmp_path):
     """Ctrl-C while two workers evaluate: exit 130 promptly, the checkpoint kept, and no
     worker left (it used to hang in 1 of ~6 tries at the interpreter's exit)."""
-    from veloce_mj.robot.resources import scenario_file
+    from veloce_mj.resources import scenario_file
 
     out = tmp_path / "tune_ctrl_c"
     cmd = [sys.executable, "-m", "veloce_mj.cli", "tune", str(scenario_file("mrac_pd_io"))]

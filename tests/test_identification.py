@@ -18,8 +18,8 @@ from veloce_mj.identification.excitation import ExcitationOptions, design_excita
 from veloce_mj.identification.filtering import SignalOptions, process
 from veloce_mj.identification.least_squares import solve, unexcited
 from veloce_mj.identification.truth import plant_truth, truth_parameters
+from veloce_mj.resources import shipped_scenarios
 from veloce_mj.robot import kinematics
-from veloce_mj.robot.resources import shipped_scenarios
 from veloce_mj.trajectory import point_to_point
 
 #: Friction the synthesized torques carry (N m s/rad, N m, N m s/rad).

@@ -15,7 +15,7 @@ from veloce_mj.engine.simulation import cached_feedforward, clear_feedforward_ca
 from veloce_mj.identification import IdentificationOptions, Identifier, identify_log
 from veloce_mj.identification.truth import plant_truth, truth_parameters
 from veloce_mj.outputs.mcap import write_mcap
-from veloce_mj.robot.resources import shipped_scenarios
+from veloce_mj.resources import shipped_scenarios
 
 KINDS = ("viscous", "coulomb", "passive")
 

@@ -19,7 +19,7 @@ from veloce_mj.plant.effects import (
     apply_model_effects,
     parameter_factors,
 )
-from veloce_mj.robot.resources import scenario_file
+from veloce_mj.resources import scenario_file
 
 BASE = {"name": "t", "controller": {"name": "pd_ff", "params": {"kp": 600.0, "kd": 4.0}}}
 BASE["trajectory"] = {"name": "appendix6"}
@@ -200,7 +200,7 @@ def one_scenario_per_law() -> dict[str, Path]:
     """The first shipped scenario (by name) of every distinct control law: the scenarios of
     one law differ in its parameters and in plant settings that the ODE plants' tests cover
     on their own (the payload, for instance, starts after these runs end)."""
-    from veloce_mj.robot.resources import shipped_scenarios
+    from veloce_mj.resources import shipped_scenarios
 
     laws: dict[str, Path] = {}
     for path in shipped_scenarios().values():

@@ -210,7 +210,7 @@ def _result(run_dir: Path) -> object:
 
     from veloce_mj.engine import scenario as sc
     from veloce_mj.outputs.plot_worker import _LoadedRun
-    from veloce_mj.robot.resources import scenario_file
+    from veloce_mj.resources import scenario_file
 
     run = _LoadedRun(run_dir / "results.npz")
     metrics = json.loads((run_dir / "metrics.json").read_text())

@@ -1,4 +1,4 @@
-"""Shipped data found through the package (veloce_mj/robot/resources.py) and run by name."""
+"""Shipped data found through the package (veloce_mj/resources.py) and run by name."""
 
 import json
 import os
@@ -6,8 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from veloce_mj import MODEL_PATH
-from veloce_mj.robot import resources
+from veloce_mj import MODEL_PATH, resources
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -4,7 +4,7 @@ Layers (lower never imports higher): params/errors -> kinematics, fractional, me
 model, dynamics, trajectory -> simulation, logs, plots -> design, report -> cli.
 
 Importing the package runs nothing: ``PACKAGE_DIR`` (the package's folder), ``MODEL_PATH``
-(the shipped robot model, package data of an installed wheel, :mod:`veloce_mj.robot.resources`) and
+(the shipped robot model, package data of an installed wheel, :mod:`veloce_mj.resources`) and
 ``__version__`` (the installed metadata, :mod:`importlib.metadata`) are computed on first
 access. The ``veloce`` program (:mod:`veloce_mj.launcher`) holds the signals from its first
 line, which is only as early as this package's import is short.
@@ -35,7 +35,7 @@ def _lazy_attribute(name: str) -> object:
     if name == "PACKAGE_DIR":
         return Path(__file__).resolve().parent
     if name == "MODEL_PATH":
-        from veloce_mj.robot import resources
+        from veloce_mj import resources
 
         return resources.model_path()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -104,20 +104,30 @@ def file_digest(path: Path) -> str:
     return h.hexdigest()
 
 
-def source_digest(*sources: Path) -> str:
-    """sha256 (hex) of the code at ``sources`` (files, or folders: their ``*.py`` files, in
-    name order), memoized per process (the code under a running process does not change)."""
-    return _source_digest(tuple(str(p) for p in sources))
+def source_digest(*modules: str) -> str:
+    """sha256 (hex) of the source of the modules and packages named ``modules`` (dotted names;
+    a package's ``*.py`` files, in name order), memoized per process (the code under a running
+    process does not change). A name that is not found is an error, never an empty digest: a
+    digest that missed a moved module would let an edited formula read the old value."""
+    import importlib.util
+
+    paths = []
+    for name in modules:
+        spec = importlib.util.find_spec(name)
+        if spec is None or spec.origin is None:
+            raise ModuleNotFoundError(f"no module {name!r} to digest")
+        origin = Path(spec.origin)
+        paths.append(str(origin.parent if origin.name == "__init__.py" else origin))
+    return _source_digest(tuple(paths))
 
 
 @functools.lru_cache(maxsize=32)
 def _source_digest(sources: tuple[str, ...]) -> str:
     h = hashlib.sha256()
     for source in map(Path, sources):
-        files = sorted(source.glob("*.py")) if source.is_dir() else [source]
-        for file in files:
+        for file in sorted(source.glob("*.py")) if source.is_dir() else [source]:
             h.update(file.name.encode() + b"\0")
-            h.update((file_digest(file) if file.is_file() else "").encode())
+            h.update(file_digest(file).encode())
     return h.hexdigest()
 
 

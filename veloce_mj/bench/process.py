@@ -47,7 +47,7 @@ from veloce_mj.bench.stats import (
     run_length,
 )
 from veloce_mj.outputs import markdown
-from veloce_mj.robot.resources import scenario_dir
+from veloce_mj.resources import scenario_dir
 
 if TYPE_CHECKING:
     from veloce_mj.engine.scenario import Scenario

@@ -98,7 +98,7 @@ from veloce_mj.bench.stats import (
     spread_cell,
 )
 from veloce_mj.outputs import markdown
-from veloce_mj.robot.resources import scenario_dir
+from veloce_mj.resources import scenario_dir
 
 #: The suite's names and the whole-process table's, re-exported (one import for both).
 __all__ = [
@@ -141,7 +141,6 @@ __all__ = [
     "floor_figures",
     "floor_markdown_table",
     "is_fault",
-    "main",
     "markdown_table",
     "measurement_faults",
     "median_spread",
@@ -661,14 +660,3 @@ def markdown_table(report: dict[str, Any]) -> str:
         ]
         body.append(cells)
     return "\n".join(markdown.table(headers, body))
-
-
-def main() -> int:
-    """``python -m veloce_mj.bench.runner [options]``: ``veloce bench --json [options]``."""
-    from veloce_mj.cli import main as cli_main  # argv is parsed by the command line only
-
-    return cli_main(["bench", "--json", *sys.argv[1:]])
-
-
-if __name__ == "__main__":
-    sys.exit(main())

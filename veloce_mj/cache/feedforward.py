@@ -9,7 +9,7 @@ pure function of
 * the feed-forward model name (``pinocchio``, ``analytical``, ...),
 * the trajectory's sample times, q_d, q_dot_d, q_ddot_d and X_d (bytes),
 * the interpolation grid, the project version, the code that computes it (the source of
-  ``veloce_mj/dynamics/``, ``identification/``, the kinematics, the parameters, the model
+  ``veloce_mj/dynamics/`` (the identified model included), the kinematics, the parameters, the model
   wrapper and ``simulation.py``, where the feed-forward is interpolated) and the versions of
   MuJoCo, numpy and Pinocchio (:func:`veloce_mj.files.library_versions`),
 
@@ -52,10 +52,13 @@ def _file_digest(path: Path | None) -> str:
 
 def code_digest() -> str:
     """Digest of the code the feed-forward comes from (module docstring)."""
-    root = Path(__file__).parent
-    code = [root / name for name in ("dynamics", "identification", "kinematics.py")]
-    code += [root / name for name in ("params.py", "model.py", "simulation.py")]
-    return files.source_digest(*code)
+    return files.source_digest(
+        "veloce_mj.dynamics",
+        "veloce_mj.robot.kinematics",
+        "veloce_mj.robot.params",
+        "veloce_mj.robot.model",
+        "veloce_mj.engine.simulation",
+    )
 
 
 def cache_key(

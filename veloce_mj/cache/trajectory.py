@@ -25,7 +25,6 @@ import hashlib
 import io
 import zipfile
 from dataclasses import fields
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -43,8 +42,9 @@ _KIND = "trajectory"
 
 def code_digest() -> str:
     """Digest of the code the trajectory comes from (module docstring)."""
-    root = Path(__file__).parent
-    return files.source_digest(root / "trajectory.py", root / "kinematics.py", root / "params.py")
+    return files.source_digest(
+        "veloce_mj.trajectory", "veloce_mj.robot.kinematics", "veloce_mj.robot.params"
+    )
 
 
 def cache_key(

@@ -113,7 +113,7 @@ def remove_if_empty(out: Path) -> None:
 def load_scenario(args: argparse.Namespace) -> Scenario:
     """The scenario with the command-line overrides applied."""
     from veloce_mj.engine import scenario as sc
-    from veloce_mj.robot.resources import scenario_file
+    from veloce_mj.resources import scenario_file
 
     s = sc.load(scenario_file(args.scenario))
     overrides: dict[str, Any] = {}

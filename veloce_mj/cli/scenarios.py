@@ -25,7 +25,7 @@ def scenario_rows() -> list[dict[str, Any]]:
     """One row per shipped scenario: name, controller, description, control period and
     physics step (s; None: the model's), file."""
     from veloce_mj.engine import scenario as sc
-    from veloce_mj.robot.resources import shipped_scenarios
+    from veloce_mj.resources import shipped_scenarios
 
     rows = []
     for name, path in shipped_scenarios().items():
@@ -51,7 +51,7 @@ def model_timestep(path: str | Path | None = None) -> float:
     """
     import xml.etree.ElementTree as ET
 
-    from veloce_mj.robot.resources import model_path
+    from veloce_mj.resources import model_path
 
     file = Path(path) if path is not None else model_path()
     try:

@@ -264,7 +264,7 @@ def tune_command(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers must be >= 1, got {args.workers}")
     settings = _settings(args)
-    from veloce_mj.robot.resources import scenario_file
+    from veloce_mj.resources import scenario_file
 
     args.scenario = str(scenario_file(args.scenario))  # a file, or a shipped scenario's name
     base = load(args.scenario)

@@ -28,9 +28,6 @@ Units: SI throughout (rad, rad/s, N m, m, s, kg).
 
 from __future__ import annotations
 
-import ctypes
-import glob
-import os
 from collections import namedtuple
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any, NamedTuple, TypeVar, cast
@@ -217,55 +214,6 @@ def run_ticks(
             physics_step1(step1, m, d)
             physics_step2(step2, m, d)
             hold(io.ctrl, io.actuators, dcfg, dst)
-
-
-# ---------------------------------------------------------------------- compiled access
-def _mujoco_library() -> ctypes.CDLL:
-    """The MuJoCo shared library the bindings loaded (same file: the same global state)."""
-    import mujoco
-
-    folder = os.path.dirname(mujoco.__file__)
-    for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll"):
-        hits = sorted(glob.glob(os.path.join(folder, pattern)))
-        if hits:
-            return ctypes.CDLL(hits[0])
-    raise RuntimeError(f"MuJoCo's shared library not found in {folder}")
-
-
-STEP_FUNCTIONS_: tuple[object, object] | None = None
-
-
-def compiled_steps() -> tuple[object, object]:
-    """``mj_step1`` and ``mj_step2`` as numba first-class functions (by address).
-
-    Declared ``void(intp, intp)``: the model and data pointers travel as the integers the
-    bindings give (``_address``); pointers and pointer-sized integers are passed identically
-    by the C calling conventions of the supported platforms (x86-64, arm64).
-    """
-    global STEP_FUNCTIONS_
-    if STEP_FUNCTIONS_ is None:
-        import numba.experimental.function_type  # noqa: F401 - registers WAP typing
-        from numba import types
-
-        lib = _mujoco_library()
-        signature = types.void(types.intp, types.intp)
-
-        class MujocoFunction(types.WrapperAddressProtocol):
-            def __init__(self, name: str) -> None:
-                self.name = name
-                address = ctypes.cast(getattr(lib, name), ctypes.c_void_p).value
-                if address is None:  # a resolved symbol is never NULL: unreachable
-                    raise RuntimeError(f"MuJoCo's {name} has a NULL address")
-                self.address = address
-
-            def __wrapper_address__(self) -> int:
-                return self.address
-
-            def signature(self) -> Any:
-                return signature
-
-        STEP_FUNCTIONS_ = (MujocoFunction("mj_step1"), MujocoFunction("mj_step2"))
-    return STEP_FUNCTIONS_
 
 
 #: The law arguments of a plain-Python controller (it has no declared arrays).

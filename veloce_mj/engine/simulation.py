@@ -322,7 +322,7 @@ def cached_feedforward(
     import hashlib
 
     from veloce_mj.cache import feedforward as feedforward_cache
-    from veloce_mj.robot.resources import model_path as shipped_model
+    from veloce_mj.resources import model_path as shipped_model
 
     key_name, name = model_name, FEEDFORWARD_MODELS[model_name]
     if model_name == "identified":  # the parameters file's content hash names the model

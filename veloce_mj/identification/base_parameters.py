@@ -33,6 +33,7 @@ import numpy.typing as npt
 
 from veloce_mj.dynamics.base import FloatArray, IdArray
 from veloce_mj.dynamics.regressor import ClosedChainRegressor
+from veloce_mj.identification.least_squares import pivoted_qr, triangular
 
 #: A column whose norm is below this fraction of the largest is structurally zero.
 ZERO_TOLERANCE = 1e-10
@@ -41,14 +42,6 @@ RANK_TOLERANCE = 1e-8
 #: Random samples of the structural analysis, and their pose box [x, y, z, s] lo/hi (m).
 SAMPLES = 200
 SAMPLE_BOX = ((-0.15, -0.15, -0.72, -0.02), (0.15, 0.15, -0.58, 0.02))
-
-
-def pivoted_qr(W: FloatArray) -> tuple[FloatArray, IdArray]:
-    """(|diag R|, permutation) of the column-pivoted QR of W (m, k): |R_ii| non-increasing."""
-    import scipy.linalg
-
-    _, R, perm = scipy.linalg.qr(W, mode="economic", pivoting=True)
-    return np.abs(np.diag(R)), np.asarray(perm, dtype=np.int_)
 
 
 @dataclass(frozen=True)
@@ -126,7 +119,6 @@ def structure_of(
     W: FloatArray, names: tuple[str, ...], rank_tolerance: float = RANK_TOLERANCE
 ) -> BaseParameters:
     """The base-parameter structure of a stacked regressor W (m, p) (module docstring)."""
-    from veloce_mj.identification.least_squares import triangular
 
     norms = np.linalg.norm(W, axis=0)
     nonzero = np.flatnonzero(norms > ZERO_TOLERANCE * norms.max())

@@ -67,6 +67,14 @@ def normalized(A: FloatArray) -> tuple[FloatArray, FloatArray]:
     return A / norms, norms
 
 
+def pivoted_qr(W: FloatArray) -> tuple[FloatArray, IdArray]:
+    """(|diag R|, permutation) of the column-pivoted QR of W (m, k): |R_ii| non-increasing."""
+    import scipy.linalg
+
+    _, R, perm = scipy.linalg.qr(W, mode="economic", pivoting=True)
+    return np.abs(np.diag(R)), np.asarray(perm, dtype=np.int_)
+
+
 def triangular(A: FloatArray) -> FloatArray:
     """R (k, k) of a QR of A (m, k), m >= k: R^T R = A^T A.
 
@@ -81,7 +89,6 @@ def triangular(A: FloatArray) -> FloatArray:
 
 def unexcited(A: FloatArray, tolerance: float = EXCITATION_TOLERANCE) -> IdArray:
     """Indices of the columns of A (m, k) that are not identifiable (module docstring)."""
-    from veloce_mj.identification.base_parameters import pivoted_qr
 
     An, _ = normalized(A)
     diag, perm = pivoted_qr(triangular(An) if An.shape[0] > An.shape[1] else An)

@@ -84,7 +84,7 @@ class MultibodyPlant:
     def engine(self, compiled: bool) -> tuple[object, object, object, object]:
         """(step1, step2, model, data) for :func:`~veloce_mj.engine.loop.run_ticks`."""
         if compiled:
-            from veloce_mj.engine.loop import compiled_steps
+            from veloce_mj.plant.mujoco_steps import compiled_steps
 
             step1, step2 = compiled_steps()
             return (step1, step2, self.vm.mj._address, self.data._address)

@@ -52,7 +52,7 @@ BASELINE_SUFFIX = "+pd_ff"
 
 def scenario_dir() -> Path:
     """The shipped ``scenarios/`` folder (next to the package)."""
-    from veloce_mj.robot.resources import scenario_dir as shipped
+    from veloce_mj.resources import scenario_dir as shipped
 
     return shipped()
 

@@ -38,10 +38,10 @@ from typing import Any, cast
 import numpy as np
 import numpy.typing as npt
 
+from veloce_mj.resources import model_dir
 from veloce_mj.robot import names
 from veloce_mj.robot.kinematics import HOME_POSE, U, V
 from veloce_mj.robot.params import CHAIN_ANGLES, DEFAULT_PARAMS, UPPER_CHAINS, VeloceParams
-from veloce_mj.robot.resources import model_dir
 
 MODEL_DIR = model_dir()
 

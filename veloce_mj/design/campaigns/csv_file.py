@@ -10,6 +10,7 @@ runs already done, and a torn last line (a crash mid-write) is dropped.
 from __future__ import annotations
 
 import csv
+import math
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -110,3 +111,13 @@ def read_rows(path: str | os.PathLike[str]) -> list[dict[str, str]]:
     """The rows of a campaign CSV as dicts of strings."""
     with Path(path).open(newline="") as f:
         return list(csv.DictReader(f))
+
+
+def cell_float(s: str | None) -> float:
+    """A CSV cell as a float (NaN for a missing, empty or non-numeric cell)."""
+    if s is None:  # a short row read by csv.DictReader
+        return math.nan
+    try:
+        return float(s)
+    except ValueError:
+        return math.nan

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from veloce_mj.design.campaigns.summary import cell_float
+from veloce_mj.design.campaigns.csv_file import cell_float
 from veloce_mj.outputs.plots import pyplot
 
 if TYPE_CHECKING:

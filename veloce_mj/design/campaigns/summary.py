@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from veloce_mj.design.campaigns.csv_file import read_rows
+from veloce_mj.design.campaigns.csv_file import cell_float, read_rows
 
 SUMMARY_METRICS = (
     "rmse_cartesian_mm",
@@ -27,16 +27,6 @@ SUMMARY_METRICS = (
     "iau_nm_s",
     "J",
 )
-
-
-def cell_float(s: str | None) -> float:
-    """A CSV cell as a float (NaN for a missing, empty or non-numeric cell)."""
-    if s is None:  # a short row read by csv.DictReader
-        return math.nan
-    try:
-        return float(s)
-    except ValueError:
-        return math.nan
 
 
 def _variant_stats(rows: Sequence[dict[str, str]], variant: str) -> dict[str, Any]:

@@ -46,7 +46,7 @@ def load_cma_state(path: Path) -> dict[str, Any]:
     """
     try:
         state = pickle.loads(path.read_bytes())
-    except (OSError, pickle.UnpicklingError, EOFError) as exc:
+    except (OSError, pickle.UnpicklingError, EOFError, ImportError, AttributeError) as exc:
         raise ParameterError(f"cannot read the CMA-ES checkpoint {path}: {exc}") from exc
     if not isinstance(state, dict) or state.get("method") != "cma":
         raise ParameterError(f"{path} is not a CMA-ES checkpoint")

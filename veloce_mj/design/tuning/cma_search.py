@@ -32,8 +32,8 @@ FloatArray = npt.NDArray[np.float64]
 class Randn:
     """Picklable ``randn(*shape)`` for cma backed by a numpy Generator (exact resume).
 
-    Its pickled name is part of the checkpoint format: ``veloce_mj.design.tuning.tune._Randn``
-    stays an alias for checkpoints written before this module existed.
+    Its pickled name (``veloce_mj.design.tuning.cma_search.Randn``) is part of the
+    checkpoint format.
 
     Parameters
     ----------

@@ -52,7 +52,7 @@ from veloce_mj.design.scoring import (
 )
 from veloce_mj.design.tuning import checkpoint as ckpt_files
 from veloce_mj.design.tuning import pso
-from veloce_mj.design.tuning.cma_search import Randn, cma_minimize, cma_resume
+from veloce_mj.design.tuning.cma_search import cma_minimize, cma_resume
 from veloce_mj.design.tuning.cost import Evaluation, ScenarioCost
 from veloce_mj.design.tuning.evaluation_log import (
     EvaluationLog,
@@ -492,18 +492,6 @@ def tune(
     return res
 
 
-def __getattr__(name: str) -> object:
-    """``parse_params`` and ``parse_bounds``, the flag parsers once defined here: they live in
-    :mod:`veloce_mj.cli.tune` now (argument parsing belongs to the CLI) and are imported on
-    first use, so the design code does not import the CLI (hence not in ``__all__``)."""
-    if name in ("parse_params", "parse_bounds"):
-        from veloce_mj.cli import tune as cli_tune
-
-        parser: object = getattr(cli_tune, name)
-        return parser
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 __all__ = [
     "ALPHA1",
     "ALPHA2",
@@ -522,6 +510,3 @@ __all__ = [
     "tune",
     "tuned_scenario_text",
 ]
-
-#: CMA-ES checkpoints pickled before the split name the sampler by this path.
-_Randn = Randn

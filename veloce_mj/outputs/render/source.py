@@ -26,7 +26,7 @@ def load_scenario(source: str | Path, overrides: Mapping[str, Any] | None = None
     """The scenario ``source`` (file or shipped name), with ``overrides`` applied."""
     from veloce_mj.control.controller import load_plugins
     from veloce_mj.engine import scenario as sc
-    from veloce_mj.robot.resources import scenario_file
+    from veloce_mj.resources import scenario_file
 
     load_plugins()  # the shipped controllers (entry point), and $VELOCE_PLUGINS
     s = sc.load(scenario_file(source))

@@ -27,7 +27,7 @@ OVERHEAD_LIGHT = "top"
 
 def scene_path() -> Path:
     """The shipped ``scene.xml``."""
-    from veloce_mj.robot.resources import model_dir
+    from veloce_mj.resources import model_dir
 
     return model_dir() / "scene.xml"
 

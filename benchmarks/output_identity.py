@@ -152,7 +152,8 @@ def _text(path: Path) -> bytes:
     out, site = _sides(path)
     data = path.read_bytes().replace(site, b"<site>").replace(out, b"<out>")
     if path.name == "_stderr":  # progress lines, in the order parallel tasks ended
-        data = b"\n".join(sorted(PROGRESS_TIMES.sub(b"T", data).splitlines()))
+        lines = PROGRESS_TIMES.sub(b"T", data).splitlines()
+        data = b"\n".join(sorted(re.sub(rb"^\[ *\d+/", b"[#/", line) for line in lines))
     data = CLOCK_OBJECTS.sub(rb'"\1": T', CLOCK_JSON.sub(rb'"\1": T', data))
     return CLOCK_TEXT.sub(rb"\1 T s", data)
 

@@ -210,14 +210,44 @@ def test_controllers_import_only_what_a_law_needs():
     assert not wrong, "\n".join(wrong)
 
 
+def _is_main_block(node: ast.AST) -> bool:
+    """``if __name__ == "__main__":``, a child process's entry point."""
+    return isinstance(node, ast.If) and "__main__" in ast.unparse(node.test)
+
+
+def exits_and_parsers(tree: ast.AST) -> list[str]:
+    """``sys.exit`` calls and ``argparse`` imports outside ``__main__`` blocks."""
+    found: list[str] = []
+
+    def visit(node: ast.AST) -> None:
+        if _is_main_block(node):
+            return
+        if isinstance(node, ast.Call) and ast.unparse(node.func) == "sys.exit":
+            found.append(f"line {node.lineno}: sys.exit")
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            names = [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            names += [alias.name for alias in node.names]
+            if "argparse" in names:
+                found.append(f"line {node.lineno}: import argparse")
+        for child in ast.iter_child_nodes(node):
+            visit(child)
+
+    visit(tree)
+    return found
+
+
 def test_nothing_below_the_cli_exits_or_parses_argv():
-    """``sys.exit`` and ``argparse`` belong to the CLI (and the launcher)."""
+    """``sys.exit`` and ``argparse`` belong to the CLI (and the launcher); a child process's
+    ``__main__`` block may exit with its status."""
     wrong = []
     for name, path in MODULE_FILES.items():
         if name.startswith("veloce_mj_controllers") or layer(name) >= LAYERS["veloce_mj.cli"]:
             continue
-        text = path.read_text()
-        for word in ("sys.exit(", "import argparse"):
-            if word in text:
-                wrong.append(f"{name}: {word}")
+        wrong += [f"{name} {hit}" for hit in exits_and_parsers(ast.parse(path.read_text()))]
     assert not wrong, "\n".join(wrong)
+
+
+def test_the_exit_finder_finds_an_exit():
+    code = "import sys\nimport argparse\ndef f():\n    sys.exit(2)\n"
+    code += "if __name__ == '__main__':\n    sys.exit(f())\n"
+    assert exits_and_parsers(ast.parse(code)) == ["line 2: import argparse", "line 4: sys.exit"]

@@ -32,7 +32,7 @@ CASES = [
 CODE = """
 import json, sys, time
 t0 = time.perf_counter()
-from veloce_mj import scenario as sc
+from veloce_mj.engine import scenario as sc
 from veloce_mj.engine.simulation import simulate
 s = sc.load(sys.argv[1]).with_overrides({"duration": 0.05})
 t1 = time.perf_counter()

@@ -37,6 +37,7 @@ from typing import Any, cast
 import pytest
 
 from veloce_mj import MODEL_PATH
+from veloce_mj.bench import process as bench_process
 from veloce_mj.bench import runner as bench
 from veloce_mj.cli import bench as cli_bench
 from veloce_mj.engine import scenario as sc
@@ -170,13 +171,13 @@ def test_launcher_times_a_fresh_process(tmp_path: Path) -> None:
     env = dict(os.environ)
     code = "import time; x = bytearray(120 * 2**20); t = time.process_time() + 0.3\n"
     code += "while time.process_time() < t: pass"  # 0.3 s of CPU
-    pt = bench._launch([sys.executable, "-c", code], env, tmp_path)
+    pt = bench_process._launch([sys.executable, "-c", code], env, tmp_path)
     assert 0.3 < pt.cpu_s < pt.wall_s + 0.05 and pt.wall_s < 60.0
     assert 120.0 < pt.peak_mb < 400.0  # the child's own peak, not the launcher's (~10 MB)
-    small = bench._launch([sys.executable, "-c", "pass"], env, tmp_path)
+    small = bench_process._launch([sys.executable, "-c", "pass"], env, tmp_path)
     assert small.peak_mb < 60.0  # and not the test process's (hundreds of MB)
     with pytest.raises(RuntimeError, match="exited with 3") as err:
-        bench._launch([sys.executable, "-c", "print('why'); raise SystemExit(3)"], env, tmp_path)
+        bench_process._launch([sys.executable, "-c", "print('why'); raise SystemExit(3)"], env, tmp_path)
     assert "why" in str(err.value)  # its output is shown
 
 

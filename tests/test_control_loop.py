@@ -114,7 +114,7 @@ def _subprocess(code: str, env: dict) -> dict:
 RUN_ALL_LAWS = """
     import json, time
     import veloce_mj_controllers
-    from veloce_mj import scenario as sc
+    from veloce_mj.engine import scenario as sc
     from veloce_mj.engine.loop import loop_function
     from veloce_mj.engine.simulation import simulate
     t0 = time.perf_counter()
@@ -160,7 +160,7 @@ def test_bounds_checking_catches_an_out_of_bounds_law(tmp_path):
     code = """
         import json
         import numpy as np
-        from veloce_mj import scenario as sc
+        from veloce_mj.engine import scenario as sc
         from veloce_mj.control.controller import Controller, register
         from veloce_mj.control.layout import Layout, vector
         from veloce_mj.engine.simulation import simulate

@@ -353,7 +353,7 @@ def test_sigkill_mid_run_leaves_a_log_replayed_up_to_the_last_flush(tmp_path):
 
 _KILL_AT_ROW = """
 import os, signal, sys
-from veloce_mj import scenario
+from veloce_mj.engine import scenario
 from veloce_mj.outputs.mcap import LogStream
 from veloce_mj.engine.simulation import simulate
 

@@ -41,8 +41,9 @@ def _replace(path: Path, data: bytes) -> None:
     """Write ``data`` to a unique hidden sibling of ``path``, then rename it onto ``path``."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)  # reopened by name: one open() for every file this package writes
     try:
-        with os.fdopen(fd, "wb") as f:
+        with open(tmp, "wb") as f:
             f.write(data)
         os.replace(tmp, path)
     finally:
@@ -136,7 +137,7 @@ def library_versions() -> str:
     """The versions of the libraries the cached values come from: MuJoCo's and numpy's
     (imported by every run), and Pinocchio's installed build, identified by the size and
     modification time of its compiled module, found without importing it (a cache hit must
-    not pay Pinocchio's import; ``importlib.metadata`` alone costs 60 ms)."""
+    not pay Pinocchio's import, nor that of ``importlib.metadata``)."""
     import importlib.util
 
     import mujoco

@@ -149,26 +149,6 @@ class L1FeedForward(Controller):
         feedforward: include Gamma_FF.
     """
 
-    PARAMETERS = {
-        "lam": 40.0,
-        "a_m": -8.0,
-        "gamma": 1e6,
-        "q": 1.0,
-        "k": 3000.0,
-        "theta_max": 30.0,
-        "sigma_max": 30.0,
-        "eps_theta": 0.1,
-        "adaptation_order": 1.0,
-        "filter_cutoff": 50.0,
-        "filter_order": 1.0,
-        "filter_num": None,
-        "filter_den": None,
-        "y_db": 1.0,
-        "omega_min": 1e-4,
-        "omega_max": 1e3,
-        "norm": "truncated",
-        "feedforward": True,
-    }
     needs_feedforward = True
 
     def __init__(

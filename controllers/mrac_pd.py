@@ -144,22 +144,6 @@ class MracPD(Controller):
         theta1_0, theta2_0: initial estimates, N m s/rad and N m/rad.
     """
 
-    PARAMETERS = {
-        "kp": 490.0,
-        "kd": 16.0,
-        "gamma1": 12e3,
-        "gamma2": 8e3,
-        "omega0": 282.84,
-        "delta": DEFAULT_DELTA,
-        "epsilon": DEFAULT_EPSILON,
-        "command_gain": 1.0,
-        "order": 1.0,
-        "y_db": 1.0,
-        "omega_min": 1e-4,
-        "omega_max": 1e3,
-        "theta1_0": 0.0,
-        "theta2_0": 0.0,
-    }
     needs_feedforward = False
 
     def __init__(

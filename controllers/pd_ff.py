@@ -51,7 +51,6 @@ class PDFeedForward(Controller):
         feedforward: include Gamma_FF (False gives a plain PD, for comparison).
     """
 
-    PARAMETERS = {"kp": 600.0, "kd": 4.0, "feedforward": True}
     needs_feedforward = True
     layout = Layout(
         params=(vector("kp", "N m/rad"), vector("kd", "N m s/rad")),

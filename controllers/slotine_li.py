@@ -73,13 +73,6 @@ class SlotineLi(Controller):
         feedforward: include Gamma_FF from the nominal model.
     """
 
-    PARAMETERS = {
-        "lam": 40.0,
-        "kd": 15.0,
-        "gamma": [0.1, 10.0, 1000.0],
-        "a0": [0.0, 0.0, 0.0],
-        "feedforward": True,
-    }
     needs_feedforward = True
     layout = Layout(
         params=(

@@ -8,12 +8,14 @@ from veloce_mj.control.layout import Layout, vector
 class PlainPD(Controller):
     """tau = kp (q_d - q) + kd (q_dot_d - q_dot) per joint."""
 
-    PARAMETERS = {"kp": 600.0, "kd": 4.0}
     layout = Layout(
         params=(vector("kp", "N m/rad"), vector("kd", "N m s/rad")),
         table=(vector("q_d", "rad"), vector("q_dot_d", "rad/s")),
         signals=(vector("tau_pd", "N m"),),
     )
+
+    def __init__(self, kp: float = 600.0, kd: float = 4.0) -> None:
+        self.kp, self.kd = kp, kd
 
     def setup(self, context):
         traj = context.trajectory

@@ -13,6 +13,7 @@ torque a motion needs.
 
 from __future__ import annotations
 
+import inspect
 import math
 from dataclasses import dataclass
 from functools import cache
@@ -30,7 +31,7 @@ from veloce_mj import report
 from veloce_mj.control import controller as ctl
 from veloce_mj.dynamics import Dynamics, make_dynamics
 from veloce_mj.engine import scenario, simulation
-from veloce_mj.errors import ParameterError, ScenarioError
+from veloce_mj.errors import ControllerDefinitionError, ParameterError, ScenarioError
 from veloce_mj.robot import kinematics
 from veloce_mj.trajectory import Trajectory
 from veloce_mj_controllers.l1_ff import L1FeedForward
@@ -470,6 +471,68 @@ def test_reference_model_step_response() -> None:
 def test_parameter_validation(name: str, params: dict[str, Any], match: str) -> None:
     with pytest.raises(ParameterError, match=match):
         ctl.create(name, params)
+
+
+def _init_defaults(cls: type[ctl.Controller]) -> dict[str, Any]:
+    """The keyword defaults of ``cls.__init__`` in signature order, read independently."""
+    params = list(inspect.signature(cls.__init__).parameters.values())[1:]
+    return {p.name: p.default for p in params if p.default is not inspect.Parameter.empty}
+
+
+@pytest.mark.parametrize("name", sorted(ctl.REGISTRY))
+def test_parameters_are_the_init_defaults(name: str) -> None:
+    """PARAMETERS (what a scenario may set, and the defaults tuning and the reports read)
+    is the __init__ signature's keyword defaults, in order: written once."""
+    cls = ctl.REGISTRY[name]
+    assert "PARAMETERS" in cls.__dict__  # derived on the class itself
+    defaults = _init_defaults(cls)
+    assert list(cls.PARAMETERS) == list(defaults)
+    for key, value in defaults.items():
+        assert cls.PARAMETERS[key] is value
+    # the unknown-parameter message lists them in that order
+    with pytest.raises(ScenarioError, match="expected: " + ", ".join(defaults) + r"\)"):
+        ctl.create(name, {"no_such_parameter": 1.0})
+
+
+def test_parameters_that_disagree_with_init_are_refused() -> None:
+    """A class that still declares PARAMETERS registers only when they are the defaults of
+    its __init__; a class without its own __init__ declares them (the base __init__ stores
+    each as an attribute)."""
+
+    def law(k, t, q, q_dot, tau, p, s, tab, sig):  # type: ignore[no-untyped-def]
+        pass
+
+    def controller(parameters: dict[str, Any] | None, init: Any = None) -> type:
+        body: dict[str, Any] = {"law": staticmethod(law)}
+        if parameters is not None:
+            body["PARAMETERS"] = parameters
+        if init is not None:
+            body["__init__"] = init
+        return type("Declared", (ctl.Controller,), body)
+
+    def init(self: Any, kp: float = 600.0, kd: float = 4.0) -> None:
+        self.kp, self.kd = kp, kd
+
+    def init_required(self: Any, kp: float, kd: float = 4.0) -> None:
+        pass
+
+    try:
+        derived = ctl.register("declared_a")(controller(None, init))
+        assert derived.PARAMETERS == {"kp": 600.0, "kd": 4.0}
+        same = ctl.register("declared_b")(controller({"kp": 600.0, "kd": 4.0}, init))
+        assert same.PARAMETERS == {"kp": 600.0, "kd": 4.0}
+        plain = ctl.register("declared_c")(controller({"kp": 1.0}))  # the base __init__
+        assert ctl.create("declared_c", {"kp": 2.0}).kp == 2.0  # type: ignore[attr-defined]
+        assert plain.PARAMETERS == {"kp": 1.0}
+        for wrong in ({"kp": 600.0, "kd": 5.0}, {"kd": 4.0, "kp": 600.0}, {"kp": 600.0}):
+            with pytest.raises(ControllerDefinitionError, match="disagree with the defaults"):
+                ctl.register("declared_d")(controller(wrong, init))
+        with pytest.raises(ControllerDefinitionError, match="kp without a default"):
+            ctl.register("declared_e")(controller(None, init_required))
+        assert "declared_d" not in ctl.REGISTRY and "declared_e" not in ctl.REGISTRY
+    finally:
+        for n in ("declared_a", "declared_b", "declared_c"):
+            ctl.REGISTRY.pop(n, None)
 
 
 def test_scenario_with_bad_controller_parameters_is_rejected(tmp_path: Path) -> None:

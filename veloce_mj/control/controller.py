@@ -14,6 +14,7 @@ The shipped controllers live in the ``controllers/`` folder, installed as the im
 
 from __future__ import annotations
 
+import inspect
 import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -82,9 +83,12 @@ class Controller:
 
     Subclasses declare
 
-    * ``PARAMETERS`` (name -> default): the scenario's ``[controller] params``; the default
-      ``__init__`` stores each as an attribute (override it to validate, raising
-      :class:`~veloce_mj.errors.ParameterError`); unknown names are rejected by :func:`create`;
+    * ``__init__(self, name=default, ...)``: the scenario's ``[controller] params``, each a
+      keyword argument with its default, validated there (raising
+      :class:`~veloce_mj.errors.ParameterError`); ``PARAMETERS`` (name -> default, signature
+      order) is derived from it (:meth:`__init_subclass__`), and unknown names are rejected
+      by :func:`create`. A class without its own ``__init__`` declares ``PARAMETERS``
+      instead: the base ``__init__`` stores each as an attribute;
     * ``layout``: the params, state, per-tick table and signals the law uses (names, shapes,
       units);
     * ``setup(context)``: the values of the layout's fields for a run (gains, discretized
@@ -109,6 +113,20 @@ class Controller:
     PARAMETERS: ClassVar[Mapping[str, Any]] = {}
     needs_feedforward: ClassVar[bool] = False
     layout: ClassVar[Layout] = Layout()
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Derive ``PARAMETERS`` from the keyword defaults of the class's own ``__init__``.
+
+        A class that defines ``__init__`` and does not declare ``PARAMETERS`` gets
+        ``PARAMETERS = {name: default}`` of that ``__init__``, in signature order: the
+        defaults are written once, in the signature. A class that declares ``PARAMETERS``
+        keeps its declaration (checked against its ``__init__`` by :func:`register`).
+        """
+        super().__init_subclass__(**kwargs)
+        if "PARAMETERS" not in cls.__dict__ and "__init__" in cls.__dict__:
+            defaults = init_defaults(cls)
+            if defaults is not None:
+                cls.PARAMETERS = defaults
 
     def __init__(self, **params: Any) -> None:
         for key, value in {**self.PARAMETERS, **params}.items():
@@ -178,6 +196,73 @@ class Controller:
         return dict(self.sig._asdict())
 
 
+def init_defaults(cls: type[Controller]) -> dict[str, Any] | None:
+    """The keyword defaults of ``cls.__init__``, name -> default in signature order.
+
+    Parameters
+    ----------
+    cls
+        A controller class.
+
+    Returns
+    -------
+    dict or None
+        The parameters of ``__init__`` that have a default; None where ``__init__`` is the
+        base class's or takes ``**kwargs`` (its parameters are then ``PARAMETERS``, declared).
+    """
+    init = cls.__init__
+    if init is Controller.__init__:
+        return None
+    params = list(inspect.signature(init).parameters.values())[1:]  # without self
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
+        return None
+    return {p.name: p.default for p in params if p.default is not inspect.Parameter.empty}
+
+
+def _same_default(a: Any, b: Any) -> bool:
+    """Whether two defaults are the same value (a list and a tuple of equal items are)."""
+    if a is b:
+        return True
+    if isinstance(a, list | tuple) and isinstance(b, list | tuple):
+        return len(a) == len(b) and all(_same_default(x, y) for x, y in zip(a, b, strict=True))
+    try:
+        return type(a) is type(b) and bool(a == b)
+    except (TypeError, ValueError):  # e.g. an array's ambiguous truth value
+        return False
+
+
+def _check_parameters(name: str, cls: type[Controller]) -> None:
+    """Refuse a ``PARAMETERS`` that disagrees with ``__init__`` (names, order or defaults),
+    and an ``__init__`` parameter without a default (a scenario could not leave it out)."""
+    init = cls.__init__
+    if init is Controller.__init__:
+        return
+    params = list(inspect.signature(init).parameters.values())[1:]
+    required = [
+        p.name
+        for p in params
+        if p.default is inspect.Parameter.empty
+        and p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    ]
+    if required:
+        raise ControllerDefinitionError(
+            f"controller '{name}': __init__ parameter(s) {', '.join(required)} without a "
+            f"default (the scenario's params are the keyword defaults of __init__)"
+        )
+    defaults = init_defaults(cls)
+    if defaults is None:
+        return
+    declared = dict(cls.PARAMETERS)
+    if list(declared) != list(defaults) or not all(
+        _same_default(declared[k], defaults[k]) for k in defaults
+    ):
+        raise ControllerDefinitionError(
+            f"controller '{name}': PARAMETERS {declared} disagree with the defaults of "
+            f"__init__ {defaults}: write the defaults once, in __init__ (PARAMETERS is "
+            f"derived from them)"
+        )
+
+
 REGISTRY: dict[str, type[Controller]] = {}
 ENTRY_POINT_GROUP = "veloce_mj.controllers"
 
@@ -219,6 +304,7 @@ def register(name: str) -> Callable[[type[Controller]], type[Controller]]:
                 f"controller '{name}': name already registered by "
                 f"{old.__module__}.{old.__qualname__}"
             )
+        _check_parameters(name, cls)
         cls.layout.check(name, law)
         cls.name = name
         REGISTRY[name] = cls

@@ -109,7 +109,7 @@ def test_veloce_run_draws_in_the_worker(run_dir, tmp_path, monkeypatch):
 )
 def test_a_failed_worker_leaves_the_plots_to_the_run(run_dir, tmp_path, code):
     """write_outputs with a worker that dies or answers garbage still writes every plot."""
-    from veloce_mj.cli.run import write_outputs
+    from veloce_mj.outputs.run_files import write_outputs
 
     result = _result(run_dir)
     worker = fake_worker(code)

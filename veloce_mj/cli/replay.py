@@ -2,8 +2,9 @@
 
 Reads the log with :func:`veloce_mj.outputs.mcap.result_from_log` (the full-resolution
 ``/record`` topic, the scenario and run facts from the metadata) and feeds the same
-consumers as ``veloce run``: ``metrics.json`` (same keys and values as the live run's) and
-the PNG plots. Default output folder: ``replay/`` next to the log.
+consumers as ``veloce run``, through the same writer
+(:func:`veloce_mj.outputs.run_files.write_outputs`): ``metrics.json`` (same keys and values
+as the live run's) and the PNG plots. Default output folder: ``replay/`` next to the log.
 """
 
 from __future__ import annotations
@@ -28,13 +29,31 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def replay(log: str | Path, out: str | Path, plots: bool = True) -> dict[str, Any]:
-    """Write ``metrics.json`` (and plots) in ``out`` from the log alone; returns the metrics.
+    """Write ``metrics.json`` (and the plots) in ``out`` from the log alone.
 
-    Raises:
-        LogError: the log is missing, unreadable or not a run log.
-        OutputError: ``out`` cannot be written.
+    Parameters
+    ----------
+    log : str or Path
+        The run's MCAP log.
+    out : str or Path
+        The output folder (created when missing).
+    plots : bool
+        Draw the PNG plots.
+
+    Returns
+    -------
+    dict
+        The metrics written to ``metrics.json``.
+
+    Raises
+    ------
+    LogError
+        The log is missing, unreadable or not a run log.
+    OutputError
+        ``out`` cannot be written.
     """
     from veloce_mj.outputs.mcap import result_from_log
+    from veloce_mj.outputs.run_files import write_outputs
 
     result = result_from_log(log)
     out = Path(out)
@@ -42,27 +61,7 @@ def replay(log: str | Path, out: str | Path, plots: bool = True) -> dict[str, An
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(f"cannot create output folder {out}: {exc.strerror or exc}") from None
-    window = (
-        result.scenario["output"]["metrics_window"] if "output" in result.scenario.data else None
-    )
-    metrics = result.metrics(window)
-    metrics["message"] = result.message
-    metrics["wall_time_s"] = result.wall_time_s
-    try:
-        (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
-    except OSError as exc:
-        raise OutputError(f"cannot write {out / 'metrics.json'}: {exc.strerror or exc}") from None
-    if plots and len(result.t) > 1:
-        from veloce_mj.outputs.plots import save_run_plots
-
-        output = result.scenario.data.get("output", {})
-        save_run_plots(
-            result,
-            out,
-            window=output.get("plot_window"),
-            title=result.scenario.data.get("name") or "",
-        )
-    return metrics
+    return write_outputs(result, out, plots=plots, npz=False, mcap=False)
 
 
 def replay_command(args: argparse.Namespace) -> int:

@@ -1,8 +1,9 @@
 """`veloce run SCENARIO`: simulate a scenario and write metrics, plots and the MCAP log.
 
-Outputs (in ``--out``, default ``runs/<scenario name>``): ``metrics.json`` (units in the
-field names), ``results.npz`` (every recorded array), PNG plots and ``run.mcap``. They are
-written whatever the outcome: completed (exit 0), diverged (exit 3), interrupted (exit 130)
+Outputs (in ``--out``, default ``runs/<scenario name>``, written by
+:func:`veloce_mj.outputs.run_files.write_outputs`): ``metrics.json`` (units in the field
+names), ``results.npz`` (every recorded array), PNG plots and ``run.mcap``. They are written
+whatever the outcome: completed (exit 0), diverged (exit 3), interrupted (exit 130)
 or failed (exit 1); the output folder is checked for writability before the run starts.
 
 ``run.mcap`` is written as the run goes (:class:`~veloce_mj.outputs.mcap.LogStream`: flushed at
@@ -14,7 +15,6 @@ leaves a log that ``veloce replay`` reads up to its last flush, as "truncated".
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -130,71 +130,6 @@ def load_scenario(args: argparse.Namespace) -> Scenario:
     return s.with_overrides(overrides) if overrides else s
 
 
-def write_outputs(
-    result: SimulationResult,
-    out: Path,
-    plots: bool,
-    mcap: bool,
-    model_path: str | Path | None = None,
-    log: LogStream | None = None,
-    plot_worker: PlotWorker | None = None,
-) -> dict[str, Any]:
-    """Write metrics.json, results.npz, plots and the MCAP for a (possibly partial) result
-    (the MCAP: by finishing ``log``, the log streamed during the run, when given; the plots:
-    by ``plot_worker`` while the MCAP is finished, when given, else here)."""
-    metrics = result.metrics(result.scenario["output"]["metrics_window"])
-    metrics["message"] = result.message
-    metrics["wall_time_s"] = result.wall_time_s
-    from veloce_mj.files import write_atomic
-
-    write_atomic(out / "metrics.json", (json.dumps(metrics, indent=2) + "\n").encode(), "metrics")
-    write_atomic(out / "results.npz", results_npz(result), "results")
-    plots = plots and len(result.t) > 1
-    window, title = result.scenario["output"]["plot_window"], result.scenario.name
-    pending = None  # the worker drawing the plots meanwhile
-    if (
-        plots
-        and plot_worker is not None
-        and plot_worker.submit(out / "results.npz", out, window, title)
-    ):
-        pending = plot_worker
-    if mcap and log is not None:
-        log.finish(result, metrics=metrics)
-    elif mcap:
-        from veloce_mj.outputs.mcap import write_mcap
-
-        write_mcap(
-            result,
-            out / "run.mcap",
-            metrics=metrics,
-            model_path=model_path,
-            log_every=result.scenario["output"]["log_every"] or None,
-        )
-    if plots and (pending is None or pending.wait() is None):  # no worker, or it failed
-        from veloce_mj.outputs.plots import save_run_plots
-
-        save_run_plots(result, out, window=window, title=title)
-    return metrics
-
-
-def results_npz(result: SimulationResult) -> bytes:
-    """Every recorded array of ``result`` (and its signals, ``signal_<name>``) as an npz.
-
-    Stored, not deflated: the float records shrink by 27 % only, and deflating them took
-    0.10 s of a 10.5 s PD-FF run's 2.5 MB (storing: 0.005 s); the MCAP is the compressed
-    archive of a run.
-    """
-    import io
-
-    import numpy as np
-
-    arrays = {k: getattr(result, k) for k in result.ARRAYS}
-    arrays.update({f"signal_{k}": v for k, v in result.signals.items()})
-    buffer = io.BytesIO()
-    np.savez(buffer, **arrays)
-    return buffer.getvalue()
-
-
 def open_log(path: Path, scenario: Scenario, model_path: str | Path | None) -> LogStream:
     """The run's MCAP log, opened before the run and written as it goes."""
     from veloce_mj.outputs.mcap import LogStream
@@ -283,6 +218,7 @@ def _run(
 ) -> int:
     """The run of ``veloce run`` once its inputs are checked (:func:`run_command`)."""
     from veloce_mj.engine.simulation import simulate
+    from veloce_mj.outputs.run_files import write_outputs
 
     log = open_log(out / "run.mcap", scenario, args.model) if mcap else None
     live: LiveServer | None = None
@@ -342,7 +278,13 @@ def _run(
     bar.phase("write")
     try:
         metrics = write_outputs(
-            result, out, plots, mcap, model_path=args.model, log=log, plot_worker=plot_worker
+            result,
+            out,
+            plots=plots,
+            mcap=mcap,
+            model_path=args.model,
+            log=log,
+            plot_worker=plot_worker,
         )
     except BaseException:
         _finish_log(log, result)  # e.g. Ctrl-C while writing metrics.json: the log is done

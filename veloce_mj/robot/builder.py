@@ -4,7 +4,7 @@ Run ``python -m veloce_mj.robot.builder`` to regenerate the shipped file;
 ``tests/test_model.py`` fails if the committed file differs from what this module writes.
 
 Structure (one root body ``base`` under ``<worldbody>``, because Pinocchio 4.1 reads only the
-first child of the worldbody; engine notes)::
+first child of the worldbody)::
 
     base (fixed)
       rear_arm{i}    hinge q{i} about -v_i at A_i: q = 0 horizontal and radial, q > 0 lifts
@@ -16,9 +16,9 @@ first child of the worldbody; engine notes)::
                      (the helical joint, which MuJoCo does not have); site end_effector at E
 
 Each rod is closed on the plate by a site-based ``connect`` (a body-based one takes its second
-anchor from the default pose; engine notes). Universal joints rather than balls at the elbow:
-a ball adds a free spin of each rod about its own axis (8 DOF that nothing drives, 25 %
-slower) while the universal joint locks it as the real parallelogram's elbow pins do.
+anchor from the default pose). Universal joints rather than balls at the elbow: a ball adds
+a free spin of each rod about its own axis (8 DOF that nothing drives, a slower step) while
+the universal joint locks it as the real parallelogram's elbow pins do.
 
 The zero configuration (qpos0) is the rear arms horizontal and rods vertical, which does not
 close the loops; the joint equality is measured from qpos0 where s = alpha = 0, so it is
@@ -50,15 +50,24 @@ MODEL_DIR = model_dir()
 class ModelSettings:
     """Simulation settings written into the MJCF.
 
-    Attributes:
-        timestep: physics step, s.
-        timeconst: equality-constraint time constant, s (MuJoCo clamps it to >= 2 timestep).
-        dampratio: equality-constraint damping ratio.
-        impedance: solimp dmin = dmax (constraint impedance, close to 1 = hard).
-        integrator: MuJoCo integrator name.
-        solver: MuJoCo solver name.
-        iterations: maximum solver iterations.
-        tolerance: solver tolerance.
+    Attributes
+    ----------
+    timestep : float
+        Physics step, s.
+    timeconst : float
+        Equality-constraint time constant, s (MuJoCo clamps it to >= 2 timestep).
+    dampratio : float
+        Equality-constraint damping ratio.
+    impedance : float
+        solimp dmin = dmax (constraint impedance, close to 1 = hard).
+    integrator : str
+        MuJoCo integrator name.
+    solver : str
+        MuJoCo solver name.
+    iterations : int
+        Maximum solver iterations.
+    tolerance : float
+        Solver tolerance.
     """
 
     timestep: float = 5e-4
@@ -183,12 +192,17 @@ def build_mjcf(
 ) -> str:
     """MJCF text of the robot.
 
-    Args:
-        params: robot parameters (every mass, inertia and length comes from here).
-        settings: timestep, solver and constraint softness.
-        home: qpos of the ``home`` keyframe (omitted when None).
-        lumped_rods: replace each rod's distributed mass by two point masses of m_rod / 2 at
-            its ends (the thesis' Assumption 2), a variant used to test the analytical model.
+    Parameters
+    ----------
+    params : VeloceParams, optional
+        Robot parameters (every mass, inertia and length comes from here).
+    settings : ModelSettings, optional
+        Timestep, solver and constraint softness.
+    home : FloatArray or None, optional
+        qpos of the ``home`` keyframe (omitted when None).
+    lumped_rods : bool, optional
+        Replace each rod's distributed mass by two point masses of m_rod / 2 at its ends (the
+        thesis' Assumption 2), a variant used to test the analytical model.
     """
     p, s = params, settings
     if lumped_rods:

@@ -48,12 +48,16 @@ def pinocchio_site_max_error(vm: VeloceModel, data: Any) -> float:
 def check_model(path: str | Path | None = None) -> dict[str, Any]:
     """Run every check; returns a report dict whose ``problems`` list is empty when all pass.
 
-    Args:
-        path: MJCF file (default: the shipped ``models/veloce.xml``).
+    Parameters
+    ----------
+    path : str or Path or None, optional
+        MJCF file (default: the shipped ``models/veloce.xml``).
 
-    Returns:
-        JSON-ready dict (``model``, sizes, residuals in m and rad, masses in kg,
-        ``problems``: list of one-line messages).
+    Returns
+    -------
+    dict[str, Any]
+        JSON-ready dict (``model``, sizes, residuals in m and rad, masses in kg, ``problems``: list
+        of one-line messages).
     """
     import mujoco
 

@@ -58,11 +58,6 @@ def _batch(a: npt.ArrayLike) -> tuple[FloatArray, bool]:
     return np.atleast_2d(a), a.ndim == 1
 
 
-def points_A(params: VeloceParams = DEFAULT_PARAMS) -> FloatArray:
-    """Actuated hinge centres A_i (4, 3), m."""
-    return params.R * U
-
-
 def points_B(q: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS) -> FloatArray:
     """Elbow points B_i (n, 4, 3) or (4, 3), m, for joint angles q (4,) or (n, 4), rad."""
     qb, single = _batch(q)
@@ -82,16 +77,23 @@ def points_C(X: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS) -> FloatAr
 def ik(X: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS) -> FloatArray:
     """Inverse kinematics, elbow-out branch.
 
-    Args:
-        X: pose(s) [x, y, z, s], shape (4,) or (n, 4), m.
-        params: robot parameters.
+    Parameters
+    ----------
+    X : array_like
+        Pose(s) [x, y, z, s], shape (4,) or (n, 4), m.
+    params : VeloceParams, optional
+        Robot parameters.
 
-    Returns:
-        q: actuated joint angles, same shape as X, rad.
+    Returns
+    -------
+    q : FloatArray
+        Actuated joint angles, same shape as X, rad.
 
-    Raises:
-        UnreachablePoseError: a chain cannot reach its attachment point, the plate is above
-            the base plane, or X is not finite (names chain, pose).
+    Raises
+    ------
+    UnreachablePoseError
+        A chain cannot reach its attachment point, the plate is above the base plane, or X is not
+        finite (names chain, pose).
     """
     Xb, single = _batch(X)
     finite = np.isfinite(Xb).all(axis=1)
@@ -147,12 +149,19 @@ def jacobians(
 ) -> tuple[FloatArray, FloatArray]:
     """Parallel and serial Jacobians (eqs. 2.9-2.10, corrected): J_x X_dot = J_q q_dot.
 
-    Args:
-        X: pose(s), (4,) or (n, 4), m.
-        q: joint angles, same shape, rad.
+    Parameters
+    ----------
+    X : array_like
+        Pose(s), (4,) or (n, 4), m.
+    q : array_like
+        Joint angles, same shape, rad.
 
-    Returns:
-        (J_x, J_q): each (4, 4) or (n, 4, 4); J_x in m, J_q in m^2/rad (diagonal).
+    Returns
+    -------
+    J_x : FloatArray
+        (4, 4) or (n, 4, 4), m.
+    J_q : FloatArray
+        (4, 4) or (n, 4, 4), m^2/rad (diagonal).
     """
     Xb, single = _batch(X)
     qb, _ = _batch(q)
@@ -218,16 +227,24 @@ def fk(
 ) -> np.ndarray:
     """Forward kinematics: Newton's method on the four sphere equations (eq. 2.7).
 
-    Args:
-        q: joint angles (4,) or (n, 4), rad.
-        guess: starting pose(s), same shape, m; default: centre of the workspace.
-        tol: convergence tolerance on max |f_i|, m^2.
+    Parameters
+    ----------
+    q : array_like
+        Joint angles (4,) or (n, 4), rad.
+    guess : array_like or None, optional
+        Starting pose(s), same shape, m; default: centre of the workspace.
+    tol : float, optional
+        Convergence tolerance on max |f_i|, m^2.
 
-    Returns:
-        X: pose(s) [x, y, z, s], m.
+    Returns
+    -------
+    X : np.ndarray
+        Pose(s) [x, y, z, s], m.
 
-    Raises:
-        ConvergenceError: Newton did not converge (pose outside the workspace or singular).
+    Raises
+    ------
+    ConvergenceError
+        Newton did not converge (pose outside the workspace or singular).
     """
     qb, single = _batch(q)
     if not np.isfinite(qb).all():
@@ -321,7 +338,9 @@ def rod_angles(
     d = [-cos a2 sin a1, sin a2, -cos a2 cos a1] in the rear-arm frame. Both rods of a
     parallelogram share the angles.
 
-    Returns:
+    Returns
+    -------
+    FloatArray
         (4, 2) or (n, 4, 2) array of (a1, a2), rad.
     """
     Xb, single = _batch(X)

@@ -108,10 +108,14 @@ def resolve_ids(model: Any) -> ModelIds:
 class VeloceModel:
     """The MuJoCo model of VELOCE with names resolved once.
 
-    Args:
-        path: MJCF file (default: the shipped ``models/veloce.xml``).
-        params: parameters the file was generated from (used by the kinematics).
-        xml: MJCF text instead of a path (e.g. a generated variant).
+    Parameters
+    ----------
+    path : str or Path or None, optional
+        MJCF file (default: the shipped ``models/veloce.xml``).
+    params : VeloceParams, optional
+        Parameters the file was generated from (used by the kinematics).
+    xml : str or None, optional
+        MJCF text instead of a path (e.g. a generated variant).
     """
 
     def __init__(

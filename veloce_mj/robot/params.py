@@ -29,39 +29,60 @@ class VeloceParams:
 
     Table 2.1 values (source: thesis Table 2.1, identified on the LIRMM prototype, ref. [53]):
 
-    Attributes:
-        l: forearm (parallelogram rod) length, m. Table 2.1: 530 mm.
-        L: rear-arm length (actuated hinge A_i to elbow B_i), m. Table 2.1: 200 mm.
-        m_ra: rear-arm mass, kg. Table 2.1: 0.541 kg.
-        m_fa: forearm mass (the whole parallelogram, both rods), kg. Table 2.1: 0.080 kg.
-        I_a: rear-arm inertia about its actuated axis, kg m^2. Table 2.1: 5.27e-3.
-        m_tp: travelling-plate mass (lower + upper part), kg. Table 2.1: 0.280 kg.
-        m_s: main screw mass, kg. Table 2.1: 0.142 kg.
-        I_s: main screw inertia about z, kg m^2. Table 2.1: 7.6e-5.
-        R: frame (base) radius, m. Table 2.1: 135 mm.
-        r: travelling-plate radius, m. Table 2.1: 48 mm.
-        h: lower travelling-plate length (end-effector to lower attachments), m. 78 mm.
-        p: helical-joint pitch as used in s = (p/pi) alpha, m. Table 2.1: 60 mm.
+    Attributes
+    ----------
+    l : float
+        Forearm (parallelogram rod) length, m. Table 2.1: 530 mm.
+    L : float
+        Rear-arm length (actuated hinge A_i to elbow B_i), m. Table 2.1: 200 mm.
+    m_ra : float
+        Rear-arm mass, kg. Table 2.1: 0.541 kg.
+    m_fa : float
+        Forearm mass (the whole parallelogram, both rods), kg. Table 2.1: 0.080 kg.
+    I_a : float
+        Rear-arm inertia about its actuated axis, kg m^2. Table 2.1: 5.27e-3.
+    m_tp : float
+        Travelling-plate mass (lower + upper part), kg. Table 2.1: 0.280 kg.
+    m_s : float
+        Main screw mass, kg. Table 2.1: 0.142 kg.
+    I_s : float
+        Main screw inertia about z, kg m^2. Table 2.1: 7.6e-5.
+    R : float
+        Frame (base) radius, m. Table 2.1: 135 mm.
+    r : float
+        Travelling-plate radius, m. Table 2.1: 48 mm.
+    h : float
+        Lower travelling-plate length (end-effector to lower attachments), m. 78 mm.
+    p : float
+        Helical-joint pitch as used in s = (p/pi) alpha, m. Table 2.1: 60 mm.
 
     Assumptions (not given by the thesis; each is justified next to its default):
 
-    Attributes:
-        r_g: rear-arm centre-of-mass distance from the axis, m. Must satisfy
-            m_ra r_g^2 < I_a (else the inertia about the centre of mass is negative, so
-            r_g < 0.0987 m). 0.08 m makes the central inertia I_a - m_ra r_g^2 = 1.81e-3
-            kg m^2, that of a uniform bar of length L (m_ra L^2 / 12 = 1.80e-3): a bar whose
-            mass sits a little towards the hub, as the motor flange does.
-        w: parallelogram width (distance between the two rods of a forearm), m. 0.05 m,
-            a typical Delta/Heli4 value at this scale; it does not enter the thesis model.
-        m_lower_frac: fraction of m_tp in the lower plate part. 0.5 (equal split): both parts
-            carry two forearms and are of similar size in the thesis' Fig 2.3.
-        rod_radius: rod radius for the rods' rotational inertia (thin solid cylinder), m.
-            0.005 m (carbon tube of that order); the rods' transverse inertia is
-            (m_fa/2) l^2 / 12 + ..., which the thesis' simplified model neglects.
-        g: gravity, m/s^2 (thesis: 9.81).
-        torque_limit: motor peak torque, N m (ETEL TMB0140-100, section 2).
-        speed_limit: motor top speed, rad/s (550 rpm, section 2).
-        encoder_ppr: encoder pulses per revolution (section 2).
+    Attributes
+    ----------
+    r_g : float
+        Rear-arm centre-of-mass distance from the axis, m. Must satisfy m_ra r_g^2 < I_a (else the
+        inertia about the centre of mass is negative, so r_g < 0.0987 m). 0.08 m makes the central
+        inertia I_a - m_ra r_g^2 = 1.81e-3 kg m^2, that of a uniform bar of length L (m_ra L^2 / 12
+        = 1.80e-3): a bar whose mass sits a little towards the hub, as the motor flange does.
+    w : float
+        Parallelogram width (distance between the two rods of a forearm), m. 0.05 m, a typical
+        Delta/Heli4 value at this scale; it does not enter the thesis model.
+    m_lower_frac : float
+        Fraction of m_tp in the lower plate part. 0.5 (equal split): both parts carry two forearms
+        and are of similar size in the thesis' Fig 2.3.
+    rod_radius : float
+        Rod radius for the rods' rotational inertia (thin solid cylinder), m. 0.005 m (carbon tube
+        of that order); the rods' transverse inertia is (m_fa/2) l^2 / 12 + ..., which the thesis'
+        simplified model neglects.
+    g : float
+        Gravity, m/s^2 (thesis: 9.81).
+    torque_limit : float
+        Motor peak torque, N m (ETEL TMB0140-100, section 2).
+    speed_limit : float
+        Motor top speed, rad/s (550 rpm, section 2).
+    encoder_ppr : int
+        Encoder pulses per revolution (section 2).
     """
 
     l: float = 0.530

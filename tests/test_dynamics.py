@@ -14,15 +14,16 @@ import json
 import numpy as np
 import pytest
 from helpers import workspace_poses
+from helpers_core import velocity_maps
 
 from veloce_mj.dynamics import (
     MODEL_NAMES,
     AnalyticalDynamics,
-    MujocoDynamics,
     PinocchioDynamics,
     make_dynamics,
 )
 from veloce_mj.dynamics.base import velocity_map
+from veloce_mj.dynamics.mujoco_dynamics import MujocoDynamics
 from veloce_mj.errors import ParameterError, VeloceError
 from veloce_mj.robot import kinematics
 from veloce_mj.robot.params import DEFAULT_PARAMS
@@ -118,7 +119,7 @@ def test_velocity_map_matches_analytical_jacobian(pin_dyn, mj_dyn):
     rows = [*layout.slide_dof, layout.s_dof]
     ball = slice(layout.ball_dof, layout.ball_dof + 3)
     for dyn in (pin_dyn, mj_dyn):
-        Phi = pin_dyn.velocity_maps(q, X)[0] if dyn is pin_dyn else _mujoco_phi(mj_dyn, X)
+        Phi = velocity_maps(pin_dyn, q, X)[0] if dyn is pin_dyn else _mujoco_phi(mj_dyn, X)
         np.testing.assert_allclose(Phi[:, rows, :], J, atol=1e-10, rtol=0)
         assert np.abs(Phi[:, ball, :]).max() < 1e-10
         alpha = Phi[:, layout.alpha_dof, :]
@@ -134,32 +135,18 @@ def _mujoco_phi(mj_dyn, X):
 def test_constraint_drift_matches_finite_difference(pin_dyn):
     """Phi_dot q_dot from the classical accelerations vs a central difference of Phi(q(t)) q_dot
     along q(t) = q + t q_dot (h = 1e-6 s; agreement 1e-6 relative)."""
-    from veloce_mj.dynamics.base import passive_acceleration
-
     X, q = _poses(4, 14)
     rng = np.random.default_rng(14)
     qd = rng.normal(size=(4, 4))
     h = 1e-6
-    Phi, Q = pin_dyn.velocity_maps(q, X)
+    Phi, Q = velocity_maps(pin_dyn, q, X)
     Jc, _, _ = pin_dyn.constraint_jacobians(Q)
     _, P = velocity_map(Jc, pin_dyn.layout)
-    import pinocchio as pin
-
-    m, d = pin_dyn.pin_model, pin_dyn.pin_data
-    LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    gamma = np.zeros((4, 25))
     V = np.einsum("nvi,ni->nv", Phi, qd)
-    for k in range(4):
-        pin.forwardKinematics(m, d, Q[k], V[k], np.zeros(m.nv))
-        pin.updateFramePlacements(m, d)
-        for c, (f1, f2) in enumerate(pin_dyn.frames):
-            gamma[k, 3 * c : 3 * c + 3] = (
-                pin.getFrameClassicalAcceleration(m, d, f1, LWA).linear
-                - pin.getFrameClassicalAcceleration(m, d, f2, LWA).linear
-            )
-    a0 = passive_acceleration(P, gamma, pin_dyn.layout)
-    Pp, _ = pin_dyn.velocity_maps(q + h * qd)
-    Pm, _ = pin_dyn.velocity_maps(q - h * qd)
+    zero = np.zeros(pin_dyn.pin_model.nv)
+    a0 = np.stack([pin_dyn.with_drift(pin_dyn.pin_data, Q[k], V[k], zero, P[k]) for k in range(4)])
+    Pp, _ = velocity_maps(pin_dyn, q + h * qd)
+    Pm, _ = velocity_maps(pin_dyn, q - h * qd)
     ref = np.einsum("nvi,ni->nv", (Pp - Pm) / (2 * h), qd)
     assert np.abs(a0 - ref).max() < 1e-6 * np.abs(ref).max()
 

@@ -11,7 +11,6 @@ from typing import TYPE_CHECKING
 
 from veloce_mj.dynamics.analytical import AnalyticalDynamics
 from veloce_mj.dynamics.base import Dynamics
-from veloce_mj.dynamics.mujoco_dynamics import MujocoDynamics
 from veloce_mj.dynamics.pinocchio_dynamics import PinocchioDynamics
 
 if TYPE_CHECKING:
@@ -32,17 +31,24 @@ def make_dynamics(
     """A dynamics model by name (``thesis``, ``corrected``, ``pinocchio``, ``mujoco``, or
     ``identified``).
 
-    Args:
-        name: one of :data:`MODEL_NAMES`, or ``identified`` (the model ``veloce identify``
-            wrote to ``parameters_file``,
-            :class:`~veloce_mj.identification.IdentifiedDynamics`).
-        model_path: MJCF file of the multibody models (default: the shipped model).
-        params: robot parameters (default: :data:`~veloce_mj.robot.params.DEFAULT_PARAMS`).
-        parameters_file: the parameters file of ``identified``.
+    Parameters
+    ----------
+    name : str
+        One of :data:`MODEL_NAMES`, or ``identified`` (the model ``veloce identify`` wrote to
+        ``parameters_file``, :class:`~veloce_mj.dynamics.identified.IdentifiedDynamics`).
+    model_path : str or Path or None, optional
+        MJCF file of the multibody models (default: the shipped model).
+    params : VeloceParams or None, optional
+        Robot parameters (default: :data:`~veloce_mj.robot.params.DEFAULT_PARAMS`).
+    parameters_file : str or Path or None, optional
+        The parameters file of ``identified``.
 
-    Raises:
-        ParameterError: unknown name, or ``identified`` without a readable parameters file.
-        ModelError: a parameters file of another model.
+    Raises
+    ------
+    ParameterError
+        Unknown name, or ``identified`` without a readable parameters file.
+    ModelError
+        A parameters file of another model.
     """
     from veloce_mj.errors import ParameterError
     from veloce_mj.robot.params import DEFAULT_PARAMS
@@ -59,6 +65,8 @@ def make_dynamics(
     if name == "pinocchio":
         return PinocchioDynamics(model_path, params)
     if name == "mujoco":
+        from veloce_mj.dynamics.mujoco_dynamics import MujocoDynamics
+
         return MujocoDynamics(model_path, params)
     raise ParameterError(f"unknown dynamics model '{name}' (known: {', '.join(MODEL_NAMES)})")
 
@@ -67,7 +75,6 @@ __all__ = [
     "AnalyticalDynamics",
     "Dynamics",
     "MODEL_NAMES",
-    "MujocoDynamics",
     "PinocchioDynamics",
     "make_dynamics",
 ]

@@ -58,14 +58,21 @@ VARIANTS = ("corrected", "thesis")
 class AnalyticalDynamics(Dynamics):
     """The thesis model (eqs. 2.12-2.21), as printed or corrected.
 
-    Args:
-        variant: ``"corrected"`` (default) or ``"thesis"``.
-        params: Table 2.1 parameters and the assumptions (r_g, m_lower_frac).
+    Parameters
+    ----------
+    variant : str, optional
+        ``"corrected"`` (default) or ``"thesis"``.
+    params : VeloceParams, optional
+        Table 2.1 parameters and the assumptions (r_g, m_lower_frac).
 
-    Attributes:
-        M_p: (4, 4) platform mass matrix, kg (eq. 2.21 or its correction).
-        I_a: rear-arm inertia about the actuated axis (diagonal entry), kg m^2.
-        Ml_Ga: rear-arm gravity moment coefficient of eq. 2.16, kg m.
+    Attributes
+    ----------
+    M_p : FloatArray
+        (4, 4) platform mass matrix, kg (eq. 2.21 or its correction).
+    I_a : float
+        Rear-arm inertia about the actuated axis (diagonal entry), kg m^2.
+    Ml_Ga : float
+        Rear-arm gravity moment coefficient of eq. 2.16, kg m.
     """
 
     def __init__(self, variant: str = "corrected", params: VeloceParams = DEFAULT_PARAMS) -> None:

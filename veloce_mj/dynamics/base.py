@@ -69,8 +69,10 @@ def batch_slices(n: int, size: int = CHUNK) -> Iterator[slice]:
 def as_batch(a: npt.ArrayLike, name: str, n: int | None = None) -> tuple[FloatArray, bool]:
     """(n, 4) float array from a (4,) or (n, 4) input; the flag says the input was one sample.
 
-    Raises:
-        ParameterError: wrong shape, a row count other than ``n``, or non-finite values.
+    Raises
+    ------
+    ParameterError
+        Wrong shape, a row count other than ``n``, or non-finite values.
     """
     arr = np.asarray(a, dtype=float)
     if arr.ndim not in (1, 2) or arr.shape[-1] != 4:
@@ -91,10 +93,12 @@ class Dynamics(ABC):
     inverse dynamics follow. Poses X = [x, y, z, s] (m) may be passed along with q to skip the
     forward kinematics (``feedforward`` passes the trajectory's own X).
 
-    Attributes:
-        name: short model name used in reports (``thesis``, ``corrected``, ``pinocchio``,
-            ``mujoco``).
-        params: the robot parameters the model was built from.
+    Attributes
+    ----------
+    name : str
+        Short model name used in reports (``thesis``, ``corrected``, ``pinocchio``, ``mujoco``).
+    params : VeloceParams
+        The robot parameters the model was built from.
     """
 
     name = "dynamics"
@@ -134,11 +138,16 @@ class Dynamics(ABC):
     ) -> FloatArray:
         """Inverse dynamics Gamma = M q_ddot + C q_dot + G (eq. 2.20, Gamma_d = 0).
 
-        Args:
-            q, q_dot, q_ddot: (n, 4) joint angles (rad), rates (rad/s), accelerations (rad/s^2).
-            X: optional (n, 4) poses matching q (m); computed by forward kinematics if None.
+        Parameters
+        ----------
+        q, q_dot, q_ddot : array_like
+            (n, 4) joint angles (rad), rates (rad/s), accelerations (rad/s^2).
+        X : array_like or None, optional
+            Optional (n, 4) poses matching q (m); computed by forward kinematics if None.
 
-        Returns:
+        Returns
+        -------
+        FloatArray
             (n, 4) joint torques, N m.
         """
         qb, qd, qdd, X = self.states(q, q_dot, q_ddot, X=X)
@@ -216,9 +225,12 @@ class Dynamics(ABC):
         """``q``, the ``rates`` (q_dot, then q_ddot) and the poses as (n, 4) batches: rad,
         rad/s, rad/s^2 (each checked against q's length) and m (``X`` if given, else FK(q)).
 
-        Raises:
-            ParameterError: bad shapes or non-finite values.
-            ConvergenceError: the forward kinematics failed (q outside the workspace).
+        Raises
+        ------
+        ParameterError
+            Bad shapes or non-finite values.
+        ConvergenceError
+            The forward kinematics failed (q outside the workspace).
         """
         if len(rates) > 2:
             raise TypeError(f"states takes q_dot and q_ddot at most, got {len(rates)} rates")
@@ -230,8 +242,10 @@ class Dynamics(ABC):
     def poses(self, q: FloatArray, X: npt.ArrayLike | None = None) -> FloatArray:
         """Poses X (n, 4), m, for joint angles q (n, 4): ``X`` if given, else FK(q).
 
-        Raises:
-            ConvergenceError: the forward kinematics failed (q outside the workspace).
+        Raises
+        ------
+        ConvergenceError
+            The forward kinematics failed (q outside the workspace).
         """
         if X is not None:
             Xb, _ = as_batch(X, "X", len(q))
@@ -251,8 +265,10 @@ class JointLayout:
     MuJoCo and Pinocchio order the joints identically (``tests/test_model.py``); only the
     ball quaternion differs (w, x, y, z in MuJoCo, x, y, z, w in Pinocchio).
 
-    Args:
-        mj_model: a ``mujoco.MjModel`` of the file (read by name only; mujoco is untyped).
+    Parameters
+    ----------
+    mj_model : Any
+        A ``mujoco.MjModel`` of the file (read by name only; mujoco is untyped).
     """
 
     def __init__(self, mj_model: Any) -> None:
@@ -327,8 +343,10 @@ def velocity_map(
     Phi maps q_dot (rad/s) to the full tree velocity v; J_p^+ = R^-1 Q^T from the thin QR of
     the passive columns J_p (exact for the consistent, rank-deficient row set).
 
-    Raises:
-        ParameterError: J_p is (numerically) rank deficient: the pose is singular.
+    Raises
+    ------
+    ParameterError
+        J_p is (numerically) rank deficient: the pose is singular.
     """
     Ja = Jc[:, :, layout.dof_a]
     Jp = Jc[:, :, layout.dof_p]
@@ -345,13 +363,6 @@ def velocity_map(
     Phi[:, layout.dof_a, :] = np.eye(4)
     Phi[:, layout.dof_p, :] = -P @ Ja
     return Phi, P
-
-
-def passive_acceleration(P: FloatArray, gamma: FloatArray, layout: JointLayout) -> FloatArray:
-    """Phi_dot q_dot (n, nv): the tree acceleration at q_ddot = 0, from the drift gamma (n, m)."""
-    a0 = np.zeros((len(P), layout.nv))
-    a0[:, layout.dof_p] = -np.einsum("nij,nj->ni", P, gamma)
-    return a0
 
 
 def project(Phi: FloatArray, Mf: FloatArray) -> FloatArray:

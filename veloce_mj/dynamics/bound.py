@@ -52,11 +52,16 @@ MIN_DET_JX = 1e-3
 class BoundResult:
     """Result of :func:`bound`.
 
-    Attributes:
-        summary: JSON-ready dict: per model b, pose and joint angles where it occurs.
-        X: (m, 4) grid poses kept, m.
-        axes: the grid axes (x, y, z, s), m.
-        norms: model name -> (m,) ||M^-1||_inf at each pose, 1/(kg m^2).
+    Attributes
+    ----------
+    summary : dict[str, Any]
+        JSON-ready dict: per model b, pose and joint angles where it occurs.
+    X : FloatArray
+        (m, 4) grid poses kept, m.
+    axes : tuple[FloatArray, ...]
+        The grid axes (x, y, z, s), m.
+    norms : dict[str, FloatArray]
+        Model name -> (m,) ||M^-1||_inf at each pose, 1/(kg m^2).
     """
 
     summary: dict[str, Any]
@@ -75,13 +80,25 @@ def workspace_grid(
 ) -> tuple[FloatArray, FloatArray, tuple[FloatArray, ...], int]:
     """Reachable grid poses.
 
-    Args:
-        n_xy, n_z, n_s: points per axis (x and y share n_xy), each >= 1.
-        box: ((xmin, xmax), (ymin, ymax), (zmin, zmax), (smin, smax)), m.
-        min_det_jx: smallest |det J_x| kept, m^4.
+    Parameters
+    ----------
+    n_xy, n_z, n_s : int, optional
+        Points per axis (x and y share n_xy), each >= 1.
+    box : Box, optional
+        ((xmin, xmax), (ymin, ymax), (zmin, zmax), (smin, smax)), m.
+    min_det_jx : float, optional
+        Smallest |det J_x| kept, m^4.
 
-    Returns:
-        (X (m, 4) kept poses, m; q (m, 4), rad; axes; number of excluded poses).
+    Returns
+    -------
+    X : FloatArray
+        (m, 4) kept poses, m.
+    q : FloatArray
+        (m, 4) their joint angles, rad.
+    axes : tuple[FloatArray, ...]
+        The grid axes (x, y, z, s), m.
+    excluded : int
+        Number of excluded poses.
     """
     if min(n_xy, n_z, n_s) < 1:
         raise ParameterError("grid sizes must be >= 1")
@@ -129,12 +146,17 @@ def bound(
 ) -> BoundResult:
     """b = max ||M(q)^-1||_inf over the workspace grid, for each model.
 
-    Args:
-        models: names (default: thesis, corrected, pinocchio, mujoco) or a dict
-            name -> :class:`~veloce_mj.dynamics.base.Dynamics`.
-        n_xy, n_z, n_s, box: the grid (see :func:`workspace_grid`).
-        model_path: MJCF file for the multibody models.
-        params: robot parameters.
+    Parameters
+    ----------
+    models : Iterable[str] or dict[str, Dynamics] or None, optional
+        Names (default: thesis, corrected, pinocchio, mujoco) or a dict name ->
+        :class:`~veloce_mj.dynamics.base.Dynamics`.
+    n_xy, n_z, n_s, box
+        The grid (see :func:`workspace_grid`).
+    model_path : str or Path or None, optional
+        MJCF file for the multibody models.
+    params : VeloceParams, optional
+        Robot parameters.
     """
     from veloce_mj.dynamics import MODEL_NAMES, make_dynamics
 

@@ -68,12 +68,18 @@ KP, KD = 600.0, 4.0
 class Comparison:
     """Result of :func:`compare`.
 
-    Attributes:
-        summary: JSON-ready dict (trajectory, pairs, forward, timing).
-        t: (n,) sample times, s.
-        torque: model name -> (n, 4) inverse-dynamics torque, N m.
-        M: model name -> (n, 4, 4) mass matrices, kg m^2.
-        G: model name -> (n, 4) gravity torques, N m.
+    Attributes
+    ----------
+    summary : dict[str, Any]
+        JSON-ready dict (trajectory, pairs, forward, timing).
+    t : FloatArray
+        (n,) sample times, s.
+    torque : dict[str, FloatArray]
+        Model name -> (n, 4) inverse-dynamics torque, N m.
+    M : dict[str, FloatArray]
+        Model name -> (n, 4, 4) mass matrices, kg m^2.
+    G : dict[str, FloatArray]
+        Model name -> (n, 4) gravity torques, N m.
     """
 
     summary: dict[str, Any]
@@ -115,19 +121,28 @@ def track(
 ) -> dict[str, float]:
     """Drive the MuJoCo model along ``trajectory`` with feed-forward + PD; tracking metrics.
 
-    Args:
-        vm: a :class:`~veloce_mj.robot.model.VeloceModel` (its ``mj`` is stepped in a fresh data).
-        trajectory: desired trajectory sampled at the model's timestep (one control update
-            per physics step).
-        tau_ff: (n, 4) feed-forward torque, N m (zeros for PD only).
-        kp, kd: PD gains, N m/rad and N m s/rad.
+    Parameters
+    ----------
+    vm : VeloceModel
+        A :class:`~veloce_mj.robot.model.VeloceModel` (its ``mj`` is stepped in a fresh data).
+    trajectory : Trajectory
+        Desired trajectory sampled at the model's timestep (one control update per physics step).
+    tau_ff : array_like
+        (n, 4) feed-forward torque, N m (zeros for PD only).
+    kp, kd : float, optional
+        PD gains, N m/rad and N m s/rad.
 
-    Returns:
+    Returns
+    -------
+    dict[str, float]
         :func:`veloce_mj.metrics.tracking_metrics` of the run (``rmse_cartesian_mm``, ...).
 
-    Raises:
-        ParameterError: the trajectory is not sampled at the model timestep.
-        DivergenceError: the state became non-finite.
+    Raises
+    ------
+    ParameterError
+        The trajectory is not sampled at the model timestep.
+    DivergenceError
+        The state became non-finite.
     """
     import mujoco
 
@@ -177,20 +192,31 @@ def compare(
 ) -> Comparison:
     """Compare the dynamic models along a named trajectory.
 
-    Args:
-        trajectory: name of a shipped trajectory (:data:`veloce_mj.trajectory.NAMED_POINTS`).
-        period: time per move T, s.
-        duration: total duration, s (default: the whole sequence).
-        forward: also run the MuJoCo forward check (feed-forward + PD per model).
-        model_path: MJCF file (default: the shipped model).
-        params: robot parameters.
-        models: dict name -> :class:`~veloce_mj.dynamics.base.Dynamics` to reuse (defaults
-            are built for the missing ones).
-        progress: called as ``progress(0, total, "")`` when the work starts, then as
-            ``progress(done, total, stage)`` after each model's evaluation and each forward
-            run (``total`` = 4 models + 5 forward runs, or 4 without ``forward``).
+    Parameters
+    ----------
+    trajectory : str, optional
+        Name of a shipped trajectory (:data:`veloce_mj.trajectory.NAMED_POINTS`).
+    period : float, optional
+        Time per move T, s.
+    duration : float or None, optional
+        Total duration, s (default: the whole sequence).
+    forward : bool, optional
+        Also run the MuJoCo forward check (feed-forward + PD per model).
+    model_path : str or Path or None, optional
+        MJCF file (default: the shipped model).
+    params : VeloceParams, optional
+        Robot parameters.
+    models : Mapping[str, Dynamics] or None, optional
+        dict name -> :class:`~veloce_mj.dynamics.base.Dynamics` to reuse (defaults are built for the
+        missing ones).
+    progress : Progress or None, optional
+        Called as ``progress(0, total, "")`` when the work starts, then as ``progress(done, total,
+        stage)`` after each model's evaluation and each forward run (``total`` = 4 models + 5
+        forward runs, or 4 without ``forward``).
 
-    Returns:
+    Returns
+    -------
+    Comparison
         :class:`Comparison`.
     """
     from veloce_mj.dynamics import make_dynamics
@@ -324,11 +350,15 @@ def _torque_figure(
 def write_report(result: Comparison, out_dir: str | Path) -> dict[str, str]:
     """Write ``comparison.md``, ``comparison.json``, ``torque.png``, ``torque_difference.png``.
 
-    Returns:
+    Returns
+    -------
+    dict[str, str]
         dict of file kind -> path (str).
 
-    Raises:
-        OutputError: the folder cannot be created or written.
+    Raises
+    ------
+    OutputError
+        The folder cannot be created or written.
     """
     out = Path(out_dir)
     try:

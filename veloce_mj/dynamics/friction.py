@@ -9,15 +9,14 @@ which adds 4 columns per kind (one parameter per joint, acting on that joint's r
 The multibody plant can also damp its passive hinges (``[plant] passive_damping`` b_p,
 N m s/rad, on the rods' universal joints and the screw's rotation); seen from the actuators
 that is b_p Phi^T D_p Phi q_dot (:meth:`ClosedChainRegressor.passive_damping`), one column
-and one parameter, kind ``passive``. Left out, it biases the viscous estimates (up to +15 % on the
-hardware preset, whose b_p is 0.002: ``notes/issue19.md``).
+and one parameter, kind ``passive``. Left out, it biases the viscous estimates (on the
+hardware preset, whose b_p is 0.002; the measured bias is in ``docs/identification.md``).
 
 MuJoCo's dry friction is a soft constraint: below a small speed the friction force is
 anything in [-f_c, f_c], and a torque that chatters (a PD acting on quantized encoder
-counts: 0.6 N m from tick to tick on the hardware preset) smears it over a wider band
-(measured: the mean friction force is 55 % of f_c at 0.05-0.1 rad/s, 97 % at 0.2-0.3 rad/s
-and exact above 0.5 rad/s). Rows of a joint slower than :data:`STICTION_SPEED` are
-therefore left out of the fit (all parameters).
+counts on the hardware preset) smears it over a wider band: at low speeds the mean friction
+force falls short of f_c (measured in ``docs/identification.md``). Rows of a joint slower
+than :data:`STICTION_SPEED` are therefore left out of the fit (all parameters).
 """
 
 from __future__ import annotations
@@ -43,8 +42,10 @@ SMOOTH_SPEED = 0.01
 def parse_kinds(text: str | None) -> tuple[str, ...]:
     """The friction kinds of a ``--friction`` value (``"viscous,coulomb"``; "" or None: none).
 
-    Raises:
-        ParameterError: an unknown kind.
+    Raises
+    ------
+    ParameterError
+        An unknown kind.
     """
     if not text:
         return ()
@@ -80,13 +81,18 @@ def columns(
 ) -> FloatArray:
     """Friction regressor (n, 4, :func:`count`) at joint rates q_dot (n, 4) rad/s.
 
-    Args:
-        passive: (n, 4) the passive-damping torque per unit b_p, N m per N m s/rad
-            (needed with kind ``passive``).
-        smooth: Coulomb column tanh(q_dot / smooth) instead of sign(q_dot) when > 0, rad/s.
+    Parameters
+    ----------
+    passive : FloatArray or None, optional
+        (n, 4) the passive-damping torque per unit b_p, N m per N m s/rad (needed with kind
+        ``passive``).
+    smooth : float, optional
+        Coulomb column tanh(q_dot / smooth) instead of sign(q_dot) when > 0, rad/s.
 
-    Raises:
-        ParameterError: kind ``passive`` without ``passive``.
+    Raises
+    ------
+    ParameterError
+        Kind ``passive`` without ``passive``.
     """
     n = len(q_dot)
     out = np.zeros((n, 4, count(kinds)))
@@ -108,8 +114,10 @@ def kinds_of(parameter_names: list[str] | tuple[str, ...]) -> tuple[str, ...]:
     """The kinds of a list of friction parameter names (reading a parameters file), checked
     to be exactly :func:`names` of them.
 
-    Raises:
-        ParameterError: an unknown or incomplete set of names.
+    Raises
+    ------
+    ParameterError
+        An unknown or incomplete set of names.
     """
     kinds = tuple(k for k in KINDS if any(n.split(".")[0] == k for n in parameter_names))
     if tuple(parameter_names) != names(kinds):

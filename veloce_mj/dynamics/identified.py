@@ -38,15 +38,23 @@ from veloce_mj.robot.params import DEFAULT_PARAMS, VeloceParams
 class IdentifiedDynamics(Dynamics):
     """Joint-space dynamics of the identified base parameters and friction.
 
-    Args:
-        parameters: the identified values (:func:`parameters_file.read`).
-        model_path: the MJCF file they belong to (default: the shipped model); checked.
-        params: the robot parameters of the file (kinematics).
-        regressor: an existing regressor of that file to share.
-        source: the parameters file, for messages.
+    Parameters
+    ----------
+    parameters : IdentifiedParameters
+        The identified values (:func:`parameters_file.read`).
+    model_path : str or Path or None, optional
+        The MJCF file they belong to (default: the shipped model); checked.
+    params : VeloceParams, optional
+        The robot parameters of the file (kinematics).
+    regressor : ClosedChainRegressor or None, optional
+        An existing regressor of that file to share.
+    source : str, optional
+        The parameters file, for messages.
 
-    Raises:
-        ModelError: the parameters were identified on another model.
+    Raises
+    ------
+    ModelError
+        The parameters were identified on another model.
     """
 
     name = "identified"
@@ -77,9 +85,12 @@ class IdentifiedDynamics(Dynamics):
     ) -> IdentifiedDynamics:
         """The identified dynamics of a parameters file (checked against the model).
 
-        Raises:
-            ParameterError: unreadable or malformed file.
-            ModelError: parameters of another model.
+        Raises
+        ------
+        ParameterError
+            Unreadable or malformed file.
+        ModelError
+            Parameters of another model.
         """
         return cls(parameters_file.read(path), model_path, params, source=str(path))
 

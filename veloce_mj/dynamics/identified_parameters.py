@@ -46,15 +46,26 @@ FILE_NAME = "identified_model.json"
 class IdentifiedParameters:
     """The content of a parameters file.
 
-    Attributes:
-        columns: (r,) independent standard-parameter indices. names: (r,) their names.
-        values, std: (r,) base parameters and standard deviations.
-        friction_names: friction parameter names (whole kinds).
-        friction_values, friction_std: their values and standard deviations.
-        n_standard: the model's standard parameter count.
-        model_sha256: sha256 (hex) of the MJCF file the parameters belong to.
-        model_file: that file's name (for messages).
-        identification: free record of how the values were obtained.
+    Attributes
+    ----------
+    columns : IdArray
+        (r,) independent standard-parameter indices.
+    names : tuple[str, ...]
+        (r,) their names.
+    values, std : FloatArray
+        (r,) base parameters and standard deviations.
+    friction_names : tuple[str, ...]
+        Friction parameter names (whole kinds).
+    friction_values, friction_std : FloatArray
+        Their values and standard deviations.
+    n_standard : int
+        The model's standard parameter count.
+    model_sha256 : str
+        sha256 (hex) of the MJCF file the parameters belong to.
+    model_file : str
+        That file's name (for messages).
+    identification : dict[str, Any]
+        Free record of how the values were obtained.
     """
 
     columns: IdArray
@@ -106,8 +117,10 @@ class IdentifiedParameters:
 def file_sha256(path: str | Path) -> str:
     """sha256 (hex) of a file's bytes.
 
-    Raises:
-        ModelError: the file cannot be read.
+    Raises
+    ------
+    ModelError
+        The file cannot be read.
     """
     h = hashlib.sha256()
     try:
@@ -156,8 +169,10 @@ def _table(src: str, data: dict[str, Any], key: str) -> dict[str, Any]:
 def read(path: str | Path) -> IdentifiedParameters:
     """Read and check a parameters file (format, version, shapes; not yet the model).
 
-    Raises:
-        ParameterError: missing or unreadable file, not JSON, or malformed content.
+    Raises
+    ------
+    ParameterError
+        Missing or unreadable file, not JSON, or malformed content.
     """
     src = str(path)
     try:
@@ -223,13 +238,19 @@ def check_model(
 ) -> None:
     """Refuse parameters identified on another model.
 
-    Args:
-        model_path: the MJCF file of the run.
-        n_standard: its standard parameter count (10 per moving body).
-        src: the parameters file, for the message.
+    Parameters
+    ----------
+    model_path : str or Path
+        The MJCF file of the run.
+    n_standard : int
+        Its standard parameter count (10 per moving body).
+    src : str, optional
+        The parameters file, for the message.
 
-    Raises:
-        ModelError: another parameter count, or another model file (sha256).
+    Raises
+    ------
+    ModelError
+        Another parameter count, or another model file (sha256).
     """
     where = f"{src}: " if src else ""
     if parameters.n_standard != n_standard:

@@ -30,7 +30,7 @@ identity B(u, w) = (c(u + w) - c(u - w)) / 4 is exact (not a finite difference),
 is the Christoffel matrix C_ij = sum_k Gamma_ijk q_dot_k of the reduced M, for which
 M_dot - 2C is skew-symmetric. It costs 8 Coriolis evaluations.
 
-Per sample this costs ~10 MuJoCo calls (~60 us): fine for comparisons and the tests; the
+Per sample this costs about ten MuJoCo calls: fine for comparisons and the tests; the
 feed-forward of the engine comes from Pinocchio.
 """
 
@@ -61,12 +61,17 @@ from veloce_mj.robot.params import DEFAULT_PARAMS, VeloceParams
 class MujocoDynamics(Dynamics):
     """Reduced (actuated-joint) dynamics of the MuJoCo model.
 
-    Args:
-        model_path: MJCF file (default: the shipped ``models/veloce.xml``).
-        params: parameters the file was generated from.
+    Parameters
+    ----------
+    model_path : str or Path or None, optional
+        MJCF file (default: the shipped ``models/veloce.xml``).
+    params : VeloceParams, optional
+        Parameters the file was generated from.
 
-    Raises:
-        ModelError: the file is missing or its constraints are not the 8 connects + helical.
+    Raises
+    ------
+    ModelError
+        The file is missing or its constraints are not the 8 connects + helical.
     """
 
     name = "mujoco"

@@ -31,9 +31,12 @@ def standard_parameter_count(model_path: str | Path) -> int:
 def checked_parameters_digest(path: str | Path | None, model_path: str | Path) -> str:
     """sha256 (hex) of the parameters file ``path``, after checking it against the model.
 
-    Raises:
-        ParameterError: no file given, or a missing, unreadable or malformed file.
-        ModelError: parameters of another model (sha256 or parameter count).
+    Raises
+    ------
+    ParameterError
+        No file given, or a missing, unreadable or malformed file.
+    ModelError
+        Parameters of another model (sha256 or parameter count).
     """
     if path is None or not str(path):
         raise ParameterError(

@@ -37,17 +37,18 @@ finite-difference Christoffel reference of the reduced M). The projection
 Phi^T (C_f Phi + M_f Phi_dot) with Pinocchio's own C_f would be skew too, but
 ``computeCoriolisMatrix`` and ``getFrameJacobianTimeVariation`` are wrong for the composite
 joints the MJCF parser creates (universal joints; plate slides + ball) in Pinocchio 4.1:
-for a random tree velocity, C_f v + g_f differs from ``nonLinearEffects`` by up to 1.7 N and
-the Jacobian time variation from a finite difference by up to 2.7 1/s on this model (cf.
+for a random tree velocity, C_f v + g_f differs from ``nonLinearEffects``, and the Jacobian
+time variation from a finite difference, by far more than round-off on this model (cf.
 pinocchio issues #2053, #2519; ``tests/test_dynamics.py`` keeps a canary of it),
 while ``rnea``/``crba``/``forwardKinematics`` agree with MuJoCo to 1e-13. Only those are used.
 
 The inverse dynamics takes a different path (one rnea per sample) from M and G, so their
 consistency is a real check.
 
-Performance: per sample, 2 passes (Jacobians ~9 us; forward kinematics + 16 classical
-accelerations + rnea ~15 us) plus batched numpy for the QR solves; the trajectory is
-processed in chunks of :data:`CHUNK` samples to bound memory.
+Performance: per sample, 2 passes (Jacobians; forward kinematics + 16 classical
+accelerations + rnea) plus batched numpy for the QR solves; the trajectory is
+processed in chunks of :data:`CHUNK` samples to bound memory. The feed-forward precompute
+along a trajectory is timed by ``veloce bench`` (``docs/performance.md``).
 """
 
 from __future__ import annotations
@@ -62,7 +63,6 @@ from veloce_mj.dynamics.base import (
     Dynamics,
     FloatArray,
     JointLayout,
-    as_batch,
     batch_slices,
     project,
     project_force,
@@ -75,12 +75,17 @@ from veloce_mj.robot.params import DEFAULT_PARAMS, VeloceParams
 class PinocchioDynamics(Dynamics):
     """Reduced (actuated-joint) dynamics of the closed-chain Pinocchio model.
 
-    Args:
-        model_path: MJCF file (default: the shipped ``models/veloce.xml``).
-        params: parameters the file was generated from (kinematics and the screw ratio).
+    Parameters
+    ----------
+    model_path : str or Path or None, optional
+        MJCF file (default: the shipped ``models/veloce.xml``).
+    params : VeloceParams, optional
+        Parameters the file was generated from (kinematics and the screw ratio).
 
-    Raises:
-        ModelError: the file is missing, or its trees/constraints are not the VELOCE layout.
+    Raises
+    ------
+    ModelError
+        The file is missing, or its trees/constraints are not the VELOCE layout.
     """
 
     name = "pinocchio"
@@ -176,8 +181,8 @@ class PinocchioDynamics(Dynamics):
 
         (``getFrameJacobianTimeVariation`` and ``computeCoriolisMatrix`` are not used: with
         the composite joints the MJCF parser makes (universal joints, plate slides + ball)
-        they disagree with ``rnea``/``forwardKinematics`` in Pinocchio 4.1, by up to 4 m/s^2
-        and 1.7 N here, cf. pinocchio issues #2519 and #2053.)
+        they disagree with ``rnea``/``forwardKinematics`` in Pinocchio 4.1, far beyond
+        round-off here, cf. pinocchio issues #2519 and #2053.)
         """
         pin, m, d = self._pin, self.pin_model, self.pin_data
         zero = np.zeros(m.nv)
@@ -219,16 +224,6 @@ class PinocchioDynamics(Dynamics):
         return out
 
     # -- reduced model ------------------------------------------------------------------
-    def velocity_maps(
-        self, q: npt.ArrayLike, X: npt.ArrayLike | None = None
-    ) -> tuple[FloatArray, FloatArray]:
-        """Phi (n, 28, 4) and the configurations Q (n, 29) at joint angles q (n, 4), rad."""
-        qb, _ = as_batch(q, "q")
-        Q = self.configurations(self.poses(qb, X))
-        Jc, _, _ = self.constraint_jacobians(Q)
-        Phi, _ = velocity_map(Jc, self.layout)
-        return Phi, Q
-
     def mass_batch(self, q: npt.ArrayLike, X: npt.ArrayLike | None = None) -> FloatArray:
         qb, Xb = self.states(q, X=X)
         out = np.empty((len(qb), 4, 4))

@@ -21,8 +21,8 @@ same passes as :class:`~veloce_mj.dynamics.pinocchio_dynamics.PinocchioDynamics`
 W theta equals ``PinocchioDynamics.inverse_batch`` to round-off (``tests/test_identification.py``
 checks 1e-9 relative).
 
-Cost per sample: ~9 us of Jacobians, ~15 us of drift, ~11 us of regressor, plus the batched
-projection; a 20 s log at 1 kHz takes about 1 s.
+Cost per sample: the Jacobian pass, the drift pass and Pinocchio's regressor, plus the batched
+projection.
 """
 
 from __future__ import annotations
@@ -54,16 +54,24 @@ BODY_PARAMETERS = ("m", "mx", "my", "mz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Iz
 class ClosedChainRegressor:
     """W(q, q_dot, q_ddot) (n, 4, p) of the closed chain, p = 10 per moving body.
 
-    Args:
-        model_path: MJCF file (default: the shipped ``models/veloce.xml``).
-        params: the parameters the file was generated from (kinematics, screw ratio).
-        dynamics: an existing :class:`PinocchioDynamics` of the file to share (its Pinocchio
-            model and frames are used, never modified).
+    Parameters
+    ----------
+    model_path : str or Path or None, optional
+        MJCF file (default: the shipped ``models/veloce.xml``).
+    params : VeloceParams or None, optional
+        The parameters the file was generated from (kinematics, screw ratio).
+    dynamics : PinocchioDynamics or None, optional
+        An existing :class:`PinocchioDynamics` of the file to share (its Pinocchio model and frames
+        are used, never modified).
 
-    Attributes:
-        dynamics: the Pinocchio model of the chain (its inertias are the file's values).
-        bodies: body name of each Pinocchio joint 1..n_b (MJCF body names).
-        names: (p,) standard parameter names ``"<body>.<parameter>"``.
+    Attributes
+    ----------
+    dynamics : PinocchioDynamics
+        The Pinocchio model of the chain (its inertias are the file's values).
+    bodies : tuple[str, ...]
+        Body name of each Pinocchio joint 1..n_b (MJCF body names).
+    names : tuple[str, ...]
+        (p,) standard parameter names ``"<body>.<parameter>"``.
     """
 
     def __init__(
@@ -142,12 +150,17 @@ class ClosedChainRegressor:
     ) -> FloatArray:
         """W (n, 4, p): Gamma = W theta along q (n, 4) rad, q_dot rad/s, q_ddot rad/s^2.
 
-        Args:
-            X: the poses (n, 4), m, matching q (default: forward kinematics of q).
+        Parameters
+        ----------
+        X : array_like or None, optional
+            The poses (n, 4), m, matching q (default: forward kinematics of q).
 
-        Raises:
-            ParameterError: bad shapes, non-finite values, or a pose at a singularity.
-            ConvergenceError: the forward kinematics failed (q outside the workspace).
+        Raises
+        ------
+        ParameterError
+            Bad shapes, non-finite values, or a pose at a singularity.
+        ConvergenceError
+            The forward kinematics failed (q outside the workspace).
         """
         return self.observation(q, q_dot, q_ddot, X)[0]
 

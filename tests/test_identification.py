@@ -11,9 +11,10 @@ import pytest
 
 from veloce_mj.dynamics import friction
 from veloce_mj.dynamics import identified_parameters as parameters_file
+from veloce_mj.dynamics.identified import IdentifiedDynamics
 from veloce_mj.engine import scenario as sc
 from veloce_mj.errors import ModelError, ParameterError
-from veloce_mj.identification import IdentificationOptions, IdentifiedDynamics, Identifier
+from veloce_mj.identification import IdentificationOptions, Identifier
 from veloce_mj.identification.excitation import ExcitationOptions, design_excitation, scenario_toml
 from veloce_mj.identification.filtering import SignalOptions, process
 from veloce_mj.identification.least_squares import solve, unexcited

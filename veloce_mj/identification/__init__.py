@@ -26,41 +26,17 @@ Method, tolerances and measured accuracy: ``docs/identification.md``.
 
 from __future__ import annotations
 
-from veloce_mj.dynamics import identified_parameters as parameters_file  # noqa: E402  (module re-export)
-from veloce_mj.dynamics.friction import KINDS as FRICTION_KINDS
 from veloce_mj.dynamics.friction import parse_kinds
 from veloce_mj.dynamics.identified import IdentifiedDynamics
-from veloce_mj.dynamics.identified_parameters import IdentifiedParameters
-from veloce_mj.dynamics.regressor import ClosedChainRegressor
-from veloce_mj.identification.base_parameters import (
-    RANK_TOLERANCE,
-    ZERO_TOLERANCE,
-    BaseParameters,
-    find_base_parameters,
-)
 from veloce_mj.identification.filtering import SignalOptions
-from veloce_mj.identification.identify import (
-    Identification,
-    IdentificationOptions,
-    Identifier,
-)
-from veloce_mj.identification.log_identification import LogIdentification, identify_log
+from veloce_mj.identification.identify import IdentificationOptions, Identifier
+from veloce_mj.identification.log_identification import identify_log
 
 __all__ = [
-    "FRICTION_KINDS",
-    "RANK_TOLERANCE",
-    "ZERO_TOLERANCE",
-    "BaseParameters",
-    "ClosedChainRegressor",
-    "IdentifiedDynamics",
-    "IdentifiedParameters",
-    "Identification",
     "IdentificationOptions",
+    "IdentifiedDynamics",
     "Identifier",
-    "LogIdentification",
     "SignalOptions",
-    "find_base_parameters",
     "identify_log",
-    "parameters_file",
     "parse_kinds",
 ]

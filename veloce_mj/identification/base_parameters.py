@@ -7,8 +7,8 @@ others: only r base parameters act on the actuated torques. They are found numer
 :data:`SAMPLE_BOX`, rates and accelerations standard normal, :data:`SAMPLES` samples, seeded):
 
 1. Columns with norm <= :data:`ZERO_TOLERANCE` x the largest are structurally zero (their
-   norms are round-off, <= 1e-15 of the largest on ``models/veloce.xml``; the smallest
-   non-zero one is ~7e-5).
+   norms are round-off on ``models/veloce.xml``, orders of magnitude below the smallest
+   non-zero one).
 2. The other columns are scaled to unit norm (the rank then does not depend on the units of
    the parameters) and factored W_s P = Q R with column pivoting (taken on the triangular
    factor of a plain QR of W_s: same pivots, same R, :func:`least_squares.triangular`); the
@@ -48,14 +48,22 @@ SAMPLE_BOX = ((-0.15, -0.15, -0.72, -0.02), (0.15, 0.15, -0.58, 0.02))
 class BaseParameters:
     """The base-parameter structure of a closed-chain regressor.
 
-    Attributes:
-        columns: (r,) indices of the independent standard parameters (in pivot order).
-        dependent: (p - r,) indices of the other non-zero standard parameters.
-        zero: indices of the structurally zero columns.
-        K: (r, p - r - len(zero)) with W_dependent = W_columns K.
-        names: (r,) names of the base parameters (their independent standard parameter).
-        n_standard: p.
-        diagonal: |R_ii| / |R_00| of the structural QR (unit-norm columns), for the record.
+    Attributes
+    ----------
+    columns : IdArray
+        (r,) indices of the independent standard parameters (in pivot order).
+    dependent : IdArray
+        (p - r,) indices of the other non-zero standard parameters.
+    zero : IdArray
+        Indices of the structurally zero columns.
+    K : FloatArray
+        (r, p - r - len(zero)) with W_dependent = W_columns K.
+    names : tuple[str, ...]
+        (r,) names of the base parameters (their independent standard parameter).
+    n_standard : int
+        p.
+    diagonal : FloatArray
+        |R_ii| / |R_00| of the structural QR (unit-norm columns), for the record.
     """
 
     columns: IdArray
@@ -99,9 +107,10 @@ def find_base_parameters(
 ) -> BaseParameters:
     """The base parameters of ``regressor``'s chain from random samples (module docstring).
 
-    Raises:
-        ParameterError: the sampled poses are unreachable or singular (a model other than
-            VELOCE's geometry).
+    Raises
+    ------
+    ParameterError
+        The sampled poses are unreachable or singular (a model other than VELOCE's geometry).
     """
     from veloce_mj.robot import kinematics
 

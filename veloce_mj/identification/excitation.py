@@ -20,7 +20,7 @@ Search (seeded, deterministic): the best of :attr:`ExcitationOptions.candidates`
 waypoint sets uniform in :attr:`ExcitationOptions.box`, then a random local search: move one
 interior waypoint by a Gaussian step (scale shrinking from 30 % to 3 % of the box), keep it
 when the path stays feasible and the condition number drops. Only the two moves next to the
-waypoint are recomputed, so an iteration costs ~20 ms.
+waypoint are recomputed in an iteration.
 """
 
 from __future__ import annotations
@@ -48,17 +48,30 @@ DESIGN_FRICTION_VALUES = {"viscous": 0.1, "coulomb": 0.2, "passive": 0.002}
 class ExcitationOptions:
     """Settings of the excitation design (SI units).
 
-    Attributes:
-        moves: number of moves N (the run lasts N T).
-        period: T, s per move.
-        box: (lo, hi) corners [x, y, z, s] of the waypoint box, m.
-        candidates: random waypoint sets tried first.
-        iterations: local-search iterations.
-        seed: random seed.
-        samples_per_move: samples of each move in the cost.
-        torque_limit: N m. speed_limit: rad/s (550 rpm).
-        torque_fraction, speed_fraction: shares of the limits the path may use.
-        min_det_fraction: smallest |det J_x| along the path, relative to the centre's.
+    Attributes
+    ----------
+    moves : int
+        Number of moves N (the run lasts N T).
+    period : float
+        T, s per move.
+    box : tuple[tuple[float, ...], tuple[float, ...]]
+        (lo, hi) corners [x, y, z, s] of the waypoint box, m.
+    candidates : int
+        Random waypoint sets tried first.
+    iterations : int
+        Local-search iterations.
+    seed : int
+        Random seed.
+    samples_per_move : int
+        Samples of each move in the cost.
+    torque_limit : float
+        Motor torque limit, N m.
+    speed_limit : float
+        Motor speed limit, rad/s (550 rpm).
+    torque_fraction, speed_fraction : float
+        Shares of the limits the path may use.
+    min_det_fraction : float
+        Smallest |det J_x| along the path, relative to the centre's.
     """
 
     moves: int = 40
@@ -94,12 +107,26 @@ class ExcitationOptions:
 class ExcitationDesign:
     """A designed excitation.
 
-    Attributes:
-        points: (N + 1, 4) waypoints, m. period: s.
-        condition: condition number reached (design samples, normalized columns).
-        initial_condition: that of the best random start.
-        peak_torque: N m. peak_speed: rad/s. min_det_ratio: |det J_x| / centre's.
-        accepted: local-search steps kept. evaluations: paths evaluated.
+    Attributes
+    ----------
+    points : FloatArray
+        (N + 1, 4) waypoints, m.
+    period : float
+        Time per move T, s.
+    condition : float
+        Condition number reached (design samples, normalized columns).
+    initial_condition : float
+        That of the best random start.
+    peak_torque : float
+        Largest joint torque along the path, N m.
+    peak_speed : float
+        Largest joint speed along the path, rad/s.
+    min_det_ratio : float
+        Smallest |det J_x| along the path / the centre's.
+    accepted : int
+        Local-search steps kept.
+    evaluations : int
+        Paths evaluated.
     """
 
     points: FloatArray
@@ -229,9 +256,11 @@ def design_excitation(
 ) -> ExcitationDesign:
     """Design an excitation (module docstring).
 
-    Raises:
-        ParameterError: bad options, or no feasible random start (a box outside the
-            workspace, or limits too tight for the period).
+    Raises
+    ------
+    ParameterError
+        Bad options, or no feasible random start (a box outside the workspace, or limits too tight
+        for the period).
     """
     o = options or ExcitationOptions()
     o.check()

@@ -41,11 +41,16 @@ FILTER_ORDER = 4
 class SignalOptions:
     """How the logged signals are filtered and differentiated.
 
-    Attributes:
-        cutoff_hz: f_c of the zero-phase Butterworth low-pass, Hz.
-        trim: seconds dropped at each end (filter transients), s.
-        rate_hz: target sample rate after decimation, Hz (at least 8 f_c is kept).
-        hold: centre each held torque sample on its tick (module docstring).
+    Attributes
+    ----------
+    cutoff_hz : float
+        f_c of the zero-phase Butterworth low-pass, Hz.
+    trim : float
+        Seconds dropped at each end (filter transients), s.
+    rate_hz : float
+        Target sample rate after decimation, Hz (at least 8 f_c is kept).
+    hold : bool
+        Centre each held torque sample on its tick (module docstring).
     """
 
     cutoff_hz: float = DEFAULT_CUTOFF_HZ
@@ -68,9 +73,18 @@ class SignalOptions:
 class ProcessedSignals:
     """Filtered, differentiated and decimated samples (m rows).
 
-    Attributes:
-        t: (m,) s. q, q_dot, q_ddot: (m, 4) rad, rad/s, rad/s^2. torque: (m, 4) N m.
-        fs: sample rate of the log, Hz. stride: decimation factor.
+    Attributes
+    ----------
+    t : FloatArray
+        (m,) s.
+    q, q_dot, q_ddot : FloatArray
+        (m, 4) rad, rad/s, rad/s^2.
+    torque : FloatArray
+        (m, 4) N m.
+    fs : float
+        Sample rate of the log, Hz.
+    stride : int
+        Decimation factor.
     """
 
     t: FloatArray
@@ -85,8 +99,10 @@ class ProcessedSignals:
 def sample_rate(t: npt.ArrayLike) -> float:
     """The uniform sample rate (Hz) of times t (n,) s.
 
-    Raises:
-        ParameterError: fewer than 2 samples, or non-uniform sampling.
+    Raises
+    ------
+    ParameterError
+        Fewer than 2 samples, or non-uniform sampling.
     """
     tt = np.asarray(t, dtype=float)
     if len(tt) < 2:
@@ -103,8 +119,10 @@ def process(
 ) -> ProcessedSignals:
     """Filter, differentiate, trim and decimate logged q (n, 4) rad and torque (n, 4) N m.
 
-    Raises:
-        ParameterError: a sample rate too low for the cut-off, or nothing left after trimming.
+    Raises
+    ------
+    ParameterError
+        A sample rate too low for the cut-off, or nothing left after trimming.
     """
     import scipy.signal
 

@@ -13,8 +13,8 @@ Pipeline (``docs/identification.md``):
 4. weighted least squares with standard deviations
    (:func:`~veloce_mj.identification.least_squares.solve`).
 
-:class:`Identifier` holds the regressor and the base structure (built once, ~1.5 s) and is
-reused for validation runs.
+:class:`Identifier` holds the regressor and the base structure (built once, the costly part)
+and is reused for validation runs.
 """
 
 from __future__ import annotations
@@ -46,13 +46,20 @@ EXCITED_SHARE = 5e-3
 class IdentificationOptions:
     """Settings of an identification.
 
-    Attributes:
-        friction: friction kinds identified (:data:`~veloce_mj.dynamics.friction.KINDS`).
-        signals: filter and decimation of logged signals.
-        weighted: per-joint weighted least squares (else ordinary).
-        min_speed: rows of joints slower than this are left out, rad/s (0: none).
-        excitation_tolerance: |R_ii| / |R_00| below which a parameter is not identifiable.
-        positions: ``measured`` (``q_meas``) or ``true`` (``q``) positions of a log.
+    Attributes
+    ----------
+    friction : tuple[str, ...]
+        Friction kinds identified (:data:`~veloce_mj.dynamics.friction.KINDS`).
+    signals : SignalOptions
+        Filter and decimation of logged signals.
+    weighted : bool
+        Per-joint weighted least squares (else ordinary).
+    min_speed : float
+        Rows of joints slower than this are left out, rad/s (0: none).
+    excitation_tolerance : float
+        |R_ii| / |R_00| below which a parameter is not identifiable.
+    positions : str
+        ``measured`` (``q_meas``) or ``true`` (``q``) positions of a log.
     """
 
     friction: tuple[str, ...] = ()
@@ -67,11 +74,24 @@ class IdentificationOptions:
 class Observation:
     """Stacked equations of a set of samples.
 
-    Attributes:
-        A: (m, k) observation rows. b: (m,) torques, N m. joint: (m,) joint index 0..3.
-        W: (n, 4, p) the full standard regressor of the samples (for true-value checks).
-        D: (n, 4) the passive-damping column. q_dot: (n, 4) rad/s. mask: (n, 4) rows used.
-        torque: (n, 4) N m.
+    Attributes
+    ----------
+    A : FloatArray
+        (m, k) observation rows.
+    b : FloatArray
+        (m,) torques, N m.
+    joint : IdArray
+        (m,) joint index 0..3.
+    W : FloatArray
+        (n, 4, p) the full standard regressor of the samples (for true-value checks).
+    D : FloatArray
+        (n, 4) the passive-damping column.
+    q_dot : FloatArray
+        (n, 4) rad/s.
+    mask : npt.NDArray[np.bool_]
+        (n, 4) rows used.
+    torque : FloatArray
+        (n, 4) N m.
     """
 
     A: FloatArray
@@ -88,13 +108,20 @@ class Observation:
 class Identification:
     """An identification result.
 
-    Attributes:
-        names: (k,) parameter names: base parameters, then friction.
-        fit: the least-squares fit (values, std, covariance, condition, rmse).
-        kinds: the friction kinds identified.
-        n_base: r, the number of base parameters (the first r of ``names``).
-        share: (k,) share of the torque signal each parameter explains, ||A_i x_i|| / ||b||.
-        samples: samples used (before the row mask). rows: equations used.
+    Attributes
+    ----------
+    names : tuple[str, ...]
+        (k,) parameter names: base parameters, then friction.
+    fit : Fit
+        The least-squares fit (values, std, covariance, condition, rmse).
+    kinds : tuple[str, ...]
+        The friction kinds identified.
+    n_base : int
+        r, the number of base parameters (the first r of ``names``).
+    share : FloatArray
+        (k,) share of the torque signal each parameter explains, ||A_i x_i|| / ||b||.
+    samples : int
+        Samples used (before the row mask); ``fit.rows`` counts the equations used.
     """
 
     names: tuple[str, ...]
@@ -124,10 +151,14 @@ class Identification:
 class Identifier:
     """Regressor and base structure of a model, and the identification on them.
 
-    Args:
-        model_path: MJCF file (default: the shipped model).
-        params: the robot parameters of the file.
-        base: a base structure to reuse (default: found on random samples).
+    Parameters
+    ----------
+    model_path : str or Path or None, optional
+        MJCF file (default: the shipped model).
+    params : VeloceParams, optional
+        The robot parameters of the file.
+    base : BaseParameters or None, optional
+        A base structure to reuse (default: found on random samples).
     """
 
     def __init__(
@@ -173,9 +204,10 @@ class Identifier:
     def fit(self, obs: Observation, options: IdentificationOptions, samples: int) -> Identification:
         """Least squares on ``obs`` (checked for length and excitation).
 
-        Raises:
-            ParameterError: too few equations, or parameters the motion does not excite
-                (named).
+        Raises
+        ------
+        ParameterError
+            Too few equations, or parameters the motion does not excite (named).
         """
         names = self.names(options.friction)
         m, k = obs.A.shape

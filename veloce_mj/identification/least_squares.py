@@ -35,13 +35,22 @@ EXCITATION_TOLERANCE = 1e-6
 class Fit:
     """A least-squares solution.
 
-    Attributes:
-        values: (k,) parameters. std: (k,) their standard deviations (same units).
-        covariance: (k, k).
-        joint_sigma: (4,) per-joint residual std of the unweighted fit, N m (the weights).
-        rmse: residual RMS of the unweighted torques, N m, all rows.
-        condition: 2-norm condition number of the column-normalized A.
-        rows: m.
+    Attributes
+    ----------
+    values : FloatArray
+        (k,) parameters.
+    std : FloatArray
+        (k,) their standard deviations (same units).
+    covariance : FloatArray
+        (k, k).
+    joint_sigma : FloatArray
+        (4,) per-joint residual std of the unweighted fit, N m (the weights).
+    rmse : float
+        Residual RMS of the unweighted torques, N m, all rows.
+    condition : float
+        2-norm condition number of the column-normalized A.
+    rows : int
+        m.
     """
 
     values: FloatArray
@@ -113,8 +122,10 @@ def _solve(A: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray, float]
 def solve(A: FloatArray, b: FloatArray, joint: IdArray, weighted: bool = True) -> Fit:
     """Weighted least squares of A (m, k) theta = b (m,), rows of joint ``joint`` (m,) in 0..3.
 
-    Raises:
-        ParameterError: fewer rows than 2 k (too short a log).
+    Raises
+    ------
+    ParameterError
+        Fewer rows than 2 k (too short a log).
     """
     m, k = A.shape
     if m < 2 * k:

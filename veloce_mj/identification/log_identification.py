@@ -107,17 +107,25 @@ def identify_log(
 ) -> LogIdentification:
     """Identify the robot's base parameters (and friction) from a run's log.
 
-    Args:
-        log: the identification run's MCAP.
-        options: friction kinds, filter, weighting, row threshold.
-        model_path: the MJCF (default: the shipped model).
-        validation: another run's MCAP, for the validation residual.
-        identifier: a prepared :class:`Identifier` of the model (reused).
+    Parameters
+    ----------
+    log : str or Path
+        The identification run's MCAP.
+    options : IdentificationOptions or None, optional
+        Friction kinds, filter, weighting, row threshold.
+    model_path : str or Path or None, optional
+        The MJCF (default: the shipped model).
+    validation : str or Path or None, optional
+        Another run's MCAP, for the validation residual.
+    identifier : Identifier or None, optional
+        A prepared :class:`Identifier` of the model (reused).
 
-    Raises:
-        LogError: unreadable log or missing channels.
-        ParameterError: too short, not uniformly sampled, not identifiable (named), or a
-            changing payload.
+    Raises
+    ------
+    LogError
+        Unreadable log or missing channels.
+    ParameterError
+        Too short, not uniformly sampled, not identifiable (named), or a changing payload.
     """
     opts = options or IdentificationOptions()
     clock = {"start": time.perf_counter()}

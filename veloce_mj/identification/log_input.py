@@ -27,10 +27,22 @@ POSITION_SOURCES = {"measured": "q_meas", "true": "q"}
 class LoggedRun:
     """The signals of one log.
 
-    Attributes:
-        path: the log file. t: (n,) s. q: (n, 4) rad. torque: (n, 4) N m.
-        payload: the (constant) payload, kg. scenario: the logged scenario's data
-            (a mapping), or None. status: the run's status.
+    Attributes
+    ----------
+    path : Path
+        The log file.
+    t : FloatArray
+        (n,) s.
+    q : FloatArray
+        (n, 4) rad.
+    torque : FloatArray
+        (n, 4) N m.
+    payload : float
+        The (constant) payload, kg.
+    scenario : Any
+        The logged scenario's data (a mapping), or None.
+    status : str
+        The run's status.
     """
 
     path: Path
@@ -62,9 +74,12 @@ def _channel(result: Any, name: str, path: Path) -> FloatArray:
 def read_run(path: str | Path, positions: str = "measured") -> LoggedRun:
     """The signals identification needs from a run's log.
 
-    Raises:
-        LogError: the file is missing, unreadable, not a run log, or lacks a channel.
-        ParameterError: non-finite values, or a payload that changes during the run.
+    Raises
+    ------
+    LogError
+        The file is missing, unreadable, not a run log, or lacks a channel.
+    ParameterError
+        Non-finite values, or a payload that changes during the run.
     """
     from veloce_mj.outputs.mcap import result_from_log
 

@@ -31,12 +31,15 @@ from veloce_mj.identification.base_parameters import BaseParameters
 class PlantTruth:
     """True values of a simulated plant.
 
-    Attributes:
-        standard: (p,) standard parameters, or None when the plant is not the MJCF's (the
-            analytical plant).
-        friction: kind -> (4,) values per actuated joint (``passive``: the same value, the
-            passive hinges' damping, repeated once).
-        plant_model: the ``[plant] model`` the run used.
+    Attributes
+    ----------
+    standard : FloatArray or None
+        (p,) standard parameters, or None when the plant is not the MJCF's (the analytical plant).
+    friction : dict[str, FloatArray]
+        Kind -> (4,) values per actuated joint (``passive``: the same value, the passive hinges'
+        damping, repeated once).
+    plant_model : str
+        The ``[plant] model`` the run used.
     """
 
     standard: FloatArray | None
@@ -97,8 +100,10 @@ def truth_parameters(
     """The plant's true values as a parameters file's content (the "true" feed-forward of a
     comparison; zero standard deviations).
 
-    Raises:
-        ParameterError: a plant whose inertial parameters are not the MJCF's (analytical).
+    Raises
+    ------
+    ParameterError
+        A plant whose inertial parameters are not the MJCF's (analytical).
     """
     from veloce_mj.dynamics import friction
     from veloce_mj.dynamics.identified_parameters import file_sha256

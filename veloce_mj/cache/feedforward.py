@@ -1,8 +1,8 @@
 """On-disk cache of feed-forward torques, so a second run of a scenario skips the precompute.
 
 The feed-forward M(q_d) q_ddot_d + C(q_d, q_dot_d) q_dot_d + G(q_d) (N m, (n, 4)) along a
-desired trajectory costs ~0.9 s with Pinocchio for 10.5 s at 1 kHz, every process. It is a
-pure function of
+desired trajectory is paid by every process (the Pinocchio precompute, timed by
+``veloce bench``: ``docs/performance.md``). It is a pure function of
 
 * the model file's bytes (sha256; the nominal model the controller believes),
 * the robot parameters (their repr),

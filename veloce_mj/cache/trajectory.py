@@ -2,8 +2,8 @@
 
 A scenario's desired trajectory (:func:`veloce_mj.trajectory.point_to_point`: the quintic
 Cartesian profile, inverse kinematics, joint rates and the singularity check at every
-control tick) costs 0.08 s for 10.5 s at 1 kHz and 0.24 s at 0.1 ms (42 001 samples,
-measured), every process. It is a pure function of
+control tick) is paid by every process (timed by ``veloce bench``: ``docs/performance.md``).
+It is a pure function of
 
 * the waypoints (m, 4) m, the move period s, the sample period s, the duration s,
 * the robot parameters (their repr) and the singularity margin,

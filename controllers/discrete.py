@@ -10,9 +10,10 @@
   (FOH) input, for any stiffness ``|lambda h|`` (no Euler anywhere).
 * :func:`first_order_zoh` -- the scalar case ``x' = a x + b u``: ``exp(a h)`` and
   ``expm1(a h)/a`` (accurate for |a h| from 1e-12 to 1e3).
-* :class:`RationalFilter` -- a strictly proper SISO transfer function (numerator/denominator
-  polynomials) on several channels, as a controllable-canonical state space, exact ZOH; the
-  L1 low-pass filter ``C(s)`` when it is given as a general rational function.
+* :func:`rational_zoh` -- a strictly proper SISO transfer function (numerator/denominator
+  polynomials) as a controllable-canonical state space, exact ZOH; the L1 low-pass filter
+  ``C(s)`` when it is given as a general rational function (stepped by the L1 law's
+  ``low_pass_step``).
 """
 
 from __future__ import annotations
@@ -56,53 +57,48 @@ def first_order_zoh(a: float, h: float) -> tuple[float, float]:
     return math.exp(a * h), math.expm1(a * h) / a
 
 
-class RationalFilter:
-    """``C(s) = num(s)/den(s)`` (strictly proper, Hurwitz) on ``channels`` signals, exact ZOH.
+def rational_zoh(
+    num: npt.ArrayLike, den: npt.ArrayLike, dt: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Exact ZOH of ``C(s) = num(s)/den(s)`` (strictly proper, Hurwitz) in controllable
+    canonical form, as the rows a multi-channel state ``x`` (channels, n) is stepped with.
 
-    ``step(u)`` returns ``y(t_k)`` (from the state only: the filter is strictly proper) and
-    advances the state with ``u`` held over the sample, like
-    :class:`veloce_mj.fractional.FractionalFilter`.
+    One sample of the filter is ``y = x c`` (from the state only: the filter is strictly
+    proper), then ``x <- x Phi^T + u g0`` with the input ``u`` held.
 
-    Args:
-        num, den: polynomial coefficients, highest power first (``den[0] != 0``).
-        dt: sample period, s.
-        channels: number of independent channels.
+    Parameters
+    ----------
+    num, den : array_like
+        Polynomial coefficients, highest power first (``den[0] != 0``).
+    dt : float
+        Sample period, s.
 
-    Raises:
-        ParameterError: not strictly proper, or ``den`` not Hurwitz.
+    Returns
+    -------
+    phi_t : ndarray, shape (n, n)
+        ``Phi^T``, C-contiguous.
+    g0 : ndarray, shape (n,)
+        ZOH input column.
+    c : ndarray, shape (n,)
+        Output row.
+
+    Raises
+    ------
+    ParameterError
+        Not strictly proper, or ``den`` not Hurwitz.
     """
-
-    def __init__(self, num: npt.ArrayLike, den: npt.ArrayLike, dt: float, channels: int) -> None:
-        num, den = check_rational(num, den, "filter")
-        n = len(den) - 1
-        # controllable canonical form of num/den (den monic)
-        A = np.zeros((n, n))
-        A[:-1, 1:] = np.eye(n - 1)
-        A[-1, :] = -den[1:][::-1]
-        B = np.zeros(n)
-        B[-1] = 1.0
-        C = np.zeros(n)
-        C[: len(num)] = num[::-1]
-        Phi, G0, _ = zoh_foh(A, B, dt)
-        self.phi_t = np.ascontiguousarray(Phi.T)
-        self.g0 = G0[:, 0].copy()
-        self.c = C
-        self.x = np.zeros((channels, n))
-        self.y = np.zeros(channels)
-        self._tmp = np.zeros((channels, n))
-
-    def reset(self) -> None:
-        """Zero the state."""
-        self.x[...] = 0.0
-
-    def step(self, u: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``y(t_k)`` (channels,) from the state, then the state advanced with ``u``
-        (channels,) held; returns the filter's own output array."""
-        np.dot(self.x, self.c, out=self.y)
-        np.dot(self.x, self.phi_t, out=self._tmp)
-        np.multiply(u[:, None], self.g0, out=self.x)
-        self.x += self._tmp
-        return self.y
+    num, den = check_rational(num, den, "filter")
+    n = len(den) - 1
+    # controllable canonical form of num/den (den monic)
+    A = np.zeros((n, n))
+    A[:-1, 1:] = np.eye(n - 1)
+    A[-1, :] = -den[1:][::-1]
+    B = np.zeros(n)
+    B[-1] = 1.0
+    C = np.zeros(n)
+    C[: len(num)] = num[::-1]
+    Phi, G0, _ = zoh_foh(A, B, dt)
+    return np.ascontiguousarray(Phi.T), G0[:, 0].copy(), C
 
 
 def check_rational(

@@ -84,7 +84,7 @@ from veloce_mj.control.layout import Arrays, Field, Layout, scalar, vector
 from veloce_mj.errors import FractionalError, ParameterError
 from veloce_mj.fractional.modal import step_loops
 from veloce_mj.jit import blas_dot, kernel
-from veloce_mj_controllers.discrete import RationalFilter, check_rational, first_order_zoh, zoh_foh
+from veloce_mj_controllers.discrete import check_rational, first_order_zoh, rational_zoh, zoh_foh
 from veloce_mj_controllers.mrac_pd import check_order, fractional_integrator, fractional_mode_values
 from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
 from veloce_mj_controllers.projection import ProjectionSet, clip_to_set, project_rate
@@ -272,7 +272,8 @@ class L1FeedForward(Controller):
             scalar("started", "1", "0 before the first tick"),
             scalar("norm", "rad/s", "||r_t||"),
             vector("y", "", doc="scratch: P r_tilde"),
-            Field("rates", (2, 4), doc="scratch: projected adaptation rates"),
+            vector("rates", "", 8, "scratch: projected adaptation rates [theta x4, sigma x4]"),
+            vector("fa_y", "", 8, "scratch: FO adaptation output after the rates"),
             vector("lp_x", "N m", doc="first-order C(s) state"),
             Field("rf_x", (4, "rf_order"), doc="rational C(s) state"),
             Field("rf_tmp", (4, "rf_order"), doc="scratch: rf_x Phi^T"),
@@ -329,8 +330,8 @@ class L1FeedForward(Controller):
             v["lp_b"] = lp_b * self.filter_cutoff
         elif self.filter_kind == "rational":
             assert self.filter_num is not None and self.filter_den is not None  # set with the kind
-            rf = RationalFilter(self.filter_num, self.filter_den, dt, channels=4)
-            v.update(rf_phi_t=rf.phi_t, rf_g0=rf.g0, rf_c=rf.c, rf_order=rf.g0.shape[0])
+            phi_t, g0, c = rational_zoh(self.filter_num, self.filter_den, dt)
+            v.update(rf_phi_t=phi_t, rf_g0=g0, rf_c=c, rf_order=g0.shape[0])
         else:
             assert self._filter_approx is not None  # set with filter_kind "fractional"
             fo = fractional_mode_values(self._filter_approx, dt, "ff", 4)
@@ -419,7 +420,7 @@ def l1_core_step(r: NDArray[np.float64], p: Arrays, s: Arrays, sig: Arrays) -> N
         s.y[j] = p.p_diag[j] * sig.r_tilde[j]
     gain = p.gamma_dt[0] if adapt_modes == 0 else p.gamma[0]
     for e in range(2):
-        u = s.rates[e]
+        u = s.rates[4 * e : 4 * e + 4]
         g = gain * n if e == 0 else gain
         for j in range(4):
             u[j] = s.y[j] * g
@@ -429,11 +430,8 @@ def l1_core_step(r: NDArray[np.float64], p: Arrays, s: Arrays, sig: Arrays) -> N
             for j in range(4):
                 est[e, j] += u[j]
             clip_to_set(est[e], constants)
-    if adapt_modes:  # advance the FO integrator with the projected rates
-        for c in range(8):
-            uc = s.rates[c // 4, c % 4]
-            for i in range(adapt_modes):
-                s.fa_x[c, i] = p.fa_ad[i] * s.fa_x[c, i] + p.fa_bd[i] * uc
+    if adapt_modes:  # advance the FO integrator with the projected rates (strictly proper)
+        step_loops(s.fa_x, p.fa_ad, p.fa_bd, p.fa_c, 0.0, s.rates, s.fa_y)
 
 
 @kernel
@@ -442,7 +440,7 @@ def low_pass_step(eta: NDArray[np.float64], out: NDArray[np.float64], p: Arrays,
     then the state advanced with eta_hat held (first-order, rational or FO C(s))."""
     n = p.rf_g0.shape[0]
     if n > 0:  # rational, controllable canonical form: y = x c, x <- x Phi^T + eta g0
-        blas_dot(s.rf_x, p.rf_c, out)  # BLAS, as RationalFilter.step
+        blas_dot(s.rf_x, p.rf_c, out)  # BLAS (the landed reference, bit for bit)
         blas_dot(s.rf_x, p.rf_phi_t, s.rf_tmp)
         for ch in range(4):
             for i in range(n):

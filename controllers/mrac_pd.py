@@ -99,13 +99,12 @@ def fractional_mode_values(
     """Layout values of a Charef approximation's exact modal ZOH at period h (s): the
     fields ``{prefix}_ad``, ``_bd``, ``_c`` (modes,), ``_d``, ``_x`` (channels, modes) and
     the size ``modes``; ParameterError if the band does not fit the period."""
-    from veloce_mj.fractional import FractionalFilter
+    from veloce_mj.fractional.discretize import zoh_modal
 
     try:
-        f = FractionalFilter(approximation, h, channels=channels, backend="numpy")
+        dz = zoh_modal(approximation, h)
     except FractionalError as exc:
         raise ParameterError(f"fractional element at control period {h:g} s: {exc}") from None
-    dz = f.discrete
     return {
         f"{prefix}_ad": dz.ad,
         f"{prefix}_bd": dz.bd,

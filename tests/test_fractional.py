@@ -17,6 +17,7 @@ import subprocess
 import sys
 import textwrap
 
+import modal_oracle
 import numpy as np
 import pytest
 from scipy import signal
@@ -496,21 +497,46 @@ def test_multichannel_equals_channel_by_channel(backend):
 
 
 @needs_numba
-def test_numba_and_numpy_paths_give_the_same_output():
+def test_compiled_and_interpreted_filters_agree_bit_for_bit():
+    """One kernel: numba's step and sequence runner give the interpreted loops' numbers."""
     a = charef_second_order(0.75, 100.0, 0.9, 1.0, 3000.0)  # complex pair included
     u = _inputs(500, 8, seed=1)
-    f_np = FractionalFilter(a, 1e-3, 8, backend="numpy")
+    f_py = FractionalFilter(a, 1e-3, 8, backend="numpy")
     f_nb = FractionalFilter(a, 1e-3, 8, backend="numba")
-    y_np = np.array([f_np.step(r).copy() for r in u])
+    y_py = np.array([f_py.step(r).copy() for r in u])
     y_nb = np.array([f_nb.step(r).copy() for r in u])
-    scale = np.max(np.abs(y_np))
-    assert np.max(np.abs(y_np - y_nb)) <= 1e-13 * scale
-    np.testing.assert_allclose(f_np.state, f_nb.state, rtol=1e-12, atol=1e-13 * scale)
-    # whole-sequence paths (lfilter per mode vs the compiled loop) agree with stepping
-    f_np.reset()
+    np.testing.assert_array_equal(y_nb, y_py)
+    np.testing.assert_array_equal(f_nb.state, f_py.state)
+    # the sequence runner is the step, row by row
+    f_py.reset()
     f_nb.reset()
-    assert np.max(np.abs(f_np.run(u) - y_np)) <= 1e-12 * scale
-    assert np.max(np.abs(f_nb.run(u) - y_np)) <= 1e-13 * scale
+    np.testing.assert_array_equal(f_py.run(u), y_py)
+    np.testing.assert_array_equal(f_nb.run(u), y_py)
+    np.testing.assert_array_equal(f_nb.state, f_py.state)
+
+
+@pytest.mark.parametrize("backend", ["numpy", pytest.param("numba", marks=needs_numba)])
+def test_filter_equals_the_numpy_oracles(backend):
+    """The kernel against the recursion written with numpy arrays (a step) and with
+    lfilter per mode (a sequence): tests/modal_oracle.py."""
+    a = charef_second_order(0.75, 100.0, 0.9, 1.0, 3000.0)
+    u = _inputs(500, 8, seed=1)
+    f = FractionalFilter(a, 1e-3, 8, backend=backend)
+    dz = f.discrete
+    x = np.zeros((8, dz.n_modes), complex)
+    y_or = np.zeros(u.shape)
+    for k in range(u.shape[0]):
+        modal_oracle.step_numpy(x, dz.ad, dz.bd, dz.c, dz.d, u[k], y_or[k])
+    y = np.array([f.step(r).copy() for r in u])
+    scale = np.max(np.abs(y_or))
+    assert np.max(np.abs(y - y_or)) <= 1e-13 * scale
+    np.testing.assert_allclose(f.state, x, rtol=1e-12, atol=1e-13 * scale)
+    x[...] = 0.0
+    y_lf = np.zeros(u.shape)
+    modal_oracle.run_numpy(x, dz.ad, dz.bd, dz.c, dz.d, u, y_lf)
+    f.reset()
+    assert np.max(np.abs(f.run(u) - y_lf)) <= 1e-12 * scale
+    np.testing.assert_allclose(f.state, x, rtol=1e-12, atol=1e-12 * scale)
 
 
 @needs_numba

@@ -404,18 +404,6 @@ def l1_norm(system: System, *, cells_per_decade: int = 500, max_cells: int = 2_0
     return float(np.max(row_norms))
 
 
-def impulse_response(system: System, t: npt.ArrayLike) -> FloatArray:
-    """Impulse response ``C e^{A t} B`` (without the ``D delta`` term) at times ``t``.
-
-    Returns an array of shape ``(len(t), p, m)``; for SISO use ``[:, 0, 0]``.
-    """
-    A, B, C, _ = as_state_space(system)
-    t = np.asarray(t, dtype=float).reshape(-1)
-    if A.shape[0] == 0:
-        return np.zeros((t.size, C.shape[0], B.shape[1]))
-    return np.stack([C @ linalg.expm(A * ti) @ B for ti in t])
-
-
 # --------------------------------------------------------------------------- condition
 
 

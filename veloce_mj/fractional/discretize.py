@@ -41,7 +41,7 @@ import numpy as np
 import numpy.typing as npt
 
 from veloce_mj.errors import FractionalError
-from veloce_mj.fractional.approximation import ComplexArray, FloatArray, ZPKApproximation
+from veloce_mj.fractional.approximation import ComplexArray, ZPKApproximation
 from veloce_mj.fractional.validation import check_sampling
 
 __all__ = ["ModalZOH", "RepeatedPoleError", "parallel_form", "zoh_modal"]
@@ -86,30 +86,6 @@ class ModalZOH:
     def n_modes(self) -> int:
         """Number of complex modal states per channel."""
         return int(self.ad.size)
-
-    def to_state_space(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """Equivalent real discrete state space ``(A, B, C, D)`` (for cross-checks; dense)."""
-        rows = []
-        for i, p in enumerate(self.poles):
-            rows.append((i, p.imag != 0.0))
-        n = sum(2 if pair else 1 for _, pair in rows)
-        A = np.zeros((n, n))
-        B = np.zeros((n, 1))
-        C = np.zeros((1, n))
-        j = 0
-        for i, pair in rows:
-            a, b, c = self.ad[i], self.bd[i], self.c[i]
-            if pair:  # state (Re x, Im x)
-                A[j : j + 2, j : j + 2] = [[a.real, -a.imag], [a.imag, a.real]]
-                B[j : j + 2, 0] = [b.real, b.imag]
-                C[0, j : j + 2] = [c.real, -c.imag]
-                j += 2
-            else:
-                A[j, j] = a.real
-                B[j, 0] = b.real
-                C[0, j] = c.real
-                j += 1
-        return A, B, C, np.array([[self.d]])
 
 
 def _log_prod_diff(x: complex, roots: ComplexArray) -> complex:

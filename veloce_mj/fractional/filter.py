@@ -16,10 +16,10 @@ approximation's ``omega_max`` must not exceed the Nyquist frequency ``pi/dt``
 the state to ``t_{n+1}`` (the :func:`scipy.signal.dlsim` convention; a strictly proper filter's
 first output is 0).
 
-Cost: the per-step work is ``O(channels x modes)`` complex multiply-adds on preallocated arrays.
-With numba the step is one compiled call; without it, six numpy ufunc calls on preallocated
-buffers. Measured numbers
-are printed by ``benchmarks/bench_fractional.py`` (notes/issue4.md).
+Cost: the per-step work is ``O(channels x modes)`` complex multiply-adds on preallocated arrays:
+one kernel, :func:`~veloce_mj.fractional.modal.step_loops`, compiled with numba (one call per
+step) or run by the interpreter (the reference, the same numbers bit for bit).
+``benchmarks/bench_fractional.py`` times it.
 """
 
 from __future__ import annotations
@@ -99,22 +99,17 @@ class FractionalFilter:
         self._x = np.zeros((n_ch, m), dtype=np.complex128)
         self._u = np.zeros(n_ch)
         self._y = np.zeros(n_ch)
-        self._work = np.zeros((n_ch, m), dtype=np.complex128)
-        self._acc = np.zeros(n_ch, dtype=np.complex128)
         self._y_view = self._y.view()
         self._y_view.flags.writeable = False
         self._x_view = self._x.view()
         self._x_view.flags.writeable = False
         self._args = (self._x, self.discrete.ad, self.discrete.bd, self.discrete.c, self.discrete.d)
-        self._step: Callable[..., None] | None
-        self._run: Callable[..., None]
+        self._step: Callable[..., None] = kernels.step_loops
+        self._run: Callable[..., None] = kernels.run_loops
         if backend == "numba":
-            assert kernels.run_kernel is not None  # compiled when numba is importable
+            assert kernels.step_kernel is not None and kernels.run_kernel is not None
             self._step = kernels.step_kernel
             self._run = kernels.run_kernel
-        else:
-            self._step = None
-            self._run = kernels.run_numpy
 
     # -- state ----------------------------------------------------------------------------
     @property
@@ -181,22 +176,7 @@ class FractionalFilter:
                     f"out must be a contiguous float64 array of shape ({self.channels},)"
                 )
             y = out
-        if self._step is not None:
-            self._step(
-                self._x, self.discrete.ad, self.discrete.bd, self.discrete.c, self.discrete.d, uu, y
-            )
-        else:
-            kernels.step_numpy(
-                self._x,
-                self.discrete.ad,
-                self.discrete.bd,
-                self.discrete.c,
-                self.discrete.d,
-                uu,
-                y,
-                self._work,
-                self._acc,
-            )
+        self._step(*self._args, uu, y)
         return self._y_view if out is None else out
 
     def run(self, u_seq: npt.ArrayLike) -> FloatArray:
@@ -222,9 +202,7 @@ class FractionalFilter:
             )
         u = np.ascontiguousarray(u)
         y = np.empty_like(u)
-        self._run(
-            self._x, self.discrete.ad, self.discrete.bd, self.discrete.c, self.discrete.d, u, y
-        )
+        self._run(*self._args, u, y)
         return y[:, 0] if squeeze else y
 
     def __repr__(self) -> str:

@@ -1,29 +1,27 @@
-"""Streaming kernels of the modal ZOH filter: one loop that is the reference and compiled.
+"""The streaming kernel of the modal ZOH filter: one loop that is the reference and compiled.
 
 One step for ``n_ch`` channels sharing the same ``m`` modes (see :mod:`.discretize`)::
 
     y[ch]    = Re( sum_i c[i] x[ch, i] ) + d u[ch]
     x[ch, i] = ad[i] x[ch, i] + bd[i] u[ch]
 
-Arrays (all C-contiguous, preallocated by the caller, nothing is allocated per step by the
-numba kernels): ``x`` complex128 (n_ch, m) state, updated in place; ``ad``, ``bd``, ``c``
-complex128 (m,); ``d`` float; ``u`` float64 (n_ch,) input; ``y`` float64 (n_ch,) output,
-written in place.
+Arrays (all C-contiguous, preallocated by the caller, nothing is allocated per step):
+``x`` complex128 (n_ch, m) state, updated in place; ``ad``, ``bd``, ``c`` complex128 (m,);
+``d`` float; ``u`` float64 (n_ch,) input; ``y`` float64 (n_ch,) output, written in place.
 
-* :func:`step_loops` is the reference written as plain loops, a kernel
-  (:mod:`veloce_mj.jit`): a controller's law calls it by name, interpreted or compiled
-  with the law; :data:`step_kernel` is its compiled dispatcher (callable from Python), e.g.
-  on the arrays of a :class:`~veloce_mj.fractional.filter.FractionalFilter`
+* :func:`step_loops` is the one kernel (:mod:`veloce_mj.jit`), written as plain loops: a
+  controller's law calls it by name (interpreted, or compiled with the law), and so does
+  :class:`~veloce_mj.fractional.filter.FractionalFilter`; :data:`step_kernel` is its
+  compiled dispatcher (callable from Python), e.g. on a filter's arrays
   (``filter.kernel_args()``).
-* :func:`step_numpy` does the same with whole-array numpy operations and preallocated work
-  buffers (the default without numba).
-* :func:`run_loops` / :func:`run_numpy` filter a whole input sequence (n_steps, n_ch).
+* :func:`run_loops` filters a whole input sequence (n_steps, n_ch): :func:`step_loops` once
+  per sample; :data:`run_kernel` is its compiled dispatcher.
 
 :data:`HAVE_NUMBA` says whether kernels are compiled (``VELOCE_NO_NUMBA=1`` disables numba).
-All paths give the same results to rounding (tested).
+Interpreted and compiled, the kernel gives the same numbers bit for bit (tested).
 
 Why written by hand: scipy has no streaming, multi-channel, allocation-free state-space step
-(``dlsim`` and ``lfilter`` work on whole sequences; :func:`run_numpy` does use ``lfilter``).
+(``dlsim`` and ``lfilter`` work on whole sequences).
 """
 
 from __future__ import annotations
@@ -31,28 +29,32 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from veloce_mj.jit import HAVE_NUMBA, compiled, kernel
 
 if TYPE_CHECKING:  # numba ignores the annotations
     from veloce_mj.fractional.approximation import ComplexArray, FloatArray
 
-__all__ = [
-    "HAVE_NUMBA",
-    "modal_output",
-    "run_kernel",
-    "run_loops",
-    "run_numpy",
-    "step_kernel",
-    "step_loops",
-    "step_numpy",
-]
+__all__ = ["HAVE_NUMBA", "modal_output", "run_kernel", "run_loops", "step_kernel", "step_loops"]
 
 
 @kernel
 def modal_output(x: ComplexArray, c: ComplexArray, ch: int) -> float:
-    """``Re(sum_i c[i] x[ch, i])``: the output of channel ``ch`` from its modal state."""
+    """The output of one channel from its modal state, without the feed-through.
+
+    Parameters
+    ----------
+    x : complex128 (n_ch, m)
+        Modal state.
+    c : complex128 (m,)
+        Output weights.
+    ch : int
+        Channel.
+
+    Returns
+    -------
+    float
+        ``Re(sum_i c[i] x[ch, i])``.
+    """
     acc = 0.0
     for i in range(x.shape[1]):
         xi = x[ch, i]
@@ -70,7 +72,22 @@ def step_loops(
     u: FloatArray,
     y: FloatArray,
 ) -> None:
-    """One filter step written as loops (numba-compilable reference, see module docstring)."""
+    """One filter step: the output at t_n into ``y``, then the state advanced to t_{n+1}.
+
+    Parameters
+    ----------
+    x : complex128 (n_ch, m)
+        Modal state, advanced in place.
+    ad, bd, c : complex128 (m,)
+        ``exp(p_i dt)``, ``(exp(p_i dt) - 1)/p_i`` and the output weights
+        (:class:`~veloce_mj.fractional.discretize.ModalZOH`).
+    d : float
+        Direct feed-through.
+    u : float64 (n_ch,)
+        Input at t_n, held over the sample.
+    y : float64 (n_ch,)
+        Output at t_n, written in place.
+    """
     n_ch, m = x.shape
     for ch in range(n_ch):
         uc = u[ch]
@@ -89,73 +106,19 @@ def run_loops(
     u_seq: FloatArray,
     y_seq: FloatArray,
 ) -> None:
-    """Filter a sequence: ``u_seq``, ``y_seq`` float64 (n_steps, n_ch); state ``x`` advances."""
-    n_steps = u_seq.shape[0]
-    n_ch, m = x.shape
-    for k in range(n_steps):
-        for ch in range(n_ch):
-            uc = u_seq[k, ch]
-            y_seq[k, ch] = modal_output(x, c, ch) + d * uc
-            for i in range(m):
-                x[ch, i] = ad[i] * x[ch, i] + bd[i] * uc
+    """Filter a sequence: :func:`step_loops` on every row.
 
-
-def step_numpy(
-    x: ComplexArray,
-    ad: ComplexArray,
-    bd: ComplexArray,
-    c: ComplexArray,
-    d: float,
-    u: FloatArray,
-    y: FloatArray,
-    work: ComplexArray,
-    acc: ComplexArray,
-) -> None:
-    """One filter step with numpy operations on preallocated buffers.
-
-    Args:
-        x, ad, bd, c, d, u, y: as in the module docstring.
-        work: complex128 (n_ch, m) scratch buffer.
-        acc: complex128 (n_ch,) scratch buffer.
+    Parameters
+    ----------
+    x, ad, bd, c, d
+        As :func:`step_loops`; the state ``x`` advances over the whole sequence.
+    u_seq : float64 (n_steps, n_ch)
+        Inputs, one row per sample.
+    y_seq : float64 (n_steps, n_ch)
+        Outputs, written in place.
     """
-    np.dot(x, c, out=acc)
-    np.multiply(u, d, out=y)
-    np.add(y, acc.real, out=y)
-    np.multiply(x, ad, out=x)
-    np.multiply(u[:, None], bd, out=work)
-    np.add(x, work, out=x)
-
-
-def run_numpy(
-    x: ComplexArray,
-    ad: ComplexArray,
-    bd: ComplexArray,
-    c: ComplexArray,
-    d: float,
-    u_seq: FloatArray,
-    y_seq: FloatArray,
-) -> None:
-    """Filter a sequence with :func:`scipy.signal.lfilter`, one call per mode (all channels).
-
-    Each mode is the first-order recursion ``x[n+1] = ad x[n] + bd u[n]``, i.e. the filter
-    ``bd z^-1 / (1 - ad z^-1)`` with initial condition from the current state.
-    """
-    from scipy.signal import lfilter  # here: scipy.signal costs ~25 MB to import
-
-    n_steps = u_seq.shape[0]
-    if n_steps == 0:
-        return
-    acc = np.zeros(u_seq.shape, dtype=complex)
-    for i in range(ad.size):
-        # states x[n] for n = 0..n_steps: x[0] given, then the recursion
-        zi = (ad[i] * x[:, i])[None, :]
-        xs_next, _ = lfilter([bd[i]], [1.0, -ad[i]], u_seq.astype(complex), axis=0, zi=zi)
-        xs = np.empty_like(xs_next)
-        xs[0] = x[:, i]
-        xs[1:] = xs_next[:-1]
-        acc += c[i] * xs
-        x[:, i] = xs_next[-1]
-    np.add(acc.real, d * u_seq, out=y_seq)
+    for k in range(u_seq.shape[0]):
+        step_loops(x, ad, bd, c, d, u_seq[k], y_seq[k])
 
 
 #: numba-compiled :func:`step_loops` (callable from Python); None without numba.

@@ -14,12 +14,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers_core import sphere
 
 from veloce_mj import cli
 from veloce_mj.design import workspace as ws
 from veloce_mj.design.campaigns import sweep
+from veloce_mj.design.scenario_task import register_controllers
+from veloce_mj.design.scoring import DIVERGED_PENALTY
 from veloce_mj.design.tuning import pso
 from veloce_mj.design.tuning import tune as tuning
+from veloce_mj.design.tuning.cma_search import cma_minimize, cma_resume
+from veloce_mj.design.tuning.cost import ScenarioCost
+from veloce_mj.design.tuning.tuned_scenario import tuned_scenario_text
 from veloce_mj.engine.scenario import load
 from veloce_mj.errors import ParameterError, ScenarioError
 
@@ -45,10 +51,10 @@ def test_cost_is_eq_5_8_and_cache_is_exact():
     from veloce_mj.engine.simulation import simulate
     from veloce_mj.metrics import pso_cost
 
-    tuning.register_controllers()
+    register_controllers()
     x = np.array([600.0, 4.0])
-    cached = tuning.ScenarioCost(PD_FF, PARAMS, duration=0.3)
-    plain = tuning.ScenarioCost(PD_FF, PARAMS, duration=0.3, cache_feedforward=False)
+    cached = ScenarioCost(PD_FF, PARAMS, duration=0.3)
+    plain = ScenarioCost(PD_FF, PARAMS, duration=0.3, cache_feedforward=False)
     r = simulate(cached.scenario_at(x))
     J = pso_cost(r.t, r.q_d - r.q, r.torque, 1.0, 0.02)
     assert cached(x) == plain(x) == J  # bitwise: the cache changes nothing
@@ -57,19 +63,19 @@ def test_cost_is_eq_5_8_and_cache_is_exact():
 
 def test_diverged_run_costs_a_finite_penalty():
     base = load(PD_FF).with_overrides({"duration": 0.3, "simulation.loop_gap_tolerance": 1e-12})
-    cost = tuning.ScenarioCost(base, PARAMS)
+    cost = ScenarioCost(base, PARAMS)
     e = cost.evaluate(np.array([600.0, 4.0]))
     assert e.status == "diverged"
     assert math.isfinite(e.cost)
-    assert tuning.DIVERGED_PENALTY <= e.cost <= 2 * tuning.DIVERGED_PENALTY
+    assert DIVERGED_PENALTY <= e.cost <= 2 * DIVERGED_PENALTY
     # Through the PSO's process pool: no crash, finite costs.
     with pso.ProcessPoolEvaluator(cost, 2) as ev:
         costs = ev(np.array([[600.0, 4.0], [800.0, 5.0]]))
-    assert np.all(np.isfinite(costs)) and np.all(costs >= tuning.DIVERGED_PENALTY)
+    assert np.all(np.isfinite(costs)) and np.all(costs >= DIVERGED_PENALTY)
 
 
 def test_cost_rejects_unknown_parameter():
-    cost = tuning.ScenarioCost(PD_FF, ["kp", "nope"], duration=0.3)
+    cost = ScenarioCost(PD_FF, ["kp", "nope"], duration=0.3)
     with pytest.raises(ScenarioError, match="nope"):
         cost.check(np.array([600.0, 1.0]))
 
@@ -107,7 +113,7 @@ def test_pso_lowers_J_from_its_start(tuned):
     assert s.name == "pd_ff_tuned"
     assert {k: s["controller"]["params"][k] for k in PARAMS} == res.best
     assert (
-        tuning.ScenarioCost(s, PARAMS, duration=SHORT)(np.array([res.best[k] for k in PARAMS]))
+        ScenarioCost(s, PARAMS, duration=SHORT)(np.array([res.best[k] for k in PARAMS]))
         == res.best_cost
     )
     assert res.verified_cost is not None and math.isfinite(res.verified_cost)
@@ -187,7 +193,7 @@ def test_tune_cli_writes_a_valid_scenario(monkeypatch, tmp_path, capsys):
 
 def test_tuned_scenario_text_keeps_the_layout():
     inline = PD_FF.read_text()
-    out = tuning.tuned_scenario_text(inline, {"kp": 1234.5}, header="h")
+    out = tuned_scenario_text(inline, {"kp": 1234.5}, header="h")
     assert out.startswith("# h\n")
     data = tomllib.loads(out)
     assert data["controller"]["params"] == {"kp": 1234.5, "kd": 4.0}
@@ -196,10 +202,10 @@ def test_tuned_scenario_text_keeps_the_layout():
         'name = "x"\n[controller]\nname = "pd_ff"\n[controller.params]\nkp = 1.0\n'
         '[trajectory]\nname = "appendix6"\n'
     )
-    data = tomllib.loads(tuning.tuned_scenario_text(table, {"kp": 3.0, "kd": 2.0}))
+    data = tomllib.loads(tuned_scenario_text(table, {"kp": 3.0, "kd": 2.0}))
     assert data["controller"]["params"] == {"kp": 3.0, "kd": 2.0}
     dotted = 'name = "x"\ncontroller.name = "pd_ff"\ntrajectory = { name = "appendix6" }\n'
-    data = tomllib.loads(tuning.tuned_scenario_text(dotted, {"kp": 3.0}))  # regenerated
+    data = tomllib.loads(tuned_scenario_text(dotted, {"kp": 3.0}))  # regenerated
     assert data == {
         "name": "x_tuned",
         "controller": {"name": "pd_ff", "params": {"kp": 3.0}},
@@ -209,19 +215,19 @@ def test_tuned_scenario_text_keeps_the_layout():
 
 def test_cma_es_alternative_resumes_exactly(tmp_path):
     pytest.importorskip("cma")
-    ev = pso.SerialEvaluator(pso.sphere)
+    ev = pso.SerialEvaluator(sphere)
     cfg = pso.PSOConfig(n_particles=8, n_iterations=40)
-    full = tuning.cma_minimize(ev, [(-5, 5)] * 3, config=cfg, seed=1)
+    full = cma_minimize(ev, [(-5, 5)] * 3, config=cfg, seed=1)
     assert full.best_cost < 1e-4
     ck = tmp_path / "cma.pkl"
-    tuning.cma_minimize(
+    cma_minimize(
         ev,
         [(-5, 5)] * 3,
         config=pso.PSOConfig(n_particles=8, n_iterations=15),
         seed=1,
         checkpoint=ck,
     )
-    resumed = tuning.cma_resume(ck, ev, n_iterations=40)
+    resumed = cma_resume(ck, ev, n_iterations=40)
     np.testing.assert_array_equal(resumed.history, full.history)
 
 
@@ -229,9 +235,9 @@ def test_worker_pool_map_keeps_order_and_stream_sees_every_item():
     from veloce_mj.design.worker_pool import WorkerPool
 
     with WorkerPool(2) as pool:
-        assert pool.map(pso.sphere, [[1.0], [2.0], [3.0]]) == [1.0, 4.0, 9.0]
+        assert pool.map(sphere, [[1.0], [2.0], [3.0]]) == [1.0, 4.0, 9.0]
         seen: list[float] = []
-        pool.stream(pso.sphere, [[float(i)] for i in range(7)], seen.append, window=2)
+        pool.stream(sphere, [[float(i)] for i in range(7)], seen.append, window=2)
     assert sorted(seen) == [float(i * i) for i in range(7)]
 
 

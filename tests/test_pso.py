@@ -1,7 +1,7 @@
 """Global-best PSO (appendix 5): convergence, penalty, determinism, resume, parallel evaluation.
 
-Tolerances were set from 20-40 seeds each (see notes/metrics_l1_pso.md): with Table 5.1's
-defaults (12 particles, 80 iterations) the 3-D sphere ends below 1e-4 for every seed tried;
+Tolerances were set from 20-40 seeds each: with Table 5.1's defaults (12 particles,
+80 iterations) the 3-D sphere ends below 1e-4 for every seed tried;
 Rastrigin-2D with 30 particles x 150 iterations finds the global minimum for every seed
 tried (cost below 1e-6).
 """
@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers_core import rastrigin, rosenbrock, sphere
 
 from veloce_mj.design.tuning import pso
 from veloce_mj.errors import DivergenceError, ParameterError
@@ -37,7 +38,7 @@ def test_defaults_are_table_5_1():
 def test_sphere_with_thesis_defaults():
     seen = []
     r = pso.minimize(
-        pso.SerialEvaluator(pso.sphere),
+        pso.SerialEvaluator(sphere),
         [(-5.0, 5.0)] * 3,
         seed=1,
         progress=lambda it, best: seen.append((it, best)),
@@ -48,20 +49,20 @@ def test_sphere_with_thesis_defaults():
     assert r.history.shape == (80,)
     assert np.all(np.diff(r.history) <= 0.0)  # the global best never worsens
     assert seen == [(i + 1, h) for i, h in enumerate(r.history)]
-    assert r.best_cost == r.history[-1] == pso.sphere(r.best_position)
+    assert r.best_cost == r.history[-1] == sphere(r.best_position)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_rastrigin_2d_global_minimum(seed):
     cfg = pso.PSOConfig(n_particles=30, n_iterations=150)
-    r = pso.minimize(pso.SerialEvaluator(pso.rastrigin), [(-5.12, 5.12)] * 2, config=cfg, seed=seed)
+    r = pso.minimize(pso.SerialEvaluator(rastrigin), [(-5.12, 5.12)] * 2, config=cfg, seed=seed)
     assert r.best_cost < 1e-4
     assert np.max(np.abs(r.best_position)) < 1e-3
 
 
 def test_rosenbrock_2d():
     cfg = pso.PSOConfig(n_particles=20, n_iterations=150)
-    r = pso.minimize(pso.SerialEvaluator(pso.rosenbrock), [(-2.0, 2.0)] * 2, config=cfg, seed=0)
+    r = pso.minimize(pso.SerialEvaluator(rosenbrock), [(-2.0, 2.0)] * 2, config=cfg, seed=0)
     assert r.best_cost < 1e-3
     np.testing.assert_allclose(r.best_position, [1.0, 1.0], atol=0.05)
 
@@ -79,9 +80,9 @@ def test_positions_stay_within_bounds():
 
 def test_same_seed_same_result_and_generator_seed():
     cfg = pso.PSOConfig(n_iterations=10)
-    a = pso.minimize(pso.SerialEvaluator(pso.rastrigin), [(-5, 5)] * 2, config=cfg, seed=42)
+    a = pso.minimize(pso.SerialEvaluator(rastrigin), [(-5, 5)] * 2, config=cfg, seed=42)
     b = pso.minimize(
-        pso.SerialEvaluator(pso.rastrigin),
+        pso.SerialEvaluator(rastrigin),
         [(-5, 5)] * 2,
         config=cfg,
         seed=np.random.default_rng(42),
@@ -91,7 +92,7 @@ def test_same_seed_same_result_and_generator_seed():
 
 def test_resume_is_bitwise_equal(tmp_path):
     bounds = [(-5.12, 5.12)] * 3
-    ev = pso.SerialEvaluator(pso.rastrigin)
+    ev = pso.SerialEvaluator(rastrigin)
     full = pso.minimize(
         ev, bounds, config=pso.PSOConfig(n_iterations=10), seed=7, checkpoint=tmp_path / "full.json"
     )
@@ -151,8 +152,8 @@ def test_all_nan_keeps_penalty_as_best():
 def test_process_pool_equals_serial():
     cfg = pso.PSOConfig(n_iterations=15)
     bounds = [(-5.12, 5.12)] * 2
-    serial = pso.minimize(pso.SerialEvaluator(pso.rastrigin), bounds, config=cfg, seed=5)
-    with pso.ProcessPoolEvaluator(pso.rastrigin, max_workers=2) as ev:
+    serial = pso.minimize(pso.SerialEvaluator(rastrigin), bounds, config=cfg, seed=5)
+    with pso.ProcessPoolEvaluator(rastrigin, max_workers=2) as ev:
         parallel = pso.minimize(ev, bounds, config=cfg, seed=5)
     _equal_results(serial, parallel)
 
@@ -163,8 +164,8 @@ def test_process_pool_equals_serial():
         lambda: pso.PSOConfig(n_particles=0),
         lambda: pso.PSOConfig(inertia=-1.0),
         lambda: pso.PSOConfig(penalty=math.inf),
-        lambda: pso.minimize(pso.sphere, [(1.0, 0.0)]),  # lower >= upper
-        lambda: pso.minimize(pso.sphere, [1.0, 2.0]),  # not (dim, 2)
+        lambda: pso.minimize(sphere, [(1.0, 0.0)]),  # lower >= upper
+        lambda: pso.minimize(sphere, [1.0, 2.0]),  # not (dim, 2)
         lambda: pso.minimize(lambda x: np.zeros(3), [(0, 1)], seed=0),  # wrong cost count
     ],
 )
@@ -177,6 +178,6 @@ def test_bad_checkpoint_raises(tmp_path):
     p = tmp_path / "bad.json"
     p.write_text("{not json")
     with pytest.raises(ParameterError):
-        pso.resume(p, pso.SerialEvaluator(pso.sphere))
+        pso.resume(p, pso.SerialEvaluator(sphere))
     with pytest.raises(ParameterError):
-        pso.resume(tmp_path / "missing.json", pso.SerialEvaluator(pso.sphere))
+        pso.resume(tmp_path / "missing.json", pso.SerialEvaluator(sphere))

@@ -107,11 +107,16 @@ def reachable(X: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS) -> bool |
     solve them. Should it not (an ``ik`` with further limits than the closed form), every
     pose is settled by ``ik`` alone, bisecting the batch.
 
-    Args:
-        X: poses, shape (n, 4) (or (4,)), m.
-        params: robot parameters.
+    Parameters
+    ----------
+    X : array_like
+        Poses, shape (n, 4) (or (4,)), m.
+    params : VeloceParams, optional
+        Robot parameters.
 
-    Returns:
+    Returns
+    -------
+    bool or BoolArray
         Boolean array, shape (n,) (a bool for one pose).
     """
     Xa = np.asarray(X, dtype=float)
@@ -145,7 +150,9 @@ def measures(
 ) -> dict[str, npt.NDArray[Any]]:
     """Reachability and the singularity measures at poses X (n, 4) m; NaN where unreachable.
 
-    Returns:
+    Returns
+    -------
+    dict[str, npt.NDArray[Any]]
         ``reachable`` (n,) bool and ``det_Jx``, ``det_Jq``, ``cond_J``, ``internal`` (n,).
     """
     Xb = np.atleast_2d(np.asarray(X, dtype=float))
@@ -165,11 +172,14 @@ def measures(
 class WorkspaceMap:
     """Measures on a grid of poses.
 
-    Attributes:
-        x, y, z, s: the grid axes, m.
-        reachable: bool, shape (nx, ny, nz, ns).
-        det_Jx, det_Jq, cond_J, internal: same shape, NaN where unreachable (units in
-            :data:`UNITS`).
+    Attributes
+    ----------
+    x, y, z, s : FloatArray
+        The grid axes, m.
+    reachable : BoolArray
+        Bool, shape (nx, ny, nz, ns).
+    det_Jx, det_Jq, cond_J, internal : FloatArray
+        Same shape, NaN where unreachable (units in :data:`UNITS`).
     """
 
     x: FloatArray
@@ -210,9 +220,11 @@ class WorkspaceMap:
     def summary(self, near_singular: float = 0.05) -> dict[str, Any]:
         """Counts, the reachable bounding box and the measures' ranges over reachable poses.
 
-        Args:
-            near_singular: a pose counts as near a singularity where a |det| or |internal|
-                is below this fraction of its value at :data:`HOME`.
+        Parameters
+        ----------
+        near_singular : float, optional
+            A pose counts as near a singularity where a |det| or |internal| is below this fraction
+            of its value at :data:`HOME`.
         """
         ok = self.reachable
         n_ok = int(ok.sum())
@@ -274,14 +286,20 @@ def map_workspace(
 ) -> WorkspaceMap:
     """Grid the workspace and compute reachability and the singularity measures.
 
-    Args:
-        x, y, z: (lo, hi) ranges, m, sampled every ``step`` from lo (hi included when on the
-            grid).
-        s: the screw-travel values to map, m.
-        step: grid step, m (> 0).
-        params: robot parameters.
+    Parameters
+    ----------
+    x, y, z : Sequence[float], optional
+        (lo, hi) ranges, m, sampled every ``step`` from lo (hi included when on the grid).
+    s : Sequence[float], optional
+        The screw-travel values to map, m.
+    step : float, optional
+        Grid step, m (> 0).
+    params : VeloceParams, optional
+        Robot parameters.
 
-    Returns:
+    Returns
+    -------
+    WorkspaceMap
         :class:`WorkspaceMap` with arrays of shape (nx, ny, nz, ns).
     """
     if not (math.isfinite(step) and step > 0):
@@ -313,16 +331,25 @@ def map_workspace(
 class TrajectoryCheck:
     """Singularity margins along a trajectory.
 
-    Attributes:
-        reachable: every sample reachable.
-        first_unreachable_time: time of the first unreachable sample, s (None if none).
-        min_abs_det_Jx, t_min_abs_det_Jx: smallest |det J_x| (m^4) and when (s).
-        min_abs_det_Jq, t_min_abs_det_Jq: smallest |det J_q| and when.
-        max_cond_J, t_max_cond_J: largest condition number of J and when.
-        min_abs_internal, t_min_abs_internal: smallest |eq 2.23 value| and when.
-        margins: each worst value relative to its value at :data:`HOME` (1 = as well
-            conditioned as the centre; for cond J the ratio cond(HOME) / max cond).
-        samples: number of samples checked.
+    Attributes
+    ----------
+    reachable : bool
+        Every sample reachable.
+    first_unreachable_time : float or None
+        Time of the first unreachable sample, s (None if none).
+    min_abs_det_Jx, t_min_abs_det_Jx : float
+        Smallest |det J_x| (m^4) and when (s).
+    min_abs_det_Jq, t_min_abs_det_Jq : float
+        Smallest |det J_q| and when.
+    max_cond_J, t_max_cond_J : float
+        Largest condition number of J and when.
+    min_abs_internal, t_min_abs_internal : float
+        Smallest |eq 2.23 value| and when.
+    margins : dict[str, float]
+        Each worst value relative to its value at :data:`HOME` (1 = as well conditioned as the
+        centre; for cond J the ratio cond(HOME) / max cond).
+    samples : int
+        Number of samples checked.
     """
 
     reachable: bool
@@ -352,13 +379,19 @@ def check_trajectory(
 ) -> TrajectoryCheck:
     """Minimum distance to singularity along a path.
 
-    Args:
-        traj: a :class:`~veloce_mj.trajectory.Trajectory` (its ``t`` and ``X``), or an
-            array of poses (n, 4) m (then ``t`` gives the times, default the sample index).
-        params: robot parameters.
-        t: sample times, s, when ``traj`` is an array.
+    Parameters
+    ----------
+    traj : SampledPath or array_like
+        A :class:`~veloce_mj.trajectory.Trajectory` (its ``t`` and ``X``), or an array of poses (n,
+        4) m (then ``t`` gives the times, default the sample index).
+    params : VeloceParams, optional
+        Robot parameters.
+    t : array_like or None, optional
+        Sample times, s, when ``traj`` is an array.
 
-    Returns:
+    Returns
+    -------
+    TrajectoryCheck
         :class:`TrajectoryCheck` (worst values over the reachable samples; NaN if none).
     """
     if isinstance(traj, SampledPath):
@@ -521,13 +554,20 @@ def plot_workspace(
 ) -> list[Path]:
     """One PNG per quantity (reachability, det J_x, det J_q, cond J, internal), as slices.
 
-    Args:
-        wmap: the map.
-        out_dir: folder for ``workspace_<quantity>.png``.
-        trajectory_X: poses (n, 4) m of a trajectory to overlay, or None.
-        n_heights: number of x-y slices.
+    Parameters
+    ----------
+    wmap : WorkspaceMap
+        The map.
+    out_dir : str or os.PathLike[str]
+        Folder for ``workspace_<quantity>.png``.
+    trajectory_X : FloatArray or None, optional
+        Poses (n, 4) m of a trajectory to overlay, or None.
+    n_heights : int, optional
+        Number of x-y slices.
 
-    Returns:
+    Returns
+    -------
+    list[Path]
         The PNG paths.
     """
     from veloce_mj.outputs.plots import pyplot

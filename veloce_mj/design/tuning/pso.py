@@ -86,14 +86,22 @@ Seed = int | np.random.Generator | None
 class PSOConfig:
     """PSO settings; defaults from thesis Table 5.1.
 
-    Attributes:
-        n_particles: swarm size N (Table 5.1: 12).
-        n_iterations: number of iterations n (Table 5.1: 80).
-        inertia: inertia coefficient w (Table 5.1: 0.8).
-        c1: cognitive learning factor (Table 5.1: 1.6).
-        c2: social learning factor (Table 5.1: 1.4).
-        velocity_clamp: v_max as a fraction of each dimension's bound width (assumption: 0.5).
-        penalty: cost given to a non-finite evaluation (assumption: 1e12).
+    Attributes
+    ----------
+    n_particles : int
+        Swarm size N (Table 5.1: 12).
+    n_iterations : int
+        Number of iterations n (Table 5.1: 80).
+    inertia : float
+        Inertia coefficient w (Table 5.1: 0.8).
+    c1 : float
+        Cognitive learning factor (Table 5.1: 1.6).
+    c2 : float
+        Social learning factor (Table 5.1: 1.4).
+    velocity_clamp : float
+        v_max as a fraction of each dimension's bound width (assumption: 0.5).
+    penalty : float
+        Cost given to a non-finite evaluation (assumption: 1e12).
     """
 
     n_particles: int = 12
@@ -125,16 +133,26 @@ class PSOConfig:
 class PSOResult:
     """Outcome of a PSO run.
 
-    Attributes:
-        best_position: global best position, shape (dim,).
-        best_cost: its cost.
-        history: global best cost after each iteration, shape (n_iterations,).
-        n_iterations: iterations done (including those before a resume).
-        n_evaluations: cost evaluations done (n_particles per iteration).
-        positions: the swarm's positions after the last move, shape (n_particles, dim).
-        velocities: the swarm's velocities, shape (n_particles, dim).
-        personal_best_positions: shape (n_particles, dim).
-        personal_best_costs: shape (n_particles,).
+    Attributes
+    ----------
+    best_position : FloatArray
+        Global best position, shape (dim,).
+    best_cost : float
+        Its cost.
+    history : FloatArray
+        Global best cost after each iteration, shape (n_iterations,).
+    n_iterations : int
+        Iterations done (including those before a resume).
+    n_evaluations : int
+        Cost evaluations done (n_particles per iteration).
+    positions : FloatArray
+        The swarm's positions after the last move, shape (n_particles, dim).
+    velocities : FloatArray
+        The swarm's velocities, shape (n_particles, dim).
+    personal_best_positions : FloatArray
+        Shape (n_particles, dim).
+    personal_best_costs : FloatArray
+        Shape (n_particles,).
     """
 
     best_position: FloatArray
@@ -168,9 +186,12 @@ class _SafeCost:
 class SerialEvaluator:
     """Evaluate the particles one after the other in this process.
 
-    Args:
-        cost: ``cost(position (dim,)) -> float``.
-        catch: exception types counted as a diverged run (cost NaN, then the penalty).
+    Parameters
+    ----------
+    cost : Cost
+        ``cost(position (dim,)) -> float``.
+    catch : tuple[type[BaseException], ...], optional
+        Exception types counted as a diverged run (cost NaN, then the penalty).
     """
 
     def __init__(
@@ -191,11 +212,16 @@ class ProcessPoolEvaluator:
     and lives until :meth:`close` (or the end of a ``with`` block), so worker start-up and
     imports are paid once per search.
 
-    Args:
-        cost: picklable ``cost(position (dim,)) -> float``.
-        max_workers: worker processes (default: ``os.cpu_count()``).
-        catch: exception types counted as a diverged run (cost NaN, then the penalty).
-        mp_context: a ``multiprocessing`` context (default: the platform's).
+    Parameters
+    ----------
+    cost : Cost
+        Picklable ``cost(position (dim,)) -> float``.
+    max_workers : int or None, optional
+        Worker processes (default: ``os.cpu_count()``).
+    catch : tuple[type[BaseException], ...], optional
+        Exception types counted as a diverged run (cost NaN, then the penalty).
+    mp_context : BaseContext or None, optional
+        A ``multiprocessing`` context (default: the platform's).
     """
 
     def __init__(
@@ -314,8 +340,10 @@ class _Swarm:
 def box_bounds(bounds: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
     """(lower, upper), each of shape (dim,), from ``[(lower, upper), ...]`` of shape (dim, 2).
 
-    Raises:
-        ParameterError: wrong shape, a non-finite bound, or lower >= upper.
+    Raises
+    ------
+    ParameterError
+        Wrong shape, a non-finite bound, or lower >= upper.
     """
     b = np.asarray(bounds, dtype=float)
     if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 1:
@@ -408,18 +436,26 @@ def minimize(
 ) -> PSOResult:
     """Minimise a cost over a box with global-best PSO.
 
-    Args:
-        evaluate_batch: ``positions (n_particles, dim) -> costs (n_particles,)``, e.g. a
-            :class:`SerialEvaluator` or :class:`ProcessPoolEvaluator`.
-        bounds: ``[(lower, upper), ...]`` per dimension, shape (dim, 2).
-        config: PSO settings (default: Table 5.1).
-        seed: int, ``numpy.random.Generator`` (used and advanced in place) or None.
-        progress: called as ``progress(iteration, best_cost)`` after each iteration
-            (1-based iteration count).
-        checkpoint: JSON file rewritten (atomically) after each iteration; pass it to
-            :func:`resume` to continue.
+    Parameters
+    ----------
+    evaluate_batch : EvaluateBatch
+        ``positions (n_particles, dim) -> costs (n_particles,)``, e.g. a :class:`SerialEvaluator` or
+        :class:`ProcessPoolEvaluator`.
+    bounds : Sequence[Sequence[float]]
+        ``[(lower, upper), ...]`` per dimension, shape (dim, 2).
+    config : PSOConfig or None, optional
+        PSO settings (default: Table 5.1).
+    seed : Seed, optional
+        Int, ``numpy.random.Generator`` (used and advanced in place) or None.
+    progress : Progress or None, optional
+        Called as ``progress(iteration, best_cost)`` after each iteration (1-based iteration count).
+    checkpoint : str or os.PathLike[str] or None, optional
+        JSON file rewritten (atomically) after each iteration; pass it to :func:`resume` to
+        continue.
 
-    Returns:
+    Returns
+    -------
+    PSOResult
         :class:`PSOResult`.
     """
     cfg = config if config is not None else PSOConfig()
@@ -474,13 +510,18 @@ def resume(
 ) -> PSOResult:
     """Continue a search from its checkpoint, which keeps being updated after each iteration.
 
-    Args:
-        checkpoint: the file written by :func:`minimize` (or an earlier :func:`resume`).
-        evaluate_batch: as for :func:`minimize` (it must compute the same cost).
-        n_iterations: the total number of iterations to reach, counting those already done
-            (default: the ``n_iterations`` of the stored configuration). A target already
-            reached returns the stored state without evaluating anything.
-        progress: as for :func:`minimize`.
+    Parameters
+    ----------
+    checkpoint : str or os.PathLike[str]
+        The file written by :func:`minimize` (or an earlier :func:`resume`).
+    evaluate_batch : EvaluateBatch
+        As for :func:`minimize` (it must compute the same cost).
+    n_iterations : int or None, optional
+        The total number of iterations to reach, counting those already done (default: the
+        ``n_iterations`` of the stored configuration). A target already reached returns the stored
+        state without evaluating anything.
+    progress : Progress or None, optional
+        As for :func:`minimize`.
     """
     path = Path(checkpoint)
     swarm = _load(path)
@@ -488,24 +529,3 @@ def resume(
     if target < 0:
         raise ParameterError(f"n_iterations must be >= 0, got {n_iterations}")
     return _run(swarm, evaluate_batch, target, progress, path)
-
-
-# --------------------------------------------------------------------------- test functions
-
-
-def sphere(x: npt.ArrayLike) -> float:
-    """``sum x_i^2``; minimum 0 at the origin."""
-    a = np.asarray(x, dtype=float)
-    return float(np.sum(a * a))
-
-
-def rastrigin(x: npt.ArrayLike) -> float:
-    """``10 d + sum (x_i^2 - 10 cos(2 pi x_i))``; minimum 0 at the origin, many local minima."""
-    a = np.asarray(x, dtype=float)
-    return float(10.0 * a.size + np.sum(a * a - 10.0 * np.cos(2.0 * np.pi * a)))
-
-
-def rosenbrock(x: npt.ArrayLike) -> float:
-    """``sum 100 (x_{i+1} - x_i^2)^2 + (1 - x_i)^2``; minimum 0 at (1, ..., 1)."""
-    a = np.asarray(x, dtype=float)
-    return float(np.sum(100.0 * (a[1:] - a[:-1] ** 2) ** 2 + (1.0 - a[:-1]) ** 2))

@@ -10,7 +10,7 @@
   0.8, c1 1.6, c2 1.4), seeded and resumable from a checkpoint written after each
   iteration. PSO is implemented in this package rather than taken from a library because
   pyswarms, the usual Python PSO package, has been unmaintained since 2021, and the
-  ~40-line algorithm gives exact control of seeding, batch-parallel evaluation, the
+  short algorithm gives exact control of seeding, batch-parallel evaluation, the
   divergence penalty and checkpoint/resume. ``method="cma"`` offers the maintained
   alternative, CMA-ES from the ``cma`` package (:mod:`veloce_mj.design.tuning.cma_search`,
   optional extra ``veloce-mj[cma]``), behind the same budget (population = particles, one
@@ -53,14 +53,14 @@ from veloce_mj.design.scoring import (
 from veloce_mj.design.tuning import checkpoint as ckpt_files
 from veloce_mj.design.tuning import pso
 from veloce_mj.design.tuning.cma_search import cma_minimize, cma_resume
-from veloce_mj.design.tuning.cost import Evaluation, ScenarioCost
+from veloce_mj.design.tuning.cost import ScenarioCost
 from veloce_mj.design.tuning.evaluation_log import (
     EvaluationLog,
     read_evaluations,
     truncate_evaluations,
 )
 from veloce_mj.design.tuning.plots import plot_convergence
-from veloce_mj.design.tuning.tuned_scenario import dump_toml, tuned_header, tuned_scenario_text
+from veloce_mj.design.tuning.tuned_scenario import tuned_header, tuned_scenario_text
 from veloce_mj.engine.scenario import Scenario, load
 from veloce_mj.errors import DivergenceError, OutputError, ParameterError
 
@@ -493,20 +493,8 @@ def tune(
 
 
 __all__ = [
-    "ALPHA1",
-    "ALPHA2",
-    "DIVERGED_PENALTY",
-    "Evaluation",
     "ScenarioCost",
     "TuneResult",
-    "cma_minimize",
-    "cma_resume",
-    "dump_toml",
-    "plot_convergence",
     "register_controllers",
-    "run_cost",
-    "scenario_duration",
-    "simulate_cached",
     "tune",
-    "tuned_scenario_text",
 ]

@@ -22,9 +22,12 @@ class VeloceError(ValueError):
 class UnreachablePoseError(VeloceError):
     """A Cartesian pose X = [x, y, z, s] that one kinematic chain cannot reach.
 
-    Attributes:
-        chain: the chain (1..4) that cannot reach, or None.
-        pose: the pose X = [x, y, z, s] (m), shape (4,), or None.
+    Attributes
+    ----------
+    chain : int or None
+        The chain (1..4) that cannot reach, or None.
+    pose : FloatArray or None
+        The pose X = [x, y, z, s] (m), shape (4,), or None.
     """
 
     def __init__(
@@ -70,11 +73,16 @@ class LogError(VeloceError):
 class CorruptLogError(LogError):
     """An MCAP log with a damaged record inside it (e.g. a chunk failing its checksum).
 
-    Attributes:
-        path: the log file.
-        offset: byte offset of the damaged record from the start of the file.
-        record: the kind of record ("chunk", "metadata", ...).
-        cause: what is wrong with it.
+    Attributes
+    ----------
+    path : str
+        The log file.
+    offset : int
+        Byte offset of the damaged record from the start of the file.
+    record : str
+        The kind of record ("chunk", "metadata", ...).
+    cause : str
+        What is wrong with it.
     """
 
     def __init__(self, path: str, offset: int, record: str, cause: str):
@@ -88,9 +96,12 @@ class CorruptLogError(LogError):
 class DivergenceError(RuntimeError):
     """The simulation diverged (NaN, loop gap above tolerance, MuJoCo warning).
 
-    Attributes:
-        time: simulation time at detection, s.
-        cause: short description of the cause.
+    Attributes
+    ----------
+    time : float
+        Simulation time at detection, s.
+    cause : str
+        Short description of the cause.
     """
 
     def __init__(self, time: float, cause: str):

@@ -8,7 +8,7 @@ signals instead and, after the block, hands each to the handler that was install
 
 A block that makes such calls in a loop (the engine's chunks) holds the signals only inside
 them: ``with signals_deferred(holding=False) as hold`` installs the handlers once (installing
-and restoring them around every 50 ms chunk would cost 18 us each time), delivers a signal at
+and restoring them around every chunk would add system calls to each one), delivers a signal at
 once while ``hold.holding`` is false (a Ctrl-C still interrupts a live run's pacing sleep),
 and ``with hold.held():`` around each call holds the signals that arrive in it until it
 returns.

@@ -106,8 +106,8 @@ def kernel(
     ``@kernel(inline=False)`` marks a large kernel that its callers call rather than merge
     into their IR (:func:`compiled`): numba's IR inlining copies a callee's whole IR at every
     call site and grows the compile time with the size of the tree (a physics step of the
-    ODE plants took a minute to compile into every law); called, it is compiled once, cached
-    once, shared by every caller, and LLVM still inlines what it finds worth it.
+    ODE plants, merged into every law, dominated their compile time); called, it is compiled
+    once, cached once, shared by every caller, and LLVM still inlines what it finds worth it.
     """
 
     def mark(f: F) -> F:
@@ -227,14 +227,16 @@ def compiled(
     Kernels are compiled without numba's reference-counted memory (``_nrt=False``): they
     allocate nothing (every array is given), and with it numba would take and drop a
     reference on every array of the law's named tuples whenever control flow defeats its
-    pruning (measured: 40 increfs and 150 decrefs, ~0.5 us, per call of a four-line filter
-    with one ``if``; L1-FF went from 2.5 to 0.4 us per tick without them, where inlining
-    alone had changed nothing). A kernel that allocates does not compile then; the error
-    says so. Kernels marked ``nrt=True`` (:func:`blas_dot`) keep the runtime and are never
-    inlined.
+    pruning (dozens of increfs and decrefs per call of a four-line filter with one ``if``,
+    which inlining alone does not remove; the laws' cost per tick is measured by
+    ``veloce bench``, ``docs/performance.md``). A kernel that allocates does not compile
+    then; the error says so. Kernels marked ``nrt=True`` (:func:`blas_dot`) keep the runtime
+    and are never inlined.
 
-    Raises:
-        RuntimeError: numba is unavailable or disabled (check :data:`HAVE_NUMBA` first).
+    Raises
+    ------
+    RuntimeError
+        numba is unavailable or disabled (check :data:`HAVE_NUMBA` first).
     """
     if not HAVE_NUMBA or _numba is None:  # the same condition, spelled out for mypy
         raise RuntimeError("numba is unavailable or disabled (VELOCE_NO_NUMBA)")

@@ -2,7 +2,7 @@
 
 The console script imports this module before anything else of veloce-mj (the package's own
 ``__init__`` runs nothing), so its handlers are in place before the command line's imports
-(argparse, numpy, MuJoCo, numba take up to a second). Until :func:`veloce_mj.cli.main` has
+(argparse, numpy, MuJoCo and numba take a while to import). Until :func:`veloce_mj.cli.main` has
 installed its own handlers inside its error handling, a SIGINT or SIGTERM is only recorded;
 ``main`` then delivers it there, and the program ends with 130 or 143 and one line on
 stderr, never a traceback (``docs/promises.md``). A signal that arrives before this

@@ -126,12 +126,18 @@ def _norm(a: FloatArray) -> FloatArray:
 def iae(time: npt.ArrayLike, e: npt.ArrayLike, window: Window = None) -> float:
     """Integral absolute error, eq 22: ``int_{t1}^{t2} |e(t)| dt`` (Euclidean ``|e|``).
 
-    Args:
-        time: sample times, shape (n,), s, strictly increasing.
-        e: error samples, shape (n,) or (n, k), any unit u.
-        window: (t1, t2) in s, or None for the whole record.
+    Parameters
+    ----------
+    time : array_like
+        Sample times, shape (n,), s, strictly increasing.
+    e : array_like
+        Error samples, shape (n,) or (n, k), any unit u.
+    window : Window, optional
+        (t1, t2) in s, or None for the whole record.
 
-    Returns:
+    Returns
+    -------
+    float
         IAE in u s.
     """
     t = _as_time(time)
@@ -211,11 +217,16 @@ def saturation_time(
     interval after it and counts for nothing. ``rtol`` treats values within
     ``limit (1 - rtol)`` of the limit (a saturated value rounded on its way) as saturated.
 
-    Args:
-        time: sample times, shape (n,), s.
-        torque: torques, shape (n,) or (n, k), N m.
-        limit: saturation level, N m, > 0 (127 N m for VELOCE's motors; inf: none).
-        window: (t1, t2) in s, or None.
+    Parameters
+    ----------
+    time : array_like
+        Sample times, shape (n,), s.
+    torque : array_like
+        Torques, shape (n,) or (n, k), N m.
+    limit : float
+        Saturation level, N m, > 0 (127 N m for VELOCE's motors; inf: none).
+    window : Window, optional
+        (t1, t2) in s, or None.
     """
     t = _as_time(time)
     a = _as_signal(torque, t.size, "torque")
@@ -275,19 +286,27 @@ def tracking_metrics(
     X = [x, y, z, s], m -> mm for all four coordinates, s being a length); the sign does not
     matter to any index.
 
-    Args:
-        time: shape (n,), s.
-        q, q_d: actual and desired actuated joint positions, shape (n, 4) (or (n, k)), rad.
-        X, X_d: actual and desired pose [x, y, z, s], shape (n, 4), m.
-        torque: applied joint torques, shape (n, 4), N m.
-        window: (t1, t2) in s, or None for the whole record (the thesis focuses on [2, 6] s).
+    Parameters
+    ----------
+    time : array_like
+        Shape (n,), s.
+    q, q_d : array_like
+        Actual and desired actuated joint positions, shape (n, 4) (or (n, k)), rad.
+    X, X_d : array_like
+        Actual and desired pose [x, y, z, s], shape (n, 4), m.
+    torque : array_like
+        Applied joint torques, shape (n, 4), N m.
+    window : Window, optional
+        (t1, t2) in s, or None for the whole record (the thesis focuses on [2, 6] s).
 
-    Returns:
-        Keys (units in the name): ``iae_joint_deg_s``, ``itae_joint_deg_s2``,
-        ``rmse_joint_deg``, ``max_error_joint_deg``, ``iae_cartesian_mm_s``,
-        ``itae_cartesian_mm_s2``, ``rmse_cartesian_mm``, ``max_error_cartesian_mm``,
-        ``iau_nm_s``, ``max_torque_nm``, ``rmse_x_mm``, ``rmse_y_mm``, ``rmse_z_mm``,
-        ``rmse_s_mm``, ``rmse_q1_deg`` ... ``rmse_qk_deg``, ``t1_s``, ``t2_s``.
+    Returns
+    -------
+    dict[str, float]
+        Keys (units in the name): ``iae_joint_deg_s``, ``itae_joint_deg_s2``, ``rmse_joint_deg``,
+        ``max_error_joint_deg``, ``iae_cartesian_mm_s``, ``itae_cartesian_mm_s2``,
+        ``rmse_cartesian_mm``, ``max_error_cartesian_mm``, ``iau_nm_s``, ``max_torque_nm``,
+        ``rmse_x_mm``, ``rmse_y_mm``, ``rmse_z_mm``, ``rmse_s_mm``, ``rmse_q1_deg`` ...
+        ``rmse_qk_deg``, ``t1_s``, ``t2_s``.
     """
     t = _as_time(time)
     n = t.size

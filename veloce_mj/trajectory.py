@@ -95,12 +95,18 @@ def quintic(tau: npt.ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
 class Trajectory:
     """A desired trajectory sampled on a uniform grid.
 
-    Attributes:
-        t: (n,) sample times, s.
-        X, X_dot, X_ddot: (n, 4) Cartesian pose [x, y, z, s] and derivatives, m, m/s, m/s^2.
-        q, q_dot, q_ddot: (n, 4) joint angles and derivatives, rad, rad/s, rad/s^2.
-        points: (m, 4) waypoints, m.
-        period: time per move T, s.
+    Attributes
+    ----------
+    t : FloatArray
+        (n,) sample times, s.
+    X, X_dot, X_ddot : FloatArray
+        (n, 4) Cartesian pose [x, y, z, s] and derivatives, m, m/s, m/s^2.
+    q, q_dot, q_ddot : FloatArray
+        (n, 4) joint angles and derivatives, rad, rad/s, rad/s^2.
+    points : FloatArray
+        (m, 4) waypoints, m.
+    period : float
+        Time per move T, s.
     """
 
     t: FloatArray
@@ -181,17 +187,26 @@ def point_to_point(
 ) -> Trajectory:
     """Quintic rest-to-rest trajectory through ``points``, sampled every ``dt``.
 
-    Args:
-        points: (m, 4) waypoints [x, y, z, s], m (m >= 2).
-        period: duration T of each move, s.
-        dt: sample period, s.
-        duration: total duration, s (default: (m - 1) T).
-        min_det_jx: smallest |det J_x| (m^4) allowed along the path; the workspace centre has
-            about 0.04, a parallel singularity 0.
+    Parameters
+    ----------
+    points : array_like
+        (m, 4) waypoints [x, y, z, s], m (m >= 2).
+    period : float
+        Duration T of each move, s.
+    dt : float
+        Sample period, s.
+    duration : float or None, optional
+        Total duration, s (default: (m - 1) T).
+    min_det_jx : float, optional
+        Smallest |det J_x| (m^4) allowed along the path; the workspace centre has about 0.04, a
+        parallel singularity 0.
 
-    Raises:
-        UnreachablePoseError: a waypoint or an intermediate sample cannot be reached.
-        VeloceError: invalid arguments, or the path comes too close to a singularity.
+    Raises
+    ------
+    UnreachablePoseError
+        A waypoint or an intermediate sample cannot be reached.
+    VeloceError
+        Invalid arguments, or the path comes too close to a singularity.
     """
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 4 or len(pts) < 2:
@@ -252,8 +267,10 @@ def named_trajectory(
 def named_points(name: str) -> FloatArray:
     """The (m, 4) waypoints, m, of the shipped trajectory ``name`` (:data:`NAMED_POINTS`).
 
-    Raises:
-        VeloceError: an unknown name.
+    Raises
+    ------
+    VeloceError
+        An unknown name.
     """
     if name not in NAMED_POINTS:
         raise VeloceError(f"unknown trajectory '{name}' (known: {', '.join(NAMED_POINTS)})")

@@ -19,7 +19,8 @@ but the figures must agree with each other and with what the run did:
   only) lighter than a ``veloce run``, a cold run (it compiles) slower than a warm one
   without outputs;
 * peak memory and step time are of a plausible size (MB, us), the compiled path was used;
-* the Markdown tables print these numbers (the README's look).
+* the Markdown tables print these numbers (``docs/performance.md``'s look), and the suite
+  records the machine it ran on, which the page quotes.
 """
 
 from __future__ import annotations
@@ -122,6 +123,18 @@ def test_times_agree(suite: dict[str, Any]) -> None:
 
 
 @pytest.mark.slow
+def test_machine_is_recorded(suite: dict[str, Any]) -> None:
+    machine = suite["machine"]
+    assert machine["cores"] >= 1 and machine["python"] == ".".join(
+        str(v) for v in sys.version_info[:3]
+    )
+    assert set(machine["versions"]) == {"veloce-mj", "mujoco", "numba", "numpy", "pin"}
+    assert machine["started_utc"] <= machine["finished_utc"]
+    page = "\n".join(bench.performance_page(suite, "veloce bench --docs X"))
+    assert machine["cpu"] in page and f"MuJoCo {machine['versions']['mujoco']}" in page
+    assert bench.markdown_table(suite) in page
+
+
 def test_load_average_before_and_after(suite: dict[str, Any]) -> None:
     for key in ("load_average_before", "load_average_after"):
         assert len(suite[key]) == 3 and all(x >= 0.0 for x in suite[key]), key
@@ -177,7 +190,9 @@ def test_launcher_times_a_fresh_process(tmp_path: Path) -> None:
     small = bench_process._launch([sys.executable, "-c", "pass"], env, tmp_path)
     assert small.peak_mb < 60.0  # and not the test process's (hundreds of MB)
     with pytest.raises(RuntimeError, match="exited with 3") as err:
-        bench_process._launch([sys.executable, "-c", "print('why'); raise SystemExit(3)"], env, tmp_path)
+        bench_process._launch(
+            [sys.executable, "-c", "print('why'); raise SystemExit(3)"], env, tmp_path
+        )
     assert "why" in str(err.value)  # its output is shown
 
 

@@ -11,6 +11,12 @@ def readme_commands() -> list[str]:
     return [line for line in block.splitlines() if line.strip()]
 
 
+def test_readme_is_a_front_door():
+    """At most 150 lines: what it is, the set-up, the main job, the API, the commands, links
+    (results and speed live in docs/results.md and docs/performance.md, generated)."""
+    assert len((ROOT / "README.md").read_text().splitlines()) <= 150
+
+
 def test_readme_first_block_has_two_commands():
     install, tests = readme_commands()
     assert "pip install" in install and "veloce" in install.split("&&")[-1]

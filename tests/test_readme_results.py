@@ -1,14 +1,17 @@
-"""The README's results table (`veloce report`, 0.1 ms control period) is what the code gives.
+"""The documentation's results table (``docs/results.md``) is what the code gives.
 
-The table under "Results against the thesis" has, per case, the RMSE_c on the ideal plant
-(nominal, with payload; thesis value in brackets) and on the hardware preset over N seeds
-(``mean +- std (min-max)``; N in the column title). Each ideal cell is recomputed with the
-report's own task runner at the report's 0.1 ms control period and compared at the printed
-precision (the recomputed value, rounded to the printed number of decimals, must equal the
-printed value). The hardware cells of one row are recomputed over their N seeds by default
-(mean, sample std, min, max, each at its printed precision); every hardware cell with
-``-m benchmark`` (120 full runs). A change in any controller's or plant effect's behaviour,
-or a README that was not regenerated, fails here.
+``veloce report --plant ideal,hardware --seeds N --docs docs/results.md`` writes the page; its
+RMSE table (header ``| case | ...``) has, per case, the RMSE_c on the ideal plant (columns
+``ideal nominal``, ``ideal payload``) and on the hardware preset over N seeds
+(``mean +- std (min-max)``; columns ``hardware nominal (N seeds)``, ``hardware payload (N
+seeds)``); the columns are found by their titles, and an ideal cell's first word is its value
+(a thesis value in brackets after it, or in columns of its own, is not read). Each ideal cell
+is recomputed with the report's own task runner at the report's 0.1 ms control period and
+compared at the printed precision (the recomputed value, rounded to the printed number of
+decimals, must equal the printed value). The hardware cells of one row are recomputed over
+their N seeds by default (mean, sample std, min, max, each at its printed precision); every
+hardware cell with ``-m benchmark`` (120 full runs). A change in any controller's or plant
+effect's behaviour, or a page that was not regenerated, fails here.
 """
 
 from __future__ import annotations
@@ -22,7 +25,8 @@ import pytest
 from veloce_mj import report
 
 ROOT = Path(__file__).resolve().parent.parent
-#: README row label (start) -> (nominal scenario, payload scenario, error against q_m).
+RESULTS = ROOT / "docs" / "results.md"
+#: Row label (start) -> (nominal scenario, payload scenario, error against q_m).
 ROWS = {
     "PD-FF": ("pd_ff", "pd_ff_payload", False),
     "MRAC-PD IO": ("mrac_pd_io", "mrac_pd_io_payload", True),
@@ -31,34 +35,44 @@ ROWS = {
     "L1-FF FO adaptation": ("l1_ff_fo_adaptation", "l1_ff_fo_adaptation_payload", False),
     "L1-FF FO filter": ("l1_ff_fo_filter", "l1_ff_fo_filter_payload", False),
 }
-#: Columns of the table after the case: (plant, nominal or payload).
+#: The columns read: (plant, nominal or payload), in the order of a row's cells.
 COLUMNS = (("ideal", 0), ("ideal", 1), ("hardware", 0), ("hardware", 1))
 #: The hardware row recomputed by default (the cheapest: 4.2 s runs).
 DEFAULT_HARDWARE_ROW = "L1-FF IO"
 
 
-def results_section() -> str:
-    return (ROOT / "README.md").read_text().split("## Results against the thesis", 1)[1]
+def results_table_lines() -> list[str]:
+    """The lines of the page's RMSE table (its header starts with ``| case |``)."""
+    lines = RESULTS.read_text().splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith("| case |"))
+    end = next((i for i in range(start, len(lines)) if not lines[i].startswith("|")), len(lines))
+    return lines[start:end]
+
+
+def split_row(line: str) -> list[str]:
+    return [c.strip() for c in line.strip().strip("|").split("|")]
 
 
 def readme_table() -> tuple[int, dict[str, list[str]]]:
-    """(hardware seeds N from the header, row label -> its four cells) of the results table:
-    the table whose header starts with ``| case | ideal nominal``."""
-    lines = results_section().splitlines()
-    start = next(i for i, ln in enumerate(lines) if ln.startswith("| case | ideal nominal"))
-    header = [c.strip() for c in lines[start].strip().strip("|").split("|")]
-    assert len(header) == 1 + len(COLUMNS), header
-    found = re.search(r"(\d+) seeds", header[3])
-    assert found, header
+    """(hardware seeds N from the header, row label -> its cells in :data:`COLUMNS` order)
+    of the results page's RMSE table."""
+    header, _, *body = results_table_lines()
+    titles = split_row(header)
+    where = []
+    for plant, column in COLUMNS:
+        kind = ("nominal", "payload")[column]
+        found = [i for i, t in enumerate(titles) if t.startswith(f"{plant} {kind}")]
+        assert len(found) == 1, (plant, kind, titles)
+        where.append(found[0])
+    seeds = re.search(r"(\d+) seeds", titles[where[2]])
+    assert seeds, titles
     rows = {}
-    for line in lines[start + 2 :]:
-        if not line.startswith("|"):
-            break
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        assert len(cells) == 1 + len(COLUMNS), line
+    for line in body:
+        cells = split_row(line)
+        assert len(cells) == len(titles), line
         label = next(k for k in sorted(ROWS, key=len, reverse=True) if cells[0].startswith(k))
-        rows[label] = cells[1:]
-    return int(found.group(1)), rows
+        rows[label] = [cells[i] for i in where]
+    return int(seeds.group(1)), rows
 
 
 def rmse(stem: str, vs_qm: bool, overrides: dict[str, object]) -> float:
@@ -71,10 +85,12 @@ def rmse(stem: str, vs_qm: bool, overrides: dict[str, object]) -> float:
 
 def assert_printed(printed: str, value: float, what: str) -> None:
     decimals = len(printed.split(".")[1]) if "." in printed else 0
-    assert f"{value:.{decimals}f}" == printed, f"{what}: computed {value:.6g}, README {printed}"
+    assert f"{value:.{decimals}f}" == printed, (
+        f"{what}: computed {value:.6g}, docs/results.md {printed}"
+    )
 
 
-def test_every_readme_row_is_covered() -> None:
+def test_every_results_row_is_covered() -> None:
     seeds, rows = readme_table()
     assert set(rows) == set(ROWS)
     assert seeds >= 2
@@ -86,7 +102,7 @@ IDEAL = [(label, i) for label in ROWS for i in (0, 1)]
 @pytest.mark.parametrize(
     "label, column", IDEAL, ids=[f"{a}-{'nominal payload'.split()[b]}" for a, b in IDEAL]
 )
-def test_readme_ideal_result(label: str, column: int) -> None:
+def test_ideal_result(label: str, column: int) -> None:
     printed = readme_table()[1][label][column].split()[0]
     stem, vs_qm = ROWS[label][:2][column], ROWS[label][2]
     assert_printed(printed, rmse(stem, vs_qm, {}), label)
@@ -106,7 +122,7 @@ def check_hardware_cell(label: str, column: int) -> None:
         assert_printed(cell, float(value), f"{label} hardware {what}")
 
 
-def test_readme_hardware_result() -> None:
+def test_hardware_result() -> None:
     check_hardware_cell(DEFAULT_HARDWARE_ROW, 0)
 
 
@@ -117,5 +133,5 @@ HARDWARE = [(label, i) for label in ROWS for i in (0, 1)]
 @pytest.mark.parametrize(
     "label, column", HARDWARE, ids=[f"{a}-{'nominal payload'.split()[b]}" for a, b in HARDWARE]
 )
-def test_readme_every_hardware_result(label: str, column: int) -> None:
+def test_every_hardware_result(label: str, column: int) -> None:
     check_hardware_cell(label, column)

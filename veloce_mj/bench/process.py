@@ -12,10 +12,9 @@ as met or not.
 
 Next to them, the **numba floor**: the bare process that also imports numba and loads one
 function from numba's on-disk cache (:data:`FLOOR_PROCESS`). Loading any cached function
-first installs numba's implementation registries (0.25-0.4 s measured, with the
-``import numba`` before it 0.2 s): this is the least a process running a numba-compiled
-loop pays over bare physics, whatever that loop does, so it bounds every warm ratio
-from below.
+first installs numba's implementation registries (their cost and that of ``import numba``:
+``docs/performance.md``): this is the least a process running a numba-compiled loop pays
+over bare physics, whatever that loop does, so it bounds every warm ratio from below.
 
 Every process of the table runs with Python's bytecode cache on, in a private folder
 (``PYTHONPYCACHEPREFIX``; ``PYTHONDONTWRITEBYTECODE`` removed), filled by an untimed first

@@ -107,6 +107,7 @@ __all__ = [
     "BenchRow",
     "Case",
     "EXTRA_BENCHMARKS",
+    "FAULT_LEGEND",
     "FAULT_RATIO",
     "FLOOR_PROCESS",
     "FloorFigures",
@@ -141,11 +142,13 @@ __all__ = [
     "floor_figures",
     "floor_markdown_table",
     "is_fault",
+    "machine_info",
     "markdown_table",
     "measurement_faults",
     "median_spread",
     "pairwise",
     "peak_memory_mb",
+    "performance_page",
     "plant_cases",
     "process_markdown_table",
     "process_row",
@@ -397,7 +400,7 @@ def peak_memory_mb(
     if controller:
         over["controller.name"] = controller
     code = (
-        "import sys; from veloce_mj import scenario as sc; "
+        "import sys; from veloce_mj.engine import scenario as sc; "
         "from veloce_mj.engine.simulation import simulate; s = sc.load(sys.argv[1]); "
         f"s = s.with_overrides({over!r}); simulate(s); "
         "print([ln.split()[1] for ln in open('/proc/self/status') "
@@ -536,6 +539,65 @@ def plant_cases() -> list[Case]:
     return out
 
 
+def _utc_now() -> str:
+    """Now, ``YYYY-MM-DD HH:MM UTC``."""
+    from datetime import UTC, datetime
+
+    return datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+
+
+def _cpu_model() -> str:
+    """The processor's name from ``/proc/cpuinfo`` (Linux), else :func:`platform.processor`."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def _memory_gb() -> float | None:
+    """Physical memory, GB (None where the system does not say)."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 1e9
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def machine_info() -> dict[str, Any]:
+    """What the figures were measured on: when, the processor, cores, memory, the versions.
+
+    Returns
+    -------
+    dict
+        ``started_utc``, ``cpu``, ``cores`` (usable by this process), ``memory_gb``,
+        ``platform``, ``python``, and the versions of ``veloce-mj``, MuJoCo, numba, numpy and
+        Pinocchio (``"not installed"`` for a missing one).
+    """
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    versions = {}
+    for dist in ("veloce-mj", "mujoco", "numba", "numpy", "pin"):
+        try:
+            versions[dist] = version(dist)
+        except PackageNotFoundError:
+            versions[dist] = "not installed"
+    return {
+        "started_utc": _utc_now(),
+        "cpu": _cpu_model(),
+        "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
+        "memory_gb": _memory_gb(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "versions": versions,
+    }
+
+
 def run_suite(
     quick: bool = False,
     repeats: int | None = None,
@@ -572,12 +634,14 @@ def run_suite(
     Returns
     -------
     dict
-        ``quick``, ``duration_s`` (the ``duration`` asked for, or None), ``scenarios`` (one
+        ``machine`` (:func:`machine_info`, with ``finished_utc``), ``quick``,
+        ``duration_s`` (the ``duration`` asked for, or None), ``scenarios`` (one
         :class:`BenchRow` each), ``process_table`` (or ``{"skipped": why}``), ``extra``,
         ``peak_rss_mb_this_process`` (MB), ``load_average_before``,
         ``load_average_after`` (1, 5, 15 min), ``machine_load_average`` (the same as
         after), ``measurement_faults`` (rows and variants flagged), ``fault_ratio``.
     """
+    machine = machine_info()
     load_before = list(os.getloadavg())
     repeats = default_pairs(quick, repeats)
     rows: list[BenchRow] = []
@@ -597,7 +661,9 @@ def run_suite(
         proc = process_table(quick, process_pairs, progress, duration=duration)
     extra = extra_benchmarks(quick, skip_extra)
     load_after = list(os.getloadavg())
+    machine["finished_utc"] = _utc_now()
     return {
+        "machine": machine,
         "quick": quick,
         "duration_s": duration,
         "scenarios": rows,
@@ -660,3 +726,144 @@ def markdown_table(report: dict[str, Any]) -> str:
         ]
         body.append(cells)
     return "\n".join(markdown.table(headers, body))
+
+
+#: Under a table that holds a flagged ratio.
+FAULT_LEGEND = (
+    "fault: a ratio below {ratio:g} against bare physics of the same steps, which the measured "
+    "side contains: the pair did not get the same machine (other load); not a result, rerun "
+    "on a quieter machine"
+)
+
+#: Keys of the extra benchmarks' results left out of the page (inputs and raw lists).
+_EXTRA_HIDDEN = frozenset({"params", "overrides", "runs_s", "where_time_goes", "scenario"})
+
+
+def _flatten(value: dict[str, Any], prefix: str = "") -> list[tuple[str, str]]:
+    """(dotted key, text) of every scalar of ``value``, nested dicts included, lists and
+    :data:`_EXTRA_HIDDEN` left out."""
+    out: list[tuple[str, str]] = []
+    for key, v in value.items():
+        if key in _EXTRA_HIDDEN or isinstance(v, list | tuple):
+            continue
+        name = f"{prefix}{key}"
+        if isinstance(v, dict):
+            out += _flatten(v, name + ".")
+        elif isinstance(v, float):
+            out.append((name, f"{v:.4g}"))
+        else:
+            out.append((name, str(v)))
+    return out
+
+
+def _machine_lines(report: dict[str, Any], source: str | None) -> list[str]:
+    """The provenance paragraph of :func:`performance_page`."""
+    m = report.get("machine")
+    load = ", ".join(f"{x:.2f}" for x in report["load_average_before"])
+    after = ", ".join(f"{x:.2f}" for x in report["load_average_after"])
+    lines = []
+    if m:
+        v = m["versions"]
+        memory = f", {m['memory_gb']:.0f} GB" if m.get("memory_gb") else ""
+        lines.append(
+            f"Measured {m['started_utc']} to {m.get('finished_utc', '?')} on {m['cpu']}, "
+            f"{m['cores']} core(s){memory}, {m['platform']}; Python {m['python']}, "
+            f"veloce-mj {v['veloce-mj']}, MuJoCo {v['mujoco']}, numba {v['numba']}, "
+            f"numpy {v['numpy']}, Pinocchio {v['pin']}."
+        )
+    else:
+        lines.append(
+            "The machine and the date were not recorded in this result (a `veloce bench "
+            "--json` of an earlier version)."
+        )
+    lines.append(
+        f"Load average (1, 5, 15 min) {load} before the suite, {after} after it (the "
+        "suite's own processes count). Medians of interleaved pairs: read the ranges as "
+        "well, a shared machine is noisy."
+    )
+    if report.get("quick") or report.get("duration_s") is not None:
+        lines.append(
+            "**Shortened runs** (`--quick` or `--duration`): a smoke test of the suite, not "
+            "figures to compare."
+        )
+    return [" ".join(lines), ""]
+
+
+def performance_page(report: dict[str, Any], command: str, source: str | None = None) -> list[str]:
+    """The documentation's performance page (``docs/performance.md``) from a suite's result.
+
+    Parameters
+    ----------
+    report : dict
+        :func:`run_suite`'s result, or the same read back from ``veloce bench --json``.
+    command : str
+        The command that regenerates the page (quoted at its top).
+    source : str, optional
+        The JSON file the result was read from (quoted when it lacks its machine).
+
+    Returns
+    -------
+    list of str
+        The page's Markdown lines: provenance, the per-step table, the whole-process tables
+        (wall time, CPU time, the numba floor) and the extra benchmarks.
+    """
+    lines = [
+        "# Performance",
+        "",
+        f"Generated by `{command}`"
+        + (f" from the result saved in `{source}`." if source else ".")
+        + " `veloce bench --docs PATH` measures again and rewrites the page; `veloce bench "
+        "--json > FILE` saves a result, `veloce bench --from-json FILE --docs PATH` writes "
+        "the page from it.",
+        "",
+        *_machine_lines(report, source),
+        "## Per step: the closed loop against bare physics",
+        "",
+        "One process, pair by pair: the closed loop (physics, the compiled control law, "
+        "recording, plus the run's metrics and its MCAP log, what `veloce run` pays for every "
+        "step it simulates) against bare `mj_step` on the same model, timestep, start pose "
+        "and step count. The ratio is the median of the pairs' ratios with its range; the "
+        "shares split the closed loop's time; peak MB is a fresh process running the "
+        "scenario once. Rows on another plant are against bare multibody physics (below 1: "
+        "cheaper than MuJoCo's closed chain).",
+        "",
+        markdown_table(report),
+        "",
+    ]
+    if report.get("measurement_faults"):
+        lines += [
+            FAULT_LEGEND.format(ratio=report.get("fault_ratio", FAULT_RATIO)),
+            "; flagged: " + ", ".join(report["measurement_faults"]) + ".",
+            "",
+        ]
+    proc = report.get("process_table", {})
+    if "rows" in proc:
+        lines += [
+            "## A whole `veloce run`",
+            "",
+            f"Fresh `veloce run` processes, each followed by a fresh bare process (import "
+            f"MuJoCo, load the model, step the same steps from the same state), "
+            f"{proc['pairs']} pair(s) per variant, every process with its bytecode cached, "
+            f"as an installed package has it. Cold: {proc['cold_method']}. Warm: the caches "
+            "filled by an earlier run. Warm, no plots/MCAP: the same with `--no-plots "
+            "--no-mcap`. Wall time:",
+            "",
+            process_markdown_table(proc),
+            "",
+            "The same processes' CPU time (user + system):",
+            "",
+            process_markdown_table(proc, "cpu"),
+            "",
+            "The numba floor: the bare process that also imports numba and loads one "
+            "function from numba's cache, the least any process running a compiled loop pays:",
+            "",
+            floor_markdown_table(proc),
+            "",
+        ]
+    extra = report.get("extra", {})
+    if extra:
+        lines += ["## Other benchmarks (`benchmarks/`)", ""]
+        for key, value in extra.items():
+            rows = [[k, v] for k, v in _flatten(value)]
+            lines += [f"### {key}", "", *markdown.table(["figure", "value"], rows), ""]
+    return lines

@@ -1,9 +1,15 @@
-"""`veloce bench [--quick] [--duration S] [--skip-extra NAME] [--no-process-table] [--json]`.
+"""`veloce bench [--quick] [--duration S] [--skip-extra NAME] [--no-process-table] [--json]
+[--docs PATH] [--from-json FILE]`.
 
 The speed suite: closed loop against bare physics per scenario (the per-step table), whole
 ``veloce run`` processes against a bare process (the whole-process table), and the extra
-benchmarks of ``benchmarks/`` (see ``veloce_mj/bench/runner.py``). Prints the load average before
-and after, the Markdown tables and the extras, or the whole result as JSON.
+benchmarks of ``benchmarks/`` (see :mod:`veloce_mj.bench.runner`). Prints the load average
+before and after, the Markdown tables and the extras, or the whole result as JSON.
+
+``--docs PATH`` also writes the documentation's performance page (``docs/performance.md``,
+:func:`veloce_mj.bench.runner.performance_page`) between the page's generated markers
+(:func:`veloce_mj.cli.report.write_docs_page`). ``--from-json FILE`` measures nothing: it
+reads a result saved by ``veloce bench --json`` (with ``--docs``: the page again from it).
 """
 
 from __future__ import annotations
@@ -11,8 +17,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import Any
 
-from veloce_mj.cli.report import positive_seconds
+from veloce_mj.cli.report import positive_seconds, write_docs_page
 
 #: Names accepted by ``--skip-extra`` (the keys of ``veloce_mj.bench.runner.EXTRA_BENCHMARKS``; kept
 #: here so that building the parser does not import the suite).
@@ -64,6 +71,19 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         action="store_true",
         help="also time the interpreted law (the reference path)",
     )
+    p.add_argument(
+        "--docs",
+        default=None,
+        metavar="PATH",
+        help="also write the documentation's performance page (docs/performance.md)",
+    )
+    p.add_argument(
+        "--from-json",
+        default=None,
+        metavar="FILE",
+        help="measure nothing: read the result of an earlier `veloce bench --json` (with "
+        "--docs: write the page from it)",
+    )
     p.set_defaults(handler=_bench)
 
 
@@ -78,36 +98,66 @@ def _positive_int(text: str) -> int:
     return value
 
 
-#: Printed under a table that holds a flagged ratio.
-FAULT_LEGEND = (
-    "fault: a ratio below {ratio:g} against bare physics of the same steps, which the measured "
-    "side contains: the pair did not get the same machine (other load); not a result, rerun "
-    "on a quieter machine"
-)
-
-
 def _say(msg: str) -> None:
     print(msg, file=sys.stderr)
 
 
+def command_line(args: argparse.Namespace) -> str:
+    """The ``veloce bench`` command of these options that measures again (``--docs`` last;
+    ``--json`` and ``--from-json`` left out)."""
+    flags = " --quick" if args.quick else ""
+    flags += f" --duration {args.duration:g}" if args.duration is not None else ""
+    flags += "".join(f" --skip-extra {name}" for name in args.skip_extra)
+    flags += f" --repeats {args.repeats}" if args.repeats is not None else ""
+    flags += "" if args.process_table else " --no-process-table"
+    flags += f" --process-pairs {args.process_pairs}" if args.process_pairs else ""
+    flags += " --interpreted" if args.interpreted else ""
+    flags += f" --docs {args.docs}" if args.docs else ""
+    return f"veloce bench{flags}"
+
+
+def _read_result(path: str) -> dict[str, Any]:
+    """A result saved by ``veloce bench --json`` (one line, exit 2, when it is not one)."""
+    from veloce_mj.errors import ParameterError
+
+    try:
+        with open(path) as f:
+            report = json.load(f)
+    except (OSError, ValueError) as exc:
+        raise ParameterError(f"--from-json {path}: cannot read it ({exc})") from None
+    if not isinstance(report, dict) or "scenarios" not in report:
+        raise ParameterError(f"--from-json {path}: not a result of `veloce bench --json`")
+    return report
+
+
 def _bench(args: argparse.Namespace) -> int:
     from veloce_mj.bench.runner import (
+        FAULT_LEGEND,
         floor_markdown_table,
         markdown_table,
+        performance_page,
         process_markdown_table,
         run_suite,
     )
 
-    report = run_suite(
-        quick=args.quick,
-        repeats=args.repeats,
-        progress=None if args.json else _say,
-        interpreted=args.interpreted,
-        duration=args.duration,
-        skip_extra=args.skip_extra,
-        process=args.process_table,
-        process_pairs=args.process_pairs,
-    )
+    if args.from_json is not None:
+        report = _read_result(args.from_json)
+        command = f"veloce bench --from-json {args.from_json} --docs {args.docs}"
+    else:
+        report = run_suite(
+            quick=args.quick,
+            repeats=args.repeats,
+            progress=None if args.json else _say,
+            interpreted=args.interpreted,
+            duration=args.duration,
+            skip_extra=args.skip_extra,
+            process=args.process_table,
+            process_pairs=args.process_pairs,
+        )
+        command = command_line(args)
+    if args.docs is not None:
+        write_docs_page(args.docs, performance_page(report, command, args.from_json))
+        _say(f"wrote {args.docs}")
     if args.json:
         print(json.dumps(report, indent=2, default=float))
         return 0

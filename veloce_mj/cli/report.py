@@ -11,6 +11,12 @@ intervals and verdicts, the gap attribution and the sensitivity studies, in ``re
 ``report.json``; the runs go through the process pool or Ray, as for ``veloce sweep``.
 ``--quick`` shortens every run (CI), ``--duration`` to any length (a smoke test); the report
 says so.
+
+``--docs PATH`` (implies the comparison) also writes the documentation's results page
+(``docs/results.md``) from the same findings: :func:`veloce_mj.report.generate.results_page`
+between the page's two generated markers (:func:`write_docs_page`; the hand-written rest of
+the page is kept). With ``--from DIR`` the findings are read back from an earlier
+comparison's ``DIR/report.json`` instead of running it again.
 """
 
 from __future__ import annotations
@@ -23,7 +29,8 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # the report package is imported when the command runs
     from veloce_mj.report import TaskResult
-    from veloce_mj.report.montecarlo import StudyOptions
+    from veloce_mj.report.findings import Findings
+    from veloce_mj.report.montecarlo import StudyOptions, StudyPlan
 
 
 def positive_seconds(text: str) -> float:
@@ -86,8 +93,56 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default=None,
         help="with --backend ray: connect to this Ray cluster instead of starting Ray locally",
     )
+    p.add_argument(
+        "--docs",
+        default=None,
+        metavar="PATH",
+        help="also write the documentation's results page (docs/results.md) from the "
+        "comparison's findings; implies the Monte-Carlo comparison",
+    )
+    p.add_argument(
+        "--from",
+        dest="from_dir",
+        default=None,
+        metavar="DIR",
+        help="with --docs: read the findings of an earlier comparison (DIR/report.json) "
+        "instead of running one",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(handler=report_command)
+
+
+#: The lines around the generated part of a documentation page (``--docs``): what lies
+#: between them is rewritten, the rest of the page kept.
+BEGIN_GENERATED = "<!-- generated: begin (rewritten by the command quoted below) -->"
+END_GENERATED = "<!-- generated: end (hand-written text may follow) -->"
+
+
+def write_docs_page(path: str | os.PathLike[str], lines: list[str]) -> None:
+    """Write ``lines`` as the generated part of the page at ``path``.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The page (created with its folder when missing).
+    lines : list of str
+        The generated Markdown. An existing page that holds :data:`BEGIN_GENERATED` and
+        :data:`END_GENERATED` keeps what lies before and after them; any other page is
+        replaced whole.
+    """
+    from pathlib import Path
+
+    from veloce_mj.files import write_atomic
+
+    page = Path(path)
+    before, after = "", "\n"
+    if page.is_file():
+        text = page.read_text()
+        if BEGIN_GENERATED in text and END_GENERATED in text:
+            before = text.split(BEGIN_GENERATED, 1)[0]
+            after = text.split(END_GENERATED, 1)[1]
+    body = "\n".join([BEGIN_GENERATED, *lines, END_GENERATED])
+    write_atomic(page, (before + body + after).encode(), "documentation page")
 
 
 def _progress_line(i: int, n: int, res: TaskResult) -> str:
@@ -99,7 +154,8 @@ def _progress_line(i: int, n: int, res: TaskResult) -> str:
 
 def monte_carlo(args: argparse.Namespace) -> bool:
     """Whether the options ask for the Monte-Carlo comparison (any of its flags given)."""
-    return any(v is not None for v in (args.plant, args.seeds, args.backend, args.ray_address))
+    flags = (args.plant, args.seeds, args.backend, args.ray_address, args.docs)
+    return any(v is not None for v in flags)
 
 
 def study_options(args: argparse.Namespace) -> StudyOptions:
@@ -130,6 +186,8 @@ def report_command(args: argparse.Namespace) -> int:
     from veloce_mj.cli.run import ensure_writable
     from veloce_mj.errors import ParameterError
 
+    if args.from_dir is not None:
+        return docs_from_comparison(args)
     out = Path(args.out)
     options = study_options(args) if monte_carlo(args) else None
     ensure_writable(out)
@@ -151,10 +209,28 @@ def report_command(args: argparse.Namespace) -> int:
             case_plots=args.case_plots,
         )
     else:
+        import time
+
+        from veloce_mj.report.montecarlo import StudyPlan
+        from veloce_mj.report.montecarlo_document import command_line
+
         backend = args.backend or ("ray" if args.ray_address else "process")
-        path, results, _ = report.run_comparison(
+        t0 = time.perf_counter()
+        path, results, found = report.run_comparison(
             out, options, jobs, progress, backend=backend, ray_address=args.ray_address
         )
+        if args.docs is not None:
+            o = options
+            command = command_line(o.plants, o.seeds, backend, o.quick, o.duration, o.case_plots)
+            _write_results_page(
+                args.docs,
+                StudyPlan(options),
+                found,
+                command,
+                len(results),
+                time.perf_counter() - t0,
+                _utc_now(),
+            )
     print(f"wrote {path}")
     errors = sorted(k for k, r in results.items() if r.get("status") == "error")
     if errors:  # a run that could not be simulated is a bug, not a result
@@ -165,4 +241,55 @@ def report_command(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 1
+    return 0
+
+
+def _utc_now(timestamp: float | None = None) -> str:
+    """``YYYY-MM-DD HH:MM UTC`` of ``timestamp`` (default: now)."""
+    from datetime import UTC, datetime
+
+    when = datetime.now(UTC) if timestamp is None else datetime.fromtimestamp(timestamp, UTC)
+    return when.strftime("%Y-%m-%d %H:%M UTC")
+
+
+def _write_results_page(
+    path: str,
+    plan: StudyPlan,
+    found: Findings,
+    command: str,
+    n_runs: int,
+    wall_s: float,
+    when: str,
+) -> None:
+    """``docs/results.md`` (:func:`veloce_mj.report.generate.results_page`) at ``path``."""
+    from veloce_mj.report.generate import results_page
+
+    lines = results_page(
+        plan,
+        found,
+        command=f"{command} --docs {path}",
+        n_runs=n_runs,
+        wall_s=wall_s,
+        generated=f"{when}, {os.cpu_count()} cores",
+    )
+    write_docs_page(path, lines)
+    print(f"wrote {path}")
+
+
+def docs_from_comparison(args: argparse.Namespace) -> int:
+    """``veloce report --from DIR --docs PATH``: the results page from a written comparison."""
+    from pathlib import Path
+
+    from veloce_mj.errors import ParameterError
+    from veloce_mj.report.generate import load_comparison
+
+    if args.docs is None:
+        raise ParameterError("--from needs --docs PATH (the page to write)")
+    saved = Path(args.from_dir) / "report.json"
+    if not saved.is_file():
+        raise ParameterError(f"--from {args.from_dir}: no report.json there (run the comparison)")
+    plan, results, found, doc = load_comparison(args.from_dir)
+    when = _utc_now(saved.stat().st_mtime)
+    wall_s = float(doc["wall_s"])
+    _write_results_page(args.docs, plan, found, doc["command"], len(results), wall_s, when)
     return 0

@@ -1,13 +1,21 @@
-"""The reports end to end (plan the runs, run them, write the document): ``run_report`` (the
-single-plant report, ``veloce report``) and ``run_comparison`` (the Monte-Carlo comparison,
-``veloce report --plant ... --seeds N``)."""
+"""The reports end to end (plan the runs, run them, write the document).
+
+* :func:`run_report`: the single-plant report (``veloce report``);
+* :func:`run_comparison`: the Monte-Carlo comparison (``veloce report --plant ... --seeds N``);
+* :func:`load_comparison` and :func:`rewrite_comparison`: a written comparison read back, and
+  its ``report.md`` written again without running anything;
+* :func:`results_page`: the generated part of the documentation's results page
+  (``docs/results.md``, written by ``veloce report --docs PATH``): the headline, the RMSE_c
+  of every thesis case per plant beside the thesis' value, the conclusions as ratios with
+  their verdicts and the gap attribution, all from the comparison's findings.
+"""
 
 from __future__ import annotations
 
 import os
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from .document import write_report
 from .runner import Progress, TaskResult, run_tasks
@@ -15,7 +23,7 @@ from .study import build_tasks
 
 if TYPE_CHECKING:
     from .findings import Findings
-    from .montecarlo import StudyOptions
+    from .montecarlo import StudyOptions, StudyPlan
 
 
 def run_report(
@@ -115,21 +123,26 @@ def run_comparison(
     return path, results, found
 
 
-def rewrite_comparison(out_dir: str | Path) -> Path:
-    """Write a comparison's ``report.md`` (and figures) again from its ``report.json`` and
-    ``arrays.npz``, without running anything (after a change of the document's code).
+def load_comparison(
+    out_dir: str | Path,
+) -> tuple[StudyPlan, dict[str, TaskResult], Findings, dict[str, Any]]:
+    """A written comparison read back from its ``report.json`` and ``arrays.npz``.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The folder of an earlier ``veloce report --plant ...``.
 
     Returns
     -------
-    Path
-        ``out_dir/report.md``.
+    tuple
+        The plan, every run's result, the findings and ``report.json`` itself.
     """
     from .findings import collect
     from .montecarlo import StudyOptions, StudyPlan
-    from .montecarlo_document import load_results, write_comparison
+    from .montecarlo_document import load_results
 
-    out = Path(out_dir)
-    doc, results = load_results(out)
+    doc, results = load_results(Path(out_dir))
     o = doc["options"]
     options = StudyOptions(
         plants=tuple(o["plants"]),
@@ -142,7 +155,27 @@ def rewrite_comparison(out_dir: str | Path) -> Path:
     )
     seeded = {name: bool(c["seed_dependent"]) for name, c in doc["conditions"].items()}
     plan = StudyPlan(options, seeded)
-    found = collect(plan, results)
+    return plan, results, collect(plan, results), doc
+
+
+def rewrite_comparison(out_dir: str | Path) -> Path:
+    """Write a comparison's ``report.md`` (and figures) again from its ``report.json`` and
+    ``arrays.npz``, without running anything (after a change of the document's code).
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The folder of an earlier ``veloce report --plant ...``.
+
+    Returns
+    -------
+    Path
+        ``out_dir/report.md``.
+    """
+    from .montecarlo_document import write_comparison
+
+    out = Path(out_dir)
+    plan, results, found, doc = load_comparison(out)
     return write_comparison(
         plan,
         results,
@@ -152,3 +185,177 @@ def rewrite_comparison(out_dir: str | Path) -> Path:
         backend=doc["backend"],
         jobs=doc["jobs"],
     )
+
+
+# --------------------------------------------------------------------- the docs page
+
+
+def _summary_rows() -> list[tuple[str, str, str, str, float | None, float | None]]:
+    """The results page's rows: (label, nominal case, payload case, reference, thesis
+    nominal RMSE_c, thesis payload RMSE_c). Tables 5.3 / 5.4 (MRAC-PD) and 6.2 / 6.3
+    (L1-FF) row by row, and the PD-FF baseline on the MRAC-PD tables' trajectories."""
+    from .claims import RATIO_INDEX
+    from .conditions import TableCase
+    from .study import BASELINE
+    from .thesis import TABLES
+
+    by_number = {t.number: t for t in TABLES}
+    gains = BASELINE["params"]
+    rows: list[tuple[str, str, str, str, float | None, float | None]] = [
+        (
+            f"PD-FF baseline (Kp {gains['kp']:g}, Kd {gains['kd']:g}), "
+            f"{by_number['5.3'].title.split('(')[-1].rstrip(')')}",
+            TableCase(by_number["5.3"].rows[0][1], baseline=True).name,
+            TableCase(by_number["5.4"].rows[0][1], baseline=True).name,
+            "q_d",
+            None,
+            None,
+        )
+    ]
+    for family, nominal, payload in (("MRAC-PD", "5.3", "5.4"), ("L1-FF", "6.2", "6.3")):
+        tn, tp = by_number[nominal], by_number[payload]
+        for (label_n, file_n), (label_p, file_p) in zip(tn.rows, tp.rows, strict=True):
+            ref = "q_m" if tn.mrac else "q_d"
+            rows.append(
+                (
+                    f"{family} {label_n}" + (", vs q_m" if tn.mrac else ""),
+                    TableCase(file_n).name,
+                    TableCase(file_p).name,
+                    ref,
+                    tn.thesis_row(label_n)[RATIO_INDEX],
+                    tp.thesis_row(label_p)[RATIO_INDEX],
+                )
+            )
+    return rows
+
+
+def _seeds_suffix(plan: StudyPlan, plant: str) -> str:
+    """`` (N seeds)`` for a plant that draws from the seed (N > 1), else empty."""
+    seeds = plan.seeds(plant)
+    return f" ({len(seeds)} seeds)" if plan.seeded[plant] and len(seeds) > 1 else ""
+
+
+def results_page(
+    plan: StudyPlan,
+    found: Findings,
+    *,
+    command: str,
+    n_runs: int,
+    wall_s: float,
+    generated: str,
+) -> list[str]:
+    """The generated part of ``docs/results.md``: what the comparison found, as Markdown.
+
+    Parameters
+    ----------
+    plan : StudyPlan
+        The comparison that ran (its ``--plant`` columns are the page's columns).
+    found : Findings
+        :func:`~veloce_mj.report.findings.collect` of its runs.
+    command : str
+        The command line that regenerates the page (quoted at its top).
+    n_runs : int
+        Number of runs of the comparison.
+    wall_s : float
+        Its wall time, s.
+    generated : str
+        When the runs were made (quoted at the top).
+
+    Returns
+    -------
+    list of str
+        The page's lines: title, provenance, headline, the RMSE_c of every case per plant,
+        the conclusions as ratios and the gap attribution (when run).
+    """
+    from veloce_mj.outputs import markdown
+
+    from .claims import CLAIMS, RATIO_INDEX
+    from .conditions import BASE, conditions_by_name
+    from .montecarlo_document import _headline_lines, fmt_ratio, fmt_stats, seeds_text
+    from .study import COMPARISON_PERIOD, PHYSICS_STEP, run_length
+    from .tables import fmt_value
+
+    names = [c.name for c in plan.columns]
+    length = run_length(plan.options.quick, plan.options.duration)
+    lines = [
+        "# Results against the thesis",
+        "",
+        f"Generated by `{command}` ({n_runs} runs in {wall_s / 60:.1f} min, {generated}); "
+        "the full report (every index, the bootstrap intervals, the control-period and "
+        "physics-step studies, Figs 5.3 and 6.15, the tornado chart) is the `report.md` the "
+        "same command writes in its `--out` folder.",
+        "",
+    ]
+    if length is not None:
+        lines += [
+            f"> **SHORTENED RUNS**: every run ended at {length:g} s; these numbers are not "
+            "comparable with the thesis.",
+            "",
+        ]
+    lines += ["## Headline", "", *_headline_lines(plan, found), ""]
+    period_ms, step_ms = 1e3 * COMPARISON_PERIOD, 1e3 * PHYSICS_STEP
+    headers = ["case", "thesis nominal", "thesis payload"]
+    for p in names:
+        suffix = _seeds_suffix(plan, p)
+        headers += [f"{p} nominal{suffix}", f"{p} payload{suffix}"]
+    body = []
+    for label, nominal, payload, ref, th_n, th_p in _summary_rows():
+        cells = [label, fmt_value(th_n) if th_n else "", fmt_value(th_p) if th_p else ""]
+        for p in names:
+            for case in (nominal, payload):
+                cell = found.cell(p, case, ref, RATIO_INDEX)
+                cells.append(fmt_stats(cell.stats, cell.failed) if cell else "-")
+        body.append(cells)
+    lines += [
+        "## Cartesian RMSE per case",
+        "",
+        f"RMSE_c in mm at a {period_ms:g} ms control period (physics step {step_ms:g} ms); "
+        "nominal: Tables 5.3 and 6.2, payload: Tables 5.4 and 6.3 (MRAC-PD against its "
+        "reference-model output q_m, the others against the desired trajectory q_d). A "
+        "seeded plant: mean +- std (min-max) over its seeds.",
+        "",
+        *markdown.table(headers, body),
+        "",
+    ]
+    lines += [
+        "## The thesis' conclusions",
+        "",
+        "Ratios of the mean RMSE_c; a seeded plant: 95 % percentile bootstrap interval over "
+        "the seeds, pairs kept. A claim 'A beats B' holds when the whole interval is below 1. "
+        "On a plant that draws nothing from the seed the interval is the point itself: the "
+        "verdict gives the direction only.",
+        "",
+    ]
+    rows: dict[str, list[str]] = {}
+    for claim in CLAIMS:
+        for p in names:
+            for r in found.ratios:
+                if (r.claim, r.condition, r.variant) != (claim, p, BASE.name):
+                    continue
+                thesis = f"{r.thesis:.3f}" if r.thesis is not None else "(claimed < 1)"
+                rows.setdefault(f"{claim}: {r.name}", [claim, r.name, thesis])
+                rows[f"{claim}: {r.name}"].append(f"{fmt_ratio(r.ratio)} {r.verdict}")
+    ratio_headers = ["claim", "ratio of RMSE_c", "thesis"]
+    ratio_headers += [
+        f"{p}{_seeds_suffix(plan, p)} [95 % CI]" if plan.seeded[p] else p for p in names
+    ]
+    complete = [r for r in rows.values() if len(r) == len(ratio_headers)]
+    lines += [*markdown.table(ratio_headers, complete), ""]
+    if found.attribution:
+        conditions = conditions_by_name()
+        labels = list(found.attribution[0].samples)
+        att = []
+        for a in found.attribution:
+            cells = [a.label, seeds_text(plan, conditions[a.condition])]
+            cells += [fmt_stats(a.samples[k].stats, a.samples[k].failed) for k in labels]
+            att.append(cells)
+        lines += [
+            "## Gap attribution",
+            "",
+            "The ideal plant with one effect at a time (its value from the hardware preset), "
+            "then all of them; RMSE_c in mm (MRAC-PD against q_m).",
+            "",
+            *markdown.table(["condition", "seeds", *labels], att),
+            "",
+        ]
+    return lines

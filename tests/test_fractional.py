@@ -25,14 +25,7 @@ from scipy.special import gammainc
 
 from veloce_mj.errors import FractionalError, VeloceError
 from veloce_mj.fractional import (
-    BandError,
-    ChannelError,
     FractionalFilter,
-    FractionalOrderError,
-    RepeatedPoleError,
-    SamplingError,
-    SystemParameterError,
-    ToleranceError,
     charef_first_order,
     charef_integrator,
     charef_second_order,
@@ -41,7 +34,15 @@ from veloce_mj.fractional import (
 )
 from veloce_mj.fractional import modal as kernels
 from veloce_mj.fractional.charef import charef_pairs
-from veloce_mj.fractional.discretize import parallel_form, zoh_modal
+from veloce_mj.fractional.discretize import RepeatedPoleError, parallel_form, zoh_modal
+from veloce_mj.fractional.filter import ChannelError
+from veloce_mj.fractional.validation import (
+    BandError,
+    FractionalOrderError,
+    SamplingError,
+    SystemParameterError,
+    ToleranceError,
+)
 
 BETAS = (0.25, 0.5, 0.55, 0.75, 0.8)
 Y_DB = 1.0
@@ -566,7 +567,8 @@ def test_numpy_default_when_numba_is_not_importable():
         import sys
         sys.modules["numba"] = None  # make "import numba" fail
         import numpy as np
-        from veloce_mj.fractional import HAVE_NUMBA, FractionalFilter, charef_integrator
+        from veloce_mj.fractional import FractionalFilter, charef_integrator
+        from veloce_mj.fractional.modal import HAVE_NUMBA
         f = FractionalFilter(charef_integrator(0.8, 1.0, 1e-3, 3000.0), 1e-3, 2)
         y = [f.step(np.array([1.0, -2.0])).copy() for _ in range(50)][-1]
         print(HAVE_NUMBA, f.backend, repr(float(y[0])), repr(float(y[1])))

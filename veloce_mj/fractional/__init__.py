@@ -12,55 +12,29 @@ Rational approximations of fractional operators, each an immutable
   ``1/s^beta`` for cross-checks.
 
 :class:`FractionalFilter` ``(approximation, dt, channels)`` discretizes any of them exactly
-(zero-order hold, parallel form) as a streaming multi-channel filter (``step(u) -> y``,
-``reset()``, ``state``); :func:`grunwald_letnikov` ``(signal, beta, dt)`` is the time-domain
-reference. Errors are :class:`~veloce_mj.errors.FractionalError` subclasses (in
-:mod:`.validation`). The printed thesis formulas have errors; each module docstring says which
-corrected form is implemented. Plotting lives in :mod:`.plots` (imports matplotlib lazily).
+(zero-order hold, parallel form: :mod:`.discretize`) as a streaming multi-channel filter
+(``step(u) -> y``, ``reset()``, ``state``) on the one kernel of :mod:`.modal`;
+:func:`grunwald_letnikov` ``(signal, beta, dt)`` is the time-domain reference. Errors are
+:class:`~veloce_mj.errors.FractionalError` subclasses (in :mod:`.validation`; the filter's
+:class:`~.filter.ChannelError`, the discretization's :class:`~.discretize.RepeatedPoleError`).
+The printed thesis formulas have errors; each module docstring says which corrected form is
+implemented. Plotting lives in :mod:`.plots` (imports matplotlib lazily).
+
+This package re-exports the names listed above; everything else is imported from its module.
 """
 
 from veloce_mj.fractional.approximation import ZPKApproximation
-from veloce_mj.fractional.charef import (
-    CharefFirstOrder,
-    CharefIntegrator,
-    CharefSecondOrder,
-    charef_first_order,
-    charef_integrator,
-    charef_second_order,
-)
-from veloce_mj.fractional.discretize import ModalZOH, RepeatedPoleError, zoh_modal
-from veloce_mj.fractional.filter import ChannelError, FractionalFilter
+from veloce_mj.fractional.charef import charef_first_order, charef_integrator, charef_second_order
+from veloce_mj.fractional.filter import FractionalFilter
 from veloce_mj.fractional.grunwald import grunwald_letnikov
-from veloce_mj.fractional.modal import HAVE_NUMBA
-from veloce_mj.fractional.oustaloup import OustaloupIntegrator, oustaloup
-from veloce_mj.fractional.validation import (
-    BandError,
-    FractionalOrderError,
-    SamplingError,
-    SystemParameterError,
-    ToleranceError,
-)
+from veloce_mj.fractional.oustaloup import oustaloup
 
 __all__ = [
-    "HAVE_NUMBA",
-    "BandError",
-    "ChannelError",
-    "CharefFirstOrder",
-    "CharefIntegrator",
-    "CharefSecondOrder",
     "FractionalFilter",
-    "FractionalOrderError",
-    "ModalZOH",
-    "OustaloupIntegrator",
-    "RepeatedPoleError",
-    "SamplingError",
-    "SystemParameterError",
-    "ToleranceError",
     "ZPKApproximation",
     "charef_first_order",
     "charef_integrator",
     "charef_second_order",
     "grunwald_letnikov",
     "oustaloup",
-    "zoh_modal",
 ]

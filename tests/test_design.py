@@ -19,6 +19,7 @@ from helpers_core import sphere
 from veloce_mj import cli
 from veloce_mj.design import workspace as ws
 from veloce_mj.design.campaigns import sweep
+from veloce_mj.design.campaigns.csv_file import read_rows
 from veloce_mj.design.scenario_task import register_controllers
 from veloce_mj.design.scoring import DIVERGED_PENALTY
 from veloce_mj.design.tuning import pso
@@ -264,8 +265,7 @@ duration = 0.3
 
 def _rows(path: Path) -> dict[str, dict]:
     return {
-        r["run_id"]: {k: v for k, v in r.items() if k != "wall_time_s"}
-        for r in sweep.read_rows(path)
+        r["run_id"]: {k: v for k, v in r.items() if k != "wall_time_s"} for r in read_rows(path)
     }
 
 
@@ -279,7 +279,7 @@ def process_sweep(tmp_path_factory):
 def test_sweep_table_has_one_row_per_run(process_sweep):
     res, _ = process_sweep
     assert res.n_runs == 4 and res.n_done == 4 and res.n_skipped == 0
-    rows = sweep.read_rows(res.csv_path)
+    rows = read_rows(res.csv_path)
     assert len(rows) == 4 and len({r["run_id"] for r in rows}) == 4
     assert {(r["plant.payload.mass"], r["seed"]) for r in rows} == {
         ("0.0", "0"),

@@ -60,7 +60,7 @@ Modules: the spec (:mod:`veloce_mj.design.campaigns.spec`), one run in a worker
 (:mod:`veloce_mj.design.campaigns.task`), the table (:mod:`veloce_mj.design.campaigns.csv_file`),
 the backends, the summary (:mod:`veloce_mj.design.campaigns.summary`,
 :mod:`veloce_mj.design.campaigns.plots`); this module runs a campaign
-(:func:`run_campaign`), and the names it held before the split are still importable from it.
+(:func:`run_campaign`).
 """
 
 from __future__ import annotations
@@ -77,21 +77,16 @@ from veloce_mj.design.campaigns.backends import run_process as _run_process
 from veloce_mj.design.campaigns.backends import run_ray as _run_ray
 from veloce_mj.design.campaigns.csv_file import (
     CSV_NAME,
-    META_COLUMNS,
-    RESULT_COLUMNS,
     CsvSink,
     campaign_columns,
-    read_rows,
 )
-from veloce_mj.design.campaigns.spec import CampaignSpec, RunSpec, load_spec, parse_spec, run_id_of
-from veloce_mj.design.campaigns.summary import SUMMARY_METRICS, summarize
-from veloce_mj.design.campaigns.task import RUN_FACTS, Job, Row, execute, metric_columns
+from veloce_mj.design.campaigns.spec import CampaignSpec, load_spec
+from veloce_mj.design.campaigns.summary import summarize
+from veloce_mj.design.campaigns.task import Job, Row
 from veloce_mj.errors import OutputError, ParameterError
 
 #: ``progress(done, total, row)`` after each row written.
 Progress = Callable[[int, int, Row], None]
-
-_Job = Job  # the former private name
 
 
 @dataclass(frozen=True)
@@ -248,24 +243,8 @@ def run_campaign(
 
 
 __all__ = [
-    "BACKENDS",
-    "CSV_NAME",
-    "META_COLUMNS",
-    "RESULT_COLUMNS",
-    "RUN_FACTS",
-    "SUMMARY_METRICS",
     "CampaignResult",
-    "CampaignSpec",
-    "CsvSink",
-    "Job",
     "Progress",
-    "RunSpec",
-    "execute",
     "load_spec",
-    "metric_columns",
-    "parse_spec",
-    "read_rows",
     "run_campaign",
-    "run_id_of",
-    "summarize",
 ]

@@ -356,9 +356,6 @@ def box_bounds(bounds: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
     return lower, upper
 
 
-_bounds = box_bounds  # the former private name
-
-
 def _rng(seed: Seed) -> np.random.Generator:
     if isinstance(seed, np.random.Generator):
         return seed

@@ -25,8 +25,6 @@ its ``name`` suffixed ``_tuned``, with the tuned controller parameters written i
 comment giving J: :mod:`veloce_mj.design.tuning.tuned_scenario`), ``convergence.png`` (best J per
 iteration and every evaluation: :mod:`veloce_mj.design.tuning.plots`), ``evaluations.csv``
 (one row per evaluation), ``tune.json`` (summary) and the checkpoint.
-
-The names this module held before it was split are still importable from it.
 """
 
 from __future__ import annotations

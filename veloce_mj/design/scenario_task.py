@@ -37,9 +37,9 @@ def simulate_cached(scenario: Scenario, cache_feedforward: bool = True) -> Simul
 
     Parameters
     ----------
-    scenario
+    scenario : Scenario
         The scenario to run.
-    cache_feedforward
+    cache_feedforward : bool, optional
         Reuse the per-process feed-forward cache; False empties it first (to check that
         caching changes nothing).
 
@@ -62,9 +62,9 @@ class ScoredRun:
 
     Attributes
     ----------
-    result
+    result : SimulationResult
         The run.
-    cost
+    cost : float
         J (eq 5.8) of the run, or the divergence penalty.
     """
 
@@ -86,15 +86,15 @@ def simulate_and_score(
 
     Parameters
     ----------
-    scenario
+    scenario : Scenario
         The scenario to run.
-    alpha1, alpha2
+    alpha1, alpha2 : float, optional
         Eq 5.8 weights (thesis: 1, 0.02).
-    penalty
+    penalty : float, optional
         Base of the divergence penalty.
-    window
+    window : Window, optional
         (t1, t2) s of the integral, or None for the whole run.
-    cache_feedforward
+    cache_feedforward : bool, optional
         Reuse the per-process feed-forward cache.
 
     Raises

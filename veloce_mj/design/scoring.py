@@ -49,15 +49,15 @@ def run_cost(
 
     Parameters
     ----------
-    result
+    result : SimulationResult
         A :class:`~veloce_mj.engine.simulation.SimulationResult`.
-    alpha1
+    alpha1 : float, optional
         Weight of the joint error norm, 1/(rad s) implied (thesis: 1).
-    alpha2
+    alpha2 : float, optional
         Weight of the torque norm, 1/(N m s) implied (thesis: 0.02).
-    penalty
+    penalty : float, optional
         Base of the divergence penalty, ``J_div = penalty (2 - f)``.
-    window
+    window : Window, optional
         (t1, t2) s to integrate over, or None for the whole run.
 
     Returns

@@ -30,9 +30,9 @@ class WorkerPool:
 
     Parameters
     ----------
-    max_workers
+    max_workers : int or None, optional
         Worker processes (None: ``os.cpu_count()``).
-    mp_context
+    mp_context : BaseContext or None, optional
         A ``multiprocessing`` context (None: the platform's).
     """
 

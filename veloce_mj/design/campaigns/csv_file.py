@@ -54,15 +54,15 @@ class CsvSink:
 
     Parameters
     ----------
-    path
+    path : Path
         The CSV file.
-    columns
+    columns : Sequence[str]
         The header. An existing file must have the same header; a torn last line (a crash
         mid-write) is dropped.
 
     Attributes
     ----------
-    done
+    done : set[str]
         Run ids in the file.
     """
 

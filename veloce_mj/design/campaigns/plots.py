@@ -60,13 +60,13 @@ def plot_summary(
 
     Parameters
     ----------
-    rows
+    rows : Sequence[dict[str, str]]
         The campaign CSV rows (strings).
-    numeric
+    numeric : Sequence[str]
         Numeric swept keys (the first four become columns of panels).
-    variants
+    variants : Sequence[str]
         Variant names, in colour order.
-    path
+    path : Path
         The PNG to write.
 
     Returns

@@ -41,19 +41,19 @@ class RunSpec:
 
     Attributes
     ----------
-    run_id
+    run_id : str
         Stable id (hash of variant, overrides and seed).
-    index
+    index : int
         Position in the expanded campaign (0-based).
-    variant
+    variant : str
         Variant name.
-    sample
+    sample : int
         Random-draw index within its grid point.
-    seed
+    seed : int
         Scenario seed.
-    overrides
+    overrides : dict[str, Any]
         Every override of this run (dotted keys), including ``seed``.
-    swept
+    swept : dict[str, Any]
         The overrides that vary across the campaign (the CSV columns).
     """
 
@@ -72,25 +72,25 @@ class CampaignSpec:
 
     Attributes
     ----------
-    name
+    name : str
         Campaign name (default output folder ``runs/<name>``).
-    base
+    base : Scenario
         The base scenario.
-    seeds
+    seeds : tuple[int, ...]
         Scenario seeds.
-    samples
+    samples : int
         Random draws per grid point.
-    sample_seed
+    sample_seed : int
         Seed of the random draws.
-    fixed
+    fixed : dict[str, Any]
         Overrides applied to every run.
-    grid
+    grid : dict[str, list[Any]]
         Key -> list of values.
-    random
+    random : dict[str, dict[str, Any]]
         Key -> {"uniform": [lo, hi]} | {"loguniform": [lo, hi]} | {"choice": [...]}.
-    variants
+    variants : tuple[Variant, ...]
         (name, overrides) pairs.
-    path
+    path : Path or None
         The spec file.
     """
 

@@ -70,13 +70,13 @@ def summarize(
 
     Parameters
     ----------
-    csv_path
+    csv_path : str or os.PathLike[str]
         The campaign table.
-    out_dir
+    out_dir : str or os.PathLike[str]
         Folder of the outputs.
-    swept
+    swept : Sequence[str], optional
         The swept override keys (the numeric ones become the plot's x axes).
-    plots
+    plots : bool, optional
         Write summary.png.
 
     Returns

@@ -95,21 +95,21 @@ class CampaignResult:
 
     Attributes
     ----------
-    csv_path
+    csv_path : Path
         The results table.
-    n_runs
+    n_runs : int
         Runs in the campaign.
-    n_done
+    n_done : int
         Runs done by this call.
-    n_skipped
+    n_skipped : int
         Runs already in the CSV (resumed).
-    status_counts
+    status_counts : dict[str, int]
         Rows of the whole CSV by status.
-    summary_path
+    summary_path : Path
         summary.json.
-    plot_path
+    plot_path : Path or None
         summary.png (None without plots).
-    wall_time_s
+    wall_time_s : float
         Wall time of this call, s.
     """
 
@@ -167,22 +167,22 @@ def run_campaign(
 
     Parameters
     ----------
-    spec
+    spec : CampaignSpec or str or os.PathLike[str]
         A :class:`CampaignSpec` or the path of its TOML file.
-    out
+    out : str or os.PathLike[str] or None, optional
         Output folder (default ``runs/<campaign name>``); holds ``runs.csv``,
         ``campaign.json``, ``summary.json``, ``summary.png``.
-    backend
+    backend : str, optional
         "process" (local process pool) or "ray".
-    workers
+    workers : int or None, optional
         Parallel runs (default: all cores; with Ray and an address, the cluster's CPUs);
         ``2 x workers`` tasks are in flight.
-    progress
+    progress : Progress or None, optional
         ``progress(done, total, row)`` after each row written (done counts rows in the
         CSV, resumed ones included).
-    ray_address
+    ray_address : str or None, optional
         An existing Ray cluster (None: start a local instance).
-    plots
+    plots : bool, optional
         Write summary.png.
 
     Returns

@@ -37,7 +37,7 @@ class Randn:
 
     Parameters
     ----------
-    seed
+    seed : int
         Seed of the Generator.
     """
 
@@ -145,20 +145,20 @@ def cma_minimize(
 
     Parameters
     ----------
-    evaluate_batch
+    evaluate_batch : pso.EvaluateBatch
         ``positions (pop, dim) -> costs (pop,)``.
-    bounds
+    bounds : array_like
         ``[(lower, upper), ...]``, shape (dim, 2), in the parameters' units.
-    config
+    config : pso.PSOConfig or None, optional
         Budget (``n_particles``, ``n_iterations``) and ``penalty``; PSO's inertia/c1/c2
         are not used.
-    seed
+    seed : pso.Seed, optional
         Int, Generator or None.
-    progress
+    progress : pso.Progress or None, optional
         ``progress(iteration, best_cost)``.
-    checkpoint
+    checkpoint : str or os.PathLike[str] or None, optional
         Pickle file rewritten after each generation.
-    sigma0
+    sigma0 : float, optional
         Initial step size, fraction of each bound's width.
     """
     cma = _cma_module()

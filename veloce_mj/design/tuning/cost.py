@@ -36,13 +36,13 @@ class Evaluation:
 
     Attributes
     ----------
-    cost
+    cost : float
         J, or the divergence penalty.
-    status
+    status : str
         The run's status ("completed", "diverged").
-    message
+    message : str
         Why it diverged ("" otherwise).
-    wall_time_s
+    wall_time_s : float
         Wall time of the run, s.
     """
 
@@ -57,22 +57,22 @@ class ScenarioCost:
 
     Parameters
     ----------
-    scenario
+    scenario : Scenario or str or os.PathLike[str]
         A :class:`~veloce_mj.engine.scenario.Scenario` or a path to its TOML file.
-    params
+    params : Sequence[str]
         Controller parameter names, one per component of x (e.g. kp, kd).
-    duration
+    duration : float or None, optional
         Simulated time, s (None: the scenario's).
-    overrides
+    overrides : Mapping[str, Any] or None, optional
         Further scenario overrides for the evaluations (dotted keys), e.g.
         ``{"simulation.control_period": 1e-3}`` to tune at a coarser control period.
-    alpha1, alpha2
+    alpha1, alpha2 : float, optional
         Eq 5.8 weights (thesis: 1, 0.02).
-    penalty
+    penalty : float, optional
         Base of the divergence penalty (:mod:`veloce_mj.design.scoring`).
-    window
+    window : Window, optional
         (t1, t2) s of the integral, or None for the whole run.
-    cache_feedforward
+    cache_feedforward : bool, optional
         Reuse the feed-forward between runs of one process.
     """
 

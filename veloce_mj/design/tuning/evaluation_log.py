@@ -26,13 +26,13 @@ class EvaluationLog:
 
     Parameters
     ----------
-    inner
+    inner : EvaluateBatch
         The evaluator, ``positions (n, dim) -> costs (n,)``.
-    path
+    path : Path
         The CSV file (the header is written when it is missing or empty).
-    names
+    names : Sequence[str]
         The tuned parameters, one per column of the positions.
-    start_iteration
+    start_iteration : int
         Iterations already logged (the next batch is iteration ``start_iteration + 1``).
     """
 

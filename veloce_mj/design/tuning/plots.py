@@ -28,15 +28,15 @@ def plot_convergence(
 
     Parameters
     ----------
-    history
+    history : Sequence[float]
         Best cost after iteration 1, 2, ...
-    path
+    path : str or os.PathLike[str]
         PNG file to write.
-    evaluations
+    evaluations : Sequence[tuple[int, float]], optional
         (iteration, J) of every evaluation (penalties are left out).
-    initial
+    initial : float or None, optional
         J with the scenario's own gains (dashed line), or None.
-    title
+    title : str, optional
         Figure title.
 
     Returns

@@ -75,32 +75,32 @@ class TuneResult:
 
     Attributes
     ----------
-    best
+    best : dict[str, float]
         Tuned parameter values {name: value}.
-    best_cost
+    best_cost : float
         Their J.
-    initial_cost
+    initial_cost : float
         J with the starting values (``initial``).
-    initial
+    initial : dict[str, float]
         The scenario's own values {name: value} (the controller's defaults for a
         parameter the scenario does not set).
-    history
+    history : list[float]
         Best J after each iteration.
-    n_iterations
+    n_iterations : int
         Iterations done in total.
-    n_evaluations
+    n_evaluations : int
         Cost evaluations in total (the initial one not counted).
-    scenario_path
+    scenario_path : Path
         The tuned scenario file.
-    plot_path
+    plot_path : Path
         The convergence plot.
-    checkpoint
+    checkpoint : Path
         The checkpoint file.
-    wall_time_s
+    wall_time_s : float
         Wall time of this call, s.
-    method
+    method : str
         "pso" or "cma".
-    verified_cost
+    verified_cost : float or None
         J of the written tuned scenario run as it is (``verify=True``), else None.
     """
 
@@ -317,48 +317,48 @@ def tune(
 
     Parameters
     ----------
-    scenario_path
+    scenario_path : str or os.PathLike[str]
         The scenario TOML file.
-    params
+    params : Sequence[str] or None, optional
         Controller parameter names (e.g. ``["kp", "kd", "gamma1", "gamma2"]``); on resume
         None takes them from the checkpoint's metadata.
-    bounds
+    bounds : Bounds or None, optional
         ``[(lo, hi), ...]`` per parameter (same units as the parameters); on resume None
         takes them from the checkpoint's metadata.
-    config
+    config : pso.PSOConfig or None, optional
         PSO settings (default: Table 5.1); for CMA-ES only the budget and penalty.
         Ignored on resume except through ``n_iterations``.
-    seed
+    seed : int or None, optional
         Seed of the search (int) or None.
-    checkpoint
+    checkpoint : str or os.PathLike[str] or None, optional
         Checkpoint file (default ``out/checkpoint.json``, ``.pkl`` for CMA-ES), rewritten
         after each iteration, with a ``.meta.json`` sidecar (scenario, parameters,
         bounds, duration, weights).
-    workers
+    workers : int or None, optional
         Worker processes (None: all cores; 1: evaluate in this process).
-    progress
+    progress : Progress or None, optional
         ``progress(iteration, best_cost)`` after each iteration.
-    out
+    out : str or os.PathLike[str] or None, optional
         Output folder (default ``runs/<scenario name>_tune``).
-    duration
+    duration : float or None, optional
         Simulated time per evaluation, s (None: the scenario's). The tuned file keeps the
         scenario's own duration.
-    resume
+    resume : bool, optional
         Continue from ``checkpoint`` instead of starting afresh.
-    n_iterations
+    n_iterations : int or None, optional
         On resume, the total number of iterations to reach (default: the checkpoint's
         configuration).
-    method
+    method : str, optional
         "pso" (thesis appendix 5) or "cma" (CMA-ES, needs ``veloce-mj[cma]``).
-    overrides
+    overrides : Mapping[str, Any] or None, optional
         Scenario overrides for the evaluations only (dotted keys), e.g. a coarser
         ``simulation.control_period``; the tuned file keeps the scenario's own settings.
-    verify
+    verify : bool, optional
         After the search, simulate the written tuned scenario as it is (its own duration
         and settings) and report its J as ``verified_cost``.
-    alpha1, alpha2
+    alpha1, alpha2 : float, optional
         Eq 5.8 weights.
-    penalty
+    penalty : float, optional
         Base of the divergence penalty.
 
     Returns

@@ -79,13 +79,13 @@ def tuned_scenario_text(
 
     Parameters
     ----------
-    text
+    text : str
         The original scenario TOML.
-    values
+    values : Mapping[str, float]
         Controller parameters to set, {name: value}.
-    header
+    header : str, optional
         Comment lines to put first ("# " is added to each).
-    suffix
+    suffix : str, optional
         Appended to the scenario name ("" keeps it).
 
     Returns
@@ -132,23 +132,23 @@ def tuned_header(
 
     Parameters
     ----------
-    method
+    method : str
         "pso" or "cma".
-    n_evaluations
+    n_evaluations : int
         Cost evaluations of the search.
-    seed
+    seed : int or None
         Seed of the search.
-    source
+    source : str or Path
         The original scenario file (its name is written).
-    alpha1, alpha2
+    alpha1, alpha2 : float
         Eq 5.8 weights.
-    duration
+    duration : float
         Simulated time of each evaluation, s.
-    overrides
+    overrides : Mapping[str, Any]
         Scenario overrides of the evaluations (dotted keys).
-    best
+    best : Mapping[str, float]
         The tuned parameter values.
-    best_cost, initial_cost
+    best_cost, initial_cost : float
         J of the tuned values and of the scenario's own.
     """
     settings = "".join(f", {k} = {v}" for k, v in overrides.items())

@@ -151,8 +151,10 @@ def bound(
     models : Iterable[str] or dict[str, Dynamics] or None, optional
         Names (default: thesis, corrected, pinocchio, mujoco) or a dict name ->
         :class:`~veloce_mj.dynamics.base.Dynamics`.
-    n_xy, n_z, n_s, box
-        The grid (see :func:`workspace_grid`).
+    n_xy, n_z, n_s : int, optional
+        Points per axis of the grid (see :func:`workspace_grid`).
+    box : Box, optional
+        The grid's box (see :func:`workspace_grid`), m.
     model_path : str or Path or None, optional
         MJCF file for the multibody models.
     params : VeloceParams, optional

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import pytest
+from layout_paths import plot_paths
 
 from veloce_mj.control.controller import REGISTRY, Controller, load_plugins
 from veloce_mj.control.layout import Layout, vector
@@ -415,7 +416,7 @@ def test_a_pd_ff_log_fills_every_panel_of_the_shipped_layout(tmp_path):
             for p in config["paths"]:
                 topic, field = p["value"].split(".", 1)
                 assert field in data[topic], (panel_id, p["value"])
-    assert not any("tau_adaptive" in p for p in layout_mod.plot_paths(shipped))
+    assert not any("tau_adaptive" in p for p in plot_paths(shipped))
     assert {"/tf", "/scene"} <= set(shipped["configById"]["3D!robot"]["topics"])
 
 
@@ -459,10 +460,10 @@ def _log_fields(controller: str) -> set[str]:
 @pytest.mark.parametrize("controller", SHIPPED)
 def test_each_controller_family_layout_reads_only_what_its_log_has(controller):
     fields = _log_fields(controller)
-    paths = layout_mod.plot_paths(layout_mod.build_layout(controller))
+    paths = plot_paths(layout_mod.build_layout(controller))
     assert set(paths) <= fields, sorted(set(paths) - fields)
     # the shipped layout is filled by every shipped controller
-    assert set(layout_mod.plot_paths(layout_mod.load_layout())) <= fields
+    assert set(plot_paths(layout_mod.load_layout())) <= fields
     terms = layout_mod.torque_terms(controller)
     assert all(f"/torques.{t}.q1" in paths for t in terms)
     if "tau_adaptive" in terms:

@@ -16,23 +16,25 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from layout_paths import plot_paths
 
 from veloce_mj.control.controller import Controller
 from veloce_mj.engine import scenario
 from veloce_mj.engine.simulation import simulate
 from veloce_mj.errors import OutputError
 from veloce_mj.outputs.mcap import (
-    SCHEMAS,
     LogError,
-    build_layout,
     check_writable,
     load_layout,
     read,
     result_from_log,
     write_mcap,
 )
-from veloce_mj.outputs.mcap import foxglove_layout as layout_mod
-from veloce_mj.outputs.mcap import writer as writer_mod
+from veloce_mj.outputs.mcap import channels as channels_mod
+from veloce_mj.outputs.mcap import disk as disk_mod
+from veloce_mj.outputs.mcap import timeline as timeline_mod
+from veloce_mj.outputs.mcap.channels import SCHEMAS
+from veloce_mj.outputs.mcap.foxglove_layout import build_layout
 from veloce_mj.outputs.mcap.reader import read_metadata
 from veloce_mj.robot import names
 
@@ -119,7 +121,7 @@ def test_every_topic_has_its_schema_and_count(run, log):
     for topic, schema in SCHEMAS.items():
         assert data["schemas"][topic] == schema, topic
         assert topic in data, topic
-    for topic in writer_mod.ROW_TOPICS:
+    for topic in channels_mod.ROW_TOPICS:
         assert data["message_counts"][topic] == _ceil(n, EVERY), topic
         assert len(data[topic]["log_time_ns"]) == _ceil(n, EVERY), topic
     block = int(data["metadata"]["log"]["record_block_rows"])
@@ -140,7 +142,7 @@ def test_timestamps_increase_and_messages_are_in_time_order(log):
     with open(path, "rb") as f:
         times = [m.log_time for _, _, m in make_reader(f).iter_messages(log_time_order=False)]
     assert times == sorted(times)
-    assert data["/tf"]["log_time_ns"][0] == writer_mod.EPOCH_NS
+    assert data["/tf"]["log_time_ns"][0] == timeline_mod.EPOCH_NS
 
 
 def test_values_equal_the_engine_arrays(run, log):
@@ -438,8 +440,8 @@ def test_replay_from_topics_alone_matches_at_full_rate(tmp_path):
 def test_default_rate(run, tmp_path):
     path = write_mcap(run, tmp_path / "auto.mcap")
     data = read(path, topics=["/tf"])
-    every = writer_mod.auto_log_every(run.control_period)
-    assert every == int(round(1 / (writer_mod.DEFAULT_LOG_RATE_HZ * 1e-3)))
+    every = timeline_mod.auto_log_every(run.control_period)
+    assert every == int(round(1 / (timeline_mod.DEFAULT_LOG_RATE_HZ * 1e-3)))
     assert data["message_counts"]["/tf"] == _ceil(len(run.t), every)
     assert data["metadata"]["log"]["log_every"] == str(every)
 
@@ -475,7 +477,7 @@ def test_run_interrupted_by_ctrl_c_leaves_a_readable_mcap(tmp_path):
 @pytest.mark.parametrize("exc", [KeyboardInterrupt, RuntimeError])
 def test_interrupt_while_writing_still_finalizes(run, tmp_path, monkeypatch, exc):
     calls = {"n": 0}
-    original = writer_mod.RunChannels.log_row
+    original = channels_mod.RunChannels.log_row
 
     def flaky(self, prep, j):
         calls["n"] += 1
@@ -483,7 +485,7 @@ def test_interrupt_while_writing_still_finalizes(run, tmp_path, monkeypatch, exc
             raise exc("stop")
         original(self, prep, j)
 
-    monkeypatch.setattr(writer_mod.RunChannels, "log_row", flaky)
+    monkeypatch.setattr(channels_mod.RunChannels, "log_row", flaky)
     path = tmp_path / "cut.mcap"
     with pytest.raises(exc):
         write_mcap(run, path, log_every=EVERY)
@@ -562,12 +564,12 @@ def test_shipped_layout_reads_the_logged_topics(log):
     assert layout == build_layout()
     three_d = layout["configById"]["3D!robot"]
     assert {"/tf", "/scene"} <= set(three_d["topics"])
-    paths = layout_mod.plot_paths(layout)
+    paths = plot_paths(layout)
     assert any(p.startswith("/cartesian.error_mm") for p in paths)
     # the shipped layout plots what every controller logs (PD-FF fills it); the adaptive
     # families' layout adds their adaptive torque
     assert any("tau_pd" in p for p in paths) and not any("tau_adaptive" in p for p in paths)
-    assert any("tau_adaptive" in p for p in layout_mod.plot_paths(build_layout("mrac_pd")))
+    assert any("tau_adaptive" in p for p in plot_paths(build_layout("mrac_pd")))
     for p in paths:
         topic, field = p.split(".", 1)
         assert topic in data and field in data[topic], p
@@ -590,7 +592,7 @@ def test_live_server_publishes_on_loopback():
         ) as ws:
             channels = {}
             # /torques and /controller are advertised once the run gives its signals
-            before_run = set(writer_mod.ROW_TOPICS) - {"/torques", "/controller"}
+            before_run = set(channels_mod.ROW_TOPICS) - {"/torques", "/controller"}
             while set(channels) < before_run | {"/scene"}:
                 msg = json.loads(ws.recv(timeout=120))
                 if msg["op"] == "advertise":
@@ -759,7 +761,7 @@ def test_logging_cost_and_size_limits():
 
 def test_size_estimate_bounds_the_log(run, log):
     path, _ = log
-    est = writer_mod.estimated_size(run.scenario, duration=1.0)
+    est = disk_mod.estimated_size(run.scenario, duration=1.0)
     assert path.stat().st_size < est < 20 * 2**20
 
 

@@ -25,10 +25,11 @@ from typing import Any
 
 import pytest
 
-from veloce_mj import report
 from veloce_mj.cli import main as cli_main
 from veloce_mj.engine import scenario
 from veloce_mj.outputs import markdown
+from veloce_mj.report import runner, study
+from veloce_mj.report.thesis import THESIS
 
 DURATION = 0.02  # s: every run of the smoke report
 RECORD_PERIOD = 1e-3  # s: the report records at 1 kHz
@@ -209,7 +210,7 @@ def test_thesis_constants_are_the_printed_tables() -> None:
         printed = thesis_values(number)
         assert set(printed) == set(rows)
         for label, values in printed.items():
-            assert report.THESIS[number][label] == values, (number, label)
+            assert THESIS[number][label] == values, (number, label)
 
 
 @pytest.mark.parametrize("number", list(CASES))
@@ -303,26 +304,26 @@ def test_worker_pool_gives_the_in_process_numbers(smoke: Smoke) -> None:
     """The pool path of `veloce report` (spawned workers; one task spawns one worker)."""
     _, results, _ = smoke
     key = "mrac_pd_io@0.1ms"
-    over = {**report.period_overrides(1e-4), "duration": DURATION}
-    task = report.Task(key, str(report.scenario_dir() / "mrac_pd_io.toml"), over, vs_qm=True)
-    pooled = report.run_tasks([task], jobs=2)[key]
+    over = {**study.period_overrides(1e-4), "duration": DURATION}
+    task = runner.Task(key, str(study.scenario_dir() / "mrac_pd_io.toml"), over, vs_qm=True)
+    pooled = runner.run_tasks([task], jobs=2)[key]
     assert pooled["status"] == "completed", pooled.get("message")
     assert pooled["metrics"] == results[key]["metrics"]
     assert pooled["metrics_qm"] == results[key]["metrics_qm"]
 
 
 def test_case_plots_and_arrays(tmp_path: Path) -> None:
-    sdir = report.scenario_dir()
-    task = report.Task(
+    sdir = study.scenario_dir()
+    task = runner.Task(
         "mrac",
         str(sdir / "mrac_pd_io.toml"),
-        {**report.period_overrides(1e-3), "duration": 0.05},
+        {**study.period_overrides(1e-3), "duration": 0.05},
         vs_qm=True,
         plots=str(tmp_path),
         keep=("t", "x", "x_err"),
         label="MRAC-PD IO",
     )
-    out = report.run_task(task)
+    out = runner.run_task(task)
     assert out["status"] == "completed"
     for name in ("cartesian_error.png", "torques.png", "error_vs_reference_model.png"):
         assert (tmp_path / name).stat().st_size > 1000
@@ -332,16 +333,15 @@ def test_case_plots_and_arrays(tmp_path: Path) -> None:
     assert a["t"][-1] == pytest.approx(0.05, abs=1e-9)
 
 
-def test_override_is_with_overrides() -> None:
-    path = report.scenario_dir() / "l1_ff_io.toml"
+def test_period_overrides_set_the_control_period_physics_step_and_recording() -> None:
+    path = study.scenario_dir() / "l1_ff_io.toml"
     s = scenario.load(path)
     over = {
-        **report.period_overrides(5e-4),
+        **study.period_overrides(5e-4),
         "duration": 1.0,
         "controller.params.adaptation_order": 0.75,
     }
-    o = report.override(s, over)
-    assert o.data == s.with_overrides(over).data
+    o = s.with_overrides(over)
     assert o["simulation"]["control_period"] == 5e-4
     assert o["simulation"]["timestep"] == 1e-4  # the report's physics step
     assert o["simulation"]["record_every"] == 2  # 1 kHz at 0.5 ms

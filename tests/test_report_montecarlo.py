@@ -29,7 +29,7 @@ from veloce_mj import report
 from veloce_mj.cli import main as cli_main
 from veloce_mj.engine import scenario
 from veloce_mj.errors import ParameterError
-from veloce_mj.report import claims, conditions, fig615, statistics
+from veloce_mj.report import claims, conditions, fig615, generate, runner, statistics, study
 from veloce_mj.report.montecarlo import StudyOptions, StudyPlan
 
 DURATION = 0.02  # s: every run of the smoke studies
@@ -186,7 +186,7 @@ def test_parse_plants() -> None:
 
 def test_effects_alone_are_the_hardware_preset() -> None:
     """Each effect switches on its keys at the preset's values; together they are the preset."""
-    path = report.scenario_dir() / "mrac_pd_io.toml"
+    path = study.scenario_dir() / "mrac_pd_io.toml"
     base = scenario.load(path)
     hardware = base.with_overrides({"plant.preset": "hardware"})["plant"]
     ideal = base["plant"]
@@ -232,12 +232,12 @@ def test_thesis_ratios() -> None:
 def test_ideal_seeds_are_identical() -> None:
     """The rule 'a plant that draws nothing from the seed runs once' holds: two seeds of the
     ideal plant give the same numbers, two of the parameter error do not."""
-    path = str(report.scenario_dir() / "l1_ff_io.toml")
+    path = str(study.scenario_dir() / "l1_ff_io.toml")
     out = {}
     for name, over in (("ideal", {}), ("error", {"plant.parameter_error": 0.1})):
         for seed in (0, 1):
-            o = {**report.period_overrides(1e-4), "duration": DURATION, "seed": seed, **over}
-            res = report.run_task(report.Task(f"{name}{seed}", path, o))
+            o = {**study.period_overrides(1e-4), "duration": DURATION, "seed": seed, **over}
+            res = runner.run_task(runner.Task(f"{name}{seed}", path, o))
             assert res["status"] == "completed", res.get("message")
             out[(name, seed)] = res["metrics"]
     assert out[("ideal", 0)] == out[("ideal", 1)]
@@ -249,12 +249,12 @@ def test_reused_trajectory_changes_nothing() -> None:
     from veloce_mj.engine import simulation
 
     build = simulation.build_trajectory
-    path = report.scenario_dir() / "mrac_pd_io_payload.toml"
-    over = {**report.period_overrides(1e-4), "duration": 0.03, "plant.preset": "hardware"}
-    task = report.Task("memo", str(path), over, vs_qm=True)
-    first, second = report.run_task(task), report.run_task(task)  # the second one reuses
+    path = study.scenario_dir() / "mrac_pd_io_payload.toml"
+    over = {**study.period_overrides(1e-4), "duration": 0.03, "plant.preset": "hardware"}
+    task = runner.Task("memo", str(path), over, vs_qm=True)
+    first, second = runner.run_task(task), runner.run_task(task)  # the second one reuses
     direct = simulation.simulate(scenario.load(path).with_overrides(over))
-    assert first["metrics"] == second["metrics"] == report.tracking_indices(direct)
+    assert first["metrics"] == second["metrics"] == runner.tracking_indices(direct)
     assert simulation.build_trajectory is build  # restored after each run
 
 
@@ -275,7 +275,7 @@ def smoke(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any
         parts=("attribution",),
         cases=SMOKE_CASES,
     )
-    path, results, _ = report.run_comparison(out, options, jobs=1)
+    path, results, _ = generate.run_comparison(out, options, jobs=1)
     assert all(r["status"] == "completed" for r in results.values())
     return out, json.loads((out / "report.json").read_text()), path.read_text()
 
@@ -402,7 +402,7 @@ def test_attribution_and_tornado(smoke: tuple[Path, dict[str, Any], str]) -> Non
 
 def test_rewrite_gives_the_same_report(smoke: tuple[Path, dict[str, Any], str]) -> None:
     out, _, text = smoke
-    assert report.generate.rewrite_comparison(out).read_text() == text
+    assert generate.rewrite_comparison(out).read_text() == text
 
 
 def test_studies_and_sensitivity(tmp_path: Path) -> None:
@@ -415,7 +415,7 @@ def test_studies_and_sensitivity(tmp_path: Path) -> None:
         parts=("sensitivity", "figures", "physics"),
         cases=("mrac_pd_io", "mrac_pd_fo", "l1_ff_io", "l1_ff_fo_adaptation"),
     )
-    path, results, found = report.run_comparison(tmp_path, options, jobs=1)
+    path, results, found = generate.run_comparison(tmp_path, options, jobs=1)
     bad = {k: r.get("message") for k, r in results.items() if r["status"] != "completed"}
     assert not bad
     doc = json.loads((tmp_path / "report.json").read_text())
@@ -475,10 +475,10 @@ def test_cli_options(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
 def test_ray_backend_gives_the_pool_numbers() -> None:
     """``--backend ray`` (a local Ray instance, slow to start): the same numbers."""
     pytest.importorskip("ray")
-    path = str(report.scenario_dir() / "l1_ff_io.toml")
-    over = {**report.period_overrides(1e-4), "duration": DURATION}
-    tasks = [report.Task(f"s{s}", path, {**over, "seed": s}) for s in (0, 1)]
-    ray = report.run_tasks(tasks, jobs=2, backend="ray")
-    local = report.run_tasks(tasks, jobs=1)
+    path = str(study.scenario_dir() / "l1_ff_io.toml")
+    over = {**study.period_overrides(1e-4), "duration": DURATION}
+    tasks = [runner.Task(f"s{s}", path, {**over, "seed": s}) for s in (0, 1)]
+    ray = runner.run_tasks(tasks, jobs=2, backend="ray")
+    local = runner.run_tasks(tasks, jobs=1)
     for t in tasks:
         assert ray[t.key]["metrics"] == local[t.key]["metrics"]

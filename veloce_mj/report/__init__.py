@@ -23,7 +23,10 @@ which the report names; nothing is tuned to the thesis' numbers. ``--quick`` sho
 run to :data:`QUICK_DURATION` (for CI), ``--duration`` to any length (a smoke test); the
 report says so at the top.
 
-Modules, one concern each (this package re-exports their public names):
+Modules, one concern each (this package re-exports the entry points its callers use:
+:func:`~.generate.run_report`, :func:`~.generate.run_comparison`, :class:`~.runner.Task`,
+:class:`~.runner.TaskResult`, :func:`~.runner.run_task`, :func:`~.runner.run_tasks`,
+:func:`~.study.period_overrides`, :func:`~.study.scenario_dir`):
 
 * :mod:`.thesis`: the thesis' printed values and which scenario regenerates each row;
 * :mod:`.study`: control periods, physics steps, figure sweeps, and the list of runs;
@@ -53,48 +56,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
-from .document import discussion, mrac_epsilon, write_report
-from .generate import rewrite_comparison, run_comparison, run_report
-from .montecarlo import StudyOptions
-from .runner import (
-    INDICES,
-    Metrics,
-    MetricsKind,
-    Progress,
-    Task,
-    TaskResult,
-    reference_pose,
-    run_task,
-    run_tasks,
-    tracking_indices,
-)
-from .study import (
-    BASELINE,
-    CHECK_CASES,
-    CHECK_PERIOD,
-    CHECK_STEPS,
-    COMPARISON_PERIOD,
-    FIG53_TARGETS_MM,
-    FIG615_BETAS,
-    FIG615_WINDOWS,
-    PERIODS,
-    PHYSICS_STEP,
-    QUICK_DURATION,
-    RECORD_PERIOD,
-    build_tasks,
-    period_overrides,
-    scenario_dir,
-    task_key,
-)
-from .tables import (
-    comparison_table,
-    convergence,
-    fig615_table,
-    fmt_value,
-    period_table,
-    physics_check_table,
-)
-from .thesis import METRIC_KEYS, METRIC_LABELS, TABLES, THESIS, Table
+from .generate import run_comparison, run_report
+from .runner import Task, TaskResult, run_task, run_tasks
+from .study import period_overrides, scenario_dir
 
 if TYPE_CHECKING:
     from veloce_mj.engine.scenario import Scenario
@@ -107,49 +71,13 @@ def override(scn: Scenario, overrides: Mapping[str, Any]) -> Scenario:
 
 
 __all__ = [
-    "BASELINE",
-    "CHECK_CASES",
-    "CHECK_PERIOD",
-    "CHECK_STEPS",
-    "COMPARISON_PERIOD",
-    "FIG53_TARGETS_MM",
-    "FIG615_BETAS",
-    "FIG615_WINDOWS",
-    "INDICES",
-    "METRIC_KEYS",
-    "METRIC_LABELS",
-    "PERIODS",
-    "PHYSICS_STEP",
-    "QUICK_DURATION",
-    "RECORD_PERIOD",
-    "StudyOptions",
-    "TABLES",
-    "THESIS",
-    "Metrics",
-    "MetricsKind",
-    "Progress",
-    "Table",
     "Task",
     "TaskResult",
-    "build_tasks",
-    "comparison_table",
-    "convergence",
-    "discussion",
-    "fig615_table",
-    "fmt_value",
-    "mrac_epsilon",
     "override",
     "period_overrides",
-    "period_table",
-    "physics_check_table",
-    "reference_pose",
-    "rewrite_comparison",
     "run_comparison",
     "run_report",
     "run_task",
     "run_tasks",
     "scenario_dir",
-    "task_key",
-    "tracking_indices",
-    "write_report",
 ]

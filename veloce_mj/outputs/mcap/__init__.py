@@ -21,39 +21,26 @@ Public API:
 - :class:`LiveServer` (observer for ``simulate``: the same channels on a Foxglove WebSocket),
   :class:`Fanout` (several observers of one run),
 - :func:`load_layout` / :data:`LAYOUT_PATH` (the shipped Foxglove layout).
-
-The package is named ``veloce_mj.outputs.mcap``; inside it, the standard library's ``logging`` is
-not needed (absolute imports keep ``import logging`` elsewhere unaffected).
 """
 
 from __future__ import annotations
 
 from veloce_mj.errors import CorruptLogError, LogError
-from veloce_mj.outputs.mcap.foxglove_layout import LAYOUT_PATH, build_layout, load_layout
+from veloce_mj.outputs.mcap.disk import check_writable, estimated_size
+from veloce_mj.outputs.mcap.foxglove_layout import LAYOUT_PATH, load_layout
 from veloce_mj.outputs.mcap.live import LiveServer
 from veloce_mj.outputs.mcap.observers import Fanout
 from veloce_mj.outputs.mcap.reader import read, read_metadata, result_from_log
 from veloce_mj.outputs.mcap.stream import LogStream
-from veloce_mj.outputs.mcap.writer import (
-    DEFAULT_LOG_RATE_HZ,
-    EPOCH_NS,
-    SCHEMAS,
-    check_writable,
-    estimated_size,
-    write_mcap,
-)
+from veloce_mj.outputs.mcap.writer import write_mcap
 
 __all__ = [
-    "DEFAULT_LOG_RATE_HZ",
-    "EPOCH_NS",
     "LAYOUT_PATH",
-    "SCHEMAS",
     "CorruptLogError",
     "Fanout",
     "LiveServer",
     "LogError",
     "LogStream",
-    "build_layout",
     "check_writable",
     "estimated_size",
     "load_layout",

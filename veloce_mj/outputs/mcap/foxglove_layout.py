@@ -299,16 +299,6 @@ def load_layout(path: str | Path = LAYOUT_PATH) -> dict[str, Any]:
     return layout
 
 
-def plot_paths(layout: dict[str, Any]) -> list[str]:
-    """Every message path the layout's plots read (e.g. ``/cartesian.error_mm.x``)."""
-    return [
-        p["value"]
-        for key, cfg in layout["configById"].items()
-        if key.startswith("Plot!")
-        for p in cfg.get("paths", [])
-    ]
-
-
 def write_layout(path: str | Path = LAYOUT_PATH, controller: str | None = None) -> Path:
     """Write :func:`build_layout` (of ``controller``, default: the shipped one) as JSON to
     ``path``."""

@@ -9,7 +9,7 @@ message classes from each channel's ``FileDescriptorSet``. Nothing here imports 
 :func:`read` returns ``{topic: {field: array}}`` plus ``"metadata"`` (record name ->
 string map), ``"schemas"`` (topic -> schema name) and ``"message_counts"`` (topic -> int).
 Every topic has ``log_time_ns`` (int64, one per message) and ``t`` (s, from
-:data:`~.writer.EPOCH_NS`); ``/record`` is per recorded row (its ``t`` is the engine's time
+:data:`~.timeline.EPOCH_NS`); ``/record`` is per recorded row (its ``t`` is the engine's time
 column), ``log_time_ns`` there is per block.
 :func:`result_from_log` rebuilds a :class:`~veloce_mj.engine.simulation.SimulationResult` from
 ``/record`` (every recorded row), or from the decimated topics of a log without it.
@@ -39,7 +39,7 @@ if TYPE_CHECKING:
     #: One message read back: its schema (None: schemaless channel), channel and record.
     Entry = tuple[Schema | None, Channel, Message]
 
-EPOCH_NS = 0  # the writer's epoch (veloce_mj.outputs.mcap.writer.EPOCH_NS), restated: no import
+EPOCH_NS = 0  # the writer's epoch (veloce_mj.outputs.mcap.timeline.EPOCH_NS), restated: no import
 #: The 8 bytes an MCAP file starts and ends with.
 MAGIC = b"\x89MCAP0\r\n"
 # LogError and CorruptLogError live in veloce_mj.errors (imported above, so that

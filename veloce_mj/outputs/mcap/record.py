@@ -21,15 +21,12 @@ runtime through ``mcap-protobuf-support`` (:mod:`veloce_mj.outputs.mcap.reader`)
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from veloce_mj.outputs.mcap.encode import key, varint
-
-if TYPE_CHECKING:
-    from veloce_mj.engine.simulation import SimulationResult
 
 SCHEMA_NAME = "veloce.RecordBlock"
 SIGNAL_PREFIX = "signals/"
@@ -76,13 +73,6 @@ def schema_data() -> bytes:
                 field.type_name = type_name
     data: bytes = dp.FileDescriptorSet(file=[fdp]).SerializeToString()  # protobuf: untyped
     return data
-
-
-def columns_of(result: SimulationResult, n: int) -> dict[str, npt.NDArray[np.float64]]:
-    """The result's arrays (first n rows) as 2-D float64 columns (n, width), by record
-    column name."""
-    arrays = {name: getattr(result, name) for name in result.ARRAYS}
-    return record_columns(arrays, result.signals, n)
 
 
 def record_columns(
@@ -137,11 +127,6 @@ class BlockEncoder:
             body_len = len(head) + 1 + len(varint(len(raw))) + len(raw)
             parts += [b"\x1a", varint(body_len), head, b"\x1a", varint(len(raw)), raw]
         return b"".join(parts)
-
-
-def encode_block(columns: Mapping[str, npt.ArrayLike], start: int, stop: int) -> bytes:
-    """One ``RecordBlock`` with rows [start, stop) of every column (see :class:`BlockEncoder`)."""
-    return BlockEncoder(columns).encode(start, stop)
 
 
 def decode_blocks(blocks: Sequence[Any]) -> dict[str, npt.NDArray[np.float64]]:

@@ -23,20 +23,22 @@ Topics (schema: content), poses in the ``base`` frame, SI units unless a field s
 
 The per-row messages are encoded for all rows at once (:mod:`~veloce_mj.outputs.mcap.encode`)
 against the SDK's schemas and the numeric ``veloce.*`` schemas
-(:mod:`~veloce_mj.outputs.mcap.numeric_message`, exact doubles: about 1.5 us a message where the
-same numbers as JSON text took 20-30 us); the scene uses the SDK's message classes. Channels,
-schemas and the MCAP writer are foxglove-sdk's. The ``log`` metadata record's ``units`` maps
+(:mod:`~veloce_mj.outputs.mcap.numeric_message`, exact doubles, encoded without building
+message objects); the scene uses the SDK's message classes. Channels, schemas and the MCAP
+writer are foxglove-sdk's. The ``log`` metadata record's ``units`` maps
 the message paths whose names do not carry their unit to it.
 
 Time: log time (and every message timestamp) is simulation time in nanoseconds from
-:data:`EPOCH_NS` = 0, i.e. ``log_time = round(t * 1e9)``: a run always starts at
-1970-01-01T00:00:00 in Foxglove's clock, and the timeline reads as seconds of simulation.
+:data:`~veloce_mj.outputs.mcap.timeline.EPOCH_NS` = 0, i.e. ``log_time = round(t * 1e9)``:
+a run always starts at 1970-01-01T00:00:00 in Foxglove's clock, and the timeline reads as
+seconds of simulation.
 The wall-clock date of the run is in the ``run`` metadata record. Messages are written in
 log-time order.
 
 Rate: the per-row topics carry every ``log_every``-th recorded row (default: about
-:data:`DEFAULT_LOG_RATE_HZ` of simulated time, from ``output.log_every`` when set); ``/record``
-carries every row, in blocks of :data:`RECORD_BLOCK_S` of simulated time, so replayed
+:data:`~veloce_mj.outputs.mcap.timeline.DEFAULT_LOG_RATE_HZ` of simulated time, from
+``output.log_every`` when set); ``/record`` carries every row, in blocks of
+:data:`~veloce_mj.outputs.mcap.timeline.RECORD_BLOCK_S` of simulated time, so replayed
 metrics equal the live ones whatever the decimation.
 
 Crash safety: ``veloce run`` writes the log as the run goes
@@ -52,9 +54,8 @@ diverged, failed or was interrupted) is written as far as it goes, its ``run`` m
 carries the status. A Ctrl-C that comes while the file is finalized is held until it is
 complete (:mod:`~veloce_mj.interrupts`).
 
-This module writes the file; the pieces it uses live in modules of their own, and their
-public names are re-exported here (``from veloce_mj.outputs.mcap.writer import RunChannels``
-keeps working): the channels and the per-row encoding in :mod:`~veloce_mj.outputs.mcap.channels`,
+This module writes the file; the pieces it uses live in modules of their own: the channels
+and the per-row encoding in :mod:`~veloce_mj.outputs.mcap.channels`,
 the time base and decimation in :mod:`~veloce_mj.outputs.mcap.timeline`, the open file and the
 message schedule in :mod:`~veloce_mj.outputs.mcap.logfile`, the metadata records in
 :mod:`~veloce_mj.outputs.mcap.metadata`, the versions in
@@ -68,57 +69,19 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from veloce_mj.outputs.mcap.channels import (
-    AXES,
-    ROW_TOPICS,
-    SCHEMAS,
-    TORQUE_PREFIX,
-    Prepared,
-    RunChannels,
-    as_2d,
-)
-from veloce_mj.outputs.mcap.disk import SPACE_MARGIN, check_writable, estimated_size
-from veloce_mj.outputs.mcap.logfile import COMPRESSION, LogFile, compression_of, failure_reason
-from veloce_mj.outputs.mcap.logfile import robot as _robot  # noqa: F401 - former private name
-from veloce_mj.outputs.mcap.logfile import write_options as _write_options  # noqa: F401 - same
+from veloce_mj.outputs.mcap.channels import as_2d
+from veloce_mj.outputs.mcap.logfile import LogFile, compression_of, failure_reason
 from veloce_mj.outputs.mcap.metadata import metadata_records
-from veloce_mj.outputs.mcap.timeline import (
-    DEFAULT_LOG_RATE_HZ,
-    EPOCH_NS,
-    RECORD_BLOCK_S,
-    auto_log_every,
-    log_times_ns,
-    record_block_rows,
-    record_period,
-    resolve_log_every,
-)
-from veloce_mj.outputs.mcap.versions import versions
+from veloce_mj.outputs.mcap.timeline import record_block_rows, record_period, resolve_log_every
 from veloce_mj.robot import names
 
 if TYPE_CHECKING:
     from veloce_mj.engine.simulation import SimulationResult
 
 __all__ = [
-    "AXES",
-    "COMPRESSION",
-    "DEFAULT_LOG_RATE_HZ",
-    "EPOCH_NS",
-    "RECORD_BLOCK_S",
-    "ROW_TOPICS",
-    "SCHEMAS",
-    "SPACE_MARGIN",
-    "TORQUE_PREFIX",
-    "Prepared",
-    "RunChannels",
-    "as_2d",
-    "auto_log_every",
-    "check_writable",
-    "estimated_size",
-    "log_times_ns",
-    "metadata_records",
+    "array_len",
     "record_period",
     "resolve_log_every",
-    "versions",
     "write_mcap",
 ]
 
@@ -142,12 +105,13 @@ def write_mcap(
         The ``.mcap`` file to write (replaced if it exists).
     log_every : int, optional
         Log every n-th recorded row on the per-row topics (None: the scenario's
-        ``output.log_every``, or about :data:`DEFAULT_LOG_RATE_HZ`).
+        ``output.log_every``, or about
+        :data:`~veloce_mj.outputs.mcap.timeline.DEFAULT_LOG_RATE_HZ`).
     model_path : str or Path, optional
         The MJCF the run used (default: the shipped model).
     compression : {"lz4", "zstd", "none"}, optional
         Chunk compression (None: the scenario's ``output.mcap_compression``, else
-        :data:`COMPRESSION`).
+        :data:`~veloce_mj.outputs.mcap.logfile.COMPRESSION`).
     metrics : dict, optional
         The run's final metrics if already computed (``veloce run`` writes them to
         metrics.json too), so they are not computed twice.
@@ -197,6 +161,3 @@ def array_len(result: SimulationResult) -> int:
     lens = [len(getattr(result, k)) for k in result.ARRAYS]
     lens += [len(v) for v in result.signals.values()]
     return min(lens) if lens else 0
-
-
-_array_len = array_len  # former private name

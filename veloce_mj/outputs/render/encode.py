@@ -14,7 +14,7 @@ import subprocess
 import tempfile
 from fractions import Fraction
 from pathlib import Path
-from typing import IO, Protocol
+from typing import IO
 
 import numpy as np
 import numpy.typing as npt
@@ -29,16 +29,6 @@ MP4_CRF = 23
 MP4_PRESET = "veryfast"
 #: Colours of a GIF's palette (fewer: smaller files; the scene needs few).
 GIF_COLOURS = 96
-
-
-class FrameSink(Protocol):
-    """Where rendered frames go."""
-
-    def write(self, frame: npt.NDArray[np.uint8]) -> None:
-        """Append one RGB frame (height, width, 3)."""
-
-    def close(self) -> None:
-        """Finish the file."""
 
 
 def ffmpeg_exe() -> str:

@@ -9,6 +9,7 @@ import pytest
 
 from veloce_mj.jit import HAVE_NUMBA, compiled
 from veloce_mj.plant import drive
+from veloce_mj.plant.effects import PlantOptions
 
 DT, H = 1e-3, 5e-4
 FORMS = [("interpreted", lambda f: f)]
@@ -16,13 +17,9 @@ if HAVE_NUMBA:
     FORMS.append(("compiled", compiled))
 
 
-def settings(**kw):
-    base = dict(
-        resolution=0.0, estimator="exact", velocity_filter_hz=0.0, delay=0, bandwidth_hz=0.0,
-        dt=DT, h=H, sensors=False,
-    )  # fmt: skip
-    base.update(kw)
-    return drive.drive_settings(**base)
+def settings(**options):
+    """The drive's constants for plant ``options`` (PlantOptions fields, SI units)."""
+    return drive.drive_settings(PlantOptions(**options), dt=DT, h=H)
 
 
 def estimate(form, cfg, q_of_k, n, noise=None):
@@ -42,7 +39,7 @@ def estimate(form, cfg, q_of_k, n, noise=None):
 def test_difference_estimator_on_a_ramp_is_exact_after_the_first_tick(name, form):
     """q = v t exactly: (q_k - q_k-1) / dt = v to rounding (1e-9 rad/s); v_0 = 0."""
     v = np.array([0.5, -1.0, 2.0, 0.1])
-    _, vel = estimate(form, settings(estimator="difference"), lambda k: v * k * DT, 20)
+    _, vel = estimate(form, settings(velocity_estimator="difference"), lambda k: v * k * DT, 20)
     assert np.all(vel[0] == 0.0)
     np.testing.assert_allclose(vel[1:], np.tile(v, (19, 1)), atol=1e-9)
 
@@ -52,7 +49,7 @@ def test_filtered_estimator_on_a_ramp_follows_the_first_order_closed_form(name, 
     """The difference of a ramp is a step v from tick 1; its low-pass is v (1 - a^k) for
     k >= 1, a = exp(-2 pi f dt) (1e-9 relative)."""
     v, f = np.array([0.5, -1.0, 2.0, 0.1]), 50.0
-    _, vel = estimate(form, settings(estimator="filtered", velocity_filter_hz=f),
+    _, vel = estimate(form, settings(velocity_estimator="filtered", velocity_filter_hz=f),
                       lambda k: v * k * DT, 40)  # fmt: skip
     a = math.exp(-2 * math.pi * f * DT)
     k = np.arange(40)[:, None]
@@ -67,9 +64,9 @@ def test_quadrature_encoder_quantizes_to_a_quarter_pulse(name, form):
     res = 2 * math.pi / (4 * 5000)
     rng = np.random.default_rng(0)
     truth = rng.uniform(-1, 1, (30, 4))
-    q, vel = estimate(
-        form, settings(resolution=res, estimator="difference"), lambda k: truth[k], 30
-    )
+    cfg = settings(encoder_ppr=5000, encoder_quadrature=True, velocity_estimator="difference")
+    assert cfg.resolution == res
+    q, vel = estimate(form, cfg, lambda k: truth[k], 30)
     counts = q / res
     np.testing.assert_allclose(counts, np.round(counts), atol=1e-6)
     assert np.abs(q - truth).max() <= res / 2 + 1e-15
@@ -77,7 +74,7 @@ def test_quadrature_encoder_quantizes_to_a_quarter_pulse(name, form):
     np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)
 
 
-def run_actuate(form, cfg, commands, q_dot=None, limit=127.0, speed=0.0, n_sub=2):
+def run_actuate(form, cfg, commands, q_dot=None, n_sub=2):
     """Applied torque at each physics step for the commands (n, 4) of n ticks."""
     actuate, hold = form(drive.actuate), form(drive.hold)
     q_dot = np.zeros(4) if q_dot is None else q_dot
@@ -86,7 +83,7 @@ def run_actuate(form, cfg, commands, q_dot=None, limit=127.0, speed=0.0, n_sub=2
     actuators = np.arange(4, dtype=np.int64)
     applied = []
     for k, cmd in enumerate(commands):
-        actuate(k, np.asarray(cmd, dtype=float), q_dot, limit, speed, tau, cfg, st)
+        actuate(k, np.asarray(cmd, dtype=float), q_dot, tau, cfg, st)
         ctrl[:] = tau
         for _ in range(n_sub):
             applied.append(ctrl.copy())
@@ -99,7 +96,7 @@ def run_actuate(form, cfg, commands, q_dot=None, limit=127.0, speed=0.0, n_sub=2
 def test_delay_shifts_the_applied_torque_by_exactly_k_periods(name, form, delay):
     rng = np.random.default_rng(delay)
     cmds = rng.normal(size=(25, 4))
-    applied = run_actuate(form, settings(delay=delay), cmds)[::2]  # first step of each tick
+    applied = run_actuate(form, settings(control_delay=delay), cmds)[::2]  # first step of each tick
     np.testing.assert_array_equal(applied[delay:], cmds[:-delay])
     np.testing.assert_array_equal(applied[:delay], np.tile(cmds[0], (delay, 1)))  # steady start
 
@@ -110,7 +107,7 @@ def test_torque_loop_step_response_is_the_first_order_closed_form(name, form):
     u1 + (u0 - u1) b^(n - n_sub), b = exp(-2 pi f h) (exact to rounding, 1e-12 N m)."""
     f, n_sub = 300.0, 2
     u0, u1 = np.array([1.0, -2.0, 0.5, 0.0]), np.array([3.0, 1.0, -0.5, 2.0])
-    applied = run_actuate(form, settings(bandwidth_hz=f), [u0] + [u1] * 20, n_sub=n_sub)
+    applied = run_actuate(form, settings(actuator_bandwidth_hz=f), [u0] + [u1] * 20, n_sub=n_sub)
     b = math.exp(-2 * math.pi * f * H)
     n = np.arange(len(applied))[:, None]
     expected = np.where(n < n_sub, u0, u1 + (u0 - u1) * b ** np.maximum(n - n_sub, 0))
@@ -121,5 +118,6 @@ def test_torque_loop_step_response_is_the_first_order_closed_form(name, form):
 def test_saturation_and_speed_clamp_act_on_the_delayed_command(name, form):
     cmds = np.array([[200.0, -200.0, 5.0, 5.0]] * 4)
     q_dot = np.array([0.0, 0.0, 100.0, -100.0])
-    applied = run_actuate(form, settings(delay=1), cmds, q_dot=q_dot, limit=127.0, speed=50.0)
+    cfg = settings(control_delay=1, torque_limit=127.0, speed_limit=50.0)
+    applied = run_actuate(form, cfg, cmds, q_dot=q_dot)
     np.testing.assert_array_equal(applied[-1], [127.0, -127.0, 0.0, 5.0])

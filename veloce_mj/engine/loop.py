@@ -28,6 +28,7 @@ Units: SI throughout (rad, rad/s, N m, m, s, kg).
 
 from __future__ import annotations
 
+import inspect
 from collections import namedtuple
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any, NamedTuple, TypeVar, cast
@@ -82,13 +83,11 @@ class Plumbing(NamedTuple):
 
 
 class Settings(NamedTuple):
-    """Run constants."""
+    """Run constants (the drive's, saturation included, are in ``DriveSettings``)."""
 
     dt: float  # control period, s
     n_sub: int  # physics steps per control tick
     every: int  # record every n-th tick
-    torque_limit: float  # N m
-    speed_limit: float  # rad/s (0: none)
 
 
 class Scratch(NamedTuple):
@@ -198,13 +197,33 @@ def run_ticks(
         for j in range(4):
             sc.q[j] = io.qpos[io.qpos_q[j]]
             sc.q_dot[j] = io.qvel[io.dof_q[j]]
-        measure(k, cfg.dt, io.noise, sc.q, sc.q_dot, sc.q_meas, sc.q_dot_meas, dcfg, dst)
+        measure(
+            k=k,
+            dt=cfg.dt,
+            noise=io.noise,
+            q=sc.q,
+            q_dot=sc.q_dot,
+            q_meas=sc.q_meas,
+            q_dot_meas=sc.q_dot_meas,
+            cfg=dcfg,
+            st=dst,
+        )
+        # the law's arguments by position: a controller names its own parameters
         law(k, k * cfg.dt, sc.q_meas, sc.q_dot_meas, sc.tau_cmd, p, s, tab, sig)
-        actuate(k, sc.tau_cmd, sc.q_dot, cfg.torque_limit, cfg.speed_limit, sc.tau, dcfg, dst)
+        actuate(k=k, tau_cmd=sc.tau_cmd, q_dot=sc.q_dot, tau=sc.tau, cfg=dcfg, st=dst)
         for j in range(4):
             io.ctrl[io.actuators[j]] = sc.tau[j]
         if k % cfg.every == 0:
-            record(k, io, cfg, sc, cols, rec, signal_buffer, payload)
+            record(
+                k=k,
+                io=io,
+                cfg=cfg,
+                sc=sc,
+                cols=cols,
+                rec=rec,
+                signal_buffer=signal_buffer,
+                payload=payload,
+            )
         sc.counters[1] = k + 1
         if k == last_tick:
             return
@@ -215,6 +234,9 @@ def run_ticks(
             physics_step2(step2, m, d)
             hold(io.ctrl, io.actuators, dcfg, dst)
 
+
+#: The parameters of :func:`run_ticks` (the chunks' arguments are bound to them by name).
+RUN_TICKS = inspect.signature(run_ticks)
 
 #: The law arguments of a plain-Python controller (it has no declared arrays).
 _EMPTY = cast(Arrays, namedtuple("Empty", [])())
@@ -323,55 +345,39 @@ class ControlLoop:
         self.n_ticks = len(traj.t)
         contiguous = np.ascontiguousarray
         self.io = Plumbing(
-            plant.qpos,
-            plant.qvel,
-            plant.ctrl,
-            plant.site_xpos,
-            plant.qpos_q,
-            plant.dof_q,
-            plant.actuators,
-            plant.loop_pairs,
-            plant.ee_site,
-            plant.qpos_s,
-            contiguous(traj.q),
-            contiguous(traj.q_dot),
-            contiguous(traj.X),
-            contiguous(sensors.noise),
+            qpos=plant.qpos,
+            qvel=plant.qvel,
+            ctrl=plant.ctrl,
+            site_xpos=plant.site_xpos,
+            qpos_q=plant.qpos_q,
+            dof_q=plant.dof_q,
+            actuators=plant.actuators,
+            loop_pairs=plant.loop_pairs,
+            ee_site=plant.ee_site,
+            qpos_s=plant.qpos_s,
+            q_d=contiguous(traj.q),
+            q_dot_d=contiguous(traj.q_dot),
+            X_d=contiguous(traj.X),
+            noise=contiguous(sensors.noise),
         )
-        self.cfg = Settings(
-            float(traj.dt),
-            int(n_sub),
-            int(record_every),
-            float(options.torque_limit),
-            float(options.speed_limit),
-        )
-        self.dcfg = drive_settings(
-            sensors.res,
-            options.velocity_estimator,
-            options.velocity_filter_hz,
-            options.control_delay,
-            options.actuator_bandwidth_hz,
-            float(traj.dt),
-            timestep,
-            sensors.active,
-        )
+        self.cfg = Settings(dt=float(traj.dt), n_sub=int(n_sub), every=int(record_every))
+        self.dcfg = drive_settings(options, dt=float(traj.dt), h=timestep)
         self.dst = drive_state(options.control_delay)
-
-        def z() -> NDArray[np.float64]:
-            return np.zeros(4)
-
-        self.sc = Scratch(z(), z(), z(), z(), z(), z(), np.zeros(2, dtype=np.int64))
-        self._law_args: tuple[Arrays, Arrays, Arrays, Arrays, NDArray[np.float64]]
+        self.sc = Scratch(
+            **{name: np.zeros(4) for name in Scratch._fields if name != "counters"},
+            counters=np.zeros(2, dtype=np.int64),
+        )
+        self._law_args: dict[str, Arrays | NDArray[np.float64]]
         law_function: Law
         if controller.declares_law():
             self.compiled = bool(fast and HAVE_NUMBA and plant.can_compile)
             law_function = type(controller).law
             c = controller
-            self._law_args = (c.p, c.s, c.tab, c.sig, c.signal_buffer)
+            self._law_args = dict(p=c.p, s=c.s, tab=c.tab, sig=c.sig, signal_buffer=c.signal_buffer)
         else:
             self.compiled = False
             law_function, buffer = python_law(controller)
-            self._law_args = (_EMPTY, _EMPTY, _EMPTY, _EMPTY, buffer)
+            self._law_args = dict(p=_EMPTY, s=_EMPTY, tab=_EMPTY, sig=_EMPTY, signal_buffer=buffer)
         self._run = loop_function(law_function, self.compiled, plant.bindings(self.compiled))
         self._engine = plant.engine(self.compiled)
 
@@ -382,21 +388,26 @@ class ControlLoop:
         Raises:
             ControllerDefinitionError: the law does not compile (first compiled chunk).
         """
-        args = (
-            *self._engine,
-            k_start,
-            k_stop,
-            self.n_ticks - 1,
-            self.io,
-            self.cfg,
-            self.sc,
-            self.dcfg,
-            self.dst,
-            self.recorder.columns,
-            self.recorder.data,
-            *self._law_args,
-            float(self.plant.payload_mass),
-        )
+        step1, step2, m, d = self._engine
+        # by keyword, handed over by position (what the compiled dispatcher is fastest at)
+        args = RUN_TICKS.bind(
+            step1=step1,
+            step2=step2,
+            m=m,
+            d=d,
+            k_start=k_start,
+            k_stop=k_stop,
+            last_tick=self.n_ticks - 1,
+            io=self.io,
+            cfg=self.cfg,
+            sc=self.sc,
+            dcfg=self.dcfg,
+            dst=self.dst,
+            cols=self.recorder.columns,
+            rec=self.recorder.data,
+            **self._law_args,
+            payload=float(self.plant.payload_mass),
+        ).args
         try:
             if self.compiled and k_start == 0:
                 compile_or_explain(self._run, args, self.controller)

@@ -18,6 +18,8 @@ from pathlib import Path
 from typing import Any, NoReturn, TypeAlias
 
 from veloce_mj.errors import ScenarioError
+from veloce_mj.plant import settings
+from veloce_mj.plant.settings import SETTING, SETTINGS, Setting
 
 _NUM = (int, float)
 
@@ -58,28 +60,45 @@ def _num(
 #: "points", "schedule", "window"), or a nested table.
 SchemaNode: TypeAlias = "Key | str | dict[str, SchemaNode]"
 
+
+def setting_key(setting: Setting) -> Key:
+    """The schema :class:`Key` of a plant setting (:mod:`veloce_mj.plant.settings`)."""
+    return Key(
+        types=setting.types,
+        default=setting.default,
+        lo=setting.lo,
+        hi=setting.hi,
+        lo_open=setting.lo_open,
+        choices=setting.choices,
+        doc=f"{setting.unit}; {setting.doc}" if setting.unit else setting.doc,
+    )
+
+
 #: ``[plant] model`` values: MuJoCo's closed chain, the thesis model and Pinocchio's reduced
 #: model integrated as ODEs (:mod:`veloce_mj.plant.interface`).
-PLANT_MODELS = ("multibody", "analytical", "reduced")
-
-#: ``[plant] preset = "hardware"``: the values a key takes when the file does not give it.
-#: Each value's source or assumption is in ``scenarios/README.md`` ("The hardware preset").
-HARDWARE_PRESET: dict[str, Any] = {
-    "speed_limit_rpm": 550.0,
-    "viscous_friction": 0.1,
-    "dry_friction": 0.2,
-    "encoder_ppr": 5000,
-    "encoder_quadrature": True,
-    "velocity_estimator": "filtered",
-    "velocity_filter_hz": 200.0,
-    "control_delay": 1,
-    "actuator_bandwidth_hz": 500.0,
-    "passive_damping": 0.002,
-    "parameter_error": 0.1,
-}
-PRESET_KEY = Key((str,), "ideal", choices=("ideal", "hardware"), doc="named effect set")
+PLANT_MODELS = SETTING["model"].choices
+#: ``[plant] preset = "hardware"``: the values a key takes when the file does not give it
+#: (declared with each setting, :data:`veloce_mj.plant.settings.HARDWARE_PRESET`).
+HARDWARE_PRESET = settings.HARDWARE_PRESET
+PRESET_KEY = setting_key(SETTING["preset"])
 #: Preset keys that do not apply to the ODE plants (they have no passive joints).
-MULTIBODY_ONLY = ("passive_damping",)
+MULTIBODY_ONLY = tuple(s.name for s in SETTINGS if s.multibody_only)
+#: ``[plant.payload]``: a point mass at the end-effector, changed over the run.
+PAYLOAD_SCHEMA: dict[str, SchemaNode] = {
+    "mass": _num(0.0, lo=0, hi=10.0, doc="kg, added at the end-effector"),
+    "start": _num(0.0, lo=0, doc="s, first change"),
+    "toggle_period": _num(0.0, lo=0, doc="s between on/off changes; 0 = stays"),
+    "schedule": "schedule",  # list of [time s, mass kg]
+}
+
+
+def plant_schema() -> dict[str, SchemaNode]:
+    """``[plant]``: a key per setting, in the declaration's order, with the payload table
+    before the last setting (the key order of an unknown-key message)."""
+    keys: dict[str, SchemaNode] = {s.name: setting_key(s) for s in SETTINGS[:-1]}
+    last = SETTINGS[-1]
+    return {**keys, "payload": PAYLOAD_SCHEMA, last.name: setting_key(last)}
+
 
 SCHEMA: dict[str, SchemaNode] = {
     "name": Key((str,), None, doc="scenario name"),
@@ -114,36 +133,7 @@ SCHEMA: dict[str, SchemaNode] = {
         "stop_on_warning": Key((bool,), True),
         "fast_path": Key((bool,), True, doc="use the compiled control path when available"),
     },
-    "plant": {
-        "model": Key((str,), "multibody", choices=PLANT_MODELS, doc="the plant simulated"),
-        "analytical_variant": Key(
-            (str,), "corrected", choices=("corrected", "thesis"), doc="analytical plant's model"
-        ),
-        "preset": PRESET_KEY,
-        "torque_limit": _num(127.0, 0, None, True, "N m"),
-        "speed_limit_rpm": _num(0.0, 0, None, doc="rpm; 0 = off (thesis motor: 550)"),
-        "viscous_friction": _num(0.0, 0, None, doc="N m s/rad on each actuated joint"),
-        "dry_friction": _num(0.0, 0, None, doc="N m on each actuated joint"),
-        "encoder_ppr": Key((int,), 0, lo=0, doc="pulses/rev; 0 = exact positions"),
-        "position_noise": _num(0.0, 0, None, doc="rad, std of Gaussian noise on q"),
-        "velocity_noise": _num(0.0, 0, None, doc="rad/s, std of Gaussian noise on q_dot"),
-        "encoder_quadrature": Key((bool,), False, doc="4 counts per encoder pulse"),
-        "velocity_estimator": Key(
-            (str,), "exact", choices=("exact", "difference", "filtered"), doc="q_dot source"
-        ),
-        "velocity_filter_hz": _num(0.0, 0, None, doc="Hz, cut-off of the filtered estimator"),
-        "actuator_bandwidth_hz": _num(0.0, 0, None, doc="Hz, torque loop; 0 = ideal source"),
-        "control_delay": _num(0.0, 0, None, doc="control periods, a whole number"),
-        "passive_damping": _num(0.0, 0, None, doc="N m s/rad on the passive joints"),
-        "parameter_error": _num(0.0, 0, 0.3, doc="relative std of link mass/inertia errors"),
-        "payload": {
-            "mass": _num(0.0, 0, 10.0, doc="kg, added at the end-effector"),
-            "start": _num(0.0, 0, None, doc="s, first change"),
-            "toggle_period": _num(0.0, 0, None, doc="s between on/off changes; 0 = stays"),
-            "schedule": "schedule",  # list of [time s, mass kg]
-        },
-        "mass_scale": _num(1.0, 0, None, True, "multiplies every link mass of the plant"),
-    },
+    "plant": plant_schema(),
     "output": {
         "dir": Key((str,), ""),
         "mcap": Key((bool,), True),
@@ -328,12 +318,15 @@ def _check_name(src: str, name: str) -> None:
 
 def _check_plant(src: str, plant: dict[str, Any]) -> None:
     """Cross-key rules of ``[plant]`` (each effect's prerequisites); normalizes the delay."""
-    delay = plant["control_delay"]
-    if delay != round(delay):
-        _fail(
-            src, "plant.control_delay", f"expected a whole number of control periods, got {delay:g}"
-        )
-    plant["control_delay"] = int(round(delay))
+    for whole in (s for s in SETTINGS if s.kind == "whole"):
+        value = plant[whole.name]
+        if value != round(value):
+            _fail(
+                src,
+                f"plant.{whole.name}",
+                f"expected a whole number of {whole.unit}, got {value:g}",
+            )
+        plant[whole.name] = int(round(value))
     if plant["velocity_estimator"] != "exact" and plant["encoder_ppr"] == 0:
         _fail(
             src,

@@ -26,7 +26,7 @@ from __future__ import annotations
 import contextlib
 import time as _time
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol, cast
 
@@ -38,8 +38,9 @@ from veloce_mj.engine.loop import ControlLoop
 from veloce_mj.engine.recorder import RECORD_LAYOUT, Recorder
 from veloce_mj.engine.scenario import Scenario, payload_schedule
 from veloce_mj.errors import DivergenceError, ScenarioError
-from veloce_mj.plant.effects import PlantOptions, Sensors
+from veloce_mj.plant.effects import NOISE_WIDTH, PlantOptions, Sensors
 from veloce_mj.plant.interface import Plant, make_plant
+from veloce_mj.robot import names
 from veloce_mj.robot.model import VeloceModel
 from veloce_mj.trajectory import Trajectory, named_points, point_to_point
 
@@ -140,7 +141,13 @@ class SimulationResult:
 
         out: dict[str, Any] = dict(
             metrics.tracking_metrics(
-                self.t, self.q, self.q_d, self.X, self.X_d, self.torque, window=window
+                time=self.t,
+                q=self.q,
+                q_d=self.q_d,
+                X=self.X,
+                X_d=self.X_d,
+                torque=self.torque,
+                window=window,
             )
         )
         out["saturation_time_s"] = metrics.saturation_time(
@@ -166,7 +173,9 @@ class SimulationResult:
             X_m = kinematics.fk(q_m, guess=self.X_d)
         except Exception:  # noqa: BLE001 - a diverged q_m has no pose: report joints only
             X_m = np.full_like(self.X, np.nan)
-        m = metrics.tracking_metrics(self.t, self.q, q_m, self.X, X_m, self.torque, window=window)
+        m = metrics.tracking_metrics(
+            time=self.t, q=self.q, q_d=q_m, X=self.X, X_d=X_m, torque=self.torque, window=window
+        )
         keys = (
             "iae_joint_deg_s",
             "itae_joint_deg_s2",
@@ -197,7 +206,14 @@ def build_trajectory(scenario: Scenario, dt: float, cache: bool = True) -> Traje
     from veloce_mj.robot.params import DEFAULT_PARAMS
     from veloce_mj.trajectory import MIN_DET_JX
 
-    key = trajectory_cache.cache_key(points, tr["period"], dt, duration, DEFAULT_PARAMS, MIN_DET_JX)
+    key = trajectory_cache.cache_key(
+        points=points,
+        period=tr["period"],
+        dt=dt,
+        duration=duration,
+        params=DEFAULT_PARAMS,
+        min_det_jx=MIN_DET_JX,
+    )
     traj = _TRAJECTORIES.pop(key, None) or trajectory_cache.load(key)
     if traj is None:
         traj = point_to_point(points, tr["period"], dt, duration)
@@ -215,8 +231,6 @@ _TRAJECTORIES: dict[str, Trajectory] = {}
 
 def _copy_trajectory(traj: Trajectory) -> Trajectory:
     """``traj`` with its arrays copied (no run sees the memoized arrays)."""
-    from dataclasses import fields
-
     copies: dict[str, Any] = {
         f.name: np.array(getattr(traj, f.name)) for f in fields(traj) if f.name != "period"
     }
@@ -337,7 +351,11 @@ def cached_feedforward(
     if key not in _FF_CACHE or not disk:
         file = Path(model_path) if model_path is not None else shipped_model()
         digest = (
-            feedforward_cache.cache_key(file, params, name, traj, FEEDFORWARD_GRID) if disk else ""
+            feedforward_cache.cache_key(
+                model_path=file, params=params, model_name=name, traj=traj, grid=FEEDFORWARD_GRID
+            )
+            if disk
+            else ""
         )
         ff = feedforward_cache.load(digest, len(traj.t)) if disk else None
         dyn: Dynamics
@@ -386,7 +404,15 @@ def simulate(
         The result; ``status`` says whether the run completed, diverged or was interrupted.
     """
     with control_callback(None):  # a user's callback must not run inside model compilation
-        return _simulate(scenario, model_path, progress, controller, observer, cache, phase)
+        return _simulate(
+            scenario,
+            model_path=model_path,
+            progress=progress,
+            controller=controller,
+            observer=observer,
+            cache=cache,
+            phase=phase,
+        )
 
 
 def _simulate(
@@ -426,12 +452,12 @@ def _simulate(
     if controller.needs_feedforward:
         say("feed-forward")
         dyn, ff = cached_feedforward(
-            scenario["controller"]["feedforward_model"],
-            vm.params,
-            traj,
-            vm.path,
-            cache,
-            scenario["controller"].get("feedforward_params"),
+            model_name=scenario["controller"]["feedforward_model"],
+            params=vm.params,
+            traj=traj,
+            model_path=vm.path,
+            disk=cache,
+            parameters_file=scenario["controller"].get("feedforward_params"),
         )
     ctx = ctl.ControlContext(
         trajectory=traj,
@@ -449,7 +475,16 @@ def _simulate(
     sensors = Sensors(plant, np.random.default_rng(scenario["seed"]), n_ticks)
     events = payload_schedule(scenario, traj.duration)
     loop = ControlLoop(
-        body, controller, traj, plant, sensors, recorder, every, n_sub, dt_phys, sim["fast_path"]
+        plant=body,
+        controller=controller,
+        traj=traj,
+        options=plant,
+        sensors=sensors,
+        recorder=recorder,
+        record_every=every,
+        n_sub=n_sub,
+        timestep=dt_phys,
+        fast=sim["fast_path"],
     )
     status, message = "completed", ""
     stop_time: float | None = None
@@ -457,7 +492,18 @@ def _simulate(
     try:
         with control_callback(None):  # the loop runs the controller between mj_step1/2
             say("compile" if loop.compiled else "simulate")
-            _advance(body, dt_c, loop, events, n_ticks, sim, progress, observer, recorder, say)
+            _advance(
+                plant=body,
+                dt_c=dt_c,
+                loop=loop,
+                events=events,
+                n_ticks=n_ticks,
+                sim=sim,
+                progress=progress,
+                observer=observer,
+                recorder=recorder,
+                say=say,
+            )
     except DivergenceError as exc:
         status, message, stop_time = "diverged", str(exc), exc.time
     except KeyboardInterrupt:
@@ -465,44 +511,64 @@ def _simulate(
         stop_time = body.time
     except Exception as exc:
         exc.result = _result(  # type: ignore[attr-defined]
-            scenario,
-            recorder,
-            "error",
-            f"{type(exc).__name__}: {exc}",
-            body.time,
-            start_wall,
-            loop,
-            dt_phys,
-            dt_c,
-            plant,
-            events,
+            scenario=scenario,
+            recorder=recorder,
+            start_wall=start_wall,
+            loop=loop,
+            dt_phys=dt_phys,
+            dt_c=dt_c,
+            plant=plant,
+            events=events,
+            status="error",
+            message=f"{type(exc).__name__}: {exc}",
+            stop_time=body.time,
         )
         raise
     timing["loop"] = _time.perf_counter() - start_wall - timing["setup"]
     if progress:
         progress(1.0)
     result = _result(
-        scenario,
-        recorder,
-        status,
-        message,
-        stop_time,
-        start_wall,
-        loop,
-        dt_phys,
-        dt_c,
-        plant,
-        events,
+        scenario=scenario,
+        recorder=recorder,
+        start_wall=start_wall,
+        loop=loop,
+        dt_phys=dt_phys,
+        dt_c=dt_c,
+        plant=plant,
+        events=events,
+        status=status,
+        message=message,
+        stop_time=stop_time,
     )
     result.setup_time_s, result.loop_time_s = timing["setup"], timing["loop"]
     result.compiled = loop.compiled
     return result
 
 
-#: Memory a run holds per control tick, bytes (trajectory and its derivatives 25 doubles,
-#: feed-forward 4, sensor noise 8, controller table up to 16, engine buffers; the record is
-#: counted apart), with a margin for the trajectory's block-wise temporaries.
-BYTES_PER_TICK = 8 * (25 + 4 + 8 + 16) * 2
+#: Doubles per control tick of the trajectory: t, then the 4-vectors X, X_dot, X_ddot, q,
+#: q_dot, q_ddot (every per-tick field of :class:`~veloce_mj.trajectory.Trajectory`).
+TRAJECTORY_DOUBLES = 1 + len(names.ACTUATED_JOINTS) * sum(
+    1 for f in fields(Trajectory) if f.name not in ("t", "points", "period")
+)
+#: Doubles per control tick a controller's table may hold (an allowance: the controller is
+#: not built yet when the size is checked).
+TABLE_DOUBLES = 16
+#: Memory a run holds per control tick, bytes: the trajectory, the feed-forward (one torque
+#: per joint), the sensor noise and the controller's table (the record is counted apart),
+#: twice over for the trajectory's block-wise temporaries.
+BYTES_PER_TICK = (
+    np.dtype(np.float64).itemsize
+    * (TRAJECTORY_DOUBLES + len(names.ACTUATED_JOINTS) + NOISE_WIDTH + TABLE_DOUBLES)
+    * 2
+)
+#: Doubles per recorded row a controller's signals may add to the engine's columns (an
+#: allowance, as :data:`TABLE_DOUBLES`).
+SIGNAL_DOUBLES = 81
+#: Bytes per recorded row: the engine's columns (:data:`~veloce_mj.engine.recorder.RECORD_LAYOUT`)
+#: and the signals' allowance.
+BYTES_PER_ROW = np.dtype(np.float64).itemsize * (
+    sum(width for _, width in RECORD_LAYOUT) + SIGNAL_DOUBLES
+)
 
 
 def _available_memory() -> int | None:
@@ -528,7 +594,7 @@ def check_run_size(scenario: Scenario, dt_c: float) -> None:
         return  # the trajectory's own length: short by construction
     n_ticks = int(duration / dt_c) + 1
     every = scenario["simulation"]["record_every"]
-    needed = n_ticks * BYTES_PER_TICK + (n_ticks // every + 1) * 8 * 120
+    needed = n_ticks * BYTES_PER_TICK + (n_ticks // every + 1) * BYTES_PER_ROW
     available = _available_memory()
     if available is not None and needed > 0.8 * available:
         raise ScenarioError(
@@ -599,7 +665,14 @@ def _advance(
                 with hold.held():  # the last tick: control and record, no integration
                     loop.advance(k, n_ticks)
                 plant.finish()
-            _check_chunk(plant, recorder, checked, sim, k * dt_c, tolerance)
+            _check_chunk(
+                plant=plant,
+                recorder=recorder,
+                first=checked,
+                sim=sim,
+                clock=k * dt_c,
+                tolerance=tolerance,
+            )
             checked = recorder.n
             if observer is not None:
                 for i in range(fed, recorder.n):
@@ -660,8 +733,6 @@ def _result(
     plant: PlantOptions,
     events: Sequence[tuple[float, float]],
 ) -> SimulationResult:
-    from veloce_mj.robot import names
-
     n = recorder.n
     # the result's array fields (ARRAYS), as keywords: mypy cannot match ** to field names
     cols: dict[str, Any] = {k: v[:n] for k, v in recorder.cols.items()}

@@ -31,62 +31,85 @@ from __future__ import annotations
 
 import math
 from collections import namedtuple
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from veloce_mj.jit import kernel
+from veloce_mj.plant.settings import SETTING
+
+if TYPE_CHECKING:
+    from veloce_mj.plant.effects import PlantOptions
 
 FloatArray = NDArray[np.float64]
 
-#: Velocity estimator codes (``[plant] velocity_estimator``).
-ESTIMATORS = {"exact": 0, "difference": 1, "filtered": 2}
+#: Velocity estimator codes (``[plant] velocity_estimator``), in the order of the setting's
+#: choices (:data:`veloce_mj.plant.settings.SETTINGS`).
+ESTIMATORS = {name: code for code, name in enumerate(SETTING["velocity_estimator"].choices or ())}
 
 #: Drive constants: encoder resolution rad (0: exact), estimator code, velocity filter
 #: coefficient a, delay n_d (control periods), torque-loop coefficient b per physics step
-#: (0: no lag), sensors on (noise or encoder).
+#: (0: no lag), sensors on (noise or encoder), saturation N m, speed clamp rad/s (0: none).
 DriveSettings = namedtuple(
-    "DriveSettings", ["resolution", "estimator", "velocity_alpha", "delay", "lag", "sensors"]
+    "DriveSettings",
+    [
+        "resolution",
+        "estimator",
+        "velocity_alpha",
+        "delay",
+        "lag",
+        "sensors",
+        "torque_limit",
+        "speed_limit",
+    ],
 )
 #: Drive state: previous measured position (4,) rad, filtered velocity (4,) rad/s, delay line
 #: (n_d + 1, 4) N m, saturated command (4,) N m, motor torque (4,) N m.
 DriveState = namedtuple("DriveState", ["q_prev", "velocity", "queue", "command", "motor"])
 
 
-def drive_settings(
-    resolution: float,
-    estimator: str,
-    velocity_filter_hz: float,
-    delay: int,
-    bandwidth_hz: float,
-    dt: float,
-    h: float,
-    sensors: bool,
-) -> Any:
+def drive_settings(options: PlantOptions, dt: float, h: float) -> Any:
     """The :data:`DriveSettings` of a run (see the module docstring for each quantity).
 
-    Args:
-        resolution: encoder step, rad (0: exact positions).
-        estimator: ``"exact"``, ``"difference"`` or ``"filtered"``.
-        velocity_filter_hz: cut-off of the ``filtered`` estimator, Hz.
-        delay: control periods between measurement and applied torque.
-        bandwidth_hz: torque-loop bandwidth, Hz (0: no lag).
-        dt: control period, s. h: physics step, s.
-        sensors: position or velocity noise is on (or an encoder, or an estimator).
+    Parameters
+    ----------
+    options : PlantOptions
+        The run's plant options (encoder, estimator, delay, torque loop, limits, noise).
+    dt : float
+        Control period, s.
+    h : float
+        Physics step, s.
+
+    Returns
+    -------
+    DriveSettings
+        The drive's constants; the sensors are on when an encoder, an estimator other than
+        ``exact`` or any measurement noise is.
     """
-    alpha = math.exp(-2 * math.pi * velocity_filter_hz * dt) if estimator == "filtered" else 0.0
+    resolution = options.encoder_resolution
+    estimator = options.velocity_estimator
+    filter_hz, bandwidth_hz = options.velocity_filter_hz, options.actuator_bandwidth_hz
+    alpha = math.exp(-2 * math.pi * filter_hz * dt) if estimator == "filtered" else 0.0
     lag = math.exp(-2 * math.pi * bandwidth_hz * h) if bandwidth_hz > 0 else 0.0
     code = ESTIMATORS[estimator]
+    noise = bool(options.position_noise or options.velocity_noise)
     return DriveSettings(
-        float(resolution), code, alpha, int(delay), lag, bool(sensors or resolution or code)
+        resolution=float(resolution),
+        estimator=code,
+        velocity_alpha=alpha,
+        delay=int(options.control_delay),
+        lag=lag,
+        sensors=bool(noise or resolution or code),
+        torque_limit=float(options.torque_limit),
+        speed_limit=float(options.speed_limit),
     )
 
 
 def drive_state(delay: int) -> Any:
     """A zeroed :data:`DriveState` for a delay of ``delay`` control periods."""
     z = np.zeros
-    return DriveState(z(4), z(4), z((delay + 1, 4)), z(4), z(4))
+    return DriveState(q_prev=z(4), velocity=z(4), queue=z((delay + 1, 4)), command=z(4), motor=z(4))
 
 
 @kernel
@@ -126,14 +149,13 @@ def actuate(
     k: int,
     tau_cmd: FloatArray,
     q_dot: FloatArray,
-    torque_limit: float,
-    speed_limit: float,
     tau: FloatArray,
     cfg: Any,
     st: Any,
 ) -> None:
-    """Delay, saturate and speed-clamp the law's ``tau_cmd`` (4,) N m at tick k; ``tau`` (4,)
-    gets the torque applied now (the motor torque when the torque loop lags)."""
+    """Delay, saturate and speed-clamp the law's ``tau_cmd`` (4,) N m at tick k (true joint
+    rates ``q_dot`` (4,) rad/s); ``tau`` (4,) gets the torque applied now (the motor torque
+    when the torque loop lags)."""
     n = cfg.delay + 1
     for j in range(4):
         if k == 0:
@@ -141,8 +163,8 @@ def actuate(
                 st.queue[i, j] = tau_cmd[j]
         st.queue[k % n, j] = tau_cmd[j]
         out = st.queue[(k + n - cfg.delay) % n, j]
-        out = min(max(out, -torque_limit), torque_limit)
-        if speed_limit != 0.0 and abs(q_dot[j]) > speed_limit and out * q_dot[j] > 0:
+        out = min(max(out, -cfg.torque_limit), cfg.torque_limit)
+        if cfg.speed_limit != 0.0 and abs(q_dot[j]) > cfg.speed_limit and out * q_dot[j] > 0:
             out = 0.0
         st.command[j] = out
         if cfg.lag == 0.0:

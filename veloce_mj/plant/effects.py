@@ -29,12 +29,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
+from veloce_mj.plant.settings import option_settings
 from veloce_mj.robot import names
 
 if TYPE_CHECKING:
@@ -56,45 +57,65 @@ MOVING_BODIES = (
 PARAMETER_STREAM = 1
 
 
-@dataclass(frozen=True)
-class PlantOptions:
-    """Plant effects (SI units; 0 disables an effect)."""
+T = TypeVar("T")
 
-    torque_limit: float = 127.0  # N m
-    speed_limit: float = 0.0  # rad/s
-    viscous_friction: float = 0.0  # N m s/rad
-    dry_friction: float = 0.0  # N m
-    encoder_ppr: int = 0  # pulses per revolution
-    position_noise: float = 0.0  # std, rad
-    velocity_noise: float = 0.0  # std, rad/s
-    mass_scale: float = 1.0  # factor on every body's mass and inertia
-    model: str = "multibody"  # plant: multibody, analytical, reduced
-    analytical_variant: str = "corrected"
-    encoder_quadrature: bool = False  # 4 counts per pulse
-    velocity_estimator: str = "exact"  # exact, difference, filtered
-    velocity_filter_hz: float = 0.0  # Hz
-    actuator_bandwidth_hz: float = 0.0  # Hz (0: ideal torque source)
-    control_delay: int = 0  # control periods
-    passive_damping: float = 0.0  # N m s/rad
-    parameter_error: float = 0.0  # relative std
-    seed: int = 0  # the scenario's seed (parameter error stream)
+
+def _declared_options(cls: type[T]) -> type[T]:
+    """``cls`` made a frozen dataclass with one field per option of
+    :data:`~veloce_mj.plant.settings.SETTINGS` (type and default from the declaration), then
+    ``seed``; the fields are listed in its docstring."""
+    declared = option_settings()
+    cls.__annotations__ = {s.field: s.option_type for s in declared} | {"seed": int}
+    doc = ["", "Attributes", "----------"]
+    for s in declared:
+        setattr(cls, s.field, s.option_default)
+        unit = s.option_unit or s.unit
+        doc += [f"{s.field} : {s.option_type.__name__}", f"    ``{s.name}``: {s.doc}"]
+        doc[-1] += f" ({unit})" if unit else ""
+    cls.seed = 0  # type: ignore[attr-defined]
+    doc += ["seed : int", "    The scenario's seed (the parameter error's stream)."]
+    cls.__doc__ = (cls.__doc__ or "") + "\n".join(f"    {line}" if line else "" for line in doc)
+    return dataclass(frozen=True)(cls)
+
+
+@_declared_options
+class PlantOptions:
+    """Plant effects of a run, SI units (0 disables an effect): one field per scenario key of
+    ``[plant]`` (:data:`veloce_mj.plant.settings.SETTINGS`), the speed limit in rad/s.
+    """
+
+    if TYPE_CHECKING:  # the fields come from the declarations, which mypy cannot read
+
+        def __init__(self, **values: Any) -> None: ...
+
+        def __getattr__(self, name: str) -> Any: ...
 
     @classmethod
     def from_scenario(cls, plant: Mapping[str, Any], seed: int = 0) -> PlantOptions:
-        """From a validated scenario's ``[plant]`` table (speed limit in rpm there) and seed."""
-        same = {f.name for f in fields(cls)} - {"speed_limit", "seed"}
-        return cls(
-            speed_limit=plant["speed_limit_rpm"] * 2 * math.pi / 60,
-            seed=seed,
-            **{k: plant[k] for k in same},
-        )
+        """The options of a validated scenario's ``[plant]`` table.
+
+        Parameters
+        ----------
+        plant : mapping
+            The validated ``[plant]`` table (speed limit in rpm there).
+        seed : int
+            The scenario's seed.
+
+        Returns
+        -------
+        PlantOptions
+            Every option from its key, converted to the option's unit.
+        """
+        values = {s.field: s.to_option(plant[s.name]) for s in option_settings()}
+        return cls(**values, seed=seed)
 
     @property
     def encoder_resolution(self) -> float:
         """Encoder step, rad: 2 pi / (ppr, or 4 ppr with quadrature); 0 when exact."""
         if not self.encoder_ppr:
             return 0.0
-        return 2 * math.pi / (self.encoder_ppr * (4 if self.encoder_quadrature else 1))
+        counts: int = self.encoder_ppr * (4 if self.encoder_quadrature else 1)
+        return 2 * math.pi / counts
 
 
 def parameter_factors(options: PlantOptions) -> dict[str, tuple[float, float]]:
@@ -180,24 +201,37 @@ class Payload:
         self.mass = mass
 
 
+#: Measurement noise per control tick: q (rad) then q_dot (rad/s), one per actuated joint.
+NOISE_WIDTH = 2 * len(names.ACTUATED_JOINTS)
+
+
 class Sensors:
-    """Encoder resolution and measurement noise of a run (applied by the stepping loop,
-    :func:`veloce_mj.plant.drive.measure`).
+    """Measurement noise of a run (applied by the stepping loop,
+    :func:`veloce_mj.plant.drive.measure`, with the encoder of
+    :func:`veloce_mj.plant.drive.drive_settings`).
 
     The noise of the whole run is drawn up front from the scenario's seeded generator
     (``noise[k] = [q noise (4), q_dot noise (4)]`` for control tick k), so the interpreted and
     the compiled paths see the same samples and a run is reproducible.
 
-    Attributes:
-        res: encoder resolution, rad (0: exact positions).
-        noise: (n_ticks, 8) noise per control tick, rad and rad/s.
-        active: whether the sensor model changes the measurement at all.
+    Parameters
+    ----------
+    options : PlantOptions
+        The run's plant options (``position_noise``, ``velocity_noise``).
+    rng : numpy.random.Generator
+        The scenario's seeded generator.
+    n_ticks : int
+        Control ticks of the run.
+
+    Attributes
+    ----------
+    noise : ndarray
+        (n_ticks, :data:`NOISE_WIDTH`) noise per control tick, rad and rad/s.
     """
 
     def __init__(self, options: PlantOptions, rng: np.random.Generator, n_ticks: int) -> None:
-        self.res = options.encoder_resolution
-        self.noise = np.zeros((n_ticks, 8))
+        joints = len(names.ACTUATED_JOINTS)
+        self.noise = np.zeros((n_ticks, NOISE_WIDTH))
         if options.position_noise or options.velocity_noise:
-            std = np.repeat([options.position_noise, options.velocity_noise], 4)
-            self.noise[:] = rng.normal(0.0, 1.0, (n_ticks, 8)) * std
-        self.active = bool(self.res or options.position_noise or options.velocity_noise)
+            std = np.repeat([options.position_noise, options.velocity_noise], joints)
+            self.noise[:] = rng.normal(0.0, 1.0, (n_ticks, NOISE_WIDTH)) * std

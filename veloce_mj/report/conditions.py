@@ -6,15 +6,15 @@ variants and the cases of every thesis table.
   and physics step its seeds run at (the converged 0.1 ms / 0.1 ms; the reduced plant, which
   calls Pinocchio four times per RK4 step, at 1 ms / 1 ms and without the studies).
 * :data:`EFFECTS`: the gap attribution's conditions on the ideal plant: the thesis-model
-  feed-forward, the analytical plant, and each hardware effect alone, with the values of
-  :data:`veloce_mj.engine.scenario.HARDWARE_PRESET` (read, not copied).
+  feed-forward, the analytical plant, and each effect of the hardware preset alone
+  (:data:`veloce_mj.plant.settings.EFFECTS`, with the preset's values).
 * :data:`VARIANTS`: the sensitivity of the thesis' conclusions: MRAC's epsilon and the Charef
   band of the fractional elements.
 * :data:`CASES`: the 14 runs behind the thesis tables (10 thesis cases and the PD-FF
   baseline on the first scenario of each table).
 
-A condition draws from the scenario's seed only through ``parameter_error`` and the
-measurement noise (:func:`draws_from_seed`); one that draws nothing gives the same numbers for
+A condition draws from the scenario's seed only through the seeded settings (parameter error
+and measurement noise, :func:`draws_from_seed`); one that draws nothing gives the same numbers for
 every seed, so it runs once and its column says so.
 """
 
@@ -25,8 +25,9 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
-from veloce_mj.engine.scenario import HARDWARE_PRESET
 from veloce_mj.errors import ParameterError
+from veloce_mj.plant.settings import EFFECTS as HARDWARE_EFFECTS
+from veloce_mj.plant.settings import HARDWARE_PRESET, SETTINGS, Effect, effect_overrides
 
 from .study import BASELINE, BASELINE_SUFFIX, COMPARISON_PERIOD, PHYSICS_STEP, file_stem
 from .thesis import TABLES
@@ -64,12 +65,6 @@ class Condition:
     studies: bool = True
 
 
-_P = HARDWARE_PRESET
-_ENCODER = {
-    "plant.encoder_ppr": _P["encoder_ppr"],
-    "plant.encoder_quadrature": _P["encoder_quadrature"],
-}
-
 #: The ``--plant`` columns.
 PLANTS: dict[str, Condition] = {
     "ideal": Condition("ideal", "ideal multibody plant (MuJoCo), Pinocchio feed-forward"),
@@ -93,7 +88,19 @@ PLANTS: dict[str, Condition] = {
     ),
 }
 
-#: The gap attribution: the ideal plant with one change each (``PLANTS["ideal"]`` is the base).
+
+def _alone(effect: Effect) -> Condition:
+    """The ideal plant with one effect of the hardware preset switched on, at its value."""
+    return Condition(
+        name=effect.name,
+        label=effect.label(HARDWARE_PRESET),
+        overrides=_frozen(effect_overrides(effect)),
+    )
+
+
+#: The gap attribution: the ideal plant with one change each (``PLANTS["ideal"]`` is the base):
+#: the feed-forward's model, the plant's model, then each effect of the hardware preset in
+#: the order of its declaration, the speed limit (the drive's rating) last.
 EFFECTS: tuple[Condition, ...] = (
     Condition(
         "thesis_ff",
@@ -101,59 +108,7 @@ EFFECTS: tuple[Condition, ...] = (
         _frozen({"controller.feedforward_model": "analytical_thesis"}),
     ),
     PLANTS["analytical"],
-    Condition(
-        "friction",
-        f"friction {_P['viscous_friction']:g} N m s/rad + {_P['dry_friction']:g} N m",
-        _frozen(
-            {
-                "plant.viscous_friction": _P["viscous_friction"],
-                "plant.dry_friction": _P["dry_friction"],
-            }
-        ),
-    ),
-    Condition(
-        "encoder",
-        f"encoder {_P['encoder_ppr']} ppr{' quadrature' if _P['encoder_quadrature'] else ''} "
-        "(positions; exact velocity)",
-        _frozen(_ENCODER),
-    ),
-    Condition(
-        "velocity_estimator",
-        f"encoder + {_P['velocity_estimator']} velocity estimator "
-        f"({_P['velocity_filter_hz']:g} Hz)",
-        _frozen(
-            {
-                **_ENCODER,
-                "plant.velocity_estimator": _P["velocity_estimator"],
-                "plant.velocity_filter_hz": _P["velocity_filter_hz"],
-            }
-        ),
-    ),
-    Condition(
-        "control_delay",
-        f"control delay {_P['control_delay']} control period(s)",
-        _frozen({"plant.control_delay": _P["control_delay"]}),
-    ),
-    Condition(
-        "actuator_bandwidth",
-        f"torque loop {_P['actuator_bandwidth_hz']:g} Hz (first-order lag)",
-        _frozen({"plant.actuator_bandwidth_hz": _P["actuator_bandwidth_hz"]}),
-    ),
-    Condition(
-        "passive_damping",
-        f"passive-joint damping {_P['passive_damping']:g} N m s/rad",
-        _frozen({"plant.passive_damping": _P["passive_damping"]}),
-    ),
-    Condition(
-        "parameter_error",
-        f"parameter error {_P['parameter_error']:g} relative std (per seed)",
-        _frozen({"plant.parameter_error": _P["parameter_error"]}),
-    ),
-    Condition(
-        "speed_limit",
-        f"speed limit {_P['speed_limit_rpm']:g} rpm",
-        _frozen({"plant.speed_limit_rpm": _P["speed_limit_rpm"]}),
-    ),
+    *(_alone(e) for e in sorted(HARDWARE_EFFECTS, key=lambda e: e.name == "speed_limit")),
 )
 
 
@@ -272,7 +227,7 @@ VARIANTS: tuple[Variant, ...] = (
     BASE,
     Variant(
         "eps_3.16e-5",
-        "MRAC epsilon 3.16e-5 (edge of the stable window, notes/issue6.md)",
+        "MRAC epsilon 3.16e-5 (edge of the stable window)",
         _frozen({"controller.params.epsilon": 3.16e-5}),
         mrac_only=True,
     ),
@@ -340,4 +295,4 @@ def draws_from_seed(condition: Condition) -> bool:
 
     scn = sc.load(scenario_dir() / CASES[0].fname).with_overrides(dict(condition.overrides))
     plant = scn["plant"]
-    return bool(plant["parameter_error"] or plant["position_noise"] or plant["velocity_noise"])
+    return any(plant[s.name] for s in SETTINGS if s.seeded)

@@ -32,10 +32,14 @@ def zoh_foh(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """``(Phi, Gamma0, Gamma1)`` of ``x' = A x + B u`` over one sample ``h`` (module docstring).
 
-    Args:
-        A: (n, n) state matrix, 1/s.
-        B: (n,) or (n, m) input matrix.
-        h: sample period, s.
+    Parameters
+    ----------
+    A
+        (n, n) state matrix, 1/s.
+    B
+        (n,) or (n, m) input matrix.
+    h
+        sample period, s.
     """
     A = np.atleast_2d(np.asarray(A, dtype=float))
     B = np.asarray(B, dtype=float).reshape(A.shape[0], -1)

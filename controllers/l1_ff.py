@@ -48,10 +48,11 @@ stiff: (K - A_m) h = 3 at h = 1 ms, beyond explicit Euler's limit of 2):
                  + g K (r[k] - r[k-1]),      a = exp((A_m - K) h),  b = (1 - a)/(K - A_m)
 
   A zero-order hold on r would make the predictor lag the measurement by one sample; with
-  1/K = 0.33 ms that lag is 3x the predictor's time constant at h = 1 ms and made the
-  adaptation ~3x faster than the continuous law (and the FO variants limit-cycle at 1 ms);
-  with the first-order hold the sampled loop matches the continuous one within 1 % already
-  at 1 ms on a linear plant (notes/issue6.md);
+  1/K = 0.33 ms that lag is 3 times the predictor's time constant at h = 1 ms, which makes
+  the sampled adaptation faster than the continuous law (and the FO variants limit-cycle at
+  1 ms); with the first-order hold the sampled loop follows the continuous one already at
+  1 ms on a linear plant (``tests/test_controllers.py`` holds the predictor error to its
+  continuous-time bound);
 * the integer adaptation is the exact ZOH of 1/s with the projected rate held over the sample
   (``theta[k+1] = theta[k] + h gamma Proj(theta[k], y[k])``), then clipped back onto
   ``Omega_1`` if the sample stepped over the boundary (:meth:`ProjectionSet.project_step`);
@@ -130,23 +131,38 @@ def _diag(value: object, name: str) -> NDArray[np.float64]:
 class L1FeedForward(Controller):
     """L1-FF controller (thesis chapter 6, Table 6.1; module docstring for the equations).
 
-    Args:
-        lam: Lambda, position weight of r, 1/s (Table 6.1: 40).
-        a_m: A_m, Hurwitz diagonal (Table 6.1: -8).
-        gamma: adaptation gain (Table 6.1: 1e6).
-        q: Q of the Lyapunov equation, positive diagonal (Table 6.1: 1).
-        k: K, loop-shaping gain of the predictor, >= 0 (Table 6.1: 3000).
-        theta_max, sigma_max: projection bounds on |theta_hat|, |sigma_hat| (Table 6.1: 30).
-        eps_theta: projection tolerance of appendix 4, in (0, 1) (thesis silent: 0.1).
-        adaptation_order: order alpha of the adaptation integrator, (0, 1] (1: integer; thesis
-            FO case: 0.75).
-        filter_cutoff: omega_c of C(s), rad/s (Table 6.1: 50; FO filter case: 37).
-        filter_order: beta of C(s) = 1/(1 + s/omega_c)^beta, (0, 1] (1: 50/(s + 50); FO: 0.55).
-        filter_num, filter_den: a general strictly proper C(s) (coefficients, highest power
-            first) instead of cutoff/order; must have C(0) = 1.
-        y_db, omega_min, omega_max: Charef approximations (dB, rad/s, rad/s).
-        norm: "truncated" (||r_t||_L_inf of eq 6.7, default) or "instantaneous".
-        feedforward: include Gamma_FF.
+    Parameters
+    ----------
+    lam
+        Lambda, position weight of r, 1/s (Table 6.1: 40).
+    a_m
+        A_m, Hurwitz diagonal (Table 6.1: -8).
+    gamma
+        adaptation gain (Table 6.1: 1e6).
+    q
+        Q of the Lyapunov equation, positive diagonal (Table 6.1: 1).
+    k
+        K, loop-shaping gain of the predictor, >= 0 (Table 6.1: 3000).
+    theta_max, sigma_max
+        projection bounds on |theta_hat|, |sigma_hat| (Table 6.1: 30).
+    eps_theta
+        projection tolerance of appendix 4, in (0, 1) (thesis silent: 0.1).
+    adaptation_order
+        order alpha of the adaptation integrator, (0, 1] (1: integer; thesis
+        FO case: 0.75).
+    filter_cutoff
+        omega_c of C(s), rad/s (Table 6.1: 50; FO filter case: 37).
+    filter_order
+        beta of C(s) = 1/(1 + s/omega_c)^beta, (0, 1] (1: 50/(s + 50); FO: 0.55).
+    filter_num, filter_den
+        a general strictly proper C(s) (coefficients, highest power
+        first) instead of cutoff/order; must have C(0) = 1.
+    y_db, omega_min, omega_max
+        Charef approximations (dB, rad/s, rad/s).
+    norm
+        "truncated" (||r_t||_L_inf of eq 6.7, default) or "instantaneous".
+    feedforward
+        include Gamma_FF.
     """
 
     needs_feedforward = True

@@ -28,10 +28,10 @@ Corrections and readings (thesis silent or inconsistent; ``docs/errata.md``):
 * **epsilon** is not given by the thesis and decides stability: the sensitivity filter's DC
   gain is 1/a2m = 1.25e-5 s^2, so |phi| ~ 1e-5 and phi^2 ~ 1e-11 << eps for any eps of
   interest; the normalized law then acts as the plain MIT rule with gain gamma/eps, i.e.
-  epsilon sets the adaptation speed, and a too small eps makes it too fast (divergence for
-  eps <= 3e-6 with Table 5.2's gammas). The
-  default was chosen with ``benchmarks/sweep_mrac_epsilon.py`` (stable window eps >= 3.2e-5 in
-  every thesis case at 1 and 0.1 ms; 1e-4 is half a decade inside; notes/issue6.md).
+  epsilon sets the adaptation speed, and a too small eps makes it too fast (the run
+  diverges). The default was chosen with ``benchmarks/sweep_mrac_epsilon.py``, which finds
+  the window of stable eps in every thesis case at 1 and 0.1 ms: 1e-4 is half a decade
+  inside it.
 * **delta**: Table 5.2 prints 0.70; the stated rise time 7.6 ms and overshoot 4.32 % hold for
   delta = 1/sqrt(2), the default here.
 * **Fractional integrator**: Charef's approximation of 1/s^beta (``charef_integrator``) on
@@ -73,7 +73,7 @@ if TYPE_CHECKING:  # imported on use: the fractional package loads only when a l
     from veloce_mj.fractional.approximation import ZPKApproximation
     from veloce_mj.fractional.charef import CharefIntegrator
 
-#: Chosen from the epsilon sweep (benchmarks/sweep_mrac_epsilon.py, notes/issue6.md).
+#: Chosen from the epsilon sweep (benchmarks/sweep_mrac_epsilon.py).
 DEFAULT_EPSILON = 1e-4
 #: Reference-model damping (errata: 1/sqrt(2) gives the stated 7.6 ms rise, 4.32 % overshoot).
 DEFAULT_DELTA = 1.0 / math.sqrt(2.0)
@@ -127,20 +127,32 @@ def check_order(beta: object, name: str = "order") -> float:
 class MracPD(Controller):
     """MRAC-PD controller (thesis chapter 5, Table 5.2; module docstring for the equations).
 
-    Args:
-        kp: PD proportional gain on e = q - q_m, N m/rad (Table 5.2: 490).
-        kd: PD derivative gain, N m s/rad (Table 5.2: 16).
-        gamma1: adaptation gain of theta_1 (velocity), N m s/rad (Table 5.2: 12e3).
-        gamma2: adaptation gain of theta_2 (position), N m s/rad (Table 5.2: 8e3).
-        omega0: reference-model natural frequency, rad/s (Table 5.2: 282.84).
-        delta: reference-model damping (errata: 1/sqrt(2); Table 5.2 prints 0.70).
-        epsilon: normalization constant of eqs 3.20-3.21 (scalar for both laws, or a pair
-            [eps_1 rad^2 s^2, eps_2 rad^2 s^4]); not given by the thesis.
-        command_gain: k_c, gain of q_c in Gamma_AD, N m/rad (1 = the law as printed).
-        order: order beta of the adaptation law's integrator, 0 < beta <= 1 (1: integer
-            order, eqs 3.20-3.21; thesis FO case: 0.8, eqs 5.6-5.7).
-        y_db, omega_min, omega_max: Charef approximation of 1/s^beta (dB, rad/s, rad/s).
-        theta1_0, theta2_0: initial estimates, N m s/rad and N m/rad.
+    Parameters
+    ----------
+    kp
+        PD proportional gain on e = q - q_m, N m/rad (Table 5.2: 490).
+    kd
+        PD derivative gain, N m s/rad (Table 5.2: 16).
+    gamma1
+        adaptation gain of theta_1 (velocity), N m s/rad (Table 5.2: 12e3).
+    gamma2
+        adaptation gain of theta_2 (position), N m s/rad (Table 5.2: 8e3).
+    omega0
+        reference-model natural frequency, rad/s (Table 5.2: 282.84).
+    delta
+        reference-model damping (errata: 1/sqrt(2); Table 5.2 prints 0.70).
+    epsilon
+        normalization constant of eqs 3.20-3.21 (scalar for both laws, or a pair
+        [eps_1 rad^2 s^2, eps_2 rad^2 s^4]); not given by the thesis.
+    command_gain
+        k_c, gain of q_c in Gamma_AD, N m/rad (1 = the law as printed).
+    order
+        order beta of the adaptation law's integrator, 0 < beta <= 1 (1: integer
+        order, eqs 3.20-3.21; thesis FO case: 0.8, eqs 5.6-5.7).
+    y_db, omega_min, omega_max
+        Charef approximation of 1/s^beta (dB, rad/s, rad/s).
+    theta1_0, theta2_0
+        initial estimates, N m s/rad and N m/rad.
     """
 
     needs_feedforward = False

@@ -45,10 +45,14 @@ DESIRED_AND_FEEDFORWARD = (
 class PDFeedForward(Controller):
     """PD-FF controller.
 
-    Args:
-        kp: proportional gain, scalar or (4,), N m/rad (Table 2.2: 600).
-        kd: derivative gain, scalar or (4,), N m s/rad (Table 2.2: 4).
-        feedforward: include Gamma_FF (False gives a plain PD, for comparison).
+    Parameters
+    ----------
+    kp
+        proportional gain, scalar or (4,), N m/rad (Table 2.2: 600).
+    kd
+        derivative gain, scalar or (4,), N m s/rad (Table 2.2: 4).
+    feedforward
+        include Gamma_FF (False gives a plain PD, for comparison).
     """
 
     needs_feedforward = True

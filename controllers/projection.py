@@ -90,12 +90,17 @@ def bound_radius(theta_max: float, eps_theta: float) -> float:
 class ProjectionSet:
     """The set ``Omega_1`` of appendix 4 and its projection operator.
 
-    Args:
-        theta_max: norm bound theta_max (> 0), in the unit of the estimate.
-        eps_theta: projection tolerance 0 < eps_theta < 1 (appendix 4).
+    Parameters
+    ----------
+    theta_max
+        norm bound theta_max (> 0), in the unit of the estimate.
+    eps_theta
+        projection tolerance 0 < eps_theta < 1 (appendix 4).
 
-    Raises:
-        ParameterError: theta_max <= 0 or eps_theta outside (0, 1).
+    Raises
+    ------
+    ParameterError
+        theta_max <= 0 or eps_theta outside (0, 1).
     """
 
     def __init__(self, theta_max: float, eps_theta: float = 0.1):

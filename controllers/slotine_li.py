@@ -27,12 +27,12 @@ Discretization: a_hat is advanced with the exact zero-order hold of the integrat
 held over the sample (a_hat[k+1] = a_hat[k] - h gamma Y[k] s[k]), as the thesis' integer-order
 adaptation laws here; Gamma at tick k uses a_hat[k].
 
-Robustness (measured, scenarios/slotine_li.toml with 2 kg toggled every 2 s): Cartesian RMSE
-0.99 mm with gamma = 0 (the PD-FF limit), 0.11 mm with the default gamma, 0.038 mm with 5x
-the default on the ideal plant; with sensor noise (2e-5 rad, 0.02 rad/s), a 5000 ppr encoder
-and joint friction 0.12 mm at the default, 0.074 mm at 5x, and at 20x the estimates drift
-and the run diverges. The law as published has no robustifying modification (sigma- or
-e-modification, projection); none is added here, so that it stays the textbook baseline.
+Robustness (``scenarios/slotine_li.toml``, 2 kg toggled every 2 s): the adaptation lowers the
+Cartesian error of the gamma = 0 limit (PD-FF), more so with larger gains on the ideal plant;
+with sensor noise, an encoder and joint friction the gains cannot grow without bound: far
+above the default the estimates drift and the run diverges. The law as published has no
+robustifying modification (sigma- or e-modification, projection); none is added here, so
+that it stays the textbook baseline.
 
 Units: lambda 1/s; K_D N m s/rad; gamma (3,) for [J, b, g]: (kg m^2)/(rad/s^2 rad/s s),
 (N m s/rad)/(rad/s rad/s s), (N m)/(rad/s s), i.e. SI consistent with the law above.
@@ -64,13 +64,19 @@ from veloce_mj_controllers.validation import gain_vector, nonnegative_vector, re
 class SlotineLi(Controller):
     """Slotine-Li adaptive controller (module docstring for the equations).
 
-    Args:
-        lam: lambda, scalar or (4,), 1/s.
-        kd: K_D, scalar or (4,), N m s/rad (lam 40 and kd 15 match PD-FF's Kp = 600).
-        gamma: adaptation gains [gamma_J, gamma_b, gamma_g] (3 numbers >= 0, SI); 0 freezes
-            a parameter.
-        a0: initial estimates [J, b, g] (3 numbers, kg m^2, N m s/rad, N m) for every joint.
-        feedforward: include Gamma_FF from the nominal model.
+    Parameters
+    ----------
+    lam
+        lambda, scalar or (4,), 1/s.
+    kd
+        K_D, scalar or (4,), N m s/rad (lam 40 and kd 15 match PD-FF's Kp = 600).
+    gamma
+        adaptation gains [gamma_J, gamma_b, gamma_g] (3 numbers >= 0, SI); 0 freezes
+        a parameter.
+    a0
+        initial estimates [J, b, g] (3 numbers, kg m^2, N m s/rad, N m) for every joint.
+    feedforward
+        include Gamma_FF from the nominal model.
     """
 
     needs_feedforward = True

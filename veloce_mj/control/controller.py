@@ -55,14 +55,21 @@ Law = Callable[
 class ControlContext:
     """What a controller may know before the run.
 
-    Attributes:
-        trajectory: desired trajectory sampled at the control period (tick k at t = k dt).
-        dt: control period, s.
-        feedforward: (n, 4) feed-forward torque M(q_d) q_ddot_d + C(q_d, q_dot_d) q_dot_d +
-            G(q_d) along the trajectory, N m (None unless the controller asks for it).
-        params: nominal robot parameters (what the designer believes).
-        torque_limit: actuator limit, N m.
-        dynamics: the nominal dynamics model the feed-forward came from, or None.
+    Attributes
+    ----------
+    trajectory
+        desired trajectory sampled at the control period (tick k at t = k dt).
+    dt
+        control period, s.
+    feedforward
+        (n, 4) feed-forward torque M(q_d) q_ddot_d + C(q_d, q_dot_d) q_dot_d +
+        G(q_d) along the trajectory, N m (None unless the controller asks for it).
+    params
+        nominal robot parameters (what the designer believes).
+    torque_limit
+        actuator limit, N m.
+    dynamics
+        the nominal dynamics model the feed-forward came from, or None.
     """
 
     trajectory: Trajectory
@@ -282,10 +289,12 @@ def _origin(cls: type) -> tuple[str, str]:
 def register(name: str) -> Callable[[type[Controller]], type[Controller]]:
     """Class decorator registering a controller under ``name``.
 
-    Raises:
-        ControllerDefinitionError: an inconsistent layout or a law reading an undeclared
-            field (:meth:`veloce_mj.control.layout.Layout.check`), or a name already registered by
-            another class.
+    Raises
+    ------
+    ControllerDefinitionError
+        an inconsistent layout or a law reading an undeclared
+        field (:meth:`veloce_mj.control.layout.Layout.check`), or a name already registered by
+        another class.
     """
 
     def deco(cls: type[Controller]) -> type[Controller]:
@@ -322,9 +331,11 @@ def load_plugins() -> None:
     then every entry of ``$VELOCE_PLUGINS`` (module names or ``.py`` files, separated by
     ``os.pathsep`` or commas: a researcher's controllers without packaging them).
 
-    Raises:
-        ControllerDefinitionError: a plugin that cannot be found, or a controller it
-            registers whose declaration is inconsistent.
+    Raises
+    ------
+    ControllerDefinitionError
+        a plugin that cannot be found, or a controller it
+        registers whose declaration is inconsistent.
     """
     global _loaded
     if _loaded:
@@ -378,9 +389,12 @@ def create(
 ) -> Controller:
     """Instantiate a registered controller with validated parameters.
 
-    Raises:
-        ScenarioError: unknown controller name or parameter (naming ``where``).
-        ParameterError: a parameter value the controller rejects.
+    Raises
+    ------
+    ScenarioError
+        unknown controller name or parameter (naming ``where``).
+    ParameterError
+        a parameter value the controller rejects.
     """
     load_plugins()
     if name not in REGISTRY:

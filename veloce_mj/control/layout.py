@@ -54,12 +54,18 @@ _DTYPES = {"float": np.float64, "complex": np.complex128}
 class Field:
     """One declared array.
 
-    Attributes:
-        name: attribute name in the law (a Python identifier).
-        shape: tuple of ints or size names (for a table field, the shape of one tick's row).
-        unit: SI unit, for the reader and the logs ("N m", "rad/s", "1" for dimensionless).
-        dtype: "float" (float64) or "complex" (complex128).
-        doc: one line saying what it is.
+    Attributes
+    ----------
+    name
+        attribute name in the law (a Python identifier).
+    shape
+        tuple of ints or size names (for a table field, the shape of one tick's row).
+    unit
+        SI unit, for the reader and the logs ("N m", "rad/s", "1" for dimensionless).
+    dtype
+        "float" (float64) or "complex" (complex128).
+    doc
+        one line saying what it is.
     """
 
     name: str
@@ -133,8 +139,10 @@ class Layout:
     def check(self, controller: str, law: Callable[..., object] | None) -> None:
         """Refuse an inconsistent declaration (module docstring).
 
-        Raises:
-            ControllerDefinitionError: naming ``controller`` and the field.
+        Raises
+        ------
+        ControllerDefinitionError
+            naming ``controller`` and the field.
         """
         seen: dict[str, str] = {}
         for group, f in self.fields():
@@ -219,9 +227,11 @@ class Layout:
         """Arrays of every group from ``setup``'s ``values`` (name -> array or scalar; size
         name -> int), as named tuples; undeclared keys and bad shapes are refused.
 
-        Raises:
-            ControllerDefinitionError: an unknown name, a missing value whose shape is not
-                fixed, a shape or dtype that disagrees with the declaration.
+        Raises
+        ------
+        ControllerDefinitionError
+            an unknown name, a missing value whose shape is not
+            fixed, a shape or dtype that disagrees with the declaration.
         """
         sizes = self._given_sizes(values, controller)
         types_ = self.tuple_types(owner)

@@ -31,8 +31,8 @@ narrower than a cell, at most 1/500 of a decade of time) would lose that lobe's 
 sum of n real exponentials g has at most n - 1 crossings, each isolated on this grid in
 practice.
 
-Thesis numbers (section 6.5, Table 6.1), computed with this module, see
-``notes/metrics_l1_pso.md``:
+Thesis numbers (section 6.5, Table 6.1), computed with this module (``veloce l1 check``;
+``tests/test_l1_norm.py`` checks them):
 
 * Eq 6.16 as printed, ``G = 160/(s + 320) (1 - 1/(0.02 s + 1)) = 160 s/((s + 50)(s + 320))``:
   ``||G||_L1 = 0.70910`` (closed form ``2 * 160 (e^{-50 t*} - e^{-320 t*}) / 270`` with
@@ -89,11 +89,16 @@ class ZerosPolesGain(Protocol):
 class L1Result:
     """Outcome of the L1-norm condition ``||G||_L1 L < 1`` (thesis eq 3.30).
 
-    Attributes:
-        l1_norm: ``||G||_L1`` of ``G = H (1 - C)``, dimension of b (per unit of theta x).
-        L: the Lipschitz-type bound ``max ||theta||_1`` used.
-        product: ``l1_norm * L``.
-        satisfied: ``product < 1``.
+    Attributes
+    ----------
+    l1_norm
+        ``||G||_L1`` of ``G = H (1 - C)``, dimension of b (per unit of theta x).
+    L
+        the Lipschitz-type bound ``max ||theta||_1`` used.
+    product
+        ``l1_norm * L``.
+    satisfied
+        ``product < 1``.
     """
 
     l1_norm: float
@@ -199,8 +204,10 @@ def zpk_to_ss(zeros: npt.ArrayLike, poles: npt.ArrayLike, gain: npt.ArrayLike) -
     zeros. Zeros left over (rare: more complex zero pairs than complex pole pairs) go with
     zero-free sections into one section converted by scipy.
 
-    Raises:
-        ParameterError: improper system (more zeros than poles), unpaired complex values.
+    Raises
+    ------
+    ParameterError
+        improper system (more zeros than poles), unpaired complex values.
     """
     z = np.asarray(zeros, dtype=complex).reshape(-1)
     p = np.asarray(poles, dtype=complex).reshape(-1)
@@ -375,16 +382,24 @@ def _l1_norm_column(
 def l1_norm(system: System, *, cells_per_decade: int = 500, max_cells: int = 2_000_000) -> float:
     """``||G||_L1`` (thesis appendix 2, eq 18) of a stable, proper, continuous-time system.
 
-    Args:
-        system: any form accepted by :func:`as_state_space`.
-        cells_per_decade: uniform grid cells per decade of time (see the module docstring).
-        max_cells: refuse (ParameterError) grids larger than this.
+    Parameters
+    ----------
+    system
+        any form accepted by :func:`as_state_space`.
+    cells_per_decade
+        uniform grid cells per decade of time (see the module docstring).
+    max_cells
+        refuse (ParameterError) grids larger than this.
 
-    Returns:
+    Returns
+    -------
+    float
         ``max_i sum_j (|D_ij| + int_0^inf |g_ij(t)| dt)``; for SISO, eq 18 plus ``|D|``.
 
-    Raises:
-        ParameterError: unstable or marginally stable system, improper system, bad input.
+    Raises
+    ------
+    ParameterError
+        unstable or marginally stable system, improper system, bad input.
     """
     A, B, C, D = as_state_space(system)
     row_norms = np.abs(D).sum(axis=1)
@@ -439,14 +454,20 @@ def l1_condition(
 ) -> L1Result:
     """Check the L1-norm condition ``||H (1 - C)||_L1 L < 1`` (thesis eq 3.30).
 
-    Args:
-        A_m: reference (state-predictor) matrix, scalar (one joint, Table 6.1: -8) or (n, n).
-        b: input gain, scalar (Table 6.1 bound: 160) or (n,).
-        C: low-pass filter C(s) in any form accepted by :func:`as_state_space` (Table 6.1:
-            50/(s + 50)); a fractional filter enters through its rational approximation.
-            The theory asks for a strictly proper C with C(0) = 1; this is not enforced.
-        L: ``max ||theta||_1`` over the parameter set (Table 6.1: theta_max = 30, see errata).
-        **kwargs: passed to :func:`l1_norm` (``cells_per_decade``, ``max_cells``).
+    Parameters
+    ----------
+    A_m
+        reference (state-predictor) matrix, scalar (one joint, Table 6.1: -8) or (n, n).
+    b
+        input gain, scalar (Table 6.1 bound: 160) or (n,).
+    C
+        low-pass filter C(s) in any form accepted by :func:`as_state_space` (Table 6.1:
+        50/(s + 50)); a fractional filter enters through its rational approximation.
+        The theory asks for a strictly proper C with C(0) = 1; this is not enforced.
+    L
+        ``max ||theta||_1`` over the parameter set (Table 6.1: theta_max = 30, see errata).
+    **kwargs
+        passed to :func:`l1_norm` (``cells_per_decade``, ``max_cells``).
     """
     Lf = float(L)
     if not (math.isfinite(Lf) and Lf >= 0.0):

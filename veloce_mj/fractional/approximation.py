@@ -48,13 +48,20 @@ def log_response(
 ) -> ComplexArray:
     """Natural logarithm of ``gain * prod(s - zeros) / prod(s - poles)``, elementwise in ``s``.
 
-    Args:
-        zeros: s-plane zeros, rad/s, shape (nz,).
-        poles: s-plane poles, rad/s, shape (np,).
-        gain: ZPK gain k (> 0 for every approximation here).
-        s: complex frequencies, any shape.
+    Parameters
+    ----------
+    zeros
+        s-plane zeros, rad/s, shape (nz,).
+    poles
+        s-plane poles, rad/s, shape (np,).
+    gain
+        ZPK gain k (> 0 for every approximation here).
+    s
+        complex frequencies, any shape.
 
-    Returns:
+    Returns
+    -------
+    ComplexArray
         Complex array of the shape of ``s``; its real part is ln|H|, its imaginary part the phase
         (rad) unwrapped as a sum of the factors' principal arguments.
     """
@@ -84,17 +91,24 @@ def gain_for_dc(zeros: npt.ArrayLike, poles: npt.ArrayLike, dc_gain: float) -> f
 class ZPKApproximation:
     """Immutable rational approximation ``H(s) = gain prod(s - zeros) / prod(s - poles)``.
 
-    Attributes:
-        zeros: s-plane zeros, rad/s, complex array of shape (n_zeros,), read-only.
-        poles: s-plane poles, rad/s, complex array of shape (n_poles,), read-only.
-        gain: ZPK gain k (the coefficient of the highest power of s), real.
-        beta: fractional order of the target (dimensionless, 0 < beta < 1).
-        omega_max: upper design frequency of the approximation, rad/s; a sampled filter needs
-            ``omega_max <= pi / dt`` (see :func:`~veloce_mj.fractional.validation.check_sampling`).
-        band: ``(low, high)`` in rad/s, the band over which the approximation's accuracy claims
-            (magnitude within ``y_db`` of :meth:`exact_response`, phase bound in the
-            constructor's docstring) hold and are tested; ``low`` is 0 for systems with a finite
-            DC gain.
+    Attributes
+    ----------
+    zeros
+        s-plane zeros, rad/s, complex array of shape (n_zeros,), read-only.
+    poles
+        s-plane poles, rad/s, complex array of shape (n_poles,), read-only.
+    gain
+        ZPK gain k (the coefficient of the highest power of s), real.
+    beta
+        fractional order of the target (dimensionless, 0 < beta < 1).
+    omega_max
+        upper design frequency of the approximation, rad/s; a sampled filter needs
+        ``omega_max <= pi / dt`` (see :func:`~veloce_mj.fractional.validation.check_sampling`).
+    band
+        ``(low, high)`` in rad/s, the band over which the approximation's accuracy claims
+        (magnitude within ``y_db`` of :meth:`exact_response`, phase bound in the
+        constructor's docstring) hold and are tested; ``low`` is 0 for systems with a finite
+        DC gain.
     """
 
     zeros: ComplexArray
@@ -147,10 +161,14 @@ class ZPKApproximation:
     def frequency_response(self, omega: npt.ArrayLike) -> ComplexArray:
         """H(j omega) of the rational approximation.
 
-        Args:
-            omega: angular frequencies, rad/s, any shape (>= 0).
+        Parameters
+        ----------
+        omega
+            angular frequencies, rad/s, any shape (>= 0).
 
-        Returns:
+        Returns
+        -------
+        ComplexArray
             Complex array of the shape of ``omega``.
         """
         w = np.asarray(omega, dtype=float)
@@ -160,10 +178,14 @@ class ZPKApproximation:
     def exact_response(self, omega: npt.ArrayLike) -> ComplexArray:
         """The fractional-order target evaluated at j omega (principal branch).
 
-        Args:
-            omega: angular frequencies, rad/s, any shape (> 0 for an integrator).
+        Parameters
+        ----------
+        omega
+            angular frequencies, rad/s, any shape (> 0 for an integrator).
 
-        Returns:
+        Returns
+        -------
+        ComplexArray
             Complex array of the shape of ``omega``.
         """
         raise NotImplementedError

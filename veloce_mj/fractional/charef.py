@@ -22,7 +22,7 @@ with the first pole above ``omega_max``. The thesis prints ``N = ceil(1 + ln(ome
 ln(ab))``, which is one pair more (except when the ratio is an integer). Why Charef's: the thesis'
 own rule places the band of interest two decades below ``omega_max`` (text after eq 4.5) and
 with Charef's N the magnitude error is already within ``y`` over ``[0, omega_max / 10]`` and
-the phase error below 1.5 deg up to ``omega_max / 100`` (tests, notes/issue4.md); the extra pair
+the phase error below 1.5 deg up to ``omega_max / 100`` (tests/test_fractional.py); the extra pair
 only moves the roll-off above ``omega_max``, i.e. it costs one more state for frequencies outside
 the design band, and in a sampled filter it is one more pole above Nyquist. The thesis' count
 stays available with ``n_rule="thesis"`` for comparison.
@@ -171,18 +171,27 @@ def charef_pairs(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Corner frequencies of Charef's approximation of ``(1 + s/corner)^(-order)`` or ``^(+order)``.
 
-    Args:
-        order: fractional order in (0, 1) of the factor (beta, or eta for eq 4.12).
-        corner: corner frequency p_T (or omega_c, omega_n), rad/s.
-        y_db: approximation error y, dB.
-        omega_max: upper design frequency, rad/s.
-        first: ``"pole"`` for the fractional pole ``1/(1 + s/corner)^order`` (eqs 4.6-4.8):
-            N+1 poles ``p_i = (ab)^i corner sqrt(b)`` and N zeros ``z_i = a p_i``;
-            ``"zero"`` for the fractional zero ``(1 + s/corner)^order`` (eq 4.15): N zeros
-            ``z_i = (ab)^i corner sqrt(b)`` and N poles ``p_i = a z_i``.
-        n_rule: ``"charef"`` (default, Charef's original N) or ``"thesis"`` (eq 4.9 as printed).
+    Parameters
+    ----------
+    order
+        fractional order in (0, 1) of the factor (beta, or eta for eq 4.12).
+    corner
+        corner frequency p_T (or omega_c, omega_n), rad/s.
+    y_db
+        approximation error y, dB.
+    omega_max
+        upper design frequency, rad/s.
+    first
+        ``"pole"`` for the fractional pole ``1/(1 + s/corner)^order`` (eqs 4.6-4.8):
+        N+1 poles ``p_i = (ab)^i corner sqrt(b)`` and N zeros ``z_i = a p_i``;
+        ``"zero"`` for the fractional zero ``(1 + s/corner)^order`` (eq 4.15): N zeros
+        ``z_i = (ab)^i corner sqrt(b)`` and N poles ``p_i = a z_i``.
+    n_rule
+        ``"charef"`` (default, Charef's original N) or ``"thesis"`` (eq 4.9 as printed).
 
-    Returns:
+    Returns
+    -------
+    tuple[np.ndarray, np.ndarray]
         ``(pole_freqs, zero_freqs)``: positive corner frequencies (rad/s) in increasing order,
         the s-plane roots being their negatives.
     """
@@ -286,17 +295,26 @@ class CharefFirstOrder(ZPKApproximation):
 class CharefSecondOrder(ZPKApproximation):
     """Charef approximation of ``1 / ((s/omega_n)^2 + 2 xi s/omega_n + 1)^beta`` (eq 4.12).
 
-    Attributes:
-        omega_n: natural frequency, rad/s (besides the base class' attributes).
-        xi: damping ratio (> 0).
-        y_db: design error y, dB.
-        eta: order of the fractional factor (1 - 2 beta, 2 beta - 1, or 0 at beta = 0.5).
-        case: 1 (beta < 0.5, fractional zero), 2 (beta > 0.5, fractional pole) or 0 (beta = 0.5).
-        alpha: xi^beta, damping of the integer quadratic.
-        n_pairs: N of the fractional factor.
-        split_error_db: worst magnitude error (dB) of the thesis' split of eq 4.12 into a
-            quadratic and a fractional first-order factor, before any rational approximation
-            (module docstring); 0 for xi = 1.
+    Attributes
+    ----------
+    omega_n
+        natural frequency, rad/s (besides the base class' attributes).
+    xi
+        damping ratio (> 0).
+    y_db
+        design error y, dB.
+    eta
+        order of the fractional factor (1 - 2 beta, 2 beta - 1, or 0 at beta = 0.5).
+    case
+        1 (beta < 0.5, fractional zero), 2 (beta > 0.5, fractional pole) or 0 (beta = 0.5).
+    alpha
+        xi^beta, damping of the integer quadratic.
+    n_pairs
+        N of the fractional factor.
+    split_error_db
+        worst magnitude error (dB) of the thesis' split of eq 4.12 into a
+        quadratic and a fractional first-order factor, before any rational approximation
+        (module docstring); 0 for xi = 1.
     """
 
     omega_n: float
@@ -325,19 +343,29 @@ def charef_integrator(
 ) -> CharefIntegrator:
     """Charef approximation of ``1/s^beta`` over ``[omega_min, omega_max]``.
 
-    Args:
-        beta: order, 0 < beta < 1.
-        y_db: approximation error y, dB (> 0); also the corner's error at ``omega_min``.
-        omega_min: lower band edge, rad/s (> 0); ``omega_c = omega_min sqrt(10^(y/(10 beta)) - 1)``.
-        omega_max: upper design frequency, rad/s (>= 10 omega_min).
-        n_rule: ``"charef"`` (default) or ``"thesis"``, see the module docstring.
+    Parameters
+    ----------
+    beta
+        order, 0 < beta < 1.
+    y_db
+        approximation error y, dB (> 0); also the corner's error at ``omega_min``.
+    omega_min
+        lower band edge, rad/s (> 0); ``omega_c = omega_min sqrt(10^(y/(10 beta)) - 1)``.
+    omega_max
+        upper design frequency, rad/s (>= 10 omega_min).
+    n_rule
+        ``"charef"`` (default) or ``"thesis"``, see the module docstring.
 
-    Returns:
+    Returns
+    -------
+    CharefIntegrator
         :class:`CharefIntegrator` with ``band = (omega_min, omega_max / 10)``: over it the
         magnitude is within ``y_db`` of ``omega^-beta``.
 
-    Raises:
-        FractionalOrderError, ToleranceError, BandError: invalid beta, y or band.
+    Raises
+    ------
+    FractionalOrderError, ToleranceError, BandError
+        invalid beta, y or band.
     """
     b = check_order(beta)
     y = check_tolerance(y_db)
@@ -373,18 +401,28 @@ def charef_first_order(
 ) -> CharefFirstOrder:
     """Charef approximation of ``1 / (1 + s/p_t)^beta`` (unit DC gain) up to ``omega_max``.
 
-    Args:
-        beta: order, 0 < beta < 1.
-        p_t: corner frequency, rad/s (> 0).
-        y_db: approximation error y, dB (> 0).
-        omega_max: upper design frequency, rad/s (> p_t).
-        n_rule: ``"charef"`` (default) or ``"thesis"``.
+    Parameters
+    ----------
+    beta
+        order, 0 < beta < 1.
+    p_t
+        corner frequency, rad/s (> 0).
+    y_db
+        approximation error y, dB (> 0).
+    omega_max
+        upper design frequency, rad/s (> p_t).
+    n_rule
+        ``"charef"`` (default) or ``"thesis"``.
 
-    Returns:
+    Returns
+    -------
+    CharefFirstOrder
         :class:`CharefFirstOrder` with ``band = (0, omega_max / 10)``.
 
-    Raises:
-        FractionalOrderError, ToleranceError, BandError: invalid beta, y, p_t or omega_max.
+    Raises
+    ------
+    FractionalOrderError, ToleranceError, BandError
+        invalid beta, y, p_t or omega_max.
     """
     b = check_order(beta)
     y = check_tolerance(y_db)
@@ -410,20 +448,30 @@ def charef_second_order(
 ) -> CharefSecondOrder:
     """Charef approximation of ``1 / ((s/omega_n)^2 + 2 xi s/omega_n + 1)^beta`` (eq 4.12).
 
-    Args:
-        beta: order, 0 < beta < 1 (0.5 included, see the module docstring).
-        omega_n: natural frequency, rad/s (> 0).
-        xi: damping ratio (> 0).
-        y_db: approximation error y of the fractional factor, dB (> 0).
-        omega_max: upper design frequency, rad/s (> omega_n).
-        n_rule: ``"charef"`` (default) or ``"thesis"``.
+    Parameters
+    ----------
+    beta
+        order, 0 < beta < 1 (0.5 included, see the module docstring).
+    omega_n
+        natural frequency, rad/s (> 0).
+    xi
+        damping ratio (> 0).
+    y_db
+        approximation error y of the fractional factor, dB (> 0).
+    omega_max
+        upper design frequency, rad/s (> omega_n).
+    n_rule
+        ``"charef"`` (default) or ``"thesis"``.
 
-    Returns:
+    Returns
+    -------
+    CharefSecondOrder
         :class:`CharefSecondOrder` (unit DC gain) with ``band = (0, omega_max / 10)``.
 
-    Raises:
-        FractionalOrderError, ToleranceError, BandError, SystemParameterError: invalid beta, y,
-        omega_n / omega_max, or xi.
+    Raises
+    ------
+    FractionalOrderError, ToleranceError, BandError, SystemParameterError
+        invalid beta, y, omega_n / omega_max, or xi.
     """
     b = check_order(beta)
     y = check_tolerance(y_db)

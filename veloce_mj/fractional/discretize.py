@@ -58,14 +58,21 @@ class RepeatedPoleError(FractionalError):
 class ModalZOH:
     """Exact ZOH discretization of a ZPK system in complex modal form (module docstring).
 
-    Attributes:
-        poles: continuous modal poles p_i, rad/s, complex (m,) (one per real pole, one per
-            conjugate pair).
-        ad: exp(p_i dt), complex (m,).
-        bd: (exp(p_i dt) - 1)/p_i, s, complex (m,).
-        c: output weights (r_i, or 2 r_i for a pair), complex (m,).
-        d: direct feedthrough, real.
-        dt: sampling period, s.
+    Attributes
+    ----------
+    poles
+        continuous modal poles p_i, rad/s, complex (m,) (one per real pole, one per
+        conjugate pair).
+    ad
+        exp(p_i dt), complex (m,).
+    bd
+        (exp(p_i dt) - 1)/p_i, s, complex (m,).
+    c
+        output weights (r_i, or 2 r_i for a pair), complex (m,).
+    d
+        direct feedthrough, real.
+    dt
+        sampling period, s.
     """
 
     poles: ComplexArray
@@ -98,19 +105,28 @@ def parallel_form(
 ) -> tuple[ComplexArray, ComplexArray, float]:
     """Partial-fraction expansion ``H(s) = d + sum r_i / (s - p_i)`` of a proper ZPK function.
 
-    Args:
-        zeros: s-plane zeros, rad/s, (nz,).
-        poles: s-plane poles, rad/s, (np,), distinct, conjugate pairs complete.
-        gain: ZPK gain k.
+    Parameters
+    ----------
+    zeros
+        s-plane zeros, rad/s, (nz,).
+    poles
+        s-plane poles, rad/s, (np,), distinct, conjugate pairs complete.
+    gain
+        ZPK gain k.
 
-    Returns:
+    Returns
+    -------
+    tuple[ComplexArray, ComplexArray, float]
         ``(modal_poles, weights, d)``: one entry per real pole and per conjugate pair (upper
         member, Im > 0), with the weights already doubled for pairs, so that
         ``H(s) = d + sum Re-completed weights / (s - p)``.
 
-    Raises:
-        RepeatedPoleError: two poles closer than :data:`POLE_SEPARATION` (relative).
-        ValueError: improper function (more zeros than poles).
+    Raises
+    ------
+    RepeatedPoleError
+        two poles closer than :data:`POLE_SEPARATION` (relative).
+    ValueError
+        improper function (more zeros than poles).
     """
     z = np.asarray(zeros, dtype=complex).ravel()
     p = np.asarray(poles, dtype=complex).ravel()
@@ -147,19 +163,28 @@ def parallel_form(
 def zoh_modal(approximation: ZPKApproximation, dt: float, *, check: bool = True) -> ModalZOH:
     """Exact ZOH discretization of an approximation at sampling period ``dt`` (s).
 
-    Args:
-        approximation: any :class:`~veloce_mj.fractional.approximation.ZPKApproximation`.
-        dt: sampling period, s.
-        check: apply the sampling rule of
-            :func:`~veloce_mj.fractional.validation.check_sampling` (``omega_max <= pi/dt``);
-            ``False`` only discretizes (for studies of what a too coarse dt does).
+    Parameters
+    ----------
+    approximation
+        any :class:`~veloce_mj.fractional.approximation.ZPKApproximation`.
+    dt
+        sampling period, s.
+    check
+        apply the sampling rule of
+        :func:`~veloce_mj.fractional.validation.check_sampling` (``omega_max <= pi/dt``);
+        ``False`` only discretizes (for studies of what a too coarse dt does).
 
-    Returns:
+    Returns
+    -------
+    ModalZOH
         :class:`ModalZOH`.
 
-    Raises:
-        SamplingError: dt not positive, or too coarse for the band (with ``check``).
-        RepeatedPoleError: coincident poles.
+    Raises
+    ------
+    SamplingError
+        dt not positive, or too coarse for the band (with ``check``).
+    RepeatedPoleError
+        coincident poles.
     """
     if check:
         h = check_sampling(dt, approximation.omega_max)

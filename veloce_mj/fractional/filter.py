@@ -48,24 +48,42 @@ class ChannelError(FractionalError):
 class FractionalFilter:
     """Streaming filter: the exact ZOH equivalent of ``approximation`` on ``channels`` signals.
 
-    Args:
-        approximation: a :class:`~veloce_mj.fractional.approximation.ZPKApproximation`.
-        dt: sampling period, s (``approximation.omega_max <= pi/dt``).
-        channels: number of independent signals filtered in parallel (>= 1).
-        backend: ``"auto"`` (numba when importable, else numpy), ``"numba"`` or ``"numpy"``.
+    Parameters
+    ----------
+    approximation
+        a :class:`~veloce_mj.fractional.approximation.ZPKApproximation`.
+    dt
+        sampling period, s (``approximation.omega_max <= pi/dt``).
+    channels
+        number of independent signals filtered in parallel (>= 1).
+    backend
+        ``"auto"`` (``"numba"`` when importable, else ``"numpy"``), ``"numba"`` (the kernel
+        :func:`~veloce_mj.fractional.modal.step_loops` compiled) or ``"numpy"`` (the same
+        kernel run by the interpreter on the numpy arrays: the reference, slow; the same
+        numbers bit for bit).
 
-    Attributes:
-        approximation: the continuous approximation.
-        dt: sampling period, s.
-        channels: number of channels.
-        discrete: the :class:`~veloce_mj.fractional.discretize.ModalZOH` coefficients
-            (``ad``, ``bd``, ``c``, ``d``), read-only.
-        backend: the backend in use, ``"numba"`` or ``"numpy"``.
+    Attributes
+    ----------
+    approximation
+        the continuous approximation.
+    dt
+        sampling period, s.
+    channels
+        number of channels.
+    discrete
+        the :class:`~veloce_mj.fractional.discretize.ModalZOH` coefficients
+        (``ad``, ``bd``, ``c``, ``d``), read-only.
+    backend
+        the backend in use, ``"numba"`` or ``"numpy"``.
 
-    Raises:
-        SamplingError: dt not positive or too coarse for the band.
-        ChannelError: channels not a positive integer.
-        FractionalError: numba requested but not importable, or unknown backend.
+    Raises
+    ------
+    SamplingError
+        dt not positive or too coarse for the band.
+    ChannelError
+        channels not a positive integer.
+    FractionalError
+        numba requested but not importable, or unknown backend.
     """
 
     def __init__(
@@ -145,17 +163,24 @@ class FractionalFilter:
     def step(self, u: npt.ArrayLike, out: FloatArray | None = None) -> FloatArray:
         """Advance one sample.
 
-        Args:
-            u: input at t_n, shape (channels,) (a scalar when channels == 1).
-            out: optional float64 (channels,) array to receive y; default the filter's own
-                buffer.
+        Parameters
+        ----------
+        u
+            input at t_n, shape (channels,) (a scalar when channels == 1).
+        out
+            optional float64 (channels,) array to receive y; default the filter's own
+            buffer.
 
-        Returns:
+        Returns
+        -------
+        FloatArray
             y(t_n), float (channels,). Without ``out`` this is a read-only view of a buffer that
             the next call overwrites: copy it to keep it.
 
-        Raises:
-            ChannelError: ``u`` of the wrong shape.
+        Raises
+        ------
+        ChannelError
+            ``u`` of the wrong shape.
         """
         uu = self._u
         if not (type(u) is np.ndarray and u.shape == uu.shape):
@@ -182,10 +207,14 @@ class FractionalFilter:
     def run(self, u_seq: npt.ArrayLike) -> FloatArray:
         """Filter a whole sequence from the current state (the state advances).
 
-        Args:
-            u_seq: inputs, shape (n_steps, channels), or (n_steps,) when channels == 1.
+        Parameters
+        ----------
+        u_seq
+            inputs, shape (n_steps, channels), or (n_steps,) when channels == 1.
 
-        Returns:
+        Returns
+        -------
+        FloatArray
             Outputs of the same shape, float.
         """
         u = np.asarray(u_seq, dtype=float)

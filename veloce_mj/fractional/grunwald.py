@@ -42,25 +42,34 @@ def gl_weights(beta: float, n: int) -> npt.NDArray[np.float64]:
 def grunwald_letnikov(signal: npt.ArrayLike, beta: float, dt: float) -> npt.NDArray[np.float64]:
     """Grünwald-Letnikov differintegral of order ``beta`` of sampled signals.
 
-    Args:
-        signal: samples ``f(t_n)``, ``t_n = n dt``, shape (n_steps,) or (n_steps, channels)
-            (time along axis 0).
-        beta: order (real, finite): > 0 derivative, < 0 integral, 0 identity.
-        dt: sampling period, s (> 0).
+    Parameters
+    ----------
+    signal
+        samples ``f(t_n)``, ``t_n = n dt``, shape (n_steps,) or (n_steps, channels)
+        (time along axis 0).
+    beta
+        order (real, finite): > 0 derivative, < 0 integral, 0 identity.
+    dt
+        sampling period, s (> 0).
 
-    Returns:
+    Returns
+    -------
+    npt.NDArray[np.float64]
         ``D^beta f`` at the same instants, float, shape of ``signal``.
 
-    Raises:
-        FractionalOrderError: beta not a finite real number.
-        SamplingError: dt not positive.
+    Raises
+    ------
+    FractionalOrderError
+        beta not a finite real number.
+    SamplingError
+        dt not positive.
     """
     b = check_real(beta, "beta", FractionalOrderError)
     h = check_sampling(dt, 0.0)
     f = np.asarray(signal, dtype=float)
     if f.ndim not in (1, 2):
         raise FractionalOrderError(f"signal must be 1-D or 2-D (time first), got shape {f.shape}")
-    from scipy.signal import fftconvolve  # here: scipy.signal costs ~25 MB to import
+    from scipy.signal import fftconvolve  # here: scipy.signal is heavy to import
 
     n = f.shape[0]
     w = gl_weights(b, n)

@@ -55,7 +55,9 @@ def _db(h: npt.NDArray[np.complex128]) -> npt.NDArray[np.float64]:
 def save_bode_case(case: BodeCase, out_dir: Path) -> Path:
     """Draw one Bode case (magnitude and phase, exact vs approximation) to ``out_dir/name.png``.
 
-    Returns:
+    Returns
+    -------
+    Path
         The PNG path.
     """
     w = case.omega

@@ -4,7 +4,7 @@ No plotting here (see :mod:`veloce_mj.fractional.plots`): each function returns 
 figure or a test needs.
 
 Bode cases (thesis Table 4.1, Figs 4.2-4.4, Fig 6.8). Where the thesis is silent the values are
-assumptions, listed here and in notes/issue4.md:
+assumptions, listed here:
 
 * Fig 4.2 (varying ``omega_max``) and Fig 4.3 (varying ``y``) use the first-order system of
   Table 4.1, ``1/(1 + s/100)^beta``, with ``beta = 0.5`` (assumed; the thesis does not say
@@ -153,15 +153,24 @@ def thesis_bode_cases() -> list[BodeCase]:
 class StepStudy:
     """Step response of the discretized integrator against ``t^beta / Gamma(1 + beta)``.
 
-    Attributes:
-        dt: sampling period, s.
-        t: sample times, s, (n,).
-        y: filter output, (n,).
-        reference: ``t^beta / Gamma(1 + beta)``, (n,).
-        t_min: start of the window of the error, s.
-        max_rel_error: max |y/ref - 1| over ``t >= t_min`` (dimensionless).
-        t_at_max: time of that maximum, s.
-        n_sections: sections of the approximation.
+    Attributes
+    ----------
+    dt
+        sampling period, s.
+    t
+        sample times, s, (n,).
+    y
+        filter output, (n,).
+    reference
+        ``t^beta / Gamma(1 + beta)``, (n,).
+    t_min
+        start of the window of the error, s.
+    max_rel_error
+        max |y/ref - 1| over ``t >= t_min`` (dimensionless).
+    t_at_max
+        time of that maximum, s.
+    n_sections
+        sections of the approximation.
     """
 
     dt: float
@@ -191,18 +200,28 @@ def integrator_step_study(
 ) -> StepStudy:
     """Unit step through the ZOH-discretized Charef integrator, against the exact response.
 
-    Args:
-        beta, y_db, omega_min, omega_max: as :func:`~veloce_mj.fractional.charef_integrator`.
-        dt: sampling period, s.
-        t_end: end of the run, s.
-        t_min: the error is taken over ``[t_min, t_end]``, s.
-        backend: filter backend.
+    Parameters
+    ----------
+    beta, y_db, omega_min, omega_max
+        as :func:`~veloce_mj.fractional.charef_integrator`.
+    dt
+        sampling period, s.
+    t_end
+        end of the run, s.
+    t_min
+        the error is taken over ``[t_min, t_end]``, s.
+    backend
+        filter backend.
 
-    Returns:
+    Returns
+    -------
+    StepStudy
         :class:`StepStudy`.
 
-    Raises:
-        FractionalError: invalid design, dt, or time window.
+    Raises
+    ------
+    FractionalError
+        invalid design, dt, or time window.
     """
     if not (math.isfinite(t_end) and math.isfinite(t_min) and 0.0 < t_min <= t_end):
         raise FractionalError(

@@ -132,15 +132,22 @@ def check_sampling(dt: Any, omega_max: float) -> float:
     at dt = 1e-3 with poles above Nyquist). Only the closing pole, which the singularity method
     always puts just above ``omega_max``, may lie above Nyquist.
 
-    Args:
-        dt: sampling period, s.
-        omega_max: upper design frequency of the approximation, rad/s.
+    Parameters
+    ----------
+    dt
+        sampling period, s.
+    omega_max
+        upper design frequency of the approximation, rad/s.
 
-    Returns:
+    Returns
+    -------
+    float
         ``dt`` as a float.
 
-    Raises:
-        SamplingError: ``dt`` not finite and positive, or ``omega_max > pi / dt``.
+    Raises
+    ------
+    SamplingError
+        ``dt`` not finite and positive, or ``omega_max > pi / dt``.
     """
     h = check_real(dt, "dt", SamplingError)
     if h <= 0.0:

@@ -216,7 +216,10 @@ def test_mrac_fractional_adaptation_is_the_fractional_integral_eqs_5_6_5_7():
 # --------------------------------------------------------------------------- FO kernel
 def test_modal_step_kernel_with_complex_modes_and_feed_through():
     """step_loops (the one FO kernel of every law) against the modal equations written with
-    numpy complex arithmetic: complex-pair modes and a non-zero feed-through."""
+    numpy complex arithmetic (tests/modal_oracle.py): complex-pair modes and a non-zero
+    feed-through."""
+    from modal_oracle import step_numpy
+
     from veloce_mj.fractional.modal import step_loops
 
     rng = np.random.default_rng(13)
@@ -228,10 +231,10 @@ def test_modal_step_kernel_with_complex_modes_and_feed_through():
     x = rng.normal(size=(n_ch, m)) + 1j * rng.normal(size=(n_ch, m))
     x_ref = x.copy()
     y = np.zeros(n_ch)
+    y_ref = np.zeros(n_ch)
     for _ in range(5):
         u = rng.normal(size=n_ch)
-        y_ref = (x_ref @ c).real + d * u
-        x_ref = x_ref * ad + u[:, None] * bd
+        step_numpy(x_ref, ad, bd, c, d, u, y_ref)
         step_loops(x, ad, bd, c, d, u, y)
         np.testing.assert_allclose(y, y_ref, rtol=1e-12, atol=1e-14)
         np.testing.assert_allclose(x, x_ref, rtol=1e-12, atol=1e-14)

@@ -30,7 +30,17 @@ def estimate(form, cfg, q_of_k, n, noise=None):
     q_meas, q_dot_meas = np.zeros(4), np.zeros(4)
     out_q, out_v = np.zeros((n, 4)), np.zeros((n, 4))
     for k in range(n):
-        measure(k, DT, noise, q_of_k(k), np.zeros(4), q_meas, q_dot_meas, cfg, st)
+        measure(
+            k=k,
+            dt=DT,
+            noise=noise,
+            q=q_of_k(k),
+            q_dot=np.zeros(4),
+            q_meas=q_meas,
+            q_dot_meas=q_dot_meas,
+            cfg=cfg,
+            st=st,
+        )
         out_q[k], out_v[k] = q_meas, q_dot_meas
     return out_q, out_v
 
@@ -83,7 +93,7 @@ def run_actuate(form, cfg, commands, q_dot=None, n_sub=2):
     actuators = np.arange(4, dtype=np.int64)
     applied = []
     for k, cmd in enumerate(commands):
-        actuate(k, np.asarray(cmd, dtype=float), q_dot, tau, cfg, st)
+        actuate(k=k, tau_cmd=np.asarray(cmd, dtype=float), q_dot=q_dot, tau=tau, cfg=cfg, st=st)
         ctrl[:] = tau
         for _ in range(n_sub):
             applied.append(ctrl.copy())

@@ -52,7 +52,7 @@ def test_acceleration_is_the_inverse_of_the_analytical_model(variant):
         q, q_dot, tau = kinematics.ik(X), rng.normal(size=4), rng.normal(size=4) * 5
         st = state_at(X, q_dot)
         q_ddot = np.zeros(4)
-        assert op.acceleration(q, q_dot, tau, st.X, m, st, q_ddot)
+        assert op.acceleration(q=q, q_dot=q_dot, tau=tau, X=st.X, m=m, st=st, q_ddot=q_ddot)
         friction = 0.1 * q_dot + 0.2 * np.tanh(q_dot / m.v_c)
         ref = np.linalg.solve(dyn.M(q), tau - dyn.coriolis(q, q_dot) - dyn.G(q) - friction)
         np.testing.assert_allclose(q_ddot, ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max())
@@ -119,6 +119,6 @@ def test_reduced_derivative_inverts_pinocchio_inverse_dynamics():
     q_dot, tau = np.array([0.3, -0.2, 0.1, 0.4]), np.array([3.0, -1.0, 2.0, 0.5])
     st = state_at(X0, q_dot)
     y, dy = np.stack([st.qpos[:4], st.qvel]), np.zeros((2, 4))
-    assert op.reduced_derivative(dyn)(y, tau, st.X.copy(), m, st, dy)
+    assert op.reduced_derivative(dyn)(y=y, tau=tau, X=st.X.copy(), m=m, st=st, dy=dy)
     back = dyn.inverse(y[0], q_dot, dy[1])
     np.testing.assert_allclose(back, tau - 0.1 * q_dot, atol=1e-9)

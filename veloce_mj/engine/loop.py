@@ -315,17 +315,31 @@ def compile_or_explain(
 class ControlLoop:
     """Runs a reset controller on a plant, chunk by chunk (see :func:`run_ticks`).
 
-    Args:
-        plant: a :class:`~veloce_mj.plant.interface.MultibodyPlant` or
-            :class:`~veloce_mj.plant.interface.OdePlant` (its arrays, ids, stepping functions and
-            payload).
-        controller: a reset :class:`~veloce_mj.control.controller.Controller`.
-        traj: desired trajectory at the control period.
-        options: :class:`~veloce_mj.plant.effects.PlantOptions`.
-        sensors: :class:`~veloce_mj.plant.effects.Sensors`.
-        recorder: :class:`~veloce_mj.engine.recorder.Recorder`; record_every: ticks between rows.
-        n_sub: physics steps per control tick. timestep: physics step, s.
-        fast: run compiled (when numba is available and the plant can be compiled).
+    Parameters
+    ----------
+    plant : Plant
+        A :class:`~veloce_mj.plant.interface.MultibodyPlant` or
+        :class:`~veloce_mj.plant.interface.OdePlant` (its arrays, ids, stepping functions and
+        payload).
+    controller : Controller
+        A reset :class:`~veloce_mj.control.controller.Controller`.
+    traj : Trajectory
+        Desired trajectory at the control period.
+    options : PlantOptions
+        The plant effects (:class:`~veloce_mj.plant.effects.PlantOptions`): the drive's
+        constants come from them.
+    sensors : Sensors
+        The run's measurement noise (:class:`~veloce_mj.plant.effects.Sensors`).
+    recorder : Recorder
+        The run's record (:class:`~veloce_mj.engine.recorder.Recorder`).
+    record_every : int
+        Control ticks between recorded rows.
+    n_sub : int
+        Physics steps per control tick.
+    timestep : float
+        Physics step, s.
+    fast : bool
+        Run compiled (when numba is available and the plant can be compiled).
     """
 
     def __init__(
@@ -385,11 +399,18 @@ class ControlLoop:
         """Run control ticks ``k_start .. k_stop - 1`` (the run's last tick integrates
         nothing after its control), then update the recorder's row count.
 
-        Raises:
-            ControllerDefinitionError: the law does not compile (first compiled chunk).
+        Parameters
+        ----------
+        k_start, k_stop : int
+            First control tick to run and the one after the last.
+
+        Raises
+        ------
+        ControllerDefinitionError
+            The law does not compile (first compiled chunk).
         """
         step1, step2, m, d = self._engine
-        # by keyword, handed over by position (what the compiled dispatcher is fastest at)
+        # bound by keyword, handed over by position
         args = RUN_TICKS.bind(
             step1=step1,
             step2=step2,

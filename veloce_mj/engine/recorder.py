@@ -34,7 +34,8 @@ RECORD_LAYOUT = (
     ("loop_gap", 1),
     ("payload", 1),
 )
-_SCALAR_COLUMNS = ("t", "loop_gap", "payload")
+#: Engine entries of width 1, viewed as (rows,) (a signal of size 1 stays (rows, 1)).
+_SCALAR_COLUMNS = tuple(name for name, width in RECORD_LAYOUT if width == 1)
 
 
 class Columns(Protocol):
@@ -56,14 +57,27 @@ def record_columns() -> Columns:
 
 
 class Recorder:
-    """Preallocated record of ``n`` rows for the given signals (name -> 1-D array).
+    """Preallocated record of ``n`` rows for the given signals.
 
-    Attributes:
-        data: (n, width) the record, float64 in the units of the module docstring.
-        n: rows written so far.
-        cols: engine entry name -> view into ``data``, (n,) or (n, width).
-        signals: signal name -> (n, size) view into ``data``.
-        columns: the first columns, for the stepping loop.
+    Parameters
+    ----------
+    n : int
+        Rows to hold.
+    signals : mapping
+        The controller's signals, name -> 1-D array (their sizes give the columns).
+
+    Attributes
+    ----------
+    data : ndarray
+        (n, width) the record, float64 in the units of the module docstring.
+    n : int
+        Rows written so far.
+    cols : dict
+        Engine entry name -> view into ``data``, (n,) or (n, width).
+    signals : dict
+        Signal name -> (n, size) view into ``data``.
+    columns : Columns
+        The first columns, for the stepping loop.
     """
 
     def __init__(self, n: int, signals: Mapping[str, npt.ArrayLike]) -> None:

@@ -3,7 +3,8 @@
 Parsed with the standard library's ``tomllib``. Every problem (missing file, TOML syntax,
 unknown key, wrong type, out-of-range value) raises :class:`~veloce_mj.errors.ScenarioError`
 with one line naming the file and the dotted key and what was expected; the CLI turns it
-into exit code 2. Every key, with its unit, is documented in ``scenarios/README.md``.
+into exit code 2. Every key, with its unit, is documented in ``scenarios/README.md``; the
+``[plant]`` keys come from their one declaration, :mod:`veloce_mj.plant.settings`.
 All values are SI (s, m, kg, rad, N m) except where the key name says otherwise.
 """
 
@@ -28,12 +29,20 @@ _NUM = (int, float)
 class Key:
     """Schema of one scalar key: accepted types, default, range, and choices.
 
-    Attributes:
-        types: accepted Python types (``bool`` only where listed).
-        default: value when the key is absent (None: required or filled later).
-        lo, hi: inclusive bounds (``lo_open``: lo itself excluded), in the key's unit.
-        choices: accepted values, or None for any.
-        doc: unit and meaning, for the reader.
+    Attributes
+    ----------
+    types : tuple of type
+        Accepted Python types (``bool`` only where listed).
+    default : object
+        Value when the key is absent (None: required or filled later).
+    lo, hi : float or None
+        Inclusive bounds, in the key's unit.
+    lo_open : bool
+        ``lo`` itself excluded.
+    choices : tuple of str or None
+        Accepted values, or None for any.
+    doc : str
+        Unit and meaning, for the reader.
     """
 
     types: tuple[type, ...]
@@ -53,7 +62,7 @@ def _num(
     doc: str = "",
 ) -> Key:
     """A numeric key (int or float, stored as float)."""
-    return Key(_NUM, default, lo, hi, lo_open, doc=doc)
+    return Key(types=_NUM, default=default, lo=lo, hi=hi, lo_open=lo_open, doc=doc)
 
 
 #: One entry of the schema: a scalar :class:`Key`, the name of a special kind ("free",
@@ -104,7 +113,7 @@ SCHEMA: dict[str, SchemaNode] = {
     "name": Key((str,), None, doc="scenario name"),
     "description": Key((str,), ""),
     "seed": Key((int,), 0, lo=0, hi=2**63 - 1, doc="random seed (noise, parameter error)"),
-    "duration": _num(None, 0, None, True, "s; default: the trajectory's duration"),
+    "duration": _num(None, lo=0, lo_open=True, doc="s; default: the trajectory's duration"),
     "controller": {
         "name": Key((str,), None),
         "params": "free",  # validated by the controller itself
@@ -120,15 +129,15 @@ SCHEMA: dict[str, SchemaNode] = {
     "trajectory": {
         "name": Key((str,), None),
         "points": "points",  # list of [x, y, z, s] in m
-        "period": _num(0.5, 0, None, True, "s per move"),
+        "period": _num(0.5, lo=0, lo_open=True, doc="s per move"),
     },
     "simulation": {
-        "timestep": _num(None, 1e-6, 0.01, False, "s; default: the model's 0.5 ms"),
-        "control_period": _num(1e-3, 1e-6, 0.1, False, "s; a multiple of the timestep"),
+        "timestep": _num(None, lo=1e-6, hi=0.01, doc="s; default: the model's 0.5 ms"),
+        "control_period": _num(1e-3, lo=1e-6, hi=0.1, doc="s; a multiple of the timestep"),
         "record_every": Key((int,), 1, lo=1, doc="record every n-th control tick"),
-        "loop_gap_tolerance": _num(1e-3, 0, None, True, "m; above it the run diverged"),
+        "loop_gap_tolerance": _num(1e-3, lo=0, lo_open=True, doc="m; above it the run diverged"),
         "max_tracking_error": _num(
-            0.05, 0, None, True, "m; a Cartesian error above it stops the run (runaway)"
+            0.05, lo=0, lo_open=True, doc="m; a Cartesian error above it stops the run (runaway)"
         ),
         "stop_on_warning": Key((bool,), True),
         "fast_path": Key((bool,), True, doc="use the compiled control path when available"),
@@ -152,10 +161,18 @@ SCHEMA: dict[str, SchemaNode] = {
 class Scenario:
     """A validated scenario: nested plain dicts, defaults filled (see :data:`SCHEMA`).
 
-    Attributes:
-        data: the validated values, e.g. ``data["plant"]["torque_limit"]``.
-        path: the file it came from (None for an in-memory scenario).
-        text: the file's text (kept for the run's log metadata).
+    Attributes
+    ----------
+    data : mapping
+        The validated values, e.g. ``data["plant"]["torque_limit"]``.
+    path : Path or None
+        The file it came from (None for an in-memory scenario).
+    text : str
+        The file's text (kept for the run's log metadata).
+    overrides : mapping
+        The dotted-key overrides applied (:meth:`with_overrides`).
+    raw : mapping
+        The mapping as given, before defaults and presets.
     """
 
     data: Mapping[str, Any]
@@ -239,12 +256,12 @@ def _special(
             _fail(src, key, f"expected a table, got {type(value).__name__}")
         return dict(value)
     if kind == "points":
-        rows = _check_rows(src, key, value, 4, "x, y, z, s (m)")
+        rows = _check_rows(src, key, value, width=4, what="x, y, z, s (m)")
         if len(rows) < 2:
             _fail(src, key, "expected at least 2 points")
         return rows
     if kind == "schedule":
-        rows = _check_rows(src, key, value, 2, "time (s), mass (kg)")
+        rows = _check_rows(src, key, value, width=2, what="time (s), mass (kg)")
         times = [r[0] for r in rows]
         if any(b <= a for a, b in zip(times, times[1:], strict=False)) or times[0] < 0:
             _fail(src, key, "expected strictly increasing times >= 0")
@@ -391,8 +408,20 @@ def validate(raw: Mapping[str, Any], src: str = "<scenario>") -> Scenario:
 def load(path: str | Path) -> Scenario:
     """Read and validate a scenario file.
 
-    Raises:
-        ScenarioError: missing/unreadable file, TOML syntax error, or invalid content.
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario, with its path and text.
+
+    Raises
+    ------
+    ScenarioError
+        Missing or unreadable file, TOML syntax error, or invalid content.
     """
     path = Path(path)
     try:

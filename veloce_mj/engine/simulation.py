@@ -90,13 +90,34 @@ def control_callback(callback: ControlCallback | None) -> Iterator[None]:
 class SimulationResult:
     """Recorded signals of a run (one row per recorded control tick).
 
-    Attributes:
-        t: (n,) s. q, q_dot: (n, 4) true joint state, rad, rad/s. q_meas: (n, 4) what the
-        controller saw, rad. q_d, q_dot_d: (n, 4) desired. X, X_d: (n, 4) measured and
-        desired pose [x, y, z, s], m. torque: (n, 4) applied (saturated) torque, N m.
-        torque_cmd: (n, 4) the controller's output, N m. loop_gap: (n,) m. payload: (n,) kg.
-        signals: controller internals, name -> (n, k).
-        status: "completed", "diverged", "interrupted" or "error"; message: why.
+    Attributes
+    ----------
+    scenario : Scenario
+        The scenario run.
+    t : ndarray
+        (n,) s.
+    q, q_dot : ndarray
+        (n, 4) true joint state, rad, rad/s.
+    q_meas : ndarray
+        (n, 4) what the controller saw, rad.
+    q_d, q_dot_d : ndarray
+        (n, 4) desired joint state, rad, rad/s.
+    X, X_d : ndarray
+        (n, 4) measured and desired pose [x, y, z, s], m.
+    torque : ndarray
+        (n, 4) applied (delayed, saturated, lagged) torque, N m.
+    torque_cmd : ndarray
+        (n, 4) the controller's output, N m.
+    loop_gap : ndarray
+        (n,) m.
+    payload : ndarray
+        (n,) kg.
+    signals : dict
+        Controller internals, name -> (n, k).
+    status : str
+        ``"completed"``, ``"diverged"``, ``"interrupted"`` or ``"error"``.
+    message : str
+        Why the run stopped early ("" when it completed).
     """
 
     scenario: Scenario
@@ -324,8 +345,8 @@ def cached_feedforward(
     """(dynamics, feed-forward (n, 4) N m) for a trajectory, memoized per process and on disk.
 
     Repeated runs of one scenario (PSO, sweeps over gains or plant effects) share the same
-    desired trajectory and nominal model, so the precompute (~1 s with Pinocchio for 10.5 s
-    at 1 kHz) is done once per process, and, with ``disk`` (``veloce run --no-cache`` turns
+    desired trajectory and nominal model, so the precompute is done once per process, and,
+    with ``disk`` (``veloce run --no-cache`` turns
     it off), once per machine (:mod:`veloce_mj.cache.feedforward`: keyed by the model file's
     hash, the parameters, the model name, the trajectory and the project version). On a disk
     hit the dynamics model is built only if a controller uses it (:class:`LazyDynamics`).
@@ -387,20 +408,30 @@ def simulate(
 ) -> SimulationResult:
     """Run a scenario headless.
 
-    Args:
-        scenario: a validated scenario.
-        model_path: MJCF file (default: the shipped model).
-        progress: called with the completed fraction (0..1) about 100 times per run.
-        controller: an already-built controller to use instead of the scenario's (tests).
-        observer: optional live consumer with ``on_record(columns, signals, i)``, called after
-            row i of the recorder's preallocated arrays (name -> array) is filled (e.g. the
-            live Foxglove server); it must be fast and must not modify the arrays.
-        cache: read and fill the on-disk feed-forward cache (:func:`cached_feedforward`).
-        phase: called with the name of each phase as it starts: ``"feed-forward"``,
-            ``"compile"`` (the first chunk of a compiled run: compiling, or loading the
-            compiled loop from numba's cache), ``"simulate"``.
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario.
+    model_path : str or Path, optional
+        MJCF file (default: the shipped model).
+    progress : callable, optional
+        Called with the completed fraction (0..1) about 100 times per run.
+    controller : Controller, optional
+        An already-built controller to use instead of the scenario's (tests).
+    observer : RecordObserver, optional
+        Live consumer with ``on_record(columns, signals, i)``, called after row i of the
+        recorder's preallocated arrays (name -> array) is filled (e.g. the live Foxglove
+        server); it must be fast and must not modify the arrays.
+    cache : bool
+        Read and fill the on-disk feed-forward cache (:func:`cached_feedforward`).
+    phase : callable, optional
+        Called with the name of each phase as it starts: ``"feed-forward"``, ``"compile"``
+        (the first chunk of a compiled run: compiling, or loading the compiled loop from
+        numba's cache), ``"simulate"``.
 
-    Returns:
+    Returns
+    -------
+    SimulationResult
         The result; ``status`` says whether the run completed, diverged or was interrupted.
     """
     with control_callback(None):  # a user's callback must not run inside model compilation
@@ -586,8 +617,17 @@ def _available_memory() -> int | None:
 def check_run_size(scenario: Scenario, dt_c: float) -> None:
     """Refuse, before any work, a run whose arrays would not fit in the available memory.
 
-    Raises:
-        ScenarioError: naming the duration, the estimate and what is available.
+    Parameters
+    ----------
+    scenario : Scenario
+        The validated scenario (its duration and record decimation).
+    dt_c : float
+        Control period, s.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the duration, the estimate and what is available.
     """
     duration = scenario["duration"]
     if duration is None:
@@ -608,8 +648,17 @@ def check_windows_and_records(scenario: Scenario, traj: Trajectory) -> None:
     """Refuse, before the run, settings that could only fail after it: a metrics or plot
     window outside the run, a record decimation leaving fewer than two rows.
 
-    Raises:
-        ScenarioError: naming the key, its value and the run's length.
+    Parameters
+    ----------
+    scenario : Scenario
+        The validated scenario.
+    traj : Trajectory
+        The run's trajectory (its length).
+
+    Raises
+    ------
+    ScenarioError
+        Naming the key, its value and the run's length.
     """
     end = traj.duration
     for key in ("metrics_window", "plot_window"):

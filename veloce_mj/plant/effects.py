@@ -1,6 +1,7 @@
 """Plant effects the controller does not model: payload, friction, model error, sensing,
-actuation. All are off by default (scenario ``[plant]`` keys, ``scenarios/README.md``);
-``[plant] preset = "hardware"`` switches on a documented set (``veloce_mj.engine.scenario``).
+actuation. All are off by default (scenario ``[plant]`` keys, declared once in
+:mod:`veloce_mj.plant.settings`); ``[plant] preset = "hardware"`` switches on a documented
+set (:data:`veloce_mj.plant.settings.HARDWARE_PRESET`).
 
 * Payload: a point mass m_pl (kg) at the end-effector E, added to the lower plate body by
   changing its mass, centre of mass and inertia (parallel-axis theorem) in the running model,
@@ -166,9 +167,12 @@ def apply_model_effects(model: mujoco.MjModel, ids: ModelIds, options: PlantOpti
 class Payload:
     """Point-mass payload at the end-effector, merged into the lower plate body.
 
-    Args:
-        model: the run's ``MjModel`` (changed in place).
-        body: id of the lower plate body.
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The run's model (changed in place).
+    body : int
+        Id of the lower plate body.
     """
 
     def __init__(self, model: mujoco.MjModel, body: int) -> None:

@@ -160,11 +160,16 @@ def analytical_params(params: VeloceParams, options: PlantOptions) -> tuple[Velo
 class OdePlant:
     """The analytical or the reduced plant (module docstring), in MuJoCo-like arrays.
 
-    Args:
-        vm: the model (its parameters; the reduced plant's Pinocchio model is its file).
-        options: the plant effects (``model``, ``analytical_variant``, friction, errors).
-        X0: start pose (4,) m, at rest.
-        timestep: physics step h, s.
+    Parameters
+    ----------
+    vm : VeloceModel
+        The model (its parameters; the reduced plant's Pinocchio model is its file).
+    options : PlantOptions
+        The plant effects (``model``, ``analytical_variant``, friction, errors).
+    X0 : ndarray
+        Start pose (4,), m, at rest.
+    timestep : float
+        Physics step h, s.
     """
 
     def __init__(
@@ -176,12 +181,12 @@ class OdePlant:
         self.can_compile = options.model == "analytical"
         params, arms = analytical_params(vm.params, options)
         self.m = ode_plant.ode_model(
-            params,
-            options.analytical_variant,
-            timestep,
-            options.viscous_friction,
-            options.dry_friction,
-            arms,
+            params=params,
+            variant=options.analytical_variant,
+            step=timestep,
+            viscous=options.viscous_friction,
+            coulomb=options.dry_friction,
+            arm_factors=arms,
         )
         self._M_p0 = self.m.M_p.copy()
         self.d = ode_plant.ode_state(kinematics.ik(X0, vm.params), np.zeros(4), X0)

@@ -237,7 +237,7 @@ def derivative(
         return False
     for j in range(4):
         dy[0, j] = y[1, j]
-    return acceleration(y[0], y[1], tau, X, m, st, dy[1])
+    return acceleration(q=y[0], q_dot=y[1], tau=tau, X=X, m=m, st=st, q_ddot=dy[1])
 
 
 @kernel
@@ -266,7 +266,7 @@ def rk4_step(m: Any, st: Any) -> None:
             else:
                 yk[0, j] = y0[0, j] + frac * h * kk[0, j]
                 yk[1, j] = y0[1, j] + frac * h * kk[1, j]
-        ok = ok and derivative(yk, st.ctrl, Xk, m, st, kk)
+        ok = ok and derivative(y=yk, tau=st.ctrl, X=Xk, m=m, st=st, dy=kk)
         for r in range(2):
             for j in range(4):
                 acc[r, j] += weight * kk[r, j]
@@ -303,14 +303,24 @@ def ode_model(
 ) -> Any:
     """The :data:`OdeModel` of the analytical plant.
 
-    Args:
-        params: robot parameters (the plant's own, perturbed by ``parameter_error`` if any).
-        variant: ``"corrected"`` or ``"thesis"``
-            (:class:`~veloce_mj.dynamics.analytical.AnalyticalDynamics`).
-        step: physics step h, s.
-        viscous, coulomb: friction on each actuated joint, N m s/rad and N m.
-        arm_factors: optional (4, 2) per-arm factors on (I_a, Ml_Ga) (the rear arms' own
-            parameter errors).
+    Parameters
+    ----------
+    params : VeloceParams
+        Robot parameters (the plant's own, perturbed by ``parameter_error`` if any).
+    variant : str
+        ``"corrected"`` or ``"thesis"``
+        (:class:`~veloce_mj.dynamics.analytical.AnalyticalDynamics`).
+    step : float
+        Physics step h, s.
+    viscous, coulomb : float
+        Friction on each actuated joint, N m s/rad and N m.
+    arm_factors : array_like, optional
+        (4, 2) per-arm factors on (I_a, Ml_Ga) (the rear arms' own parameter errors).
+
+    Returns
+    -------
+    OdeModel
+        The plant's constants.
     """
     from veloce_mj.dynamics.analytical import AnalyticalDynamics
 
@@ -320,12 +330,22 @@ def ode_model(
     U = np.stack([np.cos(beta), np.sin(beta), np.zeros(4)], axis=1)
     I_a = dyn.I_a * arm[:, 0]
     return OdeModel(
-        float(params.R), float(params.L), float(params.l), float(params.r), float(params.h),
-        float(params.g), U, np.asarray(UPPER_CHAINS, dtype=float), I_a,
-        dyn.Ml_Ga * arm[:, 1], np.ascontiguousarray(dyn.M_p, dtype=float),
-        np.full(4, float(viscous)), np.full(4, float(coulomb)),
-        coulomb_velocity(coulomb, float(np.min(I_a)), step), float(step),
-    )  # fmt: skip
+        R=float(params.R),
+        L=float(params.L),
+        l=float(params.l),
+        r=float(params.r),
+        h=float(params.h),
+        g=float(params.g),
+        U=U,
+        D=np.asarray(UPPER_CHAINS, dtype=float),
+        I_a=I_a,
+        Ml_Ga=dyn.Ml_Ga * arm[:, 1],
+        M_p=np.ascontiguousarray(dyn.M_p, dtype=float),
+        viscous=np.full(4, float(viscous)),
+        coulomb=np.full(4, float(coulomb)),
+        v_c=coulomb_velocity(coulomb, float(np.min(I_a)), step),
+        step=float(step),
+    )
 
 
 def coulomb_velocity(coulomb: float, inertia: float, step: float) -> float:
@@ -338,12 +358,24 @@ def coulomb_velocity(coulomb: float, inertia: float, step: float) -> float:
 def ode_state(q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike) -> Any:
     """A fresh :data:`OdeState` at joint angles ``q`` (4,) rad, rates ``q_dot`` (4,) rad/s and
     the pose ``X`` (4,) m of ``q`` (or a guess near it)."""
+    z = np.zeros
     st = OdeState(
-        np.zeros(5), np.zeros(4), np.zeros(4), np.zeros((2, 3)), np.array(X, dtype=float),
-        np.zeros(1), np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 4)),
-        np.zeros((4, 3)), np.zeros((4, 3)), np.zeros((8, 4)), np.zeros((4, 2, 4)),
-        np.zeros(1, dtype=np.int64),
-    )  # fmt: skip
+        qpos=z(5),
+        qvel=z(4),
+        ctrl=z(4),
+        site_xpos=z((2, 3)),
+        X=np.array(X, dtype=float),
+        time=z(1),
+        Jx=z((4, 4)),
+        A=z((4, 4)),
+        J=z((4, 4)),
+        Mq=z((4, 4)),
+        BC=z((4, 3)),
+        BCd=z((4, 3)),
+        v4=z((8, 4)),
+        stage=z((4, 2, 4)),
+        failed=z(1, dtype=np.int64),
+    )
     st.qpos[:4] = np.asarray(q, dtype=float)
     st.qvel[:] = np.asarray(q_dot, dtype=float)
     return st

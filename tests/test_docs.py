@@ -1,4 +1,4 @@
-"""The documentation's generated pages.
+"""The documentation's generated pages, the version and the changelog.
 
 * ``veloce report --docs PATH`` writes the results page from a comparison's findings (each
   RMSE cell is the findings' value at the report's precision), and ``veloce report --from
@@ -7,13 +7,17 @@
 * ``veloce bench --from-json FILE --docs PATH`` writes the performance page from a saved
   result, measuring nothing (``tests/test_bench.py`` checks the page of a fresh suite);
 * a generated page keeps the hand-written text around its generated markers;
-* the shipped pages ``docs/results.md`` and ``docs/performance.md`` hold those markers.
+* the shipped pages ``docs/results.md`` and ``docs/performance.md`` hold those markers;
+* ``veloce --version`` prints the installed version and exits 0; CHANGELOG.md's newest
+  release is pyproject's version.
 """
 
 from __future__ import annotations
 
 import json
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -132,3 +136,27 @@ def test_shipped_pages_are_generated_pages(page: str) -> None:
     assert text.count(BEGIN_GENERATED) == 1 and text.count(END_GENERATED) == 1
     generated = text.split(BEGIN_GENERATED, 1)[1].split(END_GENERATED, 1)[0]
     assert "--docs docs/" + page in generated
+
+
+def test_version_flag_prints_the_version() -> None:
+    import veloce_mj
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "veloce_mj.cli", "--version"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == f"veloce {veloce_mj.__version__}"
+    assert re.fullmatch(r"\d+\.\d+\.\d+\S*", veloce_mj.__version__)
+
+
+def test_changelog_names_this_version() -> None:
+    """The newest release of CHANGELOG.md is pyproject's version, and 'Unreleased' is above
+    it (Keep a Changelog)."""
+    import tomllib
+
+    version = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    heads = re.findall(r"^## \[([^\]]+)\]", (ROOT / "CHANGELOG.md").read_text(), re.M)
+    assert heads[:2] == ["Unreleased", version], heads

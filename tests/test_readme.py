@@ -36,3 +36,14 @@ def test_readme_python_api_example_runs(tmp_path, monkeypatch, capsys):
     exec(compile(code, "README.md", "exec"), {})
     assert re.match(r"\d+\.\d{4} mm, max torque \d+\.\d\d N m", capsys.readouterr().out)
     assert (tmp_path / "runs/api_example/cartesian.png").is_file()
+
+
+def test_readme_paths_exist():
+    """Every file or folder the README names (``docs/x.md``, ``examples/``, ...) exists."""
+    text = (ROOT / "README.md").read_text()
+    named = set(
+        re.findall(r"`((?:docs|examples|scenarios|models|benchmarks|controllers)/[\w./-]*)`", text)
+    )
+    named |= set(re.findall(r"`([A-Z]+\.md|LICENSE)`", text))
+    missing = sorted(p for p in named if not (ROOT / p).exists())
+    assert named and not missing, missing

@@ -1,7 +1,13 @@
 """veloce-mj: a workbench for control of the VELOCE 4-DOF parallel robot.
 
-Layers (lower never imports higher): params/errors -> kinematics, fractional, metrics ->
-model, dynamics, trajectory -> simulation, logs, plots -> design, report -> cli.
+One package per layer, a lower layer never importing a higher one (``docs/architecture.md``;
+enforced by ``tests/test_architecture.py``): the top-level modules (``errors``, ``files``,
+``interrupts``, ``jit``, ``resources``) -> :mod:`~veloce_mj.robot` ->
+:mod:`~veloce_mj.fractional`, ``metrics`` -> :mod:`~veloce_mj.dynamics`, ``trajectory``,
+:mod:`~veloce_mj.cache` -> :mod:`~veloce_mj.control` -> :mod:`~veloce_mj.plant` ->
+:mod:`~veloce_mj.engine` -> :mod:`~veloce_mj.outputs` -> :mod:`~veloce_mj.design`,
+:mod:`~veloce_mj.identification`, :mod:`~veloce_mj.report`, :mod:`~veloce_mj.bench` ->
+:mod:`~veloce_mj.cli` -> ``launcher``.
 
 Importing the package runs nothing: ``PACKAGE_DIR`` (the package's folder), ``MODEL_PATH``
 (the shipped robot model, package data of an installed wheel, :mod:`veloce_mj.resources`) and

@@ -46,9 +46,45 @@ COMMAND_MODULES = [
 ]
 
 
+class VersionAction(argparse.Action):
+    """``--version``: print ``veloce X.Y.Z`` on stdout and exit 0, as argparse's
+    ``action="version"`` does, but read :data:`veloce_mj.__version__` (the installed
+    metadata) only when the option is given, not each time the parser is built."""
+
+    def __init__(
+        self,
+        option_strings: list[str],
+        dest: str = argparse.SUPPRESS,
+        default: str = argparse.SUPPRESS,
+        help: str = "print the version and exit",
+    ) -> None:
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: object,
+        option_string: str | None = None,
+    ) -> None:
+        import veloce_mj
+
+        print(f"{parser.prog} {veloce_mj.__version__}")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
+    """The ``veloce`` parser: ``--debug``, ``--version`` and every sub-command of
+    :data:`COMMAND_MODULES`.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        The parser; each sub-command's namespace carries its ``handler``.
+    """
     parser = argparse.ArgumentParser(prog="veloce", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="print tracebacks of internal errors")
+    parser.add_argument("--version", action=VersionAction)
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMAND_MODULES:
         importlib.import_module(f"veloce_mj.cli.{name}").register(sub)

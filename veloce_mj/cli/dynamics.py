@@ -103,11 +103,16 @@ class StageProgress:
     after each of its stages; the first call tells the total, to which ``extra`` stages of the
     command itself (writing the report) are added, each marked done by :meth:`finish`.
 
-    Args:
-        label: the command ("dynamics compare").
-        extra: stages the command runs after the study's.
-        enabled: False shows nothing (``--quiet``).
-        stream: where to write (default stderr).
+    Parameters
+    ----------
+    label : str
+        The command ("dynamics compare").
+    extra : int, optional
+        Stages the command runs after the study's.
+    enabled : bool, optional
+        False shows nothing (``--quiet``).
+    stream : TextIO, optional
+        Where to write (default stderr).
     """
 
     def __init__(

@@ -17,14 +17,22 @@ from tqdm import tqdm
 class Progress:
     """Progress of ``total`` units of work (``label`` in front, ``unit`` after the counts).
 
-    Args:
-        label: what runs (scenario name, "tune", "sweep", "report").
-        total: units of work.
-        unit: name of a unit ("%", " runs", " iterations").
-        enabled: False shows nothing (``--quiet``).
-        stream: where to write (default stderr).
-        every_percent: plain-text mode: a line each time this much more is done.
-        initial: units already done (a resumed run).
+    Parameters
+    ----------
+    label : str
+        What runs (scenario name, "tune", "sweep", "report").
+    total : int
+        Units of work.
+    unit : str, optional
+        Name of a unit ("%", " runs", " iterations").
+    enabled : bool, optional
+        False shows nothing (``--quiet``).
+    stream : TextIO, optional
+        Where to write (default stderr).
+    every_percent : float, optional
+        Plain-text mode: a line each time this much more is done.
+    initial : int, optional
+        Units already done (a resumed run).
     """
 
     def __init__(

@@ -1,8 +1,8 @@
 """`veloce scenarios [--json]`: the shipped scenarios (name, control period / physics step,
 description with the thesis case).
 
-Listing needs neither MuJoCo nor the controllers (whose numba kernels cost ~0.3 s to
-import): a scenario names its controller as text, and the model's physics step is read from
+Listing needs neither MuJoCo nor the controllers (whose numba kernels are slow to import):
+a scenario names its controller as text, and the model's physics step is read from
 the MJCF's ``<option timestep>`` (MuJoCo is loaded only when the file does not set it).
 """
 

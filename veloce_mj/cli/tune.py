@@ -10,10 +10,10 @@ Each particle is one closed-loop run of the scenario with ``controller.params.<n
 (``--duration`` shortens it). Writes, in ``--out`` (default ``runs/<name>_tune``):
 ``<name>_tuned.toml`` (a valid scenario: the original with the tuned parameters),
 ``convergence.png``, ``evaluations.csv``, ``tune.json`` and the checkpoint (rewritten after
-each iteration). ``--set KEY=VALUE`` changes the scenario for the evaluations only (above: a
-1 ms control period, about 10x faster than the shipped 0.1 ms); the tuned file keeps the
-scenario's own settings and, unless ``--no-verify``, one final run of the file as written
-gives its J. ``--resume`` continues an interrupted search from the checkpoint with the
+each iteration). ``--set KEY=VALUE`` changes the scenario for the evaluations only (e.g. a
+1 ms control period, ten times fewer control steps than the shipped 0.1 ms); the tuned file
+keeps the scenario's own settings and, unless ``--no-verify``, one final run of the file as
+written gives its J. ``--resume`` continues an interrupted search from the checkpoint with the
 same seed, parameters and bounds (read from the checkpoint's ``.meta.json`` if omitted).
 A progress line on stderr shows the iteration and the best J. ``--method cma`` runs CMA-ES
 (``pip install 'veloce-mj[cma]'``) with the same budget and outputs.
@@ -204,8 +204,10 @@ def _resumed_budget(
 ) -> tuple[int, int]:
     """(iterations already done, total to reach) of a resume, for the progress display.
 
-    Raises:
-        ParameterError: a PSO setting given that differs from the checkpoint's.
+    Raises
+    ------
+    ParameterError
+        A PSO setting given that differs from the checkpoint's.
     """
     from veloce_mj.design.tuning import checkpoint
 

@@ -1,19 +1,17 @@
 """A run's plots drawn by a second process, prepared while the simulation runs.
 
 ``veloce run`` would otherwise pay matplotlib's fixed cost after the simulation, on the one
-core it uses: the import (0.32 s measured), the figure's axes and a first draw that loads
-the fonts (0.1 s), before drawing the figures (about 0.06 s each). A :class:`PlotWorker`
-starts a Python process running :func:`main` (with the run's ``sys.path``) when the run
-starts. The worker builds a :class:`~veloce_mj.outputs.plots.RunPlotter` (the fixed cost, on the
-machine's other core while the run simulates) and waits for one request; the run sends it
-once ``results.npz`` is written, and the worker draws while the run finishes its MCAP log.
-The figures and files are those of :func:`~veloce_mj.outputs.plots.save_run_plots` (the same code
-draws them).
+core it uses: the import, the figure's axes and a first draw that loads the fonts, before
+drawing the figures. A :class:`PlotWorker` starts a Python process running :func:`main` (with
+the run's ``sys.path``) when the run starts. The worker builds a
+:class:`~veloce_mj.outputs.plots.RunPlotter` (the fixed cost, on the machine's other core while
+the run simulates) and waits for one request; the run sends it once ``results.npz`` is written,
+and the worker draws while the run finishes its MCAP log. The figures and files are those of
+:func:`~veloce_mj.outputs.plots.save_run_plots` (the same code draws them).
 
-One worker: two, each drawing every other plot, made PD-FF's whole run slower on the 2-core
-VM (median 2.07 s against 1.95 s over 7 interleaved pairs, 0.7 s more CPU): the second
-start-up competes with the simulating run for the cores, which halving the drawing after
-it does not give back.
+One worker: with two, each drawing every other plot, the second start-up competes with the
+simulating run for the cores, which halving the drawing after it does not give back (on a
+2-core machine the whole run is slower).
 
 Protocol (text lines): one JSON request on the worker's stdin, ``{"results": results.npz,
 "out": folder, "window": [t1, t2] | null, "title": str}``; one JSON answer on its stdout,
@@ -123,8 +121,10 @@ class PlotWorker:
     def wait(self) -> list[Path] | None:
         """The written plots, or None when the worker failed (the caller draws them itself).
 
-        Raises:
-            OutputError: the worker could not write a plot (its one-line message).
+        Raises
+        ------
+        OutputError
+            The worker could not write a plot (its one-line message).
         """
         if not self._submitted:
             return None

@@ -34,7 +34,7 @@ _AXES = ("x", "y", "z", "s")
 _JOINTS = ("q1", "q2", "q3", "q4")
 _TORQUES = ("tau1", "tau2", "tau3", "tau4")
 _DPI = 110
-#: PNG zlib level 3: ~30 % less encoding time than Pillow's default 6 for ~8 % larger files
+#: PNG zlib level 3: faster to encode than Pillow's default 6, for slightly larger files
 #: (level 1 is no faster on these figures).
 _PNG = {"compress_level": 3}
 #: Margins of the four-panel figure (fractions of 8 x 8 in): room for a y label and tick

@@ -101,7 +101,7 @@ def _header(quick: bool, duration: float | None, case_plots: bool, wall_s: float
         "7.6 ms rise time and 4.32 % overshoot; 0.70 is printed), the MRAC law read with an "
         "explicit command gain k_c = 1 N m/rad and b_m = omega_0^2 (dimensional consistency, "
         f"`controllers/mrac_pd.py`), MRAC epsilon = {mrac_epsilon():g} (not given by the thesis; "
-        "chosen from `benchmarks/sweep_mrac_epsilon.py`, see notes/issue6.md), the L1 "
+        "chosen from `benchmarks/sweep_mrac_epsilon.py`, see `controllers/mrac_pd.py`), the L1 "
         "projection tolerance eps_theta = 0.1 (not given), Charef approximations with y = 1 dB "
         "on [1e-4, 1e3] rad/s. PD-FF baseline: Table 2.2 (Kp 600, Kd 4) on the same scenario.",
         "",
@@ -343,7 +343,7 @@ def discussion(results: Results) -> list[str]:
         "predictor also integrates the measured r with a first-order hold (a zero-order hold "
         "lags the predictor one sample behind the measurement, which at 1 ms is 3x its "
         "1/K = 0.33 ms time constant and made the adaptation about 3x too fast and the FO "
-        "variants oscillate; notes/issue6.md). The comparison uses 0.1 ms.",
+        "variants oscillate; `controllers/l1_ff.py`). The comparison uses 0.1 ms.",
         "- **Physics step.** At a fixed control period the errors of the feed-forward "
         "controllers still shrink with the MuJoCo step (table above): at these tiny errors "
         "(hundredths of a mm) the integrator's discretization error of the plant is part of "

@@ -259,7 +259,7 @@ def _free_choices() -> list[str]:
         "## Free choices (where the thesis is silent or inconsistent)",
         "",
         f"- MRAC-PD epsilon = {mrac_epsilon():g} (not given; half a decade inside the stable "
-        "window found by `benchmarks/sweep_mrac_epsilon.py`, notes/issue6.md).",
+        "window found by `benchmarks/sweep_mrac_epsilon.py`, see `controllers/mrac_pd.py`).",
         f"- MRAC-PD command gain k_c = {mrac['command_gain']:g} N m/rad and reference-model "
         "gain b_m = omega_0^2 (eq 5.5 adds rad to N m; `controllers/mrac_pd.py`).",
         f"- Charef approximations: y = {mrac['y_db']:g} dB on [{mrac['omega_min']:g}, "

@@ -129,7 +129,7 @@ def declared_signal_widths(
 def _bytes_log(channel: Channel) -> Callable[..., None]:
     """``channel``'s method that logs serialized bytes: the SDK's ``BaseChannel.log``
     under the ``Channel`` wrapper (which checks the encoding and the type of every message,
-    about 1 us of the ~3 us a message costs), or the wrapper's own ``log``."""
+    a large part of the cost of a message), or the wrapper's own ``log``."""
     base = getattr(channel, "base", None)
     log: Callable[..., None] = getattr(base, "log", None) or channel.log
     return log

@@ -34,8 +34,7 @@ def estimated_size(
     """A generous estimate of a run's log size, bytes (for the free-space check).
 
     ``/record`` takes 8 bytes per column per recorded row, the per-row topics about 4 kB per
-    logged row at the default rate; compression is ignored (the estimate is an upper bound:
-    a 10 s run at 1 kHz estimates 8 MB and writes 3.3 MB).
+    logged row at the default rate; compression is ignored (the estimate is an upper bound).
 
     Parameters
     ----------

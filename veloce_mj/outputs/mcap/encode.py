@@ -1,7 +1,7 @@
 """Vectorized protobuf encoding of the Foxglove messages logged at every row.
 
-Building one foxglove-sdk message object per field per row costs about 35 us for a 15-frame
-``FrameTransforms``; logging must stay under 20 % of a run's time, so the per-row topics are
+Building one foxglove-sdk message object per field per row is slow (a ``FrameTransforms``
+has 15 frames); logging must stay a small part of a run's time, so the per-row topics are
 encoded here for all rows at once, with numpy, against the very schemas the SDK ships
 (``foxglove.messages.FrameTransforms.get_schema()`` etc., which the channels carry). A
 protobuf message of doubles and constant strings has a fixed layout once the length of the
@@ -196,9 +196,12 @@ class Stamps:
     """The encoded ``Timestamp`` bodies of m rows, grouped by their length (the varint
     lengths of seconds and nanoseconds): computed once for all the messages of the rows.
 
-    Attributes:
-        m: the number of rows.
-        groups: (stamp length, row indices, stamp bytes (rows, stamp length)) per length.
+    Attributes
+    ----------
+    m : int
+        The number of rows.
+    groups : tuple
+        (stamp length, row indices, stamp bytes (rows, stamp length)) per length.
     """
 
     m: int
@@ -233,14 +236,21 @@ def encode_rows(
 ) -> list[bytes]:
     """Encode one message per row.
 
-    Args:
-        layout: the message layout.
-        values: (m, k) float64 value matrix the layout's :class:`Double` parts index.
-        t_ns: (m,) int64 row times, ns (for the :data:`STAMP` parts).
-        stamped: the rows' encoded times, :func:`stamps` of ``t_ns``, when already computed
-            (several messages of the same rows).
+    Parameters
+    ----------
+    layout : Message
+        The message layout.
+    values : array_like
+        (m, k) float64 value matrix the layout's :class:`Double` parts index.
+    t_ns : array_like
+        (m,) int64 row times, ns (for the :data:`STAMP` parts).
+    stamped : Stamps, optional
+        The rows' encoded times, :func:`stamps` of ``t_ns``, when already computed
+        (several messages of the same rows).
 
-    Returns:
+    Returns
+    -------
+    list
         m serialized messages.
     """
     vals = np.ascontiguousarray(values, dtype="<f8")

@@ -151,9 +151,11 @@ def torque_terms(controller: str | None) -> list[str]:
     """The ``tau_*`` torque terms a layout plots: those ``controller`` (a registered name)
     declares, or :data:`COMMON_TERMS` for None.
 
-    Raises:
-        ControllerDefinitionError: an unknown controller, or one whose signal sizes are
-            known only once it runs (its terms cannot be laid out in advance).
+    Raises
+    ------
+    ControllerDefinitionError
+        An unknown controller, or one whose signal sizes are
+        known only once it runs (its terms cannot be laid out in advance).
     """
     if controller is None:
         return list(COMMON_TERMS)
@@ -219,9 +221,11 @@ def _panels(controller: str | None) -> tuple[_Panel, list[_Panel]]:
 def build_sdk_layout(controller: str | None = None) -> fl.Layout:
     """The layout as a ``foxglove.layouts.Layout`` (the SDK's format).
 
-    Args:
-        controller: a registered controller name (its family's panels), or None (the
-            panels every shipped controller fills, as shipped).
+    Parameters
+    ----------
+    controller : str, optional
+        A registered controller name (its family's panels), or None (the
+        panels every shipped controller fills, as shipped).
     """
     from foxglove import layouts as fl
 
@@ -270,12 +274,16 @@ def _split(ids: list[str], direction: str) -> Any:
 def build_layout(controller: str | None = None) -> dict[str, Any]:
     """The layout as a dict, in the format Foxglove exports and imports.
 
-    Args:
-        controller: a registered controller name (its family's panels), or None (the
-            panels every shipped controller fills: the shipped file).
+    Parameters
+    ----------
+    controller : str, optional
+        A registered controller name (its family's panels), or None (the
+        panels every shipped controller fills: the shipped file).
 
-    Raises:
-        ControllerDefinitionError: see :func:`torque_terms`.
+    Raises
+    ------
+    ControllerDefinitionError
+        See :func:`torque_terms`.
     """
     robot, plots = _panels(controller)
     config = {_panel_id(p): _exported_config(p) for p in (robot, *plots)}

@@ -87,25 +87,37 @@ class _Listener:
 class LiveServer:
     """A Foxglove WebSocket server fed live by ``simulate(..., observer=server)``.
 
-    Args:
-        host: address to bind (default loopback only).
-        port: TCP port (0: any free port; the bound one is :attr:`port`).
-        rate_hz: published rows per simulated second.
-        speed: pace the run at this multiple of real time (None: no pacing).
-        max_wall_hz: at most this many published rows per wall-clock second (None: no cap),
-            which bounds the cost of the live view when the run is much faster than real
-            time (about 0.4 ms per published row).
-        model_path: the MJCF the run uses (default: the shipped model).
-        name: the server name shown by Foxglove.
-        controller: the run's controller (registered name, class or instance), whose
-            declared signals lay out ``/torques`` and ``/controller`` before the server
-            starts (:func:`declared_signal_widths`).
-        signal_widths: those signals given directly (name -> values per row); overrides
-            ``controller``. With neither (or sizes not declared), the two channels are
-            created when the run starts.
+    Parameters
+    ----------
+    host : str, optional
+        Address to bind (default loopback only).
+    port : int, optional
+        TCP port (0: any free port; the bound one is :attr:`port`).
+    rate_hz : float, optional
+        Published rows per simulated second.
+    speed : float, optional
+        Pace the run at this multiple of real time (None: no pacing).
+    max_wall_hz : float or None, optional
+        At most this many published rows per wall-clock second (None: no cap),
+        which bounds the cost of the live view when the run is much faster than real
+        time.
+    model_path : str or Path, optional
+        The MJCF the run uses (default: the shipped model).
+    name : str, optional
+        The server name shown by Foxglove.
+    controller : str, type or Controller, optional
+        The run's controller (registered name, class or instance), whose
+        declared signals lay out ``/torques`` and ``/controller`` before the server
+        starts (:func:`declared_signal_widths`).
+    signal_widths : mapping, optional
+        Those signals given directly (name -> values per row); overrides
+        ``controller``. With neither (or sizes not declared), the two channels are
+        created when the run starts.
 
-    Raises:
-        OutputError: the server cannot bind (port in use, bad address).
+    Raises
+    ------
+    OutputError
+        The server cannot bind (port in use, bad address).
     """
 
     def __init__(
@@ -263,7 +275,9 @@ class LiveServer:
     def wait_for_subscribers(self, topics: int | set[str] = 1, timeout: float = 5.0) -> bool:
         """Wait until clients subscribed to ``topics`` (a set, or a count of topics).
 
-        Returns:
+        Returns
+        -------
+        bool
             True if they did within ``timeout`` seconds.
         """
         end = _time.monotonic() + timeout

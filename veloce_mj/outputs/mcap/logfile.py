@@ -42,9 +42,9 @@ if TYPE_CHECKING:
     from veloce_mj.outputs.mcap.scene import BodyPoses, RobotGeometry
     from veloce_mj.robot.model import VeloceModel
 
-#: Default chunk compression (scenario key ``output.mcap_compression``): "lz4" (10 s PD-FF
-#: run at 1 kHz: 3.2 MB in 23 ms; "none": 5.4 MB in 17 ms; "zstd": 2.4 MB in 39 ms, it
-#: compresses inside the log calls).
+#: Default chunk compression (scenario key ``output.mcap_compression``): "lz4", between
+#: "none" (larger files) and "zstd" (smaller files, slower: it compresses inside the log
+#: calls).
 COMPRESSION = "lz4"
 #: A payload change at or before this time (s) is the payload at t = 0.
 _AT_START = 1e-12

@@ -13,9 +13,9 @@ fixed for the whole run. :class:`NumericMessage` describes one such message from
 The schema is a ``FileDescriptorSet`` built with protobuf's own ``descriptor_pb2``, stored
 in the file like every protobuf channel, so Foxglove and any protobuf reader decode the
 messages; message paths read like the fields (``/cartesian.error_mm.norm``). Encoding goes
-through the vectorized encoder (:mod:`~veloce_mj.outputs.mcap.encode`): about 1.5 us a message
-for all rows at once, against 20-30 us for the same numbers as JSON text. Doubles are kept
-exactly (NaN and infinities too), where JSON needed ``null``.
+through the vectorized encoder (:mod:`~veloce_mj.outputs.mcap.encode`), for all rows at once,
+much faster than the same numbers as JSON text. Doubles are kept exactly (NaN and
+infinities too), where JSON needed ``null``.
 
 Keys become protobuf field names: characters other than letters, digits and ``_`` become
 ``_`` (and a leading digit gets a ``_`` prefix); the reader returns those names.
@@ -63,14 +63,21 @@ def _unique(names: list[str]) -> list[str]:
 class NumericMessage:
     """A protobuf message of doubles of fixed shape, encoded from a flat row of floats.
 
-    Args:
-        title: fully qualified message name, ``veloce.<Name>`` (e.g. ``veloce.Cartesian``).
-        spec: the message layout, in value order (see the module docstring).
+    Parameters
+    ----------
+    title : str
+        Fully qualified message name, ``veloce.<Name>`` (e.g. ``veloce.Cartesian``).
+    spec : dict
+        The message layout, in value order (see the module docstring).
 
-    Attributes:
-        width: values per row.
-        schema_data: the serialized ``FileDescriptorSet`` of the message.
-        fields: the protobuf field names of the top-level keys, in spec order.
+    Attributes
+    ----------
+    width
+        Values per row.
+    schema_data
+        The serialized ``FileDescriptorSet`` of the message.
+    fields
+        The protobuf field names of the top-level keys, in spec order.
     """
 
     def __init__(self, title: str, spec: dict[str, Any]) -> None:

@@ -248,22 +248,30 @@ def read(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, Any
     CRC; a file without a usable summary (the writer was killed) is read record by record up
     to where it was cut (:func:`_scan`), which also tells a cut from a damaged record.
 
-    Args:
-        path: the ``.mcap`` file.
-        topics: only these topics (default: all).
+    Parameters
+    ----------
+    path : str or Path
+        The ``.mcap`` file.
+    topics : iterable, optional
+        Only these topics (default: all).
 
-    Returns:
+    Returns
+    -------
+    dict
         ``{topic: {field: array}}`` with, per topic, ``log_time_ns`` and ``t`` (s), plus
         the keys ``"metadata"`` ({record name: {key: str}}), ``"schemas"`` ({topic: schema
         name}), ``"message_counts"`` ({topic: n}, from the summary), ``"finalized"``
         (whether the file has a summary section) and ``"truncated"`` (the file was cut
         short, e.g. the process was killed: what precedes the cut is returned).
 
-    Raises:
-        LogError: the file is missing, unreadable or is not an MCAP file.
-        CorruptLogError: a record inside the file is damaged (a chunk failing its CRC or
-            its decompression, a record that does not parse, a length running past the end
-            of a finalized file); the message names the file and the record's byte offset.
+    Raises
+    ------
+    LogError
+        The file is missing, unreadable or is not an MCAP file.
+    CorruptLogError
+        A record inside the file is damaged (a chunk failing its CRC or
+        its decompression, a record that does not parse, a length running past the end
+        of a finalized file); the message names the file and the record's byte offset.
     """
     from mcap_protobuf.decoder import DecoderFactory
 
@@ -359,12 +367,17 @@ def _scan(
     the MCAP magic (finalized) such a record is damage instead. A complete record that does
     not parse, or a chunk that fails its decompression or CRC, is damage.
 
-    Returns:
+    Returns
+    -------
+    tuple
         (None, metadata, messages in log-time order, whether the file was cut short).
 
-    Raises:
-        LogError: not even the header is readable (not an MCAP file).
-        CorruptLogError: a damaged record (its byte offset from the start of the file).
+    Raises
+    ------
+    LogError
+        Not even the header is readable (not an MCAP file).
+    CorruptLogError
+        A damaged record (its byte offset from the start of the file).
     """
     import struct
 
@@ -452,8 +465,10 @@ def _parse(opcode: int, body: bytes) -> list[Any]:
     """The records of one complete MCAP record body: a chunk's records (decompressed and
     CRC-checked), or the record itself for the kinds the reader uses; [] for the others.
 
-    Raises:
-        Exception: whatever the ``mcap`` parsers raise on damaged bytes.
+    Raises
+    ------
+    Exception
+        Whatever the ``mcap`` parsers raise on damaged bytes.
     """
     import io
 
@@ -482,8 +497,10 @@ def _parse(opcode: int, body: bytes) -> list[Any]:
 def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
     """Only the metadata records of a log ({record name: {key: str}}).
 
-    Raises:
-        LogError: the file is missing or is not a readable MCAP.
+    Raises
+    ------
+    LogError
+        The file is missing or is not a readable MCAP.
     """
     metadata: dict[str, dict[str, str]] = read(path, topics=[])["metadata"]
     return metadata
@@ -537,14 +554,19 @@ def result_from_log(path: str | Path) -> SimulationResult:
     run went (``log_start`` record) and cut before its end has no ``run`` record: its run
     facts come from ``log_start``, its payload changes from ``/payload``.
 
-    Returns:
+    Returns
+    -------
+    SimulationResult
         A :class:`~veloce_mj.engine.simulation.SimulationResult` with the logged scenario, status,
         message, stop time and run facts; ``.metrics()`` gives the live run's metrics.
 
-    Raises:
-        LogError: unreadable file, a log without the run's signals, or a log cut before
-            its first recorded rows (nothing to replay).
-        CorruptLogError: a damaged record in the file.
+    Raises
+    ------
+    LogError
+        Unreadable file, a log without the run's signals, or a log cut before
+        its first recorded rows (nothing to replay).
+    CorruptLogError
+        A damaged record in the file.
     """
     from veloce_mj.engine.simulation import SimulationResult
 

@@ -13,9 +13,9 @@ Each message is one ``veloce.RecordBlock`` (protobuf, schema stored in the file 
 ``values`` holds ``rows x width`` doubles, row-major; column names are the
 :class:`~veloce_mj.engine.simulation.SimulationResult` array names and ``signals/<name>`` for the
 controller's signals. The schema is built with protobuf's ``descriptor_pb2``; the blocks are
-encoded here by hand (a packed repeated double is its raw
-little-endian bytes), which costs microseconds per block; decoding uses the ``protobuf``
-runtime through ``mcap-protobuf-support`` (:mod:`veloce_mj.outputs.mcap.reader`).
+encoded here by hand (a packed repeated double is its raw little-endian bytes, copied
+without a per-value step); decoding uses the ``protobuf`` runtime through
+``mcap-protobuf-support`` (:mod:`veloce_mj.outputs.mcap.reader`).
 """
 
 from __future__ import annotations
@@ -106,8 +106,10 @@ def record_columns(
 class BlockEncoder:
     """Encodes ``RecordBlock`` messages of fixed columns (headers computed once).
 
-    Args:
-        columns: column name -> (n, width) float64 array (all rows of the run).
+    Parameters
+    ----------
+    columns : mapping
+        Column name -> (n, width) float64 array (all rows of the run).
     """
 
     def __init__(self, columns: Mapping[str, npt.ArrayLike]) -> None:

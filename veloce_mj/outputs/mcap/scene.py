@@ -12,7 +12,7 @@ Foxglove cannot load MJCF, so the log carries the robot itself:
   from the recorded pose X = [x, y, z, s]: inverse kinematics gives the actuated angles and
   the rods' universal-joint angles (so every loop is closed by construction), MuJoCo's
   ``mj_kinematics`` on a scratch ``MjData`` gives the body frames. The engine records X and
-  q, not the full ``qpos``; the reconstruction costs a few microseconds per logged row.
+  q, not the full ``qpos``.
   Rows whose X is not reachable (a diverged run) fall back to the recorded q.
 """
 
@@ -58,13 +58,20 @@ def _rotate(
 class Primitive:
     """One Foxglove primitive in its body's frame.
 
-    Attributes:
-        kind: "cylinder", "sphere" or "cube".
-        position: (3,) m, in the body frame.
-        orientation: (x, y, z, w) quaternion, in the body frame.
-        size: (3,) full extents along the primitive's axes, m (Foxglove's convention).
-        rgba: colour, components in [0, 1].
-        geom: name of the MJCF geom it comes from.
+    Attributes
+    ----------
+    kind : str
+        "cylinder", "sphere" or "cube".
+    position : Vec3
+        (3,) m, in the body frame.
+    orientation : Vec4
+        (x, y, z, w) quaternion, in the body frame.
+    size : Vec3
+        (3,) full extents along the primitive's axes, m (Foxglove's convention).
+    rgba : Vec4
+        Colour, components in [0, 1].
+    geom : str
+        Name of the MJCF geom it comes from.
     """
 
     kind: str
@@ -140,9 +147,12 @@ def payload_radius(mass: float) -> float:
 class RobotGeometry:
     """Every body's geoms as Foxglove primitives, read once from a ``mujoco.MjModel``.
 
-    Args:
-        model: the MuJoCo model (``VeloceModel.mj``).
-        payload_body: name of the body the payload rides on (frame of the payload sphere).
+    Parameters
+    ----------
+    model
+        The MuJoCo model (``VeloceModel.mj``).
+    payload_body : str, optional
+        Name of the body the payload rides on (frame of the payload sphere).
     """
 
     def __init__(self, model: Any, payload_body: str = names.LOWER_PLATE) -> None:
@@ -163,9 +173,12 @@ class RobotGeometry:
         """A ``foxglove.messages.SceneUpdate`` with one frame-locked entity per body, plus
         the payload sphere when ``payload_kg`` > 0 (else a deletion of that entity).
 
-        Args:
-            payload_kg: payload mass at this time, kg.
-            time_ns: the entities' timestamp (log time), ns.
+        Parameters
+        ----------
+        payload_kg : float, optional
+            Payload mass at this time, kg.
+        time_ns : int, optional
+            The entities' timestamp (log time), ns.
         """
         from foxglove import messages as fm
 
@@ -257,9 +270,12 @@ class RobotGeometry:
 class BodyPoses:
     """Poses of every body relative to the ``base`` frame, reconstructed from recorded X.
 
-    Args:
-        vm: the :class:`~veloce_mj.robot.model.VeloceModel` of the run.
-        root: the frame every pose is expressed in (the fixed base).
+    Parameters
+    ----------
+    vm : VeloceModel
+        The :class:`~veloce_mj.robot.model.VeloceModel` of the run.
+    root : str, optional
+        The frame every pose is expressed in (the fixed base).
     """
 
     def __init__(self, vm: VeloceModel, root: str = names.BASE) -> None:
@@ -295,9 +311,12 @@ class BodyPoses:
     ) -> npt.NDArray[np.float64]:
         """Configurations (n, nq) with every loop closed at poses X (n, 4), m.
 
-        Args:
-            X: recorded poses [x, y, z, s] (n, 4), m.
-            q: recorded actuated angles (n, 4), rad: the fallback for unreachable rows.
+        Parameters
+        ----------
+        X : array_like
+            Recorded poses [x, y, z, s] (n, 4), m.
+        q : ndarray, optional
+            Recorded actuated angles (n, 4), rad: the fallback for unreachable rows.
         """
         from veloce_mj.errors import VeloceError
         from veloce_mj.robot import kinematics
@@ -332,7 +351,9 @@ class BodyPoses:
     ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """Body poses relative to the root for poses X (n, 4).
 
-        Returns:
+        Returns
+        -------
+        tuple
             (translation (n, k, 3) m, rotation (n, k, 4) as x, y, z, w), k = len(frames).
         """
         import mujoco

@@ -1,17 +1,16 @@
 """The run's MCAP log written as the run goes, so that a killed process leaves a readable log.
 
 :class:`LogStream` is an observer for :func:`veloce_mj.engine.simulation.simulate`: the engine
-calls :meth:`LogStream.on_record` after each recorded row, and the rows are written in
-batches (the messages of :mod:`veloce_mj.outputs.mcap.writer`, same topics, schemas and fields),
-each batch ending the current chunk and flushed to the file system: at least every
+calls :meth:`LogStream.on_record` after each recorded row, and the rows are written in batches
+(the messages of :mod:`veloce_mj.outputs.mcap.writer`, same topics, schemas and fields), each
+batch ending the current chunk and flushed to the file system: at least every
 :data:`FLUSH_SIM_S` of simulated time and every :data:`FLUSH_WALL_S` of wall-clock time
-(checked about every :data:`CHECK_SIM_S` of simulated time; the wall clock starts at the
-run's first row, after its setup). A batch holds the messages before its last row, so the
-batch of each second ends on whole ``/record`` blocks. Cost: about 0.8 ms a batch (the
-per-batch part of encoding and of the poses), i.e. +6 to +9 ms of CPU for a 10.5 s run at
-1 kHz over the same log written after the run (21 to 28 ms). A process killed by SIGKILL or
-by the out-of-memory killer leaves a file without summary whose complete chunks hold every
-row up to the last flush; :func:`~veloce_mj.outputs.mcap.reader.read` reads it as truncated and
+(checked about every :data:`CHECK_SIM_S` of simulated time; the wall clock starts at the run's
+first row, after its setup). A batch holds the messages before its last row, so the batch of
+each second ends on whole ``/record`` blocks. Its cost over the same log written after the run
+is the per-batch part of encoding and of the poses. A process killed by SIGKILL or by the
+out-of-memory killer leaves a file without summary whose complete chunks hold every row up to
+the last flush; :func:`~veloce_mj.outputs.mcap.reader.read` reads it as truncated and
 :func:`~veloce_mj.outputs.mcap.reader.result_from_log` rebuilds the run up to there (status
 ``"truncated"``).
 

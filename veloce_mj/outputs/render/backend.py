@@ -95,9 +95,11 @@ def probe(name: str) -> str | None:
 def choose() -> str:
     """The backend this process renders with (chosen on the first call, then kept).
 
-    Raises:
-        RenderBackendError: ``MUJOCO_GL`` names an unknown or disabled backend, or (unset)
-            neither EGL nor OSMesa works.
+    Raises
+    ------
+    RenderBackendError
+        ``MUJOCO_GL`` names an unknown or disabled backend, or (unset)
+        neither EGL nor OSMesa works.
     """
     global _chosen
     if _chosen is not None:
@@ -132,8 +134,10 @@ def offscreen_context(width: int, height: int) -> Any:
     """A current OpenGL context of the chosen backend for images up to ``width`` x
     ``height`` pixels (a ``mujoco.egl/osmesa/glfw.GLContext``; MuJoCo ships no types).
 
-    Raises:
-        RenderBackendError: no backend works, or the chosen one fails to make a context.
+    Raises
+    ------
+    RenderBackendError
+        No backend works, or the chosen one fails to make a context.
     """
     import importlib
 

@@ -36,14 +36,21 @@ def project(
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """Image coordinates of world points seen by a camera.
 
-    Args:
-        model, data: ``mujoco.MjModel`` and ``mujoco.MjData`` (camera poses computed:
-            ``mj_kinematics`` then ``mj_camlight``, or ``mj_forward``).
-        camera: camera id.
-        points: (n, 3) or (3,) world positions, m.
-        width, height: image size, pixels.
+    Parameters
+    ----------
+    model, data
+        ``mujoco.MjModel`` and ``mujoco.MjData`` (camera poses computed:
+        ``mj_kinematics`` then ``mj_camlight``, or ``mj_forward``).
+    camera : int
+        Camera id.
+    points : array_like
+        (n, 3) or (3,) world positions, m.
+    width, height : int
+        Image size, pixels.
 
-    Returns:
+    Returns
+    -------
+    tuple
         (pixels (n, 2) as (column, row) from the top-left corner, the centre of pixel
         (i, j) at (i + 0.5, j + 0.5); depth (n,) along the viewing direction, m, <= 0 for
         points behind the camera).

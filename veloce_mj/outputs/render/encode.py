@@ -34,8 +34,10 @@ GIF_COLOURS = 96
 def ffmpeg_exe() -> str:
     """The ffmpeg program shipped by ``imageio-ffmpeg``.
 
-    Raises:
-        VeloceError: ``imageio-ffmpeg`` is not installed.
+    Raises
+    ------
+    VeloceError
+        ``imageio-ffmpeg`` is not installed.
     """
     try:
         import imageio_ffmpeg
@@ -72,14 +74,21 @@ def _video_arguments(path: Path) -> list[str]:
 class VideoWriter:
     """Frames of one size streamed to an ffmpeg process writing ``path`` (.mp4 or .gif).
 
-    Args:
-        path: output file (its folder is created).
-        width, height: frame size, pixels (even, for an MP4).
-        fps: frames per second.
+    Parameters
+    ----------
+    path : str or Path
+        Output file (its folder is created).
+    width, height : int
+        Frame size, pixels (even, for an MP4).
+    fps : float
+        Frames per second.
 
-    Raises:
-        VeloceError: odd size for an MP4, or ``imageio-ffmpeg`` missing.
-        OutputError: the folder cannot be created.
+    Raises
+    ------
+    VeloceError
+        Odd size for an MP4, or ``imageio-ffmpeg`` missing.
+    OutputError
+        The folder cannot be created.
     """
 
     def __init__(self, path: str | Path, width: int, height: int, fps: float) -> None:
@@ -145,8 +154,10 @@ class VideoWriter:
 def write_png(path: str | Path, frame: npt.NDArray[np.uint8]) -> Path:
     """Write one RGB frame (height, width, 3) as a PNG; returns the path.
 
-    Raises:
-        OutputError: the file cannot be written.
+    Raises
+    ------
+    OutputError
+        The file cannot be written.
     """
     from PIL import Image
 

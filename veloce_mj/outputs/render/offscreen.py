@@ -28,13 +28,19 @@ def font_scale(height: int) -> int:
 class OffscreenRenderer:
     """Renders a ``mujoco.MjModel`` from one of its cameras into RGB arrays.
 
-    Args:
-        model: the model (its ``vis.global_.offwidth/offheight`` at least the image size).
-        width, height: image size, pixels.
-        camera: camera id.
+    Parameters
+    ----------
+    model
+        The model (its ``vis.global_.offwidth/offheight`` at least the image size).
+    width, height : int
+        Image size, pixels.
+    camera : int
+        Camera id.
 
-    Raises:
-        RenderBackendError: no OpenGL backend works, or MuJoCo cannot make its context.
+    Raises
+    ------
+    RenderBackendError
+        No OpenGL backend works, or MuJoCo cannot make its context.
     """
 
     def __init__(self, model: Any, width: int, height: int, camera: int) -> None:

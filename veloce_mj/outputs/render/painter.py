@@ -32,8 +32,10 @@ class RunPose:
     """Poses a scene's ``mujoco.MjData`` at an instant of a run (no renderer: the viewer
     uses it too).
 
-    Args:
-        vm: the scene (:func:`~veloce_mj.outputs.render.stage.load_stage`).
+    Parameters
+    ----------
+    vm
+        The scene (:func:`~veloce_mj.outputs.render.stage.load_stage`).
     """
 
     def __init__(self, vm: Any) -> None:
@@ -71,17 +73,27 @@ class RunPose:
 class RunPainter:
     """Renders pictures of one run from one camera.
 
-    Args:
-        result: the run.
-        camera: a camera of the scene (default ``front``: the whole workspace).
-        width, height: image size, pixels.
-        scene: MJCF scene including the robot (default: the shipped ``scene.xml``).
-        speed: the playback speed shown in the overlay when not 1.
-        samples: multisamples per pixel (None: the scene's ``offsamples``; 0: none).
+    Parameters
+    ----------
+    result : SimulationResult
+        The run.
+    camera : str, optional
+        A camera of the scene (default ``front``: the whole workspace).
+    width, height : int, optional
+        Image size, pixels.
+    scene : str or Path, optional
+        MJCF scene including the robot (default: the shipped ``scene.xml``).
+    speed : float, optional
+        The playback speed shown in the overlay when not 1.
+    samples : int, optional
+        Multisamples per pixel (None: the scene's ``offsamples``; 0: none).
 
-    Raises:
-        VeloceError: unknown camera, or a run with fewer than two rows.
-        RenderBackendError: no OpenGL backend works.
+    Raises
+    ------
+    VeloceError
+        Unknown camera, or a run with fewer than two rows.
+    RenderBackendError
+        No OpenGL backend works.
     """
 
     def __init__(

@@ -40,16 +40,24 @@ def load_run(
 ) -> SimulationResult:
     """The run ``source`` names: a log read back, or a scenario simulated.
 
-    Args:
-        source: ``RUN.mcap``, or a scenario file or shipped name.
-        overrides: scenario overrides (dotted keys, e.g. ``{"duration": 2.0}``); refused for
-            a log.
-        progress: the simulation's progress callback (fraction 0..1).
+    Parameters
+    ----------
+    source : str or Path
+        ``RUN.mcap``, or a scenario file or shipped name.
+    overrides : mapping, optional
+        Scenario overrides (dotted keys, e.g. ``{"duration": 2.0}``); refused for
+        a log.
+    progress : callable, optional
+        The simulation's progress callback (fraction 0..1).
 
-    Raises:
-        veloce_mj.errors.LogError: the log is missing or unreadable.
-        ScenarioError: the scenario is missing or invalid.
-        VeloceError: overrides given for a log.
+    Raises
+    ------
+    LogError
+        The log is missing or unreadable.
+    ScenarioError
+        The scenario is missing or invalid.
+    VeloceError
+        Overrides given for a log.
     """
     from veloce_mj.errors import VeloceError
 

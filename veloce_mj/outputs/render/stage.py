@@ -7,7 +7,7 @@ on the loaded copy, for the picture only:
 
 - the robot's own overhead light (``top``, from ``veloce.xml``) casts no shadow: the base
   disc's shadow would cover the floor under the robot, and each shadow-casting light costs a
-  shadow pass (on the software renderer, about a third of a frame);
+  shadow pass (a large part of a frame on the software renderer);
 - the offscreen framebuffer is sized to the requested image.
 """
 
@@ -36,9 +36,12 @@ def load_stage(path: str | Path | None = None, width: int = 640, height: int = 4
     """The scene as a :class:`~veloce_mj.robot.model.VeloceModel`, set up for images up to
     ``width`` x ``height`` pixels.
 
-    Args:
-        path: MJCF scene including the robot (default: the shipped ``scene.xml``).
-        width, height: the largest image it will render, pixels.
+    Parameters
+    ----------
+    path : str or Path, optional
+        MJCF scene including the robot (default: the shipped ``scene.xml``).
+    width, height : int, optional
+        The largest image it will render, pixels.
     """
     vm = VeloceModel(path or scene_path())
     m = vm.mj

@@ -47,13 +47,20 @@ def line_width(base_px: float, height: int) -> float:
 def add_polyline(scene: Any, points: npt.ArrayLike, rgba: tuple[float, ...], width: float) -> int:
     """Append the segments of a polyline to an ``mujoco.MjvScene``.
 
-    Args:
-        scene: the scene (its ``ngeom`` is advanced).
-        points: (k, 3) world positions, m; rows with NaN break the line.
-        rgba: colour, 0..1.
-        width: line width, pixels.
+    Parameters
+    ----------
+    scene
+        The scene (its ``ngeom`` is advanced).
+    points : array_like
+        (k, 3) world positions, m; rows with NaN break the line.
+    rgba : tuple
+        Colour, 0..1.
+    width : float
+        Line width, pixels.
 
-    Returns:
+    Returns
+    -------
+    int
         The number of segments added.
     """
     import mujoco

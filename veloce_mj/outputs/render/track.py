@@ -28,7 +28,7 @@ FloatArray = npt.NDArray[np.float64]
 #: Largest distance between a drawn polyline and the recorded points it stands for, m (a
 #: quarter of a pixel of the default 640x480 front view): the lines look the same, and the
 #: straight moves of a trajectory need a few segments instead of one per row (each segment
-#: is a geom, and a geom costs the software renderer about as much as a few thousand pixels).
+#: is a geom, and every geom costs the software renderer time).
 POLYLINE_TOLERANCE_M = 5e-4
 
 
@@ -76,12 +76,18 @@ def simplify(points: FloatArray, tolerance: float = POLYLINE_TOLERANCE_M) -> npt
 class Instant:
     """What a picture shows at one time.
 
-    Attributes:
-        t: run time, s.
-        X, X_d: measured and desired pose [x, y, z, s] (4,), m.
-        q: recorded actuated angles (4,), rad (the fallback of unreachable poses).
-        payload: payload mass, kg (0: none).
-        error: Cartesian tracking error ||x - x_d|| over x, y, z, m.
+    Attributes
+    ----------
+    t : float
+        Run time, s.
+    X, X_d : ndarray
+        Measured and desired pose [x, y, z, s] (4,), m.
+    q : ndarray
+        Recorded actuated angles (4,), rad (the fallback of unreachable poses).
+    payload : float
+        Payload mass, kg (0: none).
+    error : float
+        Cartesian tracking error ||x - x_d|| over x, y, z, m.
     """
 
     t: float
@@ -95,11 +101,15 @@ class Instant:
 class RunTrack:
     """A recorded run seen as functions of time.
 
-    Args:
-        result: the run (rows ``t`` with ``X``, ``X_d``, ``q``, ``payload``).
+    Parameters
+    ----------
+    result : SimulationResult
+        The run (rows ``t`` with ``X``, ``X_d``, ``q``, ``payload``).
 
-    Raises:
-        VeloceError: the run has fewer than two rows (nothing moves).
+    Raises
+    ------
+    VeloceError
+        The run has fewer than two rows (nothing moves).
     """
 
     def __init__(self, result: SimulationResult) -> None:

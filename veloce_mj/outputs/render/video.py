@@ -4,8 +4,8 @@
 
 A video shows the whole run (frame times in :mod:`~veloce_mj.outputs.render.track`); frames go to
 the encoder one at a time, so memory stays flat in the video's length. Videos are rendered
-without multisampling (:data:`VIDEO_SAMPLES`): on the software renderer 4 samples cost about
-half again the frame time, and motion hides the jagged edges; a still keeps the scene's 4.
+without multisampling (:data:`VIDEO_SAMPLES`): on the software renderer 4 samples make each
+frame markedly slower, and motion hides the jagged edges; a still keeps the scene's 4.
 """
 
 from __future__ import annotations
@@ -35,12 +35,18 @@ DEFAULT_FPS = 30.0
 class RenderStats:
     """What a render wrote.
 
-    Attributes:
-        path: the file.
-        frames: frames written.
-        width, height: frame size, pixels.
-        seconds: wall time of rendering and encoding, s.
-        start, end: run times of the first and last frame, s.
+    Attributes
+    ----------
+    path : Path
+        The file.
+    frames : int
+        Frames written.
+    width, height : int
+        Frame size, pixels.
+    seconds : float
+        Wall time of rendering and encoding, s.
+    start, end : float
+        Run times of the first and last frame, s.
     """
 
     path: Path
@@ -60,8 +66,10 @@ class RenderStats:
 def check_output(path: str | Path) -> str:
     """The kind of output ``path`` names ("video" or "still").
 
-    Raises:
-        VeloceError: a suffix other than .mp4, .gif, .png.
+    Raises
+    ------
+    VeloceError
+        A suffix other than .mp4, .gif, .png.
     """
     suffix = Path(path).suffix.lower()
     if suffix in VIDEO_SUFFIXES:
@@ -93,20 +101,33 @@ def render_video(
 ) -> RenderStats:
     """Write a video (.mp4 or .gif) of the whole run.
 
-    Args:
-        result: the run.
-        out: output file.
-        camera: camera of the scene.
-        size: (width, height), pixels.
-        fps: frames per second of the video.
-        speed: playback speed, multiple of real time.
-        scene: MJCF scene (default: the shipped ``scene.xml``).
-        progress: called with (frames done, frames in all) after each frame.
+    Parameters
+    ----------
+    result : SimulationResult
+        The run.
+    out : str or Path
+        Output file.
+    camera : str, optional
+        Camera of the scene.
+    size : tuple, optional
+        (width, height), pixels.
+    fps : float, optional
+        Frames per second of the video.
+    speed : float, optional
+        Playback speed, multiple of real time.
+    scene : str or Path, optional
+        MJCF scene (default: the shipped ``scene.xml``).
+    progress : callable, optional
+        Called with (frames done, frames in all) after each frame.
 
-    Raises:
-        VeloceError: bad arguments, unknown camera, a run with fewer than two rows.
-        RenderBackendError: no OpenGL backend works.
-        OutputError: the file cannot be written.
+    Raises
+    ------
+    VeloceError
+        Bad arguments, unknown camera, a run with fewer than two rows.
+    RenderBackendError
+        No OpenGL backend works.
+    OutputError
+        The file cannot be written.
     """
     _check(fps, speed, size)
     if check_output(out) != "video":
@@ -147,10 +168,14 @@ def render_still(
     """Write a still (.png) of the run at ``time`` s (default: its last instant, where the
     trail shows the whole path).
 
-    Raises:
-        VeloceError: bad arguments, unknown camera, ``time`` outside the run.
-        RenderBackendError: no OpenGL backend works.
-        OutputError: the file cannot be written.
+    Raises
+    ------
+    VeloceError
+        Bad arguments, unknown camera, ``time`` outside the run.
+    RenderBackendError
+        No OpenGL backend works.
+    OutputError
+        The file cannot be written.
     """
     _check(1.0, 1.0, size)
     if check_output(out) != "still":

@@ -78,9 +78,11 @@ class NoDisplayError(VeloceError):
 def check_display() -> None:
     """Fail early, with one line, where no window can be opened.
 
-    Raises:
-        NoDisplayError: no ``DISPLAY`` (Linux), GLFW missing, or GLFW cannot open an
-            OpenGL window there.
+    Raises
+    ------
+    NoDisplayError
+        No ``DISPLAY`` (Linux), GLFW missing, or GLFW cannot open an
+        OpenGL window there.
     """
     hint = "`veloce render` writes a video without one"
     if sys.platform.startswith("linux") and not (
@@ -110,12 +112,18 @@ class Clock:
     The key callback runs on the window's thread, the loop on the main one: every change is
     made under a lock.
 
-    Args:
-        start, end: the run's time span, s.
-        speed: playback speed, multiple of real time.
-        paused: start paused.
-        at: start time (default ``start``).
-        scrub: whether scrubbing keys act (not in live mode: the run has not happened yet).
+    Parameters
+    ----------
+    start, end : float
+        The run's time span, s.
+    speed : float, optional
+        Playback speed, multiple of real time.
+    paused : bool, optional
+        Start paused.
+    at : float, optional
+        Start time (default ``start``).
+    scrub : bool, optional
+        Whether scrubbing keys act (not in live mode: the run has not happened yet).
     """
 
     def __init__(
@@ -198,11 +206,16 @@ def frame_like(cam: Any, model: Any, data: Any, camera: str = DEFAULT_CAMERA) ->
 class Window:
     """The viewer's window on a scene, posed by :class:`~veloce_mj.outputs.render.painter.RunPose`.
 
-    Args:
-        scene: MJCF scene (default: the shipped ``scene.xml``).
-        camera: a fixed camera to start from (None: the free camera, framed like ``front``).
-        clock: the clock whose keys the window forwards.
-        ui: show MuJoCo's side panels (Tab and Shift+Tab toggle them anyway).
+    Parameters
+    ----------
+    scene : str or Path or None
+        MJCF scene (default: the shipped ``scene.xml``).
+    camera : str or None
+        A fixed camera to start from (None: the free camera, framed like ``front``).
+    clock : Clock
+        The clock whose keys the window forwards.
+    ui : bool, optional
+        Show MuJoCo's side panels (Tab and Shift+Tab toggle them anyway).
     """
 
     def __init__(
@@ -309,19 +322,31 @@ def replay(
 ) -> None:
     """Show a recorded run until the window is closed.
 
-    Args:
-        result: the run.
-        camera: fixed camera to start from (None: free camera).
-        speed: playback speed, multiple of real time.
-        paused: start paused (at ``at``).
-        at: time to start at, s (default: the run's start).
-        scene: MJCF scene (default: the shipped ``scene.xml``).
-        window: an open window to reuse (live mode hands over its window).
-        ready: called once the first picture is shown.
+    Parameters
+    ----------
+    result : SimulationResult
+        The run.
+    camera : str, optional
+        Fixed camera to start from (None: free camera).
+    speed : float, optional
+        Playback speed, multiple of real time.
+    paused : bool, optional
+        Start paused (at ``at``).
+    at : float, optional
+        Time to start at, s (default: the run's start).
+    scene : str or Path, optional
+        MJCF scene (default: the shipped ``scene.xml``).
+    window : Window, optional
+        An open window to reuse (live mode hands over its window).
+    ready : callable, optional
+        Called once the first picture is shown.
 
-    Raises:
-        NoDisplayError: no display.
-        VeloceError: unknown camera, a run with fewer than two rows.
+    Raises
+    ------
+    NoDisplayError
+        No display.
+    VeloceError
+        Unknown camera, a run with fewer than two rows.
     """
     track = RunTrack(result)
     clock = Clock(track.start, track.end, speed, paused, at)
@@ -350,13 +375,17 @@ class LiveView:
     """Observer of ``simulate`` that shows the run in a window as it is computed, paced to
     real time times the clock's speed (the run waits for the clock; pausing pauses it).
 
-    Args:
-        window: the open window.
-        name: the scenario's name (overlay).
-        path: the desired path of the whole run (k, 3), base frame, m.
-
     Closing the window stops the run (``KeyboardInterrupt`` inside ``simulate``: the result
     comes back ``interrupted``).
+
+    Parameters
+    ----------
+    window : Window
+        The open window.
+    name : str
+        The scenario's name (overlay).
+    path : ndarray
+        The desired path of the whole run (k, 3), base frame, m.
     """
 
     def __init__(self, window: Window, name: str, path: FloatArray) -> None:
@@ -417,9 +446,12 @@ def live(
     """Run ``scenario`` with the window following it, then replay it until the window is
     closed. Returns the result (None when the window was closed before the run ended).
 
-    Raises:
-        NoDisplayError: no display.
-        VeloceError: unknown camera, an invalid scenario.
+    Raises
+    ------
+    NoDisplayError
+        No display.
+    VeloceError
+        Unknown camera, an invalid scenario.
     """
     from veloce_mj.engine.simulation import build_trajectory, simulate
 

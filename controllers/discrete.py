@@ -34,12 +34,12 @@ def zoh_foh(
 
     Parameters
     ----------
-    A
+    A : array_like
         (n, n) state matrix, 1/s.
-    B
+    B : array_like
         (n,) or (n, m) input matrix.
-    h
-        sample period, s.
+    h : float
+        Sample period, s.
     """
     A = np.atleast_2d(np.asarray(A, dtype=float))
     B = np.asarray(B, dtype=float).reshape(A.shape[0], -1)

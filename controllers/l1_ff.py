@@ -133,36 +133,36 @@ class L1FeedForward(Controller):
 
     Parameters
     ----------
-    lam
+    lam : array_like, optional
         Lambda, position weight of r, 1/s (Table 6.1: 40).
-    a_m
+    a_m : array_like, optional
         A_m, Hurwitz diagonal (Table 6.1: -8).
-    gamma
-        adaptation gain (Table 6.1: 1e6).
-    q
+    gamma : float, optional
+        Adaptation gain (Table 6.1: 1e6).
+    q : array_like, optional
         Q of the Lyapunov equation, positive diagonal (Table 6.1: 1).
-    k
+    k : array_like, optional
         K, loop-shaping gain of the predictor, >= 0 (Table 6.1: 3000).
-    theta_max, sigma_max
-        projection bounds on |theta_hat|, |sigma_hat| (Table 6.1: 30).
-    eps_theta
-        projection tolerance of appendix 4, in (0, 1) (thesis silent: 0.1).
-    adaptation_order
-        order alpha of the adaptation integrator, (0, 1] (1: integer; thesis
+    theta_max, sigma_max : float, optional
+        Projection bounds on |theta_hat|, |sigma_hat| (Table 6.1: 30).
+    eps_theta : float, optional
+        Projection tolerance of appendix 4, in (0, 1) (thesis silent: 0.1).
+    adaptation_order : float, optional
+        Order alpha of the adaptation integrator, (0, 1] (1: integer; thesis
         FO case: 0.75).
-    filter_cutoff
+    filter_cutoff : float, optional
         omega_c of C(s), rad/s (Table 6.1: 50; FO filter case: 37).
-    filter_order
-        beta of C(s) = 1/(1 + s/omega_c)^beta, (0, 1] (1: 50/(s + 50); FO: 0.55).
-    filter_num, filter_den
-        a general strictly proper C(s) (coefficients, highest power
+    filter_order : float, optional
+        Beta of C(s) = 1/(1 + s/omega_c)^beta, (0, 1] (1: 50/(s + 50); FO: 0.55).
+    filter_num, filter_den : array_like or None, optional
+        A general strictly proper C(s) (coefficients, highest power
         first) instead of cutoff/order; must have C(0) = 1.
-    y_db, omega_min, omega_max
+    y_db, omega_min, omega_max : float, optional
         Charef approximations (dB, rad/s, rad/s).
-    norm
+    norm : str, optional
         "truncated" (||r_t||_L_inf of eq 6.7, default) or "instantaneous".
-    feedforward
-        include Gamma_FF.
+    feedforward : bool, optional
+        Include Gamma_FF.
     """
 
     needs_feedforward = True

@@ -129,30 +129,30 @@ class MracPD(Controller):
 
     Parameters
     ----------
-    kp
+    kp : array_like, optional
         PD proportional gain on e = q - q_m, N m/rad (Table 5.2: 490).
-    kd
+    kd : array_like, optional
         PD derivative gain, N m s/rad (Table 5.2: 16).
-    gamma1
-        adaptation gain of theta_1 (velocity), N m s/rad (Table 5.2: 12e3).
-    gamma2
-        adaptation gain of theta_2 (position), N m s/rad (Table 5.2: 8e3).
-    omega0
+    gamma1 : array_like, optional
+        Adaptation gain of theta_1 (velocity), N m s/rad (Table 5.2: 12e3).
+    gamma2 : array_like, optional
+        Adaptation gain of theta_2 (position), N m s/rad (Table 5.2: 8e3).
+    omega0 : float, optional
         reference-model natural frequency, rad/s (Table 5.2: 282.84).
-    delta
+    delta : float, optional
         reference-model damping (errata: 1/sqrt(2); Table 5.2 prints 0.70).
-    epsilon
-        normalization constant of eqs 3.20-3.21 (scalar for both laws, or a pair
+    epsilon : array_like, optional
+        Normalization constant of eqs 3.20-3.21 (scalar for both laws, or a pair
         [eps_1 rad^2 s^2, eps_2 rad^2 s^4]); not given by the thesis.
-    command_gain
+    command_gain : array_like, optional
         k_c, gain of q_c in Gamma_AD, N m/rad (1 = the law as printed).
-    order
-        order beta of the adaptation law's integrator, 0 < beta <= 1 (1: integer
+    order : float, optional
+        Order beta of the adaptation law's integrator, 0 < beta <= 1 (1: integer
         order, eqs 3.20-3.21; thesis FO case: 0.8, eqs 5.6-5.7).
-    y_db, omega_min, omega_max
+    y_db, omega_min, omega_max : float, optional
         Charef approximation of 1/s^beta (dB, rad/s, rad/s).
-    theta1_0, theta2_0
-        initial estimates, N m s/rad and N m/rad.
+    theta1_0, theta2_0 : array_like, optional
+        Initial estimates, N m s/rad and N m/rad.
     """
 
     needs_feedforward = False

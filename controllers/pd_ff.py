@@ -47,12 +47,12 @@ class PDFeedForward(Controller):
 
     Parameters
     ----------
-    kp
-        proportional gain, scalar or (4,), N m/rad (Table 2.2: 600).
-    kd
-        derivative gain, scalar or (4,), N m s/rad (Table 2.2: 4).
-    feedforward
-        include Gamma_FF (False gives a plain PD, for comparison).
+    kp : array_like, optional
+        Proportional gain, scalar or (4,), N m/rad (Table 2.2: 600).
+    kd : array_like, optional
+        Derivative gain, scalar or (4,), N m s/rad (Table 2.2: 4).
+    feedforward : bool, optional
+        Include Gamma_FF (False gives a plain PD, for comparison).
     """
 
     needs_feedforward = True

@@ -92,10 +92,10 @@ class ProjectionSet:
 
     Parameters
     ----------
-    theta_max
-        norm bound theta_max (> 0), in the unit of the estimate.
-    eps_theta
-        projection tolerance 0 < eps_theta < 1 (appendix 4).
+    theta_max : float
+        Norm bound theta_max (> 0), in the unit of the estimate.
+    eps_theta : float, optional
+        Projection tolerance 0 < eps_theta < 1 (appendix 4).
 
     Raises
     ------

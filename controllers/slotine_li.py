@@ -66,17 +66,17 @@ class SlotineLi(Controller):
 
     Parameters
     ----------
-    lam
-        lambda, scalar or (4,), 1/s.
-    kd
+    lam : array_like, optional
+        Lambda, scalar or (4,), 1/s.
+    kd : array_like, optional
         K_D, scalar or (4,), N m s/rad (lam 40 and kd 15 match PD-FF's Kp = 600).
-    gamma
-        adaptation gains [gamma_J, gamma_b, gamma_g] (3 numbers >= 0, SI); 0 freezes
+    gamma : array_like, optional
+        Adaptation gains [gamma_J, gamma_b, gamma_g] (3 numbers >= 0, SI); 0 freezes
         a parameter.
-    a0
-        initial estimates [J, b, g] (3 numbers, kg m^2, N m s/rad, N m) for every joint.
-    feedforward
-        include Gamma_FF from the nominal model.
+    a0 : array_like, optional
+        Initial estimates [J, b, g] (3 numbers, kg m^2, N m s/rad, N m) for every joint.
+    feedforward : bool, optional
+        Include Gamma_FF from the nominal model.
     """
 
     needs_feedforward = True

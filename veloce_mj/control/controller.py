@@ -57,19 +57,19 @@ class ControlContext:
 
     Attributes
     ----------
-    trajectory
-        desired trajectory sampled at the control period (tick k at t = k dt).
-    dt
-        control period, s.
-    feedforward
+    trajectory : Trajectory
+        Desired trajectory sampled at the control period (tick k at t = k dt).
+    dt : float
+        Control period, s.
+    feedforward : ndarray or None
         (n, 4) feed-forward torque M(q_d) q_ddot_d + C(q_d, q_dot_d) q_dot_d +
         G(q_d) along the trajectory, N m (None unless the controller asks for it).
-    params
-        nominal robot parameters (what the designer believes).
-    torque_limit
-        actuator limit, N m.
-    dynamics
-        the nominal dynamics model the feed-forward came from, or None.
+    params : VeloceParams
+        Nominal robot parameters (what the designer believes).
+    torque_limit : float
+        Actuator limit, N m.
+    dynamics : Dynamics or None
+        The nominal dynamics model the feed-forward came from, or None.
     """
 
     trajectory: Trajectory
@@ -208,7 +208,7 @@ def init_defaults(cls: type[Controller]) -> dict[str, Any] | None:
 
     Parameters
     ----------
-    cls
+    cls : type[Controller]
         A controller class.
 
     Returns
@@ -292,7 +292,7 @@ def register(name: str) -> Callable[[type[Controller]], type[Controller]]:
     Raises
     ------
     ControllerDefinitionError
-        an inconsistent layout or a law reading an undeclared
+        An inconsistent layout or a law reading an undeclared
         field (:meth:`veloce_mj.control.layout.Layout.check`), or a name already registered by
         another class.
     """
@@ -334,7 +334,7 @@ def load_plugins() -> None:
     Raises
     ------
     ControllerDefinitionError
-        a plugin that cannot be found, or a controller it
+        A plugin that cannot be found, or a controller it
         registers whose declaration is inconsistent.
     """
     global _loaded
@@ -392,9 +392,9 @@ def create(
     Raises
     ------
     ScenarioError
-        unknown controller name or parameter (naming ``where``).
+        Unknown controller name or parameter (naming ``where``).
     ParameterError
-        a parameter value the controller rejects.
+        A parameter value the controller rejects.
     """
     load_plugins()
     if name not in REGISTRY:

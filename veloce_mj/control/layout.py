@@ -56,16 +56,16 @@ class Field:
 
     Attributes
     ----------
-    name
-        attribute name in the law (a Python identifier).
-    shape
-        tuple of ints or size names (for a table field, the shape of one tick's row).
-    unit
+    name : str
+        Attribute name in the law (a Python identifier).
+    shape : tuple[int | str, ...]
+        Tuple of ints or size names (for a table field, the shape of one tick's row).
+    unit : str
         SI unit, for the reader and the logs ("N m", "rad/s", "1" for dimensionless).
-    dtype
+    dtype : str
         "float" (float64) or "complex" (complex128).
-    doc
-        one line saying what it is.
+    doc : str
+        One line saying what it is.
     """
 
     name: str
@@ -142,7 +142,7 @@ class Layout:
         Raises
         ------
         ControllerDefinitionError
-            naming ``controller`` and the field.
+            Naming ``controller`` and the field.
         """
         seen: dict[str, str] = {}
         for group, f in self.fields():
@@ -230,7 +230,7 @@ class Layout:
         Raises
         ------
         ControllerDefinitionError
-            an unknown name, a missing value whose shape is not
+            An unknown name, a missing value whose shape is not
             fixed, a shape or dtype that disagrees with the declaration.
         """
         sizes = self._given_sizes(values, controller)

@@ -91,13 +91,13 @@ class L1Result:
 
     Attributes
     ----------
-    l1_norm
+    l1_norm : float
         ``||G||_L1`` of ``G = H (1 - C)``, dimension of b (per unit of theta x).
-    L
-        the Lipschitz-type bound ``max ||theta||_1`` used.
-    product
+    L : float
+        The Lipschitz-type bound ``max ||theta||_1`` used.
+    product : float
         ``l1_norm * L``.
-    satisfied
+    satisfied : bool
         ``product < 1``.
     """
 
@@ -207,7 +207,7 @@ def zpk_to_ss(zeros: npt.ArrayLike, poles: npt.ArrayLike, gain: npt.ArrayLike) -
     Raises
     ------
     ParameterError
-        improper system (more zeros than poles), unpaired complex values.
+        Improper system (more zeros than poles), unpaired complex values.
     """
     z = np.asarray(zeros, dtype=complex).reshape(-1)
     p = np.asarray(poles, dtype=complex).reshape(-1)
@@ -384,12 +384,12 @@ def l1_norm(system: System, *, cells_per_decade: int = 500, max_cells: int = 2_0
 
     Parameters
     ----------
-    system
-        any form accepted by :func:`as_state_space`.
-    cells_per_decade
-        uniform grid cells per decade of time (see the module docstring).
-    max_cells
-        refuse (ParameterError) grids larger than this.
+    system : System
+        Any form accepted by :func:`as_state_space`.
+    cells_per_decade : int, optional
+        Uniform grid cells per decade of time (see the module docstring).
+    max_cells : int, optional
+        Refuse (ParameterError) grids larger than this.
 
     Returns
     -------
@@ -399,7 +399,7 @@ def l1_norm(system: System, *, cells_per_decade: int = 500, max_cells: int = 2_0
     Raises
     ------
     ParameterError
-        unstable or marginally stable system, improper system, bad input.
+        Unstable or marginally stable system, improper system, bad input.
     """
     A, B, C, D = as_state_space(system)
     row_norms = np.abs(D).sum(axis=1)
@@ -456,18 +456,18 @@ def l1_condition(
 
     Parameters
     ----------
-    A_m
-        reference (state-predictor) matrix, scalar (one joint, Table 6.1: -8) or (n, n).
-    b
-        input gain, scalar (Table 6.1 bound: 160) or (n,).
-    C
+    A_m : array_like
+        Reference (state-predictor) matrix, scalar (one joint, Table 6.1: -8) or (n, n).
+    b : array_like
+        Input gain, scalar (Table 6.1 bound: 160) or (n,).
+    C : System
         low-pass filter C(s) in any form accepted by :func:`as_state_space` (Table 6.1:
         50/(s + 50)); a fractional filter enters through its rational approximation.
         The theory asks for a strictly proper C with C(0) = 1; this is not enforced.
-    L
+    L : float
         ``max ||theta||_1`` over the parameter set (Table 6.1: theta_max = 30, see errata).
-    **kwargs
-        passed to :func:`l1_norm` (``cells_per_decade``, ``max_cells``).
+    **kwargs : int
+        Passed to :func:`l1_norm` (``cells_per_decade``, ``max_cells``).
     """
     Lf = float(L)
     if not (math.isfinite(Lf) and Lf >= 0.0):

@@ -50,18 +50,18 @@ def log_response(
 
     Parameters
     ----------
-    zeros
+    zeros : ndarray
         s-plane zeros, rad/s, shape (nz,).
-    poles
+    poles : ndarray
         s-plane poles, rad/s, shape (np,).
-    gain
+    gain : float
         ZPK gain k (> 0 for every approximation here).
-    s
-        complex frequencies, any shape.
+    s : array_like
+        Complex frequencies, any shape.
 
     Returns
     -------
-    ComplexArray
+    ndarray
         Complex array of the shape of ``s``; its real part is ln|H|, its imaginary part the phase
         (rad) unwrapped as a sum of the factors' principal arguments.
     """
@@ -93,18 +93,18 @@ class ZPKApproximation:
 
     Attributes
     ----------
-    zeros
+    zeros : ndarray
         s-plane zeros, rad/s, complex array of shape (n_zeros,), read-only.
-    poles
+    poles : ndarray
         s-plane poles, rad/s, complex array of shape (n_poles,), read-only.
-    gain
+    gain : float
         ZPK gain k (the coefficient of the highest power of s), real.
-    beta
-        fractional order of the target (dimensionless, 0 < beta < 1).
-    omega_max
-        upper design frequency of the approximation, rad/s; a sampled filter needs
+    beta : float
+        Fractional order of the target (dimensionless, 0 < beta < 1).
+    omega_max : float
+        Upper design frequency of the approximation, rad/s; a sampled filter needs
         ``omega_max <= pi / dt`` (see :func:`~veloce_mj.fractional.validation.check_sampling`).
-    band
+    band : tuple[float, float]
         ``(low, high)`` in rad/s, the band over which the approximation's accuracy claims
         (magnitude within ``y_db`` of :meth:`exact_response`, phase bound in the
         constructor's docstring) hold and are tested; ``low`` is 0 for systems with a finite
@@ -163,12 +163,12 @@ class ZPKApproximation:
 
         Parameters
         ----------
-        omega
-            angular frequencies, rad/s, any shape (>= 0).
+        omega : array_like
+            Angular frequencies, rad/s, any shape (>= 0).
 
         Returns
         -------
-        ComplexArray
+        ndarray
             Complex array of the shape of ``omega``.
         """
         w = np.asarray(omega, dtype=float)
@@ -180,12 +180,12 @@ class ZPKApproximation:
 
         Parameters
         ----------
-        omega
-            angular frequencies, rad/s, any shape (> 0 for an integrator).
+        omega : array_like
+            Angular frequencies, rad/s, any shape (> 0 for an integrator).
 
         Returns
         -------
-        ComplexArray
+        ndarray
             Complex array of the shape of ``omega``.
         """
         raise NotImplementedError

@@ -173,27 +173,27 @@ def charef_pairs(
 
     Parameters
     ----------
-    order
-        fractional order in (0, 1) of the factor (beta, or eta for eq 4.12).
-    corner
-        corner frequency p_T (or omega_c, omega_n), rad/s.
-    y_db
-        approximation error y, dB.
-    omega_max
-        upper design frequency, rad/s.
-    first
+    order : float
+        Fractional order in (0, 1) of the factor (beta, or eta for eq 4.12).
+    corner : float
+        Corner frequency p_T (or omega_c, omega_n), rad/s.
+    y_db : float
+        Approximation error y, dB.
+    omega_max : float
+        Upper design frequency, rad/s.
+    first : str, optional
         ``"pole"`` for the fractional pole ``1/(1 + s/corner)^order`` (eqs 4.6-4.8):
         N+1 poles ``p_i = (ab)^i corner sqrt(b)`` and N zeros ``z_i = a p_i``;
         ``"zero"`` for the fractional zero ``(1 + s/corner)^order`` (eq 4.15): N zeros
         ``z_i = (ab)^i corner sqrt(b)`` and N poles ``p_i = a z_i``.
-    n_rule
+    n_rule : str, optional
         ``"charef"`` (default, Charef's original N) or ``"thesis"`` (eq 4.9 as printed).
 
     Returns
     -------
-    tuple[np.ndarray, np.ndarray]
-        ``(pole_freqs, zero_freqs)``: positive corner frequencies (rad/s) in increasing order,
-        the s-plane roots being their negatives.
+    pole_freqs, zero_freqs : ndarray
+        Positive corner frequencies (rad/s) in increasing order, the s-plane roots being
+        their negatives.
     """
     log_a = y_db / (10.0 * (1.0 - order)) * math.log(10.0)
     log_b = y_db / (10.0 * order) * math.log(10.0)
@@ -297,22 +297,22 @@ class CharefSecondOrder(ZPKApproximation):
 
     Attributes
     ----------
-    omega_n
-        natural frequency, rad/s (besides the base class' attributes).
-    xi
-        damping ratio (> 0).
-    y_db
-        design error y, dB.
-    eta
-        order of the fractional factor (1 - 2 beta, 2 beta - 1, or 0 at beta = 0.5).
-    case
+    omega_n : float
+        Natural frequency, rad/s (besides the base class' attributes).
+    xi : float
+        Damping ratio (> 0).
+    y_db : float
+        Design error y, dB.
+    eta : float
+        Order of the fractional factor (1 - 2 beta, 2 beta - 1, or 0 at beta = 0.5).
+    case : int
         1 (beta < 0.5, fractional zero), 2 (beta > 0.5, fractional pole) or 0 (beta = 0.5).
-    alpha
+    alpha : float
         xi^beta, damping of the integer quadratic.
-    n_pairs
+    n_pairs : int
         N of the fractional factor.
-    split_error_db
-        worst magnitude error (dB) of the thesis' split of eq 4.12 into a
+    split_error_db : float
+        Worst magnitude error (dB) of the thesis' split of eq 4.12 into a
         quadratic and a fractional first-order factor, before any rational approximation
         (module docstring); 0 for xi = 1.
     """
@@ -345,15 +345,15 @@ def charef_integrator(
 
     Parameters
     ----------
-    beta
-        order, 0 < beta < 1.
-    y_db
-        approximation error y, dB (> 0); also the corner's error at ``omega_min``.
-    omega_min
-        lower band edge, rad/s (> 0); ``omega_c = omega_min sqrt(10^(y/(10 beta)) - 1)``.
-    omega_max
-        upper design frequency, rad/s (>= 10 omega_min).
-    n_rule
+    beta : float
+        Order, 0 < beta < 1.
+    y_db : float
+        Approximation error y, dB (> 0); also the corner's error at ``omega_min``.
+    omega_min : float
+        Lower band edge, rad/s (> 0); ``omega_c = omega_min sqrt(10^(y/(10 beta)) - 1)``.
+    omega_max : float
+        Upper design frequency, rad/s (>= 10 omega_min).
+    n_rule : str, optional
         ``"charef"`` (default) or ``"thesis"``, see the module docstring.
 
     Returns
@@ -365,7 +365,7 @@ def charef_integrator(
     Raises
     ------
     FractionalOrderError, ToleranceError, BandError
-        invalid beta, y or band.
+        Invalid beta, y or band.
     """
     b = check_order(beta)
     y = check_tolerance(y_db)
@@ -403,15 +403,15 @@ def charef_first_order(
 
     Parameters
     ----------
-    beta
-        order, 0 < beta < 1.
-    p_t
-        corner frequency, rad/s (> 0).
-    y_db
-        approximation error y, dB (> 0).
-    omega_max
-        upper design frequency, rad/s (> p_t).
-    n_rule
+    beta : float
+        Order, 0 < beta < 1.
+    p_t : float
+        Corner frequency, rad/s (> 0).
+    y_db : float
+        Approximation error y, dB (> 0).
+    omega_max : float
+        Upper design frequency, rad/s (> p_t).
+    n_rule : str, optional
         ``"charef"`` (default) or ``"thesis"``.
 
     Returns
@@ -422,7 +422,7 @@ def charef_first_order(
     Raises
     ------
     FractionalOrderError, ToleranceError, BandError
-        invalid beta, y, p_t or omega_max.
+        Invalid beta, y, p_t or omega_max.
     """
     b = check_order(beta)
     y = check_tolerance(y_db)
@@ -450,17 +450,17 @@ def charef_second_order(
 
     Parameters
     ----------
-    beta
-        order, 0 < beta < 1 (0.5 included, see the module docstring).
-    omega_n
-        natural frequency, rad/s (> 0).
-    xi
-        damping ratio (> 0).
-    y_db
-        approximation error y of the fractional factor, dB (> 0).
-    omega_max
-        upper design frequency, rad/s (> omega_n).
-    n_rule
+    beta : float
+        Order, 0 < beta < 1 (0.5 included, see the module docstring).
+    omega_n : float
+        Natural frequency, rad/s (> 0).
+    xi : float
+        Damping ratio (> 0).
+    y_db : float
+        Approximation error y of the fractional factor, dB (> 0).
+    omega_max : float
+        Upper design frequency, rad/s (> omega_n).
+    n_rule : str, optional
         ``"charef"`` (default) or ``"thesis"``.
 
     Returns
@@ -471,7 +471,7 @@ def charef_second_order(
     Raises
     ------
     FractionalOrderError, ToleranceError, BandError, SystemParameterError
-        invalid beta, y, omega_n / omega_max, or xi.
+        Invalid beta, y, omega_n / omega_max, or xi.
     """
     b = check_order(beta)
     y = check_tolerance(y_db)

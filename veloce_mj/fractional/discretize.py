@@ -60,19 +60,19 @@ class ModalZOH:
 
     Attributes
     ----------
-    poles
-        continuous modal poles p_i, rad/s, complex (m,) (one per real pole, one per
+    poles : ndarray
+        Continuous modal poles p_i, rad/s, complex (m,) (one per real pole, one per
         conjugate pair).
-    ad
+    ad : ndarray
         exp(p_i dt), complex (m,).
-    bd
+    bd : ndarray
         (exp(p_i dt) - 1)/p_i, s, complex (m,).
-    c
-        output weights (r_i, or 2 r_i for a pair), complex (m,).
-    d
-        direct feedthrough, real.
-    dt
-        sampling period, s.
+    c : ndarray
+        Output weights (r_i, or 2 r_i for a pair), complex (m,).
+    d : float
+        Direct feedthrough, real.
+    dt : float
+        Sampling period, s.
     """
 
     poles: ComplexArray
@@ -107,26 +107,29 @@ def parallel_form(
 
     Parameters
     ----------
-    zeros
+    zeros : array_like
         s-plane zeros, rad/s, (nz,).
-    poles
+    poles : array_like
         s-plane poles, rad/s, (np,), distinct, conjugate pairs complete.
-    gain
+    gain : float
         ZPK gain k.
 
     Returns
     -------
-    tuple[ComplexArray, ComplexArray, float]
-        ``(modal_poles, weights, d)``: one entry per real pole and per conjugate pair (upper
-        member, Im > 0), with the weights already doubled for pairs, so that
+    modal_poles : ndarray, complex
+        One entry per real pole and per conjugate pair (upper member, Im > 0).
+    weights : ndarray, complex
+        The residues, already doubled for pairs, so that
         ``H(s) = d + sum Re-completed weights / (s - p)``.
+    d : float
+        Direct feed-through.
 
     Raises
     ------
     RepeatedPoleError
-        two poles closer than :data:`POLE_SEPARATION` (relative).
+        Two poles closer than :data:`POLE_SEPARATION` (relative).
     ValueError
-        improper function (more zeros than poles).
+        Improper function (more zeros than poles).
     """
     z = np.asarray(zeros, dtype=complex).ravel()
     p = np.asarray(poles, dtype=complex).ravel()
@@ -165,12 +168,12 @@ def zoh_modal(approximation: ZPKApproximation, dt: float, *, check: bool = True)
 
     Parameters
     ----------
-    approximation
-        any :class:`~veloce_mj.fractional.approximation.ZPKApproximation`.
-    dt
-        sampling period, s.
-    check
-        apply the sampling rule of
+    approximation : ZPKApproximation
+        Any :class:`~veloce_mj.fractional.approximation.ZPKApproximation`.
+    dt : float
+        Sampling period, s.
+    check : bool, optional
+        Apply the sampling rule of
         :func:`~veloce_mj.fractional.validation.check_sampling` (``omega_max <= pi/dt``);
         ``False`` only discretizes (for studies of what a too coarse dt does).
 
@@ -184,7 +187,7 @@ def zoh_modal(approximation: ZPKApproximation, dt: float, *, check: bool = True)
     SamplingError
         dt not positive, or too coarse for the band (with ``check``).
     RepeatedPoleError
-        coincident poles.
+        Coincident poles.
     """
     if check:
         h = check_sampling(dt, approximation.omega_max)

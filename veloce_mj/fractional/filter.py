@@ -50,13 +50,13 @@ class FractionalFilter:
 
     Parameters
     ----------
-    approximation
-        a :class:`~veloce_mj.fractional.approximation.ZPKApproximation`.
-    dt
-        sampling period, s (``approximation.omega_max <= pi/dt``).
-    channels
-        number of independent signals filtered in parallel (>= 1).
-    backend
+    approximation : ZPKApproximation
+        A :class:`~veloce_mj.fractional.approximation.ZPKApproximation`.
+    dt : float
+        Sampling period, s (``approximation.omega_max <= pi/dt``).
+    channels : int, optional
+        Number of independent signals filtered in parallel (>= 1).
+    backend : str, optional
         ``"auto"`` (``"numba"`` when importable, else ``"numpy"``), ``"numba"`` (the kernel
         :func:`~veloce_mj.fractional.modal.step_loops` compiled) or ``"numpy"`` (the same
         kernel run by the interpreter on the numpy arrays: the reference, slow; the same
@@ -64,26 +64,26 @@ class FractionalFilter:
 
     Attributes
     ----------
-    approximation
-        the continuous approximation.
-    dt
-        sampling period, s.
-    channels
-        number of channels.
-    discrete
-        the :class:`~veloce_mj.fractional.discretize.ModalZOH` coefficients
+    approximation : ZPKApproximation
+        The continuous approximation.
+    dt : float
+        Sampling period, s.
+    channels : int
+        Number of channels.
+    discrete : ModalZOH
+        The :class:`~veloce_mj.fractional.discretize.ModalZOH` coefficients
         (``ad``, ``bd``, ``c``, ``d``), read-only.
-    backend
-        the backend in use, ``"numba"`` or ``"numpy"``.
+    backend : str
+        The backend in use, ``"numba"`` or ``"numpy"``.
 
     Raises
     ------
     SamplingError
         dt not positive or too coarse for the band.
     ChannelError
-        channels not a positive integer.
+        Channels not a positive integer.
     FractionalError
-        numba requested but not importable, or unknown backend.
+        Numba requested but not importable, or unknown backend.
     """
 
     def __init__(
@@ -165,15 +165,15 @@ class FractionalFilter:
 
         Parameters
         ----------
-        u
-            input at t_n, shape (channels,) (a scalar when channels == 1).
-        out
-            optional float64 (channels,) array to receive y; default the filter's own
+        u : array_like
+            Input at t_n, shape (channels,) (a scalar when channels == 1).
+        out : ndarray or None, optional
+            Optional float64 (channels,) array to receive y; default the filter's own
             buffer.
 
         Returns
         -------
-        FloatArray
+        ndarray
             y(t_n), float (channels,). Without ``out`` this is a read-only view of a buffer that
             the next call overwrites: copy it to keep it.
 
@@ -209,12 +209,12 @@ class FractionalFilter:
 
         Parameters
         ----------
-        u_seq
-            inputs, shape (n_steps, channels), or (n_steps,) when channels == 1.
+        u_seq : array_like
+            Inputs, shape (n_steps, channels), or (n_steps,) when channels == 1.
 
         Returns
         -------
-        FloatArray
+        ndarray
             Outputs of the same shape, float.
         """
         u = np.asarray(u_seq, dtype=float)

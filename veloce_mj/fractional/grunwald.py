@@ -44,23 +44,23 @@ def grunwald_letnikov(signal: npt.ArrayLike, beta: float, dt: float) -> npt.NDAr
 
     Parameters
     ----------
-    signal
-        samples ``f(t_n)``, ``t_n = n dt``, shape (n_steps,) or (n_steps, channels)
+    signal : array_like
+        Samples ``f(t_n)``, ``t_n = n dt``, shape (n_steps,) or (n_steps, channels)
         (time along axis 0).
-    beta
-        order (real, finite): > 0 derivative, < 0 integral, 0 identity.
-    dt
-        sampling period, s (> 0).
+    beta : float
+        Order (real, finite): > 0 derivative, < 0 integral, 0 identity.
+    dt : float
+        Sampling period, s (> 0).
 
     Returns
     -------
-    npt.NDArray[np.float64]
+    ndarray
         ``D^beta f`` at the same instants, float, shape of ``signal``.
 
     Raises
     ------
     FractionalOrderError
-        beta not a finite real number.
+        Beta not a finite real number.
     SamplingError
         dt not positive.
     """

@@ -43,9 +43,9 @@ def modal_output(x: ComplexArray, c: ComplexArray, ch: int) -> float:
 
     Parameters
     ----------
-    x : complex128 (n_ch, m)
+    x : ndarray, complex128, shape (n_ch, m)
         Modal state.
-    c : complex128 (m,)
+    c : ndarray, complex128, shape (m,)
         Output weights.
     ch : int
         Channel.
@@ -76,16 +76,16 @@ def step_loops(
 
     Parameters
     ----------
-    x : complex128 (n_ch, m)
+    x : ndarray, complex128, shape (n_ch, m)
         Modal state, advanced in place.
-    ad, bd, c : complex128 (m,)
+    ad, bd, c : ndarray, complex128, shape (m,)
         ``exp(p_i dt)``, ``(exp(p_i dt) - 1)/p_i`` and the output weights
         (:class:`~veloce_mj.fractional.discretize.ModalZOH`).
     d : float
         Direct feed-through.
-    u : float64 (n_ch,)
+    u : ndarray, float64, shape (n_ch,)
         Input at t_n, held over the sample.
-    y : float64 (n_ch,)
+    y : ndarray, float64, shape (n_ch,)
         Output at t_n, written in place.
     """
     n_ch, m = x.shape
@@ -110,11 +110,15 @@ def run_loops(
 
     Parameters
     ----------
-    x, ad, bd, c, d
-        As :func:`step_loops`; the state ``x`` advances over the whole sequence.
-    u_seq : float64 (n_steps, n_ch)
+    x : ndarray, complex128, shape (n_ch, m)
+        Modal state, advanced over the whole sequence.
+    ad, bd, c : ndarray, complex128, shape (m,)
+        As :func:`step_loops`.
+    d : float
+        As :func:`step_loops`.
+    u_seq : ndarray, float64, shape (n_steps, n_ch)
         Inputs, one row per sample.
-    y_seq : float64 (n_steps, n_ch)
+    y_seq : ndarray, float64, shape (n_steps, n_ch)
         Outputs, written in place.
     """
     for k in range(u_seq.shape[0]):

@@ -69,15 +69,15 @@ def oustaloup(beta: float, omega_min: float, omega_max: float, order: int) -> Ou
 
     Parameters
     ----------
-    beta
-        order, 0 < beta < 1.
-    omega_min
-        lower band edge omega_b, rad/s (> 0).
-    omega_max
-        upper band edge omega_h, rad/s (> 100 omega_min, so that the inner band
+    beta : float
+        Order, 0 < beta < 1.
+    omega_min : float
+        Lower band edge omega_b, rad/s (> 0).
+    omega_max : float
+        Upper band edge omega_h, rad/s (> 100 omega_min, so that the inner band
         ``[10 omega_b, omega_h / 10]`` is not empty).
-    order
-        number N of pole-zero pairs (integer >= 1); about two per decade gives
+    order : int
+        Number N of pole-zero pairs (integer >= 1); about two per decade gives
         0.1 dB and 1 deg over the inner band.
 
     Returns
@@ -88,9 +88,9 @@ def oustaloup(beta: float, omega_min: float, omega_max: float, order: int) -> Ou
     Raises
     ------
     FractionalOrderError
-        beta outside (0, 1) or order not an integer >= 1.
+        Beta outside (0, 1) or order not an integer >= 1.
     BandError
-        invalid band.
+        Invalid band.
     """
     b = check_order(beta)
     lo, hi = check_band(omega_min, omega_max)

@@ -155,22 +155,22 @@ class StepStudy:
 
     Attributes
     ----------
-    dt
-        sampling period, s.
-    t
-        sample times, s, (n,).
-    y
-        filter output, (n,).
-    reference
+    dt : float
+        Sampling period, s.
+    t : ndarray
+        Sample times, s, (n,).
+    y : ndarray
+        Filter output, (n,).
+    reference : ndarray
         ``t^beta / Gamma(1 + beta)``, (n,).
-    t_min
-        start of the window of the error, s.
-    max_rel_error
-        max |y/ref - 1| over ``t >= t_min`` (dimensionless).
-    t_at_max
-        time of that maximum, s.
-    n_sections
-        sections of the approximation.
+    t_min : float
+        Start of the window of the error, s.
+    max_rel_error : float
+        Max |y/ref - 1| over ``t >= t_min`` (dimensionless).
+    t_at_max : float
+        Time of that maximum, s.
+    n_sections : int
+        Sections of the approximation.
     """
 
     dt: float
@@ -202,16 +202,16 @@ def integrator_step_study(
 
     Parameters
     ----------
-    beta, y_db, omega_min, omega_max
-        as :func:`~veloce_mj.fractional.charef_integrator`.
-    dt
-        sampling period, s.
-    t_end
-        end of the run, s.
-    t_min
-        the error is taken over ``[t_min, t_end]``, s.
-    backend
-        filter backend.
+    beta, y_db, omega_min, omega_max : float
+        As :func:`~veloce_mj.fractional.charef_integrator`.
+    dt : float
+        Sampling period, s.
+    t_end : float, optional
+        End of the run, s.
+    t_min : float, optional
+        The error is taken over ``[t_min, t_end]``, s.
+    backend : str, optional
+        Filter backend.
 
     Returns
     -------
@@ -221,7 +221,7 @@ def integrator_step_study(
     Raises
     ------
     FractionalError
-        invalid design, dt, or time window.
+        Invalid design, dt, or time window.
     """
     if not (math.isfinite(t_end) and math.isfinite(t_min) and 0.0 < t_min <= t_end):
         raise FractionalError(

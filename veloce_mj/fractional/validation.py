@@ -134,10 +134,10 @@ def check_sampling(dt: Any, omega_max: float) -> float:
 
     Parameters
     ----------
-    dt
-        sampling period, s.
-    omega_max
-        upper design frequency of the approximation, rad/s.
+    dt : float
+        Sampling period, s (any object: anything but a finite positive number is refused).
+    omega_max : float
+        Upper design frequency of the approximation, rad/s.
 
     Returns
     -------

@@ -24,6 +24,7 @@ from typing import Any, Literal
 
 import pytest
 from layout_paths import plot_paths
+from live_wait import wait_for_subscribers
 
 from veloce_mj.control.controller import REGISTRY, Controller, load_plugins
 from veloce_mj.control.layout import Layout, vector
@@ -126,7 +127,7 @@ def _watched_run(s: scenario.Scenario) -> EagerClient:
     try:
         assert client.connected.wait(120)  # generous deadlines: events end the waits
         # every channel, /torques and /controller included, is subscribed before the run
-        assert server.wait_for_subscribers(LIVE_TOPICS, timeout=120), server.subscribed_topics()
+        assert wait_for_subscribers(server, LIVE_TOPICS, timeout=120), server.subscribed_topics()
         simulate(s, observer=server)
         assert server.error is None
         end = time.monotonic() + 120.0  # generous: left as soon as every topic came

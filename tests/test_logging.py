@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from layout_paths import plot_paths
+from live_wait import wait_for_subscribers
 
 from veloce_mj.control.controller import Controller
 from veloce_mj.engine import scenario
@@ -610,7 +611,7 @@ def test_live_server_publishes_on_loopback():
                     }
                 )
             )
-            assert server.wait_for_subscribers(set(wanted), timeout=120)
+            assert wait_for_subscribers(server, set(wanted), timeout=120)
             got: list[bytes] = []
 
             def receive():

@@ -272,24 +272,6 @@ class LiveServer:
         """Topics at least one client is subscribed to."""
         return self.listener.topics()
 
-    def wait_for_subscribers(self, topics: int | set[str] = 1, timeout: float = 5.0) -> bool:
-        """Wait until clients subscribed to ``topics`` (a set, or a count of topics).
-
-        Returns
-        -------
-        bool
-            True if they did within ``timeout`` seconds.
-        """
-        end = _time.monotonic() + timeout
-        while _time.monotonic() < end:
-            subs = self.subscribed_topics()
-            if (isinstance(topics, int) and len(subs) >= topics) or (
-                isinstance(topics, set) and topics <= subs
-            ):
-                return True
-            _time.sleep(0.01)
-        return False
-
     def close(self) -> None:
         """Unadvertise the channels and stop the server (idempotent)."""
         if self._closed:

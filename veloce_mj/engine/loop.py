@@ -140,8 +140,27 @@ def record(
     signal_buffer: NDArray[np.float64],
     payload: float,
 ) -> None:
-    """Write row ``counters[0]`` of the record ``rec`` (rows, columns) (columns:
-    ``veloce_mj.engine.recorder``; ``signal_buffer`` the law's signals, ``payload`` kg)."""
+    """Write row ``sc.counters[0]`` of the record at control tick ``k``.
+
+    Parameters
+    ----------
+    k : int
+        Control tick.
+    io : Plumbing
+        MuJoCo's arrays, the ids and the desired trajectory.
+    cfg : Settings
+        Run constants (the control period).
+    sc : Scratch
+        This tick's state, measurement and torques; its row counter is advanced.
+    cols : Columns
+        First column of every entry (:mod:`veloce_mj.engine.recorder`).
+    rec : ndarray
+        The record (rows, columns), written.
+    signal_buffer : ndarray
+        The law's signals in one array.
+    payload : float
+        Payload mass now, kg.
+    """
     i = sc.counters[0]
     rec[i, cols.t] = k * cfg.dt
     for j in range(4):
@@ -188,10 +207,37 @@ def run_ticks(
 ) -> None:
     """Control ticks ``k_start .. k_stop - 1`` with their physics (module docstring).
 
-    ``step1``/``step2`` are ``mj_step1``/``mj_step2`` of model ``m`` and data ``d``;
-    ``last_tick`` is the run's last tick (no integration after it); ``rec`` the record
-    (rows, columns) with ``cols`` its first columns; ``p, s, tab, sig`` the law's arrays,
-    ``signal_buffer`` its signals in one array; ``payload`` kg."""
+    Parameters
+    ----------
+    step1, step2 : callable
+        ``mj_step1`` and ``mj_step2`` (or their addresses' compiled forms) of ``m`` and ``d``.
+    m, d : object
+        The model and data they step (``MjModel``/``MjData`` or their addresses).
+    k_start, k_stop : int
+        First control tick to run and the one after the last.
+    last_tick : int
+        The run's last tick (no integration after it).
+    io : Plumbing
+        MuJoCo's arrays, the ids, the desired trajectory and the sensor noise.
+    cfg : Settings
+        Run constants.
+    sc : Scratch
+        Per-tick scratch and counters.
+    dcfg : DriveSettings
+        The drive's constants (:mod:`veloce_mj.plant.drive`).
+    dst : DriveState
+        The drive's state.
+    cols : Columns
+        First column of every entry of the record.
+    rec : ndarray
+        The record (rows, columns).
+    p, s, tab, sig : Arrays
+        The law's parameters, state, tables and signals.
+    signal_buffer : ndarray
+        The law's signals in one array.
+    payload : float
+        Payload mass over the chunk, kg.
+    """
     for k in range(k_start, k_stop):
         physics_step1(step1, m, d)
         for j in range(4):
@@ -243,9 +289,21 @@ _EMPTY = cast(Arrays, namedtuple("Empty", [])())
 
 
 def python_law(controller: Controller) -> tuple[Law, NDArray[np.float64]]:
-    """A law for a controller written as a Python ``__call__`` (no declared law): it runs
-    interpreted only, calling the controller and copying its ``signals()`` every tick into
-    the returned buffer (total signal size,)."""
+    """A law for a controller written as a Python ``__call__`` (no declared law).
+
+    It runs interpreted only, calling the controller and copying its ``signals()`` every
+    tick into the returned buffer.
+
+    Parameters
+    ----------
+    controller : Controller
+        A reset controller without a declared law.
+
+    Returns
+    -------
+    tuple
+        (the law, its signal buffer of the total signal size).
+    """
     buffer = np.zeros(sum(np.size(v) for v in controller.signals().values()))
 
     def law(
@@ -268,8 +326,22 @@ def python_law(controller: Controller) -> tuple[Law, NDArray[np.float64]]:
 def loop_function(
     law_function: Law, fast: bool, bindings: Mapping[str, Callable[..., object]] | None = None
 ) -> Callable[..., object]:
-    """:func:`run_ticks` bound to ``law_function`` (and a plant's physics ``bindings``,
-    :meth:`veloce_mj.plant.interface.OdePlant.bindings`): compiled when ``fast`` and numba is on."""
+    """:func:`run_ticks` bound to a law and a plant's physics.
+
+    Parameters
+    ----------
+    law_function : Law
+        The controller's law.
+    fast : bool
+        Compile it (when numba is on).
+    bindings : mapping, optional
+        A plant's physics calls (:meth:`veloce_mj.plant.interface.OdePlant.bindings`).
+
+    Returns
+    -------
+    callable
+        The loop, compiled or interpreted.
+    """
     extra: dict[str, Any] = dict(bindings or {})  # Any: none of them is compiled()'s `inline`
     if fast and HAVE_NUMBA:
         return compiled(run_ticks, law=law_function, **extra)
@@ -286,6 +358,20 @@ def compile_or_explain(
     first chunk) is held and delivered when the call returns (:mod:`veloce_mj.interrupts`):
     raised inside numba's compiler it would be swallowed there ("Exception ignored") and
     the run would go on.
+
+    Parameters
+    ----------
+    function : callable
+        The compiled loop (:func:`loop_function`).
+    args : tuple
+        Its arguments, in :func:`run_ticks`' order.
+    controller : Controller
+        The controller whose law it runs (named in the error).
+
+    Raises
+    ------
+    ControllerDefinitionError
+        The law does not compile.
     """
     from numba.core.errors import NumbaError
 

@@ -188,12 +188,29 @@ class Scenario:
 
     @property
     def name(self) -> str:
+        """The scenario's name."""
         name: str = self.data["name"]
         return name
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
-        """A new scenario with dotted-key overrides (``{"plant.payload.mass": 2.0}``) applied
-        and validated again."""
+        """A new scenario with dotted-key overrides applied and validated again.
+
+        Parameters
+        ----------
+        overrides : mapping
+            Dotted key -> value, e.g. ``{"plant.payload.mass": 2.0}``; applied to the mapping
+            as given (a preset still fills what neither the file nor an override gives).
+
+        Returns
+        -------
+        Scenario
+            The new scenario (same path and text, the overrides recorded).
+
+        Raises
+        ------
+        ScenarioError
+            An override makes the scenario invalid.
+        """
         raw = copy.deepcopy(dict(self.raw or self.data))
         for dotted, value in overrides.items():
             node = raw
@@ -365,8 +382,26 @@ def _check_plant(src: str, plant: dict[str, Any]) -> None:
 
 
 def validate(raw: Mapping[str, Any], src: str = "<scenario>") -> Scenario:
-    """Validate a parsed scenario mapping; returns a :class:`Scenario` with defaults filled
-    (the ``[plant]`` preset's values first, where the file gives none)."""
+    """Validate a parsed scenario mapping.
+
+    Parameters
+    ----------
+    raw : mapping
+        The parsed TOML.
+    src : str
+        Where it came from, the first word of every error.
+
+    Returns
+    -------
+    Scenario
+        The scenario with defaults filled (the ``[plant]`` preset's values first, where the
+        file gives none).
+
+    Raises
+    ------
+    ScenarioError
+        One line naming ``src``, the dotted key and what was expected.
+    """
     data = _validate_table(src, "", SCHEMA, _with_preset(src, raw))
     _check_name(src, data["name"])
     _check_plant(src, data["plant"])
@@ -442,7 +477,20 @@ def load(path: str | Path) -> Scenario:
 
 
 def payload_schedule(scenario: Scenario, duration: float) -> list[tuple[float, float]]:
-    """The payload mass (kg) as a list of (time s, mass kg) changes within the run."""
+    """The payload's changes within the run.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The validated scenario (its ``[plant.payload]``).
+    duration : float
+        The run's length, s.
+
+    Returns
+    -------
+    list of tuple
+        (time s, mass kg) of every change, in time order.
+    """
     pay = scenario["plant"]["payload"]
     if pay["schedule"] is not None:
         return [(r[0], r[1]) for r in pay["schedule"] if r[0] <= duration]

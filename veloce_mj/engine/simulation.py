@@ -217,6 +217,20 @@ def build_trajectory(scenario: Scenario, dt: float, cache: bool = True) -> Traje
     With ``cache`` (``veloce run --no-cache`` turns it off) it is memoized per process
     (:data:`TRAJECTORY_MEMO_SIZE` trajectories; a report's or a sweep's runs share a few)
     and on disk (:mod:`veloce_mj.cache.trajectory`); every call returns arrays of its own.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The validated scenario (its ``[trajectory]`` and duration).
+    dt : float
+        Control period, s.
+    cache : bool
+        Use the memo and the on-disk cache.
+
+    Returns
+    -------
+    Trajectory
+        The desired trajectory at the control period.
     """
     tr = scenario["trajectory"]
     duration = scenario["duration"]
@@ -274,9 +288,24 @@ def nominal_dynamics(
     model_path: str | Path | None = None,
     parameters_file: str | Path | None = None,
 ) -> Dynamics:
-    """The nominal dynamics model a controller's feed-forward comes from (the model file
-    ``model_path``, default the shipped one, for the multibody models; ``parameters_file``,
-    the output of ``veloce identify``, for ``identified``)."""
+    """The nominal dynamics model a controller's feed-forward comes from.
+
+    Parameters
+    ----------
+    name : str
+        A ``controller.feedforward_model`` (a key of :data:`FEEDFORWARD_MODELS`).
+    params : VeloceParams
+        The robot's parameters.
+    model_path : str or Path, optional
+        The model file of the multibody models (default: the shipped one).
+    parameters_file : str or Path, optional
+        The output of ``veloce identify``, for ``identified``.
+
+    Returns
+    -------
+    Dynamics
+        The model.
+    """
     from veloce_mj.dynamics import make_dynamics
 
     return make_dynamics(
@@ -310,8 +339,23 @@ class LazyDynamics:
 
 
 def feedforward_along(dyn: Dynamics, traj: Trajectory) -> NDArray[np.float64]:
-    """M q_ddot_d + C q_dot_d + G along ``traj`` (n, 4) N m, computed on a grid no finer than
-    :data:`FEEDFORWARD_GRID` and interpolated (cubic spline) onto the trajectory's grid."""
+    """M q_ddot_d + C q_dot_d + G along a trajectory.
+
+    Computed on a grid no finer than :data:`FEEDFORWARD_GRID` and interpolated (cubic
+    spline) onto the trajectory's grid.
+
+    Parameters
+    ----------
+    dyn : Dynamics
+        The nominal model.
+    traj : Trajectory
+        The desired trajectory.
+
+    Returns
+    -------
+    ndarray
+        (n, 4) feed-forward torque, N m.
+    """
     if traj.dt >= FEEDFORWARD_GRID - 1e-12 or len(traj.t) < 8:
         return dyn.inverse_batch(traj.q, traj.q_dot, traj.q_ddot, X=traj.X)
     from scipy.interpolate import CubicSpline
@@ -346,13 +390,37 @@ def cached_feedforward(
 
     Repeated runs of one scenario (PSO, sweeps over gains or plant effects) share the same
     desired trajectory and nominal model, so the precompute is done once per process, and,
-    with ``disk`` (``veloce run --no-cache`` turns
-    it off), once per machine (:mod:`veloce_mj.cache.feedforward`: keyed by the model file's
-    hash, the parameters, the model name, the trajectory and the project version). On a disk
-    hit the dynamics model is built only if a controller uses it (:class:`LazyDynamics`).
-    Entries are read-only arrays. The ``identified`` model reads ``parameters_file`` (checked
-    against the model file on every call: another model or parameter count is refused with
-    :class:`~veloce_mj.errors.ModelError`); its content hash is part of both cache keys.
+    with ``disk`` (``veloce run --no-cache`` turns it off), once per machine
+    (:mod:`veloce_mj.cache.feedforward`: keyed by the model file's hash, the parameters, the
+    model name, the trajectory and the project version). On a disk hit the dynamics model is
+    built only if a controller uses it (:class:`LazyDynamics`). Entries are read-only arrays.
+    The ``identified`` model reads ``parameters_file`` (checked against the model file on
+    every call); its content hash is part of both cache keys.
+
+    Parameters
+    ----------
+    model_name : str
+        A ``controller.feedforward_model``.
+    params : VeloceParams
+        The robot's parameters.
+    traj : Trajectory
+        The desired trajectory.
+    model_path : str or Path, optional
+        The model file (default: the shipped one).
+    disk : bool
+        Read and fill the on-disk cache (and the per-process memo).
+    parameters_file : str or Path, optional
+        The output of ``veloce identify``, for ``identified``.
+
+    Returns
+    -------
+    tuple
+        (dynamics, (n, 4) feed-forward torque N m, read-only).
+
+    Raises
+    ------
+    ModelError
+        An ``identified`` parameters file of another model or parameter count.
     """
     import hashlib
 

@@ -107,7 +107,18 @@ def drive_settings(options: PlantOptions, dt: float, h: float) -> Any:
 
 
 def drive_state(delay: int) -> Any:
-    """A zeroed :data:`DriveState` for a delay of ``delay`` control periods."""
+    """A zeroed :data:`DriveState` for a delay of ``delay`` control periods.
+
+    Parameters
+    ----------
+    delay : int
+        Control periods between measurement and applied torque.
+
+    Returns
+    -------
+    DriveState
+        Zeroed arrays (the first tick fills the delay line and the motor torque).
+    """
     z = np.zeros
     return DriveState(q_prev=z(4), velocity=z(4), queue=z((delay + 1, 4)), command=z(4), motor=z(4))
 
@@ -124,7 +135,26 @@ def measure(
     cfg: Any,
     st: Any,
 ) -> None:
-    """Sensor model at tick k: ``q_meas``, ``q_dot_meas`` (4,) from the true ``q``, ``q_dot``."""
+    """Sensor model at control tick ``k``: what the controller measures of the true state.
+
+    Parameters
+    ----------
+    k : int
+        Control tick.
+    dt : float
+        Control period, s.
+    noise : ndarray
+        (n_ticks, 8) measurement noise per tick, rad and rad/s
+        (:class:`~veloce_mj.plant.effects.Sensors`).
+    q, q_dot : ndarray
+        (4,) true joint positions and rates, rad and rad/s.
+    q_meas, q_dot_meas : ndarray
+        (4,) the measured ones, written.
+    cfg : DriveSettings
+        The drive's constants.
+    st : DriveState
+        The drive's state (the estimators' memory), updated.
+    """
     for j in range(4):
         if not cfg.sensors:
             q_meas[j] = q[j]
@@ -153,9 +183,24 @@ def actuate(
     cfg: Any,
     st: Any,
 ) -> None:
-    """Delay, saturate and speed-clamp the law's ``tau_cmd`` (4,) N m at tick k (true joint
-    rates ``q_dot`` (4,) rad/s); ``tau`` (4,) gets the torque applied now (the motor torque
-    when the torque loop lags)."""
+    """Delay, saturate and speed-clamp the law's command at control tick ``k``.
+
+    Parameters
+    ----------
+    k : int
+        Control tick.
+    tau_cmd : ndarray
+        (4,) the law's command, N m.
+    q_dot : ndarray
+        (4,) true joint rates, rad/s (the speed clamp's).
+    tau : ndarray
+        (4,) the torque applied now, N m, written (the motor torque when the torque loop
+        lags).
+    cfg : DriveSettings
+        The drive's constants (delay, limits, lag).
+    st : DriveState
+        The drive's state (delay line, saturated command, motor torque), updated.
+    """
     n = cfg.delay + 1
     for j in range(4):
         if k == 0:
@@ -177,7 +222,19 @@ def actuate(
 
 @kernel
 def hold(ctrl: FloatArray, actuators: NDArray[np.int64], cfg: Any, st: Any) -> None:
-    """After a physics step: advance the torque loop by one step and apply its output."""
+    """After a physics step: advance the torque loop by one step and apply its output.
+
+    Parameters
+    ----------
+    ctrl : ndarray
+        MuJoCo's ``ctrl`` (nu,), N m, written.
+    actuators : ndarray
+        (4,) actuator ids.
+    cfg : DriveSettings
+        The drive's constants (the lag coefficient).
+    st : DriveState
+        The drive's state (saturated command, motor torque), updated.
+    """
     if cfg.lag == 0.0:
         return
     for j in range(4):

@@ -125,6 +125,16 @@ def parameter_factors(options: PlantOptions) -> dict[str, tuple[float, float]]:
     ``1 + sigma z`` with z ~ N(0, 1) clipped to +-3 (sigma <= 0.3 keeps every factor >= 0.1),
     drawn in :data:`MOVING_BODIES` order from ``default_rng([seed, PARAMETER_STREAM])``; all
     factors are 1 when ``parameter_error`` is 0. ``mass_scale`` multiplies both.
+
+    Parameters
+    ----------
+    options : PlantOptions
+        The run's options (``parameter_error``, ``mass_scale``, ``seed``).
+
+    Returns
+    -------
+    dict
+        Body name -> (mass factor, inertia factor), for every body of :data:`MOVING_BODIES`.
     """
     sigma, scale = options.parameter_error, options.mass_scale
     if not sigma:
@@ -145,6 +155,15 @@ def apply_model_effects(model: mujoco.MjModel, ids: ModelIds, options: PlantOpti
     ``ctrl``, so with the range equal to the limit the recorded torque is the applied one
     (a wider limit would otherwise be clamped by MuJoCo silently, and the metrics would
     report torques that were never applied).
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The run's own model (changed in place).
+    ids : ModelIds
+        Its resolved ids (actuators, actuated dofs).
+    options : PlantOptions
+        The plant effects.
     """
     import mujoco
 

@@ -41,7 +41,17 @@ def _ids(a: Any) -> NDArray[np.int64]:
 
 
 class MultibodyPlant:
-    """MuJoCo's closed chain (the run-private ``MjModel`` of ``vm``, with the plant effects)."""
+    """MuJoCo's closed chain (the run-private ``MjModel`` of ``vm``, with the plant effects).
+
+    Parameters
+    ----------
+    vm : VeloceModel
+        The model (its ``MjModel`` is changed: it is the run's own).
+    options : PlantOptions
+        The plant effects (friction, limits, parameter error, passive damping).
+    X0 : ndarray
+        Start pose (4,), m, at rest.
+    """
 
     model_name = "multibody"
     can_compile = True
@@ -138,7 +148,20 @@ def analytical_params(params: VeloceParams, options: PlantOptions) -> tuple[Velo
     """The analytical plant's parameters and per-arm (I_a, Ml_Ga) factors (4, 2) under the
     parameter error of :func:`~veloce_mj.plant.effects.parameter_factors` (same draws as MuJoCo's
     bodies): plate parts and screw perturb m_tp (and its lower/upper split), m_s, I_s; the
-    rods' mean mass factor m_fa; each rear arm's factors its own I_a and Ml_Ga."""
+    rods' mean mass factor m_fa; each rear arm's factors its own I_a and Ml_Ga.
+
+    Parameters
+    ----------
+    params : VeloceParams
+        The nominal parameters.
+    options : PlantOptions
+        The run's options (parameter error, mass scale, seed).
+
+    Returns
+    -------
+    tuple
+        (perturbed :class:`~veloce_mj.robot.params.VeloceParams`, (4, 2) arm factors).
+    """
     f = parameter_factors(options)
     lower, upper = (
         params.m_lower * f[names.LOWER_PLATE][0],
@@ -283,7 +306,24 @@ class ReducedModel:
 def make_plant(
     vm: VeloceModel, options: PlantOptions, X0: NDArray[np.float64], timestep: float
 ) -> MultibodyPlant | OdePlant:
-    """The plant of ``options.model`` at the start pose ``X0`` (4,) m, at rest."""
+    """The plant of ``options.model`` at the start pose ``X0``, at rest.
+
+    Parameters
+    ----------
+    vm : VeloceModel
+        The model.
+    options : PlantOptions
+        The plant effects (``model`` picks the plant).
+    X0 : ndarray
+        Start pose (4,), m.
+    timestep : float
+        Physics step, s (the ODE plants' RK4 step).
+
+    Returns
+    -------
+    MultibodyPlant or OdePlant
+        The plant.
+    """
     if options.model == "multibody":
         return MultibodyPlant(vm, options, X0)
     return OdePlant(vm, options, X0, timestep)

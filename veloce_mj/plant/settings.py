@@ -398,8 +398,19 @@ HARDWARE_PRESET: Mapping[str, Any] = MappingProxyType(
 
 
 def effect_overrides(effect: Effect) -> dict[str, Any]:
-    """The dotted-key overrides (``plant.<key>``) that switch ``effect`` on alone, with the
-    preset's values (the effects it needs first)."""
+    """The overrides that switch one effect of the hardware preset on alone.
+
+    Parameters
+    ----------
+    effect : Effect
+        One of :data:`EFFECTS`.
+
+    Returns
+    -------
+    dict
+        Dotted key (``plant.<key>``) -> the preset's value, the keys of the effects it needs
+        first.
+    """
     keys = [k for need in effect.needs for k in EFFECT[need].keys] + list(effect.keys)
     return {f"plant.{k}": HARDWARE_PRESET[k] for k in keys}
 

@@ -258,6 +258,16 @@ VARIANTS: tuple[Variant, ...] = (
 def parse_plants(text: str) -> tuple[str, ...]:
     """The ``--plant`` list: comma-separated names of :data:`PLANTS`, in the given order.
 
+    Parameters
+    ----------
+    text : str
+        The option's value.
+
+    Returns
+    -------
+    tuple of str
+        The plants' names.
+
     Raises
     ------
     ParameterError
@@ -284,10 +294,21 @@ def conditions_by_name() -> dict[str, Condition]:
 
 
 def draws_from_seed(condition: Condition) -> bool:
-    """Whether runs of ``condition`` depend on the scenario's seed (parameter error or noise).
+    """Whether runs of ``condition`` depend on the scenario's seed.
 
-    Decided on the validated scenario (the preset's values filled in), so a preset that
-    switches a seeded effect on counts.
+    Decided on the validated scenario (the preset's values filled in) by the seeded
+    settings (:attr:`veloce_mj.plant.settings.Setting.seeded`: parameter error, noise), so a
+    preset that switches a seeded effect on counts.
+
+    Parameters
+    ----------
+    condition : Condition
+        A plant or an effect alone.
+
+    Returns
+    -------
+    bool
+        True when a seeded setting is non-zero.
     """
     from veloce_mj.engine import scenario as sc
 

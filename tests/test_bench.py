@@ -1,8 +1,8 @@
 """`veloce bench`: the suite's numbers are consistent and physically possible (issues 15, 16).
 
 One shortened run of the suite (``--quick --duration 0.3 --repeats 3``, the PSO throughput
-skipped: its quick variant alone takes about 9 s; the whole-process table skipped: its
-cold run compiles, 15-40 s), in a fresh process as a user runs it. The whole-process table
+skipped: slow even in its quick variant; the whole-process table skipped: its cold run
+compiles), in a fresh process as a user runs it. The whole-process table
 is checked on constructed inputs, its parts (the bare process, the launcher, the steps a run
 makes) for real, and whole with ``-m benchmark``. Timings are never compared with a goal,
 but the figures must agree with each other and with what the run did:

@@ -65,7 +65,7 @@ PEAK_GOAL_MB = 250.0
 #: wall time from spawn to exit (s), exit code, the child's peak RSS (MB) and CPU time
 #: (user + system, s, its own threads and children included). A launcher of its
 #: own because Linux carries a parent's peak RSS over into its child's ``ru_maxrss`` across
-#: exec: this one is a small interpreter (~10 MB), below any child it measures.
+#: exec: this one is a small interpreter, lighter than any child it measures.
 LAUNCHER = """
 import json, os, sys, time
 log = os.O_WRONLY | os.O_CREAT | os.O_TRUNC
@@ -216,13 +216,25 @@ class FloorFigures(PairFigures):
 def pairwise(
     what: str, measured: Sequence[ProcessTime], bares: Sequence[ProcessTime]
 ) -> PairFigures:
-    """The figures every pairing of processes shares (``measured[i]`` timed right before
-    ``bares[i]``): the bare median (s) and the pairwise wall and CPU time ratios, each with
-    its median and range.
+    """The figures every pairing of processes shares.
 
-    Raises:
-        ValueError: not as many bare processes as measured ones, or none (``what`` names
-        the side in the message).
+    Parameters
+    ----------
+    what : str
+        The measured side's name (for the error message).
+    measured, bares : sequence of ProcessTime
+        The pairs: ``measured[i]`` was timed right before ``bares[i]``.
+
+    Returns
+    -------
+    PairFigures
+        The bare median (s) and the pairwise wall and CPU time ratios, each with its median
+        and range.
+
+    Raises
+    ------
+    ValueError
+        Not as many bare processes as measured ones, or none.
     """
     if not measured or len(measured) != len(bares):
         raise ValueError(f"{what}: expected as many bare processes as runs, at least one")
@@ -245,7 +257,18 @@ def pairwise(
 
 
 def floor_figures(floors: Sequence[ProcessTime], bares: Sequence[ProcessTime]) -> FloorFigures:
-    """:class:`FloorFigures` of the pairs (``floors[i]`` timed right before ``bares[i]``)."""
+    """The numba floor's figures of its pairs.
+
+    Parameters
+    ----------
+    floors, bares : sequence of ProcessTime
+        The pairs: ``floors[i]`` was timed right before ``bares[i]``.
+
+    Returns
+    -------
+    FloorFigures
+        :func:`pairwise`'s figures and the floor processes' median wall time.
+    """
     shared = pairwise("floor", floors, bares)
     return {**shared, "floor_s": float(np.median([f.wall_s for f in floors]))}
 
@@ -253,8 +276,21 @@ def floor_figures(floors: Sequence[ProcessTime], bares: Sequence[ProcessTime]) -
 def variant_figures(
     key: str, runs: Sequence[ProcessTime], bares: Sequence[ProcessTime]
 ) -> VariantFigures:
-    """Medians, pairwise ratios, faults and goal of one variant's pairs (``runs[i]`` was
-    timed right before ``bares[i]``; wall and CPU times s, peaks MB)."""
+    """Medians, pairwise ratios, faults and goal of one variant's pairs.
+
+    Parameters
+    ----------
+    key : str
+        The variant (a key of :data:`PROCESS_GOALS`).
+    runs, bares : sequence of ProcessTime
+        The pairs: ``runs[i]`` was timed right before ``bares[i]``.
+
+    Returns
+    -------
+    VariantFigures
+        Wall and CPU times (s), peaks (MB), the ratios with their range, the faults and
+        whether the goal is met.
+    """
     shared = pairwise(key, runs, bares)
     fault = is_fault(shared["ratio"])
     goal = PROCESS_GOALS[key]
@@ -288,9 +324,31 @@ def process_row(
     measured: dict[str, tuple[Sequence[ProcessTime], Sequence[ProcessTime]]],
     floor: tuple[Sequence[ProcessTime], Sequence[ProcessTime]] | None = None,
 ) -> ProcessRow:
-    """A :class:`ProcessRow` from the (runs, bares) pairs of every variant of
-    :data:`VARIANTS` (``measured``: key -> (runs, bares)) and the (floor, bare) pairs of the
-    numba floor, when measured."""
+    """One scenario's row of the whole-process table.
+
+    Parameters
+    ----------
+    name : str
+        The scenario.
+    steps : int
+        Physics steps of its run.
+    timestep, duration : float
+        Its physics step and run length, s.
+    measured : dict
+        Variant key (every one of :data:`VARIANTS`) -> (runs, bares), the pairs.
+    floor : tuple of (floors, bares), optional
+        The numba floor's pairs, when measured.
+
+    Returns
+    -------
+    ProcessRow
+        The figures of every variant, the warm run's peak memory and the goals.
+
+    Raises
+    ------
+    ValueError
+        The variants do not have the same number of pairs.
+    """
     variants = {v.key: variant_figures(v.key, *measured[v.key]) for v in VARIANTS}
     pairs = {len(runs) for runs, _ in measured.values()}
     if len(pairs) != 1:
@@ -339,8 +397,19 @@ class StepPlan(NamedTuple):
 
 
 def step_plan(scenario: Scenario) -> StepPlan:
-    """The physics steps, chunk and start state a ``veloce run`` of ``scenario`` makes (as
-    the engine derives them: ticks of the trajectory at the control period)."""
+    """What a ``veloce run`` of ``scenario`` steps, as the engine derives it.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (its duration already set).
+
+    Returns
+    -------
+    StepPlan
+        The physics steps (the trajectory's ticks at the control period), the chunk and the
+        start state.
+    """
     from veloce_mj.engine.simulation import build_trajectory
     from veloce_mj.robot.model import VeloceModel
 
@@ -374,9 +443,19 @@ def run_has_no_cache_flag() -> bool:
 
 
 def child_environment(pycache: Path) -> dict[str, str]:
-    """The environment of every measured process: this one's, with Python's bytecode cache
-    on in ``pycache`` (module docstring) and without ``NUMBA_CACHE_DIR`` (the table sets
-    each process's cache folder)."""
+    """The environment of every measured process.
+
+    Parameters
+    ----------
+    pycache : Path
+        Folder of Python's bytecode cache (module docstring).
+
+    Returns
+    -------
+    dict
+        This process's environment with the bytecode cache on in ``pycache`` and without
+        ``NUMBA_CACHE_DIR`` (the table sets each process's cache folder).
+    """
     drop = ("NUMBA_CACHE_DIR", "PYTHONDONTWRITEBYTECODE")
     env = {k: v for k, v in os.environ.items() if k not in drop}
     return {**env, "PYTHONPYCACHEPREFIX": str(pycache)}
@@ -500,11 +579,26 @@ VARIANT_TITLES = {"cold": "cold", "warm": "warm", "warm_no_outputs": "warm, no p
 def process_markdown_table(table: dict[str, Any], measure: str = "wall") -> str:
     """The whole-process table of :func:`process_table` in Markdown.
 
-    ``measure="wall"``: per scenario, the bare process (s), each variant's wall time (s)
-    and ratio (median [range], goal in the header), the warm run's peak memory (MB) and
-    the goals missed. ``measure="cpu"``: the same processes' CPU times (user + system, s)
-    and their ratios (no goal: the goals are on wall time; this shows what other load on
-    the machine made of them).
+    Parameters
+    ----------
+    table : dict
+        :func:`process_table`'s result (with ``rows``).
+    measure : {"wall", "cpu"}
+        ``wall``: per scenario, the bare process (s), each variant's wall time (s) and ratio
+        (median [range], goal in the header), the warm run's peak memory (MB) and the goals
+        missed. ``cpu``: the same processes' CPU times (user + system, s) and their ratios
+        (no goal: the goals are on wall time; this shows what other load on the machine
+        made of them).
+
+    Returns
+    -------
+    str
+        The table's lines.
+
+    Raises
+    ------
+    ValueError
+        Another ``measure``.
     """
     if measure not in ("wall", "cpu"):
         raise ValueError(f"measure must be 'wall' or 'cpu', got {measure!r}")
@@ -538,9 +632,20 @@ def process_markdown_table(table: dict[str, Any], measure: str = "wall") -> str:
 
 
 def floor_markdown_table(table: dict[str, Any]) -> str:
-    """The numba floor of every row of :func:`process_table` in Markdown: the bare process,
-    the floor process (s) and their ratio, median [range], in wall and CPU time; beside it
-    the warm runs' ratios, which the floor bounds from below ("-": no floor measured)."""
+    """The numba floor of every row of :func:`process_table` in Markdown.
+
+    Parameters
+    ----------
+    table : dict
+        :func:`process_table`'s result (with ``rows``).
+
+    Returns
+    -------
+    str
+        Per scenario: the bare process, the floor process (s) and their ratio, median
+        [range], in wall and CPU time; beside it the warm runs' ratios, which the floor
+        bounds from below ("-": no floor measured).
+    """
     headers = ["scenario", "bare process s", "numba floor s", "floor ratio", "floor cpu ratio"]
     headers += ["warm, no plots/MCAP ratio", "warm ratio"]
     body = []

@@ -231,15 +231,44 @@ class Case(NamedTuple):
 
 
 def default_pairs(quick: bool, repeats: int | None = None) -> int:
-    """Pairs per row of the per-step table: ``repeats`` if given, else :data:`PAIRS`
-    (:data:`QUICK_PAIRS` with ``quick``)."""
+    """Pairs per row of the per-step table.
+
+    Parameters
+    ----------
+    quick : bool
+        The suite's shortened variant.
+    repeats : int, optional
+        The number asked for (wins).
+
+    Returns
+    -------
+    int
+        ``repeats`` if given, else :data:`PAIRS` (:data:`QUICK_PAIRS` with ``quick``).
+    """
     if repeats is not None:
         return repeats
     return QUICK_PAIRS if quick else PAIRS
 
 
 def bare_step_time(scenario: Scenario, n_steps: int, chunk: int, repeats: int = 3) -> float:
-    """Best wall time (s) of ``n_steps`` bare ``mj_step`` calls in chunks of ``chunk``."""
+    """Bare physics: the best wall time of ``n_steps`` ``mj_step`` calls.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Gives the model's timestep and the start pose (the trajectory's first).
+    n_steps : int
+        Physics steps.
+    chunk : int
+        Steps per ``mj_step`` call (the engine's chunk, :func:`engine_chunk`).
+    repeats : int
+        Timings taken; the best is returned.
+
+    Returns
+    -------
+    float
+        Wall time, s.
+    """
     import mujoco
 
     from veloce_mj.engine.simulation import build_trajectory
@@ -278,11 +307,6 @@ def _timed_outputs(result: SimulationResult) -> tuple[float, float]:
         return t1 - t0, time.perf_counter() - t1
 
 
-def _timed_log(result: SimulationResult) -> float:
-    """Wall time (s) of the run's metrics and MCAP log together (see :func:`_timed_outputs`)."""
-    return sum(_timed_outputs(result))
-
-
 def bench_scenario(
     s: Scenario,
     quick: bool = False,
@@ -297,9 +321,26 @@ def bench_scenario(
     on the same model and steps, back to back, and forms their ratio; the reported ratio is
     the median of those pairwise ratios with its range (``ratio_min``, ``ratio_max``), so
     that machine noise cannot pair a lucky minimum of one side with an unlucky one of the
-    other. With ``interpreted`` the interpreted law (``fast_path = false``, the reference) is
-    timed the same way (loop only). ``quick`` runs :data:`QUICK_DURATION` s, ``duration``
-    any length (s).
+    other.
+
+    Parameters
+    ----------
+    s : Scenario
+        The scenario benched.
+    quick : bool
+        Run :data:`QUICK_DURATION` s.
+    repeats : int
+        Interleaved pairs.
+    interpreted : bool
+        Also time the interpreted law (``fast_path = false``, the reference) the same way
+        (loop only).
+    duration : float, optional
+        Run length, s (wins over ``quick``).
+
+    Returns
+    -------
+    BenchRow
+        The row's figures.
     """
     from veloce_mj.engine.simulation import simulate
 
@@ -386,12 +427,30 @@ def peak_memory_mb(
     duration: float | None = None,
     overrides: dict[str, Any] | None = None,
 ) -> float:
-    """Peak resident memory (MB) of a fresh process running the scenario once (with
-    ``controller`` instead of the file's, when given, and ``overrides``; run length as in
-    :func:`bench_scenario`).
+    """Peak resident memory of a fresh process running the scenario once.
 
     Read from ``VmHWM`` in /proc (the high-water mark of this process image): ``ru_maxrss``
     would be wrong here, Linux carries it over from the parent across fork and exec.
+
+    Parameters
+    ----------
+    path : Path
+        The scenario file.
+    quick : bool
+        Run length as in :func:`bench_scenario`.
+    controller : str, optional
+        A controller instead of the file's.
+    env : dict, optional
+        Environment variables added for the process (e.g. ``VELOCE_PLUGINS``).
+    duration : float, optional
+        Run length, s (wins over ``quick``).
+    overrides : dict, optional
+        Dotted-key overrides of the scenario.
+
+    Returns
+    -------
+    float
+        Peak resident memory, MB.
     """
     length = run_length(quick, duration)
     over: dict[str, Any] = dict(overrides or {})
@@ -485,13 +544,35 @@ def extra_benchmarks(quick: bool, skip: Iterable[str] = ()) -> dict[str, Any]:
 
 
 def scenario_files(quick: bool) -> list[Path]:
-    """The shipped scenario files benched (the first two with ``quick``)."""
+    """The shipped scenario files benched.
+
+    Parameters
+    ----------
+    quick : bool
+        The first two only.
+
+    Returns
+    -------
+    list of Path
+        The files, sorted by name.
+    """
     files = sorted(SCENARIO_DIR.glob("*.toml"))
     return files[:2] if quick else files
 
 
 def bench_cases(quick: bool) -> list[Case]:
-    """(scenario, path, controller override, environment) of every row."""
+    """Every row of the per-step table.
+
+    Parameters
+    ----------
+    quick : bool
+        The quick scenarios and the guide's, without :data:`PLANT_ROWS`.
+
+    Returns
+    -------
+    list of Case
+        (scenario, path, controller override, environment, overrides) of each row.
+    """
     from veloce_mj.control import controller as ctl
     from veloce_mj.engine import scenario as sc
 
@@ -679,8 +760,21 @@ def run_suite(
 
 
 def measurement_faults(rows: Sequence[BenchRow], process_rows: Sequence[ProcessRow]) -> list[str]:
-    """The figures flagged as measurement faults: per-step row names, and
-    ``"<scenario> <variant> (process)"`` for the whole-process table."""
+    """The figures flagged as measurement faults.
+
+    Parameters
+    ----------
+    rows : sequence of BenchRow
+        The per-step table.
+    process_rows : sequence of ProcessRow
+        The whole-process table.
+
+    Returns
+    -------
+    list of str
+        Per-step row names, and ``"<scenario> <variant> (process)"`` for the whole-process
+        table.
+    """
     out = [r["name"] for r in rows if r.get("measurement_fault")]
     for p in process_rows:
         out += [
@@ -693,8 +787,19 @@ def measurement_faults(rows: Sequence[BenchRow], process_rows: Sequence[ProcessR
 
 
 def markdown_table(report: dict[str, Any]) -> str:
-    """The per-scenario figures of :func:`run_suite` as a Markdown table (the physics and
-    control+rec shares ``n/a`` on rows whose plant is not the multibody model)."""
+    """The per-step table of :func:`run_suite` in Markdown.
+
+    Parameters
+    ----------
+    report : dict
+        :func:`run_suite`'s result.
+
+    Returns
+    -------
+    str
+        The table's lines (the physics and control+rec shares ``n/a`` on rows whose plant
+        is not the multibody model).
+    """
     rows: list[BenchRow] = report["scenarios"]
     interp = any("interpreted_ratio" in r for r in rows)
     headers = ["scenario", "bare us/step", "closed loop us/step", "ratio (median [range])"]

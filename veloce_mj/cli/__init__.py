@@ -99,8 +99,13 @@ NEGATIVE_VALUE = re.compile(r"^-\.?\d")
 
 
 def accept_negative_numbers(parser: argparse.ArgumentParser) -> None:
-    """Let ``parser`` (and its sub-parsers) read ``-6.5e-1``, ``-1e3`` and ``-100:1000`` as
-    values (no option of the CLI starts with a digit)."""
+    """Let a parser read ``-6.5e-1``, ``-1e3`` and ``-100:1000`` as values.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The parser; its sub-parsers too (no option of the CLI starts with a digit).
+    """
     parser._negative_number_matcher = NEGATIVE_VALUE  # the matcher argparse consults
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
@@ -129,10 +134,17 @@ def _terminated() -> bool:
 
 
 def install_handlers() -> dict[int, Any]:
-    """The command's handlers (:func:`_on_signal`): SIGTERM (``kill``, a scheduler's stop)
-    ends it like Ctrl-C, with exit 143; Ctrl-C raises KeyboardInterrupt, unless the parent
-    made the process ignore it (a background job of a shell script), as Python does.
-    Returns the handlers replaced, by signal (none off the main thread)."""
+    """Install the command's handlers (:func:`_on_signal`).
+
+    SIGTERM (``kill``, a scheduler's stop) ends the command like Ctrl-C, with exit 143;
+    Ctrl-C raises KeyboardInterrupt, unless the parent made the process ignore it (a
+    background job of a shell script), as Python does.
+
+    Returns
+    -------
+    dict
+        The handlers replaced, by signal (none off the main thread).
+    """
     import threading
 
     if threading.current_thread() is not threading.main_thread():
@@ -144,19 +156,44 @@ def install_handlers() -> dict[int, Any]:
 
 
 def deliver_early(early: Collection[int]) -> None:
-    """Deliver the first of the signals recorded by :mod:`veloce_mj.launcher` (raises
-    ``Terminated`` for SIGTERM, ``KeyboardInterrupt`` for SIGINT); nothing when none came."""
+    """Deliver the first of the signals recorded by :mod:`veloce_mj.launcher`.
+
+    Parameters
+    ----------
+    early : collection of int
+        The signals recorded, in order of arrival (nothing happens when empty).
+
+    Raises
+    ------
+    Terminated
+        The first was SIGTERM.
+    KeyboardInterrupt
+        The first was SIGINT.
+    """
     for signum in early:
         _on_signal(signum, None)
 
 
 def main(argv: list[str] | None = None, early: Collection[int] | None = None) -> int:
-    """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit code.
+    """Run one command line.
 
     The SIGTERM and SIGINT handlers are installed for the command only (a caller embedding
-    ``main``, a test for instance, gets its own handlers back). ``early``: signals recorded
-    before (the ``veloce`` program's, :mod:`veloce_mj.launcher`), delivered first (read once
-    the handlers are in place: a signal recorded until then is not missed)."""
+    ``main``, a test for instance, gets its own handlers back).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default ``sys.argv[1:]``).
+    early : collection of int, optional
+        Signals recorded before (the ``veloce`` program's, :mod:`veloce_mj.launcher`),
+        delivered first; read once the handlers are in place, so a signal recorded until
+        then is not missed.
+
+    Returns
+    -------
+    int
+        The exit code (module docstring).
+    """
     _RECEIVED.clear()
     previous = install_handlers()
     previous_hook = sys.unraisablehook
@@ -195,8 +232,13 @@ def entry(early: Collection[int] | None = None) -> None:
 
     After an interruption (130, 143) the process leaves at once (``os._exit``, streams
     flushed): every output is closed by then and the worker pools are stopped, and the
-    interpreter's own shutdown could otherwise still meet the interrupt (measured: 2 of 11
-    sweeps interrupted while starting their workers then died by SIGINT, exit -2).
+    interpreter's own shutdown could otherwise still meet the interrupt (a sweep interrupted
+    while starting its workers then died by SIGINT, exit -2).
+
+    Parameters
+    ----------
+    early : collection of int, optional
+        The signals the launcher recorded (:func:`main`).
     """
     import os
 

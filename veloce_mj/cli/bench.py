@@ -88,7 +88,23 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _positive_int(text: str) -> int:
-    """An argument that must be an integer >= 1."""
+    """argparse type of an integer >= 1.
+
+    Parameters
+    ----------
+    text : str
+        The argument.
+
+    Returns
+    -------
+    int
+        Its value.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        Not an integer, or below 1.
+    """
     try:
         value = int(text)
     except ValueError:
@@ -99,12 +115,23 @@ def _positive_int(text: str) -> int:
 
 
 def _say(msg: str) -> None:
+    """A progress line, on stderr."""
     print(msg, file=sys.stderr)
 
 
 def command_line(args: argparse.Namespace) -> str:
-    """The ``veloce bench`` command of these options that measures again (``--docs`` last;
-    ``--json`` and ``--from-json`` left out)."""
+    """The ``veloce bench`` command that measures again with these options.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``veloce bench``'s options.
+
+    Returns
+    -------
+    str
+        The command (``--docs`` last; ``--json`` and ``--from-json`` left out).
+    """
     flags = " --quick" if args.quick else ""
     flags += f" --duration {args.duration:g}" if args.duration is not None else ""
     flags += "".join(f" --skip-extra {name}" for name in args.skip_extra)
@@ -117,7 +144,23 @@ def command_line(args: argparse.Namespace) -> str:
 
 
 def _read_result(path: str) -> dict[str, Any]:
-    """A result saved by ``veloce bench --json`` (one line, exit 2, when it is not one)."""
+    """A result saved by ``veloce bench --json``.
+
+    Parameters
+    ----------
+    path : str
+        The file.
+
+    Returns
+    -------
+    dict
+        The result, as :func:`veloce_mj.bench.runner.run_suite` returned it.
+
+    Raises
+    ------
+    ParameterError
+        The file cannot be read or is not such a result (one line, exit 2).
+    """
     from veloce_mj.errors import ParameterError
 
     try:
@@ -131,6 +174,7 @@ def _read_result(path: str) -> dict[str, Any]:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    """Run ``veloce bench`` (module docstring); returns 0."""
     from veloce_mj.bench.runner import (
         FAULT_LEGEND,
         floor_markdown_table,

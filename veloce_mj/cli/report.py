@@ -34,7 +34,23 @@ if TYPE_CHECKING:  # the report package is imported when the command runs
 
 
 def positive_seconds(text: str) -> float:
-    """argparse type of a run length: a finite number of seconds > 0."""
+    """argparse type of a run length.
+
+    Parameters
+    ----------
+    text : str
+        The argument.
+
+    Returns
+    -------
+    float
+        A finite number of seconds > 0.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        Anything else.
+    """
     value = float(text)
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"expected a duration > 0 s, got {text}")
@@ -153,13 +169,40 @@ def _progress_line(i: int, n: int, res: TaskResult) -> str:
 
 
 def monte_carlo(args: argparse.Namespace) -> bool:
-    """Whether the options ask for the Monte-Carlo comparison (any of its flags given)."""
+    """Whether the options ask for the Monte-Carlo comparison.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``veloce report``'s options.
+
+    Returns
+    -------
+    bool
+        Any of ``--plant``, ``--seeds``, ``--backend``, ``--ray-address``, ``--docs`` given.
+    """
     flags = (args.plant, args.seeds, args.backend, args.ray_address, args.docs)
     return any(v is not None for v in flags)
 
 
 def study_options(args: argparse.Namespace) -> StudyOptions:
-    """The comparison's options from the command line (checked: one line, exit 2)."""
+    """The comparison's options from the command line.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``veloce report``'s options.
+
+    Returns
+    -------
+    StudyOptions
+        Plants, seeds, run length, plots.
+
+    Raises
+    ------
+    ParameterError
+        A wrong value (one line, exit 2).
+    """
     from veloce_mj.errors import ParameterError
     from veloce_mj.report.conditions import parse_plants
     from veloce_mj.report.montecarlo import StudyOptions
@@ -179,7 +222,18 @@ def study_options(args: argparse.Namespace) -> StudyOptions:
 
 
 def report_command(args: argparse.Namespace) -> int:
-    """Run ``veloce report``; exit code 1 when a run could not be simulated."""
+    """Run ``veloce report``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Its options.
+
+    Returns
+    -------
+    int
+        0, or 1 when a run could not be simulated.
+    """
     from pathlib import Path
 
     from veloce_mj import report
@@ -245,7 +299,7 @@ def report_command(args: argparse.Namespace) -> int:
 
 
 def _utc_now(timestamp: float | None = None) -> str:
-    """``YYYY-MM-DD HH:MM UTC`` of ``timestamp`` (default: now)."""
+    """``YYYY-MM-DD HH:MM UTC`` of a POSIX ``timestamp`` (default: now)."""
     from datetime import UTC, datetime
 
     when = datetime.now(UTC) if timestamp is None else datetime.fromtimestamp(timestamp, UTC)
@@ -277,7 +331,23 @@ def _write_results_page(
 
 
 def docs_from_comparison(args: argparse.Namespace) -> int:
-    """``veloce report --from DIR --docs PATH``: the results page from a written comparison."""
+    """``veloce report --from DIR --docs PATH``: the results page from a written comparison.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``veloce report``'s options.
+
+    Returns
+    -------
+    int
+        0.
+
+    Raises
+    ------
+    ParameterError
+        No ``--docs``, or no ``report.json`` in ``DIR``.
+    """
     from pathlib import Path
 
     from veloce_mj.errors import ParameterError

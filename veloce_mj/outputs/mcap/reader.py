@@ -369,8 +369,14 @@ def _scan(
 
     Returns
     -------
-    tuple
-        (None, metadata, messages in log-time order, whether the file was cut short).
+    summary : None
+        No summary (the place of the summary in a finalized file's answer).
+    metadata : dict
+        Record name -> {key: value}.
+    messages : list
+        The messages, in log-time order.
+    cut : bool
+        Whether the file was cut short.
 
     Raises
     ------

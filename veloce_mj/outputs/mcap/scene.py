@@ -353,8 +353,10 @@ class BodyPoses:
 
         Returns
         -------
-        tuple
-            (translation (n, k, 3) m, rotation (n, k, 4) as x, y, z, w), k = len(frames).
+        translation : ndarray
+            (n, k, 3), m, k = len(frames).
+        rotation : ndarray
+            (n, k, 4) quaternions as x, y, z, w.
         """
         import mujoco
 

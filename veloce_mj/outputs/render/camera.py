@@ -50,10 +50,11 @@ def project(
 
     Returns
     -------
-    tuple
-        (pixels (n, 2) as (column, row) from the top-left corner, the centre of pixel
-        (i, j) at (i + 0.5, j + 0.5); depth (n,) along the viewing direction, m, <= 0 for
-        points behind the camera).
+    pixels : ndarray
+        (n, 2) as (column, row) from the top-left corner, the centre of pixel (i, j) at
+        (i + 0.5, j + 0.5).
+    depth : ndarray
+        (n,) along the viewing direction, m, <= 0 for points behind the camera.
     """
     p = np.atleast_2d(np.asarray(points, dtype=float))
     origin = np.asarray(data.cam_xpos[camera], dtype=float)

@@ -72,11 +72,11 @@ class NumericMessage:
 
     Attributes
     ----------
-    width
+    width : int
         Values per row.
-    schema_data
+    schema_data : bytes
         The serialized ``FileDescriptorSet`` of the message.
-    fields
+    fields : list of str
         The protobuf field names of the top-level keys, in spec order.
     """
 

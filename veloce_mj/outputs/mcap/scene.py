@@ -149,7 +149,7 @@ class RobotGeometry:
 
     Parameters
     ----------
-    model
+    model : mujoco.MjModel
         The MuJoCo model (``VeloceModel.mj``).
     payload_body : str, optional
         Name of the body the payload rides on (frame of the payload sphere).

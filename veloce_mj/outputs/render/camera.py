@@ -38,9 +38,11 @@ def project(
 
     Parameters
     ----------
-    model, data
-        ``mujoco.MjModel`` and ``mujoco.MjData`` (camera poses computed:
-        ``mj_kinematics`` then ``mj_camlight``, or ``mj_forward``).
+    model : mujoco.MjModel
+        The model.
+    data : mujoco.MjData
+        Its data, camera poses computed (``mj_kinematics`` then ``mj_camlight``, or
+        ``mj_forward``).
     camera : int
         Camera id.
     points : array_like

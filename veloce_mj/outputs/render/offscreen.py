@@ -30,7 +30,7 @@ class OffscreenRenderer:
 
     Parameters
     ----------
-    model
+    model : mujoco.MjModel
         The model (its ``vis.global_.offwidth/offheight`` at least the image size).
     width, height : int
         Image size, pixels.

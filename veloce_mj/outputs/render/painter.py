@@ -34,7 +34,7 @@ class RunPose:
 
     Parameters
     ----------
-    vm
+    vm : VeloceModel
         The scene (:func:`~veloce_mj.outputs.render.stage.load_stage`).
     """
 

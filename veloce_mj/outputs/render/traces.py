@@ -49,7 +49,7 @@ def add_polyline(scene: Any, points: npt.ArrayLike, rgba: tuple[float, ...], wid
 
     Parameters
     ----------
-    scene
+    scene : mujoco.MjvScene
         The scene (its ``ngeom`` is advanced).
     points : array_like
         (k, 3) world positions, m; rows with NaN break the line.

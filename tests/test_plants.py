@@ -163,9 +163,8 @@ def test_compiled_path_equals_the_reference_with_every_effect_on(model):
 def test_each_thesis_controller_family_runs_on_the_hardware_plant(name):
     """The hardware preset completes 1 s of each thesis case; its error is larger than on
     the ideal plant (the effects act) and bounded (10 mm; MRAC-PD against its reference
-    model q_m, as the thesis measures it). Gives (ideal -> hardware, mm): PD-FF 0.006 ->
-    0.18, MRAC-PD 0.6 -> 6.1 (the one-period delay alone: 2.1), L1-FF 0.03 -> 0.52.
-    (Slotine-Li's shipped gains do not survive the one-period delay: it diverges, exit 3.)"""
+    model q_m, as the thesis measures it). (Slotine-Li's shipped gains do not survive the
+    one-period delay: it diverges, exit 3.)"""
     base = sc.load(scenario_file(name)).with_overrides({"duration": 1.0})
     key = "rmse_cartesian_vs_qm_mm" if name.startswith("mrac") else "rmse_cartesian_mm"
     ideal = simulate(base).metrics()[key]

@@ -5,7 +5,7 @@ where a reference exists the run is checked against it instead of a loose upper 
 reference for the joint PD without feed-forward is its quasi-static error: the PD must
 supply the torque the motion needs, so ``q_d - q ~= tau_needed / kp`` with ``tau_needed``
 Pinocchio's inverse dynamics along the desired trajectory (plus the payload's weight and
-inertia or the viscous friction the plant adds). It holds to ~0.3 % here because the PD's
+inertia or the viscous friction the plant adds). It holds closely here because the PD's
 bandwidth (sqrt(kp / M): 110-210 rad/s) is far above the trajectory's (~13 rad/s), and it
 is independent of the engine (MuJoCo) that produces the run.
 """

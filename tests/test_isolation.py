@@ -8,7 +8,6 @@ from pathlib import Path
 import numba
 
 from veloce_mj import files
-from veloce_mj import jit as kernel
 
 
 def _run_folder() -> Path:
@@ -22,7 +21,6 @@ def test_every_cache_folder_lies_in_the_run_folder():
     for kind in ("feedforward", "trajectory", "numba"):
         assert files.cache_folder(kind) == root / kind
         assert not files.cache_folder(kind).is_relative_to(home_cache)
-    assert kernel.cache_dir() == root / "numba"
     assert Path(numba.config.CACHE_DIR) == root / "numba"
 
 

@@ -15,10 +15,10 @@ keys cache entries on the function's file and name only, so a changed callee wou
 keep the stale compiled caller; here any change in the call tree gives a new name.
 
 Nothing process-specific enters a kernel (no addresses, no captured arrays): every array is
-an argument, so the on-disk cache serves later processes. The cache lives in a user cache
-folder (:func:`cache_dir`): ``$VELOCE_CACHE_DIR/numba``, else ``$XDG_CACHE_HOME/veloce-mj/numba``,
-else ``~/.cache/veloce-mj/numba`` (``NUMBA_CACHE_DIR``, when set, wins); a read-only install
-needs no write access to its own folder.
+an argument, so the on-disk cache serves later processes. The cache lives in the user cache
+folder (:func:`veloce_mj.files.cache_folder`): ``$VELOCE_CACHE_DIR/numba``, else
+``$XDG_CACHE_HOME/veloce-mj/numba``, else ``~/.cache/veloce-mj/numba`` (``NUMBA_CACHE_DIR``,
+when set, wins); a read-only install needs no write access to its own folder.
 
 ``VELOCE_NO_NUMBA=1`` makes :data:`HAVE_NUMBA` false: everything then runs interpreted (the
 reference path, used by tests and for debugging).
@@ -38,18 +38,10 @@ from typing import Any, TypeGuard, TypeVar, cast, overload
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["HAVE_NUMBA", "blas_dot", "cache_dir", "compiled", "is_kernel", "kernel", "specialize"]
+__all__ = ["HAVE_NUMBA", "blas_dot", "compiled", "is_kernel", "kernel", "specialize"]
 
 #: Any function: :func:`kernel` returns the function it marks, with its own type.
 F = TypeVar("F", bound=Callable[..., Any])
-
-
-def cache_dir() -> Path:
-    """The folder of numba's on-disk cache for veloce-mj's kernels: the ``numba`` folder of
-    the one user cache (:func:`veloce_mj.files.folder`)."""
-    from veloce_mj import files
-
-    return files.cache_folder("numba")
 
 
 def _writable(path: Path) -> bool:
@@ -72,7 +64,9 @@ def _configure_numba() -> types.ModuleType | None:
         return None
     if not os.environ.get("NUMBA_CACHE_DIR"):
         # Set before any cached dispatcher is created: numba picks the cache locator then.
-        folder = cache_dir()
+        from veloce_mj import files
+
+        folder = files.cache_folder("numba")
         if not _writable(folder):  # e.g. a read-only home: a private temporary cache
             folder = Path(tempfile.gettempdir()) / f"veloce-mj-numba-{os.getuid()}"
             folder.mkdir(parents=True, exist_ok=True)

@@ -21,7 +21,7 @@ own arrays (qpos, qvel, ctrl, site_xpos, as numpy views from the bindings), the 
 buffers and the controller's declared arrays; it finds simulation time by counting ticks
 (the engine checks at every chunk that ``data.time`` agrees, see ``simulation``), never by
 reading ``mjData`` itself. Nothing process-specific is compiled in, so numba's on-disk
-cache serves every later process (``veloce_mj.jit.cache_dir``).
+cache serves every later process (``veloce_mj.files.cache_folder("numba")``).
 
 Units: SI throughout (rad, rad/s, N m, m, s, kg).
 """

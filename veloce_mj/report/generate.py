@@ -271,7 +271,7 @@ def results_page(
 
     from .claims import CLAIMS, RATIO_INDEX
     from .conditions import BASE, conditions_by_name
-    from .montecarlo_document import _headline_lines, fmt_ratio, fmt_stats, seeds_text
+    from .montecarlo_document import fmt_ratio, fmt_stats, headline_lines, seeds_text
     from .study import COMPARISON_PERIOD, PHYSICS_STEP, run_length
     from .tables import fmt_value
 
@@ -292,7 +292,7 @@ def results_page(
             "comparable with the thesis.",
             "",
         ]
-    lines += ["## Headline", "", *_headline_lines(plan, found), ""]
+    lines += ["## Headline", "", *headline_lines(plan, found), ""]
     period_ms, step_ms = 1e3 * COMPARISON_PERIOD, 1e3 * PHYSICS_STEP
     headers = ["case", "thesis nominal", "thesis payload"]
     for p in names:

@@ -144,7 +144,7 @@ def _ratios_of(
     return [r for r in f.ratios if (r.claim, r.condition, r.variant) == (claim, condition, variant)]
 
 
-def _headline_lines(plan: StudyPlan, f: Findings) -> list[str]:
+def headline_lines(plan: StudyPlan, f: Findings) -> list[str]:
     lines = []
     for h in f.headlines:
         lines += _plant_headline(plan, f, h)
@@ -239,7 +239,7 @@ def _plants_section(plan: StudyPlan) -> list[str]:
         "",
         "A seed-independent plant draws nothing from the seed (no parameter error, no "
         "noise): every seed gives the same numbers, so it runs once. "
-        "Hardware preset (`veloce_mj/engine/scenario.py`, sources in `scenarios/README.md`): "
+        "Hardware preset (`veloce_mj/plant/settings.py`, sources in `scenarios/README.md`): "
         f"{preset}. "
         "Parameter error is drawn per seed (`default_rng([seed, 1])`); the same seed gives the "
         "same plant in every case, so ratios are paired by seed. Indices over the whole run on "
@@ -641,7 +641,7 @@ def write_comparison(
         "",
         "## Headline",
         "",
-        *_headline_lines(plan, findings),
+        *headline_lines(plan, findings),
         "",
         *_plants_section(plan),
         *_free_choices(),

@@ -23,6 +23,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from veloce_mj import report  # noqa: E402
+from veloce_mj.report.document import mrac_epsilon  # noqa: E402
+from veloce_mj.report.tables import fmt_value  # noqa: E402
 
 SCENARIOS = ("mrac_pd_io", "mrac_pd_fo", "mrac_pd_io_payload")
 PERIODS = (1e-3, 1e-4)
@@ -101,11 +103,11 @@ def main(argv=None) -> int:
                 )
                 lines.append(
                     f"| {stem} | {p * 1e3:g} | {eps:g} | {st} | "
-                    f"{report._fmt(m['rmse_c']) if m else '-'} | "
-                    f"{report._fmt(mq['rmse_c']) if mq else '-'} | "
-                    f"{report._fmt(mq['rmse_j']) if mq else '-'} | "
-                    f"{report._fmt(m['iue']) if m else '-'} | "
-                    f"{report._fmt(m['max_torque']) if m else '-'} |"
+                    f"{fmt_value(m['rmse_c']) if m else '-'} | "
+                    f"{fmt_value(mq['rmse_c']) if mq else '-'} | "
+                    f"{fmt_value(mq['rmse_j']) if mq else '-'} | "
+                    f"{fmt_value(m['iue']) if m else '-'} | "
+                    f"{fmt_value(m['max_torque']) if m else '-'} |"
                 )
     lines += [
         "",
@@ -128,7 +130,7 @@ def main(argv=None) -> int:
     lines += [
         "",
         (f"Common window: epsilon >= {min(common):g}" if common else "No common window")
-        + f"; default used: {report._epsilon():g}. Larger "
+        + f"; default used: {mrac_epsilon():g}. Larger "
         "epsilon is always stable but turns the normalized law into a slow "
         "unnormalized one (epsilon -> inf: no adaptation, RMSE vs q_m -> the PD-only "
         "value).",
@@ -144,7 +146,7 @@ def main(argv=None) -> int:
         e = np.array([r[0] for r in rows])
         y = np.array([r[2] for r in rows])
         ax.loglog(e, y, "o-", label=f"{stem} @ {p * 1e3:g} ms")
-    ax.axvline(report._epsilon(), color="k", ls=":", lw=0.8)
+    ax.axvline(mrac_epsilon(), color="k", ls=":", lw=0.8)
     ax.set_xlabel("epsilon")
     ax.set_ylabel("RMSE_c vs q_m [mm] (missing: diverged)")
     ax.grid(True, which="both", alpha=0.3)

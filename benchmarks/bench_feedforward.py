@@ -24,13 +24,19 @@ LIMIT_S = 2.0
 def bench_feedforward(period: float = 0.5, dt: float = 1e-3, repeats: int = 3) -> dict:
     """Time the Pinocchio feed-forward over the Appendix 6 trajectory.
 
-    Args:
-        period: time per move, s.
-        dt: sample period, s (1 kHz: 1e-3).
-        repeats: timed runs (the minimum is reported).
+    Parameters
+    ----------
+    period
+        time per move, s.
+    dt
+        sample period, s (1 kHz: 1e-3).
+    repeats
+        timed runs (the minimum is reported).
 
-    Returns:
-        dict with ``samples``, ``total_s`` (best), ``per_sample_us``, ``runs_s``,
+    Returns
+    -------
+    dict
+        Keys ``samples``, ``total_s`` (best), ``per_sample_us``, ``runs_s``,
         ``load_s`` (model construction), ``trajectory_s``, ``limit_s``, ``ok``,
         ``analytical_total_s`` (the corrected analytical model, for scale) and
         ``max_abs_torque_Nm``.

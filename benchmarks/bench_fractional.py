@@ -36,12 +36,17 @@ def _best_per_call(fn, n_calls: int, repeats: int) -> float:
 def bench_filter_step(n_calls: int = 20000, repeats: int = 5) -> dict:
     """Measure the per-step cost of 8 channels x 15 sections.
 
-    Args:
-        n_calls: steps per timing.
-        repeats: timings per path (the best is kept).
+    Parameters
+    ----------
+    n_calls
+        steps per timing.
+    repeats
+        timings per path (the best is kept).
 
-    Returns:
-        dict with ``channels``, ``sections``, ``target_us``, ``have_numba`` and per-step costs in
+    Returns
+    -------
+    dict
+        Keys ``channels``, ``sections``, ``target_us``, ``have_numba`` and per-step costs in
         microseconds: ``numpy_us`` (pure-numpy ``step``), ``numba_us`` (``step`` with the numba
         kernel) and ``numba_kernel_us`` (the bare compiled kernel), the last two None without
         numba.

@@ -35,16 +35,24 @@ def bench_logging(
 ) -> dict:
     """Time ``simulate`` and ``write_mcap`` side by side on one scenario.
 
-    Args:
-        duration: simulated time, s.
-        repeats: timed (simulation, write) pairs; the best of each is reported.
-        scenario_path: the scenario file.
-        log_every: decimation of the per-row topics (None: the default rate).
-        controller: a controller instance to use instead of the scenario's (built anew per
-            run by calling it if it is a class).
+    Parameters
+    ----------
+    duration
+        simulated time, s.
+    repeats
+        timed (simulation, write) pairs; the best of each is reported.
+    scenario_path
+        the scenario file.
+    log_every
+        decimation of the per-row topics (None: the default rate).
+    controller
+        a controller instance to use instead of the scenario's (built anew per
+        run by calling it if it is a class).
 
-    Returns:
-        dict with ``sim_s``, ``write_s`` (best), ``ratio`` (write / sim), ``limit_ratio``,
+    Returns
+    -------
+    dict
+        Keys ``sim_s``, ``write_s`` (best), ``ratio`` (write / sim), ``limit_ratio``,
         ``size_mb``, ``size_mb_per_10s``, ``limit_mb``, ``ok``, ``rows``, ``log_every``,
         ``log_rate_hz``, ``message_counts`` (topic -> n), ``read_s``, ``sim_runs_s``,
         ``write_runs_s``, ``compiled`` (whether the engine's compiled path ran).

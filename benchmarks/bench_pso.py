@@ -128,12 +128,16 @@ def _measure(path: Path, params, x, overrides: dict, n_runs: int, workers: int) 
 def bench_pso(quick: bool = False) -> dict:
     """Throughput of PSO evaluations of the 10.5 s MRAC-PD scenario on all cores.
 
-    Args:
-        quick: time one run per worker per configuration instead of one PSO iteration
-            (12 runs).
+    Parameters
+    ----------
+    quick
+        time one run per worker per configuration instead of one PSO iteration
+        (12 runs).
 
-    Returns:
-        dict: ``scenario``, ``cpu_count``, ``load_average_before`` (1, 5, 15 min: other
+    Returns
+    -------
+    dict
+        ``scenario``, ``cpu_count``, ``load_average_before`` (1, 5, 15 min: other
         work on the machine skews the figures), and per configuration (``shipped``,
         ``control_1ms``): runs per minute, serial run time, parallel speed-up, the
         extrapolated time of the 960-run default PSO (s, min) and whether it meets the

@@ -55,7 +55,20 @@ def zoh_foh(
 
 
 def first_order_zoh(a: float, h: float) -> tuple[float, float]:
-    """``(exp(a h), (exp(a h) - 1)/a)`` of ``x' = a x + u`` (``(1, h)`` for a = 0)."""
+    """Exact ZOH of the scalar ``x' = a x + u`` over one sample.
+
+    Parameters
+    ----------
+    a : float
+        The pole, 1/s.
+    h : float
+        Sample period, s.
+
+    Returns
+    -------
+    tuple of float
+        ``(exp(a h), (exp(a h) - 1)/a)`` (``(1, h)`` for a = 0).
+    """
     if a == 0.0:
         return 1.0, h
     return math.exp(a * h), math.expm1(a * h) / a
@@ -108,7 +121,26 @@ def rational_zoh(
 def check_rational(
     num: npt.ArrayLike, den: npt.ArrayLike, name: str
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Validate a strictly proper, Hurwitz ``num/den``; returns them normalized (den monic)."""
+    """Validate a strictly proper, Hurwitz ``num/den``.
+
+    Parameters
+    ----------
+    num, den : array_like
+        Polynomial coefficients, highest power first.
+    name : str
+        What the function is, for the messages.
+
+    Returns
+    -------
+    num, den : ndarray
+        Normalized (leading zeros trimmed, den monic).
+
+    Raises
+    ------
+    ParameterError
+        Not finite 1-D coefficient lists, a zero numerator, not strictly proper, or ``den`` not
+        Hurwitz.
+    """
     try:
         num = np.atleast_1d(np.asarray(num, dtype=float))
         den = np.atleast_1d(np.asarray(den, dtype=float))

@@ -316,7 +316,24 @@ class L1FeedForward(Controller):
         return {**self.core_values(context.dt), **desired_and_feedforward(context, self.use_ff)}
 
     def core_values(self, dt: float) -> dict[str, npt.ArrayLike]:
-        """Layout values of the predictor, adaptation and filter at control period dt (s)."""
+        """Layout values of the predictor, adaptation and filter at one control period.
+
+        Parameters
+        ----------
+        dt : float
+            Control period, s.
+
+        Returns
+        -------
+        dict
+            Field name -> value and size name -> int (:meth:`setup` adds the table).
+
+        Raises
+        ------
+        ParameterError
+            A fractional element whose band does not fit the period, or a fractional adaptation
+            integrator that is not strictly proper.
+        """
         ao = self.a_m - self.k
         pred = [zoh_foh(np.array([[a]]), np.array([1.0]), dt) for a in ao]
         v: dict[str, npt.ArrayLike] = {
@@ -380,8 +397,18 @@ class L1FeedForward(Controller):
             tau[j] = tau_m + sig.tau_adaptive[j] + tab.ff[k, j]
 
     def core_step(self, r: npt.ArrayLike) -> NDArray[np.float64]:
-        """One tick of :func:`l1_core_step` on the measured r (4,) rad/s, interpreted (tests:
-        the core on a linear plant); returns Gamma_ad(t_k) (4,) N m, a live view."""
+        """One tick of :func:`l1_core_step`, interpreted (tests: the core on a linear plant).
+
+        Parameters
+        ----------
+        r : array_like
+            The measured filtered error (4,), rad/s.
+
+        Returns
+        -------
+        ndarray
+            Gamma_ad(t_k) (4,), N m, a live view.
+        """
         self.sig.r[:] = r
         l1_core_step(self.sig.r, self.p, self.s, self.sig)
         return self.sig.tau_adaptive
@@ -389,9 +416,18 @@ class L1FeedForward(Controller):
 
 @kernel
 def l1_core_step(r: NDArray[np.float64], p: Arrays, s: Arrays, sig: Arrays) -> None:
-    """Predictor (6.8), adaptation with projection (6.11-6.13) and C(s) (6.10, 6.14) for one
-    tick with the measured filtered error r (4,); writes Gamma_ad(t_k) to
-    ``sig.tau_adaptive`` and the core's signals, and advances the states to t_{k+1}."""
+    """Predictor (6.8), adaptation with projection (6.11-6.13) and C(s) (6.10, 6.14) for one tick.
+
+    Writes Gamma_ad(t_k) to ``sig.tau_adaptive`` and the core's signals, and advances the
+    states to t_{k+1}.
+
+    Parameters
+    ----------
+    r : ndarray
+        The measured filtered error (4,), rad/s.
+    p, s, sig : Arrays
+        The law's params, state and signals (the layout of :class:`L1FeedForward`).
+    """
     r_hat, eta, tau_ad = s.predictor, s.eta, s.tau_ad
     if s.started[0] != 0.0:  # predictor from t_{k-1} to t_k, exact (FOH on r, ZOH inputs)
         for j in range(4):
@@ -452,8 +488,19 @@ def l1_core_step(r: NDArray[np.float64], p: Arrays, s: Arrays, sig: Arrays) -> N
 
 @kernel
 def low_pass_step(eta: NDArray[np.float64], out: NDArray[np.float64], p: Arrays, s: Arrays) -> None:
-    """Gamma_ad(t_k) = C(s) eta_hat: the output from the filter's state into ``out`` (4,),
-    then the state advanced with eta_hat held (first-order, rational or FO C(s))."""
+    """Gamma_ad(t_k) = C(s) eta_hat, then the filter's state advanced with eta_hat held.
+
+    First-order, rational or fractional-order C(s), whichever the params hold.
+
+    Parameters
+    ----------
+    eta : ndarray
+        eta_hat (4,), N m.
+    out : ndarray
+        Gamma_ad (4,), N m, written from the state.
+    p, s : Arrays
+        The law's params and state.
+    """
     n = p.rf_g0.shape[0]
     if n > 0:  # rational, controllable canonical form: y = x c, x <- x Phi^T + eta g0
         blas_dot(s.rf_x, p.rf_c, out)  # BLAS (the landed reference, bit for bit)

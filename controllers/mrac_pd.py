@@ -82,7 +82,25 @@ DEFAULT_DELTA = 1.0 / math.sqrt(2.0)
 def fractional_integrator(
     beta: float, y_db: float, omega_min: float, omega_max: float
 ) -> CharefIntegrator | None:
-    """Charef's 1/s^beta (or None for beta = 1), with errors turned into ParameterError."""
+    """Charef's 1/s^beta for a fractional adaptation law.
+
+    Parameters
+    ----------
+    beta : float
+        The order; 1 is integer order.
+    y_db, omega_min, omega_max : float
+        The approximation (:func:`~veloce_mj.fractional.charef_integrator`).
+
+    Returns
+    -------
+    CharefIntegrator or None
+        The approximation, or None for beta = 1.
+
+    Raises
+    ------
+    ParameterError
+        A design the approximation refuses.
+    """
     from veloce_mj.fractional import charef_integrator
 
     if beta == 1.0:
@@ -96,9 +114,30 @@ def fractional_integrator(
 def fractional_mode_values(
     approximation: ZPKApproximation, h: float, prefix: str, channels: int
 ) -> dict[str, NDArray[Any] | float | int]:
-    """Layout values of a Charef approximation's exact modal ZOH at period h (s): the
-    fields ``{prefix}_ad``, ``_bd``, ``_c`` (modes,), ``_d``, ``_x`` (channels, modes) and
-    the size ``modes``; ParameterError if the band does not fit the period."""
+    """Layout values of an approximation's exact modal ZOH at one control period.
+
+    Parameters
+    ----------
+    approximation : ZPKApproximation
+        E.g. a Charef approximation.
+    h : float
+        Control period, s.
+    prefix : str
+        Prefix of the layout's field names.
+    channels : int
+        Signals filtered in parallel.
+
+    Returns
+    -------
+    dict
+        The fields ``{prefix}_ad``, ``_bd``, ``_c`` (modes,), ``_d``, ``_x`` (channels, modes)
+        and the size ``modes``.
+
+    Raises
+    ------
+    ParameterError
+        The band does not fit the period.
+    """
     from veloce_mj.fractional.discretize import zoh_modal
 
     try:
@@ -116,7 +155,25 @@ def fractional_mode_values(
 
 
 def check_order(beta: object, name: str = "order") -> float:
-    """An order in (0, 1] (1: integer order), else ParameterError naming ``name``."""
+    """An order of a fractional element.
+
+    Parameters
+    ----------
+    beta : object
+        The value given.
+    name : str, optional
+        The parameter's name, for the message.
+
+    Returns
+    -------
+    float
+        ``beta`` in (0, 1] (1: integer order).
+
+    Raises
+    ------
+    ParameterError
+        Not a number in (0, 1].
+    """
     b: float = positive(beta, name)
     if b > 1.0:
         raise ParameterError(f"{name} must be in (0, 1] (1 = integer order), got {beta!r}")

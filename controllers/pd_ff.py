@@ -26,8 +26,21 @@ from veloce_mj_controllers.validation import gain_vector
 def desired_and_feedforward(
     context: ControlContext, use_ff: bool
 ) -> dict[str, NDArray[np.float64] | float]:
-    """Table columns ``q_d``, ``q_dot_d`` and ``ff`` (Gamma_FF) per control tick, (n, 4) each;
-    zeros for Gamma_FF when the feed-forward is off or absent."""
+    """The table columns of the desired trajectory and the feed-forward.
+
+    Parameters
+    ----------
+    context : ControlContext
+        The run's context.
+    use_ff : bool
+        Include Gamma_FF.
+
+    Returns
+    -------
+    dict
+        ``q_d``, ``q_dot_d`` and ``ff`` (Gamma_FF) per control tick, (n, 4) each; 0 (zeros)
+        for Gamma_FF when the feed-forward is off or absent.
+    """
     traj = context.trajectory
     ff = context.feedforward if use_ff else None
     return {"q_d": traj.q, "q_dot_d": traj.q_dot, "ff": 0.0 if ff is None else ff}

@@ -46,7 +46,18 @@ __all__ = ["ProjectionSet", "bound_radius", "clip_to_set", "proj", "project_rate
 
 @kernel
 def inner(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
-    """a^T b of two 1-D arrays (a loop: compiled kernels do not call BLAS)."""
+    """``a^T b`` of two 1-D arrays (a loop: compiled kernels do not call BLAS).
+
+    Parameters
+    ----------
+    a, b : ndarray
+        float64, the same length.
+
+    Returns
+    -------
+    float
+        The inner product.
+    """
     acc = 0.0
     for j in range(a.shape[0]):
         acc += a[j] * b[j]
@@ -57,8 +68,18 @@ def inner(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
 def project_rate(
     theta: NDArray[np.float64], y: NDArray[np.float64], constants: NDArray[np.float64]
 ) -> None:
-    """``y <- Proj(theta, y)`` in place (appendix 4). ``constants`` (4,): theta_max^2,
-    1/(eps_theta theta_max^2), radius^2, radius (:meth:`ProjectionSet.constants`)."""
+    """``y <- Proj(theta, y)`` in place (appendix 4).
+
+    Parameters
+    ----------
+    theta : ndarray
+        The estimate, float64 (n,).
+    y : ndarray
+        The unconstrained rate, float64 (n,), overwritten with the projected one.
+    constants : ndarray
+        The set, float64 (4,): theta_max^2, 1/(eps_theta theta_max^2), radius^2, radius
+        (:meth:`ProjectionSet.constants`).
+    """
     tt = inner(theta, theta)
     ff = (tt - constants[0]) * constants[1]
     if ff < 0.0 or tt == 0.0:  # inside Omega_0 (or at the origin): y unchanged
@@ -74,7 +95,15 @@ def project_rate(
 
 @kernel
 def clip_to_set(theta: NDArray[np.float64], constants: NDArray[np.float64]) -> None:
-    """Move ``theta`` (in place) radially onto ``f = 1`` if it lies outside ``Omega_1``."""
+    """Move ``theta`` (in place) radially onto ``f = 1`` if it lies outside ``Omega_1``.
+
+    Parameters
+    ----------
+    theta : ndarray
+        The estimate, float64 (n,).
+    constants : ndarray
+        The set (:meth:`ProjectionSet.constants`).
+    """
     tt = inner(theta, theta)
     if tt > constants[2]:
         f = constants[3] / math.sqrt(tt)
@@ -83,7 +112,20 @@ def clip_to_set(theta: NDArray[np.float64], constants: NDArray[np.float64]) -> N
 
 
 def bound_radius(theta_max: float, eps_theta: float) -> float:
-    """Radius of ``Omega_1``: ``theta_max sqrt(1 + eps_theta)`` (the estimates' hard bound)."""
+    """Radius of ``Omega_1``, the estimates' hard bound.
+
+    Parameters
+    ----------
+    theta_max : float
+        Norm bound theta_max.
+    eps_theta : float
+        Projection tolerance.
+
+    Returns
+    -------
+    float
+        ``theta_max sqrt(1 + eps_theta)``.
+    """
     return float(theta_max) * math.sqrt(1.0 + float(eps_theta))
 
 
@@ -119,16 +161,28 @@ class ProjectionSet:
         self._r2 = self.radius * self.radius
 
     def f(self, theta: npt.ArrayLike) -> float:
-        """Convex function of eq 19 (dimensionless)."""
+        """Convex function of eq 19 (dimensionless).
+
+        Parameters
+        ----------
+        theta : array_like
+            The estimate (n,).
+
+        Returns
+        -------
+        float
+            ``(theta^T theta - theta_max^2) / (eps_theta theta_max^2)``.
+        """
         return (float(np.dot(theta, theta)) - self.theta_max**2) * self._scale
 
-    def grad(self, theta: npt.ArrayLike) -> NDArray[np.float64]:
-        """``grad f = 2 theta / (eps_theta theta_max^2)``."""
-        return 2.0 * self._scale * np.asarray(theta, dtype=float)
-
     def constants(self) -> NDArray[np.float64]:
-        """(4,) theta_max^2, 1/(eps_theta theta_max^2), radius^2, radius: the set as the
-        kernels :func:`project_rate` and :func:`clip_to_set` take it."""
+        """The set as the kernels :func:`project_rate` and :func:`clip_to_set` take it.
+
+        Returns
+        -------
+        ndarray
+            float64 (4,): theta_max^2, 1/(eps_theta theta_max^2), radius^2, radius.
+        """
         return np.array([self.theta_max**2, self._scale, self._r2, self.radius])
 
     def proj(
@@ -137,7 +191,22 @@ class ProjectionSet:
         y: npt.ArrayLike,
         out: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float64]:
-        """``Proj(theta, y)`` (appendix 4). ``out`` may alias ``y``."""
+        """``Proj(theta, y)`` (appendix 4).
+
+        Parameters
+        ----------
+        theta : array_like
+            The estimate (n,).
+        y : array_like
+            The unconstrained rate (n,).
+        out : ndarray or None, optional
+            Where to write the result (may alias ``y``); default a new array.
+
+        Returns
+        -------
+        ndarray
+            The projected rate, float64 (n,).
+        """
         out = np.array(y, dtype=float) if out is None else out
         if out is not y:
             out[...] = y
@@ -145,11 +214,35 @@ class ProjectionSet:
         return out
 
     def contains(self, theta: npt.ArrayLike, tol: float = 1e-12) -> bool:
-        """True when ``f(theta) <= 1`` (within a relative ``tol``)."""
+        """Whether an estimate lies in ``Omega_1``.
+
+        Parameters
+        ----------
+        theta : array_like
+            The estimate (n,).
+        tol : float, optional
+            Relative tolerance.
+
+        Returns
+        -------
+        bool
+            True when ``f(theta) <= 1`` (within ``tol``).
+        """
         return float(np.dot(theta, theta)) <= self._r2 * (1.0 + tol)
 
     def clip(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Move ``theta`` (in place) radially onto ``f = 1`` if it lies outside ``Omega_1``."""
+        """Move ``theta`` (in place) radially onto ``f = 1`` if it lies outside ``Omega_1``.
+
+        Parameters
+        ----------
+        theta : ndarray
+            The estimate, float64 (n,).
+
+        Returns
+        -------
+        ndarray
+            ``theta``.
+        """
         clip_to_set(theta, self.constants())
         return theta
 
@@ -158,8 +251,18 @@ class ProjectionSet:
     ) -> NDArray[np.float64]:
         """One sampled update ``theta <- theta + Proj(theta, increment)``, then :meth:`clip`.
 
-        ``increment`` is ``dt gamma y`` (the integral of the unconstrained rate over the step);
-        it is overwritten with the projected increment. Returns ``theta`` (updated in place).
+        Parameters
+        ----------
+        theta : ndarray
+            The estimate, float64 (n,), updated in place.
+        increment : ndarray
+            ``dt gamma y`` (the integral of the unconstrained rate over the step), float64 (n,);
+            overwritten with the projected increment.
+
+        Returns
+        -------
+        ndarray
+            ``theta``.
         """
         self.proj(theta, increment, out=increment)
         theta += increment
@@ -169,5 +272,20 @@ class ProjectionSet:
 def proj(
     theta: npt.ArrayLike, y: npt.ArrayLike, theta_max: float, eps_theta: float = 0.1
 ) -> NDArray[np.float64]:
-    """Functional form of :meth:`ProjectionSet.proj` (allocates; for tests and analysis)."""
+    """Functional form of :meth:`ProjectionSet.proj` (allocates; for tests and analysis).
+
+    Parameters
+    ----------
+    theta, y : array_like
+        The estimate and the unconstrained rate (n,).
+    theta_max : float
+        Norm bound.
+    eps_theta : float, optional
+        Projection tolerance.
+
+    Returns
+    -------
+    ndarray
+        The projected rate.
+    """
     return ProjectionSet(theta_max, eps_theta).proj(np.asarray(theta, dtype=float), y)

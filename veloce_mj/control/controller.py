@@ -80,7 +80,18 @@ class ControlContext:
     dynamics: Dynamics | None = None
 
     def tick(self, t: float) -> int:
-        """Index of the trajectory sample for time t (s), clipped to the trajectory."""
+        """The trajectory sample of a time.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+
+        Returns
+        -------
+        int
+            Index of the sample nearest to ``t``, clipped to the trajectory.
+        """
         return min(int(t / self.dt + 0.5), len(self.trajectory.t) - 1)
 
 
@@ -140,7 +151,18 @@ class Controller:
             setattr(self, key, value)
 
     def setup(self, context: ControlContext) -> dict[str, npt.ArrayLike]:
-        """Values of the layout's fields for a run (name -> array; size name -> int)."""
+        """Values of the layout's fields for a run.
+
+        Parameters
+        ----------
+        context : ControlContext
+            The run's trajectory, control period, feed-forward and nominal model.
+
+        Returns
+        -------
+        dict
+            Field name -> array or number, and size name -> int; fields left out start at zero.
+        """
         return {}
 
     @staticmethod
@@ -166,7 +188,13 @@ class Controller:
 
     # ------------------------------------------------------------------ run time
     def reset(self, context: ControlContext) -> None:
-        """Allocate the declared arrays from :meth:`setup` (call before a run)."""
+        """Allocate the declared arrays from :meth:`setup` (call before a run).
+
+        Parameters
+        ----------
+        context : ControlContext
+            What the controller may know before the run.
+        """
         self.ctx = context
         built = self.layout.build(
             type(self),
@@ -289,12 +317,23 @@ def _origin(cls: type) -> tuple[str, str]:
 def register(name: str) -> Callable[[type[Controller]], type[Controller]]:
     """Class decorator registering a controller under ``name``.
 
+    Parameters
+    ----------
+    name : str
+        The name scenarios give under ``[controller] name``.
+
+    Returns
+    -------
+    callable
+        The decorator; it returns the class, registered.
+
     Raises
     ------
     ControllerDefinitionError
-        An inconsistent layout or a law reading an undeclared
-        field (:meth:`veloce_mj.control.layout.Layout.check`), or a name already registered by
-        another class.
+        Not a Controller subclass, no law (nor a Python ``__call__``), a name already
+        registered by another class, a ``PARAMETERS`` that disagrees with ``__init__`` or an
+        ``__init__`` parameter without a default, an inconsistent layout or a law reading an
+        undeclared field (:meth:`veloce_mj.control.layout.Layout.check`).
     """
 
     def deco(cls: type[Controller]) -> type[Controller]:
@@ -327,15 +366,16 @@ PLUGINS_VARIABLE = "VELOCE_PLUGINS"
 
 
 def load_plugins() -> None:
-    """Import every package registered in the ``veloce_mj.controllers`` entry-point group,
-    then every entry of ``$VELOCE_PLUGINS`` (module names or ``.py`` files, separated by
-    ``os.pathsep`` or commas: a researcher's controllers without packaging them).
+    """Import every package registered in the ``veloce_mj.controllers`` entry-point group, then
+    every entry of ``$VELOCE_PLUGINS`` (module names or ``.py`` files, separated by
+    ``os.pathsep`` or commas: a researcher's controllers without packaging them). Runs once per
+    process.
 
     Raises
     ------
     ControllerDefinitionError
-        A plugin that cannot be found, or a controller it
-        registers whose declaration is inconsistent.
+        A plugin that cannot be found, or a controller it registers whose declaration is
+        inconsistent.
     """
     global _loaded
     if _loaded:
@@ -352,8 +392,19 @@ def load_plugins() -> None:
 
 
 def load_plugin(entry: str) -> None:
-    """Import one plugin: a module name, or a path to a ``.py`` file (imported under its
-    file name, so that its controllers' types are found again by a later process)."""
+    """Import one plugin.
+
+    Parameters
+    ----------
+    entry : str
+        A module name, or a path to a ``.py`` file (imported under its file name, so that its
+        controllers' types are found again by a later process).
+
+    Raises
+    ------
+    ControllerDefinitionError
+        No such file or module.
+    """
     import importlib
     import importlib.util
     import sys
@@ -388,6 +439,20 @@ def create(
     name: str, params: Mapping[str, Any] | None = None, where: str = "controller"
 ) -> Controller:
     """Instantiate a registered controller with validated parameters.
+
+    Parameters
+    ----------
+    name : str
+        The registered name.
+    params : Mapping[str, Any] or None, optional
+        Parameter values (a subset of the class's ``PARAMETERS``); the rest keep their defaults.
+    where : str, optional
+        Where the names come from, for the messages (the scenario's table).
+
+    Returns
+    -------
+    Controller
+        The controller, not yet reset.
 
     Raises
     ------

@@ -86,12 +86,46 @@ class Field:
 def vector(
     name: str, unit: str = "", n: int | str = 4, doc: str = "", dtype: str = "float"
 ) -> Field:
-    """A 1-D field of ``n`` elements (default: one per actuated joint)."""
+    """A 1-D field.
+
+    Parameters
+    ----------
+    name : str
+        Attribute name in the law.
+    unit : str, optional
+        SI unit.
+    n : int or str, optional
+        Number of elements, or a size name (default: one per actuated joint).
+    doc : str, optional
+        One line saying what it is.
+    dtype : str, optional
+        ``"float"`` or ``"complex"``.
+
+    Returns
+    -------
+    Field
+        The declaration.
+    """
     return Field(name, (n,), unit, dtype, doc)
 
 
 def scalar(name: str, unit: str = "", doc: str = "") -> Field:
-    """A one-element field (read ``x[0]`` in the law: arrays, so that the law can write it)."""
+    """A one-element field (read ``x[0]`` in the law: arrays, so that the law can write it).
+
+    Parameters
+    ----------
+    name : str
+        Attribute name in the law.
+    unit : str, optional
+        SI unit.
+    doc : str, optional
+        One line saying what it is.
+
+    Returns
+    -------
+    Field
+        The declaration, float, shape (1,).
+    """
     return Field(name, (1,), unit, "float", doc)
 
 
@@ -138,6 +172,13 @@ class Layout:
     # ------------------------------------------------------------------ registration
     def check(self, controller: str, law: Callable[..., object] | None) -> None:
         """Refuse an inconsistent declaration (module docstring).
+
+        Parameters
+        ----------
+        controller : str
+            The controller's name, for the messages.
+        law : callable or None
+            The law whose field reads are checked (None: a plain-Python controller).
 
         Raises
         ------
@@ -205,8 +246,19 @@ class Layout:
 
     # ------------------------------------------------------------------ run time
     def tuple_types(self, owner: type) -> dict[str, type[tuple[Any, ...]]]:
-        """One named-tuple class per group, created once and reachable by name from
-        ``owner``'s module (numba's cache pickles the types by reference)."""
+        """One named-tuple class per group, created once.
+
+        Parameters
+        ----------
+        owner : type
+            The controller class; the classes are reachable by name from its module (numba's
+            cache pickles the types by reference).
+
+        Returns
+        -------
+        dict
+            Group name -> named-tuple class.
+        """
         cached: dict[str, type[tuple[Any, ...]]] | None = owner.__dict__.get("_layout_types")
         if cached is not None:
             return cached
@@ -224,14 +276,29 @@ class Layout:
     def build(
         self, owner: type, values: Mapping[str, npt.ArrayLike], n_ticks: int, controller: str
     ) -> BuiltArrays:
-        """Arrays of every group from ``setup``'s ``values`` (name -> array or scalar; size
-        name -> int), as named tuples; undeclared keys and bad shapes are refused.
+        """Arrays of every group from ``setup``'s values, as named tuples.
+
+        Parameters
+        ----------
+        owner : type
+            The controller class (:meth:`tuple_types`).
+        values : Mapping[str, array_like]
+            Field name -> array or scalar, and size name -> int; undeclared keys are refused.
+        n_ticks : int
+            Control ticks of the run (the table fields' first dimension).
+        controller : str
+            The controller's name, for the messages.
+
+        Returns
+        -------
+        BuiltArrays
+            The four groups' named tuples and the signals' contiguous buffer.
 
         Raises
         ------
         ControllerDefinitionError
-            An unknown name, a missing value whose shape is not
-            fixed, a shape or dtype that disagrees with the declaration.
+            An unknown name, a missing value whose shape is not fixed, a shape or dtype that
+            disagrees with the declaration.
         """
         sizes = self._given_sizes(values, controller)
         types_ = self.tuple_types(owner)

@@ -204,6 +204,18 @@ def zpk_to_ss(zeros: npt.ArrayLike, poles: npt.ArrayLike, gain: npt.ArrayLike) -
     zeros. Zeros left over (rare: more complex zero pairs than complex pole pairs) go with
     zero-free sections into one section converted by scipy.
 
+    Parameters
+    ----------
+    zeros, poles : array_like
+        s-plane zeros and poles, rad/s (complex values in conjugate pairs).
+    gain : array_like
+        The ZPK gain (a real number).
+
+    Returns
+    -------
+    SS
+        ``(A, B, C, D)``.
+
     Raises
     ------
     ParameterError
@@ -263,10 +275,24 @@ def zpk_to_ss(zeros: npt.ArrayLike, poles: npt.ArrayLike, gain: npt.ArrayLike) -
 def as_state_space(system: System) -> SS:
     """(A, B, C, D) of a continuous-time LTI system given in any of the accepted forms.
 
-    Accepted: a ``scipy.signal.lti`` instance (StateSpace, TransferFunction,
-    ZerosPolesGain); any object with ``zeros``, ``poles``, ``gain`` attributes (e.g. a
-    Charef approximation from :mod:`veloce_mj.fractional`); a tuple ``(num, den)``,
-    ``(zeros, poles, gain)`` or ``(A, B, C, D)``.
+    Parameters
+    ----------
+    system : System
+        A ``scipy.signal.lti`` instance (StateSpace, TransferFunction, ZerosPolesGain); any
+        object with ``zeros``, ``poles``, ``gain`` attributes (e.g. a Charef approximation from
+        :mod:`veloce_mj.fractional`); a tuple ``(num, den)``, ``(zeros, poles, gain)`` or
+        ``(A, B, C, D)``.
+
+    Returns
+    -------
+    SS
+        ``(A, B, C, D)``, float, consistent shapes.
+
+    Raises
+    ------
+    ParameterError
+        A discrete-time system, a form it cannot interpret, an improper or inconsistent or
+        non-finite system.
     """
     if isinstance(system, signal.dlti):
         raise ParameterError("a discrete-time system has no L1 norm in the sense of eq 18")
@@ -423,7 +449,25 @@ def l1_norm(system: System, *, cells_per_decade: int = 500, max_cells: int = 2_0
 
 
 def reference_model_ss(A_m: npt.ArrayLike, b: npt.ArrayLike) -> SS:
-    """``H(s) = (s I - A_m)^-1 b`` as (A_m, b, I, 0); A_m scalar or (n, n), b scalar or (n,)."""
+    """The reference model ``H(s) = (s I - A_m)^-1 b`` as a state space.
+
+    Parameters
+    ----------
+    A_m : array_like
+        Scalar or (n, n), Hurwitz.
+    b : array_like
+        Scalar or (n,).
+
+    Returns
+    -------
+    SS
+        ``(A_m, b, I, 0)``.
+
+    Raises
+    ------
+    ParameterError
+        Shapes that do not match, non-finite values, or A_m not Hurwitz.
+    """
     A = np.atleast_2d(np.asarray(A_m, dtype=float))
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
         raise ParameterError(f"A_m must be a scalar or a square matrix, got shape {A.shape}")
@@ -441,7 +485,25 @@ def reference_model_ss(A_m: npt.ArrayLike, b: npt.ArrayLike) -> SS:
 
 
 def g_state_space(A_m: npt.ArrayLike, b: npt.ArrayLike, C: System) -> SS:
-    """State space of ``G(s) = H(s) (1 - C(s))`` (thesis eq 3.30), C a SISO filter."""
+    """State space of ``G(s) = H(s) (1 - C(s))`` (thesis eq 3.30).
+
+    Parameters
+    ----------
+    A_m, b : array_like
+        The reference model (:func:`reference_model_ss`).
+    C : System
+        The low-pass filter, SISO, in any form accepted by :func:`as_state_space`.
+
+    Returns
+    -------
+    SS
+        ``(A, B, C, D)`` of G.
+
+    Raises
+    ------
+    ParameterError
+        A filter that is not single-input single-output, or a bad reference model.
+    """
     Ac, Bc, Cc, Dc = as_state_space(C)
     if Bc.shape[1] != 1 or Cc.shape[0] != 1 or Dc.shape != (1, 1):
         raise ParameterError("the filter C(s) must be single-input single-output")
@@ -461,13 +523,23 @@ def l1_condition(
     b : array_like
         Input gain, scalar (Table 6.1 bound: 160) or (n,).
     C : System
-        low-pass filter C(s) in any form accepted by :func:`as_state_space` (Table 6.1:
+        Low-pass filter C(s) in any form accepted by :func:`as_state_space` (Table 6.1:
         50/(s + 50)); a fractional filter enters through its rational approximation.
         The theory asks for a strictly proper C with C(0) = 1; this is not enforced.
     L : float
         ``max ||theta||_1`` over the parameter set (Table 6.1: theta_max = 30, see errata).
     **kwargs : int
         Passed to :func:`l1_norm` (``cells_per_decade``, ``max_cells``).
+
+    Returns
+    -------
+    L1Result
+        The norm, L, their product and whether the condition holds.
+
+    Raises
+    ------
+    ParameterError
+        L not a finite non-negative number, or a system :func:`l1_norm` refuses.
     """
     Lf = float(L)
     if not (math.isfinite(Lf) and Lf >= 0.0):
@@ -478,7 +550,23 @@ def l1_condition(
 
 
 def first_order_filter(pole: float) -> tuple[list[float], list[float], float]:
-    """``C(s) = pole/(s + pole)`` (unit DC gain) as (zeros, poles, gain); pole in rad/s > 0."""
+    """The first-order low-pass ``C(s) = pole/(s + pole)`` (unit DC gain).
+
+    Parameters
+    ----------
+    pole : float
+        Cut-off, rad/s (> 0).
+
+    Returns
+    -------
+    tuple
+        ``(zeros, poles, gain)``.
+
+    Raises
+    ------
+    ParameterError
+        Not a positive finite frequency.
+    """
     w = float(pole)
     if not (math.isfinite(w) and w > 0.0):
         raise ParameterError(f"the filter pole must be a positive frequency in rad/s, got {pole}")

@@ -80,6 +80,18 @@ def gain_for_dc(zeros: npt.ArrayLike, poles: npt.ArrayLike, dc_gain: float) -> f
 
     ``k = dc_gain * prod(-poles) / prod(-zeros)``, summed in logarithms so that dozens of
     corners up to 1e7 rad/s neither overflow nor underflow. Conjugate pairs make it real.
+
+    Parameters
+    ----------
+    zeros, poles : array_like
+        s-plane zeros and poles, rad/s.
+    dc_gain : float
+        The DC gain wanted.
+
+    Returns
+    -------
+    float
+        The gain k.
     """
     z = np.asarray(zeros, dtype=complex)
     p = np.asarray(poles, dtype=complex)
@@ -191,7 +203,18 @@ class ZPKApproximation:
         raise NotImplementedError
 
     def error_db(self, omega: npt.ArrayLike) -> FloatArray:
-        """Magnitude error ``20 log10 |H / H_exact|`` in dB at ``omega`` (rad/s)."""
+        """Magnitude error against the fractional target.
+
+        Parameters
+        ----------
+        omega : array_like
+            Angular frequencies, rad/s, any shape.
+
+        Returns
+        -------
+        ndarray
+            ``20 log10 |H / H_exact|``, dB, of the shape of ``omega``.
+        """
         w = np.asarray(omega, dtype=float)
         err: FloatArray = 20.0 * np.log10(
             np.abs(self.frequency_response(w) / self.exact_response(w))
@@ -199,7 +222,18 @@ class ZPKApproximation:
         return err
 
     def error_deg(self, omega: npt.ArrayLike) -> FloatArray:
-        """Phase error ``arg(H / H_exact)`` in degrees at ``omega`` (rad/s), in (-180, 180]."""
+        """Phase error against the fractional target.
+
+        Parameters
+        ----------
+        omega : array_like
+            Angular frequencies, rad/s, any shape.
+
+        Returns
+        -------
+        ndarray
+            ``arg(H / H_exact)``, degrees in (-180, 180], of the shape of ``omega``.
+        """
         w = np.asarray(omega, dtype=float)
         err: FloatArray = np.degrees(np.angle(self.frequency_response(w) / self.exact_response(w)))
         return err

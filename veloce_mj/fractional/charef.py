@@ -243,12 +243,20 @@ def _check_n_rule(n_rule: str) -> str:
 class CharefIntegrator(ZPKApproximation):
     """Charef approximation of the fractional integrator ``1/s^beta`` (thesis eqs 4.3-4.9).
 
-    Attributes (besides :class:`~veloce_mj.fractional.approximation.ZPKApproximation`'s):
-        y_db: design error y, dB.
-        omega_min: lower band edge, rad/s.
-        omega_c: corner of eq 4.4, rad/s (corrected formula, module docstring).
-        k_i: K_I = omega_c^-beta, the DC gain, s^-beta.
-        n_pairs: Charef's N (N zeros, N+1 poles).
+    Besides :class:`~veloce_mj.fractional.approximation.ZPKApproximation`'s attributes:
+
+    Attributes
+    ----------
+    y_db : float
+        Design error y, dB.
+    omega_min : float
+        Lower band edge, rad/s.
+    omega_c : float
+        Corner of eq 4.4, rad/s (corrected formula, module docstring).
+    k_i : float
+        K_I = omega_c^-beta, the DC gain, s^-beta.
+    n_pairs : int
+        Charef's N (N zeros, N+1 poles).
     """
 
     y_db: float
@@ -274,10 +282,16 @@ class CharefIntegrator(ZPKApproximation):
 class CharefFirstOrder(ZPKApproximation):
     """Charef approximation of ``1 / (1 + s/p_t)^beta`` (thesis eqs 4.10-4.11).
 
-    Attributes (besides the base class'):
-        p_t: corner frequency, rad/s (1/p_t is the time constant).
-        y_db: design error y, dB.
-        n_pairs: Charef's N (N zeros, N+1 poles).
+    Besides :class:`~veloce_mj.fractional.approximation.ZPKApproximation`'s attributes:
+
+    Attributes
+    ----------
+    p_t : float
+        Corner frequency, rad/s (1/p_t is the time constant).
+    y_db : float
+        Design error y, dB.
+    n_pairs : int
+        Charef's N (N zeros, N+1 poles).
     """
 
     p_t: float

@@ -30,7 +30,20 @@ __all__ = ["grunwald_letnikov", "gl_weights"]
 
 
 def gl_weights(beta: float, n: int) -> npt.NDArray[np.float64]:
-    """The first ``n`` Grünwald-Letnikov weights ``(-1)^j binom(beta, j)``, float (n,)."""
+    """The first Grünwald-Letnikov weights.
+
+    Parameters
+    ----------
+    beta : float
+        Order of the differintegral.
+    n : int
+        Number of weights.
+
+    Returns
+    -------
+    ndarray
+        ``(-1)^j binom(beta, j)`` for j = 0 .. n-1, float (n,).
+    """
     j = np.arange(1, n, dtype=float)
     w = np.empty(n)
     if n:

@@ -49,9 +49,14 @@ EDGE_DECADES = 1.0
 class OustaloupIntegrator(ZPKApproximation):
     """Oustaloup approximation of ``1/s^beta`` (module docstring).
 
-    Attributes (besides the base class'):
-        omega_min: lower band edge omega_b, rad/s.
-        order: number N of pole-zero pairs.
+    Besides :class:`~veloce_mj.fractional.approximation.ZPKApproximation`'s attributes:
+
+    Attributes
+    ----------
+    omega_min : float
+        Lower band edge omega_b, rad/s.
+    order : int
+        Number N of pole-zero pairs.
     """
 
     omega_min: float

@@ -53,7 +53,14 @@ def _db(h: npt.NDArray[np.complex128]) -> npt.NDArray[np.float64]:
 
 
 def save_bode_case(case: BodeCase, out_dir: Path) -> Path:
-    """Draw one Bode case (magnitude and phase, exact vs approximation) to ``out_dir/name.png``.
+    """Draw one Bode case (magnitude and phase, exact vs approximation).
+
+    Parameters
+    ----------
+    case : BodeCase
+        The case (:func:`~veloce_mj.fractional.studies.thesis_bode_cases`).
+    out_dir : Path
+        The folder; the figure is ``out_dir/<case name>.png``.
 
     Returns
     -------
@@ -91,7 +98,22 @@ def save_bode_case(case: BodeCase, out_dir: Path) -> Path:
 
 
 def save_step_figure(studies: list[StepStudy], beta: float, path: Path) -> Path:
-    """Step responses (log-log) and their relative errors against ``t^beta/Gamma(1+beta)``."""
+    """Step responses (log-log) and their relative errors against ``t^beta/Gamma(1+beta)``.
+
+    Parameters
+    ----------
+    studies : list of StepStudy
+        One study per sampling period (:func:`~veloce_mj.fractional.studies.integrator_step_study`).
+    beta : float
+        The order (the reference curve's label and the title).
+    path : Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     fig, ax_y, ax_e = _two_panels()
     for k, st in enumerate(studies):
         m = st.t > 0

@@ -59,7 +59,27 @@ class SamplingError(FractionalError):
 
 
 def check_real(value: Any, name: str, error: type[FractionalError]) -> float:
-    """Return ``value`` as a finite float, or raise ``error`` naming ``name``."""
+    """A finite real number.
+
+    Parameters
+    ----------
+    value : Any
+        What the caller was given.
+    name : str
+        Its name, for the message.
+    error : type
+        The :class:`~veloce_mj.errors.FractionalError` subclass to raise.
+
+    Returns
+    -------
+    float
+        ``value`` as a finite float.
+
+    Raises
+    ------
+    FractionalError
+        ``error``: not a real number, or not finite.
+    """
     try:
         out = float(value)
     except (TypeError, ValueError):
@@ -70,7 +90,27 @@ def check_real(value: Any, name: str, error: type[FractionalError]) -> float:
 
 
 def check_count(value: Any, name: str, error: type[FractionalError]) -> int:
-    """Return ``value`` as an int >= 1 (an order, a channel count), or raise ``error``."""
+    """A count (an order, a channel count).
+
+    Parameters
+    ----------
+    value : Any
+        What the caller was given.
+    name : str
+        Its name, for the message.
+    error : type
+        The :class:`~veloce_mj.errors.FractionalError` subclass to raise.
+
+    Returns
+    -------
+    int
+        ``value`` as an int >= 1.
+
+    Raises
+    ------
+    FractionalError
+        ``error``: not an integer, or < 1.
+    """
     try:
         n = operator.index(value)
     except TypeError:
@@ -81,7 +121,23 @@ def check_count(value: Any, name: str, error: type[FractionalError]) -> int:
 
 
 def check_order(beta: Any) -> float:
-    """Return ``beta`` as a float, or raise :class:`FractionalOrderError` unless 0 < beta < 1."""
+    """A fractional order.
+
+    Parameters
+    ----------
+    beta : Any
+        What the caller was given.
+
+    Returns
+    -------
+    float
+        ``beta`` as a float.
+
+    Raises
+    ------
+    FractionalOrderError
+        Not a finite real number in the open interval (0, 1).
+    """
     b = check_real(beta, "beta", FractionalOrderError)
     if not 0.0 < b < 1.0:
         raise FractionalOrderError(
@@ -91,7 +147,23 @@ def check_order(beta: Any) -> float:
 
 
 def check_tolerance(y_db: Any) -> float:
-    """Return ``y_db`` as a float, or raise :class:`ToleranceError` unless it is > 0 dB."""
+    """An approximation error.
+
+    Parameters
+    ----------
+    y_db : Any
+        What the caller was given, dB.
+
+    Returns
+    -------
+    float
+        ``y_db`` as a float.
+
+    Raises
+    ------
+    ToleranceError
+        Not a finite real number > 0.
+    """
     y = check_real(y_db, "y_db", ToleranceError)
     if y <= 0.0:
         raise ToleranceError(f"approximation error y_db = {y!r} dB must be > 0")
@@ -99,7 +171,27 @@ def check_tolerance(y_db: Any) -> float:
 
 
 def check_positive(value: Any, name: str, error: type[FractionalError] = BandError) -> float:
-    """Return a frequency (rad/s) or other positive quantity, or raise ``error`` (BandError)."""
+    """A frequency (rad/s) or other positive quantity.
+
+    Parameters
+    ----------
+    value : Any
+        What the caller was given.
+    name : str
+        Its name, for the message.
+    error : type, optional
+        The :class:`~veloce_mj.errors.FractionalError` subclass to raise (:class:`BandError`).
+
+    Returns
+    -------
+    float
+        ``value`` as a float.
+
+    Raises
+    ------
+    FractionalError
+        ``error``: not a finite real number > 0.
+    """
     v = check_real(value, name, error)
     if v <= 0.0:
         raise error(f"{name} = {v!r} must be > 0")
@@ -109,7 +201,25 @@ def check_positive(value: Any, name: str, error: type[FractionalError] = BandErr
 def check_band(
     omega_min: Any, omega_max: Any, *, low_name: str = "omega_min", high_name: str = "omega_max"
 ) -> tuple[float, float]:
-    """Return a band (rad/s) or raise :class:`BandError` unless 0 < omega_min < omega_max."""
+    """A frequency band.
+
+    Parameters
+    ----------
+    omega_min, omega_max : Any
+        What the caller was given, rad/s.
+    low_name, high_name : str, optional
+        Their names, for the messages.
+
+    Returns
+    -------
+    tuple of float
+        ``(omega_min, omega_max)``, rad/s.
+
+    Raises
+    ------
+    BandError
+        Not 0 < omega_min < omega_max.
+    """
     lo = check_positive(omega_min, low_name)
     hi = check_positive(omega_max, high_name)
     if hi <= lo:

@@ -142,7 +142,7 @@ class Controller:
         """
         super().__init_subclass__(**kwargs)
         if "PARAMETERS" not in cls.__dict__ and "__init__" in cls.__dict__:
-            defaults = init_defaults(cls)
+            defaults = _init_defaults(cls)
             if defaults is not None:
                 cls.PARAMETERS = defaults
 
@@ -231,7 +231,7 @@ class Controller:
         return dict(self.sig._asdict())
 
 
-def init_defaults(cls: type[Controller]) -> dict[str, Any] | None:
+def _init_defaults(cls: type[Controller]) -> dict[str, Any] | None:
     """The keyword defaults of ``cls.__init__``, name -> default in signature order.
 
     Parameters
@@ -284,7 +284,7 @@ def _check_parameters(name: str, cls: type[Controller]) -> None:
             f"controller '{name}': __init__ parameter(s) {', '.join(required)} without a "
             f"default (the scenario's params are the keyword defaults of __init__)"
         )
-    defaults = init_defaults(cls)
+    defaults = _init_defaults(cls)
     if defaults is None:
         return
     declared = dict(cls.PARAMETERS)

@@ -56,8 +56,8 @@ TARGETS = [
     ("controllers/l1_ff.py", "L1FeedForward.core_values", []),
     ("controllers/projection.py", "project_rate", []),
     ("controllers/projection.py", "clip_to_set", []),
-    ("veloce_mj/fractional/kernels.py", "step_loops", ["tests/test_fractional.py"]),
-    ("veloce_mj/fractional/kernels.py", "modal_output", ["tests/test_fractional.py"]),
+    ("veloce_mj/fractional/modal.py", "step_loops", ["tests/test_fractional.py"]),
+    ("veloce_mj/fractional/modal.py", "modal_output", ["tests/test_fractional.py"]),
 ]
 _SWAP_BIN = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult}
 _SWAP_CMP = {

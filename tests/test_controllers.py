@@ -54,7 +54,7 @@ def run(
     ov = {**report.period_overrides(period), "duration": duration, **(overrides or {})}
     for k, v in params.items():
         ov[f"controller.params.{k}"] = v
-    return simulation.simulate(report.override(scn, ov))
+    return simulation.simulate(scn.with_overrides(ov))
 
 
 @cache

@@ -12,10 +12,10 @@ is independent of the engine (MuJoCo) that produces the run.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from functools import cache
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -54,8 +54,6 @@ def make(**over: Any) -> sc.Scenario:
 
 class PD(Controller):
     """Joint PD without feed-forward (the engine tests must not depend on the dynamics)."""
-
-    PARAMETERS: ClassVar[Mapping[str, Any]] = {}
 
     def __init__(self, kp: float = KP, kd: float = KD, fail_after: int | None = None) -> None:
         self.kp, self.kd, self.fail_after, self.calls = kp, kd, fail_after, 0

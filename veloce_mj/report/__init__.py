@@ -53,27 +53,13 @@ Progress goes through a callback (the CLI prints it).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
-
 from .generate import run_comparison, run_report
 from .runner import Task, TaskResult, run_task, run_tasks
 from .study import period_overrides, scenario_dir
 
-if TYPE_CHECKING:
-    from veloce_mj.engine.scenario import Scenario
-
-
-def override(scn: Scenario, overrides: Mapping[str, Any]) -> Scenario:
-    """Old name of :meth:`Scenario.with_overrides` (kept for its callers): the scenario with
-    dotted-key overrides applied and validated again."""
-    return scn.with_overrides(overrides)
-
-
 __all__ = [
     "Task",
     "TaskResult",
-    "override",
     "period_overrides",
     "run_comparison",
     "run_report",

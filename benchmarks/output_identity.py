@@ -14,7 +14,8 @@ Exit 0 when all outputs are identical, 1 with the differing files listed otherwi
 the comparison, the two sides' folder names are replaced by placeholders and the wall-clock
 fields (:data:`CLOCK_FIELDS`, ``wall 1.2 s``, progress-bar times) are masked; an MCAP log is
 compared record by record (every message's topic, times and bytes, every attachment and
-metadata record), since its metadata holds the clock. Nothing else is normalized.
+metadata record), since its metadata holds the clock; the package version recorded in a
+log is masked too (a release moves it). Nothing else is normalized.
 """
 
 from __future__ import annotations
@@ -49,7 +50,8 @@ def commands(quick: bool) -> list[tuple[str, list[str]]]:
             ["replay", "{runs}/run-pd_ff/run.mcap", "--no-plots", "--json", "--out", "{out}"],
         ),
         ("scenarios", ["scenarios", "--json"]),
-        ("ik", ["ik", "0.05", "0.02", "-0.8", "0.3", "--json"]),
+        ("ik", ["ik", "-0.027", "-0.025", "-0.485", "0.016", "--json"]),
+        ("ik-unreachable", ["ik", "0.05", "0.02", "-0.8", "0.3", "--json"]),
         ("fk", ["fk", "0.1", "0.2", "0.3", "0.4"]),
         ("model-check", ["model", "check"]),
         ("dynamics-compare", ["dynamics", "compare", "--out", "{out}"]),
@@ -174,7 +176,9 @@ def _mcap(path: Path) -> object:
             items = {}
             for key, value in record.metadata.items():
                 raw = value.encode().replace(site, b"<site>").replace(out, b"<out>")
-                items[key] = b"T" if key in CLOCK_FIELDS else CLOCK_JSON.sub(rb'"\1": T', raw)
+                if key in CLOCK_FIELDS or (record.name, key) == ("versions", "veloce-mj"):
+                    raw = b"T"  # the clock, and the version this comparison expects to move
+                items[key] = CLOCK_JSON.sub(rb'"\1": T', raw)
             metadata.append((record.name, items))
     return messages, attachments, metadata
 
@@ -190,6 +194,14 @@ def _same(a: Path, b: Path) -> bool:
 def compare(work: Path) -> list[str]:
     """Differing files of the two sides kept in ``work``."""
     return differing(work / "base", work / "new")
+
+
+def explain(work: Path, name: str) -> list[str]:
+    """The normalized lines that differ in one text file of the two sides (a unified diff)."""
+    import difflib
+
+    a, b = (_text(work / side / name).decode(errors="replace") for side in ("base", "new"))
+    return list(difflib.unified_diff(a.splitlines(), b.splitlines(), lineterm="", n=0))
 
 
 def differing(a: Path, b: Path) -> list[str]:

@@ -1,0 +1,218 @@
+"""Physics-step convergence of a scenario: the same run at the physics step h and at h / 2.
+
+A run's figures should not depend on the physics step it was integrated with. The check is
+the one ``veloce run SCENARIO --convergence`` prints: run the scenario at its physics step
+``h`` (``[simulation] timestep``, else the model's), run it again at ``h / 2`` (the control
+period unchanged), and compare every metric. The pure helpers come first
+(:func:`halved`, :func:`metric_changes`, :func:`richardson`); :func:`convergence_report`
+assembles the record written as ``convergence.json``. The study of the options behind the
+model's choice is ``benchmarks/convergence_study.py``, its results ``docs/convergence.md``.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from veloce_mj.engine.scenario import Scenario
+from veloce_mj.errors import ScenarioError
+
+#: The metric a convergence check is judged by (Cartesian RMSE, mm).
+PRIMARY_METRIC = "rmse_cartesian_mm"
+
+#: Relative change of :data:`PRIMARY_METRIC` under a halved physics step below which a
+#: scenario counts as converged (fraction, not percent).
+TOLERANCE = 0.02
+
+
+def model_timestep(model_path: str | Path | None = None) -> float:
+    """The physics step written in an MJCF file's ``<option timestep>``.
+
+    Parameters
+    ----------
+    model_path : str or Path or None, optional
+        MJCF file (default: the shipped ``models/veloce.xml``).
+
+    Returns
+    -------
+    float
+        The step, s (MuJoCo's default 0.002 s when the file names none).
+
+    Raises
+    ------
+    ScenarioError
+        The file cannot be read or parsed.
+    """
+    if model_path is None:
+        from veloce_mj.resources import model_dir
+
+        model_path = model_dir() / "veloce.xml"
+    try:
+        root = ET.parse(model_path).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise ScenarioError(f"{model_path}: cannot read the model: {exc}") from None
+    option = root.find("option")
+    value = option.get("timestep") if option is not None else None
+    return float(value) if value is not None else 0.002
+
+
+def physics_step(scenario: Scenario, default: float) -> float:
+    """The physics step a scenario runs at.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    default : float
+        The model's step, s (used when the scenario sets no ``[simulation] timestep``).
+
+    Returns
+    -------
+    float
+        The step, s.
+    """
+    own = scenario["simulation"]["timestep"]
+    return float(own) if own is not None else float(default)
+
+
+def halved(scenario: Scenario, default: float | None = None) -> Scenario:
+    """The same scenario with its physics step halved (control period unchanged).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    default : float or None, optional
+        The model's step, s, used when the scenario sets none (default: the shipped model's,
+        :func:`model_timestep`).
+
+    Returns
+    -------
+    Scenario
+        A new scenario with ``simulation.timestep`` = h / 2 (recorded as an override).
+
+    Raises
+    ------
+    ScenarioError
+        The halved step is out of the scenario schema's range.
+    """
+    h = physics_step(scenario, model_timestep() if default is None else default)
+    return scenario.with_overrides({"simulation.timestep": h / 2})
+
+
+def relative_change(a: float, b: float) -> float:
+    """``(b - a) / |a|``: NaN when ``a`` is zero (and ``b`` is not) or either is not finite.
+
+    Parameters
+    ----------
+    a, b : float
+        The figure at h and at h / 2.
+
+    Returns
+    -------
+    float
+        The relative change, a fraction (0.01 is 1 %); 0.0 when both are zero.
+    """
+    if not (math.isfinite(a) and math.isfinite(b)):
+        return math.nan
+    if a == 0.0:
+        return 0.0 if b == 0.0 else math.nan
+    return (b - a) / abs(a)
+
+
+def _numeric(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool)
+
+
+def metric_changes(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, float]:
+    """The relative change of every numeric metric two runs share.
+
+    Parameters
+    ----------
+    a, b : mapping
+        Metrics of the run at h and at h / 2 (``SimulationResult.metrics()``: names carry
+        their units).
+
+    Returns
+    -------
+    dict of str to float
+        Metric name -> ``(b - a) / |a|`` (:func:`relative_change`), in ``a``'s key order;
+        keys that either mapping lacks, or whose value is not a number, are left out.
+    """
+    return {
+        key: relative_change(float(value), float(b[key]))
+        for key, value in a.items()
+        if _numeric(value) and key in b and _numeric(b[key])
+    }
+
+
+def richardson(a: float, b: float, order: int = 1) -> float:
+    """Richardson extrapolation to a zero step from figures at h (``a``) and h / 2 (``b``).
+
+    Parameters
+    ----------
+    a, b : float
+        The figure at h and at h / 2.
+    order : int, optional
+        Order p of the leading error term (1 for MuJoCo's Euler-type integrators).
+
+    Returns
+    -------
+    float
+        ``b + (b - a) / (2**p - 1)``.
+    """
+    return b + (b - a) / (2**order - 1)
+
+
+def convergence_report(
+    scenario: str,
+    timestep: float,
+    a: Mapping[str, Any],
+    b: Mapping[str, Any],
+    tolerance: float = TOLERANCE,
+) -> dict[str, Any]:
+    """The record of a convergence check (written as ``convergence.json``).
+
+    Parameters
+    ----------
+    scenario : str
+        The scenario's name.
+    timestep : float
+        The physics step h of the first run, s.
+    a, b : mapping
+        Metrics of the run at h and at h / 2.
+    tolerance : float, optional
+        Largest accepted relative change of :data:`PRIMARY_METRIC` (fraction).
+
+    Returns
+    -------
+    dict
+        ``scenario``, ``timestep_s``, ``half_timestep_s``, ``primary_metric``,
+        ``tolerance_fraction``, ``converged``, and ``metrics``: name -> ``{"at_h",
+        "at_half_h", "relative_change_fraction", "richardson"}`` (the figures in the
+        metric's own unit, named by its key).
+    """
+    changes = metric_changes(a, b)
+    metrics = {
+        key: {
+            "at_h": float(a[key]),
+            "at_half_h": float(b[key]),
+            "relative_change_fraction": change,
+            "richardson": richardson(float(a[key]), float(b[key])),
+        }
+        for key, change in changes.items()
+    }
+    primary = changes.get(PRIMARY_METRIC, math.nan)
+    return {
+        "scenario": scenario,
+        "timestep_s": timestep,
+        "half_timestep_s": timestep / 2,
+        "primary_metric": PRIMARY_METRIC,
+        "primary_relative_change_fraction": primary,
+        "tolerance_fraction": tolerance,
+        "converged": bool(abs(primary) < tolerance),
+        "metrics": metrics,
+    }

@@ -164,7 +164,7 @@ def richardson(a: float, b: float, order: int = 1) -> float:
     float
         ``b + (b - a) / (2**p - 1)``.
     """
-    return b + (b - a) / (2**order - 1)
+    return float(b + (b - a) / (2**order - 1))
 
 
 def convergence_report(

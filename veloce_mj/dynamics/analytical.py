@@ -1,7 +1,10 @@
 """The thesis' simplified dynamic model of VELOCE (chapter 2, section 6, eqs. 2.12-2.21).
 
-Assumption 2: the forearms' rotational inertia is neglected and each forearm's mass m_fa is
-split in two halves, one at the elbow (rides with the rear arm), one at the plate. The plate
+Assumption 2: each forearm's mass m_fa is split in two halves, one at the elbow (rides with
+the rear arm), one at the plate. The thesis calls the forearms' rotational inertia ignored;
+the split does not ignore it but overstates it (two halves at the ends have m l^2/4 about the
+rod's centre, a uniform rod m l^2/12), so this model's mass matrix is larger than the
+multibody model's (``docs/errata.md``). The plate
 dynamics are written in the Cartesian coordinates X = [x, y, z, s] (m; s = (p/pi) alpha,
 eq. 2.1) and mapped to the joints with the Jacobian J = J_x^-1 J_q (eq. 2.8, from
 :mod:`veloce_mj.robot.kinematics`, X_dot = J q_dot, units m/rad):

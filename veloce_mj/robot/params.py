@@ -73,8 +73,9 @@ class VeloceParams:
         and are of similar size in the thesis' Fig 2.3.
     rod_radius : float
         Rod radius for the rods' rotational inertia (thin solid cylinder), m. 0.005 m (carbon tube
-        of that order); the rods' transverse inertia is (m_fa/2) l^2 / 12 + ..., which the thesis'
-        simplified model neglects.
+        of that order); the rods' transverse inertia is (m_fa/2) l^2 / 12 + ... in the
+        multibody model, where the thesis' simplified model's end masses give (m_fa/2) l^2 / 4
+        (``docs/errata.md``).
     g : float
         Gravity, m/s^2 (thesis: 9.81).
     torque_limit : float

@@ -107,7 +107,13 @@ def test_every_hardware_value_is_in_one_effect_and_valid():
 
 def test_the_drive_estimators_follow_the_setting():
     assert list(drive.ESTIMATORS) == list(SETTING["velocity_estimator"].choices or ())
-    assert drive.ESTIMATORS == {"exact": 0, "difference": 1, "filtered": 2}
+    assert drive.ESTIMATORS == {
+        "exact": 0,
+        "difference": 1,
+        "filtered": 2,
+        "tracking": 3,
+        "period": 4,
+    }
 
 
 @pytest.mark.parametrize(

@@ -4,13 +4,39 @@ Per control tick k (period dt, s) the stepping loop (:mod:`veloce_mj.engine.loop
 :func:`measure` before the law and :func:`actuate` after it, and :func:`hold` after every
 physics step (h, s). Each effect is off by default (``[plant]`` keys, ``scenarios/README.md``):
 
-* Encoder: q_meas = round((q + n_q) / res) res with res = 2 pi / (ppr, or 4 ppr with
-  quadrature decoding), rad; n_q the precomputed position noise (rad).
-* Velocity estimator (rad/s): ``exact`` q_dot + n_v; ``difference``
-  v_k = (q_meas,k - q_meas,k-1) / dt (+ n_v); ``filtered`` the difference through a
-  first-order low-pass of cut-off f_v (Hz), discretized exactly for a sampled input held over
-  dt: y_k = a y_k-1 + (1 - a) v_k, a = exp(-2 pi f_v dt). At k = 0 the estimators start at
-  rest (v_0 = 0: the trajectories start at rest).
+* Encoder: q_meas = round(x / res) res, x = q + n_q, with res = 2 pi / (ppr m), or
+  2 pi / (4 ppr m) with quadrature decoding, rad; m the counts per pulse of a sin/cos
+  encoder's interpolation (1: none); n_q the precomputed position noise (rad).
+* Velocity estimator (rad/s), each plus the velocity noise n_v (``docs/sensing.md``):
+
+  - ``exact``: q_dot.
+  - ``difference``: v_k = (q_meas,k - q_meas,k-1) / dt.
+  - ``filtered``: the difference through a first-order low-pass of cut-off f_v (Hz),
+    discretized exactly for a sampled input held over dt: y_k = a y_k-1 + (1 - a) v_k,
+    a = exp(-2 pi f_v dt).
+  - ``tracking``: a type-2 tracking observer (a PLL on the counts): the position error
+    drives a PI, proportional into the position estimate and integral into the velocity
+    estimate, which integrates to the position estimate. Per control period (the
+    predictor-corrector, alpha-beta, form of the sampled loop):
+    x_pred = x_k-1 + dt v_k-1, e_k = q_meas,k - x_pred, x_k = x_pred + l_1 e_k,
+    v_k = v_k-1 + l_2 e_k. Its characteristic polynomial
+    z^2 - (2 - l_1 - l_2 dt) z + (1 - l_1) is given a double root at p = exp(-2 pi f_o dt),
+    the image of the continuous loop's two poles at -2 pi f_o (critically damped, bandwidth
+    f_o, Hz): l_1 = 1 - p^2, l_2 = (1 - p)^2 / dt. q_meas -> v is
+    l_2 z (z - 1) / (z - p)^2: a ramp is tracked with no steady-state error, a count step c
+    gives v_k = c l_2 (k + 1) p^k. At k = 0 it starts locked on the first count
+    (x_0 = q_meas,0, v_0 = 0).
+  - ``period`` (1/T, the M/T method): the count edges of x are timed by a counter clock
+    f_c (Hz; 0: exact times). x moves linearly between two ticks (the edge times within a
+    period are interpolated from the positions at its ends); the last edge of a period,
+    at the boundary (c -+ 1/2) res of the count c it enters, gets the time
+    t_e = floor(f_c t) / f_c. A period with edges gives v = (c_e - c_e') res / (t_e - t_e'),
+    (c_e', t_e') the previous estimate's last edge; a period without edges keeps the last
+    estimate bounded by one count over the time since the last edge,
+    |v_k| <= res / (k dt - t_e') (a slowing or stopped axis decays as 1 / t, as drives
+    do). At k = 0 the reference edge is the start (c_0 at t = 0).
+
+  At k = 0 every estimator but ``exact`` gives v_0 = 0 (the trajectories start at rest).
 * Control delay: the torque applied at tick k is the command of tick k - n_d (n_d whole
   control periods; a ring buffer of n_d + 1 commands).
 * Saturation at +-torque_limit (N m) and the drive's speed clamp (no torque pushing a joint
@@ -50,7 +76,9 @@ ESTIMATORS = {name: code for code, name in enumerate(SETTING["velocity_estimator
 
 #: Drive constants: encoder resolution rad (0: exact), estimator code, velocity filter
 #: coefficient a, delay n_d (control periods), torque-loop coefficient b per physics step
-#: (0: no lag), sensors on (noise or encoder), saturation N m, speed clamp rad/s (0: none).
+#: (0: no lag), sensors on (noise or encoder), saturation N m, speed clamp rad/s (0: none),
+#: the tracking observer's gains l_1 (1) and l_2 (1/s), the period estimator's counter
+#: clock Hz (0: exact edge times).
 DriveSettings = namedtuple(
     "DriveSettings",
     [
@@ -62,11 +90,71 @@ DriveSettings = namedtuple(
         "sensors",
         "torque_limit",
         "speed_limit",
+        "observer_l1",
+        "observer_l2",
+        "clock",
     ],
 )
-#: Drive state: previous measured position (4,) rad, filtered velocity (4,) rad/s, delay line
-#: (n_d + 1, 4) N m, saturated command (4,) N m, motor torque (4,) N m.
-DriveState = namedtuple("DriveState", ["q_prev", "velocity", "queue", "command", "motor"])
+#: Drive state: previous measured position (4,) rad, filtered or period velocity (4,) rad/s,
+#: delay line (n_d + 1, 4) N m, saturated command (4,) N m, motor torque (4,) N m; the
+#: tracking observer's position estimate (4,) rad and velocity estimate (4,) rad/s; the period
+#: estimator's previous position x (4,) rad, previous count, last edge's count and time (4,) s.
+DriveState = namedtuple(
+    "DriveState",
+    [
+        "q_prev",
+        "velocity",
+        "queue",
+        "command",
+        "motor",
+        "observer_x",
+        "observer_v",
+        "x_prev",
+        "count_prev",
+        "edge_count",
+        "edge_time",
+    ],
+)
+
+
+def observer_gains(f_o: float, dt: float) -> tuple[float, float]:
+    """The tracking observer's gains (module docstring: a double pole at exp(-2 pi f_o dt)).
+
+    Parameters
+    ----------
+    f_o : float
+        Observer bandwidth, Hz (both poles at -2 pi f_o).
+    dt : float
+        Control period, s.
+
+    Returns
+    -------
+    tuple of float
+        l_1 (1) and l_2 (1/s).
+    """
+    p = math.exp(-2 * math.pi * f_o * dt)
+    return 1 - p * p, (1 - p) ** 2 / dt
+
+
+def encoder_resolution(options: PlantOptions) -> float:
+    """Encoder step, rad: 2 pi / (ppr m), or 2 pi / (4 ppr m) with quadrature; 0 when exact.
+
+    Parameters
+    ----------
+    options : PlantOptions
+        The run's options (``encoder_ppr``, ``encoder_quadrature``, ``encoder_interpolation``).
+
+    Returns
+    -------
+    float
+        The step; without interpolation (m = 1) the options' own
+        (:attr:`~veloce_mj.plant.effects.PlantOptions.encoder_resolution`).
+    """
+    m = int(options.encoder_interpolation)
+    if not options.encoder_ppr or m == 1:
+        return float(options.encoder_resolution)
+    counts = int(options.encoder_ppr) * (4 if options.encoder_quadrature else 1) * m
+    return 2 * math.pi / counts
 
 
 def drive_settings(options: PlantOptions, dt: float, h: float) -> Any:
@@ -87,13 +175,16 @@ def drive_settings(options: PlantOptions, dt: float, h: float) -> Any:
         The drive's constants; the sensors are on when an encoder, an estimator other than
         ``exact`` or any measurement noise is.
     """
-    resolution = options.encoder_resolution
+    resolution = encoder_resolution(options)
     estimator = options.velocity_estimator
     filter_hz, bandwidth_hz = options.velocity_filter_hz, options.actuator_bandwidth_hz
     alpha = math.exp(-2 * math.pi * filter_hz * dt) if estimator == "filtered" else 0.0
     lag = math.exp(-2 * math.pi * bandwidth_hz * h) if bandwidth_hz > 0 else 0.0
     code = ESTIMATORS[estimator]
     noise = bool(options.position_noise or options.velocity_noise)
+    observer = (
+        observer_gains(options.velocity_observer_hz, dt) if estimator == "tracking" else (0.0, 0.0)
+    )
     return DriveSettings(
         resolution=float(resolution),
         estimator=code,
@@ -103,6 +194,9 @@ def drive_settings(options: PlantOptions, dt: float, h: float) -> Any:
         sensors=bool(noise or resolution or code),
         torque_limit=float(options.torque_limit),
         speed_limit=float(options.speed_limit),
+        observer_l1=observer[0],
+        observer_l2=observer[1],
+        clock=float(options.encoder_clock_hz) if estimator == "period" else 0.0,
     )
 
 
@@ -120,7 +214,19 @@ def drive_state(delay: int) -> Any:
         Zeroed arrays (the first tick fills the delay line and the motor torque).
     """
     z = np.zeros
-    return DriveState(q_prev=z(4), velocity=z(4), queue=z((delay + 1, 4)), command=z(4), motor=z(4))
+    return DriveState(
+        q_prev=z(4),
+        velocity=z(4),
+        queue=z((delay + 1, 4)),
+        command=z(4),
+        motor=z(4),
+        observer_x=z(4),
+        observer_v=z(4),
+        x_prev=z(4),
+        count_prev=z(4),
+        edge_count=z(4),
+        edge_time=z(4),
+    )
 
 
 @kernel
@@ -160,18 +266,77 @@ def measure(
             q_meas[j] = q[j]
             q_dot_meas[j] = q_dot[j]
             continue
-        q_meas[j] = q[j] + noise[k, j]
+        x = q[j] + noise[k, j]
+        q_meas[j] = x
         if cfg.resolution != 0.0:
             q_meas[j] = np.round(q_meas[j] / cfg.resolution) * cfg.resolution
         if cfg.estimator == 0:
             q_dot_meas[j] = q_dot[j] + noise[k, 4 + j]
             continue
-        v = 0.0 if k == 0 else (q_meas[j] - st.q_prev[j]) / dt
-        st.q_prev[j] = q_meas[j]
-        if cfg.estimator == 2:
-            v = cfg.velocity_alpha * st.velocity[j] + (1.0 - cfg.velocity_alpha) * v
-            st.velocity[j] = v
+        if cfg.estimator == 3:
+            v = _track(k, j, dt, q_meas[j], cfg, st)
+        elif cfg.estimator == 4:
+            v = _period(k, j, dt, x, cfg, st)
+        else:
+            v = 0.0 if k == 0 else (q_meas[j] - st.q_prev[j]) / dt
+            st.q_prev[j] = q_meas[j]
+            if cfg.estimator == 2:
+                v = cfg.velocity_alpha * st.velocity[j] + (1.0 - cfg.velocity_alpha) * v
+                st.velocity[j] = v
         q_dot_meas[j] = v + noise[k, 4 + j]
+
+
+@kernel
+def _track(k: int, j: int, dt: float, y: float, cfg: Any, st: Any) -> float:
+    """One control period of joint ``j``'s tracking observer on the count position ``y`` (rad).
+
+    Returns the velocity estimate (rad/s) of tick ``k`` (module docstring).
+    """
+    if k == 0:
+        st.observer_x[j] = y
+        st.observer_v[j] = 0.0
+        return 0.0
+    x = st.observer_x[j] + dt * st.observer_v[j]
+    e = y - x
+    st.observer_x[j] = x + cfg.observer_l1 * e
+    st.observer_v[j] = st.observer_v[j] + cfg.observer_l2 * e
+    return st.observer_v[j]
+
+
+@kernel
+def _period(k: int, j: int, dt: float, x: float, cfg: Any, st: Any) -> float:
+    """One control period of joint ``j``'s 1/T estimator on the encoder's input ``x`` (rad).
+
+    Returns the velocity estimate (rad/s) of tick ``k`` (module docstring: the last edge of
+    the period timed by the counter clock, or the bound of one count over the time since the
+    last edge when the period has none).
+    """
+    res = cfg.resolution
+    c = np.round(x / res)
+    if k == 0:
+        st.edge_count[j] = c
+        st.edge_time[j] = 0.0
+        v = 0.0
+    elif c != st.count_prev[j]:
+        b = (c - 0.5) * res if c > st.count_prev[j] else (c + 0.5) * res
+        step = x - st.x_prev[j]
+        frac = min(max((b - st.x_prev[j]) / step, 0.0), 1.0) if step != 0.0 else 1.0
+        t_edge = (k - 1 + frac) * dt
+        if cfg.clock != 0.0:
+            t_edge = math.floor(t_edge * cfg.clock) / cfg.clock
+        span = t_edge - st.edge_time[j]
+        v = st.velocity[j]
+        if span > 0.0:
+            v = (c - st.edge_count[j]) * res / span
+            st.edge_count[j] = c
+            st.edge_time[j] = t_edge
+    else:
+        bound = res / (k * dt - st.edge_time[j])
+        v = min(max(st.velocity[j], -bound), bound)
+    st.velocity[j] = v
+    st.x_prev[j] = x
+    st.count_prev[j] = c
+    return v
 
 
 @kernel

@@ -216,3 +216,37 @@ def test_compiled_estimators_equal_the_interpreted_bit_for_bit(estimator, clock)
     fast = estimate(compiled, cfg, q, noise=noise)
     for a, b in zip(ref, fast, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+# -- the seed ----------------------------------------------------------------------------
+
+
+def test_the_seed_draws_sensor_noise_apart_from_the_parameter_draw():
+    """With measurement noise on (the hardware preset has none: there the seed draws only
+    the parameter error), each seed draws its own noise, the same seed the same noise, and
+    the noise does not depend on the parameter error (its own stream)."""
+    from veloce_mj.engine import scenario as sc
+    from veloce_mj.plant.effects import Sensors, parameter_factors
+
+    base = sc.validate(
+        {
+            "name": "x",
+            "controller": {"name": "pd_ff"},
+            "trajectory": {"name": "single_move"},
+            "plant": {"preset": "hardware", "position_noise": 1e-5},
+        }
+    )
+
+    def draw(seed, **plant):
+        s = base.with_overrides({"seed": seed, **{f"plant.{k}": v for k, v in plant.items()}})
+        options = PlantOptions.from_scenario(s["plant"], s["seed"])
+        return Sensors(options, np.random.default_rng(s["seed"]), 100).noise, options
+
+    n0, o0 = draw(0)
+    n1, o1 = draw(1)
+    assert np.abs(n0[:, :4]).max() > 0 and not np.array_equal(n0, n1)
+    np.testing.assert_array_equal(n0, draw(0)[0])
+    np.testing.assert_array_equal(n0, draw(0, parameter_error=0.0)[0])
+    assert parameter_factors(o0) != parameter_factors(o1)
+    quiet, _ = draw(1, position_noise=0.0)
+    assert not quiet.any()  # the preset alone: no sensor noise, whatever the seed

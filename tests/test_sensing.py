@@ -250,3 +250,40 @@ def test_the_seed_draws_sensor_noise_apart_from_the_parameter_draw():
     assert parameter_factors(o0) != parameter_factors(o1)
     quiet, _ = draw(1, position_noise=0.0)
     assert not quiet.any()  # the preset alone: no sensor noise, whatever the seed
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="numba disabled (VELOCE_NO_NUMBA)")
+@pytest.mark.parametrize(
+    "plant",
+    [
+        {"velocity_estimator": "tracking", "velocity_observer_hz": 300.0},
+        {"velocity_estimator": "period", "encoder_clock_hz": 1e7, "encoder_interpolation": 8},
+    ],
+)
+def test_a_run_with_the_new_estimators_is_the_same_compiled_and_interpreted(plant):
+    """PD-FF on the hardware preset with the estimator replaced, 0.2 s at 0.1 ms: the
+    compiled loop records the interpreted one's bits."""
+    from pathlib import Path
+
+    import veloce_mj_controllers  # noqa: F401
+    from veloce_mj.engine import scenario as sc
+    from veloce_mj.engine.simulation import simulate
+
+    root = Path(__file__).resolve().parent.parent
+    over = {f"plant.{k}": v for k, v in plant.items()}
+    s = sc.load(root / "scenarios" / "pd_ff.toml").with_overrides(
+        {
+            "duration": 0.2,
+            "plant.preset": "hardware",
+            "plant.position_noise": 1e-5,
+            "simulation.control_period": 1e-4,
+            "simulation.timestep": 1e-4,
+            **over,
+        }
+    )
+    ref = simulate(s.with_overrides({"simulation.fast_path": False}))
+    fast = simulate(s.with_overrides({"simulation.fast_path": True}))
+    assert not ref.compiled and fast.compiled
+    assert ref.status == fast.status == "completed"
+    for name in ref.ARRAYS:
+        np.testing.assert_array_equal(getattr(fast, name), getattr(ref, name), err_msg=name)

@@ -299,8 +299,9 @@ def _track(k: int, j: int, dt: float, y: float, cfg: Any, st: Any) -> float:
     x = st.observer_x[j] + dt * st.observer_v[j]
     e = y - x
     st.observer_x[j] = x + cfg.observer_l1 * e
-    st.observer_v[j] = st.observer_v[j] + cfg.observer_l2 * e
-    return st.observer_v[j]
+    v: float = st.observer_v[j] + cfg.observer_l2 * e
+    st.observer_v[j] = v
+    return v
 
 
 @kernel

@@ -10,6 +10,12 @@ or failed (exit 1); the output folder is checked for writability before the run 
 least every second of simulated time and every 10 s of wall time) and finished with the
 result, metrics and metadata at the end; a process killed meanwhile (SIGKILL, out of memory)
 leaves a log that ``veloce replay`` reads up to its last flush, as "truncated".
+
+``--convergence`` runs the scenario a second time at half its physics step (the control
+period unchanged; :mod:`veloce_mj.engine.convergence`), prints each metric's relative change
+and writes ``convergence.json`` beside ``metrics.json``; the outputs above are those of the
+run at the scenario's own step. It is refused with ``--live`` (exit 2); the second run
+diverging exits 3, interrupted 130.
 """
 
 from __future__ import annotations
@@ -67,6 +73,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         type=numbers.nonnegative,
         default=1.0,
         help="pace the live run at this multiple of real time (0: as fast as possible)",
+    )
+    p.add_argument(
+        "--convergence",
+        action="store_true",
+        help="run again at half the physics step; print each metric's relative change and"
+        " write convergence.json",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(handler=run_command)
@@ -197,6 +209,8 @@ def _checked_run(args: argparse.Namespace, plot_worker: PlotWorker | None) -> in
 
     load_plugins()  # the shipped controllers (entry point), and $VELOCE_PLUGINS
     scenario = load_scenario(args)
+    if getattr(args, "convergence", False):
+        _check_convergence_inputs(args, scenario)
     out = Path(args.out or scenario["output"]["dir"] or Path("runs") / scenario.name)
     ensure_writable(out)
     plots = scenario["output"]["plots"] and not args.no_plots
@@ -206,6 +220,42 @@ def _checked_run(args: argparse.Namespace, plot_worker: PlotWorker | None) -> in
 
         check_writable(out / "run.mcap", scenario=scenario)
     return _run(args, scenario, out, plots, mcap, plot_worker if plots else None)
+
+
+def _check_convergence_inputs(args: argparse.Namespace, scenario: Scenario) -> None:
+    """Refuse ``--convergence`` where it cannot run (exit 2): with ``--live``, or when the
+    halved physics step is out of the scenario's range."""
+    from veloce_mj.engine.convergence import halved, model_timestep
+    from veloce_mj.errors import ScenarioError
+
+    if args.live:
+        raise ScenarioError("--convergence: not with --live (the second run is not served)")
+    halved(scenario, model_timestep(args.model))
+
+
+def _convergence(
+    args: argparse.Namespace, scenario: Scenario, first: SimulationResult, out: Path
+) -> int:
+    """The second run of ``--convergence``, its table printed and ``convergence.json``
+    written (exit code: 0, 3 diverged, 130 interrupted)."""
+    import json
+
+    from veloce_mj.engine.convergence import check, format_report
+    from veloce_mj.files import write_atomic
+
+    bar = ProgressBar(f"{scenario.name} at h/2", not args.quiet)
+    report, second = check(
+        scenario, first, model_path=args.model, cache=not args.no_cache, progress=bar
+    )
+    bar.progress.close()
+    write_atomic(
+        out / "convergence.json", (json.dumps(report, indent=1) + "\n").encode(), "convergence"
+    )
+    print("\n".join(format_report(report)))
+    print(f"convergence -> {out / 'convergence.json'}")
+    if second.status == "diverged":
+        raise DivergenceError(second.stop_time or 0.0, second.message.split(": ", 1)[-1])
+    return 130 if second.status == "interrupted" else 0
 
 
 def _run(
@@ -304,4 +354,6 @@ def _run(
             file=sys.stderr,
         )
         return 130
+    if getattr(args, "convergence", False):
+        return _convergence(args, scenario, result, out)
     return 0

@@ -15,13 +15,21 @@ import math
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from veloce_mj.engine.scenario import Scenario
 from veloce_mj.errors import ScenarioError
 
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from veloce_mj.engine.simulation import SimulationResult
+
 #: The metric a convergence check is judged by (Cartesian RMSE, mm).
 PRIMARY_METRIC = "rmse_cartesian_mm"
+
+#: Metrics that describe the run rather than its physics: not compared.
+NOT_COMPARED = frozenset({"t1_s", "t2_s", "duration_s", "wall_time_s"})
 
 #: Relative change of :data:`PRIMARY_METRIC` under a halved physics step below which a
 #: scenario counts as converged (fraction, not percent).
@@ -140,12 +148,13 @@ def metric_changes(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, floa
     -------
     dict of str to float
         Metric name -> ``(b - a) / |a|`` (:func:`relative_change`), in ``a``'s key order;
-        keys that either mapping lacks, or whose value is not a number, are left out.
+        keys that either mapping lacks, whose value is not a number, or that describe the
+        run rather than its physics (:data:`NOT_COMPARED`), are left out.
     """
     return {
         key: relative_change(float(value), float(b[key]))
         for key, value in a.items()
-        if _numeric(value) and key in b and _numeric(b[key])
+        if key not in NOT_COMPARED and _numeric(value) and key in b and _numeric(b[key])
     }
 
 
@@ -173,6 +182,7 @@ def convergence_report(
     a: Mapping[str, Any],
     b: Mapping[str, Any],
     tolerance: float = TOLERANCE,
+    status: tuple[str, str] = ("completed", "completed"),
 ) -> dict[str, Any]:
     """The record of a convergence check (written as ``convergence.json``).
 
@@ -186,11 +196,15 @@ def convergence_report(
         Metrics of the run at h and at h / 2.
     tolerance : float, optional
         Largest accepted relative change of :data:`PRIMARY_METRIC` (fraction).
+    status : tuple of str, optional
+        How the two runs ended (``SimulationResult.status``); a check counts as converged
+        only when both completed.
 
     Returns
     -------
     dict
-        ``scenario``, ``timestep_s``, ``half_timestep_s``, ``primary_metric``,
+        ``scenario``, ``timestep_s``, ``half_timestep_s``, ``status_at_h``,
+        ``status_at_half_h``, ``primary_metric``, ``primary_relative_change_fraction``,
         ``tolerance_fraction``, ``converged``, and ``metrics``: name -> ``{"at_h",
         "at_half_h", "relative_change_fraction", "richardson"}`` (the figures in the
         metric's own unit, named by its key).
@@ -210,9 +224,101 @@ def convergence_report(
         "scenario": scenario,
         "timestep_s": timestep,
         "half_timestep_s": timestep / 2,
+        "status_at_h": status[0],
+        "status_at_half_h": status[1],
         "primary_metric": PRIMARY_METRIC,
         "primary_relative_change_fraction": primary,
         "tolerance_fraction": tolerance,
-        "converged": bool(abs(primary) < tolerance),
+        "converged": bool(abs(primary) < tolerance) and status == ("completed", "completed"),
         "metrics": metrics,
     }
+
+
+def format_report(report: Mapping[str, Any]) -> list[str]:
+    """The lines ``veloce run --convergence`` prints: one per metric, then the verdict.
+
+    Parameters
+    ----------
+    report : mapping
+        A record of :func:`convergence_report`.
+
+    Returns
+    -------
+    list of str
+        A header, one line per metric (value at h, at h / 2, relative change in percent),
+        and a last line naming the primary metric's change against the tolerance.
+    """
+    h = report["timestep_s"]
+    lines = [
+        f"physics step h = {h:g} s -> h/2 = {report['half_timestep_s']:g} s "
+        f"({report['scenario']}; runs {report['status_at_h']}, {report['status_at_half_h']})",
+        f"  {'metric':28s} {'at h':>14s} {'at h/2':>14s} {'change':>10s}",
+    ]
+    for key, row in report["metrics"].items():
+        change = row["relative_change_fraction"]
+        pct = "n/a" if math.isnan(change) else f"{100 * change:+.3f} %"
+        lines.append(f"  {key:28s} {row['at_h']:14.6g} {row['at_half_h']:14.6g} {pct:>10s}")
+    primary = report["primary_relative_change_fraction"]
+    verdict = "converged" if report["converged"] else "NOT converged"
+    shown = "n/a" if math.isnan(primary) else f"{100 * primary:+.3f} %"
+    lines.append(
+        f"{report['primary_metric']} moves {shown} at h/2 "
+        f"(tolerance {100 * report['tolerance_fraction']:g} %): {verdict}"
+    )
+    return lines
+
+
+def check(
+    scenario: Scenario,
+    first: SimulationResult,
+    *,
+    model_path: str | Path | None = None,
+    cache: bool = True,
+    progress: Callable[[float], None] | None = None,
+    tolerance: float = TOLERANCE,
+) -> tuple[dict[str, Any], SimulationResult]:
+    """Run ``scenario`` again at half its physics step and compare it with ``first``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario ``first`` ran.
+    first : SimulationResult
+        Its result at the physics step h.
+    model_path : str or Path or None, optional
+        The MJCF file both runs use (default: the shipped model).
+    cache : bool, optional
+        Read and fill the on-disk caches (:func:`~veloce_mj.engine.simulation.simulate`).
+    progress : callable or None, optional
+        The second run's progress (fraction 0..1).
+    tolerance : float, optional
+        Largest accepted relative change of :data:`PRIMARY_METRIC` (fraction).
+
+    Returns
+    -------
+    report : dict
+        :func:`convergence_report` of the two runs, metrics over the scenario's
+        ``output.metrics_window``.
+    second : SimulationResult
+        The run at h / 2.
+
+    Raises
+    ------
+    ScenarioError
+        The halved step is out of range.
+    """
+    from veloce_mj.engine.simulation import simulate
+
+    h = first.timestep or physics_step(scenario, model_timestep(model_path))
+    half = scenario.with_overrides({"simulation.timestep": h / 2})
+    second = simulate(half, model_path=model_path, progress=progress, cache=cache)
+    window = scenario.data.get("output", {}).get("metrics_window")
+    report = convergence_report(
+        scenario.name,
+        h,
+        first.metrics(window),
+        second.metrics(window),
+        tolerance,
+        (first.status, second.status),
+    )
+    return report, second

@@ -1,0 +1,124 @@
+"""Physics-step convergence check (:mod:`veloce_mj.engine.convergence`, ``veloce run
+--convergence``): the pure helpers against hand values, and the flag's files and exit codes."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from veloce_mj.cli import main
+from veloce_mj.engine import convergence as cv
+from veloce_mj.engine import scenario as sc
+from veloce_mj.errors import ScenarioError
+from veloce_mj.resources import model_dir, scenario_file
+
+
+def test_halved_halves_the_scenario_step_or_the_model_step() -> None:
+    own = sc.load(scenario_file("l1_ff_io"))
+    assert own["simulation"]["timestep"] == pytest.approx(1e-4)
+    half = cv.halved(own)
+    assert half["simulation"]["timestep"] == pytest.approx(5e-5)
+    assert half["simulation"]["control_period"] == own["simulation"]["control_period"]
+    assert half.overrides == {"simulation.timestep": pytest.approx(5e-5)}
+    shipped = sc.load(scenario_file("pd_ff"))
+    assert shipped["simulation"]["timestep"] is None
+    h = cv.model_timestep()
+    assert cv.halved(shipped)["simulation"]["timestep"] == pytest.approx(h / 2)
+    assert cv.halved(shipped, default=1e-3)["simulation"]["timestep"] == pytest.approx(5e-4)
+    twice = cv.halved(cv.halved(shipped))
+    assert twice["simulation"]["timestep"] == pytest.approx(h / 4)
+
+
+def test_model_timestep_reads_the_option_and_refuses_a_bad_file(tmp_path: Path) -> None:
+    assert cv.model_timestep(model_dir() / "veloce.xml") == cv.model_timestep()
+    bare = tmp_path / "bare.xml"
+    bare.write_text("<mujoco><worldbody/></mujoco>")
+    assert cv.model_timestep(bare) == 0.002  # MuJoCo's default
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<mujoco>")
+    with pytest.raises(ScenarioError, match="bad.xml"):
+        cv.model_timestep(bad)
+
+
+def test_metric_changes_compares_shared_numbers_only() -> None:
+    a = {"rmse_cartesian_mm": 2.0, "max_torque_nm": 1.0, "status": "completed", "t2_s": 1.0}
+    b = {"rmse_cartesian_mm": 2.02, "max_torque_nm": 1.0, "status": "completed", "t2_s": 2.0}
+    a["only_a_mm"] = 1.0
+    a["saturated"] = True  # a bool is not a figure
+    b["saturated"] = False
+    changes = cv.metric_changes(a, b)
+    assert list(changes) == ["rmse_cartesian_mm", "max_torque_nm"]
+    assert changes["rmse_cartesian_mm"] == pytest.approx(0.01)
+    assert changes["max_torque_nm"] == 0.0
+
+
+def test_relative_change_edges() -> None:
+    assert cv.relative_change(-2.0, -1.0) == pytest.approx(0.5)
+    assert cv.relative_change(0.0, 0.0) == 0.0
+    assert math.isnan(cv.relative_change(0.0, 1.0))
+    assert math.isnan(cv.relative_change(math.nan, 1.0))
+    assert math.isnan(cv.relative_change(1.0, math.inf))
+
+
+def test_richardson_removes_the_leading_term() -> None:
+    # f(h) = 1 + 3 h (order 1) and g(h) = 1 + 3 h^2 (order 2), h = 0.1
+    assert cv.richardson(1.3, 1.15) == pytest.approx(1.0)
+    assert cv.richardson(1.03, 1.0075, order=2) == pytest.approx(1.0)
+
+
+def test_convergence_report_fields_and_verdict() -> None:
+    a = {"rmse_cartesian_mm": 1.0, "max_torque_nm": 2.0}
+    b = {"rmse_cartesian_mm": 1.01, "max_torque_nm": 2.5}
+    rep = cv.convergence_report("x", 5e-4, a, b)
+    assert rep["timestep_s"] == 5e-4 and rep["half_timestep_s"] == 2.5e-4
+    assert rep["converged"] is True  # judged by RMSE_c only
+    assert rep["primary_relative_change_fraction"] == pytest.approx(0.01)
+    row = rep["metrics"]["max_torque_nm"]
+    assert row == {
+        "at_h": 2.0,
+        "at_half_h": 2.5,
+        "relative_change_fraction": pytest.approx(0.25),
+        "richardson": pytest.approx(3.0),
+    }
+    assert not cv.convergence_report("x", 5e-4, a, b, tolerance=0.005)["converged"]
+    diverged = cv.convergence_report("x", 5e-4, a, b, status=("completed", "diverged"))
+    assert not diverged["converged"]
+    lines = cv.format_report(rep)
+    assert lines[-1].endswith("converged") and "+1.000 %" in lines[-1]
+    assert any(line.split()[0] == "max_torque_nm" for line in lines[2:-1])
+    json.dumps(rep)  # plain JSON
+
+
+def test_run_convergence_writes_its_json(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "run"
+    argv = ["run", "pd_ff", "--duration", "0.2", "--no-plots", "--no-mcap", "--quiet"]
+    assert main([*argv, "--out", str(out), "--convergence"]) == 0
+    rep = json.loads((out / "convergence.json").read_text())
+    assert rep["scenario"] == "pd_ff"
+    assert rep["timestep_s"] == pytest.approx(cv.model_timestep())
+    assert rep["half_timestep_s"] == pytest.approx(rep["timestep_s"] / 2)
+    assert (rep["status_at_h"], rep["status_at_half_h"]) == ("completed", "completed")
+    metrics = json.loads((out / "metrics.json").read_text())  # the run at h
+    assert rep["metrics"]["rmse_cartesian_mm"]["at_h"] == metrics["rmse_cartesian_mm"]
+    assert "wall_time_s" not in rep["metrics"]
+    printed = capsys.readouterr().out
+    assert "rmse_cartesian_mm moves" in printed and "convergence.json" in printed
+
+
+def test_run_convergence_bad_input_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    argv = ["run", "pd_ff", "--duration", "0.2", "--no-plots", "--no-mcap", "--quiet"]
+    assert main([*argv, "--out", str(tmp_path / "a"), "--convergence", "--live"]) == 2
+    assert "--live" in capsys.readouterr().err
+    text = (
+        scenario_file("pd_ff")
+        .read_text()
+        .replace("control_period = 1e-3", "control_period = 3e-6\ntimestep = 1.5e-6")
+    )
+    tiny = tmp_path / "tiny.toml"
+    tiny.write_text(text)
+    assert main(["run", str(tiny), "--out", str(tmp_path / "b"), "--convergence"]) == 2
+    assert "simulation.timestep" in capsys.readouterr().err
+    assert not (tmp_path / "b").exists()  # refused before the run

@@ -16,7 +16,7 @@ CONTROLLERS = ROOT / "controllers"
 #: Layer of every part of the package, lowest first (docs/architecture.md): a module may
 #: import its own layer and lower ones, never higher.
 LAYERS: dict[str, int] = {
-    "veloce_mj": 0,
+    "veloce_mj": 9,  # the package's face: the API's names, looked up on first access
     "veloce_mj.errors": 0,
     "veloce_mj.files": 0,
     "veloce_mj.interrupts": 0,
@@ -37,6 +37,7 @@ LAYERS: dict[str, int] = {
     "veloce_mj.bench": 8,
     "veloce_mj.identification": 8,
     "veloce_mj.cli": 9,
+    "veloce_mj.api": 9,
     "veloce_mj.launcher": 10,
     "veloce_mj.__main__": 10,
     "veloce_mj.cli.__main__": 10,

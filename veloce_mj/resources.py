@@ -9,6 +9,7 @@ the same files are read from the repository folders.
 
 from __future__ import annotations
 
+import functools
 from importlib.resources import files
 from pathlib import Path
 
@@ -24,6 +25,23 @@ def _folder(package: str, repository_folder: str) -> Path:
     except (ModuleNotFoundError, TypeError, ValueError):
         pass
     return _REPOSITORY / repository_folder
+
+
+def package_dir() -> Path:
+    """The installed package's folder (``veloce_mj/``)."""
+    return Path(__file__).resolve().parent
+
+
+@functools.cache
+def version() -> str:
+    """The installed distribution's version, or ``0.0.0+src`` from an uninstalled tree."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as installed
+
+    try:
+        return installed("veloce-mj")
+    except PackageNotFoundError:  # running from a source tree without installation
+        return "0.0.0+src"
 
 
 def model_dir() -> Path:

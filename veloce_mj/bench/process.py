@@ -36,7 +36,6 @@ from typing import TYPE_CHECKING, Any, NamedTuple, TypedDict
 
 import numpy as np
 
-from veloce_mj import PACKAGE_DIR
 from veloce_mj.bench.stats import (
     count_faults,
     engine_chunk,
@@ -46,7 +45,7 @@ from veloce_mj.bench.stats import (
     run_length,
 )
 from veloce_mj.outputs import markdown
-from veloce_mj.resources import scenario_dir
+from veloce_mj.resources import package_dir, scenario_dir
 
 if TYPE_CHECKING:
     from veloce_mj.engine.scenario import Scenario
@@ -471,8 +470,8 @@ def _measure_process_scenario(
     """Pairs of (``veloce run`` variant, bare process) and (numba floor, bare process) for
     one shipped scenario (``warm_cache``: the warm runs' cache folder, and the bytecode
     cache's)."""
-    from veloce_mj import MODEL_PATH
     from veloce_mj.engine import scenario as sc
+    from veloce_mj.resources import model_path
 
     path = scenario_dir() / f"{name}.toml"
     s = sc.load(path)
@@ -480,10 +479,10 @@ def _measure_process_scenario(
         s = s.with_overrides({"duration": length})
     plan = step_plan(s)
     qpos = ",".join(repr(v) for v in plan.qpos)
-    plan_args = [str(MODEL_PATH), plan.timestep_arg, str(plan.steps), str(plan.chunk), qpos]
+    plan_args = [str(model_path()), plan.timestep_arg, str(plan.steps), str(plan.chunk), qpos]
     bare_argv = [sys.executable, "-c", BARE_PROCESS, *plan_args]
     base = child_environment(warm_cache / "pycache")
-    cwd = PACKAGE_DIR.parent
+    cwd = package_dir().parent
     with tempfile.TemporaryDirectory() as out:
         floor_file = Path(out) / "numba_floor.py"
         floor_file.write_text(FLOOR_PROCESS)

@@ -56,7 +56,6 @@ from typing import TYPE_CHECKING, Any, NamedTuple, TypedDict
 
 import numpy as np
 
-from veloce_mj import PACKAGE_DIR
 from veloce_mj.bench.process import (
     BARE_PROCESS,
     FLOOR_PROCESS,
@@ -98,7 +97,7 @@ from veloce_mj.bench.stats import (
     spread_cell,
 )
 from veloce_mj.outputs import markdown
-from veloce_mj.resources import scenario_dir
+from veloce_mj.resources import package_dir, scenario_dir
 
 #: The suite's names and the whole-process table's, re-exported (one import for both).
 __all__ = [
@@ -168,9 +167,9 @@ if TYPE_CHECKING:
     from veloce_mj.engine.simulation import SimulationResult
 
 SCENARIO_DIR = scenario_dir()
-BENCH_DIR = PACKAGE_DIR.parent / "benchmarks"
+BENCH_DIR = package_dir().parent / "benchmarks"
 #: The guide's plain PD (docs/controllers.md), benched on the PD-FF scenario.
-GUIDE_EXAMPLE = PACKAGE_DIR.parent / "examples" / "plain_pd.py"
+GUIDE_EXAMPLE = package_dir().parent / "examples" / "plain_pd.py"
 #: Interleaved pairs per row of the per-step table (``quick``: :data:`QUICK_PAIRS`).
 PAIRS = 7
 QUICK_PAIRS = 3

@@ -69,10 +69,10 @@ def cache_key(
     grid: float,
 ) -> str:
     """The sha256 (hex) naming the feed-forward of these inputs (module docstring)."""
-    from veloce_mj import __version__
+    from veloce_mj.resources import version
 
     h = hashlib.sha256()
-    parts = (_file_digest(model_path), repr(params), model_name, repr(grid), __version__)
+    parts = (_file_digest(model_path), repr(params), model_name, repr(grid), version())
     for part in (*parts, code_digest(), files.library_versions()):
         h.update(part.encode())
         h.update(b"\0")

@@ -56,12 +56,12 @@ def cache_key(
     min_det_jx: float,
 ) -> str:
     """The sha256 (hex) naming the trajectory of these inputs (module docstring)."""
-    from veloce_mj import __version__
+    from veloce_mj.resources import version
 
     pts = np.ascontiguousarray(points, dtype=np.float64)
     h = hashlib.sha256()
     parts = (repr(pts.shape), repr((float(period), float(dt), duration, float(min_det_jx))))
-    for part in (*parts, repr(params), __version__, code_digest(), files.library_versions()):
+    for part in (*parts, repr(params), version(), code_digest(), files.library_versions()):
         h.update(part.encode() + b"\0")
     h.update(pts.tobytes())
     return h.hexdigest()

@@ -48,8 +48,9 @@ COMMAND_MODULES = [
 
 class VersionAction(argparse.Action):
     """``--version``: print ``veloce X.Y.Z`` on stdout and exit 0, as argparse's
-    ``action="version"`` does, but read :data:`veloce_mj.__version__` (the installed
-    metadata) only when the option is given, not each time the parser is built."""
+    ``action="version"`` does, but read the installed metadata
+    (:func:`veloce_mj.resources.version`) only when the option is given, not each time the
+    parser is built."""
 
     def __init__(
         self,
@@ -67,9 +68,9 @@ class VersionAction(argparse.Action):
         values: object,
         option_string: str | None = None,
     ) -> None:
-        import veloce_mj
+        from veloce_mj.resources import version
 
-        print(f"{parser.prog} {veloce_mj.__version__}")
+        print(f"{parser.prog} {version()}")
         parser.exit()
 
 

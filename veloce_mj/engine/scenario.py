@@ -199,7 +199,9 @@ class Scenario:
         ----------
         overrides : mapping
             Dotted key -> value, e.g. ``{"plant.payload.mass": 2.0}``; applied to the mapping
-            as given (a preset still fills what neither the file nor an override gives).
+            as given (a preset still fills what neither the file nor an override gives). A
+            value that is a mapping is merged into the table it names, key by key, so
+            ``{"controller": {"params": {"kp": 300.0}}}`` changes ``kp`` only.
 
         Returns
         -------
@@ -217,12 +219,24 @@ class Scenario:
             *head, last = dotted.split(".")
             for part in head:
                 node = node.setdefault(part, {})
-            node[last] = value
+            if isinstance(value, Mapping) and isinstance(node.get(last), dict):
+                _merge(node[last], value)
+            else:
+                node[last] = copy.deepcopy(value)
         src = str(self.path) if self.path else "<scenario>"
         out = validate(raw, src)
         return replace(
             out, path=self.path, text=self.text, overrides={**self.overrides, **overrides}
         )
+
+
+def _merge(table: dict[str, Any], overrides: Mapping[str, Any]) -> None:
+    """Merge ``overrides`` into ``table`` in place, nested tables key by key."""
+    for key, value in overrides.items():
+        if isinstance(value, Mapping) and isinstance(table.get(key), dict):
+            _merge(table[key], value)
+        else:
+            table[key] = copy.deepcopy(value)
 
 
 def _fail(src: str, key: str, msg: str) -> NoReturn:
@@ -446,7 +460,8 @@ def load(path: str | Path) -> Scenario:
     Parameters
     ----------
     path : str or Path
-        The TOML file.
+        The TOML file, or the name of a shipped scenario (``"pd_ff"``, as ``veloce run``
+        takes it; :func:`veloce_mj.resources.scenario_file`).
 
     Returns
     -------
@@ -458,7 +473,9 @@ def load(path: str | Path) -> Scenario:
     ScenarioError
         Missing or unreadable file, TOML syntax error, or invalid content.
     """
-    path = Path(path)
+    from veloce_mj.resources import scenario_file
+
+    path = scenario_file(path)
     try:
         text = path.read_text()
     except FileNotFoundError:

@@ -120,6 +120,19 @@ class _GridFigure:
     ) -> None:
         """Draw every series (n, 4) against t (n,) s, one coordinate ``labels[j]`` per axes
         with unit ``unit``, and write the figure to ``path``."""
+        self.draw(t, series, unit, title, labels)
+        save_png(self.fig, path)
+
+    def draw(
+        self,
+        t: NDArray[np.float64],
+        series: Mapping[str, NDArray[np.float64]],
+        unit: str,
+        title: str,
+        labels: Sequence[str],
+    ) -> None:
+        """Draw every series (n, 4) against t (n,) s (see :meth:`save`), replacing the
+        previous plot's lines."""
         for j, ax in enumerate(self.axes):
             for line in list(ax.lines):
                 line.remove()
@@ -135,7 +148,6 @@ class _GridFigure:
         if len(series) > 1:  # a one-line legend names nothing the title does not
             top.legend(loc="upper right", fontsize=8)
         top.set_title(title)
-        save_png(self.fig, path)
 
 
 def save_png(fig: Any, path: Path) -> None:
@@ -152,6 +164,11 @@ def save_png(fig: Any, path: Path) -> None:
 
 def _save_path_3d(X: NDArray[np.float64], Xd: NDArray[np.float64], title: str, path: Path) -> None:
     """Desired (dashed) and actual end-effector paths, positions (n, 3+) mm, in 3-D."""
+    save_png(_path_3d(X, Xd, title), path)
+
+
+def _path_3d(X: NDArray[np.float64], Xd: NDArray[np.float64], title: str) -> Figure:
+    """The figure of :func:`_save_path_3d`."""
     fig = _figure(7, 6)
     ax = fig.add_subplot(projection="3d")
     ax.plot(*Xd[:, :3].T, "--", label="desired", lw=1.2)
@@ -163,7 +180,7 @@ def _save_path_3d(X: NDArray[np.float64], Xd: NDArray[np.float64], title: str, p
     ax.set_zlabel("z [mm]", labelpad=30)
     ax.legend()
     ax.set_title(title)
-    save_png(fig, path)
+    return fig
 
 
 class RunPlotter:
@@ -194,18 +211,55 @@ class RunPlotter:
         :func:`save_run_plots`)."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        t = np.asarray(result.t)
-        sel = _window(t, window)
-        t = t[sel]
-        X, Xd = 1e3 * np.asarray(result.X)[sel], 1e3 * np.asarray(result.X_d)[sel]
-        prefix = f"{title}: " if title else ""
-        suffix = f" ({window_label(t)})"
+        t, sel, X, Xd, prefix, suffix = _selection(result, window, title)
         written = [out / "path_3d.png"]
         _save_path_3d(X, Xd, prefix + "end-effector path" + suffix, written[-1])
         for fname, series, unit, what, labels in _time_series(result, sel, X, Xd):
             written.append(out / fname)
             self.grid.save(t, series, unit, prefix + what + suffix, written[-1], labels)
         return written
+
+
+def _selection(
+    result: RunArrays, window: Sequence[float] | None, title: str
+) -> tuple[
+    NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64], str, str
+]:
+    """(t, samples, X mm, X_d mm, title prefix, title suffix) of the plotted window."""
+    t = np.asarray(result.t)
+    sel = _window(t, window)
+    t = t[sel]
+    X, Xd = 1e3 * np.asarray(result.X)[sel], 1e3 * np.asarray(result.X_d)[sel]
+    prefix = f"{title}: " if title else ""
+    return t, sel, X, Xd, prefix, f" ({window_label(t)})"
+
+
+def run_figures(
+    result: RunArrays, window: Sequence[float] | None = None, title: str = ""
+) -> dict[str, Figure]:
+    """The figures :func:`save_run_plots` writes, in memory, one figure each.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run (any object with its arrays).
+    window : sequence of float, optional
+        [t1, t2] s, as :func:`save_run_plots`.
+    title : str
+        Title prefix (the scenario's name).
+
+    Returns
+    -------
+    dict
+        File name (``"path_3d.png"``, ...) -> :class:`matplotlib.figure.Figure`.
+    """
+    t, sel, X, Xd, prefix, suffix = _selection(result, window, title)
+    figures = {"path_3d.png": _path_3d(X, Xd, prefix + "end-effector path" + suffix)}
+    for fname, series, unit, what, labels in _time_series(result, sel, X, Xd):
+        grid = _GridFigure()
+        grid.draw(t, series, unit, prefix + what + suffix, labels)
+        figures[fname] = grid.fig
+    return figures
 
 
 def _time_series(

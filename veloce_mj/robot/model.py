@@ -21,9 +21,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from veloce_mj import MODEL_PATH
 from veloce_mj.errors import ModelError
 from veloce_mj.jit import kernel
+from veloce_mj.resources import model_path
 from veloce_mj.robot import names
 from veloce_mj.robot.kinematics import configuration
 from veloce_mj.robot.params import DEFAULT_PARAMS, VeloceParams
@@ -126,7 +126,7 @@ class VeloceModel:
     ) -> None:
         import mujoco
 
-        file = Path(path) if path is not None else MODEL_PATH
+        file = Path(path) if path is not None else model_path()
         # An in-memory variant has no file: Pinocchio (which parses files) is then unavailable.
         self.path: Path | None = None if xml is not None else file
         self.params = params

@@ -36,14 +36,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from veloce_mj import PACKAGE_DIR
 from veloce_mj.errors import ControllerDefinitionError
 from veloce_mj.outputs.mcap.channels import AXES, TORQUE_PREFIX, declared_signal_widths
+from veloce_mj.resources import package_dir
 
 if TYPE_CHECKING:
     from foxglove import layouts as fl
 
-LAYOUT_PATH = PACKAGE_DIR / "data" / "foxglove_layout.json"
+LAYOUT_PATH = package_dir() / "data" / "foxglove_layout.json"
 JOINTS = ("q1", "q2", "q3", "q4")
 #: Torque terms every shipped controller declares: the shipped layout plots only these.
 COMMON_TERMS = ("tau_pd", "tau_ff")

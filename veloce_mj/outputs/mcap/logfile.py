@@ -83,9 +83,9 @@ def robot(model_path: str | Path | None) -> tuple[VeloceModel, BodyPoses, RobotG
     """(VeloceModel, BodyPoses, RobotGeometry) of a model file, memoized per process (keyed
     by path and modification time): the geometry and the pose solver depend only on the file.
     """
-    from veloce_mj import MODEL_PATH
+    from veloce_mj.resources import model_path as shipped_model
 
-    p = Path(model_path) if model_path is not None else MODEL_PATH
+    p = Path(model_path) if model_path is not None else shipped_model()
     return _robot_cached(str(p.resolve()), p.stat().st_mtime_ns if p.exists() else 0)
 
 

@@ -265,6 +265,9 @@ def _main(argv: list[str] | None, early: Collection[int]) -> int:
         args = parser.parse_args(argv)
         debug = bool(args.debug)
         return int(args.handler(args) or 0)
+    except BrokenPipeError:  # the reader left (``veloce scenarios | head``): as Unix tools do
+        _drop_stdout()
+        return 0
     except DivergenceError as exc:
         print(f"veloce: error: {exc}", file=sys.stderr)
         return 3
@@ -285,6 +288,18 @@ def _main(argv: list[str] | None, early: Collection[int]) -> int:
                 file=sys.stderr,
             )
         return 1
+
+
+def _drop_stdout() -> None:
+    """Point stdout at the null device, so that the interpreter's final flush of a closed
+    pipe raises nothing (Python's documented recipe for SIGPIPE)."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # no file descriptor behind stdout (tests): nothing to do
+        pass
 
 
 if __name__ == "__main__":

@@ -54,10 +54,17 @@ def parent_output(lines: list[str]) -> str:
     return "Traceback (most recent call last):".join(kept)
 
 
-def no_process_left(marker: Path) -> None:
-    time.sleep(0.5)
-    left = subprocess.run(["pgrep", "-f", str(marker)], capture_output=True, text=True).stdout
-    assert left.strip() == "", left
+def no_process_left(marker: Path, timeout: float = 60.0) -> None:
+    """No process naming ``marker`` remains: a worker still finishing its exit when the
+    command returned is given until ``timeout`` (a machine at load 10 is slow to reap), a
+    process left behind stays and fails."""
+
+    def left() -> str:
+        found = subprocess.run(["pgrep", "-f", str(marker)], capture_output=True, text=True)
+        return found.stdout.strip()
+
+    wait_for(lambda: left() == "", timeout)
+    assert left() == "", left()
 
 
 SPEC = """[campaign]
@@ -175,6 +182,10 @@ def test_signal_to_the_process_group_of_a_run_with_plots(tmp_path, sig):
     assert "Traceback" not in "".join(lines)
     if sig == signal.SIGINT:  # the worker ignores SIGINT: it drew the partial run's plots
         assert (out / "torques.png").exists() and (out / "path_3d.png").exists()
-    time.sleep(0.5)
-    left = subprocess.run(["pgrep", "-s", str(proc.pid)], capture_output=True, text=True)
-    assert left.stdout.strip() == "", left.stdout
+
+    def session() -> str:
+        found = subprocess.run(["pgrep", "-s", str(proc.pid)], capture_output=True, text=True)
+        return found.stdout.strip()
+
+    wait_for(lambda: session() == "", 60.0)  # the plot worker may still be exiting
+    assert session() == "", session()

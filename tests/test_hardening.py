@@ -154,8 +154,14 @@ def test_tune_ctrl_c_with_workers_ends_promptly_and_leaves_no_process(tmp_path):
         proc.kill()
     assert rc == 130
     assert (out / "checkpoint.json").exists()
-    left = subprocess.run(["pgrep", "-f", str(out)], capture_output=True, text=True).stdout
-    assert left.strip() == ""
+
+    def left() -> str:
+        return subprocess.run(["pgrep", "-f", str(out)], capture_output=True, text=True).stdout
+
+    deadline = time.monotonic() + 60.0  # a worker still exiting at load 10; a leak stays
+    while left().strip() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert left().strip() == "", left()
 
 
 @pytest.mark.parametrize(

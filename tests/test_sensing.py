@@ -287,3 +287,22 @@ def test_a_run_with_the_new_estimators_is_the_same_compiled_and_interpreted(plan
     assert ref.status == fast.status == "completed"
     for name in ref.ARRAYS:
         np.testing.assert_array_equal(getattr(fast, name), getattr(ref, name), err_msg=name)
+
+
+def test_the_sensing_page_holds_the_benchmark_tables():
+    """docs/sensing.md prints the stored benchmark's tables
+    (``python benchmarks/velocity_estimators.py --tables``)."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    spec = importlib.util.spec_from_file_location(
+        "velocity_estimators", root / "benchmarks" / "velocity_estimators.py"
+    )
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    page = (root / "docs" / "sensing.md").read_text()
+    for table in bench.tables(json.loads(bench.OUT.read_text())).split("\n\n"):
+        assert table.strip() in page

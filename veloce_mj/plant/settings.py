@@ -263,6 +263,17 @@ SETTINGS: tuple[Setting, ...] = (
         "(resolution 3.1e-4 rad)",
     ),
     Setting(
+        "encoder_interpolation",
+        "int",
+        1,
+        "counts per pulse of a sin/cos encoder's interpolation: resolution 2 pi / (ppr "
+        "interpolation), or 2 pi / (4 ppr interpolation) with `encoder_quadrature` "
+        "(`docs/sensing.md`)",
+        unit="counts/pulse",
+        lo=1,
+        default_note="none",
+    ),
+    Setting(
         "velocity_estimator",
         "choice",
         "exact",
@@ -274,7 +285,8 @@ SETTINGS: tuple[Setting, ...] = (
         choices=("exact", "difference", "filtered", "tracking", "period"),
         hardware="filtered",
         source="assumption: a drive's velocity from counts, low-passed (a raw difference at "
-        "1 ms steps by 0.31 rad/s)",
+        "1 ms steps by 0.31 rad/s); `period` measures better and is kept out of the preset "
+        "for the stored results (`docs/sensing.md`)",
     ),
     _float(
         "velocity_filter_hz",
@@ -285,6 +297,21 @@ SETTINGS: tuple[Setting, ...] = (
         source="assumption: well above the trajectory's bandwidth",
     ),
     _float(
+        "velocity_observer_hz",
+        200.0,
+        "bandwidth of the `tracking` estimator: its two poles at -2 pi f (critically "
+        "damped), updated every control period (pole-matched discretization, `docs/sensing.md`)",
+        "Hz",
+        lo_open=True,
+    ),
+    _float(
+        "encoder_clock_hz",
+        0.0,
+        "counter clock of the `period` estimator: edge times are whole ticks of it",
+        "Hz",
+        default_note="exact",
+    ),
+    _float(
         "actuator_bandwidth_hz",
         0.0,
         "first-order torque loop: the motor torque follows the command with this bandwidth, "
@@ -293,17 +320,6 @@ SETTINGS: tuple[Setting, ...] = (
         default_note="ideal",
         hardware=500.0,
         source="assumption: current loop of a direct-drive servo amplifier, typically "
-    Setting(
-        "encoder_interpolation",
-        "int",
-        1,
-        "counts per pulse of a sin/cos encoder's interpolation: resolution 2 pi / (ppr "
-        "interpolation), or 2 pi / (4 ppr interpolation) with `encoder_quadrature` "
-        "(`docs/sensing.md`)",
-        unit="counts/pulse",
-        lo=1,
-        default_note="none",
-    ),
         "0.5-2 kHz; the slow end",
     ),
     Setting(
@@ -324,21 +340,6 @@ SETTINGS: tuple[Setting, ...] = (
         "on the passive joints (the rods' universal joints and the screw's rotation; "
         "multibody only)",
         "N m s/rad",
-    _float(
-        "velocity_observer_hz",
-        200.0,
-        "bandwidth of the `tracking` estimator: its two poles at -2 pi f (critically "
-        "damped), updated every control period (pole-matched discretization, `docs/sensing.md`)",
-        "Hz",
-        lo_open=True,
-    ),
-    _float(
-        "encoder_clock_hz",
-        0.0,
-        "counter clock of the `period` estimator: edge times are whole ticks of it",
-        "Hz",
-        default_note="exact",
-    ),
         hardware=0.002,
         source="assumption: lubricated passive hinges (multibody plant only; the ODE plants "
         "have no passive joints and take the rest of the preset)",

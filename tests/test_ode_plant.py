@@ -43,7 +43,8 @@ def test_forward_kinematics_recovers_the_pose_from_a_guess():
 @pytest.mark.parametrize("variant", ["corrected", "thesis"])
 def test_acceleration_is_the_inverse_of_the_analytical_model(variant):
     """q_ddot solves M q_ddot = tau - C q_dot - G - tau_f with M, C, G from
-    AnalyticalDynamics (numpy, separate code); agreement to 1e-10 relative."""
+    AnalyticalDynamics (numpy, separate code), tau_f = b q_dot + f_c sign(q_dot) for sliding
+    joints; agreement to 1e-10 relative."""
     rng = np.random.default_rng(7)
     dyn = AnalyticalDynamics(variant)
     m = op.ode_model(DEFAULT_PARAMS, variant, 5e-4, viscous=0.1, coulomb=0.2)
@@ -51,9 +52,10 @@ def test_acceleration_is_the_inverse_of_the_analytical_model(variant):
         X = X0 + rng.uniform(-0.05, 0.05, 4) * [1, 1, 1, 0.2]
         q, q_dot, tau = kinematics.ik(X), rng.normal(size=4), rng.normal(size=4) * 5
         st = state_at(X, q_dot)
+        st.mode[:] = np.sign(q_dot)  # every joint sliding (friction modes of a step)
         q_ddot = np.zeros(4)
         assert op.acceleration(q=q, q_dot=q_dot, tau=tau, X=st.X, m=m, st=st, q_ddot=q_ddot)
-        friction = 0.1 * q_dot + 0.2 * np.tanh(q_dot / m.v_c)
+        friction = 0.1 * q_dot + 0.2 * np.sign(q_dot)
         ref = np.linalg.solve(dyn.M(q), tau - dyn.coriolis(q, q_dot) - dyn.G(q) - friction)
         np.testing.assert_allclose(q_ddot, ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max())
 

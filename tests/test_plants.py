@@ -149,7 +149,9 @@ EFFECTS = {
 @pytest.mark.skipif(not HAVE_NUMBA, reason="numba disabled (VELOCE_NO_NUMBA)")
 @pytest.mark.parametrize("model", ["multibody", "analytical"])
 def test_compiled_path_equals_the_reference_with_every_effect_on(model):
-    plant = {**EFFECTS, "model": model}
+    plant = {**EFFECTS, "model": model, "cogging_torque": 0.05, "cogging_periods": 12}
+    if model == "multibody":
+        plant["screw_friction"] = 1.0
     fast = simulate(scenario(plant))
     slow = simulate(scenario(plant, simulation={"fast_path": False}))
     assert fast.compiled and not slow.compiled

@@ -10,11 +10,21 @@ set (:data:`veloce_mj.plant.settings.HARDWARE_PRESET`).
   already moves with it); the shipped schedules change the payload at move boundaries, where
   the plate is at rest, so the convention does not act there.
 * Friction on the actuated joints: viscous b (N m s/rad, MuJoCo's implicit joint damping)
-  and dry f_c (N m, MuJoCo's ``frictionloss``, a constraint, exact stiction); the screw
-  joints are left alone (``frictionloss`` on a joint in a joint equality breaks the coupling,
-  mujoco issue 2430). Passive damping b_p (N m s/rad) on the passive joints: the rods'
-  universal joints and the screw's rotation (damping, not frictionloss, so the helical
-  equality holds); not on the plate's virtual slide and ball joints.
+  and dry f_c (N m, MuJoCo's ``frictionloss``). ``frictionloss`` is a soft constraint: in
+  the stick regime the joint creeps at a rate proportional to its load, set by the
+  constraint's reference (``dof_solref``) and impedance (``dof_solimp``). They are written
+  equal to the loop closures' (the helical equality's ``eq_solref``/``eq_solimp``: time
+  constant 2 h, impedance 0.9999), which brings the creep far below an encoder count
+  (measured figures in ``docs/friction.md``). Screw
+  friction F_s (N, ``screw_friction``) is a ``frictionloss`` on the screw's slide with the
+  same stiffness: the helical equality holds then (mujoco issue 2430 reports the coupling
+  broken by a soft one). Passive damping b_p (N m s/rad) on the passive joints: the rods'
+  universal joints and the screw's rotation; not on the plate's virtual slide and ball
+  joints.
+* Cogging torque -A sin(n q) on each actuated joint (``cogging_torque`` A N m,
+  ``cogging_periods`` n per revolution), a position-dependent torque applied at every
+  physics step (:func:`veloce_mj.plant.interface.cogging` on the multibody plant's
+  ``qfrc_applied``; in the ODE plants' right-hand side).
 * Parameter error: every moving body's mass and rotational inertia are multiplied by
   1 + sigma z (z standard normal, clipped to +-3, one draw for the mass and one for the
   inertia of each body, in the body order of :data:`MOVING_BODIES`) from a generator seeded
@@ -150,6 +160,10 @@ def parameter_factors(options: PlantOptions) -> dict[str, tuple[float, float]]:
 def apply_model_effects(model: mujoco.MjModel, ids: ModelIds, options: PlantOptions) -> None:
     """Write friction, mass scaling and the actuator range into a (run-private) ``MjModel``.
 
+    Friction (module docstring): ``frictionloss`` on the actuated joints and the screw's
+    slide, their ``dof_solref``/``dof_solimp`` those of the helical equality (these only act
+    on a joint's friction constraint, so a plant without dry friction is unchanged).
+
     The actuators' ``ctrlrange`` follows ``torque_limit`` (the MJCF's +-127 N m is the drive's
     rating, the default limit): the engine saturates the command at the limit and writes it to
     ``ctrl``, so with the range equal to the limit the recorded torque is the applied one
@@ -171,6 +185,11 @@ def apply_model_effects(model: mujoco.MjModel, ids: ModelIds, options: PlantOpti
     model.actuator_ctrlrange[ids.actuators] = (-options.torque_limit, options.torque_limit)
     model.dof_damping[ids.dof_q] = options.viscous_friction
     model.dof_frictionloss[ids.dof_q] = options.dry_friction
+    screw = model.joint(names.SCREW_SLIDE).dofadr[0]
+    model.dof_frictionloss[screw] = options.screw_friction
+    stiff = [*ids.dof_q, screw]  # the friction constraints as stiff as the loop closures
+    model.dof_solref[stiff] = model.eq_solref[ids.helical_eq]
+    model.dof_solimp[stiff] = model.eq_solimp[ids.helical_eq]
     if options.passive_damping:
         passive = [*(j for i in names.CHAINS for k in names.RODS for j in names.rod_joints(i, k))]
         for joint in (*passive, names.SCREW_HINGE):

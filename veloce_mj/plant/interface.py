@@ -13,11 +13,16 @@ ids into them, so one stepping loop (:func:`veloce_mj.engine.loop.run_ticks`) re
 actuates and records them all; the ODE plants' own state is loop-free (loop gap 0) and their
 pose X comes from their forward kinematics. Payload and parameter error act on each plant's
 own model: MuJoCo's bodies, the analytical model's masses (a payload at E adds to the x, y, z
-entries of M_p), Pinocchio's joint inertias.
+entries of M_p), Pinocchio's joint inertias. Friction sticks on every plant (MuJoCo's
+stiffened ``frictionloss``; the ODE plants' stick-slip switching, ``docs/friction.md``); the
+cogging torque -A sin(n q) acts at every physics step (:func:`cogging_step2` writes it into
+the multibody plant's ``qfrc_applied``; the ODE plants have it in their right-hand side).
 """
 
 from __future__ import annotations
 
+import math
+from collections import namedtuple
 from collections.abc import Callable
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
@@ -25,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from veloce_mj.errors import ScenarioError
 from veloce_mj.jit import kernel
 from veloce_mj.plant import ode as ode_plant
 from veloce_mj.plant.effects import Payload, PlantOptions, apply_model_effects, parameter_factors
@@ -38,6 +44,32 @@ if TYPE_CHECKING:
 
 def _ids(a: Any) -> NDArray[np.int64]:
     return np.ascontiguousarray(a, dtype=np.int64)
+
+
+#: The multibody plant's "model" argument of the loop's physics calls when cogging is on:
+#: the model (``MjModel`` or its address) that ``mj_step1``/``mj_step2`` take, the data's
+#: ``qpos`` and ``qfrc_applied`` views, the actuated joints' qpos and dof ids (4,), the
+#: amplitude A (N m) and the periods n per revolution.
+Cogging = namedtuple(
+    "Cogging", ["model", "qpos", "qfrc_applied", "qpos_q", "dof_q", "amplitude", "periods"]
+)
+
+
+@kernel
+def cogging_step1(step1: Callable[[Any, Any], object], m: Any, d: Any) -> None:
+    """``mj_step1`` of a :data:`Cogging` plant (its model)."""
+    step1(m.model, d)
+
+
+@kernel
+def cogging_step2(step2: Callable[[Any, Any], object], m: Any, d: Any) -> None:
+    """``mj_step2`` of a :data:`Cogging` plant, the cogging torque -A sin(n q) of each
+    actuated joint written into ``qfrc_applied`` first (at the step's positions, held over
+    the step as the motor torque is)."""
+    for j in range(4):
+        q = m.qpos[m.qpos_q[j]]
+        m.qfrc_applied[m.dof_q[j]] = -m.amplitude * math.sin(m.periods * q)
+    step2(m.model, d)
 
 
 class MultibodyPlant:
@@ -70,6 +102,9 @@ class MultibodyPlant:
         )
         self.loop_pairs = _ids(ids.loop_site_pairs)
         self.ee_site, self.qpos_s = int(ids.end_effector_site), int(ids.qpos_s)
+        self.cogging = (float(options.cogging_torque), float(options.cogging_periods))
+        if not options.cogging_periods:
+            self.cogging = (0.0, 0.0)
 
     @property
     def time(self) -> float:
@@ -97,14 +132,25 @@ class MultibodyPlant:
             from veloce_mj.plant.mujoco_steps import compiled_steps
 
             step1, step2 = compiled_steps()
-            return (step1, step2, self.vm.mj._address, self.data._address)
+            return (step1, step2, self._model_argument(self.vm.mj._address), self.data._address)
         import mujoco
 
-        return (mujoco.mj_step1, mujoco.mj_step2, self.vm.mj, self.data)
+        return (mujoco.mj_step1, mujoco.mj_step2, self._model_argument(self.vm.mj), self.data)
+
+    def _model_argument(self, model: object) -> object:
+        """``model``, or the :data:`Cogging` around it when cogging is on."""
+        amplitude, periods = self.cogging
+        if not amplitude:
+            return model
+        return Cogging(model, self.qpos, self.data.qfrc_applied, self.qpos_q, self.dof_q,
+                       amplitude, periods)  # fmt: skip
 
     def bindings(self, compiled: bool) -> dict[str, Callable[..., object]]:
-        """Kernel bindings of the loop's physics calls (MuJoCo's: the defaults)."""
-        return {}
+        """Kernel bindings of the loop's physics calls: MuJoCo's (the defaults), or
+        :func:`cogging_step1`/:func:`cogging_step2` when cogging is on."""
+        if not self.cogging[0]:
+            return {}
+        return {"physics_step1": cogging_step1, "physics_step2": cogging_step2}
 
     def warnings(self) -> str:
         """MuJoCo's warnings so far (``""`` when none)."""
@@ -200,6 +246,11 @@ class OdePlant:
     ) -> None:
         from veloce_mj.robot import kinematics
 
+        if options.screw_friction:
+            raise ScenarioError(
+                f"plant.screw_friction: applies to the multibody plant only (the "
+                f"{options.model} plant has no screw joint)"
+            )
         self.model_name = options.model
         self.can_compile = options.model == "analytical"
         params, arms = analytical_params(vm.params, options)
@@ -210,6 +261,8 @@ class OdePlant:
             viscous=options.viscous_friction,
             coulomb=options.dry_friction,
             arm_factors=arms,
+            cogging=options.cogging_torque,
+            cogging_periods=options.cogging_periods,
         )
         self._M_p0 = self.m.M_p.copy()
         self.d = ode_plant.ode_state(kinematics.ik(X0, vm.params), np.zeros(4), X0)

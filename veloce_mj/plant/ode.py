@@ -4,11 +4,12 @@ The multibody plant is MuJoCo's closed chain. The *analytical* plant integrates 
 joint-space model (chapter 2, eqs. 2.12-2.21, :mod:`veloce_mj.dynamics.analytical`,
 ``"corrected"`` or ``"thesis"`` as printed) as an ODE in q (rad), q_dot (rad/s):
 
-    M(q) q_ddot = tau - C(q, q_dot) q_dot - G(q) - tau_f(q_dot)
+    M(q) q_ddot = tau - C(q, q_dot) q_dot - G(q) - tau_f - A sin(n q)
     M = diag(I_a) + J^T M_p J,  C q_dot = J^T M_p (J_dot q_dot),
     G = J^T M_p [0, 0, g, 0]^T + Ml_Ga g cos q                     (2.19, 2.20)
     J = J_x^-1 J_q,  J_dot q_dot = J_x^-1 (J_q_dot q_dot - J_x_dot X_dot)   (2.8, 2.11)
-    tau_f = b q_dot + f_c tanh(q_dot / v_c)      (viscous N m s/rad, Coulomb N m)
+    tau_f = b q_dot + f_c sigma                  (viscous N m s/rad, Coulomb N m)
+    A sin(n q): cogging, amplitude A (N m), n periods per revolution
 
 The pose X = [x, y, z, s] (m) that J needs comes from Newton's method on the four sphere
 equations (eq. 2.7, as :func:`veloce_mj.robot.kinematics.fk`, same tolerance 1e-13 m^2), warm
@@ -19,12 +20,19 @@ hold, as MuJoCo's ``ctrl``). RK4's local error is O(h^5): with the same model as
 feed-forward, PD-FF tracks to ~1e-9 m at h = 0.5 ms (tests/test_ode_plant.py), which is the
 check that the plant and the feed-forward agree.
 
-Coulomb friction on the ODE plants is smoothed, f_c tanh(q_dot / v_c) (the multibody plant
-uses MuJoCo's exact frictionloss constraint): a discontinuous sign() would chatter under an
-explicit integrator. v_c = max(1e-3 rad/s, f_c h / (1.39 I_a)) (:func:`coulomb_velocity`)
-keeps the slope f_c / v_c within half RK4's stability bound 2.78 I_a / h: 0.1 rad/s for
-the hardware preset's 0.2 N m at h = 0.5 ms (the joints move at 1-10 rad/s in the shipped
-trajectories, so the smoothing acts only near reversals).
+Coulomb friction sticks (a Karnopp-style stick-slip law, switched at the physics step; the
+static level equals the sliding level f_c). Each joint with f_c > 0 is, over one RK4 step,
+either *sliding* (sigma = +-1, the sign of its velocity at the step's start, held over the
+step as the torque is) or *stuck* (q_dot = q_ddot = 0: the friction torque is the constraint
+torque that holds it, and M q_ddot = ... is solved with the stuck joints' rows and columns
+removed, :func:`coulomb_solve`). At the start of a step a joint at rest is stuck unless the
+torque holding it exceeds f_c; then the joint whose excess is largest slides, in that
+torque's direction, and the check is repeated (:func:`release`). At the end of a step a
+sliding joint whose velocity reversed stops (q_dot = 0; the next step decides whether it
+sticks). Between the switches the right-hand side is smooth, so RK4 keeps its order; a
+stuck joint does not move at all (no creep), a breakaway waits at most one step. A smooth
+f_c tanh(q_dot / v_c) would have had to keep v_c above f_c h / (1.39 I_a) for RK4's
+stability, and crept at up to v_c (``docs/friction.md``).
 
 Kernels (:mod:`veloce_mj.jit`): every function below that works per step is one source,
 interpreted (reference) or compiled, over the arrays of :class:`OdeState` only.
@@ -45,8 +53,6 @@ from veloce_mj.robot.params import CHAIN_ANGLES, UPPER_CHAINS, VeloceParams
 
 FloatArray = NDArray[np.float64]
 
-#: Smallest smoothing velocity of Coulomb friction on the ODE plants, rad/s.
-COULOMB_VELOCITY = 1e-3
 #: Newton tolerance of the forward kinematics, m^2 (as ``kinematics.fk``), and its cap.
 FK_TOLERANCE = 1e-13
 FK_MAX_ITERATIONS = 50
@@ -54,20 +60,24 @@ FK_MAX_ITERATIONS = 50
 #: Constants of the analytical plant. Geometry R, L, l, r, h (m), gravity g (m/s^2),
 #: U (4, 3) radial unit vectors, D (4,) upper-plate flags, I_a (4,) kg m^2 per arm,
 #: Ml_Ga (4,) kg m per arm, M_p (4, 4) kg, viscous (4,) N m s/rad, coulomb (4,) N m,
-#: v_c rad/s, step h s.
+#: stiction (bool: some coulomb > 0), cogging amplitude A N m and periods n per revolution,
+#: step h s.
 OdeModel = namedtuple(
     "OdeModel",
-    ["R", "L", "l", "r", "h", "g", "U", "D", "I_a", "Ml_Ga", "M_p", "viscous", "coulomb", "v_c",
-     "step"],
+    ["R", "L", "l", "r", "h", "g", "U", "D", "I_a", "Ml_Ga", "M_p", "viscous", "coulomb",
+     "stiction", "cogging", "cogging_periods", "step"],
 )  # fmt: skip
 #: State and scratch. qpos (5,): q1..q4 rad, s m (MuJoCo-like layout: the stepping loop reads
 #: it as it reads MuJoCo's); qvel (4,) rad/s; ctrl (4,) N m; site_xpos (2, 3) m: row 0 the
 #: end-effector E (row 1 equal, the loop-free "gap" pair); X (4,) pose m; time (1,) s;
-#: scratch: Jx, A (4, 4), J (4, 4), Mq (4, 4), BC, BCd (4, 3), v4 (8, 4), stage (4, 4, 2).
+#: friction mode (4,) of each joint over the step: +-1 sliding that way, 0 stuck (a joint
+#: without Coulomb friction keeps 0); scratch: Jx, A (4, 4), J (4, 4), Mq (4, 4) (M at the
+#: last evaluation), Mf (4, 4), BC, BCd (4, 3), v4 (8, 4) (row 4: the last right-hand side
+#: without the stuck joints' friction), stage (4, 4, 2).
 OdeState = namedtuple(
     "OdeState",
-    ["qpos", "qvel", "ctrl", "site_xpos", "X", "time", "Jx", "A", "J", "Mq", "BC", "BCd", "v4",
-     "stage", "failed"],
+    ["qpos", "qvel", "ctrl", "site_xpos", "X", "time", "mode", "Jx", "A", "J", "Mq", "Mf", "BC",
+     "BCd", "v4", "stage", "failed"],
 )  # fmt: skip
 
 
@@ -223,9 +233,57 @@ def acceleration(
             for n in range(4):
                 f_k += m.M_p[k, n] * (a[n] + (m.g if n == 2 else 0.0))
             acc += J[k, i] * f_k
-        friction = m.viscous[i] * q_dot[i] + m.coulomb[i] * math.tanh(q_dot[i] / m.v_c)
+        friction = m.viscous[i] * q_dot[i] + m.coulomb[i] * st.mode[i]
         rhs[i] = tau[i] - acc - m.Ml_Ga[i] * m.g * math.cos(q[i]) - friction
-    return solve4(Mq, rhs, q_ddot, st.A)
+        if m.cogging != 0.0:
+            rhs[i] -= m.cogging * math.sin(m.cogging_periods * q[i])
+    return coulomb_solve(Mq, rhs, m, st, q_ddot)
+
+
+@kernel
+def coulomb_solve(Mq: FloatArray, rhs: FloatArray, m: Any, st: Any, q_ddot: FloatArray) -> bool:
+    """q_ddot (4,) rad/s^2 of M q_ddot = rhs (4,) N m under the friction modes ``st.mode``.
+
+    ``rhs`` holds the sliding joints' Coulomb torque f_c sigma already. A stuck joint (mode 0,
+    f_c > 0) gets q_ddot = 0 and leaves the system: its row and column of M are replaced by
+    the identity's (in ``st.Mf``), so the others see it locked. Without Coulomb friction
+    (``m.stiction`` false) this is ``solve4(Mq, rhs)``. Returns False on a singular M.
+    """
+    if not m.stiction:
+        return solve4(Mq, rhs, q_ddot, st.A)
+    Mf, b = st.Mf, st.v4[7]
+    for i in range(4):
+        stuck_i = m.coulomb[i] > 0.0 and st.mode[i] == 0.0
+        b[i] = 0.0 if stuck_i else rhs[i]
+        for j in range(4):
+            stuck_j = m.coulomb[j] > 0.0 and st.mode[j] == 0.0
+            if stuck_i:
+                Mf[i, j] = 1.0 if i == j else 0.0
+            else:
+                Mf[i, j] = 0.0 if stuck_j else Mq[i, j]
+    return solve4(Mf, b, q_ddot, st.A)
+
+
+@kernel
+def release(m: Any, st: Any, q_ddot: FloatArray) -> bool:
+    """After an evaluation at the start of a step (``st.Mq``, the right-hand side in
+    ``st.v4[4]``, its q_ddot (4,) rad/s^2): the stuck joint whose holding torque
+    rhs_i - (M q_ddot)_i most exceeds its level f_c starts sliding in that torque's direction
+    (its mode +-1). Returns True when a joint was released."""
+    rhs = st.v4[4]
+    worst, k, sign = 0.0, -1, 0.0
+    for i in range(4):
+        if m.coulomb[i] > 0.0 and st.mode[i] == 0.0:
+            hold = rhs[i]
+            for j in range(4):
+                hold -= st.Mq[i, j] * q_ddot[j]
+            excess = abs(hold) - m.coulomb[i]
+            if excess > worst:
+                worst, k, sign = excess, i, (1.0 if hold > 0.0 else -1.0)
+    if k < 0:
+        return False
+    st.mode[k] = sign
+    return True
 
 
 @kernel
@@ -255,6 +313,21 @@ def rk4_step(m: Any, st: Any) -> None:
         acc[0, j] = 0.0
         acc[1, j] = 0.0
     ok = True
+    if m.stiction:
+        # the step's friction modes (module docstring): a moving joint slides its own way, a
+        # joint at rest sticks unless its holding torque exceeds f_c (checked one by one)
+        stuck = False
+        for j in range(4):
+            if m.coulomb[j] > 0.0:
+                v = y0[1, j]
+                st.mode[j] = 0.0 if v == 0.0 else (1.0 if v > 0.0 else -1.0)
+                stuck = stuck or v == 0.0
+        for _ in range(4 if stuck else 0):
+            for j in range(4):
+                Xk[j] = st.X[j]
+            ok = ok and derivative(y=y0, tau=st.ctrl, X=Xk, m=m, st=st, dy=kk)
+            if not ok or not release(m, st, kk[1]):
+                break
     for stage in range(4):
         weight = 1.0 if stage in (0, 3) else 2.0
         frac = 0.0 if stage == 0 else (1.0 if stage == 3 else 0.5)
@@ -273,6 +346,8 @@ def rk4_step(m: Any, st: Any) -> None:
     for j in range(4):
         st.qpos[j] = y0[0, j] + h / 6.0 * acc[0, j]
         st.qvel[j] = y0[1, j] + h / 6.0 * acc[1, j]
+        if m.stiction and st.qvel[j] * st.mode[j] < 0.0:
+            st.qvel[j] = 0.0  # a sliding joint's velocity reversed: it stops
     ok = ok and forward_kinematics(st.qpos, st.X, m, st)
     if not ok:
         st.failed[0] = 1
@@ -300,6 +375,8 @@ def ode_model(
     viscous: float = 0.0,
     coulomb: float = 0.0,
     arm_factors: npt.ArrayLike | None = None,
+    cogging: float = 0.0,
+    cogging_periods: int = 0,
 ) -> Any:
     """The :data:`OdeModel` of the analytical plant.
 
@@ -316,6 +393,10 @@ def ode_model(
         Friction on each actuated joint, N m s/rad and N m.
     arm_factors : array_like, optional
         (4, 2) per-arm factors on (I_a, Ml_Ga) (the rear arms' own parameter errors).
+    cogging : float
+        Cogging amplitude A on each actuated joint, N m (torque -A sin(n q)).
+    cogging_periods : int
+        Cogging periods n per revolution.
 
     Returns
     -------
@@ -343,16 +424,11 @@ def ode_model(
         M_p=np.ascontiguousarray(dyn.M_p, dtype=float),
         viscous=np.full(4, float(viscous)),
         coulomb=np.full(4, float(coulomb)),
-        v_c=coulomb_velocity(coulomb, float(np.min(I_a)), step),
+        stiction=bool(coulomb > 0.0),
+        cogging=float(cogging) if cogging_periods else 0.0,
+        cogging_periods=float(cogging_periods),
         step=float(step),
     )
-
-
-def coulomb_velocity(coulomb: float, inertia: float, step: float) -> float:
-    """Smoothing velocity v_c (rad/s) of Coulomb friction: :data:`COULOMB_VELOCITY`, or the
-    smallest value whose slope f_c / v_c stays within half RK4's real-axis stability bound
-    2.78 I / h (``inertia`` I kg m^2, ``step`` h s), whichever is larger."""
-    return max(COULOMB_VELOCITY, coulomb / (0.5 * 2.78 * inertia / step))
 
 
 def ode_state(q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike) -> Any:
@@ -366,10 +442,12 @@ def ode_state(q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike) -> Any:
         site_xpos=z((2, 3)),
         X=np.array(X, dtype=float),
         time=z(1),
+        mode=z(4),
         Jx=z((4, 4)),
         A=z((4, 4)),
         J=z((4, 4)),
         Mq=z((4, 4)),
+        Mf=z((4, 4)),
         BC=z((4, 3)),
         BCd=z((4, 3)),
         v4=z((8, 4)),
@@ -387,7 +465,8 @@ def reduced_derivative(dynamics: Any) -> Any:
     M (n, 4, 4) and C q_dot + G (N m) come from one pass of
     :meth:`~veloce_mj.dynamics.pinocchio_dynamics.PinocchioDynamics.terms_batch` at the pose
     the kernels' forward kinematics gives. Plain Python (Pinocchio is called per evaluation),
-    so the reduced plant runs interpreted only; friction as on the analytical plant.
+    so the reduced plant runs interpreted only; friction and cogging as on the analytical
+    plant (without Coulomb friction M is solved by numpy, as before stiction existed).
     """
     zero = np.zeros((1, 4))
 
@@ -398,10 +477,17 @@ def reduced_derivative(dynamics: Any) -> Any:
             return False
         q, q_dot = y[0], y[1]
         M, _, h = dynamics.terms_batch(q[None], q_dot[None], zero, X=X[None].copy())
-        friction = m.viscous * q_dot + m.coulomb * np.tanh(q_dot / m.v_c)
+        friction = m.viscous * q_dot + m.coulomb * st.mode
+        rhs = tau - h[0] - friction
+        if m.cogging != 0.0:
+            rhs = rhs - m.cogging * np.sin(m.cogging_periods * q)
         dy[0] = q_dot
-        dy[1] = np.linalg.solve(M[0], tau - h[0] - friction)
-        return True
+        if not m.stiction:
+            dy[1] = np.linalg.solve(M[0], rhs)
+            return True
+        st.Mq[:] = M[0]
+        st.v4[4] = rhs
+        return bool(coulomb_solve(st.Mq, st.v4[4], m, st, dy[1]))
 
     return derivative
 

@@ -222,11 +222,41 @@ SETTINGS: tuple[Setting, ...] = (
     _float(
         "dry_friction",
         0.0,
-        "Coulomb friction on each actuated joint (multibody: MuJoCo's exact `frictionloss`; "
-        "ODE plants: f_c tanh(q_dot / v_c), v_c sized to the step, `veloce_mj/plant/ode.py`)",
+        "Coulomb friction on each actuated joint, static level = sliding level: a joint "
+        "whose net torque stays below it sticks (multibody: MuJoCo's `frictionloss` "
+        "constraint, as stiff as the loop closures; ODE plants: stick-slip switching at "
+        "the physics step; `docs/friction.md`)",
         "N m",
         hardware=0.2,
         source="assumption: as `viscous_friction`",
+    ),
+    _float(
+        "screw_friction",
+        0.0,
+        "Coulomb friction of the travelling plate's screw, as a force on its slide s (a "
+        "torque T on its rotation is T pi / p here); sticks below it like `dry_friction` "
+        "(multibody only; `docs/friction.md`)",
+        "N",
+        default_note="off",
+        multibody_only=True,
+    ),
+    _float(
+        "cogging_torque",
+        0.0,
+        "cogging amplitude A of an iron-core direct drive on each actuated joint: torque "
+        "-A sin(n q) added to the motor's (`docs/friction.md`)",
+        "N m",
+        default_note="off",
+    ),
+    Setting(
+        "cogging_periods",
+        "int",
+        0,
+        "cogging periods n per revolution (the motor's slot/pole count); the cogging acts "
+        "when both it and `cogging_torque` are > 0",
+        unit="1/rev",
+        lo=0,
+        default_note="off",
     ),
     Setting(
         "encoder_ppr",

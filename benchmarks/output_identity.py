@@ -73,13 +73,15 @@ def commands(quick: bool) -> list[tuple[str, list[str]]]:
 
 def _shipped() -> list[str]:
     out = subprocess.run(
-        [sys.executable, "-m", "veloce_mj", "scenarios"],
+        [sys.executable, "-m", "veloce_mj", "scenarios", "--json"],
         capture_output=True,
         text=True,
         check=True,
         cwd=ROOT,
     ).stdout
-    return [line.split()[0] for line in out.splitlines() if line and not line.startswith("run one")]
+    import json
+
+    return [row["name"] for row in json.loads(out)]
 
 
 def install(code: Path, target: Path) -> None:

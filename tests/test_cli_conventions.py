@@ -38,3 +38,44 @@ def test_the_closed_pipe_check_can_fail():
     proc.stdout.close()
     time.sleep(0.01)
     assert proc.wait(timeout=60) != 0 and "BrokenPipeError" in proc.stderr.read().decode()
+
+
+def test_an_unknown_camera_is_refused_before_the_run(tmp_path):
+    """``render pd_ff --camera nope``: one line naming the cameras, exit 2, nothing
+    simulated (no progress line, no output)."""
+    out = tmp_path / "r.mp4"
+    proc = subprocess.run(
+        [sys.executable, "-m", "veloce_mj.cli", "render", "pd_ff", "--camera", "nope"]
+        + ["--out", str(out)],
+        capture_output=True,
+        text=True,
+        env={**__import__("os").environ, "MUJOCO_GL": "egl"},
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip().splitlines() == [
+        "veloce: error: --camera nope: the scene has no such camera "
+        "(cameras: front, side, top, plate)"
+    ]
+    assert not out.exists()
+
+
+def test_scenarios_lists_labelled_columns_and_every_timestep():
+    """The text has a header; the JSON gives each scenario's physics step in seconds (the
+    model's when the scenario does not set one, as the text shows it)."""
+    import json
+
+    text = subprocess.run(
+        [sys.executable, "-m", "veloce_mj.cli", "scenarios"], capture_output=True, text=True
+    ).stdout.splitlines()
+    assert text[0].split()[:4] == ["name", "control", "/", "physics"]
+    rows = json.loads(
+        subprocess.run(
+            [sys.executable, "-m", "veloce_mj.cli", "scenarios", "--json"],
+            capture_output=True,
+            text=True,
+        ).stdout
+    )
+    steps = {r["name"]: r["timestep_s"] for r in rows}
+    assert all(isinstance(v, float) and v > 0 for v in steps.values()), steps
+    pd_ff = next(line for line in text if line.startswith("pd_ff "))
+    assert f"/ {1e3 * steps['pd_ff']:g} ms" in pd_ff

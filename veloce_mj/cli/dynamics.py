@@ -23,8 +23,8 @@ from typing import TYPE_CHECKING, Any, TextIO
 if TYPE_CHECKING:
     from veloce_mj.cli.progress import Progress
 
-DEFAULT_COMPARE_OUT = "out/dynamics-compare"
-DEFAULT_BOUND_OUT = "out/dynamics-bound"
+DEFAULT_COMPARE_OUT = "runs/dynamics-compare"
+DEFAULT_BOUND_OUT = "runs/dynamics-bound"
 
 
 def _model_out_json(parser: argparse.ArgumentParser, out_default: str) -> None:

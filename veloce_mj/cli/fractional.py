@@ -2,10 +2,10 @@
 
 Sub-commands:
 
-* ``bode --out DIR``: thesis Figs 4.2-4.4 (Table 4.1) and Fig 6.8 as PNG files, exact fractional
+* ``bode [--out DIR]``: thesis Figs 4.2-4.4 (Table 4.1) and Fig 6.8 as PNG files, exact fractional
   response (dashed) over the Charef approximation, magnitude and phase; prints each file with the
   worst magnitude/phase error of each curve over its design band.
-* ``step --out DIR [--beta 0.8 --dt 1e-3 1e-4 ...]``: unit step through the ZOH-discretized
+* ``step [--out DIR] [--beta 0.8 --dt 1e-3 1e-4 ...]``: unit step through the ZOH-discretized
   Charef integrator against ``t^beta/Gamma(1+beta)``; PNG plus the max relative error.
 """
 
@@ -111,11 +111,21 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     sub = parser.add_subparsers(dest="fractional_command", required=True)
 
     bode = sub.add_parser("bode", help="thesis Figs 4.2-4.4 and 6.8 as PNG files")
-    bode.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    bode.add_argument(
+        "--out",
+        default="runs/fractional-bode",
+        metavar="DIR",
+        help="output directory (default: runs/fractional-bode)",
+    )
     bode.set_defaults(handler=_cmd_bode)
 
     step = sub.add_parser("step", help="discretized integrator step vs t^beta/Gamma(1+beta)")
-    step.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    step.add_argument(
+        "--out",
+        default="runs/fractional-step",
+        metavar="DIR",
+        help="output directory (default: runs/fractional-step)",
+    )
     step.add_argument("--beta", type=float, default=0.8, help="order (default 0.8)")
     step.add_argument("--y-db", type=float, default=1.0, help="Charef error y, dB (default 1)")
     step.add_argument(

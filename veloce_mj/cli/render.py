@@ -71,11 +71,13 @@ def render_command(args: argparse.Namespace) -> int:
     from veloce_mj.cli.progress import Progress
     from veloce_mj.outputs.render.backend import choose
     from veloce_mj.outputs.render.source import is_log, load_run
-    from veloce_mj.outputs.render.stage import DEFAULT_CAMERA
+    from veloce_mj.outputs.render.stage import DEFAULT_CAMERA, camera_id, load_stage
     from veloce_mj.outputs.render.video import check_output, render_still, render_video
 
     size = parse_size(args.size)
     choose()  # a machine that cannot render says so before anything is simulated
+    camera = args.camera or DEFAULT_CAMERA
+    camera_id(load_stage().mj, camera)  # an unknown camera is refused before the run too
     kind = check_output(args.out) if args.out else ("still" if args.time is not None else "video")
     if kind == "video" and args.time is not None:
         raise VeloceError("--time selects the instant of a still: give --out FILE.png")
@@ -93,7 +95,6 @@ def render_command(args: argparse.Namespace) -> int:
         )
     name = result.scenario.name if result.scenario is not None else "run"
     out = Path(args.out) if args.out else default_output(args.source, name, kind == "still")
-    camera = args.camera or DEFAULT_CAMERA
     if kind == "still":
         stats = render_still(result, out, args.time, camera, size)
         print(f"{out}: still at t = {stats.start:.3f} s, {size[0]}x{size[1]}, camera {camera}")

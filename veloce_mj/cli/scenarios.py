@@ -23,20 +23,25 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 def scenario_rows() -> list[dict[str, Any]]:
     """One row per shipped scenario: name, controller, description, control period and
-    physics step (s; None: the model's), file."""
+    physics step (s: the scenario's, else the model's ``<option timestep>``), file."""
     from veloce_mj.engine import scenario as sc
     from veloce_mj.resources import shipped_scenarios
 
     rows = []
+    model_step = None
     for name, path in shipped_scenarios().items():
         s = sc.load(path)
+        step = s["simulation"]["timestep"]
+        if step is None:
+            model_step = model_timestep() if model_step is None else model_step
+            step = model_step
         rows.append(
             {
                 "name": name,
                 "controller": s["controller"]["name"],
                 "description": s["description"],
                 "control_period_s": s["simulation"]["control_period"],
-                "timestep_s": s["simulation"]["timestep"],
+                "timestep_s": step,
                 "file": str(path),
             }
         )
@@ -71,13 +76,11 @@ def _scenarios(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(rows, indent=2))
         return 0
-    model_step = model_timestep()
-    width = max(len(r["name"]) for r in rows)
-    for r in rows:
-        step = r["timestep_s"] if r["timestep_s"] is not None else model_step
-        print(
-            f"{r['name']:{width}s}  {1e3 * r['control_period_s']:g} ms / {1e3 * step:g} ms"
-            f"  {r['description']}"
-        )
+    width = max(len(r["name"]) for r in [{"name": "name"}, *rows])
+    steps = [f"{1e3 * r['control_period_s']:g} ms / {1e3 * r['timestep_s']:g} ms" for r in rows]
+    step_width = max(len(x) for x in ["control / physics", *steps])
+    print(f"{'name':{width}s}  {'control / physics':{step_width}s}  description")
+    for r, step in zip(rows, steps, strict=True):
+        print(f"{r['name']:{width}s}  {step:{step_width}s}  {r['description']}")
     print("\nrun one with: veloce run NAME")
     return 0

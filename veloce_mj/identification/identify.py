@@ -103,6 +103,12 @@ class Observation:
     mask: npt.NDArray[np.bool_]
     torque: FloatArray
 
+    @property
+    def sample(self) -> IdArray:
+        """(m,) sample index (into the n samples) of each row."""
+        out: IdArray = np.nonzero(self.mask)[0]
+        return out
+
 
 @dataclass(frozen=True)
 class Identification:
@@ -242,6 +248,24 @@ class Identifier:
         opts = options or IdentificationOptions()
         obs = self.observe(q, q_dot, q_ddot, torque, opts.friction, opts.min_speed, X)
         return self.fit(obs, opts, len(np.atleast_2d(np.asarray(q)))), obs
+
+    def with_kinds(self, obs: Observation, kinds: tuple[str, ...]) -> Observation:
+        """The equations of ``obs`` (same samples and rows) with the friction columns of
+        ``kinds`` instead of its own (the base columns are kept, nothing is recomputed but
+        the friction columns)."""
+        r = self.base.rank
+        fric = friction.columns(obs.q_dot, kinds, obs.D)[obs.mask]
+        A = np.concatenate([obs.A[:, :r], fric], axis=1)
+        return Observation(A, obs.b, obs.joint, obs.W, obs.D, obs.q_dot, obs.mask, obs.torque)
+
+    def predict_samples(self, ident: Identification, obs: Observation) -> FloatArray:
+        """Torques (n, 4) N m the identified parameters predict at every sample of ``obs``,
+        the rows left out (slow joints) included."""
+        full = self.base.reduce(obs.W) @ ident.base_values
+        if ident.kinds:
+            full = full + friction.columns(obs.q_dot, ident.kinds, obs.D) @ ident.friction_values
+        out: FloatArray = full
+        return out
 
     def predict(self, ident: Identification, obs: Observation) -> FloatArray:
         """Torques (m,) N m the identified parameters predict on the rows of ``obs``

@@ -12,6 +12,13 @@ is solved in two passes (Gautier's per-joint weighting):
 Both solves work on unit-norm columns (units of the parameters differ by orders of
 magnitude) through an SVD. The condition number reported is that of the column-normalized A.
 
+Model error (:func:`block_jackknife`): the standard deviations above hold for a white
+residual. A residual correlated in time (an effect the model lacks, or noise shaped by the
+filter) makes them optimistic; the delete-a-block jackknife refits with each of g contiguous
+blocks of samples left out in turn and takes the spread of the g estimates,
+var_J = (g - 1) / g sum_b (theta_(b) - mean)^2, which holds for residuals correlated within
+a block.
+
 Excitation: the column-pivoted QR of the normalized A gives |R_ii| / |R_00|; a parameter
 whose ratio is below :data:`EXCITATION_TOLERANCE` is not identifiable from these samples
 (the motion does not excite it independently of the others).
@@ -159,3 +166,55 @@ def solve(A: FloatArray, b: FloatArray, joint: IdArray, weighted: bool = True) -
         condition=cond,
         rows=m,
     )
+
+
+def block_jackknife(
+    A: FloatArray, b: FloatArray, block: IdArray, row_weight: FloatArray | None = None
+) -> FloatArray:
+    """Delete-a-block jackknife standard deviations (k,) of the least squares A theta = b.
+
+    Parameters
+    ----------
+    A : FloatArray
+        (m, k) observation rows.
+    b : FloatArray
+        (m,) right-hand side.
+    block : IdArray
+        (m,) block index of each row (contiguous time spans), g distinct values.
+    row_weight : FloatArray or None, optional
+        (m,) fixed row weights (the weighted fit's 1 / sigma_j); None: unweighted.
+
+    Returns
+    -------
+    FloatArray
+        (k,) sqrt((g - 1) / g sum_b (theta_(b) - mean_b theta_(b))^2), in the units of the
+        parameters; NaN for every parameter when there are fewer than 3 blocks.
+
+    Notes
+    -----
+    The normal equations of the weighted, column-normalized rows are summed per block
+    once; the fit without block b solves (G - G_b) theta = h - h_b (k x k), so the g refits
+    cost g small solves. Unit-norm columns keep G's condition number the square of the
+    (reported) condition number of A.
+    """
+    w = np.ones(len(b)) if row_weight is None else np.asarray(row_weight, dtype=float)
+    An, norms = normalized(A * w[:, None])
+    bw = b * w
+    ids = np.unique(block)
+    k = A.shape[1]
+    if len(ids) < 3:
+        return np.full(k, np.nan)
+    Gb = np.empty((len(ids), k, k))
+    hb = np.empty((len(ids), k))
+    for i, g in enumerate(ids):
+        rows = block == g
+        Gb[i] = An[rows].T @ An[rows]
+        hb[i] = An[rows].T @ bw[rows]
+    G, h = Gb.sum(axis=0), hb.sum(axis=0)
+    estimates = np.empty((len(ids), k))
+    for i in range(len(ids)):
+        estimates[i] = np.linalg.lstsq(G - Gb[i], h - hb[i], rcond=None)[0] / norms
+    g = len(ids)
+    spread = np.sum((estimates - estimates.mean(axis=0)) ** 2, axis=0)
+    out: FloatArray = np.sqrt((g - 1) / g * spread)
+    return out

@@ -9,6 +9,7 @@ and returns the report with the parameters to write.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +17,7 @@ from pathlib import Path
 from veloce_mj.dynamics import friction
 from veloce_mj.dynamics.base import FloatArray
 from veloce_mj.dynamics.identified_parameters import IdentifiedParameters, file_sha256
+from veloce_mj.identification import adequacy as model_adequacy
 from veloce_mj.identification import base_parameters, least_squares
 from veloce_mj.identification import filtering as signals
 from veloce_mj.identification.identify import (
@@ -42,9 +44,16 @@ class LogIdentification:
 
 def _observe(
     identifier: Identifier, run: LoggedRun, options: IdentificationOptions
-) -> tuple[Observation, int]:
+) -> tuple[Observation, int, float]:
+    """(equations, samples, the processed samples' rate in Hz)."""
     sig = signals.process(run.t, run.q, run.torque, options.signals)
-    return identifier.observe_signals(sig, options.friction, options.min_speed), len(sig.t)
+    obs = identifier.observe_signals(sig, options.friction, options.min_speed)
+    return obs, len(sig.t), sig.fs / sig.stride
+
+
+def _floats(values: FloatArray) -> list[float | None]:
+    """JSON-safe floats (None for NaN)."""
+    return [float(v) if math.isfinite(float(v)) else None for v in values]
 
 
 def _truth(identifier: Identifier, run: LoggedRun) -> PlantTruth | None:
@@ -54,18 +63,33 @@ def _truth(identifier: Identifier, run: LoggedRun) -> PlantTruth | None:
 
 
 def _residual(
-    identifier: Identifier, ident: Identification, obs: Observation, run: LoggedRun
+    identifier: Identifier,
+    ident: Identification,
+    obs: Observation,
+    run: LoggedRun,
+    noise: model_adequacy.NoiseEstimate,
 ) -> RunResidual:
     res = obs.b - identifier.predict(ident, obs)
     truth = _truth(identifier, run)
     floor = None
     if truth is not None and truth.standard is not None:
         floor = rmse(obs.b - true_prediction(obs, truth.standard, truth.friction))
-    return RunResidual(str(run.path), rmse(res), floor, len(obs.b))
+    return RunResidual(
+        str(run.path),
+        rmse(res),
+        floor,
+        len(obs.b),
+        noise_estimate_nm=noise.noise_nm,
+        rmse_interior_nm=noise.rmse_nm,
+        interior_rows=noise.rows,
+    )
 
 
 def _rows(
-    identifier: Identifier, ident: Identification, truth: PlantTruth | None
+    identifier: Identifier,
+    ident: Identification,
+    truth: PlantTruth | None,
+    adequacy: model_adequacy.Adequacy,
 ) -> list[ParameterRow]:
     base = identifier.base
     names = identifier.regressor.names
@@ -93,6 +117,8 @@ def _rows(
                 well_excited=bool(ident.well_excited[i]),
                 combination=base.combination(i, names) if i < base.rank else "",
                 true=true,
+                std_model_error=float(adequacy.std_model_error[i]),
+                std_jackknife=float(adequacy.std_jackknife[i]),
             )
         )
     return rows
@@ -133,17 +159,22 @@ def identify_log(
     clock["read"] = time.perf_counter()
     ident_obj = identifier or Identifier(model_path)
     clock["model"] = time.perf_counter()
-    obs, samples = _observe(ident_obj, run, opts)
+    obs, samples, fs = _observe(ident_obj, run, opts)
     clock["regressor"] = time.perf_counter()
     ident = ident_obj.fit(obs, opts, samples)
     clock["fit"] = time.perf_counter()
-    own = _residual(ident_obj, ident, obs, run)
-    val = None
+    vrun, vdata = None, None
     if validation is not None:
         vrun = read_run(validation, opts.positions)
-        vobs, _ = _observe(ident_obj, vrun, opts)
-        val = _residual(ident_obj, ident, vobs, vrun)
+        vobs, _, vfs = _observe(ident_obj, vrun, opts)
+        vdata = (vobs, vfs, str(vrun.path))
     clock["validation"] = time.perf_counter()
+    adequacy = model_adequacy.assess(ident_obj, ident, obs, opts, fs, vdata)
+    clock["adequacy"] = time.perf_counter()
+    own = _residual(ident_obj, ident, obs, run, adequacy.noise)
+    val = None
+    if vrun is not None and vdata is not None and adequacy.validation is not None:
+        val = _residual(ident_obj, ident, vdata[0], vrun, adequacy.validation)
     truth = _truth(ident_obj, run)
     path = ident_obj.model_path
     sha = file_sha256(path)
@@ -165,10 +196,13 @@ def identify_log(
         rows=ident.fit.rows,
         duration_s=run.duration,
         weighted=opts.weighted,
-        parameters=_rows(ident_obj, ident, truth),
+        parameters=_rows(ident_obj, ident, truth, adequacy),
         identification=own,
         validation=val,
         plant=truth.plant_model if truth is not None else None,
+        model_adequate=adequacy.adequate,
+        warnings=list(adequacy.warnings),
+        adequacy=adequacy.to_json(),
     )
     steps = list(clock.items())
     report.timing_s = {k: t - steps[i][1] for i, (k, t) in enumerate(steps[1:])}
@@ -192,6 +226,12 @@ def identify_log(
             "rmse_nm": own.rmse_nm,
             "condition_number": ident.fit.condition,
             "excitation_tolerance": least_squares.EXCITATION_TOLERANCE,
+            "model_adequate": adequacy.adequate,
+            "warnings": list(adequacy.warnings),
+            "std_model_error": {
+                "base": _floats(adequacy.std_model_error[: ident.n_base]),
+                "friction": _floats(adequacy.std_model_error[ident.n_base :]),
+            },
         },
     )
     return LogIdentification(report, parameters, ident)

@@ -4,7 +4,12 @@ simulated log, its true value; the torque residuals; as JSON and as Markdown tab
 Residuals are RMSEs over the rows used (joints faster than the row threshold), in N m, on
 the identification run and on a validation run. The noise floor of a run is the RMSE of the
 plant's own true model (true base parameters and every friction kind the plant has) on the
-same processed rows: what no identified model can beat on those signals.
+same processed rows: what no identified model can beat on those signals (a simulated log's
+plant is known). The *noise estimate* needs no plant: the residual's high-passed part over
+the interior rows (:mod:`~veloce_mj.identification.adequacy`), with the residual's RMS over
+the same rows; their ratio decides ``summary.model_adequate``, and ``summary.warnings`` says
+what to try. Each parameter carries ``std`` (Gauss-Markov, white residual) and
+``std_model_error`` (model error included).
 """
 
 from __future__ import annotations
@@ -39,10 +44,18 @@ class ParameterRow:
     well_excited: bool
     combination: str = ""
     true: float | None = None
+    std_model_error: float | None = None
+    std_jackknife: float | None = None
 
     @property
     def relative_std(self) -> float | None:
         return _num(self.std / abs(self.value)) if self.value else None
+
+    @property
+    def relative_std_model_error(self) -> float | None:
+        if self.std_model_error is None or not self.value:
+            return None
+        return _num(self.std_model_error / abs(self.value))
 
     @property
     def relative_error(self) -> float | None:
@@ -63,17 +76,33 @@ class ParameterRow:
             "relative_error": _num(self.relative_error),
             "absolute_error": _num(abs(self.value - self.true)) if self.true is not None else None,
             "combination": self.combination,
+            "std_model_error": _num(self.std_model_error),
+            "relative_std_model_error": self.relative_std_model_error,
+            "std_jackknife": _num(self.std_jackknife),
         }
 
 
 @dataclass
 class RunResidual:
-    """Torque residual of one run: RMSE of the identified model and the noise floor, N m."""
+    """Torque residual of one run: RMSE of the identified model and the noise floor, N m;
+    the noise estimate and the residual's RMS over the interior rows, N m."""
 
     log: str
     rmse_nm: float
     noise_floor_nm: float | None = None
     rows: int = 0
+    noise_estimate_nm: float | None = None
+    rmse_interior_nm: float | None = None
+    interior_rows: int = 0
+
+    @property
+    def ratio_to_noise_estimate(self) -> float | None:
+        """rmse_interior / noise estimate."""
+        if self.noise_estimate_nm is None or self.rmse_interior_nm is None:
+            return None
+        if not self.noise_estimate_nm > 0:
+            return None
+        return self.rmse_interior_nm / self.noise_estimate_nm
 
     @property
     def ratio(self) -> float | None:
@@ -89,6 +118,10 @@ class RunResidual:
             "noise_floor_nm": _num(self.noise_floor_nm),
             "ratio_to_noise_floor": _num(self.ratio),
             "rows": self.rows,
+            "noise_estimate_nm": _num(self.noise_estimate_nm),
+            "rmse_interior_nm": _num(self.rmse_interior_nm),
+            "ratio_to_noise_estimate": _num(self.ratio_to_noise_estimate),
+            "interior_rows": self.interior_rows,
         }
 
 
@@ -114,6 +147,9 @@ class IdentificationReport:
     plant: str | None = None
     timing_s: dict[str, float] = field(default_factory=dict)
     parameters_file: str = ""
+    model_adequate: bool | None = None
+    warnings: list[str] = field(default_factory=list)
+    adequacy: dict[str, Any] | None = None
 
     def well_excited_errors(self) -> FloatArray:
         """Relative errors of the well-excited parameters with a non-zero true value."""
@@ -140,6 +176,8 @@ class IdentificationReport:
             "condition_number": _num(self.condition_number),
             "rmse_identification_nm": _num(self.identification.rmse_nm),
             "rmse_validation_nm": _num(self.validation.rmse_nm) if self.validation else None,
+            "model_adequate": self.model_adequate,
+            "warnings": list(self.warnings),
         }
 
     def to_json(self) -> dict[str, Any]:
@@ -159,6 +197,7 @@ class IdentificationReport:
             "summary": self.summary(),
             "identification_run": self.identification.to_json(),
             "validation_run": self.validation.to_json() if self.validation else None,
+            "adequacy": self.adequacy,
             "parameters": [p.to_json() for p in self.parameters],
             "timing_s": {k: _num(v) for k, v in self.timing_s.items()},
             "parameters_file": self.parameters_file,
@@ -185,8 +224,9 @@ class IdentificationReport:
             + ", ".join(f"{k} {v:g}" for k, v in self.tolerances.items())
             + f". Condition number (normalized columns): {self.condition_number:.4g}.",
             "",
-            "| run | log | torque RMSE, N m | noise floor, N m | ratio |",
-            "| --- | --- | --- | --- | --- |",
+            "| run | log | torque RMSE, N m | noise floor, N m | ratio | interior RMSE, N m "
+            "| noise estimate, N m | ratio |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
         for label, run in (
             ("identification", self.identification),
@@ -195,8 +235,14 @@ class IdentificationReport:
             if run is not None:
                 lines.append(
                     f"| {label} | {run.log} | {f(run.rmse_nm)} | {f(run.noise_floor_nm)} | "
-                    f"{f(run.ratio, '.3g')} |"
+                    f"{f(run.ratio, '.3g')} | {f(run.rmse_interior_nm)} | "
+                    f"{f(run.noise_estimate_nm)} | {f(run.ratio_to_noise_estimate, '.3g')} |"
                 )
+        if self.model_adequate is not None:
+            verdict = "adequate" if self.model_adequate else "**not adequate**"
+            lines += ["", f"Model {verdict}: residual against the noise estimate, the rule of "
+                      "docs/identification.md."]  # fmt: skip
+            lines += [f"- warning: {w}" for w in self.warnings]
         lines += [
             "",
             f"Well excited (share of the torque >= 0.5 %): {s['well_excited']} of {self.n_base} "
@@ -204,8 +250,9 @@ class IdentificationReport:
             f"{f(s['max_relative_error_well_excited'], '.3g') or 'n/a (no true values)'}; "
             f"friction: {f(s['max_relative_error_friction'], '.3g') or 'n/a'}.",
             "",
-            "| parameter | value | std | share | true | rel. error | combination |",
-            "| --- | --- | --- | --- | --- | --- | --- |",
+            "| parameter | value | std | std (model error) | share | true | rel. error "
+            "| combination |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- |",
         ]
         # well-excited base parameters by share, then friction, then the rest
         order = sorted(
@@ -215,7 +262,8 @@ class IdentificationReport:
         for p in order:
             mark = "" if p.well_excited else " (not well excited)"
             lines.append(
-                f"| {p.name}{mark} | {p.value:.6g} | {p.std:.2g} | {p.share:.2g} | "
+                f"| {p.name}{mark} | {p.value:.6g} | {p.std:.2g} | "
+                f"{f(p.std_model_error, '.2g')} | {p.share:.2g} | "
                 f"{f(p.true, '.6g')} | {f(p.relative_error, '.2g')} | {p.combination} |"
             )
         return "\n".join(lines) + "\n"

@@ -2,9 +2,9 @@
 
 Checked against independent computations, never against constants copied from the code:
 
-* the spread of a cell against numpy on the per-seed values; the ratio's bootstrap interval
-  against a direct percentile bootstrap written here; the verdict logic on constructed
-  ratios; the Fig 6.15 measures on a constructed exponential response;
+* the spread of a cell against numpy on the per-seed values; the ratio's interval against
+  the formula written out here (its coverage and the verdict rules: ``tests/test_verdicts.py``);
+  the Fig 6.15 measures on a constructed exponential response;
 * the effects alone against the hardware preset (the validated scenario), the thesis ratios
   against the thesis' RMSE_c typed from the thesis text;
 * two small end-to-end studies (runs of 0.02 s, 2 seeds, in this process): every cell of
@@ -29,7 +29,16 @@ from veloce_mj import report
 from veloce_mj.cli import main as cli_main
 from veloce_mj.engine import scenario
 from veloce_mj.errors import ParameterError
-from veloce_mj.report import claims, conditions, fig615, generate, runner, statistics, study
+from veloce_mj.report import (
+    claims,
+    conditions,
+    fig615,
+    generate,
+    montecarlo,
+    runner,
+    statistics,
+    study,
+)
 from veloce_mj.report.montecarlo import StudyOptions, StudyPlan
 
 DURATION = 0.02  # s: every run of the smoke studies
@@ -63,31 +72,25 @@ def test_describe_is_numpy() -> None:
     assert statistics.describe([]) is None
 
 
-def direct_bootstrap(a: np.ndarray, b: np.ndarray, n: int, seed: int) -> tuple[float, float]:
-    """Percentile bootstrap of mean(a)/mean(b) over paired resamples, written out."""
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, len(a), size=(n, len(a)))
-    ratios = a[idx].mean(axis=1) / b[idx].mean(axis=1)
-    lo, hi = np.percentile(ratios, [2.5, 97.5])
-    return float(lo), float(hi)
+def test_ratio_interval_is_the_log_ratio_t_interval() -> None:
+    """The interval is exp(log R +- t se) with se from the linearized log ratio per seed."""
+    from scipy import stats
 
-
-def test_ratio_interval_is_a_percentile_bootstrap() -> None:
     rng = np.random.default_rng(11)
     b = rng.normal(1.0, 0.1, 40)
     a = 0.9 * b + rng.normal(0.0, 0.05, 40)
     r = statistics.ratio_interval(list(a), list(b))
     assert r is not None
     assert r.n == 40 and r.value == pytest.approx(a.mean() / b.mean(), rel=1e-12)
-    lo, hi = direct_bootstrap(a, b, 40000, 5)
-    width = hi - lo
-    # two independent bootstraps of the same statistic: the ends agree to a few % of the width
-    assert abs(r.lo - lo) < 0.05 * width and abs(r.hi - hi) < 0.05 * width
+    d = a / a.mean() - b / b.mean()
+    se = d.std(ddof=1) / math.sqrt(40)
+    t = stats.t.ppf(0.975, 39)
+    assert (r.lo, r.hi) == pytest.approx((r.value * math.exp(-t * se), r.value * math.exp(t * se)))
     assert r.lo < r.value < r.hi
 
 
 def test_ratio_interval_keeps_the_pairs() -> None:
-    """b = 2 a seed by seed: every paired resample gives exactly 0.5."""
+    """b = 2 a seed by seed: every seed's linearized log ratio is 0, the interval the point."""
     a = np.array([1.0, 3.0, 2.0, 5.0, 4.0])
     r = statistics.ratio_interval(list(a), list(2 * a))
     assert r is not None
@@ -99,27 +102,6 @@ def test_ratio_interval_keeps_the_pairs() -> None:
     assert statistics.ratio_interval([], []) is None
     with pytest.raises(ValueError):
         statistics.ratio_interval([1.0, 2.0], [1.0])
-
-
-@pytest.mark.parametrize(
-    "lo, hi, n, seeded, expected",
-    [
-        (0.80, 0.95, 10, True, "thesis claim holds"),
-        (1.02, 1.30, 10, True, "does not hold"),
-        (0.90, 1.10, 10, True, "undecided at 10 seeds"),
-        (0.70, 0.70, 1, True, "undecided at 1 seed"),  # one draw of a seeded plant
-        (0.70, 0.70, 1, False, "thesis claim holds"),  # a plant that draws nothing
-        (1.20, 1.20, 1, False, "does not hold"),
-        (1.00, 1.00, 1, False, "undecided at 1 seed"),
-    ],
-)
-def test_verdict(lo: float, hi: float, n: int, seeded: bool, expected: str) -> None:
-    r = statistics.Ratio(n, 0.5 * (lo + hi), lo, hi)
-    assert statistics.verdict(r, seeded) == expected
-
-
-def test_verdict_without_result() -> None:
-    assert statistics.verdict(None, True) == "no result"
 
 
 # --------------------------------------------------------------------------- Fig 6.15
@@ -306,26 +288,38 @@ def test_cells_are_numpy_over_the_seeds(smoke: tuple[Path, dict[str, Any], str])
     # 5 cases x 8 indices, MRAC-PD twice (q_d, q_m), on two plants
     assert n_checked == 2 * (5 + 2) * 8
     hw = [c for c in doc["cells"] if c["plant"] == "hardware" and c["index"] == "iue"]
-    assert all(c["values"][0] != c["values"][1] for c in hw)  # parameter error per seed
+    # parameter error per seed (in 0.02 s the preset's dry friction may hold a joint still
+    # under a small torque, so that a case's two seeds agree; MRAC-PD's do not)
+    mrac = [c for c in hw if c["case"].startswith("mrac_pd_") and "+" not in c["case"]]
+    assert mrac and all(c["values"][0] != c["values"][1] for c in mrac)
 
 
 def test_ratios_and_verdicts(smoke: tuple[Path, dict[str, Any], str]) -> None:
     _, doc, _ = smoke
     seen = set()
+    assert doc["options"]["margin"] == statistics.MARGIN
     for r in doc["ratios"]:
         num, den = np.array(r["num"]), np.array(r["den"])
+        n = len(r["seeds"])
+        m = r["margin"]
+        assert m == statistics.MARGIN
         if r["ratio"] is None:  # e.g. a 0.02 s run on the analytical plant: no error at all
-            assert den.mean() == 0 and r["verdict"] == "no result"
+            assert den.mean() == 0 and r["verdict"] == f"undecided at {n} seed{'s' * (n != 1)}"
             continue
         assert r["ratio"]["value"] == pytest.approx(num.mean() / den.mean(), rel=1e-12)
         lo, hi = r["ratio"]["lo"], r["ratio"]["hi"]
         assert lo <= r["ratio"]["value"] <= hi
         seeded = doc["conditions"][r["condition"]]["seed_dependent"]
-        n = len(r["seeds"])
-        if seeded and n < 2 or lo <= 1.0 <= hi:
+        if seeded and n < 2:
             expected = f"undecided at {n} seed{'s' if n != 1 else ''}"
+        elif hi < 1 - m:
+            expected = "thesis claim holds"
+        elif lo > 1 + m:
+            expected = "does not hold"
+        elif 1 - m <= lo and hi <= 1 + m:
+            expected = "no difference"
         else:
-            expected = "thesis claim holds" if hi < 1 else "does not hold"
+            expected = f"undecided at {n} seed{'s' if n != 1 else ''}"
         assert r["verdict"] == expected
         seen.add((r["name"], r["condition"]))
     # FO over IO of 5.3 on every condition, from the runs themselves
@@ -461,10 +455,19 @@ def test_cli_options(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     )
     assert cli_main(["report", "--seeds", "3", "--out", str(tmp_path)]) == 0
     assert seen["options"].plants == ("ideal",)
+    assert (seen["options"].margin, seen["options"].robustness) == (statistics.MARGIN, False)
+    assert cli_main(["report", "--robustness", "--margin", "0.05", "--out", str(tmp_path)]) == 0
+    o = seen["options"]
+    assert (o.plants, o.margin, o.robustness, o.half_step) == (("hardware",), 0.05, True, True)
+    assert cli_main(["report", "--numerical-error", "--out", str(tmp_path)]) == 0
+    o = seen["options"]
+    assert (o.plants, o.numerical_error, o.robustness) == (("ideal",), True, False)
     for bad in (
         ["--plant", "mujoco"],
         ["--seeds", "0"],
         ["--backend", "process", "--ray-address", "x"],
+        ["--margin", "-0.1"],
+        ["--robustness", "--plant", "ideal"],
     ):
         seen.clear()
         assert cli_main(["report", *bad, "--out", str(tmp_path)]) == 2
@@ -482,3 +485,123 @@ def test_ray_backend_gives_the_pool_numbers() -> None:
     local = runner.run_tasks(tasks, jobs=1)
     for t in tasks:
         assert ray[t.key]["metrics"] == local[t.key]["metrics"]
+
+
+# --------------------------------------------------------------------------- robustness
+
+
+def test_robustness_plan() -> None:
+    """Which variants run where, at which step, with which overrides (no run)."""
+    hw = conditions.PLANTS["hardware"]
+    plan = StudyPlan(
+        StudyOptions(plants=("ideal", "hardware"), seeds=10, parts=(), robustness=True)
+    )
+    assert plan.variants_of(hw) == (conditions.BASE, *conditions.ROBUSTNESS)
+    assert plan.variants_of(conditions.PLANTS["ideal"]) == (conditions.BASE, conditions.HALF_STEP)
+    assert plan.seeds("hardware", conditions.HALF_STEP) == tuple(range(5))
+    tasks = {t.key: t for t in montecarlo.build_tasks(plan, Path("/tmp/unused"))}
+    base = tasks["hardware|base|s3|mrac_pd_io+pd_ff@0.1ms"].overrides
+    half = tasks["hardware|half_step|s3|mrac_pd_io+pd_ff@0.1ms"].overrides
+    assert half["simulation.timestep"] == base["simulation.timestep"] / 2
+    assert half["simulation.control_period"] == base["simulation.control_period"]
+    from veloce_mj.plant.settings import HARDWARE_PRESET as hp
+    fr = tasks["hardware|friction_x1.5|s0|l1_ff_io@0.1ms"].overrides
+    assert fr["plant.viscous_friction"] == pytest.approx(1.5 * hp["viscous_friction"])
+    assert fr["plant.dry_friction"] == pytest.approx(1.5 * hp["dry_friction"])
+    assert tasks["hardware|delay_2|s0|l1_ff_io@0.1ms"].overrides["plant.control_delay"] == 2
+    assert "hardware|delay_0|s5|l1_ff_io@0.1ms" not in tasks  # AUX_SEEDS seeds only
+    # every variant moves an assumption of the preset, the validated scenario accepts it
+    scn = scenario.load(study.scenario_dir() / "l1_ff_io.toml")
+    for v in conditions.ROBUSTNESS:
+        plant = scn.with_overrides({**hw.overrides, **v.overrides})["plant"]
+        for key, value in v.overrides.items():
+            assert plant[key.removeprefix("plant.")] == value
+            assert hp[key.removeprefix("plant.")] != value
+    assert set(conditions.ASSUMPTIONS) == {
+        "velocity estimator",
+        "torque-loop bandwidth",
+        "friction",
+        "control delay",
+        "physics step",
+    }
+    # the numerical error alone: the half step on every column, no robustness variant
+    only = StudyPlan(StudyOptions(plants=("hardware",), seeds=3, parts=(), numerical_error=True))
+    assert only.variants_of(hw) == (conditions.BASE, conditions.HALF_STEP)
+    with pytest.raises(ParameterError):
+        StudyOptions(plants=("ideal",), robustness=True)
+    with pytest.raises(ParameterError):
+        StudyOptions(margin=-0.01)
+
+
+ROBUST_CASES = ("l1_ff_io", "l1_ff_fo_adaptation", "mrac_pd_io_payload", "mrac_pd_io_payload+pd_ff")
+
+
+def verdict_of(r: dict[str, Any], seeded: bool) -> str:
+    """The verdict rules of ``veloce_mj.report.statistics``, written out on a JSON ratio."""
+    n, m = len(r["seeds"]), r["margin"]
+    undecided = f"undecided at {n} seed{'s' if n != 1 else ''}"
+    if r["ratio"] is None or (seeded and n < 2):
+        return undecided
+    lo, hi = r["ratio"]["lo"], r["ratio"]["hi"]
+    if hi < 1 - m:
+        return "thesis claim holds"
+    if lo > 1 + m:
+        return "does not hold"
+    return "no difference" if 1 - m <= lo and hi <= 1 + m else undecided
+
+
+def test_robustness_end_to_end(tmp_path: Path) -> None:
+    """``--robustness --quick`` in small: every variant run, each row's flips recomputed, the
+    numerical error recomputed from the runs, both in report.md."""
+    options = StudyOptions(
+        plants=("hardware",),
+        seeds=2,
+        duration=DURATION,
+        case_plots=False,
+        parts=(),
+        cases=ROBUST_CASES,
+        robustness=True,
+        margin=0.05,
+    )
+    path, results, _ = generate.run_comparison(tmp_path, options, jobs=1)
+    bad = {k: r.get("message") for k, r in results.items() if r["status"] != "completed"}
+    assert not bad
+    doc = json.loads((tmp_path / "report.json").read_text())
+    runs = doc["runs"]
+    for v in conditions.ROBUSTNESS:
+        for case in ROBUST_CASES:
+            for s in (0, 1):
+                assert f"hardware|{v.name}|s{s}|{case}@0.1ms" in runs
+    assert doc["options"]["robustness"] and doc["options"]["margin"] == 0.05
+    assert doc["robustness"]
+    for row in doc["robustness"]:
+        base = row["base"]
+        assert base["verdict"] == verdict_of(base, True) and base["margin"] == 0.05
+        kinds = {name: verdict_of(r, True).split(" at ")[0] for name, r in row["variants"].items()}
+        flips = {
+            v.assumption
+            for v in conditions.ROBUSTNESS
+            if kinds[v.name] != base["verdict"].split(" at ")[0]
+        }
+        assert row["depends_on"] == [a for a in conditions.ASSUMPTIONS if a in flips]
+        assert row["robust"] == (
+            "robust" if not flips else "depends on " + ", ".join(row["depends_on"])
+        )
+    n_err = 0
+    for c in doc["cells"]:
+        which = "metrics_qm" if c["reference"] == "q_m" else "metrics"
+        key = c["case"] + "@0.1ms"
+        h = [runs[f"hardware|base|s{s}|{key}"][which][c["index"]] for s in (0, 1)]
+        half = [runs[f"hardware|half_step|s{s}|{key}"][which][c["index"]] for s in (0, 1)]
+        if np.mean(half) == 0:
+            assert c["numerical_error_pct"] is None
+            continue
+        want = 100 * abs(np.mean(h) - np.mean(half)) / abs(np.mean(half))
+        assert c["numerical_error_pct"] == pytest.approx(want, rel=1e-9)
+        n_err += 1
+    assert n_err > 0
+    text = path.read_text()
+    assert "## Robustness of the verdicts" in text and "h/2 err %" in text
+    assert "veloce report --plant hardware --seeds 2 --duration 0.02" in text
+    assert "--margin 0.05 --robustness" in text
+    assert generate.rewrite_comparison(tmp_path).read_text() == text

@@ -1,4 +1,5 @@
-"""`veloce report [--plant P[,P...]] [--seeds N] [--backend process|ray] [--quick] [--out DIR]`.
+"""`veloce report [--plant P[,P...]] [--seeds N] [--margin M] [--robustness] [--numerical-error]
+[--backend process|ray] [--quick] [--out DIR]`.
 
 Regenerates the thesis' result tables (the package ``veloce_mj/report/``). Without
 ``--plant``, ``--seeds`` or ``--backend``: the single-plant report as always, every thesis
@@ -10,7 +11,11 @@ comma-separated: side by side) for ``--seeds`` seeds, the conclusions with boots
 intervals and verdicts, the gap attribution and the sensitivity studies, in ``report.md`` and
 ``report.json``; the runs go through the process pool or Ray, as for ``veloce sweep``.
 ``--quick`` shortens every run (CI), ``--duration`` to any length (a smoke test); the report
-says so.
+says so. ``--margin M`` sets the verdicts' margin (ratios within ``1 +- M`` are "no
+difference"); ``--robustness`` adds the robustness table (each verdict as each assumption of
+the hardware preset moves over its range; needs ``hardware`` in ``--plant``) and the cells'
+numerical error; ``--numerical-error`` the numerical error alone (every case also at half
+the physics step).
 
 ``--docs PATH`` (implies the comparison) also writes the documentation's results page
 (``docs/results.md``) from the same findings: :func:`veloce_mj.report.generate.results_page`
@@ -99,6 +104,27 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "noise); implies the Monte-Carlo comparison [1]",
     )
     p.add_argument(
+        "--margin",
+        type=float,
+        default=None,
+        metavar="M",
+        help="margin of the verdicts: a ratio whose interval lies inside [1 - M, 1 + M] is "
+        "'no difference'; implies the Monte-Carlo comparison [0.02]",
+    )
+    p.add_argument(
+        "--robustness",
+        action="store_true",
+        help="the robustness table: every case on the hardware plant with each assumption "
+        "(velocity estimator, torque loop, friction, delay, physics step) moved over its "
+        "range, and each cell's numerical error; implies the Monte-Carlo comparison",
+    )
+    p.add_argument(
+        "--numerical-error",
+        action="store_true",
+        help="every case also at half the physics step: each cell's numerical error "
+        "(numerical_error_pct; marked above 2 %%); implies the Monte-Carlo comparison",
+    )
+    p.add_argument(
         "--backend",
         choices=("process", "ray"),
         default=None,
@@ -179,10 +205,11 @@ def monte_carlo(args: argparse.Namespace) -> bool:
     Returns
     -------
     bool
-        Any of ``--plant``, ``--seeds``, ``--backend``, ``--ray-address``, ``--docs`` given.
+        Any of ``--plant``, ``--seeds``, ``--margin``, ``--backend``, ``--ray-address``,
+        ``--docs``, ``--robustness``, ``--numerical-error`` given.
     """
-    flags = (args.plant, args.seeds, args.backend, args.ray_address, args.docs)
-    return any(v is not None for v in flags)
+    flags = (args.plant, args.seeds, args.margin, args.backend, args.ray_address, args.docs)
+    return any(v is not None for v in flags) or args.robustness or args.numerical_error
 
 
 def study_options(args: argparse.Namespace) -> StudyOptions:
@@ -206,18 +233,23 @@ def study_options(args: argparse.Namespace) -> StudyOptions:
     from veloce_mj.errors import ParameterError
     from veloce_mj.report.conditions import parse_plants
     from veloce_mj.report.montecarlo import StudyOptions
+    from veloce_mj.report.statistics import MARGIN
 
     seeds = 1 if args.seeds is None else args.seeds
     if seeds < 1:
         raise ParameterError(f"--seeds must be >= 1, got {seeds}")
     if args.ray_address is not None and args.backend not in (None, "ray"):
         raise ParameterError("--ray-address needs --backend ray")
+    default_plants = "hardware" if args.robustness else "ideal"
     return StudyOptions(
-        plants=parse_plants(args.plant or "ideal"),
+        plants=parse_plants(args.plant or default_plants),
         seeds=seeds,
         quick=args.quick,
         duration=args.duration,
         case_plots=args.case_plots,
+        margin=MARGIN if args.margin is None else args.margin,
+        robustness=args.robustness,
+        numerical_error=args.numerical_error,
     )
 
 
@@ -274,8 +306,7 @@ def report_command(args: argparse.Namespace) -> int:
             out, options, jobs, progress, backend=backend, ray_address=args.ray_address
         )
         if args.docs is not None:
-            o = options
-            command = command_line(o.plants, o.seeds, backend, o.quick, o.duration, o.case_plots)
+            command = command_line(options, backend)
             _write_results_page(
                 args.docs,
                 StudyPlan(options),

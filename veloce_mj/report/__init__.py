@@ -38,13 +38,15 @@ Modules, one concern each (this package re-exports the entry points its callers 
 
 and the Monte-Carlo comparison (``veloce report --plant ... --seeds N``):
 
-* :mod:`.conditions`: the plants, the effects alone, the sensitivity variants, the cases;
+* :mod:`.conditions`: the plants, the effects alone, the sensitivity and robustness
+  variants, the cases;
 * :mod:`.montecarlo`: its runs (every case, plant, variant and seed);
 * :mod:`.backends`: in this process, a process pool or Ray (as ``veloce sweep``);
-* :mod:`.statistics`: spread over seeds, bootstrap intervals of ratios, verdicts;
+* :mod:`.statistics`: spread over seeds, intervals of ratios, verdicts with a margin;
 * :mod:`.claims`: the thesis' three conclusions as ratios;
 * :mod:`.fig615`: Fig 6.15's claim tested;
-* :mod:`.findings`: cells, ratios, attribution, headline as data;
+* :mod:`.findings`: cells (with their numerical error), ratios, robustness, attribution,
+  headline as data;
 * :mod:`.montecarlo_document`: its ``report.md`` and ``report.json``.
 
 Layering: a consumer of scenarios, simulation, metrics and plots; nothing below imports it.

@@ -11,7 +11,8 @@
   baseline on the same scenario, all against q_d (the trajectory PD-FF tracks); the thesis
   prints no PD-FF value for these cases.
 
-A claim "A beats B" holds when A / B < 1 (:func:`veloce_mj.report.statistics.verdict`).
+A claim "A beats B" is the claim A / B < 1, judged with a margin
+(:func:`veloce_mj.report.statistics.verdict`).
 """
 
 from __future__ import annotations

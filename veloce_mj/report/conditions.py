@@ -10,6 +10,11 @@ variants and the cases of every thesis table.
   (:data:`veloce_mj.plant.settings.EFFECTS`, with the preset's values).
 * :data:`VARIANTS`: the sensitivity of the thesis' conclusions: MRAC's epsilon and the Charef
   band of the fractional elements.
+* :data:`ROBUSTNESS`: the robustness of the verdicts on the hardware plant: each assumption
+  of the hardware preset moved over its plausible range (the velocity estimator and its
+  cut-off, the torque-loop bandwidth, friction +-50 %, the control delay, the physics step
+  halved, :data:`HALF_STEP`), grouped by assumption (:attr:`Variant.assumption`).
+  :data:`HALF_STEP` alone also gives each report cell's numerical error.
 * :data:`CASES`: the 14 runs behind the thesis tables (10 thesis cases and the PD-FF
   baseline on the first scenario of each table).
 
@@ -189,6 +194,13 @@ class Variant:
         condition's. With a period every case runs in the variant (its IO twins too).
     first_seed_only : bool
         Runs seed 0 only (an expensive variant); its verdicts are a single draw.
+    plant_wide : bool
+        A change of the plant (or the integration): applies to every case, the PD-FF
+        baseline included.
+    timestep_scale : float or None
+        Multiplies the condition's physics step (None: unchanged).
+    assumption : str
+        The assumption the variant moves (robustness table's groups; "" for the sensitivity).
     """
 
     name: str
@@ -198,15 +210,20 @@ class Variant:
     fractional_only: bool = False
     period: float | None = None
     first_seed_only: bool = False
+    plant_wide: bool = False
+    timestep_scale: float | None = None
+    assumption: str = ""
 
     def changes(self, case: TableCase) -> bool:
         """Whether ``case`` runs in this variant (else its base run stands for it)."""
-        if self.name == BASE.name or self.period is not None:
+        if self.name == BASE.name or self.period is not None or self.plant_wide:
             return True
         return self.applies(case)
 
     def applies(self, case: TableCase) -> bool:
         """Whether the variant's overrides apply to ``case``."""
+        if self.plant_wide:
+            return True
         if case.baseline:
             return False
         if self.mrac_only and not case.mrac:
@@ -253,6 +270,91 @@ VARIANTS: tuple[Variant, ...] = (
         first_seed_only=True,
     ),
 )
+
+
+#: The physics step halved on every case: the robustness table's "physics step" and the
+#: numerical error of each report cell (``numerical_error_pct``).
+HALF_STEP = Variant(
+    "half_step",
+    "physics step halved (h/2), every case",
+    plant_wide=True,
+    timestep_scale=0.5,
+    assumption="physics step",
+)
+
+
+def _scaled_friction(factor: float) -> Variant:
+    keys = ("viscous_friction", "dry_friction")
+    over = {f"plant.{k}": round(HARDWARE_PRESET[k] * factor, 12) for k in keys}
+    values = ", ".join(f"{k} {v:g}" for k, v in zip(keys, over.values(), strict=True))
+    return Variant(
+        f"friction_x{factor:g}",
+        f"friction x {factor:g} ({values})",
+        _frozen(over),
+        plant_wide=True,
+        assumption="friction",
+    )
+
+
+def _setting(name: str, assumption: str, key: str, value: Any, label: str) -> Variant:
+    return Variant(
+        name, label, _frozen({f"plant.{key}": value}), plant_wide=True, assumption=assumption
+    )
+
+
+#: The robustness variants on the hardware plant, grouped by :attr:`Variant.assumption`
+#: (each moves one assumption of :data:`~veloce_mj.plant.settings.HARDWARE_PRESET` to an end
+#: of its plausible range; the preset's own value is the base).
+ROBUSTNESS: tuple[Variant, ...] = (
+    _setting(
+        "velocity_difference",
+        "velocity estimator",
+        "velocity_estimator",
+        "difference",
+        "velocity estimator: backward difference of the counts (no low-pass)",
+    ),
+    *(
+        _setting(
+            f"velocity_filter_{hz:g}hz",
+            "velocity estimator",
+            "velocity_filter_hz",
+            hz,
+            f"velocity estimator: filtered at {hz:g} Hz",
+        )
+        for hz in (50.0, 800.0)
+    ),
+    *(
+        _setting(
+            f"torque_loop_{hz:g}hz",
+            "torque-loop bandwidth",
+            "actuator_bandwidth_hz",
+            hz,
+            f"torque loop {hz:g} Hz",
+        )
+        for hz in (250.0, 2000.0)
+    ),
+    _scaled_friction(0.5),
+    _scaled_friction(1.5),
+    *(
+        _setting(
+            f"delay_{d}",
+            "control delay",
+            "control_delay",
+            d,
+            f"control delay {d} control period(s)",
+        )
+        for d in (0, 2)
+    ),
+    HALF_STEP,
+)
+#: The assumptions of :data:`ROBUSTNESS`, in order.
+ASSUMPTIONS: tuple[str, ...] = tuple(dict.fromkeys(v.assumption for v in ROBUSTNESS))
+
+
+def robust_column(condition: Condition) -> bool:
+    """Whether the robustness variants run on ``condition``: a studied column on the
+    hardware preset (the variants move the preset's values)."""
+    return condition.studies and condition.overrides.get("plant.preset") == "hardware"
 
 
 def parse_plants(text: str) -> tuple[str, ...]:

@@ -4,9 +4,14 @@
 :class:`Findings`, everything ``report.md`` shows and ``report.json`` holds:
 
 * :class:`Cell`: one index of one case on one plant over its seeds (every seed's value kept,
-  the spread from :func:`~veloce_mj.report.statistics.describe`), next to the thesis' value;
+  the spread from :func:`~veloce_mj.report.statistics.describe`), next to the thesis' value,
+  with its numerical error where the case also ran at half the physics step
+  (``numerical_error_pct``, :func:`numerical_error_pct`);
 * :class:`RatioResult`: one ratio of a claim (:data:`~veloce_mj.report.claims.RATIOS`) on one
-  condition and variant, its bootstrap interval and verdict;
+  condition and variant, its interval, the margin and the verdict
+  (:func:`~veloce_mj.report.statistics.verdict`);
+* :class:`RobustnessRow`: one ratio's verdict on a robust column under each robustness
+  variant, and the assumptions whose range flips it (``robust`` or ``depends on X``);
 * :class:`AttributionRow`: RMSE_c of PD-FF, MRAC-PD (vs q_m) and L1-FF on each condition of
   the gap attribution;
 * the headline figures (MRAC-PD against q_m and q_d; L1-FF nominal at two physics steps) and
@@ -25,10 +30,10 @@ from typing import Any
 
 from . import fig615 as f615
 from .claims import RATIO_INDEX, RATIOS, RatioSpec
-from .conditions import BASE, Condition, TableCase, Variant
+from .conditions import ASSUMPTIONS, BASE, HALF_STEP, ROBUSTNESS, Condition, TableCase, Variant
 from .montecarlo import L1_STEPS, StudyPlan, fig615_hold_key, fig615_ref_key, l1_step_key, run_key
 from .runner import MetricsKind, TaskResult
-from .statistics import Ratio, Stats, describe, ratio_interval, verdict
+from .statistics import Ratio, Stats, describe, ratio_interval, verdict, verdict_kind
 from .study import FIG615_BETAS, FIG615_WINDOWS, fig615_key
 from .thesis import METRIC_KEYS, TABLES
 
@@ -67,10 +72,18 @@ class Runs:
         return self.plan.seeds(cond.name, v)
 
     def sample(
-        self, cond: Condition, variant: Variant, case: TableCase, which: MetricsKind, index: str
+        self,
+        cond: Condition,
+        variant: Variant,
+        case: TableCase,
+        which: MetricsKind,
+        index: str,
+        only: tuple[int, ...] | None = None,
     ) -> Sample:
         seeds, values, failed = [], [], []
         for seed in self.seeds(cond, variant, case):
+            if only is not None and seed not in only:
+                continue
             res = self.result(cond, variant, case, seed)
             m = res.get(which)
             if res.get("status") == "completed" and m is not None:
@@ -96,6 +109,25 @@ class Cell:
     values: list[float]
     failed: list[tuple[int, str]]
     stats: Stats | None
+    numerical_error_pct: float | None = None
+
+
+#: A cell's numerical error above which ``report.md`` marks it, %.
+NUMERICAL_ERROR_MARK_PCT = 2.0
+
+
+def numerical_error_pct(at_h: Sample, at_half: Sample) -> float | None:
+    """``100 |m(h) - m(h/2)| / |m(h/2)|``: m the mean over the seeds completed at both
+    steps (None when there is none, or ``m(h/2)`` is 0)."""
+    a, b = at_h.by_seed(), at_half.by_seed()
+    common = sorted(set(a) & set(b))
+    if not common:
+        return None
+    m_h = sum(a[s] for s in common) / len(common)
+    m_half = sum(b[s] for s in common) / len(common)
+    if m_half == 0 or not math.isfinite(m_half):
+        return None
+    return 100.0 * abs(m_h - m_half) / abs(m_half)
 
 
 def _cells(runs: Runs, plant: Condition) -> list[Cell]:
@@ -111,6 +143,10 @@ def _cells(runs: Runs, plant: Condition) -> list[Cell]:
             for ref in refs:
                 for index in CELL_INDICES:
                     s = runs.sample(plant, BASE, case, _WHICH[ref], index)
+                    err = None
+                    if HALF_STEP in runs.plan.variants_of(plant):
+                        half = runs.sample(plant, HALF_STEP, case, _WHICH[ref], index)
+                        err = numerical_error_pct(s, half)
                     out.append(
                         Cell(
                             plant.name,
@@ -124,6 +160,7 @@ def _cells(runs: Runs, plant: Condition) -> list[Cell]:
                             s.values,
                             s.failed,
                             s.stats,
+                            err,
                         )
                     )
     return out
@@ -143,16 +180,25 @@ class RatioResult:
     den: list[float]
     ratio: Ratio | None
     verdict: str
+    margin: float
 
 
-def ratio_result(runs: Runs, spec: RatioSpec, cond: Condition, variant: Variant) -> RatioResult:
-    """The ratio ``spec`` on ``cond`` in ``variant``, paired over the seeds both completed."""
-    a = runs.sample(cond, variant, spec.num, spec.num_which, RATIO_INDEX).by_seed()
-    b = runs.sample(cond, variant, spec.den, spec.den_which, RATIO_INDEX).by_seed()
+def ratio_result(
+    runs: Runs,
+    spec: RatioSpec,
+    cond: Condition,
+    variant: Variant,
+    only: tuple[int, ...] | None = None,
+) -> RatioResult:
+    """The ratio ``spec`` on ``cond`` in ``variant``, paired over the seeds both completed
+    (of ``only``, when given)."""
+    a = runs.sample(cond, variant, spec.num, spec.num_which, RATIO_INDEX, only).by_seed()
+    b = runs.sample(cond, variant, spec.den, spec.den_which, RATIO_INDEX, only).by_seed()
     seeds = sorted(set(a) & set(b))
     num, den = [a[s] for s in seeds], [b[s] for s in seeds]
     r = ratio_interval(num, den)
     seeded = runs.plan.seeded[cond.name]
+    margin = runs.plan.options.margin
     return RatioResult(
         spec.claim,
         spec.name,
@@ -163,7 +209,8 @@ def ratio_result(runs: Runs, spec: RatioSpec, cond: Condition, variant: Variant)
         num,
         den,
         r,
-        verdict(r, seeded),
+        verdict(r, seeded, margin=margin, n=len(seeds)),
+        margin,
     )
 
 
@@ -175,13 +222,65 @@ def _ratios(runs: Runs) -> list[RatioResult]:
     plan, out = runs.plan, []
     specs = [s for s in RATIOS if _available(runs, s)]
     for cond in plan.columns:
-        variants = plan.variants if cond in plan.studied else (BASE,)
-        for variant in variants:
+        for variant in plan.variants_of(cond):
             out += [ratio_result(runs, s, cond, variant) for s in specs]
     done = {c.name for c in plan.columns}
     for cond in plan.attribution:
         if cond.name not in done:
             out += [ratio_result(runs, s, cond, BASE) for s in specs]
+    return out
+
+
+ROBUST = "robust"
+
+
+@dataclass(frozen=True)
+class RobustnessRow:
+    """One ratio's verdict on a robust column as each assumption moves over its range.
+
+    Attributes
+    ----------
+    claim, name, condition : str
+        The ratio and the column.
+    base : RatioResult
+        The ratio as shipped, on the variants' seeds (so that a verdict is compared with
+        one reached on the same seeds).
+    variants : dict
+        Variant name -> its ratio (:data:`~veloce_mj.report.conditions.ROBUSTNESS`).
+    depends_on : list of str
+        The assumptions (:data:`~veloce_mj.report.conditions.ASSUMPTIONS`) of which some
+        variant's verdict differs from the base verdict (seed counts aside).
+    robust : str
+        ``"robust"`` when none does, else ``"depends on X, Y"``.
+    """
+
+    claim: str
+    name: str
+    condition: str
+    base: RatioResult
+    variants: dict[str, RatioResult]
+    depends_on: list[str]
+    robust: str
+
+
+def _robustness(runs: Runs) -> list[RobustnessRow]:
+    plan, out = runs.plan, []
+    specs = [s for s in RATIOS if _available(runs, s)]
+    for cond in plan.columns:
+        if not plan.robust(cond):
+            continue
+        seeds = plan.seeds(cond.name, ROBUSTNESS[0])
+        for spec in specs:
+            base = ratio_result(runs, spec, cond, BASE, seeds)
+            moved = {v.name: ratio_result(runs, spec, cond, v) for v in ROBUSTNESS}
+            flips = {
+                v.assumption
+                for v in ROBUSTNESS
+                if verdict_kind(moved[v.name].verdict) != verdict_kind(base.verdict)
+            }
+            depends = [a for a in ASSUMPTIONS if a in flips]
+            text = f"depends on {', '.join(depends)}" if depends else ROBUST
+            out.append(RobustnessRow(spec.claim, spec.name, cond.name, base, moved, depends, text))
     return out
 
 
@@ -271,6 +370,7 @@ class Findings:
     attribution: list[AttributionRow]
     headlines: list[Headline]
     fig615: dict[str, f615.Fig615]
+    robustness: list[RobustnessRow] = field(default_factory=list)
 
     def ratio(self, name: str, condition: str, variant: str = BASE.name) -> RatioResult | None:
         """The ratio ``name`` on ``condition`` in ``variant`` (None when not computed)."""
@@ -297,6 +397,7 @@ def collect(plan: StudyPlan, results: Mapping[str, TaskResult]) -> Findings:
         attribution=_attribution(runs),
         headlines=[_headline(runs, p) for p in plan.columns],
         fig615={p.name: _fig615(runs, p) for p in plan.studied if has_figs},
+        robustness=_robustness(runs),
     )
 
 

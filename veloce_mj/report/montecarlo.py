@@ -16,7 +16,14 @@ resolves it (the conditions, which of them draw from the seed, the seeds of each
   (:data:`~veloce_mj.report.study.PERIODS`),
   the physics-step check, the L1-FF nominal case at a halved physics step, Fig 5.3 and Fig
   6.15 (each beta also with each window's twin, :data:`FIG615_RUNS`: the disturbance
-  response is the difference; these runs end with the last window).
+  response is the difference; these runs end with the last window);
+* with ``robustness`` (``veloce report --robustness``), on each column on the hardware preset
+  (:func:`~veloce_mj.report.conditions.robust_column`): the robustness variants
+  (:data:`~veloce_mj.report.conditions.ROBUSTNESS`) of every case, for seeds
+  0..min(N, :data:`AUX_SEEDS`)-1;
+* with ``numerical_error`` (``--numerical-error``; on with ``robustness``), on every column:
+  every case at half the physics step (:data:`~veloce_mj.report.conditions.HALF_STEP`), for
+  the same seeds, to estimate each cell's numerical error.
 
 Run keys are ``<condition>|<variant>|s<seed>|<key>`` with ``<key>`` the single-plant report's
 key (:func:`~veloce_mj.report.study.task_key`, ``check_key``, ``fig53_key``, ``fig615_key``),
@@ -31,18 +38,24 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from veloce_mj.errors import ParameterError
+
 from .conditions import (
     BASE,
     CASES,
     EFFECTS,
+    HALF_STEP,
     PLANTS,
+    ROBUSTNESS,
     VARIANTS,
     Condition,
     TableCase,
     Variant,
     draws_from_seed,
+    robust_column,
 )
 from .runner import Task, TaskResult
+from .statistics import MARGIN
 from .study import (
     CHECK_CASES,
     CHECK_PERIOD,
@@ -125,6 +138,13 @@ class StudyOptions:
         Which of :data:`PARTS` run (all by default).
     cases : tuple of str or None
         Only these case names (``mrac_pd_io``, ``mrac_pd_io+pd_ff``, ...); None: all.
+    margin : float
+        Margin of the verdicts (:func:`~veloce_mj.report.statistics.verdict`).
+    robustness : bool
+        The robustness variants on the hardware column (and the numerical error).
+    numerical_error : bool
+        Every case of every column also at half the physics step (each cell's numerical
+        error); implied by ``robustness``.
     """
 
     plants: tuple[str, ...] = ("ideal",)
@@ -134,6 +154,20 @@ class StudyOptions:
     case_plots: bool = True
     parts: tuple[str, ...] = PARTS
     cases: tuple[str, ...] | None = None
+    margin: float = MARGIN
+    robustness: bool = False
+    numerical_error: bool = False
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.margin) and 0 <= self.margin < 1):
+            raise ParameterError(f"--margin must be in [0, 1), got {self.margin:g}")
+        if self.robustness and not any(robust_column(PLANTS[p]) for p in self.plants):
+            raise ParameterError("--robustness needs the hardware plant in --plant")
+
+    @property
+    def half_step(self) -> bool:
+        """Whether the cases also run at half the physics step."""
+        return self.numerical_error or self.robustness
 
 
 @dataclass
@@ -190,6 +224,23 @@ class StudyPlan:
         """The sensitivity variants run on the studied columns (``BASE`` first)."""
         return VARIANTS if self.has("sensitivity") else (BASE,)
 
+    def robust(self, condition: Condition) -> bool:
+        """Whether the robustness variants run on ``condition``."""
+        return self.options.robustness and condition in self.columns and robust_column(condition)
+
+    def variants_of(self, condition: Condition) -> tuple[Variant, ...]:
+        """Every variant run on ``condition`` (``BASE`` first): the sensitivity variants on
+        a studied column, the robustness variants on a robust one, the half step on every
+        column with the numerical error."""
+        out: list[Variant] = [BASE]
+        if condition in self.studied:
+            out += self.variants[1:]
+        if self.robust(condition):
+            out += ROBUSTNESS
+        elif self.options.half_step and condition in self.columns:
+            out.append(HALF_STEP)
+        return tuple(out)
+
     @property
     def cases(self) -> tuple[TableCase, ...]:
         """The cases run (all of :data:`~veloce_mj.report.conditions.CASES` by default)."""
@@ -213,7 +264,9 @@ class StudyPlan:
 
     def timestep(self, condition: Condition, variant: Variant = BASE) -> float:
         """Physics step of the condition's runs in ``variant``, s."""
-        return variant.period if variant.period is not None else condition.timestep
+        if variant.period is not None:
+            return variant.period
+        return condition.timestep * (variant.timestep_scale or 1.0)
 
     def case_key(self, condition: Condition, variant: Variant, case: TableCase, seed: int) -> str:
         """Key of ``case`` on ``condition`` in ``variant`` (the base run where the variant
@@ -294,8 +347,7 @@ class _Builder:
     def seeded_cases(self) -> None:
         plan, column_names = self.plan, {c.name for c in self.plan.columns}
         for cond in plan.conditions():
-            variants = plan.variants if cond in plan.studied else (BASE,)
-            for variant in variants:
+            for variant in plan.variants_of(cond):
                 for case in plan.cases:
                     if not variant.changes(case):
                         continue

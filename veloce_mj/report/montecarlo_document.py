@@ -7,14 +7,22 @@
   the verdicts, Fig 6.15), the plants and their seeds, the free choices;
 * Tables 5.3, 5.4, 6.2, 6.3 with one column per plant and the thesis' value beside them,
   every cell mean +- std (min-max) over the seeds;
-* the three conclusions as ratios with 95 % bootstrap intervals and verdicts per plant;
+* the three conclusions as ratios with 95 % intervals and verdicts with a margin per plant
+  (:mod:`~veloce_mj.report.statistics`);
 * the gap attribution (each effect alone on the ideal plant; tornado chart) and the
   conclusions under each effect; the sensitivity to MRAC's epsilon and the Charef band;
+* with ``--robustness``: the robustness table (each ratio's verdict as each assumption of the
+  hardware preset moves over its range; ``robust`` or ``depends on X``); with
+  ``--numerical-error`` (or ``--robustness``): each cell's numerical error
+  (``numerical_error_pct``, the case at half the physics step), cells above
+  :data:`~veloce_mj.report.findings.NUMERICAL_ERROR_MARK_PCT` marked;
 * once per studied plant (seed 0): the control-period tables, the physics-step check,
   Figs 5.3 and 6.15 (:mod:`~veloce_mj.report.tables` on the plant's seed-0 runs).
 
-``report.json`` holds the options, the plants, every cell with every seed's value, every
-ratio, the attribution, the Fig 6.15 test and every run's result (without arrays).
+``report.json`` holds the options (the margin among them), the interval method, the plants,
+every cell with every seed's value (and its ``numerical_error_pct``), every ratio (with its
+``margin`` and ``verdict``), the robustness rows, the attribution, the Fig 6.15 test and
+every run's result (without arrays).
 """
 
 from __future__ import annotations
@@ -32,12 +40,37 @@ from veloce_mj.outputs import markdown
 from . import fig615 as f615
 from . import figures
 from .claims import CLAIMS
-from .conditions import BASE, PLANTS, Condition, conditions_by_name
+from .conditions import ASSUMPTIONS, BASE, PLANTS, ROBUSTNESS, Condition, conditions_by_name
 from .document import mrac_epsilon
-from .findings import Cell, Findings, Headline, RatioResult, Sample, to_json
-from .montecarlo import AUX_SEEDS, L1_STEPS, StudyPlan, fig615_hold_key, fig615_ref_key, view
+from .findings import (
+    NUMERICAL_ERROR_MARK_PCT,
+    Cell,
+    Findings,
+    Headline,
+    RatioResult,
+    Sample,
+    to_json,
+)
+from .montecarlo import (
+    AUX_SEEDS,
+    L1_STEPS,
+    StudyOptions,
+    StudyPlan,
+    fig615_hold_key,
+    fig615_ref_key,
+    view,
+)
 from .runner import TaskResult
-from .statistics import DOES_NOT_HOLD, HOLDS, Ratio, Stats
+from .statistics import (
+    CONFIDENCE,
+    DOES_NOT_HOLD,
+    HOLDS,
+    MARGIN,
+    METHOD,
+    NO_DIFFERENCE,
+    Ratio,
+    Stats,
+)
 from .study import (
     FIG53_TARGETS_MM,
     FIG615_BETAS,
@@ -94,21 +127,18 @@ def seeds_text(plan: StudyPlan, cond: Condition) -> str:
     return f"{len(seeds)} (seeds 0-{seeds[-1]})" if len(seeds) > 1 else "1 (seed 0)"
 
 
-def command_line(
-    plants: Sequence[str],
-    seeds: int,
-    backend: str,
-    quick: bool,
-    duration: float | None,
-    case_plots: bool,
-) -> str:
+def command_line(options: StudyOptions, backend: str = "process") -> str:
     """The ``veloce report`` command that gives these options."""
-    flags = f" --plant {','.join(plants)}"
-    flags += f" --seeds {seeds}" if seeds != 1 else ""
+    o = options
+    flags = f" --plant {','.join(o.plants)}"
+    flags += f" --seeds {o.seeds}" if o.seeds != 1 else ""
     flags += f" --backend {backend}" if backend != "process" else ""
-    flags += " --quick" if quick else ""
-    flags += f" --duration {duration:g}" if duration is not None else ""
-    flags += "" if case_plots else " --no-case-plots"
+    flags += " --quick" if o.quick else ""
+    flags += f" --duration {o.duration:g}" if o.duration is not None else ""
+    flags += "" if o.case_plots else " --no-case-plots"
+    flags += f" --margin {o.margin:g}" if o.margin != MARGIN else ""
+    flags += " --robustness" if o.robustness else ""
+    flags += " --numerical-error" if o.numerical_error and not o.robustness else ""
     return f"veloce report{flags}"
 
 
@@ -131,9 +161,11 @@ def _verdict_counts(ratios: Sequence[RatioResult]) -> str:
         return "-"
     holds = sum(r.verdict == HOLDS for r in ratios)
     nots = sum(r.verdict == DOES_NOT_HOLD for r in ratios)
-    other = len(ratios) - holds - nots
+    same = sum(r.verdict == NO_DIFFERENCE for r in ratios)
+    other = len(ratios) - holds - nots - same
     text = f"{holds}/{len(ratios)} hold"
     text += f", {nots} not" if nots else ""
+    text += f", {same} no difference" if same else ""
     text += f", {other} undecided" if other else ""
     return text
 
@@ -206,7 +238,18 @@ def _plant_headline(plan: StudyPlan, f: Findings, h: Headline) -> list[str]:
     verdicts = "; ".join(
         f"{claim}: {_verdict_counts(_ratios_of(f, claim, name))}" for claim in CLAIMS
     )
-    out.append(f"- **{name}: the thesis' conclusions** (ratios of RMSE_c below): {verdicts}.")
+    out.append(
+        f"- **{name}: the thesis' conclusions** (ratios of RMSE_c below, margin "
+        f"{plan.options.margin:g}): {verdicts}."
+    )
+    rows = [r for r in f.robustness if r.condition == name]
+    if rows:
+        fragile = [r for r in rows if r.depends_on]
+        out.append(
+            f"- **{name}: robustness**: {len(rows) - len(fragile)}/{len(rows)} verdicts "
+            "robust to the hardware preset's assumptions"
+            + ("; " + "; ".join(f"{r.name} {r.robust}" for r in fragile) + "." if fragile else ".")
+        )
     if name in f.fig615:
         fig = f.fig615[name]
         out.append(
@@ -279,14 +322,40 @@ def _free_choices() -> list[str]:
 # --------------------------------------------------------------------------- tables
 
 
+def fmt_numerical_error(pct: float | None) -> str:
+    """A cell's numerical error, %: ``-`` when not estimated; bold and marked above
+    :data:`~veloce_mj.report.findings.NUMERICAL_ERROR_MARK_PCT`."""
+    if pct is None:
+        return "-"
+    text = f"{pct:.2g}" if pct < 10 else f"{pct:.0f}"
+    return (
+        f"**{text} (> {NUMERICAL_ERROR_MARK_PCT:g} %)**" if pct > NUMERICAL_ERROR_MARK_PCT else text
+    )
+
+
+def _numerical_error_note(plan: StudyPlan) -> list[str]:
+    if not plan.options.half_step:
+        return []
+    return [
+        "Numerical error (`h/2 err %`): each case also ran at half the physics step on the "
+        f"seeds 0-{min(plan.options.seeds, AUX_SEEDS) - 1} of a seeded plant (seed 0 of "
+        "the others); 100 |m(h) - m(h/2)| / |m(h/2)|, m the index's mean over those seeds. "
+        f"Cells above {NUMERICAL_ERROR_MARK_PCT:g} % are marked: there the physics step, "
+        "not the controller, sets the last digits.",
+        "",
+    ]
+
+
 def _thesis_tables(plan: StudyPlan, f: Findings) -> list[str]:
     lines: list[str] = []
     names = [c.name for c in plan.columns]
+    errs = plan.options.half_step
     by_key: dict[tuple[str, str, str, str], Cell] = {
         (c.plant, c.case, c.reference, c.index): c for c in f.cells
     }
     for table in TABLES:
         lines += [f"## Table {table.number}: {table.title}", ""]
+        lines += _numerical_error_note(plan)
         keys: list[tuple[str, str, str, str, float | None]] = []
         for c in f.cells:
             if c.table == table.number and c.plant == names[0]:
@@ -298,26 +367,38 @@ def _thesis_tables(plan: StudyPlan, f: Findings) -> list[str]:
             for p in names:
                 cell = by_key.get((p, case, ref, index))
                 cells.append(fmt_stats(cell.stats, cell.failed) if cell else "-")
+                if errs:
+                    cells.append(fmt_numerical_error(cell.numerical_error_pct if cell else None))
             body.append(cells)
-        lines += markdown.table(["case", "error vs", "index", "thesis", *names], body)
+        plant_headers = [h for p in names for h in ([p, f"{p} h/2 err %"] if errs else [p])]
+        lines += markdown.table(["case", "error vs", "index", "thesis", *plant_headers], body)
         lines.append("")
     return lines
+
+
+def verdict_rules(margin: float) -> str:
+    """The verdict rules in words, for the report (:mod:`~veloce_mj.report.statistics`)."""
+    lo, hi = 1 - margin, 1 + margin
+    return (
+        f"A claim 'A beats B' (ratio < 1) with margin {margin:g}: **{HOLDS}** when the whole "
+        f"interval is below {lo:g}; **{DOES_NOT_HOLD}** when it is wholly above {hi:g}; "
+        f"**{NO_DIFFERENCE}** when it lies inside [{lo:g}, {hi:g}]; else (it straddles "
+        f"{lo:g} or {hi:g}) **undecided at N seeds**, N the paired seeds (a single draw of a "
+        "seeded plant is undecided too)."
+    )
 
 
 def _conclusions(plan: StudyPlan, f: Findings) -> list[str]:
     names = [c.name for c in plan.columns]
     lines = [
-        "## The thesis' conclusions: ratios of RMSE_c, 95 % bootstrap intervals, verdicts",
+        "## The thesis' conclusions: ratios of RMSE_c, 95 % intervals, verdicts",
         "",
-        "Ratio of the mean RMSE_c over the seeds; interval: percentile bootstrap over the "
-        "seeds, pairs kept (scipy.stats.bootstrap, 9999 resamples, seeded). A claim 'A beats "
-        "B' holds when the whole interval is below 1, does not hold when it is above 1, else "
-        "it is undecided at that number of seeds (a single draw of a seeded plant decides "
-        "nothing). On a plant that draws nothing from the seed the interval is the point "
-        "itself: the verdict then gives the direction only, and a ratio within a few % of 1 "
-        "is inside the physics-step uncertainty of these small errors (see the physics-step "
-        "check). L1-FF and MRAC-PD are compared as the thesis compares them: on their own "
-        "tables' trajectories.",
+        f"Ratio of the mean RMSE_c over the seeds; interval ({100 * CONFIDENCE:g} %): "
+        f"{METHOD} (its coverage is tested on synthetic paired samples, "
+        "`tests/test_verdicts.py`). " + verdict_rules(plan.options.margin) + " On a plant "
+        "that draws nothing from the seed the interval is the point itself, so a ratio within "
+        "the margin of 1 is no difference, not a verdict by its last digits. L1-FF and "
+        "MRAC-PD are compared as the thesis compares them: on their own tables' trajectories.",
         "",
     ]
     for claim in CLAIMS:
@@ -328,7 +409,7 @@ def _conclusions(plan: StudyPlan, f: Findings) -> list[str]:
                 rows[r.name] += [fmt_ratio(r.ratio), r.verdict]
         headers = ["ratio", "thesis"]
         for p in names:
-            headers += [f"{p} ratio [95 % CI]", f"{p} verdict"]
+            headers += [f"{p} ratio [{100 * CONFIDENCE:g} % CI]", f"{p} verdict"]
         lines += [f"### {claim}", ""]
         lines += markdown.table(headers, [r for r in rows.values() if len(r) == len(headers)])
         lines.append("")
@@ -450,6 +531,51 @@ def _sensitivity(plan: StudyPlan, f: Findings) -> list[str]:
         headers = ["ratio", *(v.name for v in plan.variants)]
         lines += markdown.table(headers, [r for r in rows.values() if len(r) == len(headers)])
         lines.append("")
+    return lines
+
+
+def _robustness(plan: StudyPlan, f: Findings) -> list[str]:
+    if not f.robustness:
+        return []
+    lines = [
+        "## Robustness of the verdicts to the hardware preset's assumptions",
+        "",
+        "Each variant moves one assumption of the hardware preset to an end of its plausible "
+        "range, on every case (PD-FF included), on seeds "
+        f"0-{min(plan.options.seeds, AUX_SEEDS) - 1}; `base` is the preset as shipped on the "
+        "same seeds. A ratio is **robust** when no variant changes its verdict (seed counts "
+        "aside), else it **depends on** the assumptions whose range changes it. "
+        + verdict_rules(plan.options.margin),
+        "",
+        *markdown.table(
+            ["variant", "assumption", "what"],
+            [[v.name, v.assumption, v.label] for v in ROBUSTNESS],
+        ),
+        "",
+    ]
+    for cond in dict.fromkeys(r.condition for r in f.robustness):
+        rows = [r for r in f.robustness if r.condition == cond]
+        n_robust = sum(not r.depends_on for r in rows)
+        counts = {a: sum(a in r.depends_on for r in rows) for a in ASSUMPTIONS}
+        lines += [
+            f"### {cond}: verdicts under each assumption",
+            "",
+            f"{n_robust}/{len(rows)} ratios robust; depend on: "
+            + ", ".join(f"{a} {n}" for a, n in counts.items())
+            + ".",
+            "",
+        ]
+        body = []
+        for r in rows:
+            cells = [r.name, f"{fmt_ratio(r.base.ratio)}: {r.base.verdict}"]
+            cells += [
+                f"{fmt_ratio(r.variants[v.name].ratio)}: {r.variants[v.name].verdict}"
+                for v in ROBUSTNESS
+            ]
+            cells.append(f"**{r.robust}**" if r.depends_on else r.robust)
+            body.append(cells)
+        headers = ["ratio", "base", *(v.name for v in ROBUSTNESS), "robust"]
+        lines += [*markdown.table(headers, body), ""]
     return lines
 
 
@@ -629,7 +755,7 @@ def write_comparison(
     opts = plan.options
     figs = out_dir / "plots"
     figs.mkdir(parents=True, exist_ok=True)
-    cmd = command_line(opts.plants, opts.seeds, backend, opts.quick, opts.duration, opts.case_plots)
+    cmd = command_line(opts, backend)
     n_runs = len(results)
     lines = [
         f"# VELOCE: the thesis' results on the {', '.join(opts.plants)} plant(s), "
@@ -649,6 +775,7 @@ def write_comparison(
         *_conclusions(plan, findings),
         *_attribution(plan, findings, figs),
         *_sensitivity(plan, findings),
+        *_robustness(plan, findings),
         *_studies(plan, results, findings, figs),
     ]
     path = out_dir / "report.md"
@@ -666,7 +793,11 @@ def write_comparison(
             "case_plots": opts.case_plots,
             "parts": list(opts.parts),
             "cases": list(opts.cases) if opts.cases is not None else None,
+            "margin": opts.margin,
+            "robustness": opts.robustness,
+            "numerical_error": opts.numerical_error,
         },
+        "intervals": {"method": METHOD, "confidence": CONFIDENCE},
         "conditions": {
             c.name: {
                 "label": c.label,

@@ -29,6 +29,7 @@ from veloce_mj import report
 from veloce_mj.cli import main as cli_main
 from veloce_mj.engine import scenario
 from veloce_mj.errors import ParameterError
+from veloce_mj.plant.settings import HARDWARE_PRESET
 from veloce_mj.report import (
     claims,
     conditions,
@@ -504,10 +505,9 @@ def test_robustness_plan() -> None:
     half = tasks["hardware|half_step|s3|mrac_pd_io+pd_ff@0.1ms"].overrides
     assert half["simulation.timestep"] == base["simulation.timestep"] / 2
     assert half["simulation.control_period"] == base["simulation.control_period"]
-    from veloce_mj.plant.settings import HARDWARE_PRESET as hp
     fr = tasks["hardware|friction_x1.5|s0|l1_ff_io@0.1ms"].overrides
-    assert fr["plant.viscous_friction"] == pytest.approx(1.5 * hp["viscous_friction"])
-    assert fr["plant.dry_friction"] == pytest.approx(1.5 * hp["dry_friction"])
+    assert fr["plant.viscous_friction"] == pytest.approx(1.5 * HARDWARE_PRESET["viscous_friction"])
+    assert fr["plant.dry_friction"] == pytest.approx(1.5 * HARDWARE_PRESET["dry_friction"])
     assert tasks["hardware|delay_2|s0|l1_ff_io@0.1ms"].overrides["plant.control_delay"] == 2
     assert "hardware|delay_0|s5|l1_ff_io@0.1ms" not in tasks  # AUX_SEEDS seeds only
     # every variant moves an assumption of the preset, the validated scenario accepts it
@@ -516,7 +516,7 @@ def test_robustness_plan() -> None:
         plant = scn.with_overrides({**hw.overrides, **v.overrides})["plant"]
         for key, value in v.overrides.items():
             assert plant[key.removeprefix("plant.")] == value
-            assert hp[key.removeprefix("plant.")] != value
+            assert HARDWARE_PRESET[key.removeprefix("plant.")] != value
     assert set(conditions.ASSUMPTIONS) == {
         "velocity estimator",
         "torque-loop bandwidth",

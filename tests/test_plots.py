@@ -204,3 +204,25 @@ def test_cli_defaults_match_the_modules_they_mirror(vm: Any) -> None:
     for name in ("DEFAULT_X", "DEFAULT_Y", "DEFAULT_Z", "DEFAULT_S", "DEFAULT_STEP"):
         assert getattr(workspace, name) == getattr(ws, name), name
     assert scenarios.model_timestep() == vm.mj.opt.timestep
+
+
+def test_the_path_is_drawn_at_one_scale_and_s_says_what_it_is():
+    """path_3d: the three axes span the same length (a 3 um error was drawn as tall as a
+    300 mm move); the fourth Cartesian panel names the plate's rotation per mm of s
+    (s = (p / pi) alpha, p = 60 mm: 3 deg/mm)."""
+    import numpy as np
+
+    from veloce_mj.outputs.plots import run_figures
+
+    t = np.linspace(0.0, 1.0, 50)
+    X = np.zeros((50, 4))
+    X[:, 0] = 0.15 * np.cos(np.pi * t)  # a 300 mm move in x
+    X[:, 2] = -0.65 + 3e-6 * np.sin(9 * t)  # micrometres in z
+    run = type("Run", (), {"t": t, "X": X, "X_d": X.copy(), "q": np.zeros((50, 4))})()
+    run.q_d, run.torque, run.signals = np.zeros((50, 4)), np.zeros((50, 4)), {}
+    figures = run_figures(run)
+    ax = figures["path_3d.png"].axes[0]
+    spans = [np.ptp(getattr(ax, f"get_{a}lim")()) for a in "xyz"]
+    assert spans == pytest.approx([300.0, 300.0, 300.0], rel=1e-9)
+    s_label = figures["cartesian.png"].axes[3].get_ylabel()
+    assert s_label.startswith("s [mm]") and "3 deg/mm" in s_label

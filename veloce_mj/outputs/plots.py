@@ -141,7 +141,7 @@ class _GridFigure:
                 ax.plot(t, values[:, j], color=f"C{k}", label=name, lw=1.2)
             ax.relim()  # forget the previous plot's data limits
             ax.autoscale_view()
-            ax.set_ylabel(f"{labels[j]} [{unit}]")
+            ax.set_ylabel(_axis_label(labels[j], unit))
         top = self.axes[0]
         if top.legend_ is not None:
             top.legend_.remove()
@@ -162,6 +162,21 @@ def save_png(fig: Any, path: Path) -> None:
     write_atomic(path, buffer.getvalue(), "plot")
 
 
+def _plate_degrees_per_mm() -> float:
+    """The plate's rotation per mm of s: s = (p / pi) alpha (eq 2.1), p the screw's pitch."""
+    from veloce_mj.robot.params import DEFAULT_PARAMS
+
+    return 180.0 / (1e3 * DEFAULT_PARAMS.p)
+
+
+def _axis_label(name: str, unit: str) -> str:
+    """A panel's y label; the fourth Cartesian coordinate says what it is, the screw's
+    travel s whose plate rotation is alpha = (pi / p) s."""
+    if name == "s" and unit == "mm":
+        return f"s [mm]\n(plate rotation: {_plate_degrees_per_mm():g} deg/mm)"
+    return f"{name} [{unit}]"
+
+
 def _save_path_3d(X: NDArray[np.float64], Xd: NDArray[np.float64], title: str, path: Path) -> None:
     """Desired (dashed) and actual end-effector paths, positions (n, 3+) mm, in 3-D."""
     save_png(_path_3d(X, Xd, title), path)
@@ -173,6 +188,7 @@ def _path_3d(X: NDArray[np.float64], Xd: NDArray[np.float64], title: str) -> Fig
     ax = fig.add_subplot(projection="3d")
     ax.plot(*Xd[:, :3].T, "--", label="desired", lw=1.2)
     ax.plot(*X[:, :3].T, label="actual", lw=1.0)
+    _equal_axes(ax, np.vstack([X[:, :3], Xd[:, :3]]))
     ax.ticklabel_format(useOffset=False)  # the z offset overlapped the z label
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
@@ -181,6 +197,23 @@ def _path_3d(X: NDArray[np.float64], Xd: NDArray[np.float64], title: str) -> Fig
     ax.legend()
     ax.set_title(title)
     return fig
+
+
+#: The smallest span of the 3-D path's axes, mm: a path that stays at one point is drawn in a
+#: box of this size, not magnified to its rounding noise.
+MIN_SPAN_MM = 10.0
+
+
+def _equal_axes(ax: Any, points: NDArray[np.float64]) -> None:
+    """One scale on the three axes (mm), spanning the points (n, 3): a micrometre error is not
+    drawn as large as a 300 mm move (autoscaling each axis magnified z by about 1e5)."""
+    if not len(points) or not np.all(np.isfinite(points)):
+        return
+    low, high = points.min(axis=0), points.max(axis=0)
+    centre, half = (low + high) / 2, max(float(np.max(high - low)), MIN_SPAN_MM) / 2
+    for axis, c in zip("xyz", centre, strict=True):
+        getattr(ax, f"set_{axis}lim")(c - half, c + half)
+    ax.set_box_aspect((1.0, 1.0, 1.0))
 
 
 class RunPlotter:

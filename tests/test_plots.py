@@ -25,9 +25,10 @@ import numpy as np
 import pytest
 
 HEAVY = ("mujoco", "pinocchio", "matplotlib", "numba", "scipy")
+S_LABEL = "s [mm]\n(plate rotation: 3 deg/mm)"  # s = (p / pi) alpha, p = 60 mm
 GRID_FILES = {
-    "cartesian.png": ("Cartesian coordinates", ["x [mm]", "y [mm]", "z [mm]", "s [mm]"]),
-    "cartesian_error.png": ("Cartesian tracking error", ["x [mm]", "y [mm]", "z [mm]", "s [mm]"]),
+    "cartesian.png": ("Cartesian coordinates", ["x [mm]", "y [mm]", "z [mm]", S_LABEL]),
+    "cartesian_error.png": ("Cartesian tracking error", ["x [mm]", "y [mm]", "z [mm]", S_LABEL]),
     "joint_error.png": ("joint tracking error", [f"q{j} [deg]" for j in range(1, 5)]),
     "torques.png": ("control torques", [f"tau{j} [N m]" for j in range(1, 5)]),
     "adaptive_torques.png": ("adaptive torques", [f"tau{j} [N m]" for j in range(1, 5)]),

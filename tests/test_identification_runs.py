@@ -134,6 +134,9 @@ def test_cli_identify_writes_the_parameters_file(hardware_logs, tmp_path, capsys
     report = json.loads(out)
     assert report["base_parameters"] == 47 and report["friction"] == list(KINDS)
     assert report["validation_run"]["ratio_to_noise_floor"] < 2
+    # the verdict (summary.model_adequate, summary.warnings: contracts) on the plant's friction
+    assert report["summary"]["model_adequate"] is True and report["summary"]["warnings"] == []
+    assert all(p["std_model_error"] >= p["std"] for p in report["parameters"])
     params = parameters_file.read(tmp_path / "o" / parameters_file.FILE_NAME)
     assert len(params.values) == 47 and len(params.friction_values) == 9
     assert (tmp_path / "o" / "identification.md").read_text().startswith("# Identification")

@@ -430,6 +430,18 @@ def test_studies_and_sensitivity(tmp_path: Path) -> None:
     assert wide is not None and wide.num != base.num and wide.den == base.den
     for fig in ("fig5_3_single_moves.png", "fig6_15_beta.png", "fig6_15_disturbance.png"):
         assert (tmp_path / "plots" / "hardware" / fig).stat().st_size > 1000
+    # the sensitivity's robust column: each variant's verdict against the base on its seeds
+    assert doc["sensitivity"]
+    for row in doc["sensitivity"]:
+        assert "charef_1e5" not in row["variants"]  # a single draw
+        base = row["base"]
+        assert base["seeds"] == [0, 1] and base["verdict"] == verdict_of(base, True)
+        flips = [
+            name
+            for name, r in row["variants"].items()
+            if verdict_of(r, True).split(" at ")[0] != base["verdict"].split(" at ")[0]
+        ]
+        assert row["depends_on"] == flips
     text = path.read_text()
     assert "## hardware: physics-step check (seed 0)" in text
     assert "Fig 6.15's claim" in text

@@ -11,7 +11,8 @@
   condition and variant, its interval, the margin and the verdict
   (:func:`~veloce_mj.report.statistics.verdict`);
 * :class:`RobustnessRow`: one ratio's verdict on a robust column under each robustness
-  variant, and the assumptions whose range flips it (``robust`` or ``depends on X``);
+  variant, and the assumptions whose range flips it (``robust`` or ``depends on X``); the
+  same for the sensitivity variants (``sensitivity``: X a variant's name);
 * :class:`AttributionRow`: RMSE_c of PD-FF, MRAC-PD (vs q_m) and L1-FF on each condition of
   the gap attribution;
 * the headline figures (MRAC-PD against q_m and q_d; L1-FF nominal at two physics steps) and
@@ -263,24 +264,46 @@ class RobustnessRow:
     robust: str
 
 
-def _robustness(runs: Runs) -> list[RobustnessRow]:
+def _rows(
+    runs: Runs, cond: Condition, variants: tuple[Variant, ...], groups: tuple[str, ...]
+) -> list[RobustnessRow]:
+    """Each ratio's verdict on ``cond`` in each of ``variants`` against the base verdict on
+    the variants' seeds; a variant's group is its assumption, else its name."""
     plan, out = runs.plan, []
     specs = [s for s in RATIOS if _available(runs, s)]
-    for cond in plan.columns:
-        if not plan.robust(cond):
-            continue
-        seeds = plan.seeds(cond.name, ROBUSTNESS[0])
-        for spec in specs:
-            base = ratio_result(runs, spec, cond, BASE, seeds)
-            moved = {v.name: ratio_result(runs, spec, cond, v) for v in ROBUSTNESS}
-            flips = {
-                v.assumption
-                for v in ROBUSTNESS
-                if verdict_kind(moved[v.name].verdict) != verdict_kind(base.verdict)
-            }
-            depends = [a for a in ASSUMPTIONS if a in flips]
-            text = f"depends on {', '.join(depends)}" if depends else ROBUST
-            out.append(RobustnessRow(spec.claim, spec.name, cond.name, base, moved, depends, text))
+    seeds = plan.seeds(cond.name, variants[0])
+    for spec in specs:
+        base = ratio_result(runs, spec, cond, BASE, seeds)
+        moved = {v.name: ratio_result(runs, spec, cond, v) for v in variants}
+        flips = {
+            v.assumption or v.name
+            for v in variants
+            if verdict_kind(moved[v.name].verdict) != verdict_kind(base.verdict)
+        }
+        depends = [a for a in groups if a in flips]
+        text = f"depends on {', '.join(depends)}" if depends else ROBUST
+        out.append(RobustnessRow(spec.claim, spec.name, cond.name, base, moved, depends, text))
+    return out
+
+
+def _robustness(runs: Runs) -> list[RobustnessRow]:
+    """The robustness table's rows on every robust column."""
+    out: list[RobustnessRow] = []
+    for cond in runs.plan.columns:
+        if runs.plan.robust(cond):
+            out += _rows(runs, cond, ROBUSTNESS, ASSUMPTIONS)
+    return out
+
+
+def _sensitivity(runs: Runs) -> list[RobustnessRow]:
+    """The same for the sensitivity variants on every studied column (the variants of
+    seed 0 alone, a single draw, left out)."""
+    out: list[RobustnessRow] = []
+    variants = tuple(v for v in runs.plan.variants[1:] if not v.first_seed_only)
+    if not variants:
+        return out
+    for cond in runs.plan.studied:
+        out += _rows(runs, cond, variants, tuple(v.name for v in variants))
     return out
 
 
@@ -371,6 +394,7 @@ class Findings:
     headlines: list[Headline]
     fig615: dict[str, f615.Fig615]
     robustness: list[RobustnessRow] = field(default_factory=list)
+    sensitivity: list[RobustnessRow] = field(default_factory=list)
 
     def ratio(self, name: str, condition: str, variant: str = BASE.name) -> RatioResult | None:
         """The ratio ``name`` on ``condition`` in ``variant`` (None when not computed)."""
@@ -398,6 +422,7 @@ def collect(plan: StudyPlan, results: Mapping[str, TaskResult]) -> Findings:
         headlines=[_headline(runs, p) for p in plan.columns],
         fig615={p.name: _fig615(runs, p) for p in plan.studied if has_figs},
         robustness=_robustness(runs),
+        sensitivity=_sensitivity(runs),
     )
 
 

@@ -327,7 +327,7 @@ def fmt_numerical_error(pct: float | None) -> str:
     :data:`~veloce_mj.report.findings.NUMERICAL_ERROR_MARK_PCT`."""
     if pct is None:
         return "-"
-    text = f"{pct:.2g}" if pct < 10 else f"{pct:.0f}"
+    text = "< 0.01" if pct < 0.005 else f"{pct:.2f}" if pct < 1 else f"{pct:.1f}"
     return (
         f"**{text} (> {NUMERICAL_ERROR_MARK_PCT:g} %)**" if pct > NUMERICAL_ERROR_MARK_PCT else text
     )
@@ -353,9 +353,9 @@ def _thesis_tables(plan: StudyPlan, f: Findings) -> list[str]:
     by_key: dict[tuple[str, str, str, str], Cell] = {
         (c.plant, c.case, c.reference, c.index): c for c in f.cells
     }
-    for table in TABLES:
+    for i, table in enumerate(TABLES):
         lines += [f"## Table {table.number}: {table.title}", ""]
-        lines += _numerical_error_note(plan)
+        lines += _numerical_error_note(plan) if i == 0 else []
         keys: list[tuple[str, str, str, str, float | None]] = []
         for c in f.cells:
             if c.table == table.number and c.plant == names[0]:
@@ -509,7 +509,9 @@ def _sensitivity(plan: StudyPlan, f: Findings) -> list[str]:
         "Each variant changes only the cases it names (the others are the base runs), on "
         f"seeds 0-{min(plan.options.seeds, AUX_SEEDS) - 1} of a seeded plant (its ratios "
         "pair over those seeds); `charef_1e5` runs every case at its control period, seed 0 "
-        "only.",
+        "only. `robust`: no variant (but `charef_1e5`, a single draw) changes the verdict "
+        "reached on the same seeds as shipped (seed counts aside); else the variants that "
+        "do.",
         "",
         *markdown.table(["variant", "what"], [[v.name, v.label] for v in VARIANTS]),
         "",
@@ -528,10 +530,20 @@ def _sensitivity(plan: StudyPlan, f: Findings) -> list[str]:
                 if r.condition == cond.name and r.variant == v.name:
                     rows.setdefault(r.name, [r.name])
                     rows[r.name].append(f"{fmt_ratio(r.ratio)}: {r.verdict}")
-        headers = ["ratio", *(v.name for v in plan.variants)]
+        robust = {r.name: r.robust for r in f.sensitivity if r.condition == cond.name}
+        for name, row in rows.items():
+            row.append(robust.get(name, "-"))
+        headers = ["ratio", *(v.name for v in plan.variants), "robust"]
         lines += markdown.table(headers, [r for r in rows.values() if len(r) == len(headers)])
         lines.append("")
     return lines
+
+
+def _moved(r: RatioResult) -> str:
+    """A robustness variant's cell: the ratio (its interval is in ``report.json``) and the
+    verdict."""
+    value = "-" if r.ratio is None else f"{r.ratio.value:.3f}"
+    return f"{value}: {r.verdict}"
 
 
 def _robustness(plan: StudyPlan, f: Findings) -> list[str]:
@@ -544,7 +556,8 @@ def _robustness(plan: StudyPlan, f: Findings) -> list[str]:
         "range, on every case (PD-FF included), on seeds "
         f"0-{min(plan.options.seeds, AUX_SEEDS) - 1}; `base` is the preset as shipped on the "
         "same seeds. A ratio is **robust** when no variant changes its verdict (seed counts "
-        "aside), else it **depends on** the assumptions whose range changes it. "
+        "aside), else it **depends on** the assumptions whose range changes it (each "
+        "variant's cell: its ratio and verdict; the intervals are in `report.json`). "
         + verdict_rules(plan.options.margin),
         "",
         *markdown.table(
@@ -568,10 +581,7 @@ def _robustness(plan: StudyPlan, f: Findings) -> list[str]:
         body = []
         for r in rows:
             cells = [r.name, f"{fmt_ratio(r.base.ratio)}: {r.base.verdict}"]
-            cells += [
-                f"{fmt_ratio(r.variants[v.name].ratio)}: {r.variants[v.name].verdict}"
-                for v in ROBUSTNESS
-            ]
+            cells += [_moved(r.variants[v.name]) for v in ROBUSTNESS]
             cells.append(f"**{r.robust}**" if r.depends_on else r.robust)
             body.append(cells)
         headers = ["ratio", "base", *(v.name for v in ROBUSTNESS), "robust"]

@@ -50,7 +50,7 @@ A run starts in the steady state of holding its start pose: the delay line and t
 loop start filled with the first tick's command (no artificial start-up transient).
 
 Every function is a kernel (:mod:`veloce_mj.jit`): one source, interpreted or compiled,
-bit-for-bit equal (tests/test_drive.py).
+bit-for-bit equal (tests/test_drive.py, tests/test_sensing.py).
 """
 
 from __future__ import annotations

@@ -472,6 +472,10 @@ def test_cli_options(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     assert cli_main(["report", "--robustness", "--margin", "0.05", "--out", str(tmp_path)]) == 0
     o = seen["options"]
     assert (o.plants, o.margin, o.robustness, o.half_step) == (("hardware",), 0.05, True, True)
+    args = ["report", "--cases", "l1_ff_io,l1_ff_io+pd_ff", "--parts", "none"]
+    assert cli_main([*args, "--out", str(tmp_path)]) == 0
+    o = seen["options"]
+    assert (o.cases, o.parts) == (("l1_ff_io", "l1_ff_io+pd_ff"), ())
     assert cli_main(["report", "--numerical-error", "--out", str(tmp_path)]) == 0
     o = seen["options"]
     assert (o.plants, o.numerical_error, o.robustness) == (("ideal",), True, False)
@@ -481,6 +485,8 @@ def test_cli_options(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
         ["--backend", "process", "--ray-address", "x"],
         ["--margin", "-0.1"],
         ["--robustness", "--plant", "ideal"],
+        ["--cases", "l1_ff_io,nope"],
+        ["--parts", "figures,figures"],
     ):
         seen.clear()
         assert cli_main(["report", *bad, "--out", str(tmp_path)]) == 2
@@ -617,3 +623,21 @@ def test_robustness_end_to_end(tmp_path: Path) -> None:
     assert "veloce report --plant hardware --seeds 2 --duration 0.02" in text
     assert "--margin 0.05 --robustness" in text
     assert generate.rewrite_comparison(tmp_path).read_text() == text
+
+
+def test_robustness_quick_from_the_command_line(tmp_path: Path) -> None:
+    """``veloce report --robustness --quick`` on two cases, runs cut to 0.02 s: the command
+    line runs, and report.json and report.md hold the robustness table and the margin."""
+    args = ["report", "--robustness", "--quick", "--duration", str(DURATION), "--seeds", "2"]
+    args += ["--cases", "l1_ff_io,l1_ff_fo_adaptation", "--parts", "none", "--no-case-plots"]
+    assert (
+        cli_main([*args, "--margin", "0.03", "--jobs", "1", "--quiet", "--out", str(tmp_path)]) == 0
+    )
+    doc = json.loads((tmp_path / "report.json").read_text())
+    assert [r["name"] for r in doc["robustness"]] == ["6.2 FO adaptation / IO adaptation"]
+    assert all(r["margin"] == 0.03 for r in doc["ratios"])
+    assert doc["command"] == (
+        "veloce report --plant hardware --seeds 2 --quick --duration 0.02 --no-case-plots "
+        "--cases l1_ff_io,l1_ff_fo_adaptation --parts none --margin 0.03 --robustness"
+    )
+    assert "## Robustness of the verdicts" in (tmp_path / "report.md").read_text()

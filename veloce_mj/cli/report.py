@@ -125,6 +125,20 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "(numerical_error_pct; marked above 2 %%); implies the Monte-Carlo comparison",
     )
     p.add_argument(
+        "--cases",
+        default=None,
+        metavar="C[,C...]",
+        help="only these cases (e.g. l1_ff_io,l1_ff_io+pd_ff; a ratio needs both of its "
+        "cases): a small comparison, e.g. --robustness --quick on a few cases",
+    )
+    p.add_argument(
+        "--parts",
+        default=None,
+        metavar="P[,P...]",
+        help="which parts besides the thesis tables run: attribution, sensitivity, periods, "
+        "physics, figures, or none [all]",
+    )
+    p.add_argument(
         "--backend",
         choices=("process", "ray"),
         default=None,
@@ -206,9 +220,18 @@ def monte_carlo(args: argparse.Namespace) -> bool:
     -------
     bool
         Any of ``--plant``, ``--seeds``, ``--margin``, ``--backend``, ``--ray-address``,
-        ``--docs``, ``--robustness``, ``--numerical-error`` given.
+        ``--docs``, ``--cases``, ``--parts``, ``--robustness``, ``--numerical-error`` given.
     """
-    flags = (args.plant, args.seeds, args.margin, args.backend, args.ray_address, args.docs)
+    flags = (
+        args.plant,
+        args.seeds,
+        args.margin,
+        args.backend,
+        args.ray_address,
+        args.docs,
+        args.cases,
+        args.parts,
+    )
     return any(v is not None for v in flags) or args.robustness or args.numerical_error
 
 
@@ -231,7 +254,7 @@ def study_options(args: argparse.Namespace) -> StudyOptions:
         A wrong value (one line, exit 2).
     """
     from veloce_mj.errors import ParameterError
-    from veloce_mj.report.conditions import parse_plants
+    from veloce_mj.report.conditions import parse_cases, parse_parts, parse_plants
     from veloce_mj.report.montecarlo import StudyOptions
     from veloce_mj.report.statistics import MARGIN
 
@@ -241,6 +264,11 @@ def study_options(args: argparse.Namespace) -> StudyOptions:
     if args.ray_address is not None and args.backend not in (None, "ray"):
         raise ParameterError("--ray-address needs --backend ray")
     default_plants = "hardware" if args.robustness else "ideal"
+    extra = {}
+    if args.cases is not None:
+        extra["cases"] = parse_cases(args.cases)
+    if args.parts is not None:
+        extra["parts"] = parse_parts(args.parts)
     return StudyOptions(
         plants=parse_plants(args.plant or default_plants),
         seeds=seeds,
@@ -250,6 +278,7 @@ def study_options(args: argparse.Namespace) -> StudyOptions:
         margin=MARGIN if args.margin is None else args.margin,
         robustness=args.robustness,
         numerical_error=args.numerical_error,
+        **extra,
     )
 
 

@@ -239,6 +239,9 @@ CHAREF_WIDE_01MS = 3e4
 #: pi/1e5 = 0.0314 ms; run at this period (control and physics), s.
 CHAREF_1E5_PERIOD = 2.5e-5
 
+#: Parts of the Monte-Carlo comparison besides the thesis tables (all by default).
+PARTS = ("attribution", "sensitivity", "periods", "physics", "figures")
+
 #: The sensitivity variants (``BASE`` first).
 VARIANTS: tuple[Variant, ...] = (
     BASE,
@@ -386,6 +389,65 @@ def parse_plants(text: str) -> tuple[str, ...]:
     if len(set(names)) != len(names):
         raise ParameterError(f"--plant: a plant is repeated in {text!r}")
     return names
+
+
+def _names(option: str, text: str, known: tuple[str, ...]) -> tuple[str, ...]:
+    names = tuple(p.strip() for p in text.split(","))
+    if not names or any(not n for n in names):
+        raise ParameterError(f"{option}: expected a comma-separated list, got {text!r}")
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise ParameterError(
+            f"{option}: unknown name {unknown[0]!r} (expected one of {', '.join(known)})"
+        )
+    if len(set(names)) != len(names):
+        raise ParameterError(f"{option}: a name is repeated in {text!r}")
+    return names
+
+
+def parse_cases(text: str) -> tuple[str, ...]:
+    """The ``--cases`` list: comma-separated names of :data:`CASES` (``l1_ff_io``,
+    ``l1_ff_io+pd_ff``, ...).
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+
+    Returns
+    -------
+    tuple of str
+        The cases' names.
+
+    Raises
+    ------
+    ParameterError
+        An empty list, an unknown name or a repeated one.
+    """
+    return _names("--cases", text, tuple(c.name for c in CASES))
+
+
+def parse_parts(text: str) -> tuple[str, ...]:
+    """The ``--parts`` list: comma-separated parts of the comparison, or ``none``.
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+
+    Returns
+    -------
+    tuple of str
+        The parts (:data:`PARTS`); empty for ``none``.
+
+    Raises
+    ------
+    ParameterError
+        An empty list, an unknown name or a repeated one.
+    """
+    if text.strip() == "none":
+        return ()
+    return _names("--parts", text, PARTS)
 
 
 def conditions_by_name() -> dict[str, Condition]:

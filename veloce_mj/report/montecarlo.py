@@ -45,6 +45,7 @@ from .conditions import (
     CASES,
     EFFECTS,
     HALF_STEP,
+    PARTS,
     PLANTS,
     ROBUSTNESS,
     VARIANTS,
@@ -80,8 +81,6 @@ L1_STEPS = (1e-4, 5e-5)
 #: the sensitivity variants (their ratios pair over these seeds): the budget of 10 seeds on
 #: two cores goes to the plants' own tables.
 AUX_SEEDS = 5
-#: Parts of the study besides the thesis tables (all by default; tests pick fewer).
-PARTS = ("attribution", "sensitivity", "periods", "physics", "figures")
 SEP = "|"
 
 

@@ -40,7 +40,15 @@ from veloce_mj.outputs import markdown
 from . import fig615 as f615
 from . import figures
 from .claims import CLAIMS
-from .conditions import ASSUMPTIONS, BASE, PLANTS, ROBUSTNESS, Condition, conditions_by_name
+from .conditions import (
+    ASSUMPTIONS,
+    BASE,
+    PARTS,
+    PLANTS,
+    ROBUSTNESS,
+    Condition,
+    conditions_by_name,
+)
 from .document import mrac_epsilon
 from .findings import (
     NUMERICAL_ERROR_MARK_PCT,
@@ -136,6 +144,10 @@ def command_line(options: StudyOptions, backend: str = "process") -> str:
     flags += " --quick" if o.quick else ""
     flags += f" --duration {o.duration:g}" if o.duration is not None else ""
     flags += "" if o.case_plots else " --no-case-plots"
+    if o.cases is not None:
+        flags += f" --cases {','.join(o.cases)}"
+    if tuple(o.parts) != PARTS:
+        flags += f" --parts {','.join(o.parts) or 'none'}"
     flags += f" --margin {o.margin:g}" if o.margin != MARGIN else ""
     flags += " --robustness" if o.robustness else ""
     flags += " --numerical-error" if o.numerical_error and not o.robustness else ""

@@ -316,6 +316,13 @@ ROBUSTNESS: tuple[Variant, ...] = (
         "difference",
         "velocity estimator: backward difference of the counts (no low-pass)",
     ),
+    _setting(
+        "velocity_period",
+        "velocity estimator",
+        "velocity_estimator",
+        "period",
+        "velocity estimator: 1/T, counts moved over the time between count edges",
+    ),
     *(
         _setting(
             f"velocity_filter_{hz:g}hz",

@@ -281,3 +281,30 @@ def test_cli_json_carries_the_verdict(hardware, tmp_path, capsys):
     assert "not adequate" in (out / "identification.md").read_text()
     saved = json.loads((out / "identified_model.json").read_text())["identification"]
     assert saved["model_adequate"] is False and len(saved["std_model_error"]["friction"]) == 8
+
+
+@pytest.mark.parametrize(
+    "effect",
+    [
+        {"plant.cogging_torque": 0.05, "plant.cogging_periods": 12},
+        {"plant.screw_friction": 2.0},
+    ],
+    ids=["cogging", "screw_friction"],
+)
+def test_hardware_run_with_an_effect_no_friction_kind_models(ident, tmp_path, effect):
+    """Cogging (0.05 N m, 12 periods per revolution) or the screw's friction (2 N) on the
+    hardware preset, identified with every friction kind: not adequate, no kind named (none
+    explains the residual), the actuated joints' friction intervals widened to hold the
+    truth (``passive``, the screw's rotation damped among others, takes the screw's
+    friction: a bias no interval holds, the warning is what tells)."""
+    ex = sc.load(shipped_scenarios()["identification"])
+    run = log_of(ex.with_overrides({"duration": 4.0, **effect}), tmp_path / "run.mcap")
+    report = identify_log(run, IdentificationOptions(friction=KINDS), identifier=ident).report
+    assert report.model_adequate is False
+    (warning,) = report.warnings
+    assert "no friction kind left out explains it" in warning, warning
+    for p in friction_rows(report):
+        if p.group == "passive":
+            continue
+        assert p.std_model_error is not None and p.std_model_error > 3 * p.std, p.name
+        assert abs(p.value - p.true) < 4 * p.std_model_error, p.name

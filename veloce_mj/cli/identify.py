@@ -9,8 +9,13 @@ tolerances in ``docs/identification.md``). Writes to DIR (default ``out/identifi
 * ``identified_model.json``: the parameters file a scenario uses as
   ``[controller] feedforward_model = "identified"``, ``feedforward_params = "FILE"``;
 * ``identification.json`` and ``identification.md``: every parameter with its standard
-  deviation (and, for a simulated log, its true value and relative error), the torque
-  residuals on this run and on the validation run, against the noise floor.
+  deviation ``std`` (white residual assumed) and ``std_model_error`` (model error included)
+  (and, for a simulated log, its true value and relative error), the torque residuals on
+  this run and on the validation run, against the noise floor and the noise estimate, and
+  the verdict: ``summary.model_adequate`` (the residual within 1.5x the noise estimate, and
+  the validation run's not further above its own) and ``summary.warnings`` (what to try,
+  e.g. the friction kind the model lacks). An inadequate model still exits 0: the verdict
+  is in the report (:mod:`veloce_mj.identification.adequacy`).
 
 ``--json`` prints the JSON report on stdout; otherwise the Markdown. Bad input (a log
 without the needed channels, too short, an excitation that leaves parameters

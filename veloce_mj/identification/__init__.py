@@ -14,6 +14,8 @@ One concept per module:
   deviations, and the excitation check;
 * :mod:`~veloce_mj.identification.identify`: the identification on arrays
   (:class:`Identifier`);
+* :mod:`~veloce_mj.identification.adequacy`: whether the model explains its log (the noise
+  estimate, the rule, the warnings) and the standard deviations with model error;
 * :mod:`~veloce_mj.identification.log_input`, :mod:`~veloce_mj.identification.truth`,
   :mod:`~veloce_mj.identification.report`, :mod:`~veloce_mj.identification.log_identification`:
   reading a log, the plant's true values, the report, the whole ``veloce identify``;

@@ -250,7 +250,8 @@ class RobustnessRow:
         Variant name -> its ratio (:data:`~veloce_mj.report.conditions.ROBUSTNESS`).
     depends_on : list of str
         The assumptions (:data:`~veloce_mj.report.conditions.ASSUMPTIONS`) of which some
-        variant's verdict differs from the base verdict (seed counts aside).
+        variant's verdict differs from the base verdict (seed counts aside; a variant with
+        no run at all is left out, a variant whose runs failed counts).
     robust : str
         ``"robust"`` when none does, else ``"depends on X, Y"``.
     """
@@ -262,6 +263,16 @@ class RobustnessRow:
     variants: dict[str, RatioResult]
     depends_on: list[str]
     robust: str
+
+
+def _ran(runs: Runs, cond: Condition, variant: Variant, spec: RatioSpec) -> bool:
+    """Whether any run of the ratio's cases in ``variant`` is in the results (a report
+    read back from before a variant existed has none: no verdict to compare)."""
+    return any(
+        runs.plan.case_key(cond, variant, case, seed) in runs.results
+        for case in (spec.num, spec.den)
+        for seed in runs.seeds(cond, variant, case)
+    )
 
 
 def _rows(
@@ -278,7 +289,8 @@ def _rows(
         flips = {
             v.assumption or v.name
             for v in variants
-            if verdict_kind(moved[v.name].verdict) != verdict_kind(base.verdict)
+            if _ran(runs, cond, v, spec)
+            and verdict_kind(moved[v.name].verdict) != verdict_kind(base.verdict)
         }
         depends = [a for a in groups if a in flips]
         text = f"depends on {', '.join(depends)}" if depends else ROBUST

@@ -254,6 +254,20 @@ def _plant_headline(plan: StudyPlan, f: Findings, h: Headline) -> list[str]:
         f"- **{name}: the thesis' conclusions** (ratios of RMSE_c below, margin "
         f"{plan.options.margin:g}): {verdicts}."
     )
+    errs = [
+        c
+        for c in f.cells
+        if c.plant == name and c.index == "rmse_c" and c.numerical_error_pct is not None
+    ]
+    if errs:
+        worst = max(errs, key=lambda c: c.numerical_error_pct or 0.0)
+        above = sum((c.numerical_error_pct or 0.0) > NUMERICAL_ERROR_MARK_PCT for c in errs)
+        out.append(
+            f"- **{name}: numerical error** of RMSE_c (the cases again at half the physics "
+            f"step): {above}/{len(errs)} cells above {NUMERICAL_ERROR_MARK_PCT:g} %; the "
+            f"largest {fmt_numerical_error(worst.numerical_error_pct)} % "
+            f"({worst.table} {worst.label}, vs {worst.reference})."
+        )
     rows = [r for r in f.robustness if r.condition == name]
     if rows:
         fragile = [r for r in rows if r.depends_on]

@@ -36,7 +36,7 @@ no friction kind explains the residual. Numbers measured with them are in
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -294,14 +294,7 @@ def _candidates(
     out = []
     for added in sets:
         kinds = tuple(k for k in friction.KINDS if k in options.friction or k in added)
-        opts = IdentificationOptions(
-            friction=kinds,
-            signals=options.signals,
-            weighted=options.weighted,
-            min_speed=options.min_speed,
-            excitation_tolerance=options.excitation_tolerance,
-            positions=options.positions,
-        )
+        opts = replace(options, friction=kinds)
         o = identifier.with_kinds(obs, kinds)
         try:
             refit = identifier.fit(o, opts, samples)

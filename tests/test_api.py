@@ -105,7 +105,10 @@ def test_plot_gives_the_run_figures_titled_by_the_scenario(short_run):
         "cartesian_error.png",
         "joint_error.png",
         "torques.png",
+        "signals.png",
     ]
+    labels = [ax.get_ylabel() for ax in figures["signals.png"].axes]
+    assert labels == ["tau_pd [N m]", "tau_ff [N m]"]  # every declared signal, its unit
     title = figures["cartesian.png"].axes[0].get_title()
     assert title.startswith("pd_ff: Cartesian coordinates")
 
@@ -134,3 +137,10 @@ def test_the_example_notebook_runs(tmp_path):
     assert not [o for o in outputs if o.output_type == "error"]
     assert any("image/png" in o.get("data", {}) for o in outputs)  # the figures, inline
     assert (tmp_path / "runs" / "notebook_pd_ff" / "run.mcap").is_file()
+
+
+def test_a_dotted_key_sets_exactly_its_value():
+    """``"plant.payload": {...}`` replaces the payload table (a schedule instead of the
+    file's mass and toggle period, which cannot be combined with one)."""
+    s = sc.load("pd_ff_payload").with_overrides({"plant.payload": {"schedule": [[0.4, 2.0]]}})
+    assert s["plant"]["payload"]["schedule"] == [[0.4, 2.0]]

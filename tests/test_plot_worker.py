@@ -38,6 +38,10 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+#: The signals' units a run hands its worker (the signals figure is labelled with them).
+UNITS = {"tau_pd": "N m", "tau_ff": "N m"}
+
+
 def pngs(folder: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(folder.glob("*.png"))}
 
@@ -58,7 +62,7 @@ def test_worker_writes_the_bytes_the_run_writes(run_dir, tmp_path):
     worker = PlotWorker.start()
     assert worker is not None  # the test machine has two cores
     try:
-        assert worker.submit(run_dir / "results.npz", tmp_path, None, "pd_ff")
+        assert worker.submit(run_dir / "results.npz", tmp_path, None, "pd_ff", UNITS)
         written = worker.wait()
     finally:
         worker.close()
@@ -169,7 +173,7 @@ def test_the_worker_imports_what_its_run_imported(tmp_path, monkeypatch, run_dir
     worker = PlotWorker.start()
     assert worker is not None
     try:
-        assert worker.submit(run_dir / "results.npz", tmp_path / "out", None, "pd_ff")
+        assert worker.submit(run_dir / "results.npz", tmp_path / "out", None, "pd_ff", UNITS)
         assert worker.wait() is not None  # None would mean it failed (the run's fallback)
     finally:
         worker.close()

@@ -98,7 +98,7 @@ def test_run_plots_titles_labels_no_offset(tmp_path: Path, monkeypatch: pytest.M
     seen = _capture(monkeypatch)
     run = _run(8.0)
     written = save_run_plots(run, tmp_path, title="demo")
-    assert [p.name for p in written] == ["path_3d.png", *GRID_FILES]
+    assert [p.name for p in written] == ["path_3d.png", *GRID_FILES, "signals.png"]
     assert all(p.stat().st_size > 10_000 for p in written)
 
     path = seen["path_3d.png"]

@@ -17,7 +17,8 @@
 Overrides are the scenario's own tables and keys, merged into the file's values: a keyword
 names a top-level key (``duration=2.0``) or a table (``plant={"preset": "hardware"}``),
 whose mapping is merged key by key, nested tables included, so only what it names changes.
-Dotted keys go in ``overrides={"plant.payload.mass": 2.0}``. Every function that takes a
+Dotted keys go in ``overrides={"plant.payload.mass": 2.0}`` and set exactly that value (a
+mapping there replaces the table it names). Every function that takes a
 scenario takes a shipped name, a TOML path or a :class:`~veloce_mj.engine.scenario.Scenario`.
 The shipped controllers and the plug-ins (entry points, ``$VELOCE_PLUGINS``) load
 themselves on first use.
@@ -192,11 +193,12 @@ class Run:
         dict
             ``"path_3d.png"``, ``"cartesian.png"``, ... -> :class:`matplotlib.figure.Figure`.
         """
-        from veloce_mj.outputs.plots import run_figures
+        from veloce_mj.outputs.plots import run_figures, signal_units
 
-        output = self.result.scenario.data.get("output", {})
-        chosen = window if window is not None else output.get("plot_window")
-        figures = run_figures(self.result, chosen, self.result.scenario.name or "")
+        data = self.result.scenario.data
+        chosen = window if window is not None else data.get("output", {}).get("plot_window")
+        units = signal_units(data.get("controller", {}).get("name"))
+        figures = run_figures(self.result, chosen, self.result.scenario.name or "", units)
         _display(figures.values())
         return figures
 

@@ -200,8 +200,10 @@ class Scenario:
         overrides : mapping
             Dotted key -> value, e.g. ``{"plant.payload.mass": 2.0}``; applied to the mapping
             as given (a preset still fills what neither the file nor an override gives). A
-            value that is a mapping is merged into the table it names, key by key, so
-            ``{"controller": {"params": {"kp": 300.0}}}`` changes ``kp`` only.
+            dotted key sets exactly that value (``{"plant.payload": {...}}`` replaces the
+            payload table); a top-level table given as a mapping is merged into the file's,
+            key by key, so ``{"controller": {"params": {"kp": 300.0}}}`` changes ``kp``
+            only.
 
         Returns
         -------
@@ -219,7 +221,7 @@ class Scenario:
             *head, last = dotted.split(".")
             for part in head:
                 node = node.setdefault(part, {})
-            if isinstance(value, Mapping) and isinstance(node.get(last), dict):
+            if not head and isinstance(value, Mapping) and isinstance(node.get(last), dict):
                 _merge(node[last], value)
             else:
                 node[last] = copy.deepcopy(value)

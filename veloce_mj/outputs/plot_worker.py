@@ -35,7 +35,7 @@ import signal
 import subprocess
 import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -99,6 +99,7 @@ class PlotWorker:
         out: Path,
         window: Sequence[float] | None,
         title: str,
+        units: Mapping[str, str] | None = None,
     ) -> bool:
         """Ask for the plots of ``results`` (a ``results.npz``) in ``out``; False when the
         worker is gone (the caller draws them itself)."""
@@ -107,6 +108,7 @@ class PlotWorker:
             "out": str(out),
             "window": None if window is None else [float(w) for w in window],
             "title": title,
+            "units": dict(units or {}),
         }
         stdin = self.process.stdin
         try:
@@ -186,7 +188,9 @@ def _serve(plotter: Any, request: dict[str, Any]) -> dict[str, Any]:
     """The answer to one request (module docstring)."""
     try:
         run = _LoadedRun(Path(request["results"]))
-        written = plotter.save(run, request["out"], request["window"], request["title"])
+        written = plotter.save(
+            run, request["out"], request["window"], request["title"], request.get("units")
+        )
     except OutputError as exc:
         return {"error": str(exc), "output": True}
     except Exception as exc:  # noqa: BLE001 - reported; the run then draws the plots itself

@@ -239,6 +239,7 @@ class RunPlotter:
         out_dir: str | Path,
         window: Sequence[float] | None = None,
         title: str = "",
+        units: Mapping[str, str] | None = None,
     ) -> list[Path]:
         """Write the run's plots to ``out_dir``; returns the written paths (see
         :func:`save_run_plots`)."""
@@ -250,6 +251,10 @@ class RunPlotter:
         for fname, series, unit, what, labels in _time_series(result, sel, X, Xd):
             written.append(out / fname)
             self.grid.save(t, series, unit, prefix + what + suffix, written[-1], labels)
+        signals = _signals_figure(result, t, sel, units or {}, prefix, suffix)
+        if signals is not None:
+            written.append(out / SIGNALS_FILE)
+            save_png(signals, written[-1])
         return written
 
 
@@ -268,7 +273,10 @@ def _selection(
 
 
 def run_figures(
-    result: RunArrays, window: Sequence[float] | None = None, title: str = ""
+    result: RunArrays,
+    window: Sequence[float] | None = None,
+    title: str = "",
+    units: Mapping[str, str] | None = None,
 ) -> dict[str, Figure]:
     """The figures :func:`save_run_plots` writes, in memory, one figure each.
 
@@ -280,6 +288,8 @@ def run_figures(
         [t1, t2] s, as :func:`save_run_plots`.
     title : str
         Title prefix (the scenario's name).
+    units : mapping, optional
+        Signal name -> SI unit, for the signals figure (:func:`signal_units`).
 
     Returns
     -------
@@ -292,7 +302,58 @@ def run_figures(
         grid = _GridFigure()
         grid.draw(t, series, unit, prefix + what + suffix, labels)
         figures[fname] = grid.fig
+    signals = _signals_figure(result, t, sel, units or {}, prefix, suffix)
+    if signals is not None:
+        figures[SIGNALS_FILE] = signals
     return figures
+
+
+#: The figure of every signal a controller declares, one panel each.
+SIGNALS_FILE = "signals.png"
+
+
+def signal_units(controller: str | None) -> dict[str, str]:
+    """The declared signals of a registered controller, name -> SI unit (empty when the
+    name is unknown or the controller declares none)."""
+    from veloce_mj.control import controller as ctl
+
+    if not controller:
+        return {}
+    ctl.load_plugins()
+    cls = ctl.REGISTRY.get(controller)
+    return {} if cls is None else {f.name: f.unit for f in cls.layout.signals}
+
+
+def _signals_figure(
+    result: RunArrays,
+    t: NDArray[np.float64],
+    sel: NDArray[np.bool_],
+    units: Mapping[str, str],
+    prefix: str,
+    suffix: str,
+) -> Figure | None:
+    """One panel per controller signal (n, k) against t (n,) s, in declaration order, each
+    labelled with its SI unit; None for a controller without signals."""
+    signals = {k: np.asarray(v) for k, v in (getattr(result, "signals", {}) or {}).items()}
+    if not signals or len(t) < 2:
+        return None
+    fig = _figure(8, 1.0 + 1.3 * len(signals))
+    axes = np.atleast_1d(fig.subplots(len(signals), 1, sharex=True))
+    for ax, (name, values) in zip(axes, signals.items(), strict=True):
+        rows = values[sel].reshape(int(sel.sum()), -1)
+        for j in range(rows.shape[1]):
+            label = f"joint {j + 1}" if rows.shape[1] == 4 else None
+            ax.plot(t, rows[:, j], color=f"C{j}", lw=1.0, label=label)
+        ax.set_ylabel(f"{name} [{units.get(name) or '-'}]", fontsize=8)
+        ax.grid(True, alpha=0.3)
+        ax.ticklabel_format(axis="y", useOffset=False)
+    axes[-1].set_xlabel("time [s]")
+    if any(ax.get_legend_handles_labels()[1] for ax in axes[:1]):
+        axes[0].legend(loc="upper right", fontsize=7, ncol=4)
+    axes[0].set_title(prefix + "controller signals" + suffix)
+    fig.align_ylabels(axes)
+    fig.tight_layout()
+    return fig
 
 
 def _time_series(
@@ -320,13 +381,16 @@ def save_run_plots(
     out_dir: str | Path,
     window: Sequence[float] | None = None,
     title: str = "",
+    units: Mapping[str, str] | None = None,
 ) -> list[Path]:
     """Write the run's plots to ``out_dir``; returns the written paths.
 
     Files: ``path_3d.png`` (desired vs actual end-effector path, Fig 2.9),
     ``cartesian.png`` (x, y, z, s desired vs actual, mm, Fig 2.11), ``cartesian_error.png``
     (mm, Fig 2.12), ``joint_error.png`` (deg), ``torques.png`` (N m, Fig 2.13) and, when the
-    controller reports ``tau_adaptive``, ``adaptive_torques.png``. ``window`` [t1, t2] s
-    (default: [2, 6] s when the run reaches 6 s, else all of it) is named in every title.
+    controller reports ``tau_adaptive``, ``adaptive_torques.png``; ``signals.png`` (every
+    signal the controller declares, one panel each, labelled with ``units``, name -> SI
+    unit). ``window`` [t1, t2] s (default: [2, 6] s when the run reaches 6 s, else all of
+    it) is named in every title.
     """
-    return RunPlotter().save(result, out_dir, window, title)
+    return RunPlotter().save(result, out_dir, window, title, units)

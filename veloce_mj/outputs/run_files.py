@@ -134,12 +134,13 @@ def write_outputs(
     plots = plots and len(result.t) > 1
     output = result.scenario.data.get("output", {})
     window, title = output.get("plot_window"), result.scenario.data.get("name") or ""
+    units = _signal_units(result) if plots else {}
     pending = None  # the worker drawing the plots meanwhile
     if (
         plots
         and npz
         and plot_worker is not None
-        and plot_worker.submit(out / "results.npz", out, window, title)
+        and plot_worker.submit(out / "results.npz", out, window, title, units)
     ):
         pending = plot_worker
     if mcap and log is not None:
@@ -157,5 +158,13 @@ def write_outputs(
     if plots and (pending is None or pending.wait() is None):  # no worker, or it failed
         from veloce_mj.outputs.plots import save_run_plots
 
-        save_run_plots(result, out, window=window, title=title)
+        save_run_plots(result, out, window=window, title=title, units=units)
     return metrics
+
+
+def _signal_units(result: SimulationResult) -> dict[str, str]:
+    """The units of the run's controller signals (name -> SI unit), for their figure."""
+    from veloce_mj.outputs.plots import signal_units
+
+    controller = result.scenario.data.get("controller", {}) if result.scenario else {}
+    return signal_units(controller.get("name"))

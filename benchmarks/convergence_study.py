@@ -212,9 +212,12 @@ def bare_steps(n: int = 4000) -> dict[str, Any]:
 
 def markdown(data: dict[str, Any], variants: list[str]) -> str:
     """Per scenario x preset: RMSE_c at h and h / 2 and its change, one column pair per
-    option (the tables of ``docs/convergence.md``)."""
+    option (the tables of ``docs/convergence.md``; the main grid only, keys
+    ``variant/scenario/preset``)."""
     rows: dict[tuple[str, str], dict[str, Any]] = {}
-    for rec in data["studies"].values():
+    for key, rec in data["studies"].items():
+        if key.count("/") != 2:  # a side study (options/, h_control/, extra/, h=, control=)
+            continue
         if rec["variant"] in variants and len(rec["runs"]) >= 2:
             rows.setdefault((rec["scenario"], rec["preset"]), {})[rec["variant"]] = rec
     head = "| scenario | preset | h (ms) |"

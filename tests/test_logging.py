@@ -679,25 +679,26 @@ def _bench_module():
 
 def test_bench_logging_reports_ratio_and_size(monkeypatch):
     """The bench's figures against references taken beside it: ``simulate`` and
-    ``write_mcap`` timed by wrappers of their own, the log's size and per-topic message
-    counts read from the file itself (with the ``mcap`` reader, not veloce's) just before
-    the bench reads it back."""
-    import time
+    ``write_mcap`` timed on a clock the test advances by scripted durations (the bench's
+    own clock, replaced: exact, whatever the machine's load), the log's size and per-topic
+    message counts read from the file itself (with the ``mcap`` reader, not veloce's) just
+    before the bench reads it back."""
+    import types
 
     from mcap.reader import make_reader
 
     import veloce_mj.engine.simulation
     import veloce_mj.outputs.mcap
 
-    sims: list[float] = []
-    writes: list[float] = []
+    clock = [0.0]
+    # warm-up (untimed by the bench), then two timed pairs: the bench reports the best
+    scripted = {"sim": iter([9.0, 0.041, 0.040]), "write": iter([9.0, 0.0051, 0.005])}
     seen = {}  # what the file holds when the bench reads it back
 
-    def timed(fn, into):
+    def timed(fn, key):
         def wrapper(*args, **kwargs):
-            t0 = time.perf_counter()
             out = fn(*args, **kwargs)
-            into.append(time.perf_counter() - t0)
+            clock[0] += next(scripted[key])
             return out
 
         return wrapper
@@ -712,20 +713,19 @@ def test_bench_logging_reports_ratio_and_size(monkeypatch):
         seen["counts"] = {ch.topic: by_id.get(cid, 0) for cid, ch in summary.channels.items()}
         return real_read(path, *args, **kwargs)
 
-    monkeypatch.setattr(veloce_mj.engine.simulation, "simulate", timed(simulate, sims))
-    monkeypatch.setattr(veloce_mj.outputs.mcap, "write_mcap", timed(write_mcap, writes))
+    bench = _bench_module()
+    monkeypatch.setattr(bench, "time", types.SimpleNamespace(perf_counter=lambda: clock[0]))
+    monkeypatch.setattr(veloce_mj.engine.simulation, "simulate", timed(simulate, "sim"))
+    monkeypatch.setattr(veloce_mj.outputs.mcap, "write_mcap", timed(write_mcap, "write"))
     monkeypatch.setattr(veloce_mj.outputs.mcap, "read", read_after_counting)
-    out = _bench_module().bench_logging(duration=0.5, repeats=2, controller=TestPD)
+    out = bench.bench_logging(duration=0.5, repeats=2, controller=TestPD)
 
     assert out["rows"] == 501 and out["log_every"] == 20
-    # one untimed warm-up of each, then `repeats` timed pairs, of which the bench reports
-    # the best. Its clock encloses the wrapper's, which adds a few us (measured: ~5 us) to
-    # calls of about 5 ms (write) and 40 ms (simulation): 2 % relative tolerance on each
-    # time, 4 % on their quotient, leaves a margin of ~20x for scheduling noise in that gap
-    assert len(sims) == len(writes) == 3
-    assert out["write_s"] == pytest.approx(min(writes[1:]), rel=2e-2)
-    assert out["sim_s"] == pytest.approx(min(sims[1:]), rel=2e-2)
-    assert out["ratio"] == pytest.approx(min(writes[1:]) / min(sims[1:]), rel=4e-2)
+    assert next(scripted["sim"], None) is None and next(scripted["write"], None) is None
+    # the best of the timed pairs, exact up to the rounding of the clock's sums (1e-12 s)
+    assert out["write_s"] == pytest.approx(0.005, abs=1e-12)
+    assert out["sim_s"] == pytest.approx(0.040, abs=1e-12)
+    assert out["ratio"] == pytest.approx(0.005 / 0.040, rel=1e-9)
     # size: bytes of the file on disk, 10^6 bytes per MB, scaled to 10 s from the 0.5 s
     # simulated (exact up to float rounding)
     assert out["size_mb"] == pytest.approx(seen["bytes"] / 1e6, rel=1e-12)

@@ -20,7 +20,13 @@ from veloce_mj.dynamics.analytical import AnalyticalDynamics
 from veloce_mj.jit import HAVE_NUMBA, compiled
 from veloce_mj.plant import ode as op
 from veloce_mj.plant.effects import PlantOptions
-from veloce_mj.plant.interface import cogging_step1, cogging_step2, make_plant
+from veloce_mj.plant.interface import (
+    cogging_step1,
+    cogging_step2,
+    make_plant,
+    ode_step2,
+    ode_stick_slip_step2,
+)
 from veloce_mj.robot import kinematics
 from veloce_mj.robot.model import VeloceModel
 
@@ -68,10 +74,11 @@ class Held:
             s2 = bound.get("physics_step2", lambda f, m, d: f(m, d))
             self._step = lambda: (s1(mujoco.mj_step1, m, d), s2(mujoco.mj_step2, m, d))
         elif model == "analytical":
-            step = compiled(op.rk4_step) if HAVE_NUMBA else op.rk4_step
+            step = op.stick_slip_step if self.plant.m.stiction else op.rk4_step
+            step = compiled(step) if HAVE_NUMBA else step
             self._step = lambda: step(self.plant.m, self.plant.d)
         else:
-            step = op.reduced_step(self.plant._reduced.dynamics)
+            step = op.reduced_step(self.plant._reduced.dynamics, self.plant.m.stiction)
             self._step = lambda: step(self.plant.m, self.plant.d)
 
     @property
@@ -97,9 +104,9 @@ def offset_torque(model, offset):
 
 @pytest.mark.parametrize("model", PLANTS)
 def test_a_joint_below_its_coulomb_level_stays_put(model):
-    """Half the Coulomb level on joint 1 for 1 s: every joint drifts less than 1e-3 rad
-    (before the friction was stiffened: 0.0114 rad on the multibody plant, and the ODE
-    plants' tanh law crept at 0.55 v_c = 0.055 rad/s)."""
+    """Half the Coulomb level on joint 1 for 1 s: every joint drifts less than 1e-3 rad.
+    Fails with the previous laws (MuJoCo's default friction softness, the ODE plants'
+    f_c tanh(q_dot / v_c): creep 1.2e-2 and 5.6e-3 rad/s here, docs/friction.md)."""
     held = Held(model, offset_torque(model, 0.5 * FC), dry_friction=FC)
     q0 = held.q
     drift = np.abs(held.run(1.0).q - q0).max()
@@ -273,7 +280,8 @@ def test_cogging_below_the_coulomb_level_is_held(model):
 @pytest.mark.skipif(not HAVE_NUMBA, reason="numba disabled (VELOCE_NO_NUMBA)")
 def test_compiled_stick_slip_step_equals_interpreted_bit_for_bit():
     """From rest with torques around the Coulomb level (joints stuck, released one by one,
-    stopping at reversals) and cogging: the compiled RK4 step equals the interpreted one."""
+    stopping at reversals) and cogging: the compiled stick-slip step equals the interpreted
+    one; the analytical plant binds it as its physics step."""
     from veloce_mj.robot.params import DEFAULT_PARAMS
 
     G, _ = gravity_and_mass("analytical")
@@ -282,13 +290,17 @@ def test_compiled_stick_slip_step_equals_interpreted_bit_for_bit():
         cogging_periods=N_COG,
     )  # fmt: skip
     a, b = (op.ode_state(Q0, np.zeros(4), X0) for _ in range(2))
-    step = compiled(op.rk4_step)
+    step = compiled(op.stick_slip_step)
     modes = set()
     for k in range(400):
         a.ctrl[:] = b.ctrl[:] = G + 0.3 * np.sin(2 * np.pi * 5e-4 * k * np.array([5, 7, 11, 13]))
-        op.rk4_step(m, a)
+        op.stick_slip_step(m, a)
         step(m, b)
         modes.add(tuple(a.mode))
     for name in ("qpos", "qvel", "X", "site_xpos", "time", "mode"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
     assert len(modes) > 3  # stuck and sliding joints, both ways
+    plant = make_plant(VeloceModel(), PlantOptions(model="analytical", dry_friction=FC), X0, 5e-4)
+    assert plant.bindings(True)["physics_step2"] is ode_stick_slip_step2
+    ideal = make_plant(VeloceModel(), PlantOptions(model="analytical"), X0, 5e-4)
+    assert ideal.bindings(True)["physics_step2"] is ode_step2

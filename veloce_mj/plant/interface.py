@@ -34,7 +34,7 @@ from veloce_mj.errors import ScenarioError
 from veloce_mj.jit import kernel
 from veloce_mj.plant import ode as ode_plant
 from veloce_mj.plant.effects import Payload, PlantOptions, apply_model_effects, parameter_factors
-from veloce_mj.plant.ode import rk4_step
+from veloce_mj.plant.ode import rk4_step, stick_slip_step
 from veloce_mj.robot import names
 
 if TYPE_CHECKING:
@@ -190,6 +190,13 @@ def ode_step2(step2: object, m: Any, d: Any) -> None:
     rk4_step(m, d)
 
 
+@kernel
+def ode_stick_slip_step2(step2: object, m: Any, d: Any) -> None:
+    """The analytical plant's physics step with Coulomb friction
+    (:func:`ode_plant.stick_slip_step`)."""
+    stick_slip_step(m, d)
+
+
 def analytical_params(params: VeloceParams, options: PlantOptions) -> tuple[VeloceParams, Any]:
     """The analytical plant's parameters and per-arm (I_a, Ml_Ga) factors (4, 2) under the
     parameter error of :func:`~veloce_mj.plant.effects.parameter_factors` (same draws as MuJoCo's
@@ -299,8 +306,9 @@ class OdePlant:
 
     def bindings(self, compiled: bool) -> dict[str, Callable[..., object]]:
         if self._reduced is None:
-            return {"physics_step1": ode_step1, "physics_step2": ode_step2}
-        step = ode_plant.reduced_step(self._reduced.dynamics)
+            step2 = ode_stick_slip_step2 if self.m.stiction else ode_step2
+            return {"physics_step1": ode_step1, "physics_step2": step2}
+        step = ode_plant.reduced_step(self._reduced.dynamics, self.m.stiction)
 
         def reduced_step2(step2: object, m: Any, d: Any) -> None:
             step(m, d)

@@ -29,10 +29,11 @@ removed, :func:`coulomb_solve`). At the start of a step a joint at rest is stuck
 torque holding it exceeds f_c; then the joint whose excess is largest slides, in that
 torque's direction, and the check is repeated (:func:`release`). At the end of a step a
 sliding joint whose velocity reversed stops (q_dot = 0; the next step decides whether it
-sticks). Between the switches the right-hand side is smooth, so RK4 keeps its order; a
-stuck joint does not move at all (no creep), a breakaway waits at most one step. A smooth
-f_c tanh(q_dot / v_c) would have had to keep v_c above f_c h / (1.39 I_a) for RK4's
-stability, and crept at up to v_c (``docs/friction.md``).
+sticks); :func:`stick_slip_step` is the step of a plant with Coulomb friction. Between the
+switches the right-hand side is smooth, so RK4 keeps its order; a stuck joint does not move
+at all (no creep), a breakaway waits at most one step. A smooth f_c tanh(q_dot / v_c) would
+have had to keep v_c above f_c h / (1.39 I_a) for RK4's stability, and crept at
+v_c artanh(tau / f_c) under a load tau below the level (``docs/friction.md``).
 
 Kernels (:mod:`veloce_mj.jit`): every function below that works per step is one source,
 interpreted (reference) or compiled, over the arrays of :class:`OdeState` only.
@@ -313,21 +314,6 @@ def rk4_step(m: Any, st: Any) -> None:
         acc[0, j] = 0.0
         acc[1, j] = 0.0
     ok = True
-    if m.stiction:
-        # the step's friction modes (module docstring): a moving joint slides its own way, a
-        # joint at rest sticks unless its holding torque exceeds f_c (checked one by one)
-        stuck = False
-        for j in range(4):
-            if m.coulomb[j] > 0.0:
-                v = y0[1, j]
-                st.mode[j] = 0.0 if v == 0.0 else (1.0 if v > 0.0 else -1.0)
-                stuck = stuck or v == 0.0
-        for _ in range(4 if stuck else 0):
-            for j in range(4):
-                Xk[j] = st.X[j]
-            ok = ok and derivative(y=y0, tau=st.ctrl, X=Xk, m=m, st=st, dy=kk)
-            if not ok or not release(m, st, kk[1]):
-                break
     for stage in range(4):
         weight = 1.0 if stage in (0, 3) else 2.0
         frac = 0.0 if stage == 0 else (1.0 if stage == 3 else 0.5)
@@ -346,8 +332,6 @@ def rk4_step(m: Any, st: Any) -> None:
     for j in range(4):
         st.qpos[j] = y0[0, j] + h / 6.0 * acc[0, j]
         st.qvel[j] = y0[1, j] + h / 6.0 * acc[1, j]
-        if m.stiction and st.qvel[j] * st.mode[j] < 0.0:
-            st.qvel[j] = 0.0  # a sliding joint's velocity reversed: it stops
     ok = ok and forward_kinematics(st.qpos, st.X, m, st)
     if not ok:
         st.failed[0] = 1
@@ -366,6 +350,36 @@ def publish_pose(st: Any) -> None:
     for k in range(3):
         st.site_xpos[0, k] = st.X[k]
         st.site_xpos[1, k] = st.X[k]
+
+
+@kernel
+def stick_slip_step(m: Any, st: Any) -> None:
+    """:func:`rk4_step` with Coulomb friction that sticks (module docstring): the friction
+    modes of the step set from the state at its start (a joint at rest stays stuck unless
+    :func:`release` lets it go), then the RK4 step under them, then a sliding joint whose
+    velocity reversed is stopped. The step of a plant with ``m.stiction`` (without it,
+    :func:`rk4_step` itself)."""
+    y0, kk = st.stage[0], st.stage[2]
+    Xk = st.v4[6]
+    stuck = False
+    for j in range(4):
+        y0[0, j] = st.qpos[j]
+        y0[1, j] = st.qvel[j]
+        if m.coulomb[j] > 0.0:
+            v = st.qvel[j]
+            st.mode[j] = 0.0 if v == 0.0 else (1.0 if v > 0.0 else -1.0)
+            stuck = stuck or v == 0.0
+    for _ in range(4 if stuck else 0):
+        for j in range(4):
+            Xk[j] = st.X[j]
+        if not derivative(y=y0, tau=st.ctrl, X=Xk, m=m, st=st, dy=kk):
+            break  # the step itself fails and reports it
+        if not release(m, st, kk[1]):
+            break
+    rk4_step(m, st)
+    for j in range(4):
+        if st.qvel[j] * st.mode[j] < 0.0:
+            st.qvel[j] = 0.0  # a sliding joint's velocity reversed: it stops
 
 
 def ode_model(
@@ -492,9 +506,13 @@ def reduced_derivative(dynamics: Any) -> Any:
     return derivative
 
 
-def reduced_step(dynamics: Any) -> Any:
-    """:func:`rk4_step` over Pinocchio's reduced model (interpreted; see
-    :func:`reduced_derivative`)."""
+def reduced_step(dynamics: Any, stiction: bool = False) -> Any:
+    """:func:`rk4_step` (or :func:`stick_slip_step` with ``stiction``) over Pinocchio's
+    reduced model (interpreted; see :func:`reduced_derivative`)."""
     from veloce_mj.jit import specialize
 
-    return specialize(rk4_step, derivative=reduced_derivative(dynamics))
+    derivative = reduced_derivative(dynamics)
+    step = specialize(rk4_step, derivative=derivative)
+    if not stiction:
+        return step
+    return specialize(stick_slip_step, derivative=derivative, rk4_step=step)

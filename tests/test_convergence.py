@@ -92,7 +92,9 @@ def test_convergence_report_fields_and_verdict() -> None:
     json.dumps(rep)  # plain JSON
 
 
-def test_run_convergence_writes_its_json(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+def test_run_convergence_writes_its_json(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "run"
     argv = ["run", "pd_ff", "--duration", "0.2", "--no-plots", "--no-mcap", "--quiet"]
     assert main([*argv, "--out", str(out), "--convergence"]) == 0
@@ -108,7 +110,9 @@ def test_run_convergence_writes_its_json(tmp_path: Path, capsys: pytest.CaptureF
     assert "rmse_cartesian_mm moves" in printed and "convergence.json" in printed
 
 
-def test_run_convergence_bad_input_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+def test_run_convergence_bad_input_exits_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     argv = ["run", "pd_ff", "--duration", "0.2", "--no-plots", "--no-mcap", "--quiet"]
     assert main([*argv, "--out", str(tmp_path / "a"), "--convergence", "--live"]) == 2
     assert "--live" in capsys.readouterr().err

@@ -52,7 +52,7 @@ from veloce_mj.engine import scenario as sc
 from veloce_mj.engine.convergence import metric_changes, model_timestep, richardson
 from veloce_mj.engine.simulation import simulate
 from veloce_mj.plant import mujoco_steps
-from veloce_mj.resources import model_dir, scenario_file
+from veloce_mj.resources import scenario_file
 from veloce_mj.robot import builder
 
 RESULTS = Path(__file__).parent / "results" / "convergence_2026-12-23.json"
@@ -129,7 +129,7 @@ def run_one(
     if control is not None:
         overrides["simulation.control_period"] = control
     s = sc.load(scenario_file(name)).with_overrides(overrides)
-    with tempfile.NamedTemporaryFile("w", suffix=".xml", dir=model_dir(), delete=False) as f:
+    with tempfile.NamedTemporaryFile("w", suffix=".xml", delete=False) as f:
         f.write(model_text(variant, h))
     try:
         mujoco_steps.STEP_FUNCTIONS_ = pairs[VARIANTS[variant][2]]

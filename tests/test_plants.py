@@ -47,6 +47,7 @@ def scenario(plant=None, duration=0.3, **top):
         ({"encoder_ppr": 5000, "velocity_estimator": "filtered"}, "plant.velocity_filter_hz"),
         ({"encoder_quadrature": True}, "plant.encoder_quadrature"),
         ({"model": "analytical", "passive_damping": 0.01}, "plant.passive_damping"),
+        ({"model": "reduced", "screw_friction": 1.0}, "plant.screw_friction"),
     ],
 )
 def test_bad_plant_input_names_file_and_key(plant, key):

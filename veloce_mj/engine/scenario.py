@@ -388,13 +388,18 @@ def _check_plant(src: str, plant: dict[str, Any]) -> None:
         _fail(src, "plant.encoder_quadrature", "needs an encoder: set plant.encoder_ppr")
     if plant["velocity_estimator"] == "filtered" and plant["velocity_filter_hz"] <= 0:
         _fail(src, "plant.velocity_filter_hz", "expected > 0 Hz for the 'filtered' estimator")
-    if plant["model"] != "multibody" and plant["passive_damping"]:
-        _fail(
-            src,
-            "plant.passive_damping",
-            f"applies to the multibody plant only (the {plant['model']} plant has no passive "
-            f"joints)",
-        )
+    for name in MULTIBODY_ONLY:  # refused before the run, not when the plant is built
+        if plant["model"] != "multibody" and plant[name]:
+            _fail(
+                src,
+                f"plant.{name}",
+                f"applies to the multibody plant only (the {plant['model']} plant has no "
+                f"{_MULTIBODY_PARTS.get(name, 'such joints')})",
+            )
+
+
+#: What an ODE plant lacks for each multibody-only setting, for the refusal's message.
+_MULTIBODY_PARTS = {"passive_damping": "passive joints", "screw_friction": "screw joint"}
 
 
 def validate(raw: Mapping[str, Any], src: str = "<scenario>") -> Scenario:

@@ -83,7 +83,8 @@ def test_results_page_holds_the_findings(comparison, tmp_path: Path) -> None:
         row[3:], ("ideal", "ideal", "hardware", "hardware"), CASES * 2, strict=True
     ):
         assert cell == fmt_stats(found.cell(plant, case, "q_d", "rmse_c").stats)
-    assert re.fullmatch(r"[\d.]+ \+- [\d.]+ \([\d.]+-[\d.]+\)", row[5]), row[5]
+    number = r"[\d.]+(?:e[-+]?\d+)?"  # fixed or scientific (a barely moving short run)
+    assert re.fullmatch(rf"{number} \+- {number} \({number}-{number}\)", row[5]), row[5]
     assert row[1:3] == ["0.2487", "0.4938"]  # the thesis' Tables 6.2 and 6.3
     claims = table(text, "| claim |")
     assert claims[0][3:] == ["ideal", "hardware (2 seeds) [95 % CI]"]

@@ -229,7 +229,7 @@ def drive_state(delay: int) -> Any:
     )
 
 
-@kernel
+@kernel(inline=False)  # large and the same for every law: compiled once, called
 def measure(
     k: int,
     dt: float,
@@ -340,7 +340,7 @@ def _period(k: int, j: int, dt: float, x: float, cfg: Any, st: Any) -> float:
     return v
 
 
-@kernel
+@kernel(inline=False)  # large and the same for every law: compiled once, called
 def actuate(
     k: int,
     tau_cmd: FloatArray,

@@ -385,30 +385,23 @@ def parse_plants(text: str) -> tuple[str, ...]:
     ParameterError
         An empty list, an unknown name or a repeated one.
     """
-    names = tuple(p.strip() for p in text.split(","))
-    if not names or any(not n for n in names):
-        raise ParameterError(f"--plant: expected a comma-separated list of plants, got {text!r}")
-    unknown = [n for n in names if n not in PLANTS]
-    if unknown:
-        raise ParameterError(
-            f"--plant: unknown plant {unknown[0]!r} (expected one of {', '.join(PLANTS)})"
-        )
-    if len(set(names)) != len(names):
-        raise ParameterError(f"--plant: a plant is repeated in {text!r}")
-    return names
+    return _names("--plant", text, PLANTS, what="plant")
 
 
-def _names(option: str, text: str, known: tuple[str, ...]) -> tuple[str, ...]:
+def _names(option: str, text: str, known: tuple[str, ...], what: str = "name") -> tuple[str, ...]:
+    """A comma-separated list of ``known`` names, in the given order (one-line errors naming
+    ``option``: empty, unknown or repeated names)."""
     names = tuple(p.strip() for p in text.split(","))
     if not names or any(not n for n in names):
-        raise ParameterError(f"{option}: expected a comma-separated list, got {text!r}")
+        kind = f" of {what}s" if what != "name" else ""
+        raise ParameterError(f"{option}: expected a comma-separated list{kind}, got {text!r}")
     unknown = [n for n in names if n not in known]
     if unknown:
         raise ParameterError(
-            f"{option}: unknown name {unknown[0]!r} (expected one of {', '.join(known)})"
+            f"{option}: unknown {what} {unknown[0]!r} (expected one of {', '.join(known)})"
         )
     if len(set(names)) != len(names):
-        raise ParameterError(f"{option}: a name is repeated in {text!r}")
+        raise ParameterError(f"{option}: a {what} is repeated in {text!r}")
     return names
 
 

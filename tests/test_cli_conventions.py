@@ -79,3 +79,25 @@ def test_scenarios_lists_labelled_columns_and_every_timestep():
     assert all(isinstance(v, float) and v > 0 for v in steps.values()), steps
     pd_ff = next(line for line in text if line.startswith("pd_ff "))
     assert f"/ {1e3 * steps['pd_ff']:g} ms" in pd_ff
+
+
+@pytest.mark.parametrize(
+    ("args", "folder"),
+    [
+        ([], "pd_ff"),
+        (["--preset", "ideal"], "pd_ff"),  # the scenario's own preset: its own folder
+        (["--preset", "hardware"], "pd_ff-hardware"),
+        (["--plant", "analytical"], "pd_ff-analytical"),
+    ],
+)
+def test_a_variant_run_gets_its_own_default_folder(tmp_path, args, folder):
+    """``veloce run pd_ff --preset hardware`` does not overwrite ``runs/pd_ff``."""
+    from veloce_mj.cli import main
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.chdir(tmp_path)
+        code = main(
+            ["run", "pd_ff", "--duration", "0.05", "--no-plots", "--no-mcap", "--quiet"] + args
+        )
+    assert code == 0
+    assert [p.name for p in (tmp_path / "runs").iterdir()] == [folder]

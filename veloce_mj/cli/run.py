@@ -1,6 +1,7 @@
 """`veloce run SCENARIO`: simulate a scenario and write metrics, plots and the MCAP log.
 
-Outputs (in ``--out``, default ``runs/<scenario name>``, written by
+Outputs (in ``--out``, default ``runs/<scenario name>``, with the preset or plant appended
+when the command line changes them, :func:`run_folder`; written by
 :func:`veloce_mj.outputs.run_files.write_outputs`): ``metrics.json`` (units in the field
 names), ``results.npz`` (every recorded array), PNG plots and ``run.mcap``. They are written
 whatever the outcome: completed (exit 0), diverged (exit 3), interrupted (exit 130)
@@ -42,7 +43,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "scenario", help="scenario TOML file, or the name of a shipped scenario (veloce scenarios)"
     )
     p.add_argument("--model", default=None, help="MJCF file of the robot (default: shipped)")
-    p.add_argument("--out", default=None, help="output folder (default runs/<name>)")
+    p.add_argument(
+        "--out",
+        default=None,
+        help="output folder (default runs/<name>, with -<preset> and -<plant> appended when "
+        "--preset or --plant change the scenario's own)",
+    )
     p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     p.add_argument(
         "--duration", type=numbers.positive, default=None, help="override the duration (s)"
@@ -142,6 +148,19 @@ def load_scenario(args: argparse.Namespace) -> Scenario:
     return s.with_overrides(overrides) if overrides else s
 
 
+def run_folder(args: argparse.Namespace, scenario: Scenario) -> str:
+    """The default output folder's name: the scenario's, with the preset and the plant model
+    appended when the command line changed them (``runs/l1_ff_io-hardware`` beside
+    ``runs/l1_ff_io``: a variant never overwrites the scenario's own run)."""
+    from veloce_mj.engine import scenario as sc
+    from veloce_mj.resources import scenario_file
+
+    own = sc.load(scenario_file(args.scenario))["plant"]
+    parts = [scenario.name]
+    parts += [scenario["plant"][k] for k in ("preset", "model") if scenario["plant"][k] != own[k]]
+    return "-".join(parts)
+
+
 def open_log(path: Path, scenario: Scenario, model_path: str | Path | None) -> LogStream:
     """The run's MCAP log, opened before the run and written as it goes."""
     from veloce_mj.outputs.mcap import LogStream
@@ -211,7 +230,7 @@ def _checked_run(args: argparse.Namespace, plot_worker: PlotWorker | None) -> in
     scenario = load_scenario(args)
     if getattr(args, "convergence", False):
         _check_convergence_inputs(args, scenario)
-    out = Path(args.out or scenario["output"]["dir"] or Path("runs") / scenario.name)
+    out = Path(args.out or scenario["output"]["dir"] or Path("runs") / run_folder(args, scenario))
     ensure_writable(out)
     plots = scenario["output"]["plots"] and not args.no_plots
     mcap = scenario["output"]["mcap"] and not args.no_mcap

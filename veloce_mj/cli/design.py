@@ -5,7 +5,7 @@
 rest-to-rest moves chosen for the condition number of the observation matrix, within the
 workspace, a singularity margin and the torque and speed limits
 (:mod:`veloce_mj.identification.excitation`); writes the scenario file (default
-``identification.toml``; the shipped ``scenarios/identification.toml`` is
+``runs/design-excitation/identification.toml``; the shipped ``scenarios/identification.toml`` is
 ``--out scenarios/identification.toml`` with the defaults) and prints the condition number
 reached.
 """
@@ -36,7 +36,10 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "and speed limits; writes the scenario and prints the condition number.",
     )
     e.add_argument(
-        "--out", default="identification.toml", metavar="FILE", help="scenario file to write"
+        "--out",
+        default="runs/design-excitation/identification.toml",
+        metavar="FILE",
+        help="scenario file to write [default %(default)s]",
     )
     e.add_argument("--moves", type=int, default=40, metavar="N", help="moves [default 40]")
     e.add_argument(
@@ -60,7 +63,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 
 def _excitation(args: argparse.Namespace) -> int:
-    from veloce_mj.errors import OutputError, ParameterError
+    from veloce_mj.errors import ParameterError
     from veloce_mj.identification.excitation import (
         ExcitationOptions,
         design_excitation,
@@ -84,11 +87,9 @@ def _excitation(args: argparse.Namespace) -> int:
         f"--preset {args.preset} --out {shlex.quote(str(out))}"
     )
     text = scenario_toml(design, command, args.preset)
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(text)
-    except OSError as exc:
-        raise OutputError(f"cannot write {out}: {exc.strerror or exc}") from None
+    from veloce_mj.files import write_atomic
+
+    write_atomic(out, text.encode(), "scenario")  # a full disk: one line, exit 2
     if args.json:
         print(json.dumps(dict(design.to_json(), file=str(out)), indent=1))
     else:

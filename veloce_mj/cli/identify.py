@@ -4,7 +4,7 @@
 [--json] [--validate RUN2.mcap] [--cutoff HZ] [--positions measured|true] [--min-speed V]
 [--ordinary]``: least-squares identification of the base inertial parameters of the closed
 chain and, when asked, the friction (:mod:`veloce_mj.identification`; the method, filter and
-tolerances in ``docs/identification.md``). Writes to DIR (default ``out/identification``):
+tolerances in ``docs/identification.md``). Writes to DIR (default ``runs/identification``):
 
 * ``identified_model.json``: the parameters file a scenario uses as
   ``[controller] feedforward_model = "identified"``, ``feedforward_params = "FILE"``;
@@ -30,7 +30,7 @@ from pathlib import Path
 
 from veloce_mj.cli.numbers import nonnegative, positive
 
-DEFAULT_OUT = "out/identification"
+DEFAULT_OUT = "runs/identification"
 
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

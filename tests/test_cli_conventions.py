@@ -101,3 +101,17 @@ def test_a_variant_run_gets_its_own_default_folder(tmp_path, args, folder):
         )
     assert code == 0
     assert [p.name for p in (tmp_path / "runs").iterdir()] == [folder]
+
+
+def test_run_json_prints_what_metrics_json_holds(tmp_path, capsys):
+    """``veloce run --json``: one JSON document, metrics.json's content and the folder."""
+    import json
+
+    from veloce_mj.cli import main
+
+    out = tmp_path / "r"
+    args = ["run", "pd_ff", "--duration", "0.05", "--no-plots", "--no-mcap", "--quiet", "--json"]
+    assert main([*args, "--out", str(out)]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    written = json.loads((out / "metrics.json").read_text())
+    assert printed.pop("out") == str(out) and printed == written

@@ -87,6 +87,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         " write convergence.json",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print the metrics (metrics.json's content and the output folder) as JSON",
+    )
     p.set_defaults(handler=run_command)
 
 
@@ -253,7 +258,11 @@ def _check_convergence_inputs(args: argparse.Namespace, scenario: Scenario) -> N
 
 
 def _convergence(
-    args: argparse.Namespace, scenario: Scenario, first: SimulationResult, out: Path
+    args: argparse.Namespace,
+    scenario: Scenario,
+    first: SimulationResult,
+    out: Path,
+    metrics: dict[str, Any],
 ) -> int:
     """The second run of ``--convergence``, its table printed and ``convergence.json``
     written (exit code: 0, 3 diverged, 130 interrupted)."""
@@ -270,8 +279,11 @@ def _convergence(
     write_atomic(
         out / "convergence.json", (json.dumps(report, indent=1) + "\n").encode(), "convergence"
     )
-    print("\n".join(format_report(report)))
-    print(f"convergence -> {out / 'convergence.json'}")
+    if getattr(args, "json", False):
+        _print_json({"out": str(out), **metrics, "convergence": report})
+    else:
+        print("\n".join(format_report(report)))
+        print(f"convergence -> {out / 'convergence.json'}")
     if second.status == "diverged":
         raise DivergenceError(second.stop_time or 0.0, second.message.split(": ", 1)[-1])
     return 130 if second.status == "interrupted" else 0
@@ -359,12 +371,16 @@ def _run(
         _finish_log(log, result)  # e.g. Ctrl-C while writing metrics.json: the log is done
         raise
     bar.progress.close()
-    print(
-        f"{scenario.name}: {result.status}; RMSE {metrics['rmse_cartesian_mm']:.4f} mm "
-        f"(Cartesian), {metrics['rmse_joint_deg']:.5f} deg (joint); max torque "
-        f"{metrics['max_torque_nm']:.2f} N m; saturated {metrics['saturation_time_s']:.3f} s;"
-        f" wall {result.wall_time_s:.2f} s -> {out}"
-    )
+    if getattr(args, "json", False):  # what metrics.json holds, and where it went
+        if not getattr(args, "convergence", False):  # else printed with the second run's
+            _print_json({"out": str(out), **metrics})
+    else:
+        print(
+            f"{scenario.name}: {result.status}; RMSE {metrics['rmse_cartesian_mm']:.4f} mm "
+            f"(Cartesian), {metrics['rmse_joint_deg']:.5f} deg (joint); max torque "
+            f"{metrics['max_torque_nm']:.2f} N m; saturated "
+            f"{metrics['saturation_time_s']:.3f} s; wall {result.wall_time_s:.2f} s -> {out}"
+        )
     if result.status == "diverged":
         raise DivergenceError(result.stop_time or 0.0, result.message.split(": ", 1)[-1])
     if result.status == "interrupted":
@@ -374,5 +390,12 @@ def _run(
         )
         return 130
     if getattr(args, "convergence", False):
-        return _convergence(args, scenario, result, out)
+        return _convergence(args, scenario, result, out, metrics)
     return 0
+
+
+def _print_json(document: dict[str, Any]) -> None:
+    """``--json``: one JSON document on stdout."""
+    import json
+
+    print(json.dumps(document, indent=2))

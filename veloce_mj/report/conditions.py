@@ -385,7 +385,7 @@ def parse_plants(text: str) -> tuple[str, ...]:
     ParameterError
         An empty list, an unknown name or a repeated one.
     """
-    return _names("--plant", text, PLANTS, what="plant")
+    return _names("--plant", text, tuple(PLANTS), what="plant")
 
 
 def _names(option: str, text: str, known: tuple[str, ...], what: str = "name") -> tuple[str, ...]:

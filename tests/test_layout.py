@@ -275,3 +275,28 @@ def test_an_allocating_law_is_refused_through_the_cli_in_one_line(tmp_path):
     assert out.returncode == 2 and len(lines) == 1, out.stderr
     assert "'alloc_pd': its law does not compile" in lines[0] and "allocates" in lines[0]
     assert not (tmp_path / "r" / "run.mcap").exists()
+
+
+@pytest.mark.parametrize(
+    ("value", "match"),
+    [
+        (
+            None,
+            r"table field 'ff': setup gave None \(context.feedforward is None unless the "
+            r"controller sets needs_feedforward = True\)",
+        ),
+        (np.full((3, 4), np.nan), r"table field 'ff': setup gave a non-finite value"),
+        (np.inf, r"table field 'ff': setup gave a non-finite value"),
+    ],
+)
+def test_a_field_setup_did_not_arrange_is_refused_before_the_run(value, match):
+    """A law reading the feed-forward without ``needs_feedforward`` got NaN torques for the
+    whole run (MuJoCo warned, the run ended at the write step, exit 2): now ``setup``'s
+    values are refused when the arrays are built, one line naming the field and the fix."""
+    layout = Layout(table=(vector("ff", "N m"),))
+
+    class Owner:
+        pass
+
+    with pytest.raises(ControllerDefinitionError, match="^controller 'mine': " + match):
+        layout.build(Owner, {"ff": value}, n_ticks=3, controller="mine")

@@ -353,7 +353,14 @@ class Layout:
 
     @staticmethod
     def _fill(a: NDArray[Any], value: npt.ArrayLike, where: str) -> None:
-        """Write ``value`` (broadcast) into the allocated ``a``; ``where`` names the field."""
+        """Write ``value`` (broadcast) into the allocated ``a``; ``where`` names the field.
+        ``None`` and non-finite numbers are refused: a law reading them would run the whole
+        simulation on NaN torques."""
+        if value is None:
+            raise ControllerDefinitionError(
+                f"{where}: setup gave None (context.feedforward is None unless the controller "
+                f"sets needs_feedforward = True)"
+            )
         try:
             v = np.asarray(value, dtype=a.dtype)
         except (TypeError, ValueError):
@@ -367,6 +374,8 @@ class Layout:
             raise ControllerDefinitionError(
                 f"{where} has shape {a.shape}, got a value of shape {v.shape}"
             ) from None
+        if a.dtype.kind in "fc" and not np.all(np.isfinite(a)):
+            raise ControllerDefinitionError(f"{where}: setup gave a non-finite value (NaN or inf)")
 
     @staticmethod
     def _resolve(

@@ -213,3 +213,18 @@ def test_cli_fractional_wiring_with_a_stub(veloce, capsys, monkeypatch):
     expected = l1.l1_condition(-8.0, 160.0, l1.first_order_filter(37.0), 30.0)
     assert out == expected.to_dict()
     assert veloce("l1", "check", "--fo-omega", "37", "--fo-beta", "1.5") == 2
+
+
+def test_a_failing_check_says_why_and_points_at_the_errata(capsys):
+    """The default design fails eq 3.30 (135 vs < 1): the output says the condition is
+    sufficient only and where the thesis' own numbers are discussed; a design that meets it
+    prints no such note."""
+    from veloce_mj.cli import main
+
+    assert main(["l1", "check"]) == 0
+    out = capsys.readouterr().out
+    assert "NOT satisfied" in out and "docs/errata.md" in out and "sufficient" in out
+    args = ["l1", "check", "--am", "-8", "--b", "1", "--filter-pole", "1e4", "--L", "1"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "satisfied" in out and "NOT" not in out and "note:" not in out

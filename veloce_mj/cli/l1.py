@@ -155,4 +155,10 @@ def _check(args: argparse.Namespace) -> int:
     print(f"||G||_L1         = {result.l1_norm:.6f}")
     print(f"L                = {result.L:g}")
     print(f"||G||_L1 * L     = {result.product:.6g}  -> condition {verdict} (needs < 1)")
+    if not result.satisfied:  # the thesis' own design fails it: say why, not just that
+        print(
+            "note: eq 3.30 is sufficient, not necessary (a design that fails it may still track:"
+            " the shipped L1-FF scenarios do); the thesis' design fails it with L = theta_max ="
+            " 30, its eq 6.16 holds only for L ~ 1 (docs/errata.md, chapter 6)"
+        )
     return 0

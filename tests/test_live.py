@@ -404,6 +404,20 @@ def test_the_sdk_layout_is_the_model_throughout():
     assert titles == [c["foxglovePanelTitle"] for k, c in shipped.items() if k.startswith("Plot")]
 
 
+def test_no_plot_of_the_layout_mixes_units():
+    """The loop gap (m, ~1e-6) and the payload (kg, 0-2) each get their own axis (on one axis
+    the gap showed as a flat zero)."""
+    shipped = layout_mod.build_layout()["configById"]
+    panels = {
+        k: [p["value"] for p in c.get("paths", [])]
+        for k, c in shipped.items()
+        if k.startswith("Plot")
+    }
+    owner = {v: k for k, values in panels.items() for v in values}
+    assert owner["/health.loop_gap_m"] != owner["/health.payload_kg"]
+    assert panels[owner["/health.loop_gap_m"]] == ["/health.loop_gap_m"]
+
+
 # --------------------------------------------------------------------------- layout panels
 
 

@@ -3,8 +3,8 @@
 Left: a 3D panel following the ``base`` frame, showing ``/scene`` on the ``/tf`` frames and
 the desired (axes) and actual (arrow) end-effector poses. Right, top to bottom: Cartesian
 tracking errors (mm), applied torques (N m), the torque terms of joint q1 (applied and each
-``tau_*`` term the controller declares), the end-effector pose X (m), and the loop-closure
-gap (m) with the payload (kg); a controller family with torque terms beyond PD and
+``tau_*`` term the controller declares), the end-effector pose X (m), the loop-closure gap
+(m) and the payload (kg), each on its own axis; a controller family with torque terms beyond PD and
 feed-forward (``tau_adaptive`` of MRAC-PD, L1-FF, Slotine-Li) also gets one panel per extra
 term, all four joints. Every plot uses the message log time (``receiveTime``), i.e.
 simulation time.
@@ -169,7 +169,7 @@ def torque_terms(controller: str | None) -> list[str]:
 
 
 def _plots(terms: list[str]) -> list[_Panel]:
-    """The right-hand column: errors, torques, torque terms, pose, extra terms, health."""
+    """The right-hand column: errors, torques, torque terms, pose, extra terms, gap, payload."""
     extra = [t for t in terms if t not in COMMON_TERMS]
     return [
         _plot(
@@ -206,11 +206,13 @@ def _plots(terms: list[str]) -> list[_Panel]:
             )
             for t in extra
         ),
-        _plot(
-            "health",
-            "Loop-closure gap [m] and payload [kg]",
-            [("/health.loop_gap_m", "loop gap [m]"), ("/health.payload_kg", "payload [kg]")],
+        _plot(  # one quantity per axis: a gap of ~1e-6 m beside 0-2 kg showed as a flat line
+            "loop_gap",
+            "Loop-closure gap [m]",
+            [("/health.loop_gap_m", "loop gap")],
+            "m",
         ),
+        _plot("payload", "Payload [kg]", [("/health.payload_kg", "payload")], "kg"),
     ]
 
 

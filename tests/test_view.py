@@ -129,10 +129,23 @@ def test_clock_keys():
     clock.key(32)  # space at the end: plays again from the start
     assert not clock.paused and clock.t == 0.0
     time.sleep(0.05)
-    assert 0.05 <= clock.tick() < 1.0  # running at 2x
+    assert 0.1 <= clock.tick() <= 10.0  # running at 2x (at least 2 x 0.05 s; any load)
     live = viewer.Clock(0.0, 0.0, scrub=False)
     live.key(263)
     assert live.t == 0.0  # no scrubbing into a run that has not happened
+
+
+def test_the_quit_key_closes_the_window_and_is_listed():
+    """q ends the viewer (the window's running() turns false); the key list says so."""
+    clock = viewer.Clock(0.0, 10.0)
+    assert not clock.quit
+    clock.key(81)  # GLFW_KEY_Q
+    assert clock.quit
+    window = viewer.Window.__new__(viewer.Window)  # no display needed for running()
+    window.clock = clock
+    window.handle = type("Handle", (), {"is_running": lambda self: True})()
+    assert not window.running()
+    assert any(line.strip().startswith("q: quit") for line in viewer.key_help())
 
 
 def test_viewer_window_matches_the_rendered_still(xvfb, log, tmp_path):

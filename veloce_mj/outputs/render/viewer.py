@@ -60,6 +60,7 @@ SPEED_RANGE = (1.0 / 64.0, 64.0)
 # GLFW key codes (glfw.KEY_*), restated so that building the key map needs no window.
 _SPACE, _COMMA, _PERIOD = 32, 44, 46
 _RIGHT, _LEFT, _DOWN, _UP, _HOME, _END = 262, 263, 264, 265, 268, 269
+_Q = 81
 
 #: Keys of the viewer and what they do (also printed when it opens).
 KEYS = {
@@ -68,6 +69,7 @@ KEYS = {
     "comma / period": "one frame back / forward",
     "up / down": "speed x2 / /2",
     "home / end": "go to the start / the end",
+    "q": "quit (closes the window; so does its close button)",
 }
 
 
@@ -138,6 +140,7 @@ class Clock:
         self.start, self.end = float(start), float(end)
         self.speed, self.paused, self.scrub = float(speed), bool(paused), scrub
         self.t = self._clamp(self.start if at is None else at)
+        self.quit = False  # the quit key was pressed: the window closes
         self._lock = threading.Lock()
         self._wall = _time.perf_counter()
 
@@ -156,7 +159,9 @@ class Clock:
     def key(self, keycode: int) -> None:
         """Act on a key (GLFW key code); unknown keys are ignored."""
         with self._lock:
-            if keycode == _SPACE:
+            if keycode == _Q:
+                self.quit = True
+            elif keycode == _SPACE:
                 if self.paused and self.t >= self.end and self.scrub:
                     self.t = self.start
                 self.paused = not self.paused
@@ -246,7 +251,7 @@ class Window:
 
     def running(self) -> bool:
         """Whether the window is still open."""
-        return bool(self.handle.is_running())
+        return bool(self.handle.is_running()) and not self.clock.quit
 
     def show(
         self,

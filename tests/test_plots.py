@@ -199,12 +199,13 @@ def test_package_import_is_light_and_names_importable() -> None:
 def test_cli_defaults_match_the_modules_they_mirror(vm: Any) -> None:
     """The workspace flags' defaults equal :mod:`veloce_mj.design.workspace`'s, and the
     physics step that ``veloce scenarios`` reads from the MJCF equals MuJoCo's."""
-    from veloce_mj.cli import scenarios, workspace
+    from veloce_mj.cli import workspace
     from veloce_mj.design import workspace as ws
+    from veloce_mj.engine.convergence import model_timestep
 
     for name in ("DEFAULT_X", "DEFAULT_Y", "DEFAULT_Z", "DEFAULT_S", "DEFAULT_STEP"):
         assert getattr(workspace, name) == getattr(ws, name), name
-    assert scenarios.model_timestep() == vm.mj.opt.timestep
+    assert model_timestep() == vm.mj.opt.timestep
 
 
 def test_the_path_is_drawn_at_one_scale_and_s_says_what_it_is():

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 from typing import Any
 
 
@@ -25,6 +24,7 @@ def scenario_rows() -> list[dict[str, Any]]:
     """One row per shipped scenario: name, controller, description, control period and
     physics step (s: the scenario's, else the model's ``<option timestep>``), file."""
     from veloce_mj.engine import scenario as sc
+    from veloce_mj.engine.convergence import model_timestep
     from veloce_mj.resources import shipped_scenarios
 
     rows = []
@@ -46,29 +46,6 @@ def scenario_rows() -> list[dict[str, Any]]:
             }
         )
     return rows
-
-
-def model_timestep(path: str | Path | None = None) -> float:
-    """The physics step (s) of the MJCF at ``path`` (default: the shipped model).
-
-    Read from ``<option timestep>`` without compiling the model; a file that does not set it
-    (MuJoCo's default applies, possibly through an include) is loaded with MuJoCo.
-    """
-    import xml.etree.ElementTree as ET
-
-    from veloce_mj.resources import model_path
-
-    file = Path(path) if path is not None else model_path()
-    try:
-        option = ET.parse(file).getroot().find("option")
-        value = None if option is None else option.get("timestep")
-        if value is not None:
-            return float(value)
-    except (OSError, ET.ParseError, ValueError):
-        pass  # let MuJoCo read it and report what is wrong
-    from veloce_mj.robot.model import VeloceModel
-
-    return float(VeloceModel(file).mj.opt.timestep)
 
 
 def _scenarios(args: argparse.Namespace) -> int:

@@ -37,7 +37,11 @@ TOLERANCE = 0.02
 
 
 def model_timestep(model_path: str | Path | None = None) -> float:
-    """The physics step written in an MJCF file's ``<option timestep>``.
+    """The physics step of an MJCF file.
+
+    Read from ``<option timestep>`` without compiling the model (``veloce scenarios`` lists
+    steps without importing MuJoCo); a file that does not set it there (MuJoCo's default
+    applies, possibly through an include) is compiled by MuJoCo.
 
     Parameters
     ----------
@@ -47,24 +51,31 @@ def model_timestep(model_path: str | Path | None = None) -> float:
     Returns
     -------
     float
-        The step, s (MuJoCo's default 0.002 s when the file names none).
+        The step, s.
 
     Raises
     ------
     ScenarioError
-        The file cannot be read or parsed.
+        The file cannot be read, parsed or compiled.
     """
     if model_path is None:
-        from veloce_mj.resources import model_dir
+        from veloce_mj.resources import model_path as shipped
 
-        model_path = model_dir() / "veloce.xml"
+        model_path = shipped()
     try:
         root = ET.parse(model_path).getroot()
     except (OSError, ET.ParseError) as exc:
         raise ScenarioError(f"{model_path}: cannot read the model: {exc}") from None
     option = root.find("option")
     value = option.get("timestep") if option is not None else None
-    return float(value) if value is not None else 0.002
+    if value is not None:
+        return float(value)
+    import mujoco
+
+    try:
+        return float(mujoco.MjModel.from_xml_path(str(model_path)).opt.timestep)
+    except ValueError as exc:  # MuJoCo's compiler error
+        raise ScenarioError(f"{model_path}: cannot read the model: {exc}") from None
 
 
 def physics_step(scenario: Scenario, default: float) -> float:

@@ -170,13 +170,9 @@ def _scenario(task: Task) -> Scenario:
     scn = sc.load(task.scenario)
     overrides = dict(task.overrides)
     if task.controller is not None:
-        # the swap replaces the file's [controller.params] (a mapping override is merged key
-        # by key into the table it names): cleared first, then the baseline's table set
-        overrides["controller.params"] = None
-        overrides["controller"] = {
-            "name": task.controller["name"],
-            "params": dict(task.controller.get("params", {})),
-        }
+        # dotted keys set exactly their value: the baseline's name and its whole params table
+        overrides["controller.name"] = task.controller["name"]
+        overrides["controller.params"] = dict(task.controller.get("params", {}))
     return scn.with_overrides(overrides) if overrides else scn
 
 

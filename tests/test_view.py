@@ -118,7 +118,9 @@ def test_a_display_that_cannot_be_opened_is_one_line_and_exit_2(monkeypatch, cap
     assert "cannot open a window on display :9999" in err and err.count("\n") == 1
 
 
-def test_clock_keys():
+def test_clock_keys(monkeypatch):
+    now = [100.0]  # the viewer's wall clock, advanced by the test: exact at any load
+    monkeypatch.setattr(viewer._time, "perf_counter", lambda: now[0])
     clock = viewer.Clock(0.0, 10.0, paused=True, at=2.0)
     clock.key(262)  # right: +0.5 s
     clock.key(46)  # period: one frame
@@ -128,8 +130,8 @@ def test_clock_keys():
     clock.key(269)  # end
     clock.key(32)  # space at the end: plays again from the start
     assert not clock.paused and clock.t == 0.0
-    time.sleep(0.05)
-    assert 0.1 <= clock.tick() <= 10.0  # running at 2x (at least 2 x 0.05 s; any load)
+    now[0] += 0.05
+    assert clock.tick() == pytest.approx(0.1, abs=1e-12)  # 0.05 s of wall time at 2x
     live = viewer.Clock(0.0, 0.0, scrub=False)
     live.key(263)
     assert live.t == 0.0  # no scrubbing into a run that has not happened

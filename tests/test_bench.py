@@ -135,11 +135,28 @@ def test_machine_is_recorded(suite: dict[str, Any]) -> None:
     assert bench.markdown_table(suite) in page
 
 
-def test_load_average_before_and_after(suite: dict[str, Any]) -> None:
+def check_load_fields(suite: dict[str, Any]) -> None:
     for key in ("load_average_before", "load_average_after"):
         assert len(suite[key]) == 3 and all(x >= 0.0 for x in suite[key]), key
     assert suite["machine_load_average"] == suite["load_average_after"]  # the old field
     assert suite["fault_ratio"] == bench.FAULT_RATIO
+
+
+@pytest.mark.slow
+def test_load_average_before_and_after(suite: dict[str, Any]) -> None:
+    check_load_fields(suite)
+
+
+def test_load_average_is_read_before_and_after_the_rows(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The suite reads the load average once before its first row and once after its last
+    (a scripted ``os.getloadavg``; no row, no extra benchmark: the suite's frame alone)."""
+    readings = iter([(1.0, 2.0, 3.0), (4.0, 5.0, 6.0)])
+    monkeypatch.setattr(bench.os, "getloadavg", lambda: next(readings))
+    monkeypatch.setattr(bench, "bench_cases", lambda quick: [])
+    out = bench.run_suite(quick=True, skip_extra=tuple(bench.EXTRA_BENCHMARKS), process=False)
+    check_load_fields(out)
+    assert (out["load_average_before"], out["load_average_after"]) == ([1, 2, 3], [4, 5, 6])
+    assert out["scenarios"] == [] and out["measurement_faults"] == []
 
 
 @pytest.mark.slow

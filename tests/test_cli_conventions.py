@@ -87,7 +87,7 @@ def test_scenarios_lists_labelled_columns_and_every_timestep():
         ([], "pd_ff"),
         (["--preset", "ideal"], "pd_ff"),  # the scenario's own preset: its own folder
         (["--preset", "hardware"], "pd_ff-hardware"),
-        (["--plant", "analytical"], "pd_ff-analytical"),
+        (["--plant", "reduced"], "pd_ff-reduced"),  # another plant model (runs interpreted)
     ],
 )
 def test_a_variant_run_gets_its_own_default_folder(tmp_path, args, folder):

@@ -76,7 +76,9 @@ def test_every_adaptive_scenario_is_covered():
 @pytest.mark.parametrize("extra", [{}, PLANT], ids=["ideal", "plant"])
 @pytest.mark.parametrize("path", ADAPTIVE, ids=lambda p: p.stem)
 def test_compiled_equals_interpreted(path, extra):
-    assert_same_run(sc.load(path).with_overrides({"duration": 1.0, **extra}))
+    assert_same_run(
+        sc.load(path).with_overrides({"duration": 0.6, **extra})
+    )  # the payload from 0.4 s
 
 
 @pytest.mark.parametrize(

@@ -99,16 +99,33 @@ def test_rk4_keeps_energy_balance_without_friction():
 
 
 @pytest.mark.skipif(not HAVE_NUMBA, reason="numba disabled (VELOCE_NO_NUMBA)")
-def test_compiled_step_equals_interpreted_bit_for_bit():
-    m = op.ode_model(DEFAULT_PARAMS, "corrected", 5e-4, viscous=0.1, coulomb=0.2)
-    a, b = state_at(X0, np.full(4, 0.3)), state_at(X0, np.full(4, 0.3))
-    a.ctrl[:] = b.ctrl[:] = [1.0, 2.0, -1.0, 0.5]
-    step = compiled(op.rk4_step)
+@pytest.mark.parametrize("name", ["rk4_step", "stick_slip_step"])
+def test_compiled_step_equals_interpreted_bit_for_bit(name):
+    """Both physics steps of the analytical plant, with friction and cogging on (exact
+    equality): what the whole-run check with every effect (a long test) relies on."""
+    m = op.ode_model(
+        DEFAULT_PARAMS,
+        "corrected",
+        5e-4,
+        viscous=0.1,
+        coulomb=0.2,
+        cogging=0.05,
+        cogging_periods=12,
+    )
+    q_dot = np.array([0.3, 0.0, -0.2, 0.0])  # two joints at rest: stuck, then released
+    a, b = state_at(X0, q_dot), state_at(X0, q_dot)
+    a.ctrl[:] = b.ctrl[:] = [1.0, 2.0, -1.0, 0.1]
+    reference = getattr(op, name)
+    step = compiled(reference)
+    stuck_steps = 0
     for _ in range(50):
-        op.rk4_step(m, a)
+        reference(m, a)
         step(m, b)
-    for name in ("qpos", "qvel", "X", "site_xpos", "time"):
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+        stuck_steps += int((a.qvel == 0.0).any())
+    for field in ("qpos", "qvel", "X", "site_xpos", "time", "mode"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+    if name == "stick_slip_step":
+        assert 0 < stuck_steps < 50, stuck_steps  # the sticking and the release both ran
 
 
 def test_reduced_derivative_inverts_pinocchio_inverse_dynamics():

@@ -148,7 +148,13 @@ EFFECTS = {
 
 
 @pytest.mark.skipif(not HAVE_NUMBA, reason="numba disabled (VELOCE_NO_NUMBA)")
-@pytest.mark.parametrize("model", ["multibody", "analytical"])
+@pytest.mark.parametrize(
+    # the analytical plant's variant is its own compilation (stick-slip and cogging in the
+    # ODE step, 18 s): a long test; its steps are checked bit for bit in the default suite
+    # (tests/test_ode_plant.py, tests/test_friction.py)
+    "model",
+    ["multibody", pytest.param("analytical", marks=pytest.mark.slow)],
+)
 def test_compiled_path_equals_the_reference_with_every_effect_on(model):
     plant = {**EFFECTS, "model": model, "cogging_torque": 0.05, "cogging_periods": 12}
     if model == "multibody":
@@ -177,7 +183,11 @@ def test_each_thesis_controller_family_runs_on_the_hardware_plant(name):
     assert 3 * ideal < rmse < 10.0, (ideal, rmse)
 
 
-@pytest.mark.parametrize("model,ff", [("analytical", "analytical"), ("reduced", "pinocchio")])
+@pytest.mark.parametrize(
+    "model,ff",
+    # the reduced plant runs interpreted (Pinocchio in every RK4 stage): a long test
+    [("analytical", "analytical"), pytest.param("reduced", "pinocchio", marks=pytest.mark.slow)],
+)
 def test_feedforward_from_the_plant_model_leaves_only_the_hold_error(model, ff):
     """PD-FF on an ODE plant with the feed-forward of the same model: what is left is the
     zero-order hold of the feed-forward, O(control period): the error scales with the
@@ -210,8 +220,24 @@ def one_scenario_per_law() -> dict[str, Path]:
     return laws
 
 
-@pytest.mark.parametrize("law", sorted(one_scenario_per_law()))
-@pytest.mark.parametrize("model", ["analytical", "reduced"])
+#: The laws whose analytical-plant run is a long test (each its own 8-10 s compilation): the
+#: default suite runs PD-FF and L1-FF there, and every law on the reduced plant.
+LONG_ANALYTICAL = {"mrac_pd", "slotine_li"}
+
+
+@pytest.mark.parametrize(
+    "model, law",
+    [
+        pytest.param(
+            model,
+            law,
+            marks=[pytest.mark.slow] if model == "analytical" and law in LONG_ANALYTICAL else [],
+            id=f"{model}-{law}",
+        )
+        for model in ("analytical", "reduced")
+        for law in sorted(one_scenario_per_law())
+    ],
+)
 def test_ode_plants_run_every_shipped_law(model, law):
     """Every shipped law runs on the ODE plants, loop-free, and tracks within the model
     difference of the multibody run (|RMSE - RMSE_multibody| < 0.5 RMSE_mb + 0.1 mm: the

@@ -8,10 +8,11 @@ seeds)``); the columns are found by their titles, and an ideal cell's first word
 (a thesis value in brackets after it, or in columns of its own, is not read). Each ideal cell
 is recomputed with the report's own task runner at the report's 0.1 ms control period and
 compared at the printed precision (the recomputed value, rounded to the printed number of
-decimals, must equal the printed value). The hardware cells of one row are recomputed over
-their N seeds by default (mean, sample std, min, max, each at its printed precision); every
-hardware cell with ``-m benchmark`` (120 full runs). A change in any controller's or plant
-effect's behaviour, or a page that was not regenerated, fails here.
+decimals, must equal the printed value); the nominal column in the default suite, the
+payload column in the long tests (``-m slow``). The hardware cells of one row are recomputed
+over their N seeds in the long tests (mean, sample std, min, max, each at its printed
+precision); every hardware cell with ``-m benchmark`` (120 full runs). A change in any
+controller's or plant effect's behaviour, or a page that was not regenerated, fails here.
 """
 
 from __future__ import annotations
@@ -96,12 +97,16 @@ def test_every_results_row_is_covered() -> None:
     assert seeds >= 2
 
 
-IDEAL = [(label, i) for label in ROWS for i in (0, 1)]
+#: Every ideal cell; the payload column's runs (up to 11 s of simulated time each) are long
+#: tests (marker ``slow``, CI's second step), the nominal column runs in the default suite.
+IDEAL = [
+    pytest.param(label, i, marks=[pytest.mark.slow] if i else [], id=f"{label}-{kind}")
+    for label in ROWS
+    for i, kind in enumerate(("nominal", "payload"))
+]
 
 
-@pytest.mark.parametrize(
-    "label, column", IDEAL, ids=[f"{a}-{'nominal payload'.split()[b]}" for a, b in IDEAL]
-)
+@pytest.mark.parametrize("label, column", IDEAL)
 def test_ideal_result(label: str, column: int) -> None:
     printed = readme_table()[1][label][column].split()[0]
     stem, vs_qm = ROWS[label][:2][column], ROWS[label][2]
@@ -122,6 +127,7 @@ def check_hardware_cell(label: str, column: int) -> None:
         assert_printed(cell, float(value), f"{label} hardware {what}")
 
 
+@pytest.mark.slow  # one run per seed of the page (10 by default)
 def test_hardware_result() -> None:
     check_hardware_cell(DEFAULT_HARDWARE_ROW, 0)
 

@@ -2,7 +2,7 @@
      from veloce_mj/robot/params.py: do not edit by hand; see models/README.md for provenance. -->
 <mujoco model="veloce">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
-  <option timestep="0.0005" integrator="implicitfast" solver="Newton"
+  <option timestep="0.0005" integrator="RK4" solver="Newton"
           iterations="50" tolerance="1e-10" gravity="0 0 -9.81">
     <flag contact="disable"/>
   </option>

@@ -1,8 +1,10 @@
 """The stepping loop (veloce_mj.engine.loop): MuJoCo's split step, the tick clock, memory
 safety and the on-disk cache of the compiled code."""
 
+import copy
 import json
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -49,28 +51,59 @@ def test_pd_ff_compiled_equals_interpreted(extra):
     assert ref.physics_steps == fast.physics_steps == 3000  # 1.5 s of 0.5 ms steps
 
 
-def test_split_step_equals_mj_step_with_a_callback(vm):
-    """mj_step1 + control + mj_step2 is mj_step with mjcb_control, bit for bit (the loop's
-    foundation), here with a PD on the actuated joints for 400 steps."""
-    ids = vm.ids
-
+def _pd(ids):
     def pd(m, d):
         d.ctrl[ids.actuators] = -20.0 * (d.qpos[ids.qpos_q] - 0.1) - 0.5 * d.qvel[ids.dof_q]
 
-    d1, d2 = vm.make_data(), vm.make_data()
+    return pd
+
+
+def test_split_step_equals_mj_step_with_a_callback(vm):
+    """Under an Euler-type integrator (``implicitfast`` here), mj_step1 + control + mj_step2
+    is mj_step with mjcb_control, bit for bit (the loop's split), with a PD on the actuated
+    joints for 400 steps."""
+    model = copy.copy(vm.mj)
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    pd = _pd(vm.ids)
+    d1, d2 = mujoco.MjData(model), mujoco.MjData(model)
+    d1.qpos[:] = d2.qpos[:] = vm.make_data().qpos
     for _ in range(400):
-        mujoco.mj_step1(vm.mj, d1)
-        pd(vm.mj, d1)
-        mujoco.mj_step2(vm.mj, d1)
+        mujoco.mj_step1(model, d1)
+        pd(model, d1)
+        mujoco.mj_step2(model, d1)
     mujoco.set_mjcb_control(pd)
     try:
-        mujoco.mj_step(vm.mj, d2, nstep=400)
+        mujoco.mj_step(model, d2, nstep=400)
     finally:
         mujoco.set_mjcb_control(None)
     np.testing.assert_array_equal(d1.qpos, d2.qpos)
     np.testing.assert_array_equal(d1.qvel, d2.qvel)
     assert d1.time == d2.time
-    assert np.abs(d1.qpos[ids.qpos_q] - vm.make_data().qpos[ids.qpos_q]).max() > 1e-3  # moved
+    assert np.abs(d1.qpos[vm.ids.qpos_q] - vm.make_data().qpos[vm.ids.qpos_q]).max() > 1e-3
+
+
+def test_rk4_loop_step_is_mj_step_with_the_torque_held(vm):
+    """The shipped model integrates with RK4, which only the whole mj_step runs: the loop's
+    mj_step1 (the tick's kinematics) + control + mj_step is mj_step with ``ctrl`` set from
+    the state at the step's start and held over its four stages, bit for bit; and it is
+    not mj_step with mjcb_control, which RK4 calls at every stage (400 steps, a PD)."""
+    assert vm.mj.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    pd = _pd(vm.ids)
+    d1, d2, d3 = vm.make_data(), vm.make_data(), vm.make_data()
+    for _ in range(400):
+        mujoco.mj_step1(vm.mj, d1)
+        pd(vm.mj, d1)
+        mujoco.mj_step(vm.mj, d1)
+        pd(vm.mj, d2)
+        mujoco.mj_step(vm.mj, d2)
+    np.testing.assert_array_equal(d1.qpos, d2.qpos)
+    np.testing.assert_array_equal(d1.qvel, d2.qvel)
+    mujoco.set_mjcb_control(pd)
+    try:
+        mujoco.mj_step(vm.mj, d3, nstep=400)
+    finally:
+        mujoco.set_mjcb_control(None)
+    assert np.abs(d3.qpos - d1.qpos).max() > 1e-12  # the stages saw other torques
 
 
 def test_user_callback_suspended_during_a_run_and_restored():
@@ -93,7 +126,7 @@ def test_mujoco_reset_is_a_divergence_with_outputs_kept():
     )
     r = simulate(s)
     assert r.status == "diverged"
-    assert "reset" in r.message and "BADQACC" in r.message
+    assert "reset" in r.message and re.search(r"mjWARN_BAD(QACC|QVEL) x\d", r.message)
     assert 0 < len(r.t) <= 51 and np.all(np.diff(r.t) > 0)
     assert r.stop_time == pytest.approx(0.05)
 

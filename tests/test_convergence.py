@@ -92,6 +92,32 @@ def test_convergence_report_fields_and_verdict() -> None:
     json.dumps(rep)  # plain JSON
 
 
+def test_verdicts_from_the_step_change_and_the_sensitivity() -> None:
+    """converged below the tolerance; above it, sensitive when within 2x the larger
+    sensitivity change, else not converged; a run that did not complete: diverged."""
+    assert cv.verdict(0.019, True, 0.02, None) == "converged"
+    assert cv.verdict(-0.04, True, 0.02, None) == "not converged"
+    assert cv.verdict(-0.04, True, 0.02, 0.021) == "sensitive"
+    assert cv.verdict(-0.04, True, 0.02, 0.019) == "not converged"
+    assert cv.verdict(0.0, False, 0.02, None) == "diverged"
+    a, b = {"rmse_cartesian_mm": 1.0}, {"rmse_cartesian_mm": 0.96}
+    rep = cv.convergence_report("x", 1e-4, a, b, sensitivity=0.045)
+    assert (rep["verdict"], rep["converged"]) == ("sensitive", False)
+    assert rep["sensitivity_relative_change_fraction"] == 0.045
+    lines = cv.format_report(rep)
+    assert lines[-2].endswith(": sensitive") and "judge this figure over seeds" in lines[-1]
+    assert cv.format_report(cv.convergence_report("x", 1e-4, a, b))[-1].endswith("NOT converged")
+
+
+def test_perturbed_raises_the_effective_viscous_friction() -> None:
+    """The perturbation adds to the preset's value (0.1 N m s/rad in the hardware preset),
+    never replaces it, and is 0 + 1e-9 on the ideal plant."""
+    s = sc.load("pd_ff")
+    hw = s.with_overrides({"plant.preset": "hardware"})
+    assert cv.perturbed(hw, 2).data["plant"]["viscous_friction"] == 0.1 + 2e-9
+    assert cv.perturbed(s).data["plant"]["viscous_friction"] == 1e-9
+
+
 def test_run_convergence_writes_its_json(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

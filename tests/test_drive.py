@@ -86,7 +86,7 @@ def test_quadrature_encoder_quantizes_to_a_quarter_pulse(name, form):
 
 def run_actuate(form, cfg, commands, q_dot=None, n_sub=2):
     """Applied torque at each physics step for the commands (n, 4) of n ticks."""
-    actuate, hold = form(drive.actuate), form(drive.hold)
+    actuate, apply, hold = form(drive.actuate), form(drive.apply_torque), form(drive.hold)
     q_dot = np.zeros(4) if q_dot is None else q_dot
     st = drive.drive_state(cfg.delay)
     tau, ctrl = np.zeros(4), np.zeros(4)
@@ -94,7 +94,7 @@ def run_actuate(form, cfg, commands, q_dot=None, n_sub=2):
     applied = []
     for k, cmd in enumerate(commands):
         actuate(k=k, tau_cmd=np.asarray(cmd, dtype=float), q_dot=q_dot, tau=tau, cfg=cfg, st=st)
-        ctrl[:] = tau
+        apply(ctrl, actuators, tau, cfg, st)
         for _ in range(n_sub):
             applied.append(ctrl.copy())
             hold(ctrl, actuators, cfg, st)
@@ -113,15 +113,33 @@ def test_delay_shifts_the_applied_torque_by_exactly_k_periods(name, form, delay)
 
 @pytest.mark.parametrize("name,form", FORMS)
 def test_torque_loop_step_response_is_the_first_order_closed_form(name, form):
-    """A command step u0 -> u1 at tick 1: the motor torque at physics step n >= n_sub is
-    u1 + (u0 - u1) b^(n - n_sub), b = exp(-2 pi f h) (exact to rounding, 1e-12 N m)."""
+    """A command step u0 -> u1 at tick 1: over physics step n >= n_sub the plant is given the
+    lag's mean over the step, u1 + (u0 - u1) b^(n - n_sub) (1 - b) / (2 pi f h),
+    b = exp(-2 pi f h) (exact to rounding, 1e-12 N m)."""
     f, n_sub = 300.0, 2
     u0, u1 = np.array([1.0, -2.0, 0.5, 0.0]), np.array([3.0, 1.0, -0.5, 2.0])
     applied = run_actuate(form, settings(actuator_bandwidth_hz=f), [u0] + [u1] * 20, n_sub=n_sub)
-    b = math.exp(-2 * math.pi * f * H)
+    b, rate = math.exp(-2 * math.pi * f * H), 2 * math.pi * f * H
     n = np.arange(len(applied))[:, None]
-    expected = np.where(n < n_sub, u0, u1 + (u0 - u1) * b ** np.maximum(n - n_sub, 0))
-    np.testing.assert_allclose(applied, expected, atol=1e-12)
+    mean = u1 + (u0 - u1) * b ** np.maximum(n - n_sub, 0) * (1 - b) / rate
+    np.testing.assert_allclose(applied, np.where(n < n_sub, u0, mean), atol=1e-12)
+
+
+@pytest.mark.parametrize("name,form", FORMS)
+@pytest.mark.parametrize("n_sub", [1, 2, 4])
+def test_torque_loop_impulse_is_the_continuous_loops_at_any_step(name, form, n_sub):
+    """What the plant is given over the physics steps integrates to the continuous lag's
+    torque impulse exactly, whatever the step: a command step u0 -> u1 at t1 = dt gives
+    int_0^T tau dt = u0 T + (u1 - u0) [(T - t1) - (1 - exp(-w (T - t1))) / w], w = 2 pi f
+    (1e-12 relative), the same at h, h/2, h/4 for one control period dt."""
+    f, ticks, dt = 200.0, 12, 2 * H
+    h = dt / n_sub
+    u0, u1 = np.array([1.0, -2.0, 0.5, 0.0]), np.array([3.0, 1.0, -0.5, 2.0])
+    cfg = drive.drive_settings(PlantOptions(actuator_bandwidth_hz=f), dt=dt, h=h)
+    applied = run_actuate(form, cfg, [u0] + [u1] * (ticks - 1), n_sub=n_sub)
+    w, span = 2 * math.pi * f, ticks * dt - dt
+    exact = u0 * ticks * dt + (u1 - u0) * (span + math.expm1(-w * span) / w)
+    np.testing.assert_allclose(applied.sum(axis=0) * h, exact, rtol=1e-12, atol=1e-15)
 
 
 @pytest.mark.parametrize("name,form", FORMS)

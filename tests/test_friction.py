@@ -59,8 +59,6 @@ class Held:
     """A plant at rest at X0 with a constant torque, stepped by its own physics."""
 
     def __init__(self, model, tau, **options):
-        import mujoco
-
         self.vm = VeloceModel()
         h = STEP[model]
         self.plant = make_plant(self.vm, PlantOptions(model=model, **options), X0, h)
@@ -72,7 +70,7 @@ class Held:
             bound = self.plant.bindings(compiled=False)
             s1 = bound.get("physics_step1", lambda f, m, d: f(m, d))
             s2 = bound.get("physics_step2", lambda f, m, d: f(m, d))
-            self._step = lambda: (s1(mujoco.mj_step1, m, d), s2(mujoco.mj_step2, m, d))
+            self._step = lambda: (s1(step1, m, d), s2(step2, m, d))  # mj_step under RK4
         elif model == "analytical":
             step = op.stick_slip_step if self.plant.m.stiction else op.rk4_step
             step = compiled(step) if HAVE_NUMBA else step

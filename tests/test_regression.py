@@ -1,10 +1,14 @@
-"""The shipped scenarios give the numbers the landed code gave (before the one-source rewrite).
+"""The shipped scenarios give the numbers the recorded code gave.
 
 ``tests/data/landed_results_t0.3.json`` holds, for every shipped scenario of that time, the
-true joint angles (rad) and applied torques (N m) at t = 0.3 s of the full-length run of the
-code as landed on 2026-12-13, recorded on an Intel host. The runs last 0.6 s: the
-feed-forward is interpolated by a cubic spline whose end condition reaches a few samples into
-the run's end, so the compared sample must lie well inside it.
+true joint angles (rad) and applied torques (N m) at t = 0.3 s of a 0.6 s run. They were
+recorded from the code as landed on 2026-12-13 on an Intel host, and re-recorded once, on
+purpose, by ``benchmarks/record_regression.py`` on 2026-12-23 (AMD EPYC host) when the
+physics changed for converged figures (issue 26: the multibody plant integrated by RK4
+over the whole ``mj_step``, the drive's torque loop giving each physics step its mean):
+q moved by up to 1e-4 rad (L1-FF), 3e-7 rad (MRAC-PD), 9e-13 rad (PD-FF). The runs last
+0.6 s: the feed-forward is interpolated by a cubic spline whose end condition reaches a few
+samples into the run's end, so the compared sample must lie well inside it.
 
 Two promises, two kinds of assertion:
 

@@ -15,10 +15,11 @@ four models (``thesis``, ``corrected``: eqs. 2.12-2.21 as printed / corrected; `
 Forward check: each model's feed-forward torque plus the thesis PD (Kp 600 N m/rad,
 Kd 4 N m s/rad; ``Gamma = Gamma_ff + Kp (q_d - q) + Kd (q_dot_d - q_dot)``) drives the MuJoCo
 model from rest at X_d(0), one control update per physics step (``mj_step1``: measure at
-t_k; set ``ctrl``; ``mj_step2``), and the Cartesian tracking RMSE (mm, eq. 24 with the
-definitions of :mod:`veloce_mj.metrics`) is reported, with a PD-only run (``none``) as the
-baseline. This stepping loop is deliberately minimal (the full engine is
-:mod:`veloce_mj.engine.simulation`); it never calls Pinocchio: the feed-forward is precomputed.
+t_k; set ``ctrl``; ``mj_step``, the model's RK4 with ``ctrl`` held), and the Cartesian
+tracking RMSE (mm, eq. 24 with the definitions of :mod:`veloce_mj.metrics`) is reported,
+with a PD-only run (``none``) as the baseline. This stepping loop is deliberately minimal
+(the full engine is :mod:`veloce_mj.engine.simulation`); it never calls Pinocchio: the
+feed-forward is precomputed.
 
 Outputs (:func:`write_report`): ``comparison.md`` (tables), ``torque.png`` (torque per joint
 over time, all models), ``torque_difference.png`` (each model minus Pinocchio),
@@ -146,6 +147,8 @@ def track(
     """
     import mujoco
 
+    from veloce_mj.robot.model import step_after_control
+
     m = vm.mj
     dt = float(m.opt.timestep)
     t = trajectory.t
@@ -162,6 +165,7 @@ def track(
     X_meas = np.empty((n, 4))
     torque = np.empty((n, 4))
     d = vm.make_data(trajectory.X[0])
+    step = step_after_control(m)  # mj_step under RK4 (ctrl held over its stages), or mj_step2
     for k in range(n):
         mujoco.mj_step1(m, d)  # positions/velocities at t_k
         q = d.qpos[qa]
@@ -173,7 +177,7 @@ def track(
         X_meas[k, 3] = d.qpos[ids.qpos_s]
         u = ff[k] + kp * (q_d[k] - q) + kd * (qd_d[k] - qd)
         d.ctrl[act] = u
-        mujoco.mj_step2(m, d)  # actuation (ctrlrange clamp), constraints, integration
+        step(m, d)  # actuation (ctrlrange clamp), constraints, integration
         torque[k] = d.actuator_force[act]
     out = metrics.tracking_metrics(t, q_meas, q_d, X_meas, trajectory.X, torque)
     out["loop_gap_end_m"] = float(vm.loop_gap(d))

@@ -7,6 +7,18 @@ period unchanged), and compare every metric. The pure helpers come first
 (:func:`halved`, :func:`metric_changes`, :func:`richardson`); :func:`convergence_report`
 assembles the record written as ``convergence.json``. The study of the options behind the
 model's choice is ``benchmarks/convergence_study.py``, its results ``docs/convergence.md``.
+
+A run can be *sensitive* rather than unconverged: with a quantizing encoder, an adaptive law
+and friction, a perturbation far below anything physical (a change of 5e-10 in the payload's
+mass) moves RMSE_c by several percent, because it changes which encoder counts round which
+way, and the run is then one draw of a noisy figure. When the step's change exceeds the
+tolerance, :func:`check` measures that sensitivity at the same step: it runs the scenario
+again with the viscous friction of every actuated joint raised by
+:data:`SENSITIVITY_PERTURBATION` (1e-9 N m s/rad and twice that). If the step's change is
+within :data:`SENSITIVITY_FACTOR` times the larger of those changes, the verdict is
+``"sensitive"``: the step error is not distinguishable from the run's own sensitivity, and
+such a figure is judged over seeds (means with their intervals), not run by run. Otherwise
+it is ``"not converged"``.
 """
 
 from __future__ import annotations
@@ -34,6 +46,13 @@ NOT_COMPARED = frozenset({"t1_s", "t2_s", "duration_s", "wall_time_s"})
 #: Relative change of :data:`PRIMARY_METRIC` under a halved physics step below which a
 #: scenario counts as converged (fraction, not percent).
 TOLERANCE = 0.02
+
+#: The sensitivity runs' perturbation: added to every actuated joint's viscous friction,
+#: N m s/rad (once and twice; a torque change of the order of 1e-8 N m).
+SENSITIVITY_PERTURBATION = 1e-9
+
+#: A step change within this factor of the larger sensitivity change is "sensitive".
+SENSITIVITY_FACTOR = 2.0
 
 
 def model_timestep(model_path: str | Path | None = None) -> float:
@@ -194,6 +213,7 @@ def convergence_report(
     b: Mapping[str, Any],
     tolerance: float = TOLERANCE,
     status: tuple[str, str] = ("completed", "completed"),
+    sensitivity: float | None = None,
 ) -> dict[str, Any]:
     """The record of a convergence check (written as ``convergence.json``).
 
@@ -210,15 +230,19 @@ def convergence_report(
     status : tuple of str, optional
         How the two runs ended (``SimulationResult.status``); a check counts as converged
         only when both completed.
+    sensitivity : float or None, optional
+        The larger relative change of :data:`PRIMARY_METRIC` under the sensitivity
+        perturbations at h (fraction; None: not measured).
 
     Returns
     -------
     dict
         ``scenario``, ``timestep_s``, ``half_timestep_s``, ``status_at_h``,
         ``status_at_half_h``, ``primary_metric``, ``primary_relative_change_fraction``,
-        ``tolerance_fraction``, ``converged``, and ``metrics``: name -> ``{"at_h",
-        "at_half_h", "relative_change_fraction", "richardson"}`` (the figures in the
-        metric's own unit, named by its key).
+        ``tolerance_fraction``, ``converged``, ``sensitivity_relative_change_fraction``
+        (None when not measured), ``verdict`` (:func:`verdict`), and ``metrics``: name ->
+        ``{"at_h", "at_half_h", "relative_change_fraction", "richardson"}`` (the figures in
+        the metric's own unit, named by its key).
     """
     changes = metric_changes(a, b)
     metrics = {
@@ -231,6 +255,8 @@ def convergence_report(
         for key, change in changes.items()
     }
     primary = changes.get(PRIMARY_METRIC, math.nan)
+    completed = status == ("completed", "completed")
+    converged = bool(abs(primary) < tolerance) and completed
     return {
         "scenario": scenario,
         "timestep_s": timestep,
@@ -240,9 +266,61 @@ def convergence_report(
         "primary_metric": PRIMARY_METRIC,
         "primary_relative_change_fraction": primary,
         "tolerance_fraction": tolerance,
-        "converged": bool(abs(primary) < tolerance) and status == ("completed", "completed"),
+        "converged": converged,
+        "sensitivity_relative_change_fraction": sensitivity,
+        "verdict": verdict(primary, completed, tolerance, sensitivity),
         "metrics": metrics,
     }
+
+
+def verdict(change: float, completed: bool, tolerance: float, sensitivity: float | None) -> str:
+    """A convergence check's verdict (module docstring).
+
+    Parameters
+    ----------
+    change : float
+        Relative change of the primary metric at h / 2 (fraction).
+    completed : bool
+        Both runs completed.
+    tolerance : float
+        Largest accepted change (fraction).
+    sensitivity : float or None
+        The larger change under the sensitivity perturbations (fraction; None: not measured).
+
+    Returns
+    -------
+    str
+        ``"diverged"``, ``"converged"``, ``"sensitive"`` or ``"not converged"``.
+    """
+    if not completed:
+        return "diverged"
+    if abs(change) < tolerance:
+        return "converged"
+    if sensitivity is not None and abs(change) <= SENSITIVITY_FACTOR * abs(sensitivity):
+        return "sensitive"
+    return "not converged"
+
+
+def perturbed(scenario: Scenario, times: int = 1) -> Scenario:
+    """``scenario`` with every actuated joint's viscous friction raised by ``times`` x
+    :data:`SENSITIVITY_PERTURBATION` (the sensitivity runs of :func:`check`).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (its ``[plant]`` table with the preset's values filled in).
+    times : int, optional
+        Multiple of the perturbation.
+
+    Returns
+    -------
+    Scenario
+        The perturbed scenario.
+    """
+    viscous = float(scenario.data.get("plant", {}).get("viscous_friction", 0.0))
+    return scenario.with_overrides(
+        {"plant.viscous_friction": viscous + times * SENSITIVITY_PERTURBATION}
+    )
 
 
 def format_report(report: Mapping[str, Any]) -> list[str]:
@@ -270,12 +348,25 @@ def format_report(report: Mapping[str, Any]) -> list[str]:
         pct = "n/a" if math.isnan(change) else f"{100 * change:+.3f} %"
         lines.append(f"  {key:28s} {row['at_h']:14.6g} {row['at_half_h']:14.6g} {pct:>10s}")
     primary = report["primary_relative_change_fraction"]
-    verdict = "converged" if report["converged"] else "NOT converged"
+    said = report.get("verdict", "converged" if report["converged"] else "not converged")
     shown = "n/a" if math.isnan(primary) else f"{100 * primary:+.3f} %"
     lines.append(
         f"{report['primary_metric']} moves {shown} at h/2 "
-        f"(tolerance {100 * report['tolerance_fraction']:g} %): {verdict}"
+        f"(tolerance {100 * report['tolerance_fraction']:g} %): "
+        + ("NOT converged" if said == "not converged" else said)
     )
+    sens = report.get("sensitivity_relative_change_fraction")
+    if sens is not None:
+        lines.append(
+            f"  a {SENSITIVITY_PERTURBATION:g} N m s/rad change of the viscous friction moves it "
+            f"up to {100 * abs(sens):.3f} % at h"
+            + (
+                ": the step's change is within the run's own sensitivity; judge this figure "
+                "over seeds (veloce report), not run by run"
+                if said == "sensitive"
+                else ""
+            )
+        )
     return lines
 
 
@@ -324,12 +415,29 @@ def check(
     half = scenario.with_overrides({"simulation.timestep": h / 2})
     second = simulate(half, model_path=model_path, progress=progress, cache=cache)
     window = scenario.data.get("output", {}).get("metrics_window")
-    report = convergence_report(
-        scenario.name,
-        h,
-        first.metrics(window),
-        second.metrics(window),
-        tolerance,
-        (first.status, second.status),
-    )
+    status = (first.status, second.status)
+    a, b = first.metrics(window), second.metrics(window)
+    sensitivity = None
+    change = metric_changes(a, b).get(PRIMARY_METRIC, math.nan)
+    if status == ("completed", "completed") and not abs(change) < tolerance:
+        sensitivity = _sensitivity(scenario, a, window, model_path, cache)
+    report = convergence_report(scenario.name, h, a, b, tolerance, status, sensitivity)
     return report, second
+
+
+def _sensitivity(
+    scenario: Scenario,
+    first: Mapping[str, Any],
+    window: Any,
+    model_path: str | Path | None,
+    cache: bool,
+) -> float:
+    """The larger relative change of the primary metric under the two perturbations."""
+    from veloce_mj.engine.simulation import simulate
+
+    changes = []
+    for times in (1, 2):
+        run = simulate(perturbed(scenario, times), model_path=model_path, cache=cache)
+        other = run.metrics(window).get(PRIMARY_METRIC, math.nan)
+        changes.append(abs(relative_change(float(first[PRIMARY_METRIC]), float(other))))
+    return max(changes)

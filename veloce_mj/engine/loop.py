@@ -4,16 +4,24 @@ Each control tick k (period ``dt = n_sub x timestep``) is::
 
     mj_step1(m, d)        positions, velocities, kinematics (where mjcb_control would run)
     control tick k        read q, q_dot; sensor model; law; saturation; ctrl; record row
-    mj_step2(m, d)        actuation, constraints, integration
-    (mj_step1; mj_step2) x (n_sub - 1)   torque held (zero-order hold)
+    step(m, d)            integrate one physics step, ctrl held over it
+    (mj_step1; step) x (n_sub - 1)   torque held (zero-order hold; the drive's torque loop
+                          gives each step its own held value, ``veloce_mj.plant.drive``)
 
+``step`` depends on the model's integrator (:meth:`veloce_mj.plant.interface.MultibodyPlant.
+engine`). The shipped model integrates with ``RK4``, which only the whole ``mj_step`` runs:
+``step`` is ``mj_step`` (its four stages see the same ``ctrl``; the tick's ``mj_step1`` only
+computes the kinematics the tick reads, and ``mj_step1`` + control + ``mj_step`` equals
+``mj_step`` with ``ctrl`` set from the step's start state, bit for bit, tested). Under an
+Euler-type integrator (``Euler``, ``implicit``, ``implicitfast``) ``step`` is ``mj_step2``:
 ``mj_step1`` + ``mj_step2`` is MuJoCo's documented split of ``mj_step`` for inserting control
 between its halves, and equals ``mj_step`` with a control callback bit for bit (tested).
+RK4 is what makes a run's figures independent of the physics step (``docs/convergence.md``).
 The last tick of a run is ``mj_step1`` and the control tick only (it is recorded, nothing
 is integrated after it).
 
 :func:`run_ticks` is a kernel (:mod:`veloce_mj.jit`): interpreted it calls
-``mujoco.mj_step1``/``mj_step2`` on the ``MjModel``/``MjData`` objects; compiled (the default)
+``mujoco.mj_step1`` and the step on the ``MjModel``/``MjData`` objects; compiled (the default)
 numba calls the same two C functions of the loaded MuJoCo library through their addresses,
 with the model and data pointers the bindings hand out (``_address``), so one compiled loop
 per controller law runs a whole chunk without returning to Python. It touches only MuJoCo's
@@ -42,6 +50,7 @@ from veloce_mj.plant.drive import (
     DriveSettings,
     DriveState,
     actuate,
+    apply_torque,
     drive_settings,
     drive_state,
     hold,
@@ -125,7 +134,8 @@ def physics_step1(step1: Callable[[ModelT, DataT], object], m: ModelT, d: DataT)
 
 @kernel
 def physics_step2(step2: Callable[[ModelT, DataT], object], m: ModelT, d: DataT) -> None:
-    """The second half of a physics step: ``mj_step2`` (the ODE plants bind their own)."""
+    """The physics step after the tick: ``mj_step2``, or ``mj_step`` under RK4 (the ODE
+    plants bind their own)."""
     step2(m, d)
 
 
@@ -257,8 +267,7 @@ def run_ticks(
         # the law's arguments by position: a controller names its own parameters
         law(k, k * cfg.dt, sc.q_meas, sc.q_dot_meas, sc.tau_cmd, p, s, tab, sig)
         actuate(k=k, tau_cmd=sc.tau_cmd, q_dot=sc.q_dot, tau=sc.tau, cfg=dcfg, st=dst)
-        for j in range(4):
-            io.ctrl[io.actuators[j]] = sc.tau[j]
+        apply_torque(io.ctrl, io.actuators, sc.tau, dcfg, dst)
         if k % cfg.every == 0:
             record(
                 k=k,

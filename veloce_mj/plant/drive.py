@@ -42,9 +42,13 @@ physics step (h, s). Each effect is off by default (``[plant]`` keys, ``scenario
 * Saturation at +-torque_limit (N m) and the drive's speed clamp (no torque pushing a joint
   faster than speed_limit rad/s), on the delayed command.
 * Torque loop: the motor torque follows the saturated command u through a first-order lag of
-  bandwidth f_a (Hz), discretized exactly per physics step for u held over the control
-  period: tau_{n+1} = b tau_n + (1 - b) u, b = exp(-2 pi f_a h); tau_n is applied (MuJoCo's
-  ``ctrl``) over physics step n. The recorded ``torque`` is the motor torque at the tick.
+  bandwidth f_a (Hz), solved exactly per physics step for u held over the control period:
+  tau_{n+1} = b tau_n + (1 - b) u, b = exp(-2 pi f_a h). What the plant is given over
+  physics step n (MuJoCo's ``ctrl``, held over the step) is the lag's mean over that step,
+  u + (tau_n - u) c with c = (1 - b) / (2 pi f_a h): the torque impulse of every step is
+  the continuous loop's exactly, so the step adds no lag of its own (giving tau_n, the
+  value at the step's start, would delay the torque by about h / 2 and make the figures
+  depend on h to first order). The recorded ``torque`` is the motor torque at the tick.
 
 A run starts in the steady state of holding its start pose: the delay line and the torque
 loop start filled with the first tick's command (no artificial start-up transient).
@@ -76,7 +80,8 @@ ESTIMATORS = {name: code for code, name in enumerate(SETTING["velocity_estimator
 
 #: Drive constants: encoder resolution rad (0: exact), estimator code, velocity filter
 #: coefficient a, delay n_d (control periods), torque-loop coefficient b per physics step
-#: (0: no lag), sensors on (noise or encoder), saturation N m, speed clamp rad/s (0: none),
+#: (0: no lag) and its step-mean coefficient c, sensors on (noise or encoder), saturation
+#: N m, speed clamp rad/s (0: none),
 #: the tracking observer's gains l_1 (1) and l_2 (1/s), the period estimator's counter
 #: clock Hz (0: exact edge times).
 DriveSettings = namedtuple(
@@ -87,6 +92,7 @@ DriveSettings = namedtuple(
         "velocity_alpha",
         "delay",
         "lag",
+        "lag_mean",
         "sensors",
         "torque_limit",
         "speed_limit",
@@ -179,7 +185,10 @@ def drive_settings(options: PlantOptions, dt: float, h: float) -> Any:
     estimator = options.velocity_estimator
     filter_hz, bandwidth_hz = options.velocity_filter_hz, options.actuator_bandwidth_hz
     alpha = math.exp(-2 * math.pi * filter_hz * dt) if estimator == "filtered" else 0.0
-    lag = math.exp(-2 * math.pi * bandwidth_hz * h) if bandwidth_hz > 0 else 0.0
+    rate = 2 * math.pi * bandwidth_hz * h  # 2 pi f_a h
+    lag = math.exp(-rate) if bandwidth_hz > 0 else 0.0
+    # the lag's mean over a step, (1 - b) / (2 pi f_a h), by expm1: no cancellation at small h
+    lag_mean = -math.expm1(-rate) / rate if bandwidth_hz > 0 else 0.0
     code = ESTIMATORS[estimator]
     noise = bool(options.position_noise or options.velocity_noise)
     observer = (
@@ -191,6 +200,7 @@ def drive_settings(options: PlantOptions, dt: float, h: float) -> Any:
         velocity_alpha=alpha,
         delay=int(options.control_delay),
         lag=lag,
+        lag_mean=lag_mean,
         sensors=bool(noise or resolution or code),
         torque_limit=float(options.torque_limit),
         speed_limit=float(options.speed_limit),
@@ -387,8 +397,36 @@ def actuate(
 
 
 @kernel
+def apply_torque(
+    ctrl: FloatArray, actuators: NDArray[np.int64], tau: FloatArray, cfg: Any, st: Any
+) -> None:
+    """Give the plant its torque for the tick's first physics step: ``tau`` (the output of
+    :func:`actuate`) without a torque loop, else the lag's mean over the step.
+
+    Parameters
+    ----------
+    ctrl : ndarray
+        MuJoCo's ``ctrl`` (nu,), N m, written.
+    actuators : ndarray
+        (4,) actuator ids.
+    tau : ndarray
+        (4,) the torque at the tick, N m (:func:`actuate`).
+    cfg : DriveSettings
+        The drive's constants (the lag coefficients).
+    st : DriveState
+        The drive's state (saturated command, motor torque).
+    """
+    for j in range(4):
+        if cfg.lag == 0.0:
+            ctrl[actuators[j]] = tau[j]
+        else:
+            ctrl[actuators[j]] = st.command[j] + (st.motor[j] - st.command[j]) * cfg.lag_mean
+
+
+@kernel
 def hold(ctrl: FloatArray, actuators: NDArray[np.int64], cfg: Any, st: Any) -> None:
-    """After a physics step: advance the torque loop by one step and apply its output.
+    """After a physics step: advance the torque loop by one step and give the plant the
+    lag's mean over the next step (:func:`apply_torque`).
 
     Parameters
     ----------
@@ -405,4 +443,4 @@ def hold(ctrl: FloatArray, actuators: NDArray[np.int64], cfg: Any, st: Any) -> N
         return
     for j in range(4):
         st.motor[j] = cfg.lag * st.motor[j] + (1.0 - cfg.lag) * st.command[j]
-        ctrl[actuators[j]] = st.motor[j]
+        ctrl[actuators[j]] = st.command[j] + (st.motor[j] - st.command[j]) * cfg.lag_mean

@@ -1,7 +1,8 @@
 """The plants a scenario runs on (``[plant] model``), behind one interface for the engine.
 
 * ``multibody`` (default): MuJoCo's closed chain of ``models/veloce.xml``
-  (:class:`MultibodyPlant`), stepped by ``mj_step1``/``mj_step2``.
+  (:class:`MultibodyPlant`), stepped by ``mj_step1`` and ``mj_step`` (RK4; ``mj_step2``
+  under an Euler-type integrator).
 * ``analytical``: the thesis' joint-space model (eqs. 2.12-2.21, ``analytical_variant``
   ``"corrected"`` or ``"thesis"`` as printed) integrated by RK4 at the physics step
   (:mod:`veloce_mj.plant.ode`), compiled like the controller.
@@ -36,6 +37,7 @@ from veloce_mj.plant import ode as ode_plant
 from veloce_mj.plant.effects import Payload, PlantOptions, apply_model_effects, parameter_factors
 from veloce_mj.plant.ode import rk4_step, stick_slip_step
 from veloce_mj.robot import names
+from veloce_mj.robot.model import integrates_whole, step_after_control
 
 if TYPE_CHECKING:
     from veloce_mj.robot.model import VeloceModel
@@ -127,15 +129,17 @@ class MultibodyPlant:
             mujoco.set_mjcb_control(previous)
 
     def engine(self, compiled: bool) -> tuple[object, object, object, object]:
-        """(step1, step2, model, data) for :func:`~veloce_mj.engine.loop.run_ticks`."""
+        """(step1, step2, model, data) for :func:`~veloce_mj.engine.loop.run_ticks`: step2 is
+        ``mj_step`` under RK4 (:func:`~veloce_mj.robot.model.step_after_control`)."""
+        import mujoco
+
         if compiled:
             from veloce_mj.plant.mujoco_steps import compiled_steps
 
-            step1, step2 = compiled_steps()
+            step1, step2 = compiled_steps(integrates_whole(self.vm.mj))
             return (step1, step2, self._model_argument(self.vm.mj._address), self.data._address)
-        import mujoco
-
-        return (mujoco.mj_step1, mujoco.mj_step2, self._model_argument(self.vm.mj), self.data)
+        step2 = step_after_control(self.vm.mj)
+        return (mujoco.mj_step1, step2, self._model_argument(self.vm.mj), self.data)
 
     def _model_argument(self, model: object) -> object:
         """``model``, or the :data:`Cogging` around it when cogging is on."""

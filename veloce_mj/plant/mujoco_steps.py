@@ -26,11 +26,17 @@ def _mujoco_library() -> ctypes.CDLL:
     raise RuntimeError(f"MuJoCo's shared library not found in {folder}")
 
 
-STEP_FUNCTIONS_: tuple[object, object] | None = None
+#: ``mj_step1``, ``mj_step2`` and ``mj_step`` by address, made at the first call.
+STEP_FUNCTIONS_: tuple[object, object, object] | None = None
 
 
-def compiled_steps() -> tuple[object, object]:
-    """``mj_step1`` and ``mj_step2`` as numba first-class functions (by address).
+def compiled_steps(whole: bool = False) -> tuple[object, object]:
+    """The loop's two physics calls as numba first-class functions (by address).
+
+    ``mj_step1`` and ``mj_step2`` (the split of ``mj_step`` around the control tick), or
+    with ``whole`` ``mj_step1`` and ``mj_step``: the model's integrator is ``RK4``, which
+    only the whole step runs (``mj_step2`` integrates with Euler); ``mj_step1`` then gives
+    the tick its kinematics and ``mj_step`` integrates with ``ctrl`` held over the step.
 
     Declared ``void(intp, intp)``: the model and data pointers travel as the integers the
     bindings give (``_address``); pointers and pointer-sized integers are passed identically
@@ -58,5 +64,11 @@ def compiled_steps() -> tuple[object, object]:
             def signature(self) -> Any:
                 return signature
 
-        STEP_FUNCTIONS_ = (MujocoFunction("mj_step1"), MujocoFunction("mj_step2"))
-    return STEP_FUNCTIONS_
+        names = ("mj_step1", "mj_step2", "mj_step")
+        STEP_FUNCTIONS_ = (
+            MujocoFunction(names[0]),
+            MujocoFunction(names[1]),
+            MujocoFunction(names[2]),
+        )
+    step1, step2, step = STEP_FUNCTIONS_
+    return (step1, step) if whole else (step1, step2)

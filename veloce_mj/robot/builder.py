@@ -74,7 +74,7 @@ class ModelSettings:
     timeconst: float = 1e-3
     dampratio: float = 1.0
     impedance: float = 0.9999
-    integrator: str = "implicitfast"
+    integrator: str = "RK4"
     solver: str = "Newton"
     iterations: int = 50
     tolerance: float = 1e-10

@@ -48,6 +48,45 @@ def loop_gap(site_xpos: npt.NDArray[np.float64], pairs: IdArray) -> float:
     return gap
 
 
+def integrates_whole(model: Any) -> bool:
+    """Whether ``model`` (an ``MjModel``) integrates with ``RK4``, which only the whole
+    ``mj_step`` runs: a step after the control point is then ``mj_step`` (its four stages
+    with ``ctrl`` held), not ``mj_step2`` (which integrates with Euler).
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The model.
+
+    Returns
+    -------
+    bool
+        True under ``RK4``; False under the Euler-type integrators.
+    """
+    import mujoco
+
+    return bool(model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4)
+
+
+def step_after_control(model: Any) -> Any:
+    """The MuJoCo call that integrates one physics step after ``mj_step1`` and the control
+    point: ``mujoco.mj_step`` under ``RK4`` (:func:`integrates_whole`), else ``mj_step2``.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The model.
+
+    Returns
+    -------
+    callable
+        ``mujoco.mj_step`` or ``mujoco.mj_step2`` (``f(model, data)``).
+    """
+    import mujoco
+
+    return mujoco.mj_step if integrates_whole(model) else mujoco.mj_step2
+
+
 @dataclass(frozen=True)
 class ModelIds:
     """Ids and addresses resolved by name in one ``MjModel``."""

@@ -48,6 +48,16 @@ def scenario(plant=None, duration=0.3, **top):
         ({"encoder_quadrature": True}, "plant.encoder_quadrature"),
         ({"model": "analytical", "passive_damping": 0.01}, "plant.passive_damping"),
         ({"model": "reduced", "screw_friction": 1.0}, "plant.screw_friction"),
+        # at the 1 ms control period: the Nyquist frequency 500 Hz, a 0.3 s run = 300 periods
+        (
+            {"velocity_estimator": "filtered", "encoder_ppr": 5000, "velocity_filter_hz": 500.0},
+            "plant.velocity_filter_hz",
+        ),
+        (
+            {"velocity_estimator": "tracking", "encoder_ppr": 5000, "velocity_observer_hz": 6e5},
+            "plant.velocity_observer_hz",
+        ),
+        ({"control_delay": 300}, "plant.control_delay"),
     ],
 )
 def test_bad_plant_input_names_file_and_key(plant, key):

@@ -19,6 +19,10 @@ name = "appendix6"
 
 BAD = [
     ("", "name: missing"),
+    (
+        GOOD + "[output]\nplot_window = [0, inf]\n",
+        "output.plot_window: expected [t1, t2] in s with 0 <= t1 < t2, both finite",
+    ),
     ('name = "t"\n[trajectory]\nname = "appendix6"\n', "controller.name: missing"),
     (GOOD + "colour = 3\n", "colour: unknown key"),
     (GOOD.replace('name = "t"', 'name = "t"\nseed = -1'), "seed: expected >= 0"),
@@ -89,3 +93,60 @@ def test_cli_exit_code_2_without_traceback(tmp_path):
     assert proc.returncode == 2
     assert "plant.friction: unknown key" in proc.stderr
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_a_byte_order_mark_is_accepted(tmp_path):
+    """A UTF-8 byte-order mark, as Windows editors write it, is not part of the document."""
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + GOOD.encode())
+    s = sc.load(path)
+    assert s.text == GOOD and s["simulation"]["control_period"] == 1e-3
+
+
+@pytest.mark.parametrize("depth", [3000, 100000])
+def test_a_document_nested_too_deeply_is_one_line(tmp_path, depth):
+    """Nesting beyond the parser's recursion limit is a syntax error, not a RecursionError."""
+    path = tmp_path / "deep.toml"
+    path.write_text("x = " + "[" * depth + "]" * depth + "\n")
+    with pytest.raises(ScenarioError, match=r"deep\.toml: TOML syntax error: nested too deeply"):
+        sc.load(path)
+
+
+def test_cli_refuses_a_deep_document_with_exit_2(tmp_path):
+    path = tmp_path / "deep.toml"
+    path.write_text("x = " + "[" * 3000 + "]" * 3000 + "\n")
+    proc = subprocess.run(
+        [sys.executable, "-m", "veloce_mj.cli", "run", str(path)], capture_output=True, text=True
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert "nested too deeply" in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize(
+    "table, key",
+    [
+        ('name = "a\\u0000b"', "name"),
+        ('name = "run\\nnext"', "name"),
+        ('name = "t"\n[output]\ndir = "out\\u0000put"', "output.dir"),
+        ('name = "t"\n[output]\ndir = "out\\u001b[2J"', "output.dir"),
+    ],
+)
+def test_control_characters_in_names_and_folders_are_refused(tmp_path, table, key):
+    """A name or folder that becomes a path holds no control character (a NUL byte made
+    the run's folder an internal error)."""
+    path = tmp_path / "c.toml"
+    path.write_text(table + "\n" + GOOD.replace('name = "t"\n', "", 1))
+    with pytest.raises(ScenarioError, match=rf"c\.toml: {key}: expected"):
+        sc.load(path)
+
+
+def test_a_control_delay_as_long_as_the_trajectory_is_refused_before_any_work():
+    """Without a duration the run is the trajectory's (10501 ticks of Appendix 6 at 1 ms): a
+    longer delay line is refused in one line, before anything is allocated (1e9 periods
+    asked for 30 GiB)."""
+    from veloce_mj.engine.simulation import simulate
+
+    for delay in (10501, 1e9):
+        s = sc.validate({**sc.load("pd_ff").raw, "plant": {"control_delay": delay}}, "t.toml")
+        with pytest.raises(ScenarioError, match="plant.control_delay: .* not shorter than the run"):
+            simulate(s)

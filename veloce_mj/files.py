@@ -24,7 +24,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from veloce_mj.errors import OutputError
+from veloce_mj.errors import OutputError, ScenarioError
 
 __all__ = [
     "cache_folder",
@@ -162,3 +162,49 @@ def prune(where: Path, keep: int, pattern: str) -> None:
             pass
     for _, old in sorted(files)[: max(len(files) - keep, 0)]:
         old.unlink(missing_ok=True)
+
+
+def read_toml(path: Path, what: str) -> tuple[str, dict[str, object]]:
+    """Read a TOML document: its text and its table, every failure one
+    :class:`~veloce_mj.errors.ScenarioError` naming the file.
+
+    A UTF-8 byte-order mark (as Windows editors write it) is accepted; a document nested
+    too deeply for the parser (thousands of levels) is refused like a syntax error.
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    what : str
+        What the file is, for the messages ("scenario file", "campaign spec").
+
+    Returns
+    -------
+    text : str
+        The file's text, without a byte-order mark.
+    table : dict
+        The parsed document.
+
+    Raises
+    ------
+    ScenarioError
+        Missing or unreadable file, not UTF-8, TOML syntax error or too deep a nesting.
+    """
+    import tomllib
+
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: {what} not found") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read {what} ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            f"{path}: not a TOML text file (byte {exc.start} is not UTF-8)"
+        ) from None
+    try:
+        return text, tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: TOML syntax error: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: TOML syntax error: nested too deeply") from None

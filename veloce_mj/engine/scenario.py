@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import copy
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, NoReturn, TypeAlias
 
 from veloce_mj.errors import ScenarioError
+from veloce_mj.files import read_toml
 from veloce_mj.plant import settings
 from veloce_mj.plant.settings import SETTING, SETTINGS, Setting
 
@@ -306,9 +306,9 @@ def _special(
             isinstance(value, list)
             and len(value) == 2
             and all(isinstance(v, _NUM) and not isinstance(v, bool) for v in value)
-            and 0 <= value[0] < value[1]
+            and 0 <= value[0] < value[1] < math.inf
         ):
-            _fail(src, key, "expected [t1, t2] in s with 0 <= t1 < t2")
+            _fail(src, key, "expected [t1, t2] in s with 0 <= t1 < t2, both finite")
         return [float(v) for v in value]
     raise AssertionError(kind)
 
@@ -353,16 +353,49 @@ def _with_preset(src: str, raw: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _control_characters(text: str) -> bool:
+    """Whether ``text`` holds a control character (NUL, newline, escape, ...)."""
+    return any(ord(c) < 32 or ord(c) == 127 for c in text)
+
+
 def _check_name(src: str, name: str) -> None:
     """A scenario name is a file name (it names the default output folder ``runs/<name>``):
-    no path separator, not ``.`` or ``..``, not empty, at most 100 characters."""
-    bad = {"/", "\\", "\0"} & set(name)
+    no path separator or control character, not ``.`` or ``..``, not empty, at most 100
+    characters."""
+    bad = {"/", "\\"} & set(name) or _control_characters(name)
     if not name.strip() or name in (".", "..") or bad or len(name) > 100:
         _fail(
             src,
             "name",
-            f"expected a plain name (no '/', '\\', not '.' or '..', 1-100 characters), "
+            f"expected a plain name (no '/', '\\', control character, not '.' or '..', "
+            f"1-100 characters), "
             f"got {name!r}",
+        )
+
+
+def _check_against_the_period(
+    src: str, plant: dict[str, Any], dt: float, duration: float | None
+) -> None:
+    """The plant keys whose sense depends on the control period dt (s): the velocity
+    estimators' bandwidths below the Nyquist frequency 1 / (2 dt), a control delay shorter
+    than the run (when its duration is given)."""
+    nyquist = 0.5 / dt
+    estimator = plant["velocity_estimator"]
+    for name, used in (("velocity_filter_hz", "filtered"), ("velocity_observer_hz", "tracking")):
+        if estimator == used and plant[name] >= nyquist:
+            _fail(
+                src,
+                f"plant.{name}",
+                f"expected below the Nyquist frequency of the control period "
+                f"({nyquist:g} Hz at {dt:g} s), got {plant[name]:g} Hz",
+            )
+    delay = plant["control_delay"]
+    if duration is not None and delay * dt >= duration:
+        _fail(
+            src,
+            "plant.control_delay",
+            f"expected a delay shorter than the run ({duration:g} s = "
+            f"{duration / dt:.0f} control periods), got {delay} periods",
         )
 
 
@@ -425,6 +458,9 @@ def validate(raw: Mapping[str, Any], src: str = "<scenario>") -> Scenario:
     """
     data = _validate_table(src, "", SCHEMA, _with_preset(src, raw))
     _check_name(src, data["name"])
+    if _control_characters(data["output"]["dir"]):
+        _fail(src, "output.dir", f"expected a folder path without control characters, got "
+              f"{data['output']['dir']!r}")  # fmt: skip
     _check_plant(src, data["plant"])
     if data["controller"]["name"] is None:
         _fail(src, "controller.name", "missing (expected a registered controller name)")
@@ -449,6 +485,7 @@ def validate(raw: Mapping[str, Any], src: str = "<scenario>") -> Scenario:
             f"expected 0 (no toggling) or at least the control period "
             f"({sim['control_period']:g} s), got {pay['toggle_period']:g} s",
         )
+    _check_against_the_period(src, data["plant"], sim["control_period"], data["duration"])
     if sim["timestep"] is not None:
         ratio = sim["control_period"] / sim["timestep"]
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
@@ -483,20 +520,7 @@ def load(path: str | Path) -> Scenario:
     from veloce_mj.resources import scenario_file
 
     path = scenario_file(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: scenario file not found") from None
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read scenario file ({exc.strerror})") from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(
-            f"{path}: not a TOML text file (byte {exc.start} is not UTF-8)"
-        ) from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: TOML syntax error: {exc}") from None
+    text, raw = read_toml(path, "scenario file")
     return replace(validate(raw, str(path)), path=path, text=text)
 
 

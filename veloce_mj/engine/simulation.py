@@ -714,7 +714,8 @@ def check_run_size(scenario: Scenario, dt_c: float) -> None:
 
 def check_windows_and_records(scenario: Scenario, traj: Trajectory) -> None:
     """Refuse, before the run, settings that could only fail after it: a metrics or plot
-    window outside the run, a record decimation leaving fewer than two rows.
+    window outside the run, a control delay not shorter than the run (its delay line would
+    hold the whole run), a record decimation leaving fewer than two rows.
 
     Parameters
     ----------
@@ -736,6 +737,12 @@ def check_windows_and_records(scenario: Scenario, traj: Trajectory) -> None:
                 f"output.{key}: [{window[0]:g}, {window[1]:g}] s lies outside the run "
                 f"[0, {end:g}] s"
             )
+    delay = scenario["plant"]["control_delay"]
+    if delay >= len(traj.t):
+        raise ScenarioError(
+            f"plant.control_delay: {delay:g} control periods is not shorter than the run "
+            f"({len(traj.t)} control ticks, {end:g} s)"
+        )
     every = scenario["simulation"]["record_every"]
     rows = (len(traj.t) - 1) // every + 1
     if rows < 2:

@@ -14,7 +14,6 @@ import itertools
 import json
 import math
 import os
-import tomllib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +23,7 @@ import numpy as np
 
 from veloce_mj.engine.scenario import Scenario, load
 from veloce_mj.errors import ScenarioError, VeloceError
+from veloce_mj.files import read_toml
 
 #: A variant: (name, overrides of dotted scenario keys).
 Variant = tuple[str, dict[str, Any]]
@@ -289,18 +289,7 @@ def load_spec(path: str | os.PathLike[str]) -> CampaignSpec:
         Missing or unreadable file, TOML syntax error, or an invalid spec.
     """
     path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: campaign spec not found") from None
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read ({exc.strerror})") from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(
-            f"{path}: not a TOML text file (byte {exc.start} is not UTF-8)"
-        ) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: TOML syntax error: {exc}") from None
+    _, raw = read_toml(path, "campaign spec")
     return parse_spec(raw, str(path), path.parent)
 
 

@@ -159,6 +159,26 @@ def test_unknown_camera_and_bad_arguments(log, tmp_path, capsys):
     assert main(["render", str(log), "--out", str(tmp_path / "a.mp4"), "--time", "1"]) == 2
 
 
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--fps", "1000000"], "--fps: expected a frame rate in (0, 1000]"),
+        (["--fps", "0"], "--fps: expected a frame rate in (0, 1000]"),
+        (["--speed", "inf"], "--speed: expected a positive number"),
+        (["--speed", "1e-9"], "--speed 1e-09 at 30 fps asks for"),
+    ],
+)
+def test_a_video_without_bound_is_refused_before_rendering(log, tmp_path, capsys, args, message):
+    """A frame rate or playback speed that would render without end (``--fps 1e6`` ran
+    until killed) or allocate without bound (``--speed 1e-9``: 2.3 TiB of frame times) is
+    one line and exit 2; no file is written."""
+    out = tmp_path / "v.mp4"
+    assert main(["render", str(log), "--out", str(out), "--quiet", *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1, err
+    assert not out.exists()
+
+
 def test_no_working_backend_is_one_line_and_exit_2(log, tmp_path, monkeypatch, capsys):
     monkeypatch.delenv("MUJOCO_GL", raising=False)
     monkeypatch.setattr(backend, "_chosen", None)

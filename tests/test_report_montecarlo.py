@@ -167,6 +167,18 @@ def test_parse_plants() -> None:
             conditions.parse_plants(bad)
 
 
+@pytest.mark.parametrize("plant", ["", ",", " "])
+def test_an_empty_plant_list_is_refused_before_any_run(
+    plant: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--plant ""`` is an empty list (refused, exit 2), not "no --plant" (it ran the whole
+    report)."""
+    out = tmp_path / "r"
+    assert cli_main(["report", "--quick", "--plant", plant, "--out", str(out)]) == 2
+    assert "--plant" in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_effects_alone_are_the_hardware_preset() -> None:
     """Each effect switches on its keys at the preset's values; together they are the preset."""
     path = study.scenario_dir() / "mrac_pd_io.toml"

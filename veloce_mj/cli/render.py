@@ -72,7 +72,13 @@ def render_command(args: argparse.Namespace) -> int:
     from veloce_mj.outputs.render.backend import choose
     from veloce_mj.outputs.render.source import is_log, load_run
     from veloce_mj.outputs.render.stage import DEFAULT_CAMERA, camera_id, load_stage
-    from veloce_mj.outputs.render.video import check_output, render_still, render_video
+    from veloce_mj.outputs.render.video import (
+        check_frame_count,
+        check_output,
+        check_video_arguments,
+        render_still,
+        render_video,
+    )
 
     size = parse_size(args.size)
     choose()  # a machine that cannot render says so before anything is simulated
@@ -81,6 +87,8 @@ def render_command(args: argparse.Namespace) -> int:
     kind = check_output(args.out) if args.out else ("still" if args.time is not None else "video")
     if kind == "video" and args.time is not None:
         raise VeloceError("--time selects the instant of a still: give --out FILE.png")
+    if kind == "video":
+        check_video_arguments(args.fps, args.speed, size)  # before anything is simulated
     overrides = {"duration": args.duration} if args.duration is not None else None
     if overrides and is_log(args.source):
         raise VeloceError("--duration applies to a scenario; a log is shown as recorded")
@@ -99,10 +107,7 @@ def render_command(args: argparse.Namespace) -> int:
         stats = render_still(result, out, args.time, camera, size)
         print(f"{out}: still at t = {stats.start:.3f} s, {size[0]}x{size[1]}, camera {camera}")
         return 0
-    from veloce_mj.outputs.render.track import frame_count
-
-    span = float(result.t[-1] - result.t[0]) if len(result.t) else 0.0
-    total = frame_count(span, args.fps, args.speed) if args.fps > 0 and args.speed > 0 else 1
+    total = check_frame_count(result, args.fps, args.speed)
     frames = Progress("render", total, " frames", enabled=not args.quiet)
     stats = render_video(
         result,

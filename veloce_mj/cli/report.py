@@ -270,7 +270,7 @@ def study_options(args: argparse.Namespace) -> StudyOptions:
     if args.parts is not None:
         extra["parts"] = parse_parts(args.parts)
     return StudyOptions(
-        plants=parse_plants(args.plant or default_plants),
+        plants=parse_plants(default_plants if args.plant is None else args.plant),
         seeds=seeds,
         quick=args.quick,
         duration=args.duration,

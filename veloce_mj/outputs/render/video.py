@@ -10,6 +10,7 @@ frame markedly slower, and motion hides the jagged edges; a still keeps the scen
 
 from __future__ import annotations
 
+import math
 import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -20,7 +21,7 @@ from veloce_mj.errors import VeloceError
 from veloce_mj.outputs.render.encode import STILL_SUFFIXES, VIDEO_SUFFIXES, VideoWriter, write_png
 from veloce_mj.outputs.render.painter import RunPainter
 from veloce_mj.outputs.render.stage import DEFAULT_CAMERA
-from veloce_mj.outputs.render.track import frame_times
+from veloce_mj.outputs.render.track import frame_count, frame_times
 
 if TYPE_CHECKING:
     from veloce_mj.engine.simulation import SimulationResult
@@ -80,13 +81,49 @@ def check_output(path: str | Path) -> str:
     raise VeloceError(f"--out {path}: unknown picture format (use {known})")
 
 
-def _check(fps: float, speed: float, size: tuple[int, int]) -> None:
-    if not fps > 0:
-        raise VeloceError(f"--fps: expected a positive number, got {fps:g}")
-    if not speed > 0:
+#: Highest frame rate of a video, frames/s (video players and encoders go to about 240).
+MAX_FPS = 1000.0
+
+
+def check_video_arguments(fps: float, speed: float, size: tuple[int, int]) -> None:
+    """Refuse a frame rate, playback speed or picture size that makes no video: checked
+    before any work (the run's own frame limit is :func:`check_frame_count`'s).
+
+    Raises
+    ------
+    VeloceError
+        ``fps`` outside (0, :data:`MAX_FPS`], ``speed`` not positive and finite, a side of
+        ``size`` outside [16, 4096] pixels.
+    """
+    if not 0 < fps <= MAX_FPS:
+        raise VeloceError(f"--fps: expected a frame rate in (0, {MAX_FPS:g}] frames/s, got {fps:g}")
+    if not 0 < speed < math.inf:
         raise VeloceError(f"--speed: expected a positive number, got {speed:g}")
     if min(size) < 16 or max(size) > 4096:
         raise VeloceError(f"--size {size[0]}x{size[1]}: each side between 16 and 4096 pixels")
+
+
+def check_frame_count(result: SimulationResult, fps: float, speed: float) -> int:
+    """The frames a video of ``result`` takes, refused when more than its recorded rows: a
+    frame shows one instant, and slower playback than one row per frame only repeats rows
+    (``--speed 1e-9`` asked for 2.3 TiB of frame times).
+
+    Raises
+    ------
+    VeloceError
+        More frames than recorded rows, with the speed that would fit.
+    """
+    span = float(result.t[-1] - result.t[0]) if len(result.t) else 0.0
+    frames = frame_count(span, fps, speed)
+    rows = len(result.t)
+    if frames > max(rows, 2):
+        lowest = span * fps / max(rows - 1, 1)
+        raise VeloceError(
+            f"--speed {speed:g} at {fps:g} fps asks for {frames:.3g} frames, more than the "
+            f"run's {rows} recorded rows (one frame per row at most): use --speed >= "
+            f"{lowest:.3g} or a lower --fps"
+        )
+    return frames
 
 
 def render_video(
@@ -129,7 +166,8 @@ def render_video(
     OutputError
         The file cannot be written.
     """
-    _check(fps, speed, size)
+    check_video_arguments(fps, speed, size)
+    check_frame_count(result, fps, speed)
     if check_output(out) != "video":
         raise VeloceError(f"--out {out}: a video is written as .mp4 or .gif")
     start = _time.perf_counter()
@@ -177,7 +215,7 @@ def render_still(
     OutputError
         The file cannot be written.
     """
-    _check(1.0, 1.0, size)
+    check_video_arguments(1.0, 1.0, size)
     if check_output(out) != "still":
         raise VeloceError(f"--out {out}: a still is written as .png")
     start = _time.perf_counter()

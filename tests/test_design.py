@@ -329,6 +329,31 @@ def test_sweep_spec_errors(tmp_path):
         sweep.load_spec(bad)
 
 
+@pytest.mark.parametrize(
+    "table, key",
+    [
+        ('name = "../.."', "campaign.name"),
+        ('name = "/tmp/elsewhere"', "campaign.name"),
+        ('name = "a\\u0000b"', "campaign.name"),
+        ('name = ""', "campaign.name"),
+    ],
+)
+def test_a_campaign_name_that_leaves_its_folder_is_refused(tmp_path, table, key):
+    """A campaign's name names its folder and files: "../.." wrote runs.csv two levels
+    above the working folder, an absolute name wherever it pointed."""
+    bad = tmp_path / "bad.toml"
+    bad.write_text(f"[campaign]\nbase = {json.dumps(str(PD_FF))}\n{table}\n")
+    with pytest.raises(ScenarioError, match=f"{key}: expected a plain name"):
+        sweep.load_spec(bad)
+
+
+def test_a_variant_name_with_a_path_separator_is_refused(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(f'[campaign]\nbase = {json.dumps(str(PD_FF))}\n[[variants]]\nname = "a/b"\n')
+    with pytest.raises(ScenarioError, match=r"variants\[0\]\.name: expected a plain name"):
+        sweep.load_spec(bad)
+
+
 def test_shipped_sweep_spec_and_cli_dry_run(monkeypatch, capsys):
     spec = sweep.load_spec(ROOT / "scenarios" / "sweeps" / "payload_sweep.toml")
     runs = spec.runs()

@@ -358,18 +358,33 @@ def _control_characters(text: str) -> bool:
     return any(ord(c) < 32 or ord(c) == 127 for c in text)
 
 
-def _check_name(src: str, name: str) -> None:
-    """A scenario name is a file name (it names the default output folder ``runs/<name>``):
-    no path separator or control character, not ``.`` or ``..``, not empty, at most 100
-    characters."""
-    bad = {"/", "\\"} & set(name) or _control_characters(name)
-    if not name.strip() or name in (".", "..") or bad or len(name) > 100:
+def check_plain_name(src: str, key: str, name: object) -> None:
+    """Refuse a name that becomes a file or folder name (a scenario's ``runs/<name>``, a
+    campaign's folder, a variant's rows) unless it is plain: a string, no path separator or
+    control character, not ``.`` or ``..``, not blank, at most 100 characters.
+
+    Parameters
+    ----------
+    src : str
+        The file the name comes from (for the message).
+    key : str
+        Its dotted key.
+    name : object
+        The value.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming ``src``, ``key`` and the value.
+    """
+    text = name if isinstance(name, str) else ""
+    bad = {"/", "\\"} & set(text) or _control_characters(text)
+    if not text.strip() or text in (".", "..") or bad or len(text) > 100:
         _fail(
             src,
-            "name",
+            key,
             f"expected a plain name (no '/', '\\', control character, not '.' or '..', "
-            f"1-100 characters), "
-            f"got {name!r}",
+            f"1-100 characters), got {name!r}",
         )
 
 
@@ -457,7 +472,7 @@ def validate(raw: Mapping[str, Any], src: str = "<scenario>") -> Scenario:
         One line naming ``src``, the dotted key and what was expected.
     """
     data = _validate_table(src, "", SCHEMA, _with_preset(src, raw))
-    _check_name(src, data["name"])
+    check_plain_name(src, "name", data["name"])
     if _control_characters(data["output"]["dir"]):
         _fail(src, "output.dir", f"expected a folder path without control characters, got "
               f"{data['output']['dir']!r}")  # fmt: skip

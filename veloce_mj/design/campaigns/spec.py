@@ -21,7 +21,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from veloce_mj.engine.scenario import Scenario, load
+from veloce_mj.engine.scenario import Scenario, check_plain_name, load
 from veloce_mj.errors import ScenarioError, VeloceError
 from veloce_mj.files import read_toml
 
@@ -232,6 +232,7 @@ def _variants(raw: Mapping[str, Any], src: str) -> list[Variant]:
         bad = sorted(set(v) - {"name", "overrides"})
         if bad:
             _fail(src, f"variants[{i}].{bad[0]}", "unknown key (expected name, overrides)")
+        check_plain_name(src, f"variants[{i}].name", v["name"])
         ov = v.get("overrides", {})
         if not isinstance(ov, dict):
             _fail(src, f"variants[{i}].overrides", "expected a table of dotted keys")
@@ -258,8 +259,7 @@ def parse_spec(
         base_path = root / base_path
     base = load(base_path)
     name = camp.get("name", base.name + "_sweep")
-    if not isinstance(name, str) or not name:
-        _fail(src, "campaign.name", "expected a non-empty string")
+    check_plain_name(src, "campaign.name", name)  # it names the campaign's folder and files
     seeds = _seeds(camp, base, src)
     samples, sample_seed = _sampling(camp, src)
     fixed, grid, random = _override_tables(raw, src)

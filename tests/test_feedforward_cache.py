@@ -80,10 +80,43 @@ def test_a_corrupt_cache_file_is_ignored_and_rebuilt(cache, monkeypatch):
     _, again = compute(traj())
     assert len(calls) == 2
     np.testing.assert_array_equal(good, again)
-    assert np.load(file, allow_pickle=False).shape == good.shape  # rewritten
-    np.save(file, np.zeros((3, 4)))  # wrong shape
+    np.testing.assert_array_equal(fc.load(file.stem, len(good)), good)  # rewritten, sealed
+    np.save(file, np.zeros((3, 4)))  # a plain numpy file of another shape: foreign
     compute(traj())
     assert len(calls) == 3
+
+
+@pytest.mark.parametrize("where", ["magic", "key digest", "digest", "npy header", "a float"])
+def test_a_flipped_bit_anywhere_is_a_miss_never_a_value(cache, monkeypatch, capsys, where):
+    """One flipped bit in any part of a cache file (its seal, numpy's header, one float of
+    the torques: exit 0 and RMSE 0.00745 -> 0.00809 mm before the seal) is a miss with a
+    one-line note, then rebuilt: the run gets the cache-free value bit for bit."""
+    calls = count_builds(monkeypatch)
+    _, good = compute(traj())
+    (file,) = cache.glob("*.npy")
+    raw = bytearray(file.read_bytes())
+    n = len(fc.files.CACHE_MAGIC)
+    offset = {
+        "magic": 3,
+        "key digest": n + 5,
+        "digest": n + 40,
+        "npy header": n + 64 + 20,
+        "a float": len(raw) - 8 * 37 + 6,
+    }[where]
+    raw[offset] ^= 0x10
+    file.write_bytes(bytes(raw))
+    _, again = compute(traj())
+    assert len(calls) == 2
+    np.testing.assert_array_equal(again, good)
+    err = capsys.readouterr().err
+    assert err.count("is damaged or foreign: rebuilt") == 1 and err.count("\n") == 1, err
+
+
+def test_an_entry_of_another_key_is_never_returned(cache):
+    """A sealed file copied under another key's name (or a key collision) is foreign."""
+    fc.store("a" * 64, np.ones((2, 4)))
+    (cache / ("a" * 64 + ".npy")).rename(cache / ("b" * 64 + ".npy"))
+    assert fc.load("b" * 64, 2) is None
 
 
 def test_a_read_only_cache_folder_falls_back_to_computing(cache, monkeypatch):

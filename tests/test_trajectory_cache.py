@@ -5,11 +5,13 @@ inconsistent file is ignored and rebuilt; an unwritable folder falls back to com
 
 from __future__ import annotations
 
+import io
 from dataclasses import fields
 
 import numpy as np
 import pytest
 
+from veloce_mj import files
 from veloce_mj.cache import trajectory as tc
 from veloce_mj.engine import simulation
 from veloce_mj.engine.scenario import Scenario
@@ -97,13 +99,25 @@ def test_a_corrupt_or_inconsistent_file_is_ignored_and_rebuilt(cache, tmp_path, 
     file.write_bytes(b"not an npz")
     same(build(s), good)
     assert len(calls) == 2
-    with np.load(file) as data:
+    key = file.stem
+    with np.load(io.BytesIO(files.read_cache("trajectory", file.name, key))) as data:
         arrays = {k: data[k] for k in data.files}
-    np.savez(file, **{**arrays, "q": arrays["q"][:-1]})  # one sample short
+
+    def sealed(**content):  # a well-sealed entry of this key with other content
+        buffer = io.BytesIO()
+        np.savez(buffer, **content)
+        files.write_cache("trajectory", file.name, buffer.getvalue(), 10, "*.npz", key)
+
+    sealed(**{**arrays, "q": arrays["q"][:-1]})  # one sample short
     same(build(s), good)
-    np.savez(file, **{k: v for k, v in arrays.items() if k != "X_dot"})  # a field missing
+    sealed(**{k: v for k, v in arrays.items() if k != "X_dot"})  # a field missing
     same(build(s), good)
     assert len(calls) == 4
+    raw = bytearray(file.read_bytes())
+    raw[len(raw) // 2] ^= 1  # one flipped bit in the arrays
+    file.write_bytes(bytes(raw))
+    same(build(s), good)
+    assert len(calls) == 5
 
 
 def test_an_unwritable_folder_falls_back_to_computing(cache, tmp_path, monkeypatch):

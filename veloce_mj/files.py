@@ -83,17 +83,55 @@ def cache_folder(kind: str) -> Path:
     return Path(base) / "veloce-mj" / kind
 
 
-def write_cache(kind: str, name: str, data: bytes, keep: int, pattern: str) -> bool:
-    """Write ``data`` as the file ``name`` of the cache ``kind`` atomically, then keep at
-    most ``keep`` files matching ``pattern`` there; False (nothing written) when the folder
+#: First bytes of a verified cache entry (:func:`write_cache`), then the sha256 of its key
+#: and of its payload (32 bytes each), then the payload.
+CACHE_MAGIC = b"veloce-mj cache 1\n"
+
+
+def _sealed(key: str, data: bytes) -> bytes:
+    key_digest = hashlib.sha256(key.encode()).digest()
+    return CACHE_MAGIC + key_digest + hashlib.sha256(data).digest() + data
+
+
+def write_cache(kind: str, name: str, data: bytes, keep: int, pattern: str, key: str) -> bool:
+    """Write ``data`` as the entry ``name`` of the cache ``kind``, sealed with the digests
+    of its key and of itself (:func:`read_cache` checks both), atomically; then keep at
+    most ``keep`` files matching ``pattern`` there. False (nothing written) when the folder
     cannot be written."""
     where = cache_folder(kind)
     try:
-        _replace(where / name, data)
+        _replace(where / name, _sealed(key, data))
         prune(where, keep, pattern)
     except OSError:
         return False
     return True
+
+
+#: Cache files already reported as damaged in this process (one note each).
+_NOTED: set[Path] = set()
+
+
+def read_cache(kind: str, name: str, key: str) -> bytes | None:
+    """The payload of the entry ``name`` of the cache ``kind`` written under ``key``, or
+    None: absent, unreadable, foreign (no seal, another key) or damaged (its bytes do not
+    match their digest). A damaged or foreign file is reported once, as a one-line note on
+    stderr, and is then rebuilt by the caller; it is never an error and never returned."""
+    path = cache_folder(kind) / name
+    try:
+        raw = path.read_bytes()
+    except OSError:
+        return None
+    n = len(CACHE_MAGIC)
+    head, key_digest, digest, data = raw[:n], raw[n : n + 32], raw[n + 32 : n + 64], raw[n + 64 :]
+    ok = head == CACHE_MAGIC and key_digest == hashlib.sha256(key.encode()).digest()
+    if ok and hashlib.sha256(data).digest() == digest:
+        return data
+    if path not in _NOTED:
+        _NOTED.add(path)
+        import sys
+
+        print(f"veloce: note: cache file {path} is damaged or foreign: rebuilt", file=sys.stderr)
+    return None
 
 
 def file_digest(path: Path) -> str:

@@ -18,8 +18,10 @@ old file is never read again). Files live in the user cache folder
 (:func:`cache_folder`: ``$VELOCE_CACHE_DIR/feedforward``, else
 ``$XDG_CACHE_HOME/veloce-mj/feedforward``, else ``~/.cache/veloce-mj/feedforward``;
 :mod:`veloce_mj.files`), are written atomically (temporary file, then rename), and are
-read with ``allow_pickle=False``;
-a file that cannot be read or has the wrong shape is ignored and rebuilt; a folder that
+read with ``allow_pickle=False``; every file is sealed with the sha256 of its key and of
+its bytes (:func:`veloce_mj.files.write_cache`), so a flipped bit, a truncated or foreign
+file, or one that cannot be read or has the wrong shape is ignored (a one-line note) and
+rebuilt, never returned; a folder that
 cannot be written leaves the run uncached, silently (the result is the same). At most
 :data:`MAX_FILES` files are kept, the oldest removed first.
 """
@@ -84,11 +86,14 @@ def cache_key(
 
 
 def load(key: str, n: int) -> NDArray[np.float64] | None:
-    """The cached feed-forward (n, 4) of ``key``, or None (absent, unreadable, wrong shape)."""
-    path = cache_folder() / f"{key}.npy"
+    """The cached feed-forward (n, 4) of ``key``, or None (absent, unreadable, damaged,
+    foreign, wrong shape: :func:`veloce_mj.files.read_cache` checks the entry's digests)."""
+    data = files.read_cache("feedforward", f"{key}.npy", key)
+    if data is None:
+        return None
     try:
-        arr = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError):
+        arr = np.load(io.BytesIO(data), allow_pickle=False)
+    except Exception:  # noqa: BLE001 - a sealed entry that numpy cannot read is a miss too
         return None
     if arr.shape != (n, 4) or arr.dtype != np.float64 or not np.isfinite(arr).all():
         return None
@@ -100,7 +105,8 @@ def store(key: str, ff: NDArray[np.float64]) -> bool:
     cannot be written."""
     buffer = io.BytesIO()
     np.save(buffer, np.ascontiguousarray(ff, dtype=np.float64), allow_pickle=False)
-    return files.write_cache("feedforward", f"{key}.npy", buffer.getvalue(), MAX_FILES, "*.npy")
+    data = buffer.getvalue()
+    return files.write_cache("feedforward", f"{key}.npy", data, MAX_FILES, "*.npy", key)
 
 
 #: Most files the cache keeps (the oldest by modification time go first): 10.5 s at 1 kHz

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import hashlib
 import io
-import zipfile
 from dataclasses import fields
 from typing import TYPE_CHECKING, Any
 
@@ -71,11 +70,13 @@ def load(key: str) -> Trajectory | None:
     """The cached trajectory of ``key``, or None (absent, unreadable, inconsistent)."""
     from veloce_mj.trajectory import Trajectory
 
-    path = files.cache_folder(_KIND) / f"{key}.npz"
+    sealed = files.read_cache(_KIND, f"{key}.npz", key)  # digests checked
+    if sealed is None:
+        return None
     try:
-        with np.load(path, allow_pickle=False) as data:
+        with np.load(io.BytesIO(sealed), allow_pickle=False) as data:
             arrays = {f.name: data[f.name] for f in fields(Trajectory)}
-    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile):
+    except Exception:  # noqa: BLE001 - a sealed entry that numpy cannot read is a miss too
         return None
     n = arrays["t"].shape
     series = ("X", "X_dot", "X_ddot", "q", "q_dot", "q_ddot")
@@ -94,4 +95,4 @@ def store(key: str, traj: Trajectory) -> bool:
     buffer = io.BytesIO()
     arrays: dict[str, Any] = {f.name: np.asarray(getattr(traj, f.name)) for f in fields(traj)}
     np.savez(buffer, **arrays)
-    return files.write_cache(_KIND, f"{key}.npz", buffer.getvalue(), MAX_FILES, "*.npz")
+    return files.write_cache(_KIND, f"{key}.npz", buffer.getvalue(), MAX_FILES, "*.npz", key)

@@ -8,11 +8,12 @@ seeds)``); the columns are found by their titles, and an ideal cell's first word
 (a thesis value in brackets after it, or in columns of its own, is not read). Each ideal cell
 is recomputed with the report's own task runner at the report's 0.1 ms control period and
 compared at the printed precision (the recomputed value, rounded to the printed number of
-decimals, must equal the printed value); the nominal column in the default suite, the
-payload column in the long tests (``-m slow``). The hardware cells of one row are recomputed
-over their N seeds in the long tests (mean, sample std, min, max, each at its printed
-precision); every hardware cell with ``-m benchmark`` (120 full runs). A change in any
-controller's or plant effect's behaviour, or a page that was not regenerated, fails here.
+decimals, must equal the printed value); one cell in the default suite
+(:data:`DEFAULT_IDEAL_CELL`), every cell in the long tests (``-m slow``). The hardware
+cells of one row are recomputed over their N seeds in the long tests (mean, sample std,
+min, max, each at its printed precision); every hardware cell with ``-m benchmark`` (120
+full runs). A change in any controller's or plant effect's behaviour, or a page that was
+not regenerated, fails here.
 """
 
 from __future__ import annotations
@@ -85,8 +86,11 @@ def rmse(stem: str, vs_qm: bool, overrides: dict[str, object]) -> float:
 
 
 def assert_printed(printed: str, value: float, what: str) -> None:
-    decimals = len(printed.split(".")[1]) if "." in printed else 0
-    assert f"{value:.{decimals}f}" == printed, (
+    """``value`` rounded as ``printed`` is (fixed, or scientific as ``2.01e-04``) is it."""
+    mantissa, _, _ = printed.partition("e")
+    decimals = len(mantissa.split(".")[1]) if "." in mantissa else 0
+    kind = "e" if "e" in printed else "f"
+    assert f"{value:.{decimals}{kind}}" == printed, (
         f"{what}: computed {value:.6g}, docs/results.md {printed}"
     )
 
@@ -97,10 +101,17 @@ def test_every_results_row_is_covered() -> None:
     assert seeds >= 2
 
 
-#: Every ideal cell; the payload column's runs (up to 11 s of simulated time each) are long
-#: tests (marker ``slow``, CI's second step), the nominal column runs in the default suite.
+#: The ideal cell the default suite recomputes (the L1-FF headline); every other ideal cell
+#: is a long test (marker ``slow``, CI's second step): each is a full run of up to 11 s of
+#: simulated time at a 0.1 ms control period.
+DEFAULT_IDEAL_CELL = ("L1-FF IO", 0)
 IDEAL = [
-    pytest.param(label, i, marks=[pytest.mark.slow] if i else [], id=f"{label}-{kind}")
+    pytest.param(
+        label,
+        i,
+        marks=[] if (label, i) == DEFAULT_IDEAL_CELL else [pytest.mark.slow],
+        id=f"{label}-{kind}",
+    )
     for label in ROWS
     for i, kind in enumerate(("nominal", "payload"))
 ]

@@ -269,3 +269,48 @@ def compiled(
         dispatcher = _numba.njit(cache=False, **options)(copy)
     _COMPILED[key] = dispatcher
     return dispatcher
+
+
+def _from_numba_cache(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised while numba read its on-disk cache (an unreadable index
+    or data file: ``UnpicklingError``, ``EOFError``, ...)."""
+    import traceback
+
+    frames = traceback.extract_tb(exc.__traceback__)
+    return any(f.filename.replace("\\", "/").endswith("numba/core/caching.py") for f in frames)
+
+
+def call_rebuilding_a_damaged_cache(function: Callable[..., Any], *args: Any) -> Any:
+    """Call a compiled kernel; when numba fails reading its on-disk cache (a truncated index,
+    a garbage data file), the numba cache folder is removed, a one-line note printed, and
+    the call made again: the kernels are compiled afresh (a damaged cache is never an
+    error, and nothing of it is used).
+
+    Parameters
+    ----------
+    function : callable
+        A dispatcher of :func:`compiled`.
+    *args
+        Its arguments.
+
+    Returns
+    -------
+    object
+        What ``function`` returns.
+    """
+    import shutil
+    import sys
+
+    try:
+        return function(*args)
+    except Exception as exc:
+        if not _from_numba_cache(exc) or _numba is None:
+            raise
+        folder = Path(_numba.config.CACHE_DIR)
+        print(
+            f"veloce: note: numba's cache in {folder} is damaged "
+            f"({type(exc).__name__}): removed, compiling afresh",
+            file=sys.stderr,
+        )
+        shutil.rmtree(folder, ignore_errors=True)
+        return function(*args)

@@ -363,10 +363,11 @@ def compile_or_explain(
     """Call the compiled loop; a law numba cannot compile becomes one line naming the
     controller and numba's reason (its typing errors are pages long).
 
-    A Ctrl-C or SIGTERM during the call (compilation, or loading from the cache, and the
-    first chunk) is held and delivered when the call returns (:mod:`veloce_mj.interrupts`):
-    raised inside numba's compiler it would be swallowed there ("Exception ignored") and
-    the run would go on.
+    A damaged numba cache is removed and the law compiled afresh
+    (:func:`veloce_mj.jit.call_rebuilding_a_damaged_cache`). A Ctrl-C or SIGTERM during the
+    call (compilation, or loading from the cache, and the first chunk) is held and delivered
+    when the call returns (:mod:`veloce_mj.interrupts`): raised inside numba's compiler it
+    would be swallowed there ("Exception ignored") and the run would go on.
 
     Parameters
     ----------
@@ -386,10 +387,11 @@ def compile_or_explain(
 
     from veloce_mj.errors import ControllerDefinitionError
     from veloce_mj.interrupts import signals_deferred
+    from veloce_mj.jit import call_rebuilding_a_damaged_cache
 
     try:
         with signals_deferred():
-            function(*args)
+            call_rebuilding_a_damaged_cache(function, *args)
     except NumbaError as exc:
         lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
         reason = next(

@@ -266,7 +266,14 @@ def _plant_headline(plan: StudyPlan, f: Findings, h: Headline) -> list[str]:
             f"- **{name}: numerical error** of RMSE_c (the cases again at half the physics "
             f"step): {above}/{len(errs)} cells above {NUMERICAL_ERROR_MARK_PCT:g} %; the "
             f"largest {fmt_numerical_error(worst.numerical_error_pct)} % "
-            f"({worst.table} {worst.label}, vs {worst.reference})."
+            f"({worst.table} {worst.label}, vs {worst.reference})"
+            + (
+                "; a marked cell moves with the step, or is a run as sensitive to any "
+                "perturbation that small (`veloce run --convergence` tells them apart, "
+                "`docs/convergence.md`): judge it over the seeds' spread."
+                if above
+                else "."
+            )
         )
     rows = [r for r in f.robustness if r.condition == name]
     if rows:
@@ -354,9 +361,7 @@ def fmt_numerical_error(pct: float | None) -> str:
     if pct is None:
         return "-"
     text = "< 0.01" if pct < 0.005 else f"{pct:.2f}" if pct < 1 else f"{pct:.1f}"
-    return (
-        f"**{text} (> {NUMERICAL_ERROR_MARK_PCT:g} %)**" if pct > NUMERICAL_ERROR_MARK_PCT else text
-    )
+    return f"**{text}**" if pct > NUMERICAL_ERROR_MARK_PCT else text
 
 
 def _numerical_error_note(plan: StudyPlan) -> list[str]:
@@ -366,8 +371,10 @@ def _numerical_error_note(plan: StudyPlan) -> list[str]:
         "Numerical error (`h/2 err %`): each case also ran at half the physics step on the "
         f"seeds 0-{min(plan.options.seeds, AUX_SEEDS) - 1} of a seeded plant (seed 0 of "
         "the others); 100 |m(h) - m(h/2)| / |m(h/2)|, m the index's mean over those seeds. "
-        f"Cells above {NUMERICAL_ERROR_MARK_PCT:g} % are marked: there the physics step, "
-        "not the controller, sets the last digits.",
+        f"Cells above {NUMERICAL_ERROR_MARK_PCT:g} % are in bold: there the physics step, "
+        "not the controller, sets the last digits, or the run is as sensitive to any "
+        "perturbation that small (a chaotic run: `veloce run --convergence` tells them "
+        "apart), and the cell is judged over the seeds' spread.",
         "",
     ]
 

@@ -346,10 +346,12 @@ def _deviation(name: str, key: str, values: list[float], **base: Any) -> list[fl
 @pytest.mark.parametrize(
     "name, key, beta, d0, ratios, y1_rel",
     [
-        # d(beta) at y = 0.1 dB (rad), d(0.97)/d(beta), d(0.995)/d(0.97), |d_y1 / d - 1|
-        ("mrac_pd_io", "order", 0.8, 1.925e-4, (0.165, 0.163), 4e-4),
-        ("l1_ff_io", "adaptation_order", 0.75, 7.53e-6, (0.166, 0.196), 3e-4),
-        ("l1_ff_io", "filter_order", 0.55, 3.82e-6, (0.078, 0.300), 0.018),
+        # d(beta) at y = 0.1 dB (rad), d(0.97)/d(beta), d(0.995)/d(0.97), |d_y1 / d - 1|,
+        # measured on the RK4 stepping (issue 26; the first-order stepping gave 1.925e-4,
+        # 7.53e-6, 3.82e-6 rad and 4e-4, 3e-4, 0.018)
+        ("mrac_pd_io", "order", 0.8, 1.943e-4, (0.165, 0.164), 3.8e-4),
+        ("l1_ff_io", "adaptation_order", 0.75, 8.225e-6, (0.165, 0.197), 4.7e-4),
+        ("l1_ff_io", "filter_order", 0.55, 4.10e-6, (0.077, 0.304), 0.019),
     ],
     ids=["mrac_order", "l1_adaptation_order", "l1_filter_order"],
 )

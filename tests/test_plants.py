@@ -58,6 +58,7 @@ def scenario(plant=None, duration=0.3, **top):
             "plant.velocity_observer_hz",
         ),
         ({"control_delay": 300}, "plant.control_delay"),
+        ({"encoder_ppr": 10**20}, "plant.encoder_ppr"),  # beyond exact float64 counts
     ],
 )
 def test_bad_plant_input_names_file_and_key(plant, key):

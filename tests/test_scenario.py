@@ -150,3 +150,15 @@ def test_a_control_delay_as_long_as_the_trajectory_is_refused_before_any_work():
         s = sc.validate({**sc.load("pd_ff").raw, "plant": {"control_delay": delay}}, "t.toml")
         with pytest.raises(ScenarioError, match="plant.control_delay: .* not shorter than the run"):
             simulate(s)
+
+
+def test_a_trajectory_too_long_for_the_memory_is_refused_before_any_work():
+    """Without a duration the run lasts the trajectory's segments times its period: a
+    period of 1e3 s makes Appendix 6 a 21000 s run (a MemoryError at allocation before)."""
+    from veloce_mj.engine.simulation import simulate
+
+    s = sc.validate(
+        {**sc.load("pd_ff").raw, "trajectory": {"name": "appendix6", "period": 1e3}}, "t"
+    )
+    with pytest.raises(ScenarioError, match=r"trajectory.period: a 21000 s run .* needs about"):
+        simulate(s)

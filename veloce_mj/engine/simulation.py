@@ -697,16 +697,18 @@ def check_run_size(scenario: Scenario, dt_c: float) -> None:
     ScenarioError
         Naming the duration, the estimate and what is available.
     """
-    duration = scenario["duration"]
-    if duration is None:
-        return  # the trajectory's own length: short by construction
+    duration, key = scenario["duration"], "duration"
+    if duration is None:  # the trajectory's own length: its segments times its period
+        tr = scenario["trajectory"]
+        points = named_points(tr["name"]) if tr["name"] is not None else tr["points"]
+        duration, key = float(tr["period"]) * (len(points) - 1), "trajectory.period"
     n_ticks = int(duration / dt_c) + 1
     every = scenario["simulation"]["record_every"]
     needed = n_ticks * BYTES_PER_TICK + (n_ticks // every + 1) * BYTES_PER_ROW
     available = _available_memory()
     if available is not None and needed > 0.8 * available:
         raise ScenarioError(
-            f"duration: {duration:g} s at a {dt_c:g} s control period needs about "
+            f"{key}: a {duration:g} s run at a {dt_c:g} s control period needs about "
             f"{needed / 2**30:.1f} GiB, more than the {available / 2**30:.1f} GiB available "
             f"(shorten the run, or raise simulation.record_every and control_period)"
         )

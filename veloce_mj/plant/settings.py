@@ -265,6 +265,7 @@ SETTINGS: tuple[Setting, ...] = (
         "position quantization 2 pi / ppr (robot: 5000)",
         unit="pulses/rev",
         lo=0,
+        hi=2**24,  # with quadrature and interpolation, counts stay exact float64 integers
         default_note="exact",
         hardware=5000,
         source="thesis section 2",
@@ -301,6 +302,7 @@ SETTINGS: tuple[Setting, ...] = (
         "(`docs/sensing.md`)",
         unit="counts/pulse",
         lo=1,
+        hi=2**16,
         default_note="none",
     ),
     Setting(

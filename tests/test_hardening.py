@@ -356,3 +356,39 @@ def test_a_signal_whose_exception_python_swallowed_is_not_lost(monkeypatch, caps
     assert printed == []
     err = capsys.readouterr().err
     assert err.strip() == ("veloce: interrupted" if code == 130 else "veloce: terminated"), err
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        "params = { kp = nan, kd = 4.0 }",  # a controller parameter refused at creation
+        "metrics_window",  # a metrics window outside the run
+        "unreachable",  # a trajectory point the robot cannot reach
+    ],
+)
+def test_a_refused_run_leaves_the_previous_run_as_it_was(tmp_path, bad):
+    """``veloce run base.toml --out X``, then a scenario refused with exit 2 into the same
+    X: X's files are the first run's, byte for byte (run.mcap was deleted, metrics.json
+    and the plots kept: a folder mixing two runs, or none)."""
+    from veloce_mj.cli import main
+
+    out = tmp_path / "X"
+    base = tmp_path / "base.toml"
+    base.write_text(
+        'name = "b"\nduration = 0.05\n[controller]\nname = "pd_ff"\n'
+        'params = { kp = 600.0, kd = 4.0 }\n[trajectory]\nname = "appendix6"\n'
+    )
+    assert main(["run", str(base), "--out", str(out), "--no-plots", "--quiet"]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert "run.mcap" in before and "metrics.json" in before
+    text = base.read_text()
+    if bad == "metrics_window":
+        text += "[output]\nmetrics_window = [1.0, 2.0]\n"
+    elif bad == "unreachable":
+        text = text.replace('name = "appendix6"', "points = [[0, 0, -0.65, 0], [2, 0, -0.65, 0]]")
+    else:
+        text = text.replace("params = { kp = 600.0, kd = 4.0 }", bad)
+    refused = tmp_path / "refused.toml"
+    refused.write_text(text)
+    assert main(["run", str(refused), "--out", str(out), "--no-plots", "--quiet"]) == 2
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before

@@ -235,6 +235,11 @@ def _checked_run(args: argparse.Namespace, plot_worker: PlotWorker | None) -> in
     scenario = load_scenario(args)
     if getattr(args, "convergence", False):
         _check_convergence_inputs(args, scenario)
+    from veloce_mj.engine.simulation import preflight
+
+    # every refusal the run could make, before the output folder is touched: a refused run
+    # leaves a previous run's files there as they were
+    preflight(scenario, model_path=args.model, cache=not args.no_cache)
     out = Path(args.out or scenario["output"]["dir"] or Path("runs") / run_folder(args, scenario))
     ensure_writable(out)
     plots = scenario["output"]["plots"] and not args.no_plots

@@ -514,6 +514,50 @@ def simulate(
         )
 
 
+def _steps(scenario: Scenario, model: Any) -> tuple[float, int]:
+    """(physics step s, physics steps per control period) of ``scenario`` on ``model``
+    (an ``MjModel``: its own step unless ``[simulation] timestep`` gives one)."""
+    sim = scenario["simulation"]
+    dt_phys = float(sim["timestep"] if sim["timestep"] is not None else model.opt.timestep)
+    dt_c = sim["control_period"]
+    n_sub = int(round(dt_c / dt_phys))
+    if n_sub < 1 or abs(dt_c / dt_phys - n_sub) > 1e-6:
+        raise ScenarioError(
+            f"simulation.control_period: expected a multiple of the physics "
+            f"timestep {dt_phys:g} s, got {dt_c:g} s"
+        )
+    return dt_phys, n_sub
+
+
+def preflight(scenario: Scenario, model_path: str | Path | None = None, cache: bool = True) -> None:
+    """Every check :func:`simulate` makes before its run, and nothing else: the periods,
+    the run's size, the trajectory (reachable, its cache filled), the windows and records,
+    the controller's parameters. A command calls it before it touches its output folder,
+    so that a refused run leaves a previous run's files as they were.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The validated scenario.
+    model_path : str or Path or None, optional
+        The MJCF file (default: the shipped model).
+    cache : bool, optional
+        Read and fill the trajectory cache.
+
+    Raises
+    ------
+    ScenarioError, ParameterError
+        What :func:`simulate` would refuse before running.
+    """
+    vm = VeloceModel(model_path)
+    dt_phys, n_sub = _steps(scenario, vm.mj)
+    dt_c = n_sub * dt_phys
+    check_run_size(scenario, dt_c)
+    PlantOptions.from_scenario(scenario["plant"], scenario["seed"])
+    check_windows_and_records(scenario, build_trajectory(scenario, dt_c, cache))
+    ctl.create(scenario["controller"]["name"], scenario["controller"]["params"])
+
+
 def _simulate(
     scenario: Scenario,
     model_path: str | Path | None,
@@ -529,15 +573,8 @@ def _simulate(
     vm = VeloceModel(model_path)
     m = vm.mj
     sim = scenario["simulation"]
-    if sim["timestep"] is not None:
-        m.opt.timestep = sim["timestep"]
-    dt_phys, dt_c = m.opt.timestep, sim["control_period"]
-    n_sub = int(round(dt_c / dt_phys))
-    if n_sub < 1 or abs(dt_c / dt_phys - n_sub) > 1e-6:
-        raise ScenarioError(
-            f"simulation.control_period: expected a multiple of the physics "
-            f"timestep {dt_phys:g} s, got {dt_c:g} s"
-        )
+    dt_phys, n_sub = _steps(scenario, m)
+    m.opt.timestep = dt_phys
     dt_c = n_sub * dt_phys
     check_run_size(scenario, dt_c)
     plant = PlantOptions.from_scenario(scenario["plant"], scenario["seed"])

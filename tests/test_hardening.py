@@ -392,3 +392,69 @@ def test_a_refused_run_leaves_the_previous_run_as_it_was(tmp_path, bad):
     refused.write_text(text)
     assert main(["run", str(refused), "--out", str(out), "--no-plots", "--quiet"]) == 2
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def _start_run(out: Path, cwd: Path, duration: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "veloce_mj.cli", "run", "pd_ff", "--duration", duration]
+        + ["--no-plots", "--quiet", "--out", str(out)],
+        cwd=cwd,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def test_a_second_run_into_a_folder_being_written_is_refused(tmp_path):
+    """One writer per output folder: while a run writes X, ``veloce run ... --out X`` is one
+    line and exit 2 and touches nothing; the first run's log replays whole afterwards (two
+    runs at once corrupted run.mcap in 5 of 6 tries)."""
+    import threading
+
+    out = tmp_path / "X"
+    first = subprocess.Popen(
+        [sys.executable, "-m", "veloce_mj.cli", "run", "pd_ff", "--duration", "120"]
+        + ["--no-plots", "--out", str(out)],
+        cwd=tmp_path,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    lines: list[str] = []
+    threading.Thread(target=lambda: lines.extend(first.stderr or []), daemon=True).start()
+    deadline = time.monotonic() + 240
+    while not any(": simulate" in ln for ln in lines) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    second = veloce(
+        "run", "pd_ff", "--duration", "0.05", "--no-plots", "--out", str(out), cwd=tmp_path
+    )
+    one_line_error(second)
+    assert "another veloce command is writing into" in second.stderr
+    first.send_signal(signal.SIGINT)
+    assert first.wait(timeout=120) == 130
+    replay = veloce("replay", str(out / "run.mcap"), "--no-plots", cwd=tmp_path)
+    assert replay.returncode == 0, replay.stderr
+
+
+@pytest.mark.slow  # 10 rounds of three runs
+def test_runs_into_one_folder_at_random_staggers_leave_one_whole_run(tmp_path):
+    """Two or three runs into one folder, started 0-0.3 s apart, 10 rounds: each exits 0 or
+    is refused (exit 2, the lock's message); the folder holds one whole run (its log
+    replays, its metrics say completed)."""
+    import json
+    import random
+
+    rng = random.Random(31)
+    for k in range(10):
+        out = tmp_path / f"X{k}"
+        procs = []
+        for _ in range(2 + k % 2):
+            procs.append(_start_run(out, tmp_path, "0.5"))
+            time.sleep(rng.uniform(0.0, 0.3))
+        codes = [p.wait(timeout=300) for p in procs]
+        errs = [p.stderr.read() if p.stderr else "" for p in procs]
+        assert set(codes) <= {0, 2} and 0 in codes, (codes, errs)
+        assert all(
+            "another veloce command" in e for c, e in zip(codes, errs, strict=True) if c == 2
+        ), errs
+        replay = veloce("replay", str(out / "run.mcap"), "--no-plots", cwd=tmp_path)
+        assert replay.returncode == 0, replay.stderr
+        assert json.loads((out / "metrics.json").read_text())["status"] == "completed"

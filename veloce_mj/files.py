@@ -18,10 +18,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 from veloce_mj.errors import OutputError, ScenarioError
@@ -246,3 +248,46 @@ def read_toml(path: Path, what: str) -> tuple[str, dict[str, object]]:
         raise ScenarioError(f"{path}: TOML syntax error: {exc}") from None
     except RecursionError:
         raise ScenarioError(f"{path}: TOML syntax error: nested too deeply") from None
+
+
+@contextlib.contextmanager
+def folder_lock(folder: Path) -> Iterator[None]:
+    """Hold ``folder`` (created if needed) for one writer: an exclusive, non-blocking lock
+    on the folder itself, released when the block ends or the process does (a kill
+    included). A second command writing into the same folder meanwhile is refused, so
+    two runs never interleave their files (two ``veloce run --out X`` at once corrupted
+    X/run.mcap). Where the platform has no ``fcntl`` (Windows) nothing is locked.
+
+    Parameters
+    ----------
+    folder : Path
+        The output folder.
+
+    Raises
+    ------
+    OutputError
+        The folder cannot be created, or another command holds it.
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows
+        yield
+        return
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError as exc:
+        raise OutputError(
+            f"cannot write to output folder {folder}: {exc.strerror or exc}"
+        ) from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise OutputError(
+                f"another veloce command is writing into {folder}: wait for it to end, or "
+                "give another --out"
+            ) from None
+        yield
+    finally:
+        os.close(fd)  # releases the lock

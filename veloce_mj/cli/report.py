@@ -33,6 +33,8 @@ import sys
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # the report package is imported when the command runs
+    from pathlib import Path
+
     from veloce_mj.report import TaskResult
     from veloce_mj.report.findings import Findings
     from veloce_mj.report.montecarlo import StudyOptions, StudyPlan
@@ -297,15 +299,24 @@ def report_command(args: argparse.Namespace) -> int:
     """
     from pathlib import Path
 
-    from veloce_mj import report
     from veloce_mj.cli.run import ensure_writable
-    from veloce_mj.errors import ParameterError
 
     if args.from_dir is not None:
         return docs_from_comparison(args)
     out = Path(args.out)
     options = study_options(args) if monte_carlo(args) else None
-    ensure_writable(out)
+    from veloce_mj.files import folder_lock
+
+    with folder_lock(out):  # one writer per folder: a second report into it is refused
+        ensure_writable(out)
+        return _report(args, out, options)
+
+
+def _report(args: argparse.Namespace, out: Path, options: StudyOptions | None) -> int:
+    """The report into ``out`` (held), after its inputs were checked."""
+    from veloce_mj import report
+    from veloce_mj.errors import ParameterError
+
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
     if jobs < 1:
         raise ParameterError(f"--jobs must be >= 1, got {jobs}")

@@ -241,14 +241,17 @@ def _checked_run(args: argparse.Namespace, plot_worker: PlotWorker | None) -> in
     # leaves a previous run's files there as they were
     preflight(scenario, model_path=args.model, cache=not args.no_cache)
     out = Path(args.out or scenario["output"]["dir"] or Path("runs") / run_folder(args, scenario))
-    ensure_writable(out)
-    plots = scenario["output"]["plots"] and not args.no_plots
-    mcap = scenario["output"]["mcap"] and not args.no_mcap
-    if mcap:
-        from veloce_mj.outputs.mcap import check_writable
+    from veloce_mj.files import folder_lock
 
-        check_writable(out / "run.mcap", scenario=scenario)
-    return _run(args, scenario, out, plots, mcap, plot_worker if plots else None)
+    with folder_lock(out):  # one writer per folder: a second run into it is refused
+        ensure_writable(out)
+        plots = scenario["output"]["plots"] and not args.no_plots
+        mcap = scenario["output"]["mcap"] and not args.no_mcap
+        if mcap:
+            from veloce_mj.outputs.mcap import check_writable
+
+            check_writable(out / "run.mcap", scenario=scenario)
+        return _run(args, scenario, out, plots, mcap, plot_worker if plots else None)
 
 
 def _check_convergence_inputs(args: argparse.Namespace, scenario: Scenario) -> None:

@@ -458,3 +458,41 @@ def test_runs_into_one_folder_at_random_staggers_leave_one_whole_run(tmp_path):
         replay = veloce("replay", str(out / "run.mcap"), "--no-plots", cwd=tmp_path)
         assert replay.returncode == 0, replay.stderr
         assert json.loads((out / "metrics.json").read_text())["status"] == "completed"
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_at_the_start_of_the_write_phase_keeps_every_output(tmp_path, sig):
+    """SIGINT or SIGTERM as soon as ``write`` appears: 130 / 143, and metrics.json,
+    results.npz, the plots and the log are all written (only run.mcap survived, 4 of 4)."""
+    import threading
+
+    out = tmp_path / "o"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "veloce_mj.cli", "run", "pd_ff", "--duration", "0.3"]
+        + ["--out", str(out)],
+        cwd=tmp_path,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    seen = threading.Event()
+    lines: list[str] = []
+
+    def read() -> None:
+        assert proc.stderr is not None
+        buffer = ""
+        while chunk := proc.stderr.read(1):
+            buffer += chunk
+            if ": write" in buffer and not seen.is_set():
+                proc.send_signal(sig)
+                seen.set()
+        lines.append(buffer)
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    rc = proc.wait(timeout=300)
+    reader.join(10)
+    assert seen.is_set(), "".join(lines)
+    assert rc == {signal.SIGINT: 130, signal.SIGTERM: 143}[sig], "".join(lines)
+    assert "Traceback" not in "".join(lines)
+    for name in ("metrics.json", "results.npz", "run.mcap", "torques.png"):
+        assert (out / name).exists(), name

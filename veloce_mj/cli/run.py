@@ -364,17 +364,22 @@ def _run(
         )
         remove_if_empty(out)
         return 130 if result.status == "interrupted" else 3
-    bar.phase("write")
+    from veloce_mj.interrupts import signals_deferred
+
     try:
-        metrics = write_outputs(
-            result,
-            out,
-            plots=plots,
-            mcap=mcap,
-            model_path=args.model,
-            log=log,
-            plot_worker=plot_worker,
-        )
+        # the write phase finishes: a Ctrl-C or SIGTERM in it is delivered once every output
+        # is written (it lost metrics.json, results.npz and the plots in 4 of 4 tries)
+        with signals_deferred():
+            bar.phase("write")  # said once the signals are held
+            metrics = write_outputs(
+                result,
+                out,
+                plots=plots,
+                mcap=mcap,
+                model_path=args.model,
+                log=log,
+                plot_worker=plot_worker,
+            )
     except BaseException:
         _finish_log(log, result)  # e.g. Ctrl-C while writing metrics.json: the log is done
         raise

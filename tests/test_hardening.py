@@ -496,3 +496,28 @@ def test_a_signal_at_the_start_of_the_write_phase_keeps_every_output(tmp_path, s
     assert "Traceback" not in "".join(lines)
     for name in ("metrics.json", "results.npz", "run.mcap", "torques.png"):
         assert (out / name).exists(), name
+
+
+@pytest.mark.parametrize("code", ["ENOSPC", "EDQUOT", "EROFS"])
+def test_a_storage_that_refuses_an_output_is_exit_2_naming_the_file(
+    tmp_path, monkeypatch, capsys, code
+):
+    """A full disk (or a quota, a read-only filesystem) under a command that writes with
+    plain file calls (here `veloce fractional bode`'s figures) is one line naming the file
+    and exit 2, not an internal error (exit 1, as `tune`, `sweep`, `fractional bode` and
+    `workspace` gave)."""
+    import errno
+
+    import matplotlib.figure
+
+    from veloce_mj.cli import main
+
+    target = tmp_path / "bode" / "fig.png"
+
+    def refuse(self, *args, **kwargs):
+        raise OSError(getattr(errno, code), os.strerror(getattr(errno, code)), str(target))
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", refuse)
+    assert main(["fractional", "bode", "--out", str(tmp_path / "bode")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"veloce: error: cannot write {target}: "), err

@@ -15,6 +15,7 @@ commands do not pay for them (tests/test_plots.py checks it).
 from __future__ import annotations
 
 import argparse
+import errno
 import functools
 import importlib
 import re
@@ -277,17 +278,34 @@ def _main(argv: list[str] | None, early: Collection[int]) -> int:
     except KeyboardInterrupt:
         print(_interruption_message(), file=sys.stderr)
         return 130
-    except Exception as exc:  # a bug: one line unless --debug
-        if debug:
-            import traceback
+    except OSError as exc:
+        if exc.errno not in _STORAGE_ERRORS:
+            return _internal_error(exc, debug)
+        # the machine's storage refused an output (a full disk, a quota, a read-only
+        # filesystem): the user's environment, not a bug; the file is named
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"veloce: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        return _internal_error(exc, debug)
 
-            traceback.print_exc()
-        else:
-            print(
-                f"veloce: internal error: {type(exc).__name__}: {exc} (rerun with --debug)",
-                file=sys.stderr,
-            )
-        return 1
+
+#: ``errno`` values of a storage that refuses to be written (full disk, quota, read-only).
+_STORAGE_ERRORS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS})
+
+
+def _internal_error(exc: BaseException, debug: bool) -> int:
+    """A bug: one line unless ``--debug`` (then the traceback); exit 1."""
+    if debug:
+        import traceback
+
+        traceback.print_exception(exc)
+    else:
+        print(
+            f"veloce: internal error: {type(exc).__name__}: {exc} (rerun with --debug)",
+            file=sys.stderr,
+        )
+    return 1
 
 
 def _drop_stdout() -> None:

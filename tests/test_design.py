@@ -462,3 +462,24 @@ def test_workspace_cli(monkeypatch, tmp_path, capsys):
         "workspace_internal.png",
     }
     assert (tmp_path / "workspace.npz").exists() and (tmp_path / "workspace.json").exists()
+
+
+def test_cma_without_its_extra_is_refused_before_anything_is_written(tmp_path, monkeypatch, capsys):
+    """``tune --method cma`` without the ``cma`` package: one line naming the extra, exit 2,
+    and no output folder (it was refused after writing its checkpoint files)."""
+    import importlib
+    import types
+
+    from veloce_mj.design.tuning import cma_search
+
+    def import_module(name, package=None):
+        if name == "cma":
+            raise ImportError("No module named 'cma'")
+        return importlib.import_module(name, package)
+
+    monkeypatch.setattr(cma_search, "importlib", types.SimpleNamespace(import_module=import_module))
+    out = tmp_path / "t"
+    argv = ["tune", "pd_ff", "--params", "kp", "--bounds", "100:1000", "--method", "cma"]
+    assert cli.main([*argv, "--out", str(out)]) == 2
+    assert "pip install 'veloce-mj[cma]'" in capsys.readouterr().err
+    assert not out.exists()

@@ -265,6 +265,10 @@ def tune_command(args: argparse.Namespace) -> int:
         raise ParameterError(f"--params has {len(params)} names but --bounds {len(bounds)} pairs")
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers must be >= 1, got {args.workers}")
+    if args.method == "cma":  # an optional extra: checked before anything is written
+        from veloce_mj.design.tuning.cma_search import check_available
+
+        check_available()
     settings = _settings(args)
     from veloce_mj.resources import scenario_file
 

@@ -48,6 +48,17 @@ class Randn:
         return self.rng.standard_normal(shape)
 
 
+def check_available() -> None:
+    """Refuse ``--method cma`` before anything is written when the extra is missing.
+
+    Raises
+    ------
+    ParameterError
+        The ``cma`` package is not installed.
+    """
+    _cma_module()
+
+
 def _cma_module() -> ModuleType:
     """The ``cma`` package, imported on first use (an optional extra)."""
     try:

@@ -483,3 +483,21 @@ def test_cma_without_its_extra_is_refused_before_anything_is_written(tmp_path, m
     assert cli.main([*argv, "--out", str(out)]) == 2
     assert "pip install 'veloce-mj[cma]'" in capsys.readouterr().err
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "table, message",
+    [
+        ('"output.metrics_window" = [20.0, 30.0]', "output.metrics_window"),
+        ('"duration" = 1e6', "GiB, more than"),
+    ],
+)
+def test_a_sweep_whose_runs_would_all_be_refused_is_refused_before_any_run(
+    tmp_path, table, message
+):
+    """Overrides the engine refuses (a metrics window outside the run, a duration beyond the
+    memory) are bad input when the spec is read, not a campaign of error rows (exit 0)."""
+    bad = tmp_path / "bad.toml"
+    bad.write_text(f"[campaign]\nbase = {json.dumps(str(PD_FF))}\n[overrides]\n{table}\n")
+    with pytest.raises(ScenarioError, match=message):
+        sweep.load_spec(bad)

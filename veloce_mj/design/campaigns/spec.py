@@ -316,23 +316,27 @@ def run_id_of(variant: str, overrides: Mapping[str, Any]) -> str:
     return hashlib.sha1(canonical_json([variant, dict(overrides)]).encode()).hexdigest()[:12]
 
 
-def check_controller(scenario: Scenario, checked: set[str]) -> None:
-    """Build the scenario's controller once per distinct (name, params), so that a grid value
-    its controller refuses (``kp = -5``) is bad input before any run, not an error row.
+def check_run(scenario: Scenario, checked: set[str]) -> None:
+    """Make every check the run's simulation would make before it runs
+    (:func:`veloce_mj.engine.simulation.preflight`: its size, trajectory, windows and
+    records, the controller's parameters), once per distinct scenario apart from the seed,
+    so that a run the engine would refuse (a grid value its controller refuses, a duration
+    beyond the memory, a metrics window outside the run) is bad input before any run, not
+    an error row.
 
     Raises
     ------
     VeloceError
-        The controller's own validation message (or an unknown controller name).
+        The first refusal (the engine's or the controller's own message).
     """
     from veloce_mj.control import controller as ctl
+    from veloce_mj.engine.simulation import preflight
 
-    c = scenario["controller"]
-    key = canonical_json([c["name"], c["params"]])
+    key = canonical_json({k: v for k, v in scenario.data.items() if k != "seed"})
     if key in checked:
         return
     ctl.load_plugins()
-    ctl.create(c["name"], c["params"])
+    preflight(scenario)
     checked.add(key)
 
 
@@ -365,7 +369,7 @@ def _expand(spec: CampaignSpec) -> Iterator[RunSpec]:
                         )
                     seen.add(rid)
                     try:
-                        check_controller(spec.base.with_overrides(ov), checked)
+                        check_run(spec.base.with_overrides(ov), checked)
                     except VeloceError as exc:
                         raise ScenarioError(f"{src}: run {index} ({vname}): {exc}") from None
                     yield RunSpec(

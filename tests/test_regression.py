@@ -35,6 +35,12 @@ Two promises, two kinds of assertion:
   all three lowest              2.4e-15   1.1e-11
   ============================  ========  ==========
 
+  Measured again on the RK4 stepping, against the re-recorded (AMD) references, the same
+  host, 2026-12-23 (``benchmarks/results/cpu_spread_rk4_2026-12-23.json``): host 0, OpenBLAS
+  Haswell 9.0e-16 / 2.2e-12, Sandybridge and Prescott 1.65e-15 / 4.5e-12, numba generic 0,
+  libm without FMA 9.0e-16 / 1.8e-12, all three lowest 1.5e-15 / 2.3e-12 (q / torque):
+  below the spread above, so the tolerances below stand.
+
   numba's code generation moves nothing (no fast-math: no reassociation, no contraction);
   OpenBLAS's kernels and libm's variants move the torques. Their spread is much larger
   than q's because a torque is a feedback gain (up to 1e4 N m/rad) times a tracking error

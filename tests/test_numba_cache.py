@@ -61,3 +61,25 @@ def test_a_damaged_numba_cache_is_rebuilt(tmp_path, damage):
     assert a["rmse_cartesian_mm"] == b["rmse_cartesian_mm"]
     third = run(cache, tmp_path / "c")  # and the rebuilt cache serves the next run
     assert third.returncode == 0 and "numba's cache" not in third.stderr
+
+
+def test_no_cache_reads_nothing_from_numbas_cache(tmp_path):
+    """``--no-cache`` compiles afresh: a numba cache of garbage is neither read (no note, no
+    error) nor touched."""
+    cache = tmp_path / "cache"
+    assert run(cache, tmp_path / "a").returncode == 0
+    garble_data(cache / "numba")
+    before = {p: p.read_bytes() for p in (cache / "numba").rglob("*") if p.is_file()}
+    env = {**os.environ, "VELOCE_CACHE_DIR": str(cache)}
+    args = ["run", "pd_ff", "--duration", "0.05", "--no-plots", "--no-mcap", "--quiet"]
+    done = subprocess.run(
+        [sys.executable, "-m", "veloce_mj.cli", *args, "--no-cache", "--out", str(tmp_path / "b")],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "numba's cache" not in done.stderr
+    after = {p: p.read_bytes() for p in (cache / "numba").rglob("*") if p.is_file()}
+    assert after == before

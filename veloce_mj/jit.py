@@ -38,7 +38,16 @@ from typing import Any, TypeGuard, TypeVar, cast, overload
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["HAVE_NUMBA", "blas_dot", "compiled", "is_kernel", "kernel", "specialize"]
+__all__ = [
+    "HAVE_NUMBA",
+    "blas_dot",
+    "call_rebuilding_a_damaged_cache",
+    "compiled",
+    "is_kernel",
+    "kernel",
+    "specialize",
+    "use_disk_cache",
+]
 
 #: Any function: :func:`kernel` returns the function it marks, with its own type.
 F = TypeVar("F", bound=Callable[..., Any])
@@ -204,8 +213,24 @@ def specialize(func: F, **bindings: object) -> F:
     return cast(F, _rebound(cast(types.FunctionType, func), bindings, func.__qualname__))
 
 
-#: (kernel, inline, bindings by identity) -> numba dispatcher.
+#: (kernel, inline, bindings by identity, disk cache) -> numba dispatcher.
 _COMPILED: dict[tuple[object, ...], Callable[..., Any]] = {}
+
+#: Whether :func:`compiled` reads and writes numba's on-disk cache (:func:`use_disk_cache`).
+_DISK_CACHE = [True]
+
+
+def use_disk_cache(enabled: bool) -> None:
+    """Read and write numba's on-disk cache in this process (the default), or neither:
+    kernels compiled afterwards are compiled afresh and kept in memory only (``veloce run
+    --no-cache`` reads nothing from any cache).
+
+    Parameters
+    ----------
+    enabled : bool
+        Use the on-disk cache.
+    """
+    _DISK_CACHE[0] = bool(enabled)
 
 
 def compiled(
@@ -236,7 +261,8 @@ def compiled(
         raise RuntimeError("numba is unavailable or disabled (VELOCE_NO_NUMBA)")
     # a kernel is a plain function (mypy types a ``def`` as a callable, not FunctionType)
     fn = cast(types.FunctionType, func)
-    key: tuple[object, ...] = (fn, inline, tuple(sorted((k, id(v)) for k, v in bindings.items())))
+    bound = tuple(sorted((k, id(v)) for k, v in bindings.items()))
+    key: tuple[object, ...] = (fn, inline, bound, _DISK_CACHE[0])
     if key in _COMPILED:
         return _COMPILED[key]
     if fn.__closure__:
@@ -264,7 +290,7 @@ def compiled(
     }
     dispatcher: Callable[..., Any]
     try:
-        dispatcher = _numba.njit(cache=True, **options)(copy)
+        dispatcher = _numba.njit(cache=_DISK_CACHE[0], **options)(copy)
     except RuntimeError:  # no file to key a cache on (python -c, exec): compile per process
         dispatcher = _numba.njit(cache=False, **options)(copy)
     _COMPILED[key] = dispatcher

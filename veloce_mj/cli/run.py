@@ -59,8 +59,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--no-cache",
         action="store_true",
-        help="neither read nor fill the on-disk feed-forward and trajectory caches (compute"
-        " them afresh)",
+        help="neither read nor fill any on-disk cache (feed-forward, trajectory, numba's "
+        "compiled laws): compute and compile afresh",
     )
     p.add_argument(
         "--preset", choices=("ideal", "hardware"), default=None, help="override [plant] preset"
@@ -220,9 +220,13 @@ def run_command(args: argparse.Namespace) -> int:
     # started first: it prepares while this process loads and simulates (closed unused when
     # the scenario turns plots off or its input is refused)
     plot_worker = None if args.no_plots else PlotWorker.start()
+    from veloce_mj.jit import use_disk_cache
+
+    use_disk_cache(not args.no_cache)  # --no-cache reads nothing from any cache, numba's too
     try:
         return _checked_run(args, plot_worker)
     finally:
+        use_disk_cache(True)
         if plot_worker is not None:
             plot_worker.close()
 

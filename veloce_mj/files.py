@@ -288,6 +288,8 @@ def folder_lock(folder: Path) -> Iterator[None]:
                 f"another veloce command is writing into {folder}: wait for it to end, or "
                 "give another --out"
             ) from None
+        except OSError:  # a filesystem without locks (ENOLCK, some network mounts): unheld
+            pass
         yield
     finally:
         os.close(fd)  # releases the lock

@@ -216,3 +216,22 @@ def test_automatic_choice_finds_egl_here():
     if ctypes.util.find_library("EGL") is None:
         pytest.skip("no libEGL on this machine")
     assert backend.probe("egl") is None
+
+
+def test_render_json_prints_what_was_written(log, tmp_path, capsys):
+    """``veloce render --json``: one JSON document naming the file, its kind, frames and
+    size, the camera and the run times shown (a still: one frame at --time)."""
+    import json
+
+    still = tmp_path / "s.png"
+    assert main(["render", str(log), "--out", str(still), "--time", "0.1", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["out"] == str(still) and still.exists()
+    assert (doc["kind"], doc["frames"], doc["width_px"], doc["height_px"]) == ("still", 1, 640, 480)
+    assert doc["camera"] == "front" and doc["start_s"] == pytest.approx(0.1, abs=1e-9)
+    video = tmp_path / "v.gif"
+    args = ["render", str(log), "--out", str(video), "--fps", "10", "--size", "64x48"]
+    assert main([*args, "--json", "--quiet"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["kind"] == "video" and doc["frames"] == frame_count(DURATION, 10.0, 1.0)
+    assert doc["run_status"] == "completed" and doc["end_s"] <= DURATION + 1e-9

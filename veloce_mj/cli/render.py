@@ -20,8 +20,12 @@ import argparse
 import re
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from veloce_mj.errors import VeloceError
+
+if TYPE_CHECKING:
+    from veloce_mj.outputs.render.video import RenderStats
 
 SIZE = re.compile(r"^\s*(\d+)\s*[xX]\s*(\d+)\s*$")
 
@@ -55,6 +59,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--duration", type=float, default=None, help="scenario only: override its duration (s)"
     )
     p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print what was written as JSON (the file, kind, frames, size, camera, times)",
+    )
     p.set_defaults(handler=render_command)
 
 
@@ -105,6 +114,8 @@ def render_command(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else default_output(args.source, name, kind == "still")
     if kind == "still":
         stats = render_still(result, out, args.time, camera, size)
+        if args.json:
+            return _print_stats(stats, "still", camera, result.status)
         print(f"{out}: still at t = {stats.start:.3f} s, {size[0]}x{size[1]}, camera {camera}")
         return 0
     total = check_frame_count(result, args.fps, args.speed)
@@ -119,9 +130,31 @@ def render_command(args: argparse.Namespace) -> int:
         progress=lambda done, _total: frames.update(done),
     )
     frames.close()
+    if args.json:
+        return _print_stats(stats, "video", camera, result.status)
     print(
         f"{out}: {stats.frames} frames ({stats.start:.3f} to {stats.end:.3f} s of the run at "
         f"{args.speed:g}x), {size[0]}x{size[1]} at {args.fps:g} fps, camera {camera}; "
         f"rendered in {stats.seconds:.1f} s ({stats.frames_per_second:.1f} frames/s)"
     )
+    return 0
+
+
+def _print_stats(stats: RenderStats, kind: str, camera: str, status: str) -> int:
+    """``--json``: what the render wrote, one JSON document on stdout (exit code 0)."""
+    import json
+
+    document = {
+        "out": str(stats.path),
+        "kind": kind,
+        "frames": stats.frames,
+        "width_px": stats.width,
+        "height_px": stats.height,
+        "camera": camera,
+        "start_s": stats.start,
+        "end_s": stats.end,
+        "render_wall_s": stats.seconds,
+        "run_status": status,
+    }
+    print(json.dumps(document, indent=2))
     return 0

@@ -653,3 +653,19 @@ def test_robustness_quick_from_the_command_line(tmp_path: Path) -> None:
         "--cases l1_ff_io,l1_ff_fo_adaptation --parts none --margin 0.03 --robustness"
     )
     assert "## Robustness of the verdicts" in (tmp_path / "report.md").read_text()
+
+
+def test_report_json_prints_what_was_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``veloce report --json``: one JSON document (no "wrote" line) naming the report, its
+    comparison file, the runs, the failed ones and the comparison's headlines."""
+    out = tmp_path / "r"
+    argv = ["report", "--plant", "ideal", "--cases", "mrac_pd_io", "--parts", "none"]
+    argv += ["--duration", "0.05", "--jobs", "1", "--quiet", "--json", "--out", str(out)]
+    assert cli_main(argv) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["out"] == str(out) and Path(doc["report"]).exists()
+    assert doc["report_json"] == str(out / "report.json") and doc["failed_runs"] == []
+    assert doc["runs"] == len(json.loads((out / "report.json").read_text())["runs"])
+    assert isinstance(doc["headlines"], list)

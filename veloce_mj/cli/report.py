@@ -167,6 +167,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "instead of running one",
     )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print what was written as JSON (the report, its runs, the failed ones, the "
+        "comparison's headlines)",
+    )
     p.set_defaults(handler=report_command)
 
 
@@ -356,8 +362,11 @@ def _report(args: argparse.Namespace, out: Path, options: StudyOptions | None) -
                 time.perf_counter() - t0,
                 _utc_now(),
             )
-    print(f"wrote {path}")
     errors = sorted(k for k, r in results.items() if r.get("status") == "error")
+    if getattr(args, "json", False):
+        _print_summary(out, path, results, errors)
+    else:
+        print(f"wrote {path}")
     if errors:  # a run that could not be simulated is a bug, not a result
         print(
             f"veloce: error: {len(errors)} run(s) failed: {', '.join(errors[:5])}"
@@ -367,6 +376,28 @@ def _report(args: argparse.Namespace, out: Path, options: StudyOptions | None) -
         )
         return 1
     return 0
+
+
+def _print_summary(
+    out: Path, path: Path, results: dict[str, TaskResult], errors: list[str]
+) -> None:
+    """``--json``: the report's files, its runs' count, the failed ones and (a comparison)
+    its headlines, one JSON document on stdout."""
+    import json
+
+    comparison = out / "report.json"
+    headlines = (
+        json.loads(comparison.read_text()).get("headlines", []) if comparison.exists() else []
+    )
+    document = {
+        "out": str(out),
+        "report": str(path),
+        "report_json": str(comparison) if comparison.exists() else None,
+        "runs": len(results),
+        "failed_runs": errors,
+        "headlines": headlines,
+    }
+    print(json.dumps(document, indent=2))
 
 
 def _utc_now(timestamp: float | None = None) -> str:

@@ -125,3 +125,27 @@ def test_a_sigint_the_parent_ignores_stays_ignored(tmp_path):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err
     assert (tmp_path / "metrics.json").is_file()
+
+
+def test_a_signal_turned_into_another_error_by_a_library_is_an_interruption(monkeypatch, capsys):
+    """A Ctrl-C while a C extension initializes surfaces as ``ImportError: initialization
+    failed`` (seen: exit 1, "internal error", at 0.8 s into `veloce run`); with the signal
+    recorded, the command ends as interrupted: 130, its one line, no "internal error"."""
+    import os
+    import signal
+
+    import veloce_mj.cli.run as cli_run
+    from veloce_mj.cli import main
+
+    def interrupted_import(args):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(10)  # the handler raises before this returns
+        except KeyboardInterrupt:
+            raise ImportError("initialization failed") from None
+        raise AssertionError("the signal did not arrive")
+
+    monkeypatch.setattr(cli_run, "run_command", interrupted_import)
+    assert main(["run", "pd_ff"]) == 130
+    err = capsys.readouterr().err
+    assert "internal error" not in err and "interrupted" in err

@@ -295,7 +295,13 @@ _STORAGE_ERRORS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS})
 
 
 def _internal_error(exc: BaseException, debug: bool) -> int:
-    """A bug: one line unless ``--debug`` (then the traceback); exit 1."""
+    """A bug: one line unless ``--debug`` (then the traceback); exit 1. Unless a signal came:
+    then its KeyboardInterrupt was turned into this error by a library (a C extension's
+    import interrupted ends in ``ImportError: initialization failed``), and the command
+    ends as interrupted (130; 143 for SIGTERM, :func:`main`)."""
+    if _RECEIVED:
+        print(_interruption_message(), file=sys.stderr)
+        return 130
     if debug:
         import traceback
 

@@ -501,3 +501,17 @@ def test_a_sweep_whose_runs_would_all_be_refused_is_refused_before_any_run(
     bad.write_text(f"[campaign]\nbase = {json.dumps(str(PD_FF))}\n[overrides]\n{table}\n")
     with pytest.raises(ScenarioError, match=message):
         sweep.load_spec(bad)
+
+
+def test_workspace_refuses_an_unknown_trajectory_before_any_work(tmp_path, monkeypatch, capsys):
+    """``--trajectory nope`` is one line and exit 2 before the map is computed (it came
+    after 62 s of mapping) and before the output folder is made."""
+
+    def no_map(*args, **kwargs):
+        raise AssertionError("the map was computed before the trajectory was checked")
+
+    monkeypatch.setattr(ws, "map_workspace", no_map)
+    out = tmp_path / "w"
+    assert cli.main(["workspace", "--trajectory", "nope", "--out", str(out), "--no-plots"]) == 2
+    assert "--trajectory: unknown trajectory 'nope'" in capsys.readouterr().err
+    assert not out.exists()

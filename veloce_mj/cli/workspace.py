@@ -115,14 +115,14 @@ def workspace_command(args: argparse.Namespace) -> int:
     except ValueError:
         raise ParameterError(f"--s: expected comma-separated numbers, got {args.s!r}") from None
     out = Path(args.out) if args.out else Path("runs") / "workspace"
+    ranges = _range(args.x, "x"), _range(args.y, "y"), _range(args.z, "z")
+    # the trajectory first: a bad --trajectory is refused before the map's work (it was
+    # refused after a minute of mapping), and before the folder is made
+    traj = _trajectory(args) if args.trajectory else None
     ensure_writable(out)
-    wmap = ws.map_workspace(
-        _range(args.x, "x"), _range(args.y, "y"), _range(args.z, "z"), s_values, args.step
-    )
+    wmap = ws.map_workspace(*ranges, s_values, args.step)
     summary = wmap.summary()
-    traj = None
-    if args.trajectory:
-        traj = _trajectory(args)
+    if traj is not None:
         summary["trajectory"] = {"name": args.trajectory, **ws.check_trajectory(traj).to_dict()}
     wmap.save(out / "workspace.npz")
     plots = (

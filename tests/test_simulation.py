@@ -301,12 +301,14 @@ def test_torque_limit_above_the_mjcf_range_is_applied_and_reported() -> None:
     "overrides, match",
     [
         ({"output.metrics_window": [20.0, 30.0]}, r"output.metrics_window: \[20, 30\] s lies"),
+        ({"output.metrics_window": [2.0, 30.0]}, r"output.metrics_window: \[2, 30\] s reaches"),
         ({"output.plot_window": [-5.0, -1.0]}, r"output.plot_window"),
         ({"simulation.record_every": 100000000}, r"simulation.record_every: 100000000 leaves"),
         ({"duration": 1e5}, r"duration: a 100000 s run .* GiB, more than"),
     ],
     ids=[
         "metrics_window_after_the_run",
+        "metrics_window_beyond_the_run",
         "plot_window_before_it",
         "record_every_huge",
         "duration_beyond_memory",

@@ -776,6 +776,15 @@ def check_windows_and_records(scenario: Scenario, traj: Trajectory) -> None:
                 f"output.{key}: [{window[0]:g}, {window[1]:g}] s lies outside the run "
                 f"[0, {end:g}] s"
             )
+    every = scenario["simulation"]["record_every"]
+    last = float(traj.t[((len(traj.t) - 1) // every) * every])  # the last recorded instant
+    window = scenario["output"]["metrics_window"]
+    if window is not None and window[1] > last + 1e-9 * max(1.0, last):
+        # the metrics are computed over recorded time only (veloce_mj.metrics)
+        raise ScenarioError(
+            f"output.metrics_window: [{window[0]:g}, {window[1]:g}] s reaches beyond the "
+            f"run's last recorded instant ({last:g} s)"
+        )
     delay = scenario["plant"]["control_delay"]
     if delay >= len(traj.t):
         raise ScenarioError(

@@ -304,6 +304,7 @@ def test_torque_limit_above_the_mjcf_range_is_applied_and_reported() -> None:
         ({"output.metrics_window": [2.0, 30.0]}, r"output.metrics_window: \[2, 30\] s reaches"),
         ({"output.plot_window": [-5.0, -1.0]}, r"output.plot_window"),
         ({"simulation.record_every": 100000000}, r"simulation.record_every: 100000000 leaves"),
+        ({"output.log_every": 10**9}, r"output.log_every: 1000000000 is more than the run's"),
         ({"duration": 1e5}, r"duration: a 100000 s run .* GiB, more than"),
     ],
     ids=[
@@ -311,6 +312,7 @@ def test_torque_limit_above_the_mjcf_range_is_applied_and_reported() -> None:
         "metrics_window_beyond_the_run",
         "plot_window_before_it",
         "record_every_huge",
+        "log_every_beyond_the_rows",
         "duration_beyond_memory",
     ],
 )

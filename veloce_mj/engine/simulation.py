@@ -753,8 +753,9 @@ def check_run_size(scenario: Scenario, dt_c: float) -> None:
 
 def check_windows_and_records(scenario: Scenario, traj: Trajectory) -> None:
     """Refuse, before the run, settings that could only fail after it: a metrics or plot
-    window outside the run, a control delay not shorter than the run (its delay line would
-    hold the whole run), a record decimation leaving fewer than two rows.
+    window outside the run (a metrics window also beyond its last recorded instant), a
+    control delay not shorter than the run (its delay line would hold the whole run), a log
+    decimation above the recorded rows, a record decimation leaving fewer than two rows.
 
     Parameters
     ----------
@@ -793,6 +794,12 @@ def check_windows_and_records(scenario: Scenario, traj: Trajectory) -> None:
         )
     every = scenario["simulation"]["record_every"]
     rows = (len(traj.t) - 1) // every + 1
+    log_every = scenario["output"]["log_every"]
+    if log_every > rows:
+        raise ScenarioError(
+            f"output.log_every: {log_every} is more than the run's {rows} recorded rows "
+            f"(the log would hold one sample; 0 chooses it from the run)"
+        )
     if rows < 2:
         raise ScenarioError(
             f"simulation.record_every: {every} leaves {rows} recorded row(s) in a {end:g} s "

@@ -14,25 +14,11 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import start, wait_for
 
 from veloce_mj.resources import scenario_file
 
 EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
-
-
-def start(args: list[str], cwd: Path) -> tuple[subprocess.Popen[str], list[str]]:
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "veloce_mj.cli", *args], cwd=cwd, stderr=subprocess.PIPE, text=True
-    )
-    lines: list[str] = []
-    threading.Thread(target=lambda: lines.extend(proc.stderr or []), daemon=True).start()
-    return proc, lines
-
-
-def wait_for(check, timeout: float = 240.0) -> None:  # type: ignore[no-untyped-def]
-    deadline = time.monotonic() + timeout
-    while not check() and time.monotonic() < deadline:
-        time.sleep(0.1)
 
 
 def stop(proc: subprocess.Popen[str], sig: signal.Signals, lines: list[str]) -> int:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import start, wait_for
 
 from veloce_mj.engine import scenario as sc
 from veloce_mj.errors import ScenarioError
@@ -195,26 +196,13 @@ def test_negative_numbers_in_scientific_notation_are_values(tmp_path):
 def test_sigterm_ends_a_run_with_143_and_keeps_its_outputs(tmp_path):
     """SIGTERM once the run simulates (its phase line on stderr): exit 143, outputs kept."""
     import json
-    import threading
 
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "veloce_mj.cli", "run", "pd_ff", "--duration", "120"]
-        + ["--no-plots", "--out", str(tmp_path / "o")],
-        cwd=tmp_path,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    lines: list[str] = []
-    assert proc.stderr is not None
-    reader = threading.Thread(target=lambda: lines.extend(proc.stderr or []), daemon=True)
-    reader.start()
-    deadline = time.monotonic() + 240
-    while not any(": simulate" in ln for ln in lines) and time.monotonic() < deadline:
-        time.sleep(0.2)
+    args = ["run", "pd_ff", "--duration", "120", "--no-plots", "--out", str(tmp_path / "o")]
+    proc, lines = start(args, tmp_path)
+    wait_for(lambda: any(": simulate" in ln for ln in lines))
     time.sleep(1.0)
     proc.send_signal(signal.SIGTERM)
     rc = proc.wait(timeout=60)
-    reader.join(5)
     assert rc == 143, "".join(lines)
     metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert metrics["status"] == "interrupted" and 0 < metrics["duration_s"] < 120
@@ -408,21 +396,11 @@ def test_a_second_run_into_a_folder_being_written_is_refused(tmp_path):
     """One writer per output folder: while a run writes X, ``veloce run ... --out X`` is one
     line and exit 2 and touches nothing; the first run's log replays whole afterwards (two
     runs at once corrupted run.mcap in 5 of 6 tries)."""
-    import threading
-
     out = tmp_path / "X"
-    first = subprocess.Popen(
-        [sys.executable, "-m", "veloce_mj.cli", "run", "pd_ff", "--duration", "120"]
-        + ["--no-plots", "--out", str(out)],
-        cwd=tmp_path,
-        stderr=subprocess.PIPE,
-        text=True,
+    first, lines = start(
+        ["run", "pd_ff", "--duration", "120", "--no-plots", "--out", str(out)], tmp_path
     )
-    lines: list[str] = []
-    threading.Thread(target=lambda: lines.extend(first.stderr or []), daemon=True).start()
-    deadline = time.monotonic() + 240
-    while not any(": simulate" in ln for ln in lines) and time.monotonic() < deadline:
-        time.sleep(0.1)
+    wait_for(lambda: any(": simulate" in ln for ln in lines))
     second = veloce(
         "run", "pd_ff", "--duration", "0.05", "--no-plots", "--out", str(out), cwd=tmp_path
     )

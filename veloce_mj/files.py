@@ -250,13 +250,33 @@ def read_toml(path: Path, what: str) -> tuple[str, dict[str, object]]:
         raise ScenarioError(f"{path}: TOML syntax error: nested too deeply") from None
 
 
+def ensure_writable(folder: Path) -> None:
+    """Create ``folder`` and check that a file can be written there, before any work.
+
+    Raises
+    ------
+    OutputError
+        The folder cannot be created or written, naming it and the cause.
+    """
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".veloce_write_test"
+        probe.write_bytes(b"0" * 4096)
+        probe.unlink()
+    except OSError as exc:
+        raise OutputError(
+            f"cannot write to output folder {folder}: {exc.strerror or exc}"
+        ) from None
+
+
 @contextlib.contextmanager
 def folder_lock(folder: Path) -> Iterator[None]:
-    """Hold ``folder`` (created if needed) for one writer: an exclusive, non-blocking lock
-    on the folder itself, released when the block ends or the process does (a kill
-    included). A second command writing into the same folder meanwhile is refused, so
-    two runs never interleave their files (two ``veloce run --out X`` at once corrupted
-    X/run.mcap). Where the platform has no ``fcntl`` (Windows) nothing is locked.
+    """Hold ``folder`` (made and probed by :func:`ensure_writable`) for one writer: an
+    exclusive, non-blocking lock on the folder itself, released when the block ends or the
+    process does (a kill included). A second command writing into the same folder meanwhile
+    is refused, so two runs never interleave their files (two ``veloce run --out X`` at once
+    corrupted X/run.mcap). Where the platform has no ``fcntl`` (Windows), or the filesystem
+    no locks, nothing is locked.
 
     Parameters
     ----------
@@ -266,15 +286,15 @@ def folder_lock(folder: Path) -> Iterator[None]:
     Raises
     ------
     OutputError
-        The folder cannot be created, or another command holds it.
+        The folder cannot be created or written, or another command holds it.
     """
+    ensure_writable(folder)
     try:
         import fcntl
     except ImportError:  # pragma: no cover - Windows
         yield
         return
     try:
-        folder.mkdir(parents=True, exist_ok=True)
         fd = os.open(folder, os.O_RDONLY)
     except OSError as exc:
         raise OutputError(

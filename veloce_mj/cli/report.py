@@ -305,16 +305,13 @@ def report_command(args: argparse.Namespace) -> int:
     """
     from pathlib import Path
 
-    from veloce_mj.cli.run import ensure_writable
-
     if args.from_dir is not None:
         return docs_from_comparison(args)
     out = Path(args.out)
     options = study_options(args) if monte_carlo(args) else None
     from veloce_mj.files import folder_lock
 
-    with folder_lock(out):  # one writer per folder: a second report into it is refused
-        ensure_writable(out)
+    with folder_lock(out):  # one writer per folder (made and probed): a second is refused
         return _report(args, out, options)
 
 

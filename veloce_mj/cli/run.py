@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from veloce_mj.cli import numbers
-from veloce_mj.errors import DivergenceError, OutputError
+from veloce_mj.errors import DivergenceError
 
 if TYPE_CHECKING:
     from veloce_mj.engine.scenario import Scenario
@@ -112,17 +112,6 @@ class ProgressBar:
         """The run enters phase ``name``."""
         self.current = name
         self.progress.status(name)
-
-
-def ensure_writable(out: Path) -> None:
-    """Create ``out`` and check a file can be written there, before the run starts."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".veloce_write_test"
-        probe.write_bytes(b"0" * 4096)
-        probe.unlink()
-    except OSError as exc:
-        raise OutputError(f"cannot write to output folder {out}: {exc.strerror or exc}") from None
 
 
 def remove_if_empty(out: Path) -> None:
@@ -247,8 +236,7 @@ def _checked_run(args: argparse.Namespace, plot_worker: PlotWorker | None) -> in
     out = Path(args.out or scenario["output"]["dir"] or Path("runs") / run_folder(args, scenario))
     from veloce_mj.files import folder_lock
 
-    with folder_lock(out):  # one writer per folder: a second run into it is refused
-        ensure_writable(out)
+    with folder_lock(out):  # one writer per folder (made and probed): a second run is refused
         plots = scenario["output"]["plots"] and not args.no_plots
         mcap = scenario["output"]["mcap"] and not args.no_mcap
         if mcap:

@@ -106,9 +106,9 @@ def _trajectory(args: argparse.Namespace) -> Trajectory:
 
 def workspace_command(args: argparse.Namespace) -> int:
     """Run ``veloce workspace``; returns the exit code."""
-    from veloce_mj.cli.run import ensure_writable
     from veloce_mj.design import workspace as ws
     from veloce_mj.errors import ParameterError
+    from veloce_mj.files import ensure_writable
 
     try:
         s_values = [float(v) for v in args.s.split(",") if v.strip()]

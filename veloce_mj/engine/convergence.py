@@ -348,7 +348,7 @@ def format_report(report: Mapping[str, Any]) -> list[str]:
         pct = "n/a" if math.isnan(change) else f"{100 * change:+.3f} %"
         lines.append(f"  {key:28s} {row['at_h']:14.6g} {row['at_half_h']:14.6g} {pct:>10s}")
     primary = report["primary_relative_change_fraction"]
-    said = report.get("verdict", "converged" if report["converged"] else "not converged")
+    said = report["verdict"]
     shown = "n/a" if math.isnan(primary) else f"{100 * primary:+.3f} %"
     lines.append(
         f"{report['primary_metric']} moves {shown} at h/2 "
@@ -417,11 +417,10 @@ def check(
     window = scenario.data.get("output", {}).get("metrics_window")
     status = (first.status, second.status)
     a, b = first.metrics(window), second.metrics(window)
-    sensitivity = None
-    change = metric_changes(a, b).get(PRIMARY_METRIC, math.nan)
-    if status == ("completed", "completed") and not abs(change) < tolerance:
+    report = convergence_report(scenario.name, h, a, b, tolerance, status)
+    if report["verdict"] == "not converged":  # is it the step, or the run's own sensitivity?
         sensitivity = _sensitivity(scenario, a, window, model_path, cache)
-    report = convergence_report(scenario.name, h, a, b, tolerance, status, sensitivity)
+        report = convergence_report(scenario.name, h, a, b, tolerance, status, sensitivity)
     return report, second
 
 

@@ -549,13 +549,24 @@ def preflight(scenario: Scenario, model_path: str | Path | None = None, cache: b
     ScenarioError, ParameterError
         What :func:`simulate` would refuse before running.
     """
-    vm = VeloceModel(model_path)
-    dt_phys, n_sub = _steps(scenario, vm.mj)
+    _checked_setup(scenario, VeloceModel(model_path).mj, cache, None)
+
+
+def _checked_setup(
+    scenario: Scenario, model: Any, cache: bool, controller: ctl.Controller | None
+) -> tuple[float, int, PlantOptions, Trajectory, ctl.Controller]:
+    """What a run needs before its plant is built, every check made on the way: (physics
+    step s, physics steps per control period, plant options, trajectory, controller: the
+    one given, else the scenario's, created)."""
+    dt_phys, n_sub = _steps(scenario, model)
     dt_c = n_sub * dt_phys
     check_run_size(scenario, dt_c)
-    PlantOptions.from_scenario(scenario["plant"], scenario["seed"])
-    check_windows_and_records(scenario, build_trajectory(scenario, dt_c, cache))
-    ctl.create(scenario["controller"]["name"], scenario["controller"]["params"])
+    plant = PlantOptions.from_scenario(scenario["plant"], scenario["seed"])
+    traj = build_trajectory(scenario, dt_c, cache)
+    check_windows_and_records(scenario, traj)
+    if controller is None:
+        controller = ctl.create(scenario["controller"]["name"], scenario["controller"]["params"])
+    return dt_phys, n_sub, plant, traj, controller
 
 
 def _simulate(
@@ -573,16 +584,9 @@ def _simulate(
     vm = VeloceModel(model_path)
     m = vm.mj
     sim = scenario["simulation"]
-    dt_phys, n_sub = _steps(scenario, m)
+    dt_phys, n_sub, plant, traj, controller = _checked_setup(scenario, m, cache, controller)
     m.opt.timestep = dt_phys
     dt_c = n_sub * dt_phys
-    check_run_size(scenario, dt_c)
-    plant = PlantOptions.from_scenario(scenario["plant"], scenario["seed"])
-    traj = build_trajectory(scenario, dt_c, cache)
-    check_windows_and_records(scenario, traj)
-    cname = scenario["controller"]["name"]
-    if controller is None:
-        controller = ctl.create(cname, scenario["controller"]["params"])
     ff: NDArray[np.float64] | None = None
     dyn: Dynamics | None = None
     if controller.needs_feedforward:

@@ -443,4 +443,4 @@ def hold(ctrl: FloatArray, actuators: NDArray[np.int64], cfg: Any, st: Any) -> N
         return
     for j in range(4):
         st.motor[j] = cfg.lag * st.motor[j] + (1.0 - cfg.lag) * st.command[j]
-        ctrl[actuators[j]] = st.command[j] + (st.motor[j] - st.command[j]) * cfg.lag_mean
+    apply_torque(ctrl, actuators, st.motor, cfg, st)

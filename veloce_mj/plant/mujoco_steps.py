@@ -64,11 +64,10 @@ def compiled_steps(whole: bool = False) -> tuple[object, object]:
             def signature(self) -> Any:
                 return signature
 
-        names = ("mj_step1", "mj_step2", "mj_step")
         STEP_FUNCTIONS_ = (
-            MujocoFunction(names[0]),
-            MujocoFunction(names[1]),
-            MujocoFunction(names[2]),
+            MujocoFunction("mj_step1"),
+            MujocoFunction("mj_step2"),
+            MujocoFunction("mj_step"),
         )
     step1, step2, step = STEP_FUNCTIONS_
     return (step1, step) if whole else (step1, step2)

@@ -61,6 +61,21 @@ def pytest_unconfigure(config: pytest.Config) -> None:
         shutil.rmtree(_RUN_CACHE, ignore_errors=True)
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The tests of a module that use one of its module-scoped fixtures run in one xdist
+    worker (``--dist loadgroup``, pyproject.toml): spread over two workers, each would build
+    the fixture (a Monte-Carlo comparison, its compilations) once of its own."""
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        if info is None:
+            continue
+        for name in item.fixturenames:
+            defs = info.name2fixturedefs.get(name)
+            if defs and defs[-1].scope == "module":
+                item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+                break
+
+
 @pytest.fixture(scope="session")
 def vm():
     """The shipped model, loaded once per session."""

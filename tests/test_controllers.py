@@ -335,10 +335,10 @@ def test_controller_rejects_the_payload(name: str) -> None:
 
 
 def _deviation(name: str, key: str, values: list[float], **base: Any) -> list[float]:
-    ref = run(name, duration=1.5)
+    ref = run(name, duration=1.0)
     out = []
     for v in values:
-        r = run(name, duration=1.5, **{**base, key: v})
+        r = run(name, duration=1.0, **{**base, key: v})
         out.append(float(np.sqrt(np.mean((r.q - ref.q) ** 2))))
     return out
 
@@ -347,11 +347,11 @@ def _deviation(name: str, key: str, values: list[float], **base: Any) -> list[fl
     "name, key, beta, d0, ratios, y1_rel",
     [
         # d(beta) at y = 0.1 dB (rad), d(0.97)/d(beta), d(0.995)/d(0.97), |d_y1 / d - 1|,
-        # measured on the RK4 stepping (issue 26; the first-order stepping gave 1.925e-4,
-        # 7.53e-6, 3.82e-6 rad and 4e-4, 3e-4, 0.018)
-        ("mrac_pd_io", "order", 0.8, 1.943e-4, (0.165, 0.164), 3.8e-4),
-        ("l1_ff_io", "adaptation_order", 0.75, 8.225e-6, (0.165, 0.197), 4.7e-4),
-        ("l1_ff_io", "filter_order", 0.55, 4.10e-6, (0.077, 0.304), 0.019),
+        # measured over 1 s on the RK4 stepping (issue 26; over 1.5 s: 1.943e-4, 8.225e-6,
+        # 4.10e-6 rad, the same ratios to 0.003)
+        ("mrac_pd_io", "order", 0.8, 1.907e-4, (0.164, 0.162), 4.2e-4),
+        ("l1_ff_io", "adaptation_order", 0.75, 7.729e-6, (0.164, 0.197), 6.8e-4),
+        ("l1_ff_io", "filter_order", 0.55, 3.826e-6, (0.077, 0.306), 0.020),
     ],
     ids=["mrac_order", "l1_adaptation_order", "l1_filter_order"],
 )

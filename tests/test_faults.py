@@ -110,7 +110,7 @@ def test_signal_during_run(tmp_path, sig, phase):
     compiled call on, the rows so far are written."""
     out = tmp_path / f"run_{sig.name}_{phase}"
     proc, lines = start(
-        ["run", "l1_ff_io", "--duration", "60", "--no-plots", "--out", str(out)], tmp_path
+        ["run", "l1_ff_io", "--duration", "20", "--no-plots", "--out", str(out)], tmp_path
     )
     wait_for(lambda: any(f": {phase}" in ln for ln in lines))
     assert stop(proc, sig, lines) == EXIT[sig], "".join(lines)
@@ -147,7 +147,7 @@ def test_signal_to_the_process_group_of_a_run_with_plots(tmp_path, sig):
     left."""
     out = tmp_path / f"run_plots_{sig.name}"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "veloce_mj.cli", "run", "pd_ff", "--duration", "60"]
+        [sys.executable, "-m", "veloce_mj.cli", "run", "pd_ff", "--duration", "20"]
         + ["--no-mcap", "--out", str(out)],
         cwd=tmp_path,
         stderr=subprocess.PIPE,

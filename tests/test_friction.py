@@ -34,9 +34,10 @@ X0 = np.array([0.02, -0.03, -0.6, 0.01])
 Q0 = kinematics.ik(X0)
 FC = 0.2  # N m, the hardware preset's dry friction
 PLANTS = ("multibody", "analytical", "reduced")
-#: Physics step of each plant's test, s (the reduced plant is interpreted Pinocchio: a
-#: coarser step keeps its 1 s runs short; RK4 holds the accuracy needed here).
-STEP = {"multibody": 5e-4, "analytical": 5e-4, "reduced": 2e-3}
+#: Physics step of each plant's test, s (the ODE plants are stepped interpreted here, the
+#: compiled steps being checked equal to them bit for bit: a coarser step keeps their 1 s
+#: runs short; RK4 holds the accuracy needed here).
+STEP = {"multibody": 5e-4, "analytical": 2e-3, "reduced": 2e-3}
 
 
 @functools.cache
@@ -72,8 +73,9 @@ class Held:
             s2 = bound.get("physics_step2", lambda f, m, d: f(m, d))
             self._step = lambda: (s1(step1, m, d), s2(step2, m, d))  # mj_step under RK4
         elif model == "analytical":
+            # interpreted: the compiled step equals it bit for bit
+            # (test_compiled_stick_slip_step_equals_interpreted_bit_for_bit)
             step = op.stick_slip_step if self.plant.m.stiction else op.rk4_step
-            step = compiled(step) if HAVE_NUMBA else step
             self._step = lambda: step(self.plant.m, self.plant.d)
         else:
             step = op.reduced_step(self.plant._reduced.dynamics, self.plant.m.stiction)

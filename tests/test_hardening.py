@@ -395,15 +395,20 @@ def _start_run(out: Path, cwd: Path, duration: str) -> subprocess.Popen[str]:
 def test_a_second_run_into_a_folder_being_written_is_refused(tmp_path):
     """One writer per output folder: while a run writes X, ``veloce run ... --out X`` is one
     line and exit 2 and touches nothing; the first run's log replays whole afterwards (two
-    runs at once corrupted run.mcap in 5 of 6 tries)."""
+    runs at once corrupted run.mcap in 5 of 6 tries). The first run is stopped (SIGSTOP)
+    while it simulates, so it holds the folder whatever the machine's load."""
     out = tmp_path / "X"
     first, lines = start(
-        ["run", "pd_ff", "--duration", "120", "--no-plots", "--out", str(out)], tmp_path
+        ["run", "pd_ff", "--duration", "20", "--no-plots", "--out", str(out)], tmp_path
     )
     wait_for(lambda: any(": simulate" in ln for ln in lines))
-    second = veloce(
-        "run", "pd_ff", "--duration", "0.05", "--no-plots", "--out", str(out), cwd=tmp_path
-    )
+    first.send_signal(signal.SIGSTOP)
+    try:
+        second = veloce(
+            "run", "pd_ff", "--duration", "0.05", "--no-plots", "--out", str(out), cwd=tmp_path
+        )
+    finally:
+        first.send_signal(signal.SIGCONT)
     one_line_error(second)
     assert "another veloce command is writing into" in second.stderr
     first.send_signal(signal.SIGINT)

@@ -231,9 +231,10 @@ def one_scenario_per_law() -> dict[str, Path]:
     return laws
 
 
-#: The laws whose analytical-plant run is a long test (each its own 8-10 s compilation): the
-#: default suite runs PD-FF and L1-FF there, and every law on the reduced plant.
-LONG_ANALYTICAL = {"mrac_pd", "slotine_li"}
+#: The laws whose analytical-plant run is a long test (each its own 8-13 s compilation): the
+#: default suite runs PD-FF there (the plant's side of the loop is the same code for every
+#: law), and every law on the reduced plant.
+LONG_ANALYTICAL = {"l1_ff", "mrac_pd", "slotine_li"}
 
 
 @pytest.mark.parametrize(

@@ -27,10 +27,11 @@ def settings(dt: float = DT, **options):
     return drive.drive_settings(PlantOptions(**options), dt=dt, h=dt)
 
 
-def estimate(form, cfg, q, dt=DT, noise=None):
-    """Measured (q, q_dot) (n, 4) for the true positions ``q`` (n, 4) rad, one per tick."""
+def estimate(form, cfg, q, dt=DT, noise=None, phase=None):
+    """Measured (q, q_dot) (n, 4) for the true positions ``q`` (n, 4) rad, one per tick
+    (``phase``: the encoder grid's (4,) counts, default aligned)."""
     measure = form(drive.measure)
-    st = drive.drive_state(cfg.delay)
+    st = drive.drive_state(cfg.delay, phase)
     n = len(q)
     noise = np.zeros((n, 8)) if noise is None else noise
     q_meas, q_dot_meas = np.zeros(4), np.zeros(4)
@@ -193,6 +194,106 @@ def test_interpolation_scales_the_resolution(name, form, quadrature, interpolati
     np.testing.assert_allclose(steps, np.round(steps), atol=1e-6 * interpolation)
 
 
+# -- the encoder's phase -----------------------------------------------------------------
+
+PHASE = np.array([0.3, -0.5, 0.0, 0.4999])
+
+
+@pytest.mark.parametrize("name,form", FORMS)
+def test_the_phase_shifts_the_count_grid(name, form):
+    """q_meas = (round(q / res + phi) - phi) res (exactly, both forms); within half a count
+    of the truth; zero phase is the aligned grid's round(q / res) res (bit for bit)."""
+    cfg = settings(velocity_estimator="difference", **ENCODER)
+    truth = np.random.default_rng(3).uniform(-1, 1, (200, 4))
+    q, _ = estimate(form, cfg, truth, phase=PHASE)
+    expected = (np.round(truth / cfg.resolution + PHASE) - PHASE) * cfg.resolution
+    np.testing.assert_array_equal(q, expected)
+    assert np.abs(q - truth).max() <= RES / 2 * (1 + 1e-9)
+    assert not np.array_equal(q[:, 0], estimate(form, cfg, truth)[0][:, 0])
+    aligned, _ = estimate(form, cfg, truth, phase=np.zeros(4))
+    np.testing.assert_array_equal(aligned, np.round(truth / cfg.resolution) * cfg.resolution)
+
+
+@pytest.mark.parametrize("name,form", FORMS)
+def test_the_period_estimator_reads_the_shifted_grid_at_the_true_rate(name, form):
+    """A constant rate through a shifted grid: from the second edge period on, the 1/T
+    estimate is the true rate (1e-9 relative), fast and slow, both signs."""
+    v = np.array([40.0, -40.0, 0.5, -0.5])
+    cfg = settings(velocity_estimator="period", **ENCODER)
+    q = ramp(v, 400)
+    _, vel = estimate(form, cfg, q, phase=PHASE)
+    counts = np.round(q / cfg.resolution + PHASE)
+    for j in range(4):
+        later = np.flatnonzero(np.diff(counts[:, j]) != 0.0)[1:] + 1  # ticks with an edge
+        assert len(later) > 5
+        np.testing.assert_allclose(vel[later, j], v[j], rtol=1e-9)
+
+
+def test_the_seed_draws_the_encoder_phase_on_a_stream_of_its_own():
+    """``encoder_phase = "random"`` (the hardware preset's): each seed its phases, uniform
+    over one count (Kolmogorov-Smirnov over 400 seeds: p > 0.01), the same seed the same,
+    the noise samples unchanged by it; ``"aligned"``: zeros."""
+    from scipy.stats import kstest
+
+    from veloce_mj.engine import scenario as sc
+    from veloce_mj.plant.effects import Sensors
+
+    base = sc.validate(
+        {
+            "name": "x",
+            "controller": {"name": "pd_ff"},
+            "trajectory": {"name": "single_move"},
+            "plant": {"preset": "hardware", "position_noise": 1e-5},
+        }
+    )
+
+    def sensors(seed, phase="random"):
+        s = base.with_overrides({"seed": seed, "plant.encoder_phase": phase})
+        options = PlantOptions.from_scenario(s["plant"], s["seed"])
+        return Sensors(options, np.random.default_rng(s["seed"]), 50)
+
+    draws = np.array([sensors(seed).encoder_phase for seed in range(400)])
+    assert draws.min() >= -0.5 and draws.max() < 0.5
+    assert kstest(draws.ravel(), "uniform", args=(-0.5, 1.0)).pvalue > 0.01
+    assert len({tuple(d) for d in draws}) == 400
+    np.testing.assert_array_equal(sensors(7).encoder_phase, draws[7])
+    np.testing.assert_array_equal(sensors(7).noise, sensors(7, "aligned").noise)
+    assert not sensors(7, "aligned").encoder_phase.any()
+
+
+def test_a_random_phase_without_an_encoder_is_refused():
+    from veloce_mj.engine import scenario as sc
+    from veloce_mj.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match="plant.encoder_phase.*needs an encoder"):
+        sc.validate(
+            {
+                "name": "x",
+                "controller": {"name": "pd_ff"},
+                "trajectory": {"name": "single_move"},
+                "plant": {"encoder_phase": "random"},
+            }
+        )
+
+
+def test_hardware_runs_of_two_seeds_measure_differently_without_parameter_error():
+    """The hardware preset with the parameter error off: the seed still moves the result
+    (the encoder's phase), the same seed gives the same bits."""
+    from pathlib import Path
+
+    import veloce_mj_controllers  # noqa: F401
+    from veloce_mj.engine import scenario as sc
+    from veloce_mj.engine.simulation import simulate
+
+    root = Path(__file__).resolve().parent.parent
+    s = sc.load(root / "scenarios" / "pd_ff.toml").with_overrides(
+        {"duration": 0.3, "plant.preset": "hardware", "plant.parameter_error": 0.0}
+    )
+    a, b = simulate(s), simulate(s.with_overrides({"seed": 1}))
+    assert not np.array_equal(a.torque, b.torque)
+    np.testing.assert_array_equal(a.torque, simulate(s).torque)
+
+
 # -- one source --------------------------------------------------------------------------
 
 
@@ -222,9 +323,9 @@ def test_compiled_estimators_equal_the_interpreted_bit_for_bit(estimator, clock)
 
 
 def test_the_seed_draws_sensor_noise_apart_from_the_parameter_draw():
-    """With measurement noise on (the hardware preset has none: there the seed draws only
-    the parameter error), each seed draws its own noise, the same seed the same noise, and
-    the noise does not depend on the parameter error (its own stream)."""
+    """With measurement noise on (the hardware preset has none: there the seed draws the
+    parameter error and the encoder's phase), each seed draws its own noise, the same seed
+    the same noise, and the noise does not depend on the parameter error (its own stream)."""
     from veloce_mj.engine import scenario as sc
     from veloce_mj.plant.effects import Sensors, parameter_factors
 

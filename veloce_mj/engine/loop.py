@@ -473,7 +473,7 @@ class ControlLoop:
         )
         self.cfg = Settings(dt=float(traj.dt), n_sub=int(n_sub), every=int(record_every))
         self.dcfg = drive_settings(options, dt=float(traj.dt), h=timestep)
-        self.dst = drive_state(options.control_delay)
+        self.dst = drive_state(options.control_delay, sensors.encoder_phase)
         self.sc = Scratch(
             **{name: np.zeros(4) for name in Scratch._fields if name != "counters"},
             counters=np.zeros(2, dtype=np.int64),

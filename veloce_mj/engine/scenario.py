@@ -434,6 +434,8 @@ def _check_plant(src: str, plant: dict[str, Any]) -> None:
         )
     if plant["encoder_quadrature"] and plant["encoder_ppr"] == 0:
         _fail(src, "plant.encoder_quadrature", "needs an encoder: set plant.encoder_ppr")
+    if plant["encoder_phase"] != "aligned" and plant["encoder_ppr"] == 0:
+        _fail(src, "plant.encoder_phase", "needs an encoder: set plant.encoder_ppr")
     if plant["velocity_estimator"] == "filtered" and plant["velocity_filter_hz"] <= 0:
         _fail(src, "plant.velocity_filter_hz", "expected > 0 Hz for the 'filtered' estimator")
     for name in MULTIBODY_ONLY:  # refused before the run, not when the plant is built

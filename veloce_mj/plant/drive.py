@@ -4,9 +4,14 @@ Per control tick k (period dt, s) the stepping loop (:mod:`veloce_mj.engine.loop
 :func:`measure` before the law and :func:`actuate` after it, and :func:`hold` after every
 physics step (h, s). Each effect is off by default (``[plant]`` keys, ``scenarios/README.md``):
 
-* Encoder: q_meas = round(x / res) res, x = q + n_q, with res = 2 pi / (ppr m), or
-  2 pi / (4 ppr m) with quadrature decoding, rad; m the counts per pulse of a sin/cos
-  encoder's interpolation (1: none); n_q the precomputed position noise (rad).
+* Encoder: q_meas = (round(x / res + phi_j) - phi_j) res, x = q + n_q, with
+  res = 2 pi / (ppr m), or 2 pi / (4 ppr m) with quadrature decoding, rad; m the counts
+  per pulse of a sin/cos encoder's interpolation (1: none); n_q the precomputed position
+  noise (rad); phi_j the count grid's phase on joint j, in counts (0 with
+  ``encoder_phase = "aligned"``, drawn per seed in [-1/2, 1/2) with ``"random"``:
+  :class:`~veloce_mj.plant.effects.Sensors`). The phase is a constant shift of the grid:
+  it changes which angles read which count, so each seed's quantization error is its own,
+  and no velocity estimator sees it other than through those counts.
 * Velocity estimator (rad/s), each plus the velocity noise n_v (``docs/sensing.md``):
 
   - ``exact``: q_dot.
@@ -104,7 +109,8 @@ DriveSettings = namedtuple(
 #: Drive state: previous measured position (4,) rad, filtered or period velocity (4,) rad/s,
 #: delay line (n_d + 1, 4) N m, saturated command (4,) N m, motor torque (4,) N m; the
 #: tracking observer's position estimate (4,) rad and velocity estimate (4,) rad/s; the period
-#: estimator's previous position x (4,) rad, previous count, last edge's count and time (4,) s.
+#: estimator's previous position x (4,) rad, previous count, last edge's count and time (4,) s;
+#: the encoder grid's phase (4,) counts (constant over the run).
 DriveState = namedtuple(
     "DriveState",
     [
@@ -119,6 +125,7 @@ DriveState = namedtuple(
         "count_prev",
         "edge_count",
         "edge_time",
+        "encoder_phase",
     ],
 )
 
@@ -210,20 +217,26 @@ def drive_settings(options: PlantOptions, dt: float, h: float) -> Any:
     )
 
 
-def drive_state(delay: int) -> Any:
+def drive_state(delay: int, encoder_phase: FloatArray | None = None) -> Any:
     """A zeroed :data:`DriveState` for a delay of ``delay`` control periods.
 
     Parameters
     ----------
     delay : int
         Control periods between measurement and applied torque.
+    encoder_phase : ndarray, optional
+        (4,) the encoder grid's phase per joint, counts (default: zeros, ``aligned``).
 
     Returns
     -------
     DriveState
-        Zeroed arrays (the first tick fills the delay line and the motor torque).
+        Zeroed arrays (the first tick fills the delay line and the motor torque), the
+        phase copied.
     """
     z = np.zeros
+    phase = z(4) if encoder_phase is None else np.array(encoder_phase, dtype=np.float64)
+    if phase.shape != (4,):
+        raise ValueError(f"encoder_phase: expected shape (4,), got {phase.shape}")
     return DriveState(
         q_prev=z(4),
         velocity=z(4),
@@ -236,6 +249,7 @@ def drive_state(delay: int) -> Any:
         count_prev=z(4),
         edge_count=z(4),
         edge_time=z(4),
+        encoder_phase=phase,
     )
 
 
@@ -279,7 +293,9 @@ def measure(
         x = q[j] + noise[k, j]
         q_meas[j] = x
         if cfg.resolution != 0.0:
-            q_meas[j] = np.round(q_meas[j] / cfg.resolution) * cfg.resolution
+            phi = st.encoder_phase[j]
+            q_meas[j] = (np.round(x / cfg.resolution + phi) - phi) * cfg.resolution
+            x += phi * cfg.resolution  # the period estimator times edges on the same grid
         if cfg.estimator == 0:
             q_dot_meas[j] = q_dot[j] + noise[k, 4 + j]
             continue

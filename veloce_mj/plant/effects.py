@@ -33,7 +33,9 @@ set (:data:`veloce_mj.plant.settings.HARDWARE_PRESET`).
   controller's nominal model (feed-forward, L1 bound) is the unperturbed file.
 * Sensing and actuation (encoder, velocity estimator, delay, torque loop, saturation, speed
   clamp) are applied by the stepping loop through :mod:`veloce_mj.plant.drive`; the measurement
-  noise is drawn here (:class:`Sensors`).
+  noise and the encoder grid's phase are drawn here (:class:`Sensors`): the noise from the
+  scenario's seed, the phase (uniform in [-1/2, 1/2) counts per joint) on a stream of its
+  own, so switching one on leaves the other's draws as they were.
 """
 
 from __future__ import annotations
@@ -66,6 +68,8 @@ MOVING_BODIES = (
 )
 #: Seed stream of the parameter error (the noise uses the scenario's seed directly).
 PARAMETER_STREAM = 1
+#: Seed stream of the encoder grid's phase (``encoder_phase = "random"``).
+ENCODER_PHASE_STREAM = 2
 
 
 T = TypeVar("T")
@@ -269,6 +273,10 @@ class Sensors:
     ----------
     noise : ndarray
         (n_ticks, :data:`NOISE_WIDTH`) noise per control tick, rad and rad/s.
+    encoder_phase : ndarray
+        (4,) the encoder grid's phase per joint, counts: zeros unless ``encoder_phase`` is
+        ``"random"``, then uniform in [-1/2, 1/2) from ``default_rng([seed,``
+        :data:`ENCODER_PHASE_STREAM` ``])``.
     """
 
     def __init__(self, options: PlantOptions, rng: np.random.Generator, n_ticks: int) -> None:
@@ -277,3 +285,7 @@ class Sensors:
         if options.position_noise or options.velocity_noise:
             std = np.repeat([options.position_noise, options.velocity_noise], joints)
             self.noise[:] = rng.normal(0.0, 1.0, (n_ticks, NOISE_WIDTH)) * std
+        self.encoder_phase = np.zeros(joints)
+        if options.encoder_phase == "random":
+            phase_rng = np.random.default_rng([options.seed, ENCODER_PHASE_STREAM])
+            self.encoder_phase[:] = phase_rng.uniform(-0.5, 0.5, joints)

@@ -93,7 +93,8 @@ class Setting:
     multibody_only : bool
         Applies to the multibody plant only (the ODE plants take the preset without it).
     seeded : bool
-        A non-zero value draws from the scenario's seed (noise, parameter error).
+        A value other than the default draws from the scenario's seed (noise, parameter
+        error, the encoder's phase).
     """
 
     name: str
@@ -294,6 +295,21 @@ SETTINGS: tuple[Setting, ...] = (
         "(resolution 3.1e-4 rad)",
     ),
     Setting(
+        "encoder_phase",
+        "choice",
+        "aligned",
+        "where the encoder's count grid sits on each joint angle: a count at the joint's "
+        "zero (`aligned`), or shifted by a fraction of a count drawn per joint from the "
+        "scenario's seed, uniform over one count (`random`: each run's quantization error "
+        "is its own, as for a robot started at a rest pose known to a count); needs "
+        "`encoder_ppr` (`docs/sensing.md`)",
+        choices=("aligned", "random"),
+        hardware="random",
+        source="assumption: the start pose of a real run is repeatable to about a count, "
+        "not to a fraction of one; the seed draws the sensor's share of each run",
+        seeded=True,
+    ),
+    Setting(
         "encoder_interpolation",
         "int",
         1,
@@ -401,7 +417,8 @@ SETTING: Mapping[str, Setting] = MappingProxyType({s.name: s for s in SETTINGS})
 
 def _encoder_label(v: Mapping[str, Any]) -> str:
     quadrature = " quadrature" if v["encoder_quadrature"] else ""
-    return f"encoder {v['encoder_ppr']} ppr{quadrature} (positions; exact velocity)"
+    phase = ", phase per seed" if v["encoder_phase"] == "random" else ""
+    return f"encoder {v['encoder_ppr']} ppr{quadrature}{phase} (positions; exact velocity)"
 
 
 #: The hardware preset's effects, in the preset's order; each setting with a hardware value
@@ -417,7 +434,7 @@ EFFECTS: tuple[Effect, ...] = (
         ("viscous_friction", "dry_friction"),
         lambda v: f"friction {v['viscous_friction']:g} N m s/rad + {v['dry_friction']:g} N m",
     ),
-    Effect("encoder", ("encoder_ppr", "encoder_quadrature"), _encoder_label),
+    Effect("encoder", ("encoder_ppr", "encoder_quadrature", "encoder_phase"), _encoder_label),
     Effect(
         "velocity_estimator",
         ("velocity_estimator", "velocity_filter_hz"),

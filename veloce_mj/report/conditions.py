@@ -461,8 +461,9 @@ def draws_from_seed(condition: Condition) -> bool:
     """Whether runs of ``condition`` depend on the scenario's seed.
 
     Decided on the validated scenario (the preset's values filled in) by the seeded
-    settings (:attr:`veloce_mj.plant.settings.Setting.seeded`: parameter error, noise), so a
-    preset that switches a seeded effect on counts.
+    settings (:attr:`veloce_mj.plant.settings.Setting.seeded`: parameter error, noise, the
+    encoder's phase) away from their defaults, so a preset that switches a seeded effect on
+    counts.
 
     Parameters
     ----------
@@ -472,7 +473,7 @@ def draws_from_seed(condition: Condition) -> bool:
     Returns
     -------
     bool
-        True when a seeded setting is non-zero.
+        True when a seeded setting differs from its default.
     """
     from veloce_mj.engine import scenario as sc
 
@@ -480,4 +481,4 @@ def draws_from_seed(condition: Condition) -> bool:
 
     scn = sc.load(scenario_dir() / CASES[0].fname).with_overrides(dict(condition.overrides))
     plant = scn["plant"]
-    return any(plant[s.name] for s in SETTINGS if s.seeded)
+    return any(plant[s.name] != s.default for s in SETTINGS if s.seeded)

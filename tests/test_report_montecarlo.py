@@ -179,6 +179,21 @@ def test_an_empty_plant_list_is_refused_before_any_run(
     assert not out.exists()
 
 
+@pytest.mark.parametrize("monte_carlo", [False, True], ids=["thesis-report", "comparison"])
+def test_a_duration_too_short_for_the_runs_is_refused_before_any_run(
+    monte_carlo: bool, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--duration 1e-5`` leaves every run one recorded row: one line naming a run and the
+    rule, exit 2, no folder (every run used to fail inside the report, exit 1)."""
+    out = tmp_path / "r"
+    args = ["report", "--duration", "1e-5", "--out", str(out)]
+    args += ["--plant", "ideal", "--seeds", "2"] if monte_carlo else ["--quick"]
+    assert cli_main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "run " in err and "record_every" in err, err
+    assert not out.exists()
+
+
 def test_effects_alone_are_the_hardware_preset() -> None:
     """Each effect switches on its keys at the preset's values; together they are the preset."""
     path = study.scenario_dir() / "mrac_pd_io.toml"

@@ -287,8 +287,27 @@ def folder_lock(folder: Path) -> Iterator[None]:
     ------
     OutputError
         The folder cannot be created or written, or another command holds it.
+
+    Notes
+    -----
+    A folder the block made is removed again when the block ends in an error while the
+    folder is still empty (a refused input leaves no empty folder behind).
     """
+    made = not folder.exists()
     ensure_writable(folder)
+    try:
+        with _locked(folder):
+            yield
+    except BaseException:
+        if made:
+            with contextlib.suppress(OSError):  # not empty (outputs kept), or gone
+                folder.rmdir()
+        raise
+
+
+@contextlib.contextmanager
+def _locked(folder: Path) -> Iterator[None]:
+    """The exclusive lock of :func:`folder_lock` on an existing folder."""
     try:
         import fcntl
     except ImportError:  # pragma: no cover - Windows

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .document import write_report
-from .runner import Progress, TaskResult, run_tasks
+from .runner import Progress, TaskResult, check_tasks, run_tasks
 from .study import build_tasks
 
 if TYPE_CHECKING:
@@ -59,11 +59,12 @@ def run_report(
         ``status`` "completed", "diverged", "interrupted" or "error").
     """
     out = Path(out_dir)
+    t0 = time.perf_counter()
+    tasks = build_tasks(out, quick, duration=duration, case_plots=case_plots)
+    check_tasks(tasks)
     out.mkdir(parents=True, exist_ok=True)
     if jobs is None:
         jobs = max(1, min(os.cpu_count() or 1, 8))
-    t0 = time.perf_counter()
-    tasks = build_tasks(out, quick, duration=duration, case_plots=case_plots)
     results = run_tasks(tasks, jobs=jobs, progress=progress)
     wall_s = time.perf_counter() - t0
     path = write_report(results, out, quick, wall_s, duration=duration, case_plots=case_plots)
@@ -108,12 +109,13 @@ def run_comparison(
 
     check_backend(backend)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    if jobs is None:
-        jobs = max(1, min(os.cpu_count() or 1, 8))
     t0 = time.perf_counter()
     plan = StudyPlan(options)
     tasks = build_tasks(plan, out)
+    check_tasks(tasks)
+    out.mkdir(parents=True, exist_ok=True)
+    if jobs is None:
+        jobs = max(1, min(os.cpu_count() or 1, 8))
     results = run_tasks(
         tasks, jobs=jobs, progress=progress, backend=backend, ray_address=ray_address
     )

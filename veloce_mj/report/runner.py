@@ -176,6 +176,34 @@ def _scenario(task: Task) -> Scenario:
     return scn.with_overrides(overrides) if overrides else scn
 
 
+def check_tasks(tasks: Sequence[Task]) -> None:
+    """Every check each task's simulation would make before its run
+    (:func:`~veloce_mj.design.campaigns.spec.check_run`: its size, trajectory, windows and
+    records, the controller's parameters; once per distinct scenario apart from the seed),
+    before any task runs: options that leave a run the engine refuses (a duration too short
+    for a run's records, for instance) are bad input, not a table of failed runs.
+
+    Parameters
+    ----------
+    tasks : sequence of Task
+        The report's runs.
+
+    Raises
+    ------
+    ScenarioError
+        The first refusal, prefixed with the task's label.
+    """
+    from veloce_mj.design.campaigns.spec import check_run
+    from veloce_mj.errors import ScenarioError, VeloceError
+
+    checked: set[str] = set()
+    for task in tasks:
+        try:
+            check_run(_scenario(task), checked)
+        except VeloceError as exc:
+            raise ScenarioError(f"run {task.label}: {exc}") from None
+
+
 def _collect(task: Task, res: SimulationResult, out: TaskResult) -> None:
     """Fill ``out`` with the run's status, indices, plots and arrays."""
     from .figures import case_plots

@@ -95,9 +95,13 @@ def messages(path: Path) -> list[tuple[str, int, bytes]]:
 
 
 def metadata(path: Path) -> dict[str, dict[str, str]]:
-    """Every metadata record, without the wall-clock dates."""
+    """Every metadata record, without the wall-clock dates and the digest records (the
+    chains of the two logs differ by the streamed log's ``log_start``)."""
+    from veloce_mj.outputs.mcap.digest import is_digest
+
     with open(path, "rb") as f:
-        meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+        records = make_reader(f).iter_metadata()
+        meta = {m.name: dict(m.metadata) for m in records if not is_digest(m.name)}
     for record in meta.values():
         record.pop("written_at", None)
         record.pop("started_at", None)
@@ -429,6 +433,56 @@ def test_a_flipped_chunk_before_the_cut_of_a_killed_log_is_damage_not_a_cut(tmp_
         read(killed)
     killed.write_bytes(data[: b + length // 3])  # cut inside it: a cut, not damage
     assert read(killed)["truncated"]
+
+
+def metadata_spans(path: Path) -> list[tuple[int, int]]:
+    """(offset, length) of every metadata record of a finalized file, from the summary."""
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    return [(ix.offset, ix.length) for ix in summary.metadata_indexes]
+
+
+def test_a_flipped_bit_in_any_metadata_record_is_damage(tmp_path):
+    """MCAP's CRCs do not cover metadata records: the digest chain does. One bit flipped
+    anywhere in any metadata record (its opcode, length, name, keys, values, of the start
+    and end records, ``log_end`` and the digests themselves) -> LogError (CorruptLogError
+    where a record is read and disagrees), or the same metadata replayed (a flip the reader
+    never reads: a record length the summary's index overrides, a digest record dropped
+    whole); never a replay of different metadata. Counted: most flips are refused. The
+    same flips in a log cut after its start records: damage too."""
+    from veloce_mj.errors import LogError
+
+    _, log = streamed(tmp_path / "run.mcap", make_scenario(0.3))
+    spans = metadata_spans(log.path)
+    assert len(spans) >= 8
+    data = log.path.read_bytes()
+    original = read(log.path, topics=[])["metadata"]
+    bad = tmp_path / "bad.mcap"
+    refused = same = 0
+    for offset, length in spans:
+        for at in sorted({0, 1, 9, 13, length // 2, length - 1}):
+            for bit in (0, 5):
+                flipped = bytearray(data)
+                flipped[offset + at] ^= 1 << bit
+                bad.write_bytes(bytes(flipped))
+                try:
+                    back = read(bad, topics=[])["metadata"]
+                except LogError:
+                    refused += 1
+                    continue
+                assert back == original, (offset, at, bit)
+                same += 1
+    assert refused >= 3 * same and refused + same >= 8 * 10, (refused, same)
+    code, err = cli("replay", str(bad), "--no-plots", "--out", str(tmp_path / "rp"))
+    assert code == 2 and err.count("\n") == 1 and "Traceback" not in err
+    first, length = spans[1]  # a start record, in a log cut before the end records
+    assert first + length < spans[-3][0]
+    cut = bytearray(data[: spans[-3][0] - 50])
+    cut[first + length // 2] ^= 1
+    bad.write_bytes(bytes(cut))
+    with pytest.raises(CorruptLogError, match="metadata"):
+        read(bad, topics=[])
 
 
 def test_a_record_length_past_the_end_of_a_finalized_file_is_damage(tmp_path):

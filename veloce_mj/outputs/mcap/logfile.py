@@ -31,6 +31,7 @@ import numpy.typing as npt
 
 from veloce_mj.errors import OutputError, ParameterError
 from veloce_mj.interrupts import signals_deferred
+from veloce_mj.outputs.mcap import digest
 from veloce_mj.outputs.mcap import record as rec
 from veloce_mj.outputs.mcap.channels import RunChannels, as_2d
 from veloce_mj.outputs.mcap.timeline import EPOCH_NS, log_times_ns
@@ -180,6 +181,7 @@ class LogFile:
         except Exception as exc:
             raise OutputError(f"cannot create the MCAP log {self.path}: {exc}") from None
         self.channels: RunChannels | None = None
+        self._digest = digest.Chain()  # the metadata records' digest chain
         self.written = 0  # schedule items written (a row counts once for its topics)
         self.closed = False
         self._next_row = 0  # next logged row (a multiple of log_every)
@@ -208,9 +210,12 @@ class LogFile:
             )
 
     def write_metadata(self, records: Mapping[str, Mapping[str, str]]) -> None:
-        """Write metadata records (name -> string map), in order."""
+        """Write metadata records (name -> string map), in order, then the digest record of
+        every metadata record so far (:mod:`~veloce_mj.outputs.mcap.digest`)."""
         for name, record in records.items():
             self.writer.write_metadata(name, dict(record))
+            self._digest.add(name, record)
+        self.writer.write_metadata(*self._digest.record())
 
     def flush(self) -> None:
         """End the current chunk and hand everything written so far to the file system."""
@@ -391,7 +396,7 @@ class LogFile:
         end = {"complete": json.dumps(complete), "reason": reason, "messages": str(self.written)}
         try:
             with signals_deferred():
-                self.writer.write_metadata("log_end", end)
+                self.write_metadata({digest.END: end})
                 if self.channels is not None:
                     self.channels.close()
                 self.writer.close()

@@ -27,6 +27,7 @@ import numpy as np
 import numpy.typing as npt
 
 from veloce_mj.errors import CorruptLogError, LogError, VeloceError
+from veloce_mj.outputs.mcap import digest
 from veloce_mj.outputs.mcap import record as rec
 
 if TYPE_CHECKING:
@@ -38,6 +39,8 @@ if TYPE_CHECKING:
 
     #: One message read back: its schema (None: schemaless channel), channel and record.
     Entry = tuple[Schema | None, Channel, Message]
+    #: One metadata record read back: its name, its map and its byte offset (-1: unknown).
+    Meta = tuple[str, dict[str, str], int]
 
 EPOCH_NS = 0  # the writer's epoch (veloce_mj.outputs.mcap.timeline.EPOCH_NS), restated: no import
 #: The 8 bytes an MCAP file starts and ends with.
@@ -289,6 +292,9 @@ def read(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, Any
             summary, metadata, messages, truncated = _scan(path, wanted, exc)
     except OSError as exc:
         raise LogError(f"{path}: cannot read the MCAP file: {exc.strerror or exc}") from None
+    broken = digest.verify([(name, record) for name, record, _ in metadata])
+    if broken is not None:
+        raise CorruptLogError(str(path), metadata[broken[0]][2], "metadata", broken[1])
     factory = DecoderFactory()
     decoders: dict[int, Any] = {}
     raw: dict[str, list[Any]] = {}
@@ -333,7 +339,7 @@ def read(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, Any
         for ch in summary.channels.values():
             if ch.topic not in schema_of and ch.schema_id in summary.schemas:
                 schema_of[ch.topic] = summary.schemas[ch.schema_id].name
-    out["metadata"] = metadata
+    out["metadata"] = {name: record for name, record, _ in metadata if not digest.is_digest(name)}
     out["schemas"] = schema_of
     out["message_counts"] = counts or {k: len(v) for k, v in raw.items()}
     out["finalized"] = summary is not None
@@ -343,14 +349,17 @@ def read(path: str | Path, topics: Iterable[str] | None = None) -> dict[str, Any
 
 def _indexed(
     path: Path, wanted: list[str] | None
-) -> tuple[Summary | None, dict[str, dict[str, str]], list[Entry]]:
-    """Read through the summary and chunk indexes (a finalized file), checking chunk CRCs."""
+) -> tuple[Summary | None, list[Meta], list[Entry]]:
+    """Read through the summary and chunk indexes (a finalized file), checking chunk CRCs;
+    the metadata records in file order, each with its byte offset."""
     from mcap.reader import make_reader
 
     with open(path, "rb") as f:
         reader = make_reader(f, validate_crcs=True)
         summary = reader.get_summary()
-        metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        records = list(reader.iter_metadata())
+        offsets = [ix.offset for ix in summary.metadata_indexes] if summary else [-1] * len(records)
+        metadata = [(m.name, dict(m.metadata), o) for m, o in zip(records, offsets, strict=True)]
         messages = (
             [] if wanted == [] else list(reader.iter_messages(topics=wanted, log_time_order=True))
         )
@@ -359,7 +368,7 @@ def _indexed(
 
 def _scan(
     path: Path, wanted: list[str] | None, first_error: BaseException
-) -> tuple[None, dict[str, dict[str, str]], list[Entry], bool]:
+) -> tuple[None, list[Meta], list[Entry], bool]:
     """Read a file without a usable summary record by record, up to where it was cut.
 
     A record whose length runs past the end of the file is where the writer was cut off
@@ -371,8 +380,8 @@ def _scan(
     -------
     summary : None
         No summary (the place of the summary in a finalized file's answer).
-    metadata : dict
-        Record name -> {key: value}.
+    metadata : list
+        (record name, {key: value}, byte offset), in file order.
     messages : list
         The messages, in log-time order.
     cut : bool
@@ -392,7 +401,7 @@ def _scan(
 
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
-    metadata: dict[str, dict[str, str]] = {}
+    metadata: list[Meta] = []
     messages: list[Entry] = []
     size = path.stat().st_size
     n_records, ended = 0, False
@@ -431,7 +440,7 @@ def _scan(
                 elif isinstance(record, Channel):
                     channels[record.id] = record
                 elif isinstance(record, Metadata):
-                    metadata[record.name] = dict(record.metadata)
+                    metadata.append((record.name, dict(record.metadata), offset))
                 elif isinstance(record, Message):
                     ch = channels.get(record.channel_id)
                     if ch is not None and (wanted is None or ch.topic in wanted):

@@ -34,3 +34,44 @@ def workspace_poses(n: int, seed: int = 0) -> np.ndarray:
     lo = np.array([-0.15, -0.15, -0.70, -0.02])
     hi = np.array([0.15, 0.15, -0.60, 0.02])
     return lo + (hi - lo) * rng.random((n, 4))
+
+
+def full_disk(monkeypatch, folder: Path, spare: Callable[[Path], bool] = lambda p: False) -> None:
+    """Make every file opened for writing under ``folder`` fail as on a full disk (ENOSPC),
+    in this process: ``open``/``io.open`` in a writing mode and ``os.open`` with a writing
+    flag, but the output folder's write probe (a disk that fills during the command, not
+    before it) and the paths ``spare`` keeps. A child process (the plot worker, ffmpeg)
+    is not reached."""
+    import builtins
+    import errno
+    import io
+    import os
+
+    real_open, real_os_open = builtins.open, os.open
+    root = Path(folder).resolve()
+    writing = os.O_WRONLY | os.O_RDWR | os.O_CREAT | os.O_APPEND | os.O_TRUNC
+
+    def refused(file: object) -> bool:
+        if not isinstance(file, (str, os.PathLike)):
+            return False
+        path = Path(os.fsdecode(file)).resolve()
+        return (
+            path.is_relative_to(root) and path.name != ".veloce_write_test" and not spare(path)
+        )
+
+    def fail(file: object) -> OSError:
+        return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), os.fsdecode(file))  # type: ignore[arg-type]
+
+    def open_(file, mode="r", *args, **kwargs):  # type: ignore[no-untyped-def]
+        if any(c in mode for c in "wax+") and refused(file):
+            raise fail(file)
+        return real_open(file, mode, *args, **kwargs)
+
+    def os_open(path, flags, *args, **kwargs):  # type: ignore[no-untyped-def]
+        if flags & writing and refused(path):
+            raise fail(path)
+        return real_os_open(path, flags, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "open", open_)
+    monkeypatch.setattr(io, "open", open_)
+    monkeypatch.setattr(os, "open", os_open)

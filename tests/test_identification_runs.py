@@ -123,6 +123,24 @@ def cli(argv: list[str], capsys) -> tuple[int, str, str]:
     return code, out.out, out.err
 
 
+def test_a_disk_that_fills_during_identify_is_one_line_exit_2(
+    hardware_logs, tmp_path, capsys, monkeypatch
+):
+    """``veloce identify`` with every output file failing as a full disk does (ENOSPC;
+    tests/test_full_disk.py covers the other commands): exit 2, one line naming the path,
+    no file left in the folder."""
+    from helpers import full_disk
+
+    run, _ = hardware_logs
+    out = tmp_path / "o"
+    full_disk(monkeypatch, out)
+    code, _, err = cli(["identify", run, "--out", str(out)], capsys)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and "No space left on device" in lines[0], err
+    assert str(out) in lines[0]
+    assert not [p for p in out.rglob("*") if p.is_file()]
+
+
 def test_cli_identify_writes_the_parameters_file(hardware_logs, tmp_path, capsys):
     run, val = hardware_logs
     code, out, err = cli(

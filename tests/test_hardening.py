@@ -504,3 +504,23 @@ def test_a_storage_that_refuses_an_output_is_exit_2_naming_the_file(
     assert main(["fractional", "bode", "--out", str(tmp_path / "bode")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"veloce: error: cannot write {target}: "), err
+
+
+def test_a_live_pace_beyond_a_day_is_refused_before_the_server_starts(tmp_path, capsys):
+    """``--live --live-speed 1e-9`` would pace a 10.5 s run over 2.9e6 h (the command ran
+    until killed): one line naming the option and the wall time, exit 2, no folder, no
+    server; the pace of a day still runs (checked by the bound, not run here)."""
+    from veloce_mj.cli import main
+    from veloce_mj.cli.run import MAX_LIVE_WALL_S, _check_live_pace
+    from veloce_mj.errors import ParameterError
+
+    out = tmp_path / "o"
+    args = ["run", "pd_ff", "--live", "--live-speed", "1e-9", "--no-plots", "--out", str(out)]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--live-speed" in err[0] and " h of wall time" in err[0], err
+    assert not out.exists()
+    _check_live_pace(10.5 / MAX_LIVE_WALL_S, 10.5)  # exactly a day: accepted
+    with pytest.raises(ParameterError):
+        _check_live_pace(10.5 / MAX_LIVE_WALL_S * 0.999, 10.5)
+    _check_live_pace(0.0, 10.5)  # unpaced

@@ -232,7 +232,9 @@ def _checked_run(args: argparse.Namespace, plot_worker: PlotWorker | None) -> in
 
     # every refusal the run could make, before the output folder is touched: a refused run
     # leaves a previous run's files there as they were
-    preflight(scenario, model_path=args.model, cache=not args.no_cache)
+    duration = preflight(scenario, model_path=args.model, cache=not args.no_cache)
+    if getattr(args, "live", False):
+        _check_live_pace(args.live_speed, duration)
     out = Path(args.out or scenario["output"]["dir"] or Path("runs") / run_folder(args, scenario))
     from veloce_mj.files import folder_lock
 
@@ -244,6 +246,24 @@ def _checked_run(args: argparse.Namespace, plot_worker: PlotWorker | None) -> in
 
             check_writable(out / "run.mcap", scenario=scenario)
         return _run(args, scenario, out, plots, mcap, plot_worker if plots else None)
+
+
+#: The longest wall time a paced live run may take, s: a pace that would keep the command
+#: running longer than a day is a typo (``--live-speed 1e-9``), not a plan.
+MAX_LIVE_WALL_S = 86400.0
+
+
+def _check_live_pace(speed: float, duration: float) -> None:
+    """Refuse a ``--live-speed`` whose pacing makes the run last more than
+    :data:`MAX_LIVE_WALL_S` of wall time (``duration`` s simulated; speed 0: unpaced)."""
+    from veloce_mj.errors import ParameterError
+
+    if speed and duration / speed > MAX_LIVE_WALL_S:
+        raise ParameterError(
+            f"--live-speed {speed:g} paces this {duration:g} s run to "
+            f"{duration / speed / 3600:.3g} h of wall time (at most "
+            f"{MAX_LIVE_WALL_S / 3600:g} h): give a larger speed, or 0 for as fast as possible"
+        )
 
 
 def _check_convergence_inputs(args: argparse.Namespace, scenario: Scenario) -> None:

@@ -529,7 +529,9 @@ def _steps(scenario: Scenario, model: Any) -> tuple[float, int]:
     return dt_phys, n_sub
 
 
-def preflight(scenario: Scenario, model_path: str | Path | None = None, cache: bool = True) -> None:
+def preflight(
+    scenario: Scenario, model_path: str | Path | None = None, cache: bool = True
+) -> float:
     """Every check :func:`simulate` makes before its run, and nothing else: the periods,
     the run's size, the trajectory (reachable, its cache filled), the windows and records,
     the controller's parameters. A command calls it before it touches its output folder,
@@ -544,12 +546,18 @@ def preflight(scenario: Scenario, model_path: str | Path | None = None, cache: b
     cache : bool, optional
         Read and fill the trajectory cache.
 
+    Returns
+    -------
+    float
+        The run's simulated duration, s (its trajectory's).
+
     Raises
     ------
     ScenarioError, ParameterError
         What :func:`simulate` would refuse before running.
     """
-    _checked_setup(scenario, VeloceModel(model_path).mj, cache, None)
+    traj = _checked_setup(scenario, VeloceModel(model_path).mj, cache, None)[3]
+    return float(traj.duration)
 
 
 def _checked_setup(

@@ -55,9 +55,7 @@ def full_disk(monkeypatch, folder: Path, spare: Callable[[Path], bool] = lambda 
         if not isinstance(file, (str, os.PathLike)):
             return False
         path = Path(os.fsdecode(file)).resolve()
-        return (
-            path.is_relative_to(root) and path.name != ".veloce_write_test" and not spare(path)
-        )
+        return path.is_relative_to(root) and path.name != ".veloce_write_test" and not spare(path)
 
     def fail(file: object) -> OSError:
         return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), os.fsdecode(file))  # type: ignore[arg-type]

@@ -47,28 +47,41 @@ def _sweep(tmp: Path, out: Path) -> list[str]:
 
 #: Every writing command in a cheap form: (tmp folder, output folder, log) -> argv.
 COMMANDS: dict[str, Callable[[Path, Path, Path], list[str]]] = {
-    "run": lambda t, o, lg: ["run", "pd_ff", "--duration", "0.05", "--no-plots", "--no-mcap"]
-    + ["--quiet", "--out", str(o)],
+    "run": lambda t, o, lg: (
+        ["run", "pd_ff", "--duration", "0.05", "--no-plots", "--no-mcap"]
+        + ["--quiet", "--out", str(o)]
+    ),
     "replay": lambda t, o, lg: ["replay", str(lg), "--no-plots", "--out", str(o)],
-    "report": lambda t, o, lg: ["report", "--plant", "ideal", "--cases", "l1_ff_io"]
-    + ["--parts", "none", "--duration", "0.02", "--no-case-plots", "--jobs", "1", "--quiet"]
-    + ["--out", str(o)],
-    "tune": lambda t, o, lg: ["tune", "pd_ff", "--params", "kp", "--bounds", "400:700"]
-    + ["--particles", "2", "--iterations", "1", "--workers", "1", "--duration", "0.05"]
-    + ["--out", str(o)],
+    "report": lambda t, o, lg: (
+        ["report", "--plant", "ideal", "--cases", "l1_ff_io"]
+        + ["--parts", "none", "--duration", "0.02", "--no-case-plots", "--jobs", "1", "--quiet"]
+        + ["--out", str(o)]
+    ),
+    "tune": lambda t, o, lg: (
+        ["tune", "pd_ff", "--params", "kp", "--bounds", "400:700"]
+        + ["--particles", "2", "--iterations", "1", "--workers", "1", "--duration", "0.05"]
+        + ["--out", str(o)]
+    ),
     "sweep": lambda t, o, lg: _sweep(t, o),
-    "workspace": lambda t, o, lg: ["workspace", "--x", "0:0.05", "--y", "0:0.05"]
-    + ["--z", "-0.65:-0.6", "--s", "0", "--step", "0.025"]
-    + ["--out", str(o)],
+    "workspace": lambda t, o, lg: (
+        ["workspace", "--x", "0:0.05", "--y", "0:0.05"]
+        + ["--z", "-0.65:-0.6", "--s", "0", "--step", "0.025"]
+        + ["--out", str(o)]
+    ),
     "fractional bode": lambda t, o, lg: ["fractional", "bode", "--out", str(o)],
     "fractional step": lambda t, o, lg: ["fractional", "step", "--out", str(o)],
-    "dynamics compare": lambda t, o, lg: ["dynamics", "compare", "--duration", "0.1"]
-    + ["--no-forward", "--quiet", "--out", str(o)],
+    "dynamics compare": lambda t, o, lg: (
+        ["dynamics", "compare", "--duration", "0.1"] + ["--no-forward", "--quiet", "--out", str(o)]
+    ),
     "dynamics bound": lambda t, o, lg: ["dynamics", "bound", "--grid", "3", "--out", str(o)],
-    "design excitation": lambda t, o, lg: ["design", "excitation", "--moves", "4"]
-    + ["--iterations", "2", "--candidates", "1", "--out", str(o / "excitation.toml")],
-    "render": lambda t, o, lg: ["render", str(lg), "--time", "0.1", "--size", "64x48"]
-    + ["--quiet", "--out", str(o / "still.png")],
+    "design excitation": lambda t, o, lg: (
+        ["design", "excitation", "--moves", "4"]
+        + ["--iterations", "2", "--candidates", "1", "--out", str(o / "excitation.toml")]
+    ),
+    "render": lambda t, o, lg: (
+        ["render", str(lg), "--time", "0.1", "--size", "64x48"]
+        + ["--quiet", "--out", str(o / "still.png")]
+    ),
 }
 
 

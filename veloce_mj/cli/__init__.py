@@ -279,12 +279,14 @@ def _main(argv: list[str] | None, early: Collection[int]) -> int:
         print(_interruption_message(), file=sys.stderr)
         return 130
     except OSError as exc:
-        if exc.errno not in _STORAGE_ERRORS:
+        if exc.errno not in _STORAGE_ERRORS | _PATH_ERRORS:
             return _internal_error(exc, debug)
         # the machine's storage refused an output (a full disk, a quota, a read-only
-        # filesystem): the user's environment, not a bug; the file is named
+        # filesystem), or a path given cannot name a file there (too long, through a file,
+        # not allowed): the user's environment, not a bug; the file is named
         where = f" {exc.filename}" if exc.filename else ""
-        print(f"veloce: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
+        verb = "write" if exc.errno in _STORAGE_ERRORS else "use"
+        print(f"veloce: error: cannot {verb}{where}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except Exception as exc:
         return _internal_error(exc, debug)
@@ -292,6 +294,11 @@ def _main(argv: list[str] | None, early: Collection[int]) -> int:
 
 #: ``errno`` values of a storage that refuses to be written (full disk, quota, read-only).
 _STORAGE_ERRORS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS})
+#: ``errno`` values of a path that cannot name a usable file (too long for the system,
+#: through a file, a loop of links, permissions).
+_PATH_ERRORS = frozenset(
+    {errno.ENAMETOOLONG, errno.ENOTDIR, errno.EISDIR, errno.ELOOP, errno.EACCES, errno.EPERM}
+)
 
 
 def _internal_error(exc: BaseException, debug: bool) -> int:

@@ -177,6 +177,8 @@ class VeloceModel:
                 if not file.is_file():
                     raise ModelError(f"model file not found: {file}")
                 self.mj = mujoco.MjModel.from_xml_path(str(file))
+        except OSError as exc:  # unreadable (permissions, a name too long for the system)
+            raise ModelError(f"cannot read model {file}: {exc.strerror or exc}") from None
         except ValueError as exc:  # mujoco reports XML errors as ValueError
             if isinstance(exc, ModelError):
                 raise

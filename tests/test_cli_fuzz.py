@@ -1,8 +1,8 @@
 """Every command's arguments at hostile values (issue 28): each option and positional of
 every ``veloce`` command (read from the parser itself, so a new option is covered the day
 it lands) given NaN, infinities, signs, huge and tiny numbers, garbage, empty, very long
-and separator-only strings, paths that cannot be written, one at a time, on a cheap valid command line of that
-command. Every case ends in exit 0, 2 or 3 with no traceback and no internal error, within
+and separator-only strings, paths that cannot be written, one at a time, on a cheap valid
+command line of that command. Every case ends in exit 0, 2 or 3 with no traceback and no internal error, within
 :data:`BOUND_S` seconds (a hang fails: an interval timer interrupts it). ``veloce view`` is
 left out: a valid value opens its window (its refusals are in tests/test_view.py).
 

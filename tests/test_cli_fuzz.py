@@ -2,9 +2,10 @@
 every ``veloce`` command (read from the parser itself, so a new option is covered the day
 it lands) given NaN, infinities, signs, huge and tiny numbers, garbage, empty, very long
 and separator-only strings, paths that cannot be written, one at a time, on a cheap valid
-command line of that command. Every case ends in exit 0, 2 or 3 with no traceback and no internal error, within
-:data:`BOUND_S` seconds (a hang fails: an interval timer interrupts it). ``veloce view`` is
-left out: a valid value opens its window (its refusals are in tests/test_view.py).
+command line of that command. Every case ends in exit 0, 2 or 3 with no traceback and no
+internal error, within :data:`BOUND_S` seconds (a hang fails: an interval timer interrupts
+it). ``veloce view`` is left out: a valid value opens its window (its refusals are in
+tests/test_view.py).
 
 The whole product of cases is a long test (``-m slow``); the default suite draws a sample
 with hypothesis.

@@ -191,3 +191,68 @@ def test_generated_scenario_files_run_or_fail_cleanly(tmp_path_factory, capsys, 
         p for p in files_under(folder) if p.name != "s.toml" and not p.is_relative_to(folder / "o")
     }
     assert not outside, outside
+
+
+# ------------------------------------------------------------------- declared ranges
+def _ranged_keys(schema: dict[str, Any], prefix: str = "") -> list[tuple[str, sc.Key]]:
+    out = []
+    for k, v in schema.items():
+        if isinstance(v, dict):
+            out += _ranged_keys(v, f"{prefix}{k}.")
+        elif isinstance(v, sc.Key) and (v.lo is not None or v.hi is not None):
+            out.append((f"{prefix}{k}", v))
+    return out
+
+
+def _edges(key: sc.Key) -> list[tuple[float, bool]]:
+    """(value, inside the declared range) at and just beyond each bound of ``key``: the
+    neighbouring integer for an integer key, the neighbouring float otherwise."""
+    import math
+
+    integer = int in key.types and float not in key.types
+
+    def step(x: float, up: bool) -> float:
+        return (
+            (x + (1 if up else -1)) if integer else math.nextafter(x, math.inf if up else -math.inf)
+        )
+
+    out: list[tuple[float, bool]] = []
+    if key.lo is not None:
+        out += [(step(key.lo, False), False), (key.lo, not key.lo_open)]
+        if key.lo_open:
+            out.append((step(key.lo, True), True))
+    if key.hi is not None:
+        out += [(key.hi, True), (step(key.hi, True), False)]
+    return out
+
+
+RANGED = [
+    (name, value, inside) for name, key in _ranged_keys(sc.SCHEMA) for value, inside in _edges(key)
+]
+RANGE_WORDS = ("expected >", "expected <=", "expected masses in")
+
+
+@pytest.mark.parametrize("name, value, inside", RANGED, ids=[f"{n}={v!r}" for n, v, _ in RANGED])
+def test_every_key_at_and_beyond_its_declared_range(name, value, inside):
+    """Every key with a declared range (``sc.SCHEMA``), at each bound and one step beyond
+    it: beyond is refused in one line naming the key and its range; at a bound (or just
+    inside an open one) no range rule refuses it (a cross-key rule may, naming its own)."""
+    import copy
+
+    raw: dict[str, Any] = copy.deepcopy(BASE)
+    *tables, last = name.split(".")
+    table = raw
+    for t in tables:
+        table = table.setdefault(t, {})
+    table[last] = int(value) if isinstance(value, int) else value
+    try:
+        sc.validate(raw, "gen.toml")
+    except ScenarioError as exc:
+        message = str(exc)
+        assert message.startswith("gen.toml: ") and "\n" not in message
+        ranged = message.startswith(f"gen.toml: {name}: ") and any(
+            w in message for w in RANGE_WORDS
+        )
+        assert ranged != inside, message
+        return
+    assert inside, (name, value)

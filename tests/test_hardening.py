@@ -524,3 +524,32 @@ def test_a_live_pace_beyond_a_day_is_refused_before_the_server_starts(tmp_path, 
     with pytest.raises(ParameterError):
         _check_live_pace(10.5 / MAX_LIVE_WALL_S * 0.999, 10.5)
     _check_live_pace(0.0, 10.5)  # unpaced
+
+
+def test_a_campaign_too_large_to_expand_is_refused_from_its_size(tmp_path, capsys):
+    """A grid of 300 x 300 x 300 points (27 million runs; ``--dry-run`` ran for minutes and
+    kept growing) is refused from the spec's arithmetic, before any expansion: one line
+    with the count and the limit, exit 2. The count is the expansion's own (a small spec
+    with variants, samples and seeds)."""
+    from veloce_mj.cli import main
+    from veloce_mj.design.campaigns.spec import MAX_RUNS, load_spec
+
+    values = ", ".join(str(400 + i) for i in range(300))
+    keys = ("controller.params.kp", "controller.params.kd", "plant.viscous_friction")
+    spec = tmp_path / "big.toml"
+    spec.write_text(
+        '[campaign]\nbase = "pd_ff"\n[grid]\n' + "".join(f'"{k}" = [{values}]\n' for k in keys)
+    )
+    assert main(["sweep", str(spec), "--dry-run", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "27,000,000 runs" in err[0] and f"{MAX_RUNS:,}" in err[0], err
+    small = tmp_path / "small.toml"
+    small.write_text(
+        '[campaign]\nbase = "pd_ff"\nseeds = [0, 1]\nsamples = 2\n[overrides]\nduration = 0.05\n'
+        '[grid]\n"controller.params.kp" = [400.0, 500.0, 600.0]\n'
+        '[random]\n"controller.params.kd" = {uniform = [3.0, 5.0]}\n'
+        '[[variants]]\nname = "base"\n[[variants]]\nname = "soft"\n'
+        'overrides = { "controller.params.kd" = 2.0 }\n'
+    )
+    loaded = load_spec(small)
+    assert loaded.run_count == len(loaded.runs()) == 2 * 3 * 2 * 2

@@ -30,6 +30,10 @@ Variant = tuple[str, dict[str, Any]]
 
 _TABLES = {"campaign", "overrides", "grid", "random", "variants"}
 _CAMPAIGN_KEYS = {"name", "base", "seeds", "samples", "sample_seed", "description"}
+#: Most runs a campaign may hold: every run is expanded, checked (its distinct scenarios
+#: preflighted) and kept in memory before the first one starts, which at this size is
+#: already minutes and about a GiB; a larger study is several campaigns (or a sample).
+MAX_RUNS = 100_000
 _RANDOM_FORMS = (
     "expected one of { uniform = [lo, hi] }, { loguniform = [lo, hi] }, { choice = [...] }"
 )
@@ -111,6 +115,17 @@ class CampaignSpec:
         for _, ov in self.variants:
             keys += [k for k in ov if k not in keys]
         return keys
+
+    @property
+    def run_count(self) -> int:
+        """Runs of the campaign (variants x grid points x samples x seeds), computed without
+        expanding it."""
+        return (
+            len(self.variants)
+            * math.prod(map(len, self.grid.values()))
+            * self.samples
+            * len(self.seeds)
+        )
 
     def runs(self) -> list[RunSpec]:
         """The expanded campaign (variants x grid x samples x seeds), validated."""
@@ -255,8 +270,8 @@ def parse_spec(
     """
     camp = _campaign_table(raw, src)
     base_path = Path(camp["base"])
-    if not base_path.is_absolute() and root is not None:
-        base_path = root / base_path
+    if not base_path.is_absolute() and root is not None and (root / base_path).exists():
+        base_path = root / base_path  # beside the spec; else as given: a shipped name too
     base = load(base_path)
     name = camp.get("name", base.name + "_sweep")
     check_plain_name(src, "campaign.name", name)  # it names the campaign's folder and files
@@ -276,6 +291,12 @@ def parse_spec(
         variants=tuple(variants) or (("base", {}),),
         path=Path(src) if src != "<spec>" else None,
     )
+    if spec.run_count > MAX_RUNS:  # before any expansion: its size is known from the spec
+        raise ScenarioError(
+            f"{src}: the campaign has {spec.run_count:,} runs (variants x grid points x "
+            f"samples x seeds), more than {MAX_RUNS:,}: split it into campaigns, or sample the "
+            "space ([random] with campaign.samples)"
+        )
     spec.runs()  # validates every run's scenario now
     return spec
 

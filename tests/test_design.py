@@ -141,6 +141,16 @@ def test_resume_continues_where_it_stopped(tuned, tmp_path):
     assert [int(r["iteration"]) for r in rows] == [1, 1, 2, 2]
     with pytest.raises(ParameterError, match="bounds"):
         tuning.tune(PD_FF, PARAMS, [(1.0, 2.0), (1.0, 2.0)], workers=1, out=tmp_path, resume=True)
+    # another scenario's checkpoint, or the same file edited since: refused, nothing written
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
+    edited = tmp_path / "edited.toml"
+    edited.write_text(PD_FF.read_text().replace("kp = 600.0", "kp = 601.0"))
+    assert edited.read_text() != PD_FF.read_text()
+    for other in (ROOT / "scenarios" / "mrac_pd_io.toml", edited):
+        with pytest.raises(ParameterError, match="another scenario"):
+            tuning.tune(other, config=None, workers=1, out=tmp_path, resume=True, n_iterations=3)
+    after = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file() and p != edited}
+    assert after == before
 
 
 def test_tune_cli_writes_a_valid_scenario(monkeypatch, tmp_path, capsys):

@@ -29,6 +29,7 @@ iteration and every evaluation: :mod:`veloce_mj.design.tuning.plots`), ``evaluat
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import time
@@ -160,6 +161,31 @@ def _starting_values(scenario: Scenario, names: Sequence[str]) -> dict[str, floa
                 "tuned"
             ) from None
     return out
+
+
+def _scenario_digest(scenario: Scenario) -> str:
+    """sha256 (hex) of the scenario file's text: what a resume must be tuning still."""
+    return hashlib.sha256((scenario.text or "").encode("utf-8", "surrogatepass")).hexdigest()
+
+
+def _check_same_scenario(meta: Mapping[str, Any], meta_file: Path, base: Scenario) -> None:
+    """Refuse a resume of another scenario's checkpoint (another file, or the same file
+    edited since: its text's digest; a sidecar without one is compared by path).
+
+    Raises
+    ------
+    ParameterError
+        The checkpoint was made for another scenario.
+    """
+    if "scenario_sha256" in meta:
+        same = meta["scenario_sha256"] == _scenario_digest(base)
+    else:
+        same = meta.get("scenario") == str(Path(base.path or "").resolve())
+    if not same:
+        raise ParameterError(
+            f"--resume: the checkpoint was made for another scenario ({meta.get('scenario')}, "
+            f"{meta_file}), not {base.path} as it is now: start afresh, or resume that one"
+        )
 
 
 def _resumed_problem(
@@ -386,6 +412,7 @@ def tune(
     meta: dict[str, Any] | None = None
     if resume:
         meta = ckpt_files.read_meta(ckpt, method)
+        _check_same_scenario(meta, ckpt_files.meta_path(ckpt), base)
         params, bounds, duration, overrides = _resumed_problem(
             meta, ckpt_files.meta_path(ckpt), params, bounds, duration, overrides, alpha1, alpha2
         )
@@ -402,7 +429,8 @@ def tune(
         eval_csv.unlink(missing_ok=True)
         meta = {
             "method": method,
-            "scenario": str(Path(scenario_path).resolve()),
+            "scenario": str(Path(base.path or scenario_path).resolve()),
+            "scenario_sha256": _scenario_digest(base),
             "params": problem.params,
             "bounds": [list(b) for b in problem.bounds],
             "duration": problem.duration,

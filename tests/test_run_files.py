@@ -12,6 +12,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from veloce_mj.cli import main
 from veloce_mj.cli.replay import replay
 from veloce_mj.control.controller import load_plugins
@@ -37,10 +39,13 @@ def test_the_api_writes_the_files_of_veloce_run(tmp_path: Path) -> None:
     s = sc.load(scenario_file("pd_ff")).with_overrides({"duration": DURATION})
     metrics = write_outputs(simulate(s), api_out, plots=False)
     assert sorted(p.name for p in api_out.iterdir()) == [
+        "manifest.json",
         "metrics.json",
         "results.npz",
         "run.mcap",
     ]
+    cli_files = json.loads((cli_out / "manifest.json").read_text())["files"]
+    assert sorted(cli_files) == ["metrics.json", "results.npz", "run.mcap"]
     assert (api_out / "results.npz").read_bytes() == (cli_out / "results.npz").read_bytes()
     assert _metrics(api_out / "metrics.json") == _metrics(cli_out / "metrics.json")
     assert json.loads((api_out / "metrics.json").read_text()) == metrics
@@ -59,3 +64,51 @@ def test_a_scenario_without_an_output_table_gives_whole_run_metrics() -> None:
     assert metrics["wall_time_s"] == result.wall_time_s
     whole = result.metrics(None)
     assert {k: metrics[k] for k in whole} == whole
+
+
+def test_the_manifest_lists_every_output_and_replay_warns_of_a_changed_log(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``manifest.json``, written last, lists each output with its size and SHA-256 (an
+    older file in the folder left out); replay, identify and render warn in one line when
+    the log no longer matches it (another run's log copied over it, a log not listed) and
+    say nothing when it matches."""
+    import hashlib
+    import os
+    import shutil
+
+    out, other = tmp_path / "o", tmp_path / "other"
+    out.mkdir()
+    stale = out / "old_plot.png"
+    stale.write_bytes(b"from another run")
+    os.utime(stale, ns=(0, 0))
+    argv = ["run", "pd_ff", "--duration", str(DURATION), "--no-plots", "--quiet"]
+    assert main([*argv, "--out", str(out)]) == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["status"] == "completed" and "old_plot.png" not in manifest["files"]
+    for name, entry in manifest["files"].items():
+        data = (out / name).read_bytes()
+        assert entry == {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+    capsys.readouterr()
+    assert main(["replay", str(out / "run.mcap"), "--no-plots", "--out", str(tmp_path / "r1")]) == 0
+    assert "warning" not in capsys.readouterr().err
+    assert main([*argv, "--seed", "3", "--preset", "hardware", "--out", str(other)]) == 0
+    shutil.copyfile(other / "run.mcap", out / "run.mcap")  # another run's log, same name
+    capsys.readouterr()
+    for command, code in (
+        (["replay", str(out / "run.mcap"), "--no-plots", "--out", str(tmp_path / "r2")], 0),
+        (["render", str(out / "run.mcap"), "--time", "0.1", "--size", "64x48", "--quiet",
+          "--out", str(tmp_path / "s.png")], 0),
+        (["identify", str(out / "run.mcap"), "--out", str(tmp_path / "i")], 2),  # too short
+    ):  # fmt: skip
+        assert main(command) == code
+        err = capsys.readouterr().err
+        warnings = [ln for ln in err.splitlines() if ln.startswith("veloce: warning:")]
+        assert len(warnings) == 1 and "does not match its folder's manifest.json" in warnings[0]
+    from veloce_mj.outputs.manifest import manifest_warning
+
+    (out / "copy.mcap").write_bytes((other / "run.mcap").read_bytes())
+    assert "is not in its folder's manifest.json" in (manifest_warning(out / "copy.mcap") or "")
+    assert manifest_warning(other / "run.mcap") is None
+    (other / "manifest.json").write_text("{not json")
+    assert "cannot be read" in (manifest_warning(other / "run.mcap") or "")

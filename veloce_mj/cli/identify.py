@@ -107,8 +107,11 @@ def _identify(args: argparse.Namespace) -> int:
     from veloce_mj.errors import OutputError
     from veloce_mj.identification import IdentificationOptions, identify_log
 
+    from veloce_mj.outputs.manifest import warn_if_changed
+
     opts = _options(args)
     assert isinstance(opts, IdentificationOptions)
+    warn_if_changed(args.log, args.validate)
     result = identify_log(args.log, opts, model_path=args.model, validation=args.validate)
     out = Path(args.out)
     try:

@@ -101,6 +101,10 @@ def render_command(args: argparse.Namespace) -> int:
     overrides = {"duration": args.duration} if args.duration is not None else None
     if overrides and is_log(args.source):
         raise VeloceError("--duration applies to a scenario; a log is shown as recorded")
+    if is_log(args.source):
+        from veloce_mj.outputs.manifest import warn_if_changed
+
+        warn_if_changed(args.source)
     bar = Progress("simulate", 100, "%", enabled=not args.quiet and not is_log(args.source))
     result = load_run(args.source, overrides, progress=lambda f: bar.update(int(100 * f)))
     bar.close()

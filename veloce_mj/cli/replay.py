@@ -68,8 +68,11 @@ def replay_command(args: argparse.Namespace) -> int:
     """Handler of ``veloce replay``."""
     from veloce_mj.outputs.mcap.reader import read_metadata
 
+    from veloce_mj.outputs.manifest import warn_if_changed
+
     log = Path(args.log)
     out = Path(args.out) if args.out else log.parent / "replay"
+    warn_if_changed(log)
     metrics = replay(log, out, plots=not args.no_plots)
     end = read_metadata(log).get("log_end")
     if end is None:

@@ -5,7 +5,8 @@ spaces of indentation), ``results.npz`` (:func:`results_npz`, every recorded arr
 plots (:func:`~veloce_mj.outputs.plots.save_run_plots`) and ``run.mcap`` (the MCAP log:
 finished from the log streamed during the run when there is one, else written from the
 result). ``metrics.json`` and ``results.npz`` go through
-:func:`veloce_mj.files.write_atomic`: a reader never sees half a file.
+:func:`veloce_mj.files.write_atomic`: a reader never sees half a file. ``manifest.json``
+comes last (:mod:`veloce_mj.outputs.manifest`: every file written, its size and digest).
 
 A result rebuilt from a log (:func:`~veloce_mj.outputs.mcap.result_from_log`) may carry a
 scenario without an ``[output]`` table: the metrics then cover the whole run and the plots
@@ -15,6 +16,7 @@ use their default window.
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -126,6 +128,10 @@ def write_outputs(
     """
     from veloce_mj.files import write_atomic
 
+    # outputs written from here on are this run's (the folder's mtime resolution: 1 s on
+    # some filesystems, hence the margin; a run started within it is the same write)
+    since_ns = time.time_ns() - 2_000_000_000
+
     out = Path(out_dir)
     metrics = run_metrics(result)
     write_atomic(out / "metrics.json", (json.dumps(metrics, indent=2) + "\n").encode(), "metrics")
@@ -159,6 +165,9 @@ def write_outputs(
         from veloce_mj.outputs.plots import save_run_plots
 
         save_run_plots(result, out, window=window, title=title, units=units)
+    from veloce_mj.outputs.manifest import write_manifest
+
+    write_manifest(out, result.status, since_ns)  # last: the folder's outputs are complete
     return metrics
 
 

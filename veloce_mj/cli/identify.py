@@ -106,7 +106,6 @@ def _identify(args: argparse.Namespace) -> int:
     from veloce_mj.dynamics import identified_parameters as parameters_file
     from veloce_mj.errors import OutputError
     from veloce_mj.identification import IdentificationOptions, identify_log
-
     from veloce_mj.outputs.manifest import warn_if_changed
 
     opts = _options(args)

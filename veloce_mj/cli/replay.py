@@ -66,9 +66,8 @@ def replay(log: str | Path, out: str | Path, plots: bool = True) -> dict[str, An
 
 def replay_command(args: argparse.Namespace) -> int:
     """Handler of ``veloce replay``."""
-    from veloce_mj.outputs.mcap.reader import read_metadata
-
     from veloce_mj.outputs.manifest import warn_if_changed
+    from veloce_mj.outputs.mcap.reader import read_metadata
 
     log = Path(args.log)
     out = Path(args.out) if args.out else log.parent / "replay"

@@ -553,3 +553,30 @@ def test_a_campaign_too_large_to_expand_is_refused_from_its_size(tmp_path, capsy
     )
     loaded = load_spec(small)
     assert loaded.run_count == len(loaded.runs()) == 2 * 3 * 2 * 2
+
+
+@pytest.mark.parametrize(
+    "option, value, says",
+    [
+        ("--period", "inf", "time per move in [0.001, 10000] s"),
+        ("--period", "1e300", "time per move"),  # was OverflowError, exit 1
+        ("--period", "1e-9", "time per move"),  # was accepted: 1e17 rad/s^2
+        ("--duration", "inf", "finite number > 0 s"),  # was OverflowError, exit 1
+        ("--duration", "1e12", "needs about"),  # was MemoryError (14 PiB), exit 1
+    ],
+)
+def test_a_trajectory_is_sized_and_its_period_bounded_before_it_is_sampled(
+    option, value, says, tmp_path, capsys
+):
+    """The one trajectory generator (``trajectory.point_to_point``) refuses a time per move
+    outside [1 ms, 1e4 s] and a duration that is not finite or whose samples would not fit
+    in memory, before sampling: every command that builds one (here ``dynamics compare``)
+    is one line, exit 2."""
+    from veloce_mj.cli import main
+
+    args = ["dynamics", "compare", "--no-forward", "--quiet", "--out", str(tmp_path / "o")]
+    if option == "--period":
+        args += ["--duration", "0.1"]
+    assert main([*args, option, value]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and says in err[0], err

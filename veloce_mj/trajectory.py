@@ -21,6 +21,7 @@ the likely intended (-150, 150, -650, -20) mm in ``"appendix6_corrected"``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -28,6 +29,7 @@ import numpy as np
 import numpy.typing as npt
 
 from veloce_mj.errors import UnreachablePoseError, VeloceError
+from veloce_mj.memory import check_fits
 from veloce_mj.robot import kinematics
 from veloce_mj.robot.params import DEFAULT_PARAMS, VeloceParams
 
@@ -177,6 +179,49 @@ MIN_DET_JX = 1e-3
 KINEMATICS_BLOCK = 8192
 
 
+#: Accepted time per move T, s: below a millisecond no drive follows a move of this
+#: workspace (the accelerations reach 1e6 rad/s^2 and beyond), above 1e4 s (2.8 h) a move
+#: is no longer a trajectory to track; the scenario key ``trajectory.period`` and every
+#: command's ``--period`` are held to it.
+MOVE_PERIOD_S = (1e-3, 1e4)
+#: Bytes a trajectory holds per sample: t and the pose, joint angles and their first two
+#: derivatives ((1 + 6 x 4) doubles), twice over for the temporaries of their computation.
+BYTES_PER_SAMPLE = 8 * (1 + 6 * 4) * 2
+
+
+def check_period(period: float) -> None:
+    """Refuse a time per move outside :data:`MOVE_PERIOD_S` (s; NaN and inf included).
+
+    Raises
+    ------
+    VeloceError
+        One line naming the range.
+    """
+    lo, hi = MOVE_PERIOD_S
+    if not lo <= period <= hi:
+        raise VeloceError(
+            f"trajectory period: expected a time per move in [{lo:g}, {hi:g}] s, got {period}"
+        )
+
+
+def check_samples(duration: float, dt: float) -> None:
+    """Refuse a duration that is not a finite positive number of seconds, or whose samples
+    at ``dt`` would not fit in the available memory (before any is computed).
+
+    Raises
+    ------
+    VeloceError
+        One line naming the duration and the estimate.
+    """
+    if not (math.isfinite(duration) and duration > 0):
+        raise VeloceError(f"trajectory duration: expected a finite number > 0 s, got {duration}")
+    check_fits(
+        (duration / dt + 1) * BYTES_PER_SAMPLE,
+        f"a {duration:g} s trajectory sampled every {dt:g} s",
+        "shorten it, or sample it more coarsely",
+    )
+
+
 def point_to_point(
     points: npt.ArrayLike,
     period: float,
@@ -211,10 +256,12 @@ def point_to_point(
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 4 or len(pts) < 2:
         raise VeloceError(f"trajectory points must have shape (m >= 2, 4), got {pts.shape}")
-    if not (period > 0 and dt > 0):
-        raise VeloceError(f"trajectory period and dt must be > 0 (got {period}, {dt})")
+    if not dt > 0:
+        raise VeloceError(f"trajectory dt must be > 0, got {dt}")
+    check_period(period)
     check_points(pts, params)
     duration = period * (len(pts) - 1) if duration is None else duration
+    check_samples(duration, dt)
     t = np.arange(int(round(duration / dt)) + 1, dtype=float) * dt
     X, Xd, Xdd = cartesian_profile(pts, period, t)
     q, q_dot, q_ddot = np.empty_like(X), np.empty_like(X), np.empty_like(X)

@@ -21,6 +21,7 @@ from veloce_mj.errors import ScenarioError
 from veloce_mj.files import read_toml
 from veloce_mj.plant import settings
 from veloce_mj.plant.settings import SETTING, SETTINGS, Setting
+from veloce_mj.trajectory import MOVE_PERIOD_S
 
 _NUM = (int, float)
 
@@ -129,7 +130,7 @@ SCHEMA: dict[str, SchemaNode] = {
     "trajectory": {
         "name": Key((str,), None),
         "points": "points",  # list of [x, y, z, s] in m
-        "period": _num(0.5, lo=0, lo_open=True, doc="s per move"),
+        "period": _num(0.5, lo=MOVE_PERIOD_S[0], hi=MOVE_PERIOD_S[1], doc="s per move"),
     },
     "simulation": {
         "timestep": _num(None, lo=1e-6, hi=0.01, doc="s; default: the model's 0.5 ms"),

@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 
 from veloce_mj.control import controller as ctl
 from veloce_mj.engine.loop import ControlLoop
+from veloce_mj.memory import check_fits
 from veloce_mj.engine.recorder import RECORD_LAYOUT, Recorder
 from veloce_mj.engine.scenario import Scenario, payload_schedule
 from veloce_mj.errors import DivergenceError, ScenarioError
@@ -719,18 +720,6 @@ BYTES_PER_ROW = np.dtype(np.float64).itemsize * (
 )
 
 
-def _available_memory() -> int | None:
-    """MemAvailable (bytes) from /proc/meminfo, or None where it cannot be read."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        return None
-    return None
-
-
 def check_run_size(scenario: Scenario, dt_c: float) -> None:
     """Refuse, before any work, a run whose arrays would not fit in the available memory.
 
@@ -754,13 +743,12 @@ def check_run_size(scenario: Scenario, dt_c: float) -> None:
     n_ticks = int(duration / dt_c) + 1
     every = scenario["simulation"]["record_every"]
     needed = n_ticks * BYTES_PER_TICK + (n_ticks // every + 1) * BYTES_PER_ROW
-    available = _available_memory()
-    if available is not None and needed > 0.8 * available:
-        raise ScenarioError(
-            f"{key}: a {duration:g} s run at a {dt_c:g} s control period needs about "
-            f"{needed / 2**30:.1f} GiB, more than the {available / 2**30:.1f} GiB available "
-            f"(shorten the run, or raise simulation.record_every and control_period)"
-        )
+    check_fits(
+        needed,
+        f"{key}: a {duration:g} s run at a {dt_c:g} s control period",
+        "shorten the run, or raise simulation.record_every and control_period",
+        ScenarioError,
+    )
 
 
 def check_windows_and_records(scenario: Scenario, traj: Trajectory) -> None:

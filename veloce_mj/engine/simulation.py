@@ -35,10 +35,10 @@ from numpy.typing import NDArray
 
 from veloce_mj.control import controller as ctl
 from veloce_mj.engine.loop import ControlLoop
-from veloce_mj.memory import check_fits
 from veloce_mj.engine.recorder import RECORD_LAYOUT, Recorder
 from veloce_mj.engine.scenario import Scenario, payload_schedule
 from veloce_mj.errors import DivergenceError, ScenarioError
+from veloce_mj.memory import check_fits
 from veloce_mj.plant.effects import NOISE_WIDTH, PlantOptions, Sensors
 from veloce_mj.plant.interface import Plant, make_plant
 from veloce_mj.robot import names

@@ -16,6 +16,7 @@ Checked against independent computations, never against constants copied from th
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -684,3 +685,63 @@ def test_report_json_prints_what_was_written(
     assert doc["report_json"] == str(out / "report.json") and doc["failed_runs"] == []
     assert doc["runs"] == len(json.loads((out / "report.json").read_text())["runs"])
     assert isinstance(doc["headlines"], list)
+
+
+def test_an_interrupted_comparison_resumes_from_the_runs_it_finished(tmp_path: Path) -> None:
+    """Interrupted (Ctrl-C) after 3 of its runs, a comparison keeps them in ``cells/``;
+    ``--resume`` runs only the others and gives the uninterrupted comparison's results (the
+    runs' wall times aside). A damaged cell, or a task that changed (another run length),
+    is run again; without ``--resume`` the cells are cleared."""
+    from veloce_mj.report import runner
+
+    options = StudyOptions(
+        plants=("ideal", "hardware"), seeds=2, duration=DURATION, case_plots=False, parts=(),
+        cases=conditions.parse_cases("l1_ff_io,l1_ff_fo_adaptation"),
+    )  # fmt: skip
+    calls: list[str] = []
+    real = runner.run_task
+
+    def counted(task):  # type: ignore[no-untyped-def]
+        calls.append(task.key)
+        return real(task)
+
+    def strip(results: dict[str, Any]) -> dict[str, Any]:
+        return {k: {f: v for f, v in r.items() if f not in ("wall_s", "arrays")}
+                for k, r in results.items()}  # fmt: skip
+
+    _, whole, _ = generate.run_comparison(tmp_path / "whole", options, jobs=1)
+    n = len(whole)
+    assert n >= 5
+    out = tmp_path / "cut"
+
+    def interrupt(done: int, total: int, res: Any) -> None:
+        if done == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        generate.run_comparison(out, options, jobs=1, progress=interrupt)
+    assert len(list((out / "cells").glob("*.npz"))) == 3
+    runner_module = pytest.MonkeyPatch()
+    runner_module.setattr(runner, "run_task", counted)
+    try:
+        _, resumed, _ = generate.run_comparison(out, options, jobs=1, resume=True)
+        assert len(calls) == n - 3 and strip(resumed) == strip(whole)
+        calls.clear()
+        cell = sorted((out / "cells").glob("*.npz"))[0]
+        cell.write_bytes(cell.read_bytes()[:100])  # damaged: run again
+        generate.run_comparison(out, options, jobs=1, resume=True)
+        assert len(calls) == 1
+        calls.clear()
+        longer = dataclasses.replace(options, duration=2 * DURATION)
+        generate.run_comparison(out, longer, jobs=1, resume=True)  # another task: all again
+        assert len(calls) == n
+        calls.clear()
+        generate.run_comparison(out, longer, jobs=1)  # no --resume: cleared, all again
+        assert len(calls) == n
+        calls.clear()
+        args = ["report", "--plant", "ideal,hardware", "--seeds", "2", "--cases"]
+        args += ["l1_ff_io,l1_ff_fo_adaptation", "--parts", "none", "--duration"]
+        args += [f"{2 * DURATION:g}", "--no-case-plots", "--jobs", "1", "--quiet", "--resume"]
+        assert cli_main([*args, "--out", str(out)]) == 0 and calls == []  # the CLI's flag
+    finally:
+        runner_module.undo()

@@ -15,7 +15,8 @@ says so. ``--margin M`` sets the verdicts' margin (ratios within ``1 +- M`` are 
 difference"); ``--robustness`` adds the robustness table (each verdict as each assumption of
 the hardware preset moves over its range; needs ``hardware`` in ``--plant``) and the cells'
 numerical error; ``--numerical-error`` the numerical error alone (every case also at half
-the physics step).
+the physics step). Every run is kept in ``DIR/cells`` as it ends: ``--resume`` takes those an
+interrupted report finished (the same task and code) and runs only the others.
 
 ``--docs PATH`` (implies the comparison) also writes the documentation's results page
 (``docs/results.md``) from the same findings: :func:`veloce_mj.report.generate.results_page`
@@ -112,6 +113,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         metavar="M",
         help="margin of the verdicts: a ratio whose interval lies inside [1 - M, 1 + M] is "
         "'no difference'; implies the Monte-Carlo comparison [0.02]",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="take the runs an interrupted report into --out finished (kept in its cells/ "
+        "folder as each ends) and run only the others; without it the cells are cleared",
     )
     p.add_argument(
         "--robustness",
@@ -336,6 +343,7 @@ def _report(args: argparse.Namespace, out: Path, options: StudyOptions | None) -
             progress=progress,
             duration=args.duration,
             case_plots=args.case_plots,
+            resume=args.resume,
         )
     else:
         import time
@@ -346,7 +354,13 @@ def _report(args: argparse.Namespace, out: Path, options: StudyOptions | None) -
         backend = args.backend or ("ray" if args.ray_address else "process")
         t0 = time.perf_counter()
         path, results, found = report.run_comparison(
-            out, options, jobs, progress, backend=backend, ray_address=args.ray_address
+            out,
+            options,
+            jobs,
+            progress,
+            backend=backend,
+            ray_address=args.ray_address,
+            resume=args.resume,
         )
         if args.docs is not None:
             command = command_line(options, backend)

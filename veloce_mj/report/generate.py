@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .cells import CellStore
 from .document import write_report
 from .runner import Progress, TaskResult, check_tasks, run_tasks
 from .study import build_tasks
@@ -34,6 +35,7 @@ def run_report(
     *,
     duration: float | None = None,
     case_plots: bool = True,
+    resume: bool = False,
 ) -> tuple[Path, dict[str, TaskResult]]:
     """Run every task and write the report.
 
@@ -51,6 +53,10 @@ def run_report(
         Every run ends at this time, s (a smoke test; overrides ``quick``'s length).
     case_plots : bool
         Write the plots of every case (the slow part of a short report).
+    resume : bool
+        Take the runs an earlier, interrupted report into ``out_dir`` finished from its
+        cells (:mod:`~veloce_mj.report.cells`); without it they are cleared. Every run is
+        kept there as it ends either way.
 
     Returns
     -------
@@ -65,7 +71,7 @@ def run_report(
     out.mkdir(parents=True, exist_ok=True)
     if jobs is None:
         jobs = max(1, min(os.cpu_count() or 1, 8))
-    results = run_tasks(tasks, jobs=jobs, progress=progress)
+    results = run_tasks(tasks, jobs=jobs, progress=progress, store=CellStore(out, resume))
     wall_s = time.perf_counter() - t0
     path = write_report(results, out, quick, wall_s, duration=duration, case_plots=case_plots)
     return path, results
@@ -79,6 +85,7 @@ def run_comparison(
     *,
     backend: str = "process",
     ray_address: str | None = None,
+    resume: bool = False,
 ) -> tuple[Path, dict[str, TaskResult], Findings]:
     """The Monte-Carlo comparison end to end (``veloce report --plant ... --seeds N``).
 
@@ -96,6 +103,9 @@ def run_comparison(
         Where the runs execute (:func:`~veloce_mj.report.runner.run_tasks`).
     ray_address : str, optional
         A Ray cluster to connect to (``backend="ray"``).
+    resume : bool
+        Take the runs an earlier, interrupted comparison into ``out_dir`` finished from its
+        cells (:mod:`~veloce_mj.report.cells`).
 
     Returns
     -------
@@ -117,7 +127,12 @@ def run_comparison(
     if jobs is None:
         jobs = max(1, min(os.cpu_count() or 1, 8))
     results = run_tasks(
-        tasks, jobs=jobs, progress=progress, backend=backend, ray_address=ray_address
+        tasks,
+        jobs=jobs,
+        progress=progress,
+        backend=backend,
+        ray_address=ray_address,
+        store=CellStore(out, resume),
     )
     found = collect(plan, results)
     wall_s = time.perf_counter() - t0

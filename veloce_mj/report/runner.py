@@ -22,6 +22,8 @@ if TYPE_CHECKING:
     from veloce_mj.engine.scenario import Scenario
     from veloce_mj.engine.simulation import SimulationResult
 
+    from .cells import CellStore
+
 FloatArray = npt.NDArray[np.float64]
 #: Index key (``iae_c``, ..., ``max_torque``, ``max_err_c``) -> value (see :data:`INDICES`).
 Metrics = dict[str, float]
@@ -259,6 +261,7 @@ def run_tasks(
     *,
     backend: str = "process",
     ray_address: str | None = None,
+    store: CellStore | None = None,
 ) -> dict[str, TaskResult]:
     """Run tasks, ``jobs`` at a time (1 with the process backend: in this process, in order).
 
@@ -276,6 +279,9 @@ def run_tasks(
         (:func:`~veloce_mj.report.backends.run_on_ray`).
     ray_address : str, optional
         With ``backend="ray"``: connect to this cluster instead of starting Ray locally.
+    store : CellStore, optional
+        Where each finished run is kept as it ends (:mod:`~veloce_mj.report.cells`); the
+        tasks it already holds (resumed) are not run again.
 
     Returns
     -------
@@ -286,21 +292,27 @@ def run_tasks(
     from . import backends
 
     backends.check_backend(backend)
-    results: dict[str, TaskResult] = {}
     total = len(tasks)
+    results: dict[str, TaskResult] = {} if store is None else store.load(tasks)
+    by_key = {t.key: t for t in tasks}
 
     def keep(res: TaskResult) -> None:
         results[res["key"]] = res
+        if store is not None:
+            store.save(by_key[res["key"]], res)
         if progress:
             progress(len(results), total, res)
 
+    tasks_left = [t for t in tasks if t.key not in results]
     crash: str | None = None
-    if backend == "ray":
-        backends.run_on_ray(run_task, tasks, max(1, jobs), keep, ray_address)
+    if not tasks_left:
+        pass
+    elif backend == "ray":
+        backends.run_on_ray(run_task, tasks_left, max(1, jobs), keep, ray_address)
     elif jobs <= 1:
-        backends.run_in_process(run_task, tasks, keep)
+        backends.run_in_process(run_task, tasks_left, keep)
     else:
-        crash = backends.run_on_pool(run_task, tasks, jobs, keep)
+        crash = backends.run_on_pool(run_task, tasks_left, jobs, keep)
     for task in tasks:  # runs lost with a crashed worker
         if task.key not in results:
             keep(_crashed(task, f"worker crashed: {crash}"))

@@ -417,16 +417,16 @@ def test_a_second_run_into_a_folder_being_written_is_refused(tmp_path):
     assert replay.returncode == 0, replay.stderr
 
 
-@pytest.mark.slow  # 10 rounds of three runs
+@pytest.mark.slow  # 20 rounds of two or three runs
 def test_runs_into_one_folder_at_random_staggers_leave_one_whole_run(tmp_path):
-    """Two or three runs into one folder, started 0-0.3 s apart, 10 rounds: each exits 0 or
+    """Two or three runs into one folder, started 0-0.3 s apart, 20 rounds: each exits 0 or
     is refused (exit 2, the lock's message); the folder holds one whole run (its log
     replays, its metrics say completed)."""
     import json
     import random
 
     rng = random.Random(31)
-    for k in range(10):
+    for k in range(20):
         out = tmp_path / f"X{k}"
         procs = []
         for _ in range(2 + k % 2):

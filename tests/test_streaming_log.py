@@ -541,3 +541,62 @@ def test_fanout_feeds_every_observer():
     a, b = Count(), Count()
     r = simulate(make_scenario(0.2), controller=StreamPD(), observer=Fanout([a, b]))
     assert a.rows == b.rows == list(range(len(r.t)))
+
+
+_FULL_DISK_WRITER = """
+import sys
+import foxglove
+from foxglove.channels import LogChannel
+from foxglove.messages import Log
+import logging
+root = logging.getLogger()
+before = (list(root.handlers), root.level)
+if sys.argv[1] == "quiet":
+    from veloce_mj.outputs.mcap.logfile import quiet_sdk_logging
+    quiet_sdk_logging()
+print("root logger kept" if (list(root.handlers), root.level) == before else "changed")
+ctx = foxglove.Context()
+w = foxglove.open_mcap("/dev/full", allow_overwrite=True, context=ctx)
+ch = LogChannel("/log", context=ctx)
+for _ in range(500):
+    ch.log(Log(message="x" * 200))
+try:
+    w.close()
+except Exception:
+    pass
+"""
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="no /dev/full on this system")
+def test_a_writer_on_a_full_disk_prints_nothing_of_its_own():
+    """foxglove-sdk printed one ``error logging message: McapError(...)`` line per message
+    once its file's disk was full (1,459 lines in a 6 s run); with the SDK's logging kept
+    quiet (``LogFile`` does it), none. /dev/full fails every write with ENOSPC; the same
+    writer without it prints one line per message (the control)."""
+    counts = {}
+    for mode in ("loud", "quiet"):
+        proc = subprocess.run(
+            [sys.executable, "-W", "ignore", "-c", _FULL_DISK_WRITER, mode],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        counts[mode] = proc.stderr.count("error logging message")
+        assert "root logger kept" in proc.stdout  # Python's logging left as it was
+    assert counts == {"loud": 500, "quiet": 0}, counts
+
+
+def test_a_stream_stops_while_its_file_is_whole_when_its_disk_runs_low(tmp_path, monkeypatch):
+    """Less room on the log's disk than two batches and the margin after a flush: the
+    stream stops (an OutputError kept, naming the file and the time) instead of writing on
+    into a full disk, and ``finish`` writes the log whole (here the room was an illusion:
+    the disk check is patched)."""
+    from veloce_mj.errors import OutputError
+    from veloce_mj.outputs.mcap import disk
+
+    monkeypatch.setattr(disk, "free_bytes", lambda folder: 1024)
+    r, log = streamed(tmp_path / "run.mcap", make_scenario(2.5))
+    assert isinstance(log.error, OutputError) and "left on its disk at t = " in str(log.error)
+    assert str(log.path) in str(log.error) and log.flushes == 0
+    back = result_from_log(log.path)
+    assert back.status == "completed" and len(back.t) == len(r.t)

@@ -169,6 +169,7 @@ class LogFile:
     ) -> None:
         import foxglove
 
+        quiet_sdk_logging()
         self.path = Path(path)
         options = write_options(compression)
         self.vm, self.poses, self.geometry = robot(model_path)
@@ -404,6 +405,23 @@ class LogFile:
             raise
         except Exception as exc:
             raise OutputError(f"cannot finalize the MCAP log {self.path}: {exc}") from None
+
+
+@functools.cache
+def quiet_sdk_logging() -> None:
+    """Keep foxglove-sdk's own log lines off stderr, once per process: a writer whose disk
+    filled printed one ``error logging message: McapError(...)`` line per message (1,459
+    in a 6 s run); the workbench reports its own errors in one line. The SDK's first
+    ``set_log_level`` call also configures Python's root logger; that is undone here."""
+    import logging
+
+    import foxglove
+
+    root = logging.getLogger()
+    handlers, level = list(root.handlers), root.level
+    foxglove.set_log_level("CRITICAL")  # the SDK logs nothing at CRITICAL or above
+    root.handlers[:] = handlers
+    root.setLevel(level)
 
 
 def failure_reason(exc: BaseException) -> str:

@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from veloce_mj.errors import OutputError
 from veloce_mj.interrupts import signals_deferred
 from veloce_mj.outputs.mcap.channels import as_2d
 from veloce_mj.outputs.mcap.logfile import LogFile, compression_of, failure_reason, robot
@@ -186,8 +187,10 @@ class LogStream:
         try:
             with signals_deferred():  # a batch is written whole, then Ctrl-C goes on
                 t_last = float(columns["t"][n - 1])
+                size = _size(self.path)
                 self.file.write_rows(columns, signals, n, self._schedule(t_last))
                 self.file.flush()
+                self._check_space(_size(self.path) - size, t_last)
         except Exception as exc:  # never stop the run for its log: finish() writes it again
             self.error = exc
             self._due = _NEVER
@@ -195,6 +198,21 @@ class LogStream:
         self.flushes += 1
         self._flushed_to = n - 1
         self._last_flush = time.perf_counter()
+
+    def _check_space(self, batch_bytes: int, t: float) -> None:
+        """Stop streaming (an OutputError) when the log's disk has less room left than two
+        batches like the last and :data:`~veloce_mj.outputs.mcap.disk.SPACE_MARGIN`: the
+        SDK's writer fails silently and for good once a write hits a full disk, so the
+        stream stops while its file is whole (``finish`` writes the log again, or reports
+        the full disk in one line)."""
+        from veloce_mj.outputs.mcap.disk import SPACE_MARGIN, free_bytes
+
+        free = free_bytes(self.path.parent)
+        if free is not None and free < 2 * max(batch_bytes, 0) + SPACE_MARGIN:
+            raise OutputError(
+                f"cannot write the MCAP log {self.path}: {free / 2**20:.1f} MiB left on its "
+                f"disk at t = {t:.3f} s"
+            )
 
     def _schedule(self, t: float) -> list[tuple[float, float]]:
         """The payload schedule (time s, mass kg) up to simulated time t at least (the
@@ -281,3 +299,11 @@ class LogStream:
     def closed(self) -> bool:
         """Whether the file is finished (or aborted)."""
         return self.file.closed
+
+
+def _size(path: Path) -> int:
+    """A file's size, bytes (0 when it cannot be read)."""
+    try:
+        return path.stat().st_size
+    except OSError:
+        return 0

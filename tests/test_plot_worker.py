@@ -230,3 +230,28 @@ def _result(run_dir: Path) -> object:
         wall_time_s=metrics["wall_time_s"],
         metrics=lambda window: dict(metrics),
     )
+
+
+@pytest.mark.slow  # seven runs with plots, a Ctrl-C each
+@pytest.mark.parametrize("delay", [0.3, 0.6, 1.0, 1.5, 2.0, 2.5, 3.0])
+def test_a_ctrl_c_to_the_group_while_the_plot_worker_starts_prints_no_traceback(
+    tmp_path, delay
+):
+    """A Ctrl-C at the terminal (SIGINT to the run's process group, worker included) at a
+    sweep of moments over the plot worker's start-up (it printed "Fatal Python error:
+    init_import_site" once, about 2.5 s into a run): 130 (or 0, the run done first) and no
+    traceback or fatal error from any process of the group."""
+    out = tmp_path / "o"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "veloce_mj.cli", "run", "pd_ff", "--duration", "3"]
+        + ["--no-mcap", "--quiet", "--out", str(out)],
+        cwd=tmp_path,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    time.sleep(delay)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=180)
+    assert proc.returncode in (0, 130), (proc.returncode, err)
+    assert "Traceback" not in err and "Fatal Python error" not in err, err

@@ -300,3 +300,34 @@ def test_a_field_setup_did_not_arrange_is_refused_before_the_run(value, match):
 
     with pytest.raises(ControllerDefinitionError, match="^controller 'mine': " + match):
         layout.build(Owner, {"ff": value}, n_ticks=3, controller="mine")
+
+
+def test_a_law_that_allocates_names_the_call_numba_refused():
+    """numba's "No implementation of function ... found for signature:" is followed by the
+    call it could not type (``zeros(int64)``): the one line keeps it, then the hint (it was
+    cut at "found for signature:;")."""
+    if not __import__("veloce_mj.jit", fromlist=["x"]).HAVE_NUMBA:
+        pytest.skip("numba disabled (VELOCE_NO_NUMBA)")
+
+    class Allocating(Controller):
+        name = "allocating"
+
+        @staticmethod
+        def law(k, t, q, q_dot, tau, p, s, tab, sig):
+            buffer = np.zeros(4)
+            for j in range(4):
+                tau[j] = buffer[j] - q[j]
+
+    s = sc.validate(
+        {
+            "name": "t",
+            "controller": {"name": "pd_ff"},
+            "trajectory": {"name": "appendix6"},
+            "duration": 0.01,
+        }
+    )
+    with pytest.raises(ControllerDefinitionError) as info:
+        simulate(s, controller=Allocating())
+    message = str(info.value)
+    assert "\n" not in message and "signature:;" not in message, message
+    assert "found for signature: zeros(" in message and "a law allocates nothing" in message

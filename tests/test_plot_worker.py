@@ -234,9 +234,7 @@ def _result(run_dir: Path) -> object:
 
 @pytest.mark.slow  # seven runs with plots, a Ctrl-C each
 @pytest.mark.parametrize("delay", [0.3, 0.6, 1.0, 1.5, 2.0, 2.5, 3.0])
-def test_a_ctrl_c_to_the_group_while_the_plot_worker_starts_prints_no_traceback(
-    tmp_path, delay
-):
+def test_a_ctrl_c_to_the_group_while_the_plot_worker_starts_prints_no_traceback(tmp_path, delay):
     """A Ctrl-C at the terminal (SIGINT to the run's process group, worker included) at a
     sweep of moments over the plot worker's start-up (it printed "Fatal Python error:
     init_import_site" once, about 2.5 s into a run): 130 (or 0, the run done first) and no

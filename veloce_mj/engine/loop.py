@@ -394,10 +394,12 @@ def compile_or_explain(
             call_rebuilding_a_damaged_cache(function, *args)
     except NumbaError as exc:
         lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
-        reason = next(
-            (ln for ln in lines if not ln.startswith(("Failed in", "During:"))),
-            lines[0] if lines else type(exc).__name__,
+        first = next(
+            (i for i, ln in enumerate(lines) if not ln.startswith(("Failed in", "During:"))), 0
         )
+        reason = lines[first] if lines else type(exc).__name__
+        if reason.endswith(":") and first + 1 < len(lines):  # "... found for signature:"
+            reason = f"{reason} {lines[first + 1].removeprefix('>>>').strip()}"
         name = getattr(controller, "name", "") or type(controller).__name__
         if "Untyped global name" in reason or "is not defined" in reason:
             reason += "; mark helper functions with @veloce_mj.jit.kernel"

@@ -144,3 +144,27 @@ def test_a_dotted_key_sets_exactly_its_value():
     file's mass and toggle period, which cannot be combined with one)."""
     s = sc.load("pd_ff_payload").with_overrides({"plant.payload": {"schedule": [[0.4, 2.0]]}})
     assert s["plant"]["payload"]["schedule"] == [[0.4, 2.0]]
+
+
+def test_context_gives_a_controller_its_run_context_in_one_call():
+    """``vm.context`` resets the scenario's controller (or yours) with the run's context:
+    the control period, the trajectory and its feed-forward. PD-FF on the desired state
+    gives the feed-forward itself (exactly: the PD part is zero), and a tick off it adds
+    -kp e (the closed form, 1e-12 N m)."""
+    import numpy as np
+
+    import veloce_mj as vm
+    from veloce_mj_controllers.pd_ff import PDFeedForward
+
+    ctx, c = vm.context("pd_ff", duration=0.2, simulation={"control_period": 5e-4})
+    assert ctx.dt == 5e-4 and len(ctx.trajectory.t) == 401
+    assert ctx.feedforward is not None and ctx.feedforward.shape == (401, 4)
+    traj, k = ctx.trajectory, 100
+    tau = c(traj.t[k], traj.q[k], traj.q_dot[k]).copy()
+    np.testing.assert_array_equal(tau, ctx.feedforward[k])
+    e = np.array([1e-3, -2e-3, 0.0, 5e-4])
+    off = c(traj.t[k], traj.q[k] + e, traj.q_dot[k])
+    np.testing.assert_allclose(off, ctx.feedforward[k] - 600.0 * e, rtol=0, atol=1e-12)
+    mine = PDFeedForward(kp=100.0, kd=1.0)
+    _, given = vm.context("pd_ff", controller=mine, duration=0.2)
+    assert given is mine and mine.ctx.dt == 1e-3

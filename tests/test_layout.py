@@ -331,3 +331,19 @@ def test_a_law_that_allocates_names_the_call_numba_refused():
     message = str(info.value)
     assert "\n" not in message and "signature:;" not in message, message
     assert "found for signature: zeros(" in message and "a law allocates nothing" in message
+
+
+def test_the_guides_context_snippet_runs_as_written():
+    """The guide's ``vm.context`` snippet (docs/controllers.md, Testing), executed with the
+    guide's own PlainPD: its assertion (-kp e on a 1 mrad error) holds."""
+    import importlib.util
+
+    block = re.search(r"```python\n(\s*import numpy as np\n\s*import veloce_mj as vm\n.*?)```",
+                      GUIDE.read_text(), re.S)  # fmt: skip
+    assert block, "the guide's vm.context snippet"
+    spec = importlib.util.spec_from_file_location("guide_plain_pd", EXAMPLE)
+    assert spec and spec.loader
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # as an import does (the layout's types live there)
+    spec.loader.exec_module(module)  # registered again by the same file: accepted
+    exec(textwrap.dedent(block.group(1)), {"PlainPD": module.PlainPD})  # noqa: S102

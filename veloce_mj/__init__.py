@@ -8,7 +8,8 @@ The Python API is this package's face (:mod:`veloce_mj.api`)::
     run.metrics["rmse_cartesian_mm"], run.plot(), run.save("runs/pd_ff")
 
 with :func:`~veloce_mj.api.scenarios`, :func:`~veloce_mj.api.load`,
-:func:`~veloce_mj.api.run` and :class:`~veloce_mj.api.Run`.
+:func:`~veloce_mj.api.run`, :class:`~veloce_mj.api.Run` and :func:`~veloce_mj.api.context`
+(a controller's run context, for testing a law tick by tick).
 
 One package per layer, a lower layer never importing a higher one (``docs/architecture.md``;
 enforced by ``tests/test_architecture.py``): the top-level modules (``errors``, ``files``,
@@ -31,9 +32,11 @@ from __future__ import annotations
 
 TYPE_CHECKING = False  # typing's own constant, without importing typing (milliseconds)
 
-__all__ = ["MODEL_PATH", "PACKAGE_DIR", "Run", "__version__", "load", "run", "scenarios"]
+__all__ = [
+    "MODEL_PATH", "PACKAGE_DIR", "Run", "__version__", "context", "load", "run", "scenarios",
+]  # fmt: skip
 
-_API = ("Run", "load", "run", "scenarios")
+_API = ("Run", "context", "load", "run", "scenarios")
 
 
 def _lazy_attribute(name: str) -> object:
@@ -53,7 +56,7 @@ def _lazy_attribute(name: str) -> object:
 if TYPE_CHECKING:
     from pathlib import Path
 
-    from veloce_mj.api import Run, load, run, scenarios
+    from veloce_mj.api import Run, context, load, run, scenarios
 
     __version__: str  # the type checker sees the attributes, not the lazy hook below
     PACKAGE_DIR: Path

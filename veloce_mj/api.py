@@ -13,6 +13,7 @@
     run.plot()                          # the run's figures (shown inline in Jupyter)
     run.save("runs/pd_ff")              # exactly what ``veloce run`` writes
     run.to_mcap("pd_ff.mcap")           # the log alone
+    ctx, c = vm.context("pd_ff")        # the controller's run context, reset: test a law
 
 Overrides are the scenario's own tables and keys, merged into the file's values: a keyword
 names a top-level key (``duration=2.0``) or a table (``plant={"preset": "hardware"}``),
@@ -38,10 +39,11 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
+    from veloce_mj.control.controller import ControlContext, Controller
     from veloce_mj.engine.scenario import Scenario
     from veloce_mj.engine.simulation import SimulationResult
 
-__all__ = ["Run", "load", "run", "scenarios"]
+__all__ = ["Run", "context", "load", "run", "scenarios"]
 
 
 def scenarios() -> list[str]:
@@ -132,6 +134,47 @@ def run(
     if out is not None:
         result.save(out)
     return result
+
+
+def context(
+    source: str | Path | Scenario,
+    *,
+    controller: Controller | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    **tables: Any,
+) -> tuple[ControlContext, Controller]:
+    """The context a run of the scenario would give its controller, and the controller,
+    reset: a law tested tick by tick in one call (``ctx, c = vm.context("pd_ff")``, then
+    ``c(t, q, q_dot)``: one tick of the law, interpreted, the torque (4,) N m; or the law
+    itself on ``c.p``, ``c.s``, ``c.tab``, ``c.sig``).
+
+    Parameters
+    ----------
+    source : str, Path or Scenario
+        As :func:`load`.
+    controller : Controller, optional
+        Your controller (default: the scenario's, from its parameters).
+    overrides : mapping, optional
+        Dotted keys, as :func:`load`.
+    **tables
+        Top-level keys and tables, as :func:`load`.
+
+    Returns
+    -------
+    tuple
+        (:class:`~veloce_mj.control.controller.ControlContext`: the trajectory, control
+        period, feed-forward, parameters, torque limit and nominal model of the run; the
+        reset controller).
+
+    Raises
+    ------
+    ScenarioError
+        Invalid scenario or overrides, or what the run would refuse before it starts.
+    """
+    from veloce_mj.engine.simulation import control_context
+
+    _load_controllers()
+    return control_context(load(source, overrides=overrides, **tables), controller)
 
 
 @functools.cache

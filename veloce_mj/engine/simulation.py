@@ -578,6 +578,74 @@ def _checked_setup(
     return dt_phys, n_sub, plant, traj, controller
 
 
+def _context(
+    scenario: Scenario,
+    vm: VeloceModel,
+    traj: Trajectory,
+    dt_c: float,
+    plant: PlantOptions,
+    controller: ctl.Controller,
+    cache: bool,
+    say: Callable[[str], None],
+) -> ctl.ControlContext:
+    """The context a run resets its controller with (the feed-forward when it needs one)."""
+    ff: NDArray[np.float64] | None = None
+    dyn: Dynamics | None = None
+    if controller.needs_feedforward:
+        say("feed-forward")
+        dyn, ff = cached_feedforward(
+            model_name=scenario["controller"]["feedforward_model"],
+            params=vm.params,
+            traj=traj,
+            model_path=vm.path,
+            disk=cache,
+            parameters_file=scenario["controller"].get("feedforward_params"),
+        )
+    return ctl.ControlContext(
+        trajectory=traj,
+        dt=dt_c,
+        feedforward=ff,
+        params=vm.params,
+        torque_limit=plant.torque_limit,
+        dynamics=dyn,
+    )
+
+
+def control_context(
+    scenario: Scenario,
+    controller: ctl.Controller | None = None,
+    model_path: str | Path | None = None,
+    cache: bool = True,
+) -> tuple[ctl.ControlContext, ctl.Controller]:
+    """The context a run of ``scenario`` would reset its controller with, and that
+    controller, reset: for testing a law tick by tick without a plant.
+
+    Every check of the run is made (:func:`preflight`'s); the trajectory, the control period,
+    the feed-forward (when the controller needs it) and the nominal model are the run's.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The validated scenario.
+    controller : Controller, optional
+        The controller to reset (default: the scenario's, created from its parameters).
+    model_path : str or Path or None, optional
+        The MJCF file (default: the shipped model).
+    cache : bool, optional
+        Read and fill the trajectory and feed-forward caches.
+
+    Returns
+    -------
+    tuple
+        (:class:`~veloce_mj.control.controller.ControlContext`, the reset controller).
+    """
+    vm = VeloceModel(model_path)
+    dt_phys, n_sub, plant, traj, controller = _checked_setup(scenario, vm.mj, cache, controller)
+    ctx = _context(scenario, vm, traj, n_sub * dt_phys, plant, controller, cache, lambda _: None)
+    controller.reset(ctx)
+    return ctx, controller
+
+
 def _simulate(
     scenario: Scenario,
     model_path: str | Path | None,
@@ -596,26 +664,7 @@ def _simulate(
     dt_phys, n_sub, plant, traj, controller = _checked_setup(scenario, m, cache, controller)
     m.opt.timestep = dt_phys
     dt_c = n_sub * dt_phys
-    ff: NDArray[np.float64] | None = None
-    dyn: Dynamics | None = None
-    if controller.needs_feedforward:
-        say("feed-forward")
-        dyn, ff = cached_feedforward(
-            model_name=scenario["controller"]["feedforward_model"],
-            params=vm.params,
-            traj=traj,
-            model_path=vm.path,
-            disk=cache,
-            parameters_file=scenario["controller"].get("feedforward_params"),
-        )
-    ctx = ctl.ControlContext(
-        trajectory=traj,
-        dt=dt_c,
-        feedforward=ff,
-        params=vm.params,
-        torque_limit=plant.torque_limit,
-        dynamics=dyn,
-    )
+    ctx = _context(scenario, vm, traj, dt_c, plant, controller, cache, say)
     controller.reset(ctx)
     body = make_plant(vm, plant, traj.X[0], dt_phys)
     n_ticks = len(traj.t)

@@ -21,6 +21,7 @@ LAYERS: dict[str, int] = {
     "veloce_mj.files": 0,
     "veloce_mj.interrupts": 0,
     "veloce_mj.jit": 0,
+    "veloce_mj.memory": 0,
     "veloce_mj.resources": 0,
     "veloce_mj.robot": 1,
     "veloce_mj.fractional": 2,

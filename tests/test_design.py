@@ -525,3 +525,32 @@ def test_workspace_refuses_an_unknown_trajectory_before_any_work(tmp_path, monke
     assert cli.main(["workspace", "--trajectory", "nope", "--out", str(out), "--no-plots"]) == 2
     assert "--trajectory: unknown trajectory 'nope'" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_the_workspace_map_is_the_same_in_chunks_and_workers(capsys, monkeypatch, tmp_path):
+    """4,913 poses (two chunks, reachable and unreachable ones): one chunk at a time here and
+    two worker processes give the map of ``measures`` on the whole grid at once, bit for
+    bit; the progress reaches every pose; ``veloce workspace`` prints a progress line
+    (plain text off a terminal) and takes ``--jobs``."""
+    from veloce_mj.design import workspace as ws
+
+    ranges = dict(x=(-0.2, 0.2), y=(-0.2, 0.2), z=(-0.9, -0.5), s=(0.0,), step=0.025)
+    seen: list[int] = []
+    here = ws.map_workspace(**ranges, jobs=1, progress=lambda done, total: seen.append(done))
+    two = ws.map_workspace(**ranges, jobs=2)
+    grid = np.stack(np.meshgrid(here.x, here.y, here.z, here.s, indexing="ij"), axis=-1)
+    whole = ws.measures(grid.reshape(-1, 4))
+    assert grid.size // 4 == 4913 and 0 < here.reachable.sum() < 4913
+    for name in ("reachable", *ws.MEASURES):
+        a, b = getattr(here, name), getattr(two, name)
+        np.testing.assert_array_equal(a, b, err_msg=name)
+        np.testing.assert_array_equal(a.reshape(-1), whole[name], err_msg=name)
+    assert seen == [4096, 4913]
+    rc = _veloce(
+        monkeypatch,
+        ["workspace", "--x", "-0.2:0.2", "--y", "-0.2:0.2", "--z", "-0.9:-0.5", "--s", "0",
+         "--step", "0.025", "--jobs", "2", "--no-plots", "--out", str(tmp_path)],
+    )  # fmt: skip
+    assert rc == 0
+    err = capsys.readouterr().err
+    assert "workspace:" in err and "poses" in err, err

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -81,6 +82,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--out", default=None, help="output folder [runs/workspace]")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG slices")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        metavar="N",
+        help="worker processes for the map [all cores, at most 8]; the map is the same",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(handler=workspace_command)
 
 
@@ -115,12 +124,27 @@ def workspace_command(args: argparse.Namespace) -> int:
     except ValueError:
         raise ParameterError(f"--s: expected comma-separated numbers, got {args.s!r}") from None
     out = Path(args.out) if args.out else Path("runs") / "workspace"
+    jobs = args.jobs if args.jobs is not None else max(1, min(os.cpu_count() or 1, 8))
+    if jobs < 1:
+        raise ParameterError(f"--jobs must be >= 1, got {jobs}")
     ranges = _range(args.x, "x"), _range(args.y, "y"), _range(args.z, "z")
     # the trajectory first: a bad --trajectory is refused before the map's work (it was
     # refused after a minute of mapping), and before the folder is made
     traj = _trajectory(args) if args.trajectory else None
     ensure_writable(out)
-    wmap = ws.map_workspace(*ranges, s_values, args.step)
+    from veloce_mj.cli.progress import Progress
+
+    bar: Progress | None = None
+
+    def progress(done: int, total: int) -> None:
+        nonlocal bar
+        if bar is None:
+            bar = Progress("workspace", total, " poses", enabled=not (args.quiet or args.json))
+        bar.update(done)
+
+    wmap = ws.map_workspace(*ranges, s_values, args.step, jobs=jobs, progress=progress)
+    if bar is not None:
+        bar.close()
     summary = wmap.summary()
     if traj is not None:
         summary["trajectory"] = {"name": args.trajectory, **ws.check_trajectory(traj).to_dict()}

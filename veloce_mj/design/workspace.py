@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
@@ -276,6 +276,61 @@ def _axis(lo_hi: Sequence[float], step: float, name: str) -> FloatArray:
     return np.round(lo + step * np.arange(n), 12)  # no 1e-16 residue at 0
 
 
+#: Grid points per task of a parallel map (a few seconds of work each).
+CHUNK_POINTS = 4096
+
+
+@dataclass(frozen=True)
+class _Chunk:
+    """One task of a parallel map: ``measures`` of its poses (picklable)."""
+
+    params: VeloceParams
+
+    def __call__(self, poses: FloatArray) -> dict[str, npt.NDArray[Any]]:
+        return measures(poses, self.params)
+
+
+def _measure_rows(
+    rows: FloatArray,
+    params: VeloceParams,
+    jobs: int,
+    progress: Callable[[int, int], None] | None,
+) -> dict[str, npt.NDArray[Any]]:
+    """:func:`measures` of the poses ``rows`` (n, 4) m, chunk by chunk, in ``jobs``
+    processes (1: here); ``progress(points done, points)`` after each chunk. The result does
+    not depend on ``jobs`` (every pose is measured alone, the chunks are put back in order)."""
+    starts = range(0, len(rows), CHUNK_POINTS)
+    chunks = [rows[i : i + CHUNK_POINTS] for i in starts]
+    task = _Chunk(params)
+    done: dict[int, dict[str, npt.NDArray[Any]]] = {}
+
+    def keep(item: tuple[int, dict[str, npt.NDArray[Any]]]) -> None:
+        done[item[0]] = item[1]
+        if progress is not None:
+            progress(min(len(done) * CHUNK_POINTS, len(rows)), len(rows))
+
+    if jobs <= 1 or len(chunks) <= 1:
+        for i, chunk in enumerate(chunks):
+            keep((i, task(chunk)))
+    else:
+        from veloce_mj.design.worker_pool import WorkerPool
+
+        with WorkerPool(min(jobs, len(chunks))) as pool:
+            pool.stream(_Indexed(task), enumerate(chunks), keep, window=2 * jobs)
+    parts = [done[i] for i in range(len(chunks))]
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+@dataclass(frozen=True)
+class _Indexed:
+    """``(i, fn(item))`` for ``(i, item)``: a chunk's place travels with its result."""
+
+    fn: Callable[[FloatArray], dict[str, npt.NDArray[Any]]]
+
+    def __call__(self, item: tuple[int, FloatArray]) -> tuple[int, dict[str, npt.NDArray[Any]]]:
+        return item[0], self.fn(item[1])
+
+
 def map_workspace(
     x: Sequence[float] = DEFAULT_X,
     y: Sequence[float] = DEFAULT_Y,
@@ -283,6 +338,8 @@ def map_workspace(
     s: Sequence[float] = DEFAULT_S,
     step: float = DEFAULT_STEP,
     params: VeloceParams = DEFAULT_PARAMS,
+    jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
 ) -> WorkspaceMap:
     """Grid the workspace and compute reachability and the singularity measures.
 
@@ -296,6 +353,10 @@ def map_workspace(
         Grid step, m (> 0).
     params : VeloceParams, optional
         Robot parameters.
+    jobs : int, optional
+        Worker processes (1: this one); the map is the same for any number.
+    progress : callable (done, total), optional
+        Called with the grid points measured so far after each chunk of the grid.
 
     Returns
     -------
@@ -313,7 +374,7 @@ def map_workspace(
         raise ParameterError(f"{n} grid points: too many (use a coarser step)")
     P = np.stack(np.meshgrid(*ax, s_ax, indexing="ij"), axis=-1)
     shape = P.shape[:-1]
-    m = measures(P.reshape(-1, 4), params)
+    m = _measure_rows(P.reshape(-1, 4), params, jobs, progress)
     return WorkspaceMap(
         x=ax[0],
         y=ax[1],

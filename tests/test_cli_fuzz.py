@@ -59,11 +59,11 @@ BASES: dict[str, list[str]] = {
     "sweep": ["sweep", "{spec}", "--workers", "1", "--quiet", "--out", "{out}"],
     "l1 check": ["l1", "check"],
     "workspace": ["workspace", "--x", "0:0.05", "--y", "0:0.05", "--z", "-0.65:-0.6"]
-    + ["--s", "0", "--step", "0.025", "--no-plots", "--out", "{out}"],
+    + ["--s", "0", "--step", "0.025", "--no-plots", "--quiet", "--out", "{out}"],
     "bench": ["bench", "--from-json", "{out}/missing.json"],
     "identify": ["identify", "{log}", "--out", "{out}"],
     "design excitation": ["design", "excitation", "--moves", "4", "--iterations", "2"]
-    + ["--candidates", "1", "--out", "{out}/excitation.toml"],
+    + ["--candidates", "1", "--quiet", "--out", "{out}/excitation.toml"],
     "render": ["render", "{log}", "--time", "0.1", "--size", "64x48", "--quiet"]
     + ["--out", "{out}/still.png"],
 }

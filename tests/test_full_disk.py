@@ -65,7 +65,7 @@ COMMANDS: dict[str, Callable[[Path, Path, Path], list[str]]] = {
     "sweep": lambda t, o, lg: _sweep(t, o),
     "workspace": lambda t, o, lg: (
         ["workspace", "--x", "0:0.05", "--y", "0:0.05"]
-        + ["--z", "-0.65:-0.6", "--s", "0", "--step", "0.025"]
+        + ["--z", "-0.65:-0.6", "--s", "0", "--step", "0.025", "--quiet"]
         + ["--out", str(o)]
     ),
     "fractional bode": lambda t, o, lg: ["fractional", "bode", "--out", str(o)],
@@ -76,7 +76,7 @@ COMMANDS: dict[str, Callable[[Path, Path, Path], list[str]]] = {
     "dynamics bound": lambda t, o, lg: ["dynamics", "bound", "--grid", "3", "--out", str(o)],
     "design excitation": lambda t, o, lg: (
         ["design", "excitation", "--moves", "4"]
-        + ["--iterations", "2", "--candidates", "1", "--out", str(o / "excitation.toml")]
+        + ["--iterations", "2", "--candidates", "1", "--quiet", "--out", str(o / "excitation.toml")]
     ),
     "render": lambda t, o, lg: (
         ["render", str(lg), "--time", "0.1", "--size", "64x48"]

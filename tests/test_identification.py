@@ -283,3 +283,16 @@ def test_excitation_design_lowers_the_condition_number(ident):
     np.testing.assert_allclose(s["trajectory"]["points"][0], kinematics.HOME_POSE)
     with pytest.raises(ParameterError):
         ExcitationOptions(moves=1).check()
+
+
+def test_the_excitation_is_the_same_with_its_starts_in_worker_processes():
+    """The random starts drawn first and scored in two workers: the same design as one
+    process (every field, the evaluation count included); the progress reaches candidates
+    + iterations."""
+    o = ExcitationOptions(moves=4, iterations=10, candidates=3, samples_per_move=10, seed=5)
+    seen: list[int] = []
+    here = design_excitation(o, jobs=1, progress=lambda done, total: seen.append(done))
+    two = design_excitation(o, jobs=2)
+    assert here.to_json() == two.to_json()
+    np.testing.assert_array_equal(np.asarray(here.points), np.asarray(two.points))
+    assert seen == list(range(1, 14))

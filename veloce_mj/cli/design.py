@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 from pathlib import Path
 
@@ -59,6 +60,15 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="[plant] preset of the scenario [default %(default)s]",
     )
     e.add_argument("--json", action="store_true", help="print the design as JSON")
+    e.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        metavar="N",
+        help="worker processes for the random starts [all cores, at most 8]; the design is "
+        "the same",
+    )
+    e.add_argument("--quiet", action="store_true", help="no progress line")
     e.set_defaults(handler=_excitation)
 
 
@@ -79,7 +89,19 @@ def _excitation(args: argparse.Namespace) -> int:
         candidates=args.candidates,
         seed=args.seed,
     )
-    design = design_excitation(options)
+    jobs = args.jobs if args.jobs is not None else max(1, min(os.cpu_count() or 1, 8))
+    if jobs < 1:
+        raise ParameterError(f"--jobs must be >= 1, got {jobs}")
+    from veloce_mj.cli.progress import Progress
+
+    bar = Progress(
+        "design excitation",
+        args.candidates + args.iterations,
+        " steps",
+        enabled=not (args.quiet or args.json),
+    )
+    design = design_excitation(options, jobs=jobs, progress=lambda done, _: bar.update(done))
+    bar.close()
     out = Path(args.out)
     command = (
         f"veloce design excitation --moves {args.moves} --period {args.period:g} "

@@ -25,7 +25,9 @@ waypoint are recomputed in an iteration.
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -251,10 +253,48 @@ def _path_moves(ev: _Evaluator, pts: FloatArray) -> list[_Move] | None:
     return out
 
 
+@functools.lru_cache(maxsize=1)
+def _worker_evaluator(options: ExcitationOptions) -> _Evaluator:
+    """A worker process's own evaluator (its Pinocchio model built once)."""
+    return _Evaluator(Identifier(), options)
+
+
+@dataclass(frozen=True)
+class _StartTask:
+    """A random start's move blocks and their condition number, in a worker (picklable)."""
+
+    options: ExcitationOptions
+
+    def __call__(self, start: FloatArray) -> tuple[int, tuple[float, list[_Move]] | None]:
+        """(moves evaluated, (condition number, blocks) or None when infeasible)."""
+        ev = _worker_evaluator(self.options)
+        before = ev.evaluations
+        blocks = _path_moves(ev, start)
+        scored = None if blocks is None else (ev.condition(blocks), blocks)
+        return ev.evaluations - before, scored
+
+
 def design_excitation(
-    options: ExcitationOptions | None = None, identifier: Identifier | None = None
+    options: ExcitationOptions | None = None,
+    identifier: Identifier | None = None,
+    jobs: int = 1,
+    progress: Callable[[int, int], None] | None = None,
 ) -> ExcitationDesign:
     """Design an excitation (module docstring).
+
+    Parameters
+    ----------
+    options : ExcitationOptions, optional
+        The search's settings.
+    identifier : Identifier, optional
+        The model whose regressor is conditioned (default: the shipped robot's).
+    jobs : int, optional
+        Worker processes for the random starts (drawn first, in order, so the design is
+        the same for any number; the local search that follows is sequential: each step
+        starts from the last). With ``identifier`` given, the starts run here.
+    progress : callable (done, total), optional
+        Called after each random start and each local-search step (total: candidates +
+        iterations).
 
     Raises
     ------
@@ -266,15 +306,27 @@ def design_excitation(
     o.check()
     ev = _Evaluator(identifier or Identifier(), o)
     rng = np.random.default_rng(o.seed)
+    total = o.candidates + o.iterations
+    tell = progress or (lambda done, total: None)
+    starts = [_random_path(rng, o) for _ in range(o.candidates)]
+    scored: list[tuple[float, list[_Move]] | None] = []
+    if jobs > 1 and identifier is None and len(starts) > 1:
+        from veloce_mj.design.worker_pool import WorkerPool
+
+        with WorkerPool(min(jobs, len(starts))) as pool:
+            counted = pool.map(_StartTask(o), starts)
+        ev.evaluations += sum(n for n, _ in counted)
+        scored = [result for _, result in counted]
+        tell(len(starts), total)
+    else:
+        for i, start in enumerate(starts):
+            blocks = _path_moves(ev, start)
+            scored.append(None if blocks is None else (ev.condition(blocks), blocks))
+            tell(i + 1, total)
     best: tuple[float, FloatArray, list[_Move]] | None = None
-    for _ in range(o.candidates):
-        start = _random_path(rng, o)
-        blocks = _path_moves(ev, start)
-        if blocks is None:
-            continue
-        c = ev.condition(blocks)
-        if best is None or c < best[0]:
-            best = (c, start, blocks)
+    for start, result in zip(starts, scored, strict=True):
+        if result is not None and (best is None or result[0] < best[0]):
+            best = (result[0], start, result[1])
     if best is None:
         raise ParameterError(
             f"no feasible excitation among {o.candidates} random starts: the box leaves the "
@@ -284,6 +336,7 @@ def design_excitation(
     initial, accepted = cond, 0
     lo, hi = np.asarray(o.box[0]), np.asarray(o.box[1])
     for it in range(o.iterations):
+        tell(o.candidates + it + 1, total)
         scale = 0.3 * (0.1 ** (it / max(o.iterations - 1, 1)))
         k = int(rng.integers(1, o.moves))
         trial = pts[k] + rng.normal(0.0, scale, 4) * (hi - lo)

@@ -167,7 +167,7 @@ def write_outputs(
         save_run_plots(result, out, window=window, title=title, units=units)
     from veloce_mj.outputs.manifest import write_manifest
 
-    write_manifest(out, result.status, since_ns)  # last: the folder's outputs are complete
+    write_manifest(out, str(metrics.get("status", "")), since_ns)  # last: the outputs are complete
     return metrics
 
 

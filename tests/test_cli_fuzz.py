@@ -183,6 +183,7 @@ def test_every_command_has_a_fuzz_base_and_every_base_runs(log, tmp_path):
 
 @settings(
     max_examples=40,
+    derandomize=True,  # the same sample on every machine and run: a failure reproduces
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
 )

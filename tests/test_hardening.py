@@ -580,3 +580,25 @@ def test_a_trajectory_is_sized_and_its_period_bounded_before_it_is_sampled(
     assert main([*args, option, value]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and says in err[0], err
+
+
+@pytest.mark.parametrize("command", ["report", "sweep"])
+@pytest.mark.parametrize("address", ["nan", "", "host", "http://x:1", "a b:1"])
+def test_a_ray_address_that_names_no_cluster_is_refused_before_any_work(
+    command, address, tmp_path, capsys
+):
+    """``--ray-address nan`` reached ray.init (ValueError, internal error); it is one line
+    naming the option, exit 2, before anything is read or written."""
+    from veloce_mj.cli import main
+    from veloce_mj.design.campaigns.backends import check_ray_address
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text('[campaign]\nbase = "pd_ff"\n[grid]\n"controller.params.kp" = [400.0]\n')
+    head = ["report", "--quick"] if command == "report" else ["sweep", str(spec)]
+    out = tmp_path / "o"
+    assert main([*head, "--ray-address", address, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--ray-address" in err[0], err
+    assert not out.exists()
+    for good in ("auto", "local", "127.0.0.1:6379", "ray://head.cluster:10001"):
+        check_ray_address(good)

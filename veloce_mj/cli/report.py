@@ -276,6 +276,9 @@ def study_options(args: argparse.Namespace) -> StudyOptions:
     seeds = 1 if args.seeds is None else args.seeds
     if seeds < 1:
         raise ParameterError(f"--seeds must be >= 1, got {seeds}")
+    from veloce_mj.design.campaigns.backends import check_ray_address
+
+    check_ray_address(args.ray_address)
     if args.ray_address is not None and args.backend not in (None, "ray"):
         raise ParameterError("--ray-address needs --backend ray")
     default_plants = "hardware" if args.robustness else "ideal"

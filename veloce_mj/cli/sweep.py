@@ -83,8 +83,11 @@ def sweep_command(args: argparse.Namespace) -> int:
     from veloce_mj.design.campaigns import sweep
     from veloce_mj.errors import ParameterError
 
+    from veloce_mj.design.campaigns.backends import check_ray_address
+
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers must be >= 1, got {args.workers}")
+    check_ray_address(args.ray_address)
     spec = sweep.load_spec(args.spec)
     if args.dry_run:
         runs = spec.runs()

@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import importlib
 import itertools
+import re
 from collections.abc import Callable, Sequence
 from types import ModuleType
 from typing import Any, TypeVar
 
 from veloce_mj.design.campaigns.task import Job, Row, execute
 from veloce_mj.design.worker_pool import WorkerPool
-from veloce_mj.errors import ParameterError
+from veloce_mj.errors import OutputError, ParameterError
 
 BACKENDS = ("process", "ray")
 
@@ -50,6 +51,24 @@ def import_ray() -> ModuleType:
         raise ParameterError(
             "--backend ray needs the optional extra: pip install 'veloce-mj[ray]'"
         ) from None
+
+
+#: What ``--ray-address`` accepts: Ray's own words, or ``[ray://]host:port``.
+_RAY_ADDRESS = re.compile(r"^(auto|local|(ray://)?[A-Za-z0-9.\-_]+:\d{1,5})$")
+
+
+def check_ray_address(address: str | None) -> None:
+    """Refuse a ``--ray-address`` that names no cluster (before any work).
+
+    Raises
+    ------
+    ParameterError
+        Not ``auto``, ``local`` or ``[ray://]host:port``.
+    """
+    if address is not None and not _RAY_ADDRESS.match(address):
+        raise ParameterError(
+            f"--ray-address: expected auto, local or [ray://]host:port, got {address!r}"
+        )
 
 
 def ray_cluster_cpus(default: int) -> int:
@@ -88,7 +107,11 @@ def run_on_ray(
         }
         if address is None:
             kwargs["num_cpus"] = workers
-        ray.init(address=address, **kwargs)
+        try:
+            ray.init(address=address, **kwargs)
+        except (ValueError, ConnectionError, RuntimeError, TimeoutError) as exc:
+            where = f"the Ray cluster at {address}" if address else "a local Ray instance"
+            raise OutputError(f"cannot start or reach {where}: {exc}") from None
         started = True
     pending: list[Any] = []
     try:

@@ -684,3 +684,21 @@ def test_cli_step_prints_error_and_rejects_coarse_dt(tmp_path, capsys):
     bad = parser.parse_args(["fractional", "step", "--out", str(tmp_path), "--dt", "1e-2"])
     with pytest.raises(SamplingError):
         bad.handler(bad)
+
+
+def test_an_order_whose_first_corner_lies_beyond_the_band_is_refused():
+    """The first corner omega_min sqrt(10^(y / (10 beta)) - 1) grows without bound as beta
+    -> 0 (``veloce fractional step --beta 1e-6`` overflowed: an internal error; 1e-3 put it
+    at 1e47 rad/s and "worked"). An order just above the bound of the refusal designs,
+    just below it is a BandError naming beta."""
+    import math
+
+    from veloce_mj.fractional.charef import charef_integrator
+    from veloce_mj.fractional.validation import BandError
+
+    y, lo, hi = 1.0, 1e-3, 3e3
+    bound = y * math.log(10.0) / (10.0 * (2.0 * math.log(hi / lo) + 1.0))
+    charef_integrator(1.1 * bound, y, lo, hi)
+    for beta in (0.9 * bound, 1e-6, 1e-300):
+        with pytest.raises(BandError, match="too small"):
+            charef_integrator(beta, y, lo, hi)

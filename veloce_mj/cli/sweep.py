@@ -81,9 +81,8 @@ class RunProgress:
 def sweep_command(args: argparse.Namespace) -> int:
     """Run ``veloce sweep``; returns the exit code."""
     from veloce_mj.design.campaigns import sweep
-    from veloce_mj.errors import ParameterError
-
     from veloce_mj.design.campaigns.backends import check_ray_address
+    from veloce_mj.errors import ParameterError
 
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers must be >= 1, got {args.workers}")

@@ -391,7 +391,16 @@ def charef_integrator(
             f"{lo / BAND_TOP_FRACTION:g} rad/s (the top decade below omega_max is the "
             f"approximation's roll-off)"
         )
-    omega_c = lo * math.sqrt(math.expm1(y / (10.0 * b) * math.log(10.0)))
+    exponent = y / (10.0 * b) * math.log(10.0)
+    # a small order puts the first corner omega_c = omega_min sqrt(10^(y / (10 beta)) - 1)
+    # beyond any design frequency (beta = 1e-6 at 1 dB: 10^(1e5)): nothing left to design
+    if exponent > 2.0 * math.log(hi / lo) + 1.0:
+        raise BandError(
+            f"order beta = {b:g} too small for y = {y:g} dB over [{lo:g}, {hi:g}] rad/s: "
+            f"the first corner omega_min sqrt(10^(y / (10 beta)) - 1) lies beyond omega_max "
+            f"(raise beta or y, or widen the band)"
+        )
+    omega_c = lo * math.sqrt(math.expm1(exponent))
     k_i = omega_c ** (-b)
     pole_f, zero_f = charef_pairs(b, omega_c, y, hi, first="pole", n_rule=n_rule)
     zeros, poles = -zero_f.astype(complex), -pole_f.astype(complex)

@@ -153,6 +153,25 @@ def run_case(argv: list[str], folder: Path) -> tuple[int, str]:
     return code, err.getvalue()
 
 
+#: Address space a fuzzed command may take, bytes: a case allocating beyond it fails as a
+#: MemoryError naming itself (an internal error), instead of the machine's OOM killer
+#: ending the whole suite (``dynamics bound --grid 2147483648`` took 23 GiB).
+ADDRESS_SPACE = 12 * 2**30
+
+
+@pytest.fixture(autouse=True)
+def _bounded_memory() -> Iterator[None]:
+    import resource
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    limit = ADDRESS_SPACE if hard == resource.RLIM_INFINITY else min(ADDRESS_SPACE, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
+
+
 @pytest.fixture(scope="module")
 def log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("log")

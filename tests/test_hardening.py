@@ -602,3 +602,13 @@ def test_a_ray_address_that_names_no_cluster_is_refused_before_any_work(
     assert not out.exists()
     for good in ("auto", "local", "127.0.0.1:6379", "ray://head.cluster:10001"):
         check_ray_address(good)
+
+
+def test_a_bound_grid_beyond_two_million_poses_is_refused_before_allocating(tmp_path, capsys):
+    """``dynamics bound --grid 2147483648`` allocated 23 GiB before the machine killed it:
+    the grid's size is computed first, one line, exit 2."""
+    from veloce_mj.cli import main
+
+    assert main(["dynamics", "bound", "--grid", "2147483648", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "poses" in err[0] and "more than 2,000,000" in err[0], err

@@ -70,6 +70,10 @@ class BoundResult:
     norms: dict[str, FloatArray] = field(default_factory=dict)
 
 
+#: Most poses a bound's grid may hold: each is a mass matrix and its inverse per model.
+MAX_GRID_POINTS = 2_000_000
+
+
 def workspace_grid(
     n_xy: int = 13,
     n_z: int = 5,
@@ -102,6 +106,12 @@ def workspace_grid(
     """
     if min(n_xy, n_z, n_s) < 1:
         raise ParameterError("grid sizes must be >= 1")
+    points = n_xy * n_xy * n_z * n_s
+    if points > MAX_GRID_POINTS:  # before any allocation (--grid 2147483648 took 23 GiB)
+        raise ParameterError(
+            f"a grid of {points:,} poses ({n_xy} x {n_xy} x {n_z} x {n_s}): more than "
+            f"{MAX_GRID_POINTS:,} (a coarser grid)"
+        )
     edges = np.asarray(box, dtype=float)
     if edges.shape != (4, 2) or np.any(edges[:, 1] < edges[:, 0]):
         raise ParameterError("box must be 4 (min, max) pairs with min <= max (m)")

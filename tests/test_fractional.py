@@ -702,3 +702,17 @@ def test_an_order_whose_first_corner_lies_beyond_the_band_is_refused():
     for beta in (0.9 * bound, 1e-6, 1e-300):
         with pytest.raises(BandError, match="too small"):
             charef_integrator(beta, y, lo, hi)
+
+
+def test_a_tolerance_needing_more_than_a_thousand_pairs_is_refused_before_allocating():
+    """y -> 0 needs ln(range) / ln(ab) -> inf pole-zero pairs (``--y-db 1e-9`` asked for
+    134 GiB, 1e-300 overflowed): counted first, a ToleranceError naming the count; a y
+    whose count is within the bound designs."""
+    from veloce_mj.fractional.charef import MAX_PAIRS, charef_integrator, charef_pairs
+    from veloce_mj.fractional.validation import ToleranceError
+
+    for y in (1e-300, 1e-9, 1e-4):
+        with pytest.raises(ToleranceError, match="pole-zero pairs over the band"):
+            charef_integrator(0.5, y, 1e-3, 3e3)
+    poles, _ = charef_pairs(0.5, 1.0, 0.05, 3e3)
+    assert 0 < len(poles) <= MAX_PAIRS + 1

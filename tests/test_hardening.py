@@ -612,3 +612,28 @@ def test_a_bound_grid_beyond_two_million_poses_is_refused_before_allocating(tmp_
     assert main(["dynamics", "bound", "--grid", "2147483648", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "poses" in err[0] and "more than 2,000,000" in err[0], err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["report", "--quick", "--jobs", "2147483648"],  # was OverflowError
+        ["tune", "pd_ff", "--params", "kp", "--bounds", "1:2", "--particles", "2147483648"],
+        ["tune", "pd_ff", "--params", "kp", "--bounds", "1:2", "--iterations", "2147483648"],
+        ["sweep", "x.toml", "--workers", "2147483648"],
+        ["workspace", "--jobs", "0"],
+        ["design", "excitation", "--candidates", "2147483648"],
+    ],
+)
+def test_counts_of_work_have_bounds_checked_by_the_parser(argv, tmp_path, capsys):
+    """Worker, particle, iteration and start counts are whole numbers within bounds
+    (workers at most 1024): argparse's one line, exit 2, before anything is read."""
+    from veloce_mj.cli import main
+
+    try:
+        code = main([*argv, "--out", str(tmp_path / "o")])
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "expected a whole number in [" in err[-1], err

@@ -18,6 +18,7 @@ import os
 import shlex
 from pathlib import Path
 
+from veloce_mj.cli import numbers
 from veloce_mj.cli.numbers import positive
 
 
@@ -42,15 +43,25 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         metavar="FILE",
         help="scenario file to write [default %(default)s]",
     )
-    e.add_argument("--moves", type=int, default=40, metavar="N", help="moves [default 40]")
+    e.add_argument(
+        "--moves", type=numbers.count(2, 10_000), default=40, metavar="N", help="moves [default 40]"
+    )
     e.add_argument(
         "--period", type=positive, default=0.5, metavar="T", help="s per move [default 0.5]"
     )
     e.add_argument(
-        "--iterations", type=int, default=300, metavar="K", help="local-search steps [300]"
+        "--iterations",
+        type=numbers.count(0, 1_000_000),
+        default=300,
+        metavar="K",
+        help="local-search steps [300]",
     )
     e.add_argument(
-        "--candidates", type=int, default=8, metavar="C", help="random starts [default 8]"
+        "--candidates",
+        type=numbers.count(1, 10_000),
+        default=8,
+        metavar="C",
+        help="random starts [default 8]",
     )
     e.add_argument("--seed", type=int, default=0, metavar="S", help="random seed [default 0]")
     e.add_argument(
@@ -62,7 +73,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     e.add_argument("--json", action="store_true", help="print the design as JSON")
     e.add_argument(
         "--jobs",
-        type=int,
+        type=numbers.workers,
         default=None,
         metavar="N",
         help="worker processes for the random starts [all cores, at most 8]; the design is "

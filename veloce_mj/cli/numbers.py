@@ -48,3 +48,41 @@ def _bounded(check: Callable[[float], bool], what: str) -> Callable[[str], float
 nonnegative = _bounded(lambda v: v >= 0, "non-negative")
 #: A finite number > 0.
 positive = _bounded(lambda v: v > 0, "positive")
+
+
+#: Most worker processes a command starts: beyond it no machine has the cores, and the
+#: operating system's handles overflow (``--jobs 2147483648`` was an OverflowError).
+MAX_WORKERS = 1024
+
+
+def count(lo: int, hi: int) -> Callable[[str], int]:
+    """An argument type: a whole number in [lo, hi] (argparse's one-line error otherwise).
+
+    Parameters
+    ----------
+    lo, hi : int
+        Inclusive bounds.
+
+    Returns
+    -------
+    callable
+        The parser of the option's text.
+    """
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(
+                f"expected a whole number in [{lo}, {hi}], got {text!r}"
+            )
+        return value
+
+    parse.__name__ = "count"
+    return parse
+
+
+#: Worker processes: [1, MAX_WORKERS].
+workers = count(1, MAX_WORKERS)

@@ -33,6 +33,8 @@ import os
 import sys
 from typing import TYPE_CHECKING
 
+from veloce_mj.cli import numbers
+
 if TYPE_CHECKING:  # the report package is imported when the command runs
     from pathlib import Path
 
@@ -89,7 +91,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("--out", default="runs/report", help="output folder (default runs/report)")
     p.add_argument(
-        "--jobs", type=int, default=None, help="worker processes (default: the number of cores)"
+        "--jobs",
+        type=numbers.workers,
+        default=None,
+        help="worker processes (default: the number of cores)",
     )
     p.add_argument(
         "--plant",
@@ -100,7 +105,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument(
         "--seeds",
-        type=int,
+        type=numbers.count(1, 100_000),
         default=None,
         metavar="N",
         help="seeds 0..N-1 per case where a plant draws from the seed (parameter error, "

@@ -15,6 +15,8 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING, Any, TextIO
 
+from veloce_mj.cli import numbers
+
 if TYPE_CHECKING:
     from veloce_mj.cli.progress import Progress
 
@@ -35,7 +37,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default="process",
         help="process pool on this machine, or Ray [%(default)s]",
     )
-    p.add_argument("--workers", type=int, default=None, help="parallel runs [all cores]")
+    p.add_argument(
+        "--workers", type=numbers.workers, default=None, help="parallel runs [all cores]"
+    )
     p.add_argument("--out", default=None, help="output folder [runs/<campaign name>]")
     p.add_argument(
         "--ray-address",

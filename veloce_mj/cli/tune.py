@@ -59,10 +59,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="lo:hi per parameter, comma-separated, in the parameters' units, "
         "e.g. 100:1000,1:40 (optional with --resume)",
     )
-    p.add_argument("--particles", type=int, default=None, help="swarm size [12]")
+    p.add_argument(
+        "--particles", type=numbers.count(1, 10_000), default=None, help="swarm size [12]"
+    )
     p.add_argument(
         "--iterations",
-        type=int,
+        type=numbers.count(1, 1_000_000),
         default=None,
         help="iterations [80]; with --resume: the total to reach",
     )
@@ -78,7 +80,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     p.add_argument(
         "--workers",
-        type=int,
+        type=numbers.workers,
         default=None,
         help="worker processes [all cores]; 1 = evaluate in this process",
     )

@@ -19,6 +19,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from veloce_mj.cli import numbers
+
 if TYPE_CHECKING:
     from veloce_mj.trajectory import Trajectory
 
@@ -84,7 +86,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument(
         "--jobs",
-        type=int,
+        type=numbers.workers,
         default=None,
         metavar="N",
         help="worker processes for the map [all cores, at most 8]; the map is the same",

@@ -123,6 +123,7 @@ from veloce_mj.fractional.validation import (
     BandError,
     FractionalOrderError,
     SystemParameterError,
+    ToleranceError,
     check_band,
     check_order,
     check_positive,
@@ -146,6 +147,16 @@ _N_RULES = ("charef", "thesis")
 
 #: Corners more than this many decades above ``omega_max`` are dropped (see charef_pairs).
 _DROP_DECADES = 6.0
+
+
+#: Most pole-zero pairs a design may take: the filters of the shipped scenarios have tens;
+#: a thousand already costs a 2,000-state filter per joint per control tick.
+MAX_PAIRS = 1000
+
+
+def _count(n: int) -> str:
+    """A count for a message: digits grouped, three significant digits when huge."""
+    return f"{n:,}" if n < 10**9 else f"{n:.3g}"
 
 
 def _n_pairs(log_ratio: float, log_ab: float, n_rule: str) -> int:
@@ -200,6 +211,11 @@ def charef_pairs(
     log_ab = log_a + log_b
     log_first = math.log(corner) + 0.5 * log_b
     n = _n_pairs(math.log(omega_max) - log_first, log_ab, n_rule)
+    if n > MAX_PAIRS:  # before any allocation: y -> 0 needs ln(range) / ln(ab) -> inf pairs
+        raise ToleranceError(
+            f"y = {y_db:g} dB needs {_count(n)} pole-zero pairs over the band: more than "
+            f"{MAX_PAIRS:,} (a larger y, or a narrower band)"
+        )
     # ln of every corner in order: first, second (= first * a), first * ab, ...
     idx = np.arange(n + (1 if first == "pole" else 0))
     log_firsts = log_first + log_ab * idx

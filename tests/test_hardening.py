@@ -637,3 +637,25 @@ def test_counts_of_work_have_bounds_checked_by_the_parser(argv, tmp_path, capsys
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert "expected a whole number in [" in err[-1], err
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["tune", "pd_ff", "--params", "kp", "--bounds", "1:2", "--seed", "-1"], "whole number"),
+        (["tune", "pd_ff", "--params", "kp", "--bounds", "1:2", "--checkpoint", "."], "file path"),
+        (["workspace", "--step", "1e-300"], "grid points along it"),  # was MemoryError
+    ],
+)
+def test_more_arguments_the_fuzz_found_are_refused_before_work(argv, says, tmp_path, capsys):
+    """Found by tests/test_cli_fuzz.py's whole product: a negative seed (numpy's ValueError),
+    a checkpoint naming no file (``Path('.').with_name``), a step of 1e-300 m (an axis of
+    1e300 points): one line naming the argument, exit 2."""
+    from veloce_mj.cli import main
+
+    try:
+        code = main([*argv, "--out", str(tmp_path / "o")])
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    assert code == 2
+    assert says in capsys.readouterr().err

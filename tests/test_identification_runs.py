@@ -237,3 +237,13 @@ def test_scenario_with_parameters_of_another_model_is_refused(ident, tmp_path, c
     code, _, err = cli([*run[:1], str(tmp_path / "y.toml"), *run[2:]], capsys)
     one_line_exit_2(code, err, progress=True)
     assert "feedforward_params" in err
+
+
+def test_a_cutoff_below_one_cycle_over_the_log_is_refused(hardware_logs, tmp_path, capsys):
+    """``--cutoff 1e-300`` reached a singular Butterworth design (LinAlgError, internal
+    error): a cut-off below one cycle over the log (or above 0.4 x its rate) is one line
+    naming the range, exit 2."""
+    run, _ = hardware_logs
+    for cutoff in ("1e-300", "0.05", "1e6"):
+        code, _, err = cli(["identify", run, "--cutoff", cutoff, "--out", str(tmp_path)], capsys)
+        assert code == 2 and "must lie in [" in err and "one cycle over the log" in err, err

@@ -86,3 +86,14 @@ def count(lo: int, hi: int) -> Callable[[str], int]:
 
 #: Worker processes: [1, MAX_WORKERS].
 workers = count(1, MAX_WORKERS)
+
+
+def file_path(text: str) -> str:
+    """An argument type: a path naming a file (not empty, not ending in a separator, not
+    ``.`` or ``..``)."""
+    import os
+
+    name = os.path.basename(text.strip())
+    if not text.strip() or text.endswith(("/", os.sep)) or name in ("", ".", ".."):
+        raise argparse.ArgumentTypeError(f"expected a file path, got {text!r}")
+    return text

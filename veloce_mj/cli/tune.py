@@ -73,9 +73,17 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("--c1", type=numbers.nonnegative, default=None, help="cognitive factor [1.6]")
     p.add_argument("--c2", type=numbers.nonnegative, default=None, help="social factor [1.4]")
-    p.add_argument("--seed", type=int, default=0, help="seed of the search [%(default)s]")
     p.add_argument(
-        "--checkpoint", default=None, help="checkpoint file [OUT/checkpoint.json, .pkl for CMA-ES]"
+        "--seed",
+        type=numbers.count(0, 2**63 - 1),
+        default=0,
+        help="seed of the search [%(default)s]",
+    )
+    p.add_argument(
+        "--checkpoint",
+        type=numbers.file_path,
+        default=None,
+        help="checkpoint file [OUT/checkpoint.json, .pkl for CMA-ES]",
     )
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     p.add_argument(

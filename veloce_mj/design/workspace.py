@@ -268,12 +268,21 @@ class WorkspaceMap:
         return out
 
 
+#: Most poses a map may hold (its measures take about 100 bytes each, several arrays).
+MAX_GRID_POINTS = 2_000_000
+
+
 def _axis(lo_hi: Sequence[float], step: float, name: str) -> FloatArray:
     lo, hi = (float(v) for v in lo_hi)
     if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
         raise ParameterError(f"{name} range must satisfy lo <= hi, got {lo_hi}")
-    n = int(math.floor((hi - lo) / step + 1e-9)) + 1
-    return np.round(lo + step * np.arange(n), 12)  # no 1e-16 residue at 0
+    count = math.floor((hi - lo) / step + 1e-9) + 1
+    if count > MAX_GRID_POINTS:  # before allocating the axis (--step 1e-300)
+        raise ParameterError(
+            f"{name}: {count:.3g} grid points along it at step {step:g} m: too many (use a "
+            f"coarser step)"
+        )
+    return np.round(lo + step * np.arange(int(count)), 12)  # no 1e-16 residue at 0
 
 
 #: Grid points per task of a parallel map (a few seconds of work each).
@@ -370,7 +379,7 @@ def map_workspace(
     if s_ax.size == 0:
         raise ParameterError("at least one s value is needed")
     n = ax[0].size * ax[1].size * ax[2].size * s_ax.size
-    if n > 2_000_000:
+    if n > MAX_GRID_POINTS:
         raise ParameterError(f"{n} grid points: too many (use a coarser step)")
     P = np.stack(np.meshgrid(*ax, s_ax, indexing="ij"), axis=-1)
     shape = P.shape[:-1]

@@ -22,6 +22,7 @@ The log must be sampled uniformly (the engine records every ``record_every`` con
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -128,10 +129,13 @@ def process(
 
     tt = np.asarray(t, dtype=float)
     fs = sample_rate(tt)
-    if options.cutoff_hz <= 0 or options.cutoff_hz >= 0.4 * fs:
+    span = float(tt[-1] - tt[0]) if len(tt) > 1 else 0.0
+    lowest = 1.0 / span if span > 0 else math.inf  # one cycle over the whole log
+    if not lowest <= options.cutoff_hz < 0.4 * fs:
         raise ParameterError(
-            f"filter cut-off {options.cutoff_hz:g} Hz must lie in (0, {0.4 * fs:g}) Hz for a "
-            f"log sampled at {fs:g} Hz"
+            f"filter cut-off {options.cutoff_hz:g} Hz must lie in [{lowest:g}, {0.4 * fs:g}) Hz "
+            f"for a {span:g} s log sampled at {fs:g} Hz (at least one cycle over the log, "
+            f"below 0.4 x its sample rate)"
         )
     sos = scipy.signal.butter(FILTER_ORDER, options.cutoff_hz, fs=fs, output="sos")
     pad = min(3 * int(round(fs / options.cutoff_hz)), len(tt) - 1)

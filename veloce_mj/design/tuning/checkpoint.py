@@ -85,8 +85,8 @@ def read_meta(checkpoint: Path, method: str) -> dict[str, Any]:
 
 def write_meta(checkpoint: Path, meta: dict[str, Any]) -> None:
     """Write the sidecar of ``checkpoint`` (indented JSON)."""
-    checkpoint.parent.mkdir(parents=True, exist_ok=True)
-    meta_path(checkpoint).write_text(json.dumps(meta, indent=2) + "\n")
+    data = (json.dumps(meta, indent=2) + "\n").encode()
+    write_atomic(meta_path(checkpoint), data, "checkpoint metadata")  # OutputError, one line
 
 
 def iterations_done(checkpoint: Path, method: str) -> int:

@@ -187,11 +187,17 @@ def check(command: str, argument: str, value: str, folder: Path, log: Path) -> N
     assert "Traceback" not in err and "internal error" not in err, (argv[:12], err[-2000:])
 
 
-def test_every_command_has_a_fuzz_base_and_every_base_runs(log, tmp_path):
-    """The parser's commands are those of :data:`BASES` (and view); each base line ends 0
-    (``bench --from-json`` of a missing file: 2; ``identify`` of a short run: 2)."""
+def test_every_command_has_a_fuzz_base():
+    """The parser's commands are those of :data:`BASES` (and view): a new command cannot
+    land without its fuzz base."""
     commands = {c for c, _ in ARGUMENTS} | {"scenarios"}
     assert commands == set(BASES), set(BASES) ^ commands
+
+
+@pytest.mark.slow  # every command's base line once: a report, a tune, a sweep among them
+def test_every_base_runs(log, tmp_path):
+    """Each base line ends 0 (``bench --from-json`` of a missing file: 2; ``identify`` of a
+    short run: 2): the hostile cases start from a line that works."""
     for command in BASES:
         folder = tmp_path / command.replace(" ", "_")
         folder.mkdir()

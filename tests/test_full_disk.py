@@ -85,8 +85,23 @@ COMMANDS: dict[str, Callable[[Path, Path, Path], list[str]]] = {
 }
 
 
-@pytest.mark.parametrize("written", [0, 1], ids=["first-write", "second-write"])
-@pytest.mark.parametrize("command", list(COMMANDS))
+#: Commands whose run is a campaign (seconds each): their second-write case is a long test.
+CAMPAIGNS = {"report", "tune", "sweep"}
+
+
+@pytest.mark.parametrize(
+    "command, written",
+    [
+        pytest.param(
+            command,
+            written,
+            marks=[pytest.mark.slow] if written and command in CAMPAIGNS else [],
+            id=f"{command}-{'second' if written else 'first'}-write",
+        )
+        for command in COMMANDS
+        for written in (0, 1)
+    ],
+)
 def test_a_disk_that_fills_during_a_command_is_one_line_exit_2(
     command: str, written: int, log: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -651,6 +651,14 @@ def test_robustness_end_to_end(tmp_path: Path) -> None:
     assert "veloce report --plant hardware --seeds 2 --duration 0.02" in text
     assert "--margin 0.05 --robustness" in text
     assert generate.rewrite_comparison(tmp_path).read_text() == text
+    # the results page's claims table carries each verdict's robustness in its last column
+    plan, _, found, _ = generate.load_comparison(tmp_path)
+    page = generate.results_page(plan, found, command="c", n_runs=1, wall_s=1.0, generated="g")
+    header = next(ln for ln in page if ln.startswith("| claim |"))
+    assert header.rstrip().endswith("| robustness (hardware) |")
+    by_name = {r["name"]: r["robust"] for r in doc["robustness"]}
+    rows = [ln for ln in page if ln.startswith("| ") and any(f"| {n} |" in ln for n in by_name)]
+    assert rows and all(ln.rstrip().endswith(f"| {by_name[ln.split(' | ')[1]]} |") for ln in rows)
 
 
 def test_robustness_quick_from_the_command_line(tmp_path: Path) -> None:

@@ -368,6 +368,11 @@ def results_page(
         for p in names
     ]
     complete = [r for r in rows.values() if len(r) == len(ratio_headers)]
+    robust = {(r.claim, r.name): r.robust for r in found.robustness}
+    if robust:  # each verdict as the hardware preset's assumptions move (--robustness)
+        columns = ", ".join(dict.fromkeys(r.condition for r in found.robustness))
+        ratio_headers.append(f"robustness ({columns})")
+        complete = [[*r, robust.get((r[0], r[1]), "-")] for r in complete]
     lines += [*markdown.table(ratio_headers, complete), ""]
     if found.attribution:
         conditions = conditions_by_name()

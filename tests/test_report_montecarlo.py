@@ -517,7 +517,11 @@ def test_cli_options(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
         ["--parts", "figures,figures"],
     ):
         seen.clear()
-        assert cli_main(["report", *bad, "--out", str(tmp_path)]) == 2
+        try:
+            code = cli_main(["report", *bad, "--out", str(tmp_path)])
+        except SystemExit as exc:  # argparse's own refusal (a count out of its range)
+            code = int(exc.code or 0)
+        assert code == 2
         assert not seen
 
 

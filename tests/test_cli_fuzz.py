@@ -52,7 +52,7 @@ BASES: dict[str, list[str]] = {
     + ["--out", "{out}"],
     "scenarios": ["scenarios"],
     "replay": ["replay", "{log}", "--no-plots", "--out", "{out}"],
-    "report": ["report", "--plant", "ideal", "--cases", "l1_ff_io", "--parts", "none"]
+    "report": ["report", "--plant", "ideal", "--cases", "mrac_pd_io+pd_ff", "--parts", "none"]
     + ["--duration", "0.02", "--no-case-plots", "--jobs", "1", "--quiet", "--out", "{out}"],
     "tune": ["tune", "pd_ff", "--params", "kp", "--bounds", "400:700", "--particles", "2"]
     + ["--iterations", "1", "--workers", "1", "--duration", "0.05", "--out", "{out}"],

@@ -53,7 +53,7 @@ COMMANDS: dict[str, Callable[[Path, Path, Path], list[str]]] = {
     ),
     "replay": lambda t, o, lg: ["replay", str(lg), "--no-plots", "--out", str(o)],
     "report": lambda t, o, lg: (
-        ["report", "--plant", "ideal", "--cases", "l1_ff_io"]
+        ["report", "--plant", "ideal", "--cases", "mrac_pd_io+pd_ff"]
         + ["--parts", "none", "--duration", "0.02", "--no-case-plots", "--jobs", "1", "--quiet"]
         + ["--out", str(o)]
     ),

@@ -73,3 +73,32 @@ def full_disk(monkeypatch, folder: Path, spare: Callable[[Path], bool] = lambda 
     monkeypatch.setattr(builtins, "open", open_)
     monkeypatch.setattr(io, "open", open_)
     monkeypatch.setattr(os, "open", os_open)
+
+
+#: A two-run campaign on PD-FF (0.05 s each): a cheap valid ``veloce sweep`` spec.
+SMALL_SWEEP = """[campaign]
+base = "{base}"
+[overrides]
+duration = 0.05
+[grid]
+"controller.params.kp" = [400.0, 500.0]
+"""
+
+
+def small_sweep_spec(folder: Path) -> Path:
+    """:data:`SMALL_SWEEP` written to ``folder/spec.toml`` (once)."""
+    from veloce_mj.resources import shipped_scenarios
+
+    spec = folder / "spec.toml"
+    if not spec.exists():
+        spec.write_text(SMALL_SWEEP.format(base=shipped_scenarios()["pd_ff"]))
+    return spec
+
+
+def short_run_log(folder: Path) -> Path:
+    """A 0.3 s PD-FF run's MCAP log, written into ``folder`` by ``veloce run``."""
+    from veloce_mj.cli import main
+
+    args = ["run", "pd_ff", "--duration", "0.3", "--no-plots", "--quiet", "--out", str(folder)]
+    assert main(args) == 0
+    return folder / "run.mcap"

@@ -22,11 +22,11 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from helpers import short_run_log, small_sweep_spec
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from veloce_mj.cli import build_parser, main
-from veloce_mj.resources import shipped_scenarios
 
 #: A case running longer than this (s) is a hang.
 BOUND_S = 120.0
@@ -67,13 +67,6 @@ BASES: dict[str, list[str]] = {
     "render": ["render", "{log}", "--time", "0.1", "--size", "64x48", "--quiet"]
     + ["--out", "{out}/still.png"],
 }
-SWEEP = """[campaign]
-base = "{base}"
-[overrides]
-duration = 0.05
-[grid]
-"controller.params.kp" = [400.0, 500.0]
-"""
 
 
 def _commands(parser: argparse.ArgumentParser, prefix: tuple[str, ...] = ()) -> Iterator:
@@ -111,9 +104,7 @@ ARGUMENTS = arguments()
 
 def argv_of(command: str, argument: str, value: str, folder: Path, log: Path) -> list[str]:
     """The base line of ``command`` with ``argument`` set to ``value``."""
-    spec = folder / "spec.toml"
-    if not spec.exists():
-        spec.write_text(SWEEP.format(base=shipped_scenarios()["pd_ff"]))
+    spec = small_sweep_spec(folder)
     fill = {"{out}": str(folder / "o"), "{log}": str(log), "{spec}": str(spec)}
     argv = [next((a.replace(k, v) for k, v in fill.items() if k in a), a) for a in BASES[command]]
     words = len(command.split())
@@ -174,10 +165,7 @@ def _bounded_memory() -> Iterator[None]:
 
 @pytest.fixture(scope="module")
 def log(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("log")
-    args = ["run", "pd_ff", "--duration", "0.3", "--no-plots", "--quiet", "--out", str(out)]
-    assert main(args) == 0
-    return out / "run.mcap"
+    return short_run_log(tmp_path_factory.mktemp("log"))
 
 
 def check(command: str, argument: str, value: str, folder: Path, log: Path) -> None:

@@ -14,35 +14,19 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from helpers import full_disk
+from helpers import full_disk, short_run_log, small_sweep_spec
 
 from veloce_mj.cli import main
-from veloce_mj.resources import shipped_scenarios
-
-SWEEP = """[campaign]
-base = "{base}"
-[overrides]
-duration = 0.05
-[grid]
-"controller.params.kp" = [400.0, 500.0]
-"""
-
-BENCH = """{{"version": 1}}"""
 
 
 @pytest.fixture(scope="module")
 def log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A short run's MCAP log (replay, render)."""
-    out = tmp_path_factory.mktemp("log")
-    args = ["run", "pd_ff", "--duration", "0.3", "--no-plots", "--quiet", "--out", str(out)]
-    assert main(args) == 0
-    return out / "run.mcap"
+    return short_run_log(tmp_path_factory.mktemp("log"))
 
 
 def _sweep(tmp: Path, out: Path) -> list[str]:
-    spec = tmp / "spec.toml"
-    spec.write_text(SWEEP.format(base=shipped_scenarios()["pd_ff"]))
-    return ["sweep", str(spec), "--workers", "1", "--quiet", "--out", str(out)]
+    return ["sweep", str(small_sweep_spec(tmp)), "--workers", "1", "--quiet", "--out", str(out)]
 
 
 #: Every writing command in a cheap form: (tmp folder, output folder, log) -> argv.

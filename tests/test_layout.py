@@ -197,6 +197,18 @@ def unmarked_helper(x):
     return 2.0 * x
 
 
+def _ten_ms_scenario():
+    """10 ms of the Appendix 6 path: enough to compile and run a law once."""
+    return sc.validate(
+        {
+            "name": "t",
+            "controller": {"name": "pd_ff"},
+            "trajectory": {"name": "appendix6"},
+            "duration": 0.01,
+        }
+    )
+
+
 def test_a_law_numba_cannot_compile_is_one_clear_error():
     """A law calling a helper not marked @kernel: compiled, it is refused in one line with
     numba's reason and the hint; interpreted, it runs."""
@@ -211,14 +223,7 @@ def test_a_law_numba_cannot_compile_is_one_clear_error():
             for j in range(4):
                 tau[j] = -unmarked_helper(q[j])
 
-    s = sc.validate(
-        {
-            "name": "t",
-            "controller": {"name": "pd_ff"},
-            "trajectory": {"name": "appendix6"},
-            "duration": 0.01,
-        }
-    )
+    s = _ten_ms_scenario()
     with pytest.raises(
         ControllerDefinitionError,
         match=r"'listy': its law does not compile.*unmarked_helper.*@veloce_mj",
@@ -318,14 +323,7 @@ def test_a_law_that_allocates_names_the_call_numba_refused():
             for j in range(4):
                 tau[j] = buffer[j] - q[j]
 
-    s = sc.validate(
-        {
-            "name": "t",
-            "controller": {"name": "pd_ff"},
-            "trajectory": {"name": "appendix6"},
-            "duration": 0.01,
-        }
-    )
+    s = _ten_ms_scenario()
     with pytest.raises(ControllerDefinitionError) as info:
         simulate(s, controller=Allocating())
     message = str(info.value)

@@ -121,10 +121,13 @@ GUIDE = ROOT / "docs" / "controllers.md"
 EXAMPLE = ROOT / "examples" / "plain_pd.py"
 
 
-def test_guide_shows_the_example_file_verbatim():
+@pytest.mark.parametrize("example", ["plain_pd.py", "plain_pd.toml"])
+def test_guide_shows_the_example_file_verbatim(example):
     text = GUIDE.read_text()
-    block = re.search(r"<!-- example: examples/plain_pd.py -->\n```python\n(.*?)```", text, re.S)
-    assert block and block.group(1) == EXAMPLE.read_text()
+    lang = {"py": "python", "toml": "toml"}[example.rsplit(".", 1)[1]]
+    pattern = rf"<!-- example: examples/{re.escape(example)} -->\n```{lang}\n(.*?)```"
+    block = re.search(pattern, text, re.S)
+    assert block and block.group(1) == (ROOT / "examples" / example).read_text()
 
 
 def _cli(args, env_extra, cwd):
@@ -142,11 +145,7 @@ def _cli(args, env_extra, cwd):
 def test_guide_example_runs_compiled_from_a_plugin_file(tmp_path):
     """VELOCE_PLUGINS=examples/plain_pd.py: the guide's PD runs through the CLI, compiled, and
     equals PD-FF without feed-forward bit for bit (the same arithmetic)."""
-    scen = tmp_path / "plain.toml"
-    scen.write_text(
-        'name = "plain"\nduration = 1.0\n[controller]\nname = "plain_pd"\n'
-        'params = { kp = 600.0, kd = 4.0 }\n[trajectory]\nname = "appendix6"\n'
-    )
+    scen = ROOT / "examples" / "plain_pd.toml"  # the guide's scenario (1 s, kp 600, kd 4)
     out = _cli(
         ["run", str(scen), "--out", str(tmp_path / "run"), "--no-plots", "--no-mcap"],
         {"VELOCE_PLUGINS": str(EXAMPLE)},

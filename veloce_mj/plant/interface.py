@@ -275,7 +275,7 @@ class OdePlant:
             cogging=options.cogging_torque,
             cogging_periods=options.cogging_periods,
         )
-        self._M_p0 = self.m.M_p.copy()
+        self._M_p0 = self.m.dyn_M_p.copy()
         self.d = ode_plant.ode_state(kinematics.ik(X0, vm.params), np.zeros(4), X0)
         ode_plant.publish_pose(self.d)
         self.qpos, self.qvel, self.ctrl, self.site_xpos = (
@@ -300,9 +300,9 @@ class OdePlant:
         if self._reduced is not None:
             self._reduced.set_payload(mass)
         else:
-            self.m.M_p[:] = self._M_p0
+            self.m.dyn_M_p[:] = self._M_p0
             for i in range(3):
-                self.m.M_p[i, i] += mass
+                self.m.dyn_M_p[i, i] += mass
         self.payload_mass = float(mass)
 
     def engine(self, compiled: bool) -> tuple[object, object, object, object]:

@@ -36,7 +36,9 @@ have had to keep v_c above f_c h / (1.39 I_a) for RK4's stability, and crept at
 v_c artanh(tau / f_c) under a load tau below the level (``docs/friction.md``).
 
 Kernels (:mod:`veloce_mj.jit`): every function below that works per step is one source,
-interpreted (reference) or compiled, over the arrays of :class:`OdeState` only.
+interpreted (reference) or compiled, over the arrays of :class:`OdeState` only. The model's
+terms (the pose, M and C q_dot + G) are the kernels of
+:mod:`veloce_mj.dynamics.analytical_kernels`, which a control law can call too.
 """
 
 from __future__ import annotations
@@ -49,121 +51,58 @@ import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
 
+from veloce_mj.dynamics.analytical_kernels import (
+    FK_MAX_ITERATIONS,
+    FK_TOLERANCE,
+    arm_gravity,
+    forward_kinematics,
+    mass_and_bias,
+    model_constants,
+    scratch,
+    solve4,
+)
 from veloce_mj.jit import kernel
-from veloce_mj.robot.params import CHAIN_ANGLES, UPPER_CHAINS, VeloceParams
+from veloce_mj.robot.params import VeloceParams
+
+__all__ = [
+    "FK_MAX_ITERATIONS",
+    "FK_TOLERANCE",
+    "OdeModel",
+    "OdeState",
+    "acceleration",
+    "forward_kinematics",
+    "ode_model",
+    "ode_state",
+    "rk4_step",
+    "solve4",
+    "stick_slip_step",
+]
 
 FloatArray = NDArray[np.float64]
 
-#: Newton tolerance of the forward kinematics, m^2 (as ``kinematics.fk``), and its cap.
-FK_TOLERANCE = 1e-13
-FK_MAX_ITERATIONS = 50
-
-#: Constants of the analytical plant. Geometry R, L, l, r, h (m), gravity g (m/s^2),
-#: U (4, 3) radial unit vectors, D (4,) upper-plate flags, I_a (4,) kg m^2 per arm,
-#: Ml_Ga (4,) kg m per arm, M_p (4, 4) kg, viscous (4,) N m s/rad, coulomb (4,) N m,
-#: stiction (bool: some coulomb > 0), cogging amplitude A N m and periods n per revolution,
-#: step h s.
+#: Constants of the analytical plant: the model's (``dyn_*``, read by the kernels of
+#: :mod:`veloce_mj.dynamics.analytical_kernels`: geometry, radial unit vectors, upper-plate
+#: flags, I_a (4,) kg m^2 and Ml_Ga (4,) kg m per arm, M_p (4, 4) kg), then the plant's own:
+#: viscous (4,) N m s/rad, coulomb (4,) N m, stiction (bool: some coulomb > 0), cogging
+#: amplitude A N m and periods n per revolution, step h s.
 OdeModel = namedtuple(
     "OdeModel",
-    ["R", "L", "l", "r", "h", "g", "U", "D", "I_a", "Ml_Ga", "M_p", "viscous", "coulomb",
+    ["dyn_geometry", "dyn_U", "dyn_D", "dyn_I_a", "dyn_Ml_Ga", "dyn_M_p", "viscous", "coulomb",
      "stiction", "cogging", "cogging_periods", "step"],
 )  # fmt: skip
 #: State and scratch. qpos (5,): q1..q4 rad, s m (MuJoCo-like layout: the stepping loop reads
 #: it as it reads MuJoCo's); qvel (4,) rad/s; ctrl (4,) N m; site_xpos (2, 3) m: row 0 the
 #: end-effector E (row 1 equal, the loop-free "gap" pair); X (4,) pose m; time (1,) s;
 #: friction mode (4,) of each joint over the step: +-1 sliding that way, 0 stuck (a joint
-#: without Coulomb friction keeps 0); scratch: Jx, A (4, 4), J (4, 4), Mq (4, 4) (M at the
-#: last evaluation), Mf (4, 4), BC, BCd (4, 3), v4 (8, 4) (row 4: the last right-hand side
-#: without the stuck joints' friction), stage (4, 4, 2).
+#: without Coulomb friction keeps 0); the kernels' scratch (``dyn_*``); Mq (4, 4) (M at the
+#: last evaluation), Mf (4, 4); dyn_v (8, 4) (row 4: the last right-hand side without the
+#: stuck joints' friction, 6: the stage's pose, 7: the stuck system's right side);
+#: stage (4, 2, 4).
 OdeState = namedtuple(
     "OdeState",
-    ["qpos", "qvel", "ctrl", "site_xpos", "X", "time", "mode", "Jx", "A", "J", "Mq", "Mf", "BC",
-     "BCd", "v4", "stage", "failed"],
+    ["qpos", "qvel", "ctrl", "site_xpos", "X", "time", "mode", "dyn_Jx", "dyn_A", "dyn_J", "Mq",
+     "Mf", "dyn_BC", "dyn_BCd", "dyn_v", "stage", "failed"],
 )  # fmt: skip
-
-
-@kernel
-def solve4(A: FloatArray, b: FloatArray, x: FloatArray, work: FloatArray) -> bool:
-    """Solve A x = b for a (4, 4) A by Gaussian elimination with partial pivoting.
-
-    ``A`` and ``b`` are left untouched (copied into ``work`` (4, 4) and ``x`` (4,)).
-    Returns False when A is singular (a zero pivot).
-    """
-    for i in range(4):
-        x[i] = b[i]
-        for j in range(4):
-            work[i, j] = A[i, j]
-    for c in range(4):
-        p = c
-        for i in range(c + 1, 4):
-            if abs(work[i, c]) > abs(work[p, c]):
-                p = i
-        if work[p, c] == 0.0:
-            return False
-        if p != c:
-            for j in range(4):
-                work[c, j], work[p, j] = work[p, j], work[c, j]
-            x[c], x[p] = x[p], x[c]
-        for i in range(c + 1, 4):
-            f = work[i, c] / work[c, c]
-            for j in range(c, 4):
-                work[i, j] -= f * work[c, j]
-            x[i] -= f * x[c]
-    for i in range(3, -1, -1):
-        acc = x[i]
-        for j in range(i + 1, 4):
-            acc -= work[i, j] * x[j]
-        x[i] = acc / work[i, i]
-    return True
-
-
-@kernel
-def chain_vectors(q: FloatArray, X: FloatArray, m: Any, BC: FloatArray) -> None:
-    """BC_i = C_i - B_i (4, 3), m, for joint angles q (rad) and pose X (m) (eq. 2.7)."""
-    for i in range(4):
-        cq, sq = math.cos(q[i]), math.sin(q[i])
-        for k in range(3):
-            B = (m.R + m.L * cq) * m.U[i, k]
-            C = X[k] + m.r * m.U[i, k]
-            if k == 2:
-                B += m.L * sq
-                C += m.h + m.D[i] * X[3]
-            BC[i, k] = C - B
-
-
-@kernel
-def parallel_jacobian(m: Any, BC: FloatArray, Jx: FloatArray) -> None:
-    """J_x (4, 4), m: row i = [BC_i, BC_iz d_i] (eq. 2.9, corrected)."""
-    for i in range(4):
-        for k in range(3):
-            Jx[i, k] = BC[i, k]
-        Jx[i, 3] = BC[i, 2] * m.D[i]
-
-
-@kernel(inline=False)  # large: called, not merged (compile time)
-def forward_kinematics(q: FloatArray, X: FloatArray, m: Any, st: Any) -> bool:
-    """Newton on f_i = |C_i - B_i|^2 - l^2 (eq. 2.7) from the pose in ``X`` (updated in place).
-
-    Returns False when it does not converge in :data:`FK_MAX_ITERATIONS` (singular pose)."""
-    f = st.v4[0]
-    dX = st.v4[1]
-    for _ in range(FK_MAX_ITERATIONS):
-        chain_vectors(q, X, m, st.BC)
-        worst = 0.0
-        for i in range(4):
-            # f_i / 2, so that the Newton matrix is J_x itself. Products, not ** 2: Python's
-            # float power calls C pow(), which may round differently from x * x (numba's).
-            b0, b1, b2 = st.BC[i, 0], st.BC[i, 1], st.BC[i, 2]
-            f[i] = 0.5 * (b0 * b0 + b1 * b1 + b2 * b2 - m.l * m.l)
-            worst = max(worst, abs(2.0 * f[i]))
-        if worst < FK_TOLERANCE:
-            return True
-        parallel_jacobian(m, st.BC, st.Jx)
-        if not solve4(st.Jx, f, dX, st.A):
-            return False
-        for k in range(4):
-            X[k] -= dX[k]
-    return False
 
 
 @kernel(inline=False)  # large: called, not merged (compile time)
@@ -181,64 +120,16 @@ def acceleration(
     ``X`` must be the pose of ``q`` (from :func:`forward_kinematics`). Returns False on a
     singular J_x or M.
     """
-    BC, BCd, Jx, J, Mq = st.BC, st.BCd, st.Jx, st.J, st.Mq
-    col, X_dot, rhs, a = st.v4[2], st.v4[3], st.v4[4], st.v4[5]
-    chain_vectors(q, X, m, BC)
-    parallel_jacobian(m, BC, Jx)
-    # J = J_x^-1 diag(jq), jq_i = BC_i . t_i, t_i = L (-sin q_i u_i + cos q_i e_z)
-    for j in range(4):
-        sj, cj = math.sin(q[j]), math.cos(q[j])
-        jq = m.L * (-sj * (BC[j, 0] * m.U[j, 0] + BC[j, 1] * m.U[j, 1]) + cj * BC[j, 2])
-        for i in range(4):
-            rhs[i] = jq if i == j else 0.0
-        if not solve4(Jx, rhs, col, st.A):
-            return False
-        for i in range(4):
-            J[i, j] = col[i]
-    for i in range(4):
-        acc = 0.0
-        for j in range(4):
-            acc += J[i, j] * q_dot[j]
-        X_dot[i] = acc
-    # J_dot q_dot = J_x^-1 (jq_dot * q_dot - J_x_dot X_dot)
-    for i in range(4):
-        si, ci = math.sin(q[i]), math.cos(q[i])
-        for k in range(3):
-            t_k = m.L * (-si * m.U[i, k] + (ci if k == 2 else 0.0))
-            C_dot = X_dot[k] + (m.D[i] * X_dot[3] if k == 2 else 0.0)
-            BCd[i, k] = C_dot - t_k * q_dot[i]
-        jq_dot = 0.0
-        for k in range(3):
-            t_k = m.L * (-si * m.U[i, k] + (ci if k == 2 else 0.0))
-            t_dot_k = -m.L * q_dot[i] * (ci * m.U[i, k] + (si if k == 2 else 0.0))
-            jq_dot += BCd[i, k] * t_k + BC[i, k] * t_dot_k
-        Jx_dot_X_dot = 0.0
-        for k in range(3):
-            Jx_dot_X_dot += BCd[i, k] * X_dot[k]
-        Jx_dot_X_dot += BCd[i, 2] * m.D[i] * X_dot[3]
-        rhs[i] = jq_dot * q_dot[i] - Jx_dot_X_dot
-    if not solve4(Jx, rhs, a, st.A):
+    rhs = st.dyn_v[4]
+    if not mass_and_bias(q=q, q_dot=q_dot, X=X, m=m, w=st, M=st.Mq, bias=rhs):
         return False
-    # M = diag(I_a) + J^T M_p J; right side tau - J^T M_p (a + g e_z) - Ml_Ga g cos q - tau_f
+    # right side tau - J^T M_p (J_dot q_dot + g e_z) - Ml_Ga g cos q - tau_f
     for i in range(4):
-        for j in range(4):
-            acc = 0.0
-            for k in range(4):
-                for n in range(4):
-                    acc += J[k, i] * m.M_p[k, n] * J[n, j]
-            Mq[i, j] = acc + (m.I_a[i] if i == j else 0.0)
-    for i in range(4):
-        acc = 0.0
-        for k in range(4):
-            f_k = 0.0
-            for n in range(4):
-                f_k += m.M_p[k, n] * (a[n] + (m.g if n == 2 else 0.0))
-            acc += J[k, i] * f_k
         friction = m.viscous[i] * q_dot[i] + m.coulomb[i] * st.mode[i]
-        rhs[i] = tau[i] - acc - m.Ml_Ga[i] * m.g * math.cos(q[i]) - friction
+        rhs[i] = tau[i] - rhs[i] - arm_gravity(q, m, i) - friction
         if m.cogging != 0.0:
             rhs[i] -= m.cogging * math.sin(m.cogging_periods * q[i])
-    return coulomb_solve(Mq, rhs, m, st, q_ddot)
+    return coulomb_solve(st.Mq, rhs, m, st, q_ddot)
 
 
 @kernel
@@ -251,8 +142,8 @@ def coulomb_solve(Mq: FloatArray, rhs: FloatArray, m: Any, st: Any, q_ddot: Floa
     (``m.stiction`` false) this is ``solve4(Mq, rhs)``. Returns False on a singular M.
     """
     if not m.stiction:
-        return solve4(Mq, rhs, q_ddot, st.A)
-    Mf, b = st.Mf, st.v4[7]
+        return solve4(Mq, rhs, q_ddot, st.dyn_A)
+    Mf, b = st.Mf, st.dyn_v[7]
     for i in range(4):
         stuck_i = m.coulomb[i] > 0.0 and st.mode[i] == 0.0
         b[i] = 0.0 if stuck_i else rhs[i]
@@ -262,16 +153,16 @@ def coulomb_solve(Mq: FloatArray, rhs: FloatArray, m: Any, st: Any, q_ddot: Floa
                 Mf[i, j] = 1.0 if i == j else 0.0
             else:
                 Mf[i, j] = 0.0 if stuck_j else Mq[i, j]
-    return solve4(Mf, b, q_ddot, st.A)
+    return solve4(Mf, b, q_ddot, st.dyn_A)
 
 
 @kernel
 def release(m: Any, st: Any, q_ddot: FloatArray) -> bool:
     """After an evaluation at the start of a step (``st.Mq``, the right-hand side in
-    ``st.v4[4]``, its q_ddot (4,) rad/s^2): the stuck joint whose holding torque
+    ``st.dyn_v[4]``, its q_ddot (4,) rad/s^2): the stuck joint whose holding torque
     rhs_i - (M q_ddot)_i most exceeds its level f_c starts sliding in that torque's direction
     (its mode +-1). Returns True when a joint was released."""
-    rhs = st.v4[4]
+    rhs = st.dyn_v[4]
     worst, k, sign = 0.0, -1, 0.0
     for i in range(4):
         if m.coulomb[i] > 0.0 and st.mode[i] == 0.0:
@@ -306,7 +197,7 @@ def rk4_step(m: Any, st: Any) -> None:
     pose (the state is then NaN, which the engine reports as diverged)."""
     y0, yk, kk = st.stage[0], st.stage[1], st.stage[2]
     acc = st.stage[3]
-    Xk = st.v4[6]
+    Xk = st.dyn_v[6]
     h = m.step
     for j in range(4):
         y0[0, j] = st.qpos[j]
@@ -360,7 +251,7 @@ def stick_slip_step(m: Any, st: Any) -> None:
     velocity reversed is stopped. The step of a plant with ``m.stiction`` (without it,
     :func:`rk4_step` itself)."""
     y0, kk = st.stage[0], st.stage[2]
-    Xk = st.v4[6]
+    Xk = st.dyn_v[6]
     stuck = False
     for j in range(4):
         y0[0, j] = st.qpos[j]
@@ -417,25 +308,12 @@ def ode_model(
     OdeModel
         The plant's constants.
     """
-    from veloce_mj.dynamics.analytical import AnalyticalDynamics
-
-    dyn = AnalyticalDynamics(variant, params)
+    consts = model_constants(params, variant)
     arm = np.ones((4, 2)) if arm_factors is None else np.asarray(arm_factors, dtype=float)
-    beta = np.asarray(CHAIN_ANGLES)
-    U = np.stack([np.cos(beta), np.sin(beta), np.zeros(4)], axis=1)
-    I_a = dyn.I_a * arm[:, 0]
+    consts["dyn_I_a"] = consts["dyn_I_a"] * arm[:, 0]
+    consts["dyn_Ml_Ga"] = consts["dyn_Ml_Ga"] * arm[:, 1]
     return OdeModel(
-        R=float(params.R),
-        L=float(params.L),
-        l=float(params.l),
-        r=float(params.r),
-        h=float(params.h),
-        g=float(params.g),
-        U=U,
-        D=np.asarray(UPPER_CHAINS, dtype=float),
-        I_a=I_a,
-        Ml_Ga=dyn.Ml_Ga * arm[:, 1],
-        M_p=np.ascontiguousarray(dyn.M_p, dtype=float),
+        **consts,
         viscous=np.full(4, float(viscous)),
         coulomb=np.full(4, float(coulomb)),
         stiction=bool(coulomb > 0.0),
@@ -457,14 +335,9 @@ def ode_state(q: npt.ArrayLike, q_dot: npt.ArrayLike, X: npt.ArrayLike) -> Any:
         X=np.array(X, dtype=float),
         time=z(1),
         mode=z(4),
-        Jx=z((4, 4)),
-        A=z((4, 4)),
-        J=z((4, 4)),
         Mq=z((4, 4)),
         Mf=z((4, 4)),
-        BC=z((4, 3)),
-        BCd=z((4, 3)),
-        v4=z((8, 4)),
+        **scratch(rows=8),
         stage=z((4, 2, 4)),
         failed=z(1, dtype=np.int64),
     )
@@ -500,8 +373,8 @@ def reduced_derivative(dynamics: Any) -> Any:
             dy[1] = np.linalg.solve(M[0], rhs)
             return True
         st.Mq[:] = M[0]
-        st.v4[4] = rhs
-        return bool(coulomb_solve(st.Mq, st.v4[4], m, st, dy[1]))
+        st.dyn_v[4] = rhs
+        return bool(coulomb_solve(st.Mq, st.dyn_v[4], m, st, dy[1]))
 
     return derivative
 

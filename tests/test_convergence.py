@@ -109,6 +109,82 @@ def test_verdicts_from_the_step_change_and_the_sensitivity() -> None:
     assert cv.format_report(cv.convergence_report("x", 1e-4, a, b))[-1].endswith("NOT converged")
 
 
+def test_a_change_that_scatters_at_h4_is_sensitive_one_that_shrinks_is_not() -> None:
+    """The h / 4 rule: a change at h / 4 of the opposite sign and at least half the size of
+    the change at h / 2 is scatter ("sensitive"); a step error shrinks keeping its sign
+    (first order: to 1/2, second: 1/4) and stays "not converged", with h / 2 called
+    converged when its own change is within the tolerance. The measured case of
+    docs/convergence.md, l1_ff_fo_adaptation on the hardware plant (0.5313, 0.5565,
+    0.5522 mm at h, h / 2, h / 4: +4.74 %, then -0.77 %), is "not converged" at h and
+    converged at h / 2."""
+    assert cv.verdict(0.0474, True, 0.02, 0.0008, quarter_change=-0.053) == "sensitive"
+    assert cv.verdict(0.0474, True, 0.02, 0.0008, quarter_change=-0.0240) == "sensitive"
+    assert cv.verdict(0.0474, True, 0.02, 0.0008, quarter_change=-0.0230) == "not converged"
+    assert cv.verdict(0.0474, True, 0.02, 0.0008, quarter_change=0.0237) == "not converged"
+    assert cv.verdict(-0.08, True, 0.02, None, quarter_change=-0.09) == "not converged"
+    assert not cv.scatters(0.05, math.nan)
+    a, b = {"rmse_cartesian_mm": 0.5313}, {"rmse_cartesian_mm": 0.5565}
+    measured = {"rmse_cartesian_mm": 0.5522, "status": "completed"}
+    rep = cv.convergence_report("x", 1e-4, a, b, sensitivity=0.0008, quarter=measured)
+    assert rep["verdict"] == "not converged" and rep["converged_at_half_h"] is True
+    assert rep["quarter_timestep_s"] == 2.5e-5
+    assert rep["quarter_step_relative_change_fraction"] == pytest.approx(0.5522 / 0.5565 - 1)
+    assert cv.format_report(rep)[-1] == (
+        "  at h/4 = 2.5e-05 s it moves -0.773 % from h/2: h/2 is converged; "
+        "run this scenario at timestep = 5e-05 s"
+    )
+    scatter = {"rmse_cartesian_mm": 0.5565 * (1 - 0.03), "status": "completed"}
+    rep = cv.convergence_report("x", 1e-4, a, b, sensitivity=0.0008, quarter=scatter)
+    assert rep["verdict"] == "sensitive" and rep["converged_at_half_h"] is False
+    assert "it scatters as the step shrinks" in cv.format_report(rep)[-1]
+    slow = {"rmse_cartesian_mm": 0.5565 * 1.03, "status": "completed"}
+    rep = cv.convergence_report("x", 1e-4, a, b, sensitivity=0.0008, quarter=slow)
+    assert rep["verdict"] == "not converged" and rep["converged_at_half_h"] is False
+    assert cv.format_report(rep)[-1].endswith("from h/2")
+    diverged = {"rmse_cartesian_mm": math.nan, "status": "diverged"}
+    rep = cv.convergence_report("x", 1e-4, a, b, sensitivity=0.0008, quarter=diverged)
+    assert rep["verdict"] == "diverged" and rep["status_at_quarter_h"] == "diverged"
+    json.dumps(rep)  # plain JSON (NaN as JSON's NaN)
+
+
+def test_check_runs_h4_only_when_neither_tolerance_nor_sensitivity_explains_the_change(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """check(): h / 2, then the two sensitivity runs, then h / 4, each only when the verdict
+    so far is "not converged" (fake runs whose RMSE_c is a function of the step)."""
+    from veloce_mj.engine import simulation
+
+    class Fake:
+        status, timestep = "completed", None
+
+        def __init__(self, rmse: float) -> None:
+            self.rmse = rmse
+
+        def metrics(self, window: object = None) -> dict[str, float]:
+            return {"rmse_cartesian_mm": self.rmse}
+
+    def run(rmse_of_step: dict[float, float]) -> tuple[dict, list[float]]:
+        steps: list[float] = []
+
+        def fake_simulate(scenario: sc.Scenario, **kw: object) -> Fake:
+            h = scenario.data["simulation"]["timestep"]
+            steps.append(h)
+            return Fake(rmse_of_step.get(h, 1.0))
+
+        monkeypatch.setattr(simulation, "simulate", fake_simulate)
+        s = sc.load("pd_ff").with_overrides({"simulation.timestep": 5e-4})
+        report, _ = cv.check(s, Fake(1.0))
+        return report, steps
+
+    report, steps = run({2.5e-4: 1.001})
+    assert steps == [2.5e-4] and report["quarter_timestep_s"] is None
+    report, steps = run({2.5e-4: 1.10, 1.25e-4: 1.099})
+    assert steps == [2.5e-4, 5e-4, 5e-4, 1.25e-4]
+    assert report["converged_at_half_h"] is True and report["verdict"] == "not converged"
+    report, steps = run({2.5e-4: 1.10, 1.25e-4: 1.02})
+    assert report["verdict"] == "sensitive"
+
+
 def test_perturbed_raises_the_effective_viscous_friction() -> None:
     """The perturbation adds to the preset's value (0.1 N m s/rad in the hardware preset),
     never replaces it, and is 0 + 1e-9 on the ideal plant."""

@@ -17,8 +17,19 @@ again with the viscous friction of every actuated joint raised by
 :data:`SENSITIVITY_PERTURBATION` (1e-9 N m s/rad and twice that). If the step's change is
 within :data:`SENSITIVITY_FACTOR` times the larger of those changes, the verdict is
 ``"sensitive"``: the step error is not distinguishable from the run's own sensitivity, and
-such a figure is judged over seeds (means with their intervals), not run by run. Otherwise
-it is ``"not converged"``.
+such a figure is judged over seeds (means with their intervals), not run by run.
+
+A run's sensitivity need not show under a perturbation that small (the 1e-9 probe can move
+the figure by 0.1 % where halving the step moves it by 5 %: the step reorders every rounding
+of the encoder at once, the probe only a few). So when the probe does not explain the
+change, :func:`check` runs the scenario a third time, at h / 4. A step error shrinks when
+the step does (by 2^p at order p: to half or less); a draw of a noisy figure does not. If
+the primary metric's change from h / 2 to h / 4 has the opposite sign of the change from h
+to h / 2 and at least :data:`NOISE_RATIO` (1/2) of its size, the figure does not converge
+towards anything as the step shrinks, it scatters: the verdict is ``"sensitive"``.
+Otherwise it is ``"not converged"``, and the record says whether h / 2 itself is
+(``converged_at_half_h``: its change to h / 4 within the tolerance): then the scenario's
+figure is the one at h / 2, and ``[simulation] timestep = h / 2`` is the step to run it at.
 """
 
 from __future__ import annotations
@@ -53,6 +64,11 @@ SENSITIVITY_PERTURBATION = 1e-9
 
 #: A step change within this factor of the larger sensitivity change is "sensitive".
 SENSITIVITY_FACTOR = 2.0
+
+#: The h / 4 run: a change from h / 2 to h / 4 of the opposite sign and at least this
+#: fraction of the change from h to h / 2 is scatter, not a step error (which shrinks to
+#: 2^-p of it at order p >= 1).
+NOISE_RATIO = 0.5
 
 
 def model_timestep(model_path: str | Path | None = None) -> float:
@@ -214,6 +230,7 @@ def convergence_report(
     tolerance: float = TOLERANCE,
     status: tuple[str, str] = ("completed", "completed"),
     sensitivity: float | None = None,
+    quarter: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The record of a convergence check (written as ``convergence.json``).
 
@@ -233,6 +250,8 @@ def convergence_report(
     sensitivity : float or None, optional
         The larger relative change of :data:`PRIMARY_METRIC` under the sensitivity
         perturbations at h (fraction; None: not measured).
+    quarter : mapping or None, optional
+        Metrics of the run at h / 4 (None: not run), with its ``status``.
 
     Returns
     -------
@@ -240,7 +259,11 @@ def convergence_report(
         ``scenario``, ``timestep_s``, ``half_timestep_s``, ``status_at_h``,
         ``status_at_half_h``, ``primary_metric``, ``primary_relative_change_fraction``,
         ``tolerance_fraction``, ``converged``, ``sensitivity_relative_change_fraction``
-        (None when not measured), ``verdict`` (:func:`verdict`), and ``metrics``: name ->
+        (None when not measured), ``quarter_timestep_s``, ``status_at_quarter_h``,
+        ``quarter_step_relative_change_fraction`` (the primary metric's change from h / 2
+        to h / 4), ``converged_at_half_h`` (that change within the tolerance; the four None
+        when the h / 4 run was not needed), ``verdict``
+        (:func:`verdict`), and ``metrics``: name ->
         ``{"at_h", "at_half_h", "relative_change_fraction", "richardson"}`` (the figures in
         the metric's own unit, named by its key).
     """
@@ -257,6 +280,12 @@ def convergence_report(
     primary = changes.get(PRIMARY_METRIC, math.nan)
     completed = status == ("completed", "completed")
     converged = bool(abs(primary) < tolerance) and completed
+    quarter_change = None
+    if quarter is not None:
+        completed = completed and quarter.get("status") == "completed"
+        quarter_change = relative_change(
+            float(b.get(PRIMARY_METRIC, math.nan)), float(quarter.get(PRIMARY_METRIC, math.nan))
+        )
     return {
         "scenario": scenario,
         "timestep_s": timestep,
@@ -268,12 +297,24 @@ def convergence_report(
         "tolerance_fraction": tolerance,
         "converged": converged,
         "sensitivity_relative_change_fraction": sensitivity,
-        "verdict": verdict(primary, completed, tolerance, sensitivity),
+        "quarter_timestep_s": None if quarter is None else timestep / 4,
+        "status_at_quarter_h": None if quarter is None else quarter.get("status"),
+        "quarter_step_relative_change_fraction": quarter_change,
+        "converged_at_half_h": (
+            None if quarter_change is None else bool(abs(quarter_change) < tolerance) and completed
+        ),
+        "verdict": verdict(primary, completed, tolerance, sensitivity, quarter_change),
         "metrics": metrics,
     }
 
 
-def verdict(change: float, completed: bool, tolerance: float, sensitivity: float | None) -> str:
+def verdict(
+    change: float,
+    completed: bool,
+    tolerance: float,
+    sensitivity: float | None,
+    quarter_change: float | None = None,
+) -> str:
     """A convergence check's verdict (module docstring).
 
     Parameters
@@ -286,6 +327,8 @@ def verdict(change: float, completed: bool, tolerance: float, sensitivity: float
         Largest accepted change (fraction).
     sensitivity : float or None
         The larger change under the sensitivity perturbations (fraction; None: not measured).
+    quarter_change : float or None, optional
+        Relative change of the primary metric from h / 2 to h / 4 (fraction; None: not run).
 
     Returns
     -------
@@ -298,7 +341,32 @@ def verdict(change: float, completed: bool, tolerance: float, sensitivity: float
         return "converged"
     if sensitivity is not None and abs(change) <= SENSITIVITY_FACTOR * abs(sensitivity):
         return "sensitive"
+    if quarter_change is not None and scatters(change, quarter_change):
+        return "sensitive"
     return "not converged"
+
+
+def scatters(change: float, quarter_change: float) -> bool:
+    """Whether the changes at h / 2 and at h / 4 scatter rather than converge.
+
+    Parameters
+    ----------
+    change : float
+        Relative change of the primary metric from h to h / 2 (fraction).
+    quarter_change : float
+        Its relative change from h / 2 to h / 4 (fraction).
+
+    Returns
+    -------
+    bool
+        True when the second change has the opposite sign of the first and at least
+        :data:`NOISE_RATIO` of its size (a step error of order p shrinks to 2^-p of it,
+        keeping its sign).
+    """
+    if not (math.isfinite(change) and math.isfinite(quarter_change)):
+        return False
+    opposite = change * quarter_change < 0.0
+    return opposite and abs(quarter_change) >= NOISE_RATIO * abs(change)
 
 
 def perturbed(scenario: Scenario, times: int = 1) -> Scenario:
@@ -356,6 +424,7 @@ def format_report(report: Mapping[str, Any]) -> list[str]:
         + ("NOT converged" if said == "not converged" else said)
     )
     sens = report.get("sensitivity_relative_change_fraction")
+    quarter = report.get("quarter_step_relative_change_fraction")
     if sens is not None:
         lines.append(
             f"  a {SENSITIVITY_PERTURBATION:g} N m s/rad change of the viscous friction moves it "
@@ -363,8 +432,24 @@ def format_report(report: Mapping[str, Any]) -> list[str]:
             + (
                 ": the step's change is within the run's own sensitivity; judge this figure "
                 "over seeds (veloce report), not run by run"
-                if said == "sensitive"
+                if said == "sensitive" and quarter is None
                 else ""
+            )
+        )
+    if quarter is not None:
+        shown_q = "n/a" if math.isnan(quarter) else f"{100 * quarter:+.3f} %"
+        lines.append(
+            f"  at h/4 = {report['quarter_timestep_s']:g} s it moves {shown_q} from h/2"
+            + (
+                ": it scatters as the step shrinks (a step error would shrink, keeping its "
+                "sign); judge this figure over seeds (veloce report), not run by run"
+                if said == "sensitive"
+                else (
+                    f": h/2 is converged; run this scenario at timestep = "
+                    f"{report['half_timestep_s']:g} s"
+                    if report.get("converged_at_half_h")
+                    else ""
+                )
             )
         )
     return lines
@@ -418,9 +503,20 @@ def check(
     status = (first.status, second.status)
     a, b = first.metrics(window), second.metrics(window)
     report = convergence_report(scenario.name, h, a, b, tolerance, status)
+    sensitivity = None
     if report["verdict"] == "not converged":  # is it the step, or the run's own sensitivity?
         sensitivity = _sensitivity(scenario, a, window, model_path, cache)
         report = convergence_report(scenario.name, h, a, b, tolerance, status, sensitivity)
+    if report["verdict"] == "not converged":  # does the change shrink with the step?
+        quarter_run = simulate(
+            scenario.with_overrides({"simulation.timestep": h / 4}),
+            model_path=model_path,
+            cache=cache,
+        )
+        quarter = {**quarter_run.metrics(window), "status": quarter_run.status}
+        report = convergence_report(
+            scenario.name, h, a, b, tolerance, status, sensitivity, quarter=quarter
+        )
     return report, second
 
 

@@ -115,3 +115,38 @@ def test_run_json_prints_what_metrics_json_holds(tmp_path, capsys):
     printed = json.loads(capsys.readouterr().out)
     written = json.loads((out / "metrics.json").read_text())
     assert printed.pop("out") == str(out) and printed == written
+
+
+def _out_options():
+    """(command, default, help) of every ``--out`` option, read from the parser."""
+    import argparse
+
+    from veloce_mj.cli import build_parser
+
+    found = []
+
+    def walk(parser, prefix):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    walk(sub, [*prefix, name])
+            elif "--out" in action.option_strings:
+                found.append((" ".join(prefix), action.default, action.help or ""))
+
+    walk(build_parser(), [])
+    return found
+
+
+def test_every_default_output_follows_the_one_rule():
+    """docs/cli.md's rule: what a command makes from nothing goes under runs/; what it
+    derives from a run's log goes into that run's folder. Every --out option of every
+    command (13 today) says which, in its default or its help."""
+    found = _out_options()
+    assert len(found) >= 13, found
+    for command, default, text in found:
+        if default is not None:
+            assert str(default).startswith("runs/"), (command, default)
+        else:
+            assert "runs/" in text or "log" in text, (command, text)
+    derived = {c for c, d, t in found if d is None and "runs/" not in t}
+    assert derived == {"replay"}, derived  # render names both: next to a log, else runs/

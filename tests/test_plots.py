@@ -228,3 +228,24 @@ def test_the_path_is_drawn_at_one_scale_and_s_says_what_it_is():
     assert spans == pytest.approx([300.0, 300.0, 300.0], rel=1e-9)
     s_label = figures["cartesian.png"].axes[3].get_ylabel()
     assert s_label.startswith("s [mm]") and "3 deg/mm" in s_label
+
+
+def test_an_empty_fig615_panel_says_why(monkeypatch, tmp_path):
+    """A shortened report's runs end before the second window: that panel says so (the
+    run's end and the window) instead of staying blank; the first panel keeps its lines."""
+    import matplotlib.pyplot as plt
+
+    from veloce_mj.report import figures
+
+    kept = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: kept.append(fig))
+    t = np.linspace(0.0, 3.0, 301)
+    curves = [
+        figures.Curve(label=f"beta = {b}", t=t, y=1e-4 * b * np.sin(5 * t)) for b in (0.6, 0.9)
+    ]
+    figures.fig615(curves, [(2.6, 4.4), (5.4, 7.2)], tmp_path / "f.png")
+    first, second = kept[-1].axes
+    assert len(first.lines) == 2 + 1  # two betas and the change's marker
+    texts = [x.get_text() for x in second.texts]
+    assert texts == ["no data: the runs end at t = 3 s,\nbefore this window (5.4-7.2 s)"]
+    assert not [x.get_text() for x in first.texts]

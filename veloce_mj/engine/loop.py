@@ -139,7 +139,7 @@ def physics_step2(step2: Callable[[ModelT, DataT], object], m: ModelT, d: DataT)
     step2(m, d)
 
 
-@kernel
+@kernel(inline=False)  # the same for every law: compiled once, called once per tick
 def record(
     k: int,
     io: Plumbing,

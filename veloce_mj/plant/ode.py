@@ -190,7 +190,7 @@ def derivative(
     return acceleration(q=y[0], q_dot=y[1], tau=tau, X=X, m=m, st=st, q_ddot=dy[1])
 
 
-@kernel
+@kernel(inline=False)  # compiled once for every law's loop (the loop calls it per step)
 def rk4_step(m: Any, st: Any) -> None:
     """One RK4 step of length ``m.step`` with the torque ``st.ctrl`` held; updates q, q_dot,
     the pose, the end-effector position and the time. Sets ``st.failed[0]`` on a singular
@@ -243,7 +243,7 @@ def publish_pose(st: Any) -> None:
         st.site_xpos[1, k] = st.X[k]
 
 
-@kernel
+@kernel(inline=False)  # as rk4_step
 def stick_slip_step(m: Any, st: Any) -> None:
     """:func:`rk4_step` with Coulomb friction that sticks (module docstring): the friction
     modes of the step set from the state at its start (a joint at rest stays stuck unless

@@ -141,7 +141,21 @@ def fig615(
             if np.any(sel):
                 ax.plot(curve.t[sel], 1e3 * curve.y[sel], lw=1.1, label=curve.label)
     titles = ("payload added during a move", "payload removed in a dwell")
-    for ax, (t1, _t2), what in zip(axes, windows, titles, strict=True):
+    last = max((float(c.t[-1]) for c in errors if len(c.t)), default=0.0)
+    for ax, (t1, t2), what in zip(axes, windows, titles, strict=True):
+        if not ax.lines:  # the runs end before this window (a shortened report)
+            ax.text(
+                0.5,
+                0.5,
+                f"no data: the runs end at t = {last:g} s,\nbefore this window ({t1:g}-{t2:g} s)",
+                transform=ax.transAxes,
+                ha="center",
+                va="center",
+                fontsize=9,
+                color="0.35",
+            )
+            ax.set_xlim(t1, t2)
+            ax.set_yticks([])
         ax.axvline(t1 + 0.2, color="k", lw=0.6, ls=":")
         ax.set_xlabel("time [s]")
         ax.set_ylabel(ylabel)

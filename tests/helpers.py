@@ -102,3 +102,22 @@ def short_run_log(folder: Path) -> Path:
     args = ["run", "pd_ff", "--duration", "0.3", "--no-plots", "--quiet", "--out", str(folder)]
     assert main(args) == 0
     return folder / "run.mcap"
+
+
+def assert_same_results(ref, fast) -> None:
+    """Two runs of one scenario, interpreted (``ref``) and compiled (``fast``), give the same
+    recorded arrays and signals: to rtol 1e-12 (on this machine they agree bit for bit; the
+    tolerance leaves room for a BLAS that rounds the tiny products of ``np.dot`` otherwise
+    than the one numba calls)."""
+    assert not ref.compiled and fast.compiled
+    assert ref.status == fast.status == "completed"
+    assert ref.physics_steps == fast.physics_steps
+    for name in ref.ARRAYS:
+        a, b = getattr(ref, name), getattr(fast, name)
+        assert a.shape == b.shape, name
+        np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-15, err_msg=name)
+    assert list(fast.signals) == list(ref.signals)
+    for name in ref.signals:
+        np.testing.assert_allclose(
+            fast.signals[name], ref.signals[name], rtol=1e-12, atol=1e-15, err_msg=name
+        )

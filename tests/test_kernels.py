@@ -1,17 +1,20 @@
 """The compiled law equals the interpreted one (the same source, two executions).
 
-Every shipped MRAC and L1 scenario, shortened to 1 s, with and without plant effects (sensor
-noise, encoder rounding, a payload step), run interpreted (``fast_path = false``: the law and
+Every shipped MRAC and L1 scenario, shortened to 0.6 s, with plant effects (sensor noise,
+encoder rounding, a payload step; as shipped, without them, in tests/test_regression.py), run
+interpreted (``fast_path = false``: the law and
 the stepping loop as plain Python, the reference) and compiled (numba), must give the same
 recorded arrays and signals to rtol 1e-12. Where the law calls ``np.dot`` numba calls BLAS
 through scipy and the interpreter through numpy; on this machine the two agree bit for bit,
 the tolerance only leaves room for a BLAS that rounds its tiny products differently.
 """
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import assert_same_results
 
 import veloce_mj_controllers  # noqa: F401
 from veloce_mj.engine import scenario as sc
@@ -21,6 +24,8 @@ from veloce_mj.jit import HAVE_NUMBA
 pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="numba disabled (VELOCE_NO_NUMBA)")
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+#: The scenarios tests/test_regression.py runs compiled and interpreted, as shipped.
+LANDED = json.loads((Path(__file__).parent / "data/landed_results_t0.3.json").read_text())
 # plant effects; the payload table is replaced whole (the payload scenarios' own mass/toggle
 # settings cannot be combined with a schedule), i.e. "plant.payload.schedule" = [[0.4, 2.0]]
 PLANT = {
@@ -46,18 +51,7 @@ ADAPTIVE = _adaptive_scenarios()
 def assert_same_run(s):
     ref = simulate(s.with_overrides({"simulation.fast_path": False}))
     fast = simulate(s.with_overrides({"simulation.fast_path": True}))
-    assert not ref.compiled and fast.compiled
-    assert ref.status == fast.status == "completed"
-    assert ref.physics_steps == fast.physics_steps
-    for name in ref.ARRAYS:
-        a, b = getattr(ref, name), getattr(fast, name)
-        assert a.shape == b.shape, name
-        np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-15, err_msg=name)
-    assert list(fast.signals) == list(ref.signals)
-    for name in ref.signals:
-        np.testing.assert_allclose(
-            fast.signals[name], ref.signals[name], rtol=1e-12, atol=1e-15, err_msg=name
-        )
+    assert_same_results(ref, fast)
     return ref, fast
 
 
@@ -71,13 +65,15 @@ def test_every_adaptive_scenario_is_covered():
         "l1_ff_fo_filter",
     } <= names
     assert len(ADAPTIVE) >= 11
+    # as shipped (no plant effects), each is compared compiled against interpreted by
+    # tests/test_regression.py (every array, the same 0.6 s): here with the effects on
+    assert {p.stem for p in ADAPTIVE} <= set(LANDED)
 
 
-@pytest.mark.parametrize("extra", [{}, PLANT], ids=["ideal", "plant"])
 @pytest.mark.parametrize("path", ADAPTIVE, ids=lambda p: p.stem)
-def test_compiled_equals_interpreted(path, extra):
+def test_compiled_equals_interpreted_with_plant_effects(path):
     assert_same_run(
-        sc.load(path).with_overrides({"duration": 0.6, **extra})
+        sc.load(path).with_overrides({"duration": 0.6, **PLANT})
     )  # the payload from 0.4 s
 
 

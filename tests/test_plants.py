@@ -231,10 +231,12 @@ def one_scenario_per_law() -> dict[str, Path]:
     return laws
 
 
-#: The laws whose analytical-plant run is a long test (each its own 8-13 s compilation): the
-#: default suite runs PD-FF there (the plant's side of the loop is the same code for every
-#: law), and every law on the reduced plant.
-LONG_ANALYTICAL = {"l1_ff", "mrac_pd", "slotine_li"}
+#: The laws whose analytical-plant run is a long test (each its own compilation of several
+#: seconds): the default suite runs PD-FF there (the plant's side of the loop is the same
+#: code for every law), and every law on the reduced plant; computed torque on the
+#: analytical plant (its own model) is checked against the closed form of its error
+#: dynamics in tests/test_computed_torque.py.
+LONG_ANALYTICAL = {"l1_ff", "mrac_pd", "slotine_li", "computed_torque"}
 
 
 @pytest.mark.parametrize(

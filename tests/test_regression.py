@@ -59,6 +59,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import assert_same_results
 
 import veloce_mj_controllers  # noqa: F401
 from veloce_mj.engine import scenario as sc
@@ -78,25 +79,32 @@ def scaled_deviation(value: np.ndarray, reference: list[float]) -> float:
     return float(np.max(np.abs(value - ref)) / np.max(np.abs(ref)))
 
 
-def run_at_reference_time(name: str, fast: bool) -> tuple[np.ndarray, np.ndarray]:
-    ref = LANDED[name]
+def run_to_twice_the_reference_time(name: str, fast: bool):
     s = sc.load(ROOT / "scenarios" / f"{name}.toml").with_overrides(
-        {"duration": 2 * ref["t"], "simulation.fast_path": fast}
+        {"duration": 2 * LANDED[name]["t"], "simulation.fast_path": fast}
     )
-    r = simulate(s)
-    i = int(np.searchsorted(r.t, ref["t"] - 1e-9))
-    assert r.t[i] == pytest.approx(ref["t"], abs=1e-12)
+    return simulate(s)
+
+
+def at_reference_time(r, name: str) -> tuple[np.ndarray, np.ndarray]:
+    t_ref = LANDED[name]["t"]
+    i = int(np.searchsorted(r.t, t_ref - 1e-9))
+    assert r.t[i] == pytest.approx(t_ref, abs=1e-12)
     return r.q[i], r.torque[i]
 
 
 @pytest.mark.parametrize("name", sorted(LANDED))
 def test_results_unchanged_since_the_landed_code(name):
     ref = LANDED[name]
-    q_fast, torque_fast = run_at_reference_time(name, fast=True)
-    q_ref, torque_ref = run_at_reference_time(name, fast=False)
-    # one machine: compiled and interpreted alike, bit for bit
+    fast = run_to_twice_the_reference_time(name, fast=True)
+    interpreted = run_to_twice_the_reference_time(name, fast=False)
+    # one machine: compiled and interpreted alike, bit for bit at the reference sample and
+    # every recorded array and signal alike (tests/helpers.assert_same_results)
+    q_fast, torque_fast = at_reference_time(fast, name)
+    q_ref, torque_ref = at_reference_time(interpreted, name)
     np.testing.assert_array_equal(q_fast, q_ref)
     np.testing.assert_array_equal(torque_fast, torque_ref)
+    assert_same_results(interpreted, fast)
     # any machine: within the measured cross-CPU spread (module docstring)
     assert scaled_deviation(q_fast, ref["q"]) <= Q_TOL, (q_fast, ref["q"])
     assert scaled_deviation(torque_fast, ref["torque"]) <= TORQUE_TOL, (torque_fast, ref)

@@ -446,6 +446,29 @@ def test_check_trajectory_reports_distance_to_singularity():
     assert not c2.reachable and 0.0 < c2.first_unreachable_time <= 1.0
 
 
+def test_workspace_panels_labels_keep_clear_of_their_neighbours(monkeypatch, tmp_path):
+    """Every panel of a workspace figure, with its tick and axis labels, lies apart from the
+    next one (measured on the drawn figure: the extents of adjacent panels do not overlap);
+    the x-y slices number their shared y axis once."""
+    import matplotlib.pyplot as plt
+
+    kept = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: kept.append(fig))
+    m = ws.map_workspace(x=(-0.4, 0.4), y=(-0.4, 0.4), z=(-0.8, 0.0), s=(0.0,), step=0.1)
+    ws.plot_workspace(m, tmp_path, n_heights=4)
+    assert kept
+    for fig in kept:
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        panels = [a for a in fig.axes if a.get_label() != "<colorbar>"][:5]
+        boxes = [a.get_tightbbox(renderer) for a in panels]
+        for left, right in zip(boxes, boxes[1:], strict=False):
+            assert left.x1 <= right.x0 + 0.5, (left, right)  # half a pixel of rounding
+        shown = [any(t.get_visible() and t.get_text() for t in a.yaxis.get_ticklabels())
+                 for a in panels]  # fmt: skip
+        assert shown == [True, False, False, False, True]
+
+
 def test_workspace_cli(monkeypatch, tmp_path, capsys):
     rc = _veloce(
         monkeypatch,

@@ -588,7 +588,10 @@ def _plot_quantity(
         **style.limits,
     }
     ncol = len(heights) + 1
-    fig, axes = plt.subplots(1, ncol, figsize=(3.3 * ncol, 3.4), squeeze=False)
+    # constrained layout: each panel's labels keep clear of its neighbours'
+    fig, axes = plt.subplots(
+        1, ncol, figsize=(3.3 * ncol, 3.6), squeeze=False, layout="constrained"
+    )
     axes = axes[0]
     im = None
     for a, kz in zip(axes[:-1], heights, strict=False):
@@ -598,6 +601,9 @@ def _plot_quantity(
         a.set_facecolor("0.85")
         if kz == heights[0]:
             a.set_ylabel("y [mm]")
+        else:  # the x-y slices share their y axis: its numbers once, on the first
+            a.sharey(axes[0])
+            a.tick_params(labelleft=False)
         if trajectory_X is not None:
             a.plot(trajectory_X[:, 0] * mm, trajectory_X[:, 1] * mm, "k-", lw=0.8)
     a = axes[-1]
@@ -611,7 +617,7 @@ def _plot_quantity(
     if im is not None:
         fig.colorbar(im, ax=list(axes), shrink=0.8, label=style.title)
     fig.suptitle(f"VELOCE workspace: {style.title}", fontsize=10)
-    fig.savefig(path, dpi=100, bbox_inches="tight")
+    fig.savefig(path, dpi=100)
     plt.close(fig)
 
 

@@ -235,3 +235,45 @@ def test_render_json_prints_what_was_written(log, tmp_path, capsys):
     doc = json.loads(capsys.readouterr().out)
     assert doc["kind"] == "video" and doc["frames"] == frame_count(DURATION, 10.0, 1.0)
     assert doc["run_status"] == "completed" and doc["end_s"] <= DURATION + 1e-9
+
+
+def _robot_corners(vm, data):
+    """World corners (n, 3) m of every geom of the robot (the bodies' bounding boxes)."""
+    import itertools
+
+    m = vm.mj
+    out = []
+    for g in range(m.ngeom):
+        if m.geom_bodyid[g] == 0 and m.geom(g).name != "base_geom":
+            continue  # the scene's floor
+        c, h = m.geom_aabb[g, :3], m.geom_aabb[g, 3:]
+        R = data.geom_xmat[g].reshape(3, 3)
+        out += [data.geom_xpos[g] + R @ (c + np.array(s) * h)
+                for s in itertools.product((-1, 1), repeat=3)]  # fmt: skip
+    return np.array(out)
+
+
+@pytest.mark.parametrize("camera", ["front", "side", "top"])
+def test_each_camera_frames_the_whole_robot_over_the_path(camera):
+    """Over the Appendix 6 path, every corner of every part of the robot is in front of the
+    camera and inside the 640x480 frame, and the robot fills at least 70 % of the frame's
+    height or width (front 77 %, side 82 %, top 79 % of the height: the robot, not the
+    room). The old ``top`` camera, under the base, had the arms behind it."""
+    import mujoco
+
+    from veloce_mj.outputs.render.stage import camera_id, load_stage
+    from veloce_mj.trajectory import named_trajectory
+
+    vm = load_stage()
+    data = mujoco.MjData(vm.mj)
+    cam = camera_id(vm.mj, camera)
+    corners = []
+    for X in named_trajectory("appendix6", 0.5, 0.05).X[::8]:
+        data.qpos[:] = vm.configuration(X)
+        mujoco.mj_forward(vm.mj, data)
+        corners.append(_robot_corners(vm, data))
+    uv, depth = project(vm.mj, data, cam, np.vstack(corners), 640, 480)
+    assert (depth > 0).all()
+    assert (uv >= 0).all() and (uv[:, 0] <= 640).all() and (uv[:, 1] <= 480).all()
+    spans = np.ptp(uv, axis=0) / [640, 480]
+    assert spans.max() >= 0.7, spans

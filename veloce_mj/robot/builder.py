@@ -345,11 +345,13 @@ SCENE_XML = """<!-- Scene for viewing (veloce render, veloce view): the robot (v
     <!-- front: the whole robot and workspace (the default of veloce render) -->
     <camera name="front" pos="0.6152 -1.0656 -0.0272"
             xyaxes="0.8660 0.5000 0 -0.1378 0.2387 0.9613" fovy="45"/>
-    <!-- side: nearly level with the plate, for the vertical moves -->
-    <camera name="side" pos="1.3972 0.3744 -0.2589"
+    <!-- side: nearly level with the plate, for the vertical moves (the robot over the
+         Appendix 6 path fills 82 % of the frame's height: tests/test_render.py) -->
+    <camera name="side" pos="1.1698 0.3135 -0.2196"
             xyaxes="-0.2588 0.9659 0 -0.0674 -0.0181 0.9976" fovy="45"/>
-    <!-- top: straight down from just under the base: the workspace's x-y square undistorted -->
-    <camera name="top" pos="0 0 -0.3" xyaxes="1 0 0 0 1 0" fovy="70"/>
+    <!-- top: straight down from above the base, the whole robot in view (the base drawn
+         translucent by the render stage, so the plate shows through it) -->
+    <camera name="top" pos="0 0 0.95" xyaxes="1 0 0 0 1 0" fovy="45"/>
     <!-- plate: close-up that follows the travelling plate and the screw -->
     <camera name="plate" pos="0.3495 -0.4166 -0.3964" mode="targetbody" target="plate_lower"
             fovy="45"/>

@@ -23,6 +23,9 @@ from veloce_mj.robot.model import VeloceModel
 DEFAULT_CAMERA = "front"
 #: The robot's own light whose shadow is switched off in the picture.
 OVERHEAD_LIGHT = "top"
+#: The base disc, drawn translucent (this opacity) so that the ``top`` camera sees the plate
+#: and the rods under it; the dynamics never read a colour.
+BASE_GEOM, BASE_OPACITY = "base_geom", 0.3
 
 
 def scene_path() -> Path:
@@ -48,6 +51,9 @@ def load_stage(path: str | Path | None = None, width: int = 640, height: int = 4
     light = _find(m, "light", OVERHEAD_LIGHT)
     if light is not None:
         m.light_castshadow[light] = 0
+    base = _find(m, "geom", BASE_GEOM)
+    if base is not None:
+        m.geom_rgba[base, 3] = BASE_OPACITY
     m.vis.global_.offwidth = max(int(m.vis.global_.offwidth), int(width))
     m.vis.global_.offheight = max(int(m.vis.global_.offheight), int(height))
     return vm

@@ -2,8 +2,8 @@
 
 Each shipped scenario (on the presets given) goes through ``veloce run SCENARIO [--preset
 P] --convergence --json`` in a fresh process (``--jobs`` at a time): RMSE_c at its physics
-step h and at h/2, the change, the verdict (with the 1e-9 sensitivity where the change is
-above the criterion) and the largest loop gap at h (from the run's ``results.npz``). The
+step h and at h/2, the change, the verdict (with the 1e-9 sensitivity, and the h/4 run's
+change where the probe does not explain it) and the largest loop gap at h (from the run's ``results.npz``). The
 rows are printed in the page's format; ``--docs docs/convergence.md`` replaces the rows of
 the presets measured in the page's table.
 
@@ -44,8 +44,13 @@ def measure(name: str, preset: str, folder: Path) -> str:
         change = 100 * rep["primary_relative_change_fraction"]
         verdict = rep["verdict"]
         sens = rep.get("sensitivity_relative_change_fraction")
-        if verdict == "sensitive" and sens is not None:
+        quarter = rep.get("quarter_step_relative_change_fraction")
+        if verdict == "sensitive" and quarter is not None:
+            verdict = f"sensitive (h/4 scatters: {100 * quarter:+.2f} % from h/2)"
+        elif verdict == "sensitive" and sens is not None:
             verdict = f"sensitive (a 1e-9 perturbation: {100 * abs(sens):.1f} %)"
+        elif verdict == "not converged" and rep.get("converged_at_half_h"):
+            verdict = f"not converged at h; h/2 converged ({100 * quarter:+.2f} % at h/4)"
         gap = float(np.max(np.load(out / "results.npz")["loop_gap"]))
         return (
             f"| {name} | {preset} | {h_ms:g} | {a:.4g} | {b:.4g} | {change:+.2f} % | "

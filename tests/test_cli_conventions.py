@@ -150,3 +150,51 @@ def test_every_default_output_follows_the_one_rule():
             assert "runs/" in text or "log" in text, (command, text)
     derived = {c for c, d, t in found if d is None and "runs/" not in t}
     assert derived == {"replay"}, derived  # render names both: next to a log, else runs/
+
+
+def _leaf_commands():
+    """(command, option strings) of every leaf command of the parser."""
+    import argparse
+
+    from veloce_mj.cli import build_parser
+
+    found = []
+
+    def walk(parser, prefix):
+        subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        if not subs:
+            found.append((" ".join(prefix), {o for a in parser._actions for o in a.option_strings}))
+        for action in subs:
+            for name, sub in action.choices.items():
+                walk(sub, [*prefix, name])
+
+    walk(build_parser(), [])
+    return found
+
+
+def test_every_reporting_command_has_json_and_every_pool_takes_jobs():
+    """--json on every command but the interactive viewer; a command with a worker pool
+    takes --jobs (tune and sweep keep --workers, the same option)."""
+    commands = dict(_leaf_commands())
+    assert len(commands) >= 20
+    assert {c for c, opts in commands.items() if "--json" not in opts} == {"view"}
+    pools = {c for c, opts in commands.items() if {"--jobs", "--workers"} & opts}
+    assert pools >= {"report", "tune", "sweep", "workspace", "design excitation"}
+    assert all("--jobs" in commands[c] for c in pools), pools
+
+
+def test_fractional_step_and_sweep_dry_run_print_json(tmp_path, capsys):
+    import json
+
+    from helpers import small_sweep_spec
+
+    from veloce_mj.cli import main
+
+    out = tmp_path / "step"
+    assert main(["fractional", "step", "--json", "--t-end", "0.5", "--out", str(out)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["file"] == str(out / "integrator_step_beta0.8.png") and len(doc["runs"]) == 2
+    assert all(r["max_relative_error_fraction"] < 0.01 for r in doc["runs"])  # 0.17 %, 0.02 %
+    assert main(["sweep", str(small_sweep_spec(tmp_path)), "--dry-run", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["runs"] >= 1 and isinstance(doc["swept"], list)

@@ -12,6 +12,7 @@ Sub-commands:
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -52,16 +53,34 @@ def _cmd_bode(args: argparse.Namespace) -> int:
     from veloce_mj.fractional.studies import thesis_bode_cases
 
     out = _out_dir(args.out)
+    figures = []
     for case in thesis_bode_cases():
         path = save_bode_case(case, out)
-        print(f"{path}  ({case.title})")
+        curves = []
+        if not args.json:
+            print(f"{path}  ({case.title})")
         for curve in case.curves:
             mag, phase = _band_errors(curve.approximation)
             lo, hi = curve.approximation.band
-            print(
-                f"    {curve.label:32s} {curve.approximation.n_sections:3d} poles  band "
-                f"[{lo:g}, {hi:g}] rad/s: |error| <= {mag:.3f} dB, {phase:.2f} deg"
+            n = curve.approximation.n_sections
+            curves.append(
+                {
+                    "label": curve.label,
+                    "poles": n,
+                    "band_rad_s": [lo, hi],
+                    "max_magnitude_error_db": mag,
+                    "max_phase_error_deg": phase,
+                }
             )
+            if not args.json:
+                print(
+                    f"    {curve.label:32s} {n:3d} poles  band "
+                    f"[{lo:g}, {hi:g}] rad/s: |error| <= {mag:.3f} dB, {phase:.2f} deg"
+                )
+        figures.append({"file": str(path), "title": case.title, "curves": curves})
+    if args.json:
+        print(json.dumps({"out": str(out), "figures": figures}, indent=2))
+        return 0
     print(
         "integrator: magnitude error against omega^-beta (the corner's y dB at omega_min), "
         "phase error against K_I/(1+s/omega_c)^beta (add beta*atan(omega_c/omega) for 1/s^beta)"
@@ -87,6 +106,25 @@ def _cmd_step(args: argparse.Namespace) -> int:
         for dt in args.dt
     ]
     path = save_step_figure(studies, args.beta, out / f"integrator_step_beta{args.beta:g}.png")
+    if args.json:
+        doc = {
+            "file": str(path),
+            "beta": args.beta,
+            "y_db": args.y_db,
+            "band_rad_s": [args.omega_min, args.omega_max],
+            "poles": studies[0].n_sections,
+            "runs": [
+                {
+                    "dt_s": st.dt,
+                    "max_relative_error_fraction": st.max_rel_error,
+                    "t_at_max_s": st.t_at_max,
+                    "window_s": [st.t_min, args.t_end],
+                }
+                for st in studies
+            ],
+        }
+        print(json.dumps(doc, indent=2))
+        return 0
     print(
         f"1/s^{args.beta:g}, y = {args.y_db:g} dB, band [{args.omega_min:g}, "
         f"{args.omega_max:g}] rad/s, {studies[0].n_sections} poles"
@@ -117,6 +155,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         metavar="DIR",
         help="output directory (default: runs/fractional-bode)",
     )
+    bode.add_argument("--json", action="store_true", help="print the figures and errors as JSON")
     bode.set_defaults(handler=_cmd_bode)
 
     step = sub.add_parser("step", help="discretized integrator step vs t^beta/Gamma(1+beta)")
@@ -151,4 +190,5 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     step.add_argument(
         "--t-min", type=float, default=0.01, help="start of the error window, s (default 0.01)"
     )
+    step.add_argument("--json", action="store_true", help="print the file and errors as JSON")
     step.set_defaults(handler=_cmd_step)

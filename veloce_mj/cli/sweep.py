@@ -13,6 +13,7 @@ runs are rows of the table, with their status and message: robustness data, not 
 from __future__ import annotations
 
 import argparse
+import json
 from typing import TYPE_CHECKING, Any, TextIO
 
 from veloce_mj.cli import numbers
@@ -38,7 +39,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="process pool on this machine, or Ray [%(default)s]",
     )
     p.add_argument(
-        "--workers", type=numbers.workers, default=None, help="parallel runs [all cores]"
+        "--workers",
+        "--jobs",
+        dest="workers",
+        type=numbers.workers,
+        default=None,
+        help="parallel runs [all cores] (--jobs: the same)",
     )
     p.add_argument("--out", default=None, help="output folder [runs/<campaign name>]")
     p.add_argument(
@@ -53,6 +59,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("--no-plots", action="store_true", help="skip summary.png")
     p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument(
+        "--json", action="store_true", help="print what was run and written as JSON on stdout"
+    )
     p.set_defaults(handler=sweep_command)
 
 
@@ -94,6 +103,10 @@ def sweep_command(args: argparse.Namespace) -> int:
     spec = sweep.load_spec(args.spec)
     if args.dry_run:
         runs = spec.runs()
+        if args.json:
+            doc = {"campaign": spec.name, "runs": len(runs), "swept": spec.swept_keys()}
+            print(json.dumps(doc, indent=2))
+            return 0
         print(
             f"{spec.name}: {len(runs)} runs ({len(spec.variants)} variants x "
             f"{max(1, len(runs) // max(1, len(spec.variants) * len(spec.seeds) * spec.samples))}"
@@ -111,6 +124,20 @@ def sweep_command(args: argparse.Namespace) -> int:
         plots=not args.no_plots,
     )
     counts = ", ".join(f"{v} {k}" for k, v in sorted(result.status_counts.items()))
+    if args.json:
+        doc = {
+            "campaign": spec.name,
+            "runs": result.n_runs,
+            "already_done": result.n_skipped,
+            "run_now": result.n_done,
+            "wall_time_s": result.wall_time_s,
+            "status_counts": dict(result.status_counts),
+            "table": str(result.csv_path),
+            "summary": str(result.summary_path),
+            "plot": None if result.plot_path is None else str(result.plot_path),
+        }
+        print(json.dumps(doc, indent=2))
+        return 0
     print(
         f"{spec.name}: {result.n_runs} runs ({result.n_skipped} already done, "
         f"{result.n_done} run now in {result.wall_time_s:.1f} s); {counts}\n"

@@ -88,9 +88,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
     p.add_argument(
         "--workers",
+        "--jobs",
+        dest="workers",
         type=numbers.workers,
         default=None,
-        help="worker processes [all cores]; 1 = evaluate in this process",
+        help="worker processes [all cores]; 1 = evaluate in this process (--jobs: the same)",
     )
     p.add_argument(
         "--duration",

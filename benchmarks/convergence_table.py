@@ -4,8 +4,8 @@ Each shipped scenario (on the presets given) goes through ``veloce run SCENARIO 
 P] --convergence --json`` in a fresh process (``--jobs`` at a time): RMSE_c at its physics
 step h and at h/2, the change, the verdict (with the 1e-9 sensitivity, and the h/4 run's
 change where the probe does not explain it) and the largest loop gap at h (from the run's
-``results.npz``). The rows are printed in the page's format; ``--docs docs/convergence.md`` replaces the rows of
-the presets measured in the page's table.
+``results.npz``). The rows are printed in the page's format; ``--docs docs/convergence.md``
+replaces the rows of the presets measured in the page's table.
 
 Run: ``python benchmarks/convergence_table.py --presets hardware --docs docs/convergence.md``
 (the hardware rows: about five minutes on 2 cores).

@@ -98,7 +98,7 @@ def test_build_resolves_named_sizes_and_lays_signals_out_contiguously():
     c.sig.extra[:] = [7.0, 8.0]
     np.testing.assert_array_equal(c.signal_buffer, [0, 0, 0, 0, 7, 8])
     assert list(c.signals()) == ["out", "extra"]
-    c0 = Sized({"m": 0, "c": 1.0})
+    c0 = Sized({"m": 0, "c": 1.0, "row": 0.0})
     c0.reset(_context())
     assert c0.s.x.shape == (2, 0)
 
@@ -110,6 +110,7 @@ def test_build_resolves_named_sizes_and_lays_signals_out_contiguously():
         ({"m": 2, "c": [1.0, 2.0]}, r"params field 'c' has shape \(1,\), got a value of shape"),
         ({"m": 2, "nope": 3}, r"setup gave nope, which its layout does not declare"),
         ({"m": 2, "row": np.ones((3, 4))}, r"table field 'row' has shape \(3, 3\)"),
+        ({"m": 2, "c": 1.0}, r"'Sized': table field 'row' has no value: its setup must return"),
     ],
 )
 def test_bad_setup_values_are_refused(values, match):

@@ -297,8 +297,9 @@ class Layout:
         Raises
         ------
         ControllerDefinitionError
-            An unknown name, a missing value whose shape is not fixed, a shape or dtype that
-            disagrees with the declaration.
+            An unknown name, a missing value whose shape is not fixed, a table field without
+            a value (a trajectory left at zero would drive the robot to q = 0), a shape or
+            dtype that disagrees with the declaration.
         """
         sizes = self._given_sizes(values, controller)
         types_ = self.tuple_types(owner)
@@ -317,6 +318,12 @@ class Layout:
                     for f, shape in zip(fields, shapes, strict=True)
                 ]
             for f, a in zip(fields, arrays, strict=True):
+                if group == "table" and f.name not in values:
+                    raise ControllerDefinitionError(
+                        f"controller '{controller}': table field {f.name!r} has no value: "
+                        "its setup must return it (one row per control tick), or the layout "
+                        "not declare it"
+                    )
                 if f.name in values:
                     where = f"controller '{controller}': {group} field {f.name!r}"
                     self._fill(a, values[f.name], where)

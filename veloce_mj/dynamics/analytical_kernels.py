@@ -100,7 +100,7 @@ def scratch(rows: int = V_ROWS) -> dict[str, FloatArray]:
     }
 
 
-@kernel
+@kernel(inline=False)  # called five times per evaluation: compiled once (compile time)
 def solve4(A: FloatArray, b: FloatArray, x: FloatArray, work: FloatArray) -> bool:
     """Solve A x = b for a (4, 4) A by Gaussian elimination with partial pivoting.
 

@@ -414,7 +414,7 @@ class L1FeedForward(Controller):
         return self.sig.tau_adaptive
 
 
-@kernel(inline=False)
+@kernel
 def l1_core_step(r: NDArray[np.float64], p: Arrays, s: Arrays, sig: Arrays) -> None:
     """Predictor (6.8), adaptation with projection (6.11-6.13) and C(s) (6.10, 6.14) for one tick.
 

@@ -127,3 +127,47 @@ def test_shipped_scenario_runs_compiled_equal_to_interpreted():
     np.testing.assert_array_equal(fast.torque, ref.torque)
     assert fast.status == "completed"
     assert fast.metrics()["rmse_cartesian_mm"] < 0.2
+
+
+def test_the_shared_kernels_cache_only_types_any_process_can_read():
+    """The kernels compiled once and called (forward kinematics, M and h, the 4x4 solve, the
+    plant's steps, the drive's) keep one on-disk cache index over all their callers, in
+    which numba pickles the argument types by reference. After the computed-torque law and
+    the analytical plant have both compiled them, a process that has imported no controller
+    reads every such index (a law's own tuple types, made at run time, once made it fail:
+    "Can't get attribute 'ComputedTorque_params'"). The loop's indexes (``run_ticks``, one
+    per law, the law's types inside) are the law's own and not read here."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    cache = Path(os.environ["VELOCE_CACHE_DIR"])  # the suite's own (tests/conftest.py)
+    env = dict(os.environ)
+    compile_both = (
+        "import veloce_mj as vm\n"
+        "vm.run('computed_torque', duration=0.01)\n"
+        "vm.run('pd_ff', duration=0.01, plant={'model': 'analytical', 'dry_friction': 0.1})\n"
+    )
+    subprocess.run([sys.executable, "-c", compile_both], env=env, check=True, timeout=600)
+    read_all = (
+        "import pickle, sys, pathlib\n"
+        "bad = []\n"
+        "found = pathlib.Path(sys.argv[1]).rglob('*.nbi')\n"
+        "paths = [p for p in found if 'run_ticks' not in p.name]\n"
+        "for p in paths:\n"
+        "    with open(p, 'rb') as f:\n"
+        "        pickle.load(f)\n"
+        "        try:\n"
+        "            pickle.loads(f.read())\n"
+        "        except Exception as exc:\n"
+        "            bad.append(f'{p.name}: {exc}')\n"
+        "assert 'veloce_mj_controllers' not in sys.modules\n"
+        "print(len(paths), bad)\n"
+        "sys.exit(1 if bad or not paths else 0)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", read_all, str(cache)], env=env, capture_output=True, text=True
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "forward_kinematics" in str(sorted(p.name for p in cache.rglob("*.nbi")))

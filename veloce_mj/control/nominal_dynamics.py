@@ -45,7 +45,13 @@ from numpy.typing import NDArray
 
 from veloce_mj.control.controller import ControlContext
 from veloce_mj.control.layout import Field, vector
-from veloce_mj.dynamics.analytical_kernels import V_ROWS, dynamics_terms, model_constants
+from veloce_mj.dynamics.analytical_kernels import (
+    V_ROWS,
+    Model,
+    Work,
+    dynamics_terms,
+    model_constants,
+)
 from veloce_mj.jit import kernel
 
 __all__ = ["PARAMS", "STATE", "nominal_terms", "values"]
@@ -110,4 +116,8 @@ def nominal_terms(q: NDArray[np.float64], q_dot: NDArray[np.float64], p: Any, s:
         False when the pose of ``q`` cannot be found (a singular configuration): the terms
         then keep the last tick's values.
     """
-    return dynamics_terms(q=q, q_dot=q_dot, X=s.dyn_X, m=p, w=s, M=s.dyn_M, h=s.dyn_h)
+    # the law's tuples are made at run time: the shared kernels get this module's (their
+    # compiled code is cached once for every caller, its argument types by reference)
+    m = Model(p.dyn_geometry, p.dyn_U, p.dyn_D, p.dyn_I_a, p.dyn_Ml_Ga, p.dyn_M_p)
+    w = Work(s.dyn_BC, s.dyn_BCd, s.dyn_Jx, s.dyn_A, s.dyn_J, s.dyn_v)
+    return dynamics_terms(q=q, q_dot=q_dot, X=s.dyn_X, m=m, w=w, M=s.dyn_M, h=s.dyn_h)

@@ -35,6 +35,7 @@ kg m; ``dyn_M_p`` (4, 4) kg (:func:`model_constants`).
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from typing import Any
 
 import numpy as np
@@ -53,6 +54,14 @@ FK_MAX_ITERATIONS = 50
 R_, L_, LF_, RP_, HP_, G_ = range(6)
 #: Rows of ``dyn_v`` the kernels use (row 4 stays the caller's).
 V_ROWS = 6
+
+#: The model's constants and the kernels' scratch as named tuples of this module, for a
+#: caller whose own tuples are made at run time (a control law's): the kernels that are
+#: compiled once and called (:func:`forward_kinematics`, :func:`mass_and_bias`) share one
+#: on-disk cache index over every caller, and numba pickles the argument types in it by
+#: reference, so they must be classes every process can import.
+Model = namedtuple("Model", ["dyn_geometry", "dyn_U", "dyn_D", "dyn_I_a", "dyn_Ml_Ga", "dyn_M_p"])
+Work = namedtuple("Work", ["dyn_BC", "dyn_BCd", "dyn_Jx", "dyn_A", "dyn_J", "dyn_v"])
 
 
 def model_constants(params: VeloceParams, variant: str = "corrected") -> dict[str, FloatArray]:

@@ -5,4 +5,12 @@ Importing this package registers every controller with
 here); the core never imports it.
 """
 
-from veloce_mj_controllers import computed_torque, l1_ff, mrac_pd, pd_ff, slotine_li  # noqa: F401
+from veloce_mj_controllers import (  # noqa: F401
+    computed_torque,
+    l1_ff,
+    mrac_pd,
+    pd_ff,
+    sliding_mode,
+    slotine_li,
+    super_twisting,
+)

@@ -25,7 +25,9 @@ from veloce_mj.trajectory import Trajectory
 from veloce_mj_controllers.l1_ff import L1FeedForward
 from veloce_mj_controllers.mrac_pd import MracPD
 from veloce_mj_controllers.pd_ff import PDFeedForward
+from veloce_mj_controllers.sliding_mode import SlidingMode
 from veloce_mj_controllers.slotine_li import SlotineLi
+from veloce_mj_controllers.super_twisting import SuperTwisting
 
 
 def context(n: int, dt: float, seed: int = 0, amplitude: float = 0.1) -> ControlContext:
@@ -120,6 +122,48 @@ def test_slotine_li_without_adaptation_is_pd_ff():
     _, _, tau_sl, _ = drive(SlotineLi(lam=40.0, kd=15.0, gamma=0.0), ctx)
     _, _, tau_pd, _ = drive(PDFeedForward(kp=600.0, kd=15.0), ctx)
     np.testing.assert_allclose(tau_sl, tau_pd, rtol=1e-12, atol=1e-11)
+
+
+# --------------------------------------------------------------------------- sliding modes
+def _s(q, qd, ctx, lam):
+    """The sliding variable s = e_dot + lambda e, e = q - q_d, per tick (n, 4) rad/s."""
+    tr = ctx.trajectory
+    return (qd - tr.q_dot) + lam * (q - tr.q)
+
+
+def test_sliding_mode_is_pd_ff_without_switching_and_saturates_outside_its_layer():
+    """k = 0: PD-FF with K_p = K_D lambda, K_d = K_D. Otherwise, per tick, Gamma_FF - K_D s -
+    k s / phi inside the layer and Gamma_FF - K_D s - k sign(s) outside, computed here from
+    the inputs: 1e-12 relative. The noise (1 mrad, 10 mrad/s) puts ticks on both sides of
+    phi = 0.05 rad/s."""
+    ctx = context(200, 1e-3, seed=5)
+    _, _, tau_sm, _ = drive(SlidingMode(lam=150.0, kd=4.0, k=0.0), ctx)
+    _, _, tau_pd, _ = drive(PDFeedForward(kp=600.0, kd=4.0), ctx)
+    np.testing.assert_allclose(tau_sm, tau_pd, rtol=1e-12, atol=1e-11)
+    q, qd, tau, sig = drive(SlidingMode(lam=150.0, kd=4.0, k=2.0, phi=0.05), ctx)
+    sv = _s(q, qd, ctx, 150.0)
+    inside = np.abs(sv) <= 0.05
+    assert 0.1 < inside.mean() < 0.9
+    switch = np.where(inside, -2.0 * sv / 0.05, -2.0 * np.sign(sv))
+    expected = ctx.feedforward - 4.0 * sv + switch
+    np.testing.assert_allclose(tau, expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(sig["tau_switch"], switch, rtol=1e-12, atol=1e-15)
+
+
+def test_super_twisting_is_pd_ff_without_its_terms_and_integrates_the_sign():
+    """k1 = k2 = 0: PD-FF with K_p = K_D lambda, K_d = K_D. Otherwise Gamma = Gamma_FF - K_D s
+    - k1 |s|^(1/2) sign(s) + v, with v[k] = -h k2 sum_{i<k} sign(s[i]) (the exact ZOH
+    integral), computed here from the inputs: 1e-12 relative."""
+    ctx = context(200, 1e-3, seed=6)
+    _, _, tau_st, _ = drive(SuperTwisting(lam=150.0, kd=4.0, k1=0.0, k2=0.0), ctx)
+    _, _, tau_pd, _ = drive(PDFeedForward(kp=600.0, kd=4.0), ctx)
+    np.testing.assert_allclose(tau_st, tau_pd, rtol=1e-12, atol=1e-11)
+    q, qd, tau, sig = drive(SuperTwisting(lam=150.0, kd=4.0, k1=0.5, k2=10.0), ctx)
+    sv = _s(q, qd, ctx, 150.0)
+    v = -1e-3 * 10.0 * np.vstack([np.zeros((1, 4)), np.cumsum(np.sign(sv), axis=0)[:-1]])
+    expected = ctx.feedforward - 4.0 * sv - 0.5 * np.sqrt(np.abs(sv)) * np.sign(sv) + v
+    np.testing.assert_allclose(sig["tau_integral"], v, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(tau, expected, rtol=1e-12, atol=1e-12)
 
 
 # --------------------------------------------------------------------------- MRAC-PD

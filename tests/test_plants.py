@@ -236,7 +236,14 @@ def one_scenario_per_law() -> dict[str, Path]:
 #: code for every law), and every law on the reduced plant; computed torque on the
 #: analytical plant (its own model) is checked against the closed form of its error
 #: dynamics in tests/test_computed_torque.py.
-LONG_ANALYTICAL = {"l1_ff", "mrac_pd", "slotine_li", "computed_torque"}
+LONG_ANALYTICAL = {
+    "l1_ff",
+    "mrac_pd",
+    "slotine_li",
+    "computed_torque",
+    "sliding_mode",
+    "super_twisting",
+}
 
 
 @pytest.mark.parametrize(

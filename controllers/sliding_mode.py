@@ -1,0 +1,131 @@
+r"""Sliding-mode control with a boundary layer, decentralized per joint, with feed-forward.
+
+Not in the thesis: the robust baseline of the variable-structure literature ([1]_ chapter 7,
+[2]_; for manipulators [1]_ section 9.2). Per actuated joint i, with e = q - q_d (rad)::
+
+    sliding variable   s_i = e_dot_i + lambda_i e_i                          (rad/s)
+    control            Gamma_i = Gamma_FF,i - K_D,i s_i - k_i sat(s_i / phi_i)  (N m)
+    sat(x) = x for |x| <= 1, sign(x) otherwise
+
+Gamma_FF = M(q_d) q_ddot_d + C q_dot_d + G(q_d) from the nominal model (eq. 2.28). The
+switching gain k (N m) dominates what the feed-forward misses (a payload, friction, the
+coupling the joints see as a disturbance): outside the boundary layer (|s| > phi) it drives
+s towards it at a rate set by k (the reaching condition s s_dot < 0 whenever the
+disturbance stays below k); inside, the law is linear, so there is no chattering at the
+price of a residual |s| <= phi (the error then decays as e_dot = -lambda e within phi /
+lambda rad) [1]_.
+
+Limiting cases (tested): with k = 0 the law is the PD-FF of eq. 2.27 with K_p = K_D lambda,
+K_d = K_D; inside the layer it is PD-FF with K_d = K_D + k / phi, K_p = lambda K_d; outside
+it is PD-FF with K_p = K_D lambda, K_d = K_D plus the constant -k sign(s).
+
+Units: lambda 1/s; K_D N m s/rad; k N m; phi rad/s.
+
+Signals: ``s`` (rad/s), ``tau_pd`` (-K_D s), ``tau_switch`` (-k sat(s / phi)), ``tau_ff``.
+
+References
+----------
+.. [1] J.-J. E. Slotine and W. Li, *Applied Nonlinear Control*, Prentice Hall, 1991,
+   chapters 7 and 9.
+.. [2] V. I. Utkin, "Variable structure systems with sliding modes", IEEE Transactions on
+   Automatic Control 22(2), 212-222, 1977.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from numpy.typing import NDArray
+
+from veloce_mj.control.controller import ControlContext, Controller, register
+from veloce_mj.control.layout import Arrays, Layout, vector
+from veloce_mj.jit import kernel
+from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
+from veloce_mj_controllers.validation import gain_vector, nonnegative_vector
+
+
+@kernel
+def sliding_variable(k: int, j: int, q: NDArray[np.float64], q_dot: NDArray[np.float64],
+                     lam: float, tab: Arrays) -> float:  # fmt: skip
+    """s = e_dot + lambda e of joint j at tick k, e = q - q_d (rad/s)."""
+    sv: float = (q_dot[j] - tab.q_dot_d[k, j]) + lam * (q[j] - tab.q_d[k, j])
+    return sv
+
+
+@register("sliding_mode")
+class SlidingMode(Controller):
+    """Sliding-mode controller with a boundary layer (module docstring).
+
+    Parameters
+    ----------
+    lam : array_like, optional
+        Lambda, scalar or (4,), 1/s.
+    kd : array_like, optional
+        K_D, scalar or (4,), N m s/rad (lam 150 and kd 4 match PD-FF's Kp = 600, Kd = 4:
+        a larger K_D amplifies the hardware preset's velocity noise into chattering).
+    k : array_like, optional
+        Switching gain, scalar or (4,) >= 0, N m.
+    phi : array_like, optional
+        Boundary-layer width, scalar or (4,) > 0, rad/s.
+    """
+
+    needs_feedforward = True
+    layout = Layout(
+        params=(
+            vector("lam", "1/s"),
+            vector("kd", "N m s/rad"),
+            vector("k", "N m"),
+            vector("inv_phi", "s/rad", doc="1 / phi"),
+        ),
+        table=DESIRED_AND_FEEDFORWARD,
+        signals=(
+            vector("s", "rad/s"),
+            vector("tau_pd", "N m", doc="-K_D s"),
+            vector("tau_switch", "N m", doc="-k sat(s / phi)"),
+            vector("tau_ff", "N m"),
+        ),
+    )
+
+    def __init__(
+        self,
+        lam: npt.ArrayLike = 150.0,
+        kd: npt.ArrayLike = 4.0,
+        k: npt.ArrayLike = 1.0,
+        phi: npt.ArrayLike = 0.5,
+    ) -> None:
+        self.lam = gain_vector(lam, "lam")
+        self.kd = gain_vector(kd, "kd")
+        self.k = nonnegative_vector(k, "k")
+        self.phi = gain_vector(phi, "phi")
+
+    def setup(self, context: ControlContext) -> dict[str, npt.ArrayLike]:
+        return {
+            "lam": self.lam,
+            "kd": self.kd,
+            "k": self.k,
+            "inv_phi": 1.0 / self.phi,
+            **desired_and_feedforward(context, True),
+        }
+
+    @staticmethod
+    def law(
+        k: int,
+        t: float,
+        q: NDArray[np.float64],
+        q_dot: NDArray[np.float64],
+        tau: NDArray[np.float64],
+        p: Arrays,
+        s: Arrays,
+        tab: Arrays,
+        sig: Arrays,
+    ) -> None:
+        """Gamma = Gamma_FF - K_D s - k sat(s / phi) per joint."""
+        for j in range(4):
+            sv = sliding_variable(k, j, q, q_dot, p.lam[j], tab)
+            x = sv * p.inv_phi[j]
+            sat = min(1.0, max(-1.0, x))
+            sig.s[j] = sv
+            sig.tau_pd[j] = -p.kd[j] * sv
+            sig.tau_switch[j] = -p.k[j] * sat
+            sig.tau_ff[j] = tab.ff[k, j]
+            tau[j] = tab.ff[k, j] + sig.tau_pd[j] + sig.tau_switch[j]

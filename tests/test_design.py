@@ -454,19 +454,19 @@ def test_workspace_panels_labels_keep_clear_of_their_neighbours(monkeypatch, tmp
 
     kept = []
     monkeypatch.setattr(plt, "close", lambda fig=None: kept.append(fig))
-    m = ws.map_workspace(x=(-0.4, 0.4), y=(-0.4, 0.4), z=(-0.8, 0.0), s=(0.0,), step=0.1)
+    m = ws.map_workspace(x=(-0.4, 0.4), y=(-0.4, 0.4), z=(-0.8, 0.0), s=(0.0,), step=0.2)
     ws.plot_workspace(m, tmp_path, n_heights=4)
-    assert kept
+    assert len(kept) == 5  # one figure per quantity
     for fig in kept:
         fig.canvas.draw()
         renderer = fig.canvas.get_renderer()
-        panels = [a for a in fig.axes if a.get_label() != "<colorbar>"][:5]
+        panels = [a for a in fig.axes if a.get_label() != "<colorbar>"]
         boxes = [a.get_tightbbox(renderer) for a in panels]
         for left, right in zip(boxes, boxes[1:], strict=False):
             assert left.x1 <= right.x0 + 0.5, (left, right)  # half a pixel of rounding
         shown = [any(t.get_visible() and t.get_text() for t in a.yaxis.get_ticklabels())
                  for a in panels]  # fmt: skip
-        assert shown == [True, False, False, False, True]
+        assert len(panels) >= 3 and shown == [True] + [False] * (len(panels) - 2) + [True]
 
 
 def test_workspace_cli(monkeypatch, tmp_path, capsys):

@@ -1,7 +1,8 @@
 r"""Computed torque (inverse-dynamics control) with the nominal model at the measured state.
 
-Not in the thesis: the classic model-based baseline of robot control ([1]_ section 8.3,
-[2]_ section 10.3; for parallel robots [3]_). With e = q_d - q (rad)::
+Not in the thesis: the classic model-based baseline of robot control ([Spong2020]_
+section 8.3, [Craig2018]_ section 10.3; for parallel robots [KhalilDombre2002]_). With
+e = q_d - q (rad)::
 
     v     = q_ddot_d + K_d e_dot + K_p e                      (rad/s^2)
     Gamma = M_hat(q) v + C_hat(q, q_dot) q_dot + G_hat(q)     (N m)
@@ -25,12 +26,12 @@ tick's terms were used).
 
 References
 ----------
-.. [1] M. W. Spong, S. Hutchinson and M. Vidyasagar, *Robot Modeling and Control*, 2nd ed.,
-   Wiley, 2020, section 8.3 ("inverse dynamics").
-.. [2] J. J. Craig, *Introduction to Robotics: Mechanics and Control*, 4th ed., Pearson, 2018,
-   section 10.3 ("computed torque").
-.. [3] W. Khalil and E. Dombre, *Modeling, Identification and Control of Robots*, Hermes
-   Penton, 2002, chapter 14.
+.. [Spong2020] M. W. Spong, S. Hutchinson and M. Vidyasagar, *Robot Modeling and
+   Control*, 2nd ed., Wiley, 2020, section 8.3 ("inverse dynamics").
+.. [Craig2018] J. J. Craig, *Introduction to Robotics: Mechanics and Control*, 4th ed.,
+   Pearson, 2018, section 10.3 ("computed torque").
+.. [KhalilDombre2002] W. Khalil and E. Dombre, *Modeling, Identification and Control of
+   Robots*, Hermes Penton, 2002, chapter 14.
 """
 
 from __future__ import annotations

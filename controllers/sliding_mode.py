@@ -1,7 +1,8 @@
 r"""Sliding-mode control with a boundary layer, decentralized per joint, with feed-forward.
 
-Not in the thesis: the robust baseline of the variable-structure literature ([1]_ chapter 7,
-[2]_; for manipulators [1]_ section 9.2). Per actuated joint i, with e = q - q_d (rad)::
+Not in the thesis: the robust baseline of the variable-structure literature
+([SlotineLi1991]_ chapter 7, [Utkin1977]_; for manipulators [SlotineLi1991]_ section 9.2).
+Per actuated joint i, with e = q - q_d (rad)::
 
     sliding variable   s_i = e_dot_i + lambda_i e_i                          (rad/s)
     control            Gamma_i = Gamma_FF,i - K_D,i s_i - k_i sat(s_i / phi_i)  (N m)
@@ -13,7 +14,7 @@ coupling the joints see as a disturbance): outside the boundary layer (|s| > phi
 s towards it at a rate set by k (the reaching condition s s_dot < 0 whenever the
 disturbance stays below k); inside, the law is linear, so there is no chattering at the
 price of a residual |s| <= phi (the error then decays as e_dot = -lambda e within phi /
-lambda rad) [1]_.
+lambda rad) [SlotineLi1991]_.
 
 Limiting cases (tested): with k = 0 the law is the PD-FF of eq. 2.27 with K_p = K_D lambda,
 K_d = K_D; inside the layer it is PD-FF with K_d = K_D + k / phi, K_p = lambda K_d; outside
@@ -25,9 +26,9 @@ Signals: ``s`` (rad/s), ``tau_pd`` (-K_D s), ``tau_switch`` (-k sat(s / phi)), `
 
 References
 ----------
-.. [1] J.-J. E. Slotine and W. Li, *Applied Nonlinear Control*, Prentice Hall, 1991,
+.. [SlotineLi1991] J.-J. E. Slotine and W. Li, *Applied Nonlinear Control*, Prentice Hall, 1991,
    chapters 7 and 9.
-.. [2] V. I. Utkin, "Variable structure systems with sliding modes", IEEE Transactions on
+.. [Utkin1977] V. I. Utkin, "Variable structure systems with sliding modes", IEEE Transactions on
    Automatic Control 22(2), 212-222, 1977.
 """
 

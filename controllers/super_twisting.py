@@ -1,9 +1,10 @@
 r"""Super-twisting sliding-mode control, decentralized per joint, with feed-forward.
 
-Not in the thesis: the second-order sliding-mode algorithm of Levant [1]_, a continuous
-control that drives the sliding variable and its derivative to zero in finite time under a
-Lipschitz disturbance, without the boundary layer's residual ([2]_ gives the Lyapunov proof
-and the gain conditions). Per actuated joint i, with e = q - q_d (rad)::
+Not in the thesis: the second-order sliding-mode algorithm of Levant [Levant1993]_, a
+continuous control that drives the sliding variable and its derivative to zero in finite
+time under a Lipschitz disturbance, without the boundary layer's residual
+([MorenoOsorio2008]_ gives the Lyapunov proof and the gain conditions). Per actuated
+joint i, with e = q - q_d (rad)::
 
     sliding variable   s_i = e_dot_i + lambda_i e_i                                 (rad/s)
     control            Gamma_i = Gamma_FF,i - K_D,i s_i - k1_i |s_i|^(1/2) sign(s_i) + v_i
@@ -11,7 +12,7 @@ and the gain conditions). Per actuated joint i, with e = q - q_d (rad)::
 
 Gamma_FF from the nominal model (eq. 2.28). v integrates the switching, so the control is
 continuous and v converges to (minus) the disturbance; the linear term -K_D s is the usual
-addition for a system whose disturbance grows with s [2]_.
+addition for a system whose disturbance grows with s [MorenoOsorio2008]_.
 
 Discretization: v advanced by the exact zero-order hold of the integrator, the sign held over
 the control period: v[k+1] = v[k] - h k2 sign(s[k]); Gamma at tick k uses v[k].
@@ -26,9 +27,9 @@ Signals: ``s`` (rad/s), ``tau_pd`` (-K_D s), ``tau_twist`` (-k1 |s|^(1/2) sign(s
 
 References
 ----------
-.. [1] A. Levant, "Sliding order and sliding accuracy in sliding mode control",
+.. [Levant1993] A. Levant, "Sliding order and sliding accuracy in sliding mode control",
    International Journal of Control 58(6), 1247-1263, 1993.
-.. [2] J. A. Moreno and M. Osorio, "A Lyapunov approach to second-order sliding mode
+.. [MorenoOsorio2008] J. A. Moreno and M. Osorio, "A Lyapunov approach to second-order sliding mode
    controllers and observers", 47th IEEE Conference on Decision and Control, 2856-2861, 2008.
 """
 

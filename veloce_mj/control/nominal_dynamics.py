@@ -24,6 +24,7 @@ Example
 ::
 
     from veloce_mj.control import nominal_dynamics as nd
+    from veloce_mj.control.nominal_dynamics import nominal_terms  # by name: see below
 
     layout = Layout(params=(..., *nd.PARAMS), state=(..., *nd.STATE), ...)
 
@@ -32,8 +33,11 @@ Example
 
     @staticmethod
     def law(k, t, q, q_dot, tau, p, s, tab, sig):
-        nd.nominal_terms(q, q_dot, p, s)  # s.dyn_M, s.dyn_h at (q, q_dot)
+        nominal_terms(q, q_dot, p, s)  # s.dyn_M, s.dyn_h at (q, q_dot)
         ...
+
+The law calls the kernel by its own name: the compiler finds a law's helpers among the
+module's global names (``nd.nominal_terms`` would not be found).
 """
 
 from __future__ import annotations

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import veloce_mj_controllers  # noqa: F401
+from veloce_mj.control import nominal_dynamics as nd  # the law below reads it as a global
 from veloce_mj.control.controller import ControlContext, Controller, register
 from veloce_mj.control.layout import Field, Layout, scalar, vector
 from veloce_mj.engine import scenario as sc
@@ -231,6 +232,29 @@ def test_a_law_numba_cannot_compile_is_one_clear_error():
         simulate(s, controller=Listy())
     interpreted = simulate(s.with_overrides({"simulation.fast_path": False}), controller=Listy())
     assert interpreted.status == "completed"
+
+
+def test_a_kernel_called_as_a_module_attribute_gets_the_hint():
+    """``nd.nominal_terms(...)`` in a law: numba cannot find a module's attribute; the one
+    line says to call the kernel by its own name (as docs/controllers.md does)."""
+    if not __import__("veloce_mj.jit", fromlist=["x"]).HAVE_NUMBA:
+        pytest.skip("numba disabled (VELOCE_NO_NUMBA)")
+    from veloce_mj_controllers.computed_torque import ComputedTorque
+
+    class ByAttribute(ComputedTorque):
+        name = "by_attribute"
+
+        @staticmethod
+        def law(k, t, q, q_dot, tau, p, s, tab, sig):
+            nd.nominal_terms(q, q_dot, p, s)
+            for j in range(4):
+                tau[j] = s.dyn_h[j]
+
+    with pytest.raises(
+        ControllerDefinitionError,
+        match=r"Unknown attribute 'nominal_terms'.*call a kernel by its own name",
+    ):
+        simulate(_ten_ms_scenario(), controller=ByAttribute())
 
 
 def test_non_numeric_parameter_values_are_refused():

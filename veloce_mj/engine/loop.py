@@ -403,6 +403,8 @@ def compile_or_explain(
         name = getattr(controller, "name", "") or type(controller).__name__
         if "Untyped global name" in reason or "is not defined" in reason:
             reason += "; mark helper functions with @veloce_mj.jit.kernel"
+        if "Unknown attribute" in reason and "of type Module" in reason:
+            reason += "; call a kernel by its own name (from module import kernel)"
         if "NRT" in reason or "No implementation of function" in reason:
             reason += "; a law allocates nothing: declare the array in its layout instead"
         raise ControllerDefinitionError(

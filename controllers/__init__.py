@@ -7,6 +7,7 @@ here); the core never imports it.
 
 from veloce_mj_controllers import (  # noqa: F401
     computed_torque,
+    fopid,
     l1_ff,
     mrac_pd,
     pd_ff,

@@ -22,6 +22,7 @@ from scipy.integrate import solve_ivp
 import veloce_mj_controllers  # noqa: F401  (registration)
 from veloce_mj.control.controller import ControlContext
 from veloce_mj.trajectory import Trajectory
+from veloce_mj_controllers.fopid import FractionalPID
 from veloce_mj_controllers.l1_ff import L1FeedForward
 from veloce_mj_controllers.mrac_pd import MracPD
 from veloce_mj_controllers.pd_ff import PDFeedForward
@@ -164,6 +165,56 @@ def test_super_twisting_is_pd_ff_without_its_terms_and_integrates_the_sign():
     expected = ctx.feedforward - 4.0 * sv - 0.5 * np.sqrt(np.abs(sv)) * np.sign(sv) + v
     np.testing.assert_allclose(sig["tau_integral"], v, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(tau, expected, rtol=1e-12, atol=1e-12)
+
+
+# --------------------------------------------------------------------------- FO-PID
+def _fopid_term(c, ctx, q, q_dot, signal):
+    """One FO-PID signal per tick for given measured (n, 4) q, q_dot."""
+    c.reset(ctx)
+    out = []
+    for k, t in enumerate(ctx.trajectory.t):
+        c(t, q[k], q_dot[k])
+        out.append(c.signals()[signal].copy())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("lam, tol", [(0.5, 1e-2), (0.8, 1e-2), (1.0, 1e-12)])
+def test_fopid_integral_of_a_constant_error_is_t_to_the_lambda(lam, tol):
+    """A constant error e0: K_i I^lambda e0 = K_i e0 t^lambda / Gamma(1 + lambda) (exact);
+    Charef's approximation (y = 1 dB) with its modal ZOH stays within 1 % of it from 10 ms
+    on (gives 0.51 % at lambda 0.5, 0.14 % at 0.8); lambda = 1 is the exact ZOH integral
+    (1e-12)."""
+    ctx = context(500, 1e-3, seed=7)
+    tr = ctx.trajectory
+    e0 = np.array([1e-3, -2e-3, 3e-3, 0.5e-3])
+    c = FractionalPID(kp=0.0, ki=2.0, kd=0.0, lam=lam)
+    got = _fopid_term(c, ctx, tr.q - e0, tr.q_dot, "tau_i")
+    exact = 2.0 * np.outer(tr.t**lam / math.gamma(1 + lam), e0)
+    sel = tr.t >= 0.01
+    assert np.max(np.abs(got[sel] - exact[sel]) / np.abs(exact[sel])) < tol
+
+
+@pytest.mark.parametrize("mu", [0.0, 0.5, 1.0])
+def test_fopid_derivative_is_the_fractional_integral_of_the_velocity_error(mu):
+    """A constant velocity error c: K_d D^mu e = K_d I^(1-mu) c = K_d c t^(1-mu) / Gamma(2-mu)
+    (Caputo); within 1 % for mu = 0.5 (Charef), exact for mu = 1 (K_d c) and mu = 0
+    (K_d c t, the ZOH integral)."""
+    ctx = context(500, 1e-3, seed=8)
+    tr = ctx.trajectory
+    cv = np.array([0.01, -0.02, 0.03, 0.005])
+    c = FractionalPID(kp=0.0, ki=0.0, kd=3.0, mu=mu)
+    got = _fopid_term(c, ctx, tr.q, tr.q_dot - cv, "tau_d")
+    exact = 3.0 * np.outer(tr.t ** (1 - mu) / math.gamma(2 - mu), cv)
+    sel = tr.t >= 0.01
+    tol = 1e-2 if mu == 0.5 else 1e-12
+    assert np.max(np.abs(got[sel] - exact[sel]) / np.abs(exact[sel])) < tol
+
+
+def test_fopid_without_integral_and_with_mu_1_is_pd_ff():
+    ctx = context(100, 1e-3, seed=9)
+    _, _, tau_fo, _ = drive(FractionalPID(kp=600.0, ki=0.0, kd=4.0, lam=0.7, mu=1.0), ctx)
+    _, _, tau_pd, _ = drive(PDFeedForward(kp=600.0, kd=4.0), ctx)
+    np.testing.assert_allclose(tau_fo, tau_pd, rtol=1e-12, atol=1e-11)
 
 
 # --------------------------------------------------------------------------- MRAC-PD

@@ -243,6 +243,7 @@ LONG_ANALYTICAL = {
     "computed_torque",
     "sliding_mode",
     "super_twisting",
+    "fopid",
 }
 
 

@@ -47,9 +47,9 @@ from veloce_mj.control.controller import ControlContext, Controller, register
 from veloce_mj.control.layout import Arrays, Field, Layout, vector
 from veloce_mj.errors import ParameterError
 from veloce_mj.fractional.modal import step_loops
-from veloce_mj_controllers.mrac_pd import fractional_integrator, fractional_mode_values
+from veloce_mj_controllers.mrac_pd import check_order, fractional_integrator, fractional_mode_values
 from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
-from veloce_mj_controllers.validation import nonnegative_vector, positive
+from veloce_mj_controllers.validation import is_real_number, nonnegative_vector, positive
 
 
 def operator_values(
@@ -75,21 +75,22 @@ def operator_values(
         ``{prefix}_ad``, ``_bd``, ``_c`` (modes,), ``{prefix}_d``, ``{prefix}_x`` (4, modes),
         and the size ``{prefix}_modes``.
     """
-    if order == 0.0:
-        modes: dict[str, Any] = {"ad": [], "bd": [], "c": [], "d": 1.0}
-    elif order == 1.0:
-        modes = {"ad": [1.0], "bd": [dt], "c": [1.0], "d": 0.0}
-    else:
-        fo = fractional_mode_values(fractional_integrator(order, *design), dt, prefix, 4)
-        modes = {k: fo[f"{prefix}_{k}"] for k in ("ad", "bd", "c", "d")}
-    n = len(modes["ad"])
-    out: dict[str, Any] = {
-        f"{prefix}_{k}": np.asarray(modes[k], complex) for k in ("ad", "bd", "c")
+    if 0.0 < order < 1.0:
+        approx = fractional_integrator(order, *design)  # not None: the order is below 1
+        out: dict[str, Any] = dict(fractional_mode_values(approx, dt, prefix, 4))
+        out[f"{prefix}_modes"] = out.pop("modes")
+        return out
+    # the exact ZOH integrator (one mode at s = 0: x += h u, y = x), or no mode and y = u
+    ad, bd, c, d = ([1.0], [dt], [1.0], 0.0) if order == 1.0 else ([], [], [], 1.0)
+    n = len(ad)
+    return {
+        f"{prefix}_ad": np.asarray(ad, complex),
+        f"{prefix}_bd": np.asarray(bd, complex),
+        f"{prefix}_c": np.asarray(c, complex),
+        f"{prefix}_d": d,
+        f"{prefix}_x": np.zeros((4, n), complex),
+        f"{prefix}_modes": n,
     }
-    out[f"{prefix}_d"] = float(np.real(modes["d"]))
-    out[f"{prefix}_x"] = np.zeros((4, n), complex)
-    out[f"{prefix}_modes"] = n
-    return out
 
 
 def _modal_fields(prefix: str, what: str) -> tuple[Field, ...]:
@@ -159,12 +160,10 @@ class FractionalPID(Controller):
         self.kp = nonnegative_vector(kp, "kp")
         self.ki = nonnegative_vector(ki, "ki")
         self.kd = nonnegative_vector(kd, "kd")
-        self.lam = positive(lam, "lam")
-        self.mu = float(mu) if isinstance(mu, (int, float)) else -1.0
-        if self.lam > 1.0:
-            raise ParameterError(f"lam must be in (0, 1] (1 = integer order), got {lam!r}")
-        if not 0.0 <= self.mu <= 1.0:
+        self.lam = check_order(lam, "lam")
+        if not (is_real_number(mu) and 0.0 <= mu <= 1.0):
             raise ParameterError(f"mu must be in [0, 1] (1 = integer order), got {mu!r}")
+        self.mu = float(mu)
         self.design = (positive(y_db, "y_db"), positive(omega_min, "omega_min"),
                        positive(omega_max, "omega_max"))  # fmt: skip
 

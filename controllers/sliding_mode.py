@@ -44,12 +44,39 @@ from veloce_mj.jit import kernel
 from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
 from veloce_mj_controllers.validation import gain_vector, nonnegative_vector
 
+#: The sliding surface every law here declares: its gains (params) and the sliding
+#: variable, its linear term and the feed-forward (signals, first in the law's list).
+SURFACE_PARAMS = (vector("lam", "1/s"), vector("kd", "N m s/rad"))
+SURFACE_SIGNALS = (
+    vector("s", "rad/s"),
+    vector("tau_pd", "N m", doc="-K_D s"),
+    vector("tau_ff", "N m"),
+)
+
+
+def surface_values(
+    lam: NDArray[np.float64], kd: NDArray[np.float64], context: ControlContext
+) -> dict[str, npt.ArrayLike]:
+    """``setup``'s values of the surface: lambda, K_D, the desired trajectory and Gamma_FF."""
+    return {"lam": lam, "kd": kd, **desired_and_feedforward(context, True)}
+
 
 @kernel
-def sliding_variable(k: int, j: int, q: NDArray[np.float64], q_dot: NDArray[np.float64],
-                     lam: float, tab: Arrays) -> float:  # fmt: skip
-    """s = e_dot + lambda e of joint j at tick k, e = q - q_d (rad/s)."""
-    sv: float = (q_dot[j] - tab.q_dot_d[k, j]) + lam * (q[j] - tab.q_d[k, j])
+def surface(
+    k: int,
+    j: int,
+    q: NDArray[np.float64],
+    q_dot: NDArray[np.float64],
+    p: Arrays,
+    tab: Arrays,
+    sig: Arrays,
+) -> float:
+    """s = e_dot + lambda e of joint j at tick k (e = q - q_d, rad/s), returned, with the
+    signals ``s``, ``tau_pd`` = -K_D s and ``tau_ff`` written."""
+    sv: float = (q_dot[j] - tab.q_dot_d[k, j]) + p.lam[j] * (q[j] - tab.q_d[k, j])
+    sig.s[j] = sv
+    sig.tau_pd[j] = -p.kd[j] * sv
+    sig.tau_ff[j] = tab.ff[k, j]
     return sv
 
 
@@ -72,19 +99,9 @@ class SlidingMode(Controller):
 
     needs_feedforward = True
     layout = Layout(
-        params=(
-            vector("lam", "1/s"),
-            vector("kd", "N m s/rad"),
-            vector("k", "N m"),
-            vector("inv_phi", "s/rad", doc="1 / phi"),
-        ),
+        params=(*SURFACE_PARAMS, vector("k", "N m"), vector("inv_phi", "s/rad", doc="1 / phi")),
         table=DESIRED_AND_FEEDFORWARD,
-        signals=(
-            vector("s", "rad/s"),
-            vector("tau_pd", "N m", doc="-K_D s"),
-            vector("tau_switch", "N m", doc="-k sat(s / phi)"),
-            vector("tau_ff", "N m"),
-        ),
+        signals=(*SURFACE_SIGNALS, vector("tau_switch", "N m", doc="-k sat(s / phi)")),
     )
 
     def __init__(
@@ -101,11 +118,9 @@ class SlidingMode(Controller):
 
     def setup(self, context: ControlContext) -> dict[str, npt.ArrayLike]:
         return {
-            "lam": self.lam,
-            "kd": self.kd,
+            **surface_values(self.lam, self.kd, context),
             "k": self.k,
             "inv_phi": 1.0 / self.phi,
-            **desired_and_feedforward(context, True),
         }
 
     @staticmethod
@@ -122,11 +137,6 @@ class SlidingMode(Controller):
     ) -> None:
         """Gamma = Gamma_FF - K_D s - k sat(s / phi) per joint."""
         for j in range(4):
-            sv = sliding_variable(k, j, q, q_dot, p.lam[j], tab)
-            x = sv * p.inv_phi[j]
-            sat = min(1.0, max(-1.0, x))
-            sig.s[j] = sv
-            sig.tau_pd[j] = -p.kd[j] * sv
-            sig.tau_switch[j] = -p.k[j] * sat
-            sig.tau_ff[j] = tab.ff[k, j]
-            tau[j] = tab.ff[k, j] + sig.tau_pd[j] + sig.tau_switch[j]
+            sv = surface(k, j, q, q_dot, p, tab, sig)
+            sig.tau_switch[j] = -p.k[j] * min(1.0, max(-1.0, sv * p.inv_phi[j]))
+            tau[j] = sig.tau_ff[j] + sig.tau_pd[j] + sig.tau_switch[j]

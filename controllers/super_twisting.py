@@ -43,8 +43,13 @@ from numpy.typing import NDArray
 
 from veloce_mj.control.controller import ControlContext, Controller, register
 from veloce_mj.control.layout import Arrays, Layout, vector
-from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
-from veloce_mj_controllers.sliding_mode import sliding_variable
+from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD
+from veloce_mj_controllers.sliding_mode import (
+    SURFACE_PARAMS,
+    SURFACE_SIGNALS,
+    surface,
+    surface_values,
+)
 from veloce_mj_controllers.validation import gain_vector, nonnegative_vector
 
 
@@ -67,19 +72,16 @@ class SuperTwisting(Controller):
     needs_feedforward = True
     layout = Layout(
         params=(
-            vector("lam", "1/s"),
-            vector("kd", "N m s/rad"),
+            *SURFACE_PARAMS,
             vector("k1", "N m (rad/s)^-1/2"),
             vector("k2_dt", "N m", doc="control period x k2"),
         ),
         state=(vector("v", "N m", doc="integral of -k2 sign(s)"),),
         table=DESIRED_AND_FEEDFORWARD,
         signals=(
-            vector("s", "rad/s"),
-            vector("tau_pd", "N m", doc="-K_D s"),
+            *SURFACE_SIGNALS,
             vector("tau_twist", "N m", doc="-k1 |s|^(1/2) sign(s)"),
             vector("tau_integral", "N m", doc="v"),
-            vector("tau_ff", "N m"),
         ),
     )
 
@@ -97,11 +99,9 @@ class SuperTwisting(Controller):
 
     def setup(self, context: ControlContext) -> dict[str, npt.ArrayLike]:
         return {
-            "lam": self.lam,
-            "kd": self.kd,
+            **surface_values(self.lam, self.kd, context),
             "k1": self.k1,
             "k2_dt": context.dt * self.k2,
-            **desired_and_feedforward(context, True),
         }
 
     @staticmethod
@@ -118,12 +118,9 @@ class SuperTwisting(Controller):
     ) -> None:
         """Gamma = Gamma_FF - K_D s - k1 |s|^(1/2) sign(s) + v; v -= h k2 sign(s)."""
         for j in range(4):
-            sv = sliding_variable(k, j, q, q_dot, p.lam[j], tab)
+            sv = surface(k, j, q, q_dot, p, tab, sig)
             sign = 1.0 if sv > 0.0 else (-1.0 if sv < 0.0 else 0.0)
-            sig.s[j] = sv
-            sig.tau_pd[j] = -p.kd[j] * sv
             sig.tau_twist[j] = -p.k1[j] * math.sqrt(abs(sv)) * sign
             sig.tau_integral[j] = s.v[j]
-            sig.tau_ff[j] = tab.ff[k, j]
-            tau[j] = tab.ff[k, j] + sig.tau_pd[j] + sig.tau_twist[j] + s.v[j]
+            tau[j] = sig.tau_ff[j] + sig.tau_pd[j] + sig.tau_twist[j] + s.v[j]
             s.v[j] -= p.k2_dt[j] * sign

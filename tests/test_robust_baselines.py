@@ -5,7 +5,6 @@ against closed forms and limiting cases: tests/test_laws.py)."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 from helpers import assert_same_results
 
@@ -35,4 +34,3 @@ def test_each_rejects_the_payload_better_than_pd_ff():
     }
     for name in BASELINES:
         assert rmse[name] < 0.8 * rmse["pd_ff_payload"], rmse
-    assert np.isfinite(list(rmse.values())).all()

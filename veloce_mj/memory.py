@@ -13,6 +13,10 @@ from veloce_mj.errors import VeloceError
 #: Share of the available memory one command may plan to use.
 SHARE = 0.8
 
+#: Most poses a grid of poses may hold (a workspace map, an input-gain bound): each costs
+#: a few hundred bytes of measures or matrices, and the grid is allocated at once.
+MAX_GRID_POINTS = 2_000_000
+
 
 def available_bytes() -> int | None:
     """MemAvailable (bytes) from /proc/meminfo, or None where it cannot be read."""

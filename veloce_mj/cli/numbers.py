@@ -88,6 +88,20 @@ def count(lo: int, hi: int) -> Callable[[str], int]:
 workers = count(1, MAX_WORKERS)
 
 
+def add_workers_option(parser: argparse.ArgumentParser, help_text: str) -> None:
+    """``--workers N`` and its other spelling ``--jobs N`` (the CLI's convention for a
+    command with a worker pool, docs/cli.md), parsed by :data:`workers` into
+    ``args.workers``."""
+    parser.add_argument(
+        "--workers",
+        "--jobs",
+        dest="workers",
+        type=workers,
+        default=None,
+        help=f"{help_text} (--jobs: the same)",
+    )
+
+
 def file_path(text: str) -> str:
     """An argument type: a path naming a file (not empty, not ending in a separator, not
     ``.`` or ``..``)."""

@@ -38,14 +38,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default="process",
         help="process pool on this machine, or Ray [%(default)s]",
     )
-    p.add_argument(
-        "--workers",
-        "--jobs",
-        dest="workers",
-        type=numbers.workers,
-        default=None,
-        help="parallel runs [all cores] (--jobs: the same)",
-    )
+    numbers.add_workers_option(p, "parallel runs [all cores]")
     p.add_argument("--out", default=None, help="output folder [runs/<campaign name>]")
     p.add_argument(
         "--ray-address",
@@ -95,10 +88,7 @@ def sweep_command(args: argparse.Namespace) -> int:
     """Run ``veloce sweep``; returns the exit code."""
     from veloce_mj.design.campaigns import sweep
     from veloce_mj.design.campaigns.backends import check_ray_address
-    from veloce_mj.errors import ParameterError
 
-    if args.workers is not None and args.workers < 1:
-        raise ParameterError(f"--workers must be >= 1, got {args.workers}")
     check_ray_address(args.ray_address)
     spec = sweep.load_spec(args.spec)
     if args.dry_run:

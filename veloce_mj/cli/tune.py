@@ -86,14 +86,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="checkpoint file [OUT/checkpoint.json, .pkl for CMA-ES]",
     )
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
-    p.add_argument(
-        "--workers",
-        "--jobs",
-        dest="workers",
-        type=numbers.workers,
-        default=None,
-        help="worker processes [all cores]; 1 = evaluate in this process (--jobs: the same)",
-    )
+    numbers.add_workers_option(p, "worker processes [all cores]; 1 = evaluate in this process")
     p.add_argument(
         "--duration",
         type=numbers.positive,

@@ -40,6 +40,7 @@ import numpy as np
 import numpy.typing as npt
 
 from veloce_mj.errors import ParameterError, UnreachablePoseError
+from veloce_mj.memory import MAX_GRID_POINTS
 from veloce_mj.robot import kinematics
 from veloce_mj.robot.params import DEFAULT_PARAMS, VeloceParams
 
@@ -266,10 +267,6 @@ class WorkspaceMap:
             out, **{k: getattr(self, k) for k in ("x", "y", "z", "s", "reachable", *MEASURES)}
         )
         return out
-
-
-#: Most poses a map may hold (its measures take about 100 bytes each, several arrays).
-MAX_GRID_POINTS = 2_000_000
 
 
 def _axis(lo_hi: Sequence[float], step: float, name: str) -> FloatArray:

@@ -27,6 +27,7 @@ import numpy as np
 import numpy.typing as npt
 
 from veloce_mj.errors import OutputError, ParameterError, UnreachablePoseError
+from veloce_mj.memory import MAX_GRID_POINTS
 from veloce_mj.robot import kinematics
 from veloce_mj.robot.params import DEFAULT_PARAMS, VeloceParams
 
@@ -68,10 +69,6 @@ class BoundResult:
     X: FloatArray
     axes: tuple[FloatArray, ...]
     norms: dict[str, FloatArray] = field(default_factory=dict)
-
-
-#: Most poses a bound's grid may hold: each is a mass matrix and its inverse per model.
-MAX_GRID_POINTS = 2_000_000
 
 
 def workspace_grid(

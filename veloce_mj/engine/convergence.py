@@ -437,22 +437,24 @@ def format_report(report: Mapping[str, Any]) -> list[str]:
             )
         )
     if quarter is not None:
-        shown_q = "n/a" if math.isnan(quarter) else f"{100 * quarter:+.3f} %"
-        lines.append(
-            f"  at h/4 = {report['quarter_timestep_s']:g} s it moves {shown_q} from h/2"
-            + (
-                ": it scatters as the step shrinks (a step error would shrink, keeping its "
-                "sign); judge this figure over seeds (veloce report), not run by run"
-                if said == "sensitive"
-                else (
-                    f": h/2 is converged; run this scenario at timestep = "
-                    f"{report['half_timestep_s']:g} s"
-                    if report.get("converged_at_half_h")
-                    else ""
-                )
-            )
-        )
+        lines.append(_quarter_line(report, quarter))
     return lines
+
+
+def _quarter_line(report: Mapping[str, Any], quarter: float) -> str:
+    """The h/4 run's line of :func:`format_report`: its change and what it says."""
+    shown = "n/a" if math.isnan(quarter) else f"{100 * quarter:+.3f} %"
+    line = f"  at h/4 = {report['quarter_timestep_s']:g} s it moves {shown} from h/2"
+    if report["verdict"] == "sensitive":
+        return line + (
+            ": it scatters as the step shrinks (a step error would shrink, keeping its "
+            "sign); judge this figure over seeds (veloce report), not run by run"
+        )
+    if report.get("converged_at_half_h"):
+        return line + (
+            f": h/2 is converged; run this scenario at timestep = {report['half_timestep_s']:g} s"
+        )
+    return line
 
 
 def check(

@@ -305,12 +305,13 @@ def run_tasks(
 
     tasks_left = [t for t in tasks if t.key not in results]
     crash: str | None = None
-    if tasks_left and backend == "ray":
-        backends.run_on_ray(run_task, tasks_left, max(1, jobs), keep, ray_address)
-    elif tasks_left and jobs <= 1:
-        backends.run_in_process(run_task, tasks_left, keep)
-    elif tasks_left:
-        crash = backends.run_on_pool(run_task, tasks_left, jobs, keep)
+    if tasks_left:
+        if backend == "ray":
+            backends.run_on_ray(run_task, tasks_left, max(1, jobs), keep, ray_address)
+        elif jobs <= 1:
+            backends.run_in_process(run_task, tasks_left, keep)
+        else:
+            crash = backends.run_on_pool(run_task, tasks_left, jobs, keep)
     for task in tasks:  # runs lost with a crashed worker
         if task.key not in results:
             keep(_crashed(task, f"worker crashed: {crash}"))

@@ -44,6 +44,7 @@ from veloce_mj.control import nominal_dynamics as nd
 from veloce_mj.control.controller import ControlContext, Controller, register
 from veloce_mj.control.layout import Arrays, Layout, scalar, vector
 from veloce_mj.control.nominal_dynamics import nominal_terms
+from veloce_mj.control.tunable import Tunable
 from veloce_mj_controllers.validation import gain_vector
 
 
@@ -59,6 +60,7 @@ class ComputedTorque(Controller):
         Velocity gain K_d, scalar or (4,), 1/s (2 zeta omega).
     """
 
+    TUNABLE = {"kp": Tunable(100.0, 1e5, "log"), "kd": Tunable(5.0, 1000.0, "log")}
     layout = Layout(
         params=(vector("kp", "1/s^2"), vector("kd", "1/s"), *nd.PARAMS),
         state=nd.STATE,

@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 
 from veloce_mj.control.controller import ControlContext, Controller, register
 from veloce_mj.control.layout import Arrays, Field, Layout, vector
+from veloce_mj.control.tunable import Tunable
 from veloce_mj.errors import ParameterError
 from veloce_mj.fractional.modal import step_loops
 from veloce_mj_controllers.mrac_pd import check_order, fractional_integrator, fractional_mode_values
@@ -120,6 +121,13 @@ class FractionalPID(Controller):
         Charef's design: error (dB) and band (rad/s).
     """
 
+    TUNABLE = {
+        "kp": Tunable(50.0, 1e4, "log"),
+        "ki": Tunable(10.0, 1e5, "log"),
+        "kd": Tunable(0.5, 100.0, "log"),
+        "lam": Tunable(0.3, 1.0),
+        "mu": Tunable(0.5, 1.0),
+    }
     needs_feedforward = True
     layout = Layout(
         params=(

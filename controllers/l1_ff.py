@@ -82,6 +82,7 @@ from numpy.typing import NDArray
 
 from veloce_mj.control.controller import ControlContext, Controller, register
 from veloce_mj.control.layout import Arrays, Field, Layout, scalar, vector
+from veloce_mj.control.tunable import Tunable
 from veloce_mj.errors import FractionalError, ParameterError
 from veloce_mj.fractional.modal import step_loops
 from veloce_mj.jit import blas_dot, kernel
@@ -165,6 +166,22 @@ class L1FeedForward(Controller):
         Include Gamma_FF.
     """
 
+    TUNABLE = {
+        "lam": Tunable(5.0, 200.0, "log"),
+        "gamma": Tunable(1e3, 1e8, "log"),
+        "k": Tunable(100.0, 1e5, "log"),
+    }
+    #: The thesis' three variants (chapter 6): IO, FO adaptation (eqs 6.12-6.13), FO
+    #: filter (eq 6.14), as its scenarios set them.
+    VARIANTS = {
+        "l1_ff_io": {"adaptation_order": 1.0, "filter_order": 1.0, "filter_cutoff": 50.0},
+        "l1_ff_fo_adaptation": {
+            "adaptation_order": 0.75,
+            "filter_order": 1.0,
+            "filter_cutoff": 50.0,
+        },
+        "l1_ff_fo_filter": {"adaptation_order": 1.0, "filter_order": 0.55, "filter_cutoff": 37.0},
+    }
     needs_feedforward = True
 
     def __init__(

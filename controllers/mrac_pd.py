@@ -64,6 +64,7 @@ from numpy.typing import NDArray
 
 from veloce_mj.control.controller import ControlContext, Controller, register
 from veloce_mj.control.layout import Arrays, Field, Layout, scalar, vector
+from veloce_mj.control.tunable import Tunable
 from veloce_mj.errors import FractionalError, ParameterError
 from veloce_mj.fractional.modal import step_loops
 from veloce_mj_controllers.discrete import zoh_foh
@@ -212,6 +213,14 @@ class MracPD(Controller):
         Initial estimates, N m s/rad and N m/rad.
     """
 
+    TUNABLE = {
+        "kp": Tunable(50.0, 5000.0, "log"),
+        "kd": Tunable(1.0, 100.0, "log"),
+        "gamma1": Tunable(1e2, 1e6, "log"),
+        "gamma2": Tunable(1e2, 1e6, "log"),
+    }
+    #: The thesis' two variants (chapter 5): IO and FO adaptation (beta = 0.8).
+    VARIANTS = {"mrac_pd_io": {"order": 1.0}, "mrac_pd_fo": {"order": 0.8}}
     needs_feedforward = False
 
     def __init__(

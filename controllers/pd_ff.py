@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from veloce_mj.control.controller import ControlContext, Controller, register
 from veloce_mj.control.layout import Arrays, Layout, vector
+from veloce_mj.control.tunable import Tunable
 from veloce_mj.errors import ParameterError
 from veloce_mj_controllers.validation import gain_vector
 
@@ -68,6 +69,7 @@ class PDFeedForward(Controller):
         Include Gamma_FF (False gives a plain PD, for comparison).
     """
 
+    TUNABLE = {"kp": Tunable(50.0, 1e4, "log"), "kd": Tunable(0.5, 100.0, "log")}
     needs_feedforward = True
     layout = Layout(
         params=(vector("kp", "N m/rad"), vector("kd", "N m s/rad")),

@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 
 from veloce_mj.control.controller import ControlContext, Controller, register
 from veloce_mj.control.layout import Arrays, Layout, vector
+from veloce_mj.control.tunable import Tunable
 from veloce_mj.jit import kernel
 from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
 from veloce_mj_controllers.validation import gain_vector, nonnegative_vector
@@ -47,6 +48,8 @@ from veloce_mj_controllers.validation import gain_vector, nonnegative_vector
 #: The sliding surface every law here declares: its gains (params) and the sliding
 #: variable, its linear term and the feed-forward (signals, first in the law's list).
 SURFACE_PARAMS = (vector("lam", "1/s"), vector("kd", "N m s/rad"))
+#: The surface's tunable gains (the league's search ranges, log scale).
+SURFACE_TUNABLE = {"lam": Tunable(10.0, 1000.0, "log"), "kd": Tunable(0.5, 100.0, "log")}
 SURFACE_SIGNALS = (
     vector("s", "rad/s"),
     vector("tau_pd", "N m", doc="-K_D s"),
@@ -97,6 +100,11 @@ class SlidingMode(Controller):
         Boundary-layer width, scalar or (4,) > 0, rad/s.
     """
 
+    TUNABLE = {
+        **SURFACE_TUNABLE,
+        "k": Tunable(0.01, 20.0, "log"),
+        "phi": Tunable(0.01, 50.0, "log"),
+    }
     needs_feedforward = True
     layout = Layout(
         params=(*SURFACE_PARAMS, vector("k", "N m"), vector("inv_phi", "s/rad", doc="1 / phi")),

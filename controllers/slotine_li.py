@@ -55,6 +55,7 @@ from numpy.typing import NDArray
 
 from veloce_mj.control.controller import ControlContext, Controller, register
 from veloce_mj.control.layout import Arrays, Layout, vector
+from veloce_mj.control.tunable import Tunable
 from veloce_mj.errors import ParameterError
 from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD, desired_and_feedforward
 from veloce_mj_controllers.validation import gain_vector, nonnegative_vector, real_vector
@@ -79,6 +80,7 @@ class SlotineLi(Controller):
         Include Gamma_FF from the nominal model.
     """
 
+    TUNABLE = {"lam": Tunable(5.0, 300.0, "log"), "kd": Tunable(0.5, 100.0, "log")}
     needs_feedforward = True
     layout = Layout(
         params=(

@@ -43,10 +43,12 @@ from numpy.typing import NDArray
 
 from veloce_mj.control.controller import ControlContext, Controller, register
 from veloce_mj.control.layout import Arrays, Layout, vector
+from veloce_mj.control.tunable import Tunable
 from veloce_mj_controllers.pd_ff import DESIRED_AND_FEEDFORWARD
 from veloce_mj_controllers.sliding_mode import (
     SURFACE_PARAMS,
     SURFACE_SIGNALS,
+    SURFACE_TUNABLE,
     surface,
     surface_values,
 )
@@ -69,6 +71,11 @@ class SuperTwisting(Controller):
         Integral gain, scalar or (4,) >= 0, N m/s.
     """
 
+    TUNABLE = {
+        **SURFACE_TUNABLE,
+        "k1": Tunable(0.01, 20.0, "log"),
+        "k2": Tunable(0.1, 1000.0, "log"),
+    }
     needs_feedforward = True
     layout = Layout(
         params=(

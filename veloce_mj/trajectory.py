@@ -170,6 +170,52 @@ def check_points(points: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS) -
             ) from None
 
 
+#: The box that :func:`generated_points` draws from, (low, high) of [x, y, z, s], m: the
+#: Appendix 6 path's extent (x, y +-150 mm, z -700..-600 mm, s +-20 mm).
+GENERATED_BOX: tuple[tuple[float, ...], tuple[float, ...]] = (
+    (-0.15, -0.15, -0.70, -0.02),
+    (0.15, 0.15, -0.60, 0.02),
+)
+
+
+def generated_points(
+    seed: int,
+    n: int,
+    box: tuple[tuple[float, ...], tuple[float, ...]] = GENERATED_BOX,
+    params: VeloceParams = DEFAULT_PARAMS,
+    min_det_jx: float | None = None,
+) -> FloatArray:
+    """A seeded path of n waypoints (n, 4), m, drawn uniformly in ``box``, each reachable
+    and at least ``min_det_jx`` (m^4, default :data:`MIN_DET_JX`) from a singularity; the
+    first is held for one period, as in the Appendix 6 path.
+
+    The points come from ``numpy.random.default_rng(seed)`` in order, a draw that fails the
+    checks replaced by the next one, so one seed gives one path on every machine.
+
+    Raises
+    ------
+    VeloceError
+        n < 2, or no reachable point in 1000 draws (a box outside the workspace).
+    """
+    if n < 2:
+        raise VeloceError(f"a generated path needs at least 2 points, got {n}")
+    low, high = (np.asarray(b, dtype=float) for b in box)
+    rng = np.random.default_rng(seed)
+    margin = MIN_DET_JX if min_det_jx is None else min_det_jx
+    points: list[FloatArray] = []
+    for _ in range(1000 * n):
+        X = rng.uniform(low, high)
+        try:
+            q = kinematics.ik(X, params)
+        except UnreachablePoseError:
+            continue
+        if singularity_margin(X[None, :], np.asarray(q)[None, :], params)[0] >= margin:
+            points.append(X)
+            if len(points) == n:
+                return np.vstack([points[:1], points])
+    raise VeloceError(f"no {n} reachable points in the box {low.tolist()}..{high.tolist()} m")
+
+
 #: Smallest |det J_x| (m^4) a trajectory may reach by default (the workspace centre: ~0.04).
 MIN_DET_JX = 1e-3
 

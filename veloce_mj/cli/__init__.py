@@ -37,6 +37,7 @@ COMMAND_MODULES = [
     "report",
     "tune",
     "sweep",
+    "league",
     "l1",
     "workspace",
     "bench",

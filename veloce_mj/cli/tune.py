@@ -6,6 +6,9 @@ Example (thesis Table 5.1 settings are the defaults)::
         --bounds 100:1000,1:40,1000:30000,1000:30000 --seed 0 --workers 2 \\
         --set simulation.control_period=1e-3 --set simulation.timestep=5e-4
 
+Without ``--params`` and ``--bounds`` the search covers the parameters the controller
+declares tunable (``TUNABLE``: ranges and scales, :mod:`veloce_mj.control.tunable`);
+``--bounds 100:1000:log`` searches a range on log10 of the value (gains spanning decades).
 Each particle is one closed-loop run of the scenario with ``controller.params.<name>`` set
 (``--duration`` shortens it). Writes, in ``--out`` (default ``runs/<name>_tune``):
 ``<name>_tuned.toml`` (a valid scenario: the original with the tuned parameters),
@@ -51,13 +54,15 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--params",
         default=None,
         help="comma-separated controller parameters, e.g. kp,kd,gamma1,gamma2 "
-        "(optional with --resume)",
+        "(optional with --resume; without --params and --bounds: the parameters the "
+        "controller declares tunable, with their ranges and scales)",
     )
     p.add_argument(
         "--bounds",
         default=None,
-        help="lo:hi per parameter, comma-separated, in the parameters' units, "
-        "e.g. 100:1000,1:40 (optional with --resume)",
+        help="lo:hi or lo:hi:log per parameter, comma-separated, in the parameters' "
+        "units, e.g. 100:1000:log,1:40 (log: searched on log10 of the value; optional "
+        "with --resume)",
     )
     p.add_argument(
         "--particles", type=numbers.count(1, 10_000), default=None, help="swarm size [12]"
@@ -161,21 +166,30 @@ def parse_params(text: str) -> list[str]:
     return names
 
 
-def parse_bounds(text: str) -> list[tuple[float, float]]:
-    """``--bounds``: ``"100:2000,1:40"`` -> ``[(100.0, 2000.0), (1.0, 40.0)]``."""
-    out = []
+def parse_bounds(text: str) -> tuple[list[tuple[float, float]], list[str]]:
+    """``--bounds``: ``"100:2000:log,1:40"`` -> ``([(100.0, 2000.0), (1.0, 40.0)],
+    ["log", "linear"])``: lo:hi per parameter, with an optional third field, the search
+    scale (``linear`` by default; ``log`` needs lo > 0)."""
+    out, scales = [], []
     for item in str(text).split(","):
+        fields = item.split(":")
+        scale = fields.pop().strip() if len(fields) == 3 else "linear"
         try:
-            lo, hi = (float(v) for v in item.split(":"))
+            lo, hi = (float(v) for v in fields)
         except ValueError:
             raise ParameterError(
-                f"--bounds: expected lo:hi pairs separated by commas, got {item!r}"
+                f"--bounds: expected lo:hi or lo:hi:log separated by commas, got {item!r}"
             ) from None
         big = numbers.MAX_MAGNITUDE
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi and max(-lo, hi) <= big):
             raise ParameterError(f"--bounds: need finite lo < hi within +-{big:g}, got {item!r}")
+        if scale not in ("linear", "log") or (scale == "log" and not lo > 0):
+            raise ParameterError(
+                f"--bounds: the scale after lo:hi is linear or log (with lo > 0), got {item!r}"
+            )
         out.append((lo, hi))
-    return out
+        scales.append(scale)
+    return out, scales
 
 
 def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
@@ -263,9 +277,12 @@ def tune_command(args: argparse.Namespace) -> int:
     from veloce_mj.engine.scenario import load
 
     params = parse_params(args.params) if args.params is not None else None
-    bounds = parse_bounds(args.bounds) if args.bounds is not None else None
-    if not args.resume and (params is None or bounds is None):
-        raise ParameterError("--params and --bounds are required (unless --resume)")
+    bounds, scales = parse_bounds(args.bounds) if args.bounds is not None else (None, None)
+    if not args.resume and (params is None) != (bounds is None):
+        raise ParameterError(
+            "--params and --bounds go together (neither: the controller's declared tunable "
+            "parameters)"
+        )
     if params is not None and bounds is not None and len(params) != len(bounds):
         raise ParameterError(f"--params has {len(params)} names but --bounds {len(bounds)} pairs")
     if args.workers is not None and args.workers < 1:
@@ -307,6 +324,7 @@ def tune_command(args: argparse.Namespace) -> int:
         method=args.method,
         alpha1=args.alpha1,
         alpha2=args.alpha2,
+        scales=scales,
     )
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))

@@ -25,6 +25,7 @@ import numpy.typing as npt
 from numpy.typing import NDArray
 
 from veloce_mj.control.layout import Arrays, Layout
+from veloce_mj.control.tunable import Tunable, check_declarations
 from veloce_mj.errors import ControllerDefinitionError, ParameterError, ScenarioError
 from veloce_mj.robot.params import DEFAULT_PARAMS, VeloceParams
 from veloce_mj.trajectory import Trajectory
@@ -129,6 +130,12 @@ class Controller:
 
     name: ClassVar[str] = ""
     PARAMETERS: ClassVar[Mapping[str, Any]] = {}
+    #: Parameters a search may set: name -> :class:`~veloce_mj.control.tunable.Tunable`
+    #: (range and scale); none: the controller enters a league untuned.
+    TUNABLE: ClassVar[Mapping[str, Tunable]] = {}
+    #: Named parameter sets entering a league as entries of their own (e.g. the integer-
+    #: and fractional-order variants): entry name -> {parameter: value}.
+    VARIANTS: ClassVar[Mapping[str, Mapping[str, Any]]] = {}
     needs_feedforward: ClassVar[bool] = False
     layout: ClassVar[Layout] = Layout()
 
@@ -298,6 +305,26 @@ def _check_parameters(name: str, cls: type[Controller]) -> None:
         )
 
 
+def _check_tuning_declarations(name: str, cls: type[Controller]) -> None:
+    """``TUNABLE`` and ``VARIANTS`` against the parameters
+    (:func:`~veloce_mj.control.tunable.check_declarations`), and the constructor's verdict on
+    each range end and each variant, so that a league never starts an entry it cannot build."""
+    check_declarations(name, cls.PARAMETERS, cls.TUNABLE, cls.VARIANTS)
+    trials = [
+        ({key: end}, f"TUNABLE[{key!r}] end {end:g}")
+        for key, spec in cls.TUNABLE.items()
+        for end in (spec.lo, spec.hi)
+    ]
+    trials += [(dict(values), f"variant {entry!r}") for entry, values in cls.VARIANTS.items()]
+    for params, what in trials:
+        try:
+            cls(**params)
+        except ParameterError as exc:
+            raise ControllerDefinitionError(
+                f"controller '{name}': {what} is refused by its constructor: {exc}"
+            ) from None
+
+
 REGISTRY: dict[str, type[Controller]] = {}
 ENTRY_POINT_GROUP = "veloce_mj.controllers"
 
@@ -353,6 +380,7 @@ def register(name: str) -> Callable[[type[Controller]], type[Controller]]:
                 f"{old.__module__}.{old.__qualname__}"
             )
         _check_parameters(name, cls)
+        _check_tuning_declarations(name, cls)
         cls.layout.check(name, law)
         cls.name = name
         REGISTRY[name] = cls

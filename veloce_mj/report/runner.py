@@ -50,7 +50,8 @@ class TaskResult(TypedDict, total=False):
     """What :func:`run_task` returns (``results.json`` holds it without ``arrays``).
 
     ``status`` is "completed", "diverged", "interrupted" or "error" (then ``message`` says
-    why); ``duration`` and ``stop_time`` in s; ``metrics`` against q_d, ``metrics_qm``
+    why); ``duration``, ``stop_time`` and ``saturation_time_s`` (the torque command at its
+    limit) in s; ``metrics`` against q_d, ``metrics_qm``
     against q_m (MRAC-PD); ``wall_s`` the task's wall time, s; ``seed`` the scenario's seed
     (noise and parameter error are drawn from it).
     """
@@ -64,6 +65,7 @@ class TaskResult(TypedDict, total=False):
     metrics: Metrics
     metrics_qm: Metrics
     metrics_qm_error: str
+    saturation_time_s: float
     arrays: dict[str, FloatArray]
     wall_s: float
     seed: int
@@ -207,11 +209,14 @@ def check_tasks(tasks: Sequence[Task]) -> None:
 
 
 def _collect(task: Task, res: SimulationResult, out: TaskResult) -> None:
-    """Fill ``out`` with the run's status, indices, plots and arrays."""
+    """Fill ``out`` with the run's status, indices, saturation time, plots and arrays."""
+    from veloce_mj import metrics
+
     from .figures import case_plots
 
     out["status"], out["message"], out["stop_time"] = res.status, res.message, res.stop_time
     out["duration"] = float(res.t[-1]) if len(res.t) else 0.0
+    out["saturation_time_s"] = metrics.saturation_time(res.t, res.torque_cmd, res.torque_limit)
     if len(res.t) >= 2:
         out["metrics"] = tracking_indices(res)
         X_m = _reference_indices(res, out) if task.vs_qm and "q_m" in res.signals else None

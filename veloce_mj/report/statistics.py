@@ -2,6 +2,8 @@
 
 * :func:`describe`: mean, sample standard deviation (``ddof = 1``; 0 for one value), min and
   max of one index over the seeds that completed.
+* :func:`mean_interval`: the mean of one index over the seeds with its 95 % studentized
+  interval (``mean +- t s / sqrt(n)``).
 * :func:`ratio_interval`: the ratio of the means of two paired samples (the same seeds, so
   the same parameter-error draws, on both sides), ``R = mean(a) / mean(b)``, with a 95 %
   studentized interval on its logarithm (:data:`METHOD`): with ``d_i = a_i / mean(a) -
@@ -92,6 +94,33 @@ def describe(values: Sequence[float]) -> Stats | None:
         return None
     std = float(np.std(a, ddof=1)) if a.size > 1 else 0.0
     return Stats(int(a.size), float(np.mean(a)), std, float(np.min(a)), float(np.max(a)))
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A mean with its interval (``lo == hi == mean`` for one value)."""
+
+    n: int
+    mean: float
+    lo: float
+    hi: float
+
+
+def mean_interval(values: Sequence[float], confidence: float = CONFIDENCE) -> Interval | None:
+    """The mean of ``values`` with its studentized interval, ``mean +- t s / sqrt(n)``
+    (``s`` the sample std, ``t`` Student's quantile of ``n - 1`` degrees of freedom); None
+    when empty, the point itself for one value."""
+    a = np.asarray(values, dtype=float)
+    if a.size == 0:
+        return None
+    mean = float(np.mean(a))
+    if a.size == 1:
+        return Interval(1, mean, mean, mean)
+    from scipy import stats
+
+    half = float(stats.t.ppf(0.5 + confidence / 2, a.size - 1)) * float(np.std(a, ddof=1))
+    half /= math.sqrt(a.size)
+    return Interval(int(a.size), mean, mean - half, mean + half)
 
 
 @dataclass(frozen=True)

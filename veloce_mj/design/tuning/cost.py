@@ -22,6 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from veloce_mj.control import controller as ctl
+from veloce_mj.control.tunable import SCALES, from_search, to_search
 from veloce_mj.design.scenario_task import register_controllers, simulate_and_score
 from veloce_mj.design.scoring import ALPHA1, ALPHA2, DIVERGED_PENALTY, Window
 from veloce_mj.engine.scenario import Scenario, load
@@ -74,6 +75,9 @@ class ScenarioCost:
         (t1, t2) s of the integral, or None for the whole run.
     cache_feedforward : bool, optional
         Reuse the feed-forward between runs of one process.
+    scales : Sequence[str] or None, optional
+        The scale each component of x is on: ``"linear"`` (x is the value) or ``"log"`` (x
+        is log10 of the value; :mod:`veloce_mj.control.tunable`); None: all linear.
     """
 
     def __init__(
@@ -88,6 +92,7 @@ class ScenarioCost:
         penalty: float = DIVERGED_PENALTY,
         window: Window = None,
         cache_feedforward: bool = True,
+        scales: Sequence[str] | None = None,
     ):
         base = scenario if isinstance(scenario, Scenario) else load(Path(scenario))
         ov = dict(overrides or {})
@@ -103,13 +108,28 @@ class ScenarioCost:
             raise ParameterError(f"penalty must be finite and > 0, got {penalty}")
         self.window = window
         self.cache_feedforward = cache_feedforward
+        self.scales = checked_scales(scales, len(self.params))
 
     def values(self, x: npt.ArrayLike) -> dict[str, float]:
-        """The parameter values of position x, shape (dim,), as {name: float}."""
+        """The parameter values of position x, shape (dim,) on the search scales, as
+        {name: float} in the parameters' units."""
         a = np.asarray(x, dtype=float).reshape(-1)
         if a.size != len(self.params):
             raise ParameterError(f"expected {len(self.params)} values, got {a.size}")
-        return {name: float(v) for name, v in zip(self.params, a, strict=True)}
+        return {
+            name: from_search(float(u), scale)
+            for name, u, scale in zip(self.params, a, self.scales, strict=True)
+        }
+
+    def position(self, values: Mapping[str, float]) -> npt.NDArray[np.float64]:
+        """The search position (dim,) of parameter values {name: value} (inverse of
+        :meth:`values`)."""
+        return np.array(
+            [
+                to_search(float(values[n]), sc)
+                for n, sc in zip(self.params, self.scales, strict=True)
+            ]
+        )
 
     def scenario_at(self, x: npt.ArrayLike) -> Scenario:
         """The scenario with ``controller.params.<name>`` set from x."""
@@ -146,6 +166,23 @@ class ScenarioCost:
 
     def __call__(self, x: npt.ArrayLike) -> float:
         return self.evaluate(x).cost
+
+
+def checked_scales(scales: Sequence[str] | None, n: int) -> tuple[str, ...]:
+    """The search scale of each of n parameters ("linear" when None).
+
+    Raises
+    ------
+    ParameterError
+        A count that differs from n, or an unknown scale.
+    """
+    out = ("linear",) * n if scales is None else tuple(scales)
+    if len(out) != n:
+        raise ParameterError(f"{n} parameters but {len(out)} scales")
+    for scale in out:
+        if scale not in SCALES:
+            raise ParameterError(f"unknown scale {scale!r} (expected one of {', '.join(SCALES)})")
+    return out
 
 
 def _checked_names(params: Sequence[str]) -> tuple[str, ...]:

@@ -10,7 +10,7 @@ round-trip repr, so the file reads back exactly. On resume the rows past the che
 from __future__ import annotations
 
 import csv
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -34,12 +34,21 @@ class EvaluationLog:
         The tuned parameters, one per column of the positions.
     start_iteration : int
         Iterations already logged (the next batch is iteration ``start_iteration + 1``).
+    values : callable or None, optional
+        ``position (dim,) -> {name: value}``: the parameter values of a search position
+        (a log-scale search moves on log10 of a value); None: the position is the values.
     """
 
     def __init__(
-        self, inner: EvaluateBatch, path: Path, names: Sequence[str], start_iteration: int
+        self,
+        inner: EvaluateBatch,
+        path: Path,
+        names: Sequence[str],
+        start_iteration: int,
+        values: Callable[[FloatArray], Mapping[str, float]] | None = None,
     ):
         self.inner, self.path, self.names = inner, path, list(names)
+        self.values = values
         self.iteration = start_iteration
         if not path.exists() or path.stat().st_size == 0:
             with path.open("w", newline="") as f:
@@ -51,7 +60,8 @@ class EvaluationLog:
         with self.path.open("a", newline="") as f:
             w = csv.writer(f)
             for i, (x, c) in enumerate(zip(positions, costs, strict=True)):
-                w.writerow([self.iteration, i, *[repr(float(v)) for v in x], repr(float(c))])
+                row = x if self.values is None else list(self.values(x).values())
+                w.writerow([self.iteration, i, *[repr(float(v)) for v in row], repr(float(c))])
         return costs
 
 

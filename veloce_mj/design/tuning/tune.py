@@ -38,9 +38,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from veloce_mj.control import controller as ctl
+from veloce_mj.control.tunable import to_search
 from veloce_mj.design.scenario_task import register_controllers, simulate_cached
 from veloce_mj.design.scoring import (
     ALPHA1,
@@ -52,7 +51,7 @@ from veloce_mj.design.scoring import (
 from veloce_mj.design.tuning import checkpoint as ckpt_files
 from veloce_mj.design.tuning import pso
 from veloce_mj.design.tuning.cma_search import cma_minimize, cma_resume
-from veloce_mj.design.tuning.cost import ScenarioCost
+from veloce_mj.design.tuning.cost import ScenarioCost, checked_scales
 from veloce_mj.design.tuning.evaluation_log import (
     EvaluationLog,
     read_evaluations,
@@ -135,6 +134,14 @@ class _Problem:
     bounds: list[tuple[float, ...]]
     duration: float | None
     overrides: dict[str, Any]
+    scales: tuple[str, ...]
+
+    def search_bounds(self) -> list[tuple[float, float]]:
+        """The bounds on the search scales (log10 of a log-scale parameter's)."""
+        return [
+            (to_search(lo, sc), to_search(hi, sc))
+            for (lo, hi), sc in zip(self.bounds, self.scales, strict=True)
+        ]
 
 
 def _starting_values(scenario: Scenario, names: Sequence[str]) -> dict[str, float]:
@@ -197,7 +204,8 @@ def _resumed_problem(
     overrides: Mapping[str, Any] | None,
     alpha1: float,
     alpha2: float,
-) -> tuple[Sequence[str], Bounds, float | None, Mapping[str, Any]]:
+    scales: Sequence[str] | None,
+) -> tuple[Sequence[str], Bounds, float | None, Mapping[str, Any], Sequence[str]]:
     """The settings of a resume: those not given come from the sidecar, and those given
     must equal the sidecar's.
 
@@ -210,6 +218,8 @@ def _resumed_problem(
     bounds = [tuple(b) for b in meta["bounds"]] if bounds is None else bounds
     duration = meta["duration"] if duration is None else duration
     overrides = meta.get("overrides", {}) if overrides is None else overrides
+    stored_scales = meta.get("scales", ["linear"] * len(params))
+    scales = stored_scales if scales is None else scales
     mismatch = [
         k
         for k, mine in (
@@ -219,14 +229,40 @@ def _resumed_problem(
             ("overrides", dict(overrides)),
             ("alpha1", alpha1),
             ("alpha2", alpha2),
+            ("scales", list(scales)),
         )
-        if meta.get(k, {} if k == "overrides" else None) != mine
+        if (stored_scales if k == "scales" else meta.get(k, {} if k == "overrides" else None))
+        != mine
     ]
     if mismatch:
         raise ParameterError(
             f"--resume: {', '.join(mismatch)} differ from the checkpoint's ({meta_file})"
         )
-    return params, bounds, duration, overrides
+    return params, bounds, duration, overrides, scales
+
+
+def declared_problem(scenario: Scenario) -> tuple[list[str], Bounds, list[str]]:
+    """(names, bounds, scales) of the tunable parameters the scenario's controller declares
+    (``TUNABLE``, :mod:`veloce_mj.control.tunable`).
+
+    Raises
+    ------
+    ParameterError
+        The controller declares none.
+    """
+    register_controllers()
+    name = scenario["controller"]["name"]
+    cls = ctl.REGISTRY.get(name)
+    declared = dict(cls.TUNABLE) if cls is not None else {}
+    if not declared:
+        raise ParameterError(
+            f"controller {name!r} declares no tunable parameters: give params and bounds"
+        )
+    return (
+        list(declared),
+        [(t.lo, t.hi) for t in declared.values()],
+        [t.scale for t in declared.values()],
+    )
 
 
 def _problem(
@@ -234,15 +270,21 @@ def _problem(
     bounds: Bounds | None,
     duration: float | None,
     overrides: Mapping[str, Any] | None,
+    scales: Sequence[str] | None,
 ) -> _Problem:
-    """The tuned parameters and their bounds, checked to pair up."""
+    """The tuned parameters, their bounds and scales, checked to pair up (a log scale needs
+    lo > 0)."""
     if params is None or bounds is None:
         raise ParameterError("params and bounds are required (except on --resume)")
     names = list(params)
     box = [tuple(float(v) for v in b) for b in bounds]
     if len(box) != len(names):
         raise ParameterError(f"{len(names)} parameters ({', '.join(names)}) but {len(box)} bounds")
-    return _Problem(names, box, duration, dict(overrides or {}))
+    scale = checked_scales(scales, len(names))
+    for n, (lo, _hi), sc in zip(names, box, scale, strict=True):
+        if sc == "log" and not lo > 0:
+            raise ParameterError(f"{n}: a log scale needs bounds above 0, got lo = {lo:g}")
+    return _Problem(names, box, duration, dict(overrides or {}), scale)
 
 
 def _checked_cost(
@@ -250,7 +292,7 @@ def _checked_cost(
 ) -> ScenarioCost:
     """The objective, its controller built at the corners and centre of the box first, so
     an unknown name or a rejected value fails before any run."""
-    lower, upper = pso.box_bounds(problem.bounds)
+    lower, upper = pso.box_bounds(problem.search_bounds())
     cost = ScenarioCost(
         base,
         problem.params,
@@ -259,6 +301,7 @@ def _checked_cost(
         alpha1=alpha1,
         alpha2=alpha2,
         penalty=penalty,
+        scales=problem.scales,
     )
     for x in (lower, upper, 0.5 * (lower + upper)):
         cost.check(x)
@@ -338,6 +381,7 @@ def tune(
     alpha1: float = ALPHA1,
     alpha2: float = ALPHA2,
     penalty: float = DIVERGED_PENALTY,
+    scales: Sequence[str] | None = None,
 ) -> TuneResult:
     """Tune controller parameters of a scenario by minimising J (eq 5.8).
 
@@ -347,7 +391,9 @@ def tune(
         The scenario TOML file.
     params : Sequence[str] or None, optional
         Controller parameter names (e.g. ``["kp", "kd", "gamma1", "gamma2"]``); on resume
-        None takes them from the checkpoint's metadata.
+        None takes them from the checkpoint's metadata; None with ``bounds`` None (not on
+        resume): the parameters the controller declares tunable, with their ranges and
+        scales (:func:`declared_problem`).
     bounds : Bounds or None, optional
         ``[(lo, hi), ...]`` per parameter (same units as the parameters); on resume None
         takes them from the checkpoint's metadata.
@@ -386,6 +432,10 @@ def tune(
         Eq 5.8 weights.
     penalty : float, optional
         Base of the divergence penalty.
+    scales : Sequence[str] or None, optional
+        ``"linear"`` or ``"log"`` per parameter: the scale the search moves on (log: on
+        log10 of the value, for gains spanning decades); None: linear (on resume: the
+        checkpoint's).
 
     Returns
     -------
@@ -413,10 +463,21 @@ def tune(
     if resume:
         meta = ckpt_files.read_meta(ckpt, method)
         _check_same_scenario(meta, ckpt_files.meta_path(ckpt), base)
-        params, bounds, duration, overrides = _resumed_problem(
-            meta, ckpt_files.meta_path(ckpt), params, bounds, duration, overrides, alpha1, alpha2
+        params, bounds, duration, overrides, scales = _resumed_problem(
+            meta,
+            ckpt_files.meta_path(ckpt),
+            params,
+            bounds,
+            duration,
+            overrides,
+            alpha1,
+            alpha2,
+            scales,
         )
-    problem = _problem(params, bounds, duration, overrides)
+    elif params is None and bounds is None:
+        params, bounds, declared_scales = declared_problem(base)
+        scales = declared_scales if scales is None else scales
+    problem = _problem(params, bounds, duration, overrides, scales)
     cost = _checked_cost(base, problem, alpha1, alpha2, penalty)
     initial = _starting_values(cost.scenario, problem.params)
     _make_output_folder(out_dir)
@@ -424,7 +485,7 @@ def tune(
     if meta is not None and "initial_cost" in meta:
         initial_cost = float(meta["initial_cost"])
     else:
-        initial_cost = cost(np.array([initial[n] for n in problem.params]))
+        initial_cost = cost(cost.position(initial))
     if meta is None:
         eval_csv.unlink(missing_ok=True)
         meta = {
@@ -433,6 +494,7 @@ def tune(
             "scenario_sha256": _scenario_digest(base),
             "params": problem.params,
             "bounds": [list(b) for b in problem.bounds],
+            "scales": list(problem.scales),
             "duration": problem.duration,
             "overrides": problem.overrides,
             "alpha1": alpha1,
@@ -450,8 +512,8 @@ def tune(
     try:
         result = _search(
             method,
-            EvaluationLog(evaluator, eval_csv, problem.params, done),
-            problem.bounds,
+            EvaluationLog(evaluator, eval_csv, problem.params, done, cost.values),
+            problem.search_bounds(),
             ckpt,
             resume=resume,
             config=config,
@@ -507,6 +569,7 @@ def tune(
         **res.to_dict(),
         "params": problem.params,
         "bounds": [list(b) for b in problem.bounds],
+        "scales": list(problem.scales),
         "duration_s": dur,
         "overrides": problem.overrides,
         "alpha1": alpha1,

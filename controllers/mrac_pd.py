@@ -218,6 +218,8 @@ class MracPD(Controller):
         "kd": Tunable(1.0, 100.0, "log"),
         "gamma1": Tunable(1e2, 1e6, "log"),
         "gamma2": Tunable(1e2, 1e6, "log"),
+        # the reference model sets how closely q_d is tracked at all: a design choice
+        "omega0": Tunable(50.0, 3000.0, "log"),
     }
     #: The thesis' two variants (chapter 5): IO and FO adaptation (beta = 0.8).
     VARIANTS = {"mrac_pd_io": {"order": 1.0}, "mrac_pd_fo": {"order": 0.8}}

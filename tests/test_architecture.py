@@ -37,6 +37,7 @@ LAYERS: dict[str, int] = {
     "veloce_mj.report": 8,
     "veloce_mj.bench": 8,
     "veloce_mj.identification": 8,
+    "veloce_mj.league": 8,
     "veloce_mj.cli": 9,
     "veloce_mj.api": 9,
     "veloce_mj.launcher": 10,

@@ -115,7 +115,9 @@ def _write(path: Path, text: str) -> Path:
     return path
 
 
-def _task_files(taskset: TaskSet, tasks: Sequence[LeagueTask], opts: LeagueOptions) -> dict[str, Path]:
+def _task_files(
+    taskset: TaskSet, tasks: Sequence[LeagueTask], opts: LeagueOptions
+) -> dict[str, Path]:
     placeholder = PLACEHOLDER if PLACEHOLDER in ctl.REGISTRY else sorted(ctl.REGISTRY)[0]
     return {
         t.name: _write(
@@ -145,7 +147,9 @@ def _tune_all(
 
         def said(iteration: int, best: float, name: str = entry.name, k: int = k) -> None:
             if progress:
-                progress("tune", f"[{k}/{len(entries)}] {name}: iteration {iteration}, J {best:.6g}")
+                progress(
+                    "tune", f"[{k}/{len(entries)}] {name}: iteration {iteration}, J {best:.6g}"
+                )
 
         tuned[entry.name] = tune_entry(
             entry,
@@ -261,9 +265,7 @@ def _document(
 ) -> dict[str, Any]:
     standings = []
     for e in entries:
-        runs = {
-            t.name: {s: dict(results[f"{e.name}|{t.name}|s{s}"]) for s in seeds} for t in tasks
-        }
+        runs = {t.name: {s: dict(results[f"{e.name}|{t.name}|s{s}"]) for s in seeds} for t in tasks}
         standings.append(standing(e.name, runs))
     by_name = {e.name: e for e in entries}
     config = pso_budget(opts.budget)

@@ -160,7 +160,9 @@ def tune_entry(
     if not entry.tuned:
         out = TunedEntry(entry.name, dict(entry.fixed), False, None, None, False, 0, 0.0)
     else:
-        out = _search(entry, scenario_file, folder / "tune", digest, budget, seed, workers, progress)
+        out = _search(
+            entry, scenario_file, folder / "tune", digest, budget, seed, workers, progress
+        )
         out = TunedEntry(**{**asdict(out), "wall_s": time.perf_counter() - start})
     files.write_atomic(
         store, (json.dumps({**asdict(out), "digest": digest}, indent=2) + "\n").encode()

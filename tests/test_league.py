@@ -292,9 +292,13 @@ def test_readme_block_is_replaced_in_place(tmp_path: Path):
 
 
 def test_the_readme_shows_the_leaderboard_of_the_docs():
-    """The README's block is what ``veloce league --from docs/league --readme`` writes from
-    the league.json kept in the docs."""
-    doc = json.loads((ROOT / "docs" / "league" / "league.json").read_text())
+    """The README's block is what ``veloce league --from docs --readme README.md`` writes
+    from the league.json kept in the docs, and the leaderboard page is that league's."""
+    doc = json.loads((ROOT / "docs" / "league.json").read_text())
+    page = (ROOT / "docs" / "leaderboard.md").read_text()
+    figures = [f"images/league_{name}" for name in leaderboard.FIGURES]
+    assert page == leaderboard.leaderboard_markdown(doc, figures)
+    assert all((ROOT / "docs" / f).is_file() for f in figures)
     assert leaderboard.readme_block(doc) in (ROOT / "README.md").read_text()
     assert len(doc["entries"]) >= 11 and not doc["quick"]
 
@@ -322,3 +326,30 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, args: list[str], match
     assert match in lines[-1] and "Traceback" not in proc.stderr
     if not lines[-1].startswith("veloce league: error: argument"):  # argparse: usage first
         assert len(lines) == 1, lines
+
+
+def test_ctrl_c_keeps_what_finished_and_the_next_league_reuses_it(tmp_path: Path):
+    """SIGINT once the first evaluation run is reported: exit 130; the same league started
+    again tunes nothing and runs only the evaluations that had not finished."""
+    import signal
+
+    (tmp_path / "tasks.toml").write_text(SMALL_TASKS)
+    cmd = [sys.executable, "-m", "veloce_mj", "league", "--controllers", "pd_ff"]
+    cmd += ["--task-file", str(tmp_path / "tasks.toml"), "--budget", "4", "--seeds", "2"]
+    cmd += ["--workers", "1", "--out", str(tmp_path / "league")]
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+    assert proc.stderr is not None
+    seen = []
+    for line in proc.stderr:  # blocks until the child writes: no clock in the test
+        seen.append(line)
+        if line.startswith("league evaluate: [1/4]"):
+            proc.send_signal(signal.SIGINT)
+            break
+    rest = proc.stderr.read()
+    assert proc.wait(timeout=300) == 130, "".join(seen) + rest
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    evaluated = [ln for ln in again.stderr.splitlines() if ln.startswith("league evaluate")]
+    assert 1 <= len(evaluated) <= 3 and not any(
+        "iteration" in ln for ln in again.stderr.splitlines()
+    )

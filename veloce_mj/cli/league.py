@@ -10,9 +10,11 @@ with the same budget on the tuning task, then evaluated on every task at the see
 the hardware plant; the ranking ties entries whose scores differ within the margin. Writes,
 in ``--out`` (default ``runs/league``): ``league.json``, ``leaderboard.md``, ``tasks.png``,
 ``error_vs_effort.png``, and the stored tunings and runs a later league over the same
-folder reuses (``--fresh`` forgets them). ``--docs PATH`` also writes the leaderboard page,
-``--readme PATH`` the leaderboard block of a README; with ``--from DIR`` both come from an
-earlier league's ``league.json`` without running anything. The rules: docs/league.md.
+folder reuses (``--fresh`` forgets them). ``--docs PATH`` also writes the leaderboard page
+(with ``league.json`` beside it and the figures in ``images/``), ``--readme PATH`` the
+leaderboard block of a README; with ``--from DIR`` both come from an earlier league's
+``league.json`` (a league folder, or the docs folder) without running anything. The rules:
+docs/league.md.
 """
 
 from __future__ import annotations
@@ -104,7 +106,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="a league task file instead of the shipped one (its format: docs/league.md)",
     )
     p.add_argument(
-        "--docs", default=None, metavar="PATH", help="also write the leaderboard page here"
+        "--docs",
+        default=None,
+        metavar="PATH",
+        help="also write the leaderboard page here, with league.json beside it and its "
+        "figures in images/ beside it (docs/leaderboard.md)",
     )
     p.add_argument(
         "--readme",
@@ -176,7 +182,7 @@ def league_command(args: argparse.Namespace) -> int:
 
         document = run_league(_options(args), _progress(not args.quiet))
     if args.docs:
-        leaderboard.write_markdown(document, Path(args.docs))
+        leaderboard.write_docs(document, Path(args.docs))
     if args.readme:
         leaderboard.update_readme(document, Path(args.readme))
     if args.json:

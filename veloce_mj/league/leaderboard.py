@@ -8,8 +8,9 @@ evaluations), ``score`` (``{mean, lo, hi, n}``, mm), ``tasks`` (task -> metric -
 ``{mean, lo, hi, n}``) and ``diverged`` (task names); beside them the league's settings
 (tasks, seeds, budget, margin, command, date, machine, wall time).
 
-Figures: ``tasks.png``, one panel per task, a bar per entry (mean RMSE_c over the seeds,
-its 95 % interval as an error bar, diverged tasks hatched); ``error_vs_effort.png``, each
+Figures: ``tasks.png``, one panel per task, a point per entry (mean RMSE_c over the seeds,
+its 95 % interval as an error bar; hollow where a seed diverged, "diverged" where none
+completed); ``error_vs_effort.png``, each
 entry's score against its mean control effort IAU over the tasks.
 """
 
@@ -90,8 +91,13 @@ def leaderboard_table(document: Mapping[str, Any]) -> str:
     return "\n".join(rows) + "\n"
 
 
-def leaderboard_markdown(document: Mapping[str, Any]) -> str:
-    """The whole leaderboard page: how it was made, the table, the tasks and the rules."""
+#: The figures of a league, by file name in its folder.
+FIGURES = ("tasks.png", "error_vs_effort.png")
+
+
+def leaderboard_markdown(document: Mapping[str, Any], figures: Sequence[str] = FIGURES) -> str:
+    """The whole leaderboard page: how it was made, the table, the tasks, the rules and the
+    figures (``figures``: their paths relative to the page, :data:`FIGURES` beside it)."""
     tasks = "\n".join(f"- `{k}`: {v}" for k, v in document["tasks"].items())
     seeds = document["seeds"]
     tuning = document["tuning"]
@@ -107,22 +113,36 @@ def leaderboard_markdown(document: Mapping[str, Any]) -> str:
         f"seed {tuning['seed']}, then evaluated on the hardware plant at seeds "
         f"{seeds[0]}..{seeds[-1]} ({len(seeds)}). Score: the geometric mean over the tasks of "
         f"RMSE_c, per seed; mean and 95 % interval over the seeds. `2=`: tied with the "
-        f"entry above it (their paired score ratio's interval reaches within "
-        f"{document['margin']:.0%} of 1). A diverged task ranks the entry after every entry "
-        "that completed all tasks.",
+        f"entry ranked 2 (the interval of the paired ratio of their per-seed scores reaches "
+        f"below 1 + {document['margin']:.0%}). A diverged task ranks the entry after every "
+        "entry that completed all tasks.",
         "",
         "Tasks:",
         "",
         tasks,
         "",
+        *[f"![{name}]({path})\n" for name, path in zip(FIGURES, figures, strict=True)],
     ]
     return "\n".join(lines)
 
 
-def write_markdown(document: Mapping[str, Any], path: Path) -> Path:
-    """Write the leaderboard page atomically."""
-    files.write_atomic(path, leaderboard_markdown(document).encode(), "leaderboard")
+def write_markdown(
+    document: Mapping[str, Any], path: Path, figures: Sequence[str] = FIGURES
+) -> Path:
+    """Write the leaderboard page atomically (``figures``: as :func:`leaderboard_markdown`)."""
+    files.write_atomic(path, leaderboard_markdown(document, figures).encode(), "leaderboard")
     return path
+
+
+def write_docs(document: Mapping[str, Any], page: Path) -> Path:
+    """The documentation's leaderboard: the page, ``league.json`` beside it and the figures,
+    drawn from the document, as ``images/league_<name>`` beside it."""
+    folder = page.parent
+    names = [f"images/league_{name}" for name in FIGURES]
+    plot_tasks(document, folder / names[0])
+    plot_error_vs_effort(document, folder / names[1])
+    write_json(document, folder / "league.json")
+    return write_markdown(document, page, names)
 
 
 def readme_block(document: Mapping[str, Any]) -> str:
@@ -161,7 +181,7 @@ def plot_tasks(document: Mapping[str, Any], path: Path) -> Path:
     fig, axes = plt.subplots(
         rows,
         cols,
-        figsize=(4.6 * cols, 0.28 * len(entries) * rows + 1.4 * rows),
+        figsize=(4.6 * cols, (0.28 * len(entries) + 1.4) * rows),
         squeeze=False,
         layout="constrained",
     )
@@ -178,19 +198,36 @@ def plot_tasks(document: Mapping[str, Any], path: Path) -> Path:
 
 
 def _task_panel(ax: Any, entries: Sequence[Mapping[str, Any]], task: str, names: list[str]) -> None:
-    y = list(range(len(entries)))
+    """One task: each entry's mean RMSE_c as a point with its interval (a log axis, so a
+    point, not a bar whose length would depend on the axis' end); a task on which a seed
+    diverged drawn hollow, one on which no seed completed written out."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
     for i, e in enumerate(entries):
         stats = e["tasks"].get(task, {}).get(SCORE_METRIC)
+        diverged = task in e["diverged"]
         if not stats:
+            ax.annotate(
+                "diverged",
+                (0.02, i),
+                xycoords=("axes fraction", "data"),
+                va="center",
+                color="C3",
+                fontsize=7,
+            )
             continue
         err = [[stats["mean"] - stats["lo"]], [stats["hi"] - stats["mean"]]]
-        hatch = "//" if task in e["diverged"] else None
-        ax.barh(i, stats["mean"], xerr=err, color=f"C{i % 10}", hatch=hatch, capsize=2)
-    ax.set_yticks(y, names, fontsize=7)
-    ax.invert_yaxis()
+        face = "white" if diverged else f"C{i % 10}"
+        ax.errorbar(stats["mean"], i, xerr=err, fmt="o", color=f"C{i % 10}", mfc=face, capsize=2)
+    ax.set_yticks(range(len(entries)), names, fontsize=7)
+    ax.set_ylim(len(entries) - 0.5, -0.5)
     ax.set_xscale("log")
+    ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.grid(True, axis="x", which="major", alpha=0.3)
     ax.set_title(task, fontsize=9)
-    ax.set_xlabel("RMSE_c [mm] (hatched: a seed diverged)", fontsize=8)
+    ax.set_xlabel("RMSE_c [mm] (hollow: a seed diverged)", fontsize=8)
 
 
 def plot_error_vs_effort(document: Mapping[str, Any], path: Path) -> Path:
@@ -199,23 +236,26 @@ def plot_error_vs_effort(document: Mapping[str, Any], path: Path) -> Path:
     from veloce_mj.outputs.plots import pyplot, save_png
 
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7.5, 5.0), layout="constrained")
+    fig, ax = plt.subplots(figsize=(9.0, 5.0), layout="constrained")
     for i, e in enumerate(document["entries"]):
         effort = _mean_over_tasks(e, "iau_nm_s")
         score = e["score"]
         if effort is None or score is None:
             continue
         err = [[score["mean"] - score["lo"]], [score["hi"] - score["mean"]]]
-        ax.errorbar(effort, score["mean"], yerr=err, fmt="o", color=f"C{i % 10}", capsize=3)
-        ax.annotate(
-            f"{e['rank']}. {e['controller']}",
-            (effort, score["mean"]),
-            textcoords="offset points",
-            xytext=(7, 6 if i % 2 == 0 else -12),  # alternate sides: neighbours stay legible
-            fontsize=8,
+        label = f"{e['rank']}{'=' if e.get('tied_with') else ''}. {e['controller']}"
+        ax.errorbar(
+            effort, score["mean"], yerr=err, fmt="o", color=f"C{i % 10}", capsize=3, label=label
         )
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
     ax.set_yscale("log")
-    ax.margins(x=0.2, y=0.1)  # room for the labels of the outermost entries
+    ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(NullFormatter())
+    ax.margins(x=0.1, y=0.1)
+    # a legend, not labels at the points: entries of equal effort sit on top of each other
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="rank. entry")
     ax.set_xlabel("control effort IAU, mean over the tasks [N m s]")
     ax.set_ylabel("score: geometric mean of RMSE_c over the tasks [mm]")
     ax.set_title("Tracking error against control effort (entries that completed every task)")

@@ -35,7 +35,7 @@ from veloce_mj.report.statistics import MARGIN
 
 from . import leaderboard
 from .entries import Entry, select_entries
-from .ranking import rank_entries, standing
+from .ranking import Standing, rank_entries, standing
 from .tasks import LeagueTask, TaskSet, load_tasks, scenario_text
 from .tuning import TunedEntry, pso_budget, tune_entry
 
@@ -294,7 +294,7 @@ def _document(
     }
 
 
-def _entry(s: Any, entry: Entry, tuned: TunedEntry) -> dict[str, Any]:
+def _entry(s: Standing, entry: Entry, tuned: TunedEntry) -> dict[str, Any]:
     return {
         "controller": entry.name,
         "registered": entry.controller,

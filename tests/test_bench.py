@@ -82,6 +82,8 @@ def test_rows(suite: dict[str, Any]) -> None:
         assert row["same_physics"] is True, name  # every quick row steps the multibody model
         assert row["timestep_s"] == scenario_timestep(name), name
         assert row["physics_steps"] == round(DURATION / row["timestep_s"]), name
+        second = (row["second_run_ratio_min"], row["second_run_ratio"], row["second_run_ratio_max"])
+        assert 0 < second[0] <= second[1] <= second[2], name
 
 
 @pytest.mark.slow
@@ -268,9 +270,10 @@ def test_markdown_table_prints_the_numbers(suite: dict[str, Any]) -> None:
     lines = bench.markdown_table(suite).splitlines()
     assert lines[0] == (
         "| scenario | bare us/step | closed loop us/step | ratio (median [range]) | "
-        "real-time x | physics | control+rec | metrics | logging | setup s | peak MB |"
+        "second run in process ratio (goal <= 1.3) | real-time x | physics | control+rec | "
+        "metrics | logging | setup s | peak MB |"
     )
-    assert lines[1] == "|---" * 11 + "|"
+    assert lines[1] == "|---" * 12 + "|"
     for line, row in zip(lines[2:], suite["scenarios"], strict=True):
         cells = cells_of(line)
         assert cells[0] == row["name"]
@@ -283,9 +286,16 @@ def test_markdown_table_prints_the_numbers(suite: dict[str, Any]) -> None:
         assert float(ratio) == pytest.approx(row["ratio"], abs=5e-4)
         lo, hi = spread.rstrip("]").split("-")
         assert float(lo) <= float(ratio) <= float(hi)
-        assert float(cells[5].rstrip(" %")) == pytest.approx(100 * row["share_physics"], abs=0.5)
-        assert float(cells[7].rstrip(" %")) == pytest.approx(100 * row["share_metrics"], abs=0.5)
-        assert float(cells[10]) == pytest.approx(row["peak_rss_mb"], abs=0.5)
+        assert cells[4] == bench.ratio_cell(
+            row["second_run_ratio"],
+            row["second_run_ratio_min"],
+            row["second_run_ratio_max"],
+            2,
+            False,
+        )
+        assert float(cells[6].rstrip(" %")) == pytest.approx(100 * row["share_physics"], abs=0.5)
+        assert float(cells[8].rstrip(" %")) == pytest.approx(100 * row["share_metrics"], abs=0.5)
+        assert float(cells[11]) == pytest.approx(row["peak_rss_mb"], abs=0.5)
 
 
 def check_process_markdown_table(table: dict[str, Any]) -> None:
@@ -329,6 +339,9 @@ def test_markdown_table_with_interpreted_column() -> None:
         "interpreted_ratio": 7.45,
         "interpreted_ratio_min": 7.35,
         "interpreted_ratio_max": 7.54,
+        "second_run_ratio": 1.21,
+        "second_run_ratio_min": 1.18,
+        "second_run_ratio_max": 1.3,
         "realtime_factor": 6.7,
         "share_physics": 0.92,
         "share_control_recording": 0.05,
@@ -340,11 +353,11 @@ def test_markdown_table_with_interpreted_column() -> None:
     # the README's speed table, header and first row as printed there
     assert bench.markdown_table({"scenarios": [row]}).splitlines() == [
         "| scenario | bare us/step | closed loop us/step | ratio (median [range]) | "
-        "interpreted ratio | real-time x | physics | control+rec | metrics | logging | setup s "
-        "| peak MB |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
-        "| l1_ff_fo_adaptation | 13.6 | 14.8 | 1.089 [1.067-1.174] | 7.45 [7.35-7.54] | 6.7 "
-        "| 92 % | 5 % | 1 % | 2 % | 0.22 | 283 |",
+        "interpreted ratio | second run in process ratio (goal <= 1.3) | real-time x | physics "
+        "| control+rec | metrics | logging | setup s | peak MB |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| l1_ff_fo_adaptation | 13.6 | 14.8 | 1.089 [1.067-1.174] | 7.45 [7.35-7.54] "
+        "| 1.21 [1.18-1.30] | 6.7 | 92 % | 5 % | 1 % | 2 % | 0.22 | 283 |",
     ]
 
 
@@ -395,7 +408,7 @@ def test_fault_flag_only_where_the_loop_steps_the_same_physics() -> None:
     assert not row["same_physics"] and not row["measurement_fault"] and row["fault_pairs"] == 0
     assert bench.measurement_faults([row], []) == []
     cells = cells_of(bench.markdown_table({"scenarios": [row]}).splitlines()[2])
-    assert cells[3] == "0.900 [0.850-1.100]" and cells[5:7] == ["n/a", "n/a"]
+    assert cells[3] == "0.900 [0.850-1.100]" and cells[6:8] == ["n/a", "n/a"]
     row = bench._row(pd_ff, fake_result(), 2000, 3, *times, ratios)
     cell = cells_of(bench.markdown_table({"scenarios": [row]}).splitlines()[2])[3]
     assert cell == "fault (0.900 [0.850-1.100])"
@@ -438,6 +451,7 @@ def test_process_row_goals() -> None:
     }
     row = bench.process_row("pd_ff", 21000, 5e-4, 10.5, cast(Any, measured))
     assert row["pairs"] == 2 and row["warm_peak_mb"] == 242.0
+    assert row["cold_minus_warm_s"] == pytest.approx(1.6, rel=1e-12)  # median of 1.5 and 1.7
     assert row["meets_peak_goal"] and row["meets_goals"]
     check_process_markdown_table({"rows": [row]})
     cells = cells_of(bench.process_markdown_table({"rows": [row]}).splitlines()[2])
@@ -535,7 +549,7 @@ def test_floor_figures_and_table_are_pairwise() -> None:
     lines = bench.floor_markdown_table({"rows": [row]}).splitlines()
     cells = cells_of(lines[2])
     assert cells[:4] == ["pd_ff", "1.00", "3.00", "2.00 [1.50-3.00]"]
-    assert cells[-2:] == ["2.50 [2.50-2.50]"] * 2
+    assert cells[-3:-1] == ["2.50 [2.50-2.50]"] * 2 and cells[-1] == "0.00"  # cold = warm
     no_floor = bench.process_row("pd_ff", 21000, 5e-4, 10.5, cast(Any, measured))
     assert no_floor["numba_floor"] is None
     assert (

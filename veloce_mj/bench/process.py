@@ -190,7 +190,10 @@ class ProcessRow(TypedDict):
     """One scenario of the whole-process table: its run (steps, timestep s, duration s),
     the pairs per variant, the figures per variant (:class:`VariantFigures`, keyed by
     :data:`VARIANTS`), the warm run's peak memory against :data:`PEAK_GOAL_MB`, whether
-    every goal is met, and the numba floor (:class:`FloorFigures`; None when not measured)."""
+    every goal is met, the numba floor (:class:`FloorFigures`; None when not measured) and
+    ``cold_minus_warm_s``, the cold start's cost over a warm one: the median over the pair
+    rounds of the cold run's wall time minus the warm run's (numba compiling the law and the
+    loop, the caches filled), s."""
 
     name: str
     physics_steps: int
@@ -203,6 +206,7 @@ class ProcessRow(TypedDict):
     meets_peak_goal: bool
     meets_goals: bool
     numba_floor: FloorFigures | None
+    cold_minus_warm_s: float
 
 
 class FloorFigures(PairFigures):
@@ -366,6 +370,7 @@ def process_row(
         "meets_peak_goal": meets_peak,
         "meets_goals": meets_peak and all(f["meets_goal"] for f in variants.values()),
         "numba_floor": None if floor is None else floor_figures(*floor),
+        "cold_minus_warm_s": cold_minus_warm_s(variants),
     }
 
 
@@ -630,6 +635,14 @@ def process_markdown_table(table: dict[str, Any], measure: str = "wall") -> str:
     return "\n".join(markdown.table(headers, body))
 
 
+def cold_minus_warm_s(variants: dict[str, VariantFigures]) -> float:
+    """The cold start's cost over a warm one, s: the median over the pair rounds of the cold
+    run's wall time minus the warm run's (numba compiling the law and the loop, the caches
+    filled; also read from a saved result that predates the field)."""
+    cold, warm = variants["cold"]["runs_s"], variants["warm"]["runs_s"]
+    return float(np.median(np.subtract(cold, warm)))
+
+
 def floor_markdown_table(table: dict[str, Any]) -> str:
     """The numba floor of every row of :func:`process_table` in Markdown.
 
@@ -643,10 +656,11 @@ def floor_markdown_table(table: dict[str, Any]) -> str:
     str
         Per scenario: the bare process, the floor process (s) and their ratio, median
         [range], in wall and CPU time; beside it the warm runs' ratios, which the floor
-        bounds from below ("-": no floor measured).
+        bounds from below ("-": no floor measured), and the cold start's cost over a
+        warm one (``cold_minus_warm_s``).
     """
     headers = ["scenario", "bare process s", "numba floor s", "floor ratio", "floor cpu ratio"]
-    headers += ["warm, no plots/MCAP ratio", "warm ratio"]
+    headers += ["warm, no plots/MCAP ratio", "warm ratio", "cold - warm s"]
     body = []
     for r in table["rows"]:
         floor, figs = r.get("numba_floor"), r["variants"]
@@ -661,5 +675,6 @@ def floor_markdown_table(table: dict[str, Any]) -> str:
         for key in ("warm_no_outputs", "warm"):
             f = figs[key]
             cells.append(ratio_cell(f["ratio"], f["ratio_min"], f["ratio_max"], 2, False))
+        cells.append(f"{r.get('cold_minus_warm_s', cold_minus_warm_s(figs)):.2f}")
         body.append(cells)
     return "\n".join(markdown.table(headers, body))

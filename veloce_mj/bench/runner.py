@@ -9,6 +9,10 @@ then bare physics, back to back, so that machine noise cancels in each pair's ra
   controller and its fractional filters + recording), plus the run's metrics and writing the
   MCAP log at the default rate (what ``veloce run`` pays for its log: the MCAP carries the
   metrics), divided by the number of physics steps;
+* ``second_run_ratio``: the whole ``simulate()`` of the scenario called again in the same
+  process (set-up included: what a notebook or a campaign worker pays for each run after
+  its first) plus its metrics, over the bare steps of the same pair (goal
+  :data:`SECOND_RUN_GOAL`);
 * ``ratio`` = closed loop / bare (the speed goal: <= 1.25), ``realtime_factor`` (simulated
   time / wall time of the closed loop);
 * shares of the closed-loop time: physics (the bare time), control + recording (loop minus
@@ -173,6 +177,8 @@ GUIDE_EXAMPLE = package_dir().parent / "examples" / "plain_pd.py"
 #: Interleaved pairs per row of the per-step table (``quick``: :data:`QUICK_PAIRS`).
 PAIRS = 7
 QUICK_PAIRS = 3
+#: Goal of issue 30: a second ``simulate()`` in one process (and its metrics) / bare steps.
+SECOND_RUN_GOAL = 1.3
 
 
 class BenchRow(TypedDict, total=False):
@@ -183,7 +189,9 @@ class BenchRow(TypedDict, total=False):
     ratios ``pair_ratios``; ``same_physics`` whether the closed loop steps the multibody
     model (only then can a ratio be a ``measurement_fault``; ``fault_pairs`` counts the
     pairs below :data:`FAULT_RATIO`); the ``interpreted_*`` fields only with
-    ``interpreted``.
+    ``interpreted``; ``second_run_ratio`` (with its range) the whole ``simulate()`` call
+    again in the same process, set-up included, plus its metrics, over the bare steps of the
+    same pair (:data:`SECOND_RUN_GOAL`).
     """
 
     name: str
@@ -215,6 +223,9 @@ class BenchRow(TypedDict, total=False):
     interpreted_ratio: float
     interpreted_ratio_min: float
     interpreted_ratio_max: float
+    second_run_ratio: float
+    second_run_ratio_min: float
+    second_run_ratio_max: float
     peak_rss_mb: float
 
 
@@ -350,12 +361,15 @@ def bench_scenario(
     _timed_outputs(result)  # warm-up of the metrics and the MCAP writer (first-call set-up)
     steps = result.physics_steps
     chunk = engine_chunk(result.control_period, result.timestep)
-    loops, mets, logs, bares, ratios, interp = [], [], [], [], [], []
+    loops, mets, logs, bares, ratios, interp, seconds = [], [], [], [], [], [], []
     slow = s.with_overrides({"simulation.fast_path": False}) if interpreted else None
     for _ in range(repeats):
+        start = time.perf_counter()
         result = simulate(s)
+        whole = time.perf_counter() - start  # the whole call: what a second run costs
         met, log = _timed_outputs(result)
         bare = bare_step_time(s, steps, chunk, 1)
+        seconds.append((whole + met) / bare)
         loops.append(result.loop_time_s)
         mets.append(met)
         logs.append(log)
@@ -364,6 +378,9 @@ def bench_scenario(
         if slow is not None:
             interp.append(simulate(slow).loop_time_s / bare_step_time(s, steps, chunk, 1))
     row = _row(s, result, steps, repeats, bares, loops, mets, logs, ratios)
+    row["second_run_ratio"], row["second_run_ratio_min"], row["second_run_ratio_max"] = (
+        median_spread(seconds)
+    )
     if interp:
         row["interpreted_ratio"], row["interpreted_ratio_min"], row["interpreted_ratio_max"] = (
             median_spread(interp)
@@ -803,6 +820,7 @@ def markdown_table(report: dict[str, Any]) -> str:
     interp = any("interpreted_ratio" in r for r in rows)
     headers = ["scenario", "bare us/step", "closed loop us/step", "ratio (median [range])"]
     headers += ["interpreted ratio"] if interp else []
+    headers += [f"second run in process ratio (goal <= {SECOND_RUN_GOAL:g})"]
     headers += ["real-time x", "physics", "control+rec", "metrics", "logging", "setup s"]
     headers += ["peak MB"]
     body = []
@@ -817,6 +835,9 @@ def markdown_table(report: dict[str, Any]) -> str:
         if interp:
             lo, hi = r["interpreted_ratio_min"], r["interpreted_ratio_max"]
             cells.append(spread_cell(r["interpreted_ratio"], lo, hi, 2))
+        second = r.get("second_run_ratio")
+        lo, hi = r.get("second_run_ratio_min"), r.get("second_run_ratio_max")
+        cells.append("-" if second is None else ratio_cell(second, lo, hi, 2, False))
         # on another plant the bare multibody time is no part of the closed loop's
         same = r.get("same_physics", True)
         cells += [

@@ -252,11 +252,14 @@ def fk(
             f"forward kinematics: q = {np.array2string(qb, precision=4)} rad is not finite"
         )
     X = np.tile(HOME_POSE, (len(qb), 1)) if guess is None else _batch(guess)[0].copy()
+    B = points_B(qb, params)  # fixed by q: computed once, not at every iteration
     for _ in range(max_iter):
-        f = constraint_residual(X, qb, params)
+        # constraint_residual and jacobians' J_x, from one C_i - B_i (the same arithmetic)
+        BC = points_C(X, params) - B
+        f = np.einsum("...k,...k->...", BC, BC) - params.l**2
         if np.all(np.abs(f) < tol) and np.all(np.isfinite(X)):
             return X[0] if single else X
-        Jx, _ = jacobians(X, qb, params)
+        Jx = np.concatenate([BC, (BC[..., 2] * D)[..., None]], axis=-1)
         X = X - np.linalg.solve(2 * Jx, f[..., None])[..., 0]
     raise ConvergenceError(
         f"forward kinematics did not converge for q = {np.array2string(qb, precision=4)} rad "

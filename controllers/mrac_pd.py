@@ -216,9 +216,10 @@ class MracPD(Controller):
     TUNABLE = {
         "kp": Tunable(50.0, 5000.0, "log"),
         "kd": Tunable(1.0, 100.0, "log"),
-        "gamma1": Tunable(1e2, 1e6, "log"),
-        "gamma2": Tunable(1e2, 1e6, "log"),
-        # the reference model sets how closely q_d is tracked at all: a design choice
+        "gamma1": Tunable(1e2, 1e7, "log"),
+        "gamma2": Tunable(1e2, 1e7, "log"),
+        # the reference model sets how closely q_d is tracked at all: a design choice, kept
+        # below pi / T = 3142 rad/s of a 1 ms control period
         "omega0": Tunable(50.0, 3000.0, "log"),
     }
     #: The thesis' two variants (chapter 5): IO and FO adaptation (beta = 0.8).

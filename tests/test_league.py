@@ -68,7 +68,7 @@ def test_the_shipped_tasks_are_the_issues_and_valid_scenarios(tmp_path: Path):
         "unseen_path",
         "parameter_error",
     ]
-    assert ts.tuning_task == "appendix6"
+    assert ts.tuning_task == "appendix6" and ts.weights == (1.0, 0.0)  # docs/league.md
     for task in ts.tasks.values():
         for quick in (False, True):
             path = tmp_path / f"{task.name}-{quick}.toml"
@@ -104,6 +104,11 @@ def test_the_generated_path_is_seeded_reachable_and_new():
         ("[task.a]\ndescription = 'x'\n[tuning]\ntask = 'b'\n", "tuning.task: expected one of"),
         ("[task.a]\ndescription = 'x'\nsets = {}\n[tuning]\ntask = 'a'\n", "task.a.sets"),
         ("[task.a]\ndescription = 'x'\ngenerate = {seed = 1}\n", "task.a.generate: expected"),
+        ("[task.a]\ndescription = 'x'\n[tuning]\ntask = 'a'\nalpha2 = -1\n", "tuning.alpha2"),
+        (
+            "[task.a]\ndescription = 'x'\n[tuning]\ntask = 'a'\nalpha1 = 0\n",
+            "tuning.alpha1: expected a weight > 0",
+        ),
     ],
 )
 def test_a_bad_task_file_names_the_file_and_key(tmp_path: Path, text: str, match: str):

@@ -835,9 +835,18 @@ def markdown_table(report: dict[str, Any]) -> str:
         if interp:
             lo, hi = r["interpreted_ratio_min"], r["interpreted_ratio_max"]
             cells.append(spread_cell(r["interpreted_ratio"], lo, hi, 2))
-        second = r.get("second_run_ratio")
-        lo, hi = r.get("second_run_ratio_min"), r.get("second_run_ratio_max")
-        cells.append("-" if second is None else ratio_cell(second, lo, hi, 2, False))
+        if "second_run_ratio" in r:  # absent from a result saved before it was measured
+            cells.append(
+                ratio_cell(
+                    r["second_run_ratio"],
+                    r["second_run_ratio_min"],
+                    r["second_run_ratio_max"],
+                    2,
+                    False,
+                )
+            )
+        else:
+            cells.append("-")
         # on another plant the bare multibody time is no part of the closed loop's
         same = r.get("same_physics", True)
         cells += [

@@ -109,7 +109,9 @@ def leaderboard_markdown(document: Mapping[str, Any], figures: Sequence[str] = F
         "",
         leaderboard_table(document),
         f"Every entry tuned by PSO ({tuning['particles']} particles x {tuning['iterations']} "
-        f"iterations = {tuning['budget']} evaluations of J, eq 5.8) on `{tuning['task']}` at "
+        f"iterations = {tuning['budget']} evaluations of J, eq 5.8, alpha1 "
+        f"{tuning.get('alpha1', 1.0):g}, alpha2 {tuning.get('alpha2', 0.02):g}) on "
+        f"`{tuning['task']}` at "
         f"seed {tuning['seed']}, then evaluated on the hardware plant at seeds "
         f"{seeds[0]}..{seeds[-1]} ({len(seeds)}). Score: the geometric mean over the tasks of "
         f"RMSE_c, per seed; mean and 95 % interval over the seeds. `2=`: tied with the "

@@ -158,6 +158,7 @@ def _tune_all(
             budget=opts.budget,
             seed=opts.search_seed,
             workers=opts.workers,
+            weights=taskset.weights,
             progress=said,
         )
         if progress:
@@ -279,6 +280,8 @@ def _document(
         "tuning": {
             "task": taskset.tuning_task,
             "seed": taskset.tuning_seed,
+            "alpha1": taskset.weights[0],
+            "alpha2": taskset.weights[1],
             "method": "pso",
             "budget": config.n_particles * config.n_iterations,
             "particles": config.n_particles,

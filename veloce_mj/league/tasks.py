@@ -7,8 +7,10 @@ waypoints of :func:`veloce_mj.trajectory.generated_points`). :func:`scenario_tex
 task as a scenario file (TOML) with a given controller; the league writes one per task and
 swaps each entry's controller in (:mod:`veloce_mj.league.league`).
 
-The ``[tuning]`` table names the task every entry is tuned on and the seed of its scenario;
-the evaluation runs every task at the seeds 1..N.
+The ``[tuning]`` table names the task every entry is tuned on, the seed of its scenario and
+the weights of the searches' J (thesis eq 5.8: ``alpha1`` on the joint-error norm, ``alpha2``
+on the torque norm; default 1 and 0, the league's choice: docs/league.md); the evaluation
+runs every task at the seeds 1..N.
 """
 
 from __future__ import annotations
@@ -83,12 +85,16 @@ class TaskSet:
         The seed of the tuning runs' scenario.
     source : str
         The file read.
+    weights : tuple of float
+        (alpha1, alpha2) of the searches' J (thesis eq 5.8): on the joint-error norm (1/rad)
+        and on the torque norm (1/(N m)).
     """
 
     tasks: dict[str, LeagueTask]
     tuning_task: str
     tuning_seed: int
     source: str
+    weights: tuple[float, float] = (1.0, 0.0)
 
     def select(self, names: list[str] | None) -> list[LeagueTask]:
         """The tasks named (all when None), in the file's order.
@@ -146,7 +152,18 @@ def load_tasks(path: str | Path | None = None) -> TaskSet:
     seed = tuning.get("seed", 0)
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise _fail(src, "tuning.seed", "an integer >= 0")
-    return TaskSet(tasks, str(tuning_task), seed, src)
+    weights = tuple(_weight(tuning, key, src) for key in ("alpha1", "alpha2"))
+    if not any(weights):
+        raise _fail(src, "tuning.alpha1", "a weight > 0 on the error or the torque")
+    return TaskSet(tasks, str(tuning_task), seed, src, (weights[0], weights[1]))
+
+
+def _weight(tuning: Mapping[str, Any], key: str, src: str) -> float:
+    default = {"alpha1": 1.0, "alpha2": 0.0}[key]
+    value = tuning.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
+        raise _fail(src, f"tuning.{key}", "a number >= 0")
+    return float(value)
 
 
 def _task(name: str, body: Any, shared: Mapping[str, Any], src: str) -> LeagueTask:

@@ -1,18 +1,19 @@
-"""Each entry tuned on equal terms: the same optimizer, budget, task and seed.
+"""Each entry tuned on equal terms: the same optimizer, budget, task, seed and cost.
 
 :func:`tune_entry` runs :func:`veloce_mj.design.tuning.tune.tune` (global-best PSO, thesis
-appendix 5; J of thesis eq 5.8 on the tuning task) over the entry's declared tunable
-parameters, on their declared scales, with :func:`pso_budget` splitting the evaluation
-budget into particles x iterations. The values kept are the search's best, or the entry's
-defaults when the search did not beat them (J at the defaults is evaluated first and is not
-counted in the budget), so tuning never makes an entry worse on the task it was tuned on.
+appendix 5; J of thesis eq 5.8 on the tuning task, with the task file's weights) over the
+entry's declared tunable parameters, on their declared scales, with :func:`pso_budget`
+splitting the evaluation budget into particles x iterations. The values kept are the
+search's best, or the entry's defaults when the search did not beat them (J at the defaults
+is evaluated first and is not counted in the budget), so tuning never makes an entry worse
+on the task it was tuned on.
 
 Seeded and resumable: the search's checkpoint lives in ``<out>/entries/<entry>/tune``, and a
 league started again over the same folder resumes an interrupted search. The outcome is kept
 in ``tuned.json`` with a SHA-256 of what it depends on (the tuning scenario's text, the
-budget, the seed, the tunable ranges, the package's code and the controller's source folder:
-:mod:`veloce_mj.report.cells`), so a league run again with one more controller tunes only
-that one.
+budget, the seed, the weights of J, the tunable ranges, the package's code and the
+controller's source folder: :mod:`veloce_mj.report.cells`), so a league run again with one
+more controller tunes only that one.
 """
 
 from __future__ import annotations
@@ -93,11 +94,14 @@ class TunedEntry:
     wall_s: float
 
 
-def _digest(entry: Entry, scenario_text: str, budget: int, seed: int) -> str:
+def _digest(
+    entry: Entry, scenario_text: str, budget: int, seed: int, weights: tuple[float, float]
+) -> str:
     parts = [
         scenario_text,
         budget,
         seed,
+        list(weights),
         {k: [t.lo, t.hi, t.scale] for k, t in entry.tunable.items()},
         entry.fixed,
         code_digest(),
@@ -124,6 +128,7 @@ def tune_entry(
     budget: int,
     seed: int,
     workers: int,
+    weights: tuple[float, float] = (1.0, 0.0),
     progress: Callable[[int, float], None] | None = None,
 ) -> TunedEntry:
     """Tune one entry (or read back its stored outcome); module docstring.
@@ -142,6 +147,8 @@ def tune_entry(
         Seed of the search.
     workers : int
         Worker processes of the search (1: this process).
+    weights : tuple of float, optional
+        (alpha1, alpha2) of J (eq 5.8).
     progress : callable (iteration, best J), optional
         After each iteration.
 
@@ -151,7 +158,7 @@ def tune_entry(
         The values to evaluate, and how they were found.
     """
     text = scenario_file.read_text()
-    digest = _digest(entry, text, budget, seed)
+    digest = _digest(entry, text, budget, seed, weights)
     store = folder / "tuned.json"
     kept = _stored(store, digest)
     if kept is not None:
@@ -161,7 +168,7 @@ def tune_entry(
         out = TunedEntry(entry.name, dict(entry.fixed), False, None, None, False, 0, 0.0)
     else:
         out = _search(
-            entry, scenario_file, folder / "tune", digest, budget, seed, workers, progress
+            entry, scenario_file, folder / "tune", digest, budget, seed, workers, weights, progress
         )
         out = TunedEntry(**{**asdict(out), "wall_s": time.perf_counter() - start})
     files.write_atomic(
@@ -178,6 +185,7 @@ def _search(
     budget: int,
     seed: int,
     workers: int,
+    weights: tuple[float, float],
     progress: Callable[[int, float], None] | None,
 ) -> TunedEntry:
     """The PSO search of an entry's tunable parameters, resumed from its checkpoint when
@@ -201,6 +209,8 @@ def _search(
         resume=resume,
         n_iterations=config.n_iterations if resume else None,
         scales=[entry.tunable[n].scale for n in names],
+        alpha1=weights[0],
+        alpha2=weights[1],
     )
     improved = result.best_cost < result.initial_cost
     values = result.best if improved else result.initial

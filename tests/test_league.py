@@ -355,6 +355,25 @@ def test_ctrl_c_keeps_what_finished_and_the_next_league_reuses_it(tmp_path: Path
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stderr
     evaluated = [ln for ln in again.stderr.splitlines() if ln.startswith("league evaluate")]
-    assert 1 <= len(evaluated) <= 3 and not any(
-        "iteration" in ln for ln in again.stderr.splitlines()
-    )
+    # the run in flight when the signal came is lost, and none after it was started: three left
+    assert len(evaluated) == 3, again.stderr
+    assert not any("iteration" in ln for ln in again.stderr.splitlines())
+
+
+def test_every_batch_caller_stops_at_an_interrupted_run(monkeypatch: pytest.MonkeyPatch):
+    """simulate() turns Ctrl-C into an "interrupted" result (veloce run keeps its outputs);
+    the searches, campaigns, the report's and the league's runs and the bench end there."""
+    import types
+
+    from veloce_mj.design import scenario_task
+    from veloce_mj.engine import simulation
+    from veloce_mj.report.runner import Task, run_task
+
+    cut = types.SimpleNamespace(status="interrupted", message="interrupted by the user (Ctrl-C)")
+    monkeypatch.setattr(simulation, "simulate", lambda scenario, **kw: cut)
+    with pytest.raises(KeyboardInterrupt):
+        scenario_task.simulate_cached(load(ROOT / "scenarios" / "pd_ff.toml"))
+    with pytest.raises(KeyboardInterrupt):
+        run_task(Task(key="k", scenario=str(ROOT / "scenarios" / "pd_ff.toml")))
+    done = types.SimpleNamespace(status="completed")
+    assert simulation.end_batch_if_interrupted(done) is done

@@ -352,7 +352,11 @@ def bench_scenario(
     BenchRow
         The row's figures.
     """
-    from veloce_mj.engine.simulation import simulate
+    from veloce_mj.engine.simulation import end_batch_if_interrupted
+    from veloce_mj.engine.simulation import simulate as simulate_once
+
+    def simulate(scenario: Scenario) -> SimulationResult:
+        return end_batch_if_interrupted(simulate_once(scenario))  # Ctrl-C ends the bench
 
     length = run_length(quick, duration)
     if length is not None:

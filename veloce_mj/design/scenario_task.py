@@ -47,13 +47,22 @@ def simulate_cached(scenario: Scenario, cache_feedforward: bool = True) -> Simul
     -------
     SimulationResult
         The run (status ``"completed"``, ``"diverged"``, ...).
+
+    Raises
+    ------
+    KeyboardInterrupt
+        The run was interrupted (Ctrl-C or SIGTERM): the batch ends there.
     """
-    from veloce_mj.engine.simulation import clear_feedforward_cache, simulate
+    from veloce_mj.engine.simulation import (
+        clear_feedforward_cache,
+        end_batch_if_interrupted,
+        simulate,
+    )
 
     register_controllers()
     if not cache_feedforward:
         clear_feedforward_cache()
-    return simulate(scenario)
+    return end_batch_if_interrupted(simulate(scenario))  # Ctrl-C ends the search or campaign
 
 
 @dataclass(frozen=True)

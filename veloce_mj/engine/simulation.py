@@ -465,6 +465,24 @@ def cached_feedforward(
     return _FF_CACHE[key]
 
 
+def end_batch_if_interrupted(result: SimulationResult) -> SimulationResult:
+    """Raise KeyboardInterrupt for a run the user interrupted; else return the result.
+
+    :func:`simulate` turns Ctrl-C (and SIGTERM, delivered the same way) into a result with
+    status ``"interrupted"``, so that ``veloce run`` keeps the partial run's outputs. A caller
+    that runs many simulations (a report, a league, a search, a benchmark) must stop there
+    instead of going on with the next run: this is the one place that says so.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        ``result.status == "interrupted"``.
+    """
+    if result.status == "interrupted":
+        raise KeyboardInterrupt(result.message)
+    return result
+
+
 def simulate(
     scenario: Scenario,
     *,

@@ -241,7 +241,8 @@ def run_task(task: Task) -> TaskResult:
     try:
         scn = _scenario(task)
         out["seed"] = int(scn["seed"])
-        res = simulation.simulate(scn)  # its trajectory memoized per process (simulation)
+        # its trajectory memoized per process; Ctrl-C ends the whole batch, not one run
+        res = simulation.end_batch_if_interrupted(simulation.simulate(scn))
         _collect(task, res, out)
     except KeyboardInterrupt:
         raise

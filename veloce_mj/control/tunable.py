@@ -13,8 +13,9 @@ A controller class declares, next to the defaults of its ``__init__``,
 A class that declares no ``TUNABLE`` enters a league with its defaults, marked untuned; one
 without ``VARIANTS`` enters once, under its registered name. :func:`check_declarations` is
 what :func:`veloce_mj.control.controller.register` runs on both: every name must be one of
-the class's parameters, every default of a tunable parameter a scalar inside its range (the
-search starts there), every variant's value accepted by the constructor.
+the class's parameters, every default of a tunable parameter a scalar inside its range (a
+search is compared against it, and keeps it when it finds nothing better), every variant's
+value accepted by the constructor.
 
 Maps between a value ``v`` and its search variable ``u`` (:func:`to_search`,
 :func:`from_search`; ``veloce tune --bounds lo:hi:log`` searches the same way)::
@@ -146,7 +147,7 @@ def check_declarations(
         if default is None or not spec.contains(default):
             raise ControllerDefinitionError(
                 f"controller '{name}': the default of tunable {key!r} ({parameters[key]!r}) "
-                f"must be a number in [{spec.lo:g}, {spec.hi:g}] (the search starts there)"
+                f"must be a number in [{spec.lo:g}, {spec.hi:g}] (a search is compared against it)"
             )
     for entry, values in variants.items():
         if not values:

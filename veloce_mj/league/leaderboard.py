@@ -59,6 +59,13 @@ def _mean_over_tasks(entry: Mapping[str, Any], metric: str) -> float | None:
     return sum(values) / len(values) if values else None
 
 
+def _tuned_cell(entry: Mapping[str, Any]) -> str:
+    """``yes``, ``defaults kept`` (searched, nothing better found) or ``untuned``."""
+    if not entry["tuned"]:
+        return "untuned"
+    return "yes" if entry.get("tuning", {}).get("improved", True) else "defaults kept"
+
+
 def leaderboard_table(document: Mapping[str, Any]) -> str:
     """The leaderboard as a Markdown table: rank, entry, tuned, score with its interval,
     each task's mean RMSE_c (a diverged task marked), mean IAU and saturation time."""
@@ -78,7 +85,7 @@ def leaderboard_table(document: Mapping[str, Any]) -> str:
         cells = [
             rank,
             f"`{e['controller']}`",
-            "yes" if e["tuned"] else "untuned",
+            _tuned_cell(e),
             _interval(e["score"]),
         ]
         for t in tasks:

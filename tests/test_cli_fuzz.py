@@ -38,6 +38,8 @@ VALUES = (
     "/proc/self/x", "/etc/passwd",
 )  # fmt: skip
 
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+
 #: A cheap valid command line per command ({out}, {log}, {spec}: filled per case).
 BASES: dict[str, list[str]] = {
     "ik": ["ik", "0", "0", "-0.65", "0"],
@@ -61,6 +63,8 @@ BASES: dict[str, list[str]] = {
     "workspace": ["workspace", "--x", "0:0.05", "--y", "0:0.05", "--z", "-0.65:-0.6"]
     + ["--s", "0", "--step", "0.025", "--no-plots", "--quiet", "--out", "{out}"],
     "bench": ["bench", "--from-json", "{out}/missing.json"],
+    # the leaderboard pages from the docs' league.json: every option parsed, nothing run
+    "league": ["league", "--from", str(DOCS), "--docs", "{out}/board.md", "--quiet"],
     "identify": ["identify", "{log}", "--out", "{out}"],
     "design excitation": ["design", "excitation", "--moves", "4", "--iterations", "2"]
     + ["--candidates", "1", "--quiet", "--out", "{out}/excitation.toml"],

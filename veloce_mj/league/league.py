@@ -115,9 +115,7 @@ def _write(path: Path, text: str) -> Path:
     return path
 
 
-def _task_files(
-    taskset: TaskSet, tasks: Sequence[LeagueTask], opts: LeagueOptions
-) -> dict[str, Path]:
+def _task_files(tasks: Sequence[LeagueTask], opts: LeagueOptions) -> dict[str, Path]:
     placeholder = PLACEHOLDER if PLACEHOLDER in ctl.REGISTRY else sorted(ctl.REGISTRY)[0]
     return {
         t.name: _write(
@@ -227,7 +225,7 @@ def run_league(opts: LeagueOptions, progress: Progress | None = None) -> dict[st
     tasks = taskset.select(list(opts.tasks) if opts.tasks else None)
     entries = select_entries(list(opts.controllers) if opts.controllers else None)
     _prepare_folder(opts)
-    task_files = _task_files(taskset, tasks, opts)
+    task_files = _task_files(tasks, opts)
     tuned = _tune_all(entries, taskset, opts, progress)
     seeds = list(range(1, opts.seeds + 1))
     runs = _evaluation_tasks(entries, tuned, task_files, seeds)

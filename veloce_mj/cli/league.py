@@ -141,10 +141,11 @@ def _progress(enabled: bool) -> Any:
 def _from(folder: str) -> dict[str, Any]:
     path = Path(folder) / "league.json"
     try:
-        document: dict[str, Any] = json.loads(path.read_text())
-        document["entries"]  # noqa: B018 - a league.json has entries
-    except (OSError, ValueError, KeyError, TypeError) as exc:
+        document = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
         raise ParameterError(f"--from: cannot read a league from {path}: {exc}") from None
+    if not (isinstance(document, dict) and "entries" in document):
+        raise ParameterError(f"--from: cannot read a league from {path}: no entries")
     return document
 
 

@@ -77,10 +77,6 @@ class Tunable:
         object.__setattr__(self, "lo", lo)
         object.__setattr__(self, "hi", hi)
 
-    def search_bounds(self) -> tuple[float, float]:
-        """The range on the search scale."""
-        return to_search(self.lo, self.scale), to_search(self.hi, self.scale)
-
     def contains(self, value: float) -> bool:
         """Whether ``value`` lies in [lo, hi]."""
         return self.lo <= value <= self.hi

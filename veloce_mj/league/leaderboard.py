@@ -33,19 +33,13 @@ README_END = "<!-- league:end -->"
 
 def write_json(document: Mapping[str, Any], path: Path) -> Path:
     """Write ``league.json`` atomically."""
-    text = json.dumps(document, indent=2, allow_nan=False, default=_finite) + "\n"
+    text = json.dumps(document, indent=2, allow_nan=False) + "\n"
     files.write_atomic(path, text.encode(), "league.json")
     return path
 
 
-def _finite(value: Any) -> Any:
-    raise TypeError(f"not JSON: {value!r}")
-
-
-def _cell(stats: Mapping[str, float] | None, digits: int = 3) -> str:
-    if not stats:
-        return "-"
-    return f"{stats['mean']:.{digits}g}"
+def _cell(stats: Mapping[str, float] | None) -> str:
+    return f"{stats['mean']:.3g}" if stats else "-"
 
 
 def _interval(stats: Mapping[str, float] | None) -> str:

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -71,7 +71,6 @@ class Standing:
     scores: dict[int, float]
     rank: int = 0
     tied_with: str | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
 
     def score(self) -> dict[str, float] | None:
         """The score's mean and interval over the seeds (None: no seed completed all)."""

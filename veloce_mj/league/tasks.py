@@ -118,10 +118,12 @@ def _fail(src: str, key: str, expected: str) -> ScenarioError:
     return ScenarioError(f"{src}: {key}: expected {expected}")
 
 
-def _table(raw: Mapping[str, Any], key: str, src: str) -> dict[str, Any]:
+def _table(raw: Mapping[str, Any], key: str, src: str, within: str = "") -> dict[str, Any]:
+    """``raw[key]`` (empty when absent), refused unless a table; ``within``: the dotted name
+    of ``raw`` in the file, for the message."""
     value = raw.get(key, {})
     if not isinstance(value, Mapping):
-        raise _fail(src, key, "a table of dotted scenario keys")
+        raise _fail(src, f"{within}.{key}" if within else key, "a table")
     return dict(value)
 
 
@@ -181,8 +183,8 @@ def _task(name: str, body: Any, shared: Mapping[str, Any], src: str) -> LeagueTa
     unknown = sorted(set(body) - {"description", "set", "quick", "generate"})
     if unknown:
         raise _fail(src, f"{where}.{unknown[0]}", "one of description, set, quick, generate")
-    settings = {**shared, **_table(body, "set", f"{src}: {where}")}
-    quick = _table(body, "quick", f"{src}: {where}")
+    settings = {**shared, **_table(body, "set", src, where)}
+    quick = _table(body, "quick", src, where)
     return LeagueTask(name, description, settings, quick, dict(generate) if generate else None)
 
 

@@ -21,7 +21,6 @@ from __future__ import annotations
 import hashlib
 import json
 import shutil
-import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -163,14 +162,12 @@ def tune_entry(
     kept = _stored(store, digest)
     if kept is not None:
         return kept
-    start = time.perf_counter()
     if not entry.tuned:
         out = TunedEntry(entry.name, dict(entry.fixed), False, None, None, False, 0, 0.0)
     else:
         out = _search(
             entry, scenario_file, folder / "tune", digest, budget, seed, workers, weights, progress
         )
-        out = TunedEntry(**{**asdict(out), "wall_s": time.perf_counter() - start})
     files.write_atomic(
         store, (json.dumps({**asdict(out), "digest": digest}, indent=2) + "\n").encode()
     )

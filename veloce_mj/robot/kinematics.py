@@ -139,9 +139,20 @@ def constraint_residual(
     X: npt.ArrayLike, q: npt.ArrayLike, params: VeloceParams = DEFAULT_PARAMS
 ) -> FloatArray:
     """Loop-closure residuals f_i = |C_i - B_i|^2 - l^2 (eq. 2.7), shape (..., 4), m^2."""
-    d = points_C(X, params) - points_B(q, params)
-    f: FloatArray = np.einsum("...k,...k->...", d, d) - params.l**2
+    return _residual(points_C(X, params) - points_B(q, params), params)
+
+
+def _residual(BC: FloatArray, params: VeloceParams) -> FloatArray:
+    """f_i = |C_i - B_i|^2 - l^2 (..., 4), m^2, from the vectors C_i - B_i (..., 4, 3), m."""
+    f: FloatArray = np.einsum("...k,...k->...", BC, BC) - params.l**2
     return f
+
+
+def _parallel_jacobian(BC: FloatArray) -> FloatArray:
+    """J_x (n, 4, 4), m, from the vectors C_i - B_i (n, 4, 3), m: row i is
+    [(C_i - B_i)^T, (C_i - B_i)_z D_i] (eq. 2.9, corrected)."""
+    Jx: FloatArray = np.concatenate([BC, (BC[..., 2] * D)[..., None]], axis=-1)
+    return Jx
 
 
 def jacobians(
@@ -166,7 +177,7 @@ def jacobians(
     Xb, single = _batch(X)
     qb, _ = _batch(q)
     BC = points_C(Xb, params) - points_B(qb, params)  # (n, 4, 3)
-    Jx = np.concatenate([BC, (BC[..., 2] * D)[..., None]], axis=-1)
+    Jx = _parallel_jacobian(BC)
     t = _tangent(qb, params)
     Jq = np.zeros_like(Jx)
     idx = np.arange(4)
@@ -209,12 +220,12 @@ def jacobian_dot(
     BC = points_C(Xb, params) - points_B(qb, params)
     C_dot = Xdb[:, None, :3] + (D * Xdb[:, 3:4])[..., None] * EZ
     BC_dot = C_dot - t * q_dot[..., None]
-    Jx_dot = np.concatenate([BC_dot, (BC_dot[..., 2] * D)[..., None]], axis=-1)
+    Jx_dot = _parallel_jacobian(BC_dot)  # J_x is linear in C_i - B_i
     t_dot = -params.L * q_dot[..., None] * (np.cos(qb)[..., None] * U + np.sin(qb)[..., None] * EZ)
     Jq_dot = np.zeros_like(Jx)
     idx = np.arange(4)
     Jq_dot[:, idx, idx] = np.einsum("nik,nik->ni", BC_dot, t) + np.einsum("nik,nik->ni", BC, t_dot)
-    Jd = np.linalg.solve(Jx, Jq_dot - Jx_dot @ J)
+    Jd = cast(FloatArray, np.linalg.solve(Jx, Jq_dot - Jx_dot @ J))  # numpy stubs: floating
     return Jd[0] if single else Jd
 
 
@@ -254,13 +265,11 @@ def fk(
     X = np.tile(HOME_POSE, (len(qb), 1)) if guess is None else _batch(guess)[0].copy()
     B = points_B(qb, params)  # fixed by q: computed once, not at every iteration
     for _ in range(max_iter):
-        # constraint_residual and jacobians' J_x, from one C_i - B_i (the same arithmetic)
-        BC = points_C(X, params) - B
-        f = np.einsum("...k,...k->...", BC, BC) - params.l**2
+        BC = points_C(X, params) - B  # the residual and J_x from one C_i - B_i
+        f = _residual(BC, params)
         if np.all(np.abs(f) < tol) and np.all(np.isfinite(X)):
             return X[0] if single else X
-        Jx = np.concatenate([BC, (BC[..., 2] * D)[..., None]], axis=-1)
-        X = X - np.linalg.solve(2 * Jx, f[..., None])[..., 0]
+        X = X - np.linalg.solve(2 * _parallel_jacobian(BC), f[..., None])[..., 0]
     raise ConvergenceError(
         f"forward kinematics did not converge for q = {np.array2string(qb, precision=4)} rad "
         f"(max |f| = {float(np.max(np.abs(f))):.2e} m^2 after {max_iter} iterations)"

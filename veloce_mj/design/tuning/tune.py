@@ -218,22 +218,19 @@ def _resumed_problem(
     bounds = [tuple(b) for b in meta["bounds"]] if bounds is None else bounds
     duration = meta["duration"] if duration is None else duration
     overrides = meta.get("overrides", {}) if overrides is None else overrides
-    stored_scales = meta.get("scales", ["linear"] * len(params))
-    scales = stored_scales if scales is None else scales
-    mismatch = [
-        k
-        for k, mine in (
-            ("params", list(params)),
-            ("bounds", [list(map(float, b)) for b in bounds]),
-            ("duration", duration),
-            ("overrides", dict(overrides)),
-            ("alpha1", alpha1),
-            ("alpha2", alpha2),
-            ("scales", list(scales)),
-        )
-        if (stored_scales if k == "scales" else meta.get(k, {} if k == "overrides" else None))
-        != mine
-    ]
+    # a sidecar from before a setting existed holds its default
+    stored = {"overrides": {}, "scales": ["linear"] * len(params), **meta}
+    scales = stored["scales"] if scales is None else scales
+    mine = {
+        "params": list(params),
+        "bounds": [list(map(float, b)) for b in bounds],
+        "duration": duration,
+        "overrides": dict(overrides),
+        "alpha1": alpha1,
+        "alpha2": alpha2,
+        "scales": list(scales),
+    }
+    mismatch = [k for k, value in mine.items() if stored.get(k) != value]
     if mismatch:
         raise ParameterError(
             f"--resume: {', '.join(mismatch)} differ from the checkpoint's ({meta_file})"

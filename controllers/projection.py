@@ -64,7 +64,7 @@ def inner(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
     return acc
 
 
-@kernel
+@kernel(inline=False)  # arrays only, shared by the adaptive laws: compiled once, called
 def project_rate(
     theta: NDArray[np.float64], y: NDArray[np.float64], constants: NDArray[np.float64]
 ) -> None:
@@ -93,7 +93,7 @@ def project_rate(
         y[j] -= f * theta[j]
 
 
-@kernel
+@kernel(inline=False)  # arrays only: compiled once, called
 def clip_to_set(theta: NDArray[np.float64], constants: NDArray[np.float64]) -> None:
     """Move ``theta`` (in place) radially onto ``f = 1`` if it lies outside ``Omega_1``.
 

@@ -1,5 +1,6 @@
 """Helpers shared by several test modules (imported as a module; fixtures live in conftest)."""
 
+import signal
 import subprocess
 import sys
 import threading
@@ -8,6 +9,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 
 def start(args: list[str], cwd: Path) -> tuple[subprocess.Popen[str], list[str]]:
@@ -18,6 +20,24 @@ def start(args: list[str], cwd: Path) -> tuple[subprocess.Popen[str], list[str]]
     lines: list[str] = []
     threading.Thread(target=lambda: lines.extend(proc.stderr or []), daemon=True).start()
     return proc, lines
+
+
+def signal_cases(situations: list[str], first: signal.Signals = signal.SIGINT) -> list:
+    """``(situation, signal)`` parameters: every situation with SIGINT and with SIGTERM.
+
+    Both signals end a command through one handler (``veloce_mj.interrupts``), so the default
+    suite keeps one signal per situation, alternating SIGINT and SIGTERM from one situation
+    to the next, starting with ``first`` (both stay covered there); the other pair runs in
+    the slow step (``-m slow``, CI's own step): CI runs every pair, the 3-minute suite half.
+    """
+    pairs = (first, signal.SIGTERM if first == signal.SIGINT else signal.SIGINT)
+    cases = []
+    for i, situation in enumerate(situations):
+        first, second = pairs[i % 2], pairs[(i + 1) % 2]
+        cases.append(pytest.param(situation, first, id=f"{situation}-{int(first)}"))
+        slow = pytest.mark.slow
+        cases.append(pytest.param(situation, second, id=f"{situation}-{int(second)}", marks=slow))
+    return cases
 
 
 def wait_for(check: Callable[[], bool], timeout: float = 240.0) -> None:

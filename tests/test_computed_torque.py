@@ -5,6 +5,7 @@ numpy model, the inverse dynamics by virtual work, and the closed-form error dyn
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import veloce_mj as vm
 from veloce_mj.control import nominal_dynamics as nd
@@ -129,6 +130,7 @@ def test_shipped_scenario_runs_compiled_equal_to_interpreted():
     assert fast.metrics()["rmse_cartesian_mm"] < 0.2
 
 
+@pytest.mark.slow  # two cold compilations in a fresh process, then every index read
 def test_the_shared_kernels_cache_only_types_any_process_can_read():
     """The kernels compiled once and called (forward kinematics, M and h, the 4x4 solve, the
     plant's steps, the drive's) keep one on-disk cache index over all their callers, in

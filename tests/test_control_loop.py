@@ -188,6 +188,7 @@ def test_compiled_path_under_bounds_checking_and_cached_across_processes(tmp_pat
 
 
 @needs_numba
+@pytest.mark.slow  # a compilation of its own in a fresh process (NUMBA_BOUNDSCHECK)
 def test_bounds_checking_catches_an_out_of_bounds_law(tmp_path):
     """The guard used above does catch a law that indexes past its arrays."""
     code = """

@@ -267,7 +267,11 @@ def test_l1_core_stable_at_coarse_periods(dt: float) -> None:
 NOMINAL = ["mrac_pd_io", "mrac_pd_fo", "l1_ff_io", "l1_ff_fo_adaptation", "l1_ff_fo_filter"]
 
 
-@pytest.mark.parametrize("name", NOMINAL)
+#: The FO variants' nominal runs are in the slow step: their laws' FO elements are checked
+#: against their IO twins by test_fo_variant_differs_and_tends_to_io below.
+@pytest.mark.parametrize(
+    "name", [pytest.param(n, marks=pytest.mark.slow) if "_fo" in n else n for n in NOMINAL]
+)
 def test_controller_stabilizes_its_nominal_scenario(name: str) -> None:
     res = run(name, duration=2.0)
     assert res.status == "completed", res.message
@@ -334,8 +338,8 @@ def test_controller_rejects_the_payload(name: str) -> None:
         assert e_m < 0.8
 
 
-def _deviation(name: str, key: str, values: list[float], **base: Any) -> list[float]:
-    ref = run(name, duration=1.0)
+def _deviation(ref: Any, name: str, key: str, values: list[float], **base: Any) -> list[float]:
+    """RMS of ``q - ref.q`` (rad) of 1 s runs of ``name`` with ``key`` at each value."""
     out = []
     for v in values:
         r = run(name, duration=1.0, **{**base, key: v})
@@ -366,12 +370,13 @@ def test_fo_variant_differs_and_tends_to_io(
     To first order d is proportional to 1 - beta: the ratios would be 0.15, 0.167 (MRAC),
     0.12, 0.167 (L1 adaptation), 0.067, 0.167 (L1 filter); the values given are measured.
     """
-    d = _deviation(name, key, [beta, 0.97, 0.995], y_db=0.1)
+    ref = run(name, duration=1.0)
+    d = _deviation(ref, name, key, [beta, 0.97, 0.995], y_db=0.1)
     # differs: gives d0; bound d0 / 1.5 (the effect of the FO element is there, at its size)
     assert d0 / 1.5 < d[0] < 1.5 * d0
     assert d[1] < 1.5 * ratios[0] * d[0]  # gives ratios[0]; bound 1.5x
     assert d[2] < 1.5 * ratios[1] * d[1]  # gives ratios[1]; bound 1.5x
-    d_y1 = _deviation(name, key, [beta])  # the scenarios' approximation gives the same effect
+    d_y1 = _deviation(ref, name, key, [beta])  # the scenarios' approximation gives the same effect
     assert d_y1[0] == pytest.approx(d[0], rel=1.5 * y1_rel)  # gives y1_rel; bound 1.5x
 
 

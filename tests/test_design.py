@@ -446,6 +446,7 @@ def test_check_trajectory_reports_distance_to_singularity():
     assert not c2.reachable and 0.0 < c2.first_unreachable_time <= 1.0
 
 
+@pytest.mark.slow  # five figures drawn and measured (their data: test_workspace_cli)
 def test_workspace_panels_labels_keep_clear_of_their_neighbours(monkeypatch, tmp_path):
     """Every panel of a workspace figure, with its tick and axis labels, lies apart from the
     next one (measured on the drawn figure: the extents of adjacent panels do not overlap);

@@ -155,7 +155,15 @@ def test_every_example_has_a_check() -> None:
     assert SCRIPTS and sorted(CHECKS) == SCRIPTS
 
 
-@pytest.mark.parametrize("script", SCRIPTS)
+#: The examples that compile several laws in their fresh process run in the slow step (CI's
+#: own step runs every example).
+SLOW_SCRIPTS = {"compare_controllers.py", "custom_controller.py"}
+
+
+@pytest.mark.parametrize(
+    "script",
+    [pytest.param(s, marks=pytest.mark.slow) if s in SLOW_SCRIPTS else s for s in SCRIPTS],
+)
 def test_example_runs_and_prints_the_reference_number(script: str, tmp_path: Path) -> None:
     out = tmp_path / "out"
     env = {k: v for k, v in os.environ.items() if k != "VELOCE_PLUGINS"}

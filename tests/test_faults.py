@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers import start, wait_for
+from helpers import signal_cases, start, wait_for
 
 from veloce_mj.resources import scenario_file
 
@@ -63,8 +63,7 @@ duration = 0.5
 """
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-@pytest.mark.parametrize("when", ["startup", "running"])
+@pytest.mark.parametrize("when, sig", signal_cases(["startup", "running"]))
 def test_signal_during_sweep(tmp_path, sig, when):
     spec = tmp_path / "spec.toml"
     spec.write_text(SPEC.format(base=scenario_file("pd_ff")))
@@ -88,8 +87,8 @@ def test_signal_during_sweep(tmp_path, sig, when):
     no_process_left(out)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_signal_during_tune(tmp_path, sig):
+@pytest.mark.parametrize("where, sig", signal_cases(["tune"], first=signal.SIGTERM))
+def test_signal_during_tune(tmp_path, where, sig):
     out = tmp_path / f"tune_{sig.name}"
     args = ["tune", "mrac_pd_io", "--params", "kp,kd", "--bounds", "100:1000,1:40"]
     args += ["--particles", "4", "--iterations", "30", "--workers", "2", "--duration", "0.5"]
@@ -103,8 +102,9 @@ def test_signal_during_tune(tmp_path, sig):
     no_process_left(out)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-@pytest.mark.parametrize("phase", ["feed-forward", "compile", "simulate"])
+@pytest.mark.parametrize(
+    "phase, sig", signal_cases(["feed-forward", "compile", "simulate"], first=signal.SIGTERM)
+)
 def test_signal_during_run(tmp_path, sig, phase):
     """Before the loop nothing was recorded (nothing written, no empty folder); from the
     compiled call on, the rows so far are written."""
@@ -124,8 +124,8 @@ def test_signal_during_run(tmp_path, sig, phase):
     no_process_left(out)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_signal_during_report(tmp_path, sig):
+@pytest.mark.parametrize("where, sig", signal_cases(["report"]))
+def test_signal_during_report(tmp_path, where, sig):
     """The report's process pool, interrupted once runs have finished: 130 / 143 promptly,
     no worker left."""
     out = tmp_path / f"report_{sig.name}"
@@ -140,8 +140,8 @@ def test_signal_during_report(tmp_path, sig):
     no_process_left(out)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_signal_to_the_process_group_of_a_run_with_plots(tmp_path, sig):
+@pytest.mark.parametrize("where, sig", signal_cases(["group"], first=signal.SIGTERM))
+def test_signal_to_the_process_group_of_a_run_with_plots(tmp_path, where, sig):
     """A Ctrl-C at the terminal reaches the run and its plot worker (one process group): the
     run ends 130 / 143 with the partial run's plots drawn, and no process of the group is
     left."""

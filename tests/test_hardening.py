@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import start, wait_for
+from helpers import signal_cases, start, wait_for
 
 from veloce_mj.engine import scenario as sc
 from veloce_mj.errors import ScenarioError
@@ -443,8 +443,8 @@ def test_runs_into_one_folder_at_random_staggers_leave_one_whole_run(tmp_path):
         assert json.loads((out / "metrics.json").read_text())["status"] == "completed"
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_a_signal_at_the_start_of_the_write_phase_keeps_every_output(tmp_path, sig):
+@pytest.mark.parametrize("where, sig", signal_cases(["write"]))
+def test_a_signal_at_the_start_of_the_write_phase_keeps_every_output(tmp_path, where, sig):
     """SIGINT or SIGTERM as soon as ``write`` appears: 130 / 143, and metrics.json,
     results.npz, the plots and the log are all written (only run.mcap survived, 4 of 4)."""
     import threading

@@ -46,6 +46,11 @@ def _adaptive_scenarios():
 
 
 ADAPTIVE = _adaptive_scenarios()
+#: The payload scenarios run the laws of their twins, and ``PLANT`` replaces their payload
+#: table: their runs here add nothing the twins do not check, so they run in the slow step.
+EFFECT_CASES = [
+    pytest.param(p, marks=pytest.mark.slow) if p.stem.endswith("_payload") else p for p in ADAPTIVE
+]
 
 
 def assert_same_run(s):
@@ -70,7 +75,7 @@ def test_every_adaptive_scenario_is_covered():
     assert {p.stem for p in ADAPTIVE} <= set(LANDED)
 
 
-@pytest.mark.parametrize("path", ADAPTIVE, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", EFFECT_CASES, ids=lambda p: p.stem)
 def test_compiled_equals_interpreted_with_plant_effects(path):
     assert_same_run(
         sc.load(path).with_overrides({"duration": 0.6, **PLANT})

@@ -333,6 +333,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, args: list[str], match
         assert len(lines) == 1, lines
 
 
+@pytest.mark.slow  # two leagues in fresh processes (the batch stop itself: the test below)
 def test_ctrl_c_keeps_what_finished_and_the_next_league_reuses_it(tmp_path: Path):
     """SIGINT once the first evaluation run is reported: exit 130; the same league started
     again tunes nothing and runs only the evaluations that had not finished."""

@@ -93,7 +93,16 @@ def at_reference_time(r, name: str) -> tuple[np.ndarray, np.ndarray]:
     return r.q[i], r.torque[i]
 
 
-@pytest.mark.parametrize("name", sorted(LANDED))
+#: Run in the slow step: the FO variants of L1-FF with the payload, whose laws their twins
+#: without it and whose payload path ``l1_ff_io_payload`` cover in the default suite (each
+#: runs its law interpreted, the suite's costliest regression cases).
+SLOW_CASES = {"l1_ff_fo_adaptation_payload", "l1_ff_fo_filter_payload"}
+
+
+@pytest.mark.parametrize(
+    "name",
+    [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_CASES else n for n in sorted(LANDED)],
+)
 def test_results_unchanged_since_the_landed_code(name):
     ref = LANDED[name]
     fast = run_to_twice_the_reference_time(name, fast=True)

@@ -600,6 +600,7 @@ def verdict_of(r: dict[str, Any], seeded: bool) -> str:
     return "no difference" if 1 - m <= lo and hi <= 1 + m else undecided
 
 
+@pytest.mark.slow  # the quick command-line test below runs the same study in small
 def test_robustness_end_to_end(tmp_path: Path) -> None:
     """``--robustness --quick`` in small: every variant run, each row's flips recomputed, the
     numerical error recomputed from the runs, both in report.md."""

@@ -375,7 +375,11 @@ simulate(s, observer=Killer())
 """
 
 
-@pytest.mark.parametrize("row", [1001, 1730], ids=["right-after-a-flush", "mid-chunk"])
+@pytest.mark.parametrize(
+    "row",
+    [pytest.param(1001, marks=pytest.mark.slow), 1730],  # the slow step runs both
+    ids=["right-after-a-flush", "mid-chunk"],
+)
 def test_sigkill_at_a_given_row_keeps_the_rows_of_the_last_flush(tmp_path, row):
     """Killed at row 1001 (just after the flush of t = 1 s) or 1730 (its messages since the
     flush are in a chunk still being written): the log holds rows [0, 1000) exactly."""

@@ -62,7 +62,7 @@ def modal_output(x: ComplexArray, c: ComplexArray, ch: int) -> float:
     return acc
 
 
-@kernel
+@kernel(inline=False)  # arrays only, shared by every FO law: compiled once, called
 def step_loops(
     x: ComplexArray,
     ad: ComplexArray,

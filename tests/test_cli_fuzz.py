@@ -18,6 +18,7 @@ import contextlib
 import io
 import os
 import signal
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -126,7 +127,8 @@ class Hang(BaseException):
 
 
 def run_case(argv: list[str], folder: Path) -> tuple[int, str]:
-    """``main(argv)`` in ``folder``, bounded by :data:`BOUND_S`: (exit code, stderr)."""
+    """``main(argv)`` in ``folder``, bounded by :data:`BOUND_S`: (exit code, stderr, with
+    every ``RuntimeWarning`` raised written into it: numeric trouble a user would see)."""
 
     def hang(signum: int, frame: object) -> None:
         raise Hang(argv)
@@ -136,11 +138,19 @@ def run_case(argv: list[str], folder: Path) -> tuple[int, str]:
     os.chdir(folder)
     signal.setitimer(signal.ITIMER_REAL, BOUND_S)
     try:
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        with (
+            contextlib.redirect_stderr(err),
+            contextlib.redirect_stdout(io.StringIO()),
+            warnings.catch_warnings(record=True) as caught,
+        ):
+            warnings.simplefilter("always", RuntimeWarning)
             try:
                 code = main(argv)
             except SystemExit as exc:  # argparse's own refusals
                 code = int(exc.code or 0)
+        for w in caught:
+            if issubclass(w.category, RuntimeWarning):
+                err.write(f"RuntimeWarning: {w.message} ({w.filename}:{w.lineno})\n")
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old_handler)
@@ -177,6 +187,7 @@ def check(command: str, argument: str, value: str, folder: Path, log: Path) -> N
     code, err = run_case(argv, folder)
     assert code in (0, 2, 3), (argv[:12], code, err[-2000:])
     assert "Traceback" not in err and "internal error" not in err, (argv[:12], err[-2000:])
+    assert "RuntimeWarning" not in err, (argv[:12], err[-2000:])
 
 
 def test_every_command_has_a_fuzz_base():

@@ -189,6 +189,16 @@ def test_cli_bad_input_exit_2(veloce, capsys):
     assert veloce("l1", "check", "--thesis-eq616", "--am", "-8") == 2
 
 
+@pytest.mark.parametrize("option, value", [("--b", "1e300"), ("--filter-pole", "1e-300")])
+def test_a_norm_that_overflows_is_one_line_exit_2(veloce, capsys, recwarn, option, value):
+    """Values no double can carry through the impulse response (found by the CLI fuzz): once
+    a NaN norm with a RuntimeWarning and exit 0, now a one-line refusal and no warning."""
+    assert veloce("l1", "check", option, value) == 2
+    err = capsys.readouterr().err
+    assert "overflows in double precision" in err and len(err.strip().splitlines()) == 1
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
 def test_cli_fractional_filter(veloce, capsys):
     assert veloce("l1", "check", "--fo-omega", "37", "--fo-beta", "0.55", "--json") == 0
     out = json.loads(capsys.readouterr().out)

@@ -439,10 +439,18 @@ def l1_norm(system: System, *, cells_per_decade: int = 500, max_cells: int = 2_0
         )
     sigma_min = float(np.min(-eig.real))
     T = (60.0 + 10.0 * A.shape[0]) / sigma_min
-    segs = _grid_segments(eig, T, int(cells_per_decade))
-    for j in range(B.shape[1]):
-        row_norms = row_norms + _l1_norm_column(A, B[:, j], C, segs, max_cells)
-    return float(np.max(row_norms))
+    with np.errstate(all="ignore"):  # an overflow is reported below, in one line
+        segs = _grid_segments(eig, T, int(cells_per_decade))
+        for j in range(B.shape[1]):
+            row_norms = row_norms + _l1_norm_column(A, B[:, j], C, segs, max_cells)
+    norm = float(np.max(row_norms))
+    if not math.isfinite(norm):
+        scale = max(float(np.max(np.abs(m), initial=0.0)) for m in (A, B, C))
+        raise ParameterError(
+            f"the L1 norm overflows in double precision (state-space entries up to {scale:.3g}, "
+            f"slowest pole {sigma_min:.3g} rad/s): give gains and poles of a physical scale"
+        )
+    return norm
 
 
 # --------------------------------------------------------------------------- condition

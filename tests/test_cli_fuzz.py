@@ -210,7 +210,7 @@ def test_every_base_runs(log, tmp_path):
 
 
 @settings(
-    max_examples=40,
+    max_examples=20,  # the slow step runs every argument at every value
     derandomize=True,  # the same sample on every machine and run: a failure reproduces
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],

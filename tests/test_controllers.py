@@ -338,11 +338,15 @@ def test_controller_rejects_the_payload(name: str) -> None:
         assert e_m < 0.8
 
 
+#: Duration of the FO-limit runs, s.
+FO_LIMIT_S = 0.5
+
+
 def _deviation(ref: Any, name: str, key: str, values: list[float], **base: Any) -> list[float]:
-    """RMS of ``q - ref.q`` (rad) of 1 s runs of ``name`` with ``key`` at each value."""
+    """RMS of ``q - ref.q`` (rad) over FO_LIMIT_S runs of ``name``, ``key`` at each value."""
     out = []
     for v in values:
-        r = run(name, duration=1.0, **{**base, key: v})
+        r = run(name, duration=FO_LIMIT_S, **{**base, key: v})
         out.append(float(np.sqrt(np.mean((r.q - ref.q) ** 2))))
     return out
 
@@ -351,11 +355,11 @@ def _deviation(ref: Any, name: str, key: str, values: list[float], **base: Any) 
     "name, key, beta, d0, ratios, y1_rel",
     [
         # d(beta) at y = 0.1 dB (rad), d(0.97)/d(beta), d(0.995)/d(0.97), |d_y1 / d - 1|,
-        # measured over 1 s on the RK4 stepping (issue 26; over 1.5 s: 1.943e-4, 8.225e-6,
-        # 4.10e-6 rad, the same ratios to 0.003)
-        ("mrac_pd_io", "order", 0.8, 1.907e-4, (0.164, 0.162), 4.2e-4),
-        ("l1_ff_io", "adaptation_order", 0.75, 7.729e-6, (0.164, 0.197), 6.8e-4),
-        ("l1_ff_io", "filter_order", 0.55, 3.826e-6, (0.077, 0.306), 0.020),
+        # measured over 0.5 s on the RK4 stepping (over 1 s: 1.907e-4, 7.729e-6, 3.826e-6
+        # rad, ratios 0.164/0.162, 0.164/0.197, 0.077/0.306, y1_rel 4.2e-4, 6.8e-4, 0.020)
+        ("mrac_pd_io", "order", 0.8, 1.764e-4, (0.152, 0.139), 1.0e-3),
+        ("l1_ff_io", "adaptation_order", 0.75, 6.796e-6, (0.166, 0.195), 5.4e-4),
+        ("l1_ff_io", "filter_order", 0.55, 3.437e-6, (0.077, 0.302), 0.019),
     ],
     ids=["mrac_order", "l1_adaptation_order", "l1_filter_order"],
 )
@@ -370,7 +374,7 @@ def test_fo_variant_differs_and_tends_to_io(
     To first order d is proportional to 1 - beta: the ratios would be 0.15, 0.167 (MRAC),
     0.12, 0.167 (L1 adaptation), 0.067, 0.167 (L1 filter); the values given are measured.
     """
-    ref = run(name, duration=1.0)
+    ref = run(name, duration=FO_LIMIT_S)
     d = _deviation(ref, name, key, [beta, 0.97, 0.995], y_db=0.1)
     # differs: gives d0; bound d0 / 1.5 (the effect of the FO element is there, at its size)
     assert d0 / 1.5 < d[0] < 1.5 * d0

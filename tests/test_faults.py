@@ -1,6 +1,8 @@
 """Fault injection: SIGINT and SIGTERM at seeded random points of run, tune and sweep (worker
 start-up and compilation included) end in 130 / 143 with the outputs kept and no process
-left behind (issue 17). The report's own interruption is tested in its test module."""
+left behind (issue 17). The report's own interruption is tested in its test module. Each
+case runs one of the two signals in the default suite and the other in the slow step
+(``helpers.signal_cases``)."""
 
 from __future__ import annotations
 

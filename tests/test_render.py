@@ -134,6 +134,7 @@ def test_the_trail_lies_where_the_kinematics_put_it(result, camera):
     assert not any(_is_trail(image[int(v), int(u)]) for u, v in uv_off)
 
 
+@pytest.mark.slow  # two videos rendered to compare their peak memory
 def test_memory_does_not_grow_with_the_video_length(result, tmp_path):
     from veloce_mj.outputs.render.video import render_video
 

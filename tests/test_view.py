@@ -150,6 +150,7 @@ def test_the_quit_key_closes_the_window_and_is_listed():
     assert any(line.strip().startswith("q: quit") for line in viewer.key_help())
 
 
+@pytest.mark.slow  # a GLFW window under Xvfb, drawn and read back (the still: test_render)
 def test_viewer_window_matches_the_rendered_still(xvfb, log, tmp_path):
     from veloce_mj.outputs.mcap import result_from_log
     from veloce_mj.outputs.render.video import render_still

@@ -112,7 +112,7 @@ def test_signal_during_run(tmp_path, sig, phase):
     compiled call on, the rows so far are written."""
     out = tmp_path / f"run_{sig.name}_{phase}"
     proc, lines = start(
-        ["run", "l1_ff_io", "--duration", "20", "--no-plots", "--out", str(out)], tmp_path
+        ["run", "pd_ff", "--duration", "20", "--no-plots", "--out", str(out)], tmp_path
     )
     wait_for(lambda: any(f": {phase}" in ln for ln in lines))
     assert stop(proc, sig, lines) == EXIT[sig], "".join(lines)

@@ -286,7 +286,10 @@ def test_cli_json_carries_the_verdict(hardware, tmp_path, capsys):
 @pytest.mark.parametrize(
     "effect",
     [
-        {"plant.cogging_torque": 0.05, "plant.cogging_periods": 12},
+        # cogging in the slow step: its plant is a loop compilation of its own
+        pytest.param(
+            {"plant.cogging_torque": 0.05, "plant.cogging_periods": 12}, marks=pytest.mark.slow
+        ),
         {"plant.screw_friction": 2.0},
     ],
     ids=["cogging", "screw_friction"],

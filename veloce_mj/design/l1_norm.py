@@ -425,7 +425,8 @@ def l1_norm(system: System, *, cells_per_decade: int = 500, max_cells: int = 2_0
     Raises
     ------
     ParameterError
-        Unstable or marginally stable system, improper system, bad input.
+        Unstable or marginally stable system, improper system, bad input, or a norm that
+        overflows in double precision (entries or poles far beyond a physical scale).
     """
     A, B, C, D = as_state_space(system)
     row_norms = np.abs(D).sum(axis=1)

@@ -84,20 +84,24 @@ def test_split_step_equals_mj_step_with_a_callback(vm):
 
 def test_rk4_loop_step_is_mj_step_with_the_torque_held(vm):
     """The shipped model integrates with RK4, which only the whole mj_step runs: the loop's
-    mj_step1 (the tick's kinematics) + control + mj_step is mj_step with ``ctrl`` set from
-    the state at the step's start and held over its four stages, bit for bit; and it is
-    not mj_step with mjcb_control, which RK4 calls at every stage (400 steps, a PD)."""
+    mj_kinematics (the tick's recorded site positions) + control + mj_step is mj_step with
+    ``ctrl`` set from the state at the step's start and held over its four stages, bit for
+    bit, and so is mj_step1 + control + mj_step (the loop's earlier first call, whose site
+    positions mj_kinematics gives bit for bit); it is not mj_step with mjcb_control, which
+    RK4 calls at every stage (400 steps, a PD)."""
     assert vm.mj.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
     pd = _pd(vm.ids)
-    d1, d2, d3 = vm.make_data(), vm.make_data(), vm.make_data()
+    d0, d1, d2, d3 = vm.make_data(), vm.make_data(), vm.make_data(), vm.make_data()
     for _ in range(400):
-        mujoco.mj_step1(vm.mj, d1)
-        pd(vm.mj, d1)
-        mujoco.mj_step(vm.mj, d1)
-        pd(vm.mj, d2)
-        mujoco.mj_step(vm.mj, d2)
-    np.testing.assert_array_equal(d1.qpos, d2.qpos)
-    np.testing.assert_array_equal(d1.qvel, d2.qvel)
+        mujoco.mj_kinematics(vm.mj, d1)
+        mujoco.mj_step1(vm.mj, d0)
+        np.testing.assert_array_equal(d1.site_xpos, d0.site_xpos)
+        for d in (d0, d1, d2):
+            pd(vm.mj, d)
+            mujoco.mj_step(vm.mj, d)
+    for d in (d0, d1):
+        np.testing.assert_array_equal(d.qpos, d2.qpos)
+        np.testing.assert_array_equal(d.qvel, d2.qvel)
     mujoco.set_mjcb_control(pd)
     try:
         mujoco.mj_step(vm.mj, d3, nstep=400)

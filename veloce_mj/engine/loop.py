@@ -2,26 +2,29 @@
 
 Each control tick k (period ``dt = n_sub x timestep``) is::
 
-    mj_step1(m, d)        positions, velocities, kinematics (where mjcb_control would run)
+    step1(m, d)           what the tick reads and records (where mjcb_control would run)
     control tick k        read q, q_dot; sensor model; law; saturation; ctrl; record row
     step(m, d)            integrate one physics step, ctrl held over it
-    (mj_step1; step) x (n_sub - 1)   torque held (zero-order hold; the drive's torque loop
+    (step1; step) x (n_sub - 1)   torque held (zero-order hold; the drive's torque loop
                           gives each step its own held value, ``veloce_mj.plant.drive``)
 
-``step`` depends on the model's integrator (:meth:`veloce_mj.plant.interface.MultibodyPlant.
-engine`). The shipped model integrates with ``RK4``, which only the whole ``mj_step`` runs:
-``step`` is ``mj_step`` (its four stages see the same ``ctrl``; the tick's ``mj_step1`` only
-computes the kinematics the tick reads, and ``mj_step1`` + control + ``mj_step`` equals
-``mj_step`` with ``ctrl`` set from the step's start state, bit for bit, tested). Under an
-Euler-type integrator (``Euler``, ``implicit``, ``implicitfast``) ``step`` is ``mj_step2``:
-``mj_step1`` + ``mj_step2`` is MuJoCo's documented split of ``mj_step`` for inserting control
-between its halves, and equals ``mj_step`` with a control callback bit for bit (tested).
-RK4 is what makes a run's figures independent of the physics step (``docs/convergence.md``).
-The last tick of a run is ``mj_step1`` and the control tick only (it is recorded, nothing
-is integrated after it).
+``step1`` and ``step`` depend on the model's integrator
+(:meth:`veloce_mj.plant.interface.MultibodyPlant.engine`). The shipped model integrates with
+``RK4``, which only the whole ``mj_step`` runs: ``step`` is ``mj_step`` (its four stages see
+the same ``ctrl``) and ``step1`` is ``mj_kinematics``, the site positions the tick records
+(the law's q and q_dot are ``qpos`` and ``qvel``, which ``mj_step`` leaves current; the
+position and velocity stages of ``mj_step1`` would be computed again by ``mj_step``: work
+for nothing). ``mj_kinematics`` + control + ``mj_step`` equals
+``mj_step`` with ``ctrl`` set from the step's start state, and ``mj_step1`` +
+control + ``mj_step``, bit for bit (tested). Under an Euler-type integrator (``Euler``,
+``implicit``, ``implicitfast``) ``step1`` is ``mj_step1`` and ``step`` ``mj_step2``: MuJoCo's
+documented split of ``mj_step`` for inserting control between its halves, equal to
+``mj_step`` with a control callback bit for bit (tested). RK4 is what makes a run's figures
+independent of the physics step (``docs/convergence.md``). The last tick of a run is
+``step1`` and the control tick only (it is recorded, nothing is integrated after it).
 
 :func:`run_ticks` is a kernel (:mod:`veloce_mj.jit`): interpreted it calls
-``mujoco.mj_step1`` and the step on the ``MjModel``/``MjData`` objects; compiled (the default)
+``mujoco``'s two functions on the ``MjModel``/``MjData`` objects; compiled (the default)
 numba calls the same two C functions of the loaded MuJoCo library through their addresses,
 with the model and data pointers the bindings hand out (``_address``), so one compiled loop
 per controller law runs a whole chunk without returning to Python. It touches only MuJoCo's
@@ -128,7 +131,8 @@ def law(  # pragma: no cover - bound per controller
 
 @kernel
 def physics_step1(step1: Callable[[ModelT, DataT], object], m: ModelT, d: DataT) -> None:
-    """The first half of a physics step: ``mj_step1`` (the ODE plants bind their own)."""
+    """The tick's first MuJoCo call: ``mj_kinematics`` under RK4, else ``mj_step1`` (the
+    ODE plants bind their own)."""
     step1(m, d)
 
 
@@ -220,7 +224,8 @@ def run_ticks(
     Parameters
     ----------
     step1, step2 : callable
-        ``mj_step1`` and ``mj_step2`` (or their addresses' compiled forms) of ``m`` and ``d``.
+        The tick's first call and the physics step (``mj_kinematics`` and ``mj_step`` under
+        RK4, ``mj_step1`` and ``mj_step2`` otherwise; or their addresses' compiled forms).
     m, d : object
         The model and data they step (``MjModel``/``MjData`` or their addresses).
     k_start, k_stop : int

@@ -1,8 +1,8 @@
 """The plants a scenario runs on (``[plant] model``), behind one interface for the engine.
 
 * ``multibody`` (default): MuJoCo's closed chain of ``models/veloce.xml``
-  (:class:`MultibodyPlant`), stepped by ``mj_step1`` and ``mj_step`` (RK4; ``mj_step2``
-  under an Euler-type integrator).
+  (:class:`MultibodyPlant`), stepped by ``mj_kinematics`` and ``mj_step`` (RK4; ``mj_step1``
+  and ``mj_step2`` under an Euler-type integrator).
 * ``analytical``: the thesis' joint-space model (eqs. 2.12-2.21, ``analytical_variant``
   ``"corrected"`` or ``"thesis"`` as printed) integrated by RK4 at the physics step
   (:mod:`veloce_mj.plant.ode`), compiled like the controller.
@@ -59,7 +59,7 @@ Cogging = namedtuple(
 
 @kernel
 def cogging_step1(step1: Callable[[Any, Any], object], m: Any, d: Any) -> None:
-    """``mj_step1`` of a :data:`Cogging` plant (its model)."""
+    """The tick's first MuJoCo call of a :data:`Cogging` plant (its model)."""
     step1(m.model, d)
 
 
@@ -129,8 +129,10 @@ class MultibodyPlant:
             mujoco.set_mjcb_control(previous)
 
     def engine(self, compiled: bool) -> tuple[object, object, object, object]:
-        """(step1, step2, model, data) for :func:`~veloce_mj.engine.loop.run_ticks`: step2 is
-        ``mj_step`` under RK4 (:func:`~veloce_mj.robot.model.step_after_control`)."""
+        """(step1, step2, model, data) for :func:`~veloce_mj.engine.loop.run_ticks`: under RK4
+        step1 is ``mj_kinematics`` and step2 ``mj_step``
+        (:func:`~veloce_mj.robot.model.step_after_control`), else ``mj_step1`` and
+        ``mj_step2``."""
         import mujoco
 
         if compiled:
@@ -139,7 +141,8 @@ class MultibodyPlant:
             step1, step2 = compiled_steps(integrates_whole(self.vm.mj))
             return (step1, step2, self._model_argument(self.vm.mj._address), self.data._address)
         step2 = step_after_control(self.vm.mj)
-        return (mujoco.mj_step1, step2, self._model_argument(self.vm.mj), self.data)
+        step1 = mujoco.mj_kinematics if integrates_whole(self.vm.mj) else mujoco.mj_step1
+        return (step1, step2, self._model_argument(self.vm.mj), self.data)
 
     def _model_argument(self, model: object) -> object:
         """``model``, or the :data:`Cogging` around it when cogging is on."""

@@ -1,4 +1,4 @@
-"""MuJoCo's ``mj_step1`` and ``mj_step2`` as numba first-class functions, so that the
+"""MuJoCo's stepping functions as numba first-class functions, so that the
 compiled control loop steps the multibody plant without returning to Python.
 
 The functions are taken by address from the shared library the Python bindings loaded (the
@@ -26,17 +26,20 @@ def _mujoco_library() -> ctypes.CDLL:
     raise RuntimeError(f"MuJoCo's shared library not found in {folder}")
 
 
-#: ``mj_step1``, ``mj_step2`` and ``mj_step`` by address, made at the first call.
-STEP_FUNCTIONS_: tuple[object, object, object] | None = None
+#: ``mj_step1``, ``mj_step2``, ``mj_step`` and ``mj_kinematics`` by address, made at the
+#: first call.
+STEP_FUNCTIONS_: tuple[object, object, object, object] | None = None
 
 
 def compiled_steps(whole: bool = False) -> tuple[object, object]:
     """The loop's two physics calls as numba first-class functions (by address).
 
     ``mj_step1`` and ``mj_step2`` (the split of ``mj_step`` around the control tick), or
-    with ``whole`` ``mj_step1`` and ``mj_step``: the model's integrator is ``RK4``, which
-    only the whole step runs (``mj_step2`` integrates with Euler); ``mj_step1`` then gives
-    the tick its kinematics and ``mj_step`` integrates with ``ctrl`` held over the step.
+    with ``whole`` ``mj_kinematics`` and ``mj_step``: the model's integrator is ``RK4``,
+    which only the whole step runs (``mj_step2`` integrates with Euler); ``mj_kinematics``
+    then gives the tick the site positions it records (``mj_step`` leaves ``qpos`` and
+    ``qvel`` current, and would compute ``mj_step1``'s stages again) and ``mj_step``
+    integrates with ``ctrl`` held over the step.
 
     Declared ``void(intp, intp)``: the model and data pointers travel as the integers the
     bindings give (``_address``); pointers and pointer-sized integers are passed identically
@@ -68,6 +71,7 @@ def compiled_steps(whole: bool = False) -> tuple[object, object]:
             MujocoFunction("mj_step1"),
             MujocoFunction("mj_step2"),
             MujocoFunction("mj_step"),
+            MujocoFunction("mj_kinematics"),
         )
-    step1, step2, step = STEP_FUNCTIONS_
-    return (step1, step) if whole else (step1, step2)
+    step1, step2, step, kinematics = STEP_FUNCTIONS_
+    return (kinematics, step) if whole else (step1, step2)

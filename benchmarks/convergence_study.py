@@ -116,8 +116,7 @@ def model_text(variant: str, h: float) -> str:
 def steppers() -> dict[str, tuple[object, object]]:
     """The compiled loop's (step1, step2) pairs: MuJoCo's split, and mj_step1 + mj_step."""
     split = mujoco_steps.compiled_steps()
-    fn = type(split[0])
-    return {"split": split, "mj_step": (fn("mj_step1"), fn("mj_step"))}
+    return {"split": split, "mj_step": mujoco_steps.compiled_steps(("mj_step1", "mj_step"))}
 
 
 def run_one(

@@ -147,7 +147,7 @@ def track(
     """
     import mujoco
 
-    from veloce_mj.robot.model import step_after_control
+    from veloce_mj.robot.model import control_point_calls
 
     m = vm.mj
     dt = float(m.opt.timestep)
@@ -165,9 +165,10 @@ def track(
     X_meas = np.empty((n, 4))
     torque = np.empty((n, 4))
     d = vm.make_data(trajectory.X[0])
-    step = step_after_control(m)  # mj_step under RK4 (ctrl held over its stages), or mj_step2
+    # mj_kinematics + mj_step under RK4 (ctrl held over its stages), or mj_step1 + mj_step2
+    first, step = (getattr(mujoco, name) for name in control_point_calls(m))
     for k in range(n):
-        mujoco.mj_step1(m, d)  # positions/velocities at t_k
+        first(m, d)  # the positions and velocities at t_k, the end effector's site
         q = d.qpos[qa]
         qd = d.qvel[da]
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):

@@ -37,7 +37,7 @@ from veloce_mj.plant import ode as ode_plant
 from veloce_mj.plant.effects import Payload, PlantOptions, apply_model_effects, parameter_factors
 from veloce_mj.plant.ode import rk4_step, stick_slip_step
 from veloce_mj.robot import names
-from veloce_mj.robot.model import integrates_whole, step_after_control
+from veloce_mj.robot.model import control_point_calls
 
 if TYPE_CHECKING:
     from veloce_mj.robot.model import VeloceModel
@@ -129,19 +129,19 @@ class MultibodyPlant:
             mujoco.set_mjcb_control(previous)
 
     def engine(self, compiled: bool) -> tuple[object, object, object, object]:
-        """(step1, step2, model, data) for :func:`~veloce_mj.engine.loop.run_ticks`: under RK4
-        step1 is ``mj_kinematics`` and step2 ``mj_step``
-        (:func:`~veloce_mj.robot.model.step_after_control`), else ``mj_step1`` and
-        ``mj_step2``."""
+        """(step1, step2, model, data) for :func:`~veloce_mj.engine.loop.run_ticks`: MuJoCo's
+        two calls around the control point
+        (:func:`~veloce_mj.robot.model.control_point_calls`: ``mj_kinematics`` and
+        ``mj_step`` under RK4, else ``mj_step1`` and ``mj_step2``)."""
         import mujoco
 
+        names = control_point_calls(self.vm.mj)
         if compiled:
             from veloce_mj.plant.mujoco_steps import compiled_steps
 
-            step1, step2 = compiled_steps(integrates_whole(self.vm.mj))
+            step1, step2 = compiled_steps(names)
             return (step1, step2, self._model_argument(self.vm.mj._address), self.data._address)
-        step2 = step_after_control(self.vm.mj)
-        step1 = mujoco.mj_kinematics if integrates_whole(self.vm.mj) else mujoco.mj_step1
+        step1, step2 = (getattr(mujoco, n) for n in names)
         return (step1, step2, self._model_argument(self.vm.mj), self.data)
 
     def _model_argument(self, model: object) -> object:

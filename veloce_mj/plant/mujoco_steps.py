@@ -26,27 +26,28 @@ def _mujoco_library() -> ctypes.CDLL:
     raise RuntimeError(f"MuJoCo's shared library not found in {folder}")
 
 
-#: ``mj_step1``, ``mj_step2``, ``mj_step`` and ``mj_kinematics`` by address, made at the
-#: first call.
-STEP_FUNCTIONS_: tuple[object, object, object, object] | None = None
+#: MuJoCo's functions by address, by name, made at their first use.
+STEP_FUNCTIONS_: dict[str, object] = {}
 
 
-def compiled_steps(whole: bool = False) -> tuple[object, object]:
+def compiled_steps(names: tuple[str, str] = ("mj_step1", "mj_step2")) -> tuple[object, object]:
     """The loop's two physics calls as numba first-class functions (by address).
 
-    ``mj_step1`` and ``mj_step2`` (the split of ``mj_step`` around the control tick), or
-    with ``whole`` ``mj_kinematics`` and ``mj_step``: the model's integrator is ``RK4``,
-    which only the whole step runs (``mj_step2`` integrates with Euler); ``mj_kinematics``
-    then gives the tick the site positions it records (``mj_step`` leaves ``qpos`` and
-    ``qvel`` current, and would compute ``mj_step1``'s stages again) and ``mj_step``
-    integrates with ``ctrl`` held over the step.
+    ``names``: MuJoCo's two calls around the control point
+    (:func:`veloce_mj.robot.model.control_point_calls`; by default MuJoCo's split of
+    ``mj_step``, ``mj_step1`` and ``mj_step2``).
 
     Declared ``void(intp, intp)``: the model and data pointers travel as the integers the
     bindings give (``_address``); pointers and pointer-sized integers are passed identically
     by the C calling conventions of the supported platforms (x86-64, arm64).
     """
-    global STEP_FUNCTIONS_
-    if STEP_FUNCTIONS_ is None:
+    first, second = (_function(n) for n in names)
+    return first, second
+
+
+def _function(name: str) -> object:
+    """MuJoCo's ``name`` as a numba first-class function, made once per process."""
+    if name not in STEP_FUNCTIONS_:
         import numba.experimental.function_type  # noqa: F401 - registers WAP typing
         from numba import types
 
@@ -67,11 +68,5 @@ def compiled_steps(whole: bool = False) -> tuple[object, object]:
             def signature(self) -> Any:
                 return signature
 
-        STEP_FUNCTIONS_ = (
-            MujocoFunction("mj_step1"),
-            MujocoFunction("mj_step2"),
-            MujocoFunction("mj_step"),
-            MujocoFunction("mj_kinematics"),
-        )
-    step1, step2, step, kinematics = STEP_FUNCTIONS_
-    return (kinematics, step) if whole else (step1, step2)
+        STEP_FUNCTIONS_[name] = MujocoFunction(name)
+    return STEP_FUNCTIONS_[name]

@@ -68,9 +68,14 @@ def integrates_whole(model: Any) -> bool:
     return bool(model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4)
 
 
-def step_after_control(model: Any) -> Any:
-    """The MuJoCo call that integrates one physics step after ``mj_step1`` and the control
-    point: ``mujoco.mj_step`` under ``RK4`` (:func:`integrates_whole`), else ``mj_step2``.
+def control_point_calls(model: Any) -> tuple[str, str]:
+    """The names of MuJoCo's two calls around a control point: the first gives what the
+    control reads and records, the second integrates one physics step with ``ctrl`` held.
+
+    Under ``RK4`` (:func:`integrates_whole`): ``mj_kinematics`` (the site positions;
+    ``qpos`` and ``qvel`` are current after ``mj_step``, which would compute ``mj_step1``'s
+    position and velocity stages again) and ``mj_step``; else MuJoCo's documented split,
+    ``mj_step1`` and ``mj_step2``.
 
     Parameters
     ----------
@@ -79,12 +84,11 @@ def step_after_control(model: Any) -> Any:
 
     Returns
     -------
-    callable
-        ``mujoco.mj_step`` or ``mujoco.mj_step2`` (``f(model, data)``).
+    tuple of str
+        ``("mj_kinematics", "mj_step")`` or ``("mj_step1", "mj_step2")``: names in
+        ``mujoco`` and in its shared library.
     """
-    import mujoco
-
-    return mujoco.mj_step if integrates_whole(model) else mujoco.mj_step2
+    return ("mj_kinematics", "mj_step") if integrates_whole(model) else ("mj_step1", "mj_step2")
 
 
 @dataclass(frozen=True)

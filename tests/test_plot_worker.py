@@ -135,22 +135,28 @@ def test_an_output_error_of_the_worker_is_the_runs_output_error():
         worker.close()
 
 
-def test_serve_tells_output_errors_from_other_failures(tmp_path):
+def test_serve_tells_output_errors_from_other_failures(tmp_path, monkeypatch):
     """A plot that cannot be written is an output error (the run's exit 2); anything else
     (here a missing results file) is not (the run then draws the plots itself)."""
+    from veloce_mj.outputs import plots
     from veloce_mj.outputs.plot_worker import _serve
 
-    class FullDisk:
-        def save(self, *args: object) -> None:
-            raise OutputError("cannot write the plot p.png: No space left on device")
+    class Plotter:
+        def plan(self, *args: object) -> list[plots.PlannedPlot]:
+            return [plots.PlannedPlot("p.png", 1, lambda: b"png")]
 
-    request = {"results": str(tmp_path / "none.npz"), "out": "o", "window": None, "title": ""}
-    missing = _serve(FullDisk(), request)
+    def full_disk(pngs: object) -> None:
+        raise OutputError("cannot write the plot p.png: No space left on device")
+
+    monkeypatch.setattr(plots, "write_pngs", full_disk)
+    out = str(tmp_path / "o")
+    request = {"results": str(tmp_path / "none.npz"), "out": out, "window": None, "title": ""}
+    missing = _serve(Plotter(), request)
     assert missing["output"] is False and missing["error"].startswith("FileNotFoundError")
     series = {k: np.zeros((2, 4)) for k in ("X", "X_d", "q", "q_d", "torque")}
     np.savez(tmp_path / "r.npz", t=np.zeros(2), **series)
     request["results"] = str(tmp_path / "r.npz")
-    full = _serve(FullDisk(), request)
+    full = _serve(Plotter(), request)
     assert full == {"error": "cannot write the plot p.png: No space left on device", "output": True}
 
 

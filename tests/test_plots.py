@@ -56,36 +56,50 @@ def _run(duration: float, dt: float = 2e-3) -> SimpleNamespace:
 
 
 def _capture(monkeypatch: pytest.MonkeyPatch) -> dict[str, dict[str, Any]]:
-    """Record each figure's texts when it is saved (the grid figure is redrawn in place)."""
+    """Record each figure's texts when it is encoded (the grid figure is redrawn in place),
+    under its file's name once written."""
+    import io
+
     from matplotlib.figure import Figure
     from PIL import Image
 
     from veloce_mj.outputs import plots
 
     seen: dict[str, dict[str, Any]] = {}
-    save = plots.save_png
+    drawn: list[dict[str, Any]] = []
+    encode, write = plots.png_bytes, plots.write_pngs
 
-    def savefig(fig: Figure, fname: Any) -> None:
-        save(fig, fname)  # draws: offset texts are computed here
+    def png_bytes(fig: Figure) -> bytes:
+        data = encode(fig)  # draws: offset texts are computed here
         axes = fig.get_axes()
         legend = axes[0].get_legend()
-        seen[Path(fname).name] = {
-            "size": Image.open(fname).size,  # pixels of the written PNG
-            "titles": [ax.get_title() for ax in axes],
-            "xlabels": [ax.get_xlabel() for ax in axes],
-            "ylabels": [ax.get_ylabel() for ax in axes],
-            "zlabel": getattr(axes[0], "get_zlabel", lambda: None)(),
-            "offsets": [
-                a.get_offset_text().get_text()
-                for ax in axes
-                for a in (ax.xaxis, ax.yaxis, getattr(ax, "zaxis", ax.yaxis))
-            ],
-            "legend": None if legend is None else [x.get_text() for x in legend.get_texts()],
-            "lines": [len(ax.lines) for ax in axes],
-            "ylims": [ax.get_ylim() for ax in axes],
-        }
+        drawn.append(
+            {
+                "size": Image.open(io.BytesIO(data)).size,  # pixels of the PNG
+                "titles": [ax.get_title() for ax in axes],
+                "xlabels": [ax.get_xlabel() for ax in axes],
+                "ylabels": [ax.get_ylabel() for ax in axes],
+                "zlabel": getattr(axes[0], "get_zlabel", lambda: None)(),
+                "offsets": [
+                    a.get_offset_text().get_text()
+                    for ax in axes
+                    for a in (ax.xaxis, ax.yaxis, getattr(ax, "zaxis", ax.yaxis))
+                ],
+                "legend": None if legend is None else [x.get_text() for x in legend.get_texts()],
+                "lines": [len(ax.lines) for ax in axes],
+                "ylims": [ax.get_ylim() for ax in axes],
+            }
+        )
+        return data
 
-    monkeypatch.setattr(plots, "save_png", savefig)  # every plot is written through it
+    def write_pngs(pngs: dict[Path, bytes]) -> list[Path]:
+        assert len(drawn) == len(pngs)  # each written plot was encoded just before
+        seen.update({path.name: state for path, state in zip(pngs, drawn, strict=True)})
+        drawn.clear()
+        return write(pngs)
+
+    monkeypatch.setattr(plots, "png_bytes", png_bytes)  # every plot is encoded through it
+    monkeypatch.setattr(plots, "write_pngs", write_pngs)  # and written through it
     return seen
 
 

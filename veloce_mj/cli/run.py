@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from veloce_mj.engine.scenario import Scenario
     from veloce_mj.engine.simulation import RecordObserver, SimulationResult
     from veloce_mj.outputs.mcap import LiveServer, LogStream
-    from veloce_mj.outputs.plot_worker import PlotWorker
+    from veloce_mj.outputs.plot_worker import EarlyPlots, PlotWorker
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -167,14 +167,29 @@ def open_log(path: Path, scenario: Scenario, model_path: str | Path | None) -> L
     )
 
 
-def _observer(log: LogStream | None, live: LiveServer | None) -> RecordObserver | None:
-    """The run's observer: the streamed log, the live server, both, or none."""
+def _observer(*observers: RecordObserver | None) -> RecordObserver | None:
+    """The run's observer: the given ones that are not None (the streamed log, the live
+    server, the early plots), all fed by one."""
     from veloce_mj.outputs.mcap import Fanout
 
-    observers: list[RecordObserver] = [o for o in (log, live) if o is not None]
-    if len(observers) > 1:
-        return Fanout(observers)
-    return observers[0] if observers else None
+    given = [o for o in observers if o is not None]
+    if len(given) > 1:
+        return Fanout(given)
+    return given[0] if given else None
+
+
+def _early_plots(worker: PlotWorker | None, scenario: Scenario, out: Path) -> EarlyPlots | None:
+    """The observer handing the plot worker the plotted window as soon as it is recorded
+    (:class:`~veloce_mj.outputs.plot_worker.EarlyPlots`), the worker told what to prepare;
+    None without a worker."""
+    from veloce_mj.outputs.plot_worker import EarlyPlots
+    from veloce_mj.outputs.run_files import plot_settings
+
+    if worker is None:
+        return None
+    window, title, units = plot_settings(scenario)
+    worker.prepare(len(units))
+    return EarlyPlots(worker, out, window, title, units)
 
 
 def _drop_log(log: LogStream | None, exc: BaseException | None) -> None:
@@ -342,7 +357,7 @@ def _run(
         result = simulate(
             scenario,
             progress=bar,
-            observer=_observer(log, live),
+            observer=_observer(log, live, _early_plots(plot_worker, scenario, out)),
             model_path=args.model,
             cache=not args.no_cache,
             phase=bar.phase,

@@ -9,15 +9,28 @@ the run simulates) and waits for one request; the run sends it once ``results.np
 and the worker draws while the run finishes its MCAP log. The figures and files are those of
 :func:`~veloce_mj.outputs.plots.save_run_plots` (the same code draws them).
 
+Early plots: the plots show a window of the run (the thesis' [2, 6] s of a longer run, or
+the scenario's ``output.plot_window``), whose samples are final once recorded. When the
+window ends before the run does, :class:`EarlyPlots` (a record observer) hands the worker
+the recorded rows the moment the window's last one is recorded; the worker draws while the
+simulation goes on and keeps the encoded figures in memory, writing them only when the run,
+in its write phase, asks for these plots (:meth:`PlotWorker.submit`): a run that fails
+afterwards, or is killed, leaves no plot behind, as before.
+
 One worker: with two, each drawing every other plot, the second start-up competes with the
 simulating run for the cores, which halving the drawing after it does not give back (on a
 2-core machine the whole run is slower).
 
 Protocol (text lines): one JSON request on the worker's stdin, ``{"results": results.npz,
-"out": folder, "window": [t1, t2] | null, "title": str}``; one JSON answer on its stdout,
-``{"written": [paths]}`` or ``{"error": message, "output": bool}`` (``output``: the files
-could not be written, e.g. a full disk: the run reports it, exit 2). End of input before a
-request (the run failed, was interrupted or killed) makes the worker leave, drawing nothing.
+"out": folder, "window": [t1, t2] | null, "title": str, "units": {name: unit}}``; one JSON
+answer on its stdout, ``{"written": [paths]}`` or ``{"error": message, "output": bool}``
+(``output``: the files could not be written, e.g. a full disk: the run reports it, exit 2).
+Before it, the run may send ``{"prepare": {"signals": n}}`` (its number of controller
+signals: the worker builds the figures' axes while the run simulates). An early request
+also has ``"hold": true`` (its ``results`` a temporary file of the
+recorded rows, removed once read); the worker draws, then waits for ``{"write": true}``
+before it writes and answers. End of input before a request, or before the write of a held
+one (the run failed, was interrupted or killed), makes the worker leave, writing nothing.
 
 Signals: the worker ignores SIGINT (a Ctrl-C at the terminal reaches the whole process
 group; the run decides what to keep) and leaves with its parent (end of input).
@@ -35,9 +48,9 @@ import signal
 import subprocess
 import sys
 import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,7 +58,10 @@ from numpy.typing import NDArray
 from veloce_mj.errors import OutputError
 from veloce_mj.interrupts import blocked_for_children, unblock
 
-__all__ = ["PlotWorker", "enabled", "main"]
+if TYPE_CHECKING:
+    from veloce_mj.outputs.plots import PlannedPlot
+
+__all__ = ["EarlyPlots", "PlotWorker", "enabled", "main"]
 
 
 def enabled() -> bool:
@@ -68,6 +84,8 @@ class PlotWorker:
         self.process = process
         self._stderr = stderr
         self._submitted = False
+        self._held: dict[str, Any] | None = None  # the early request, without its rows
+        self._rows: Path | None = None  # the early request's temporary file
 
     @classmethod
     def start(cls) -> PlotWorker | None:
@@ -102,23 +120,77 @@ class PlotWorker:
         units: Mapping[str, str] | None = None,
     ) -> bool:
         """Ask for the plots of ``results`` (a ``results.npz``) in ``out``; False when the
-        worker is gone (the caller draws them itself)."""
-        request = {
-            "results": str(results),
-            "out": str(out),
-            "window": None if window is None else [float(w) for w in window],
-            "title": title,
-            "units": dict(units or {}),
-        }
+        worker is gone (the caller draws them itself).
+
+        After :meth:`hold` with the same ``out``, ``window``, ``title`` and ``units``, the
+        worker writes the plots it drew from the held rows (they are the same figures:
+        the rows hold the whole window); with other settings it is dismissed (False)."""
+        request = _request(out, window, title, units)
+        if self._held is not None:
+            if request != self._held:
+                self._close_input()
+                return False
+            return self._send({"write": True}, last=True)
+        return self._send({"results": str(results), **request}, last=True)
+
+    def hold(
+        self,
+        rows: Mapping[str, NDArray[np.float64]],
+        out: Path,
+        window: Sequence[float] | None,
+        title: str,
+        units: Mapping[str, str] | None = None,
+    ) -> bool:
+        """Send the run's recorded rows (``results.npz``'s names and shapes, up to the
+        plotted window's end) for the worker to draw now and write on :meth:`submit`; False
+        when the worker is gone or the rows cannot be handed over (the run then submits
+        its results as usual)."""
+        if self._held is not None or self._submitted:
+            return False
+        try:
+            handle, name = tempfile.mkstemp(prefix="veloce-plot-rows-", suffix=".npz")
+            self._rows = Path(name)
+            arrays: dict[str, Any] = dict(rows)  # numpy's stub types **kwds as its flags
+            with os.fdopen(handle, "wb") as f:
+                np.savez(f, **arrays)
+        except OSError:
+            return False
+        request = _request(out, window, title, units)
+        if not self._send({"results": name, "hold": True, **request}, last=False):
+            return False
+        self._held = request
+        return True
+
+    def prepare(self, signals: int) -> None:
+        """Tell the worker the run's number of controller signals, so that it builds the
+        figures' axes before the data exists (:meth:`RunPlotter.prepare
+        <veloce_mj.outputs.plots.RunPlotter.prepare>`); a worker that is gone is found by
+        the request."""
+        if not self._submitted and self._held is None:
+            self._send({"prepare": {"signals": int(signals)}}, last=False)
+
+    def _send(self, message: dict[str, Any], last: bool) -> bool:
+        """Write one request line (and end the input when ``last``); False when the worker
+        is gone."""
         stdin = self.process.stdin
         try:
             assert stdin is not None  # Popen(stdin=PIPE)
-            stdin.write(json.dumps(request) + "\n")
-            stdin.close()
+            stdin.write(json.dumps(message) + "\n")
+            stdin.flush()
+            if last:
+                stdin.close()
         except (OSError, ValueError):  # BrokenPipeError: it died; ValueError: closed
             return False
-        self._submitted = True
+        self._submitted = last
         return True
+
+    def _close_input(self) -> None:
+        stdin = self.process.stdin
+        if stdin is not None and not stdin.closed:
+            try:
+                stdin.close()
+            except OSError:
+                pass
 
     def wait(self) -> list[Path] | None:
         """The written plots, or None when the worker failed (the caller draws them itself).
@@ -145,16 +217,14 @@ class PlotWorker:
 
     def close(self) -> None:
         """Stop the worker if it still runs and reap it: at once when it was given nothing
-        to draw (it may still be preparing), else at the end of its input (SIGKILL after
-        5 s)."""
+        to write (it may still be preparing or drawing), else at the end of its input
+        (SIGKILL after 5 s)."""
         process = self.process
         if not self._submitted and process.poll() is None:
-            process.kill()  # a refused input or plots turned off: no wait for its warm-up
-        if process.stdin is not None and not process.stdin.closed:
-            try:
-                process.stdin.close()
-            except OSError:
-                pass
+            process.kill()  # a refused input, plots turned off or a held request not kept
+        self._close_input()
+        if self._rows is not None:
+            self._rows.unlink(missing_ok=True)  # the worker removes it once read
         try:
             process.wait(timeout=5.0)
         except subprocess.TimeoutExpired:  # drawing a request nobody waits for any more
@@ -163,6 +233,56 @@ class PlotWorker:
         if process.stdout is not None:
             process.stdout.close()
         self._stderr.close()
+
+
+class EarlyPlots:
+    """A record observer (:class:`~veloce_mj.engine.simulation.RecordObserver`) that hands
+    ``worker`` the recorded rows once the plotted window is recorded (module docstring).
+
+    Parameters
+    ----------
+    worker : PlotWorker
+        The run's worker.
+    out : Path
+        The run's output folder.
+    window : sequence of float or None
+        The scenario's ``output.plot_window`` [t1, t2] s; None: the thesis window, which a
+        run reaching its end plots.
+    title : str
+        The plots' title prefix.
+    units : mapping
+        The controller's signals, name -> SI unit.
+    """
+
+    def __init__(
+        self,
+        worker: PlotWorker,
+        out: Path,
+        window: Sequence[float] | None,
+        title: str,
+        units: Mapping[str, str],
+    ) -> None:
+        from veloce_mj.outputs.plots import THESIS_WINDOW
+
+        self.worker, self.out, self.window = worker, out, window
+        self.title, self.units = title, units
+        self.end = float((window or THESIS_WINDOW)[1])  # s
+        self.sent = False
+
+    def on_record(
+        self,
+        columns: dict[str, NDArray[np.float64]],
+        signals: dict[str, NDArray[np.float64]],
+        i: int,
+    ) -> None:
+        """Row ``i`` is recorded: at the first row at or past the window's end, every row
+        so far goes to the worker (the rows after it are outside the window)."""
+        if self.sent or columns["t"][i] < self.end:
+            return
+        self.sent = True
+        rows = {name: columns[name][: i + 1] for name in _LoadedRun.COLUMNS}
+        rows.update({f"signal_{k}": v[: i + 1] for k, v in signals.items()})
+        self.worker.hold(rows, self.out, self.window, self.title, self.units)
 
 
 #: The worker's start: this process's ``sys.path`` (argv[1], JSON), then :func:`main`.
@@ -176,6 +296,9 @@ class _LoadedRun:
     """The arrays of a ``results.npz`` in the shape :func:`~veloce_mj.outputs.plots.save_run_plots`
     reads (t (n,) s; X, X_d (n, 4) m; q, q_d (n, 4) rad; torque (n, 4) N m; signals)."""
 
+    #: The recorded columns the plots read.
+    COLUMNS = ("t", "X", "X_d", "q", "q_d", "torque")
+
     def __init__(self, path: Path) -> None:
         with np.load(path) as data:
             arrays: dict[str, NDArray[np.float64]] = {k: data[k] for k in data.files}
@@ -184,18 +307,159 @@ class _LoadedRun:
         self.signals = {k[7:]: v for k, v in arrays.items() if k.startswith("signal_")}
 
 
-def _serve(plotter: Any, request: dict[str, Any]) -> dict[str, Any]:
-    """The answer to one request (module docstring)."""
+def _request(
+    out: Path, window: Sequence[float] | None, title: str, units: Mapping[str, str] | None
+) -> dict[str, Any]:
+    """A request's fields other than its rows (module docstring)."""
+    return {
+        "out": str(out),
+        "window": None if window is None else [float(w) for w in window],
+        "title": title,
+        "units": dict(units or {}),
+    }
+
+
+def _serve(
+    plotter: Any, request: dict[str, Any], kept: Callable[[], bool] = lambda: True
+) -> dict[str, Any] | None:
+    """The answer to one request (module docstring); None when ``kept()`` (asked once the
+    plots are drawn) says the run does not want them."""
+    from veloce_mj.outputs.plots import write_pngs
+
     try:
         run = _LoadedRun(Path(request["results"]))
-        written = plotter.save(
-            run, request["out"], request["window"], request["title"], request.get("units")
-        )
+        if request.get("hold"):
+            Path(request["results"]).unlink(missing_ok=True)
+        planned = plotter.plan(run, request["window"], request["title"], request.get("units"))
+        pngs = _draw_held(planned) if request.get("hold") else _draw(planned, shared=True)
+    except Exception as exc:  # noqa: BLE001 - reported; the run then draws the plots itself
+        failure: dict[str, Any] | None = {"error": f"{type(exc).__name__}: {exc}", "output": False}
+    else:
+        failure = None
+    if not kept():
+        return None
+    if failure is not None:
+        return failure
+    out = Path(request["out"])
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        written = write_pngs({out / name: data for name, data in pngs.items()})
     except OutputError as exc:
         return {"error": str(exc), "output": True}
     except Exception as exc:  # noqa: BLE001 - reported; the run then draws the plots itself
         return {"error": f"{type(exc).__name__}: {exc}", "output": False}
     return {"written": [str(p) for p in written]}
+
+
+def _draw(planned: Sequence[PlannedPlot], shared: bool) -> dict[str, bytes]:
+    """The planned plots drawn, name -> PNG bytes in plan order; when ``shared`` (and the
+    system can fork), about half of them by a forked copy of this process meanwhile (the
+    run waits for them with its core free). A copy that fails leaves its plots to this
+    process."""
+    copy = None
+    if shared and _can_fork() and len(planned) > 1:
+        theirs = _halves(planned)
+        copy = _DrawingCopy.start([plot for plot in planned if plot.name in theirs])
+    mine = [plot for plot in planned if copy is None or plot.name not in copy.names]
+    pngs = {plot.name: plot.draw() for plot in mine}
+    if copy is not None:
+        pngs.update(copy.result())
+    for plot in planned:
+        if plot.name not in pngs:  # the copy failed
+            pngs[plot.name] = plot.draw()
+    return {plot.name: pngs[plot.name] for plot in planned}
+
+
+def _draw_held(planned: Sequence[PlannedPlot]) -> dict[str, bytes]:
+    """The plots of a held request, drawn while the run simulates on the other core: one
+    process draws them while the run's core is busy, and shares out the rest
+    (:func:`_draw`) once the run has asked for them (its next line waits on the input)."""
+    import select
+
+    pngs: dict[str, bytes] = {}
+    for k, plot in enumerate(planned):
+        if len(planned) - k > 1 and select.select([sys.stdin], [], [], 0.0)[0]:
+            pngs.update(_draw(planned[k:], shared=True))
+            break
+        pngs[plot.name] = plot.draw()
+    return pngs
+
+
+def _can_fork() -> bool:
+    """Whether :func:`_draw` may fork: Linux (a copy of a process holding matplotlib's Agg
+    figures and no thread of its own)."""
+    return sys.platform.startswith("linux") and hasattr(os, "fork")
+
+
+def _halves(planned: Sequence[PlannedPlot]) -> set[str]:
+    """The names of the plots a copy draws: the largest first, each to the lighter half
+    (counted in panels); the copy's half is the one without the first plot."""
+    load = [0, 0]
+    halves: list[set[str]] = [set(), set()]
+    for plot in sorted(planned, key=lambda plot: -plot.panels):  # stable: plan order
+        side = 0 if load[0] <= load[1] else 1
+        load[side] += plot.panels
+        halves[side].add(plot.name)
+    return halves[1] if planned[0].name in halves[0] else halves[0]
+
+
+class _DrawingCopy:
+    """A forked copy of this process drawing some plots (:meth:`start`), read back with
+    :meth:`result` once the caller has drawn its own (the copy's output waits in a pipe).
+    The copy leaves with ``os._exit``: no exit handler or buffer of this process runs twice.
+    """
+
+    def __init__(self, pid: int, read: int, names: set[str]) -> None:
+        self.pid, self._read, self.names = pid, read, names
+
+    @classmethod
+    def start(cls, plots: Sequence[PlannedPlot]) -> _DrawingCopy | None:
+        """The started copy, or None when it cannot be started."""
+        import pickle
+
+        try:
+            read, write = os.pipe()
+        except OSError:
+            return None
+        try:
+            pid = os.fork()
+        except OSError:
+            os.close(read)
+            os.close(write)
+            return None
+        if pid == 0:  # the copy
+            code = 1
+            try:
+                os.close(read)
+                data = pickle.dumps({plot.name: plot.draw() for plot in plots})
+                with os.fdopen(write, "wb") as pipe:
+                    pipe.write(data)
+                code = 0
+            finally:
+                os._exit(code)
+        os.close(write)
+        return cls(pid, read, {plot.name for plot in plots})
+
+    def result(self) -> dict[str, bytes]:
+        """The copy's plots (name -> PNG bytes); empty when it failed."""
+        import pickle
+
+        with os.fdopen(self._read, "rb") as pipe:
+            data = pipe.read()
+        _, status = os.waitpid(self.pid, 0)
+        if status != 0 or not data:
+            return {}
+        drawn: dict[str, bytes] = pickle.loads(data)  # noqa: S301 - this process's own copy
+        return drawn
+
+
+def _write_asked() -> bool:
+    """Whether the run asks for a held request's plots (its next line; end of input: no)."""
+    line = sys.stdin.readline()
+    try:
+        return bool(line.strip()) and json.loads(line).get("write") is True
+    except json.JSONDecodeError:
+        return False
 
 
 def main() -> int:
@@ -208,10 +472,17 @@ def main() -> int:
     from veloce_mj.outputs.plots import RunPlotter
 
     plotter = RunPlotter(warm_up=True)
-    line = sys.stdin.readline()
-    if not line.strip():  # the run ended without plots
+    while True:
+        line = sys.stdin.readline()
+        if not line.strip():  # the run ended without plots
+            return 0
+        request = json.loads(line)
+        if "prepare" not in request:
+            break
+        plotter.prepare(int(request["prepare"]["signals"]))
+    answer = _serve(plotter, request, _write_asked if request.get("hold") else lambda: True)
+    if answer is None:  # a held request the run did not keep
         return 0
-    answer = _serve(plotter, json.loads(line))
     sys.stdout.write(json.dumps(answer) + "\n")
     sys.stdout.flush()
     return 0

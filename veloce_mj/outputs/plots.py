@@ -16,10 +16,11 @@ before the data exists (``veloce run`` does so in :mod:`veloce_mj.outputs.plot_w
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from functools import partial
 from pathlib import Path
 from types import ModuleType
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -93,73 +94,128 @@ def window_label(t: NDArray[np.float64]) -> str:
     return f"t = {t[0]:g}-{t[-1]:g} s" if len(t) else "no samples"
 
 
-class _GridFigure:
-    """One 8 x 8 in figure of four stacked axes sharing time, redrawn for each plot.
+#: One line of a panel: values (n,), colour, legend label (None: unlabelled), width (pt).
+PanelLine = tuple[NDArray[np.float64], str, "str | None", float]
 
-    Building the axes and their ticks is most of a figure's cost, so they are built once and
-    only the lines, labels, title and legend change between plots.
+
+class _Panels:
+    """A figure 8 in wide of ``n`` stacked axes sharing time, redrawn for each plot.
+
+    Building the axes and their ticks is most of a figure's cost, so they are built once (a
+    process can build them before the data exists) and only the lines, labels, title and
+    legend change between plots.
+
+    Parameters
+    ----------
+    n : int
+        Number of axes.
+    height : float
+        Figure height, in.
+    margins : mapping
+        :meth:`matplotlib.figure.Figure.subplots_adjust` arguments (fixed margins: no
+        ``tight_layout`` pass, which draws the whole figure once more).
+    label_offset : float, optional
+        Every y label's right edge this far left of its axes, in (aligned, at no cost);
+        default: each placed past its own tick labels at each draw.
     """
 
-    def __init__(self) -> None:
-        self.fig = _figure(8, 8)
-        self.axes: list[Axes] = list(self.fig.subplots(4, 1, sharex=True))
-        self.fig.subplots_adjust(**_GRID_MARGINS)
+    def __init__(
+        self,
+        n: int,
+        height: float,
+        margins: Mapping[str, float],
+        label_offset: float | None = None,
+    ) -> None:
+        from matplotlib.transforms import offset_copy
+
+        self.fig = _figure(8, height)
+        self.axes: list[Axes] = list(np.atleast_1d(self.fig.subplots(n, 1, sharex=True)))
+        self.fig.subplots_adjust(**margins)
         for ax in self.axes:
             ax.grid(True, alpha=0.3)
             ax.ticklabel_format(axis="y", useOffset=False)  # absolute values, no "-6.5e2"
+            if label_offset is not None:  # (aligning them measures every axes' tick labels)
+                left = offset_copy(ax.transAxes, fig=self.fig, x=-label_offset, units="inches")
+                ax.yaxis.set_label_coords(0.0, 0.5, transform=left)
         self.axes[-1].set_xlabel("time [s]")
-
-    def save(
-        self,
-        t: NDArray[np.float64],
-        series: Mapping[str, NDArray[np.float64]],
-        unit: str,
-        title: str,
-        path: Path,
-        labels: Sequence[str],
-    ) -> None:
-        """Draw every series (n, 4) against t (n,) s, one coordinate ``labels[j]`` per axes
-        with unit ``unit``, and write the figure to ``path``."""
-        self.draw(t, series, unit, title, labels)
-        save_png(self.fig, path)
 
     def draw(
         self,
         t: NDArray[np.float64],
-        series: Mapping[str, NDArray[np.float64]],
-        unit: str,
+        panels: Sequence[Sequence[PanelLine]],
+        ylabels: Sequence[str],
         title: str,
-        labels: Sequence[str],
-    ) -> None:
-        """Draw every series (n, 4) against t (n,) s (see :meth:`save`), replacing the
-        previous plot's lines."""
-        for j, ax in enumerate(self.axes):
+        legend: Mapping[str, Any] | None = None,
+        label_size: float | None = None,
+    ) -> Figure:
+        """Draw ``panels[i]``'s lines against t (n,) s in axes i with y label ``ylabels[i]``
+        (font size ``label_size`` pt, default matplotlib's), replacing the previous plot's;
+        a legend on the top axes with ``legend``'s arguments when given; the figure."""
+        for ax, lines, ylabel in zip(self.axes, panels, ylabels, strict=True):
             for line in list(ax.lines):
                 line.remove()
-            for k, (name, values) in enumerate(series.items()):
+            for values, colour, label, width in lines:
                 # explicit colours: the axes' colour cycle keeps counting across plots
-                ax.plot(t, values[:, j], color=f"C{k}", label=name, lw=1.2)
+                ax.plot(t, values, color=colour, label=label, lw=width)
             ax.relim()  # forget the previous plot's data limits
             ax.autoscale_view()
-            ax.set_ylabel(_axis_label(labels[j], unit))
+            ax.set_ylabel(ylabel, fontsize=label_size)
         top = self.axes[0]
         if top.legend_ is not None:
             top.legend_.remove()
-        if len(series) > 1:  # a one-line legend names nothing the title does not
-            top.legend(loc="upper right", fontsize=8)
+        if legend is not None:
+            top.legend(**legend)
         top.set_title(title)
+        return self.fig
 
 
-def save_png(fig: Any, path: Path) -> None:
-    """Write ``fig`` as a PNG atomically (:mod:`veloce_mj.files`: never a half-written file;
-    a full disk is one line, exit 2)."""
+def _grid() -> _Panels:
+    """The four-panel figure of a run's time series (8 x 8 in)."""
+    return _Panels(4, 8, _GRID_MARGINS)
+
+
+def _draw_grid(
+    grid: _Panels,
+    t: NDArray[np.float64],
+    series: Mapping[str, NDArray[np.float64]],
+    unit: str,
+    title: str,
+    labels: Sequence[str],
+) -> Figure:
+    """Draw every series (n, 4) against t (n,) s on ``grid``, one coordinate ``labels[j]``
+    per axes with unit ``unit``; the figure."""
+    panels = [
+        [(values[:, j], f"C{k}", name, 1.2) for k, (name, values) in enumerate(series.items())]
+        for j in range(4)
+    ]
+    # a one-line legend names nothing the title does not
+    legend = {"loc": "upper right", "fontsize": 8} if len(series) > 1 else None
+    ylabels = [_axis_label(label, unit) for label in labels]
+    return grid.draw(t, panels, ylabels, title, legend)
+
+
+def png_bytes(fig: Any) -> bytes:
+    """``fig`` drawn and encoded as PNG."""
     import io
-
-    from veloce_mj.files import write_atomic
 
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=_DPI, pil_kwargs=_PNG)
-    write_atomic(path, buffer.getvalue(), "plot")
+    return buffer.getvalue()
+
+
+def save_png(fig: Any, path: Path) -> None:
+    """Write ``fig`` as a PNG atomically (see :func:`write_pngs`)."""
+    write_pngs({path: png_bytes(fig)})
+
+
+def write_pngs(pngs: Mapping[Path, bytes]) -> list[Path]:
+    """Write encoded plots (path -> PNG bytes) atomically (:mod:`veloce_mj.files`: never a
+    half-written file; a full disk is one line, exit 2); returns the paths, in order."""
+    from veloce_mj.files import write_atomic
+
+    for path, data in pngs.items():
+        write_atomic(path, data, "plot")
+    return list(pngs)
 
 
 def _plate_degrees_per_mm() -> float:
@@ -177,15 +233,13 @@ def _axis_label(name: str, unit: str) -> str:
     return f"{name} [{unit}]"
 
 
-def _save_path_3d(X: NDArray[np.float64], Xd: NDArray[np.float64], title: str, path: Path) -> None:
-    """Desired (dashed) and actual end-effector paths, positions (n, 3+) mm, in 3-D."""
-    save_png(_path_3d(X, Xd, title), path)
-
-
-def _path_3d(X: NDArray[np.float64], Xd: NDArray[np.float64], title: str) -> Figure:
-    """The figure of :func:`_save_path_3d`."""
-    fig = _figure(7, 6)
-    ax = fig.add_subplot(projection="3d")
+def _path_3d(
+    X: NDArray[np.float64], Xd: NDArray[np.float64], title: str, fig: Figure | None = None
+) -> Figure:
+    """Desired (dashed) and actual end-effector paths, positions (n, 3+) mm, in 3-D, drawn
+    on ``fig`` (from :func:`_path_figure`, not drawn on yet) or a new figure."""
+    fig = fig if fig is not None else _path_figure()
+    ax: Any = fig.axes[0]  # an mplot3d Axes3D
     ax.plot(*Xd[:, :3].T, "--", label="desired", lw=1.2)
     ax.plot(*X[:, :3].T, label="actual", lw=1.0)
     _equal_axes(ax, np.vstack([X[:, :3], Xd[:, :3]]))
@@ -196,6 +250,13 @@ def _path_3d(X: NDArray[np.float64], Xd: NDArray[np.float64], title: str) -> Fig
     ax.set_zlabel("z [mm]", labelpad=30)
     ax.legend()
     ax.set_title(title)
+    return fig
+
+
+def _path_figure() -> Figure:
+    """The empty figure of :func:`_path_3d` (7 x 6 in, one 3-D axes)."""
+    fig = _figure(7, 6)
+    fig.add_subplot(projection="3d")
     return fig
 
 
@@ -222,16 +283,31 @@ class RunPlotter:
     Building it pays matplotlib's fixed costs (the import, the four-panel figure's axes and
     ticks, a first draw that loads the fonts and fills the glyph caches), so a process can
     build it ahead of the data: :mod:`veloce_mj.outputs.plot_worker` does so while the simulation
-    runs.
+    runs, and :meth:`prepare` builds the other figures' axes too.
     """
 
     def __init__(self, warm_up: bool = False) -> None:
-        self.grid = _GridFigure()
+        self.grid = _grid()
+        self._signals: dict[int, _Panels] = {}  # signals figures by panel count
+        self._path: Figure | None = None  # a 3-D figure built ahead, used once
         if warm_up:  # mplot3d imported, fonts and glyph caches loaded before the first plot
-            # (drawing a whole synthetic run instead cost 0.45 s more CPU and no wall time:
-            # PD-FF 2.02 s against 1.96 s, medians of 8 interleaved pairs)
+            # (drawing a whole synthetic run instead cost more CPU and no less wall time)
             self.grid.fig.canvas.draw()
             _figure(2, 2).add_subplot(projection="3d").figure.canvas.draw()
+
+    def prepare(self, signals: int) -> None:
+        """Build ahead the axes of the 3-D path and of a signals figure of ``signals``
+        panels (the run's declared signals; another count is built when drawn)."""
+        if self._path is None:
+            self._path = _path_figure()
+            self._path.canvas.draw()  # its axes' ticks are built at a first draw
+        if signals > 0 and signals not in self._signals:
+            self._signals_panels(signals).fig.canvas.draw()
+
+    def _signals_panels(self, n: int) -> _Panels:
+        if n not in self._signals:
+            self._signals[n] = _signals_panels(n)
+        return self._signals[n]
 
     def save(
         self,
@@ -245,17 +321,65 @@ class RunPlotter:
         :func:`save_run_plots`)."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
+        pngs = self.render(result, window, title, units)
+        return write_pngs({out / name: data for name, data in pngs.items()})
+
+    def render(
+        self,
+        result: RunArrays,
+        window: Sequence[float] | None = None,
+        title: str = "",
+        units: Mapping[str, str] | None = None,
+    ) -> dict[str, bytes]:
+        """The run's plots encoded, file name -> PNG bytes, in :meth:`save`'s order (nothing
+        written: :mod:`veloce_mj.outputs.plot_worker` draws them before the run may keep
+        them)."""
+        return {plot.name: plot.draw() for plot in self.plan(result, window, title, units)}
+
+    def plan(
+        self,
+        result: RunArrays,
+        window: Sequence[float] | None = None,
+        title: str = "",
+        units: Mapping[str, str] | None = None,
+    ) -> list[PlannedPlot]:
+        """The run's plots still to draw, in :meth:`save`'s order (:meth:`render` draws
+        them; two processes can share them out)."""
         t, sel, X, Xd, prefix, suffix = _selection(result, window, title)
-        written = [out / "path_3d.png"]
-        _save_path_3d(X, Xd, prefix + "end-effector path" + suffix, written[-1])
+        path_title = prefix + "end-effector path" + suffix
+        plots = [PlannedPlot("path_3d.png", 4, partial(self._path_png, X, Xd, path_title))]
         for fname, series, unit, what, labels in _time_series(result, sel, X, Xd):
-            written.append(out / fname)
-            self.grid.save(t, series, unit, prefix + what + suffix, written[-1], labels)
-        signals = _signals_figure(result, t, sel, units or {}, prefix, suffix)
-        if signals is not None:
-            written.append(out / SIGNALS_FILE)
-            save_png(signals, written[-1])
-        return written
+            args = (t, series, unit, prefix + what + suffix, labels)
+            plots.append(PlannedPlot(fname, 4, partial(self._grid_png, *args)))
+        signals = _signal_rows(result, sel)
+        if signals and len(t) >= 2:
+            what = prefix + "controller signals" + suffix
+            draw = partial(self._signals_png, t, signals, units or {}, what)
+            plots.append(PlannedPlot(SIGNALS_FILE, len(signals), draw))
+        return plots
+
+    def _path_png(self, X: NDArray[np.float64], Xd: NDArray[np.float64], title: str) -> bytes:
+        fig, self._path = self._path, None  # the figure built ahead, once
+        return png_bytes(_path_3d(X, Xd, title, fig))
+
+    def _grid_png(self, *args: Any) -> bytes:
+        return png_bytes(_draw_grid(self.grid, *args))
+
+    def _signals_png(
+        self, t: NDArray[np.float64], signals: Mapping[str, NDArray[np.float64]], *args: Any
+    ) -> bytes:
+        return png_bytes(_draw_signals(self._signals_panels(len(signals)), t, signals, *args))
+
+
+class PlannedPlot(NamedTuple):
+    """A plot of a run still to draw (:meth:`RunPlotter.plan`)."""
+
+    #: Its file name.
+    name: str
+    #: Its number of axes, a measure of its drawing time.
+    panels: int
+    #: Draws and encodes it: its PNG bytes.
+    draw: Callable[[], bytes]
 
 
 def _selection(
@@ -299,12 +423,12 @@ def run_figures(
     t, sel, X, Xd, prefix, suffix = _selection(result, window, title)
     figures = {"path_3d.png": _path_3d(X, Xd, prefix + "end-effector path" + suffix)}
     for fname, series, unit, what, labels in _time_series(result, sel, X, Xd):
-        grid = _GridFigure()
-        grid.draw(t, series, unit, prefix + what + suffix, labels)
-        figures[fname] = grid.fig
-    signals = _signals_figure(result, t, sel, units or {}, prefix, suffix)
-    if signals is not None:
-        figures[SIGNALS_FILE] = signals
+        figures[fname] = _draw_grid(_grid(), t, series, unit, prefix + what + suffix, labels)
+    signals = _signal_rows(result, sel)
+    if signals and len(t) >= 2:
+        what = prefix + "controller signals" + suffix
+        panels = _signals_panels(len(signals))
+        figures[SIGNALS_FILE] = _draw_signals(panels, t, signals, units or {}, what)
     return figures
 
 
@@ -324,36 +448,59 @@ def signal_units(controller: str | None) -> dict[str, str]:
     return {} if cls is None else {f.name: f.unit for f in cls.layout.signals}
 
 
-def _signals_figure(
-    result: RunArrays,
+def _signal_rows(result: RunArrays, sel: NDArray[np.bool_]) -> dict[str, NDArray[np.float64]]:
+    """The controller's signals in the samples ``sel`` (n,), name -> (m, k) in declaration
+    order (empty for a controller without signals)."""
+    signals = getattr(result, "signals", {}) or {}
+    count = int(sel.sum())
+    return {k: np.asarray(v)[sel].reshape(count, -1) for k, v in signals.items()}
+
+
+#: Where the signals figure's y labels end, in left of the axes: room for tick labels of
+#: nine characters at matplotlib's default size ("-0.000025").
+_SIGNAL_LABEL_OFFSET = 0.85
+
+
+def _signals_panels(n: int) -> _Panels:
+    """The figure of ``n`` controller signals, one panel each, y labels aligned."""
+    height = 1.0 + 1.3 * n  # in
+    return _Panels(n, height, _signals_margins(height), label_offset=_SIGNAL_LABEL_OFFSET)
+
+
+def _draw_signals(
+    panels: _Panels,
     t: NDArray[np.float64],
-    sel: NDArray[np.bool_],
+    signals: Mapping[str, NDArray[np.float64]],
     units: Mapping[str, str],
-    prefix: str,
-    suffix: str,
-) -> Figure | None:
-    """One panel per controller signal (n, k) against t (n,) s, in declaration order, each
-    labelled with its SI unit; None for a controller without signals."""
-    signals = {k: np.asarray(v) for k, v in (getattr(result, "signals", {}) or {}).items()}
-    if not signals or len(t) < 2:
-        return None
-    fig = _figure(8, 1.0 + 1.3 * len(signals))
-    axes = np.atleast_1d(fig.subplots(len(signals), 1, sharex=True))
-    for ax, (name, values) in zip(axes, signals.items(), strict=True):
-        rows = values[sel].reshape(int(sel.sum()), -1)
-        for j in range(rows.shape[1]):
-            label = f"joint {j + 1}" if rows.shape[1] == 4 else None
-            ax.plot(t, rows[:, j], color=f"C{j}", lw=1.0, label=label)
-        ax.set_ylabel(f"{name} [{units.get(name) or '-'}]", fontsize=8)
-        ax.grid(True, alpha=0.3)
-        ax.ticklabel_format(axis="y", useOffset=False)
-    axes[-1].set_xlabel("time [s]")
-    if any(ax.get_legend_handles_labels()[1] for ax in axes[:1]):
-        axes[0].legend(loc="upper right", fontsize=7, ncol=4)
-    axes[0].set_title(prefix + "controller signals" + suffix)
-    fig.align_ylabels(axes)
-    fig.tight_layout()
-    return fig
+    title: str,
+) -> Figure:
+    """One panel per signal (m, k) against t (m,) s, in declaration order, each labelled
+    with its SI unit from ``units`` (name -> unit); a signal of four columns is one line per
+    joint, named in the top legend."""
+    lines = [
+        [
+            (rows[:, j], f"C{j}", f"joint {j + 1}" if rows.shape[1] == 4 else None, 1.0)
+            for j in range(rows.shape[1])
+        ]
+        for rows in signals.values()
+    ]
+    labelled = any(label is not None for _, _, label, _ in lines[0])
+    legend = {"loc": "upper right", "fontsize": 7, "ncol": 4} if labelled else None
+    ylabels = [f"{name} [{units.get(name) or '-'}]" for name in signals]
+    return panels.draw(t, lines, ylabels, title, legend, label_size=8)
+
+
+def _signals_margins(height: float) -> dict[str, float]:
+    """Fixed margins of the signals figure, ``height`` in tall (fractions): the four-panel
+    figure's sides, and room in inches for the title and the time axis' labels (a
+    ``tight_layout`` pass draws the whole figure once more)."""
+    return {
+        "left": _GRID_MARGINS["left"],
+        "right": _GRID_MARGINS["right"],
+        "top": 1.0 - 0.35 / height,
+        "bottom": 0.5 / height,
+        "hspace": 0.3,
+    }
 
 
 def _time_series(

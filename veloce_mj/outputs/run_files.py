@@ -21,11 +21,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from veloce_mj.engine.scenario import Scenario
     from veloce_mj.engine.simulation import SimulationResult
     from veloce_mj.outputs.mcap import LogStream
     from veloce_mj.outputs.plot_worker import PlotWorker
 
-__all__ = ["results_npz", "run_metrics", "write_outputs"]
+__all__ = ["plot_settings", "results_npz", "run_metrics", "write_outputs"]
 
 
 def run_metrics(result: SimulationResult) -> dict[str, Any]:
@@ -138,9 +139,7 @@ def write_outputs(
     if npz:
         write_atomic(out / "results.npz", results_npz(result), "results")
     plots = plots and len(result.t) > 1
-    output = result.scenario.data.get("output", {})
-    window, title = output.get("plot_window"), result.scenario.data.get("name") or ""
-    units = _signal_units(result) if plots else {}
+    window, title, units = plot_settings(result.scenario) if plots else (None, "", {})
     pending = None  # the worker drawing the plots meanwhile
     if (
         plots
@@ -159,7 +158,7 @@ def write_outputs(
             out / "run.mcap",
             metrics=metrics,
             model_path=model_path,
-            log_every=output.get("log_every") or None,
+            log_every=result.scenario.data.get("output", {}).get("log_every") or None,
         )
     if plots and (pending is None or pending.wait() is None):  # no worker, or it failed
         from veloce_mj.outputs.plots import save_run_plots
@@ -171,9 +170,14 @@ def write_outputs(
     return metrics
 
 
-def _signal_units(result: SimulationResult) -> dict[str, str]:
-    """The units of the run's controller signals (name -> SI unit), for their figure."""
+def plot_settings(
+    scenario: Scenario | None,
+) -> tuple[list[float] | None, str, dict[str, str]]:
+    """A run's plot window ([t1, t2] s, or None for the default), title (the scenario's
+    name) and controller signals' units (name -> SI unit), for its figures."""
     from veloce_mj.outputs.plots import signal_units
 
-    controller = result.scenario.data.get("controller", {}) if result.scenario else {}
-    return signal_units(controller.get("name"))
+    data = scenario.data if scenario is not None else {}
+    controller = data.get("controller", {})
+    window = data.get("output", {}).get("plot_window")
+    return window, data.get("name") or "", signal_units(controller.get("name"))

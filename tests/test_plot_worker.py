@@ -259,3 +259,129 @@ def test_a_ctrl_c_to_the_group_while_the_plot_worker_starts_prints_no_traceback(
     _, err = proc.communicate(timeout=180)
     assert proc.returncode in (0, 130), (proc.returncode, err)
     assert "Traceback" not in err and "Fatal Python error" not in err, err
+
+
+@pytest.fixture(scope="module")
+def windowed(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """PD-FF with a plot window, [0.1, 0.3] s, that ends before its 0.6 s run does."""
+    import tomlkit
+
+    from veloce_mj.resources import scenario_file
+
+    doc = tomlkit.parse(scenario_file("pd_ff").read_text())
+    doc.setdefault("output", tomlkit.table())["plot_window"] = [0.1, 0.3]
+    path = tmp_path_factory.mktemp("windowed") / "pd_ff_window.toml"
+    path.write_text(tomlkit.dumps(doc))
+    return path
+
+
+def test_the_plots_of_a_window_ending_early_are_drawn_during_the_run(
+    windowed, tmp_path, monkeypatch
+):
+    """The worker gets the rows once the window's last one is recorded, before the run
+    ends (the simulation's first recorded instant at or past 0.3 s, not its 0.6 s end);
+    the files are the bytes the run's own process writes for the whole run."""
+    from veloce_mj.cli import main
+    from veloce_mj.outputs import plots
+
+    held: list[float] = []
+    real_hold = PlotWorker.hold
+
+    def hold(self: PlotWorker, rows: dict[str, np.ndarray], *args: object) -> bool:
+        held.append(float(rows["t"][-1]))
+        return real_hold(self, rows, *args)  # type: ignore[arg-type]
+
+    def no_fallback(*args: object, **kwargs: object) -> None:
+        raise AssertionError("plots drawn in the run's process")
+
+    monkeypatch.delenv("VELOCE_PLOT_WORKER", raising=False)
+    monkeypatch.setattr(PlotWorker, "hold", hold)
+    monkeypatch.setattr(plots, "save_run_plots", no_fallback)
+    args = ["run", str(windowed), "--duration", "0.6", "--no-mcap", "--quiet", "--out"]
+    assert main([*args, str(tmp_path / "worker")]) == 0
+    assert len(held) == 1 and 0.3 <= held[0] < 0.302, held  # 1 ms control, every tick recorded
+    env = {**os.environ, "VELOCE_PLOT_WORKER": "0"}
+    subprocess.run(
+        [sys.executable, "-m", "veloce_mj.cli", *args, str(tmp_path / "alone")], check=True, env=env
+    )
+    written = pngs(tmp_path / "worker")
+    assert written == pngs(tmp_path / "alone") and len(written) == 6
+
+
+def _rows(run_dir: Path) -> dict[str, np.ndarray]:
+    with np.load(run_dir / "results.npz") as data:
+        return {k: data[k] for k in data.files}
+
+
+def test_held_plots_are_written_when_the_run_asks_for_them(run_dir, tmp_path):
+    """hold, then submit with the same settings: the worker writes the plots it drew from
+    the held rows (here every row: the whole run is plotted), bit for bit the run's own;
+    the rows' temporary file is gone."""
+    worker = PlotWorker.start()
+    assert worker is not None
+    try:
+        assert worker.hold(_rows(run_dir), tmp_path, None, "pd_ff", UNITS)
+        assert worker.submit(run_dir / "unused.npz", tmp_path, None, "pd_ff", UNITS)
+        written = worker.wait()
+    finally:
+        worker.close()
+    assert written is not None and pngs(tmp_path) == pngs(run_dir)
+    assert worker._rows is not None and not worker._rows.exists()
+
+
+@pytest.mark.parametrize("kept", ["never asked", "other settings"])
+def test_held_plots_the_run_does_not_ask_for_are_never_written(run_dir, tmp_path, kept):
+    """A run that fails or is stopped after handing over its window (close without
+    submit), or asks for plots of other settings (submit is refused, the run draws them
+    itself): nothing is written, the rows' temporary file is removed."""
+    worker = PlotWorker.start()
+    assert worker is not None
+    try:
+        assert worker.hold(_rows(run_dir), tmp_path, None, "pd_ff", UNITS)
+        if kept == "other settings":
+            assert not worker.submit(run_dir / "results.npz", tmp_path, None, "other", UNITS)
+            assert worker.wait() is None
+        time.sleep(0.5)  # drawing meanwhile
+    finally:
+        worker.close()
+    assert not list(tmp_path.iterdir())
+    assert worker._rows is not None and not worker._rows.exists()
+
+
+def test_a_shared_drawing_gives_the_bytes_of_one_process(run_dir):
+    """_draw with a forked copy drawing about half (counted in panels): the same PNG bytes
+    in the same order as one process drawing all of them; each plot drawn by one side."""
+    from veloce_mj.outputs.plot_worker import _draw, _halves, _LoadedRun
+    from veloce_mj.outputs.plots import RunPlotter
+
+    run = _LoadedRun(run_dir / "results.npz")
+    alone = _draw(RunPlotter().plan(run, None, "pd_ff", UNITS), shared=False)
+    planned = RunPlotter().plan(run, None, "pd_ff", UNITS)
+    theirs = _halves(planned)
+    load = sum(p.panels for p in planned if p.name in theirs)
+    total = sum(p.panels for p in planned)
+    assert planned[0].name not in theirs and abs(2 * load - total) <= max(p.panels for p in planned)
+    shared = _draw(planned, shared=True)
+    assert list(shared) == list(alone) == [p.name for p in planned] and shared == alone
+
+
+@pytest.mark.parametrize("failure", ["raises", "exits"])
+def test_the_plots_of_a_failed_copy_are_drawn_by_the_worker(failure):
+    """A forked copy that raises or exits without its plots: the worker draws them."""
+    from veloce_mj.outputs.plot_worker import _draw
+    from veloce_mj.outputs.plots import PlannedPlot
+
+    worker = os.getpid()
+
+    def draw(name: str) -> object:
+        def png() -> bytes:
+            if os.getpid() != worker:  # in the copy
+                if failure == "raises":
+                    raise RuntimeError("a copy's failure")
+                os._exit(0)  # gone without a word
+            return name.encode()
+
+        return png
+
+    planned = [PlannedPlot(f"{i}.png", i + 1, draw(f"{i}")) for i in range(4)]  # type: ignore[arg-type]
+    assert _draw(planned, shared=True) == {f"{i}.png": f"{i}".encode() for i in range(4)}

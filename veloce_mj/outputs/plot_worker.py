@@ -50,7 +50,7 @@ import sys
 import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any
+from typing import IO, TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 from numpy.typing import NDArray
@@ -61,7 +61,7 @@ from veloce_mj.interrupts import blocked_for_children, unblock
 if TYPE_CHECKING:
     from veloce_mj.outputs.plots import PlannedPlot
 
-__all__ = ["EarlyPlots", "PlotWorker", "enabled", "main"]
+__all__ = ["EarlyPlots", "PlotWorker", "enabled", "leave", "main"]
 
 
 def enabled() -> bool:
@@ -288,7 +288,7 @@ class EarlyPlots:
 #: The worker's start: this process's ``sys.path`` (argv[1], JSON), then :func:`main`.
 _BOOT = (
     "import json, sys; sys.path[:] = json.loads(sys.argv[1]); "
-    "from veloce_mj.outputs.plot_worker import main; sys.exit(main())"
+    "from veloce_mj.outputs.plot_worker import leave, main; leave(main())"
 )
 
 
@@ -488,5 +488,14 @@ def main() -> int:
     return 0
 
 
+def leave(code: int) -> NoReturn:
+    """End the worker with exit status ``code`` once its output is flushed, without the
+    interpreter's teardown of matplotlib's objects (the run waits for its worker to exit,
+    and has nothing left to wait for: every file is written and closed)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    leave(main())

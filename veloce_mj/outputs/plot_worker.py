@@ -372,17 +372,19 @@ def _draw(planned: Sequence[PlannedPlot], shared: bool) -> dict[str, bytes]:
 
 def _draw_held(planned: Sequence[PlannedPlot]) -> dict[str, bytes]:
     """The plots of a held request, drawn while the run simulates on the other core: one
-    process draws them while the run's core is busy, and shares out the rest
-    (:func:`_draw`) once the run has asked for them (its next line waits on the input)."""
+    process draws them while the run's core is busy, the largest first, and shares out the
+    rest (:func:`_draw`) once the run has asked for them (its next line waits on the input),
+    so that what is left to share is small figures; name -> PNG bytes in plan order."""
     import select
 
+    order = sorted(planned, key=lambda plot: -plot.panels)  # stable: plan order
     pngs: dict[str, bytes] = {}
-    for k, plot in enumerate(planned):
-        if len(planned) - k > 1 and select.select([sys.stdin], [], [], 0.0)[0]:
-            pngs.update(_draw(planned[k:], shared=True))
+    for k, plot in enumerate(order):
+        if len(order) - k > 1 and select.select([sys.stdin], [], [], 0.0)[0]:
+            pngs.update(_draw(order[k:], shared=True))
             break
         pngs[plot.name] = plot.draw()
-    return pngs
+    return {plot.name: pngs[plot.name] for plot in planned}
 
 
 def _can_fork() -> bool:

@@ -29,10 +29,16 @@ adaptation laws here; Gamma at tick k uses a_hat[k].
 
 Robustness (``scenarios/slotine_li.toml``, 2 kg toggled every 2 s): the adaptation lowers the
 Cartesian error of the gamma = 0 limit (PD-FF), more so with larger gains on the ideal plant;
-with sensor noise, an encoder and joint friction the gains cannot grow without bound: far
-above the default the estimates drift and the run diverges. The law as published has no
-robustifying modification (sigma- or e-modification, projection); none is added here, so
-that it stays the textbook baseline.
+with sensor noise, an encoder, joint friction and a delay the gains are bounded. The
+inertia channel's rate ``-gamma_J y0 s`` holds ``lambda e_dot^2`` (y0 = q_ddot_d - lambda
+e_dot, s = e_dot + lambda e), a bias from the velocity estimate's noise: its estimate
+drifts and raises the loop's damping until the delay makes it unstable. The load channel
+is an integral action of gain ``gamma_g (1 + lambda / s)`` on s, bounded by the delay and
+the velocity filter like any integral gain. The shipped scenario therefore adapts the
+viscous and load terms at gains that the hardware preset keeps stable (docs/convergence.md
+gives the limits measured). The law as published has no robustifying modification
+(sigma- or e-modification, projection); none is added here, so that it stays the textbook
+baseline.
 
 Units: lambda 1/s; K_D N m s/rad; gamma (3,) for [J, b, g]: (kg m^2)/(rad/s^2 rad/s s),
 (N m s/rad)/(rad/s rad/s s), (N m)/(rad/s s), i.e. SI consistent with the law above.

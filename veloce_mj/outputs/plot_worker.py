@@ -17,9 +17,11 @@ simulation goes on and keeps the encoded figures in memory, writing them only wh
 in its write phase, asks for these plots (:meth:`PlotWorker.submit`): a run that fails
 afterwards, or is killed, leaves no plot behind, as before.
 
-One worker: with two, each drawing every other plot, the second start-up competes with the
-simulating run for the cores, which halving the drawing after it does not give back (on a
-2-core machine the whole run is slower).
+One worker process is started: with two, each drawing every other plot, the second
+start-up competes with the simulating run for the cores, which halving the drawing after it
+does not give back (on a 2-core machine the whole run is slower). Once the run waits for
+its plots (its core free), the worker shares the drawing with a forked copy of itself,
+which starts nothing.
 
 Protocol (text lines): one JSON request on the worker's stdin, ``{"results": results.npz,
 "out": folder, "window": [t1, t2] | null, "title": str, "units": {name: unit}}``; one JSON
@@ -105,6 +107,7 @@ class PlotWorker:
                     stdout=subprocess.PIPE,
                     stderr=stderr,
                     text=True,
+                    env={**os.environ, **_ONE_THREAD},
                 )
         except OSError:
             stderr.close()
@@ -285,6 +288,11 @@ class EarlyPlots:
         self.worker.hold(rows, self.out, self.window, self.title, self.units)
 
 
+#: The worker's environment over the run's: its numerical libraries start no thread pool
+#: (nothing it draws needs one), so that a forked copy (:class:`_DrawingCopy`) is a copy of
+#: a process with one thread.
+_ONE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
 #: The worker's start: this process's ``sys.path`` (argv[1], JSON), then :func:`main`.
 _BOOT = (
     "import json, sys; sys.path[:] = json.loads(sys.argv[1]); "
@@ -389,7 +397,7 @@ def _draw_held(planned: Sequence[PlannedPlot]) -> dict[str, bytes]:
 
 def _can_fork() -> bool:
     """Whether :func:`_draw` may fork: Linux (a copy of a process holding matplotlib's Agg
-    figures and no thread of its own)."""
+    figures, whose numerical libraries run no thread: :data:`_ONE_THREAD`)."""
     return sys.platform.startswith("linux") and hasattr(os, "fork")
 
 

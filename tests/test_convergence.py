@@ -185,6 +185,84 @@ def test_check_runs_h4_only_when_neither_tolerance_nor_sensitivity_explains_the_
     assert report["verdict"] == "sensitive"
 
 
+def test_seed_judgement_is_the_change_of_the_seed_mean() -> None:
+    """Closed form: three seeds whose single changes scatter (+10 %, -10 %, 0 %) around an
+    unmoved mean; a step error of +5 % on every seed moves the mean by +5 % (exact to
+    1e-12); an incomplete run is never converged; fewer than two seeds are refused."""
+    judged = cv.seed_judgement([4, 5, 6], [1.0, 2.0, 3.0], [1.1, 1.8, 3.0], completed=True)
+    assert judged["relative_change_fractions"] == pytest.approx([0.1, -0.1, 0.0], abs=1e-12)
+    assert judged["mean_relative_change_fraction"] == pytest.approx(0.0, abs=1e-12)
+    assert judged["sd_relative_change_fraction"] == pytest.approx(0.1, abs=1e-12)
+    assert judged["seed_mean_relative_change_fraction"] == pytest.approx(-0.1 / 6, abs=1e-12)
+    assert judged["seed_mean_standard_error_fraction"] == pytest.approx(1 / math.sqrt(3) / 2)
+    assert judged["converged_over_seeds"] and judged["seeds"] == [4, 5, 6]
+    shifted = cv.seed_judgement([0, 1], [1.0, 3.0], [1.05, 3.15], completed=True)
+    assert shifted["seed_mean_relative_change_fraction"] == pytest.approx(0.05, abs=1e-12)
+    assert not shifted["converged_over_seeds"]  # 5 % > the 2 % tolerance
+    assert not cv.seed_judgement([0, 1], [1.0, 1.0], [1.0, 1.0], completed=False)[
+        "converged_over_seeds"
+    ]
+    with pytest.raises(ValueError, match="two or more seeds"):
+        cv.seed_judgement([0], [1.0], [1.0], completed=True)
+    json.dumps(judged)
+
+
+def test_check_judges_over_seeds_only_a_figure_not_converged_run_by_run(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """check(seeds=3): a converged figure runs nothing more (over_seeds None); a scattering
+    one runs the scenario's next two seeds at h and h/2, in that order, and judges the
+    seed mean (fake runs whose RMSE_c is a function of seed and step)."""
+    from veloce_mj.engine import simulation
+
+    class Fake:
+        status, timestep = "completed", None
+
+        def __init__(self, rmse: float) -> None:
+            self.rmse = rmse
+
+        def metrics(self, window: object = None) -> dict[str, float]:
+            return {"rmse_cartesian_mm": self.rmse}
+
+    def run(figure: dict[tuple[int, float], float]) -> tuple[dict, list[tuple[int, float]]]:
+        calls: list[tuple[int, float]] = []
+
+        def fake_simulate(scenario: sc.Scenario, **kw: object) -> Fake:
+            key = (scenario.data["seed"], scenario.data["simulation"]["timestep"])
+            calls.append(key)
+            return Fake(figure.get(key, 1.0))
+
+        monkeypatch.setattr(simulation, "simulate", fake_simulate)
+        s = sc.load("pd_ff").with_overrides({"simulation.timestep": 5e-4, "seed": 7})
+        report, _ = cv.check(s, Fake(1.0), seeds=3)
+        return report, calls
+
+    report, calls = run({})
+    assert calls == [(7, 2.5e-4)] and report["over_seeds"] is None
+    # seed 7 moves +10 % at h/2 and scatters at h/4; seeds 8 and 9 move -5 % each
+    scatter = {(7, 2.5e-4): 1.10, (7, 1.25e-4): 1.02, (8, 2.5e-4): 0.95, (9, 2.5e-4): 0.95}
+    report, calls = run(scatter)
+    assert report["verdict"] == "sensitive"
+    assert calls[-4:] == [(8, 5e-4), (8, 2.5e-4), (9, 5e-4), (9, 2.5e-4)]
+    judged = report["over_seeds"]
+    assert judged["seeds"] == [7, 8, 9] and judged["at_half_h"] == [1.10, 0.95, 0.95]
+    assert judged["seed_mean_relative_change_fraction"] == pytest.approx(0.0, abs=1e-12)
+    assert judged["converged_over_seeds"]
+    assert cv.format_report(report)[-1].endswith("converged over seeds")
+
+
+def test_convergence_seeds_only_with_convergence(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["run", "pd_ff", "--duration", "0.2", "--no-plots", "--no-mcap", "--quiet"]
+    assert main([*argv, "--out", str(tmp_path / "a"), "--convergence-seeds", "3"]) == 2
+    assert "only with --convergence" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists()
+    with pytest.raises(SystemExit) as exit_:
+        main([*argv, "--out", str(tmp_path / "b"), "--convergence", "--convergence-seeds", "1"])
+    assert exit_.value.code == 2
+
+
 def test_perturbed_raises_the_effective_viscous_friction() -> None:
     """The perturbation adds to the preset's value (0.1 N m s/rad in the hardware preset),
     never replaces it, and is 0 + 1e-9 on the ideal plant."""

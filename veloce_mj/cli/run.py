@@ -86,6 +86,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="run again at half the physics step; print each metric's relative change and"
         " write convergence.json",
     )
+    p.add_argument(
+        "--convergence-seeds",
+        type=numbers.count(2, 1000),
+        default=0,
+        metavar="N",
+        help="with --convergence: when the figure is not converged run by run, judge it over"
+        " N seeds too (the scenario's and the next ones, each at h and h/2)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument(
         "--json",
@@ -241,6 +249,10 @@ def _checked_run(args: argparse.Namespace, plot_worker: PlotWorker | None) -> in
 
     load_plugins()  # the shipped controllers (entry point), and $VELOCE_PLUGINS
     scenario = load_scenario(args)
+    if getattr(args, "convergence_seeds", 0) and not getattr(args, "convergence", False):
+        from veloce_mj.errors import ParameterError
+
+        raise ParameterError("--convergence-seeds: only with --convergence")
     if getattr(args, "convergence", False):
         _check_convergence_inputs(args, scenario)
     from veloce_mj.engine.simulation import preflight
@@ -308,7 +320,12 @@ def _convergence(
 
     bar = ProgressBar(f"{scenario.name} at h/2", not args.quiet)
     report, second = check(
-        scenario, first, model_path=args.model, cache=not args.no_cache, progress=bar
+        scenario,
+        first,
+        model_path=args.model,
+        cache=not args.no_cache,
+        progress=bar,
+        seeds=getattr(args, "convergence_seeds", 0),
     )
     bar.progress.close()
     write_atomic(

@@ -30,13 +30,22 @@ towards anything as the step shrinks, it scatters: the verdict is ``"sensitive"`
 Otherwise it is ``"not converged"``, and the record says whether h / 2 itself is
 (``converged_at_half_h``: its change to h / 4 within the tolerance): then the scenario's
 figure is the one at h / 2, and ``[simulation] timestep = h / 2`` is the step to run it at.
+
+Over seeds (``seeds`` of :func:`check`, ``veloce run --convergence --convergence-seeds N``):
+a figure that is not converged run by run is judged as a noisy figure is, by its mean. The
+scenario runs at h and at h / 2 for N seeds (its own and the next N - 1; on the hardware
+preset the seed draws the parameter errors, the encoder phase and the sensor noise), and
+:func:`seed_judgement` records each seed's change and the change of the seed mean:
+``converged_over_seeds`` when every run completed and the seed mean moves less than the
+tolerance. A step error moves every seed the same way and so moves the mean; scatter
+averages out, to within the seed mean's own standard error (given beside it).
 """
 
 from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -438,7 +447,23 @@ def format_report(report: Mapping[str, Any]) -> list[str]:
         )
     if quarter is not None:
         lines.append(_quarter_line(report, quarter))
+    if report.get("over_seeds"):
+        lines.append(_seeds_line(report["over_seeds"]))
     return lines
+
+
+def _seeds_line(judged: Mapping[str, Any]) -> str:
+    """The line of :func:`format_report` on the figure over seeds."""
+    seeds = judged["seeds"]
+    change = judged["seed_mean_relative_change_fraction"]
+    shown = "n/a" if math.isnan(change) else f"{100 * change:+.3f} %"
+    said = "converged over seeds" if judged["converged_over_seeds"] else "NOT converged over seeds"
+    return (
+        f"  over {len(seeds)} seeds ({seeds[0]}-{seeds[-1]}): the seed mean moves {shown} at "
+        f"h/2 (standard error {100 * judged['seed_mean_standard_error_fraction']:.2f} %; "
+        f"single seeds {100 * judged['mean_relative_change_fraction']:+.2f} % +- "
+        f"{100 * judged['sd_relative_change_fraction']:.2f} %): {said}"
+    )
 
 
 def _quarter_line(report: Mapping[str, Any], quarter: float) -> str:
@@ -457,6 +482,59 @@ def _quarter_line(report: Mapping[str, Any], quarter: float) -> str:
     return line
 
 
+def seed_judgement(
+    seeds: Sequence[int],
+    at_h: Sequence[float],
+    at_half_h: Sequence[float],
+    completed: bool,
+    tolerance: float = TOLERANCE,
+) -> dict[str, Any]:
+    """The primary metric's convergence over seeds (module docstring).
+
+    Parameters
+    ----------
+    seeds : sequence of int
+        The seeds, in run order (at least two).
+    at_h, at_half_h : sequence of float
+        The primary metric of each seed's run at h and at h / 2 (its unit).
+    completed : bool
+        Every one of these runs completed.
+    tolerance : float, optional
+        Largest accepted relative change of the seed mean (fraction).
+
+    Returns
+    -------
+    dict
+        ``seeds``, ``at_h``, ``at_half_h``, ``relative_change_fractions`` (each seed's),
+        their ``mean_relative_change_fraction`` and ``sd_relative_change_fraction`` (sample
+        standard deviation), ``seed_mean_at_h``, ``seed_mean_at_half_h``,
+        ``seed_mean_relative_change_fraction``, ``seed_mean_standard_error_fraction`` (the
+        standard error of the seed mean at h, relative to it), ``tolerance_fraction`` and
+        ``converged_over_seeds``.
+    """
+    import numpy as np
+
+    if len(seeds) < 2 or not len(seeds) == len(at_h) == len(at_half_h):
+        raise ValueError(f"seed_judgement: two or more seeds with a figure each, got {seeds}")
+    a, b = np.asarray(at_h, float), np.asarray(at_half_h, float)
+    changes = [relative_change(float(x), float(y)) for x, y in zip(a, b, strict=True)]
+    change = relative_change(float(a.mean()), float(b.mean()))
+    return {
+        "seeds": [int(seed) for seed in seeds],
+        "at_h": a.tolist(),
+        "at_half_h": b.tolist(),
+        "relative_change_fractions": changes,
+        "mean_relative_change_fraction": float(np.mean(changes)),
+        "sd_relative_change_fraction": float(np.std(changes, ddof=1)),
+        "seed_mean_at_h": float(a.mean()),
+        "seed_mean_at_half_h": float(b.mean()),
+        "seed_mean_relative_change_fraction": change,
+        "seed_mean_standard_error_fraction": float(a.std(ddof=1) / math.sqrt(len(a)) / a.mean()),
+        "tolerance_fraction": tolerance,
+        "converged_over_seeds": bool(completed and abs(change) < tolerance),
+    }
+
+
 def check(
     scenario: Scenario,
     first: SimulationResult,
@@ -465,6 +543,7 @@ def check(
     cache: bool = True,
     progress: Callable[[float], None] | None = None,
     tolerance: float = TOLERANCE,
+    seeds: int = 0,
 ) -> tuple[dict[str, Any], SimulationResult]:
     """Run ``scenario`` again at half its physics step and compare it with ``first``.
 
@@ -482,12 +561,16 @@ def check(
         The second run's progress (fraction 0..1).
     tolerance : float, optional
         Largest accepted relative change of :data:`PRIMARY_METRIC` (fraction).
+    seeds : int, optional
+        When 2 or more and the verdict is neither converged nor diverged, judge the figure
+        over this many seeds too (the scenario's and the next ones; module docstring).
 
     Returns
     -------
     report : dict
         :func:`convergence_report` of the two runs, metrics over the scenario's
-        ``output.metrics_window``.
+        ``output.metrics_window``, with ``over_seeds``: :func:`seed_judgement` (None when
+        not run).
     second : SimulationResult
         The run at h / 2.
 
@@ -519,7 +602,41 @@ def check(
         report = convergence_report(
             scenario.name, h, a, b, tolerance, status, sensitivity, quarter=quarter
         )
+    report["over_seeds"] = None
+    if seeds >= 2 and report["verdict"] not in ("converged", "diverged"):
+        report["over_seeds"] = _over_seeds(
+            scenario, (a, b, status), h, seeds, tolerance, model_path, cache
+        )
     return report, second
+
+
+def _over_seeds(
+    scenario: Scenario,
+    first: tuple[Mapping[str, Any], Mapping[str, Any], tuple[str, str]],
+    h: float,
+    seeds: int,
+    tolerance: float,
+    model_path: str | Path | None,
+    cache: bool,
+) -> dict[str, Any]:
+    """:func:`seed_judgement` of the scenario's seed (``first``: its metrics at h and h / 2
+    and the runs' status) and the next ``seeds - 1``, each run at h and at h / 2."""
+    from veloce_mj.engine.simulation import simulate
+
+    window = scenario.data.get("output", {}).get("metrics_window")
+    base = int(scenario.data.get("seed", 0))
+    at_h, at_half = [float(first[0][PRIMARY_METRIC])], [float(first[1][PRIMARY_METRIC])]
+    completed = first[2] == ("completed", "completed")
+    for seed in range(base + 1, base + seeds):
+        for step, figures in ((h, at_h), (h / 2, at_half)):
+            run = simulate(
+                scenario.with_overrides({"seed": seed, "simulation.timestep": step}),
+                model_path=model_path,
+                cache=cache,
+            )
+            completed = completed and run.status == "completed"
+            figures.append(float(run.metrics(window).get(PRIMARY_METRIC, math.nan)))
+    return seed_judgement(range(base, base + seeds), at_h, at_half, completed, tolerance)
 
 
 def _sensitivity(

@@ -2,9 +2,10 @@
 
 Each shipped scenario (on the presets given) goes through ``veloce run SCENARIO [--preset
 P] --convergence --json`` in a fresh process (``--jobs`` at a time): RMSE_c at its physics
-step h and at h/2, the change, the verdict (with the 1e-9 sensitivity, and the h/4 run's
-change where the probe does not explain it) and the largest loop gap at h (from the run's
-``results.npz``). The rows are printed in the page's format; ``--docs docs/convergence.md``
+step h and at h/2, the change, the verdict (with the 1e-9 sensitivity, the h/4 run's
+change where the probe does not explain it, and the change of the mean over
+:data:`SEEDS` seeds where the figure is not converged run by run) and the largest loop gap
+at h (from the run's ``results.npz``). The rows are printed in the page's format; ``--docs docs/convergence.md``
 replaces the rows of the presets measured in the page's table.
 
 Run: ``python benchmarks/convergence_table.py --presets hardware --docs docs/convergence.md``
@@ -26,6 +27,8 @@ import numpy as np
 from veloce_mj.resources import shipped_scenarios
 
 HEADER = "| scenario | preset | h (ms) | RMSE_c at h (mm) |"
+#: Seeds a figure not converged run by run is judged over (``--convergence-seeds``).
+SEEDS = 6
 
 
 def measure(name: str, preset: str, folder: Path) -> str:
@@ -33,6 +36,7 @@ def measure(name: str, preset: str, folder: Path) -> str:
     out = folder / f"{name}-{preset}"
     cmd = [sys.executable, "-m", "veloce_mj.cli", "run", name, "--convergence", "--json"]
     cmd += ["--no-plots", "--no-mcap", "--quiet", "--out", str(out)]
+    cmd += ["--convergence-seeds", str(SEEDS)]  # only a figure not converged run by run
     cmd += [] if preset == "ideal" else ["--preset", preset]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     h_ms = None
@@ -51,6 +55,13 @@ def measure(name: str, preset: str, folder: Path) -> str:
             verdict = f"sensitive (a 1e-9 perturbation: {100 * abs(sens):.1f} %)"
         elif verdict == "not converged" and rep.get("converged_at_half_h"):
             verdict = f"not converged at h; h/2 converged ({100 * quarter:+.2f} % at h/4)"
+        if rep.get("over_seeds"):
+            seeds = rep["over_seeds"]
+            said = "converged" if seeds["converged_over_seeds"] else "NOT converged"
+            verdict += (
+                f"; over {len(seeds['seeds'])} seeds the mean moves "
+                f"{100 * seeds['seed_mean_relative_change_fraction']:+.2f} %: {said}"
+            )
         gap = float(np.max(np.load(out / "results.npz")["loop_gap"]))
         return (
             f"| {name} | {preset} | {h_ms:g} | {a:.4g} | {b:.4g} | {change:+.2f} % | "

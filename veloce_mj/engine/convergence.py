@@ -440,7 +440,7 @@ def format_report(report: Mapping[str, Any]) -> list[str]:
             f"up to {100 * abs(sens):.3f} % at h"
             + (
                 ": the step's change is within the run's own sensitivity; judge this figure "
-                "over seeds (veloce report), not run by run"
+                "over seeds (--convergence-seeds N, veloce report), not run by run"
                 if said == "sensitive" and quarter is None
                 else ""
             )
@@ -473,7 +473,8 @@ def _quarter_line(report: Mapping[str, Any], quarter: float) -> str:
     if report["verdict"] == "sensitive":
         return line + (
             ": it scatters as the step shrinks (a step error would shrink, keeping its "
-            "sign); judge this figure over seeds (veloce report), not run by run"
+            "sign); judge this figure over seeds (--convergence-seeds N, veloce report), "
+            "not run by run"
         )
     if report.get("converged_at_half_h"):
         return line + (

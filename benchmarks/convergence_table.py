@@ -5,8 +5,9 @@ P] --convergence --json`` in a fresh process (``--jobs`` at a time): RMSE_c at i
 step h and at h/2, the change, the verdict (with the 1e-9 sensitivity, the h/4 run's
 change where the probe does not explain it, and the change of the mean over
 :data:`SEEDS` seeds where the figure is not converged run by run) and the largest loop gap
-at h (from the run's ``results.npz``). The rows are printed in the page's format; ``--docs docs/convergence.md``
-replaces the rows of the presets measured in the page's table.
+at h (from the run's ``results.npz``). The rows are printed in the page's format;
+``--docs docs/convergence.md`` replaces the rows of the presets measured in the page's
+table.
 
 Run: ``python benchmarks/convergence_table.py --presets hardware --docs docs/convergence.md``
 (the hardware rows: about five minutes on 2 cores).

@@ -147,6 +147,18 @@ def test_a_change_that_scatters_at_h4_is_sensitive_one_that_shrinks_is_not() -> 
     json.dumps(rep)  # plain JSON (NaN as JSON's NaN)
 
 
+class FakeRun:
+    """A completed run whose RMSE_c is given (what check() reads of a SimulationResult)."""
+
+    status, timestep = "completed", None
+
+    def __init__(self, rmse: float) -> None:
+        self.rmse = rmse
+
+    def metrics(self, window: object = None) -> dict[str, float]:
+        return {"rmse_cartesian_mm": self.rmse}
+
+
 def test_check_runs_h4_only_when_neither_tolerance_nor_sensitivity_explains_the_change(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
@@ -154,26 +166,17 @@ def test_check_runs_h4_only_when_neither_tolerance_nor_sensitivity_explains_the_
     so far is "not converged" (fake runs whose RMSE_c is a function of the step)."""
     from veloce_mj.engine import simulation
 
-    class Fake:
-        status, timestep = "completed", None
-
-        def __init__(self, rmse: float) -> None:
-            self.rmse = rmse
-
-        def metrics(self, window: object = None) -> dict[str, float]:
-            return {"rmse_cartesian_mm": self.rmse}
-
     def run(rmse_of_step: dict[float, float]) -> tuple[dict, list[float]]:
         steps: list[float] = []
 
-        def fake_simulate(scenario: sc.Scenario, **kw: object) -> Fake:
+        def fake_simulate(scenario: sc.Scenario, **kw: object) -> FakeRun:
             h = scenario.data["simulation"]["timestep"]
             steps.append(h)
-            return Fake(rmse_of_step.get(h, 1.0))
+            return FakeRun(rmse_of_step.get(h, 1.0))
 
         monkeypatch.setattr(simulation, "simulate", fake_simulate)
         s = sc.load("pd_ff").with_overrides({"simulation.timestep": 5e-4})
-        report, _ = cv.check(s, Fake(1.0))
+        report, _ = cv.check(s, FakeRun(1.0))
         return report, steps
 
     report, steps = run({2.5e-4: 1.001})
@@ -215,26 +218,17 @@ def test_check_judges_over_seeds_only_a_figure_not_converged_run_by_run(
     seed mean (fake runs whose RMSE_c is a function of seed and step)."""
     from veloce_mj.engine import simulation
 
-    class Fake:
-        status, timestep = "completed", None
-
-        def __init__(self, rmse: float) -> None:
-            self.rmse = rmse
-
-        def metrics(self, window: object = None) -> dict[str, float]:
-            return {"rmse_cartesian_mm": self.rmse}
-
     def run(figure: dict[tuple[int, float], float]) -> tuple[dict, list[tuple[int, float]]]:
         calls: list[tuple[int, float]] = []
 
-        def fake_simulate(scenario: sc.Scenario, **kw: object) -> Fake:
+        def fake_simulate(scenario: sc.Scenario, **kw: object) -> FakeRun:
             key = (scenario.data["seed"], scenario.data["simulation"]["timestep"])
             calls.append(key)
-            return Fake(figure.get(key, 1.0))
+            return FakeRun(figure.get(key, 1.0))
 
         monkeypatch.setattr(simulation, "simulate", fake_simulate)
         s = sc.load("pd_ff").with_overrides({"simulation.timestep": 5e-4, "seed": 7})
-        report, _ = cv.check(s, Fake(1.0), seeds=3)
+        report, _ = cv.check(s, FakeRun(1.0), seeds=3)
         return report, calls
 
     report, calls = run({})

@@ -9,9 +9,12 @@ Drawn with the least matplotlib work that gives these figures (``veloce run`` pa
 every run): :class:`matplotlib.figure.Figure` on the Agg canvas without pyplot's figure
 registry, one four-panel figure reused for every time-series plot (axes and ticks are built
 once), fixed margins instead of a ``tight_layout`` pass (which draws the whole figure once
-more), and fast PNG compression. matplotlib is imported on first use only; a
-:class:`RunPlotter` holds the prepared figure, so a process can pay matplotlib's fixed costs
-before the data exists (``veloce run`` does so in :mod:`veloce_mj.outputs.plot_worker`).
+more), the signals figure's y labels aligned at a fixed offset, and fast PNG compression.
+matplotlib is imported on first use only; a :class:`RunPlotter` holds the prepared figures
+(:meth:`RunPlotter.prepare` builds the 3-D path's and the signals figure's axes too), so a
+process can pay matplotlib's fixed costs before the data exists, and
+:meth:`RunPlotter.plan` lists the plots to draw, so that two processes can share them
+(``veloce run`` does both in :mod:`veloce_mj.outputs.plot_worker`).
 """
 
 from __future__ import annotations

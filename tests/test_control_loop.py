@@ -110,6 +110,53 @@ def test_rk4_loop_step_is_mj_step_with_the_torque_held(vm):
     assert np.abs(d3.qpos - d1.qpos).max() > 1e-12  # the stages saw other torques
 
 
+@pytest.mark.parametrize(
+    "integrator, split",
+    [(mujoco.mjtIntegrator.mjINT_RK4, False), (mujoco.mjtIntegrator.mjINT_IMPLICITFAST, True)],
+)
+def test_the_loop_calls_the_first_call_before_a_step_only_where_the_step_needs_it(
+    monkeypatch, integrator, split
+):
+    """Per control period of two physics steps (1 ms control, 0.5 ms physics), the loop's
+    first MuJoCo call (what the tick reads and records) runs once per tick and, under the
+    split of an Euler-type integrator, before every mj_step2; under RK4 the second physics
+    step is mj_step alone (it computes its own kinematics). Counted on the interpreted
+    loop's calls, 11 ticks (10 ms)."""
+    from veloce_mj.engine import simulation
+    from veloce_mj.plant.interface import MultibodyPlant
+
+    class Model(simulation.VeloceModel):
+        def __init__(self, *args: object) -> None:
+            super().__init__(*args)
+            self.mj.opt.integrator = integrator
+
+    calls = {"first": 0, "step": 0}
+    engine = MultibodyPlant.engine
+
+    def counted(self: MultibodyPlant, compiled: bool) -> tuple[object, ...]:
+        first, step, m, d = engine(self, compiled)
+
+        def count_first(*a: object) -> None:
+            calls["first"] += 1
+            first(*a)  # type: ignore[operator]
+
+        def count_step(*a: object) -> None:
+            calls["step"] += 1
+            step(*a)  # type: ignore[operator]
+
+        return count_first, count_step, m, d
+
+    monkeypatch.setattr(simulation, "VeloceModel", Model)
+    monkeypatch.setattr(MultibodyPlant, "engine", counted)
+    s = sc.load(ROOT / "scenarios/pd_ff.toml").with_overrides(
+        {"duration": 0.01, "simulation.fast_path": False}
+    )
+    result = simulate(s)
+    assert result.status == "completed" and len(result.t) == 11
+    assert calls["step"] == 10 * 2
+    assert calls["first"] == 11 + (10 if split else 0)
+
+
 def test_user_callback_suspended_during_a_run_and_restored():
     calls = []
     sentinel = lambda m, d: calls.append(d.time)  # noqa: E731

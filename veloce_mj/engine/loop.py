@@ -5,8 +5,9 @@ Each control tick k (period ``dt = n_sub x timestep``) is::
     step1(m, d)           what the tick reads and records (where mjcb_control would run)
     control tick k        read q, q_dot; sensor model; law; saturation; ctrl; record row
     step(m, d)            integrate one physics step, ctrl held over it
-    (step1; step) x (n_sub - 1)   torque held (zero-order hold; the drive's torque loop
-                          gives each step its own held value, ``veloce_mj.plant.drive``)
+    step x (n_sub - 1)    torque held (zero-order hold; the drive's torque loop gives each
+                          step its own held value, ``veloce_mj.plant.drive``), each after
+                          its own step1 when the step is MuJoCo's split
 
 ``step1`` and ``step`` depend on the model's integrator
 (:meth:`veloce_mj.plant.interface.MultibodyPlant.engine`). The shipped model integrates with
@@ -19,7 +20,10 @@ for nothing). ``mj_kinematics`` + control + ``mj_step`` equals
 control + ``mj_step``, bit for bit (tested). Under an Euler-type integrator (``Euler``,
 ``implicit``, ``implicitfast``) ``step1`` is ``mj_step1`` and ``step`` ``mj_step2``: MuJoCo's
 documented split of ``mj_step`` for inserting control between its halves, equal to
-``mj_step`` with a control callback bit for bit (tested). RK4 is what makes a run's figures
+``mj_step`` with a control callback bit for bit (tested). The remaining physics steps of a
+control period need a ``step1`` only under that split (``Settings.split``, the plant's
+``split_step``): ``mj_step`` computes its own kinematics, and nothing reads the state
+between them. RK4 is what makes a run's figures
 independent of the physics step (``docs/convergence.md``). The last tick of a run is
 ``step1`` and the control tick only (it is recorded, nothing is integrated after it).
 
@@ -100,6 +104,7 @@ class Settings(NamedTuple):
     dt: float  # control period, s
     n_sub: int  # physics steps per control tick
     every: int  # record every n-th tick
+    split: bool  # the physics step is MuJoCo's split: step1 before every step2
 
 
 class Scratch(NamedTuple):
@@ -290,7 +295,8 @@ def run_ticks(
         physics_step2(step2, m, d)
         hold(io.ctrl, io.actuators, dcfg, dst)
         for _ in range(1, cfg.n_sub):
-            physics_step1(step1, m, d)
+            if cfg.split:  # a whole step (RK4's mj_step) needs no first call
+                physics_step1(step1, m, d)
             physics_step2(step2, m, d)
             hold(io.ctrl, io.actuators, dcfg, dst)
 
@@ -480,7 +486,12 @@ class ControlLoop:
             X_d=contiguous(traj.X),
             noise=contiguous(sensors.noise),
         )
-        self.cfg = Settings(dt=float(traj.dt), n_sub=int(n_sub), every=int(record_every))
+        self.cfg = Settings(
+            dt=float(traj.dt),
+            n_sub=int(n_sub),
+            every=int(record_every),
+            split=bool(plant.split_step),
+        )
         self.dcfg = drive_settings(options, dt=float(traj.dt), h=timestep)
         self.dst = drive_state(options.control_delay, sensors.encoder_phase)
         self.sc = Scratch(

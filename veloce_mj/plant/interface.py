@@ -37,7 +37,7 @@ from veloce_mj.plant import ode as ode_plant
 from veloce_mj.plant.effects import Payload, PlantOptions, apply_model_effects, parameter_factors
 from veloce_mj.plant.ode import rk4_step, stick_slip_step
 from veloce_mj.robot import names
-from veloce_mj.robot.model import control_point_calls
+from veloce_mj.robot.model import control_point_calls, integrates_whole
 
 if TYPE_CHECKING:
     from veloce_mj.robot.model import VeloceModel
@@ -112,6 +112,13 @@ class MultibodyPlant:
     def time(self) -> float:
         """Simulation time, s (MuJoCo's)."""
         return float(self.data.time)
+
+    @property
+    def split_step(self) -> bool:
+        """Whether a physics step is MuJoCo's split, ``mj_step1`` then ``mj_step2`` (an
+        Euler-type integrator), rather than one ``mj_step`` (RK4,
+        :func:`~veloce_mj.robot.model.integrates_whole`)."""
+        return not integrates_whole(self.vm.mj)
 
     @property
     def payload_mass(self) -> float:
@@ -307,6 +314,9 @@ class OdePlant:
             for i in range(3):
                 self.m.dyn_M_p[i, i] += mass
         self.payload_mass = float(mass)
+
+    #: One call integrates a whole step (:attr:`MultibodyPlant.split_step`).
+    split_step = False
 
     def engine(self, compiled: bool) -> tuple[object, object, object, object]:
         return (0, 0, self.m, self.d)

@@ -331,9 +331,10 @@ def test_held_plots_are_written_when_the_run_asks_for_them(run_dir, tmp_path):
 
 @pytest.mark.parametrize("kept", ["never asked", "other settings"])
 def test_held_plots_the_run_does_not_ask_for_are_never_written(run_dir, tmp_path, kept):
-    """A run that fails or is stopped after handing over its window (close without
-    submit), or asks for plots of other settings (submit is refused, the run draws them
-    itself): nothing is written, the rows' temporary file is removed."""
+    """A run that fails or is stopped after handing over its window (its input ends
+    without a submit), or asks for plots of other settings (submit is refused, the run
+    draws them itself): the worker draws, then leaves on its own having written nothing;
+    the rows' temporary file is removed."""
     worker = PlotWorker.start()
     assert worker is not None
     try:
@@ -341,7 +342,9 @@ def test_held_plots_the_run_does_not_ask_for_are_never_written(run_dir, tmp_path
         if kept == "other settings":
             assert not worker.submit(run_dir / "results.npz", tmp_path, None, "other", UNITS)
             assert worker.wait() is None
-        time.sleep(0.5)  # drawing meanwhile
+        else:
+            worker._close_input()  # what the end of the run does to its pipe
+        assert worker.process.wait(timeout=120) == 0  # drawn, then left: not killed
     finally:
         worker.close()
     assert not list(tmp_path.iterdir())
@@ -361,7 +364,19 @@ def test_a_shared_drawing_gives_the_bytes_of_one_process(run_dir):
     load = sum(p.panels for p in planned if p.name in theirs)
     total = sum(p.panels for p in planned)
     assert planned[0].name not in theirs and abs(2 * load - total) <= max(p.panels for p in planned)
-    shared = _draw(planned, shared=True)
+    from veloce_mj.outputs import plot_worker
+
+    by_copy: list[dict[str, bytes]] = []
+    result = plot_worker._DrawingCopy.result
+
+    def spied(self: plot_worker._DrawingCopy) -> dict[str, bytes]:
+        by_copy.append(result(self))
+        return by_copy[-1]
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plot_worker._DrawingCopy, "result", spied)
+        shared = _draw(planned, shared=True)
+    assert len(by_copy) == 1 and set(by_copy[0]) == theirs  # the copy drew its half
     assert list(shared) == list(alone) == [p.name for p in planned] and shared == alone
 
 

@@ -490,7 +490,9 @@ def main() -> int:
         if "prepare" not in request:
             break
         plotter.prepare(int(request["prepare"]["signals"]))
-    answer = _serve(plotter, request, _write_asked if request.get("hold") else lambda: True)
+    answer = (
+        _serve(plotter, request, _write_asked) if request.get("hold") else _serve(plotter, request)
+    )
     if answer is None:  # a held request the run did not keep
         return 0
     sys.stdout.write(json.dumps(answer) + "\n")

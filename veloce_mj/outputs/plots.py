@@ -305,9 +305,9 @@ class RunPlotter:
             self._path = _path_figure()
             self._path.canvas.draw()  # its axes' ticks are built at a first draw
         if signals > 0 and signals not in self._signals:
-            self._signals_panels(signals).fig.canvas.draw()
+            self._signals_for(signals).fig.canvas.draw()
 
-    def _signals_panels(self, n: int) -> _Panels:
+    def _signals_for(self, n: int) -> _Panels:
         if n not in self._signals:
             self._signals[n] = _signals_panels(n)
         return self._signals[n]
@@ -371,7 +371,7 @@ class RunPlotter:
     def _signals_png(
         self, t: NDArray[np.float64], signals: Mapping[str, NDArray[np.float64]], *args: Any
     ) -> bytes:
-        return png_bytes(_draw_signals(self._signals_panels(len(signals)), t, signals, *args))
+        return png_bytes(_draw_signals(self._signals_for(len(signals)), t, signals, *args))
 
 
 class PlannedPlot(NamedTuple):

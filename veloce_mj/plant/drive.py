@@ -294,7 +294,8 @@ def measure(
         q_meas[j] = x
         if cfg.resolution != 0.0:
             phi = st.encoder_phase[j]
-            q_meas[j] = (np.round(x / cfg.resolution + phi) - phi) * cfg.resolution
+            # np.rint: np.round to 0 decimals (half to even), which numba compiles slowly
+            q_meas[j] = (np.rint(x / cfg.resolution + phi) - phi) * cfg.resolution
             x += phi * cfg.resolution  # the period estimator times edges on the same grid
         if cfg.estimator == 0:
             q_dot_meas[j] = q_dot[j] + noise[k, 4 + j]
@@ -339,7 +340,7 @@ def _period(k: int, j: int, dt: float, x: float, cfg: Any, st: Any) -> float:
     last edge when the period has none).
     """
     res = cfg.resolution
-    c = np.round(x / res)
+    c = np.rint(x / res)
     if k == 0:
         st.edge_count[j] = c
         st.edge_time[j] = 0.0

@@ -170,3 +170,28 @@ def test_the_cache_keeps_at_most_max_files(cache):
         os.utime(p, (1000 + i, 1000 + i))
     fc.prune(cache, keep=3)
     assert sorted(p.name for p in cache.glob("*.npy")) == ["2.npy", "3.npy", "4.npy"]
+
+
+@pytest.mark.parametrize("name", ["pd_ff", "l1_ff_io"])
+def test_a_run_computes_its_feedforward_in_a_copy_while_it_compiles(cache, monkeypatch, name):
+    """Uncached, a compiled run's feed-forward comes from a forked copy (this process
+    computes none) while the loop compiles; the run is the same, bit for bit, as one that
+    computes it first; its phases are said once each, in order."""
+    from veloce_mj.engine import forked
+    from veloce_mj.engine import scenario as sc
+
+    if not forked.can_fork():
+        pytest.skip("the platform does not fork")
+    scenario = sc.load(name).with_overrides({"duration": 0.3})
+    calls = count_builds(monkeypatch)  # counts this process's calls only
+    phases: list[str] = []
+    copied = simulation.simulate(scenario, cache=False, phase=phases.append)
+    assert calls == [] and phases == ["feed-forward", "compile", "simulate"]
+    monkeypatch.setattr(forked, "can_fork", lambda: False)
+    first = simulation.simulate(scenario, cache=False)
+    assert calls == [1]
+    for key in ("q", "q_dot", "q_meas", "X", "torque", "torque_cmd", "loop_gap"):
+        np.testing.assert_array_equal(getattr(copied, key), getattr(first, key), err_msg=key)
+    assert copied.signals["tau_ff"].any()  # the placeholder zeros are not what ran
+    for key, signal in first.signals.items():
+        np.testing.assert_array_equal(copied.signals[key], signal, err_msg=key)

@@ -554,6 +554,18 @@ class ControlLoop:
         finally:  # rows written before a Ctrl-C (raised after the call) are kept
             self.recorder.n = int(self.sc.counters[0])
 
+    def precompile(self) -> None:
+        """Compile the loop for this run's argument types without running a tick (nothing
+        when it runs interpreted); the first chunk then runs at once.
+
+        Raises
+        ------
+        ControllerDefinitionError
+            The law does not compile.
+        """
+        if self.compiled:
+            self.advance(0, 0)
+
     def ticks_done(self) -> int:
         """Control ticks run so far."""
         return int(self.sc.counters[1])

@@ -47,6 +47,7 @@ from veloce_mj.trajectory import Trajectory, named_points, point_to_point
 
 if TYPE_CHECKING:
     from veloce_mj.dynamics.base import Dynamics
+    from veloce_mj.engine.forked import ForkedArray
     from veloce_mj.robot.params import VeloceParams
 
 #: Feed-forward is evaluated on a grid no finer than this (s) and interpolated (cubic) onto
@@ -193,7 +194,7 @@ class SimulationResult:
         q_m = self.signals["q_m"]
         try:
             X_m = kinematics.fk(q_m, guess=self.X_d)
-        except Exception:  # noqa: BLE001 - a diverged q_m has no pose: report joints only
+        except Exception:  # a diverged q_m has no pose: report joints only
             X_m = np.full_like(self.X, np.nan)
         m = metrics.tracking_metrics(
             time=self.t, q=self.q, q_d=q_m, X=self.X, X_d=X_m, torque=self.torque, window=window
@@ -423,9 +424,104 @@ def cached_feedforward(
     ModelError
         An ``identified`` parameters file of another model or parameter count.
     """
+    return request_feedforward(
+        model_name, params, traj, model_path, disk, parameters_file, background=False
+    ).result()
+
+
+class FeedforwardRequest:
+    """A run's feed-forward: found (in the memo or on disk) or being computed.
+
+    :func:`request_feedforward` makes one; :meth:`result` gives (dynamics, feed-forward),
+    filling the caches the first time.
+
+    Parameters
+    ----------
+    dyn : Dynamics
+        The nominal model.
+    found : ndarray or None
+        The feed-forward found in a cache, or None.
+    job : ForkedArray or None
+        Computes it when not found.
+    store : callable
+        Called once with the computed feed-forward (fills the caches); returns what
+        :meth:`result` returns.
+    """
+
+    def __init__(
+        self,
+        dyn: Dynamics,
+        found: NDArray[np.float64] | None,
+        job: ForkedArray | None,
+        store: Callable[[NDArray[np.float64]], tuple[Dynamics, NDArray[np.float64]]],
+    ) -> None:
+        self._dyn, self._found, self._job, self._store = dyn, found, job, store
+
+    @property
+    def dynamics(self) -> Dynamics:
+        """The nominal model."""
+        return self._dyn
+
+    @property
+    def pending(self) -> bool:
+        """Whether the feed-forward is being computed in a forked copy of this process."""
+        return self._found is None and self._job is not None and self._job.forked
+
+    def result(self) -> tuple[Dynamics, NDArray[np.float64]]:
+        """(dynamics, (n, 4) feed-forward torque N m, read-only), waiting for the
+        computation when it is pending."""
+        if self._found is None:
+            assert self._job is not None
+            ff = self._job.result()
+            ff.flags.writeable = False
+            self._found = ff
+            self._job = None
+            return self._store(ff)
+        return self._dyn, self._found
+
+    def cancel(self) -> None:
+        """Stop a pending computation (a failed or interrupted run)."""
+        if self._job is not None:
+            self._job.cancel()
+
+
+def request_feedforward(
+    model_name: str,
+    params: VeloceParams,
+    traj: Trajectory,
+    model_path: str | Path | None = None,
+    disk: bool = True,
+    parameters_file: str | Path | None = None,
+    background: bool = True,
+) -> FeedforwardRequest:
+    """The feed-forward of :func:`cached_feedforward`, found or started.
+
+    Found in the per-process memo or the disk cache, it is ready; else it is computed in a
+    forked copy of this process (``background``, :class:`~veloce_mj.engine.forked.ForkedArray`)
+    while the caller goes on (a run compiles its loop meanwhile), or in
+    :meth:`FeedforwardRequest.result`.
+
+    Parameters
+    ----------
+    model_name, params, traj, model_path, disk, parameters_file
+        As :func:`cached_feedforward`.
+    background : bool, optional
+        Compute in a forked copy of the process (where the platform forks).
+
+    Returns
+    -------
+    FeedforwardRequest
+        The request.
+
+    Raises
+    ------
+    ModelError
+        An ``identified`` parameters file of another model or parameter count.
+    """
     import hashlib
 
     from veloce_mj.cache import feedforward as feedforward_cache
+    from veloce_mj.engine.forked import ForkedArray
     from veloce_mj.resources import model_path as shipped_model
 
     key_name, name = model_name, FEEDFORWARD_MODELS[model_name]
@@ -438,31 +534,40 @@ def cached_feedforward(
     for a in (traj.t, traj.q, traj.q_dot, traj.q_ddot):
         h.update(np.ascontiguousarray(a).tobytes())
     key = (key_name, params, str(model_path), h.hexdigest())
-    if key not in _FF_CACHE or not disk:
-        file = Path(model_path) if model_path is not None else shipped_model()
-        digest = (
-            feedforward_cache.cache_key(
-                model_path=file, params=params, model_name=name, traj=traj, grid=FEEDFORWARD_GRID
-            )
-            if disk
-            else ""
+    if disk and key in _FF_CACHE:
+        return FeedforwardRequest(*_FF_CACHE[key], None, lambda ff: _FF_CACHE[key])
+    file = Path(model_path) if model_path is not None else shipped_model()
+    digest = (
+        feedforward_cache.cache_key(
+            model_path=file, params=params, model_name=name, traj=traj, grid=FEEDFORWARD_GRID
         )
-        ff = feedforward_cache.load(digest, len(traj.t)) if disk else None
-        dyn: Dynamics
-        if ff is None:
-            dyn = nominal_dynamics(model_name, params, model_path, parameters_file)
-            ff = feedforward_along(dyn, traj)
-            if disk:
-                feedforward_cache.store(digest, ff)
-        else:
-            dyn = cast("Dynamics", LazyDynamics(model_name, params, model_path, parameters_file))
-        ff.flags.writeable = False
+        if disk
+        else ""
+    )
+    ff = feedforward_cache.load(digest, len(traj.t)) if disk else None
+    dyn: Dynamics
+    if ff is None:
+        dyn = nominal_dynamics(model_name, params, model_path, parameters_file)
+    else:
+        dyn = cast("Dynamics", LazyDynamics(model_name, params, model_path, parameters_file))
+
+    def store(
+        computed: NDArray[np.float64], stored: bool = False
+    ) -> tuple[Dynamics, NDArray[np.float64]]:
+        if disk and not stored:
+            feedforward_cache.store(digest, computed)
         if not disk:
-            return dyn, ff
+            return dyn, computed
         if len(_FF_CACHE) >= _FF_CACHE_SIZE:
             _FF_CACHE.pop(next(iter(_FF_CACHE)))
-        _FF_CACHE[key] = (dyn, ff)
-    return _FF_CACHE[key]
+        _FF_CACHE[key] = (dyn, computed)
+        return _FF_CACHE[key]
+
+    if ff is not None:
+        ff.flags.writeable = False
+        return FeedforwardRequest(*store(ff, stored=True), None, store)
+    job = ForkedArray(lambda: feedforward_along(dyn, traj), fork=background)
+    return FeedforwardRequest(dyn, None, job, store)
 
 
 def end_batch_if_interrupted(result: SimulationResult) -> SimulationResult:
@@ -596,29 +701,38 @@ def _checked_setup(
     return dt_phys, n_sub, plant, traj, controller
 
 
-def _context(
+def _request(
     scenario: Scenario,
+    vm: VeloceModel,
+    traj: Trajectory,
+    controller: ctl.Controller,
+    cache: bool,
+    background: bool,
+) -> FeedforwardRequest | None:
+    """The run's feed-forward request (None when its controller needs none)."""
+    if not controller.needs_feedforward:
+        return None
+    return request_feedforward(
+        model_name=scenario["controller"]["feedforward_model"],
+        params=vm.params,
+        traj=traj,
+        model_path=vm.path,
+        disk=cache,
+        parameters_file=scenario["controller"].get("feedforward_params"),
+        background=background,
+    )
+
+
+def _context(
     vm: VeloceModel,
     traj: Trajectory,
     dt_c: float,
     plant: PlantOptions,
-    controller: ctl.Controller,
-    cache: bool,
-    say: Callable[[str], None],
+    feedforward: tuple[Dynamics, NDArray[np.float64]] | None,
 ) -> ctl.ControlContext:
-    """The context a run resets its controller with (the feed-forward when it needs one)."""
-    ff: NDArray[np.float64] | None = None
-    dyn: Dynamics | None = None
-    if controller.needs_feedforward:
-        say("feed-forward")
-        dyn, ff = cached_feedforward(
-            model_name=scenario["controller"]["feedforward_model"],
-            params=vm.params,
-            traj=traj,
-            model_path=vm.path,
-            disk=cache,
-            parameters_file=scenario["controller"].get("feedforward_params"),
-        )
+    """The context a run resets its controller with ((dynamics, feed-forward) when it
+    needs them)."""
+    dyn, ff = feedforward if feedforward is not None else (None, None)
     return ctl.ControlContext(
         trajectory=traj,
         dt=dt_c,
@@ -659,9 +773,39 @@ def control_context(
     """
     vm = VeloceModel(model_path)
     dt_phys, n_sub, plant, traj, controller = _checked_setup(scenario, vm.mj, cache, controller)
-    ctx = _context(scenario, vm, traj, n_sub * dt_phys, plant, controller, cache, lambda _: None)
+    request = _request(scenario, vm, traj, controller, cache, background=False)
+    ctx = _context(vm, traj, n_sub * dt_phys, plant, request.result() if request else None)
     controller.reset(ctx)
     return ctx, controller
+
+
+def _compile_meanwhile(
+    vm: VeloceModel,
+    traj: Trajectory,
+    dt_c: float,
+    plant: PlantOptions,
+    controller: ctl.Controller,
+    dyn: Dynamics,
+    loop_on: Callable[[Recorder], ControlLoop],
+    say: Callable[[str], None],
+) -> bool:
+    """Compile the run's loop while its feed-forward is computed in a forked copy of the
+    process: the controller reset with a feed-forward of zeros (the loop's argument types
+    are the same), a loop on a one-row record compiled without running a tick. Returns
+    whether the loop is compiled (False: it runs interpreted, or a controller refused the
+    zeros: it compiles at its first chunk)."""
+    placeholder = np.zeros((len(traj.t), len(names.ACTUATED_JOINTS)))
+    placeholder.flags.writeable = False
+    try:
+        controller.reset(_context(vm, traj, dt_c, plant, (dyn, placeholder)))
+        loop = loop_on(Recorder(1, controller.signals()))
+    except Exception:  # the run's own reset raises what is wrong
+        return False
+    if not loop.compiled:
+        return False
+    say("compile")
+    loop.precompile()
+    return True
 
 
 def _simulate(
@@ -682,32 +826,47 @@ def _simulate(
     dt_phys, n_sub, plant, traj, controller = _checked_setup(scenario, m, cache, controller)
     m.opt.timestep = dt_phys
     dt_c = n_sub * dt_phys
-    ctx = _context(scenario, vm, traj, dt_c, plant, controller, cache, say)
-    controller.reset(ctx)
     body = make_plant(vm, plant, traj.X[0], dt_phys)
     n_ticks = len(traj.t)
     every = sim["record_every"]
-    recorder = Recorder((n_ticks - 1) // every + 1, controller.signals())
-    sensors = Sensors(plant, np.random.default_rng(scenario["seed"]), n_ticks)
     events = payload_schedule(scenario, traj.duration)
-    loop = ControlLoop(
-        plant=body,
-        controller=controller,
-        traj=traj,
-        options=plant,
-        sensors=sensors,
-        recorder=recorder,
-        record_every=every,
-        n_sub=n_sub,
-        timestep=dt_phys,
-        fast=sim["fast_path"],
-    )
+
+    def loop_on(recorder: Recorder) -> ControlLoop:
+        return ControlLoop(
+            plant=body,
+            controller=controller,
+            traj=traj,
+            options=plant,
+            sensors=Sensors(plant, np.random.default_rng(scenario["seed"]), n_ticks),
+            recorder=recorder,
+            record_every=every,
+            n_sub=n_sub,
+            timestep=dt_phys,
+            fast=sim["fast_path"],
+        )
+
+    if controller.needs_feedforward:
+        say("feed-forward")
+    request = _request(scenario, vm, traj, controller, cache, background=sim["fast_path"])
+    precompiled = False
+    try:
+        if request is not None and request.pending:
+            precompiled = _compile_meanwhile(
+                vm, traj, dt_c, plant, controller, request.dynamics, loop_on, say
+            )
+        ctx = _context(vm, traj, dt_c, plant, request.result() if request else None)
+    finally:
+        if request is not None:
+            request.cancel()
+    controller.reset(ctx)
+    recorder = Recorder((n_ticks - 1) // every + 1, controller.signals())
+    loop = loop_on(recorder)
     status, message = "completed", ""
     stop_time: float | None = None
     timing["setup"] = _time.perf_counter() - start_wall
     try:
         with control_callback(None):  # the loop runs the controller between mj_step1/2
-            say("compile" if loop.compiled else "simulate")
+            say("compile" if loop.compiled and not precompiled else "simulate")
             _advance(
                 plant=body,
                 dt_c=dt_c,
@@ -718,7 +877,7 @@ def _simulate(
                 progress=progress,
                 observer=observer,
                 recorder=recorder,
-                say=say,
+                say=say if not precompiled else (lambda name: None),
             )
     except DivergenceError as exc:
         status, message, stop_time = "diverged", str(exc), exc.time

@@ -164,7 +164,7 @@ def _kernel_callees(func: types.FunctionType) -> dict[str, types.FunctionType]:
 
 #: Mixed into every digest: change it when the way kernels are compiled changes (options,
 #: inlining), so that no cache entry built the old way is reused.
-_SCHEME = "callees inline=always unless marked; no NRT unless marked; v5"
+_SCHEME = "callees inline=always unless marked; no NRT unless marked; wrappers; v6"
 
 
 def _digest(
@@ -238,6 +238,9 @@ def compiled(
 ) -> Callable[..., Any]:
     """The numba-compiled form of kernel ``func`` with ``bindings`` (memoized per process).
 
+    Returns the dispatcher that Python calls; the kernels it calls are compiled by
+    :func:`_compiled` as callees, without the wrappers only Python needs (below).
+
     Every kernel ``func`` calls (and every function bound) is compiled with
     ``inline="always"``: numba merges the callees into the caller's IR, so no call passes
     the law's named tuples (dozens of arrays) by value; kernels marked ``inline=False``
@@ -252,17 +255,33 @@ def compiled(
     then; the error says so. Kernels marked ``nrt=True`` (:func:`blas_dot`) keep the runtime
     and are never inlined.
 
+    No kernel is compiled with numba's C-callable wrapper (``no_cfunc_wrapper``: no kernel
+    is handed to compiled code as a function value), and a callee without the wrapper that
+    unboxes its arguments from Python objects (``no_cpython_wrapper``): the laws' named
+    tuples of arrays made those wrappers a large share of the code LLVM optimizes at a cold
+    start. A callee is never called from Python (without its wrapper the call would crash
+    the interpreter): it is memoized apart from the dispatcher of the same kernel that
+    :func:`compiled` returns.
+
     Raises
     ------
     RuntimeError
         numba is unavailable or disabled (check :data:`HAVE_NUMBA` first).
     """
+    return _compiled(func, inline, False, bindings)
+
+
+def _compiled(
+    func: Callable[..., Any], inline: bool, callee: bool, bindings: dict[str, object]
+) -> Callable[..., Any]:
+    """:func:`compiled`; ``callee``: a dispatcher only compiled code calls (no wrapper for
+    Python, memoized apart from the one Python calls)."""
     if not HAVE_NUMBA or _numba is None:  # the same condition, spelled out for mypy
         raise RuntimeError("numba is unavailable or disabled (VELOCE_NO_NUMBA)")
     # a kernel is a plain function (mypy types a ``def`` as a callable, not FunctionType)
     fn = cast(types.FunctionType, func)
     bound = tuple(sorted((k, id(v)) for k, v in bindings.items()))
-    key: tuple[object, ...] = (fn, inline, bound, _DISK_CACHE[0])
+    key: tuple[object, ...] = (fn, inline, callee, bound, _DISK_CACHE[0])
     if key in _COMPILED:
         return _COMPILED[key]
     if fn.__closure__:
@@ -270,16 +289,16 @@ def compiled(
             f"kernel {fn.__qualname__} must not be a closure (pass arrays as arguments)"
         )
     names: dict[str, object] = {
-        name: compiled(callee, inline=_inlined(callee))
-        for name, callee in _kernel_callees(fn).items()
+        name: _compiled(kernel, _inlined(kernel), True, {})
+        for name, kernel in _kernel_callees(fn).items()
     }
     for name, value in bindings.items():
         names[name] = (
-            compiled(value, inline=_inlined(value))
+            _compiled(value, _inlined(value), True, {})
             if isinstance(value, types.FunctionType)
             else value
         )
-    tag = "_inline" if inline else ""
+    tag = ("_inline" if inline else "") + ("_callee" if callee else "")
     qualname = f"{fn.__qualname__.replace('.', '_')}{tag}__{_digest(fn, bindings)}"
     copy = _rebound(fn, names, qualname)
     nrt: bool = getattr(fn, "__veloce_nrt__", False)
@@ -287,6 +306,8 @@ def compiled(
         "nogil": True,
         "inline": "always" if inline and not nrt else "never",
         "_nrt": nrt,
+        "no_cfunc_wrapper": True,
+        "no_cpython_wrapper": callee,
     }
     dispatcher: Callable[..., Any]
     try:

@@ -431,7 +431,7 @@ class L1FeedForward(Controller):
         return self.sig.tau_adaptive
 
 
-@kernel
+@kernel(inline=False)  # compiled on its own: merged into the loop, it cost more to compile
 def l1_core_step(r: NDArray[np.float64], p: Arrays, s: Arrays, sig: Arrays) -> None:
     """Predictor (6.8), adaptation with projection (6.11-6.13) and C(s) (6.10, 6.14) for one tick.
 

@@ -195,3 +195,44 @@ def test_a_run_computes_its_feedforward_in_a_copy_while_it_compiles(cache, monke
     assert copied.signals["tau_ff"].any()  # the placeholder zeros are not what ran
     for key, signal in first.signals.items():
         np.testing.assert_array_equal(copied.signals[key], signal, err_msg=key)
+
+
+def test_a_run_stopped_while_it_compiles_ends_as_before_and_leaves_no_copy(cache, monkeypatch):
+    """A Ctrl-C while the loop compiles (the copy still computing) ends the run
+    "interrupted" with its empty record, a law that does not compile raises with the partial
+    result attached, as they did when the loop compiled at the first chunk; the copy is
+    killed and reaped either way."""
+    from veloce_mj.engine import forked
+    from veloce_mj.engine import loop as loop_module
+    from veloce_mj.engine import scenario as sc
+    from veloce_mj.errors import ControllerDefinitionError
+
+    if not forked.can_fork():
+        pytest.skip("the platform does not fork")
+    started: list[forked.ForkedArray] = []
+    real_start = forked.ForkedArray._start
+
+    def slow_start(self):
+        self._compute = lambda: (__import__("time").sleep(60), None)[1]
+        real_start(self)
+        started.append(self)
+
+    monkeypatch.setattr(forked.ForkedArray, "_start", slow_start)
+    scenario = sc.load("pd_ff").with_overrides({"duration": 0.3})
+
+    def interrupted(self):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(loop_module.ControlLoop, "precompile", interrupted)
+    result = simulation.simulate(scenario, cache=False)
+    assert result.status == "interrupted" and len(result.t) == 0
+    assert len(started) == 1 and not started[0].forked  # killed and reaped
+
+    def refused(self):
+        raise ControllerDefinitionError("controller 'pd_ff': its law does not compile (x)")
+
+    monkeypatch.setattr(loop_module.ControlLoop, "precompile", refused)
+    with pytest.raises(ControllerDefinitionError, match="does not compile") as info:
+        simulation.simulate(scenario, cache=False)
+    assert info.value.result.status == "error"  # type: ignore[attr-defined]
+    assert len(started) == 2 and not started[1].forked

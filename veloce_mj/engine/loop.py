@@ -503,8 +503,7 @@ class ControlLoop:
         if controller.declares_law():
             self.compiled = bool(fast and HAVE_NUMBA and plant.can_compile)
             law_function = type(controller).law
-            c = controller
-            self._law_args = dict(p=c.p, s=c.s, tab=c.tab, sig=c.sig, signal_buffer=c.signal_buffer)
+            self.rebind_law()
         else:
             self.compiled = False
             law_function, buffer = python_law(controller)
@@ -553,6 +552,11 @@ class ControlLoop:
                 self._run(*args)
         finally:  # rows written before a Ctrl-C (raised after the call) are kept
             self.recorder.n = int(self.sc.counters[0])
+
+    def rebind_law(self) -> None:
+        """Take the controller's arrays again (after it was reset again: they are new)."""
+        c = self.controller
+        self._law_args = dict(p=c.p, s=c.s, tab=c.tab, sig=c.sig, signal_buffer=c.signal_buffer)
 
     def precompile(self) -> None:
         """Compile the loop for this run's argument types without running a tick (nothing

@@ -38,6 +38,7 @@ from veloce_mj.engine.loop import ControlLoop
 from veloce_mj.engine.recorder import RECORD_LAYOUT, Recorder
 from veloce_mj.engine.scenario import Scenario, payload_schedule
 from veloce_mj.errors import DivergenceError, ScenarioError
+from veloce_mj.jit import HAVE_NUMBA
 from veloce_mj.memory import check_fits
 from veloce_mj.plant.effects import NOISE_WIDTH, PlantOptions, Sensors
 from veloce_mj.plant.interface import Plant, make_plant
@@ -779,33 +780,19 @@ def control_context(
     return ctx, controller
 
 
-def _compile_meanwhile(
-    vm: VeloceModel,
-    traj: Trajectory,
-    dt_c: float,
-    plant: PlantOptions,
-    controller: ctl.Controller,
-    dyn: Dynamics,
-    loop_on: Callable[[Recorder], ControlLoop],
-    say: Callable[[str], None],
-) -> bool:
-    """Compile the run's loop while its feed-forward is computed in a forked copy of the
-    process: the controller reset with a feed-forward of zeros (the loop's argument types
-    are the same), a loop on a one-row record compiled without running a tick. Returns
-    whether the loop is compiled (False: it runs interpreted, or a controller refused the
-    zeros: it compiles at its first chunk)."""
-    placeholder = np.zeros((len(traj.t), len(names.ACTUATED_JOINTS)))
-    placeholder.flags.writeable = False
-    try:
-        controller.reset(_context(vm, traj, dt_c, plant, (dyn, placeholder)))
-        loop = loop_on(Recorder(1, controller.signals()))
-    except Exception:  # the run's own reset raises what is wrong
-        return False
-    if not loop.compiled:
-        return False
-    say("compile")
-    loop.precompile()
-    return True
+def _zeros_for(
+    request: FeedforwardRequest, traj: Trajectory
+) -> tuple[Dynamics, NDArray[np.float64]]:
+    """(the request's dynamics, a read-only feed-forward of zeros): what a controller is
+    reset with while its loop compiles and the feed-forward is computed."""
+    zeros = np.zeros((len(traj.t), len(names.ACTUATED_JOINTS)))
+    zeros.flags.writeable = False
+    return request.dynamics, zeros
+
+
+def _sizes(signals: Mapping[str, NDArray[Any]]) -> list[tuple[str, int]]:
+    """(name, size) of a controller's signals, in order."""
+    return [(name, int(np.size(v))) for name, v in signals.items()]
 
 
 def _simulate(
@@ -847,18 +834,19 @@ def _simulate(
 
     if controller.needs_feedforward:
         say("feed-forward")
-    request = _request(scenario, vm, traj, controller, cache, background=sim["fast_path"])
-    precompiled = False
-    try:
-        if request is not None and request.pending:
-            precompiled = _compile_meanwhile(
-                vm, traj, dt_c, plant, controller, request.dynamics, loop_on, say
-            )
-        ctx = _context(vm, traj, dt_c, plant, request.result() if request else None)
-    finally:
-        if request is not None:
-            request.cancel()
-    controller.reset(ctx)
+    # compiled, the loop compiles while a forked copy computes an uncached feed-forward:
+    # the controller reset first with zeros in its place (the same argument types)
+    will_compile = (
+        sim["fast_path"] and HAVE_NUMBA and body.can_compile and controller.declares_law()
+    )
+    request = _request(scenario, vm, traj, controller, cache, background=will_compile)
+    pending = request is not None and request.pending
+    if pending:
+        assert request is not None
+        controller.reset(_context(vm, traj, dt_c, plant, _zeros_for(request, traj)))
+    else:
+        controller.reset(_context(vm, traj, dt_c, plant, request.result() if request else None))
+    sizes = _sizes(controller.signals())
     recorder = Recorder((n_ticks - 1) // every + 1, controller.signals())
     loop = loop_on(recorder)
     status, message = "completed", ""
@@ -866,7 +854,17 @@ def _simulate(
     timing["setup"] = _time.perf_counter() - start_wall
     try:
         with control_callback(None):  # the loop runs the controller between mj_step1/2
-            say("compile" if loop.compiled and not precompiled else "simulate")
+            if pending:
+                assert request is not None
+                say("compile")
+                loop.precompile()
+                controller.reset(_context(vm, traj, dt_c, plant, request.result()))
+                if _sizes(controller.signals()) == sizes:
+                    loop.rebind_law()
+                else:  # signals sized by the feed-forward's values: a record of their sizes
+                    recorder = Recorder((n_ticks - 1) // every + 1, controller.signals())
+                    loop = loop_on(recorder)
+            say("compile" if loop.compiled and not pending else "simulate")
             _advance(
                 plant=body,
                 dt_c=dt_c,
@@ -877,7 +875,7 @@ def _simulate(
                 progress=progress,
                 observer=observer,
                 recorder=recorder,
-                say=say if not precompiled else (lambda name: None),
+                say=say if not pending else (lambda name: None),
             )
     except DivergenceError as exc:
         status, message, stop_time = "diverged", str(exc), exc.time
@@ -899,6 +897,9 @@ def _simulate(
             stop_time=body.time,
         )
         raise
+    finally:
+        if request is not None:
+            request.cancel()
     timing["loop"] = _time.perf_counter() - start_wall - timing["setup"]
     if progress:
         progress(1.0)

@@ -6,6 +6,10 @@ at MuJoCo's control point of every control tick (between ``mj_step1`` and ``mj_s
 ``mjcb_control`` would run; :mod:`veloce_mj.engine.loop`) -> :class:`SimulationResult`
 (arrays in memory), which the metrics, plots and logs consume.
 
+Start-up: a feed-forward found in no cache is computed in a forked copy of the process
+(:mod:`veloce_mj.engine.forked`) while the loop compiles, the controller reset first with
+zeros in its place (the loop's argument types), then with it (:func:`request_feedforward`).
+
 Timing: the physics advances by ``timestep`` (default 0.5 ms, the model's); the controller
 runs every ``control_period`` (a multiple of it) and its torque is held in between
 (zero-order hold, as on real hardware). The loop counts ticks itself; after every chunk the

@@ -23,6 +23,7 @@ import io
 import os
 import signal
 import sys
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -86,7 +87,14 @@ class ForkedArray:
     def _start(self) -> None:
         parent = os.getpid()
         read, write = os.pipe()
-        pid = os.fork()
+        with warnings.catch_warnings():
+            # Python >= 3.12 warns when the process has threads (OpenBLAS's pool counts):
+            # the copy takes no lock another thread may hold (it computes with numpy, whose
+            # OpenBLAS re-initializes its pool in a forked process, and leaves by _exit)
+            warnings.filterwarnings(
+                "ignore", "This process .* is multi-threaded", DeprecationWarning
+            )
+            pid = os.fork()
         if pid == 0:  # the copy: compute, send, leave without the parent's exit handlers
             code = 1
             try:

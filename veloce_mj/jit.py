@@ -289,8 +289,8 @@ def _compiled(
             f"kernel {fn.__qualname__} must not be a closure (pass arrays as arguments)"
         )
     names: dict[str, object] = {
-        name: _compiled(kernel, _inlined(kernel), True, {})
-        for name, kernel in _kernel_callees(fn).items()
+        name: _compiled(called, _inlined(called), True, {})
+        for name, called in _kernel_callees(fn).items()
     }
     for name, value in bindings.items():
         names[name] = (

@@ -212,10 +212,13 @@ def test_a_run_stopped_while_it_compiles_ends_as_before_and_leaves_no_copy(cache
     started: list[forked.ForkedArray] = []
     real_start = forked.ForkedArray._start
 
+    copies: list[int] = []
+
     def slow_start(self):
         self._compute = lambda: (__import__("time").sleep(60), None)[1]
         real_start(self)
         started.append(self)
+        copies.append(self._pid)
 
     monkeypatch.setattr(forked.ForkedArray, "_start", slow_start)
     scenario = sc.load("pd_ff").with_overrides({"duration": 0.3})
@@ -227,6 +230,8 @@ def test_a_run_stopped_while_it_compiles_ends_as_before_and_leaves_no_copy(cache
     result = simulation.simulate(scenario, cache=False)
     assert result.status == "interrupted" and len(result.t) == 0
     assert len(started) == 1 and not started[0].forked  # killed and reaped
+    with pytest.raises(ChildProcessError):
+        os.waitpid(copies[0], os.WNOHANG)  # no child of that pid left, not even a zombie
 
     def refused(self):
         raise ControllerDefinitionError("controller 'pd_ff': its law does not compile (x)")
@@ -236,3 +241,5 @@ def test_a_run_stopped_while_it_compiles_ends_as_before_and_leaves_no_copy(cache
         simulation.simulate(scenario, cache=False)
     assert info.value.result.status == "error"  # type: ignore[attr-defined]
     assert len(started) == 2 and not started[1].forked
+    with pytest.raises(ChildProcessError):
+        os.waitpid(copies[1], os.WNOHANG)

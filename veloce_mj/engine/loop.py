@@ -424,6 +424,27 @@ def compile_or_explain(
         ) from None
 
 
+def loop_compiles(plant: Plant, controller: Controller, fast: bool) -> bool:
+    """Whether :class:`ControlLoop` runs ``controller`` on ``plant`` compiled: asked
+    (``fast``), numba on, a plant that compiles and a controller that writes a law.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant.
+    controller : Controller
+        The controller.
+    fast : bool
+        Compiled asked for (``[simulation] fast_path``).
+
+    Returns
+    -------
+    bool
+        The loop is compiled.
+    """
+    return bool(fast and HAVE_NUMBA and plant.can_compile and controller.declares_law())
+
+
 class ControlLoop:
     """Runs a reset controller on a plant, chunk by chunk (see :func:`run_ticks`).
 
@@ -501,9 +522,10 @@ class ControlLoop:
         self._law_args: dict[str, Arrays | NDArray[np.float64]]
         law_function: Law
         if controller.declares_law():
-            self.compiled = bool(fast and HAVE_NUMBA and plant.can_compile)
+            self.compiled = loop_compiles(plant, controller, fast)
             law_function = type(controller).law
-            self.rebind_law()
+            c = controller
+            self._law_args = dict(p=c.p, s=c.s, tab=c.tab, sig=c.sig, signal_buffer=c.signal_buffer)
         else:
             self.compiled = False
             law_function, buffer = python_law(controller)
@@ -552,11 +574,6 @@ class ControlLoop:
                 self._run(*args)
         finally:  # rows written before a Ctrl-C (raised after the call) are kept
             self.recorder.n = int(self.sc.counters[0])
-
-    def rebind_law(self) -> None:
-        """Take the controller's arrays again (after it was reset again: they are new)."""
-        c = self.controller
-        self._law_args = dict(p=c.p, s=c.s, tab=c.tab, sig=c.sig, signal_buffer=c.signal_buffer)
 
     def precompile(self) -> None:
         """Compile the loop for this run's argument types without running a tick (nothing

@@ -38,11 +38,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from veloce_mj.control import controller as ctl
-from veloce_mj.engine.loop import ControlLoop
+from veloce_mj.engine.loop import ControlLoop, loop_compiles
 from veloce_mj.engine.recorder import RECORD_LAYOUT, Recorder
 from veloce_mj.engine.scenario import Scenario, payload_schedule
 from veloce_mj.errors import DivergenceError, ScenarioError
-from veloce_mj.jit import HAVE_NUMBA
 from veloce_mj.memory import check_fits
 from veloce_mj.plant.effects import NOISE_WIDTH, PlantOptions, Sensors
 from veloce_mj.plant.interface import Plant, make_plant
@@ -444,10 +443,8 @@ class FeedforwardRequest:
     ----------
     dyn : Dynamics
         The nominal model.
-    found : ndarray or None
-        The feed-forward found in a cache, or None.
     job : ForkedArray or None
-        Computes it when not found.
+        Computes the feed-forward (None: found, :meth:`ready`).
     store : callable
         Called once with the computed feed-forward (fills the caches); returns what
         :meth:`result` returns.
@@ -456,11 +453,18 @@ class FeedforwardRequest:
     def __init__(
         self,
         dyn: Dynamics,
-        found: NDArray[np.float64] | None,
         job: ForkedArray | None,
         store: Callable[[NDArray[np.float64]], tuple[Dynamics, NDArray[np.float64]]],
     ) -> None:
-        self._dyn, self._found, self._job, self._store = dyn, found, job, store
+        self._dyn, self._job, self._store = dyn, job, store
+        self._found: NDArray[np.float64] | None = None
+
+    @classmethod
+    def ready(cls, dyn: Dynamics, found: NDArray[np.float64]) -> FeedforwardRequest:
+        """The request of a feed-forward found in a cache."""
+        request = cls(dyn, None, lambda ff: (dyn, ff))
+        request._found = found
+        return request
 
     @property
     def dynamics(self) -> Dynamics:
@@ -540,7 +544,7 @@ def request_feedforward(
         h.update(np.ascontiguousarray(a).tobytes())
     key = (key_name, params, str(model_path), h.hexdigest())
     if disk and key in _FF_CACHE:
-        return FeedforwardRequest(*_FF_CACHE[key], None, lambda ff: _FF_CACHE[key])
+        return FeedforwardRequest.ready(*_FF_CACHE[key])
     file = Path(model_path) if model_path is not None else shipped_model()
     digest = (
         feedforward_cache.cache_key(
@@ -556,23 +560,26 @@ def request_feedforward(
     else:
         dyn = cast("Dynamics", LazyDynamics(model_name, params, model_path, parameters_file))
 
-    def store(
-        computed: NDArray[np.float64], stored: bool = False
-    ) -> tuple[Dynamics, NDArray[np.float64]]:
-        if disk and not stored:
-            feedforward_cache.store(digest, computed)
+    def remember(found: NDArray[np.float64]) -> tuple[Dynamics, NDArray[np.float64]]:
+        """(dyn, found), in the per-process memo when the caches are on."""
         if not disk:
-            return dyn, computed
+            return dyn, found
         if len(_FF_CACHE) >= _FF_CACHE_SIZE:
             _FF_CACHE.pop(next(iter(_FF_CACHE)))
-        _FF_CACHE[key] = (dyn, computed)
+        _FF_CACHE[key] = (dyn, found)
         return _FF_CACHE[key]
 
     if ff is not None:
         ff.flags.writeable = False
-        return FeedforwardRequest(*store(ff, stored=True), None, store)
+        return FeedforwardRequest.ready(*remember(ff))
+
+    def store(computed: NDArray[np.float64]) -> tuple[Dynamics, NDArray[np.float64]]:
+        if disk:
+            feedforward_cache.store(digest, computed)
+        return remember(computed)
+
     job = ForkedArray(lambda: feedforward_along(dyn, traj), fork=background)
-    return FeedforwardRequest(dyn, None, job, store)
+    return FeedforwardRequest(dyn, job, store)
 
 
 def end_batch_if_interrupted(result: SimulationResult) -> SimulationResult:
@@ -794,11 +801,6 @@ def _zeros_for(
     return request.dynamics, zeros
 
 
-def _sizes(signals: Mapping[str, NDArray[Any]]) -> list[tuple[str, int]]:
-    """(name, size) of a controller's signals, in order."""
-    return [(name, int(np.size(v))) for name, v in signals.items()]
-
-
 def _simulate(
     scenario: Scenario,
     model_path: str | Path | None,
@@ -822,14 +824,15 @@ def _simulate(
     every = sim["record_every"]
     events = payload_schedule(scenario, traj.duration)
 
-    def loop_on(recorder: Recorder) -> ControlLoop:
+    def new_loop() -> ControlLoop:
+        """The run's loop on a fresh record, for the controller as last reset."""
         return ControlLoop(
             plant=body,
             controller=controller,
             traj=traj,
             options=plant,
             sensors=Sensors(plant, np.random.default_rng(scenario["seed"]), n_ticks),
-            recorder=recorder,
+            recorder=Recorder((n_ticks - 1) // every + 1, controller.signals()),
             record_every=every,
             n_sub=n_sub,
             timestep=dt_phys,
@@ -840,19 +843,16 @@ def _simulate(
         say("feed-forward")
     # compiled, the loop compiles while a forked copy computes an uncached feed-forward:
     # the controller reset first with zeros in its place (the same argument types)
-    will_compile = (
-        sim["fast_path"] and HAVE_NUMBA and body.can_compile and controller.declares_law()
-    )
-    request = _request(scenario, vm, traj, controller, cache, background=will_compile)
+    background = loop_compiles(body, controller, sim["fast_path"])
+    request = _request(scenario, vm, traj, controller, cache, background=background)
     pending = request is not None and request.pending
     if pending:
         assert request is not None
         controller.reset(_context(vm, traj, dt_c, plant, _zeros_for(request, traj)))
     else:
         controller.reset(_context(vm, traj, dt_c, plant, request.result() if request else None))
-    sizes = _sizes(controller.signals())
-    recorder = Recorder((n_ticks - 1) // every + 1, controller.signals())
-    loop = loop_on(recorder)
+    loop = new_loop()
+    recorder = loop.recorder
     status, message = "completed", ""
     stop_time: float | None = None
     timing["setup"] = _time.perf_counter() - start_wall
@@ -863,11 +863,8 @@ def _simulate(
                 say("compile")
                 loop.precompile()
                 controller.reset(_context(vm, traj, dt_c, plant, request.result()))
-                if _sizes(controller.signals()) == sizes:
-                    loop.rebind_law()
-                else:  # signals sized by the feed-forward's values: a record of their sizes
-                    recorder = Recorder((n_ticks - 1) // every + 1, controller.signals())
-                    loop = loop_on(recorder)
+                loop = new_loop()  # the new arrays (the compiled loop is memoized)
+                recorder = loop.recorder
             say("compile" if loop.compiled and not pending else "simulate")
             _advance(
                 plant=body,

@@ -245,18 +245,6 @@ def test_check_judges_over_seeds_only_a_figure_not_converged_run_by_run(
     assert cv.format_report(report)[-1].endswith("converged over seeds")
 
 
-def test_convergence_seeds_only_with_convergence(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    argv = ["run", "pd_ff", "--duration", "0.2", "--no-plots", "--no-mcap", "--quiet"]
-    assert main([*argv, "--out", str(tmp_path / "a"), "--convergence-seeds", "3"]) == 2
-    assert "only with --convergence" in capsys.readouterr().err
-    assert not (tmp_path / "a").exists()
-    with pytest.raises(SystemExit) as exit_:
-        main([*argv, "--out", str(tmp_path / "b"), "--convergence", "--convergence-seeds", "1"])
-    assert exit_.value.code == 2
-
-
 def test_perturbed_raises_the_effective_viscous_friction() -> None:
     """The perturbation adds to the preset's value (0.1 N m s/rad in the hardware preset),
     never replaces it, and is 0 + 1e-9 on the ideal plant."""
@@ -300,3 +288,9 @@ def test_run_convergence_bad_input_exits_2(
     assert main(["run", str(tiny), "--out", str(tmp_path / "b"), "--convergence"]) == 2
     assert "simulation.timestep" in capsys.readouterr().err
     assert not (tmp_path / "b").exists()  # refused before the run
+    assert main([*argv, "--out", str(tmp_path / "c"), "--convergence-seeds", "3"]) == 2
+    assert "only with --convergence" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()
+    with pytest.raises(SystemExit) as exit_:
+        main([*argv, "--out", str(tmp_path / "d"), "--convergence", "--convergence-seeds", "1"])
+    assert exit_.value.code == 2

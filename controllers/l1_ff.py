@@ -97,6 +97,14 @@ if TYPE_CHECKING:  # imported on use: the fractional package loads only when a l
 
 _NORMS = ("truncated", "instantaneous")
 
+#: Whether the law may take its fractional-order adaptation, rational C(s) and
+#: fractional-order C(s) branches: bound per instance by :meth:`L1FeedForward.law_constants`
+#: (numba then compiles only the branches the instance's arrays take); True here, the
+#: branches then decided by the arrays at run time.
+L1_FRACTIONAL_ADAPTATION = True
+L1_RATIONAL_FILTER = True
+L1_FRACTIONAL_FILTER = True
+
 
 def _diag(value: object, name: str) -> NDArray[np.float64]:
     """A diagonal matrix parameter as its (4,) diagonal (scalar, 4 values or 4x4 diagonal)."""
@@ -390,6 +398,16 @@ class L1FeedForward(Controller):
             )
         return v
 
+    def law_constants(self) -> dict[str, bool | int | float]:
+        """Which of the optional branches this instance's arrays take
+        (:meth:`veloce_mj.control.controller.Controller.law_constants`)."""
+        p = self.p
+        return {
+            "L1_FRACTIONAL_ADAPTATION": bool(p.fa_ad.shape[0] > 0),
+            "L1_RATIONAL_FILTER": bool(p.rf_g0.shape[0] > 0),
+            "L1_FRACTIONAL_FILTER": bool(p.ff_ad.shape[0] > 0),
+        }
+
     @staticmethod
     def law(
         k: int,
@@ -467,7 +485,7 @@ def l1_core_step(r: NDArray[np.float64], p: Arrays, s: Arrays, sig: Arrays) -> N
     n = s.norm[0]
     sig.r_norm[0] = n
     est = s.estimates
-    adapt_modes = p.fa_ad.shape[0]
+    adapt_modes = p.fa_ad.shape[0] if L1_FRACTIONAL_ADAPTATION else 0
     if adapt_modes:  # estimates at t_k = FO-integrator output from past inputs, in Omega_1
         blas_dot(s.fa_x, p.fa_c, s.fa_out)  # BLAS, as the landed reference (bit for bit)
         for c in range(8):
@@ -519,13 +537,15 @@ def low_pass_step(eta: NDArray[np.float64], out: NDArray[np.float64], p: Arrays,
         The law's params and state.
     """
     n = p.rf_g0.shape[0]
-    if n > 0:  # rational, controllable canonical form: y = x c, x <- x Phi^T + eta g0
+    if (
+        L1_RATIONAL_FILTER and n > 0
+    ):  # rational, controllable canonical: y = x c, x <- x Phi^T + eta g0
         blas_dot(s.rf_x, p.rf_c, out)  # BLAS (the landed reference, bit for bit)
         blas_dot(s.rf_x, p.rf_phi_t, s.rf_tmp)
         for ch in range(4):
             for i in range(n):
                 s.rf_x[ch, i] = eta[ch] * p.rf_g0[i] + s.rf_tmp[ch, i]
-    elif p.ff_ad.shape[0] > 0:  # fractional (Charef), exact modal ZOH
+    elif L1_FRACTIONAL_FILTER and p.ff_ad.shape[0] > 0:  # fractional (Charef), modal ZOH
         step_loops(s.ff_x, p.ff_ad, p.ff_bd, p.ff_c, p.ff_d[0], eta, out)
     else:  # first order omega_c/(s + omega_c), exact ZOH
         for j in range(4):

@@ -74,6 +74,11 @@ if TYPE_CHECKING:  # imported on use: the fractional package loads only when a l
     from veloce_mj.fractional.approximation import ZPKApproximation
     from veloce_mj.fractional.charef import CharefIntegrator
 
+#: Whether the law may take its fractional-order adaptation branch: bound per instance by
+#: :meth:`MracPd.law_constants` (False for an integer-order law: numba then compiles no
+#: fractional branch); True here, the branch then decided by the arrays at run time.
+MRAC_FRACTIONAL_ADAPTATION = True
+
 #: Chosen from the epsilon sweep (benchmarks/sweep_mrac_epsilon.py).
 DEFAULT_EPSILON = 1e-4
 #: Reference-model damping (errata: 1/sqrt(2) gives the stated 7.6 ms rise, 4.32 % overshoot).
@@ -354,6 +359,11 @@ class MracPD(Controller):
             values.update(fractional_mode_values(self._approx, h, "fo", 8))
         return values
 
+    def law_constants(self) -> dict[str, bool | int | float]:
+        """Whether this instance's arrays hold a fractional-order adaptation
+        (:meth:`veloce_mj.control.controller.Controller.law_constants`)."""
+        return {"MRAC_FRACTIONAL_ADAPTATION": bool(self.p.fo_ad.shape[0] > 0)}
+
     @staticmethod
     def law(
         k: int,
@@ -379,7 +389,7 @@ class MracPD(Controller):
         for c in range(8):
             phi = z[4 + c, 0]
             rate[c] = phi / (phi * phi + p.epsilon[c]) * e[c % 4] * p.gamma[c]
-        fractional = p.fo_ad.shape[0] > 0
+        fractional = MRAC_FRACTIONAL_ADAPTATION and p.fo_ad.shape[0] > 0
         if fractional:  # theta(t_k) = D^-beta(rate) from past rates, + theta_0
             step_loops(s.fo_x, p.fo_ad, p.fo_bd, p.fo_c, p.fo_d[0], rate, s.fo_y)
             for c in range(8):

@@ -199,7 +199,6 @@ RUN_ALL_LAWS = """
     import json, time
     import veloce_mj_controllers
     from veloce_mj.engine import scenario as sc
-    from veloce_mj.engine.loop import loop_function
     from veloce_mj.engine.simulation import simulate
     t0 = time.perf_counter()
     out = {}
@@ -211,10 +210,9 @@ RUN_ALL_LAWS = """
         r = simulate(s)
         assert r.compiled and r.status == "completed", (name, r.status, r.message)
         out[name] = float(r.torque[-1, 0])
-    hits = sum(sum(f.stats.cache_hits.values()) for f in
-               {loop_function(c.law, True) for c in
-                [__import__("veloce_mj.control.controller", fromlist=["x"]).REGISTRY[n]
-                 for n in ("pd_ff", "mrac_pd", "l1_ff")]})
+    from veloce_mj import jit  # every loop the runs compiled (one per law and constants)
+    hits = sum(sum(f.stats.cache_hits.values()) for f in jit._COMPILED.values()
+               if f.py_func.__qualname__.startswith("run_ticks"))
     print(json.dumps({"torques": out, "seconds": time.perf_counter() - t0, "hits": hits}))
 """
 

@@ -613,3 +613,76 @@ def test_gains_that_are_not_numbers_are_refused(name: str, value: object) -> Non
 def test_mrac_vector_parameters_are_validated(params: dict[str, Any], match: str) -> None:
     with pytest.raises(ParameterError, match=match):
         ctl.create("mrac_pd", params)
+
+
+LAW_VARIANTS = [
+    (MracPD, {}, {"MRAC_FRACTIONAL_ADAPTATION": False}),
+    (MracPD, {"order": 0.6}, {"MRAC_FRACTIONAL_ADAPTATION": True}),
+    (
+        L1FeedForward,
+        {},
+        dict.fromkeys(
+            ("L1_FRACTIONAL_ADAPTATION", "L1_RATIONAL_FILTER", "L1_FRACTIONAL_FILTER"), False
+        ),
+    ),
+    (
+        L1FeedForward,
+        {"adaptation_order": 0.7, "filter_order": 0.5},
+        {
+            "L1_FRACTIONAL_ADAPTATION": True,
+            "L1_RATIONAL_FILTER": False,
+            "L1_FRACTIONAL_FILTER": True,
+        },
+    ),
+    (
+        L1FeedForward,
+        {"filter_num": [2500.0], "filter_den": [1.0, 70.0, 2500.0]},
+        {
+            "L1_FRACTIONAL_ADAPTATION": False,
+            "L1_RATIONAL_FILTER": True,
+            "L1_FRACTIONAL_FILTER": False,
+        },
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("cls", "params", "expected"),
+    LAW_VARIANTS,
+    ids=["mrac_io", "mrac_fo", "l1_io", "l1_fo", "l1_rational"],
+)
+def test_law_constants_state_what_the_arrays_decide(
+    cls: type[ctl.Controller], params: dict[str, Any], expected: dict[str, bool]
+) -> None:
+    """Each variant's compile-time constants are the branches its arrays take; its law with
+    them bound (the branches they rule out removed) gives the unbound law's torques and
+    signals over 200 ticks of a moving trajectory, bit for bit (interpreted, both)."""
+    from veloce_mj.jit import specialize
+
+    dt, n = 1e-3, 201
+    t = dt * np.arange(n, dtype=np.float64)
+    wave = 0.05 * np.sin(2 * np.pi * 2.0 * t)[:, None] * np.ones(4)
+    traj = Trajectory(t, wave, 0 * wave, 0 * wave, wave, 0 * wave, 0 * wave, wave, 1.0)
+    runs = []
+    for bound in (False, True):
+        c = cls(**params)
+        c.reset(ctl.ControlContext(trajectory=traj, dt=dt, feedforward=np.zeros((n, 4))))
+        assert c.law_constants() == expected
+        law = specialize(type(c).law, **c.law_constants()) if bound else type(c).law
+        tau, rows = np.zeros(4), []
+        for k in range(n - 1):
+            q = wave[k] + 0.01 * np.cos(7.0 * k * dt)
+            law(k, k * dt, q, np.full(4, 0.02), tau, c.p, c.s, c.tab, c.sig)
+            rows.append(np.concatenate([tau, *c.signals().values()]))
+        runs.append(np.array(rows))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert np.all(np.isfinite(runs[0])) and np.any(runs[0] != 0.0)
+    from veloce_mj.engine.loop import loop_function
+    from veloce_mj.jit import HAVE_NUMBA
+
+    if HAVE_NUMBA:  # the compiled loop binds them in its law (nothing compiled here)
+        loop = loop_function(type(c).law, True, None, c.law_constants())
+        law_globals = loop.py_func.__globals__["law"].py_func.__globals__
+        if cls is L1FeedForward:  # read by its core step (a callee) and what that calls
+            law_globals = law_globals["l1_core_step"].py_func.__globals__
+        assert {k: law_globals[k] for k in expected} == expected

@@ -162,6 +162,35 @@ def _kernel_callees(func: types.FunctionType) -> dict[str, types.FunctionType]:
     return {n: f for n in _global_names(func.__code__) if is_kernel(f := g.get(n))}
 
 
+#: A binding that numba folds into the code it compiles (a compile-time constant).
+Constant = bool | int | float
+
+
+def _is_constant(value: object) -> TypeGuard[Constant]:
+    return isinstance(value, (bool, int, float))
+
+
+def _reads(func: types.FunctionType, seen: set[types.FunctionType] | None = None) -> set[str]:
+    """The global names read by ``func`` and by every kernel it reaches."""
+    seen = set() if seen is None else seen
+    seen.add(func)
+    names = _global_names(func.__code__)
+    for callee in _kernel_callees(func).values():
+        if callee not in seen:
+            names |= _reads(callee, seen)
+    return names
+
+
+def _reaching(func: object, bindings: dict[str, object]) -> dict[str, object]:
+    """The constants of ``bindings`` that ``func`` (a plain function) or a kernel it
+    reaches reads: a constant bound at the top is bound wherever it is read."""
+    constants = {k: v for k, v in bindings.items() if _is_constant(v)}
+    if not constants or not isinstance(func, types.FunctionType):
+        return {}
+    reads = _reads(func)
+    return {k: v for k, v in constants.items() if k in reads}
+
+
 #: Mixed into every digest: change it when the way kernels are compiled changes (options,
 #: inlining), so that no cache entry built the old way is reused.
 _SCHEME = "callees inline=always unless marked; no NRT unless marked; wrappers; v6"
@@ -180,6 +209,8 @@ def _digest(
         bound = bindings[name]
         if isinstance(bound, types.FunctionType):
             h.update(_digest(bound, {}, seen).encode())
+        elif _is_constant(bound):  # the value is compiled in
+            h.update(f"={type(bound).__name__}:{bound!r}".encode())
     for name, callee in sorted(_kernel_callees(func).items()):
         if callee not in seen:
             seen.add(callee)
@@ -206,11 +237,24 @@ def _rebound(
 
 def specialize(func: F, **bindings: object) -> F:
     """A copy of the plain function ``func`` with the global names ``bindings`` rebound
-    (interpreted; the engine loop gets its controller's law this way)."""
+    (interpreted; the engine loop gets its controller's law this way); a number bound is
+    bound in every kernel reached that reads it too, as in :func:`compiled`."""
     if not bindings:
         return func
     # a kernel is a plain function (mypy types a ``def`` as a callable, not FunctionType)
-    return cast(F, _rebound(cast(types.FunctionType, func), bindings, func.__qualname__))
+    return cast(F, _specialized(cast(types.FunctionType, func), bindings))
+
+
+def _specialized(func: types.FunctionType, bindings: dict[str, object]) -> types.FunctionType:
+    """:func:`specialize`: the constants bound wherever a kernel reached reads them."""
+    names = dict(bindings)
+    for name, called in _kernel_callees(func).items():
+        if reach := _reaching(called, bindings):
+            names[name] = _specialized(called, reach)
+    for name, value in bindings.items():
+        if isinstance(value, types.FunctionType) and (reach := _reaching(value, bindings)):
+            names[name] = _specialized(value, {**reach})
+    return _rebound(func, names, func.__qualname__)
 
 
 #: (kernel, inline, bindings by identity, disk cache) -> numba dispatcher.
@@ -240,6 +284,12 @@ def compiled(
 
     Returns the dispatcher that Python calls; the kernels it calls are compiled by
     :func:`_compiled` as callees, without the wrappers only Python needs (below).
+
+    A number bound (bool, int, float) is a constant: it is bound in ``func`` and in every
+    kernel reached that reads that global name, so numba folds it and drops the branches
+    it rules out (a law compiles without the branches its parameters never take,
+    :meth:`veloce_mj.control.controller.Controller.law_constants`); its value names the
+    compiled copies.
 
     Every kernel ``func`` calls (and every function bound) is compiled with
     ``inline="always"``: numba merges the callees into the caller's IR, so no call passes
@@ -280,7 +330,9 @@ def _compiled(
         raise RuntimeError("numba is unavailable or disabled (VELOCE_NO_NUMBA)")
     # a kernel is a plain function (mypy types a ``def`` as a callable, not FunctionType)
     fn = cast(types.FunctionType, func)
-    bound = tuple(sorted((k, id(v)) for k, v in bindings.items()))
+    bound = tuple(
+        sorted((k, (type(v), v) if _is_constant(v) else id(v)) for k, v in bindings.items())
+    )
     key: tuple[object, ...] = (fn, inline, callee, bound, _DISK_CACHE[0])
     if key in _COMPILED:
         return _COMPILED[key]
@@ -289,12 +341,12 @@ def _compiled(
             f"kernel {fn.__qualname__} must not be a closure (pass arrays as arguments)"
         )
     names: dict[str, object] = {
-        name: _compiled(called, _inlined(called), True, {})
+        name: _compiled(called, _inlined(called), True, _reaching(called, bindings))
         for name, called in _kernel_callees(fn).items()
     }
     for name, value in bindings.items():
         names[name] = (
-            _compiled(value, _inlined(value), True, {})
+            _compiled(value, _inlined(value), True, _reaching(value, bindings))
             if isinstance(value, types.FunctionType)
             else value
         )

@@ -193,6 +193,25 @@ class Controller:
         plain-Python controller (``__call__`` only)."""
         return cls.law is not Controller.law
 
+    def law_constants(self) -> dict[str, bool | int | float]:
+        """Compile-time facts about this instance's law (call after :meth:`reset`).
+
+        Module-level names that the law's kernels read, each with the value this instance
+        gives it: the compiled loop binds them in every kernel that reads them, so numba
+        compiles no branch they rule out (an integer-order law without its fractional-order
+        branches); the interpreted reference binds them too. A value only states what the
+        law's arrays already decide at run time (e.g. ``FRACTIONAL = False`` where the
+        branch tests an empty array), so that a law compiled without a constant computes
+        the same. The values name the compiled loop: each combination compiles once. The
+        base class declares none.
+
+        Returns
+        -------
+        dict
+            Global name -> bool, int or float.
+        """
+        return {}
+
     # ------------------------------------------------------------------ run time
     def reset(self, context: ControlContext) -> None:
         """Allocate the declared arrays from :meth:`setup` (call before a run).

@@ -344,7 +344,10 @@ def python_law(controller: Controller) -> tuple[Law, NDArray[np.float64]]:
 
 
 def loop_function(
-    law_function: Law, fast: bool, bindings: Mapping[str, Callable[..., object]] | None = None
+    law_function: Law,
+    fast: bool,
+    bindings: Mapping[str, Callable[..., object]] | None = None,
+    constants: Mapping[str, bool | int | float] | None = None,
 ) -> Callable[..., object]:
     """:func:`run_ticks` bound to a law and a plant's physics.
 
@@ -356,13 +359,17 @@ def loop_function(
         Compile it (when numba is on).
     bindings : mapping, optional
         A plant's physics calls (:meth:`veloce_mj.plant.interface.OdePlant.bindings`).
+    constants : mapping, optional
+        The law's compile-time constants
+        (:meth:`veloce_mj.control.controller.Controller.law_constants`).
 
     Returns
     -------
     callable
         The loop, compiled or interpreted.
     """
-    extra: dict[str, Any] = dict(bindings or {})  # Any: none of them is compiled()'s `inline`
+    # Any: none of them is compiled()'s `inline`
+    extra: dict[str, Any] = {**(bindings or {}), **(constants or {})}
     if fast and HAVE_NUMBA:
         return compiled(run_ticks, law=law_function, **extra)
     return specialize(run_ticks, law=law_function, **extra)
@@ -530,7 +537,10 @@ class ControlLoop:
             self.compiled = False
             law_function, buffer = python_law(controller)
             self._law_args = dict(p=_EMPTY, s=_EMPTY, tab=_EMPTY, sig=_EMPTY, signal_buffer=buffer)
-        self._run = loop_function(law_function, self.compiled, plant.bindings(self.compiled))
+        constants = controller.law_constants() if controller.declares_law() else {}
+        self._run = loop_function(
+            law_function, self.compiled, plant.bindings(self.compiled), constants
+        )
         self._engine = plant.engine(self.compiled)
 
     def advance(self, k_start: int, k_stop: int) -> None:

@@ -268,3 +268,50 @@ def test_bounds_checking_catches_an_out_of_bounds_law(tmp_path):
     env = {**os.environ, "NUMBA_BOUNDSCHECK": "1", "VELOCE_CACHE_DIR": str(tmp_path)}
     env.pop("NUMBA_CACHE_DIR", None)
     assert _subprocess(code, env)["raised"]
+
+
+SPLIT_COMPILE = """
+    import json
+    from numba.core import event
+    import veloce_mj_controllers
+    from veloce_mj import jit
+    from veloce_mj.engine import scenario as sc
+    from veloce_mj.engine.simulation import simulate
+    from veloce_mj.plant.drive import actuate, measure
+    from veloce_mj.engine.loop import record
+    compiled = []
+    class Seen(event.Listener):
+        def on_start(self, ev): pass
+        def on_end(self, ev): compiled.append(ev.data["dispatcher"].py_func.__qualname__)
+    event.register("numba:compile", Seen())
+    s = sc.load("scenarios/mrac_pd_io.toml").with_overrides({"duration": 0.05})
+    r = simulate(s)
+    assert r.compiled and r.status == "completed", r.message
+    shared = {f.__name__: jit.callee(f) for f in (measure, record, actuate)}
+    print(json.dumps({
+        "compiled_here": [q.split("_callee")[0] for q in compiled if "_callee" in q],
+        "loops": sum(q.startswith("run_ticks") for q in compiled),
+        "installed": {k: len(d.overloads) for k, d in shared.items()},
+        "cached": {k: jit.compiled_before(d) for k, d in shared.items()},
+        "torque": float(r.torque[-1, 0]),
+    }))
+"""
+
+
+@needs_numba
+def test_a_cold_loop_gets_its_shared_kernels_compiled_by_a_forked_copy(tmp_path):
+    """A cold start compiles the sensor model here while a forked copy compiles the record
+    and the actuation, whose compiled forms this process installs: the loop's compile
+    compiles neither again (numba's compile events of this process), the copy filled the
+    disk cache with them, and the run gives the torque of a run compiled in one process."""
+    if not __import__("veloce_mj.engine.forked", fromlist=["x"]).can_fork():
+        pytest.skip("the platform does not fork (Linux only)")
+    env = {**os.environ, "VELOCE_CACHE_DIR": str(tmp_path / "cold")}
+    env.pop("NUMBA_CACHE_DIR", None)
+    cold = _subprocess(SPLIT_COMPILE, env)
+    assert "measure" in cold["compiled_here"] and cold["loops"] == 1
+    assert not {"record", "actuate"} & set(cold["compiled_here"]), cold["compiled_here"]
+    assert cold["installed"] == {"measure": 1, "record": 1, "actuate": 1}
+    assert cold["cached"] == {"measure": True, "record": True, "actuate": True}
+    ref = simulate(sc.load(ROOT / "scenarios/mrac_pd_io.toml").with_overrides({"duration": 0.05}))
+    assert cold["torque"] == float(ref.torque[-1, 0])

@@ -1,6 +1,7 @@
-"""veloce_mj.engine.forked: an array computed in a forked copy of the process. The copy's
-array is the one returned (it carries the copy's pid), a failing copy leaves the work to the
-caller (with the caller's exception), no copy outlives cancel() or its parent."""
+"""veloce_mj.engine.forked: an array (or a picklable value) computed in a forked copy of the
+process. The copy's array is the one returned (it carries the copy's pid), a failing copy
+leaves the work to the caller (with the caller's exception) or to a fallback, the copy runs
+at the niceness asked, no copy outlives cancel() or its parent."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from veloce_mj.engine.forked import ForkedArray, can_fork
+from veloce_mj.engine.forked import ForkedArray, ForkedValue, can_fork
 
 pytestmark = pytest.mark.skipif(not can_fork(), reason="the platform does not fork (Linux only)")
 
@@ -93,3 +94,21 @@ def test_the_copy_dies_with_its_parent(tmp_path):
     while not gone(child) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert gone(child)
+
+
+def test_a_value_comes_back_pickled_at_the_niceness_asked_or_the_fallback_is_used():
+    here = os.getpid()
+    base = os.nice(0)
+    pid, nice, payload = ForkedValue(lambda: (os.getpid(), os.nice(0), {"k": b"\x00" * 9})).result()
+    assert pid != here and nice == base and payload == {"k": b"\x00" * 9}
+    assert ForkedValue(lambda: os.nice(0), nice=7).result() == min(base + 7, 19)
+    assert os.nice(0) == base  # the caller's own niceness is untouched
+
+    def only_here() -> str:
+        if os.getpid() != here:
+            raise RuntimeError("fails in the copy")
+        return "computed here"
+
+    assert ForkedValue(only_here, fallback=lambda: "fallback").result() == "fallback"
+    assert ForkedValue(only_here).result() == "computed here"
+    assert ForkedValue(only_here, fork=False, fallback=list).result() == []

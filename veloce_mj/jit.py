@@ -42,7 +42,11 @@ __all__ = [
     "HAVE_NUMBA",
     "blas_dot",
     "call_rebuilding_a_damaged_cache",
+    "callee",
     "compiled",
+    "compiled_before",
+    "compiled_overload",
+    "install_overload",
     "is_kernel",
     "kernel",
     "specialize",
@@ -368,6 +372,58 @@ def _compiled(
         dispatcher = _numba.njit(cache=False, **options)(copy)
     _COMPILED[key] = dispatcher
     return dispatcher
+
+
+def callee(func: Callable[..., Any]) -> Callable[..., Any]:
+    """The dispatcher that compiled kernels calling ``func`` (a kernel marked
+    ``inline=False``, reading no constant) call: the one to compile ahead
+    (:func:`compiled_overload`); never call it from Python (it has no wrapper).
+
+    Raises
+    ------
+    ValueError
+        ``func`` is merged into its callers (not marked ``inline=False``).
+    """
+    if _inlined(func):
+        raise ValueError(f"{getattr(func, '__qualname__', func)} is inlined into its callers")
+    return _compiled(func, False, True, {})
+
+
+def compiled_before(dispatcher: Callable[..., Any]) -> bool:
+    """Whether numba's on-disk cache holds an entry of ``dispatcher`` (its index file
+    exists: the same kernel and bindings compiled in this cache folder before); False
+    without the disk cache."""
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    index = getattr(cache_file, "_index_path", None)
+    return isinstance(index, str) and os.path.exists(index)
+
+
+def compiled_overload(dispatcher: Callable[..., Any], args: tuple[Any, ...]) -> bytes:
+    """``dispatcher`` compiled for the numba types ``args``, as bytes that
+    :func:`install_overload` installs in another process forked from this one (numba's
+    on-disk cache format, pickled; the disk cache, when on, is filled as by any compile)."""
+    import pickle
+
+    disp = cast(Any, dispatcher)
+    disp.compile(args)
+    reduced = disp.overloads[tuple(args)]._reduce()  # what numba's cache stores
+    return pickle.dumps(reduced, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def install_overload(dispatcher: Callable[..., Any], data: bytes) -> None:
+    """Install a compiled form of :func:`compiled_overload` in ``dispatcher``, as numba
+    installs one it loads from its cache (unless one of the same types is there)."""
+    import pickle
+
+    from numba.core import compiler
+
+    disp = cast(Any, dispatcher)
+    rebuild: Any = compiler.CompileResult._rebuild  # numba's own cache load
+    cres = rebuild(disp.targetctx, *pickle.loads(data))  # noqa: S301 - ours
+    if tuple(cres.signature.args) in disp.overloads:
+        return
+    disp.targetctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
+    disp.add_overload(cres)
 
 
 def _from_numba_cache(exc: BaseException) -> bool:

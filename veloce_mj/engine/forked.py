@@ -1,4 +1,4 @@
-"""An array computed in a forked copy of this process while this one goes on.
+"""A result computed in a forked copy of this process while this one goes on.
 
 A run whose feed-forward is not cached has two independent pieces of single-threaded work
 before its first tick: the feed-forward (the nominal model along the whole trajectory) and
@@ -6,7 +6,8 @@ the compilation of its loop (numba holds the interpreter's lock while it compile
 thread would share one core with it). :class:`ForkedArray` computes the first in a copy of
 the process forked at the call, which sends the array back through a pipe in
 ``numpy.save``'s format; the caller compiles meanwhile and collects it with
-:meth:`ForkedArray.result`.
+:meth:`ForkedArray.result`. :class:`ForkedValue` sends any picklable value (compiled
+kernels, :mod:`veloce_mj.engine.split_compile`).
 
 The copy runs the same code on the same data as the caller would, so the array is the
 same, bit for bit. Whatever goes wrong in it (an exception, a signal, a platform without
@@ -30,7 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ForkedArray", "can_fork"]
+__all__ = ["ForkedArray", "ForkedValue", "can_fork"]
 
 
 def can_fork() -> bool:
@@ -60,20 +61,36 @@ def _die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
-class ForkedArray:
-    """``compute()`` run in a forked copy of this process (module docstring).
+class ForkedValue:
+    """``compute()`` run in a forked copy of this process (module docstring), its value
+    sent back pickled.
 
     Parameters
     ----------
     compute : callable
-        Returns the array (any shape and numeric dtype); called in the copy, and in the
-        caller when the copy gives no array.
+        Returns the value (picklable); called in the copy, and in the caller when the copy
+        gives none.
     fork : bool, optional
-        Compute in a copy (when :func:`can_fork`); False computes in :meth:`result`.
+        Compute in a copy (when :func:`can_fork`); False: no copy, :meth:`result` returns
+        the fallback.
+    fallback : callable, optional
+        What :meth:`result` returns when the copy gives no value (default: ``compute()``,
+        called in the caller).
+    nice : int, optional
+        The copy's niceness increment (``os.nice``): work that is not needed first yields
+        the cores to work that is.
     """
 
-    def __init__(self, compute: Callable[[], NDArray[Any]], fork: bool = True) -> None:
+    def __init__(
+        self,
+        compute: Callable[[], Any],
+        fork: bool = True,
+        fallback: Callable[[], Any] | None = None,
+        nice: int = 0,
+    ) -> None:
         self._compute = compute
+        self._fallback = compute if fallback is None else fallback
+        self._nice = nice
         self._pid: int | None = None
         self._read: int | None = None
         if fork and can_fork():
@@ -102,10 +119,11 @@ class ForkedArray:
                 signal.signal(signal.SIGINT, signal.SIG_DFL)
                 signal.signal(signal.SIGTERM, signal.SIG_DFL)
                 _die_with_parent(parent)
-                buffer = io.BytesIO()  # np.save writes a real file with tofile (seeks)
-                np.save(buffer, np.ascontiguousarray(self._compute()), allow_pickle=False)
+                if self._nice > 0:
+                    os.nice(self._nice)
+                data = self._encode(self._compute())
                 with os.fdopen(write, "wb") as pipe:
-                    pipe.write(buffer.getbuffer())
+                    pipe.write(data)
                 code = 0
             except BaseException:  # the parent computes it again and raises
                 pass
@@ -114,25 +132,37 @@ class ForkedArray:
         os.close(write)
         self._pid, self._read = pid, read
 
-    def result(self) -> NDArray[Any]:
-        """The array: the copy's when it sent one (waiting for it), else computed here.
+    @staticmethod
+    def _encode(value: Any) -> bytes:
+        import pickle
+
+        return pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)
+
+    @staticmethod
+    def _decode(data: bytes) -> Any:
+        import pickle
+
+        return pickle.loads(data)  # noqa: S301 - this process's own copy wrote it
+
+    def result(self) -> Any:
+        """The value: the copy's when it sent one (waiting for it), else computed here.
 
         Returns
         -------
-        ndarray
+        object
             What ``compute()`` returns.
         """
         if self._pid is not None:
             try:
-                array = self._collect()
+                found, value = self._collect()
             except BaseException:  # a Ctrl-C while waiting: no copy left behind
                 self.cancel()
                 raise
-            if array is not None:
-                return array
-        return self._compute()
+            if found:
+                return value
+        return self._fallback()
 
-    def _collect(self) -> NDArray[Any] | None:
+    def _collect(self) -> tuple[bool, Any]:
         assert self._pid is not None and self._read is not None
         with os.fdopen(self._read, "rb") as pipe:
             self._read = None
@@ -140,9 +170,8 @@ class ForkedArray:
         _, status = os.waitpid(self._pid, 0)
         self._pid = None
         if not data or not os.WIFEXITED(status) or os.WEXITSTATUS(status) != 0:
-            return None
-        array: NDArray[Any] = np.load(io.BytesIO(data), allow_pickle=False)
-        return array
+            return False, None
+        return True, self._decode(data)
 
     def cancel(self) -> None:
         """Stop the copy (if any) and reap it; :meth:`result` then computes here."""
@@ -156,3 +185,45 @@ class ForkedArray:
                 pass
             os.waitpid(self._pid, 0)
             self._pid = None
+
+
+class ForkedArray(ForkedValue):
+    """An array computed in a forked copy of this process (module docstring), sent back in
+    ``numpy.save``'s format (no pickle).
+
+    Parameters
+    ----------
+    compute : callable
+        Returns the array (any shape and numeric dtype); called in the copy, and in the
+        caller when the copy gives no array.
+    fork : bool, optional
+        Compute in a copy (when :func:`can_fork`); False computes in :meth:`result`.
+    nice : int, optional
+        As :class:`ForkedValue`'s.
+    """
+
+    def __init__(
+        self, compute: Callable[[], NDArray[Any]], fork: bool = True, nice: int = 0
+    ) -> None:
+        super().__init__(compute, fork, nice=nice)
+
+    @staticmethod
+    def _encode(value: Any) -> bytes:
+        buffer = io.BytesIO()  # np.save writes a real file with tofile (seeks)
+        np.save(buffer, np.ascontiguousarray(value), allow_pickle=False)
+        return buffer.getvalue()
+
+    @staticmethod
+    def _decode(data: bytes) -> Any:
+        return np.load(io.BytesIO(data), allow_pickle=False)
+
+    def result(self) -> NDArray[Any]:
+        """The array: the copy's when it sent one (waiting for it), else computed here.
+
+        Returns
+        -------
+        ndarray
+            What ``compute()`` returns.
+        """
+        array: NDArray[Any] = super().result()
+        return array

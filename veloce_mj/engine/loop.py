@@ -45,14 +45,14 @@ from __future__ import annotations
 
 import inspect
 from collections import namedtuple
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple, TypeVar, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from veloce_mj.control.layout import Arrays
-from veloce_mj.jit import HAVE_NUMBA, compiled, kernel, specialize
+from veloce_mj.jit import HAVE_NUMBA, callee, compiled, compiled_before, kernel, specialize
 from veloce_mj.plant.drive import (
     DriveSettings,
     DriveState,
@@ -68,6 +68,7 @@ from veloce_mj.robot.model import loop_gap
 if TYPE_CHECKING:
     from veloce_mj.control.controller import Controller, Law
     from veloce_mj.engine.recorder import Columns, Recorder
+    from veloce_mj.engine.split_compile import Call
     from veloce_mj.plant.effects import PlantOptions, Sensors
     from veloce_mj.plant.interface import Plant
     from veloce_mj.trajectory import Trajectory
@@ -376,7 +377,10 @@ def loop_function(
 
 
 def compile_or_explain(
-    function: Callable[..., object], args: tuple[object, ...], controller: Controller
+    function: Callable[..., object],
+    args: tuple[object, ...],
+    controller: Controller,
+    split: tuple[Sequence[Call], Sequence[Call]] | None = None,
 ) -> None:
     """Call the compiled loop; a law numba cannot compile becomes one line naming the
     controller and numba's reason (its typing errors are pages long).
@@ -395,6 +399,9 @@ def compile_or_explain(
         Its arguments, in :func:`run_ticks`' order.
     controller : Controller
         The controller whose law it runs (named in the error).
+    split : tuple, optional
+        Kernels it calls to compile first, (here, in a forked copy meanwhile)
+        (:func:`veloce_mj.engine.split_compile.compile_split`).
 
     Raises
     ------
@@ -409,6 +416,10 @@ def compile_or_explain(
 
     try:
         with signals_deferred():
+            if split is not None:
+                from veloce_mj.engine.split_compile import compile_split
+
+                compile_split(*split)
             call_rebuilding_a_damaged_cache(function, *args)
     except NumbaError as exc:
         lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
@@ -579,11 +590,40 @@ class ControlLoop:
         ).args
         try:
             if self.compiled and k_start == 0:
-                compile_or_explain(self._run, args, self.controller)
+                compile_or_explain(self._run, args, self.controller, self._split())
             else:
                 self._run(*args)
         finally:  # rows written before a Ctrl-C (raised after the call) are kept
             self.recorder.n = int(self.sc.counters[0])
+
+    def _split(self) -> tuple[list[Call], list[Call]] | None:
+        """The loop's shared kernels with their argument types, (compiled here, in a copy),
+        when the loop is compiled neither in this process nor in the disk cache (None
+        else): the calls of :func:`run_ticks`, ``measure`` first (the loop's compile meets
+        it first), ``record`` and ``actuate`` in a copy meanwhile."""
+        if cast(Any, self._run).overloads or compiled_before(self._run):
+            return None
+        import numba
+
+        typeof: Callable[[object], object] = numba.typeof
+
+        io, cfg, sc, dcfg, dst = self.io, self.cfg, self.sc, self.dcfg, self.dst
+        signal_buffer = self._law_args["signal_buffer"]
+        cols, rec = self.recorder.columns, self.recorder.data
+        calls: list[tuple[Callable[..., object], dict[str, Any]]] = [
+            # k = 0 and payload = 0.0: int64 and float64, as in the loop
+            (measure, dict(k=0, dt=cfg.dt, noise=io.noise, q=sc.q, q_dot=sc.q_dot,
+                           q_meas=sc.q_meas, q_dot_meas=sc.q_dot_meas, cfg=dcfg, st=dst)),
+            (record, dict(k=0, io=io, cfg=cfg, sc=sc, cols=cols, rec=rec,
+                          signal_buffer=signal_buffer, payload=0.0)),
+            (actuate, dict(k=0, tau_cmd=sc.tau_cmd, q_dot=sc.q_dot, tau=sc.tau, cfg=dcfg,
+                           st=dst)),
+        ]  # fmt: skip
+        typed = [
+            (callee(f), tuple(typeof(a) for a in inspect.signature(f).bind(**kw).args))
+            for f, kw in calls
+        ]
+        return typed[:1], typed[1:]
 
     def precompile(self) -> None:
         """Compile the loop for this run's argument types without running a tick (nothing

@@ -58,6 +58,8 @@ if TYPE_CHECKING:
 #: finer control grids: the quintic-derived torque is smooth, so the interpolation error is
 #: far below the model errors, and the precompute stays within its time budget.
 FEEDFORWARD_GRID = 1e-3
+#: Niceness increment of the forked copy computing a feed-forward while the loop compiles.
+FEEDFORWARD_NICE = 10
 WARNING_CHECK_PERIOD = 0.05  # s of simulated time between divergence checks (see _advance)
 
 
@@ -578,7 +580,8 @@ def request_feedforward(
             feedforward_cache.store(digest, computed)
         return remember(computed)
 
-    job = ForkedArray(lambda: feedforward_along(dyn, traj), fork=background)
+    # needed at the first tick, after the loop's compile: it yields the cores to that
+    job = ForkedArray(lambda: feedforward_along(dyn, traj), fork=background, nice=FEEDFORWARD_NICE)
     return FeedforwardRequest(dyn, job, store)
 
 

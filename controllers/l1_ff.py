@@ -74,7 +74,8 @@ Signals: ``tau_pd`` (Gamma_m = A_m r, the linear feedback), ``tau_ff``, ``tau_ad
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -407,6 +408,11 @@ class L1FeedForward(Controller):
             "L1_RATIONAL_FILTER": bool(p.rf_g0.shape[0] > 0),
             "L1_FRACTIONAL_FILTER": bool(p.ff_ad.shape[0] > 0),
         }
+
+    def law_kernels(self) -> list[tuple[Callable[..., Any], tuple[Any, ...]]]:
+        """The core step, with the arguments the law calls it with
+        (:meth:`veloce_mj.control.controller.Controller.law_kernels`)."""
+        return [(l1_core_step, (self.sig.r, self.p, self.s, self.sig))]
 
     @staticmethod
     def law(

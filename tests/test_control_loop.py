@@ -284,34 +284,43 @@ SPLIT_COMPILE = """
         def on_start(self, ev): pass
         def on_end(self, ev): compiled.append(ev.data["dispatcher"].py_func.__qualname__)
     event.register("numba:compile", Seen())
-    s = sc.load("scenarios/mrac_pd_io.toml").with_overrides({"duration": 0.05})
-    r = simulate(s)
-    assert r.compiled and r.status == "completed", r.message
-    shared = {f.__name__: jit.callee(f) for f in (measure, record, actuate)}
-    print(json.dumps({
-        "compiled_here": [q.split("_callee")[0] for q in compiled if "_callee" in q],
-        "loops": sum(q.startswith("run_ticks") for q in compiled),
-        "installed": {k: len(d.overloads) for k, d in shared.items()},
-        "cached": {k: jit.compiled_before(d) for k, d in shared.items()},
-        "torque": float(r.torque[-1, 0]),
-    }))
+    out = {}
+    for name in ("mrac_pd_io", "l1_ff_io"):
+        compiled.clear()
+        s = sc.load(f"scenarios/{name}.toml").with_overrides({"duration": 0.05})
+        r = simulate(s)
+        assert r.compiled and r.status == "completed", r.message
+        shared = {f.__name__: jit.callee(f) for f in (measure, record, actuate)}
+        out[name] = {
+            "compiled_here": [q.split("_callee")[0] for q in compiled if "_callee" in q],
+            "loops": sum(q.startswith("run_ticks") for q in compiled),
+            "installed": {k: len(d.overloads) for k, d in shared.items()},
+            "cached": {k: jit.compiled_before(d) for k, d in shared.items()},
+            "torque": float(r.torque[-1, 0]),
+        }
+    print(json.dumps(out))
 """
 
 
 @needs_numba
 def test_a_cold_loop_gets_its_shared_kernels_compiled_by_a_forked_copy(tmp_path):
-    """A cold start compiles the sensor model here while a forked copy compiles the record
-    and the actuation, whose compiled forms this process installs: the loop's compile
-    compiles neither again (numba's compile events of this process), the copy filled the
-    disk cache with them, and the run gives the torque of a run compiled in one process."""
+    """A cold start of MRAC-PD compiles the sensor model here while a forked copy compiles
+    the record and the actuation; one of L1-FF (which declares its core step,
+    ``law_kernels``) compiles the core step in the copy. This process installs the copy's
+    compiled forms: the loop's compile compiles none of them again (numba's compile events
+    of this process), the copy filled the disk cache, and each run gives the torque of a run
+    compiled in one process."""
     if not __import__("veloce_mj.engine.forked", fromlist=["x"]).can_fork():
         pytest.skip("the platform does not fork (Linux only)")
     env = {**os.environ, "VELOCE_CACHE_DIR": str(tmp_path / "cold")}
     env.pop("NUMBA_CACHE_DIR", None)
     cold = _subprocess(SPLIT_COMPILE, env)
-    assert "measure" in cold["compiled_here"] and cold["loops"] == 1
-    assert not {"record", "actuate"} & set(cold["compiled_here"]), cold["compiled_here"]
-    assert cold["installed"] == {"measure": 1, "record": 1, "actuate": 1}
-    assert cold["cached"] == {"measure": True, "record": True, "actuate": True}
-    ref = simulate(sc.load(ROOT / "scenarios/mrac_pd_io.toml").with_overrides({"duration": 0.05}))
-    assert cold["torque"] == float(ref.torque[-1, 0])
+    mrac, l1 = cold["mrac_pd_io"], cold["l1_ff_io"]
+    assert "measure" in mrac["compiled_here"] and mrac["loops"] == 1
+    assert not {"record", "actuate"} & set(mrac["compiled_here"]), mrac["compiled_here"]
+    assert mrac["installed"] == {"measure": 1, "record": 1, "actuate": 1}
+    assert mrac["cached"] == {"measure": True, "record": True, "actuate": True}
+    assert l1["loops"] == 1 and "l1_core_step" not in l1["compiled_here"], l1
+    for name, got in cold.items():
+        ref = simulate(sc.load(ROOT / f"scenarios/{name}.toml").with_overrides({"duration": 0.05}))
+        assert got["torque"] == float(ref.torque[-1, 0]), name

@@ -374,10 +374,11 @@ def _compiled(
     return dispatcher
 
 
-def callee(func: Callable[..., Any]) -> Callable[..., Any]:
+def callee(func: Callable[..., Any], **constants: object) -> Callable[..., Any]:
     """The dispatcher that compiled kernels calling ``func`` (a kernel marked
-    ``inline=False``, reading no constant) call: the one to compile ahead
-    (:func:`compiled_overload`); never call it from Python (it has no wrapper).
+    ``inline=False``) call, under the constants bound at the top (:func:`compiled`): the
+    one to compile ahead (:func:`compiled_overload`); never call it from Python (it has no
+    wrapper).
 
     Raises
     ------
@@ -386,7 +387,7 @@ def callee(func: Callable[..., Any]) -> Callable[..., Any]:
     """
     if _inlined(func):
         raise ValueError(f"{getattr(func, '__qualname__', func)} is inlined into its callers")
-    return _compiled(func, False, True, {})
+    return _compiled(func, False, True, _reaching(func, constants))
 
 
 def compiled_before(dispatcher: Callable[..., Any]) -> bool:

@@ -212,6 +212,23 @@ class Controller:
         """
         return {}
 
+    def law_kernels(self) -> list[tuple[Callable[..., Any], tuple[Any, ...]]]:
+        """The law's own large kernels, each with the arguments the law calls it with (call
+        after :meth:`reset`): kernels marked ``@kernel(inline=False)`` that the law calls.
+
+        A speed hint only: at a cold start they are compiled in a forked copy of the
+        process while it compiles the loop's shared kernels
+        (:mod:`veloce_mj.engine.split_compile`). An argument whose type differs from the
+        one the law passes costs that compile only (the loop compiles the kernel itself).
+        The base class declares none.
+
+        Returns
+        -------
+        list
+            (kernel, arguments) pairs.
+        """
+        return []
+
     # ------------------------------------------------------------------ run time
     def reset(self, context: ControlContext) -> None:
         """Allocate the declared arrays from :meth:`setup` (call before a run).

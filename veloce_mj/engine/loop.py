@@ -548,9 +548,9 @@ class ControlLoop:
             self.compiled = False
             law_function, buffer = python_law(controller)
             self._law_args = dict(p=_EMPTY, s=_EMPTY, tab=_EMPTY, sig=_EMPTY, signal_buffer=buffer)
-        constants = controller.law_constants() if controller.declares_law() else {}
+        self._constants = controller.law_constants() if controller.declares_law() else {}
         self._run = loop_function(
-            law_function, self.compiled, plant.bindings(self.compiled), constants
+            law_function, self.compiled, plant.bindings(self.compiled), self._constants
         )
         self._engine = plant.engine(self.compiled)
 
@@ -597,10 +597,12 @@ class ControlLoop:
             self.recorder.n = int(self.sc.counters[0])
 
     def _split(self) -> tuple[list[Call], list[Call]] | None:
-        """The loop's shared kernels with their argument types, (compiled here, in a copy),
-        when the loop is compiled neither in this process nor in the disk cache (None
-        else): the calls of :func:`run_ticks`, ``measure`` first (the loop's compile meets
-        it first), ``record`` and ``actuate`` in a copy meanwhile."""
+        """The kernels the loop calls with their argument types, (compiled here, in a
+        copy), when the loop is compiled neither in this process nor in the disk cache
+        (None else): the law's own (:meth:`Controller.law_kernels
+        <veloce_mj.control.controller.Controller.law_kernels>`) in a copy while this
+        process compiles the shared ones of :func:`run_ticks`; without any, ``record`` and
+        ``actuate`` in the copy, ``measure`` here."""
         if cast(Any, self._run).overloads or compiled_before(self._run):
             return None
         import numba
@@ -623,7 +625,11 @@ class ControlLoop:
             (callee(f), tuple(typeof(a) for a in inspect.signature(f).bind(**kw).args))
             for f, kw in calls
         ]
-        return typed[:1], typed[1:]
+        own = [
+            (callee(f, **self._constants), tuple(typeof(a) for a in args))
+            for f, args in self.controller.law_kernels()
+        ]
+        return (typed, own) if own else (typed[:1], typed[1:])
 
     def precompile(self) -> None:
         """Compile the loop for this run's argument types without running a tick (nothing

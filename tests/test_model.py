@@ -133,3 +133,29 @@ def test_model_check_reports_no_problem():
     report = check_model()
     assert report["problems"] == []
     assert report["mujoco_nq_nv"] == [29, 28] == report["pinocchio_nq_nv"]
+
+
+def test_a_model_read_again_is_an_independent_copy_and_an_edited_file_is_read_anew(tmp_path):
+    """A command checks its run and then runs it: the second VeloceModel of one file is a
+    copy of the first compile (every array equal to a fresh compile's), not the same
+    object (a run's payload change stays in its own model); an edited file is compiled
+    again."""
+    import shutil
+
+    import mujoco
+
+    from veloce_mj.resources import model_path
+    from veloce_mj.robot.model import VeloceModel
+
+    file = tmp_path / "veloce.xml"
+    shutil.copy(model_path(), file)
+    first, second = VeloceModel(file), VeloceModel(file)
+    fresh = mujoco.MjModel.from_xml_path(str(file))
+    assert first.mj is not second.mj
+    for name in ("body_mass", "body_inertia", "eq_data", "jnt_range", "qpos0", "geom_size"):
+        np.testing.assert_array_equal(getattr(second.mj, name), getattr(fresh, name))
+    second.mj.body_mass[1] += 1.0
+    assert VeloceModel(file).mj.body_mass[1] == first.mj.body_mass[1] == fresh.body_mass[1]
+    heavier = file.read_text().replace('gravity="0 0 -9.81"', 'gravity="0 0 -19.62"', 1)
+    file.write_text(heavier)
+    assert VeloceModel(file).mj.opt.gravity[2] == pytest.approx(-19.62)

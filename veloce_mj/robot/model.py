@@ -110,6 +110,34 @@ class ModelIds:
     loop_eqs: IdArray  # (8,) equality ids
 
 
+#: MJCF file -> (its stat stamp, the model compiled from it), for this process.
+_MODELS: dict[str, tuple[tuple[int, int, int], Any]] = {}
+
+
+def _compiled_model(file: Path) -> Any:
+    """A fresh ``MjModel`` of the MJCF ``file``: a copy (``mj_copyModel``) of the one compiled
+    the last time the file was read in this process with the same size, modification time
+    and inode (a command checks its run, then runs it: one compile, not two), else compiled.
+
+    Raises
+    ------
+    OSError, ValueError
+        As ``mujoco.MjModel.from_xml_path``.
+    """
+    import copy
+
+    import mujoco
+
+    st = file.stat()
+    stamp = (st.st_size, st.st_mtime_ns, st.st_ino)
+    key = str(file.resolve())
+    found = _MODELS.get(key)
+    if found is None or found[0] != stamp:
+        found = (stamp, mujoco.MjModel.from_xml_path(str(file)))
+        _MODELS[key] = found
+    return copy.deepcopy(found[1])
+
+
 def resolve_ids(model: Any) -> ModelIds:
     """Resolve every named element the package uses; raises ModelError naming a missing one.
 
@@ -180,7 +208,7 @@ class VeloceModel:
             else:
                 if not file.is_file():
                     raise ModelError(f"model file not found: {file}")
-                self.mj = mujoco.MjModel.from_xml_path(str(file))
+                self.mj = _compiled_model(file)
         except OSError as exc:  # unreadable (permissions, a name too long for the system)
             raise ModelError(f"cannot read model {file}: {exc.strerror or exc}") from None
         except ValueError as exc:  # mujoco reports XML errors as ValueError

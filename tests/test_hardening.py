@@ -85,7 +85,10 @@ def test_model_check_on_the_shipped_scene_file(tmp_path):
 def test_ctrl_c_during_compilation_keeps_the_first_chunk(monkeypatch):
     """A SIGINT that arrives inside the compiled call (compilation or the cache load) is held
     until the call returns: the run ends "interrupted" with the chunk's rows (50 at 1 ms),
-    instead of the interrupt being swallowed inside numba or losing the rows."""
+    instead of the interrupt being swallowed inside numba or losing the rows. (A law without
+    a feed-forward: its first chunk is the compiled call in any test order; one whose
+    feed-forward is computed meanwhile compiles before its first chunk,
+    tests/test_feedforward_cache.py.)"""
     from veloce_mj.engine import loop as control_loop
     from veloce_mj.engine.simulation import simulate
     from veloce_mj.jit import HAVE_NUMBA
@@ -106,7 +109,7 @@ def test_ctrl_c_during_compilation_keeps_the_first_chunk(monkeypatch):
         return call
 
     monkeypatch.setattr(control_loop, "loop_function", interrupted_compile)
-    r = simulate(sc.load(scenario_file("pd_ff")).with_overrides({"duration": 1.0}))
+    r = simulate(sc.load(scenario_file("mrac_pd_io")).with_overrides({"duration": 1.0}))
     assert r.status == "interrupted"
     assert len(r.t) == 50 and r.t[-1] == pytest.approx(0.049)
 

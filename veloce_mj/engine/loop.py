@@ -603,7 +603,8 @@ class ControlLoop:
         <veloce_mj.control.controller.Controller.law_kernels>`) in a copy while this
         process compiles the shared ones of :func:`run_ticks`; without any, ``record`` and
         ``actuate`` in the copy, ``measure`` here."""
-        if cast(Any, self._run).overloads or compiled_before(self._run):
+        overloads = getattr(self._run, "overloads", None)  # None: not numba's dispatcher
+        if overloads is None or overloads or compiled_before(self._run):
             return None
         import numba
 

@@ -302,6 +302,7 @@ SPLIT_COMPILE = """
 """
 
 
+@pytest.mark.slow  # two cold compiles in a fresh process, and the two runs again here
 @needs_numba
 def test_a_cold_loop_gets_its_shared_kernels_compiled_by_a_forked_copy(tmp_path):
     """A cold start of MRAC-PD compiles the sensor model here while a forked copy compiles

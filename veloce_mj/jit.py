@@ -257,7 +257,7 @@ def _specialized(func: types.FunctionType, bindings: dict[str, object]) -> types
             names[name] = _specialized(called, reach)
     for name, value in bindings.items():
         if isinstance(value, types.FunctionType) and (reach := _reaching(value, bindings)):
-            names[name] = _specialized(value, {**reach})
+            names[name] = _specialized(value, reach)
     return _rebound(func, names, func.__qualname__)
 
 

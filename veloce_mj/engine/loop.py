@@ -442,6 +442,17 @@ def compile_or_explain(
         ) from None
 
 
+def split_enabled() -> bool:
+    """Whether a cold loop compiles its kernels in two processes
+    (:mod:`veloce_mj.engine.split_compile`): not with ``VELOCE_SPLIT_COMPILE=0`` (a machine
+    whose cores are busy with other work), nor where the platform does not fork."""
+    import os
+
+    from veloce_mj.engine.forked import can_fork
+
+    return os.environ.get("VELOCE_SPLIT_COMPILE", "").strip() != "0" and can_fork()
+
+
 def loop_compiles(plant: Plant, controller: Controller, fast: bool) -> bool:
     """Whether :class:`ControlLoop` runs ``controller`` on ``plant`` compiled: asked
     (``fast``), numba on, a plant that compiles and a controller that writes a law.
@@ -604,7 +615,7 @@ class ControlLoop:
         process compiles the shared ones of :func:`run_ticks`; without any, ``record`` and
         ``actuate`` in the copy, ``measure`` here."""
         overloads = getattr(self._run, "overloads", None)  # None: not numba's dispatcher
-        if overloads is None or overloads or compiled_before(self._run):
+        if overloads is None or overloads or compiled_before(self._run) or not split_enabled():
             return None
         import numba
 
@@ -626,10 +637,13 @@ class ControlLoop:
             (callee(f), tuple(typeof(a) for a in inspect.signature(f).bind(**kw).args))
             for f, kw in calls
         ]
-        own = [
-            (callee(f, **self._constants), tuple(typeof(a) for a in args))
-            for f, args in self.controller.law_kernels()
-        ]
+        try:  # a hint: a controller's mistake in it costs the split, never the run
+            own = [
+                (callee(f, **self._constants), tuple(typeof(a) for a in args))
+                for f, args in self.controller.law_kernels()
+            ]
+        except Exception:  # noqa: BLE001 - see above
+            own = []
         return (typed, own) if own else (typed[:1], typed[1:])
 
     def precompile(self) -> None:

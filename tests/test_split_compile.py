@@ -1,0 +1,63 @@
+"""veloce_mj.engine.split_compile: a kernel compiled by the forked copy is installed here as
+numba installs a cached one (this process compiles it no more, its numbers are the same);
+whatever fails in the split (a type the kernel does not compile for) costs that kernel
+only, is left to the loop's own compile, and never raises."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from veloce_mj.engine.forked import can_fork
+from veloce_mj.jit import HAVE_NUMBA, callee, compiled, kernel
+
+pytestmark = [
+    pytest.mark.skipif(not HAVE_NUMBA, reason="numba disabled (VELOCE_NO_NUMBA)"),
+    pytest.mark.skipif(not can_fork(), reason="the platform does not fork (Linux only)"),
+]
+
+
+@kernel(inline=False)
+def weighted_sum(x: np.ndarray, w: float) -> float:
+    total = 0.0
+    for v in x:
+        total += v * w
+    return total
+
+
+@kernel
+def twice_weighted_sum(x: np.ndarray, w: float) -> float:
+    return 2.0 * weighted_sum(x, w)
+
+
+@kernel(inline=False)
+def scaled_first(x: np.ndarray, w: float) -> float:
+    return x[0] * w
+
+
+def test_a_kernel_the_copy_compiles_is_installed_here_and_not_compiled_again():
+    from numba import typeof, types
+
+    from veloce_mj.engine.split_compile import compile_split
+
+    d = callee(weighted_sum)
+    args = (typeof(np.zeros(3)), types.float64)
+    assert not d.overloads
+    compile_split([], [(d, args)])
+    assert args in d.overloads
+    assert sum(d.stats.cache_misses.values()) == 0  # installed: no compile in this process
+    # its caller links the installed form (exact in binary: 2 * (1 + 2) * 0.5)
+    assert compiled(twice_weighted_sum)(np.array([1.0, 2.0]), 0.5) == 3.0
+    assert sum(d.stats.cache_misses.values()) == 0
+
+
+def test_what_fails_in_the_split_costs_that_kernel_only_and_never_raises():
+    from numba import typeof, types
+
+    from veloce_mj.engine.split_compile import compile_split
+
+    d = callee(scaled_first)
+    bad = (types.unicode_type, types.float64)  # x[0] * w: no such operation on a str
+    ok = (typeof(np.zeros(2)), types.float64)
+    compile_split([(d, bad)], [(d, bad), (d, ok)])
+    assert list(d.overloads) == [ok]

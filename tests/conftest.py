@@ -10,6 +10,12 @@ workers, whose environment is inherited from the controller, and removed at the 
 law that no longer compiles cannot hide behind a warm cache, and two suites on one machine
 do not meet. ``VELOCE_TEST_CACHE_DIR=FOLDER`` runs the suite with that folder instead (kept:
 a developer's warm cache for the tests, never the user's own).
+
+A cold loop's kernels are compiled in one process here (``VELOCE_SPLIT_COMPILE=0`` unless
+set): the suite's two workers keep both cores busy, where a forked copy compiling beside
+each cold compile only adds its start-up (measured: the suite 185 s with it, 174 s
+without). ``tests/test_split_compile.py`` and the long
+``test_a_cold_loop_gets_its_shared_kernels_compiled_by_a_forked_copy`` test the split.
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ def _isolate_caches() -> Path | None:
     os.environ["PYTHONPYCACHEPREFIX"] = str(root / "bytecode")
     os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
     os.environ.pop("NUMBA_CACHE_DIR", None)  # it would win over VELOCE_CACHE_DIR
+    os.environ.setdefault("VELOCE_SPLIT_COMPILE", "0")  # module docstring
     return None if given else root
 
 

@@ -313,7 +313,7 @@ def test_a_cold_loop_gets_its_shared_kernels_compiled_by_a_forked_copy(tmp_path)
     compiled in one process."""
     if not __import__("veloce_mj.engine.forked", fromlist=["x"]).can_fork():
         pytest.skip("the platform does not fork (Linux only)")
-    env = {**os.environ, "VELOCE_CACHE_DIR": str(tmp_path / "cold")}
+    env = {**os.environ, "VELOCE_CACHE_DIR": str(tmp_path / "cold"), "VELOCE_SPLIT_COMPILE": "1"}
     env.pop("NUMBA_CACHE_DIR", None)
     cold = _subprocess(SPLIT_COMPILE, env)
     mrac, l1 = cold["mrac_pd_io"], cold["l1_ff_io"]

@@ -543,9 +543,8 @@ def low_pass_step(eta: NDArray[np.float64], out: NDArray[np.float64], p: Arrays,
         The law's params and state.
     """
     n = p.rf_g0.shape[0]
-    if (
-        L1_RATIONAL_FILTER and n > 0
-    ):  # rational, controllable canonical: y = x c, x <- x Phi^T + eta g0
+    # rational, controllable canonical form: y = x c, x <- x Phi^T + eta g0
+    if L1_RATIONAL_FILTER and n > 0:
         blas_dot(s.rf_x, p.rf_c, out)  # BLAS (the landed reference, bit for bit)
         blas_dot(s.rf_x, p.rf_phi_t, s.rf_tmp)
         for ch in range(4):

@@ -75,7 +75,7 @@ if TYPE_CHECKING:  # imported on use: the fractional package loads only when a l
     from veloce_mj.fractional.charef import CharefIntegrator
 
 #: Whether the law may take its fractional-order adaptation branch: bound per instance by
-#: :meth:`MracPd.law_constants` (False for an integer-order law: numba then compiles no
+#: :meth:`MracPD.law_constants` (False for an integer-order law: numba then compiles no
 #: fractional branch); True here, the branch then decided by the arrays at run time.
 MRAC_FRACTIONAL_ADAPTATION = True
 

@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from veloce_mj.jit import kernel
+
 
 def start(args: list[str], cwd: Path) -> tuple[subprocess.Popen[str], list[str]]:
     """``veloce ARGS`` in a fresh process, its stderr gathered line by line as it comes."""
@@ -141,3 +143,18 @@ def assert_same_results(ref, fast) -> None:
         np.testing.assert_allclose(
             fast.signals[name], ref.signals[name], rtol=1e-12, atol=1e-15, err_msg=name
         )
+
+
+@kernel(inline=False)
+def scaled_sum(x: np.ndarray, scale: float) -> float:
+    """A callee for the jit tests (tests/test_jit.py, tests/test_split_compile.py)."""
+    total = 0.0
+    for v in x:
+        total += v * scale
+    return total
+
+
+@kernel
+def twice_scaled_sum(x: np.ndarray, scale: float) -> float:
+    """Its caller."""
+    return 2.0 * scaled_sum(x, scale)

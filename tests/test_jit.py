@@ -7,23 +7,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import scaled_sum, twice_scaled_sum
 
 from veloce_mj.jit import HAVE_NUMBA, compiled, kernel, specialize
 
 pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="numba disabled (VELOCE_NO_NUMBA)")
-
-
-@kernel(inline=False)
-def scaled_sum(x: np.ndarray, scale: float) -> float:
-    total = 0.0
-    for v in x:
-        total += v * scale
-    return total
-
-
-@kernel
-def twice_scaled_sum(x: np.ndarray, scale: float) -> float:
-    return 2.0 * scaled_sum(x, scale)
 
 
 def test_a_callee_has_no_python_wrapper_and_python_still_calls_its_own_form():

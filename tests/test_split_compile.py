@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import scaled_sum, twice_scaled_sum
 
 from veloce_mj.engine.forked import can_fork
 from veloce_mj.jit import HAVE_NUMBA, callee, compiled, kernel
@@ -15,19 +16,6 @@ pytestmark = [
     pytest.mark.skipif(not HAVE_NUMBA, reason="numba disabled (VELOCE_NO_NUMBA)"),
     pytest.mark.skipif(not can_fork(), reason="the platform does not fork (Linux only)"),
 ]
-
-
-@kernel(inline=False)
-def weighted_sum(x: np.ndarray, w: float) -> float:
-    total = 0.0
-    for v in x:
-        total += v * w
-    return total
-
-
-@kernel
-def twice_weighted_sum(x: np.ndarray, w: float) -> float:
-    return 2.0 * weighted_sum(x, w)
 
 
 @kernel(inline=False)
@@ -40,15 +28,17 @@ def test_a_kernel_the_copy_compiles_is_installed_here_and_not_compiled_again():
 
     from veloce_mj.engine.split_compile import compile_split
 
-    d = callee(weighted_sum)
-    args = (typeof(np.zeros(3)), types.float64)
-    assert not d.overloads
+    d = callee(scaled_sum)
+    # float32 samples: types no other test compiles it for (its dispatcher is shared)
+    args = (typeof(np.zeros(3, dtype=np.float32)), types.float64)
+    assert args not in d.overloads
+    misses = sum(d.stats.cache_misses.values())
     compile_split([], [(d, args)])
     assert args in d.overloads
-    assert sum(d.stats.cache_misses.values()) == 0  # installed: no compile in this process
+    assert sum(d.stats.cache_misses.values()) == misses  # installed: not compiled here
     # its caller links the installed form (exact in binary: 2 * (1 + 2) * 0.5)
-    assert compiled(twice_weighted_sum)(np.array([1.0, 2.0]), 0.5) == 3.0
-    assert sum(d.stats.cache_misses.values()) == 0
+    assert compiled(twice_scaled_sum)(np.array([1.0, 2.0], dtype=np.float32), 0.5) == 3.0
+    assert sum(d.stats.cache_misses.values()) == misses
 
 
 def test_what_fails_in_the_split_costs_that_kernel_only_and_never_raises():

@@ -633,13 +633,17 @@ class ControlLoop:
             (actuate, dict(k=0, tau_cmd=sc.tau_cmd, q_dot=sc.q_dot, tau=sc.tau, cfg=dcfg,
                            st=dst)),
         ]  # fmt: skip
+        constants = self._constants  # the loop binds them in whichever kernel reads them
         typed = [
-            (callee(f), tuple(typeof(a) for a in inspect.signature(f).bind(**kw).args))
+            (
+                callee(f, **constants),
+                tuple(typeof(a) for a in inspect.signature(f).bind(**kw).args),
+            )
             for f, kw in calls
         ]
         try:  # a hint: a controller's mistake in it costs the split, never the run
             own = [
-                (callee(f, **self._constants), tuple(typeof(a) for a in args))
+                (callee(f, **constants), tuple(typeof(a) for a in args))
                 for f, args in self.controller.law_kernels()
             ]
         except Exception:  # noqa: BLE001 - see above

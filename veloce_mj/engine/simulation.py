@@ -450,6 +450,8 @@ class FeedforwardRequest:
     store : callable
         Called once with the computed feed-forward (fills the caches); returns what
         :meth:`result` returns.
+    found : ndarray, optional
+        The feed-forward found in a cache (then no job).
     """
 
     def __init__(
@@ -457,16 +459,14 @@ class FeedforwardRequest:
         dyn: Dynamics,
         job: ForkedArray | None,
         store: Callable[[NDArray[np.float64]], tuple[Dynamics, NDArray[np.float64]]],
+        found: NDArray[np.float64] | None = None,
     ) -> None:
-        self._dyn, self._job, self._store = dyn, job, store
-        self._found: NDArray[np.float64] | None = None
+        self._dyn, self._job, self._store, self._found = dyn, job, store, found
 
     @classmethod
     def ready(cls, dyn: Dynamics, found: NDArray[np.float64]) -> FeedforwardRequest:
         """The request of a feed-forward found in a cache."""
-        request = cls(dyn, None, lambda ff: (dyn, ff))
-        request._found = found
-        return request
+        return cls(dyn, None, lambda ff: (dyn, ff), found)
 
     @property
     def dynamics(self) -> Dynamics:

@@ -110,8 +110,10 @@ class ModelIds:
     loop_eqs: IdArray  # (8,) equality ids
 
 
-#: MJCF file -> (its stat stamp, the model compiled from it), for this process.
+#: MJCF file -> (its stat stamp, the model compiled from it), for this process: the last
+#: :data:`_MODELS_KEPT` files read (a study reading many generated files keeps no more).
 _MODELS: dict[str, tuple[tuple[int, int, int], Any]] = {}
+_MODELS_KEPT = 4
 
 
 def _compiled_model(file: Path) -> Any:
@@ -134,6 +136,9 @@ def _compiled_model(file: Path) -> Any:
     found = _MODELS.get(key)
     if found is None or found[0] != stamp:
         found = (stamp, mujoco.MjModel.from_xml_path(str(file)))
+        _MODELS.pop(key, None)
+        while len(_MODELS) >= _MODELS_KEPT:
+            _MODELS.pop(next(iter(_MODELS)))  # the oldest read
         _MODELS[key] = found
     return copy.deepcopy(found[1])
 

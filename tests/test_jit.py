@@ -73,9 +73,9 @@ def test_a_constant_bound_at_the_top_reaches_the_kernels_that_read_it():
     assert maybe_halve.__globals__["HALVE"] is True
 
 
-def test_only_numbers_are_constants_and_a_kernel_not_reading_one_is_shared():
+def test_a_kernel_reading_no_constant_is_one_dispatcher_for_every_value():
     """A constant is bound only where it is read: a kernel that reads none is compiled once
-    for every value (one dispatcher); a function bound is a callee, not a constant."""
+    for every value (one dispatcher)."""
     a = compiled(twice_scaled_sum, HALVE=True).py_func.__globals__["scaled_sum"]
     b = compiled(twice_scaled_sum, HALVE=False).py_func.__globals__["scaled_sum"]
     assert a is b

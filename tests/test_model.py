@@ -161,8 +161,8 @@ def test_a_model_read_again_is_an_independent_copy_and_an_edited_file_is_read_an
     assert VeloceModel(file).mj.opt.gravity[2] == pytest.approx(-19.62)
     from veloce_mj.robot import model
 
-    for k in range(model._MODELS_KEPT + 2):  # many files read: the last few are kept
-        shutil.copy(model_path(), tmp_path / f"copy{k}.xml")
-        VeloceModel(tmp_path / f"copy{k}.xml")
+    for index in range(model._MODELS_KEPT + 2):  # many files read: the last few are kept
+        shutil.copy(model_path(), tmp_path / f"copy{index}.xml")
+        VeloceModel(tmp_path / f"copy{index}.xml")
     assert len(model._MODELS) == model._MODELS_KEPT
     assert str((tmp_path / f"copy{model._MODELS_KEPT + 1}.xml").resolve()) in model._MODELS

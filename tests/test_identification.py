@@ -99,7 +99,9 @@ def test_base_parameters_of_the_shipped_model(ident):
 def test_synthesized_torques_recover_the_base_parameters(ident, excitation, kinds):
     """Torques from Pinocchio's inverse dynamics (and known friction) along the excitation:
     every base parameter back to 1e-9 relative, the rods' spin inertias (1e-7 of the
-    torque: round-off) to 1e-7, the zero ones (symmetry) to 1e-14 absolute."""
+    torque: round-off) to 1e-7, the zero ones (symmetry) to round-off: 10 eps cond(W) max|theta|
+    (the least-squares bound with a factor 10; across OpenBLAS's code paths the zero ones
+    land between 1.5e-15 and 3.1e-14, the bound is 2.5e-13 here, a wrong sign gives 1e-1)."""
     tr = excitation
     dyn = ident.regressor.dynamics
     tau = dyn.inverse_batch(tr.q, tr.q_dot, tr.q_ddot, X=tr.X)
@@ -119,7 +121,8 @@ def test_synthesized_torques_recover_the_base_parameters(ident, excitation, kind
     rel = err[~zero] / np.abs(true[~zero])
     assert np.all(rel[~spin[~zero]] < 1e-9), rel.max()
     assert np.all(rel[spin[~zero]] < 1e-7)
-    assert np.all(err[zero] < 1e-14)
+    round_off = 10 * np.finfo(float).eps * result.fit.condition * np.max(np.abs(true))
+    assert np.all(err[zero] < round_off), (err[zero].max(), round_off)
 
 
 def test_least_squares_standard_deviations_match_the_scatter():

@@ -108,22 +108,35 @@ def test_mrac_kernel_other_settings(overrides):
 @pytest.mark.parametrize(
     "overrides",
     [
-        # a general rational C(s) (second order, unit DC gain)
-        {
-            "controller.params.filter_num": [2500.0],
-            "controller.params.filter_den": [1.0, 70.0, 2500.0],
-        },
-        {"controller.params.norm": "instantaneous"},
-        # FO adaptation and FO filter together, tight projection bounds (projection active)
-        {
-            "controller.params.adaptation_order": 0.8,
-            "controller.params.filter_order": 0.6,
-            "controller.params.theta_max": 0.05,
-            "controller.params.sigma_max": 0.5,
-        },
-        {"controller.params.theta_max": 0.05, "controller.params.sigma_max": 0.5},
+        # a general rational C(s) (second order, unit DC gain); a loop of its own (law
+        # constants): its cold compilation runs in the slow step
+        pytest.param(
+            {
+                "controller.params.filter_num": [2500.0],
+                "controller.params.filter_den": [1.0, 70.0, 2500.0],
+            },
+            marks=pytest.mark.slow,
+            id="rational",
+        ),
+        pytest.param({"controller.params.norm": "instantaneous"}, id="instantaneous"),
+        # FO adaptation and FO filter together, tight projection bounds (projection active):
+        # a loop of its own too (each FO element alone is checked, in the default suite, by
+        # test_compiled_equals_interpreted_with_plant_effects)
+        pytest.param(
+            {
+                "controller.params.adaptation_order": 0.8,
+                "controller.params.filter_order": 0.6,
+                "controller.params.theta_max": 0.05,
+                "controller.params.sigma_max": 0.5,
+            },
+            marks=pytest.mark.slow,
+            id="fo-both-projected",
+        ),
+        pytest.param(
+            {"controller.params.theta_max": 0.05, "controller.params.sigma_max": 0.5},
+            id="io-projected",
+        ),
     ],
-    ids=["rational", "instantaneous", "fo-both-projected", "io-projected"],
 )
 def test_l1_kernel_other_settings(overrides):
     s = sc.load(SCENARIOS / "l1_ff_io.toml")

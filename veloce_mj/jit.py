@@ -215,6 +215,8 @@ def _digest(
             h.update(_digest(bound, {}, seen).encode())
         elif _is_constant(bound):  # the value is compiled in
             h.update(f"={type(bound).__name__}:{bound!r}".encode())
+        elif isinstance(tag := getattr(bound, "__veloce_digest__", None), str):
+            h.update(f"~{tag}".encode())  # e.g. an intrinsic for the argument types named
     for name, callee in sorted(_kernel_callees(func).items()):
         if callee not in seen:
             seen.add(callee)

@@ -36,7 +36,10 @@ own arrays (qpos, qvel, ctrl, site_xpos, as numpy views from the bindings), the 
 buffers and the controller's declared arrays; it finds simulation time by counting ticks
 (the engine checks at every chunk that ``data.time`` agrees, see ``simulation``), never by
 reading ``mjData`` itself. Nothing process-specific is compiled in, so numba's on-disk
-cache serves every later process (``veloce_mj.files.cache_folder("numba")``).
+cache serves every later process (``veloce_mj.files.cache_folder("numba")``). Compiled, it
+gets its named tuples of arrays as one descriptor of their addresses, shapes and strides
+(:mod:`veloce_mj.engine.packing`), views of the same arrays rebuilt inside: numba then
+compiles no wrapper that unboxes each of them from Python.
 
 Units: SI throughout (rad, rad/s, N m, m, s, kg).
 """
@@ -52,6 +55,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from veloce_mj.control.layout import Arrays
+from veloce_mj.engine.packing import Packed, packable, unpack
 from veloce_mj.jit import HAVE_NUMBA, callee, compiled, compiled_before, kernel, specialize
 from veloce_mj.plant.drive import (
     DriveSettings,
@@ -211,18 +215,7 @@ def run_ticks(
     k_start: int,
     k_stop: int,
     last_tick: int,
-    io: Plumbing,
-    cfg: Settings,
-    sc: Scratch,
-    dcfg: DriveSettings,
-    dst: DriveState,
-    cols: Columns,
-    rec: NDArray[np.float64],
-    p: Arrays,
-    s: Arrays,
-    tab: Arrays,
-    sig: Arrays,
-    signal_buffer: NDArray[np.float64],
+    packed: Any,
     payload: float,
 ) -> None:
     """Control ticks ``k_start .. k_stop - 1`` with their physics (module docstring).
@@ -238,6 +231,10 @@ def run_ticks(
         First control tick to run and the one after the last.
     last_tick : int
         The run's last tick (no integration after it).
+    packed : ndarray or tuple
+        The objects below (:data:`PACKED`), in a tuple, or their descriptor
+        (:mod:`veloce_mj.engine.packing`: what a compiled loop is given, when they are
+        packable), taken out of it by ``unpack``.
     io : Plumbing
         MuJoCo's arrays, the ids, the desired trajectory and the sensor noise.
     cfg : Settings
@@ -259,6 +256,18 @@ def run_ticks(
     payload : float
         Payload mass over the chunk, kg.
     """
+    io: Plumbing = unpack(packed, 0)
+    cfg: Settings = unpack(packed, 1)
+    sc: Scratch = unpack(packed, 2)
+    dcfg: DriveSettings = unpack(packed, 3)
+    dst: DriveState = unpack(packed, 4)
+    cols: Columns = unpack(packed, 5)
+    rec: NDArray[np.float64] = unpack(packed, 6)
+    p: Arrays = unpack(packed, 7)
+    s: Arrays = unpack(packed, 8)
+    tab: Arrays = unpack(packed, 9)
+    sig: Arrays = unpack(packed, 10)
+    signal_buffer: NDArray[np.float64] = unpack(packed, 11)
     for k in range(k_start, k_stop):
         physics_step1(step1, m, d)
         for j in range(4):
@@ -305,6 +314,11 @@ def run_ticks(
 #: The parameters of :func:`run_ticks` (the chunks' arguments are bound to them by name).
 RUN_TICKS = inspect.signature(run_ticks)
 
+#: The objects :func:`run_ticks` gets in its ``packed`` argument, in order (the names of
+#: its docstring's parameters).
+PACKED = ("io", "cfg", "sc", "dcfg", "dst", "cols", "rec", "p", "s", "tab", "sig",
+          "signal_buffer")  # fmt: skip
+
 #: The law arguments of a plain-Python controller (it has no declared arrays).
 _EMPTY = cast(Arrays, namedtuple("Empty", [])())
 
@@ -349,6 +363,7 @@ def loop_function(
     fast: bool,
     bindings: Mapping[str, Callable[..., object]] | None = None,
     constants: Mapping[str, bool | int | float] | None = None,
+    packed_types: tuple[Any, ...] | None = None,
 ) -> Callable[..., object]:
     """:func:`run_ticks` bound to a law and a plant's physics.
 
@@ -363,6 +378,10 @@ def loop_function(
     constants : mapping, optional
         The law's compile-time constants
         (:meth:`veloce_mj.control.controller.Controller.law_constants`).
+    packed_types : tuple, optional
+        The numba types of the objects of :data:`PACKED`, when the compiled loop gets
+        their descriptor (:func:`veloce_mj.engine.packing.unpacker`); without them it gets
+        them in a tuple.
 
     Returns
     -------
@@ -372,7 +391,10 @@ def loop_function(
     # Any: none of them is compiled()'s `inline`
     extra: dict[str, Any] = {**(bindings or {}), **(constants or {})}
     if fast and HAVE_NUMBA:
-        return compiled(run_ticks, law=law_function, **extra)
+        from veloce_mj.engine.packing import tuple_item, unpacker
+
+        unpack_compiled = tuple_item() if packed_types is None else unpacker(packed_types)
+        return compiled(run_ticks, law=law_function, unpack=unpack_compiled, **extra)
     return specialize(run_ticks, law=law_function, **extra)
 
 
@@ -560,10 +582,27 @@ class ControlLoop:
             law_function, buffer = python_law(controller)
             self._law_args = dict(p=_EMPTY, s=_EMPTY, tab=_EMPTY, sig=_EMPTY, signal_buffer=buffer)
         self._constants = controller.law_constants() if controller.declares_law() else {}
+        self._packing: Packed | None = None
+        if self.compiled and all(packable(obj) for obj in self._packed_objects()):
+            import numba
+
+            typeof: Callable[[object], object] = numba.typeof
+            self._packing = Packed(tuple(typeof(o) for o in self._packed_objects()))
         self._run = loop_function(
-            law_function, self.compiled, plant.bindings(self.compiled), self._constants
+            law_function,
+            self.compiled,
+            plant.bindings(self.compiled),
+            self._constants,
+            None if self._packing is None else self._packing.numba_types,
         )
         self._engine = plant.engine(self.compiled)
+
+    def _packed_objects(self) -> tuple[object, ...]:
+        """The objects of :data:`PACKED`, this chunk's."""
+        cols, rec = self.recorder.columns, self.recorder.data
+        law = self._law_args
+        return (self.io, self.cfg, self.sc, self.dcfg, self.dst, cols, rec, law["p"],
+                law["s"], law["tab"], law["sig"], law["signal_buffer"])  # fmt: skip
 
     def advance(self, k_start: int, k_stop: int) -> None:
         """Run control ticks ``k_start .. k_stop - 1`` (the run's last tick integrates
@@ -580,6 +619,7 @@ class ControlLoop:
             The law does not compile (first compiled chunk).
         """
         step1, step2, m, d = self._engine
+        objects = self._packed_objects()
         # bound by keyword, handed over by position
         args = RUN_TICKS.bind(
             step1=step1,
@@ -589,14 +629,7 @@ class ControlLoop:
             k_start=k_start,
             k_stop=k_stop,
             last_tick=self.n_ticks - 1,
-            io=self.io,
-            cfg=self.cfg,
-            sc=self.sc,
-            dcfg=self.dcfg,
-            dst=self.dst,
-            cols=self.recorder.columns,
-            rec=self.recorder.data,
-            **self._law_args,
+            packed=objects if self._packing is None else self._packing.descriptor(objects),
             payload=float(self.plant.payload_mass),
         ).args
         try:

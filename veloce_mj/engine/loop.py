@@ -598,11 +598,11 @@ class ControlLoop:
         self._engine = plant.engine(self.compiled)
 
     def _packed_objects(self) -> tuple[object, ...]:
-        """The objects of :data:`PACKED`, this chunk's."""
+        """The objects of :data:`PACKED`, this chunk's, in its order."""
         cols, rec = self.recorder.columns, self.recorder.data
-        law = self._law_args
-        return (self.io, self.cfg, self.sc, self.dcfg, self.dst, cols, rec, law["p"],
-                law["s"], law["tab"], law["sig"], law["signal_buffer"])  # fmt: skip
+        named = dict(io=self.io, cfg=self.cfg, sc=self.sc, dcfg=self.dcfg, dst=self.dst,
+                     cols=cols, rec=rec, **self._law_args)  # fmt: skip
+        return tuple(named[name] for name in PACKED)
 
     def advance(self, k_start: int, k_stop: int) -> None:
         """Run control ticks ``k_start .. k_stop - 1`` (the run's last tick integrates

@@ -205,3 +205,34 @@ def test_every_shipped_law_gets_a_descriptor(monkeypatch: pytest.MonkeyPatch) ->
             current[0] = name
             simulate(sc.load(Path(path)).with_overrides({"duration": 0.01}))
     assert len(seen) >= 12 and all(seen.values()), seen
+
+
+@pytest.mark.slow  # a loop compiled for the tuple as well (a cold compile of its own)
+@needs_numba
+def test_a_loop_of_objects_that_are_not_packable_runs_the_same(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The compiled loop given its objects in a tuple (what a layout with a field of another
+    kind gets) records the same arrays, bit for bit, as the loop given their descriptor."""
+    from veloce_mj.engine import loop
+    from veloce_mj.engine import scenario as sc
+    from veloce_mj.engine.simulation import simulate
+    from veloce_mj.resources import scenario_file
+
+    kinds: list[bool] = []
+    init = loop.ControlLoop.__init__
+
+    def noted(self, *args, **kwargs):  # type: ignore[no-untyped-def]
+        init(self, *args, **kwargs)
+        kinds.append(self._packing is not None)
+
+    monkeypatch.setattr(loop.ControlLoop, "__init__", noted)
+    s = sc.load(scenario_file("pd_ff")).with_overrides({"duration": 0.2})
+    packed = simulate(s)
+    first = len(kinds)
+    monkeypatch.setattr(loop, "packable", lambda obj: False)
+    plain = simulate(s)
+    assert first and all(kinds[:first]) and len(kinds) > first and not any(kinds[first:])
+    assert packed.compiled and plain.compiled and packed.status == plain.status == "completed"
+    for name in ("q", "q_dot", "torque", "X"):
+        np.testing.assert_array_equal(getattr(plain, name), getattr(packed, name))

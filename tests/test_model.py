@@ -166,3 +166,9 @@ def test_a_model_read_again_is_an_independent_copy_and_an_edited_file_is_read_an
         VeloceModel(tmp_path / f"copy{index}.xml")
     assert len(model._MODELS) == model._MODELS_KEPT
     assert str((tmp_path / f"copy{model._MODELS_KEPT + 1}.xml").resolve()) in model._MODELS
+    oldest, next_oldest = (tmp_path / "copy2.xml").resolve(), (tmp_path / "copy3.xml").resolve()
+    assert list(model._MODELS)[:2] == [str(oldest), str(next_oldest)]
+    VeloceModel(oldest)  # read again: the least recently read is now the next one
+    shutil.copy(model_path(), tmp_path / "new.xml")
+    VeloceModel(tmp_path / "new.xml")
+    assert str(oldest) in model._MODELS and str(next_oldest) not in model._MODELS

@@ -583,11 +583,12 @@ class ControlLoop:
             self._law_args = dict(p=_EMPTY, s=_EMPTY, tab=_EMPTY, sig=_EMPTY, signal_buffer=buffer)
         self._constants = controller.law_constants() if controller.declares_law() else {}
         self._packing: Packed | None = None
-        if self.compiled and all(packable(obj) for obj in self._packed_objects()):
+        objects = self._packed_objects()
+        if self.compiled and all(packable(obj) for obj in objects):
             import numba
 
             typeof: Callable[[object], object] = numba.typeof
-            self._packing = Packed(tuple(typeof(o) for o in self._packed_objects()))
+            self._packing = Packed(tuple(typeof(o) for o in objects))
         self._run = loop_function(
             law_function,
             self.compiled,

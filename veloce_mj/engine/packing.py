@@ -34,7 +34,7 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Packed", "describe", "packable", "slots", "tuple_item", "unpack", "unpacker"]
+__all__ = ["Packed", "describe", "packable", "tuple_item", "unpack", "unpacker"]
 
 #: The number types a descriptor holds (one entry each): Python's (numba types them as
 #: ``boolean``, ``int64`` and ``float64``; ``numpy.float64`` is a ``float``).
@@ -102,7 +102,7 @@ def describe(objects: Sequence[object]) -> NDArray[np.int64]:
     return np.array(entries, dtype=np.int64)
 
 
-def slots(numba_type: Any) -> int:
+def _slots(numba_type: Any) -> int:
     """Descriptor entries of one object of ``numba_type`` (its fields, or itself)."""
     types = _numba("core.types")
     fields = numba_type.types if isinstance(numba_type, types.BaseTuple) else (numba_type,)
@@ -130,7 +130,7 @@ def unpacker(numba_types: tuple[Any, ...]) -> Any:
     """
     types = _numba("core.types")
     intrinsic = _numba("extending").intrinsic
-    starts = np.cumsum([0] + [slots(t) for t in numba_types]).tolist()
+    starts = np.cumsum([0] + [_slots(t) for t in numba_types]).tolist()
 
     def unpack_descriptor_typer(typingctx: Any, descriptor: Any, index: Any) -> Any:
         if not isinstance(index, types.IntegerLiteral):
@@ -157,11 +157,8 @@ def _named(numba_type: Any) -> str:
 def _rebuild(context: Any, builder: Any, desc_type: Any, desc: Any, result: Any, at: int) -> Any:
     """LLVM IR: the object of numba type ``result`` from the descriptor's entries from
     ``at`` on."""
-    cgutils, types = _numba("core.cgutils"), _numba("core.types")
-    make_array, populate_array = (
-        _numba("np.arrayobj").make_array,
-        _numba("np.arrayobj").populate_array,
-    )
+    cgutils, types, arrayobj = _numba("core.cgutils"), _numba("core.types"), _numba("np.arrayobj")
+    make_array, populate_array = arrayobj.make_array, arrayobj.populate_array
     entries = make_array(desc_type)(context, builder, desc).data
     intp = context.get_value_type(types.intp)
 
@@ -200,7 +197,9 @@ def _rebuild(context: Any, builder: Any, desc_type: Any, desc: Any, result: Any,
 
 
 @cache
-def _tuple_item() -> Any:
+def tuple_item() -> Any:
+    """The compiled ``unpack(packed, index)`` of a plain tuple of the objects (those not
+    :func:`packable`): item ``index`` (a literal)."""
     types = _numba("core.types")
     impl_ret_borrowed = _numba("core.imputils").impl_ret_borrowed
     intrinsic = _numba("extending").intrinsic
@@ -217,15 +216,9 @@ def _tuple_item() -> Any:
 
         return packed.types[k](packed, index), codegen
 
-    tuple_item = intrinsic(tuple_item_typer)
-    tuple_item.__veloce_digest__ = "tuple"
-    return tuple_item
-
-
-def tuple_item() -> Any:
-    """The compiled ``unpack(packed, index)`` of a plain tuple of the objects (those not
-    :func:`packable`): item ``index`` (a literal)."""
-    return _tuple_item()
+    item = intrinsic(tuple_item_typer)
+    item.__veloce_digest__ = "tuple"
+    return item
 
 
 class Packed:

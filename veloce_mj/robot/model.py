@@ -110,8 +110,9 @@ class ModelIds:
     loop_eqs: IdArray  # (8,) equality ids
 
 
-#: MJCF file -> (its stat stamp, the model compiled from it), for this process: the last
-#: :data:`_MODELS_KEPT` files read (a study reading many generated files keeps no more).
+#: MJCF file -> (its stat stamp, the model compiled from it), for this process: the
+#: :data:`_MODELS_KEPT` files read most recently, in the order of their last read (a study
+#: reading many generated files keeps no more).
 _MODELS: dict[str, tuple[tuple[int, int, int], Any]] = {}
 _MODELS_KEPT = 4
 
@@ -133,13 +134,12 @@ def _compiled_model(file: Path) -> Any:
     st = file.stat()
     stamp = (st.st_size, st.st_mtime_ns, st.st_ino)
     key = str(file.resolve())
-    found = _MODELS.get(key)
+    found = _MODELS.pop(key, None)  # put back last: the dict's order is the order of reads
     if found is None or found[0] != stamp:
         found = (stamp, mujoco.MjModel.from_xml_path(str(file)))
-        _MODELS.pop(key, None)
         while len(_MODELS) >= _MODELS_KEPT:
-            _MODELS.pop(next(iter(_MODELS)))  # the oldest read
-        _MODELS[key] = found
+            _MODELS.pop(next(iter(_MODELS)))  # the least recently read
+    _MODELS[key] = found
     return copy.deepcopy(found[1])
 
 

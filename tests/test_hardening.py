@@ -420,6 +420,85 @@ def test_a_second_run_into_a_folder_being_written_is_refused(tmp_path):
     assert replay.returncode == 0, replay.stderr
 
 
+def test_a_command_refused_the_lock_leaves_the_holders_new_folder(tmp_path, monkeypatch):
+    """The race of two runs started together: B sees no folder, A makes it and takes the
+    lock, B is refused. B must not remove the (still empty) folder A writes into: A's files
+    then had no folder (``run.mcap: No such file or directory``, 1 of 20 rounds in CI)."""
+    import fcntl
+    import os
+
+    from veloce_mj import files
+    from veloce_mj.errors import OutputError
+
+    folder = tmp_path / "X"
+    holder: list[int] = []
+    probe = files.ensure_writable
+
+    def made_and_taken_by_another_command(path):
+        probe(path)
+        if not holder:  # the other command, between this one's check and its lock
+            holder.append(os.open(path, os.O_RDONLY))
+            fcntl.flock(holder[0], fcntl.LOCK_EX | fcntl.LOCK_NB)
+
+    monkeypatch.setattr(files, "ensure_writable", made_and_taken_by_another_command)
+    try:
+        with pytest.raises(OutputError, match="another veloce command"):
+            with files.folder_lock(folder):
+                pytest.fail("the lock was held twice")
+        assert folder.is_dir()
+    finally:
+        os.close(holder[0])
+
+
+def test_a_lock_on_a_folder_removed_meanwhile_is_taken_on_the_new_one(tmp_path, monkeypatch):
+    """A command that opened the folder just before the previous holder removed it (an empty
+    folder of a failed run) locks the folder the name leads to now, and writes there."""
+    import os
+
+    from veloce_mj import files
+
+    folder = tmp_path / "X"
+    first = files._lock_folder
+    removed: list[bool] = []
+
+    def removed_once_after_the_open(path, fcntl):
+        fd = first(path, fcntl)
+        if not removed:
+            removed.append(True)
+            os.rename(path, tmp_path / "gone")  # the open descriptor now names "gone"
+            assert fd is not None
+            if files._same_folder(fd, path):
+                pytest.fail("a removed folder still counts as the one named")
+            os.close(fd)
+            return None
+        return fd
+
+    monkeypatch.setattr(files, "_lock_folder", removed_once_after_the_open)
+    with files.folder_lock(folder):
+        held = os.stat(folder).st_ino
+        (folder / "f").write_bytes(b"1")
+    assert removed and (folder / "f").read_bytes() == b"1"
+    assert held != os.stat(tmp_path / "gone").st_ino
+
+
+def test_a_folder_removed_after_the_lock_is_taken_is_not_held(tmp_path):
+    """``_lock_folder`` itself: a descriptor whose folder no longer has the name is let go
+    (None), and one whose folder has it is held."""
+    import fcntl
+    import os
+
+    from veloce_mj import files
+
+    folder = tmp_path / "X"
+    folder.mkdir()
+    fd = files._lock_folder(folder, fcntl)
+    assert fd is not None and files._same_folder(fd, folder)
+    os.rename(folder, tmp_path / "Y")
+    assert not files._same_folder(fd, folder)
+    os.close(fd)
+    assert files._lock_folder(folder, fcntl) is None
+
+
 @pytest.mark.slow  # 20 rounds of two or three runs
 def test_runs_into_one_folder_at_random_staggers_leave_one_whole_run(tmp_path):
     """Two or three runs into one folder, started 0-0.3 s apart, 20 rounds: each exits 0 or

@@ -25,6 +25,7 @@ import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 from veloce_mj.errors import OutputError, ScenarioError
 
@@ -291,44 +292,82 @@ def folder_lock(folder: Path) -> Iterator[None]:
     Notes
     -----
     A folder the block made is removed again when the block ends in an error while the
-    folder is still empty (a refused input leaves no empty folder behind).
+    folder is still empty (a refused input leaves no empty folder behind). Only the lock's
+    holder removes it, before it lets go: a command refused the lock never touches the
+    folder (it would remove, from under the holder, the folder the holder had just made),
+    and a lock taken on a folder removed meanwhile is taken again on the folder that now has
+    the name.
     """
     made = not folder.exists()
-    ensure_writable(folder)
-    try:
-        with _locked(folder):
+    with _locked(folder):
+        try:
             yield
-    except BaseException:
-        if made:
-            with contextlib.suppress(OSError):  # not empty (outputs kept), or gone
-                folder.rmdir()
-        raise
+        except BaseException:
+            if made:
+                with contextlib.suppress(OSError):  # not empty (outputs kept), or gone
+                    folder.rmdir()
+            raise
+
+
+#: How many times :func:`_locked` takes the lock again on a folder removed meanwhile.
+_LOCK_TRIES = 20
 
 
 @contextlib.contextmanager
 def _locked(folder: Path) -> Iterator[None]:
-    """The exclusive lock of :func:`folder_lock` on an existing folder."""
+    """The exclusive lock of :func:`folder_lock`, on the folder that has the name while
+    the lock is held."""
     try:
         import fcntl
     except ImportError:  # pragma: no cover - Windows
+        ensure_writable(folder)
         yield
         return
+    for _ in range(_LOCK_TRIES):
+        ensure_writable(folder)
+        fd = _lock_folder(folder, fcntl)
+        if fd is None:  # removed between the probe and the lock: make it again
+            continue
+        try:
+            yield
+            return
+        finally:
+            os.close(fd)  # releases the lock
+    raise OutputError(f"cannot hold output folder {folder}: it is removed again and again")
+
+
+def _lock_folder(folder: Path, fcntl: Any) -> int | None:
+    """An open descriptor of ``folder`` holding its exclusive lock, or None when the name
+    no longer leads to the folder locked (its holder removed it meanwhile)."""
     try:
         fd = os.open(folder, os.O_RDONLY)
+    except FileNotFoundError:
+        return None
     except OSError as exc:
         raise OutputError(
             f"cannot write to output folder {folder}: {exc.strerror or exc}"
         ) from None
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise OutputError(
-                f"another veloce command is writing into {folder}: wait for it to end, or "
-                "give another --out"
-            ) from None
-        except OSError:  # a filesystem without locks (ENOLCK, some network mounts): unheld
-            pass
-        yield
-    finally:
-        os.close(fd)  # releases the lock
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise OutputError(
+            f"another veloce command is writing into {folder}: wait for it to end, or "
+            "give another --out"
+        ) from None
+    except OSError:  # a filesystem without locks (ENOLCK, some network mounts): unheld
+        pass
+    if _same_folder(fd, folder):
+        return fd
+    os.close(fd)
+    return None
+
+
+def _same_folder(fd: int, folder: Path) -> bool:
+    """Whether ``folder`` still names the directory open as ``fd``."""
+    try:
+        named = os.stat(folder)
+    except FileNotFoundError:
+        return False
+    held = os.fstat(fd)
+    return (named.st_dev, named.st_ino) == (held.st_dev, held.st_ino)

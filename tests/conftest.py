@@ -3,10 +3,14 @@
 The suite never reads or writes the user's caches: before anything of veloce-mj is imported,
 this module points every cache at one fresh empty folder of the run (``VELOCE_CACHE_DIR``
 for numba's compiled laws, the feed-forward and the trajectory; ``XDG_CACHE_HOME`` and
-``MPLCONFIGDIR`` for what else would land under the home folder; ``PYTHONPYCACHEPREFIX``
-for Python's bytecode, so that the suite's short ``veloce`` processes compile the package's
-sources once, not each, even where ``PYTHONDONTWRITEBYTECODE`` is set), shared by the xdist
-workers, whose environment is inherited from the controller, and removed at the end. So a
+``MPLCONFIGDIR`` for what else would land under the home folder; where
+``PYTHONDONTWRITEBYTECODE`` is set, ``PYTHONPYCACHEPREFIX`` for Python's bytecode, so that
+the suite's short ``veloce`` processes compile the package's sources once, not each),
+shared by the xdist workers, whose environment is inherited from the controller, and
+removed at the end. Elsewhere bytecode stays where Python keeps it: a prefix would make
+every process of the suite ignore the installed libraries' compiled bytecode and compile
+numba's, scipy's and matplotlib's sources again (3.6-4.0 s for a first import against
+1.1-1.3 s). So a
 law that no longer compiles cannot hide behind a warm cache, and two suites on one machine
 do not meet. ``VELOCE_TEST_CACHE_DIR=FOLDER`` runs the suite with that folder instead (kept:
 a developer's warm cache for the tests, never the user's own).
@@ -39,8 +43,8 @@ def _isolate_caches() -> Path | None:
     os.environ["VELOCE_CACHE_DIR"] = str(root / "veloce-mj")
     os.environ["XDG_CACHE_HOME"] = str(root / "xdg-cache")
     os.environ["MPLCONFIGDIR"] = str(root / "matplotlib")
-    os.environ["PYTHONPYCACHEPREFIX"] = str(root / "bytecode")
-    os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+    if os.environ.pop("PYTHONDONTWRITEBYTECODE", None) is not None:
+        os.environ["PYTHONPYCACHEPREFIX"] = str(root / "bytecode")
     os.environ.pop("NUMBA_CACHE_DIR", None)  # it would win over VELOCE_CACHE_DIR
     os.environ.setdefault("VELOCE_SPLIT_COMPILE", "0")  # module docstring
     return None if given else root

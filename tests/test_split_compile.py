@@ -18,6 +18,18 @@ pytestmark = [
 ]
 
 
+@pytest.fixture(autouse=True)
+def compiled_afresh():
+    """Kernels compiled without numba's disk cache here: with a warm cache
+    (``VELOCE_TEST_CACHE_DIR``) the copy would load each kernel rather than compile it, and
+    a loaded form is not passed on (the loop's compile loads it from the disk itself)."""
+    from veloce_mj import jit
+
+    jit.use_disk_cache(False)
+    yield
+    jit.use_disk_cache(True)
+
+
 @kernel(inline=False)
 def scaled_first(x: np.ndarray, w: float) -> float:
     return x[0] * w

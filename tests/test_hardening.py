@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -497,6 +498,64 @@ def test_a_folder_removed_after_the_lock_is_taken_is_not_held(tmp_path):
     assert not files._same_folder(fd, folder)
     os.close(fd)
     assert files._lock_folder(folder, fcntl) is None
+
+
+@pytest.mark.parametrize("command", ["tune", "sweep", "league"])
+def test_a_campaign_into_a_held_folder_is_refused(tmp_path, capsys, command):
+    """tune, sweep and league hold their output folder as run and report do: while another
+    command holds it (here this process, by a descriptor of its own), each is one line and
+    exit 2 and writes nothing there (two tunes into one folder interleaved their
+    checkpoint)."""
+    from helpers import small_sweep_spec
+
+    from veloce_mj.cli import main
+    from veloce_mj.files import folder_lock
+
+    out = tmp_path / "held"
+    args = {
+        "tune": ["tune", "pd_ff", "--iterations", "1", "--workers", "1"],
+        "sweep": ["sweep", str(small_sweep_spec(tmp_path)), "--workers", "1"],
+        "league": ["league", "--quick"],
+    }[command]
+    with folder_lock(out):
+        assert main([*args, "--quiet", "--out", str(out)]) == 2
+        assert list(out.iterdir()) == []
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "another veloce command is writing into" in err[0], err
+
+
+def test_a_process_forked_by_the_holder_does_not_keep_the_folder(tmp_path):
+    """A lock lives as long as any descriptor of it: a child forked while the folder is
+    held (a pool's worker) and orphaned by its parent's end would keep every later command
+    out. The child closes its copy at the fork: the parent gone, the folder is free while
+    the child still lives."""
+    code = textwrap.dedent(
+        f"""
+        import os, sys, time
+        from pathlib import Path
+        from veloce_mj.files import folder_lock
+        with folder_lock(Path({str(tmp_path / "X")!r})):
+            pid = os.fork()
+            if pid == 0:  # its output away from the test's pipes, which would wait for it
+                quiet = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(quiet, 1)
+                os.dup2(quiet, 2)
+                time.sleep(60)
+                os._exit(0)
+            print(pid, flush=True)
+            os._exit(0)  # ended as by a kill: no unwinding
+        """
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    child = int(done.stdout.split()[0])
+    try:
+        os.kill(child, 0)  # the child lives on
+        from veloce_mj.files import folder_lock
+
+        with folder_lock(tmp_path / "X"):
+            pass
+    finally:
+        os.kill(child, signal.SIGKILL)
 
 
 @pytest.mark.slow  # 20 rounds of two or three runs

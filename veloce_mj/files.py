@@ -296,7 +296,8 @@ def folder_lock(folder: Path) -> Iterator[None]:
     holder removes it, before it lets go: a command refused the lock never touches the
     folder (it would remove, from under the holder, the folder the holder had just made),
     and a lock taken on a folder removed meanwhile is taken again on the folder that now has
-    the name.
+    the name. A process forked inside the block does not hold the lock: the folder is
+    free once this process ends, whatever its children do.
     """
     made = not folder.exists()
     with _locked(folder):
@@ -311,6 +312,25 @@ def folder_lock(folder: Path) -> Iterator[None]:
 
 #: How many times :func:`_locked` takes the lock again on a folder removed meanwhile.
 _LOCK_TRIES = 20
+
+#: The descriptors holding this process's folder locks. A forked child closes its copies
+#: at once (:func:`_forget_held_locks`): a lock lives as long as any descriptor of it, so
+#: a child that outlives its parent (a worker of a pool, orphaned by a kill) would keep
+#: the folder refused to every later command.
+_HELD: set[int] = set()
+
+
+def _forget_held_locks() -> None:
+    """In a forked child: close the copies of the parent's lock descriptors (the parent's
+    own keep the locks)."""
+    for fd in _HELD:
+        with contextlib.suppress(OSError):
+            os.close(fd)
+    _HELD.clear()
+
+
+if hasattr(os, "register_at_fork"):  # POSIX
+    os.register_at_fork(after_in_child=_forget_held_locks)
 
 
 @contextlib.contextmanager
@@ -328,11 +348,14 @@ def _locked(folder: Path) -> Iterator[None]:
         fd = _lock_folder(folder, fcntl)
         if fd is None:  # removed between the probe and the lock: make it again
             continue
+        _HELD.add(fd)
         try:
             yield
             return
         finally:
-            os.close(fd)  # releases the lock
+            if fd in _HELD:  # (a forked child closed its copy at the fork)
+                _HELD.discard(fd)
+                os.close(fd)  # releases the lock
     raise OutputError(f"cannot hold output folder {folder}: it is removed again and again")
 
 

@@ -179,9 +179,11 @@ def league_command(args: argparse.Namespace) -> int:
             raise ParameterError("--from needs --docs or --readme (it only rewrites pages)")
         document = _from(args.from_dir)
     else:
+        from veloce_mj.files import folder_lock
         from veloce_mj.league.league import run_league
 
-        document = run_league(_options(args), _progress(not args.quiet))
+        with folder_lock(Path(args.out)):  # one writer per folder: a second one is refused
+            document = run_league(_options(args), _progress(not args.quiet))
     if args.docs:
         leaderboard.write_docs(document, Path(args.docs))
     if args.readme:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
 from veloce_mj.cli import numbers
@@ -104,15 +105,19 @@ def sweep_command(args: argparse.Namespace) -> int:
             f"{', '.join(spec.swept_keys()) or 'nothing'}"
         )
         return 0
-    result = sweep.run_campaign(
-        spec,
-        args.out,
-        backend=args.backend,
-        workers=args.workers,
-        progress=RunProgress(not args.quiet),
-        ray_address=args.ray_address,
-        plots=not args.no_plots,
-    )
+    from veloce_mj.files import folder_lock
+
+    out = Path(args.out) if args.out is not None else sweep.default_folder(spec)
+    with folder_lock(out):  # one writer per folder: a second campaign into it is refused
+        result = sweep.run_campaign(
+            spec,
+            out,
+            backend=args.backend,
+            workers=args.workers,
+            progress=RunProgress(not args.quiet),
+            ray_address=args.ray_address,
+            plots=not args.no_plots,
+        )
     counts = ", ".join(f"{v} {k}" for k, v in sorted(result.status_counts.items()))
     if args.json:
         doc = {

@@ -306,26 +306,29 @@ def tune_command(args: argparse.Namespace) -> int:
         config = pso.PSOConfig(**settings)
         start_iteration, total = 0, config.n_iterations
     bar = IterationProgress(total, start_iteration, enabled=not args.quiet)
-    result = tuning.tune(
-        args.scenario,
-        params,
-        bounds,
-        config=config,
-        seed=args.seed,
-        checkpoint=args.checkpoint,
-        workers=args.workers,
-        progress=bar,
-        out=out,
-        duration=args.duration,
-        resume=args.resume,
-        overrides=parse_overrides(args.overrides) if args.overrides else None,
-        verify=not args.no_verify,
-        n_iterations=args.iterations if args.resume else None,
-        method=args.method,
-        alpha1=args.alpha1,
-        alpha2=args.alpha2,
-        scales=scales,
-    )
+    from veloce_mj.files import folder_lock
+
+    with folder_lock(out):  # one writer per folder: a second campaign into it is refused
+        result = tuning.tune(
+            args.scenario,
+            params,
+            bounds,
+            config=config,
+            seed=args.seed,
+            checkpoint=args.checkpoint,
+            workers=args.workers,
+            progress=bar,
+            out=out,
+            duration=args.duration,
+            resume=args.resume,
+            overrides=parse_overrides(args.overrides) if args.overrides else None,
+            verify=not args.no_verify,
+            n_iterations=args.iterations if args.resume else None,
+            method=args.method,
+            alpha1=args.alpha1,
+            alpha2=args.alpha2,
+            scales=scales,
+        )
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
         return 0

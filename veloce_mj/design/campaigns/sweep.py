@@ -153,6 +153,11 @@ def _write_campaign_json(path: Path, spec: CampaignSpec, n_runs: int) -> None:
     path.write_text(json.dumps(info, indent=2, default=str) + "\n")
 
 
+def default_folder(spec: CampaignSpec) -> Path:
+    """The output folder of a campaign run without ``--out``: ``runs/<campaign name>``."""
+    return Path("runs") / spec.name
+
+
 def run_campaign(
     spec: CampaignSpec | str | os.PathLike[str],
     out: str | os.PathLike[str] | None = None,
@@ -198,7 +203,7 @@ def run_campaign(
     if not isinstance(spec, CampaignSpec):
         spec = load_spec(spec)
     n_workers = _workers(backend, workers, ray_address)
-    out_dir = Path(out) if out is not None else Path("runs") / spec.name
+    out_dir = Path(out) if out is not None else default_folder(spec)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -182,6 +182,27 @@ def test_mujoco_reset_is_a_divergence_with_outputs_kept():
     assert r.stop_time == pytest.approx(0.05)
 
 
+def test_a_diverging_run_writes_no_mujoco_log_into_the_current_folder(tmp_path, monkeypatch):
+    """MuJoCo appends its warnings to MUJOCO_LOG.TXT in the current folder (a run from a
+    user's folder left one there): during a run the file is off, the run's message names
+    the warnings, and MuJoCo's log settings are what they were before and after."""
+    monkeypatch.chdir(tmp_path)
+    before = mujoco.MjLogConfig.get()
+    s = sc.load(ROOT / "scenarios/pd_ff.toml").with_overrides(
+        {"plant.mass_scale": 1e-3, "duration": 0.1}
+    )
+    r = simulate(s)
+    assert r.status == "diverged" and re.search(r"mjWARN_BAD(QACC|QVEL) x\d", r.message)
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    after = mujoco.MjLogConfig.get()
+    assert (after.logto_file, after.logto_console, after.logfile) == (
+        before.logto_file,
+        before.logto_console,
+        before.logfile,
+    )
+    assert after.logto_file  # MuJoCo's default: the test is not vacuous
+
+
 def _subprocess(code: str, env: dict) -> dict:
     out = subprocess.run(
         [sys.executable, "-c", textwrap.dedent(code)],

@@ -15,7 +15,7 @@ runs every ``control_period`` (a multiple of it) and its torque is held in betwe
 (zero-order hold, as on real hardware). The loop counts ticks itself; after every chunk the
 engine checks that ``data.time`` agrees with that clock. No control callback is installed
 during a run (any user callback is suspended and restored afterwards, also on error:
-:func:`control_callback`).
+:func:`control_callback`), nor MuJoCo's log file (:func:`no_log_file`).
 
 Divergence: a NaN in the state, a loop gap above ``loop_gap_tolerance`` (m) in any recorded
 row, any MuJoCo warning, or a Cartesian tracking error above ``max_tracking_error`` (m),
@@ -79,6 +79,30 @@ class RecordObserver(Protocol):
 
 #: MuJoCo's control callback, ``callback(model, data)``.
 ControlCallback = Callable[[Any, Any], None]
+
+
+@contextlib.contextmanager
+def no_log_file() -> Iterator[None]:
+    """MuJoCo's log file off while the block runs, its settings restored on exit.
+
+    MuJoCo appends every warning (a NaN in ``qvel``, say) to ``MUJOCO_LOG.TXT`` in the
+    current folder, the user's, not the run's. A run reports MuJoCo's warnings itself
+    (counted per kind in its divergence message); MuJoCo still prints them on stderr.
+    """
+    import mujoco
+
+    config = getattr(mujoco, "MjLogConfig", None)  # MuJoCo 4's unified log
+    if config is None:  # pragma: no cover - an older MuJoCo: nothing to turn off
+        yield
+        return
+    previous = config.get()
+    quiet = config.get()
+    quiet.logto_file = False
+    quiet.set()
+    try:
+        yield
+    finally:
+        previous.set()
 
 
 @contextlib.contextmanager
@@ -641,7 +665,8 @@ def simulate(
     SimulationResult
         The result; ``status`` says whether the run completed, diverged or was interrupted.
     """
-    with control_callback(None):  # a user's callback must not run inside model compilation
+    # a user's callback must not run inside model compilation; no log file in the user's folder
+    with control_callback(None), no_log_file():
         return _simulate(
             scenario,
             model_path=model_path,

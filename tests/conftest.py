@@ -1,19 +1,20 @@
 """Shared fixtures, and a cache folder of the test run's own.
 
 The suite never reads or writes the user's caches: before anything of veloce-mj is imported,
-this module points every cache at one fresh empty folder of the run (``VELOCE_CACHE_DIR``
-for numba's compiled laws, the feed-forward and the trajectory; ``XDG_CACHE_HOME`` and
-``MPLCONFIGDIR`` for what else would land under the home folder; where
-``PYTHONDONTWRITEBYTECODE`` is set, ``PYTHONPYCACHEPREFIX`` for Python's bytecode, so that
-the suite's short ``veloce`` processes compile the package's sources once, not each),
-shared by the xdist workers, whose environment is inherited from the controller, and
-removed at the end. Elsewhere bytecode stays where Python keeps it: a prefix would make
-every process of the suite ignore the installed libraries' compiled bytecode and compile
-numba's, scipy's and matplotlib's sources again (3.6-4.0 s for a first import against
-1.1-1.3 s). So a
-law that no longer compiles cannot hide behind a warm cache, and two suites on one machine
-do not meet. ``VELOCE_TEST_CACHE_DIR=FOLDER`` runs the suite with that folder instead (kept:
-a developer's warm cache for the tests, never the user's own).
+this module points every cache at one fresh empty folder of the run, shared by the xdist
+workers (their environment is inherited from the controller) and removed at the end:
+``VELOCE_CACHE_DIR`` for numba's compiled laws, the feed-forward and the trajectory;
+``XDG_CACHE_HOME`` and ``MPLCONFIGDIR`` for what else would land under the home folder;
+``HYPOTHESIS_STORAGE_DIRECTORY`` for Hypothesis's examples and constants, which would land
+in ``.hypothesis/`` of the current folder. Where ``PYTHONDONTWRITEBYTECODE`` is set, also
+``PYTHONPYCACHEPREFIX`` for Python's bytecode, so that the suite's short ``veloce``
+processes compile the package's sources once, not each; elsewhere bytecode stays where
+Python keeps it (a prefix would make every process of the suite ignore the installed
+libraries' compiled bytecode and compile numba's, scipy's and matplotlib's sources again:
+3.6-4.0 s for a first import against 1.1-1.3 s). So a law that no longer compiles cannot
+hide behind a warm cache, and two suites on one machine do not meet.
+``VELOCE_TEST_CACHE_DIR=FOLDER`` runs the suite with that folder instead (kept: a
+developer's warm cache for the tests, never the user's own).
 
 A cold loop's kernels are compiled in one process here (``VELOCE_SPLIT_COMPILE=0`` unless
 set): the suite's two workers keep both cores busy, where a forked copy compiling beside
@@ -43,6 +44,7 @@ def _isolate_caches() -> Path | None:
     os.environ["VELOCE_CACHE_DIR"] = str(root / "veloce-mj")
     os.environ["XDG_CACHE_HOME"] = str(root / "xdg-cache")
     os.environ["MPLCONFIGDIR"] = str(root / "matplotlib")
+    os.environ["HYPOTHESIS_STORAGE_DIRECTORY"] = str(root / "hypothesis")  # not .hypothesis/
     if os.environ.pop("PYTHONDONTWRITEBYTECODE", None) is not None:
         os.environ["PYTHONPYCACHEPREFIX"] = str(root / "bytecode")
     os.environ.pop("NUMBA_CACHE_DIR", None)  # it would win over VELOCE_CACHE_DIR

@@ -28,3 +28,14 @@ def test_the_run_folder_is_not_the_users():
     root = _run_folder().resolve()
     assert not root.is_relative_to(Path.home().resolve() / ".cache")
     assert Path(os.environ["MPLCONFIGDIR"]).resolve().parent == root.parent
+
+
+def test_hypothesis_keeps_its_examples_in_the_run_folder():
+    """Hypothesis's storage (examples, constants) is the run's, not ``.hypothesis/`` of the
+    current folder."""
+    from hypothesis.configuration import storage_directory
+
+    root = _run_folder().parent
+    assert Path(os.environ["HYPOTHESIS_STORAGE_DIRECTORY"]) == root / "hypothesis"
+    where = storage_directory("examples")  # a Path, or (Hypothesis >= 6.13x) a holder of one
+    assert Path(getattr(where, "path", where)).is_relative_to(root)

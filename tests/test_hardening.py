@@ -462,14 +462,12 @@ def test_a_lock_on_a_folder_removed_meanwhile_is_taken_on_the_new_one(tmp_path, 
     first = files._lock_folder
     removed: list[bool] = []
 
-    def removed_once_after_the_open(path, fcntl):
-        fd = first(path, fcntl)
-        if not removed:
+    def removed_once_after_the_open(path):
+        fd = first(path)
+        if not removed:  # as _lock_folder finds it (its own test, below): let go, None
             removed.append(True)
             os.rename(path, tmp_path / "gone")  # the open descriptor now names "gone"
             assert fd is not None
-            if files._same_folder(fd, path):
-                pytest.fail("a removed folder still counts as the one named")
             os.close(fd)
             return None
         return fd
@@ -485,19 +483,18 @@ def test_a_lock_on_a_folder_removed_meanwhile_is_taken_on_the_new_one(tmp_path, 
 def test_a_folder_removed_after_the_lock_is_taken_is_not_held(tmp_path):
     """``_lock_folder`` itself: a descriptor whose folder no longer has the name is let go
     (None), and one whose folder has it is held."""
-    import fcntl
     import os
 
     from veloce_mj import files
 
     folder = tmp_path / "X"
     folder.mkdir()
-    fd = files._lock_folder(folder, fcntl)
+    fd = files._lock_folder(folder)
     assert fd is not None and files._same_folder(fd, folder)
     os.rename(folder, tmp_path / "Y")
     assert not files._same_folder(fd, folder)
     os.close(fd)
-    assert files._lock_folder(folder, fcntl) is None
+    assert files._lock_folder(folder) is None
 
 
 @pytest.mark.parametrize("command", ["tune", "sweep", "league"])

@@ -25,7 +25,6 @@ import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
 
 from veloce_mj.errors import OutputError, ScenarioError
 
@@ -338,14 +337,14 @@ def _locked(folder: Path) -> Iterator[None]:
     """The exclusive lock of :func:`folder_lock`, on the folder that has the name while
     the lock is held."""
     try:
-        import fcntl
+        import fcntl  # noqa: F401 - only where the platform has it
     except ImportError:  # pragma: no cover - Windows
         ensure_writable(folder)
         yield
         return
     for _ in range(_LOCK_TRIES):
         ensure_writable(folder)
-        fd = _lock_folder(folder, fcntl)
+        fd = _lock_folder(folder)
         if fd is None:  # removed between the probe and the lock: make it again
             continue
         _HELD.add(fd)
@@ -359,9 +358,11 @@ def _locked(folder: Path) -> Iterator[None]:
     raise OutputError(f"cannot hold output folder {folder}: it is removed again and again")
 
 
-def _lock_folder(folder: Path, fcntl: Any) -> int | None:
+def _lock_folder(folder: Path) -> int | None:
     """An open descriptor of ``folder`` holding its exclusive lock, or None when the name
     no longer leads to the folder locked (its holder removed it meanwhile)."""
+    import fcntl
+
     try:
         fd = os.open(folder, os.O_RDONLY)
     except FileNotFoundError:

@@ -56,6 +56,7 @@ errors can be reported against q_m as well as q_d), ``e_m`` (q - q_m).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -67,6 +68,7 @@ from veloce_mj.control.layout import Arrays, Field, Layout, scalar, vector
 from veloce_mj.control.tunable import Tunable
 from veloce_mj.errors import FractionalError, ParameterError
 from veloce_mj.fractional.modal import step_loops
+from veloce_mj.jit import kernel
 from veloce_mj_controllers.discrete import zoh_foh
 from veloce_mj_controllers.validation import gain_vector, numbers_only, positive, real_vector
 
@@ -364,6 +366,12 @@ class MracPD(Controller):
         (:meth:`veloce_mj.control.controller.Controller.law_constants`)."""
         return {"MRAC_FRACTIONAL_ADAPTATION": bool(self.p.fo_ad.shape[0] > 0)}
 
+    def law_kernels(self) -> list[tuple[Callable[..., Any], tuple[Any, ...]]]:
+        """The law's step, with the argument types the law calls it with
+        (:meth:`veloce_mj.control.controller.Controller.law_kernels`)."""
+        q, q_dot, tau = np.zeros(4), np.zeros(4), np.zeros(4)
+        return [(mrac_pd_step, (0, q, q_dot, tau, self.p, self.s, self.tab, self.sig))]
+
     @staticmethod
     def law(
         k: int,
@@ -377,50 +385,68 @@ class MracPD(Controller):
         sig: Arrays,
     ) -> None:
         """Eqs 5.1-5.7 for tick k (module docstring); states advanced to t_{k+1}."""
-        z, theta, rate, e = s.z, s.theta, s.rate, sig.e_m
-        # outputs at t_k (they depend on past inputs only)
-        for j in range(4):
-            sig.q_m[j] = z[j, 0]
-            sig.q_m_dot[j] = z[j, 1]
-            e[j] = q[j] - z[j, 0]
-            sig.phi1[j] = z[4 + j, 0]
-            sig.phi2[j] = z[8 + j, 0]
-        # normalized MIT rates (eqs 3.20-3.21), channels [theta_1 x4, theta_2 x4]
+        mrac_pd_step(k, q, q_dot, tau, p, s, tab, sig)
+
+
+@kernel(inline=False)  # compiled on its own (in a forked copy at a cold start: law_kernels)
+def mrac_pd_step(
+    k: int,
+    q: NDArray[np.float64],
+    q_dot: NDArray[np.float64],
+    tau: NDArray[np.float64],
+    p: Arrays,
+    s: Arrays,
+    tab: Arrays,
+    sig: Arrays,
+) -> None:
+    """Eqs 5.1-5.7 for tick k (module docstring): Gamma(t_k) in ``tau`` (4,) N m from the
+    measured q (4,) rad and q_dot (4,) rad/s, the signals written, the states advanced to
+    t_{k+1}. ``p``, ``s``, ``tab``, ``sig``: the law's arrays (the layout of :class:`MracPD`).
+    """
+    z, theta, rate, e = s.z, s.theta, s.rate, sig.e_m
+    # outputs at t_k (they depend on past inputs only)
+    for j in range(4):
+        sig.q_m[j] = z[j, 0]
+        sig.q_m_dot[j] = z[j, 1]
+        e[j] = q[j] - z[j, 0]
+        sig.phi1[j] = z[4 + j, 0]
+        sig.phi2[j] = z[8 + j, 0]
+    # normalized MIT rates (eqs 3.20-3.21), channels [theta_1 x4, theta_2 x4]
+    for c in range(8):
+        phi = z[4 + c, 0]
+        rate[c] = phi / (phi * phi + p.epsilon[c]) * e[c % 4] * p.gamma[c]
+    fractional = MRAC_FRACTIONAL_ADAPTATION and p.fo_ad.shape[0] > 0
+    if fractional:  # theta(t_k) = D^-beta(rate) from past rates, + theta_0
+        step_loops(s.fo_x, p.fo_ad, p.fo_bd, p.fo_c, p.fo_d[0], rate, s.fo_y)
         for c in range(8):
-            phi = z[4 + c, 0]
-            rate[c] = phi / (phi * phi + p.epsilon[c]) * e[c % 4] * p.gamma[c]
-        fractional = MRAC_FRACTIONAL_ADAPTATION and p.fo_ad.shape[0] > 0
-        if fractional:  # theta(t_k) = D^-beta(rate) from past rates, + theta_0
-            step_loops(s.fo_x, p.fo_ad, p.fo_bd, p.fo_c, p.fo_d[0], rate, s.fo_y)
-            for c in range(8):
-                theta[c] = s.fo_y[c] + p.theta0[c]
-        # control law (5.1, 5.3-5.5)
-        for j in range(4):
-            sig.theta1[j] = theta[j]
-            sig.theta2[j] = theta[4 + j]
-            tau_ad = p.command_gain[j] * tab.q_c[k, j]
-            tau_ad -= theta[j] * q_dot[j]
-            tau_ad -= theta[4 + j] * q[j]
-            tau_pd = -(p.kp[j] * e[j] + (q_dot[j] - z[j, 1]) * p.kd[j])
-            sig.tau_pd[j] = tau_pd
-            sig.tau_ff[j] = 0.0
-            sig.tau_adaptive[j] = tau_ad
-            tau[j] = tau_ad + tau_pd
-        # advance the states to t_{k+1}
-        if not fractional:  # exact ZOH of 1/s
-            for c in range(8):
-                theta[c] += rate[c] * p.dt[0]
-        pt, zn = p.transition_t, s.z_next
-        for i in range(12):  # z P^T, two products and a sum per element (no BLAS, no FMA)
-            for r in range(2):
-                zn[i, r] = z[i, 0] * pt[0, r] + z[i, 1] * pt[1, r]
-        kn = k + 1 if k + 1 < tab.q_c.shape[0] else k
-        for j in range(4):  # reference model, first-order hold on q_c
-            qc = tab.q_c[k, j]
-            dq = tab.q_c[kn, j] - qc
-            for r in range(2):
-                z[j, r] = zn[j, r] + p.g0[r] * qc + p.g1[r] * dq
-        for c in range(8):  # sensitivity filters, zero-order hold on [q_dot, q]
-            zin = q_dot[c] if c < 4 else q[c - 4]
-            for r in range(2):
-                z[4 + c, r] = zin * p.s0[r] + zn[4 + c, r]
+            theta[c] = s.fo_y[c] + p.theta0[c]
+    # control law (5.1, 5.3-5.5)
+    for j in range(4):
+        sig.theta1[j] = theta[j]
+        sig.theta2[j] = theta[4 + j]
+        tau_ad = p.command_gain[j] * tab.q_c[k, j]
+        tau_ad -= theta[j] * q_dot[j]
+        tau_ad -= theta[4 + j] * q[j]
+        tau_pd = -(p.kp[j] * e[j] + (q_dot[j] - z[j, 1]) * p.kd[j])
+        sig.tau_pd[j] = tau_pd
+        sig.tau_ff[j] = 0.0
+        sig.tau_adaptive[j] = tau_ad
+        tau[j] = tau_ad + tau_pd
+    # advance the states to t_{k+1}
+    if not fractional:  # exact ZOH of 1/s
+        for c in range(8):
+            theta[c] += rate[c] * p.dt[0]
+    pt, zn = p.transition_t, s.z_next
+    for i in range(12):  # z P^T, two products and a sum per element (no BLAS, no FMA)
+        for r in range(2):
+            zn[i, r] = z[i, 0] * pt[0, r] + z[i, 1] * pt[1, r]
+    kn = k + 1 if k + 1 < tab.q_c.shape[0] else k
+    for j in range(4):  # reference model, first-order hold on q_c
+        qc = tab.q_c[k, j]
+        dq = tab.q_c[kn, j] - qc
+        for r in range(2):
+            z[j, r] = zn[j, r] + p.g0[r] * qc + p.g1[r] * dq
+    for c in range(8):  # sensitivity filters, zero-order hold on [q_dot, q]
+        zin = q_dot[c] if c < 4 else q[c - 4]
+        for r in range(2):
+            z[4 + c, r] = zin * p.s0[r] + zn[4 + c, r]

@@ -300,23 +300,34 @@ SPLIT_COMPILE = """
     from veloce_mj.engine.simulation import simulate
     from veloce_mj.plant.drive import actuate, measure
     from veloce_mj.engine.loop import record
+    from veloce_mj_controllers.l1_ff import l1_core_step
+    from veloce_mj_controllers.mrac_pd import mrac_pd_step
     compiled = []
     class Seen(event.Listener):
         def on_start(self, ev): pass
         def on_end(self, ev): compiled.append(ev.data["dispatcher"].py_func.__qualname__)
     event.register("numba:compile", Seen())
+    def dispatchers(f):  # every dispatcher of kernel f (one per set of bound constants)
+        mark = f.__name__ + "_callee"
+        return [d for d in jit._COMPILED.values()
+                if getattr(getattr(d, "py_func", None), "__qualname__", "").startswith(mark)]
+    def overloads(kernels):
+        return {f.__name__: sum(len(d.overloads) for d in dispatchers(f)) for f in kernels}
     out = {}
-    for name in ("mrac_pd_io", "l1_ff_io"):
+    for name, own in (("mrac_pd_io", mrac_pd_step), ("l1_ff_io", l1_core_step)):
         compiled.clear()
+        kernels = (own, measure, record, actuate)
+        before = overloads(kernels)
         s = sc.load(f"scenarios/{name}.toml").with_overrides({"duration": 0.05})
         r = simulate(s)
         assert r.compiled and r.status == "completed", r.message
-        shared = {f.__name__: jit.callee(f) for f in (measure, record, actuate)}
+        after = overloads(kernels)
         out[name] = {
             "compiled_here": [q.split("_callee")[0] for q in compiled if "_callee" in q],
             "loops": sum(q.startswith("run_ticks") for q in compiled),
-            "installed": {k: len(d.overloads) for k, d in shared.items()},
-            "cached": {k: jit.compiled_before(d) for k, d in shared.items()},
+            "installed": {k: after[k] - before[k] for k in after},
+            "cached": {f.__name__: all(jit.compiled_before(d) for d in dispatchers(f))
+                       for f in kernels},
             "torque": float(r.torque[-1, 0]),
         }
     print(json.dumps(out))
@@ -325,24 +336,26 @@ SPLIT_COMPILE = """
 
 @pytest.mark.slow  # two cold compiles in a fresh process, and the two runs again here
 @needs_numba
-def test_a_cold_loop_gets_its_shared_kernels_compiled_by_a_forked_copy(tmp_path):
-    """A cold start of MRAC-PD compiles the sensor model here while a forked copy compiles
-    the record and the actuation; one of L1-FF (which declares its core step,
-    ``law_kernels``) compiles the core step in the copy. This process installs the copy's
-    compiled forms: the loop's compile compiles none of them again (numba's compile events
-    of this process), the copy filled the disk cache, and each run gives the torque of a run
-    compiled in one process."""
+def test_a_cold_loop_shares_its_kernels_with_a_forked_copy(tmp_path):
+    """A cold start of MRAC-PD and of L1-FF (each declares its law's step, ``law_kernels``)
+    compiles the law's step here, taken first, while a forked copy takes the next kernels
+    (the sensor model, the record, the actuation) from the queue. This process installs the
+    copy's compiled forms: no kernel is compiled twice (numba's compile events of this
+    process), the loop's compile compiles none of them again, the disk cache holds every
+    one, and each run gives the torque of a run compiled in one process."""
     if not __import__("veloce_mj.engine.forked", fromlist=["x"]).can_fork():
         pytest.skip("the platform does not fork (Linux only)")
     env = {**os.environ, "VELOCE_CACHE_DIR": str(tmp_path / "cold"), "VELOCE_SPLIT_COMPILE": "1"}
     env.pop("NUMBA_CACHE_DIR", None)
     cold = _subprocess(SPLIT_COMPILE, env)
-    mrac, l1 = cold["mrac_pd_io"], cold["l1_ff_io"]
-    assert "measure" in mrac["compiled_here"] and mrac["loops"] == 1
-    assert not {"record", "actuate"} & set(mrac["compiled_here"]), mrac["compiled_here"]
-    assert mrac["installed"] == {"measure": 1, "record": 1, "actuate": 1}
-    assert mrac["cached"] == {"measure": True, "record": True, "actuate": True}
-    assert l1["loops"] == 1 and "l1_core_step" not in l1["compiled_here"], l1
+    kernels = ("measure", "record", "actuate")
+    for own, got in zip(("mrac_pd_step", "l1_core_step"), cold.values(), strict=True):
+        here = got["compiled_here"]
+        assert got["loops"] == 1 and own in here and len(set(here)) == len(here), got
+        assert got["installed"][own] == 1 and all(got["cached"].values()), got
+    mrac = cold["mrac_pd_io"]  # the first run: every shared kernel compiled for it
+    assert mrac["installed"] == dict.fromkeys(("mrac_pd_step", *kernels), 1)
+    assert "measure" not in mrac["compiled_here"], mrac  # the copy's: the next in the queue
     for name, got in cold.items():
         ref = simulate(sc.load(ROOT / f"scenarios/{name}.toml").with_overrides({"duration": 0.05}))
         assert got["torque"] == float(ref.torque[-1, 0]), name

@@ -5,6 +5,9 @@ only, is left to the loop's own compile, and never raises."""
 
 from __future__ import annotations
 
+import os
+import select
+
 import numpy as np
 import pytest
 from helpers import scaled_sum, twice_scaled_sum
@@ -35,22 +38,70 @@ def scaled_first(x: np.ndarray, w: float) -> float:
     return x[0] * w
 
 
-def test_a_kernel_the_copy_compiles_is_installed_here_and_not_compiled_again():
+class _WaitsForTheCopy:
+    """A kernel this process takes first and finishes once the copy has taken one (the copy
+    signals on ``signal_read`` from its :func:`compiled_overload`)."""
+
+    def __init__(self, signal_read: int) -> None:
+        self.signal_read = signal_read
+
+    def compile(self, args: tuple) -> None:
+        ready, _, _ = select.select([self.signal_read], [], [], 60.0)
+        assert ready, "the copy took no kernel"
+
+
+def test_a_kernel_the_copy_compiles_is_installed_here_and_not_compiled_again(monkeypatch):
     from numba import typeof, types
 
-    from veloce_mj.engine.split_compile import compile_split
+    from veloce_mj.engine import split_compile
 
     d = callee(scaled_sum)
     # float32 samples: types no other test compiles it for (its dispatcher is shared)
     args = (typeof(np.zeros(3, dtype=np.float32)), types.float64)
     assert args not in d.overloads
     misses = sum(d.stats.cache_misses.values())
-    compile_split([], [(d, args)])
+    signal_read, signal_write = os.pipe()
+    real = split_compile.compiled_overload
+
+    def signalling(dispatcher, types_):  # in the copy
+        os.write(signal_write, b"x")
+        return real(dispatcher, types_)
+
+    monkeypatch.setattr(split_compile, "compiled_overload", signalling)
+    try:
+        split_compile.compile_split([(_WaitsForTheCopy(signal_read), ()), (d, args)])
+    finally:
+        os.close(signal_read)
+        os.close(signal_write)
     assert args in d.overloads
     assert sum(d.stats.cache_misses.values()) == misses  # installed: not compiled here
     # its caller links the installed form (exact in binary: 2 * (1 + 2) * 0.5)
     assert compiled(twice_scaled_sum)(np.array([1.0, 2.0], dtype=np.float32), 0.5) == 3.0
     assert sum(d.stats.cache_misses.values()) == misses
+
+
+class _Counted:
+    """A kernel that records, in this process, that it was compiled here."""
+
+    def __init__(self, index: int, here: list[int]) -> None:
+        self.index, self.here = index, here
+
+    def compile(self, args: tuple) -> None:
+        self.here.append(self.index)
+
+
+def test_every_kernel_is_compiled_once_by_one_of_the_two_processes(monkeypatch):
+    from veloce_mj.engine import split_compile
+
+    here: list[int] = []
+    installed: list[int] = []
+    monkeypatch.setattr(split_compile, "compiled_overload", lambda k, args: b"%d" % k.index)
+    monkeypatch.setattr(
+        split_compile, "install_overload", lambda k, data: installed.append(k.index)
+    )
+    split_compile.compile_split([(_Counted(i, here), ()) for i in range(40)])
+    assert here[0] == 0  # taken before the copy starts
+    assert sorted(here + installed) == list(range(40))
 
 
 def test_what_fails_in_the_split_costs_that_kernel_only_and_never_raises():
@@ -61,5 +112,5 @@ def test_what_fails_in_the_split_costs_that_kernel_only_and_never_raises():
     d = callee(scaled_first)
     bad = (types.unicode_type, types.float64)  # x[0] * w: no such operation on a str
     ok = (typeof(np.zeros(2)), types.float64)
-    compile_split([(d, bad)], [(d, bad), (d, ok)])
+    compile_split([(d, bad), (d, bad), (d, ok)])
     assert list(d.overloads) == [ok]

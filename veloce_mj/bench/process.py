@@ -211,9 +211,11 @@ class ProcessRow(TypedDict):
 
 class FloorFigures(PairFigures):
     """The numba floor of one scenario (module docstring): the floor processes' median
-    ``floor_s`` (s) and the pairs' figures (:class:`PairFigures`)."""
+    ``floor_s`` (s), each round's ``floors_s`` (s, in the order of the variants' runs) and
+    the pairs' figures (:class:`PairFigures`)."""
 
     floor_s: float
+    floors_s: list[float]
 
 
 def pairwise(
@@ -270,10 +272,11 @@ def floor_figures(floors: Sequence[ProcessTime], bares: Sequence[ProcessTime]) -
     Returns
     -------
     FloorFigures
-        :func:`pairwise`'s figures and the floor processes' median wall time.
+        :func:`pairwise`'s figures and the floor processes' wall times and their median.
     """
     shared = pairwise("floor", floors, bares)
-    return {**shared, "floor_s": float(np.median([f.wall_s for f in floors]))}
+    walls = [f.wall_s for f in floors]
+    return {**shared, "floor_s": float(np.median(walls)), "floors_s": walls}
 
 
 def variant_figures(

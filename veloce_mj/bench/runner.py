@@ -60,6 +60,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple, TypedDict
 
 import numpy as np
 
+from veloce_mj.bench.goals import SECOND_RUN_GOAL, goals_markdown_table, speed_goals
 from veloce_mj.bench.process import (
     BARE_PROCESS,
     FLOOR_PROCESS,
@@ -177,8 +178,6 @@ GUIDE_EXAMPLE = package_dir().parent / "examples" / "plain_pd.py"
 #: Interleaved pairs per row of the per-step table (``quick``: :data:`QUICK_PAIRS`).
 PAIRS = 7
 QUICK_PAIRS = 3
-#: Goal of issue 30: a second ``simulate()`` in one process (and its metrics) / bare steps.
-SECOND_RUN_GOAL = 1.3
 
 
 class BenchRow(TypedDict, total=False):
@@ -740,7 +739,8 @@ def run_suite(
         :class:`BenchRow` each), ``process_table`` (or ``{"skipped": why}``), ``extra``,
         ``peak_rss_mb_this_process`` (MB), ``load_average_before``,
         ``load_average_after`` (1, 5, 15 min), ``machine_load_average`` (the same as
-        after), ``measurement_faults`` (rows and variants flagged), ``fault_ratio``.
+        after), ``measurement_faults`` (rows and variants flagged), ``fault_ratio``,
+        ``speed_goals`` (:func:`veloce_mj.bench.goals.speed_goals`).
     """
     machine = machine_info()
     load_before = list(os.getloadavg())
@@ -763,7 +763,7 @@ def run_suite(
     extra = extra_benchmarks(quick, skip_extra)
     load_after = list(os.getloadavg())
     machine["finished_utc"] = _utc_now()
-    return {
+    report: dict[str, Any] = {
         "machine": machine,
         "quick": quick,
         "duration_s": duration,
@@ -777,6 +777,8 @@ def run_suite(
         "fault_ratio": FAULT_RATIO,
         "measurement_faults": measurement_faults(rows, proc.get("rows", [])),
     }
+    report["speed_goals"] = speed_goals(report)
+    return report
 
 
 def measurement_faults(rows: Sequence[BenchRow], process_rows: Sequence[ProcessRow]) -> list[str]:
@@ -927,6 +929,26 @@ def _machine_lines(report: dict[str, Any], source: str | None) -> list[str]:
     return [" ".join(lines), ""]
 
 
+def _goal_lines(report: dict[str, Any]) -> list[str]:
+    """The speed goals' section of :func:`performance_page` (none when the result holds
+    none of their figures)."""
+    table = goals_markdown_table(report)
+    if not table:
+        return []
+    return [
+        "## The speed goals",
+        "",
+        "Each goal's figure from the tables below (`veloce_mj.bench.goals`): per law, the "
+        "cold start's cost over a warm run (median over the rounds of cold minus warm) and "
+        "the warm run with its plots and MCAP over the numba floor (round by round); over "
+        "the rows on the multibody plant, the worst per-step ratio and the worst second run "
+        "in one process. A figure flagged as a measurement fault does not meet its goal.",
+        "",
+        table,
+        "",
+    ]
+
+
 def performance_page(report: dict[str, Any], command: str, source: str | None = None) -> list[str]:
     """The documentation's performance page (``docs/performance.md``) from a suite's result.
 
@@ -942,8 +964,9 @@ def performance_page(report: dict[str, Any], command: str, source: str | None = 
     Returns
     -------
     list of str
-        The page's Markdown lines: provenance, the per-step table, the whole-process tables
-        (wall time, CPU time, the numba floor) and the extra benchmarks.
+        The page's Markdown lines: provenance, the speed goals, the per-step table, the
+        whole-process tables (wall time, CPU time, the numba floor) and the extra
+        benchmarks.
     """
     lines = [
         "# Performance",
@@ -955,6 +978,7 @@ def performance_page(report: dict[str, Any], command: str, source: str | None = 
         "the page from it.",
         "",
         *_machine_lines(report, source),
+        *_goal_lines(report),
         "## Per step: the closed loop against bare physics",
         "",
         "One process, pair by pair: the closed loop (physics, the compiled control law, "

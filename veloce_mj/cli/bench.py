@@ -175,6 +175,7 @@ def _read_result(path: str) -> dict[str, Any]:
 
 def _bench(args: argparse.Namespace) -> int:
     """Run ``veloce bench`` (module docstring); returns 0."""
+    from veloce_mj.bench.goals import goals_markdown_table
     from veloce_mj.bench.runner import (
         FAULT_LEGEND,
         floor_markdown_table,
@@ -224,6 +225,10 @@ def _bench(args: argparse.Namespace) -> int:
     if report["measurement_faults"]:
         print("\n" + FAULT_LEGEND.format(ratio=report["fault_ratio"]))
         print("flagged: " + ", ".join(report["measurement_faults"]))
+    goals = goals_markdown_table(report)
+    if goals:
+        print("\nthe speed goals:\n")
+        print(goals)
     print()
     for key, value in report["extra"].items():
         print(f"{key}: {json.dumps(value, default=float)}")

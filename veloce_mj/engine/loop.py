@@ -402,7 +402,7 @@ def compile_or_explain(
     function: Callable[..., object],
     args: tuple[object, ...],
     controller: Controller,
-    split: tuple[Sequence[Call], Sequence[Call]] | None = None,
+    split: Sequence[Call] | None = None,
 ) -> None:
     """Call the compiled loop; a law numba cannot compile becomes one line naming the
     controller and numba's reason (its typing errors are pages long).
@@ -421,8 +421,8 @@ def compile_or_explain(
         Its arguments, in :func:`run_ticks`' order.
     controller : Controller
         The controller whose law it runs (named in the error).
-    split : tuple, optional
-        Kernels it calls to compile first, (here, in a forked copy meanwhile)
+    split : sequence of Call, optional
+        Kernels it calls to compile first, shared with a forked copy meanwhile
         (:func:`veloce_mj.engine.split_compile.compile_split`).
 
     Raises
@@ -441,7 +441,7 @@ def compile_or_explain(
             if split is not None:
                 from veloce_mj.engine.split_compile import compile_split
 
-                compile_split(*split)
+                compile_split(split)
             call_rebuilding_a_damaged_cache(function, *args)
     except NumbaError as exc:
         lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
@@ -641,13 +641,13 @@ class ControlLoop:
         finally:  # rows written before a Ctrl-C (raised after the call) are kept
             self.recorder.n = int(self.sc.counters[0])
 
-    def _split(self) -> tuple[list[Call], list[Call]] | None:
-        """The kernels the loop calls with their argument types, (compiled here, in a
-        copy), when the loop is compiled neither in this process nor in the disk cache
-        (None else): the law's own (:meth:`Controller.law_kernels
-        <veloce_mj.control.controller.Controller.law_kernels>`) in a copy while this
-        process compiles the shared ones of :func:`run_ticks`; without any, ``record`` and
-        ``actuate`` in the copy, ``measure`` here."""
+    def _split(self) -> list[Call] | None:
+        """The kernels the loop calls with their argument types, the largest first (the
+        law's own, :meth:`Controller.law_kernels
+        <veloce_mj.control.controller.Controller.law_kernels>`, then the shared ones of
+        :func:`run_ticks`), when the loop is compiled neither in this process nor in the
+        disk cache (None else): shared with a forked copy at compile time
+        (:func:`veloce_mj.engine.split_compile.compile_split`)."""
         overloads = getattr(self._run, "overloads", None)  # None: not numba's dispatcher
         if overloads is None or overloads or compiled_before(self._run) or not split_enabled():
             return None
@@ -682,7 +682,7 @@ class ControlLoop:
             ]
         except Exception:  # noqa: BLE001 - see above
             own = []
-        return (typed, own) if own else (typed[:1], typed[1:])
+        return own + typed
 
     def precompile(self) -> None:
         """Compile the loop for this run's argument types without running a tick (nothing

@@ -27,7 +27,7 @@ from typing import Any
 from veloce_mj.engine.forked import ForkedValue
 from veloce_mj.jit import compiled_overload, install_overload
 
-__all__ = ["QUEUE_LIMIT", "Call", "compile_split"]
+__all__ = ["Call", "compile_split"]
 
 #: A kernel's dispatcher (:func:`veloce_mj.jit.callee`) and the numba types of its arguments.
 Call = tuple[Callable[..., Any], tuple[Any, ...]]

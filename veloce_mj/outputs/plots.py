@@ -14,7 +14,9 @@ matplotlib is imported on first use only; a :class:`RunPlotter` holds the prepar
 (:meth:`RunPlotter.prepare` builds the 3-D path's and the signals figure's axes too), so a
 process can pay matplotlib's fixed costs before the data exists, and
 :meth:`RunPlotter.plan` lists the plots to draw, so that two processes can share them
-(``veloce run`` does both in :mod:`veloce_mj.outputs.plot_worker`).
+(``veloce run`` does both in :mod:`veloce_mj.outputs.plot_worker`). A long time series is
+drawn from the samples its axes' pixel columns show (:mod:`veloce_mj.outputs.envelope`),
+so a long window costs about what a short one does.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 import numpy as np
 import numpy.typing as npt
 from numpy.typing import NDArray
+
+from veloce_mj.outputs.envelope import SAMPLES_PER_COLUMN, envelope
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -157,11 +161,14 @@ class _Panels:
         for ax, lines, ylabel in zip(self.axes, panels, ylabels, strict=True):
             for line in list(ax.lines):
                 line.remove()
-            for values, colour, label, width in lines:
+            drawn = [
                 # explicit colours: the axes' colour cycle keeps counting across plots
-                ax.plot(t, values, color=colour, label=label, lw=width)
+                ax.plot(t, values, color=colour, label=label, lw=width)[0]
+                for values, colour, label, width in lines
+            ]
             ax.relim()  # forget the previous plot's data limits
             ax.autoscale_view()
+            _keep_visible_samples(ax, t, drawn)
             ax.set_ylabel(ylabel, fontsize=label_size)
         top = self.axes[0]
         if top.legend_ is not None:
@@ -170,6 +177,19 @@ class _Panels:
             top.legend(**legend)
         top.set_title(title)
         return self.fig
+
+
+def _keep_visible_samples(ax: Axes, t: NDArray[np.float64], lines: Sequence[Any]) -> None:
+    """Reduce each of ``lines`` (against t (n,) s, the view limits set) to the samples its
+    pixel columns show (:func:`~veloce_mj.outputs.envelope.envelope`); nothing to do for a
+    line of few samples per column."""
+    if len(t) <= SAMPLES_PER_COLUMN * ax.bbox.width:
+        return
+    pixels = ax.transData.transform(np.column_stack((t, np.zeros_like(t))))[:, 0]
+    for line in lines:
+        values = np.asarray(line.get_ydata(), dtype=np.float64)
+        kept = envelope(pixels, values)
+        line.set_data(t[kept], values[kept])
 
 
 def _grid() -> _Panels:

@@ -113,6 +113,8 @@ def test_a_long_window_is_plotted_from_its_envelope_with_the_whole_line_s_limits
     reduced = panels()
     monkeypatch.setattr(plots, "SAMPLES_PER_COLUMN", 10**9)  # every sample drawn
     whole = panels()
-    for (n, width, xlim, ylim), (n_whole, _, xlim_whole, ylim_whole) in zip(reduced, whole):
+    for (n, width, xlim, ylim), (n_whole, _, xlim_whole, ylim_whole) in zip(
+        reduced, whole, strict=True
+    ):
         assert n <= 4 * width < n_whole == t.size
         assert xlim == xlim_whole and ylim == ylim_whole

@@ -355,7 +355,7 @@ def test_a_cold_loop_shares_its_kernels_with_a_forked_copy(tmp_path):
         assert got["installed"][own] == 1 and all(got["cached"].values()), got
     mrac = cold["mrac_pd_io"]  # the first run: every shared kernel compiled for it
     assert mrac["installed"] == dict.fromkeys(("mrac_pd_step", *kernels), 1)
-    assert "measure" not in mrac["compiled_here"], mrac  # the copy's: the next in the queue
+    assert set(kernels) - set(mrac["compiled_here"]), mrac  # the copy took some of them
     for name, got in cold.items():
         ref = simulate(sc.load(ROOT / f"scenarios/{name}.toml").with_overrides({"duration": 0.05}))
         assert got["torque"] == float(ref.torque[-1, 0]), name

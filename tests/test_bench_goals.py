@@ -132,3 +132,17 @@ def test_a_saved_result_of_an_earlier_version_is_checked_from_its_medians() -> N
         cold = checked[("cold start over a warm run", name)]
         assert cold["value"] == pytest.approx(r["cold_minus_warm_s"], rel=1e-12)
     assert len(checked) == 2 * len(rows) + 2
+
+
+def test_veloce_bench_prints_the_goals(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    from veloce_mj.cli import main
+
+    saved = RESULTS / "bench_full_2026-12-24_s15.json"
+    assert main(["bench", "--from-json", str(saved)]) == 0
+    out = capsys.readouterr().out
+    assert "\nthe speed goals:\n" in out
+    assert "| cold start over a warm run | pd_ff | 1.98 s | <= 2.5 s | met |" in out
+    quick = tmp_path / "quick.json"
+    quick.write_text(json.dumps({**json.loads(saved.read_text()), "quick": True}))
+    assert main(["bench", "--from-json", str(quick)]) == 0
+    assert "\nthe speed goals (shortened runs: a smoke test):\n" in capsys.readouterr().out

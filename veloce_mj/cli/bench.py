@@ -227,7 +227,8 @@ def _bench(args: argparse.Namespace) -> int:
         print("flagged: " + ", ".join(report["measurement_faults"]))
     goals = goals_markdown_table(report)
     if goals:
-        print("\nthe speed goals:\n")
+        short = report.get("quick") or report.get("duration_s") is not None
+        print("\nthe speed goals" + (" (shortened runs: a smoke test)" if short else "") + ":\n")
         print(goals)
     print()
     for key, value in report["extra"].items():

@@ -162,6 +162,7 @@ __all__ = [
     "run_length",
     "run_suite",
     "scenario_files",
+    "shortened",
     "spread_cell",
     "step_plan",
     "variant_figures",
@@ -896,6 +897,12 @@ def _flatten(value: dict[str, Any], prefix: str = "") -> list[tuple[str, str]]:
     return out
 
 
+def shortened(report: dict[str, Any]) -> bool:
+    """Whether a suite's runs were shortened (``--quick`` or ``--duration``): a smoke test
+    of the suite, not figures to compare."""
+    return bool(report.get("quick")) or report.get("duration_s") is not None
+
+
 def _machine_lines(report: dict[str, Any], source: str | None) -> list[str]:
     """The provenance paragraph of :func:`performance_page`."""
     m = report.get("machine")
@@ -921,7 +928,7 @@ def _machine_lines(report: dict[str, Any], source: str | None) -> list[str]:
         "suite's own processes count). Medians of interleaved pairs: read the ranges as "
         "well, a shared machine is noisy."
     )
-    if report.get("quick") or report.get("duration_s") is not None:
+    if shortened(report):
         lines.append(
             "**Shortened runs** (`--quick` or `--duration`): a smoke test of the suite, not "
             "figures to compare."

@@ -183,6 +183,7 @@ def _bench(args: argparse.Namespace) -> int:
         performance_page,
         process_markdown_table,
         run_suite,
+        shortened,
     )
 
     if args.from_json is not None:
@@ -227,8 +228,8 @@ def _bench(args: argparse.Namespace) -> int:
         print("flagged: " + ", ".join(report["measurement_faults"]))
     goals = goals_markdown_table(report)
     if goals:
-        short = report.get("quick") or report.get("duration_s") is not None
-        print("\nthe speed goals" + (" (shortened runs: a smoke test)" if short else "") + ":\n")
+        short = " (shortened runs: a smoke test)" if shortened(report) else ""
+        print(f"\nthe speed goals{short}:\n")
         print(goals)
     print()
     for key, value in report["extra"].items():

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -23,6 +24,7 @@ import pytest
 
 from veloce_mj.errors import OutputError
 from veloce_mj.outputs.plot_worker import PlotWorker, enabled
+from veloce_mj.outputs.plots import PlannedPlot
 
 RUN = ["run", "pd_ff", "--duration", "0.6", "--no-mcap", "--quiet"]
 
@@ -352,31 +354,39 @@ def test_held_plots_the_run_does_not_ask_for_are_never_written(run_dir, tmp_path
 
 
 def test_a_shared_drawing_gives_the_bytes_of_one_process(run_dir):
-    """_draw with a forked copy drawing about half (counted in panels): the same PNG bytes
-    in the same order as one process drawing all of them; each plot drawn by one side."""
-    from veloce_mj.outputs.plot_worker import _draw, _halves, _LoadedRun
+    """_draw with a forked copy taking plots from the same queue: the same PNG bytes in the
+    same order as one process drawing all of them. Made to share: this process's first plot
+    (the largest) waits until the copy has drawn one; so the copy drew some, this process
+    the largest."""
+    from veloce_mj.outputs.plot_worker import _draw, _LoadedRun
     from veloce_mj.outputs.plots import RunPlotter
 
     run = _LoadedRun(run_dir / "results.npz")
     alone = _draw(RunPlotter().plan(run, None, "pd_ff", UNITS), shared=False)
     planned = RunPlotter().plan(run, None, "pd_ff", UNITS)
-    theirs = _halves(planned)
-    load = sum(p.panels for p in planned if p.name in theirs)
-    total = sum(p.panels for p in planned)
-    assert planned[0].name not in theirs and abs(2 * load - total) <= max(p.panels for p in planned)
-    from veloce_mj.outputs import plot_worker
+    largest = max(planned, key=lambda plot: plot.panels)
+    here = os.getpid()
+    drawn_read, drawn_write = os.pipe()
 
-    by_copy: list[dict[str, bytes]] = []
-    result = plot_worker._DrawingCopy.result
+    def spied(plot: PlannedPlot) -> PlannedPlot:
+        def draw() -> bytes:
+            if plot is largest and os.getpid() == here:
+                ready, _, _ = select.select([drawn_read], [], [], 60.0)
+                assert ready, "the copy drew no plot"
+            png = plot.draw()
+            if os.getpid() != here:
+                os.write(drawn_write, plot.name.encode() + b"\n")
+            return png
 
-    def spied(self: plot_worker._DrawingCopy) -> dict[str, bytes]:
-        by_copy.append(result(self))
-        return by_copy[-1]
+        return plot._replace(draw=draw)
 
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(plot_worker._DrawingCopy, "result", spied)
-        shared = _draw(planned, shared=True)
-    assert len(by_copy) == 1 and set(by_copy[0]) == theirs  # the copy drew its half
+    try:
+        shared = _draw([spied(plot) for plot in planned], shared=True)
+    finally:
+        os.close(drawn_write)
+        with os.fdopen(drawn_read) as names:
+            by_copy = names.read().split()
+    assert by_copy and largest.name not in by_copy and len(set(by_copy)) == len(by_copy)
     assert list(shared) == list(alone) == [p.name for p in planned] and shared == alone
 
 

@@ -7,15 +7,17 @@ thread would share one core with it). :class:`ForkedArray` computes the first in
 the process forked at the call, which sends the array back through a pipe in
 ``numpy.save``'s format; the caller compiles meanwhile and collects it with
 :meth:`ForkedArray.result`. :class:`ForkedValue` sends any picklable value (compiled
-kernels, :mod:`veloce_mj.engine.split_compile`).
+kernels, :mod:`veloce_mj.engine.split_compile`; a queue of tasks,
+:mod:`veloce_mj.engine.shared_queue`).
 
 The copy runs the same code on the same data as the caller would, so the array is the
 same, bit for bit. Whatever goes wrong in it (an exception, a signal, a platform without
 ``fork``), :meth:`ForkedArray.result` computes the array in the caller: an error is raised
 where it always was, with its own message and traceback. The copy leaves with
 ``os._exit`` (never the parent's exit handlers or buffered output), takes the default
-action on SIGINT and SIGTERM (it holds nothing to save), and on Linux is killed when its
-parent dies (``PR_SET_PDEATHSIG``), so no copy outlives a killed run.
+action on SIGINT and SIGTERM unless asked to keep the caller's (it holds nothing to save),
+and on Linux is killed when its parent dies (``PR_SET_PDEATHSIG``), so no copy outlives a
+killed run.
 """
 
 from __future__ import annotations
@@ -79,6 +81,9 @@ class ForkedValue:
     nice : int, optional
         The copy's niceness increment (``os.nice``): work that is not needed first yields
         the cores to work that is.
+    keep_signals : bool, optional
+        The copy keeps this process's SIGINT and SIGTERM dispositions (a process that
+        ignores a Ctrl-C has a copy that does too); default: their default actions.
     """
 
     def __init__(
@@ -87,10 +92,12 @@ class ForkedValue:
         fork: bool = True,
         fallback: Callable[[], Any] | None = None,
         nice: int = 0,
+        keep_signals: bool = False,
     ) -> None:
         self._compute = compute
         self._fallback = compute if fallback is None else fallback
         self._nice = nice
+        self._keep_signals = keep_signals
         self._pid: int | None = None
         self._read: int | None = None
         if fork and can_fork():
@@ -116,8 +123,9 @@ class ForkedValue:
             code = 1
             try:
                 os.close(read)
-                signal.signal(signal.SIGINT, signal.SIG_DFL)
-                signal.signal(signal.SIGTERM, signal.SIG_DFL)
+                if not self._keep_signals:
+                    signal.signal(signal.SIGINT, signal.SIG_DFL)
+                    signal.signal(signal.SIGTERM, signal.SIG_DFL)
                 _die_with_parent(parent)
                 if self._nice > 0:
                     os.nice(self._nice)

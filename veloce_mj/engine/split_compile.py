@@ -6,10 +6,9 @@ optimizes the whole. The kernels that every law's loop calls (the sensor model, 
 actuation, the record: marked ``inline=False``, compiled on their own) depend only on the
 run's argument types, known before the loop compiles, as do a law's own large kernels
 (:meth:`veloce_mj.control.controller.Controller.law_kernels`). :func:`compile_split`
-shares them between this process and a forked copy of it
-(:class:`~veloce_mj.engine.forked.ForkedValue`) through a queue of their indices (a pipe
-filled before the fork: each read takes one index, so each kernel goes to one process,
-and whichever finishes first takes the next, however long each kernel compiles), and
+shares them between this process and a forked copy of it through a queue
+(:func:`veloce_mj.engine.shared_queue.share_out`: each kernel goes to one process, and
+whichever finishes first takes the next, however long each kernel compiles), and
 installs the copy's compiled forms as numba installs one it loads from its cache
 (:func:`veloce_mj.jit.install_overload`); the loop's compile then finds them all
 compiled. The copy compiles the same code for the same types: the machine code is the one
@@ -19,12 +18,10 @@ have asked for) leaves the kernel to the loop's own compile.
 
 from __future__ import annotations
 
-import os
-from collections.abc import Callable, Iterator, Sequence
-from itertools import chain
+from collections.abc import Callable, Sequence
 from typing import Any
 
-from veloce_mj.engine.forked import ForkedValue
+from veloce_mj.engine.shared_queue import QUEUE_LIMIT, share_out
 from veloce_mj.jit import compiled_overload, install_overload
 
 __all__ = ["Call", "compile_split"]
@@ -42,46 +39,22 @@ def compile_split(calls: Sequence[Call]) -> None:
     Parameters
     ----------
     calls : sequence of Call
-        The kernels to compile (at most :data:`QUEUE_LIMIT`; any beyond are left to the
-        loop's own compile).
+        The kernels to compile (at most :data:`~veloce_mj.engine.shared_queue.QUEUE_LIMIT`;
+        any beyond are left to the loop's own compile).
     """
     calls = list(calls)[:QUEUE_LIMIT]
-    read, write = os.pipe()
-    try:
-        os.write(write, bytes(range(len(calls))))  # far below a pipe's buffer
-    finally:
-        os.close(write)  # an empty queue then reads as its end
-    try:
-        taken = _taken(read)
-        first = next(taken, None)  # this process's first kernel, taken before the copy starts
-        job = ForkedValue(
-            lambda: [(i, _attempt(compiled_overload, *calls[i])) for i in _taken(read)],
-            fork=len(calls) > 1,
-            fallback=list,  # no copy: this process takes every kernel
-        )
-        try:
-            for i in chain(() if first is None else (first,), taken):
-                dispatcher, args = calls[i]
-                _attempt(dispatcher.compile, args)  # type: ignore[attr-defined]
-            compiled: list[tuple[int, bytes | None]] = job.result()
-        except BaseException:
-            job.cancel()
-            raise
-    finally:
-        os.close(read)
-    for i, data in compiled:
+
+    def here(i: int) -> None:
+        dispatcher, args = calls[i]
+        _attempt(dispatcher.compile, args)  # type: ignore[attr-defined]
+
+    def there(i: int) -> bytes | None:
+        return _attempt(compiled_overload, *calls[i])  # type: ignore[no-any-return]
+
+    _, compiled = share_out(len(calls), here, there)
+    for i, data in compiled.items():
         if data is not None:
             _attempt(install_overload, calls[i][0], data)
-
-
-#: The most kernels one queue holds (one byte per index).
-QUEUE_LIMIT = 255
-
-
-def _taken(queue: int) -> Iterator[int]:
-    """The indices this process takes from the queue, one read each, until it is empty."""
-    while index := os.read(queue, 1):
-        yield index[0]
 
 
 def _attempt(step: Callable[..., Any], *args: Any) -> Any:

@@ -57,6 +57,7 @@ from typing import IO, TYPE_CHECKING, Any, NoReturn
 import numpy as np
 from numpy.typing import NDArray
 
+from veloce_mj.engine.forked import can_fork
 from veloce_mj.errors import OutputError
 from veloce_mj.interrupts import blocked_for_children, unblock
 
@@ -113,6 +114,12 @@ class PlotWorker:
             stderr.close()
             return None
         return cls(process, stderr)
+
+    @property
+    def holding(self) -> bool:
+        """Whether the worker holds a run's rows (:meth:`hold`): :meth:`submit` then needs
+        no ``results.npz``."""
+        return self._held is not None and not self._submitted
 
     def submit(
         self,
@@ -289,8 +296,8 @@ class EarlyPlots:
 
 
 #: The worker's environment over the run's: its numerical libraries start no thread pool
-#: (nothing it draws needs one), so that a forked copy (:class:`_DrawingCopy`) is a copy of
-#: a process with one thread.
+#: (nothing it draws needs one), so that a forked copy (:func:`_draw`) is a copy of a
+#: process with one thread.
 _ONE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 #: The worker's start: this process's ``sys.path`` (argv[1], JSON), then :func:`main`.
@@ -359,108 +366,39 @@ def _serve(
     return {"written": [str(p) for p in written]}
 
 
-def _draw(planned: Sequence[PlannedPlot], shared: bool) -> dict[str, bytes]:
-    """The planned plots drawn, name -> PNG bytes in plan order; when ``shared`` (and the
-    system can fork), about half of them by a forked copy of this process meanwhile (the
-    run waits for them with its core free). A copy that fails leaves its plots to this
-    process."""
-    copy = None
-    if shared and _can_fork() and len(planned) > 1:
-        theirs = _halves(planned)
-        copy = _DrawingCopy.start([plot for plot in planned if plot.name in theirs])
-    mine = [plot for plot in planned if copy is None or plot.name not in copy.names]
-    pngs = {plot.name: plot.draw() for plot in mine}
-    if copy is not None:
-        pngs.update(copy.result())
-    for plot in planned:
-        if plot.name not in pngs:  # the copy failed
-            pngs[plot.name] = plot.draw()
-    return {plot.name: pngs[plot.name] for plot in planned}
+def _draw(
+    planned: Sequence[PlannedPlot],
+    shared: bool,
+    copy_waits: Callable[[], object] | None = None,
+) -> dict[str, bytes]:
+    """The planned plots drawn, name -> PNG bytes in plan order, the largest first; when
+    ``shared`` (and the system can fork), by this process and a forked copy taking them
+    from one queue (:func:`~veloce_mj.engine.shared_queue.share_out`: whichever is free
+    takes the next), the copy starting once ``copy_waits()`` returns. The plots of a copy
+    that fails are drawn by this process."""
+    from veloce_mj.engine.shared_queue import share_out
+
+    order = sorted(planned, key=lambda plot: -plot.panels)  # stable: plan order
+
+    def draw(k: int) -> bytes:
+        return order[k].draw()
+
+    fork = shared and can_fork()
+    mine, theirs = share_out(
+        len(order), draw, draw, fork=fork, copy_waits=copy_waits, keep_signals=True
+    )
+    pngs = {order[k].name: png for k, png in (mine | theirs).items()}
+    return {plot.name: pngs[plot.name] if plot.name in pngs else plot.draw() for plot in planned}
 
 
 def _draw_held(planned: Sequence[PlannedPlot]) -> dict[str, bytes]:
-    """The plots of a held request, drawn while the run simulates on the other core: one
-    process draws them while the run's core is busy, the largest first, and shares out the
-    rest (:func:`_draw`) once the run has asked for them (its next line waits on the input),
-    so that what is left to share is small figures; name -> PNG bytes in plan order."""
+    """The plots of a held request, drawn while the run simulates on the other core: this
+    process draws them, the largest first, and a forked copy joins once the run has asked
+    for them (its next line is on the input: the run's core is then free), taking the next
+    plot at once, whatever this process is drawing; name -> PNG bytes in plan order."""
     import select
 
-    order = sorted(planned, key=lambda plot: -plot.panels)  # stable: plan order
-    pngs: dict[str, bytes] = {}
-    for k, plot in enumerate(order):
-        if len(order) - k > 1 and select.select([sys.stdin], [], [], 0.0)[0]:
-            pngs.update(_draw(order[k:], shared=True))
-            break
-        pngs[plot.name] = plot.draw()
-    return {plot.name: pngs[plot.name] for plot in planned}
-
-
-def _can_fork() -> bool:
-    """Whether :func:`_draw` may fork: Linux (a copy of a process holding matplotlib's Agg
-    figures, whose numerical libraries run no thread: :data:`_ONE_THREAD`)."""
-    return sys.platform.startswith("linux") and hasattr(os, "fork")
-
-
-def _halves(planned: Sequence[PlannedPlot]) -> set[str]:
-    """The names of the plots a copy draws: the largest first, each to the lighter half
-    (counted in panels); the copy's half is the one without the first plot."""
-    load = [0, 0]
-    halves: list[set[str]] = [set(), set()]
-    for plot in sorted(planned, key=lambda plot: -plot.panels):  # stable: plan order
-        side = 0 if load[0] <= load[1] else 1
-        load[side] += plot.panels
-        halves[side].add(plot.name)
-    return halves[1] if planned[0].name in halves[0] else halves[0]
-
-
-class _DrawingCopy:
-    """A forked copy of this process drawing some plots (:meth:`start`), read back with
-    :meth:`result` once the caller has drawn its own (the copy's output waits in a pipe).
-    The copy leaves with ``os._exit``: no exit handler or buffer of this process runs twice.
-    """
-
-    def __init__(self, pid: int, read: int, names: set[str]) -> None:
-        self.pid, self._read, self.names = pid, read, names
-
-    @classmethod
-    def start(cls, plots: Sequence[PlannedPlot]) -> _DrawingCopy | None:
-        """The started copy, or None when it cannot be started."""
-        import pickle
-
-        try:
-            read, write = os.pipe()
-        except OSError:
-            return None
-        try:
-            pid = os.fork()
-        except OSError:
-            os.close(read)
-            os.close(write)
-            return None
-        if pid == 0:  # the copy
-            code = 1
-            try:
-                os.close(read)
-                data = pickle.dumps({plot.name: plot.draw() for plot in plots})
-                with os.fdopen(write, "wb") as pipe:
-                    pipe.write(data)
-                code = 0
-            finally:
-                os._exit(code)
-        os.close(write)
-        return cls(pid, read, {plot.name for plot in plots})
-
-    def result(self) -> dict[str, bytes]:
-        """The copy's plots (name -> PNG bytes); empty when it failed."""
-        import pickle
-
-        with os.fdopen(self._read, "rb") as pipe:
-            data = pipe.read()
-        _, status = os.waitpid(self.pid, 0)
-        if status != 0 or not data:
-            return {}
-        drawn: dict[str, bytes] = pickle.loads(data)  # noqa: S301 - this process's own copy
-        return drawn
+    return _draw(planned, shared=True, copy_waits=lambda: select.select([sys.stdin], [], []))
 
 
 def _write_asked() -> bool:

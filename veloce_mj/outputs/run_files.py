@@ -91,10 +91,11 @@ def write_outputs(
 ) -> dict[str, Any]:
     """Write the files of a (possibly partial) run into ``out_dir``.
 
-    In this order: ``metrics.json``; ``results.npz``; the plots handed to ``plot_worker``
-    when given (it draws them from ``results.npz`` while the MCAP is finished); ``run.mcap``;
-    then the plots drawn here when there is no worker or it failed. Plots need at least two
-    recorded samples.
+    In this order: the plots ``plot_worker`` drew from rows it holds (it writes them
+    while the files below are written); ``metrics.json``; ``results.npz``; the plots
+    handed to ``plot_worker`` otherwise (it draws them from ``results.npz`` while the MCAP
+    is finished); ``run.mcap``; then the plots drawn here when there is no worker or it
+    failed; the manifest, last. Plots need at least two recorded samples.
 
     Parameters
     ----------
@@ -134,20 +135,29 @@ def write_outputs(
     since_ns = time.time_ns() - 2_000_000_000
 
     out = Path(out_dir)
+    plots = plots and len(result.t) > 1
+    window, title, units = plot_settings(result.scenario) if plots else (None, "", {})
+    worker = plot_worker if plots else None
+    # held plots need no file: asked for first, the worker's copy joins at once
+    early = worker is not None and worker.holding
+    pending = None  # the worker drawing the plots meanwhile
+    if (
+        worker is not None
+        and early
+        and worker.submit(out / "results.npz", out, window, title, units)
+    ):
+        pending = worker
     metrics = run_metrics(result)
     write_atomic(out / "metrics.json", (json.dumps(metrics, indent=2) + "\n").encode(), "metrics")
     if npz:
         write_atomic(out / "results.npz", results_npz(result), "results")
-    plots = plots and len(result.t) > 1
-    window, title, units = plot_settings(result.scenario) if plots else (None, "", {})
-    pending = None  # the worker drawing the plots meanwhile
     if (
-        plots
+        not early
         and npz
-        and plot_worker is not None
-        and plot_worker.submit(out / "results.npz", out, window, title, units)
+        and worker is not None
+        and worker.submit(out / "results.npz", out, window, title, units)
     ):
-        pending = plot_worker
+        pending = worker
     if mcap and log is not None:
         log.finish(result, metrics=metrics)
     elif mcap:

@@ -21,7 +21,10 @@ One worker process is started: with two, each drawing every other plot, the seco
 start-up competes with the simulating run for the cores, which halving the drawing after it
 does not give back (on a 2-core machine the whole run is slower). Once the run waits for
 its plots (its core free), the worker shares the drawing with a forked copy of itself,
-which starts nothing.
+which starts nothing: the two take the plots from one queue, the largest first, whichever
+is free drawing the next (:func:`veloce_mj.engine.shared_queue.share_out`). For early plots
+the copy is forked with the request and waits until the run asks for the plots (the run's
+next line is on the input), then joins at once, whatever the worker is drawing.
 
 Protocol (text lines): one JSON request on the worker's stdin, ``{"results": results.npz,
 "out": folder, "window": [t1, t2] | null, "title": str, "units": {name: unit}}``; one JSON

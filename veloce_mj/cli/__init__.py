@@ -245,6 +245,9 @@ def entry(early: Collection[int] | None = None) -> None:
     """
     import os
 
+    from veloce_mj.cli import garbage
+
+    garbage.own_process()
     try:
         code = main(early=early)
     except KeyboardInterrupt:  # a signal while main restored the handlers
@@ -256,6 +259,7 @@ def entry(early: Collection[int] | None = None) -> None:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)
+    garbage.freeze_for_exit()  # the interpreter's last collections would find nothing
     sys.exit(code)
 
 

@@ -23,10 +23,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from veloce_mj.cli import numbers
+from veloce_mj.cli import garbage, numbers
 from veloce_mj.errors import DivergenceError
 
 if TYPE_CHECKING:
@@ -231,6 +232,7 @@ def run_command(args: argparse.Namespace) -> int:
 
     # started first: it prepares while this process loads and simulates (closed unused when
     # the scenario turns plots off or its input is refused)
+    garbage.defer()  # until the run steps: its set-up's heap lives to the end
     plot_worker = None if args.no_plots else PlotWorker.start()
     from veloce_mj.jit import use_disk_cache
 
@@ -238,6 +240,7 @@ def run_command(args: argparse.Namespace) -> int:
     try:
         return _checked_run(args, plot_worker)
     finally:
+        garbage.settle()
         use_disk_cache(True)
         if plot_worker is not None:
             plot_worker.close()
@@ -341,6 +344,18 @@ def _convergence(
     return 130 if second.status == "interrupted" else 0
 
 
+def _settling(phase: Callable[[str], None]) -> Callable[[str], None]:
+    """``phase``, settling the collector (:func:`veloce_mj.cli.garbage.settle`) when the
+    run starts stepping."""
+
+    def on_phase(name: str) -> None:
+        if name == "simulate":
+            garbage.settle()
+        phase(name)
+
+    return on_phase
+
+
 def _run(
     args: argparse.Namespace,
     scenario: Scenario,
@@ -377,7 +392,7 @@ def _run(
             observer=_observer(log, live, _early_plots(plot_worker, scenario, out)),
             model_path=args.model,
             cache=not args.no_cache,
-            phase=bar.phase,
+            phase=_settling(bar.phase),
         )
     except Exception as exc:
         partial = getattr(exc, "result", None)

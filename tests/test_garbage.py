@@ -19,6 +19,7 @@ def collector(monkeypatch):
     monkeypatch.setattr(garbage, "_STATE", [False, False])
     was_enabled, thresholds = gc.isenabled(), gc.get_threshold()
     gc.enable()
+    gc.unfreeze()  # nothing frozen before the test counts in it
     gc.set_threshold(50, *thresholds[1:])  # a collection every 50 allocations: none missed
     yield
     gc.set_threshold(*thresholds)
@@ -42,8 +43,9 @@ def test_defer_then_settle_freezes_the_heap_and_turns_collection_back_on(collect
     assert gc.isenabled()
     frozen = gc.get_freeze_count()
     assert frozen > 1000  # every tracked object of this process (pytest's alone are more)
-    garbage.settle()  # a second call: nothing more
-    assert gc.get_freeze_count() == frozen
+    made_since = [[] for _ in range(100)]  # tracked objects a second freeze would take
+    garbage.settle()  # a second call: nothing more (frozen objects may have been freed)
+    assert gc.get_freeze_count() <= frozen and len(made_since) == 100
 
 
 def test_a_collector_turned_off_by_its_owner_stays_off(collector):

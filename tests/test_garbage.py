@@ -16,7 +16,8 @@ from veloce_mj.cli import garbage
 @pytest.fixture
 def collector(monkeypatch):
     """The module's state reset, the collector enabled, and both restored afterwards."""
-    monkeypatch.setattr(garbage, "_STATE", [False, False])
+    monkeypatch.setattr(garbage._State, "own", False)
+    monkeypatch.setattr(garbage._State, "deferred", False)
     was_enabled, thresholds = gc.isenabled(), gc.get_threshold()
     gc.enable()
     gc.unfreeze()  # nothing frozen before the test counts in it
@@ -45,7 +46,8 @@ def test_defer_then_settle_freezes_the_heap_and_turns_collection_back_on(collect
     assert frozen > 1000  # every tracked object of this process (pytest's alone are more)
     made_since = [[] for _ in range(100)]  # tracked objects a second freeze would take
     garbage.settle()  # a second call: nothing more (frozen objects may have been freed)
-    assert gc.get_freeze_count() <= frozen and len(made_since) == 100
+    assert gc.get_freeze_count() <= frozen
+    del made_since
 
 
 def test_a_collector_turned_off_by_its_owner_stays_off(collector):
@@ -71,7 +73,7 @@ def test_the_program_freezes_its_heap_before_exiting(collector, monkeypatch):
     finally:
         for sig, handler in handlers.items():
             cli.signal.signal(sig, handler)
-    assert garbage._STATE[0] and len(seen) == 1 and seen[0] > 1000
+    assert garbage._State.own and len(seen) == 1 and seen[0] > 1000
 
 
 def _collections_before_stepping(tmp_path, monkeypatch) -> tuple[int, bool]:
@@ -129,6 +131,6 @@ def test_a_run_collects_nothing_while_it_sets_itself_up(collector, tmp_path, mon
     assert during_setup == 0 and stepping_collects
     frozen = gc.get_freeze_count()
     assert gc.isenabled() and frozen > 1000
-    monkeypatch.setattr(garbage, "_STATE", [False, False])
+    monkeypatch.setattr(garbage._State, "own", False)
     embedded, _ = _collections_before_stepping(tmp_path / "b", monkeypatch)
     assert embedded > 0 and gc.get_freeze_count() <= frozen  # frozen ones freed, none added

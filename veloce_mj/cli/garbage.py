@@ -30,33 +30,38 @@ import gc
 
 __all__ = ["defer", "freeze_for_exit", "own_process", "settle"]
 
-#: [this process is the ``veloce`` program's, collection turned off by :func:`defer`].
-_STATE = [False, False]
+
+class _State:
+    """This process's part: whether it is the ``veloce`` program's own, and whether
+    :func:`defer` turned collection off (so that :func:`settle` turns it back on)."""
+
+    own = False
+    deferred = False
 
 
 def own_process() -> None:
     """Declare this process the ``veloce`` program's own (:func:`veloce_mj.cli.entry`)."""
-    _STATE[0] = True
+    _State.own = True
 
 
 def defer() -> None:
     """Turn automatic collection off until :func:`settle`, in the program's own process
     when it is on."""
-    if _STATE[0] and gc.isenabled():
+    if _State.own and gc.isenabled():
         gc.disable()
-        _STATE[1] = True
+        _State.deferred = True
 
 
 def settle() -> None:
     """After :func:`defer`: freeze every object now alive and turn collection back on (a
     second call does nothing)."""
-    if _STATE[1]:
-        _STATE[1] = False
+    if _State.deferred:
+        _State.deferred = False
         gc.freeze()
         gc.enable()
 
 
 def freeze_for_exit() -> None:
     """Freeze the heap before the program's interpreter exits (its own process only)."""
-    if _STATE[0]:
+    if _State.own:
         gc.freeze()

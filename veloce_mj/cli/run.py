@@ -230,9 +230,9 @@ def run_command(args: argparse.Namespace) -> int:
     """Handler of ``veloce run``."""
     from veloce_mj.outputs.plot_worker import PlotWorker
 
+    garbage.defer()  # until the run steps: its set-up's heap lives to the end
     # started first: it prepares while this process loads and simulates (closed unused when
     # the scenario turns plots off or its input is refused)
-    garbage.defer()  # until the run steps: its set-up's heap lives to the end
     plot_worker = None if args.no_plots else PlotWorker.start()
     from veloce_mj.jit import use_disk_cache
 

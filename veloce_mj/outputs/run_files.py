@@ -138,26 +138,22 @@ def write_outputs(
     plots = plots and len(result.t) > 1
     window, title, units = plot_settings(result.scenario) if plots else (None, "", {})
     worker = plot_worker if plots else None
+
+    def hand_over() -> PlotWorker | None:
+        """The worker, once it took the plots (None: no worker, or it refused them)."""
+        if worker is not None and worker.submit(out / "results.npz", out, window, title, units):
+            return worker
+        return None
+
     # held plots need no file: asked for first, the worker's copy joins at once
     early = worker is not None and worker.holding
-    pending = None  # the worker drawing the plots meanwhile
-    if (
-        worker is not None
-        and early
-        and worker.submit(out / "results.npz", out, window, title, units)
-    ):
-        pending = worker
+    pending = hand_over() if early else None  # the worker drawing the plots meanwhile
     metrics = run_metrics(result)
     write_atomic(out / "metrics.json", (json.dumps(metrics, indent=2) + "\n").encode(), "metrics")
     if npz:
         write_atomic(out / "results.npz", results_npz(result), "results")
-    if (
-        not early
-        and npz
-        and worker is not None
-        and worker.submit(out / "results.npz", out, window, title, units)
-    ):
-        pending = worker
+    if not early and npz:
+        pending = hand_over()
     if mcap and log is not None:
         log.finish(result, metrics=metrics)
     elif mcap:

@@ -149,3 +149,101 @@ def test_saturation_and_speed_clamp_act_on_the_delayed_command(name, form):
     cfg = settings(control_delay=1, torque_limit=127.0, speed_limit=50.0)
     applied = run_actuate(form, cfg, cmds, q_dot=q_dot)
     np.testing.assert_array_equal(applied[-1], [127.0, -127.0, 0.0, 5.0])
+
+
+# The drive's compile-time constants (drive.drive_constants): bound by the compiled loop in the
+# kernels that read them; each states what the settings decide, so binding them changes no
+# number, and a False one drops its branch.
+DRIVE_CASES = {
+    "ideal": {},
+    "encoder, filtered estimator": dict(
+        encoder_ppr=5000, velocity_estimator="filtered", velocity_filter_hz=200.0
+    ),
+    "noise, torque loop, delay": dict(
+        position_noise=1e-5, velocity_noise=1e-3, actuator_bandwidth_hz=300.0, control_delay=1
+    ),
+}
+
+
+def test_drive_constants_state_what_the_settings_decide():
+    """Exact: the ideal plant has neither sensors nor a torque loop, each effect turns its
+    constant on."""
+    assert drive.drive_constants(settings()) == {"DRIVE_SENSORS": False, "DRIVE_LAG": False}
+    assert drive.drive_constants(settings(encoder_ppr=5000))["DRIVE_SENSORS"] is True
+    assert drive.drive_constants(settings(velocity_noise=1e-3))["DRIVE_SENSORS"] is True
+    assert drive.drive_constants(settings(velocity_estimator="difference"))["DRIVE_SENSORS"]
+    assert drive.drive_constants(settings(actuator_bandwidth_hz=300.0)) == {
+        "DRIVE_SENSORS": False,
+        "DRIVE_LAG": True,
+    }
+
+
+def bound_forms(constants):
+    """The kernels with ``constants`` bound, interpreted (specialize) and compiled."""
+    from veloce_mj.jit import specialize
+
+    forms = [("interpreted, bound", lambda f: specialize(f, **constants))]
+    if HAVE_NUMBA:
+        forms.append(("compiled, bound", lambda f: compiled(f, **constants)))
+    return forms
+
+
+@pytest.mark.parametrize("case", DRIVE_CASES)
+def test_kernels_with_the_drive_constants_bound_compute_the_reference_bit_for_bit(case):
+    """Tolerance 0 (np.array_equal): the sensor model's readings and the applied torque of
+    every physics step, with the drive's constants bound, against the unbound reference."""
+    cfg = settings(**DRIVE_CASES[case])
+    rng = np.random.default_rng(3)
+    noise = rng.normal(0.0, 1e-4, (40, 8))
+    path = lambda k: 0.3 * np.sin(0.05 * k + np.arange(4))  # noqa: E731 - a path of k
+    commands = rng.normal(0.0, 2.0, (20, 4))
+    reference = estimate(lambda f: f, cfg, path, 40, noise), run_actuate(lambda f: f, cfg, commands)
+    for name, form in bound_forms(drive.drive_constants(cfg)):
+        q, v = estimate(form, cfg, path, 40, noise)
+        applied = run_actuate(form, cfg, commands)
+        assert np.array_equal(q, reference[0][0]), name
+        assert np.array_equal(v, reference[0][1]), name
+        assert np.array_equal(applied, reference[1]), name
+
+
+def test_a_false_drive_constant_drops_its_branch():
+    """Exact: bound False, the sensor model copies the true state although the settings have
+    noise, and the drive applies the command without its torque loop (a constant that did not
+    reach the kernels would leave the noise and the lag in)."""
+    cfg = settings(position_noise=1e-5, actuator_bandwidth_hz=300.0)
+    noise = np.full((5, 8), 1e-3)
+    path = lambda k: np.full(4, 0.1 * k)  # noqa: E731 - a path of k
+    commands = np.array([[1.0, -1.0, 2.0, 0.5], [3.0, 1.0, -2.0, 0.0], [3.0, 1.0, -2.0, 0.0]])
+    for name, form in bound_forms({"DRIVE_SENSORS": False, "DRIVE_LAG": False}):
+        q, v = estimate(form, cfg, path, 5, noise)
+        assert np.array_equal(q, [path(k) for k in range(5)]), name
+        assert np.array_equal(v, np.zeros((5, 4))), name
+        applied = run_actuate(form, cfg, commands)
+        assert np.array_equal(applied, np.repeat(commands, 2, axis=0)), name
+        lagged = run_actuate(lambda f: f, cfg, commands)  # the step lags: it starts settled
+        assert not np.array_equal(lagged, applied)
+
+
+def test_the_loop_binds_the_drive_constants_of_its_plant(monkeypatch: pytest.MonkeyPatch):
+    """Exact: a run's loop binds its drive's constants with its law's (the ideal plant's
+    kernels compile without sensor and torque-loop branches, the hardware preset's with)."""
+    from veloce_mj.engine import loop
+    from veloce_mj.engine import scenario as sc
+    from veloce_mj.engine.simulation import simulate
+    from veloce_mj.resources import scenario_file
+
+    seen: dict[str, dict[str, object]] = {}
+
+    def advance(self, k_start, k_stop):  # type: ignore[no-untyped-def]
+        seen[self.dcfg.sensors] = dict(self._constants)
+        raise KeyboardInterrupt  # nothing to compile or run here
+
+    monkeypatch.setattr(loop.ControlLoop, "advance", advance)
+    for preset in ("ideal", "hardware"):
+        s = sc.load(scenario_file("pd_ff")).with_overrides(
+            {"duration": 0.01, "plant.preset": preset}
+        )
+        simulate(s)
+    assert seen[False] == {"DRIVE_SENSORS": False, "DRIVE_LAG": False}
+    assert seen[True]["DRIVE_SENSORS"] is True
+    assert seen[True]["DRIVE_LAG"] is True

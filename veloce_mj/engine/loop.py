@@ -62,6 +62,7 @@ from veloce_mj.plant.drive import (
     DriveState,
     actuate,
     apply_torque,
+    drive_constants,
     drive_settings,
     drive_state,
     hold,
@@ -581,7 +582,9 @@ class ControlLoop:
             self.compiled = False
             law_function, buffer = python_law(controller)
             self._law_args = dict(p=_EMPTY, s=_EMPTY, tab=_EMPTY, sig=_EMPTY, signal_buffer=buffer)
-        self._constants = controller.law_constants() if controller.declares_law() else {}
+        # the law's compile-time constants and the drive's (bound where a kernel reads them)
+        law_constants = controller.law_constants() if controller.declares_law() else {}
+        self._constants = {**law_constants, **drive_constants(self.dcfg)}
         self._packing: Packed | None = None
         objects = self._packed_objects()
         if self.compiled and all(packable(obj) for obj in objects):

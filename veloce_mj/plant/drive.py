@@ -106,6 +106,15 @@ DriveSettings = namedtuple(
         "clock",
     ],
 )
+#: Compile-time constants of the drive (:func:`drive_constants`; bound by the compiled loop in
+#: the kernels that read them, as a law's constants are,
+#: :meth:`veloce_mj.control.controller.Controller.law_constants`). Each only states what the
+#: settings decide at run time: True (the default) tests the setting, False compiles the
+#: kernels without the branch the setting rules out (the ideal plant's sensor model is a
+#: copy of the true state, its drive has no torque loop).
+DRIVE_SENSORS = True  # the sensor model may add noise, counts or an estimator
+DRIVE_LAG = True  # the torque loop may lag
+
 #: Drive state: previous measured position (4,) rad, filtered or period velocity (4,) rad/s,
 #: delay line (n_d + 1, 4) N m, saturated command (4,) N m, motor torque (4,) N m; the
 #: tracking observer's position estimate (4,) rad and velocity estimate (4,) rad/s; the period
@@ -217,6 +226,23 @@ def drive_settings(options: PlantOptions, dt: float, h: float) -> Any:
     )
 
 
+def drive_constants(cfg: Any) -> dict[str, bool]:
+    """The drive's compile-time constants for settings ``cfg`` (:data:`DRIVE_SENSORS`,
+    :data:`DRIVE_LAG`).
+
+    Parameters
+    ----------
+    cfg : DriveSettings
+        The drive's settings (:func:`drive_settings`).
+
+    Returns
+    -------
+    dict
+        Global name -> bool.
+    """
+    return {"DRIVE_SENSORS": bool(cfg.sensors), "DRIVE_LAG": bool(cfg.lag != 0.0)}
+
+
 def drive_state(delay: int, encoder_phase: FloatArray | None = None) -> Any:
     """A zeroed :data:`DriveState` for a delay of ``delay`` control periods.
 
@@ -286,7 +312,7 @@ def measure(
         The drive's state (the estimators' memory), updated.
     """
     for j in range(4):
-        if not cfg.sensors:
+        if not DRIVE_SENSORS or not cfg.sensors:
             q_meas[j] = q[j]
             q_dot_meas[j] = q_dot[j]
             continue
@@ -405,7 +431,7 @@ def actuate(
         if cfg.speed_limit != 0.0 and abs(q_dot[j]) > cfg.speed_limit and out * q_dot[j] > 0:
             out = 0.0
         st.command[j] = out
-        if cfg.lag == 0.0:
+        if not DRIVE_LAG or cfg.lag == 0.0:
             tau[j] = out
         else:
             if k == 0:
@@ -434,7 +460,7 @@ def apply_torque(
         The drive's state (saturated command, motor torque).
     """
     for j in range(4):
-        if cfg.lag == 0.0:
+        if not DRIVE_LAG or cfg.lag == 0.0:
             ctrl[actuators[j]] = tau[j]
         else:
             ctrl[actuators[j]] = st.command[j] + (st.motor[j] - st.command[j]) * cfg.lag_mean
@@ -456,7 +482,7 @@ def hold(ctrl: FloatArray, actuators: NDArray[np.int64], cfg: Any, st: Any) -> N
     st : DriveState
         The drive's state (saturated command, motor torque), updated.
     """
-    if cfg.lag == 0.0:
+    if not DRIVE_LAG or cfg.lag == 0.0:
         return
     for j in range(4):
         st.motor[j] = cfg.lag * st.motor[j] + (1.0 - cfg.lag) * st.command[j]

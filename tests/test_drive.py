@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from veloce_mj.jit import HAVE_NUMBA, compiled
+from veloce_mj.jit import HAVE_NUMBA, compiled, specialize
 from veloce_mj.plant import drive
 from veloce_mj.plant.effects import PlantOptions
 
@@ -171,7 +171,7 @@ def test_drive_constants_state_what_the_settings_decide():
     assert drive.drive_constants(settings()) == {"DRIVE_SENSORS": False, "DRIVE_LAG": False}
     assert drive.drive_constants(settings(encoder_ppr=5000))["DRIVE_SENSORS"] is True
     assert drive.drive_constants(settings(velocity_noise=1e-3))["DRIVE_SENSORS"] is True
-    assert drive.drive_constants(settings(velocity_estimator="difference"))["DRIVE_SENSORS"]
+    assert drive.drive_constants(settings(velocity_estimator="difference"))["DRIVE_SENSORS"] is True
     assert drive.drive_constants(settings(actuator_bandwidth_hz=300.0)) == {
         "DRIVE_SENSORS": False,
         "DRIVE_LAG": True,
@@ -180,8 +180,6 @@ def test_drive_constants_state_what_the_settings_decide():
 
 def bound_forms(constants):
     """The kernels with ``constants`` bound, interpreted (specialize) and compiled."""
-    from veloce_mj.jit import specialize
-
     forms = [("interpreted, bound", lambda f: specialize(f, **constants))]
     if HAVE_NUMBA:
         forms.append(("compiled, bound", lambda f: compiled(f, **constants)))
@@ -197,13 +195,13 @@ def test_kernels_with_the_drive_constants_bound_compute_the_reference_bit_for_bi
     noise = rng.normal(0.0, 1e-4, (40, 8))
     path = lambda k: 0.3 * np.sin(0.05 * k + np.arange(4))  # noqa: E731 - a path of k
     commands = rng.normal(0.0, 2.0, (20, 4))
-    reference = estimate(lambda f: f, cfg, path, 40, noise), run_actuate(lambda f: f, cfg, commands)
+    q_ref, v_ref = estimate(lambda f: f, cfg, path, 40, noise)
+    applied_ref = run_actuate(lambda f: f, cfg, commands)
     for name, form in bound_forms(drive.drive_constants(cfg)):
         q, v = estimate(form, cfg, path, 40, noise)
-        applied = run_actuate(form, cfg, commands)
-        assert np.array_equal(q, reference[0][0]), name
-        assert np.array_equal(v, reference[0][1]), name
-        assert np.array_equal(applied, reference[1]), name
+        assert np.array_equal(q, q_ref), name
+        assert np.array_equal(v, v_ref), name
+        assert np.array_equal(run_actuate(form, cfg, commands), applied_ref), name
 
 
 def test_a_false_drive_constant_drops_its_branch():
@@ -214,14 +212,15 @@ def test_a_false_drive_constant_drops_its_branch():
     noise = np.full((5, 8), 1e-3)
     path = lambda k: np.full(4, 0.1 * k)  # noqa: E731 - a path of k
     commands = np.array([[1.0, -1.0, 2.0, 0.5], [3.0, 1.0, -2.0, 0.0], [3.0, 1.0, -2.0, 0.0]])
+    true_q, unlagged = np.array([path(k) for k in range(5)]), np.repeat(commands, 2, axis=0)
+    # unbound, the settings' noise and lag are in (the step lags: the loop starts settled)
+    assert not np.array_equal(estimate(lambda f: f, cfg, path, 5, noise)[0], true_q)
+    assert not np.array_equal(run_actuate(lambda f: f, cfg, commands), unlagged)
     for name, form in bound_forms({"DRIVE_SENSORS": False, "DRIVE_LAG": False}):
         q, v = estimate(form, cfg, path, 5, noise)
-        assert np.array_equal(q, [path(k) for k in range(5)]), name
+        assert np.array_equal(q, true_q), name
         assert np.array_equal(v, np.zeros((5, 4))), name
-        applied = run_actuate(form, cfg, commands)
-        assert np.array_equal(applied, np.repeat(commands, 2, axis=0)), name
-        lagged = run_actuate(lambda f: f, cfg, commands)  # the step lags: it starts settled
-        assert not np.array_equal(lagged, applied)
+        assert np.array_equal(run_actuate(form, cfg, commands), unlagged), name
 
 
 def test_the_loop_binds_the_drive_constants_of_its_plant(monkeypatch: pytest.MonkeyPatch):
@@ -232,7 +231,7 @@ def test_the_loop_binds_the_drive_constants_of_its_plant(monkeypatch: pytest.Mon
     from veloce_mj.engine.simulation import simulate
     from veloce_mj.resources import scenario_file
 
-    seen: dict[str, dict[str, object]] = {}
+    seen: dict[bool, dict[str, object]] = {}  # by the drive's sensors setting
 
     def advance(self, k_start, k_stop):  # type: ignore[no-untyped-def]
         seen[self.dcfg.sensors] = dict(self._constants)
